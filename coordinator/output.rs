@@ -1,0 +1,108 @@
+//! Result files: `trajectory.csv` (one row per recorded step, numbers in shortest round-trip
+//! form) and `summary.json`. Rows are written whole and flushed, so a run that stops early
+//! leaves a parseable file holding every completed record.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use cosync::record::{Layout, RecordSink};
+
+use crate::metrics::Metrics;
+
+/// Formats one number so that it reads back to the same f64.
+pub fn number(buf: &mut String, v: f64) {
+    if v.is_finite() {
+        let mut b = ryu::Buffer::new();
+        buf.push_str(b.format_finite(v));
+    } else if v.is_nan() {
+        buf.push_str("NaN");
+    } else if v > 0.0 {
+        buf.push_str("inf");
+    } else {
+        buf.push_str("-inf");
+    }
+}
+
+/// Writes `trajectory.csv` and feeds the metrics; the file is created when the run knows
+/// its layout.
+pub struct Trajectory {
+    dir: PathBuf,
+    nodes: usize,
+    out: Option<BufWriter<File>>,
+    line: String,
+    pub metrics: Option<Metrics>,
+    pub rows: u64,
+}
+
+impl Trajectory {
+    pub fn new(dir: &Path, nodes: usize) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            nodes,
+            out: None,
+            line: String::new(),
+            metrics: None,
+            rows: 0,
+        }
+    }
+
+    pub fn path(&self) -> PathBuf {
+        self.dir.join("trajectory.csv")
+    }
+
+    /// Flushes what is written so far.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        match self.out.as_mut() {
+            Some(o) => o.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+impl RecordSink for Trajectory {
+    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+        let path = self.path();
+        let io = |e: std::io::Error| format!("{}: {e}", path.display());
+        std::fs::create_dir_all(&self.dir).map_err(io)?;
+        let mut out = BufWriter::with_capacity(1 << 16, File::create(&path).map_err(io)?);
+        writeln!(out, "{}", layout.columns().join(",")).map_err(io)?;
+        self.out = Some(out);
+        self.line = String::with_capacity(32 * (layout.width + 1));
+        self.metrics = Some(Metrics::new(layout, self.nodes));
+        Ok(())
+    }
+
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        let Some(out) = self.out.as_mut() else {
+            return Err("internal: record before begin".into());
+        };
+        self.line.clear();
+        number(&mut self.line, t);
+        for &v in values {
+            self.line.push(',');
+            number(&mut self.line, v);
+        }
+        self.line.push('\n');
+        out.write_all(self.line.as_bytes())
+            .map_err(|e| format!("{}: {e}", self.dir.join("trajectory.csv").display()))?;
+        self.rows += 1;
+        if let Some(m) = self.metrics.as_mut() {
+            m.observe(step, t, values);
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Trajectory {
+    fn drop(&mut self) {
+        let _ = self.flush();
+    }
+}
+
+/// Writes `summary.json` (pretty, numbers round-trip exactly).
+pub fn write_summary(dir: &Path, summary: &serde_json::Value) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("summary.json"), text + "\n")
+}

@@ -1,0 +1,135 @@
+//! Where a run's shared-memory files live: `/dev/shm/cosync-<uid>/<run id>/`, owner-only
+//! (mode 0700), holding the barrier segment, iceoryx2's node and service files and the
+//! coordinator's pid; iceoryx2's data segments are `/dev/shm/cosync_<run id>_*`. A run whose
+//! coordinator died is recognised by its pid file and removed by the next run.
+
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+use std::path::{Path, PathBuf};
+
+use cosync::transport::RunLocation;
+
+pub struct RunDir {
+    pub id: u64,
+    pub secret: [u64; 2],
+    pub dir: PathBuf,
+    pub location: RunLocation,
+}
+
+/// The per-user base directory, created owner-only.
+pub fn base_dir() -> std::io::Result<PathBuf> {
+    let uid = rustix::process::getuid().as_raw();
+    let shm =
+        std::env::var_os("COSYNC_SHM_DIR").map_or_else(|| PathBuf::from("/dev/shm"), PathBuf::from);
+    let base = shm.join(format!("cosync-{uid}"));
+    match std::fs::DirBuilder::new().mode(0o700).create(&base) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(e),
+    }
+    let meta = std::fs::symlink_metadata(&base)?;
+    if !meta.is_dir() || meta.uid() != uid {
+        return Err(std::io::Error::other(format!(
+            "{} is not a directory owned by uid {uid}: refusing to use it",
+            base.display()
+        )));
+    }
+    if meta.mode() & 0o077 != 0 {
+        std::fs::set_permissions(&base, std::fs::Permissions::from_mode(0o700))?;
+    }
+    Ok(base)
+}
+
+fn random_u64() -> u64 {
+    let mut b = [0u8; 8];
+    let _ = rustix::rand::getrandom(&mut b, rustix::rand::GetRandomFlags::empty());
+    u64::from_le_bytes(b)
+}
+
+impl RunDir {
+    pub fn create() -> std::io::Result<Self> {
+        let base = base_dir()?;
+        let id = random_u64();
+        let dir = base.join(format!("{id:016x}"));
+        std::fs::DirBuilder::new().mode(0o700).create(&dir)?;
+        std::fs::write(
+            dir.join("coordinator.pid"),
+            format!("{}\n", std::process::id()),
+        )?;
+        Ok(Self {
+            id,
+            secret: [random_u64(), random_u64()],
+            location: RunLocation {
+                root: dir.display().to_string(),
+                prefix: format!("cosync_{id:016x}_"),
+            },
+            dir,
+        })
+    }
+
+    pub fn secret_hex(&self) -> String {
+        format!("{:016x}{:016x}", self.secret[0], self.secret[1])
+    }
+
+    /// Removes every file of this run.
+    pub fn remove(&self) {
+        remove_run(&self.dir, self.id);
+    }
+}
+
+fn remove_run(dir: &Path, id: u64) {
+    let _ = std::fs::remove_dir_all(dir);
+    let prefix = format!("cosync_{id:016x}_");
+    if let Ok(entries) = std::fs::read_dir(shm_root()) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+fn shm_root() -> PathBuf {
+    PathBuf::from("/dev/shm")
+}
+
+fn pid_alive(pid: i32) -> bool {
+    rustix::process::Pid::from_raw(pid)
+        .is_some_and(|p| rustix::process::test_kill_process(p).is_ok())
+}
+
+/// Removes the files of runs whose coordinator is no longer alive; returns a line per run.
+pub fn remove_dead_runs() -> Vec<String> {
+    let Ok(base) = base_dir() else {
+        return Vec::new();
+    };
+    let mut removed = Vec::new();
+    let Ok(entries) = std::fs::read_dir(&base) else {
+        return removed;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Ok(id) = u64::from_str_radix(&name, 16) else {
+            continue;
+        };
+        let pid = std::fs::read_to_string(e.path().join("coordinator.pid"))
+            .ok()
+            .and_then(|s| s.trim().parse::<i32>().ok());
+        let dead = match pid {
+            Some(pid) => !pid_alive(pid),
+            // A run directory without a pid file is a coordinator that died while creating it,
+            // or one still starting: only remove it when it is old.
+            None => e
+                .metadata()
+                .and_then(|m| m.modified())
+                .is_ok_and(|t| t.elapsed().is_ok_and(|d| d.as_secs() > 60)),
+        };
+        if dead {
+            remove_run(&e.path(), id);
+            removed.push(format!(
+                "removed the shared-memory files of dead run {name}{}",
+                pid.map_or(String::new(), |p| format!(" (coordinator pid {p})"))
+            ));
+        }
+    }
+    removed
+}

@@ -1,0 +1,254 @@
+//! Participant processes: spawned in their own process group (so a terminal's Ctrl-C reaches
+//! only the coordinator), stdin/stdout piped for the handshake, stderr to a log file. The
+//! [`Children`] guard kills and reaps every child on every exit path, panics included.
+
+use std::io::{Read, Write};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use rustix::event::{PollFd, PollFlags};
+
+/// One spawned participant.
+pub struct Child {
+    pub name: String,
+    pub describe: String,
+    pub process: std::process::Child,
+    pub stdin: Option<ChildStdin>,
+    pub stdout: Option<ChildStdout>,
+    pub stderr_path: PathBuf,
+    pub status: Option<ExitStatus>,
+}
+
+impl Child {
+    pub fn pid(&self) -> u32 {
+        self.process.id()
+    }
+
+    /// The last lines of the child's stderr, for error messages.
+    pub fn stderr_tail(&self, lines: usize) -> String {
+        let text = std::fs::read_to_string(&self.stderr_path).unwrap_or_default();
+        let all: Vec<&str> = text.lines().collect();
+        all[all.len().saturating_sub(lines)..].join("\n")
+    }
+
+    /// Reaps the child if it has exited.
+    pub fn poll_exit(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            self.status = self.process.try_wait().ok().flatten();
+        }
+        self.status
+    }
+
+    pub fn send_line(&mut self, line: &str) -> std::io::Result<()> {
+        let stdin = self
+            .stdin
+            .as_mut()
+            .ok_or_else(|| std::io::Error::other("stdin already closed"))?;
+        stdin.write_all(line.as_bytes())?;
+        stdin.write_all(b"\n")?;
+        stdin.flush()
+    }
+}
+
+/// Describes how a process ended, in words.
+pub fn describe_status(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exited with code {code}"),
+        (None, Some(9)) => "was killed (SIGKILL)".into(),
+        (None, Some(sig)) => format!("was killed by signal {sig}"),
+        _ => "ended".into(),
+    }
+}
+
+/// All children of a run.
+#[derive(Default)]
+pub struct Children {
+    pub list: Vec<Child>,
+}
+
+/// What to start for one participant.
+pub struct Launch<'a> {
+    pub name: &'a str,
+    pub describe: String,
+    pub program: &'a Path,
+    pub args: &'a [String],
+    pub working_dir: Option<&'a Path>,
+    pub log_dir: &'a Path,
+}
+
+impl Children {
+    pub fn spawn(&mut self, launch: Launch<'_>) -> std::io::Result<()> {
+        let stderr_path = launch.log_dir.join(format!("{}.stderr", launch.name));
+        let stderr = std::fs::File::create(&stderr_path)?;
+        let mut cmd = Command::new(launch.program);
+        cmd.args(launch.args)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::from(stderr))
+            .process_group(0);
+        if let Some(dir) = launch.working_dir {
+            cmd.current_dir(dir);
+        }
+        let mut process = cmd.spawn()?;
+        let stdin = process.stdin.take();
+        let stdout = process.stdout.take();
+        self.list.push(Child {
+            name: launch.name.to_string(),
+            describe: launch.describe,
+            process,
+            stdin,
+            stdout,
+            stderr_path,
+            status: None,
+        });
+        Ok(())
+    }
+
+    /// Reads one line from every child's stdout, until `deadline`. A child that closes its
+    /// stdout or does not answer in time gets an `Err` with the reason.
+    pub fn read_lines(&mut self, deadline: Instant) -> Vec<Result<String, String>> {
+        let n = self.list.len();
+        let mut bufs: Vec<Vec<u8>> = vec![Vec::new(); n];
+        let mut result: Vec<Option<Result<String, String>>> = (0..n).map(|_| None).collect();
+        loop {
+            let pending: Vec<usize> = (0..n).filter(|&i| result[i].is_none()).collect();
+            if pending.is_empty() {
+                break;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                for i in pending {
+                    result[i] = Some(Err("did not answer the handshake in time".into()));
+                }
+                break;
+            }
+            let mut fds: Vec<PollFd<'_>> = pending
+                .iter()
+                .filter_map(|&i| self.list[i].stdout.as_ref())
+                .map(|s| PollFd::new(s, PollFlags::IN))
+                .collect();
+            let left = deadline - now;
+            let ts = rustix::time::Timespec {
+                tv_sec: left.as_secs() as i64,
+                tv_nsec: left.subsec_nanos() as i64,
+            };
+            let _ = rustix::event::poll(&mut fds, Some(&ts));
+            let ready: Vec<bool> = fds.iter().map(|f| !f.revents().is_empty()).collect();
+            drop(fds);
+            let mut chunk = [0u8; 4096];
+            for (slot, &i) in pending.iter().enumerate() {
+                if !ready.get(slot).copied().unwrap_or(false) {
+                    continue;
+                }
+                let Some(out) = self.list[i].stdout.as_mut() else {
+                    result[i] = Some(Err("no stdout".into()));
+                    continue;
+                };
+                match out.read(&mut chunk) {
+                    Ok(0) => result[i] = Some(Err("closed its stdout before answering".into())),
+                    Ok(len) => {
+                        bufs[i].extend_from_slice(&chunk[..len]);
+                        if let Some(pos) = bufs[i].iter().position(|&b| b == b'\n') {
+                            let line = String::from_utf8_lossy(&bufs[i][..pos]).into_owned();
+                            result[i] = Some(Ok(line));
+                        }
+                    }
+                    Err(e) => result[i] = Some(Err(format!("reading its stdout: {e}"))),
+                }
+            }
+        }
+        result
+            .into_iter()
+            .map(|r| r.unwrap_or(Err("no answer".into())))
+            .collect()
+    }
+
+    /// Closes every child's stdin and stdout (after the handshake).
+    pub fn close_pipes(&mut self) {
+        for c in &mut self.list {
+            c.stdin = None;
+            c.stdout = None;
+        }
+    }
+
+    /// Index of the first child found dead, reaping it.
+    pub fn first_exited(&mut self) -> Option<usize> {
+        (0..self.list.len()).find(|&i| self.list[i].poll_exit().is_some())
+    }
+
+    /// Waits for all children to exit by themselves until `deadline`, then kills the rest.
+    /// Returns the names of those that had to be killed.
+    pub fn reap(&mut self, deadline: Instant) -> Vec<String> {
+        loop {
+            let alive = self
+                .list
+                .iter_mut()
+                .map(|c| c.poll_exit())
+                .filter(Option::is_none)
+                .count();
+            if alive == 0 || Instant::now() >= deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let mut killed = Vec::new();
+        for c in &mut self.list {
+            if c.poll_exit().is_none() {
+                let _ = c.process.kill();
+                c.status = c.process.wait().ok();
+                killed.push(c.name.clone());
+            }
+        }
+        killed
+    }
+
+    /// Kills every child at once and reaps it.
+    pub fn kill_all(&mut self) {
+        for c in &mut self.list {
+            if c.poll_exit().is_none() {
+                let _ = c.process.kill();
+            }
+        }
+        for c in &mut self.list {
+            if c.status.is_none() {
+                c.status = c.process.wait().ok();
+            }
+        }
+    }
+
+    /// Removes empty stderr logs (a clean run leaves no clutter).
+    pub fn remove_empty_logs(&self) {
+        for c in &self.list {
+            if std::fs::metadata(&c.stderr_path).is_ok_and(|m| m.len() == 0) {
+                let _ = std::fs::remove_file(&c.stderr_path);
+            }
+        }
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        self.kill_all();
+    }
+}
+
+/// Blocks until any child of this process exits (without reaping it), then calls `then`.
+/// One shot: the coordinator treats the first unexpected exit as the end of the run.
+pub fn watch_children(then: impl FnOnce() + Send + 'static) {
+    std::thread::spawn(move || {
+        loop {
+            match rustix::process::waitid(
+                rustix::process::WaitId::All,
+                rustix::process::WaitIdOptions::EXITED | rustix::process::WaitIdOptions::NOWAIT,
+            ) {
+                Ok(Some(_)) => break,
+                Ok(None) => continue,
+                Err(rustix::io::Errno::INTR) => continue,
+                Err(_) => return,
+            }
+        }
+        then();
+    });
+}

@@ -1,0 +1,369 @@
+//! The one stage loop every participant executable runs: handshake, ports, then the
+//! schedule's rounds until exit. A participant main only chooses its [`Element`].
+
+use std::io::{BufRead, Write};
+use std::time::{Duration, Instant};
+
+use crate::barrier::{BarrierClient, Command, Op, WaitEnd};
+use crate::element::Element;
+use crate::protocol::{
+    AgentConfig, Hello, PRIME_SEQ, PROTOCOL_VERSION, SETUP_SEQ, Start, exit_seq, round_seq,
+};
+use crate::record::is_recorded;
+use crate::reference::check_finite;
+use crate::rk4::{STAGE_TIME, STAGES, Workspace};
+use crate::transport::{Input, Output, Transport};
+
+/// Why a participant stopped early. Printed on stderr, where the coordinator reads it.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error("handshake: {0}")]
+    Handshake(String),
+    #[error(transparent)]
+    Barrier(#[from] crate::barrier::OpenError),
+    #[error(transparent)]
+    Transport(#[from] crate::transport::TransportError),
+    #[error("protocol: expected {expected}, the coordinator sent {got:?}")]
+    Sequence { expected: String, got: Command },
+    #[error("{variable} is {value} at step {step} (t = {t}), stage {stage}")]
+    NonFinite {
+        variable: String,
+        value: f64,
+        step: u64,
+        stage: u32,
+        t: f64,
+    },
+    #[error("the coordinator is gone: {0}")]
+    Orphaned(String),
+}
+
+/// Reads the configuration line from stdin.
+pub fn read_config() -> Result<AgentConfig, AgentError> {
+    let mut line = String::new();
+    std::io::stdin()
+        .lock()
+        .read_line(&mut line)
+        .map_err(|e| AgentError::Handshake(format!("reading the configuration: {e}")))?;
+    let config: AgentConfig = serde_json::from_str(&line)
+        .map_err(|e| AgentError::Handshake(format!("configuration is not valid: {e}")))?;
+    if config.protocol != PROTOCOL_VERSION {
+        return Err(AgentError::Handshake(format!(
+            "coordinator speaks protocol {}, this agent {PROTOCOL_VERSION}",
+            config.protocol
+        )));
+    }
+    Ok(config)
+}
+
+/// Makes this process die with its coordinator, and checks the coordinator is its parent.
+pub fn bind_to_coordinator(coordinator_pid: u32) -> Result<(), AgentError> {
+    let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
+    parent_alive(coordinator_pid).map_err(AgentError::Orphaned)
+}
+
+fn parent_alive(coordinator_pid: u32) -> Result<(), String> {
+    let parent = rustix::process::getppid().map_or(0, |p| p.as_raw_nonzero().get() as u32);
+    if parent == coordinator_pid {
+        Ok(())
+    } else {
+        Err(format!(
+            "parent is pid {parent}, not the coordinator {coordinator_pid}"
+        ))
+    }
+}
+
+/// Runs a participant to the end: what every agent main calls after reading its config.
+pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), AgentError> {
+    bind_to_coordinator(config.run.coordinator_pid)?;
+    let p = &config.participant;
+    let hello = Hello {
+        protocol: PROTOCOL_VERSION,
+        secret: config.run.secret.clone(),
+        name: p.name.clone(),
+        states: element.state_names(),
+        outputs: element.output_names(),
+        signals: element.signal_names(),
+        feedthrough: element.feedthrough(),
+        x0: p.x0.clone(),
+    };
+    let start = exchange(&hello)?;
+    Runner::connect(config, &start, hello)?.run(element)
+}
+
+/// Writes the hello, reads the start line.
+pub fn exchange(hello: &Hello) -> Result<Start, AgentError> {
+    let text = serde_json::to_string(hello).map_err(|e| AgentError::Handshake(e.to_string()))?;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{text}")
+        .and_then(|_| out.flush())
+        .map_err(|e| AgentError::Handshake(format!("writing hello: {e}")))?;
+    let mut line = String::new();
+    std::io::stdin()
+        .lock()
+        .read_line(&mut line)
+        .map_err(|e| AgentError::Handshake(format!("reading start: {e}")))?;
+    serde_json::from_str(&line)
+        .map_err(|e| AgentError::Handshake(format!("start line: {e}: {line:?}")))
+}
+
+struct Runner<'a> {
+    config: &'a AgentConfig,
+    start: &'a Start,
+    hello: Hello,
+    barrier: BarrierClient,
+    // Field order is drop order: ports before the node.
+    output: Output,
+    record: Output,
+    inputs: Vec<Input>,
+    _transport: Transport,
+    slice: Duration,
+}
+
+impl<'a> Runner<'a> {
+    fn connect(
+        config: &'a AgentConfig,
+        start: &'a Start,
+        hello: Hello,
+    ) -> Result<Self, AgentError> {
+        let run = config.run.run_id().map_err(AgentError::Handshake)?;
+        let secret = config.run.secret_words().map_err(AgentError::Handshake)?;
+        let barrier = BarrierClient::open(
+            std::path::Path::new(&config.run.barrier),
+            secret,
+            config.index,
+        )?;
+        let node_name = format!("{}-{}", config.participant.name, std::process::id());
+        let transport = Transport::new(&config.run.location, &node_name, run)?;
+        let output = transport.output(&start.output, config.index as u32)?;
+        let record = transport.output(&start.records, config.index as u32)?;
+        let inputs = start
+            .inputs
+            .iter()
+            .map(|w| transport.input(&w.service, &w.source))
+            .collect::<Result<Vec<_>, _>>()?;
+        barrier.done(SETUP_SEQ);
+        Ok(Self {
+            config,
+            start,
+            hello,
+            barrier,
+            output,
+            record,
+            inputs,
+            _transport: transport,
+            slice: Duration::from_secs_f64(config.run.wait_slice_s.max(0.01)),
+        })
+    }
+
+    fn wait(&self, group: usize, seq: u64) -> Result<Option<Command>, AgentError> {
+        let pid = self.config.run.coordinator_pid;
+        match self
+            .barrier
+            .wait_for(group, seq, self.slice, || parent_alive(pid))
+        {
+            Ok(cmd) => Ok(Some(cmd)),
+            Err(WaitEnd::Stopped) => Ok(None),
+            Err(WaitEnd::Abandoned(why)) => Err(AgentError::Orphaned(why)),
+        }
+    }
+
+    fn expect(
+        cmd: Command,
+        seq: u64,
+        op: Op,
+        step: u64,
+        stage: u32,
+        round: u32,
+    ) -> Result<(), AgentError> {
+        if cmd.seq == seq
+            && cmd.op == op
+            && (op != Op::Round || (cmd.step == step && cmd.stage == stage && cmd.round == round))
+        {
+            Ok(())
+        } else {
+            Err(AgentError::Sequence {
+                expected: format!("{op:?} seq {seq} (step {step}, stage {stage}, round {round})"),
+                got: cmd,
+            })
+        }
+    }
+
+    fn run(self, element: &mut dyn Element) -> Result<(), AgentError> {
+        let h = self.config.h;
+        let steps = self.config.steps;
+        let every = self.config.record_every;
+        let plan = &self.start.plan;
+        let rounds = self.start.rounds;
+        let final_round = rounds as usize;
+        let ft = &self.hello.feedthrough;
+        let n_out = self.hello.outputs.len();
+        let n_sig = self.hello.signals.len();
+        let mut ws = Workspace::new(&self.hello.x0);
+        let mut outs = vec![0.0; n_out];
+        let mut sigs = vec![0.0; n_sig];
+        let port_off: Vec<usize> = self
+            .inputs
+            .iter()
+            .scan(0, |acc, i| {
+                let o = *acc;
+                *acc += i.len;
+                Some(o)
+            })
+            .collect();
+        let mut inbuf = vec![0.0; self.inputs.iter().map(|i| i.len).sum()];
+        let mut record = vec![0.0; ws.x.len() + n_out + n_sig];
+
+        let finite =
+            |values: &[f64], names: &[String], what: &str, step: u64, stage: u32, t: f64| {
+                match check_finite(values, names, what) {
+                    Some((variable, value)) => Err(AgentError::NonFinite {
+                        variable,
+                        value,
+                        step,
+                        stage,
+                        t,
+                    }),
+                    None => Ok(()),
+                }
+            };
+
+        if plan.level == 0 {
+            let Some(cmd) = self.wait(final_round, PRIME_SEQ)? else {
+                return Ok(());
+            };
+            Self::expect(cmd, PRIME_SEQ, Op::Prime, 0, 0, 0)?;
+            element.outputs(0.0, &ws.stage_x, &inbuf, &mut outs);
+            finite(&outs, &self.hello.outputs, "", 0, 1, 0.0)?;
+            self.output.publish(0, 1, &outs)?;
+            self.barrier.done(PRIME_SEQ);
+        }
+
+        let wake = plan.wake_rounds();
+        let started = Instant::now();
+        for k in 0..=steps {
+            let last = k == steps;
+            for s in 1..=STAGES as u32 {
+                if last && s > 1 {
+                    break;
+                }
+                let t = (k as f64 + STAGE_TIME[s as usize - 1]) * h;
+                for &r in &wake {
+                    let seq = round_seq(k, s, r as u32, rounds);
+                    let Some(cmd) = self.wait(r, seq)? else {
+                        return Ok(());
+                    };
+                    Self::expect(cmd, seq, Op::Round, k, s, r as u32)?;
+                    let outputs_now = plan.output_round == Some(r);
+                    if outputs_now {
+                        for (port, input) in self.inputs.iter().enumerate() {
+                            if ft.get(port).copied().unwrap_or(false) {
+                                let o = port_off[port];
+                                input.take(k, s, &mut inbuf[o..o + input.len])?;
+                            }
+                        }
+                        element.outputs(t, &ws.stage_x, &inbuf, &mut outs);
+                        finite(&outs, &self.hello.outputs, "", k, s, t)?;
+                        self.output.publish(k, s, &outs)?;
+                    }
+                    if plan.derivative_round == r {
+                        for (port, input) in self.inputs.iter().enumerate() {
+                            let taken = plan.output_round.is_some()
+                                && ft.get(port).copied().unwrap_or(false);
+                            if !taken {
+                                let o = port_off[port];
+                                input.take(k, s, &mut inbuf[o..o + input.len])?;
+                            }
+                        }
+                        let ks = &mut ws.k[s as usize - 1];
+                        element.derivative(t, &ws.stage_x, &inbuf, ks, &mut sigs);
+                        finite(ks, &self.hello.states, "d/dt ", k, s, t)?;
+                        finite(&sigs, &self.hello.signals, "", k, s, t)?;
+                        if s == 1 && is_recorded(k, every, steps) {
+                            let n = ws.x.len();
+                            record[..n].copy_from_slice(&ws.x);
+                            record[n..n + n_out].copy_from_slice(&outs);
+                            record[n + n_out..].copy_from_slice(&sigs);
+                            self.record.publish(k, 1, &record)?;
+                        }
+                        if !last {
+                            ws.advance(s as usize, h);
+                            if plan.level == 0 {
+                                let (nk, ns) = if (s as usize) < STAGES {
+                                    (k, s + 1)
+                                } else {
+                                    (k + 1, 1)
+                                };
+                                let nt = (nk as f64 + STAGE_TIME[ns as usize - 1]) * h;
+                                element.outputs(nt, &ws.stage_x, &inbuf, &mut outs);
+                                finite(&outs, &self.hello.outputs, "", nk, ns, nt)?;
+                                self.output.publish(nk, ns, &outs)?;
+                            }
+                        }
+                    }
+                    self.barrier.done(seq);
+                }
+            }
+        }
+        let _ = started;
+        let exit = exit_seq(steps, rounds);
+        if let Some(cmd) = self.wait(0, exit)? {
+            Self::expect(cmd, exit, Op::Exit, 0, 0, 0)?;
+        }
+        let Runner {
+            barrier,
+            output,
+            record,
+            inputs,
+            _transport,
+            ..
+        } = self;
+        drop((output, record, inputs, _transport));
+        barrier.done(exit);
+        Ok(())
+    }
+}
+
+/// Main of a built-in agent executable: configuration from stdin, element from it, serve.
+/// Returns the process exit code; errors are printed on stderr for the coordinator.
+pub fn main_builtin(expected: crate::network::ParticipantKind) -> i32 {
+    let config = match read_config() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let name = config.participant.name.clone();
+    if config.participant.kind != expected {
+        eprintln!(
+            "{name}: error: this executable runs {expected:?} participants, not {:?}",
+            config.participant.kind
+        );
+        return 2;
+    }
+    let Some(mut element) = config.participant.element.build() else {
+        eprintln!("{name}: error: not a built-in model");
+        return 2;
+    };
+    match serve(&config, element.as_mut()) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            fail_barrier(&config);
+            1
+        }
+    }
+}
+
+/// Marks this participant failed in the barrier so the coordinator wakes at once.
+pub fn fail_barrier(config: &AgentConfig) {
+    if let Ok(secret) = config.run.secret_words()
+        && let Ok(b) = BarrierClient::open(
+            std::path::Path::new(&config.run.barrier),
+            secret,
+            config.index,
+        )
+    {
+        b.fail();
+    }
+}

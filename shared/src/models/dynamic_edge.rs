@@ -1,0 +1,84 @@
+//! Dynamic (physical) edges of paper §IV-C: `η̇_g = ψ_g(η_g, ϱ_g)`, `v_g = φ_g(η_g, ϱ_g)`,
+//! with `u_i = -Σ_g b_ig v_g`. Built-ins (paper §VI): integrator `η̇ = ϱ, v = η + ϱ` and
+//! first-order lag `η̇ = -η + ϱ, v = η + ϱ`, both input strictly passive with `Ψ = ½ η²`
+//! (Prop. 3). With `adaptive`, Cor. 1 / Cor. 2 add `κ̇_g = δ_g ϱ_g²`, `v_2g = κ_g ϱ_g`, and the
+//! edge outputs `v_1g + v_2g`.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EdgeDynamics {
+    /// `η̇ = ϱ`, `v = η + ϱ`.
+    Integrator,
+    /// `η̇ = -η + ϱ`, `v = η + ϱ`.
+    Lag,
+}
+
+/// One dynamic edge. State layout: `[η; κ (if adaptive)]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DynamicEdge {
+    pub dynamics: EdgeDynamics,
+    /// δ_g of Cor. 1 / Cor. 2, when the adaptive term is on.
+    pub adaptive_delta: Option<f64>,
+}
+
+impl DynamicEdge {
+    pub fn state_dim(&self) -> usize {
+        1 + usize::from(self.adaptive_delta.is_some())
+    }
+
+    pub fn state_names(&self) -> Vec<String> {
+        let mut names = vec!["eta".to_string()];
+        if self.adaptive_delta.is_some() {
+            names.push("kappa".into());
+        }
+        names
+    }
+
+    /// `v_g = η_g + ϱ_g` (+ `κ_g ϱ_g`): direct feedthrough from ϱ_g.
+    #[inline]
+    pub fn output(&self, state: &[f64], varrho: f64) -> f64 {
+        let v1 = state[0] + varrho;
+        match self.adaptive_delta {
+            Some(_) => v1 + state[1] * varrho,
+            None => v1,
+        }
+    }
+
+    #[inline]
+    pub fn derivative(&self, state: &[f64], varrho: f64, dstate: &mut [f64]) {
+        dstate[0] = match self.dynamics {
+            EdgeDynamics::Integrator => varrho,
+            EdgeDynamics::Lag => -state[0] + varrho,
+        };
+        if let Some(delta) = self.adaptive_delta {
+            dstate[1] = delta * varrho * varrho;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edges_are_input_strictly_passive() {
+        // Ψ̇ = η η̇ ≤ -ϱ² + v ϱ (Prop. 3's dissipation inequality) on a grid.
+        for dynamics in [EdgeDynamics::Integrator, EdgeDynamics::Lag] {
+            let e = DynamicEdge {
+                dynamics,
+                adaptive_delta: None,
+            };
+            for a in -20..=20 {
+                for b in -20..=20 {
+                    let (eta, rho) = (a as f64 * 0.3, b as f64 * 0.2);
+                    let mut d = [0.0];
+                    e.derivative(&[eta], rho, &mut d);
+                    let v = e.output(&[eta], rho);
+                    assert!(eta * d[0] <= -rho * rho + v * rho + 1e-12);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,19 @@
+//! The paper's dynamical systems as pure functions: no IO, no allocation in the hot paths,
+//! no knowledge of processes or transport. Every equation cites the paper
+//! (Kim & De Persis, `../shared/paper/`) and SPEC.md.
+//!
+//! Output dimension q = 1 throughout (every system in the paper has a scalar output).
+
+pub mod dynamic_edge;
+pub mod edge_controller;
+pub mod exosystem;
+pub mod node_controller;
+pub mod nonlinearity;
+pub mod plant;
+
+pub use dynamic_edge::{DynamicEdge, EdgeDynamics};
+pub use edge_controller::{ControllerMode, EdgeController};
+pub use exosystem::{Exosystem, StackedExosystem};
+pub use node_controller::NodeController;
+pub use nonlinearity::Nonlinearity;
+pub use plant::Plant;

@@ -1,0 +1,203 @@
+//! Node plants: iOFP systems `ẋ = f(x, u, d)`, `y = h(x)` (paper eq. (System), SPEC §2).
+
+use super::nonlinearity::Nonlinearity;
+use serde::{Deserialize, Serialize};
+
+/// A built-in node plant with scalar input, disturbance and output.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "kebab-case")]
+pub enum Plant {
+    /// Paper eq. (VanDerPol): `ẋ1 = x2`, `ẋ2 = -x1 + ν (x2 - x2³/3) + u + d`, `y = x2`; σ = ν.
+    VanDerPol { nu: f64 },
+    /// Paper eq. (ChuaCircuit): `ẋ1 = c1 (x2 - x1 - φ(x1) + u + d)`, `ẋ2 = x1 - x2 + x3`,
+    /// `ẋ3 = -c2 x2`, `y = x1`, with φ of Fig. 5; `P = diag(1/c1, 1, 1/c2)`.
+    Chua { c1: f64, c2: f64, phi: Nonlinearity },
+    /// Paper eq. (LureSystem): `ẋ = A x + B (-φ(y) + u + d)`, `y = C x`. `a` is n×n row-major,
+    /// `b` and `c` have length n; `p` (n×n, optional) is the storage matrix with
+    /// `AᵀP + PA ≤ 0`, `PB = Cᵀ`, used only by checks and diagnostics.
+    Lure {
+        a: Vec<f64>,
+        b: Vec<f64>,
+        c: Vec<f64>,
+        phi: Nonlinearity,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        p: Option<Vec<f64>>,
+    },
+}
+
+impl Plant {
+    /// Chua defaults of SPEC §2 (double scroll when unforced).
+    pub fn chua_default() -> Self {
+        Self::Chua {
+            c1: 15.6,
+            c2: 28.0,
+            phi: Nonlinearity::chua(-8.0 / 7.0, -5.0 / 7.0, 5.0, 1.0, 5.0),
+        }
+    }
+
+    /// State dimension n.
+    pub fn state_dim(&self) -> usize {
+        match self {
+            Self::VanDerPol { .. } => 2,
+            Self::Chua { .. } => 3,
+            Self::Lure { b, .. } => b.len(),
+        }
+    }
+
+    /// Output `y = h(x)`.
+    #[inline]
+    pub fn output(&self, x: &[f64]) -> f64 {
+        match self {
+            Self::VanDerPol { .. } => x[1],
+            Self::Chua { .. } => x[0],
+            Self::Lure { c, .. } => dot(c, x),
+        }
+    }
+
+    /// `ẋ = f(x, u, d)` written into `dx` (length n).
+    #[inline]
+    pub fn derivative(&self, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        match self {
+            Self::VanDerPol { nu } => {
+                let (x1, x2) = (x[0], x[1]);
+                dx[0] = x2;
+                dx[1] = -x1 + nu * (x2 - x2 * x2 * x2 / 3.0) + u + d;
+            }
+            Self::Chua { c1, c2, phi } => {
+                let (x1, x2, x3) = (x[0], x[1], x[2]);
+                dx[0] = c1 * (x2 - x1 - phi.eval(x1) + u + d);
+                dx[1] = x1 - x2 + x3;
+                dx[2] = -c2 * x2;
+            }
+            Self::Lure { a, b, c, phi, .. } => {
+                let n = b.len();
+                let drive = -phi.eval(dot(c, x)) + u + d;
+                for (r, out) in dx.iter_mut().enumerate().take(n) {
+                    *out = dot(&a[r * n..(r + 1) * n], x) + b[r] * drive;
+                }
+            }
+        }
+    }
+
+    /// Shortage of passivity σ (SPEC §2): ν for Van der Pol (paper §VI), `max(0, -min φ')`
+    /// for Chua and Lur'e plants (proof of paper Prop. 5).
+    pub fn sigma(&self) -> f64 {
+        match self {
+            Self::VanDerPol { nu } => *nu,
+            Self::Chua { phi, .. } | Self::Lure { phi, .. } => phi.sigma(),
+        }
+    }
+
+    /// Lur'e form `(A, B, C, φ)` of the plant (paper eq. (LureSystem)); VdP is `A = [0 1; -1 0]`,
+    /// `B = [0; 1]`, `C = [0 1]`, `φ(y) = ν (y³/3 - y)` (paper §VI).
+    pub fn lure_form(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>, Nonlinearity) {
+        match self {
+            Self::VanDerPol { nu } => (
+                vec![0.0, 1.0, -1.0, 0.0],
+                vec![0.0, 1.0],
+                vec![0.0, 1.0],
+                Nonlinearity::Cubic {
+                    c3: nu / 3.0,
+                    c1: -nu,
+                },
+            ),
+            Self::Chua { c1, c2, phi } => (
+                vec![-c1, *c1, 0.0, 1.0, -1.0, 1.0, 0.0, -c2, 0.0],
+                vec![*c1, 0.0, 0.0],
+                vec![1.0, 0.0, 0.0],
+                // The linear part absorbs the -x1 term, so φ enters unchanged.
+                phi.clone(),
+            ),
+            Self::Lure { a, b, c, phi, .. } => (a.clone(), b.clone(), c.clone(), phi.clone()),
+        }
+    }
+
+    /// The storage matrix P of `Φ(x, x') = ½ (x - x')ᵀ P (x - x')` (proof of paper Prop. 5):
+    /// I for VdP (paper §VI), `diag(1/c1, 1, 1/c2)` for Chua, the given `p` for Lur'e.
+    pub fn storage_matrix(&self) -> Option<Vec<f64>> {
+        match self {
+            Self::VanDerPol { .. } => Some(vec![1.0, 0.0, 0.0, 1.0]),
+            Self::Chua { c1, c2, .. } => {
+                Some(vec![1.0 / c1, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0 / c2])
+            }
+            Self::Lure { p, .. } => p.clone(),
+        }
+    }
+
+    /// Names of the state components: `x1`, `x2`, ...
+    pub fn state_names(&self) -> Vec<String> {
+        (1..=self.state_dim()).map(|k| format!("x{k}")).collect()
+    }
+}
+
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = 0.0;
+    for (x, y) in a.iter().zip(b) {
+        acc += x * y;
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rk4;
+
+    #[test]
+    /// In the paper's (Liénard) form the output y = x2 oscillates with amplitude ≈ 2.
+    fn van_der_pol_limit_cycle_amplitude_is_two() {
+        let plant = Plant::VanDerPol { nu: 1.0 };
+        let mut x = vec![0.5, 0.0];
+        let h = 0.01;
+        let mut peak: f64 = 0.0;
+        for step in 0..6000 {
+            rk4::step(&mut x, h, |s, dx| plant.derivative(s, 0.0, 0.0, dx));
+            if step > 4000 {
+                peak = peak.max(x[1].abs());
+            }
+        }
+        assert!((peak - 2.0).abs() < 0.02, "amplitude {peak}");
+    }
+
+    #[test]
+    fn chua_matches_its_lure_form() {
+        let plant = Plant::chua_default();
+        let (a, b, c, phi) = plant.lure_form();
+        let lure = Plant::Lure {
+            a,
+            b,
+            c,
+            phi,
+            p: None,
+        };
+        let x = [0.3, -0.7, 1.1];
+        let (mut d1, mut d2) = ([0.0; 3], [0.0; 3]);
+        plant.derivative(&x, 0.2, -0.1, &mut d1);
+        lure.derivative(&x, 0.2, -0.1, &mut d2);
+        for k in 0..3 {
+            assert!((d1[k] - d2[k]).abs() < 1e-12);
+        }
+        assert_eq!(plant.output(&x), lure.output(&x));
+    }
+
+    #[test]
+    fn van_der_pol_matches_its_lure_form() {
+        let plant = Plant::VanDerPol { nu: 1.3 };
+        let (a, b, c, phi) = plant.lure_form();
+        let lure = Plant::Lure {
+            a,
+            b,
+            c,
+            phi,
+            p: None,
+        };
+        let x = [0.4, -1.7];
+        let (mut d1, mut d2) = ([0.0; 2], [0.0; 2]);
+        plant.derivative(&x, 0.5, 0.25, &mut d1);
+        lure.derivative(&x, 0.5, 0.25, &mut d2);
+        assert!((d1[0] - d2[0]).abs() < 1e-12 && (d1[1] - d2[1]).abs() < 1e-12);
+        assert_eq!(plant.sigma(), 1.3);
+        assert!((Plant::chua_default().sigma() - 8.0 / 7.0).abs() < 1e-15);
+    }
+}

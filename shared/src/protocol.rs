@@ -1,0 +1,136 @@
+//! The participant protocol (docs/protocol.md is the language-neutral statement of it).
+//!
+//! Setup goes over the participant's stdin and stdout, one JSON document per line:
+//! the coordinator writes an [`AgentConfig`], the participant answers a [`Hello`], the
+//! coordinator writes a [`Start`]. Only the spawning coordinator holds those pipes, and the
+//! participant checks the barrier segment carries the secret of its configuration, so a stray
+//! process can neither configure a participant nor join a run. From then on the barrier
+//! (control) and iceoryx2 (data) carry the run; every command and sample is tagged and the
+//! sequence of commands is fixed by the schedule, see [`round_seq`].
+
+use crate::network::ParticipantConfig;
+use crate::schedule::Plan;
+use crate::transport::{RunLocation, ServiceSpec};
+use serde::{Deserialize, Serialize};
+
+/// Version of this protocol; a participant speaking another one is refused at handshake.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// Seq of the setup command (connect every port, then report).
+pub const SETUP_SEQ: u64 = 1;
+/// Seq of the prime command (level-0 participants publish step 0, stage 1).
+pub const PRIME_SEQ: u64 = 2;
+
+/// Seq of round `r` (1-based) of stage `s` (1..=4) of step `k`, with `rounds` rounds per stage.
+pub fn round_seq(k: u64, s: u32, r: u32, rounds: u32) -> u64 {
+    3 + ((k * 4 + u64::from(s - 1)) * u64::from(rounds) + u64::from(r - 1))
+}
+
+/// Seq of the exit command of a run of `steps` steps: the first after the final evaluation
+/// (stage 1 of step `steps`).
+pub fn exit_seq(steps: u64, rounds: u32) -> u64 {
+    round_seq(steps, 2, 1, rounds)
+}
+
+/// Facts about the run every participant needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// 16 hex digits; tags every sample.
+    pub id: String,
+    /// 32 hex digits; must match the barrier segment's.
+    pub secret: String,
+    pub location: RunLocation,
+    /// Path of the barrier segment.
+    pub barrier: String,
+    /// The coordinator's pid: a participant whose parent is no longer this pid exits.
+    pub coordinator_pid: u32,
+    /// Seconds between liveness checks while waiting.
+    pub wait_slice_s: f64,
+}
+
+impl RunInfo {
+    pub fn run_id(&self) -> Result<u64, String> {
+        u64::from_str_radix(&self.id, 16).map_err(|e| format!("run id {:?}: {e}", self.id))
+    }
+
+    pub fn secret_words(&self) -> Result<[u64; 2], String> {
+        if self.secret.len() != 32 {
+            return Err(format!(
+                "secret must be 32 hex digits, got {}",
+                self.secret.len()
+            ));
+        }
+        let word = |s: &str| u64::from_str_radix(s, 16).map_err(|e| format!("secret: {e}"));
+        Ok([word(&self.secret[..16])?, word(&self.secret[16..])?])
+    }
+}
+
+/// Line 1 on a participant's stdin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgentConfig {
+    pub protocol: u32,
+    pub run: RunInfo,
+    /// This participant's index (its barrier slot).
+    pub index: usize,
+    pub participant: ParticipantConfig,
+    pub h: f64,
+    pub steps: u64,
+    pub record_every: u64,
+}
+
+/// Line 1 on a participant's stdout.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hello {
+    pub protocol: u32,
+    /// The secret of the configuration, echoed.
+    pub secret: String,
+    pub name: String,
+    pub states: Vec<String>,
+    pub outputs: Vec<String>,
+    pub signals: Vec<String>,
+    /// Per input port: do the outputs depend on it in the same stage?
+    pub feedthrough: Vec<bool>,
+    /// The initial state the participant will integrate from.
+    pub x0: Vec<f64>,
+}
+
+/// One input port's wiring.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InputWiring {
+    pub service: ServiceSpec,
+    /// Name of the publishing participant.
+    pub source: String,
+}
+
+/// Line 2 on a participant's stdin: wiring and the schedule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Start {
+    pub plan: Plan,
+    /// Rounds per stage.
+    pub rounds: u32,
+    pub output: ServiceSpec,
+    pub inputs: Vec<InputWiring>,
+    pub records: ServiceSpec,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seqs_are_consecutive_and_exit_follows_the_final_evaluation() {
+        for rounds in 1..4u32 {
+            let mut expected = 3;
+            for k in 0..3u64 {
+                for s in 1..=4u32 {
+                    for r in 1..=rounds {
+                        assert_eq!(round_seq(k, s, r, rounds), expected);
+                        expected += 1;
+                    }
+                }
+            }
+            // Final evaluation of a 2-step run: step 2, stage 1, then exit.
+            assert_eq!(round_seq(2, 1, rounds, rounds) + 1, exit_seq(2, rounds));
+        }
+    }
+}

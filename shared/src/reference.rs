@@ -1,0 +1,181 @@
+//! The in-process reference run: every participant's element in one process, classic RK4
+//! with fixed h, stage by stage. Each stage evaluates outputs in level order (so feedthrough
+//! outputs see their inputs of the same stage), then every derivative. The multi-process run
+//! computes exactly the same numbers with the same element code; this is what it is
+//! compared against, bit for bit.
+
+use crate::element::Element;
+use crate::network::ParticipantConfig;
+use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
+use crate::rk4::{STAGE_TIME, STAGES, Workspace};
+use crate::schedule;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Integration settings of one run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunParams {
+    pub h: f64,
+    pub steps: u64,
+    pub record_every: u64,
+}
+
+/// Why a run stopped early.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RunError {
+    #[error("{participant}: {variable} is {value} at step {step} (t = {t}), stage {stage}")]
+    NonFinite {
+        participant: String,
+        variable: String,
+        value: f64,
+        step: u64,
+        stage: usize,
+        t: f64,
+    },
+    #[error("{participant} is a custom agent: in-process runs need built-in models")]
+    CustomAgent { participant: String },
+    #[error(transparent)]
+    Loop(#[from] schedule::AlgebraicLoop),
+    #[error("stopped by request at step {step}")]
+    Interrupted { step: u64 },
+    #[error("writing results failed: {0}")]
+    Sink(String),
+}
+
+/// Recorded shape of each participant, in order.
+pub fn shapes(participants: &[ParticipantConfig], elements: &[Box<dyn Element>]) -> Vec<Shape> {
+    participants
+        .iter()
+        .zip(elements)
+        .map(|(p, e)| Shape {
+            name: p.name.clone(),
+            states: e.state_names(),
+            outputs: e.output_names(),
+            signals: e.signal_names(),
+        })
+        .collect()
+}
+
+/// Builds the elements of built-in participants.
+pub fn elements(participants: &[ParticipantConfig]) -> Result<Vec<Box<dyn Element>>, RunError> {
+    participants
+        .iter()
+        .map(|p| {
+            p.element.build().ok_or_else(|| RunError::CustomAgent {
+                participant: p.name.clone(),
+            })
+        })
+        .collect()
+}
+
+/// Finds the first non-finite value and names it.
+pub fn check_finite(values: &[f64], names: &[String], what: &str) -> Option<(String, f64)> {
+    values.iter().position(|v| !v.is_finite()).map(|k| {
+        let name = names.get(k).cloned().unwrap_or_else(|| format!("#{k}"));
+        (format!("{what}{name}"), values[k])
+    })
+}
+
+/// Runs the whole closed loop in this process. Stops at the next step boundary when `stop`
+/// is set. Returns the number of steps completed.
+pub fn run(
+    participants: &[ParticipantConfig],
+    params: RunParams,
+    sink: &mut dyn RecordSink,
+    stop: &AtomicBool,
+) -> Result<u64, RunError> {
+    let mut elements = elements(participants)?;
+    let layout = Layout::new(shapes(participants, &elements));
+    let names: Vec<String> = participants.iter().map(|p| p.name.clone()).collect();
+    let sources: Vec<Vec<usize>> = participants.iter().map(|p| p.inputs.clone()).collect();
+    let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
+    let sched = schedule::plan(&names, &sources, &feedthrough)?;
+    let mut by_level: Vec<usize> = (0..participants.len()).collect();
+    by_level.sort_by_key(|&p| sched.plans[p].level);
+
+    let mut ws: Vec<Workspace> = participants.iter().map(|p| Workspace::new(&p.x0)).collect();
+    let mut outs: Vec<Vec<f64>> = layout
+        .shapes
+        .iter()
+        .map(|s| vec![0.0; s.outputs.len()])
+        .collect();
+    let mut sigs: Vec<Vec<f64>> = layout
+        .shapes
+        .iter()
+        .map(|s| vec![0.0; s.signals.len()])
+        .collect();
+    let mut inbuf: Vec<Vec<f64>> = participants
+        .iter()
+        .map(|p| vec![0.0; p.inputs.iter().map(|&s| outs[s].len()).sum()])
+        .collect();
+    let mut row = vec![0.0; layout.width];
+    let h = params.h;
+    sink.begin(&layout).map_err(RunError::Sink)?;
+
+    for k in 0..=params.steps {
+        if k < params.steps && stop.load(Ordering::Relaxed) {
+            return Err(RunError::Interrupted { step: k });
+        }
+        let last = k == params.steps;
+        let recorded = is_recorded(k, params.record_every, params.steps);
+        for stage in 1..=STAGES {
+            let t = (k as f64 + STAGE_TIME[stage - 1]) * h;
+            let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
+                participant: names[p].clone(),
+                variable,
+                value,
+                step: k,
+                stage,
+                t,
+            };
+            for &p in &by_level {
+                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
+                elements[p].outputs(t, &ws[p].stage_x, &inbuf[p], &mut outs[p]);
+                if let Some(bad) = check_finite(&outs[p], &layout.shapes[p].outputs, "") {
+                    return Err(fail(p, bad));
+                }
+            }
+            for p in 0..participants.len() {
+                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
+                let w = &mut ws[p];
+                elements[p].derivative(t, &w.stage_x, &inbuf[p], &mut w.k[stage - 1], &mut sigs[p]);
+                if let Some(bad) = check_finite(&w.k[stage - 1], &layout.shapes[p].states, "d/dt ")
+                {
+                    return Err(fail(p, bad));
+                }
+                if let Some(bad) = check_finite(&sigs[p], &layout.shapes[p].signals, "") {
+                    return Err(fail(p, bad));
+                }
+            }
+            if stage == 1 && recorded {
+                for p in 0..participants.len() {
+                    let off = layout.offsets[p];
+                    let (x, o, s) = (&ws[p].x, &outs[p], &sigs[p]);
+                    row[off..off + x.len()].copy_from_slice(x);
+                    row[off + x.len()..off + x.len() + o.len()].copy_from_slice(o);
+                    row[off + x.len() + o.len()..off + x.len() + o.len() + s.len()]
+                        .copy_from_slice(s);
+                }
+                sink.record(k, step_time(k, h), &row)
+                    .map_err(RunError::Sink)?;
+            }
+            if last {
+                break;
+            }
+            for w in ws.iter_mut() {
+                w.advance(stage, h);
+            }
+        }
+    }
+    Ok(params.steps)
+}
+
+/// Concatenates the current outputs of `sources` into `buf`.
+#[inline]
+fn gather(sources: &[usize], outs: &[Vec<f64>], buf: &mut [f64]) {
+    let mut off = 0;
+    for &s in sources {
+        let o = &outs[s];
+        buf[off..off + o.len()].copy_from_slice(o);
+        off += o.len();
+    }
+}

@@ -1,0 +1,21 @@
+//! Topology files: TOML text → raw serde form → validated [`Topology`]. This module parses
+//! text it is given; reading files is the coordinator's job. The format is documented in
+//! `docs/topology.md`.
+
+mod draw;
+mod edges;
+mod error;
+mod graph_check;
+mod locate;
+mod nodes;
+mod plants;
+mod raw;
+pub mod spec;
+mod validate;
+
+pub use draw::{
+    STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_NODE_CONTROLLER, STREAM_PLANT, uniform_draws,
+};
+pub use error::TopologyError;
+pub use spec::*;
+pub use validate::parse;

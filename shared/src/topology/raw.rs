@@ -1,0 +1,316 @@
+//! The raw serde form of a topology file: everything optional and spanned, so that the
+//! validator (not serde) decides what is missing and can point at every value it rejects.
+//! Model sub-tables are flat (all parameters of all models) for the same reason.
+
+use serde::Deserialize;
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
+use std::fmt;
+use toml::Spanned;
+
+pub(crate) type S<T> = Spanned<T>;
+pub(crate) type Vector = S<Vec<S<Num>>>;
+pub(crate) type Matrix = S<Vec<S<Vec<S<Num>>>>>;
+
+/// A TOML integer or float, as f64 (so `h = 1` works).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Num(pub f64);
+
+impl<'de> Deserialize<'de> for Num {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Num;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Num, E> {
+                Ok(Num(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Num, E> {
+                Ok(Num(v as f64))
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Num, E> {
+                Ok(Num(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A TOML integer (floats are rejected: a count of `1.5` is a mistake).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Int(pub i64);
+
+impl<'de> Deserialize<'de> for Int {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Int;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an integer")
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Int, E> {
+                Ok(Int(v))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Int, E> {
+                i64::try_from(v)
+                    .map(Int)
+                    .map_err(|_| E::invalid_value(de::Unexpected::Unsigned(v), &self))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// An initial state: explicit numbers, or `{ uniform = [lo, hi] }` drawn from the seed.
+#[derive(Debug)]
+pub(crate) enum RawInit {
+    Explicit(Vec<S<Num>>),
+    Uniform(Vector),
+    /// `{}`: the validator says what is missing.
+    Empty,
+}
+
+impl<'de> Deserialize<'de> for RawInit {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawInit;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an array of numbers or a table `{ uniform = [lo, hi] }`")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<RawInit, A::Error> {
+                let mut out = Vec::new();
+                while let Some(v) = seq.next_element::<S<Num>>()? {
+                    out.push(v);
+                }
+                Ok(RawInit::Explicit(out))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<RawInit, A::Error> {
+                let mut uniform = None;
+                while let Some(key) = map.next_key::<String>()? {
+                    if key != "uniform" {
+                        return Err(de::Error::unknown_field(&key, &["uniform"]));
+                    }
+                    if uniform.is_some() {
+                        return Err(de::Error::duplicate_field("uniform"));
+                    }
+                    uniform = Some(map.next_value::<Vector>()?);
+                }
+                Ok(uniform.map_or(RawInit::Empty, RawInit::Uniform))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTopology {
+    pub name: Option<S<String>>,
+    pub description: Option<S<String>>,
+    pub simulation: Option<S<RawSimulation>>,
+    pub graph: Option<S<RawGraph>>,
+    pub node_defaults: Option<S<RawNodeParts>>,
+    pub node: Option<Vec<S<RawNode>>>,
+    pub edge_defaults: Option<S<RawEdgeParts>>,
+    pub edge: Option<Vec<S<RawEdge>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSimulation {
+    pub h: Option<S<Num>>,
+    pub t_end: Option<S<Num>>,
+    pub record_every: Option<S<Int>>,
+    pub seed: Option<S<Int>>,
+    pub output_dir: Option<S<String>>,
+    pub stage_timeout_s: Option<S<Num>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawGraph {
+    pub nodes: Option<S<Int>>,
+    pub edges: Option<S<Vec<S<RawEdgeDef>>>>,
+    pub incidence: Option<Matrix>,
+    pub incidence_scale: Option<S<Num>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEdgeDef {
+    pub from: Option<S<Int>>,
+    pub to: Option<S<Int>>,
+    pub weight: Option<S<Num>>,
+}
+
+/// `[node_defaults]`, and the parts of a `[[node]]` entry.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawNodeParts {
+    pub plant: Option<S<RawPlant>>,
+    pub exosystem: Option<S<RawExosystem>>,
+    pub controller: Option<S<RawNodeController>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawNode {
+    pub id: Option<S<Int>>,
+    pub plant: Option<S<RawPlant>>,
+    pub exosystem: Option<S<RawExosystem>>,
+    pub controller: Option<S<RawNodeController>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEdgeParts {
+    pub controller: Option<S<RawEdgeController>>,
+    pub dynamics: Option<S<RawDynamics>>,
+    pub custom: Option<S<RawCustom>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEdge {
+    pub id: Option<S<Int>>,
+    pub controller: Option<S<RawEdgeController>>,
+    pub dynamics: Option<S<RawDynamics>>,
+    pub custom: Option<S<RawCustom>>,
+}
+
+/// Present optional parameters of a flat model table, as `(name, value span)`.
+pub(crate) type Present = Vec<(&'static str, std::ops::Range<usize>)>;
+
+/// Lists the `Some` fields among the given ones (for "does not apply" checks).
+macro_rules! present {
+    ($self:ident: $($field:ident),* $(,)?) => {{
+        let mut out: Present = Vec::new();
+        $(if let Some(v) = &$self.$field { out.push((stringify!($field), v.span())); })*
+        out
+    }};
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPlant {
+    pub model: Option<S<String>>,
+    pub nu: Option<S<Num>>,
+    pub c1: Option<S<Num>>,
+    pub c2: Option<S<Num>>,
+    pub z0: Option<S<Num>>,
+    pub z1: Option<S<Num>>,
+    pub z2: Option<S<Num>>,
+    pub tau_b: Option<S<Num>>,
+    pub tau_star: Option<S<Num>>,
+    pub a: Option<Matrix>,
+    pub b: Option<Vector>,
+    pub c: Option<Vector>,
+    pub phi: Option<S<RawPhi>>,
+    pub p: Option<Matrix>,
+    pub command: Option<S<String>>,
+    pub args: Option<S<Vec<S<String>>>>,
+    pub working_dir: Option<S<String>>,
+    pub params: Option<S<toml::Value>>,
+    pub feedthrough: Option<S<bool>>,
+    pub x0: Option<S<RawInit>>,
+}
+
+impl RawPlant {
+    pub(crate) fn present(&self) -> Present {
+        present!(self: nu, c1, c2, z0, z1, z2, tau_b, tau_star, a, b, c, phi, p, command, args,
+            working_dir, params, feedthrough, x0)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPhi {
+    pub kind: Option<S<String>>,
+    pub c3: Option<S<Num>>,
+    pub c1: Option<S<Num>>,
+    pub slopes: Option<Vector>,
+    pub breakpoints: Option<Vector>,
+}
+
+impl RawPhi {
+    pub(crate) fn present(&self) -> Present {
+        present!(self: c3, c1, slopes, breakpoints)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawExosystem {
+    pub model: Option<S<String>>,
+    pub omega: Option<S<Num>>,
+    pub s: Option<Matrix>,
+    pub r: Option<Vector>,
+    pub w0: Option<S<RawInit>>,
+}
+
+impl RawExosystem {
+    pub(crate) fn present(&self) -> Present {
+        present!(self: omega, s, r, w0)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawNodeController {
+    pub mode: Option<S<String>>,
+    pub gamma: Option<S<Num>>,
+    pub gain: Option<S<Num>>,
+    pub internal_model: Option<S<bool>>,
+    pub xi0: Option<S<RawInit>>,
+    pub k0: Option<S<Num>>,
+}
+
+impl RawNodeController {
+    pub(crate) fn present(&self) -> Present {
+        present!(self: gamma, gain, internal_model, xi0, k0)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEdgeController {
+    pub mode: Option<S<String>>,
+    pub delta: Option<S<Num>>,
+    pub gain: Option<S<Num>>,
+    pub zeta0: Option<S<RawInit>>,
+    pub kappa0: Option<S<Num>>,
+}
+
+impl RawEdgeController {
+    pub(crate) fn present(&self) -> Present {
+        present!(self: delta, gain, zeta0, kappa0)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDynamics {
+    pub model: Option<S<String>>,
+    pub eta0: Option<S<RawInit>>,
+    pub adaptive: Option<S<RawAdaptive>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawAdaptive {
+    pub delta: Option<S<Num>>,
+    pub kappa0: Option<S<Num>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCustom {
+    pub command: Option<S<String>>,
+    pub args: Option<S<Vec<S<String>>>>,
+    pub working_dir: Option<S<String>>,
+    pub params: Option<S<toml::Value>>,
+    pub feedthrough: Option<S<bool>>,
+    pub x0: Option<S<RawInit>>,
+}

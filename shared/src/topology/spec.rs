@@ -1,0 +1,150 @@
+//! The validated, typed form of a topology: what every other part of cosync works from.
+//! Produced only by [`super::parse`]; random initial states are already drawn.
+
+use crate::graph::Graph;
+use crate::models::{ControllerMode, DynamicEdge, Exosystem, Plant};
+use serde::{Deserialize, Serialize};
+
+/// A place in a topology file, for messages about it.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Location {
+    pub file: String,
+    /// 1-based line and column.
+    pub line: usize,
+    pub column: usize,
+}
+
+impl std::fmt::Display for Location {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}:{}", self.file, self.line, self.column)
+    }
+}
+
+/// A whole validated topology.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Topology {
+    /// Short name (file stem unless `name` is given).
+    pub name: String,
+    pub description: String,
+    pub simulation: Simulation,
+    pub graph: Graph,
+    /// One per node, node i + 1 at index i.
+    pub nodes: Vec<NodeSpec>,
+    /// One per graph edge, in the order of `graph.edges` (edge g + 1 at index g).
+    pub edges: Vec<EdgeSpec>,
+}
+
+/// Integration and output settings (`[simulation]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Simulation {
+    /// Step size h > 0.
+    pub h: f64,
+    /// Horizon; `steps = round(t_end / h)`.
+    pub t_end: f64,
+    pub steps: u64,
+    /// Record every this many steps (≥ 1); the final step is always recorded.
+    pub record_every: u64,
+    /// Seed of the uniform initial states.
+    pub seed: u64,
+    /// Output directory as written in the file (relative to the current directory), if any.
+    pub output_dir: Option<String>,
+    /// How long the coordinator waits for one stage round before it declares a participant hung.
+    pub stage_timeout_s: f64,
+}
+
+/// One node: its plant, optional exosystem and optional node controller.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeSpec {
+    pub plant: PlantSpec,
+    pub exosystem: Option<ExosystemSpec>,
+    pub controller: Option<NodeControllerSpec>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlantKind {
+    BuiltIn(Plant),
+    /// A user's own agent executable (issue: plug in your own agent).
+    Custom(CustomAgent),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantSpec {
+    pub kind: PlantKind,
+    pub x0: Vec<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExosystemSpec {
+    pub model: Exosystem,
+    pub w0: Vec<f64>,
+}
+
+/// Node controller (Theorem 1 and reduced forms, or Remark 1's edge-wise adaptive baseline).
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeControllerSpec {
+    pub law: NodeLaw,
+    /// Initial controller state in the layout of the law (ξ, then k; zeros by default).
+    pub state0: Vec<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum NodeLaw {
+    /// Theorem 1 in one of its four modes. The internal model is the node's exosystem model.
+    Theorem1 {
+        mode: ControllerMode,
+        gamma: f64,
+        gain: f64,
+    },
+    /// Remark 1: `ρ_i = Σ_j k_ij a_ij (y_j - y_i)`, `k̇_ij = γ (y_i - y_j)²`, `u_i = ρ_i`
+    /// (with `internal_model`, `u_i = -R_i ξ_i + ρ_i` and `ξ̇_i = s_i(ξ_i) - R_iᵀ ρ_i`).
+    EdgeWiseAdaptive { gamma: f64, internal_model: bool },
+}
+
+/// What sits on one graph edge besides its weight.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EdgeSpec {
+    /// Only the static weight a_ij (used by node controllers through ρ).
+    Plain,
+    /// Theorem 2 edge controller.
+    Controller {
+        mode: ControllerMode,
+        delta: f64,
+        gain: f64,
+        /// Initial `[ζ; κ]` (zeros by default).
+        state0: Vec<f64>,
+    },
+    /// A dynamic (physical) edge, Props. 3–4 / Cors. 1–2.
+    Dynamic {
+        model: DynamicEdge,
+        state0: Vec<f64>,
+    },
+    /// A user's own edge executable.
+    Custom(CustomAgent),
+}
+
+impl EdgeSpec {
+    /// Whether this edge is a participant of its own (its output v_g enters u_i).
+    pub fn is_element(&self) -> bool {
+        !matches!(self, Self::Plain)
+    }
+}
+
+/// A custom agent executable named by the topology.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CustomAgent {
+    /// Resolved against the topology file's directory when relative and containing a `/`;
+    /// otherwise looked up on PATH.
+    pub command: String,
+    pub args: Vec<String>,
+    pub working_dir: Option<String>,
+    /// Free-form parameters handed to the agent unchanged (the `params` table, as JSON).
+    pub params: serde_json::Value,
+    /// Whether the agent's outputs depend directly on its inputs in the same stage (checked
+    /// against its handshake; lets the coordinator refuse an algebraic loop before spawning).
+    #[serde(default)]
+    pub feedthrough: bool,
+    /// Initial state, if the topology gives one (else the agent's own).
+    pub x0: Option<Vec<f64>>,
+    /// Where `command` was written, for messages about it.
+    pub location: Location,
+}

@@ -1,0 +1,526 @@
+//! Raw form → validated [`Topology`]: checks every value against the paper's requirements,
+//! fills defaults, merges `*_defaults` into entries and draws uniform initial states.
+
+use super::draw::uniform_draws;
+use super::error::{LineIndex, TopologyError};
+use super::locate::path_at;
+use super::raw::*;
+use super::spec::*;
+use crate::models::ControllerMode;
+use serde::Deserialize;
+use std::ops::Range;
+use toml::de::DeTable;
+
+pub(super) type R<T> = Result<T, TopologyError>;
+
+/// `steps` must stay exact in f64.
+const MAX_STEPS: f64 = 9_007_199_254_740_992.0;
+
+/// Parse and validate topology text. `file` names it in messages; `base_dir` (the topology
+/// file's directory, if any) resolves relative custom `command`/`working_dir` paths that
+/// contain a '/' (pure path joining, no IO).
+pub fn parse(source: &str, file: &str, base_dir: Option<&str>) -> Result<Topology, TopologyError> {
+    let ix = LineIndex::new(source, file);
+    let root = match DeTable::parse(source) {
+        Ok(root) => root,
+        Err(e) => {
+            let (partial, _) = DeTable::parse_recoverable(source);
+            return Err(toml_error(&ix, &e, partial.get_ref(), source));
+        }
+    };
+    let raw = RawTopology::deserialize(toml::de::Deserializer::from(root.clone()))
+        .map_err(|e| toml_error(&ix, &e, root.get_ref(), source))?;
+    Checker {
+        ix: &ix,
+        base_dir,
+        seed: 0,
+    }
+    .topology(&raw, file)
+}
+
+/// A toml-crate error (syntax, unknown field, wrong type) with our location and field path.
+fn toml_error(
+    ix: &LineIndex<'_>,
+    e: &toml::de::Error,
+    root: &DeTable<'_>,
+    source: &str,
+) -> TopologyError {
+    let span = e.span().unwrap_or(0..0);
+    let message = e.message().trim().replace('\n', " ");
+    ix.error(&span, path_at(root, source, span.start), message)
+}
+
+/// How a number is constrained; `describe` is the "expected …" text.
+#[derive(Clone, Copy)]
+pub(super) enum Want {
+    Finite,
+    Positive,
+    NonNegative,
+    NonZero,
+}
+
+impl Want {
+    fn ok(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Want::Finite => true,
+                Want::Positive => v > 0.0,
+                Want::NonNegative => v >= 0.0,
+                Want::NonZero => v != 0.0,
+            }
+    }
+    fn describe(self) -> &'static str {
+        match self {
+            Want::Finite => "a finite number",
+            Want::Positive => "a finite number > 0",
+            Want::NonNegative => "a finite number >= 0",
+            Want::NonZero => "a finite number != 0",
+        }
+    }
+}
+
+/// Numbers as a user would write them (no 300-digit expansions).
+pub(super) fn show(v: f64) -> String {
+    if v == 0.0 || (v.is_finite() && (1e-4..1e15).contains(&v.abs())) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+pub(super) fn list(names: &[&str]) -> String {
+    names
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+pub(super) fn join(prefix: &str, key: &str) -> String {
+    format!("{prefix}.{key}")
+}
+
+pub(super) struct Checker<'a> {
+    pub(super) ix: &'a LineIndex<'a>,
+    pub(super) base_dir: Option<&'a str>,
+    pub(super) seed: u64,
+}
+
+impl<'a> Checker<'a> {
+    pub(super) fn err(
+        &self,
+        span: &Range<usize>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> TopologyError {
+        self.ix.error(span, field, message)
+    }
+
+    pub(super) fn line_of(&self, span: &Range<usize>) -> usize {
+        self.ix.location(span.start).line
+    }
+
+    // ---- leaves ------------------------------------------------------------------------
+
+    pub(super) fn num(&self, v: &S<Num>, field: &str, want: Want) -> R<f64> {
+        let x = v.get_ref().0;
+        if want.ok(x) {
+            Ok(x)
+        } else {
+            Err(self.err(
+                &v.span(),
+                field,
+                format!("expected {}, found {}", want.describe(), show(x)),
+            ))
+        }
+    }
+
+    pub(super) fn opt_num(
+        &self,
+        v: &Option<S<Num>>,
+        field: &str,
+        want: Want,
+        default: f64,
+    ) -> R<f64> {
+        v.as_ref().map_or(Ok(default), |v| self.num(v, field, want))
+    }
+
+    /// An integer in `lo..=hi`; `expected` describes the range for the message.
+    pub(super) fn int(&self, v: &S<Int>, field: &str, lo: i64, hi: i64, expected: &str) -> R<i64> {
+        let x = v.get_ref().0;
+        if (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(self.err(&v.span(), field, format!("expected {expected}, found {x}")))
+        }
+    }
+
+    pub(super) fn missing(
+        &self,
+        table: &Range<usize>,
+        field: String,
+        key: &str,
+        expected: &str,
+    ) -> TopologyError {
+        self.err(
+            table,
+            field,
+            format!("missing `{key}`: expected {expected}"),
+        )
+    }
+
+    /// Finite numbers, optionally of a given length (`what` explains the length).
+    pub(super) fn vector(
+        &self,
+        v: &Vector,
+        field: &str,
+        len: Option<(usize, &str)>,
+    ) -> R<Vec<f64>> {
+        if let Some((n, what)) = len
+            && v.get_ref().len() != n
+        {
+            return Err(self.err(
+                &v.span(),
+                field,
+                format!(
+                    "expected {n} number{} ({what}), found {}",
+                    if n == 1 { "" } else { "s" },
+                    v.get_ref().len()
+                ),
+            ));
+        }
+        self.entries(v.get_ref(), field)
+    }
+
+    pub(super) fn entries(&self, items: &[S<Num>], field: &str) -> R<Vec<f64>> {
+        items
+            .iter()
+            .enumerate()
+            .map(|(k, x)| self.num(x, &format!("{field}[{}]", k + 1), Want::Finite))
+            .collect()
+    }
+
+    /// A rows×cols matrix of finite numbers, row-major. `cols = None` takes the first row's
+    /// length; every row must match it (no ragged matrices).
+    pub(super) fn matrix(
+        &self,
+        v: &Matrix,
+        field: &str,
+        rows: usize,
+        cols: Option<usize>,
+        what: &str,
+    ) -> R<(usize, Vec<f64>)> {
+        let m = v.get_ref();
+        if m.len() != rows {
+            let shape = match cols {
+                Some(cols) => format!("a {rows}×{cols} matrix"),
+                None => format!("{rows} rows"),
+            };
+            return Err(self.err(
+                &v.span(),
+                field,
+                format!("expected {shape} ({what}), found {} rows", m.len()),
+            ));
+        }
+        let cols = cols.unwrap_or_else(|| m.first().map_or(0, |r| r.get_ref().len()));
+        let mut out = Vec::with_capacity(rows * cols);
+        for (r, row) in m.iter().enumerate() {
+            let row_field = format!("{field}[{}]", r + 1);
+            if row.get_ref().len() != cols {
+                return Err(self.err(
+                    &row.span(),
+                    row_field,
+                    format!(
+                        "expected {cols} numbers in every row of a {rows}×{cols} matrix ({what}), found {}",
+                        row.get_ref().len()
+                    ),
+                ));
+            }
+            out.extend(self.entries(row.get_ref(), &row_field)?);
+        }
+        Ok((cols, out))
+    }
+
+    /// An initial state of `dim` numbers: explicit, or uniform from stream `(kind, id)`.
+    pub(super) fn init(
+        &self,
+        v: &S<RawInit>,
+        field: &str,
+        dim: usize,
+        what: &str,
+        kind: u64,
+        id: usize,
+    ) -> R<Vec<f64>> {
+        match v.get_ref() {
+            RawInit::Explicit(items) => {
+                if items.len() != dim {
+                    return Err(self.err(
+                        &v.span(),
+                        field,
+                        format!(
+                            "expected {dim} number{} ({what}) or `{{ uniform = [lo, hi] }}`, found {}",
+                            if dim == 1 { "" } else { "s" },
+                            items.len()
+                        ),
+                    ));
+                }
+                self.entries(items, field)
+            }
+            RawInit::Uniform(range) => {
+                let ufield = join(field, "uniform");
+                let r = self.vector(range, &ufield, Some((2, "`[lo, hi]`")))?;
+                if r[0] >= r[1] || !(r[1] - r[0]).is_finite() {
+                    return Err(self.err(
+                        &range.span(),
+                        ufield,
+                        format!("expected `[lo, hi]` with lo < hi and finite hi - lo, found [{}, {}]", show(r[0]), show(r[1])),
+                    ));
+                }
+                Ok(uniform_draws(self.seed, kind, id as u64, r[0], r[1], dim))
+            }
+            RawInit::Empty => Err(self.err(
+                &v.span(),
+                field,
+                format!("expected {dim} numbers ({what}) or `{{ uniform = [lo, hi] }}`, found an empty table"),
+            )),
+        }
+    }
+
+    pub(super) fn opt_init(
+        &self,
+        v: &Option<S<RawInit>>,
+        field: &str,
+        dim: usize,
+        what: &str,
+        kind: u64,
+        id: usize,
+    ) -> R<Vec<f64>> {
+        match v {
+            Some(v) => self.init(v, field, dim, what, kind, id),
+            None => Ok(vec![0.0; dim]),
+        }
+    }
+
+    /// The `model`/`mode`/`kind` selector of a sub-table, one of `choices`.
+    pub(super) fn choose<'r>(
+        &self,
+        sel: &'r Option<S<String>>,
+        table: &Range<usize>,
+        prefix: &str,
+        key: &str,
+        family: &str,
+        choices: &[&str],
+    ) -> R<&'r str> {
+        let Some(sel) = sel else {
+            return Err(self.missing(
+                table,
+                join(prefix, key),
+                key,
+                &format!("a {family}, one of {}", list(choices)),
+            ));
+        };
+        let name = sel.get_ref().as_str();
+        if choices.contains(&name) {
+            Ok(name)
+        } else {
+            Err(self.err(
+                &sel.span(),
+                join(prefix, key),
+                format!(
+                    "unknown {family} `{name}`: expected one of {}",
+                    list(choices)
+                ),
+            ))
+        }
+    }
+
+    /// Rejects parameters a model does not take (the raw tables hold every model's).
+    pub(super) fn only(
+        &self,
+        present: Present,
+        allowed: &[&str],
+        prefix: &str,
+        what: &str,
+    ) -> R<()> {
+        let bad = present
+            .into_iter()
+            .filter(|(name, _)| !allowed.contains(name))
+            .min_by_key(|(_, span)| span.start);
+        match bad {
+            None => Ok(()),
+            Some((name, span)) => {
+                let takes = if allowed.is_empty() {
+                    "it takes no parameters".to_string()
+                } else {
+                    format!("it takes {}", list(allowed))
+                };
+                Err(self.err(
+                    &span,
+                    join(prefix, name),
+                    format!("parameter `{name}` does not apply to {what} ({takes})"),
+                ))
+            }
+        }
+    }
+
+    // ---- top level ---------------------------------------------------------------------
+
+    fn topology(mut self, raw: &RawTopology, file: &str) -> R<Topology> {
+        let name = match &raw.name {
+            Some(n) if n.get_ref().trim().is_empty() => {
+                return Err(self.err(
+                    &n.span(),
+                    "name",
+                    "expected a non-empty name, found an empty string",
+                ));
+            }
+            Some(n) => n.get_ref().clone(),
+            None => default_name(file),
+        };
+        let description = raw
+            .description
+            .as_ref()
+            .map(|d| d.get_ref().clone())
+            .unwrap_or_default();
+        let simulation = self.simulation(raw)?;
+        self.seed = simulation.seed;
+        let graph = self.graph(raw)?;
+        let nodes = self.nodes(raw, &graph)?;
+        let m_total = nodes
+            .iter()
+            .filter_map(|n| n.exosystem.as_ref())
+            .map(|e| e.model.m)
+            .sum();
+        let edges = self.edges(raw, &graph, m_total)?;
+        Ok(Topology {
+            name,
+            description,
+            simulation,
+            graph,
+            nodes,
+            edges,
+        })
+    }
+
+    fn simulation(&self, raw: &RawTopology) -> R<Simulation> {
+        let Some(sim) = &raw.simulation else {
+            return Err(self.err(
+                &(0..0),
+                "simulation",
+                "missing table `[simulation]`: expected at least `h` and `t_end`",
+            ));
+        };
+        let s = sim.get_ref();
+        let table = sim.span();
+        let h = match &s.h {
+            Some(h) => self.num(h, "simulation.h", Want::Positive)?,
+            None => {
+                return Err(self.missing(
+                    &table,
+                    "simulation.h".into(),
+                    "h",
+                    "the step size, a number > 0",
+                ));
+            }
+        };
+        let Some(t_end_raw) = &s.t_end else {
+            return Err(self.missing(
+                &table,
+                "simulation.t_end".into(),
+                "t_end",
+                "the horizon, a number >= h",
+            ));
+        };
+        let t_end = self.num(t_end_raw, "simulation.t_end", Want::Finite)?;
+        let bad_t_end = |msg: String| self.err(&t_end_raw.span(), "simulation.t_end", msg);
+        if t_end < h {
+            return Err(bad_t_end(format!(
+                "expected a number >= h = {}, found {}",
+                show(h),
+                show(t_end)
+            )));
+        }
+        let ratio = t_end / h;
+        if ratio > MAX_STEPS {
+            return Err(bad_t_end(format!(
+                "t_end / h = {} steps is too many (expected at most 2^53)",
+                show(ratio)
+            )));
+        }
+        let steps = ratio.round();
+        if (steps * h - t_end).abs() > 1e-9 * t_end {
+            return Err(bad_t_end(format!(
+                "t_end must be a whole number of steps: t_end / h = {} (expected a multiple of h = {})",
+                show(ratio),
+                show(h)
+            )));
+        }
+        let record_every = match &s.record_every {
+            Some(v) => {
+                self.int(v, "simulation.record_every", 1, i64::MAX, "an integer >= 1")? as u64
+            }
+            None => 1,
+        };
+        let seed = match &s.seed {
+            Some(v) => self.int(v, "simulation.seed", 0, i64::MAX, "an integer >= 0")? as u64,
+            None => 0,
+        };
+        let stage_timeout_s = self.opt_num(
+            &s.stage_timeout_s,
+            "simulation.stage_timeout_s",
+            Want::Positive,
+            10.0,
+        )?;
+        Ok(Simulation {
+            h,
+            t_end,
+            steps: steps as u64,
+            record_every,
+            seed,
+            output_dir: s.output_dir.as_ref().map(|d| d.get_ref().clone()),
+            stage_timeout_s,
+        })
+    }
+}
+
+/// File stem: directories and a `.toml` suffix stripped.
+fn default_name(file: &str) -> String {
+    let base = file.rsplit(['/', '\\']).next().unwrap_or(file);
+    let stem = base.strip_suffix(".toml").unwrap_or(base);
+    if stem.is_empty() {
+        "topology".to_string()
+    } else {
+        stem.to_string()
+    }
+}
+
+/// The Theorem 1/2 mode named `name` (already checked to be one of the four).
+pub(super) fn controller_mode(name: &str) -> ControllerMode {
+    match name {
+        "full" => ControllerMode::Full,
+        "adaptive" => ControllerMode::Adaptive,
+        "internal-model" => ControllerMode::InternalModel,
+        _ => ControllerMode::Static,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_name_strips_dirs_and_suffix() {
+        assert_eq!(default_name("topologies/fig2-left.toml"), "fig2-left");
+        assert_eq!(default_name("x.toml"), "x");
+        assert_eq!(default_name("<stdin>"), "<stdin>");
+        assert_eq!(default_name("dir/"), "topology");
+    }
+
+    #[test]
+    fn show_keeps_numbers_short() {
+        assert_eq!(show(-0.01), "-0.01");
+        assert_eq!(show(0.0), "0");
+        assert_eq!(show(1e-300), "1e-300");
+        assert_eq!(show(f64::NAN), "NaN");
+    }
+}

@@ -1,0 +1,310 @@
+//! The data plane: iceoryx2 publish–subscribe. The only module that knows iceoryx2.
+//!
+//! Every participant publishes its outputs on its own service `out/<name>` (one publisher,
+//! one subscriber per reader); every participant publishes its recorded values on the shared
+//! service `records` (one publisher per participant, the coordinator subscribes). Each
+//! sample is a [`StageHeader`] plus `[f64]`. Services are sized from the topology, safe
+//! overflow is off (a lost sample becomes a tag error, never silent), and the per-node
+//! dead-node scans are off: the coordinator cleans up after dead nodes itself.
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+/// Header of every sample: whose run, which step and stage it belongs to.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("cosync_StageHeader_v1")]
+#[repr(C)]
+pub struct StageHeader {
+    /// Random per-run id: a sample of another run is refused.
+    pub run: u64,
+    /// RK4 step k (0-based).
+    pub step: u64,
+    /// RK4 stage (1..=4).
+    pub stage: u32,
+    /// Index of the publishing participant.
+    pub source: u32,
+}
+
+type Svc = ipc::Service;
+
+/// Errors of the data plane, with the iceoryx2 reason as text.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    #[error("iceoryx2: {what}: {reason}")]
+    Ipc { what: String, reason: String },
+    #[error("no sample from {source_name} for step {step}, stage {stage}")]
+    Missing {
+        source_name: String,
+        step: u64,
+        stage: u32,
+    },
+    #[error(
+        "stale or foreign sample from {source_name}: expected run {run:016x} step {step} stage {stage}, got run {got_run:016x} step {got_step} stage {got_stage}"
+    )]
+    WrongTag {
+        source_name: String,
+        run: u64,
+        step: u64,
+        stage: u32,
+        got_run: u64,
+        got_step: u64,
+        got_stage: u32,
+    },
+    #[error("sample from {source_name} has {got} values, expected {expected}")]
+    WrongLength {
+        source_name: String,
+        got: usize,
+        expected: usize,
+    },
+}
+
+fn ipc(what: impl Into<String>) -> impl FnOnce(String) -> TransportError {
+    let what = what.into();
+    move |reason| TransportError::Ipc { what, reason }
+}
+
+/// Where a run's iceoryx2 files live: its own root directory and file prefix, so runs never
+/// see each other and a run's leftovers can be found and removed.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RunLocation {
+    /// Absolute directory (created owner-only by the coordinator).
+    pub root: String,
+    /// Prefix of every file iceoryx2 creates, e.g. `cosync_1a2b3c4d_`.
+    pub prefix: String,
+}
+
+impl RunLocation {
+    /// The iceoryx2 configuration of this run, dead-node scans off.
+    pub fn config(&self) -> Result<Config, TransportError> {
+        let mut config = Config::default();
+        let mut root = self.root.clone();
+        if !root.ends_with('/') {
+            root.push('/');
+        }
+        let path = Path::new(root.as_bytes()).map_err(|e| TransportError::Ipc {
+            what: format!("root path {root}"),
+            reason: format!("{e:?}"),
+        })?;
+        config.global.set_root_path(&path);
+        config.global.prefix =
+            FileName::new(self.prefix.as_bytes()).map_err(|e| TransportError::Ipc {
+                what: format!("prefix {}", self.prefix),
+                reason: format!("{e:?}"),
+            })?;
+        config.global.node.cleanup_dead_nodes_on_creation = false;
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
+        config.global.service.cleanup_dead_nodes_on_open = false;
+        Ok(config)
+    }
+}
+
+/// Sizes of one output service, computed by the coordinator from the topology.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ServiceSpec {
+    pub name: String,
+    /// Values per sample.
+    pub len: usize,
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    /// Samples a subscriber may hold unread.
+    pub buffer: usize,
+}
+
+/// One process's connection to the data plane.
+pub struct Transport {
+    node: Node<Svc>,
+    run: u64,
+}
+
+/// A publisher of stage-tagged `[f64]` samples.
+pub struct Output {
+    publisher: Publisher<Svc, [f64], StageHeader>,
+    _service: PubSubFactory<Svc, [f64], StageHeader>,
+    len: usize,
+    run: u64,
+    source: u32,
+}
+
+/// A subscriber to one source's samples.
+pub struct Input {
+    subscriber: Subscriber<Svc, [f64], StageHeader>,
+    _service: PubSubFactory<Svc, [f64], StageHeader>,
+    /// The source's participant name, for messages.
+    pub source_name: String,
+    pub len: usize,
+    run: u64,
+}
+
+impl Transport {
+    /// Creates this process's iceoryx2 node (signal handling left to cosync).
+    pub fn new(location: &RunLocation, node_name: &str, run: u64) -> Result<Self, TransportError> {
+        let config = location.config()?;
+        let name = NodeName::new(node_name).map_err(|e| TransportError::Ipc {
+            what: format!("node name {node_name}"),
+            reason: format!("{e:?}"),
+        })?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| TransportError::Ipc {
+                what: "create node".into(),
+                reason: format!("{e:?}"),
+            })?;
+        Ok(Self { node, run })
+    }
+
+    fn service(
+        &self,
+        spec: &ServiceSpec,
+    ) -> Result<PubSubFactory<Svc, [f64], StageHeader>, TransportError> {
+        let name = ServiceName::new(&spec.name).map_err(|e| TransportError::Ipc {
+            what: format!("service name {}", spec.name),
+            reason: format!("{e:?}"),
+        })?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<[f64]>()
+            .user_header::<StageHeader>()
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .subscriber_max_buffer_size(spec.buffer)
+            .subscriber_max_borrowed_samples(1)
+            .max_publishers(spec.max_publishers)
+            .max_subscribers(spec.max_subscribers)
+            .max_nodes(spec.max_publishers + spec.max_subscribers)
+            .open_or_create()
+            .map_err(|e| TransportError::Ipc {
+                what: format!("open service {}", spec.name),
+                reason: format!("{e:?}"),
+            })
+    }
+
+    /// A publisher on `spec` that tags samples with `source`.
+    pub fn output(&self, spec: &ServiceSpec, source: u32) -> Result<Output, TransportError> {
+        let service = self.service(spec)?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(spec.len.max(1))
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| ipc(format!("publisher on {}", spec.name))(format!("{e:?}")))?;
+        Ok(Output {
+            publisher,
+            _service: service,
+            len: spec.len,
+            run: self.run,
+            source,
+        })
+    }
+
+    /// A subscriber on `spec`, whose publisher is called `source_name` in messages.
+    pub fn input(&self, spec: &ServiceSpec, source_name: &str) -> Result<Input, TransportError> {
+        let service = self.service(spec)?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(spec.buffer)
+            .create()
+            .map_err(|e| ipc(format!("subscriber on {}", spec.name))(format!("{e:?}")))?;
+        Ok(Input {
+            subscriber,
+            _service: service,
+            source_name: source_name.to_string(),
+            len: spec.len,
+            run: self.run,
+        })
+    }
+}
+
+impl Output {
+    /// Publishes `values` tagged (step, stage).
+    #[inline]
+    pub fn publish(&self, step: u64, stage: u32, values: &[f64]) -> Result<(), TransportError> {
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(self.len)
+            .map_err(|e| ipc("loan")(format!("{e:?}")))?;
+        *sample.user_header_mut() = StageHeader {
+            run: self.run,
+            step,
+            stage,
+            source: self.source,
+        };
+        let sample = sample.write_from_slice(values);
+        sample.send().map_err(|e| ipc("send")(format!("{e:?}")))?;
+        Ok(())
+    }
+}
+
+impl Input {
+    /// Takes the next sample, which must be tagged (step, stage), into `out`.
+    #[inline]
+    pub fn take(&self, step: u64, stage: u32, out: &mut [f64]) -> Result<(), TransportError> {
+        let sample = self
+            .subscriber
+            .receive()
+            .map_err(|e| ipc(format!("receive from {}", self.source_name))(format!("{e:?}")))?
+            .ok_or_else(|| TransportError::Missing {
+                source_name: self.source_name.clone(),
+                step,
+                stage,
+            })?;
+        let h = sample.user_header();
+        if h.run != self.run || h.step != step || h.stage != stage {
+            return Err(TransportError::WrongTag {
+                source_name: self.source_name.clone(),
+                run: self.run,
+                step,
+                stage,
+                got_run: h.run,
+                got_step: h.step,
+                got_stage: h.stage,
+            });
+        }
+        let payload = sample.payload();
+        if payload.len() != out.len() {
+            return Err(TransportError::WrongLength {
+                source_name: self.source_name.clone(),
+                got: payload.len(),
+                expected: out.len(),
+            });
+        }
+        out.copy_from_slice(payload);
+        Ok(())
+    }
+
+    /// Takes whatever sample is next (any tag), for the coordinator's record drain.
+    pub fn take_any(&self, out: &mut Vec<f64>) -> Result<Option<StageHeader>, TransportError> {
+        match self
+            .subscriber
+            .receive()
+            .map_err(|e| ipc("receive records")(format!("{e:?}")))?
+        {
+            None => Ok(None),
+            Some(sample) => {
+                let h = *sample.user_header();
+                out.clear();
+                out.extend_from_slice(sample.payload());
+                Ok(Some(h))
+            }
+        }
+    }
+}
+
+/// Removes what dead iceoryx2 nodes of this run left behind; returns how many were dead.
+pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, TransportError> {
+    let config = location.config()?;
+    let mut dead = 0;
+    Node::<Svc>::list(&config, |state| {
+        if let NodeState::<Svc>::Dead(view) = state {
+            dead += 1;
+            let _ = view.try_remove_stale_resources();
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ipc("list nodes")(format!("{e:?}")))?;
+    Ok(dead)
+}
