@@ -1,0 +1,339 @@
+//! Helpers shared by the integration tests: launching the coordinator, reading its result
+//! files, and looking at the processes and shared-memory files a run leaves behind.
+
+use std::collections::BTreeSet;
+use std::ffi::OsStr;
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Pids of every coordinator this test binary started (see [`run`]).
+static SPAWNED: Mutex<Vec<u32>> = Mutex::new(Vec::new());
+
+/// The coordinator, with the environment variables that redirect it removed.
+pub fn coordinator() -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_coordinator"));
+    cmd.env_remove("COSYNC_BIN_DIR")
+        .env_remove("COSYNC_SHM_DIR")
+        .env_remove("COSYNC_LOG")
+        .stdin(Stdio::null());
+    cmd
+}
+
+/// One finished coordinator run.
+pub struct Ran {
+    /// The coordinator's pid.
+    pub pid: u32,
+    pub output: Output,
+}
+
+impl Ran {
+    pub fn stdout(&self) -> String {
+        String::from_utf8_lossy(&self.output.stdout).into_owned()
+    }
+
+    pub fn stderr(&self) -> String {
+        String::from_utf8_lossy(&self.output.stderr).into_owned()
+    }
+
+    pub fn code(&self) -> Option<i32> {
+        self.output.status.code()
+    }
+}
+
+/// Runs the coordinator with `args` to completion.
+pub fn run<S: AsRef<OsStr>>(args: &[S]) -> Ran {
+    let mut cmd = coordinator();
+    cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+    let child = cmd
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start {}: {e}", env!("CARGO_BIN_EXE_coordinator")));
+    let pid = child.id();
+    SPAWNED.lock().unwrap_or_else(|e| e.into_inner()).push(pid);
+    let output = child
+        .wait_with_output()
+        .unwrap_or_else(|e| panic!("waiting for the coordinator (pid {pid}): {e}"));
+    Ran { pid, output }
+}
+
+/// The command line, for messages.
+pub fn show<S: AsRef<OsStr>>(args: &[S]) -> String {
+    let mut s = String::from("coordinator");
+    for a in args {
+        s.push(' ');
+        s.push_str(&a.as_ref().to_string_lossy());
+    }
+    s
+}
+
+/// Runs the coordinator and asserts exit code 0; returns (stdout, stderr).
+pub fn run_ok<S: AsRef<OsStr>>(args: &[S]) -> (String, String) {
+    let ran = run_ok_ran(args);
+    (ran.stdout(), ran.stderr())
+}
+
+/// [`run_ok`], keeping the pid.
+pub fn run_ok_ran<S: AsRef<OsStr>>(args: &[S]) -> Ran {
+    let ran = run(args);
+    assert!(
+        ran.output.status.success(),
+        "`{}` failed ({}):\n--- stderr ---\n{}\n--- stdout ---\n{}",
+        show(args),
+        ran.output.status,
+        ran.stderr(),
+        ran.stdout()
+    );
+    ran
+}
+
+/// `dir/summary.json`, parsed.
+pub fn read_summary(dir: &Path) -> serde_json::Value {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{} is not JSON: {e}\n{text}", path.display()))
+}
+
+/// A summary field that must be an unsigned integer.
+pub fn summary_u64(summary: &serde_json::Value, key: &str) -> u64 {
+    summary[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("summary.{key} is not an unsigned integer: {}", summary[key]))
+}
+
+/// A summary field that must be a number.
+pub fn summary_f64(summary: &serde_json::Value, key: &str) -> f64 {
+    summary[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("summary.{key} is not a number: {}", summary[key]))
+}
+
+/// `dir/trajectory.csv` as (header, rows). Every field must parse as an f64 and every row
+/// must be as wide as the header.
+pub fn read_csv(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let path = dir.join("trajectory.csv");
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    assert!(
+        text.ends_with('\n'),
+        "{} does not end with a newline",
+        path.display()
+    );
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap_or_else(|| panic!("{} is empty", path.display()))
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .enumerate()
+        .map(|(r, line)| {
+            let row: Vec<f64> = line
+                .split(',')
+                .map(|field| {
+                    field.parse::<f64>().unwrap_or_else(|e| {
+                        panic!(
+                            "{}:{}: {field:?} is not a number: {e}",
+                            path.display(),
+                            r + 2
+                        )
+                    })
+                })
+                .collect();
+            assert_eq!(
+                row.len(),
+                header.len(),
+                "{}:{}: {} fields, the header has {}",
+                path.display(),
+                r + 2,
+                row.len(),
+                header.len()
+            );
+            row
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Index of a column by name.
+pub fn column(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name:?} in the header {header:?}"))
+}
+
+/// Asserts two trajectory files are byte-identical, naming the first differing line.
+pub fn assert_same_bytes(a: &Path, b: &Path) {
+    let read =
+        |p: &Path| std::fs::read(p).unwrap_or_else(|e| panic!("reading {}: {e}", p.display()));
+    let (x, y) = (read(a), read(b));
+    if x == y {
+        return;
+    }
+    let (xs, ys) = (String::from_utf8_lossy(&x), String::from_utf8_lossy(&y));
+    let (xl, yl): (Vec<&str>, Vec<&str>) = (xs.lines().collect(), ys.lines().collect());
+    let first = (0..xl.len().max(yl.len()))
+        .find(|&i| xl.get(i) != yl.get(i))
+        .unwrap_or(xl.len().min(yl.len()));
+    panic!(
+        "{} and {} differ ({} vs {} bytes, {} vs {} lines); first difference at line {}:\n  {}\n  {}",
+        a.display(),
+        b.display(),
+        x.len(),
+        y.len(),
+        xl.len(),
+        yl.len(),
+        first + 1,
+        xl.get(first).unwrap_or(&"<end of file>"),
+        yl.get(first).unwrap_or(&"<end of file>"),
+    );
+}
+
+/// `CARGO_MANIFEST_DIR/topologies/<name>.toml`.
+pub fn topology(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("topologies")
+        .join(format!("{name}.toml"))
+}
+
+/// A path as a command-line argument (every path in these tests is UTF-8).
+pub fn arg(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
+
+/// The shared-memory root.
+pub fn shm_root() -> PathBuf {
+    PathBuf::from("/dev/shm")
+}
+
+/// This user's base directory of run directories, `/dev/shm/cosync-<uid>`.
+pub fn shm_base() -> PathBuf {
+    let uid = std::fs::metadata("/proc/self").expect("/proc/self").uid();
+    shm_root().join(format!("cosync-{uid}"))
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
+        out.push(path.clone());
+        if is_dir {
+            walk(&path, out);
+        }
+    }
+}
+
+/// Every shared-memory entry whose name contains `run_id`: top-level `/dev/shm` entries and
+/// anything (recursively) inside `/dev/shm/cosync-<uid>/`.
+pub fn shm_entries_for(run_id: &str) -> Vec<PathBuf> {
+    let named = |p: &Path| {
+        p.file_name()
+            .is_some_and(|n| n.to_string_lossy().contains(run_id))
+    };
+    let mut found: Vec<PathBuf> = std::fs::read_dir(shm_root())
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.path())
+                .filter(|p| named(p))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut inside = Vec::new();
+    walk(&shm_base(), &mut inside);
+    found.extend(inside.into_iter().filter(|p| named(p)));
+    found.sort();
+    found.dedup();
+    found
+}
+
+/// Names of the run directories in the base directory.
+pub fn run_dirs() -> BTreeSet<String> {
+    std::fs::read_dir(shm_base())
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Names of the top-level `/dev/shm/cosync_*` files.
+pub fn shm_files() -> BTreeSet<String> {
+    std::fs::read_dir(shm_root())
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with("cosync_"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The pid in a run directory's `coordinator.pid`.
+pub fn run_dir_pid(name: &str) -> Option<u32> {
+    std::fs::read_to_string(shm_base().join(name).join("coordinator.pid"))
+        .ok()
+        .and_then(|s| s.trim().parse().ok())
+}
+
+/// Whether a process with this pid exists.
+pub fn pid_exists(pid: u32) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// Whether this test binary started a coordinator with this pid.
+pub fn spawned_here(pid: u32) -> bool {
+    SPAWNED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .contains(&pid)
+}
+
+/// Asserts that none of `pids` exists, waiting up to 2 s (they are reaped before the
+/// coordinator exits; pids are recycled only rarely).
+pub fn assert_pids_gone(pids: &[u32]) {
+    let deadline = Instant::now() + Duration::from_secs(2);
+    loop {
+        let alive: Vec<u32> = pids.iter().copied().filter(|&p| pid_exists(p)).collect();
+        if alive.is_empty() {
+            return;
+        }
+        if Instant::now() >= deadline {
+            let what: Vec<String> = alive
+                .iter()
+                .map(|p| {
+                    let stat =
+                        std::fs::read_to_string(format!("/proc/{p}/stat")).unwrap_or_default();
+                    format!("{p}: {}", stat.trim())
+                })
+                .collect();
+            panic!(
+                "participant processes still exist after the coordinator exited:\n  {}",
+                what.join("\n  ")
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The `pids` array of a multi-process summary.
+pub fn summary_pids(summary: &serde_json::Value) -> Vec<u32> {
+    summary["pids"]
+        .as_array()
+        .unwrap_or_else(|| panic!("summary.pids is not an array: {}", summary["pids"]))
+        .iter()
+        .map(|v| {
+            v.as_u64()
+                .and_then(|p| u32::try_from(p).ok())
+                .unwrap_or_else(|| panic!("summary.pids holds {v}, not a pid"))
+        })
+        .collect()
+}
