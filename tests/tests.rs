@@ -6,3 +6,4 @@ mod cleanup;
 mod cli_errors;
 mod runs;
 mod util;
+mod loops;
