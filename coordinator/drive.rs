@@ -4,11 +4,11 @@
 //! children and removes the run's shared-memory files.
 
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use cosync::barrier::{BarrierHost, Op, RoundWait};
+use cosync::barrier::{BarrierHost, Nudger, Op, RoundWait};
 use cosync::network::{ElementConfig, Network, ParticipantKind};
 use cosync::protocol::{
     AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
@@ -18,21 +18,59 @@ use cosync::record::{Layout, RecordSink, Shape, is_recorded, step_time};
 use cosync::reference::RunParams;
 use cosync::rk4::{STAGE_TIME, STAGES};
 use cosync::schedule::{self, Schedule};
-use cosync::transport::{ServiceSpec, Transport};
+use cosync::transport::{Input, ServiceSpec, Transport};
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch, describe_status};
 
 /// Set by the Ctrl-C / SIGTERM handler: stop at the next step boundary.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+/// How many interrupt signals arrived. The first stops the run at the next step boundary
+/// (at once during setup); a second one stops it at once wherever it is.
+static INTERRUPTS: AtomicU32 = AtomicU32::new(0);
+/// Wakes the coordinator's barrier wait when a signal arrives.
+static NUDGER: Mutex<Option<Nudger>> = Mutex::new(None);
 
-/// Where the executables are and how long to wait.
+/// Called from the interrupt handler (a normal thread, not a signal context).
+pub fn interrupt() {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+    INTERRUPTS.fetch_add(1, Ordering::SeqCst);
+    if let Some(n) = NUDGER.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+        n.nudge();
+    }
+}
+
+/// Whether an interrupt must end the wait at once (not at the next step boundary).
+fn abort_now(during_setup: bool) -> bool {
+    let n = INTERRUPTS.load(Ordering::Relaxed);
+    n >= 2 || (n >= 1 && during_setup)
+}
+
+/// How often a barrier wait looks for dead children itself, besides the child watcher.
+const CHILD_CHECK: Duration = Duration::from_millis(250);
+/// Longest single futex sleep of the coordinator.
+const WAIT_SLICE: Duration = Duration::from_millis(250);
+/// How long a participant that reported a failure (or closed its stdout) gets to exit, so that
+/// its exit status and its last words are known.
+const SETTLE: Duration = Duration::from_secs(1);
+/// How long the other participants get to leave on the stop flag before they are killed.
+const LEAVE: Duration = Duration::from_millis(300);
+/// How often a participant checks that its coordinator is alive while it waits.
+const AGENT_WAIT_SLICE_S: f64 = 0.2;
+/// What [`Children::read_lines`] says of a participant that did not answer in time.
+const HANDSHAKE_TIMEOUT: &str = "did not answer the handshake in time";
+
+/// Where the participant executables are and how long to wait.
 pub struct Options {
     pub bin_dir: PathBuf,
     pub log_dir: PathBuf,
     pub stage_timeout: Duration,
     /// Show a progress bar (only on a terminal).
     pub progress: bool,
+    /// Time every stage (for `bench`).
+    pub timing: bool,
+    /// Sample the participants' total RSS every this many steps (for `bench --stress`).
+    pub rss_every: Option<u64>,
 }
 
 /// What a multi-process run did.
@@ -41,28 +79,111 @@ pub struct Outcome {
     pub participants: usize,
     pub pids: Vec<u32>,
     pub setup_s: f64,
+    /// Steps fully integrated: the run reached t = steps_done · h.
     pub steps_done: u64,
     pub interrupted: bool,
     pub removed_dead_runs: Vec<String>,
     pub rounds_per_stage: u32,
+    /// Wall time of the stepping loop (after setup).
+    pub loop_s: f64,
+    /// Duration of every stage in ns (with `Options::timing`).
+    pub stage_ns: Vec<u64>,
+    /// CPU seconds of the coordinator and every participant, measured before exit.
+    pub cpu_s: f64,
+    /// Peak RSS (VmHWM) of every participant in kB, measured before exit.
+    pub hwm_kb: Vec<u64>,
+    /// (step, total participant RSS in kB), with `Options::rss_every`.
+    pub rss_samples: Vec<(u64, u64)>,
 }
 
-/// Why a multi-process run failed.
+/// Where in a run something happened.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum At {
+    /// Spawning and the stdin/stdout handshake.
+    Start,
+    /// Connecting the iceoryx2 services.
+    Setup,
+    /// Level-0 participants publishing their outputs of step 0.
+    Prime,
+    /// One round of one RK4 stage.
+    Round {
+        step: u64,
+        stage: u32,
+        round: u32,
+        t: f64,
+    },
+}
+
+impl At {
+    fn describe(self) -> String {
+        match self {
+            Self::Start => "start (handshake)".into(),
+            Self::Setup => "setup (connecting services)".into(),
+            Self::Prime => "step 0 (priming outputs)".into(),
+            Self::Round {
+                step,
+                stage,
+                round,
+                t,
+            } => format!("step {step}, stage {stage}, round {round} (t = {t})"),
+        }
+    }
+
+    fn during_setup(self) -> bool {
+        matches!(self, Self::Start | Self::Setup | Self::Prime)
+    }
+}
+
+/// A run that ended early: what happened, who and where, and what was done until then.
+#[derive(Debug, Default)]
+pub struct Failure {
+    pub message: String,
+    /// Steps fully integrated before the run ended.
+    pub steps_done: u64,
+    /// The participant that failed (or the first one that did not answer in time).
+    pub participant: Option<String>,
+    pub at: Option<At>,
+    /// Pids of every participant process that was started.
+    pub pids: Vec<u32>,
+    pub setup_s: Option<f64>,
+    pub removed_dead_runs: Vec<String>,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// Why a multi-process run did not complete.
 #[derive(Debug, thiserror::Error)]
 pub enum DriveError {
     /// Bad input found before anything ran (exit code 2).
     #[error("{0}")]
     Refused(String),
     /// The run failed; what was recorded until then is kept (exit code 1).
-    #[error("{message}")]
-    Failed { message: String, steps_done: u64 },
+    #[error("{0}")]
+    Failed(Box<Failure>),
+    /// A signal stopped the run before the next step boundary (exit code 130).
+    #[error("{0}")]
+    Interrupted(Box<Failure>),
+}
+
+impl DriveError {
+    fn failure_mut(&mut self) -> Option<&mut Failure> {
+        match self {
+            Self::Refused(_) => None,
+            Self::Failed(f) | Self::Interrupted(f) => Some(f),
+        }
+    }
 }
 
 fn failed(message: impl Into<String>, steps_done: u64) -> DriveError {
-    DriveError::Failed {
+    DriveError::Failed(Box::new(Failure {
         message: message.into(),
         steps_done,
-    }
+        ..Failure::default()
+    }))
 }
 
 fn agent_program(kind: ParticipantKind) -> &'static str {
@@ -105,6 +226,9 @@ struct Run<'a> {
     children: Children,
     barrier: BarrierHost,
     child_exited: Arc<AtomicBool>,
+    /// Steps fully integrated so far.
+    steps_done: u64,
+    setup_s: Option<f64>,
 }
 
 /// Runs `network` across processes, writing every record to `sink`.
@@ -116,8 +240,17 @@ pub fn run(
 ) -> Result<Outcome, DriveError> {
     precheck(network)?;
     let removed_dead_runs = crate::rundir::remove_dead_runs();
-    let dir =
-        RunDir::create().map_err(|e| failed(format!("creating the run directory: {e}"), 0))?;
+    for line in &removed_dead_runs {
+        eprintln!("note: {line}");
+    }
+    let with_notes = |mut e: DriveError| {
+        if let Some(f) = e.failure_mut() {
+            f.removed_dead_runs = removed_dead_runs.clone();
+        }
+        e
+    };
+    let dir = RunDir::create()
+        .map_err(|e| with_notes(failed(format!("creating the run directory: {e}"), 0)))?;
     let barrier = match BarrierHost::create(
         &dir.dir.join("barrier"),
         network.participants.len(),
@@ -126,9 +259,10 @@ pub fn run(
         Ok(b) => b,
         Err(e) => {
             dir.remove();
-            return Err(failed(format!("creating the barrier: {e}"), 0));
+            return Err(with_notes(failed(format!("creating the barrier: {e}"), 0)));
         }
     };
+    *NUDGER.lock().unwrap_or_else(|e| e.into_inner()) = Some(barrier.nudger());
     let mut run = Run {
         network,
         opts,
@@ -137,22 +271,39 @@ pub fn run(
         children: Children::default(),
         barrier,
         child_exited: Arc::new(AtomicBool::new(false)),
+        steps_done: 0,
+        setup_s: None,
     };
-    let result = run.drive(sink);
+    let mut result = run.drive(sink);
     if result.is_err() {
+        // Everyone still running leaves at its next wake; give them a moment, then kill.
         run.barrier.stop_all();
-        // Give them a moment to leave on their own, then kill.
-        run.children
-            .reap(Instant::now() + Duration::from_millis(200));
+        run.children.reap(Instant::now() + LEAVE);
     }
     run.children.kill_all();
+    *NUDGER.lock().unwrap_or_else(|e| e.into_inner()) = None;
     run.children.remove_empty_logs();
     let _ = cosync::transport::remove_dead_nodes(&run.dir.location);
     run.dir.remove();
-    result.map(|mut o| {
-        o.removed_dead_runs = removed_dead_runs;
+    if let Err(e) = &mut result
+        && let Some(f) = e.failure_mut()
+    {
+        f.steps_done = f.steps_done.max(run.steps_done);
+        f.pids = run.children.list.iter().map(|c| c.pid()).collect();
+        f.setup_s = run.setup_s;
+    }
+    result.map_err(with_notes).map(|mut o| {
+        o.removed_dead_runs = removed_dead_runs.clone();
         o
     })
+}
+
+/// The coordinator's subscription to the records service, with its scratch buffers.
+struct RecordDrain {
+    input: Input,
+    got: Vec<bool>,
+    buf: Vec<f64>,
+    row: Vec<f64>,
 }
 
 impl Run<'_> {
@@ -170,7 +321,7 @@ impl Run<'_> {
             location: self.dir.location.clone(),
             barrier: self.barrier.path().display().to_string(),
             coordinator_pid: std::process::id(),
-            wait_slice_s: 0.2,
+            wait_slice_s: AGENT_WAIT_SLICE_S,
         };
         for (index, p) in self.network.participants.iter().enumerate() {
             let (program, args, cwd): (PathBuf, Vec<String>, Option<PathBuf>) = match &p.element {
@@ -200,10 +351,12 @@ impl Run<'_> {
                     log_dir: &self.opts.log_dir,
                 })
                 .map_err(|e| {
-                    failed(
-                        format!("{}: cannot start {}: {e}", p.name, program.display()),
-                        0,
-                    )
+                    DriveError::Failed(Box::new(Failure {
+                        message: format!("{}: cannot start {}: {e}", p.name, program.display()),
+                        participant: Some(p.name.clone()),
+                        at: Some(At::Start),
+                        ..Failure::default()
+                    }))
                 })?;
             let config = AgentConfig {
                 protocol: PROTOCOL_VERSION,
@@ -221,105 +374,134 @@ impl Run<'_> {
         Ok(())
     }
 
-    fn fail_child(&mut self, i: usize, what: &str) -> String {
-        let status = self.children.list[i].poll_exit();
+    /// The failure of participant `i`: who it is, what happened where, how it ended and the
+    /// end of its stderr. A participant known to be on its way out gets up to `settle` to
+    /// exit, so that its exit status is known.
+    fn fail_child(&mut self, i: usize, what: &str, at: At, settle: Duration) -> DriveError {
+        let deadline = Instant::now() + settle;
+        let status = loop {
+            let s = self.children.list[i].poll_exit();
+            if s.is_some() || Instant::now() >= deadline {
+                break s;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
         let tail = self.children.list[i].stderr_tail(8);
-        let mut msg = format!("{} {what}", self.describe(i));
+        let mut message = format!("{} {what}", self.describe(i));
         if let Some(s) = status {
-            msg.push_str(&format!(" ({})", describe_status(s)));
+            message.push_str(&format!(": it {}", describe_status(s)));
         }
         if !tail.is_empty() {
-            msg.push_str(&format!(
-                "\n  its stderr ends with:\n    {}",
+            message.push_str(&format!(
+                "\n  its stderr ({}) ends with:\n    {}",
+                self.children.list[i].stderr_path.display(),
                 tail.replace('\n', "\n    ")
             ));
         }
-        msg
+        DriveError::Failed(Box::new(Failure {
+            message,
+            steps_done: self.steps_done,
+            participant: Some(self.children.list[i].name.clone()),
+            at: Some(at),
+            ..Failure::default()
+        }))
+    }
+
+    /// The run was stopped by a second signal (or one during setup).
+    fn interrupted_at(&self, at: At) -> DriveError {
+        DriveError::Interrupted(Box::new(Failure {
+            message: format!("stopped at once at {}", at.describe()),
+            steps_done: self.steps_done,
+            at: Some(at),
+            ..Failure::default()
+        }))
+    }
+
+    /// A failure of participant `i` found by the coordinator (its process may still run).
+    fn blame(&self, i: usize, what: String) -> DriveError {
+        DriveError::Failed(Box::new(Failure {
+            message: format!("{}: {what}", self.describe(i)),
+            steps_done: self.steps_done,
+            participant: Some(self.children.list[i].name.clone()),
+            at: Some(At::Start),
+            ..Failure::default()
+        }))
     }
 
     fn handshake(&mut self) -> Result<(Vec<Hello>, Schedule), DriveError> {
         let n = self.network.participants.len();
         let deadline = Instant::now() + Duration::from_secs_f64(10.0 + 0.05 * n as f64);
-        let lines = self.children.read_lines(deadline);
+        let lines = self
+            .children
+            .read_lines(deadline, || abort_now(true), HANDSHAKE_TIMEOUT);
+        if abort_now(true) {
+            return Err(self.interrupted_at(At::Start));
+        }
         let mut hellos = Vec::with_capacity(n);
         for (i, line) in lines.into_iter().enumerate() {
             let p = &self.network.participants[i];
             let hello: Hello = match line {
-                Ok(l) => serde_json::from_str(&l).map_err(|e| {
-                    failed(
-                        format!("{}: its hello is not valid: {e}: {l:?}", self.describe(i)),
-                        0,
-                    )
-                })?,
+                Ok(l) => serde_json::from_str(&l)
+                    .map_err(|e| self.blame(i, format!("its hello is not valid: {e}: {l:?}")))?,
                 Err(why) => {
-                    // Let a crashing child finish so that its exit status and stderr are known.
-                    std::thread::sleep(Duration::from_millis(50));
-                    return Err(failed(
-                        self.fail_child(i, &format!("failed at start: {why}")),
-                        0,
+                    // A child that closed its stdout is on its way out: wait for its status.
+                    let settle = if why == HANDSHAKE_TIMEOUT {
+                        Duration::ZERO
+                    } else {
+                        SETTLE
+                    };
+                    return Err(self.fail_child(
+                        i,
+                        &format!("failed at start: {why}"),
+                        At::Start,
+                        settle,
                     ));
                 }
             };
             if hello.protocol != PROTOCOL_VERSION {
-                return Err(failed(
+                return Err(self.blame(
+                    i,
                     format!(
-                        "{}: speaks protocol version {}, this coordinator {PROTOCOL_VERSION}",
-                        self.describe(i),
+                        "speaks protocol version {}, this coordinator {PROTOCOL_VERSION}",
                         hello.protocol
                     ),
-                    0,
                 ));
             }
             if hello.secret != self.dir.secret_hex() {
-                return Err(failed(
-                    format!(
-                        "{}: handshake secret does not match this run",
-                        self.describe(i)
-                    ),
-                    0,
-                ));
+                return Err(self.blame(i, "handshake secret does not match this run".into()));
             }
             if hello.feedthrough.len() != p.inputs.len() {
-                return Err(failed(
+                return Err(self.blame(
+                    i,
                     format!(
-                        "{}: declares feedthrough for {} inputs, it has {}",
-                        self.describe(i),
+                        "declares feedthrough for {} inputs, it has {}",
                         hello.feedthrough.len(),
                         p.inputs.len()
                     ),
-                    0,
                 ));
             }
             if hello.outputs.len() != 1 && p.kind != ParticipantKind::Exosystem {
-                return Err(failed(
+                return Err(self.blame(
+                    i,
                     format!(
-                        "{}: declares {} outputs, a {:?} has exactly 1 (q = 1)",
-                        self.describe(i),
+                        "declares {} outputs, a {:?} has exactly 1 (q = 1)",
                         hello.outputs.len(),
                         p.kind
                     ),
-                    0,
                 ));
             }
             if hello.x0.len() != hello.states.len() {
-                return Err(failed(
+                return Err(self.blame(
+                    i,
                     format!(
-                        "{}: declares {} states but an initial state of length {}",
-                        self.describe(i),
+                        "declares {} states but an initial state of length {}",
                         hello.states.len(),
                         hello.x0.len()
                     ),
-                    0,
                 ));
             }
             if !p.x0.is_empty() && hello.x0 != p.x0 {
-                return Err(failed(
-                    format!(
-                        "{}: its initial state differs from the topology's",
-                        self.describe(i)
-                    ),
-                    0,
-                ));
+                return Err(self.blame(i, "its initial state differs from the topology's".into()));
             }
             hellos.push(hello);
         }
@@ -350,73 +532,154 @@ impl Run<'_> {
         Ok((hellos, sched))
     }
 
+    /// Waits for the command `seq` just issued to the participants `woken`: until they are
+    /// done, one of them fails or dies, a second interrupt arrives, or `timeout` passes.
     fn wait(
         &mut self,
-        deadline_after: Duration,
-        at: &str,
+        timeout: Duration,
+        at: At,
         seq: u64,
-        steps_done: u64,
+        woken: &[usize],
     ) -> Result<(), DriveError> {
-        let deadline = Instant::now() + deadline_after;
-        let exited = self.child_exited.clone();
-        match self
-            .barrier
-            .wait_round(deadline, Duration::from_millis(250), || {
-                !exited.load(Ordering::Acquire)
-            }) {
-            RoundWait::Done => Ok(()),
-            RoundWait::Failed(i) => {
-                std::thread::sleep(Duration::from_millis(20));
-                Err(failed(
-                    self.fail_child(i, &format!("failed at {at}")),
-                    steps_done,
-                ))
-            }
-            RoundWait::Interrupted => {
-                std::thread::sleep(Duration::from_millis(5));
-                match self.children.first_exited() {
-                    Some(i) => Err(failed(
-                        self.fail_child(i, &format!("died at {at}")),
-                        steps_done,
-                    )),
-                    None => {
-                        // Someone else's child? Re-arm and keep waiting.
-                        self.child_exited.store(false, Ordering::Release);
-                        self.wait(
-                            deadline.saturating_duration_since(Instant::now()),
-                            at,
-                            seq,
-                            steps_done,
-                        )
+        let started = Instant::now();
+        let deadline = started + timeout;
+        loop {
+            let exited = &self.child_exited;
+            let children = &mut self.children;
+            let mut next_check = Instant::now() + CHILD_CHECK;
+            let outcome = self.barrier.wait_round(deadline, WAIT_SLICE, || {
+                if exited.load(Ordering::Acquire) || abort_now(at.during_setup()) {
+                    return false;
+                }
+                // The watcher thread normally reports a dead child at once; this is the
+                // fallback, cheap because it runs only while a round is slow.
+                let now = Instant::now();
+                if now >= next_check {
+                    next_check = now + CHILD_CHECK;
+                    if children.any_exited() {
+                        return false;
                     }
                 }
-            }
-            RoundWait::TimedOut(left) => {
-                if let Some(i) = self.children.first_exited() {
-                    return Err(failed(
-                        self.fail_child(i, &format!("died at {at}")),
-                        steps_done,
-                    ));
+                true
+            });
+            let what = at.describe();
+            match outcome {
+                RoundWait::Done => return Ok(()),
+                RoundWait::Failed(i) => {
+                    return Err(self.fail_child(i, &format!("failed at {what}"), at, SETTLE));
                 }
-                let lagging: Vec<String> = self
-                    .barrier
-                    .lagging(seq)
-                    .into_iter()
-                    .map(|i| {
-                        let state = process_state(self.children.list[i].pid());
-                        format!("{}{state}", self.describe(i))
-                    })
-                    .collect();
-                Err(failed(
-                    format!(
-                        "timeout after {:.1} s at {at}: still waiting for {left} participant(s): {}",
-                        deadline_after.as_secs_f64(),
-                        lagging.join(", ")
-                    ),
-                    steps_done,
-                ))
+                RoundWait::Interrupted => {
+                    if let Some(i) = self.children.first_exited() {
+                        return Err(self.fail_child(
+                            i,
+                            &format!("died at {what}"),
+                            at,
+                            Duration::ZERO,
+                        ));
+                    }
+                    if abort_now(at.during_setup()) {
+                        return Err(self.interrupted_at(at));
+                    }
+                    // Not one of ours: re-arm and keep waiting.
+                    self.child_exited.store(false, Ordering::Release);
+                }
+                RoundWait::TimedOut(left) => {
+                    if let Some(i) = self.children.first_exited() {
+                        return Err(self.fail_child(
+                            i,
+                            &format!("died at {what}"),
+                            at,
+                            Duration::ZERO,
+                        ));
+                    }
+                    let lagging: Vec<usize> = self
+                        .barrier
+                        .lagging(seq)
+                        .into_iter()
+                        .filter(|i| woken.contains(i))
+                        .collect();
+                    let described: Vec<String> = lagging
+                        .iter()
+                        .map(|&i| {
+                            let state = process_state(self.children.list[i].pid());
+                            let d = self.describe(i);
+                            // "node3 (plant at node 3, pid 42, stopped)"
+                            match state {
+                                Some(s) => format!("{}, {s})", d.trim_end_matches(')')),
+                                None => d,
+                            }
+                        })
+                        .collect();
+                    return Err(DriveError::Failed(Box::new(Failure {
+                        message: format!(
+                            "timeout after {:.1} s at {what}: still waiting for {left} participant(s): {}",
+                            timeout.as_secs_f64(),
+                            described.join(", ")
+                        ),
+                        steps_done: self.steps_done,
+                        participant: lagging.first().map(|&i| self.children.list[i].name.clone()),
+                        at: Some(at),
+                        ..Failure::default()
+                    })));
+                }
             }
         }
+    }
+
+    /// Collects the recorded values of step `k` from every participant and hands the row to
+    /// `sink`.
+    fn collect_row(
+        &self,
+        k: u64,
+        drain: &mut RecordDrain,
+        layout: &Layout,
+        sink: &mut dyn RecordSink,
+    ) -> Result<(), DriveError> {
+        let n = self.network.participants.len();
+        let RecordDrain {
+            input,
+            got,
+            buf,
+            row,
+        } = drain;
+        got.iter_mut().for_each(|g| *g = false);
+        let mut count = 0;
+        while count < n {
+            let Some(head) = input
+                .take_any(buf)
+                .map_err(|e| failed(e.to_string(), self.steps_done))?
+            else {
+                let missing: Vec<&str> = (0..n)
+                    .filter(|&i| !got[i])
+                    .map(|i| self.network.participants[i].name.as_str())
+                    .collect();
+                return Err(failed(
+                    format!("records of step {k} missing from: {}", missing.join(", ")),
+                    self.steps_done,
+                ));
+            };
+            let src = head.source as usize;
+            if head.run != self.dir.id
+                || head.step != k
+                || src >= n
+                || got[src]
+                || buf.len() != layout.shapes[src].record_len()
+            {
+                return Err(failed(
+                    format!(
+                        "unexpected record sample {head:?} (len {}) while collecting step {k}",
+                        buf.len()
+                    ),
+                    self.steps_done,
+                ));
+            }
+            got[src] = true;
+            count += 1;
+            let off = layout.offsets[src];
+            row[off..off + buf.len()].copy_from_slice(buf);
+        }
+        sink.record(k, step_time(k, self.params.h), row)
+            .map_err(|e| failed(e, self.steps_done))
     }
 
     fn drive(&mut self, sink: &mut dyn RecordSink) -> Result<Outcome, DriveError> {
@@ -424,7 +687,9 @@ impl Run<'_> {
         let t0 = Instant::now();
         self.barrier.issue_all(n as u32, Op::Setup, 0);
         debug_assert_eq!(self.barrier.seq(), SETUP_SEQ);
+        self.spawn_all()?;
         {
+            // Started once there are children: waitid() without any fails at once.
             let flag = self.child_exited.clone();
             let nudger = self.barrier.nudger();
             crate::spawn::watch_children(move || {
@@ -432,7 +697,6 @@ impl Run<'_> {
                 nudger.nudge();
             });
         }
-        self.spawn_all()?;
         let (hellos, sched) = self.handshake()?;
         let rounds = sched.rounds as u32;
         let layout = Layout::new(
@@ -473,9 +737,14 @@ impl Run<'_> {
         };
         let transport = Transport::new(&self.dir.location, "coordinator", self.dir.id)
             .map_err(|e| failed(e.to_string(), 0))?;
-        let record_in = transport
-            .input(&records, "records")
-            .map_err(|e| failed(e.to_string(), 0))?;
+        let mut drain = RecordDrain {
+            input: transport
+                .input(&records, "records")
+                .map_err(|e| failed(e.to_string(), 0))?,
+            got: vec![false; n],
+            buf: Vec::new(),
+            row: vec![0.0; layout.width],
+        };
         for i in 0..n {
             let p = &self.network.participants[i];
             let start = Start {
@@ -497,40 +766,38 @@ impl Run<'_> {
             };
             let line = serde_json::to_string(&start).map_err(|e| failed(e.to_string(), 0))?;
             if self.children.list[i].send_line(&line).is_err() {
-                std::thread::sleep(Duration::from_millis(50));
-                return Err(failed(self.fail_child(i, "failed during the handshake"), 0));
+                return Err(self.fail_child(i, "failed during the handshake", At::Start, SETTLE));
             }
         }
         self.children.close_pipes();
+        let everyone: Vec<usize> = (0..n).collect();
         let setup_timeout = Duration::from_secs_f64(10.0 + 0.05 * n as f64);
-        self.wait(setup_timeout, "setup (connecting services)", SETUP_SEQ, 0)?;
+        self.wait(setup_timeout, At::Setup, SETUP_SEQ, &everyone)?;
 
-        let level0 = sched.plans.iter().filter(|p| p.level == 0).count() as u32;
+        let level0: Vec<usize> = (0..n).filter(|&i| sched.plans[i].level == 0).collect();
         let final_round = sched.rounds;
-        let prime = self.barrier.issue(final_round, level0, Op::Prime, 0, 1, 0);
+        let prime = self
+            .barrier
+            .issue(final_round, level0.len() as u32, Op::Prime, 0, 1, 0);
         debug_assert_eq!(prime, PRIME_SEQ);
-        self.wait(
-            self.opts.stage_timeout,
-            "step 0 (priming outputs)",
-            PRIME_SEQ,
-            0,
-        )?;
+        self.wait(self.opts.stage_timeout, At::Prime, PRIME_SEQ, &level0)?;
         let setup_s = t0.elapsed().as_secs_f64();
+        self.setup_s = Some(setup_s);
 
-        let woken: Vec<u32> = (1..=sched.rounds)
-            .map(|r| sched.woken_in(r).len() as u32)
-            .collect();
-        let mut row = vec![0.0; layout.width];
-        let mut got = vec![false; n];
-        let mut buf = Vec::new();
+        let woken: Vec<Vec<usize>> = (1..=sched.rounds).map(|r| sched.woken_in(r)).collect();
         let bar = self
             .opts
             .progress
             .then(|| crate::progress::bar(self.params.steps));
         let steps = self.params.steps;
         let h = self.params.h;
-        let mut steps_done = 0;
+        let every = self.params.record_every;
         let mut interrupted = false;
+        let timing = self.opts.timing;
+        let mut stage_ns: Vec<u64> =
+            Vec::with_capacity(if timing { 4 * steps as usize + 1 } else { 0 });
+        let mut rss_samples = Vec::new();
+        let loop_start = Instant::now();
         for k in 0..=steps {
             if k < steps && INTERRUPTED.load(Ordering::Relaxed) {
                 interrupted = true;
@@ -541,59 +808,46 @@ impl Run<'_> {
                 if last && s > 1 {
                     break;
                 }
+                let stage_start = timing.then(Instant::now);
                 for r in 1..=rounds {
-                    let seq =
-                        self.barrier
-                            .issue(r as usize, woken[r as usize - 1], Op::Round, k, s, r);
+                    let who = &woken[r as usize - 1];
+                    let seq = self
+                        .barrier
+                        .issue(r as usize, who.len() as u32, Op::Round, k, s, r);
                     debug_assert_eq!(seq, round_seq(k, s, r, rounds));
-                    if woken[r as usize - 1] > 0 {
-                        let t = (k as f64 + STAGE_TIME[s as usize - 1]) * h;
-                        let at = format!("step {k}, stage {s}, round {r} (t = {t})");
-                        self.wait(self.opts.stage_timeout, &at, seq, steps_done)?;
+                    if who.is_empty() {
+                        continue;
                     }
-                }
-            }
-            if is_recorded(k, self.params.record_every, steps) {
-                got.iter_mut().for_each(|g| *g = false);
-                let mut count = 0;
-                while count < n {
-                    let Some(head) = record_in
-                        .take_any(&mut buf)
-                        .map_err(|e| failed(e.to_string(), steps_done))?
-                    else {
-                        let missing: Vec<&str> = (0..n)
-                            .filter(|&i| !got[i])
-                            .map(|i| self.network.participants[i].name.as_str())
-                            .collect();
-                        return Err(failed(
-                            format!("records of step {k} missing from: {}", missing.join(", ")),
-                            steps_done,
-                        ));
+                    let t = (k as f64 + STAGE_TIME[s as usize - 1]) * h;
+                    let at = At::Round {
+                        step: k,
+                        stage: s,
+                        round: r,
+                        t,
                     };
-                    let src = head.source as usize;
-                    if head.run != self.dir.id
-                        || head.step != k
-                        || src >= n
-                        || got[src]
-                        || buf.len() != layout.shapes[src].record_len()
-                    {
-                        return Err(failed(
-                            format!(
-                                "unexpected record sample {head:?} (len {}) while collecting step {k}",
-                                buf.len()
-                            ),
-                            steps_done,
-                        ));
+                    if let Err(e) = self.wait(self.opts.stage_timeout, at, seq, who) {
+                        // Stage 1 is complete: every participant published its record of
+                        // step k, so that row is a result computed so far. Keep it.
+                        if s > 1 && is_recorded(k, every, steps) {
+                            let _ = self.collect_row(k, &mut drain, &layout, sink);
+                        }
+                        return Err(e);
                     }
-                    got[src] = true;
-                    count += 1;
-                    let off = layout.offsets[src];
-                    row[off..off + buf.len()].copy_from_slice(&buf);
                 }
-                sink.record(k, step_time(k, h), &row)
-                    .map_err(|e| failed(e, steps_done))?;
+                if let Some(t) = stage_start {
+                    stage_ns.push(t.elapsed().as_nanos() as u64);
+                }
             }
-            steps_done = k;
+            if let Some(e) = self.opts.rss_every
+                && k.is_multiple_of(e.max(1))
+            {
+                let pids: Vec<u32> = self.children.list.iter().map(|c| c.pid()).collect();
+                rss_samples.push((k, pids.iter().map(|&p| proc_status_kb(p, "VmRSS:")).sum()));
+            }
+            if is_recorded(k, every, steps) {
+                self.collect_row(k, &mut drain, &layout, sink)?;
+            }
+            self.steps_done = (k + 1).min(steps);
             if let Some(b) = &bar {
                 b.set_position(k);
             }
@@ -601,41 +855,77 @@ impl Run<'_> {
         if let Some(b) = bar {
             b.finish_and_clear();
         }
-        let exit = self.barrier.issue_all(n as u32, Op::Exit, steps);
-        if !interrupted {
-            debug_assert_eq!(exit, exit_seq(steps, rounds));
-        }
-        // Interrupted runs skip to exit: participants leave on the stop flag.
+        let loop_s = loop_start.elapsed().as_secs_f64();
+        let child_pids: Vec<u32> = self.children.list.iter().map(|c| c.pid()).collect();
+        let hwm_kb: Vec<u64> = child_pids
+            .iter()
+            .map(|&p| proc_status_kb(p, "VmHWM:"))
+            .collect();
+        let cpu_s =
+            child_pids.iter().map(|&p| proc_cpu_s(p)).sum::<f64>() + proc_cpu_s(std::process::id());
         if interrupted {
+            // Everyone is waiting for the next round: they leave on the stop flag (an exit
+            // command now would not be the one they expect).
             self.barrier.stop_all();
         } else {
-            // Children now exit on purpose: wait for their acknowledgements only.
+            let exit = self.barrier.issue_all(n as u32, Op::Exit, steps);
+            debug_assert_eq!(exit, exit_seq(steps, rounds));
+            // Children now exit on purpose: wait for their acknowledgements only (a child that
+            // exited without one will not send it).
             let deadline = Instant::now() + Duration::from_secs(10);
-            if let RoundWait::TimedOut(left) =
-                self.barrier
-                    .wait_round(deadline, Duration::from_millis(250), || true)
-            {
-                tracing::warn!("{left} participant(s) did not acknowledge exit; killing them");
+            let children = &mut self.children;
+            let mut next_check = Instant::now() + CHILD_CHECK;
+            let waited = self.barrier.wait_round(deadline, WAIT_SLICE, || {
+                let now = Instant::now();
+                if now < next_check {
+                    return true;
+                }
+                next_check = now + CHILD_CHECK;
+                children.list.iter_mut().any(|c| c.poll_exit().is_none())
+            });
+            match waited {
+                RoundWait::Done => {}
+                RoundWait::Failed(i) => {
+                    let name = &self.children.list[i].name;
+                    tracing::warn!("{name} reported a failure while leaving; see its log");
+                }
+                RoundWait::TimedOut(left) => {
+                    tracing::warn!("{left} participant(s) did not acknowledge exit; killing them");
+                }
+                RoundWait::Interrupted => {
+                    tracing::warn!("participants exited without acknowledging exit");
+                }
             }
         }
-        drop(record_in);
+        drop(drain);
         drop(transport);
         let pids = self.children.list.iter().map(|c| c.pid()).collect();
-        self.children.reap(Instant::now() + Duration::from_secs(5));
+        let killed = self.children.reap(Instant::now() + Duration::from_secs(5));
+        if !killed.is_empty() {
+            tracing::warn!(
+                "killed {} after the run: they did not exit",
+                killed.join(", ")
+            );
+        }
         Ok(Outcome {
             participants: n,
             pids,
             setup_s,
-            steps_done,
+            steps_done: self.steps_done,
             interrupted,
             removed_dead_runs: Vec::new(),
             rounds_per_stage: rounds,
+            loop_s,
+            stage_ns,
+            cpu_s,
+            hwm_kb,
+            rss_samples,
         })
     }
 }
 
-/// ", stopped" when the process is stopped (SIGSTOP), from /proc.
-fn process_state(pid: u32) -> String {
+/// "stopped" when the process is stopped (SIGSTOP), "exited" when it is a zombie, from /proc.
+fn process_state(pid: u32) -> Option<&'static str> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
     let state = stat
         .rsplit(')')
@@ -643,8 +933,42 @@ fn process_state(pid: u32) -> String {
         .and_then(|s| s.split_whitespace().next())
         .unwrap_or("");
     match state {
-        "T" | "t" => ", stopped".into(),
-        "Z" => ", exited".into(),
-        _ => String::new(),
+        "T" | "t" => Some("stopped"),
+        "Z" | "X" => Some("exited"),
+        "D" => Some("in uninterruptible sleep"),
+        "" => Some("gone"),
+        _ => None,
     }
+}
+
+/// A `kB` field of /proc/<pid>/status (0 if unreadable).
+fn proc_status_kb(pid: u32, field: &str) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with(field))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+/// User + system CPU seconds of a process from /proc/<pid>/stat (clock ticks of 1/100 s).
+fn proc_cpu_s(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let fields: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    // After the command: state is field 3, utime 14 and stime 15 (1-based), i.e. 11 and 12 here.
+    let tick = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (tick(11) + tick(12)) / 100.0
 }

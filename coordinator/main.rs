@@ -4,10 +4,15 @@
 //! Exit codes: 0 success, 1 the run failed (results so far are kept), 2 bad input
 //! (nothing was run), 130 interrupted (Ctrl-C or SIGTERM; results so far are kept).
 
+mod bench;
+mod check;
+mod check_agent;
 mod drive;
+mod floor;
 mod load;
 mod metrics;
 mod output;
+mod plot;
 mod progress;
 mod run;
 mod rundir;
@@ -31,6 +36,31 @@ enum Command {
     /// Run a topology (default: the paper's Fig. 2 left scenario) and write
     /// trajectory.csv and summary.json.
     Run(run::RunArgs),
+    /// Draw the figures of a finished run: reads DIR/trajectory.csv (and lyapunov.csv) and
+    /// writes PNG and SVG files into DIR/plots/.
+    Plot {
+        /// Output directory of `coordinator run`.
+        dir: PathBuf,
+    },
+    /// Check a topology against the paper's hypotheses without running it: λ2, σ, strong
+    /// coupling, exosystems, Lur'e conditions, H, and which result covers the controllers.
+    /// Exit codes: 0 every hypothesis of the covering result holds; 1 one fails or no result
+    /// covers the configuration (the report is still printed); 2 bad input.
+    Check(check::CheckArgs),
+    /// Run one agent executable against a scripted coordinator and report whether it follows
+    /// the participant protocol (docs/protocol.md). Exit codes: 0 pass, 1 fail, 2 bad usage.
+    CheckAgent(check_agent::CheckAgentArgs),
+    /// Benchmark generated (or given) topologies multi-process, in-process and against a
+    /// bare barrier floor; or, with --stress, one long checked run.
+    Bench(bench::BenchArgs),
+    /// Internal: one participant of the bare barrier floor (spawned by `bench`).
+    #[command(name = "__floor-participant", hide = true)]
+    FloorParticipant {
+        barrier: String,
+        secret: String,
+        index: usize,
+        rounds: u64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -44,6 +74,16 @@ fn main() -> ExitCode {
         .init();
     let code = match cli.command {
         Command::Run(args) => run::main(args),
+        Command::Plot { dir } => plot::main(&dir),
+        Command::Check(args) => check::main(args),
+        Command::CheckAgent(args) => check_agent::main(args),
+        Command::Bench(args) => bench::main(args),
+        Command::FloorParticipant {
+            barrier,
+            secret,
+            index,
+            rounds,
+        } => floor::participant(&barrier, &secret, index, rounds),
     };
     ExitCode::from(code)
 }

@@ -1,6 +1,7 @@
 //! Result files: `trajectory.csv` (one row per recorded step, numbers in shortest round-trip
-//! form) and `summary.json`. Rows are written whole and flushed, so a run that stops early
-//! leaves a parseable file holding every completed record.
+//! form), `lyapunov.csv` (`t,V` per record, when Theorem 1's or Theorem 2's Lyapunov function
+//! applies) and `summary.json`. Rows are written whole and flushed, so a run that stops early
+//! leaves parseable files holding every completed record.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -8,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use cosync::record::{Layout, RecordSink};
 
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, MetricsSpec};
 
 /// Formats one number so that it reads back to the same f64.
 pub fn number(buf: &mut String, v: f64) {
@@ -24,23 +25,25 @@ pub fn number(buf: &mut String, v: f64) {
     }
 }
 
-/// Writes `trajectory.csv` and feeds the metrics; the file is created when the run knows
-/// its layout.
+/// Writes `trajectory.csv` (and `lyapunov.csv`) and feeds the metrics; the files are created
+/// when the run knows its layout.
 pub struct Trajectory {
     dir: PathBuf,
-    nodes: usize,
+    spec: MetricsSpec,
     out: Option<BufWriter<File>>,
+    lyapunov: Option<BufWriter<File>>,
     line: String,
     pub metrics: Option<Metrics>,
     pub rows: u64,
 }
 
 impl Trajectory {
-    pub fn new(dir: &Path, nodes: usize) -> Self {
+    pub fn new(dir: &Path, spec: MetricsSpec) -> Self {
         Self {
             dir: dir.to_path_buf(),
-            nodes,
+            spec,
             out: None,
+            lyapunov: None,
             line: String::new(),
             metrics: None,
             rows: 0,
@@ -51,8 +54,15 @@ impl Trajectory {
         self.dir.join("trajectory.csv")
     }
 
+    pub fn lyapunov_path(&self) -> PathBuf {
+        self.dir.join("lyapunov.csv")
+    }
+
     /// Flushes what is written so far.
     pub fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(o) = self.lyapunov.as_mut() {
+            o.flush()?;
+        }
         match self.out.as_mut() {
             Some(o) => o.flush(),
             None => Ok(()),
@@ -69,7 +79,21 @@ impl RecordSink for Trajectory {
         writeln!(out, "{}", layout.columns().join(",")).map_err(io)?;
         self.out = Some(out);
         self.line = String::with_capacity(32 * (layout.width + 1));
-        self.metrics = Some(Metrics::new(layout, self.nodes));
+        let metrics = Metrics::new(layout, &self.spec);
+        let lpath = self.lyapunov_path();
+        let io = |e: std::io::Error| format!("{}: {e}", lpath.display());
+        if metrics.has_lyapunov() {
+            let mut l = BufWriter::new(File::create(&lpath).map_err(io)?);
+            writeln!(l, "t,V").map_err(io)?;
+            self.lyapunov = Some(l);
+        } else {
+            // A stale file from an earlier run into the same directory would be misread.
+            match std::fs::remove_file(&lpath) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(e)),
+                _ => {}
+            }
+        }
+        self.metrics = Some(metrics);
         Ok(())
     }
 
@@ -87,8 +111,18 @@ impl RecordSink for Trajectory {
         out.write_all(self.line.as_bytes())
             .map_err(|e| format!("{}: {e}", self.dir.join("trajectory.csv").display()))?;
         self.rows += 1;
-        if let Some(m) = self.metrics.as_mut() {
-            m.observe(step, t, values);
+        let v = self
+            .metrics
+            .as_mut()
+            .and_then(|m| m.observe(step, t, values));
+        if let (Some(v), Some(l)) = (v, self.lyapunov.as_mut()) {
+            self.line.clear();
+            number(&mut self.line, t);
+            self.line.push(',');
+            number(&mut self.line, v);
+            self.line.push('\n');
+            l.write_all(self.line.as_bytes())
+                .map_err(|e| format!("{}: {e}", self.dir.join("lyapunov.csv").display()))?;
         }
         Ok(())
     }

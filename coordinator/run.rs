@@ -3,11 +3,11 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use cosync::network::Network;
-use cosync::reference::{self, RunParams};
+use cosync::record::{Layout, RecordSink};
+use cosync::reference::{self, RunError, RunParams};
 use cosync::topology::Topology;
 use serde_json::json;
 
@@ -33,6 +33,9 @@ pub struct RunArgs {
     /// Seconds to wait for one stage round before declaring a participant hung.
     #[arg(long)]
     pub stage_timeout: Option<f64>,
+    /// Draw the figures into OUT/plots/ after the run (as `coordinator plot OUT`).
+    #[arg(long)]
+    pub plot: bool,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -43,11 +46,64 @@ pub const EXIT_FAILED: u8 = 1;
 pub const EXIT_BAD_INPUT: u8 = 2;
 pub const EXIT_INTERRUPTED: u8 = 130;
 
-fn install_interrupt_handler(nudge: impl Fn() + Send + 'static) {
-    let _ = ctrlc::set_handler(move || {
-        INTERRUPTED.store(true, Ordering::SeqCst);
-        nudge();
-    });
+/// Ctrl-C, SIGTERM and SIGHUP: the first stops the run at the next step boundary, a second
+/// one at once.
+fn install_interrupt_handler() {
+    if let Err(e) = ctrlc::set_handler(drive::interrupt) {
+        tracing::warn!("cannot install the interrupt handler: {e}");
+    }
+}
+
+/// Rows are pushed to the file in batches of at most this long, so that a run that is killed
+/// outright loses at most about this much of its results.
+const FLUSH_EVERY: Duration = Duration::from_millis(100);
+/// A row that comes this long after the previous one is pushed at once (sparse records).
+const FLUSH_GAP: Duration = Duration::from_millis(20);
+
+/// Passes rows to the trajectory and flushes it as described at [`FLUSH_EVERY`].
+struct Flushing<'a> {
+    inner: &'a mut Trajectory,
+    last_flush: Instant,
+    last_row: Instant,
+    /// Time of the last row.
+    last_t: Option<f64>,
+}
+
+impl Flushing<'_> {
+    fn flush(&mut self, now: Instant) -> Result<(), String> {
+        self.last_flush = now;
+        self.inner
+            .flush()
+            .map_err(|e| format!("{}: {e}", self.inner.path().display()))
+    }
+}
+
+impl RecordSink for Flushing<'_> {
+    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+        self.inner.begin(layout)?;
+        self.flush(Instant::now())
+    }
+
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        self.inner.record(step, t, values)?;
+        self.last_t = Some(t);
+        let now = Instant::now();
+        let gap = now - self.last_row;
+        self.last_row = now;
+        if gap >= FLUSH_GAP || now - self.last_flush >= FLUSH_EVERY {
+            self.flush(now)?;
+        }
+        Ok(())
+    }
+}
+
+/// How a run ended, for the summary and the exit code.
+struct Ending {
+    status: &'static str,
+    error: Option<String>,
+    steps_done: u64,
+    participant: Option<String>,
+    at: Option<serde_json::Value>,
 }
 
 /// Checks that every custom agent's command exists and is executable (exit code 2 if not).
@@ -132,12 +188,60 @@ pub fn main(args: RunArgs) -> u8 {
     let progress = !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000;
 
     let started = Instant::now();
-    install_interrupt_handler(|| {});
-    let mut trajectory = Trajectory::new(&out, topology.graph.n);
-    let result: Result<(u64, Option<drive::Outcome>), String> = if args.in_process {
-        reference::run(&network.participants, params, &mut trajectory, &INTERRUPTED)
-            .map(|k| (k, None))
-            .map_err(|e| e.to_string())
+    install_interrupt_handler();
+    let mut trajectory = Trajectory::new(&out, crate::metrics::spec(&topology, &network));
+    let mut outcome: Option<drive::Outcome> = None;
+    let mut failure: Option<drive::Failure> = None;
+    let mut sink = Flushing {
+        inner: &mut trajectory,
+        last_flush: Instant::now(),
+        last_row: Instant::now(),
+        last_t: None,
+    };
+    let ending = if args.in_process {
+        match reference::run(&network.participants, params, &mut sink, &INTERRUPTED) {
+            Ok(k) => Ending {
+                status: "completed",
+                error: None,
+                steps_done: k,
+                participant: None,
+                at: None,
+            },
+            Err(e @ (RunError::CustomAgent { .. } | RunError::Loop(_))) => {
+                // Found before anything ran.
+                eprintln!("error: {e}");
+                return EXIT_BAD_INPUT;
+            }
+            Err(RunError::Interrupted { step }) => Ending {
+                status: "interrupted",
+                error: None,
+                steps_done: step,
+                participant: None,
+                at: None,
+            },
+            Err(
+                ref e @ RunError::NonFinite {
+                    ref participant,
+                    step,
+                    stage,
+                    t,
+                    ..
+                },
+            ) => Ending {
+                status: "failed",
+                error: Some(e.to_string()),
+                steps_done: step,
+                participant: Some(participant.clone()),
+                at: Some(json!({ "step": step, "stage": stage, "t": t })),
+            },
+            Err(e @ RunError::Sink(_)) => Ending {
+                status: "failed",
+                error: Some(e.to_string()),
+                steps_done: 0,
+                participant: None,
+                at: None,
+            },
+        }
     } else {
         let opts = drive::Options {
             bin_dir: crate::bin_dir(),
@@ -146,40 +250,68 @@ pub fn main(args: RunArgs) -> u8 {
                 args.stage_timeout.unwrap_or(sim.stage_timeout_s),
             ),
             progress,
+            timing: false,
+            rss_every: None,
         };
-        match drive::run(&network, params, &opts, &mut trajectory) {
+        match drive::run(&network, params, &opts, &mut sink) {
             Ok(o) => {
-                for line in &o.removed_dead_runs {
-                    eprintln!("note: {line}");
-                }
-                Ok((o.steps_done, Some(o)))
+                let e = Ending {
+                    status: if o.interrupted {
+                        "interrupted"
+                    } else {
+                        "completed"
+                    },
+                    error: None,
+                    steps_done: o.steps_done,
+                    participant: None,
+                    at: None,
+                };
+                outcome = Some(o);
+                e
             }
             Err(DriveError::Refused(msg)) => {
                 eprintln!("error: {msg}");
                 return EXIT_BAD_INPUT;
             }
-            Err(DriveError::Failed { message, .. }) => Err(message),
+            Err(DriveError::Interrupted(f)) => {
+                let e = Ending {
+                    status: "interrupted",
+                    error: None,
+                    steps_done: f.steps_done,
+                    participant: None,
+                    at: f.at.map(at_json),
+                };
+                failure = Some(*f);
+                e
+            }
+            Err(DriveError::Failed(f)) => {
+                let e = Ending {
+                    status: "failed",
+                    error: Some(f.message.clone()),
+                    steps_done: f.steps_done,
+                    participant: f.participant.clone(),
+                    at: f.at.map(at_json),
+                };
+                failure = Some(*f);
+                e
+            }
         }
     };
+    let last_t = sink.last_t;
     let wall_s = started.elapsed().as_secs_f64();
-    let _ = trajectory.flush();
-    let interrupted = INTERRUPTED.load(Ordering::SeqCst);
-    let (status, error, outcome) = match &result {
-        Ok((_, o)) if interrupted || o.as_ref().is_some_and(|o| o.interrupted) => {
-            ("interrupted", None, o.as_ref())
-        }
-        Ok((_, o)) => ("completed", None, o.as_ref()),
-        Err(msg) if interrupted && msg.contains("stopped by request") => {
-            ("interrupted", None, None)
-        }
-        Err(msg) => ("failed", Some(msg.clone()), None),
+    if let Err(e) = trajectory.flush() {
+        eprintln!("error: writing {}: {e}", trajectory.path().display());
+    }
+    let status = ending.status;
+    let t_done = ending.steps_done as f64 * params.h;
+    // Checkpoints past the time the run reached are not results.
+    let horizon = if status == "completed" {
+        sim.t_end
+    } else {
+        t_done
     };
-    let metrics = trajectory.metrics.as_ref().map(|m| m.summary(sim.t_end));
+    let metrics = trajectory.metrics.as_ref().map(|m| m.summary(horizon));
     let rows = trajectory.rows;
-    let steps_done = match &result {
-        Ok((k, _)) => *k,
-        Err(_) => 0,
-    };
     let mut summary = json!({
         "topology": topology.name,
         "mode": mode,
@@ -198,21 +330,70 @@ pub fn main(args: RunArgs) -> u8 {
     if let Some(serde_json::Value::Object(m)) = metrics {
         obj.extend(m);
     }
-    if let Some(o) = outcome {
+    if let Some(o) = &outcome {
         obj.insert("processes".into(), json!(o.participants));
         obj.insert("pids".into(), json!(o.pids));
         obj.insert("setup_s".into(), json!(o.setup_s));
         obj.insert("rounds_per_stage".into(), json!(o.rounds_per_stage));
     }
-    if let Some(e) = &error {
+    if let Some(f) = &failure {
+        obj.insert("processes".into(), json!(f.pids.len()));
+        obj.insert("pids".into(), json!(f.pids));
+        if let Some(s) = f.setup_s {
+            obj.insert("setup_s".into(), json!(s));
+        }
+    }
+    let removed = outcome
+        .as_ref()
+        .map(|o| &o.removed_dead_runs)
+        .or(failure.as_ref().map(|f| &f.removed_dead_runs));
+    if let Some(r) = removed.filter(|r| !r.is_empty()) {
+        obj.insert("removed_dead_runs".into(), json!(r));
+    }
+    if let Some(e) = &ending.error {
         obj.insert("error".into(), json!(e));
     }
-    obj.insert("steps_completed".into(), json!(steps_done));
+    if let Some(p) = &ending.participant {
+        obj.insert("failed_participant".into(), json!(p));
+    }
+    if let Some(at) = &ending.at {
+        let key = if status == "failed" {
+            "failed_at"
+        } else {
+            "interrupted_at"
+        };
+        obj.insert(key.into(), at.clone());
+    }
+    obj.insert("steps_completed".into(), json!(ending.steps_done));
+    obj.insert("t_completed".into(), json!(t_done));
     if let Err(e) = write_summary(&out, &summary) {
         eprintln!("error: writing {}: {e}", out.join("summary.json").display());
     }
-    match (status, error) {
-        ("completed", _) => {
+    if args.plot && rows > 0 {
+        match crate::plot::plot_dir(&out) {
+            Ok(files) if !args.quiet => println!(
+                "{} figure files in {}",
+                files.len(),
+                out.join("plots").display()
+            ),
+            Ok(_) => {}
+            Err(e) => eprintln!("error: plotting {}: {e:#}", out.display()),
+        }
+    }
+    let kept = if rows == 0 {
+        format!(
+            "no record was completed; the summary is in {}",
+            out.display()
+        )
+    } else {
+        format!(
+            "{rows} records up to t = {} are in {}",
+            last_t.unwrap_or(0.0),
+            out.display()
+        )
+    };
+    match status {
+        "completed" => {
             if !args.quiet {
                 let sync = summary
                     .get("sync_error_final")
@@ -231,17 +412,38 @@ pub fn main(args: RunArgs) -> u8 {
             }
             0
         }
-        ("interrupted", _) => {
+        "interrupted" => {
+            if let Some(f) = &failure {
+                eprintln!("{}", f.message);
+            }
             eprintln!(
-                "interrupted: results up to the last completed record are in {}",
-                out.display()
+                "interrupted after {} of {} steps (t = {t_done}): {kept}",
+                ending.steps_done, params.steps
             );
             EXIT_INTERRUPTED
         }
-        (_, error) => {
-            eprintln!("error: {}", error.unwrap_or_default());
-            eprintln!("results up to the failure are in {}", out.display());
+        _ => {
+            eprintln!("error: {}", ending.error.unwrap_or_default());
+            eprintln!(
+                "the run failed after {} of {} steps (t = {t_done}): {kept}",
+                ending.steps_done, params.steps
+            );
             EXIT_FAILED
         }
+    }
+}
+
+/// Where a failure happened, for the summary.
+fn at_json(at: drive::At) -> serde_json::Value {
+    match at {
+        drive::At::Round {
+            step,
+            stage,
+            round,
+            t,
+        } => json!({ "step": step, "stage": stage, "round": round, "t": t }),
+        drive::At::Start => json!({ "phase": "start" }),
+        drive::At::Setup => json!({ "phase": "setup" }),
+        drive::At::Prime => json!({ "phase": "prime", "step": 0, "t": 0.0 }),
     }
 }

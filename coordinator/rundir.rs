@@ -1,7 +1,9 @@
 //! Where a run's shared-memory files live: `/dev/shm/cosync-<uid>/<run id>/`, owner-only
 //! (mode 0700), holding the barrier segment, iceoryx2's node and service files and the
-//! coordinator's pid; iceoryx2's data segments are `/dev/shm/cosync_<run id>_*`. A run whose
-//! coordinator died is recognised by its pid file and removed by the next run.
+//! coordinator's pid (`coordinator.pid`) and start time (`coordinator.start`); iceoryx2's data
+//! segments are `/dev/shm/cosync_<run id>_*`. A run whose coordinator died is recognised by
+//! those two files (a recycled pid has another start time; a zombie counts as dead) and is
+//! removed by the next run, which says so on stderr.
 
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
@@ -51,6 +53,10 @@ impl RunDir {
         let id = random_u64();
         let dir = base.join(format!("{id:016x}"));
         std::fs::DirBuilder::new().mode(0o700).create(&dir)?;
+        // The start time first: a reader that finds the pid file finds the start time too.
+        if let Some(start) = start_time(std::process::id()) {
+            std::fs::write(dir.join("coordinator.start"), format!("{start}\n"))?;
+        }
         std::fs::write(
             dir.join("coordinator.pid"),
             format!("{}\n", std::process::id()),
@@ -92,9 +98,41 @@ fn shm_root() -> PathBuf {
     PathBuf::from("/dev/shm")
 }
 
-fn pid_alive(pid: i32) -> bool {
-    rustix::process::Pid::from_raw(pid)
-        .is_some_and(|p| rustix::process::test_kill_process(p).is_ok())
+/// Field 22 of `/proc/<pid>/stat`: when the process started, in clock ticks since boot.
+fn start_time(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name (field 2) may hold spaces and parentheses: split after its last ')'.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    // Fields 3.. follow; the start time is field 22, i.e. the 20th after the name.
+    rest.split_whitespace().nth(19)?.parse().ok()
+}
+
+/// Whether the coordinator `pid` that started at `start` (when known) is still running: a
+/// zombie is dead, and a recycled pid belongs to another process.
+fn coordinator_alive(pid: u32, start: Option<u64>) -> bool {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return false;
+    };
+    let state = stat
+        .rfind(')')
+        .and_then(|i| stat[i + 1..].split_whitespace().next());
+    if matches!(state, Some("Z" | "X")) {
+        return false;
+    }
+    match (start, start_time(pid)) {
+        (Some(want), Some(got)) => want == got,
+        _ => true,
+    }
+}
+
+/// `.<run id>.removing-<pid>`: a dead run claimed for removal by coordinator `pid`.
+fn claimed_name(name: &str) -> Option<(u64, u32)> {
+    let rest = name.strip_prefix('.')?;
+    let (id, pid) = rest.split_once(".removing-")?;
+    if id.len() != 16 {
+        return None;
+    }
+    Some((u64::from_str_radix(id, 16).ok()?, pid.parse().ok()?))
 }
 
 /// Removes the files of runs whose coordinator is no longer alive; returns a line per run.
@@ -108,14 +146,27 @@ pub fn remove_dead_runs() -> Vec<String> {
     };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
+        if let Some((id, remover)) = claimed_name(&name) {
+            // A run being removed by another coordinator, which died doing it.
+            if !coordinator_alive(remover, None) {
+                remove_run(&e.path(), id);
+            }
+            continue;
+        }
+        if name.len() != 16 {
+            continue;
+        }
         let Ok(id) = u64::from_str_radix(&name, 16) else {
             continue;
         };
-        let pid = std::fs::read_to_string(e.path().join("coordinator.pid"))
-            .ok()
-            .and_then(|s| s.trim().parse::<i32>().ok());
+        let read = |file: &str| {
+            std::fs::read_to_string(e.path().join(file))
+                .ok()
+                .and_then(|s| s.trim().parse::<u64>().ok())
+        };
+        let pid = read("coordinator.pid").and_then(|p| u32::try_from(p).ok());
         let dead = match pid {
-            Some(pid) => !pid_alive(pid),
+            Some(pid) => !coordinator_alive(pid, read("coordinator.start")),
             // A run directory without a pid file is a coordinator that died while creating it,
             // or one still starting: only remove it when it is old.
             None => e
@@ -123,13 +174,20 @@ pub fn remove_dead_runs() -> Vec<String> {
                 .and_then(|m| m.modified())
                 .is_ok_and(|t| t.elapsed().is_ok_and(|d| d.as_secs() > 60)),
         };
-        if dead {
-            remove_run(&e.path(), id);
-            removed.push(format!(
-                "removed the shared-memory files of dead run {name}{}",
-                pid.map_or(String::new(), |p| format!(" (coordinator pid {p})"))
-            ));
+        if !dead {
+            continue;
         }
+        // Claim the run first, so that of several runs starting at once exactly one removes
+        // it (and says so).
+        let claimed = base.join(format!(".{name}.removing-{}", std::process::id()));
+        if std::fs::rename(e.path(), &claimed).is_err() {
+            continue;
+        }
+        remove_run(&claimed, id);
+        removed.push(format!(
+            "removed the shared-memory files of dead run {name}{}",
+            pid.map_or(String::new(), |p| format!(" (coordinator pid {p} is gone)"))
+        ));
     }
     removed
 }

@@ -52,14 +52,36 @@ impl Child {
     }
 }
 
-/// Describes how a process ended, in words.
+/// Describes how a process ended, in words: "exited with code 3", "was killed by SIGKILL".
 pub fn describe_status(status: ExitStatus) -> String {
     match (status.code(), status.signal()) {
         (Some(code), _) => format!("exited with code {code}"),
-        (None, Some(9)) => "was killed (SIGKILL)".into(),
-        (None, Some(sig)) => format!("was killed by signal {sig}"),
+        (None, Some(sig)) => match signal_name(sig) {
+            Some(name) => format!("was killed by {name}"),
+            None => format!("was killed by signal {sig}"),
+        },
         _ => "ended".into(),
     }
+}
+
+fn signal_name(sig: i32) -> Option<&'static str> {
+    Some(match sig {
+        1 => "SIGHUP",
+        2 => "SIGINT",
+        3 => "SIGQUIT",
+        4 => "SIGILL",
+        6 => "SIGABRT",
+        7 => "SIGBUS",
+        8 => "SIGFPE",
+        9 => "SIGKILL",
+        11 => "SIGSEGV",
+        13 => "SIGPIPE",
+        14 => "SIGALRM",
+        15 => "SIGTERM",
+        24 => "SIGXCPU",
+        25 => "SIGXFSZ",
+        _ => return None,
+    })
 }
 
 /// All children of a run.
@@ -106,9 +128,15 @@ impl Children {
         Ok(())
     }
 
-    /// Reads one line from every child's stdout, until `deadline`. A child that closes its
-    /// stdout or does not answer in time gets an `Err` with the reason.
-    pub fn read_lines(&mut self, deadline: Instant) -> Vec<Result<String, String>> {
+    /// Reads one line from every child's stdout, until `deadline` or until `stop` returns
+    /// true (looked at every 100 ms). A child that closes its stdout gets an `Err` with the
+    /// reason, one that does not answer in time `Err(timed_out)`.
+    pub fn read_lines(
+        &mut self,
+        deadline: Instant,
+        stop: impl Fn() -> bool,
+        timed_out: &str,
+    ) -> Vec<Result<String, String>> {
         let n = self.list.len();
         let mut bufs: Vec<Vec<u8>> = vec![Vec::new(); n];
         let mut result: Vec<Option<Result<String, String>>> = (0..n).map(|_| None).collect();
@@ -118,9 +146,9 @@ impl Children {
                 break;
             }
             let now = Instant::now();
-            if now >= deadline {
+            if now >= deadline || stop() {
                 for i in pending {
-                    result[i] = Some(Err("did not answer the handshake in time".into()));
+                    result[i] = Some(Err(timed_out.into()));
                 }
                 break;
             }
@@ -129,7 +157,7 @@ impl Children {
                 .filter_map(|&i| self.list[i].stdout.as_ref())
                 .map(|s| PollFd::new(s, PollFlags::IN))
                 .collect();
-            let left = deadline - now;
+            let left = (deadline - now).min(Duration::from_millis(100));
             let ts = rustix::time::Timespec {
                 tv_sec: left.as_secs() as i64,
                 tv_nsec: left.subsec_nanos() as i64,
@@ -173,22 +201,28 @@ impl Children {
         }
     }
 
+    /// Whether any child has exited (reaping those that have).
+    pub fn any_exited(&mut self) -> bool {
+        self.list.iter_mut().any(|c| c.poll_exit().is_some())
+    }
+
     /// Index of the first child found dead, reaping it.
     pub fn first_exited(&mut self) -> Option<usize> {
         (0..self.list.len()).find(|&i| self.list[i].poll_exit().is_some())
     }
 
     /// Waits for all children to exit by themselves until `deadline`, then kills the rest.
-    /// Returns the names of those that had to be killed.
+    /// A stopped child (SIGSTOP) cannot exit by itself and is not waited for. Returns the
+    /// names of those that had to be killed.
     pub fn reap(&mut self, deadline: Instant) -> Vec<String> {
         loop {
-            let alive = self
+            let waiting = self
                 .list
                 .iter_mut()
-                .map(|c| c.poll_exit())
-                .filter(Option::is_none)
+                .map(|c| (c.poll_exit(), c.pid()))
+                .filter(|&(s, pid)| s.is_none() && !is_stopped(pid))
                 .count();
-            if alive == 0 || Instant::now() >= deadline {
+            if waiting == 0 || Instant::now() >= deadline {
                 break;
             }
             std::thread::sleep(Duration::from_millis(2));
@@ -232,6 +266,15 @@ impl Drop for Children {
     fn drop(&mut self) {
         self.kill_all();
     }
+}
+
+/// Whether process `pid` is stopped (state T or t in /proc).
+fn is_stopped(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        stat.rfind(')')
+            .and_then(|i| stat[i + 1..].split_whitespace().next())
+            .is_some_and(|s| s == "T" || s == "t")
+    })
 }
 
 /// Blocks until any child of this process exits (without reaping it), then calls `then`.

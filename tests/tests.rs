@@ -1,9 +1,12 @@
 //! Integration tests of the `coordinator` binary: multi-process runs against the in-process
 //! reference, the paper's long-horizon claims, clean-up of processes and shared memory, and
 //! the command line's handling of bad input.
-
+mod check;
 mod cleanup;
 mod cli_errors;
+mod faults;
+mod loops;
+mod paper;
 mod runs;
 mod util;
-mod loops;
+mod agents;

@@ -17,5 +17,7 @@ pub mod record;
 pub mod reference;
 pub mod rk4;
 pub mod schedule;
+pub mod sdk;
+pub mod theory;
 pub mod topology;
 pub mod transport;

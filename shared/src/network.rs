@@ -35,8 +35,58 @@ pub enum ElementConfig {
     Plant(PlantElement),
     Exosystem(ExosystemElement),
     Edge(EdgeElement),
-    /// A user's executable: its dynamics are known only to itself.
-    Custom(CustomAgent),
+    /// A user's executable: its dynamics are known only to itself; the configuration
+    /// carries the wiring of its place in the network (see [`CustomElement`]).
+    Custom(CustomElement),
+}
+
+/// A custom agent (the topology's `command`, `args`, `params`, …, flattened into the same
+/// JSON object) and the wiring of its place in the network, so that the agent can compute
+/// exactly what a built-in participant at the same place would. Exactly one of `node` and
+/// `edge` is set. `cosync::sdk` turns this into an [`Element`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CustomElement {
+    #[serde(flatten)]
+    pub agent: CustomAgent,
+    /// A custom plant: the node's wiring, as a built-in [`PlantElement`] has it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub node: Option<NodeWiring>,
+    /// A custom edge element: its incidence entries.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge: Option<EdgeWiring>,
+}
+
+/// Field access reads through to the topology's declaration (`c.command`, `c.feedthrough`).
+impl std::ops::Deref for CustomElement {
+    type Target = CustomAgent;
+    fn deref(&self) -> &CustomAgent {
+        &self.agent
+    }
+}
+
+/// The wiring of a custom plant at node i: the fields of [`PlantElement`] other than the
+/// plant. Its input ports are laid out exactly as a built-in plant's: `[d_i]` if
+/// `disturbed`, then `y_j` of every neighbour in ascending j (only when `control` is set),
+/// then `v_g` of every incident edge element in ascending g.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NodeWiring {
+    /// The node controller (`None`: no controller, `u_i = -Σ_g b_ig v_g`).
+    pub control: Option<NodeControl>,
+    pub disturbed: bool,
+    /// `a_ij` of the neighbours whose outputs are inputs (ascending j).
+    pub neighbor_weights: Vec<f64>,
+    /// `b_ig` of the incident edge elements whose outputs are inputs (ascending g).
+    pub edge_b: Vec<f64>,
+    /// Initial state of the controller (layout of `control`), to append to the plant's.
+    pub control_x0: Vec<f64>,
+}
+
+/// The wiring of a custom edge element g between nodes i (tail) and j: its inputs are
+/// `[y_i, y_j]` and `ϱ_g = b.0 · y_i + b.1 · y_j` (eq. (CouplingAtEdge)).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EdgeWiring {
+    /// `(b_ig, b_jg)`.
+    pub b: (f64, f64),
 }
 
 impl ElementConfig {
@@ -60,7 +110,9 @@ pub struct ParticipantConfig {
     /// 1-based node or edge number.
     pub id: usize,
     pub element: ElementConfig,
-    /// Initial state (empty for a custom agent that brings its own).
+    /// Initial state (empty for a custom agent whose topology entry gives no `x0`: the agent
+    /// brings its own). For a custom plant with an `x0`, the topology's plant state followed
+    /// by the controller's.
     pub x0: Vec<f64>,
     /// Input ports: the participant index whose output feeds each port, in port order.
     pub inputs: Vec<usize>,
@@ -150,19 +202,42 @@ impl Network {
                 .filter(|(g, _)| edge_index[*g].is_some())
                 .collect();
             inputs.extend(incident.iter().map(|(g, _)| edge_index[*g].unwrap_or(0)));
+            let control_x0 = node
+                .controller
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.state0.clone());
             let mut x0 = node.plant.x0.clone();
-            if let Some(c) = &node.controller {
-                x0.extend_from_slice(&c.state0);
-            }
+            x0.extend_from_slice(&control_x0);
+            let disturbed = exo_index[i].is_some();
+            let neighbor_weights: Vec<f64> = neighbors.iter().map(|(_, a)| *a).collect();
+            let edge_b: Vec<f64> = incident.iter().map(|(_, b)| *b).collect();
             let element = match &node.plant.kind {
                 PlantKind::BuiltIn(plant) => ElementConfig::Plant(PlantElement {
                     plant: plant.clone(),
                     control,
-                    disturbed: exo_index[i].is_some(),
-                    neighbor_weights: neighbors.iter().map(|(_, a)| *a).collect(),
-                    edge_b: incident.iter().map(|(_, b)| *b).collect(),
+                    disturbed,
+                    neighbor_weights,
+                    edge_b,
                 }),
-                PlantKind::Custom(agent) => ElementConfig::Custom(agent.clone()),
+                PlantKind::Custom(agent) => {
+                    // Without an x0 in the topology the agent brings its own plant state:
+                    // the full initial state is then unknown here (the controller's part
+                    // travels in the wiring).
+                    if agent.x0.is_none() {
+                        x0.clear();
+                    }
+                    ElementConfig::Custom(CustomElement {
+                        agent: agent.clone(),
+                        node: Some(NodeWiring {
+                            control,
+                            disturbed,
+                            neighbor_weights,
+                            edge_b,
+                            control_x0,
+                        }),
+                        edge: None,
+                    })
+                }
             };
             participants.push(ParticipantConfig {
                 name: format!("node{}", i + 1),
@@ -219,7 +294,11 @@ impl Network {
                     state0.clone(),
                 ),
                 EdgeSpec::Custom(agent) => (
-                    ElementConfig::Custom(agent.clone()),
+                    ElementConfig::Custom(CustomElement {
+                        agent: agent.clone(),
+                        node: None,
+                        edge: Some(EdgeWiring { b }),
+                    }),
                     agent.x0.clone().unwrap_or_default(),
                 ),
             };

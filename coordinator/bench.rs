@@ -1,0 +1,651 @@
+//! `coordinator bench`: generated (or given) topologies run multi-process, in-process and as a
+//! bare barrier floor in one invocation; reports setup time, steps/s, stage latency
+//! percentiles, CPU per wall second, peak RSS, and the ratios. `--stress` runs one long case
+//! and checks it against the in-process reference and that RSS stays flat.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use cosync::network::Network;
+use cosync::record::{Layout, RecordSink};
+use cosync::reference::{self, RunParams};
+use serde::Serialize;
+
+use crate::drive;
+use crate::floor::{self, percentile};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GraphKind {
+    Ring,
+    Complete,
+    Star,
+    /// Random regular graph of `--degree`, seeded by `--seed`.
+    Regular,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Control {
+    /// Static diffusive node coupling `u = ρ` (one round per stage).
+    Static,
+    /// Theorem 1 node controllers with exosystems.
+    Theorem1,
+    /// Theorem 2 edge controllers with exosystems (two rounds per stage).
+    Theorem2,
+    /// Integrator dynamic edges (two rounds per stage).
+    Dynamic,
+    /// Compute-heavy Lur'e plants with `--heavy-dim` states and static coupling.
+    Heavy,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Benchmark this topology file instead of generated ones.
+    #[arg(long)]
+    pub topology: Option<PathBuf>,
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "ring")]
+    pub graph: Vec<GraphKind>,
+    /// Numbers of nodes, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "16,64")]
+    pub n: Vec<usize>,
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "static")]
+    pub control: Vec<Control>,
+    /// Steps per run (h = 0.01).
+    #[arg(long, default_value_t = 1000)]
+    pub steps: u64,
+    /// Repetitions of each measurement; medians are reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    #[arg(long, default_value_t = 4)]
+    pub degree: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// State dimension of the `heavy` plants.
+    #[arg(long, default_value_t = 200)]
+    pub heavy_dim: usize,
+    /// Also write the results as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// One long run: records checked against the in-process run, RSS sampled.
+    #[arg(long)]
+    pub stress: bool,
+    /// Skip the bare barrier floor.
+    #[arg(long)]
+    pub no_floor: bool,
+}
+
+/// Builds the TOML text of a generated benchmark topology.
+pub fn generate(
+    graph: GraphKind,
+    n: usize,
+    control: Control,
+    degree: usize,
+    seed: u64,
+    heavy_dim: usize,
+    steps: u64,
+) -> Result<String, String> {
+    if n < 2 {
+        return Err("benchmarks need at least 2 nodes".into());
+    }
+    let edges: Vec<(usize, usize)> = match graph {
+        GraphKind::Ring if n == 2 => vec![(1, 2)],
+        GraphKind::Ring => (1..=n).map(|i| (i, i % n + 1)).collect(),
+        GraphKind::Complete => (1..=n)
+            .flat_map(|i| (i + 1..=n).map(move |j| (i, j)))
+            .collect(),
+        GraphKind::Star => (2..=n).map(|j| (1, j)).collect(),
+        GraphKind::Regular => random_regular(n, degree, seed)?,
+    };
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "name = \"bench-{graph:?}-{n}-{control:?}\"\n[simulation]\nh = 0.01\nt_end = {}\nrecord_every = {steps}\nseed = {seed}\nstage_timeout_s = 30.0\n",
+        steps as f64 * 0.01
+    );
+    let _ = writeln!(t, "[graph]\nnodes = {n}\nedges = [");
+    for (i, j) in &edges {
+        let _ = writeln!(t, "  {{ from = {i}, to = {j}, weight = 1.0 }},");
+    }
+    let _ = writeln!(t, "]\n\n[node_defaults]");
+    let vdp = "plant = { model = \"van-der-pol\", nu = 1.0, x0 = { uniform = [-3.0, 3.0] } }";
+    match control {
+        Control::Static => {
+            let _ = writeln!(t, "{vdp}\ncontroller = {{ mode = \"static\", gain = 1.0 }}");
+        }
+        Control::Theorem1 | Control::Theorem2 => {
+            let _ = writeln!(
+                t,
+                "{vdp}\nexosystem = {{ model = \"harmonic\", omega = 1.0, w0 = {{ uniform = [-3.0, 3.0] }} }}"
+            );
+            if control == Control::Theorem1 {
+                let _ = writeln!(t, "controller = {{ mode = \"full\", gamma = 1.0 }}");
+            } else {
+                let _ = writeln!(
+                    t,
+                    "\n[edge_defaults]\ncontroller = {{ mode = \"full\", delta = 1.0 }}"
+                );
+            }
+        }
+        Control::Dynamic => {
+            let _ = writeln!(
+                t,
+                "{vdp}\n\n[edge_defaults]\ndynamics = {{ model = \"integrator\", eta0 = {{ uniform = [-3.0, 3.0] }} }}"
+            );
+        }
+        Control::Heavy => {
+            // A passive linear part (A + Aᵀ = -0.02 I, P = I, B = C = e1) with a Van der Pol-like φ.
+            let d = heavy_dim.max(2);
+            let mut a = String::from("[");
+            for r in 0..d {
+                a.push('[');
+                for c in 0..d {
+                    let v = if r == c {
+                        -0.01
+                    } else if c == r + 1 {
+                        1.0
+                    } else if r == c + 1 {
+                        -1.0
+                    } else if (r * 31 + c * 17) % 7 == 0 {
+                        if r < c { 0.01 } else { -0.01 }
+                    } else {
+                        0.0
+                    };
+                    let _ = write!(a, "{v:?}{}", if c + 1 < d { ", " } else { "" });
+                }
+                a.push_str(if r + 1 < d { "], " } else { "]" });
+            }
+            a.push(']');
+            let e1: Vec<String> = (0..d)
+                .map(|k| if k == 0 { "1.0".into() } else { "0.0".into() })
+                .collect();
+            let _ = writeln!(
+                t,
+                "plant = {{ model = \"lure\", a = {a}, b = [{b}], c = [{b}], phi = {{ kind = \"cubic\", c3 = 0.3333333333333333, c1 = -1.0 }}, x0 = {{ uniform = [-1.0, 1.0] }} }}\ncontroller = {{ mode = \"static\", gain = 1.0 }}",
+                b = e1.join(", ")
+            );
+        }
+    }
+    Ok(t)
+}
+
+/// A random d-regular graph by the pairing model, retried until simple and connected.
+fn random_regular(n: usize, d: usize, seed: u64) -> Result<Vec<(usize, usize)>, String> {
+    use rand_chacha::rand_core::{Rng, SeedableRng};
+    if d == 0 || d >= n || !(n * d).is_multiple_of(2) {
+        return Err(format!(
+            "no {d}-regular graph on {n} nodes (need 0 < d < n and n·d even)"
+        ));
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    'attempt: for _ in 0..1000 {
+        let mut stubs: Vec<usize> = (0..n).flat_map(|i| std::iter::repeat_n(i, d)).collect();
+        for i in (1..stubs.len()).rev() {
+            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+            stubs.swap(i, j);
+        }
+        let mut edges = std::collections::BTreeSet::new();
+        for pair in stubs.chunks(2) {
+            let (a, b) = (pair[0].min(pair[1]), pair[0].max(pair[1]));
+            if a == b || !edges.insert((a, b)) {
+                continue 'attempt;
+            }
+        }
+        let list: Vec<(usize, usize)> = edges.into_iter().map(|(a, b)| (a + 1, b + 1)).collect();
+        let g = cosync::graph::Graph::new(
+            n,
+            list.iter()
+                .map(|&(i, j)| cosync::graph::Edge {
+                    i: i - 1,
+                    j: j - 1,
+                    weight: 1.0,
+                })
+                .collect(),
+        )
+        .map_err(|e| e.to_string())?;
+        if g.is_connected() {
+            return Ok(list);
+        }
+    }
+    Err(format!(
+        "could not draw a connected {d}-regular graph on {n} nodes"
+    ))
+}
+
+/// A sink that keeps a hash of every row (to compare runs) and nothing else.
+#[derive(Default)]
+pub struct HashSink {
+    pub hash: u64,
+    pub rows: u64,
+}
+
+impl RecordSink for HashSink {
+    fn begin(&mut self, _layout: &Layout) -> Result<(), String> {
+        self.hash = 0xcbf2_9ce4_8422_2325;
+        Ok(())
+    }
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        for v in std::iter::once(step as f64)
+            .chain(std::iter::once(t))
+            .chain(values.iter().copied())
+        {
+            for b in v.to_bits().to_le_bytes() {
+                self.hash ^= u64::from(b);
+                self.hash = self.hash.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+        self.rows += 1;
+        Ok(())
+    }
+}
+
+/// One case's measurements (medians over the repeats).
+#[derive(Debug, Serialize)]
+pub struct CaseResult {
+    pub name: String,
+    pub participants: usize,
+    pub rounds_per_stage: u32,
+    pub steps: u64,
+    pub setup_s: f64,
+    pub multi_steps_per_s: f64,
+    pub in_process_steps_per_s: f64,
+    pub stage_p50_us: f64,
+    pub stage_p99_us: f64,
+    pub stage_max_us: f64,
+    pub floor: Option<floor::Floor>,
+    /// Multi-process stage median ÷ (floor round median × rounds per stage).
+    pub stage_over_floor: Option<f64>,
+    pub multi_over_in_process: f64,
+    pub cpu_s_per_wall_s: f64,
+    pub peak_rss_participant_kb: u64,
+    pub peak_rss_total_kb: u64,
+    pub identical_to_in_process: bool,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+fn options(timing: bool, rss_every: Option<u64>) -> drive::Options {
+    let log_dir = std::env::temp_dir().join(format!("cosync-bench-logs-{}", std::process::id()));
+    drive::Options {
+        bin_dir: crate::bin_dir(),
+        log_dir,
+        stage_timeout: Duration::from_secs(30),
+        progress: false,
+        timing,
+        rss_every,
+    }
+}
+
+fn run_case(
+    name: &str,
+    network: &Network,
+    params: RunParams,
+    repeats: usize,
+    with_floor: bool,
+) -> Result<CaseResult, String> {
+    let mut setup = Vec::new();
+    let mut multi = Vec::new();
+    let mut inproc = Vec::new();
+    let mut stage_ns: Vec<u64> = Vec::new();
+    let mut cpu = Vec::new();
+    let mut hwm_max = 0;
+    let mut hwm_total = 0;
+    let mut identical = true;
+    let mut rounds = 1;
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    for _ in 0..repeats.max(1) {
+        let mut reference_sink = HashSink::default();
+        let t = Instant::now();
+        reference::run(&network.participants, params, &mut reference_sink, &stop)
+            .map_err(|e| e.to_string())?;
+        inproc.push(params.steps as f64 / t.elapsed().as_secs_f64());
+
+        let mut sink = HashSink::default();
+        let t = Instant::now();
+        let o = drive::run(network, params, &options(true, None), &mut sink)
+            .map_err(|e| e.to_string())?;
+        let wall = t.elapsed().as_secs_f64();
+        setup.push(o.setup_s);
+        multi.push(params.steps as f64 / o.loop_s);
+        cpu.push(o.cpu_s / wall);
+        stage_ns.extend_from_slice(&o.stage_ns);
+        hwm_max = hwm_max.max(o.hwm_kb.iter().copied().max().unwrap_or(0));
+        hwm_total = hwm_total.max(o.hwm_kb.iter().sum());
+        identical &= sink.hash == reference_sink.hash && sink.rows == reference_sink.rows;
+        rounds = o.rounds_per_stage;
+    }
+    stage_ns.sort_unstable();
+    let participants = network.participants.len();
+    let floor = if with_floor {
+        let mut runs: Vec<floor::Floor> = (0..repeats.max(1))
+            .map(|_| floor::measure(participants, params.steps * 4 * u64::from(rounds)))
+            .collect::<Result<_, _>>()?;
+        runs.sort_by(|a, b| a.p50_us.total_cmp(&b.p50_us));
+        Some(runs.swap_remove(runs.len() / 2))
+    } else {
+        None
+    };
+    let stage_p50 = percentile(&stage_ns, 0.5);
+    let multi_sps = median(multi);
+    let inproc_sps = median(inproc);
+    Ok(CaseResult {
+        name: name.to_string(),
+        participants,
+        rounds_per_stage: rounds,
+        steps: params.steps,
+        setup_s: median(setup),
+        multi_steps_per_s: multi_sps,
+        in_process_steps_per_s: inproc_sps,
+        stage_p50_us: stage_p50,
+        stage_p99_us: percentile(&stage_ns, 0.99),
+        stage_max_us: percentile(&stage_ns, 1.0),
+        stage_over_floor: floor
+            .as_ref()
+            .map(|f| stage_p50 / (f.p50_us * f64::from(rounds))),
+        floor,
+        multi_over_in_process: multi_sps / inproc_sps,
+        cpu_s_per_wall_s: median(cpu),
+        peak_rss_participant_kb: hwm_max,
+        peak_rss_total_kb: hwm_total,
+        identical_to_in_process: identical,
+    })
+}
+
+/// The machine line: CPU, cores, kernel, git revision, date.
+pub fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let uname = rustix::system::uname();
+    let kernel = uname.release().to_string_lossy().into_owned();
+    let rev = std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map_or_else(
+            || "unknown".into(),
+            |o| String::from_utf8_lossy(&o.stdout).trim().to_string(),
+        );
+    format!("machine: {cpu}, {cores} cores, Linux {kernel}, git {rev}")
+}
+
+/// Least-squares fit of seconds per step against participants: (slope µs/participant,
+/// intercept µs, R²).
+pub fn linear_fit(points: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    let n = points.len() as f64;
+    if points.len() < 2 {
+        return None;
+    }
+    let (sx, sy) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    let (mx, my) = (sx / n, sy / n);
+    let sxx: f64 = points.iter().map(|(x, _)| (x - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|(x, y)| (x - mx) * (y - my)).sum();
+    let syy: f64 = points.iter().map(|(_, y)| (y - my).powi(2)).sum();
+    if sxx == 0.0 {
+        return None;
+    }
+    let slope = sxy / sxx;
+    let r2 = if syy == 0.0 {
+        1.0
+    } else {
+        sxy * sxy / (sxx * syy)
+    };
+    Some((slope, my - slope * mx, r2))
+}
+
+fn table(results: &[CaseResult]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<28} {:>4} {:>3} {:>7} {:>9} {:>10} {:>8} {:>8} {:>9} {:>9} {:>7} {:>7} {:>6} {:>8} {:>9} {:>5}",
+        "case",
+        "P",
+        "rnd",
+        "setup_s",
+        "multi/s",
+        "inproc/s",
+        "p50_us",
+        "p99_us",
+        "max_us",
+        "floor_us",
+        "stg/flr",
+        "mp/ip",
+        "cpu/s",
+        "rss_kB",
+        "rss_tot",
+        "same"
+    );
+    for r in results {
+        let _ = writeln!(
+            s,
+            "{:<28} {:>4} {:>3} {:>7.3} {:>9.0} {:>10.0} {:>8.1} {:>8.1} {:>9.1} {:>9} {:>7} {:>7.3} {:>6.2} {:>8} {:>9} {:>5}",
+            r.name,
+            r.participants,
+            r.rounds_per_stage,
+            r.setup_s,
+            r.multi_steps_per_s,
+            r.in_process_steps_per_s,
+            r.stage_p50_us,
+            r.stage_p99_us,
+            r.stage_max_us,
+            r.floor
+                .as_ref()
+                .map_or("-".into(), |f| format!("{:.1}", f.p50_us)),
+            r.stage_over_floor.map_or("-".into(), |x| format!("{x:.2}")),
+            r.multi_over_in_process,
+            r.cpu_s_per_wall_s,
+            r.peak_rss_participant_kb,
+            r.peak_rss_total_kb,
+            if r.identical_to_in_process {
+                "yes"
+            } else {
+                "NO"
+            }
+        );
+    }
+    s
+}
+
+pub fn main(args: BenchArgs) -> u8 {
+    println!("{}", machine());
+    if args.stress {
+        return stress(&args);
+    }
+    let mut cases: Vec<(String, String)> = Vec::new();
+    if let Some(path) = &args.topology {
+        match std::fs::read_to_string(path) {
+            Ok(text) => cases.push((path.display().to_string(), text)),
+            Err(e) => {
+                eprintln!("error: {}: {e}", path.display());
+                return 2;
+            }
+        }
+    } else {
+        for &g in &args.graph {
+            for &c in &args.control {
+                for &n in &args.n {
+                    match generate(g, n, c, args.degree, args.seed, args.heavy_dim, args.steps) {
+                        Ok(t) => cases.push((format!("{g:?}-{c:?}-{n}").to_lowercase(), t)),
+                        Err(e) => {
+                            eprintln!("error: {e}");
+                            return 2;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut results = Vec::new();
+    for (name, text) in &cases {
+        let topology = match cosync::topology::parse(text, name, None) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 2;
+            }
+        };
+        let params = RunParams {
+            h: topology.simulation.h,
+            steps: if args.topology.is_some() {
+                topology.simulation.steps
+            } else {
+                args.steps
+            },
+            record_every: if args.topology.is_some() {
+                topology.simulation.record_every
+            } else {
+                args.steps
+            },
+        };
+        let network = Network::build(&topology);
+        eprintln!(
+            "running {name} ({} participants) ...",
+            network.participants.len()
+        );
+        match run_case(name, &network, params, args.repeats, !args.no_floor) {
+            Ok(r) => results.push(r),
+            Err(e) => {
+                eprintln!("error: {name}: {e}");
+                return 1;
+            }
+        }
+    }
+    print!("{}", table(&results));
+    let points: Vec<(f64, f64)> = results
+        .iter()
+        .map(|r| (r.participants as f64, 1e6 / r.multi_steps_per_s))
+        .collect();
+    let fit = linear_fit(&points);
+    if let Some((slope, intercept, r2)) = fit {
+        println!("fit: µs per step = {slope:.2} × P + {intercept:.1}  (R² = {r2:.4})");
+    }
+    if let Some(path) = &args.json {
+        let doc = serde_json::json!({
+            "machine": machine(),
+            "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
+            "cases": results,
+            "fit_us_per_step_vs_participants": fit.map(|(s, i, r2)| serde_json::json!({"slope": s, "intercept": i, "r2": r2})),
+        });
+        if let Err(e) = std::fs::write(
+            path,
+            serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n",
+        ) {
+            eprintln!("error: {}: {e}", path.display());
+            return 1;
+        }
+    }
+    if results.iter().all(|r| r.identical_to_in_process) {
+        0
+    } else {
+        1
+    }
+}
+
+fn stress(args: &BenchArgs) -> u8 {
+    let n = args.n.first().copied().unwrap_or(128);
+    let graph = args.graph.first().copied().unwrap_or(GraphKind::Ring);
+    let control = args.control.first().copied().unwrap_or(Control::Static);
+    let every = (args.steps / 100).max(1);
+    let text = match generate(
+        graph,
+        n,
+        control,
+        args.degree,
+        args.seed,
+        args.heavy_dim,
+        args.steps,
+    ) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let topology = match cosync::topology::parse(&text, "stress", None) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let network = Network::build(&topology);
+    let params = RunParams {
+        h: topology.simulation.h,
+        steps: args.steps,
+        record_every: every,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let mut reference_sink = HashSink::default();
+    if let Err(e) = reference::run(&network.participants, params, &mut reference_sink, &stop) {
+        eprintln!("error: in-process reference: {e}");
+        return 1;
+    }
+    let mut sink = HashSink::default();
+    let t = Instant::now();
+    let o = match drive::run(
+        &network,
+        params,
+        &options(false, Some((args.steps / 20).max(1))),
+        &mut sink,
+    ) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    let wall = t.elapsed().as_secs_f64();
+    let same = sink.hash == reference_sink.hash && sink.rows == reference_sink.rows;
+    let rss: Vec<u64> = o.rss_samples.iter().map(|(_, kb)| *kb).collect();
+    let (first, last) = (
+        rss.first().copied().unwrap_or(0),
+        rss.last().copied().unwrap_or(0),
+    );
+    let (lo, hi) = (
+        rss.iter().copied().min().unwrap_or(0),
+        rss.iter().copied().max().unwrap_or(0),
+    );
+    let growth = if first > 0 {
+        (last as f64 - first as f64) / first as f64
+    } else {
+        0.0
+    };
+    println!(
+        "stress: {graph:?} N = {n}, {control:?}, {} participants, {} steps in {wall:.1} s ({:.0} steps/s)",
+        network.participants.len(),
+        args.steps,
+        args.steps as f64 / o.loop_s
+    );
+    println!(
+        "every sample tag checked by its reader; {} records compared with the in-process run: {}",
+        sink.rows,
+        if same { "identical" } else { "DIFFERENT" }
+    );
+    println!(
+        "total RSS of the participants: first {first} kB, last {last} kB, min {lo} kB, max {hi} kB over {} samples (growth {:+.2}%)",
+        rss.len(),
+        growth * 100.0
+    );
+    if let Some(path) = &args.json {
+        let doc = serde_json::json!({"machine": machine(), "n": n, "steps": args.steps, "wall_s": wall, "identical": same, "rss_samples_kb": o.rss_samples});
+        let _ = std::fs::write(path, serde_json::to_string_pretty(&doc).unwrap_or_default());
+    }
+    if same && growth < 0.05 { 0 } else { 1 }
+}

@@ -1,0 +1,61 @@
+//! `coordinator check`: prints what [`cosync::theory::analyze`] finds about a topology —
+//! graph, σ, strong coupling, exosystems, Lur'e conditions, H — and which result of the paper
+//! (Theorem 1/2, Prop. 3/4, Cor. 1/2, Remark 1) covers its controllers. Runs nothing.
+
+use std::path::PathBuf;
+
+use cosync::theory::{self, Findings};
+
+#[derive(clap::Args, Debug)]
+pub struct CheckArgs {
+    /// Topology file (TOML).
+    pub topology: PathBuf,
+}
+
+/// Exit codes.
+pub const EXIT_HOLDS: u8 = 0;
+pub const EXIT_FAILS: u8 = 1;
+pub const EXIT_BAD_INPUT: u8 = 2;
+
+pub fn main(args: CheckArgs) -> u8 {
+    let topology = match crate::load::load(Some(&args.topology)) {
+        Ok(t) => t,
+        Err(msg) => {
+            eprintln!("error: {msg}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let findings = theory::analyze(&topology);
+    print!("{}", render(&topology.name, &findings));
+    if findings.all_hold() {
+        EXIT_HOLDS
+    } else {
+        EXIT_FAILS
+    }
+}
+
+/// The report: facts, then one block per verdict, then warnings.
+fn render(name: &str, f: &Findings) -> String {
+    let mut out = format!("{name}\n");
+    for line in &f.lines {
+        out.push_str(&format!("  {line}\n"));
+    }
+    for v in &f.verdicts {
+        let status = if v.holds {
+            "all hypotheses hold"
+        } else {
+            "does not apply"
+        };
+        out.push_str(&format!("result: {}: {status}\n", v.result));
+        for h in &v.failing {
+            out.push_str(&format!("  fails: {h}\n"));
+        }
+    }
+    for w in &f.warnings {
+        out.push_str(&format!("warning: {w}\n"));
+    }
+    if f.all_hold() {
+        out.push_str("(bounded closed-loop solutions assumed, as in the paper)\n");
+    }
+    out
+}

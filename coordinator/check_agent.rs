@@ -1,0 +1,822 @@
+//! `coordinator check-agent -- <command> [args]`: runs one agent executable against a
+//! scripted coordinator and says, in plain words, whether it follows the participant
+//! protocol (docs/protocol.md).
+//!
+//! The scripted run is a real one — its own run directory, barrier segment and iceoryx2
+//! services — with one participant, the agent, and two scripted sources whose outputs
+//! check-agent publishes itself: for a node plant the exosystem `exo1` (d) and the neighbour
+//! `node2` (y), with a Theorem 1 controller (internal model of a constant disturbance and
+//! adaptive gain); for an edge element (`--edge`) its endpoints `node1` and `node2`. Every
+//! source publishes the inputs of a stage one stage ahead of time, so an agent that reads the
+//! same stage's input before publishing an output it declared state-only is caught.
+//!
+//! Checks, in order: the handshake and protocol version, the declared dimensions, a few
+//! steps of stages answered with correctly tagged outputs and records and a clean exit, two
+//! identical runs giving identical numbers, and for every input port declared without
+//! feedthrough, that the output of a stage does not change when only that stage's input on
+//! that port changes. Exit code 0 when all pass, 1 at the first failure (with its reason),
+//! 2 for bad usage.
+
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use cosync::barrier::{BarrierHost, Op, RoundWait};
+use cosync::element::NodeControl;
+use cosync::models::{ControllerMode, Exosystem, NodeController};
+use cosync::network::{
+    CustomElement, EdgeWiring, ElementConfig, NodeWiring, ParticipantConfig, ParticipantKind,
+};
+use cosync::protocol::{
+    AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
+    exit_seq, round_seq,
+};
+use cosync::rk4::{STAGE_TIME, STAGES};
+use cosync::schedule::{self, Plan};
+use cosync::topology::{CustomAgent, Location};
+use cosync::transport::{ServiceSpec, Transport, TransportError};
+
+use crate::rundir::RunDir;
+use crate::spawn::describe_status;
+
+#[derive(clap::Args, Debug)]
+pub struct CheckAgentArgs {
+    /// Check it as an edge element (inputs: the outputs y of its two endpoints) instead of
+    /// a node plant.
+    #[arg(long)]
+    pub edge: bool,
+    /// The `params` table handed to the agent, as a JSON object.
+    #[arg(long, default_value = "{}")]
+    pub params: String,
+    /// Declare `feedthrough = true` in the agent's configuration, as the topology key does.
+    #[arg(long)]
+    pub feedthrough: bool,
+    /// Steps of each scripted run (h = 0.01).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(2..=1000))]
+    pub steps: u64,
+    /// Seconds to wait for the handshake, for each stage and for the exit.
+    #[arg(long, default_value_t = 5.0)]
+    pub timeout: f64,
+    /// The agent's command and its arguments (after `--`).
+    #[arg(required = true, trailing_var_arg = true, allow_hyphen_values = true)]
+    pub command: Vec<String>,
+}
+
+const H: f64 = 0.01;
+/// The stage whose inputs the feedthrough check changes.
+const PROBE: (u64, u32) = (1, 2);
+const PROBE_DELTA: f64 = 0.25;
+
+/// Everything about the scripted run but the agent's answers.
+struct Script {
+    edge: bool,
+    params: serde_json::Value,
+    feedthrough: bool,
+    steps: u64,
+    timeout: Duration,
+    program: String,
+    args: Vec<String>,
+}
+
+/// What one scripted run saw.
+#[derive(Clone, Debug, PartialEq)]
+struct Seen {
+    hello: Hello,
+    plan: Plan,
+    /// (step, stage, outputs) in publication order.
+    outputs: Vec<(u64, u32, Vec<f64>)>,
+    /// (step, record) for every step.
+    records: Vec<(u64, Vec<f64>)>,
+}
+
+impl Script {
+    fn agent_name(&self) -> &'static str {
+        if self.edge { "edge1" } else { "node1" }
+    }
+
+    fn source_names(&self) -> [&'static str; 2] {
+        if self.edge {
+            ["node1", "node2"]
+        } else {
+            ["exo1", "node2"]
+        }
+    }
+
+    fn port_name(&self, port: usize) -> String {
+        let what = if self.edge || port == 1 { "y" } else { "d" };
+        format!(
+            "port {} ({what} from {})",
+            port + 1,
+            self.source_names()[port]
+        )
+    }
+
+    fn describe(&self) -> &'static str {
+        if self.edge {
+            "an edge element between node1 and node2 (b = (-0.5, 0.5))"
+        } else {
+            "a node plant with an exosystem, one neighbour (a = 0.5) and a Theorem 1 controller (mode full, constant internal model)"
+        }
+    }
+
+    fn participant(&self) -> ParticipantConfig {
+        let agent = CustomAgent {
+            command: self.program.clone(),
+            args: self.args.clone(),
+            working_dir: None,
+            params: self.params.clone(),
+            feedthrough: self.feedthrough,
+            x0: None,
+            location: Location::default(),
+        };
+        let (kind, node, edge) = if self.edge {
+            (
+                ParticipantKind::Edge,
+                None,
+                Some(EdgeWiring { b: (-0.5, 0.5) }),
+            )
+        } else {
+            let control = NodeControl::Theorem1(NodeController {
+                mode: ControllerMode::Full,
+                gamma: 1.0,
+                gain: 1.0,
+                internal_model: Some(Exosystem::constant()),
+            });
+            (
+                ParticipantKind::Plant,
+                Some(NodeWiring {
+                    control: Some(control),
+                    disturbed: true,
+                    neighbor_weights: vec![0.5],
+                    edge_b: Vec::new(),
+                    control_x0: vec![0.0, 0.0],
+                }),
+                None,
+            )
+        };
+        ParticipantConfig {
+            name: self.agent_name().into(),
+            kind,
+            id: 1,
+            element: ElementConfig::Custom(CustomElement { agent, node, edge }),
+            x0: Vec::new(),
+            inputs: vec![1, 2],
+        }
+    }
+
+    /// The scripted input of `port` at stage (k, s).
+    fn input(&self, port: usize, k: u64, s: u32, perturb: Option<usize>) -> f64 {
+        let t = (k as f64 + STAGE_TIME[s as usize - 1]) * H;
+        let base = match port {
+            0 => 0.3 + 0.2 * (3.0 * t).sin(),
+            _ => -0.4 + 0.5 * (2.0 * t).cos(),
+        };
+        if perturb == Some(port) && (k, s) == PROBE {
+            base + PROBE_DELTA
+        } else {
+            base
+        }
+    }
+
+    /// Every evaluated stage in order: 4 per step, then stage 1 of the final step.
+    fn stages(&self) -> Vec<(u64, u32)> {
+        let mut v: Vec<(u64, u32)> = (0..self.steps)
+            .flat_map(|k| (1..=STAGES as u32).map(move |s| (k, s)))
+            .collect();
+        v.push((self.steps, 1));
+        v
+    }
+}
+
+/// The agent process: killed and reaped on drop.
+struct Agent {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    lines: mpsc::Receiver<Result<String, String>>,
+    stderr: PathBuf,
+}
+
+impl Agent {
+    fn stderr_tail(&self) -> String {
+        let text = std::fs::read_to_string(&self.stderr).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        let tail = lines[lines.len().saturating_sub(6)..].join("\n      ");
+        if tail.is_empty() {
+            String::new()
+        } else {
+            format!("; its stderr ends with:\n      {tail}")
+        }
+    }
+
+    /// How the process ended, waiting up to `wait` for it.
+    fn exit_status(&mut self, wait: Duration) -> Option<String> {
+        let deadline = Instant::now() + wait;
+        loop {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Some(describe_status(status));
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// "the agent <what> (<how it ended>)<stderr>".
+    fn failure(&mut self, what: &str) -> String {
+        let status = self
+            .exit_status(Duration::from_millis(300))
+            .map_or_else(String::new, |s| format!(" (it {s})"));
+        format!("the agent {what}{status}{}", self.stderr_tail())
+    }
+}
+
+impl Drop for Agent {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+/// One scripted run; `perturb` adds [`PROBE_DELTA`] to that port's input at [`PROBE`].
+fn session(script: &Script, perturb: Option<usize>) -> Result<Seen, String> {
+    let dir = RunDir::create().map_err(|e| format!("cannot create a run directory: {e}"))?;
+    let result = session_in(script, perturb, &dir);
+    let _ = cosync::transport::remove_dead_nodes(&dir.location);
+    dir.remove();
+    result
+}
+
+fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<Seen, String> {
+    let mut barrier = BarrierHost::create(&dir.dir.join("barrier"), 3, dir.secret)
+        .map_err(|e| format!("cannot create the barrier: {e}"))?;
+    let setup = barrier.issue_all(1, Op::Setup, 0);
+    debug_assert_eq!(setup, SETUP_SEQ);
+    let stderr = dir.dir.join("agent.stderr");
+    let log = std::fs::File::create(&stderr).map_err(|e| format!("{}: {e}", stderr.display()))?;
+    let mut child = Command::new(&script.program)
+        .args(&script.args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::from(log))
+        .process_group(0)
+        .spawn()
+        .map_err(|e| format!("cannot start `{}`: {e}", script.program))?;
+    let stdout = child.stdout.take().expect("piped stdout");
+    let (tx, lines) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut reader = BufReader::new(stdout);
+        loop {
+            let mut line = String::new();
+            let (message, more) = match reader.read_line(&mut line) {
+                Ok(0) => (Err("closed its stdout".to_string()), false),
+                Ok(_) => (Ok(line), true),
+                Err(e) => (Err(format!("made its stdout unreadable ({e})")), false),
+            };
+            if tx.send(message).is_err() || !more {
+                return;
+            }
+        }
+    });
+    let mut agent = Agent {
+        stdin: child.stdin.take(),
+        child,
+        lines,
+        stderr,
+    };
+    let result = drive(script, perturb, dir, &mut barrier, &mut agent);
+    if result.is_err() {
+        barrier.stop_all();
+    }
+    result
+}
+
+fn send(agent: &mut Agent, line: &str) -> Result<(), String> {
+    let sent = agent.stdin.as_mut().map(|stdin| {
+        stdin
+            .write_all(line.as_bytes())
+            .and_then(|_| stdin.write_all(b"\n"))
+            .and_then(|_| stdin.flush())
+    });
+    match sent {
+        Some(Ok(())) => Ok(()),
+        _ => Err(agent.failure("stopped reading its stdin")),
+    }
+}
+
+fn receive(agent: &mut Agent, what: &str, timeout: Duration) -> Result<String, String> {
+    match agent.lines.recv_timeout(timeout) {
+        Ok(Ok(line)) => Ok(line),
+        Ok(Err(why)) => Err(agent.failure(&format!("{why} before its {what}"))),
+        Err(_) => Err(agent.failure(&format!(
+            "did not write its {what} within {:.1} s",
+            timeout.as_secs_f64()
+        ))),
+    }
+}
+
+/// Waits for the current command; `at` names it in messages.
+fn wait(
+    barrier: &BarrierHost,
+    agent: &mut Agent,
+    timeout: Duration,
+    at: &str,
+) -> Result<(), String> {
+    let deadline = Instant::now() + timeout;
+    let outcome = barrier.wait_round(deadline, Duration::from_millis(50), || {
+        !matches!(agent.child.try_wait(), Ok(Some(_)))
+    });
+    match outcome {
+        RoundWait::Done => Ok(()),
+        RoundWait::Failed(_) => Err(agent.failure(&format!("reported a failure at {at}"))),
+        RoundWait::Interrupted => Err(agent.failure(&format!("exited at {at}"))),
+        RoundWait::TimedOut(_) => Err(agent.failure(&format!(
+            "did not answer {at} within {:.1} s (it never reported the command done)",
+            timeout.as_secs_f64()
+        ))),
+    }
+}
+
+fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), String> {
+    if hello.protocol != PROTOCOL_VERSION {
+        return Err(format!(
+            "handshake: the agent speaks protocol version {}, cosync speaks {PROTOCOL_VERSION}",
+            hello.protocol
+        ));
+    }
+    if hello.secret != secret {
+        return Err("handshake: the agent did not echo the configuration's secret".into());
+    }
+    if hello.name != script.agent_name() {
+        return Err(format!(
+            "handshake: the agent calls itself {:?}, its configuration names it {:?}",
+            hello.name,
+            script.agent_name()
+        ));
+    }
+    if hello.outputs.len() != 1 {
+        return Err(format!(
+            "dimensions: the agent declares {} outputs {:?}; a {} has exactly one (q = 1)",
+            hello.outputs.len(),
+            hello.outputs,
+            if script.edge { "edge" } else { "plant" }
+        ));
+    }
+    if hello.feedthrough.len() != 2 {
+        return Err(format!(
+            "dimensions: the agent declares feedthrough for {} input ports, its configuration lists 2",
+            hello.feedthrough.len()
+        ));
+    }
+    if hello.x0.len() != hello.states.len() {
+        return Err(format!(
+            "dimensions: the agent declares {} states {:?} but an initial state of {} values",
+            hello.states.len(),
+            hello.states,
+            hello.x0.len()
+        ));
+    }
+    if let Some(v) = hello.x0.iter().find(|v| !v.is_finite()) {
+        return Err(format!("dimensions: the agent's initial state holds {v}"));
+    }
+    let mut names: Vec<&String> = hello
+        .states
+        .iter()
+        .chain(&hello.outputs)
+        .chain(&hello.signals)
+        .collect();
+    names.sort();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!(
+            "dimensions: the name {:?} is declared twice (states, outputs and signals name result columns)",
+            w[0]
+        ));
+    }
+    Ok(())
+}
+
+fn drive(
+    script: &Script,
+    perturb: Option<usize>,
+    dir: &RunDir,
+    barrier: &mut BarrierHost,
+    agent: &mut Agent,
+) -> Result<Seen, String> {
+    let timeout = script.timeout;
+    let sources = script.source_names();
+    let info = RunInfo {
+        id: format!("{:016x}", dir.id),
+        secret: dir.secret_hex(),
+        location: dir.location.clone(),
+        barrier: barrier.path().display().to_string(),
+        coordinator_pid: std::process::id(),
+        wait_slice_s: 0.1,
+    };
+    let config = AgentConfig {
+        protocol: PROTOCOL_VERSION,
+        run: info,
+        index: 0,
+        participant: script.participant(),
+        h: H,
+        steps: script.steps,
+        record_every: 1,
+    };
+    let line = serde_json::to_string(&config).map_err(|e| e.to_string())?;
+    // An agent that dies at once is reported when its hello does not come.
+    let _ = send(agent, &line);
+    let text = receive(agent, "hello", timeout)?;
+    let hello: Hello = serde_json::from_str(&text).map_err(|e| {
+        format!(
+            "handshake: the agent's first line is not a valid hello ({e}): {:?}",
+            text.trim_end()
+        )
+    })?;
+    check_hello(script, &hello, &dir.secret_hex())?;
+
+    let names: Vec<String> = [script.agent_name(), sources[0], sources[1]]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let sched = schedule::plan(
+        &names,
+        &[vec![1, 2], Vec::new(), Vec::new()],
+        &[hello.feedthrough.clone(), Vec::new(), Vec::new()],
+    )
+    .map_err(|e| e.to_string())?;
+    let plan = sched.plans[0].clone();
+    let rounds = sched.rounds as u32;
+    let spec = |name: &str, len: usize| ServiceSpec {
+        name: format!("out/{name}"),
+        len,
+        max_publishers: 1,
+        max_subscribers: 1,
+        buffer: 4,
+    };
+    let record_len = hello.states.len() + hello.outputs.len() + hello.signals.len();
+    let records = ServiceSpec {
+        name: "records".into(),
+        len: record_len,
+        max_publishers: 3,
+        max_subscribers: 1,
+        buffer: 8,
+    };
+    let ipc = |e: TransportError| format!("check-agent's own iceoryx2 ports: {e}");
+    let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
+    let agent_out = transport
+        .input(&spec(script.agent_name(), 1), script.agent_name())
+        .map_err(ipc)?;
+    let record_in = transport.input(&records, "records").map_err(ipc)?;
+    let fakes = [
+        transport.output(&spec(sources[0], 1), 1).map_err(ipc)?,
+        transport.output(&spec(sources[1], 1), 2).map_err(ipc)?,
+    ];
+    let start = Start {
+        plan: plan.clone(),
+        rounds,
+        output: spec(script.agent_name(), 1),
+        inputs: sources
+            .iter()
+            .map(|s| InputWiring {
+                service: spec(s, 1),
+                source: s.to_string(),
+            })
+            .collect(),
+        records,
+    };
+    send(
+        agent,
+        &serde_json::to_string(&start).map_err(|e| e.to_string())?,
+    )?;
+    agent.stdin = None;
+    wait(barrier, agent, timeout, "setup (connecting its services)")?;
+
+    // The scripted sources publish every stage's inputs one stage ahead.
+    let stages = script.stages();
+    let mut published = 0;
+    let mut publish_upto = |i: usize| -> Result<(), String> {
+        while published <= i.min(stages.len() - 1) {
+            let (k, s) = stages[published];
+            for (port, fake) in fakes.iter().enumerate() {
+                fake.publish(k, s, &[script.input(port, k, s, perturb)])
+                    .map_err(ipc)?;
+            }
+            published += 1;
+        }
+        Ok(())
+    };
+    let mut seen = Seen {
+        hello: hello.clone(),
+        plan: plan.clone(),
+        outputs: Vec::new(),
+        records: Vec::new(),
+    };
+    let mut buf = vec![0.0; 1];
+    let take_output = |k: u64, s: u32, seen: &mut Seen, buf: &mut Vec<f64>| {
+        agent_out.take(k, s, buf).map_err(|e| match e {
+            TransportError::Missing { .. } => format!(
+                "stages: the agent did not publish its output of step {k}, stage {s} when the schedule says it must (plan {plan:?})"
+            ),
+            TransportError::WrongTag {
+                got_run,
+                got_step,
+                got_stage,
+                ..
+            } if got_run == dir.id => format!(
+                "stages: the agent published a sample tagged step {got_step}, stage {got_stage} where step {k}, stage {s} was due (a stale or wrong stage tag)"
+            ),
+            other => format!("stages: {other}"),
+        })?;
+        seen.outputs.push((k, s, buf.clone()));
+        Ok::<(), String>(())
+    };
+
+    publish_upto(1)?;
+    let level0 = plan.level == 0;
+    let prime = barrier.issue(rounds as usize, u32::from(level0), Op::Prime, 0, 1, 0);
+    debug_assert_eq!(prime, PRIME_SEQ);
+    if level0 {
+        wait(barrier, agent, timeout, "step 0 (priming its outputs)")?;
+        take_output(0, 1, &mut seen, &mut buf)?;
+    }
+    let wake = plan.wake_rounds();
+    let mut record = Vec::new();
+    for (i, &(k, s)) in stages.iter().enumerate() {
+        publish_upto(i + 1)?;
+        let last = k == script.steps;
+        for r in 1..=rounds {
+            let woken = wake.contains(&(r as usize));
+            let seq = barrier.issue(r as usize, u32::from(woken), Op::Round, k, s, r);
+            debug_assert_eq!(seq, round_seq(k, s, r, rounds));
+            if !woken {
+                continue;
+            }
+            let t = (k as f64 + STAGE_TIME[s as usize - 1]) * H;
+            wait(
+                barrier,
+                agent,
+                timeout,
+                &format!("step {k}, stage {s}, round {r} (t = {t})"),
+            )?;
+            if plan.output_round == Some(r as usize) {
+                take_output(k, s, &mut seen, &mut buf)?;
+            }
+            if level0 && plan.derivative_round == r as usize && !last {
+                let (nk, ns) = if (s as usize) < STAGES {
+                    (k, s + 1)
+                } else {
+                    (k + 1, 1)
+                };
+                take_output(nk, ns, &mut seen, &mut buf)?;
+            }
+        }
+        if s == 1 {
+            let head = record_in
+                .take_any(&mut record)
+                .map_err(|e| format!("records: {e}"))?
+                .ok_or_else(|| format!("records: the agent published no record of step {k}"))?;
+            if head.run != dir.id || head.step != k || head.stage != 1 || head.source != 0 {
+                return Err(format!(
+                    "records: the record after step {k} is tagged step {}, stage {}, source {} (expected step {k}, stage 1, source 0)",
+                    head.step, head.stage, head.source
+                ));
+            }
+            if record.len() != record_len {
+                return Err(format!(
+                    "records: the record of step {k} has {} values, the hello declares {record_len} (states, outputs, signals)",
+                    record.len()
+                ));
+            }
+            seen.records.push((k, record.clone()));
+        }
+    }
+    let exit = barrier.issue_all(1, Op::Exit, script.steps);
+    debug_assert_eq!(exit, exit_seq(script.steps, rounds));
+    wait(barrier, agent, timeout, "exit")?;
+    drop((agent_out, record_in, fakes, transport));
+    match agent.exit_status(timeout) {
+        Some(s) if s == "exited with code 0" => {}
+        Some(s) => {
+            return Err(format!(
+                "exit: the agent acknowledged exit, then {s}{}",
+                agent.stderr_tail()
+            ));
+        }
+        None => {
+            return Err(format!(
+                "exit: the agent acknowledged exit but was still running {:.1} s later",
+                timeout.as_secs_f64()
+            ));
+        }
+    }
+    Ok(seen)
+}
+
+fn fmt_list(v: &[String]) -> String {
+    format!("[{}]", v.join(", "))
+}
+
+fn bits_equal(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// The first difference between two runs' numbers, in words.
+fn first_difference(a: &Seen, b: &Seen) -> Option<String> {
+    let without_secret = |h: &Hello| Hello {
+        secret: String::new(),
+        ..h.clone()
+    };
+    if without_secret(&a.hello) != without_secret(&b.hello) {
+        return Some(format!(
+            "their hellos differ: {:?} and {:?}",
+            a.hello, b.hello
+        ));
+    }
+    for (x, y) in a.outputs.iter().zip(&b.outputs) {
+        if !bits_equal(&x.2, &y.2) {
+            return Some(format!(
+                "the output of step {}, stage {} is {:?} in one and {:?} in the other",
+                x.0, x.1, x.2, y.2
+            ));
+        }
+    }
+    for (x, y) in a.records.iter().zip(&b.records) {
+        if !bits_equal(&x.1, &y.1) {
+            return Some(format!(
+                "the record of step {} is {:?} in one and {:?} in the other",
+                x.0, x.1, y.1
+            ));
+        }
+    }
+    None
+}
+
+/// Checks the records agree with the hello and the published outputs.
+fn check_records(seen: &Seen) -> Result<(), String> {
+    let n = seen.hello.states.len();
+    let Some((_, first)) = seen.records.first() else {
+        return Err("records: none".into());
+    };
+    if !bits_equal(&first[..n], &seen.hello.x0) {
+        return Err(format!(
+            "records: the state recorded at step 0 is {:?}, the hello declared the initial state {:?}",
+            &first[..n],
+            seen.hello.x0
+        ));
+    }
+    for (k, rec) in &seen.records {
+        if let Some((_, _, y)) = seen.outputs.iter().find(|(ok, os, _)| ok == k && *os == 1)
+            && !bits_equal(&rec[n..n + y.len()], y)
+        {
+            return Err(format!(
+                "records: the output recorded at step {k} is {:?}, the agent published {y:?} for step {k}, stage 1",
+                &rec[n..n + y.len()]
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn check(script: &Script) -> Result<(), String> {
+    let ok = |line: String| println!("  ok    {line}");
+    let a = session(script, None)?;
+    let h = &a.hello;
+    ok(format!(
+        "handshake: protocol {}, secret echoed, name {}",
+        h.protocol, h.name
+    ));
+    let ports: Vec<String> = (0..2)
+        .map(|p| {
+            format!(
+                "{} {}",
+                script.port_name(p),
+                if h.feedthrough[p] {
+                    "feedthrough"
+                } else {
+                    "state-only"
+                }
+            )
+        })
+        .collect();
+    ok(format!(
+        "dimensions: {} states {}, output {}, signals {}, initial state {:?}; inputs: {}; level {}",
+        h.states.len(),
+        fmt_list(&h.states),
+        fmt_list(&h.outputs),
+        fmt_list(&h.signals),
+        h.x0,
+        ports.join(", "),
+        a.plan.level
+    ));
+    check_records(&a)?;
+    ok(format!(
+        "stages: {} stage evaluations over {} steps answered, {} outputs and {} records correctly tagged; exit acknowledged, exit code 0",
+        script.stages().len(),
+        script.steps,
+        a.outputs.len(),
+        a.records.len()
+    ));
+    let again = session(script, None)?;
+    if let Some(diff) = first_difference(&a, &again) {
+        return Err(format!(
+            "determinism: two identical runs gave different numbers: {diff}"
+        ));
+    }
+    ok(format!(
+        "determinism: a second identical run gave the same numbers bit for bit ({} outputs, {} records)",
+        a.outputs.len(),
+        a.records.len()
+    ));
+    for port in 0..2 {
+        if h.feedthrough[port] {
+            ok(format!(
+                "feedthrough: {} is declared feedthrough (nothing to check)",
+                script.port_name(port)
+            ));
+            continue;
+        }
+        let b = session(script, Some(port))?;
+        for (x, y) in a.outputs.iter().zip(&b.outputs) {
+            if (x.0, x.1) > PROBE {
+                break;
+            }
+            if !bits_equal(&x.2, &y.2) {
+                let (k, s) = PROBE;
+                return Err(if (x.0, x.1) == PROBE {
+                    format!(
+                        "feedthrough: {} is declared state-only, but the output of step {k}, stage {s} changed from {:?} to {:?} when only that port's input of step {k}, stage {s} changed (by {PROBE_DELTA}): the output depends on the same stage's input; declare feedthrough for it",
+                        script.port_name(port),
+                        x.2,
+                        y.2
+                    )
+                } else {
+                    format!(
+                        "feedthrough: the output of step {}, stage {} changed when only {}'s input of the later step {k}, stage {s} changed: the agent reads inputs ahead of their stage",
+                        x.0,
+                        x.1,
+                        script.port_name(port)
+                    )
+                });
+            }
+        }
+        ok(format!(
+            "feedthrough: the output of step {}, stage {} did not change when only that stage's input on {} changed",
+            PROBE.0,
+            PROBE.1,
+            script.port_name(port)
+        ));
+    }
+    Ok(())
+}
+
+pub fn main(args: CheckAgentArgs) -> u8 {
+    let params: serde_json::Value = match serde_json::from_str(&args.params) {
+        Ok(v @ serde_json::Value::Object(_)) => v,
+        Ok(other) => {
+            eprintln!("error: --params: expected a JSON object, found {other}");
+            return 2;
+        }
+        Err(e) => {
+            eprintln!("error: --params: not valid JSON: {e}");
+            return 2;
+        }
+    };
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        eprintln!("error: --timeout: expected a number of seconds > 0");
+        return 2;
+    }
+    let mut command = args.command.into_iter();
+    let Some(program) = command.next() else {
+        eprintln!("error: no agent command given (coordinator check-agent -- <command> [args])");
+        return 2;
+    };
+    let script = Script {
+        edge: args.edge,
+        params,
+        feedthrough: args.feedthrough,
+        steps: args.steps,
+        timeout: Duration::from_secs_f64(args.timeout),
+        program,
+        args: command.collect(),
+    };
+    let shown = std::iter::once(script.program.as_str())
+        .chain(script.args.iter().map(String::as_str))
+        .collect::<Vec<_>>()
+        .join(" ");
+    println!("check-agent: {shown}, as {}", script.describe());
+    match check(&script) {
+        Ok(()) => {
+            println!("pass: the agent follows protocol {PROTOCOL_VERSION}");
+            0
+        }
+        Err(why) => {
+            println!("  FAIL  {why}");
+            println!("fail: the agent does not follow protocol {PROTOCOL_VERSION} (see above)");
+            1
+        }
+    }
+}

@@ -1,0 +1,136 @@
+//! The bare barrier floor: the same number of processes doing the same barrier rounds as a
+//! run, on the same futex barrier, with no model work and no data plane. What a stage round
+//! costs beyond this is the price of iceoryx2 and the models.
+
+use std::time::{Duration, Instant};
+
+use cosync::barrier::{BarrierClient, BarrierHost, Op, RoundWait};
+use cosync::protocol::SETUP_SEQ;
+
+use crate::rundir::RunDir;
+use crate::spawn::{Children, Launch};
+
+/// Result of one floor measurement.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Floor {
+    pub processes: usize,
+    pub rounds: u64,
+    pub rounds_per_s: f64,
+    /// Round latency percentiles in microseconds.
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+}
+
+/// Main of a floor participant (`coordinator __floor-participant BARRIER SECRET INDEX ROUNDS`).
+pub fn participant(barrier: &str, secret: &str, index: usize, rounds: u64) -> u8 {
+    let word = |s: &str| u64::from_str_radix(s, 16).unwrap_or(0);
+    if secret.len() != 32 {
+        eprintln!("floor participant: bad secret");
+        return 2;
+    }
+    let secret = [word(&secret[..16]), word(&secret[16..])];
+    let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
+    let client = match BarrierClient::open(std::path::Path::new(barrier), secret, index) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("floor participant: {e}");
+            return 1;
+        }
+    };
+    client.done(SETUP_SEQ);
+    let parent = rustix::process::getppid();
+    for r in 0..rounds {
+        let seq = SETUP_SEQ + 1 + r;
+        let alive = || {
+            if rustix::process::getppid() == parent {
+                Ok(())
+            } else {
+                Err("coordinator gone".to_string())
+            }
+        };
+        if client
+            .wait_for(1, seq, Duration::from_millis(200), alive)
+            .is_err()
+        {
+            return 1;
+        }
+        client.done(seq);
+    }
+    0
+}
+
+/// Percentile (0..=1) of sorted durations in microseconds.
+pub fn percentile(sorted_ns: &[u64], q: f64) -> f64 {
+    if sorted_ns.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted_ns.len() - 1) as f64 * q).round() as usize;
+    sorted_ns[i] as f64 / 1e3
+}
+
+/// Spawns `processes` floor participants and times `rounds` barrier rounds.
+pub fn measure(processes: usize, rounds: u64) -> Result<Floor, String> {
+    let dir = RunDir::create().map_err(|e| format!("run directory: {e}"))?;
+    let result = (|| {
+        let mut host = BarrierHost::create(&dir.dir.join("barrier"), processes, dir.secret)
+            .map_err(|e| format!("barrier: {e}"))?;
+        host.issue_all(processes as u32, Op::Setup, 0);
+        let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+        let mut children = Children::default();
+        let logs = dir.dir.join("logs");
+        std::fs::create_dir_all(&logs).map_err(|e| e.to_string())?;
+        for i in 0..processes {
+            let args = vec![
+                "__floor-participant".to_string(),
+                host.path().display().to_string(),
+                dir.secret_hex(),
+                i.to_string(),
+                rounds.to_string(),
+            ];
+            children
+                .spawn(Launch {
+                    name: &format!("floor{i}"),
+                    describe: "floor participant".into(),
+                    program: &exe,
+                    args: &args,
+                    working_dir: None,
+                    log_dir: &logs,
+                })
+                .map_err(|e| format!("spawn: {e}"))?;
+        }
+        children.close_pipes();
+        let deadline = Instant::now() + Duration::from_secs(30);
+        if host.wait_round(deadline, Duration::from_millis(100), || true) != RoundWait::Done {
+            return Err("floor participants did not connect".into());
+        }
+        let mut lat = Vec::with_capacity(rounds as usize);
+        let start = Instant::now();
+        for r in 0..rounds {
+            let t = Instant::now();
+            host.issue(1, processes as u32, Op::Round, r, 1, 1);
+            match host.wait_round(
+                Instant::now() + Duration::from_secs(10),
+                Duration::from_millis(100),
+                || true,
+            ) {
+                RoundWait::Done => {}
+                other => return Err(format!("floor round {r}: {other:?}")),
+            }
+            lat.push(t.elapsed().as_nanos() as u64);
+        }
+        let wall = start.elapsed().as_secs_f64();
+        children.reap(Instant::now() + Duration::from_secs(5));
+        lat.sort_unstable();
+        Ok(Floor {
+            processes,
+            rounds,
+            rounds_per_s: rounds as f64 / wall,
+            p50_us: percentile(&lat, 0.5),
+            p99_us: percentile(&lat, 0.99),
+            max_us: percentile(&lat, 1.0),
+        })
+    })();
+    dir.remove();
+    result
+}

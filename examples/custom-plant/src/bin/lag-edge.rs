@@ -1,0 +1,6 @@
+//! `lag-edge`: the built-in `lag` dynamic edge written against `cosync::sdk`, used by the
+//! tests to show that a custom edge gets the same numbers as a built-in one, bit for bit.
+
+fn main() {
+    cosync::sdk::run_edge(custom_plant::LagEdge::from_params)
+}

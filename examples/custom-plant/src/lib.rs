@@ -1,0 +1,239 @@
+//! Models for custom cosync agents, written against `cosync::sdk`.
+//!
+//! [`FitzHughNagumo`] is the example: a plant cosync does not ship. [`VanDerPol`] repeats the
+//! built-in Van der Pol plant and [`LagEdge`] the built-in `lag` dynamic edge, each with the
+//! built-in's arithmetic, so that a run with them must give exactly the numbers of a run with
+//! the built-ins.
+
+use cosync::sdk::{Edge, Params, Plant};
+
+/// The FitzHugh–Nagumo neuron with the input entering the voltage equation:
+///
+/// ```text
+/// v̇ = v − v³/3 − w + I + u + d
+/// ẇ = ε (v + a − b w)
+/// y = v
+/// ```
+///
+/// # σ (shortage of passivity, paper eq. (Dissipation))
+///
+/// Take two solutions and write Δ for their difference. With the storage
+/// `S = ½ Δv² + Δw² / (2ε)` (ε > 0):
+///
+/// ```text
+/// Ṡ = Δv (Δv − Δ(v³)/3 − Δw + Δu) + (Δw/ε) ε (Δv − b Δw)
+///   = Δv² − Δv Δ(v³)/3 − b Δw² + Δy Δu
+///   ≤ 1 · Δy² + Δy Δu
+/// ```
+///
+/// because `Δv Δ(v³) = Δv² (v₁² + v₁v₂ + v₂²) ≥ 0` and `b ≥ 0`; the `−Δw Δv` of the first
+/// equation cancels the `+Δw Δv` of the second (that is what the 1/ε weight is for), and
+/// the constants I and a drop out of every difference. So the plant is incrementally
+/// output-feedback passive with **σ = 1**, for every a, I, b ≥ 0 and ε > 0 — the value of
+/// Van der Pol with ν = 1 — and the bound is tight near v = 0 (the linear `+v` term is the
+/// shortage). Static diffusive coupling therefore needs `gain · λ2 > 1`; Theorem 1's
+/// adaptive gains find a large enough gain by themselves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitzHughNagumo {
+    pub a: f64,
+    pub b: f64,
+    pub eps: f64,
+    /// External current I.
+    pub current: f64,
+}
+
+impl FitzHughNagumo {
+    /// From the topology's `params` (`a` 0.7, `b` 0.8 ≥ 0, `eps` 0.08 > 0, `current` 0.5;
+    /// the classic oscillating regime). Unknown keys are refused.
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, String> {
+        let p = Params::new(params);
+        let model = Self {
+            a: p.f64_or("a", 0.7)?,
+            b: p.f64_or("b", 0.8)?,
+            eps: p.positive_or("eps", 0.08)?,
+            current: p.f64_or("current", 0.5)?,
+        };
+        p.finish()?;
+        if model.b < 0.0 {
+            return Err(format!(
+                "params.b: expected a number >= 0 (σ = 1 needs it), found {}",
+                model.b
+            ));
+        }
+        Ok(model)
+    }
+}
+
+impl Plant for FitzHughNagumo {
+    fn state_names(&self) -> Vec<String> {
+        vec!["v".into(), "w".into()]
+    }
+
+    /// Used when the topology gives no `x0`.
+    fn initial_state(&self) -> Vec<f64> {
+        vec![-1.0, 1.0]
+    }
+
+    fn output(&self, x: &[f64]) -> f64 {
+        x[0]
+    }
+
+    // examples/python-agent/agent.py writes the same expressions in the same order: the
+    // two agents give the same numbers bit for bit.
+    fn derivative(&self, _t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        let (v, w) = (x[0], x[1]);
+        dx[0] = v - v * v * v / 3.0 - w + self.current + u + d;
+        dx[1] = self.eps * (v + self.a - self.b * w);
+    }
+
+    fn sigma(&self) -> Option<f64> {
+        Some(1.0)
+    }
+}
+
+/// Paper eq. (VanDerPol): `ẋ1 = x2`, `ẋ2 = −x1 + ν (x2 − x2³/3) + u + d`, `y = x2`; σ = ν.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VanDerPol {
+    pub nu: f64,
+}
+
+impl VanDerPol {
+    /// From `params` (`nu`, default 1.0, > 0).
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, String> {
+        let p = Params::new(params);
+        let nu = p.positive_or("nu", 1.0)?;
+        p.finish()?;
+        Ok(Self { nu })
+    }
+}
+
+impl Plant for VanDerPol {
+    fn state_names(&self) -> Vec<String> {
+        vec!["x1".into(), "x2".into()]
+    }
+
+    fn initial_state(&self) -> Vec<f64> {
+        vec![1.0, 0.0]
+    }
+
+    fn output(&self, x: &[f64]) -> f64 {
+        x[1]
+    }
+
+    // The built-in's expression (shared/src/models/plant.rs), operation for operation.
+    fn derivative(&self, _t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        let (x1, x2) = (x[0], x[1]);
+        dx[0] = x2;
+        dx[1] = -x1 + self.nu * (x2 - x2 * x2 * x2 / 3.0) + u + d;
+    }
+
+    fn sigma(&self) -> Option<f64> {
+        Some(self.nu)
+    }
+}
+
+/// The built-in `lag` dynamic edge (paper §IV-C) as a custom edge: `η̇ = −η + ϱ`,
+/// `v = η + ϱ`, with direct feedthrough from ϱ (so its topology entry says
+/// `feedthrough = true`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LagEdge;
+
+impl LagEdge {
+    /// No parameters.
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, String> {
+        Params::new(params).finish()?;
+        Ok(Self)
+    }
+}
+
+impl Edge for LagEdge {
+    fn state_names(&self) -> Vec<String> {
+        vec!["eta".into()]
+    }
+
+    fn initial_state(&self) -> Vec<f64> {
+        vec![0.0]
+    }
+
+    fn feedthrough(&self) -> bool {
+        true
+    }
+
+    // shared/src/models/dynamic_edge.rs, operation for operation.
+    fn output(&self, x: &[f64], varrho: f64) -> f64 {
+        x[0] + varrho
+    }
+
+    fn derivative(&self, _t: f64, x: &[f64], varrho: f64, dx: &mut [f64]) {
+        dx[0] = -x[0] + varrho;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fhn() -> FitzHughNagumo {
+        FitzHughNagumo::from_params(&serde_json::json!({})).unwrap()
+    }
+
+    /// The inequality behind σ = 1, on a grid of state pairs and inputs.
+    #[test]
+    fn fitzhugh_nagumo_is_iofp_with_sigma_one() {
+        let m = fhn();
+        let grid: Vec<f64> = (-8..=8).map(|k| 0.4 * k as f64).collect();
+        let mut worst = f64::NEG_INFINITY;
+        for &v1 in &grid {
+            for &w1 in &grid {
+                for &dv in &[-1.3, -0.2, 0.05, 0.9] {
+                    for &dw in &[-0.7, 0.0, 0.4] {
+                        let (x1, x2) = ([v1, w1], [v1 + dv, w1 + dw]);
+                        let (u1, u2, d) = (0.3, -0.4, 0.2);
+                        let (mut f1, mut f2) = ([0.0; 2], [0.0; 2]);
+                        m.derivative(0.0, &x1, u1, d, &mut f1);
+                        m.derivative(0.0, &x2, u2, d, &mut f2);
+                        let (ddv, ddw) = (x1[0] - x2[0], x1[1] - x2[1]);
+                        let s_dot = ddv * (f1[0] - f2[0]) + ddw * (f1[1] - f2[1]) / m.eps;
+                        let bound = 1.0 * ddv * ddv + ddv * (u1 - u2);
+                        worst = worst.max(s_dot - bound);
+                    }
+                }
+            }
+        }
+        assert!(worst <= 1e-12, "Ṡ exceeds σ|Δy|² + ΔyΔu by {worst}");
+        assert_eq!(m.sigma(), Some(1.0));
+    }
+
+    #[test]
+    fn params_are_checked() {
+        let m = FitzHughNagumo::from_params(&serde_json::json!({"a": 0.5, "eps": 0.1})).unwrap();
+        assert_eq!((m.a, m.b, m.eps, m.current), (0.5, 0.8, 0.1, 0.5));
+        let e = FitzHughNagumo::from_params(&serde_json::json!({"epsilon": 0.1})).unwrap_err();
+        assert!(e.contains("unknown key `epsilon`"), "{e}");
+        let e = FitzHughNagumo::from_params(&serde_json::json!({"eps": 0})).unwrap_err();
+        assert!(e.contains("params.eps"), "{e}");
+        let e = FitzHughNagumo::from_params(&serde_json::json!({"b": -1})).unwrap_err();
+        assert!(e.contains("params.b"), "{e}");
+    }
+
+    /// Unforced, the classic parameters oscillate (a limit cycle around the unstable
+    /// equilibrium): v keeps crossing 0 after the transient.
+    #[test]
+    fn unforced_neuron_oscillates() {
+        let m = fhn();
+        let mut x = vec![-1.0, 1.0];
+        let mut crossings = 0;
+        let mut prev = x[0];
+        for step in 0..20_000 {
+            cosync::rk4::step(&mut x, 0.01, |s, d| m.derivative(0.0, s, 0.0, 0.0, d));
+            if step > 5_000 && (prev < 0.0) != (x[0] < 0.0) {
+                crossings += 1;
+            }
+            prev = x[0];
+        }
+        assert!(
+            crossings >= 6,
+            "{crossings} zero crossings of v in t ∈ [50, 200]"
+        );
+    }
+}

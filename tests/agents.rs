@@ -1,0 +1,772 @@
+//! Plug in your own agent (issue #5): the Rust example (`examples/custom-plant`, written
+//! against `cosync::sdk`) and the Python example (`examples/python-agent`, the protocol by
+//! hand) run in multi-process topologies and give the same numbers bit for bit; SDK versions
+//! of built-in models give the built-ins' numbers bit for bit; `coordinator check-agent`
+//! passes both examples and fails faulty agents with a precise reason; and in a full run each
+//! faulty agent stops the run with an error naming it, within the stage timeout, leaving no
+//! process behind.
+//!
+//! The example binaries are built here with `cargo build -p custom-plant` (once per test
+//! binary), so no manual build is needed. The Python tests need a Python with PyPI
+//! `iceoryx2==0.10.0`: `$COSYNC_PYTHON`, else `/work/venv-cosync/bin/python`, else `python3`
+//! (`.ci/run` installs the venv); without one they are skipped with a message on stderr, or
+//! fail when `COSYNC_REQUIRE_PYTHON=1`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use crate::util::{arg, assert_same_bytes, column, coordinator, read_csv, read_summary};
+
+// ---------------------------------------------------------------------------------------------
+// The agents.
+
+/// The executables of the `custom-plant` crate.
+struct Examples {
+    custom_plant: PathBuf,
+    vdp_plant: PathBuf,
+    lag_edge: PathBuf,
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Builds the example crate's binaries (once) and returns their paths, as cargo reports them.
+fn examples() -> &'static Examples {
+    static EXAMPLES: OnceLock<Examples> = OnceLock::new();
+    EXAMPLES.get_or_init(|| {
+        let out = Command::new(env!("CARGO"))
+            .args([
+                "build",
+                "-p",
+                "custom-plant",
+                "--bins",
+                "--message-format=json-render-diagnostics",
+            ])
+            .current_dir(root())
+            .stdin(Stdio::null())
+            .output()
+            .expect("run cargo");
+        assert!(
+            out.status.success(),
+            "cargo build -p custom-plant failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut found = std::collections::BTreeMap::new();
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let Ok(msg) = serde_json::from_str::<serde_json::Value>(line) else {
+                continue;
+            };
+            if let (Some(name), Some(exe)) =
+                (msg["target"]["name"].as_str(), msg["executable"].as_str())
+            {
+                found.insert(name.to_string(), PathBuf::from(exe));
+            }
+        }
+        let get = |name: &str| {
+            found
+                .get(name)
+                .cloned()
+                .unwrap_or_else(|| panic!("cargo built no executable {name}: {found:?}"))
+        };
+        Examples {
+            custom_plant: get("custom-plant"),
+            vdp_plant: get("vdp-plant"),
+            lag_edge: get("lag-edge"),
+        }
+    })
+}
+
+/// A Python that imports iceoryx2, or `None` (the test is then skipped, loudly).
+fn python() -> Option<&'static Path> {
+    static PYTHON: OnceLock<Option<PathBuf>> = OnceLock::new();
+    let found = PYTHON.get_or_init(|| {
+        let mut candidates: Vec<PathBuf> = Vec::new();
+        if let Some(p) = std::env::var_os("COSYNC_PYTHON") {
+            candidates.push(p.into());
+        }
+        candidates.push("/work/venv-cosync/bin/python".into());
+        candidates.push("python3".into());
+        candidates.into_iter().find(|p| {
+            Command::new(p)
+                .args(["-c", "import iceoryx2"])
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        })
+    });
+    if found.is_none() {
+        let why = "no Python with iceoryx2 (set COSYNC_PYTHON to one with PyPI iceoryx2==0.10.0 installed, or run .ci/run, which installs /work/venv-cosync)";
+        if std::env::var("COSYNC_REQUIRE_PYTHON").as_deref() == Ok("1") {
+            panic!("COSYNC_REQUIRE_PYTHON=1 but {why}");
+        }
+        // Past the test harness's capture: a skip must be seen.
+        let _ = writeln!(
+            std::io::stderr(),
+            "\n*** SKIPPED a Python agent test: {why} ***\n"
+        );
+    }
+    found.as_deref()
+}
+
+/// Any Python 3 (for what needs no iceoryx2).
+fn any_python() -> PathBuf {
+    python().map_or_else(|| PathBuf::from("python3"), Path::to_path_buf)
+}
+
+fn python_dir() -> PathBuf {
+    root().join("examples/python-agent")
+}
+
+/// The coordinator with `args`, the Python agent's interpreter and extra environment.
+fn run_coordinator(args: &[&str], env: &[(&str, &str)]) -> (Output, Duration) {
+    let mut cmd = coordinator();
+    cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+    if let Some(py) = python() {
+        cmd.env("COSYNC_PYTHON", py);
+    }
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let started = Instant::now();
+    let out = cmd.output().expect("run the coordinator");
+    (out, started.elapsed())
+}
+
+fn text(out: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn run_ok(args: &[&str]) {
+    let (out, _) = run_coordinator(args, &[]);
+    let (stdout, stderr) = text(&out);
+    assert!(
+        out.status.success(),
+        "`coordinator {}` failed ({}):\n{stderr}\n{stdout}",
+        args.join(" "),
+        out.status
+    );
+}
+
+/// The Rust example's topology, as written when the example binary sits where its relative
+/// `command` points (the default target directory), else a copy naming the binary.
+fn rust_topology(dir: &Path) -> PathBuf {
+    let file = root().join("examples/custom-plant/topology.toml");
+    let exe = &examples().custom_plant;
+    let relative = root().join("examples/custom-plant/../../target/debug/custom-plant");
+    if relative.canonicalize().ok() == exe.canonicalize().ok() {
+        return file;
+    }
+    let text = std::fs::read_to_string(&file).unwrap().replace(
+        "\"../../target/debug/custom-plant\"",
+        &format!("{:?}", exe.display().to_string()),
+    );
+    let copy = dir.join("custom-plant.toml");
+    std::fs::write(&copy, text).unwrap();
+    copy
+}
+
+// ---------------------------------------------------------------------------------------------
+// The examples run, and agree.
+
+#[test]
+fn rust_example_runs_multi_process_and_synchronizes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let topology = rust_topology(dir.path());
+    run_ok(&["run", arg(&topology), "-q", "--out", arg(&out)]);
+    let summary = read_summary(&out);
+    assert_eq!(summary["status"], "completed", "{summary}");
+    assert_eq!(summary["processes"], 8, "4 plants and 4 exosystems");
+    let (header, rows) = read_csv(&out);
+    for c in [
+        "node1.v",
+        "node1.w",
+        "node1.xi1",
+        "node1.k",
+        "node1.y",
+        "node1.u",
+        "node1.rho",
+        "node3.xi2",
+        "exo4.d",
+    ] {
+        column(&header, c);
+    }
+    // Node 4 has no x0 in the topology: the agent's own initial state, then the controller's.
+    let first = &rows[0];
+    let at = |c: &str| first[column(&header, c)];
+    assert_eq!(
+        [at("node4.v"), at("node4.w"), at("node4.k")],
+        [-1.0, 1.0, 0.0]
+    );
+    assert_eq!([at("node1.v"), at("node1.w")], [1.0, 0.5]);
+    // Theorem 1 synchronizes the outputs although λ2 = 0.5 < σ = 1.
+    let sync = summary["sync_error_final"].as_f64().unwrap();
+    assert!(sync < 1e-3, "final sync error {sync}");
+    let k = rows.last().unwrap()[column(&header, "node1.k")];
+    assert!(k > 0.0, "the adaptive gain grew: k = {k}");
+}
+
+/// Non-comment lines of a topology, with every `command = "..."` blanked.
+fn equations(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#') && !l.starts_with("description"))
+        .map(|l| match (l.find("command = \""), l.find("\", params")) {
+            (Some(a), Some(b)) => format!("{}command = _{}", &l[..a], &l[b + 1..]),
+            _ => l.to_string(),
+        })
+        .collect()
+}
+
+#[test]
+fn python_example_matches_the_rust_example_bit_for_bit() {
+    let Some(_) = python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let py_topology = python_dir().join("topology.toml");
+    let rs_topology = rust_topology(dir.path());
+    assert_eq!(
+        equations(&rs_topology),
+        equations(&py_topology),
+        "the two example topologies must differ only in their commands"
+    );
+    let (rs, py) = (dir.path().join("rust"), dir.path().join("python"));
+    let steps = "3000";
+    run_ok(&[
+        "run",
+        arg(&rs_topology),
+        "-q",
+        "--steps",
+        steps,
+        "--out",
+        arg(&rs),
+    ]);
+    run_ok(&[
+        "run",
+        arg(&py_topology),
+        "-q",
+        "--steps",
+        steps,
+        "--out",
+        arg(&py),
+    ]);
+    let ((h1, r1), (h2, r2)) = (read_csv(&rs), read_csv(&py));
+    assert_eq!(h1, h2);
+    assert_eq!(r1.len(), r2.len());
+    let mut max = 0.0f64;
+    let mut values = 0;
+    for (a, b) in r1.iter().zip(&r2) {
+        for (x, y) in a.iter().zip(b) {
+            max = max.max((x - y).abs());
+            values += 1;
+        }
+    }
+    eprintln!("Python vs Rust: max abs difference {max:e} over {values} values");
+    assert!(max <= 1e-12, "max abs difference {max:e}");
+    // The same operations in the same IEEE-754 order: not just close, identical.
+    assert_same_bytes(&rs.join("trajectory.csv"), &py.join("trajectory.csv"));
+}
+
+/// Graph G1 of the paper with Theorem 1 controllers, explicit initial states, and the plant
+/// and edge-default lines given.
+fn g1_topology(plant: impl Fn(usize, &str) -> String, edges: &str, controller: &str) -> String {
+    let x0 = ["[1.2, -0.7]", "[-2.1, 0.4]", "[0.3, 2.5]", "[-0.9, -1.6]"];
+    let exo = [
+        r#"{ model = "constant", w0 = [0.8] }"#,
+        r#"{ model = "constant", w0 = [-1.1] }"#,
+        r#"{ model = "harmonic", omega = 1.0, w0 = [0.5, -1.0] }"#,
+        r#"{ model = "harmonic", omega = 1.0, w0 = [1.4, 0.2] }"#,
+    ];
+    let mut t = format!(
+        r#"[simulation]
+h = 0.01
+t_end = 20.0
+record_every = 5
+
+[graph]
+nodes = 4
+edges = [
+  {{ from = 2, to = 1, weight = 0.09 }},
+  {{ from = 3, to = 2, weight = 0.81 }},
+  {{ from = 4, to = 2, weight = 0.36 }},
+  {{ from = 4, to = 3, weight = 0.09 }},
+  {{ from = 4, to = 1, weight = 0.36 }},
+]
+
+[node_defaults]
+controller = {controller}
+
+{edges}
+"#
+    );
+    for i in 0..4 {
+        t.push_str(&format!(
+            "[[node]]\nid = {}\nplant = {}\nexosystem = {}\n\n",
+            i + 1,
+            plant(i, x0[i]),
+            exo[i]
+        ));
+    }
+    t
+}
+
+fn built_in_vdp(_: usize, x0: &str) -> String {
+    format!(r#"{{ model = "van-der-pol", nu = 1.0, x0 = {x0} }}"#)
+}
+
+/// Runs two topologies multi-process and expects the same trajectory bytes.
+fn same_numbers(a: &str, b: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let (ta, tb) = (dir.path().join("a.toml"), dir.path().join("b.toml"));
+    std::fs::write(&ta, a).unwrap();
+    std::fs::write(&tb, b).unwrap();
+    let (oa, ob) = (dir.path().join("a"), dir.path().join("b"));
+    run_ok(&["run", arg(&ta), "-q", "--out", arg(&oa)]);
+    run_ok(&["run", arg(&tb), "-q", "--out", arg(&ob)]);
+    assert_same_bytes(&oa.join("trajectory.csv"), &ob.join("trajectory.csv"));
+}
+
+#[test]
+fn sdk_plant_gives_the_built_in_plants_numbers_bit_for_bit() {
+    let exe = examples().vdp_plant.display().to_string();
+    let custom = |_: usize, x0: &str| {
+        format!(r#"{{ model = "custom", command = {exe:?}, params = {{ nu = 1.0 }}, x0 = {x0} }}"#)
+    };
+    let control = r#"{ mode = "full", gamma = 1.0 }"#;
+    same_numbers(
+        &g1_topology(built_in_vdp, "", control),
+        &g1_topology(custom, "", control),
+    );
+}
+
+#[test]
+fn sdk_edge_gives_the_built_in_edges_numbers_bit_for_bit() {
+    let exe = examples().lag_edge.display().to_string();
+    // Prop. 4: node internal models with gain 0, dynamic (lag) edges.
+    let control = r#"{ mode = "internal-model", gain = 0.0 }"#;
+    same_numbers(
+        &g1_topology(
+            built_in_vdp,
+            "[edge_defaults]\ndynamics = { model = \"lag\", eta0 = [0.1] }",
+            control,
+        ),
+        &g1_topology(
+            built_in_vdp,
+            &format!(
+                "[edge_defaults]\ncustom = {{ command = {exe:?}, feedthrough = true, x0 = [0.1] }}"
+            ),
+            control,
+        ),
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The control plane from Python: FUTEX_WAKE_OP decrements `remaining` and wakes the waiter.
+
+#[test]
+fn futex_wake_op_decrements_remaining_and_wakes_the_coordinator_at_one() {
+    use cosync::barrier::{BarrierHost, Op, RoundWait};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("barrier");
+    let secret = [0x0123_4567_89ab_cdef_u64, 0xfedc_ba98_7654_3210];
+    let mut host = BarrierHost::create(&path, 2, secret).unwrap();
+    let seq = host.issue(1, 2, Op::Round, 0, 1, 1);
+    let script = r#"
+import sys, time
+sys.path.insert(0, sys.argv[1])
+import agent
+path, secret, seq = sys.argv[2], sys.argv[3], int(sys.argv[4])
+words = (int(secret[:16], 16), int(secret[16:], 16))
+first, second = agent.Barrier(path, words, 0), agent.Barrier(path, words, 1)
+first.done(seq)
+time.sleep(1.0)
+second.done(seq)
+"#;
+    let mut child = Command::new(any_python())
+        .args(["-c", script])
+        .arg(python_dir())
+        .arg(&path)
+        .arg(format!("{:016x}{:016x}", secret[0], secret[1]))
+        .arg(seq.to_string())
+        .spawn()
+        .expect("start python");
+    // Until the first participant is done.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while host.lagging(seq) != [1] {
+        assert!(Instant::now() < deadline, "the first done never arrived");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // One decrement: one participant still owes the command.
+    let short = host.wait_round(
+        Instant::now() + Duration::from_millis(50),
+        Duration::from_secs(60),
+        || true,
+    );
+    assert_eq!(short, RoundWait::TimedOut(1));
+    // The second decrement takes `remaining` from 1 to 0 and must wake this futex sleep at
+    // once (the sleep is 30 s long; the second done comes about 1 s after the first).
+    let started = Instant::now();
+    let done = host.wait_round(
+        Instant::now() + Duration::from_secs(30),
+        Duration::from_secs(30),
+        || true,
+    );
+    let waited = started.elapsed();
+    assert_eq!(done, RoundWait::Done);
+    assert!(
+        waited < Duration::from_secs(10),
+        "woken after {waited:?}: FUTEX_WAKE_OP did not wake the waiter"
+    );
+    assert!(host.lagging(seq).is_empty());
+    assert!(child.wait().unwrap().success());
+}
+
+// ---------------------------------------------------------------------------------------------
+// check-agent.
+
+fn check_agent(args: &[&str]) -> (Option<i32>, String) {
+    let mut all = vec!["check-agent", "--timeout", "2"];
+    all.extend_from_slice(args);
+    let (out, _) = run_coordinator(&all, &[]);
+    let (stdout, stderr) = text(&out);
+    (out.status.code(), format!("{stdout}{stderr}"))
+}
+
+fn run_agent_sh() -> String {
+    python_dir().join("run-agent.sh").display().to_string()
+}
+
+#[test]
+fn check_agent_passes_the_rust_agents() {
+    let e = examples();
+    for (what, args) in [
+        ("custom-plant", vec!["--", arg(&e.custom_plant)]),
+        ("vdp-plant", vec!["--", arg(&e.vdp_plant)]),
+        (
+            "lag-edge",
+            vec!["--edge", "--feedthrough", "--", arg(&e.lag_edge)],
+        ),
+    ] {
+        let (code, out) = check_agent(&args);
+        assert_eq!(code, Some(0), "{what}:\n{out}");
+        for line in [
+            "ok    handshake: protocol 1",
+            "ok    dimensions:",
+            "ok    stages: 13 stage evaluations over 3 steps answered",
+            "ok    determinism: a second identical run gave the same numbers bit for bit",
+            "pass: the agent follows protocol 1",
+        ] {
+            assert!(out.contains(line), "{what}: no {line:?} in\n{out}");
+        }
+    }
+}
+
+#[test]
+fn check_agent_passes_the_python_agent() {
+    let Some(_) = python() else { return };
+    let (code, out) = check_agent(&["--", &run_agent_sh()]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(
+        out.contains("4 states [v, w, xi1, k], output [y], signals [u, rho]"),
+        "{out}"
+    );
+    assert!(
+        out.contains("ok    feedthrough: the output of step 1, stage 2 did not change when only that stage's input on port 2 (y from node2) changed"),
+        "{out}"
+    );
+}
+
+/// (fault, what check-agent must say).
+const CHECK_FAULTS: &[(&str, &[&str])] = &[
+    (
+        "version",
+        &["FAIL  handshake: the agent speaks protocol version 2, cosync speaks 1"],
+    ),
+    (
+        "dimension",
+        &[
+            "FAIL  dimensions: the agent declares 4 states [\"v\", \"w\", \"xi1\", \"k\"] but an initial state of 3 values",
+        ],
+    ),
+    (
+        "crash",
+        &[
+            "FAIL  the agent closed its stdout before its hello (it exited with code 3)",
+            "crashing at start",
+        ],
+    ),
+    (
+        "hang",
+        &[
+            "FAIL  the agent did not answer step 0, stage 1, round 1 (t = 0) within 2.0 s (it never reported the command done)",
+        ],
+    ),
+    (
+        "stale",
+        &[
+            "FAIL  stages: the agent published a sample tagged step 0, stage 1 where step 0, stage 2 was due (a stale or wrong stage tag)",
+        ],
+    ),
+    (
+        "feedthrough",
+        &[
+            "FAIL  feedthrough: port 1 (d from exo1) is declared state-only, but the output of step 1, stage 2 changed",
+            "the output depends on the same stage's input",
+        ],
+    ),
+];
+
+#[test]
+fn check_agent_fails_faulty_agents_with_a_precise_reason() {
+    let Some(_) = python() else { return };
+    let agent = run_agent_sh();
+    for (fault, expect) in CHECK_FAULTS {
+        let started = Instant::now();
+        let (code, out) = check_agent(&["--", &agent, "--fault", fault]);
+        assert_eq!(code, Some(1), "--fault {fault}:\n{out}");
+        for e in *expect {
+            assert!(out.contains(e), "--fault {fault}: no {e:?} in\n{out}");
+        }
+        assert!(
+            out.contains("fail: the agent does not follow protocol 1"),
+            "{out}"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(15),
+            "--fault {fault} took {:?}",
+            started.elapsed()
+        );
+    }
+}
+
+#[test]
+fn check_agent_fails_rust_agents_with_a_wrong_configuration() {
+    let e = examples();
+    // The SDK refuses a topology declaration that disagrees with the model.
+    let (code, out) = check_agent(&["--edge", "--", arg(&e.lag_edge)]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("(it exited with code 2)"), "{out}");
+    assert!(out.contains("set `feedthrough = true`"), "{out}");
+    // A plant agent checked as an edge.
+    let (code, out) = check_agent(&["--edge", "--", arg(&e.custom_plant)]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("this executable runs plant participants; the configuration is for an edge"),
+        "{out}"
+    );
+    // Bad params are refused by name.
+    let (code, out) = check_agent(&[
+        "--params",
+        r#"{"epsilon": 0.1}"#,
+        "--",
+        arg(&e.custom_plant),
+    ]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("unknown key `epsilon`"), "{out}");
+    // No such program; bad usage.
+    let (code, out) = check_agent(&["--", "/nonexistent/agent"]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("cannot start `/nonexistent/agent`"), "{out}");
+    let (code, out) = check_agent(&["--params", "[1]", "--", arg(&e.custom_plant)]);
+    assert_eq!(code, Some(2), "{out}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Faulty agents in a full run.
+
+/// Node 1 is the Python agent with `args`, node 2 a built-in Van der Pol, edge 1 a dynamic
+/// edge (level 1, so that an agent that waits for the same stage's inputs before publishing
+/// its outputs deadlocks the run instead of racing).
+fn fault_topology(dir: &Path, args: &[&str]) -> PathBuf {
+    let args: Vec<String> = args.iter().map(|a| format!("{a:?}")).collect();
+    let text = format!(
+        r#"[simulation]
+h = 0.01
+t_end = 2.0
+
+[graph]
+nodes = 2
+edges = [{{ from = 1, to = 2, weight = 0.5 }}]
+
+[node_defaults]
+controller = {{ mode = "full", gamma = 1.0 }}
+
+[[node]]
+id = 1
+plant = {{ model = "custom", command = {:?}, args = [{}], x0 = [1.0, 0.5] }}
+exosystem = {{ model = "constant", w0 = [0.3] }}
+
+[[node]]
+id = 2
+plant = {{ model = "van-der-pol", nu = 1.0, x0 = [0.5, -0.5] }}
+exosystem = {{ model = "constant", w0 = [-0.2] }}
+
+[[edge]]
+id = 1
+dynamics = {{ model = "integrator", eta0 = [0.0] }}
+"#,
+        run_agent_sh(),
+        args.join(", ")
+    );
+    let path = dir.join("fault.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Pids of live processes whose environment holds `marker`.
+fn processes_with(marker: &str) -> Vec<u32> {
+    let needle = marker.as_bytes();
+    std::fs::read_dir("/proc")
+        .map(|rd| {
+            rd.flatten()
+                .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+                .filter(|pid| {
+                    let stat =
+                        std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+                    let zombie = stat
+                        .rfind(')')
+                        .is_some_and(|i| stat[i + 1..].trim_start().starts_with('Z'));
+                    !zombie
+                        && std::fs::read(format!("/proc/{pid}/environ"))
+                            .is_ok_and(|env| env.windows(needle.len()).any(|w| w == needle))
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Runs the fault topology; returns (exit code, stderr, summary, wall time).
+fn fault_run(args: &[&str]) -> (Option<i32>, String, serde_json::Value, Duration) {
+    let dir = tempfile::tempdir().unwrap();
+    let topology = fault_topology(dir.path(), args);
+    let out = dir.path().join("out");
+    let marker = format!(
+        "COSYNC_AGENTS_TEST_MARKER=fault-{}-{}-{}",
+        args.join("-"),
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_nanos()
+    );
+    let (key, value) = marker.split_once('=').unwrap();
+    let (ran, wall) = run_coordinator(
+        &[
+            "run",
+            arg(&topology),
+            "-q",
+            "--stage-timeout",
+            "2",
+            "--out",
+            arg(&out),
+        ],
+        &[(key, value)],
+    );
+    let (_, stderr) = text(&ran);
+    // Every process of the run — coordinator, agents, the wrapper's exec'd Python — carries
+    // the marker in its environment: none may be left.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    loop {
+        let left = processes_with(&marker);
+        if left.is_empty() {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "processes of the run are still alive after the coordinator exited: {left:?}\n{stderr}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let summary = read_summary(&out);
+    (ran.status.code(), stderr, summary, wall)
+}
+
+#[test]
+fn honest_python_agent_completes_the_fault_topology() {
+    let Some(_) = python() else { return };
+    let (code, stderr, summary, _) = fault_run(&[]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(summary["status"], "completed");
+}
+
+/// A faulty agent stops the run with exit code 1 and an error naming node1 and saying what
+/// went wrong, within the stage timeout (2 s) plus setup.
+fn faulty_agent_stops_the_run(fault: &str, expect: &[&str]) {
+    let Some(_) = python() else { return };
+    let (code, stderr, summary, wall) = fault_run(&["--fault", fault]);
+    assert_eq!(
+        code,
+        Some(1),
+        "--fault {fault}: exit code; stderr:\n{stderr}"
+    );
+    assert!(
+        stderr.contains("node1"),
+        "--fault {fault}: the error names no node1:\n{stderr}"
+    );
+    for e in expect {
+        assert!(
+            stderr.contains(e),
+            "--fault {fault}: no {e:?} in stderr:\n{stderr}"
+        );
+    }
+    assert_eq!(summary["status"], "failed", "{summary}");
+    assert!(
+        summary["error"]
+            .as_str()
+            .is_some_and(|e| e.contains("node1")),
+        "{summary}"
+    );
+    assert!(
+        wall < Duration::from_secs(10),
+        "--fault {fault}: the run took {wall:?} to stop (stage timeout 2 s)"
+    );
+}
+
+#[test]
+fn agent_speaking_another_protocol_version_stops_the_run() {
+    faulty_agent_stops_the_run("version", &["protocol version 2"]);
+}
+
+#[test]
+fn agent_declaring_a_wrong_dimension_stops_the_run() {
+    faulty_agent_stops_the_run("dimension", &["4 states but an initial state of length 3"]);
+}
+
+#[test]
+fn agent_crashing_at_start_stops_the_run() {
+    faulty_agent_stops_the_run("crash", &["code 3", "crashing at start"]);
+}
+
+#[test]
+fn agent_that_never_answers_stops_the_run_at_the_timeout() {
+    faulty_agent_stops_the_run("hang", &["step 0, stage 1", "2.0 s"]);
+}
+
+#[test]
+fn agent_answering_with_a_stale_tag_stops_the_run() {
+    faulty_agent_stops_the_run(
+        "stale",
+        &[
+            "stale or foreign sample from node1",
+            "got run",
+            "step 0 stage 1",
+        ],
+    );
+}
+
+#[test]
+fn agent_lying_about_feedthrough_stops_the_run() {
+    // It waits for the same stage's inputs before publishing; one of them (edge 1's v) comes
+    // only after its output: the prime round times out, naming it.
+    faulty_agent_stops_the_run("feedthrough", &["step 0 (priming outputs)", "2.0 s"]);
+}
