@@ -467,6 +467,8 @@ fn drive(
     };
     let ipc = |e: TransportError| format!("check-agent's own iceoryx2 ports: {e}");
     let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
+    cosync::transport::restrict_permissions(&dir.location)
+        .map_err(|e| format!("restricting the run's shared memory: {e}"))?;
     let agent_out = transport
         .input(&spec(script.agent_name(), 1), script.agent_name())
         .map_err(ipc)?;

@@ -737,6 +737,10 @@ impl Run<'_> {
         };
         let transport = Transport::new(&self.dir.location, "coordinator", self.dir.id)
             .map_err(|e| failed(e.to_string(), 0))?;
+        // The first node of the run: make iceoryx2's one world-writable segment owner-only
+        // before any participant connects.
+        cosync::transport::restrict_permissions(&self.dir.location)
+            .map_err(|e| failed(format!("restricting the run's shared memory: {e}"), 0))?;
         let mut drain = RecordDrain {
             input: transport
                 .input(&records, "records")

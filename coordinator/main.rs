@@ -42,8 +42,10 @@ enum Command {
         /// Output directory of `coordinator run`.
         dir: PathBuf,
     },
-    /// Check a topology against the paper's hypotheses without running it: λ2, σ, strong
-    /// coupling, exosystems, Lur'e conditions, H, and which result covers the controllers.
+    /// Check a topology against the paper's hypotheses without running it.
+    ///
+    /// Prints λ2, σ, strong coupling, exosystems, Lur'e conditions, H, and which result
+    /// (Theorem 1/2, Prop. 3/4, Cor. 1/2, Remark 1) covers the controllers (docs/check.md).
     /// Exit codes: 0 every hypothesis of the covering result holds; 1 one fails or no result
     /// covers the configuration (the report is still printed); 2 bad input.
     Check(check::CheckArgs),

@@ -149,6 +149,79 @@ fn check_commands(topology: &Topology) -> Result<(), String> {
     Ok(())
 }
 
+/// The most participants a multi-process run takes. Each one is a process with its own
+/// iceoryx2 node, two pipes in the coordinator during the handshake and a barrier slot, and
+/// the start-up deadlines grow by 0.05 s per participant: beyond a few thousand processes the
+/// machine (process and file-descriptor limits, memory) gives out part-way through start-up,
+/// so such a topology is refused up front as bad input (docs/topology.md).
+pub const MAX_PARTICIPANTS: usize = 4096;
+
+/// Refuses a network of more than [`MAX_PARTICIPANTS`] participants, pointing at `graph.nodes`
+/// (counted from the topology, before any per-participant work).
+fn check_participants(topology: &Topology, file: Option<&std::path::Path>) -> Result<(), String> {
+    let plants = topology.nodes.len();
+    let exosystems = topology
+        .nodes
+        .iter()
+        .filter(|n| n.exosystem.is_some())
+        .count();
+    let edges = topology.edges.iter().filter(|e| e.is_element()).count();
+    let total = plants + exosystems + edges;
+    if total <= MAX_PARTICIPANTS {
+        return Ok(());
+    }
+    let (name, text) = match file {
+        Some(p) => (
+            p.display().to_string(),
+            std::fs::read_to_string(p).unwrap_or_default(),
+        ),
+        None => (
+            crate::load::DEFAULT_NAME.to_string(),
+            crate::load::DEFAULT_TOPOLOGY.to_string(),
+        ),
+    };
+    let offset = toml::de::DeTable::parse(&text)
+        .ok()
+        .and_then(|root| {
+            let graph = root.get_ref().get("graph")?;
+            let nodes = graph.get_ref().as_table()?.get("nodes")?;
+            Some(nodes.span().start)
+        })
+        .unwrap_or(0)
+        .min(text.len());
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before[before.rfind('\n').map_or(0, |k| k + 1)..]
+        .chars()
+        .count()
+        + 1;
+    Err(format!(
+        "{name}:{line}:{column}: graph.nodes: the network has {total} participants ({plants} plants, {exosystems} exosystems, {edges} edge elements), more than a multi-process run supports (expected at most {MAX_PARTICIPANTS} participants; `--in-process` has no such limit)"
+    ))
+}
+
+/// A feedthrough cycle refused by [`drive::precheck`], located at the `command` of the first
+/// custom agent on the cycle that declares `feedthrough = true` (only custom agents can close
+/// one: no built-in plant feeds its inputs through).
+fn locate_loop(network: &Network, msg: &str) -> String {
+    use cosync::network::ElementConfig;
+    let cycle: Vec<&str> = msg
+        .rsplit_once("cycle ")
+        .map_or_else(Vec::new, |(_, c)| c.split(" -> ").collect());
+    let custom = network.participants.iter().find_map(|p| match &p.element {
+        ElementConfig::Custom(c) if c.feedthrough && cycle.contains(&p.name.as_str()) => {
+            Some((p.name.as_str(), &c.location))
+        }
+        _ => None,
+    });
+    match custom {
+        Some((name, location)) => format!(
+            "{location}: feedthrough: {msg} ({name} is this custom agent, declared with `feedthrough = true`; expected feedthrough declarations without a cycle: declare `feedthrough = false` where an agent's outputs depend on its state only)"
+        ),
+        None => msg.to_string(),
+    }
+}
+
 pub fn main(args: RunArgs) -> u8 {
     let topology = match crate::load::load(args.topology.as_deref()) {
         Ok(t) => t,
@@ -160,6 +233,19 @@ pub fn main(args: RunArgs) -> u8 {
     if let Err(msg) = check_commands(&topology) {
         eprintln!("error: {msg}");
         return EXIT_BAD_INPUT;
+    }
+    if !args.in_process
+        && let Err(msg) = check_participants(&topology, args.topology.as_deref())
+    {
+        eprintln!("error: {msg}");
+        return EXIT_BAD_INPUT;
+    }
+    // The findings of `coordinator check`, as warnings: a run is allowed, but the user should
+    // know which hypothesis of the covering result fails.
+    if !args.quiet {
+        for w in cosync::theory::analyze(&topology).run_warnings() {
+            eprintln!("warning: {w}");
+        }
     }
     let sim = &topology.simulation;
     let params = RunParams {
@@ -182,7 +268,7 @@ pub fn main(args: RunArgs) -> u8 {
     if !args.in_process
         && let Err(DriveError::Refused(msg)) = drive::precheck(&network)
     {
-        eprintln!("error: {msg}");
+        eprintln!("error: {}", locate_loop(&network, &msg));
         return EXIT_BAD_INPUT;
     }
     let progress = !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000;

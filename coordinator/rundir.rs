@@ -41,6 +41,18 @@ pub fn base_dir() -> std::io::Result<PathBuf> {
     Ok(base)
 }
 
+/// Creates `path` owner-only (0600, whatever the umask), like every file of a run.
+fn write_private(path: &Path, text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)?
+        .write_all(text.as_bytes())
+}
+
 fn random_u64() -> u64 {
     let mut b = [0u8; 8];
     let _ = rustix::rand::getrandom(&mut b, rustix::rand::GetRandomFlags::empty());
@@ -55,11 +67,11 @@ impl RunDir {
         std::fs::DirBuilder::new().mode(0o700).create(&dir)?;
         // The start time first: a reader that finds the pid file finds the start time too.
         if let Some(start) = start_time(std::process::id()) {
-            std::fs::write(dir.join("coordinator.start"), format!("{start}\n"))?;
+            write_private(&dir.join("coordinator.start"), &format!("{start}\n"))?;
         }
-        std::fs::write(
-            dir.join("coordinator.pid"),
-            format!("{}\n", std::process::id()),
+        write_private(
+            &dir.join("coordinator.pid"),
+            &format!("{}\n", std::process::id()),
         )?;
         Ok(Self {
             id,

@@ -221,7 +221,12 @@ fn equations(path: &Path) -> Vec<String> {
         .unwrap()
         .lines()
         .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('#') && !l.starts_with("description"))
+        .filter(|l| {
+            !l.is_empty()
+                && !l.starts_with('#')
+                && !l.starts_with("name")
+                && !l.starts_with("description")
+        })
         .map(|l| match (l.find("command = \""), l.find("\", params")) {
             (Some(a), Some(b)) => format!("{}command = _{}", &l[..a], &l[b + 1..]),
             _ => l.to_string(),

@@ -1,6 +1,8 @@
 //! Integration tests of the `coordinator` binary: multi-process runs against the in-process
 //! reference, the paper's long-horizon claims, clean-up of processes and shared memory, and
 //! the command line's handling of bad input.
+mod agents;
+mod bench;
 mod check;
 mod cleanup;
 mod cli_errors;
@@ -9,4 +11,3 @@ mod loops;
 mod paper;
 mod runs;
 mod util;
-mod agents;

@@ -44,15 +44,19 @@ pub fn read_config() -> Result<AgentConfig, AgentError> {
         .lock()
         .read_line(&mut line)
         .map_err(|e| AgentError::Handshake(format!("reading the configuration: {e}")))?;
-    let config: AgentConfig = serde_json::from_str(&line)
-        .map_err(|e| AgentError::Handshake(format!("configuration is not valid: {e}")))?;
-    if config.protocol != PROTOCOL_VERSION {
+    // The version first, so that another protocol is named as such, not as a missing field.
+    let version = serde_json::from_str::<serde_json::Value>(&line)
+        .ok()
+        .and_then(|v| v.get("protocol").and_then(serde_json::Value::as_u64));
+    if let Some(v) = version
+        && v != u64::from(PROTOCOL_VERSION)
+    {
         return Err(AgentError::Handshake(format!(
-            "coordinator speaks protocol {}, this agent {PROTOCOL_VERSION}",
-            config.protocol
+            "coordinator speaks protocol {v}, this agent {PROTOCOL_VERSION}"
         )));
     }
-    Ok(config)
+    serde_json::from_str(&line)
+        .map_err(|e| AgentError::Handshake(format!("configuration is not valid: {e}")))
 }
 
 /// Makes this process die with its coordinator, and checks the coordinator is its parent.
@@ -227,6 +231,7 @@ impl<'a> Runner<'a> {
                 }
             };
 
+        let fault = Fault::from_env(&self.hello.name);
         if plan.level == 0 {
             let Some(cmd) = self.wait(final_round, PRIME_SEQ)? else {
                 return Ok(());
@@ -234,7 +239,7 @@ impl<'a> Runner<'a> {
             Self::expect(cmd, PRIME_SEQ, Op::Prime, 0, 0, 0)?;
             element.outputs(0.0, &ws.stage_x, &inbuf, &mut outs);
             finite(&outs, &self.hello.outputs, "", 0, 1, 0.0)?;
-            self.output.publish(0, 1, &outs)?;
+            publish(&self.output, &fault, 0, 1, &outs)?;
             self.barrier.done(PRIME_SEQ);
         }
 
@@ -263,7 +268,7 @@ impl<'a> Runner<'a> {
                         }
                         element.outputs(t, &ws.stage_x, &inbuf, &mut outs);
                         finite(&outs, &self.hello.outputs, "", k, s, t)?;
-                        self.output.publish(k, s, &outs)?;
+                        publish(&self.output, &fault, k, s, &outs)?;
                     }
                     if plan.derivative_round == r {
                         for (port, input) in self.inputs.iter().enumerate() {
@@ -296,7 +301,7 @@ impl<'a> Runner<'a> {
                                 let nt = (nk as f64 + STAGE_TIME[ns as usize - 1]) * h;
                                 element.outputs(nt, &ws.stage_x, &inbuf, &mut outs);
                                 finite(&outs, &self.hello.outputs, "", nk, ns, nt)?;
-                                self.output.publish(nk, ns, &outs)?;
+                                publish(&self.output, &fault, nk, ns, &outs)?;
                             }
                         }
                     }
@@ -320,6 +325,54 @@ impl<'a> Runner<'a> {
         drop((output, record, inputs, _transport));
         barrier.done(exit);
         Ok(())
+    }
+}
+
+/// A deliberate protocol fault, for testing that readers detect it:
+/// `COSYNC_FAULT=<participant>:drop@<step>` skips, `…:repeat@<step>` doubles the publication
+/// of that participant's stage-1 outputs of `<step>`. Never set in normal runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Fault {
+    None,
+    Drop(u64),
+    Repeat(u64),
+}
+
+impl Fault {
+    fn from_env(name: &str) -> Self {
+        let Ok(spec) = std::env::var("COSYNC_FAULT") else {
+            return Self::None;
+        };
+        let Some((who, what)) = spec.split_once(':') else {
+            return Self::None;
+        };
+        if who != name {
+            return Self::None;
+        }
+        match what.split_once('@').map(|(k, s)| (k, s.parse::<u64>())) {
+            Some(("drop", Ok(step))) => Self::Drop(step),
+            Some(("repeat", Ok(step))) => Self::Repeat(step),
+            _ => Self::None,
+        }
+    }
+}
+
+/// Publishes outputs tagged (step, stage), applying a test fault if one is set.
+#[inline]
+fn publish(
+    output: &Output,
+    fault: &Fault,
+    step: u64,
+    stage: u32,
+    values: &[f64],
+) -> Result<(), AgentError> {
+    match *fault {
+        Fault::Drop(k) if k == step && stage == 1 => Ok(()),
+        Fault::Repeat(k) if k == step && stage == 1 => {
+            output.publish(step, stage, values)?;
+            Ok(output.publish(step, stage, values)?)
+        }
+        _ => Ok(output.publish(step, stage, values)?),
     }
 }
 

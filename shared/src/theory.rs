@@ -64,7 +64,8 @@ impl Findings {
     }
 }
 
-/// The Lur'e conditions of one plant with a known P (paper §V, Lur'e systems).
+/// The Lur'e conditions of one plant with a known P (paper eq. (LureSystem): the linear part
+/// is passive).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LureCheck {
     /// Largest eigenvalue of `AᵀP + PA` (≤ 0 required).
@@ -318,7 +319,7 @@ impl<'t> Cx<'t> {
             }
             if !phi.is_eventually_increasing() {
                 self.warnings.push(format!(
-                    "{who}: φ is not eventually increasing with φ(τ) → ±∞, so the paper's ISS argument (§V) does not guarantee bounded solutions, which every result assumes"
+                    "{who}: φ is not eventually increasing with φ(τ) → ±∞, so the ISS argument of the paper's section on solution boundedness does not guarantee bounded solutions, which every result assumes"
                 ));
             }
         }
@@ -1282,6 +1283,36 @@ mod tests {
             "{:?}",
             f.verdicts
         );
+    }
+
+    #[test]
+    fn theory_unverifiable_plants() {
+        let lure = include_str!("../../topologies/lure-example.toml");
+        let no_p = lure.replace(
+            ", p = [[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
+            "",
+        );
+        let f = analyze(&load(&no_p));
+        assert!(!f.all_hold());
+        assert!(
+            only(&f).failing[0].contains("no storage matrix P"),
+            "{:?}",
+            f.verdicts
+        );
+        // φ(τ) = -τ³: σ = ∞, not iOFP, and no boundedness from the ISS argument.
+        let cubic = no_p.replace(
+            "phi = { kind = \"piecewise-linear\", slopes = [-1.5, 2.0], breakpoints = [1.0] }",
+            "phi = { kind = \"cubic\", c3 = -1.0, c1 = 0.0 }",
+        );
+        let f = analyze(&load(&cubic));
+        assert!(f.lines.iter().any(|l| l.contains("σ = ∞")), "{:?}", f.lines);
+        assert!(only(&f).failing.iter().any(|s| s.contains("not iOFP")));
+        assert!(
+            f.warnings.iter().any(|w| w.contains("bounded solutions")),
+            "{:?}",
+            f.warnings
+        );
+        assert!(f.run_warnings().len() > f.warnings.len());
     }
 
     #[test]

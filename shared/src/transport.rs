@@ -294,6 +294,42 @@ impl Input {
     }
 }
 
+/// Where iceoryx2 puts its POSIX shared-memory segments (`shm_open` names) on Linux.
+const SHM_DIR: &str = "/dev/shm";
+
+/// Takes the group and other permission bits off every file of this run in `/dev/shm`
+/// (`<prefix>*`) that this user owns; returns how many it changed. iceoryx2 0.10 creates every
+/// segment owner-only except one, its per-prefix node counter `<prefix>…node.<version>.global_mgmt`,
+/// which it makes readable and writable by everyone (`enable_global_access`). The coordinator
+/// calls this right after creating its own node, the first node of a run, so that the segment is
+/// owner-only before any participant connects. Only regular files are touched, never through a
+/// symbolic link.
+pub fn restrict_permissions(location: &RunLocation) -> std::io::Result<usize> {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let uid = rustix::process::getuid().as_raw();
+    let mut changed = 0;
+    for e in std::fs::read_dir(SHM_DIR)?.flatten() {
+        if !e
+            .file_name()
+            .as_encoded_bytes()
+            .starts_with(location.prefix.as_bytes())
+        {
+            continue;
+        }
+        let Ok(meta) = std::fs::symlink_metadata(e.path()) else {
+            continue;
+        };
+        if meta.is_file() && meta.uid() == uid && meta.mode() & 0o077 != 0 {
+            std::fs::set_permissions(
+                e.path(),
+                std::fs::Permissions::from_mode(meta.mode() & 0o700),
+            )?;
+            changed += 1;
+        }
+    }
+    Ok(changed)
+}
+
 /// Removes what dead iceoryx2 nodes of this run left behind; returns how many were dead.
 pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, TransportError> {
     let config = location.config()?;

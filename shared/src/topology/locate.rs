@@ -28,6 +28,40 @@ pub(crate) fn path_at(root: &DeTable<'_>, source: &str, offset: usize) -> String
     }
 }
 
+/// For a syntax error on a table header line (`[graph`, `[[node]`), the table it names, e.g.
+/// `graph`: the recovered document of a broken header attributes the header's text to the next
+/// table, so walking it would name the wrong one.
+pub(crate) fn header_at(source: &str, offset: usize) -> Option<String> {
+    let mut offset = offset.min(source.len());
+    while !source.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let start = source[..offset].rfind('\n').map_or(0, |k| k + 1);
+    let end = source[offset..]
+        .find('\n')
+        .map_or(source.len(), |k| offset + k);
+    let line = source[start..end].trim();
+    if !line.starts_with('[') {
+        return None;
+    }
+    let name = line.split('#').next().unwrap_or("");
+    let name = name.trim_matches(|c: char| c == '[' || c == ']' || c.is_whitespace());
+    // A header names keys: not a line of a multi-line array such as `[1.0, 2.0],`.
+    let key_like = name.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_' || c == '"')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.\" ".contains(c));
+    if !key_like {
+        return None;
+    }
+    let name: String = name
+        .split('.')
+        .map(|part| part.trim().trim_matches('"'))
+        .collect::<Vec<_>>()
+        .join(".");
+    (!name.is_empty()).then_some(name)
+}
+
 fn last_table_before(
     table: &DeTable<'_>,
     source: &str,
@@ -159,6 +193,23 @@ mod tests {
     fn at(src: &str, needle: &str) -> String {
         let root = DeTable::parse(src).unwrap();
         path_at(root.get_ref(), src, src.find(needle).unwrap())
+    }
+
+    #[test]
+    fn names_the_table_of_a_broken_header() {
+        let src = "[simulation]\nh = 1\n\n[graph\nnodes = 2\n[[node]\n";
+        assert_eq!(
+            header_at(src, src.find("[graph").unwrap() + 6),
+            Some("graph".into())
+        );
+        assert_eq!(
+            header_at(src, src.find("[[node]").unwrap() + 7),
+            Some("node".into())
+        );
+        assert_eq!(header_at(src, src.find("h = 1").unwrap()), None);
+        assert_eq!(header_at("[ \"a\" . b ", 3), Some("a.b".into()));
+        assert_eq!(header_at("[", 1), None);
+        assert_eq!(header_at("a = [\n  [1.0, 2.0 x],\n]", 12), None);
     }
 
     #[test]

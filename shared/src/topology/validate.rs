@@ -3,7 +3,7 @@
 
 use super::draw::uniform_draws;
 use super::error::{LineIndex, TopologyError};
-use super::locate::path_at;
+use super::locate::{header_at, path_at};
 use super::raw::*;
 use super::spec::*;
 use crate::models::ControllerMode;
@@ -25,7 +25,11 @@ pub fn parse(source: &str, file: &str, base_dir: Option<&str>) -> Result<Topolog
         Ok(root) => root,
         Err(e) => {
             let (partial, _) = DeTable::parse_recoverable(source);
-            return Err(toml_error(&ix, &e, partial.get_ref(), source));
+            let mut err = toml_error(&ix, &e, partial.get_ref(), source);
+            if let Some(table) = header_at(source, e.span().map_or(0, |s| s.start)) {
+                err.field = table;
+            }
+            return Err(err);
         }
     };
     let raw = RawTopology::deserialize(toml::de::Deserializer::from(root.clone()))

@@ -1,0 +1,125 @@
+//! `coordinator bench`: it runs (small N), reports what it promises, and the stress mode's
+//! checks for lost, duplicated or stale samples do fail when a sample is dropped or repeated.
+
+use std::process::Stdio;
+
+fn bench(args: &[&str], fault: Option<&str>) -> (Option<i32>, String, String) {
+    let mut cmd = crate::util::coordinator();
+    cmd.arg("bench")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    match fault {
+        Some(f) => cmd.env("COSYNC_FAULT", f),
+        None => cmd.env_remove("COSYNC_FAULT"),
+    };
+    let out = cmd.output().expect("run coordinator bench");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bench_reports_every_measure_for_small_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("bench.json");
+    let (code, stdout, stderr) = bench(
+        &[
+            "--graph",
+            "ring,star",
+            "--control",
+            "static,theorem2",
+            "--n",
+            "3,4",
+            "--steps",
+            "30",
+            "--repeats",
+            "1",
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert_eq!(code, Some(0), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(stdout.starts_with("machine: "), "{stdout}");
+    assert!(stdout.contains("fit: µs per step"), "{stdout}");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let cases = doc["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 8, "2 graphs × 2 controls × 2 sizes");
+    for c in cases {
+        let name = c["name"].as_str().unwrap();
+        assert_eq!(c["identical_to_in_process"], true, "{name}");
+        for key in [
+            "setup_s",
+            "multi_steps_per_s",
+            "in_process_steps_per_s",
+            "stage_p50_us",
+            "stage_p99_us",
+            "stage_max_us",
+            "cpu_s_per_wall_s",
+            "multi_over_in_process",
+            "stage_over_floor",
+        ] {
+            let v = c[key]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{name}: {key} missing"));
+            assert!(v.is_finite() && v > 0.0, "{name}: {key} = {v}");
+        }
+        assert!(c["peak_rss_participant_kb"].as_u64().unwrap() > 0, "{name}");
+        assert!(c["floor"]["rounds_per_s"].as_f64().unwrap() > 0.0, "{name}");
+        let rounds = c["rounds_per_stage"].as_u64().unwrap();
+        // Edge controllers have direct feedthrough: two rounds per stage; node coupling one.
+        assert_eq!(
+            rounds,
+            if name.contains("theorem2") { 2 } else { 1 },
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn stress_run_matches_the_reference() {
+    let (code, stdout, stderr) = bench(&["--stress", "--n", "4", "--steps", "400"], None);
+    assert_eq!(code, Some(0), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(
+        stdout.contains("compared with the in-process run: identical"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn stress_detects_a_dropped_sample() {
+    let (code, stdout, stderr) = bench(
+        &["--stress", "--n", "4", "--steps", "50"],
+        Some("node2:drop@5"),
+    );
+    assert_eq!(code, Some(1), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    // A reader either finds the sample missing, or (if node2 already published its next
+    // stage in the same round) finds the next stage's sample where step 5, stage 1 belongs.
+    assert!(
+        stderr.contains("no sample from node2 for step 5, stage 1")
+            || (stderr.contains("stale or foreign sample from node2")
+                && stderr.contains("step 5 stage 1, got")),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn stress_detects_a_repeated_sample() {
+    let (code, stdout, stderr) = bench(
+        &["--stress", "--n", "4", "--steps", "50"],
+        Some("node3:repeat@7"),
+    );
+    assert_eq!(code, Some(1), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(
+        stderr.contains("stale or foreign sample from node3"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("step 7 stage 2"),
+        "the reader expected stage 2 and got stage 1 again: {stderr}"
+    );
+}
