@@ -105,8 +105,14 @@ pub fn generate(
         steps as f64 * 0.01
     );
     let _ = writeln!(t, "[graph]\nnodes = {n}\nedges = [");
+    // Dense graphs get weight 4/n so that the largest Laplacian eigenvalue stays near 4 and
+    // h = 0.01 stays inside RK4's stability region whatever n (adaptive gains grow with ρ²).
+    let weight = match graph {
+        GraphKind::Complete | GraphKind::Star => 4.0 / n as f64,
+        GraphKind::Ring | GraphKind::Regular => 1.0,
+    };
     for (i, j) in &edges {
-        let _ = writeln!(t, "  {{ from = {i}, to = {j}, weight = 1.0 }},");
+        let _ = writeln!(t, "  {{ from = {i}, to = {j}, weight = {weight:?} }},");
     }
     let _ = writeln!(t, "]\n\n[node_defaults]");
     let vdp = "plant = { model = \"van-der-pol\", nu = 1.0, x0 = { uniform = [-3.0, 3.0] } }";
@@ -254,7 +260,7 @@ pub struct CaseResult {
     pub stage_p99_us: f64,
     pub stage_max_us: f64,
     pub floor: Option<floor::Floor>,
-    /// Multi-process stage median ÷ (floor round median × rounds per stage).
+    /// Multi-process stage median ÷ floor stage median (same processes, same wake pattern).
     pub stage_over_floor: Option<f64>,
     pub multi_over_in_process: f64,
     pub cpu_s_per_wall_s: f64,
@@ -309,13 +315,11 @@ fn run_case(
         inproc.push(params.steps as f64 / t.elapsed().as_secs_f64());
 
         let mut sink = HashSink::default();
-        let t = Instant::now();
         let o = drive::run(network, params, &options(true, None), &mut sink)
             .map_err(|e| e.to_string())?;
-        let wall = t.elapsed().as_secs_f64();
         setup.push(o.setup_s);
         multi.push(params.steps as f64 / o.loop_s);
-        cpu.push(o.cpu_s / wall);
+        cpu.push(o.cpu_s / o.loop_s);
         stage_ns.extend_from_slice(&o.stage_ns);
         hwm_max = hwm_max.max(o.hwm_kb.iter().copied().max().unwrap_or(0));
         hwm_total = hwm_total.max(o.hwm_kb.iter().sum());
@@ -324,9 +328,10 @@ fn run_case(
     }
     stage_ns.sort_unstable();
     let participants = network.participants.len();
+    let per_round = wake_pattern(network).map_err(|e| e.to_string())?;
     let floor = if with_floor {
         let mut runs: Vec<floor::Floor> = (0..repeats.max(1))
-            .map(|_| floor::measure(participants, params.steps * 4 * u64::from(rounds)))
+            .map(|_| floor::measure(&per_round, params.steps * 4))
             .collect::<Result<_, _>>()?;
         runs.sort_by(|a, b| a.p50_us.total_cmp(&b.p50_us));
         Some(runs.swap_remove(runs.len() / 2))
@@ -347,9 +352,7 @@ fn run_case(
         stage_p50_us: stage_p50,
         stage_p99_us: percentile(&stage_ns, 0.99),
         stage_max_us: percentile(&stage_ns, 1.0),
-        stage_over_floor: floor
-            .as_ref()
-            .map(|f| stage_p50 / (f.p50_us * f64::from(rounds))),
+        stage_over_floor: floor.as_ref().map(|f| stage_p50 / f.p50_us),
         floor,
         multi_over_in_process: multi_sps / inproc_sps,
         cpu_s_per_wall_s: median(cpu),
@@ -357,6 +360,15 @@ fn run_case(
         peak_rss_total_kb: hwm_total,
         identical_to_in_process: identical,
     })
+}
+
+/// How many participants the run wakes in each round of a stage (with built-in models each
+/// wakes once per stage), so the floor wakes the same numbers.
+fn wake_pattern(network: &Network) -> Result<Vec<usize>, drive::DriveError> {
+    let sched = drive::precheck(network)?;
+    Ok((1..=sched.rounds)
+        .map(|r| sched.woken_in(r).len())
+        .collect())
 }
 
 /// The machine line: CPU, cores, kernel, git revision, date.

@@ -785,6 +785,9 @@ impl Run<'_> {
             .issue(final_round, level0.len() as u32, Op::Prime, 0, 1, 0);
         debug_assert_eq!(prime, PRIME_SEQ);
         self.wait(self.opts.stage_timeout, At::Prime, PRIME_SEQ, &level0)?;
+        // Every segment of the run exists now: all of them must be this user's, owner-only.
+        cosync::transport::restrict_permissions(&self.dir.location)
+            .map_err(|e| failed(format!("checking the run's shared memory: {e}"), 0))?;
         let setup_s = t0.elapsed().as_secs_f64();
         self.setup_s = Some(setup_s);
 
@@ -802,6 +805,13 @@ impl Run<'_> {
             Vec::with_capacity(if timing { 4 * steps as usize + 1 } else { 0 });
         let mut rss_samples = Vec::new();
         let loop_start = Instant::now();
+        let cpu_at_start: f64 = self
+            .children
+            .list
+            .iter()
+            .map(|c| proc_cpu_s(c.pid()))
+            .sum::<f64>()
+            + proc_cpu_s(std::process::id());
         for k in 0..=steps {
             if k < steps && INTERRUPTED.load(Ordering::Relaxed) {
                 interrupted = true;
@@ -865,8 +875,10 @@ impl Run<'_> {
             .iter()
             .map(|&p| proc_status_kb(p, "VmHWM:"))
             .collect();
-        let cpu_s =
-            child_pids.iter().map(|&p| proc_cpu_s(p)).sum::<f64>() + proc_cpu_s(std::process::id());
+        // CPU of the stepping loop only (the coordinator may have done other work before).
+        let cpu_s = child_pids.iter().map(|&p| proc_cpu_s(p)).sum::<f64>()
+            + proc_cpu_s(std::process::id())
+            - cpu_at_start;
         if interrupted {
             // Everyone is waiting for the next round: they leave on the stop flag (an exit
             // command now would not be the one they expect).
@@ -958,8 +970,19 @@ fn proc_status_kb(pid: u32, field: &str) -> u64 {
         .unwrap_or(0)
 }
 
-/// User + system CPU seconds of a process from /proc/<pid>/stat (clock ticks of 1/100 s).
+/// CPU seconds of a process: nanoseconds on the CPU from /proc/<pid>/schedstat, else user +
+/// system clock ticks (1/100 s) from /proc/<pid>/stat.
 fn proc_cpu_s(pid: u32) -> f64 {
+    if let Some(ns) = std::fs::read_to_string(format!("/proc/{pid}/schedstat"))
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+    {
+        return ns / 1e9;
+    }
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
     let fields: Vec<&str> = stat
         .rsplit(')')

@@ -16,21 +16,32 @@ pub struct Floor {
     pub processes: usize,
     pub rounds: u64,
     pub rounds_per_s: f64,
-    /// Round latency percentiles in microseconds.
+    /// Stage latency percentiles (all rounds of one stage) in microseconds.
     pub p50_us: f64,
     pub p99_us: f64,
     pub max_us: f64,
 }
 
-/// Main of a floor participant (`coordinator __floor-participant BARRIER SECRET INDEX ROUNDS`).
-pub fn participant(barrier: &str, secret: &str, index: usize, rounds: u64) -> u8 {
+/// Main of a floor participant (`coordinator __floor-participant BARRIER SECRET INDEX STAGES
+/// GROUP GROUPS`): it wakes once per stage, in round `group` of `groups`, like a run's
+/// participant of that level.
+pub fn participant(
+    barrier: &str,
+    secret: &str,
+    index: usize,
+    stages: u64,
+    group: usize,
+    groups: usize,
+) -> u8 {
     let word = |s: &str| u64::from_str_radix(s, 16).unwrap_or(0);
-    if secret.len() != 32 {
-        eprintln!("floor participant: bad secret");
+    if secret.len() != 32 || group == 0 || group > groups {
+        eprintln!("floor participant: bad arguments");
         return 2;
     }
     let secret = [word(&secret[..16]), word(&secret[16..])];
     let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
+    // Same placement as a run's participants, so the floor is the same rounds minus the work.
+    cosync::agent::pin_to_core(index);
     let client = match BarrierClient::open(std::path::Path::new(barrier), secret, index) {
         Ok(c) => c,
         Err(e) => {
@@ -40,8 +51,8 @@ pub fn participant(barrier: &str, secret: &str, index: usize, rounds: u64) -> u8
     };
     client.done(SETUP_SEQ);
     let parent = rustix::process::getppid();
-    for r in 0..rounds {
-        let seq = SETUP_SEQ + 1 + r;
+    for k in 0..stages {
+        let seq = SETUP_SEQ + 1 + k * groups as u64 + (group as u64 - 1);
         let alive = || {
             if rustix::process::getppid() == parent {
                 Ok(())
@@ -50,7 +61,7 @@ pub fn participant(barrier: &str, secret: &str, index: usize, rounds: u64) -> u8
             }
         };
         if client
-            .wait_for(1, seq, Duration::from_millis(200), alive)
+            .wait_for(group, seq, Duration::from_millis(200), alive)
             .is_err()
         {
             return 1;
@@ -69,8 +80,11 @@ pub fn percentile(sorted_ns: &[u64], q: f64) -> f64 {
     sorted_ns[i] as f64 / 1e3
 }
 
-/// Spawns `processes` floor participants and times `rounds` barrier rounds.
-pub fn measure(processes: usize, rounds: u64) -> Result<Floor, String> {
+/// Spawns floor participants, `per_round[r]` of them woken in round r + 1 of every stage (the
+/// run's wake pattern), and times `stages` stages; latencies are per stage.
+pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
+    let processes: usize = per_round.iter().sum();
+    let groups = per_round.len();
     let dir = RunDir::create().map_err(|e| format!("run directory: {e}"))?;
     let result = (|| {
         let mut host = BarrierHost::create(&dir.dir.join("barrier"), processes, dir.secret)
@@ -80,13 +94,25 @@ pub fn measure(processes: usize, rounds: u64) -> Result<Floor, String> {
         let mut children = Children::default();
         let logs = dir.dir.join("logs");
         std::fs::create_dir_all(&logs).map_err(|e| e.to_string())?;
+        let group_of = |i: usize| {
+            let mut acc = 0;
+            for (g, &c) in per_round.iter().enumerate() {
+                acc += c;
+                if i < acc {
+                    return g + 1;
+                }
+            }
+            groups
+        };
         for i in 0..processes {
             let args = vec![
                 "__floor-participant".to_string(),
                 host.path().display().to_string(),
                 dir.secret_hex(),
                 i.to_string(),
-                rounds.to_string(),
+                stages.to_string(),
+                group_of(i).to_string(),
+                groups.to_string(),
             ];
             children
                 .spawn(Launch {
@@ -104,24 +130,27 @@ pub fn measure(processes: usize, rounds: u64) -> Result<Floor, String> {
         if host.wait_round(deadline, Duration::from_millis(100), || true) != RoundWait::Done {
             return Err("floor participants did not connect".into());
         }
-        let mut lat = Vec::with_capacity(rounds as usize);
+        let mut lat = Vec::with_capacity(stages as usize);
         let start = Instant::now();
-        for r in 0..rounds {
+        for k in 0..stages {
             let t = Instant::now();
-            host.issue(1, processes as u32, Op::Round, r, 1, 1);
-            match host.wait_round(
-                Instant::now() + Duration::from_secs(10),
-                Duration::from_millis(100),
-                || true,
-            ) {
-                RoundWait::Done => {}
-                other => return Err(format!("floor round {r}: {other:?}")),
+            for (g, &count) in per_round.iter().enumerate() {
+                host.issue(g + 1, count as u32, Op::Round, k, 1, g as u32 + 1);
+                if count == 0 {
+                    continue;
+                }
+                let deadline = Instant::now() + Duration::from_secs(10);
+                match host.wait_round(deadline, Duration::from_millis(100), || true) {
+                    RoundWait::Done => {}
+                    other => return Err(format!("floor stage {k}: {other:?}")),
+                }
             }
             lat.push(t.elapsed().as_nanos() as u64);
         }
         let wall = start.elapsed().as_secs_f64();
         children.reap(Instant::now() + Duration::from_secs(5));
         lat.sort_unstable();
+        let rounds = stages * groups as u64;
         Ok(Floor {
             processes,
             rounds,

@@ -61,7 +61,9 @@ enum Command {
         barrier: String,
         secret: String,
         index: usize,
-        rounds: u64,
+        stages: u64,
+        group: usize,
+        groups: usize,
     },
 }
 
@@ -84,8 +86,10 @@ fn main() -> ExitCode {
             barrier,
             secret,
             index,
-            rounds,
-        } => floor::participant(&barrier, &secret, index, rounds),
+            stages,
+            group,
+            groups,
+        } => floor::participant(&barrier, &secret, index, stages, group, groups),
     };
     ExitCode::from(code)
 }

@@ -2,11 +2,13 @@
 //! reference, the paper's long-horizon claims, clean-up of processes and shared memory, and
 //! the command line's handling of bad input.
 mod agents;
+mod bad_topologies;
 mod bench;
 mod check;
 mod cleanup;
 mod cli_errors;
 mod faults;
+mod isolation;
 mod loops;
 mod paper;
 mod runs;

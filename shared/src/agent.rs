@@ -59,6 +59,30 @@ pub fn read_config() -> Result<AgentConfig, AgentError> {
         .map_err(|e| AgentError::Handshake(format!("configuration is not valid: {e}")))
 }
 
+/// Pins this process to one of the CPUs it may use, round-robin by participant index.
+///
+/// Left to itself, Linux tends to wake the participants of a round on the waker's core, so on
+/// two cores most of a round's work queues on one of them (measured: 1.4 CPU seconds per wall
+/// second for compute-heavy participants). Spreading participants evenly lets both cores work
+/// every round. `COSYNC_NO_PIN=1` turns it off.
+pub fn pin_to_core(index: usize) {
+    if std::env::var_os("COSYNC_NO_PIN").is_some() {
+        return;
+    }
+    let Ok(allowed) = rustix::thread::sched_getaffinity(None) else {
+        return;
+    };
+    let cpus: Vec<usize> = (0..rustix::thread::CpuSet::MAX_CPU)
+        .filter(|&c| allowed.is_set(c))
+        .collect();
+    if cpus.len() < 2 {
+        return;
+    }
+    let mut one = rustix::thread::CpuSet::new();
+    one.set(cpus[index % cpus.len()]);
+    let _ = rustix::thread::sched_setaffinity(None, &one);
+}
+
 /// Makes this process die with its coordinator, and checks the coordinator is its parent.
 pub fn bind_to_coordinator(coordinator_pid: u32) -> Result<(), AgentError> {
     let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
@@ -79,6 +103,7 @@ fn parent_alive(coordinator_pid: u32) -> Result<(), String> {
 /// Runs a participant to the end: what every agent main calls after reading its config.
 pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), AgentError> {
     bind_to_coordinator(config.run.coordinator_pid)?;
+    pin_to_core(config.index);
     let p = &config.participant;
     let hello = Hello {
         protocol: PROTOCOL_VERSION,

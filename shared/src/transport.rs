@@ -96,6 +96,8 @@ impl RunLocation {
         config.global.node.cleanup_dead_nodes_on_creation = false;
         config.global.node.cleanup_dead_nodes_on_destruction = false;
         config.global.service.cleanup_dead_nodes_on_open = false;
+        // Creation under load can take long on two cores shared by hundreds of processes.
+        config.global.creation_timeout = std::time::Duration::from_secs(10);
         Ok(config)
     }
 }
@@ -110,6 +112,23 @@ pub struct ServiceSpec {
     pub max_subscribers: usize,
     /// Samples a subscriber may hold unread.
     pub buffer: usize,
+}
+
+/// How long a participant keeps trying to open a service another process is still creating.
+const CREATION_PATIENCE: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// Whether an open-or-create failure is a race with a concurrent creator (worth retrying).
+fn transient(reason: &str) -> bool {
+    [
+        "DoesNotExist",
+        "InCorruptedState",
+        "IsBeingCreatedByAnotherInstance",
+        "AlreadyExists",
+        "ServiceInCorruptedState",
+        "HangsInCreation",
+    ]
+    .iter()
+    .any(|k| reason.contains(k))
 }
 
 /// One process's connection to the data plane.
@@ -165,22 +184,38 @@ impl Transport {
             what: format!("service name {}", spec.name),
             reason: format!("{e:?}"),
         })?;
-        self.node
-            .service_builder(&name)
-            .publish_subscribe::<[f64]>()
-            .user_header::<StageHeader>()
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .subscriber_max_buffer_size(spec.buffer)
-            .subscriber_max_borrowed_samples(1)
-            .max_publishers(spec.max_publishers)
-            .max_subscribers(spec.max_subscribers)
-            .max_nodes(spec.max_publishers + spec.max_subscribers)
-            .open_or_create()
-            .map_err(|e| TransportError::Ipc {
-                what: format!("open service {}", spec.name),
-                reason: format!("{e:?}"),
-            })
+        // With hundreds of processes on two cores, the process creating a service can be
+        // descheduled mid-creation for longer than iceoryx2 waits; an opener then sees a
+        // service that does not exist yet (or is still being created). Retry until
+        // `CREATION_PATIENCE` has passed instead of failing the run.
+        let deadline = std::time::Instant::now() + CREATION_PATIENCE;
+        loop {
+            let result = self
+                .node
+                .service_builder(&name)
+                .publish_subscribe::<[f64]>()
+                .user_header::<StageHeader>()
+                .enable_safe_overflow(false)
+                .history_size(0)
+                .subscriber_max_buffer_size(spec.buffer)
+                .subscriber_max_borrowed_samples(1)
+                .max_publishers(spec.max_publishers)
+                .max_subscribers(spec.max_subscribers)
+                .max_nodes(spec.max_publishers + spec.max_subscribers)
+                .open_or_create();
+            match result {
+                Ok(service) => return Ok(service),
+                Err(e) if std::time::Instant::now() < deadline && transient(&format!("{e:?}")) => {
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
+                Err(e) => {
+                    return Err(TransportError::Ipc {
+                        what: format!("open service {}", spec.name),
+                        reason: format!("{e:?}"),
+                    });
+                }
+            }
+        }
     }
 
     /// A publisher on `spec` that tags samples with `source`.
@@ -298,12 +333,13 @@ impl Input {
 const SHM_DIR: &str = "/dev/shm";
 
 /// Takes the group and other permission bits off every file of this run in `/dev/shm`
-/// (`<prefix>*`) that this user owns; returns how many it changed. iceoryx2 0.10 creates every
+/// (`<prefix>*`); returns how many it changed. iceoryx2 0.10 creates every
 /// segment owner-only except one, its per-prefix node counter `<prefix>…node.<version>.global_mgmt`,
 /// which it makes readable and writable by everyone (`enable_global_access`). The coordinator
 /// calls this right after creating its own node, the first node of a run, so that the segment is
 /// owner-only before any participant connects. Only regular files are touched, never through a
-/// symbolic link.
+/// symbolic link; a file of the run that is not a regular file of this user (something another
+/// user planted under the run's prefix) is an error, and the run does not go on with it.
 pub fn restrict_permissions(location: &RunLocation) -> std::io::Result<usize> {
     use std::os::unix::fs::{MetadataExt, PermissionsExt};
     let uid = rustix::process::getuid().as_raw();
@@ -319,7 +355,14 @@ pub fn restrict_permissions(location: &RunLocation) -> std::io::Result<usize> {
         let Ok(meta) = std::fs::symlink_metadata(e.path()) else {
             continue;
         };
-        if meta.is_file() && meta.uid() == uid && meta.mode() & 0o077 != 0 {
+        if !meta.is_file() || meta.uid() != uid {
+            return Err(std::io::Error::other(format!(
+                "{} is not a regular file owned by uid {uid} (owner uid {}): refusing to use it",
+                e.path().display(),
+                meta.uid()
+            )));
+        }
+        if meta.mode() & 0o077 != 0 {
             std::fs::set_permissions(
                 e.path(),
                 std::fs::Permissions::from_mode(meta.mode() & 0o700),
@@ -343,4 +386,33 @@ pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, TransportError
     })
     .map_err(|e| ipc("list nodes")(format!("{e:?}")))?;
     Ok(dead)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    #[test]
+    fn restrict_permissions_makes_the_runs_files_owner_only_and_refuses_strangers() {
+        let prefix = format!("cosync_test{:08x}_", std::process::id());
+        let location = RunLocation {
+            root: "/nonexistent".into(),
+            prefix: prefix.clone(),
+        };
+        let file = std::path::PathBuf::from(SHM_DIR).join(format!("{prefix}counter"));
+        let link = std::path::PathBuf::from(SHM_DIR).join(format!("{prefix}link"));
+        std::fs::write(&file, b"x").unwrap();
+        std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o666)).unwrap();
+        let changed = restrict_permissions(&location);
+        let mode = std::fs::metadata(&file).unwrap().permissions().mode() & 0o777;
+        std::os::unix::fs::symlink(&file, &link).unwrap();
+        let with_link = restrict_permissions(&location);
+        let _ = std::fs::remove_file(&link);
+        let _ = std::fs::remove_file(&file);
+        assert_eq!(changed.unwrap(), 1);
+        assert_eq!(mode, 0o600);
+        let err = with_link.expect_err("a symbolic link under the prefix is refused");
+        assert!(err.to_string().contains("is not a regular file"), "{err}");
+    }
 }

@@ -56,10 +56,10 @@ pub(crate) fn header_at(source: &str, offset: usize) -> Option<String> {
     }
     let name: String = name
         .split('.')
-        .map(|part| part.trim().trim_matches('"'))
+        .map(|part| key_part(part.trim().trim_matches('"')))
         .collect::<Vec<_>>()
         .join(".");
-    (!name.is_empty()).then_some(name)
+    Some(name)
 }
 
 fn last_table_before(
@@ -71,7 +71,7 @@ fn last_table_before(
     last: &mut Option<(usize, Vec<String>)>,
 ) {
     for (key, value) in table.iter() {
-        path.push(key.get_ref().to_string());
+        path.push(key_part(key.get_ref()));
         let by_id = top && matches!(key.get_ref().as_ref(), "node" | "edge");
         match value.get_ref() {
             DeValue::Table(t) => {
@@ -114,6 +114,20 @@ fn note_table(
     }
 }
 
+/// A key as it reads in a path: bare when TOML allows it bare, else quoted (`""`, `"a.b"`), so
+/// that a path is never empty and never ambiguous.
+fn key_part(key: &str) -> String {
+    let bare = !key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if bare {
+        key.to_string()
+    } else {
+        format!("{key:?}")
+    }
+}
+
 fn join(parts: &[String]) -> String {
     let mut out = String::new();
     for p in parts {
@@ -143,7 +157,7 @@ fn walk_table(
     best: &mut (usize, Vec<String>),
 ) {
     for (key, value) in table.iter() {
-        path.push(key.get_ref().to_string());
+        path.push(key_part(key.get_ref()));
         if holds(&key.span(), offset) || holds(&value.span(), offset) {
             consider(path, best);
         }
@@ -209,6 +223,7 @@ mod tests {
         assert_eq!(header_at(src, src.find("h = 1").unwrap()), None);
         assert_eq!(header_at("[ \"a\" . b ", 3), Some("a.b".into()));
         assert_eq!(header_at("[", 1), None);
+        assert_eq!(header_at("[\" \"\n", 2), Some("\" \"".into()));
         assert_eq!(header_at("a = [\n  [1.0, 2.0 x],\n]", 12), None);
     }
 
@@ -221,5 +236,8 @@ mod tests {
         assert_eq!(at(src, "2]"), "node[3].plant.x0[2]");
         assert_eq!(at(src, "7"), "graph.edges[2].from");
         assert_eq!(at(src, "[[node]]"), "node[3]");
+        let src = "\"\" = 1\n[\"a.b\"]\nc = 2\n";
+        assert_eq!(at(src, "1"), "\"\"");
+        assert_eq!(at(src, "2"), "\"a.b\".c");
     }
 }
