@@ -125,6 +125,54 @@ impl Element for PlantElement {
         let (xp, xc) = x.split_at(n);
         let (dxp, dxc) = dx.split_at_mut(n);
         let y = self.plant.output(xp);
+        let coupling = NodeCoupling {
+            control: self.control.as_ref(),
+            im_dim: self.im_dim(),
+            disturbed: self.disturbed,
+            neighbor_weights: &self.neighbor_weights,
+            edge_b: &self.edge_b,
+        };
+        let node = coupling.evaluate(y, inputs, xc, dxc);
+        self.plant.derivative(xp, node.u, node.d, dxp);
+        node.write_signals(signals);
+    }
+}
+
+/// The node side of a plant process, shared by built-in and custom plants so both compute the
+/// same numbers in the same order: from the node's inputs (layout of [`PlantElement`]), the
+/// plant output `y` and the controller state, the plant input `u_i`, the disturbance `d_i`,
+/// `ρ_i` and the controller state derivative.
+pub struct NodeCoupling<'a> {
+    pub control: Option<&'a NodeControl>,
+    /// Internal-model dimension of the controller state (ξ).
+    pub im_dim: usize,
+    pub disturbed: bool,
+    pub neighbor_weights: &'a [f64],
+    pub edge_b: &'a [f64],
+}
+
+/// What [`NodeCoupling::evaluate`] computes.
+pub struct NodeInput {
+    pub u: f64,
+    pub d: f64,
+    /// `Some(ρ_i)` when a node controller exists.
+    pub rho: Option<f64>,
+}
+
+impl NodeInput {
+    /// Signals `[u]` or `[u, rho]`, as [`PlantElement::signal_names`] names them.
+    #[inline]
+    pub fn write_signals(&self, signals: &mut [f64]) {
+        signals[0] = self.u;
+        if let Some(rho) = self.rho {
+            signals[1] = rho;
+        }
+    }
+}
+
+impl NodeCoupling<'_> {
+    #[inline]
+    pub fn evaluate(&self, y: f64, inputs: &[f64], xc: &[f64], dxc: &mut [f64]) -> NodeInput {
         let d_off = usize::from(self.disturbed);
         let d = if self.disturbed { inputs[0] } else { 0.0 };
         let neighbors = &inputs[d_off..d_off + self.neighbor_weights.len()];
@@ -137,7 +185,7 @@ impl Element for PlantElement {
         }
 
         let mut rho = 0.0;
-        let u_control = match &self.control {
+        let u_control = match self.control {
             None => 0.0,
             Some(NodeControl::Theorem1(c)) => {
                 // ρ_i = Σ_j a_ij (y_j - y_i), eq. (CouplingAtNode).
@@ -151,7 +199,7 @@ impl Element for PlantElement {
                 gamma,
                 internal_model,
             }) => {
-                let m = self.im_dim();
+                let m = self.im_dim;
                 let (xi, k) = xc.split_at(m);
                 let (dxi, dk) = dxc.split_at_mut(m);
                 for (idx, (a, yj)) in self.neighbor_weights.iter().zip(neighbors).enumerate() {
@@ -171,11 +219,10 @@ impl Element for PlantElement {
                 }
             }
         };
-        let u = u_control - edge_sum;
-        self.plant.derivative(xp, u, d, dxp);
-        signals[0] = u;
-        if self.control.is_some() {
-            signals[1] = rho;
+        NodeInput {
+            u: u_control - edge_sum,
+            d,
+            rho: self.control.is_some().then_some(rho),
         }
     }
 }

@@ -119,7 +119,7 @@ use std::fmt::Display;
 use std::io::IsTerminal;
 
 use crate::agent::{self, AgentError};
-use crate::element::{Element, NodeControl};
+use crate::element::{Element, NodeControl, NodeCoupling};
 use crate::network::{CustomElement, ElementConfig, NodeWiring, ParticipantKind};
 use crate::protocol::AgentConfig;
 
@@ -271,9 +271,9 @@ impl<P: Plant> Element for PlantAdapter<P> {
         out[0] = self.plant.output(&x[..self.n]);
     }
 
-    // Keep in step with `PlantElement::derivative`: the same operations in the same order,
-    // so that a custom plant with a built-in plant's equations gives its numbers bit for bit
-    // (tested below and in tests/agents.rs).
+    // The node side is `NodeCoupling`, shared with `PlantElement`, so a custom plant with a
+    // built-in plant's equations gives its numbers bit for bit (tested below and in
+    // tests/agents.rs).
     fn derivative(
         &mut self,
         t: f64,
@@ -286,55 +286,16 @@ impl<P: Plant> Element for PlantAdapter<P> {
         let (xp, xc) = x.split_at(self.n);
         let (dxp, dxc) = dx.split_at_mut(self.n);
         let y = self.plant.output(xp);
-        let d_off = usize::from(w.disturbed);
-        let d = if w.disturbed { inputs[0] } else { 0.0 };
-        let neighbors = &inputs[d_off..d_off + w.neighbor_weights.len()];
-        let edge_v = &inputs[d_off + w.neighbor_weights.len()..];
-
-        let mut edge_sum = 0.0;
-        for (b, v) in w.edge_b.iter().zip(edge_v) {
-            edge_sum += b * v;
-        }
-
-        let mut rho = 0.0;
-        let u_control = match &w.control {
-            None => 0.0,
-            Some(NodeControl::Theorem1(c)) => {
-                for (a, yj) in w.neighbor_weights.iter().zip(neighbors) {
-                    rho += a * (yj - y);
-                }
-                c.derivative(xc, rho, dxc);
-                c.output(xc, rho)
-            }
-            Some(NodeControl::EdgeWiseAdaptive {
-                gamma,
-                internal_model,
-            }) => {
-                let (xi, k) = xc.split_at(self.m);
-                let (dxi, dk) = dxc.split_at_mut(self.m);
-                for (idx, (a, yj)) in w.neighbor_weights.iter().zip(neighbors).enumerate() {
-                    rho += k[idx] * a * (yj - y);
-                    let diff = y - yj;
-                    dk[idx] = gamma * (diff * diff);
-                }
-                match internal_model {
-                    Some(im) if self.m > 0 => {
-                        im.field(xi, dxi);
-                        for (dz, r) in dxi.iter_mut().zip(&im.r) {
-                            *dz -= r * rho;
-                        }
-                        -im.output(xi) + rho
-                    }
-                    _ => rho,
-                }
-            }
+        let coupling = NodeCoupling {
+            control: w.control.as_ref(),
+            im_dim: self.m,
+            disturbed: w.disturbed,
+            neighbor_weights: &w.neighbor_weights,
+            edge_b: &w.edge_b,
         };
-        let u = u_control - edge_sum;
-        self.plant.derivative(t, xp, u, d, dxp);
-        signals[0] = u;
-        if w.control.is_some() {
-            signals[1] = rho;
-        }
+        let node = coupling.evaluate(y, inputs, xc, dxc);
+        self.plant.derivative(t, xp, node.u, node.d, dxp);
+        node.write_signals(signals);
     }
 }
 
