@@ -259,6 +259,11 @@ impl Children {
                 let _ = std::fs::remove_file(&c.stderr_path);
             }
         }
+        // And the log directory itself when nothing is left in it (remove_dir refuses
+        // a non-empty one).
+        if let Some(dir) = self.list.first().and_then(|c| c.stderr_path.parent()) {
+            let _ = std::fs::remove_dir(dir);
+        }
     }
 }
 
