@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::util::{arg, coordinator, read_csv, read_summary, topology};
+use crate::util::{arg, coordinator, read_csv, read_summary, run_dir_with_pid, topology, walk};
 
 /// Steps of a run that is surely still going when the fault is injected.
 const LONG_STEPS: &str = "2000000";
@@ -106,27 +106,6 @@ fn uid() -> u32 {
 /// `<root>/cosync-<uid>`: where run directories live (root is /dev/shm unless COSYNC_SHM_DIR).
 fn base_under(root: &Path) -> PathBuf {
     root.join(format!("cosync-{}", uid()))
-}
-
-/// The run directory in `base` whose coordinator.pid is `pid`.
-fn run_of(base: &Path, pid: u32) -> Option<String> {
-    std::fs::read_dir(base).ok()?.flatten().find_map(|e| {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let owner = std::fs::read_to_string(e.path().join("coordinator.pid")).ok()?;
-        (name.len() == 16 && owner.trim().parse::<u32>().ok()? == pid).then_some(name)
-    })
-}
-
-fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        out.push(e.path());
-        if e.file_type().is_ok_and(|t| t.is_dir()) {
-            walk(&e.path(), out);
-        }
-    }
 }
 
 /// Every file of run `id` still there: `/dev/shm/cosync_<id>_*` and anything in `base` whose
@@ -225,7 +204,7 @@ impl Running {
         let mut id = None;
         loop {
             if id.is_none() {
-                id = run_of(&self.base, self.pid);
+                id = run_dir_with_pid(&self.base, self.pid);
             }
             let lines = std::fs::read_to_string(&path).map_or(0, |t| t.lines().count());
             if lines > rows && id.is_some() {
@@ -760,7 +739,7 @@ fn participant_failing_at_start_is_reported_with_its_stderr_and_exit_code() {
         );
     }
     assert_eq!(
-        run_of(&run.base, run.pid),
+        run_dir_with_pid(&run.base, run.pid),
         None,
         "the run directory is left"
     );

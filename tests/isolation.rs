@@ -15,7 +15,7 @@ use cosync::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
 use cosync::schedule::Plan;
 use cosync::transport::{RunLocation, ServiceSpec};
 
-use crate::util::{assert_same_bytes, coordinator, read_summary, topology};
+use crate::util::{self, assert_same_bytes, coordinator, read_summary, topology};
 
 /// How long any coordinator of these tests may take before the test gives up (never hang).
 const WATCHDOG: Duration = Duration::from_secs(60);
@@ -169,7 +169,7 @@ impl LiveRun {
             let rows = std::fs::read_to_string(out.join("trajectory.csv"))
                 .map_or(0, |t| t.lines().count());
             if rows >= 2
-                && let Some(id) = run_of(pid)
+                && let Some(id) = util::run_dir_with_pid(&base(), pid)
             {
                 break id;
             }
@@ -228,27 +228,6 @@ impl LiveRun {
             "run {} left files behind",
             self.id
         );
-    }
-}
-
-/// The run directory (in [`base`]) whose coordinator.pid is `pid`.
-fn run_of(pid: u32) -> Option<String> {
-    std::fs::read_dir(base()).ok()?.flatten().find_map(|e| {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let owner = std::fs::read_to_string(e.path().join("coordinator.pid")).ok()?;
-        (name.len() == 16 && owner.trim().parse::<u32>().ok()? == pid).then_some(name)
-    })
-}
-
-fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        out.push(e.path());
-        if e.file_type().is_ok_and(|t| t.is_dir()) {
-            walk(&e.path(), out);
-        }
     }
 }
 
@@ -323,7 +302,7 @@ fn a_live_runs_files_are_owner_only() {
     // (nodes/, services/) 0750: reachable only through the 0700 run directory, and without
     // any bit for others.
     let mut inside = Vec::new();
-    walk(&run.dir, &mut inside);
+    util::walk(&run.dir, &mut inside);
     assert!(
         inside.iter().any(|p| p.ends_with("barrier")),
         "no barrier in {}: {inside:?}",

@@ -217,7 +217,8 @@ pub fn shm_base() -> PathBuf {
     shm_root().join(format!("cosync-{uid}"))
 }
 
-fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+/// Every path below `dir`, depth first.
+pub fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
@@ -336,4 +337,13 @@ pub fn summary_pids(summary: &serde_json::Value) -> Vec<u32> {
                 .unwrap_or_else(|| panic!("summary.pids holds {v}, not a pid"))
         })
         .collect()
+}
+
+/// The run directory in `base` whose `coordinator.pid` is `pid`.
+pub fn run_dir_with_pid(base: &Path, pid: u32) -> Option<String> {
+    std::fs::read_dir(base).ok()?.flatten().find_map(|e| {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let owner = std::fs::read_to_string(e.path().join("coordinator.pid")).ok()?;
+        (name.len() == 16 && owner.trim().parse::<u32>().ok()? == pid).then_some(name)
+    })
 }

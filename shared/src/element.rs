@@ -272,10 +272,17 @@ pub struct EdgeElement {
     pub b: (f64, f64),
 }
 
+/// `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) from an edge's inputs `[y_i, y_j]`: the
+/// one place built-in and custom edges form it, so both compute the same bits.
+#[inline]
+pub fn varrho(b: (f64, f64), inputs: &[f64]) -> f64 {
+    b.0 * inputs[0] + b.1 * inputs[1]
+}
+
 impl EdgeElement {
     #[inline]
     fn varrho(&self, inputs: &[f64]) -> f64 {
-        self.b.0 * inputs[0] + self.b.1 * inputs[1]
+        varrho(self.b, inputs)
     }
 }
 

@@ -329,7 +329,7 @@ impl<E: Edge> EdgeAdapter<E> {
 
     #[inline]
     fn varrho(&self, inputs: &[f64]) -> f64 {
-        self.b.0 * inputs[0] + self.b.1 * inputs[1]
+        crate::element::varrho(self.b, inputs)
     }
 }
 

@@ -644,30 +644,8 @@ impl<'t> Cx<'t> {
                 mode_names.join(", ")
             ));
         }
-        let fixed: Vec<(usize, f64)> = modes
-            .iter()
-            .filter(|(_, m, _)| !m.is_adaptive())
-            .map(|&(i, _, g)| (i, g))
-            .collect();
-        let gain = self.fixed_gains(&fixed, modes.len(), nodes, &mut failing);
-        let all = |f: fn(ControllerMode) -> bool| modes.iter().all(|&(_, m, _)| f(m));
-        let need = if gain.is_empty() { "λ2" } else { "gain·λ2" };
-        let result = if all(|m| m == ControllerMode::Adaptive) {
-            "Theorem 1, adaptive form u_i = k_i ρ_i (no disturbances)".to_string()
-        } else if all(ControllerMode::is_adaptive) {
-            "Theorem 1 (eq. (ContrAtNode))".to_string()
-        } else if all(|m| m == ControllerMode::InternalModel) {
-            format!(
-                "Theorem 1, internal model with static gain u_i = -R_i ξ_i + {gain}ρ_i (needs {need} > σ)"
-            )
-        } else if all(|m| m == ControllerMode::Static) {
-            format!(
-                "static diffusive coupling u_i = {gain}ρ_i (Theorem 1's proof with fixed k_i; needs {need} > σ)"
-            )
-        } else {
-            "Theorem 1 with adaptive and static-gain nodes (static gains need gain·λ2 > σ)"
-                .to_string()
-        };
+        let gain = self.fixed_gains(&fixed_gains_of(&modes), modes.len(), nodes, &mut failing);
+        let result = covering_result(&modes, &gain, &THEOREM1_FORMS);
         self.finish(&result, failing, !self.disturbed.is_empty())
     }
 
@@ -707,30 +685,8 @@ impl<'t> Cx<'t> {
                 ));
             }
         }
-        let fixed: Vec<(usize, f64)> = modes
-            .iter()
-            .filter(|(_, m, _)| !m.is_adaptive())
-            .map(|&(g, _, k)| (g, k))
-            .collect();
-        let gain = self.fixed_gains(&fixed, modes.len(), edges, &mut failing);
-        let all = |f: fn(ControllerMode) -> bool| modes.iter().all(|&(_, m, _)| f(m));
-        let need = if gain.is_empty() { "λ2" } else { "gain·λ2" };
-        let result = if all(|m| m == ControllerMode::Adaptive) {
-            "Theorem 2, adaptive form v_g = κ_g ϱ_g (no disturbances)".to_string()
-        } else if all(ControllerMode::is_adaptive) {
-            "Theorem 2 (eq. (ContrAtEdge))".to_string()
-        } else if all(|m| m == ControllerMode::InternalModel) {
-            format!(
-                "Theorem 2, internal model with static gain v_g = H_g ζ_g + {gain}ϱ_g (needs {need} > σ)"
-            )
-        } else if all(|m| m == ControllerMode::Static) {
-            format!(
-                "static diffusive coupling at the edges v_g = {gain}ϱ_g (Theorem 2's proof with fixed κ_g; needs {need} > σ)"
-            )
-        } else {
-            "Theorem 2 with adaptive and static-gain edges (static gains need gain·λ2 > σ)"
-                .to_string()
-        };
+        let gain = self.fixed_gains(&fixed_gains_of(&modes), modes.len(), edges, &mut failing);
+        let result = covering_result(&modes, &gain, &THEOREM2_FORMS);
         self.finish(&result, failing, !self.disturbed.is_empty())
     }
 
@@ -1061,6 +1017,63 @@ fn describe_dynamic(m: &DynamicEdge) -> String {
         .adaptive_delta
         .map_or(String::new(), |d| format!(" + adaptive κ (δ = {})", num(d)));
     format!("dynamic {kind}{adaptive} (input strictly passive, Ψ_g = ½η_g²)")
+}
+
+/// How the paper names each form of one controller family (Theorem 1 at the nodes,
+/// Theorem 2 at the edges); `{gain}` and `{need}` are filled in for the static-gain forms.
+struct FamilyForms {
+    adaptive: &'static str,
+    full: &'static str,
+    internal_model: &'static str,
+    static_gain: &'static str,
+    mixed: &'static str,
+}
+
+const THEOREM1_FORMS: FamilyForms = FamilyForms {
+    adaptive: "Theorem 1, adaptive form u_i = k_i ρ_i (no disturbances)",
+    full: "Theorem 1 (eq. (ContrAtNode))",
+    internal_model: "Theorem 1, internal model with static gain u_i = -R_i ξ_i + {gain}ρ_i (needs {need} > σ)",
+    static_gain: "static diffusive coupling u_i = {gain}ρ_i (Theorem 1's proof with fixed k_i; needs {need} > σ)",
+    mixed: "Theorem 1 with adaptive and static-gain nodes (static gains need gain·λ2 > σ)",
+};
+
+const THEOREM2_FORMS: FamilyForms = FamilyForms {
+    adaptive: "Theorem 2, adaptive form v_g = κ_g ϱ_g (no disturbances)",
+    full: "Theorem 2 (eq. (ContrAtEdge))",
+    internal_model: "Theorem 2, internal model with static gain v_g = H_g ζ_g + {gain}ϱ_g (needs {need} > σ)",
+    static_gain: "static diffusive coupling at the edges v_g = {gain}ϱ_g (Theorem 2's proof with fixed κ_g; needs {need} > σ)",
+    mixed: "Theorem 2 with adaptive and static-gain edges (static gains need gain·λ2 > σ)",
+};
+
+/// `(id, gain)` of the members with a fixed (non-adaptive) gain.
+fn fixed_gains_of(modes: &[(usize, ControllerMode, f64)]) -> Vec<(usize, f64)> {
+    modes
+        .iter()
+        .filter(|(_, m, _)| !m.is_adaptive())
+        .map(|&(id, _, g)| (id, g))
+        .collect()
+}
+
+/// The result that covers a family whose members use `modes`.
+fn covering_result(
+    modes: &[(usize, ControllerMode, f64)],
+    gain: &str,
+    forms: &FamilyForms,
+) -> String {
+    let all = |f: fn(ControllerMode) -> bool| modes.iter().all(|&(_, m, _)| f(m));
+    let need = if gain.is_empty() { "λ2" } else { "gain·λ2" };
+    let fill = |text: &str| text.replace("{gain}", gain).replace("{need}", need);
+    if all(|m| m == ControllerMode::Adaptive) {
+        forms.adaptive.to_string()
+    } else if all(ControllerMode::is_adaptive) {
+        forms.full.to_string()
+    } else if all(|m| m == ControllerMode::InternalModel) {
+        fill(forms.internal_model)
+    } else if all(|m| m == ControllerMode::Static) {
+        fill(forms.static_gain)
+    } else {
+        forms.mixed.to_string()
+    }
 }
 
 #[cfg(test)]
