@@ -1,18 +1,18 @@
 //! Plug in your own agent (issue #5): the Rust example (`examples/custom-plant`, written
-//! against `cosync::sdk`) and the Python example (`examples/python-agent`, the protocol by
-//! hand) run in multi-process topologies and give the same numbers bit for bit; SDK versions
-//! of built-in models give the built-ins' numbers bit for bit; `coordinator check-agent`
-//! passes both examples and fails faulty agents with a precise reason; and in a full run each
-//! faulty agent stops the run with an error naming it, within the stage timeout, leaving no
-//! process behind.
+//! against `cosync::sdk`) and the Python example (`examples/python-agent`, written against the
+//! `cosync_agent` package in `python/`) run in multi-process topologies and give the same
+//! numbers bit for bit; SDK versions of built-in models give the built-ins' numbers bit for
+//! bit; `coordinator check-agent` passes both examples and fails faulty agents with a precise
+//! reason; and in a full run each faulty agent stops the run with an error naming it, within
+//! the stage timeout, leaving no process behind.
 //!
 //! The example binaries are built here with `cargo build -p custom-plant` (once per test
-//! binary), so no manual build is needed. The Python tests need a Python with PyPI
-//! `iceoryx2==0.10.0`: `$COSYNC_PYTHON`, else `/work/venv-cosync/bin/python`, else `python3`
-//! (`.ci/run` installs the venv); without one they are skipped with a message on stderr, or
-//! fail when `COSYNC_REQUIRE_PYTHON=1`.
+//! binary), so no manual build is needed. The Python tests (`needs_python` in their names,
+//! ignored by default; `.ci/run` runs them) need a Python where PyPI `iceoryx2==0.10.0`,
+//! `hatchling` and the package (`pip install ./python`) are installed: `$COSYNC_PYTHON`, else
+//! the repository's `target/venv-cosync/bin/python` (what `.ci/run` creates). Without one they
+//! fail, saying how to make one.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
@@ -80,43 +80,48 @@ fn examples() -> &'static Examples {
     })
 }
 
-/// A Python that imports iceoryx2, or `None` (the test is then skipped, loudly).
-fn python() -> Option<&'static Path> {
-    static PYTHON: OnceLock<Option<PathBuf>> = OnceLock::new();
-    let found = PYTHON.get_or_init(|| {
-        let mut candidates: Vec<PathBuf> = Vec::new();
-        if let Some(p) = std::env::var_os("COSYNC_PYTHON") {
-            candidates.push(p.into());
-        }
-        candidates.push("/work/venv-cosync/bin/python".into());
-        candidates.push("python3".into());
-        candidates.into_iter().find(|p| {
-            Command::new(p)
-                .args(["-c", "import iceoryx2"])
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .status()
-                .is_ok_and(|s| s.success())
-        })
-    });
-    if found.is_none() {
-        let why = "no Python with iceoryx2 (set COSYNC_PYTHON to one with PyPI iceoryx2==0.10.0 installed, or run .ci/run, which installs /work/venv-cosync)";
-        if std::env::var("COSYNC_REQUIRE_PYTHON").as_deref() == Ok("1") {
-            panic!("COSYNC_REQUIRE_PYTHON=1 but {why}");
-        }
-        // Past the test harness's capture: a skip must be seen.
-        let _ = writeln!(
-            std::io::stderr(),
-            "\n*** SKIPPED a Python agent test: {why} ***\n"
-        );
-    }
-    found.as_deref()
-}
+const VENV_HELP: &str = "python3 -m venv target/venv-cosync && target/venv-cosync/bin/pip install iceoryx2==0.10.0 hatchling ./python && export COSYNC_PYTHON=$PWD/target/venv-cosync/bin/python (or run .ci/run)";
 
-/// Any Python 3 (for what needs no iceoryx2).
-fn any_python() -> PathBuf {
-    python().map_or_else(|| PathBuf::from("python3"), Path::to_path_buf)
+static PYTHON: OnceLock<PathBuf> = OnceLock::new();
+
+/// The Python of the Python tests: `$COSYNC_PYTHON`, else `target/venv-cosync/bin/python`
+/// of this repository. It must import PyPI iceoryx2 0.10.0 and the installed `cosync_agent`
+/// (from site-packages, not from the source tree), else the test fails saying how to fix it.
+fn python() -> &'static Path {
+    PYTHON.get_or_init(|| {
+        let py = std::env::var_os("COSYNC_PYTHON")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root().join("target/venv-cosync/bin/python"));
+        let probe = "import importlib.metadata as m, iceoryx2, cosync_agent; \
+                     v = m.version('iceoryx2'); \
+                     assert v == '0.10.0', 'iceoryx2 ' + v + ' installed, 0.10.0 needed'; \
+                     print(cosync_agent.__file__)";
+        let out = Command::new(&py)
+            .args(["-c", probe])
+            .current_dir(std::env::temp_dir())
+            .stdin(Stdio::null())
+            .output();
+        match out {
+            Ok(out) if out.status.success() => {
+                let file = String::from_utf8_lossy(&out.stdout).trim().to_string();
+                assert!(
+                    file.contains("site-packages"),
+                    "{} imports cosync_agent from {file}, not from an installed package: {VENV_HELP}",
+                    py.display()
+                );
+                py
+            }
+            Ok(out) => panic!(
+                "this test needs a Python with iceoryx2==0.10.0 and cosync_agent installed; {} says:\n{}\nTo make one: {VENV_HELP}",
+                py.display(),
+                String::from_utf8_lossy(&out.stderr).trim()
+            ),
+            Err(e) => panic!(
+                "this test needs a Python with iceoryx2==0.10.0 and cosync_agent installed; cannot run {}: {e}\nTo make one: {VENV_HELP}",
+                py.display()
+            ),
+        }
+    })
 }
 
 fn python_dir() -> PathBuf {
@@ -127,7 +132,8 @@ fn python_dir() -> PathBuf {
 fn run_coordinator(args: &[&str], env: &[(&str, &str)]) -> (Output, Duration) {
     let mut cmd = coordinator();
     cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
-    if let Some(py) = python() {
+    // The Python tests resolve it first; the agents' wrapper reads it.
+    if let Some(py) = PYTHON.get() {
         cmd.env("COSYNC_PYTHON", py);
     }
     for (k, v) in env {
@@ -235,8 +241,9 @@ fn equations(path: &Path) -> Vec<String> {
 }
 
 #[test]
-fn python_example_matches_the_rust_example_bit_for_bit() {
-    let Some(_) = python() else { return };
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_python_example_matches_the_rust_example_bit_for_bit() {
+    python();
     let dir = tempfile::tempdir().unwrap();
     let py_topology = python_dir().join("topology.toml");
     let rs_topology = rust_topology(dir.path());
@@ -379,7 +386,8 @@ fn sdk_edge_gives_the_built_in_edges_numbers_bit_for_bit() {
 // The control plane from Python: FUTEX_WAKE_OP decrements `remaining` and wakes the waiter.
 
 #[test]
-fn futex_wake_op_decrements_remaining_and_wakes_the_coordinator_at_one() {
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_futex_wake_op_decrements_remaining_and_wakes_the_coordinator_at_one() {
     use cosync::barrier::{BarrierHost, Op, RoundWait};
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("barrier");
@@ -388,18 +396,16 @@ fn futex_wake_op_decrements_remaining_and_wakes_the_coordinator_at_one() {
     let seq = host.issue(1, 2, Op::Round, 0, 1, 1);
     let script = r#"
 import sys, time
-sys.path.insert(0, sys.argv[1])
-import agent
-path, secret, seq = sys.argv[2], sys.argv[3], int(sys.argv[4])
+from cosync_agent.barrier import Barrier
+path, secret, seq = sys.argv[1], sys.argv[2], int(sys.argv[3])
 words = (int(secret[:16], 16), int(secret[16:], 16))
-first, second = agent.Barrier(path, words, 0), agent.Barrier(path, words, 1)
+first, second = Barrier(path, words, 0), Barrier(path, words, 1)
 first.done(seq)
 time.sleep(1.0)
 second.done(seq)
 "#;
-    let mut child = Command::new(any_python())
+    let mut child = Command::new(python())
         .args(["-c", script])
-        .arg(python_dir())
         .arg(&path)
         .arg(format!("{:016x}{:016x}", secret[0], secret[1]))
         .arg(seq.to_string())
@@ -477,8 +483,9 @@ fn check_agent_passes_the_rust_agents() {
 }
 
 #[test]
-fn check_agent_passes_the_python_agent() {
-    let Some(_) = python() else { return };
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_check_agent_passes_the_python_agent() {
+    python();
     let (code, out) = check_agent(&["--", &run_agent_sh()]);
     assert_eq!(code, Some(0), "{out}");
     assert!(
@@ -532,8 +539,9 @@ const CHECK_FAULTS: &[(&str, &[&str])] = &[
 ];
 
 #[test]
-fn check_agent_fails_faulty_agents_with_a_precise_reason() {
-    let Some(_) = python() else { return };
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_check_agent_fails_faulty_agents_with_a_precise_reason() {
+    python();
     let agent = run_agent_sh();
     for (fault, expect) in CHECK_FAULTS {
         let started = Instant::now();
@@ -697,8 +705,9 @@ fn fault_run(args: &[&str]) -> (Option<i32>, String, serde_json::Value, Duration
 }
 
 #[test]
-fn honest_python_agent_completes_the_fault_topology() {
-    let Some(_) = python() else { return };
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_honest_python_agent_completes_the_fault_topology() {
+    python();
     let (code, stderr, summary, _) = fault_run(&[]);
     assert_eq!(code, Some(0), "{stderr}");
     assert_eq!(summary["status"], "completed");
@@ -707,7 +716,7 @@ fn honest_python_agent_completes_the_fault_topology() {
 /// A faulty agent stops the run with exit code 1 and an error naming node1 and saying what
 /// went wrong, within the stage timeout (2 s) plus setup.
 fn faulty_agent_stops_the_run(fault: &str, expect: &[&str]) {
-    let Some(_) = python() else { return };
+    python();
     let (code, stderr, summary, wall) = fault_run(&["--fault", fault]);
     assert_eq!(
         code,
@@ -738,27 +747,32 @@ fn faulty_agent_stops_the_run(fault: &str, expect: &[&str]) {
 }
 
 #[test]
-fn agent_speaking_another_protocol_version_stops_the_run() {
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_agent_speaking_another_protocol_version_stops_the_run() {
     faulty_agent_stops_the_run("version", &["protocol version 2"]);
 }
 
 #[test]
-fn agent_declaring_a_wrong_dimension_stops_the_run() {
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_agent_declaring_a_wrong_dimension_stops_the_run() {
     faulty_agent_stops_the_run("dimension", &["4 states but an initial state of length 3"]);
 }
 
 #[test]
-fn agent_crashing_at_start_stops_the_run() {
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_agent_crashing_at_start_stops_the_run() {
     faulty_agent_stops_the_run("crash", &["code 3", "crashing at start"]);
 }
 
 #[test]
-fn agent_that_never_answers_stops_the_run_at_the_timeout() {
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_agent_that_never_answers_stops_the_run_at_the_timeout() {
     faulty_agent_stops_the_run("hang", &["step 0, stage 1", "2.0 s"]);
 }
 
 #[test]
-fn agent_answering_with_a_stale_tag_stops_the_run() {
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_agent_answering_with_a_stale_tag_stops_the_run() {
     faulty_agent_stops_the_run(
         "stale",
         &[
@@ -770,8 +784,284 @@ fn agent_answering_with_a_stale_tag_stops_the_run() {
 }
 
 #[test]
-fn agent_lying_about_feedthrough_stops_the_run() {
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_agent_lying_about_feedthrough_stops_the_run() {
     // It waits for the same stage's inputs before publishing; one of them (edge 1's v) comes
     // only after its output: the prime round times out, naming it.
     faulty_agent_stops_the_run("feedthrough", &["step 0 (priming outputs)", "2.0 s"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The cosync_agent package.
+
+/// The package's own unit tests (python/tests), against the installed package.
+#[test]
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_package_unit_tests_pass() {
+    let out = Command::new(python())
+        .args(["-m", "unittest", "discover", "-v", "-s"])
+        .arg(root().join("python/tests"))
+        .current_dir(std::env::temp_dir())
+        .stdin(Stdio::null())
+        .output()
+        .expect("run python -m unittest");
+    let (stdout, stderr) = text(&out);
+    assert!(
+        out.status.success(),
+        "python -m unittest failed:\n{stderr}{stdout}"
+    );
+    let ran = stderr
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("Ran ")?
+                .split(' ')
+                .next()?
+                .parse::<u32>()
+                .ok()
+        })
+        .unwrap_or(0);
+    assert!(ran >= 10, "the unit tests ran {ran} tests:\n{stderr}");
+    eprintln!("cosync_agent unit tests: {ran} passed");
+}
+
+/// `pip install ./python` (offline: no dependencies, the venv's hatchling) into a fresh
+/// directory, then the example's 30-line plant, started with only that directory on the
+/// path, runs at every node of the 4-node example network and gives the Rust example's
+/// numbers byte for byte.
+#[test]
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_pip_install_then_a_30_line_plant_runs_in_a_4_node_network() {
+    let py = python();
+    let dir = tempfile::tempdir().unwrap();
+    let site = dir.path().join("site");
+    let out = Command::new(py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+        ])
+        .arg(&site)
+        .arg(root().join("python"))
+        .stdin(Stdio::null())
+        .output()
+        .expect("run pip");
+    assert!(
+        out.status.success(),
+        "pip install ./python failed (hatchling must be installed in the venv: {VENV_HELP}):\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The agents import the package just installed, not the venv's copy or the source tree.
+    let out = Command::new(py)
+        .args(["-c", "import cosync_agent; print(cosync_agent.__file__)"])
+        .env("PYTHONPATH", &site)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let file = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+    assert!(file.starts_with(&site), "cosync_agent came from {file:?}");
+
+    let source = std::fs::read_to_string(python_dir().join("fitzhugh_nagumo.py")).unwrap();
+    let code_lines = source.lines().filter(|l| !l.trim().is_empty()).count();
+    assert!(
+        code_lines <= 32,
+        "the example plant has {code_lines} non-blank lines"
+    );
+    let plant = dir.path().join("plant.py");
+    std::fs::write(&plant, &source).unwrap();
+    let toml = std::fs::read_to_string(python_dir().join("topology.toml"))
+        .unwrap()
+        .replace(
+            "command = \"./run-agent.sh\"",
+            &format!(
+                "command = {:?}, args = [{:?}]",
+                py.display().to_string(),
+                plant.display().to_string()
+            ),
+        );
+    assert_eq!(toml.matches("args = [").count(), 4, "{toml}");
+    let topology = dir.path().join("python.toml");
+    std::fs::write(&topology, toml).unwrap();
+    let rs_topology = rust_topology(dir.path());
+    let (rs, pyout) = (dir.path().join("rust"), dir.path().join("python"));
+    let steps = "1000";
+    run_ok(&[
+        "run",
+        arg(&rs_topology),
+        "-q",
+        "--steps",
+        steps,
+        "--out",
+        arg(&rs),
+    ]);
+    let site_env = site.display().to_string();
+    let (ran, _) = run_coordinator(
+        &[
+            "run",
+            arg(&topology),
+            "-q",
+            "--steps",
+            steps,
+            "--out",
+            arg(&pyout),
+        ],
+        &[("PYTHONPATH", &site_env)],
+    );
+    let (stdout, stderr) = text(&ran);
+    assert!(ran.status.success(), "{stderr}\n{stdout}");
+    let summary = read_summary(&pyout);
+    assert_eq!(summary["status"], "completed", "{summary}");
+    assert_eq!(summary["processes"], 8, "4 Python plants and 4 exosystems");
+    assert_same_bytes(&rs.join("trajectory.csv"), &pyout.join("trajectory.csv"));
+}
+
+/// An edge in Python (`cosync_agent.Edge`): the built-in `lag` dynamic edge, 15 lines, gives
+/// the built-in's numbers bit for bit on graph G1 (feedthrough, so each edge runs an output
+/// round after its endpoints).
+#[test]
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_edge_gives_the_built_in_lag_edges_numbers_bit_for_bit() {
+    let py = python().display().to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("lag_edge.py");
+    std::fs::write(
+        &script,
+        r#"import cosync_agent
+
+class Lag(cosync_agent.Edge):
+    """eta' = -eta + varrho, v = eta + varrho (shared/src/models/dynamic_edge.rs)."""
+    state_names = ["eta"]
+    initial_state = [0.0]
+    feedthrough = True
+
+    def output(self, x, varrho):
+        return x[0] + varrho
+
+    def derivative(self, t, x, varrho):
+        return [-x[0] + varrho]
+
+cosync_agent.run_edge(Lag)
+"#,
+    )
+    .unwrap();
+    let script = script.display().to_string();
+    let control = r#"{ mode = "internal-model", gain = 0.0 }"#;
+    same_numbers(
+        &g1_topology(
+            built_in_vdp,
+            "[edge_defaults]\ndynamics = { model = \"lag\", eta0 = [0.1] }",
+            control,
+        ),
+        &g1_topology(
+            built_in_vdp,
+            &format!(
+                "[edge_defaults]\ncustom = {{ command = {py:?}, args = [{script:?}], feedthrough = true, x0 = [0.1] }}"
+            ),
+            control,
+        ),
+    );
+}
+
+/// The package reads the barrier the Rust coordinator writes: participant count, the
+/// command fields, the group word, the secret and index checks, `done` (slot and pid),
+/// `fail`, and `stop`.
+#[test]
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_barrier_layout_agrees_with_the_rust_barrier() {
+    use cosync::barrier::{BarrierHost, Op, RoundWait};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("barrier");
+    let secret = [0x1111_2222_3333_4444_u64, 0x5555_6666_7777_8888];
+    let mut host = BarrierHost::create(&path, 3, secret).unwrap();
+    host.issue(1, 3, Op::Setup, 0, 0, 0);
+    let seq = host.issue(2, 3, Op::Round, 7, 3, 2);
+    let script = r#"
+import json, os, sys
+from cosync_agent import barrier as b
+path, secret, seq, stop = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4] == "stop"
+words = (int(secret[:16], 16), int(secret[16:], 16))
+def error(f):
+    try:
+        f()
+    except Exception as e:
+        return str(e)
+if stop:
+    bar = b.Barrier(path, words, 0)
+    print(json.dumps({"waited": bar.wait_for(1, seq + 1, 0.05, lambda: None)}))
+    sys.exit(0)
+bar = b.Barrier(path, words, 2)
+report = {
+    "participants": bar.participants,
+    "header_participants": bar.u32(b.OFF_PARTICIPANTS),
+    "command": list(bar.command()),
+    "group2": bar.u32(b.OFF_GROUPS + 2 * b.GROUP_STRIDE),
+    "remaining": bar.u32(b.OFF_REMAINING),
+    "stop": bar.u32(b.OFF_STOP),
+    "wrong_secret": error(lambda: b.Barrier(path, (words[0], words[1] ^ 1), 0)),
+    "wrong_index": error(lambda: b.Barrier(path, words, 3)),
+    "pid": os.getpid(),
+}
+bar.done(seq)
+report["remaining_after_done"] = bar.u32(b.OFF_REMAINING)
+bar.fail()
+print(json.dumps(report))
+"#;
+    let py = |mode: &str| {
+        let out = Command::new(python())
+            .args(["-c", script])
+            .arg(&path)
+            .arg(format!("{:016x}{:016x}", secret[0], secret[1]))
+            .arg(seq.to_string())
+            .arg(mode)
+            .stdin(Stdio::null())
+            .output()
+            .expect("run python");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).expect("json")
+    };
+    let r = py("read");
+    assert_eq!(r["participants"], 3, "{r}");
+    assert_eq!(r["header_participants"], 3, "{r}");
+    assert_eq!(
+        r["command"],
+        serde_json::json!([Op::Round as u32, seq, 7, 3, 2]),
+        "{r}"
+    );
+    assert_eq!(r["group2"], seq, "{r}");
+    assert_eq!(
+        (r["remaining"].as_u64(), r["stop"].as_u64()),
+        (Some(3), Some(0))
+    );
+    assert_eq!(r["remaining_after_done"], 2, "{r}");
+    assert!(
+        r["wrong_secret"]
+            .as_str()
+            .is_some_and(|e| e.contains("secret mismatch")),
+        "{r}"
+    );
+    assert!(
+        r["wrong_index"]
+            .as_str()
+            .is_some_and(|e| e.contains("outside the run's 3 participants")),
+        "{r}"
+    );
+    assert_eq!(host.lagging(seq), [0, 1], "slot 2 reads done");
+    assert_eq!(u64::from(host.pid(2)), r["pid"].as_u64().unwrap());
+    let wait = host.wait_round(
+        Instant::now() + Duration::from_secs(5),
+        Duration::from_millis(50),
+        || true,
+    );
+    assert_eq!(wait, RoundWait::Failed(2), "fail() names participant 2");
+    host.stop_all();
+    assert_eq!(py("stop")["waited"], serde_json::Value::Null);
 }

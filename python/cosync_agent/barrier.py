@@ -47,7 +47,7 @@ def futex_op(op, oparg, cmp, cmparg):
     return (op << 28) | (cmp << 24) | ((oparg & 0xFFF) << 12) | (cmparg & 0xFFF)
 
 
-#: `*uaddr2 += -1`; wake uaddr2 if the old value was 1 (= 0x01fff001).
+#: `*uaddr2 += -1`; wake uaddr2 if the old value was 1 (= 0x10fff001).
 DECREMENT_AND_WAKE_AT_ONE = futex_op(FUTEX_OP_ADD, -1, FUTEX_OP_CMP_EQ, 1)
 
 _libc = ctypes.CDLL(None, use_errno=True)
