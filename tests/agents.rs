@@ -884,7 +884,11 @@ fn needs_python_pip_install_then_a_30_line_plant_runs_in_a_4_node_network() {
                 plant.display().to_string()
             ),
         );
-    assert_eq!(toml.matches("args = [").count(), 4, "{toml}");
+    let nodes = toml
+        .lines()
+        .filter(|l| !l.starts_with('#') && l.contains("args = ["))
+        .count();
+    assert_eq!(nodes, 4, "{toml}");
     let topology = dir.path().join("python.toml");
     std::fs::write(&topology, toml).unwrap();
     let rs_topology = rust_topology(dir.path());
@@ -1064,4 +1068,16 @@ print(json.dumps(report))
     assert_eq!(wait, RoundWait::Failed(2), "fail() names participant 2");
     host.stop_all();
     assert_eq!(py("stop")["waited"], serde_json::Value::Null);
+}
+
+/// docs/sdk.md shows the Python example as it is (from its import on).
+#[test]
+fn docs_show_the_python_example_verbatim() {
+    let example = std::fs::read_to_string(python_dir().join("fitzhugh_nagumo.py")).unwrap();
+    let code = &example[example.find("import cosync_agent").expect("the import")..];
+    let docs = std::fs::read_to_string(root().join("docs/sdk.md")).unwrap();
+    assert!(
+        docs.contains(code),
+        "docs/sdk.md does not show examples/python-agent/fitzhugh_nagumo.py as it is:\n{code}"
+    );
 }

@@ -78,7 +78,7 @@ impl Plant for FitzHughNagumo {
         x[0]
     }
 
-    // examples/python-agent/agent.py writes the same expressions in the same order: the
+    // examples/python-agent/fitzhugh_nagumo.py writes the same expressions in the same order: the
     // two agents give the same numbers bit for bit.
     fn derivative(&self, _t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
         let (v, w) = (x[0], x[1]);
