@@ -242,7 +242,7 @@ fn equations(path: &Path) -> Vec<String> {
 
 #[test]
 #[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_python_example_matches_the_rust_example_bit_for_bit() {
+fn needs_python_example_matches_the_rust_example_bit_for_bit() {
     python();
     let dir = tempfile::tempdir().unwrap();
     let py_topology = python_dir().join("topology.toml");
