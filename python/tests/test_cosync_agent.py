@@ -6,7 +6,12 @@ Run: python -m unittest discover -s python/tests (tests/agents.rs does, with $CO
 """
 
 import ctypes
+import json
 import math
+import os
+import subprocess
+import sys
+import tempfile
 import unittest
 
 import cosync_agent
@@ -198,6 +203,68 @@ class ConfigurationChecks(unittest.TestCase):
         _, adapter = cosync_agent.edge_element(cfg(True), Lag)
         self.assertEqual(adapter.feedthrough(), [True, True])
         self.assertIn("set `feedthrough = true`", self.refused(cosync_agent.edge_element, cfg(False), Lag))
+
+
+PLANT = """
+import sys
+import cosync_agent
+
+class Integrator(cosync_agent.Plant):
+    state_names = ["x1"]
+    initial_state = [0.0]
+
+    def __init__(self, params):
+        self.gain = params.positive_or("gain", 1.0)
+
+    def output(self, x):
+        return x[0]
+
+    def derivative(self, t, x, u, d):
+        return [self.gain * (u + d)]
+
+cosync_agent.run_plant(Integrator, fault=sys.argv[1] if len(sys.argv) > 1 else None)
+"""
+
+
+class EntryPoint(unittest.TestCase):
+    """`run_plant` as a process: what a configuration that does not fit makes it say and exit
+    with, before any barrier or iceoryx2 service is touched."""
+
+    def run_agent(self, stdin, *args):
+        with tempfile.TemporaryDirectory() as d:
+            script = os.path.join(d, "plant.py")
+            with open(script, "w") as f:
+                f.write(PLANT)
+            done = subprocess.run(
+                [sys.executable, script] + list(args), input=stdin, capture_output=True, text=True, timeout=60
+            )
+        return done.returncode, done.stdout, done.stderr
+
+    def test_refusals_exit_2_with_the_reason(self):
+        w = wiring()
+        cases = [
+            (json.dumps({"protocol": 2}), "error: the coordinator speaks protocol 2, this agent 1"),
+            ("not json", "error: the configuration is not valid JSON"),
+            (json.dumps(config("edge", custom(edge={"b": [1, -1]}), [0, 1])),
+             "node1: error: this executable runs plant participants; the configuration is for an edge"),
+            (json.dumps(config("plant", custom(params={"gain": -2}, node=w), [0])),
+             "node1: error: params.gain: expected a number > 0, found -2"),
+            (json.dumps(config("plant", custom(params={"gian": 2}, node=w), [0])),
+             "node1: error: params: unknown key `gian` (this model accepts: gain)"),
+        ]
+        for stdin, message in cases:
+            code, stdout, stderr = self.run_agent(stdin + "\n")
+            self.assertEqual(code, 2, stderr)
+            self.assertIn(message, stderr)
+            self.assertEqual(stdout, "", "nothing on the protocol channel")
+
+    def test_crash_fault_and_unknown_fault(self):
+        code, _, stderr = self.run_agent("", "crash")
+        self.assertEqual(code, 3)
+        self.assertIn("crashing at start", stderr)
+        code, _, stderr = self.run_agent("", "nonsense")
+        self.assertEqual(code, 2)
+        self.assertIn("unknown fault 'nonsense'", stderr)
 
 
 if __name__ == "__main__":
