@@ -15,6 +15,24 @@ def _show(value):
     return json.dumps(value)
 
 
+def _wrong_type(key, what, found):
+    """`params.key: expected <what>, found a number (3)`: the JSON type found, and the value
+    (the Rust SDK's wording)."""
+    if found is None:
+        kind = "null"
+    elif isinstance(found, bool):
+        kind = "a boolean"
+    elif isinstance(found, (int, float)):
+        kind = "a number"
+    elif isinstance(found, str):
+        kind = "a string"
+    elif isinstance(found, list):
+        kind = "an array"
+    else:
+        kind = "a table"
+    return "params.%s: expected %s, found %s (%s)" % (key, what, kind, _show(found))
+
+
 def _finite(v):
     return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
 
@@ -65,22 +83,28 @@ class Params:
             raise ConfigError("params.%s: expected an array of finite numbers" % key)
         return [float(x) for x in v]
 
-    def str_or(self, key, default):
+    def string_or(self, key, default):
         """A string, or `default` when absent."""
         if not self._given(key):
             return default
         v = self.value[key]
         if not isinstance(v, str):
-            raise ConfigError("params.%s: expected a string, found %s" % (key, _show(v)))
+            raise ConfigError(_wrong_type(key, "a string", v))
         return v
 
+    def string(self, key):
+        """A string that must be given."""
+        if not self._given(key):
+            raise ConfigError("params.%s: missing: expected a string" % key)
+        return self.string_or(key, "")
+
     def bool_or(self, key, default):
-        """`true` or `false`, or `default` when absent."""
+        """A boolean (`true`/`false`, not `1` or `"yes"`), or `default` when absent."""
         if not self._given(key):
             return bool(default)
         v = self.value[key]
         if not isinstance(v, bool):
-            raise ConfigError("params.%s: expected true or false, found %s" % (key, _show(v)))
+            raise ConfigError(_wrong_type(key, "a boolean (true or false)", v))
         return v
 
     def finish(self):

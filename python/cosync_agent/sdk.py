@@ -38,7 +38,8 @@ class Plant:
       `gain * lambda2 > sigma`).
 
     Override `__init__(self, params)` to read the topology's `params` table (a `Params`:
-    `params.f64_or("a", 0.7)` ...; keys not read are refused after it returns). The methods
+    `params.f64_or("a", 0.7)`, `positive_or`, `vec_or`, `string_or`, `string`,
+    `bool_or`, `get`; keys not read are refused after it returns). The methods
     must be pure functions of their arguments, so that a run is reproducible.
     """
 
@@ -202,15 +203,35 @@ def _build(factory, params):
     return model
 
 
-def _initial_state(config, names, own):
-    """The topology's initial state (checked for length), else the model's."""
+def _x0_field(config):
+    """The topology field of a custom participant's x0 (`node[2].plant.x0`,
+    `edge[3].custom.x0`) and what it is, from the participant's name."""
+    p = config["participant"]
+    name, kind = p["name"], p["kind"]
+    for prefix, field, whose in (("node", "node[%s].plant.x0", "plant"), ("edge", "edge[%s].custom.x0", "edge")):
+        digits = name[len(prefix) :]
+        if name.startswith(prefix) and digits.isdigit() and kind == whose:
+            return field % digits, whose
+    return "x0", "edge" if kind == "edge" else "plant"
+
+
+def _initial_state(config, names, extra, own):
+    """The configuration's initial state, else the model's. `names` are the model's own
+    states; `extra` states (a node controller's, which cosync appends) follow them. A wrong
+    length is reported against the topology field the user wrote, counting the model's own
+    states only (the Rust SDK's message)."""
     given = config["participant"]["x0"]
     if not given:
         return own
-    if len(given) != names:
+    written = max(len(given) - extra, 0)
+    if len(given) < extra or written != len(names):
+        n = len(names)
+        field, whose = _x0_field(config)
+        loc = config["participant"]["element"].get("location") or {}
+        where = "%s:%s:%s: " % (loc["file"], loc.get("line"), loc.get("column")) if loc.get("file") else ""
         raise ConfigError(
-            "the topology's x0 has %d values, this agent's state has %d (its own states, then the node controller's)"
-            % (len(given), names)
+            "%s%s: expected %d number%s (the state%s %s of this %s), found %d"
+            % (where, field, n, "" if n == 1 else "s", "" if n == 1 else "s", ", ".join("`%s`" % s for s in names), whose, written)
         )
     return [float(v) for v in given]
 
@@ -232,7 +253,8 @@ def plant_element(config, factory):
             "the wiring describes %d input ports but the configuration lists %d"
             % (adapter.ports(), len(config["participant"]["inputs"]))
         )
-    return _with_x0(config, _initial_state(config, len(adapter.state_names()), adapter.initial_state())), adapter
+    extra = len(adapter.state_names()) - len(adapter.plant_names)
+    return _with_x0(config, _initial_state(config, adapter.plant_names, extra, adapter.initial_state())), adapter
 
 
 def edge_element(config, factory):
@@ -254,7 +276,7 @@ def edge_element(config, factory):
         )
     if len(config["participant"]["inputs"]) != 2:
         raise ConfigError("an edge element has 2 inputs, the configuration lists %d" % len(config["participant"]["inputs"]))
-    return _with_x0(config, _initial_state(config, len(adapter.state_names()), adapter.initial_state())), adapter
+    return _with_x0(config, _initial_state(config, adapter.state_names(), 0, adapter.initial_state())), adapter
 
 
 def _with_x0(config, x0):

@@ -69,7 +69,8 @@ class ParamsLookups(unittest.TestCase):
         self.assertEqual(p.f64_or("a", 0.7), 2.0)
         self.assertIsInstance(p.f64_or("a", 0.7), float)
         self.assertEqual(p.f64_or("b", 0.8), 0.8)
-        self.assertEqual(p.str_or("name", "y"), "x")
+        self.assertEqual(p.string_or("name", "y"), "x")
+        self.assertEqual(p.string("name"), "x")
         self.assertEqual(p.bool_or("on", False), True)
         self.assertEqual(p.vec_or("v", []), [1.0, 2.5])
         p.finish()
@@ -87,8 +88,14 @@ class ParamsLookups(unittest.TestCase):
             with self.assertRaises(cosync_agent.ConfigError):
                 cosync_agent.Params({"a": bad}).f64_or("a", 0.0)
         with self.assertRaises(cosync_agent.ConfigError) as e:
-            cosync_agent.Params({"s": 3}).str_or("s", "")
-        self.assertEqual(str(e.exception), "params.s: expected a string, found 3")
+            cosync_agent.Params({"s": 3}).string_or("s", "")
+        self.assertEqual(str(e.exception), "params.s: expected a string, found a number (3)")
+        with self.assertRaises(cosync_agent.ConfigError) as e:
+            cosync_agent.Params({"name": "fhn"}).bool_or("name", False)
+        self.assertEqual(str(e.exception), 'params.name: expected a boolean (true or false), found a string ("fhn")')
+        with self.assertRaises(cosync_agent.ConfigError) as e:
+            cosync_agent.Params({}).string("missing")
+        self.assertEqual(str(e.exception), "params.missing: missing: expected a string")
         with self.assertRaises(cosync_agent.ConfigError):
             cosync_agent.Params([1]).finish()
         cosync_agent.Params(None).finish()
@@ -190,8 +197,13 @@ class ConfigurationChecks(unittest.TestCase):
         self.assertEqual(adapter.state_names(), ["x1", "k"])
         pe = cosync_agent.plant_element
         self.assertIn("feedthrough = true", self.refused(pe, config("plant", custom(node=w, feedthrough=True), [1, 2]), Integrator))
-        self.assertIn("x0 has 1 values, this agent's state has 2",
-                      self.refused(pe, config("plant", custom(node=w), [1, 2], x0=[1.0]), Integrator))
+        # x0 counts the plant's own states only (the controller's k is appended by cosync).
+        self.assertEqual(self.refused(pe, config("plant", custom(node=w), [1, 2], x0=[1.0, 2.0, 0.25]), Integrator),
+                         "node[1].plant.x0: expected 1 number (the state `x1` of this plant), found 2")
+        located = custom(node=w)
+        located["location"] = {"file": "t.toml", "line": 16, "column": 39}
+        self.assertEqual(self.refused(pe, config("plant", located, [1, 2], x0=[0.25]), Integrator),
+                         "t.toml:16:39: node[1].plant.x0: expected 1 number (the state `x1` of this plant), found 0")
         self.assertIn("2 input ports", self.refused(pe, config("plant", custom(node=w), [1]), Integrator))
         self.assertEqual(self.refused(pe, config("edge", custom(node=w), [1, 2]), Integrator),
                          "this executable runs plant participants; the configuration is for an edge")
