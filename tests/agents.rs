@@ -924,9 +924,9 @@ fn needs_python_pip_install_then_a_30_line_plant_runs_in_a_4_node_network() {
     assert_same_bytes(&rs.join("trajectory.csv"), &pyout.join("trajectory.csv"));
 }
 
-/// An edge in Python (`cosync_agent.Edge`): the built-in `lag` dynamic edge, 15 lines, gives
-/// the built-in's numbers bit for bit on graph G1 (feedthrough, so each edge runs an output
-/// round after its endpoints).
+/// An edge in Python (`cosync_agent.Edge`): the built-in `lag` dynamic edge, 15 lines, passes
+/// `check-agent --edge --feedthrough` and gives the built-in's numbers bit for bit on graph G1
+/// (feedthrough, so each edge runs an output round after its endpoints).
 #[test]
 #[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
 fn needs_python_edge_gives_the_built_in_lag_edges_numbers_bit_for_bit() {
@@ -954,6 +954,9 @@ cosync_agent.run_edge(Lag)
     )
     .unwrap();
     let script = script.display().to_string();
+    let (code, out) = check_agent(&["--edge", "--feedthrough", "--", &py, &script]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(out.contains("pass: the agent follows protocol 1"), "{out}");
     let control = r#"{ mode = "internal-model", gain = 0.0 }"#;
     same_numbers(
         &g1_topology(
