@@ -38,10 +38,7 @@ enum Command {
     Run(run::RunArgs),
     /// Draw the figures of a finished run: reads DIR/trajectory.csv (and lyapunov.csv) and
     /// writes PNG and SVG files into DIR/plots/.
-    Plot {
-        /// Output directory of `coordinator run`.
-        dir: PathBuf,
-    },
+    Plot(plot::PlotArgs),
     /// Check a topology against the paper's hypotheses without running it.
     ///
     /// Prints λ2, σ, strong coupling, exosystems, Lur'e conditions, H, and which result
@@ -78,7 +75,7 @@ fn main() -> ExitCode {
         .init();
     let code = match cli.command {
         Command::Run(args) => run::main(args),
-        Command::Plot { dir } => plot::main(&dir),
+        Command::Plot(args) => plot::main(&args),
         Command::Check(args) => check::main(args),
         Command::CheckAgent(args) => check_agent::main(args),
         Command::Bench(args) => bench::main(args),

@@ -450,20 +450,18 @@ pub fn main(args: RunArgs) -> u8 {
         };
         obj.insert(key.into(), at.clone());
     }
+    // What `plot` needs to know per node (custom plants, the internal models' R_i).
+    obj.insert("nodes".into(), crate::plot::nodes_json(&network));
     obj.insert("steps_completed".into(), json!(ending.steps_done));
     obj.insert("t_completed".into(), json!(t_done));
     if let Err(e) = write_summary(&out, &summary) {
         eprintln!("error: writing {}: {e}", out.join("summary.json").display());
     }
     if args.plot && rows > 0 {
-        match crate::plot::plot_dir(&out) {
-            Ok(files) if !args.quiet => println!(
-                "{} figure files in {}",
-                files.len(),
-                out.join("plots").display()
-            ),
+        match crate::plot::plot_dir(&out, &crate::plot::Options::default()) {
+            Ok(report) if !args.quiet => report.print(),
             Ok(_) => {}
-            Err(e) => eprintln!("error: plotting {}: {e:#}", out.display()),
+            Err(e) => eprintln!("error: plotting {}: {e}", out.display()),
         }
     }
     let kept = if rows == 0 {

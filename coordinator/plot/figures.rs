@@ -1,0 +1,761 @@
+//! Which figures a run gets, what each one shows, and why a figure is left out.
+//!
+//! Every figure of [`STEMS`] is either drawn or reported as skipped with a reason, so the
+//! user never has to guess why a file is missing.
+
+use regex::Regex;
+
+use super::data::Table;
+use super::info::RunInfo;
+use crate::metrics::is_gain;
+
+/// Every figure, in the order they are drawn and reported.
+pub const STEMS: [&str; 11] = [
+    "x1",
+    "y",
+    "error",
+    "sync_error",
+    "control",
+    "disturbance",
+    "edges",
+    "eta",
+    "gains",
+    "lyapunov",
+    "columns",
+];
+
+/// One line of a panel.
+#[derive(Debug)]
+pub struct Series {
+    pub label: String,
+    /// The CSV columns the line is computed from (what `--columns` matches).
+    pub sources: Vec<String>,
+    pub points: Vec<(f64, f64)>,
+    /// Palette index: node i and edge g keep one colour across figures.
+    pub color: usize,
+    /// Drawn dashed (an estimate beside the signal it estimates).
+    pub dashed: bool,
+}
+
+/// One plot area; a figure stacks its panels over one shared time axis.
+#[derive(Debug)]
+pub struct Panel {
+    pub y_label: String,
+    pub series: Vec<Series>,
+    pub log_y: bool,
+    /// Horizontal reference lines (value, label), drawn dashed in grey.
+    pub references: Vec<(f64, String)>,
+}
+
+/// One figure, written as `<stem>.png` and `<stem>.svg`.
+#[derive(Debug)]
+pub struct Figure {
+    pub stem: &'static str,
+    pub title: String,
+    pub panels: Vec<Panel>,
+}
+
+/// A figure that is not drawn, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skip {
+    pub stem: &'static str,
+    pub reason: String,
+}
+
+/// What [`select`] reads.
+pub struct Inputs<'a> {
+    pub trajectory: &'a Table,
+    pub lyapunov: Option<&'a Table>,
+    pub info: &'a RunInfo,
+    /// `--columns REGEX`: only lines computed from a matching column, plus `columns.png`.
+    pub columns: Option<&'a Regex>,
+}
+
+fn series(t: &[f64], values: &[f64], label: String, sources: Vec<String>, color: usize) -> Series {
+    Series {
+        label,
+        sources,
+        points: t.iter().copied().zip(values.iter().copied()).collect(),
+        color,
+        dashed: false,
+    }
+}
+
+fn panel(y_label: &str, series: Vec<Series>) -> Panel {
+    Panel {
+        y_label: y_label.into(),
+        series,
+        log_y: false,
+        references: Vec::new(),
+    }
+}
+
+/// Columns `<prefix><k>.<quantity>` for k = 1, 2, … (gaps allowed: only some nodes are
+/// disturbed), with their names.
+fn numbered<'a>(table: &'a Table, prefix: &str, quantity: &str) -> Vec<(usize, String, &'a [f64])> {
+    table
+        .header
+        .iter()
+        .zip(&table.columns)
+        .filter_map(|(h, c)| {
+            let (who, q) = h.split_once('.')?;
+            let k: usize = who.strip_prefix(prefix)?.parse().ok()?;
+            (q == quantity).then(|| (k, h.clone(), c.as_slice()))
+        })
+        .collect()
+}
+
+/// `node 3`, with a mark when node 3's plant is a custom agent.
+fn node_label(info: &RunInfo, i: usize) -> String {
+    match info.nodes.get(&i) {
+        Some(n) if n.is_custom() => format!("node {i} [custom]"),
+        _ => format!("node {i}"),
+    }
+}
+
+/// A readable legend entry for a gain column: `k (node 2)`, `k_3 (node 1)`, `κ (edge 4)`.
+pub fn gain_label(column: &str) -> String {
+    let (who, q) = column.split_once('.').unwrap_or((column, ""));
+    let who = who
+        .strip_prefix("node")
+        .map(|n| format!("node {n}"))
+        .or_else(|| who.strip_prefix("edge").map(|g| format!("edge {g}")))
+        .unwrap_or_else(|| who.to_string());
+    let q = if q == "kappa" { "κ" } else { q };
+    format!("{q} ({who})")
+}
+
+/// The figures of a run, and the skipped ones with their reasons (both in [`STEMS`] order).
+pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
+    let mut figs = Vec::new();
+    let mut skips = Vec::new();
+    let mut add = |stem: &'static str, built: Result<(String, Vec<Panel>), String>| match built {
+        Ok((title, panels)) => figs.push(Figure {
+            stem,
+            title,
+            panels,
+        }),
+        Err(reason) => skips.push(Skip { stem, reason }),
+    };
+    let table = inp.trajectory;
+    let info = inp.info;
+    let name = &info.name;
+    let Ok(t) = table.t() else {
+        for stem in STEMS {
+            add(stem, Err("trajectory.csv has no `t` column".into()));
+        }
+        return (figs, skips);
+    };
+    let ys = numbered(table, "node", "y");
+
+    add("x1", first_states(table, info, t));
+
+    add(
+        "y",
+        if ys.is_empty() {
+            Err("trajectory.csv has no node<i>.y column".into())
+        } else {
+            Ok((
+                format!("{name}: outputs y_i(t)"),
+                vec![panel(
+                    "y_i",
+                    ys.iter()
+                        .map(|(i, h, c)| series(t, c, node_label(info, *i), vec![h.clone()], i - 1))
+                        .collect(),
+                )],
+            ))
+        },
+    );
+
+    let mean: Vec<f64> = (0..t.len())
+        .map(|r| ys.iter().map(|(_, _, c)| c[r]).sum::<f64>() / ys.len() as f64)
+        .collect();
+    let few = || {
+        Err(format!(
+            "{} node output(s): nothing to synchronize",
+            ys.len()
+        ))
+    };
+    add(
+        "error",
+        if ys.len() < 2 {
+            few()
+        } else {
+            Ok((
+                format!("{name}: output errors y_i − ȳ"),
+                vec![panel(
+                    "y_i − ȳ",
+                    ys.iter()
+                        .map(|(i, h, c)| {
+                            let e: Vec<f64> = c.iter().zip(&mean).map(|(y, m)| y - m).collect();
+                            series(t, &e, node_label(info, *i), vec![h.clone()], i - 1)
+                        })
+                        .collect(),
+                )],
+            ))
+        },
+    );
+
+    add(
+        "sync_error",
+        if ys.len() < 2 {
+            few()
+        } else {
+            let sync: Vec<f64> = (0..t.len())
+                .map(|r| {
+                    ys.iter()
+                        .map(|(_, _, c)| (c[r] - mean[r]).abs())
+                        .fold(0.0, f64::max)
+                })
+                .collect();
+            let label = "max_i |y_i − ȳ|";
+            let sources = ys.iter().map(|(_, h, _)| h.clone()).collect();
+            Ok((
+                format!("{name}: output sync error"),
+                vec![Panel {
+                    y_label: label.into(),
+                    series: vec![series(t, &sync, label.into(), sources, 0)],
+                    log_y: true,
+                    references: vec![(1e-3, "1e-3".into()), (1e-6, "1e-6".into())],
+                }],
+            ))
+        },
+    );
+
+    let node_panel = |quantity: &str, y_label: &str| {
+        let cols = numbered(table, "node", quantity);
+        (!cols.is_empty()).then(|| {
+            panel(
+                y_label,
+                cols.iter()
+                    .map(|(i, h, c)| series(t, c, node_label(info, *i), vec![h.clone()], i - 1))
+                    .collect(),
+            )
+        })
+    };
+    add(
+        "control",
+        match (node_panel("u", "u_i"), node_panel("rho", "ρ_i")) {
+            (None, _) => Err("trajectory.csv has no node<i>.u column".into()),
+            (Some(u), rho) => {
+                let what = if rho.is_some() {
+                    "control inputs u_i and couplings ρ_i"
+                } else {
+                    "control inputs u_i (no node controller: no ρ_i)"
+                };
+                Ok((
+                    format!("{name}: {what}"),
+                    std::iter::once(u).chain(rho).collect(),
+                ))
+            }
+        },
+    );
+
+    add("disturbance", disturbances(table, info, t));
+
+    let edge_panels: Vec<Panel> = [
+        ("v", "v_g", "edge outputs v_g"),
+        ("varrho", "ϱ_g", "ϱ_g"),
+        ("eta", "η_g", "η_g"),
+        ("kappa", "κ_g", "κ_g"),
+    ]
+    .iter()
+    .filter_map(|(q, y_label, _)| {
+        let cols = numbered(table, "edge", q);
+        (!cols.is_empty()).then(|| {
+            panel(
+                y_label,
+                cols.iter()
+                    .map(|(g, h, c)| series(t, c, format!("edge {g}"), vec![h.clone()], g - 1))
+                    .collect(),
+            )
+        })
+    })
+    .collect();
+    add(
+        "edges",
+        if edge_panels.is_empty() {
+            Err("no edge elements (edges only couple the nodes statically)".into())
+        } else {
+            let what: Vec<&str> = edge_panels.iter().map(|p| p.y_label.as_str()).collect();
+            Ok((
+                format!("{name}: edge signals {}", what.join(", ")),
+                edge_panels,
+            ))
+        },
+    );
+
+    let eta = numbered(table, "edge", "eta");
+    add(
+        "eta",
+        if eta.is_empty() {
+            Err("no dynamic edges (no η_g)".into())
+        } else {
+            Ok((
+                format!("{name}: dynamic edge states η_g(t)"),
+                vec![panel(
+                    "η_g",
+                    eta.iter()
+                        .map(|(g, h, c)| series(t, c, format!("edge {g}"), vec![h.clone()], g - 1))
+                        .collect(),
+                )],
+            ))
+        },
+    );
+
+    let gains: Vec<Series> = table
+        .header
+        .iter()
+        .zip(&table.columns)
+        .filter(|(h, _)| h.split_once('.').is_some_and(|(_, q)| is_gain(q)))
+        .enumerate()
+        .map(|(k, (h, c))| series(t, c, gain_label(h), vec![h.clone()], k))
+        .collect();
+    add(
+        "gains",
+        if gains.is_empty() {
+            Err("no adaptive gains (no k_i, k_ij or κ_g column)".into())
+        } else {
+            Ok((
+                format!("{name}: adaptive gains"),
+                vec![panel("gain", gains)],
+            ))
+        },
+    );
+
+    add("lyapunov", lyapunov(inp.lyapunov, info));
+
+    if let Some(re) = inp.columns {
+        let matched: Vec<Series> = table
+            .header
+            .iter()
+            .zip(&table.columns)
+            .filter(|(h, _)| *h != "t" && re.is_match(h))
+            .enumerate()
+            .map(|(k, (h, c))| series(t, c, h.clone(), vec![h.clone()], k))
+            .collect();
+        add(
+            "columns",
+            if matched.is_empty() {
+                Err(format!(
+                    "no column of trajectory.csv matches --columns {re}"
+                ))
+            } else {
+                Ok((
+                    format!("{name}: columns matching {re}"),
+                    vec![panel("value", matched)],
+                ))
+            },
+        );
+    }
+
+    if let Some(re) = inp.columns {
+        figs.retain_mut(|f| {
+            if f.stem != "columns" {
+                for p in &mut f.panels {
+                    p.series
+                        .retain(|s| s.sources.iter().any(|c| re.is_match(c)));
+                }
+                f.panels.retain(|p| !p.series.is_empty());
+            }
+            if f.panels.is_empty() {
+                skips.push(Skip {
+                    stem: f.stem,
+                    reason: format!(
+                        "no line of it is computed from a column matching --columns {re}"
+                    ),
+                });
+            }
+            !f.panels.is_empty()
+        });
+    }
+    figs.retain(|f| {
+        let any = f
+            .panels
+            .iter()
+            .flat_map(|p| &p.series)
+            .flat_map(|s| &s.points)
+            .any(|p| p.0.is_finite() && p.1.is_finite());
+        if !any {
+            skips.push(Skip {
+                stem: f.stem,
+                reason: "no finite value in the records (or in --t-range)".into(),
+            });
+        }
+        any
+    });
+    let order = |stem: &str| STEMS.iter().position(|s| *s == stem);
+    skips.sort_by_key(|s| order(s.stem));
+    (figs, skips)
+}
+
+/// The first plant state of every node (`x1` for built-in plants; a custom plant's first
+/// state has the agent's name for it, so the figure needs one name on every node).
+fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec<Panel>), String> {
+    let mut firsts: Vec<(usize, &String, &[f64])> = Vec::new();
+    for (h, c) in table.header.iter().zip(&table.columns) {
+        let Some((who, _)) = h.split_once('.') else {
+            continue;
+        };
+        let Some(i) = who
+            .strip_prefix("node")
+            .and_then(|i| i.parse::<usize>().ok())
+        else {
+            continue;
+        };
+        if firsts.iter().all(|(j, _, _)| *j != i) {
+            firsts.push((i, h, c));
+        }
+    }
+    if firsts.is_empty() {
+        return Err("trajectory.csv has no node<i>.* column".into());
+    }
+    let q = |h: &str| {
+        h.split_once('.')
+            .map_or(String::new(), |(_, q)| q.to_string())
+    };
+    let q0 = q(firsts[0].1);
+    if ["y", "u", "rho"].contains(&q0.as_str()) {
+        return Err(format!(
+            "the plants record no state ({} is their first column)",
+            firsts[0].1
+        ));
+    }
+    if let Some(other) = firsts.iter().find(|(_, h, _)| q(h) != q0) {
+        return Err(format!(
+            "the plants name their first state differently ({} and {})",
+            firsts[0].1, other.1
+        ));
+    }
+    let title = if q0 == "x1" {
+        "first plant state x_i,1(t)".to_string()
+    } else {
+        format!("first plant state {q0}_i(t)")
+    };
+    Ok((
+        format!("{}: {title}", info.name),
+        vec![panel(
+            &format!("{q0}_i"),
+            firsts
+                .iter()
+                .map(|(i, h, c)| series(t, c, node_label(info, *i), vec![(*h).clone()], i - 1))
+                .collect(),
+        )],
+    ))
+}
+
+/// `d_i` of every disturbed node, and beside it (dashed) the internal model's estimate
+/// `R_i ξ_i`: Theorem 1's `u_i = -R_i ξ_i + k_i ρ_i` rejects `d_i` as `R_i ξ_i → d_i`.
+fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec<Panel>), String> {
+    let ds = numbered(table, "exo", "d");
+    if ds.is_empty() {
+        return Err("no disturbances (no exosystem, so no d_i)".into());
+    }
+    let mut lines = Vec::new();
+    let mut estimates = 0;
+    for (i, h, d) in &ds {
+        lines.push(series(
+            t,
+            d,
+            format!("d_{i} ({})", node_label(info, *i)),
+            vec![h.clone()],
+            i - 1,
+        ));
+        let Some(r) = info.nodes.get(i).and_then(|n| n.internal_model_r.as_ref()) else {
+            continue;
+        };
+        let xi: Option<Vec<(String, &[f64])>> = (1..=r.len())
+            .map(|k| {
+                let c = format!("node{i}.xi{k}");
+                table.column(&c).map(|v| (c, v))
+            })
+            .collect();
+        let Some(xi) = xi else {
+            continue;
+        };
+        let est: Vec<f64> = (0..t.len())
+            .map(|row| r.iter().zip(&xi).map(|(rk, (_, c))| rk * c[row]).sum())
+            .collect();
+        let mut s = series(
+            t,
+            &est,
+            format!("R_{i} ξ_{i} (estimate)"),
+            xi.into_iter().map(|(c, _)| c).collect(),
+            i - 1,
+        );
+        s.dashed = true;
+        lines.push(s);
+        estimates += 1;
+    }
+    let title = if estimates > 0 {
+        "disturbances d_i (solid) and internal-model estimates R_i ξ_i (dashed)"
+    } else {
+        "disturbances d_i (no node internal model estimates them)"
+    };
+    Ok((format!("{}: {title}", info.name), vec![panel("d_i", lines)]))
+}
+
+fn lyapunov(l: Option<&Table>, info: &RunInfo) -> Result<(String, Vec<Panel>), String> {
+    let Some(l) = l else {
+        let custom = info.nodes.values().any(|n| n.is_custom());
+        return Err(if custom {
+            "no Lyapunov function: custom plants do not tell their storage matrix P".into()
+        } else {
+            "no Lyapunov function applies (Theorem 1's full controllers at every node, or \
+             Theorem 2's at every edge, with one P for every plant): no lyapunov.csv"
+                .into()
+        });
+    };
+    let (Ok(lt), Some(v)) = (l.t(), l.column("V")) else {
+        return Err("lyapunov.csv has no `t` and `V` columns".into());
+    };
+    let (symbol, which) = match info.lyapunov_kind.as_str() {
+        "theorem2" => ("W", "Theorem 2"),
+        "theorem1" => ("V", "Theorem 1"),
+        _ => ("V", "Lyapunov function"),
+    };
+    Ok((
+        format!("{}: {which} Lyapunov function {symbol}(t)", info.name),
+        vec![panel(
+            symbol,
+            vec![series(lt, v, format!("{symbol}(t)"), vec!["V".into()], 0)],
+        )],
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::info::NodeInfo;
+    use super::*;
+
+    fn table(header: &[&str], rows: usize, f: impl Fn(usize, usize) -> f64) -> Table {
+        Table {
+            header: header.iter().map(|h| h.to_string()).collect(),
+            columns: (0..header.len())
+                .map(|c| {
+                    (0..rows)
+                        .map(|r| if c == 0 { r as f64 } else { f(c, r) })
+                        .collect()
+                })
+                .collect(),
+        }
+    }
+
+    fn stems(figs: &[Figure]) -> Vec<&str> {
+        figs.iter().map(|f| f.stem).collect()
+    }
+
+    fn reason<'a>(skips: &'a [Skip], stem: &str) -> &'a str {
+        &skips
+            .iter()
+            .find(|s| s.stem == stem)
+            .unwrap_or_else(|| panic!("{stem} not skipped: {skips:?}"))
+            .reason
+    }
+
+    fn theorem1_like() -> (Table, RunInfo) {
+        let t = table(
+            &[
+                "t",
+                "node1.x1",
+                "node1.xi1",
+                "node1.k",
+                "node1.y",
+                "node1.u",
+                "node1.rho",
+                "node2.x1",
+                "node2.xi1",
+                "node2.xi2",
+                "node2.k",
+                "node2.y",
+                "node2.u",
+                "node2.rho",
+                "exo1.w1",
+                "exo1.d",
+                "exo2.w1",
+                "exo2.w2",
+                "exo2.d",
+            ],
+            20,
+            |c, r| (c * 100 + r) as f64,
+        );
+        let mut info = RunInfo {
+            name: "demo".into(),
+            ..RunInfo::default()
+        };
+        info.nodes.insert(
+            1,
+            NodeInfo {
+                plant: "van-der-pol".into(),
+                agent: None,
+                internal_model_r: Some(vec![1.0]),
+            },
+        );
+        info.nodes.insert(
+            2,
+            NodeInfo {
+                plant: "custom".into(),
+                agent: Some("fhn".into()),
+                internal_model_r: Some(vec![2.0, -1.0]),
+            },
+        );
+        (t, info)
+    }
+
+    #[test]
+    fn node_controllers_get_control_disturbance_and_gains_but_no_edge_figures() {
+        let (t, info) = theorem1_like();
+        let (figs, skips) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: None,
+        });
+        assert_eq!(
+            stems(&figs),
+            [
+                "x1",
+                "y",
+                "error",
+                "sync_error",
+                "control",
+                "disturbance",
+                "gains"
+            ]
+        );
+        let skipped: Vec<&str> = skips.iter().map(|s| s.stem).collect();
+        assert_eq!(skipped, ["edges", "eta", "lyapunov"]);
+        assert!(
+            reason(&skips, "lyapunov").contains("custom plants"),
+            "{skips:?}"
+        );
+        let control = &figs[4];
+        assert_eq!(control.panels.len(), 2, "u and ρ panels");
+        assert_eq!(control.panels[1].y_label, "ρ_i");
+        // The custom plant is marked in the legend, the built-in one is not.
+        let labels: Vec<&str> = figs[1].panels[0]
+            .series
+            .iter()
+            .map(|s| s.label.as_str())
+            .collect();
+        assert_eq!(labels, ["node 1", "node 2 [custom]"]);
+        // d_2 against R_2 ξ_2 = 2 ξ_1 - ξ_2, dashed, in node 2's colour.
+        let d = &figs[5].panels[0].series;
+        assert_eq!(d.len(), 4);
+        let est = &d[3];
+        assert!(est.dashed && est.color == 1 && est.label.starts_with("R_2 ξ_2"));
+        let (xi1, xi2) = (800.0 + 5.0, 900.0 + 5.0);
+        assert_eq!(est.points[5], (5.0, 2.0 * xi1 - xi2));
+        // The errors sum to zero at every time.
+        let e = &figs[2].panels[0].series;
+        assert_eq!(e[0].points[3].1 + e[1].points[3].1, 0.0);
+    }
+
+    #[test]
+    fn edge_controllers_get_edge_panels_and_state_names_must_agree() {
+        let t = table(
+            &[
+                "t",
+                "node1.x1",
+                "node1.y",
+                "node1.u",
+                "node2.v",
+                "node2.y",
+                "node2.u",
+                "edge1.zeta1",
+                "edge1.kappa",
+                "edge1.v",
+                "edge1.varrho",
+            ],
+            5,
+            |c, r| (c + r) as f64,
+        );
+        let info = RunInfo {
+            name: "e".into(),
+            ..RunInfo::default()
+        };
+        let (figs, skips) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: None,
+        });
+        assert!(
+            reason(&skips, "x1").contains("node1.x1 and node2.v"),
+            "{skips:?}"
+        );
+        assert!(reason(&skips, "disturbance").contains("no exosystem"));
+        assert!(reason(&skips, "eta").contains("no dynamic edges"));
+        assert!(reason(&skips, "lyapunov").contains("no Lyapunov function applies"));
+        let edges = figs.iter().find(|f| f.stem == "edges").expect("edges");
+        let labels: Vec<&str> = edges.panels.iter().map(|p| p.y_label.as_str()).collect();
+        assert_eq!(labels, ["v_g", "ϱ_g", "κ_g"]);
+        let control = figs.iter().find(|f| f.stem == "control").expect("control");
+        assert_eq!(control.panels.len(), 1, "no ρ without node controllers");
+        // Every stem is either drawn or skipped, exactly once (no `columns` without --columns).
+        let mut all: Vec<&str> = stems(&figs);
+        all.extend(skips.iter().map(|s| s.stem));
+        all.sort_unstable();
+        let mut expected: Vec<&str> = STEMS.iter().copied().filter(|s| *s != "columns").collect();
+        expected.sort_unstable();
+        assert_eq!(all, expected);
+    }
+
+    #[test]
+    fn columns_regex_keeps_matching_lines_and_says_what_it_dropped() {
+        let (t, info) = theorem1_like();
+        let re = Regex::new(r"^node2\.(y|rho)$").unwrap();
+        let (figs, skips) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: Some(&re),
+        });
+        assert_eq!(
+            stems(&figs),
+            ["y", "error", "sync_error", "control", "columns"]
+        );
+        let control = figs.iter().find(|f| f.stem == "control").unwrap();
+        assert_eq!(control.panels.len(), 1);
+        assert_eq!(control.panels[0].y_label, "ρ_i");
+        let cols = figs.iter().find(|f| f.stem == "columns").unwrap();
+        let labels: Vec<&str> = cols.panels[0]
+            .series
+            .iter()
+            .map(|s| s.label.as_str())
+            .collect();
+        assert_eq!(labels, ["node2.y", "node2.rho"]);
+        assert!(reason(&skips, "gains").contains("--columns"), "{skips:?}");
+        assert!(reason(&skips, "x1").contains("--columns"), "{skips:?}");
+        let none = Regex::new("nothing").unwrap();
+        let (figs, skips) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: Some(&none),
+        });
+        assert!(figs.is_empty());
+        assert!(reason(&skips, "columns").contains("no column"), "{skips:?}");
+    }
+
+    #[test]
+    fn all_non_finite_values_skip_the_figure() {
+        let t = table(
+            &["t", "node1.x1", "node1.y", "node2.x1", "node2.y"],
+            4,
+            |c, _| {
+                if c == 1 || c == 3 { f64::NAN } else { 1.0 }
+            },
+        );
+        let info = RunInfo::default();
+        let (figs, skips) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: None,
+        });
+        assert!(!stems(&figs).contains(&"x1"));
+        assert!(reason(&skips, "x1").contains("no finite value"));
+        assert!(stems(&figs).contains(&"y"));
+    }
+}

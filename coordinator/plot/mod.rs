@@ -1,0 +1,308 @@
+//! `coordinator plot DIR`: figures of a finished (or failed) run, drawn from
+//! `DIR/trajectory.csv`, `DIR/lyapunov.csv` (when present) and `DIR/summary.json` into
+//! `DIR/plots/` as PNG and SVG. The figures are listed in [`figures::STEMS`]: first plant
+//! states, outputs `y_i`, errors `y_i − ȳ`, the sync error (log scale), control inputs `u_i`
+//! and couplings `ρ_i`, disturbances `d_i` against the internal-model estimates `R_i ξ_i`,
+//! edge signals `v_g`, `ϱ_g`, `η_g`, `κ_g`, dynamic edge states, adaptive gains, the Lyapunov
+//! function, and with `--columns` the matching columns themselves. A figure that does not
+//! apply is reported with the reason; a run that did not complete gets a marker where it
+//! stopped; custom plants are marked in the legends.
+//!
+//! Files: `data.rs` (CSV, `--t-range`), `info.rs` (`summary.json`), `figures.rs` (what is
+//! drawn and what is skipped), `decimate.rs` (samples to lines), `draw.rs` (plotters).
+//!
+//! Text is drawn with DejaVu Sans, embedded in the executable (`assets/fonts/`, licence in
+//! `assets/fonts/LICENSE-DejaVu.txt`), so no font or system library is needed at run time.
+
+mod data;
+mod decimate;
+mod draw;
+mod figures;
+mod info;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use anyhow::{Context, bail};
+use plotters::prelude::*;
+use regex::Regex;
+
+pub use data::TRange;
+pub use figures::Skip;
+pub use info::nodes_json;
+
+/// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt).
+static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+/// `coordinator plot` arguments.
+#[derive(clap::Args, Debug)]
+pub struct PlotArgs {
+    /// Output directory of `coordinator run`.
+    pub dir: PathBuf,
+    /// Only lines computed from trajectory.csv columns matching this regular expression
+    /// (e.g. 'node[12]\.' or '\.y$'), plus columns.png with the matching columns themselves.
+    #[arg(long, value_name = "REGEX")]
+    pub columns: Option<String>,
+    /// Only records with A ≤ t ≤ B (seconds); either end may be left open: 10: or :20.
+    #[arg(long, value_name = "A:B", allow_hyphen_values = true)]
+    pub t_range: Option<String>,
+}
+
+/// What to draw: everything by default.
+#[derive(Debug, Default)]
+pub struct Options {
+    pub columns: Option<Regex>,
+    pub t_range: Option<TRange>,
+}
+
+impl Options {
+    /// From the command-line strings; the error names the option.
+    pub fn parse(columns: Option<&str>, t_range: Option<&str>) -> Result<Self, String> {
+        let columns = columns
+            .map(|c| Regex::new(c).map_err(|e| format!("--columns {c:?}: {e}")))
+            .transpose()?;
+        let t_range = t_range
+            .map(|r| r.parse::<TRange>().map_err(|e| format!("--t-range: {e}")))
+            .transpose()?;
+        Ok(Self { columns, t_range })
+    }
+}
+
+/// What [`plot_dir`] did: the figures drawn and the ones skipped, with reasons.
+#[derive(Debug)]
+pub struct Report {
+    /// `DIR/plots`.
+    pub dir: PathBuf,
+    /// Stems of the figures drawn, in order.
+    pub drawn: Vec<&'static str>,
+    /// Every file written (a PNG and an SVG per figure).
+    pub files: Vec<PathBuf>,
+    pub skipped: Vec<Skip>,
+}
+
+impl Report {
+    /// The lines `plot` and `run --plot` print: one count, then one line per skipped figure.
+    pub fn lines(&self) -> Vec<String> {
+        let mut lines = vec![format!(
+            "{} figure{} ({} files, PNG and SVG) in {}: {}",
+            self.drawn.len(),
+            if self.drawn.len() == 1 { "" } else { "s" },
+            self.files.len(),
+            self.dir.display(),
+            if self.drawn.is_empty() {
+                "none".to_string()
+            } else {
+                self.drawn.join(", ")
+            }
+        )];
+        lines.extend(
+            self.skipped
+                .iter()
+                .map(|s| format!("skipped {}.png: {}", s.stem, s.reason)),
+        );
+        lines
+    }
+
+    /// Prints [`Report::lines`] on stdout.
+    pub fn print(&self) {
+        for line in self.lines() {
+            println!("{line}");
+        }
+    }
+}
+
+/// Why [`plot_dir`] drew nothing.
+#[derive(Debug)]
+pub enum PlotError {
+    /// The options do not fit this run (exit 2).
+    BadInput(String),
+    Failed(anyhow::Error),
+}
+
+impl From<anyhow::Error> for PlotError {
+    fn from(e: anyhow::Error) -> Self {
+        Self::Failed(e)
+    }
+}
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::BadInput(m) => f.write_str(m),
+            Self::Failed(e) => write!(f, "{e:#}"),
+        }
+    }
+}
+
+/// Registers the embedded font as plotters' `sans-serif` (once per process).
+fn register_fonts() -> anyhow::Result<()> {
+    static DONE: OnceLock<bool> = OnceLock::new();
+    let ok = *DONE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, DEJAVU_SANS).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        bail!("the embedded DejaVu Sans font could not be loaded")
+    }
+}
+
+/// Draws the figures of the run in `dir` into `dir/plots/` and removes the files of the
+/// figures that are skipped this time (so no stale figure is left beside the new ones).
+pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
+    register_fonts()?;
+    let tpath = dir.join("trajectory.csv");
+    let mut trajectory = data::Table::read(&tpath)?;
+    let (first, last) = {
+        let t = trajectory
+            .t()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", tpath.display()))?;
+        match (t.first(), t.last()) {
+            (Some(a), Some(b)) => (*a, *b),
+            _ => return Err(anyhow::anyhow!("{}: no records to plot", tpath.display()).into()),
+        }
+    };
+    let lpath = dir.join("lyapunov.csv");
+    let mut lyapunov = if lpath.is_file() {
+        Some(data::Table::read(&lpath)?)
+    } else {
+        None
+    };
+    if let Some(range) = options.t_range {
+        trajectory.restrict(range);
+        if trajectory.t().map_or(true, <[f64]>::is_empty) {
+            return Err(PlotError::BadInput(format!(
+                "--t-range {}:{} holds no record: {} spans t = {} … {}",
+                range.lo.map_or(String::new(), |v| v.to_string()),
+                range.hi.map_or(String::new(), |v| v.to_string()),
+                tpath.display(),
+                draw::format_tick(first),
+                draw::format_tick(last)
+            )));
+        }
+        if let Some(l) = lyapunov.as_mut() {
+            l.restrict(range);
+        }
+    }
+    let info = info::read(dir);
+    // The stop marker belongs on the figures only when it lies in the plotted time range.
+    let stop = info
+        .stop
+        .clone()
+        .filter(|s| options.t_range.is_none_or(|r| r.contains(s.t)));
+    let (figs, skipped) = figures::select(&figures::Inputs {
+        trajectory: &trajectory,
+        lyapunov: lyapunov.as_ref(),
+        info: &info,
+        columns: options.columns.as_ref(),
+    });
+    let out = dir.join("plots");
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let mut files = Vec::new();
+    for fig in &figs {
+        let size = (draw::WIDTH, draw::height(fig.panels.len()));
+        let png = out.join(format!("{}.png", fig.stem));
+        draw::draw(
+            BitMapBackend::new(&png, size).into_drawing_area(),
+            fig,
+            stop.as_ref(),
+            true,
+        )
+        .with_context(|| format!("drawing {}", png.display()))?;
+        files.push(png);
+        let svg = out.join(format!("{}.svg", fig.stem));
+        draw::draw(
+            SVGBackend::new(&svg, size).into_drawing_area(),
+            fig,
+            stop.as_ref(),
+            false,
+        )
+        .with_context(|| format!("drawing {}", svg.display()))?;
+        files.push(svg);
+    }
+    for s in &skipped {
+        for ext in ["png", "svg"] {
+            let stale = out.join(format!("{}.{ext}", s.stem));
+            if stale.is_file() {
+                std::fs::remove_file(&stale)
+                    .with_context(|| format!("removing the stale {}", stale.display()))?;
+            }
+        }
+    }
+    Ok(Report {
+        dir: out,
+        drawn: figs.iter().map(|f| f.stem).collect(),
+        files,
+        skipped,
+    })
+}
+
+/// `coordinator plot DIR [--columns REGEX] [--t-range A:B]`: draws the figures, prints the
+/// report and returns the exit code (2: no trajectory.csv or bad options).
+pub fn main(args: &PlotArgs) -> u8 {
+    let dir = &args.dir;
+    if !dir.join("trajectory.csv").is_file() {
+        eprintln!(
+            "error: {}: no trajectory.csv (expected the output directory of `coordinator run`)",
+            dir.display()
+        );
+        return crate::run::EXIT_BAD_INPUT;
+    }
+    let options = match Options::parse(args.columns.as_deref(), args.t_range.as_deref()) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return crate::run::EXIT_BAD_INPUT;
+        }
+    };
+    match plot_dir(dir, &options) {
+        Ok(report) => {
+            report.print();
+            0
+        }
+        Err(PlotError::BadInput(e)) => {
+            eprintln!("error: {e}");
+            crate::run::EXIT_BAD_INPUT
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            crate::run::EXIT_FAILED
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn options_name_the_bad_option() {
+        let e = Options::parse(Some("node[1"), None).unwrap_err();
+        assert!(e.starts_with("--columns \"node[1\""), "{e}");
+        let e = Options::parse(None, Some("5:1")).unwrap_err();
+        assert!(e.starts_with("--t-range"), "{e}");
+        let o = Options::parse(Some(r"\.y$"), Some("1:")).unwrap();
+        assert!(o.columns.unwrap().is_match("node1.y"));
+        assert_eq!(o.t_range.unwrap().lo, Some(1.0));
+    }
+
+    #[test]
+    fn the_report_counts_figures_and_lists_skips() {
+        let r = Report {
+            dir: PathBuf::from("out/plots"),
+            drawn: vec!["y", "sync_error"],
+            files: vec![PathBuf::new(); 4],
+            skipped: vec![Skip {
+                stem: "lyapunov",
+                reason: "no Lyapunov function".into(),
+            }],
+        };
+        assert_eq!(
+            r.lines(),
+            [
+                "2 figures (4 files, PNG and SVG) in out/plots: y, sync_error",
+                "skipped lyapunov.png: no Lyapunov function"
+            ]
+        );
+    }
+}
