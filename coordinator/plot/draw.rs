@@ -103,6 +103,9 @@ pub fn x_range(fig: &Figure, stop: Option<&Stop>) -> (f64, f64) {
     }
     if !lo.is_finite() || hi <= lo {
         (lo.min(0.0), lo.max(0.0) + 1.0)
+    } else if stop.is_some_and(|s| s.t >= hi) {
+        // Room to the right of the marker, so that it does not hide in the frame.
+        (lo, hi + 0.02 * (hi - lo))
     } else {
         (lo, hi)
     }
@@ -490,7 +493,7 @@ mod tests {
             t: 2.5,
             step: Some(250),
         };
-        assert_eq!(x_range(&fig, Some(&stop)), (0.0, 2.5));
+        assert_eq!(x_range(&fig, Some(&stop)), (0.0, 2.5 + 0.05));
         let (lo, hi) = y_range(&fig.panels[0]);
         assert!(lo <= 1e-6 && hi >= 3.0, "{lo} {hi}");
     }
