@@ -450,8 +450,8 @@ pub fn main(args: RunArgs) -> u8 {
         };
         obj.insert(key.into(), at.clone());
     }
-    // What `plot` needs to know per node (custom plants, the internal models' R_i).
-    obj.insert("nodes".into(), crate::plot::nodes_json(&network));
+    // What `plot` needs to know per node and edge (custom plants, internal models' R_i, H_g).
+    obj.extend(crate::plot::summary_entries(&network));
     obj.insert("steps_completed".into(), json!(ending.steps_done));
     obj.insert("t_completed".into(), json!(t_done));
     if let Err(e) = write_summary(&out, &summary) {

@@ -41,7 +41,7 @@ pub fn segments(points: &[(f64, f64)], log_y: bool) -> Vec<Vec<(f64, f64)>> {
 pub fn decimate(points: &[(f64, f64)], (x0, x1): (f64, f64), columns: usize) -> Vec<(f64, f64)> {
     let columns = columns.max(1);
     let width = x1 - x0;
-    if !(width > 0.0) || points.len() <= 4 * columns {
+    if width.is_nan() || width <= 0.0 || points.len() <= 4 * columns {
         return points
             .iter()
             .copied()

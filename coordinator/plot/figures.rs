@@ -446,10 +446,47 @@ fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
 
 /// `d_i` of every disturbed node, and beside it (dashed) the internal model's estimate
 /// `R_i ξ_i`: Theorem 1's `u_i = -R_i ξ_i + k_i ρ_i` rejects `d_i` as `R_i ξ_i → d_i`.
+/// With Theorem 2's edge internal models instead, `u_i = -Σ_g b_ig v_g` holds the estimate
+/// `(B H ζ)_i = Σ_g b_ig H_g ζ_g`, which tends to `d_i − d̄` (`1ᵀB = 0`: the mean `d̄`
+/// of the disturbances is common to all nodes and stays in the synchronized motion), so
+/// that figure draws `d_i − d̄` against it.
 fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec<Panel>), String> {
     let ds = numbered(table, "exo", "d");
     if ds.is_empty() {
         return Err("no disturbances (no exosystem, so no d_i)".into());
+    }
+    let edge_estimates = edge_estimates(table, info, t);
+    if !edge_estimates.is_empty() {
+        let n = numbered(table, "node", "y").len().max(ds.len());
+        let mean: Vec<f64> = (0..t.len())
+            .map(|r| ds.iter().map(|(_, _, d)| d[r]).sum::<f64>() / n as f64)
+            .collect();
+        let mut lines = Vec::new();
+        for (i, sources, est) in edge_estimates {
+            let d = ds.iter().find(|(k, _, _)| *k == i);
+            let rel: Vec<f64> = (0..t.len())
+                .map(|r| d.map_or(0.0, |(_, _, d)| d[r]) - mean[r])
+                .collect();
+            let mut d_sources: Vec<String> = ds.iter().map(|(_, h, _)| h.clone()).collect();
+            d_sources.sort();
+            lines.push(series(
+                t,
+                &rel,
+                format!("d_{i} − mean(d) ({})", node_label(info, i)),
+                d_sources,
+                i - 1,
+            ));
+            let mut s = series(t, &est, format!("(B H ζ)_{i} (estimate)"), sources, i - 1);
+            s.dashed = true;
+            lines.push(s);
+        }
+        return Ok((
+            format!(
+                "{}: disturbances d_i − mean(d) (solid) and edge internal-model estimates (B H ζ)_i (dashed)",
+                info.name
+            ),
+            vec![panel("d_i − mean(d)", lines)],
+        ));
     }
     let mut lines = Vec::new();
     let mut estimates = 0;
@@ -490,9 +527,43 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
     let title = if estimates > 0 {
         "disturbances d_i (solid) and internal-model estimates R_i ξ_i (dashed)"
     } else {
-        "disturbances d_i (no node internal model estimates them)"
+        "disturbances d_i (no internal model estimates them)"
     };
     Ok((format!("{}: {title}", info.name), vec![panel("d_i", lines)]))
+}
+
+/// `(B H ζ)_i = Σ_g b_ig H_g ζ_g` for every node i incident to an edge with an internal
+/// model (node, source columns, values), ascending i; empty without edge internal models.
+fn edge_estimates(table: &Table, info: &RunInfo, t: &[f64]) -> Vec<(usize, Vec<String>, Vec<f64>)> {
+    let mut per_node: std::collections::BTreeMap<usize, (Vec<String>, Vec<f64>)> =
+        Default::default();
+    for (g, e) in &info.edges {
+        let Some(h) = &e.internal_model_h else {
+            continue;
+        };
+        let zeta: Option<Vec<(String, &[f64])>> = (1..=h.len())
+            .map(|k| {
+                let c = format!("edge{g}.zeta{k}");
+                table.column(&c).map(|v| (c, v))
+            })
+            .collect();
+        let Some(zeta) = zeta else {
+            continue;
+        };
+        let hz: Vec<f64> = (0..t.len())
+            .map(|r| h.iter().zip(&zeta).map(|(hk, (_, c))| hk * c[r]).sum())
+            .collect();
+        for (node, b) in [(e.nodes.0, e.b.0), (e.nodes.1, e.b.1)] {
+            let entry = per_node
+                .entry(node)
+                .or_insert_with(|| (Vec::new(), vec![0.0; t.len()]));
+            entry.0.extend(zeta.iter().map(|(c, _)| c.clone()));
+            for (acc, v) in entry.1.iter_mut().zip(&hz) {
+                *acc += b * v;
+            }
+        }
+    }
+    per_node.into_iter().map(|(i, (s, v))| (i, s, v)).collect()
 }
 
 fn lyapunov(l: Option<&Table>, info: &RunInfo) -> Result<(String, Vec<Panel>), String> {
@@ -736,6 +807,66 @@ mod tests {
         });
         assert!(figs.is_empty());
         assert!(reason(&skips, "columns").contains("no column"), "{skips:?}");
+    }
+
+    /// Two nodes, one edge g = 1 from node 1 to node 2 with `b = (-1, 1)` and `H_1 = [2]`:
+    /// `(B H ζ)_1 = -2 ζ`, `(B H ζ)_2 = 2 ζ`, drawn against `d_i − d̄`.
+    #[test]
+    fn edge_internal_models_estimate_the_disturbances_relative_to_their_mean() {
+        let t = table(
+            &[
+                "t",
+                "node1.x1",
+                "node1.y",
+                "node2.x1",
+                "node2.y",
+                "exo1.w1",
+                "exo1.d",
+                "edge1.zeta1",
+            ],
+            3,
+            |c, r| match c {
+                6 => 4.0,
+                7 => r as f64,
+                _ => 0.0,
+            },
+        );
+        let mut info = RunInfo::default();
+        info.edges.insert(
+            1,
+            super::super::info::EdgeInfo {
+                nodes: (1, 2),
+                b: (-1.0, 1.0),
+                internal_model_h: Some(vec![2.0]),
+            },
+        );
+        let (figs, _) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: None,
+        });
+        let d = figs
+            .iter()
+            .find(|f| f.stem == "disturbance")
+            .expect("disturbance");
+        let s = &d.panels[0].series;
+        let labels: Vec<&str> = s.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(
+            labels,
+            [
+                "d_1 − mean(d) (node 1)",
+                "(B H ζ)_1 (estimate)",
+                "d_2 − mean(d) (node 2)",
+                "(B H ζ)_2 (estimate)"
+            ]
+        );
+        // d = (4, 0), d̄ = 2.
+        assert_eq!(s[0].points[2], (2.0, 2.0));
+        assert_eq!(s[2].points[2], (2.0, -2.0));
+        assert_eq!(s[1].points[2], (2.0, -4.0));
+        assert_eq!(s[3].points[2], (2.0, 4.0));
+        assert!(s[1].dashed && !s[0].dashed);
     }
 
     #[test]

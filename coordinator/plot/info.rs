@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use cosync::element::NodeControl;
+use cosync::element::{EdgeLaw, NodeControl};
 use cosync::network::{ElementConfig, Network, ParticipantKind};
 use serde_json::{Value, json};
 
@@ -47,6 +47,66 @@ pub struct RunInfo {
     pub stop: Option<Stop>,
     /// Node number (1-based) → facts; empty for results written before `nodes` existed.
     pub nodes: BTreeMap<usize, NodeInfo>,
+    /// Edge number (1-based) → facts of its element.
+    pub edges: BTreeMap<usize, EdgeInfo>,
+}
+
+/// One edge element's facts: its endpoints (tail first), `(b_ig, b_jg)`, and `H_g` when it
+/// runs Theorem 2's internal model.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EdgeInfo {
+    pub nodes: (usize, usize),
+    pub b: (f64, f64),
+    pub internal_model_h: Option<Vec<f64>>,
+}
+
+/// The summary entries `plot` reads besides the run's outcome: `nodes` ([`nodes_json`]) and
+/// `edges` ([`edges_json`]).
+pub fn summary_entries(network: &Network) -> serde_json::Map<String, Value> {
+    let mut m = serde_json::Map::new();
+    m.insert("nodes".into(), nodes_json(network));
+    m.insert("edges".into(), edges_json(network));
+    m
+}
+
+/// The summary's `edges` array: `{"edge": g, "nodes": [i, j], "b": [b_ig, b_jg],
+/// "internal_model_h": […]}` for every edge element.
+pub fn edges_json(network: &Network) -> Value {
+    let ps = &network.participants;
+    let edges: Vec<Value> = ps
+        .iter()
+        .filter(|p| p.kind == ParticipantKind::Edge)
+        .map(|p| {
+            let ends: Vec<usize> = p
+                .inputs
+                .iter()
+                .filter_map(|&k| ps.get(k))
+                .map(|q| q.id)
+                .collect();
+            let (b, h) = match &p.element {
+                ElementConfig::Edge(e) => {
+                    let h = match &e.law {
+                        EdgeLaw::Controller(c) if c.mode.has_internal_model() => {
+                            Some(c.h_row.clone())
+                        }
+                        _ => None,
+                    };
+                    (Some(e.b), h)
+                }
+                ElementConfig::Custom(c) => (c.edge.as_ref().map(|w| w.b), None),
+                _ => (None, None),
+            };
+            let mut o = json!({ "edge": p.id, "nodes": ends });
+            if let Some(b) = b {
+                o["b"] = json!([b.0, b.1]);
+            }
+            if let Some(h) = h {
+                o["internal_model_h"] = json!(h);
+            }
+            o
+        })
+        .collect();
+    Value::Array(edges)
 }
 
 /// The summary's `nodes` array: `{"node": i, "plant": …, "agent": …, "internal_model_r": […]}`.
@@ -160,11 +220,36 @@ fn from_summary(s: &Value, fallback: impl FnOnce() -> String) -> RunInfo {
                 .collect()
         })
         .unwrap_or_default();
+    let f = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
+    let edges = s["edges"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|e| {
+                    let g = e["edge"].as_u64()? as usize;
+                    let ends = e["nodes"].as_array()?;
+                    let b = e["b"].as_array()?;
+                    let (i, j) = (ends.first()?.as_u64()?, ends.get(1)?.as_u64()?);
+                    Some((
+                        g,
+                        EdgeInfo {
+                            nodes: (i as usize, j as usize),
+                            b: (f(b.first()?), f(b.get(1)?)),
+                            internal_model_h: e["internal_model_h"]
+                                .as_array()
+                                .map(|h| h.iter().map(f).collect()),
+                        },
+                    ))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
     RunInfo {
         name,
         lyapunov_kind,
         stop,
         nodes,
+        edges,
     }
 }
 
@@ -181,7 +266,9 @@ mod tests {
             "nodes": [
                 {"node": 1, "plant": "van-der-pol", "internal_model_r": [1.0, 0.0]},
                 {"node": 2, "plant": "custom", "agent": "fhn"}
-            ]
+            ],
+            "edges": [{"edge": 1, "nodes": [2, 1], "b": [-0.3, 0.3], "internal_model_h": [0.5]},
+                      {"edge": 2, "nodes": [1, 2], "b": [1.0, -1.0]}]
         });
         let info = from_summary(&s, || unreachable!());
         let stop = info.stop.expect("a stop");
@@ -193,6 +280,10 @@ mod tests {
         assert!(!info.nodes[&1].is_custom());
         assert!(info.nodes[&2].is_custom());
         assert_eq!(info.nodes[&2].agent.as_deref(), Some("fhn"));
+        let e = &info.edges[&1];
+        assert_eq!((e.nodes, e.b), ((2, 1), (-0.3, 0.3)));
+        assert_eq!(e.internal_model_h, Some(vec![0.5]));
+        assert_eq!(info.edges[&2].internal_model_h, None);
     }
 
     #[test]

@@ -29,7 +29,7 @@ use regex::Regex;
 
 pub use data::TRange;
 pub use figures::Skip;
-pub use info::nodes_json;
+pub use info::summary_entries;
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt).
 static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
