@@ -376,10 +376,13 @@ fn draw_panel<DB: DrawingBackend>(
                     });
             }
             if let Some(stop) = stop {
-                let label = match stop.step {
-                    Some(k) => format!("{} at t = {} (step {k})", stop.status, format_tick(stop.t)),
-                    None => format!("{} at t = {}", stop.status, format_tick(stop.t)),
-                };
+                let mut label = format!("{} at t = {}", stop.status, format_tick(stop.t));
+                if let Some(k) = stop.step {
+                    label.push_str(&format!(" (step {k})"));
+                }
+                if let Some(p) = &stop.participant {
+                    label.push_str(&format!(": {p}"));
+                }
                 $chart
                     .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
                     .map_err(err)?
@@ -492,6 +495,7 @@ mod tests {
             status: "failed".into(),
             t: 2.5,
             step: Some(250),
+            participant: None,
         };
         assert_eq!(x_range(&fig, Some(&stop)), (0.0, 2.5 + 0.05));
         let (lo, hi) = y_range(&fig.panels[0]);

@@ -36,6 +36,8 @@ pub struct Stop {
     pub status: String,
     pub t: f64,
     pub step: Option<u64>,
+    /// The participant the run blames (`failed_participant`).
+    pub participant: Option<String>,
 }
 
 /// The run facts the figures use.
@@ -197,6 +199,7 @@ fn from_summary(s: &Value, fallback: impl FnOnce() -> String) -> RunInfo {
             step: at["step"]
                 .as_u64()
                 .or_else(|| s["steps_completed"].as_u64()),
+            participant: s["failed_participant"].as_str().map(str::to_string),
         }
     });
     let nodes = s["nodes"]
@@ -262,7 +265,7 @@ mod tests {
         let s = json!({
             "topology": "x", "status": "failed", "lyapunov": null,
             "failed_at": {"step": 321, "stage": 2, "round": 0, "t": 3.21},
-            "steps_completed": 320, "t_completed": 3.2,
+            "steps_completed": 320, "t_completed": 3.2, "failed_participant": "node2",
             "nodes": [
                 {"node": 1, "plant": "van-der-pol", "internal_model_r": [1.0, 0.0]},
                 {"node": 2, "plant": "custom", "agent": "fhn"}
