@@ -435,7 +435,11 @@ fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
     Ok((
         format!("{}: {title}", info.name),
         vec![panel(
-            &format!("{q0}_i"),
+            &if q0 == "x1" {
+                "x_i,1".to_string()
+            } else {
+                format!("{q0}_i")
+            },
             firsts
                 .iter()
                 .map(|(i, h, c)| series(t, c, node_label(info, *i), vec![(*h).clone()], i - 1))
