@@ -36,8 +36,8 @@ enum Command {
     /// Run a topology (default: the paper's Fig. 2 left scenario) and write
     /// trajectory.csv and summary.json.
     Run(run::RunArgs),
-    /// Draw the figures of a finished run: reads DIR/trajectory.csv (and lyapunov.csv) and
-    /// writes PNG and SVG files into DIR/plots/.
+    /// Draw the figures of a finished (or failed) run: reads DIR/trajectory.csv, lyapunov.csv
+    /// and summary.json, writes PNG and SVG files into DIR/plots/ and says why any is skipped.
     Plot(plot::PlotArgs),
     /// Check a topology against the paper's hypotheses without running it.
     ///
