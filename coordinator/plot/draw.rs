@@ -268,7 +268,7 @@ pub fn draw<DB: DrawingBackend>(
 ) -> anyhow::Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let title = match stop {
-        Some(s) => format!("{} — run {}", fig.title, s.status),
+        Some(s) => format!("{} — {}", fig.title, s.title()),
         None => fig.title.clone(),
     };
     let body = root.titled(&title, ("sans-serif", 24)).map_err(err)?;
@@ -376,7 +376,7 @@ fn draw_panel<DB: DrawingBackend>(
                     });
             }
             if let Some(stop) = stop {
-                let mut label = format!("{} at t = {}", stop.status, format_tick(stop.t));
+                let mut label = format!("{} at t = {}", stop.what(), format_tick(stop.t));
                 if let Some(k) = stop.step {
                     label.push_str(&format!(" (step {k})"));
                 }

@@ -40,6 +40,25 @@ pub struct Stop {
     pub participant: Option<String>,
 }
 
+impl Stop {
+    /// For the title: `run failed`, `run interrupted`, `run not finished` (a summary that
+    /// still says `running`: the coordinator was killed, or the run goes on).
+    pub fn title(&self) -> String {
+        match self.status.as_str() {
+            "running" => "run not finished".into(),
+            s => format!("run {s}"),
+        }
+    }
+
+    /// For the marker's legend entry, before ` at t = …`.
+    pub fn what(&self) -> &str {
+        match self.status.as_str() {
+            "running" => "last record",
+            s => s,
+        }
+    }
+}
+
 /// The run facts the figures use.
 #[derive(Clone, Debug, Default)]
 pub struct RunInfo {
@@ -195,7 +214,7 @@ fn from_summary(s: &Value, fallback: impl FnOnce() -> String) -> RunInfo {
             t: at["t"]
                 .as_f64()
                 .or_else(|| s["t_completed"].as_f64())
-                .unwrap_or(0.0),
+                .unwrap_or(f64::NAN),
             step: at["step"]
                 .as_u64()
                 .or_else(|| s["steps_completed"].as_u64()),
@@ -299,5 +318,15 @@ mod tests {
         assert_eq!((stop.t, stop.step), (0.0, Some(0)));
         let done = from_summary(&json!({"status": "completed"}), || "d".into());
         assert!(done.stop.is_none());
+        let running = from_summary(&json!({"status": "running"}), || "d".into());
+        let stop = running.stop.expect("a stop");
+        assert!(
+            stop.t.is_nan(),
+            "no time known: plot_dir uses the last record's"
+        );
+        assert_eq!(
+            (stop.title().as_str(), stop.what()),
+            ("run not finished", "last record")
+        );
     }
 }

@@ -184,7 +184,13 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
             l.restrict(range);
         }
     }
-    let info = info::read(dir);
+    let mut info = info::read(dir);
+    if let Some(s) = info.stop.as_mut()
+        && s.t.is_nan()
+    {
+        // A summary without the stop time (a run still marked `running`): the last record.
+        s.t = last;
+    }
     // The stop marker belongs on the figures only when it lies in the plotted time range.
     let stop = info
         .stop
