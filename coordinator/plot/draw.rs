@@ -5,7 +5,7 @@
 //! smooth curve jitter and breaks steep short segments (dips on a log axis) into dots and
 //! bars. Lines are therefore decimated per pixel column ([`super::decimate`]), mapped to
 //! pixels, and, on a bitmap, rasterised here as one continuous Bresenham polyline with a
-//! 2×2 pixel brush (no anti-aliasing, no gaps). An SVG gets the same pixel polyline as one
+//! 2×2 pixel brush (1×1 for the thin lines past ten colours; no anti-aliasing, no gaps). An SVG gets the same pixel polyline as one
 //! `stroke-width: 2` path, which the viewer joins.
 
 use plotters::coord::Shift;
@@ -121,7 +121,7 @@ fn legend_corner(panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> S
             (y - y0) / (y1 - y0)
         }
     };
-    let height = (0.08 * (panel.series.len() + 1) as f64 + 0.04).min(0.9);
+    let height = (0.08 * (legend_entries(panel.series.len()) + 2) as f64 + 0.04).min(0.9);
     let corners = [
         (SeriesLabelPosition::UpperRight, true, true),
         (SeriesLabelPosition::UpperLeft, false, true),
@@ -144,6 +144,12 @@ fn legend_corner(panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> S
     }
     let best = (0..4).min_by_key(|&k| counts[k]).unwrap_or(0);
     corners[best].0.clone()
+}
+
+/// How many lines get their own legend entry: all up to 12, else the first 10 and a
+/// "… and N more lines" entry (a legend of 64 nodes would cover the plot).
+pub fn legend_entries(lines: usize) -> usize {
+    if lines <= 12 { lines } else { 10 }
 }
 
 /// A pixel polyline cut into dashes (`DASH`), continuing the pattern across vertices.
@@ -221,13 +227,16 @@ pub fn bresenham(a: (i32, i32), b: (i32, i32), mut put: impl FnMut(i32, i32)) {
     }
 }
 
-/// Strokes a pixel polyline 2 px wide: rasterised here on a bitmap, one path in an SVG.
+/// Strokes a pixel polyline 2 px wide (1 px when `thin`): rasterised here on a bitmap, one
+/// path in an SVG.
 fn stroke<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     points: &[(i32, i32)],
     color: RGBColor,
     bitmap: bool,
+    thin: bool,
 ) -> anyhow::Result<()> {
+    let width = if thin { 1 } else { 2 };
     if points.is_empty() {
         return Ok(());
     }
@@ -238,13 +247,22 @@ fn stroke<DB: DrawingBackend>(
                 .map_err(err);
         }
         return area
-            .draw(&PathElement::new(points.to_vec(), color.stroke_width(2)))
+            .draw(&PathElement::new(
+                points.to_vec(),
+                color.stroke_width(width),
+            ))
             .map_err(err);
     }
     let (w, h) = area.dim_in_pixel();
     let mut result = Ok(());
+    let brush: &[(i32, i32)] = if thin {
+        &[(0, 0)]
+    } else {
+        &[(0, 0), (1, 0), (0, 1), (1, 1)]
+    };
     let mut put = |x: i32, y: i32| {
-        for (px, py) in [(x, y), (x + 1, y), (x, y + 1), (x + 1, y + 1)] {
+        for &(dx, dy) in brush {
+            let (px, py) = (x + dx, y + dy);
             if px >= 0 && py >= 0 && (px as u32) < w && (py as u32) < h && result.is_ok() {
                 result = area.draw_pixel((px, py), &color);
             }
@@ -335,6 +353,8 @@ fn draw_panel<DB: DrawingBackend>(
             }
             for s in &panel.series {
                 let color = PALETTE[s.color % PALETTE.len()];
+                // Past ten lines, thinner lines tell the repeated colours apart.
+                let thin = s.color >= PALETTE.len();
                 for seg in segments(&s.points, panel.log_y) {
                     let mut px: Vec<(i32, i32)> = decimate(&seg, (x0, x1), width as usize)
                         .iter()
@@ -343,28 +363,30 @@ fn draw_panel<DB: DrawingBackend>(
                     px.dedup();
                     if s.dashed {
                         for d in dashes(&px) {
-                            stroke(&pixels, &d, color, bitmap)?;
+                            stroke(&pixels, &d, color, bitmap, thin)?;
                         }
                     } else {
-                        stroke(&pixels, &px, color, bitmap)?;
+                        stroke(&pixels, &px, color, bitmap, thin)?;
                     }
                 }
             }
             if let Some(stop) = stop {
                 let col = to_px(&(stop.t, if panel.log_y { y1 } else { y0 })).0;
                 for d in dashes(&[(col, 0), (col, height as i32 - 1)]) {
-                    stroke(&pixels, &d, STOP_RED, bitmap)?;
+                    stroke(&pixels, &d, STOP_RED, bitmap, false)?;
                 }
             }
-            for s in &panel.series {
+            let listed = legend_entries(panel.series.len());
+            for s in &panel.series[..listed] {
                 let color = PALETTE[s.color % PALETTE.len()];
                 let dashed = s.dashed;
+                let width = if s.color >= PALETTE.len() { 1 } else { 2 };
                 $chart
                     .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
                     .map_err(err)?
                     .label(s.label.as_str())
                     .legend(move |(x, y)| {
-                        let st = color.stroke_width(2);
+                        let st = color.stroke_width(width);
                         let (a, b) = if dashed {
                             ((0, 9), (15, 24))
                         } else {
@@ -374,6 +396,13 @@ fn draw_panel<DB: DrawingBackend>(
                             + PathElement::new(vec![(a.0, 0), (a.1, 0)], st)
                             + PathElement::new(vec![(b.0, 0), (b.1, 0)], st)
                     });
+            }
+            if listed < panel.series.len() {
+                $chart
+                    .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+                    .map_err(err)?
+                    .label(format!("… and {} more lines", panel.series.len() - listed))
+                    .legend(|(x, y)| EmptyElement::at((x, y)));
             }
             if let Some(stop) = stop {
                 let mut label = format!("{} at t = {}", stop.what(), format_tick(stop.t));
@@ -462,6 +491,13 @@ mod tests {
         assert_eq!(d[1], vec![(15, 0), (20, 0), (20, 4)]);
         assert_eq!(d.len(), 3);
         assert_eq!(d[2], vec![(20, 10), (20, 19)]);
+    }
+
+    #[test]
+    fn long_legends_are_cut() {
+        assert_eq!(legend_entries(4), 4);
+        assert_eq!(legend_entries(12), 12);
+        assert_eq!(legend_entries(64), 10);
     }
 
     #[test]
