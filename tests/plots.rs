@@ -150,6 +150,11 @@ fn run_plot_and_plot_report_the_same_figures_and_options_narrow_them() {
         cols.contains("node1.u") && !cols.contains("node3.y"),
         "columns.svg"
     );
+    // A plain `plot` afterwards leaves no columns.png of the narrower one behind.
+    let (again, _) = run_ok(&["plot", arg(&dir)]);
+    assert_eq!(report_lines(&again), report_lines(&plot_stdout));
+    assert!(!dir.join("plots/columns.png").exists() && !dir.join("plots/columns.svg").exists());
+    assert_files(&dir, &again);
 }
 
 #[test]

@@ -226,9 +226,13 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
         .with_context(|| format!("drawing {}", svg.display()))?;
         files.push(svg);
     }
-    for s in &skipped {
+    // Every figure not drawn this time (skipped, or `columns` without --columns).
+    for stem in figures::STEMS
+        .iter()
+        .filter(|s| figs.iter().all(|f| f.stem != **s))
+    {
         for ext in ["png", "svg"] {
-            let stale = out.join(format!("{}.{ext}", s.stem));
+            let stale = out.join(format!("{stem}.{ext}"));
             if stale.is_file() {
                 std::fs::remove_file(&stale)
                     .with_context(|| format!("removing the stale {}", stale.display()))?;
