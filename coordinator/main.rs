@@ -14,6 +14,7 @@ mod metrics;
 mod output;
 mod plot;
 mod progress;
+mod results_dir;
 mod run;
 mod rundir;
 mod spawn;

@@ -350,7 +350,15 @@ impl Lyapunov {
     }
 }
 
-/// Accumulates per-record metrics.
+/// The sync-error checkpoints of the summary (`sync_error_at`).
+const CHECKPOINTS: [f64; 4] = [10.0, 25.0, 50.0, 100.0];
+/// The tolerances of the summary's settling times (`settles_below_1e-3`, `settles_below_1e-6`).
+const TOLERANCES: [f64; 2] = [1e-3, 1e-6];
+
+/// Accumulates the metrics record by record, in memory that does not depend on the number of
+/// records (a 10^8-step run keeps the same few numbers as a 100-step one): every summary
+/// number is a running quantity — the last value, the value at the last record before a
+/// checkpoint, the start of the current stretch below a tolerance, the largest increase.
 pub struct Metrics {
     /// Column (in a row without `t`) of each node's output y.
     y_cols: Vec<usize>,
@@ -359,12 +367,18 @@ pub struct Metrics {
     /// Adaptive gain columns (`k`, `k_<j>`, `kappa`) with their full names.
     gain_cols: Vec<(String, usize)>,
     lyapunov: Option<Lyapunov>,
-    /// Recorded (t, sync error).
-    pub sync: Vec<(f64, f64)>,
-    /// Recorded (t, V), when a Lyapunov function applies.
-    pub lyapunov_values: Vec<(f64, f64)>,
+    /// (t, sync error) of the last record.
+    last_sync: Option<(f64, f64)>,
+    /// Sync error of the last record at or before each of [`CHECKPOINTS`].
+    at_checkpoint: [Option<f64>; CHECKPOINTS.len()],
+    /// Per [`TOLERANCES`]: the first time of the current run of records below it.
+    below_since: [Option<f64>; TOLERANCES.len()],
+    /// V (or W) of the first and of the last record.
+    lyapunov_first: Option<f64>,
+    lyapunov_last: Option<f64>,
+    /// The largest `V(t_{r+1}) - V(t_r)` so far.
+    lyapunov_max_increase: Option<f64>,
     last_values: Vec<f64>,
-    last_t: f64,
 }
 
 /// Whether a recorded quantity is an adaptive gain: `k`, `k_<j>` or `kappa`.
@@ -405,10 +419,13 @@ impl Metrics {
             x1_cols,
             gain_cols,
             lyapunov,
-            sync: Vec::new(),
-            lyapunov_values: Vec::new(),
-            last_values: Vec::new(),
-            last_t: 0.0,
+            last_sync: None,
+            at_checkpoint: [None; CHECKPOINTS.len()],
+            below_since: [None; TOLERANCES.len()],
+            lyapunov_first: None,
+            lyapunov_last: None,
+            lyapunov_max_increase: None,
+            last_values: Vec::with_capacity(layout.width),
         }
     }
 
@@ -433,41 +450,45 @@ impl Metrics {
             .fold(0.0, f64::max)
     }
 
-    /// Takes one record; returns V (or W) of it when a Lyapunov function applies.
+    /// Takes one record (records come in increasing `t`); returns V (or W) of it when a
+    /// Lyapunov function applies.
     pub fn observe(&mut self, _step: u64, t: f64, values: &[f64]) -> Option<f64> {
         let e = self.sync_error(values);
-        self.sync.push((t, e));
+        self.last_sync = Some((t, e));
+        for (at, &c) in self.at_checkpoint.iter_mut().zip(&CHECKPOINTS) {
+            if t <= c + 1e-9 {
+                *at = Some(e);
+            }
+        }
+        for (since, &tol) in self.below_since.iter_mut().zip(&TOLERANCES) {
+            if e < tol {
+                since.get_or_insert(t);
+            } else {
+                *since = None;
+            }
+        }
         self.last_values.clear();
         self.last_values.extend_from_slice(values);
-        self.last_t = t;
         let v = self.lyapunov.as_mut().map(|l| l.value(values));
         if let Some(v) = v {
-            self.lyapunov_values.push((t, v));
+            if let Some(prev) = self.lyapunov_last {
+                let inc = v - prev;
+                self.lyapunov_max_increase =
+                    Some(self.lyapunov_max_increase.map_or(inc, |m| m.max(inc)));
+            }
+            self.lyapunov_first.get_or_insert(v);
+            self.lyapunov_last = Some(v);
         }
         v
     }
 
-    /// The first recorded time after which the sync error stays below `tol`.
+    /// The first recorded time after which the sync error stays below `tol` (one of
+    /// [`TOLERANCES`]).
     pub fn settles_below(&self, tol: f64) -> Option<f64> {
-        let mut since = None;
-        for &(t, e) in &self.sync {
-            if e < tol {
-                since.get_or_insert(t);
-            } else {
-                since = None;
-            }
-        }
-        since
-    }
-
-    /// The sync error at the last record at or before `t`.
-    pub fn at(&self, t: f64) -> Option<f64> {
-        self.sync
+        TOLERANCES
             .iter()
-            .take_while(|(tt, _)| *tt <= t + 1e-9)
-            .last()
-            .filter(|(tt, _)| (*tt - t).abs() < 0.5 * (t.abs() * 1e-9 + 1e-6) || *tt <= t)
-            .map(|(_, e)| *e)
+            .position(|&t| t == tol)
+            .and_then(|k| self.below_since[k])
     }
 
     /// `max_i x_{i,1} - min_i x_{i,1}` at the last record.
@@ -495,10 +516,7 @@ impl Metrics {
 
     /// The largest `V(t_{r+1}) - V(t_r)` over consecutive records.
     pub fn lyapunov_max_increase(&self) -> Option<f64> {
-        self.lyapunov_values
-            .windows(2)
-            .map(|w| w[1].1 - w[0].1)
-            .reduce(f64::max)
+        self.lyapunov_max_increase
     }
 
     /// The summary's `lyapunov` object (null when no Lyapunov function applies).
@@ -510,24 +528,46 @@ impl Metrics {
             "kind": l.spec.kind.name(),
             "k_star": l.spec.k_star,
             "sigma": l.spec.sigma,
-            "initial": self.lyapunov_values.first().map(|(_, v)| *v),
-            "final": self.lyapunov_values.last().map(|(_, v)| *v),
+            "initial": self.lyapunov_first,
+            "final": self.lyapunov_last,
             "max_increase": self.lyapunov_max_increase(),
         })
+    }
+
+    /// Heap bytes held, for the test that memory does not grow with the records.
+    #[cfg(test)]
+    fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let mut n = (self.y_cols.capacity() + self.x1_cols.capacity()) * size_of::<usize>()
+            + self.gain_cols.capacity() * size_of::<(String, usize)>()
+            + self
+                .gain_cols
+                .iter()
+                .map(|(s, _)| s.capacity())
+                .sum::<usize>()
+            + self.last_values.capacity() * size_of::<f64>();
+        if let Some(l) = &self.lyapunov {
+            n += l.x.iter().map(|c| c.capacity()).sum::<usize>() * size_of::<usize>()
+                + l.tracking.capacity() * size_of::<(usize, usize)>()
+                + l.gains.capacity() * size_of::<usize>()
+                + l.xs.iter().map(|c| c.capacity()).sum::<usize>() * size_of::<f64>();
+        }
+        n
     }
 
     /// The summary's metric fields.
     pub fn summary(&self, t_end: f64) -> Value {
         // Only times the run reached: a run stopped (or cut short by --steps) before t = 10
         // has no sync error at t = 10.
-        let reached = self.sync.last().map_or(f64::NEG_INFINITY, |(t, _)| *t);
-        let checkpoints: Map<String, Value> = [10.0, 25.0, 50.0, 100.0]
+        let reached = self.last_sync.map_or(f64::NEG_INFINITY, |(t, _)| t);
+        let checkpoints: Map<String, Value> = CHECKPOINTS
             .iter()
-            .filter(|&&t| t <= t_end + 1e-9 && t <= reached + 1e-9)
-            .filter_map(|&t| self.at(t).map(|e| (format!("{t}"), json!(e))))
+            .zip(&self.at_checkpoint)
+            .filter(|&(&t, _)| t <= t_end + 1e-9 && t <= reached + 1e-9)
+            .filter_map(|(&t, e)| e.map(|e| (format!("{t}"), json!(e))))
             .collect();
         json!({
-            "sync_error_final": self.sync.last().map(|(_, e)| *e),
+            "sync_error_final": self.last_sync.map(|(_, e)| e),
             "sync_error_at": checkpoints,
             "settles_below_1e-3": self.settles_below(1e-3),
             "settles_below_1e-6": self.settles_below(1e-6),
@@ -644,5 +684,216 @@ mod tests {
             "{v} vs {}",
             literal + 1.5
         );
+    }
+
+    /// The batch computation the metrics used before they were streamed (every record kept),
+    /// as the reference the streamed numbers must equal.
+    struct Batch {
+        sync: Vec<(f64, f64)>,
+        lyapunov: Vec<(f64, f64)>,
+    }
+
+    impl Batch {
+        fn settles_below(&self, tol: f64) -> Option<f64> {
+            let mut since = None;
+            for &(t, e) in &self.sync {
+                if e < tol {
+                    since.get_or_insert(t);
+                } else {
+                    since = None;
+                }
+            }
+            since
+        }
+
+        fn at(&self, t: f64) -> Option<f64> {
+            self.sync
+                .iter()
+                .take_while(|(tt, _)| *tt <= t + 1e-9)
+                .last()
+                .filter(|(tt, _)| (*tt - t).abs() < 0.5 * (t.abs() * 1e-9 + 1e-6) || *tt <= t)
+                .map(|(_, e)| *e)
+        }
+
+        fn summary(&self, t_end: f64) -> Value {
+            let reached = self.sync.last().map_or(f64::NEG_INFINITY, |(t, _)| *t);
+            let checkpoints: Map<String, Value> = [10.0, 25.0, 50.0, 100.0]
+                .iter()
+                .filter(|&&t| t <= t_end + 1e-9 && t <= reached + 1e-9)
+                .filter_map(|&t| self.at(t).map(|e| (format!("{t}"), json!(e))))
+                .collect();
+            json!({
+                "sync_error_final": self.sync.last().map(|(_, e)| *e),
+                "sync_error_at": checkpoints,
+                "settles_below_1e-3": self.settles_below(1e-3),
+                "settles_below_1e-6": self.settles_below(1e-6),
+                "initial": self.lyapunov.first().map(|(_, v)| *v),
+                "final": self.lyapunov.last().map(|(_, v)| *v),
+                "max_increase": self.lyapunov.windows(2).map(|w| w[1].1 - w[0].1).reduce(f64::max),
+            })
+        }
+    }
+
+    /// Feeds `rows` to the streaming metrics and to [`Batch`]; asserts equal summaries at
+    /// several horizons and returns the streamed summary.
+    fn compare(layout: &Layout, spec: &MetricsSpec, rows: &[(u64, f64, Vec<f64>)]) -> Value {
+        let mut m = Metrics::new(layout, spec);
+        let mut batch = Batch {
+            sync: Vec::new(),
+            lyapunov: Vec::new(),
+        };
+        for (step, t, values) in rows {
+            let v = m.observe(*step, *t, values);
+            batch.sync.push((*t, m.sync_error(values)));
+            if let Some(v) = v {
+                batch.lyapunov.push((*t, v));
+            }
+        }
+        let t_last = rows.last().map_or(0.0, |r| r.1);
+        for horizon in [5.0, 10.0, 24.99, 25.0, t_last, 1e3] {
+            let s = m.summary(horizon);
+            let b = batch.summary(horizon);
+            for key in [
+                "sync_error_final",
+                "sync_error_at",
+                "settles_below_1e-3",
+                "settles_below_1e-6",
+            ] {
+                assert_eq!(s[key], b[key], "{key} at horizon {horizon}");
+            }
+            if m.has_lyapunov() {
+                for key in ["initial", "final", "max_increase"] {
+                    assert_eq!(s["lyapunov"][key], b[key], "lyapunov.{key}");
+                }
+            }
+        }
+        m.summary(t_last)
+    }
+
+    /// Collects the rows of an in-process run.
+    #[derive(Default)]
+    struct Rows {
+        layout: Option<Layout>,
+        rows: Vec<(u64, f64, Vec<f64>)>,
+    }
+
+    impl cosync::record::RecordSink for Rows {
+        fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+            self.layout = Some(layout.clone());
+            Ok(())
+        }
+
+        fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+            self.rows.push((step, t, values.to_vec()));
+            Ok(())
+        }
+    }
+
+    /// The streamed metrics of a recorded fig2-left trajectory (Theorem 1, with a Lyapunov
+    /// function) equal the batch computation over all its records.
+    #[test]
+    fn streamed_metrics_equal_the_batch_ones_on_a_recorded_run() {
+        let topology = cosync::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
+            .expect("the default topology parses");
+        let network = Network::build(&topology);
+        let params = cosync::reference::RunParams {
+            h: topology.simulation.h,
+            steps: 3000,
+            record_every: 5,
+        };
+        let mut rows = Rows::default();
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        cosync::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
+        let layout = rows.layout.expect("layout");
+        let spec = spec(&topology, &network);
+        let s = compare(&layout, &spec, &rows.rows);
+        assert!(
+            s["lyapunov"].is_object(),
+            "fig2-left has Theorem 1's V: {s}"
+        );
+        assert!(
+            s["sync_error_at"].get("10").is_some() && s["sync_error_at"].get("25").is_some(),
+            "{s}"
+        );
+    }
+
+    /// A made-up sync error that dips below the tolerances, rises again and settles, with
+    /// records falling exactly on, just after and between the checkpoints.
+    #[test]
+    fn streamed_metrics_equal_the_batch_ones_on_crossings() {
+        let layout = Layout::new(vec![
+            shape("node1", &["x1"], &["y"]),
+            shape("node2", &["x1"], &["y"]),
+        ]);
+        let spec = MetricsSpec {
+            nodes: 2,
+            dims: vec![Some(1); 2],
+            p: vec![None; 2],
+            laplacian: vec![1.0, -1.0, -1.0, 1.0],
+            lambda2: 2.0,
+            sigma: None,
+            node_modes: vec![None; 2],
+            node_controlled: vec![false; 2],
+            gamma: vec![None; 2],
+            edge_modes: vec![Some(ControllerMode::Full)],
+            edge_elements: vec![false],
+            delta: vec![None],
+        };
+        let errs = [
+            1.0, 1e-4, 1e-7, 0.5, 2e-3, 5e-4, 9e-7, 1e-8, 1e-9, 2e-7, 1e-10,
+        ];
+        let times = [
+            0.0,
+            9.5,
+            10.0,
+            10.0 + 5e-10,
+            12.0,
+            25.0,
+            30.0,
+            49.0,
+            51.0,
+            99.0,
+            150.0,
+        ];
+        let rows: Vec<_> = errs
+            .iter()
+            .zip(times)
+            .enumerate()
+            .map(|(k, (&e, t))| (k as u64, t, vec![0.0, 3.0 + e, 0.0, 3.0 - e]))
+            .collect();
+        let s = compare(&layout, &spec, &rows);
+        assert_eq!(s["settles_below_1e-3"], json!(25.0), "{s}");
+        assert_eq!(s["settles_below_1e-6"], json!(30.0), "{s}");
+    }
+
+    /// The metrics hold the same memory after 10 records as after 100,000.
+    #[test]
+    fn metrics_memory_does_not_grow_with_the_records() {
+        let topology = cosync::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
+            .expect("the default topology parses");
+        let network = Network::build(&topology);
+        let mut rows = Rows::default();
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let params = cosync::reference::RunParams {
+            h: topology.simulation.h,
+            steps: 1,
+            record_every: 1,
+        };
+        cosync::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
+        let layout = rows.layout.expect("layout");
+        let mut m = Metrics::new(&layout, &spec(&topology, &network));
+        assert!(m.has_lyapunov());
+        let mut row = rows.rows[0].2.clone();
+        let mut feed = |m: &mut Metrics, from: u64, to: u64| {
+            for k in from..to {
+                row[0] = (k as f64).sin();
+                m.observe(k, k as f64 * 0.01, &row);
+            }
+        };
+        feed(&mut m, 0, 10);
+        let after_10 = m.heap_bytes();
+        feed(&mut m, 10, 100_000);
+        assert_eq!(m.heap_bytes(), after_10);
+        assert!(m.lyapunov_max_increase().is_some());
     }
 }

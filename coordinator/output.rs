@@ -4,7 +4,7 @@
 //! leaves parseable files holding every completed record.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use cosync::record::{Layout, RecordSink};
@@ -25,15 +25,194 @@ pub fn number(buf: &mut String, v: f64) {
     }
 }
 
+/// A file that cannot take its bytes any more, as far as [`RowFile`] needs to know: write
+/// what it can, and cut off a torn row.
+pub trait RowTarget {
+    fn write_some(&mut self, bytes: &[u8]) -> std::io::Result<usize>;
+    fn truncate(&mut self, len: u64) -> std::io::Result<()>;
+    fn sync(&mut self) -> std::io::Result<()>;
+}
+
+impl RowTarget for File {
+    fn write_some(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        self.write(bytes)
+    }
+
+    fn truncate(&mut self, len: u64) -> std::io::Result<()> {
+        self.set_len(len)
+    }
+
+    fn sync(&mut self) -> std::io::Result<()> {
+        self.sync_data()
+    }
+}
+
+/// How much [`RowFile`] buffers before it writes.
+const ROW_BUFFER: usize = 1 << 16;
+
+/// A CSV file written in whole rows that knows how many of its rows are in the file.
+///
+/// Rows are buffered and written with plain `write` calls, counting the bytes the kernel
+/// took. When a write fails (disk full, file too large, I/O error), the file is cut back to
+/// the end of the last whole row (shrinking a file needs no space), so it never ends in a torn
+/// row, and [`RowFile::rows_on_disk`] says how many rows it really holds; every later write
+/// fails with the same error, which names the file and the errno.
+pub struct RowFile<W = File> {
+    target: W,
+    path: PathBuf,
+    buf: Vec<u8>,
+    /// End offset (in `buf`) and time of every whole row in `buf`, in order.
+    ends: Vec<(usize, f64)>,
+    /// Time of the last data row in the file.
+    last_t_on_disk: Option<f64>,
+    /// Bytes of the file (all whole rows).
+    bytes_on_disk: u64,
+    /// Rows in the file, the header not counted.
+    rows_on_disk: u64,
+    /// Whether the first row pushed is a header (not counted as a record).
+    header_pending: bool,
+    failed: Option<String>,
+}
+
+impl RowFile<File> {
+    /// Creates (or truncates) `path`.
+    pub fn create(path: &Path) -> Result<Self, String> {
+        let file =
+            File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        Ok(Self::new(file, path))
+    }
+}
+
+impl<W: RowTarget> RowFile<W> {
+    pub fn new(target: W, path: &Path) -> Self {
+        Self {
+            target,
+            path: path.to_path_buf(),
+            buf: Vec::with_capacity(ROW_BUFFER),
+            ends: Vec::new(),
+            bytes_on_disk: 0,
+            rows_on_disk: 0,
+            last_t_on_disk: None,
+            header_pending: true,
+            failed: None,
+        }
+    }
+
+    /// Data rows (not the header) that are in the file.
+    pub fn rows_on_disk(&self) -> u64 {
+        self.rows_on_disk
+    }
+
+    /// Time of the last data row in the file.
+    pub fn last_t_on_disk(&self) -> Option<f64> {
+        self.last_t_on_disk
+    }
+
+    /// The error that stopped this file, if one did.
+    pub fn failed(&self) -> Option<&str> {
+        self.failed.as_deref()
+    }
+
+    fn check(&self) -> Result<(), String> {
+        match &self.failed {
+            Some(e) => Err(e.clone()),
+            None => Ok(()),
+        }
+    }
+
+    /// Appends one row (`line` ends with a newline) of time `t`; the first row is the header.
+    pub fn push(&mut self, line: &[u8], t: f64) -> Result<(), String> {
+        self.check()?;
+        self.buf.extend_from_slice(line);
+        self.ends.push((self.buf.len(), t));
+        if self.buf.len() >= ROW_BUFFER {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the buffered rows; on an error, keeps exactly the whole rows the file took.
+    pub fn flush(&mut self) -> Result<(), String> {
+        self.check()?;
+        let mut done = 0;
+        while done < self.buf.len() {
+            match self.target.write_some(&self.buf[done..]) {
+                Ok(0) => {
+                    let e = std::io::Error::new(
+                        std::io::ErrorKind::WriteZero,
+                        "the file took no more bytes",
+                    );
+                    return Err(self.fail(done, e));
+                }
+                Ok(k) => done += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.fail(done, e)),
+            }
+        }
+        self.count_rows(self.ends.len());
+        self.bytes_on_disk += done as u64;
+        self.buf.clear();
+        self.ends.clear();
+        Ok(())
+    }
+
+    /// Counts the first `whole` rows of the buffer as written.
+    fn count_rows(&mut self, whole: usize) {
+        let mut rows = whole as u64;
+        if self.header_pending && whole > 0 {
+            self.header_pending = false;
+            rows -= 1;
+        }
+        if rows > 0 {
+            self.last_t_on_disk = Some(self.ends[whole - 1].1);
+        }
+        self.rows_on_disk += rows;
+    }
+
+    /// A write failed after `done` bytes of the buffer reached the file.
+    fn fail(&mut self, done: usize, e: std::io::Error) -> String {
+        let whole = self.ends.partition_point(|&(end, _)| end <= done);
+        let keep = if whole == 0 {
+            0
+        } else {
+            self.ends[whole - 1].0
+        };
+        let mut msg = format!("cannot write {}: {e}", self.path.display());
+        let len = self.bytes_on_disk + keep as u64;
+        if keep < done
+            && let Err(t) = self.target.truncate(len)
+        {
+            msg.push_str(&format!(" (and cutting off the torn last row failed: {t})"));
+        }
+        self.count_rows(whole);
+        self.bytes_on_disk = len;
+        self.buf.clear();
+        self.ends.clear();
+        self.failed = Some(msg.clone());
+        msg
+    }
+
+    /// Flushes and asks the kernel to put the file's data on the disk.
+    pub fn sync(&mut self) -> Result<(), String> {
+        self.flush()?;
+        self.target.sync().map_err(|e| {
+            let msg = format!("cannot write {}: {e}", self.path.display());
+            self.failed = Some(msg.clone());
+            msg
+        })
+    }
+}
+
 /// Writes `trajectory.csv` (and `lyapunov.csv`) and feeds the metrics; the files are created
 /// when the run knows its layout.
 pub struct Trajectory {
     dir: PathBuf,
     spec: MetricsSpec,
-    out: Option<BufWriter<File>>,
-    lyapunov: Option<BufWriter<File>>,
+    out: Option<RowFile>,
+    lyapunov: Option<RowFile>,
     line: String,
     pub metrics: Option<Metrics>,
+    /// Records the run produced (written to the file or not).
     pub rows: u64,
 }
 
@@ -58,13 +237,42 @@ impl Trajectory {
         self.dir.join("lyapunov.csv")
     }
 
+    /// Records in `trajectory.csv` (whole rows only).
+    pub fn rows_on_disk(&self) -> u64 {
+        self.out.as_ref().map_or(0, RowFile::rows_on_disk)
+    }
+
+    /// Time of the last record in `trajectory.csv`.
+    pub fn last_t_on_disk(&self) -> Option<f64> {
+        self.out.as_ref().and_then(RowFile::last_t_on_disk)
+    }
+
+    /// The first write error of the result files, if there was one.
+    pub fn write_error(&self) -> Option<&str> {
+        self.out
+            .as_ref()
+            .and_then(RowFile::failed)
+            .or_else(|| self.lyapunov.as_ref().and_then(RowFile::failed))
+    }
+
     /// Flushes what is written so far.
-    pub fn flush(&mut self) -> std::io::Result<()> {
-        if let Some(o) = self.lyapunov.as_mut() {
+    pub fn flush(&mut self) -> Result<(), String> {
+        if let Some(o) = self.out.as_mut() {
             o.flush()?;
         }
-        match self.out.as_mut() {
+        match self.lyapunov.as_mut() {
             Some(o) => o.flush(),
+            None => Ok(()),
+        }
+    }
+
+    /// Flushes and puts the files' data on the disk (before the summary says they are whole).
+    pub fn sync(&mut self) -> Result<(), String> {
+        if let Some(o) = self.out.as_mut() {
+            o.sync()?;
+        }
+        match self.lyapunov.as_mut() {
+            Some(o) => o.sync(),
             None => Ok(()),
         }
     }
@@ -73,23 +281,26 @@ impl Trajectory {
 impl RecordSink for Trajectory {
     fn begin(&mut self, layout: &Layout) -> Result<(), String> {
         let path = self.path();
-        let io = |e: std::io::Error| format!("{}: {e}", path.display());
-        std::fs::create_dir_all(&self.dir).map_err(io)?;
-        let mut out = BufWriter::with_capacity(1 << 16, File::create(&path).map_err(io)?);
-        writeln!(out, "{}", layout.columns().join(",")).map_err(io)?;
+        std::fs::create_dir_all(&self.dir).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut out = RowFile::create(&path)?;
+        out.push(
+            format!("{}\n", layout.columns().join(",")).as_bytes(),
+            f64::NAN,
+        )?;
         self.out = Some(out);
         self.line = String::with_capacity(32 * (layout.width + 1));
         let metrics = Metrics::new(layout, &self.spec);
         let lpath = self.lyapunov_path();
-        let io = |e: std::io::Error| format!("{}: {e}", lpath.display());
         if metrics.has_lyapunov() {
-            let mut l = BufWriter::new(File::create(&lpath).map_err(io)?);
-            writeln!(l, "t,V").map_err(io)?;
+            let mut l = RowFile::create(&lpath)?;
+            l.push(b"t,V\n", f64::NAN)?;
             self.lyapunov = Some(l);
         } else {
             // A stale file from an earlier run into the same directory would be misread.
             match std::fs::remove_file(&lpath) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(e)),
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(format!("{}: {e}", lpath.display()));
+                }
                 _ => {}
             }
         }
@@ -108,9 +319,8 @@ impl RecordSink for Trajectory {
             number(&mut self.line, v);
         }
         self.line.push('\n');
-        out.write_all(self.line.as_bytes())
-            .map_err(|e| format!("{}: {e}", self.dir.join("trajectory.csv").display()))?;
         self.rows += 1;
+        out.push(self.line.as_bytes(), t)?;
         let v = self
             .metrics
             .as_mut()
@@ -121,8 +331,7 @@ impl RecordSink for Trajectory {
             self.line.push(',');
             number(&mut self.line, v);
             self.line.push('\n');
-            l.write_all(self.line.as_bytes())
-                .map_err(|e| format!("{}: {e}", self.dir.join("lyapunov.csv").display()))?;
+            l.push(self.line.as_bytes(), t)?;
         }
         Ok(())
     }
@@ -134,9 +343,242 @@ impl Drop for Trajectory {
     }
 }
 
-/// Writes `summary.json` (pretty, numbers round-trip exactly).
+/// `fsync` of a directory, so that a rename in it is on the disk.
+pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    File::open(dir)?.sync_all()
+}
+
+/// The name of the temporary file [`write_atomic`] writes `path` through: hidden, in the same
+/// directory (a rename is atomic only within one file system).
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
+/// Writes `path` so that it is always either the old or the new file, whole: the bytes go to
+/// a temporary file in the same directory, which is synced and renamed over `path`, and then
+/// the directory is synced. A kill at any moment leaves at worst the temporary file, which
+/// the next run into the directory removes.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temp_path(path);
+    let mut file = File::create(&tmp)?;
+    let written = file.write_all(bytes).and_then(|()| file.sync_all());
+    replace_with(file, &tmp, path, written)
+}
+
+/// Finishes [`write_atomic`]: renames `tmp` over `path` and syncs the directory, or removes
+/// `tmp` when writing it failed.
+fn replace_with(
+    file: File,
+    tmp: &Path,
+    path: &Path,
+    written: std::io::Result<()>,
+) -> std::io::Result<()> {
+    drop(file);
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(tmp);
+        return Err(e);
+    }
+    std::fs::rename(tmp, path)?;
+    sync_dir(
+        path.parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new(".")),
+    )
+}
+
+/// Room kept on the disk for the final `summary.json`: a temporary file of the summary's
+/// expected size, allocated when the run starts. At the end the summary is written into
+/// those blocks and renamed over `summary.json`, so a run that filled the disk with its
+/// trajectory can still say how it ended.
+pub struct SummaryReserve {
+    file: Option<File>,
+    tmp: PathBuf,
+}
+
+impl SummaryReserve {
+    /// Allocates `bytes` for `dir/summary.json` (best effort: where the file system cannot
+    /// allocate ahead, the final write simply needs free space).
+    pub fn new(dir: &Path, bytes: u64) -> Self {
+        let tmp = temp_path(&dir.join("summary.json"));
+        let file = File::create(&tmp).ok().inspect(|f| {
+            use rustix::fs::{FallocateFlags, fallocate};
+            if fallocate(f, FallocateFlags::empty(), 0, bytes).is_err() {
+                // No fallocate (or no room): zeros take the blocks where they can.
+                let mut w = f;
+                let _ = w.write_all(&vec![0u8; bytes as usize]);
+            }
+        });
+        Self { file, tmp }
+    }
+
+    /// Writes the summary through the reserved file (or through a new one).
+    pub fn write(mut self, dir: &Path, summary: &serde_json::Value) -> std::io::Result<()> {
+        let path = dir.join("summary.json");
+        let text = summary_text(summary)?;
+        let Some(mut file) = self.file.take() else {
+            return write_atomic(&path, text.as_bytes());
+        };
+        use std::io::{Seek, SeekFrom};
+        let written = file
+            .seek(SeekFrom::Start(0))
+            .and_then(|_| file.write_all(text.as_bytes()))
+            .and_then(|()| file.set_len(text.len() as u64))
+            .and_then(|()| file.sync_all());
+        match replace_with(file, &self.tmp, &path, written) {
+            // The reserve was too small (or the rename failed): one more try with a new file.
+            Err(_) => write_atomic(&path, text.as_bytes()),
+            Ok(()) => Ok(()),
+        }
+    }
+}
+
+impl Drop for SummaryReserve {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// `summary.json`'s text: pretty, numbers round-trip exactly.
+fn summary_text(summary: &serde_json::Value) -> std::io::Result<String> {
+    let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
+    Ok(text + "\n")
+}
+
+/// Writes `summary.json` atomically ([`write_atomic`]).
 pub fn write_summary(dir: &Path, summary: &serde_json::Value) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
-    std::fs::write(dir.join("summary.json"), text + "\n")
+    write_atomic(&dir.join("summary.json"), summary_text(summary)?.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A file system that takes `room` bytes and then reports a full disk.
+    struct Small {
+        bytes: Vec<u8>,
+        room: usize,
+    }
+
+    impl RowTarget for Small {
+        fn write_some(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+            let k = bytes.len().min(self.room - self.bytes.len());
+            if k == 0 {
+                return Err(std::io::Error::from_raw_os_error(28));
+            }
+            self.bytes.extend_from_slice(&bytes[..k]);
+            Ok(k)
+        }
+
+        fn truncate(&mut self, len: u64) -> std::io::Result<()> {
+            self.bytes.truncate(len as usize);
+            Ok(())
+        }
+
+        fn sync(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// On a full disk the file keeps whole rows only, and knows how many.
+    #[test]
+    fn a_full_disk_leaves_whole_rows_and_their_count() {
+        for room in [0, 3, 4, 10, 11, 12, 25, 1000] {
+            let mut f = RowFile::new(
+                Small {
+                    bytes: Vec::new(),
+                    room,
+                },
+                Path::new("out/trajectory.csv"),
+            );
+            let mut result = f.push(b"t,x\n", f64::NAN);
+            for k in 0..20 {
+                if result.is_err() {
+                    break;
+                }
+                result = f.push(format!("{k},{}\n", k * k).as_bytes(), k as f64);
+                // Flush every few rows, as the run does.
+                if k % 3 == 2 && result.is_ok() {
+                    result = f.flush();
+                }
+            }
+            if result.is_ok() {
+                result = f.flush();
+            }
+            let text = String::from_utf8(f.target.bytes.clone()).unwrap();
+            assert!(
+                text.is_empty() || text.ends_with('\n'),
+                "room {room}: {text:?}"
+            );
+            let lines = text.lines().count() as u64;
+            assert_eq!(
+                f.rows_on_disk(),
+                lines.saturating_sub(1),
+                "room {room}: {text:?}"
+            );
+            if room < 1000 {
+                let e = result.expect_err("the disk is full");
+                assert!(e.contains("out/trajectory.csv"), "{e}");
+                assert!(e.contains("os error 28"), "{e}");
+                // Every later write fails the same way.
+                assert_eq!(f.push(b"1,1\n", 1.0).unwrap_err(), e);
+                if lines > 1 {
+                    assert_eq!(f.last_t_on_disk(), Some((lines - 2) as f64));
+                }
+            } else {
+                assert_eq!(f.rows_on_disk(), 20);
+                assert_eq!(f.last_t_on_disk(), Some(19.0));
+            }
+        }
+    }
+
+    /// /dev/full takes nothing: no row is on the disk and the error names the errno.
+    #[test]
+    fn dev_full_takes_no_row() {
+        let dev = Path::new("/dev/full");
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(dev)
+            .expect("/dev/full exists on Linux");
+        let mut f = RowFile::new(file, dev);
+        f.push(b"t,x\n", f64::NAN).unwrap();
+        f.push(b"0,1\n", 0.0).unwrap();
+        let e = f.flush().expect_err("/dev/full is full");
+        assert!(e.contains("/dev/full") && e.contains("os error 28"), "{e}");
+        assert_eq!(f.rows_on_disk(), 0);
+    }
+
+    /// The atomic write replaces the file whole and leaves no temporary file; the reserve
+    /// writes through its preallocated file.
+    #[test]
+    fn atomic_summary_writes() {
+        let d = tempfile::tempdir().unwrap();
+        let path = d.path().join("summary.json");
+        write_summary(d.path(), &serde_json::json!({ "status": "running" })).unwrap();
+        let reserve = SummaryReserve::new(d.path(), 4096);
+        assert!(temp_path(&path).exists(), "the reserve is allocated");
+        assert!(
+            std::fs::read_to_string(&path)
+                .unwrap()
+                .contains("\"running\"")
+        );
+        reserve
+            .write(d.path(), &serde_json::json!({ "status": "completed" }))
+            .unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["status"], "completed", "{text:?}");
+        assert!(!temp_path(&path).exists());
+        let names: Vec<_> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["summary.json"]);
+    }
 }

@@ -12,7 +12,8 @@ use cosync::topology::Topology;
 use serde_json::json;
 
 use crate::drive::{self, DriveError, INTERRUPTED};
-use crate::output::{Trajectory, write_summary};
+use crate::output::{SummaryReserve, Trajectory, write_summary};
+use crate::results_dir::{self, ResultsDir};
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
@@ -65,16 +66,12 @@ struct Flushing<'a> {
     inner: &'a mut Trajectory,
     last_flush: Instant,
     last_row: Instant,
-    /// Time of the last row.
-    last_t: Option<f64>,
 }
 
 impl Flushing<'_> {
     fn flush(&mut self, now: Instant) -> Result<(), String> {
         self.last_flush = now;
-        self.inner
-            .flush()
-            .map_err(|e| format!("{}: {e}", self.inner.path().display()))
+        self.inner.flush()
     }
 }
 
@@ -86,7 +83,6 @@ impl RecordSink for Flushing<'_> {
 
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
         self.inner.record(step, t, values)?;
-        self.last_t = Some(t);
         let now = Instant::now();
         let gap = now - self.last_row;
         self.last_row = now;
@@ -259,6 +255,10 @@ pub fn main(args: RunArgs) -> u8 {
             PathBuf::from,
         )
     });
+    if let Err(msg) = check_out(&out, &args, &topology) {
+        eprintln!("error: {msg}");
+        return EXIT_BAD_INPUT;
+    }
     let network = Network::build(&topology);
     let mode = if args.in_process {
         "in-process"
@@ -272,9 +272,45 @@ pub fn main(args: RunArgs) -> u8 {
         return EXIT_BAD_INPUT;
     }
     let progress = !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000;
+    if args.in_process
+        && let Some(p) = network
+            .participants
+            .iter()
+            .find(|p| matches!(p.element, cosync::network::ElementConfig::Custom(_)))
+    {
+        eprintln!(
+            "error: {}",
+            RunError::CustomAgent {
+                participant: p.name.clone()
+            }
+        );
+        return EXIT_BAD_INPUT;
+    }
 
-    let started = Instant::now();
     install_interrupt_handler();
+    let started_at = std::time::SystemTime::now();
+    let mut summary = json!({
+        "topology": topology.name,
+        "mode": mode,
+        "status": "running",
+        "pid": std::process::id(),
+        "started": utc_iso(started_at),
+        "h": params.h,
+        "steps": params.steps,
+        "t_end": params.steps as f64 * params.h,
+        "record_every": params.record_every,
+        "seed": sim.seed,
+        "lambda2": network.lambda2,
+        "participants": network.participants.len(),
+    });
+    let (mut dir, reserve) = match prepare(&out, &summary, network.participants.len(), args.quiet) {
+        Ok(d) => d,
+        Err(msg) => {
+            eprintln!("error: {msg}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let started = Instant::now();
     let mut trajectory = Trajectory::new(&out, crate::metrics::spec(&topology, &network));
     let mut outcome: Option<drive::Outcome> = None;
     let mut failure: Option<drive::Failure> = None;
@@ -282,7 +318,6 @@ pub fn main(args: RunArgs) -> u8 {
         inner: &mut trajectory,
         last_flush: Instant::now(),
         last_row: Instant::now(),
-        last_t: None,
     };
     let ending = if args.in_process {
         match reference::run(&network.participants, params, &mut sink, &INTERRUPTED) {
@@ -296,6 +331,9 @@ pub fn main(args: RunArgs) -> u8 {
             Err(e @ (RunError::CustomAgent { .. } | RunError::Loop(_))) => {
                 // Found before anything ran.
                 eprintln!("error: {e}");
+                drop(trajectory);
+                drop(reserve);
+                dir.abandon();
                 return EXIT_BAD_INPUT;
             }
             Err(RunError::Interrupted { step }) => Ending {
@@ -357,6 +395,9 @@ pub fn main(args: RunArgs) -> u8 {
             }
             Err(DriveError::Refused(msg)) => {
                 eprintln!("error: {msg}");
+                drop(trajectory);
+                drop(reserve);
+                dir.abandon();
                 return EXIT_BAD_INPUT;
             }
             Err(DriveError::Interrupted(f)) => {
@@ -383,11 +424,29 @@ pub fn main(args: RunArgs) -> u8 {
             }
         }
     };
-    let last_t = sink.last_t;
     let wall_s = started.elapsed().as_secs_f64();
-    if let Err(e) = trajectory.flush() {
-        eprintln!("error: writing {}: {e}", trajectory.path().display());
+    // The rows go to the disk before the summary says how many there are.
+    let mut ending = ending;
+    if let Err(e) = trajectory.sync()
+        && ending.error.is_none()
+    {
+        // Only a write that failed after the run ended is news here: one during the run
+        // already stopped it with this message.
+        ending = Ending {
+            status: "failed",
+            error: Some(e),
+            participant: None,
+            at: None,
+            ..ending
+        };
     }
+    if let Some(e) = trajectory.write_error().map(str::to_string)
+        && ending.status != "failed"
+    {
+        ending.status = "failed";
+        ending.error = Some(e);
+    }
+    let last_t = trajectory.last_t_on_disk();
     let status = ending.status;
     let t_done = ending.steps_done as f64 * params.h;
     // Checkpoints past the time the run reached are not results.
@@ -397,22 +456,14 @@ pub fn main(args: RunArgs) -> u8 {
         t_done
     };
     let metrics = trajectory.metrics.as_ref().map(|m| m.summary(horizon));
-    let rows = trajectory.rows;
-    let mut summary = json!({
-        "topology": topology.name,
-        "mode": mode,
-        "status": status,
-        "h": params.h,
-        "steps": params.steps,
-        "t_end": params.steps as f64 * params.h,
-        "record_every": params.record_every,
-        "records": rows,
-        "seed": sim.seed,
-        "lambda2": network.lambda2,
-        "participants": network.participants.len(),
-        "wall_s": wall_s,
-    });
+    let rows = trajectory.rows_on_disk();
     let obj = summary.as_object_mut().expect("object");
+    obj.insert("status".into(), json!(status));
+    // Records the run produced, and those that are in trajectory.csv (fewer only when
+    // writing it failed).
+    obj.insert("records".into(), json!(trajectory.rows));
+    obj.insert("records_on_disk".into(), json!(rows));
+    obj.insert("wall_s".into(), json!(wall_s));
     if let Some(serde_json::Value::Object(m)) = metrics {
         obj.extend(m);
     }
@@ -442,19 +493,28 @@ pub fn main(args: RunArgs) -> u8 {
     if let Some(p) = &ending.participant {
         obj.insert("failed_participant".into(), json!(p));
     }
-    if let Some(at) = &ending.at {
+    // A stop at a step boundary (the usual interrupt) is where the steps ended.
+    let at = ending.at.clone().or_else(|| {
+        (status == "interrupted")
+            .then(|| json!({ "step": ending.steps_done, "t": ending.steps_done as f64 * params.h }))
+    });
+    if let Some(at) = at {
         let key = if status == "failed" {
             "failed_at"
         } else {
             "interrupted_at"
         };
-        obj.insert(key.into(), at.clone());
+        obj.insert(key.into(), at);
     }
     obj.insert("steps_completed".into(), json!(ending.steps_done));
     obj.insert("t_completed".into(), json!(t_done));
-    if let Err(e) = write_summary(&out, &summary) {
-        eprintln!("error: writing {}: {e}", out.join("summary.json").display());
+    if let Err(e) = reserve.write(&out, &summary) {
+        eprintln!(
+            "error: cannot write {}: {e} (it still says \"running\")",
+            out.join("summary.json").display()
+        );
     }
+    drop(trajectory);
     if args.plot && rows > 0 {
         match crate::plot::plot_dir(&out) {
             Ok(files) if !args.quiet => println!(
@@ -466,6 +526,7 @@ pub fn main(args: RunArgs) -> u8 {
             Err(e) => eprintln!("error: plotting {}: {e:#}", out.display()),
         }
     }
+    dir.unlock();
     let kept = if rows == 0 {
         format!(
             "no record was completed; the summary is in {}",
@@ -531,5 +592,106 @@ fn at_json(at: drive::At) -> serde_json::Value {
         drive::At::Start => json!({ "phase": "start" }),
         drive::At::Setup => json!({ "phase": "setup" }),
         drive::At::Prime => json!({ "phase": "prime", "step": 0, "t": 0.0 }),
+    }
+}
+
+/// Refuses an output directory that cannot be one (exit code 2), naming where it came from:
+/// `--out`, the topology's `simulation.output_dir` (file:line:column) or the default
+/// `results/<name>`. The topology's own spelling was checked when it was parsed.
+fn check_out(out: &std::path::Path, args: &RunArgs, topology: &Topology) -> Result<(), String> {
+    if args.out.is_some() {
+        if let Some(why) = cosync::topology::output_dir_problem(out) {
+            return Err(format!("--out {:?}: {why}", out.to_string_lossy()));
+        }
+        if let Some(why) = results_dir::check_existing(out) {
+            return Err(format!("--out: {why}"));
+        }
+        return Ok(());
+    }
+    let Some(why) = results_dir::check_existing(out) else {
+        return Ok(());
+    };
+    if topology.simulation.output_dir.is_some() {
+        let place =
+            results_dir::locate_key(args.topology.as_deref(), &["simulation", "output_dir"]);
+        Err(format!(
+            "{place}: simulation.output_dir: {why}; or give the run another directory with --out"
+        ))
+    } else {
+        Err(format!(
+            "{why} (the default output directory of topology `{}`); give the run another directory with --out",
+            topology.name
+        ))
+    }
+}
+
+/// Takes the output directory for this run: locks it (refused when another run holds it),
+/// moves an earlier run's results aside (saying so, unless `quiet`), writes `summary.json`
+/// with `"status": "running"` and reserves the room for the final summary.
+fn prepare(
+    out: &std::path::Path,
+    running: &serde_json::Value,
+    participants: usize,
+    quiet: bool,
+) -> Result<(ResultsDir, SummaryReserve), String> {
+    let mut dir = ResultsDir::lock(out)?;
+    let moved = match dir.move_aside() {
+        Ok(m) => m,
+        Err(e) => {
+            dir.abandon();
+            return Err(format!("moving the previous run's results aside: {e}"));
+        }
+    };
+    if !moved.is_empty() && !quiet {
+        eprintln!(
+            "note: moved the previous run's results ({}) to {}",
+            moved.join(", "),
+            out.join(results_dir::PREVIOUS).display()
+        );
+    }
+    if let Err(e) = write_summary(out, running) {
+        let msg = format!("cannot write {}: {e}", out.join("summary.json").display());
+        dir.abandon();
+        return Err(msg);
+    }
+    // The final summary: a few KB, plus the gains and the pids per participant.
+    let reserve = SummaryReserve::new(out, 16384 + 128 * participants as u64);
+    Ok((dir, reserve))
+}
+
+/// `t` as an ISO 8601 UTC time with milliseconds, e.g. `2026-12-15T13:29:37.123Z`.
+fn utc_iso(t: std::time::SystemTime) -> String {
+    let d = t.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    let secs = d.as_secs();
+    let (days, rem) = ((secs / 86400) as i64, secs % 86400);
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60,
+        d.subsec_millis()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_iso_dates() {
+        let at = |s: u64| utc_iso(std::time::UNIX_EPOCH + Duration::from_secs(s));
+        assert_eq!(at(0), "1970-01-01T00:00:00.000Z");
+        assert_eq!(at(951_782_400), "2000-02-29T00:00:00.000Z");
+        assert_eq!(at(1_781_530_177), "2026-06-15T13:29:37.000Z");
     }
 }

@@ -19,3 +19,4 @@ pub use draw::{
 pub use error::TopologyError;
 pub use spec::*;
 pub use validate::parse;
+pub use validate::{name_problem, output_dir_problem};

@@ -378,7 +378,12 @@ impl<'a> Checker<'a> {
                     "expected a non-empty name, found an empty string",
                 ));
             }
-            Some(n) => n.get_ref().clone(),
+            Some(n) => {
+                if let Some(why) = name_problem(n.get_ref()) {
+                    return Err(self.err(&n.span(), "name", why));
+                }
+                n.get_ref().clone()
+            }
             None => default_name(file),
         };
         let description = raw
@@ -481,20 +486,74 @@ impl<'a> Checker<'a> {
             steps: steps as u64,
             record_every,
             seed,
-            output_dir: s.output_dir.as_ref().map(|d| d.get_ref().clone()),
+            output_dir: match &s.output_dir {
+                Some(d) => {
+                    if let Some(why) = output_dir_problem(std::path::Path::new(d.get_ref())) {
+                        return Err(self.err(&d.span(), "simulation.output_dir", why));
+                    }
+                    Some(d.get_ref().clone())
+                }
+                None => None,
+            },
             stage_timeout_s,
         })
     }
 }
 
-/// File stem: directories and a `.toml` suffix stripped.
+/// File stem: directories and a `.toml` suffix stripped, control characters replaced by `_`
+/// (the name is a directory name under `results/` and is printed), and `topology` for a stem
+/// that is empty, `.` or `..`.
 fn default_name(file: &str) -> String {
     let base = file.rsplit(['/', '\\']).next().unwrap_or(file);
     let stem = base.strip_suffix(".toml").unwrap_or(base);
-    if stem.is_empty() {
+    if stem.is_empty() || stem == "." || stem == ".." {
         "topology".to_string()
     } else {
-        stem.to_string()
+        stem.chars()
+            .map(|c| if c.is_control() { '_' } else { c })
+            .collect()
+    }
+}
+
+/// What makes a topology `name` unusable: it names the default output directory
+/// `results/<name>` and is printed on the terminal, so it must be one plain path component
+/// without control characters (`"../../.."` would write outside `results/`, an escape
+/// sequence would reach the terminal).
+pub fn name_problem(name: &str) -> Option<String> {
+    let bad = if name.contains(['/', '\\']) {
+        "has a path separator"
+    } else if name.chars().any(char::is_control) {
+        "has a control character"
+    } else if name == "." || name == ".." {
+        "is a directory reference"
+    } else {
+        return None;
+    };
+    Some(format!(
+        "expected a name usable as a directory name (no `/`, `\\` or control characters, not `.` or `..`), found {name:?}, which {bad}"
+    ))
+}
+
+/// What makes `dir` unusable as an output directory, from its spelling alone: empty, the
+/// root directory, or a path ending in `..` (a directory of other things, which a run would
+/// fill with its results and whose earlier results it would move aside).
+pub fn output_dir_problem(dir: &std::path::Path) -> Option<String> {
+    use std::path::Component;
+    let shown = dir.to_string_lossy();
+    if shown.trim().is_empty() {
+        return Some(
+            "expected the path of a directory for the results, found an empty string".into(),
+        );
+    }
+    match dir.components().next_back() {
+        Some(Component::RootDir) | Some(Component::Prefix(_)) => Some(format!(
+            "expected a directory of its own for the results, found the root directory {shown:?}"
+        )),
+        Some(Component::ParentDir) => Some(format!(
+            "expected a directory of its own for the results, found {shown:?}, a parent directory (name a subdirectory, e.g. {:?})",
+            dir.join("results").to_string_lossy()
+        )),
+        _ => None,
     }
 }
 
@@ -518,6 +577,31 @@ mod tests {
         assert_eq!(default_name("x.toml"), "x");
         assert_eq!(default_name("<stdin>"), "<stdin>");
         assert_eq!(default_name("dir/"), "topology");
+        assert_eq!(default_name("...toml"), "topology");
+        assert_eq!(default_name("a\nb\x1b[31m.toml"), "a_b_[31m");
+    }
+
+    #[test]
+    fn names_and_output_dirs_that_are_refused() {
+        for bad in ["../../..", "a/b", "a\\b", "x\ny", "\x1b[2J", ".", ".."] {
+            assert!(name_problem(bad).is_some(), "{bad:?}");
+        }
+        for good in ["fig2-left", "my net (v2)", "ünï"] {
+            assert_eq!(name_problem(good), None, "{good:?}");
+        }
+        for bad in ["", " ", "/", "//", "/./", "..", "../..", "a/..", "/tmp/.."] {
+            assert!(
+                output_dir_problem(std::path::Path::new(bad)).is_some(),
+                "{bad:?}"
+            );
+        }
+        for good in ["results/x", "../results", ".", "/tmp/out", "out/"] {
+            assert_eq!(
+                output_dir_problem(std::path::Path::new(good)),
+                None,
+                "{good:?}"
+            );
+        }
     }
 
     #[test]
