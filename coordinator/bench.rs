@@ -555,9 +555,9 @@ pub fn main(args: BenchArgs) -> u8 {
             "cases": results,
             "fit_us_per_step_vs_participants": fit.map(|(s, i, r2)| serde_json::json!({"slope": s, "intercept": i, "r2": r2})),
         });
-        if let Err(e) = std::fs::write(
+        if let Err(e) = crate::output::write_atomic(
             path,
-            serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n",
+            (serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n").as_bytes(),
         ) {
             eprintln!("error: {}: {e}", path.display());
             return 1;
@@ -657,7 +657,10 @@ fn stress(args: &BenchArgs) -> u8 {
     );
     if let Some(path) = &args.json {
         let doc = serde_json::json!({"machine": machine(), "n": n, "steps": args.steps, "wall_s": wall, "identical": same, "rss_samples_kb": o.rss_samples});
-        let _ = std::fs::write(path, serde_json::to_string_pretty(&doc).unwrap_or_default());
+        let _ = crate::output::write_atomic(
+            path,
+            (serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n").as_bytes(),
+        );
     }
     if same && growth < 0.05 { 0 } else { 1 }
 }

@@ -120,20 +120,38 @@ impl<W: RowTarget> RowFile<W> {
         }
     }
 
-    /// Appends one row (`line` ends with a newline) of time `t`; the first row is the header.
+    /// Appends one row (`line` ends with a newline) of time `t` to the buffer; the first row
+    /// is the header. The owner flushes (see [`RowFile::full`]).
     pub fn push(&mut self, line: &[u8], t: f64) -> Result<(), String> {
         self.check()?;
         self.buf.extend_from_slice(line);
         self.ends.push((self.buf.len(), t));
-        if self.buf.len() >= ROW_BUFFER {
-            self.flush()?;
-        }
         Ok(())
+    }
+
+    /// Whether the buffer is due to be written.
+    pub fn full(&self) -> bool {
+        self.buf.len() >= ROW_BUFFER
     }
 
     /// Writes the buffered rows; on an error, keeps exactly the whole rows the file took.
     pub fn flush(&mut self) -> Result<(), String> {
+        self.flush_rows(u64::MAX)
+    }
+
+    /// [`RowFile::flush`], keeping the file at no more than `max_rows` data rows: buffered
+    /// rows beyond that are dropped (so that `lyapunov.csv` never runs ahead of
+    /// `trajectory.csv` when writing that one failed).
+    pub fn flush_rows(&mut self, max_rows: u64) -> Result<(), String> {
         self.check()?;
+        let room = max_rows.saturating_sub(self.rows_on_disk);
+        let allowed = room.saturating_add(u64::from(self.header_pending));
+        if (self.ends.len() as u64) > allowed {
+            let keep = allowed as usize;
+            let cut = if keep == 0 { 0 } else { self.ends[keep - 1].0 };
+            self.ends.truncate(keep);
+            self.buf.truncate(cut);
+        }
         let mut done = 0;
         while done < self.buf.len() {
             match self.target.write_some(&self.buf[done..]) {
@@ -255,19 +273,24 @@ impl Trajectory {
             .or_else(|| self.lyapunov.as_ref().and_then(RowFile::failed))
     }
 
-    /// Flushes what is written so far.
+    /// Flushes what is written so far: `trajectory.csv` first, then `lyapunov.csv` up to as
+    /// many rows as `trajectory.csv` took.
     pub fn flush(&mut self) -> Result<(), String> {
-        if let Some(o) = self.out.as_mut() {
-            o.flush()?;
-        }
-        match self.lyapunov.as_mut() {
-            Some(o) => o.flush(),
-            None => Ok(()),
-        }
+        let Some(out) = self.out.as_mut() else {
+            return Ok(());
+        };
+        let first = out.flush();
+        let rows = out.rows_on_disk();
+        let second = match self.lyapunov.as_mut() {
+            Some(l) if l.failed().is_none() => l.flush_rows(rows),
+            _ => Ok(()),
+        };
+        first.and(second)
     }
 
     /// Flushes and puts the files' data on the disk (before the summary says they are whole).
     pub fn sync(&mut self) -> Result<(), String> {
+        self.flush()?;
         if let Some(o) = self.out.as_mut() {
             o.sync()?;
         }
@@ -333,8 +356,15 @@ impl RecordSink for Trajectory {
             self.line.push('\n');
             l.push(self.line.as_bytes(), t)?;
         }
+        if out_full(&self.out) || out_full(&self.lyapunov) {
+            self.flush()?;
+        }
         Ok(())
     }
+}
+
+fn out_full(f: &Option<RowFile>) -> bool {
+    f.as_ref().is_some_and(RowFile::full)
 }
 
 impl Drop for Trajectory {
@@ -536,6 +566,35 @@ mod tests {
                 assert_eq!(f.last_t_on_disk(), Some(19.0));
             }
         }
+    }
+
+    /// `flush_rows` keeps the file at the given number of data rows.
+    #[test]
+    fn flush_rows_stops_at_the_limit() {
+        let mut f = RowFile::new(
+            Small {
+                bytes: Vec::new(),
+                room: 1000,
+            },
+            Path::new("lyapunov.csv"),
+        );
+        f.push(b"t,V\n", f64::NAN).unwrap();
+        for k in 0..5 {
+            f.push(format!("{k},1\n").as_bytes(), k as f64).unwrap();
+        }
+        f.flush_rows(3).unwrap();
+        assert_eq!(f.rows_on_disk(), 3);
+        assert_eq!(
+            String::from_utf8_lossy(&f.target.bytes),
+            "t,V\n0,1\n1,1\n2,1\n"
+        );
+        f.push(b"5,1\n", 5.0).unwrap();
+        f.flush_rows(3).unwrap();
+        assert_eq!(f.rows_on_disk(), 3);
+        f.push(b"6,1\n", 6.0).unwrap();
+        f.flush().unwrap();
+        assert_eq!(f.rows_on_disk(), 4);
+        assert_eq!(f.last_t_on_disk(), Some(6.0));
     }
 
     /// /dev/full takes nothing: no row is on the disk and the error names the errno.

@@ -66,6 +66,9 @@ struct Flushing<'a> {
     inner: &'a mut Trajectory,
     last_flush: Instant,
     last_row: Instant,
+    /// The step of the last row handed over (written or not): where a write error stopped
+    /// the run.
+    last_step: Option<(u64, f64)>,
 }
 
 impl Flushing<'_> {
@@ -82,6 +85,7 @@ impl RecordSink for Flushing<'_> {
     }
 
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        self.last_step = Some((step, t));
         self.inner.record(step, t, values)?;
         let now = Instant::now();
         let gap = now - self.last_row;
@@ -318,6 +322,7 @@ pub fn main(args: RunArgs) -> u8 {
         inner: &mut trajectory,
         last_flush: Instant::now(),
         last_row: Instant::now(),
+        last_step: None,
     };
     let ending = if args.in_process {
         match reference::run(&network.participants, params, &mut sink, &INTERRUPTED) {
@@ -358,13 +363,17 @@ pub fn main(args: RunArgs) -> u8 {
                 participant: Some(participant.clone()),
                 at: Some(json!({ "step": step, "stage": stage, "t": t })),
             },
-            Err(e @ RunError::Sink(_)) => Ending {
-                status: "failed",
-                error: Some(e.to_string()),
-                steps_done: 0,
-                participant: None,
-                at: None,
-            },
+            Err(e @ RunError::Sink(_)) => {
+                // Writing the record of step k failed: k steps were integrated.
+                let (k, t) = sink.last_step.unwrap_or((0, 0.0));
+                Ending {
+                    status: "failed",
+                    error: Some(e.to_string()),
+                    steps_done: k,
+                    participant: None,
+                    at: Some(json!({ "step": k, "t": t })),
+                }
+            }
         }
     } else {
         let opts = drive::Options {

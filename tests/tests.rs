@@ -11,5 +11,6 @@ mod faults;
 mod isolation;
 mod loops;
 mod paper;
+mod results;
 mod runs;
 mod util;

@@ -550,8 +550,7 @@ pub fn output_dir_problem(dir: &std::path::Path) -> Option<String> {
             "expected a directory of its own for the results, found the root directory {shown:?}"
         )),
         Some(Component::ParentDir) => Some(format!(
-            "expected a directory of its own for the results, found {shown:?}, a parent directory (name a subdirectory, e.g. {:?})",
-            dir.join("results").to_string_lossy()
+            "expected a directory of its own for the results, found {shown:?}, a parent directory (name a new subdirectory instead)"
         )),
         _ => None,
     }
