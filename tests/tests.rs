@@ -12,5 +12,6 @@ mod isolation;
 mod loops;
 mod paper;
 mod plots;
+mod results;
 mod runs;
 mod util;
