@@ -34,6 +34,40 @@ pub fn main(args: CheckArgs) -> u8 {
     }
 }
 
+/// One verdict, worded so that it reads correctly on its own: a result whose hypotheses all
+/// hold, a result with failing hypotheses (one `fails:` line each), or no result at all (one
+/// `why:` line each).
+fn verdict_lines(v: &cosync::theory::Verdict) -> String {
+    let n = v.failing.len();
+    let (status, label) = if !v.covered {
+        ("no result of the paper applies".to_string(), "why")
+    } else if v.holds {
+        ("all hypotheses hold".to_string(), "fails")
+    } else {
+        (
+            format!(
+                "not established: {n} {} not hold",
+                if n == 1 {
+                    "hypothesis does"
+                } else {
+                    "hypotheses do"
+                }
+            ),
+            "fails",
+        )
+    };
+    // `not covered by the paper` says it already.
+    let mut out = if v.covered || !v.result.starts_with("not covered") {
+        format!("result: {}: {status}\n", v.result)
+    } else {
+        format!("result: {}\n", v.result)
+    };
+    for h in &v.failing {
+        out.push_str(&format!("  {label}: {h}\n"));
+    }
+    out
+}
+
 /// The report: facts, then one block per verdict, then warnings.
 fn render(name: &str, f: &Findings) -> String {
     let mut out = format!("{name}\n");
@@ -41,15 +75,7 @@ fn render(name: &str, f: &Findings) -> String {
         out.push_str(&format!("  {line}\n"));
     }
     for v in &f.verdicts {
-        let status = if v.holds {
-            "all hypotheses hold"
-        } else {
-            "does not apply"
-        };
-        out.push_str(&format!("result: {}: {status}\n", v.result));
-        for h in &v.failing {
-            out.push_str(&format!("  fails: {h}\n"));
-        }
+        out.push_str(&verdict_lines(v));
     }
     for w in &f.warnings {
         out.push_str(&format!("warning: {w}\n"));

@@ -130,6 +130,7 @@ impl Script {
             params: self.params.clone(),
             feedthrough: self.feedthrough,
             x0: None,
+            sigma: None,
             location: Location::default(),
         };
         let (kind, node, edge) = if self.edge {
@@ -705,8 +706,9 @@ fn check(script: &Script) -> Result<(), String> {
         })
         .collect();
     ok(format!(
-        "dimensions: {} states {}, output {}, signals {}, initial state {:?}; inputs: {}; level {}",
+        "dimensions: {} state{} {}, output {}, signals {}, initial state {:?}; inputs: {}; level {}",
         h.states.len(),
+        if h.states.len() == 1 { "" } else { "s" },
         fmt_list(&h.states),
         fmt_list(&h.outputs),
         fmt_list(&h.signals),

@@ -34,7 +34,47 @@ fn check_baseline_static_fails_strong_coupling() {
         "{out}"
     );
     assert!(out.contains("internal model missing"), "{out}");
-    assert!(out.contains("does not apply"), "{out}");
+    assert!(
+        out.contains("not established: 2 hypotheses do not hold"),
+        "{out}"
+    );
+}
+
+/// The whole report, as a reader sees it: every verdict reads correctly on its own (a fact
+/// that is not met but not needed never says "fails" next to "all hypotheses hold"; "no
+/// result applies" is not "does not apply").
+#[test]
+fn check_report_snapshots() {
+    for name in [
+        "fig2-right",
+        "baseline-static",
+        "baseline-no-control",
+        "fig3-left",
+    ] {
+        let (code, out, err) = check(&topologies().join(format!("{name}.toml")));
+        assert!(matches!(code, Some(0 | 1)), "{name}: {code:?}\n{err}");
+        insta::assert_snapshot!(format!("check_{name}"), out);
+    }
+}
+
+/// The shipped custom-plant example: four identical custom plants (one without `x0`) with
+/// `sigma = 1.0` are one plant with σ = 1, and Theorem 1 holds.
+#[test]
+fn check_custom_plant_example_holds() {
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/custom-plant/topology.toml");
+    let (code, out, err) = check(&example);
+    assert_eq!(code, Some(0), "stdout:\n{out}\nstderr:\n{err}");
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("  nodes 1–4: custom agent")
+                && l.contains("σ = 1 (the topology's `sigma`")),
+        "{out}"
+    );
+    assert!(
+        out.contains("result: Theorem 1 (eq. (ContrAtNode)): all hypotheses hold"),
+        "{out}"
+    );
+    assert!(!out.contains("plants differ"), "{out}");
 }
 
 #[test]

@@ -820,6 +820,7 @@ mod tests {
             params,
             feedthrough,
             x0: None,
+            sigma: None,
             location: Location::default(),
         }
     }

@@ -25,6 +25,9 @@ pub struct Verdict {
     pub result: String,
     /// All hypotheses hold (bounded solutions are assumed, as the paper does).
     pub holds: bool,
+    /// `result` names a result of the paper whose hypotheses were checked; `false` when no
+    /// result covers the configuration (`result` then says why in short, e.g. `no coupling`).
+    pub covered: bool,
     /// The hypotheses that fail or cannot be verified, one sentence each.
     pub failing: Vec<String>,
 }
@@ -114,11 +117,26 @@ pub fn analyze(topology: &Topology) -> Findings {
     let mut cx = Cx::new(topology);
     cx.facts();
     let verdict = cx.verdict();
+    let strong = cx.strong_line();
+    if let Some(line) = cx.lines.iter_mut().find(|l| l.is_empty()) {
+        *line = strong;
+    }
     Findings {
         lines: cx.lines,
         verdicts: vec![verdict],
         warnings: cx.warnings,
     }
+}
+
+/// How the verdict uses the strong coupling condition `λ2 > σ`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum StrongUse {
+    /// Adaptive laws, Cor. 1/2, Remark 1, or no result at all.
+    NotNeeded,
+    /// Static unit gains, Prop. 3/4: `λ2 > σ` itself.
+    Needed,
+    /// Static gains other than 1: `gain·λ2 > σ` (its own line).
+    Scaled,
 }
 
 /// A node's controller, as far as the theory cares.
@@ -145,6 +163,8 @@ struct Cx<'t> {
     /// 0-based disturbed nodes.
     disturbed: Vec<usize>,
     ctl: Vec<NodeCtl>,
+    /// Whether the verdict needed `λ2 > σ` itself, for the wording of its fact line.
+    strong_use: std::cell::Cell<StrongUse>,
     /// Hypotheses on the plants and exosystems shared by every result.
     plant_failing: Vec<String>,
     exo_failing: Vec<String>,
@@ -174,15 +194,14 @@ impl<'t> Cx<'t> {
                 },
             })
             .collect();
-        let builtin: Option<Vec<&Plant>> = t
+        // σ of every plant (built in, or a custom plant's stated `sigma`); the largest if
+        // they differ, unknown when one is.
+        let sigma = t
             .nodes
             .iter()
-            .map(|n| match &n.plant.kind {
-                PlantKind::BuiltIn(p) => Some(p),
-                PlantKind::Custom(_) => None,
-            })
-            .collect();
-        let sigma = builtin.map(|ps| ps.iter().map(|p| p.sigma()).fold(f64::MIN, f64::max));
+            .map(|n| n.plant.kind.sigma())
+            .collect::<Option<Vec<f64>>>()
+            .map(|s| s.into_iter().fold(f64::MIN, f64::max));
         Self {
             t,
             graph,
@@ -192,6 +211,7 @@ impl<'t> Cx<'t> {
                 .filter(|&i| t.nodes[i].exosystem.is_some())
                 .collect(),
             ctl,
+            strong_use: std::cell::Cell::new(StrongUse::NotNeeded),
             plant_failing: Vec::new(),
             exo_failing: Vec::new(),
             lines: Vec::new(),
@@ -221,11 +241,8 @@ impl<'t> Cx<'t> {
                 .push("the graph is not connected (every result assumes it is)".into());
         }
         self.plants();
-        self.lines
-            .push(format!(
-            "strong coupling λ2 > σ (needed by static gains and Prop. 3/4, not by the adaptive laws): {}",
-            self.strong_text(1.0)
-        ));
+        // Worded by `strong_line` once the verdict says whether it needs the condition.
+        self.lines.push(String::new());
         self.exosystems();
         self.controllers_line();
         self.edges_line();
@@ -253,10 +270,14 @@ impl<'t> Cx<'t> {
     }
 
     fn plants(&mut self) {
-        // Group nodes with identical plants.
+        // Group nodes with identical plants (custom agents: same command, arguments, params
+        // and σ; their initial states may differ, as built-in plants' do).
         let mut groups: Vec<(&PlantKind, Vec<usize>)> = Vec::new();
         for (i, node) in self.t.nodes.iter().enumerate() {
-            match groups.iter_mut().find(|(k, _)| **k == node.plant.kind) {
+            match groups
+                .iter_mut()
+                .find(|(k, _)| k.same_model(&node.plant.kind))
+            {
                 Some((_, ids)) => ids.push(i),
                 None => groups.push((&node.plant.kind, vec![i])),
             }
@@ -269,11 +290,22 @@ impl<'t> Cx<'t> {
             let who = nodes(&ids);
             let plant = match kind {
                 PlantKind::Custom(c) => {
-                    self.lines
-                        .push(format!("{who}: custom agent `{}`: σ unknown", c.command));
-                    self.plant_failing.push(format!(
-                        "{who}: custom agent, iOFP (eq. (Dissipation)) cannot be checked"
-                    ));
+                    match c.sigma {
+                        Some(sigma) => self.lines.push(format!(
+                            "{who}: custom agent `{}`: σ = {} (the topology's `sigma`; iOFP, eq. (Dissipation), is taken as stated, not verified)",
+                            c.command,
+                            num(sigma)
+                        )),
+                        None => {
+                            self.lines.push(format!(
+                                "{who}: custom agent `{}`: σ unknown (no `sigma` in the topology)",
+                                c.command
+                            ));
+                            self.plant_failing.push(format!(
+                                "{who}: custom agent without `sigma`, so iOFP (eq. (Dissipation)) is not established: add `sigma = <σ>` to the plant (what its Plant::sigma() returns)"
+                            ));
+                        }
+                    }
                     continue;
                 }
                 PlantKind::BuiltIn(p) => p,
@@ -438,6 +470,29 @@ impl<'t> Cx<'t> {
         }
     }
 
+    /// The fact line of `λ2 > σ`, saying whether the covering result needs it, so that a
+    /// condition that is not met never reads as a failure of a result that holds.
+    fn strong_line(&self) -> String {
+        let text = match self.strong(1.0) {
+            Ok(s) => s,
+            Err(s) => s,
+        };
+        let met = self.strong(1.0).is_ok();
+        let tail = match (self.strong_use.get(), met) {
+            (StrongUse::Needed, true) => "holds (needed by the result below)",
+            (StrongUse::Needed, false) => "fails (needed by the result below)",
+            (StrongUse::Scaled, true) => {
+                "holds (the result below needs the gain-scaled condition, see the gain line)"
+            }
+            (StrongUse::Scaled, false) => {
+                "not met (the result below needs the gain-scaled condition, see the gain line)"
+            }
+            (StrongUse::NotNeeded, true) => "holds (not needed by the result below)",
+            (StrongUse::NotNeeded, false) => "not met, and not needed by the result below",
+        };
+        format!("strong coupling λ2 > σ: {text}: {tail}")
+    }
+
     /// `λ2 = 0.398860 < σ = 1: fails`, with a gain factor when it is not 1.
     fn strong_text(&self, gain: f64) -> String {
         match self.strong(gain) {
@@ -449,7 +504,9 @@ impl<'t> Cx<'t> {
     /// `Ok(description)` when `gain·λ2 > σ`, `Err(description)` otherwise.
     fn strong(&self, gain: f64) -> Result<String, String> {
         let Some(sigma) = self.sigma else {
-            return Err("σ unknown (custom plant), so λ2 > σ cannot be checked".into());
+            return Err(
+                "σ unknown (a custom plant without `sigma`), so λ2 > σ cannot be checked".into(),
+            );
         };
         let (lhs, name) = if gain == 1.0 {
             (self.lambda2, format!("λ2 = {:.6}", self.lambda2))
@@ -472,11 +529,18 @@ impl<'t> Cx<'t> {
     }
 
     fn strong_failing(&self, gain: f64, who: &str) -> Option<String> {
+        self.strong_use.set(if gain == 1.0 {
+            StrongUse::Needed
+        } else {
+            StrongUse::Scaled
+        });
         self.strong(gain).err().map(|s| {
             if s.starts_with("σ unknown") {
                 s
+            } else if gain == 1.0 {
+                format!("strong coupling λ2 > σ {who}does not hold: {s}")
             } else {
-                format!("strong coupling λ2 > σ {who}fails: {s}")
+                format!("strong coupling gain·λ2 > σ {who}does not hold: {s}")
             }
         })
     }
@@ -570,6 +634,7 @@ impl<'t> Cx<'t> {
         Verdict {
             result: "no coupling".into(),
             holds: false,
+            covered: false,
             failing: vec![
                 "no node controller, edge controller or dynamic edge: u_i = 0 and the nodes do not interact".into(),
             ],
@@ -580,6 +645,7 @@ impl<'t> Cx<'t> {
         Verdict {
             result: "not covered by the paper".into(),
             holds: false,
+            covered: false,
             failing: vec![why],
         }
     }
@@ -593,6 +659,7 @@ impl<'t> Cx<'t> {
         Verdict {
             result: result.into(),
             holds: all.is_empty(),
+            covered: true,
             failing: all,
         }
     }
@@ -1099,7 +1166,7 @@ mod tests {
         assert!(
             v.failing
                 .iter()
-                .any(|s| s.contains("λ2 = 0.398860 < σ = 1") && s.contains("fails")),
+                .any(|s| s.contains("λ2 = 0.398860 < σ = 1") && s.contains("does not hold")),
             "{v:?}"
         );
         assert!(
@@ -1135,6 +1202,64 @@ mod tests {
         let f = analyze(&load(include_str!("../../topologies/fig2-right.toml")));
         assert!(only(&f).result.starts_with("Theorem 2"), "{:?}", f.verdicts);
         assert!(f.all_hold());
+        // λ2 < σ is not met, but Theorem 2's adaptive law does not need it: the fact line
+        // must not read as a failure next to a verdict that holds.
+        let line = f
+            .lines
+            .iter()
+            .find(|l| l.starts_with("strong coupling"))
+            .unwrap();
+        assert!(
+            line.contains("λ2 = 0.398860 < σ = 1") && line.contains("not needed"),
+            "{line}"
+        );
+        assert!(!line.contains("fails"), "{line}");
+    }
+
+    #[test]
+    fn theory_identical_custom_plants_with_sigma() {
+        // The shipped example: four identical custom plants, one without `x0`, σ stated.
+        let example = include_str!("../../examples/custom-plant/topology.toml");
+        let f = analyze(&load(example));
+        let v = only(&f);
+        assert!(v.result.starts_with("Theorem 1") && v.holds, "{v:?}");
+        assert!(
+            f.lines
+                .iter()
+                .any(|l| l.starts_with("nodes 1–4: custom agent") && l.contains("σ = 1")),
+            "{:?}",
+            f.lines
+        );
+        // Without `sigma`: iOFP not established, and the message says what to add.
+        let f = analyze(&load(&example.replace(", sigma = 1.0", "")));
+        let v = only(&f);
+        assert!(!v.holds, "{v:?}");
+        assert_eq!(v.failing.len(), 1, "{v:?}");
+        assert!(v.failing[0].contains("add `sigma = <σ>`"), "{v:?}");
+        // σ is used: static unit gains on this ring (λ2 = 0.5) hold with σ = 0.25 and fail
+        // with σ = 1.
+        let static_gain = example.replace(
+            "controller = { mode = \"full\", gamma = 1.0 }",
+            "controller = { mode = \"internal-model\", gain = 1.0 }",
+        );
+        let f = analyze(&load(&static_gain.replace("sigma = 1.0", "sigma = 0.25")));
+        assert!(f.all_hold(), "{:?}", f.verdicts);
+        let f = analyze(&load(&static_gain));
+        assert!(
+            only(&f)
+                .failing
+                .iter()
+                .any(|s| s.contains("λ2 = 0.500000 < σ = 1")),
+            "{:?}",
+            f.verdicts
+        );
+        // Different params make different plants.
+        let f = analyze(&load(&example.replacen("eps = 0.08", "eps = 0.09", 1)));
+        assert!(
+            only(&f).failing.iter().any(|s| s.contains("plants differ")),
+            "{:?}",
+            f.verdicts
+        );
     }
 
     #[test]

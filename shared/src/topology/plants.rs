@@ -143,6 +143,7 @@ impl Checker<'_> {
                         "working_dir",
                         "params",
                         "feedthrough",
+                        "sigma",
                         "x0",
                     ],
                     prefix,
@@ -156,7 +157,11 @@ impl Checker<'_> {
                     feedthrough: &p.feedthrough,
                     x0: &p.x0,
                 };
-                let custom = self.custom(parts, &table, prefix)?;
+                let mut custom = self.custom(parts, &table, prefix)?;
+                custom.sigma = match &p.sigma {
+                    Some(v) => Some(self.num(v, &f("sigma"), Want::Finite)?),
+                    None => None,
+                };
                 return Ok(PlantSpec {
                     x0: custom.x0.clone().unwrap_or_default(),
                     kind: PlantKind::Custom(custom),
@@ -388,6 +393,7 @@ impl Checker<'_> {
             params,
             feedthrough: feedthrough.as_ref().is_some_and(|f| *f.get_ref()),
             x0,
+            sigma: None,
             location: self.ix.location(command.span().start),
         })
     }

@@ -214,13 +214,14 @@ pub(crate) struct RawPlant {
     pub working_dir: Option<S<String>>,
     pub params: Option<S<toml::Value>>,
     pub feedthrough: Option<S<bool>>,
+    pub sigma: Option<S<Num>>,
     pub x0: Option<S<RawInit>>,
 }
 
 impl RawPlant {
     pub(crate) fn present(&self) -> Present {
         present!(self: nu, c1, c2, z0, z1, z2, tau_b, tau_star, a, b, c, phi, p, command, args,
-            working_dir, params, feedthrough, x0)
+            working_dir, params, feedthrough, sigma, x0)
     }
 }
 

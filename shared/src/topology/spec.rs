@@ -122,6 +122,38 @@ pub enum EdgeSpec {
     Custom(CustomAgent),
 }
 
+impl CustomAgent {
+    /// Whether two agents are the same model: everything but the initial state and where
+    /// the entry was written (identical custom plants on every node are one f of eq. (System)).
+    pub fn same_model(&self, other: &Self) -> bool {
+        self.command == other.command
+            && self.args == other.args
+            && self.working_dir == other.working_dir
+            && self.params == other.params
+            && self.feedthrough == other.feedthrough
+            && self.sigma == other.sigma
+    }
+}
+
+impl PlantKind {
+    /// The same plant model (built-in: same parameters; custom: [`CustomAgent::same_model`]).
+    pub fn same_model(&self, other: &Self) -> bool {
+        match (self, other) {
+            (Self::BuiltIn(a), Self::BuiltIn(b)) => a == b,
+            (Self::Custom(a), Self::Custom(b)) => a.same_model(b),
+            _ => false,
+        }
+    }
+
+    /// σ of eq. (Dissipation): the built-in plant's, or a custom plant's stated `sigma`.
+    pub fn sigma(&self) -> Option<f64> {
+        match self {
+            Self::BuiltIn(p) => Some(p.sigma()),
+            Self::Custom(c) => c.sigma,
+        }
+    }
+}
+
 impl EdgeSpec {
     /// Whether this edge is a participant of its own (its output v_g enters u_i).
     pub fn is_element(&self) -> bool {
@@ -145,6 +177,11 @@ pub struct CustomAgent {
     pub feedthrough: bool,
     /// Initial state, if the topology gives one (else the agent's own).
     pub x0: Option<Vec<f64>>,
+    /// A custom plant's shortage of passivity σ of eq. (Dissipation) as the topology states
+    /// it (`sigma`, what the agent's `Plant::sigma()` returns), for `coordinator check`; the
+    /// theory cannot verify it. Always `None` for custom edges.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
     /// Where `command` was written, for messages about it.
     pub location: Location,
 }
