@@ -428,6 +428,40 @@ impl Run<'_> {
         }))
     }
 
+    /// A custom agent that exits with code 2 before its hello refused its configuration
+    /// (the SDK's and docs/protocol.md's convention: params or x0 that do not fit the
+    /// model): bad input, exit code 2, with the agent's own message.
+    fn refused_config(&mut self, i: usize, e: DriveError) -> DriveError {
+        let custom = matches!(
+            self.network.participants[i].element,
+            cosync::network::ElementConfig::Custom(_)
+        );
+        let code = self.children.list[i].poll_exit().and_then(|s| s.code());
+        if !(custom && code == Some(2)) {
+            return e;
+        }
+        // The SDK prints `<name>: error: <file:line:col: field: what>`: lead with that.
+        let tail = self.children.list[i].stderr_tail(8);
+        let reason = tail
+            .lines()
+            .rev()
+            .find_map(|l| l.split_once(": error: ").map(|(_, r)| r.trim().to_string()));
+        match reason {
+            Some(r) => DriveError::Refused(format!(
+                "{r}\n  ({} refused its configuration: it exited with code 2 before its handshake; its stderr is in {})",
+                self.describe(i),
+                self.children.list[i].stderr_path.display()
+            )),
+            None => match e {
+                DriveError::Failed(f) => DriveError::Refused(format!(
+                    "the custom agent refused its configuration from the topology: {}",
+                    f.message
+                )),
+                e => e,
+            },
+        }
+    }
+
     fn handshake(&mut self) -> Result<(Vec<Hello>, Schedule), DriveError> {
         let n = self.network.participants.len();
         let deadline = Instant::now() + Duration::from_secs_f64(10.0 + 0.05 * n as f64);
@@ -450,12 +484,9 @@ impl Run<'_> {
                     } else {
                         SETTLE
                     };
-                    return Err(self.fail_child(
-                        i,
-                        &format!("failed at start: {why}"),
-                        At::Start,
-                        settle,
-                    ));
+                    let e =
+                        self.fail_child(i, &format!("failed at start: {why}"), At::Start, settle);
+                    return Err(self.refused_config(i, e));
                 }
             };
             if hello.protocol != PROTOCOL_VERSION {
@@ -499,6 +530,28 @@ impl Run<'_> {
                         hello.x0.len()
                     ),
                 ));
+            }
+            if let cosync::network::ElementConfig::Custom(c) = &p.element
+                && !p.x0.is_empty()
+                && hello.states.len() != p.x0.len()
+            {
+                // The topology's x0 is the plant's (or edge's) own states; cosync appends
+                // the node controller's. Bad input, reported against the field written.
+                let extra = c.node.as_ref().map_or(0, |w| w.control_x0.len());
+                let field = match p.kind {
+                    ParticipantKind::Edge => {
+                        format!("{}.custom.x0", p.name.replacen("edge", "edge[", 1) + "]")
+                    }
+                    _ => format!("{}.plant.x0", p.name.replacen("node", "node[", 1) + "]"),
+                };
+                let own = hello.states.len().saturating_sub(extra);
+                return Err(DriveError::Refused(format!(
+                    "{}: {field}: expected {own} number{} (the agent declares the states {}), found {}",
+                    c.location,
+                    if own == 1 { "" } else { "s" },
+                    hello.states[..own].join(", "),
+                    p.x0.len() - extra
+                )));
             }
             if !p.x0.is_empty() && hello.x0 != p.x0 {
                 return Err(self.blame(i, "its initial state differs from the topology's".into()));

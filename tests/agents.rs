@@ -775,3 +775,33 @@ fn agent_lying_about_feedthrough_stops_the_run() {
     // only after its output: the prime round times out, naming it.
     faulty_agent_stops_the_run("feedthrough", &["step 0 (priming outputs)", "2.0 s"]);
 }
+
+/// A custom plant's `x0` of the wrong length is bad input (exit code 2), reported against the
+/// field the user wrote, counting the plant's own states only (not the node controller's).
+#[test]
+fn custom_plant_x0_of_wrong_length_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = &examples().custom_plant;
+    let topology = dir.path().join("wrong-x0.toml");
+    std::fs::write(
+        &topology,
+        format!(
+            "[simulation]\nh = 0.01\nt_end = 0.1\n\n[graph]\nnodes = 2\nedges = [{{ from = 1, to = 2 }}]\n\n[node_defaults]\nplant = {{ model = \"van-der-pol\", x0 = [0.1, 0.2] }}\ncontroller = {{ mode = \"full\" }}\nexosystem = {{ model = \"constant\", w0 = [0.1] }}\n\n[[node]]\nid = 2\nplant = {{ model = \"custom\", command = {:?}, x0 = [1.0, 0.5, 0.0] }}\n",
+            exe.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let ran = crate::util::run(&["run", arg(&topology), "--out", arg(&out)]);
+    let err = ran.stderr();
+    assert_eq!(ran.code(), Some(2), "{err}");
+    assert!(
+        err.contains("error: ")
+            && err.contains("wrong-x0.toml:16:39: ")
+            && err.contains(
+                "node[2].plant.x0: expected 2 numbers (the states `v`, `w` of this plant), found 3"
+            ),
+        "{err}"
+    );
+    assert!(!out.join("summary.json").exists(), "{err}");
+}

@@ -509,18 +509,55 @@ fn custom_element(config: &AgentConfig, kind: ParticipantKind) -> Result<&Custom
 }
 
 /// The initial state to run from: the topology's (checked for length), else the model's.
-fn initial_state(config: &AgentConfig, names: usize, own: Vec<f64>) -> Result<Vec<f64>, String> {
+///
+/// `names` are the model's own states; `extra` states follow them in the configuration's x0
+/// (a node controller's, which cosync appends: the user writes only the plant's). A wrong
+/// length is reported against the topology field the user wrote, counting the model's own
+/// states only.
+fn initial_state(
+    config: &AgentConfig,
+    names: &[String],
+    extra: usize,
+    own: Vec<f64>,
+) -> Result<Vec<f64>, String> {
     let given = &config.participant.x0;
     if given.is_empty() {
         return Ok(own);
     }
-    if given.len() != names {
+    let written = given.len().saturating_sub(extra);
+    if given.len() < extra || written != names.len() {
+        let n = names.len();
+        let list: Vec<String> = names.iter().map(|s| format!("`{s}`")).collect();
+        let (field, whose) = x0_field(config);
+        let location = match &config.participant.element {
+            ElementConfig::Custom(c) if !c.location.file.is_empty() => format!("{}: ", c.location),
+            _ => String::new(),
+        };
         return Err(format!(
-            "the topology's x0 has {} values, this agent's state has {names} (its own states, then the node controller's)",
-            given.len()
+            "{location}{field}: expected {n} number{} (the state{} {} of this {whose}), found {written}",
+            if n == 1 { "" } else { "s" },
+            if n == 1 { "" } else { "s" },
+            list.join(", ")
         ));
     }
     Ok(given.clone())
+}
+
+/// The topology field of a custom participant's x0 (`node[2].plant.x0`, `edge[3].custom.x0`)
+/// and what it is, from the participant's name (`node2`, `edge3`).
+fn x0_field(config: &AgentConfig) -> (String, &'static str) {
+    let name = &config.participant.name;
+    let number = |prefix: &str| {
+        name.strip_prefix(prefix)
+            .filter(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+            .map(str::to_string)
+    };
+    match (config.participant.kind, number("node"), number("edge")) {
+        (ParticipantKind::Plant, Some(i), _) => (format!("node[{i}].plant.x0"), "plant"),
+        (ParticipantKind::Edge, _, Some(g)) => (format!("edge[{g}].custom.x0"), "edge"),
+        (ParticipantKind::Edge, _, _) => ("x0".into(), "edge"),
+        _ => ("x0".into(), "plant"),
+    }
 }
 
 /// Builds the custom plant of `config` with `build(params)`: the configuration to serve
@@ -553,7 +590,9 @@ where
             config.participant.inputs.len()
         ));
     }
-    let x0 = initial_state(config, adapter.state_names().len(), adapter.initial_state())?;
+    let own = adapter.plant().state_names();
+    let extra = adapter.state_names().len() - own.len();
+    let x0 = initial_state(config, &own, extra, adapter.initial_state())?;
     let mut config = config.clone();
     config.participant.x0 = x0;
     Ok((config, adapter))
@@ -598,7 +637,8 @@ where
     }
     let x0 = initial_state(
         config,
-        adapter.state_names().len(),
+        &adapter.edge.state_names(),
+        0,
         adapter.edge.initial_state(),
     )?;
     let mut config = config.clone();
@@ -915,7 +955,15 @@ mod tests {
         assert!(err(&ft).contains("feedthrough = true"), "{}", err(&ft));
         let mut short = cfg.clone();
         short.participant.x0 = vec![1.0, 2.0];
-        assert!(err(&short).contains("x0 has 2 values, this agent's state has 3"));
+        // Counted against the plant's own states: the controller's `k` is cosync's.
+        assert!(
+            err(&short).ends_with("node[1].plant.x0: expected 2 numbers (the states `x1`, `x2` of this plant), found 1"),
+            "{}",
+            err(&short)
+        );
+        let mut long = cfg.clone();
+        long.participant.x0 = vec![1.0, 2.0, 3.0, 0.25];
+        assert!(err(&long).contains("found 3"), "{}", err(&long));
         let ports = config(
             element(serde_json::json!({}), false),
             ParticipantKind::Plant,
