@@ -426,6 +426,33 @@ impl<'a> Params<'a> {
         }
     }
 
+    /// A string, or `default` when absent (`params.key: expected a string, found 3`).
+    pub fn string_or(&self, key: &str, default: &str) -> Result<String, String> {
+        match self.get(key) {
+            None => Ok(default.to_string()),
+            Some(serde_json::Value::String(v)) => Ok(v.clone()),
+            Some(v) => Err(wrong_type(key, "a string", v)),
+        }
+    }
+
+    /// A string that must be given (`params.key: missing: expected a string`).
+    pub fn string(&self, key: &str) -> Result<String, String> {
+        match self.get(key) {
+            None => Err(format!("params.{key}: missing: expected a string")),
+            Some(serde_json::Value::String(v)) => Ok(v.clone()),
+            Some(v) => Err(wrong_type(key, "a string", v)),
+        }
+    }
+
+    /// A boolean (`true`/`false`, not `1` or `"yes"`), or `default` when absent.
+    pub fn bool_or(&self, key: &str, default: bool) -> Result<bool, String> {
+        match self.get(key) {
+            None => Ok(default),
+            Some(serde_json::Value::Bool(b)) => Ok(*b),
+            Some(v) => Err(wrong_type(key, "a boolean (true or false)", v)),
+        }
+    }
+
     /// Refuses keys that no look-up asked for, naming the accepted ones.
     pub fn finish(&self) -> Result<(), String> {
         let read = self.read.borrow();
@@ -459,6 +486,19 @@ impl<'a> Params<'a> {
             }
         ))
     }
+}
+
+/// `params.key: expected <what>, found a number (3)`: the JSON type found, and the value.
+fn wrong_type(key: &str, what: &str, found: &serde_json::Value) -> String {
+    let kind = match found {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::Object(_) => "a table",
+    };
+    format!("params.{key}: expected {what}, found {kind} ({found})")
 }
 
 /// Why an SDK agent stopped.
@@ -897,6 +937,53 @@ mod tests {
         let text = serde_json::to_string(&edge).unwrap();
         assert!(text.contains(r#""edge":{"b":[-0.3,0.3]}"#), "{text}");
         assert_eq!(serde_json::from_str::<ElementConfig>(&text).unwrap(), edge);
+    }
+
+    #[test]
+    fn params_getters_read_each_type_and_name_the_wrong_one() {
+        let v = serde_json::json!({
+            "x": 1.5, "n": 2, "neg": -1.0, "v": [1.0, 2.0], "name": "fhn", "on": true,
+            "bad_v": [1.0, "a"]
+        });
+        let p = Params::new(&v);
+        assert_eq!(p.f64_or("x", 0.0), Ok(1.5));
+        assert_eq!(p.f64_or("n", 0.0), Ok(2.0));
+        assert_eq!(p.f64_or("absent", 7.0), Ok(7.0));
+        assert_eq!(
+            p.positive_or("neg", 1.0),
+            Err("params.neg: expected a number > 0, found -1".into())
+        );
+        assert_eq!(p.vec_or("v", &[]), Ok(vec![1.0, 2.0]));
+        assert!(p.vec_or("bad_v", &[]).is_err());
+        assert_eq!(p.string_or("name", "x"), Ok("fhn".into()));
+        assert_eq!(p.string_or("absent_s", "dflt"), Ok("dflt".into()));
+        assert_eq!(p.string("name"), Ok("fhn".into()));
+        assert_eq!(
+            p.string("missing"),
+            Err("params.missing: missing: expected a string".into())
+        );
+        assert_eq!(
+            p.string_or("x", ""),
+            Err("params.x: expected a string, found a number (1.5)".into())
+        );
+        assert_eq!(p.bool_or("on", false), Ok(true));
+        assert_eq!(p.bool_or("absent_b", true), Ok(true));
+        assert_eq!(
+            p.bool_or("name", false),
+            Err("params.name: expected a boolean (true or false), found a string (\"fhn\")".into())
+        );
+        assert_eq!(
+            p.bool_or("n", false),
+            Err("params.n: expected a boolean (true or false), found a number (2)".into())
+        );
+        assert_eq!(p.get("x"), Some(&serde_json::json!(1.5)));
+        // Every key was read: nothing unknown.
+        assert_eq!(p.finish(), Ok(()));
+        let q = Params::new(&v);
+        q.bool_or("on", false).unwrap();
+        let e = q.finish().unwrap_err();
+        assert!(e.starts_with("params: unknown keys `bad_v`, `n`"), "{e}");
+        assert!(e.ends_with("(this model accepts: on)"), "{e}");
     }
 
     #[test]
