@@ -11,6 +11,7 @@ mod nodes;
 mod plants;
 mod raw;
 pub mod spec;
+mod unknown;
 mod validate;
 
 pub use draw::{

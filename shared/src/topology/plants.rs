@@ -455,6 +455,7 @@ mod tests {
             ix: &ix,
             base_dir: Some("topologies/"),
             seed: 0,
+            unknown: Vec::new(),
         };
         assert_eq!(c.resolve("./agents/a.py"), "topologies/agents/a.py");
         assert_eq!(c.resolve("bin/a"), "topologies/bin/a");

@@ -6,6 +6,7 @@ use super::error::{LineIndex, TopologyError};
 use super::locate::{header_at, path_at};
 use super::raw::*;
 use super::spec::*;
+use super::unknown::{Unknown, blank_unknown};
 use crate::models::ControllerMode;
 use serde::Deserialize;
 use std::ops::Range;
@@ -20,6 +21,17 @@ const MAX_STEPS: f64 = 9_007_199_254_740_992.0;
 /// file's directory, if any) resolves relative custom `command`/`working_dir` paths that
 /// contain a '/' (pure path joining, no IO).
 pub fn parse(source: &str, file: &str, base_dir: Option<&str>) -> Result<Topology, TopologyError> {
+    parse_with(source, file, base_dir, Vec::new())
+}
+
+/// [`parse`], with unknown keys of model tables already blanked out of `source` (see
+/// [`super::unknown`]): the validator reports them with the keys of their model.
+fn parse_with(
+    source: &str,
+    file: &str,
+    base_dir: Option<&str>,
+    unknown: Vec<Unknown>,
+) -> Result<Topology, TopologyError> {
     let ix = LineIndex::new(source, file);
     let root = match DeTable::parse(source) {
         Ok(root) => root,
@@ -32,14 +44,42 @@ pub fn parse(source: &str, file: &str, base_dir: Option<&str>) -> Result<Topolog
             return Err(err);
         }
     };
-    let raw = RawTopology::deserialize(toml::de::Deserializer::from(root.clone()))
-        .map_err(|e| toml_error(&ix, &e, root.get_ref(), source))?;
-    Checker {
+    let raw = match RawTopology::deserialize(toml::de::Deserializer::from(root.clone())) {
+        Ok(raw) => raw,
+        Err(e) => {
+            let original = toml_error(&ix, &e, root.get_ref(), source);
+            // A bounded number of unknown keys is re-validated; beyond that, serde's message.
+            return match blank_unknown(source, root.get_ref(), &e) {
+                Some((u, text)) if unknown.len() < 16 => {
+                    let mut more = unknown;
+                    more.push(u);
+                    match parse_with(&text, file, base_dir, more) {
+                        // Reported by the model's check, or another error that comes first.
+                        Err(err) => Err(err),
+                        Ok(_) => Err(original),
+                    }
+                }
+                _ => Err(original),
+            };
+        }
+    };
+    let checker = Checker {
         ix: &ix,
         base_dir,
         seed: 0,
+        unknown,
+    };
+    let pending = checker.unknown.first().cloned();
+    let topology = checker.topology(&raw, file)?;
+    match pending {
+        // The table of an unknown key was never validated (e.g. an unused default).
+        Some(u) => Err(ix.error(
+            &u.span,
+            format!("{}.{}", u.table, u.key),
+            format!("unknown key `{}`", u.key),
+        )),
+        None => Ok(topology),
     }
-    .topology(&raw, file)
 }
 
 /// A toml-crate error (syntax, unknown field, wrong type) with our location and field path.
@@ -108,6 +148,8 @@ pub(super) struct Checker<'a> {
     pub(super) ix: &'a LineIndex<'a>,
     pub(super) base_dir: Option<&'a str>,
     pub(super) seed: u64,
+    /// Unknown keys of model tables, reported by [`Checker::only`] of their table.
+    pub(super) unknown: Vec<Unknown>,
 }
 
 impl<'a> Checker<'a> {
@@ -346,24 +388,34 @@ impl<'a> Checker<'a> {
         prefix: &str,
         what: &str,
     ) -> R<()> {
+        let takes = if allowed.is_empty() {
+            "it takes no parameters".to_string()
+        } else {
+            format!("it takes {}", list(allowed))
+        };
+        let unknown = self
+            .unknown
+            .iter()
+            .filter(|u| u.table == prefix)
+            .min_by_key(|u| u.span.start);
         let bad = present
             .into_iter()
             .filter(|(name, _)| !allowed.contains(name))
             .min_by_key(|(_, span)| span.start);
-        match bad {
-            None => Ok(()),
-            Some((name, span)) => {
-                let takes = if allowed.is_empty() {
-                    "it takes no parameters".to_string()
-                } else {
-                    format!("it takes {}", list(allowed))
-                };
-                Err(self.err(
+        match (bad, unknown) {
+            (None, None) => Ok(()),
+            (Some((name, span)), u) if u.is_none_or(|u| span.start < u.span.start) => Err(self
+                .err(
                     &span,
                     join(prefix, name),
                     format!("parameter `{name}` does not apply to {what} ({takes})"),
-                ))
-            }
+                )),
+            (_, Some(u)) => Err(self.err(
+                &u.span,
+                join(prefix, &u.key),
+                format!("unknown key `{}` for {what} ({takes})", u.key),
+            )),
+            (Some(_), None) => unreachable!("handled by the arm above"),
         }
     }
 
