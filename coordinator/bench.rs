@@ -287,6 +287,7 @@ fn options(timing: bool, rss_every: Option<u64>) -> drive::Options {
         progress: false,
         timing,
         rss_every,
+        quiet: false,
     }
 }
 

@@ -71,6 +71,8 @@ pub struct Options {
     pub timing: bool,
     /// Sample the participants' total RSS every this many steps (for `bench --stress`).
     pub rss_every: Option<u64>,
+    /// Print nothing but errors (`run -q`): no notes.
+    pub quiet: bool,
 }
 
 /// What a multi-process run did.
@@ -240,7 +242,7 @@ pub fn run(
 ) -> Result<Outcome, DriveError> {
     precheck(network)?;
     let removed_dead_runs = crate::rundir::remove_dead_runs();
-    for line in &removed_dead_runs {
+    for line in removed_dead_runs.iter().filter(|_| !opts.quiet) {
         eprintln!("note: {line}");
     }
     let with_notes = |mut e: DriveError| {

@@ -338,6 +338,7 @@ pub fn main(args: RunArgs) -> u8 {
             progress,
             timing: false,
             rss_every: None,
+            quiet: args.quiet,
         };
         match drive::run(&network, params, &opts, &mut sink) {
             Ok(o) => {

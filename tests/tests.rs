@@ -7,6 +7,7 @@ mod bench;
 mod check;
 mod cleanup;
 mod cli_errors;
+mod cli_options;
 mod faults;
 mod isolation;
 mod loops;
