@@ -127,7 +127,10 @@ impl At {
                 stage,
                 round,
                 t,
-            } => format!("step {step}, stage {stage}, round {round} (t = {t})"),
+            } => format!(
+                "step {step}, stage {stage}, round {round} (t = {})",
+                cosync::record::human_time(t)
+            ),
         }
     }
 

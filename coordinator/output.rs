@@ -35,6 +35,16 @@ pub struct Trajectory {
     line: String,
     pub metrics: Option<Metrics>,
     pub rows: u64,
+    /// The step h, so that `t` is written as the decimal `k·h` ([`cosync::record::time_text`]).
+    h: Option<f64>,
+}
+
+/// Writes the `t` of step `step`: the decimal `k·h` when h is known, else the f64 itself.
+fn time(buf: &mut String, step: u64, t: f64, h: Option<f64>) {
+    match h {
+        Some(h) if step <= u64::MAX / 2 => buf.push_str(&cosync::record::time_text(2 * step, h)),
+        _ => number(buf, t),
+    }
 }
 
 impl Trajectory {
@@ -47,7 +57,14 @@ impl Trajectory {
             line: String::new(),
             metrics: None,
             rows: 0,
+            h: None,
         }
+    }
+
+    /// Writes `t` of step k as the decimal `k·h` (README "Results").
+    pub fn with_step(mut self, h: f64) -> Self {
+        self.h = Some(h);
+        self
     }
 
     pub fn path(&self) -> PathBuf {
@@ -102,7 +119,7 @@ impl RecordSink for Trajectory {
             return Err("internal: record before begin".into());
         };
         self.line.clear();
-        number(&mut self.line, t);
+        time(&mut self.line, step, t, self.h);
         for &v in values {
             self.line.push(',');
             number(&mut self.line, v);
@@ -117,7 +134,7 @@ impl RecordSink for Trajectory {
             .and_then(|m| m.observe(step, t, values));
         if let (Some(v), Some(l)) = (v, self.lyapunov.as_mut()) {
             self.line.clear();
-            number(&mut self.line, t);
+            time(&mut self.line, step, t, self.h);
             self.line.push(',');
             number(&mut self.line, v);
             self.line.push('\n');

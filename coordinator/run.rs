@@ -275,7 +275,8 @@ pub fn main(args: RunArgs) -> u8 {
 
     let started = Instant::now();
     install_interrupt_handler();
-    let mut trajectory = Trajectory::new(&out, crate::metrics::spec(&topology, &network));
+    let mut trajectory =
+        Trajectory::new(&out, crate::metrics::spec(&topology, &network)).with_step(params.h);
     let mut outcome: Option<drive::Outcome> = None;
     let mut failure: Option<drive::Failure> = None;
     let mut sink = Flushing {
@@ -475,7 +476,7 @@ pub fn main(args: RunArgs) -> u8 {
     } else {
         format!(
             "{rows} records up to t = {} are in {}",
-            last_t.unwrap_or(0.0),
+            cosync::record::human_time(last_t.unwrap_or(0.0)),
             out.display()
         )
     };
@@ -504,16 +505,20 @@ pub fn main(args: RunArgs) -> u8 {
                 eprintln!("{}", f.message);
             }
             eprintln!(
-                "interrupted after {} of {} steps (t = {t_done}): {kept}",
-                ending.steps_done, params.steps
+                "interrupted after {} of {} steps (t = {}): {kept}",
+                ending.steps_done,
+                params.steps,
+                cosync::record::human_time(t_done)
             );
             EXIT_INTERRUPTED
         }
         _ => {
             eprintln!("error: {}", ending.error.unwrap_or_default());
             eprintln!(
-                "the run failed after {} of {} steps (t = {t_done}): {kept}",
-                ending.steps_done, params.steps
+                "the run failed after {} of {} steps (t = {}): {kept}",
+                ending.steps_done,
+                params.steps,
+                cosync::record::human_time(t_done)
             );
             EXIT_FAILED
         }

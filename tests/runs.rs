@@ -53,7 +53,10 @@ fn assert_header(header: &[String], columns: &[&str]) {
     }
 }
 
-/// Row r is step r * record_every (the last row is the last step), at t = (k as f64) * h.
+/// Row r is step r * record_every (the last row is the last step), at t = k·h written as a
+/// person writes it: the decimal k·h, which reads back to the f64 nearest it — for h = 1/n,
+/// `k as f64 / n as f64` (one correctly rounded division) — and is within one ulp of the
+/// integrator's `k as f64 * h`.
 fn assert_row_times(rows: &[Vec<f64>], steps: u64, record_every: u64, h: f64) {
     let mut ks: Vec<u64> = (0..=steps).step_by(record_every as usize).collect();
     if ks.last() != Some(&steps) {
@@ -68,10 +71,19 @@ fn assert_row_times(rows: &[Vec<f64>], steps: u64, record_every: u64, h: f64) {
     for (r, (row, &k)) in rows.iter().zip(&ks).enumerate() {
         let t = k as f64 * h;
         assert!(
-            row[0].to_bits() == t.to_bits(),
-            "row {r} (step {k}): t = {:?}, expected {t:?}",
+            row[0] == t || row[0] == t.next_up() || row[0] == t.next_down(),
+            "row {r} (step {k}): t = {:?}, expected {t:?} within one ulp",
             row[0]
         );
+        let n = (1.0 / h).round();
+        if (1.0 / n) == h {
+            let nearest = k as f64 / n;
+            assert!(
+                row[0].to_bits() == nearest.to_bits(),
+                "row {r} (step {k}): t = {:?}, expected the decimal k·h = {nearest:?}",
+                row[0]
+            );
+        }
     }
 }
 

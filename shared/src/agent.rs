@@ -25,7 +25,7 @@ pub enum AgentError {
     Transport(#[from] crate::transport::TransportError),
     #[error("protocol: expected {expected}, the coordinator sent {got:?}")]
     Sequence { expected: String, got: Command },
-    #[error("{variable} is {value} at step {step} (t = {t}), stage {stage}")]
+    #[error("{variable} is {value} at step {step} (t = {}), stage {stage}", crate::record::human_time(*t))]
     NonFinite {
         variable: String,
         value: f64,

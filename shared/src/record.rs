@@ -78,10 +78,149 @@ pub fn step_time(k: u64, h: f64) -> f64 {
     k as f64 * h
 }
 
+/// `t` as a person writes it: the exact decimal product of `half_steps / 2` (a step index,
+/// or a stage's `k + ½`) and h as written (its shortest decimal), e.g. `50.3` for step 5030
+/// of h = 0.01, where `5030.0 * 0.01` is the f64 `50.300000000000004`. The text reads back to
+/// the f64 nearest that product, which is the f64 [`step_time`] computes or one of its two
+/// neighbours; the integrator keeps using [`step_time`]. When that decimal is not shorter
+/// than the f64's own shortest round-trip form, or not within one ulp of it (an h with no
+/// short decimal form, an integer overflow), the f64's round-trip form is written instead.
+pub fn time_text(half_steps: u64, h: f64) -> String {
+    let t = half_steps as f64 * 0.5 * h;
+    let round_trip = format!("{t}");
+    match exact_time(half_steps, h) {
+        Some(d)
+            if d.len() < round_trip.len()
+                && d.parse::<f64>()
+                    .is_ok_and(|v| v == t || v == t.next_up() || v == t.next_down()) =>
+        {
+            d
+        }
+        _ => round_trip,
+    }
+}
+
+/// The decimal `half_steps · 5 · m · 10^(e−1)` for h = m · 10^e.
+fn exact_time(half_steps: u64, h: f64) -> Option<String> {
+    if !(h.is_finite() && h > 0.0) {
+        return None;
+    }
+    // Display of an f64 is its shortest round-trip decimal, without an exponent.
+    let text = format!("{h}");
+    let (int, frac) = text.split_once('.').unwrap_or((&text, ""));
+    let m: u128 = format!("{int}{frac}").parse().ok()?;
+    let scale = frac.len() + 1;
+    let p = m.checked_mul(u128::from(half_steps))?.checked_mul(5)?;
+    let digits = p.to_string();
+    if p == 0 {
+        return Some("0".into());
+    }
+    let digits = format!(
+        "{}{digits}",
+        "0".repeat((scale + 1).saturating_sub(digits.len()))
+    );
+    let (whole, fraction) = digits.split_at(digits.len() - scale);
+    let fraction = fraction.trim_end_matches('0');
+    Some(if fraction.is_empty() {
+        whole.to_string()
+    } else {
+        format!("{whole}.{fraction}")
+    })
+}
+
+/// A time `t` in a message, when only the f64 is at hand: the shortest decimal that reads
+/// back to `t` or to one of its neighbours (what [`time_text`] gives for `k·h`), so that
+/// `50.300000000000004` reads `50.3`.
+pub fn human_time(t: f64) -> String {
+    if !t.is_finite() {
+        return format!("{t}");
+    }
+    for digits in 1..17 {
+        let s = format!("{t:.digits$e}");
+        if let Ok(v) = s.parse::<f64>()
+            && (v == t || v == t.next_up() || v == t.next_down())
+        {
+            let p = plain(&s);
+            let exact = format!("{t}");
+            return if p.len() < exact.len() { p } else { exact };
+        }
+    }
+    format!("{t}")
+}
+
+/// `5.03e1` → `50.3` (a decimal in e-notation, written out).
+fn plain(e_notation: &str) -> String {
+    let (mantissa, exp) = e_notation.split_once('e').unwrap_or((e_notation, "0"));
+    let exp: i32 = exp.parse().unwrap_or(0);
+    let negative = mantissa.starts_with('-');
+    let mantissa = mantissa.trim_start_matches('-');
+    let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+    let digits = format!("{int}{frac}");
+    let point = int.len() as i32 + exp;
+    let body = if point <= 0 {
+        format!("0.{}{digits}", "0".repeat((-point) as usize))
+    } else if point as usize >= digits.len() {
+        format!("{digits}{}", "0".repeat(point as usize - digits.len()))
+    } else {
+        format!(
+            "{}.{}",
+            &digits[..point as usize],
+            &digits[point as usize..]
+        )
+    };
+    let body = if body.contains('.') {
+        body.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        body
+    };
+    if negative { format!("-{body}") } else { body }
+}
+
 /// Receives the recorded rows of a run as they are produced.
 pub trait RecordSink {
     /// Called once before the first row, when the layout is known.
     fn begin(&mut self, layout: &Layout) -> Result<(), String>;
     /// One row: `values` has `Layout::width` entries (without `t`).
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn times_read_as_written() {
+        assert_eq!(step_time(5030, 0.01), 50.300000000000004);
+        assert_eq!(time_text(2 * 5030, 0.01), "50.3");
+        assert_eq!(time_text(0, 0.01), "0");
+        assert_eq!(time_text(2 * 10000, 0.01), "100");
+        assert_eq!(time_text(2 * 3, 0.1), "0.3");
+        assert_eq!(time_text(7, 0.01), "0.035");
+        assert_eq!(time_text(2 * 7, 1e-5), "0.00007");
+        assert_eq!(time_text(2 * 3, 2.5), "7.5");
+        assert_eq!(time_text(2 * 4, 1e20), "400000000000000000000");
+        // Every step of a long run: the text is the decimal k·h and reads back to within one
+        // ulp of the integrator's t.
+        for h in [0.01, 0.005, 0.1, 0.003, 1e-3, 0.2] {
+            for k in (0..200_000u64).step_by(37) {
+                let t = step_time(k, h);
+                let text = time_text(2 * k, h);
+                let v: f64 = text.parse().unwrap();
+                assert!(
+                    v == t || v == t.next_up() || v == t.next_down(),
+                    "k = {k}, h = {h}: {text} vs {t:?}"
+                );
+                assert!(text.len() <= 12, "k = {k}, h = {h}: {text}");
+            }
+        }
+        // h with no short decimal: the f64, round trip.
+        let h = 1.0 / 3.0;
+        let text = time_text(2 * 3, h);
+        assert_eq!(text.parse::<f64>().unwrap(), step_time(3, h));
+        assert_eq!(human_time(50.300000000000004), "50.3");
+        assert_eq!(human_time(0.0), "0");
+        assert_eq!(human_time(1e-7), "0.0000001");
+        assert_eq!(human_time(-2.5), "-2.5");
+        assert_eq!(human_time(1234.5), "1234.5");
+    }
 }

@@ -22,7 +22,7 @@ pub struct RunParams {
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum RunError {
-    #[error("{participant}: {variable} is {value} at step {step} (t = {t}), stage {stage}")]
+    #[error("{participant}: {variable} is {value} at step {step} (t = {}), stage {stage}", crate::record::human_time(*t))]
     NonFinite {
         participant: String,
         variable: String,
