@@ -12,6 +12,7 @@ mod floor;
 mod load;
 mod metrics;
 mod output;
+mod overrides;
 mod plot;
 mod progress;
 mod run;

@@ -15,6 +15,9 @@ use crate::drive::{self, DriveError, INTERRUPTED};
 use crate::output::{Trajectory, write_summary};
 
 #[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Exit codes:\n  0    the run completed\n  1    the run failed (results so far are kept; summary.json says why)\n  2    bad input: file, line, column, field and what was expected (nothing is run)\n  130  interrupted by Ctrl-C or SIGTERM (stopped at a step boundary, results flushed)"
+)]
 pub struct RunArgs {
     /// Topology file (TOML). Without it, the paper's Fig. 2 left scenario runs.
     pub topology: Option<PathBuf>,
@@ -39,6 +42,28 @@ pub struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Seed of the uniform initial states instead of the topology's `seed` (same as
+    /// `--set simulation.seed=N`).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Override one topology key, by the dotted path of error messages, with a TOML value:
+    /// `--set simulation.h=0.005`, `--set node[2].plant.nu=2.0`,
+    /// `--set node_defaults.controller.gamma=0.5`. Repeatable; applied in order, after --seed.
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// `--seed`, then every `--set`, as overrides of the topology text.
+fn overrides(args: &RunArgs) -> Result<Vec<crate::overrides::Set>, String> {
+    let mut sets: Vec<crate::overrides::Set> = args
+        .seed
+        .map(crate::overrides::Set::seed)
+        .into_iter()
+        .collect();
+    for s in &args.set {
+        sets.push(crate::overrides::Set::parse(s)?);
+    }
+    Ok(sets)
 }
 
 /// Exit codes.
@@ -223,7 +248,9 @@ fn locate_loop(network: &Network, msg: &str) -> String {
 }
 
 pub fn main(args: RunArgs) -> u8 {
-    let topology = match crate::load::load(args.topology.as_deref()) {
+    let topology = match overrides(&args)
+        .and_then(|sets| crate::overrides::load(args.topology.as_deref(), &sets))
+    {
         Ok(t) => t,
         Err(msg) => {
             eprintln!("error: {msg}");

@@ -79,3 +79,121 @@ fn trajectory_times_read_as_written() {
         assert_eq!(*t, expected, "row {r}");
     }
 }
+
+/// `--seed N` replaces the topology's seed (other initial states), `--set` any key; both are
+/// validated like the file and recorded in the summary.
+#[test]
+fn seed_and_set_override_the_topology() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = topology("fig2-left");
+    let first_row = |out: &std::path::Path| {
+        let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        text.lines().nth(1).unwrap().to_string()
+    };
+    let base = dir.path().join("base");
+    let ran = run(&[
+        "run",
+        arg(&file),
+        "--in-process",
+        "--steps",
+        "4",
+        "-q",
+        "--out",
+        arg(&base),
+    ]);
+    assert_eq!(ran.code(), Some(0), "{}", ran.stderr());
+    let seeded = dir.path().join("seeded");
+    let ran = run(&[
+        "run",
+        arg(&file),
+        "--in-process",
+        "--steps",
+        "4",
+        "-q",
+        "--out",
+        arg(&seeded),
+        "--seed",
+        "12345",
+        "--set",
+        "simulation.h=0.005",
+        "--set",
+        "node_defaults.controller.gamma=2",
+    ]);
+    assert_eq!(ran.code(), Some(0), "{}", ran.stderr());
+    let s = read_summary(&seeded);
+    assert_eq!(s["seed"], 12345, "{s}");
+    assert_eq!(s["h"], 0.005, "{s}");
+    assert_ne!(
+        first_row(&base),
+        first_row(&seeded),
+        "a new seed draws other initial states"
+    );
+    // The same seed through --set gives the same bytes.
+    let set = dir.path().join("set");
+    let ran = run(&[
+        "run",
+        arg(&file),
+        "--in-process",
+        "--steps",
+        "4",
+        "-q",
+        "--out",
+        arg(&set),
+        "--set",
+        "simulation.seed=12345",
+        "--set",
+        "simulation.h=0.005",
+        "--set",
+        "node_defaults.controller.gamma=2",
+    ]);
+    assert_eq!(ran.code(), Some(0), "{}", ran.stderr());
+    assert_eq!(
+        std::fs::read(seeded.join("trajectory.csv")).unwrap(),
+        std::fs::read(set.join("trajectory.csv")).unwrap()
+    );
+    // Bad paths and values: exit 2, naming the path; nothing written.
+    let bad = dir.path().join("bad");
+    for (set, needle) in [
+        (
+            "node[9].plant.nu=1",
+            "--set node[9].plant.nu=1: the topology has no `node[9]`",
+        ),
+        (
+            "simulation.h=-1",
+            "simulation.h: expected a finite number > 0, found -1 (from --set simulation.h=-1)",
+        ),
+        ("simulation", "expected key.path=value"),
+    ] {
+        let ran = run(&[
+            "run",
+            arg(&file),
+            "--in-process",
+            "-q",
+            "--out",
+            arg(&bad),
+            "--set",
+            set,
+        ]);
+        assert_eq!(ran.code(), Some(2), "{set}: {}", ran.stderr());
+        assert!(ran.stderr().contains(needle), "{set}: {}", ran.stderr());
+        assert!(!bad.exists(), "{set}");
+    }
+}
+
+/// `run --help` lists the exit codes.
+#[test]
+fn run_help_lists_exit_codes() {
+    let ran = run(&["run", "--help"]);
+    assert_eq!(ran.code(), Some(0));
+    let out = ran.stdout();
+    for code in ["0 ", "1 ", "2 ", "130 "] {
+        assert!(
+            out.lines().any(|l| l.trim_start().starts_with(code)),
+            "{code}: {out}"
+        );
+    }
+    assert!(
+        out.contains("--set <KEY.PATH=VALUE>") && out.contains("--seed <N>"),
+        "{out}"
+    );
+}
