@@ -309,8 +309,11 @@ fn map_back(mut e: TopologyError, original: &str, edited: &str, edits: &[Edit]) 
             origin.get_or_insert(edit.origin.clone());
         }
     }
-    let offset = offset.min(original.len());
-    let before = &original[..original.floor_char_boundary(offset)];
+    let mut offset = offset.min(original.len());
+    while !original.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &original[..offset];
     e.location.line = before.matches('\n').count() + 1;
     e.location.column = before[before.rfind('\n').map_or(0, |k| k + 1)..]
         .chars()
