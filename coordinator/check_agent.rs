@@ -716,6 +716,11 @@ fn check(script: &Script) -> Result<(), String> {
         ports.join(", "),
         a.plan.level
     ));
+    if let Some(sigma) = h.sigma {
+        ok(format!(
+            "σ = {sigma} stated by the agent (Plant::sigma()): write `sigma = {sigma}` in the topology's custom plant so that `coordinator check` can use it"
+        ));
+    }
     check_records(&a)?;
     ok(format!(
         "stages: {} stage evaluations over {} steps answered, {} outputs and {} records correctly tagged; exit acknowledged, exit code 0",

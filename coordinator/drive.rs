@@ -558,6 +558,16 @@ impl Run<'_> {
                     p.x0.len() - extra
                 )));
             }
+            if let cosync::network::ElementConfig::Custom(c) = &p.element
+                && let (Some(stated), Some(own)) = (c.sigma, hello.sigma)
+                && stated != own
+            {
+                let field = format!("{}.plant.sigma", p.name.replacen("node", "node[", 1) + "]");
+                return Err(DriveError::Refused(format!(
+                    "{}: {field}: the topology states σ = {stated}, but the agent's own σ (its hello, Plant::sigma()) is {own} (expected the agent's value, or no `sigma`)",
+                    c.location
+                )));
+            }
             if !p.x0.is_empty() && hello.x0 != p.x0 {
                 return Err(self.blame(i, "its initial state differs from the topology's".into()));
             }

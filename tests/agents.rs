@@ -805,3 +805,41 @@ fn custom_plant_x0_of_wrong_length_is_bad_input() {
     );
     assert!(!out.join("summary.json").exists(), "{err}");
 }
+
+/// The σ a topology states for a custom plant must be the agent's own (its hello carries
+/// `Plant::sigma()`): a different one is bad input. `check-agent` reports the agent's σ.
+#[test]
+fn custom_plant_sigma_must_match_the_agent() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = &examples().custom_plant;
+    let topology = dir.path().join("sigma.toml");
+    let write = |sigma: &str| {
+        std::fs::write(
+            &topology,
+            format!(
+                "[simulation]\nh = 0.01\nt_end = 0.05\n\n[graph]\nnodes = 2\nedges = [{{ from = 1, to = 2 }}]\n\n[node_defaults]\nplant = {{ model = \"custom\", command = {:?}, sigma = {sigma} }}\ncontroller = {{ mode = \"adaptive\" }}\n",
+                exe.display().to_string()
+            ),
+        )
+        .unwrap();
+    };
+    write("2.0");
+    let out = dir.path().join("out");
+    let ran = crate::util::run(&["run", arg(&topology), "-q", "--out", arg(&out)]);
+    let err = ran.stderr();
+    assert_eq!(ran.code(), Some(2), "{err}");
+    assert!(
+        err.contains("sigma.toml:10:")
+            && err.contains("node[1].plant.sigma: the topology states σ = 2, but the agent's own σ (its hello, Plant::sigma()) is 1"),
+        "{err}"
+    );
+    write("1.0");
+    let ran = crate::util::run(&["run", arg(&topology), "-q", "--out", arg(&out)]);
+    assert_eq!(ran.code(), Some(0), "{}", ran.stderr());
+    let ran = crate::util::run(&["check-agent", "--", arg(exe)]);
+    assert!(
+        ran.stdout().contains("ok    σ = 1 stated by the agent"),
+        "{}",
+        ran.stdout()
+    );
+}

@@ -114,6 +114,7 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
         signals: element.signal_names(),
         feedthrough: element.feedthrough(),
         x0: p.x0.clone(),
+        sigma: element.sigma(),
     };
     let start = exchange(&hello)?;
     Runner::connect(config, &start, hello)?.run(element)

@@ -31,6 +31,11 @@ pub trait Element {
         dx: &mut [f64],
         signals: &mut [f64],
     );
+    /// A plant's shortage of passivity σ of eq. (Dissipation), when the model states it
+    /// (sent in the hello, so that a run can compare it with the topology's `sigma`).
+    fn sigma(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// The node controller a plant process runs beside its plant.

@@ -92,6 +92,10 @@ pub struct Hello {
     pub feedthrough: Vec<bool>,
     /// The initial state the participant will integrate from.
     pub x0: Vec<f64>,
+    /// Optional: a plant's σ of eq. (Dissipation) as the model states it (the SDK sends
+    /// `Plant::sigma()`). The coordinator refuses a run whose topology states another `sigma`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
 }
 
 /// One input port's wiring.

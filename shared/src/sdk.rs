@@ -143,9 +143,10 @@ pub trait Plant {
     fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]);
     /// The shortage of passivity σ of eq. (Dissipation), if known: the plant is
     /// incrementally output-feedback passive, `Ṡ ≤ σ |Δy|² + Δy Δu` for some storage S.
-    /// Informational: Theorem 1's adaptive gains need no σ, static coupling needs
-    /// `gain · λ2 > σ`. cosync does not use it at run time; state it so that readers and
-    /// your own tests can.
+    /// Theorem 1's adaptive gains need no value of σ, static coupling needs `gain · λ2 > σ`.
+    /// It does not change the run: the SDK sends it in the hello, `check-agent` prints it,
+    /// and a run whose topology states another `sigma` for this plant is refused.
+    /// `coordinator check` starts no agent and reads σ from the topology's `sigma` key.
     fn sigma(&self) -> Option<f64> {
         None
     }
@@ -269,6 +270,10 @@ impl<P: Plant> Element for PlantAdapter<P> {
 
     fn outputs(&mut self, _t: f64, x: &[f64], _inputs: &[f64], out: &mut [f64]) {
         out[0] = self.plant.output(&x[..self.n]);
+    }
+
+    fn sigma(&self) -> Option<f64> {
+        self.plant.sigma()
     }
 
     // The node side is `NodeCoupling`, shared with `PlantElement`, so a custom plant with a
