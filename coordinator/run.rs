@@ -486,8 +486,10 @@ pub fn main(args: RunArgs) -> u8 {
     }
     if args.plot && rows > 0 {
         match crate::plot::plot_dir(&out) {
+            // Worded as `coordinator plot` words it (a figure is a PNG and an SVG).
             Ok(files) if !args.quiet => println!(
-                "{} figure files in {}",
+                "{} figures ({} files) in {}",
+                files.len() / 2,
                 files.len(),
                 out.join("plots").display()
             ),
