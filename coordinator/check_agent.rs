@@ -130,6 +130,7 @@ impl Script {
             params: self.params.clone(),
             feedthrough: self.feedthrough,
             x0: None,
+            sigma: None,
             location: Location::default(),
         };
         let (kind, node, edge) = if self.edge {
@@ -705,8 +706,9 @@ fn check(script: &Script) -> Result<(), String> {
         })
         .collect();
     ok(format!(
-        "dimensions: {} states {}, output {}, signals {}, initial state {:?}; inputs: {}; level {}",
+        "dimensions: {} state{} {}, output {}, signals {}, initial state {:?}; inputs: {}; level {}",
         h.states.len(),
+        if h.states.len() == 1 { "" } else { "s" },
         fmt_list(&h.states),
         fmt_list(&h.outputs),
         fmt_list(&h.signals),
@@ -714,6 +716,11 @@ fn check(script: &Script) -> Result<(), String> {
         ports.join(", "),
         a.plan.level
     ));
+    if let Some(sigma) = h.sigma {
+        ok(format!(
+            "σ = {sigma} stated by the agent (Plant::sigma()): write `sigma = {sigma}` in the topology's custom plant so that `coordinator check` can use it"
+        ));
+    }
     check_records(&a)?;
     ok(format!(
         "stages: {} stage evaluations over {} steps answered, {} outputs and {} records correctly tagged; exit acknowledged, exit code 0",

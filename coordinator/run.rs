@@ -16,6 +16,9 @@ use crate::output::{SummaryReserve, Trajectory, write_summary};
 use crate::results_dir::{self, ResultsDir};
 
 #[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Exit codes:\n  0    the run completed\n  1    the run failed (results so far are kept; summary.json says why)\n  2    bad input: file, line, column, field and what was expected (nothing is run)\n  130  interrupted by Ctrl-C or SIGTERM (stopped at a step boundary, results flushed)"
+)]
 pub struct RunArgs {
     /// Topology file (TOML). Without it, the paper's Fig. 2 left scenario runs.
     pub topology: Option<PathBuf>,
@@ -40,6 +43,28 @@ pub struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Seed of the uniform initial states instead of the topology's `seed` (same as
+    /// `--set simulation.seed=N`).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Override one topology key, by the dotted path of error messages, with a TOML value:
+    /// `--set simulation.h=0.005`, `--set node[2].plant.nu=2.0`,
+    /// `--set node_defaults.controller.gamma=0.5`. Repeatable; applied in order, after --seed.
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// `--seed`, then every `--set`, as overrides of the topology text.
+fn overrides(args: &RunArgs) -> Result<Vec<crate::overrides::Set>, String> {
+    let mut sets: Vec<crate::overrides::Set> = args
+        .seed
+        .map(crate::overrides::Set::seed)
+        .into_iter()
+        .collect();
+    for s in &args.set {
+        sets.push(crate::overrides::Set::parse(s)?);
+    }
+    Ok(sets)
 }
 
 /// Exit codes.
@@ -223,7 +248,9 @@ fn locate_loop(network: &Network, msg: &str) -> String {
 }
 
 pub fn main(args: RunArgs) -> u8 {
-    let topology = match crate::load::load(args.topology.as_deref()) {
+    let topology = match overrides(&args)
+        .and_then(|sets| crate::overrides::load(args.topology.as_deref(), &sets))
+    {
         Ok(t) => t,
         Err(msg) => {
             eprintln!("error: {msg}");
@@ -315,7 +342,8 @@ pub fn main(args: RunArgs) -> u8 {
         }
     };
     let started = Instant::now();
-    let mut trajectory = Trajectory::new(&out, crate::metrics::spec(&topology, &network));
+    let mut trajectory =
+        Trajectory::new(&out, crate::metrics::spec(&topology, &network)).with_step(params.h);
     let mut outcome: Option<drive::Outcome> = None;
     let mut failure: Option<drive::Failure> = None;
     let mut sink = Flushing {
@@ -385,6 +413,7 @@ pub fn main(args: RunArgs) -> u8 {
             progress,
             timing: false,
             rss_every: None,
+            quiet: args.quiet,
         };
         match drive::run(&network, params, &opts, &mut sink) {
             Ok(o) => {
@@ -542,7 +571,7 @@ pub fn main(args: RunArgs) -> u8 {
     } else {
         format!(
             "{rows} records up to t = {} are in {}",
-            last_t.unwrap_or(0.0),
+            cosync::record::human_time(last_t.unwrap_or(0.0)),
             out.display()
         )
     };
@@ -571,16 +600,20 @@ pub fn main(args: RunArgs) -> u8 {
                 eprintln!("{}", f.message);
             }
             eprintln!(
-                "interrupted after {} of {} steps (t = {t_done}): {kept}",
-                ending.steps_done, params.steps
+                "interrupted after {} of {} steps (t = {}): {kept}",
+                ending.steps_done,
+                params.steps,
+                cosync::record::human_time(t_done)
             );
             EXIT_INTERRUPTED
         }
         _ => {
             eprintln!("error: {}", ending.error.unwrap_or_default());
             eprintln!(
-                "the run failed after {} of {} steps (t = {t_done}): {kept}",
-                ending.steps_done, params.steps
+                "the run failed after {} of {} steps (t = {}): {kept}",
+                ending.steps_done,
+                params.steps,
+                cosync::record::human_time(t_done)
             );
             EXIT_FAILED
         }

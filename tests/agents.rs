@@ -1084,3 +1084,71 @@ fn docs_show_the_python_example_verbatim() {
         "docs/sdk.md does not show examples/python-agent/fitzhugh_nagumo.py as it is:\n{code}"
     );
 }
+
+/// A custom plant's `x0` of the wrong length is bad input (exit code 2), reported against the
+/// field the user wrote, counting the plant's own states only (not the node controller's).
+#[test]
+fn custom_plant_x0_of_wrong_length_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = &examples().custom_plant;
+    let topology = dir.path().join("wrong-x0.toml");
+    std::fs::write(
+        &topology,
+        format!(
+            "[simulation]\nh = 0.01\nt_end = 0.1\n\n[graph]\nnodes = 2\nedges = [{{ from = 1, to = 2 }}]\n\n[node_defaults]\nplant = {{ model = \"van-der-pol\", x0 = [0.1, 0.2] }}\ncontroller = {{ mode = \"full\" }}\nexosystem = {{ model = \"constant\", w0 = [0.1] }}\n\n[[node]]\nid = 2\nplant = {{ model = \"custom\", command = {:?}, x0 = [1.0, 0.5, 0.0] }}\n",
+            exe.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let ran = crate::util::run(&["run", arg(&topology), "--out", arg(&out)]);
+    let err = ran.stderr();
+    assert_eq!(ran.code(), Some(2), "{err}");
+    assert!(
+        err.contains("error: ")
+            && err.contains("wrong-x0.toml:16:39: ")
+            && err.contains(
+                "node[2].plant.x0: expected 2 numbers (the states `v`, `w` of this plant), found 3"
+            ),
+        "{err}"
+    );
+    assert!(!out.join("summary.json").exists(), "{err}");
+}
+
+/// The σ a topology states for a custom plant must be the agent's own (its hello carries
+/// `Plant::sigma()`): a different one is bad input. `check-agent` reports the agent's σ.
+#[test]
+fn custom_plant_sigma_must_match_the_agent() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = &examples().custom_plant;
+    let topology = dir.path().join("sigma.toml");
+    let write = |sigma: &str| {
+        std::fs::write(
+            &topology,
+            format!(
+                "[simulation]\nh = 0.01\nt_end = 0.05\n\n[graph]\nnodes = 2\nedges = [{{ from = 1, to = 2 }}]\n\n[node_defaults]\nplant = {{ model = \"custom\", command = {:?}, sigma = {sigma} }}\ncontroller = {{ mode = \"adaptive\" }}\n",
+                exe.display().to_string()
+            ),
+        )
+        .unwrap();
+    };
+    write("2.0");
+    let out = dir.path().join("out");
+    let ran = crate::util::run(&["run", arg(&topology), "-q", "--out", arg(&out)]);
+    let err = ran.stderr();
+    assert_eq!(ran.code(), Some(2), "{err}");
+    assert!(
+        err.contains("sigma.toml:10:")
+            && err.contains("node[1].plant.sigma: the topology states σ = 2, but the agent's own σ (its hello, Plant::sigma()) is 1"),
+        "{err}"
+    );
+    write("1.0");
+    let ran = crate::util::run(&["run", arg(&topology), "-q", "--out", arg(&out)]);
+    assert_eq!(ran.code(), Some(0), "{}", ran.stderr());
+    let ran = crate::util::run(&["check-agent", "--", arg(exe)]);
+    assert!(
+        ran.stdout().contains("ok    σ = 1 stated by the agent"),
+        "{}",
+        ran.stdout()
+    );
+}

@@ -25,7 +25,7 @@ pub enum AgentError {
     Transport(#[from] crate::transport::TransportError),
     #[error("protocol: expected {expected}, the coordinator sent {got:?}")]
     Sequence { expected: String, got: Command },
-    #[error("{variable} is {value} at step {step} (t = {t}), stage {stage}")]
+    #[error("{variable} is {value} at step {step} (t = {}), stage {stage}", crate::record::human_time(*t))]
     NonFinite {
         variable: String,
         value: f64,
@@ -114,6 +114,7 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
         signals: element.signal_names(),
         feedthrough: element.feedthrough(),
         x0: p.x0.clone(),
+        sigma: element.sigma(),
     };
     let start = exchange(&hello)?;
     Runner::connect(config, &start, hello)?.run(element)

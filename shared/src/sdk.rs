@@ -143,9 +143,10 @@ pub trait Plant {
     fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]);
     /// The shortage of passivity σ of eq. (Dissipation), if known: the plant is
     /// incrementally output-feedback passive, `Ṡ ≤ σ |Δy|² + Δy Δu` for some storage S.
-    /// Informational: Theorem 1's adaptive gains need no σ, static coupling needs
-    /// `gain · λ2 > σ`. cosync does not use it at run time; state it so that readers and
-    /// your own tests can.
+    /// Theorem 1's adaptive gains need no value of σ, static coupling needs `gain · λ2 > σ`.
+    /// It does not change the run: the SDK sends it in the hello, `check-agent` prints it,
+    /// and a run whose topology states another `sigma` for this plant is refused.
+    /// `coordinator check` starts no agent and reads σ from the topology's `sigma` key.
     fn sigma(&self) -> Option<f64> {
         None
     }
@@ -269,6 +270,10 @@ impl<P: Plant> Element for PlantAdapter<P> {
 
     fn outputs(&mut self, _t: f64, x: &[f64], _inputs: &[f64], out: &mut [f64]) {
         out[0] = self.plant.output(&x[..self.n]);
+    }
+
+    fn sigma(&self) -> Option<f64> {
+        self.plant.sigma()
     }
 
     // The node side is `NodeCoupling`, shared with `PlantElement`, so a custom plant with a
@@ -426,6 +431,33 @@ impl<'a> Params<'a> {
         }
     }
 
+    /// A string, or `default` when absent (`params.key: expected a string, found 3`).
+    pub fn string_or(&self, key: &str, default: &str) -> Result<String, String> {
+        match self.get(key) {
+            None => Ok(default.to_string()),
+            Some(serde_json::Value::String(v)) => Ok(v.clone()),
+            Some(v) => Err(wrong_type(key, "a string", v)),
+        }
+    }
+
+    /// A string that must be given (`params.key: missing: expected a string`).
+    pub fn string(&self, key: &str) -> Result<String, String> {
+        match self.get(key) {
+            None => Err(format!("params.{key}: missing: expected a string")),
+            Some(serde_json::Value::String(v)) => Ok(v.clone()),
+            Some(v) => Err(wrong_type(key, "a string", v)),
+        }
+    }
+
+    /// A boolean (`true`/`false`, not `1` or `"yes"`), or `default` when absent.
+    pub fn bool_or(&self, key: &str, default: bool) -> Result<bool, String> {
+        match self.get(key) {
+            None => Ok(default),
+            Some(serde_json::Value::Bool(b)) => Ok(*b),
+            Some(v) => Err(wrong_type(key, "a boolean (true or false)", v)),
+        }
+    }
+
     /// Refuses keys that no look-up asked for, naming the accepted ones.
     pub fn finish(&self) -> Result<(), String> {
         let read = self.read.borrow();
@@ -459,6 +491,19 @@ impl<'a> Params<'a> {
             }
         ))
     }
+}
+
+/// `params.key: expected <what>, found a number (3)`: the JSON type found, and the value.
+fn wrong_type(key: &str, what: &str, found: &serde_json::Value) -> String {
+    let kind = match found {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::Object(_) => "a table",
+    };
+    format!("params.{key}: expected {what}, found {kind} ({found})")
 }
 
 /// Why an SDK agent stopped.
@@ -509,18 +554,55 @@ fn custom_element(config: &AgentConfig, kind: ParticipantKind) -> Result<&Custom
 }
 
 /// The initial state to run from: the topology's (checked for length), else the model's.
-fn initial_state(config: &AgentConfig, names: usize, own: Vec<f64>) -> Result<Vec<f64>, String> {
+///
+/// `names` are the model's own states; `extra` states follow them in the configuration's x0
+/// (a node controller's, which cosync appends: the user writes only the plant's). A wrong
+/// length is reported against the topology field the user wrote, counting the model's own
+/// states only.
+fn initial_state(
+    config: &AgentConfig,
+    names: &[String],
+    extra: usize,
+    own: Vec<f64>,
+) -> Result<Vec<f64>, String> {
     let given = &config.participant.x0;
     if given.is_empty() {
         return Ok(own);
     }
-    if given.len() != names {
+    let written = given.len().saturating_sub(extra);
+    if given.len() < extra || written != names.len() {
+        let n = names.len();
+        let list: Vec<String> = names.iter().map(|s| format!("`{s}`")).collect();
+        let (field, whose) = x0_field(config);
+        let location = match &config.participant.element {
+            ElementConfig::Custom(c) if !c.location.file.is_empty() => format!("{}: ", c.location),
+            _ => String::new(),
+        };
         return Err(format!(
-            "the topology's x0 has {} values, this agent's state has {names} (its own states, then the node controller's)",
-            given.len()
+            "{location}{field}: expected {n} number{} (the state{} {} of this {whose}), found {written}",
+            if n == 1 { "" } else { "s" },
+            if n == 1 { "" } else { "s" },
+            list.join(", ")
         ));
     }
     Ok(given.clone())
+}
+
+/// The topology field of a custom participant's x0 (`node[2].plant.x0`, `edge[3].custom.x0`)
+/// and what it is, from the participant's name (`node2`, `edge3`).
+fn x0_field(config: &AgentConfig) -> (String, &'static str) {
+    let name = &config.participant.name;
+    let number = |prefix: &str| {
+        name.strip_prefix(prefix)
+            .filter(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+            .map(str::to_string)
+    };
+    match (config.participant.kind, number("node"), number("edge")) {
+        (ParticipantKind::Plant, Some(i), _) => (format!("node[{i}].plant.x0"), "plant"),
+        (ParticipantKind::Edge, _, Some(g)) => (format!("edge[{g}].custom.x0"), "edge"),
+        (ParticipantKind::Edge, _, _) => ("x0".into(), "edge"),
+        _ => ("x0".into(), "plant"),
+    }
 }
 
 /// Builds the custom plant of `config` with `build(params)`: the configuration to serve
@@ -553,7 +635,9 @@ where
             config.participant.inputs.len()
         ));
     }
-    let x0 = initial_state(config, adapter.state_names().len(), adapter.initial_state())?;
+    let own = adapter.plant().state_names();
+    let extra = adapter.state_names().len() - own.len();
+    let x0 = initial_state(config, &own, extra, adapter.initial_state())?;
     let mut config = config.clone();
     config.participant.x0 = x0;
     Ok((config, adapter))
@@ -598,7 +682,8 @@ where
     }
     let x0 = initial_state(
         config,
-        adapter.state_names().len(),
+        &adapter.edge.state_names(),
+        0,
         adapter.edge.initial_state(),
     )?;
     let mut config = config.clone();
@@ -820,6 +905,7 @@ mod tests {
             params,
             feedthrough,
             x0: None,
+            sigma: None,
             location: Location::default(),
         }
     }
@@ -856,6 +942,53 @@ mod tests {
         let text = serde_json::to_string(&edge).unwrap();
         assert!(text.contains(r#""edge":{"b":[-0.3,0.3]}"#), "{text}");
         assert_eq!(serde_json::from_str::<ElementConfig>(&text).unwrap(), edge);
+    }
+
+    #[test]
+    fn params_getters_read_each_type_and_name_the_wrong_one() {
+        let v = serde_json::json!({
+            "x": 1.5, "n": 2, "neg": -1.0, "v": [1.0, 2.0], "name": "fhn", "on": true,
+            "bad_v": [1.0, "a"]
+        });
+        let p = Params::new(&v);
+        assert_eq!(p.f64_or("x", 0.0), Ok(1.5));
+        assert_eq!(p.f64_or("n", 0.0), Ok(2.0));
+        assert_eq!(p.f64_or("absent", 7.0), Ok(7.0));
+        assert_eq!(
+            p.positive_or("neg", 1.0),
+            Err("params.neg: expected a number > 0, found -1".into())
+        );
+        assert_eq!(p.vec_or("v", &[]), Ok(vec![1.0, 2.0]));
+        assert!(p.vec_or("bad_v", &[]).is_err());
+        assert_eq!(p.string_or("name", "x"), Ok("fhn".into()));
+        assert_eq!(p.string_or("absent_s", "dflt"), Ok("dflt".into()));
+        assert_eq!(p.string("name"), Ok("fhn".into()));
+        assert_eq!(
+            p.string("missing"),
+            Err("params.missing: missing: expected a string".into())
+        );
+        assert_eq!(
+            p.string_or("x", ""),
+            Err("params.x: expected a string, found a number (1.5)".into())
+        );
+        assert_eq!(p.bool_or("on", false), Ok(true));
+        assert_eq!(p.bool_or("absent_b", true), Ok(true));
+        assert_eq!(
+            p.bool_or("name", false),
+            Err("params.name: expected a boolean (true or false), found a string (\"fhn\")".into())
+        );
+        assert_eq!(
+            p.bool_or("n", false),
+            Err("params.n: expected a boolean (true or false), found a number (2)".into())
+        );
+        assert_eq!(p.get("x"), Some(&serde_json::json!(1.5)));
+        // Every key was read: nothing unknown.
+        assert_eq!(p.finish(), Ok(()));
+        let q = Params::new(&v);
+        q.bool_or("on", false).unwrap();
+        let e = q.finish().unwrap_err();
+        assert!(e.starts_with("params: unknown keys `bad_v`, `n`"), "{e}");
+        assert!(e.ends_with("(this model accepts: on)"), "{e}");
     }
 
     #[test]
@@ -914,7 +1047,15 @@ mod tests {
         assert!(err(&ft).contains("feedthrough = true"), "{}", err(&ft));
         let mut short = cfg.clone();
         short.participant.x0 = vec![1.0, 2.0];
-        assert!(err(&short).contains("x0 has 2 values, this agent's state has 3"));
+        // Counted against the plant's own states: the controller's `k` is cosync's.
+        assert!(
+            err(&short).ends_with("node[1].plant.x0: expected 2 numbers (the states `x1`, `x2` of this plant), found 1"),
+            "{}",
+            err(&short)
+        );
+        let mut long = cfg.clone();
+        long.participant.x0 = vec![1.0, 2.0, 3.0, 0.25];
+        assert!(err(&long).contains("found 3"), "{}", err(&long));
         let ports = config(
             element(serde_json::json!({}), false),
             ParticipantKind::Plant,
