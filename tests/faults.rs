@@ -487,10 +487,8 @@ fn killed_coordinator_takes_its_participants_and_the_next_run_cleans_up() {
     );
     let end = next.wait(Instant::now());
     assert_eq!(end.status.code(), Some(0), "stderr:\n{}", end.stderr);
-    assert_mentions(
-        &end.stderr,
-        &format!("removed the shared-memory files of dead run {id}"),
-    );
+    // `-q` prints nothing but errors: the note is in the summary, not on stderr.
+    assert!(end.stderr.is_empty(), "stderr:\n{}", end.stderr);
     assert!(!dead_dir.exists(), "{} is still there", dead_dir.display());
     assert_no_files(&run.base, &id);
     let summary = read_summary(out2.path());
@@ -499,6 +497,10 @@ fn killed_coordinator_takes_its_participants_and_the_next_run_cleans_up() {
         summary["removed_dead_runs"].as_array().map(Vec::len),
         Some(1),
         "{summary:#}"
+    );
+    assert_mentions(
+        summary["removed_dead_runs"][0].as_str().unwrap_or_default(),
+        &format!("removed the shared-memory files of dead run {id}"),
     );
     // The second run left nothing either.
     let runs: Vec<String> = std::fs::read_dir(&run.base)
