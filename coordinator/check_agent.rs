@@ -563,7 +563,10 @@ fn drive(
                 barrier,
                 agent,
                 timeout,
-                &format!("step {k}, stage {s}, round {r} (t = {t})"),
+                &format!(
+                    "step {k}, stage {s}, round {r} (t = {})",
+                    cosync::record::human_time(t)
+                ),
             )?;
             if plan.output_round == Some(r as usize) {
                 take_output(k, s, &mut seen, &mut buf)?;
