@@ -51,9 +51,12 @@ fn parse_with(
             // A bounded number of unknown keys is re-validated; beyond that, serde's message.
             return match blank_unknown(source, root.get_ref(), &e) {
                 Some((u, text)) if unknown.len() < 16 => {
+                    let bare = format!("unknown key `{}`", u.key);
                     let mut more = unknown;
                     more.push(u);
                     match parse_with(&text, file, base_dir, more) {
+                        // Its table was never validated (see below): serde's message.
+                        Err(err) if err.message == bare => Err(original),
                         // Reported by the model's check, or another error that comes first.
                         Err(err) => Err(err),
                         Ok(_) => Err(original),
