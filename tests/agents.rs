@@ -843,3 +843,35 @@ fn custom_plant_sigma_must_match_the_agent() {
         ran.stdout()
     );
 }
+
+/// An agent written against docs/protocol.md alone (here a shell script) whose hello declares
+/// other states than the topology's `x0` has: bad input (exit code 2), against the field.
+#[test]
+fn custom_agent_hello_with_other_states_than_x0_is_bad_input() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let agent = dir.path().join("one-state.sh");
+    std::fs::write(
+        &agent,
+        "#!/bin/sh\nread config\nsecret=$(printf '%s' \"$config\" | sed 's/.*\"secret\":\"\\([0-9a-f]*\\)\".*/\\1/')\nprintf '{\"protocol\":1,\"secret\":\"%s\",\"name\":\"node1\",\"states\":[\"a\"],\"outputs\":[\"y\"],\"signals\":[\"u\"],\"feedthrough\":[],\"x0\":[0.0]}\\n' \"$secret\"\nread start\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&agent, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let topology = dir.path().join("states.toml");
+    std::fs::write(
+        &topology,
+        "[simulation]\nh = 0.01\nt_end = 0.05\n\n[graph]\nnodes = 2\nedges = [{ from = 1, to = 2 }]\n\n[node_defaults]\nplant = { model = \"van-der-pol\", x0 = [0.1, 0.2] }\n\n[[node]]\nid = 1\nplant = { model = \"custom\", command = \"./one-state.sh\", x0 = [1.0, 2.0] }\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let ran = crate::util::run(&["run", arg(&topology), "-q", "--out", arg(&out)]);
+    let err = ran.stderr();
+    assert_eq!(ran.code(), Some(2), "{err}");
+    assert!(
+        err.contains("states.toml:14:")
+            && err.contains(
+                "node[1].plant.x0: expected 1 number (the agent declares the states a), found 2"
+            ),
+        "{err}"
+    );
+}
