@@ -281,7 +281,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn options(timing: bool, rss_every: Option<u64>) -> drive::Options {
     let log_dir = std::env::temp_dir().join(format!("cosync-bench-logs-{}", std::process::id()));
     drive::Options {
-        bin_dir: crate::bin_dir(),
+        agents: crate::find::Lookup::from_env(),
         log_dir,
         stage_timeout: Duration::from_secs(30),
         progress: false,

@@ -131,6 +131,7 @@ impl Script {
             feedthrough: self.feedthrough,
             x0: None,
             location: Location::default(),
+            field: String::new(),
         };
         let (kind, node, edge) = if self.edge {
             (
@@ -202,6 +203,9 @@ struct Agent {
 impl Agent {
     fn stderr_tail(&self) -> String {
         let text = std::fs::read_to_string(&self.stderr).unwrap_or_default();
+        if let Some(panic) = crate::spawn::panic_quote(&text) {
+            return format!("; it panicked:\n      {}", panic.replace('\n', "\n      "));
+        }
         let lines: Vec<&str> = text.lines().collect();
         let tail = lines[lines.len().saturating_sub(6)..].join("\n      ");
         if tail.is_empty() {

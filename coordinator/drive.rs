@@ -62,7 +62,7 @@ const HANDSHAKE_TIMEOUT: &str = "did not answer the handshake in time";
 
 /// Where the participant executables are and how long to wait.
 pub struct Options {
-    pub bin_dir: PathBuf,
+    pub agents: crate::find::Lookup,
     pub log_dir: PathBuf,
     pub stage_timeout: Duration,
     /// Show a progress bar (only on a terminal).
@@ -184,14 +184,6 @@ fn failed(message: impl Into<String>, steps_done: u64) -> DriveError {
         steps_done,
         ..Failure::default()
     }))
-}
-
-fn agent_program(kind: ParticipantKind) -> &'static str {
-    match kind {
-        ParticipantKind::Plant => "plant-agent",
-        ParticipantKind::Exosystem => "exosystem-agent",
-        ParticipantKind::Edge => "edge-agent",
-    }
 }
 
 /// Static check before spawning: the schedule of the built-in elements (custom agents
@@ -324,18 +316,25 @@ impl Run<'_> {
             wait_slice_s: AGENT_WAIT_SLICE_S,
         };
         for (index, p) in self.network.participants.iter().enumerate() {
-            let (program, args, cwd): (PathBuf, Vec<String>, Option<PathBuf>) = match &p.element {
-                ElementConfig::Custom(c) => (
-                    PathBuf::from(&c.command),
-                    c.args.clone(),
-                    c.working_dir.as_ref().map(PathBuf::from),
-                ),
-                _ => (
-                    self.opts.bin_dir.join(agent_program(p.kind)),
-                    Vec::new(),
-                    None,
-                ),
+            let (program, args, cwd) = match &p.element {
+                ElementConfig::Custom(c) => {
+                    let path = self
+                        .opts
+                        .agents
+                        .custom(c)
+                        .map_err(|e| DriveError::Refused(e.to_string()))?;
+                    let program = crate::find::Program {
+                        shown: path.display().to_string(),
+                        path,
+                        arg0: None,
+                        args: Vec::new(),
+                    };
+                    let cwd = c.working_dir.as_ref().map(PathBuf::from);
+                    (program, c.args.clone(), cwd)
+                }
+                _ => (self.opts.agents.builtin(p.kind), Vec::new(), None),
             };
+            let args: Vec<String> = program.args.iter().cloned().chain(args).collect();
             let describe = match p.kind {
                 ParticipantKind::Plant => format!("plant at node {}", p.id),
                 ParticipantKind::Exosystem => format!("exosystem of node {}", p.id),
@@ -345,14 +344,15 @@ impl Run<'_> {
                 .spawn(Launch {
                     name: &p.name,
                     describe,
-                    program: &program,
+                    program: &program.path,
+                    arg0: program.arg0.as_deref(),
                     args: &args,
                     working_dir: cwd.as_deref(),
                     log_dir: &self.opts.log_dir,
                 })
                 .map_err(|e| {
                     DriveError::Failed(Box::new(Failure {
-                        message: format!("{}: cannot start {}: {e}", p.name, program.display()),
+                        message: format!("{}: cannot start {}: {e}", p.name, program.shown),
                         participant: Some(p.name.clone()),
                         at: Some(At::Start),
                         ..Failure::default()
@@ -387,11 +387,19 @@ impl Run<'_> {
             std::thread::sleep(Duration::from_millis(5));
         };
         let tail = self.children.list[i].stderr_tail(8);
+        let panic = self.children.list[i].stderr_panic();
         let mut message = format!("{} {what}", self.describe(i));
         if let Some(s) = status {
             message.push_str(&format!(": it {}", describe_status(s)));
         }
-        if !tail.is_empty() {
+        if let Some(panic) = panic {
+            // The panic message, not the end of a backtrace.
+            message.push_str(&format!(
+                "\n  it panicked ({}):\n    {}",
+                self.children.list[i].stderr_path.display(),
+                panic.replace('\n', "\n    ")
+            ));
+        } else if !tail.is_empty() {
             message.push_str(&format!(
                 "\n  its stderr ({}) ends with:\n    {}",
                 self.children.list[i].stderr_path.display(),

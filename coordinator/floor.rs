@@ -119,6 +119,7 @@ pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
                     name: &format!("floor{i}"),
                     describe: "floor participant".into(),
                     program: &exe,
+                    arg0: None,
                     args: &args,
                     working_dir: None,
                     log_dir: &logs,

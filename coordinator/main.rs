@@ -8,6 +8,7 @@ mod bench;
 mod check;
 mod check_agent;
 mod drive;
+mod find;
 mod floor;
 mod load;
 mod metrics;
@@ -65,10 +66,19 @@ enum Command {
         group: usize,
         groups: usize,
     },
+    /// Internal: run as the built-in agent of this kind, as `plant-agent`, `exosystem-agent`
+    /// and `edge-agent` do (started by `run` when those executables are not beside the
+    /// coordinator; see coordinator/find.rs).
+    #[command(name = "__agent", hide = true)]
+    Agent { kind: find::AgentKind },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Before anything else, so that an agent started this way is the separate one exactly.
+    if let Command::Agent { kind } = cli.command {
+        find::agent_main(kind);
+    }
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("COSYNC_LOG")
@@ -90,17 +100,7 @@ fn main() -> ExitCode {
             group,
             groups,
         } => floor::participant(&barrier, &secret, index, stages, group, groups),
+        Command::Agent { kind } => find::agent_main(kind),
     };
     ExitCode::from(code)
-}
-
-/// Where the participant executables are: `COSYNC_BIN_DIR`, else beside this executable.
-pub fn bin_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("COSYNC_BIN_DIR") {
-        return PathBuf::from(dir);
-    }
-    std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(PathBuf::from))
-        .unwrap_or_else(|| PathBuf::from("."))
 }

@@ -106,9 +106,11 @@ struct Ending {
     at: Option<serde_json::Value>,
 }
 
-/// Checks that every custom agent's command exists and is executable (exit code 2 if not).
+/// Checks that every custom agent's command is found and is executable (exit code 2 if not):
+/// the message names the field (`node[1].plant.command`), where it looked and how to fix it.
 fn check_commands(topology: &Topology) -> Result<(), String> {
     use cosync::topology::{EdgeSpec, PlantKind};
+    let lookup = crate::find::Lookup::from_env();
     let customs = topology
         .nodes
         .iter()
@@ -121,30 +123,7 @@ fn check_commands(topology: &Topology) -> Result<(), String> {
             _ => None,
         }));
     for c in customs {
-        let path = PathBuf::from(&c.command);
-        let found = if c.command.contains('/') {
-            Some(path.clone())
-        } else {
-            std::env::var_os("PATH").and_then(|paths| {
-                std::env::split_paths(&paths)
-                    .map(|d| d.join(&c.command))
-                    .find(|p| p.is_file())
-            })
-        };
-        let ok = found.as_ref().is_some_and(|p| {
-            use std::os::unix::fs::PermissionsExt;
-            std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
-        });
-        if !ok {
-            let why = match found {
-                Some(p) if p.exists() => format!("{} is not an executable file", p.display()),
-                _ => format!("{} does not exist", c.command),
-            };
-            return Err(format!(
-                "{}: command: {why} (expected the path of an executable, relative to the topology file, or a program on PATH)",
-                c.location
-            ));
-        }
+        lookup.custom(c)?;
     }
     Ok(())
 }
@@ -330,7 +309,7 @@ pub fn main(args: RunArgs) -> u8 {
         }
     } else {
         let opts = drive::Options {
-            bin_dir: crate::bin_dir(),
+            agents: crate::find::Lookup::from_env(),
             log_dir: out.join("logs"),
             stage_timeout: Duration::from_secs_f64(
                 args.stage_timeout.unwrap_or(sim.stage_timeout_s),

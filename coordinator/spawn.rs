@@ -33,6 +33,13 @@ impl Child {
         all[all.len().saturating_sub(lines)..].join("\n")
     }
 
+    /// The panic message in the child's stderr, if it panicked (see [`panic_quote`]).
+    pub fn stderr_panic(&self) -> Option<String> {
+        panic_quote(&String::from_utf8_lossy(
+            &std::fs::read(&self.stderr_path).unwrap_or_default(),
+        ))
+    }
+
     /// Reaps the child if it has exited.
     pub fn poll_exit(&mut self) -> Option<ExitStatus> {
         if self.status.is_none() {
@@ -50,6 +57,33 @@ impl Child {
         stdin.write_all(b"\n")?;
         stdin.flush()
     }
+}
+
+/// The most lines of a panic message quoted in an error.
+const PANIC_LINES: usize = 6;
+
+/// The first Rust panic in `stderr`: the `thread '…' panicked at FILE:LINE:COL:` line and the
+/// message lines after it (Rust ≥ 1.73 puts the message on its own lines; older ones on the
+/// same line), without the `note: run with RUST_BACKTRACE…` hint or the backtrace that may
+/// follow. This is what a user needs from a crashed agent; the end of its stderr is the end
+/// of a backtrace.
+pub fn panic_quote(stderr: &str) -> Option<String> {
+    let mut lines = stderr.lines();
+    let first = lines.find(|l| l.contains(" panicked at "))?;
+    let mut quote = vec![first];
+    if first.trim_end().ends_with(':') {
+        quote.extend(
+            lines
+                .take_while(|l| {
+                    !l.is_empty()
+                        && !l.starts_with("note: ")
+                        && !l.starts_with("stack backtrace:")
+                        && !l.contains(" panicked at ")
+                })
+                .take(PANIC_LINES - 1),
+        );
+    }
+    Some(quote.join("\n"))
 }
 
 /// Describes how a process ended, in words: "exited with code 3", "was killed by SIGKILL".
@@ -95,6 +129,8 @@ pub struct Launch<'a> {
     pub name: &'a str,
     pub describe: String,
     pub program: &'a Path,
+    /// argv[0], when it is not `program` (the coordinator started as a built-in agent).
+    pub arg0: Option<&'a str>,
     pub args: &'a [String],
     pub working_dir: Option<&'a Path>,
     pub log_dir: &'a Path,
@@ -105,6 +141,9 @@ impl Children {
         let stderr_path = launch.log_dir.join(format!("{}.stderr", launch.name));
         let stderr = std::fs::File::create(&stderr_path)?;
         let mut cmd = Command::new(launch.program);
+        if let Some(arg0) = launch.arg0 {
+            cmd.arg0(arg0);
+        }
         cmd.args(launch.args)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -299,4 +338,37 @@ pub fn watch_children(then: impl FnOnce() + Send + 'static) {
         }
         then();
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::panic_quote;
+
+    #[test]
+    fn a_panic_is_quoted_without_the_backtrace() {
+        let stderr = "warning: something earlier\n\
+thread 'main' panicked at shared/src/agent.rs:12:5:\n\
+index out of bounds: the len is 2\n\
+but the index is 7\n\
+stack backtrace:\n   0: rust_begin_unwind\n   1: core::panicking::panic_fmt\n\
+note: Some details are omitted, run with `RUST_BACKTRACE=full` for a verbose backtrace.\n";
+        assert_eq!(
+            panic_quote(stderr).as_deref(),
+            Some(
+                "thread 'main' panicked at shared/src/agent.rs:12:5:\nindex out of bounds: the len is 2\nbut the index is 7"
+            )
+        );
+        let hint = "thread 'main' panicked at src/main.rs:2:5:\nboom\nnote: run with `RUST_BACKTRACE=1` environment variable to display a backtrace\n";
+        assert_eq!(
+            panic_quote(hint).as_deref(),
+            Some("thread 'main' panicked at src/main.rs:2:5:\nboom")
+        );
+        // The message on the same line (Rust before 1.73).
+        let old = "thread 'main' panicked at 'boom', src/main.rs:2:5\nnote: run with\n";
+        assert_eq!(
+            panic_quote(old).as_deref(),
+            Some("thread 'main' panicked at 'boom', src/main.rs:2:5")
+        );
+        assert_eq!(panic_quote("node1: error: the coordinator is gone\n"), None);
+    }
 }

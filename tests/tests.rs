@@ -8,6 +8,7 @@ mod check;
 mod cleanup;
 mod cli_errors;
 mod faults;
+mod first_run;
 mod isolation;
 mod loops;
 mod paper;

@@ -355,12 +355,14 @@ impl<'a> Runner<'a> {
 
 /// A deliberate protocol fault, for testing that readers detect it:
 /// `COSYNC_FAULT=<participant>:drop@<step>` skips, `…:repeat@<step>` doubles the publication
-/// of that participant's stage-1 outputs of `<step>`. Never set in normal runs.
+/// of that participant's stage-1 outputs of `<step>`, `…:panic@<step>` panics there (a crashing
+/// agent, for the coordinator's panic report). Never set in normal runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Fault {
     None,
     Drop(u64),
     Repeat(u64),
+    Panic(u64),
 }
 
 impl Fault {
@@ -377,6 +379,7 @@ impl Fault {
         match what.split_once('@').map(|(k, s)| (k, s.parse::<u64>())) {
             Some(("drop", Ok(step))) => Self::Drop(step),
             Some(("repeat", Ok(step))) => Self::Repeat(step),
+            Some(("panic", Ok(step))) => Self::Panic(step),
             _ => Self::None,
         }
     }
@@ -396,6 +399,9 @@ fn publish(
         Fault::Repeat(k) if k == step && stage == 1 => {
             output.publish(step, stage, values)?;
             Ok(output.publish(step, stage, values)?)
+        }
+        Fault::Panic(k) if k == step && stage == 1 => {
+            panic!("COSYNC_FAULT: deliberate panic at step {step}, stage {stage}")
         }
         _ => Ok(output.publish(step, stage, values)?),
     }

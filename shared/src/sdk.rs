@@ -821,6 +821,7 @@ mod tests {
             feedthrough,
             x0: None,
             location: Location::default(),
+            field: String::new(),
         }
     }
 

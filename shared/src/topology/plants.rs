@@ -389,6 +389,7 @@ impl Checker<'_> {
             feedthrough: feedthrough.as_ref().is_some_and(|f| *f.get_ref()),
             x0,
             location: self.ix.location(command.span().start),
+            field: f("command"),
         })
     }
 

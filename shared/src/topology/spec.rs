@@ -147,4 +147,8 @@ pub struct CustomAgent {
     pub x0: Option<Vec<f64>>,
     /// Where `command` was written, for messages about it.
     pub location: Location,
+    /// The dotted field path of `command` (`node[1].plant.command`,
+    /// `edge_defaults.custom.command`), for messages about it.
+    #[serde(default)]
+    pub field: String,
 }

@@ -1,0 +1,384 @@
+//! Where participant executables are found, and what to say when one is not.
+//!
+//! **Built-in agents** (`plant-agent`, `exosystem-agent`, `edge-agent`): the executable of that
+//! name in `COSYNC_BIN_DIR` (when set), else beside the coordinator's own executable; when
+//! neither holds it, the coordinator starts *itself* as that agent (`coordinator __agent
+//! plant`, argv[0] and process name `plant-agent`), which runs the same
+//! `cosync::agent::main_builtin` the separate executables run. So `cargo run --bin
+//! coordinator`, which builds only the coordinator, and a coordinator copied alone anywhere
+//! both work (ARCHITECTURE.md, "Why these choices").
+//!
+//! **Custom `command`s**: a command with a `/` is a path (the topology already made a relative
+//! one relative to its file's directory); a bare name is looked up in `COSYNC_BIN_DIR` (when
+//! set), beside the coordinator, then on `PATH` (docs/topology.md).
+
+use std::path::{Path, PathBuf};
+
+use cosync::network::ParticipantKind;
+use cosync::topology::CustomAgent;
+
+/// The hidden subcommand that makes the coordinator run as a built-in agent.
+pub const AGENT_SUBCOMMAND: &str = "__agent";
+
+/// The built-in agent kinds, as the hidden subcommand names them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AgentKind {
+    Plant,
+    Exosystem,
+    Edge,
+}
+
+impl AgentKind {
+    fn of(kind: ParticipantKind) -> Self {
+        match kind {
+            ParticipantKind::Plant => Self::Plant,
+            ParticipantKind::Exosystem => Self::Exosystem,
+            ParticipantKind::Edge => Self::Edge,
+        }
+    }
+
+    fn participant(self) -> ParticipantKind {
+        match self {
+            Self::Plant => ParticipantKind::Plant,
+            Self::Exosystem => ParticipantKind::Exosystem,
+            Self::Edge => ParticipantKind::Edge,
+        }
+    }
+
+    /// The separate executable's file name (15 characters at most: it is also the process
+    /// name, which Linux cuts at 15).
+    pub fn program(self) -> &'static str {
+        match self {
+            Self::Plant => "plant-agent",
+            Self::Exosystem => "exosystem-agent",
+            Self::Edge => "edge-agent",
+        }
+    }
+
+    fn word(self) -> &'static str {
+        match self {
+            Self::Plant => "plant",
+            Self::Exosystem => "exosystem",
+            Self::Edge => "edge",
+        }
+    }
+}
+
+/// `coordinator __agent KIND`: what `plant-agent` and the others do, under their name, so
+/// that `ps`, `pgrep plant-agent` and `/proc/<pid>/comm` show the same either way.
+pub fn agent_main(kind: AgentKind) -> ! {
+    let name = std::ffi::CString::new(kind.program()).expect("no NUL in a program name");
+    let _ = rustix::thread::set_name(&name);
+    std::process::exit(cosync::agent::main_builtin(kind.participant()))
+}
+
+/// How to start one participant process.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Program {
+    /// What to execute.
+    pub path: PathBuf,
+    /// argv[0], when it is not `path` (the coordinator started as a built-in agent).
+    pub arg0: Option<String>,
+    /// Arguments before the participant's own.
+    pub args: Vec<String>,
+    /// For messages: the executable, as a user knows it.
+    pub shown: String,
+}
+
+/// Where executables are looked for: read once from the environment.
+#[derive(Clone, Debug)]
+pub struct Lookup {
+    /// `COSYNC_BIN_DIR`, when set.
+    pub env_dir: Option<PathBuf>,
+    /// The coordinator's own executable.
+    pub exe: PathBuf,
+    /// The directory that holds it.
+    pub exe_dir: PathBuf,
+    /// `PATH`, when set.
+    pub path: Option<std::ffi::OsString>,
+}
+
+impl Lookup {
+    pub fn from_env() -> Self {
+        let exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("coordinator"));
+        Self {
+            env_dir: std::env::var_os("COSYNC_BIN_DIR")
+                .filter(|d| !d.is_empty())
+                .map(PathBuf::from),
+            exe_dir: exe
+                .parent()
+                .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+            exe,
+            path: std::env::var_os("PATH"),
+        }
+    }
+
+    /// The directories a bare name is looked up in before `PATH`, in order.
+    fn own_dirs(&self) -> Vec<&Path> {
+        self.env_dir
+            .iter()
+            .map(PathBuf::as_path)
+            .chain([self.exe_dir.as_path()])
+            .collect()
+    }
+
+    /// How to start the built-in agent for `kind`: its separate executable when one is in
+    /// `COSYNC_BIN_DIR` or beside the coordinator, else the coordinator itself.
+    pub fn builtin(&self, kind: ParticipantKind) -> Program {
+        let kind = AgentKind::of(kind);
+        let program = kind.program();
+        if let Some(found) = self
+            .own_dirs()
+            .into_iter()
+            .map(|d| d.join(program))
+            .find(|p| is_executable(p))
+        {
+            return Program {
+                shown: found.display().to_string(),
+                path: found,
+                arg0: None,
+                args: Vec::new(),
+            };
+        }
+        // /proc/self/exe is this very executable even if its file was replaced since (a
+        // rebuild during the run); the coordinator's own path is what messages show.
+        let me = Path::new("/proc/self/exe");
+        Program {
+            path: if me.exists() {
+                me.to_path_buf()
+            } else {
+                self.exe.clone()
+            },
+            arg0: Some(program.to_string()),
+            args: vec![AGENT_SUBCOMMAND.to_string(), kind.word().to_string()],
+            shown: format!(
+                "{} {AGENT_SUBCOMMAND} {} (no {program} in {})",
+                self.exe.display(),
+                kind.word(),
+                self.own_dirs()
+                    .iter()
+                    .map(|d| d.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(" or ")
+            ),
+        }
+    }
+
+    /// The executable of a custom agent's `command`, or the message saying where it was
+    /// looked for and how to fix it (bad input: nothing has run).
+    pub fn custom(&self, agent: &CustomAgent) -> Result<PathBuf, String> {
+        let command = agent.command.as_str();
+        let field = if agent.field.is_empty() {
+            "command"
+        } else {
+            agent.field.as_str()
+        };
+        let at = format!("{}: {field}", agent.location);
+        if command.contains('/') {
+            let path = PathBuf::from(command);
+            if is_executable(&path) {
+                return Ok(path);
+            }
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let why = if path.is_file() {
+                format!(
+                    "{command} is not an executable file (it has no execute permission: `chmod +x {command}`)"
+                )
+            } else if path.exists() {
+                format!("{command} is not a file (expected the path of an executable file)")
+            } else {
+                let build = path
+                    .parent()
+                    .and_then(|dir| cargo_build(dir, &name))
+                    .map(|c| format!("`{c}` builds it there; "))
+                    .unwrap_or_default();
+                format!(
+                    "{command} does not exist (a relative path is taken from the topology file's directory). To fix: {build}or write its path, or the bare name `{name}` to have it looked up in COSYNC_BIN_DIR, beside the coordinator ({}) and on PATH",
+                    self.exe_dir.display()
+                )
+            };
+            return Err(format!("{at}: {why}"));
+        }
+        let mut dirs: Vec<PathBuf> = self.own_dirs().into_iter().map(Path::to_path_buf).collect();
+        if let Some(p) = &self.path {
+            dirs.extend(std::env::split_paths(p));
+        }
+        let mut not_executable = None;
+        for dir in &dirs {
+            let candidate = dir.join(command);
+            if is_executable(&candidate) {
+                return Ok(candidate);
+            }
+            if candidate.is_file() && not_executable.is_none() {
+                not_executable = Some(candidate);
+            }
+        }
+        if let Some(p) = not_executable {
+            return Err(format!(
+                "{at}: `{command}` was found as {}, which is not an executable file (it has no execute permission: `chmod +x {}`)",
+                p.display(),
+                p.display()
+            ));
+        }
+        let env = match &self.env_dir {
+            Some(d) => format!("COSYNC_BIN_DIR ({})", d.display()),
+            None => "COSYNC_BIN_DIR (not set)".to_string(),
+        };
+        let path = self.path.as_ref().map_or_else(
+            || "not set".to_string(),
+            |p| p.to_string_lossy().into_owned(),
+        );
+        let build = match cargo_build(&self.exe_dir, command) {
+            Some(c) => format!(
+                "if it is a binary of this coordinator's cargo workspace, `{c}` builds it beside the coordinator"
+            ),
+            None => format!(
+                "if it is a cargo binary, `cargo install --path <its crate>` installs it beside the coordinator ({})",
+                self.exe_dir.display()
+            ),
+        };
+        Err(format!(
+            "{at}: `{command}` was not found: looked in {env}, beside the coordinator ({}) and on PATH ({path}). To fix: {build}; or set COSYNC_BIN_DIR to the directory that holds it; or write its path as `command` (relative to the topology file)",
+            self.exe_dir.display()
+        ))
+    }
+}
+
+/// `cargo build [--release] --workspace --bin NAME` when `dir` is a cargo target directory's
+/// profile directory (`<target>/debug`, `<target>/release`, which hold cargo's `.fingerprint`).
+fn cargo_build(dir: &Path, name: &str) -> Option<String> {
+    let profile = dir.file_name()?.to_str()?;
+    if !dir.join(".fingerprint").is_dir() || name.is_empty() {
+        return None;
+    }
+    match profile {
+        "debug" => Some(format!("cargo build --workspace --bin {name}")),
+        "release" => Some(format!("cargo build --release --workspace --bin {name}")),
+        _ => None,
+    }
+}
+
+/// A regular file (after symlinks) with an execute bit.
+fn is_executable(path: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lookup(exe_dir: &Path, env_dir: Option<&Path>) -> Lookup {
+        Lookup {
+            env_dir: env_dir.map(Path::to_path_buf),
+            exe: exe_dir.join("coordinator"),
+            exe_dir: exe_dir.to_path_buf(),
+            path: Some(std::ffi::OsString::from("/nonexistent-cosync-path")),
+        }
+    }
+
+    fn executable(path: &Path) {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::write(path, "#!/bin/sh\n").unwrap();
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+
+    fn agent(command: &str) -> CustomAgent {
+        CustomAgent {
+            command: command.into(),
+            args: Vec::new(),
+            working_dir: None,
+            params: serde_json::Value::Null,
+            feedthrough: false,
+            x0: None,
+            location: cosync::topology::Location {
+                file: "t.toml".into(),
+                line: 3,
+                column: 9,
+            },
+            field: "node[1].plant.command".into(),
+        }
+    }
+
+    #[test]
+    fn builtin_agents_prefer_cosync_bin_dir_then_beside_then_the_coordinator_itself() {
+        let beside = tempfile::tempdir().unwrap();
+        let env = tempfile::tempdir().unwrap();
+        let l = lookup(beside.path(), Some(env.path()));
+        let me = l.builtin(ParticipantKind::Edge);
+        assert_eq!(me.arg0.as_deref(), Some("edge-agent"));
+        assert_eq!(me.args, ["__agent", "edge"]);
+        assert!(me.shown.contains("no edge-agent in"), "{}", me.shown);
+        executable(&beside.path().join("edge-agent"));
+        assert_eq!(
+            l.builtin(ParticipantKind::Edge).path,
+            beside.path().join("edge-agent")
+        );
+        executable(&env.path().join("edge-agent"));
+        let p = l.builtin(ParticipantKind::Edge);
+        assert_eq!((p.path, p.arg0), (env.path().join("edge-agent"), None));
+        // The other kinds are still the coordinator itself.
+        assert_eq!(l.builtin(ParticipantKind::Plant).args, ["__agent", "plant"]);
+    }
+
+    #[test]
+    fn a_bare_command_is_looked_up_in_cosync_bin_dir_beside_the_coordinator_and_on_path() {
+        let beside = tempfile::tempdir().unwrap();
+        let env = tempfile::tempdir().unwrap();
+        let on_path = tempfile::tempdir().unwrap();
+        let mut l = lookup(beside.path(), Some(env.path()));
+        l.path = Some(on_path.path().as_os_str().to_owned());
+        let err = l.custom(&agent("my-plant")).unwrap_err();
+        assert!(
+            err.starts_with("t.toml:3:9: node[1].plant.command: `my-plant` was not found"),
+            "{err}"
+        );
+        for dir in [env.path(), beside.path(), on_path.path()] {
+            assert!(err.contains(&dir.display().to_string()), "{err}");
+        }
+        executable(&on_path.path().join("my-plant"));
+        assert_eq!(
+            l.custom(&agent("my-plant")).unwrap(),
+            on_path.path().join("my-plant")
+        );
+        executable(&beside.path().join("my-plant"));
+        assert_eq!(
+            l.custom(&agent("my-plant")).unwrap(),
+            beside.path().join("my-plant")
+        );
+        executable(&env.path().join("my-plant"));
+        assert_eq!(
+            l.custom(&agent("my-plant")).unwrap(),
+            env.path().join("my-plant")
+        );
+    }
+
+    #[test]
+    fn a_missing_agent_in_a_cargo_target_directory_names_the_cargo_command() {
+        let target = tempfile::tempdir().unwrap();
+        let release = target.path().join("release");
+        std::fs::create_dir_all(release.join(".fingerprint")).unwrap();
+        std::fs::create_dir_all(target.path().join("debug/.fingerprint")).unwrap();
+        let l = lookup(&release, None);
+        let err = l.custom(&agent("my-plant")).unwrap_err();
+        assert!(err.contains("COSYNC_BIN_DIR (not set)"), "{err}");
+        assert!(
+            err.contains("`cargo build --release --workspace --bin my-plant`"),
+            "{err}"
+        );
+        let path = target.path().join("debug/my-plant");
+        let err = l.custom(&agent(&path.display().to_string())).unwrap_err();
+        assert!(err.contains("does not exist"), "{err}");
+        assert!(
+            err.contains("`cargo build --workspace --bin my-plant` builds it there"),
+            "{err}"
+        );
+        // A file without an execute bit is named as such.
+        std::fs::write(release.join("my-plant"), "").unwrap();
+        let err = l.custom(&agent("my-plant")).unwrap_err();
+        assert!(err.contains("is not an executable file"), "{err}");
+    }
+}
