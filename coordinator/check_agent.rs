@@ -800,6 +800,19 @@ pub fn main(args: CheckAgentArgs) -> u8 {
         eprintln!("error: no agent command given (coordinator check-agent -- <command> [args])");
         return 2;
     };
+    // A bare name is looked up as a topology's `command` is (COSYNC_BIN_DIR, beside the
+    // coordinator, PATH); a path is taken as given.
+    let program = if program.contains('/') {
+        program
+    } else {
+        match crate::find::Lookup::from_env().resolve(&program) {
+            Ok(path) => path.display().to_string(),
+            Err(why) => {
+                eprintln!("error: {why}");
+                return 2;
+            }
+        }
+    };
     let script = Script {
         edge: args.edge,
         params,

@@ -167,13 +167,18 @@ impl Lookup {
     /// The executable of a custom agent's `command`, or the message saying where it was
     /// looked for and how to fix it (bad input: nothing has run).
     pub fn custom(&self, agent: &CustomAgent) -> Result<PathBuf, String> {
-        let command = agent.command.as_str();
         let field = if agent.field.is_empty() {
             "command"
         } else {
             agent.field.as_str()
         };
-        let at = format!("{}: {field}", agent.location);
+        self.resolve(&agent.command)
+            .map_err(|why| format!("{}: {field}: {why}", agent.location))
+    }
+
+    /// The executable `command` names (a path, or a bare name looked up as [`Lookup`] says),
+    /// or what is wrong with it: where it was looked for and how to fix it.
+    pub fn resolve(&self, command: &str) -> Result<PathBuf, String> {
         if command.contains('/') {
             let path = PathBuf::from(command);
             if is_executable(&path) {
@@ -200,7 +205,7 @@ impl Lookup {
                     self.exe_dir.display()
                 )
             };
-            return Err(format!("{at}: {why}"));
+            return Err(why);
         }
         let mut dirs: Vec<PathBuf> = self.own_dirs().into_iter().map(Path::to_path_buf).collect();
         if let Some(p) = &self.path {
@@ -218,7 +223,7 @@ impl Lookup {
         }
         if let Some(p) = not_executable {
             return Err(format!(
-                "{at}: `{command}` was found as {}, which is not an executable file (it has no execute permission: `chmod +x {}`)",
+                "`{command}` was found as {}, which is not an executable file (it has no execute permission: `chmod +x {}`)",
                 p.display(),
                 p.display()
             ));
@@ -241,7 +246,7 @@ impl Lookup {
             ),
         };
         Err(format!(
-            "{at}: `{command}` was not found: looked in {env}, beside the coordinator ({}) and on PATH ({path}). To fix: {build}; or set COSYNC_BIN_DIR to the directory that holds it; or write its path as `command` (relative to the topology file)",
+            "`{command}` was not found: looked in {env}, beside the coordinator ({}) and on PATH ({path}). To fix: {build}; or set COSYNC_BIN_DIR to the directory that holds it; or write its path as `command` (relative to the topology file)",
             self.exe_dir.display()
         ))
     }

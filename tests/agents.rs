@@ -156,22 +156,17 @@ fn run_ok(args: &[&str]) {
     );
 }
 
-/// The Rust example's topology, as written when the example binary sits where its relative
-/// `command` points (the default target directory), else a copy naming the binary.
-fn rust_topology(dir: &Path) -> PathBuf {
-    let file = root().join("examples/custom-plant/topology.toml");
+/// The Rust example's topology, as written: its bare `command = "custom-plant"` is found
+/// beside the coordinator, where `cargo build -p custom-plant` put it.
+fn rust_topology(_dir: &Path) -> PathBuf {
     let exe = &examples().custom_plant;
-    let relative = root().join("examples/custom-plant/../../target/debug/custom-plant");
-    if relative.canonicalize().ok() == exe.canonicalize().ok() {
-        return file;
-    }
-    let text = std::fs::read_to_string(&file).unwrap().replace(
-        "\"../../target/debug/custom-plant\"",
-        &format!("{:?}", exe.display().to_string()),
+    let beside = Path::new(env!("CARGO_BIN_EXE_coordinator")).with_file_name("custom-plant");
+    assert_eq!(
+        exe.canonicalize().ok(),
+        beside.canonicalize().ok(),
+        "custom-plant is not beside the coordinator"
     );
-    let copy = dir.join("custom-plant.toml");
-    std::fs::write(&copy, text).unwrap();
-    copy
+    root().join("examples/custom-plant/topology.toml")
 }
 
 // ---------------------------------------------------------------------------------------------
