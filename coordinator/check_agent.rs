@@ -132,6 +132,7 @@ impl Script {
             x0: None,
             sigma: None,
             location: Location::default(),
+            field: String::new(),
         };
         let (kind, node, edge) = if self.edge {
             (
@@ -203,6 +204,9 @@ struct Agent {
 impl Agent {
     fn stderr_tail(&self) -> String {
         let text = std::fs::read_to_string(&self.stderr).unwrap_or_default();
+        if let Some(panic) = crate::spawn::panic_quote(&text) {
+            return format!("; it panicked:\n      {}", panic.replace('\n', "\n      "));
+        }
         let lines: Vec<&str> = text.lines().collect();
         let tail = lines[lines.len().saturating_sub(6)..].join("\n      ");
         if tail.is_empty() {
@@ -805,6 +809,19 @@ pub fn main(args: CheckAgentArgs) -> u8 {
     let Some(program) = command.next() else {
         eprintln!("error: no agent command given (coordinator check-agent -- <command> [args])");
         return 2;
+    };
+    // A bare name is looked up as a topology's `command` is (COSYNC_BIN_DIR, beside the
+    // coordinator, PATH); a path is taken as given.
+    let program = if program.contains('/') {
+        program
+    } else {
+        match crate::find::Lookup::from_env().resolve(&program) {
+            Ok(path) => path.display().to_string(),
+            Err(why) => {
+                eprintln!("error: {why}");
+                return 2;
+            }
+        }
     };
     let script = Script {
         edge: args.edge,

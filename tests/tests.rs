@@ -9,6 +9,7 @@ mod cleanup;
 mod cli_errors;
 mod cli_options;
 mod faults;
+mod first_run;
 mod isolation;
 mod loops;
 mod paper;

@@ -907,6 +907,7 @@ mod tests {
             x0: None,
             sigma: None,
             location: Location::default(),
+            field: String::new(),
         }
     }
 

@@ -395,6 +395,7 @@ impl Checker<'_> {
             x0,
             sigma: None,
             location: self.ix.location(command.span().start),
+            field: f("command"),
         })
     }
 
