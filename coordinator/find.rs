@@ -299,6 +299,7 @@ mod tests {
             params: serde_json::Value::Null,
             feedthrough: false,
             x0: None,
+            sigma: None,
             location: cosync::topology::Location {
                 file: "t.toml".into(),
                 line: 3,

@@ -21,7 +21,6 @@ mod run;
 mod rundir;
 mod spawn;
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
