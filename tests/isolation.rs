@@ -411,15 +411,15 @@ done
 echo done
 "#;
 
+/// Needs root (to become `nobody`) and `setpriv` or `runuser`: ignored by a plain
+/// `cargo test`, run by `.ci/run` (`-- --ignored needs_`), and a failure, not a skip, when run
+/// without them.
 #[test]
-fn another_user_can_neither_read_nor_write_a_live_run() {
-    let prefix = match as_nobody() {
-        Ok(p) => p,
-        Err(why) => {
-            eprintln!("skipped: cannot probe a run as another user: {why}");
-            return;
-        }
-    };
+#[ignore = "needs root and the nobody user; .ci/run runs it"]
+fn another_user_can_neither_read_nor_write_a_live_run_needs_root() {
+    let prefix = as_nobody().unwrap_or_else(|why| {
+        panic!("this test needs root and setpriv or runuser to probe a run as `nobody`: {why}")
+    });
     // A file anyone may read and write: the probe must report both, or it proves nothing.
     let control = tempfile::Builder::new()
         .prefix("cosync-probe-")
@@ -464,12 +464,11 @@ fn another_user_can_neither_read_nor_write_a_live_run() {
     let stdout = String::from_utf8_lossy(&probe.stdout).into_owned();
     let stderr = String::from_utf8_lossy(&probe.stderr).into_owned();
     if !probe.status.success() || !stdout.contains("done") {
-        eprintln!(
-            "skipped: the probe as nobody did not run ({}): {stderr}",
+        run.interrupt();
+        panic!(
+            "the probe as nobody did not run ({}), so nothing was checked: {stderr}",
             probe.status
         );
-        run.interrupt();
-        return;
     }
     let control = control.display().to_string();
     assert!(

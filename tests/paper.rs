@@ -15,18 +15,80 @@ use crate::util::{
 /// The paper's step size, as every scenario file sets it.
 const H: f64 = 0.01;
 
-/// The topology file of a scenario, or `None` (with a note on stderr) when it does not exist.
-fn scenario(name: &str) -> Option<PathBuf> {
-    let path = topology(name);
-    if path.is_file() {
-        Some(path)
-    } else {
-        eprintln!(
-            "SKIPPED: {} does not exist, so its claim is not checked",
+/// The topology file of scenario `name` in `topologies/`. A missing file is a failure, never
+/// a skip: renaming or deleting a scenario makes every claim that names it fail (see
+/// `scenario_lookup_fails_when_a_file_is_renamed`).
+pub(crate) fn scenario(name: &str) -> PathBuf {
+    scenario_in(&topology(name).with_file_name(""), name)
+}
+
+/// [`scenario`] in another directory (the test of the lookup uses a copy of `topologies/`).
+fn scenario_in(dir: &Path, name: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    assert!(
+        path.is_file(),
+        "scenario file {} does not exist, so its claim cannot be checked",
+        path.display()
+    );
+    path
+}
+
+/// Every scenario this file's claims name.
+const SCENARIOS: [&str; 11] = [
+    "fig2-left",
+    "fig2-right",
+    "fig3-left",
+    "fig3-right",
+    "cor1",
+    "cor2",
+    "baseline-static",
+    "baseline-adaptive",
+    "baseline-static-undisturbed",
+    "chua-network",
+    "lure-example",
+];
+
+#[test]
+fn every_scenario_the_suite_names_exists() {
+    for name in SCENARIOS {
+        let path = scenario(name);
+        assert!(
+            std::fs::metadata(&path).unwrap().len() > 0,
+            "{} is empty",
             path.display()
         );
-        None
     }
+}
+
+/// The lookup on a copy of `topologies/` in which `fig2-left.toml` is renamed: it panics, so
+/// every claim of Fig. 2 left would fail rather than pass unchecked.
+#[test]
+fn scenario_lookup_fails_when_a_file_is_renamed() {
+    let copy = tempfile::tempdir().unwrap();
+    let source = topology("fig2-left").with_file_name("");
+    for entry in std::fs::read_dir(&source).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            std::fs::copy(&path, copy.path().join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    // Before the rename the lookup finds it; after it, the lookup panics naming the file.
+    assert_eq!(
+        scenario_in(copy.path(), "fig2-left"),
+        copy.path().join("fig2-left.toml")
+    );
+    std::fs::rename(
+        copy.path().join("fig2-left.toml"),
+        copy.path().join("fig2-left-renamed.toml"),
+    )
+    .unwrap();
+    let failed = std::panic::catch_unwind(|| scenario_in(copy.path(), "fig2-left"))
+        .expect_err("the lookup of a renamed scenario must panic");
+    let message = failed.downcast_ref::<String>().cloned().unwrap_or_default();
+    assert!(
+        message.contains("fig2-left.toml") && message.contains("does not exist"),
+        "{message}"
+    );
 }
 
 /// Runs `topology` in-process up to `t_end` (with h = 0.01), recording every `record_every`
@@ -71,13 +133,13 @@ fn assert_settles(s: &serde_json::Value, tol: &str, by: f64) {
 }
 
 /// A claim "sync error < tol by t = by", run in-process to `by`.
-fn claim_settles(name: &str, tol: &str, by: f64) -> Option<serde_json::Value> {
-    let topo = scenario(name)?;
+fn claim_settles(name: &str, tol: &str, by: f64) -> serde_json::Value {
+    let topo = scenario(name);
     let out = tempfile::tempdir().unwrap();
     // Records every 1 s: enough to see that the error stays down.
     let s = run_in_process(&topo, by, 100, out.path());
     assert_settles(&s, tol, by);
-    Some(s)
+    s
 }
 
 fn x1_spread(s: &serde_json::Value) -> f64 {
@@ -86,9 +148,7 @@ fn x1_spread(s: &serde_json::Value) -> f64 {
 
 #[test]
 fn fig2_left_outputs_synchronize_but_states_do_not() {
-    let Some(s) = claim_settles("fig2-left", "1e-6", 250.0) else {
-        return;
-    };
+    let s = claim_settles("fig2-left", "1e-6", 250.0);
     assert!(x1_spread(&s) > 0.1, "x_{{i,1}} synchronized too:\n{s:#}");
     let gains = s["gains_final"].as_object().expect("gains_final");
     assert_eq!(gains.len(), 4, "{s:#}");
@@ -98,9 +158,7 @@ fn fig2_left_outputs_synchronize_but_states_do_not() {
 
 #[test]
 fn fig2_right_outputs_synchronize_but_states_do_not() {
-    let Some(s) = claim_settles("fig2-right", "1e-3", 400.0) else {
-        return;
-    };
+    let s = claim_settles("fig2-right", "1e-3", 400.0);
     assert!(x1_spread(&s) > 0.1, "x_{{i,1}} synchronized too:\n{s:#}");
     assert_eq!(s["lyapunov"]["kind"], "theorem2", "{s:#}");
     assert_eq!(s["gains_final"].as_object().map(|g| g.len()), Some(5));
@@ -136,9 +194,7 @@ fn static_coupling_without_disturbances_synchronizes() {
 /// With disturbances and no internal model, the outputs never synchronize: on every 10 s
 /// window of [50, 300] the largest recorded sync error exceeds 0.05.
 fn never_synchronizes(name: &str) {
-    let Some(topo) = scenario(name) else {
-        return;
-    };
+    let topo = scenario(name);
     let out = tempfile::tempdir().unwrap();
     // Records every 0.5 s.
     run_in_process(&topo, 300.0, 50, out.path());
@@ -183,8 +239,8 @@ fn adaptive_gain_without_internal_model_never_synchronizes() {
 }
 
 /// A copy of a scenario file with `h` and `t_end` replaced, in `dir`.
-fn with_step(name: &str, h: f64, t_end: f64, dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(topology(name)).unwrap();
+pub(crate) fn with_step(name: &str, h: f64, t_end: f64, dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(scenario(name)).unwrap();
     let mut replaced = (false, false);
     let lines: Vec<String> = text
         .lines()
@@ -225,9 +281,6 @@ fn read_lyapunov(dir: &Path) -> Vec<(f64, f64)> {
 
 /// With h = 1e-3 over 20 s, V (or W) never grows by more than 1e-8 between records.
 fn lyapunov_never_increases(name: &str, kind: &str) {
-    if scenario(name).is_none() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let topo = with_step(name, 0.001, 20.0, dir.path());
     let out = dir.path().join("out");
@@ -322,7 +375,7 @@ fn assert_plots(dir: &Path, expected: &[&str], absent: &[&str]) {
 #[test]
 fn plots_of_node_controllers_show_gains_and_lyapunov_function() {
     let out = tempfile::tempdir().unwrap();
-    run_in_process(&topology("fig2-left"), 20.0, 25, out.path());
+    run_in_process(&scenario("fig2-left"), 20.0, 25, out.path());
     assert_plots(
         out.path(),
         &["x1", "y", "gains", "sync_error", "lyapunov"],
@@ -333,7 +386,7 @@ fn plots_of_node_controllers_show_gains_and_lyapunov_function() {
 #[test]
 fn plots_of_dynamic_edges_show_eta() {
     let out = tempfile::tempdir().unwrap();
-    run_in_process(&topology("fig3-left"), 20.0, 25, out.path());
+    run_in_process(&scenario("fig3-left"), 20.0, 25, out.path());
     assert_plots(
         out.path(),
         &["x1", "y", "eta", "sync_error"],
@@ -365,9 +418,7 @@ fn every_scenario_runs_multi_process() {
         "baseline-static-undisturbed",
     ];
     for name in names {
-        let Some(topo) = scenario(name) else {
-            continue;
-        };
+        let topo = scenario(name);
         let mp = tempfile::tempdir().unwrap();
         let ip = tempfile::tempdir().unwrap();
         for (dir, extra) in [(&mp, None), (&ip, Some("--in-process"))] {
