@@ -999,3 +999,7 @@ fn proc_cpu_s(pid: u32) -> f64 {
     };
     (tick(11) + tick(12)) / 100.0
 }
+
+#[cfg(test)]
+#[path = "drive_tests.rs"]
+mod tests;

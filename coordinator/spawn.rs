@@ -300,3 +300,7 @@ pub fn watch_children(then: impl FnOnce() + Send + 'static) {
         then();
     });
 }
+
+#[cfg(test)]
+#[path = "spawn_tests.rs"]
+mod tests;
