@@ -341,34 +341,5 @@ pub fn watch_children(then: impl FnOnce() + Send + 'static) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::panic_quote;
-
-    #[test]
-    fn a_panic_is_quoted_without_the_backtrace() {
-        let stderr = "warning: something earlier\n\
-thread 'main' panicked at shared/src/agent.rs:12:5:\n\
-index out of bounds: the len is 2\n\
-but the index is 7\n\
-stack backtrace:\n   0: rust_begin_unwind\n   1: core::panicking::panic_fmt\n\
-note: Some details are omitted, run with `RUST_BACKTRACE=full` for a verbose backtrace.\n";
-        assert_eq!(
-            panic_quote(stderr).as_deref(),
-            Some(
-                "thread 'main' panicked at shared/src/agent.rs:12:5:\nindex out of bounds: the len is 2\nbut the index is 7"
-            )
-        );
-        let hint = "thread 'main' panicked at src/main.rs:2:5:\nboom\nnote: run with `RUST_BACKTRACE=1` environment variable to display a backtrace\n";
-        assert_eq!(
-            panic_quote(hint).as_deref(),
-            Some("thread 'main' panicked at src/main.rs:2:5:\nboom")
-        );
-        // The message on the same line (Rust before 1.73).
-        let old = "thread 'main' panicked at 'boom', src/main.rs:2:5\nnote: run with\n";
-        assert_eq!(
-            panic_quote(old).as_deref(),
-            Some("thread 'main' panicked at 'boom', src/main.rs:2:5")
-        );
-        assert_eq!(panic_quote("node1: error: the coordinator is gone\n"), None);
-    }
-}
+#[path = "spawn_tests.rs"]
+mod tests;

@@ -10,6 +10,7 @@ mod cli_errors;
 mod cli_options;
 mod faults;
 mod first_run;
+mod independent;
 mod isolation;
 mod loops;
 mod paper;
