@@ -58,7 +58,7 @@ pub struct CheckAgentArgs {
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(2..=1000))]
     pub steps: u64,
     /// Seconds to wait for the handshake, for each stage and for the exit.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = crate::run::parse_stage_timeout)]
     pub timeout: f64,
     /// The agent's command and its arguments (after `--`).
     #[arg(required = true, trailing_var_arg = true, allow_hyphen_values = true)]
@@ -801,7 +801,7 @@ pub fn main(args: CheckAgentArgs) -> u8 {
         params,
         feedthrough: args.feedthrough,
         steps: args.steps,
-        timeout: Duration::from_secs_f64(args.timeout),
+        timeout: cosync::protocol::stage_timeout(args.timeout).unwrap_or(Duration::from_secs(5)),
         program,
         args: command.collect(),
     };

@@ -251,6 +251,14 @@ pub fn run(
     };
     let dir = RunDir::create()
         .map_err(|e| with_notes(failed(format!("creating the run directory: {e}"), 0)))?;
+    // Before any iceoryx2 node of the run exists (see `create_node_counter`).
+    if let Err(e) = cosync::transport::create_node_counter(&dir.location) {
+        dir.remove();
+        return Err(with_notes(failed(
+            format!("creating the run's node counter: {e}"),
+            0,
+        )));
+    }
     let barrier = match BarrierHost::create(
         &dir.dir.join("barrier"),
         network.participants.len(),

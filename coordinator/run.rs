@@ -30,8 +30,9 @@ pub struct RunArgs {
     /// Record every this many steps instead of the topology's `record_every`.
     #[arg(long)]
     pub record_every: Option<u64>,
-    /// Seconds to wait for one stage round before declaring a participant hung.
-    #[arg(long)]
+    /// Seconds to wait for one stage round before declaring a participant hung
+    /// (0.001 to 86400).
+    #[arg(long, value_parser = parse_stage_timeout)]
     pub stage_timeout: Option<f64>,
     /// Draw the figures into OUT/plots/ after the run (as `coordinator plot OUT`).
     #[arg(long)]
@@ -39,6 +40,15 @@ pub struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// `--stage-timeout`: a number of seconds in the accepted range (else clap's exit 2).
+pub fn parse_stage_timeout(text: &str) -> Result<f64, String> {
+    let v: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a number of seconds, found {text:?}"))?;
+    cosync::protocol::stage_timeout(v).map(|_| v)
 }
 
 /// Exit codes.
@@ -332,9 +342,12 @@ pub fn main(args: RunArgs) -> u8 {
         let opts = drive::Options {
             bin_dir: crate::bin_dir(),
             log_dir: out.join("logs"),
-            stage_timeout: Duration::from_secs_f64(
+            // Both sources are range-checked (the option by clap, the file by validation),
+            // so this conversion cannot panic; the fallback is the default, never reached.
+            stage_timeout: cosync::protocol::stage_timeout(
                 args.stage_timeout.unwrap_or(sim.stage_timeout_s),
-            ),
+            )
+            .unwrap_or(Duration::from_secs(10)),
             progress,
             timing: false,
             rss_every: None,

@@ -3,7 +3,9 @@
 //! coordinator's pid (`coordinator.pid`) and start time (`coordinator.start`); iceoryx2's data
 //! segments are `/dev/shm/cosync_<run id>_*`. A run whose coordinator died is recognised by
 //! those two files (a recycled pid has another start time; a zombie counts as dead) and is
-//! removed by the next run, which says so on stderr.
+//! removed by the next run, which says so on stderr. Segments are always unlinked before the
+//! directory, and segments of this user's runs that have no directory any more and that no
+//! live process uses are removed as orphans.
 
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
@@ -64,15 +66,20 @@ impl RunDir {
         let base = base_dir()?;
         let id = random_u64();
         let dir = base.join(format!("{id:016x}"));
-        std::fs::DirBuilder::new().mode(0o700).create(&dir)?;
+        // Built under a name that says who is creating it, then renamed: a run directory
+        // always holds the coordinator's pid, and a coordinator killed before the rename
+        // leaves `.<id>.creating-<pid>`, which the next run removes by that pid.
+        let creating = base.join(format!(".{id:016x}.creating-{}", std::process::id()));
+        std::fs::DirBuilder::new().mode(0o700).create(&creating)?;
         // The start time first: a reader that finds the pid file finds the start time too.
         if let Some(start) = start_time(std::process::id()) {
-            write_private(&dir.join("coordinator.start"), &format!("{start}\n"))?;
+            write_private(&creating.join("coordinator.start"), &format!("{start}\n"))?;
         }
         write_private(
-            &dir.join("coordinator.pid"),
+            &creating.join("coordinator.pid"),
             &format!("{}\n", std::process::id()),
         )?;
+        std::fs::rename(&creating, &dir)?;
         Ok(Self {
             id,
             secret: [random_u64(), random_u64()],
@@ -94,16 +101,135 @@ impl RunDir {
     }
 }
 
+/// Removes run `id`: its segments first, its directory last. The directory (with the
+/// coordinator's pid in it) is what marks a run for the next coordinator's clean-up, so a
+/// coordinator killed half-way through leaves the directory and the next run finishes the job;
+/// the other order left segments that nobody would ever remove.
 fn remove_run(dir: &Path, id: u64) {
+    remove_segments(id);
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Unlinks every `/dev/shm/cosync_<id>_*` of this user.
+fn remove_segments(id: u64) {
     let prefix = format!("cosync_{id:016x}_");
+    let uid = rustix::process::getuid().as_raw();
     if let Ok(entries) = std::fs::read_dir(shm_root()) {
         for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
+            if e.file_name().to_string_lossy().starts_with(&prefix)
+                && std::fs::symlink_metadata(e.path()).is_ok_and(|m| m.uid() == uid)
+            {
                 let _ = std::fs::remove_file(e.path());
             }
         }
     }
+}
+
+/// The run id of a segment name `cosync_<16 hex digits>_…`.
+fn segment_run_id(name: &str) -> Option<u64> {
+    let rest = name.strip_prefix("cosync_")?;
+    let id = rest.get(..16)?;
+    if rest.as_bytes().get(16) != Some(&b'_') || !id.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return None;
+    }
+    u64::from_str_radix(id, 16).ok()
+}
+
+/// How old an orphan segment must be before it is removed: a run creates its directory before
+/// its first segment, but a run of another base directory (`COSYNC_SHM_DIR`) is only known
+/// here by its processes, which map its segments from a few milliseconds after creating them.
+const ORPHAN_AGE: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Run ids whose segments some live process of this user has open or mapped (from
+/// /proc/<pid>/maps and /proc/<pid>/fd).
+fn runs_in_use(candidates: &std::collections::BTreeSet<u64>) -> std::collections::BTreeSet<u64> {
+    let mut used = std::collections::BTreeSet::new();
+    let uid = rustix::process::getuid().as_raw();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return used;
+    };
+    let mut note = |text: &str| {
+        for (i, _) in text.match_indices("/dev/shm/cosync_") {
+            if let Some(id) = segment_run_id(&text[i + "/dev/shm/".len()..])
+                && candidates.contains(&id)
+            {
+                used.insert(id);
+            }
+        }
+    };
+    for p in procs.flatten() {
+        if !p
+            .file_name()
+            .to_string_lossy()
+            .bytes()
+            .all(|b| b.is_ascii_digit())
+            || !std::fs::metadata(p.path()).is_ok_and(|m| m.uid() == uid)
+        {
+            continue;
+        }
+        if let Ok(maps) = std::fs::read_to_string(p.path().join("maps")) {
+            note(&maps);
+        }
+        if let Ok(fds) = std::fs::read_dir(p.path().join("fd")) {
+            for fd in fds.flatten() {
+                if let Ok(target) = std::fs::read_link(fd.path()) {
+                    note(&target.to_string_lossy());
+                }
+            }
+        }
+    }
+    used
+}
+
+/// Removes segments of this user's runs that have no run directory any more (left by a
+/// coordinator killed while removing its run, or by a run of an older cosync that removed the
+/// directory first), unless a live process still uses them or they are younger than
+/// [`ORPHAN_AGE`]. `known` holds the ids of run directories present in this base. Returns a
+/// line per run.
+fn remove_orphan_segments(base: &Path, known: &std::collections::BTreeSet<u64>) -> Vec<String> {
+    let uid = rustix::process::getuid().as_raw();
+    let mut orphans: std::collections::BTreeMap<u64, usize> = std::collections::BTreeMap::new();
+    let Ok(entries) = std::fs::read_dir(shm_root()) else {
+        return Vec::new();
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(id) = segment_run_id(&name) else {
+            continue;
+        };
+        if known.contains(&id) {
+            continue;
+        }
+        let Ok(meta) = std::fs::symlink_metadata(e.path()) else {
+            continue;
+        };
+        let old = meta
+            .modified()
+            .is_ok_and(|t| t.elapsed().is_ok_and(|d| d >= ORPHAN_AGE));
+        if meta.is_file() && meta.uid() == uid && old {
+            *orphans.entry(id).or_default() += 1;
+        }
+    }
+    if orphans.is_empty() {
+        return Vec::new();
+    }
+    let ids = orphans.keys().copied().collect();
+    let used = runs_in_use(&ids);
+    let mut removed = Vec::new();
+    for (id, count) in orphans {
+        if used.contains(&id) {
+            continue;
+        }
+        // A run directory created meanwhile (a run of this base starting): leave it.
+        if base.join(format!("{id:016x}")).exists() {
+            continue;
+        }
+        remove_segments(id);
+        removed.push(format!(
+            "removed {count} orphan shared-memory segment(s) of dead run {id:016x} (no run directory, no process uses them)"
+        ));
+    }
+    removed
 }
 
 fn shm_root() -> PathBuf {
@@ -137,10 +263,13 @@ fn coordinator_alive(pid: u32, start: Option<u64>) -> bool {
     }
 }
 
-/// `.<run id>.removing-<pid>`: a dead run claimed for removal by coordinator `pid`.
+/// `.<run id>.removing-<pid>`: a dead run claimed for removal by coordinator `pid`;
+/// `.<run id>.creating-<pid>`: a run directory coordinator `pid` is still filling in.
 fn claimed_name(name: &str) -> Option<(u64, u32)> {
     let rest = name.strip_prefix('.')?;
-    let (id, pid) = rest.split_once(".removing-")?;
+    let (id, pid) = rest
+        .split_once(".removing-")
+        .or_else(|| rest.split_once(".creating-"))?;
     if id.len() != 16 {
         return None;
     }
@@ -153,13 +282,17 @@ pub fn remove_dead_runs() -> Vec<String> {
         return Vec::new();
     };
     let mut removed = Vec::new();
+    // Every run id with a directory here (live, dead or being removed): their segments are
+    // dealt with through the directory, never as orphans.
+    let mut known = std::collections::BTreeSet::new();
     let Ok(entries) = std::fs::read_dir(&base) else {
         return removed;
     };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         if let Some((id, remover)) = claimed_name(&name) {
-            // A run being removed by another coordinator, which died doing it.
+            known.insert(id);
+            // A run being created or removed by another coordinator, which died doing it.
             if !coordinator_alive(remover, None) {
                 remove_run(&e.path(), id);
             }
@@ -171,6 +304,7 @@ pub fn remove_dead_runs() -> Vec<String> {
         let Ok(id) = u64::from_str_radix(&name, 16) else {
             continue;
         };
+        known.insert(id);
         let read = |file: &str| {
             std::fs::read_to_string(e.path().join(file))
                 .ok()
@@ -201,5 +335,6 @@ pub fn remove_dead_runs() -> Vec<String> {
             pid.map_or(String::new(), |p| format!(" (coordinator pid {p} is gone)"))
         ));
     }
+    removed.extend(remove_orphan_segments(&base, &known));
     removed
 }

@@ -180,7 +180,8 @@ impl<'a> Runner<'a> {
             record,
             inputs,
             _transport: transport,
-            slice: Duration::from_secs_f64(config.run.wait_slice_s.max(0.01)),
+            slice: Duration::try_from_secs_f64(config.run.wait_slice_s.clamp(0.01, 10.0))
+                .unwrap_or(Duration::from_millis(200)),
         })
     }
 

@@ -373,6 +373,39 @@ pub fn restrict_permissions(location: &RunLocation) -> std::io::Result<usize> {
     Ok(changed)
 }
 
+/// iceoryx2 0.10's per-prefix node counter: `<prefix><sha1 of the Rust type name
+/// "iceoryx2::node::global_management_segment::State"><_node><.0_10_0.global_mgmt>`, a
+/// `{ version: u64, node_counter: u32 }` (16 bytes) whose version word is the package version
+/// `major << 32 | minor << 16 | patch`. iceoryx2 pins at `=0.10.0`; the test below checks that a
+/// node of this iceoryx2 uses exactly the segment [`create_node_counter`] made.
+const NODE_COUNTER_NAME: &str = "9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt";
+const NODE_COUNTER_VERSION: u64 = 10 << 16;
+const NODE_COUNTER_LEN: u64 = 16;
+
+/// Creates iceoryx2's node counter of this run owner-only (0600) before any iceoryx2 node
+/// exists. iceoryx2 0.10 creates it itself with `enable_global_access`, i.e. `fchmod` 0666 —
+/// whatever the umask — and [`restrict_permissions`] could take those bits off only afterwards:
+/// in that window another local user could open it read-write and keep the descriptor, then
+/// reset the counter and make later nodes fail with `UnableToGenerateUniqueNodeId`. A counter
+/// that already exists is opened by iceoryx2 as it is, so no world-accessible file of the run
+/// ever exists. Built as iceoryx2 builds it: write-only (not yet readable = not initialised)
+/// until the version word is written, then readable and writable by the owner.
+pub fn create_node_counter(location: &RunLocation) -> std::io::Result<std::path::PathBuf> {
+    use rustix::fs::{Mode, OFlags};
+    let path =
+        std::path::PathBuf::from(SHM_DIR).join(format!("{}{NODE_COUNTER_NAME}", location.prefix));
+    let fd = rustix::fs::open(
+        &path,
+        OFlags::CREATE | OFlags::EXCL | OFlags::RDWR | OFlags::CLOEXEC | OFlags::NOFOLLOW,
+        Mode::WUSR,
+    )?;
+    let file = std::fs::File::from(fd);
+    file.set_len(NODE_COUNTER_LEN)?;
+    std::os::unix::fs::FileExt::write_all_at(&file, &NODE_COUNTER_VERSION.to_ne_bytes(), 0)?;
+    rustix::fs::fchmod(&file, Mode::RUSR | Mode::WUSR)?;
+    Ok(path)
+}
+
 /// Removes what dead iceoryx2 nodes of this run left behind; returns how many were dead.
 pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, TransportError> {
     let config = location.config()?;
@@ -392,6 +425,39 @@ pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, TransportError
 mod tests {
     use super::*;
     use std::os::unix::fs::PermissionsExt;
+
+    /// The node counter made by `create_node_counter` is the one iceoryx2 uses: after two
+    /// nodes it has counted two, it is still owner-only, and it is the only one of the prefix.
+    #[test]
+    fn iceoryx2_counts_nodes_in_the_owner_only_counter_made_before_it() {
+        let dir = tempfile::tempdir_in(SHM_DIR).unwrap();
+        let prefix = format!("cosync_ctr{:08x}_", std::process::id());
+        let location = RunLocation {
+            root: dir.path().display().to_string(),
+            prefix: prefix.clone(),
+        };
+        let path = create_node_counter(&location).unwrap();
+        let a = Transport::new(&location, "a", 1);
+        let b = Transport::new(&location, "b", 1);
+        let bytes = std::fs::read(&path).unwrap();
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+        let counters: Vec<String> = std::fs::read_dir(SHM_DIR)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(&prefix) && n.ends_with(".global_mgmt"))
+            .collect();
+        drop((a, b));
+        for e in std::fs::read_dir(SHM_DIR).unwrap().flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+        assert_eq!(counters.len(), 1, "{counters:?}");
+        assert_eq!(mode, 0o600);
+        let counted = u32::from_ne_bytes(bytes[8..12].try_into().unwrap());
+        assert_eq!(counted, 2, "{bytes:?}");
+    }
 
     #[test]
     fn restrict_permissions_makes_the_runs_files_owner_only_and_refuses_strangers() {

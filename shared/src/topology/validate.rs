@@ -475,6 +475,12 @@ impl<'a> Checker<'a> {
             Want::Positive,
             10.0,
         )?;
+        if let (Some(raw), Err(msg)) = (
+            &s.stage_timeout_s,
+            crate::protocol::stage_timeout(stage_timeout_s),
+        ) {
+            return Err(self.err(&raw.span(), "simulation.stage_timeout_s", msg));
+        }
         Ok(Simulation {
             h,
             t_end,
