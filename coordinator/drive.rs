@@ -46,6 +46,11 @@ fn abort_now(during_setup: bool) -> bool {
     n >= 2 || (n >= 1 && during_setup)
 }
 
+/// After the first interrupt, how long the current round gets to complete before the run
+/// stops at once: a stopped (SIGSTOP) or hung participant would otherwise keep the run until
+/// the stage timeout. The wait looks at the flag at least every [`WAIT_SLICE`], so the run
+/// stops within this plus a slice.
+const INTERRUPT_GRACE: Duration = Duration::from_millis(500);
 /// How often a barrier wait looks for dead children itself, besides the child watcher.
 const CHILD_CHECK: Duration = Duration::from_millis(250);
 /// Longest single futex sleep of the coordinator.
@@ -251,14 +256,19 @@ pub fn run(
     };
     let dir = RunDir::create()
         .map_err(|e| with_notes(failed(format!("creating the run directory: {e}"), 0)))?;
-    // Before any iceoryx2 node of the run exists (see `create_node_counter`).
-    if let Err(e) = cosync::transport::create_node_counter(&dir.location) {
-        dir.remove();
-        return Err(with_notes(failed(
-            format!("creating the run's node counter: {e}"),
-            0,
-        )));
-    }
+    // Before any iceoryx2 node of the run exists (see `create_node_counter`). Held open for
+    // the whole run: a coordinator of another base directory sees in /proc that it is in use
+    // and never takes it for an orphan.
+    let _node_counter = match cosync::transport::create_node_counter(&dir.location) {
+        Ok(file) => file,
+        Err(e) => {
+            dir.remove();
+            return Err(with_notes(failed(
+                format!("creating the run's node counter: {e}"),
+                0,
+            )));
+        }
+    };
     let barrier = match BarrierHost::create(
         &dir.dir.join("barrier"),
         network.participants.len(),
@@ -415,6 +425,37 @@ impl Run<'_> {
         }))
     }
 
+    /// Which participant to blame when `flagged` reported a failure of command `seq`: the
+    /// lowest of the woken participants that failed it. Which one reaches the barrier's
+    /// `failed` word first is a race; so the others of the round get up to [`SETTLE`] to
+    /// finish or exit, and the blame goes to the lowest index that neither completed the
+    /// command nor is still running — the same participant on every rerun.
+    fn lowest_failed(&mut self, flagged: usize, seq: u64, woken: &[usize]) -> usize {
+        let deadline = Instant::now() + SETTLE;
+        loop {
+            let lagging = self.barrier.lagging(seq);
+            let open: Vec<usize> = woken
+                .iter()
+                .copied()
+                .filter(|i| lagging.contains(i))
+                .collect();
+            let settled = open
+                .iter()
+                .all(|&i| self.children.list[i].poll_exit().is_some());
+            if settled || Instant::now() >= deadline {
+                return open
+                    .into_iter()
+                    .find(|&i| {
+                        self.children.list[i]
+                            .poll_exit()
+                            .is_some_and(|s| !s.success())
+                    })
+                    .map_or(flagged, |i| i.min(flagged));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     /// The run was stopped by a second signal (or one during setup).
     fn interrupted_at(&self, at: At) -> DriveError {
         DriveError::Interrupted(Box::new(Failure {
@@ -439,11 +480,29 @@ impl Run<'_> {
     fn handshake(&mut self) -> Result<(Vec<Hello>, Schedule), DriveError> {
         let n = self.network.participants.len();
         let deadline = Instant::now() + Duration::from_secs_f64(10.0 + 0.05 * n as f64);
-        let lines = self
-            .children
-            .read_lines(deadline, || abort_now(true), HANDSHAKE_TIMEOUT);
+        // An agent's exit ends the wait at once (the child watcher), not the end of its stdout:
+        // a child process it left behind may hold that pipe open.
+        let exited = self.child_exited.clone();
+        let lines = self.children.read_lines(
+            deadline,
+            || abort_now(true) || exited.load(Ordering::Acquire),
+            HANDSHAKE_TIMEOUT,
+        );
         if abort_now(true) {
             return Err(self.interrupted_at(At::Start));
+        }
+        if let Some(i) = self.children.first_exited() {
+            let why = match &lines[i] {
+                Ok(_) => "exited right after its hello".to_string(),
+                Err(why) if why == HANDSHAKE_TIMEOUT => "exited before answering".to_string(),
+                Err(why) => why.clone(),
+            };
+            return Err(self.fail_child(
+                i,
+                &format!("failed at start: {why}"),
+                At::Start,
+                Duration::ZERO,
+            ));
         }
         let mut hellos = Vec::with_capacity(n);
         for (i, line) in lines.into_iter().enumerate() {
@@ -551,12 +610,20 @@ impl Run<'_> {
     ) -> Result<(), DriveError> {
         let started = Instant::now();
         let deadline = started + timeout;
+        let mut interrupted_since: Option<Instant> = None;
+        let mut grace_over = |now: Instant| {
+            INTERRUPTED.load(Ordering::Relaxed)
+                && now.duration_since(*interrupted_since.get_or_insert(now)) >= INTERRUPT_GRACE
+        };
         loop {
             let exited = &self.child_exited;
             let children = &mut self.children;
             let mut next_check = Instant::now() + CHILD_CHECK;
             let outcome = self.barrier.wait_round(deadline, WAIT_SLICE, || {
-                if exited.load(Ordering::Acquire) || abort_now(at.during_setup()) {
+                if exited.load(Ordering::Acquire)
+                    || abort_now(at.during_setup())
+                    || grace_over(Instant::now())
+                {
                     return false;
                 }
                 // The watcher thread normally reports a dead child at once; this is the
@@ -574,6 +641,7 @@ impl Run<'_> {
             match outcome {
                 RoundWait::Done => return Ok(()),
                 RoundWait::Failed(i) => {
+                    let i = self.lowest_failed(i, seq, woken);
                     return Err(self.fail_child(i, &format!("failed at {what}"), at, SETTLE));
                 }
                 RoundWait::Interrupted => {
@@ -585,7 +653,7 @@ impl Run<'_> {
                             Duration::ZERO,
                         ));
                     }
-                    if abort_now(at.during_setup()) {
+                    if abort_now(at.during_setup()) || grace_over(Instant::now()) {
                         return Err(self.interrupted_at(at));
                     }
                     // Not one of ours: re-arm and keep waiting.

@@ -238,9 +238,13 @@ impl Children {
         killed
     }
 
-    /// Kills every child at once and reaps it.
+    /// Kills every child at once and reaps it, and with it whatever it started in its process
+    /// group (an agent's own child may outlive it, holding its stdout).
     pub fn kill_all(&mut self) {
         for c in &mut self.list {
+            if let Some(pgid) = rustix::process::Pid::from_raw(c.pid() as i32) {
+                let _ = rustix::process::kill_process_group(pgid, rustix::process::Signal::KILL);
+            }
             if c.poll_exit().is_none() {
                 let _ = c.process.kill();
             }

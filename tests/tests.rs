@@ -12,4 +12,6 @@ mod isolation;
 mod loops;
 mod paper;
 mod runs;
+mod runtime;
+mod soak;
 mod util;

@@ -103,6 +103,9 @@ fn parent_alive(coordinator_pid: u32) -> Result<(), String> {
 /// Runs a participant to the end: what every agent main calls after reading its config.
 pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), AgentError> {
     bind_to_coordinator(config.run.coordinator_pid)?;
+    // Nothing a participant creates is for anyone else: owner-only whatever the inherited
+    // umask (iceoryx2 sets its own modes; this covers everything else).
+    rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
     pin_to_core(config.index);
     let p = &config.participant;
     let hello = Hello {

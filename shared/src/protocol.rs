@@ -29,8 +29,14 @@ pub fn stage_timeout(seconds: f64) -> Result<std::time::Duration, String> {
     if seconds.is_finite() && (MIN_STAGE_TIMEOUT_S..=MAX_STAGE_TIMEOUT_S).contains(&seconds) {
         Ok(std::time::Duration::from_secs_f64(seconds))
     } else {
+        let shown =
+            if seconds == 0.0 || !seconds.is_finite() || (1e-4..1e15).contains(&seconds.abs()) {
+                format!("{seconds}")
+            } else {
+                format!("{seconds:e}")
+            };
         Err(format!(
-            "expected a number of seconds from {MIN_STAGE_TIMEOUT_S} to {MAX_STAGE_TIMEOUT_S} (one day), found {seconds}"
+            "expected a number of seconds from {MIN_STAGE_TIMEOUT_S} to {MAX_STAGE_TIMEOUT_S} (one day), found {shown}"
         ))
     }
 }

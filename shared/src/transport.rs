@@ -390,7 +390,8 @@ const NODE_COUNTER_LEN: u64 = 16;
 /// that already exists is opened by iceoryx2 as it is, so no world-accessible file of the run
 /// ever exists. Built as iceoryx2 builds it: write-only (not yet readable = not initialised)
 /// until the version word is written, then readable and writable by the owner.
-pub fn create_node_counter(location: &RunLocation) -> std::io::Result<std::path::PathBuf> {
+/// Returns the open file; its path is `SHM_DIR/<prefix>NODE_COUNTER_NAME`.
+pub fn create_node_counter(location: &RunLocation) -> std::io::Result<std::fs::File> {
     use rustix::fs::{Mode, OFlags};
     let path =
         std::path::PathBuf::from(SHM_DIR).join(format!("{}{NODE_COUNTER_NAME}", location.prefix));
@@ -403,7 +404,7 @@ pub fn create_node_counter(location: &RunLocation) -> std::io::Result<std::path:
     file.set_len(NODE_COUNTER_LEN)?;
     std::os::unix::fs::FileExt::write_all_at(&file, &NODE_COUNTER_VERSION.to_ne_bytes(), 0)?;
     rustix::fs::fchmod(&file, Mode::RUSR | Mode::WUSR)?;
-    Ok(path)
+    Ok(file)
 }
 
 /// Removes what dead iceoryx2 nodes of this run left behind; returns how many were dead.
@@ -436,7 +437,8 @@ mod tests {
             root: dir.path().display().to_string(),
             prefix: prefix.clone(),
         };
-        let path = create_node_counter(&location).unwrap();
+        let _file = create_node_counter(&location).unwrap();
+        let path = std::path::PathBuf::from(SHM_DIR).join(format!("{prefix}{NODE_COUNTER_NAME}"));
         let a = Transport::new(&location, "a", 1);
         let b = Transport::new(&location, "b", 1);
         let bytes = std::fs::read(&path).unwrap();
