@@ -233,7 +233,7 @@ fn age_file(path: &Path, age: Duration) {
 #[test]
 fn next_run_removes_orphan_segments_but_not_ones_in_use() {
     let shm = tempfile::tempdir_in("/dev/shm").unwrap();
-    let rand = std::process::id() as u64 * 0x9e37_79b9 ^ 0x5eed_0000_0000_0000;
+    let rand = (u64::from(std::process::id()) * 0x9e37_79b9) ^ 0x5eed_0000_0000_0000;
     let ids: Vec<String> = (0..3).map(|i| format!("{:016x}", rand + i)).collect();
     let make = |id: &str, what: &str| {
         let p = PathBuf::from(format!("/dev/shm/cosync_{id}_{what}.data"));

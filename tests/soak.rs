@@ -10,9 +10,11 @@
 //!   participant from /proc/<pid>/status about every 200 ms; after a warm-up (the first fifth
 //!   of the samples) no process may grow by more than a small bound.
 //! - `soak_kill_loop_leaves_nothing`: 50 SIGKILLs (`COSYNC_SOAK_KILLS` overrides; seed
-//!   `COSYNC_SOAK_SEED`, default 11) at random times of short fig2-left runs — start-up,
-//!   stepping, the end of the run and its clean-up — mostly of the coordinator, some of a
-//!   participant. Then one more run in the same base directory. Afterwards no process of any
+//!   `COSYNC_SOAK_SEED`, default 11) of short fig2-left runs: half of the coordinator at a
+//!   random time from the first instant to past the run's typical end (one in eight of all
+//!   within its first 30 ms, the start-up), a quarter of a random participant, and a quarter
+//!   aimed at the clean-up (the coordinator killed as soon as its participants start to exit
+//!   at the end). Then one more run in the same base directory. Afterwards no process of any
 //!   of those runs is left, no segment and no directory of any of them, and every results folder
 //!   is complete or says where it stopped (see [`check_folder`]).
 //!
@@ -314,8 +316,19 @@ fn check_folder(out: &Path, require_summary: bool) -> Result<&'static str, Strin
         };
     }
     let text = std::fs::read_to_string(&summary_path).map_err(|e| e.to_string())?;
-    let summary: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| format!("{}: not JSON ({e}): {text:?}", summary_path.display()))?;
+    let summary: serde_json::Value = match serde_json::from_str(&text) {
+        Ok(v) => v,
+        // A build that writes summary.json in place (before issue #11's write-then-rename,
+        // which comes with `"status": "running"` from the start) leaves it torn when killed
+        // during the write: counted, not failed, for such a build only.
+        Err(_) if !require_summary => return Ok("torn summary.json (written in place)"),
+        Err(e) => {
+            return Err(format!(
+                "{}: not JSON ({e}): {text:?}",
+                summary_path.display()
+            ));
+        }
+    };
     match summary["status"].as_str() {
         Some("completed") => {
             let (_, rows) = read_csv(out);
@@ -404,20 +417,36 @@ fn soak_kill_loop_leaves_nothing() {
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
         // Anywhere from the first instant to a little past the typical end of a run.
         let at = Duration::from_micros(rng.below(whole.as_micros() as u64 * 12 / 10));
-        let victim_participant = rng.below(4) == 0;
+        // One kill in four goes to a participant; one in four is aimed at the clean-up: the
+        // coordinator is killed as soon as its participants start to go at the end.
+        // One in eight is aimed at the start-up (within its first 30 ms).
+        let choice = rng.below(8);
+        let victim_participant = choice < 2;
+        let at_cleanup = (2..4).contains(&choice);
+        let at = if choice == 4 {
+            Duration::from_micros(rng.below(30_000))
+        } else {
+            at
+        };
         let t = Instant::now();
         let mut bg = start(&refs, shm.path());
         let coord = bg.pid();
         let mut seen: Vec<u32> = Vec::new();
-        while t.elapsed() < at && bg.exited().is_none() {
-            for p in children_of(coord) {
+        let mut ending = false;
+        while (at_cleanup || t.elapsed() < at) && bg.exited().is_none() {
+            let now = children_of(coord);
+            for &p in &now {
                 if !seen.contains(&p) {
                     seen.push(p);
                     procs.push((p, start_time(p)));
                 }
             }
             ids.extend(ids_in(&base));
-            std::thread::sleep(Duration::from_micros(500));
+            if at_cleanup && seen.len() == 8 && now.len() < 8 {
+                ending = true;
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(200));
         }
         ids.extend(ids_in(&base));
         let kids = children_of(coord);
@@ -432,6 +461,9 @@ fn soak_kill_loop_leaves_nothing() {
             let p = kids[rng.below(kids.len() as u64) as usize];
             kill(p);
             "a participant"
+        } else if ending {
+            kill(coord);
+            "the coordinator during its clean-up"
         } else {
             kill(coord);
             if kids.len() < 8 {
