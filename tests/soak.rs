@@ -10,7 +10,7 @@
 //!   participant from /proc/<pid>/status about every 200 ms; after a warm-up (the first fifth
 //!   of the samples) no process may grow by more than a small bound.
 //! - `soak_kill_loop_leaves_nothing`: 50 SIGKILLs (`COSYNC_SOAK_KILLS` overrides; seed
-//!   `COSYNC_SOAK_SEED`, default 11) of short fig2-left runs: half of the coordinator at a
+//!   `COSYNC_SOAK_SEED`, default 11; `COSYNC_SOAK_BIN` runs another coordinator build) of short fig2-left runs: half of the coordinator at a
 //!   random time from the first instant to past the run's typical end (one in eight of all
 //!   within its first 30 ms, the start-up), a quarter of a random participant, and a quarter
 //!   aimed at the clean-up (the coordinator killed as soon as its participants start to exit
@@ -137,8 +137,21 @@ impl Drop for Bg {
     }
 }
 
+/// The coordinator under test; `COSYNC_SOAK_BIN` runs another build instead (to show what an
+/// older build leaves).
+fn soak_coordinator() -> std::process::Command {
+    match std::env::var_os("COSYNC_SOAK_BIN") {
+        Some(bin) => {
+            let mut cmd = std::process::Command::new(bin);
+            cmd.env_remove("COSYNC_BIN_DIR").stdin(Stdio::null());
+            cmd
+        }
+        None => coordinator(),
+    }
+}
+
 fn start(args: &[&str], shm: &Path) -> Bg {
-    let child = coordinator()
+    let child = soak_coordinator()
         .args(args)
         .env("COSYNC_SHM_DIR", shm)
         .stdout(Stdio::null())
@@ -410,6 +423,8 @@ fn soak_kill_loop_leaves_nothing() {
     let mut outcomes: std::collections::BTreeMap<String, usize> = Default::default();
     let mut failures = Vec::new();
     let mut outs = Vec::new();
+    // "removed … dead run …" notes of every run: what the runs cleaned up after each other.
+    let mut notes = 0;
     for i in 0..kills {
         let out = work.path().join(format!("run{i:03}"));
         let steps = (200 + rng.below(1800)).to_string();
@@ -474,6 +489,10 @@ fn soak_kill_loop_leaves_nothing() {
         };
         *outcomes.entry(phase.to_string()).or_default() += 1;
         let (status, err) = bg.wait(Duration::from_secs(60));
+        notes += err
+            .lines()
+            .filter(|l| l.starts_with("note: removed"))
+            .count();
         if phase == "a participant" && status.code() != Some(1) && !status.success() {
             failures.push(format!("run {i}: a participant killed: {status}: {err}"));
         }
@@ -486,7 +505,10 @@ fn soak_kill_loop_leaves_nothing() {
     let refs: Vec<&str> = args.iter().map(String::as_str).collect();
     let (status, err) = start(&refs, shm.path()).wait(Duration::from_secs(60));
     assert!(status.success(), "the run after the kills: {status}: {err}");
-    let notes = err.lines().filter(|l| l.contains("removed")).count();
+    notes += err
+        .lines()
+        .filter(|l| l.starts_with("note: removed"))
+        .count();
 
     // Participants of a killed coordinator die with it (parent-death signal): give them time.
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -508,7 +530,7 @@ fn soak_kill_loop_leaves_nothing() {
     }
     eprintln!(
         "{kills} kills (seed {}): {outcomes:?}; {} runs seen, {} participant processes; \
-         the next run removed {notes} dead run(s); folders: {folders:?}",
+         the runs removed {notes} dead run(s) left by the kills; folders: {folders:?}",
         env_u64("COSYNC_SOAK_SEED", 11),
         ids.len(),
         procs.len()
