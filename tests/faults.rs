@@ -495,9 +495,24 @@ fn killed_coordinator_takes_its_participants_and_the_next_run_cleans_up() {
     assert_no_files(&run.base, &id);
     let summary = read_summary(out2.path());
     assert_eq!(summary["status"], "completed", "{summary:#}");
+    // Exactly one dead run directory (this base holds no other); orphan segments of other
+    // tests' runs in other base directories may be noted besides.
+    let dead_runs: Vec<&str> = summary["removed_dead_runs"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str()).collect())
+        .unwrap_or_default();
     assert_eq!(
-        summary["removed_dead_runs"].as_array().map(Vec::len),
-        Some(1),
+        dead_runs
+            .iter()
+            .filter(|l| l.contains("removed the shared-memory files of dead run"))
+            .collect::<Vec<_>>(),
+        vec![
+            &format!(
+                "removed the shared-memory files of dead run {id} (coordinator pid {} is gone)",
+                run.pid
+            )
+            .as_str()
+        ],
         "{summary:#}"
     );
     // The second run left nothing either.

@@ -232,9 +232,24 @@ fn age_file(path: &Path, age: Duration) {
 /// clean-up looked only at run directories and such segments stayed for good.
 #[test]
 fn next_run_removes_orphan_segments_but_not_ones_in_use() {
+    // Any coordinator of this user that starts meanwhile (another test's) may remove the fake
+    // orphan first — that is the feature too, but then this run has nothing to say: try again
+    // with new ids, up to three times.
+    for attempt in 0..3u64 {
+        if orphans_removed_by_the_next_run(attempt) {
+            return;
+        }
+    }
+    panic!("three times another coordinator removed the orphans first: cannot tell");
+}
+
+/// One try of the test above; false if another coordinator removed the orphan first.
+fn orphans_removed_by_the_next_run(attempt: u64) -> bool {
     let shm = tempfile::tempdir_in("/dev/shm").unwrap();
     let rand = (u64::from(std::process::id()) * 0x9e37_79b9) ^ 0x5eed_0000_0000_0000;
-    let ids: Vec<String> = (0..3).map(|i| format!("{:016x}", rand + i)).collect();
+    let ids: Vec<String> = (0..3)
+        .map(|i| format!("{:016x}", rand + 3 * attempt + i))
+        .collect();
     let make = |id: &str, what: &str| {
         let p = PathBuf::from(format!("/dev/shm/cosync_{id}_{what}.data"));
         std::fs::write(&p, b"left over").unwrap();
@@ -274,7 +289,7 @@ fn next_run_removes_orphan_segments_but_not_ones_in_use() {
         .map(|p| p.exists())
         .collect();
     drop(keep_open);
-    for p in [&held, &young] {
+    for p in orphan.iter().chain([&held, &young]) {
         let _ = std::fs::remove_file(p);
     }
     assert_eq!(ran.status.code(), Some(0), "stderr:\n{err}");
@@ -283,17 +298,19 @@ fn next_run_removes_orphan_segments_but_not_ones_in_use() {
         [false, false, true, true],
         "orphan a, orphan b, held open, young still there? stderr:\n{err}"
     );
-    assert_mentions(
-        &err,
-        &format!(
-            "removed 2 orphan shared-memory segment(s) of dead run {}",
-            ids[0]
-        ),
-    );
     assert!(!err.contains(&ids[1]) && !err.contains(&ids[2]), "{err}");
+    let note = format!(
+        "removed 2 orphan shared-memory segment(s) of dead run {}",
+        ids[0]
+    );
+    if !err.contains(&note) {
+        eprintln!("attempt {attempt}: the orphans were removed, not by this run:\n{err}");
+        return false;
+    }
     let summary = read_summary(out.path());
     let notes = summary["removed_dead_runs"].to_string();
     assert!(notes.contains(&ids[0]), "{summary:#}");
+    true
 }
 
 // ---------------------------------------------------------------------------------------------
