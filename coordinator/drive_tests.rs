@@ -4,9 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use cosync::network::ParticipantKind;
-
-use super::{At, agent_program, proc_cpu_s, proc_status_kb, process_state};
+use super::{At, proc_cpu_s, proc_status_kb, process_state};
 
 #[test]
 fn places_in_a_run_are_described_and_classified() {
@@ -22,13 +20,6 @@ fn places_in_a_run_are_described_and_classified() {
     assert_eq!(round.describe(), "step 12, stage 3, round 2 (t = 0.12)");
     assert!(At::Start.during_setup() && At::Setup.during_setup() && At::Prime.during_setup());
     assert!(!round.during_setup());
-}
-
-#[test]
-fn each_kind_has_its_agent_executable() {
-    assert_eq!(agent_program(ParticipantKind::Plant), "plant-agent");
-    assert_eq!(agent_program(ParticipantKind::Exosystem), "exosystem-agent");
-    assert_eq!(agent_program(ParticipantKind::Edge), "edge-agent");
 }
 
 /// Polls `f` until it returns `want` (at most 10 s: the state change is the kernel's, not a

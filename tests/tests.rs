@@ -17,4 +17,6 @@ mod paper;
 mod plots;
 mod results;
 mod runs;
+mod runtime;
+mod soak;
 mod util;

@@ -103,6 +103,9 @@ fn parent_alive(coordinator_pid: u32) -> Result<(), String> {
 /// Runs a participant to the end: what every agent main calls after reading its config.
 pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), AgentError> {
     bind_to_coordinator(config.run.coordinator_pid)?;
+    // Nothing a participant creates is for anyone else: owner-only whatever the inherited
+    // umask (iceoryx2 sets its own modes; this covers everything else).
+    rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
     pin_to_core(config.index);
     let p = &config.participant;
     let hello = Hello {
@@ -181,7 +184,8 @@ impl<'a> Runner<'a> {
             record,
             inputs,
             _transport: transport,
-            slice: Duration::from_secs_f64(config.run.wait_slice_s.max(0.01)),
+            slice: Duration::try_from_secs_f64(config.run.wait_slice_s.clamp(0.01, 10.0))
+                .unwrap_or(Duration::from_millis(200)),
         })
     }
 
