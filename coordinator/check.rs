@@ -10,6 +10,10 @@ use cosync::theory::{self, Findings};
 pub struct CheckArgs {
     /// Topology file (TOML).
     pub topology: PathBuf,
+    /// Refuse topology files larger than this many bytes [default: 16 MiB, or
+    /// COSYNC_MAX_TOPOLOGY_BYTES].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_topology_bytes: Option<u64>,
 }
 
 /// Exit codes.
@@ -18,7 +22,7 @@ pub const EXIT_FAILS: u8 = 1;
 pub const EXIT_BAD_INPUT: u8 = 2;
 
 pub fn main(args: CheckArgs) -> u8 {
-    let topology = match crate::load::load(Some(&args.topology)) {
+    let topology = match crate::load::load_limited(Some(&args.topology), args.max_topology_bytes) {
         Ok(t) => t,
         Err(msg) => {
             eprintln!("error: {msg}");

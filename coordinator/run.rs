@@ -24,12 +24,16 @@ pub struct RunArgs {
     /// Output directory [default: the topology's `output_dir`, else results/<name>].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Run this many steps instead of t_end / h.
-    #[arg(long)]
+    /// Run this many steps instead of t_end / h (1 to 2^53, the topology file's limit).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=cosync::topology::MAX_STEPS))]
     pub steps: Option<u64>,
-    /// Record every this many steps instead of the topology's `record_every`.
-    #[arg(long)]
+    /// Record every this many steps instead of the topology's `record_every` (>= 1).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub record_every: Option<u64>,
+    /// Refuse topology files larger than this many bytes [default: 16 MiB, or
+    /// COSYNC_MAX_TOPOLOGY_BYTES].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_topology_bytes: Option<u64>,
     /// Seconds to wait for one stage round before declaring a participant hung.
     #[arg(long)]
     pub stage_timeout: Option<f64>,
@@ -223,13 +227,14 @@ fn locate_loop(network: &Network, msg: &str) -> String {
 }
 
 pub fn main(args: RunArgs) -> u8 {
-    let topology = match crate::load::load(args.topology.as_deref()) {
-        Ok(t) => t,
-        Err(msg) => {
-            eprintln!("error: {msg}");
-            return EXIT_BAD_INPUT;
-        }
-    };
+    let topology =
+        match crate::load::load_limited(args.topology.as_deref(), args.max_topology_bytes) {
+            Ok(t) => t,
+            Err(msg) => {
+                eprintln!("error: {msg}");
+                return EXIT_BAD_INPUT;
+            }
+        };
     if let Err(msg) = check_commands(&topology) {
         eprintln!("error: {msg}");
         return EXIT_BAD_INPUT;

@@ -8,6 +8,16 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
+mod sparse;
+pub use sparse::{MAX_ENVELOPE, MAX_LANCZOS, MAX_WORK};
+
+/// Up to this many nodes the graph math is dense and exact as it always was (λ2 by
+/// nalgebra's `SymmetricEigen` of L, `B⁺` and `H` through the dense `L⁺`), so every result of
+/// a graph of this size stays bit for bit what it was. Above it, λ2 comes from the sparse
+/// solver of [`sparse`] (O(N + E) memory), and `H` (dense E×m, from the dense N×N `L⁺`) is
+/// not available: a topology that needs it is refused (docs/topology.md, "Limits").
+pub const DENSE_MAX_NODES: usize = 1000;
+
 /// Relative tolerance for "equal" magnitudes and weights.
 const REL_TOL: f64 = 1e-12;
 
@@ -81,6 +91,14 @@ pub enum GraphError {
         fmt_components(components)
     )]
     Disconnected { components: Vec<Vec<usize>> },
+    #[error(
+        "the graph is too wide for the sparse computation of λ2 used above {DENSE_MAX_NODES} nodes: the Cholesky factor of its grounded Laplacian (reverse Cuthill–McKee order) needs {envelope} entries and about {work} multiply-adds, more than the limits of {MAX_ENVELOPE} entries and {MAX_WORK} multiply-adds (expected a graph with a narrow band, such as a ring, grid or tree, or at most {DENSE_MAX_NODES} nodes)"
+    )]
+    TooWideForSparse { envelope: usize, work: u128 },
+    #[error(
+        "the grounded Laplacian is not positive definite in floating point (the edge weights span too many orders of magnitude for the sparse computation of λ2)"
+    )]
+    NotPositiveDefinite,
 }
 
 /// `{1, 2}, {3}`: components with 1-based nodes.
@@ -302,12 +320,66 @@ impl Graph {
     }
 
     /// λ2: second smallest eigenvalue of L (algebraic connectivity, SPEC §1); 0 for a
-    /// disconnected graph (decided combinatorially) and for n = 1.
+    /// disconnected graph (decided combinatorially) and for n = 1. Dense and exact up to
+    /// [`DENSE_MAX_NODES`] nodes, sparse above (see [`Graph::try_lambda2`]); NaN for a large
+    /// graph the sparse solver refuses (topology validation refuses such graphs first, see
+    /// [`Graph::check_size_limits`]).
     pub fn lambda2(&self) -> f64 {
+        self.try_lambda2().unwrap_or(f64::NAN)
+    }
+
+    /// [`Graph::lambda2`], with the reason when a graph above [`DENSE_MAX_NODES`] nodes is too
+    /// wide for the sparse solver (Lanczos on `L⁺`, module `graph::sparse`).
+    pub fn try_lambda2(&self) -> Result<f64, GraphError> {
         if self.n < 2 || !self.is_connected() {
-            return 0.0;
+            return Ok(0.0);
         }
-        self.laplacian_eigenvalues()[1]
+        if self.n <= DENSE_MAX_NODES {
+            Ok(self.laplacian_eigenvalues()[1])
+        } else {
+            sparse::lambda2(self)
+        }
+    }
+
+    /// λ2 by the sparse solver whatever N (for comparing it with the dense one).
+    pub fn lambda2_sparse(&self) -> Result<f64, GraphError> {
+        if self.n < 2 || !self.is_connected() {
+            return Ok(0.0);
+        }
+        sparse::lambda2(self)
+    }
+
+    /// Whether [`Graph::lambda2`] can be computed within its memory and work limits, decided
+    /// in O(N + E) without factorising (always for at most [`DENSE_MAX_NODES`] nodes).
+    pub fn check_size_limits(&self) -> Result<(), GraphError> {
+        if self.n <= DENSE_MAX_NODES || !self.is_connected() {
+            return Ok(());
+        }
+        sparse::check_limits(self)
+    }
+
+    /// [`Graph::neighbors`] of every node at once, in O(N + E) (same entries, same order).
+    pub fn neighbor_lists(&self) -> Vec<Vec<(usize, f64)>> {
+        let mut out = vec![Vec::new(); self.n];
+        for e in &self.edges {
+            out[e.i].push((e.j, e.weight));
+            out[e.j].push((e.i, e.weight));
+        }
+        for nb in &mut out {
+            nb.sort_by_key(|&(j, _)| j);
+        }
+        out
+    }
+
+    /// [`Graph::incident_edges`] of every node at once, in O(N + E) (same entries, same order).
+    pub fn incident_edge_lists(&self) -> Vec<Vec<(usize, f64)>> {
+        let mut out = vec![Vec::new(); self.n];
+        for (g, e) in self.edges.iter().enumerate() {
+            let (bi, bj) = self.b(g);
+            out[e.i].push((g, bi));
+            out[e.j].push((g, bj));
+        }
+        out
     }
 
     /// `L⁺`, the Moore–Penrose pseudo-inverse of L (N×N): `L⁺ = (L + P)⁻¹ - P`, where

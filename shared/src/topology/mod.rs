@@ -18,4 +18,4 @@ pub use draw::{
 };
 pub use error::TopologyError;
 pub use spec::*;
-pub use validate::parse;
+pub use validate::{MAX_STEPS, parse};

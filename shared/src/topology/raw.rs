@@ -32,6 +32,18 @@ impl<'de> Deserialize<'de> for Num {
             fn visit_f64<E: de::Error>(self, v: f64) -> Result<Num, E> {
                 Ok(Num(v))
             }
+            fn visit_i128<E: de::Error>(self, v: i128) -> Result<Num, E> {
+                Err(out_of_range(
+                    v,
+                    ", or a float such as 1e20 for a larger number",
+                ))
+            }
+            fn visit_u128<E: de::Error>(self, v: u128) -> Result<Num, E> {
+                Err(out_of_range(
+                    v,
+                    ", or a float such as 1e20 for a larger number",
+                ))
+            }
         }
         d.deserialize_any(V)
     }
@@ -53,13 +65,27 @@ impl<'de> Deserialize<'de> for Int {
                 Ok(Int(v))
             }
             fn visit_u64<E: de::Error>(self, v: u64) -> Result<Int, E> {
-                i64::try_from(v)
-                    .map(Int)
-                    .map_err(|_| E::invalid_value(de::Unexpected::Unsigned(v), &self))
+                i64::try_from(v).map(Int).map_err(|_| out_of_range(v, ""))
+            }
+            fn visit_i128<E: de::Error>(self, v: i128) -> Result<Int, E> {
+                Err(out_of_range(v, ""))
+            }
+            fn visit_u128<E: de::Error>(self, v: u128) -> Result<Int, E> {
+                Err(out_of_range(v, ""))
             }
         }
         d.deserialize_any(V)
     }
+}
+
+/// A TOML integer outside the 64-bit range (TOML integers are 64-bit; the toml crate hands
+/// larger ones over as i128). `or` extends the "expected" part.
+fn out_of_range<E: de::Error>(v: impl fmt::Display, or: &str) -> E {
+    E::custom(format!(
+        "expected an integer between {} and {}{or}, found {v}",
+        i64::MIN,
+        i64::MAX
+    ))
 }
 
 /// An initial state: explicit numbers, or `{ uniform = [lo, hi] }` drawn from the seed.

@@ -13,8 +13,8 @@ use toml::de::DeTable;
 
 pub(super) type R<T> = Result<T, TopologyError>;
 
-/// `steps` must stay exact in f64.
-const MAX_STEPS: f64 = 9_007_199_254_740_992.0;
+/// `steps` must stay exact in f64: at most 2^53 (also the limit of `run --steps`).
+pub const MAX_STEPS: u64 = 1 << 53;
 
 /// Parse and validate topology text. `file` names it in messages; `base_dir` (the topology
 /// file's directory, if any) resolves relative custom `command`/`working_dir` paths that
@@ -445,7 +445,7 @@ impl<'a> Checker<'a> {
             )));
         }
         let ratio = t_end / h;
-        if ratio > MAX_STEPS {
+        if ratio > MAX_STEPS as f64 {
             return Err(bad_t_end(format!(
                 "t_end / h = {} steps is too many (expected at most 2^53)",
                 show(ratio)
