@@ -142,8 +142,14 @@ impl Network {
             .iter()
             .map(|e| e.map_or_else(Vec::new, |e| e.r.clone()))
             .collect();
+        // H is dense (E × m): computed only when an edge controller with an internal model
+        // uses its rows (topology validation refuses that above DENSE_MAX_NODES nodes).
         let any_exo = exo_models.iter().any(Option::is_some);
-        let h = any_exo.then(|| graph.h_matrix(&r_blocks));
+        let h_needed = topology
+            .edges
+            .iter()
+            .any(|e| matches!(e, EdgeSpec::Controller { mode, .. } if mode.has_internal_model()));
+        let h = (any_exo && h_needed).then(|| graph.h_matrix(&r_blocks));
         let stacked = StackedExosystem {
             blocks: exo_models.iter().flatten().map(|e| (*e).clone()).collect(),
         };
@@ -165,6 +171,9 @@ impl Network {
             }
         }
 
+        // Every node's neighbours and incident edges in O(N + E) (not O(E) per node).
+        let mut neighbor_lists = graph.neighbor_lists();
+        let mut incident_lists = graph.incident_edge_lists();
         let mut participants = Vec::with_capacity(next);
         for (i, node) in topology.nodes.iter().enumerate() {
             let control = node.controller.as_ref().map(|c| match &c.law {
@@ -191,13 +200,12 @@ impl Network {
                 inputs.push(e);
             }
             let neighbors = if control.is_some() {
-                graph.neighbors(i)
+                std::mem::take(&mut neighbor_lists[i])
             } else {
                 Vec::new()
             };
             inputs.extend(neighbors.iter().map(|(j, _)| *j));
-            let incident: Vec<(usize, f64)> = graph
-                .incident_edges(i)
+            let incident: Vec<(usize, f64)> = std::mem::take(&mut incident_lists[i])
                 .into_iter()
                 .filter(|(g, _)| edge_index[*g].is_some())
                 .collect();
@@ -282,7 +290,13 @@ impl Network {
                         delta: *delta,
                         gain: *gain,
                         h_row,
-                        internal_model: stacked.clone(),
+                        // Used only with an internal model; a copy of every exosystem per
+                        // edge otherwise would make memory O(E · m).
+                        internal_model: if mode.has_internal_model() {
+                            stacked.clone()
+                        } else {
+                            StackedExosystem { blocks: Vec::new() }
+                        },
                     });
                     (ElementConfig::Edge(EdgeElement { law, b }), state0.clone())
                 }

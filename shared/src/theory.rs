@@ -330,22 +330,30 @@ impl<'t> Cx<'t> {
             self.lines.push("exosystems: none (d ≡ 0)".into());
             return;
         }
-        for &i in &self.disturbed.clone() {
+        // Nodes with identical exosystems share one line (a line per node would print
+        // 100,000 lines for a large network).
+        let mut groups: Vec<(&Exosystem, Vec<usize>)> = Vec::new();
+        for &i in &self.disturbed {
             let Some(exo) = self.t.nodes[i].exosystem.as_ref().map(|e| &e.model) else {
                 continue;
             };
+            match groups.iter_mut().find(|(e, _)| *e == exo) {
+                Some((_, ids)) => ids.push(i),
+                None => groups.push((exo, vec![i])),
+            }
+        }
+        for (exo, ids) in groups {
+            let who = nodes(&ids);
             let ok = exo.is_dissipative();
             self.lines.push(format!(
-                "node {}: exosystem {}: S + Sᵀ ≤ 0 {} (largest eigenvalue of (S + Sᵀ)/2 = {})",
-                i + 1,
+                "{who}: exosystem {}: S + Sᵀ ≤ 0 {} (largest eigenvalue of (S + Sᵀ)/2 = {})",
                 describe_exo(exo),
                 if ok { "holds" } else { "fails" },
                 num(exo.dissipation_margin())
             ));
             if !ok {
                 self.exo_failing.push(format!(
-                    "node {}: the exosystem violates S + Sᵀ ≤ 0 (eq. (Exosystem_Dissipation))",
-                    i + 1
+                    "{who}: the exosystem violates S + Sᵀ ≤ 0 (eq. (Exosystem_Dissipation))"
                 ));
             }
         }
@@ -411,6 +419,15 @@ impl<'t> Cx<'t> {
     }
 
     fn h_matrix(&mut self) {
+        if self.graph.n > crate::graph::DENSE_MAX_NODES {
+            // H is dense (E × m) and needs the dense N×N L⁺; topology validation refuses the
+            // edge controllers that would use it on a graph this large.
+            self.lines.push(format!(
+                "H = (B⁺ ⊗ I)R: not computed above {} nodes (no edge controller with an internal model uses it)",
+                crate::graph::DENSE_MAX_NODES
+            ));
+            return;
+        }
         let r_blocks: Vec<Vec<f64>> = self
             .t
             .nodes
@@ -620,21 +637,23 @@ impl<'t> Cx<'t> {
                 _ => None,
             })
             .collect();
+        // Per-node lookups through `ctl` (O(N)), not a search of `modes` per node.
+        let lacks_im = |i: usize| matches!(self.ctl[i], NodeCtl::Theorem1 { mode, .. } if !mode.has_internal_model());
         let no_im: Vec<usize> = self
             .disturbed
             .iter()
             .copied()
-            .filter(|&i| {
-                modes
-                    .iter()
-                    .any(|&(j, m, _)| j == i && !m.has_internal_model())
-            })
+            .filter(|&i| lacks_im(i))
             .collect();
         if !no_im.is_empty() {
+            let mut is_no_im = vec![false; self.graph.n];
+            for &i in &no_im {
+                is_no_im[i] = true;
+            }
             let mode_names = distinct(
                 modes
                     .iter()
-                    .filter(|(j, _, _)| no_im.contains(j))
+                    .filter(|(j, _, _)| is_no_im[*j])
                     .map(|(_, m, _)| format!("`{}`", m.name())),
             );
             failing.push(format!(
@@ -806,10 +825,12 @@ impl<'t> Cx<'t> {
             ));
         }
         let mut asym = Vec::new();
+        let nbrs = self.graph.neighbor_lists();
         for (g, e) in self.graph.edges.iter().enumerate() {
-            let (Some((gi, ki)), Some((gj, kj))) =
-                (self.edgewise_k(e.i, e.j), self.edgewise_k(e.j, e.i))
-            else {
+            let (Some((gi, ki)), Some((gj, kj))) = (
+                self.edgewise_k(&nbrs, e.i, e.j),
+                self.edgewise_k(&nbrs, e.j, e.i),
+            ) else {
                 continue;
             };
             if gi != gj || ki != kj {
@@ -857,7 +878,8 @@ impl<'t> Cx<'t> {
     }
 
     /// `(γ_i, k_ij(0))` of node i's edge-wise adaptive gain towards neighbour j.
-    fn edgewise_k(&self, i: usize, j: usize) -> Option<(f64, f64)> {
+    /// `nbrs`: [`Graph::neighbor_lists`], built once per check (not once per call).
+    fn edgewise_k(&self, nbrs: &[Vec<(usize, f64)>], i: usize, j: usize) -> Option<(f64, f64)> {
         let NodeCtl::EdgeWise {
             gamma,
             internal_model,
@@ -871,7 +893,7 @@ impl<'t> Cx<'t> {
         } else {
             0
         };
-        let pos = self.graph.neighbors(i).iter().position(|&(k, _)| k == j)?;
+        let pos = nbrs[i].iter().position(|&(k, _)| k == j)?;
         let k0 = node.controller.as_ref()?.state0.get(m + pos).copied()?;
         Some((gamma, k0))
     }
@@ -937,6 +959,18 @@ fn id_list(ids: &[usize]) -> String {
             }
         }
         k = end + 1;
+    }
+    // A scattered list of a large network is cut short (the lines stay readable).
+    const MAX_PARTS: usize = 20;
+    if parts.len() > MAX_PARTS {
+        let tail = parts.split_off(parts.len() - 3);
+        parts.truncate(MAX_PARTS - 4);
+        return format!(
+            "{}, …, {} ({} in all)",
+            parts.join(", "),
+            tail.join(", "),
+            ids.len()
+        );
     }
     parts.join(", ")
 }

@@ -6,7 +6,7 @@ use super::plants::CustomParts;
 use super::raw::*;
 use super::spec::*;
 use super::validate::{Checker, R, Want, controller_mode, join};
-use crate::graph::Graph;
+use crate::graph::{DENSE_MAX_NODES, Graph};
 use crate::models::{DynamicEdge, EdgeDynamics};
 use std::ops::Range;
 
@@ -56,7 +56,9 @@ impl Checker<'_> {
             let spec = match own.or_else(|| defaults.clone()) {
                 None => EdgeSpec::Plain,
                 Some((kind, path)) => match kind {
-                    EdgeKind::Controller(c) => self.edge_controller(c, &path, id, m_total)?,
+                    EdgeKind::Controller(c) => {
+                        self.edge_controller(c, &path, id, m_total, graph.n)?
+                    }
                     EdgeKind::Dynamics(d) => self.dynamics(d, &path, id)?,
                     EdgeKind::Custom(c) => {
                         let cr = c.get_ref();
@@ -117,6 +119,7 @@ impl Checker<'_> {
         prefix: &str,
         id: usize,
         m_total: usize,
+        nodes: usize,
     ) -> R<EdgeSpec> {
         let (c, table) = (raw.get_ref(), raw.span());
         let mode_name = self.choose(
@@ -147,6 +150,17 @@ impl Checker<'_> {
         let kappa0 = self.opt_num(&c.kappa0, &f("kappa0"), Want::Finite, 0.0)?;
         let mut state0 = Vec::new();
         if mode.has_internal_model() {
+            if nodes > DENSE_MAX_NODES {
+                let span = c.mode.as_ref().map_or(table.clone(), |m| m.span());
+                return Err(self.err(
+                    &span,
+                    f("mode"),
+                    format!(
+                        "mode `{mode_name}`: Theorem 2's internal model needs H = (B⁺ ⊗ I)R, a dense matrix computed from the dense N×N pseudo-inverse of L, supported up to {DENSE_MAX_NODES} nodes; the graph has {nodes} (expected at most {DENSE_MAX_NODES} nodes, or mode `{}`)",
+                        if mode.is_adaptive() { "adaptive" } else { "static" }
+                    ),
+                ));
+            }
             if m_total == 0 {
                 let span = c.mode.as_ref().map_or(table.clone(), |m| m.span());
                 return Err(self.err(

@@ -74,6 +74,11 @@ impl Checker<'_> {
                 format!("{e} (expected a connected graph)"),
             )
         })?;
+        // λ2 of a large graph is computed sparsely within fixed memory and work limits:
+        // decided here in O(N + E), so that no later step runs out of memory.
+        graph
+            .check_size_limits()
+            .map_err(|e| self.err(&list_span, list_field, e.to_string()))?;
         Ok(graph)
     }
 

@@ -32,8 +32,15 @@ pub fn parse(source: &str, file: &str, base_dir: Option<&str>) -> Result<Topolog
             return Err(err);
         }
     };
-    let raw = RawTopology::deserialize(toml::de::Deserializer::from(root.clone()))
-        .map_err(|e| toml_error(&ix, &e, root.get_ref(), source))?;
+    // The parsed document is consumed, not cloned (a copy doubled the memory of a large
+    // topology); only on an error is the text parsed again, to name the field at fault.
+    let raw = match RawTopology::deserialize(toml::de::Deserializer::from(root)) {
+        Ok(raw) => raw,
+        Err(e) => {
+            let (root, _) = DeTable::parse_recoverable(source);
+            return Err(toml_error(&ix, &e, root.get_ref(), source));
+        }
+    };
     Checker {
         ix: &ix,
         base_dir,
