@@ -69,8 +69,9 @@ pub struct MetricsSpec {
     /// Storage matrix P of each node's plant, n×n row-major (`None` for a custom plant or a
     /// Lur'e plant without `p`).
     pub p: Vec<Option<Vec<f64>>>,
-    /// Laplacian L (N×N, row-major).
-    pub laplacian: Vec<f64>,
+    /// The off-diagonal nonzeros of the Laplacian as `(i, j, a_ij = -L_ij)` with i < j, sorted
+    /// (O(E), not the dense N×N L, so that a large network's run does not allocate N²).
+    pub laplacian_edges: Vec<(usize, usize, f64)>,
     pub lambda2: f64,
     /// σ = max over plants (`None` when a custom plant makes it unknown).
     pub sigma: Option<f64>,
@@ -128,14 +129,7 @@ impl MetricsSpec {
             LyapunovKind::Theorem1 => self.gamma.iter().copied().collect::<Option<_>>()?,
             LyapunovKind::Theorem2 => self.delta.iter().copied().collect::<Option<_>>()?,
         };
-        let nn = self.nodes;
-        let edges = (0..nn)
-            .flat_map(|i| (i + 1..nn).map(move |j| (i, j)))
-            .filter_map(|(i, j)| {
-                let a = -self.laplacian[i * nn + j];
-                (a != 0.0).then_some((i, j, a))
-            })
-            .collect();
+        let edges = self.laplacian_edges.clone();
         Some(LyapunovSpec {
             kind,
             n,
@@ -191,15 +185,18 @@ pub fn spec(topology: &Topology, network: &Network) -> MetricsSpec {
             _ => (None, None),
         })
         .unzip();
-    let l = graph.laplacian();
+    // -L_ij = a_ij exactly (L = Δ - A), in the order (i, j) ascending, i < j.
+    let mut laplacian_edges: Vec<(usize, usize, f64)> = graph
+        .edges
+        .iter()
+        .map(|e| (e.i.min(e.j), e.i.max(e.j), e.weight))
+        .collect();
+    laplacian_edges.sort_by_key(|&(i, j, _)| (i, j));
     MetricsSpec {
         nodes,
         dims,
         p,
-        laplacian: (0..nodes)
-            .flat_map(|i| (0..nodes).map(move |j| (i, j)))
-            .map(|(i, j)| l[(i, j)])
-            .collect(),
+        laplacian_edges,
         lambda2: network.lambda2,
         sigma,
         node_modes,

@@ -177,7 +177,8 @@ fn check_participants(topology: &Topology, file: Option<&std::path::Path>) -> Re
     let (name, text) = match file {
         Some(p) => (
             p.display().to_string(),
-            std::fs::read_to_string(p).unwrap_or_default(),
+            // Non-blocking and regular files only, as the first read.
+            crate::load::read_text(p, u64::MAX).unwrap_or_default(),
         ),
         None => (
             crate::load::DEFAULT_NAME.to_string(),

@@ -8,6 +8,7 @@ mod check;
 mod cleanup;
 mod cli_errors;
 mod faults;
+mod huge;
 mod isolation;
 mod loops;
 mod paper;

@@ -26,6 +26,9 @@ pub struct Layout {
     /// Start of each participant's block inside a row (after `t`).
     pub offsets: Vec<usize>,
     pub width: usize,
+    /// Participant name → index in `shapes` (the first of that name), so that looking every
+    /// participant up is O(N), not O(N²), on a large network.
+    by_name: std::collections::HashMap<String, usize>,
 }
 
 impl Layout {
@@ -36,10 +39,15 @@ impl Layout {
             offsets.push(width);
             width += s.record_len();
         }
+        let mut by_name = std::collections::HashMap::with_capacity(shapes.len());
+        for (k, s) in shapes.iter().enumerate() {
+            by_name.entry(s.name.clone()).or_insert(k);
+        }
         Self {
             shapes,
             offsets,
             width,
+            by_name,
         }
     }
 
@@ -56,7 +64,7 @@ impl Layout {
 
     /// Index of a column (without `t`) by name, for metrics.
     pub fn column(&self, participant: &str, quantity: &str) -> Option<usize> {
-        let p = self.shapes.iter().position(|s| s.name == participant)?;
+        let p = *self.by_name.get(participant)?;
         let s = &self.shapes[p];
         let q = s
             .states
