@@ -1021,6 +1021,17 @@ mod tests {
         fn graph_prop_connected_identities((g, flips) in connected_graph()) {
             prop_assert!(g.is_connected());
             check_identities(&g);
+            // The all-nodes lists are the per-node ones, entry for entry and bit for bit.
+            let (nl, il) = (g.neighbor_lists(), g.incident_edge_lists());
+            for i in 0..g.n {
+                prop_assert_eq!(&nl[i], &g.neighbors(i));
+                prop_assert_eq!(&il[i], &g.incident_edges(i));
+            }
+            // Below DENSE_MAX_NODES λ2 is the dense eigenvalue, unchanged; the sparse solver
+            // agrees with it.
+            prop_assert_eq!(g.lambda2().to_bits(), g.laplacian_eigenvalues()[1].to_bits());
+            let sparse = g.lambda2_sparse().unwrap();
+            prop_assert!((sparse - g.lambda2()).abs() <= 1e-9 * g.lambda2().max(1.0));
             let l2 = g.lambda2();
             prop_assert!(l2 > 1e-6, "λ2 = {}", l2);
             let flipped = Graph::new(

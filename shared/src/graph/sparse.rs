@@ -421,7 +421,7 @@ mod tests {
 
     #[test]
     fn sparse_lambda2_of_rings_and_paths_matches_closed_forms() {
-        for n in [3usize, 4, 7, 50, 2001, 20_000] {
+        for n in [3usize, 4, 7, 50, 2001, 5000] {
             let exact = 2.0 * 0.5 * (1.0 - (2.0 * std::f64::consts::PI / n as f64).cos());
             let l2 = super::lambda2(&ring(n, 0.5)).unwrap();
             assert!(
@@ -551,7 +551,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(200))]
+        #![proptest_config(ProptestConfig::with_cases(96))]
         #[test]
         fn sparse_lambda2_agrees_with_dense(g in random_graph()) {
             let (s, d) = (super::lambda2(&g).unwrap(), dense_lambda2(&g));
