@@ -166,14 +166,23 @@ impl Envelope {
     }
 }
 
-/// RCM order, positions and envelope rows (`first`) of the grounded Laplacian, with the
-/// envelope's size and work checked against the limits: O(N + E), nothing N×N.
+/// The structure of the factor: RCM order (`order[p]` = node), its inverse `pos`, and the
+/// envelope rows (`first`, `start`) of the grounded Laplacian.
+struct Symbolic {
+    order: Vec<usize>,
+    pos: Vec<usize>,
+    first: Vec<usize>,
+    start: Vec<usize>,
+}
+
+/// [`Symbolic`], with the envelope's size and work checked against the limits: O(N + E),
+/// nothing N×N.
 fn symbolic(
     g: &Graph,
     adj: &Adjacency,
     max_envelope: usize,
     max_work: u128,
-) -> Result<(Vec<usize>, Vec<usize>, Vec<usize>, Vec<usize>), GraphError> {
+) -> Result<Symbolic, GraphError> {
     let n = g.n;
     let order = rcm(adj, n);
     let mut pos = vec![0usize; n];
@@ -202,7 +211,12 @@ fn symbolic(
             work,
         });
     }
-    Ok((order, pos, first, start))
+    Ok(Symbolic {
+        order,
+        pos,
+        first,
+        start,
+    })
 }
 
 /// Whether [`lambda2`] fits its limits (connected graph, N >= 2), without factorising.
@@ -223,7 +237,12 @@ struct PinvOperator {
 impl PinvOperator {
     fn new(g: &Graph, max_envelope: usize, max_work: u128) -> Result<Self, GraphError> {
         let adj = Adjacency::new(g);
-        let (order, pos, first, start) = symbolic(g, &adj, max_envelope, max_work)?;
+        let Symbolic {
+            order,
+            pos,
+            first,
+            start,
+        } = symbolic(g, &adj, max_envelope, max_work)?;
         let m = g.n - 1;
         let size = start[m];
         let mut val = vec![0.0; size];
@@ -258,7 +277,7 @@ impl PinvOperator {
             for k in fp..p {
                 d -= row[k - fp] * row[k - fp];
             }
-            if !(d > 0.0) {
+            if d.is_nan() || d <= 0.0 {
                 // Not positive definite in floating point: cannot happen on a connected graph
                 // with positive weights unless they span more than ~1e16.
                 return Err(GraphError::NotPositiveDefinite);
