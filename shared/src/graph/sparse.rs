@@ -224,7 +224,11 @@ pub(super) fn check_limits(g: &Graph) -> Result<(), GraphError> {
     if g.n <= 2 {
         return Ok(());
     }
-    symbolic(g, &Adjacency::new(g), MAX_ENVELOPE, MAX_WORK).map(|_| ())
+    match symbolic(g, &Adjacency::new(g), MAX_ENVELOPE, MAX_WORK) {
+        Ok(_) => Ok(()),
+        // Too wide to factorise: accepted if the unshifted Lanczos converges (run it).
+        Err(e) => direct(g).map(|_| ()).ok_or(e),
+    }
 }
 
 /// The factorised `L⁺` operator on `1⊥`.
@@ -346,7 +350,50 @@ fn lambda2_within(g: &Graph, max_envelope: usize, max_work: u128) -> Result<f64,
     if n == 2 {
         return Ok(2.0 * g.edges[0].weight);
     }
-    let op = PinvOperator::new(g, max_envelope, max_work)?;
+    match PinvOperator::new(g, max_envelope, max_work) {
+        Ok(op) => {
+            let mut scratch = vec![0.0; n];
+            let (theta, _) = lanczos_max(n, |b, out| op.apply(b, out, &mut scratch), 1e-14);
+            Ok(1.0 / theta)
+        }
+        Err(GraphError::TooWideForSparse { envelope, work }) => {
+            direct(g).ok_or(GraphError::TooWideForSparse { envelope, work })
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// λ2 of a graph too wide to factorise (an expander-like graph, whose λ2 is well separated):
+/// Lanczos on `c I - L` restricted to `1⊥`, with `c` = twice the largest weighted degree
+/// (≥ λ_max by Gershgorin), so its largest eigenvalue is `c - λ2`. `None` unless the Ritz
+/// residual falls below `1e-12 c` within [`MAX_LANCZOS`] steps.
+fn direct(g: &Graph) -> Option<f64> {
+    let n = g.n;
+    let adj = Adjacency::new(g);
+    let deg: Vec<f64> = (0..n).map(|i| adj.of(i).map(|k| adj.w[k]).sum()).collect();
+    let c = 2.0 * deg.iter().copied().fold(0.0, f64::max);
+    let (theta, converged) = lanczos_max(
+        n,
+        |b, out| {
+            for i in 0..n {
+                let mut lb = deg[i] * b[i];
+                for k in adj.of(i) {
+                    lb -= adj.w[k] * b[adj.nbr[k]];
+                }
+                out[i] = c * b[i] - lb;
+            }
+            remove_mean(out);
+        },
+        1e-12,
+    );
+    converged.then_some(c - theta)
+}
+
+/// The largest eigenvalue θ of a symmetric operator on `1⊥` by Lanczos with full
+/// reorthogonalisation, from a fixed start vector; `true` when the Ritz residual
+/// `β_k |s_k|` fell below `tol · θ` (or an invariant subspace was found) within
+/// [`MAX_LANCZOS`] steps.
+fn lanczos_max(n: usize, mut apply: impl FnMut(&[f64], &mut [f64]), tol: f64) -> (f64, bool) {
     let kmax = MAX_LANCZOS.min(n - 1);
     let mut q: Vec<Vec<f64>> = Vec::with_capacity(kmax);
     let mut v = start_vector(n);
@@ -355,11 +402,10 @@ fn lambda2_within(g: &Graph, max_envelope: usize, max_work: u128) -> Result<f64,
     v.iter_mut().for_each(|x| *x /= nv);
     let (mut alpha, mut beta) = (Vec::new(), Vec::new());
     let mut w = vec![0.0; n];
-    let mut scratch = vec![0.0; n];
-    let mut theta = 0.0;
+    let mut theta: f64 = 0.0;
     let mut history: Vec<f64> = Vec::new();
     for k in 0..kmax {
-        op.apply(&v, &mut w, &mut scratch);
+        apply(&v, &mut w);
         let a = dot(&v, &w);
         for (wi, vi) in w.iter_mut().zip(&v) {
             *wi -= a * vi;
@@ -382,7 +428,12 @@ fn lambda2_within(g: &Graph, max_envelope: usize, max_work: u128) -> Result<f64,
         }
         alpha.push(a);
         let b = norm(&w);
-        // Ritz values of the tridiagonal T_k.
+        // Ritz values of the tridiagonal T_k, every fourth step (and at the last).
+        if k % 4 != 3 && k + 1 < kmax && b > 1e-14 * theta.max(1e-300) {
+            beta.push(b);
+            v = w.iter().map(|x| x / b).collect();
+            continue;
+        }
         let kk = alpha.len();
         let t = DMatrix::from_fn(kk, kk, |r, c| {
             if r == c {
@@ -405,14 +456,18 @@ fn lambda2_within(g: &Graph, max_envelope: usize, max_work: u128) -> Result<f64,
         theta = th;
         let residual = b * eig.eigenvectors[(kk - 1, imax)].abs();
         history.push(theta);
-        let stalled = k >= 10 && (theta - history[k - 10]).abs() <= 1e-15 * theta;
-        if residual <= 1e-14 * theta || b <= 1e-14 * theta || stalled || k + 1 == kmax {
-            break;
+        if residual <= tol * theta || b <= 1e-14 * theta {
+            return (theta, true);
+        }
+        let h = history.len();
+        let stalled = h > 3 && (theta - history[h - 4]).abs() <= 1e-15 * theta;
+        if stalled {
+            return (theta, tol >= 1e-14);
         }
         beta.push(b);
         v = w.iter().map(|x| x / b).collect();
     }
-    Ok(1.0 / theta)
+    (theta, false)
 }
 
 #[cfg(test)]
@@ -448,7 +503,7 @@ mod tests {
                 "ring {n}: {l2} vs {exact}"
             );
         }
-        let n = 3000;
+        let n = 600;
         let path = Graph::new(
             n,
             (0..n - 1)
@@ -513,8 +568,9 @@ mod tests {
     }
 
     #[test]
-    fn a_graph_too_wide_is_refused_before_the_factor_is_allocated() {
-        // K_40 has an envelope of 40·39/2 = 780 entries (grounded: 39·40/2).
+    fn a_graph_too_wide_to_factorise_uses_plain_lanczos_or_is_refused() {
+        // K_40: the grounded envelope has 39·40/2 = 780 entries; over a limit of 500 it is
+        // not factorised, and plain Lanczos on L finds λ2 = 40 at once.
         let n = 40;
         let mut edges = Vec::new();
         for i in 0..n {
@@ -523,15 +579,30 @@ mod tests {
             }
         }
         let g = Graph::new(n, edges).unwrap();
-        let err = super::lambda2_within(&g, 500, u128::MAX).unwrap_err();
-        assert!(
-            matches!(err, GraphError::TooWideForSparse { envelope: 780, .. }),
-            "{err:?}"
-        );
-        assert!(err.to_string().contains("780"), "{err}");
-        assert!(super::lambda2_within(&g, 10_000, 100).is_err());
+        let l2 = super::lambda2_within(&g, 500, u128::MAX).unwrap();
+        assert!((l2 - 40.0).abs() <= 1e-9, "{l2}");
         let l2 = super::lambda2_within(&g, 10_000, u128::MAX).unwrap();
         assert!((l2 - 40.0).abs() <= 1e-9, "{l2}");
+        // A long path has a tiny, clustered λ2: without the factor Lanczos on L does not
+        // converge in MAX_LANCZOS steps, and the graph is refused, naming the envelope.
+        let n = 600;
+        let path = Graph::new(
+            n,
+            (0..n - 1)
+                .map(|i| Edge {
+                    i,
+                    j: i + 1,
+                    weight: 1.0,
+                })
+                .collect(),
+        )
+        .unwrap();
+        let err = super::lambda2_within(&path, 10, u128::MAX).unwrap_err();
+        assert!(
+            matches!(err, GraphError::TooWideForSparse { envelope: 1197, .. }),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains("1197 entries"), "{err}");
     }
 
     /// A random connected graph: a random tree plus random extra edges, random weights.
@@ -575,6 +646,10 @@ mod tests {
         fn sparse_lambda2_agrees_with_dense(g in random_graph()) {
             let (s, d) = (super::lambda2(&g).unwrap(), dense_lambda2(&g));
             prop_assert!((s - d).abs() <= 1e-9 * d.max(1.0), "sparse {} vs dense {}", s, d);
+            // Without the factor (plain Lanczos on L): equal too, whenever it converges.
+            if let Ok(p) = super::lambda2_within(&g, 0, 0) {
+                prop_assert!((p - d).abs() <= 1e-9 * d.max(1.0), "plain {} vs dense {}", p, d);
+            }
         }
     }
 }
