@@ -92,7 +92,7 @@ pub enum GraphError {
     )]
     Disconnected { components: Vec<Vec<usize>> },
     #[error(
-        "the graph is too wide for the sparse computation of λ2 used above {DENSE_MAX_NODES} nodes: the Cholesky factor of its grounded Laplacian (reverse Cuthill–McKee order) needs {envelope} entries and about {work} multiply-adds, more than the limits of {MAX_ENVELOPE} entries and {MAX_WORK} multiply-adds (expected a graph with a narrow band, such as a ring, grid or tree, or at most {DENSE_MAX_NODES} nodes)"
+        "the graph is too wide for the sparse computation of λ2 used above {DENSE_MAX_NODES} nodes: the Cholesky factor of its grounded Laplacian (reverse Cuthill–McKee order) needs {envelope} entries and about {work} multiply-adds, more than the limits of {MAX_ENVELOPE} entries and {MAX_WORK} multiply-adds, and Lanczos iteration on L itself did not converge in {MAX_LANCZOS} steps (expected a graph with a narrow band, such as a ring, grid or tree, or at most {DENSE_MAX_NODES} nodes)"
     )]
     TooWideForSparse { envelope: usize, work: u128 },
     #[error(
