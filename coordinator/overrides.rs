@@ -65,9 +65,13 @@ struct Edit {
 
 /// Reads and validates a topology with the overrides applied (as [`crate::load::load`]
 /// without them). The error is the message to print (exit code 2).
-pub fn load(path: Option<&Path>, sets: &[Set]) -> Result<Topology, String> {
+pub fn load(
+    path: Option<&Path>,
+    sets: &[Set],
+    max_topology_bytes: Option<u64>,
+) -> Result<Topology, String> {
     if sets.is_empty() {
-        return crate::load::load(path);
+        return crate::load::load_limited(path, max_topology_bytes);
     }
     let (text, name, base) = match path {
         None => (
@@ -76,8 +80,7 @@ pub fn load(path: Option<&Path>, sets: &[Set]) -> Result<Topology, String> {
             None,
         ),
         Some(p) => (
-            std::fs::read_to_string(p)
-                .map_err(|e| format!("{}: cannot read the topology: {e}", p.display()))?,
+            crate::load::read_text(p, crate::load::max_bytes(max_topology_bytes)?)?,
             p.display().to_string(),
             p.parent().map(|d| d.to_string_lossy().into_owned()),
         ),

@@ -28,12 +28,16 @@ pub struct RunArgs {
     /// Output directory [default: the topology's `output_dir`, else results/<name>].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Run this many steps instead of t_end / h.
-    #[arg(long)]
+    /// Run this many steps instead of t_end / h (1 to 2^53, the topology file's limit).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=cosync::topology::MAX_STEPS))]
     pub steps: Option<u64>,
-    /// Record every this many steps instead of the topology's `record_every`.
-    #[arg(long)]
+    /// Record every this many steps instead of the topology's `record_every` (>= 1).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub record_every: Option<u64>,
+    /// Refuse topology files larger than this many bytes [default: 16 MiB, or
+    /// COSYNC_MAX_TOPOLOGY_BYTES].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_topology_bytes: Option<u64>,
     /// Seconds to wait for one stage round before declaring a participant hung
     /// (0.001 to 86400).
     #[arg(long, value_parser = parse_stage_timeout)]
@@ -187,7 +191,8 @@ fn check_participants(topology: &Topology, file: Option<&std::path::Path>) -> Re
     let (name, text) = match file {
         Some(p) => (
             p.display().to_string(),
-            std::fs::read_to_string(p).unwrap_or_default(),
+            // Non-blocking and regular files only, as the first read.
+            crate::load::read_text(p, u64::MAX).unwrap_or_default(),
         ),
         None => (
             crate::load::DEFAULT_NAME.to_string(),
@@ -237,9 +242,9 @@ fn locate_loop(network: &Network, msg: &str) -> String {
 }
 
 pub fn main(args: RunArgs) -> u8 {
-    let topology = match overrides(&args)
-        .and_then(|sets| crate::overrides::load(args.topology.as_deref(), &sets))
-    {
+    let topology = match overrides(&args).and_then(|sets| {
+        crate::overrides::load(args.topology.as_deref(), &sets, args.max_topology_bytes)
+    }) {
         Ok(t) => t,
         Err(msg) => {
             eprintln!("error: {msg}");

@@ -19,5 +19,5 @@ pub use draw::{
 };
 pub use error::TopologyError;
 pub use spec::*;
-pub use validate::parse;
+pub use validate::{MAX_STEPS, parse};
 pub use validate::{name_problem, output_dir_problem};
