@@ -15,8 +15,9 @@ pub const DEFAULT_TOPOLOGY: &str = include_str!("../topologies/fig2-left.toml");
 pub const DEFAULT_NAME: &str = "fig2-left.toml (embedded default)";
 
 /// The largest topology file read by default: 16 MiB. A 100,000-node ring written one edge per
-/// line is about 3 MiB, and parsing takes roughly 100 bytes of memory per byte of text, so
-/// the default keeps a worst-case parse well under 2 GB.
+/// line is about 3 MiB; `check` of a 12.7 MB ring (380,000 nodes) peaks at about 780 MB
+/// (some 60 bytes per byte of text, mostly the parsed TOML document), so the default keeps a
+/// check near 1 GB at most.
 pub const DEFAULT_MAX_TOPOLOGY_BYTES: u64 = 16 * 1024 * 1024;
 
 /// The environment variable that overrides [`DEFAULT_MAX_TOPOLOGY_BYTES`].
