@@ -39,39 +39,6 @@ pub fn check_existing(out: &Path) -> Option<String> {
     }
 }
 
-/// `FILE:LINE:COLUMN` of the value of the dotted key `keys` in the topology file (the embedded
-/// default when `file` is `None`), for messages about a value the parser accepted.
-pub fn locate_key(file: Option<&Path>, keys: &[&str]) -> String {
-    let (name, text) = match file {
-        Some(p) => (
-            p.display().to_string(),
-            std::fs::read_to_string(p).unwrap_or_default(),
-        ),
-        None => (
-            crate::load::DEFAULT_NAME.to_string(),
-            crate::load::DEFAULT_TOPOLOGY.to_string(),
-        ),
-    };
-    let offset = toml::de::DeTable::parse(&text)
-        .ok()
-        .and_then(|root| {
-            let mut item = root.get_ref().get(keys[0])?;
-            for k in &keys[1..] {
-                item = item.get_ref().as_table()?.get(*k)?;
-            }
-            Some(item.span().start)
-        })
-        .unwrap_or(0)
-        .min(text.len());
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let column = before[before.rfind('\n').map_or(0, |k| k + 1)..]
-        .chars()
-        .count()
-        + 1;
-    format!("{name}:{line}:{column}")
-}
-
 /// The locked output directory of a running run.
 pub struct ResultsDir {
     dir: PathBuf,

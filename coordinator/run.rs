@@ -188,34 +188,9 @@ fn check_participants(topology: &Topology, file: Option<&std::path::Path>) -> Re
     if total <= MAX_PARTICIPANTS {
         return Ok(());
     }
-    let (name, text) = match file {
-        Some(p) => (
-            p.display().to_string(),
-            // Non-blocking and regular files only, as the first read.
-            crate::load::read_text(p, u64::MAX).unwrap_or_default(),
-        ),
-        None => (
-            crate::load::DEFAULT_NAME.to_string(),
-            crate::load::DEFAULT_TOPOLOGY.to_string(),
-        ),
-    };
-    let offset = toml::de::DeTable::parse(&text)
-        .ok()
-        .and_then(|root| {
-            let graph = root.get_ref().get("graph")?;
-            let nodes = graph.get_ref().as_table()?.get("nodes")?;
-            Some(nodes.span().start)
-        })
-        .unwrap_or(0)
-        .min(text.len());
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let column = before[before.rfind('\n').map_or(0, |k| k + 1)..]
-        .chars()
-        .count()
-        + 1;
+    let at = crate::load::locate_key(file, &["graph", "nodes"]);
     Err(format!(
-        "{name}:{line}:{column}: graph.nodes: the network has {total} participants ({plants} plants, {exosystems} exosystems, {edges} edge elements), more than a multi-process run supports (expected at most {MAX_PARTICIPANTS} participants; `--in-process` has no such limit)"
+        "{at}: graph.nodes: the network has {total} participants ({plants} plants, {exosystems} exosystems, {edges} edge elements), more than a multi-process run supports (expected at most {MAX_PARTICIPANTS} participants; `--in-process` has no such limit)"
     ))
 }
 
@@ -650,7 +625,7 @@ fn check_out(out: &std::path::Path, args: &RunArgs, topology: &Topology) -> Resu
     };
     if topology.simulation.output_dir.is_some() {
         let place =
-            results_dir::locate_key(args.topology.as_deref(), &["simulation", "output_dir"]);
+            crate::load::locate_key(args.topology.as_deref(), &["simulation", "output_dir"]);
         Err(format!(
             "{place}: simulation.output_dir: {why}; or give the run another directory with --out"
         ))

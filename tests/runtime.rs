@@ -11,7 +11,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::util::{arg, coordinator, read_summary, run, run_dir_with_pid, topology, walk};
+use crate::util::{
+    arg, children_of, coordinator, read_summary, run, run_dir_with_pid, topology, walk,
+};
 
 /// How long any single coordinator may take before the test gives up on it (never hang).
 const WATCHDOG: Duration = Duration::from_secs(90);
@@ -85,25 +87,6 @@ impl Drop for Bg {
 fn send(pid: u32, signal: rustix::process::Signal) {
     let pid = rustix::process::Pid::from_raw(pid as i32).expect("a pid is positive");
     rustix::process::kill_process(pid, signal).expect("send a signal");
-}
-
-/// Direct children of `parent` (pids), from /proc.
-fn children_of(parent: u32) -> Vec<u32> {
-    let mut found = Vec::new();
-    for e in std::fs::read_dir("/proc").expect("/proc").flatten() {
-        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
-            continue;
-        };
-        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-        let ppid = stat
-            .rfind(')')
-            .and_then(|i| stat[i + 1..].split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(parent) {
-            found.push(pid);
-        }
-    }
-    found
 }
 
 fn alive(pid: u32) -> bool {

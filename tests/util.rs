@@ -347,3 +347,23 @@ pub fn run_dir_with_pid(base: &Path, pid: u32) -> Option<String> {
         (name.len() == 16 && owner.trim().parse::<u32>().ok()? == pid).then_some(name)
     })
 }
+
+/// Direct children of `parent` (pids, ascending), from /proc.
+pub fn children_of(parent: u32) -> Vec<u32> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").expect("/proc").flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        let ppid = stat
+            .rfind(')')
+            .and_then(|i| stat[i + 1..].split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(parent) {
+            found.push(pid);
+        }
+    }
+    found.sort_unstable();
+    found
+}
