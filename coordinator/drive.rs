@@ -544,12 +544,13 @@ impl Run<'_> {
                 Err(why) if why == HANDSHAKE_TIMEOUT => "exited before answering".to_string(),
                 Err(why) => why.clone(),
             };
-            return Err(self.fail_child(
+            let e = self.fail_child(
                 i,
                 &format!("failed at start: {why}"),
                 At::Start,
                 Duration::ZERO,
-            ));
+            );
+            return Err(self.refused_config(i, e));
         }
         let mut hellos = Vec::with_capacity(n);
         for (i, line) in lines.into_iter().enumerate() {
