@@ -96,6 +96,8 @@ pub struct Lookup {
     pub exe_dir: PathBuf,
     /// `PATH`, when set.
     pub path: Option<std::ffi::OsString>,
+    /// Separate agent executables already asked for their build id: current or not.
+    pub probed: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<PathBuf, bool>>>,
 }
 
 impl Lookup {
@@ -110,6 +112,7 @@ impl Lookup {
                 .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
             exe,
             path: std::env::var_os("PATH"),
+            probed: Default::default(),
         }
     }
 
@@ -122,6 +125,31 @@ impl Lookup {
             .collect()
     }
 
+    /// Whether the separate agent executable `path` was built from this coordinator's sources
+    /// (`--build-id` prints [`cosync::BUILD_ID`]). A stale one, left from an older build, is
+    /// skipped with a warning: it would run other model or protocol code than this coordinator.
+    /// Asked once per executable and run.
+    fn is_current(&self, path: &Path) -> bool {
+        let mut probed = self.probed.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(&current) = probed.get(path) {
+            return current;
+        }
+        let id = build_id_of(path);
+        let current = id.as_deref() == Some(cosync::BUILD_ID);
+        if !current {
+            tracing::warn!(
+                "ignoring {}: built from other sources than this coordinator (build id {}, this \
+                 coordinator's {}); the coordinator runs that agent itself. Rebuild it with \
+                 `cargo build --release` (or the profile you use), or remove it",
+                path.display(),
+                id.as_deref().unwrap_or("none"),
+                cosync::BUILD_ID
+            );
+        }
+        probed.insert(path.to_path_buf(), current);
+        current
+    }
+
     /// How to start the built-in agent for `kind`: its separate executable when one is in
     /// `COSYNC_BIN_DIR` or beside the coordinator, else the coordinator itself.
     pub fn builtin(&self, kind: ParticipantKind) -> Program {
@@ -131,7 +159,7 @@ impl Lookup {
             .own_dirs()
             .into_iter()
             .map(|d| d.join(program))
-            .find(|p| is_executable(p))
+            .find(|p| is_executable(p) && self.is_current(p))
         {
             return Program {
                 shown: found.display().to_string(),
@@ -272,6 +300,37 @@ fn is_executable(path: &Path) -> bool {
     std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }
 
+/// What `path --build-id` prints (first line), if it answers within 5 s with exit code 0.
+fn build_id_of(path: &Path) -> Option<String> {
+    use std::io::Read;
+    let mut child = std::process::Command::new(path)
+        .arg("--build-id")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .ok()?;
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break Some(status),
+            Ok(None) if std::time::Instant::now() < deadline => {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+        }
+    };
+    let mut out = String::new();
+    child.stdout.take()?.read_to_string(&mut out).ok()?;
+    status
+        .filter(std::process::ExitStatus::success)
+        .and_then(|_| out.lines().next().map(|l| l.trim().to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -282,12 +341,18 @@ mod tests {
             exe: exe_dir.join("coordinator"),
             exe_dir: exe_dir.to_path_buf(),
             path: Some(std::ffi::OsString::from("/nonexistent-cosync-path")),
+            probed: Default::default(),
         }
     }
 
+    /// A fake agent executable that answers `--build-id` as one of this build would.
     fn executable(path: &Path) {
+        script(path, cosync::BUILD_ID);
+    }
+
+    fn script(path: &Path, build_id: &str) {
         use std::os::unix::fs::PermissionsExt;
-        std::fs::write(path, "#!/bin/sh\n").unwrap();
+        std::fs::write(path, format!("#!/bin/sh\necho {build_id}\n")).unwrap();
         std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
     }
 
@@ -386,5 +451,26 @@ mod tests {
         std::fs::write(release.join("my-plant"), "").unwrap();
         let err = l.custom(&agent("my-plant")).unwrap_err();
         assert!(err.contains("is not an executable file"), "{err}");
+    }
+
+    #[test]
+    fn a_stale_agent_executable_is_skipped_for_the_coordinator_itself() {
+        let beside = tempfile::tempdir().unwrap();
+        let env = tempfile::tempdir().unwrap();
+        let l = lookup(beside.path(), Some(env.path()));
+        script(&env.path().join("plant-agent"), "0123456789abcdef");
+        let p = l.builtin(ParticipantKind::Plant);
+        assert_eq!(p.args, ["__agent", "plant"], "{p:?}");
+        // A current one beside the coordinator is taken over the stale one in COSYNC_BIN_DIR.
+        executable(&beside.path().join("plant-agent"));
+        let l = lookup(beside.path(), Some(env.path()));
+        assert_eq!(
+            l.builtin(ParticipantKind::Plant).path,
+            beside.path().join("plant-agent")
+        );
+        // One that does not answer (an old build reads its configuration from stdin instead).
+        let l = lookup(beside.path(), None);
+        script(&beside.path().join("edge-agent"), "");
+        assert_eq!(l.builtin(ParticipantKind::Edge).args, ["__agent", "edge"]);
     }
 }

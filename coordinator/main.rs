@@ -68,13 +68,18 @@ enum Command {
     /// and `edge-agent` do (started by `run` when those executables are not beside the
     /// coordinator; see coordinator/find.rs).
     #[command(name = "__agent", hide = true)]
-    Agent { kind: find::AgentKind },
+    Agent {
+        kind: find::AgentKind,
+        /// Print the build id and exit (read by `cosync::agent::main_builtin` itself).
+        #[arg(long, hide = true)]
+        build_id: bool,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before anything else, so that an agent started this way is the separate one exactly.
-    if let Command::Agent { kind } = cli.command {
+    if let Command::Agent { kind, .. } = cli.command {
         find::agent_main(kind);
     }
     // `run -q` prints nothing but errors, log warnings included (COSYNC_LOG still overrides).
@@ -103,7 +108,7 @@ fn main() -> ExitCode {
             group,
             groups,
         } => floor::participant(&barrier, &secret, index, stages, group, groups),
-        Command::Agent { kind } => find::agent_main(kind),
+        Command::Agent { kind, .. } => find::agent_main(kind),
     };
     ExitCode::from(code)
 }

@@ -431,3 +431,56 @@ fn a_panicking_agent_is_reported_with_its_panic_message() {
         assert!(error.contains(message), "{who}: {summary:#}");
     }
 }
+
+/// The separate agents cargo builds answer `--build-id` with the coordinator's own id, so the
+/// coordinator uses them (a stale one would be skipped: coordinator/find.rs unit tests).
+#[test]
+fn separate_agents_and_the_coordinator_share_one_build_id() {
+    let own = Command::new(env!("CARGO_BIN_EXE_coordinator"))
+        .args(["__agent", "plant", "--build-id"])
+        .stdin(Stdio::null())
+        .output()
+        .expect("run the coordinator");
+    assert_ok(&own, "coordinator __agent plant --build-id");
+    let id = text(&own.stdout).trim().to_string();
+    assert!(
+        id.len() == 16 && id.bytes().all(|b| b.is_ascii_hexdigit()),
+        "{id:?}"
+    );
+    for (agent, exe) in [
+        ("plant-agent", env!("CARGO_BIN_EXE_plant-agent")),
+        ("exosystem-agent", env!("CARGO_BIN_EXE_exosystem-agent")),
+        ("edge-agent", env!("CARGO_BIN_EXE_edge-agent")),
+    ] {
+        let out = Command::new(exe)
+            .arg("--build-id")
+            .stdin(Stdio::null())
+            .output()
+            .unwrap_or_else(|e| panic!("run {agent}: {e}"));
+        assert_ok(&out, &format!("{agent} --build-id"));
+        assert_eq!(text(&out.stdout).trim(), id, "{agent}");
+    }
+}
+
+/// A stale `plant-agent` beside the coordinator (one that answers another build id) is not
+/// run: the coordinator warns and runs the plants itself, with the same numbers.
+#[test]
+fn a_stale_agent_beside_the_coordinator_is_not_run() {
+    let lone = Lone::new();
+    let stale = lone.dir.path().join("plant-agent");
+    std::fs::write(&stale, "#!/bin/sh\necho 0000000000000000\nexit 0\n").unwrap();
+    std::fs::set_permissions(&stale, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = lone.run(&["run", "--steps", "200"]);
+    assert_ok(&out, "the coordinator with a stale plant-agent beside it");
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("ignoring") && stderr.contains("plant-agent: built from other sources"),
+        "{stderr}"
+    );
+    let with = tempfile::tempdir().unwrap();
+    run_ok(&["run", "--steps", "200", "-q", "--out", arg(with.path())]);
+    assert_same_bytes(
+        &lone.dir.path().join("results/fig2-left/trajectory.csv"),
+        &with.path().join("trajectory.csv"),
+    );
+}

@@ -415,6 +415,12 @@ fn publish(
 /// Main of a built-in agent executable: configuration from stdin, element from it, serve.
 /// Returns the process exit code; errors are printed on stderr for the coordinator.
 pub fn main_builtin(expected: crate::network::ParticipantKind) -> i32 {
+    // `--build-id`: which sources this executable was built from (the coordinator asks before
+    // it uses a separate agent executable, so that a stale build is never run).
+    if std::env::args().skip(1).any(|a| a == "--build-id") {
+        println!("{}", crate::BUILD_ID);
+        return 0;
+    }
     let config = match read_config() {
         Ok(c) => c,
         Err(e) => {

@@ -6,6 +6,11 @@
 //! in-process reference run ([`reference`]), and the multi-process runtime: protocol, transport
 //! and the stage loop of every participant executable.
 
+/// A hash of this crate's sources and version (shared/build.rs): the built-in agent
+/// executables print it for `--build-id`, and the coordinator uses a separate agent only when
+/// its id equals its own (coordinator/find.rs).
+pub const BUILD_ID: &str = env!("COSYNC_BUILD_ID");
+
 pub mod agent;
 pub mod barrier;
 pub mod element;
