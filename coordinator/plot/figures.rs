@@ -451,6 +451,32 @@ fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
 /// `d_i` of every disturbed node, and beside it (dashed) the internal model's estimate
 /// `R_i ξ_i`: Theorem 1's `u_i = -R_i ξ_i + k_i ρ_i` rejects `d_i` as `R_i ξ_i → d_i`.
 /// With Theorem 2's edge internal models instead, `u_i = -Σ_g b_ig v_g` holds the estimate
+/// `Σ_k w_k · column(prefix k)` row by row (an estimate `R_i ξ_i` or `H_g ζ_g`), with the
+/// names of the columns it reads; `None` when one of `prefix1 … prefixK` is not recorded.
+fn weighted_columns(
+    table: &Table,
+    prefix: &str,
+    weights: &[f64],
+    rows: usize,
+) -> Option<(Vec<String>, Vec<f64>)> {
+    let columns: Vec<(String, &[f64])> = (1..=weights.len())
+        .map(|k| {
+            let c = format!("{prefix}{k}");
+            table.column(&c).map(|v| (c, v))
+        })
+        .collect::<Option<_>>()?;
+    let sum = (0..rows)
+        .map(|r| {
+            weights
+                .iter()
+                .zip(&columns)
+                .map(|(w, (_, c))| w * c[r])
+                .sum()
+        })
+        .collect();
+    Some((columns.into_iter().map(|(c, _)| c).collect(), sum))
+}
+
 /// `(B H ζ)_i = Σ_g b_ig H_g ζ_g`, which tends to `d_i − d̄` (`1ᵀB = 0`: the mean `d̄`
 /// of the disturbances is common to all nodes and stays in the synchronized motion), so
 /// that figure draws `d_i − d̄` against it.
@@ -505,25 +531,11 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
         let Some(r) = info.nodes.get(i).and_then(|n| n.internal_model_r.as_ref()) else {
             continue;
         };
-        let xi: Option<Vec<(String, &[f64])>> = (1..=r.len())
-            .map(|k| {
-                let c = format!("node{i}.xi{k}");
-                table.column(&c).map(|v| (c, v))
-            })
-            .collect();
-        let Some(xi) = xi else {
+        let Some((sources, est)) = weighted_columns(table, &format!("node{i}.xi"), r, t.len())
+        else {
             continue;
         };
-        let est: Vec<f64> = (0..t.len())
-            .map(|row| r.iter().zip(&xi).map(|(rk, (_, c))| rk * c[row]).sum())
-            .collect();
-        let mut s = series(
-            t,
-            &est,
-            format!("R_{i} ξ_{i} (estimate)"),
-            xi.into_iter().map(|(c, _)| c).collect(),
-            i - 1,
-        );
+        let mut s = series(t, &est, format!("R_{i} ξ_{i} (estimate)"), sources, i - 1);
         s.dashed = true;
         lines.push(s);
         estimates += 1;
@@ -545,23 +557,14 @@ fn edge_estimates(table: &Table, info: &RunInfo, t: &[f64]) -> Vec<(usize, Vec<S
         let Some(h) = &e.internal_model_h else {
             continue;
         };
-        let zeta: Option<Vec<(String, &[f64])>> = (1..=h.len())
-            .map(|k| {
-                let c = format!("edge{g}.zeta{k}");
-                table.column(&c).map(|v| (c, v))
-            })
-            .collect();
-        let Some(zeta) = zeta else {
+        let Some((zeta, hz)) = weighted_columns(table, &format!("edge{g}.zeta"), h, t.len()) else {
             continue;
         };
-        let hz: Vec<f64> = (0..t.len())
-            .map(|r| h.iter().zip(&zeta).map(|(hk, (_, c))| hk * c[r]).sum())
-            .collect();
         for (node, b) in [(e.nodes.0, e.b.0), (e.nodes.1, e.b.1)] {
             let entry = per_node
                 .entry(node)
                 .or_insert_with(|| (Vec::new(), vec![0.0; t.len()]));
-            entry.0.extend(zeta.iter().map(|(c, _)| c.clone()));
+            entry.0.extend(zeta.iter().cloned());
             for (acc, v) in entry.1.iter_mut().zip(&hz) {
                 *acc += b * v;
             }
