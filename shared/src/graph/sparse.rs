@@ -489,6 +489,21 @@ mod tests {
         .unwrap()
     }
 
+    /// The path 1 – 2 – … – n with unit weights.
+    fn path(n: usize) -> Graph {
+        Graph::new(
+            n,
+            (0..n - 1)
+                .map(|i| Edge {
+                    i,
+                    j: i + 1,
+                    weight: 1.0,
+                })
+                .collect(),
+        )
+        .unwrap()
+    }
+
     fn dense_lambda2(g: &Graph) -> f64 {
         g.laplacian_eigenvalues()[1]
     }
@@ -504,17 +519,7 @@ mod tests {
             );
         }
         let n = 600;
-        let path = Graph::new(
-            n,
-            (0..n - 1)
-                .map(|i| Edge {
-                    i,
-                    j: i + 1,
-                    weight: 1.0,
-                })
-                .collect(),
-        )
-        .unwrap();
+        let path = path(n);
         let exact = 2.0 * (1.0 - (std::f64::consts::PI / n as f64).cos());
         let l2 = super::lambda2(&path).unwrap();
         assert!((l2 - exact).abs() <= 1e-9 * exact, "{l2} vs {exact}");
@@ -586,17 +591,7 @@ mod tests {
         // A long path has a tiny, clustered λ2: without the factor Lanczos on L does not
         // converge in MAX_LANCZOS steps, and the graph is refused, naming the envelope.
         let n = 600;
-        let path = Graph::new(
-            n,
-            (0..n - 1)
-                .map(|i| Edge {
-                    i,
-                    j: i + 1,
-                    weight: 1.0,
-                })
-                .collect(),
-        )
-        .unwrap();
+        let path = path(n);
         let err = super::lambda2_within(&path, 10, u128::MAX).unwrap_err();
         assert!(
             matches!(err, GraphError::TooWideForSparse { envelope: 1197, .. }),
