@@ -1,6 +1,6 @@
 //! `exosystem-agent`: one node's disturbance generator as its own process.
 fn main() {
-    std::process::exit(cosync::agent::main_builtin(
-        cosync::network::ParticipantKind::Exosystem,
+    std::process::exit(cosync_runtime::agent::main_builtin(
+        cosync_core::network::ParticipantKind::Exosystem,
     ));
 }

@@ -1,6 +1,6 @@
 //! `plant-agent`: one node's plant and node controller as its own process.
 fn main() {
-    std::process::exit(cosync::agent::main_builtin(
-        cosync::network::ParticipantKind::Plant,
+    std::process::exit(cosync_runtime::agent::main_builtin(
+        cosync_core::network::ParticipantKind::Plant,
     ));
 }

@@ -7,9 +7,9 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use cosync::network::Network;
-use cosync::record::{Layout, RecordSink};
-use cosync::reference::{self, RunParams};
+use cosync_core::network::Network;
+use cosync_core::record::{Layout, RecordSink};
+use cosync_core::reference::{self, RunParams};
 use serde::Serialize;
 
 use crate::drive;
@@ -199,10 +199,10 @@ fn random_regular(n: usize, d: usize, seed: u64) -> Result<Vec<(usize, usize)>, 
             }
         }
         let list: Vec<(usize, usize)> = edges.into_iter().map(|(a, b)| (a + 1, b + 1)).collect();
-        let g = cosync::graph::Graph::new(
+        let g = cosync_core::graph::Graph::new(
             n,
             list.iter()
-                .map(|&(i, j)| cosync::graph::Edge {
+                .map(|&(i, j)| cosync_core::graph::Edge {
                     i: i - 1,
                     j: j - 1,
                     weight: 1.0,
@@ -507,7 +507,7 @@ pub fn main(args: BenchArgs) -> u8 {
     }
     let mut results = Vec::new();
     for (name, text) in &cases {
-        let topology = match cosync::topology::parse(text, name, None) {
+        let topology = match cosync_core::topology::parse(text, name, None) {
             Ok(t) => t,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -591,7 +591,7 @@ fn stress(args: &BenchArgs) -> u8 {
             return 2;
         }
     };
-    let topology = match cosync::topology::parse(&text, "stress", None) {
+    let topology = match cosync_core::topology::parse(&text, "stress", None) {
         Ok(t) => t,
         Err(e) => {
             eprintln!("error: {e}");

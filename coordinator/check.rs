@@ -1,10 +1,10 @@
-//! `coordinator check`: prints what [`cosync::theory::analyze`] finds about a topology —
+//! `coordinator check`: prints what [`cosync_core::theory::analyze`] finds about a topology —
 //! graph, σ, strong coupling, exosystems, Lur'e conditions, H — and which result of the paper
 //! (Theorem 1/2, Prop. 3/4, Cor. 1/2, Remark 1) covers its controllers. Runs nothing.
 
 use std::path::PathBuf;
 
-use cosync::theory::{self, Findings};
+use cosync_core::theory::{self, Findings};
 
 #[derive(clap::Args, Debug)]
 pub struct CheckArgs {
@@ -41,7 +41,7 @@ pub fn main(args: CheckArgs) -> u8 {
 /// One verdict, worded so that it reads correctly on its own: a result whose hypotheses all
 /// hold, a result with failing hypotheses (one `fails:` line each), or no result at all (one
 /// `why:` line each).
-fn verdict_lines(v: &cosync::theory::Verdict) -> String {
+fn verdict_lines(v: &cosync_core::theory::Verdict) -> String {
     let n = v.failing.len();
     let (status, label) = if !v.covered {
         ("no result of the paper applies".to_string(), "why")

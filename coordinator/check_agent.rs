@@ -24,20 +24,20 @@ use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use cosync::barrier::{BarrierHost, Op, RoundWait};
-use cosync::element::NodeControl;
-use cosync::models::{ControllerMode, Exosystem, NodeController};
-use cosync::network::{
+use cosync_core::element::NodeControl;
+use cosync_core::models::{ControllerMode, Exosystem, NodeController};
+use cosync_core::network::{
     CustomElement, EdgeWiring, ElementConfig, NodeWiring, ParticipantConfig, ParticipantKind,
 };
-use cosync::protocol::{
+use cosync_core::rk4::{STAGE_TIME, STAGES};
+use cosync_core::schedule::{self, Plan};
+use cosync_core::topology::{CustomAgent, Location};
+use cosync_runtime::barrier::{BarrierHost, Op, RoundWait};
+use cosync_runtime::protocol::{
     AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
     exit_seq, round_seq,
 };
-use cosync::rk4::{STAGE_TIME, STAGES};
-use cosync::schedule::{self, Plan};
-use cosync::topology::{CustomAgent, Location};
-use cosync::transport::{ServiceSpec, Transport, TransportError};
+use cosync_runtime::transport::{ServiceSpec, Transport, TransportError};
 
 use crate::rundir::RunDir;
 use crate::spawn::describe_status;
@@ -252,7 +252,7 @@ impl Drop for Agent {
 fn session(script: &Script, perturb: Option<usize>) -> Result<Seen, String> {
     let dir = RunDir::create().map_err(|e| format!("cannot create a run directory: {e}"))?;
     let result = session_in(script, perturb, &dir);
-    let _ = cosync::transport::remove_dead_nodes(&dir.location);
+    let _ = cosync_runtime::transport::remove_dead_nodes(&dir.location);
     dir.remove();
     result
 }
@@ -472,7 +472,7 @@ fn drive(
     };
     let ipc = |e: TransportError| format!("check-agent's own iceoryx2 ports: {e}");
     let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
-    cosync::transport::restrict_permissions(&dir.location)
+    cosync_runtime::transport::restrict_permissions(&dir.location)
         .map_err(|e| format!("restricting the run's shared memory: {e}"))?;
     let agent_out = transport
         .input(&spec(script.agent_name(), 1), script.agent_name())
@@ -569,7 +569,7 @@ fn drive(
                 timeout,
                 &format!(
                     "step {k}, stage {s}, round {r} (t = {})",
-                    cosync::record::human_time(t)
+                    cosync_core::record::human_time(t)
                 ),
             )?;
             if plan.output_round == Some(r as usize) {
@@ -828,7 +828,8 @@ pub fn main(args: CheckAgentArgs) -> u8 {
         params,
         feedthrough: args.feedthrough,
         steps: args.steps,
-        timeout: cosync::protocol::stage_timeout(args.timeout).unwrap_or(Duration::from_secs(5)),
+        timeout: cosync_runtime::protocol::stage_timeout(args.timeout)
+            .unwrap_or(Duration::from_secs(5)),
         program,
         args: command.collect(),
     };

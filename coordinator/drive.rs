@@ -8,17 +8,17 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use cosync::barrier::{BarrierHost, Nudger, Op, RoundWait};
-use cosync::network::{ElementConfig, Network, ParticipantKind};
-use cosync::protocol::{
+use cosync_core::network::{ElementConfig, Network, ParticipantKind};
+use cosync_core::record::{Layout, RecordSink, Shape, is_recorded, step_time};
+use cosync_core::reference::RunParams;
+use cosync_core::rk4::{STAGE_TIME, STAGES};
+use cosync_core::schedule::{self, Schedule};
+use cosync_runtime::barrier::{BarrierHost, Nudger, Op, RoundWait};
+use cosync_runtime::protocol::{
     AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
     exit_seq, round_seq,
 };
-use cosync::record::{Layout, RecordSink, Shape, is_recorded, step_time};
-use cosync::reference::RunParams;
-use cosync::rk4::{STAGE_TIME, STAGES};
-use cosync::schedule::{self, Schedule};
-use cosync::transport::{Input, ServiceSpec, Transport};
+use cosync_runtime::transport::{Input, ServiceSpec, Transport};
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch, describe_status};
@@ -134,7 +134,7 @@ impl At {
                 t,
             } => format!(
                 "step {step}, stage {stage}, round {round} (t = {})",
-                cosync::record::human_time(t)
+                cosync_core::record::human_time(t)
             ),
         }
     }
@@ -256,7 +256,7 @@ pub fn run(
     // Before any iceoryx2 node of the run exists (see `create_node_counter`). Held open for
     // the whole run: a coordinator of another base directory sees in /proc that it is in use
     // and never takes it for an orphan.
-    let _node_counter = match cosync::transport::create_node_counter(&dir.location) {
+    let _node_counter = match cosync_runtime::transport::create_node_counter(&dir.location) {
         Ok(file) => file,
         Err(e) => {
             dir.remove();
@@ -298,7 +298,7 @@ pub fn run(
     run.children.kill_all();
     *NUDGER.lock().unwrap_or_else(|e| e.into_inner()) = None;
     run.children.remove_empty_logs();
-    let _ = cosync::transport::remove_dead_nodes(&run.dir.location);
+    let _ = cosync_runtime::transport::remove_dead_nodes(&run.dir.location);
     run.dir.remove();
     if let Err(e) = &mut result
         && let Some(f) = e.failure_mut()
@@ -496,7 +496,7 @@ impl Run<'_> {
     fn refused_config(&mut self, i: usize, e: DriveError) -> DriveError {
         let custom = matches!(
             self.network.participants[i].element,
-            cosync::network::ElementConfig::Custom(_)
+            cosync_core::network::ElementConfig::Custom(_)
         );
         let code = self.children.list[i].poll_exit().and_then(|s| s.code());
         if !(custom && code == Some(2)) {
@@ -612,7 +612,7 @@ impl Run<'_> {
                     ),
                 ));
             }
-            if let cosync::network::ElementConfig::Custom(c) = &p.element
+            if let cosync_core::network::ElementConfig::Custom(c) = &p.element
                 && !p.x0.is_empty()
                 && hello.states.len() != p.x0.len()
             {
@@ -634,7 +634,7 @@ impl Run<'_> {
                     p.x0.len() - extra
                 )));
             }
-            if let cosync::network::ElementConfig::Custom(c) = &p.element
+            if let cosync_core::network::ElementConfig::Custom(c) = &p.element
                 && let (Some(stated), Some(own)) = (c.sigma, hello.sigma)
                 && stated != own
             {
@@ -663,12 +663,12 @@ impl Run<'_> {
             .collect();
         let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
         let sched = schedule::plan(&names, &sources, &ft).map_err(|e| failed(e.to_string(), 0))?;
-        if sched.rounds >= cosync::barrier::MAX_GROUPS {
+        if sched.rounds >= cosync_runtime::barrier::MAX_GROUPS {
             return Err(failed(
                 format!(
                     "the feedthrough chain is {} deep; at most {} rounds per stage are supported",
                     sched.rounds,
-                    cosync::barrier::MAX_GROUPS - 1
+                    cosync_runtime::barrier::MAX_GROUPS - 1
                 ),
                 0,
             ));
@@ -892,7 +892,7 @@ impl Run<'_> {
             .map_err(|e| failed(e.to_string(), 0))?;
         // The first node of the run: make iceoryx2's one world-writable segment owner-only
         // before any participant connects.
-        cosync::transport::restrict_permissions(&self.dir.location)
+        cosync_runtime::transport::restrict_permissions(&self.dir.location)
             .map_err(|e| failed(format!("restricting the run's shared memory: {e}"), 0))?;
         let mut drain = RecordDrain {
             input: transport
@@ -939,7 +939,7 @@ impl Run<'_> {
         debug_assert_eq!(prime, PRIME_SEQ);
         self.wait(self.opts.stage_timeout, At::Prime, PRIME_SEQ, &level0)?;
         // Every segment of the run exists now: all of them must be this user's, owner-only.
-        cosync::transport::restrict_permissions(&self.dir.location)
+        cosync_runtime::transport::restrict_permissions(&self.dir.location)
             .map_err(|e| failed(format!("checking the run's shared memory: {e}"), 0))?;
         let setup_s = t0.elapsed().as_secs_f64();
         self.setup_s = Some(setup_s);

@@ -4,7 +4,7 @@
 //! name in `COSYNC_BIN_DIR` (when set), else beside the coordinator's own executable; when
 //! neither holds it, the coordinator starts *itself* as that agent (`coordinator __agent
 //! plant`, argv[0] and process name `plant-agent`), which runs the same
-//! `cosync::agent::main_builtin` the separate executables run. So `cargo run --bin
+//! `cosync_runtime::agent::main_builtin` the separate executables run. So `cargo run --bin
 //! coordinator`, which builds only the coordinator, and a coordinator copied alone anywhere
 //! both work (ARCHITECTURE.md, "Why these choices").
 //!
@@ -14,8 +14,8 @@
 
 use std::path::{Path, PathBuf};
 
-use cosync::network::ParticipantKind;
-use cosync::topology::CustomAgent;
+use cosync_core::network::ParticipantKind;
+use cosync_core::topology::CustomAgent;
 
 /// The hidden subcommand that makes the coordinator run as a built-in agent.
 pub const AGENT_SUBCOMMAND: &str = "__agent";
@@ -69,7 +69,7 @@ impl AgentKind {
 pub fn agent_main(kind: AgentKind) -> ! {
     let name = std::ffi::CString::new(kind.program()).expect("no NUL in a program name");
     let _ = rustix::thread::set_name(&name);
-    std::process::exit(cosync::agent::main_builtin(kind.participant()))
+    std::process::exit(cosync_runtime::agent::main_builtin(kind.participant()))
 }
 
 /// How to start one participant process.
@@ -126,7 +126,7 @@ impl Lookup {
     }
 
     /// Whether the separate agent executable `path` was built from this coordinator's sources
-    /// (`--build-id` prints [`cosync::BUILD_ID`]). A stale one, left from an older build, is
+    /// (`--build-id` prints [`cosync_runtime::BUILD_ID`]). A stale one, left from an older build, is
     /// skipped with a warning: it would run other model or protocol code than this coordinator.
     /// Asked once per executable and run.
     fn is_current(&self, path: &Path) -> bool {
@@ -135,7 +135,7 @@ impl Lookup {
             return current;
         }
         let id = build_id_of(path);
-        let current = id.as_deref() == Some(cosync::BUILD_ID);
+        let current = id.as_deref() == Some(cosync_runtime::BUILD_ID);
         if !current {
             tracing::warn!(
                 "ignoring {}: built from other sources than this coordinator (build id {}, this \
@@ -143,7 +143,7 @@ impl Lookup {
                  `cargo build --release` (or the profile you use), or remove it",
                 path.display(),
                 id.as_deref().unwrap_or("none"),
-                cosync::BUILD_ID
+                cosync_runtime::BUILD_ID
             );
         }
         probed.insert(path.to_path_buf(), current);
@@ -347,7 +347,7 @@ mod tests {
 
     /// A fake agent executable that answers `--build-id` as one of this build would.
     fn executable(path: &Path) {
-        script(path, cosync::BUILD_ID);
+        script(path, cosync_runtime::BUILD_ID);
     }
 
     fn script(path: &Path, build_id: &str) {
@@ -365,7 +365,7 @@ mod tests {
             feedthrough: false,
             x0: None,
             sigma: None,
-            location: cosync::topology::Location {
+            location: cosync_core::topology::Location {
                 file: "t.toml".into(),
                 line: 3,
                 column: 9,

@@ -4,8 +4,8 @@
 
 use std::time::{Duration, Instant};
 
-use cosync::barrier::{BarrierClient, BarrierHost, Op, RoundWait};
-use cosync::protocol::SETUP_SEQ;
+use cosync_runtime::barrier::{BarrierClient, BarrierHost, Op, RoundWait};
+use cosync_runtime::protocol::SETUP_SEQ;
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};
@@ -41,7 +41,7 @@ pub fn participant(
     let secret = [word(&secret[..16]), word(&secret[16..])];
     let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
     // Same placement as a run's participants, so the floor is the same rounds minus the work.
-    cosync::agent::pin_to_core(index);
+    cosync_runtime::agent::pin_to_core(index);
     let client = match BarrierClient::open(std::path::Path::new(barrier), secret, index) {
         Ok(c) => c,
         Err(e) => {

@@ -8,7 +8,7 @@
 use std::io::Read;
 use std::path::Path;
 
-use cosync::topology::{self, Topology};
+use cosync_core::topology::{self, Topology};
 
 /// The embedded default scenario: the paper's Fig. 2 left (Theorem 1 at the nodes on G1).
 pub const DEFAULT_TOPOLOGY: &str = include_str!("../topologies/fig2-left.toml");

@@ -70,7 +70,7 @@ enum Command {
     #[command(name = "__agent", hide = true)]
     Agent {
         kind: find::AgentKind,
-        /// Print the build id and exit (read by `cosync::agent::main_builtin` itself).
+        /// Print the build id and exit (read by `cosync_runtime::agent::main_builtin` itself).
         #[arg(long, hide = true)]
         build_id: bool,
     },

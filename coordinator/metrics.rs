@@ -16,10 +16,10 @@
 //! The proofs give `V̇ ≤ -(k* λ2 - σ) λ2 |ỹ|²` and `Ẇ ≤ -(κ* λ2 - σ) |ỹ|²`: neither may grow
 //! along a run beyond integration error.
 
-use cosync::models::ControllerMode;
-use cosync::network::Network;
-use cosync::record::Layout;
-use cosync::topology::{EdgeSpec, NodeLaw, PlantKind, Topology};
+use cosync_core::models::ControllerMode;
+use cosync_core::network::Network;
+use cosync_core::record::Layout;
+use cosync_core::topology::{EdgeSpec, NodeLaw, PlantKind, Topology};
 use serde_json::{Map, Value, json};
 
 /// Which of the paper's Lyapunov functions applies to a run.
@@ -578,7 +578,7 @@ impl Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cosync::record::Shape;
+    use cosync_core::record::Shape;
 
     fn shape(name: &str, states: &[&str], outputs: &[&str]) -> Shape {
         Shape {
@@ -774,7 +774,7 @@ mod tests {
         rows: Vec<(u64, f64, Vec<f64>)>,
     }
 
-    impl cosync::record::RecordSink for Rows {
+    impl cosync_core::record::RecordSink for Rows {
         fn begin(&mut self, layout: &Layout) -> Result<(), String> {
             self.layout = Some(layout.clone());
             Ok(())
@@ -790,17 +790,18 @@ mod tests {
     /// function) equal the batch computation over all its records.
     #[test]
     fn streamed_metrics_equal_the_batch_ones_on_a_recorded_run() {
-        let topology = cosync::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
-            .expect("the default topology parses");
+        let topology =
+            cosync_core::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
+                .expect("the default topology parses");
         let network = Network::build(&topology);
-        let params = cosync::reference::RunParams {
+        let params = cosync_core::reference::RunParams {
             h: topology.simulation.h,
             steps: 3000,
             record_every: 5,
         };
         let mut rows = Rows::default();
         let stop = std::sync::atomic::AtomicBool::new(false);
-        cosync::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
+        cosync_core::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
         let layout = rows.layout.expect("layout");
         let spec = spec(&topology, &network);
         let s = compare(&layout, &spec, &rows.rows);
@@ -866,17 +867,18 @@ mod tests {
     /// The metrics hold the same memory after 10 records as after 100,000.
     #[test]
     fn metrics_memory_does_not_grow_with_the_records() {
-        let topology = cosync::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
-            .expect("the default topology parses");
+        let topology =
+            cosync_core::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
+                .expect("the default topology parses");
         let network = Network::build(&topology);
         let mut rows = Rows::default();
         let stop = std::sync::atomic::AtomicBool::new(false);
-        let params = cosync::reference::RunParams {
+        let params = cosync_core::reference::RunParams {
             h: topology.simulation.h,
             steps: 1,
             record_every: 1,
         };
-        cosync::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
+        cosync_core::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
         let layout = rows.layout.expect("layout");
         let mut m = Metrics::new(&layout, &spec(&topology, &network));
         assert!(m.has_lyapunov());

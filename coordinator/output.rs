@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use cosync::record::{Layout, RecordSink};
+use cosync_core::record::{Layout, RecordSink};
 
 use crate::metrics::{Metrics, MetricsSpec};
 
@@ -232,14 +232,16 @@ pub struct Trajectory {
     pub metrics: Option<Metrics>,
     /// Records the run produced (written to the file or not).
     pub rows: u64,
-    /// The step h, so that `t` is written as the decimal `k·h` ([`cosync::record::time_text`]).
+    /// The step h, so that `t` is written as the decimal `k·h` ([`cosync_core::record::time_text`]).
     h: Option<f64>,
 }
 
 /// Writes the `t` of step `step`: the decimal `k·h` when h is known, else the f64 itself.
 fn time(buf: &mut String, step: u64, t: f64, h: Option<f64>) {
     match h {
-        Some(h) if step <= u64::MAX / 2 => buf.push_str(&cosync::record::time_text(2 * step, h)),
+        Some(h) if step <= u64::MAX / 2 => {
+            buf.push_str(&cosync_core::record::time_text(2 * step, h))
+        }
         _ => number(buf, t),
     }
 }

@@ -12,7 +12,7 @@
 use std::ops::Range;
 use std::path::Path;
 
-use cosync::topology::{self, Topology, TopologyError};
+use cosync_core::topology::{self, Topology, TopologyError};
 use toml::de::{DeTable, DeValue};
 
 /// One `--set` (or `--seed`, as `simulation.seed=N`).
@@ -373,7 +373,7 @@ mod tests {
         assert_eq!(t.graph.edges[0].weight, 2.0);
         assert_eq!(t.nodes[1].plant.x0, [-1.0, 0.4]);
         match &t.nodes[1].plant.kind {
-            topology::PlantKind::BuiltIn(cosync::models::Plant::VanDerPol { nu }) => {
+            topology::PlantKind::BuiltIn(cosync_core::models::Plant::VanDerPol { nu }) => {
                 assert_eq!(*nu, 3.5)
             }
             other => panic!("{other:?}"),

@@ -28,7 +28,7 @@ pub const LOCK: &str = ".lock";
 
 /// What is wrong with `out` as an output directory, before anything is created: it must not
 /// be a file (or a link to one). Its spelling is checked by
-/// [`cosync::topology::output_dir_problem`].
+/// [`cosync_core::topology::output_dir_problem`].
 pub fn check_existing(out: &Path) -> Option<String> {
     match std::fs::metadata(out) {
         Ok(m) if !m.is_dir() => Some(format!(

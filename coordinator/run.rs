@@ -5,10 +5,10 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use cosync::network::Network;
-use cosync::record::{Layout, RecordSink};
-use cosync::reference::{self, RunError, RunParams};
-use cosync::topology::Topology;
+use cosync_core::network::Network;
+use cosync_core::record::{Layout, RecordSink};
+use cosync_core::reference::{self, RunError, RunParams};
+use cosync_core::topology::Topology;
 use serde_json::json;
 
 use crate::drive::{self, DriveError, INTERRUPTED};
@@ -29,7 +29,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Run this many steps instead of t_end / h (1 to 2^53, the topology file's limit).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=cosync::topology::MAX_STEPS))]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=cosync_core::topology::MAX_STEPS))]
     pub steps: Option<u64>,
     /// Record every this many steps instead of the topology's `record_every` (>= 1).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
@@ -78,7 +78,7 @@ pub fn parse_stage_timeout(text: &str) -> Result<f64, String> {
         .trim()
         .parse()
         .map_err(|_| format!("expected a number of seconds, found {text:?}"))?;
-    cosync::protocol::stage_timeout(v).map(|_| v)
+    cosync_runtime::protocol::stage_timeout(v).map(|_| v)
 }
 
 /// Exit codes.
@@ -148,7 +148,7 @@ struct Ending {
 /// Checks that every custom agent's command is found and is executable (exit code 2 if not):
 /// the message names the field (`node[1].plant.command`), where it looked and how to fix it.
 fn check_commands(topology: &Topology) -> Result<(), String> {
-    use cosync::topology::{EdgeSpec, PlantKind};
+    use cosync_core::topology::{EdgeSpec, PlantKind};
     let lookup = crate::find::Lookup::from_env();
     let customs = topology
         .nodes
@@ -198,7 +198,7 @@ fn check_participants(topology: &Topology, file: Option<&std::path::Path>) -> Re
 /// custom agent on the cycle that declares `feedthrough = true` (only custom agents can close
 /// one: no built-in plant feeds its inputs through).
 fn locate_loop(network: &Network, msg: &str) -> String {
-    use cosync::network::ElementConfig;
+    use cosync_core::network::ElementConfig;
     let cycle: Vec<&str> = msg
         .rsplit_once("cycle ")
         .map_or_else(Vec::new, |(_, c)| c.split(" -> ").collect());
@@ -239,7 +239,7 @@ pub fn main(args: RunArgs) -> u8 {
     // The findings of `coordinator check`, as warnings: a run is allowed, but the user should
     // know which hypothesis of the covering result fails.
     if !args.quiet {
-        for w in cosync::theory::analyze(&topology).run_warnings() {
+        for w in cosync_core::theory::analyze(&topology).run_warnings() {
             eprintln!("warning: {w}");
         }
     }
@@ -276,7 +276,7 @@ pub fn main(args: RunArgs) -> u8 {
         && let Some(p) = network
             .participants
             .iter()
-            .find(|p| matches!(p.element, cosync::network::ElementConfig::Custom(_)))
+            .find(|p| matches!(p.element, cosync_core::network::ElementConfig::Custom(_)))
     {
         eprintln!(
             "error: {}",
@@ -378,7 +378,7 @@ pub fn main(args: RunArgs) -> u8 {
             log_dir: out.join("logs"),
             // Both sources are range-checked (the option by clap, the file by validation),
             // so this conversion cannot panic; the fallback is the default, never reached.
-            stage_timeout: cosync::protocol::stage_timeout(
+            stage_timeout: cosync_runtime::protocol::stage_timeout(
                 args.stage_timeout.unwrap_or(sim.stage_timeout_s),
             )
             .unwrap_or(Duration::from_secs(10)),
@@ -543,7 +543,7 @@ pub fn main(args: RunArgs) -> u8 {
     } else {
         format!(
             "{rows} records up to t = {} are in {}",
-            cosync::record::human_time(last_t.unwrap_or(0.0)),
+            cosync_core::record::human_time(last_t.unwrap_or(0.0)),
             out.display()
         )
     };
@@ -575,7 +575,7 @@ pub fn main(args: RunArgs) -> u8 {
                 "interrupted after {} of {} steps (t = {}): {kept}",
                 ending.steps_done,
                 params.steps,
-                cosync::record::human_time(t_done)
+                cosync_core::record::human_time(t_done)
             );
             EXIT_INTERRUPTED
         }
@@ -585,7 +585,7 @@ pub fn main(args: RunArgs) -> u8 {
                 "the run failed after {} of {} steps (t = {}): {kept}",
                 ending.steps_done,
                 params.steps,
-                cosync::record::human_time(t_done)
+                cosync_core::record::human_time(t_done)
             );
             EXIT_FAILED
         }
@@ -612,7 +612,7 @@ fn at_json(at: drive::At) -> serde_json::Value {
 /// `results/<name>`. The topology's own spelling was checked when it was parsed.
 fn check_out(out: &std::path::Path, args: &RunArgs, topology: &Topology) -> Result<(), String> {
     if args.out.is_some() {
-        if let Some(why) = cosync::topology::output_dir_problem(out) {
+        if let Some(why) = cosync_core::topology::output_dir_problem(out) {
             return Err(format!("--out {:?}: {why}", out.to_string_lossy()));
         }
         if let Some(why) = results_dir::check_existing(out) {

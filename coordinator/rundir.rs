@@ -10,7 +10,7 @@
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
-use cosync::transport::RunLocation;
+use cosync_runtime::transport::RunLocation;
 
 pub struct RunDir {
     pub id: u64,

@@ -54,7 +54,7 @@ fn a_real_child_killed_by_sigkill_is_described_so() {
 #[test]
 fn a_panic_is_quoted_without_the_backtrace() {
     let stderr = "warning: something earlier\n\
-thread 'main' panicked at shared/src/agent.rs:12:5:\n\
+thread 'main' panicked at shared/runtime/src/agent.rs:12:5:\n\
 index out of bounds: the len is 2\n\
 but the index is 7\n\
 stack backtrace:\n   0: rust_begin_unwind\n   1: core::panicking::panic_fmt\n\
@@ -62,7 +62,7 @@ note: Some details are omitted, run with `RUST_BACKTRACE=full` for a verbose bac
     assert_eq!(
         panic_quote(stderr).as_deref(),
         Some(
-            "thread 'main' panicked at shared/src/agent.rs:12:5:\nindex out of bounds: the len is 2\nbut the index is 7"
+            "thread 'main' panicked at shared/runtime/src/agent.rs:12:5:\nindex out of bounds: the len is 2\nbut the index is 7"
         )
     );
     let hint = "thread 'main' panicked at src/main.rs:2:5:\nboom\nnote: run with `RUST_BACKTRACE=1` environment variable to display a backtrace\n";

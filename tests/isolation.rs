@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use cosync::barrier::{BarrierClient, BarrierHost, OpenError};
-use cosync::network::Network;
-use cosync::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
-use cosync::schedule::Plan;
-use cosync::transport::{RunLocation, ServiceSpec};
+use cosync_core::network::Network;
+use cosync_core::schedule::Plan;
+use cosync_runtime::barrier::{BarrierClient, BarrierHost, OpenError};
+use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
+use cosync_runtime::transport::{RunLocation, ServiceSpec};
 
 use crate::util::{self, assert_same_bytes, coordinator, read_summary, topology};
 
@@ -555,7 +555,7 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
     let run = LiveRun::start();
     let topo = topology("fig2-left");
     let text = std::fs::read_to_string(&topo).unwrap();
-    let parsed = cosync::topology::parse(&text, "fig2-left.toml", None).unwrap();
+    let parsed = cosync_core::topology::parse(&text, "fig2-left.toml", None).unwrap();
     let network = Network::build(&parsed);
     let participant = network.participants[0].clone();
     let config = AgentConfig {

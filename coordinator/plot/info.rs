@@ -8,8 +8,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use cosync::element::{EdgeLaw, NodeControl};
-use cosync::network::{ElementConfig, Network, ParticipantKind};
+use cosync_core::element::{EdgeLaw, NodeControl};
+use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use serde_json::{Value, json};
 
 /// One node's facts, as `run` records them.

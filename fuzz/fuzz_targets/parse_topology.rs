@@ -1,6 +1,6 @@
-//! Fuzzes `cosync::topology::parse` with arbitrary UTF-8: it must never panic, and every
+//! Fuzzes `cosync_core::topology::parse` with arbitrary UTF-8: it must never panic, and every
 //! rejection must point inside the text with a non-empty field and message (the property of
-//! `shared/tests/mutations.rs`, here driven by libFuzzer's coverage feedback).
+//! `shared/core/tests/mutations.rs`, here driven by libFuzzer's coverage feedback).
 //!
 //! Run with `cargo +nightly fuzz run parse_topology` in `fuzz/` (docs/failures.md); seed the
 //! corpus with the shipped scenarios for a faster start:
@@ -11,7 +11,7 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|text: &str| {
-    if let Err(e) = cosync::topology::parse(text, "fuzz.toml", Some("topologies")) {
+    if let Err(e) = cosync_core::topology::parse(text, "fuzz.toml", Some("topologies")) {
         let lines: Vec<&str> = text.split('\n').collect();
         let loc = &e.location;
         assert!(loc.line >= 1 && loc.line <= lines.len(), "{e}");

@@ -1,5 +1,5 @@
 """The participant's side of the barrier segment: docs/protocol.md §4, mirroring
-`shared/src/barrier.rs` (`BarrierClient`).
+`shared/runtime/src/barrier.rs` (`BarrierClient`).
 
 The segment is a file, `mmap`ed shared and read-write. On x86-64 aligned 4- and 8-byte loads
 and stores are atomic with acquire/release ordering, which is all the plain fields need.

@@ -1,5 +1,5 @@
 """The node controller a custom plant runs at its node, and the node coupling: the equations
-of `shared/src/element.rs` (`NodeCoupling`) and `shared/src/models/{node_controller,
+of `shared/core/src/element.rs` (`NodeCoupling`) and `shared/core/src/models/{node_controller,
 exosystem}.rs`, operation for operation, so that the numbers agree with the Rust agents bit
 for bit.
 

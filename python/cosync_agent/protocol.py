@@ -2,7 +2,7 @@
 
 The handshake is one JSON document per line: the coordinator's configuration (stdin line 1),
 this participant's hello (stdout line 1), the coordinator's start line (stdin line 2). Mirrors
-`shared/src/protocol.rs`.
+`shared/runtime/src/protocol.rs`.
 """
 
 import json
@@ -10,16 +10,16 @@ import sys
 
 from .errors import AgentError, ConfigError
 
-#: The protocol version this package speaks (`cosync::protocol::PROTOCOL_VERSION`).
+#: The protocol version this package speaks (`cosync_runtime::protocol::PROTOCOL_VERSION`).
 PROTOCOL_VERSION = 1
 
-#: Barrier command ops (`cosync::barrier::Op`).
+#: Barrier command ops (`cosync_runtime::barrier::Op`).
 OP_SETUP, OP_PRIME, OP_ROUND, OP_EXIT = 1, 2, 3, 4
 
 #: Sequence numbers of the setup and prime commands.
 SETUP_SEQ, PRIME_SEQ = 1, 2
 
-#: Offset of stage s (1-based) inside the step, as a fraction of h (`cosync::rk4::STAGE_TIME`).
+#: Offset of stage s (1-based) inside the step, as a fraction of h (`cosync_core::rk4::STAGE_TIME`).
 STAGE_TIME = (0.0, 0.5, 0.5, 1.0)
 
 #: Stages per step.

@@ -1,4 +1,4 @@
-"""Classic RK4 with a fixed step, per state component, as `shared/src/rk4.rs`:
+"""Classic RK4 with a fixed step, per state component, as `shared/core/src/rk4.rs`:
 
     K1 = F(X), K2 = F(X + h/2 K1), K3 = F(X + h/2 K2), K4 = F(X + h K3)
     X+ = X + h/6 (K1 + 2 K2 + 2 K3 + K4)

@@ -153,7 +153,7 @@ class EdgeAdapter:
         self.b = (float(b[0]), float(b[1]))
 
     def varrho(self, inputs):
-        """`b_ig y_i + b_jg y_j` (`cosync::element::varrho`)."""
+        """`b_ig y_i + b_jg y_j` (`cosync_core::element::varrho`)."""
         return self.b[0] * inputs[0] + self.b[1] * inputs[1]
 
     def initial_state(self):

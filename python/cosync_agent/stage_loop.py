@@ -1,4 +1,4 @@
-"""The stage loop every participant runs (docs/protocol.md §5, `cosync::agent::serve`): the
+"""The stage loop every participant runs (docs/protocol.md §5, `cosync_runtime::agent::serve`): the
 handshake, then setup, prime and every round of every RK4 stage in lock step, then exit.
 
 `serve(config, element)` runs an *element*: any object with

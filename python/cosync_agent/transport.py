@@ -1,5 +1,5 @@
 """The data plane: iceoryx2 publish-subscribe of `[f64]` slices with the 24-byte
-`cosync_StageHeader_v1` user header (docs/protocol.md §3, `shared/src/transport.rs`).
+`cosync_StageHeader_v1` user header (docs/protocol.md §3, `shared/runtime/src/transport.rs`).
 
 Points the PyPI binding makes easy to get wrong: the run's root path and prefix and the three
 dead-node clean-up flags off in the configuration, signal handling off, the received sample's

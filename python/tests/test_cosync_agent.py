@@ -1,6 +1,6 @@
 """Unit tests of cosync_agent without a coordinator: the wire layout (docs/protocol.md §3-§5),
 `Params`, the adapters' arithmetic and the configuration checks, each against the value the
-Rust SDK gives for the same input (shared/src/sdk.rs tests and rustdoc example).
+Rust SDK gives for the same input (shared/sdk/src/sdk.rs tests and rustdoc example).
 
 Run: python -m unittest discover -s python/tests (tests/agents.rs does, with $COSYNC_PYTHON).
 """

@@ -1,6 +1,6 @@
 //! A second, independent implementation of the closed loops of the paper (Kim and De Persis),
 //! written from its equations and SPEC §§1–5 only: it shares no code with `cosync` (neither
-//! `Element`, nor the models module, nor the topology reader, nor the RK4 of `cosync::rk4`).
+//! `Element`, nor the models module, nor the topology reader, nor the RK4 of `cosync_core::rk4`).
 //! It reads a topology file with the `toml` crate itself, builds its own adjacency, incidence
 //! `B`, Laplacian and `B⁺`, assembles the whole network (plants, exosystems, node controllers
 //! of Theorem 1, edge controllers of Theorem 2, dynamic edges of §IV-C) as ONE vector field on

@@ -120,7 +120,7 @@ impl Plant for VanDerPol {
         x[1]
     }
 
-    // The built-in's expression (shared/src/models/plant.rs), operation for operation.
+    // The built-in's expression (shared/core/src/models/plant.rs), operation for operation.
     fn derivative(&self, _t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
         let (x1, x2) = (x[0], x[1]);
         dx[0] = x2;
@@ -159,7 +159,7 @@ impl Edge for LagEdge {
         true
     }
 
-    // shared/src/models/dynamic_edge.rs, operation for operation.
+    // shared/core/src/models/dynamic_edge.rs, operation for operation.
     fn output(&self, x: &[f64], varrho: f64) -> f64 {
         x[0] + varrho
     }

@@ -540,7 +540,7 @@ impl<'a> Checker<'a> {
         )?;
         if let (Some(raw), Err(msg)) = (
             &s.stage_timeout_s,
-            crate::protocol::stage_timeout(stage_timeout_s),
+            crate::stage_timeout::stage_timeout(stage_timeout_s),
         ) {
             return Err(self.err(&raw.span(), "simulation.stage_timeout_s", msg));
         }

@@ -1,5 +1,5 @@
 //! Random mutations of the shipped topologies (`topologies/*.toml`) fed to
-//! `cosync::topology::parse` (issue #7): bytes deleted, inserted and replaced, lines deleted,
+//! `cosync_core::topology::parse` (issue #7): bytes deleted, inserted and replaced, lines deleted,
 //! duplicated and swapped, numbers replaced by awkward values (0, negative, NaN, infinite,
 //! huge, fractional), keys and table names renamed. Whatever the text, `parse` must not panic,
 //! and every rejection must point inside the text (line ≥ 1, column ≥ 1, both within the
@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use cosync::topology::{Topology, TopologyError, parse};
+use cosync_core::topology::{Topology, TopologyError, parse};
 use proptest::prelude::*;
 use proptest::sample::Index;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
@@ -16,7 +16,7 @@ use proptest::test_runner::{Config, TestCaseError, TestRunner};
 const CASES: u32 = 256;
 
 fn topologies() -> Vec<(PathBuf, String)> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../topologies");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../topologies");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("reading {}: {e}", dir.display()))
         .map(|e| e.expect("directory entry").path())

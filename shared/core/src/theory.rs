@@ -1193,7 +1193,9 @@ mod tests {
 
     #[test]
     fn theory_g1_static_flags_weak_coupling() {
-        let f = analyze(&load(include_str!("../../topologies/baseline-static.toml")));
+        let f = analyze(&load(include_str!(
+            "../../../topologies/baseline-static.toml"
+        )));
         let v = only(&f);
         assert!(!v.holds && !f.all_hold());
         assert!(v.result.starts_with("static diffusive coupling"), "{v:?}");
@@ -1213,14 +1215,14 @@ mod tests {
         assert!(text.contains("H = (B⁺ ⊗ I)R (5×6"), "{text}");
         // The undisturbed variant fails only the strong coupling condition.
         let f = analyze(&load(include_str!(
-            "../../topologies/baseline-static-undisturbed.toml"
+            "../../../topologies/baseline-static-undisturbed.toml"
         )));
         assert_eq!(only(&f).failing.len(), 1, "{:?}", f.verdicts);
     }
 
     #[test]
     fn theory_fig2_left_theorem1_holds() {
-        let f = analyze(&load(include_str!("../../topologies/fig2-left.toml")));
+        let f = analyze(&load(include_str!("../../../topologies/fig2-left.toml")));
         let v = only(&f);
         assert!(v.result.starts_with("Theorem 1"), "{v:?}");
         assert!(v.holds && f.all_hold(), "{v:?}");
@@ -1233,7 +1235,7 @@ mod tests {
 
     #[test]
     fn theory_fig2_right_theorem2_holds() {
-        let f = analyze(&load(include_str!("../../topologies/fig2-right.toml")));
+        let f = analyze(&load(include_str!("../../../topologies/fig2-right.toml")));
         assert!(only(&f).result.starts_with("Theorem 2"), "{:?}", f.verdicts);
         assert!(f.all_hold());
         // λ2 < σ is not met, but Theorem 2's adaptive law does not need it: the fact line
@@ -1253,7 +1255,7 @@ mod tests {
     #[test]
     fn theory_identical_custom_plants_with_sigma() {
         // The shipped example: four identical custom plants, one without `x0`, σ stated.
-        let example = include_str!("../../examples/custom-plant/topology.toml");
+        let example = include_str!("../../../examples/custom-plant/topology.toml");
         let f = analyze(&load(example));
         let v = only(&f);
         assert!(v.result.starts_with("Theorem 1") && v.holds, "{v:?}");
@@ -1298,7 +1300,7 @@ mod tests {
 
     #[test]
     fn theory_fig3_left_prop3_holds() {
-        let f = analyze(&load(include_str!("../../topologies/fig3-left.toml")));
+        let f = analyze(&load(include_str!("../../../topologies/fig3-left.toml")));
         let v = only(&f);
         assert!(v.result.starts_with("Prop. 3"), "{v:?}");
         assert!(v.holds, "{v:?}");
@@ -1313,7 +1315,7 @@ mod tests {
 
     #[test]
     fn theory_fig3_right_prop4_holds() {
-        let f = analyze(&load(include_str!("../../topologies/fig3-right.toml")));
+        let f = analyze(&load(include_str!("../../../topologies/fig3-right.toml")));
         let v = only(&f);
         assert!(v.result.starts_with("Prop. 4") && v.holds, "{v:?}");
         assert!(
@@ -1326,7 +1328,7 @@ mod tests {
     #[test]
     fn theory_prop4_on_a_ring_flags_the_complete_graph() {
         // fig3-right on the 4-ring instead of the complete graph G2.
-        let text = include_str!("../../topologies/fig3-right.toml").replace(
+        let text = include_str!("../../../topologies/fig3-right.toml").replace(
             "  { from = 3, to = 1 },\n  { from = 4, to = 1 },\n  { from = 4, to = 2 },\n  { from = 3, to = 2 },\n  { from = 4, to = 3 },",
             "  { from = 3, to = 2 },\n  { from = 4, to = 3 },\n  { from = 1, to = 4 },",
         );
@@ -1349,7 +1351,7 @@ mod tests {
         let lc = lure_check(&Plant::chua_default()).unwrap();
         assert!(lc.holds(), "{lc:?}");
         assert!(lc.max_eig.abs() < 1e-12 && lc.pb_error < 1e-12, "{lc:?}");
-        let f = analyze(&load(include_str!("../../topologies/chua-network.toml")));
+        let f = analyze(&load(include_str!("../../../topologies/chua-network.toml")));
         assert!(f.all_hold(), "{:?}", f.verdicts);
         assert!(
             f.lines
@@ -1370,7 +1372,7 @@ mod tests {
 
     #[test]
     fn theory_lure_example_holds() {
-        let f = analyze(&load(include_str!("../../topologies/lure-example.toml")));
+        let f = analyze(&load(include_str!("../../../topologies/lure-example.toml")));
         assert!(f.all_hold(), "{:?}", f.verdicts);
         assert!(only(&f).result.starts_with("Theorem 1"));
     }
@@ -1388,12 +1390,12 @@ mod tests {
             );
         };
         let t = |name: &str| match name {
-            "adaptive" => include_str!("../../topologies/baseline-adaptive.toml"),
-            "im" => include_str!("../../topologies/baseline-internal-model.toml"),
-            "none" => include_str!("../../topologies/baseline-no-control.toml"),
-            "remark1" => include_str!("../../topologies/remark1.toml"),
-            "cor1" => include_str!("../../topologies/cor1.toml"),
-            "cor2" => include_str!("../../topologies/cor2.toml"),
+            "adaptive" => include_str!("../../../topologies/baseline-adaptive.toml"),
+            "im" => include_str!("../../../topologies/baseline-internal-model.toml"),
+            "none" => include_str!("../../../topologies/baseline-no-control.toml"),
+            "remark1" => include_str!("../../../topologies/remark1.toml"),
+            "cor1" => include_str!("../../../topologies/cor1.toml"),
+            "cor2" => include_str!("../../../topologies/cor2.toml"),
             _ => unreachable!(),
         };
         check(
@@ -1417,7 +1419,7 @@ mod tests {
     #[test]
     fn theory_static_gain_scales_lambda2() {
         // G2 (λ2 = 4) with plain edges and u_i = g ρ_i: holds iff 4g > σ = 1.
-        let g2 = include_str!("../../topologies/fig3-left.toml")
+        let g2 = include_str!("../../../topologies/fig3-left.toml")
             .replace("[edge_defaults]", "[unused]")
             .lines()
             .filter(|l| {
@@ -1459,7 +1461,7 @@ mod tests {
 
     #[test]
     fn theory_unverifiable_plants() {
-        let lure = include_str!("../../topologies/lure-example.toml");
+        let lure = include_str!("../../../topologies/lure-example.toml");
         let no_p = lure.replace(
             ", p = [[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
             "",

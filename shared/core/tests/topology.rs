@@ -2,15 +2,18 @@
 //! says, initial states are reproducible, and malformed files are rejected with the right
 //! field, line and message.
 
-use cosync::graph::Edge;
-use cosync::models::{ControllerMode, EdgeDynamics, Exosystem, Nonlinearity, Plant};
-use cosync::topology::{
+use cosync_core::graph::Edge;
+use cosync_core::models::{ControllerMode, EdgeDynamics, Exosystem, Nonlinearity, Plant};
+use cosync_core::topology::{
     EdgeSpec, NodeLaw, PlantKind, STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_PLANT, Topology,
     TopologyError, parse, uniform_draws,
 };
 
 fn scenario_text(name: &str) -> String {
-    let path = format!("{}/../topologies/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../topologies/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
@@ -935,7 +938,7 @@ fn never_panics_on_mangled_scenarios() {
 
 #[test]
 fn the_documented_example_parses() {
-    let path = format!("{}/../docs/topology.md", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../../docs/topology.md", env!("CARGO_MANIFEST_DIR"));
     let md = std::fs::read_to_string(path).unwrap();
     let start = md.find("```toml\n").unwrap() + "```toml\n".len();
     let end = start + md[start..].find("```").unwrap();

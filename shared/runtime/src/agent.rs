@@ -5,14 +5,14 @@ use std::io::{BufRead, Write};
 use std::time::{Duration, Instant};
 
 use crate::barrier::{BarrierClient, Command, Op, WaitEnd};
-use crate::element::Element;
 use crate::protocol::{
     AgentConfig, Hello, PRIME_SEQ, PROTOCOL_VERSION, SETUP_SEQ, Start, exit_seq, round_seq,
 };
-use crate::record::is_recorded;
-use crate::reference::check_finite;
-use crate::rk4::{STAGE_TIME, STAGES, Workspace};
 use crate::transport::{Input, Output, Transport};
+use cosync_core::element::Element;
+use cosync_core::record::is_recorded;
+use cosync_core::reference::check_finite;
+use cosync_core::rk4::{STAGE_TIME, STAGES, Workspace};
 
 /// Why a participant stopped early. Printed on stderr, where the coordinator reads it.
 #[derive(Debug, thiserror::Error)]
@@ -25,7 +25,7 @@ pub enum AgentError {
     Transport(#[from] crate::transport::TransportError),
     #[error("protocol: expected {expected}, the coordinator sent {got:?}")]
     Sequence { expected: String, got: Command },
-    #[error("{variable} is {value} at step {step} (t = {}), stage {stage}", crate::record::human_time(*t))]
+    #[error("{variable} is {value} at step {step} (t = {}), stage {stage}", cosync_core::record::human_time(*t))]
     NonFinite {
         variable: String,
         value: f64,
@@ -414,7 +414,7 @@ fn publish(
 
 /// Main of a built-in agent executable: configuration from stdin, element from it, serve.
 /// Returns the process exit code; errors are printed on stderr for the coordinator.
-pub fn main_builtin(expected: crate::network::ParticipantKind) -> i32 {
+pub fn main_builtin(expected: cosync_core::network::ParticipantKind) -> i32 {
     // `--build-id`: which sources this executable was built from (the coordinator asks before
     // it uses a separate agent executable, so that a stale build is never run).
     if std::env::args().skip(1).any(|a| a == "--build-id") {

@@ -1,5 +1,5 @@
-//! Computes `COSYNC_BUILD_ID`: a hash of this crate's sources and version. The built-in agent
-//! executables and the coordinator all link this crate, so equal ids mean a separate
+//! Computes `COSYNC_BUILD_ID`: a hash of this crate's and the core's sources and the version.
+//! The built-in agent executables and the coordinator all link this crate, so equal ids mean a separate
 //! `plant-agent` beside the coordinator was built from the same model and protocol code; the
 //! coordinator skips one whose id differs (a stale build) and runs the agent itself.
 
@@ -20,12 +20,20 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 fn main() {
-    println!("cargo:rerun-if-changed=src");
-    println!("cargo:rerun-if-changed=Cargo.toml");
-    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
+    // This crate and the core it builds on: together they are the model and protocol code a
+    // built-in agent runs.
+    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
+    let root = manifest
+        .parent()
+        .expect("shared/runtime has a parent")
+        .to_path_buf();
     let mut all = Vec::new();
-    files(&root.join("src"), &mut all);
-    all.push(root.join("Cargo.toml"));
+    for krate in ["core", "runtime"] {
+        println!("cargo:rerun-if-changed=../{krate}/src");
+        println!("cargo:rerun-if-changed=../{krate}/Cargo.toml");
+        files(&root.join(krate).join("src"), &mut all);
+        all.push(root.join(krate).join("Cargo.toml"));
+    }
     all.sort();
     // FNV-1a, 64 bits: stable across Rust versions (std's hashers are not).
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;

@@ -3,14 +3,14 @@
 //! publication, the stop race, the segment layout). Expected values are computed by hand from
 //! the paper's equations in each test, not by calling the code under test twice.
 
-use cosync::element::{
+use cosync_core::element::{
     EdgeElement, EdgeLaw, Element, ExosystemElement, NodeControl, PlantElement, varrho,
 };
-use cosync::models::{
+use cosync_core::models::{
     ControllerMode, DynamicEdge, EdgeController, EdgeDynamics, Exosystem, NodeController, Plant,
     StackedExosystem,
 };
-use cosync::network::{ElementConfig, Network, ParticipantKind};
+use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 
 // ---------------------------------------------------------------------------------------------
 // Node controllers (Theorem 1, eq. (ContrAtNode)).
@@ -295,7 +295,8 @@ const MIXED_EDGES: [(usize, usize, f64); 4] = [(0, 1, 1.0), (1, 2, 4.0), (2, 3, 
 
 #[test]
 fn network_wires_every_input_to_the_participant_it_names() {
-    let topo = cosync::topology::parse(MIXED, "mixed.toml", None).unwrap_or_else(|e| panic!("{e}"));
+    let topo =
+        cosync_core::topology::parse(MIXED, "mixed.toml", None).unwrap_or_else(|e| panic!("{e}"));
     let net = Network::build(&topo);
     let names: Vec<&str> = net.participants.iter().map(|p| p.name.as_str()).collect();
     // Plants first, then exosystems of disturbed nodes, then edge elements.
@@ -404,7 +405,8 @@ exosystem = { model = "harmonic", omega = 1.0, w0 = [1.0, 0.0] }
 [edge_defaults]
 controller = { mode = "full" }
 "#;
-    let topo = cosync::topology::parse(text, "path.toml", None).unwrap_or_else(|e| panic!("{e}"));
+    let topo =
+        cosync_core::topology::parse(text, "path.toml", None).unwrap_or_else(|e| panic!("{e}"));
     let net = Network::build(&topo);
     let h = net.h.as_ref().expect("H exists with exosystems");
     // R = [[1, 0, 0], [0, 0, 0], [0, 1, 0]] (node 1's block, then node 3's [1 0]).
@@ -442,7 +444,9 @@ controller = { mode = "full" }
 mod barrier {
     use std::time::{Duration, Instant};
 
-    use cosync::barrier::{BarrierClient, BarrierHost, Command, Op, OpenError, RoundWait, WaitEnd};
+    use cosync_runtime::barrier::{
+        BarrierClient, BarrierHost, Command, Op, OpenError, RoundWait, WaitEnd,
+    };
 
     const SECRET: [u64; 2] = [0x1111_2222_3333_4444, 0x5555_6666_7777_8888];
     const SLICE: Duration = Duration::from_millis(5);

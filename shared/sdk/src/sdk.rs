@@ -3,7 +3,7 @@
 //! configuration the coordinator writes on stdin, builds your model from the topology's
 //! `params` table, answers the handshake, connects to the run's barrier and iceoryx2
 //! services and runs every RK4 stage in lock step with the other participants (the same
-//! stage loop, [`crate::agent::serve`], as the built-in agents), prints errors on stderr and
+//! stage loop, [`cosync_runtime::agent::serve`], as the built-in agents), prints errors on stderr and
 //! exits with the right code.
 //!
 //! # What a custom plant computes
@@ -11,8 +11,8 @@
 //! A custom plant takes the place of a built-in plant at its node and is wired exactly like
 //! one: its input ports are `[d_i]` if the node has an exosystem, `y_j` of every neighbour j
 //! (ascending) if the node has a controller, and `v_g` of every incident edge element g
-//! (ascending) — see [`crate::element::PlantElement`]. The coordinator hands the agent that
-//! wiring ([`crate::network::NodeWiring`]: the node controller, the weights `a_ij`, the
+//! (ascending) — see [`cosync_core::element::PlantElement`]. The coordinator hands the agent that
+//! wiring ([`cosync_core::network::NodeWiring`]: the node controller, the weights `a_ij`, the
 //! incidence entries `b_ig`) and the adapter of this module runs the built-in node
 //! controller around your plant, with the same arithmetic as a built-in node:
 //!
@@ -81,8 +81,8 @@
 //! The adapter is an ordinary [`Element`], so a model can be tested without a coordinator:
 //!
 //! ```
-//! use cosync::element::Element;
-//! use cosync::network::NodeWiring;
+//! use cosync_core::element::Element;
+//! use cosync_core::network::NodeWiring;
 //! use cosync::sdk::{Plant, PlantAdapter};
 //!
 //! struct Integrator;
@@ -118,10 +118,10 @@ use std::collections::BTreeSet;
 use std::fmt::Display;
 use std::io::IsTerminal;
 
-use crate::agent::{self, AgentError};
-use crate::element::{Element, NodeControl, NodeCoupling};
-use crate::network::{CustomElement, ElementConfig, NodeWiring, ParticipantKind};
-use crate::protocol::AgentConfig;
+use cosync_core::element::{Element, NodeControl, NodeCoupling};
+use cosync_core::network::{CustomElement, ElementConfig, NodeWiring, ParticipantKind};
+use cosync_runtime::agent::{self, AgentError};
+use cosync_runtime::protocol::AgentConfig;
 
 /// A node plant, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with scalar input `u`,
 /// disturbance `d` and output `y`.
@@ -170,7 +170,7 @@ pub trait Edge {
 }
 
 /// A [`Plant`] with the node controller and wiring of its node: the [`Element`] a custom
-/// plant agent runs, computing what [`crate::element::PlantElement`] computes for a built-in
+/// plant agent runs, computing what [`cosync_core::element::PlantElement`] computes for a built-in
 /// plant (the same operations in the same order).
 pub struct PlantAdapter<P> {
     plant: P,
@@ -334,7 +334,7 @@ impl<E: Edge> EdgeAdapter<E> {
 
     #[inline]
     fn varrho(&self, inputs: &[f64]) -> f64 {
-        crate::element::varrho(self.b, inputs)
+        cosync_core::element::varrho(self.b, inputs)
     }
 }
 
@@ -773,10 +773,10 @@ fn run_main(serve: impl FnOnce(&AgentConfig) -> Result<(), SdkError>) -> ! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::element::PlantElement;
-    use crate::models::{ControllerMode, Exosystem, NodeController};
-    use crate::network::{EdgeWiring, ParticipantConfig};
-    use crate::topology::{CustomAgent, Location};
+    use cosync_core::element::PlantElement;
+    use cosync_core::models::{ControllerMode, Exosystem, NodeController};
+    use cosync_core::network::{EdgeWiring, ParticipantConfig};
+    use cosync_core::topology::{CustomAgent, Location};
 
     /// Van der Pol written against the SDK, with the built-in's arithmetic.
     struct Vdp {
@@ -832,7 +832,7 @@ mod tests {
     fn adapter_matches_the_built_in_plant_element_bit_for_bit() {
         for control in controls() {
             let builtin = PlantElement {
-                plant: crate::models::Plant::VanDerPol { nu: 1.1 },
+                plant: cosync_core::models::Plant::VanDerPol { nu: 1.1 },
                 control: control.clone(),
                 disturbed: true,
                 neighbor_weights: vec![0.09, 0.36],
@@ -870,11 +870,11 @@ mod tests {
 
     fn config(element: ElementConfig, kind: ParticipantKind, inputs: Vec<usize>) -> AgentConfig {
         AgentConfig {
-            protocol: crate::protocol::PROTOCOL_VERSION,
-            run: crate::protocol::RunInfo {
+            protocol: cosync_runtime::protocol::PROTOCOL_VERSION,
+            run: cosync_runtime::protocol::RunInfo {
                 id: "0000000000000001".into(),
                 secret: "0".repeat(32),
-                location: crate::transport::RunLocation {
+                location: cosync_runtime::transport::RunLocation {
                     root: "/tmp".into(),
                     prefix: "x_".into(),
                 },

@@ -1,0 +1,22 @@
+//! # cosync-core
+//!
+//! The pure part of cosync: the paper's models ([`models`]), graph math ([`graph`]), the
+//! integrator ([`rk4`]), the topology format ([`topology`]), the participant elements and their
+//! lock-step schedule ([`element`], [`network`], [`schedule`]), the paper's hypotheses
+//! ([`theory`]), the record layout ([`record`]) and the in-process reference run
+//! ([`reference`]). It depends on neither iceoryx2 nor rustix and has no `unsafe`: the layers
+//! are visible in `cargo tree -p cosync-core`, not only in ARCHITECTURE.md.
+
+#![forbid(unsafe_code)]
+
+pub mod element;
+pub mod graph;
+pub mod models;
+pub mod network;
+pub mod record;
+pub mod reference;
+pub mod rk4;
+pub mod schedule;
+pub mod stage_timeout;
+pub mod theory;
+pub mod topology;

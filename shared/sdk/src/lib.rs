@@ -1,0 +1,10 @@
+//! # cosync
+//!
+//! The SDK for your own cosync participants: implement [`sdk::Plant`] or [`sdk::Edge`] and
+//! call [`sdk::run_plant`] or [`sdk::run_edge`] from `main` (docs/sdk.md). The integrator and
+//! the models are re-exported for use inside a plant; everything else of the runtime stays
+//! behind this facade.
+
+pub mod sdk;
+
+pub use cosync_core::{models, rk4};
