@@ -12,6 +12,7 @@ mod faults;
 mod first_run;
 mod huge;
 mod independent;
+mod invariants;
 mod isolation;
 mod loops;
 mod paper;

@@ -5,12 +5,16 @@
 //! data plane (iceoryx2 publish–subscribe, [`transport`], the only module that knows iceoryx2)
 //! and the one stage loop every participant executable runs ([`agent`]).
 
+#![deny(unsafe_code)]
+
 /// A hash of the core's and this crate's sources and versions (shared/runtime/build.rs): the
 /// built-in agent executables print it for `--build-id`, and the coordinator uses a separate
 /// agent only when its id equals its own (coordinator/find.rs).
 pub const BUILD_ID: &str = env!("COSYNC_BUILD_ID");
 
 pub mod agent;
+// The one module that maps shared memory and calls futex (SAFETY notes inside).
+#[allow(unsafe_code)]
 pub mod barrier;
 pub mod protocol;
 pub mod transport;

@@ -5,6 +5,8 @@
 //! the models are re-exported for use inside a plant; everything else of the runtime stays
 //! behind this facade.
 
+#![forbid(unsafe_code)]
+
 pub mod sdk;
 
 pub use cosync_core::{models, rk4};

@@ -1,0 +1,222 @@
+//! The invariants ARCHITECTURE.md states, checked on the source tree and the lock file, so a
+//! change that breaks a layer fails a test instead of going unnoticed.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+fn repo() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every `.rs` file under `dir`, sorted.
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    crate::util::walk(dir, &mut out);
+    out.retain(|p| p.extension().is_some_and(|e| e == "rs"));
+    out.sort();
+    out
+}
+
+/// The library crates: what users and every executable link.
+const LIBRARIES: [&str; 3] = ["shared/core/src", "shared/runtime/src", "shared/sdk/src"];
+
+/// A file's text without its `#[cfg(test)]` modules (tests may print and use strings freely).
+/// A test module is the `#[cfg(test)]` line and the item after it up to its matching brace.
+fn without_tests(text: &str) -> String {
+    let mut out = String::new();
+    let mut lines = text.lines();
+    while let Some(line) = lines.next() {
+        if line.trim() == "#[cfg(test)]" {
+            let mut depth = 0i64;
+            let mut opened = false;
+            for inner in lines.by_ref() {
+                depth += inner.matches('{').count() as i64;
+                depth -= inner.matches('}').count() as i64;
+                opened |= inner.contains('{');
+                if opened && depth <= 0 || !opened && inner.trim_end().ends_with(';') {
+                    break;
+                }
+            }
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+/// Code lines only: `//` comments (doc comments included) dropped.
+fn code_lines(text: &str) -> Vec<String> {
+    text.lines()
+        .map(|l| match l.find("//") {
+            Some(i) if !l[..i].contains('"') => l[..i].to_string(),
+            _ => l.to_string(),
+        })
+        .collect()
+}
+
+/// `file: line` of every non-test code line of the library crates matching `hit`.
+fn library_lines(hit: impl Fn(&str) -> bool) -> Vec<String> {
+    let mut found = Vec::new();
+    for lib in LIBRARIES {
+        for file in rust_files(&repo().join(lib)) {
+            let text = std::fs::read_to_string(&file).unwrap();
+            for line in code_lines(&without_tests(&text)) {
+                if hit(&line) {
+                    let rel = file.strip_prefix(repo()).unwrap().display().to_string();
+                    found.push(format!("{rel}: {}", line.trim()));
+                }
+            }
+        }
+    }
+    found
+}
+
+/// The packages `package` depends on when built (normal and build dependencies, not dev),
+/// as `cargo tree` prints them.
+fn cargo_tree(package: &str) -> BTreeSet<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .args([
+            "tree",
+            "--offline",
+            "--locked",
+            "--prefix",
+            "none",
+            "-e",
+            "normal,build",
+        ])
+        .args(["-p", package])
+        .current_dir(repo())
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree -p {package}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .collect()
+}
+
+#[test]
+fn the_core_depends_on_neither_iceoryx2_nor_rustix() {
+    let core = cargo_tree("cosync-core");
+    assert!(
+        core.contains("nalgebra"),
+        "cargo tree lists the core's dependencies: {core:?}"
+    );
+    // The check itself can fail: the runtime does depend on both.
+    let runtime = cargo_tree("cosync-runtime");
+    for forbidden in ["iceoryx2", "rustix"] {
+        assert!(
+            runtime.contains(forbidden),
+            "cosync-runtime should use {forbidden}"
+        );
+        assert!(
+            !core.contains(forbidden),
+            "cosync-core depends on {forbidden}: {core:?}"
+        );
+    }
+    assert!(!core.iter().any(|p| p.starts_with("iceoryx2")));
+}
+
+#[test]
+fn only_the_transport_knows_iceoryx2() {
+    let users = library_lines(|l| l.contains("iceoryx2::"));
+    let files: BTreeSet<_> = users
+        .iter()
+        .map(|l| l.split(':').next().unwrap().to_string())
+        .collect();
+    assert!(!files.is_empty(), "the data plane uses iceoryx2 somewhere");
+    for file in &files {
+        assert!(
+            file.starts_with("shared/runtime/src/transport"),
+            "{file} uses iceoryx2; only the transport module may: {users:#?}"
+        );
+    }
+}
+
+#[test]
+fn libraries_never_print() {
+    let prints = library_lines(|l| {
+        ["println!", "eprintln!", "print!(", "eprint!(", "dbg!("]
+            .iter()
+            .any(|m| l.contains(m))
+    });
+    assert!(prints.is_empty(), "library code prints: {prints:#?}");
+}
+
+#[test]
+fn library_errors_are_typed() {
+    let stringly = library_lines(|l| {
+        l.contains("Result<") && (l.contains(", String>") || l.contains(",String>"))
+    });
+    assert!(
+        stringly.len() < 5,
+        "{} `Result<_, String>` left in library code (fewer than 5 allowed): {stringly:#?}",
+        stringly.len()
+    );
+}
+
+#[test]
+fn unsafe_code_is_confined_to_the_barrier() {
+    let core = std::fs::read_to_string(repo().join("shared/core/src/lib.rs")).unwrap();
+    assert!(core.contains("#![forbid(unsafe_code)]"));
+    let sdk = std::fs::read_to_string(repo().join("shared/sdk/src/lib.rs")).unwrap();
+    assert!(sdk.contains("#![forbid(unsafe_code)]"));
+    let runtime = std::fs::read_to_string(repo().join("shared/runtime/src/lib.rs")).unwrap();
+    assert!(runtime.contains("#![deny(unsafe_code)]"));
+    let unsafe_users: BTreeSet<_> = library_lines(|l| l.contains("unsafe "))
+        .iter()
+        .map(|l| l.split(':').next().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        unsafe_users,
+        BTreeSet::from(["shared/runtime/src/barrier.rs".to_string()]),
+        "unsafe outside the barrier"
+    );
+}
+
+#[test]
+fn the_core_does_no_io() {
+    let io = library_lines(|l| {
+        [
+            "std::fs",
+            "std::net",
+            "std::process",
+            "File::",
+            "std::io::stdin",
+            "std::env::var",
+        ]
+        .iter()
+        .any(|m| l.contains(m))
+    });
+    let core: Vec<_> = io
+        .iter()
+        .filter(|l| l.starts_with("shared/core/"))
+        .collect();
+    assert!(core.is_empty(), "the core does IO: {core:#?}");
+}
+
+#[test]
+fn libraries_read_no_files() {
+    // The topology format is parsed from text in the core (`topology::parse`); reading a
+    // topology file is the coordinator's job (coordinator/load.rs), never a library's.
+    let reads = library_lines(|l| {
+        ["read_to_string", "fs::read(", "File::open", "OpenOptions"]
+            .iter()
+            .any(|m| l.contains(m))
+    });
+    let outside_barrier: Vec<_> = reads
+        .iter()
+        .filter(|l| !l.starts_with("shared/runtime/src/barrier.rs"))
+        .collect();
+    assert!(
+        outside_barrier.is_empty(),
+        "a library reads files: {outside_barrier:#?}"
+    );
+}
