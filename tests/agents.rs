@@ -359,7 +359,7 @@ fn sdk_plant_gives_the_built_in_plants_numbers_bit_for_bit() {
 #[test]
 fn sdk_edge_gives_the_built_in_edges_numbers_bit_for_bit() {
     let exe = examples().lag_edge.display().to_string();
-    // Prop. 4: node internal models with gain 0, dynamic (lag) edges.
+    // Prop. 2: node internal models with gain 0, dynamic (lag) edges.
     let control = r#"{ mode = "internal-model", gain = 0.0 }"#;
     same_numbers(
         &g1_topology(

@@ -460,7 +460,7 @@ impl Graph {
     }
 
     /// `Some(a)` (a = weight of edge 1) if the graph is complete with all weights equal to a
-    /// (Prop. 4's assumption `a_ij = a`), relative tol 1e-12; else `None` (also for n = 1).
+    /// (Prop. 2's assumption `a_ij = a`), relative tol 1e-12; else `None` (also for n = 1).
     pub fn complete_uniform_weight(&self) -> Option<f64> {
         let a = self.edges.first()?.weight;
         // Edges are distinct unordered pairs (validated), so N(N-1)/2 of them is complete.

@@ -1,7 +1,7 @@
 //! Dynamic (physical) edges of paper §IV-C: `η̇_g = ψ_g(η_g, ϱ_g)`, `v_g = φ_g(η_g, ϱ_g)`,
 //! with `u_i = -Σ_g b_ig v_g`. Built-ins (paper §VI): integrator `η̇ = ϱ, v = η + ϱ` and
 //! first-order lag `η̇ = -η + ϱ, v = η + ϱ`, both input strictly passive with `Ψ = ½ η²`
-//! (Prop. 3). With `adaptive`, Cor. 1 / Cor. 2 add `κ̇_g = δ_g ϱ_g²`, `v_2g = κ_g ϱ_g`, and the
+//! (Prop. 1). With `adaptive`, Cor. 1 / Cor. 2 add `κ̇_g = δ_g ϱ_g²`, `v_2g = κ_g ϱ_g`, and the
 //! edge outputs `v_1g + v_2g`.
 
 use serde::{Deserialize, Serialize};
@@ -64,7 +64,7 @@ mod tests {
 
     #[test]
     fn edges_are_input_strictly_passive() {
-        // Ψ̇ = η η̇ ≤ -ϱ² + v ϱ (Prop. 3's dissipation inequality) on a grid.
+        // Ψ̇ = η η̇ ≤ -ϱ² + v ϱ (Prop. 1's dissipation inequality) on a grid.
         for dynamics in [EdgeDynamics::Integrator, EdgeDynamics::Lag] {
             let e = DynamicEdge {
                 dynamics,

@@ -18,7 +18,7 @@ pub struct NodeController {
     /// γ_i > 0 (adaptive modes).
     pub gamma: f64,
     /// Static gain multiplying ρ in the non-adaptive modes (1 in the paper). With
-    /// `internal-model` and gain 0 this is the node internal model of Prop. 4 / Cor. 2,
+    /// `internal-model` and gain 0 this is the node internal model of Prop. 2 / Cor. 2,
     /// `u_i = -R_i ξ_i` (plus the edge term).
     pub gain: f64,
     /// The internal model `(s_i, R_i)`: a copy of the node's exosystem model.

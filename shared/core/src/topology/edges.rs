@@ -1,5 +1,5 @@
 //! Edges: `[edge_defaults]` merged into `[[edge]]` entries; edge controllers (Theorem 2),
-//! dynamic edges (Props. 3–4) and custom edge agents.
+//! dynamic edges (Props. 1–2) and custom edge agents.
 
 use super::draw::STREAM_EDGE;
 use super::plants::CustomParts;

@@ -113,7 +113,7 @@ pub enum EdgeSpec {
         /// Initial `[ζ; κ]` (zeros by default).
         state0: Vec<f64>,
     },
-    /// A dynamic (physical) edge, Props. 3–4 / Cors. 1–2.
+    /// A dynamic (physical) edge, Props. 1–2 / Cors. 1–2.
     Dynamic {
         model: DynamicEdge,
         state0: Vec<f64>,
