@@ -1,0 +1,242 @@
+//! The messages of a run's handshake, built the way the coordinator (coordinator/drive.rs)
+//! and the agents (shared/runtime/src/agent.rs) build them, for the snapshot and round-trip
+//! tests.
+
+use cosync_core::network::{ElementConfig, Network, ParticipantKind};
+use cosync_core::schedule;
+use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
+use cosync_runtime::transport::{RunLocation, ServiceSpec};
+
+/// The networks whose messages are snapshot: the paper's figures with node and with edge
+/// controllers, Chua plants, dynamic edges, Remark 1's edge-wise adaptive law, a Lur'e plant,
+/// the custom-plant example and a network with custom edge elements.
+pub const TOPOLOGIES: &[&str] = &[
+    "fig2-left",
+    "fig3-right",
+    "chua-network",
+    "cor1",
+    "remark1",
+    "lure-example",
+    "custom-plant",
+    "custom-edge",
+];
+
+/// Custom edge elements (with `args` and a `working_dir`) on the G2 graph of cor1.
+const CUSTOM_EDGE: &str = r#"
+name = "custom-edge"
+
+[simulation]
+h = 0.01
+t_end = 1.0
+record_every = 10
+seed = 7
+
+[graph]
+nodes = 3
+edges = [ { from = 1, to = 2 }, { from = 2, to = 3, weight = 0.5 } ]
+
+[node_defaults]
+plant = { model = "van-der-pol", nu = 1.0, x0 = { uniform = [-3.0, 3.0] } }
+controller = { mode = "adaptive", gamma = 1.0 }
+
+[edge_defaults]
+custom = { command = "lag-edge", args = ["--fast", "2"], working_dir = "agents/run", params = { k = 1.5, tag = "x" }, feedthrough = true, x0 = [0.1] }
+
+[[edge]]
+id = 2
+custom = { command = "./edge.py", feedthrough = true }
+"#;
+
+fn source(name: &str) -> (String, String) {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    match name {
+        "custom-edge" => (CUSTOM_EDGE.to_string(), "custom-edge.toml".into()),
+        "custom-plant" => (
+            std::fs::read_to_string(format!("{root}/examples/custom-plant/topology.toml"))
+                .expect("examples/custom-plant/topology.toml"),
+            "examples/custom-plant/topology.toml".into(),
+        ),
+        _ => (
+            std::fs::read_to_string(format!("{root}/topologies/{name}.toml"))
+                .unwrap_or_else(|e| panic!("topologies/{name}.toml: {e}")),
+            format!("topologies/{name}.toml"),
+        ),
+    }
+}
+
+/// The network of one of [`TOPOLOGIES`].
+pub fn network(name: &str) -> Network {
+    let (text, file) = source(name);
+    let topology = cosync_core::topology::parse(&text, &file, Some("base"))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    Network::build(&topology)
+}
+
+pub fn run_info() -> RunInfo {
+    RunInfo {
+        id: "00c0ffee12345678".into(),
+        secret: "0123456789abcdef00112233445566ff".into(),
+        location: RunLocation {
+            root: "/tmp/cosync-snapshot/run".into(),
+            prefix: "cosync_00c0ffee_".into(),
+        },
+        barrier: "/tmp/cosync-snapshot/run/barrier".into(),
+        coordinator_pid: 4242,
+        wait_slice_s: 0.2,
+    }
+}
+
+pub fn config(network: &Network, index: usize) -> AgentConfig {
+    AgentConfig {
+        protocol: PROTOCOL_VERSION,
+        run: run_info(),
+        index,
+        participant: network.participants[index].clone(),
+        h: 0.01,
+        steps: 250,
+        record_every: 10,
+    }
+}
+
+/// The hello an agent sends: a built-in's from its element (as `agent::serve`), a custom
+/// agent's made up from its declarations (its element is known only to itself).
+pub fn hello(config: &AgentConfig) -> Hello {
+    let p = &config.participant;
+    let (states, outputs, signals, feedthrough, sigma) = match p.element.build() {
+        Some(e) => (
+            e.state_names(),
+            e.output_names(),
+            e.signal_names(),
+            e.feedthrough(),
+            e.sigma(),
+        ),
+        None => {
+            let ElementConfig::Custom(c) = &p.element else {
+                unreachable!("only custom elements have no built-in element")
+            };
+            let n = if p.x0.is_empty() { 2 } else { p.x0.len() };
+            let signals = match p.kind {
+                ParticipantKind::Edge => vec!["varrho".to_string()],
+                _ => vec!["u".to_string(), "rho".to_string()],
+            };
+            (
+                (1..=n).map(|k| format!("s{k}")).collect(),
+                vec!["y".to_string()],
+                signals,
+                vec![c.feedthrough; p.inputs.len()],
+                c.sigma,
+            )
+        }
+    };
+    let x0 = if p.x0.is_empty() {
+        (0..states.len())
+            .map(|k| 0.25 * k as f64 - 1.0 / 3.0)
+            .collect()
+    } else {
+        p.x0.clone()
+    };
+    Hello {
+        protocol: PROTOCOL_VERSION,
+        secret: config.run.secret.clone(),
+        name: p.name.clone(),
+        states,
+        outputs,
+        signals,
+        feedthrough,
+        x0,
+        sigma,
+    }
+}
+
+/// The start lines, sized as coordinator/drive.rs sizes them.
+pub fn starts(network: &Network, hellos: &[Hello]) -> Vec<Start> {
+    let n = network.participants.len();
+    let names: Vec<String> = network
+        .participants
+        .iter()
+        .map(|p| p.name.clone())
+        .collect();
+    let sources: Vec<Vec<usize>> = network
+        .participants
+        .iter()
+        .map(|p| p.inputs.clone())
+        .collect();
+    let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
+    let sched = schedule::plan(&names, &sources, &ft).expect("no algebraic loop");
+    let mut readers = vec![0usize; n];
+    for p in &network.participants {
+        for &s in &p.inputs {
+            readers[s] += 1;
+        }
+    }
+    let out_spec = |q: usize| ServiceSpec {
+        name: format!("out/{}", network.participants[q].name),
+        len: hellos[q].outputs.len(),
+        max_publishers: 1,
+        max_subscribers: readers[q].max(1),
+        buffer: 4,
+    };
+    (0..n)
+        .map(|i| Start {
+            plan: sched.plans[i].clone(),
+            rounds: sched.rounds as u32,
+            output: out_spec(i),
+            inputs: network.participants[i]
+                .inputs
+                .iter()
+                .map(|&s| InputWiring {
+                    service: out_spec(s),
+                    source: network.participants[s].name.clone(),
+                })
+                .collect(),
+            records: ServiceSpec {
+                name: "records".into(),
+                len: hellos[i].states.len() + hellos[i].outputs.len() + hellos[i].signals.len(),
+                max_publishers: n,
+                max_subscribers: 1,
+                buffer: 2 * n + 2,
+            },
+        })
+        .collect()
+}
+
+/// Every handshake line of every participant of `name`, as the wire carries them.
+pub fn messages(name: &str) -> String {
+    let network = network(name);
+    let configs: Vec<AgentConfig> = (0..network.participants.len())
+        .map(|i| config(&network, i))
+        .collect();
+    let hellos: Vec<Hello> = configs.iter().map(hello).collect();
+    let starts = starts(&network, &hellos);
+    let mut text = String::new();
+    for ((c, h), s) in configs.iter().zip(&hellos).zip(&starts) {
+        text.push_str(&format!(
+            "{} config: {}\n",
+            c.participant.name,
+            encode_config(c)
+        ));
+        text.push_str(&format!(
+            "{} hello: {}\n",
+            c.participant.name,
+            encode_hello(h)
+        ));
+        text.push_str(&format!(
+            "{} start: {}\n",
+            c.participant.name,
+            encode_start(s)
+        ));
+    }
+    text
+}
+
+pub fn encode_config(c: &AgentConfig) -> String {
+    serde_json::to_string(c).unwrap()
+}
+
+pub fn encode_hello(h: &Hello) -> String {
+    serde_json::to_string(h).unwrap()
+}
+
+pub fn encode_start(s: &Start) -> String {
+    serde_json::to_string(s).unwrap()
+}
