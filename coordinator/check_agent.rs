@@ -34,8 +34,8 @@ use cosync_core::schedule::{self, Plan};
 use cosync_core::topology::{CustomAgent, Location};
 use cosync_runtime::barrier::{BarrierHost, Op, RoundWait};
 use cosync_runtime::protocol::{
-    AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
-    exit_seq, round_seq,
+    self, AgentConfig, Hello, HelloError, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo,
+    SETUP_SEQ, Start, exit_seq, round_seq,
 };
 use cosync_runtime::transport::{ServiceSpec, Transport, TransportError};
 
@@ -348,44 +348,31 @@ fn wait(
 }
 
 fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), String> {
-    if hello.protocol != PROTOCOL_VERSION {
-        return Err(format!(
-            "handshake: the agent speaks protocol version {}, cosync speaks {PROTOCOL_VERSION}",
-            hello.protocol
-        ));
-    }
-    if hello.secret != secret {
-        return Err("handshake: the agent did not echo the configuration's secret".into());
-    }
-    if hello.name != script.agent_name() {
-        return Err(format!(
-            "handshake: the agent calls itself {:?}, its configuration names it {:?}",
-            hello.name,
-            script.agent_name()
-        ));
-    }
-    if hello.outputs.len() != 1 {
-        return Err(format!(
-            "dimensions: the agent declares {} outputs {:?}; a {} has exactly one (q = 1)",
-            hello.outputs.len(),
+    // The run's checks (cosync_runtime::protocol::check_hello), worded for the agent's author.
+    protocol::check_hello(hello, &script.participant(), secret).map_err(|e| match e {
+        HelloError::Version { got } => format!(
+            "handshake: the agent speaks protocol version {got}, cosync speaks {PROTOCOL_VERSION}"
+        ),
+        HelloError::Secret => {
+            "handshake: the agent did not echo the configuration's secret".to_string()
+        }
+        HelloError::Name { got, expected } => format!(
+            "handshake: the agent calls itself {got:?}, its configuration names it {expected:?}"
+        ),
+        HelloError::Outputs { declared, .. } => format!(
+            "dimensions: the agent declares {declared} outputs {:?}; a {} has exactly one (q = 1)",
             hello.outputs,
             if script.edge { "edge" } else { "plant" }
-        ));
-    }
-    if hello.feedthrough.len() != 2 {
-        return Err(format!(
-            "dimensions: the agent declares feedthrough for {} input ports, its configuration lists 2",
-            hello.feedthrough.len()
-        ));
-    }
-    if hello.x0.len() != hello.states.len() {
-        return Err(format!(
-            "dimensions: the agent declares {} states {:?} but an initial state of {} values",
-            hello.states.len(),
-            hello.states,
-            hello.x0.len()
-        ));
-    }
+        ),
+        HelloError::Feedthrough { declared, inputs } => format!(
+            "dimensions: the agent declares feedthrough for {declared} input ports, its configuration lists {inputs}"
+        ),
+        HelloError::X0Length { states, x0 } => format!(
+            "dimensions: the agent declares {states} states {:?} but an initial state of {x0} values",
+            hello.states
+        ),
+        other => format!("handshake: the agent {other}"),
+    })?;
     if let Some(v) = hello.x0.iter().find(|v| !v.is_finite()) {
         return Err(format!("dimensions: the agent's initial state holds {v}"));
     }
@@ -431,11 +418,11 @@ fn drive(
         steps: script.steps,
         record_every: 1,
     };
-    let line = serde_json::to_string(&config).map_err(|e| e.to_string())?;
+    let line = config.to_line();
     // An agent that dies at once is reported when its hello does not come.
     let _ = send(agent, &line);
     let text = receive(agent, "hello", timeout)?;
-    let hello: Hello = serde_json::from_str(&text).map_err(|e| {
+    let hello = Hello::from_line(&text).map_err(|e| {
         format!(
             "handshake: the agent's first line is not a valid hello ({e}): {:?}",
             text.trim_end()
@@ -495,10 +482,7 @@ fn drive(
             .collect(),
         records,
     };
-    send(
-        agent,
-        &serde_json::to_string(&start).map_err(|e| e.to_string())?,
-    )?;
+    send(agent, &start.to_line())?;
     agent.stdin = None;
     wait(barrier, agent, timeout, "setup (connecting its services)")?;
 

@@ -16,7 +16,7 @@ use cosync_core::schedule::{self, Schedule};
 use cosync_runtime::barrier::{BarrierHost, Nudger, Op, RoundWait};
 use cosync_runtime::protocol::{
     AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
-    exit_seq, round_seq,
+    check_hello, exit_seq, round_seq,
 };
 use cosync_runtime::transport::{Input, ServiceSpec, Transport};
 
@@ -390,7 +390,7 @@ impl Run<'_> {
                 steps: self.params.steps,
                 record_every: self.params.record_every,
             };
-            let line = serde_json::to_string(&config).map_err(|e| failed(e.to_string(), 0))?;
+            let line = config.to_line();
             // A child that dies at once closes its stdin: reported with its stderr below.
             let _ = self.children.list[index].send_line(&line);
         }
@@ -556,7 +556,7 @@ impl Run<'_> {
         for (i, line) in lines.into_iter().enumerate() {
             let p = &self.network.participants[i];
             let hello: Hello = match line {
-                Ok(l) => serde_json::from_str(&l)
+                Ok(l) => Hello::from_line(&l)
                     .map_err(|e| self.blame(i, format!("its hello is not valid: {e}: {l:?}")))?,
                 Err(why) => {
                     // A child that closed its stdout is on its way out: wait for its status.
@@ -570,82 +570,12 @@ impl Run<'_> {
                     return Err(self.refused_config(i, e));
                 }
             };
-            if hello.protocol != PROTOCOL_VERSION {
-                return Err(self.blame(
-                    i,
-                    format!(
-                        "speaks protocol version {}, this coordinator {PROTOCOL_VERSION}",
-                        hello.protocol
-                    ),
-                ));
-            }
-            if hello.secret != self.dir.secret_hex() {
-                return Err(self.blame(i, "handshake secret does not match this run".into()));
-            }
-            if hello.feedthrough.len() != p.inputs.len() {
-                return Err(self.blame(
-                    i,
-                    format!(
-                        "declares feedthrough for {} inputs, it has {}",
-                        hello.feedthrough.len(),
-                        p.inputs.len()
-                    ),
-                ));
-            }
-            if hello.outputs.len() != 1 && p.kind != ParticipantKind::Exosystem {
-                return Err(self.blame(
-                    i,
-                    format!(
-                        "declares {} outputs, a {:?} has exactly 1 (q = 1)",
-                        hello.outputs.len(),
-                        p.kind
-                    ),
-                ));
-            }
-            if hello.x0.len() != hello.states.len() {
-                return Err(self.blame(
-                    i,
-                    format!(
-                        "declares {} states but an initial state of length {}",
-                        hello.states.len(),
-                        hello.x0.len()
-                    ),
-                ));
-            }
-            if let cosync_core::network::ElementConfig::Custom(c) = &p.element
-                && !p.x0.is_empty()
-                && hello.states.len() != p.x0.len()
-            {
-                // The topology's x0 is the plant's (or edge's) own states; cosync appends
-                // the node controller's. Bad input, reported against the field written.
-                let extra = c.node.as_ref().map_or(0, |w| w.control_x0.len());
-                let field = match p.kind {
-                    ParticipantKind::Edge => {
-                        format!("{}.custom.x0", p.name.replacen("edge", "edge[", 1) + "]")
-                    }
-                    _ => format!("{}.plant.x0", p.name.replacen("node", "node[", 1) + "]"),
-                };
-                let own = hello.states.len().saturating_sub(extra);
-                return Err(DriveError::Refused(format!(
-                    "{}: {field}: expected {own} number{} (the agent declares the states {}), found {}",
-                    c.location,
-                    if own == 1 { "" } else { "s" },
-                    hello.states[..own].join(", "),
-                    p.x0.len() - extra
-                )));
-            }
-            if let cosync_core::network::ElementConfig::Custom(c) = &p.element
-                && let (Some(stated), Some(own)) = (c.sigma, hello.sigma)
-                && stated != own
-            {
-                let field = format!("{}.plant.sigma", p.name.replacen("node", "node[", 1) + "]");
-                return Err(DriveError::Refused(format!(
-                    "{}: {field}: the topology states σ = {stated}, but the agent's own σ (its hello, Plant::sigma()) is {own} (expected the agent's value, or no `sigma`)",
-                    c.location
-                )));
-            }
-            if !p.x0.is_empty() && hello.x0 != p.x0 {
-                return Err(self.blame(i, "its initial state differs from the topology's".into()));
+            if let Err(e) = check_hello(&hello, p, &self.dir.secret_hex()) {
+                return Err(if e.is_bad_input() {
+                    DriveError::Refused(e.to_string())
+                } else {
+                    self.blame(i, e.to_string())
+                });
             }
             hellos.push(hello);
         }
@@ -921,7 +851,7 @@ impl Run<'_> {
                     ..records.clone()
                 },
             };
-            let line = serde_json::to_string(&start).map_err(|e| failed(e.to_string(), 0))?;
+            let line = start.to_line();
             if self.children.list[i].send_line(&line).is_err() {
                 return Err(self.fail_child(i, "failed during the handshake", At::Start, SETTLE));
             }

@@ -587,11 +587,10 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
     let child = agent.child.as_mut().unwrap();
     let mut stdin = child.stdin.take().unwrap();
     let mut stdout = BufReader::new(child.stdout.take().unwrap());
-    writeln!(stdin, "{}", serde_json::to_string(&config).unwrap()).unwrap();
+    writeln!(stdin, "{}", config.to_line()).unwrap();
     let mut line = String::new();
     stdout.read_line(&mut line).expect("the agent's hello");
-    let hello: Hello =
-        serde_json::from_str(&line).unwrap_or_else(|e| panic!("not a hello ({e}): {line:?}"));
+    let hello = Hello::from_line(&line).unwrap_or_else(|e| panic!("not a hello ({e}): {line:?}"));
     assert_eq!(hello.secret, config.run.secret);
     let spec = |name: &str, len: usize| ServiceSpec {
         name: name.into(),
@@ -612,7 +611,7 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
         records: spec("records", hello.states.len() + 1 + hello.signals.len()),
     };
     // The agent may already be gone by now; then this write fails, which is fine.
-    let _ = writeln!(stdin, "{}", serde_json::to_string(&start).unwrap());
+    let _ = writeln!(stdin, "{}", start.to_line());
     drop(stdin);
     let (status, stderr) = agent.wait();
     assert_eq!(

@@ -139,10 +139,12 @@ pub fn nodes_json(network: &Network) -> Value {
         .map(|p| {
             let (plant, agent, control) = match &p.element {
                 ElementConfig::Plant(e) => {
-                    let model = serde_json::to_value(&e.plant)
-                        .ok()
-                        .and_then(|v| v["model"].as_str().map(str::to_string))
-                        .unwrap_or_default();
+                    let model = serde_json::to_value(
+                        cosync_runtime::wire::participant::Plant::from(&e.plant),
+                    )
+                    .ok()
+                    .and_then(|v| v["model"].as_str().map(str::to_string))
+                    .unwrap_or_default();
                     (model, None, e.control.as_ref())
                 }
                 ElementConfig::Custom(c) => {

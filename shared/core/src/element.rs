@@ -4,7 +4,6 @@
 //! results identical bit for bit.
 
 use crate::models::{DynamicEdge, EdgeController, Exosystem, NodeController, Plant};
-use serde::{Deserialize, Serialize};
 
 /// The dynamics of one participant: `ẋ = f(t, x, in)`, `out = g(t, x, in_ft)`.
 ///
@@ -39,8 +38,7 @@ pub trait Element {
 }
 
 /// The node controller a plant process runs beside its plant.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "law", rename_all = "kebab-case")]
+#[derive(Clone, Debug, PartialEq)]
 pub enum NodeControl {
     /// Theorem 1 and its reduced forms (paper eq. (ContrAtNode)).
     Theorem1(NodeController),
@@ -56,7 +54,7 @@ pub enum NodeControl {
 ///
 /// Input layout: `[d_i]` if disturbed, then `y_j` of every neighbour in ascending j if the
 /// controller needs ρ_i, then `v_g` of every incident edge element in ascending g.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct PlantElement {
     pub plant: Plant,
     pub control: Option<NodeControl>,
@@ -233,7 +231,7 @@ impl NodeCoupling<'_> {
 }
 
 /// An exosystem process (paper eq. (Exosystem)): publishes `d_i = R_i w_i`, read only by plant i.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ExosystemElement {
     pub model: Exosystem,
 }
@@ -260,8 +258,7 @@ impl Element for ExosystemElement {
 }
 
 /// What runs on an edge: a Theorem 2 controller or a dynamic edge.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
+#[derive(Clone, Debug, PartialEq)]
 pub enum EdgeLaw {
     Controller(EdgeController),
     Dynamic(DynamicEdge),
@@ -270,7 +267,7 @@ pub enum EdgeLaw {
 /// An edge process. Inputs `[y_i, y_j]` of its endpoints (i the tail); it forms
 /// `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) and publishes `v_g`, which has direct
 /// feedthrough from both inputs.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct EdgeElement {
     pub law: EdgeLaw,
     /// `(b_ig, b_jg)`.

@@ -5,11 +5,9 @@
 use crate::element::{EdgeElement, EdgeLaw, Element, ExosystemElement, NodeControl, PlantElement};
 use crate::models::{EdgeController, Exosystem, NodeController, StackedExosystem};
 use crate::topology::{CustomAgent, EdgeSpec, NodeLaw, PlantKind, Topology};
-use serde::{Deserialize, Serialize};
 
 /// The three kinds of participant process.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ParticipantKind {
     /// A node plant with its node controller.
     Plant,
@@ -29,8 +27,7 @@ impl ParticipantKind {
 }
 
 /// What a participant computes.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "element", rename_all = "kebab-case")]
+#[derive(Clone, Debug, PartialEq)]
 pub enum ElementConfig {
     Plant(PlantElement),
     Exosystem(ExosystemElement),
@@ -44,15 +41,12 @@ pub enum ElementConfig {
 /// JSON object) and the wiring of its place in the network, so that the agent can compute
 /// exactly what a built-in participant at the same place would. Exactly one of `node` and
 /// `edge` is set. `cosync::sdk` turns this into an [`Element`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct CustomElement {
-    #[serde(flatten)]
     pub agent: CustomAgent,
     /// A custom plant: the node's wiring, as a built-in [`PlantElement`] has it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub node: Option<NodeWiring>,
     /// A custom edge element: its incidence entries.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge: Option<EdgeWiring>,
 }
 
@@ -68,7 +62,7 @@ impl std::ops::Deref for CustomElement {
 /// plant. Its input ports are laid out exactly as a built-in plant's: `[d_i]` if
 /// `disturbed`, then `y_j` of every neighbour in ascending j (only when `control` is set),
 /// then `v_g` of every incident edge element in ascending g.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct NodeWiring {
     /// The node controller (`None`: no controller, `u_i = -Σ_g b_ig v_g`).
     pub control: Option<NodeControl>,
@@ -83,7 +77,7 @@ pub struct NodeWiring {
 
 /// The wiring of a custom edge element g between nodes i (tail) and j: its inputs are
 /// `[y_i, y_j]` and `ϱ_g = b.0 · y_i + b.1 · y_j` (eq. (CouplingAtEdge)).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct EdgeWiring {
     /// `(b_ig, b_jg)`.
     pub b: (f64, f64),
@@ -102,7 +96,7 @@ impl ElementConfig {
 }
 
 /// One participant of a run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ParticipantConfig {
     /// `node3`, `exo3`, `edge5`: kind prefix and the paper's 1-based number.
     pub name: String,

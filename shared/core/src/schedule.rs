@@ -10,10 +10,8 @@
 //! of level ≥ 1 whose inputs all come from lower levels computes its derivative in its own
 //! round and sleeps through the final one. A feedthrough cycle is an algebraic loop: refused.
 
-use serde::{Deserialize, Serialize};
-
 /// The per-stage plan of one participant.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Plan {
     pub level: usize,
     /// Round (1-based) in which it publishes its outputs of the stage; `None` for level 0,
@@ -35,7 +33,7 @@ impl Plan {
 }
 
 /// The plan of a whole run.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Schedule {
     pub plans: Vec<Plan>,
     /// Rounds per stage, `W + 1`.

@@ -6,7 +6,8 @@ use std::time::{Duration, Instant};
 
 use crate::barrier::{BarrierClient, Command, Op, WaitEnd};
 use crate::protocol::{
-    AgentConfig, Hello, PRIME_SEQ, PROTOCOL_VERSION, SETUP_SEQ, Start, exit_seq, round_seq,
+    AgentConfig, Hello, PRIME_SEQ, PROTOCOL_VERSION, SETUP_SEQ, Start, check_start, exit_seq,
+    round_seq,
 };
 use crate::transport::{Input, Output, Transport};
 use cosync_core::element::Element;
@@ -19,6 +20,12 @@ use cosync_core::rk4::{STAGE_TIME, STAGES, Workspace};
 pub enum AgentError {
     #[error("handshake: {0}")]
     Handshake(String),
+    #[error("handshake: {0}")]
+    Config(#[source] crate::wire::ConfigError),
+    #[error("handshake: {0}")]
+    RunInfo(#[from] crate::protocol::RunInfoError),
+    #[error("handshake: {0}")]
+    Start(#[from] crate::protocol::StartError),
     #[error(transparent)]
     Barrier(#[from] crate::barrier::OpenError),
     #[error(transparent)]
@@ -44,19 +51,7 @@ pub fn read_config() -> Result<AgentConfig, AgentError> {
         .lock()
         .read_line(&mut line)
         .map_err(|e| AgentError::Handshake(format!("reading the configuration: {e}")))?;
-    // The version first, so that another protocol is named as such, not as a missing field.
-    let version = serde_json::from_str::<serde_json::Value>(&line)
-        .ok()
-        .and_then(|v| v.get("protocol").and_then(serde_json::Value::as_u64));
-    if let Some(v) = version
-        && v != u64::from(PROTOCOL_VERSION)
-    {
-        return Err(AgentError::Handshake(format!(
-            "coordinator speaks protocol {v}, this agent {PROTOCOL_VERSION}"
-        )));
-    }
-    serde_json::from_str(&line)
-        .map_err(|e| AgentError::Handshake(format!("configuration is not valid: {e}")))
+    AgentConfig::from_line(&line).map_err(AgentError::Config)
 }
 
 /// Pins this process to one of the CPUs it may use, round-robin by participant index.
@@ -120,12 +115,13 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
         sigma: element.sigma(),
     };
     let start = exchange(&hello)?;
+    check_start(&start, p)?;
     Runner::connect(config, &start, hello)?.run(element)
 }
 
 /// Writes the hello, reads the start line.
 pub fn exchange(hello: &Hello) -> Result<Start, AgentError> {
-    let text = serde_json::to_string(hello).map_err(|e| AgentError::Handshake(e.to_string()))?;
+    let text = hello.to_line();
     let mut out = std::io::stdout().lock();
     writeln!(out, "{text}")
         .and_then(|_| out.flush())
@@ -135,8 +131,7 @@ pub fn exchange(hello: &Hello) -> Result<Start, AgentError> {
         .lock()
         .read_line(&mut line)
         .map_err(|e| AgentError::Handshake(format!("reading start: {e}")))?;
-    serde_json::from_str(&line)
-        .map_err(|e| AgentError::Handshake(format!("start line: {e}: {line:?}")))
+    Start::from_line(&line).map_err(|e| AgentError::Handshake(format!("start line: {e}: {line:?}")))
 }
 
 struct Runner<'a> {
@@ -158,8 +153,8 @@ impl<'a> Runner<'a> {
         start: &'a Start,
         hello: Hello,
     ) -> Result<Self, AgentError> {
-        let run = config.run.run_id().map_err(AgentError::Handshake)?;
-        let secret = config.run.secret_words().map_err(AgentError::Handshake)?;
+        let run = config.run.run_id()?;
+        let secret = config.run.secret_words()?;
         let barrier = BarrierClient::open(
             std::path::Path::new(&config.run.barrier),
             secret,

@@ -14,3 +14,4 @@ pub mod agent;
 pub mod barrier;
 pub mod protocol;
 pub mod transport;
+pub mod wire;

@@ -7,11 +7,14 @@
 //! process can neither configure a participant nor join a run. From then on the barrier
 //! (control) and iceoryx2 (data) carry the run; every command and sample is tagged and the
 //! sequence of commands is fixed by the schedule, see [`round_seq`].
+//!
+//! The messages here are domain types: they hold `cosync-core`'s participant and plan and
+//! know nothing of JSON. Their JSON form is [`crate::wire`]'s (`to_line` / `from_line`).
 
 use crate::transport::{RunLocation, ServiceSpec};
-use cosync_core::network::ParticipantConfig;
+use cosync_core::network::{ElementConfig, ParticipantConfig, ParticipantKind};
 use cosync_core::schedule::Plan;
-use serde::{Deserialize, Serialize};
+use cosync_core::topology::Location;
 
 /// Version of this protocol; a participant speaking another one is refused at handshake.
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -35,7 +38,7 @@ pub fn exit_seq(steps: u64, rounds: u32) -> u64 {
 }
 
 /// Facts about the run every participant needs.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RunInfo {
     /// 16 hex digits; tags every sample.
     pub id: String,
@@ -50,25 +53,44 @@ pub struct RunInfo {
     pub wait_slice_s: f64,
 }
 
+/// A run id or secret that is not the hex number it must be.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RunInfoError {
+    #[error("run id {id:?}: {source}")]
+    RunId {
+        id: String,
+        source: std::num::ParseIntError,
+    },
+    #[error("secret must be 32 hex digits, got {len}")]
+    SecretLength { len: usize },
+    #[error("secret: {0}")]
+    Secret(#[source] std::num::ParseIntError),
+}
+
 impl RunInfo {
-    pub fn run_id(&self) -> Result<u64, String> {
-        u64::from_str_radix(&self.id, 16).map_err(|e| format!("run id {:?}: {e}", self.id))
+    pub fn run_id(&self) -> Result<u64, RunInfoError> {
+        u64::from_str_radix(&self.id, 16).map_err(|source| RunInfoError::RunId {
+            id: self.id.clone(),
+            source,
+        })
     }
 
-    pub fn secret_words(&self) -> Result<[u64; 2], String> {
+    pub fn secret_words(&self) -> Result<[u64; 2], RunInfoError> {
         if self.secret.len() != 32 {
-            return Err(format!(
-                "secret must be 32 hex digits, got {}",
-                self.secret.len()
-            ));
+            return Err(RunInfoError::SecretLength {
+                len: self.secret.len(),
+            });
         }
-        let word = |s: &str| u64::from_str_radix(s, 16).map_err(|e| format!("secret: {e}"));
-        Ok([word(&self.secret[..16])?, word(&self.secret[16..])?])
+        // 32 bytes that are not all ASCII cannot be split at 16: refused as a bad digit.
+        let word = |s: Option<&str>| {
+            u64::from_str_radix(s.unwrap_or("-"), 16).map_err(RunInfoError::Secret)
+        };
+        Ok([word(self.secret.get(..16))?, word(self.secret.get(16..))?])
     }
 }
 
 /// Line 1 on a participant's stdin.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct AgentConfig {
     pub protocol: u32,
     pub run: RunInfo,
@@ -81,7 +103,7 @@ pub struct AgentConfig {
 }
 
 /// Line 1 on a participant's stdout.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Hello {
     pub protocol: u32,
     /// The secret of the configuration, echoed.
@@ -96,12 +118,11 @@ pub struct Hello {
     pub x0: Vec<f64>,
     /// Optional: a plant's σ of eq. (Dissipation) as the model states it (the SDK sends
     /// `Plant::sigma()`). The coordinator refuses a run whose topology states another `sigma`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma: Option<f64>,
 }
 
 /// One input port's wiring.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct InputWiring {
     pub service: ServiceSpec,
     /// Name of the publishing participant.
@@ -109,7 +130,7 @@ pub struct InputWiring {
 }
 
 /// Line 2 on a participant's stdin: wiring and the schedule.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Start {
     pub plan: Plan,
     /// Rounds per stage.
@@ -117,6 +138,179 @@ pub struct Start {
     pub output: ServiceSpec,
     pub inputs: Vec<InputWiring>,
     pub records: ServiceSpec,
+}
+
+/// Why the coordinator refuses a participant's hello. Every variant but
+/// [`TopologyX0`](Self::TopologyX0) and [`Sigma`](Self::Sigma) is the agent's fault; those two
+/// are bad input in the topology ([`HelloError::is_bad_input`]), reported against its field.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum HelloError {
+    #[error("speaks protocol version {got}, this coordinator {PROTOCOL_VERSION}")]
+    Version { got: u32 },
+    #[error("handshake secret does not match this run")]
+    Secret,
+    #[error("calls itself {got:?}, its configuration names it {expected:?}")]
+    Name { got: String, expected: String },
+    #[error("declares feedthrough for {declared} inputs, it has {inputs}")]
+    Feedthrough { declared: usize, inputs: usize },
+    #[error("declares {declared} outputs, a {kind:?} has exactly 1 (q = 1)")]
+    Outputs {
+        declared: usize,
+        kind: ParticipantKind,
+    },
+    #[error("declares {states} states but an initial state of length {x0}")]
+    X0Length { states: usize, x0: usize },
+    /// A custom agent's topology `x0` (its own states, without the node controller's) does
+    /// not have as many numbers as the agent declares states.
+    #[error(
+        "{location}: {field}: expected {} number{} (the agent declares the states {}), found {found}",
+        states.len(),
+        if states.len() == 1 { "" } else { "s" },
+        states.join(", ")
+    )]
+    TopologyX0 {
+        location: Location,
+        /// `node[i].plant.x0` or `edge[g].custom.x0`.
+        field: String,
+        /// The agent's own states (the controller's removed).
+        states: Vec<String>,
+        found: usize,
+    },
+    #[error(
+        "{location}: {field}: the topology states σ = {stated}, but the agent's own σ (its hello, Plant::sigma()) is {own} (expected the agent's value, or no `sigma`)"
+    )]
+    Sigma {
+        location: Location,
+        /// `node[i].plant.sigma`.
+        field: String,
+        stated: f64,
+        own: f64,
+    },
+    #[error("its initial state differs from the topology's")]
+    X0Differs,
+}
+
+impl HelloError {
+    /// Whether the topology, not the agent, is at fault (exit code 2).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, Self::TopologyX0 { .. } | Self::Sigma { .. })
+    }
+}
+
+/// The topology field of participant `p`'s `what` (`node[3].plant.x0`, `edge[2].custom.x0`).
+fn topology_field(p: &ParticipantConfig, what: &str) -> String {
+    match p.kind {
+        ParticipantKind::Edge => format!("edge[{}].custom.{what}", p.id),
+        _ => format!("node[{}].plant.{what}", p.id),
+    }
+}
+
+/// Checks participant `p`'s hello against its configuration and this run's `secret`, in the
+/// order a reader would: protocol, secret, name, ports, dimensions, then what the topology
+/// states about a custom agent (its `x0` length, its `sigma`) and the initial state.
+pub fn check_hello(hello: &Hello, p: &ParticipantConfig, secret: &str) -> Result<(), HelloError> {
+    if hello.protocol != PROTOCOL_VERSION {
+        return Err(HelloError::Version {
+            got: hello.protocol,
+        });
+    }
+    if hello.secret != secret {
+        return Err(HelloError::Secret);
+    }
+    if hello.name != p.name {
+        return Err(HelloError::Name {
+            got: hello.name.clone(),
+            expected: p.name.clone(),
+        });
+    }
+    if hello.feedthrough.len() != p.inputs.len() {
+        return Err(HelloError::Feedthrough {
+            declared: hello.feedthrough.len(),
+            inputs: p.inputs.len(),
+        });
+    }
+    if hello.outputs.len() != 1 && p.kind != ParticipantKind::Exosystem {
+        return Err(HelloError::Outputs {
+            declared: hello.outputs.len(),
+            kind: p.kind,
+        });
+    }
+    if hello.x0.len() != hello.states.len() {
+        return Err(HelloError::X0Length {
+            states: hello.states.len(),
+            x0: hello.x0.len(),
+        });
+    }
+    if let ElementConfig::Custom(c) = &p.element {
+        if !p.x0.is_empty() && hello.states.len() != p.x0.len() {
+            // The topology's x0 is the plant's (or edge's) own states; cosync appends the
+            // node controller's. Bad input, reported against the field written.
+            let extra = c.node.as_ref().map_or(0, |w| w.control_x0.len());
+            let own = hello.states.len().saturating_sub(extra);
+            return Err(HelloError::TopologyX0 {
+                location: c.location.clone(),
+                field: topology_field(p, "x0"),
+                states: hello.states[..own].to_vec(),
+                found: p.x0.len().saturating_sub(extra),
+            });
+        }
+        if let (Some(stated), Some(own)) = (c.sigma, hello.sigma)
+            && stated != own
+        {
+            return Err(HelloError::Sigma {
+                location: c.location.clone(),
+                field: topology_field(p, "sigma"),
+                stated,
+                own,
+            });
+        }
+    }
+    if !p.x0.is_empty() && hello.x0 != p.x0 {
+        return Err(HelloError::X0Differs);
+    }
+    Ok(())
+}
+
+/// Why a participant refuses its start line.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum StartError {
+    #[error("start wires {wired} input ports, the configuration lists {inputs}")]
+    Inputs { wired: usize, inputs: usize },
+    #[error("start plans {rounds} rounds per stage")]
+    NoRounds { rounds: u32 },
+    #[error("start plan {plan:?} does not fit {rounds} rounds per stage")]
+    Plan { plan: Plan, rounds: u32 },
+}
+
+/// Checks a start line against the participant's configuration: one service per input port
+/// and a plan whose rounds exist (level 0 publishes at the end of the previous stage, so it
+/// has no output round; any other level publishes no later than its derivative round).
+pub fn check_start(start: &Start, p: &ParticipantConfig) -> Result<(), StartError> {
+    if start.inputs.len() != p.inputs.len() {
+        return Err(StartError::Inputs {
+            wired: start.inputs.len(),
+            inputs: p.inputs.len(),
+        });
+    }
+    if start.rounds == 0 {
+        return Err(StartError::NoRounds {
+            rounds: start.rounds,
+        });
+    }
+    let plan = &start.plan;
+    let rounds = start.rounds as usize;
+    let fits = (1..=rounds).contains(&plan.derivative_round)
+        && match plan.output_round {
+            None => plan.level == 0,
+            Some(r) => plan.level > 0 && r >= 1 && r <= plan.derivative_round,
+        };
+    if !fits {
+        return Err(StartError::Plan {
+            plan: plan.clone(),
+            rounds: start.rounds,
+        });
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -67,7 +67,7 @@ fn ipc(what: impl Into<String>) -> impl FnOnce(String) -> TransportError {
 
 /// Where a run's iceoryx2 files live: its own root directory and file prefix, so runs never
 /// see each other and a run's leftovers can be found and removed.
-#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RunLocation {
     /// Absolute directory (created owner-only by the coordinator).
     pub root: String,
@@ -103,7 +103,7 @@ impl RunLocation {
 }
 
 /// Sizes of one output service, computed by the coordinator from the topology.
-#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ServiceSpec {
     pub name: String,
     /// Values per sample.

@@ -928,21 +928,24 @@ mod tests {
             }),
             edge: None,
         });
-        let text = serde_json::to_string(&element).unwrap();
+        // Through protocol 1's wire types (cosync_runtime::wire), as the coordinator sends it.
+        use cosync_runtime::wire::participant::Element as Wire;
+        let json = |e: &ElementConfig| serde_json::to_string(&Wire::from(e)).unwrap();
+        let back = |t: &str| ElementConfig::try_from(serde_json::from_str::<Wire>(t).unwrap());
+        let text = json(&element);
         assert!(
             text.starts_with(r#"{"element":"custom","command":"./agent""#),
             "{text}"
         );
-        let back: ElementConfig = serde_json::from_str(&text).unwrap();
-        assert_eq!(back, element);
+        assert_eq!(back(&text), Ok(element));
         let edge = ElementConfig::Custom(CustomElement {
             agent: agent(serde_json::json!({}), true),
             node: None,
             edge: Some(EdgeWiring { b: (-0.3, 0.3) }),
         });
-        let text = serde_json::to_string(&edge).unwrap();
+        let text = json(&edge);
         assert!(text.contains(r#""edge":{"b":[-0.3,0.3]}"#), "{text}");
-        assert_eq!(serde_json::from_str::<ElementConfig>(&text).unwrap(), edge);
+        assert_eq!(back(&text), Ok(edge));
     }
 
     #[test]

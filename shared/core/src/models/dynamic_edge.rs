@@ -4,10 +4,7 @@
 //! (Prop. 3). With `adaptive`, Cor. 1 / Cor. 2 add `κ̇_g = δ_g ϱ_g²`, `v_2g = κ_g ϱ_g`, and the
 //! edge outputs `v_1g + v_2g`.
 
-use serde::{Deserialize, Serialize};
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EdgeDynamics {
     /// `η̇ = ϱ`, `v = η + ϱ`.
     Integrator,
@@ -16,7 +13,7 @@ pub enum EdgeDynamics {
 }
 
 /// One dynamic edge. State layout: `[η; κ (if adaptive)]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct DynamicEdge {
     pub dynamics: EdgeDynamics,
     /// δ_g of Cor. 1 / Cor. 2, when the adaptive term is on.

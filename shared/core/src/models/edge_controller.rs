@@ -10,11 +10,9 @@
 
 use super::exosystem::StackedExosystem;
 use super::plant::dot;
-use serde::{Deserialize, Serialize};
 
 /// The four forms the paper names for both controller families (§IV-A end, §IV-B end).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerMode {
     /// Internal model + adaptive gain (Theorems 1 and 2).
     Full,
@@ -44,7 +42,7 @@ impl ControllerMode {
 }
 
 /// One edge's controller. State layout: `[ζ (m, if internal model); κ (1, if adaptive)]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct EdgeController {
     pub mode: ControllerMode,
     /// δ_g > 0 (adaptive modes).

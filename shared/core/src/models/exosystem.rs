@@ -3,10 +3,9 @@
 //! are linear, `s(w) = S w`, for which the condition is `S + Sᵀ ≤ 0`.
 
 use super::plant::dot;
-use serde::{Deserialize, Serialize};
 
 /// A linear exosystem `ẇ = S w`, `d = R w` with `w ∈ R^m` and scalar d.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Exosystem {
     /// Dimension m.
     pub m: usize,
@@ -76,7 +75,7 @@ impl Exosystem {
 
 /// The stacked exosystem field `s(ζ) = [s_1(ζ¹); …; s_N(ζᴺ)]` of Theorem 2 (paper eq.
 /// (ContrAtEdge_IntModel)); each block is one node's exosystem, in node order.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct StackedExosystem {
     pub blocks: Vec<Exosystem>,
 }

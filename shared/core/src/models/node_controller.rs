@@ -9,10 +9,9 @@
 
 use super::edge_controller::ControllerMode;
 use super::exosystem::Exosystem;
-use serde::{Deserialize, Serialize};
 
 /// One node's controller. State layout: `[ξ (m, if internal model); k (1, if adaptive)]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct NodeController {
     pub mode: ControllerMode,
     /// γ_i > 0 (adaptive modes).

@@ -1,10 +1,7 @@
 //! Static nonlinearities φ of Lur'e plants (paper eq. (LureSystem), Fig. 4 and Fig. 5).
 
-use serde::{Deserialize, Serialize};
-
 /// A scalar nonlinearity φ: R → R in the feedback path of a Lur'e plant.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Nonlinearity {
     /// `φ(τ) = c3 τ³ + c1 τ`; Van der Pol is `c3 = ν/3`, `c1 = -ν` (paper eq. (VanDerPol)).
     Cubic { c3: f64, c1: f64 },

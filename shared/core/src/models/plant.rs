@@ -1,11 +1,9 @@
 //! Node plants: iOFP systems `ẋ = f(x, u, d)`, `y = h(x)` (paper eq. (System), SPEC §2).
 
 use super::nonlinearity::Nonlinearity;
-use serde::{Deserialize, Serialize};
 
 /// A built-in node plant with scalar input, disturbance and output.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "kebab-case")]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Plant {
     /// Paper eq. (VanDerPol): `ẋ1 = x2`, `ẋ2 = -x1 + ν (x2 - x2³/3) + u + d`, `y = x2`; σ = ν.
     VanDerPol { nu: f64 },
@@ -20,7 +18,6 @@ pub enum Plant {
         b: Vec<f64>,
         c: Vec<f64>,
         phi: Nonlinearity,
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         p: Option<Vec<f64>>,
     },
 }

@@ -3,10 +3,9 @@
 
 use crate::graph::Graph;
 use crate::models::{ControllerMode, DynamicEdge, Exosystem, Plant};
-use serde::{Deserialize, Serialize};
 
 /// A place in a topology file, for messages about it.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Location {
     pub file: String,
     /// 1-based line and column.
@@ -162,7 +161,7 @@ impl EdgeSpec {
 }
 
 /// A custom agent executable named by the topology.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct CustomAgent {
     /// Resolved against the topology file's directory when relative and containing a `/`;
     /// otherwise looked up on PATH.
@@ -173,19 +172,16 @@ pub struct CustomAgent {
     pub params: serde_json::Value,
     /// Whether the agent's outputs depend directly on its inputs in the same stage (checked
     /// against its handshake; lets the coordinator refuse an algebraic loop before spawning).
-    #[serde(default)]
     pub feedthrough: bool,
     /// Initial state, if the topology gives one (else the agent's own).
     pub x0: Option<Vec<f64>>,
     /// A custom plant's shortage of passivity σ of eq. (Dissipation) as the topology states
     /// it (`sigma`, what the agent's `Plant::sigma()` returns), for `coordinator check`; the
     /// theory cannot verify it. Always `None` for custom edges.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma: Option<f64>,
     /// Where `command` was written, for messages about it.
     pub location: Location,
     /// The dotted field path of `command` (`node[1].plant.command`,
     /// `edge_defaults.custom.command`), for messages about it.
-    #[serde(default)]
     pub field: String,
 }

@@ -230,13 +230,13 @@ pub fn messages(name: &str) -> String {
 }
 
 pub fn encode_config(c: &AgentConfig) -> String {
-    serde_json::to_string(c).unwrap()
+    c.to_line()
 }
 
 pub fn encode_hello(h: &Hello) -> String {
-    serde_json::to_string(h).unwrap()
+    h.to_line()
 }
 
 pub fn encode_start(s: &Start) -> String {
-    serde_json::to_string(s).unwrap()
+    s.to_line()
 }

@@ -1,0 +1,111 @@
+//! Line 1 on a participant's stdin, `AgentConfig`: the run, the participant, the integration
+//! settings ([`protocol::AgentConfig`](crate::protocol::AgentConfig) is the domain form).
+
+use super::InvalidConfig;
+use super::participant::Participant;
+use crate::protocol as proto;
+use crate::transport as tr;
+use serde::{Deserialize, Serialize};
+
+/// `{"protocol", "run", "index", "participant", "h", "steps", "record_every"}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgentConfig {
+    pub protocol: u32,
+    pub run: RunInfo,
+    pub index: usize,
+    pub participant: Participant,
+    pub h: f64,
+    pub steps: u64,
+    pub record_every: u64,
+}
+
+/// `run`: [`proto::RunInfo`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    pub id: String,
+    pub secret: String,
+    pub location: RunLocation,
+    pub barrier: String,
+    pub coordinator_pid: u32,
+    pub wait_slice_s: f64,
+}
+
+/// `run.location`: [`tr::RunLocation`].
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RunLocation {
+    pub root: String,
+    pub prefix: String,
+}
+
+impl From<&proto::AgentConfig> for AgentConfig {
+    fn from(c: &proto::AgentConfig) -> Self {
+        Self {
+            protocol: c.protocol,
+            run: (&c.run).into(),
+            index: c.index,
+            participant: (&c.participant).into(),
+            h: c.h,
+            steps: c.steps,
+            record_every: c.record_every,
+        }
+    }
+}
+
+impl TryFrom<AgentConfig> for proto::AgentConfig {
+    type Error = InvalidConfig;
+    fn try_from(c: AgentConfig) -> Result<Self, InvalidConfig> {
+        Ok(Self {
+            protocol: c.protocol,
+            run: c.run.into(),
+            index: c.index,
+            participant: c.participant.try_into()?,
+            h: c.h,
+            steps: c.steps,
+            record_every: c.record_every,
+        })
+    }
+}
+
+impl From<&proto::RunInfo> for RunInfo {
+    fn from(r: &proto::RunInfo) -> Self {
+        Self {
+            id: r.id.clone(),
+            secret: r.secret.clone(),
+            location: (&r.location).into(),
+            barrier: r.barrier.clone(),
+            coordinator_pid: r.coordinator_pid,
+            wait_slice_s: r.wait_slice_s,
+        }
+    }
+}
+
+impl From<RunInfo> for proto::RunInfo {
+    fn from(r: RunInfo) -> Self {
+        Self {
+            id: r.id,
+            secret: r.secret,
+            location: r.location.into(),
+            barrier: r.barrier,
+            coordinator_pid: r.coordinator_pid,
+            wait_slice_s: r.wait_slice_s,
+        }
+    }
+}
+
+impl From<&tr::RunLocation> for RunLocation {
+    fn from(l: &tr::RunLocation) -> Self {
+        Self {
+            root: l.root.clone(),
+            prefix: l.prefix.clone(),
+        }
+    }
+}
+
+impl From<RunLocation> for tr::RunLocation {
+    fn from(l: RunLocation) -> Self {
+        Self {
+            root: l.root,
+            prefix: l.prefix,
+        }
+    }
+}

@@ -1,0 +1,54 @@
+//! Line 1 on a participant's stdout, `Hello` ([`protocol::Hello`](crate::protocol::Hello) is
+//! the domain form; the checks of a received hello are
+//! [`protocol::check_hello`](crate::protocol::check_hello)).
+
+use crate::protocol as proto;
+use serde::{Deserialize, Serialize};
+
+/// `{"protocol", "secret", "name", "states", "outputs", "signals", "feedthrough", "x0"}` and,
+/// when the model states it, `"sigma"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hello {
+    pub protocol: u32,
+    pub secret: String,
+    pub name: String,
+    pub states: Vec<String>,
+    pub outputs: Vec<String>,
+    pub signals: Vec<String>,
+    pub feedthrough: Vec<bool>,
+    pub x0: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
+}
+
+impl From<&proto::Hello> for Hello {
+    fn from(h: &proto::Hello) -> Self {
+        Self {
+            protocol: h.protocol,
+            secret: h.secret.clone(),
+            name: h.name.clone(),
+            states: h.states.clone(),
+            outputs: h.outputs.clone(),
+            signals: h.signals.clone(),
+            feedthrough: h.feedthrough.clone(),
+            x0: h.x0.clone(),
+            sigma: h.sigma,
+        }
+    }
+}
+
+impl From<Hello> for proto::Hello {
+    fn from(h: Hello) -> Self {
+        Self {
+            protocol: h.protocol,
+            secret: h.secret,
+            name: h.name,
+            states: h.states,
+            outputs: h.outputs,
+            signals: h.signals,
+            feedthrough: h.feedthrough,
+            x0: h.x0,
+            sigma: h.sigma,
+        }
+    }
+}
