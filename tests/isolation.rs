@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use cosync_core::network::Network;
 use cosync_core::schedule::Plan;
 use cosync_runtime::barrier::{BarrierClient, BarrierHost, OpenError};
-use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
+use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
 use cosync_runtime::transport::{RunLocation, ServiceSpec};
 
 use crate::util::{self, assert_same_bytes, coordinator, read_summary, topology};
@@ -607,7 +607,16 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
         },
         rounds: 1,
         output: spec(&format!("out/{}", participant.name), 1),
-        inputs: Vec::new(),
+        // Wired as the live run wires it (an agent refuses a start that does not wire every
+        // input port of its configuration, before it opens anything).
+        inputs: participant
+            .inputs
+            .iter()
+            .map(|&q| InputWiring {
+                service: spec(&format!("out/{}", network.participants[q].name), 1),
+                source: network.participants[q].name.clone(),
+            })
+            .collect(),
         records: spec("records", hello.states.len() + 1 + hello.signals.len()),
     };
     // The agent may already be gone by now; then this write fails, which is fine.

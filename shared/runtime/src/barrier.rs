@@ -88,6 +88,31 @@ struct Slot {
     pid: AtomicU32,
 }
 
+// The byte layout of docs/protocol.md §4, which `python/cosync_agent/barrier.py` hard-codes
+// (OFF_* constants): a field moved here fails the build, not a Python agent at run time.
+const _: () = {
+    use std::mem::{offset_of, size_of};
+    assert!(offset_of!(Header, magic) == 0);
+    assert!(offset_of!(Header, secret) == 8);
+    assert!(offset_of!(Header, participants) == 24);
+    assert!(offset_of!(Header, stop) == 28);
+    assert!(offset_of!(Header, failed) == 32);
+    assert!(offset_of!(Header, cmd_op) == 36);
+    assert!(offset_of!(Header, cmd_seq) == 40);
+    assert!(offset_of!(Header, cmd_step) == 48);
+    assert!(offset_of!(Header, cmd_stage) == 56);
+    assert!(offset_of!(Header, cmd_round) == 60);
+    assert!(offset_of!(Header, remaining) == 64);
+    assert!(offset_of!(Header, groups) == 128);
+    assert!(size_of::<Word>() == 64);
+    assert!(MAX_GROUPS == 16);
+    assert!(size_of::<Header>() == 1152);
+    assert!(offset_of!(Slot, done_seq) == 0);
+    assert!(offset_of!(Slot, pid) == 8);
+    assert!(size_of::<Slot>() == 64);
+    assert!(MAGIC == 0x636f_7379_6e63_0001);
+};
+
 /// A mapped barrier segment.
 struct Segment {
     ptr: *mut u8,

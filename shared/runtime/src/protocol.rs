@@ -314,6 +314,249 @@ pub fn check_start(start: &Start, p: &ParticipantConfig) -> Result<(), StartErro
 }
 
 #[cfg(test)]
+mod message_tests {
+    use super::*;
+
+    use cosync_core::element::{ExosystemElement, NodeControl};
+    use cosync_core::models::{ControllerMode, Exosystem, NodeController};
+    use cosync_core::network::{CustomElement, NodeWiring};
+    use cosync_core::topology::CustomAgent;
+
+    const SECRET: &str = "0123456789abcdef0123456789abcdef";
+
+    /// A custom plant at node 3 with one controller state, its topology x0 (2 plant states
+    /// + 1) and σ = 1.
+    fn custom_plant() -> ParticipantConfig {
+        let control = NodeControl::Theorem1(NodeController {
+            mode: ControllerMode::Adaptive,
+            gamma: 1.0,
+            gain: 1.0,
+            internal_model: None,
+        });
+        ParticipantConfig {
+            name: "node3".into(),
+            kind: ParticipantKind::Plant,
+            id: 3,
+            element: ElementConfig::Custom(CustomElement {
+                agent: CustomAgent {
+                    command: "agent".into(),
+                    args: Vec::new(),
+                    working_dir: None,
+                    params: serde_json::json!({}),
+                    feedthrough: false,
+                    x0: Some(vec![1.0, 2.0]),
+                    sigma: Some(1.0),
+                    location: Location {
+                        file: "t.toml".into(),
+                        line: 4,
+                        column: 9,
+                    },
+                    field: "node[3].plant.command".into(),
+                },
+                node: Some(NodeWiring {
+                    control: Some(control),
+                    disturbed: false,
+                    neighbor_weights: vec![1.0],
+                    edge_b: Vec::new(),
+                    control_x0: vec![0.0],
+                }),
+                edge: None,
+            }),
+            x0: vec![1.0, 2.0, 0.0],
+            inputs: vec![0],
+        }
+    }
+
+    fn good_hello() -> Hello {
+        Hello {
+            protocol: PROTOCOL_VERSION,
+            secret: SECRET.into(),
+            name: "node3".into(),
+            states: vec!["v".into(), "w".into(), "k".into()],
+            outputs: vec!["y".into()],
+            signals: vec!["u".into(), "rho".into()],
+            feedthrough: vec![false],
+            x0: vec![1.0, 2.0, 0.0],
+            sigma: Some(1.0),
+        }
+    }
+
+    #[test]
+    fn check_hello_names_each_fault_by_its_variant() {
+        let p = custom_plant();
+        assert_eq!(check_hello(&good_hello(), &p, SECRET), Ok(()));
+        let fault = |edit: &dyn Fn(&mut Hello)| {
+            let mut h = good_hello();
+            edit(&mut h);
+            check_hello(&h, &p, SECRET).unwrap_err()
+        };
+        assert_eq!(fault(&|h| h.protocol = 2), HelloError::Version { got: 2 });
+        assert_eq!(fault(&|h| h.secret.clear()), HelloError::Secret);
+        assert!(matches!(
+            fault(&|h| h.name = "node4".into()),
+            HelloError::Name { .. }
+        ));
+        assert_eq!(
+            fault(&|h| h.feedthrough.push(true)),
+            HelloError::Feedthrough {
+                declared: 2,
+                inputs: 1
+            }
+        );
+        assert_eq!(
+            fault(&|h| h.outputs.clear()),
+            HelloError::Outputs {
+                declared: 0,
+                kind: ParticipantKind::Plant
+            }
+        );
+        assert_eq!(
+            fault(&|h| h.x0.pop().map(drop).unwrap_or(())),
+            HelloError::X0Length { states: 3, x0: 2 }
+        );
+        let e = fault(&|h| {
+            h.states.insert(0, "z".into());
+            h.x0.push(0.0);
+        });
+        assert!(e.is_bad_input());
+        assert_eq!(
+            e.to_string(),
+            "t.toml:4:9: node[3].plant.x0: expected 3 numbers (the agent declares the states z, v, w), found 2"
+        );
+        let e = fault(&|h| h.sigma = Some(0.5));
+        assert!(e.is_bad_input());
+        assert!(
+            e.to_string().starts_with(
+                "t.toml:4:9: node[3].plant.sigma: the topology states σ = 1, but the agent's own σ"
+            ),
+            "{e}"
+        );
+        let e = fault(&|h| h.x0[0] = -1.0);
+        assert_eq!(e, HelloError::X0Differs);
+        assert!(!e.is_bad_input());
+    }
+
+    #[test]
+    fn an_exosystem_may_declare_any_number_of_outputs() {
+        let p = ParticipantConfig {
+            name: "exo1".into(),
+            kind: ParticipantKind::Exosystem,
+            id: 1,
+            element: ElementConfig::Exosystem(ExosystemElement {
+                model: Exosystem::constant(),
+            }),
+            x0: vec![0.5],
+            inputs: Vec::new(),
+        };
+        let hello = Hello {
+            name: "exo1".into(),
+            states: vec!["w1".into()],
+            outputs: vec!["d".into(), "d2".into()],
+            signals: Vec::new(),
+            feedthrough: Vec::new(),
+            x0: vec![0.5],
+            sigma: None,
+            ..good_hello()
+        };
+        assert_eq!(check_hello(&hello, &p, SECRET), Ok(()));
+    }
+
+    #[test]
+    fn check_start_refuses_a_plan_that_does_not_fit_and_missing_ports() {
+        let p = custom_plant();
+        let spec = ServiceSpec {
+            name: "out/node1".into(),
+            len: 1,
+            max_publishers: 1,
+            max_subscribers: 1,
+            buffer: 4,
+        };
+        let start = |level, output_round, derivative_round, rounds, inputs: usize| Start {
+            plan: Plan {
+                level,
+                output_round,
+                derivative_round,
+            },
+            rounds,
+            output: spec.clone(),
+            inputs: (0..inputs)
+                .map(|_| InputWiring {
+                    service: spec.clone(),
+                    source: "node1".into(),
+                })
+                .collect(),
+            records: spec.clone(),
+        };
+        assert_eq!(check_start(&start(0, None, 1, 1, 1), &p), Ok(()));
+        assert_eq!(check_start(&start(1, Some(1), 2, 2, 1), &p), Ok(()));
+        assert_eq!(check_start(&start(1, Some(2), 2, 2, 1), &p), Ok(()));
+        assert_eq!(
+            check_start(&start(0, None, 1, 1, 0), &p),
+            Err(StartError::Inputs {
+                wired: 0,
+                inputs: 1
+            })
+        );
+        assert_eq!(
+            check_start(&start(0, None, 1, 0, 1), &p),
+            Err(StartError::NoRounds { rounds: 0 })
+        );
+        for bad in [
+            start(0, None, 2, 1, 1),
+            start(0, None, 0, 1, 1),
+            start(0, Some(1), 1, 1, 1),
+            start(1, None, 1, 1, 1),
+            start(1, Some(2), 1, 2, 1),
+        ] {
+            assert!(
+                matches!(check_start(&bad, &p), Err(StartError::Plan { .. })),
+                "{:?}",
+                bad.plan
+            );
+        }
+    }
+
+    #[test]
+    fn run_info_errors_are_typed() {
+        let info = |id: &str, secret: &str| RunInfo {
+            id: id.into(),
+            secret: secret.into(),
+            location: RunLocation {
+                root: "r".into(),
+                prefix: "p".into(),
+            },
+            barrier: "b".into(),
+            coordinator_pid: 1,
+            wait_slice_s: 0.2,
+        };
+        assert_eq!(info("ff", SECRET).run_id(), Ok(255));
+        assert!(matches!(
+            info("xyz", SECRET).run_id(),
+            Err(RunInfoError::RunId { .. })
+        ));
+        assert_eq!(
+            info("1", SECRET).secret_words(),
+            Ok([0x0123456789abcdef, 0x0123456789abcdef])
+        );
+        assert_eq!(
+            info("1", "abc").secret_words(),
+            Err(RunInfoError::SecretLength { len: 3 })
+        );
+        assert!(matches!(
+            info("1", &"g".repeat(32)).secret_words(),
+            Err(RunInfoError::Secret(_))
+        ));
+        // 32 bytes, not splittable at 16: a bad digit, not a panic.
+        let odd = format!("{}é{}", "0".repeat(15), "0".repeat(15));
+        assert_eq!(odd.len(), 32);
+        assert!(matches!(
+            info("1", &odd).secret_words(),
+            Err(RunInfoError::Secret(_))
+        ));
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
 

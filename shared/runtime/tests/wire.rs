@@ -5,9 +5,12 @@
 //! for protocol 1: a renamed field in a model or in `cosync-core` that reaches the wire fails
 //! here. `examples/python-agent` and `python/cosync_agent` read these very field names.
 
-mod common;
+#[path = "wire/messages.rs"]
+mod messages;
+#[path = "wire/roundtrip.rs"]
+mod roundtrip;
 
-use common::{TOPOLOGIES, messages};
+use messages::{TOPOLOGIES, messages};
 
 fn check(name: &str) {
     let text = messages(name);

@@ -105,3 +105,17 @@ impl proto::Start {
         serde_json::from_str::<start::Start>(text).map(Into::into)
     }
 }
+
+// The data plane's sample header (docs/protocol.md §3), which `python/cosync_agent` declares
+// as a `ctypes.Structure` of the same fields: `run: u64`, `step: u64`, `stage: u32`,
+// `source: u32`, 24 bytes, no padding.
+const _: () = {
+    use crate::transport::StageHeader;
+    use std::mem::{align_of, offset_of, size_of};
+    assert!(offset_of!(StageHeader, run) == 0);
+    assert!(offset_of!(StageHeader, step) == 8);
+    assert!(offset_of!(StageHeader, stage) == 16);
+    assert!(offset_of!(StageHeader, source) == 20);
+    assert!(size_of::<StageHeader>() == 24);
+    assert!(align_of::<StageHeader>() == 8);
+};

@@ -210,33 +210,9 @@ pub fn messages(name: &str) -> String {
     let starts = starts(&network, &hellos);
     let mut text = String::new();
     for ((c, h), s) in configs.iter().zip(&hellos).zip(&starts) {
-        text.push_str(&format!(
-            "{} config: {}\n",
-            c.participant.name,
-            encode_config(c)
-        ));
-        text.push_str(&format!(
-            "{} hello: {}\n",
-            c.participant.name,
-            encode_hello(h)
-        ));
-        text.push_str(&format!(
-            "{} start: {}\n",
-            c.participant.name,
-            encode_start(s)
-        ));
+        text.push_str(&format!("{} config: {}\n", c.participant.name, c.to_line()));
+        text.push_str(&format!("{} hello: {}\n", c.participant.name, h.to_line()));
+        text.push_str(&format!("{} start: {}\n", c.participant.name, s.to_line()));
     }
     text
-}
-
-pub fn encode_config(c: &AgentConfig) -> String {
-    c.to_line()
-}
-
-pub fn encode_hello(h: &Hello) -> String {
-    h.to_line()
-}
-
-pub fn encode_start(s: &Start) -> String {
-    s.to_line()
 }
