@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use cosync_core::network::Network;
 use cosync_core::schedule::Plan;
 use cosync_runtime::barrier::{BarrierClient, BarrierHost, OpenError};
-use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
+use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
 use cosync_runtime::transport::{RunLocation, ServiceSpec};
 
 use crate::util::{self, assert_same_bytes, coordinator, read_summary, topology};
@@ -587,11 +587,10 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
     let child = agent.child.as_mut().unwrap();
     let mut stdin = child.stdin.take().unwrap();
     let mut stdout = BufReader::new(child.stdout.take().unwrap());
-    writeln!(stdin, "{}", serde_json::to_string(&config).unwrap()).unwrap();
+    writeln!(stdin, "{}", config.to_line()).unwrap();
     let mut line = String::new();
     stdout.read_line(&mut line).expect("the agent's hello");
-    let hello: Hello =
-        serde_json::from_str(&line).unwrap_or_else(|e| panic!("not a hello ({e}): {line:?}"));
+    let hello = Hello::from_line(&line).unwrap_or_else(|e| panic!("not a hello ({e}): {line:?}"));
     assert_eq!(hello.secret, config.run.secret);
     let spec = |name: &str, len: usize| ServiceSpec {
         name: name.into(),
@@ -608,11 +607,20 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
         },
         rounds: 1,
         output: spec(&format!("out/{}", participant.name), 1),
-        inputs: Vec::new(),
+        // Wired as the live run wires it (an agent refuses a start that does not wire every
+        // input port of its configuration, before it opens anything).
+        inputs: participant
+            .inputs
+            .iter()
+            .map(|&q| InputWiring {
+                service: spec(&format!("out/{}", network.participants[q].name), 1),
+                source: network.participants[q].name.clone(),
+            })
+            .collect(),
         records: spec("records", hello.states.len() + 1 + hello.signals.len()),
     };
     // The agent may already be gone by now; then this write fails, which is fine.
-    let _ = writeln!(stdin, "{}", serde_json::to_string(&start).unwrap());
+    let _ = writeln!(stdin, "{}", start.to_line());
     drop(stdin);
     let (status, stderr) = agent.wait();
     assert_eq!(

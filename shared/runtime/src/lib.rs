@@ -1,9 +1,10 @@
 //! # cosync-runtime
 //!
 //! The multi-process runtime on top of [`cosync_core`]: the participant protocol's messages
-//! ([`protocol`]), the control plane (a futex barrier in a shared-memory file, [`barrier`]), the
-//! data plane (iceoryx2 publish–subscribe, [`transport`], the only module that knows iceoryx2)
-//! and the one stage loop every participant executable runs ([`agent`]).
+//! ([`protocol`]) and their JSON form ([`wire`], the only place that knows it), the control
+//! plane (a futex barrier in a shared-memory file, [`barrier`]), the data plane (iceoryx2
+//! publish–subscribe, [`transport`], the only module that knows iceoryx2) and the one stage
+//! loop every participant executable runs ([`agent`]).
 
 #![deny(unsafe_code)]
 
@@ -18,3 +19,4 @@ pub mod agent;
 pub mod barrier;
 pub mod protocol;
 pub mod transport;
+pub mod wire;
