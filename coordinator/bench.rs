@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use cosync_core::network::Network;
-use cosync_core::record::{Layout, RecordSink};
+use cosync_core::record::{Layout, RecordSink, SinkError};
 use cosync_core::reference::{self, RunParams};
 use serde::Serialize;
 
@@ -227,11 +227,11 @@ pub struct HashSink {
 }
 
 impl RecordSink for HashSink {
-    fn begin(&mut self, _layout: &Layout) -> Result<(), String> {
+    fn begin(&mut self, _layout: &Layout) -> Result<(), SinkError> {
         self.hash = 0xcbf2_9ce4_8422_2325;
         Ok(())
     }
-    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError> {
         for v in std::iter::once(step as f64)
             .chain(std::iter::once(t))
             .chain(values.iter().copied())

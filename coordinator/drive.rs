@@ -832,7 +832,7 @@ impl Run<'_> {
             row[off..off + buf.len()].copy_from_slice(buf);
         }
         sink.record(k, step_time(k, self.params.h), row)
-            .map_err(|e| failed(e, self.steps_done))
+            .map_err(|e| failed(e.to_string(), self.steps_done))
     }
 
     fn drive(&mut self, sink: &mut dyn RecordSink) -> Result<Outcome, DriveError> {
@@ -865,7 +865,7 @@ impl Run<'_> {
                 })
                 .collect(),
         );
-        sink.begin(&layout).map_err(|e| failed(e, 0))?;
+        sink.begin(&layout).map_err(|e| failed(e.to_string(), 0))?;
 
         // Size every service from the topology.
         let mut readers = vec![0usize; n];

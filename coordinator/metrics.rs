@@ -578,7 +578,7 @@ impl Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cosync_core::record::Shape;
+    use cosync_core::record::{Shape, SinkError};
 
     fn shape(name: &str, states: &[&str], outputs: &[&str]) -> Shape {
         Shape {
@@ -775,12 +775,12 @@ mod tests {
     }
 
     impl cosync_core::record::RecordSink for Rows {
-        fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+        fn begin(&mut self, layout: &Layout) -> Result<(), SinkError> {
             self.layout = Some(layout.clone());
             Ok(())
         }
 
-        fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError> {
             self.rows.push((step, t, values.to_vec()));
             Ok(())
         }

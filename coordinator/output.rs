@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use cosync_core::record::{Layout, RecordSink};
+use cosync_core::record::{Layout, RecordSink, SinkError};
 
 use crate::metrics::{Metrics, MetricsSpec};
 
@@ -321,7 +321,7 @@ impl Trajectory {
 }
 
 impl RecordSink for Trajectory {
-    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+    fn begin(&mut self, layout: &Layout) -> Result<(), SinkError> {
         let path = self.path();
         std::fs::create_dir_all(&self.dir).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut out = RowFile::create(&path)?;
@@ -341,7 +341,7 @@ impl RecordSink for Trajectory {
             // A stale file from an earlier run into the same directory would be misread.
             match std::fs::remove_file(&lpath) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(format!("{}: {e}", lpath.display()));
+                    return Err(format!("{}: {e}", lpath.display()).into());
                 }
                 _ => {}
             }
@@ -350,7 +350,7 @@ impl RecordSink for Trajectory {
         Ok(())
     }
 
-    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError> {
         let Some(out) = self.out.as_mut() else {
             return Err("internal: record before begin".into());
         };

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use cosync_core::network::Network;
-use cosync_core::record::{Layout, RecordSink};
+use cosync_core::record::{Layout, RecordSink, SinkError};
 use cosync_core::reference::{self, RunError, RunParams};
 use cosync_core::topology::Topology;
 use serde_json::json;
@@ -78,7 +78,9 @@ pub fn parse_stage_timeout(text: &str) -> Result<f64, String> {
         .trim()
         .parse()
         .map_err(|_| format!("expected a number of seconds, found {text:?}"))?;
-    cosync_runtime::protocol::stage_timeout(v).map(|_| v)
+    cosync_runtime::protocol::stage_timeout(v)
+        .map(|_| v)
+        .map_err(|e| e.to_string())
 }
 
 /// Exit codes.
@@ -118,12 +120,12 @@ impl Flushing<'_> {
 }
 
 impl RecordSink for Flushing<'_> {
-    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+    fn begin(&mut self, layout: &Layout) -> Result<(), SinkError> {
         self.inner.begin(layout)?;
-        self.flush(Instant::now())
+        Ok(self.flush(Instant::now())?)
     }
 
-    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError> {
         self.last_step = Some((step, t));
         self.inner.record(step, t, values)?;
         let now = Instant::now();

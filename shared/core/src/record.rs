@@ -184,12 +184,52 @@ fn plain(e_notation: &str) -> String {
     if negative { format!("-{body}") } else { body }
 }
 
+/// Why a [`RecordSink`] could not take a row. The sink's own error (its message is shown
+/// as is): core does not know how a sink stores rows, so the error is boxed, as
+/// `std::io::Error::other` does; [`SinkError::get_ref`] gives it back for a caller that
+/// knows the sink and wants to match it. Shared (`Arc`) so that the run's error stays
+/// `Clone`; two are equal when they say the same.
+#[derive(Clone, Debug, thiserror::Error)]
+#[error(transparent)]
+pub struct SinkError(std::sync::Arc<dyn std::error::Error + Send + Sync + 'static>);
+
+impl SinkError {
+    /// Wraps a sink's error.
+    pub fn new(error: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+        Self(std::sync::Arc::from(error.into()))
+    }
+
+    /// The sink's error (`downcast_ref` it to the sink's own error type).
+    pub fn get_ref(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        &*self.0
+    }
+}
+
+impl PartialEq for SinkError {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0) || self.to_string() == other.to_string()
+    }
+}
+
+/// A sink that describes its failure in words only (a message is all it has).
+impl From<String> for SinkError {
+    fn from(message: String) -> Self {
+        Self::new(message)
+    }
+}
+
+impl From<&str> for SinkError {
+    fn from(message: &str) -> Self {
+        Self::new(message)
+    }
+}
+
 /// Receives the recorded rows of a run as they are produced.
 pub trait RecordSink {
     /// Called once before the first row, when the layout is known.
-    fn begin(&mut self, layout: &Layout) -> Result<(), String>;
+    fn begin(&mut self, layout: &Layout) -> Result<(), SinkError>;
     /// One row: `values` has `Layout::width` entries (without `t`).
-    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String>;
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError>;
 }
 
 #[cfg(test)]

@@ -38,7 +38,7 @@ pub enum RunError {
     #[error("stopped by request at step {step}")]
     Interrupted { step: u64 },
     #[error("writing results failed: {0}")]
-    Sink(String),
+    Sink(crate::record::SinkError),
 }
 
 /// Recorded shape of each participant, in order.

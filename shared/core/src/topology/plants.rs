@@ -355,9 +355,8 @@ impl Checker<'_> {
         let params = match params {
             None => serde_json::Value::Object(Default::default()),
             Some(p) => match p.get_ref() {
-                toml::Value::Table(_) => {
-                    to_json(p.get_ref()).map_err(|m| self.err(&p.span(), f("params"), m))?
-                }
+                toml::Value::Table(_) => to_json(p.get_ref())
+                    .map_err(|e| self.err(&p.span(), f("params"), e.to_string()))?,
                 other => {
                     let kind = other.type_str();
                     let article = if kind.starts_with(['a', 'e', 'i', 'o', 'u']) {
@@ -424,22 +423,29 @@ pub(super) struct CustomParts<'r> {
     pub(super) x0: &'r Option<S<RawInit>>,
 }
 
+/// A non-finite float in a custom agent's `params` (JSON has no NaN or infinity).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("expected finite numbers in `params` (JSON has no NaN or infinity), found {value}")]
+struct NonFiniteParam {
+    value: f64,
+}
+
 /// `params` as JSON for the agent; datetimes become strings, non-finite floats are refused.
-fn to_json(v: &toml::Value) -> Result<serde_json::Value, String> {
+fn to_json(v: &toml::Value) -> Result<serde_json::Value, NonFiniteParam> {
     use serde_json::Value as J;
     Ok(match v {
         toml::Value::String(s) => J::String(s.clone()),
         toml::Value::Integer(i) => J::from(*i),
-        toml::Value::Float(x) => J::Number(serde_json::Number::from_f64(*x).ok_or_else(|| {
-            format!("expected finite numbers in `params` (JSON has no NaN or infinity), found {x}")
-        })?),
+        toml::Value::Float(x) => {
+            J::Number(serde_json::Number::from_f64(*x).ok_or(NonFiniteParam { value: *x })?)
+        }
         toml::Value::Boolean(b) => J::Bool(*b),
         toml::Value::Datetime(d) => J::String(d.to_string()),
         toml::Value::Array(a) => J::Array(a.iter().map(to_json).collect::<Result<_, _>>()?),
         toml::Value::Table(t) => J::Object(
             t.iter()
                 .map(|(k, v)| Ok((k.clone(), to_json(v)?)))
-                .collect::<Result<_, String>>()?,
+                .collect::<Result<_, NonFiniteParam>>()?,
         ),
     })
 }

@@ -538,11 +538,11 @@ impl<'a> Checker<'a> {
             Want::Positive,
             10.0,
         )?;
-        if let (Some(raw), Err(msg)) = (
+        if let (Some(raw), Err(e)) = (
             &s.stage_timeout_s,
             crate::stage_timeout::stage_timeout(stage_timeout_s),
         ) {
-            return Err(self.err(&raw.span(), "simulation.stage_timeout_s", msg));
+            return Err(self.err(&raw.span(), "simulation.stage_timeout_s", e.to_string()));
         }
         Ok(Simulation {
             h,
