@@ -1,10 +1,16 @@
-//! `coordinator check`: prints what [`cosync_core::theory::analyze`] finds about a topology —
+//! `coordinator check`: words what [`cosync_core::theory::analyze`] finds about a topology —
 //! graph, σ, strong coupling, exosystems, Lur'e conditions, H — and which result of the paper
-//! (Theorem 1/2, Prop. 3/4, Cor. 1/2, Remark 1) covers its controllers. Runs nothing.
+//! (Theorem 1/2, Prop. 3/4, Cor. 1/2, Remark 1) covers its controllers. Runs nothing. The
+//! theory returns typed values; every sentence of the report is written here, and
+//! [`run_warnings`] gives `coordinator run` the same sentences.
 
 use std::path::PathBuf;
 
-use cosync_core::theory::{self, Findings};
+use cosync_core::models::{ControllerMode, DynamicEdge, EdgeDynamics, Exosystem, Plant};
+use cosync_core::theory::{
+    self, Analysis, Coverage, Covering, EdgeKind, Facts, Form, Gain, HMatrix, Hypothesis, Members,
+    NodeCtl, NodeLawProblem, NotCovered, PlantModel, Status, StrongCoupling, Verdict, Warning,
+};
 
 #[derive(clap::Args, Debug)]
 pub struct CheckArgs {
@@ -29,63 +35,676 @@ pub fn main(args: CheckArgs) -> u8 {
             return EXIT_BAD_INPUT;
         }
     };
-    let findings = theory::analyze(&topology);
-    print!("{}", render(&topology.name, &findings));
-    if findings.all_hold() {
+    let analysis = theory::analyze(&topology);
+    print!("{}", render(&topology.name, &analysis));
+    if analysis.all_hold() {
         EXIT_HOLDS
     } else {
         EXIT_FAILS
     }
 }
 
+/// What a run should warn about: every failing hypothesis of the covering result (or why
+/// no result covers), then the warnings.
+pub fn run_warnings(a: &Analysis) -> Vec<String> {
+    let result = result_name(&a.verdict.coverage);
+    let mut out: Vec<String> = reasons(&a.verdict)
+        .into_iter()
+        .map(|f| format!("{result}: {f}; synchronization is not guaranteed"))
+        .collect();
+    out.extend(a.warnings.iter().map(warning));
+    out
+}
+
+/// The report: facts, then the verdict, then warnings.
+fn render(name: &str, a: &Analysis) -> String {
+    let mut out = format!("{name}\n");
+    for line in fact_lines(&a.facts, &a.verdict) {
+        out.push_str(&format!("  {line}\n"));
+    }
+    out.push_str(&verdict_lines(&a.verdict));
+    for w in &a.warnings {
+        out.push_str(&format!("warning: {}\n", warning(w)));
+    }
+    if a.all_hold() {
+        out.push_str("(bounded closed-loop solutions assumed, as in the paper)\n");
+    }
+    out
+}
+
 /// One verdict, worded so that it reads correctly on its own: a result whose hypotheses all
 /// hold, a result with failing hypotheses (one `fails:` line each), or no result at all (one
 /// `why:` line each).
-fn verdict_lines(v: &cosync_core::theory::Verdict) -> String {
-    let n = v.failing.len();
-    let (status, label) = if !v.covered {
-        ("no result of the paper applies".to_string(), "why")
-    } else if v.holds {
-        ("all hypotheses hold".to_string(), "fails")
-    } else {
-        (
-            format!(
-                "not established: {n} {} not hold",
-                if n == 1 {
-                    "hypothesis does"
-                } else {
-                    "hypotheses do"
-                }
-            ),
-            "fails",
-        )
+fn verdict_lines(v: &Verdict) -> String {
+    let reasons = reasons(v);
+    let n = reasons.len();
+    let result = result_name(&v.coverage);
+    let mut out = match &v.coverage {
+        // `not covered by the paper` says it already.
+        Coverage::NotCovered(NotCovered::NoCoupling) => {
+            format!("result: {result}: no result of the paper applies\n")
+        }
+        Coverage::NotCovered(_) => format!("result: {result}\n"),
+        Coverage::Covered(_) if v.holds() => format!("result: {result}: all hypotheses hold\n"),
+        Coverage::Covered(_) => format!(
+            "result: {result}: not established: {n} {} not hold\n",
+            if n == 1 {
+                "hypothesis does"
+            } else {
+                "hypotheses do"
+            }
+        ),
     };
-    // `not covered by the paper` says it already.
-    let mut out = if v.covered || !v.result.starts_with("not covered") {
-        format!("result: {}: {status}\n", v.result)
-    } else {
-        format!("result: {}\n", v.result)
-    };
-    for h in &v.failing {
+    let label = if v.covered() { "fails" } else { "why" };
+    for h in &reasons {
         out.push_str(&format!("  {label}: {h}\n"));
     }
     out
 }
 
-/// The report: facts, then one block per verdict, then warnings.
-fn render(name: &str, f: &Findings) -> String {
-    let mut out = format!("{name}\n");
-    for line in &f.lines {
-        out.push_str(&format!("  {line}\n"));
+/// One sentence per failing hypothesis, or why no result covers the configuration.
+fn reasons(v: &Verdict) -> Vec<String> {
+    match &v.coverage {
+        Coverage::NotCovered(why) => vec![not_covered(why)],
+        Coverage::Covered(c) => v.failing().map(|h| failing(h, *c)).collect(),
     }
-    for v in &f.verdicts {
-        out.push_str(&verdict_lines(v));
+}
+
+fn not_covered(why: &NotCovered) -> String {
+    match why {
+        NotCovered::NoCoupling => "no node controller, edge controller or dynamic edge: u_i = 0 and the nodes do not interact".into(),
+        NotCovered::CustomEdges { edges: ids } => format!(
+            "{} {} a custom agent whose dynamics the theory does not know",
+            edges(ids),
+            is_are(ids)
+        ),
+        NotCovered::EdgeControllersAndDynamicEdges => {
+            "edge controllers and dynamic edges together are not a setup of the paper".into()
+        }
+        NotCovered::NodeAndEdgeControllers => "node controllers and edge controllers together are not a setup of the paper (Theorem 1 or Theorem 2, not both)".into(),
+        NotCovered::MixedNodeLaws => {
+            "Remark 1's edge-wise adaptive law and eq. (ContrAtNode) are mixed across nodes".into()
+        }
     }
-    for w in &f.warnings {
-        out.push_str(&format!("warning: {w}\n"));
+}
+
+fn warning(w: &Warning) -> String {
+    match w {
+        Warning::BoundednessNotGuaranteed { nodes: ids } => format!(
+            "{}: φ is not eventually increasing with φ(τ) → ±∞, so the ISS argument of the paper's section on solution boundedness does not guarantee bounded solutions, which every result assumes",
+            nodes(ids)
+        ),
     }
-    if f.all_hold() {
-        out.push_str("(bounded closed-loop solutions assumed, as in the paper)\n");
+}
+
+fn is_are(ids: &[usize]) -> &'static str {
+    if ids.len() == 1 { "is" } else { "are" }
+}
+
+fn has_have(ids: &[usize]) -> &'static str {
+    if ids.len() == 1 { "has" } else { "have" }
+}
+
+/// The sentence of a hypothesis that fails or cannot be verified.
+fn failing(h: &Hypothesis, covering: Covering) -> String {
+    match h {
+        Hypothesis::Connected { .. } => {
+            "the graph is not connected (every result assumes it is)".into()
+        }
+        Hypothesis::IdenticalPlants { .. } => {
+            "the plants differ (eq. (System) has the same f and h at every node)".into()
+        }
+        Hypothesis::StatedSigma { nodes: ids, .. } => format!(
+            "{}: custom agent without `sigma`, so iOFP (eq. (Dissipation)) is not established: add `sigma = <σ>` to the plant (what its Plant::sigma() returns)",
+            nodes(ids)
+        ),
+        Hypothesis::FiniteSigma { nodes: ids, .. } => format!(
+            "{}: φ' is unbounded below, so the plant is not iOFP (eq. (Dissipation))",
+            nodes(ids)
+        ),
+        Hypothesis::LureConditions {
+            nodes: ids,
+            sigma,
+            check: Some(_),
+        } => format!(
+            "{}: the Lur'e conditions AᵀP + PA ≤ 0, PB = Cᵀ fail for the given P, so iOFP with σ = {} is not established",
+            nodes(ids),
+            num(*sigma)
+        ),
+        Hypothesis::LureConditions {
+            nodes: ids,
+            sigma,
+            check: None,
+        } => format!(
+            "{}: no storage matrix P given, so iOFP with σ = {} (AᵀP + PA ≤ 0, PB = Cᵀ) is not verified",
+            nodes(ids),
+            num(*sigma)
+        ),
+        Hypothesis::ExosystemDissipative { nodes: ids, .. } => format!(
+            "{}: the exosystem violates S + Sᵀ ≤ 0 (eq. (Exosystem_Dissipation))",
+            nodes(ids)
+        ),
+        Hypothesis::StrongCoupling(s) => strong_failing(s),
+        Hypothesis::NodeControllers { missing } => match covering {
+            Covering::Remark1 => format!("{} {} no controller", nodes(missing), has_have(missing)),
+            _ => format!(
+                "{} {} no controller (Theorem 1 puts eq. (ContrAtNode) at every node)",
+                nodes(missing),
+                has_have(missing)
+            ),
+        },
+        Hypothesis::EdgeControllers { missing } => format!(
+            "{} {} no controller (Theorem 2 puts eq. (ContrAtEdge) on every edge, u = -(B ⊗ I)v)",
+            edges(missing),
+            has_have(missing)
+        ),
+        Hypothesis::NodeInternalModels { missing, modes } => format!(
+            "internal model missing: {} {} disturbed but mode {} has no ξ_i (eq. (ContrAtNode_IntModel)); without it the disturbances are not rejected",
+            nodes(missing),
+            is_are(missing),
+            modes
+                .iter()
+                .map(|m| format!("`{}`", m.name()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        Hypothesis::EdgeInternalModels { disturbed, missing } => format!(
+            "internal model missing: {} {} disturbed but {} carry no ζ_g (eq. (ContrAtEdge_IntModel)), so v = Hw cannot be generated",
+            nodes(disturbed),
+            is_are(disturbed),
+            edges(missing)
+        ),
+        Hypothesis::DynamicEdges { plain } => format!(
+            "{} {} not dynamic (u_i = -Σ_g b_ig v_g over every edge)",
+            edges(plain),
+            is_are(plain)
+        ),
+        Hypothesis::PassiveAdaptiveEdges { negative } => format!(
+            "{}: κ_g(0) < 0, so v_g = v_1g + κ_g ϱ_g need not be input strictly passive",
+            edges(negative)
+        ),
+        Hypothesis::DisturbancesForNodeModels { .. } => "node controllers with dynamic edges and no disturbance: Prop. 3 / Cor. 1 have none, and Prop. 4 / Cor. 2 only node internal models".into(),
+        Hypothesis::Prop4NodeLaw { nodes: ids, problem } => {
+            let problem = match problem {
+                NodeLawProblem::StaticTerm { gain } => format!(
+                    "gain {} ≠ 0, but eq. (PhysicalLink_Contr_Disturbance) has no static term (u_i = -R_i ξ_i - Σ_g b_ig v_g)",
+                    num(*gain)
+                ),
+                NodeLawProblem::MissingInternalModel => "internal model missing: disturbed, but no node internal model (mode `internal-model`, gain 0)".into(),
+                NodeLawProblem::OtherMode { mode } => format!(
+                    "mode `{}` is not Prop. 4's node internal model (mode `internal-model`, gain 0)",
+                    mode.name()
+                ),
+                NodeLawProblem::EdgeWise => {
+                    "Remark 1's edge-wise adaptive law is not Prop. 4's node internal model".into()
+                }
+            };
+            format!("{}: {problem}", nodes(ids))
+        }
+        Hypothesis::CompleteGraph { .. } => "the graph is not complete with a_ij = a for all i ≠ j (Prop. 4's assumption, needed for ρ = -aN(Π ⊗ I)y)".into(),
+        Hypothesis::Symmetry { asymmetric } => format!(
+            "the symmetry condition γ_ij = γ_ji, k_ij(0) = k_ji(0) (eq. (ContrAtNode_SymmetryCondition)) fails on {}",
+            edges(asymmetric)
+        ),
+        Hypothesis::EdgeWiseInternalModels { missing } => format!(
+            "internal model missing: {} {} disturbed",
+            nodes(missing),
+            is_are(missing)
+        ),
+        Hypothesis::NoDisturbances { disturbed } => format!(
+            "disturbances at {}: no result covers edge-wise adaptive gains with local internal models ([Bai13] also exchanges internal-model states, Remark 1)",
+            nodes(disturbed)
+        ),
     }
-    out
+}
+
+/// `λ2 = 0.398860 < σ = 1` (with the gain factor when it is not 1); `None` when σ is unknown.
+fn strong_comparison(s: &StrongCoupling) -> Option<String> {
+    let sigma = s.sigma?;
+    let lhs = s.lhs();
+    let name = if s.gain == 1.0 {
+        format!("λ2 = {:.6}", s.lambda2)
+    } else {
+        format!("gain·λ2 = {} × {:.6} = {:.6}", num(s.gain), s.lambda2, lhs)
+    };
+    let cmp = if lhs > sigma {
+        ">"
+    } else if lhs == sigma {
+        "="
+    } else {
+        "<"
+    };
+    Some(format!("{name} {cmp} σ = {}", num(sigma)))
+}
+
+const SIGMA_UNKNOWN: &str =
+    "σ unknown (a custom plant without `sigma`), so λ2 > σ cannot be checked";
+
+/// The comparison, or why it cannot be made.
+fn strong_text(s: &StrongCoupling) -> String {
+    strong_comparison(s).unwrap_or_else(|| SIGMA_UNKNOWN.into())
+}
+
+fn strong_failing(s: &StrongCoupling) -> String {
+    let Some(text) = strong_comparison(s) else {
+        return SIGMA_UNKNOWN.into();
+    };
+    let who = match &s.members {
+        Some(m) if s.partial => format!("(static gains on {}) ", members(m)),
+        _ => String::new(),
+    };
+    if s.gain == 1.0 {
+        format!("strong coupling λ2 > σ {who}does not hold: {text}")
+    } else {
+        format!("strong coupling gain·λ2 > σ {who}does not hold: {text}")
+    }
+}
+
+fn members(m: &Members) -> String {
+    match m {
+        Members::Nodes(ids) => nodes(ids),
+        Members::Edges(ids) => edges(ids),
+    }
+}
+
+/// How the paper names each form of one controller family (Theorem 1 at the nodes,
+/// Theorem 2 at the edges); `{gain}` and `{need}` are filled in for the static-gain forms.
+struct FamilyForms {
+    adaptive: &'static str,
+    full: &'static str,
+    internal_model: &'static str,
+    static_gain: &'static str,
+    mixed: &'static str,
+}
+
+const THEOREM1_FORMS: FamilyForms = FamilyForms {
+    adaptive: "Theorem 1, adaptive form u_i = k_i ρ_i (no disturbances)",
+    full: "Theorem 1 (eq. (ContrAtNode))",
+    internal_model: "Theorem 1, internal model with static gain u_i = -R_i ξ_i + {gain}ρ_i (needs {need} > σ)",
+    static_gain: "static diffusive coupling u_i = {gain}ρ_i (Theorem 1's proof with fixed k_i; needs {need} > σ)",
+    mixed: "Theorem 1 with adaptive and static-gain nodes (static gains need gain·λ2 > σ)",
+};
+
+const THEOREM2_FORMS: FamilyForms = FamilyForms {
+    adaptive: "Theorem 2, adaptive form v_g = κ_g ϱ_g (no disturbances)",
+    full: "Theorem 2 (eq. (ContrAtEdge))",
+    internal_model: "Theorem 2, internal model with static gain v_g = H_g ζ_g + {gain}ϱ_g (needs {need} > σ)",
+    static_gain: "static diffusive coupling at the edges v_g = {gain}ϱ_g (Theorem 2's proof with fixed κ_g; needs {need} > σ)",
+    mixed: "Theorem 2 with adaptive and static-gain edges (static gains need gain·λ2 > σ)",
+};
+
+fn family(form: Form, forms: &FamilyForms) -> String {
+    let fill = |text: &str, gain: Gain| {
+        let (gain, need) = match gain {
+            Gain::Unit => (String::new(), "λ2"),
+            Gain::Uniform(g) => (format!("{}·", num(g)), "gain·λ2"),
+            Gain::Varying => ("gain·".to_string(), "gain·λ2"),
+        };
+        text.replace("{gain}", &gain).replace("{need}", need)
+    };
+    match form {
+        Form::Adaptive => forms.adaptive.into(),
+        Form::Full | Form::FullAndAdaptive => forms.full.into(),
+        Form::InternalModel(g) => fill(forms.internal_model, g),
+        Form::Static(g) => fill(forms.static_gain, g),
+        Form::Mixed => forms.mixed.into(),
+    }
+}
+
+/// The result's name as the report's `result:` line and the run's warnings give it.
+fn result_name(c: &Coverage) -> String {
+    match c {
+        Coverage::NotCovered(NotCovered::NoCoupling) => "no coupling".into(),
+        Coverage::NotCovered(_) => "not covered by the paper".into(),
+        Coverage::Covered(Covering::Theorem1 { form, .. }) => family(*form, &THEOREM1_FORMS),
+        Coverage::Covered(Covering::Theorem2 { form, .. }) => family(*form, &THEOREM2_FORMS),
+        Coverage::Covered(Covering::Prop3) => {
+            "Prop. 3 (dynamic edges, no disturbances; needs λ2 > σ)".into()
+        }
+        Coverage::Covered(Covering::Cor1) => {
+            "Cor. 1 (adaptive dynamic edges, no disturbances)".into()
+        }
+        Coverage::Covered(Covering::Prop4) => {
+            "Prop. 4 (dynamic edges + node internal models, complete graph; needs λ2 > σ)".into()
+        }
+        Coverage::Covered(Covering::Cor2) => {
+            "Cor. 2 (adaptive dynamic edges + node internal models, complete graph)".into()
+        }
+        Coverage::Covered(Covering::Remark1) => {
+            "Remark 1 (edge-wise adaptive baseline of [Bai13, Shafi14])".into()
+        }
+    }
+}
+
+/// The fact lines, in the report's order (the H matrix takes one line per row).
+fn fact_lines(f: &Facts, v: &Verdict) -> Vec<String> {
+    let mut lines = Vec::new();
+    let connected = if f.components <= 1 {
+        "connected".to_string()
+    } else {
+        format!("NOT connected ({} components)", f.components)
+    };
+    lines.push(format!(
+        "graph: {} nodes, {} edges, {connected}; λ2 = {:.6}",
+        f.nodes, f.edges, f.lambda2
+    ));
+    plant_lines(f, &mut lines);
+    lines.push(strong_line(f, v));
+    if f.disturbed.is_empty() {
+        lines.push("exosystems: none (d ≡ 0)".into());
+    }
+    for e in &f.exosystems {
+        lines.push(format!(
+            "{}: exosystem {}: S + Sᵀ ≤ 0 {} (largest eigenvalue of (S + Sᵀ)/2 = {})",
+            nodes(&e.nodes),
+            describe_exo(&e.exosystem),
+            if e.dissipative { "holds" } else { "fails" },
+            num(e.max_eig)
+        ));
+    }
+    lines.push(controllers_line(f));
+    lines.push(edges_line(f));
+    if let Some(weight) = f.complete_graph {
+        lines.push(format!(
+            "complete graph with a_ij = a (Prop. 4 / Cor. 2): {}",
+            match weight {
+                Some(a) => format!("yes, a = {}", num(a)),
+                None => "no".into(),
+            }
+        ));
+    }
+    match &f.h {
+        None => {}
+        Some(HMatrix::TooLarge { max_nodes }) => lines.push(format!(
+            "H = (B⁺ ⊗ I)R: not computed above {max_nodes} nodes (no edge controller with an internal model uses it)"
+        )),
+        Some(HMatrix::Computed(h)) => {
+            lines.push(format!(
+                "H = (B⁺ ⊗ I)R ({}×{}, rows H_g of eq. (ContrAtEdge); Lemma 3: B H = Π R):",
+                h.nrows(),
+                h.ncols()
+            ));
+            for r in 0..h.nrows() {
+                let row: Vec<String> = h
+                    .row(r)
+                    .iter()
+                    .map(|&v| format!("{:>8}", fixed4(v)))
+                    .collect();
+                lines.push(format!("  H_{:<3} [{} ]", r + 1, row.join("")));
+            }
+        }
+    }
+    if let Some(s) = v.strong_coupling()
+        && s.gain != 1.0
+        && let Some(m) = &s.members
+    {
+        lines.push(format!(
+            "smallest static gain {} on {}: {}: {}",
+            num(s.gain),
+            members(m),
+            strong_text(s),
+            if s.status() == Status::Holds {
+                "holds"
+            } else {
+                "fails"
+            }
+        ));
+    }
+    lines
+}
+
+fn plant_lines(f: &Facts, lines: &mut Vec<String>) {
+    for group in &f.plants {
+        let who = nodes(&group.nodes);
+        match &group.model {
+            PlantModel::Custom {
+                command,
+                sigma: Some(sigma),
+            } => lines.push(format!(
+                "{who}: custom agent `{command}`: σ = {} (the topology's `sigma`; iOFP, eq. (Dissipation), is taken as stated, not verified)",
+                num(*sigma)
+            )),
+            PlantModel::Custom {
+                command,
+                sigma: None,
+            } => lines.push(format!(
+                "{who}: custom agent `{command}`: σ unknown (no `sigma` in the topology)"
+            )),
+            PlantModel::BuiltIn {
+                plant, sigma, lure, ..
+            } => {
+                lines.push(format!("{who}: {}: σ = {}", describe_plant(plant), num(*sigma)));
+                match lure {
+                    Some(lc) => lines.push(format!(
+                        "{who}: Lur'e form with P = {}: max eig(AᵀP + PA) = {} ({}), ‖PB − Cᵀ‖ = {} ({})",
+                        show_matrix(&plant.storage_matrix().unwrap_or_default()),
+                        num(lc.max_eig),
+                        if lc.lmi_holds { "≤ 0 holds" } else { "> 0 fails" },
+                        num(lc.pb_error),
+                        if lc.pb_holds { "PB = Cᵀ holds" } else { "PB ≠ Cᵀ fails" },
+                    )),
+                    None => lines.push(format!(
+                        "{who}: Lur'e form without P: AᵀP + PA ≤ 0, PB = Cᵀ not checked"
+                    )),
+                }
+            }
+        }
+    }
+}
+
+/// The fact line of `λ2 > σ`, saying whether the covering result needs it, so that a
+/// condition that is not met never reads as a failure of a result that holds.
+fn strong_line(f: &Facts, v: &Verdict) -> String {
+    let unit = StrongCoupling {
+        gain: 1.0,
+        lambda2: f.lambda2,
+        sigma: f.sigma,
+        members: None,
+        partial: false,
+    };
+    let met = unit.status() == Status::Holds;
+    let tail = match (v.strong_coupling().map(|s| s.gain == 1.0), met) {
+        (Some(true), true) => "holds (needed by the result below)",
+        (Some(true), false) => "fails (needed by the result below)",
+        (Some(false), true) => {
+            "holds (the result below needs the gain-scaled condition, see the gain line)"
+        }
+        (Some(false), false) => {
+            "not met (the result below needs the gain-scaled condition, see the gain line)"
+        }
+        (None, true) => "holds (not needed by the result below)",
+        (None, false) => "not met, and not needed by the result below",
+    };
+    format!("strong coupling λ2 > σ: {}: {tail}", strong_text(&unit))
+}
+
+fn controllers_line(f: &Facts) -> String {
+    let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, c) in f.node_controllers.iter().enumerate() {
+        let name = match c {
+            NodeCtl::None => "none".to_string(),
+            NodeCtl::Theorem1 { mode, gamma, gain } => match mode {
+                ControllerMode::Full | ControllerMode::Adaptive => {
+                    format!("{} (γ = {})", mode.name(), num(*gamma))
+                }
+                _ => format!("{} (gain {})", mode.name(), num(*gain)),
+            },
+            NodeCtl::EdgeWise {
+                gamma,
+                internal_model,
+            } => format!(
+                "edge-wise-adaptive (γ = {}{})",
+                num(*gamma),
+                if *internal_model {
+                    ", internal model"
+                } else {
+                    ""
+                }
+            ),
+        };
+        push_group(&mut groups, name, i);
+    }
+    let parts: Vec<String> = groups
+        .iter()
+        .map(|(name, ids)| format!("{name} at {}", nodes(ids)))
+        .collect();
+    format!("node controllers: {}", parts.join("; "))
+}
+
+fn edges_line(f: &Facts) -> String {
+    let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
+    for (g, e) in f.edge_kinds.iter().enumerate() {
+        let name = match e {
+            EdgeKind::Plain => "plain".to_string(),
+            EdgeKind::Controller { mode, delta, gain } => match mode {
+                ControllerMode::Full | ControllerMode::Adaptive => {
+                    format!("controller {} (δ = {})", mode.name(), num(*delta))
+                }
+                _ => format!("controller {} (gain {})", mode.name(), num(*gain)),
+            },
+            EdgeKind::Dynamic(model) => describe_dynamic(model),
+            EdgeKind::Custom { command } => format!("custom agent `{command}`"),
+        };
+        push_group(&mut groups, name, g);
+    }
+    let parts: Vec<String> = groups
+        .iter()
+        .map(|(name, ids)| format!("{name} on {}", edges(ids)))
+        .collect();
+    format!("edges: {}", parts.join("; "))
+}
+
+fn push_group(groups: &mut Vec<(String, Vec<usize>)>, name: String, id: usize) {
+    match groups.iter_mut().find(|(n, _)| *n == name) {
+        Some((_, ids)) => ids.push(id),
+        None => groups.push((name, vec![id])),
+    }
+}
+
+/// `node 3`, `nodes 1–4`, `nodes 1, 3` (0-based in, 1-based out).
+fn nodes(ids: &[usize]) -> String {
+    plural("node", ids)
+}
+
+fn edges(ids: &[usize]) -> String {
+    plural("edge", ids)
+}
+
+fn plural(word: &str, ids: &[usize]) -> String {
+    if ids.len() == 1 {
+        format!("{word} {}", ids[0] + 1)
+    } else {
+        format!("{word}s {}", id_list(ids))
+    }
+}
+
+/// 1-based, runs of three or more as `a–b`.
+fn id_list(ids: &[usize]) -> String {
+    let mut parts = Vec::new();
+    let mut k = 0;
+    while k < ids.len() {
+        let mut end = k;
+        while end + 1 < ids.len() && ids[end + 1] == ids[end] + 1 {
+            end += 1;
+        }
+        if end >= k + 2 {
+            parts.push(format!("{}–{}", ids[k] + 1, ids[end] + 1));
+        } else {
+            for id in &ids[k..=end] {
+                parts.push((id + 1).to_string());
+            }
+        }
+        k = end + 1;
+    }
+    // A scattered list of a large network is cut short (the lines stay readable).
+    const MAX_PARTS: usize = 20;
+    if parts.len() > MAX_PARTS {
+        let tail = parts.split_off(parts.len() - 3);
+        parts.truncate(MAX_PARTS - 4);
+        return format!(
+            "{}, …, {} ({} in all)",
+            parts.join(", "),
+            tail.join(", "),
+            ids.len()
+        );
+    }
+    parts.join(", ")
+}
+
+/// Short number: up to six decimals, trailing zeros dropped; tiny values in e-notation.
+fn num(x: f64) -> String {
+    if x.is_infinite() {
+        return if x > 0.0 { "∞".into() } else { "-∞".into() };
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    if x.abs() < 1e-4 {
+        return format!("{x:.1e}");
+    }
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
+}
+
+/// Four decimals for matrix entries, `0` for (near) zero.
+fn fixed4(x: f64) -> String {
+    if x.abs() < 5e-13 {
+        "0".into()
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+/// A small square matrix (row-major): `I`, `diag(…)` or `[[…], […]]`.
+fn show_matrix(p: &[f64]) -> String {
+    let n = (p.len() as f64).sqrt().round() as usize;
+    if n * n != p.len() || n == 0 {
+        return format!("{p:?}");
+    }
+    let diagonal = (0..n).all(|r| (0..n).all(|c| r == c || p[r * n + c] == 0.0));
+    if diagonal {
+        let d: Vec<f64> = (0..n).map(|k| p[k * n + k]).collect();
+        if d.iter().all(|&v| v == 1.0) {
+            return "I".into();
+        }
+        let d: Vec<String> = d.into_iter().map(num).collect();
+        return format!("diag({})", d.join(", "));
+    }
+    let rows: Vec<String> = (0..n)
+        .map(|r| {
+            let row: Vec<String> = (0..n).map(|c| num(p[r * n + c])).collect();
+            format!("[{}]", row.join(", "))
+        })
+        .collect();
+    format!("[{}]", rows.join(", "))
+}
+
+fn describe_plant(p: &Plant) -> String {
+    match p {
+        Plant::VanDerPol { nu } => format!("van-der-pol (ν = {})", num(*nu)),
+        Plant::Chua { c1, c2, .. } => format!("chua (c1 = {}, c2 = {})", num(*c1), num(*c2)),
+        Plant::Lure { b, .. } => format!("lure (n = {})", b.len()),
+    }
+}
+
+fn describe_exo(e: &Exosystem) -> String {
+    if e.m == 1 && e.s == [0.0] && e.r == [1.0] {
+        return "constant (m = 1)".into();
+    }
+    if e.m == 2 && e.s[0] == 0.0 && e.s[3] == 0.0 && e.s[1] == -e.s[2] && e.r == [1.0, 0.0] {
+        return format!("harmonic (ω = {}, m = 2)", num(e.s[1]));
+    }
+    format!("linear (m = {})", e.m)
+}
+
+fn describe_dynamic(m: &DynamicEdge) -> String {
+    let kind = match m.dynamics {
+        EdgeDynamics::Integrator => "integrator",
+        EdgeDynamics::Lag => "lag",
+    };
+    let adaptive = m
+        .adaptive_delta
+        .map_or(String::new(), |d| format!(" + adaptive κ (δ = {})", num(d)));
+    format!("dynamic {kind}{adaptive} (input strictly passive, Ψ_g = ½η_g²)")
 }

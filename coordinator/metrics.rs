@@ -16,27 +16,20 @@
 //! The proofs give `V̇ ≤ -(k* λ2 - σ) λ2 |ỹ|²` and `Ẇ ≤ -(κ* λ2 - σ) |ỹ|²`: neither may grow
 //! along a run beyond integration error.
 
-use cosync_core::models::ControllerMode;
 use cosync_core::network::Network;
 use cosync_core::record::Layout;
 use cosync_core::topology::{EdgeSpec, NodeLaw, PlantKind, Topology};
 use serde_json::{Map, Value, json};
 
-/// Which of the paper's Lyapunov functions applies to a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LyapunovKind {
-    /// Every node carries Theorem 1's controller in mode `full` and no edge is an element.
-    Theorem1,
-    /// Every edge carries Theorem 2's controller in mode `full` and no node has a controller.
-    Theorem2,
-}
+/// Which of the paper's Lyapunov functions applies to a run: the theory's
+/// ([`cosync_core::theory::Coverage::lyapunov`]), not decided here.
+pub use cosync_core::theory::LyapunovFunction as LyapunovKind;
 
-impl LyapunovKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Theorem1 => "theorem1",
-            Self::Theorem2 => "theorem2",
-        }
+/// The summary's name of a Lyapunov function.
+fn kind_name(kind: LyapunovKind) -> &'static str {
+    match kind {
+        LyapunovKind::Theorem1 => "theorem1",
+        LyapunovKind::Theorem2 => "theorem2",
     }
 }
 
@@ -75,44 +68,19 @@ pub struct MetricsSpec {
     pub lambda2: f64,
     /// σ = max over plants (`None` when a custom plant makes it unknown).
     pub sigma: Option<f64>,
-    /// Theorem 1 controller mode per node (`None`: no Theorem 1 controller).
-    pub node_modes: Vec<Option<ControllerMode>>,
-    /// Whether each node has any node controller (Theorem 1 or Remark 1).
-    pub node_controlled: Vec<bool>,
-    /// γ_i of each node's Theorem 1 controller.
+    /// The Lyapunov function of the covering result's proof, from the theory's verdict
+    /// (Theorem 1's V: every node in mode `full`; Theorem 2's W: every edge in mode `full`).
+    pub kind: Option<LyapunovKind>,
+    /// γ_i of each node's adaptive Theorem 1 controller.
     pub gamma: Vec<Option<f64>>,
-    /// Theorem 2 controller mode per edge (`None`: not a Theorem 2 controller).
-    pub edge_modes: Vec<Option<ControllerMode>>,
-    /// Whether each edge is a participant (controller, dynamic or custom edge).
-    pub edge_elements: Vec<bool>,
-    /// δ_g of each edge's Theorem 2 controller.
+    /// δ_g of each edge's adaptive Theorem 2 controller.
     pub delta: Vec<Option<f64>>,
 }
 
 impl MetricsSpec {
-    /// Which Lyapunov function the paper's proofs give for this network, if any: Theorem 1
-    /// when every node runs Theorem 1 in mode `full` and no edge is an element; Theorem 2
-    /// when every edge runs Theorem 2 in mode `full` and no node has a controller.
-    pub fn kind(&self) -> Option<LyapunovKind> {
-        let full = |m: &Option<ControllerMode>| *m == Some(ControllerMode::Full);
-        if self.nodes >= 2
-            && self.node_modes.iter().all(full)
-            && !self.edge_elements.iter().any(|&e| e)
-        {
-            Some(LyapunovKind::Theorem1)
-        } else if !self.edge_modes.is_empty()
-            && self.edge_modes.iter().all(full)
-            && !self.node_controlled.iter().any(|&c| c)
-        {
-            Some(LyapunovKind::Theorem2)
-        } else {
-            None
-        }
-    }
-
     /// The Lyapunov function's facts, when one applies and every plant has the same P.
     pub fn lyapunov(&self) -> Option<LyapunovSpec> {
-        let kind = self.kind()?;
+        let kind = self.kind?;
         let sigma = self.sigma?;
         if self.lambda2 <= 0.0 {
             return None;
@@ -130,6 +98,7 @@ impl MetricsSpec {
             LyapunovKind::Theorem2 => self.delta.iter().copied().collect::<Option<_>>()?,
         };
         let edges = self.laplacian_edges.clone();
+        // A single node has λ2 = 0 (refused above): V and W need two nodes.
         Some(LyapunovSpec {
             kind,
             n,
@@ -165,26 +134,22 @@ pub fn spec(topology: &Topology, network: &Network) -> MetricsSpec {
             }
         }
     }
-    let (node_modes, gamma): (Vec<_>, Vec<_>) = topology
+    let gamma: Vec<Option<f64>> = topology
         .nodes
         .iter()
         .map(|node| match node.controller.as_ref().map(|c| &c.law) {
-            Some(NodeLaw::Theorem1 { mode, gamma, .. }) => {
-                (Some(*mode), mode.is_adaptive().then_some(*gamma))
-            }
-            _ => (None, None),
+            Some(NodeLaw::Theorem1 { mode, gamma, .. }) => mode.is_adaptive().then_some(*gamma),
+            _ => None,
         })
-        .unzip();
-    let (edge_modes, delta): (Vec<_>, Vec<_>) = topology
+        .collect();
+    let delta: Vec<Option<f64>> = topology
         .edges
         .iter()
         .map(|e| match e {
-            EdgeSpec::Controller { mode, delta, .. } => {
-                (Some(*mode), mode.is_adaptive().then_some(*delta))
-            }
-            _ => (None, None),
+            EdgeSpec::Controller { mode, delta, .. } => mode.is_adaptive().then_some(*delta),
+            _ => None,
         })
-        .unzip();
+        .collect();
     // -L_ij = a_ij exactly (L = Δ - A), in the order (i, j) ascending, i < j.
     let mut laplacian_edges: Vec<(usize, usize, f64)> = graph
         .edges
@@ -199,15 +164,8 @@ pub fn spec(topology: &Topology, network: &Network) -> MetricsSpec {
         laplacian_edges,
         lambda2: network.lambda2,
         sigma,
-        node_modes,
-        node_controlled: topology
-            .nodes
-            .iter()
-            .map(|n| n.controller.is_some())
-            .collect(),
+        kind: cosync_core::theory::classify(topology).lyapunov(),
         gamma,
-        edge_modes,
-        edge_elements: topology.edges.iter().map(EdgeSpec::is_element).collect(),
         delta,
     }
 }
@@ -522,7 +480,7 @@ impl Metrics {
             return Value::Null;
         };
         json!({
-            "kind": l.spec.kind.name(),
+            "kind": kind_name(l.spec.kind),
             "k_star": l.spec.k_star,
             "sigma": l.spec.sigma,
             "initial": self.lyapunov_first,
@@ -830,11 +788,8 @@ mod tests {
             laplacian_edges: vec![(0, 1, 1.0)],
             lambda2: 2.0,
             sigma: None,
-            node_modes: vec![None; 2],
-            node_controlled: vec![false; 2],
+            kind: Some(LyapunovKind::Theorem2),
             gamma: vec![None; 2],
-            edge_modes: vec![Some(ControllerMode::Full)],
-            edge_elements: vec![false],
             delta: vec![None],
         };
         let errs = [

@@ -241,7 +241,7 @@ pub fn main(args: RunArgs) -> u8 {
     // The findings of `coordinator check`, as warnings: a run is allowed, but the user should
     // know which hypothesis of the covering result fails.
     if !args.quiet {
-        for w in cosync_core::theory::analyze(&topology).run_warnings() {
+        for w in crate::check::run_warnings(&cosync_core::theory::analyze(&topology)) {
             eprintln!("warning: {w}");
         }
     }
