@@ -708,3 +708,144 @@ fn describe_dynamic(m: &DynamicEdge) -> String {
         .map_or(String::new(), |d| format!(" + adaptive κ (δ = {})", num(d)));
     format!("dynamic {kind}{adaptive} (input strictly passive, Ψ_g = ½η_g²)")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(text: &str) -> (String, Analysis) {
+        let t =
+            cosync_core::topology::parse(text, "test.toml", None).unwrap_or_else(|e| panic!("{e}"));
+        let a = theory::analyze(&t);
+        (render(&t.name, &a), a)
+    }
+
+    #[test]
+    fn check_words_the_failing_hypotheses_with_their_numbers() {
+        let (text, a) = report(include_str!("../topologies/baseline-static.toml"));
+        assert!(
+            text.contains(
+                "strong coupling λ2 > σ: λ2 = 0.398860 < σ = 1: fails (needed by the result below)"
+            ),
+            "{text}"
+        );
+        assert!(text.contains("H = (B⁺ ⊗ I)R (5×6"), "{text}");
+        assert!(
+            text.contains("result: static diffusive coupling u_i = ρ_i (Theorem 1's proof with fixed k_i; needs λ2 > σ): not established: 2 hypotheses do not hold"),
+            "{text}"
+        );
+        assert!(
+            text.contains("  fails: strong coupling λ2 > σ does not hold: λ2 = 0.398860 < σ = 1\n"),
+            "{text}"
+        );
+        assert!(text.contains("  fails: internal model missing: nodes 1–4 are disturbed but mode `static` has no ξ_i"), "{text}");
+        // The run warns with the same sentences, prefixed by the result.
+        let w = run_warnings(&a);
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(w.iter().all(|w| w.starts_with("static diffusive coupling")
+            && w.ends_with("; synchronization is not guaranteed")));
+    }
+
+    #[test]
+    fn check_strong_coupling_line_says_whether_the_result_needs_it() {
+        // Theorem 2's adaptive law does not need λ2 > σ: the fact line must not read as a
+        // failure next to a verdict that holds.
+        let (text, a) = report(include_str!("../topologies/fig2-right.toml"));
+        let line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("strong coupling"))
+            .unwrap();
+        assert!(
+            line.contains("λ2 = 0.398860 < σ = 1") && line.contains("not met, and not needed"),
+            "{line}"
+        );
+        assert!(text.contains("result: Theorem 2 (eq. (ContrAtEdge)): all hypotheses hold\n"));
+        assert!(text.ends_with("(bounded closed-loop solutions assumed, as in the paper)\n"));
+        assert!(run_warnings(&a).is_empty());
+        let (text, _) = report(include_str!("../topologies/fig3-left.toml"));
+        assert!(
+            text.contains("λ2 = 4.000000 > σ = 1: holds (needed by the result below)"),
+            "{text}"
+        );
+        let (text, _) = report(include_str!("../topologies/fig3-right.toml"));
+        assert!(
+            text.contains("complete graph with a_ij = a (Prop. 4 / Cor. 2): yes, a = 1"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn check_words_custom_plants_and_lure_forms() {
+        let example = include_str!("../examples/custom-plant/topology.toml");
+        let (text, _) = report(example);
+        assert!(
+            text.contains(
+                "  nodes 1–4: custom agent `custom-plant`: σ = 1 (the topology's `sigma`"
+            ),
+            "{text}"
+        );
+        let (text, a) = report(&example.replace(", sigma = 1.0", ""));
+        assert!(
+            text.contains("σ unknown (no `sigma` in the topology)"),
+            "{text}"
+        );
+        assert!(text.contains("add `sigma = <σ>`"), "{text}");
+        assert_eq!(run_warnings(&a).len(), 1);
+        let (text, _) = report(include_str!("../topologies/chua-network.toml"));
+        assert!(
+            text.contains("Lur'e form with P = diag(") && text.contains("(PB = Cᵀ holds)"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn check_words_gain_scaled_strong_coupling_and_no_coupling() {
+        let g2 = include_str!("../topologies/fig3-left.toml")
+            .replace("[edge_defaults]", "[unused]")
+            .lines()
+            .filter(|l| {
+                !l.starts_with("dynamics =")
+                    && !l.starts_with("[[edge]]")
+                    && !l.starts_with("id = ")
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+            .replace("[unused]\n", "")
+            .replace(
+                "[node_defaults]\n",
+                "[node_defaults]\ncontroller = { mode = \"static\", gain = 0.2 }\n",
+            );
+        let (text, _) = report(&g2);
+        assert!(
+            text.contains("  smallest static gain 0.2 on nodes 1–4: gain·λ2 = 0.2 × 4.000000 = 0.800000 < σ = 1: fails\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("result: static diffusive coupling u_i = 0.2·ρ_i"),
+            "{text}"
+        );
+        assert!(text.contains("fails: strong coupling gain·λ2 > σ does not hold: gain·λ2 = 0.2 × 4.000000 = 0.800000 < σ = 1"), "{text}");
+        let (text, a) = report(include_str!("../topologies/baseline-no-control.toml"));
+        assert!(
+            text.contains(
+                "result: no coupling: no result of the paper applies\n  why: no node controller"
+            ),
+            "{text}"
+        );
+        assert!(run_warnings(&a)[0].starts_with("no coupling: no node controller"));
+    }
+
+    #[test]
+    fn check_number_formats() {
+        assert_eq!(num(1.0), "1");
+        assert_eq!(num(-0.0), "0");
+        assert_eq!(num(8.0 / 7.0), "1.142857");
+        assert_eq!(num(2.2e-16), "2.2e-16");
+        assert_eq!(num(f64::INFINITY), "∞");
+        assert_eq!(id_list(&[0, 1, 2, 3]), "1–4");
+        assert_eq!(id_list(&[0, 1, 3]), "1, 2, 4");
+        assert_eq!(nodes(&[2]), "node 3");
+        assert_eq!(show_matrix(&[1.0, 0.0, 0.0, 2.0]), "diag(1, 2)");
+        assert_eq!(show_matrix(&[1.0, 0.0, 0.0, 1.0]), "I");
+    }
+}
