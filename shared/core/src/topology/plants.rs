@@ -456,6 +456,24 @@ mod tests {
     use crate::topology::error::LineIndex;
 
     #[test]
+    fn params_refuse_non_finite_numbers_with_the_value() {
+        let mut t = toml::map::Map::new();
+        t.insert("a".into(), toml::Value::Float(0.5));
+        t.insert(
+            "b".into(),
+            toml::Value::Array(vec![toml::Value::Float(f64::INFINITY)]),
+        );
+        let e = to_json(&toml::Value::Table(t)).unwrap_err();
+        assert_eq!(e.value, f64::INFINITY);
+        assert_eq!(
+            e.to_string(),
+            "expected finite numbers in `params` (JSON has no NaN or infinity), found inf"
+        );
+        let ok = to_json(&toml::Value::Array(vec![toml::Value::Float(0.5)])).unwrap();
+        assert_eq!(ok, serde_json::json!([0.5]));
+    }
+
+    #[test]
     fn resolve_joins_only_relative_paths_with_a_slash() {
         let ix = LineIndex::new("", "f");
         let c = Checker {
