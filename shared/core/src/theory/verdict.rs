@@ -130,7 +130,8 @@ impl Verdict {
         self.covered() && self.hypotheses.iter().all(Hypothesis::holds)
     }
 
-    /// The hypotheses that fail or cannot be verified.
+    /// The hypotheses that fail or cannot be verified (none when no result covers the
+    /// configuration: the reason is the [`NotCovered`] value).
     pub fn failing(&self) -> impl Iterator<Item = &Hypothesis> {
         self.hypotheses
             .iter()
