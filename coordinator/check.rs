@@ -1,6 +1,6 @@
 //! `coordinator check`: words what [`cosync_core::theory::analyze`] finds about a topology —
 //! graph, σ, strong coupling, exosystems, Lur'e conditions, H — and which result of the paper
-//! (Theorem 1/2, Prop. 3/4, Cor. 1/2, Remark 1) covers its controllers. Runs nothing. The
+//! (Theorem 1/2, Prop. 1/2, Cor. 1/2, Remark 1) covers its controllers. Runs nothing. The
 //! theory returns typed values; every sentence of the report is written here, and
 //! [`run_warnings`] gives `coordinator run` the same sentences.
 
@@ -223,8 +223,8 @@ fn failing(h: &Hypothesis, covering: Covering) -> String {
             "{}: κ_g(0) < 0, so v_g = v_1g + κ_g ϱ_g need not be input strictly passive",
             edges(negative)
         ),
-        Hypothesis::DisturbancesForNodeModels { .. } => "node controllers with dynamic edges and no disturbance: Prop. 3 / Cor. 1 have none, and Prop. 4 / Cor. 2 only node internal models".into(),
-        Hypothesis::Prop4NodeLaw { nodes: ids, problem } => {
+        Hypothesis::DisturbancesForNodeModels { .. } => "node controllers with dynamic edges and no disturbance: Prop. 1 / Cor. 1 have none, and Prop. 2 / Cor. 2 only node internal models".into(),
+        Hypothesis::Prop2NodeLaw { nodes: ids, problem } => {
             let problem = match problem {
                 NodeLawProblem::StaticTerm { gain } => format!(
                     "gain {} ≠ 0, but eq. (PhysicalLink_Contr_Disturbance) has no static term (u_i = -R_i ξ_i - Σ_g b_ig v_g)",
@@ -232,16 +232,16 @@ fn failing(h: &Hypothesis, covering: Covering) -> String {
                 ),
                 NodeLawProblem::MissingInternalModel => "internal model missing: disturbed, but no node internal model (mode `internal-model`, gain 0)".into(),
                 NodeLawProblem::OtherMode { mode } => format!(
-                    "mode `{}` is not Prop. 4's node internal model (mode `internal-model`, gain 0)",
+                    "mode `{}` is not Prop. 2's node internal model (mode `internal-model`, gain 0)",
                     mode.name()
                 ),
                 NodeLawProblem::EdgeWise => {
-                    "Remark 1's edge-wise adaptive law is not Prop. 4's node internal model".into()
+                    "Remark 1's edge-wise adaptive law is not Prop. 2's node internal model".into()
                 }
             };
             format!("{}: {problem}", nodes(ids))
         }
-        Hypothesis::CompleteGraph { .. } => "the graph is not complete with a_ij = a for all i ≠ j (Prop. 4's assumption, needed for ρ = -aN(Π ⊗ I)y)".into(),
+        Hypothesis::CompleteGraph { .. } => "the graph is not complete with a_ij = a for all i ≠ j (Prop. 2's assumption, needed for ρ = -aN(Π ⊗ I)y)".into(),
         Hypothesis::Symmetry { asymmetric } => format!(
             "the symmetry condition γ_ij = γ_ji, k_ij(0) = k_ji(0) (eq. (ContrAtNode_SymmetryCondition)) fails on {}",
             edges(asymmetric)
@@ -358,14 +358,14 @@ fn result_name(c: &Coverage) -> String {
         Coverage::NotCovered(_) => "not covered by the paper".into(),
         Coverage::Covered(Covering::Theorem1 { form, .. }) => family(*form, &THEOREM1_FORMS),
         Coverage::Covered(Covering::Theorem2 { form, .. }) => family(*form, &THEOREM2_FORMS),
-        Coverage::Covered(Covering::Prop3) => {
-            "Prop. 3 (dynamic edges, no disturbances; needs λ2 > σ)".into()
+        Coverage::Covered(Covering::Prop1) => {
+            "Prop. 1 (dynamic edges, no disturbances; needs λ2 > σ)".into()
         }
         Coverage::Covered(Covering::Cor1) => {
             "Cor. 1 (adaptive dynamic edges, no disturbances)".into()
         }
-        Coverage::Covered(Covering::Prop4) => {
-            "Prop. 4 (dynamic edges + node internal models, complete graph; needs λ2 > σ)".into()
+        Coverage::Covered(Covering::Prop2) => {
+            "Prop. 2 (dynamic edges + node internal models, complete graph; needs λ2 > σ)".into()
         }
         Coverage::Covered(Covering::Cor2) => {
             "Cor. 2 (adaptive dynamic edges + node internal models, complete graph)".into()
@@ -406,7 +406,7 @@ fn fact_lines(f: &Facts, v: &Verdict) -> Vec<String> {
     lines.push(edges_line(f));
     if let Some(weight) = f.complete_graph {
         lines.push(format!(
-            "complete graph with a_ij = a (Prop. 4 / Cor. 2): {}",
+            "complete graph with a_ij = a (Prop. 2 / Cor. 2): {}",
             match weight {
                 Some(a) => format!("yes, a = {}", num(a)),
                 None => "no".into(),
@@ -769,7 +769,7 @@ mod tests {
         );
         let (text, _) = report(include_str!("../topologies/fig3-right.toml"));
         assert!(
-            text.contains("complete graph with a_ij = a (Prop. 4 / Cor. 2): yes, a = 1"),
+            text.contains("complete graph with a_ij = a (Prop. 2 / Cor. 2): yes, a = 1"),
             "{text}"
         );
     }

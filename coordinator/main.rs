@@ -44,7 +44,7 @@ enum Command {
     /// Check a topology against the paper's hypotheses without running it.
     ///
     /// Prints λ2, σ, strong coupling, exosystems, Lur'e conditions, H, and which result
-    /// (Theorem 1/2, Prop. 3/4, Cor. 1/2, Remark 1) covers the controllers (docs/check.md).
+    /// (Theorem 1/2, Prop. 1/2, Cor. 1/2, Remark 1) covers the controllers (docs/check.md).
     /// Exit codes: 0 every hypothesis of the covering result holds; 1 one fails or no result
     /// covers the configuration (the report is still printed); 2 bad input.
     Check(check::CheckArgs),

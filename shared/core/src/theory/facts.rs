@@ -1,5 +1,5 @@
 //! The facts about a topology that the results depend on (SPEC §7): the graph and λ2, σ and
-//! the Lur'e conditions of every distinct plant, the exosystems, the controllers, Prop. 4's
+//! the Lur'e conditions of every distinct plant, the exosystems, the controllers, Prop. 2's
 //! complete graph and `H = (B⁺ ⊗ I)R` (Lemma 3). Typed; `coordinator check` words them.
 
 use super::hypothesis::{LureCheck, lure_check};
@@ -29,7 +29,7 @@ pub struct Facts {
     pub node_controllers: Vec<NodeCtl>,
     /// Each edge's kind.
     pub edge_kinds: Vec<EdgeKind>,
-    /// Prop. 4 / Cor. 2's complete graph with `a_ij = a` (`Some(a)`), reported when dynamic
+    /// Prop. 2 / Cor. 2's complete graph with `a_ij = a` (`Some(a)`), reported when dynamic
     /// edges meet disturbances or node internal models.
     pub complete_graph: Option<Option<f64>>,
     /// `H = (B⁺ ⊗ I)R`, when any node is disturbed.

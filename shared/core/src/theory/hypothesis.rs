@@ -31,7 +31,7 @@ impl Members {
     }
 }
 
-/// The strong coupling condition `gain·λ2 > σ`: `gain = 1` for Props. 3/4 and unit static
+/// The strong coupling condition `gain·λ2 > σ`: `gain = 1` for Props. 1/2 and unit static
 /// gains; the smallest static gain for Theorem 1/2's reduced forms (`K ≥ g_min I` in the
 /// proof, so `g_min·λ2 > σ` suffices).
 #[derive(Clone, Debug, PartialEq)]
@@ -66,7 +66,7 @@ impl StrongCoupling {
     }
 }
 
-/// Why a node's law is not Prop. 4's node internal model (mode `internal-model`, gain 0).
+/// Why a node's law is not Prop. 2's node internal model (mode `internal-model`, gain 0).
 #[derive(Clone, Debug, PartialEq)]
 pub enum NodeLawProblem {
     /// `internal-model` with a gain ≠ 0: eq. (PhysicalLink_Contr_Disturbance) has no static term.
@@ -124,20 +124,20 @@ pub enum Hypothesis {
         disturbed: Vec<usize>,
         missing: Vec<usize>,
     },
-    /// Props. 3/4, Cors. 1/2: every edge is dynamic (`u_i = -Σ_g b_ig v_g`).
+    /// Props. 1/2, Cors. 1/2: every edge is dynamic (`u_i = -Σ_g b_ig v_g`).
     DynamicEdges { plain: Vec<usize> },
     /// An adaptive dynamic edge stays input strictly passive while `κ_g ≥ 0`; these start
     /// with `κ_g(0) < 0`.
     PassiveAdaptiveEdges { negative: Vec<usize> },
-    /// Node controllers beside dynamic edges are Prop. 4 / Cor. 2's node internal models,
+    /// Node controllers beside dynamic edges are Prop. 2 / Cor. 2's node internal models,
     /// which need disturbances.
     DisturbancesForNodeModels { disturbed: bool },
-    /// Prop. 4 / Cor. 2: these nodes' law is not the node internal model (always fails).
-    Prop4NodeLaw {
+    /// Prop. 2 / Cor. 2: these nodes' law is not the node internal model (always fails).
+    Prop2NodeLaw {
         nodes: Vec<usize>,
         problem: NodeLawProblem,
     },
-    /// Prop. 4 / Cor. 2: the graph is complete with `a_ij = a` (`weight = Some(a)`).
+    /// Prop. 2 / Cor. 2: the graph is complete with `a_ij = a` (`weight = Some(a)`).
     CompleteGraph { weight: Option<f64> },
     /// Remark 1: `γ_ij = γ_ji`, `k_ij(0) = k_ji(0)` (eq. (ContrAtNode_SymmetryCondition));
     /// the edges where it fails.
@@ -184,7 +184,7 @@ impl Hypothesis {
             Self::DynamicEdges { plain } => empty(plain),
             Self::PassiveAdaptiveEdges { negative } => empty(negative),
             Self::DisturbancesForNodeModels { disturbed } => holds_if(*disturbed),
-            Self::Prop4NodeLaw { .. } => Status::Fails,
+            Self::Prop2NodeLaw { .. } => Status::Fails,
             Self::CompleteGraph { weight } => holds_if(weight.is_some()),
             Self::Symmetry { asymmetric } => empty(asymmetric),
             Self::NoDisturbances { disturbed } => empty(disturbed),

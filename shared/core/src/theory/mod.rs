@@ -3,9 +3,9 @@
 //!
 //! Three typed steps, no text: [`facts`] reads off the graph (connectivity, λ2), σ of every
 //! plant, `S + Sᵀ ≤ 0` of every exosystem (eq. (Exosystem_Dissipation)), the Lur'e
-//! conditions `AᵀP + PA ≤ 0`, `PB = Cᵀ` when P is known, Prop. 4's complete graph
+//! conditions `AᵀP + PA ≤ 0`, `PB = Cᵀ` when P is known, Prop. 2's complete graph
 //! `a_ij = a` and `H = (B⁺ ⊗ I)R` (Lemma 3); [`classify`] maps the controllers to Theorem 1
-//! (eq. (ContrAtNode)) and its reduced forms, Theorem 2 (eq. (ContrAtEdge)), Prop. 3/4,
+//! (eq. (ContrAtNode)) and its reduced forms, Theorem 2 (eq. (ContrAtEdge)), Prop. 1/2,
 //! Cor. 1/2 or Remark 1's baseline (or says why none applies); the [`Verdict`] lists every
 //! [`Hypothesis`] of that result with its [`Status`] and the numbers it was decided on.
 //! Every result also assumes bounded closed-loop solutions; that premise is a [`Warning`]

@@ -58,8 +58,8 @@ fn theory_verdict_per_paper_scenario() {
             },
             true,
         ),
-        ("fig3-left", Prop3, true),
-        ("fig3-right", Prop4, true),
+        ("fig3-left", Prop1, true),
+        ("fig3-right", Prop2, true),
         ("cor1", Cor1, true),
         ("cor2", Cor2, true),
         ("chua-network", theorem1_full, true),
@@ -206,7 +206,7 @@ fn theory_fig2_right_does_not_need_strong_coupling() {
 #[test]
 fn theory_fig3_hypotheses_hold_with_their_numbers() {
     let a = analyze(&load(scenario("fig3-left")));
-    let s = a.verdict.strong_coupling().expect("Prop. 3 needs λ2 > σ");
+    let s = a.verdict.strong_coupling().expect("Prop. 1 needs λ2 > σ");
     assert_eq!(s.status(), Status::Holds);
     assert!(
         (s.lambda2 - 4.0).abs() < 1e-12 && s.sigma == Some(1.0),
@@ -233,7 +233,7 @@ fn theory_prop4_on_a_ring_fails_only_the_complete_graph() {
     let t = load(&text);
     assert_eq!(t.graph.n_edges(), 4);
     let a = analyze(&t);
-    assert_eq!(a.verdict.coverage, Coverage::Covered(Covering::Prop4));
+    assert_eq!(a.verdict.coverage, Coverage::Covered(Covering::Prop2));
     // λ2 of the 4-ring is 2 > σ = 1: the complete graph is the only failing hypothesis.
     assert_eq!(failing(&a), [&Hypothesis::CompleteGraph { weight: None }]);
     assert_eq!(a.facts.complete_graph, Some(None));

@@ -2,7 +2,7 @@
 //! no numbers) and whether its hypotheses hold ([`Verdict`]).
 //!
 //! Theorem 1 (eq. (ContrAtNode)) and its reduced forms at the nodes, Theorem 2
-//! (eq. (ContrAtEdge)) at the edges, Props. 3/4 and Cors. 1/2 for dynamic edges, Remark 1's
+//! (eq. (ContrAtEdge)) at the edges, Props. 1/2 and Cors. 1/2 for dynamic edges, Remark 1's
 //! edge-wise adaptive baseline; or why none applies.
 
 use super::facts::{EdgeKind, Facts, NodeCtl};
@@ -26,11 +26,11 @@ pub enum Covering {
     /// Theorem 2 (eq. (ContrAtEdge)) and its reduced forms. `every_edge`: no plain edge.
     Theorem2 { form: Form, every_edge: bool },
     /// Dynamic edges, no disturbances (needs `λ2 > σ`).
-    Prop3,
+    Prop1,
     /// Adaptive dynamic edges, no disturbances.
     Cor1,
     /// Dynamic edges + node internal models, complete graph (needs `λ2 > σ`).
-    Prop4,
+    Prop2,
     /// Adaptive dynamic edges + node internal models, complete graph.
     Cor2,
     /// Remark 1's edge-wise adaptive baseline of [Bai13, Shafi14].
@@ -259,9 +259,9 @@ fn classify_parts(ctl: &[NodeCtl], edges: &[EdgeKind], disturbed: bool) -> Cover
         let all_adaptive = dynamic.iter().all(|m| m.adaptive_delta.is_some());
         let with_im = disturbed || any_node_ctl;
         return Covered(match (with_im, all_adaptive) {
-            (false, false) => Covering::Prop3,
+            (false, false) => Covering::Prop1,
             (false, true) => Covering::Cor1,
-            (true, false) => Covering::Prop4,
+            (true, false) => Covering::Prop2,
             (true, true) => Covering::Cor2,
         });
     }
@@ -340,7 +340,7 @@ pub fn verdict(t: &Topology, facts: &Facts) -> Verdict {
     match covering {
         Covering::Theorem1 { .. } => cx.theorem1(&mut hypotheses),
         Covering::Theorem2 { .. } => cx.theorem2(&mut hypotheses),
-        Covering::Prop3 | Covering::Cor1 | Covering::Prop4 | Covering::Cor2 => {
+        Covering::Prop1 | Covering::Cor1 | Covering::Prop2 | Covering::Cor2 => {
             cx.dynamic_edges(covering, &mut hypotheses)
         }
         Covering::Remark1 => cx.remark1(&mut hypotheses),
@@ -431,7 +431,7 @@ impl Cx<'_> {
         self.fixed_gains(&modes, Members::Edges, out);
     }
 
-    /// Props. 3 and 4, Cors. 1 and 2: dynamic edges, with node internal models when disturbed.
+    /// Props. 1 and 2, Cors. 1 and 2: dynamic edges, with node internal models when disturbed.
     fn dynamic_edges(&self, covering: Covering, out: &mut Vec<Hypothesis>) {
         out.push(Hypothesis::DynamicEdges {
             plain: ids_where(&self.f.edge_kinds, |s| matches!(s, EdgeKind::Plain)),
@@ -439,14 +439,14 @@ impl Cx<'_> {
         let all_adaptive = matches!(covering, Covering::Cor1 | Covering::Cor2);
         if !all_adaptive {
             // An adaptive edge keeps v_g ϱ_g ≥ v_1g ϱ_g while κ_g ≥ 0 (κ̇_g ≥ 0), so it stays
-            // input strictly passive and Prop. 3's inequality still holds.
+            // input strictly passive and Prop. 1's inequality still holds.
             let negative = ids_where(&self.t.edges, |s| {
                 matches!(s, EdgeSpec::Dynamic { model, state0 }
                     if model.adaptive_delta.is_some() && state0.get(1).is_some_and(|k| *k < 0.0))
             });
             out.push(Hypothesis::PassiveAdaptiveEdges { negative });
         }
-        if matches!(covering, Covering::Prop4 | Covering::Cor2) {
+        if matches!(covering, Covering::Prop2 | Covering::Cor2) {
             out.push(Hypothesis::DisturbancesForNodeModels {
                 disturbed: !self.f.disturbed.is_empty(),
             });
@@ -478,7 +478,7 @@ impl Cx<'_> {
                 }
             }
             for (problem, nodes) in problems {
-                out.push(Hypothesis::Prop4NodeLaw { nodes, problem });
+                out.push(Hypothesis::Prop2NodeLaw { nodes, problem });
             }
             out.push(Hypothesis::CompleteGraph {
                 weight: self.t.graph.complete_uniform_weight(),
