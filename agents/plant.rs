@@ -1,6 +1,17 @@
 //! `plant-agent`: one node's plant and node controller as its own process.
-fn main() {
-    std::process::exit(cosync_runtime::agent::main_builtin(
-        cosync_core::network::ParticipantKind::Plant,
-    ));
+//! The library does the work and prints nothing; this prints its one line and exits.
+
+use cosync_runtime::agent::{Finished, main_builtin};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    match main_builtin(cosync_core::network::ParticipantKind::Plant) {
+        Ok(Finished::BuildId(id)) => println!("{id}"),
+        Ok(Finished::Run) => {}
+        Err(exit) => {
+            eprintln!("{exit}");
+            return ExitCode::from(exit.conclude());
+        }
+    }
+    ExitCode::SUCCESS
 }

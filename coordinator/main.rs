@@ -10,6 +10,7 @@ mod check_agent;
 mod drive;
 mod find;
 mod floor;
+mod in_process_custom;
 mod load;
 mod metrics;
 mod output;

@@ -272,20 +272,19 @@ pub fn main(args: RunArgs) -> u8 {
         return EXIT_BAD_INPUT;
     }
     let progress = !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000;
-    if args.in_process
-        && let Some(p) = network
-            .participants
-            .iter()
-            .find(|p| matches!(p.element, cosync_core::network::ElementConfig::Custom(_)))
-    {
-        eprintln!(
-            "error: {}",
-            RunError::CustomAgent {
-                participant: p.name.clone()
+    // In-process with custom plants: their executable runs the network (in_process_custom.rs).
+    let custom_run = if args.in_process {
+        let lookup = crate::find::Lookup::from_env();
+        match crate::in_process_custom::start(&network, params, &lookup) {
+            Ok(server) => server,
+            Err(msg) => {
+                eprintln!("error: {msg}");
+                return EXIT_BAD_INPUT;
             }
-        );
-        return EXIT_BAD_INPUT;
-    }
+        }
+    } else {
+        None
+    };
 
     install_interrupt_handler();
     let started_at = std::time::SystemTime::now();
@@ -322,7 +321,11 @@ pub fn main(args: RunArgs) -> u8 {
         last_step: None,
     };
     let ending = if args.in_process {
-        match reference::run(&network.participants, params, &mut sink, &INTERRUPTED) {
+        let result = match custom_run {
+            Some(server) => server.run(&mut sink, &INTERRUPTED),
+            None => reference::run(&network.participants, params, &mut sink, &INTERRUPTED),
+        };
+        match result {
             Ok(k) => Ending {
                 status: "completed",
                 error: None,
@@ -360,7 +363,7 @@ pub fn main(args: RunArgs) -> u8 {
                 participant: Some(participant.clone()),
                 at: Some(json!({ "step": step, "stage": stage, "t": t })),
             },
-            Err(e @ RunError::Sink(_)) => {
+            Err(e @ (RunError::Sink(_) | RunError::Process(_))) => {
                 // Writing the record of step k failed: k steps were integrated.
                 let (k, t) = sink.last_step.unwrap_or((0, 0.0));
                 Ending {

@@ -5,7 +5,7 @@
 //! built-in's arithmetic, so that a run with them must give exactly the numbers of a run with
 //! the built-ins.
 
-use cosync::sdk::{Edge, Params, Plant};
+use cosync::sdk::{EdgeModel, Params, ParamsError, PlantModel};
 
 /// The FitzHugh–Nagumo neuron with the input entering the voltage equation:
 ///
@@ -45,7 +45,7 @@ pub struct FitzHughNagumo {
 impl FitzHughNagumo {
     /// From the topology's `params` (`a` 0.7, `b` 0.8 ≥ 0, `eps` 0.08 > 0, `current` 0.5;
     /// the classic oscillating regime). Unknown keys are refused.
-    pub fn from_params(params: &serde_json::Value) -> Result<Self, String> {
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, ParamsError> {
         let p = Params::new(params);
         let model = Self {
             a: p.f64_or("a", 0.7)?,
@@ -55,16 +55,17 @@ impl FitzHughNagumo {
         };
         p.finish()?;
         if model.b < 0.0 {
-            return Err(format!(
-                "params.b: expected a number >= 0 (σ = 1 needs it), found {}",
-                model.b
+            return Err(ParamsError::expected(
+                "b",
+                "a number >= 0 (σ = 1 needs it)",
+                model.b,
             ));
         }
         Ok(model)
     }
 }
 
-impl Plant for FitzHughNagumo {
+impl PlantModel for FitzHughNagumo {
     fn state_names(&self) -> Vec<String> {
         vec!["v".into(), "w".into()]
     }
@@ -99,7 +100,7 @@ pub struct VanDerPol {
 
 impl VanDerPol {
     /// From `params` (`nu`, default 1.0, > 0).
-    pub fn from_params(params: &serde_json::Value) -> Result<Self, String> {
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, ParamsError> {
         let p = Params::new(params);
         let nu = p.positive_or("nu", 1.0)?;
         p.finish()?;
@@ -107,7 +108,7 @@ impl VanDerPol {
     }
 }
 
-impl Plant for VanDerPol {
+impl PlantModel for VanDerPol {
     fn state_names(&self) -> Vec<String> {
         vec!["x1".into(), "x2".into()]
     }
@@ -140,13 +141,13 @@ pub struct LagEdge;
 
 impl LagEdge {
     /// No parameters.
-    pub fn from_params(params: &serde_json::Value) -> Result<Self, String> {
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, ParamsError> {
         Params::new(params).finish()?;
         Ok(Self)
     }
 }
 
-impl Edge for LagEdge {
+impl EdgeModel for LagEdge {
     fn state_names(&self) -> Vec<String> {
         vec!["eta".into()]
     }
@@ -208,11 +209,21 @@ mod tests {
     fn params_are_checked() {
         let m = FitzHughNagumo::from_params(&serde_json::json!({"a": 0.5, "eps": 0.1})).unwrap();
         assert_eq!((m.a, m.b, m.eps, m.current), (0.5, 0.8, 0.1, 0.5));
-        let e = FitzHughNagumo::from_params(&serde_json::json!({"epsilon": 0.1})).unwrap_err();
+        let e = FitzHughNagumo::from_params(&serde_json::json!({"epsilon": 0.1}))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown key `epsilon`"), "{e}");
-        let e = FitzHughNagumo::from_params(&serde_json::json!({"eps": 0})).unwrap_err();
+        let e = FitzHughNagumo::from_params(&serde_json::json!({"eps": 0}))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("params.eps"), "{e}");
-        let e = FitzHughNagumo::from_params(&serde_json::json!({"b": -1})).unwrap_err();
+        let e = FitzHughNagumo::from_params(&serde_json::json!({"b": -1}))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "params.b: expected a number >= 0 (σ = 1 needs it), found -1"
+        );
         assert!(e.contains("params.b"), "{e}");
     }
 

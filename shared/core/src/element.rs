@@ -2,8 +2,14 @@
 //! multi-process run and side by side with all others in the in-process reference. Both run
 //! modes call exactly these methods with exactly the same inputs, which is what makes their
 //! results identical bit for bit.
+//!
+//! A node is a [`PlantElement`] over any [`PlantModel`] and an edge element an
+//! [`EdgeElement`] over any [`EdgeModel`]: the built-in models ([`Plant`], [`EdgeLaw`]) and a
+//! user's `cosync::sdk` model are implementations of the same two traits, so the node coupling,
+//! the node controller and `ϱ_g` around them are written once.
 
 use crate::models::{DynamicEdge, EdgeController, Exosystem, NodeController, Plant};
+use crate::network::NodeWiring;
 use serde::{Deserialize, Serialize};
 
 /// The dynamics of one participant: `ẋ = f(t, x, in)`, `out = g(t, x, in_ft)`.
@@ -38,6 +44,94 @@ pub trait Element {
     }
 }
 
+/// What a node plant computes, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with
+/// scalar input `u`, disturbance `d` and output `y`. The built-in [`Plant`]s implement it, and
+/// so does every `cosync::sdk` plant (`cosync::sdk::PlantModel` is this trait); a
+/// [`PlantElement`] runs the node coupling and controller around it.
+///
+/// The methods take `&self`: a stage evaluation must be a pure function of its arguments, so
+/// that a run is reproducible and agrees with any other implementation of the same
+/// equations. Arithmetic is the model's; cosync runs classic RK4 with the run's fixed step
+/// around it.
+pub trait PlantModel {
+    /// Names of the state components, e.g. `x1`, `x2` (columns `node<i>.<name>` of the
+    /// results). They must be distinct from the controller's (`xi1`…, `k`, `k_1`…).
+    fn state_names(&self) -> Vec<String>;
+    /// The initial state used when the topology gives no `x0` (same length as the names).
+    fn initial_state(&self) -> Vec<f64>;
+    /// Output `y = h(x)`, from the plant state only.
+    fn output(&self, x: &[f64]) -> f64;
+    /// `ẋ = f(t, x, u, d)` into `dx` (as long as `x`). `u` is the node controller's output
+    /// minus the edges' `Σ_g b_ig v_g`; `d` is the exosystem's output, 0 without one.
+    fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]);
+    /// The shortage of passivity σ of eq. (Dissipation), if known: the plant is
+    /// incrementally output-feedback passive, `Ṡ ≤ σ |Δy|² + Δy Δu` for some storage S.
+    /// Theorem 1's adaptive gains need no value of σ, static coupling needs `gain · λ2 > σ`.
+    /// It does not change the run: it is sent in the hello, `check-agent` prints it, and a
+    /// run whose topology states another `sigma` for a custom plant is refused.
+    /// `coordinator check` starts no agent and reads σ from the topology's `sigma` key.
+    fn sigma(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// The built-in plants: the same expressions as [`Plant::output`] and [`Plant::derivative`]
+/// (which take no `t`: the paper's plants are autonomous).
+impl PlantModel for Plant {
+    fn state_names(&self) -> Vec<String> {
+        Plant::state_names(self)
+    }
+    /// The origin. Never used by a run: a built-in plant's initial state is always in the
+    /// topology (given, or drawn from the seed; docs/topology.md).
+    fn initial_state(&self) -> Vec<f64> {
+        vec![0.0; self.state_dim()]
+    }
+    #[inline]
+    fn output(&self, x: &[f64]) -> f64 {
+        Plant::output(self, x)
+    }
+    #[inline]
+    fn derivative(&self, _t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        Plant::derivative(self, x, u, d, dx);
+    }
+    fn sigma(&self) -> Option<f64> {
+        Some(Plant::sigma(self))
+    }
+}
+
+/// What an edge element computes: driven by `ϱ_g = b_ig y_i + b_jg y_j` (eq.
+/// (CouplingAtEdge)), it publishes `v_g`. The built-in [`EdgeLaw`]s implement it, and so
+/// does every `cosync::sdk` edge (`cosync::sdk::EdgeModel` is this trait); an
+/// [`EdgeElement`] forms `ϱ_g` around it.
+pub trait EdgeModel {
+    /// Names of the state components (columns `edge<g>.<name>`; may be empty).
+    fn state_names(&self) -> Vec<String>;
+    /// The initial state used when the topology gives no `x0`.
+    fn initial_state(&self) -> Vec<f64>;
+    /// Whether [`EdgeModel::output`] reads `varrho` (direct feedthrough). When false,
+    /// `output` is called with `varrho = NaN`, so that a model that reads it anyway is caught
+    /// at once (a non-finite output stops the run, naming it).
+    fn feedthrough(&self) -> bool;
+    /// `v_g` from the edge state and, with feedthrough, the same stage's `ϱ_g`.
+    fn output(&self, x: &[f64], varrho: f64) -> f64;
+    /// The state derivative from `ϱ_g` of the same stage.
+    fn derivative(&self, t: f64, x: &[f64], varrho: f64, dx: &mut [f64]);
+}
+
+/// Why a model and its wiring do not fit together (caught before a run starts).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum WiringError {
+    #[error("the {what} names {names} states but its initial state has {values} values")]
+    InitialState {
+        /// `plant` or `edge`.
+        what: &'static str,
+        names: usize,
+        values: usize,
+    },
+    #[error("the node controller has {states} states but its initial state has {values} values")]
+    ControllerState { states: usize, values: usize },
+}
+
 /// The node controller a plant process runs beside its plant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "law", rename_all = "kebab-case")]
@@ -57,8 +151,8 @@ pub enum NodeControl {
 /// Input layout: `[d_i]` if disturbed, then `y_j` of every neighbour in ascending j if the
 /// controller needs ρ_i, then `v_g` of every incident edge element in ascending g.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PlantElement {
-    pub plant: Plant,
+pub struct PlantElement<P = Plant> {
+    pub plant: P,
     pub control: Option<NodeControl>,
     pub disturbed: bool,
     /// `a_ij` of the neighbours whose outputs are inputs (ascending j).
@@ -67,9 +161,39 @@ pub struct PlantElement {
     pub edge_b: Vec<f64>,
 }
 
-impl PlantElement {
-    fn n(&self) -> usize {
-        self.plant.state_dim()
+impl<P: PlantModel> PlantElement<P> {
+    /// A plant at the node `wiring` describes, after checking that the model's and the
+    /// controller's initial states have the lengths their names say. (`wiring.control_x0` is
+    /// not kept: the initial state travels in the participant's configuration.)
+    pub fn new(plant: P, wiring: NodeWiring) -> Result<Self, WiringError> {
+        let (names, values) = (plant.state_names().len(), plant.initial_state().len());
+        if names != values {
+            return Err(WiringError::InitialState {
+                what: "plant",
+                names,
+                values,
+            });
+        }
+        let element = Self {
+            plant,
+            control: wiring.control,
+            disturbed: wiring.disturbed,
+            neighbor_weights: wiring.neighbor_weights,
+            edge_b: wiring.edge_b,
+        };
+        let states = element.control_dim();
+        if wiring.control_x0.len() != states {
+            return Err(WiringError::ControllerState {
+                states,
+                values: wiring.control_x0.len(),
+            });
+        }
+        Ok(element)
+    }
+
+    /// Input ports: `[d]`, neighbours, incident edge elements.
+    pub fn ports(&self) -> usize {
+        usize::from(self.disturbed) + self.neighbor_weights.len() + self.edge_b.len()
     }
 
     fn im_dim(&self) -> usize {
@@ -81,9 +205,28 @@ impl PlantElement {
             None => 0,
         }
     }
+
+    /// The controller's state dimension: the state is `[plant, controller]`, so the plant's
+    /// is the rest (no call into the model, which may build its names to count them).
+    #[inline]
+    fn control_dim(&self) -> usize {
+        match &self.control {
+            Some(NodeControl::Theorem1(c)) => c.state_dim(),
+            Some(NodeControl::EdgeWiseAdaptive { .. }) => {
+                self.im_dim() + self.neighbor_weights.len()
+            }
+            None => 0,
+        }
+    }
+
+    /// The plant's state dimension, for a full state `x` of this element.
+    #[inline]
+    fn n(&self, x: &[f64]) -> usize {
+        x.len() - self.control_dim()
+    }
 }
 
-impl Element for PlantElement {
+impl<P: PlantModel> Element for PlantElement<P> {
     fn state_names(&self) -> Vec<String> {
         let mut names = self.plant.state_names();
         match &self.control {
@@ -110,23 +253,26 @@ impl Element for PlantElement {
     }
 
     fn feedthrough(&self) -> Vec<bool> {
-        let ports = usize::from(self.disturbed) + self.neighbor_weights.len() + self.edge_b.len();
-        vec![false; ports]
+        vec![false; self.ports()]
     }
 
     fn outputs(&mut self, _t: f64, x: &[f64], _inputs: &[f64], out: &mut [f64]) {
-        out[0] = self.plant.output(&x[..self.n()]);
+        out[0] = self.plant.output(&x[..self.n(x)]);
+    }
+
+    fn sigma(&self) -> Option<f64> {
+        self.plant.sigma()
     }
 
     fn derivative(
         &mut self,
-        _t: f64,
+        t: f64,
         x: &[f64],
         inputs: &[f64],
         dx: &mut [f64],
         signals: &mut [f64],
     ) {
-        let n = self.n();
+        let n = self.n(x);
         let (xp, xc) = x.split_at(n);
         let (dxp, dxc) = dx.split_at_mut(n);
         let y = self.plant.output(xp);
@@ -138,7 +284,7 @@ impl Element for PlantElement {
             edge_b: &self.edge_b,
         };
         let node = coupling.evaluate(y, inputs, xc, dxc);
-        self.plant.derivative(xp, node.u, node.d, dxp);
+        self.plant.derivative(t, xp, node.u, node.d, dxp);
         node.write_signals(signals);
     }
 }
@@ -267,36 +413,81 @@ pub enum EdgeLaw {
     Dynamic(DynamicEdge),
 }
 
+/// The built-in edge laws: the expressions of the models, with `ϱ_g` read in the same
+/// stage (every built-in edge element declares feedthrough from both endpoints).
+impl EdgeModel for EdgeLaw {
+    fn state_names(&self) -> Vec<String> {
+        match self {
+            Self::Controller(c) => c.state_names(),
+            Self::Dynamic(d) => d.state_names(),
+        }
+    }
+    /// The origin. Never used by a run: a built-in edge's initial state is always in the
+    /// topology.
+    fn initial_state(&self) -> Vec<f64> {
+        vec![0.0; EdgeModel::state_names(self).len()]
+    }
+    #[inline]
+    fn feedthrough(&self) -> bool {
+        true
+    }
+    #[inline]
+    fn output(&self, x: &[f64], varrho: f64) -> f64 {
+        match self {
+            Self::Controller(c) => c.output(x, varrho),
+            Self::Dynamic(d) => d.output(x, varrho),
+        }
+    }
+    #[inline]
+    fn derivative(&self, _t: f64, x: &[f64], varrho: f64, dx: &mut [f64]) {
+        match self {
+            Self::Controller(c) => c.derivative(x, varrho, dx),
+            Self::Dynamic(d) => d.derivative(x, varrho, dx),
+        }
+    }
+}
+
 /// An edge process. Inputs `[y_i, y_j]` of its endpoints (i the tail); it forms
-/// `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) and publishes `v_g`, which has direct
-/// feedthrough from both inputs.
+/// `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) and publishes `v_g`, with direct
+/// feedthrough from both inputs when the model declares it (every built-in law does).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EdgeElement {
-    pub law: EdgeLaw,
+pub struct EdgeElement<M = EdgeLaw> {
+    pub law: M,
     /// `(b_ig, b_jg)`.
     pub b: (f64, f64),
 }
 
 /// `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) from an edge's inputs `[y_i, y_j]`: the
-/// one place built-in and custom edges form it, so both compute the same bits.
+/// one place every edge element forms it.
 #[inline]
 pub fn varrho(b: (f64, f64), inputs: &[f64]) -> f64 {
     b.0 * inputs[0] + b.1 * inputs[1]
 }
 
-impl EdgeElement {
+impl<M: EdgeModel> EdgeElement<M> {
+    /// An edge element with incidence entries `b = (b_ig, b_jg)`, after checking that the
+    /// model's initial state has as many values as it names states.
+    pub fn new(law: M, b: (f64, f64)) -> Result<Self, WiringError> {
+        let (names, values) = (law.state_names().len(), law.initial_state().len());
+        if names != values {
+            return Err(WiringError::InitialState {
+                what: "edge",
+                names,
+                values,
+            });
+        }
+        Ok(Self { law, b })
+    }
+
     #[inline]
     fn varrho(&self, inputs: &[f64]) -> f64 {
         varrho(self.b, inputs)
     }
 }
 
-impl Element for EdgeElement {
+impl<M: EdgeModel> Element for EdgeElement<M> {
     fn state_names(&self) -> Vec<String> {
-        match &self.law {
-            EdgeLaw::Controller(c) => c.state_names(),
-            EdgeLaw::Dynamic(d) => d.state_names(),
-        }
+        self.law.state_names()
     }
     fn output_names(&self) -> Vec<String> {
         vec!["v".into()]
@@ -305,28 +496,26 @@ impl Element for EdgeElement {
         vec!["varrho".into()]
     }
     fn feedthrough(&self) -> Vec<bool> {
-        vec![true, true]
+        vec![self.law.feedthrough(); 2]
     }
     fn outputs(&mut self, _t: f64, x: &[f64], inputs: &[f64], out: &mut [f64]) {
-        let varrho = self.varrho(inputs);
-        out[0] = match &self.law {
-            EdgeLaw::Controller(c) => c.output(x, varrho),
-            EdgeLaw::Dynamic(d) => d.output(x, varrho),
+        let varrho = if self.law.feedthrough() {
+            self.varrho(inputs)
+        } else {
+            f64::NAN
         };
+        out[0] = self.law.output(x, varrho);
     }
     fn derivative(
         &mut self,
-        _t: f64,
+        t: f64,
         x: &[f64],
         inputs: &[f64],
         dx: &mut [f64],
         signals: &mut [f64],
     ) {
         let varrho = self.varrho(inputs);
-        match &self.law {
-            EdgeLaw::Controller(c) => c.derivative(x, varrho, dx),
-            EdgeLaw::Dynamic(d) => d.derivative(x, varrho, dx),
-        }
+        self.law.derivative(t, x, varrho, dx);
         signals[0] = varrho;
     }
 }

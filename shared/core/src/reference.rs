@@ -39,6 +39,10 @@ pub enum RunError {
     Interrupted { step: u64 },
     #[error("writing results failed: {0}")]
     Sink(String),
+    /// The process that computed the run stopped before its end (an in-process run of
+    /// custom plants in their agent's process: coordinator/in_process_custom.rs).
+    #[error("{0}")]
+    Process(String),
 }
 
 /// Recorded shape of each participant, in order.
@@ -83,7 +87,19 @@ pub fn run(
     sink: &mut dyn RecordSink,
     stop: &AtomicBool,
 ) -> Result<u64, RunError> {
-    let mut elements = elements(participants)?;
+    run_elements(participants, elements(participants)?, params, sink, stop)
+}
+
+/// [`run`] with the participants' elements given: any [`Element`], e.g. a custom plant's
+/// (`cosync::sdk` runs a network with its own plants in one process this way). `elements[p]`
+/// computes `participants[p]`, whose `x0` is its full initial state.
+pub fn run_elements(
+    participants: &[ParticipantConfig],
+    mut elements: Vec<Box<dyn Element>>,
+    params: RunParams,
+    sink: &mut dyn RecordSink,
+    stop: &AtomicBool,
+) -> Result<u64, RunError> {
     let layout = Layout::new(shapes(participants, &elements));
     let names: Vec<String> = participants.iter().map(|p| p.name.clone()).collect();
     let sources: Vec<Vec<usize>> = participants.iter().map(|p| p.inputs.clone()).collect();

@@ -39,13 +39,23 @@ pub enum AgentError {
 
 /// Reads the configuration line from stdin.
 pub fn read_config() -> Result<AgentConfig, AgentError> {
+    parse_config(&read_line()?)
+}
+
+/// Reads the first line from stdin (the configuration, or an in-process request).
+pub fn read_line() -> Result<String, AgentError> {
     let mut line = String::new();
     std::io::stdin()
         .lock()
         .read_line(&mut line)
         .map_err(|e| AgentError::Handshake(format!("reading the configuration: {e}")))?;
+    Ok(line)
+}
+
+/// The configuration in `line`.
+pub fn parse_config(line: &str) -> Result<AgentConfig, AgentError> {
     // The version first, so that another protocol is named as such, not as a missing field.
-    let version = serde_json::from_str::<serde_json::Value>(&line)
+    let version = serde_json::from_str::<serde_json::Value>(line)
         .ok()
         .and_then(|v| v.get("protocol").and_then(serde_json::Value::as_u64));
     if let Some(v) = version
@@ -55,7 +65,7 @@ pub fn read_config() -> Result<AgentConfig, AgentError> {
             "coordinator speaks protocol {v}, this agent {PROTOCOL_VERSION}"
         )));
     }
-    serde_json::from_str(&line)
+    serde_json::from_str(line)
         .map_err(|e| AgentError::Handshake(format!("configuration is not valid: {e}")))
 }
 
@@ -412,41 +422,100 @@ fn publish(
     }
 }
 
-/// Main of a built-in agent executable: configuration from stdin, element from it, serve.
-/// Returns the process exit code; errors are printed on stderr for the coordinator.
-pub fn main_builtin(expected: cosync_core::network::ParticipantKind) -> i32 {
+/// What a built-in agent executable's `main` does with a normal end of
+/// [`main_builtin`]: print the build id on stdout (`--build-id`), or nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Finished {
+    /// Asked `--build-id`: print this on stdout.
+    BuildId(&'static str),
+    /// The run ended normally.
+    Run,
+}
+
+/// Why a built-in agent stopped early: its [`Display`](std::fmt::Display) is the one line for
+/// stderr (where the coordinator reads it), [`BuiltinExit::conclude`] gives the process exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum BuiltinError {
+    /// The configuration line could not be read (exit code 2).
+    #[error("error: {0}")]
+    Unreadable(AgentError),
+    /// The configuration is for another kind of participant (exit code 2).
+    #[error("{name}: error: this executable runs {expected:?} participants, not {got:?}")]
+    WrongKind {
+        name: String,
+        expected: cosync_core::network::ParticipantKind,
+        got: cosync_core::network::ParticipantKind,
+    },
+    /// The configuration is for a custom agent (exit code 2).
+    #[error("{name}: error: not a built-in model")]
+    NotBuiltIn { name: String },
+    /// The run failed (exit code 1).
+    #[error("{name}: error: {source}")]
+    Failed { name: String, source: AgentError },
+}
+
+/// A [`BuiltinError`] and, when the run had started, the participant's barrier slot to mark
+/// failed: `main` prints the error first (so the coordinator, woken by the failure, finds the
+/// line in the agent's stderr), then calls [`BuiltinExit::conclude`].
+#[derive(Debug)]
+pub struct BuiltinExit {
+    pub error: BuiltinError,
+    config: Option<Box<AgentConfig>>,
+}
+
+impl std::fmt::Display for BuiltinExit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.error.fmt(f)
+    }
+}
+
+impl BuiltinExit {
+    /// Marks the participant failed in the barrier (when its run had started, so that the
+    /// coordinator wakes at once) and returns the exit code: 2 for a configuration that does
+    /// not fit, 1 for a failed run.
+    pub fn conclude(&self) -> u8 {
+        if let Some(config) = &self.config {
+            fail_barrier(config);
+        }
+        match self.error {
+            BuiltinError::Failed { .. } => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// The work of a built-in agent executable: configuration from stdin, element from it,
+/// serve. Prints nothing: its `main` prints the build id or the error and exits.
+pub fn main_builtin(
+    expected: cosync_core::network::ParticipantKind,
+) -> Result<Finished, BuiltinExit> {
     // `--build-id`: which sources this executable was built from (the coordinator asks before
     // it uses a separate agent executable, so that a stale build is never run).
     if std::env::args().skip(1).any(|a| a == "--build-id") {
-        println!("{}", crate::BUILD_ID);
-        return 0;
+        return Ok(Finished::BuildId(crate::BUILD_ID));
     }
-    let config = match read_config() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
+    let refuse = |error| BuiltinExit {
+        error,
+        config: None,
     };
+    let config = read_config().map_err(|e| refuse(BuiltinError::Unreadable(e)))?;
     let name = config.participant.name.clone();
     if config.participant.kind != expected {
-        eprintln!(
-            "{name}: error: this executable runs {expected:?} participants, not {:?}",
-            config.participant.kind
-        );
-        return 2;
+        return Err(refuse(BuiltinError::WrongKind {
+            name,
+            expected,
+            got: config.participant.kind,
+        }));
     }
     let Some(mut element) = config.participant.element.build() else {
-        eprintln!("{name}: error: not a built-in model");
-        return 2;
+        return Err(refuse(BuiltinError::NotBuiltIn { name }));
     };
     match serve(&config, element.as_mut()) {
-        Ok(()) => 0,
-        Err(e) => {
-            eprintln!("{name}: error: {e}");
-            fail_barrier(&config);
-            1
-        }
+        Ok(()) => Ok(Finished::Run),
+        Err(source) => Err(BuiltinExit {
+            error: BuiltinError::Failed { name, source },
+            config: Some(Box::new(config)),
+        }),
     }
 }
 

@@ -3,18 +3,23 @@
 //! configuration the coordinator writes on stdin, builds your model from the topology's
 //! `params` table, answers the handshake, connects to the run's barrier and iceoryx2
 //! services and runs every RK4 stage in lock step with the other participants (the same
-//! stage loop, [`cosync_runtime::agent::serve`], as the built-in agents), prints errors on stderr and
-//! exits with the right code.
+//! stage loop, [`cosync_runtime::agent::serve`], as the built-in agents) and returns how it
+//! ended: `main` prints an [`Exit`] on stderr and exits with its code (the SDK never prints).
+//!
+//! Your plant is a [`PlantModel`], the same trait the built-in plants implement, and it runs
+//! in the same [`PlantElement`] (node coupling and controller) as a built-in plant; an edge
+//! is an [`EdgeModel`] in an [`EdgeElement`]. The same executable also runs a whole network
+//! with its plants in one process, for `coordinator run --in-process`.
 //!
 //! # What a custom plant computes
 //!
 //! A custom plant takes the place of a built-in plant at its node and is wired exactly like
 //! one: its input ports are `[d_i]` if the node has an exosystem, `y_j` of every neighbour j
 //! (ascending) if the node has a controller, and `v_g` of every incident edge element g
-//! (ascending) — see [`cosync_core::element::PlantElement`]. The coordinator hands the agent that
-//! wiring ([`cosync_core::network::NodeWiring`]: the node controller, the weights `a_ij`, the
-//! incidence entries `b_ig`) and the adapter of this module runs the built-in node
-//! controller around your plant, with the same arithmetic as a built-in node:
+//! (ascending) — see [`PlantElement`]. The coordinator hands the agent that wiring
+//! ([`NodeWiring`]: the node controller, the weights `a_ij`, the incidence entries `b_ig`) and
+//! the agent runs your plant in a [`PlantElement`], the element of every built-in node, so the
+//! arithmetic around it is the built-in's:
 //!
 //! ```text
 //! ρ_i = Σ_j a_ij (y_j − y_i)                         (eq. (CouplingAtNode))
@@ -32,18 +37,20 @@
 //! A custom edge element g between nodes i (tail) and j receives `[y_i, y_j]`, the adapter
 //! forms `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) and your model maps it to `v_g`,
 //! which enters `u_i` and `u_j` as above. Whether `v_g` depends on `ϱ_g` within a stage is
-//! your model's [`Edge::feedthrough`] and must agree with the topology's `feedthrough` key.
+//! your model's [`EdgeModel::feedthrough`] and must agree with the topology's `feedthrough`
+//! key.
 //!
 //! # Example
 //!
 //! A FitzHugh–Nagumo neuron as a node plant (`examples/custom-plant` is this, with tests):
 //!
 //! ```no_run
-//! use cosync::sdk::{Params, Plant, run_plant};
+//! use cosync::sdk::{Params, ParamsError, PlantModel, run_plant};
+//! use std::process::ExitCode;
 //!
 //! struct FitzHughNagumo { a: f64, b: f64, eps: f64 }
 //!
-//! impl Plant for FitzHughNagumo {
+//! impl PlantModel for FitzHughNagumo {
 //!     fn state_names(&self) -> Vec<String> {
 //!         vec!["v".into(), "w".into()]
 //!     }
@@ -63,30 +70,37 @@
 //!     }
 //! }
 //!
-//! fn main() {
-//!     // Started by the coordinator (or `coordinator check-agent -- <this binary>`).
-//!     run_plant(|params: &serde_json::Value| {
-//!         let p = Params::new(params);
-//!         let model = FitzHughNagumo {
-//!             a: p.f64_or("a", 0.7)?,
-//!             b: p.f64_or("b", 0.8)?,
-//!             eps: p.positive_or("eps", 0.08)?,
-//!         };
-//!         p.finish()?;
-//!         Ok::<_, String>(model)
-//!     })
+//! fn from_params(params: &serde_json::Value) -> Result<FitzHughNagumo, ParamsError> {
+//!     let p = Params::new(params);
+//!     let model = FitzHughNagumo {
+//!         a: p.f64_or("a", 0.7)?,
+//!         b: p.f64_or("b", 0.8)?,
+//!         eps: p.positive_or("eps", 0.08)?,
+//!     };
+//!     p.finish()?;
+//!     Ok(model)
+//! }
+//!
+//! // Started by the coordinator (or `coordinator check-agent -- <this binary>`).
+//! fn main() -> ExitCode {
+//!     match run_plant(from_params) {
+//!         Ok(()) => ExitCode::SUCCESS,
+//!         Err(exit) => {
+//!             eprintln!("{exit}");
+//!             exit.code()
+//!         }
+//!     }
 //! }
 //! ```
 //!
-//! The adapter is an ordinary [`Element`], so a model can be tested without a coordinator:
+//! A [`PlantElement`] is an ordinary [`Element`], so a model can be tested without a
+//! coordinator:
 //!
 //! ```
-//! use cosync_core::element::Element;
-//! use cosync_core::network::NodeWiring;
-//! use cosync::sdk::{Plant, PlantAdapter};
+//! use cosync::sdk::{Element, NodeWiring, PlantElement, PlantModel};
 //!
 //! struct Integrator;
-//! impl Plant for Integrator {
+//! impl PlantModel for Integrator {
 //!     fn state_names(&self) -> Vec<String> { vec!["x1".into()] }
 //!     fn initial_state(&self) -> Vec<f64> { vec![0.0] }
 //!     fn output(&self, x: &[f64]) -> f64 { x[0] }
@@ -103,7 +117,7 @@
 //!     edge_b: vec![0.5],
 //!     control_x0: vec![],
 //! };
-//! let mut node = PlantAdapter::new(Integrator, wiring).unwrap();
+//! let mut node = PlantElement::new(Integrator, wiring).unwrap();
 //! assert_eq!(node.state_names(), ["x1"]);
 //! assert_eq!(node.signal_names(), ["u"]);
 //! assert_eq!(node.feedthrough(), [false, false]);
@@ -117,261 +131,16 @@ use std::cell::RefCell;
 use std::collections::BTreeSet;
 use std::fmt::Display;
 use std::io::IsTerminal;
+use std::process::ExitCode;
 
-use cosync_core::element::{Element, NodeControl, NodeCoupling};
-use cosync_core::network::{CustomElement, ElementConfig, NodeWiring, ParticipantKind};
+use cosync_core::network::{CustomElement, ElementConfig, ParticipantConfig, ParticipantKind};
 use cosync_runtime::agent::{self, AgentError};
 use cosync_runtime::protocol::AgentConfig;
 
-/// A node plant, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with scalar input `u`,
-/// disturbance `d` and output `y`.
-///
-/// The methods take `&self`: a stage evaluation must be a pure function of its arguments, so
-/// that a run is reproducible and agrees with any other implementation of the same
-/// equations. Arithmetic is yours; cosync runs classic RK4 with the run's fixed step around
-/// it.
-pub trait Plant {
-    /// Names of the state components, e.g. `x1`, `x2` (columns `node<i>.<name>` of the
-    /// results). They must be distinct from the controller's (`xi1`…, `k`, `k_1`…).
-    fn state_names(&self) -> Vec<String>;
-    /// The initial state used when the topology gives no `x0` (same length as the names).
-    fn initial_state(&self) -> Vec<f64>;
-    /// Output `y = h(x)`, from the plant state only.
-    fn output(&self, x: &[f64]) -> f64;
-    /// `ẋ = f(t, x, u, d)` into `dx` (as long as `x`). `u` is the node controller's output
-    /// minus the edges' `Σ_g b_ig v_g`; `d` is the exosystem's output, 0 without one.
-    fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]);
-    /// The shortage of passivity σ of eq. (Dissipation), if known: the plant is
-    /// incrementally output-feedback passive, `Ṡ ≤ σ |Δy|² + Δy Δu` for some storage S.
-    /// Theorem 1's adaptive gains need no value of σ, static coupling needs `gain · λ2 > σ`.
-    /// It does not change the run: the SDK sends it in the hello, `check-agent` prints it,
-    /// and a run whose topology states another `sigma` for this plant is refused.
-    /// `coordinator check` starts no agent and reads σ from the topology's `sigma` key.
-    fn sigma(&self) -> Option<f64> {
-        None
-    }
-}
-
-/// An edge element, driven by `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) and
-/// publishing `v_g`.
-pub trait Edge {
-    /// Names of the state components (columns `edge<g>.<name>`; may be empty).
-    fn state_names(&self) -> Vec<String>;
-    /// The initial state used when the topology gives no `x0`.
-    fn initial_state(&self) -> Vec<f64>;
-    /// Whether [`Edge::output`] reads `varrho` (direct feedthrough). When false, `output`
-    /// is called with `varrho = NaN`, so that a model that reads it anyway is caught at
-    /// once (a non-finite output stops the run, naming it).
-    fn feedthrough(&self) -> bool;
-    /// `v_g` from the edge state and, with feedthrough, the same stage's `ϱ_g`.
-    fn output(&self, x: &[f64], varrho: f64) -> f64;
-    /// The state derivative from `ϱ_g` of the same stage.
-    fn derivative(&self, t: f64, x: &[f64], varrho: f64, dx: &mut [f64]);
-}
-
-/// A [`Plant`] with the node controller and wiring of its node: the [`Element`] a custom
-/// plant agent runs, computing what [`cosync_core::element::PlantElement`] computes for a built-in
-/// plant (the same operations in the same order).
-pub struct PlantAdapter<P> {
-    plant: P,
-    wiring: NodeWiring,
-    /// Plant state dimension.
-    n: usize,
-    /// Dimension of the controller's internal model.
-    m: usize,
-}
-
-impl<P: Plant> PlantAdapter<P> {
-    /// Checks that the wiring fits together (controller state length) and wraps the plant.
-    pub fn new(plant: P, wiring: NodeWiring) -> Result<Self, String> {
-        let n = plant.state_names().len();
-        let init = plant.initial_state().len();
-        if init != n {
-            return Err(format!(
-                "the plant names {n} states but its initial state has {init} values"
-            ));
-        }
-        let m = match &wiring.control {
-            Some(NodeControl::Theorem1(c)) => c.state_dim() - usize::from(c.mode.is_adaptive()),
-            Some(NodeControl::EdgeWiseAdaptive { internal_model, .. }) => {
-                internal_model.as_ref().map_or(0, |e| e.m)
-            }
-            None => 0,
-        };
-        let adapter = Self {
-            plant,
-            wiring,
-            n,
-            m,
-        };
-        let control_dim = adapter.control_names().len();
-        if adapter.wiring.control_x0.len() != control_dim {
-            return Err(format!(
-                "the node controller has {control_dim} states but its initial state has {} values",
-                adapter.wiring.control_x0.len()
-            ));
-        }
-        Ok(adapter)
-    }
-
-    /// The wrapped plant.
-    pub fn plant(&self) -> &P {
-        &self.plant
-    }
-
-    /// Input ports: `[d]`, neighbours, incident edge elements.
-    pub fn ports(&self) -> usize {
-        usize::from(self.wiring.disturbed)
-            + self.wiring.neighbor_weights.len()
-            + self.wiring.edge_b.len()
-    }
-
-    fn control_names(&self) -> Vec<String> {
-        match &self.wiring.control {
-            Some(NodeControl::Theorem1(c)) => c.state_names(),
-            Some(NodeControl::EdgeWiseAdaptive { .. }) => (1..=self.m)
-                .map(|k| format!("xi{k}"))
-                .chain((1..=self.wiring.neighbor_weights.len()).map(|k| format!("k_{k}")))
-                .collect(),
-            None => Vec::new(),
-        }
-    }
-
-    /// The full initial state `[plant, controller]` from the plant's own initial state.
-    pub fn initial_state(&self) -> Vec<f64> {
-        let mut x0 = self.plant.initial_state();
-        x0.extend_from_slice(&self.wiring.control_x0);
-        x0
-    }
-}
-
-impl<P: Plant> Element for PlantAdapter<P> {
-    fn state_names(&self) -> Vec<String> {
-        let mut names = self.plant.state_names();
-        names.extend(self.control_names());
-        names
-    }
-
-    fn output_names(&self) -> Vec<String> {
-        vec!["y".into()]
-    }
-
-    fn signal_names(&self) -> Vec<String> {
-        let mut names = vec!["u".to_string()];
-        if self.wiring.control.is_some() {
-            names.push("rho".into());
-        }
-        names
-    }
-
-    fn feedthrough(&self) -> Vec<bool> {
-        vec![false; self.ports()]
-    }
-
-    fn outputs(&mut self, _t: f64, x: &[f64], _inputs: &[f64], out: &mut [f64]) {
-        out[0] = self.plant.output(&x[..self.n]);
-    }
-
-    fn sigma(&self) -> Option<f64> {
-        self.plant.sigma()
-    }
-
-    // The node side is `NodeCoupling`, shared with `PlantElement`, so a custom plant with a
-    // built-in plant's equations gives its numbers bit for bit (tested below and in
-    // tests/agents.rs).
-    fn derivative(
-        &mut self,
-        t: f64,
-        x: &[f64],
-        inputs: &[f64],
-        dx: &mut [f64],
-        signals: &mut [f64],
-    ) {
-        let w = &self.wiring;
-        let (xp, xc) = x.split_at(self.n);
-        let (dxp, dxc) = dx.split_at_mut(self.n);
-        let y = self.plant.output(xp);
-        let coupling = NodeCoupling {
-            control: w.control.as_ref(),
-            im_dim: self.m,
-            disturbed: w.disturbed,
-            neighbor_weights: &w.neighbor_weights,
-            edge_b: &w.edge_b,
-        };
-        let node = coupling.evaluate(y, inputs, xc, dxc);
-        self.plant.derivative(t, xp, node.u, node.d, dxp);
-        node.write_signals(signals);
-    }
-}
-
-/// An [`Edge`] with its incidence entries: the [`Element`] a custom edge agent runs.
-pub struct EdgeAdapter<E> {
-    edge: E,
-    b: (f64, f64),
-    feedthrough: bool,
-}
-
-impl<E: Edge> EdgeAdapter<E> {
-    pub fn new(edge: E, b: (f64, f64)) -> Result<Self, String> {
-        let (n, init) = (edge.state_names().len(), edge.initial_state().len());
-        if init != n {
-            return Err(format!(
-                "the edge names {n} states but its initial state has {init} values"
-            ));
-        }
-        let feedthrough = edge.feedthrough();
-        Ok(Self {
-            edge,
-            b,
-            feedthrough,
-        })
-    }
-
-    /// The wrapped model.
-    pub fn edge(&self) -> &E {
-        &self.edge
-    }
-
-    #[inline]
-    fn varrho(&self, inputs: &[f64]) -> f64 {
-        cosync_core::element::varrho(self.b, inputs)
-    }
-}
-
-impl<E: Edge> Element for EdgeAdapter<E> {
-    fn state_names(&self) -> Vec<String> {
-        self.edge.state_names()
-    }
-    fn output_names(&self) -> Vec<String> {
-        vec!["v".into()]
-    }
-    fn signal_names(&self) -> Vec<String> {
-        vec!["varrho".into()]
-    }
-    fn feedthrough(&self) -> Vec<bool> {
-        vec![self.feedthrough; 2]
-    }
-    fn outputs(&mut self, _t: f64, x: &[f64], inputs: &[f64], out: &mut [f64]) {
-        let varrho = if self.feedthrough {
-            self.varrho(inputs)
-        } else {
-            f64::NAN
-        };
-        out[0] = self.edge.output(x, varrho);
-    }
-    fn derivative(
-        &mut self,
-        t: f64,
-        x: &[f64],
-        inputs: &[f64],
-        dx: &mut [f64],
-        signals: &mut [f64],
-    ) {
-        let varrho = self.varrho(inputs);
-        self.edge.derivative(t, x, varrho, dx);
-        signals[0] = varrho;
-    }
-}
+pub use cosync_core::element::{
+    EdgeElement, EdgeModel, Element, NodeControl, PlantElement, PlantModel, WiringError,
+};
+pub use cosync_core::network::NodeWiring;
 
 /// The topology's `params` table with typed look-ups. Every key read is remembered, so
 /// that [`Params::finish`] can refuse keys the model does not know (a typo never falls back
@@ -379,6 +148,50 @@ impl<E: Edge> Element for EdgeAdapter<E> {
 pub struct Params<'a> {
     value: &'a serde_json::Value,
     read: RefCell<BTreeSet<String>>,
+}
+
+/// What is wrong with a `params` table, naming the key and what was expected.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ParamsError {
+    /// `params.eps: expected a number > 0, found -1`.
+    #[error("params.{key}: expected {expected}, found {found}")]
+    Expected {
+        key: String,
+        expected: String,
+        found: String,
+    },
+    /// `params.v: expected an array of finite numbers` (an element is not one).
+    #[error("params.{key}: expected {expected}")]
+    Invalid { key: String, expected: String },
+    /// `params.mode: missing: expected a string`.
+    #[error("params.{key}: missing: expected {expected}")]
+    Missing { key: String, expected: String },
+    /// `params` is not a table.
+    #[error("params: expected a table, found {found}")]
+    NotATable { found: String },
+    /// Keys no getter read.
+    #[error(
+        "params: unknown key{} {} (this model accepts: {})",
+        if unknown.len() > 1 { "s" } else { "" },
+        unknown.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", "),
+        if accepted.is_empty() { "none".to_string() } else { accepted.join(", ") }
+    )]
+    UnknownKeys {
+        unknown: Vec<String>,
+        accepted: Vec<String>,
+    },
+}
+
+impl ParamsError {
+    /// `params.<key>: expected <expected>, found <found>`, for a model's own constraints
+    /// (`ParamsError::expected("b", "a number >= 0", b)`).
+    pub fn expected(key: &str, expected: impl Display, found: impl Display) -> Self {
+        Self::Expected {
+            key: key.to_string(),
+            expected: expected.to_string(),
+            found: found.to_string(),
+        }
+    }
 }
 
 impl<'a> Params<'a> {
@@ -396,43 +209,44 @@ impl<'a> Params<'a> {
     }
 
     /// A finite number, or `default` when absent.
-    pub fn f64_or(&self, key: &str, default: f64) -> Result<f64, String> {
+    pub fn f64_or(&self, key: &str, default: f64) -> Result<f64, ParamsError> {
         match self.get(key) {
             None => Ok(default),
             Some(v) => v
                 .as_f64()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("params.{key}: expected a finite number, found {v}")),
+                .ok_or_else(|| ParamsError::expected(key, "a finite number", v)),
         }
     }
 
     /// A finite number > 0, or `default` when absent.
-    pub fn positive_or(&self, key: &str, default: f64) -> Result<f64, String> {
+    pub fn positive_or(&self, key: &str, default: f64) -> Result<f64, ParamsError> {
         let x = self.f64_or(key, default)?;
         if x > 0.0 {
             Ok(x)
         } else {
-            Err(format!("params.{key}: expected a number > 0, found {x}"))
+            Err(ParamsError::expected(key, "a number > 0", x))
         }
     }
 
     /// An array of finite numbers, or `default` when absent.
-    pub fn vec_or(&self, key: &str, default: &[f64]) -> Result<Vec<f64>, String> {
+    pub fn vec_or(&self, key: &str, default: &[f64]) -> Result<Vec<f64>, ParamsError> {
         match self.get(key) {
             None => Ok(default.to_vec()),
             Some(serde_json::Value::Array(items)) => items
                 .iter()
                 .map(|v| v.as_f64().filter(|x| x.is_finite()))
                 .collect::<Option<Vec<f64>>>()
-                .ok_or_else(|| format!("params.{key}: expected an array of finite numbers")),
-            Some(v) => Err(format!(
-                "params.{key}: expected an array of numbers, found {v}"
-            )),
+                .ok_or_else(|| ParamsError::Invalid {
+                    key: key.to_string(),
+                    expected: "an array of finite numbers".into(),
+                }),
+            Some(v) => Err(ParamsError::expected(key, "an array of numbers", v)),
         }
     }
 
     /// A string, or `default` when absent (`params.key: expected a string, found 3`).
-    pub fn string_or(&self, key: &str, default: &str) -> Result<String, String> {
+    pub fn string_or(&self, key: &str, default: &str) -> Result<String, ParamsError> {
         match self.get(key) {
             None => Ok(default.to_string()),
             Some(serde_json::Value::String(v)) => Ok(v.clone()),
@@ -441,16 +255,19 @@ impl<'a> Params<'a> {
     }
 
     /// A string that must be given (`params.key: missing: expected a string`).
-    pub fn string(&self, key: &str) -> Result<String, String> {
+    pub fn string(&self, key: &str) -> Result<String, ParamsError> {
         match self.get(key) {
-            None => Err(format!("params.{key}: missing: expected a string")),
+            None => Err(ParamsError::Missing {
+                key: key.to_string(),
+                expected: "a string".into(),
+            }),
             Some(serde_json::Value::String(v)) => Ok(v.clone()),
             Some(v) => Err(wrong_type(key, "a string", v)),
         }
     }
 
     /// A boolean (`true`/`false`, not `1` or `"yes"`), or `default` when absent.
-    pub fn bool_or(&self, key: &str, default: bool) -> Result<bool, String> {
+    pub fn bool_or(&self, key: &str, default: bool) -> Result<bool, ParamsError> {
         match self.get(key) {
             None => Ok(default),
             Some(serde_json::Value::Bool(b)) => Ok(*b),
@@ -459,42 +276,33 @@ impl<'a> Params<'a> {
     }
 
     /// Refuses keys that no look-up asked for, naming the accepted ones.
-    pub fn finish(&self) -> Result<(), String> {
+    pub fn finish(&self) -> Result<(), ParamsError> {
         let read = self.read.borrow();
         let Some(table) = self.value.as_object() else {
             return match self.value {
                 serde_json::Value::Null => Ok(()),
-                v => Err(format!("params: expected a table, found {v}")),
+                v => Err(ParamsError::NotATable {
+                    found: v.to_string(),
+                }),
             };
         };
-        let unknown: Vec<&str> = table
+        let unknown: Vec<String> = table
             .keys()
-            .map(String::as_str)
-            .filter(|k| !read.contains(*k))
+            .filter(|k| !read.contains(k.as_str()))
+            .cloned()
             .collect();
         if unknown.is_empty() {
             return Ok(());
         }
-        let accepted: Vec<&str> = read.iter().map(String::as_str).collect();
-        Err(format!(
-            "params: unknown key{} {} (this model accepts: {})",
-            if unknown.len() > 1 { "s" } else { "" },
-            unknown
-                .iter()
-                .map(|k| format!("`{k}`"))
-                .collect::<Vec<_>>()
-                .join(", "),
-            if accepted.is_empty() {
-                "none".to_string()
-            } else {
-                accepted.join(", ")
-            }
-        ))
+        Err(ParamsError::UnknownKeys {
+            unknown,
+            accepted: read.iter().cloned().collect(),
+        })
     }
 }
 
 /// `params.key: expected <what>, found a number (3)`: the JSON type found, and the value.
-fn wrong_type(key: &str, what: &str, found: &serde_json::Value) -> String {
+fn wrong_type(key: &str, what: &str, found: &serde_json::Value) -> ParamsError {
     let kind = match found {
         serde_json::Value::Null => "null",
         serde_json::Value::Bool(_) => "a boolean",
@@ -503,7 +311,56 @@ fn wrong_type(key: &str, what: &str, found: &serde_json::Value) -> String {
         serde_json::Value::Array(_) => "an array",
         serde_json::Value::Object(_) => "a table",
     };
-    format!("params.{key}: expected {what}, found {kind} ({found})")
+    ParamsError::expected(key, what, format!("{kind} ({found})"))
+}
+
+/// Why a configuration does not fit this agent (exit code 2, before the handshake).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("this executable runs {runs} participants; the configuration is for {} {got}", if *got == "plant" { "a" } else { "an" })]
+    WrongKind {
+        runs: &'static str,
+        got: &'static str,
+    },
+    #[error("the configuration is for a built-in model, not a custom agent")]
+    BuiltIn,
+    #[error("the configuration carries no {0} wiring (is the coordinator older than this agent?)")]
+    NoWiring(&'static str),
+    #[error(
+        "the topology declares feedthrough = true, but a cosync::sdk plant's output depends on its state only: remove `feedthrough` (or set it to false)"
+    )]
+    PlantFeedthrough,
+    #[error(
+        "the topology declares feedthrough = {declared}, but this edge's output {} ϱ within a stage: set `feedthrough = {}`",
+        if *declared { "does not depend on" } else { "depends on" },
+        !declared
+    )]
+    EdgeFeedthrough { declared: bool },
+    /// The model's `build(params)` refused the parameters: its message.
+    #[error("{0}")]
+    Params(String),
+    #[error(transparent)]
+    Wiring(#[from] WiringError),
+    #[error("the wiring describes {wiring} input ports but the configuration lists {listed}")]
+    Ports { wiring: usize, listed: usize },
+    #[error("an edge element has 2 inputs, the configuration lists {0}")]
+    EdgePorts(usize),
+    /// `x0` of the topology has the wrong length, counted against the model's own states.
+    #[error(
+        "{location}{field}: expected {} number{} (the state{} {} of this {whose}), found {written}",
+        names.len(),
+        if names.len() == 1 { "" } else { "s" },
+        if names.len() == 1 { "" } else { "s" },
+        names.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+    )]
+    InitialState {
+        /// `file:line:column: `, or empty.
+        location: String,
+        field: String,
+        whose: &'static str,
+        names: Vec<String>,
+        written: usize,
+    },
 }
 
 /// Why an SDK agent stopped.
@@ -511,45 +368,44 @@ fn wrong_type(key: &str, what: &str, found: &serde_json::Value) -> String {
 pub enum SdkError {
     /// The configuration does not fit this agent (wrong kind, bad params, wrong x0 length,
     /// feedthrough declaration): exit code 2, before the handshake.
-    #[error("{0}")]
-    Config(String),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
     /// The run failed after the handshake started: exit code 1.
     #[error(transparent)]
     Agent(#[from] AgentError),
+    /// An in-process run (`coordinator run --in-process`) failed: exit code 1.
+    #[error(transparent)]
+    InProcess(#[from] cosync_runtime::in_process::ServeError),
 }
 
 impl SdkError {
     /// The process exit code for this error.
-    pub fn exit_code(&self) -> i32 {
+    pub fn exit_code(&self) -> u8 {
         match self {
             Self::Config(_) => 2,
-            Self::Agent(_) => 1,
+            Self::Agent(_) | Self::InProcess(_) => 1,
         }
     }
 }
 
-fn custom_element(config: &AgentConfig, kind: ParticipantKind) -> Result<&CustomElement, String> {
-    let p = &config.participant;
+fn custom_element(
+    participant: &ParticipantConfig,
+    kind: ParticipantKind,
+) -> Result<&CustomElement, ConfigError> {
     let word = |k: ParticipantKind| match k {
         ParticipantKind::Plant => "plant",
         ParticipantKind::Exosystem => "exosystem",
         ParticipantKind::Edge => "edge",
     };
-    if p.kind != kind {
-        return Err(format!(
-            "this executable runs {} participants; the configuration is for {} {}",
-            word(kind),
-            if p.kind == ParticipantKind::Plant {
-                "a"
-            } else {
-                "an"
-            },
-            word(p.kind)
-        ));
+    if participant.kind != kind {
+        return Err(ConfigError::WrongKind {
+            runs: word(kind),
+            got: word(participant.kind),
+        });
     }
-    match &p.element {
+    match &participant.element {
         ElementConfig::Custom(c) => Ok(c),
-        _ => Err("the configuration is for a built-in model, not a custom agent".into()),
+        _ => Err(ConfigError::BuiltIn),
     }
 }
 
@@ -560,44 +416,43 @@ fn custom_element(config: &AgentConfig, kind: ParticipantKind) -> Result<&Custom
 /// length is reported against the topology field the user wrote, counting the model's own
 /// states only.
 fn initial_state(
-    config: &AgentConfig,
-    names: &[String],
+    participant: &ParticipantConfig,
+    names: Vec<String>,
     extra: usize,
     own: Vec<f64>,
-) -> Result<Vec<f64>, String> {
-    let given = &config.participant.x0;
+) -> Result<Vec<f64>, ConfigError> {
+    let given = &participant.x0;
     if given.is_empty() {
         return Ok(own);
     }
     let written = given.len().saturating_sub(extra);
     if given.len() < extra || written != names.len() {
-        let n = names.len();
-        let list: Vec<String> = names.iter().map(|s| format!("`{s}`")).collect();
-        let (field, whose) = x0_field(config);
-        let location = match &config.participant.element {
+        let (field, whose) = x0_field(participant);
+        let location = match &participant.element {
             ElementConfig::Custom(c) if !c.location.file.is_empty() => format!("{}: ", c.location),
             _ => String::new(),
         };
-        return Err(format!(
-            "{location}{field}: expected {n} number{} (the state{} {} of this {whose}), found {written}",
-            if n == 1 { "" } else { "s" },
-            if n == 1 { "" } else { "s" },
-            list.join(", ")
-        ));
+        return Err(ConfigError::InitialState {
+            location,
+            field,
+            whose,
+            names,
+            written,
+        });
     }
     Ok(given.clone())
 }
 
 /// The topology field of a custom participant's x0 (`node[2].plant.x0`, `edge[3].custom.x0`)
 /// and what it is, from the participant's name (`node2`, `edge3`).
-fn x0_field(config: &AgentConfig) -> (String, &'static str) {
-    let name = &config.participant.name;
+fn x0_field(participant: &ParticipantConfig) -> (String, &'static str) {
+    let name = &participant.name;
     let number = |prefix: &str| {
         name.strip_prefix(prefix)
             .filter(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
             .map(str::to_string)
     };
-    match (config.participant.kind, number("node"), number("edge")) {
+    match (participant.kind, number("node"), number("edge")) {
         (ParticipantKind::Plant, Some(i), _) => (format!("node[{i}].plant.x0"), "plant"),
         (ParticipantKind::Edge, _, Some(g)) => (format!("edge[{g}].custom.x0"), "edge"),
         (ParticipantKind::Edge, _, _) => ("x0".into(), "edge"),
@@ -605,175 +460,227 @@ fn x0_field(config: &AgentConfig) -> (String, &'static str) {
     }
 }
 
-/// Builds the custom plant of `config` with `build(params)`: the configuration to serve
-/// (with the full initial state filled in) and the element.
+/// Builds the custom plant of `participant` with `build(params)`: the full initial state
+/// (`[plant, controller]`, the topology's or the model's own) and the element.
 pub fn plant_element<P, F, E>(
-    config: &AgentConfig,
+    participant: &ParticipantConfig,
     build: F,
-) -> Result<(AgentConfig, PlantAdapter<P>), String>
+) -> Result<(Vec<f64>, PlantElement<P>), ConfigError>
 where
-    P: Plant,
+    P: PlantModel,
     F: FnOnce(&serde_json::Value) -> Result<P, E>,
     E: Display,
 {
-    let custom = custom_element(config, ParticipantKind::Plant)?;
+    let custom = custom_element(participant, ParticipantKind::Plant)?;
     let Some(wiring) = custom.node.clone() else {
-        return Err(
-            "the configuration carries no node wiring (is the coordinator older than this agent?)"
-                .into(),
-        );
+        return Err(ConfigError::NoWiring("node"));
     };
     if custom.feedthrough {
-        return Err("the topology declares feedthrough = true, but a cosync::sdk plant's output depends on its state only: remove `feedthrough` (or set it to false)".into());
+        return Err(ConfigError::PlantFeedthrough);
     }
-    let plant = build(&custom.params).map_err(|e| e.to_string())?;
-    let adapter = PlantAdapter::new(plant, wiring)?;
-    let ports = adapter.ports();
-    if ports != config.participant.inputs.len() {
-        return Err(format!(
-            "the wiring describes {ports} input ports but the configuration lists {}",
-            config.participant.inputs.len()
-        ));
+    let plant = build(&custom.params).map_err(|e| ConfigError::Params(e.to_string()))?;
+    let mut own = plant.initial_state();
+    own.extend_from_slice(&wiring.control_x0);
+    let element = PlantElement::new(plant, wiring)?;
+    let ports = element.ports();
+    if ports != participant.inputs.len() {
+        return Err(ConfigError::Ports {
+            wiring: ports,
+            listed: participant.inputs.len(),
+        });
     }
-    let own = adapter.plant().state_names();
-    let extra = adapter.state_names().len() - own.len();
-    let x0 = initial_state(config, &own, extra, adapter.initial_state())?;
-    let mut config = config.clone();
-    config.participant.x0 = x0;
-    Ok((config, adapter))
+    let names = element.plant.state_names();
+    let extra = element.state_names().len() - names.len();
+    let x0 = initial_state(participant, names, extra, own)?;
+    Ok((x0, element))
 }
 
-/// Builds the custom edge element of `config` with `build(params)`.
+/// Builds the custom edge element of `participant` with `build(params)`: its initial state
+/// and the element.
 pub fn edge_element<M, F, E>(
-    config: &AgentConfig,
+    participant: &ParticipantConfig,
     build: F,
-) -> Result<(AgentConfig, EdgeAdapter<M>), String>
+) -> Result<(Vec<f64>, EdgeElement<M>), ConfigError>
 where
-    M: Edge,
+    M: EdgeModel,
     F: FnOnce(&serde_json::Value) -> Result<M, E>,
     E: Display,
 {
-    let custom = custom_element(config, ParticipantKind::Edge)?;
+    let custom = custom_element(participant, ParticipantKind::Edge)?;
     let Some(wiring) = custom.edge.clone() else {
-        return Err(
-            "the configuration carries no edge wiring (is the coordinator older than this agent?)"
-                .into(),
-        );
+        return Err(ConfigError::NoWiring("edge"));
     };
-    let model = build(&custom.params).map_err(|e| e.to_string())?;
-    let adapter = EdgeAdapter::new(model, wiring.b)?;
-    if adapter.feedthrough != custom.feedthrough {
-        return Err(format!(
-            "the topology declares feedthrough = {}, but this edge's output {} ϱ within a stage: set `feedthrough = {}`",
-            custom.feedthrough,
-            if adapter.feedthrough {
-                "depends on"
-            } else {
-                "does not depend on"
-            },
-            adapter.feedthrough
-        ));
+    let model = build(&custom.params).map_err(|e| ConfigError::Params(e.to_string()))?;
+    let element = EdgeElement::new(model, wiring.b)?;
+    if element.law.feedthrough() != custom.feedthrough {
+        return Err(ConfigError::EdgeFeedthrough {
+            declared: custom.feedthrough,
+        });
     }
-    if config.participant.inputs.len() != 2 {
-        return Err(format!(
-            "an edge element has 2 inputs, the configuration lists {}",
-            config.participant.inputs.len()
-        ));
+    if participant.inputs.len() != 2 {
+        return Err(ConfigError::EdgePorts(participant.inputs.len()));
     }
     let x0 = initial_state(
-        config,
-        &adapter.edge.state_names(),
+        participant,
+        element.law.state_names(),
         0,
-        adapter.edge.initial_state(),
+        element.law.initial_state(),
     )?;
-    let mut config = config.clone();
-    config.participant.x0 = x0;
-    Ok((config, adapter))
+    Ok((x0, element))
 }
 
 /// Builds the plant and runs the participant to the end (what [`run_plant`] does, without
-/// reading stdin for the configuration or exiting).
+/// reading stdin for the configuration).
 pub fn serve_plant<P, F, E>(config: &AgentConfig, build: F) -> Result<(), SdkError>
 where
-    P: Plant,
+    P: PlantModel,
     F: FnOnce(&serde_json::Value) -> Result<P, E>,
     E: Display,
 {
-    let (config, mut element) = plant_element(config, build).map_err(SdkError::Config)?;
-    serve(&config, &mut element)
+    let (x0, mut element) = plant_element(&config.participant, build)?;
+    serve(config, x0, &mut element)
 }
 
 /// Builds the edge model and runs the participant to the end.
 pub fn serve_edge<M, F, E>(config: &AgentConfig, build: F) -> Result<(), SdkError>
 where
-    M: Edge,
+    M: EdgeModel,
     F: FnOnce(&serde_json::Value) -> Result<M, E>,
     E: Display,
 {
-    let (config, mut element) = edge_element(config, build).map_err(SdkError::Config)?;
-    serve(&config, &mut element)
+    let (x0, mut element) = edge_element(&config.participant, build)?;
+    serve(config, x0, &mut element)
 }
 
-fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), SdkError> {
-    agent::serve(config, element).map_err(|e| {
-        agent::fail_barrier(config);
+fn serve(config: &AgentConfig, x0: Vec<f64>, element: &mut dyn Element) -> Result<(), SdkError> {
+    let mut config = config.clone();
+    config.participant.x0 = x0;
+    agent::serve(&config, element).map_err(|e| {
+        agent::fail_barrier(&config);
         SdkError::Agent(e)
     })
 }
 
-/// The whole `main` of a custom plant agent: reads the configuration from stdin, builds the
-/// plant with `build(params)` (`params` is the topology's `params` table as JSON; return an
-/// error to refuse it), runs the participant and exits: code 0 when the run ended normally,
-/// 1 when it failed, 2 when the configuration does not fit. Errors are printed on stderr as
-/// `<name>: error: <reason>`, where the coordinator shows them.
-pub fn run_plant<P, F, E>(build: F) -> !
-where
-    P: Plant,
-    F: FnOnce(&serde_json::Value) -> Result<P, E>,
-    E: Display,
-{
-    run_main(|config| serve_plant(config, build))
+/// Why [`run_plant`] or [`run_edge`] ended without a completed run: its [`Display`] is the
+/// one line for stderr (where the coordinator quotes it), [`Exit::code`] the exit code. The
+/// agent's `main` prints it; the SDK itself never prints.
+#[derive(Debug, thiserror::Error)]
+pub enum Exit {
+    /// Started by hand on a terminal: says what this is (exit code 2).
+    #[error(
+        "{program}: a cosync agent: the coordinator starts it from a topology file; to try it alone, run `coordinator check-agent -- {program}`"
+    )]
+    Terminal { program: String },
+    /// The configuration line could not be read (exit code 2).
+    #[error("{program}: error: {source}")]
+    Unreadable { program: String, source: AgentError },
+    /// The participant refused its configuration (2) or its run failed (1).
+    #[error("{participant}: error: {source}")]
+    Failed {
+        participant: String,
+        source: SdkError,
+    },
 }
 
-/// The whole `main` of a custom edge agent; see [`run_plant`].
-pub fn run_edge<M, F, E>(build: F) -> !
+impl Exit {
+    /// The exit code: 2 for a configuration that does not fit, 1 for a failed run.
+    pub fn code(&self) -> ExitCode {
+        ExitCode::from(self.code_number())
+    }
+
+    /// [`Exit::code`] as a number.
+    pub fn code_number(&self) -> u8 {
+        match self {
+            Self::Terminal { .. } | Self::Unreadable { .. } => 2,
+            Self::Failed { source, .. } => source.exit_code(),
+        }
+    }
+}
+
+/// The whole work of a custom plant agent: reads the configuration from stdin, builds the
+/// plant with `build(params)` (`params` is the topology's `params` table as JSON; return an
+/// error to refuse it) and runs the participant to its end. `Ok(())` when the run ended
+/// normally; otherwise an [`Exit`] for `main` to print on stderr and to exit with:
+///
+/// ```no_run
+/// # struct M; impl cosync::sdk::PlantModel for M {
+/// #   fn state_names(&self) -> Vec<String> { vec!["x1".into()] }
+/// #   fn initial_state(&self) -> Vec<f64> { vec![0.0] }
+/// #   fn output(&self, x: &[f64]) -> f64 { x[0] }
+/// #   fn derivative(&self, _t: f64, _x: &[f64], u: f64, d: f64, dx: &mut [f64]) { dx[0] = u + d; }
+/// # }
+/// # fn from_params(_: &serde_json::Value) -> Result<M, cosync::sdk::ParamsError> { Ok(M) }
+/// fn main() -> std::process::ExitCode {
+///     match cosync::sdk::run_plant(from_params) {
+///         Ok(()) => std::process::ExitCode::SUCCESS,
+///         Err(exit) => {
+///             eprintln!("{exit}");
+///             exit.code()
+///         }
+///     }
+/// }
+/// ```
+///
+/// `build` is called once per custom plant this process computes: once in a multi-process
+/// run, once per node whose plant is this executable when the coordinator runs the whole
+/// network in this process (`coordinator run --in-process`).
+pub fn run_plant<P, F, E>(mut build: F) -> Result<(), Exit>
 where
-    M: Edge,
+    P: PlantModel + 'static,
+    F: FnMut(&serde_json::Value) -> Result<P, E>,
+    E: Display,
+{
+    let program = std::env::args().next().unwrap_or_else(|| "agent".into());
+    if std::io::stdin().is_terminal() {
+        return Err(Exit::Terminal { program });
+    }
+    let line = agent::read_line().map_err(|source| Exit::Unreadable {
+        program: program.clone(),
+        source,
+    })?;
+    if let Some(request) = cosync_runtime::in_process::Request::parse(&line) {
+        let request = request.map_err(|source| Exit::Unreadable {
+            program: program.clone(),
+            source,
+        })?;
+        return crate::in_process::serve(&request, &mut build).map_err(|(participant, source)| {
+            Exit::Failed {
+                participant: participant.unwrap_or(program),
+                source,
+            }
+        });
+    }
+    let config = agent::parse_config(&line).map_err(|source| Exit::Unreadable {
+        program: program.clone(),
+        source,
+    })?;
+    serve_plant(&config, build).map_err(|source| Exit::Failed {
+        participant: config.participant.name.clone(),
+        source,
+    })
+}
+
+/// The whole work of a custom edge agent; see [`run_plant`].
+pub fn run_edge<M, F, E>(build: F) -> Result<(), Exit>
+where
+    M: EdgeModel,
     F: FnOnce(&serde_json::Value) -> Result<M, E>,
     E: Display,
 {
-    run_main(|config| serve_edge(config, build))
-}
-
-fn run_main(serve: impl FnOnce(&AgentConfig) -> Result<(), SdkError>) -> ! {
     let program = std::env::args().next().unwrap_or_else(|| "agent".into());
     if std::io::stdin().is_terminal() {
-        eprintln!(
-            "{program}: a cosync agent: the coordinator starts it from a topology file; to try it alone, run `coordinator check-agent -- {program}`"
-        );
-        std::process::exit(2);
+        return Err(Exit::Terminal { program });
     }
-    let config = match agent::read_config() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("{program}: error: {e}");
-            std::process::exit(2);
-        }
-    };
-    let code = match serve(&config) {
-        Ok(()) => 0,
-        Err(e) => {
-            eprintln!("{}: error: {e}", config.participant.name);
-            e.exit_code()
-        }
-    };
-    std::process::exit(code)
+    let config = agent::read_config().map_err(|source| Exit::Unreadable { program, source })?;
+    serve_edge(&config, build).map_err(|source| Exit::Failed {
+        participant: config.participant.name.clone(),
+        source,
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cosync_core::element::PlantElement;
     use cosync_core::models::{ControllerMode, Exosystem, NodeController};
     use cosync_core::network::{EdgeWiring, ParticipantConfig};
     use cosync_core::topology::{CustomAgent, Location};
@@ -783,7 +690,7 @@ mod tests {
         nu: f64,
     }
 
-    impl Plant for Vdp {
+    impl PlantModel for Vdp {
         fn state_names(&self) -> Vec<String> {
             vec!["x1".into(), "x2".into()]
         }
@@ -827,9 +734,10 @@ mod tests {
         ]
     }
 
-    /// The adapter computes exactly what `PlantElement` computes, for every controller.
+    /// A `PlantElement` over an SDK model computes exactly what it computes over the built-in
+    /// model with the same equations, for every controller.
     #[test]
-    fn adapter_matches_the_built_in_plant_element_bit_for_bit() {
+    fn sdk_plant_matches_the_built_in_plant_element_bit_for_bit() {
         for control in controls() {
             let builtin = PlantElement {
                 plant: cosync_core::models::Plant::VanDerPol { nu: 1.1 },
@@ -846,7 +754,7 @@ mod tests {
                 edge_b: vec![-0.3, 0.6],
                 control_x0: vec![0.0; dim - 2],
             };
-            let mut adapter = PlantAdapter::new(Vdp { nu: 1.1 }, wiring).expect("adapter");
+            let mut adapter = PlantElement::new(Vdp { nu: 1.1 }, wiring).expect("adapter");
             let mut builtin = builtin;
             assert_eq!(adapter.state_names(), builtin.state_names());
             assert_eq!(adapter.signal_names(), builtin.signal_names());
@@ -952,11 +860,12 @@ mod tests {
             "bad_v": [1.0, "a"]
         });
         let p = Params::new(&v);
+        let text = |r: Result<String, ParamsError>| r.map_err(|e| e.to_string());
         assert_eq!(p.f64_or("x", 0.0), Ok(1.5));
         assert_eq!(p.f64_or("n", 0.0), Ok(2.0));
         assert_eq!(p.f64_or("absent", 7.0), Ok(7.0));
         assert_eq!(
-            p.positive_or("neg", 1.0),
+            p.positive_or("neg", 1.0).map_err(|e| e.to_string()),
             Err("params.neg: expected a number > 0, found -1".into())
         );
         assert_eq!(p.vec_or("v", &[]), Ok(vec![1.0, 2.0]));
@@ -965,21 +874,21 @@ mod tests {
         assert_eq!(p.string_or("absent_s", "dflt"), Ok("dflt".into()));
         assert_eq!(p.string("name"), Ok("fhn".into()));
         assert_eq!(
-            p.string("missing"),
+            text(p.string("missing")),
             Err("params.missing: missing: expected a string".into())
         );
         assert_eq!(
-            p.string_or("x", ""),
+            text(p.string_or("x", "")),
             Err("params.x: expected a string, found a number (1.5)".into())
         );
         assert_eq!(p.bool_or("on", false), Ok(true));
         assert_eq!(p.bool_or("absent_b", true), Ok(true));
         assert_eq!(
-            p.bool_or("name", false),
+            p.bool_or("name", false).map_err(|e| e.to_string()),
             Err("params.name: expected a boolean (true or false), found a string (\"fhn\")".into())
         );
         assert_eq!(
-            p.bool_or("n", false),
+            p.bool_or("n", false).map_err(|e| e.to_string()),
             Err("params.n: expected a boolean (true or false), found a number (2)".into())
         );
         assert_eq!(p.get("x"), Some(&serde_json::json!(1.5)));
@@ -987,7 +896,7 @@ mod tests {
         assert_eq!(p.finish(), Ok(()));
         let q = Params::new(&v);
         q.bool_or("on", false).unwrap();
-        let e = q.finish().unwrap_err();
+        let e = q.finish().unwrap_err().to_string();
         assert!(e.starts_with("params: unknown keys `bad_v`, `n`"), "{e}");
         assert!(e.ends_with("(this model accepts: on)"), "{e}");
     }
@@ -1012,19 +921,24 @@ mod tests {
             let p = Params::new(p);
             let nu = p.positive_or("nu", 1.0)?;
             p.finish()?;
-            Ok::<_, String>(Vdp { nu })
+            Ok::<_, ParamsError>(Vdp { nu })
         };
         let cfg = config(
             element(serde_json::json!({"nu": 2.0}), false),
             ParticipantKind::Plant,
             vec![1, 2],
         );
-        let (served, adapter) = plant_element(&cfg, build).expect("builds");
-        assert_eq!(served.participant.x0, [0.5, -0.25, 0.25]);
-        assert_eq!(adapter.plant().nu, 2.0);
+        let (x0, adapter) = plant_element(&cfg.participant, build).expect("builds");
+        assert_eq!(x0, [0.5, -0.25, 0.25]);
+        assert_eq!(adapter.plant.nu, 2.0);
         assert_eq!(adapter.state_names(), ["x1", "x2", "k"]);
 
-        let err = |cfg: &AgentConfig| plant_element(cfg, build).err().expect("refused");
+        let err = |cfg: &AgentConfig| {
+            plant_element(&cfg.participant, build)
+                .err()
+                .expect("refused")
+                .to_string()
+        };
         let typo = config(
             element(serde_json::json!({"mu": 2.0}), false),
             ParticipantKind::Plant,
@@ -1077,7 +991,7 @@ mod tests {
     struct Lag {
         ft: bool,
     }
-    impl Edge for Lag {
+    impl EdgeModel for Lag {
         fn state_names(&self) -> Vec<String> {
             vec!["eta".into()]
         }
@@ -1097,7 +1011,7 @@ mod tests {
 
     #[test]
     fn edge_adapter_forms_varrho_and_hides_it_without_feedthrough() {
-        let mut honest = EdgeAdapter::new(Lag { ft: true }, (-0.5, 0.5)).unwrap();
+        let mut honest = EdgeElement::new(Lag { ft: true }, (-0.5, 0.5)).unwrap();
         let mut out = [0.0];
         honest.outputs(0.0, &[1.0], &[2.0, 4.0], &mut out);
         assert_eq!(out[0], 2.0);
@@ -1105,7 +1019,7 @@ mod tests {
         honest.derivative(0.0, &[1.0], &[2.0, 4.0], &mut dx, &mut sig);
         assert_eq!((dx[0], sig[0]), (0.0, 1.0));
         // A model that declares no feedthrough but reads ϱ gets NaN: caught as non-finite.
-        let mut liar = EdgeAdapter::new(Lag { ft: false }, (-0.5, 0.5)).unwrap();
+        let mut liar = EdgeElement::new(Lag { ft: false }, (-0.5, 0.5)).unwrap();
         liar.outputs(0.0, &[1.0], &[2.0, 4.0], &mut out);
         assert!(out[0].is_nan());
         assert_eq!(liar.feedthrough(), [false, false]);
@@ -1121,9 +1035,12 @@ mod tests {
                 vec![0, 1],
             )
         };
-        let build = |_: &serde_json::Value| Ok::<_, String>(Lag { ft: true });
-        assert!(edge_element(&cfg(true), build).is_ok());
-        let e = edge_element(&cfg(false), build).err().expect("refused");
+        let build = |_: &serde_json::Value| Ok::<_, ParamsError>(Lag { ft: true });
+        assert!(edge_element(&cfg(true).participant, build).is_ok());
+        let e = edge_element(&cfg(false).participant, build)
+            .err()
+            .expect("refused")
+            .to_string();
         assert!(e.contains("set `feedthrough = true`"), "{e}");
     }
 }

@@ -1,0 +1,351 @@
+//! `coordinator run --in-process` with custom plants: the run happens in the custom plants'
+//! own executable (a `cosync::sdk` agent), which alone knows their equations.
+//!
+//! The coordinator starts that executable once and writes one [`Request`] line on its stdin
+//! (in place of an [`crate::protocol::AgentConfig`]): every participant of the network and
+//! the run's settings. The agent builds every participant's element (its own plant at its
+//! nodes, the built-in elements for the rest), runs the in-process reference
+//! ([`cosync_core::reference::run_elements`], the same code as a built-in in-process run) and
+//! streams back one [`Reply`] line per event: the record layout, every recorded row (each
+//! f64 as its bits, so the coordinator writes exactly the numbers the reference computed)
+//! and how the run ended. Closing the agent's stdin asks it to stop at the next step
+//! boundary (the coordinator's Ctrl-C), and the agent dies with the coordinator.
+
+use std::io::{BufRead, Write};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use cosync_core::element::Element;
+use cosync_core::network::ParticipantConfig;
+use cosync_core::record::{Layout, RecordSink, Shape};
+use cosync_core::reference::{self, RunError, RunParams};
+use serde::{Deserialize, Serialize};
+
+use crate::agent::AgentError;
+use crate::protocol::PROTOCOL_VERSION;
+
+/// The coordinator's request: the `in_process` key tells it from an agent configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Request {
+    pub protocol: u32,
+    pub in_process: Run,
+}
+
+/// The whole run, as the coordinator would run it in its own process.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    /// The agent checks that its parent is the coordinator and dies with it.
+    pub coordinator_pid: u32,
+    pub h: f64,
+    pub steps: u64,
+    pub record_every: u64,
+    /// Every participant, in the network's order.
+    pub participants: Vec<ParticipantConfig>,
+}
+
+impl Request {
+    pub fn new(participants: Vec<ParticipantConfig>, params: RunParams) -> Self {
+        Self {
+            protocol: PROTOCOL_VERSION,
+            in_process: Run {
+                coordinator_pid: std::process::id(),
+                h: params.h,
+                steps: params.steps,
+                record_every: params.record_every,
+                participants,
+            },
+        }
+    }
+
+    /// `None` when `line` is not an in-process request (an agent configuration), else the
+    /// request or why it cannot be read.
+    pub fn parse(line: &str) -> Option<Result<Self, AgentError>> {
+        let value: serde_json::Value = serde_json::from_str(line).ok()?;
+        value.get("in_process")?;
+        let version = value.get("protocol").and_then(serde_json::Value::as_u64);
+        if version != Some(u64::from(PROTOCOL_VERSION)) {
+            return Some(Err(AgentError::Handshake(format!(
+                "coordinator speaks protocol {}, this agent {PROTOCOL_VERSION}",
+                version.map_or_else(|| "?".to_string(), |v| v.to_string())
+            ))));
+        }
+        Some(
+            serde_json::from_value(value).map_err(|e| {
+                AgentError::Handshake(format!("in-process request is not valid: {e}"))
+            }),
+        )
+    }
+
+    pub fn params(&self) -> RunParams {
+        RunParams {
+            h: self.in_process.h,
+            steps: self.in_process.steps,
+            record_every: self.in_process.record_every,
+        }
+    }
+}
+
+/// One participant's recorded names (the wire form of [`Shape`]).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WireShape {
+    pub name: String,
+    pub states: Vec<String>,
+    pub outputs: Vec<String>,
+    pub signals: Vec<String>,
+}
+
+impl From<&Shape> for WireShape {
+    fn from(s: &Shape) -> Self {
+        Self {
+            name: s.name.clone(),
+            states: s.states.clone(),
+            outputs: s.outputs.clone(),
+            signals: s.signals.clone(),
+        }
+    }
+}
+
+impl From<WireShape> for Shape {
+    fn from(s: WireShape) -> Self {
+        Self {
+            name: s.name,
+            states: s.states,
+            outputs: s.outputs,
+            signals: s.signals,
+        }
+    }
+}
+
+/// One line of the agent's answer. Every f64 travels as its bits (`f64::to_bits`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reply {
+    /// The record layout, once, before the first row.
+    Begin { shapes: Vec<WireShape> },
+    /// A recorded row: step, `t` and the values (without `t`).
+    Row { step: u64, t: u64, values: Vec<u64> },
+    /// The last line.
+    End(End),
+}
+
+/// How the run in the agent ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum End {
+    Completed {
+        steps: u64,
+    },
+    Interrupted {
+        step: u64,
+    },
+    /// [`RunError::NonFinite`], `value` and `t` as bits.
+    NonFinite {
+        participant: String,
+        variable: String,
+        value: u64,
+        step: u64,
+        stage: usize,
+        t: u64,
+    },
+    /// Any other reason (an algebraic loop): the message.
+    Failed {
+        message: String,
+    },
+}
+
+impl End {
+    /// The run's result as the coordinator's [`reference::run`] would have returned it.
+    pub fn into_result(self) -> Result<u64, RunError> {
+        match self {
+            Self::Completed { steps } => Ok(steps),
+            Self::Interrupted { step } => Err(RunError::Interrupted { step }),
+            Self::NonFinite {
+                participant,
+                variable,
+                value,
+                step,
+                stage,
+                t,
+            } => Err(RunError::NonFinite {
+                participant,
+                variable,
+                value: f64::from_bits(value),
+                step,
+                stage,
+                t: f64::from_bits(t),
+            }),
+            Self::Failed { message } => Err(RunError::Process(message)),
+        }
+    }
+
+    fn from_result(result: &Result<u64, RunError>) -> Self {
+        match result {
+            Ok(steps) => Self::Completed { steps: *steps },
+            Err(RunError::Interrupted { step }) => Self::Interrupted { step: *step },
+            Err(RunError::NonFinite {
+                participant,
+                variable,
+                value,
+                step,
+                stage,
+                t,
+            }) => Self::NonFinite {
+                participant: participant.clone(),
+                variable: variable.clone(),
+                value: value.to_bits(),
+                step: *step,
+                stage: *stage,
+                t: t.to_bits(),
+            },
+            Err(e) => Self::Failed {
+                message: e.to_string(),
+            },
+        }
+    }
+}
+
+/// Why the agent's side of an in-process run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error(transparent)]
+    Orphaned(#[from] AgentError),
+    /// The run ended early (reported to the coordinator in the last line too).
+    #[error(transparent)]
+    Run(RunError),
+    #[error("writing to the coordinator: {0}")]
+    Write(std::io::Error),
+}
+
+/// Runs the request's network with `elements` (one per participant, in order; the
+/// participants' `x0` complete) and streams the rows to stdout. Stops at the next step
+/// boundary when stdin closes.
+pub fn serve(
+    run: &Run,
+    participants: &[ParticipantConfig],
+    elements: Vec<Box<dyn Element>>,
+    params: RunParams,
+) -> Result<(), ServeError> {
+    crate::agent::bind_to_coordinator(run.coordinator_pid)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let watcher = Arc::clone(&stop);
+    // Nothing more comes on stdin: its end (the coordinator closed it, or is gone) is the
+    // request to stop.
+    std::thread::spawn(move || {
+        let mut rest = String::new();
+        while std::io::stdin()
+            .lock()
+            .read_line(&mut rest)
+            .is_ok_and(|n| n > 0)
+        {
+            rest.clear();
+        }
+        watcher.store(true, Ordering::Relaxed);
+    });
+    let mut sink = Stream {
+        out: std::io::BufWriter::new(std::io::stdout().lock()),
+        write_error: None,
+    };
+    let result = reference::run_elements(participants, elements, params, &mut sink, &stop);
+    if let Some(e) = sink.write_error.take() {
+        return Err(ServeError::Write(e));
+    }
+    sink.send(&Reply::End(End::from_result(&result)))
+        .and_then(|()| sink.out.flush())
+        .map_err(ServeError::Write)?;
+    match result {
+        Ok(_) => Ok(()),
+        Err(e) => Err(ServeError::Run(e)),
+    }
+}
+
+struct Stream<W: Write> {
+    out: W,
+    write_error: Option<std::io::Error>,
+}
+
+impl<W: Write> Stream<W> {
+    fn send(&mut self, reply: &Reply) -> std::io::Result<()> {
+        let text = serde_json::to_string(reply).map_err(std::io::Error::other)?;
+        writeln!(self.out, "{text}")
+    }
+
+    fn keep(&mut self, result: std::io::Result<()>) -> Result<(), String> {
+        result.map_err(|e| {
+            let text = e.to_string();
+            self.write_error = Some(e);
+            text
+        })
+    }
+}
+
+impl<W: Write> RecordSink for Stream<W> {
+    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+        let shapes = layout.shapes.iter().map(WireShape::from).collect();
+        let r = self
+            .send(&Reply::Begin { shapes })
+            .and_then(|()| self.out.flush());
+        self.keep(r)
+    }
+
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        let reply = Reply::Row {
+            step,
+            t: t.to_bits(),
+            values: values.iter().map(|v| v.to_bits()).collect(),
+        };
+        let r = self.send(&reply);
+        self.keep(r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn replies_carry_every_f64_bit_for_bit() {
+        let values = [0.1 + 0.2, -0.0, f64::MIN_POSITIVE / 3.0, 1e300, f64::NAN];
+        let row = Reply::Row {
+            step: 7,
+            t: 0.07f64.to_bits(),
+            values: values.iter().map(|v| v.to_bits()).collect(),
+        };
+        let text = serde_json::to_string(&row).unwrap();
+        let Reply::Row { values: back, .. } = serde_json::from_str(&text).unwrap() else {
+            panic!("{text}");
+        };
+        let back: Vec<u64> = back;
+        assert_eq!(back, values.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        let end = End::NonFinite {
+            participant: "node1".into(),
+            variable: "x1".into(),
+            value: f64::INFINITY.to_bits(),
+            step: 3,
+            stage: 2,
+            t: 0.035f64.to_bits(),
+        };
+        let e = end.into_result().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "node1: x1 is inf at step 3 (t = 0.035), stage 2"
+        );
+    }
+
+    #[test]
+    fn an_agent_configuration_is_not_a_request() {
+        assert!(Request::parse(r#"{"protocol":1,"run":{}}"#).is_none());
+        assert!(Request::parse("not json").is_none());
+        let other = Request::parse(r#"{"protocol":99,"in_process":{}}"#).unwrap();
+        assert!(other.unwrap_err().to_string().contains("protocol 99"));
+        let request = Request::new(
+            Vec::new(),
+            RunParams {
+                h: 0.1 + 0.2,
+                steps: 3,
+                record_every: 1,
+            },
+        );
+        let line = serde_json::to_string(&request).unwrap();
+        assert_eq!(Request::parse(&line).unwrap().unwrap(), request);
+    }
+}

@@ -1,0 +1,49 @@
+//! The agent's side of `coordinator run --in-process` with custom plants
+//! ([`cosync_runtime::in_process`]): this executable builds every participant's element — its
+//! own plant at the nodes whose plant it is, the built-in elements elsewhere — and runs the
+//! whole network in its process with the in-process reference, streaming the rows back.
+
+use std::fmt::Display;
+
+use cosync_core::element::Element;
+use cosync_core::network::ParticipantKind;
+use cosync_runtime::in_process::Request;
+
+use crate::sdk::{ConfigError, PlantModel, SdkError, plant_element};
+
+/// Runs `request`; on an error, the participant it concerns (when one does) and the error.
+pub(crate) fn serve<P, F, E>(
+    request: &Request,
+    build: &mut F,
+) -> Result<(), (Option<String>, SdkError)>
+where
+    P: PlantModel + 'static,
+    F: FnMut(&serde_json::Value) -> Result<P, E>,
+    E: Display,
+{
+    let run = &request.in_process;
+    let mut participants = run.participants.clone();
+    let mut elements: Vec<Box<dyn Element>> = Vec::with_capacity(participants.len());
+    for p in &mut participants {
+        let element: Box<dyn Element> = match p.element.build() {
+            Some(built_in) => built_in,
+            None if p.kind == ParticipantKind::Plant => {
+                let (x0, element) =
+                    plant_element(p, &mut *build).map_err(|e| (Some(p.name.clone()), e.into()))?;
+                p.x0 = x0;
+                Box::new(element)
+            }
+            // The coordinator runs custom edges multi-process only.
+            None => {
+                let refused = ConfigError::WrongKind {
+                    runs: "plant",
+                    got: "edge",
+                };
+                return Err((Some(p.name.clone()), refused.into()));
+            }
+        };
+        elements.push(element);
+    }
+    cosync_runtime::in_process::serve(run, &participants, elements, request.params())
+        .map_err(|e| (None, e.into()))
+}
