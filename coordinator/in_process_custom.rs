@@ -122,7 +122,10 @@ fn the_executable(network: &Network, lookup: &Lookup) -> Result<Option<(Launch, 
             Some(_) => {}
         }
     }
-    Ok(first.map(|(launch, c)| (launch, format!("{} (`{}`)", field(c), c.command))))
+    Ok(first.map(|(launch, c)| {
+        let shown = format!("{}: {} (`{}`)", c.location, field(c), c.command);
+        (launch, shown)
+    }))
 }
 
 /// `custom-plant --flag`: the command and its args, as written.
@@ -202,7 +205,10 @@ pub fn start(
                 Err(e) => format!("it refused the network: {e}"),
                 Ok(_) => "it ended the run before it began".to_string(),
             },
-            _ => format!("it answered {line:?}"),
+            _ => {
+                let start: String = line.chars().take(120).collect();
+                format!("it answered {start:?}… instead of the record layout")
+            }
         },
         Ok(Err(e)) => format!("reading its answer: {e}"),
         Err(mpsc::RecvTimeoutError::Timeout) => {

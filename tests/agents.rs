@@ -1179,3 +1179,153 @@ fn custom_agent_hello_with_other_states_than_x0_is_bad_input() {
         "{err}"
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Custom plants in-process: the plants' executable runs the whole network in its process.
+
+/// `run --in-process` with `topology`, `extra` arguments: exit code and stderr.
+fn run_in_process(topology: &Path, out: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let mut args = vec![
+        "run",
+        arg(topology),
+        "-q",
+        "--in-process",
+        "--out",
+        arg(out),
+    ];
+    args.extend_from_slice(extra);
+    let (o, _) = run_coordinator(&args, &[]);
+    (o.status.code(), text(&o).1)
+}
+
+#[test]
+fn rust_example_in_process_gives_the_multi_process_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let topology = rust_topology(dir.path());
+    let (mp, ip) = (dir.path().join("multi"), dir.path().join("in"));
+    run_ok(&[
+        "run",
+        arg(&topology),
+        "-q",
+        "--steps",
+        "3000",
+        "--out",
+        arg(&mp),
+    ]);
+    let (code, stderr) = run_in_process(&topology, &ip, &["--steps", "3000"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let summary = read_summary(&ip);
+    assert_eq!(summary["mode"], "in-process", "{summary}");
+    assert_eq!(summary["status"], "completed", "{summary}");
+    assert_eq!(summary["steps_completed"], 3000, "{summary}");
+    assert_same_bytes(&mp.join("trajectory.csv"), &ip.join("trajectory.csv"));
+    // Node 4 has no x0: the agent's own initial state, as in the multi-process run.
+    let (header, rows) = read_csv(&ip);
+    assert_eq!(rows[0][column(&header, "node4.v")], -1.0);
+}
+
+#[test]
+fn sdk_plant_in_process_gives_the_built_in_plants_bytes() {
+    let exe = examples().vdp_plant.display().to_string();
+    let custom = |_: usize, x0: &str| {
+        format!(r#"{{ model = "custom", command = {exe:?}, params = {{ nu = 1.0 }}, x0 = {x0} }}"#)
+    };
+    let control = r#"{ mode = "full", gamma = 1.0 }"#;
+    let dir = tempfile::tempdir().unwrap();
+    let (tb, tc) = (dir.path().join("b.toml"), dir.path().join("c.toml"));
+    std::fs::write(&tb, g1_topology(built_in_vdp, "", control)).unwrap();
+    std::fs::write(&tc, g1_topology(custom, "", control)).unwrap();
+    let (ob, oc) = (dir.path().join("b"), dir.path().join("c"));
+    for (t, o) in [(&tb, &ob), (&tc, &oc)] {
+        let (code, stderr) = run_in_process(t, o, &[]);
+        assert_eq!(code, Some(0), "{stderr}");
+    }
+    assert_same_bytes(&ob.join("trajectory.csv"), &oc.join("trajectory.csv"));
+}
+
+#[test]
+fn in_process_refuses_what_one_sdk_executable_cannot_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (fhn, vdp, lag) = (
+        examples().custom_plant.display().to_string(),
+        examples().vdp_plant.display().to_string(),
+        examples().lag_edge.display().to_string(),
+    );
+    let script = |name: &str, body: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+        path.display().to_string()
+    };
+    let not_sdk = script(
+        "other-agent",
+        "read line; echo 'error: this is no cosync::sdk agent' >&2; exit 2",
+    );
+    let python = script("agent.py", "exit 0");
+    let control = r#"{ mode = "full", gamma = 1.0 }"#;
+    let plant = |exe: String, params: &'static str| {
+        move |_: usize, x0: &str| {
+            format!(r#"{{ model = "custom", command = {exe:?}, params = {params}, x0 = {x0} }}"#)
+        }
+    };
+    let two = |i: usize, x0: &str| {
+        let exe = if i == 1 { &vdp } else { &fhn };
+        format!(r#"{{ model = "custom", command = {exe:?}, params = {{}}, x0 = {x0} }}"#)
+    };
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "two",
+            g1_topology(two, "", control),
+            vec![
+                "node[2].plant.command",
+                "node[1].plant.command",
+                "another executable",
+            ],
+        ),
+        (
+            "edge",
+            g1_topology(
+                built_in_vdp,
+                &format!("[edge_defaults]\ncustom = {{ command = {lag:?}, feedthrough = true }}"),
+                r#"{ mode = "internal-model", gain = 0.0 }"#,
+            ),
+            vec!["custom edge", "multi-process only", "custom.command"],
+        ),
+        (
+            "python",
+            g1_topology(plant(python, "{}"), "", control),
+            vec!["node[1].plant.command", "Python agent"],
+        ),
+        (
+            "not-sdk",
+            g1_topology(plant(not_sdk, "{}"), "", control),
+            vec![
+                "exited with code 2",
+                "this is no cosync::sdk agent",
+                "without --in-process",
+            ],
+        ),
+        (
+            "params",
+            g1_topology(plant(fhn.clone(), "{ epsilon = 1.0 }"), "", control),
+            vec!["node1: error: params: unknown key `epsilon`"],
+        ),
+    ];
+    for (name, topology, expect) in cases {
+        let (t, o) = (
+            dir.path().join(format!("{name}.toml")),
+            dir.path().join(name),
+        );
+        std::fs::write(&t, topology).unwrap();
+        let (code, stderr) = run_in_process(&t, &o, &[]);
+        assert_eq!(code, Some(2), "{name}: {stderr}");
+        for e in expect {
+            assert!(stderr.contains(e), "{name}: no {e:?} in:\n{stderr}");
+        }
+        assert!(
+            !o.join("trajectory.csv").exists(),
+            "{name}: results written"
+        );
+    }
+}
