@@ -269,22 +269,20 @@ impl<W: Write> Stream<W> {
         writeln!(self.out, "{text}")
     }
 
-    fn keep(&mut self, result: std::io::Result<()>) -> Result<(), String> {
-        result.map_err(|e| {
-            let text = e.to_string();
-            self.write_error = Some(e);
-            text
-        })
+    /// Keeps a write error for [`serve`] and gives the sink its text.
+    fn remember(&mut self, e: std::io::Error) -> String {
+        let text = e.to_string();
+        self.write_error = Some(e);
+        text
     }
 }
 
 impl<W: Write> RecordSink for Stream<W> {
     fn begin(&mut self, layout: &Layout) -> Result<(), String> {
         let shapes = layout.shapes.iter().map(WireShape::from).collect();
-        let r = self
-            .send(&Reply::Begin { shapes })
-            .and_then(|()| self.out.flush());
-        self.keep(r)
+        self.send(&Reply::Begin { shapes })
+            .and_then(|()| self.out.flush())
+            .map_err(|e| self.remember(e))
     }
 
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
@@ -293,8 +291,7 @@ impl<W: Write> RecordSink for Stream<W> {
             t: t.to_bits(),
             values: values.iter().map(|v| v.to_bits()).collect(),
         };
-        let r = self.send(&reply);
-        self.keep(r)
+        self.send(&reply).map_err(|e| self.remember(e))
     }
 }
 

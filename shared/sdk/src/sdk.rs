@@ -133,14 +133,15 @@ use std::fmt::Display;
 use std::io::IsTerminal;
 use std::process::ExitCode;
 
-use cosync_core::network::{CustomElement, ElementConfig, ParticipantConfig, ParticipantKind};
-use cosync_runtime::agent::{self, AgentError};
-use cosync_runtime::protocol::AgentConfig;
-
 pub use cosync_core::element::{
     EdgeElement, EdgeModel, Element, NodeControl, PlantElement, PlantModel, WiringError,
 };
 pub use cosync_core::network::NodeWiring;
+use cosync_core::network::{CustomElement, ElementConfig, ParticipantConfig, ParticipantKind};
+use cosync_runtime::agent::{self, AgentError};
+/// The configuration the coordinator writes on an agent's stdin, for [`serve_plant`] and
+/// [`serve_edge`].
+pub use cosync_runtime::protocol::AgentConfig;
 
 /// The topology's `params` table with typed look-ups. Every key read is remembered, so
 /// that [`Params::finish`] can refuse keys the model does not know (a typo never falls back
@@ -462,7 +463,7 @@ fn x0_field(participant: &ParticipantConfig) -> (String, &'static str) {
 
 /// Builds the custom plant of `participant` with `build(params)`: the full initial state
 /// (`[plant, controller]`, the topology's or the model's own) and the element.
-pub fn plant_element<P, F, E>(
+pub(crate) fn plant_element<P, F, E>(
     participant: &ParticipantConfig,
     build: F,
 ) -> Result<(Vec<f64>, PlantElement<P>), ConfigError>
@@ -497,7 +498,7 @@ where
 
 /// Builds the custom edge element of `participant` with `build(params)`: its initial state
 /// and the element.
-pub fn edge_element<M, F, E>(
+fn edge_element<M, F, E>(
     participant: &ParticipantConfig,
     build: F,
 ) -> Result<(Vec<f64>, EdgeElement<M>), ConfigError>
