@@ -364,7 +364,8 @@ pub fn main(args: RunArgs) -> u8 {
                 at: Some(json!({ "step": step, "stage": stage, "t": t })),
             },
             Err(e @ (RunError::Sink(_) | RunError::Process(_))) => {
-                // Writing the record of step k failed: k steps were integrated.
+                // Writing the record of step k failed (or the process computing the run
+                // stopped after it): k steps were integrated.
                 let (k, t) = sink.last_step.unwrap_or((0, 0.0));
                 Ending {
                     status: "failed",

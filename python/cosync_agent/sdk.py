@@ -87,7 +87,7 @@ class Edge:
 
 class PlantAdapter:
     """A `Plant` with the node controller and wiring of its node: the element a custom plant
-    agent runs (`cosync::sdk::PlantAdapter`). Usable without a coordinator, for unit tests
+    agent runs (`cosync::sdk::PlantElement`). Usable without a coordinator, for unit tests
     of a model."""
 
     def __init__(self, plant, wiring):
@@ -139,7 +139,7 @@ class PlantAdapter:
 
 class EdgeAdapter:
     """An `Edge` with its incidence entries `b = (b_ig, b_jg)`: the element a custom edge
-    agent runs (`cosync::sdk::EdgeAdapter`)."""
+    agent runs (`cosync::sdk::EdgeElement`)."""
 
     def __init__(self, edge, b):
         self.edge = edge
