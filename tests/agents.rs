@@ -1329,3 +1329,30 @@ fn in_process_refuses_what_one_sdk_executable_cannot_run() {
         );
     }
 }
+
+/// A custom plant whose derivative overflows (a stiff ε with h = 0.01) stops the in-process
+/// run where it stops the multi-process one, naming the participant, variable, step and
+/// stage, with the same rows before it.
+#[test]
+fn custom_plant_blowing_up_stops_both_modes_at_the_same_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let stiff = std::fs::read_to_string(rust_topology(dir.path()))
+        .unwrap()
+        .replace("eps = 0.08", "eps = 1000.0");
+    let topology = dir.path().join("stiff.toml");
+    std::fs::write(&topology, stiff).unwrap();
+    let (mp, ip) = (dir.path().join("multi"), dir.path().join("in"));
+    let (o, _) = run_coordinator(&["run", arg(&topology), "-q", "--out", arg(&mp)], &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o).1);
+    let (code, stderr) = run_in_process(&topology, &ip, &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("node1: d/dt v is inf at step "), "{stderr}");
+    let (sm, si) = (read_summary(&mp), read_summary(&ip));
+    for key in ["status", "steps_completed", "failed_participant"] {
+        assert_eq!(sm[key], si[key], "{key}: {sm:#} vs {si:#}");
+    }
+    assert_eq!(si["status"], "failed");
+    assert_eq!(sm["failed_at"]["step"], si["failed_at"]["step"]);
+    assert_eq!(sm["failed_at"]["stage"], si["failed_at"]["stage"]);
+    assert_same_bytes(&mp.join("trajectory.csv"), &ip.join("trajectory.csv"));
+}
