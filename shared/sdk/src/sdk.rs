@@ -34,7 +34,7 @@
 //!
 //! # What a custom edge computes
 //!
-//! A custom edge element g between nodes i (tail) and j receives `[y_i, y_j]`, the adapter
+//! A custom edge element g between nodes i (tail) and j receives `[y_i, y_j]`, its [`EdgeElement`]
 //! forms `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) and your model maps it to `v_g`,
 //! which enters `u_i` and `u_j` as above. Whether `v_g` depends on `ϱ_g` within a stage is
 //! your model's [`EdgeModel::feedthrough`] and must agree with the topology's `feedthrough`
