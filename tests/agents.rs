@@ -1356,3 +1356,74 @@ fn custom_plant_blowing_up_stops_both_modes_at_the_same_place() {
     assert_eq!(sm["failed_at"]["stage"], si["failed_at"]["stage"]);
     assert_same_bytes(&mp.join("trajectory.csv"), &ip.join("trajectory.csv"));
 }
+
+/// Ctrl-C during an in-process run of custom plants: the coordinator closes the agent's
+/// stdin, the agent stops at the next step boundary and says so, the summary says
+/// `interrupted` with the steps done, the rows so far are kept and the agent is gone.
+#[test]
+fn sigint_stops_an_in_process_run_of_custom_plants_at_a_step_boundary() {
+    let dir = tempfile::tempdir().unwrap();
+    let topology = rust_topology(dir.path());
+    let out = dir.path().join("out");
+    // Far more steps than the test waits for: it is interrupted long before its end.
+    let mut child = coordinator()
+        .args([
+            "run",
+            arg(&topology),
+            "-q",
+            "--in-process",
+            "--out",
+            arg(&out),
+        ])
+        .args(["--steps", "2000000000", "--record-every", "1000"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the coordinator");
+    let pid = child.id();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let rows =
+        || std::fs::read_to_string(out.join("trajectory.csv")).map_or(0, |t| t.lines().count());
+    while rows() < 3 {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the coordinator ended early"
+        );
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("no rows after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let agents = crate::util::children_of(pid);
+    assert_eq!(agents.len(), 1, "one agent computes the run: {agents:?}");
+    let pid_t = rustix::process::Pid::from_raw(pid as i32).expect("a pid");
+    rustix::process::kill_process(pid_t, rustix::process::Signal::INT).expect("SIGINT");
+    let ended = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("the coordinator did not stop after SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut stderr);
+    }
+    assert_eq!(ended.code(), Some(130), "{stderr}");
+    crate::util::assert_pids_gone(&agents);
+    let summary = read_summary(&out);
+    assert_eq!(summary["status"], "interrupted", "{summary:#}");
+    assert_eq!(summary["mode"], "in-process", "{summary:#}");
+    let k = summary["steps_completed"]
+        .as_u64()
+        .expect("steps_completed");
+    let (_, rows) = read_csv(&out);
+    // Stopped at a step boundary: the last row is the last recorded step before it.
+    let last_t = rows.last().expect("rows")[0];
+    assert_eq!(last_t, ((k - 1) / 1000 * 1000) as f64 * 0.01, "{summary:#}");
+}
