@@ -1179,3 +1179,251 @@ fn custom_agent_hello_with_other_states_than_x0_is_bad_input() {
         "{err}"
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Custom plants in-process: the plants' executable runs the whole network in its process.
+
+/// `run --in-process` with `topology`, `extra` arguments: exit code and stderr.
+fn run_in_process(topology: &Path, out: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let mut args = vec![
+        "run",
+        arg(topology),
+        "-q",
+        "--in-process",
+        "--out",
+        arg(out),
+    ];
+    args.extend_from_slice(extra);
+    let (o, _) = run_coordinator(&args, &[]);
+    (o.status.code(), text(&o).1)
+}
+
+#[test]
+fn rust_example_in_process_gives_the_multi_process_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let topology = rust_topology(dir.path());
+    let (mp, ip) = (dir.path().join("multi"), dir.path().join("in"));
+    run_ok(&[
+        "run",
+        arg(&topology),
+        "-q",
+        "--steps",
+        "3000",
+        "--out",
+        arg(&mp),
+    ]);
+    let (code, stderr) = run_in_process(&topology, &ip, &["--steps", "3000"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let summary = read_summary(&ip);
+    assert_eq!(summary["mode"], "in-process", "{summary}");
+    assert_eq!(summary["status"], "completed", "{summary}");
+    assert_eq!(summary["steps_completed"], 3000, "{summary}");
+    assert_same_bytes(&mp.join("trajectory.csv"), &ip.join("trajectory.csv"));
+    // Node 4 has no x0: the agent's own initial state, as in the multi-process run.
+    let (header, rows) = read_csv(&ip);
+    assert_eq!(rows[0][column(&header, "node4.v")], -1.0);
+}
+
+#[test]
+fn sdk_plant_in_process_gives_the_built_in_plants_bytes() {
+    let exe = examples().vdp_plant.display().to_string();
+    let custom = |_: usize, x0: &str| {
+        format!(r#"{{ model = "custom", command = {exe:?}, params = {{ nu = 1.0 }}, x0 = {x0} }}"#)
+    };
+    let control = r#"{ mode = "full", gamma = 1.0 }"#;
+    let dir = tempfile::tempdir().unwrap();
+    let (tb, tc) = (dir.path().join("b.toml"), dir.path().join("c.toml"));
+    std::fs::write(&tb, g1_topology(built_in_vdp, "", control)).unwrap();
+    std::fs::write(&tc, g1_topology(custom, "", control)).unwrap();
+    let (ob, oc) = (dir.path().join("b"), dir.path().join("c"));
+    for (t, o) in [(&tb, &ob), (&tc, &oc)] {
+        let (code, stderr) = run_in_process(t, o, &[]);
+        assert_eq!(code, Some(0), "{stderr}");
+    }
+    assert_same_bytes(&ob.join("trajectory.csv"), &oc.join("trajectory.csv"));
+}
+
+#[test]
+fn in_process_refuses_what_one_sdk_executable_cannot_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (fhn, vdp, lag) = (
+        examples().custom_plant.display().to_string(),
+        examples().vdp_plant.display().to_string(),
+        examples().lag_edge.display().to_string(),
+    );
+    let script = |name: &str, body: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+        path.display().to_string()
+    };
+    let not_sdk = script(
+        "other-agent",
+        "read line; echo 'error: this is no cosync::sdk agent' >&2; exit 2",
+    );
+    let python = script("agent.py", "exit 0");
+    let control = r#"{ mode = "full", gamma = 1.0 }"#;
+    let plant = |exe: String, params: &'static str| {
+        move |_: usize, x0: &str| {
+            format!(r#"{{ model = "custom", command = {exe:?}, params = {params}, x0 = {x0} }}"#)
+        }
+    };
+    let two = |i: usize, x0: &str| {
+        let exe = if i == 1 { &vdp } else { &fhn };
+        format!(r#"{{ model = "custom", command = {exe:?}, params = {{}}, x0 = {x0} }}"#)
+    };
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "two",
+            g1_topology(two, "", control),
+            vec![
+                "node[2].plant.command",
+                "node[1].plant.command",
+                "another executable",
+            ],
+        ),
+        (
+            "edge",
+            g1_topology(
+                built_in_vdp,
+                &format!("[edge_defaults]\ncustom = {{ command = {lag:?}, feedthrough = true }}"),
+                r#"{ mode = "internal-model", gain = 0.0 }"#,
+            ),
+            vec!["custom edge", "multi-process only", "custom.command"],
+        ),
+        (
+            "python",
+            g1_topology(plant(python, "{}"), "", control),
+            vec!["node[1].plant.command", "Python agent"],
+        ),
+        (
+            "not-sdk",
+            g1_topology(plant(not_sdk, "{}"), "", control),
+            vec![
+                "exited with code 2",
+                "this is no cosync::sdk agent",
+                "without --in-process",
+            ],
+        ),
+        (
+            "params",
+            g1_topology(plant(fhn.clone(), "{ epsilon = 1.0 }"), "", control),
+            vec!["node1: error: params: unknown key `epsilon`"],
+        ),
+    ];
+    for (name, topology, expect) in cases {
+        let (t, o) = (
+            dir.path().join(format!("{name}.toml")),
+            dir.path().join(name),
+        );
+        std::fs::write(&t, topology).unwrap();
+        let (code, stderr) = run_in_process(&t, &o, &[]);
+        assert_eq!(code, Some(2), "{name}: {stderr}");
+        for e in expect {
+            assert!(stderr.contains(e), "{name}: no {e:?} in:\n{stderr}");
+        }
+        assert!(
+            !o.join("trajectory.csv").exists(),
+            "{name}: results written"
+        );
+    }
+}
+
+/// A custom plant whose derivative overflows (a stiff ε with h = 0.01) stops the in-process
+/// run where it stops the multi-process one, naming the participant, variable, step and
+/// stage, with the same rows before it.
+#[test]
+fn custom_plant_blowing_up_stops_both_modes_at_the_same_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let stiff = std::fs::read_to_string(rust_topology(dir.path()))
+        .unwrap()
+        .replace("eps = 0.08", "eps = 1000.0");
+    let topology = dir.path().join("stiff.toml");
+    std::fs::write(&topology, stiff).unwrap();
+    let (mp, ip) = (dir.path().join("multi"), dir.path().join("in"));
+    let (o, _) = run_coordinator(&["run", arg(&topology), "-q", "--out", arg(&mp)], &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o).1);
+    let (code, stderr) = run_in_process(&topology, &ip, &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("node1: d/dt v is inf at step "), "{stderr}");
+    let (sm, si) = (read_summary(&mp), read_summary(&ip));
+    for key in ["status", "steps_completed", "failed_participant"] {
+        assert_eq!(sm[key], si[key], "{key}: {sm:#} vs {si:#}");
+    }
+    assert_eq!(si["status"], "failed");
+    assert_eq!(sm["failed_at"]["step"], si["failed_at"]["step"]);
+    assert_eq!(sm["failed_at"]["stage"], si["failed_at"]["stage"]);
+    assert_same_bytes(&mp.join("trajectory.csv"), &ip.join("trajectory.csv"));
+}
+
+/// Ctrl-C during an in-process run of custom plants: the coordinator closes the agent's
+/// stdin, the agent stops at the next step boundary and says so, the summary says
+/// `interrupted` with the steps done, the rows so far are kept and the agent is gone.
+#[test]
+fn sigint_stops_an_in_process_run_of_custom_plants_at_a_step_boundary() {
+    let dir = tempfile::tempdir().unwrap();
+    let topology = rust_topology(dir.path());
+    let out = dir.path().join("out");
+    // Far more steps than the test waits for: it is interrupted long before its end.
+    let mut child = coordinator()
+        .args([
+            "run",
+            arg(&topology),
+            "-q",
+            "--in-process",
+            "--out",
+            arg(&out),
+        ])
+        .args(["--steps", "2000000000", "--record-every", "1000"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the coordinator");
+    let pid = child.id();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let rows =
+        || std::fs::read_to_string(out.join("trajectory.csv")).map_or(0, |t| t.lines().count());
+    while rows() < 3 {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the coordinator ended early"
+        );
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("no rows after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let agents = crate::util::children_of(pid);
+    assert_eq!(agents.len(), 1, "one agent computes the run: {agents:?}");
+    let pid_t = rustix::process::Pid::from_raw(pid as i32).expect("a pid");
+    rustix::process::kill_process(pid_t, rustix::process::Signal::INT).expect("SIGINT");
+    let ended = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("the coordinator did not stop after SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut stderr);
+    }
+    assert_eq!(ended.code(), Some(130), "{stderr}");
+    crate::util::assert_pids_gone(&agents);
+    let summary = read_summary(&out);
+    assert_eq!(summary["status"], "interrupted", "{summary:#}");
+    assert_eq!(summary["mode"], "in-process", "{summary:#}");
+    let k = summary["steps_completed"]
+        .as_u64()
+        .expect("steps_completed");
+    let (_, rows) = read_csv(&out);
+    // Stopped at a step boundary: the last row is the last recorded step before it.
+    let last_t = rows.last().expect("rows")[0];
+    assert_eq!(last_t, ((k - 1) / 1000 * 1000) as f64 * 0.01, "{summary:#}");
+}

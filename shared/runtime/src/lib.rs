@@ -17,6 +17,7 @@ pub mod agent;
 // The one module that maps shared memory and calls futex (SAFETY notes inside).
 #[allow(unsafe_code)]
 pub mod barrier;
+pub mod in_process;
 pub mod protocol;
 pub mod transport;
 pub mod wire;
