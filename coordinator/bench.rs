@@ -365,7 +365,7 @@ fn run_case(
 
 /// How many participants the run wakes in each round of a stage (with built-in models each
 /// wakes once per stage), so the floor wakes the same numbers.
-fn wake_pattern(network: &Network) -> Result<Vec<usize>, drive::DriveError> {
+fn wake_pattern(network: &Network) -> Result<Vec<usize>, cosync_core::schedule::AlgebraicLoop> {
     let sched = drive::precheck(network)?;
     Ok((1..=sched.rounds)
         .map(|r| sched.woken_in(r).len())

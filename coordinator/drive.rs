@@ -198,7 +198,7 @@ fn failed(message: impl Into<String>, steps_done: u64) -> DriveError {
 
 /// Static check before spawning: the schedule of the built-in elements (custom agents
 /// declare their feedthrough at handshake and are checked again then).
-pub fn precheck(network: &Network) -> Result<Schedule, DriveError> {
+pub fn precheck(network: &Network) -> Result<Schedule, schedule::AlgebraicLoop> {
     let names: Vec<String> = network
         .participants
         .iter()
@@ -217,7 +217,7 @@ pub fn precheck(network: &Network) -> Result<Schedule, DriveError> {
             e => e.build().map_or_else(Vec::new, |e| e.feedthrough()),
         })
         .collect();
-    schedule::plan(&names, &sources, &feedthrough).map_err(|e| DriveError::Refused(e.to_string()))
+    schedule::plan(&names, &sources, &feedthrough)
 }
 
 struct Run<'a> {
@@ -240,7 +240,7 @@ pub fn run(
     opts: &Options,
     sink: &mut dyn RecordSink,
 ) -> Result<Outcome, DriveError> {
-    precheck(network)?;
+    precheck(network).map_err(|e| DriveError::Refused(e.to_string()))?;
     let removed_dead_runs = crate::rundir::remove_dead_runs();
     for line in removed_dead_runs.iter().filter(|_| !opts.quiet) {
         eprintln!("note: {line}");

@@ -194,19 +194,22 @@ impl Lookup {
 
     /// The executable of a custom agent's `command`, or the message saying where it was
     /// looked for and how to fix it (bad input: nothing has run).
-    pub fn custom(&self, agent: &CustomAgent) -> Result<PathBuf, String> {
+    pub fn custom(&self, agent: &CustomAgent) -> Result<PathBuf, CommandError> {
         let field = if agent.field.is_empty() {
             "command"
         } else {
             agent.field.as_str()
         };
-        self.resolve(&agent.command)
-            .map_err(|why| format!("{}: {field}: {why}", agent.location))
+        self.resolve(&agent.command).map_err(|why| CommandError {
+            location: agent.location.to_string(),
+            field: field.to_string(),
+            why,
+        })
     }
 
     /// The executable `command` names (a path, or a bare name looked up as [`Lookup`] says),
     /// or what is wrong with it: where it was looked for and how to fix it.
-    pub fn resolve(&self, command: &str) -> Result<PathBuf, String> {
+    pub fn resolve(&self, command: &str) -> Result<PathBuf, Unresolved> {
         if command.contains('/') {
             let path = PathBuf::from(command);
             if is_executable(&path) {
@@ -216,22 +219,23 @@ impl Lookup {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
+            let command = command.to_string();
             let why = if path.is_file() {
-                format!(
-                    "{command} is not an executable file (it has no execute permission: `chmod +x {command}`)"
-                )
+                Unresolved::NotExecutable { command }
             } else if path.exists() {
-                format!("{command} is not a file (expected the path of an executable file)")
+                Unresolved::NotAFile { command }
             } else {
                 let build = path
                     .parent()
                     .and_then(|dir| cargo_build(dir, &name))
                     .map(|c| format!("`{c}` builds it there; "))
                     .unwrap_or_default();
-                format!(
-                    "{command} does not exist (a relative path is taken from the topology file's directory). To fix: {build}or write its path, or the bare name `{name}` to have it looked up in COSYNC_BIN_DIR, beside the coordinator ({}) and on PATH",
-                    self.exe_dir.display()
-                )
+                Unresolved::Missing {
+                    command,
+                    build,
+                    name,
+                    exe_dir: self.exe_dir.clone(),
+                }
             };
             return Err(why);
         }
@@ -249,12 +253,11 @@ impl Lookup {
                 not_executable = Some(candidate);
             }
         }
-        if let Some(p) = not_executable {
-            return Err(format!(
-                "`{command}` was found as {}, which is not an executable file (it has no execute permission: `chmod +x {}`)",
-                p.display(),
-                p.display()
-            ));
+        if let Some(found) = not_executable {
+            return Err(Unresolved::FoundNotExecutable {
+                command: command.to_string(),
+                found,
+            });
         }
         let env = match &self.env_dir {
             Some(d) => format!("COSYNC_BIN_DIR ({})", d.display()),
@@ -273,11 +276,64 @@ impl Lookup {
                 self.exe_dir.display()
             ),
         };
-        Err(format!(
-            "`{command}` was not found: looked in {env}, beside the coordinator ({}) and on PATH ({path}). To fix: {build}; or set COSYNC_BIN_DIR to the directory that holds it; or write its path as `command` (relative to the topology file)",
-            self.exe_dir.display()
-        ))
+        Err(Unresolved::NotFound {
+            command: command.to_string(),
+            env,
+            path,
+            build,
+            exe_dir: self.exe_dir.clone(),
+        })
     }
+}
+
+/// A custom agent's `command` that cannot be run (bad input: nothing has run), located at
+/// the topology's field: `net.toml:14:39: node[2].plant.command: …`.
+#[derive(Debug, thiserror::Error)]
+#[error("{location}: {field}: {why}")]
+pub struct CommandError {
+    pub location: String,
+    pub field: String,
+    pub why: Unresolved,
+}
+
+/// Why a command was not resolved to an executable, with where it was looked for and the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum Unresolved {
+    #[error(
+        "{command} is not an executable file (it has no execute permission: `chmod +x {command}`)"
+    )]
+    NotExecutable { command: String },
+    #[error("{command} is not a file (expected the path of an executable file)")]
+    NotAFile { command: String },
+    /// `build` is the cargo command that builds it there, with `; ` after it, or empty.
+    #[error(
+        "{command} does not exist (a relative path is taken from the topology file's directory). To fix: {build}or write its path, or the bare name `{name}` to have it looked up in COSYNC_BIN_DIR, beside the coordinator ({}) and on PATH",
+        exe_dir.display()
+    )]
+    Missing {
+        command: String,
+        build: String,
+        name: String,
+        exe_dir: PathBuf,
+    },
+    #[error(
+        "`{command}` was found as {}, which is not an executable file (it has no execute permission: `chmod +x {}`)",
+        found.display(),
+        found.display()
+    )]
+    FoundNotExecutable { command: String, found: PathBuf },
+    /// A bare name found nowhere: `env` and `path` say what COSYNC_BIN_DIR and PATH were.
+    #[error(
+        "`{command}` was not found: looked in {env}, beside the coordinator ({}) and on PATH ({path}). To fix: {build}; or set COSYNC_BIN_DIR to the directory that holds it; or write its path as `command` (relative to the topology file)",
+        exe_dir.display()
+    )]
+    NotFound {
+        command: String,
+        env: String,
+        path: String,
+        build: String,
+        exe_dir: PathBuf,
+    },
 }
 
 /// `cargo build [--release] --workspace --bin NAME` when `dir` is a cargo target directory's
@@ -402,7 +458,7 @@ mod tests {
         let on_path = tempfile::tempdir().unwrap();
         let mut l = lookup(beside.path(), Some(env.path()));
         l.path = Some(on_path.path().as_os_str().to_owned());
-        let err = l.custom(&agent("my-plant")).unwrap_err();
+        let err = l.custom(&agent("my-plant")).unwrap_err().to_string();
         assert!(
             err.starts_with("t.toml:3:9: node[1].plant.command: `my-plant` was not found"),
             "{err}"
@@ -434,14 +490,17 @@ mod tests {
         std::fs::create_dir_all(release.join(".fingerprint")).unwrap();
         std::fs::create_dir_all(target.path().join("debug/.fingerprint")).unwrap();
         let l = lookup(&release, None);
-        let err = l.custom(&agent("my-plant")).unwrap_err();
+        let err = l.custom(&agent("my-plant")).unwrap_err().to_string();
         assert!(err.contains("COSYNC_BIN_DIR (not set)"), "{err}");
         assert!(
             err.contains("`cargo build --release --workspace --bin my-plant`"),
             "{err}"
         );
         let path = target.path().join("debug/my-plant");
-        let err = l.custom(&agent(&path.display().to_string())).unwrap_err();
+        let err = l
+            .custom(&agent(&path.display().to_string()))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("does not exist"), "{err}");
         assert!(
             err.contains("`cargo build --workspace --bin my-plant` builds it there"),
@@ -449,7 +508,7 @@ mod tests {
         );
         // A file without an execute bit is named as such.
         std::fs::write(release.join("my-plant"), "").unwrap();
-        let err = l.custom(&agent("my-plant")).unwrap_err();
+        let err = l.custom(&agent("my-plant")).unwrap_err().to_string();
         assert!(err.contains("is not an executable file"), "{err}");
     }
 

@@ -8,6 +8,7 @@ mod bench;
 mod check;
 mod check_agent;
 mod drive;
+mod error;
 mod find;
 mod floor;
 mod load;
@@ -20,10 +21,13 @@ mod results_dir;
 mod run;
 mod rundir;
 mod spawn;
+mod summary;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+
+use crate::error::Outcome;
 
 /// Lock-step co-simulation of networks of dynamical systems over iceoryx2.
 #[derive(Parser)]
@@ -94,12 +98,13 @@ fn main() -> ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
-    let code = match cli.command {
+    let result = match cli.command {
         Command::Run(args) => run::main(args),
         Command::Plot(args) => plot::main(&args),
-        Command::Check(args) => check::main(args),
-        Command::CheckAgent(args) => check_agent::main(args),
-        Command::Bench(args) => bench::main(args),
+        // These report on their own and choose their exit code.
+        Command::Check(args) => Ok(Outcome::Code(check::main(args))),
+        Command::CheckAgent(args) => Ok(Outcome::Code(check_agent::main(args))),
+        Command::Bench(args) => Ok(Outcome::Code(bench::main(args))),
         Command::FloorParticipant {
             barrier,
             secret,
@@ -107,8 +112,11 @@ fn main() -> ExitCode {
             stages,
             group,
             groups,
-        } => floor::participant(&barrier, &secret, index, stages, group, groups),
+        } => Ok(Outcome::Code(floor::participant(
+            &barrier, &secret, index, stages, group, groups,
+        ))),
         Command::Agent { kind, .. } => find::agent_main(kind),
     };
-    ExitCode::from(code)
+    // The one place that prints how a command ended and turns it into the exit code.
+    error::report(result)
 }

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use cosync_core::record::{Layout, RecordSink};
 
 use crate::metrics::{Metrics, MetricsSpec};
+use crate::summary::Summary;
 
 /// Formats one number so that it reads back to the same f64.
 pub fn number(buf: &mut String, v: f64) {
@@ -465,7 +466,7 @@ impl SummaryReserve {
     }
 
     /// Writes the summary through the reserved file (or through a new one).
-    pub fn write(mut self, dir: &Path, summary: &serde_json::Value) -> std::io::Result<()> {
+    pub fn write(mut self, dir: &Path, summary: &Summary) -> std::io::Result<()> {
         let path = dir.join("summary.json");
         let text = summary_text(summary)?;
         let Some(mut file) = self.file.take() else {
@@ -493,14 +494,13 @@ impl Drop for SummaryReserve {
     }
 }
 
-/// `summary.json`'s text: pretty, numbers round-trip exactly.
-fn summary_text(summary: &serde_json::Value) -> std::io::Result<String> {
-    let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
-    Ok(text + "\n")
+/// `summary.json`'s text ([`Summary::text`]).
+fn summary_text(summary: &Summary) -> std::io::Result<String> {
+    summary.text().map_err(std::io::Error::other)
 }
 
 /// Writes `summary.json` atomically ([`write_atomic`]).
-pub fn write_summary(dir: &Path, summary: &serde_json::Value) -> std::io::Result<()> {
+pub fn write_summary(dir: &Path, summary: &Summary) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     write_atomic(&dir.join("summary.json"), summary_text(summary)?.as_bytes())
 }
@@ -638,7 +638,8 @@ mod tests {
     fn atomic_summary_writes() {
         let d = tempfile::tempdir().unwrap();
         let path = d.path().join("summary.json");
-        write_summary(d.path(), &serde_json::json!({ "status": "running" })).unwrap();
+        let mut summary = crate::summary::example();
+        write_summary(d.path(), &summary).unwrap();
         let reserve = SummaryReserve::new(d.path(), 4096);
         assert!(temp_path(&path).exists(), "the reserve is allocated");
         assert!(
@@ -646,9 +647,8 @@ mod tests {
                 .unwrap()
                 .contains("\"running\"")
         );
-        reserve
-            .write(d.path(), &serde_json::json!({ "status": "completed" }))
-            .unwrap();
+        summary.status = crate::summary::Status::Completed;
+        reserve.write(d.path(), &summary).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(v["status"], "completed", "{text:?}");

@@ -9,11 +9,65 @@
 //! So the validator checks the result exactly as if the file said it, and its messages keep
 //! pointing into the file; a message about an overridden value ends with `(from --set …)`.
 
-use std::ops::Range;
-use std::path::Path;
-
 use cosync_core::topology::{self, Topology, TopologyError};
+use std::ops::Range;
 use toml::de::{DeTable, DeValue};
+
+use crate::load::Source;
+
+/// Why an override cannot be applied, or the overridden topology is not valid (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum OverrideError {
+    /// The override itself: `origin` is how the user wrote it (`--set simulation.h=0.005`).
+    #[error("{origin}: {problem}")]
+    Set { origin: String, problem: Problem },
+    /// The file could not be read.
+    #[error(transparent)]
+    Load(#[from] crate::load::LoadError),
+    /// The edited topology is not valid; located in the original file (`(from --set …)`
+    /// when the error is inside an override).
+    #[error(transparent)]
+    Topology(#[from] TopologyError),
+}
+
+/// What is wrong with one override.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum Problem {
+    #[error(
+        "expected key.path=value, e.g. `--set simulation.h=0.005` or `--set node[2].plant.nu=2.0`"
+    )]
+    NoEquals,
+    #[error("expected key.path=value with a non-empty path and value")]
+    Empty,
+    #[error("the topology is not valid TOML ({0}), so it cannot be overridden")]
+    NotToml(String),
+    /// `why` is "empty key" or "`part` is not `key[number]`".
+    #[error(
+        "{why} (expected a dotted path as in error messages, e.g. `simulation.h`, `node[2].plant.nu`, `graph.edges[1].weight`)"
+    )]
+    BadPath { why: String },
+    #[error(
+        "the topology has no `{path}`{hint}; expected a path to an existing table, as in error messages (e.g. `simulation.h`, `node[2].plant.nu`)"
+    )]
+    Unknown { path: String, hint: String },
+    #[error(
+        "`{key}` is not a table of the topology; expected a key inside one, e.g. `simulation.seed`"
+    )]
+    NotATable { key: String },
+    #[error("cannot add `{key}` after the last line of the file; add it to the file")]
+    AfterLastLine { key: String },
+    #[error("cannot add `{key}` to a table written with dotted keys; add it to the file")]
+    DottedTable { key: String },
+}
+
+impl Set {
+    fn error(&self, problem: Problem) -> OverrideError {
+        OverrideError::Set {
+            origin: self.origin.clone(),
+            problem,
+        }
+    }
+}
 
 /// One `--set` (or `--seed`, as `simulation.seed=N`).
 #[derive(Clone, Debug, PartialEq)]
@@ -26,17 +80,17 @@ pub struct Set {
 
 impl Set {
     /// Parses `key.path=value`.
-    pub fn parse(arg: &str) -> Result<Self, String> {
+    pub fn parse(arg: &str) -> Result<Self, OverrideError> {
+        let bad = |problem| OverrideError::Set {
+            origin: format!("--set {arg}"),
+            problem,
+        };
         let Some((path, value)) = arg.split_once('=') else {
-            return Err(format!(
-                "--set {arg}: expected key.path=value, e.g. `--set simulation.h=0.005` or `--set node[2].plant.nu=2.0`"
-            ));
+            return Err(bad(Problem::NoEquals));
         };
         let (path, value) = (path.trim(), value.trim());
         if path.is_empty() || value.is_empty() {
-            return Err(format!(
-                "--set {arg}: expected key.path=value with a non-empty path and value"
-            ));
+            return Err(bad(Problem::Empty));
         }
         Ok(Self {
             path: path.to_string(),
@@ -63,45 +117,25 @@ struct Edit {
     origin: String,
 }
 
-/// Reads and validates a topology with the overrides applied (as [`crate::load::load`]
-/// without them). The error is the message to print (exit code 2).
-pub fn load(
-    path: Option<&Path>,
-    sets: &[Set],
-    max_topology_bytes: Option<u64>,
-) -> Result<Topology, String> {
+/// Validates the topology read into `source` with the overrides applied (as
+/// [`Source::parse`] without them).
+pub fn parse(source: &Source, sets: &[Set]) -> Result<Topology, OverrideError> {
     if sets.is_empty() {
-        return crate::load::load_limited(path, max_topology_bytes);
+        return Ok(source.parse()?);
     }
-    let (text, name, base) = match path {
-        None => (
-            crate::load::DEFAULT_TOPOLOGY.to_string(),
-            crate::load::DEFAULT_NAME.to_string(),
-            None,
-        ),
-        Some(p) => (
-            crate::load::read_text(p, crate::load::max_bytes(max_topology_bytes)?)?,
-            p.display().to_string(),
-            p.parent().map(|d| d.to_string_lossy().into_owned()),
-        ),
-    };
-    let (edited, edits) = apply(&text, sets)?;
-    topology::parse(&edited, &name, base.as_deref())
-        .map_err(|e| map_back(e, &text, &edited, &edits).to_string())
+    let text = &source.text;
+    let (edited, edits) = apply(text, sets)?;
+    topology::parse(&edited, &source.name, source.base.as_deref())
+        .map_err(|e| map_back(e, text, &edited, &edits).into())
 }
 
 /// Applies every override to `text`, in order.
-fn apply(text: &str, sets: &[Set]) -> Result<(String, Vec<Edit>), String> {
+fn apply(text: &str, sets: &[Set]) -> Result<(String, Vec<Edit>), OverrideError> {
     let mut text = text.to_string();
     let mut edits = Vec::new();
     for set in sets {
-        let root = DeTable::parse(&text).map_err(|e| {
-            format!(
-                "{}: the topology is not valid TOML ({}), so it cannot be overridden",
-                set.origin,
-                e.message().trim()
-            )
-        })?;
+        let root = DeTable::parse(&text)
+            .map_err(|e| set.error(Problem::NotToml(e.message().trim().to_string())))?;
         let value = value_text(&set.value);
         let (start, old_len, insert) = locate(root.get_ref(), &text, set)?;
         let new = match insert {
@@ -150,12 +184,11 @@ struct Step<'p> {
     index: Option<i64>,
 }
 
-fn steps<'p>(set: &'p Set) -> Result<Vec<Step<'p>>, String> {
+fn steps<'p>(set: &'p Set) -> Result<Vec<Step<'p>>, OverrideError> {
     let bad = |why: &str| {
-        format!(
-            "{}: {why} (expected a dotted path as in error messages, e.g. `simulation.h`, `node[2].plant.nu`, `graph.edges[1].weight`)",
-            set.origin
-        )
+        set.error(Problem::BadPath {
+            why: why.to_string(),
+        })
     };
     set.path
         .split('.')
@@ -179,7 +212,11 @@ fn steps<'p>(set: &'p Set) -> Result<Vec<Step<'p>>, String> {
 }
 
 /// Where the override goes: `(start, bytes replaced, kind)`.
-fn locate(root: &DeTable<'_>, text: &str, set: &Set) -> Result<(usize, usize, Insert), String> {
+fn locate(
+    root: &DeTable<'_>,
+    text: &str,
+    set: &Set,
+) -> Result<(usize, usize, Insert), OverrideError> {
     let steps = steps(set)?;
     let unknown = |upto: usize| {
         let so_far: Vec<String> = steps[..=upto]
@@ -197,10 +234,7 @@ fn locate(root: &DeTable<'_>, text: &str, set: &Set) -> Result<(usize, usize, In
             ),
             _ => String::new(),
         };
-        format!(
-            "{}: the topology has no `{what}`{hint}; expected a path to an existing table, as in error messages (e.g. `simulation.h`, `node[2].plant.nu`)",
-            set.origin
-        )
+        set.error(Problem::Unknown { path: what, hint })
     };
     let mut table = root;
     let mut table_span: Option<Range<usize>> = None;
@@ -247,12 +281,11 @@ fn insert_into(
     span: Option<&Range<usize>>,
     key: &str,
     set: &Set,
-) -> Result<(usize, usize, Insert), String> {
+) -> Result<(usize, usize, Insert), OverrideError> {
     let Some(span) = span else {
-        return Err(format!(
-            "{}: `{key}` is not a table of the topology; expected a key inside one, e.g. `simulation.seed`",
-            set.origin
-        ));
+        return Err(set.error(Problem::NotATable {
+            key: key.to_string(),
+        }));
     };
     let body = &text[span.clone()];
     if body.starts_with('{') && body.ends_with('}') {
@@ -272,10 +305,9 @@ fn insert_into(
             .find('\n')
             .map_or(text.len(), |k| span.start + k + 1);
         if line_end == text.len() && !text.ends_with('\n') {
-            return Err(format!(
-                "{}: cannot add `{key}` after the last line of the file; add it to the file",
-                set.origin
-            ));
+            return Err(set.error(Problem::AfterLastLine {
+                key: key.to_string(),
+            }));
         }
         return Ok((
             line_end,
@@ -285,10 +317,9 @@ fn insert_into(
             },
         ));
     }
-    Err(format!(
-        "{}: cannot add `{key}` to a table written with dotted keys; add it to the file",
-        set.origin
-    ))
+    Err(set.error(Problem::DottedTable {
+        key: key.to_string(),
+    }))
 }
 
 fn entry_id(item: &DeValue<'_>) -> Option<i64> {
@@ -351,7 +382,7 @@ mod tests {
 
     fn with(sets: &[&str]) -> Result<Topology, String> {
         let sets: Vec<Set> = sets.iter().map(|s| Set::parse(s).unwrap()).collect();
-        let (edited, edits) = apply(BASE, &sets)?;
+        let (edited, edits) = apply(BASE, &sets).map_err(|e| e.to_string())?;
         topology::parse(&edited, "t.toml", None)
             .map_err(|e| map_back(e, BASE, &edited, &edits).to_string())
     }

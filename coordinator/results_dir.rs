@@ -39,6 +39,41 @@ pub fn check_existing(out: &Path) -> Option<String> {
     }
 }
 
+/// Why the output directory cannot be taken for this run (exit code 2: nothing was run, and
+/// nothing of this run is left in it).
+#[derive(Debug, thiserror::Error)]
+pub enum DirError {
+    #[error("cannot create the output directory {}: {source}", dir.display())]
+    Create {
+        dir: PathBuf,
+        source: std::io::Error,
+    },
+    /// Another run holds the lock; `holder` names it (`coordinator pid 31337`).
+    #[error("{}: another run is writing its results there ({holder}); wait for it to end, or give this run another directory with --out", dir.display())]
+    Taken { dir: PathBuf, holder: String },
+    /// `previous` exists and is not a directory.
+    #[error("moving the previous run's results aside: {} is in the way: it is not a directory (expected a directory where the previous run's results are kept; move it away)", previous.display())]
+    PreviousInTheWay { previous: PathBuf },
+    /// An I/O error on `path` while locking the directory.
+    #[error("{}: {source}", path.display())]
+    Lock {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// An I/O error on `path` while moving the earlier run's results aside.
+    #[error("moving the previous run's results aside: {}: {source}", path.display())]
+    MoveAside {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The first `summary.json` (`"status": "running"`) could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    Summary {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
 /// The locked output directory of a running run.
 pub struct ResultsDir {
     dir: PathBuf,
@@ -52,12 +87,17 @@ pub struct ResultsDir {
 impl ResultsDir {
     /// Creates `dir` if needed and takes its lock; refuses (the message to print, exit
     /// code 2) when another run holds it.
-    pub fn lock(dir: &Path) -> Result<Self, String> {
+    pub fn lock(dir: &Path) -> Result<Self, DirError> {
         let created = !dir.exists();
-        std::fs::create_dir_all(dir)
-            .map_err(|e| format!("cannot create the output directory {}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|source| DirError::Create {
+            dir: dir.to_path_buf(),
+            source,
+        })?;
         let path = dir.join(LOCK);
-        let io = |e: std::io::Error| format!("{}: {e}", path.display());
+        let io = |source: std::io::Error| DirError::Lock {
+            path: path.clone(),
+            source,
+        };
         let file = loop {
             let file = OpenOptions::new()
                 .read(true)
@@ -70,11 +110,10 @@ impl ResultsDir {
             match rustix::fs::flock(&file, rustix::fs::FlockOperation::NonBlockingLockExclusive) {
                 Ok(()) => {}
                 Err(rustix::io::Errno::WOULDBLOCK) => {
-                    return Err(format!(
-                        "{}: another run is writing its results there ({}); wait for it to end, or give this run another directory with --out",
-                        dir.display(),
-                        holder(file)
-                    ));
+                    return Err(DirError::Taken {
+                        dir: dir.to_path_buf(),
+                        holder: holder(file),
+                    });
                 }
                 Err(e) => return Err(io(e.into())),
             }
@@ -100,8 +139,11 @@ impl ResultsDir {
 
     /// Moves an earlier run's results into `previous/` (and removes a summary left half
     /// written); returns what was moved, for the note on stderr.
-    pub fn move_aside(&mut self) -> Result<Vec<String>, String> {
-        let io = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
+    pub fn move_aside(&mut self) -> Result<Vec<String>, DirError> {
+        let io = |p: &Path, source: std::io::Error| DirError::MoveAside {
+            path: p.to_path_buf(),
+            source,
+        };
         let tmp = temp_path(&self.dir.join("summary.json"));
         match std::fs::remove_file(&tmp) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&tmp, e)),
@@ -113,10 +155,7 @@ impl ResultsDir {
         }
         let previous = self.dir.join(PREVIOUS);
         if std::fs::symlink_metadata(&previous).is_ok_and(|m| !m.is_dir()) {
-            return Err(format!(
-                "{} is in the way: it is not a directory (expected a directory where the previous run's results are kept; move it away)",
-                previous.display()
-            ));
+            return Err(DirError::PreviousInTheWay { previous });
         }
         // The results of the run before the previous one go.
         for old in known_files(&previous) {
@@ -254,6 +293,8 @@ mod tests {
         assert_eq!(text.trim(), std::process::id().to_string());
         // flock locks belong to the open file: a second open in this process conflicts too.
         let err = ResultsDir::lock(&out).err().expect("refused");
+        assert!(matches!(err, DirError::Taken { .. }), "{err}");
+        let err = err.to_string();
         assert!(
             err.contains(&format!("coordinator pid {}", std::process::id())),
             "{err}"

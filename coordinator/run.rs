@@ -2,18 +2,21 @@
 //! reference), write `trajectory.csv` and `summary.json`, and say what happened.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use cosync_core::network::Network;
 use cosync_core::record::{Layout, RecordSink};
 use cosync_core::reference::{self, RunError, RunParams};
+use cosync_core::schedule::AlgebraicLoop;
 use cosync_core::topology::Topology;
-use serde_json::json;
 
 use crate::drive::{self, DriveError, INTERRUPTED};
+use crate::error::{Error, Outcome, RunEnd};
+use crate::load::Source;
 use crate::output::{SummaryReserve, Trajectory, write_summary};
 use crate::results_dir::{self, ResultsDir};
+use crate::summary::{End, MetricsSummary, Mode, Place, Processes, Status, Summary};
 
 #[derive(clap::Args, Debug)]
 #[command(
@@ -60,7 +63,9 @@ pub struct RunArgs {
 }
 
 /// `--seed`, then every `--set`, as overrides of the topology text.
-fn overrides(args: &RunArgs) -> Result<Vec<crate::overrides::Set>, String> {
+fn overrides(
+    args: &RunArgs,
+) -> Result<Vec<crate::overrides::Set>, crate::overrides::OverrideError> {
     let mut sets: Vec<crate::overrides::Set> = args
         .seed
         .map(crate::overrides::Set::seed)
@@ -80,11 +85,6 @@ pub fn parse_stage_timeout(text: &str) -> Result<f64, String> {
         .map_err(|_| format!("expected a number of seconds, found {text:?}"))?;
     cosync_runtime::protocol::stage_timeout(v).map(|_| v)
 }
-
-/// Exit codes.
-pub const EXIT_FAILED: u8 = 1;
-pub const EXIT_BAD_INPUT: u8 = 2;
-pub const EXIT_INTERRUPTED: u8 = 130;
 
 /// Ctrl-C, SIGTERM and SIGHUP: the first stops the run at the next step boundary, a second
 /// one at once.
@@ -137,17 +137,45 @@ impl RecordSink for Flushing<'_> {
 }
 
 /// How a run ended, for the summary and the exit code.
+#[derive(Clone, Debug, PartialEq)]
 struct Ending {
-    status: &'static str,
+    status: Status,
     error: Option<String>,
     steps_done: u64,
     participant: Option<String>,
-    at: Option<serde_json::Value>,
+    at: Option<Place>,
+}
+
+impl Ending {
+    fn new(status: Status, steps_done: u64) -> Self {
+        Self {
+            status,
+            error: None,
+            steps_done,
+            participant: None,
+            at: None,
+        }
+    }
+
+    fn failed(
+        error: String,
+        steps_done: u64,
+        participant: Option<String>,
+        at: Option<Place>,
+    ) -> Self {
+        Self {
+            status: Status::Failed,
+            error: Some(error),
+            steps_done,
+            participant,
+            at,
+        }
+    }
 }
 
 /// Checks that every custom agent's command is found and is executable (exit code 2 if not):
 /// the message names the field (`node[1].plant.command`), where it looked and how to fix it.
-fn check_commands(topology: &Topology) -> Result<(), String> {
+fn check_commands(topology: &Topology) -> Result<(), crate::find::CommandError> {
     use cosync_core::topology::{EdgeSpec, PlantKind};
     let lookup = crate::find::Lookup::from_env();
     let customs = topology
@@ -174,9 +202,23 @@ fn check_commands(topology: &Topology) -> Result<(), String> {
 /// so such a topology is refused up front as bad input (docs/topology.md).
 pub const MAX_PARTICIPANTS: usize = 4096;
 
+/// A multi-process run of more than [`MAX_PARTICIPANTS`] participants (exit code 2).
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error(
+    "{at}: graph.nodes: the network has {} participants ({plants} plants, {exosystems} exosystems, {edges} edge elements), more than a multi-process run supports (expected at most {MAX_PARTICIPANTS} participants; `--in-process` has no such limit)",
+    plants + exosystems + edges
+)]
+pub struct TooManyParticipants {
+    /// `FILE:LINE:COLUMN` of `graph.nodes`.
+    pub at: String,
+    pub plants: usize,
+    pub exosystems: usize,
+    pub edges: usize,
+}
+
 /// Refuses a network of more than [`MAX_PARTICIPANTS`] participants, pointing at `graph.nodes`
 /// (counted from the topology, before any per-participant work).
-fn check_participants(topology: &Topology, file: Option<&std::path::Path>) -> Result<(), String> {
+fn check_participants(topology: &Topology, source: &Source) -> Result<(), TooManyParticipants> {
     let plants = topology.nodes.len();
     let exosystems = topology
         .nodes
@@ -184,433 +226,517 @@ fn check_participants(topology: &Topology, file: Option<&std::path::Path>) -> Re
         .filter(|n| n.exosystem.is_some())
         .count();
     let edges = topology.edges.iter().filter(|e| e.is_element()).count();
-    let total = plants + exosystems + edges;
-    if total <= MAX_PARTICIPANTS {
+    if plants + exosystems + edges <= MAX_PARTICIPANTS {
         return Ok(());
     }
-    let at = crate::load::locate_key(file, &["graph", "nodes"]);
-    Err(format!(
-        "{at}: graph.nodes: the network has {total} participants ({plants} plants, {exosystems} exosystems, {edges} edge elements), more than a multi-process run supports (expected at most {MAX_PARTICIPANTS} participants; `--in-process` has no such limit)"
-    ))
+    Err(TooManyParticipants {
+        at: source.locate_key(&["graph", "nodes"]),
+        plants,
+        exosystems,
+        edges,
+    })
 }
 
-/// A feedthrough cycle refused by [`drive::precheck`], located at the `command` of the first
-/// custom agent on the cycle that declares `feedthrough = true` (only custom agents can close
-/// one: no built-in plant feeds its inputs through).
-fn locate_loop(network: &Network, msg: &str) -> String {
+/// An algebraic loop refused before anything ran (exit code 2), located at the `command` of
+/// the first custom agent on the cycle that declares `feedthrough = true` (only custom agents
+/// can close one: no built-in plant feeds its inputs through).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub struct LoopError {
+    pub cycle: AlgebraicLoop,
+    /// The custom agent that closes the loop: its name and its `command`'s location.
+    pub closed_by: Option<(String, String)>,
+}
+
+impl std::fmt::Display for LoopError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.closed_by {
+            Some((name, location)) => write!(
+                f,
+                "{location}: feedthrough: {} ({name} is this custom agent, declared with `feedthrough = true`; expected feedthrough declarations without a cycle: declare `feedthrough = false` where an agent's outputs depend on its state only)",
+                self.cycle
+            ),
+            None => write!(f, "{}", self.cycle),
+        }
+    }
+}
+
+/// Locates a feedthrough cycle refused by [`drive::precheck`] (see [`LoopError`]).
+fn locate_loop(network: &Network, cycle: AlgebraicLoop) -> LoopError {
     use cosync_core::network::ElementConfig;
-    let cycle: Vec<&str> = msg
-        .rsplit_once("cycle ")
-        .map_or_else(Vec::new, |(_, c)| c.split(" -> ").collect());
-    let custom = network.participants.iter().find_map(|p| match &p.element {
-        ElementConfig::Custom(c) if c.feedthrough && cycle.contains(&p.name.as_str()) => {
-            Some((p.name.as_str(), &c.location))
+    let closed_by = network.participants.iter().find_map(|p| match &p.element {
+        ElementConfig::Custom(c) if c.feedthrough && cycle.cycle.contains(&p.name) => {
+            Some((p.name.clone(), c.location.to_string()))
         }
         _ => None,
     });
-    match custom {
-        Some((name, location)) => format!(
-            "{location}: feedthrough: {msg} ({name} is this custom agent, declared with `feedthrough = true`; expected feedthrough declarations without a cycle: declare `feedthrough = false` where an agent's outputs depend on its state only)"
-        ),
-        None => msg.to_string(),
-    }
+    LoopError { cycle, closed_by }
 }
 
-pub fn main(args: RunArgs) -> u8 {
-    let topology = match overrides(&args).and_then(|sets| {
-        crate::overrides::load(args.topology.as_deref(), &sets, args.max_topology_bytes)
-    }) {
-        Ok(t) => t,
-        Err(msg) => {
-            eprintln!("error: {msg}");
-            return EXIT_BAD_INPUT;
-        }
-    };
-    if let Err(msg) = check_commands(&topology) {
-        eprintln!("error: {msg}");
-        return EXIT_BAD_INPUT;
+/// Everything a run needs, checked: nothing has been created yet.
+struct Plan {
+    topology: Topology,
+    network: Network,
+    params: RunParams,
+    out: PathBuf,
+    mode: Mode,
+}
+
+/// Phase 1: reads the topology once, applies `--seed`/`--set`, validates it and makes the
+/// checks that need only the topology (custom commands, the participant limit).
+fn load(args: &RunArgs) -> Result<(Source, Topology), Error> {
+    let sets = overrides(args)?;
+    let source = Source::read(args.topology.as_deref(), args.max_topology_bytes)
+        .map_err(crate::overrides::OverrideError::from)?;
+    let topology = crate::overrides::parse(&source, &sets)?;
+    check_commands(&topology)?;
+    if !args.in_process {
+        check_participants(&topology, &source)?;
     }
-    if !args.in_process
-        && let Err(msg) = check_participants(&topology, args.topology.as_deref())
-    {
-        eprintln!("error: {msg}");
-        return EXIT_BAD_INPUT;
-    }
-    // The findings of `coordinator check`, as warnings: a run is allowed, but the user should
-    // know which hypothesis of the covering result fails.
-    if !args.quiet {
-        for w in cosync_core::theory::analyze(&topology).run_warnings() {
-            eprintln!("warning: {w}");
-        }
-    }
-    let sim = &topology.simulation;
-    let params = RunParams {
+    Ok((source, topology))
+}
+
+/// The findings of `coordinator check`, as warnings: a run is allowed, but the user should
+/// know which hypothesis of the covering result fails.
+fn theory_warnings(topology: &Topology) -> Vec<String> {
+    cosync_core::theory::analyze(topology)
+        .run_warnings()
+        .into_iter()
+        .map(|w| format!("warning: {w}"))
+        .collect()
+}
+
+/// The horizon and recording interval: the options over the topology's.
+fn run_params(args: &RunArgs, sim: &cosync_core::topology::Simulation) -> RunParams {
+    RunParams {
         h: sim.h,
         steps: args.steps.unwrap_or(sim.steps),
         record_every: args.record_every.unwrap_or(sim.record_every).max(1),
-    };
-    let out = args.out.clone().unwrap_or_else(|| {
-        sim.output_dir.as_ref().map_or_else(
+    }
+}
+
+/// `--out`, else the topology's `output_dir`, else `results/<name>`.
+fn output_dir(out: Option<&Path>, topology: &Topology) -> PathBuf {
+    out.map(Path::to_path_buf).unwrap_or_else(|| {
+        topology.simulation.output_dir.as_ref().map_or_else(
             || PathBuf::from("results").join(&topology.name),
             PathBuf::from,
         )
-    });
-    if let Err(msg) = check_out(&out, &args, &topology) {
-        eprintln!("error: {msg}");
-        return EXIT_BAD_INPUT;
-    }
+    })
+}
+
+/// Phase 2: the run's parameters, output directory and network, with the checks that need
+/// them (the output directory, the schedule, custom agents in-process).
+fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Error> {
+    let params = run_params(args, &topology.simulation);
+    let out = output_dir(args.out.as_deref(), &topology);
+    check_out(&out, args, &topology, source).map_err(Error::OutDir)?;
     let network = Network::build(&topology);
     let mode = if args.in_process {
-        "in-process"
+        Mode::InProcess
     } else {
-        "multi-process"
+        Mode::MultiProcess
     };
     if !args.in_process
-        && let Err(DriveError::Refused(msg)) = drive::precheck(&network)
+        && let Err(cycle) = drive::precheck(&network)
     {
-        eprintln!("error: {}", locate_loop(&network, &msg));
-        return EXIT_BAD_INPUT;
+        return Err(Error::Loop(locate_loop(&network, cycle)));
     }
-    let progress = !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000;
     if args.in_process
         && let Some(p) = network
             .participants
             .iter()
             .find(|p| matches!(p.element, cosync_core::network::ElementConfig::Custom(_)))
     {
-        eprintln!(
-            "error: {}",
-            RunError::CustomAgent {
-                participant: p.name.clone()
-            }
-        );
-        return EXIT_BAD_INPUT;
+        return Err(Error::Reference(RunError::CustomAgent {
+            participant: p.name.clone(),
+        }));
     }
+    Ok(Plan {
+        topology,
+        network,
+        params,
+        out,
+        mode,
+    })
+}
 
-    install_interrupt_handler();
-    let started_at = std::time::SystemTime::now();
-    let mut summary = json!({
-        "topology": topology.name,
-        "mode": mode,
-        "status": "running",
-        "pid": std::process::id(),
-        "started": utc_iso(started_at),
-        "h": params.h,
-        "steps": params.steps,
-        "t_end": params.steps as f64 * params.h,
-        "record_every": params.record_every,
-        "seed": sim.seed,
-        "lambda2": network.lambda2,
-        "participants": network.participants.len(),
-    });
-    let (mut dir, reserve) = match prepare(&out, &summary, network.participants.len(), args.quiet) {
-        Ok(d) => d,
-        Err(msg) => {
-            eprintln!("error: {msg}");
-            return EXIT_BAD_INPUT;
+/// `summary.json` while the run goes.
+fn running_summary(plan: &Plan, started: std::time::SystemTime) -> Summary {
+    let p = plan.params;
+    Summary {
+        topology: plan.topology.name.clone(),
+        mode: plan.mode,
+        status: Status::Running,
+        pid: std::process::id(),
+        started: utc_iso(started),
+        h: p.h,
+        steps: p.steps,
+        t_end: p.steps as f64 * p.h,
+        record_every: p.record_every,
+        seed: plan.topology.simulation.seed,
+        lambda2: plan.network.lambda2,
+        participants: plan.network.participants.len(),
+        end: None,
+    }
+}
+
+/// What the run phase produced besides the rows.
+#[derive(Debug, Default, PartialEq)]
+struct Ran {
+    ending: Option<Ending>,
+    processes: Option<Processes>,
+    removed_dead_runs: Vec<String>,
+    /// The message of the round an interrupt cut short (printed before `interrupted after`).
+    note: Option<String>,
+}
+
+/// The in-process run's result as an [`Ending`]; `Err` is bad input found before anything
+/// ran (a custom agent, an algebraic loop). `last_step` is the step of the last row handed to
+/// the sink: where a write error stopped the run.
+fn reference_ending(
+    result: Result<u64, RunError>,
+    last_step: Option<(u64, f64)>,
+) -> Result<Ending, RunError> {
+    match result {
+        Ok(k) => Ok(Ending::new(Status::Completed, k)),
+        Err(e @ (RunError::CustomAgent { .. } | RunError::Loop(_))) => Err(e),
+        Err(RunError::Interrupted { step }) => Ok(Ending::new(Status::Interrupted, step)),
+        Err(
+            ref e @ RunError::NonFinite {
+                ref participant,
+                step,
+                stage,
+                t,
+                ..
+            },
+        ) => Ok(Ending::failed(
+            e.to_string(),
+            step,
+            Some(participant.clone()),
+            Some(Place {
+                stage: Some(stage as u32),
+                ..Place::step(step, t)
+            }),
+        )),
+        Err(e @ RunError::Sink(_)) => {
+            // Writing the record of step k failed: k steps were integrated.
+            let (k, t) = last_step.unwrap_or((0, 0.0));
+            Ok(Ending::failed(
+                e.to_string(),
+                k,
+                None,
+                Some(Place::step(k, t)),
+            ))
         }
+    }
+}
+
+/// The multi-process run's result; `Err` is the refusal of a run that never started (bad
+/// input, exit code 2).
+fn drive_ending(result: Result<drive::Outcome, DriveError>) -> Result<Ran, String> {
+    match result {
+        Ok(o) => Ok(Ran {
+            ending: Some(Ending::new(
+                if o.interrupted {
+                    Status::Interrupted
+                } else {
+                    Status::Completed
+                },
+                o.steps_done,
+            )),
+            processes: Some(Processes {
+                processes: o.participants,
+                pids: o.pids,
+                setup_s: Some(o.setup_s),
+                rounds_per_stage: Some(o.rounds_per_stage),
+            }),
+            removed_dead_runs: o.removed_dead_runs,
+            note: None,
+        }),
+        Err(DriveError::Refused(msg)) => Err(msg),
+        Err(DriveError::Interrupted(f)) => Ok(Ran {
+            ending: Some(Ending {
+                at: f.at.map(Place::from),
+                ..Ending::new(Status::Interrupted, f.steps_done)
+            }),
+            processes: Some(Processes {
+                processes: f.pids.len(),
+                pids: f.pids,
+                setup_s: f.setup_s,
+                rounds_per_stage: None,
+            }),
+            removed_dead_runs: f.removed_dead_runs,
+            note: Some(f.message),
+        }),
+        Err(DriveError::Failed(f)) => Ok(Ran {
+            ending: Some(Ending::failed(
+                f.message,
+                f.steps_done,
+                f.participant,
+                f.at.map(Place::from),
+            )),
+            processes: Some(Processes {
+                processes: f.pids.len(),
+                pids: f.pids,
+                setup_s: f.setup_s,
+                rounds_per_stage: None,
+            }),
+            removed_dead_runs: f.removed_dead_runs,
+            note: None,
+        }),
+    }
+}
+
+/// Phase 4: integrates in-process or drives the participants, rows into `sink`. `Err` is bad
+/// input found at the start (nothing ran).
+fn execute(plan: &Plan, args: &RunArgs, sink: &mut Flushing<'_>) -> Result<Ran, Error> {
+    let params = plan.params;
+    if args.in_process {
+        let result = reference::run(&plan.network.participants, params, sink, &INTERRUPTED);
+        let ending = reference_ending(result, sink.last_step).map_err(Error::Reference)?;
+        return Ok(Ran {
+            ending: Some(ending),
+            ..Ran::default()
+        });
+    }
+    let sim = &plan.topology.simulation;
+    let opts = drive::Options {
+        agents: crate::find::Lookup::from_env(),
+        log_dir: plan.out.join("logs"),
+        // Both sources are range-checked (the option by clap, the file by validation),
+        // so this conversion cannot panic; the fallback is the default, never reached.
+        stage_timeout: cosync_runtime::protocol::stage_timeout(
+            args.stage_timeout.unwrap_or(sim.stage_timeout_s),
+        )
+        .unwrap_or(Duration::from_secs(10)),
+        progress: !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000,
+        timing: false,
+        rss_every: None,
+        quiet: args.quiet,
     };
+    drive_ending(drive::run(&plan.network, params, &opts, sink)).map_err(Error::Refused)
+}
+
+/// The rows go to the disk before the summary says how many there are: a sync that failed
+/// after the run ended, or a write that failed during it, fails the run.
+fn settle(ending: Ending, sync: Result<(), String>, write_error: Option<&str>) -> Ending {
+    let mut ending = ending;
+    if let Err(e) = sync
+        && ending.error.is_none()
+    {
+        // Only a write that failed after the run ended is news here: one during the run
+        // already stopped it with this message.
+        ending = Ending::failed(e, ending.steps_done, None, None);
+    }
+    if let Some(e) = write_error
+        && ending.status != Status::Failed
+    {
+        ending.status = Status::Failed;
+        ending.error = Some(e.to_string());
+    }
+    ending
+}
+
+/// What the trajectory holds at the end.
+struct Written {
+    /// Records the run produced, and those in `trajectory.csv`.
+    records: u64,
+    records_on_disk: u64,
+    metrics: Option<MetricsSummary>,
+}
+
+/// Phase 5: the final summary from the running one and how the run ended.
+fn final_summary(
+    running: Summary,
+    ending: &Ending,
+    ran: Ran,
+    written: Written,
+    wall_s: f64,
+    network: &Network,
+) -> Summary {
+    let h = running.h;
+    // A stop at a step boundary (the usual interrupt) is where the steps ended.
+    let at = ending.at.or_else(|| {
+        (ending.status == Status::Interrupted)
+            .then(|| Place::step(ending.steps_done, ending.steps_done as f64 * h))
+    });
+    let (failed_at, interrupted_at) = if ending.status == Status::Failed {
+        (at, None)
+    } else {
+        (None, at)
+    };
+    Summary {
+        status: ending.status,
+        end: Some(End {
+            records: written.records,
+            records_on_disk: written.records_on_disk,
+            wall_s,
+            metrics: written.metrics,
+            processes: ran.processes,
+            removed_dead_runs: ran.removed_dead_runs,
+            error: ending.error.clone(),
+            failed_participant: ending.participant.clone(),
+            failed_at,
+            interrupted_at,
+            nodes: crate::plot::nodes_json(network),
+            edges: crate::plot::edges_json(network),
+            steps_completed: ending.steps_done,
+            t_completed: ending.steps_done as f64 * h,
+        }),
+        ..running
+    }
+}
+
+/// Phase 7: what the run says at the end, and its exit code: completed (0), interrupted
+/// (130) or failed (1). `rows` and `last_t` are those on disk.
+fn conclude(
+    plan: &Plan,
+    summary: &Summary,
+    rows: u64,
+    last_t: Option<f64>,
+    quiet: bool,
+    late_errors: Vec<String>,
+    note: Option<String>,
+) -> Result<Outcome, Error> {
+    let out = plan.out.display();
+    let end = summary.end.as_ref();
+    let steps_done = end.map_or(0, |e| e.steps_completed);
+    let kept = if rows == 0 {
+        format!("no record was completed; the summary is in {out}")
+    } else {
+        format!(
+            "{rows} records up to t = {} are in {out}",
+            cosync_core::record::human_time(last_t.unwrap_or(0.0)),
+        )
+    };
+    let run_end = |message| {
+        Box::new(RunEnd {
+            late_errors,
+            message,
+            steps_done,
+            steps: plan.params.steps,
+            t_done: steps_done as f64 * plan.params.h,
+            kept,
+        })
+    };
+    match summary.status {
+        Status::Completed | Status::Running => {
+            let wall_s = end.map_or(0.0, |e| e.wall_s);
+            let sync = end
+                .and_then(|e| e.metrics.as_ref())
+                .and_then(|m| m.sync_error_final)
+                .unwrap_or(f64::NAN);
+            let line = format!(
+                "{} ({}): {} steps, h = {}, λ2 = {:.6}, final sync error {:.3e}, {:.2} s; results in {out}",
+                plan.topology.name,
+                plan.mode.name(),
+                plan.params.steps,
+                plan.params.h,
+                plan.network.lambda2,
+                sync,
+                wall_s,
+            );
+            Ok(Outcome::Ran(run_end((!quiet).then_some(line))))
+        }
+        Status::Interrupted => Err(Error::Interrupted(run_end(note))),
+        Status::Failed => Err(Error::RunFailed(run_end(Some(
+            end.and_then(|e| e.error.clone()).unwrap_or_default(),
+        )))),
+    }
+}
+
+pub fn main(args: RunArgs) -> Result<Outcome, Error> {
+    let (source, topology) = load(&args)?;
+    if !args.quiet {
+        for w in theory_warnings(&topology) {
+            eprintln!("{w}");
+        }
+    }
+    let plan = plan(&args, &source, topology)?;
+    drop(source);
+    install_interrupt_handler();
+    let running = running_summary(&plan, std::time::SystemTime::now());
+    let out = &plan.out;
+    let (mut dir, reserve) = prepare(out, &running, plan.network.participants.len(), args.quiet)?;
     let started = Instant::now();
-    let mut trajectory =
-        Trajectory::new(&out, crate::metrics::spec(&topology, &network)).with_step(params.h);
-    let mut outcome: Option<drive::Outcome> = None;
-    let mut failure: Option<drive::Failure> = None;
+    let mut trajectory = Trajectory::new(out, crate::metrics::spec(&plan.topology, &plan.network))
+        .with_step(plan.params.h);
     let mut sink = Flushing {
         inner: &mut trajectory,
         last_flush: Instant::now(),
         last_row: Instant::now(),
         last_step: None,
     };
-    let ending = if args.in_process {
-        match reference::run(&network.participants, params, &mut sink, &INTERRUPTED) {
-            Ok(k) => Ending {
-                status: "completed",
-                error: None,
-                steps_done: k,
-                participant: None,
-                at: None,
-            },
-            Err(e @ (RunError::CustomAgent { .. } | RunError::Loop(_))) => {
-                // Found before anything ran.
-                eprintln!("error: {e}");
-                drop(trajectory);
-                drop(reserve);
-                dir.abandon();
-                return EXIT_BAD_INPUT;
-            }
-            Err(RunError::Interrupted { step }) => Ending {
-                status: "interrupted",
-                error: None,
-                steps_done: step,
-                participant: None,
-                at: None,
-            },
-            Err(
-                ref e @ RunError::NonFinite {
-                    ref participant,
-                    step,
-                    stage,
-                    t,
-                    ..
-                },
-            ) => Ending {
-                status: "failed",
-                error: Some(e.to_string()),
-                steps_done: step,
-                participant: Some(participant.clone()),
-                at: Some(json!({ "step": step, "stage": stage, "t": t })),
-            },
-            Err(e @ RunError::Sink(_)) => {
-                // Writing the record of step k failed: k steps were integrated.
-                let (k, t) = sink.last_step.unwrap_or((0, 0.0));
-                Ending {
-                    status: "failed",
-                    error: Some(e.to_string()),
-                    steps_done: k,
-                    participant: None,
-                    at: Some(json!({ "step": k, "t": t })),
-                }
-            }
-        }
-    } else {
-        let opts = drive::Options {
-            agents: crate::find::Lookup::from_env(),
-            log_dir: out.join("logs"),
-            // Both sources are range-checked (the option by clap, the file by validation),
-            // so this conversion cannot panic; the fallback is the default, never reached.
-            stage_timeout: cosync_runtime::protocol::stage_timeout(
-                args.stage_timeout.unwrap_or(sim.stage_timeout_s),
-            )
-            .unwrap_or(Duration::from_secs(10)),
-            progress,
-            timing: false,
-            rss_every: None,
-            quiet: args.quiet,
-        };
-        match drive::run(&network, params, &opts, &mut sink) {
-            Ok(o) => {
-                let e = Ending {
-                    status: if o.interrupted {
-                        "interrupted"
-                    } else {
-                        "completed"
-                    },
-                    error: None,
-                    steps_done: o.steps_done,
-                    participant: None,
-                    at: None,
-                };
-                outcome = Some(o);
-                e
-            }
-            Err(DriveError::Refused(msg)) => {
-                eprintln!("error: {msg}");
-                drop(trajectory);
-                drop(reserve);
-                dir.abandon();
-                return EXIT_BAD_INPUT;
-            }
-            Err(DriveError::Interrupted(f)) => {
-                let e = Ending {
-                    status: "interrupted",
-                    error: None,
-                    steps_done: f.steps_done,
-                    participant: None,
-                    at: f.at.map(at_json),
-                };
-                failure = Some(*f);
-                e
-            }
-            Err(DriveError::Failed(f)) => {
-                let e = Ending {
-                    status: "failed",
-                    error: Some(f.message.clone()),
-                    steps_done: f.steps_done,
-                    participant: f.participant.clone(),
-                    at: f.at.map(at_json),
-                };
-                failure = Some(*f);
-                e
-            }
+    let mut ran = match execute(&plan, &args, &mut sink) {
+        Ok(r) => r,
+        Err(e) => {
+            drop(trajectory);
+            drop(reserve);
+            dir.abandon();
+            return Err(e);
         }
     };
     let wall_s = started.elapsed().as_secs_f64();
-    // The rows go to the disk before the summary says how many there are.
-    let mut ending = ending;
-    if let Err(e) = trajectory.sync()
-        && ending.error.is_none()
-    {
-        // Only a write that failed after the run ended is news here: one during the run
-        // already stopped it with this message.
-        ending = Ending {
-            status: "failed",
-            error: Some(e),
-            participant: None,
-            at: None,
-            ..ending
-        };
-    }
-    if let Some(e) = trajectory.write_error().map(str::to_string)
-        && ending.status != "failed"
-    {
-        ending.status = "failed";
-        ending.error = Some(e);
-    }
-    let last_t = trajectory.last_t_on_disk();
-    let status = ending.status;
-    let t_done = ending.steps_done as f64 * params.h;
+    let ending = ran
+        .ending
+        .take()
+        .expect("execute always says how the run ended");
+    let sync = trajectory.sync();
+    let ending = settle(ending, sync, trajectory.write_error());
+    let mut late_errors = Vec::new();
     // Checkpoints past the time the run reached are not results.
-    let horizon = if status == "completed" {
-        sim.t_end
+    let horizon = if ending.status == Status::Completed {
+        plan.topology.simulation.t_end
     } else {
-        t_done
+        ending.steps_done as f64 * plan.params.h
     };
-    let metrics = trajectory.metrics.as_ref().map(|m| m.summary(horizon));
-    let rows = trajectory.rows_on_disk();
-    let obj = summary.as_object_mut().expect("object");
-    obj.insert("status".into(), json!(status));
-    // Records the run produced, and those that are in trajectory.csv (fewer only when
-    // writing it failed).
-    obj.insert("records".into(), json!(trajectory.rows));
-    obj.insert("records_on_disk".into(), json!(rows));
-    obj.insert("wall_s".into(), json!(wall_s));
-    if let Some(serde_json::Value::Object(m)) = metrics {
-        obj.extend(m);
-    }
-    if let Some(o) = &outcome {
-        obj.insert("processes".into(), json!(o.participants));
-        obj.insert("pids".into(), json!(o.pids));
-        obj.insert("setup_s".into(), json!(o.setup_s));
-        obj.insert("rounds_per_stage".into(), json!(o.rounds_per_stage));
-    }
-    if let Some(f) = &failure {
-        obj.insert("processes".into(), json!(f.pids.len()));
-        obj.insert("pids".into(), json!(f.pids));
-        if let Some(s) = f.setup_s {
-            obj.insert("setup_s".into(), json!(s));
-        }
-    }
-    let removed = outcome
+    let metrics = trajectory
+        .metrics
         .as_ref()
-        .map(|o| &o.removed_dead_runs)
-        .or(failure.as_ref().map(|f| &f.removed_dead_runs));
-    if let Some(r) = removed.filter(|r| !r.is_empty()) {
-        obj.insert("removed_dead_runs".into(), json!(r));
-    }
-    if let Some(e) = &ending.error {
-        obj.insert("error".into(), json!(e));
-    }
-    if let Some(p) = &ending.participant {
-        obj.insert("failed_participant".into(), json!(p));
-    }
-    // A stop at a step boundary (the usual interrupt) is where the steps ended.
-    let at = ending.at.clone().or_else(|| {
-        (status == "interrupted")
-            .then(|| json!({ "step": ending.steps_done, "t": ending.steps_done as f64 * params.h }))
-    });
-    if let Some(at) = at {
-        let key = if status == "failed" {
-            "failed_at"
-        } else {
-            "interrupted_at"
-        };
-        obj.insert(key.into(), at);
-    }
-    // What `plot` needs to know per node and edge (custom plants, internal models' R_i, H_g).
-    obj.extend(crate::plot::summary_entries(&network));
-    obj.insert("steps_completed".into(), json!(ending.steps_done));
-    obj.insert("t_completed".into(), json!(t_done));
-    if let Err(e) = reserve.write(&out, &summary) {
-        eprintln!(
-            "error: cannot write {}: {e} (it still says \"running\")",
+        .map(|m| MetricsSummary::from_value(m.summary(horizon)))
+        .transpose()
+        .unwrap_or_else(|e| {
+            late_errors.push(format!(
+                "the run's metrics are left out of the summary: {e}"
+            ));
+            None
+        });
+    let rows = trajectory.rows_on_disk();
+    let last_t = trajectory.last_t_on_disk();
+    let written = Written {
+        records: trajectory.rows,
+        records_on_disk: rows,
+        metrics,
+    };
+    let note = ran.note.take();
+    let summary = final_summary(running, &ending, ran, written, wall_s, &plan.network);
+    if let Err(e) = reserve.write(out, &summary) {
+        late_errors.push(format!(
+            "cannot write {}: {e} (it still says \"running\")",
             out.join("summary.json").display()
-        );
+        ));
     }
     drop(trajectory);
     if args.plot && rows > 0 {
-        match crate::plot::plot_dir(&out, &crate::plot::Options::default()) {
+        match crate::plot::plot_dir(out, &crate::plot::Options::default()) {
             Ok(report) if !args.quiet => report.print(),
             Ok(_) => {}
-            Err(e) => eprintln!("error: plotting {}: {e}", out.display()),
+            Err(e) => late_errors.push(format!("plotting {}: {e}", out.display())),
         }
     }
     dir.unlock();
-    let kept = if rows == 0 {
-        format!(
-            "no record was completed; the summary is in {}",
-            out.display()
-        )
-    } else {
-        format!(
-            "{rows} records up to t = {} are in {}",
-            cosync_core::record::human_time(last_t.unwrap_or(0.0)),
-            out.display()
-        )
-    };
-    match status {
-        "completed" => {
-            if !args.quiet {
-                let sync = summary
-                    .get("sync_error_final")
-                    .and_then(|v| v.as_f64())
-                    .unwrap_or(f64::NAN);
-                println!(
-                    "{} ({mode}): {} steps, h = {}, λ2 = {:.6}, final sync error {:.3e}, {:.2} s; results in {}",
-                    topology.name,
-                    params.steps,
-                    params.h,
-                    network.lambda2,
-                    sync,
-                    wall_s,
-                    out.display()
-                );
-            }
-            0
-        }
-        "interrupted" => {
-            if let Some(f) = &failure {
-                eprintln!("{}", f.message);
-            }
-            eprintln!(
-                "interrupted after {} of {} steps (t = {}): {kept}",
-                ending.steps_done,
-                params.steps,
-                cosync_core::record::human_time(t_done)
-            );
-            EXIT_INTERRUPTED
-        }
-        _ => {
-            eprintln!("error: {}", ending.error.unwrap_or_default());
-            eprintln!(
-                "the run failed after {} of {} steps (t = {}): {kept}",
-                ending.steps_done,
-                params.steps,
-                cosync_core::record::human_time(t_done)
-            );
-            EXIT_FAILED
-        }
-    }
-}
-
-/// Where a failure happened, for the summary.
-fn at_json(at: drive::At) -> serde_json::Value {
-    match at {
-        drive::At::Round {
-            step,
-            stage,
-            round,
-            t,
-        } => json!({ "step": step, "stage": stage, "round": round, "t": t }),
-        drive::At::Start => json!({ "phase": "start" }),
-        drive::At::Setup => json!({ "phase": "setup" }),
-        drive::At::Prime => json!({ "phase": "prime", "step": 0, "t": 0.0 }),
-    }
+    conclude(&plan, &summary, rows, last_t, args.quiet, late_errors, note)
 }
 
 /// Refuses an output directory that cannot be one (exit code 2), naming where it came from:
 /// `--out`, the topology's `simulation.output_dir` (file:line:column) or the default
 /// `results/<name>`. The topology's own spelling was checked when it was parsed.
-fn check_out(out: &std::path::Path, args: &RunArgs, topology: &Topology) -> Result<(), String> {
+fn check_out(
+    out: &Path,
+    args: &RunArgs,
+    topology: &Topology,
+    source: &Source,
+) -> Result<(), String> {
     if args.out.is_some() {
         if let Some(why) = cosync_core::topology::output_dir_problem(out) {
             return Err(format!("--out {:?}: {why}", out.to_string_lossy()));
@@ -624,8 +750,7 @@ fn check_out(out: &std::path::Path, args: &RunArgs, topology: &Topology) -> Resu
         return Ok(());
     };
     if topology.simulation.output_dir.is_some() {
-        let place =
-            crate::load::locate_key(args.topology.as_deref(), &["simulation", "output_dir"]);
+        let place = source.locate_key(&["simulation", "output_dir"]);
         Err(format!(
             "{place}: simulation.output_dir: {why}; or give the run another directory with --out"
         ))
@@ -637,21 +762,21 @@ fn check_out(out: &std::path::Path, args: &RunArgs, topology: &Topology) -> Resu
     }
 }
 
-/// Takes the output directory for this run: locks it (refused when another run holds it),
-/// moves an earlier run's results aside (saying so, unless `quiet`), writes `summary.json`
-/// with `"status": "running"` and reserves the room for the final summary.
+/// Phase 3: takes the output directory for this run: locks it (refused when another run
+/// holds it), moves an earlier run's results aside (saying so, unless `quiet`), writes
+/// `summary.json` with `"status": "running"` and reserves the room for the final summary.
 fn prepare(
-    out: &std::path::Path,
-    running: &serde_json::Value,
+    out: &Path,
+    running: &Summary,
     participants: usize,
     quiet: bool,
-) -> Result<(ResultsDir, SummaryReserve), String> {
+) -> Result<(ResultsDir, SummaryReserve), results_dir::DirError> {
     let mut dir = ResultsDir::lock(out)?;
     let moved = match dir.move_aside() {
         Ok(m) => m,
         Err(e) => {
             dir.abandon();
-            return Err(format!("moving the previous run's results aside: {e}"));
+            return Err(e);
         }
     };
     if !moved.is_empty() && !quiet {
@@ -661,10 +786,12 @@ fn prepare(
             out.join(results_dir::PREVIOUS).display()
         );
     }
-    if let Err(e) = write_summary(out, running) {
-        let msg = format!("cannot write {}: {e}", out.join("summary.json").display());
+    if let Err(source) = write_summary(out, running) {
         dir.abandon();
-        return Err(msg);
+        return Err(results_dir::DirError::Summary {
+            path: out.join("summary.json"),
+            source,
+        });
     }
     // The final summary: a few KB, plus the gains and the pids per participant.
     let reserve = SummaryReserve::new(out, 16384 + 128 * participants as u64);

@@ -81,15 +81,6 @@ pub struct EdgeInfo {
     pub internal_model_h: Option<Vec<f64>>,
 }
 
-/// The summary entries `plot` reads besides the run's outcome: `nodes` ([`nodes_json`]) and
-/// `edges` ([`edges_json`]).
-pub fn summary_entries(network: &Network) -> serde_json::Map<String, Value> {
-    let mut m = serde_json::Map::new();
-    m.insert("nodes".into(), nodes_json(network));
-    m.insert("edges".into(), edges_json(network));
-    m
-}
-
 /// The summary's `edges` array: `{"edge": g, "nodes": [i, j], "b": [b_ig, b_jg],
 /// "internal_model_h": […]}` for every edge element.
 pub fn edges_json(network: &Network) -> Value {

@@ -29,7 +29,7 @@ use regex::Regex;
 
 pub use data::TRange;
 pub use figures::Skip;
-pub use info::summary_entries;
+pub use info::{edges_json, nodes_json};
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt).
 static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
@@ -112,26 +112,14 @@ impl Report {
 }
 
 /// Why [`plot_dir`] drew nothing.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    /// The options do not fit this run (exit 2).
+    /// The options do not fit this run, or there is no run (exit 2).
+    #[error("{0}")]
     BadInput(String),
-    Failed(anyhow::Error),
-}
-
-impl From<anyhow::Error> for PlotError {
-    fn from(e: anyhow::Error) -> Self {
-        Self::Failed(e)
-    }
-}
-
-impl std::fmt::Display for PlotError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::BadInput(m) => f.write_str(m),
-            Self::Failed(e) => write!(f, "{e:#}"),
-        }
-    }
+    /// Reading the run's files or drawing failed (exit 1); the whole chain of causes.
+    #[error("{0:#}")]
+    Failed(#[from] anyhow::Error),
 }
 
 /// Registers the embedded font as plotters' `sans-serif` (once per process).
@@ -247,38 +235,21 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
     })
 }
 
-/// `coordinator plot DIR [--columns REGEX] [--t-range A:B]`: draws the figures, prints the
-/// report and returns the exit code (2: no trajectory.csv or bad options).
-pub fn main(args: &PlotArgs) -> u8 {
+/// `coordinator plot DIR [--columns REGEX] [--t-range A:B]`: draws the figures and prints
+/// the report (the error: no trajectory.csv or bad options, exit code 2; drawing failed, 1).
+pub fn main(args: &PlotArgs) -> Result<crate::error::Outcome, crate::error::Error> {
     let dir = &args.dir;
     if !dir.join("trajectory.csv").is_file() {
-        eprintln!(
-            "error: {}: no trajectory.csv (expected the output directory of `coordinator run`)",
+        return Err(PlotError::BadInput(format!(
+            "{}: no trajectory.csv (expected the output directory of `coordinator run`)",
             dir.display()
-        );
-        return crate::run::EXIT_BAD_INPUT;
+        ))
+        .into());
     }
-    let options = match Options::parse(args.columns.as_deref(), args.t_range.as_deref()) {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return crate::run::EXIT_BAD_INPUT;
-        }
-    };
-    match plot_dir(dir, &options) {
-        Ok(report) => {
-            report.print();
-            0
-        }
-        Err(PlotError::BadInput(e)) => {
-            eprintln!("error: {e}");
-            crate::run::EXIT_BAD_INPUT
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            crate::run::EXIT_FAILED
-        }
-    }
+    let options = Options::parse(args.columns.as_deref(), args.t_range.as_deref())
+        .map_err(PlotError::BadInput)?;
+    plot_dir(dir, &options)?.print();
+    Ok(crate::error::Outcome::Success)
 }
 
 #[cfg(test)]
