@@ -1095,13 +1095,10 @@ impl Run<'_> {
 
 /// "stopped" when the process is stopped (SIGSTOP), "exited" when it is a zombie, from /proc.
 fn process_state(pid: u32) -> Option<&'static str> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-    let state = stat
-        .rsplit(')')
-        .next()
-        .and_then(|s| s.split_whitespace().next())
-        .unwrap_or("");
-    match state {
+    let state = crate::procfs::Stat::read(pid)
+        .map(|s| s.state)
+        .unwrap_or_default();
+    match state.as_str() {
         "T" | "t" => Some("stopped"),
         "Z" | "X" => Some("exited"),
         "D" => Some("in uninterruptible sleep"),
@@ -1112,45 +1109,13 @@ fn process_state(pid: u32) -> Option<&'static str> {
 
 /// A `kB` field of /proc/<pid>/status (0 if unreadable).
 fn proc_status_kb(pid: u32, field: &str) -> u64 {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with(field))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .and_then(|v| v.parse().ok())
-        })
-        .unwrap_or(0)
+    crate::procfs::status_kb(pid, field)
 }
 
 /// CPU seconds of a process: nanoseconds on the CPU from /proc/<pid>/schedstat, else user +
 /// system clock ticks (1/100 s) from /proc/<pid>/stat.
 fn proc_cpu_s(pid: u32) -> f64 {
-    if let Some(ns) = std::fs::read_to_string(format!("/proc/{pid}/schedstat"))
-        .ok()
-        .and_then(|s| {
-            s.split_whitespace()
-                .next()
-                .and_then(|v| v.parse::<f64>().ok())
-        })
-    {
-        return ns / 1e9;
-    }
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-    let fields: Vec<&str> = stat
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    // After the command: state is field 3, utime 14 and stime 15 (1-based), i.e. 11 and 12 here.
-    let tick = |i: usize| {
-        fields
-            .get(i)
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
-    (tick(11) + tick(12)) / 100.0
+    crate::procfs::cpu_s(pid)
 }
 
 #[cfg(test)]

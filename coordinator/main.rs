@@ -16,6 +16,7 @@ mod metrics;
 mod output;
 mod overrides;
 mod plot;
+mod procfs;
 mod progress;
 mod results_dir;
 mod run;

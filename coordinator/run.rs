@@ -825,6 +825,308 @@ fn utc_iso(t: std::time::SystemTime) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn args(argv: &[&str]) -> RunArgs {
+        Cli::parse_from(std::iter::once("run").chain(argv.iter().copied())).run
+    }
+
+    /// The embedded default, planned with these options.
+    fn planned(argv: &[&str]) -> Plan {
+        let a = args(argv);
+        let (source, topology) = load(&a).unwrap();
+        plan(&a, &source, topology).unwrap()
+    }
+
+    #[test]
+    fn options_override_the_topology_and_the_output_directory_has_a_default() {
+        let p = planned(&["--steps", "7", "--record-every", "3", "--in-process"]);
+        assert_eq!((p.params.steps, p.params.record_every), (7, 3));
+        assert_eq!(p.params.h, p.topology.simulation.h);
+        assert_eq!(p.mode, Mode::InProcess);
+        assert_eq!(p.out, PathBuf::from("results").join(&p.topology.name));
+        let p = planned(&["--out", "elsewhere", "--seed", "5"]);
+        assert_eq!(p.out, PathBuf::from("elsewhere"));
+        assert_eq!(p.topology.simulation.seed, 5);
+        assert_eq!(p.mode, Mode::MultiProcess);
+    }
+
+    #[test]
+    fn bad_options_are_bad_input_before_anything_is_planned() {
+        let a = args(&["--set", "simulation.h"]);
+        let e = load(&a).err().expect("refused");
+        assert!(matches!(e, Error::Override(_)), "{e}");
+        assert_eq!(e.exit_code(), crate::error::EXIT_BAD_INPUT);
+        let a = args(&["--out", "/"]);
+        let (source, topology) = load(&a).unwrap();
+        let e = plan(&a, &source, topology).err().expect("refused");
+        assert!(
+            matches!(&e, Error::OutDir(m) if m.starts_with("--out \"/\": ")),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn too_many_participants_are_located_at_graph_nodes() {
+        let e = TooManyParticipants {
+            at: "net.toml:5:9".into(),
+            plants: 3000,
+            exosystems: 1000,
+            edges: 100,
+        };
+        assert_eq!(
+            e.to_string(),
+            "net.toml:5:9: graph.nodes: the network has 4100 participants (3000 plants, 1000 exosystems, 100 edge elements), more than a multi-process run supports (expected at most 4096 participants; `--in-process` has no such limit)"
+        );
+    }
+
+    #[test]
+    fn a_loop_is_located_at_the_custom_agent_that_closes_it() {
+        let cycle = AlgebraicLoop {
+            cycle: vec!["node1".into(), "edge1".into(), "node1".into()],
+        };
+        let plain = LoopError {
+            cycle: cycle.clone(),
+            closed_by: None,
+        };
+        assert_eq!(
+            plain.to_string(),
+            "algebraic loop: the feedthrough declarations form the cycle node1 -> edge1 -> node1"
+        );
+        let located = LoopError {
+            cycle,
+            closed_by: Some(("node1".into(), "net.toml:22:39".into())),
+        };
+        assert!(
+            located.to_string().starts_with(
+                "net.toml:22:39: feedthrough: algebraic loop: the feedthrough declarations form the cycle node1 -> edge1 -> node1 (node1 is this custom agent"
+            ),
+            "{located}"
+        );
+        // A network of built-in elements closes no loop.
+        let p = planned(&[]);
+        let none = locate_loop(&p.network, plain.cycle.clone());
+        assert_eq!(none.closed_by, None);
+    }
+
+    #[test]
+    fn reference_results_become_endings() {
+        assert_eq!(
+            reference_ending(Ok(10), None),
+            Ok(Ending::new(Status::Completed, 10))
+        );
+        assert_eq!(
+            reference_ending(Err(RunError::Interrupted { step: 4 }), None),
+            Ok(Ending::new(Status::Interrupted, 4))
+        );
+        let nan = RunError::NonFinite {
+            participant: "node1".into(),
+            variable: "d/dt x1".into(),
+            value: f64::INFINITY,
+            step: 12,
+            stage: 3,
+            t: 0.125,
+        };
+        let e = reference_ending(Err(nan.clone()), None).unwrap();
+        assert_eq!(e.status, Status::Failed);
+        assert_eq!(e.error, Some(nan.to_string()));
+        assert_eq!(e.participant.as_deref(), Some("node1"));
+        assert_eq!(
+            serde_json::to_value(e.at).unwrap(),
+            serde_json::json!({ "step": 12, "stage": 3, "t": 0.125 })
+        );
+        let e = reference_ending(Err(RunError::Sink("disk full".into())), Some((7, 0.07))).unwrap();
+        assert_eq!((e.steps_done, e.at), (7, Some(Place::step(7, 0.07))));
+        let custom = RunError::CustomAgent {
+            participant: "node2".into(),
+        };
+        assert_eq!(reference_ending(Err(custom.clone()), None), Err(custom));
+    }
+
+    #[test]
+    fn drive_results_become_endings_with_their_processes() {
+        let done = drive_ending(Ok(drive::Outcome {
+            participants: 2,
+            pids: vec![5, 6],
+            setup_s: 0.25,
+            steps_done: 9,
+            rounds_per_stage: 1,
+            removed_dead_runs: vec!["abc".into()],
+            ..drive::Outcome::default()
+        }))
+        .unwrap();
+        assert_eq!(done.ending, Some(Ending::new(Status::Completed, 9)));
+        assert_eq!(done.processes.as_ref().unwrap().rounds_per_stage, Some(1));
+        assert_eq!(done.removed_dead_runs, ["abc"]);
+        let failure = |message: &str| {
+            Box::new(drive::Failure {
+                message: message.into(),
+                steps_done: 3,
+                participant: Some("node3".into()),
+                at: Some(drive::At::Setup),
+                pids: vec![7],
+                setup_s: None,
+                removed_dead_runs: Vec::new(),
+            })
+        };
+        let failed = drive_ending(Err(DriveError::Failed(failure("node3 died")))).unwrap();
+        let ending = failed.ending.unwrap();
+        assert_eq!(ending.status, Status::Failed);
+        assert_eq!(ending.error.as_deref(), Some("node3 died"));
+        assert_eq!(failed.note, None);
+        let p = failed.processes.unwrap();
+        assert_eq!(
+            (p.processes, p.setup_s, p.rounds_per_stage),
+            (1, None, None)
+        );
+        let stopped = drive_ending(Err(DriveError::Interrupted(failure("timeout")))).unwrap();
+        assert_eq!(stopped.ending.unwrap().status, Status::Interrupted);
+        assert_eq!(stopped.note.as_deref(), Some("timeout"));
+        assert_eq!(
+            drive_ending(Err(DriveError::Refused("bad hello".into()))),
+            Err("bad hello".to_string())
+        );
+    }
+
+    #[test]
+    fn write_errors_fail_a_run_that_did_not_fail_already() {
+        let done = Ending::new(Status::Completed, 10);
+        assert_eq!(settle(done.clone(), Ok(()), None), done);
+        let e = settle(done.clone(), Err("cannot write t.csv".into()), None);
+        assert_eq!(
+            (e.status, e.error.as_deref()),
+            (Status::Failed, Some("cannot write t.csv"))
+        );
+        let e = settle(
+            Ending::new(Status::Interrupted, 4),
+            Ok(()),
+            Some("disk full"),
+        );
+        assert_eq!(
+            (e.status, e.error.as_deref()),
+            (Status::Failed, Some("disk full"))
+        );
+        // A failure keeps its own message.
+        let failed = Ending::failed("node1 died".into(), 3, None, None);
+        assert_eq!(settle(failed.clone(), Err("x".into()), Some("y")), failed);
+    }
+
+    fn written(rows: u64) -> Written {
+        Written {
+            records: rows,
+            records_on_disk: rows,
+            metrics: None,
+        }
+    }
+
+    #[test]
+    fn the_final_summary_says_where_the_run_stopped() {
+        let p = planned(&["--steps", "100"]);
+        let running = running_summary(&p, std::time::UNIX_EPOCH);
+        assert_eq!(running.started, "1970-01-01T00:00:00.000Z");
+        let stopped = Ending::new(Status::Interrupted, 40);
+        let s = final_summary(
+            running.clone(),
+            &stopped,
+            Ran::default(),
+            written(4),
+            0.5,
+            &p.network,
+        );
+        let end = s.end.as_ref().unwrap();
+        assert_eq!(s.status, Status::Interrupted);
+        assert_eq!(end.interrupted_at, Some(Place::step(40, 40.0 * p.params.h)));
+        assert_eq!((end.failed_at, end.steps_completed), (None, 40));
+        let failed = Ending::failed(
+            "boom".into(),
+            3,
+            Some("node2".into()),
+            Some(drive::At::Start.into()),
+        );
+        let s = final_summary(
+            running,
+            &failed,
+            Ran::default(),
+            written(0),
+            0.5,
+            &p.network,
+        );
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(v["failed_at"], serde_json::json!({ "phase": "start" }));
+        assert_eq!(
+            (v["error"].as_str(), v["failed_participant"].as_str()),
+            (Some("boom"), Some("node2"))
+        );
+        assert!(
+            v.get("interrupted_at").is_none() && v.get("processes").is_none(),
+            "{v}"
+        );
+        assert_eq!(
+            v["nodes"].as_array().map(Vec::len),
+            Some(p.topology.nodes.len())
+        );
+    }
+
+    #[test]
+    fn the_run_concludes_with_its_exit_code_and_what_was_kept() {
+        let p = planned(&["--steps", "100", "--out", "o"]);
+        let running = running_summary(&p, std::time::UNIX_EPOCH);
+        let end = |e: &Ending| {
+            final_summary(
+                running.clone(),
+                e,
+                Ran::default(),
+                written(0),
+                0.5,
+                &p.network,
+            )
+        };
+        let done = end(&Ending::new(Status::Completed, 100));
+        let Ok(Outcome::Ran(r)) = conclude(&p, &done, 11, Some(1.0), false, Vec::new(), None)
+        else {
+            panic!("a completed run is a success");
+        };
+        let line = r.message.unwrap();
+        assert!(
+            line.starts_with(&format!(
+                "{} (multi-process): 100 steps, h = ",
+                p.topology.name
+            )),
+            "{line}"
+        );
+        assert!(line.ends_with("; results in o"), "{line}");
+        let Ok(Outcome::Ran(r)) = conclude(&p, &done, 11, Some(1.0), true, Vec::new(), None) else {
+            panic!("quiet");
+        };
+        assert_eq!(r.message, None);
+        let failed = end(&Ending::failed("node1 died".into(), 0, None, None));
+        let e = conclude(&p, &failed, 0, None, false, vec!["late".into()], None).unwrap_err();
+        assert_eq!(e.exit_code(), crate::error::EXIT_FAILED);
+        assert_eq!(
+            e.lines(),
+            [
+                "error: late",
+                "error: node1 died",
+                "the run failed after 0 of 100 steps (t = 0): no record was completed; the summary is in o"
+            ]
+        );
+        let stopped = end(&Ending::new(Status::Interrupted, 50));
+        let e = conclude(&p, &stopped, 6, Some(0.5), false, Vec::new(), None).unwrap_err();
+        assert_eq!(e.exit_code(), crate::error::EXIT_INTERRUPTED);
+        assert_eq!(
+            e.lines(),
+            [format!(
+                "interrupted after 50 of 100 steps (t = {}): 6 records up to t = 0.5 are in o",
+                cosync_core::record::human_time(50.0 * p.params.h)
+            )]
+        );
+    }
 
     #[test]
     fn utc_iso_dates() {

@@ -238,26 +238,19 @@ fn shm_root() -> PathBuf {
 
 /// Field 22 of `/proc/<pid>/stat`: when the process started, in clock ticks since boot.
 fn start_time(pid: u32) -> Option<u64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // The command name (field 2) may hold spaces and parentheses: split after its last ')'.
-    let rest = &stat[stat.rfind(')')? + 1..];
-    // Fields 3.. follow; the start time is field 22, i.e. the 20th after the name.
-    rest.split_whitespace().nth(19)?.parse().ok()
+    crate::procfs::Stat::read(pid)?.start_time
 }
 
 /// Whether the coordinator `pid` that started at `start` (when known) is still running: a
 /// zombie is dead, and a recycled pid belongs to another process.
 fn coordinator_alive(pid: u32, start: Option<u64>) -> bool {
-    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+    let Some(stat) = crate::procfs::Stat::read(pid) else {
         return false;
     };
-    let state = stat
-        .rfind(')')
-        .and_then(|i| stat[i + 1..].split_whitespace().next());
-    if matches!(state, Some("Z" | "X")) {
+    if stat.is_dead() {
         return false;
     }
-    match (start, start_time(pid)) {
+    match (start, stat.start_time) {
         (Some(want), Some(got)) => want == got,
         _ => true,
     }

@@ -318,11 +318,7 @@ impl Drop for Children {
 
 /// Whether process `pid` is stopped (state T or t in /proc).
 fn is_stopped(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
-        stat.rfind(')')
-            .and_then(|i| stat[i + 1..].split_whitespace().next())
-            .is_some_and(|s| s == "T" || s == "t")
-    })
+    crate::procfs::Stat::read(pid).is_some_and(|s| s.is_stopped())
 }
 
 /// Blocks until any child of this process exits (without reaping it), then calls `then`.
