@@ -416,7 +416,7 @@ fn a_panicking_agent_is_reported_with_its_panic_message() {
         for part in [
             "node2 (plant at node 2, pid ",
             "it panicked (",
-            " panicked at shared/runtime/src/agent.rs:",
+            " panicked at shared/runtime/src/fault.rs:",
             message,
         ] {
             assert!(stderr.contains(part), "{who}: no {part:?} in:\n{stderr}");

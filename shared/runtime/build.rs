@@ -48,6 +48,11 @@ fn main() {
             .unwrap_or_default()
             .as_bytes(),
     );
+    // A build with test-only fault injection is another build: its agents are never taken
+    // for those of a normal build beside them.
+    if std::env::var_os("CARGO_FEATURE_FAULT_INJECTION").is_some() {
+        feed(b"fault-injection");
+    }
     for path in &all {
         let rel = path.strip_prefix(&root).unwrap_or(path);
         feed(rel.to_string_lossy().as_bytes());

@@ -5,6 +5,7 @@ use std::io::{BufRead, Write};
 use std::time::{Duration, Instant};
 
 use crate::barrier::{BarrierClient, Command, Op, WaitEnd};
+use crate::fault::{Fault, publish};
 use crate::protocol::{
     AgentConfig, Hello, PRIME_SEQ, PROTOCOL_VERSION, SETUP_SEQ, Start, exit_seq, round_seq,
 };
@@ -355,60 +356,6 @@ impl<'a> Runner<'a> {
         drop((output, record, inputs, _transport));
         barrier.done(exit);
         Ok(())
-    }
-}
-
-/// A deliberate protocol fault, for testing that readers detect it:
-/// `COSYNC_FAULT=<participant>:drop@<step>` skips, `…:repeat@<step>` doubles the publication
-/// of that participant's stage-1 outputs of `<step>`, `…:panic@<step>` panics there (a crashing
-/// agent, for the coordinator's panic report). Never set in normal runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Fault {
-    None,
-    Drop(u64),
-    Repeat(u64),
-    Panic(u64),
-}
-
-impl Fault {
-    fn from_env(name: &str) -> Self {
-        let Ok(spec) = std::env::var("COSYNC_FAULT") else {
-            return Self::None;
-        };
-        let Some((who, what)) = spec.split_once(':') else {
-            return Self::None;
-        };
-        if who != name {
-            return Self::None;
-        }
-        match what.split_once('@').map(|(k, s)| (k, s.parse::<u64>())) {
-            Some(("drop", Ok(step))) => Self::Drop(step),
-            Some(("repeat", Ok(step))) => Self::Repeat(step),
-            Some(("panic", Ok(step))) => Self::Panic(step),
-            _ => Self::None,
-        }
-    }
-}
-
-/// Publishes outputs tagged (step, stage), applying a test fault if one is set.
-#[inline]
-fn publish(
-    output: &Output,
-    fault: &Fault,
-    step: u64,
-    stage: u32,
-    values: &[f64],
-) -> Result<(), AgentError> {
-    match *fault {
-        Fault::Drop(k) if k == step && stage == 1 => Ok(()),
-        Fault::Repeat(k) if k == step && stage == 1 => {
-            output.publish(step, stage, values)?;
-            Ok(output.publish(step, stage, values)?)
-        }
-        Fault::Panic(k) if k == step && stage == 1 => {
-            panic!("COSYNC_FAULT: deliberate panic at step {step}, stage {stage}")
-        }
-        _ => Ok(output.publish(step, stage, values)?),
     }
 }
 
