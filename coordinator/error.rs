@@ -80,8 +80,8 @@ pub enum Error {
     TooManyParticipants(#[from] crate::run::TooManyParticipants),
     /// An output directory that cannot be one: `--out`, `simulation.output_dir` or the
     /// default, named in the message (exit 2).
-    #[error("{0}")]
-    OutDir(String),
+    #[error(transparent)]
+    OutDir(#[from] crate::run::OutDirError),
     /// A feedthrough cycle, located at the custom agent that closes it (exit 2).
     #[error(transparent)]
     Loop(#[from] crate::run::LoopError),
@@ -224,7 +224,9 @@ mod tests {
 
     #[test]
     fn bad_input_is_exit_2_with_one_error_line() {
-        let e = Error::OutDir("--out: out is a file".into());
+        let e = Error::OutDir(crate::run::OutDirError::Out {
+            why: "out is a file".into(),
+        });
         assert_eq!(e.exit_code(), EXIT_BAD_INPUT);
         assert_eq!(e.lines(), ["error: --out: out is a file"]);
         let e = Error::Reference(cosync_core::reference::RunError::CustomAgent {

@@ -6,6 +6,7 @@
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use cosync_core::record::{Layout, RecordSink};
 
@@ -48,6 +49,42 @@ impl RowTarget for File {
     }
 }
 
+/// Why a result file could not be written; the message names the file and the errno. Kept
+/// by the file and returned again by every later write (hence the shared `io::Error`).
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error("cannot create {}: {source}", path.display())]
+    Create {
+        path: PathBuf,
+        source: Arc<std::io::Error>,
+    },
+    /// Creating the output directory, or removing a stale `lyapunov.csv`.
+    #[error("{}: {source}", path.display())]
+    Prepare {
+        path: PathBuf,
+        source: Arc<std::io::Error>,
+    },
+    /// `torn`: cutting the file back to its last whole row failed too.
+    #[error("cannot write {}: {source}{}", path.display(), torn.as_ref().map_or(String::new(), |t| format!(" (and cutting off the torn last row failed: {t})")))]
+    Write {
+        path: PathBuf,
+        source: Arc<std::io::Error>,
+        torn: Option<Arc<std::io::Error>>,
+    },
+    #[error("internal: record before begin")]
+    NotBegun,
+}
+
+impl WriteError {
+    pub fn write(path: &Path, source: std::io::Error) -> Self {
+        Self::Write {
+            path: path.to_path_buf(),
+            source: Arc::new(source),
+            torn: None,
+        }
+    }
+}
+
 /// How much [`RowFile`] buffers before it writes.
 const ROW_BUFFER: usize = 1 << 16;
 
@@ -72,14 +109,16 @@ pub struct RowFile<W = File> {
     rows_on_disk: u64,
     /// Whether the first row pushed is a header (not counted as a record).
     header_pending: bool,
-    failed: Option<String>,
+    failed: Option<WriteError>,
 }
 
 impl RowFile<File> {
     /// Creates (or truncates) `path`.
-    pub fn create(path: &Path) -> Result<Self, String> {
-        let file =
-            File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    pub fn create(path: &Path) -> Result<Self, WriteError> {
+        let file = File::create(path).map_err(|e| WriteError::Create {
+            path: path.to_path_buf(),
+            source: Arc::new(e),
+        })?;
         Ok(Self::new(file, path))
     }
 }
@@ -110,11 +149,11 @@ impl<W: RowTarget> RowFile<W> {
     }
 
     /// The error that stopped this file, if one did.
-    pub fn failed(&self) -> Option<&str> {
-        self.failed.as_deref()
+    pub fn failed(&self) -> Option<&WriteError> {
+        self.failed.as_ref()
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), WriteError> {
         match &self.failed {
             Some(e) => Err(e.clone()),
             None => Ok(()),
@@ -123,7 +162,7 @@ impl<W: RowTarget> RowFile<W> {
 
     /// Appends one row (`line` ends with a newline) of time `t` to the buffer; the first row
     /// is the header. The owner flushes (see [`RowFile::full`]).
-    pub fn push(&mut self, line: &[u8], t: f64) -> Result<(), String> {
+    pub fn push(&mut self, line: &[u8], t: f64) -> Result<(), WriteError> {
         self.check()?;
         self.buf.extend_from_slice(line);
         self.ends.push((self.buf.len(), t));
@@ -136,14 +175,14 @@ impl<W: RowTarget> RowFile<W> {
     }
 
     /// Writes the buffered rows; on an error, keeps exactly the whole rows the file took.
-    pub fn flush(&mut self) -> Result<(), String> {
+    pub fn flush(&mut self) -> Result<(), WriteError> {
         self.flush_rows(u64::MAX)
     }
 
     /// [`RowFile::flush`], keeping the file at no more than `max_rows` data rows: buffered
     /// rows beyond that are dropped (so that `lyapunov.csv` never runs ahead of
     /// `trajectory.csv` when writing that one failed).
-    pub fn flush_rows(&mut self, max_rows: u64) -> Result<(), String> {
+    pub fn flush_rows(&mut self, max_rows: u64) -> Result<(), WriteError> {
         self.check()?;
         let room = max_rows.saturating_sub(self.rows_on_disk);
         let allowed = room.saturating_add(u64::from(self.header_pending));
@@ -189,35 +228,36 @@ impl<W: RowTarget> RowFile<W> {
     }
 
     /// A write failed after `done` bytes of the buffer reached the file.
-    fn fail(&mut self, done: usize, e: std::io::Error) -> String {
+    fn fail(&mut self, done: usize, e: std::io::Error) -> WriteError {
         let whole = self.ends.partition_point(|&(end, _)| end <= done);
         let keep = if whole == 0 {
             0
         } else {
             self.ends[whole - 1].0
         };
-        let mut msg = format!("cannot write {}: {e}", self.path.display());
+        let mut error = WriteError::write(&self.path, e);
         let len = self.bytes_on_disk + keep as u64;
         if keep < done
             && let Err(t) = self.target.truncate(len)
+            && let WriteError::Write { torn, .. } = &mut error
         {
-            msg.push_str(&format!(" (and cutting off the torn last row failed: {t})"));
+            *torn = Some(Arc::new(t));
         }
         self.count_rows(whole);
         self.bytes_on_disk = len;
         self.buf.clear();
         self.ends.clear();
-        self.failed = Some(msg.clone());
-        msg
+        self.failed = Some(error.clone());
+        error
     }
 
     /// Flushes and asks the kernel to put the file's data on the disk.
-    pub fn sync(&mut self) -> Result<(), String> {
+    pub fn sync(&mut self) -> Result<(), WriteError> {
         self.flush()?;
         self.target.sync().map_err(|e| {
-            let msg = format!("cannot write {}: {e}", self.path.display());
-            self.failed = Some(msg.clone());
-            msg
+            let error = WriteError::write(&self.path, e);
+            self.failed = Some(error.clone());
+            error
         })
     }
 }
@@ -286,7 +326,7 @@ impl Trajectory {
     }
 
     /// The first write error of the result files, if there was one.
-    pub fn write_error(&self) -> Option<&str> {
+    pub fn write_error(&self) -> Option<&WriteError> {
         self.out
             .as_ref()
             .and_then(RowFile::failed)
@@ -295,7 +335,7 @@ impl Trajectory {
 
     /// Flushes what is written so far: `trajectory.csv` first, then `lyapunov.csv` up to as
     /// many rows as `trajectory.csv` took.
-    pub fn flush(&mut self) -> Result<(), String> {
+    pub fn flush(&mut self) -> Result<(), WriteError> {
         let Some(out) = self.out.as_mut() else {
             return Ok(());
         };
@@ -309,7 +349,7 @@ impl Trajectory {
     }
 
     /// Flushes and puts the files' data on the disk (before the summary says they are whole).
-    pub fn sync(&mut self) -> Result<(), String> {
+    pub fn sync(&mut self) -> Result<(), WriteError> {
         self.flush()?;
         if let Some(o) = self.out.as_mut() {
             o.sync()?;
@@ -321,10 +361,14 @@ impl Trajectory {
     }
 }
 
-impl RecordSink for Trajectory {
-    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+impl Trajectory {
+    /// [`RecordSink::begin`], typed.
+    pub fn begin_files(&mut self, layout: &Layout) -> Result<(), WriteError> {
         let path = self.path();
-        std::fs::create_dir_all(&self.dir).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::create_dir_all(&self.dir).map_err(|e| WriteError::Prepare {
+            path: path.clone(),
+            source: Arc::new(e),
+        })?;
         let mut out = RowFile::create(&path)?;
         out.push(
             format!("{}\n", layout.columns().join(",")).as_bytes(),
@@ -342,7 +386,10 @@ impl RecordSink for Trajectory {
             // A stale file from an earlier run into the same directory would be misread.
             match std::fs::remove_file(&lpath) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(format!("{}: {e}", lpath.display()));
+                    return Err(WriteError::Prepare {
+                        path: lpath,
+                        source: Arc::new(e),
+                    });
                 }
                 _ => {}
             }
@@ -351,9 +398,10 @@ impl RecordSink for Trajectory {
         Ok(())
     }
 
-    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+    /// [`RecordSink::record`], typed.
+    pub fn record_row(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), WriteError> {
         let Some(out) = self.out.as_mut() else {
-            return Err("internal: record before begin".into());
+            return Err(WriteError::NotBegun);
         };
         self.line.clear();
         time(&mut self.line, step, t, self.h);
@@ -380,6 +428,17 @@ impl RecordSink for Trajectory {
             self.flush()?;
         }
         Ok(())
+    }
+}
+
+/// The core's sink interface takes the message (`RunError::Sink`, the drive's failure).
+impl RecordSink for Trajectory {
+    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+        self.begin_files(layout).map_err(|e| e.to_string())
+    }
+
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        self.record_row(step, t, values).map_err(|e| e.to_string())
     }
 }
 
@@ -572,11 +631,11 @@ mod tests {
                 "room {room}: {text:?}"
             );
             if room < 1000 {
-                let e = result.expect_err("the disk is full");
+                let e = result.expect_err("the disk is full").to_string();
                 assert!(e.contains("out/trajectory.csv"), "{e}");
                 assert!(e.contains("os error 28"), "{e}");
                 // Every later write fails the same way.
-                assert_eq!(f.push(b"1,1\n", 1.0).unwrap_err(), e);
+                assert_eq!(f.push(b"1,1\n", 1.0).unwrap_err().to_string(), e);
                 if lines > 1 {
                     assert_eq!(f.last_t_on_disk(), Some((lines - 2) as f64));
                 }
@@ -627,7 +686,7 @@ mod tests {
         let mut f = RowFile::new(file, dev);
         f.push(b"t,x\n", f64::NAN).unwrap();
         f.push(b"0,1\n", 0.0).unwrap();
-        let e = f.flush().expect_err("/dev/full is full");
+        let e = f.flush().expect_err("/dev/full is full").to_string();
         assert!(e.contains("/dev/full") && e.contains("os error 28"), "{e}");
         assert_eq!(f.rows_on_disk(), 0);
     }

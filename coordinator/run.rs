@@ -14,7 +14,7 @@ use cosync_core::topology::Topology;
 use crate::drive::{self, DriveError, INTERRUPTED};
 use crate::error::{Error, Outcome, RunEnd};
 use crate::load::Source;
-use crate::output::{SummaryReserve, Trajectory, write_summary};
+use crate::output::{SummaryReserve, Trajectory, WriteError, write_summary};
 use crate::results_dir::{self, ResultsDir};
 use crate::summary::{End, MetricsSummary, Mode, Place, Processes, Status, Summary};
 
@@ -111,21 +111,14 @@ struct Flushing<'a> {
 }
 
 impl Flushing<'_> {
-    fn flush(&mut self, now: Instant) -> Result<(), String> {
+    fn flush(&mut self, now: Instant) -> Result<(), WriteError> {
         self.last_flush = now;
         self.inner.flush()
     }
-}
 
-impl RecordSink for Flushing<'_> {
-    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
-        self.inner.begin(layout)?;
-        self.flush(Instant::now())
-    }
-
-    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+    fn record_row(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), WriteError> {
         self.last_step = Some((step, t));
-        self.inner.record(step, t, values)?;
+        self.inner.record_row(step, t, values)?;
         let now = Instant::now();
         let gap = now - self.last_row;
         self.last_row = now;
@@ -133,6 +126,20 @@ impl RecordSink for Flushing<'_> {
             self.flush(now)?;
         }
         Ok(())
+    }
+}
+
+/// The core's sink interface takes the message.
+impl RecordSink for Flushing<'_> {
+    fn begin(&mut self, layout: &Layout) -> Result<(), String> {
+        self.inner
+            .begin_files(layout)
+            .and_then(|()| self.flush(Instant::now()))
+            .map_err(|e| e.to_string())
+    }
+
+    fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), String> {
+        self.record_row(step, t, values).map_err(|e| e.to_string())
     }
 }
 
@@ -329,7 +336,7 @@ fn output_dir(out: Option<&Path>, topology: &Topology) -> PathBuf {
 fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Error> {
     let params = run_params(args, &topology.simulation);
     let out = output_dir(args.out.as_deref(), &topology);
-    check_out(&out, args, &topology, source).map_err(Error::OutDir)?;
+    check_out(&out, args, &topology, source)?;
     let network = Network::build(&topology);
     let mode = if args.in_process {
         Mode::InProcess
@@ -519,14 +526,18 @@ fn execute(plan: &Plan, args: &RunArgs, sink: &mut Flushing<'_>) -> Result<Ran, 
 
 /// The rows go to the disk before the summary says how many there are: a sync that failed
 /// after the run ended, or a write that failed during it, fails the run.
-fn settle(ending: Ending, sync: Result<(), String>, write_error: Option<&str>) -> Ending {
+fn settle(
+    ending: Ending,
+    sync: Result<(), WriteError>,
+    write_error: Option<&WriteError>,
+) -> Ending {
     let mut ending = ending;
     if let Err(e) = sync
         && ending.error.is_none()
     {
         // Only a write that failed after the run ended is news here: one during the run
         // already stopped it with this message.
-        ending = Ending::failed(e, ending.steps_done, None, None);
+        ending = Ending::failed(e.to_string(), ending.steps_done, None, None);
     }
     if let Some(e) = write_error
         && ending.status != Status::Failed
@@ -728,6 +739,25 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
     conclude(&plan, &summary, rows, last_t, args.quiet, late_errors, note)
 }
 
+/// An output directory that cannot be one (exit code 2), named by where it came from.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum OutDirError {
+    /// `--out` spelled as no directory of its own can be (`/`, empty, ending in `..`).
+    #[error("--out {:?}: {why}", out.to_string_lossy())]
+    Spelling { out: PathBuf, why: String },
+    /// `--out` names a file.
+    #[error("--out: {why}")]
+    Out { why: String },
+    /// The topology's `simulation.output_dir` names a file; `at` is its FILE:LINE:COLUMN.
+    #[error("{at}: simulation.output_dir: {why}; or give the run another directory with --out")]
+    OutputDir { at: String, why: String },
+    /// The default `results/<name>` is a file.
+    #[error(
+        "{why} (the default output directory of topology `{name}`); give the run another directory with --out"
+    )]
+    Default { why: String, name: String },
+}
+
 /// Refuses an output directory that cannot be one (exit code 2), naming where it came from:
 /// `--out`, the topology's `simulation.output_dir` (file:line:column) or the default
 /// `results/<name>`. The topology's own spelling was checked when it was parsed.
@@ -736,13 +766,16 @@ fn check_out(
     args: &RunArgs,
     topology: &Topology,
     source: &Source,
-) -> Result<(), String> {
+) -> Result<(), OutDirError> {
     if args.out.is_some() {
         if let Some(why) = cosync_core::topology::output_dir_problem(out) {
-            return Err(format!("--out {:?}: {why}", out.to_string_lossy()));
+            return Err(OutDirError::Spelling {
+                out: out.to_path_buf(),
+                why,
+            });
         }
         if let Some(why) = results_dir::check_existing(out) {
-            return Err(format!("--out: {why}"));
+            return Err(OutDirError::Out { why });
         }
         return Ok(());
     }
@@ -750,15 +783,15 @@ fn check_out(
         return Ok(());
     };
     if topology.simulation.output_dir.is_some() {
-        let place = source.locate_key(&["simulation", "output_dir"]);
-        Err(format!(
-            "{place}: simulation.output_dir: {why}; or give the run another directory with --out"
-        ))
+        Err(OutDirError::OutputDir {
+            at: source.locate_key(&["simulation", "output_dir"]),
+            why,
+        })
     } else {
-        Err(format!(
-            "{why} (the default output directory of topology `{}`); give the run another directory with --out",
-            topology.name
-        ))
+        Err(OutDirError::Default {
+            why,
+            name: topology.name.clone(),
+        })
     }
 }
 
@@ -867,9 +900,10 @@ mod tests {
         let (source, topology) = load(&a).unwrap();
         let e = plan(&a, &source, topology).err().expect("refused");
         assert!(
-            matches!(&e, Error::OutDir(m) if m.starts_with("--out \"/\": ")),
+            matches!(&e, Error::OutDir(OutDirError::Spelling { .. })),
             "{e}"
         );
+        assert!(e.to_string().starts_with("--out \"/\": "), "{e}");
     }
 
     #[test]
@@ -996,25 +1030,19 @@ mod tests {
 
     #[test]
     fn write_errors_fail_a_run_that_did_not_fail_already() {
+        let full =
+            || WriteError::write(Path::new("o/t.csv"), std::io::Error::from_raw_os_error(28));
+        let message = full().to_string();
+        assert!(message.starts_with("cannot write o/t.csv: "), "{message}");
         let done = Ending::new(Status::Completed, 10);
         assert_eq!(settle(done.clone(), Ok(()), None), done);
-        let e = settle(done.clone(), Err("cannot write t.csv".into()), None);
-        assert_eq!(
-            (e.status, e.error.as_deref()),
-            (Status::Failed, Some("cannot write t.csv"))
-        );
-        let e = settle(
-            Ending::new(Status::Interrupted, 4),
-            Ok(()),
-            Some("disk full"),
-        );
-        assert_eq!(
-            (e.status, e.error.as_deref()),
-            (Status::Failed, Some("disk full"))
-        );
+        let e = settle(done.clone(), Err(full()), None);
+        assert_eq!((e.status, e.error), (Status::Failed, Some(message.clone())));
+        let e = settle(Ending::new(Status::Interrupted, 4), Ok(()), Some(&full()));
+        assert_eq!((e.status, e.error), (Status::Failed, Some(message)));
         // A failure keeps its own message.
         let failed = Ending::failed("node1 died".into(), 3, None, None);
-        assert_eq!(settle(failed.clone(), Err("x".into()), Some("y")), failed);
+        assert_eq!(settle(failed.clone(), Err(full()), Some(&full())), failed);
     }
 
     fn written(rows: u64) -> Written {
