@@ -13,7 +13,68 @@ use cosync_core::reference::{self, RunParams};
 use serde::Serialize;
 
 use crate::drive;
+use crate::error::Outcome;
 use crate::floor::{self, percentile};
+
+/// Why `bench` stopped: bad input (exit code 2: a case that cannot be generated, a topology
+/// file that cannot be read) or a run of a case that failed (exit code 1).
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Generate(#[from] GenerateError),
+    #[error(transparent)]
+    Load(#[from] crate::load::LoadError),
+    #[error(transparent)]
+    Topology(#[from] cosync_core::topology::TopologyError),
+    /// A case failed; `case` is its name.
+    #[error("{case}: {source}")]
+    Case { case: String, source: CaseError },
+    /// `--stress`: the in-process reference failed.
+    #[error("in-process reference: {0}")]
+    Reference(cosync_core::reference::RunError),
+    /// `--stress`: the multi-process run failed.
+    #[error(transparent)]
+    Drive(drive::DriveError),
+    #[error("{}: {source}", path.display())]
+    Json {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl BenchError {
+    /// Bad input: nothing was measured.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, Self::Generate(_) | Self::Load(_) | Self::Topology(_))
+    }
+}
+
+/// A generated case that cannot exist.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GenerateError {
+    #[error("benchmarks need at least 2 nodes")]
+    TooFewNodes,
+    #[error("no {d}-regular graph on {n} nodes (need 0 < d < n and n·d even)")]
+    NoRegularGraph { d: usize, n: usize },
+    #[error("could not draw a connected {d}-regular graph on {n} nodes")]
+    NotConnected { d: usize, n: usize },
+    #[error("{0}")]
+    Graph(String),
+}
+
+/// Why one case could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum CaseError {
+    #[error(transparent)]
+    Reference(#[from] cosync_core::reference::RunError),
+    #[error(transparent)]
+    Drive(#[from] drive::DriveError),
+    #[error(transparent)]
+    Loop(#[from] cosync_core::schedule::AlgebraicLoop),
+    /// The bare barrier floor (floor.rs's message).
+    #[error("{0}")]
+    Floor(String),
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -85,9 +146,9 @@ pub fn generate(
     seed: u64,
     heavy_dim: usize,
     steps: u64,
-) -> Result<String, String> {
+) -> Result<String, GenerateError> {
     if n < 2 {
-        return Err("benchmarks need at least 2 nodes".into());
+        return Err(GenerateError::TooFewNodes);
     }
     let edges: Vec<(usize, usize)> = match graph {
         GraphKind::Ring if n == 2 => vec![(1, 2)],
@@ -177,12 +238,10 @@ pub fn generate(
 }
 
 /// A random d-regular graph by the pairing model, retried until simple and connected.
-fn random_regular(n: usize, d: usize, seed: u64) -> Result<Vec<(usize, usize)>, String> {
+fn random_regular(n: usize, d: usize, seed: u64) -> Result<Vec<(usize, usize)>, GenerateError> {
     use rand_chacha::rand_core::{Rng, SeedableRng};
     if d == 0 || d >= n || !(n * d).is_multiple_of(2) {
-        return Err(format!(
-            "no {d}-regular graph on {n} nodes (need 0 < d < n and n·d even)"
-        ));
+        return Err(GenerateError::NoRegularGraph { d, n });
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     'attempt: for _ in 0..1000 {
@@ -209,14 +268,12 @@ fn random_regular(n: usize, d: usize, seed: u64) -> Result<Vec<(usize, usize)>, 
                 })
                 .collect(),
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| GenerateError::Graph(e.to_string()))?;
         if g.is_connected() {
             return Ok(list);
         }
     }
-    Err(format!(
-        "could not draw a connected {d}-regular graph on {n} nodes"
-    ))
+    Err(GenerateError::NotConnected { d, n })
 }
 
 /// A sink that keeps a hash of every row (to compare runs) and nothing else.
@@ -297,7 +354,7 @@ fn run_case(
     params: RunParams,
     repeats: usize,
     with_floor: bool,
-) -> Result<CaseResult, String> {
+) -> Result<CaseResult, CaseError> {
     let mut setup = Vec::new();
     let mut multi = Vec::new();
     let mut inproc = Vec::new();
@@ -311,13 +368,11 @@ fn run_case(
     for _ in 0..repeats.max(1) {
         let mut reference_sink = HashSink::default();
         let t = Instant::now();
-        reference::run(&network.participants, params, &mut reference_sink, &stop)
-            .map_err(|e| e.to_string())?;
+        reference::run(&network.participants, params, &mut reference_sink, &stop)?;
         inproc.push(params.steps as f64 / t.elapsed().as_secs_f64());
 
         let mut sink = HashSink::default();
-        let o = drive::run(network, params, &options(true, None), &mut sink)
-            .map_err(|e| e.to_string())?;
+        let o = drive::run(network, params, &options(true, None), &mut sink)?;
         setup.push(o.setup_s);
         multi.push(params.steps as f64 / o.loop_s);
         cpu.push(o.cpu_s / o.loop_s);
@@ -329,11 +384,12 @@ fn run_case(
     }
     stage_ns.sort_unstable();
     let participants = network.participants.len();
-    let per_round = wake_pattern(network).map_err(|e| e.to_string())?;
+    let per_round = wake_pattern(network)?;
     let floor = if with_floor {
         let mut runs: Vec<floor::Floor> = (0..repeats.max(1))
             .map(|_| floor::measure(&per_round, params.steps * 4))
-            .collect::<Result<_, _>>()?;
+            .collect::<Result<_, _>>()
+            .map_err(CaseError::Floor)?;
         runs.sort_by(|a, b| a.p50_us.total_cmp(&b.p50_us));
         Some(runs.swap_remove(runs.len() / 2))
     } else {
@@ -476,44 +532,30 @@ fn table(results: &[CaseResult]) -> String {
     s
 }
 
-pub fn main(args: BenchArgs) -> u8 {
+pub fn main(args: BenchArgs) -> Result<Outcome, crate::error::Error> {
     println!("{}", machine());
     if args.stress {
-        return stress(&args);
+        return Ok(Outcome::Code(stress(&args)?));
     }
     let mut cases: Vec<(String, String)> = Vec::new();
     if let Some(path) = &args.topology {
-        match std::fs::read_to_string(path) {
-            Ok(text) => cases.push((path.display().to_string(), text)),
-            Err(e) => {
-                eprintln!("error: {}: {e}", path.display());
-                return 2;
-            }
-        }
+        // Read as every topology file is (load.rs: size limit, regular files, UTF-8).
+        let source = crate::load::Source::read(Some(path), None).map_err(BenchError::from)?;
+        cases.push((source.name, source.text));
     } else {
         for &g in &args.graph {
             for &c in &args.control {
                 for &n in &args.n {
-                    match generate(g, n, c, args.degree, args.seed, args.heavy_dim, args.steps) {
-                        Ok(t) => cases.push((format!("{g:?}-{c:?}-{n}").to_lowercase(), t)),
-                        Err(e) => {
-                            eprintln!("error: {e}");
-                            return 2;
-                        }
-                    }
+                    let t = generate(g, n, c, args.degree, args.seed, args.heavy_dim, args.steps)
+                        .map_err(BenchError::from)?;
+                    cases.push((format!("{g:?}-{c:?}-{n}").to_lowercase(), t));
                 }
             }
         }
     }
     let mut results = Vec::new();
     for (name, text) in &cases {
-        let topology = match cosync_core::topology::parse(text, name, None) {
-            Ok(t) => t,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 2;
-            }
-        };
+        let topology = cosync_core::topology::parse(text, name, None).map_err(BenchError::from)?;
         let params = RunParams {
             h: topology.simulation.h,
             steps: if args.topology.is_some() {
@@ -532,13 +574,14 @@ pub fn main(args: BenchArgs) -> u8 {
             "running {name} ({} participants) ...",
             network.participants.len()
         );
-        match run_case(name, &network, params, args.repeats, !args.no_floor) {
-            Ok(r) => results.push(r),
-            Err(e) => {
-                eprintln!("error: {name}: {e}");
-                return 1;
-            }
-        }
+        let r =
+            run_case(name, &network, params, args.repeats, !args.no_floor).map_err(|source| {
+                BenchError::Case {
+                    case: name.clone(),
+                    source,
+                }
+            })?;
+        results.push(r);
     }
     print!("{}", table(&results));
     let points: Vec<(f64, f64)> = results
@@ -556,27 +599,28 @@ pub fn main(args: BenchArgs) -> u8 {
             "cases": results,
             "fit_us_per_step_vs_participants": fit.map(|(s, i, r2)| serde_json::json!({"slope": s, "intercept": i, "r2": r2})),
         });
-        if let Err(e) = crate::output::write_atomic(
+        crate::output::write_atomic(
             path,
             (serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n").as_bytes(),
-        ) {
-            eprintln!("error: {}: {e}", path.display());
-            return 1;
-        }
+        )
+        .map_err(|source| BenchError::Json {
+            path: path.clone(),
+            source,
+        })?;
     }
-    if results.iter().all(|r| r.identical_to_in_process) {
-        0
-    } else {
-        1
-    }
+    // A case whose records differ from the in-process run's says so in the table: exit 1.
+    Ok(Outcome::Code(u8::from(
+        !results.iter().all(|r| r.identical_to_in_process),
+    )))
 }
 
-fn stress(args: &BenchArgs) -> u8 {
+/// `--stress`: the exit code is 1 when the records differ or RSS grew by 5 % or more.
+fn stress(args: &BenchArgs) -> Result<u8, BenchError> {
     let n = args.n.first().copied().unwrap_or(128);
     let graph = args.graph.first().copied().unwrap_or(GraphKind::Ring);
     let control = args.control.first().copied().unwrap_or(Control::Static);
     let every = (args.steps / 100).max(1);
-    let text = match generate(
+    let text = generate(
         graph,
         n,
         control,
@@ -584,20 +628,8 @@ fn stress(args: &BenchArgs) -> u8 {
         args.seed,
         args.heavy_dim,
         args.steps,
-    ) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
-    };
-    let topology = match cosync_core::topology::parse(&text, "stress", None) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
-    };
+    )?;
+    let topology = cosync_core::topology::parse(&text, "stress", None)?;
     let network = Network::build(&topology);
     let params = RunParams {
         h: topology.simulation.h,
@@ -606,24 +638,17 @@ fn stress(args: &BenchArgs) -> u8 {
     };
     let stop = std::sync::atomic::AtomicBool::new(false);
     let mut reference_sink = HashSink::default();
-    if let Err(e) = reference::run(&network.participants, params, &mut reference_sink, &stop) {
-        eprintln!("error: in-process reference: {e}");
-        return 1;
-    }
+    reference::run(&network.participants, params, &mut reference_sink, &stop)
+        .map_err(BenchError::Reference)?;
     let mut sink = HashSink::default();
     let t = Instant::now();
-    let o = match drive::run(
+    let o = drive::run(
         &network,
         params,
         &options(false, Some((args.steps / 20).max(1))),
         &mut sink,
-    ) {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 1;
-        }
-    };
+    )
+    .map_err(BenchError::Drive)?;
     let wall = t.elapsed().as_secs_f64();
     let same = sink.hash == reference_sink.hash && sink.rows == reference_sink.rows;
     let rss: Vec<u64> = o.rss_samples.iter().map(|(_, kb)| *kb).collect();
@@ -663,5 +688,5 @@ fn stress(args: &BenchArgs) -> u8 {
             (serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n").as_bytes(),
         );
     }
-    if same && growth < 0.05 { 0 } else { 1 }
+    Ok(u8::from(!(same && growth < 0.05)))
 }

@@ -98,6 +98,9 @@ pub enum Error {
     /// The run was interrupted (exit 130).
     #[error("interrupted {}", .0.after())]
     Interrupted(Box<RunEnd>),
+    /// `bench`: bad input (exit 2) or a case that failed (exit 1).
+    #[error(transparent)]
+    Bench(#[from] crate::bench::BenchError),
     /// `plot`: options that do not fit the run, or no trajectory (exit 2), or the figures
     /// could not be drawn (exit 1).
     #[error(transparent)]
@@ -119,6 +122,8 @@ impl Error {
             | Self::Refused(_) => EXIT_BAD_INPUT,
             Self::RunFailed(_) => EXIT_FAILED,
             Self::Interrupted(_) => EXIT_INTERRUPTED,
+            Self::Bench(e) if e.is_bad_input() => EXIT_BAD_INPUT,
+            Self::Bench(_) => EXIT_FAILED,
             Self::Plot(crate::plot::PlotError::BadInput(_)) => EXIT_BAD_INPUT,
             Self::Plot(crate::plot::PlotError::Failed(_)) => EXIT_FAILED,
         }

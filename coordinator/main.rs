@@ -105,7 +105,7 @@ fn main() -> ExitCode {
         // These report on their own and choose their exit code.
         Command::Check(args) => Ok(Outcome::Code(check::main(args))),
         Command::CheckAgent(args) => Ok(Outcome::Code(check_agent::main(args))),
-        Command::Bench(args) => Ok(Outcome::Code(bench::main(args))),
+        Command::Bench(args) => bench::main(args),
         Command::FloorParticipant {
             barrier,
             secret,
