@@ -124,8 +124,8 @@ impl Error {
             Self::Interrupted(_) => EXIT_INTERRUPTED,
             Self::Bench(e) if e.is_bad_input() => EXIT_BAD_INPUT,
             Self::Bench(_) => EXIT_FAILED,
-            Self::Plot(crate::plot::PlotError::BadInput(_)) => EXIT_BAD_INPUT,
             Self::Plot(crate::plot::PlotError::Failed(_)) => EXIT_FAILED,
+            Self::Plot(_) => EXIT_BAD_INPUT,
         }
     }
 

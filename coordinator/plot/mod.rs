@@ -55,14 +55,35 @@ pub struct Options {
     pub t_range: Option<TRange>,
 }
 
+/// A `plot` option that cannot be used (exit code 2); the message names the option.
+#[derive(Debug, thiserror::Error)]
+pub enum OptionError {
+    #[error("--columns {pattern:?}: {source}")]
+    Columns {
+        pattern: String,
+        source: regex::Error,
+    },
+    /// What is wrong with the range (data.rs's message).
+    #[error("--t-range: {0}")]
+    TRange(String),
+}
+
 impl Options {
     /// From the command-line strings; the error names the option.
-    pub fn parse(columns: Option<&str>, t_range: Option<&str>) -> Result<Self, String> {
+    pub fn parse(columns: Option<&str>, t_range: Option<&str>) -> Result<Self, OptionError> {
         let columns = columns
-            .map(|c| Regex::new(c).map_err(|e| format!("--columns {c:?}: {e}")))
+            .map(|c| {
+                Regex::new(c).map_err(|source| OptionError::Columns {
+                    pattern: c.to_string(),
+                    source,
+                })
+            })
             .transpose()?;
         let t_range = t_range
-            .map(|r| r.parse::<TRange>().map_err(|e| format!("--t-range: {e}")))
+            .map(|r| {
+                r.parse::<TRange>()
+                    .map_err(|e| OptionError::TRange(e.to_string()))
+            })
             .transpose()?;
         Ok(Self { columns, t_range })
     }
@@ -114,7 +135,13 @@ impl Report {
 /// Why [`plot_dir`] drew nothing.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    /// The options do not fit this run, or there is no run (exit 2).
+    /// No run in the directory (exit 2).
+    #[error("{}: no trajectory.csv (expected the output directory of `coordinator run`)", .0.display())]
+    NoRun(PathBuf),
+    /// An option that cannot be used (exit 2).
+    #[error(transparent)]
+    Options(#[from] OptionError),
+    /// The options do not fit this run (exit 2).
     #[error("{0}")]
     BadInput(String),
     /// Reading the run's files or drawing failed (exit 1); the whole chain of causes.
@@ -240,14 +267,10 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
 pub fn main(args: &PlotArgs) -> Result<crate::error::Outcome, crate::error::Error> {
     let dir = &args.dir;
     if !dir.join("trajectory.csv").is_file() {
-        return Err(PlotError::BadInput(format!(
-            "{}: no trajectory.csv (expected the output directory of `coordinator run`)",
-            dir.display()
-        ))
-        .into());
+        return Err(PlotError::NoRun(dir.clone()).into());
     }
     let options = Options::parse(args.columns.as_deref(), args.t_range.as_deref())
-        .map_err(PlotError::BadInput)?;
+        .map_err(PlotError::from)?;
     plot_dir(dir, &options)?.print();
     Ok(crate::error::Outcome::Success)
 }
@@ -258,9 +281,11 @@ mod tests {
 
     #[test]
     fn options_name_the_bad_option() {
-        let e = Options::parse(Some("node[1"), None).unwrap_err();
+        let e = Options::parse(Some("node[1"), None)
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("--columns \"node[1\""), "{e}");
-        let e = Options::parse(None, Some("5:1")).unwrap_err();
+        let e = Options::parse(None, Some("5:1")).unwrap_err().to_string();
         assert!(e.starts_with("--t-range"), "{e}");
         let o = Options::parse(Some(r"\.y$"), Some("1:")).unwrap();
         assert!(o.columns.unwrap().is_match("node1.y"));
