@@ -21,9 +21,6 @@ pub enum OverrideError {
     /// The override itself: `origin` is how the user wrote it (`--set simulation.h=0.005`).
     #[error("{origin}: {problem}")]
     Set { origin: String, problem: Problem },
-    /// The file could not be read.
-    #[error(transparent)]
-    Load(#[from] crate::load::LoadError),
     /// The edited topology is not valid; located in the original file (`(from --set …)`
     /// when the error is inside an override).
     #[error(transparent)]

@@ -292,8 +292,7 @@ struct Plan {
 /// checks that need only the topology (custom commands, the participant limit).
 fn load(args: &RunArgs) -> Result<(Source, Topology), Error> {
     let sets = overrides(args)?;
-    let source = Source::read(args.topology.as_deref(), args.max_topology_bytes)
-        .map_err(crate::overrides::OverrideError::from)?;
+    let source = Source::read(args.topology.as_deref(), args.max_topology_bytes)?;
     let topology = crate::overrides::parse(&source, &sets)?;
     check_commands(&topology)?;
     if !args.in_process {
