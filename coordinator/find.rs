@@ -203,7 +203,7 @@ impl Lookup {
         self.resolve(&agent.command).map_err(|why| CommandError {
             location: agent.location.to_string(),
             field: field.to_string(),
-            why,
+            why: Box::new(why),
         })
     }
 
@@ -293,7 +293,7 @@ impl Lookup {
 pub struct CommandError {
     pub location: String,
     pub field: String,
-    pub why: Unresolved,
+    pub why: Box<Unresolved>,
 }
 
 /// Why a command was not resolved to an executable, with where it was looked for and the fix.

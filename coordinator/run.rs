@@ -892,7 +892,7 @@ mod tests {
     #[test]
     fn bad_options_are_bad_input_before_anything_is_planned() {
         let a = args(&["--set", "simulation.h"]);
-        let e = load(&a).err().expect("refused");
+        let e = load(&a).expect_err("refused");
         assert!(matches!(e, Error::Override(_)), "{e}");
         assert_eq!(e.exit_code(), crate::error::EXIT_BAD_INPUT);
         let a = args(&["--out", "/"]);
