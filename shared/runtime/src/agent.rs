@@ -5,7 +5,6 @@ use std::io::{BufRead, Write};
 use std::time::{Duration, Instant};
 
 use crate::barrier::{BarrierClient, Command, Op, WaitEnd};
-use crate::fault::{Fault, publish};
 use crate::protocol::{
     AgentConfig, Hello, PRIME_SEQ, PROTOCOL_VERSION, SETUP_SEQ, Start, exit_seq, round_seq,
 };
@@ -357,6 +356,25 @@ impl<'a> Runner<'a> {
         barrier.done(exit);
         Ok(())
     }
+}
+
+// Test-only faults (`COSYNC_FAULT`) exist only with the `fault-injection` feature.
+use crate::fault::Fault;
+
+/// Publishes outputs tagged (step, stage), applying a test fault if one is set.
+#[inline]
+fn publish(
+    output: &Output,
+    fault: &Fault,
+    step: u64,
+    stage: u32,
+    values: &[f64],
+) -> Result<(), AgentError> {
+    // Once, unless a test build was told otherwise (fault.rs).
+    for _ in 0..fault.copies(step, stage) {
+        output.publish(step, stage, values)?;
+    }
+    Ok(())
 }
 
 /// Main of a built-in agent executable: configuration from stdin, element from it, serve.
