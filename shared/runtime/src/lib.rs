@@ -12,6 +12,8 @@ pub const BUILD_ID: &str = env!("COSYNC_BUILD_ID");
 
 pub mod agent;
 pub mod barrier;
-mod fault;
 pub mod protocol;
 pub mod transport;
+
+// Test-only fault injection (the `fault-injection` feature).
+mod fault;
