@@ -10,10 +10,10 @@
 /// agent only when its id equals its own (coordinator/find.rs).
 pub const BUILD_ID: &str = env!("COSYNC_BUILD_ID");
 
+// Test-only fault injection (the `fault-injection` feature).
+mod fault;
+
 pub mod agent;
 pub mod barrier;
 pub mod protocol;
 pub mod transport;
-
-// Test-only fault injection (the `fault-injection` feature).
-mod fault;
