@@ -386,10 +386,9 @@ fn running_summary(plan: &Plan, started: std::time::SystemTime) -> Summary {
     }
 }
 
-/// What the run phase produced besides the rows.
+/// What the run phase produced besides the rows and its [`Ending`].
 #[derive(Debug, Default, PartialEq)]
 struct Ran {
-    ending: Option<Ending>,
     processes: Option<Processes>,
     removed_dead_runs: Vec<String>,
     /// The message of the round an interrupt cut short (printed before `interrupted after`).
@@ -439,71 +438,74 @@ fn reference_ending(
 
 /// The multi-process run's result; `Err` is the refusal of a run that never started (bad
 /// input, exit code 2).
-fn drive_ending(result: Result<drive::Outcome, DriveError>) -> Result<Ran, String> {
+fn drive_ending(result: Result<drive::Outcome, DriveError>) -> Result<(Ending, Ran), String> {
     match result {
-        Ok(o) => Ok(Ran {
-            ending: Some(Ending::new(
+        Ok(o) => Ok((
+            Ending::new(
                 if o.interrupted {
                     Status::Interrupted
                 } else {
                     Status::Completed
                 },
                 o.steps_done,
-            )),
-            processes: Some(Processes {
-                processes: o.participants,
-                pids: o.pids,
-                setup_s: Some(o.setup_s),
-                rounds_per_stage: Some(o.rounds_per_stage),
-            }),
-            removed_dead_runs: o.removed_dead_runs,
-            note: None,
-        }),
+            ),
+            Ran {
+                processes: Some(Processes {
+                    processes: o.participants,
+                    pids: o.pids,
+                    setup_s: Some(o.setup_s),
+                    rounds_per_stage: Some(o.rounds_per_stage),
+                }),
+                removed_dead_runs: o.removed_dead_runs,
+                note: None,
+            },
+        )),
         Err(DriveError::Refused(msg)) => Err(msg),
-        Err(DriveError::Interrupted(f)) => Ok(Ran {
-            ending: Some(Ending {
+        Err(DriveError::Interrupted(f)) => Ok((
+            Ending {
                 at: f.at.map(Place::from),
                 ..Ending::new(Status::Interrupted, f.steps_done)
-            }),
-            processes: Some(Processes {
-                processes: f.pids.len(),
-                pids: f.pids,
-                setup_s: f.setup_s,
-                rounds_per_stage: None,
-            }),
-            removed_dead_runs: f.removed_dead_runs,
-            note: Some(f.message),
-        }),
-        Err(DriveError::Failed(f)) => Ok(Ran {
-            ending: Some(Ending::failed(
+            },
+            Ran {
+                processes: Some(Processes {
+                    processes: f.pids.len(),
+                    pids: f.pids,
+                    setup_s: f.setup_s,
+                    rounds_per_stage: None,
+                }),
+                removed_dead_runs: f.removed_dead_runs,
+                note: Some(f.message),
+            },
+        )),
+        Err(DriveError::Failed(f)) => Ok((
+            Ending::failed(
                 f.message,
                 f.steps_done,
                 f.participant,
                 f.at.map(Place::from),
-            )),
-            processes: Some(Processes {
-                processes: f.pids.len(),
-                pids: f.pids,
-                setup_s: f.setup_s,
-                rounds_per_stage: None,
-            }),
-            removed_dead_runs: f.removed_dead_runs,
-            note: None,
-        }),
+            ),
+            Ran {
+                processes: Some(Processes {
+                    processes: f.pids.len(),
+                    pids: f.pids,
+                    setup_s: f.setup_s,
+                    rounds_per_stage: None,
+                }),
+                removed_dead_runs: f.removed_dead_runs,
+                note: None,
+            },
+        )),
     }
 }
 
 /// Phase 4: integrates in-process or drives the participants, rows into `sink`. `Err` is bad
 /// input found at the start (nothing ran).
-fn execute(plan: &Plan, args: &RunArgs, sink: &mut Flushing<'_>) -> Result<Ran, Error> {
+fn execute(plan: &Plan, args: &RunArgs, sink: &mut Flushing<'_>) -> Result<(Ending, Ran), Error> {
     let params = plan.params;
     if args.in_process {
         let result = reference::run(&plan.network.participants, params, sink, &INTERRUPTED);
         let ending = reference_ending(result, sink.last_step).map_err(Error::Reference)?;
-        return Ok(Ran {
-            ending: Some(ending),
-            ..Ran::default()
-        });
+        return Ok((ending, Ran::default()));
     }
     let sim = &plan.topology.simulation;
     let opts = drive::Options {
@@ -677,7 +679,7 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         last_row: Instant::now(),
         last_step: None,
     };
-    let mut ran = match execute(&plan, &args, &mut sink) {
+    let (ending, mut ran) = match execute(&plan, &args, &mut sink) {
         Ok(r) => r,
         Err(e) => {
             drop(trajectory);
@@ -687,10 +689,6 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         }
     };
     let wall_s = started.elapsed().as_secs_f64();
-    let ending = ran
-        .ending
-        .take()
-        .expect("execute always says how the run ended");
     let sync = trajectory.sync();
     let ending = settle(ending, sync, trajectory.write_error());
     let mut late_errors = Vec::new();
@@ -994,9 +992,9 @@ mod tests {
             ..drive::Outcome::default()
         }))
         .unwrap();
-        assert_eq!(done.ending, Some(Ending::new(Status::Completed, 9)));
-        assert_eq!(done.processes.as_ref().unwrap().rounds_per_stage, Some(1));
-        assert_eq!(done.removed_dead_runs, ["abc"]);
+        assert_eq!(done.0, Ending::new(Status::Completed, 9));
+        assert_eq!(done.1.processes.as_ref().unwrap().rounds_per_stage, Some(1));
+        assert_eq!(done.1.removed_dead_runs, ["abc"]);
         let failure = |message: &str| {
             Box::new(drive::Failure {
                 message: message.into(),
@@ -1008,8 +1006,8 @@ mod tests {
                 removed_dead_runs: Vec::new(),
             })
         };
-        let failed = drive_ending(Err(DriveError::Failed(failure("node3 died")))).unwrap();
-        let ending = failed.ending.unwrap();
+        let (ending, failed) =
+            drive_ending(Err(DriveError::Failed(failure("node3 died")))).unwrap();
         assert_eq!(ending.status, Status::Failed);
         assert_eq!(ending.error.as_deref(), Some("node3 died"));
         assert_eq!(failed.note, None);
@@ -1018,8 +1016,9 @@ mod tests {
             (p.processes, p.setup_s, p.rounds_per_stage),
             (1, None, None)
         );
-        let stopped = drive_ending(Err(DriveError::Interrupted(failure("timeout")))).unwrap();
-        assert_eq!(stopped.ending.unwrap().status, Status::Interrupted);
+        let (ending, stopped) =
+            drive_ending(Err(DriveError::Interrupted(failure("timeout")))).unwrap();
+        assert_eq!(ending.status, Status::Interrupted);
         assert_eq!(stopped.note.as_deref(), Some("timeout"));
         assert_eq!(
             drive_ending(Err(DriveError::Refused("bad hello".into()))),
