@@ -23,8 +23,9 @@ pub enum Outcome {
     Success,
     /// A run that completed (exit 0): what it has to say at the end.
     Ran(Box<RunEnd>),
-    /// A subcommand that printed its own report and chose its exit code (`check`,
-    /// `check-agent`, `bench`, the floor participant: modules that keep their own `u8`).
+    /// A subcommand that printed its own report and chose its exit code: `check` (1: a
+    /// hypothesis fails), `check-agent` (1: the agent fails), `bench` (1: records differ
+    /// from the in-process run) and the floor participant.
     Code(u8),
 }
 
