@@ -92,7 +92,7 @@ fn the_executable(network: &Network, lookup: &Lookup) -> Result<Option<(Launch, 
             ));
         }
         let launch = Launch {
-            path: lookup.custom(c)?,
+            path: lookup.custom(c).map_err(|e| e.to_string())?,
             args: c.args.clone(),
             working_dir: c.working_dir.clone(),
         };

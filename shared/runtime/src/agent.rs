@@ -363,37 +363,8 @@ impl<'a> Runner<'a> {
     }
 }
 
-/// A deliberate protocol fault, for testing that readers detect it:
-/// `COSYNC_FAULT=<participant>:drop@<step>` skips, `…:repeat@<step>` doubles the publication
-/// of that participant's stage-1 outputs of `<step>`, `…:panic@<step>` panics there (a crashing
-/// agent, for the coordinator's panic report). Never set in normal runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Fault {
-    None,
-    Drop(u64),
-    Repeat(u64),
-    Panic(u64),
-}
-
-impl Fault {
-    fn from_env(name: &str) -> Self {
-        let Ok(spec) = std::env::var("COSYNC_FAULT") else {
-            return Self::None;
-        };
-        let Some((who, what)) = spec.split_once(':') else {
-            return Self::None;
-        };
-        if who != name {
-            return Self::None;
-        }
-        match what.split_once('@').map(|(k, s)| (k, s.parse::<u64>())) {
-            Some(("drop", Ok(step))) => Self::Drop(step),
-            Some(("repeat", Ok(step))) => Self::Repeat(step),
-            Some(("panic", Ok(step))) => Self::Panic(step),
-            _ => Self::None,
-        }
-    }
-}
+// Test-only faults (`COSYNC_FAULT`) exist only with the `fault-injection` feature.
+use crate::fault::Fault;
 
 /// Publishes outputs tagged (step, stage), applying a test fault if one is set.
 #[inline]
@@ -404,17 +375,11 @@ fn publish(
     stage: u32,
     values: &[f64],
 ) -> Result<(), AgentError> {
-    match *fault {
-        Fault::Drop(k) if k == step && stage == 1 => Ok(()),
-        Fault::Repeat(k) if k == step && stage == 1 => {
-            output.publish(step, stage, values)?;
-            Ok(output.publish(step, stage, values)?)
-        }
-        Fault::Panic(k) if k == step && stage == 1 => {
-            panic!("COSYNC_FAULT: deliberate panic at step {step}, stage {stage}")
-        }
-        _ => Ok(output.publish(step, stage, values)?),
+    // Once, unless a test build was told otherwise (fault.rs).
+    for _ in 0..fault.copies(step, stage) {
+        output.publish(step, stage, values)?;
     }
+    Ok(())
 }
 
 /// What a built-in agent executable's `main` does with a normal end of

@@ -13,6 +13,9 @@
 /// agent only when its id equals its own (coordinator/find.rs).
 pub const BUILD_ID: &str = env!("COSYNC_BUILD_ID");
 
+// Test-only fault injection (the `fault-injection` feature).
+mod fault;
+
 pub mod agent;
 // The one module that maps shared memory and calls futex (SAFETY notes inside).
 #[allow(unsafe_code)]
