@@ -220,3 +220,38 @@ fn libraries_read_no_files() {
         "a library reads files: {outside_barrier:#?}"
     );
 }
+
+#[test]
+fn only_the_wire_module_serializes_protocol_messages() {
+    // The domain types the handshake carries have no serde derives: renaming a model field
+    // cannot change protocol 1 (shared/runtime/src/wire/ converts explicitly).
+    let domain = [
+        "shared/core/src/models",
+        "shared/core/src/element.rs",
+        "shared/core/src/network.rs",
+        "shared/core/src/schedule.rs",
+        "shared/runtime/src/protocol.rs",
+    ];
+    let derives: Vec<_> = library_lines(|l| {
+        l.contains("derive(") && (l.contains("Serialize") || l.contains("Deserialize"))
+    })
+    .into_iter()
+    .filter(|l| domain.iter().any(|d| l.starts_with(d)))
+    .collect();
+    assert!(
+        derives.is_empty(),
+        "serde derives on domain types: {derives:#?}"
+    );
+    let wire = std::fs::read_to_string(repo().join("shared/runtime/src/wire/participant.rs"))
+        .expect("the wire module exists");
+    assert!(wire.contains("Serialize"), "the wire types are serde types");
+}
+
+#[test]
+fn the_core_has_no_stringly_typed_errors() {
+    let stringly: Vec<_> = library_lines(|l| l.contains("Result<") && l.contains(", String>"))
+        .into_iter()
+        .filter(|l| l.starts_with("shared/core/"))
+        .collect();
+    assert!(stringly.is_empty(), "{stringly:#?}");
+}
