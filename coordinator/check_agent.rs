@@ -24,19 +24,19 @@ use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use cosync_core::clock::{Clock, Wake};
 use cosync_core::element::NodeControl;
+use cosync_core::integrator::Integrator;
 use cosync_core::models::{ControllerMode, Exosystem, NodeController};
 use cosync_core::network::{
     CustomElement, EdgeWiring, ElementConfig, NodeWiring, ParticipantConfig, ParticipantKind,
 };
-use cosync_core::rk4::{STAGE_TIME, STAGES};
+use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Plan};
 use cosync_core::topology::{CustomAgent, Location};
-use cosync_runtime::barrier::{BarrierHost, Op, RoundWait};
-use cosync_runtime::protocol::{
-    AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
-    exit_seq, round_seq,
-};
+use cosync_runtime::barrier::{BarrierHost, RoundWait};
+use cosync_runtime::plane::{DataPlane, Publish, Take};
+use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
 use cosync_runtime::transport::{ServiceSpec, Transport, TransportError};
 
 use crate::rundir::RunDir;
@@ -69,6 +69,9 @@ const H: f64 = 0.01;
 /// The stage whose inputs the feedthrough check changes.
 const PROBE: (u64, u32) = (1, 2);
 const PROBE_DELTA: f64 = 0.25;
+/// How long a sample the agent must have published before it reported the round done may
+/// take to arrive (on shared memory it is there at once; a miss is the agent's fault).
+const RECEIVE_PATIENCE: Duration = Duration::from_millis(200);
 
 /// Everything about the scripted run but the agent's answers.
 struct Script {
@@ -171,7 +174,7 @@ impl Script {
 
     /// The scripted input of `port` at stage (k, s).
     fn input(&self, port: usize, k: u64, s: u32, perturb: Option<usize>) -> f64 {
-        let t = (k as f64 + STAGE_TIME[s as usize - 1]) * H;
+        let t = Rk4.stage_time(k, s, H);
         let base = match port {
             0 => 0.3 + 0.2 * (3.0 * t).sin(),
             _ => -0.4 + 0.5 * (2.0 * t).cos(),
@@ -185,11 +188,10 @@ impl Script {
 
     /// Every evaluated stage in order: 4 per step, then stage 1 of the final step.
     fn stages(&self) -> Vec<(u64, u32)> {
-        let mut v: Vec<(u64, u32)> = (0..self.steps)
-            .flat_map(|k| (1..=STAGES as u32).map(move |s| (k, s)))
-            .collect();
-        v.push((self.steps, 1));
-        v
+        Clock::new(Rk4, self.steps, 1, H)
+            .stages()
+            .map(|s| (s.step, s.stage))
+            .collect()
     }
 }
 
@@ -260,8 +262,12 @@ fn session(script: &Script, perturb: Option<usize>) -> Result<Seen, String> {
 fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<Seen, String> {
     let mut barrier = BarrierHost::create(&dir.dir.join("barrier"), 3, dir.secret)
         .map_err(|e| format!("cannot create the barrier: {e}"))?;
-    let setup = barrier.issue_all(1, Op::Setup, 0);
-    debug_assert_eq!(setup, SETUP_SEQ);
+    // The setup command does not depend on the schedule, which the hello decides.
+    barrier.send(
+        Clock::new(Rk4, script.steps, 1, H).setup(),
+        Wake::Everyone,
+        1,
+    );
     let stderr = dir.dir.join("agent.stderr");
     let log = std::fs::File::create(&stderr).map_err(|e| format!("{}: {e}", stderr.display()))?;
     let mut child = Command::new(&script.program)
@@ -475,12 +481,12 @@ fn drive(
     cosync_runtime::transport::restrict_permissions(&dir.location)
         .map_err(|e| format!("restricting the run's shared memory: {e}"))?;
     let agent_out = transport
-        .input(&spec(script.agent_name(), 1), script.agent_name())
+        .subscriber(&spec(script.agent_name(), 1), script.agent_name())
         .map_err(ipc)?;
-    let record_in = transport.input(&records, "records").map_err(ipc)?;
+    let record_in = transport.subscriber(&records, "records").map_err(ipc)?;
     let fakes = [
-        transport.output(&spec(sources[0], 1), 1).map_err(ipc)?,
-        transport.output(&spec(sources[1], 1), 2).map_err(ipc)?,
+        transport.publisher(&spec(sources[0], 1), 1).map_err(ipc)?,
+        transport.publisher(&spec(sources[1], 1), 2).map_err(ipc)?,
     ];
     let start = Start {
         plan: plan.clone(),
@@ -524,7 +530,7 @@ fn drive(
     };
     let mut buf = vec![0.0; 1];
     let take_output = |k: u64, s: u32, seen: &mut Seen, buf: &mut Vec<f64>| {
-        agent_out.take(k, s, buf).map_err(|e| match e {
+        agent_out.take(k, s, buf, RECEIVE_PATIENCE).map_err(|e| match e {
             TransportError::Missing { .. } => format!(
                 "stages: the agent did not publish its output of step {k}, stage {s} when the schedule says it must (plan {plan:?})"
             ),
@@ -543,50 +549,49 @@ fn drive(
     };
 
     publish_upto(1)?;
+    let clock = Clock::new(Rk4, script.steps, rounds, H);
     let level0 = plan.level == 0;
-    let prime = barrier.issue(rounds as usize, u32::from(level0), Op::Prime, 0, 1, 0);
-    debug_assert_eq!(prime, PRIME_SEQ);
+    let (prime, wake) = clock.prime();
+    barrier.send(prime, wake, u32::from(level0));
     if level0 {
         wait(barrier, agent, timeout, "step 0 (priming its outputs)")?;
         take_output(0, 1, &mut seen, &mut buf)?;
     }
     let wake = plan.wake_rounds();
     let mut record = Vec::new();
-    for (i, &(k, s)) in stages.iter().enumerate() {
-        publish_upto(i + 1)?;
-        let last = k == script.steps;
-        for r in 1..=rounds {
-            let woken = wake.contains(&(r as usize));
-            let seq = barrier.issue(r as usize, u32::from(woken), Op::Round, k, s, r);
-            debug_assert_eq!(seq, round_seq(k, s, r, rounds));
-            if !woken {
-                continue;
-            }
-            let t = (k as f64 + STAGE_TIME[s as usize - 1]) * H;
+    let mut stage_index = 0;
+    for round in clock.rounds() {
+        let st = round.stage;
+        let (k, s, r) = (st.step, st.stage, round.round);
+        if r == 1 {
+            stage_index += 1;
+            publish_upto(stage_index)?;
+        }
+        let woken = wake.contains(&(r as usize));
+        barrier.send(round.command(), round.wake(), u32::from(woken));
+        if woken {
             wait(
                 barrier,
                 agent,
                 timeout,
                 &format!(
                     "step {k}, stage {s}, round {r} (t = {})",
-                    cosync_core::record::human_time(t)
+                    cosync_core::record::human_time(st.t)
                 ),
             )?;
             if plan.output_round == Some(r as usize) {
                 take_output(k, s, &mut seen, &mut buf)?;
             }
-            if level0 && plan.derivative_round == r as usize && !last {
-                let (nk, ns) = if (s as usize) < STAGES {
-                    (k, s + 1)
-                } else {
-                    (k + 1, 1)
-                };
-                take_output(nk, ns, &mut seen, &mut buf)?;
+            if level0
+                && plan.derivative_round == r as usize
+                && let Some(next) = clock.next_stage(&st)
+            {
+                take_output(next.step, next.stage, &mut seen, &mut buf)?;
             }
         }
-        if s == 1 {
+        if s == 1 && round.last_of_stage {
             let head = record_in
-                .take_any(&mut record)
+                .take_any(&mut record, RECEIVE_PATIENCE)
                 .map_err(|e| format!("records: {e}"))?
                 .ok_or_else(|| format!("records: the agent published no record of step {k}"))?;
             if head.run != dir.id || head.step != k || head.stage != 1 || head.source != 0 {
@@ -604,8 +609,7 @@ fn drive(
             seen.records.push((k, record.clone()));
         }
     }
-    let exit = barrier.issue_all(1, Op::Exit, script.steps);
-    debug_assert_eq!(exit, exit_seq(script.steps, rounds));
+    barrier.send(clock.exit(), Wake::Everyone, 1);
     wait(barrier, agent, timeout, "exit")?;
     drop((agent_out, record_in, fakes, transport));
     match agent.exit_status(timeout) {

@@ -8,16 +8,15 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use cosync_core::clock::{Clock, SETUP_SEQ, Wake};
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::record::{Layout, RecordSink, Shape, is_recorded, step_time};
 use cosync_core::reference::RunParams;
-use cosync_core::rk4::{STAGE_TIME, STAGES};
+use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Schedule};
-use cosync_runtime::barrier::{BarrierHost, Nudger, Op, RoundWait};
-use cosync_runtime::protocol::{
-    AgentConfig, Hello, InputWiring, PRIME_SEQ, PROTOCOL_VERSION, RunInfo, SETUP_SEQ, Start,
-    exit_seq, round_seq,
-};
+use cosync_runtime::barrier::{BarrierHost, Nudger, RoundWait};
+use cosync_runtime::plane::{DataPlane, Take};
+use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
 use cosync_runtime::transport::{Input, ServiceSpec, Transport};
 
 use crate::rundir::RunDir;
@@ -62,6 +61,9 @@ const SETTLE: Duration = Duration::from_secs(1);
 const LEAVE: Duration = Duration::from_millis(300);
 /// How often a participant checks that its coordinator is alive while it waits.
 const AGENT_WAIT_SLICE_S: f64 = 0.2;
+/// How long a record the participants published before they reported the round done may
+/// take to arrive (on shared memory it is there at once).
+const RECEIVE_PATIENCE: Duration = Duration::from_millis(200);
 /// What [`Children::read_lines`] says of a participant that did not answer in time.
 const HANDSHAKE_TIMEOUT: &str = "did not answer the handshake in time";
 
@@ -799,7 +801,7 @@ impl Run<'_> {
         let mut count = 0;
         while count < n {
             let Some(head) = input
-                .take_any(buf)
+                .take_any(buf, RECEIVE_PATIENCE)
                 .map_err(|e| failed(e.to_string(), self.steps_done))?
             else {
                 let missing: Vec<&str> = (0..n)
@@ -838,8 +840,12 @@ impl Run<'_> {
     fn drive(&mut self, sink: &mut dyn RecordSink) -> Result<Outcome, DriveError> {
         let n = self.network.participants.len();
         let t0 = Instant::now();
-        self.barrier.issue_all(n as u32, Op::Setup, 0);
-        debug_assert_eq!(self.barrier.seq(), SETUP_SEQ);
+        // The setup command does not depend on the schedule (which the hellos decide).
+        self.barrier.send(
+            Clock::new(Rk4, self.params.steps, 1, self.params.h).setup(),
+            Wake::Everyone,
+            n as u32,
+        );
         self.spawn_all()?;
         {
             // Started once there are children: waitid() without any fails at once.
@@ -896,7 +902,7 @@ impl Run<'_> {
             .map_err(|e| failed(format!("restricting the run's shared memory: {e}"), 0))?;
         let mut drain = RecordDrain {
             input: transport
-                .input(&records, "records")
+                .subscriber(&records, "records")
                 .map_err(|e| failed(e.to_string(), 0))?,
             got: vec![false; n],
             buf: Vec::new(),
@@ -931,13 +937,11 @@ impl Run<'_> {
         let setup_timeout = Duration::from_secs_f64(10.0 + 0.05 * n as f64);
         self.wait(setup_timeout, At::Setup, SETUP_SEQ, &everyone)?;
 
+        let clock = Clock::new(Rk4, self.params.steps, rounds, self.params.h);
         let level0: Vec<usize> = (0..n).filter(|&i| sched.plans[i].level == 0).collect();
-        let final_round = sched.rounds;
-        let prime = self
-            .barrier
-            .issue(final_round, level0.len() as u32, Op::Prime, 0, 1, 0);
-        debug_assert_eq!(prime, PRIME_SEQ);
-        self.wait(self.opts.stage_timeout, At::Prime, PRIME_SEQ, &level0)?;
+        let (prime, wake) = clock.prime();
+        self.barrier.send(prime, wake, level0.len() as u32);
+        self.wait(self.opts.stage_timeout, At::Prime, prime.seq, &level0)?;
         // Every segment of the run exists now: all of them must be this user's, owner-only.
         cosync_runtime::transport::restrict_permissions(&self.dir.location)
             .map_err(|e| failed(format!("checking the run's shared memory: {e}"), 0))?;
@@ -950,12 +954,14 @@ impl Run<'_> {
             .progress
             .then(|| crate::progress::bar(self.params.steps));
         let steps = self.params.steps;
-        let h = self.params.h;
         let every = self.params.record_every;
         let mut interrupted = false;
         let timing = self.opts.timing;
-        let mut stage_ns: Vec<u64> =
-            Vec::with_capacity(if timing { 4 * steps as usize + 1 } else { 0 });
+        let mut stage_ns: Vec<u64> = Vec::with_capacity(if timing {
+            clock.stage_count() as usize
+        } else {
+            0
+        });
         let mut rss_samples = Vec::new();
         let loop_start = Instant::now();
         let cpu_at_start: f64 = self
@@ -965,45 +971,44 @@ impl Run<'_> {
             .map(|c| proc_cpu_s(c.pid()))
             .sum::<f64>()
             + proc_cpu_s(std::process::id());
-        for k in 0..=steps {
-            if k < steps && INTERRUPTED.load(Ordering::Relaxed) {
-                interrupted = true;
-                break;
-            }
-            let last = k == steps;
-            for s in 1..=STAGES as u32 {
-                if last && s > 1 {
+        let mut stage_start = None;
+        for round in clock.rounds() {
+            let st = round.stage;
+            let (k, s, r) = (st.step, st.stage, round.round);
+            if r == 1 {
+                if s == 1 && !st.final_evaluation && INTERRUPTED.load(Ordering::Relaxed) {
+                    interrupted = true;
                     break;
                 }
-                let stage_start = timing.then(Instant::now);
-                for r in 1..=rounds {
-                    let who = &woken[r as usize - 1];
-                    let seq = self
-                        .barrier
-                        .issue(r as usize, who.len() as u32, Op::Round, k, s, r);
-                    debug_assert_eq!(seq, round_seq(k, s, r, rounds));
-                    if who.is_empty() {
-                        continue;
+                stage_start = timing.then(Instant::now);
+            }
+            let who = &woken[r as usize - 1];
+            self.barrier
+                .send(round.command(), round.wake(), who.len() as u32);
+            if !who.is_empty() {
+                let at = At::Round {
+                    step: k,
+                    stage: s,
+                    round: r,
+                    t: st.t,
+                };
+                if let Err(e) = self.wait(self.opts.stage_timeout, at, round.seq, who) {
+                    // Stage 1 is complete: every participant published its record of
+                    // step k, so that row is a result computed so far. Keep it.
+                    if s > 1 && is_recorded(k, every, steps) {
+                        let _ = self.collect_row(k, &mut drain, &layout, sink);
                     }
-                    let t = (k as f64 + STAGE_TIME[s as usize - 1]) * h;
-                    let at = At::Round {
-                        step: k,
-                        stage: s,
-                        round: r,
-                        t,
-                    };
-                    if let Err(e) = self.wait(self.opts.stage_timeout, at, seq, who) {
-                        // Stage 1 is complete: every participant published its record of
-                        // step k, so that row is a result computed so far. Keep it.
-                        if s > 1 && is_recorded(k, every, steps) {
-                            let _ = self.collect_row(k, &mut drain, &layout, sink);
-                        }
-                        return Err(e);
-                    }
+                    return Err(e);
                 }
-                if let Some(t) = stage_start {
-                    stage_ns.push(t.elapsed().as_nanos() as u64);
-                }
+            }
+            if !round.last_of_stage {
+                continue;
+            }
+            if let Some(t) = stage_start {
+                stage_ns.push(t.elapsed().as_nanos() as u64);
+            }
+            if !st.last_of_step {
+                continue;
             }
             if let Some(e) = self.opts.rss_every
                 && k.is_multiple_of(e.max(1))
@@ -1037,8 +1042,7 @@ impl Run<'_> {
             // command now would not be the one they expect).
             self.barrier.stop_all();
         } else {
-            let exit = self.barrier.issue_all(n as u32, Op::Exit, steps);
-            debug_assert_eq!(exit, exit_seq(steps, rounds));
+            self.barrier.send(clock.exit(), Wake::Everyone, n as u32);
             // Children now exit on purpose: wait for their acknowledgements only (a child that
             // exited without one will not send it).
             let deadline = Instant::now() + Duration::from_secs(10);

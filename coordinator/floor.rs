@@ -4,8 +4,10 @@
 
 use std::time::{Duration, Instant};
 
-use cosync_runtime::barrier::{BarrierClient, BarrierHost, Op, RoundWait};
-use cosync_runtime::protocol::SETUP_SEQ;
+use cosync_core::clock::{Clock, Round, SETUP_SEQ, Wake};
+use cosync_core::integrator::Integrator;
+use cosync_core::rk4::Rk4;
+use cosync_runtime::barrier::{BarrierClient, BarrierHost, RoundWait};
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};
@@ -51,8 +53,8 @@ pub fn participant(
     };
     client.done(SETUP_SEQ);
     let parent = rustix::process::getppid();
-    for k in 0..stages {
-        let seq = SETUP_SEQ + 1 + k * groups as u64 + (group as u64 - 1);
+    for round in rounds(stages, groups).filter(|r| r.round as usize == group) {
+        let seq = round.seq;
         let alive = || {
             if rustix::process::getppid() == parent {
                 Ok(())
@@ -69,6 +71,15 @@ pub fn participant(
         client.done(seq);
     }
     0
+}
+
+/// The rounds of `stages` stages of `groups` rounds each: the first rounds of a run's stage
+/// clock, so that the floor numbers and wakes its commands exactly as a run does.
+fn rounds(stages: u64, groups: usize) -> impl Iterator<Item = Round> {
+    let steps = stages.div_ceil(u64::from(Rk4.stages()));
+    Clock::new(Rk4, steps, groups as u32, 1.0)
+        .rounds()
+        .take((stages * groups as u64) as usize)
 }
 
 /// Percentile (0..=1) of sorted durations in microseconds.
@@ -89,7 +100,8 @@ pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
     let result = (|| {
         let mut host = BarrierHost::create(&dir.dir.join("barrier"), processes, dir.secret)
             .map_err(|e| format!("barrier: {e}"))?;
-        host.issue_all(processes as u32, Op::Setup, 0);
+        let clock = Clock::new(Rk4, 0, groups as u32, 1.0);
+        host.send(clock.setup(), Wake::Everyone, processes as u32);
         let exe = std::env::current_exe().map_err(|e| e.to_string())?;
         let mut children = Children::default();
         let logs = dir.dir.join("logs");
@@ -131,22 +143,30 @@ pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
         if host.wait_round(deadline, Duration::from_millis(100), || true) != RoundWait::Done {
             return Err("floor participants did not connect".into());
         }
+        // Nobody primes: the floor has no outputs.
+        let (prime, wake) = clock.prime();
+        host.send(prime, wake, 0);
         let mut lat = Vec::with_capacity(stages as usize);
         let start = Instant::now();
-        for k in 0..stages {
-            let t = Instant::now();
-            for (g, &count) in per_round.iter().enumerate() {
-                host.issue(g + 1, count as u32, Op::Round, k, 1, g as u32 + 1);
-                if count == 0 {
-                    continue;
-                }
+        let mut stage_start = start;
+        for round in rounds(stages, groups) {
+            if round.round == 1 {
+                stage_start = Instant::now();
+            }
+            let count = per_round[round.round as usize - 1];
+            host.send(round.command(), round.wake(), count as u32);
+            if count > 0 {
                 let deadline = Instant::now() + Duration::from_secs(10);
                 match host.wait_round(deadline, Duration::from_millis(100), || true) {
                     RoundWait::Done => {}
-                    other => return Err(format!("floor stage {k}: {other:?}")),
+                    other => {
+                        return Err(format!("floor stage {}: {other:?}", lat.len()));
+                    }
                 }
             }
-            lat.push(t.elapsed().as_nanos() as u64);
+            if round.last_of_stage {
+                lat.push(stage_start.elapsed().as_nanos() as u64);
+            }
         }
         let wall = start.elapsed().as_secs_f64();
         children.reap(Instant::now() + Duration::from_secs(5));

@@ -9,8 +9,10 @@
 
 #![forbid(unsafe_code)]
 
+pub mod clock;
 pub mod element;
 pub mod graph;
+pub mod integrator;
 pub mod models;
 pub mod network;
 pub mod record;

@@ -4,10 +4,11 @@
 //! computes exactly the same numbers with the same element code; this is what it is
 //! compared against, bit for bit.
 
+use crate::clock::Clock;
 use crate::element::Element;
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
-use crate::rk4::{STAGE_TIME, STAGES, Workspace};
+use crate::rk4::{Rk4, Workspace};
 use crate::schedule;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -92,7 +93,10 @@ pub fn run(
     let mut by_level: Vec<usize> = (0..participants.len()).collect();
     by_level.sort_by_key(|&p| sched.plans[p].level);
 
-    let mut ws: Vec<Workspace> = participants.iter().map(|p| Workspace::new(&p.x0)).collect();
+    let mut ws: Vec<Workspace> = participants
+        .iter()
+        .map(|p| Workspace::new(Rk4, &p.x0))
+        .collect();
     let mut outs: Vec<Vec<f64>> = layout
         .shapes
         .iter()
@@ -111,56 +115,51 @@ pub fn run(
     let h = params.h;
     sink.begin(&layout).map_err(RunError::Sink)?;
 
-    for k in 0..=params.steps {
-        if k < params.steps && stop.load(Ordering::Relaxed) {
+    let clock = Clock::new(Rk4, params.steps, sched.rounds as u32, h);
+    for st in clock.stages() {
+        let (k, stage, t) = (st.step, st.stage, st.t);
+        if stage == 1 && !st.final_evaluation && stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted { step: k });
         }
-        let last = k == params.steps;
-        let recorded = is_recorded(k, params.record_every, params.steps);
-        for stage in 1..=STAGES {
-            let t = (k as f64 + STAGE_TIME[stage - 1]) * h;
-            let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
-                participant: names[p].clone(),
-                variable,
-                value,
-                step: k,
-                stage,
-                t,
-            };
-            for &p in &by_level {
-                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
-                elements[p].outputs(t, &ws[p].stage_x, &inbuf[p], &mut outs[p]);
-                if let Some(bad) = check_finite(&outs[p], &layout.shapes[p].outputs, "") {
-                    return Err(fail(p, bad));
-                }
+        let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
+            participant: names[p].clone(),
+            variable,
+            value,
+            step: k,
+            stage: stage as usize,
+            t,
+        };
+        for &p in &by_level {
+            gather(&participants[p].inputs, &outs, &mut inbuf[p]);
+            elements[p].outputs(t, &ws[p].stage_x, &inbuf[p], &mut outs[p]);
+            if let Some(bad) = check_finite(&outs[p], &layout.shapes[p].outputs, "") {
+                return Err(fail(p, bad));
             }
+        }
+        for p in 0..participants.len() {
+            gather(&participants[p].inputs, &outs, &mut inbuf[p]);
+            let w = &mut ws[p];
+            let ks = &mut w.k[stage as usize - 1];
+            elements[p].derivative(t, &w.stage_x, &inbuf[p], ks, &mut sigs[p]);
+            if let Some(bad) = check_finite(ks, &layout.shapes[p].states, "d/dt ") {
+                return Err(fail(p, bad));
+            }
+            if let Some(bad) = check_finite(&sigs[p], &layout.shapes[p].signals, "") {
+                return Err(fail(p, bad));
+            }
+        }
+        if stage == 1 && is_recorded(k, params.record_every, params.steps) {
             for p in 0..participants.len() {
-                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
-                let w = &mut ws[p];
-                elements[p].derivative(t, &w.stage_x, &inbuf[p], &mut w.k[stage - 1], &mut sigs[p]);
-                if let Some(bad) = check_finite(&w.k[stage - 1], &layout.shapes[p].states, "d/dt ")
-                {
-                    return Err(fail(p, bad));
-                }
-                if let Some(bad) = check_finite(&sigs[p], &layout.shapes[p].signals, "") {
-                    return Err(fail(p, bad));
-                }
+                let off = layout.offsets[p];
+                let (x, o, s) = (&ws[p].x, &outs[p], &sigs[p]);
+                row[off..off + x.len()].copy_from_slice(x);
+                row[off + x.len()..off + x.len() + o.len()].copy_from_slice(o);
+                row[off + x.len() + o.len()..off + x.len() + o.len() + s.len()].copy_from_slice(s);
             }
-            if stage == 1 && recorded {
-                for p in 0..participants.len() {
-                    let off = layout.offsets[p];
-                    let (x, o, s) = (&ws[p].x, &outs[p], &sigs[p]);
-                    row[off..off + x.len()].copy_from_slice(x);
-                    row[off + x.len()..off + x.len() + o.len()].copy_from_slice(o);
-                    row[off + x.len() + o.len()..off + x.len() + o.len() + s.len()]
-                        .copy_from_slice(s);
-                }
-                sink.record(k, step_time(k, h), &row)
-                    .map_err(RunError::Sink)?;
-            }
-            if last {
-                break;
-            }
+            sink.record(k, step_time(k, h), &row)
+                .map_err(RunError::Sink)?;
+        }
+        if !st.final_evaluation {
             for w in ws.iter_mut() {
                 w.advance(stage, h);
             }

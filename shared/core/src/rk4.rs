@@ -7,11 +7,39 @@
 //! X+ = X + h/6 (K1 + 2 K2 + 2 K3 + K4)
 //! ```
 
+use crate::integrator::Integrator;
+
 /// Number of stages per step.
 pub const STAGES: usize = 4;
 
 /// Offset of stage `s` (1-based) inside the step, as a fraction of h: 0, ½, ½, 1.
 pub const STAGE_TIME: [f64; STAGES] = [0.0, 0.5, 0.5, 1.0];
+
+/// The classic RK4 tableau: cosync's integrator.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Rk4;
+
+impl Integrator for Rk4 {
+    #[inline]
+    fn stages(&self) -> u32 {
+        STAGES as u32
+    }
+
+    #[inline]
+    fn offset(&self, stage: u32) -> f64 {
+        STAGE_TIME[stage as usize - 1]
+    }
+
+    #[inline]
+    fn stage_state(&self, x: &[f64], k: &[Vec<f64>], next: u32, h: f64, out: &mut [f64]) {
+        stage_state(x, &k[next as usize - 2], next as usize, h, out);
+    }
+
+    #[inline]
+    fn commit(&self, x: &mut [f64], k: &[Vec<f64>], h: f64) {
+        commit(x, k, h);
+    }
+}
 
 /// Stage state `X_s = X + c_s h K_{s-1}` for `s` in 2..=4, written into `out`.
 #[inline]
@@ -28,50 +56,22 @@ pub fn stage_state(x: &[f64], k_prev: &[f64], stage: usize, h: f64, out: &mut [f
 
 /// The RK4 update `X ← X + h/6 (K1 + 2 K2 + 2 K3 + K4)`.
 #[inline]
-pub fn commit(x: &mut [f64], k: &[Vec<f64>; STAGES], h: f64) {
+pub fn commit(x: &mut [f64], k: &[Vec<f64>], h: f64) {
     let c = h / 6.0;
+    let (k1, k2, k3, k4) = (&k[0], &k[1], &k[2], &k[3]);
     for (i, xi) in x.iter_mut().enumerate() {
-        *xi += c * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+        *xi += c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
 }
 
-/// Per-participant RK4 workspace: the committed state, the current stage state and the four
-/// stage derivatives, allocated once.
-#[derive(Clone, Debug)]
-pub struct Workspace {
-    pub x: Vec<f64>,
-    pub stage_x: Vec<f64>,
-    pub k: [Vec<f64>; STAGES],
-}
-
-impl Workspace {
-    pub fn new(x0: &[f64]) -> Self {
-        let n = x0.len();
-        Self {
-            x: x0.to_vec(),
-            stage_x: x0.to_vec(),
-            k: std::array::from_fn(|_| vec![0.0; n]),
-        }
-    }
-
-    /// After `K_s` is in `k[s-1]`: form the state of stage `s+1`, or commit after stage 4
-    /// (the stage state then holds the new committed state, i.e. stage 1 of the next step).
-    #[inline]
-    pub fn advance(&mut self, stage: usize, h: f64) {
-        if stage < STAGES {
-            stage_state(&self.x, &self.k[stage - 1], stage + 1, h, &mut self.stage_x);
-        } else {
-            commit(&mut self.x, &self.k, h);
-            self.stage_x.copy_from_slice(&self.x);
-        }
-    }
-}
+/// Per-participant RK4 workspace.
+pub type Workspace = crate::integrator::Workspace<Rk4>;
 
 /// One RK4 step of `ẋ = f(x)` for a single system (used by model tests and examples).
 pub fn step(x: &mut [f64], h: f64, mut f: impl FnMut(&[f64], &mut [f64])) {
-    let mut ws = Workspace::new(x);
-    for stage in 1..=STAGES {
-        f(&ws.stage_x.clone(), &mut ws.k[stage - 1]);
+    let mut ws = Workspace::new(Rk4, x);
+    for stage in 1..=Rk4.stages() {
+        f(&ws.stage_x.clone(), &mut ws.k[stage as usize - 1]);
         ws.advance(stage, h);
     }
     x.copy_from_slice(&ws.x);

@@ -2,17 +2,17 @@
 //! schedule's rounds until exit. A participant main only chooses its [`Element`].
 
 use std::io::{BufRead, Write};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use crate::barrier::{BarrierClient, Command, Op, WaitEnd};
-use crate::protocol::{
-    AgentConfig, Hello, PRIME_SEQ, PROTOCOL_VERSION, SETUP_SEQ, Start, exit_seq, round_seq,
-};
-use crate::transport::{Input, Output, Transport};
+use crate::barrier::{BarrierClient, WaitEnd};
+use crate::plane::{ControlPlane, DataPlane, Publish, Take};
+use crate::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, SETUP_SEQ, Start};
+use crate::transport::Transport;
+use cosync_core::clock::{Clock, Command, Op, Stage, Wake};
 use cosync_core::element::Element;
 use cosync_core::record::is_recorded;
 use cosync_core::reference::check_finite;
-use cosync_core::rk4::{STAGE_TIME, STAGES, Workspace};
+use cosync_core::rk4::{Rk4, Workspace};
 
 /// Why a participant stopped early. Printed on stderr, where the coordinator reads it.
 #[derive(Debug, thiserror::Error)]
@@ -120,7 +120,7 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
         sigma: element.sigma(),
     };
     let start = exchange(&hello)?;
-    Runner::connect(config, &start, hello)?.run(element)
+    connect(config, &start, hello)?.run(element)
 }
 
 /// Writes the hello, reads the start line.
@@ -139,82 +139,100 @@ pub fn exchange(hello: &Hello) -> Result<Start, AgentError> {
         .map_err(|e| AgentError::Handshake(format!("start line: {e}: {line:?}")))
 }
 
-struct Runner<'a> {
+/// Opens this participant's ends of today's planes (the futex barrier, iceoryx2) and reports
+/// setup done. A second transport is another function like this one; the loop is generic.
+fn connect<'a>(
     config: &'a AgentConfig,
     start: &'a Start,
     hello: Hello,
-    barrier: BarrierClient,
+) -> Result<Runner<'a, BarrierClient, Transport>, AgentError> {
+    let run = config.run.run_id().map_err(AgentError::Handshake)?;
+    let secret = config.run.secret_words().map_err(AgentError::Handshake)?;
+    let barrier = BarrierClient::open(
+        std::path::Path::new(&config.run.barrier),
+        secret,
+        config.index,
+    )?;
+    let node_name = format!("{}-{}", config.participant.name, std::process::id());
+    let transport = Transport::new(&config.run.location, &node_name, run)?;
+    Runner::connect(config, start, hello, barrier, transport)
+}
+
+/// A participant's stage loop over a control plane `C` and a data plane `D`.
+struct Runner<'a, C: ControlPlane, D: DataPlane> {
+    config: &'a AgentConfig,
+    start: &'a Start,
+    hello: Hello,
+    control: C,
     // Field order is drop order: ports before the node.
-    output: Output,
-    record: Output,
-    inputs: Vec<Input>,
-    _transport: Transport,
+    output: D::Publisher,
+    record: D::Publisher,
+    inputs: Vec<D::Subscriber>,
+    _plane: D,
+    /// Liveness-check interval while waiting, and how long a sample the clock says is due may
+    /// take to arrive after the wake.
     slice: Duration,
 }
 
-impl<'a> Runner<'a> {
+impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
     fn connect(
         config: &'a AgentConfig,
         start: &'a Start,
         hello: Hello,
+        control: C,
+        plane: D,
     ) -> Result<Self, AgentError> {
-        let run = config.run.run_id().map_err(AgentError::Handshake)?;
-        let secret = config.run.secret_words().map_err(AgentError::Handshake)?;
-        let barrier = BarrierClient::open(
-            std::path::Path::new(&config.run.barrier),
-            secret,
-            config.index,
-        )?;
-        let node_name = format!("{}-{}", config.participant.name, std::process::id());
-        let transport = Transport::new(&config.run.location, &node_name, run)?;
-        let output = transport.output(&start.output, config.index as u32)?;
-        let record = transport.output(&start.records, config.index as u32)?;
+        let output = plane.publisher(&start.output, config.index as u32)?;
+        let record = plane.publisher(&start.records, config.index as u32)?;
         let inputs = start
             .inputs
             .iter()
-            .map(|w| transport.input(&w.service, &w.source))
+            .map(|w| plane.subscriber(&w.service, &w.source))
             .collect::<Result<Vec<_>, _>>()?;
-        barrier.done(SETUP_SEQ);
+        control.done(SETUP_SEQ);
         Ok(Self {
             config,
             start,
             hello,
-            barrier,
+            control,
             output,
             record,
             inputs,
-            _transport: transport,
+            _plane: plane,
             slice: Duration::try_from_secs_f64(config.run.wait_slice_s.clamp(0.01, 10.0))
                 .unwrap_or(Duration::from_millis(200)),
         })
     }
 
-    fn wait(&self, group: usize, seq: u64) -> Result<Option<Command>, AgentError> {
+    /// Waits for command `expected` on `wake`'s group and checks it; `None` when the
+    /// coordinator stopped the run.
+    fn wait(&self, expected: Command, wake: Wake) -> Result<Option<()>, AgentError> {
         let pid = self.config.run.coordinator_pid;
-        match self
-            .barrier
-            .wait_for(group, seq, self.slice, || parent_alive(pid))
+        let cmd = match self
+            .control
+            .wait_for(wake.group(), expected.seq, self.slice, || parent_alive(pid))
         {
-            Ok(cmd) => Ok(Some(cmd)),
-            Err(WaitEnd::Stopped) => Ok(None),
-            Err(WaitEnd::Abandoned(why)) => Err(AgentError::Orphaned(why)),
-        }
-    }
-
-    fn expect(
-        cmd: Command,
-        seq: u64,
-        op: Op,
-        step: u64,
-        stage: u32,
-        round: u32,
-    ) -> Result<(), AgentError> {
+            Ok(cmd) => cmd,
+            Err(WaitEnd::Stopped) => return Ok(None),
+            Err(WaitEnd::Abandoned(why)) => return Err(AgentError::Orphaned(why)),
+        };
+        let Command { seq, op, .. } = expected;
+        let round = op == Op::Round;
         if cmd.seq == seq
             && cmd.op == op
-            && (op != Op::Round || (cmd.step == step && cmd.stage == stage && cmd.round == round))
+            && (!round
+                || (cmd.step == expected.step
+                    && cmd.stage == expected.stage
+                    && cmd.round == expected.round))
         {
-            Ok(())
+            Ok(Some(()))
         } else {
+            // Only a round's tag is checked; the others are shown as zeros.
+            let (step, stage, round) = if round {
+                (expected.step, expected.stage, expected.round)
+            } else {
+                (0, 0, 0)
+            };
             Err(AgentError::Sequence {
                 expected: format!("{op:?} seq {seq} (step {step}, stage {stage}, round {round})"),
                 got: cmd,
@@ -222,17 +240,34 @@ impl<'a> Runner<'a> {
         }
     }
 
+    /// Takes the samples of `ports` due at (step, stage) into their places in `inbuf`.
+    #[inline]
+    fn take(
+        &self,
+        step: u64,
+        stage: u32,
+        ports: &[usize],
+        port_off: &[usize],
+        inbuf: &mut [f64],
+    ) -> Result<(), AgentError> {
+        for &port in ports {
+            let input = &self.inputs[port];
+            let o = port_off[port];
+            input.take(step, stage, &mut inbuf[o..o + input.len()], self.slice)?;
+        }
+        Ok(())
+    }
+
     fn run(self, element: &mut dyn Element) -> Result<(), AgentError> {
         let h = self.config.h;
         let steps = self.config.steps;
         let every = self.config.record_every;
         let plan = &self.start.plan;
-        let rounds = self.start.rounds;
-        let final_round = rounds as usize;
+        let clock = Clock::new(Rk4, steps, self.start.rounds, h);
         let ft = &self.hello.feedthrough;
         let n_out = self.hello.outputs.len();
         let n_sig = self.hello.signals.len();
-        let mut ws = Workspace::new(&self.hello.x0);
+        let mut ws = Workspace::new(Rk4, &self.hello.x0);
         let mut outs = vec![0.0; n_out];
         let mut sigs = vec![0.0; n_sig];
         let port_off: Vec<usize> = self
@@ -240,120 +275,96 @@ impl<'a> Runner<'a> {
             .iter()
             .scan(0, |acc, i| {
                 let o = *acc;
-                *acc += i.len;
+                *acc += i.len();
                 Some(o)
             })
             .collect();
-        let mut inbuf = vec![0.0; self.inputs.iter().map(|i| i.len).sum()];
+        let mut inbuf = vec![0.0; self.inputs.iter().map(|i| i.len()).sum()];
         let mut record = vec![0.0; ws.x.len() + n_out + n_sig];
+        // Ports read in the output round (feedthrough ones), and in the derivative round (the
+        // rest; all of them without an output round).
+        let is_ft = |port: &usize| ft.get(*port).copied().unwrap_or(false);
+        let early: Vec<usize> = (0..self.inputs.len()).filter(is_ft).collect();
+        let late: Vec<usize> = (0..self.inputs.len())
+            .filter(|p| plan.output_round.is_none() || !is_ft(p))
+            .collect();
 
         let finite =
-            |values: &[f64], names: &[String], what: &str, step: u64, stage: u32, t: f64| {
-                match check_finite(values, names, what) {
-                    Some((variable, value)) => Err(AgentError::NonFinite {
-                        variable,
-                        value,
-                        step,
-                        stage,
-                        t,
-                    }),
-                    None => Ok(()),
-                }
+            |values: &[f64], names: &[String], what: &str, stage: &Stage| match check_finite(
+                values, names, what,
+            ) {
+                Some((variable, value)) => Err(AgentError::NonFinite {
+                    variable,
+                    value,
+                    step: stage.step,
+                    stage: stage.stage,
+                    t: stage.t,
+                }),
+                None => Ok(()),
             };
 
         let fault = Fault::from_env(&self.hello.name);
         if plan.level == 0 {
-            let Some(cmd) = self.wait(final_round, PRIME_SEQ)? else {
+            let (prime, wake) = clock.prime();
+            if self.wait(prime, wake)?.is_none() {
                 return Ok(());
-            };
-            Self::expect(cmd, PRIME_SEQ, Op::Prime, 0, 0, 0)?;
-            element.outputs(0.0, &ws.stage_x, &inbuf, &mut outs);
-            finite(&outs, &self.hello.outputs, "", 0, 1, 0.0)?;
+            }
+            let first = clock.stage(0, 1);
+            element.outputs(first.t, &ws.stage_x, &inbuf, &mut outs);
+            finite(&outs, &self.hello.outputs, "", &first)?;
             publish(&self.output, &fault, 0, 1, &outs)?;
-            self.barrier.done(PRIME_SEQ);
+            self.control.done(prime.seq);
         }
 
-        let wake = plan.wake_rounds();
-        let started = Instant::now();
-        for k in 0..=steps {
-            let last = k == steps;
-            for s in 1..=STAGES as u32 {
-                if last && s > 1 {
-                    break;
+        for round in clock.rounds_of(plan) {
+            let st = round.stage;
+            let (k, s, t) = (st.step, st.stage, st.t);
+            if self.wait(round.command(), round.wake())?.is_none() {
+                return Ok(());
+            }
+            let r = round.round as usize;
+            if plan.output_round == Some(r) {
+                self.take(k, s, &early, &port_off, &mut inbuf)?;
+                element.outputs(t, &ws.stage_x, &inbuf, &mut outs);
+                finite(&outs, &self.hello.outputs, "", &st)?;
+                publish(&self.output, &fault, k, s, &outs)?;
+            }
+            if plan.derivative_round == r {
+                self.take(k, s, &late, &port_off, &mut inbuf)?;
+                let ks = &mut ws.k[s as usize - 1];
+                element.derivative(t, &ws.stage_x, &inbuf, ks, &mut sigs);
+                finite(ks, &self.hello.states, "d/dt ", &st)?;
+                finite(&sigs, &self.hello.signals, "", &st)?;
+                if s == 1 && is_recorded(k, every, steps) {
+                    let n = ws.x.len();
+                    record[..n].copy_from_slice(&ws.x);
+                    record[n..n + n_out].copy_from_slice(&outs);
+                    record[n + n_out..].copy_from_slice(&sigs);
+                    self.record.publish(k, 1, &record)?;
                 }
-                let t = (k as f64 + STAGE_TIME[s as usize - 1]) * h;
-                for &r in &wake {
-                    let seq = round_seq(k, s, r as u32, rounds);
-                    let Some(cmd) = self.wait(r, seq)? else {
-                        return Ok(());
-                    };
-                    Self::expect(cmd, seq, Op::Round, k, s, r as u32)?;
-                    let outputs_now = plan.output_round == Some(r);
-                    if outputs_now {
-                        for (port, input) in self.inputs.iter().enumerate() {
-                            if ft.get(port).copied().unwrap_or(false) {
-                                let o = port_off[port];
-                                input.take(k, s, &mut inbuf[o..o + input.len])?;
-                            }
-                        }
-                        element.outputs(t, &ws.stage_x, &inbuf, &mut outs);
-                        finite(&outs, &self.hello.outputs, "", k, s, t)?;
-                        publish(&self.output, &fault, k, s, &outs)?;
+                if let Some(next) = clock.next_stage(&st) {
+                    ws.advance(s, h);
+                    if plan.level == 0 {
+                        element.outputs(next.t, &ws.stage_x, &inbuf, &mut outs);
+                        finite(&outs, &self.hello.outputs, "", &next)?;
+                        publish(&self.output, &fault, next.step, next.stage, &outs)?;
                     }
-                    if plan.derivative_round == r {
-                        for (port, input) in self.inputs.iter().enumerate() {
-                            let taken = plan.output_round.is_some()
-                                && ft.get(port).copied().unwrap_or(false);
-                            if !taken {
-                                let o = port_off[port];
-                                input.take(k, s, &mut inbuf[o..o + input.len])?;
-                            }
-                        }
-                        let ks = &mut ws.k[s as usize - 1];
-                        element.derivative(t, &ws.stage_x, &inbuf, ks, &mut sigs);
-                        finite(ks, &self.hello.states, "d/dt ", k, s, t)?;
-                        finite(&sigs, &self.hello.signals, "", k, s, t)?;
-                        if s == 1 && is_recorded(k, every, steps) {
-                            let n = ws.x.len();
-                            record[..n].copy_from_slice(&ws.x);
-                            record[n..n + n_out].copy_from_slice(&outs);
-                            record[n + n_out..].copy_from_slice(&sigs);
-                            self.record.publish(k, 1, &record)?;
-                        }
-                        if !last {
-                            ws.advance(s as usize, h);
-                            if plan.level == 0 {
-                                let (nk, ns) = if (s as usize) < STAGES {
-                                    (k, s + 1)
-                                } else {
-                                    (k + 1, 1)
-                                };
-                                let nt = (nk as f64 + STAGE_TIME[ns as usize - 1]) * h;
-                                element.outputs(nt, &ws.stage_x, &inbuf, &mut outs);
-                                finite(&outs, &self.hello.outputs, "", nk, ns, nt)?;
-                                publish(&self.output, &fault, nk, ns, &outs)?;
-                            }
-                        }
-                    }
-                    self.barrier.done(seq);
                 }
             }
+            self.control.done(round.seq);
         }
-        let _ = started;
-        let exit = exit_seq(steps, rounds);
-        if let Some(cmd) = self.wait(0, exit)? {
-            Self::expect(cmd, exit, Op::Exit, 0, 0, 0)?;
-        }
+        let exit = clock.exit();
+        self.wait(exit, Wake::Everyone)?;
         let Runner {
-            barrier,
+            control,
             output,
             record,
             inputs,
-            _transport,
+            _plane,
             ..
         } = self;
-        drop((output, record, inputs, _transport));
-        barrier.done(exit);
+        drop((output, record, inputs, _plane));
+        control.done(exit.seq);
         Ok(())
     }
 }
@@ -393,7 +404,7 @@ impl Fault {
 /// Publishes outputs tagged (step, stage), applying a test fault if one is set.
 #[inline]
 fn publish(
-    output: &Output,
+    output: &impl Publish,
     fault: &Fault,
     step: u64,
     stage: u32,

@@ -23,41 +23,7 @@ use rustix::thread::futex;
 pub const MAX_GROUPS: usize = 16;
 const MAGIC: u64 = 0x636f_7379_6e63_0001; // "cosync", layout version 1
 
-/// What the coordinator asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Op {
-    /// Connect every port, then report.
-    Setup = 1,
-    /// Level-0 participants publish their outputs of step 0, stage 1.
-    Prime = 2,
-    /// One round of one stage.
-    Round = 3,
-    /// Drop every port and exit.
-    Exit = 4,
-}
-
-impl Op {
-    fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            1 => Self::Setup,
-            2 => Self::Prime,
-            3 => Self::Round,
-            4 => Self::Exit,
-            _ => return None,
-        })
-    }
-}
-
-/// A command as read back by a participant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Command {
-    pub seq: u64,
-    pub op: Op,
-    pub step: u64,
-    pub stage: u32,
-    pub round: u32,
-}
+pub use cosync_core::clock::{Command, Op, Wake};
 
 #[repr(C, align(64))]
 struct Word(AtomicU32);
@@ -87,6 +53,33 @@ struct Slot {
     done_seq: AtomicU64,
     pid: AtomicU32,
 }
+
+// The byte layout of protocol 1 (docs/protocol.md §4), which python/cosync_agent/barrier.py
+// hard-codes: a change here that moves a field fails to compile instead of breaking every
+// agent written in another language.
+const _: () = {
+    use std::mem::{offset_of, size_of};
+    assert!(offset_of!(Header, magic) == 0);
+    assert!(offset_of!(Header, secret) == 8);
+    assert!(offset_of!(Header, participants) == 24);
+    assert!(offset_of!(Header, stop) == 28);
+    assert!(offset_of!(Header, failed) == 32);
+    assert!(offset_of!(Header, cmd_op) == 36);
+    assert!(offset_of!(Header, cmd_seq) == 40);
+    assert!(offset_of!(Header, cmd_step) == 48);
+    assert!(offset_of!(Header, cmd_stage) == 56);
+    assert!(offset_of!(Header, cmd_round) == 60);
+    assert!(offset_of!(Header, remaining) == 64);
+    assert!(size_of::<Word>() == 64);
+    assert!(offset_of!(Header, groups) == 128);
+    assert!(MAX_GROUPS == 16);
+    assert!(size_of::<Header>() == 1152);
+    assert!(offset_of!(Slot, done_seq) == 0);
+    assert!(offset_of!(Slot, pid) == 8);
+    assert!(size_of::<Slot>() == 64);
+    assert!(Op::Setup as u32 == 1 && Op::Prime as u32 == 2);
+    assert!(Op::Round as u32 == 3 && Op::Exit as u32 == 4);
+};
 
 /// A mapped barrier segment.
 struct Segment {
@@ -173,11 +166,11 @@ fn reached(word: u32, seq: u64) -> bool {
 
 /// Why a barrier wait ended without the expected command.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum WaitEnd {
+pub enum WaitEnd<E> {
     /// The coordinator asked everyone to stop.
     Stopped,
     /// The caller's liveness check failed (e.g. the coordinator is gone).
-    Abandoned(String),
+    Abandoned(E),
 }
 
 /// The coordinator's side.
@@ -231,7 +224,37 @@ impl BarrierHost {
         self.seq
     }
 
-    /// Issues the next command to `group`, expecting `count` participants to complete it.
+    /// Issues `cmd` (the stage clock's next command) to the participants `wake` names,
+    /// expecting `count` of them to complete it.
+    pub fn send(&mut self, cmd: Command, wake: Wake, count: u32) {
+        debug_assert!(cmd.seq > self.seq, "{cmd:?} after seq {}", self.seq);
+        self.seq = cmd.seq;
+        let h = self.seg.header();
+        h.cmd_op.store(cmd.op as u32, Ordering::Relaxed);
+        h.cmd_seq.store(cmd.seq, Ordering::Relaxed);
+        h.cmd_step.store(cmd.step, Ordering::Relaxed);
+        h.cmd_stage.store(cmd.stage, Ordering::Relaxed);
+        h.cmd_round.store(cmd.round, Ordering::Relaxed);
+        h.remaining.0.store(count, Ordering::Release);
+        match wake {
+            Wake::Group(group) => {
+                let word = &h.groups[group].0;
+                word.store(cmd.seq as u32, Ordering::Release);
+                if count > 0 {
+                    wake_word(word, i32::MAX as u32);
+                }
+            }
+            Wake::Everyone => {
+                for g in &h.groups {
+                    g.0.store(cmd.seq as u32, Ordering::Release);
+                    wake_word(&g.0, i32::MAX as u32);
+                }
+            }
+        }
+    }
+
+    /// Issues the next seq to `group`, expecting `count` participants to complete it (a
+    /// scripted command outside a run's clock, as tests write them).
     pub fn issue(
         &mut self,
         group: usize,
@@ -241,37 +264,30 @@ impl BarrierHost {
         stage: u32,
         round: u32,
     ) -> u64 {
-        self.seq += 1;
-        let h = self.seg.header();
-        h.cmd_op.store(op as u32, Ordering::Relaxed);
-        h.cmd_seq.store(self.seq, Ordering::Relaxed);
-        h.cmd_step.store(step, Ordering::Relaxed);
-        h.cmd_stage.store(stage, Ordering::Relaxed);
-        h.cmd_round.store(round, Ordering::Relaxed);
-        h.remaining.0.store(count, Ordering::Release);
-        let word = &h.groups[group].0;
-        word.store(self.seq as u32, Ordering::Release);
-        if count > 0 {
-            wake_word(word, i32::MAX as u32);
-        }
-        self.seq
+        let seq = self.seq + 1;
+        let cmd = Command {
+            seq,
+            op,
+            step,
+            stage,
+            round,
+        };
+        self.send(cmd, Wake::Group(group), count);
+        seq
     }
 
-    /// Issues a command to every group at once (setup, exit).
+    /// Issues the next seq to every group at once.
     pub fn issue_all(&mut self, count: u32, op: Op, step: u64) -> u64 {
-        self.seq += 1;
-        let h = self.seg.header();
-        h.cmd_op.store(op as u32, Ordering::Relaxed);
-        h.cmd_seq.store(self.seq, Ordering::Relaxed);
-        h.cmd_step.store(step, Ordering::Relaxed);
-        h.cmd_stage.store(0, Ordering::Relaxed);
-        h.cmd_round.store(0, Ordering::Relaxed);
-        h.remaining.0.store(count, Ordering::Release);
-        for g in &h.groups {
-            g.0.store(self.seq as u32, Ordering::Release);
-            wake_word(&g.0, i32::MAX as u32);
-        }
-        self.seq
+        let seq = self.seq + 1;
+        let cmd = Command {
+            seq,
+            op,
+            step,
+            stage: 0,
+            round: 0,
+        };
+        self.send(cmd, Wake::Everyone, count);
+        seq
     }
 
     /// Waits until the current command is complete, a participant fails, `poll` returns false
@@ -406,13 +422,13 @@ impl BarrierClient {
 
     /// Sleeps until command `seq` has been issued to `group`, calling `alive` at least every
     /// `slice`; returns the command as issued.
-    pub fn wait_for(
+    pub fn wait_for<E>(
         &self,
         group: usize,
         seq: u64,
         slice: Duration,
-        mut alive: impl FnMut() -> Result<(), String>,
-    ) -> Result<Command, WaitEnd> {
+        mut alive: impl FnMut() -> Result<(), E>,
+    ) -> Result<Command, WaitEnd<E>> {
         let h = self.seg.header();
         let word = &h.groups[group].0;
         loop {
@@ -465,5 +481,52 @@ impl BarrierClient {
             Ordering::Acquire,
         );
         wake_word(&h.remaining.0, 1);
+    }
+}
+
+impl crate::plane::ControlPlane for BarrierClient {
+    #[inline]
+    fn wait_for<E>(
+        &self,
+        group: usize,
+        seq: u64,
+        slice: Duration,
+        alive: impl FnMut() -> Result<(), E>,
+    ) -> Result<Command, WaitEnd<E>> {
+        BarrierClient::wait_for(self, group, seq, slice, alive)
+    }
+
+    #[inline]
+    fn done(&self, seq: u64) {
+        BarrierClient::done(self, seq);
+    }
+
+    fn fail(&self) {
+        BarrierClient::fail(self);
+    }
+}
+
+impl crate::plane::ControlHost for BarrierHost {
+    #[inline]
+    fn send(&mut self, cmd: Command, wake: Wake, count: u32) {
+        BarrierHost::send(self, cmd, wake, count);
+    }
+
+    #[inline]
+    fn wait_round(
+        &self,
+        deadline: Instant,
+        slice: Duration,
+        poll: impl FnMut() -> bool,
+    ) -> RoundWait {
+        BarrierHost::wait_round(self, deadline, slice, poll)
+    }
+
+    fn lagging(&self, seq: u64) -> Vec<usize> {
+        BarrierHost::lagging(self, seq)
+    }
+
+    fn stop_all(&self) {
+        BarrierHost::stop_all(self);
     }
 }

@@ -12,5 +12,6 @@ pub const BUILD_ID: &str = env!("COSYNC_BUILD_ID");
 
 pub mod agent;
 pub mod barrier;
+pub mod plane;
 pub mod protocol;
 pub mod transport;

@@ -9,7 +9,9 @@
 //! sequence of commands is fixed by the schedule, see [`round_seq`].
 
 use crate::transport::{RunLocation, ServiceSpec};
+use cosync_core::clock::Clock;
 use cosync_core::network::ParticipantConfig;
+use cosync_core::rk4::Rk4;
 use cosync_core::schedule::Plan;
 use serde::{Deserialize, Serialize};
 
@@ -18,20 +20,18 @@ pub const PROTOCOL_VERSION: u32 = 1;
 
 pub use cosync_core::stage_timeout::{MAX_STAGE_TIMEOUT_S, MIN_STAGE_TIMEOUT_S, stage_timeout};
 
-/// Seq of the setup command (connect every port, then report).
-pub const SETUP_SEQ: u64 = 1;
-/// Seq of the prime command (level-0 participants publish step 0, stage 1).
-pub const PRIME_SEQ: u64 = 2;
+pub use cosync_core::clock::{PRIME_SEQ, SETUP_SEQ};
 
-/// Seq of round `r` (1-based) of stage `s` (1..=4) of step `k`, with `rounds` rounds per stage.
+/// Seq of round `r` (1-based) of stage `s` of step `k`, with `rounds` rounds per stage: read
+/// off the stage clock ([`cosync_core::clock::Clock`]) of the RK4 integrator.
 pub fn round_seq(k: u64, s: u32, r: u32, rounds: u32) -> u64 {
-    3 + ((k * 4 + u64::from(s - 1)) * u64::from(rounds) + u64::from(r - 1))
+    Clock::new(Rk4, k, rounds, 1.0).round_seq(k, s, r)
 }
 
 /// Seq of the exit command of a run of `steps` steps: the first after the final evaluation
 /// (stage 1 of step `steps`).
 pub fn exit_seq(steps: u64, rounds: u32) -> u64 {
-    round_seq(steps, 2, 1, rounds)
+    Clock::new(Rk4, steps, rounds, 1.0).exit().seq
 }
 
 /// Facts about the run every participant needs.

@@ -29,40 +29,65 @@ pub struct StageHeader {
 
 type Svc = ipc::Service;
 
-/// Errors of the data plane, with the iceoryx2 reason as text.
-#[derive(Debug, thiserror::Error)]
-pub enum TransportError {
+use crate::plane::{DataError, DataPlane, Publish, Tag, Take};
+use iceoryx2::node::{NodeCreationFailure, NodeListFailure};
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::port::{LoanError, ReceiveError, SendError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+
+/// Failures of iceoryx2, each with iceoryx2's own (`Copy + Eq`) error value: callers match
+/// variants, never message text. The message is iceoryx2's variant name, as before.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Iceoryx2Error {
+    /// A name or path iceoryx2 does not accept (root path, prefix, node or service name).
     #[error("iceoryx2: {what}: {reason}")]
-    Ipc { what: String, reason: String },
-    #[error("no sample from {source_name} for step {step}, stage {stage}")]
-    Missing {
-        source_name: String,
-        step: u64,
-        stage: u32,
+    Name { what: String, reason: String },
+    #[error("iceoryx2: create node: {0:?}")]
+    Node(NodeCreationFailure),
+    #[error("iceoryx2: open service {service}: {error:?}")]
+    Service {
+        service: String,
+        error: PublishSubscribeOpenOrCreateError,
     },
-    #[error(
-        "stale or foreign sample from {source_name}: expected run {run:016x} step {step} stage {stage}, got run {got_run:016x} step {got_step} stage {got_stage}"
-    )]
-    WrongTag {
-        source_name: String,
-        run: u64,
-        step: u64,
-        stage: u32,
-        got_run: u64,
-        got_step: u64,
-        got_stage: u32,
+    #[error("iceoryx2: publisher on {service}: {error:?}")]
+    Publisher {
+        service: String,
+        error: PublisherCreateError,
     },
-    #[error("sample from {source_name} has {got} values, expected {expected}")]
-    WrongLength {
-        source_name: String,
-        got: usize,
-        expected: usize,
+    #[error("iceoryx2: subscriber on {service}: {error:?}")]
+    Subscriber {
+        service: String,
+        error: SubscriberCreateError,
     },
+    #[error("iceoryx2: loan: {0:?}")]
+    Loan(LoanError),
+    #[error("iceoryx2: send: {0:?}")]
+    Send(SendError),
+    #[error("iceoryx2: {what}: {error:?}")]
+    Receive { what: String, error: ReceiveError },
+    #[error("iceoryx2: list nodes: {0:?}")]
+    ListNodes(NodeListFailure),
 }
 
-fn ipc(what: impl Into<String>) -> impl FnOnce(String) -> TransportError {
-    let what = what.into();
-    move |reason| TransportError::Ipc { what, reason }
+impl From<Iceoryx2Error> for DataError {
+    fn from(e: Iceoryx2Error) -> Self {
+        DataError::Transport(Box::new(e))
+    }
+}
+
+/// The data plane's errors (this transport's own failures are [`Iceoryx2Error`]s inside
+/// [`DataError::Transport`]).
+pub type TransportError = DataError;
+
+fn name_error(what: String, e: impl std::fmt::Debug) -> DataError {
+    Iceoryx2Error::Name {
+        what,
+        reason: format!("{e:?}"),
+    }
+    .into()
 }
 
 /// Where a run's iceoryx2 files live: its own root directory and file prefix, so runs never
@@ -77,22 +102,17 @@ pub struct RunLocation {
 
 impl RunLocation {
     /// The iceoryx2 configuration of this run, dead-node scans off.
-    pub fn config(&self) -> Result<Config, TransportError> {
+    pub fn config(&self) -> Result<Config, DataError> {
         let mut config = Config::default();
         let mut root = self.root.clone();
         if !root.ends_with('/') {
             root.push('/');
         }
-        let path = Path::new(root.as_bytes()).map_err(|e| TransportError::Ipc {
-            what: format!("root path {root}"),
-            reason: format!("{e:?}"),
-        })?;
+        let path =
+            Path::new(root.as_bytes()).map_err(|e| name_error(format!("root path {root}"), e))?;
         config.global.set_root_path(&path);
-        config.global.prefix =
-            FileName::new(self.prefix.as_bytes()).map_err(|e| TransportError::Ipc {
-                what: format!("prefix {}", self.prefix),
-                reason: format!("{e:?}"),
-            })?;
+        config.global.prefix = FileName::new(self.prefix.as_bytes())
+            .map_err(|e| name_error(format!("prefix {}", self.prefix), e))?;
         config.global.node.cleanup_dead_nodes_on_creation = false;
         config.global.node.cleanup_dead_nodes_on_destruction = false;
         config.global.service.cleanup_dead_nodes_on_open = false;
@@ -118,17 +138,21 @@ pub struct ServiceSpec {
 const CREATION_PATIENCE: std::time::Duration = std::time::Duration::from_secs(30);
 
 /// Whether an open-or-create failure is a race with a concurrent creator (worth retrying).
-fn transient(reason: &str) -> bool {
-    [
-        "DoesNotExist",
-        "InCorruptedState",
-        "IsBeingCreatedByAnotherInstance",
-        "AlreadyExists",
-        "ServiceInCorruptedState",
-        "HangsInCreation",
-    ]
-    .iter()
-    .any(|k| reason.contains(k))
+fn transient(e: &PublishSubscribeOpenOrCreateError) -> bool {
+    use PublishSubscribeCreateError as Create;
+    use PublishSubscribeOpenError as Open;
+    use PublishSubscribeOpenOrCreateError as Either;
+    matches!(
+        e,
+        Either::PublishSubscribeOpenError(
+            Open::DoesNotExist | Open::ServiceInCorruptedState | Open::HangsInCreation
+        ) | Either::PublishSubscribeCreateError(
+            Create::ServiceInCorruptedState
+                | Create::AlreadyExists
+                | Create::IsBeingCreatedByAnotherInstance
+                | Create::HangsInCreation
+        )
+    )
 }
 
 /// One process's connection to the data plane.
@@ -158,32 +182,25 @@ pub struct Input {
 
 impl Transport {
     /// Creates this process's iceoryx2 node (signal handling left to cosync).
-    pub fn new(location: &RunLocation, node_name: &str, run: u64) -> Result<Self, TransportError> {
+    pub fn new(location: &RunLocation, node_name: &str, run: u64) -> Result<Self, DataError> {
         let config = location.config()?;
-        let name = NodeName::new(node_name).map_err(|e| TransportError::Ipc {
-            what: format!("node name {node_name}"),
-            reason: format!("{e:?}"),
-        })?;
+        let name = NodeName::new(node_name)
+            .map_err(|e| name_error(format!("node name {node_name}"), e))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
-            .map_err(|e| TransportError::Ipc {
-                what: "create node".into(),
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(Iceoryx2Error::Node)?;
         Ok(Self { node, run })
     }
 
     fn service(
         &self,
         spec: &ServiceSpec,
-    ) -> Result<PubSubFactory<Svc, [f64], StageHeader>, TransportError> {
-        let name = ServiceName::new(&spec.name).map_err(|e| TransportError::Ipc {
-            what: format!("service name {}", spec.name),
-            reason: format!("{e:?}"),
-        })?;
+    ) -> Result<PubSubFactory<Svc, [f64], StageHeader>, DataError> {
+        let name = ServiceName::new(&spec.name)
+            .map_err(|e| name_error(format!("service name {}", spec.name), e))?;
         // With hundreds of processes on two cores, the process creating a service can be
         // descheduled mid-creation for longer than iceoryx2 waits; an opener then sees a
         // service that does not exist yet (or is still being created). Retry until
@@ -205,28 +222,36 @@ impl Transport {
                 .open_or_create();
             match result {
                 Ok(service) => return Ok(service),
-                Err(e) if std::time::Instant::now() < deadline && transient(&format!("{e:?}")) => {
+                Err(e) if std::time::Instant::now() < deadline && transient(&e) => {
                     std::thread::sleep(std::time::Duration::from_millis(5));
                 }
-                Err(e) => {
-                    return Err(TransportError::Ipc {
-                        what: format!("open service {}", spec.name),
-                        reason: format!("{e:?}"),
-                    });
+                Err(error) => {
+                    return Err(Iceoryx2Error::Service {
+                        service: spec.name.clone(),
+                        error,
+                    }
+                    .into());
                 }
             }
         }
     }
+}
 
-    /// A publisher on `spec` that tags samples with `source`.
-    pub fn output(&self, spec: &ServiceSpec, source: u32) -> Result<Output, TransportError> {
+impl DataPlane for Transport {
+    type Publisher = Output;
+    type Subscriber = Input;
+
+    fn publisher(&self, spec: &ServiceSpec, source: u32) -> Result<Output, DataError> {
         let service = self.service(spec)?;
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(spec.len.max(1))
             .max_loaned_samples(1)
             .create()
-            .map_err(|e| ipc(format!("publisher on {}", spec.name))(format!("{e:?}")))?;
+            .map_err(|error| Iceoryx2Error::Publisher {
+                service: spec.name.clone(),
+                error,
+            })?;
         Ok(Output {
             publisher,
             _service: service,
@@ -236,14 +261,16 @@ impl Transport {
         })
     }
 
-    /// A subscriber on `spec`, whose publisher is called `source_name` in messages.
-    pub fn input(&self, spec: &ServiceSpec, source_name: &str) -> Result<Input, TransportError> {
+    fn subscriber(&self, spec: &ServiceSpec, source_name: &str) -> Result<Input, DataError> {
         let service = self.service(spec)?;
         let subscriber = service
             .subscriber_builder()
             .buffer_size(spec.buffer)
             .create()
-            .map_err(|e| ipc(format!("subscriber on {}", spec.name))(format!("{e:?}")))?;
+            .map_err(|error| Iceoryx2Error::Subscriber {
+                service: spec.name.clone(),
+                error,
+            })?;
         Ok(Input {
             subscriber,
             _service: service,
@@ -254,14 +281,13 @@ impl Transport {
     }
 }
 
-impl Output {
-    /// Publishes `values` tagged (step, stage).
+impl Publish for Output {
     #[inline]
-    pub fn publish(&self, step: u64, stage: u32, values: &[f64]) -> Result<(), TransportError> {
+    fn publish(&self, step: u64, stage: u32, values: &[f64]) -> Result<(), DataError> {
         let mut sample = self
             .publisher
             .loan_slice_uninit(self.len)
-            .map_err(|e| ipc("loan")(format!("{e:?}")))?;
+            .map_err(Iceoryx2Error::Loan)?;
         *sample.user_header_mut() = StageHeader {
             run: self.run,
             step,
@@ -269,27 +295,39 @@ impl Output {
             source: self.source,
         };
         let sample = sample.write_from_slice(values);
-        sample.send().map_err(|e| ipc("send")(format!("{e:?}")))?;
+        sample.send().map_err(Iceoryx2Error::Send)?;
         Ok(())
     }
 }
 
 impl Input {
-    /// Takes the next sample, which must be tagged (step, stage), into `out`.
+    /// One receive: `None` when no sample is there.
     #[inline]
-    pub fn take(&self, step: u64, stage: u32, out: &mut [f64]) -> Result<(), TransportError> {
-        let sample = self
-            .subscriber
-            .receive()
-            .map_err(|e| ipc(format!("receive from {}", self.source_name))(format!("{e:?}")))?
-            .ok_or_else(|| TransportError::Missing {
-                source_name: self.source_name.clone(),
-                step,
-                stage,
-            })?;
+    fn receive(
+        &self,
+        what: impl FnOnce() -> String,
+    ) -> Result<Option<iceoryx2::sample::Sample<Svc, [f64], StageHeader>>, DataError> {
+        self.subscriber.receive().map_err(|error| {
+            Iceoryx2Error::Receive {
+                what: what(),
+                error,
+            }
+            .into()
+        })
+    }
+
+    /// Checks a received sample's tag and length and copies it into `out`.
+    #[inline]
+    fn accept(
+        &self,
+        sample: &iceoryx2::sample::Sample<Svc, [f64], StageHeader>,
+        step: u64,
+        stage: u32,
+        out: &mut [f64],
+    ) -> Result<(), DataError> {
         let h = sample.user_header();
         if h.run != self.run || h.step != step || h.stage != stage {
-            return Err(TransportError::WrongTag {
+            return Err(DataError::WrongTag {
                 source_name: self.source_name.clone(),
                 run: self.run,
                 step,
@@ -301,7 +339,7 @@ impl Input {
         }
         let payload = sample.payload();
         if payload.len() != out.len() {
-            return Err(TransportError::WrongLength {
+            return Err(DataError::WrongLength {
                 source_name: self.source_name.clone(),
                 got: payload.len(),
                 expected: out.len(),
@@ -310,22 +348,65 @@ impl Input {
         out.copy_from_slice(payload);
         Ok(())
     }
+}
 
-    /// Takes whatever sample is next (any tag), for the coordinator's record drain.
-    pub fn take_any(&self, out: &mut Vec<f64>) -> Result<Option<StageHeader>, TransportError> {
-        match self
-            .subscriber
-            .receive()
-            .map_err(|e| ipc("receive records")(format!("{e:?}")))?
-        {
-            None => Ok(None),
-            Some(sample) => {
-                let h = *sample.user_header();
-                out.clear();
-                out.extend_from_slice(sample.payload());
-                Ok(Some(h))
+impl Take for Input {
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    fn source_name(&self) -> &str {
+        &self.source_name
+    }
+
+    /// The first receive succeeds whenever the protocol is followed (the barrier wakes a
+    /// reader only after its sources published); only a miss waits.
+    #[inline]
+    fn take(
+        &self,
+        step: u64,
+        stage: u32,
+        out: &mut [f64],
+        within: std::time::Duration,
+    ) -> Result<(), DataError> {
+        let what = || format!("receive from {}", self.source_name);
+        let sample = match self.receive(what)? {
+            Some(sample) => sample,
+            None => {
+                crate::plane::wait_until(std::time::Instant::now() + within, || self.receive(what))?
+                    .ok_or_else(|| DataError::Missing {
+                        source_name: self.source_name.clone(),
+                        step,
+                        stage,
+                    })?
             }
-        }
+        };
+        self.accept(&sample, step, stage, out)
+    }
+
+    fn take_any(
+        &self,
+        out: &mut Vec<f64>,
+        within: std::time::Duration,
+    ) -> Result<Option<Tag>, DataError> {
+        let what = || "receive records".to_string();
+        let sample = match self.receive(what)? {
+            Some(sample) => Some(sample),
+            None => {
+                crate::plane::wait_until(std::time::Instant::now() + within, || self.receive(what))?
+            }
+        };
+        Ok(sample.map(|sample| {
+            let h = *sample.user_header();
+            out.clear();
+            out.extend_from_slice(sample.payload());
+            Tag {
+                run: h.run,
+                step: h.step,
+                stage: h.stage,
+                source: h.source,
+            }
+        }))
     }
 }
 
@@ -408,7 +489,7 @@ pub fn create_node_counter(location: &RunLocation) -> std::io::Result<std::fs::F
 }
 
 /// Removes what dead iceoryx2 nodes of this run left behind; returns how many were dead.
-pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, TransportError> {
+pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, DataError> {
     let config = location.config()?;
     let mut dead = 0;
     Node::<Svc>::list(&config, |state| {
@@ -418,7 +499,7 @@ pub fn remove_dead_nodes(location: &RunLocation) -> Result<usize, TransportError
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| ipc("list nodes")(format!("{e:?}")))?;
+    .map_err(Iceoryx2Error::ListNodes)?;
     Ok(dead)
 }
 

@@ -1,0 +1,396 @@
+//! The one stage clock: the sequence of lock-step commands of a run, derived from the
+//! integrator (stages per step, stage times) and the schedule (rounds per stage, each
+//! participant's [`Plan`]). The in-process reference walks its stages, the coordinator issues
+//! its rounds, every participant waits for its own rounds, `check-agent` and the floor
+//! benchmark script theirs; none of them writes the step/stage/round loop again.
+//!
+//! The sequence (docs/protocol.md §5): setup is seq 1 (to everyone), prime seq 2 (to the
+//! group of the final round), then for every step k = 0..=steps and stage s (only s = 1 when
+//! k = steps: the final evaluation, for the last record) the rounds r = 1..=F with consecutive
+//! seqs, then exit (to everyone). The seq of a round is therefore the closed form
+//! `3 + ((S·k + s − 1)·F + r − 1)` with S stages per step: participants in any language can
+//! compute what they must see next, and stop with an error on anything else.
+
+use crate::integrator::Integrator;
+use crate::schedule::Plan;
+
+/// What a command asks for (the barrier's `cmd_op` word holds these values).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Op {
+    /// Connect every port, then report.
+    Setup = 1,
+    /// Level-0 participants publish their outputs of step 0, stage 1.
+    Prime = 2,
+    /// One round of one stage.
+    Round = 3,
+    /// Drop every port and exit.
+    Exit = 4,
+}
+
+impl Op {
+    /// The op of a `cmd_op` word, if it is one.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            1 => Self::Setup,
+            2 => Self::Prime,
+            3 => Self::Round,
+            4 => Self::Exit,
+            _ => return None,
+        })
+    }
+}
+
+/// One command: its seq and its tag (step, stage, round; zero where they do not apply).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Command {
+    pub seq: u64,
+    pub op: Op,
+    pub step: u64,
+    pub stage: u32,
+    pub round: u32,
+}
+
+/// Whom a command wakes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wake {
+    /// Every wake group (setup, exit); participants wait for it on group 0.
+    Everyone,
+    /// The wake group of this round (1-based).
+    Group(usize),
+}
+
+impl Wake {
+    /// The group a participant waits on for a command with this wake.
+    pub fn group(self) -> usize {
+        match self {
+            Self::Everyone => 0,
+            Self::Group(g) => g,
+        }
+    }
+}
+
+/// Seq of the setup command.
+pub const SETUP_SEQ: u64 = 1;
+/// Seq of the prime command.
+pub const PRIME_SEQ: u64 = 2;
+/// Seq of the first round of the run.
+const FIRST_ROUND_SEQ: u64 = 3;
+
+/// One stage of the run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stage {
+    /// Step k (0-based).
+    pub step: u64,
+    /// Stage s (1-based).
+    pub stage: u32,
+    /// `t = (k + c_s)·h`.
+    pub t: f64,
+    /// Stage 1 of step `steps`: only outputs, derivatives and the last record, no update.
+    pub final_evaluation: bool,
+    /// The last stage of its step (the last stage of the tableau, or the final evaluation).
+    pub last_of_step: bool,
+}
+
+/// One round of one stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Round {
+    pub seq: u64,
+    pub stage: Stage,
+    /// Round r (1-based) of the stage.
+    pub round: u32,
+    /// The last round of its stage.
+    pub last_of_stage: bool,
+}
+
+impl Round {
+    /// The command the coordinator issues for this round.
+    pub fn command(&self) -> Command {
+        Command {
+            seq: self.seq,
+            op: Op::Round,
+            step: self.stage.step,
+            stage: self.stage.stage,
+            round: self.round,
+        }
+    }
+
+    /// The wake group of this round.
+    pub fn wake(&self) -> Wake {
+        Wake::Group(self.round as usize)
+    }
+}
+
+/// The stage clock of one run: `steps` steps of `h` with `rounds` rounds per stage.
+#[derive(Clone, Copy, Debug)]
+pub struct Clock<I: Integrator> {
+    integrator: I,
+    steps: u64,
+    rounds: u32,
+    h: f64,
+}
+
+impl<I: Integrator> Clock<I> {
+    /// `rounds` is the schedule's rounds per stage (at least 1).
+    pub fn new(integrator: I, steps: u64, rounds: u32, h: f64) -> Self {
+        assert!(rounds >= 1, "a stage has at least one round");
+        Self {
+            integrator,
+            steps,
+            rounds,
+            h,
+        }
+    }
+
+    pub fn integrator(&self) -> I {
+        self.integrator
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Rounds per stage.
+    pub fn rounds_per_stage(&self) -> u32 {
+        self.rounds
+    }
+
+    /// Stage `stage` of step `step`.
+    pub fn stage(&self, step: u64, stage: u32) -> Stage {
+        let final_evaluation = step == self.steps;
+        Stage {
+            step,
+            stage,
+            t: self.integrator.stage_time(step, stage, self.h),
+            final_evaluation,
+            last_of_step: final_evaluation || stage == self.integrator.stages(),
+        }
+    }
+
+    /// Stages in the run: every stage of every step, then the final evaluation.
+    pub fn stage_count(&self) -> u64 {
+        self.steps * u64::from(self.integrator.stages()) + 1
+    }
+
+    /// The stage after `s`, `None` after the final evaluation.
+    pub fn next_stage(&self, s: &Stage) -> Option<Stage> {
+        if s.final_evaluation {
+            None
+        } else if s.stage < self.integrator.stages() {
+            Some(self.stage(s.step, s.stage + 1))
+        } else {
+            Some(self.stage(s.step + 1, 1))
+        }
+    }
+
+    /// Every stage of the run in order, ending with the final evaluation.
+    pub fn stages(&self) -> impl Iterator<Item = Stage> + use<I> {
+        let clock = *self;
+        std::iter::successors(Some(clock.stage(0, 1)), move |s| clock.next_stage(s))
+    }
+
+    /// Every round of the run in order, with consecutive seqs from 3.
+    pub fn rounds(&self) -> impl Iterator<Item = Round> + use<I> {
+        let rounds = self.rounds;
+        self.stages().enumerate().flat_map(move |(i, stage)| {
+            let first = FIRST_ROUND_SEQ + i as u64 * u64::from(rounds);
+            (1..=rounds).map(move |r| Round {
+                seq: first + u64::from(r - 1),
+                stage,
+                round: r,
+                last_of_stage: r == rounds,
+            })
+        })
+    }
+
+    /// The rounds in which a participant with `plan` is woken (its output round, then its
+    /// derivative round if different), in order.
+    pub fn rounds_of(&self, plan: &Plan) -> impl Iterator<Item = Round> + use<I> {
+        let (output, derivative) = (plan.output_round, plan.derivative_round);
+        self.rounds().filter(move |r| {
+            let r = r.round as usize;
+            output == Some(r) || derivative == r
+        })
+    }
+
+    /// Seq of round `round` of stage `stage` of step `step` (the closed form of
+    /// [`Self::rounds`]).
+    pub fn round_seq(&self, step: u64, stage: u32, round: u32) -> u64 {
+        let stages = u64::from(self.integrator.stages());
+        FIRST_ROUND_SEQ
+            + ((step * stages + u64::from(stage - 1)) * u64::from(self.rounds)
+                + u64::from(round - 1))
+    }
+
+    /// The setup command.
+    pub fn setup(&self) -> Command {
+        Command {
+            seq: SETUP_SEQ,
+            op: Op::Setup,
+            step: 0,
+            stage: 0,
+            round: 0,
+        }
+    }
+
+    /// The prime command (tagged step 0, stage 1: the outputs it asks for); it wakes the
+    /// group of the final round, where level-0 participants wait.
+    pub fn prime(&self) -> (Command, Wake) {
+        let cmd = Command {
+            seq: PRIME_SEQ,
+            op: Op::Prime,
+            step: 0,
+            stage: 1,
+            round: 0,
+        };
+        (cmd, Wake::Group(self.rounds as usize))
+    }
+
+    /// The exit command: the first seq after the final evaluation, tagged with the step
+    /// count.
+    pub fn exit(&self) -> Command {
+        let final_evaluation = self.stage(self.steps, 1);
+        Command {
+            seq: self.round_seq(final_evaluation.step, final_evaluation.stage, self.rounds) + 1,
+            op: Op::Exit,
+            step: self.steps,
+            stage: 0,
+            round: 0,
+        }
+    }
+
+    /// The whole run's commands in order, each with whom it wakes.
+    pub fn commands(&self) -> impl Iterator<Item = (Command, Wake)> + use<I> {
+        let (setup, prime, exit) = (self.setup(), self.prime(), self.exit());
+        std::iter::once((setup, Wake::Everyone))
+            .chain(std::iter::once(prime))
+            .chain(self.rounds().map(|r| (r.command(), r.wake())))
+            .chain(std::iter::once((exit, Wake::Everyone)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rk4::Rk4;
+
+    /// The formula of protocol 1 as it was written before the clock existed (docs/protocol.md
+    /// §5; the Python package computes the same): the clock must not change a number.
+    fn protocol1_round_seq(k: u64, s: u32, r: u32, rounds: u32) -> u64 {
+        3 + ((k * 4 + u64::from(s - 1)) * u64::from(rounds) + u64::from(r - 1))
+    }
+
+    #[test]
+    fn seqs_equal_protocol_1_for_several_plans() {
+        for rounds in 1..=5u32 {
+            for steps in [0u64, 1, 2, 7] {
+                let clock = Clock::new(Rk4, steps, rounds, 0.01);
+                let cmds: Vec<(Command, Wake)> = clock.commands().collect();
+                // Seqs are consecutive from 1.
+                for (i, (c, _)) in cmds.iter().enumerate() {
+                    assert_eq!(c.seq, i as u64 + 1, "rounds {rounds}, steps {steps}: {c:?}");
+                }
+                assert_eq!(cmds[0].0.op, Op::Setup);
+                assert_eq!(cmds[1], (clock.prime().0, Wake::Group(rounds as usize)));
+                let rounds_seen: Vec<Round> = clock.rounds().collect();
+                assert_eq!(clock.stages().count() as u64, clock.stage_count());
+                assert_eq!(
+                    rounds_seen.len() as u64,
+                    (4 * steps + 1) * u64::from(rounds)
+                );
+                for r in &rounds_seen {
+                    let (k, s) = (r.stage.step, r.stage.stage);
+                    assert_eq!(r.seq, protocol1_round_seq(k, s, r.round, rounds));
+                    assert_eq!(r.seq, clock.round_seq(k, s, r.round));
+                    assert_eq!(r.last_of_stage, r.round == rounds);
+                }
+                // Exit: `round_seq(steps, 2, 1)` in protocol 1.
+                let exit = cmds.last().unwrap().0;
+                assert_eq!(exit.op, Op::Exit);
+                assert_eq!(exit.seq, protocol1_round_seq(steps, 2, 1, rounds));
+                assert_eq!(exit, clock.exit());
+            }
+        }
+    }
+
+    #[test]
+    fn stages_walk_every_step_then_the_final_evaluation() {
+        let h = 0.1;
+        let clock = Clock::new(Rk4, 2, 1, h);
+        let stages: Vec<Stage> = clock.stages().collect();
+        let tags: Vec<(u64, u32)> = stages.iter().map(|s| (s.step, s.stage)).collect();
+        assert_eq!(
+            tags,
+            vec![
+                (0, 1),
+                (0, 2),
+                (0, 3),
+                (0, 4),
+                (1, 1),
+                (1, 2),
+                (1, 3),
+                (1, 4),
+                (2, 1)
+            ]
+        );
+        // t = (k + c_s)·h, computed as the stage loops always did.
+        let c = [0.0, 0.5, 0.5, 1.0];
+        for s in &stages {
+            let expected = (s.step as f64 + c[s.stage as usize - 1]) * h;
+            assert_eq!(s.t.to_bits(), expected.to_bits());
+        }
+        let last: Vec<bool> = stages.iter().map(|s| s.last_of_step).collect();
+        assert_eq!(
+            last,
+            vec![false, false, false, true, false, false, false, true, true]
+        );
+        assert!(stages[..8].iter().all(|s| !s.final_evaluation));
+        assert!(stages[8].final_evaluation);
+        assert_eq!(clock.next_stage(&stages[8]), None);
+    }
+
+    #[test]
+    fn a_participant_wakes_in_its_output_and_derivative_rounds_only() {
+        let clock = Clock::new(Rk4, 1, 3, 0.01);
+        let plan = Plan {
+            level: 1,
+            output_round: Some(1),
+            derivative_round: 3,
+        };
+        let mine: Vec<(u64, u32, u32)> = clock
+            .rounds_of(&plan)
+            .map(|r| (r.stage.step, r.stage.stage, r.round))
+            .collect();
+        assert_eq!(mine.len(), 5 * 2);
+        assert_eq!(&mine[..4], &[(0, 1, 1), (0, 1, 3), (0, 2, 1), (0, 2, 3)]);
+        let level0 = Plan {
+            level: 0,
+            output_round: None,
+            derivative_round: 3,
+        };
+        assert!(clock.rounds_of(&level0).all(|r| r.round == 3));
+        let own_round = Plan {
+            level: 2,
+            output_round: Some(2),
+            derivative_round: 2,
+        };
+        assert_eq!(clock.rounds_of(&own_round).count(), 5);
+    }
+
+    #[test]
+    fn wakes_name_the_groups_participants_wait_on() {
+        let clock = Clock::new(Rk4, 3, 2, 0.01);
+        for (cmd, wake) in clock.commands() {
+            let group = match cmd.op {
+                Op::Setup | Op::Exit => 0,
+                Op::Prime => 2,
+                Op::Round => cmd.round as usize,
+            };
+            assert_eq!(wake.group(), group, "{cmd:?}");
+        }
+        for v in 1..=4 {
+            assert_eq!(Op::from_u32(v).map(|o| o as u32), Some(v));
+        }
+        assert_eq!(Op::from_u32(5), None);
+    }
+}
