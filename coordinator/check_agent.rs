@@ -35,7 +35,7 @@ use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Plan};
 use cosync_core::topology::{CustomAgent, Location};
 use cosync_runtime::barrier::{BarrierHost, RoundWait};
-use cosync_runtime::plane::{DataPlane, Publish, Take};
+use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
 use cosync_runtime::transport::{ServiceSpec, Transport, TransportError};
 

@@ -15,9 +15,9 @@ use cosync_core::reference::RunParams;
 use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Schedule};
 use cosync_runtime::barrier::{BarrierHost, Nudger, RoundWait};
-use cosync_runtime::plane::{DataPlane, Take};
+use cosync_runtime::plane::{ControlHost, DataPlane, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
-use cosync_runtime::transport::{Input, ServiceSpec, Transport};
+use cosync_runtime::transport::{RunLocation, ServiceSpec, Transport};
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch, describe_status};
@@ -222,13 +222,18 @@ pub fn precheck(network: &Network) -> Result<Schedule, DriveError> {
     schedule::plan(&names, &sources, &feedthrough).map_err(|e| DriveError::Refused(e.to_string()))
 }
 
-struct Run<'a> {
+/// One multi-process run over the control plane `C` (the futex barrier today).
+struct Run<'a, C: ControlHost> {
     network: &'a Network,
     opts: &'a Options,
     params: RunParams,
     dir: RunDir,
     children: Children,
-    barrier: BarrierHost,
+    control: C,
+    /// Where participants open the control plane (`RunInfo::barrier`).
+    control_path: String,
+    /// Wakes the coordinator's wait on `control` from another thread.
+    nudge: Arc<dyn Fn() + Send + Sync>,
     child_exited: Arc<AtomicBool>,
     /// Steps fully integrated so far.
     steps_done: u64,
@@ -280,21 +285,29 @@ pub fn run(
         }
     };
     *NUDGER.lock().unwrap_or_else(|e| e.into_inner()) = Some(barrier.nudger());
+    let nudger = barrier.nudger();
     let mut run = Run {
         network,
         opts,
         params,
+        control_path: barrier.path().display().to_string(),
         dir,
         children: Children::default(),
-        barrier,
+        control: barrier,
+        nudge: Arc::new(move || nudger.nudge()),
         child_exited: Arc::new(AtomicBool::new(false)),
         steps_done: 0,
         setup_s: None,
     };
-    let mut result = run.drive(sink);
+    let location = run.dir.location.clone();
+    let data = Iceoryx2Host {
+        location: &location,
+        run: run.dir.id,
+    };
+    let mut result = run.drive(&data, sink);
     if result.is_err() {
         // Everyone still running leaves at its next wake; give them a moment, then kill.
-        run.barrier.stop_all();
+        run.control.stop_all();
         run.children.reap(Instant::now() + LEAVE);
     }
     run.children.kill_all();
@@ -316,14 +329,14 @@ pub fn run(
 }
 
 /// The coordinator's subscription to the records service, with its scratch buffers.
-struct RecordDrain {
-    input: Input,
+struct RecordDrain<S: Take> {
+    input: S,
     got: Vec<bool>,
     buf: Vec<f64>,
     row: Vec<f64>,
 }
 
-impl Run<'_> {
+impl<C: ControlHost> Run<'_, C> {
     fn describe(&self, i: usize) -> String {
         let c = &self.children.list[i];
         format!("{} ({}, pid {})", c.name, c.describe, c.pid())
@@ -336,7 +349,7 @@ impl Run<'_> {
             id: format!("{:016x}", self.dir.id),
             secret: self.dir.secret_hex(),
             location: self.dir.location.clone(),
-            barrier: self.barrier.path().display().to_string(),
+            barrier: self.control_path.clone(),
             coordinator_pid: std::process::id(),
             wait_slice_s: AGENT_WAIT_SLICE_S,
         };
@@ -448,7 +461,7 @@ impl Run<'_> {
     fn lowest_failed(&mut self, flagged: usize, seq: u64, woken: &[usize]) -> usize {
         let deadline = Instant::now() + SETTLE;
         loop {
-            let lagging = self.barrier.lagging(seq);
+            let lagging = self.control.lagging(seq);
             let open: Vec<usize> = woken
                 .iter()
                 .copied()
@@ -698,7 +711,7 @@ impl Run<'_> {
             let exited = &self.child_exited;
             let children = &mut self.children;
             let mut next_check = Instant::now() + CHILD_CHECK;
-            let outcome = self.barrier.wait_round(deadline, WAIT_SLICE, || {
+            let outcome = self.control.wait_round(deadline, WAIT_SLICE, || {
                 if exited.load(Ordering::Acquire)
                     || abort_now(at.during_setup())
                     || grace_over(Instant::now())
@@ -748,7 +761,7 @@ impl Run<'_> {
                         ));
                     }
                     let lagging: Vec<usize> = self
-                        .barrier
+                        .control
                         .lagging(seq)
                         .into_iter()
                         .filter(|i| woken.contains(i))
@@ -786,7 +799,7 @@ impl Run<'_> {
     fn collect_row(
         &self,
         k: u64,
-        drain: &mut RecordDrain,
+        drain: &mut RecordDrain<impl Take>,
         layout: &Layout,
         sink: &mut dyn RecordSink,
     ) -> Result<(), DriveError> {
@@ -837,97 +850,97 @@ impl Run<'_> {
             .map_err(|e| failed(e, self.steps_done))
     }
 
-    fn drive(&mut self, sink: &mut dyn RecordSink) -> Result<Outcome, DriveError> {
-        let n = self.network.participants.len();
+    /// The whole run, phase by phase: setup → handshake → start → step loop → exit → reap.
+    fn drive<H: DataHost>(
+        &mut self,
+        data: &H,
+        sink: &mut dyn RecordSink,
+    ) -> Result<Outcome, DriveError> {
         let t0 = Instant::now();
-        // The setup command does not depend on the schedule (which the hellos decide).
-        self.barrier.send(
+        self.setup()?;
+        let (hellos, sched) = self.handshake()?;
+        let layout = layout(self.network, &hellos);
+        sink.begin(&layout).map_err(|e| failed(e, 0))?;
+        let Started {
+            node,
+            mut drain,
+            clock,
+        } = self.start(data, &hellos, &sched, &layout)?;
+        let setup_s = t0.elapsed().as_secs_f64();
+        self.setup_s = Some(setup_s);
+        let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink)?;
+        let exited = self.exit(&clock, stepped.interrupted);
+        if let Some(warning) = exited.warning(&self.children) {
+            tracing::warn!("{warning}");
+        }
+        drop(drain);
+        drop(node);
+        let pids = self.children.list.iter().map(|c| c.pid()).collect();
+        let killed = self.children.reap(Instant::now() + Duration::from_secs(5));
+        if !killed.is_empty() {
+            tracing::warn!(
+                "killed {} after the run: they did not exit",
+                killed.join(", ")
+            );
+        }
+        Ok(Outcome {
+            participants: self.network.participants.len(),
+            pids,
+            setup_s,
+            steps_done: self.steps_done,
+            interrupted: stepped.interrupted,
+            removed_dead_runs: Vec::new(),
+            rounds_per_stage: clock.rounds_per_stage(),
+            loop_s: stepped.loop_s,
+            stage_ns: stepped.stage_ns,
+            cpu_s: stepped.cpu_s,
+            hwm_kb: stepped.hwm_kb,
+            rss_samples: stepped.rss_samples,
+        })
+    }
+
+    /// Setup phase: the setup command (it does not depend on the schedule, which the hellos
+    /// decide), every participant spawned and configured, the child watcher started.
+    fn setup(&mut self) -> Result<(), DriveError> {
+        let n = self.network.participants.len();
+        self.control.send(
             Clock::new(Rk4, self.params.steps, 1, self.params.h).setup(),
             Wake::Everyone,
             n as u32,
         );
         self.spawn_all()?;
-        {
-            // Started once there are children: waitid() without any fails at once.
-            let flag = self.child_exited.clone();
-            let nudger = self.barrier.nudger();
-            crate::spawn::watch_children(move || {
-                flag.store(true, Ordering::Release);
-                nudger.nudge();
-            });
-        }
-        let (hellos, sched) = self.handshake()?;
-        let rounds = sched.rounds as u32;
-        let layout = Layout::new(
-            self.network
-                .participants
-                .iter()
-                .zip(&hellos)
-                .map(|(p, h)| Shape {
-                    name: p.name.clone(),
-                    states: h.states.clone(),
-                    outputs: h.outputs.clone(),
-                    signals: h.signals.clone(),
-                })
-                .collect(),
-        );
-        sink.begin(&layout).map_err(|e| failed(e, 0))?;
+        // Started once there are children: waitid() without any fails at once.
+        let flag = self.child_exited.clone();
+        let nudge = self.nudge.clone();
+        crate::spawn::watch_children(move || {
+            flag.store(true, Ordering::Release);
+            nudge();
+        });
+        Ok(())
+    }
 
-        // Size every service from the topology.
-        let mut readers = vec![0usize; n];
-        for p in &self.network.participants {
-            for &s in &p.inputs {
-                readers[s] += 1;
-            }
-        }
-        let out_spec = |q: usize| ServiceSpec {
-            name: format!("out/{}", self.network.participants[q].name),
-            len: hellos[q].outputs.len(),
-            max_publishers: 1,
-            max_subscribers: readers[q].max(1),
-            buffer: 4,
-        };
-        let records = ServiceSpec {
-            name: "records".into(),
-            len: 0,
-            max_publishers: n,
-            max_subscribers: 1,
-            buffer: 2 * n + 2,
-        };
-        let transport = Transport::new(&self.dir.location, "coordinator", self.dir.id)
-            .map_err(|e| failed(e.to_string(), 0))?;
-        // The first node of the run: make iceoryx2's one world-writable segment owner-only
-        // before any participant connects.
-        cosync_runtime::transport::restrict_permissions(&self.dir.location)
-            .map_err(|e| failed(format!("restricting the run's shared memory: {e}"), 0))?;
-        let mut drain = RecordDrain {
-            input: transport
-                .subscriber(&records, "records")
+    /// Start phase: the coordinator's node and record drain, every participant's start line,
+    /// then setup and prime complete.
+    fn start<H: DataHost>(
+        &mut self,
+        data: &H,
+        hellos: &[Hello],
+        sched: &Schedule,
+        layout: &Layout,
+    ) -> Result<Started<H::Node>, DriveError> {
+        let n = self.network.participants.len();
+        let starts = start_lines(self.network, hellos, sched, layout);
+        let node = data.open()?;
+        let drain = RecordDrain {
+            input: node
+                .subscriber(&starts.records, "records")
                 .map_err(|e| failed(e.to_string(), 0))?,
             got: vec![false; n],
             buf: Vec::new(),
             row: vec![0.0; layout.width],
         };
-        for i in 0..n {
-            let p = &self.network.participants[i];
-            let start = Start {
-                plan: sched.plans[i].clone(),
-                rounds,
-                output: out_spec(i),
-                inputs: p
-                    .inputs
-                    .iter()
-                    .map(|&s| InputWiring {
-                        service: out_spec(s),
-                        source: self.network.participants[s].name.clone(),
-                    })
-                    .collect(),
-                records: ServiceSpec {
-                    len: layout.shapes[i].record_len(),
-                    ..records.clone()
-                },
-            };
-            let line = serde_json::to_string(&start).map_err(|e| failed(e.to_string(), 0))?;
+        for (i, start) in starts.lines.iter().enumerate() {
+            let line = serde_json::to_string(start).map_err(|e| failed(e.to_string(), 0))?;
             if self.children.list[i].send_line(&line).is_err() {
                 return Err(self.fail_child(i, "failed during the handshake", At::Start, SETTLE));
             }
@@ -937,17 +950,24 @@ impl Run<'_> {
         let setup_timeout = Duration::from_secs_f64(10.0 + 0.05 * n as f64);
         self.wait(setup_timeout, At::Setup, SETUP_SEQ, &everyone)?;
 
-        let clock = Clock::new(Rk4, self.params.steps, rounds, self.params.h);
+        let clock = Clock::new(Rk4, self.params.steps, sched.rounds as u32, self.params.h);
         let level0: Vec<usize> = (0..n).filter(|&i| sched.plans[i].level == 0).collect();
         let (prime, wake) = clock.prime();
-        self.barrier.send(prime, wake, level0.len() as u32);
+        self.control.send(prime, wake, level0.len() as u32);
         self.wait(self.opts.stage_timeout, At::Prime, prime.seq, &level0)?;
-        // Every segment of the run exists now: all of them must be this user's, owner-only.
-        cosync_runtime::transport::restrict_permissions(&self.dir.location)
-            .map_err(|e| failed(format!("checking the run's shared memory: {e}"), 0))?;
-        let setup_s = t0.elapsed().as_secs_f64();
-        self.setup_s = Some(setup_s);
+        data.connected()?;
+        Ok(Started { node, drain, clock })
+    }
 
+    /// Step loop phase: every round of the clock, the record rows after each recorded step.
+    fn step_loop(
+        &mut self,
+        clock: &Clock<Rk4>,
+        sched: &Schedule,
+        drain: &mut RecordDrain<impl Take>,
+        layout: &Layout,
+        sink: &mut dyn RecordSink,
+    ) -> Result<Stepped, DriveError> {
         let woken: Vec<Vec<usize>> = (1..=sched.rounds).map(|r| sched.woken_in(r)).collect();
         let bar = self
             .opts
@@ -955,14 +975,15 @@ impl Run<'_> {
             .then(|| crate::progress::bar(self.params.steps));
         let steps = self.params.steps;
         let every = self.params.record_every;
-        let mut interrupted = false;
         let timing = self.opts.timing;
-        let mut stage_ns: Vec<u64> = Vec::with_capacity(if timing {
-            clock.stage_count() as usize
-        } else {
-            0
-        });
-        let mut rss_samples = Vec::new();
+        let mut stepped = Stepped {
+            stage_ns: Vec::with_capacity(if timing {
+                clock.stage_count() as usize
+            } else {
+                0
+            }),
+            ..Stepped::default()
+        };
         let loop_start = Instant::now();
         let cpu_at_start: f64 = self
             .children
@@ -977,13 +998,13 @@ impl Run<'_> {
             let (k, s, r) = (st.step, st.stage, round.round);
             if r == 1 {
                 if s == 1 && !st.final_evaluation && INTERRUPTED.load(Ordering::Relaxed) {
-                    interrupted = true;
+                    stepped.interrupted = true;
                     break;
                 }
                 stage_start = timing.then(Instant::now);
             }
             let who = &woken[r as usize - 1];
-            self.barrier
+            self.control
                 .send(round.command(), round.wake(), who.len() as u32);
             if !who.is_empty() {
                 let at = At::Round {
@@ -996,7 +1017,7 @@ impl Run<'_> {
                     // Stage 1 is complete: every participant published its record of
                     // step k, so that row is a result computed so far. Keep it.
                     if s > 1 && is_recorded(k, every, steps) {
-                        let _ = self.collect_row(k, &mut drain, &layout, sink);
+                        let _ = self.collect_row(k, drain, layout, sink);
                     }
                     return Err(e);
                 }
@@ -1005,7 +1026,7 @@ impl Run<'_> {
                 continue;
             }
             if let Some(t) = stage_start {
-                stage_ns.push(t.elapsed().as_nanos() as u64);
+                stepped.stage_ns.push(t.elapsed().as_nanos() as u64);
             }
             if !st.last_of_step {
                 continue;
@@ -1014,10 +1035,11 @@ impl Run<'_> {
                 && k.is_multiple_of(e.max(1))
             {
                 let pids: Vec<u32> = self.children.list.iter().map(|c| c.pid()).collect();
-                rss_samples.push((k, pids.iter().map(|&p| proc_status_kb(p, "VmRSS:")).sum()));
+                let rss = pids.iter().map(|&p| proc_status_kb(p, "VmRSS:")).sum();
+                stepped.rss_samples.push((k, rss));
             }
             if is_recorded(k, every, steps) {
-                self.collect_row(k, &mut drain, &layout, sink)?;
+                self.collect_row(k, drain, layout, sink)?;
             }
             self.steps_done = (k + 1).min(steps);
             if let Some(b) = &bar {
@@ -1027,73 +1049,224 @@ impl Run<'_> {
         if let Some(b) = bar {
             b.finish_and_clear();
         }
-        let loop_s = loop_start.elapsed().as_secs_f64();
+        stepped.loop_s = loop_start.elapsed().as_secs_f64();
         let child_pids: Vec<u32> = self.children.list.iter().map(|c| c.pid()).collect();
-        let hwm_kb: Vec<u64> = child_pids
+        stepped.hwm_kb = child_pids
             .iter()
             .map(|&p| proc_status_kb(p, "VmHWM:"))
             .collect();
         // CPU of the stepping loop only (the coordinator may have done other work before).
-        let cpu_s = child_pids.iter().map(|&p| proc_cpu_s(p)).sum::<f64>()
+        stepped.cpu_s = child_pids.iter().map(|&p| proc_cpu_s(p)).sum::<f64>()
             + proc_cpu_s(std::process::id())
             - cpu_at_start;
+        Ok(stepped)
+    }
+
+    /// Exit phase: the exit command and its acknowledgements, or, after an interrupt, the
+    /// stop flag (everyone is waiting for the next round; an exit command now would not be
+    /// the one they expect).
+    fn exit(&mut self, clock: &Clock<Rk4>, interrupted: bool) -> Exited {
         if interrupted {
-            // Everyone is waiting for the next round: they leave on the stop flag (an exit
-            // command now would not be the one they expect).
-            self.barrier.stop_all();
-        } else {
-            self.barrier.send(clock.exit(), Wake::Everyone, n as u32);
-            // Children now exit on purpose: wait for their acknowledgements only (a child that
-            // exited without one will not send it).
-            let deadline = Instant::now() + Duration::from_secs(10);
-            let children = &mut self.children;
-            let mut next_check = Instant::now() + CHILD_CHECK;
-            let waited = self.barrier.wait_round(deadline, WAIT_SLICE, || {
-                let now = Instant::now();
-                if now < next_check {
-                    return true;
-                }
-                next_check = now + CHILD_CHECK;
-                children.list.iter_mut().any(|c| c.poll_exit().is_none())
-            });
-            match waited {
-                RoundWait::Done => {}
-                RoundWait::Failed(i) => {
-                    let name = &self.children.list[i].name;
-                    tracing::warn!("{name} reported a failure while leaving; see its log");
-                }
-                RoundWait::TimedOut(left) => {
-                    tracing::warn!("{left} participant(s) did not acknowledge exit; killing them");
-                }
-                RoundWait::Interrupted => {
-                    tracing::warn!("participants exited without acknowledging exit");
-                }
+            self.control.stop_all();
+            return Exited::Stopped;
+        }
+        let n = self.network.participants.len();
+        self.control.send(clock.exit(), Wake::Everyone, n as u32);
+        // Children now exit on purpose: wait for their acknowledgements only (a child that
+        // exited without one will not send it).
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let children = &mut self.children;
+        let mut next_check = Instant::now() + CHILD_CHECK;
+        let waited = self.control.wait_round(deadline, WAIT_SLICE, || {
+            let now = Instant::now();
+            if now < next_check {
+                return true;
+            }
+            next_check = now + CHILD_CHECK;
+            children.list.iter_mut().any(|c| c.poll_exit().is_none())
+        });
+        Exited::from(waited)
+    }
+}
+
+/// What the start phase opened, for the step loop.
+struct Started<N: DataPlane> {
+    node: N,
+    drain: RecordDrain<N::Subscriber>,
+    clock: Clock<Rk4>,
+}
+
+/// What the step loop measured.
+#[derive(Debug, Default)]
+struct Stepped {
+    interrupted: bool,
+    loop_s: f64,
+    stage_ns: Vec<u64>,
+    cpu_s: f64,
+    hwm_kb: Vec<u64>,
+    rss_samples: Vec<(u64, u64)>,
+}
+
+/// How the participants left.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Exited {
+    /// Every participant acknowledged the exit command.
+    Acknowledged,
+    /// The run was interrupted: they left on the stop flag.
+    Stopped,
+    /// This participant reported a failure while leaving.
+    Failed(usize),
+    /// This many did not acknowledge in time.
+    TimedOut(u32),
+    /// Every participant exited, some without acknowledging.
+    Unacknowledged,
+}
+
+impl From<RoundWait> for Exited {
+    fn from(w: RoundWait) -> Self {
+        match w {
+            RoundWait::Done => Self::Acknowledged,
+            RoundWait::Failed(i) => Self::Failed(i),
+            RoundWait::TimedOut(left) => Self::TimedOut(left),
+            RoundWait::Interrupted => Self::Unacknowledged,
+        }
+    }
+}
+
+impl Exited {
+    /// The warning to log, if any.
+    fn warning(self, children: &Children) -> Option<String> {
+        match self {
+            Self::Acknowledged | Self::Stopped => None,
+            Self::Failed(i) => Some(format!(
+                "{} reported a failure while leaving; see its log",
+                children.list[i].name
+            )),
+            Self::TimedOut(left) => Some(format!(
+                "{left} participant(s) did not acknowledge exit; killing them"
+            )),
+            Self::Unacknowledged => {
+                Some("participants exited without acknowledging exit".to_string())
             }
         }
-        drop(drain);
-        drop(transport);
-        let pids = self.children.list.iter().map(|c| c.pid()).collect();
-        let killed = self.children.reap(Instant::now() + Duration::from_secs(5));
-        if !killed.is_empty() {
-            tracing::warn!(
-                "killed {} after the run: they did not exit",
-                killed.join(", ")
-            );
+    }
+}
+
+/// The record layout of the run, from the participants' hellos.
+fn layout(network: &Network, hellos: &[Hello]) -> Layout {
+    Layout::new(
+        network
+            .participants
+            .iter()
+            .zip(hellos)
+            .map(|(p, h)| Shape {
+                name: p.name.clone(),
+                states: h.states.clone(),
+                outputs: h.outputs.clone(),
+                signals: h.signals.clone(),
+            })
+            .collect(),
+    )
+}
+
+/// Every participant's start line and the coordinator's record service.
+#[derive(Debug)]
+struct StartLines {
+    lines: Vec<Start>,
+    /// The records service as the coordinator subscribes to it.
+    records: ServiceSpec,
+}
+
+/// Sizes every service from the topology: one output service per participant (one publisher,
+/// a subscriber per reader, 4 samples of buffer), one records service (every participant
+/// publishes, the coordinator reads up to two steps' worth).
+fn start_lines(
+    network: &Network,
+    hellos: &[Hello],
+    sched: &Schedule,
+    layout: &Layout,
+) -> StartLines {
+    let n = network.participants.len();
+    let mut readers = vec![0usize; n];
+    for p in &network.participants {
+        for &s in &p.inputs {
+            readers[s] += 1;
         }
-        Ok(Outcome {
-            participants: n,
-            pids,
-            setup_s,
-            steps_done: self.steps_done,
-            interrupted,
-            removed_dead_runs: Vec::new(),
-            rounds_per_stage: rounds,
-            loop_s,
-            stage_ns,
-            cpu_s,
-            hwm_kb,
-            rss_samples,
+    }
+    let out_spec = |q: usize| ServiceSpec {
+        name: format!("out/{}", network.participants[q].name),
+        len: hellos[q].outputs.len(),
+        max_publishers: 1,
+        max_subscribers: readers[q].max(1),
+        buffer: 4,
+    };
+    let records = ServiceSpec {
+        name: "records".into(),
+        len: 0,
+        max_publishers: n,
+        max_subscribers: 1,
+        buffer: 2 * n + 2,
+    };
+    let lines = network
+        .participants
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Start {
+            plan: sched.plans[i].clone(),
+            rounds: sched.rounds as u32,
+            output: out_spec(i),
+            inputs: p
+                .inputs
+                .iter()
+                .map(|&s| InputWiring {
+                    service: out_spec(s),
+                    source: network.participants[s].name.clone(),
+                })
+                .collect(),
+            records: ServiceSpec {
+                len: layout.shapes[i].record_len(),
+                ..records.clone()
+            },
         })
+        .collect();
+    StartLines { lines, records }
+}
+
+/// The coordinator's end of a run's data plane: it opens the coordinator's node and checks the
+/// run's shared resources once every participant is connected. iceoryx2 today
+/// ([`Iceoryx2Host`]); the stage loop above is generic over it.
+trait DataHost {
+    type Node: DataPlane;
+    /// Opens the coordinator's node, before any participant connects.
+    fn open(&self) -> Result<Self::Node, DriveError>;
+    /// Called once every participant has connected its ports (after prime).
+    fn connected(&self) -> Result<(), DriveError>;
+}
+
+/// The iceoryx2 data plane of one run.
+struct Iceoryx2Host<'a> {
+    location: &'a RunLocation,
+    run: u64,
+}
+
+impl DataHost for Iceoryx2Host<'_> {
+    type Node = Transport;
+
+    fn open(&self) -> Result<Transport, DriveError> {
+        let node = Transport::new(self.location, "coordinator", self.run)
+            .map_err(|e| failed(e.to_string(), 0))?;
+        // The first node of the run: make iceoryx2's one world-writable segment owner-only
+        // before any participant connects.
+        cosync_runtime::transport::restrict_permissions(self.location)
+            .map_err(|e| failed(format!("restricting the run's shared memory: {e}"), 0))?;
+        Ok(node)
+    }
+
+    fn connected(&self) -> Result<(), DriveError> {
+        // Every segment of the run exists now: all of them must be this user's, owner-only.
+        cosync_runtime::transport::restrict_permissions(self.location)
+            .map(|_| ())
+            .map_err(|e| failed(format!("checking the run's shared memory: {e}"), 0))
     }
 }
 

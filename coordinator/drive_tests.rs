@@ -72,3 +72,109 @@ fn proc_readers_see_this_process() {
     assert!(proc_cpu_s(me) > 0.0);
     assert_eq!(proc_cpu_s(u32::MAX), 0.0);
 }
+
+/// The hellos the built-in elements of `network` send (as `agent::serve` builds them).
+fn builtin_hellos(network: &cosync_core::network::Network) -> Vec<cosync_runtime::protocol::Hello> {
+    network
+        .participants
+        .iter()
+        .map(|p| {
+            let e = p.element.build().expect("a built-in element");
+            cosync_runtime::protocol::Hello {
+                protocol: cosync_runtime::protocol::PROTOCOL_VERSION,
+                secret: String::new(),
+                name: p.name.clone(),
+                states: e.state_names(),
+                outputs: e.output_names(),
+                signals: e.signal_names(),
+                feedthrough: e.feedthrough(),
+                x0: p.x0.clone(),
+                sigma: e.sigma(),
+            }
+        })
+        .collect()
+}
+
+fn default_network() -> cosync_core::network::Network {
+    let topology = crate::load::load(None).expect("the embedded default topology");
+    cosync_core::network::Network::build(&topology)
+}
+
+/// Start phase, pure part: every service is sized from the wiring, every input names its
+/// source's output service, every participant gets its own plan and its record length.
+#[test]
+fn start_lines_size_every_service_from_the_wiring() {
+    let network = default_network();
+    let hellos = builtin_hellos(&network);
+    let sched = super::precheck(&network).unwrap();
+    let layout = super::layout(&network, &hellos);
+    let starts = super::start_lines(&network, &hellos, &sched, &layout);
+    let n = network.participants.len();
+    assert_eq!(starts.lines.len(), n);
+    assert_eq!(starts.records.name, "records");
+    assert_eq!(starts.records.max_publishers, n);
+    assert_eq!(starts.records.buffer, 2 * n + 2);
+    for (i, (p, start)) in network.participants.iter().zip(&starts.lines).enumerate() {
+        let readers = network
+            .participants
+            .iter()
+            .flat_map(|q| q.inputs.iter())
+            .filter(|&&s| s == i)
+            .count();
+        assert_eq!(start.output.name, format!("out/{}", p.name));
+        assert_eq!(start.output.max_subscribers, readers.max(1), "{}", p.name);
+        assert_eq!(start.output.len, hellos[i].outputs.len());
+        assert_eq!(start.plan, sched.plans[i]);
+        assert_eq!(start.rounds as usize, sched.rounds);
+        assert_eq!(start.records.len, layout.shapes[i].record_len());
+        let sources: Vec<&str> = start.inputs.iter().map(|w| w.source.as_str()).collect();
+        let expected: Vec<&str> = p
+            .inputs
+            .iter()
+            .map(|&s| network.participants[s].name.as_str())
+            .collect();
+        assert_eq!(sources, expected);
+        for w in &start.inputs {
+            assert_eq!(w.service.name, format!("out/{}", w.source));
+        }
+    }
+}
+
+#[test]
+fn the_layout_follows_the_hellos() {
+    let network = default_network();
+    let mut hellos = builtin_hellos(&network);
+    hellos[0].signals.push("extra".into());
+    let layout = super::layout(&network, &hellos);
+    assert_eq!(layout.shapes.len(), network.participants.len());
+    assert_eq!(
+        layout.shapes[0].signals.last().map(String::as_str),
+        Some("extra")
+    );
+    assert_eq!(
+        layout.width,
+        hellos
+            .iter()
+            .map(|h| h.states.len() + h.outputs.len() + h.signals.len())
+            .sum::<usize>()
+    );
+}
+
+/// Exit phase: how the participants left, from the barrier's answer, and what is logged.
+#[test]
+fn exit_outcomes_map_from_the_wait_and_warn_only_when_something_went_wrong() {
+    use super::Exited;
+    use cosync_runtime::barrier::RoundWait;
+    let children = crate::spawn::Children::default();
+    assert_eq!(Exited::from(RoundWait::Done), Exited::Acknowledged);
+    assert_eq!(Exited::from(RoundWait::Failed(3)), Exited::Failed(3));
+    assert_eq!(Exited::from(RoundWait::TimedOut(2)), Exited::TimedOut(2));
+    assert_eq!(Exited::from(RoundWait::Interrupted), Exited::Unacknowledged);
+    assert_eq!(Exited::Acknowledged.warning(&children), None);
+    assert_eq!(Exited::Stopped.warning(&children), None);
+    assert_eq!(
+        Exited::TimedOut(2).warning(&children).as_deref(),
+        Some("2 participant(s) did not acknowledge exit; killing them")
+    );
+    assert!(Exited::Unacknowledged.warning(&children).is_some());
+}

@@ -8,6 +8,7 @@ use cosync_core::clock::{Clock, Round, SETUP_SEQ, Wake};
 use cosync_core::integrator::Integrator;
 use cosync_core::rk4::Rk4;
 use cosync_runtime::barrier::{BarrierClient, BarrierHost, RoundWait};
+use cosync_runtime::plane::{ControlHost, ControlPlane};
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};

@@ -34,7 +34,9 @@ pub enum AgentError {
         t: f64,
     },
     #[error("the coordinator is gone: {0}")]
-    Orphaned(String),
+    Orphaned(#[from] NotCoordinator),
+    #[error("handshake: {0}")]
+    RunInfo(#[from] crate::protocol::RunInfoError),
 }
 
 /// Reads the configuration line from stdin.
@@ -86,17 +88,26 @@ pub fn pin_to_core(index: usize) {
 /// Makes this process die with its coordinator, and checks the coordinator is its parent.
 pub fn bind_to_coordinator(coordinator_pid: u32) -> Result<(), AgentError> {
     let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
-    parent_alive(coordinator_pid).map_err(AgentError::Orphaned)
+    Ok(parent_alive(coordinator_pid)?)
 }
 
-fn parent_alive(coordinator_pid: u32) -> Result<(), String> {
+/// This process's parent is not (or no longer) the coordinator that configured it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("parent is pid {parent}, not the coordinator {coordinator}")]
+pub struct NotCoordinator {
+    pub parent: u32,
+    pub coordinator: u32,
+}
+
+fn parent_alive(coordinator: u32) -> Result<(), NotCoordinator> {
     let parent = rustix::process::getppid().map_or(0, |p| p.as_raw_nonzero().get() as u32);
-    if parent == coordinator_pid {
+    if parent == coordinator {
         Ok(())
     } else {
-        Err(format!(
-            "parent is pid {parent}, not the coordinator {coordinator_pid}"
-        ))
+        Err(NotCoordinator {
+            parent,
+            coordinator,
+        })
     }
 }
 
@@ -146,8 +157,8 @@ fn connect<'a>(
     start: &'a Start,
     hello: Hello,
 ) -> Result<Runner<'a, BarrierClient, Transport>, AgentError> {
-    let run = config.run.run_id().map_err(AgentError::Handshake)?;
-    let secret = config.run.secret_words().map_err(AgentError::Handshake)?;
+    let run = config.run.run_id()?;
+    let secret = config.run.secret_words()?;
     let barrier = BarrierClient::open(
         std::path::Path::new(&config.run.barrier),
         secret,

@@ -25,6 +25,8 @@ const MAGIC: u64 = 0x636f_7379_6e63_0001; // "cosync", layout version 1
 
 pub use cosync_core::clock::{Command, Op, Wake};
 
+use crate::plane::{ControlHost, ControlPlane};
+
 #[repr(C, align(64))]
 struct Word(AtomicU32);
 
@@ -224,35 +226,6 @@ impl BarrierHost {
         self.seq
     }
 
-    /// Issues `cmd` (the stage clock's next command) to the participants `wake` names,
-    /// expecting `count` of them to complete it.
-    pub fn send(&mut self, cmd: Command, wake: Wake, count: u32) {
-        debug_assert!(cmd.seq > self.seq, "{cmd:?} after seq {}", self.seq);
-        self.seq = cmd.seq;
-        let h = self.seg.header();
-        h.cmd_op.store(cmd.op as u32, Ordering::Relaxed);
-        h.cmd_seq.store(cmd.seq, Ordering::Relaxed);
-        h.cmd_step.store(cmd.step, Ordering::Relaxed);
-        h.cmd_stage.store(cmd.stage, Ordering::Relaxed);
-        h.cmd_round.store(cmd.round, Ordering::Relaxed);
-        h.remaining.0.store(count, Ordering::Release);
-        match wake {
-            Wake::Group(group) => {
-                let word = &h.groups[group].0;
-                word.store(cmd.seq as u32, Ordering::Release);
-                if count > 0 {
-                    wake_word(word, i32::MAX as u32);
-                }
-            }
-            Wake::Everyone => {
-                for g in &h.groups {
-                    g.0.store(cmd.seq as u32, Ordering::Release);
-                    wake_word(&g.0, i32::MAX as u32);
-                }
-            }
-        }
-    }
-
     /// Issues the next seq to `group`, expecting `count` participants to complete it (a
     /// scripted command outside a run's clock, as tests write them).
     pub fn issue(
@@ -290,61 +263,15 @@ impl BarrierHost {
         seq
     }
 
-    /// Waits until the current command is complete, a participant fails, `poll` returns false
-    /// (called at least every `slice`), or `deadline` passes.
-    pub fn wait_round(
-        &self,
-        deadline: Instant,
-        slice: Duration,
-        mut poll: impl FnMut() -> bool,
-    ) -> RoundWait {
-        let h = self.seg.header();
-        loop {
-            let left = h.remaining.0.load(Ordering::Acquire);
-            if left == 0 {
-                return RoundWait::Done;
-            }
-            let failed = h.failed.load(Ordering::Acquire);
-            if failed != 0 {
-                return RoundWait::Failed(failed as usize - 1);
-            }
-            if !poll() {
-                return RoundWait::Interrupted;
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return RoundWait::TimedOut(left);
-            }
-            wait_word(&h.remaining.0, left, slice.min(deadline - now));
-        }
-    }
-
     /// A handle that wakes the coordinator's wait from another thread (signal handler, child
     /// watcher), so that it looks at its flags at once.
     pub fn nudger(&self) -> Nudger {
         Nudger(self.seg.clone())
     }
 
-    /// Participants that have not completed command `seq`.
-    pub fn lagging(&self, seq: u64) -> Vec<usize> {
-        (0..self.seg.participants)
-            .filter(|&i| self.seg.slot(i).done_seq.load(Ordering::Acquire) < seq)
-            .collect()
-    }
-
     /// The pid a participant reported when it connected (0 if it never did).
     pub fn pid(&self, i: usize) -> u32 {
         self.seg.slot(i).pid.load(Ordering::Relaxed)
-    }
-
-    /// Tells everyone to leave at their next wake and wakes every group.
-    pub fn stop_all(&self) {
-        let h = self.seg.header();
-        h.stop.store(1, Ordering::Release);
-        for g in &h.groups {
-            g.0.fetch_add(0x4000_0000, Ordering::AcqRel);
-            wake_word(&g.0, i32::MAX as u32);
-        }
     }
 }
 
@@ -419,10 +346,12 @@ impl BarrierClient {
             .store(std::process::id(), Ordering::Relaxed);
         Ok(Self { seg, index })
     }
+}
 
+impl ControlPlane for BarrierClient {
     /// Sleeps until command `seq` has been issued to `group`, calling `alive` at least every
     /// `slice`; returns the command as issued.
-    pub fn wait_for<E>(
+    fn wait_for<E>(
         &self,
         group: usize,
         seq: u64,
@@ -460,7 +389,8 @@ impl BarrierClient {
     }
 
     /// Reports command `seq` complete.
-    pub fn done(&self, seq: u64) {
+    #[inline]
+    fn done(&self, seq: u64) {
         let h = self.seg.header();
         self.seg
             .slot(self.index)
@@ -472,7 +402,7 @@ impl BarrierClient {
     }
 
     /// Reports a failure: the coordinator wakes at once and reads the reason from stderr.
-    pub fn fail(&self) {
+    fn fail(&self) {
         let h = self.seg.header();
         let _ = h.failed.compare_exchange(
             0,
@@ -484,49 +414,80 @@ impl BarrierClient {
     }
 }
 
-impl crate::plane::ControlPlane for BarrierClient {
-    #[inline]
-    fn wait_for<E>(
-        &self,
-        group: usize,
-        seq: u64,
-        slice: Duration,
-        alive: impl FnMut() -> Result<(), E>,
-    ) -> Result<Command, WaitEnd<E>> {
-        BarrierClient::wait_for(self, group, seq, slice, alive)
-    }
-
-    #[inline]
-    fn done(&self, seq: u64) {
-        BarrierClient::done(self, seq);
-    }
-
-    fn fail(&self) {
-        BarrierClient::fail(self);
-    }
-}
-
-impl crate::plane::ControlHost for BarrierHost {
+impl ControlHost for BarrierHost {
+    /// Issues `cmd` (the stage clock's next command) to the participants `wake` names,
+    /// expecting `count` of them to complete it.
     #[inline]
     fn send(&mut self, cmd: Command, wake: Wake, count: u32) {
-        BarrierHost::send(self, cmd, wake, count);
+        debug_assert!(cmd.seq > self.seq, "{cmd:?} after seq {}", self.seq);
+        self.seq = cmd.seq;
+        let h = self.seg.header();
+        h.cmd_op.store(cmd.op as u32, Ordering::Relaxed);
+        h.cmd_seq.store(cmd.seq, Ordering::Relaxed);
+        h.cmd_step.store(cmd.step, Ordering::Relaxed);
+        h.cmd_stage.store(cmd.stage, Ordering::Relaxed);
+        h.cmd_round.store(cmd.round, Ordering::Relaxed);
+        h.remaining.0.store(count, Ordering::Release);
+        match wake {
+            Wake::Group(group) => {
+                let word = &h.groups[group].0;
+                word.store(cmd.seq as u32, Ordering::Release);
+                if count > 0 {
+                    wake_word(word, i32::MAX as u32);
+                }
+            }
+            Wake::Everyone => {
+                for g in &h.groups {
+                    g.0.store(cmd.seq as u32, Ordering::Release);
+                    wake_word(&g.0, i32::MAX as u32);
+                }
+            }
+        }
     }
 
-    #[inline]
+    /// Waits until the current command is complete, a participant fails, `poll` returns false
+    /// (called at least every `slice`), or `deadline` passes.
     fn wait_round(
         &self,
         deadline: Instant,
         slice: Duration,
-        poll: impl FnMut() -> bool,
+        mut poll: impl FnMut() -> bool,
     ) -> RoundWait {
-        BarrierHost::wait_round(self, deadline, slice, poll)
+        let h = self.seg.header();
+        loop {
+            let left = h.remaining.0.load(Ordering::Acquire);
+            if left == 0 {
+                return RoundWait::Done;
+            }
+            let failed = h.failed.load(Ordering::Acquire);
+            if failed != 0 {
+                return RoundWait::Failed(failed as usize - 1);
+            }
+            if !poll() {
+                return RoundWait::Interrupted;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return RoundWait::TimedOut(left);
+            }
+            wait_word(&h.remaining.0, left, slice.min(deadline - now));
+        }
     }
 
+    /// Participants that have not completed command `seq`.
     fn lagging(&self, seq: u64) -> Vec<usize> {
-        BarrierHost::lagging(self, seq)
+        (0..self.seg.participants)
+            .filter(|&i| self.seg.slot(i).done_seq.load(Ordering::Acquire) < seq)
+            .collect()
     }
 
+    /// Tells everyone to leave at their next wake and wakes every group.
     fn stop_all(&self) {
-        BarrierHost::stop_all(self);
+        let h = self.seg.header();
+        h.stop.store(1, Ordering::Release);
+        for g in &h.groups {
+            g.0.fetch_add(0x4000_0000, Ordering::AcqRel);
+            wake_word(&g.0, i32::MAX as u32);
+        }
     }
 }

@@ -51,20 +51,34 @@ pub struct RunInfo {
 }
 
 impl RunInfo {
-    pub fn run_id(&self) -> Result<u64, String> {
-        u64::from_str_radix(&self.id, 16).map_err(|e| format!("run id {:?}: {e}", self.id))
+    pub fn run_id(&self) -> Result<u64, RunInfoError> {
+        u64::from_str_radix(&self.id, 16).map_err(|source| RunInfoError::RunId {
+            id: self.id.clone(),
+            source,
+        })
     }
 
-    pub fn secret_words(&self) -> Result<[u64; 2], String> {
+    pub fn secret_words(&self) -> Result<[u64; 2], RunInfoError> {
         if self.secret.len() != 32 {
-            return Err(format!(
-                "secret must be 32 hex digits, got {}",
-                self.secret.len()
-            ));
+            return Err(RunInfoError::SecretLength(self.secret.len()));
         }
-        let word = |s: &str| u64::from_str_radix(s, 16).map_err(|e| format!("secret: {e}"));
+        let word = |s: &str| u64::from_str_radix(s, 16).map_err(RunInfoError::Secret);
         Ok([word(&self.secret[..16])?, word(&self.secret[16..])?])
     }
+}
+
+/// A run id or secret that is not what the protocol says.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RunInfoError {
+    #[error("run id {id:?}: {source}")]
+    RunId {
+        id: String,
+        source: std::num::ParseIntError,
+    },
+    #[error("secret must be 32 hex digits, got {0}")]
+    SecretLength(usize),
+    #[error("secret: {0}")]
+    Secret(std::num::ParseIntError),
 }
 
 /// Line 1 on a participant's stdin.
