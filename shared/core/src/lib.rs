@@ -1,7 +1,8 @@
 //! # cosync-core
 //!
 //! The pure part of cosync: the paper's models ([`models`]), graph math ([`graph`]), the
-//! integrator ([`rk4`]), the topology format ([`topology`]), the participant elements and their
+//! integrator ([`integrator`], classic RK4 in [`rk4`]), the one stage clock of the lock-step
+//! protocol ([`clock`]), the topology format ([`topology`]), the participant elements and their
 //! lock-step schedule ([`element`], [`network`], [`schedule`]), the paper's hypotheses
 //! ([`theory`]), the record layout ([`record`]) and the in-process reference run
 //! ([`reference`]). It depends on neither iceoryx2 nor rustix and has no `unsafe`: the layers

@@ -1,7 +1,9 @@
 //! The control plane: a futex barrier in one shared-memory segment beside the iceoryx2 data
 //! plane (DESIGN-NOTES: ~3× cheaper per round than iceoryx2 events on this machine).
 //!
-//! The coordinator issues numbered commands. Command `seq` goes to one wake group (a futex
+//! It implements [`crate::plane`]'s `ControlHost` ([`BarrierHost`]) and `ControlPlane`
+//! ([`BarrierClient`]). The coordinator issues the stage clock's numbered commands
+//! ([`cosync_core::clock`]). Command `seq` goes to one wake group (a futex
 //! word holding the low 32 bits of the latest seq issued to that group); a participant knows
 //! from the schedule the seq of its next wake and sleeps until its group word reaches it,
 //! then checks the command's tag against what it expects. Each woken participant decrements

@@ -1,4 +1,6 @@
-//! The data plane: iceoryx2 publish–subscribe. The only module that knows iceoryx2.
+//! The data plane: iceoryx2 publish–subscribe. The only module that knows iceoryx2. It
+//! implements [`crate::plane`]'s `DataPlane` ([`Transport`]), `Publish` ([`Output`]) and
+//! `Take` ([`Input`]).
 //!
 //! Every participant publishes its outputs on its own service `out/<name>` (one publisher,
 //! one subscriber per reader); every participant publishes its recorded values on the shared
