@@ -121,6 +121,32 @@ impl Round {
     }
 }
 
+/// The iterator of [`Clock::stages`].
+#[derive(Clone, Debug)]
+pub struct Stages<I: Integrator> {
+    clock: Clock<I>,
+    /// (step, stage) of the next stage, `None` after the final evaluation.
+    next: Option<(u64, u32)>,
+}
+
+impl<I: Integrator> Iterator for Stages<I> {
+    type Item = Stage;
+
+    #[inline]
+    fn next(&mut self) -> Option<Stage> {
+        let (step, stage) = self.next?;
+        let s = self.clock.stage(step, stage);
+        self.next = if s.final_evaluation {
+            None
+        } else if stage < self.clock.integrator.stages() {
+            Some((step, stage + 1))
+        } else {
+            Some((step + 1, 1))
+        };
+        Some(s)
+    }
+}
+
 /// The stage clock of one run: `steps` steps of `h` with `rounds` rounds per stage.
 #[derive(Clone, Copy, Debug)]
 pub struct Clock<I: Integrator> {
@@ -156,6 +182,7 @@ impl<I: Integrator> Clock<I> {
     }
 
     /// Stage `stage` of step `step`.
+    #[inline]
     pub fn stage(&self, step: u64, stage: u32) -> Stage {
         let final_evaluation = step == self.steps;
         Stage {
@@ -184,9 +211,11 @@ impl<I: Integrator> Clock<I> {
     }
 
     /// Every stage of the run in order, ending with the final evaluation.
-    pub fn stages(&self) -> impl Iterator<Item = Stage> + use<I> {
-        let clock = *self;
-        std::iter::successors(Some(clock.stage(0, 1)), move |s| clock.next_stage(s))
+    pub fn stages(&self) -> Stages<I> {
+        Stages {
+            clock: *self,
+            next: Some((0, 1)),
+        }
     }
 
     /// Every round of the run in order, with consecutive seqs from 3.
