@@ -1,7 +1,9 @@
 //! The control plane: a futex barrier in one shared-memory segment beside the iceoryx2 data
 //! plane (DESIGN-NOTES: ~3× cheaper per round than iceoryx2 events on this machine).
 //!
-//! The coordinator issues numbered commands. Command `seq` goes to one wake group (a futex
+//! It implements [`crate::plane`]'s `ControlHost` ([`BarrierHost`]) and `ControlPlane`
+//! ([`BarrierClient`]). The coordinator issues the stage clock's numbered commands
+//! ([`cosync_core::clock`]). Command `seq` goes to one wake group (a futex
 //! word holding the low 32 bits of the latest seq issued to that group); a participant knows
 //! from the schedule the seq of its next wake and sleeps until its group word reaches it,
 //! then checks the command's tag against what it expects. Each woken participant decrements
@@ -23,41 +25,9 @@ use rustix::thread::futex;
 pub const MAX_GROUPS: usize = 16;
 const MAGIC: u64 = 0x636f_7379_6e63_0001; // "cosync", layout version 1
 
-/// What the coordinator asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Op {
-    /// Connect every port, then report.
-    Setup = 1,
-    /// Level-0 participants publish their outputs of step 0, stage 1.
-    Prime = 2,
-    /// One round of one stage.
-    Round = 3,
-    /// Drop every port and exit.
-    Exit = 4,
-}
+pub use cosync_core::clock::{Command, Op, Wake};
 
-impl Op {
-    fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            1 => Self::Setup,
-            2 => Self::Prime,
-            3 => Self::Round,
-            4 => Self::Exit,
-            _ => return None,
-        })
-    }
-}
-
-/// A command as read back by a participant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Command {
-    pub seq: u64,
-    pub op: Op,
-    pub step: u64,
-    pub stage: u32,
-    pub round: u32,
-}
+use crate::plane::{ControlHost, ControlPlane};
 
 #[repr(C, align(64))]
 struct Word(AtomicU32);
@@ -111,6 +81,8 @@ const _: () = {
     assert!(offset_of!(Slot, pid) == 8);
     assert!(size_of::<Slot>() == 64);
     assert!(MAGIC == 0x636f_7379_6e63_0001);
+    assert!(Op::Setup as u32 == 1 && Op::Prime as u32 == 2);
+    assert!(Op::Round as u32 == 3 && Op::Exit as u32 == 4);
 };
 
 /// A mapped barrier segment.
@@ -198,11 +170,11 @@ fn reached(word: u32, seq: u64) -> bool {
 
 /// Why a barrier wait ended without the expected command.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum WaitEnd {
+pub enum WaitEnd<E> {
     /// The coordinator asked everyone to stop.
     Stopped,
     /// The caller's liveness check failed (e.g. the coordinator is gone).
-    Abandoned(String),
+    Abandoned(E),
 }
 
 /// The coordinator's side.
@@ -256,7 +228,8 @@ impl BarrierHost {
         self.seq
     }
 
-    /// Issues the next command to `group`, expecting `count` participants to complete it.
+    /// Issues the next seq to `group`, expecting `count` participants to complete it (a
+    /// scripted command outside a run's clock, as tests write them).
     pub fn issue(
         &mut self,
         group: usize,
@@ -266,66 +239,30 @@ impl BarrierHost {
         stage: u32,
         round: u32,
     ) -> u64 {
-        self.seq += 1;
-        let h = self.seg.header();
-        h.cmd_op.store(op as u32, Ordering::Relaxed);
-        h.cmd_seq.store(self.seq, Ordering::Relaxed);
-        h.cmd_step.store(step, Ordering::Relaxed);
-        h.cmd_stage.store(stage, Ordering::Relaxed);
-        h.cmd_round.store(round, Ordering::Relaxed);
-        h.remaining.0.store(count, Ordering::Release);
-        let word = &h.groups[group].0;
-        word.store(self.seq as u32, Ordering::Release);
-        if count > 0 {
-            wake_word(word, i32::MAX as u32);
-        }
-        self.seq
+        let seq = self.seq + 1;
+        let cmd = Command {
+            seq,
+            op,
+            step,
+            stage,
+            round,
+        };
+        self.send(cmd, Wake::Group(group), count);
+        seq
     }
 
-    /// Issues a command to every group at once (setup, exit).
+    /// Issues the next seq to every group at once.
     pub fn issue_all(&mut self, count: u32, op: Op, step: u64) -> u64 {
-        self.seq += 1;
-        let h = self.seg.header();
-        h.cmd_op.store(op as u32, Ordering::Relaxed);
-        h.cmd_seq.store(self.seq, Ordering::Relaxed);
-        h.cmd_step.store(step, Ordering::Relaxed);
-        h.cmd_stage.store(0, Ordering::Relaxed);
-        h.cmd_round.store(0, Ordering::Relaxed);
-        h.remaining.0.store(count, Ordering::Release);
-        for g in &h.groups {
-            g.0.store(self.seq as u32, Ordering::Release);
-            wake_word(&g.0, i32::MAX as u32);
-        }
-        self.seq
-    }
-
-    /// Waits until the current command is complete, a participant fails, `poll` returns false
-    /// (called at least every `slice`), or `deadline` passes.
-    pub fn wait_round(
-        &self,
-        deadline: Instant,
-        slice: Duration,
-        mut poll: impl FnMut() -> bool,
-    ) -> RoundWait {
-        let h = self.seg.header();
-        loop {
-            let left = h.remaining.0.load(Ordering::Acquire);
-            if left == 0 {
-                return RoundWait::Done;
-            }
-            let failed = h.failed.load(Ordering::Acquire);
-            if failed != 0 {
-                return RoundWait::Failed(failed as usize - 1);
-            }
-            if !poll() {
-                return RoundWait::Interrupted;
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return RoundWait::TimedOut(left);
-            }
-            wait_word(&h.remaining.0, left, slice.min(deadline - now));
-        }
+        let seq = self.seq + 1;
+        let cmd = Command {
+            seq,
+            op,
+            step,
+            stage: 0,
+            round: 0,
+        };
+        self.send(cmd, Wake::Everyone, count);
+        seq
     }
 
     /// A handle that wakes the coordinator's wait from another thread (signal handler, child
@@ -334,26 +271,9 @@ impl BarrierHost {
         Nudger(self.seg.clone())
     }
 
-    /// Participants that have not completed command `seq`.
-    pub fn lagging(&self, seq: u64) -> Vec<usize> {
-        (0..self.seg.participants)
-            .filter(|&i| self.seg.slot(i).done_seq.load(Ordering::Acquire) < seq)
-            .collect()
-    }
-
     /// The pid a participant reported when it connected (0 if it never did).
     pub fn pid(&self, i: usize) -> u32 {
         self.seg.slot(i).pid.load(Ordering::Relaxed)
-    }
-
-    /// Tells everyone to leave at their next wake and wakes every group.
-    pub fn stop_all(&self) {
-        let h = self.seg.header();
-        h.stop.store(1, Ordering::Release);
-        for g in &h.groups {
-            g.0.fetch_add(0x4000_0000, Ordering::AcqRel);
-            wake_word(&g.0, i32::MAX as u32);
-        }
     }
 }
 
@@ -428,16 +348,18 @@ impl BarrierClient {
             .store(std::process::id(), Ordering::Relaxed);
         Ok(Self { seg, index })
     }
+}
 
+impl ControlPlane for BarrierClient {
     /// Sleeps until command `seq` has been issued to `group`, calling `alive` at least every
     /// `slice`; returns the command as issued.
-    pub fn wait_for(
+    fn wait_for<E>(
         &self,
         group: usize,
         seq: u64,
         slice: Duration,
-        mut alive: impl FnMut() -> Result<(), String>,
-    ) -> Result<Command, WaitEnd> {
+        mut alive: impl FnMut() -> Result<(), E>,
+    ) -> Result<Command, WaitEnd<E>> {
         let h = self.seg.header();
         let word = &h.groups[group].0;
         loop {
@@ -469,7 +391,8 @@ impl BarrierClient {
     }
 
     /// Reports command `seq` complete.
-    pub fn done(&self, seq: u64) {
+    #[inline]
+    fn done(&self, seq: u64) {
         let h = self.seg.header();
         self.seg
             .slot(self.index)
@@ -481,7 +404,7 @@ impl BarrierClient {
     }
 
     /// Reports a failure: the coordinator wakes at once and reads the reason from stderr.
-    pub fn fail(&self) {
+    fn fail(&self) {
         let h = self.seg.header();
         let _ = h.failed.compare_exchange(
             0,
@@ -490,5 +413,83 @@ impl BarrierClient {
             Ordering::Acquire,
         );
         wake_word(&h.remaining.0, 1);
+    }
+}
+
+impl ControlHost for BarrierHost {
+    /// Issues `cmd` (the stage clock's next command) to the participants `wake` names,
+    /// expecting `count` of them to complete it.
+    #[inline]
+    fn send(&mut self, cmd: Command, wake: Wake, count: u32) {
+        debug_assert!(cmd.seq > self.seq, "{cmd:?} after seq {}", self.seq);
+        self.seq = cmd.seq;
+        let h = self.seg.header();
+        h.cmd_op.store(cmd.op as u32, Ordering::Relaxed);
+        h.cmd_seq.store(cmd.seq, Ordering::Relaxed);
+        h.cmd_step.store(cmd.step, Ordering::Relaxed);
+        h.cmd_stage.store(cmd.stage, Ordering::Relaxed);
+        h.cmd_round.store(cmd.round, Ordering::Relaxed);
+        h.remaining.0.store(count, Ordering::Release);
+        match wake {
+            Wake::Group(group) => {
+                let word = &h.groups[group].0;
+                word.store(cmd.seq as u32, Ordering::Release);
+                if count > 0 {
+                    wake_word(word, i32::MAX as u32);
+                }
+            }
+            Wake::Everyone => {
+                for g in &h.groups {
+                    g.0.store(cmd.seq as u32, Ordering::Release);
+                    wake_word(&g.0, i32::MAX as u32);
+                }
+            }
+        }
+    }
+
+    /// Waits until the current command is complete, a participant fails, `poll` returns false
+    /// (called at least every `slice`), or `deadline` passes.
+    fn wait_round(
+        &self,
+        deadline: Instant,
+        slice: Duration,
+        mut poll: impl FnMut() -> bool,
+    ) -> RoundWait {
+        let h = self.seg.header();
+        loop {
+            let left = h.remaining.0.load(Ordering::Acquire);
+            if left == 0 {
+                return RoundWait::Done;
+            }
+            let failed = h.failed.load(Ordering::Acquire);
+            if failed != 0 {
+                return RoundWait::Failed(failed as usize - 1);
+            }
+            if !poll() {
+                return RoundWait::Interrupted;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return RoundWait::TimedOut(left);
+            }
+            wait_word(&h.remaining.0, left, slice.min(deadline - now));
+        }
+    }
+
+    /// Participants that have not completed command `seq`.
+    fn lagging(&self, seq: u64) -> Vec<usize> {
+        (0..self.seg.participants)
+            .filter(|&i| self.seg.slot(i).done_seq.load(Ordering::Acquire) < seq)
+            .collect()
+    }
+
+    /// Tells everyone to leave at their next wake and wakes every group.
+    fn stop_all(&self) {
+        let h = self.seg.header();
+        h.stop.store(1, Ordering::Release);
+        for g in &h.groups {
+            g.0.fetch_add(0x4000_0000, Ordering::AcqRel);
+            wake_word(&g.0, i32::MAX as u32);
+        }
     }
 }
