@@ -6,6 +6,8 @@
 
 use std::path::PathBuf;
 
+use crate::error::{Error, Outcome};
+
 use cosync_core::models::{ControllerMode, DynamicEdge, EdgeDynamics, Exosystem, Plant};
 use cosync_core::theory::{
     self, Analysis, Coverage, Covering, EdgeKind, Facts, Form, Gain, HMatrix, Hypothesis, Members,
@@ -22,25 +24,17 @@ pub struct CheckArgs {
     pub max_topology_bytes: Option<u64>,
 }
 
-/// Exit codes.
-pub const EXIT_HOLDS: u8 = 0;
-pub const EXIT_FAILS: u8 = 1;
-pub const EXIT_BAD_INPUT: u8 = 2;
-
-pub fn main(args: CheckArgs) -> u8 {
-    let topology = match crate::load::load_limited(Some(&args.topology), args.max_topology_bytes) {
-        Ok(t) => t,
-        Err(msg) => {
-            eprintln!("error: {msg}");
-            return EXIT_BAD_INPUT;
-        }
-    };
+/// The report, as [`Outcome::Report`] when every hypothesis holds (exit 0), as
+/// [`Error::HypothesisFails`] when one fails (exit 1, the report still on stdout); a topology
+/// that cannot be loaded is [`Error::Load`] (exit 2). `error::report` prints it.
+pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
+    let topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
     let analysis = theory::analyze(&topology);
-    print!("{}", render(&topology.name, &analysis));
+    let report = render(&topology.name, &analysis);
     if analysis.all_hold() {
-        EXIT_HOLDS
+        Ok(Outcome::Report(report))
     } else {
-        EXIT_FAILS
+        Err(Error::HypothesisFails { report })
     }
 }
 

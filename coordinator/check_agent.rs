@@ -41,8 +41,219 @@ use cosync_runtime::protocol::{
 };
 use cosync_runtime::transport::{ServiceSpec, Transport, TransportError};
 
+use crate::error::{Error, Outcome};
 use crate::rundir::RunDir;
 use crate::spawn::describe_status;
+
+/// Bad usage of `check-agent` (exit 2, printed as `error: …`).
+#[derive(Debug, thiserror::Error)]
+pub enum UsageError {
+    #[error("--params: expected a JSON object, found {0}")]
+    ParamsNotAnObject(serde_json::Value),
+    #[error("--params: not valid JSON: {0}")]
+    ParamsJson(serde_json::Error),
+    #[error("--timeout: expected a number of seconds > 0")]
+    Timeout,
+    #[error("no agent command given (coordinator check-agent -- <command> [args])")]
+    NoCommand,
+    #[error(transparent)]
+    Command(crate::find::Unresolved),
+}
+
+/// The first check the agent fails, or what kept check-agent from running it (exit 1; the
+/// report's `FAIL` line is its `Display`).
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    #[error("cannot create a run directory: {0}")]
+    RunDir(std::io::Error),
+    #[error("cannot create the barrier: {0}")]
+    Barrier(std::io::Error),
+    #[error("{path}: {source}")]
+    Log {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("cannot start `{program}`: {source}")]
+    Spawn {
+        program: String,
+        source: std::io::Error,
+    },
+    #[error("check-agent's own iceoryx2 ports: {0}")]
+    OwnPorts(TransportError),
+    #[error("restricting the run's shared memory: {0}")]
+    Permissions(std::io::Error),
+    #[error("{0}")]
+    Schedule(schedule::AlgebraicLoop),
+    /// The agent process stopped talking: `the agent <what> (it <how it ended>)<stderr>`.
+    #[error("the agent {what}{}{stderr}", status.as_ref().map_or_else(String::new, |s| format!(" (it {s})")))]
+    Agent {
+        what: String,
+        status: Option<String>,
+        stderr: String,
+    },
+    #[error("handshake: the agent's first line is not a valid hello ({source}): {line:?}")]
+    NotAHello {
+        source: serde_json::Error,
+        line: String,
+    },
+    #[error(transparent)]
+    Hello(HelloProblem),
+    #[error("stages: {0}")]
+    Stages(StagesError),
+    #[error("records: {0}")]
+    Records(RecordsError),
+    #[error("exit: {0}")]
+    Exit(ExitError),
+    #[error("determinism: two identical runs gave different numbers: {0}")]
+    Determinism(Difference),
+    #[error("feedthrough: {0}")]
+    Feedthrough(FeedthroughError),
+}
+
+/// A hello that does not fit the configuration, worded for the agent's author.
+#[derive(Debug, thiserror::Error)]
+pub enum HelloProblem {
+    #[error("handshake: the agent speaks protocol version {got}, cosync speaks {PROTOCOL_VERSION}")]
+    Version { got: u32 },
+    #[error("handshake: the agent did not echo the configuration's secret")]
+    Secret,
+    #[error("handshake: the agent calls itself {got:?}, its configuration names it {expected:?}")]
+    Name { got: String, expected: String },
+    #[error(
+        "dimensions: the agent declares {declared} outputs {outputs:?}; a {kind} has exactly one (q = 1)"
+    )]
+    Outputs {
+        declared: usize,
+        outputs: Vec<String>,
+        kind: &'static str,
+    },
+    #[error(
+        "dimensions: the agent declares feedthrough for {declared} input ports, its configuration lists {inputs}"
+    )]
+    Feedthrough { declared: usize, inputs: usize },
+    #[error(
+        "dimensions: the agent declares {states} states {names:?} but an initial state of {x0} values"
+    )]
+    X0Length {
+        states: usize,
+        names: Vec<String>,
+        x0: usize,
+    },
+    #[error("dimensions: the agent's initial state holds {0}")]
+    NotFinite(f64),
+    #[error(
+        "dimensions: the name {0:?} is declared twice (states, outputs and signals name result columns)"
+    )]
+    Twice(String),
+    #[error("handshake: the agent {0}")]
+    Other(HelloError),
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StagesError {
+    #[error(
+        "the agent did not publish its output of step {step}, stage {stage} when the schedule says it must (plan {plan:?})"
+    )]
+    Missing { step: u64, stage: u32, plan: Plan },
+    #[error(
+        "the agent published a sample tagged step {got_step}, stage {got_stage} where step {step}, stage {stage} was due (a stale or wrong stage tag)"
+    )]
+    WrongTag {
+        got_step: u64,
+        got_stage: u32,
+        step: u64,
+        stage: u32,
+    },
+    #[error(transparent)]
+    Transport(TransportError),
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordsError {
+    #[error(transparent)]
+    Transport(TransportError),
+    #[error("the agent published no record of step {0}")]
+    NoRecord(u64),
+    #[error(
+        "the record after step {k} is tagged step {step}, stage {stage}, source {source_index} (expected step {k}, stage 1, source 0)"
+    )]
+    Tag {
+        k: u64,
+        step: u64,
+        stage: u32,
+        source_index: u32,
+    },
+    #[error(
+        "the record of step {k} has {len} values, the hello declares {expected} (states, outputs, signals)"
+    )]
+    Length { k: u64, len: usize, expected: usize },
+    #[error("none")]
+    None,
+    #[error(
+        "the state recorded at step 0 is {recorded:?}, the hello declared the initial state {x0:?}"
+    )]
+    InitialState { recorded: Vec<f64>, x0: Vec<f64> },
+    #[error(
+        "the output recorded at step {k} is {recorded:?}, the agent published {published:?} for step {k}, stage 1"
+    )]
+    Output {
+        k: u64,
+        recorded: Vec<f64>,
+        published: Vec<f64>,
+    },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExitError {
+    #[error("the agent acknowledged exit, then {status}{stderr}")]
+    Then { status: String, stderr: String },
+    #[error("the agent acknowledged exit but was still running {0:.1} s later")]
+    StillRunning(f64),
+}
+
+/// The first difference between two identical runs.
+#[derive(Debug, thiserror::Error)]
+pub enum Difference {
+    #[error("their hellos differ: {0:?} and {1:?}")]
+    Hellos(Box<Hello>, Box<Hello>),
+    #[error("the output of step {step}, stage {stage} is {a:?} in one and {b:?} in the other")]
+    Output {
+        step: u64,
+        stage: u32,
+        a: Vec<f64>,
+        b: Vec<f64>,
+    },
+    #[error("the record of step {step} is {a:?} in one and {b:?} in the other")]
+    Record { step: u64, a: Vec<f64>, b: Vec<f64> },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FeedthroughError {
+    #[error("{port} is declared state-only, but the output of step {k}, stage {s} changed from {from:?} to {to:?} when only that port's input of step {k}, stage {s} changed (by {PROBE_DELTA}): the output depends on the same stage's input; declare feedthrough for it", k = PROBE.0, s = PROBE.1)]
+    SameStage {
+        port: String,
+        from: Vec<f64>,
+        to: Vec<f64>,
+    },
+    #[error("the output of step {step}, stage {stage} changed when only {port}'s input of the later step {k}, stage {s} changed: the agent reads inputs ahead of their stage", k = PROBE.0, s = PROBE.1)]
+    ReadsAhead { step: u64, stage: u32, port: String },
+}
+
+/// Why the agent's stdout gave no more lines.
+#[derive(Debug)]
+enum StdoutEnd {
+    Closed,
+    Unreadable(std::io::Error),
+}
+
+impl std::fmt::Display for StdoutEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Closed => f.write_str("closed its stdout"),
+            Self::Unreadable(e) => write!(f, "made its stdout unreadable ({e})"),
+        }
+    }
+}
 
 #[derive(clap::Args, Debug)]
 pub struct CheckAgentArgs {
@@ -201,7 +412,7 @@ impl Script {
 struct Agent {
     child: Child,
     stdin: Option<ChildStdin>,
-    lines: mpsc::Receiver<Result<String, String>>,
+    lines: mpsc::Receiver<Result<String, StdoutEnd>>,
     stderr: PathBuf,
 }
 
@@ -235,11 +446,12 @@ impl Agent {
     }
 
     /// "the agent <what> (<how it ended>)<stderr>".
-    fn failure(&mut self, what: &str) -> String {
-        let status = self
-            .exit_status(Duration::from_millis(300))
-            .map_or_else(String::new, |s| format!(" (it {s})"));
-        format!("the agent {what}{status}{}", self.stderr_tail())
+    fn failure(&mut self, what: &str) -> CheckError {
+        CheckError::Agent {
+            what: what.to_string(),
+            status: self.exit_status(Duration::from_millis(300)),
+            stderr: self.stderr_tail(),
+        }
     }
 }
 
@@ -253,17 +465,17 @@ impl Drop for Agent {
 }
 
 /// One scripted run; `perturb` adds [`PROBE_DELTA`] to that port's input at [`PROBE`].
-fn session(script: &Script, perturb: Option<usize>) -> Result<Seen, String> {
-    let dir = RunDir::create().map_err(|e| format!("cannot create a run directory: {e}"))?;
+fn session(script: &Script, perturb: Option<usize>) -> Result<Seen, CheckError> {
+    let dir = RunDir::create().map_err(CheckError::RunDir)?;
     let result = session_in(script, perturb, &dir);
     let _ = cosync_runtime::transport::remove_dead_nodes(&dir.location);
     dir.remove();
     result
 }
 
-fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<Seen, String> {
+fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<Seen, CheckError> {
     let mut barrier = BarrierHost::create(&dir.dir.join("barrier"), 3, dir.secret)
-        .map_err(|e| format!("cannot create the barrier: {e}"))?;
+        .map_err(CheckError::Barrier)?;
     // The setup command does not depend on the schedule, which the hello decides.
     barrier.send(
         Clock::new(Rk4, script.steps, 1, H).setup(),
@@ -271,7 +483,10 @@ fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<S
         1,
     );
     let stderr = dir.dir.join("agent.stderr");
-    let log = std::fs::File::create(&stderr).map_err(|e| format!("{}: {e}", stderr.display()))?;
+    let log = std::fs::File::create(&stderr).map_err(|source| CheckError::Log {
+        path: stderr.display().to_string(),
+        source,
+    })?;
     let mut child = Command::new(&script.program)
         .args(&script.args)
         .stdin(Stdio::piped())
@@ -279,7 +494,10 @@ fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<S
         .stderr(Stdio::from(log))
         .process_group(0)
         .spawn()
-        .map_err(|e| format!("cannot start `{}`: {e}", script.program))?;
+        .map_err(|source| CheckError::Spawn {
+            program: script.program.clone(),
+            source,
+        })?;
     let stdout = child.stdout.take().expect("piped stdout");
     let (tx, lines) = mpsc::channel();
     std::thread::spawn(move || {
@@ -287,9 +505,9 @@ fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<S
         loop {
             let mut line = String::new();
             let (message, more) = match reader.read_line(&mut line) {
-                Ok(0) => (Err("closed its stdout".to_string()), false),
+                Ok(0) => (Err(StdoutEnd::Closed), false),
                 Ok(_) => (Ok(line), true),
-                Err(e) => (Err(format!("made its stdout unreadable ({e})")), false),
+                Err(e) => (Err(StdoutEnd::Unreadable(e)), false),
             };
             if tx.send(message).is_err() || !more {
                 return;
@@ -309,7 +527,7 @@ fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<S
     result
 }
 
-fn send(agent: &mut Agent, line: &str) -> Result<(), String> {
+fn send(agent: &mut Agent, line: &str) -> Result<(), CheckError> {
     let sent = agent.stdin.as_mut().map(|stdin| {
         stdin
             .write_all(line.as_bytes())
@@ -322,7 +540,7 @@ fn send(agent: &mut Agent, line: &str) -> Result<(), String> {
     }
 }
 
-fn receive(agent: &mut Agent, what: &str, timeout: Duration) -> Result<String, String> {
+fn receive(agent: &mut Agent, what: &str, timeout: Duration) -> Result<String, CheckError> {
     match agent.lines.recv_timeout(timeout) {
         Ok(Ok(line)) => Ok(line),
         Ok(Err(why)) => Err(agent.failure(&format!("{why} before its {what}"))),
@@ -339,7 +557,7 @@ fn wait(
     agent: &mut Agent,
     timeout: Duration,
     at: &str,
-) -> Result<(), String> {
+) -> Result<(), CheckError> {
     let deadline = Instant::now() + timeout;
     let outcome = barrier.wait_round(deadline, Duration::from_millis(50), || {
         !matches!(agent.child.try_wait(), Ok(Some(_)))
@@ -355,34 +573,29 @@ fn wait(
     }
 }
 
-fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), String> {
+fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), HelloProblem> {
     // The run's checks (cosync_runtime::protocol::check_hello), worded for the agent's author.
     protocol::check_hello(hello, &script.participant(), secret).map_err(|e| match e {
-        HelloError::Version { got } => format!(
-            "handshake: the agent speaks protocol version {got}, cosync speaks {PROTOCOL_VERSION}"
-        ),
-        HelloError::Secret => {
-            "handshake: the agent did not echo the configuration's secret".to_string()
+        HelloError::Version { got } => HelloProblem::Version { got },
+        HelloError::Secret => HelloProblem::Secret,
+        HelloError::Name { got, expected } => HelloProblem::Name { got, expected },
+        HelloError::Outputs { declared, .. } => HelloProblem::Outputs {
+            declared,
+            outputs: hello.outputs.clone(),
+            kind: if script.edge { "edge" } else { "plant" },
+        },
+        HelloError::Feedthrough { declared, inputs } => {
+            HelloProblem::Feedthrough { declared, inputs }
         }
-        HelloError::Name { got, expected } => format!(
-            "handshake: the agent calls itself {got:?}, its configuration names it {expected:?}"
-        ),
-        HelloError::Outputs { declared, .. } => format!(
-            "dimensions: the agent declares {declared} outputs {:?}; a {} has exactly one (q = 1)",
-            hello.outputs,
-            if script.edge { "edge" } else { "plant" }
-        ),
-        HelloError::Feedthrough { declared, inputs } => format!(
-            "dimensions: the agent declares feedthrough for {declared} input ports, its configuration lists {inputs}"
-        ),
-        HelloError::X0Length { states, x0 } => format!(
-            "dimensions: the agent declares {states} states {:?} but an initial state of {x0} values",
-            hello.states
-        ),
-        other => format!("handshake: the agent {other}"),
+        HelloError::X0Length { states, x0 } => HelloProblem::X0Length {
+            states,
+            names: hello.states.clone(),
+            x0,
+        },
+        other => HelloProblem::Other(other),
     })?;
     if let Some(v) = hello.x0.iter().find(|v| !v.is_finite()) {
-        return Err(format!("dimensions: the agent's initial state holds {v}"));
+        return Err(HelloProblem::NotFinite(*v));
     }
     let mut names: Vec<&String> = hello
         .states
@@ -392,10 +605,7 @@ fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), Strin
         .collect();
     names.sort();
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!(
-            "dimensions: the name {:?} is declared twice (states, outputs and signals name result columns)",
-            w[0]
-        ));
+        return Err(HelloProblem::Twice(w[0].clone()));
     }
     Ok(())
 }
@@ -406,7 +616,7 @@ fn drive(
     dir: &RunDir,
     barrier: &mut BarrierHost,
     agent: &mut Agent,
-) -> Result<Seen, String> {
+) -> Result<Seen, CheckError> {
     let timeout = script.timeout;
     let sources = script.source_names();
     let info = RunInfo {
@@ -430,13 +640,11 @@ fn drive(
     // An agent that dies at once is reported when its hello does not come.
     let _ = send(agent, &line);
     let text = receive(agent, "hello", timeout)?;
-    let hello = Hello::from_line(&text).map_err(|e| {
-        format!(
-            "handshake: the agent's first line is not a valid hello ({e}): {:?}",
-            text.trim_end()
-        )
+    let hello = Hello::from_line(&text).map_err(|source| CheckError::NotAHello {
+        source,
+        line: text.trim_end().to_string(),
     })?;
-    check_hello(script, &hello, &dir.secret_hex())?;
+    check_hello(script, &hello, &dir.secret_hex()).map_err(CheckError::Hello)?;
 
     let names: Vec<String> = [script.agent_name(), sources[0], sources[1]]
         .iter()
@@ -447,7 +655,7 @@ fn drive(
         &[vec![1, 2], Vec::new(), Vec::new()],
         &[hello.feedthrough.clone(), Vec::new(), Vec::new()],
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(CheckError::Schedule)?;
     let plan = sched.plans[0].clone();
     let rounds = sched.rounds as u32;
     let spec = |name: &str, len: usize| ServiceSpec {
@@ -465,10 +673,10 @@ fn drive(
         max_subscribers: 1,
         buffer: 8,
     };
-    let ipc = |e: TransportError| format!("check-agent's own iceoryx2 ports: {e}");
+    let ipc = CheckError::OwnPorts;
     let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
     cosync_runtime::transport::restrict_permissions(&dir.location)
-        .map_err(|e| format!("restricting the run's shared memory: {e}"))?;
+        .map_err(CheckError::Permissions)?;
     let agent_out = transport
         .subscriber(&spec(script.agent_name(), 1), script.agent_name())
         .map_err(ipc)?;
@@ -497,7 +705,7 @@ fn drive(
     // The scripted sources publish every stage's inputs one stage ahead.
     let stages = script.stages();
     let mut published = 0;
-    let mut publish_upto = |i: usize| -> Result<(), String> {
+    let mut publish_upto = |i: usize| -> Result<(), CheckError> {
         while published <= i.min(stages.len() - 1) {
             let (k, s) = stages[published];
             for (port, fake) in fakes.iter().enumerate() {
@@ -516,22 +724,29 @@ fn drive(
     };
     let mut buf = vec![0.0; 1];
     let take_output = |k: u64, s: u32, seen: &mut Seen, buf: &mut Vec<f64>| {
-        agent_out.take(k, s, buf, RECEIVE_PATIENCE).map_err(|e| match e {
-            TransportError::Missing { .. } => format!(
-                "stages: the agent did not publish its output of step {k}, stage {s} when the schedule says it must (plan {plan:?})"
-            ),
-            TransportError::WrongTag {
-                got_run,
-                got_step,
-                got_stage,
-                ..
-            } if got_run == dir.id => format!(
-                "stages: the agent published a sample tagged step {got_step}, stage {got_stage} where step {k}, stage {s} was due (a stale or wrong stage tag)"
-            ),
-            other => format!("stages: {other}"),
+        agent_out.take(k, s, buf, RECEIVE_PATIENCE).map_err(|e| {
+            CheckError::Stages(match e {
+                TransportError::Missing { .. } => StagesError::Missing {
+                    step: k,
+                    stage: s,
+                    plan: plan.clone(),
+                },
+                TransportError::WrongTag {
+                    got_run,
+                    got_step,
+                    got_stage,
+                    ..
+                } if got_run == dir.id => StagesError::WrongTag {
+                    got_step,
+                    got_stage,
+                    step: k,
+                    stage: s,
+                },
+                other => StagesError::Transport(other),
+            })
         })?;
         seen.outputs.push((k, s, buf.clone()));
-        Ok::<(), String>(())
+        Ok::<(), CheckError>(())
     };
 
     publish_upto(1)?;
@@ -578,19 +793,22 @@ fn drive(
         if s == 1 && round.last_of_stage {
             let head = record_in
                 .take_any(&mut record, RECEIVE_PATIENCE)
-                .map_err(|e| format!("records: {e}"))?
-                .ok_or_else(|| format!("records: the agent published no record of step {k}"))?;
+                .map_err(|e| CheckError::Records(RecordsError::Transport(e)))?
+                .ok_or(CheckError::Records(RecordsError::NoRecord(k)))?;
             if head.run != dir.id || head.step != k || head.stage != 1 || head.source != 0 {
-                return Err(format!(
-                    "records: the record after step {k} is tagged step {}, stage {}, source {} (expected step {k}, stage 1, source 0)",
-                    head.step, head.stage, head.source
-                ));
+                return Err(CheckError::Records(RecordsError::Tag {
+                    k,
+                    step: head.step,
+                    stage: head.stage,
+                    source_index: head.source,
+                }));
             }
             if record.len() != record_len {
-                return Err(format!(
-                    "records: the record of step {k} has {} values, the hello declares {record_len} (states, outputs, signals)",
-                    record.len()
-                ));
+                return Err(CheckError::Records(RecordsError::Length {
+                    k,
+                    len: record.len(),
+                    expected: record_len,
+                }));
             }
             seen.records.push((k, record.clone()));
         }
@@ -601,16 +819,15 @@ fn drive(
     match agent.exit_status(timeout) {
         Some(s) if s == "exited with code 0" => {}
         Some(s) => {
-            return Err(format!(
-                "exit: the agent acknowledged exit, then {s}{}",
-                agent.stderr_tail()
-            ));
+            return Err(CheckError::Exit(ExitError::Then {
+                status: s,
+                stderr: agent.stderr_tail(),
+            }));
         }
         None => {
-            return Err(format!(
-                "exit: the agent acknowledged exit but was still running {:.1} s later",
-                timeout.as_secs_f64()
-            ));
+            return Err(CheckError::Exit(ExitError::StillRunning(
+                timeout.as_secs_f64(),
+            )));
         }
     }
     Ok(seen)
@@ -625,63 +842,66 @@ fn bits_equal(a: &[f64], b: &[f64]) -> bool {
 }
 
 /// The first difference between two runs' numbers, in words.
-fn first_difference(a: &Seen, b: &Seen) -> Option<String> {
+fn first_difference(a: &Seen, b: &Seen) -> Option<Difference> {
     let without_secret = |h: &Hello| Hello {
         secret: String::new(),
         ..h.clone()
     };
     if without_secret(&a.hello) != without_secret(&b.hello) {
-        return Some(format!(
-            "their hellos differ: {:?} and {:?}",
-            a.hello, b.hello
+        return Some(Difference::Hellos(
+            Box::new(a.hello.clone()),
+            Box::new(b.hello.clone()),
         ));
     }
     for (x, y) in a.outputs.iter().zip(&b.outputs) {
         if !bits_equal(&x.2, &y.2) {
-            return Some(format!(
-                "the output of step {}, stage {} is {:?} in one and {:?} in the other",
-                x.0, x.1, x.2, y.2
-            ));
+            return Some(Difference::Output {
+                step: x.0,
+                stage: x.1,
+                a: x.2.clone(),
+                b: y.2.clone(),
+            });
         }
     }
     for (x, y) in a.records.iter().zip(&b.records) {
         if !bits_equal(&x.1, &y.1) {
-            return Some(format!(
-                "the record of step {} is {:?} in one and {:?} in the other",
-                x.0, x.1, y.1
-            ));
+            return Some(Difference::Record {
+                step: x.0,
+                a: x.1.clone(),
+                b: y.1.clone(),
+            });
         }
     }
     None
 }
 
 /// Checks the records agree with the hello and the published outputs.
-fn check_records(seen: &Seen) -> Result<(), String> {
+fn check_records(seen: &Seen) -> Result<(), RecordsError> {
     let n = seen.hello.states.len();
     let Some((_, first)) = seen.records.first() else {
-        return Err("records: none".into());
+        return Err(RecordsError::None);
     };
     if !bits_equal(&first[..n], &seen.hello.x0) {
-        return Err(format!(
-            "records: the state recorded at step 0 is {:?}, the hello declared the initial state {:?}",
-            &first[..n],
-            seen.hello.x0
-        ));
+        return Err(RecordsError::InitialState {
+            recorded: first[..n].to_vec(),
+            x0: seen.hello.x0.clone(),
+        });
     }
     for (k, rec) in &seen.records {
         if let Some((_, _, y)) = seen.outputs.iter().find(|(ok, os, _)| ok == k && *os == 1)
             && !bits_equal(&rec[n..n + y.len()], y)
         {
-            return Err(format!(
-                "records: the output recorded at step {k} is {:?}, the agent published {y:?} for step {k}, stage 1",
-                &rec[n..n + y.len()]
-            ));
+            return Err(RecordsError::Output {
+                k: *k,
+                recorded: rec[n..n + y.len()].to_vec(),
+                published: y.clone(),
+            });
         }
     }
     Ok(())
 }
 
-fn check(script: &Script) -> Result<(), String> {
+fn check(script: &Script) -> Result<(), CheckError> {
     let ok = |line: String| println!("  ok    {line}");
     let a = session(script, None)?;
     let h = &a.hello;
@@ -718,7 +938,7 @@ fn check(script: &Script) -> Result<(), String> {
             "σ = {sigma} stated by the agent (Plant::sigma()): write `sigma = {sigma}` in the topology's custom plant so that `coordinator check` can use it"
         ));
     }
-    check_records(&a)?;
+    check_records(&a).map_err(CheckError::Records)?;
     ok(format!(
         "stages: {} stage evaluations over {} steps answered, {} outputs and {} records correctly tagged; exit acknowledged, exit code 0",
         script.stages().len(),
@@ -728,9 +948,7 @@ fn check(script: &Script) -> Result<(), String> {
     ));
     let again = session(script, None)?;
     if let Some(diff) = first_difference(&a, &again) {
-        return Err(format!(
-            "determinism: two identical runs gave different numbers: {diff}"
-        ));
+        return Err(CheckError::Determinism(diff));
     }
     ok(format!(
         "determinism: a second identical run gave the same numbers bit for bit ({} outputs, {} records)",
@@ -751,22 +969,19 @@ fn check(script: &Script) -> Result<(), String> {
                 break;
             }
             if !bits_equal(&x.2, &y.2) {
-                let (k, s) = PROBE;
-                return Err(if (x.0, x.1) == PROBE {
-                    format!(
-                        "feedthrough: {} is declared state-only, but the output of step {k}, stage {s} changed from {:?} to {:?} when only that port's input of step {k}, stage {s} changed (by {PROBE_DELTA}): the output depends on the same stage's input; declare feedthrough for it",
-                        script.port_name(port),
-                        x.2,
-                        y.2
-                    )
+                return Err(CheckError::Feedthrough(if (x.0, x.1) == PROBE {
+                    FeedthroughError::SameStage {
+                        port: script.port_name(port),
+                        from: x.2.clone(),
+                        to: y.2.clone(),
+                    }
                 } else {
-                    format!(
-                        "feedthrough: the output of step {}, stage {} changed when only {}'s input of the later step {k}, stage {s} changed: the agent reads inputs ahead of their stage",
-                        x.0,
-                        x.1,
-                        script.port_name(port)
-                    )
-                });
+                    FeedthroughError::ReadsAhead {
+                        step: x.0,
+                        stage: x.1,
+                        port: script.port_name(port),
+                    }
+                }));
             }
         }
         ok(format!(
@@ -779,26 +994,21 @@ fn check(script: &Script) -> Result<(), String> {
     Ok(())
 }
 
-pub fn main(args: CheckAgentArgs) -> u8 {
+/// The report's lines are printed as the checks pass; the closing `pass:` is
+/// [`Outcome::Report`], a failure [`Error::AgentFails`] (exit 1, its `FAIL` and `fail:` lines
+/// on stdout), bad usage [`Error::CheckAgentUsage`] (exit 2); `error::report` prints them.
+pub fn main(args: CheckAgentArgs) -> Result<Outcome, Error> {
     let params: serde_json::Value = match serde_json::from_str(&args.params) {
         Ok(v @ serde_json::Value::Object(_)) => v,
-        Ok(other) => {
-            eprintln!("error: --params: expected a JSON object, found {other}");
-            return 2;
-        }
-        Err(e) => {
-            eprintln!("error: --params: not valid JSON: {e}");
-            return 2;
-        }
+        Ok(other) => return Err(UsageError::ParamsNotAnObject(other).into()),
+        Err(e) => return Err(UsageError::ParamsJson(e).into()),
     };
     if !(args.timeout.is_finite() && args.timeout > 0.0) {
-        eprintln!("error: --timeout: expected a number of seconds > 0");
-        return 2;
+        return Err(UsageError::Timeout.into());
     }
     let mut command = args.command.into_iter();
     let Some(program) = command.next() else {
-        eprintln!("error: no agent command given (coordinator check-agent -- <command> [args])");
-        return 2;
+        return Err(UsageError::NoCommand.into());
     };
     // A bare name is looked up as a topology's `command` is (COSYNC_BIN_DIR, beside the
     // coordinator, PATH); a path is taken as given.
@@ -807,10 +1017,7 @@ pub fn main(args: CheckAgentArgs) -> u8 {
     } else {
         match crate::find::Lookup::from_env().resolve(&program) {
             Ok(path) => path.display().to_string(),
-            Err(why) => {
-                eprintln!("error: {why}");
-                return 2;
-            }
+            Err(why) => return Err(UsageError::Command(why).into()),
         }
     };
     let script = Script {
@@ -829,14 +1036,9 @@ pub fn main(args: CheckAgentArgs) -> u8 {
         .join(" ");
     println!("check-agent: {shown}, as {}", script.describe());
     match check(&script) {
-        Ok(()) => {
-            println!("pass: the agent follows protocol {PROTOCOL_VERSION}");
-            0
-        }
-        Err(why) => {
-            println!("  FAIL  {why}");
-            println!("fail: the agent does not follow protocol {PROTOCOL_VERSION} (see above)");
-            1
-        }
+        Ok(()) => Ok(Outcome::Report(format!(
+            "pass: the agent follows protocol {PROTOCOL_VERSION}\n"
+        ))),
+        Err(why) => Err(Error::AgentFails(why)),
     }
 }

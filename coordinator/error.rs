@@ -23,9 +23,11 @@ pub enum Outcome {
     Success,
     /// A run that completed (exit 0): what it has to say at the end.
     Ran(Box<RunEnd>),
-    /// A subcommand that printed its own report and chose its exit code: `check` (1: a
-    /// hypothesis fails), `check-agent` (1: the agent fails), `bench` (1: records differ
-    /// from the in-process run) and the floor participant.
+    /// Exit 0 with a report for stdout, printed as it is (`check` when every hypothesis
+    /// holds, `check-agent`'s closing `pass:` line).
+    Report(String),
+    /// A subcommand that printed its own report and chose its exit code: `bench` (1: records
+    /// differ from the in-process run).
     Code(u8),
 }
 
@@ -106,6 +108,33 @@ pub enum Error {
     /// could not be drawn (exit 1).
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
+    /// `check`: a hypothesis of the covering result fails, or no result covers the
+    /// controllers (exit 1). The report, printed on stdout as it is, says which.
+    #[error("a hypothesis fails")]
+    HypothesisFails { report: String },
+    /// `check-agent`: bad usage (exit 2).
+    #[error(transparent)]
+    CheckAgentUsage(#[from] crate::check_agent::UsageError),
+    /// `check-agent`: the agent does not follow the protocol (exit 1); its report on stdout
+    /// ends with the failure.
+    #[error(transparent)]
+    AgentFails(crate::check_agent::CheckError),
+    /// The hidden floor participant failed (exit 2 for bad arguments, else 1).
+    #[error(transparent)]
+    FloorParticipant(#[from] FloorParticipantError),
+}
+
+/// Why a floor participant (`coordinator __floor-participant`) stopped; its stderr line has
+/// no `error:` prefix, and losing its coordinator says nothing (bench notices).
+#[derive(Debug, thiserror::Error)]
+pub enum FloorParticipantError {
+    #[error("floor participant: bad arguments")]
+    BadArguments,
+    #[error("floor participant: {0}")]
+    Barrier(#[from] cosync_runtime::barrier::OpenError),
+    /// A round that did not come (the coordinator is gone or stopped the run).
+    #[error("")]
+    Lost,
 }
 
 impl Error {
@@ -127,6 +156,10 @@ impl Error {
             Self::Bench(_) => EXIT_FAILED,
             Self::Plot(crate::plot::PlotError::Failed(_)) => EXIT_FAILED,
             Self::Plot(_) => EXIT_BAD_INPUT,
+            Self::HypothesisFails { .. } | Self::AgentFails(_) => EXIT_FAILED,
+            Self::CheckAgentUsage(_) => EXIT_BAD_INPUT,
+            Self::FloorParticipant(FloorParticipantError::BadArguments) => EXIT_BAD_INPUT,
+            Self::FloorParticipant(_) => EXIT_FAILED,
         }
     }
 
@@ -148,7 +181,23 @@ impl Error {
                 lines.push(format!("interrupted {}", end.after()));
                 lines
             }
+            // Their words are on stdout.
+            Self::HypothesisFails { .. } | Self::AgentFails(_) => Vec::new(),
+            Self::FloorParticipant(FloorParticipantError::Lost) => Vec::new(),
+            Self::FloorParticipant(e) => vec![e.to_string()],
             e => vec![format!("error: {e}")],
+        }
+    }
+
+    /// What to print on stdout, as it is, before the stderr lines.
+    pub fn stdout(&self) -> String {
+        match self {
+            Self::HypothesisFails { report } => report.clone(),
+            Self::AgentFails(why) => format!(
+                "  FAIL  {why}\nfail: the agent does not follow protocol {} (see above)\n",
+                cosync_runtime::protocol::PROTOCOL_VERSION
+            ),
+            _ => String::new(),
         }
     }
 }
@@ -163,7 +212,7 @@ fn late(end: &RunEnd) -> Vec<String> {
 /// What an outcome prints: (stdout lines, stderr lines), and its exit code.
 pub fn outcome_lines(outcome: &Outcome) -> (Vec<String>, Vec<String>, u8) {
     match outcome {
-        Outcome::Success => (Vec::new(), Vec::new(), 0),
+        Outcome::Success | Outcome::Report(_) => (Vec::new(), Vec::new(), 0),
         Outcome::Code(c) => (Vec::new(), Vec::new(), *c),
         Outcome::Ran(end) => (end.message.iter().cloned().collect(), late(end), 0),
     }
@@ -171,10 +220,18 @@ pub fn outcome_lines(outcome: &Outcome) -> (Vec<String>, Vec<String>, u8) {
 
 /// The one place that prints a command's ending and turns it into the process's exit code.
 pub fn report(result: Result<Outcome, Error>) -> ExitCode {
-    let (out, err, code) = match &result {
-        Ok(o) => outcome_lines(o),
-        Err(e) => (Vec::new(), e.lines(), e.exit_code()),
+    let (text, out, err, code) = match &result {
+        Ok(o) => {
+            let (out, err, code) = outcome_lines(o);
+            let text = match o {
+                Outcome::Report(text) => text.clone(),
+                _ => String::new(),
+            };
+            (text, out, err, code)
+        }
+        Err(e) => (e.stdout(), Vec::new(), e.lines(), e.exit_code()),
     };
+    print!("{text}");
     // A completed run's late errors came before its summary line.
     for line in err {
         eprintln!("{line}");
@@ -254,5 +311,35 @@ mod tests {
         let (out, err, code) = outcome_lines(&Outcome::Ran(end(Some("fig2-left: done"))));
         assert_eq!((out, code), (vec!["fig2-left: done".to_string()], 0));
         assert_eq!(err, ["error: plotting out: boom"]);
+    }
+
+    #[test]
+    fn check_check_agent_and_floor_end_here_with_their_old_streams_and_codes() {
+        let e = Error::HypothesisFails {
+            report: "report\n".into(),
+        };
+        assert_eq!(
+            (e.exit_code(), e.stdout(), e.lines()),
+            (1, "report\n".into(), vec![])
+        );
+        let e = Error::AgentFails(crate::check_agent::CheckError::Records(
+            crate::check_agent::RecordsError::None,
+        ));
+        assert_eq!(e.exit_code(), EXIT_FAILED);
+        assert_eq!(
+            e.stdout(),
+            "  FAIL  records: none\nfail: the agent does not follow protocol 1 (see above)\n"
+        );
+        let e = Error::from(crate::check_agent::UsageError::Timeout);
+        assert_eq!(e.exit_code(), EXIT_BAD_INPUT);
+        assert_eq!(
+            e.lines(),
+            ["error: --timeout: expected a number of seconds > 0"]
+        );
+        let e = Error::from(FloorParticipantError::BadArguments);
+        assert_eq!(e.exit_code(), EXIT_BAD_INPUT);
+        assert_eq!(e.lines(), ["floor participant: bad arguments"]);
+        let e = Error::from(FloorParticipantError::Lost);
+        assert_eq!((e.exit_code(), e.lines()), (EXIT_FAILED, vec![]));
     }
 }

@@ -10,6 +10,7 @@ use cosync_core::rk4::Rk4;
 use cosync_runtime::barrier::{BarrierClient, BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, ControlPlane};
 
+use crate::error::FloorParticipantError;
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};
 
@@ -35,23 +36,16 @@ pub fn participant(
     stages: u64,
     group: usize,
     groups: usize,
-) -> u8 {
+) -> Result<(), FloorParticipantError> {
     let word = |s: &str| u64::from_str_radix(s, 16).unwrap_or(0);
     if secret.len() != 32 || group == 0 || group > groups {
-        eprintln!("floor participant: bad arguments");
-        return 2;
+        return Err(FloorParticipantError::BadArguments);
     }
     let secret = [word(&secret[..16]), word(&secret[16..])];
     let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL));
     // Same placement as a run's participants, so the floor is the same rounds minus the work.
     cosync_runtime::agent::pin_to_core(index);
-    let client = match BarrierClient::open(std::path::Path::new(barrier), secret, index) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("floor participant: {e}");
-            return 1;
-        }
-    };
+    let client = BarrierClient::open(std::path::Path::new(barrier), secret, index)?;
     client.done(SETUP_SEQ);
     let parent = rustix::process::getppid();
     for round in rounds(stages, groups).filter(|r| r.round as usize == group) {
@@ -67,11 +61,11 @@ pub fn participant(
             .wait_for(group, seq, Duration::from_millis(200), alive)
             .is_err()
         {
-            return 1;
+            return Err(FloorParticipantError::Lost);
         }
         client.done(seq);
     }
-    0
+    Ok(())
 }
 
 /// The rounds of `stages` stages of `groups` rounds each: the first rounds of a run's stage

@@ -29,7 +29,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::error::Outcome;
+use crate::error::{Error, Outcome};
 
 /// Lock-step co-simulation of networks of dynamical systems over iceoryx2.
 #[derive(Parser)]
@@ -103,9 +103,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run::main(args),
         Command::Plot(args) => plot::main(&args),
-        // These report on their own and choose their exit code.
-        Command::Check(args) => Ok(Outcome::Code(check::main(args))),
-        Command::CheckAgent(args) => Ok(Outcome::Code(check_agent::main(args))),
+        Command::Check(args) => check::main(args),
+        Command::CheckAgent(args) => check_agent::main(args),
         Command::Bench(args) => bench::main(args),
         Command::FloorParticipant {
             barrier,
@@ -114,9 +113,9 @@ fn main() -> ExitCode {
             stages,
             group,
             groups,
-        } => Ok(Outcome::Code(floor::participant(
-            &barrier, &secret, index, stages, group, groups,
-        ))),
+        } => floor::participant(&barrier, &secret, index, stages, group, groups)
+            .map(|()| Outcome::Success)
+            .map_err(Error::from),
         Command::Agent { kind, .. } => find::agent_main(kind),
     };
     // The one place that prints how a command ended and turns it into the exit code.
