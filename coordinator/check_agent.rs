@@ -36,10 +36,8 @@ use cosync_core::schedule::{self, Plan};
 use cosync_core::topology::{CustomAgent, Location};
 use cosync_runtime::barrier::{BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
-use cosync_runtime::protocol::{
-    self, AgentConfig, Hello, HelloError, InputWiring, PROTOCOL_VERSION, RunInfo, Start,
-};
-use cosync_runtime::transport::{ServiceSpec, Transport, TransportError};
+use cosync_runtime::protocol::{self, AgentConfig, Hello, HelloError, PROTOCOL_VERSION, RunInfo};
+use cosync_runtime::transport::{Transport, TransportError};
 
 use crate::error::{Error, Outcome};
 use crate::rundir::RunDir;
@@ -650,54 +648,47 @@ fn drive(
         .iter()
         .map(|s| s.to_string())
         .collect();
+    let inputs = [vec![1, 2], Vec::new(), Vec::new()];
     let sched = schedule::plan(
         &names,
-        &[vec![1, 2], Vec::new(), Vec::new()],
+        &inputs,
         &[hello.feedthrough.clone(), Vec::new(), Vec::new()],
     )
     .map_err(CheckError::Schedule)?;
     let plan = sched.plans[0].clone();
     let rounds = sched.rounds as u32;
-    let spec = |name: &str, len: usize| ServiceSpec {
-        name: format!("out/{name}"),
-        len,
-        max_publishers: 1,
-        max_subscribers: 1,
-        buffer: 4,
-    };
     let record_len = hello.states.len() + hello.outputs.len() + hello.signals.len();
-    let records = ServiceSpec {
-        name: "records".into(),
-        len: record_len,
-        max_publishers: 3,
-        max_subscribers: 1,
-        buffer: 8,
-    };
+    // The run's own sizing (one output service per participant, the records service), with
+    // the agent and its two scripted sources as the participants; check-agent itself is the
+    // one subscriber of the agent's output and of the records.
+    let wiring: Vec<protocol::Wiring> = (0..3)
+        .map(|i| protocol::Wiring {
+            name: &names[i],
+            inputs: &inputs[i],
+            outputs: 1,
+            record_len: if i == 0 { record_len } else { 1 },
+        })
+        .collect();
+    let mut starts = protocol::start_lines_wired(&wiring, &sched);
     let ipc = CheckError::OwnPorts;
     let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
     cosync_runtime::transport::restrict_permissions(&dir.location)
         .map_err(CheckError::Permissions)?;
     let agent_out = transport
-        .subscriber(&spec(script.agent_name(), 1), script.agent_name())
+        .subscriber(&starts.lines[0].output, script.agent_name())
         .map_err(ipc)?;
-    let record_in = transport.subscriber(&records, "records").map_err(ipc)?;
+    let record_in = transport
+        .subscriber(&starts.records, "records")
+        .map_err(ipc)?;
     let fakes = [
-        transport.publisher(&spec(sources[0], 1), 1).map_err(ipc)?,
-        transport.publisher(&spec(sources[1], 1), 2).map_err(ipc)?,
+        transport
+            .publisher(&starts.lines[1].output, 1)
+            .map_err(ipc)?,
+        transport
+            .publisher(&starts.lines[2].output, 2)
+            .map_err(ipc)?,
     ];
-    let start = Start {
-        plan: plan.clone(),
-        rounds,
-        output: spec(script.agent_name(), 1),
-        inputs: sources
-            .iter()
-            .map(|s| InputWiring {
-                service: spec(s, 1),
-                source: s.to_string(),
-            })
-            .collect(),
-        records,
-    };
+    let start = starts.lines.swap_remove(0);
     send(agent, &start.to_line())?;
     agent.stdin = None;
     wait(barrier, agent, timeout, "setup (connecting its services)")?;

@@ -16,10 +16,8 @@ use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Schedule};
 use cosync_runtime::barrier::{BarrierHost, Nudger, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Take};
-use cosync_runtime::protocol::{
-    AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start, check_hello,
-};
-use cosync_runtime::transport::{RunLocation, ServiceSpec, Transport};
+use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, check_hello};
+use cosync_runtime::transport::{RunLocation, Transport};
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch, describe_status};
@@ -861,7 +859,7 @@ impl<C: ControlHost> Run<'_, C> {
         layout: &Layout,
     ) -> Result<Started<H::Node>, DriveError> {
         let n = self.network.participants.len();
-        let starts = start_lines(self.network, hellos, sched, layout);
+        let starts = cosync_runtime::protocol::start_lines(self.network, hellos, sched);
         let node = data.open()?;
         let drain = RecordDrain {
             input: node
@@ -1099,69 +1097,6 @@ fn layout(network: &Network, hellos: &[Hello]) -> Layout {
             })
             .collect(),
     )
-}
-
-/// Every participant's start line and the coordinator's record service.
-#[derive(Debug)]
-struct StartLines {
-    lines: Vec<Start>,
-    /// The records service as the coordinator subscribes to it.
-    records: ServiceSpec,
-}
-
-/// Sizes every service from the topology: one output service per participant (one publisher,
-/// a subscriber per reader, 4 samples of buffer), one records service (every participant
-/// publishes, the coordinator reads up to two steps' worth).
-fn start_lines(
-    network: &Network,
-    hellos: &[Hello],
-    sched: &Schedule,
-    layout: &Layout,
-) -> StartLines {
-    let n = network.participants.len();
-    let mut readers = vec![0usize; n];
-    for p in &network.participants {
-        for &s in &p.inputs {
-            readers[s] += 1;
-        }
-    }
-    let out_spec = |q: usize| ServiceSpec {
-        name: format!("out/{}", network.participants[q].name),
-        len: hellos[q].outputs.len(),
-        max_publishers: 1,
-        max_subscribers: readers[q].max(1),
-        buffer: 4,
-    };
-    let records = ServiceSpec {
-        name: "records".into(),
-        len: 0,
-        max_publishers: n,
-        max_subscribers: 1,
-        buffer: 2 * n + 2,
-    };
-    let lines = network
-        .participants
-        .iter()
-        .enumerate()
-        .map(|(i, p)| Start {
-            plan: sched.plans[i].clone(),
-            rounds: sched.rounds as u32,
-            output: out_spec(i),
-            inputs: p
-                .inputs
-                .iter()
-                .map(|&s| InputWiring {
-                    service: out_spec(s),
-                    source: network.participants[s].name.clone(),
-                })
-                .collect(),
-            records: ServiceSpec {
-                len: layout.shapes[i].record_len(),
-                ..records.clone()
-            },
-        })
-        .collect();
-    StartLines { lines, records }
 }
 
 /// The coordinator's end of a run's data plane: it opens the coordinator's node and checks the

@@ -13,9 +13,9 @@
 
 use crate::transport::{RunLocation, ServiceSpec};
 use cosync_core::clock::Clock;
-use cosync_core::network::{ElementConfig, ParticipantConfig, ParticipantKind};
+use cosync_core::network::{ElementConfig, Network, ParticipantConfig, ParticipantKind};
 use cosync_core::rk4::Rk4;
-use cosync_core::schedule::Plan;
+use cosync_core::schedule::{Plan, Schedule};
 use cosync_core::topology::Location;
 
 /// Version of this protocol; a participant speaking another one is refused at handshake.
@@ -138,6 +138,93 @@ pub struct Start {
     pub output: ServiceSpec,
     pub inputs: Vec<InputWiring>,
     pub records: ServiceSpec,
+}
+
+/// Every participant's start line and the coordinator's record service.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartLines {
+    pub lines: Vec<Start>,
+    /// The records service as the coordinator subscribes to it.
+    pub records: ServiceSpec,
+}
+
+/// What sizing a run's services needs to know of one participant: its name, the
+/// participants its input ports read (in port order), and from its hello the length of its
+/// output and of its record.
+#[derive(Clone, Copy, Debug)]
+pub struct Wiring<'a> {
+    pub name: &'a str,
+    pub inputs: &'a [usize],
+    pub outputs: usize,
+    pub record_len: usize,
+}
+
+/// The start lines of a run of `network`, whose participants said `hellos`, on `sched`
+/// (see [`start_lines_wired`]).
+pub fn start_lines(network: &Network, hellos: &[Hello], sched: &Schedule) -> StartLines {
+    let wiring: Vec<Wiring> = network
+        .participants
+        .iter()
+        .zip(hellos)
+        .map(|(p, h)| Wiring {
+            name: &p.name,
+            inputs: &p.inputs,
+            outputs: h.outputs.len(),
+            record_len: h.states.len() + h.outputs.len() + h.signals.len(),
+        })
+        .collect();
+    start_lines_wired(&wiring, sched)
+}
+
+/// Sizes every service from the wiring: one output service per participant (one publisher,
+/// a subscriber per reader — at least one, so the coordinator or `check-agent` can read an
+/// output nobody else does — 4 samples of buffer), one records service (every participant
+/// publishes, the coordinator reads up to two steps' worth). The one sizing of a run's
+/// services: `coordinator run` and `coordinator check-agent` both call it.
+pub fn start_lines_wired(wiring: &[Wiring], sched: &Schedule) -> StartLines {
+    let n = wiring.len();
+    let mut readers = vec![0usize; n];
+    for p in wiring {
+        for &s in p.inputs {
+            readers[s] += 1;
+        }
+    }
+    let out_spec = |q: usize| ServiceSpec {
+        name: format!("out/{}", wiring[q].name),
+        len: wiring[q].outputs,
+        max_publishers: 1,
+        max_subscribers: readers[q].max(1),
+        buffer: 4,
+    };
+    let records = ServiceSpec {
+        name: "records".into(),
+        len: 0,
+        max_publishers: n,
+        max_subscribers: 1,
+        buffer: 2 * n + 2,
+    };
+    let lines = wiring
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Start {
+            plan: sched.plans[i].clone(),
+            rounds: sched.rounds as u32,
+            output: out_spec(i),
+            inputs: p
+                .inputs
+                .iter()
+                .map(|&s| InputWiring {
+                    service: out_spec(s),
+                    source: wiring[s].name.to_string(),
+                })
+                .collect(),
+            records: ServiceSpec {
+                len: p.record_len,
+                ..records.clone()
+            },
+        })
+        .collect();
+    StartLines { lines, records }
 }
 
 /// Why the coordinator refuses a participant's hello. Every variant but
@@ -559,6 +646,78 @@ mod message_tests {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// check-agent's scripted run: the agent reads two sources nobody else reads, and its
+    /// output is read by no participant (check-agent subscribes).
+    #[test]
+    fn start_lines_size_every_service_from_the_wiring() {
+        let names: Vec<String> = ["node1", "exo1", "node2"].map(String::from).to_vec();
+        let inputs = [vec![1, 2], Vec::new(), Vec::new()];
+        let sched = cosync_core::schedule::plan(
+            &names,
+            &inputs,
+            &[vec![false, true], Vec::new(), Vec::new()],
+        )
+        .unwrap();
+        let wiring: Vec<Wiring> = (0..3)
+            .map(|i| Wiring {
+                name: &names[i],
+                inputs: &inputs[i],
+                outputs: 1,
+                record_len: if i == 0 { 5 } else { 1 },
+            })
+            .collect();
+        let starts = start_lines_wired(&wiring, &sched);
+        assert_eq!(
+            (starts.records.name.as_str(), starts.records.len),
+            ("records", 0)
+        );
+        assert_eq!(
+            (starts.records.max_publishers, starts.records.buffer),
+            (3, 8)
+        );
+        let agent = &starts.lines[0];
+        assert_eq!(agent.plan, sched.plans[0]);
+        assert_eq!(agent.rounds as usize, sched.rounds);
+        assert_eq!(agent.output.name, "out/node1");
+        assert_eq!(agent.output.max_subscribers, 1);
+        assert_eq!(agent.records.len, 5);
+        assert_eq!(starts.lines[1].records.len, 1);
+        let read: Vec<(&str, &str, usize)> = agent
+            .inputs
+            .iter()
+            .map(|w| {
+                (
+                    w.source.as_str(),
+                    w.service.name.as_str(),
+                    w.service.max_subscribers,
+                )
+            })
+            .collect();
+        assert_eq!(read, [("exo1", "out/exo1", 1), ("node2", "out/node2", 1)]);
+        // A second reader of node2 raises its subscribers, and only its.
+        let inputs = [vec![1, 2], vec![2], Vec::new()];
+        let sched = cosync_core::schedule::plan(
+            &names,
+            &inputs,
+            &[vec![false, false], vec![false], Vec::new()],
+        )
+        .unwrap();
+        let wiring: Vec<Wiring> = (0..3)
+            .map(|i| Wiring {
+                inputs: &inputs[i],
+                ..wiring[i]
+            })
+            .collect();
+        let starts = start_lines_wired(&wiring, &sched);
+        let subs: Vec<usize> = starts
+            .lines
+            .iter()
+            .map(|l| l.output.max_subscribers)
+            .collect();
+        assert_eq!(subs, [1, 1, 2]);
+        assert_eq!(starts.lines[1].inputs[0].service, starts.lines[2].output);
+    }
 
     #[test]
     fn seqs_are_consecutive_and_exit_follows_the_final_evaluation() {
