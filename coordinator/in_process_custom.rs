@@ -183,7 +183,7 @@ pub fn start(
         }
     });
     let request = Request::new(&network.participants, params);
-    let text = serde_json::to_string(&request).map_err(|e| e.to_string())?;
+    let text = request.to_line();
     // An agent that exits at once closes the pipe: reported below, with its stderr.
     let _ = writeln!(stdin, "{text}").and_then(|()| stdin.flush());
     let mut server = Server {
@@ -196,9 +196,9 @@ pub fn start(
     };
     let first = server.lines.recv_timeout(START_TIMEOUT);
     let answer = match first {
-        Ok(Ok(line)) => match serde_json::from_str::<Reply>(&line) {
+        Ok(Ok(line)) => match Reply::from_line(&line) {
             Ok(Reply::Begin { shapes }) => {
-                server.layout = Layout::new(shapes.into_iter().map(Into::into).collect());
+                server.layout = Layout::new(shapes);
                 return Ok(Some(server));
             }
             Ok(Reply::End(end)) => match end.into_result() {
@@ -254,14 +254,14 @@ impl Server {
                     )));
                 }
             };
-            match serde_json::from_str::<Reply>(&line) {
+            match Reply::from_line(&line) {
                 Ok(Reply::Row {
                     step,
                     t,
-                    values: bits,
+                    values: row,
                 }) => {
                     values.clear();
-                    values.extend(bits.into_iter().map(f64::from_bits));
+                    values.extend(row);
                     if values.len() != self.layout.width {
                         return Err(RunError::Process(format!(
                             "{}: a row of step {step} has {} values, expected {}",
@@ -270,8 +270,7 @@ impl Server {
                             self.layout.width
                         )));
                     }
-                    sink.record(step, f64::from_bits(t), &values)
-                        .map_err(RunError::Sink)?;
+                    sink.record(step, t, &values).map_err(RunError::Sink)?;
                 }
                 Ok(Reply::End(end)) => return end.into_result(),
                 _ => {

@@ -231,6 +231,7 @@ fn only_the_wire_module_serializes_protocol_messages() {
         "shared/core/src/network.rs",
         "shared/core/src/schedule.rs",
         "shared/runtime/src/protocol.rs",
+        "shared/runtime/src/in_process.rs",
     ];
     let derives: Vec<_> = library_lines(|l| {
         l.contains("derive(") && (l.contains("Serialize") || l.contains("Deserialize"))

@@ -15,33 +15,32 @@ use std::io::{BufRead, Write};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::agent::AgentError;
+use crate::protocol::PROTOCOL_VERSION;
 use cosync_core::element::Element;
 use cosync_core::network::ParticipantConfig;
 use cosync_core::record::{Layout, RecordSink, Shape, SinkError};
 use cosync_core::reference::{self, RunError, RunParams};
-use serde::{Deserialize, Serialize};
 
-use crate::agent::AgentError;
-use crate::protocol::PROTOCOL_VERSION;
-
-/// The coordinator's request: the `in_process` key tells it from an agent configuration.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The coordinator's request (its JSON form is [`crate::wire::in_process`]'s:
+/// [`Request::to_line`], [`Request::parse`]).
+#[derive(Clone, Debug, PartialEq)]
 pub struct Request {
     pub protocol: u32,
     pub in_process: Run,
 }
 
 /// The whole run, as the coordinator would run it in its own process.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Run {
     /// The agent checks that its parent is the coordinator and dies with it.
     pub coordinator_pid: u32,
     pub h: f64,
     pub steps: u64,
     pub record_every: u64,
-    /// Every participant, in the network's order, in the wire form of an agent
-    /// configuration's participant (crate::wire).
-    pub participants: Vec<crate::wire::participant::Participant>,
+    /// Every participant, in the network's order (on the wire as an agent configuration's
+    /// participant).
+    pub participants: Vec<ParticipantConfig>,
 }
 
 impl Request {
@@ -53,42 +52,9 @@ impl Request {
                 h: params.h,
                 steps: params.steps,
                 record_every: params.record_every,
-                participants: participants.iter().map(Into::into).collect(),
+                participants: participants.to_vec(),
             },
         }
-    }
-
-    /// `None` when `line` is not an in-process request (an agent configuration), else the
-    /// request or why it cannot be read.
-    pub fn parse(line: &str) -> Option<Result<Self, AgentError>> {
-        let value: serde_json::Value = serde_json::from_str(line).ok()?;
-        value.get("in_process")?;
-        let version = value.get("protocol").and_then(serde_json::Value::as_u64);
-        if version != Some(u64::from(PROTOCOL_VERSION)) {
-            return Some(Err(AgentError::Handshake(format!(
-                "coordinator speaks protocol {}, this agent {PROTOCOL_VERSION}",
-                version.map_or_else(|| "?".to_string(), |v| v.to_string())
-            ))));
-        }
-        Some(
-            serde_json::from_value(value).map_err(|e| {
-                AgentError::Handshake(format!("in-process request is not valid: {e}"))
-            }),
-        )
-    }
-
-    /// The participants as the core's configurations (checked as an agent configuration's).
-    pub fn participants(&self) -> Result<Vec<ParticipantConfig>, AgentError> {
-        self.in_process
-            .participants
-            .iter()
-            .cloned()
-            .map(|p| {
-                ParticipantConfig::try_from(p).map_err(|e| {
-                    AgentError::Handshake(format!("in-process request is not valid: {e}"))
-                })
-            })
-            .collect()
     }
 
     pub fn params(&self) -> RunParams {
@@ -100,52 +66,20 @@ impl Request {
     }
 }
 
-/// One participant's recorded names (the wire form of [`Shape`]).
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct WireShape {
-    pub name: String,
-    pub states: Vec<String>,
-    pub outputs: Vec<String>,
-    pub signals: Vec<String>,
-}
-
-impl From<&Shape> for WireShape {
-    fn from(s: &Shape) -> Self {
-        Self {
-            name: s.name.clone(),
-            states: s.states.clone(),
-            outputs: s.outputs.clone(),
-            signals: s.signals.clone(),
-        }
-    }
-}
-
-impl From<WireShape> for Shape {
-    fn from(s: WireShape) -> Self {
-        Self {
-            name: s.name,
-            states: s.states,
-            outputs: s.outputs,
-            signals: s.signals,
-        }
-    }
-}
-
-/// One line of the agent's answer. Every f64 travels as its bits (`f64::to_bits`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// One line of the agent's answer ([`Reply::to_line`], [`Reply::from_line`]; on the wire
+/// every f64 travels as its bits).
+#[derive(Clone, Debug, PartialEq)]
 pub enum Reply {
     /// The record layout, once, before the first row.
-    Begin { shapes: Vec<WireShape> },
+    Begin { shapes: Vec<Shape> },
     /// A recorded row: step, `t` and the values (without `t`).
-    Row { step: u64, t: u64, values: Vec<u64> },
+    Row { step: u64, t: f64, values: Vec<f64> },
     /// The last line.
     End(End),
 }
 
 /// How the run in the agent ended.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Clone, Debug, PartialEq)]
 pub enum End {
     Completed {
         steps: u64,
@@ -153,14 +87,14 @@ pub enum End {
     Interrupted {
         step: u64,
     },
-    /// [`RunError::NonFinite`], `value` and `t` as bits.
+    /// [`RunError::NonFinite`].
     NonFinite {
         participant: String,
         variable: String,
-        value: u64,
+        value: f64,
         step: u64,
         stage: usize,
-        t: u64,
+        t: f64,
     },
     /// Any other reason (an algebraic loop): the message.
     Failed {
@@ -184,10 +118,10 @@ impl End {
             } => Err(RunError::NonFinite {
                 participant,
                 variable,
-                value: f64::from_bits(value),
+                value,
                 step,
                 stage,
-                t: f64::from_bits(t),
+                t,
             }),
             Self::Failed { message } => Err(RunError::Process(message)),
         }
@@ -207,10 +141,10 @@ impl End {
             }) => Self::NonFinite {
                 participant: participant.clone(),
                 variable: variable.clone(),
-                value: value.to_bits(),
+                value: *value,
                 step: *step,
                 stage: *stage,
-                t: t.to_bits(),
+                t: *t,
             },
             Err(e) => Self::Failed {
                 message: e.to_string(),
@@ -280,8 +214,7 @@ struct Stream<W: Write> {
 
 impl<W: Write> Stream<W> {
     fn send(&mut self, reply: &Reply) -> std::io::Result<()> {
-        let text = serde_json::to_string(reply).map_err(std::io::Error::other)?;
-        writeln!(self.out, "{text}")
+        writeln!(self.out, "{}", reply.to_line())
     }
 
     /// Keeps a write error for [`serve`] and gives the sink its text.
@@ -294,19 +227,20 @@ impl<W: Write> Stream<W> {
 
 impl<W: Write> RecordSink for Stream<W> {
     fn begin(&mut self, layout: &Layout) -> Result<(), SinkError> {
-        let shapes = layout.shapes.iter().map(WireShape::from).collect();
+        let shapes = layout.shapes.clone();
         self.send(&Reply::Begin { shapes })
             .and_then(|()| self.out.flush())
             .map_err(|e| self.remember(e))
     }
 
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError> {
-        let reply = Reply::Row {
+        // The wire form directly: one allocation per row, as before the domain type.
+        let reply = crate::wire::in_process::Reply::Row {
             step,
             t: t.to_bits(),
             values: values.iter().map(|v| v.to_bits()).collect(),
         };
-        self.send(&reply).map_err(|e| self.remember(e))
+        writeln!(self.out, "{}", crate::wire::line(&reply)).map_err(|e| self.remember(e))
     }
 }
 
@@ -316,26 +250,33 @@ mod tests {
 
     #[test]
     fn replies_carry_every_f64_bit_for_bit() {
-        let values = [0.1 + 0.2, -0.0, f64::MIN_POSITIVE / 3.0, 1e300, f64::NAN];
+        let values = vec![0.1 + 0.2, -0.0, f64::MIN_POSITIVE / 3.0, 1e300, f64::NAN];
         let row = Reply::Row {
             step: 7,
-            t: 0.07f64.to_bits(),
-            values: values.iter().map(|v| v.to_bits()).collect(),
+            t: 0.07,
+            values: values.clone(),
         };
-        let text = serde_json::to_string(&row).unwrap();
-        let Reply::Row { values: back, .. } = serde_json::from_str(&text).unwrap() else {
-            panic!("{text}");
+        let Reply::Row {
+            values: back, t, ..
+        } = Reply::from_line(&row.to_line()).unwrap()
+        else {
+            panic!("{}", row.to_line());
         };
-        let back: Vec<u64> = back;
-        assert_eq!(back, values.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back), bits(&values));
+        assert_eq!(t.to_bits(), 0.07f64.to_bits());
         let end = End::NonFinite {
             participant: "node1".into(),
             variable: "x1".into(),
-            value: f64::INFINITY.to_bits(),
+            value: f64::INFINITY,
             step: 3,
             stage: 2,
-            t: 0.035f64.to_bits(),
+            t: 0.035,
         };
+        let Reply::End(back) = Reply::from_line(&Reply::End(end.clone()).to_line()).unwrap() else {
+            panic!("not an end");
+        };
+        assert_eq!(back, end);
         let e = end.into_result().unwrap_err();
         assert_eq!(
             e.to_string(),
@@ -357,7 +298,9 @@ mod tests {
                 record_every: 1,
             },
         );
-        let line = serde_json::to_string(&request).unwrap();
-        assert_eq!(Request::parse(&line).unwrap().unwrap(), request);
+        assert_eq!(
+            Request::parse(&request.to_line()).unwrap().unwrap(),
+            request
+        );
     }
 }

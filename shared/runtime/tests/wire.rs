@@ -74,3 +74,71 @@ fn custom_plant_messages() {
 fn custom_edge_messages() {
     check("custom-edge");
 }
+
+/// The in-process custom run's request (`coordinator run --in-process` with custom plants)
+/// and every kind of reply line, pinned like the handshake: the Rust agent and the
+/// coordinator of one build both read them, and a change is a protocol change.
+#[test]
+fn in_process_messages() {
+    use cosync_core::record::Shape;
+    use cosync_core::reference::RunParams;
+    use cosync_runtime::in_process::{End, Reply, Request};
+
+    let network = messages::network("custom-plant");
+    let mut request = Request::new(
+        &network.participants,
+        RunParams {
+            h: 0.01,
+            steps: 2000,
+            record_every: 10,
+        },
+    );
+    request.in_process.coordinator_pid = 4242;
+    let mut text = format!("request: {}\n", request.to_line());
+    let begin = Reply::Begin {
+        shapes: vec![Shape {
+            name: "node1".into(),
+            states: vec!["x1".into(), "x2".into()],
+            outputs: vec!["y".into()],
+            signals: vec!["u".into()],
+        }],
+    };
+    let row = Reply::Row {
+        step: 10,
+        t: 0.1,
+        values: vec![0.1 + 0.2, -0.0, f64::MIN_POSITIVE / 3.0, -1e300],
+    };
+    let ends = [
+        End::Completed { steps: 2000 },
+        End::Interrupted { step: 17 },
+        End::NonFinite {
+            participant: "node3".into(),
+            variable: "x1".into(),
+            value: f64::INFINITY,
+            step: 5,
+            stage: 3,
+            t: 0.05,
+        },
+        End::Failed {
+            message: "algebraic loop: node1 -> edge1 -> node1".into(),
+        },
+    ];
+    let replies: Vec<Reply> = [begin, row]
+        .into_iter()
+        .chain(ends.into_iter().map(Reply::End))
+        .collect();
+    for reply in &replies {
+        let line = reply.to_line();
+        text.push_str(&format!("reply: {line}\n"));
+        // Read back as the coordinator reads it; f64 compared by bits.
+        assert_eq!(
+            format!("{:?}", Reply::from_line(&line).unwrap()),
+            format!("{reply:?}")
+        );
+    }
+    assert_eq!(
+        Request::parse(&request.to_line()).unwrap().unwrap(),
+        request
+    );
+    insta::assert_snapshot!("in-process", text);
+}

@@ -22,9 +22,7 @@ where
     E: Display,
 {
     let run = &request.in_process;
-    let mut participants = request
-        .participants()
-        .map_err(|e| (None, SdkError::from(e)))?;
+    let mut participants = run.participants.clone();
     let mut elements: Vec<Box<dyn Element>> = Vec::with_capacity(participants.len());
     for p in &mut participants {
         let element: Box<dyn Element> = match p.element.build() {

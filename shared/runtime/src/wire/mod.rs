@@ -4,7 +4,8 @@
 //!
 //! One file per message family: [`config`] (stdin line 1, `AgentConfig`, and its run facts),
 //! [`participant`] (the participant inside it: element, models, wiring), [`hello`] (stdout
-//! line 1) and [`start`] (stdin line 2). Each wire type is a plain serde struct or enum that
+//! line 1) and [`start`] (stdin line 2); [`in_process`] has the request and reply lines of
+//! `run --in-process` with custom plants. Each wire type is a plain serde struct or enum that
 //! mirrors a domain type (the messages of [`crate::protocol`], the models, elements and
 //! network of `cosync-core`, the service sizes of [`crate::transport`]) and converts to it
 //! and from it explicitly: `From<&Domain>` for sending, `From`/`TryFrom<Wire>` for receiving,
@@ -18,6 +19,7 @@
 
 pub mod config;
 pub mod hello;
+pub mod in_process;
 pub mod participant;
 pub mod start;
 
@@ -57,7 +59,7 @@ pub enum ConfigError {
 /// One JSON line of a wire type. Infallible for these types: they hold no maps with
 /// non-string keys and no hand-written `Serialize` (non-finite numbers become `null`, as
 /// serde_json writes them).
-fn line<W: Serialize>(wire: &W) -> String {
+pub(crate) fn line<W: Serialize>(wire: &W) -> String {
     serde_json::to_string(wire).expect("wire types always serialize")
 }
 

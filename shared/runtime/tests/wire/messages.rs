@@ -148,9 +148,9 @@ pub fn hello(config: &AgentConfig) -> Hello {
     }
 }
 
-/// The start lines, sized as coordinator/drive.rs sizes them.
+/// The start lines, sized by the run's one sizing ([`cosync_runtime::protocol::start_lines`],
+/// which coordinator/drive.rs and check-agent call), so the snapshots pin it too.
 pub fn starts(network: &Network, hellos: &[Hello]) -> Vec<Start> {
-    let n = network.participants.len();
     let names: Vec<String> = network
         .participants
         .iter()
@@ -163,41 +163,7 @@ pub fn starts(network: &Network, hellos: &[Hello]) -> Vec<Start> {
         .collect();
     let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
     let sched = schedule::plan(&names, &sources, &ft).expect("no algebraic loop");
-    let mut readers = vec![0usize; n];
-    for p in &network.participants {
-        for &s in &p.inputs {
-            readers[s] += 1;
-        }
-    }
-    let out_spec = |q: usize| ServiceSpec {
-        name: format!("out/{}", network.participants[q].name),
-        len: hellos[q].outputs.len(),
-        max_publishers: 1,
-        max_subscribers: readers[q].max(1),
-        buffer: 4,
-    };
-    (0..n)
-        .map(|i| Start {
-            plan: sched.plans[i].clone(),
-            rounds: sched.rounds as u32,
-            output: out_spec(i),
-            inputs: network.participants[i]
-                .inputs
-                .iter()
-                .map(|&s| InputWiring {
-                    service: out_spec(s),
-                    source: network.participants[s].name.clone(),
-                })
-                .collect(),
-            records: ServiceSpec {
-                name: "records".into(),
-                len: hellos[i].states.len() + hellos[i].outputs.len() + hellos[i].signals.len(),
-                max_publishers: n,
-                max_subscribers: 1,
-                buffer: 2 * n + 2,
-            },
-        })
-        .collect()
+    cosync_runtime::protocol::start_lines(network, hellos, &sched).lines
 }
 
 /// Every handshake line of every participant of `name`, as the wire carries them.

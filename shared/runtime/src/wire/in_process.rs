@@ -1,0 +1,265 @@
+//! The messages of `coordinator run --in-process` with custom plants
+//! ([`crate::in_process`] has the domain forms): the coordinator's one request line, then the
+//! agent's reply lines. Every f64 of a reply travels as its bits (`f64::to_bits`), so the
+//! coordinator writes exactly the numbers the agent's reference computed.
+
+use cosync_core::network::ParticipantConfig;
+use cosync_core::record as rec;
+use serde::{Deserialize, Serialize};
+
+use super::participant::Participant;
+use crate::agent::AgentError;
+use crate::in_process as ip;
+use crate::protocol::PROTOCOL_VERSION;
+
+/// `{"protocol", "in_process"}`: the `in_process` key tells it from an agent configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Request {
+    pub protocol: u32,
+    pub in_process: Run,
+}
+
+/// `{"coordinator_pid", "h", "steps", "record_every", "participants"}`; every participant in
+/// the wire form of an agent configuration's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    pub coordinator_pid: u32,
+    pub h: f64,
+    pub steps: u64,
+    pub record_every: u64,
+    pub participants: Vec<Participant>,
+}
+
+/// `{"name", "states", "outputs", "signals"}`: [`rec::Shape`].
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shape {
+    pub name: String,
+    pub states: Vec<String>,
+    pub outputs: Vec<String>,
+    pub signals: Vec<String>,
+}
+
+/// `{"begin": …}`, `{"row": …}` or `{"end": …}`: [`ip::Reply`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reply {
+    Begin {
+        shapes: Vec<Shape>,
+    },
+    /// `t` and `values` as bits.
+    Row {
+        step: u64,
+        t: u64,
+        values: Vec<u64>,
+    },
+    End(End),
+}
+
+/// [`ip::End`]; `value` and `t` of `non-finite` as bits.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum End {
+    Completed {
+        steps: u64,
+    },
+    Interrupted {
+        step: u64,
+    },
+    NonFinite {
+        participant: String,
+        variable: String,
+        value: u64,
+        step: u64,
+        stage: usize,
+        t: u64,
+    },
+    Failed {
+        message: String,
+    },
+}
+
+impl From<&ip::Request> for Request {
+    fn from(r: &ip::Request) -> Self {
+        let run = &r.in_process;
+        Self {
+            protocol: r.protocol,
+            in_process: Run {
+                coordinator_pid: run.coordinator_pid,
+                h: run.h,
+                steps: run.steps,
+                record_every: run.record_every,
+                participants: run.participants.iter().map(Into::into).collect(),
+            },
+        }
+    }
+}
+
+impl TryFrom<Request> for ip::Request {
+    type Error = super::InvalidConfig;
+
+    fn try_from(r: Request) -> Result<Self, Self::Error> {
+        let run = r.in_process;
+        Ok(Self {
+            protocol: r.protocol,
+            in_process: ip::Run {
+                coordinator_pid: run.coordinator_pid,
+                h: run.h,
+                steps: run.steps,
+                record_every: run.record_every,
+                participants: run
+                    .participants
+                    .into_iter()
+                    .map(ParticipantConfig::try_from)
+                    .collect::<Result<_, _>>()?,
+            },
+        })
+    }
+}
+
+impl From<&rec::Shape> for Shape {
+    fn from(s: &rec::Shape) -> Self {
+        Self {
+            name: s.name.clone(),
+            states: s.states.clone(),
+            outputs: s.outputs.clone(),
+            signals: s.signals.clone(),
+        }
+    }
+}
+
+impl From<Shape> for rec::Shape {
+    fn from(s: Shape) -> Self {
+        Self {
+            name: s.name,
+            states: s.states,
+            outputs: s.outputs,
+            signals: s.signals,
+        }
+    }
+}
+
+impl From<&ip::Reply> for Reply {
+    fn from(r: &ip::Reply) -> Self {
+        match r {
+            ip::Reply::Begin { shapes } => Self::Begin {
+                shapes: shapes.iter().map(Into::into).collect(),
+            },
+            ip::Reply::Row { step, t, values } => Self::Row {
+                step: *step,
+                t: t.to_bits(),
+                values: values.iter().map(|v| v.to_bits()).collect(),
+            },
+            ip::Reply::End(end) => Self::End(end.into()),
+        }
+    }
+}
+
+impl From<Reply> for ip::Reply {
+    fn from(r: Reply) -> Self {
+        match r {
+            Reply::Begin { shapes } => Self::Begin {
+                shapes: shapes.into_iter().map(Into::into).collect(),
+            },
+            Reply::Row { step, t, values } => Self::Row {
+                step,
+                t: f64::from_bits(t),
+                values: values.into_iter().map(f64::from_bits).collect(),
+            },
+            Reply::End(end) => Self::End(end.into()),
+        }
+    }
+}
+
+impl From<&ip::End> for End {
+    fn from(e: &ip::End) -> Self {
+        match e {
+            ip::End::Completed { steps } => Self::Completed { steps: *steps },
+            ip::End::Interrupted { step } => Self::Interrupted { step: *step },
+            ip::End::NonFinite {
+                participant,
+                variable,
+                value,
+                step,
+                stage,
+                t,
+            } => Self::NonFinite {
+                participant: participant.clone(),
+                variable: variable.clone(),
+                value: value.to_bits(),
+                step: *step,
+                stage: *stage,
+                t: t.to_bits(),
+            },
+            ip::End::Failed { message } => Self::Failed {
+                message: message.clone(),
+            },
+        }
+    }
+}
+
+impl From<End> for ip::End {
+    fn from(e: End) -> Self {
+        match e {
+            End::Completed { steps } => Self::Completed { steps },
+            End::Interrupted { step } => Self::Interrupted { step },
+            End::NonFinite {
+                participant,
+                variable,
+                value,
+                step,
+                stage,
+                t,
+            } => Self::NonFinite {
+                participant,
+                variable,
+                value: f64::from_bits(value),
+                step,
+                stage,
+                t: f64::from_bits(t),
+            },
+            End::Failed { message } => Self::Failed { message },
+        }
+    }
+}
+
+impl ip::Request {
+    /// The request line the coordinator writes (without the newline).
+    pub fn to_line(&self) -> String {
+        super::line(&Request::from(self))
+    }
+
+    /// `None` when `line` is not an in-process request (an agent configuration), else the
+    /// request or why it cannot be read: its `protocol` is checked first, then the whole
+    /// message, then the participants (as an agent configuration's).
+    pub fn parse(line: &str) -> Option<Result<Self, AgentError>> {
+        let value: serde_json::Value = serde_json::from_str(line).ok()?;
+        value.get("in_process")?;
+        let version = value.get("protocol").and_then(serde_json::Value::as_u64);
+        if version != Some(u64::from(PROTOCOL_VERSION)) {
+            return Some(Err(AgentError::Handshake(format!(
+                "coordinator speaks protocol {}, this agent {PROTOCOL_VERSION}",
+                version.map_or_else(|| "?".to_string(), |v| v.to_string())
+            ))));
+        }
+        let invalid = |e: &dyn std::fmt::Display| {
+            AgentError::Handshake(format!("in-process request is not valid: {e}"))
+        };
+        Some(
+            serde_json::from_value::<Request>(value)
+                .map_err(|e| invalid(&e))
+                .and_then(|wire| Self::try_from(wire).map_err(|e| invalid(&e))),
+        )
+    }
+}
+
+impl ip::Reply {
+    /// One reply line (without the newline).
+    pub fn to_line(&self) -> String {
+        super::line(&Reply::from(self))
+    }
+
+    /// Reads a reply line.
+    pub fn from_line(text: &str) -> Result<Self, serde_json::Error> {
+        serde_json::from_str::<Reply>(text).map(Into::into)
+    }
+}
