@@ -4,8 +4,8 @@
 
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::schedule;
-use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
-use cosync_runtime::transport::{RunLocation, ServiceSpec};
+use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
+use cosync_runtime::transport::RunLocation;
 
 /// The networks whose messages are snapshot: the paper's figures with node and with edge
 /// controllers, Chua plants, dynamic edges, Remark 1's edge-wise adaptive law, a Lur'e plant,
