@@ -69,18 +69,8 @@ impl AgentKind {
 pub fn agent_main(kind: AgentKind) -> ! {
     let name = std::ffi::CString::new(kind.program()).expect("no NUL in a program name");
     let _ = rustix::thread::set_name(&name);
-    let code = match cosync_runtime::agent::main_builtin(kind.participant()) {
-        Ok(cosync_runtime::agent::Finished::BuildId(id)) => {
-            println!("{id}");
-            0
-        }
-        Ok(cosync_runtime::agent::Finished::Run) => 0,
-        Err(exit) => {
-            eprintln!("{exit}");
-            i32::from(exit.conclude())
-        }
-    };
-    std::process::exit(code)
+    let code = crate::builtin::run(kind.participant());
+    std::process::exit(i32::from(code))
 }
 
 /// How to start one participant process.

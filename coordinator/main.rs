@@ -5,6 +5,9 @@
 //! (nothing was run), 130 interrupted (Ctrl-C or SIGTERM; results so far are kept).
 
 mod bench;
+// The built-in agents' `main`, which `__agent` runs (agents/builtin.rs).
+#[path = "../agents/builtin.rs"]
+mod builtin;
 mod check;
 mod check_agent;
 mod drive;
