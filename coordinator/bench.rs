@@ -15,6 +15,7 @@ use serde::Serialize;
 use crate::drive;
 use crate::error::Outcome;
 use crate::floor::{self, percentile};
+use crate::probe::Measure;
 
 /// Why `bench` stopped: bad input (exit code 2: a case that cannot be generated, a topology
 /// file that cannot be read) or a run of a case that failed (exit code 1).
@@ -335,15 +336,13 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-fn options(timing: bool, rss_every: Option<u64>) -> drive::Options {
+fn options() -> drive::Options {
     let log_dir = std::env::temp_dir().join(format!("cosync-bench-logs-{}", std::process::id()));
     drive::Options {
         agents: crate::find::Lookup::from_env(),
         log_dir,
         stage_timeout: Duration::from_secs(30),
         progress: false,
-        timing,
-        rss_every,
         quiet: false,
     }
 }
@@ -372,13 +371,19 @@ fn run_case(
         inproc.push(params.steps as f64 / t.elapsed().as_secs_f64());
 
         let mut sink = HashSink::default();
-        let o = drive::run(network, params, &options(true, None), &mut sink)?;
+        let (o, m) = drive::run_probed(
+            network,
+            params,
+            &options(),
+            &mut sink,
+            Measure::new(true, None),
+        )?;
         setup.push(o.setup_s);
-        multi.push(params.steps as f64 / o.loop_s);
-        cpu.push(o.cpu_s / o.loop_s);
-        stage_ns.extend_from_slice(&o.stage_ns);
-        hwm_max = hwm_max.max(o.hwm_kb.iter().copied().max().unwrap_or(0));
-        hwm_total = hwm_total.max(o.hwm_kb.iter().sum());
+        multi.push(params.steps as f64 / m.loop_s);
+        cpu.push(m.cpu_s / m.loop_s);
+        stage_ns.extend_from_slice(&m.stage_ns);
+        hwm_max = hwm_max.max(m.hwm_kb.iter().copied().max().unwrap_or(0));
+        hwm_total = hwm_total.max(m.hwm_kb.iter().sum());
         identical &= sink.hash == reference_sink.hash && sink.rows == reference_sink.rows;
         rounds = o.rounds_per_stage;
     }
@@ -642,11 +647,12 @@ fn stress(args: &BenchArgs) -> Result<u8, BenchError> {
         .map_err(BenchError::Reference)?;
     let mut sink = HashSink::default();
     let t = Instant::now();
-    let o = drive::run(
+    let (_, o) = drive::run_probed(
         &network,
         params,
-        &options(false, Some((args.steps / 20).max(1))),
+        &options(),
         &mut sink,
+        Measure::new(false, Some((args.steps / 20).max(1))),
     )
     .map_err(BenchError::Drive)?;
     let wall = t.elapsed().as_secs_f64();

@@ -76,10 +76,6 @@ pub struct Options {
     pub stage_timeout: Duration,
     /// Show a progress bar (only on a terminal).
     pub progress: bool,
-    /// Time every stage (for `bench`).
-    pub timing: bool,
-    /// Sample the participants' total RSS every this many steps (for `bench --stress`).
-    pub rss_every: Option<u64>,
     /// Print nothing but errors (`run -q`): no notes.
     pub quiet: bool,
 }
@@ -95,16 +91,42 @@ pub struct Outcome {
     pub interrupted: bool,
     pub removed_dead_runs: Vec<String>,
     pub rounds_per_stage: u32,
-    /// Wall time of the stepping loop (after setup).
-    pub loop_s: f64,
-    /// Duration of every stage in ns (with `Options::timing`).
-    pub stage_ns: Vec<u64>,
-    /// CPU seconds of the coordinator and every participant, measured before exit.
-    pub cpu_s: f64,
-    /// Peak RSS (VmHWM) of every participant in kB, measured before exit.
-    pub hwm_kb: Vec<u64>,
-    /// (step, total participant RSS in kB), with `Options::rss_every`.
-    pub rss_samples: Vec<(u64, u64)>,
+}
+
+/// What the step loop tells whoever measures it, at the points where a measurement starts
+/// or ends. Statically dispatched (the loop is generic over it), so `run`'s [`NoProbe`]
+/// compiles to nothing and only `bench` (`crate::probe::Measure`) pays for clocks and
+/// /proc reads. `pids` are the participants' process ids.
+pub trait StageProbe {
+    /// What the probe measured, returned with the run's [`Outcome`].
+    type Report;
+    /// Before the first round; the loop will run `stages` stages.
+    fn loop_started(&mut self, stages: u64, pids: impl Iterator<Item = u32> + Clone);
+    /// At the first round of a stage, before its command is sent.
+    fn stage_started(&mut self);
+    /// After the last round of a stage completed.
+    fn stage_finished(&mut self);
+    /// After every stage of step `k` completed, before its record row is collected.
+    fn step_finished(&mut self, k: u64, pids: impl Iterator<Item = u32> + Clone);
+    /// After the last round (or the interrupt), before the exit command.
+    fn loop_finished(&mut self, pids: impl Iterator<Item = u32> + Clone) -> Self::Report;
+}
+
+/// The probe of a production run: measures nothing.
+pub struct NoProbe;
+
+impl StageProbe for NoProbe {
+    type Report = ();
+    #[inline(always)]
+    fn loop_started(&mut self, _: u64, _: impl Iterator<Item = u32> + Clone) {}
+    #[inline(always)]
+    fn stage_started(&mut self) {}
+    #[inline(always)]
+    fn stage_finished(&mut self) {}
+    #[inline(always)]
+    fn step_finished(&mut self, _: u64, _: impl Iterator<Item = u32> + Clone) {}
+    #[inline(always)]
+    fn loop_finished(&mut self, _: impl Iterator<Item = u32> + Clone) {}
 }
 
 /// Where in a run something happened.
@@ -249,6 +271,17 @@ pub fn run(
     opts: &Options,
     sink: &mut dyn RecordSink,
 ) -> Result<Outcome, DriveError> {
+    run_probed(network, params, opts, sink, NoProbe).map(|(o, ())| o)
+}
+
+/// [`run`], telling `probe` where the step loop's stages and steps start and end.
+pub fn run_probed<P: StageProbe>(
+    network: &Network,
+    params: RunParams,
+    opts: &Options,
+    sink: &mut dyn RecordSink,
+    mut probe: P,
+) -> Result<(Outcome, P::Report), DriveError> {
     precheck(network).map_err(|e| DriveError::Refused(e.to_string()))?;
     let removed_dead_runs = crate::rundir::remove_dead_runs();
     for line in removed_dead_runs.iter().filter(|_| !opts.quiet) {
@@ -306,7 +339,7 @@ pub fn run(
         location: &location,
         run: run.dir.id,
     };
-    let mut result = run.drive(&data, sink);
+    let mut result = run.drive(&data, sink, &mut probe);
     if result.is_err() {
         // Everyone still running leaves at its next wake; give them a moment, then kill.
         run.control.stop_all();
@@ -324,9 +357,9 @@ pub fn run(
         f.pids = run.children.list.iter().map(|c| c.pid()).collect();
         f.setup_s = run.setup_s;
     }
-    result.map_err(with_notes).map(|mut o| {
+    result.map_err(with_notes).map(|(mut o, report)| {
         o.removed_dead_runs = removed_dead_runs.clone();
-        o
+        (o, report)
     })
 }
 
@@ -783,11 +816,12 @@ impl<C: ControlHost> Run<'_, C> {
     }
 
     /// The whole run, phase by phase: setup → handshake → start → step loop → exit → reap.
-    fn drive<H: DataHost>(
+    fn drive<H: DataHost, P: StageProbe>(
         &mut self,
         data: &H,
         sink: &mut dyn RecordSink,
-    ) -> Result<Outcome, DriveError> {
+        probe: &mut P,
+    ) -> Result<(Outcome, P::Report), DriveError> {
         let t0 = Instant::now();
         self.setup()?;
         let (hellos, sched) = self.handshake()?;
@@ -800,7 +834,7 @@ impl<C: ControlHost> Run<'_, C> {
         } = self.start(data, &hellos, &sched, &layout)?;
         let setup_s = t0.elapsed().as_secs_f64();
         self.setup_s = Some(setup_s);
-        let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink)?;
+        let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;
         let exited = self.exit(&clock, stepped.interrupted);
         if let Some(warning) = exited.warning(&self.children) {
             tracing::warn!("{warning}");
@@ -815,7 +849,7 @@ impl<C: ControlHost> Run<'_, C> {
                 killed.join(", ")
             );
         }
-        Ok(Outcome {
+        let outcome = Outcome {
             participants: self.network.participants.len(),
             pids,
             setup_s,
@@ -823,12 +857,8 @@ impl<C: ControlHost> Run<'_, C> {
             interrupted: stepped.interrupted,
             removed_dead_runs: Vec::new(),
             rounds_per_stage: clock.rounds_per_stage(),
-            loop_s: stepped.loop_s,
-            stage_ns: stepped.stage_ns,
-            cpu_s: stepped.cpu_s,
-            hwm_kb: stepped.hwm_kb,
-            rss_samples: stepped.rss_samples,
-        })
+        };
+        Ok((outcome, stepped.report))
     }
 
     /// Setup phase: the setup command (it does not depend on the schedule, which the hellos
@@ -892,14 +922,15 @@ impl<C: ControlHost> Run<'_, C> {
     }
 
     /// Step loop phase: every round of the clock, the record rows after each recorded step.
-    fn step_loop(
+    fn step_loop<P: StageProbe>(
         &mut self,
         clock: &Clock<Rk4>,
         sched: &Schedule,
         drain: &mut RecordDrain<impl Take>,
         layout: &Layout,
         sink: &mut dyn RecordSink,
-    ) -> Result<Stepped, DriveError> {
+        probe: &mut P,
+    ) -> Result<Stepped<P::Report>, DriveError> {
         let woken: Vec<Vec<usize>> = (1..=sched.rounds).map(|r| sched.woken_in(r)).collect();
         let bar = self
             .opts
@@ -907,33 +938,17 @@ impl<C: ControlHost> Run<'_, C> {
             .then(|| crate::progress::bar(self.params.steps));
         let steps = self.params.steps;
         let every = self.params.record_every;
-        let timing = self.opts.timing;
-        let mut stepped = Stepped {
-            stage_ns: Vec::with_capacity(if timing {
-                clock.stage_count() as usize
-            } else {
-                0
-            }),
-            ..Stepped::default()
-        };
-        let loop_start = Instant::now();
-        let cpu_at_start: f64 = self
-            .children
-            .list
-            .iter()
-            .map(|c| proc_cpu_s(c.pid()))
-            .sum::<f64>()
-            + proc_cpu_s(std::process::id());
-        let mut stage_start = None;
+        let mut interrupted = false;
+        probe.loop_started(clock.stage_count(), pids(&self.children));
         for round in clock.rounds() {
             let st = round.stage;
             let (k, s, r) = (st.step, st.stage, round.round);
             if r == 1 {
                 if s == 1 && !st.final_evaluation && INTERRUPTED.load(Ordering::Relaxed) {
-                    stepped.interrupted = true;
+                    interrupted = true;
                     break;
                 }
-                stage_start = timing.then(Instant::now);
+                probe.stage_started();
             }
             let who = &woken[r as usize - 1];
             self.control
@@ -957,19 +972,11 @@ impl<C: ControlHost> Run<'_, C> {
             if !round.last_of_stage {
                 continue;
             }
-            if let Some(t) = stage_start {
-                stepped.stage_ns.push(t.elapsed().as_nanos() as u64);
-            }
+            probe.stage_finished();
             if !st.last_of_step {
                 continue;
             }
-            if let Some(e) = self.opts.rss_every
-                && k.is_multiple_of(e.max(1))
-            {
-                let pids: Vec<u32> = self.children.list.iter().map(|c| c.pid()).collect();
-                let rss = pids.iter().map(|&p| proc_status_kb(p, "VmRSS:")).sum();
-                stepped.rss_samples.push((k, rss));
-            }
+            probe.step_finished(k, pids(&self.children));
             if is_recorded(k, every, steps) {
                 self.collect_row(k, drain, layout, sink)?;
             }
@@ -981,17 +988,11 @@ impl<C: ControlHost> Run<'_, C> {
         if let Some(b) = bar {
             b.finish_and_clear();
         }
-        stepped.loop_s = loop_start.elapsed().as_secs_f64();
-        let child_pids: Vec<u32> = self.children.list.iter().map(|c| c.pid()).collect();
-        stepped.hwm_kb = child_pids
-            .iter()
-            .map(|&p| proc_status_kb(p, "VmHWM:"))
-            .collect();
-        // CPU of the stepping loop only (the coordinator may have done other work before).
-        stepped.cpu_s = child_pids.iter().map(|&p| proc_cpu_s(p)).sum::<f64>()
-            + proc_cpu_s(std::process::id())
-            - cpu_at_start;
-        Ok(stepped)
+        let report = probe.loop_finished(pids(&self.children));
+        Ok(Stepped {
+            interrupted,
+            report,
+        })
     }
 
     /// Exit phase: the exit command and its acknowledgements, or, after an interrupt, the
@@ -1028,15 +1029,10 @@ struct Started<N: DataPlane> {
     clock: Clock<Rk4>,
 }
 
-/// What the step loop measured.
-#[derive(Debug, Default)]
-struct Stepped {
+/// How the step loop ended and what its probe measured.
+struct Stepped<R> {
     interrupted: bool,
-    loop_s: f64,
-    stage_ns: Vec<u64>,
-    cpu_s: f64,
-    hwm_kb: Vec<u64>,
-    rss_samples: Vec<(u64, u64)>,
+    report: R,
 }
 
 /// How the participants left.
@@ -1202,6 +1198,12 @@ impl DataHost for Iceoryx2Host<'_> {
     }
 }
 
+/// The participants' process ids, for a [`StageProbe`] (no allocation: a production run's
+/// probe never looks at them).
+fn pids(children: &Children) -> impl Iterator<Item = u32> + Clone + '_ {
+    children.list.iter().map(|c| c.pid())
+}
+
 /// "stopped" when the process is stopped (SIGSTOP), "exited" when it is a zombie, from /proc.
 fn process_state(pid: u32) -> Option<&'static str> {
     let state = crate::procfs::Stat::read(pid)
@@ -1214,17 +1216,6 @@ fn process_state(pid: u32) -> Option<&'static str> {
         "" => Some("gone"),
         _ => None,
     }
-}
-
-/// A `kB` field of /proc/<pid>/status (0 if unreadable).
-fn proc_status_kb(pid: u32, field: &str) -> u64 {
-    crate::procfs::status_kb(pid, field)
-}
-
-/// CPU seconds of a process: nanoseconds on the CPU from /proc/<pid>/schedstat, else user +
-/// system clock ticks (1/100 s) from /proc/<pid>/stat.
-fn proc_cpu_s(pid: u32) -> f64 {
-    crate::procfs::cpu_s(pid)
 }
 
 #[cfg(test)]

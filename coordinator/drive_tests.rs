@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::{At, proc_cpu_s, proc_status_kb, process_state};
+use super::{At, process_state};
 
 #[test]
 fn places_in_a_run_are_described_and_classified() {
@@ -56,21 +56,6 @@ fn process_state_reads_stopped_exited_and_gone() {
     eventually(pid, Some("exited"));
     child.wait().unwrap();
     eventually(pid, Some("gone"));
-}
-
-#[test]
-fn proc_readers_see_this_process() {
-    let me = std::process::id();
-    assert!(proc_status_kb(me, "VmRSS") > 0, "VmRSS of this process");
-    assert_eq!(proc_status_kb(me, "NoSuchField"), 0);
-    // Burn a little CPU so that the count is certainly above zero.
-    let mut x = 0u64;
-    for i in 0..2_000_000u64 {
-        x = x.wrapping_mul(31).wrapping_add(i);
-    }
-    assert!(x != 1);
-    assert!(proc_cpu_s(me) > 0.0);
-    assert_eq!(proc_cpu_s(u32::MAX), 0.0);
 }
 
 /// The hellos the built-in elements of `network` send (as `agent::serve` builds them).

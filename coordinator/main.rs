@@ -17,6 +17,7 @@ mod metrics;
 mod output;
 mod overrides;
 mod plot;
+mod probe;
 mod procfs;
 mod progress;
 mod results_dir;

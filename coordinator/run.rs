@@ -527,8 +527,6 @@ fn execute(
         )
         .unwrap_or(Duration::from_secs(10)),
         progress: !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000,
-        timing: false,
-        rss_every: None,
         quiet: args.quiet,
     };
     drive_ending(drive::run(&plan.network, params, &opts, sink)).map_err(Error::Refused)
