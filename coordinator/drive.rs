@@ -223,16 +223,6 @@ fn failed(message: impl Into<String>, steps_done: u64) -> DriveError {
 /// Static check before spawning: the schedule of the built-in elements (custom agents
 /// declare their feedthrough at handshake and are checked again then).
 pub fn precheck(network: &Network) -> Result<Schedule, schedule::AlgebraicLoop> {
-    let names: Vec<String> = network
-        .participants
-        .iter()
-        .map(|p| p.name.clone())
-        .collect();
-    let sources: Vec<Vec<usize>> = network
-        .participants
-        .iter()
-        .map(|p| p.inputs.clone())
-        .collect();
     let feedthrough: Vec<Vec<bool>> = network
         .participants
         .iter()
@@ -241,7 +231,7 @@ pub fn precheck(network: &Network) -> Result<Schedule, schedule::AlgebraicLoop> 
             e => e.build().map_or_else(Vec::new, |e| e.feedthrough()),
         })
         .collect();
-    schedule::plan(&names, &sources, &feedthrough)
+    cosync_core::network::schedule(&network.participants, &feedthrough)
 }
 
 /// One multi-process run over the control plane `C` (the futex barrier today).
@@ -627,20 +617,9 @@ impl<C: ControlHost> Run<'_, C> {
             }
             hellos.push(hello);
         }
-        let names: Vec<String> = self
-            .network
-            .participants
-            .iter()
-            .map(|p| p.name.clone())
-            .collect();
-        let sources: Vec<Vec<usize>> = self
-            .network
-            .participants
-            .iter()
-            .map(|p| p.inputs.clone())
-            .collect();
         let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
-        let sched = schedule::plan(&names, &sources, &ft).map_err(|e| failed(e.to_string(), 0))?;
+        let sched = cosync_core::network::schedule(&self.network.participants, &ft)
+            .map_err(|e| failed(e.to_string(), 0))?;
         if sched.rounds >= cosync_runtime::barrier::MAX_GROUPS {
             return Err(failed(
                 format!(

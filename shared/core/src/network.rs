@@ -121,6 +121,17 @@ pub struct Network {
     pub h: Option<nalgebra::DMatrix<f64>>,
 }
 
+/// The lock-step schedule of `participants` with each one's feedthrough per input
+/// (`schedule::plan` over their names and input wiring).
+pub fn schedule(
+    participants: &[ParticipantConfig],
+    feedthrough: &[Vec<bool>],
+) -> Result<crate::schedule::Schedule, crate::schedule::AlgebraicLoop> {
+    let names: Vec<String> = participants.iter().map(|p| p.name.clone()).collect();
+    let sources: Vec<Vec<usize>> = participants.iter().map(|p| p.inputs.clone()).collect();
+    crate::schedule::plan(&names, &sources, feedthrough)
+}
+
 impl Network {
     /// Builds every participant: plants `node1..nodeN` first, then `exo<i>` for each disturbed
     /// node, then `edge<g>` for each edge that carries an element.

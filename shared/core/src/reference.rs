@@ -102,10 +102,8 @@ pub fn run_elements(
     stop: &AtomicBool,
 ) -> Result<u64, RunError> {
     let layout = Layout::new(shapes(participants, &elements));
-    let names: Vec<String> = participants.iter().map(|p| p.name.clone()).collect();
-    let sources: Vec<Vec<usize>> = participants.iter().map(|p| p.inputs.clone()).collect();
     let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
-    let sched = schedule::plan(&names, &sources, &feedthrough)?;
+    let sched = crate::network::schedule(participants, &feedthrough)?;
     let mut by_level: Vec<usize> = (0..participants.len()).collect();
     by_level.sort_by_key(|&p| sched.plans[p].level);
 
@@ -138,7 +136,7 @@ pub fn run_elements(
             return Err(RunError::Interrupted { step: k });
         }
         let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
-            participant: names[p].clone(),
+            participant: participants[p].name.clone(),
             variable,
             value,
             step: k,

@@ -3,7 +3,6 @@
 //! tests.
 
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
-use cosync_core::schedule;
 use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
 use cosync_runtime::transport::RunLocation;
 
@@ -151,18 +150,9 @@ pub fn hello(config: &AgentConfig) -> Hello {
 /// The start lines, sized by the run's one sizing ([`cosync_runtime::protocol::start_lines`],
 /// which coordinator/drive.rs and check-agent call), so the snapshots pin it too.
 pub fn starts(network: &Network, hellos: &[Hello]) -> Vec<Start> {
-    let names: Vec<String> = network
-        .participants
-        .iter()
-        .map(|p| p.name.clone())
-        .collect();
-    let sources: Vec<Vec<usize>> = network
-        .participants
-        .iter()
-        .map(|p| p.inputs.clone())
-        .collect();
     let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
-    let sched = schedule::plan(&names, &sources, &ft).expect("no algebraic loop");
+    let sched =
+        cosync_core::network::schedule(&network.participants, &ft).expect("no algebraic loop");
     cosync_runtime::protocol::start_lines(network, hellos, &sched).lines
 }
 
