@@ -463,40 +463,37 @@ fn drive_ending(result: Result<drive::Outcome, DriveError>) -> Result<(Ending, R
             },
         )),
         Err(DriveError::Refused(msg)) => Err(msg),
-        Err(DriveError::Interrupted(f)) => Ok((
-            Ending {
+        Err(DriveError::Interrupted(f)) => {
+            let ending = Ending {
                 at: f.at.map(Place::from),
                 ..Ending::new(Status::Interrupted, f.steps_done)
-            },
-            Ran {
-                processes: Some(Processes {
-                    processes: f.pids.len(),
-                    pids: f.pids,
-                    setup_s: f.setup_s,
-                    rounds_per_stage: None,
-                }),
-                removed_dead_runs: f.removed_dead_runs,
-                note: Some(f.message),
-            },
-        )),
-        Err(DriveError::Failed(f)) => Ok((
-            Ending::failed(
-                f.message,
+            };
+            let note = f.message.clone();
+            Ok((ending, ran_until(*f, Some(note))))
+        }
+        Err(DriveError::Failed(f)) => {
+            let ending = Ending::failed(
+                f.message.clone(),
                 f.steps_done,
-                f.participant,
+                f.participant.clone(),
                 f.at.map(Place::from),
-            ),
-            Ran {
-                processes: Some(Processes {
-                    processes: f.pids.len(),
-                    pids: f.pids,
-                    setup_s: f.setup_s,
-                    rounds_per_stage: None,
-                }),
-                removed_dead_runs: f.removed_dead_runs,
-                note: None,
-            },
-        )),
+            );
+            Ok((ending, ran_until(*f, None)))
+        }
+    }
+}
+
+/// What a run that stopped early had started: its processes and the dead runs it removed.
+fn ran_until(f: drive::Failure, note: Option<String>) -> Ran {
+    Ran {
+        processes: Some(Processes {
+            processes: f.pids.len(),
+            pids: f.pids,
+            setup_s: f.setup_s,
+            rounds_per_stage: None,
+        }),
+        removed_dead_runs: f.removed_dead_runs,
+        note,
     }
 }
 

@@ -406,18 +406,11 @@ fn plot_without_a_run_is_bad_input() {
 /// metrics (Lyapunov function included).
 #[test]
 fn every_scenario_runs_multi_process() {
-    let names = [
-        "fig2-left",
-        "fig2-right",
-        "fig3-left",
-        "fig3-right",
-        "cor1",
-        "cor2",
-        "baseline-static",
-        "baseline-adaptive",
-        "baseline-static-undisturbed",
-    ];
-    for name in names {
+    // Every scenario but the two heavy ones (chua-network, lure-example), which other tests
+    // run multi-process.
+    let names = &SCENARIOS[..9];
+    assert_eq!(names.last(), Some(&"baseline-static-undisturbed"));
+    for &name in names {
         let topo = scenario(name);
         let mp = tempfile::tempdir().unwrap();
         let ip = tempfile::tempdir().unwrap();
