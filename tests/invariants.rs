@@ -181,6 +181,40 @@ fn unsafe_code_is_confined_to_the_barrier() {
     );
 }
 
+/// The FMU crate (issue #14): FFI `unsafe` only in shared/fmu/src/ffi.rs, the rest denied.
+#[test]
+fn fmu_ffi_unsafe_is_confined_to_one_module() {
+    let lib = std::fs::read_to_string(repo().join("shared/fmu/src/lib.rs")).unwrap();
+    assert!(lib.contains("#![deny(unsafe_code)]"));
+    let mut users = BTreeSet::new();
+    for file in rust_files(&repo().join("shared/fmu/src")) {
+        let text = std::fs::read_to_string(&file).unwrap();
+        if code_lines(&without_tests(&text))
+            .iter()
+            .any(|l| l.contains("unsafe ") || l.contains("allow(unsafe_code)"))
+        {
+            users.insert(file.strip_prefix(repo()).unwrap().display().to_string());
+        }
+    }
+    assert_eq!(
+        users,
+        BTreeSet::from([
+            "shared/fmu/src/ffi.rs".to_string(),
+            "shared/fmu/src/lib.rs".to_string()
+        ]),
+        "FFI unsafe outside shared/fmu/src/ffi.rs (lib.rs only allows it for that module)"
+    );
+    let lib_unsafe: Vec<_> = code_lines(&lib)
+        .into_iter()
+        .filter(|l| l.contains("unsafe"))
+        .collect();
+    assert_eq!(
+        lib_unsafe,
+        ["#![deny(unsafe_code)]", "#[allow(unsafe_code)]"],
+        "lib.rs may only deny unsafe and allow it for `mod ffi`"
+    );
+}
+
 #[test]
 fn the_core_does_no_io() {
     let io = library_lines(|l| {

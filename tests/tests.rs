@@ -10,6 +10,8 @@ mod cli_errors;
 mod cli_options;
 mod faults;
 mod first_run;
+#[cfg(feature = "fmi")]
+mod fmu;
 mod huge;
 mod independent;
 mod invariants;

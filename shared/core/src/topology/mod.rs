@@ -5,6 +5,7 @@
 mod draw;
 mod edges;
 mod error;
+mod fmu;
 mod graph_check;
 mod locate;
 mod nodes;
@@ -18,6 +19,7 @@ pub use draw::{
     STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_NODE_CONTROLLER, STREAM_PLANT, uniform_draws,
 };
 pub use error::TopologyError;
+pub use fmu::{FMU_AGENT, FmuPlantParams};
 pub use spec::*;
 pub use validate::{MAX_STEPS, parse};
 pub use validate::{name_problem, output_dir_problem};

@@ -8,7 +8,7 @@ use super::validate::{Checker, R, Want, join, show};
 use crate::models::{Nonlinearity, Plant};
 use std::ops::Range;
 
-const PLANT_MODELS: &[&str] = &["van-der-pol", "chua", "lure", "custom"];
+const PLANT_MODELS: &[&str] = &["van-der-pol", "chua", "lure", "custom", "fmu"];
 const PHI_KINDS: &[&str] = &["cubic", "piecewise-linear"];
 
 impl Checker<'_> {
@@ -134,6 +134,7 @@ impl Checker<'_> {
                     p: p_matrix,
                 }
             }
+            "fmu" => return self.fmu_plant(p, &table, prefix, &what),
             _ => {
                 self.only(
                     p.present(),
@@ -399,7 +400,7 @@ impl Checker<'_> {
     }
 
     /// Relative paths with a '/' are relative to the topology file's directory.
-    fn resolve(&self, path: &str) -> String {
+    pub(super) fn resolve(&self, path: &str) -> String {
         match self.base_dir {
             Some(base) if path.contains('/') && !path.starts_with('/') && !base.is_empty() => {
                 let mut rest = path;

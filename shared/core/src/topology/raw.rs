@@ -242,12 +242,20 @@ pub(crate) struct RawPlant {
     pub feedthrough: Option<S<bool>>,
     pub sigma: Option<S<Num>>,
     pub x0: Option<S<RawInit>>,
+    // `model = "fmu"` (topology/fmu.rs).
+    pub path: Option<S<String>>,
+    pub input: Option<S<String>>,
+    pub output: Option<S<String>>,
+    pub disturbance: Option<S<String>>,
+    pub parameters: Option<S<toml::Value>>,
+    pub events: Option<S<String>>,
 }
 
 impl RawPlant {
     pub(crate) fn present(&self) -> Present {
         present!(self: nu, c1, c2, z0, z1, z2, tau_b, tau_star, a, b, c, phi, p, command, args,
-            working_dir, params, feedthrough, sigma, x0)
+            working_dir, params, feedthrough, sigma, x0, path, input, output, disturbance,
+            parameters, events)
     }
 }
 

@@ -1,0 +1,41 @@
+//! `fmu-agent`: the custom plant executable of every `plant = { model = "fmu", … }` node
+//! (docs/fmi.md). It is a `cosync::sdk` plant whose model is a [`cosync_fmu::FmuPlant`], so a
+//! multi-process run starts one per FMU instance (a crashing FMU takes down only its own
+//! process) and `run --in-process` runs the whole network in one of them, through the same
+//! element code. Built with the root package's cargo feature `fmi`.
+
+use std::cell::RefCell;
+use std::process::ExitCode;
+use std::rc::Rc;
+
+use cosync_core::topology::FmuPlantParams;
+use cosync_fmu::{FmuPlant, StageFault};
+
+type Faults = Rc<RefCell<Vec<Rc<RefCell<Option<StageFault>>>>>>;
+
+fn main() -> ExitCode {
+    let faults: Faults = Rc::default();
+    let seen = Rc::clone(&faults);
+    let mut count = 0usize;
+    let build = move |params: &serde_json::Value| -> Result<FmuPlant, String> {
+        let params = FmuPlantParams::from_json(params).map_err(|e| e.to_string())?;
+        count += 1;
+        let plant = FmuPlant::load(&params, None, &format!("cosync{count}"), 0.0)
+            .map_err(|e| e.to_string())?;
+        seen.borrow_mut().push(plant.fault());
+        Ok(plant)
+    };
+    match cosync::sdk::run_plant(build) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(exit) => {
+            let cause = faults
+                .borrow()
+                .iter()
+                .find_map(|f| f.borrow().clone())
+                .map(|f| format!(" (the FMU's {f})"))
+                .unwrap_or_default();
+            eprintln!("{exit}{cause}");
+            exit.code()
+        }
+    }
+}

@@ -1,0 +1,264 @@
+//! `plant = { model = "fmu", path, input, output, disturbance, parameters, events, sigma, x0 }`:
+//! an FMU plant (docs/fmi.md). The core reads no file, so it checks only the keys; the FMU
+//! itself is read by the `cosync-fmu` crate, in `coordinator check`/`run` before anything
+//! starts and in `fmu-agent`, the custom plant executable every FMU node runs as. The plant
+//! becomes a custom plant whose `command` is [`FMU_AGENT`] and whose `params` are
+//! [`FmuPlantParams`], so that it is one more plant implementation: multi-process (one
+//! `fmu-agent` per FMU instance) and in-process (`fmu-agent` serving the whole network) run
+//! the same element code as every custom plant.
+
+use super::raw::*;
+use super::spec::*;
+use super::validate::{Checker, R, Want, join};
+use std::ops::Range;
+
+/// The executable that runs FMU plants (built with the root package's cargo feature `fmi`).
+pub const FMU_AGENT: &str = "fmu-agent";
+
+/// What `fmu-agent` needs of a node's FMU plant: the topology's keys, as the custom plant's
+/// `params` JSON.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FmuPlantParams {
+    /// The `.fmu` file, resolved against the topology file's directory.
+    pub path: String,
+    /// The FMU variable receiving `u_i + d_i` (or `u_i` alone when `disturbance` is given).
+    pub input: String,
+    /// The FMU variable read as `y_i`.
+    pub output: String,
+    /// A second input variable receiving `d_i` on its own, if given.
+    pub disturbance: Option<String>,
+    /// Start values of real parameters, in the topology's key order.
+    pub parameters: Vec<(String, f64)>,
+    /// `events = "ignore"`: run an FMU that declares events as if it had none.
+    pub ignore_events: bool,
+}
+
+/// Why a custom plant's `params` are not [`FmuPlantParams`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("FMU plant parameters: {0}")]
+pub struct FmuParamsError(String);
+
+impl FmuPlantParams {
+    pub fn to_json(&self) -> serde_json::Value {
+        let parameters: serde_json::Map<String, serde_json::Value> = self
+            .parameters
+            .iter()
+            .map(|(k, v)| (k.clone(), serde_json::json!(v)))
+            .collect();
+        serde_json::json!({
+            "path": self.path,
+            "input": self.input,
+            "output": self.output,
+            "disturbance": self.disturbance,
+            "parameters": parameters,
+            "events": if self.ignore_events { "ignore" } else { "refuse" },
+        })
+    }
+
+    pub fn from_json(v: &serde_json::Value) -> Result<Self, FmuParamsError> {
+        let text = |key: &str| {
+            v.get(key)
+                .and_then(|s| s.as_str())
+                .map(str::to_string)
+                .ok_or_else(|| FmuParamsError(format!("`{key}` must be a string")))
+        };
+        let parameters = match v.get("parameters") {
+            Some(serde_json::Value::Object(m)) => m
+                .iter()
+                .map(|(k, x)| {
+                    x.as_f64()
+                        .map(|x| (k.clone(), x))
+                        .ok_or_else(|| FmuParamsError(format!("parameter `{k}` must be a number")))
+                })
+                .collect::<Result<_, _>>()?,
+            None => Vec::new(),
+            Some(_) => return Err(FmuParamsError("`parameters` must be a table".into())),
+        };
+        Ok(Self {
+            path: text("path")?,
+            input: text("input")?,
+            output: text("output")?,
+            disturbance: v
+                .get("disturbance")
+                .and_then(|s| s.as_str())
+                .map(str::to_string),
+            parameters,
+            ignore_events: v.get("events").and_then(|s| s.as_str()) == Some("ignore"),
+        })
+    }
+}
+
+const KEYS: &[&str] = &[
+    "path",
+    "input",
+    "output",
+    "disturbance",
+    "parameters",
+    "events",
+    "sigma",
+    "x0",
+];
+
+impl Checker<'_> {
+    pub(super) fn fmu_plant(
+        &self,
+        p: &RawPlant,
+        table: &Range<usize>,
+        prefix: &str,
+        what: &str,
+    ) -> R<PlantSpec> {
+        self.only(p.present(), KEYS, prefix, what)?;
+        let f = |key: &str| join(prefix, key);
+        let name = |v: &Option<S<String>>, key: &str, expected: &str| -> R<String> {
+            match v {
+                None => Err(self.missing(table, f(key), key, expected)),
+                Some(s) if s.get_ref().trim().is_empty() => Err(self.err(
+                    &s.span(),
+                    f(key),
+                    "expected a non-empty string, found an empty string",
+                )),
+                Some(s) => Ok(s.get_ref().clone()),
+            }
+        };
+        let path = name(
+            &p.path,
+            "path",
+            "the `.fmu` file (relative to the topology file)",
+        )?;
+        let input = name(
+            &p.input,
+            "input",
+            "the name of the FMU input variable that receives u + d",
+        )?;
+        let output = name(
+            &p.output,
+            "output",
+            "the name of the FMU output variable read as y",
+        )?;
+        let disturbance = match &p.disturbance {
+            None => None,
+            some => Some(name(some, "disturbance", "")?),
+        };
+        let ignore_events = match &p.events {
+            None => false,
+            Some(e) if e.get_ref() == "ignore" => true,
+            Some(e) => {
+                return Err(self.err(
+                    &e.span(),
+                    f("events"),
+                    format!(
+                        "expected \"ignore\" (the only choice: FMU events are not handled), found \"{}\"",
+                        e.get_ref()
+                    ),
+                ));
+            }
+        };
+        let mut parameters = Vec::new();
+        if let Some(raw) = &p.parameters {
+            let toml::Value::Table(t) = raw.get_ref() else {
+                return Err(self.err(
+                    &raw.span(),
+                    f("parameters"),
+                    format!(
+                        "expected a table of real parameters, found {}",
+                        raw.get_ref().type_str()
+                    ),
+                ));
+            };
+            for (k, v) in t {
+                let x = match v {
+                    toml::Value::Float(x) => *x,
+                    toml::Value::Integer(i) => *i as f64,
+                    other => {
+                        return Err(self.err(
+                            &raw.span(),
+                            format!("{}.{k}", f("parameters")),
+                            format!(
+                                "expected a number (only real FMU parameters can be set), found {}",
+                                other.type_str()
+                            ),
+                        ));
+                    }
+                };
+                if !x.is_finite() {
+                    return Err(self.err(
+                        &raw.span(),
+                        format!("{}.{k}", f("parameters")),
+                        format!("expected a finite number, found {x}"),
+                    ));
+                }
+                parameters.push((k.clone(), x));
+            }
+        }
+        let x0 = match &p.x0 {
+            None => None,
+            Some(v) => match v.get_ref() {
+                RawInit::Explicit(items) => Some(self.entries(items, &f("x0"))?),
+                _ => {
+                    return Err(self.err(
+                        &v.span(),
+                        f("x0"),
+                        "expected an explicit array of numbers (an FMU's state dimension is in its modelDescription.xml, which is not read here, so `uniform` cannot be used)",
+                    ));
+                }
+            },
+        };
+        let sigma = match &p.sigma {
+            Some(v) => Some(self.num(v, &f("sigma"), Want::Finite)?),
+            None => None,
+        };
+        let path_span = p.path.as_ref().map_or(table.clone(), |s| s.span());
+        let params = FmuPlantParams {
+            path: self.resolve_file(&path),
+            input,
+            output,
+            disturbance,
+            parameters,
+            ignore_events,
+        };
+        Ok(PlantSpec {
+            x0: x0.clone().unwrap_or_default(),
+            kind: PlantKind::Custom(CustomAgent {
+                command: FMU_AGENT.to_string(),
+                args: Vec::new(),
+                working_dir: None,
+                params: params.to_json(),
+                feedthrough: false,
+                x0,
+                sigma,
+                location: self.ix.location(path_span.start),
+                field: f("path"),
+            }),
+        })
+    }
+
+    /// A relative file path (with or without a `/`) joined to the topology file's directory.
+    fn resolve_file(&self, path: &str) -> String {
+        if path.contains('/') {
+            return self.resolve(path);
+        }
+        match self.base_dir {
+            Some(base) if !base.is_empty() => format!("{}/{path}", base.trim_end_matches('/')),
+            _ => path.to_string(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn params_round_trip_through_json() {
+        let p = FmuPlantParams {
+            path: "a/b.fmu".into(),
+            input: "u".into(),
+            output: "y".into(),
+            disturbance: Some("d".into()),
+            parameters: vec![("mu".into(), 1.5)],
+            ignore_events: true,
+        };
+        assert_eq!(FmuPlantParams::from_json(&p.to_json()).unwrap(), p);
+        assert!(FmuPlantParams::from_json(&serde_json::json!({"path": 1})).is_err());
+    }
+}

@@ -1,0 +1,250 @@
+//! `modelDescription.xml` (FMI 2.0 and 3.0): what cosync needs of it — version, kinds and
+//! their model identifiers, the real variables with causality and start values, the
+//! continuous states in the FMU's order, and whether the FMU declares events.
+
+use crate::FmuError;
+
+/// The FMI major version.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FmiVersion {
+    V2,
+    V3,
+}
+
+impl std::fmt::Display for FmiVersion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::V2 => "2.0",
+            Self::V3 => "3.0",
+        })
+    }
+}
+
+/// Model Exchange or Co-Simulation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    ModelExchange,
+    CoSimulation,
+}
+
+impl std::fmt::Display for Kind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::ModelExchange => "Model Exchange",
+            Self::CoSimulation => "Co-Simulation",
+        })
+    }
+}
+
+/// One model variable.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variable {
+    pub name: String,
+    pub value_reference: u32,
+    /// `input`, `output`, `parameter`, `local`, … (FMI's default `local` when absent).
+    pub causality: String,
+    /// The element type: `Real` (2.0) or `Float64` (3.0) are the ones cosync sets and reads.
+    pub type_name: String,
+    pub start: Option<f64>,
+}
+
+impl Variable {
+    pub fn is_real(&self) -> bool {
+        self.type_name == "Real" || self.type_name == "Float64"
+    }
+}
+
+/// What cosync reads of `modelDescription.xml`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelDescription {
+    pub version: FmiVersion,
+    pub model_name: String,
+    /// `guid` (2.0) or `instantiationToken` (3.0).
+    pub token: String,
+    /// The Model Exchange model identifier (the binary's file stem), if the FMU has that kind.
+    pub model_exchange: Option<String>,
+    pub co_simulation: Option<String>,
+    /// Other kinds declared (FMI 3.0 `ScheduledExecution`).
+    pub other_kinds: Vec<String>,
+    pub variables: Vec<Variable>,
+    /// The continuous states, in the FMU's state vector order: (state, derivative) variable
+    /// indices into `variables`.
+    pub states: Vec<(usize, usize)>,
+    /// Declared event indicators (2.0 `numberOfEventIndicators`, 3.0 `<EventIndicator>`).
+    pub event_indicators: usize,
+}
+
+impl ModelDescription {
+    /// Parses the text of `modelDescription.xml` of the FMU at `path` (for messages).
+    pub fn parse(path: &str, text: &str) -> Result<Self, FmuError> {
+        let bad = |why: String| FmuError::Description {
+            path: path.to_string(),
+            why,
+        };
+        let doc = roxmltree::Document::parse(text).map_err(|e| bad(e.to_string()))?;
+        let root = doc.root_element();
+        if root.tag_name().name() != "fmiModelDescription" {
+            return Err(bad(format!(
+                "the root element is <{}>, expected <fmiModelDescription>",
+                root.tag_name().name()
+            )));
+        }
+        let version_text = root.attribute("fmiVersion").unwrap_or("");
+        let version = if version_text.starts_with("2.") {
+            FmiVersion::V2
+        } else if version_text.starts_with("3.") {
+            FmiVersion::V3
+        } else {
+            return Err(FmuError::UnsupportedVersion {
+                path: path.to_string(),
+                version: version_text.to_string(),
+            });
+        };
+        let token = match version {
+            FmiVersion::V2 => root.attribute("guid"),
+            FmiVersion::V3 => root.attribute("instantiationToken"),
+        }
+        .unwrap_or("")
+        .to_string();
+        let child = |name: &str| root.children().find(|c| c.has_tag_name(name));
+        let identifier = |name: &str| {
+            child(name).map(|c| c.attribute("modelIdentifier").unwrap_or("").to_string())
+        };
+        let other_kinds = ["ScheduledExecution"]
+            .iter()
+            .filter(|k| child(k).is_some())
+            .map(|k| k.to_string())
+            .collect();
+        let mut variables = Vec::new();
+        // FMI 2.0: the `derivative` attribute is a 1-based index into ModelVariables;
+        // FMI 3.0: the value reference of the state.
+        let mut derivative_of: Vec<Option<u64>> = Vec::new();
+        let vars = child("ModelVariables");
+        for v in vars
+            .iter()
+            .flat_map(|n| n.children().filter(|c| c.is_element()))
+        {
+            let (typed, type_name) = match version {
+                FmiVersion::V2 => {
+                    let Some(t) = v.children().find(|c| c.is_element()) else {
+                        continue;
+                    };
+                    (t, t.tag_name().name().to_string())
+                }
+                FmiVersion::V3 => (v, v.tag_name().name().to_string()),
+            };
+            let name = v.attribute("name").unwrap_or("").to_string();
+            let value_reference = v
+                .attribute("valueReference")
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| bad(format!("variable `{name}` has no valid valueReference")))?;
+            variables.push(Variable {
+                name,
+                value_reference,
+                causality: v.attribute("causality").unwrap_or("local").to_string(),
+                type_name,
+                start: typed.attribute("start").and_then(|s| s.trim().parse().ok()),
+            });
+            derivative_of.push(typed.attribute("derivative").and_then(|s| s.parse().ok()));
+        }
+        let structure = child("ModelStructure");
+        let mut derivatives = Vec::new();
+        let mut event_indicators = 0;
+        match version {
+            FmiVersion::V2 => {
+                if let Some(d) = structure
+                    .iter()
+                    .flat_map(|s| s.children())
+                    .find(|c| c.has_tag_name("Derivatives"))
+                {
+                    for u in d.children().filter(|c| c.has_tag_name("Unknown")) {
+                        let index: usize = u
+                            .attribute("index")
+                            .and_then(|s| s.parse().ok())
+                            .filter(|&i| i >= 1 && i <= variables.len())
+                            .ok_or_else(
+                                || bad("a Derivatives/Unknown has no valid index".into()),
+                            )?;
+                        derivatives.push(index - 1);
+                    }
+                }
+                event_indicators = root
+                    .attribute("numberOfEventIndicators")
+                    .and_then(|s| s.parse().ok())
+                    .unwrap_or(0);
+            }
+            FmiVersion::V3 => {
+                for c in structure.iter().flat_map(|s| s.children()) {
+                    if c.has_tag_name("ContinuousStateDerivative") {
+                        let vr: u32 = c
+                            .attribute("valueReference")
+                            .and_then(|s| s.parse().ok())
+                            .ok_or_else(|| {
+                                bad("a ContinuousStateDerivative has no valid valueReference"
+                                    .into())
+                            })?;
+                        let index = variables
+                            .iter()
+                            .position(|v| v.value_reference == vr)
+                            .ok_or_else(|| bad(format!("no variable has valueReference {vr}")))?;
+                        derivatives.push(index);
+                    } else if c.has_tag_name("EventIndicator") {
+                        event_indicators += 1;
+                    }
+                }
+            }
+        }
+        let mut states = Vec::with_capacity(derivatives.len());
+        for der in derivatives {
+            let Some(of) = derivative_of[der] else {
+                return Err(bad(format!(
+                    "the derivative `{}` names no state (no `derivative` attribute)",
+                    variables[der].name
+                )));
+            };
+            let state = match version {
+                FmiVersion::V2 => usize::try_from(of)
+                    .ok()
+                    .filter(|&i| i >= 1 && i <= variables.len())
+                    .map(|i| i - 1),
+                FmiVersion::V3 => variables
+                    .iter()
+                    .position(|v| u64::from(v.value_reference) == of),
+            }
+            .ok_or_else(|| {
+                bad(format!(
+                    "the state of `{}` does not exist",
+                    variables[der].name
+                ))
+            })?;
+            states.push((state, der));
+        }
+        Ok(Self {
+            version,
+            model_name: root.attribute("modelName").unwrap_or("").to_string(),
+            token,
+            model_exchange: identifier("ModelExchange"),
+            co_simulation: identifier("CoSimulation"),
+            other_kinds,
+            variables,
+            states,
+            event_indicators,
+        })
+    }
+
+    pub fn variable(&self, name: &str) -> Option<&Variable> {
+        self.variables.iter().find(|v| v.name == name)
+    }
+
+    pub fn kinds(&self) -> Vec<String> {
+        let mut kinds = Vec::new();
+        if self.model_exchange.is_some() {
+            kinds.push("ModelExchange".to_string());
+        }
+        if self.co_simulation.is_some() {
+            kinds.push("CoSimulation".to_string());
+        }
+        kinds.extend(self.other_kinds.iter().cloned());
+        kinds
+    }
+}

@@ -1,0 +1,352 @@
+//! [`FmuPlant`]: a Model Exchange FMU as a [`PlantModel`].
+
+use std::cell::RefCell;
+use std::path::Path;
+use std::rc::Rc;
+
+use cosync_core::element::PlantModel;
+use cosync_core::topology::FmuPlantParams;
+
+use crate::description::{Kind, ModelDescription};
+use crate::ffi::{Instance, Instantiate, Status};
+use crate::{Archive, FmuError, PLATFORM};
+
+/// What [`inspect`] found: everything knowable without loading the binary.
+#[derive(Clone, Debug)]
+pub struct Inspection {
+    pub description: ModelDescription,
+    /// `binaries/x86_64-linux/<identifier>.so`.
+    pub binary: String,
+    /// The kind cosync would run.
+    pub kind: Kind,
+    pub state_names: Vec<String>,
+    pub input_vr: u32,
+    pub disturbance_vr: Option<u32>,
+    pub output_vr: u32,
+    pub parameter_vrs: Vec<(u32, f64)>,
+}
+
+fn md_of(archive: &Archive) -> Result<ModelDescription, FmuError> {
+    let path = archive.path().to_string();
+    let bytes = archive
+        .read("modelDescription.xml")
+        .ok_or_else(|| FmuError::NoDescription { path: path.clone() })??;
+    let text = String::from_utf8(bytes).map_err(|_| FmuError::Description {
+        path: path.clone(),
+        why: "not UTF-8".into(),
+    })?;
+    ModelDescription::parse(&path, &text)
+}
+
+/// Reads the FMU of `params` and checks it against them: archive, modelDescription.xml,
+/// version, kind, the binary for this platform, the `input`/`output`/`disturbance` variables
+/// and their causality, the parameters, events, the state count against `x0`.
+pub fn inspect(params: &FmuPlantParams, x0: Option<&[f64]>) -> Result<Inspection, FmuError> {
+    let archive = Archive::open(Path::new(&params.path))?;
+    inspect_archive(&archive, params, x0)
+}
+
+fn inspect_archive(
+    archive: &Archive,
+    params: &FmuPlantParams,
+    x0: Option<&[f64]>,
+) -> Result<Inspection, FmuError> {
+    let path = archive.path().to_string();
+    let md = md_of(archive)?;
+    let (kind, identifier) = match (&md.model_exchange, &md.co_simulation) {
+        (Some(id), _) => (Kind::ModelExchange, id.clone()),
+        (None, Some(_)) => {
+            return Err(FmuError::UnsupportedKind {
+                path,
+                why: "a Co-Simulation-only FMU: cosync drives FMU plants stage by stage and needs Model Exchange (Co-Simulation plants are not supported yet)".into(),
+            });
+        }
+        (None, None) => {
+            return Err(FmuError::UnsupportedKind {
+                path,
+                why: format!(
+                    "FMU kind {} is not supported (cosync runs Model Exchange FMUs)",
+                    if md.other_kinds.is_empty() {
+                        "none".to_string()
+                    } else {
+                        md.other_kinds.join(", ")
+                    }
+                ),
+            });
+        }
+    };
+    let binary = format!("binaries/{PLATFORM}/{identifier}.so");
+    if !archive.contains(&binary) {
+        let found: Vec<&str> = archive
+            .names()
+            .filter(|n| n.starts_with("binaries/") && !n.ends_with('/'))
+            .collect();
+        return Err(FmuError::NoBinary {
+            path,
+            platform: PLATFORM,
+            identifier,
+            found: if found.is_empty() {
+                "no binaries".into()
+            } else {
+                found.join(", ")
+            },
+        });
+    }
+    let var = |name: &str, key: &str, causality: &[&str]| -> Result<u32, FmuError> {
+        let Some(v) = md.variable(name) else {
+            let mut candidates: Vec<&str> = md
+                .variables
+                .iter()
+                .filter(|v| causality.contains(&v.causality.as_str()))
+                .map(|v| v.name.as_str())
+                .collect();
+            candidates.truncate(10);
+            return Err(FmuError::Variable {
+                path: path.clone(),
+                why: format!(
+                    "`{key} = \"{name}\"`: the FMU has no variable `{name}` (its {} variables: {})",
+                    causality.join("/"),
+                    if candidates.is_empty() {
+                        "none".to_string()
+                    } else {
+                        candidates.join(", ")
+                    }
+                ),
+            });
+        };
+        if !causality.contains(&v.causality.as_str()) {
+            return Err(FmuError::Variable {
+                path: path.clone(),
+                why: format!(
+                    "`{key} = \"{name}\"`: variable `{name}` has causality \"{}\", expected \"{}\"",
+                    v.causality,
+                    causality.join("\" or \"")
+                ),
+            });
+        }
+        if !v.is_real() {
+            return Err(FmuError::Variable {
+                path: path.clone(),
+                why: format!(
+                    "`{key} = \"{name}\"`: variable `{name}` is {}, expected a real (Real/Float64) variable",
+                    v.type_name
+                ),
+            });
+        }
+        Ok(v.value_reference)
+    };
+    let input_vr = var(&params.input, "input", &["input"])?;
+    let disturbance_vr = match &params.disturbance {
+        Some(d) => Some(var(d, "disturbance", &["input"])?),
+        None => None,
+    };
+    let output_vr = var(&params.output, "output", &["output"])?;
+    let parameter_vrs = params
+        .parameters
+        .iter()
+        .map(|(k, x)| Ok((var(k, &format!("parameters.{k}"), &["parameter"])?, *x)))
+        .collect::<Result<Vec<_>, FmuError>>()?;
+    if md.event_indicators > 0 && !params.ignore_events {
+        return Err(FmuError::Events {
+            path,
+            count: md.event_indicators,
+        });
+    }
+    if let Some(x0) = x0
+        && x0.len() != md.states.len()
+    {
+        return Err(FmuError::StateCount {
+            path,
+            states: md.states.len(),
+            values: x0.len(),
+        });
+    }
+    let state_names = md
+        .states
+        .iter()
+        .map(|&(s, _)| md.variables[s].name.clone())
+        .collect();
+    Ok(Inspection {
+        description: md,
+        binary,
+        kind,
+        state_names,
+        input_vr,
+        disturbance_vr,
+        output_vr,
+        parameter_vrs,
+    })
+}
+
+/// An FMU call that failed during a stage: the function, its status and the time set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageFault {
+    pub function: &'static str,
+    pub status: Status,
+    pub t: f64,
+}
+
+impl std::fmt::Display for StageFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} returned {} at t = {}",
+            self.function, self.status, self.t
+        )
+    }
+}
+
+/// A Model Exchange FMU as a node plant.
+pub struct FmuPlant {
+    instance: RefCell<Instance>,
+    state_names: Vec<String>,
+    initial: Vec<f64>,
+    input: Vec<u32>,
+    output: [u32; 1],
+    /// The time of the last stage set, for [`PlantModel::output`] (which has no `t`).
+    t: RefCell<f64>,
+    fault: Rc<RefCell<Option<StageFault>>>,
+}
+
+impl FmuPlant {
+    /// Loads, instantiates and initializes the FMU of `params` as `instance_name` at `t0`.
+    /// The archive is extracted to a temporary directory that is removed again once the FMU
+    /// is initialized (the loaded binary stays mapped), so nothing is left behind even if the
+    /// FMU later crashes the process.
+    pub fn load(
+        params: &FmuPlantParams,
+        x0: Option<&[f64]>,
+        instance_name: &str,
+        t0: f64,
+    ) -> Result<Self, FmuError> {
+        let archive = Archive::open(Path::new(&params.path))?;
+        let found = inspect_archive(&archive, params, x0)?;
+        let path = archive.path().to_string();
+        let dir = tempfile::Builder::new()
+            .prefix("cosync-fmu-")
+            .tempdir()
+            .map_err(|source| FmuError::Extract {
+                path: path.clone(),
+                source,
+            })?;
+        archive.extract(dir.path())?;
+        let resources = format!("file://{}/resources/", dir.path().display());
+        let call = |when: &str| {
+            let path = path.clone();
+            let when = when.to_string();
+            move |(function, status)| FmuError::Call {
+                path,
+                function,
+                status,
+                when,
+            }
+        };
+        let mut instance = Instantiate {
+            binary: &dir.path().join(&found.binary),
+            version: found.description.version,
+            kind: found.kind,
+            instance_name,
+            token: &found.description.token,
+            resources: &resources,
+        }
+        .run()
+        .map_err(|source| FmuError::Load {
+            path: path.clone(),
+            source,
+        })?;
+        let (vrs, values): (Vec<u32>, Vec<f64>) = found.parameter_vrs.iter().copied().unzip();
+        if !vrs.is_empty() {
+            instance
+                .set_real(&vrs, &values)
+                .map_err(call("setting parameters"))?;
+        }
+        let discrete = instance
+            .initialize(t0)
+            .map_err(call("during initialization"))?;
+        if let Some(time) = discrete.next_event_time
+            && !params.ignore_events
+        {
+            return Err(FmuError::TimeEvent { path, time });
+        }
+        let mut initial = vec![0.0; found.state_names.len()];
+        instance
+            .get_states(&mut initial)
+            .map_err(call("reading the initial states"))?;
+        drop(dir);
+        let mut input = vec![found.input_vr];
+        input.extend(found.disturbance_vr);
+        Ok(Self {
+            instance: RefCell::new(instance),
+            state_names: found.state_names,
+            initial,
+            input,
+            output: [found.output_vr],
+            t: RefCell::new(t0),
+            fault: Rc::new(RefCell::new(None)),
+        })
+    }
+
+    /// Where the first failed FMU call of a stage is kept (the stage then gets NaN values,
+    /// which stop the run naming the participant, step, stage and t).
+    pub fn fault(&self) -> Rc<RefCell<Option<StageFault>>> {
+        Rc::clone(&self.fault)
+    }
+
+    fn record(&self, t: f64, (function, status): (&'static str, Status)) {
+        let mut slot = self.fault.borrow_mut();
+        if slot.is_none() {
+            *slot = Some(StageFault {
+                function,
+                status,
+                t,
+            });
+        }
+    }
+}
+
+impl PlantModel for FmuPlant {
+    fn state_names(&self) -> Vec<String> {
+        self.state_names.clone()
+    }
+
+    fn initial_state(&self) -> Vec<f64> {
+        self.initial.clone()
+    }
+
+    fn output(&self, x: &[f64]) -> f64 {
+        let t = *self.t.borrow();
+        let mut inst = self.instance.borrow_mut();
+        let mut y = [f64::NAN];
+        let read = inst
+            .set_time_and_states(t, x)
+            .and_then(|()| inst.get_real(&self.output, &mut y));
+        if let Err(e) = read {
+            drop(inst);
+            self.record(t, e);
+            return f64::NAN;
+        }
+        y[0]
+    }
+
+    fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        *self.t.borrow_mut() = t;
+        let mut inst = self.instance.borrow_mut();
+        // With a separate disturbance variable the FMU adds `u` and `d` itself (in the
+        // built-in plants' order); otherwise its input receives `u + d`.
+        let values = [u + d, d];
+        let (values, one) = if self.input.len() == 2 {
+            ([u, d], 2)
+        } else {
+            (values, 1)
+        };
+        let r = inst
+            .set_time_and_states(t, x)
+            .and_then(|()| inst.set_real(&self.input, &values[..one]))
+            .and_then(|()| inst.get_derivatives(dx));
+        if let Err(e) = r {
+            drop(inst);
+            self.record(t, e);
+            dx.fill(f64::NAN);
+        }
+    }
+}
