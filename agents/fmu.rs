@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use std::rc::Rc;
 
 use cosync_core::topology::FmuPlantParams;
-use cosync_fmu::{FmuPlant, StageFault};
+use cosync_fmu::{AnyPlant, StageFault};
 
 type Faults = Rc<RefCell<Vec<Rc<RefCell<Option<StageFault>>>>>>;
 
@@ -17,11 +17,11 @@ fn main() -> ExitCode {
     let faults: Faults = Rc::default();
     let seen = Rc::clone(&faults);
     let mut count = 0usize;
-    let build = move |params: &serde_json::Value| -> Result<FmuPlant, String> {
+    let build = move |params: &serde_json::Value| -> Result<AnyPlant, String> {
         let params = FmuPlantParams::from_json(params).map_err(|e| e.to_string())?;
         count += 1;
-        let plant = FmuPlant::load(&params, None, &format!("cosync{count}"), 0.0)
-            .map_err(|e| e.to_string())?;
+        let plant =
+            AnyPlant::load(&params, &format!("cosync{count}"), 0.0).map_err(|e| e.to_string())?;
         seen.borrow_mut().push(plant.fault());
         Ok(plant)
     };

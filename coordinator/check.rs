@@ -30,7 +30,10 @@ pub struct CheckArgs {
 pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
     let topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
     let analysis = theory::analyze(&topology);
-    let report = render(&topology.name, &analysis);
+    #[allow(unused_mut)]
+    let mut report = render(&topology.name, &analysis);
+    #[cfg(feature = "fmi")]
+    crate::check_fmu::add_to_report(&topology, &mut report)?;
     if analysis.all_hold() {
         Ok(Outcome::Report(report))
     } else {

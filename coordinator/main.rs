@@ -10,6 +10,8 @@ mod bench;
 mod builtin;
 mod check;
 mod check_agent;
+#[cfg(feature = "fmi")]
+mod check_fmu;
 mod drive;
 mod error;
 mod find;
@@ -61,6 +63,10 @@ enum Command {
     /// Run one agent executable against a scripted coordinator and report whether it follows
     /// the participant protocol (docs/protocol.md). Exit codes: 0 pass, 1 fail, 2 bad usage.
     CheckAgent(check_agent::CheckAgentArgs),
+    /// Load an FMU, instantiate and initialize it, evaluate one stage and report whether it
+    /// runs as a cosync plant (docs/fmi.md). Exit codes: 0 pass, 1 fail, 2 bad FMU.
+    #[cfg(feature = "fmi")]
+    CheckFmu(check_fmu::CheckFmuArgs),
     /// Benchmark generated (or given) topologies multi-process, in-process and against a
     /// bare barrier floor; or, with --stress, one long checked run.
     Bench(bench::BenchArgs),
@@ -109,6 +115,8 @@ fn main() -> ExitCode {
         Command::Plot(args) => plot::main(&args),
         Command::Check(args) => check::main(args),
         Command::CheckAgent(args) => check_agent::main(args),
+        #[cfg(feature = "fmi")]
+        Command::CheckFmu(args) => check_fmu::main(args),
         Command::Bench(args) => bench::main(args),
         Command::FloorParticipant {
             barrier,

@@ -308,10 +308,13 @@ fn load(args: &RunArgs) -> Result<(Source, Topology), Error> {
 /// The findings of `coordinator check`, as warnings: a run is allowed, but the user should
 /// know which hypothesis of the covering result fails.
 fn theory_warnings(topology: &Topology) -> Vec<String> {
-    crate::check::run_warnings(&cosync_core::theory::analyze(topology))
+    let warnings: Vec<String> = crate::check::run_warnings(&cosync_core::theory::analyze(topology))
         .into_iter()
         .map(|w| format!("warning: {w}"))
-        .collect()
+        .collect();
+    #[cfg(feature = "fmi")]
+    let warnings = [warnings, crate::check_fmu::run_warnings(topology)].concat();
+    warnings
 }
 
 /// The horizon and recording interval: the options over the topology's.

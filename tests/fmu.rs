@@ -21,7 +21,10 @@ fn fmus() -> &'static Path {
             .arg(&out)
             .status()
             .expect("running scripts/build-test-fmus.sh");
-        assert!(status.success(), "scripts/build-test-fmus.sh failed: {status}");
+        assert!(
+            status.success(),
+            "scripts/build-test-fmus.sh failed: {status}"
+        );
         out
     })
 }
@@ -46,15 +49,50 @@ fn fmu_fig2_left_is_the_built_in_run_bit_for_bit_in_both_modes() {
     let tmp = tempfile::tempdir().unwrap();
     let out = |m: &str| tmp.path().join(m).display().to_string();
     let steps = "3000";
-    run_ok(&["run", "topologies/fig2-left.toml", "--in-process", "--steps", steps, "--out", &out("builtin"), "-q"]);
-    let example = repo().join("examples/fmu/fig2-left.toml").display().to_string();
-    run_ok(&["run", &example, "--in-process", "--steps", steps, "--out", &out("in"), "-q"]);
-    run_ok(&["run", &example, "--steps", steps, "--out", &out("multi"), "-q"]);
+    run_ok(&[
+        "run",
+        "topologies/fig2-left.toml",
+        "--in-process",
+        "--steps",
+        steps,
+        "--out",
+        &out("builtin"),
+        "-q",
+    ]);
+    let example = repo()
+        .join("examples/fmu/fig2-left.toml")
+        .display()
+        .to_string();
+    run_ok(&[
+        "run",
+        &example,
+        "--in-process",
+        "--steps",
+        steps,
+        "--out",
+        &out("in"),
+        "-q",
+    ]);
+    run_ok(&[
+        "run",
+        &example,
+        "--steps",
+        steps,
+        "--out",
+        &out("multi"),
+        "-q",
+    ]);
     let read = |m: &str| std::fs::read(tmp.path().join(m).join("trajectory.csv")).unwrap();
     let builtin = read("builtin");
     assert!(builtin.len() > 10_000);
-    assert!(read("in") == builtin, "FMU in-process run differs from built-in fig2-left");
-    assert!(read("multi") == builtin, "FMU multi-process run differs from built-in fig2-left");
+    assert!(
+        read("in") == builtin,
+        "FMU in-process run differs from built-in fig2-left"
+    );
+    assert!(
+        read("multi") == builtin,
+        "FMU multi-process run differs from built-in fig2-left"
+    );
 }
 
 #[test]
@@ -71,8 +109,26 @@ fn fmu_with_u_plus_d_on_one_input_agrees_with_the_built_in_plant() {
     std::fs::write(&topo, text).unwrap();
     let out = |m: &str| tmp.path().join(m);
     let steps = "1000";
-    run_ok(&["run", "topologies/fig2-left.toml", "--in-process", "--steps", steps, "--out", &out("b").display().to_string(), "-q"]);
-    run_ok(&["run", &topo.display().to_string(), "--in-process", "--steps", steps, "--out", &out("s").display().to_string(), "-q"]);
+    run_ok(&[
+        "run",
+        "topologies/fig2-left.toml",
+        "--in-process",
+        "--steps",
+        steps,
+        "--out",
+        &out("b").display().to_string(),
+        "-q",
+    ]);
+    run_ok(&[
+        "run",
+        &topo.display().to_string(),
+        "--in-process",
+        "--steps",
+        steps,
+        "--out",
+        &out("s").display().to_string(),
+        "-q",
+    ]);
     let (hb, rb) = crate::util::read_csv(&out("b"));
     let (hs, rs) = crate::util::read_csv(&out("s"));
     assert_eq!(hb, hs);
@@ -91,33 +147,134 @@ fn fmu_bad_inputs_exit_2_naming_the_problem() {
     let tmp = tempfile::tempdir().unwrap();
     let vdp2 = fmu("vdp2.fmu");
     let cases: Vec<(&str, String, &str)> = vec![
-        ("missing", format!("path = \"{}\", input = \"u\", output = \"y\"", fmu("nope.fmu")), "nope.fmu: No such file"),
-        ("not-a-zip", format!("path = \"{}\", input = \"u\", output = \"y\"", fmu("not-a-zip.fmu")), "is not an FMU: not a zip archive"),
-        ("no-md", format!("path = \"{}\", input = \"u\", output = \"y\"", fmu("no-model-description.fmu")), "it has no modelDescription.xml"),
-        ("fmi1", format!("path = \"{}\", input = \"u\", output = \"y\"", fmu("fmi1.fmu")), "FMI version \"1.0\" is not supported"),
-        ("scheduled", format!("path = \"{}\", input = \"u\", output = \"y\"", fmu("scheduled.fmu")), "FMU kind ScheduledExecution is not supported"),
-        ("no-binary", format!("path = \"{}\", input = \"u\", output = \"y\"", fmu("no-binary.fmu")), "no binary for this platform: expected binaries/x86_64-linux/vdp2.so"),
-        ("events", format!("path = \"{}\", input = \"u\", output = \"y\"", fmu("events.fmu")), "declares 1 event indicator(s)"),
-        ("no-input", format!("path = \"{vdp2}\", input = \"w\", output = \"y\""), "`input = \"w\"`: the FMU has no variable `w` (its input variables: u, d)"),
-        ("no-output", format!("path = \"{vdp2}\", input = \"u\", output = \"z\""), "`output = \"z\"`: the FMU has no variable `z`"),
-        ("causality", format!("path = \"{vdp2}\", input = \"y\", output = \"y\""), "variable `y` has causality \"output\", expected \"input\""),
-        ("out-causality", format!("path = \"{vdp2}\", input = \"u\", output = \"x2\""), "variable `x2` has causality \"local\", expected \"output\""),
-        ("parameter", format!("path = \"{vdp2}\", input = \"u\", output = \"y\", parameters = {{ nu = 1.0 }}"), "`parameters.nu = \"nu\"`: the FMU has no variable `nu`"),
-        ("x0", format!("path = \"{vdp2}\", input = \"u\", output = \"y\", x0 = [1.0, 2.0, 3.0]"), "node[1].plant.x0: expected 2 numbers"),
-        ("events-key", format!("path = \"{vdp2}\", input = \"u\", output = \"y\", events = \"handle\""), "node[1].plant.events: expected \"ignore\""),
-        ("uniform", format!("path = \"{vdp2}\", input = \"u\", output = \"y\", x0 = {{ uniform = [0.0, 1.0] }}"), "node[1].plant.x0: expected an explicit array"),
-        ("no-path", "input = \"u\", output = \"y\"".to_string(), "node[1].plant.path: missing `path`"),
+        (
+            "missing",
+            format!(
+                "path = \"{}\", input = \"u\", output = \"y\"",
+                fmu("nope.fmu")
+            ),
+            "nope.fmu: No such file",
+        ),
+        (
+            "not-a-zip",
+            format!(
+                "path = \"{}\", input = \"u\", output = \"y\"",
+                fmu("not-a-zip.fmu")
+            ),
+            "is not an FMU: not a zip archive",
+        ),
+        (
+            "no-md",
+            format!(
+                "path = \"{}\", input = \"u\", output = \"y\"",
+                fmu("no-model-description.fmu")
+            ),
+            "it has no modelDescription.xml",
+        ),
+        (
+            "fmi1",
+            format!(
+                "path = \"{}\", input = \"u\", output = \"y\"",
+                fmu("fmi1.fmu")
+            ),
+            "FMI version \"1.0\" is not supported",
+        ),
+        (
+            "scheduled",
+            format!(
+                "path = \"{}\", input = \"u\", output = \"y\"",
+                fmu("scheduled.fmu")
+            ),
+            "FMU kind ScheduledExecution is not supported",
+        ),
+        (
+            "no-binary",
+            format!(
+                "path = \"{}\", input = \"u\", output = \"y\"",
+                fmu("no-binary.fmu")
+            ),
+            "no binary for this platform: expected binaries/linux64/vdp2.so",
+        ),
+        (
+            "events",
+            format!(
+                "path = \"{}\", input = \"u\", output = \"y\"",
+                fmu("events.fmu")
+            ),
+            "declares 1 event indicator(s)",
+        ),
+        (
+            "no-input",
+            format!("path = \"{vdp2}\", input = \"w\", output = \"y\""),
+            "`input = \"w\"`: the FMU has no variable `w` (its input variables: u, d)",
+        ),
+        (
+            "no-output",
+            format!("path = \"{vdp2}\", input = \"u\", output = \"z\""),
+            "`output = \"z\"`: the FMU has no variable `z`",
+        ),
+        (
+            "causality",
+            format!("path = \"{vdp2}\", input = \"y\", output = \"y\""),
+            "variable `y` has causality \"output\", expected \"input\"",
+        ),
+        (
+            "out-causality",
+            format!("path = \"{vdp2}\", input = \"u\", output = \"x2\""),
+            "variable `x2` has causality \"local\", expected \"output\"",
+        ),
+        (
+            "parameter",
+            format!(
+                "path = \"{vdp2}\", input = \"u\", output = \"y\", parameters = {{ nu = 1.0 }}"
+            ),
+            "`parameters.nu = \"nu\"`: the FMU has no variable `nu`",
+        ),
+        (
+            "x0",
+            format!("path = \"{vdp2}\", input = \"u\", output = \"y\", x0 = [1.0, 2.0, 3.0]"),
+            "node[1].plant.x0: expected 2 numbers",
+        ),
+        (
+            "events-key",
+            format!("path = \"{vdp2}\", input = \"u\", output = \"y\", events = \"handle\""),
+            "node[1].plant.events: expected \"ignore\"",
+        ),
+        (
+            "uniform",
+            format!(
+                "path = \"{vdp2}\", input = \"u\", output = \"y\", x0 = {{ uniform = [0.0, 1.0] }}"
+            ),
+            "node[1].plant.x0: expected an explicit array",
+        ),
+        (
+            "no-path",
+            "input = \"u\", output = \"y\"".to_string(),
+            "node[1].plant.path: missing `path`",
+        ),
     ];
     for (name, plant, expected) in cases {
         let topo = one_node(tmp.path(), name, &plant);
         for mode in [&[][..], &["--in-process"][..]] {
-            let mut args = vec!["run".to_string(), topo.display().to_string(), "-q".into(), "--out".into()];
+            let mut args = vec![
+                "run".to_string(),
+                topo.display().to_string(),
+                "-q".into(),
+                "--out".into(),
+            ];
             args.push(tmp.path().join(format!("out-{name}")).display().to_string());
             args.extend(mode.iter().map(|s| s.to_string()));
             let ran = run(&args);
             let err = ran.stderr();
-            assert_eq!(ran.code(), Some(2), "{name} {mode:?}: expected exit 2, stderr:\n{err}");
-            assert!(err.contains(expected), "{name} {mode:?}: expected `{expected}` in:\n{err}");
+            assert_eq!(
+                ran.code(),
+                Some(2),
+                "{name} {mode:?}: expected exit 2, stderr:\n{err}"
+            );
+            assert!(
+                err.contains(expected),
+                "{name} {mode:?}: expected `{expected}` in:\n{err}"
+            );
             assert!(!err.contains("panicked"), "{name}: {err}");
         }
     }
@@ -125,9 +282,19 @@ fn fmu_bad_inputs_exit_2_naming_the_problem() {
     let topo = one_node(
         tmp.path(),
         "ignored",
-        &format!("path = \"{}\", input = \"u\", output = \"y\", events = \"ignore\"", fmu("events.fmu")),
+        &format!(
+            "path = \"{}\", input = \"u\", output = \"y\", events = \"ignore\"",
+            fmu("events.fmu")
+        ),
     );
-    run_ok(&["run", &topo.display().to_string(), "-q", "--in-process", "--out", &tmp.path().join("ignored").display().to_string()]);
+    run_ok(&[
+        "run",
+        &topo.display().to_string(),
+        "-q",
+        "--in-process",
+        "--out",
+        &tmp.path().join("ignored").display().to_string(),
+    ]);
 }
 
 #[test]
@@ -135,8 +302,18 @@ fn fmu_faults_mid_run_stop_the_run_naming_participant_step_stage_and_t() {
     fmus();
     let tmp = tempfile::tempdir().unwrap();
     let cases = [
-        ("error", "vdp2.fmu", 1.0, "fmi2GetDerivatives returned Error at t = 0.5"),
-        ("nan", "vdp3.fmu", 2.0, "d/dt x1 is NaN at step 49 (t = 0.5), stage 4"),
+        (
+            "error",
+            "vdp2.fmu",
+            1.0,
+            "fmi2GetDerivatives returned Error at t = 0.5",
+        ),
+        (
+            "nan",
+            "vdp3.fmu",
+            2.0,
+            "d/dt x1 is NaN at step 49 (t = 0.5), stage 4",
+        ),
         ("segfault", "vdp2.fmu", 3.0, "node1 (plant at node 1"),
     ];
     for (name, file, fault, expected) in cases {
@@ -149,15 +326,26 @@ fn fmu_faults_mid_run_stop_the_run_naming_participant_step_stage_and_t() {
             ),
         );
         for mode in [&[][..], &["--in-process"][..]] {
-            let mut args = vec!["run".to_string(), topo.display().to_string(), "-q".into(), "--out".into()];
+            let mut args = vec![
+                "run".to_string(),
+                topo.display().to_string(),
+                "-q".into(),
+                "--out".into(),
+            ];
             args.push(tmp.path().join(format!("out-{name}")).display().to_string());
             args.extend(mode.iter().map(|s| s.to_string()));
             let ran = run(&args);
             let err = ran.stderr();
             assert_eq!(ran.code(), Some(1), "{name} {mode:?}: stderr:\n{err}");
             if mode.is_empty() {
-                assert!(err.contains(expected), "{name}: expected `{expected}` in:\n{err}");
-                assert!(err.contains("step 49, stage 4") && err.contains("t = 0.5"), "{name}: {err}");
+                assert!(
+                    err.contains(expected),
+                    "{name}: expected `{expected}` in:\n{err}"
+                );
+                assert!(
+                    err.contains("step 49, stage 4") && err.contains("t = 0.5"),
+                    "{name}: {err}"
+                );
             }
             if name == "segfault" && mode.is_empty() {
                 assert!(err.contains("SIGSEGV"), "{err}");
@@ -165,4 +353,254 @@ fn fmu_faults_mid_run_stop_the_run_naming_participant_step_stage_and_t() {
             assert!(!err.contains("panicked"), "{name}: {err}");
         }
     }
+}
+
+/// fig2-left's graph, controllers and exosystems with every plant the FMU `file`, from the
+/// FMU's own start values (no x0).
+fn all_nodes(dir: &Path, name: &str, file: &str) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("examples/fmu/fig2-left.toml")).unwrap();
+    let mut text = text
+        .replace("vdp3.fmu", "vdp2.fmu")
+        .replace("vdp2.fmu", file)
+        .replace("../../target/fmus/", &format!("{}/", fmus().display()));
+    while let Some(at) = text.find(", x0 = [") {
+        let end = at + text[at..].find(']').unwrap() + 1;
+        text.replace_range(at..end, "");
+    }
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Max over nodes and records of |y_a - y_b|.
+fn y_deviation(a: &Path, b: &Path) -> f64 {
+    let (ha, ra) = crate::util::read_csv(a);
+    let (hb, rb) = crate::util::read_csv(b);
+    assert_eq!(ra.len(), rb.len());
+    let mut worst: f64 = 0.0;
+    for i in 1..=4 {
+        let col = |h: &[String]| h.iter().position(|c| *c == format!("node{i}.y")).unwrap();
+        let (ca, cb) = (col(&ha), col(&hb));
+        for (x, y) in ra.iter().zip(&rb) {
+            worst = worst.max((x[ca] - y[cb]).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn fmu_co_simulation_is_stepped_with_held_inputs_warned_and_first_order_off_the_me_run() {
+    fmus();
+    let tmp = tempfile::tempdir().unwrap();
+    let me = all_nodes(tmp.path(), "me", "vdp2.fmu");
+    let cs = all_nodes(tmp.path(), "cs", "vdp2cs.fmu");
+    let out = |m: &str| tmp.path().join(m);
+    let run_at = |topo: &Path, h: &str, dir: &str, mode: &[&str]| {
+        let mut args = vec!["run".to_string(), topo.display().to_string()];
+        args.extend([
+            "--set".into(),
+            format!("simulation.h={h}"),
+            "--set".into(),
+            "simulation.t_end=20.0".into(),
+        ]);
+        args.extend(["--out".into(), out(dir).display().to_string()]);
+        args.extend(mode.iter().map(|s| s.to_string()));
+        run_ok(&args)
+    };
+    let (_, warned) = run_at(&cs, "0.01", "cs", &["--in-process"]);
+    assert!(
+        warned.contains("is a Co-Simulation FMU: it is stepped once per step with its inputs held over the step, so it is not stage-exact"),
+        "{warned}"
+    );
+    run_at(&cs, "0.01", "cs-multi", &[]);
+    let read = |m: &str| std::fs::read(out(m).join("trajectory.csv")).unwrap();
+    assert!(
+        read("cs") == read("cs-multi"),
+        "CS FMU: in-process and multi-process differ"
+    );
+    run_at(&me, "0.01", "me", &["--in-process"]);
+    run_at(
+        &me,
+        "0.005",
+        "me5",
+        &["--in-process", "--record-every", "20"],
+    );
+    run_at(
+        &cs,
+        "0.005",
+        "cs5",
+        &["--in-process", "--record-every", "20"],
+    );
+    // Measured (docs/fmi.md): 1.17e-2 at h = 0.01, 5.8e-3 at h = 0.005 over t ≤ 100 (max |y| ≈ 2.2).
+    let d10 = y_deviation(&out("me"), &out("cs"));
+    let d5 = y_deviation(&out("me5"), &out("cs5"));
+    assert!(d10 > 1e-4 && d10 < 5e-2, "deviation at h = 0.01: {d10:e}");
+    let ratio = d10 / d5;
+    assert!(
+        (1.6..2.5).contains(&ratio),
+        "not first order: {d10:e} at h = 0.01, {d5:e} at h = 0.005"
+    );
+}
+
+#[test]
+fn fmu_check_reads_the_model_descriptions_and_check_fmu_evaluates() {
+    fmus();
+    let example = repo()
+        .join("examples/fmu/fig2-left.toml")
+        .display()
+        .to_string();
+    // Exit 1: the theory cannot establish Theorem 1 for plants that differ (2.0 vs 3.0 FMU).
+    let ran = run(&["check", &example]);
+    assert!(
+        ran.code() == Some(1) || ran.code() == Some(0),
+        "{}",
+        ran.stderr()
+    );
+    let report = ran.stdout();
+    assert!(report.contains("node 1: FMU ") && report.contains("FMI 2.0, kinds ModelExchange; binary binaries/linux64/vdp2.so present; 2 state(s) x1, x2; inputs u, d; outputs y"), "{report}");
+    assert!(
+        report.contains("node 4: FMU ")
+            && report.contains(
+                "FMI 3.0, kinds ModelExchange; binary binaries/x86_64-linux/vdp3.so present"
+            ),
+        "{report}"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = one_node(
+        tmp.path(),
+        "bad",
+        &format!(
+            "path = \"{}\", input = \"w\", output = \"y\"",
+            fmu("vdp3.fmu")
+        ),
+    );
+    let ran = run(&["check", &bad.display().to_string()]);
+    assert_eq!(ran.code(), Some(2), "{}", ran.stderr());
+    assert!(
+        ran.stderr().contains("bad.toml:9:")
+            && ran.stderr().contains("the FMU has no variable `w`"),
+        "{}",
+        ran.stderr()
+    );
+
+    for file in ["vdp2.fmu", "vdp3.fmu"] {
+        let (out, _) = run_ok(&["check-fmu", &fmu(file)]);
+        assert!(
+            out.contains("ok    one stage at t = 0, u = 0: derivatives [0.0, -2.0], y = 0"),
+            "{out}"
+        );
+        assert!(
+            out.contains("pass: runs as `plant = { model = \"fmu\""),
+            "{out}"
+        );
+    }
+    let ran = run(&[
+        "check-fmu",
+        &fmu("vdp3.fmu"),
+        "--param",
+        "fault=1",
+        "--param",
+        "fault_time=0",
+    ]);
+    assert_eq!(ran.code(), Some(1));
+    assert!(ran.stdout().contains("FAIL  evaluating at t = 0, u = 0: fmi3GetContinuousStateDerivatives returned Error at t = 0"), "{}", ran.stdout());
+    let ran = run(&[
+        "check-fmu",
+        &fmu("vdp2.fmu"),
+        "--param",
+        "fault=2",
+        "--param",
+        "fault_time=0",
+    ]);
+    assert_eq!(ran.code(), Some(1));
+    assert!(
+        ran.stdout()
+            .contains("FAIL  evaluating at t = 0, u = 0: non-finite values"),
+        "{}",
+        ran.stdout()
+    );
+    for (file, expected) in [
+        ("not-a-zip.fmu", "not a zip archive"),
+        ("no-binary.fmu", "no binary for this platform"),
+        ("fmi1.fmu", "FMI version \"1.0\" is not supported"),
+        (
+            "vdp2cs.fmu",
+            "a Co-Simulation FMU: check-fmu evaluates Model Exchange FMUs",
+        ),
+    ] {
+        let ran = run(&["check-fmu", &fmu(file)]);
+        assert_eq!(ran.code(), Some(2), "{file}: {}", ran.stderr());
+        assert!(ran.stderr().contains(expected), "{file}: {}", ran.stderr());
+    }
+}
+
+/// FMPy (PyPI `fmpy`, in the venv .ci/run makes) validates the three test FMUs and simulates
+/// the ME ones open-loop with CVode at relative tolerance 1e-10; cosync's single-node
+/// open-loop run (RK4, h = 0.01) agrees with it to 1e-7 (measured: 2.1e-8, the same at
+/// h = 0.001, so the residual is CVode's, not RK4's).
+#[test]
+#[ignore = "needs Python with fmpy: run by .ci/run's second pass"]
+fn needs_python_fmpy_validates_the_fmus_and_agrees_with_the_open_loop_run() {
+    fmus();
+    let py = std::env::var_os("COSYNC_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target/venv-cosync/bin/python"));
+    let tmp = tempfile::tempdir().unwrap();
+    let csv = tmp.path().join("fmpy.csv");
+    let out = std::process::Command::new(&py)
+        .arg(repo().join("tests/fmus/fmpy_check.py"))
+        .arg(fmus())
+        .arg(&csv)
+        .output()
+        .unwrap_or_else(|e| {
+            panic!(
+                "cannot run {}: {e} (pip install fmpy into it, or run .ci/run)",
+                py.display()
+            )
+        });
+    let said =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "FMPy check failed:\n{said}");
+    assert_eq!(said.matches(": 0 problem(s)").count(), 3, "{said}");
+    let topo = one_node(
+        tmp.path(),
+        "open-loop",
+        &format!(
+            "path = \"{}\", input = \"u\", output = \"y\"",
+            fmu("vdp2.fmu")
+        ),
+    );
+    let text = std::fs::read_to_string(&topo)
+        .unwrap()
+        .replace("t_end = 1.0", "t_end = 10.0\nrecord_every = 1");
+    std::fs::write(&topo, text).unwrap();
+    let dir = tmp.path().join("run");
+    run_ok(&[
+        "run",
+        &topo.display().to_string(),
+        "--in-process",
+        "-q",
+        "--out",
+        &dir.display().to_string(),
+    ]);
+    let (header, rows) = crate::util::read_csv(&dir);
+    let y = header.iter().position(|c| c == "node1.y").unwrap();
+    let fmpy: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(fmpy.len(), rows.len());
+    let mut worst: f64 = 0.0;
+    for (a, b) in rows.iter().zip(&fmpy) {
+        assert!(
+            (a[0] - b[0]).abs() < 1e-12,
+            "times differ: {} vs {}",
+            a[0],
+            b[0]
+        );
+        worst = worst.max((a[y] - b[1]).abs()).max((a[y] - b[2]).abs());
+    }
+    assert!(worst < 1e-7, "cosync vs FMPy: largest |Δy| {worst:e}");
 }

@@ -27,6 +27,10 @@ VARIABLES = [
 ]
 
 
+def cs_attrs(kind):
+    return ' canHandleVariableCommunicationStepSize="true"' if kind == "CoSimulation" else ""
+
+
 def description2(identifier, guid, kind="ModelExchange", version="2.0", indicators=0):
     rows = []
     for vr, name, causality, variability, initial, start, der in VARIABLES:
@@ -42,7 +46,7 @@ def description2(identifier, guid, kind="ModelExchange", version="2.0", indicato
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="{version}" modelName="VanDerPol" guid="{guid}"
     generationTool="cosync scripts/build-test-fmus.sh" numberOfEventIndicators="{indicators}">
-  <{kind} modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"/>
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}/>
   <DefaultExperiment startTime="0" stopTime="20" stepSize="0.01"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -67,10 +71,12 @@ def description3(identifier, token, kind="ModelExchange"):
         if der is not None:
             attrs += f' derivative="{der}"'
         rows.append(f"    <Float64 {attrs}/>")
+    # FMI 3.0 requires the independent variable.
+    rows.insert(0, '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>')
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="VanDerPol" instantiationToken="{token}"
     generationTool="cosync scripts/build-test-fmus.sh">
-  <{kind} modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"/>
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}/>
   <DefaultExperiment startTime="0" stopTime="20" stepSize="0.01"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -87,25 +93,27 @@ def description3(identifier, token, kind="ModelExchange"):
 """
 
 
-def write(path, description=None, binary=None):
+def write(path, description=None, binary=None, platform="x86_64-linux"):
+    """FMI 2.0 names the platform directory linux64, FMI 3.0 x86_64-linux."""
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         if description is not None:
             z.writestr("modelDescription.xml", description)
         if binary is not None:
             identifier, so = binary
-            z.write(so, f"binaries/x86_64-linux/{identifier}.so")
+            z.write(so, f"binaries/{platform}/{identifier}.so")
         z.writestr("documentation/index.html", "<p>cosync test FMU (Van der Pol)</p>\n")
 
 
 def main():
     out = sys.argv[1]
     so = lambda name: os.path.join(out, "build", f"{name}.so")
-    write(f"{out}/vdp2.fmu", description2("vdp2", "{cosync-vdp2-0001}"), ("vdp2", so("vdp2")))
+    write(f"{out}/vdp2.fmu", description2("vdp2", "{cosync-vdp2-0001}"), ("vdp2", so("vdp2")), "linux64")
     write(f"{out}/vdp3.fmu", description3("vdp3", "{cosync-vdp3-0001}"), ("vdp3", so("vdp3")))
     write(
         f"{out}/vdp2cs.fmu",
         description2("vdp2cs", "{cosync-vdp2cs-0001}", kind="CoSimulation"),
         ("vdp2cs", so("vdp2cs")),
+        "linux64",
     )
     with open(f"{out}/not-a-zip.fmu", "w") as f:
         f.write("this is not a zip file\n")

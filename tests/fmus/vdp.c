@@ -65,7 +65,11 @@ static int evaluate(Model *m) {
 }
 
 static int get(Model *m, unsigned vr, double *value) {
-    if (vr < 1 || vr > VR_MAX) return 1;
+    if (vr == 0) { /* time, FMI 3.0's independent variable */
+        *value = m->time;
+        return 0;
+    }
+    if (vr > VR_MAX) return 1;
     if (vr == VR_DX1 || vr == VR_DX2) {
         if (evaluate(m)) return 1;
     }

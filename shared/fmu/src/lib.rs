@@ -7,18 +7,22 @@
 #![deny(unsafe_code)]
 
 mod archive;
+mod cs;
 mod description;
 #[allow(unsafe_code)]
 pub mod ffi;
 mod plant;
 
 pub use archive::Archive;
+pub use cs::CsPlant;
 pub use description::{FmiVersion, Kind, ModelDescription, Variable};
 pub use ffi::{LoadError, Status};
-pub use plant::{FmuPlant, Inspection, StageFault, inspect};
+pub use plant::{FmuPlant, Inspection, StageFault, inspect, inspect_as_run, kind_of};
 
-/// The platform directory of binaries this build loads.
+/// The platform directory of binaries this build loads (FMI 3.0's name).
 pub const PLATFORM: &str = "x86_64-linux";
+/// The same platform as FMI 2.0 names it.
+pub const PLATFORM_FMI2: &str = "linux64";
 
 /// Why an FMU cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -83,6 +87,63 @@ pub enum FmuError {
         status: Status,
         when: String,
     },
+}
+
+/// An FMU plant of either kind, as [`cosync_core::element::PlantModel`].
+pub enum AnyPlant {
+    ModelExchange(FmuPlant),
+    CoSimulation(CsPlant),
+}
+
+impl AnyPlant {
+    /// Loads the FMU of `params` as Model Exchange when it has that kind, else as
+    /// Co-Simulation.
+    pub fn load(
+        params: &cosync_core::topology::FmuPlantParams,
+        instance_name: &str,
+        t0: f64,
+    ) -> Result<Self, FmuError> {
+        Ok(match kind_of(params)? {
+            Kind::ModelExchange => {
+                Self::ModelExchange(FmuPlant::load(params, None, instance_name, t0)?)
+            }
+            Kind::CoSimulation => Self::CoSimulation(CsPlant::load(params, instance_name, t0)?),
+        })
+    }
+
+    pub fn fault(&self) -> std::rc::Rc<std::cell::RefCell<Option<StageFault>>> {
+        match self {
+            Self::ModelExchange(p) => p.fault(),
+            Self::CoSimulation(p) => p.fault(),
+        }
+    }
+}
+
+impl cosync_core::element::PlantModel for AnyPlant {
+    fn state_names(&self) -> Vec<String> {
+        match self {
+            Self::ModelExchange(p) => p.state_names(),
+            Self::CoSimulation(p) => p.state_names(),
+        }
+    }
+    fn initial_state(&self) -> Vec<f64> {
+        match self {
+            Self::ModelExchange(p) => p.initial_state(),
+            Self::CoSimulation(p) => p.initial_state(),
+        }
+    }
+    fn output(&self, x: &[f64]) -> f64 {
+        match self {
+            Self::ModelExchange(p) => p.output(x),
+            Self::CoSimulation(p) => p.output(x),
+        }
+    }
+    fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        match self {
+            Self::ModelExchange(p) => p.derivative(t, x, u, d, dx),
+            Self::CoSimulation(p) => p.derivative(t, x, u, d, dx),
+        }
+    }
 }
 
 impl FmuError {

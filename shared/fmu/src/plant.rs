@@ -9,7 +9,7 @@ use cosync_core::topology::FmuPlantParams;
 
 use crate::description::{Kind, ModelDescription};
 use crate::ffi::{Instance, Instantiate, Status};
-use crate::{Archive, FmuError, PLATFORM};
+use crate::{Archive, FmuError, PLATFORM, PLATFORM_FMI2};
 
 /// What [`inspect`] found: everything knowable without loading the binary.
 #[derive(Clone, Debug)]
@@ -51,14 +51,52 @@ fn inspect_archive(
     params: &FmuPlantParams,
     x0: Option<&[f64]>,
 ) -> Result<Inspection, FmuError> {
+    inspect_archive_kind(archive, params, x0, Kind::ModelExchange)
+}
+
+/// [`inspect`] as the kind the FMU runs as ([`kind_of`]).
+pub fn inspect_as_run(params: &FmuPlantParams, x0: Option<&[f64]>) -> Result<Inspection, FmuError> {
+    let kind = kind_of(params)?;
+    let archive = Archive::open(Path::new(&params.path))?;
+    inspect_archive_kind(&archive, params, x0, kind)
+}
+
+/// The kind an FMU runs as: Model Exchange when it has it, else Co-Simulation.
+pub fn kind_of(params: &FmuPlantParams) -> Result<Kind, FmuError> {
+    let archive = Archive::open(Path::new(&params.path))?;
+    let md = md_of(&archive)?;
+    Ok(
+        if md.model_exchange.is_none() && md.co_simulation.is_some() {
+            Kind::CoSimulation
+        } else {
+            Kind::ModelExchange
+        },
+    )
+}
+
+/// [`inspect`] for the kind `want` (Model Exchange, else Co-Simulation when the FMU has only
+/// that and `want` is Co-Simulation).
+pub(crate) fn inspect_archive_kind(
+    archive: &Archive,
+    params: &FmuPlantParams,
+    x0: Option<&[f64]>,
+    want: Kind,
+) -> Result<Inspection, FmuError> {
     let path = archive.path().to_string();
     let md = md_of(archive)?;
     let (kind, identifier) = match (&md.model_exchange, &md.co_simulation) {
-        (Some(id), _) => (Kind::ModelExchange, id.clone()),
-        (None, Some(_)) => {
+        (Some(id), _) if want == Kind::ModelExchange => (Kind::ModelExchange, id.clone()),
+        (_, Some(id)) if want == Kind::CoSimulation => (Kind::CoSimulation, id.clone()),
+        (_, Some(_)) => {
             return Err(FmuError::UnsupportedKind {
                 path,
-                why: "a Co-Simulation-only FMU: cosync drives FMU plants stage by stage and needs Model Exchange (Co-Simulation plants are not supported yet)".into(),
+                why: "a Co-Simulation-only FMU where Model Exchange is needed".into(),
+            });
+        }
+        (Some(_), None) => {
+            return Err(FmuError::UnsupportedKind {
+                path,
+                why: "a Model-Exchange-only FMU where Co-Simulation is needed".into(),
             });
         }
         (None, None) => {
@@ -75,7 +113,16 @@ fn inspect_archive(
             });
         }
     };
-    let binary = format!("binaries/{PLATFORM}/{identifier}.so");
+    // FMI 2.0 names the platform `linux64`, FMI 3.0 `x86_64-linux`; either is accepted.
+    let platforms = match md.version {
+        crate::FmiVersion::V2 => [PLATFORM_FMI2, PLATFORM],
+        crate::FmiVersion::V3 => [PLATFORM, PLATFORM_FMI2],
+    };
+    let binary = platforms
+        .iter()
+        .map(|p| format!("binaries/{p}/{identifier}.so"))
+        .find(|b| archive.contains(b))
+        .unwrap_or_else(|| format!("binaries/{}/{identifier}.so", platforms[0]));
     if !archive.contains(&binary) {
         let found: Vec<&str> = archive
             .names()
@@ -83,7 +130,7 @@ fn inspect_archive(
             .collect();
         return Err(FmuError::NoBinary {
             path,
-            platform: PLATFORM,
+            platform: platforms[0],
             identifier,
             found: if found.is_empty() {
                 "no binaries".into()

@@ -1,0 +1,39 @@
+"""FMPy's view of cosync's test FMUs (tests/fmu.rs, `needs_python_fmpy_…`).
+
+Usage: fmpy_check.py FMU_DIR OUT_CSV. Validates vdp2.fmu, vdp3.fmu and vdp2cs.fmu with
+fmpy.validation.validate_fmu (exit 1 listing the problems), then simulates vdp2.fmu and
+vdp3.fmu as Model Exchange open-loop (u = d = 0) from their start values to t = 10 with
+FMPy's CVode at relative tolerance 1e-10, output every 0.01, and writes t,y2,y3 to OUT_CSV.
+"""
+
+import sys
+
+import fmpy
+from fmpy.validation import validate_fmu
+
+fmus, out = sys.argv[1], sys.argv[2]
+bad = False
+for name in ["vdp2.fmu", "vdp3.fmu", "vdp2cs.fmu"]:
+    problems = validate_fmu(f"{fmus}/{name}")
+    print(f"fmpy {fmpy.__version__}: {name}: {len(problems)} problem(s)")
+    for p in problems:
+        print(f"  {p}")
+        bad = True
+if bad:
+    sys.exit(1)
+runs = [
+    fmpy.simulate_fmu(
+        f"{fmus}/{name}",
+        fmi_type="ModelExchange",
+        stop_time=10.0,
+        output_interval=0.01,
+        solver="CVode",
+        relative_tolerance=1e-10,
+        output=["y"],
+    )
+    for name in ["vdp2.fmu", "vdp3.fmu"]
+]
+with open(out, "w") as f:
+    f.write("t,y2,y3\n")
+    for a, b in zip(*runs):
+        f.write(f"{float(a['time'])!r},{float(a['y'])!r},{float(b['y'])!r}\n")
