@@ -138,7 +138,8 @@ fn fmu_with_u_plus_d_on_one_input_agrees_with_the_built_in_plant() {
             worst = worst.max((x - y).abs());
         }
     }
-    assert!(worst < 1e-9, "largest difference {worst:e}");
+    // Measured: 8.9e-16 over these 1000 steps, 5.6e-15 over the whole 100 s (docs/fmi.md).
+    assert!(worst < 1e-12, "largest difference {worst:e}");
 }
 
 #[test]
@@ -603,4 +604,69 @@ fn needs_python_fmpy_validates_the_fmus_and_agrees_with_the_open_loop_run() {
         worst = worst.max((a[y] - b[1]).abs()).max((a[y] - b[2]).abs());
     }
     assert!(worst < 1e-7, "cosync vs FMPy: largest |Δy| {worst:e}");
+}
+
+#[test]
+fn fmu_segfault_leaves_no_process_run_directory_or_extracted_fmu_behind() {
+    fmus();
+    let tmp = tempfile::tempdir().unwrap();
+    let private = tmp.path().join("tmpdir");
+    std::fs::create_dir(&private).unwrap();
+    let topo = one_node(
+        tmp.path(),
+        "segv",
+        &format!(
+            "path = \"{}\", input = \"u\", output = \"y\", parameters = {{ fault = 3.0, fault_time = 0.5 }}",
+            fmu("vdp3.fmu")
+        ),
+    );
+    for mode in [&[][..], &["--in-process"][..]] {
+        let out = tmp.path().join("out");
+        let child = crate::util::coordinator()
+            .args([
+                "run",
+                crate::util::arg(&topo),
+                "-q",
+                "--out",
+                crate::util::arg(&out),
+            ])
+            .args(mode)
+            // The FMU is extracted under TMPDIR (and removed once it is initialized).
+            .env("TMPDIR", &private)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        let output = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{mode:?}: {err}");
+        if mode.is_empty() {
+            assert!(
+                err.contains("node1 (plant at node 1") && err.contains("killed by SIGSEGV"),
+                "{err}"
+            );
+            let agent: u32 = err
+                .split("pid ")
+                .nth(1)
+                .and_then(|s| s.split(')').next())
+                .and_then(|s| s.parse().ok())
+                .unwrap_or_else(|| panic!("no agent pid in: {err}"));
+            assert!(
+                !crate::util::pid_exists(agent),
+                "agent {agent} still exists"
+            );
+        }
+        let left: Vec<_> = std::fs::read_dir(&private)
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        assert!(left.is_empty(), "{mode:?}: left behind in TMPDIR: {left:?}");
+        let dirs: Vec<String> = crate::util::run_dirs()
+            .into_iter()
+            .filter(|n| crate::util::run_dir_pid(n) == Some(pid))
+            .collect();
+        assert!(dirs.is_empty(), "{mode:?}: run directories left: {dirs:?}");
+    }
 }

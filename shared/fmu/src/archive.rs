@@ -168,3 +168,22 @@ fn index(b: &[u8]) -> Option<Vec<Entry>> {
     }
     Some(entries)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn garbage_and_truncated_archives_have_no_index() {
+        assert!(index(b"").is_none());
+        assert!(index(b"this is not a zip file\n").is_none());
+        // An end record claiming one entry at offset 0, where there is none.
+        let mut eocd = vec![0u8; 22];
+        eocd[..4].copy_from_slice(&EOCD.to_le_bytes());
+        eocd[10] = 1;
+        assert!(index(&eocd).is_none());
+        // An empty archive is a zip with no members.
+        eocd[10] = 0;
+        assert_eq!(index(&eocd).map(|e| e.len()), Some(0));
+    }
+}

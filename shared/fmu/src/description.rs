@@ -248,3 +248,69 @@ impl ModelDescription {
         kinds
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const V2: &str = r#"<fmiModelDescription fmiVersion="2.0" modelName="M" guid="{g}" numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="m"/>
+  <ModelVariables>
+    <ScalarVariable name="b" valueReference="7" causality="local"><Real start="3"/></ScalarVariable>
+    <ScalarVariable name="a" valueReference="5" causality="local"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="der(a)" valueReference="6"><Real derivative="2"/></ScalarVariable>
+    <ScalarVariable name="der(b)" valueReference="8"><Real derivative="1"/></ScalarVariable>
+    <ScalarVariable name="u" valueReference="1" causality="input"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="n" valueReference="2" causality="input"><Integer/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Derivatives><Unknown index="3"/><Unknown index="4"/></Derivatives></ModelStructure>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn fmi2_states_follow_the_derivatives_order_and_types_are_kept() {
+        let md = ModelDescription::parse("x.fmu", V2).unwrap();
+        assert_eq!(md.version, FmiVersion::V2);
+        assert_eq!(md.model_exchange.as_deref(), Some("m"));
+        assert_eq!(md.co_simulation, None);
+        // der(a) is listed first, so `a` (index 2) is state 1.
+        assert_eq!(md.states, vec![(1, 2), (0, 3)]);
+        assert_eq!(md.variables[1].start, Some(1.0));
+        assert_eq!(md.variables[0].causality, "local");
+        assert!(md.variable("u").unwrap().is_real());
+        assert!(!md.variable("n").unwrap().is_real());
+    }
+
+    #[test]
+    fn fmi3_states_are_found_by_value_reference_and_event_indicators_counted() {
+        let text = r#"<fmiModelDescription fmiVersion="3.0" modelName="M" instantiationToken="{t}">
+  <CoSimulation modelIdentifier="c"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent"/>
+    <Float64 name="x" valueReference="4" start="2"/>
+    <Float64 name="der(x)" valueReference="9" derivative="4"/>
+  </ModelVariables>
+  <ModelStructure><ContinuousStateDerivative valueReference="9"/><EventIndicator valueReference="4"/></ModelStructure>
+</fmiModelDescription>"#;
+        let md = ModelDescription::parse("y.fmu", text).unwrap();
+        assert_eq!(md.version, FmiVersion::V3);
+        assert_eq!(md.token, "{t}");
+        assert_eq!(md.kinds(), vec!["CoSimulation".to_string()]);
+        assert_eq!(md.states, vec![(1, 2)]);
+        assert_eq!(md.event_indicators, 1);
+    }
+
+    #[test]
+    fn other_versions_and_broken_xml_are_refused() {
+        let v1 = V2.replace("fmiVersion=\"2.0\"", "fmiVersion=\"1.0\"");
+        assert!(matches!(
+            ModelDescription::parse("x.fmu", &v1),
+            Err(FmuError::UnsupportedVersion { version, .. }) if version == "1.0"
+        ));
+        assert!(matches!(
+            ModelDescription::parse("x.fmu", "<fmiModelDescription"),
+            Err(FmuError::Description { .. })
+        ));
+        let dangling = V2.replace("derivative=\"2\"", "derivative=\"99\"");
+        assert!(ModelDescription::parse("x.fmu", &dangling).is_err());
+    }
+}
