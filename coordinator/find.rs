@@ -344,9 +344,17 @@ fn cargo_build(dir: &Path, name: &str) -> Option<String> {
     if !dir.join(".fingerprint").is_dir() || name.is_empty() {
         return None;
     }
+    // FMU plants' executable exists only with the root package's feature `fmi` (docs/fmi.md).
+    let features = if name == cosync_core::topology::FMU_AGENT {
+        " --features fmi"
+    } else {
+        ""
+    };
     match profile {
-        "debug" => Some(format!("cargo build --workspace --bin {name}")),
-        "release" => Some(format!("cargo build --release --workspace --bin {name}")),
+        "debug" => Some(format!("cargo build --workspace{features} --bin {name}")),
+        "release" => Some(format!(
+            "cargo build --release --workspace{features} --bin {name}"
+        )),
         _ => None,
     }
 }
