@@ -30,8 +30,19 @@ pub struct CheckArgs {
 pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
     let topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
     let analysis = theory::analyze(&topology);
-    let report = render(&topology.name, &analysis);
-    if analysis.all_hold() {
+    let mut report = render(&topology.name, &analysis);
+    let mut all_hold = analysis.all_hold();
+    if !topology.events.is_empty() {
+        // Each interval between events has its own network: its hypotheses are judged alone.
+        let source = crate::load::Source::read(Some(&args.topology), args.max_topology_bytes)?;
+        let steps = topology.simulation.steps;
+        if let Some(planned) = crate::events::plan(&source, &[], &topology, steps)? {
+            let (text, hold) = crate::events::interval_report(&planned, topology.simulation.h);
+            report.push_str(&text);
+            all_hold &= hold;
+        }
+    }
+    if all_hold {
         Ok(Outcome::Report(report))
     } else {
         Err(Error::HypothesisFails { report })

@@ -633,6 +633,7 @@ fn drive(
         h: H,
         steps: script.steps,
         record_every: 1,
+        events: Vec::new(),
     };
     let line = config.to_line();
     // An agent that dies at once is reported when its hello does not come.

@@ -76,6 +76,8 @@ pub struct Options {
     pub progress: bool,
     /// Print nothing but errors (`run -q`): no notes.
     pub quiet: bool,
+    /// Scheduled changes (`[[event]]`) by participant index, sent in each one's configuration.
+    pub events: cosync_core::event::Schedule,
 }
 
 /// What a multi-process run did.
@@ -427,6 +429,7 @@ impl<C: ControlHost> Run<'_, C> {
                 h: self.params.h,
                 steps: self.params.steps,
                 record_every: self.params.record_every,
+                events: self.opts.events.get(index).cloned().unwrap_or_default(),
             };
             let line = config.to_line();
             // A child that dies at once closes its stdin: reported with its stderr below.

@@ -98,6 +98,10 @@ pub enum Error {
     /// The run started and failed; what was recorded until then is kept (exit 1).
     #[error("{}", .0.message.as_deref().unwrap_or_default())]
     RunFailed(Box<RunEnd>),
+    /// `[[event]]`s that cannot be run: a `set` that does not apply, a change of a custom
+    /// agent or of a participant's shape (exit 2).
+    #[error(transparent)]
+    Events(#[from] crate::events::EventError),
     /// The run was interrupted (exit 130).
     #[error("interrupted {}", .0.after())]
     Interrupted(Box<RunEnd>),
@@ -149,7 +153,8 @@ impl Error {
             | Self::OutDir(_)
             | Self::Loop(_)
             | Self::Reference(_)
-            | Self::Refused(_) => EXIT_BAD_INPUT,
+            | Self::Refused(_)
+            | Self::Events(_) => EXIT_BAD_INPUT,
             Self::RunFailed(_) => EXIT_FAILED,
             Self::Interrupted(_) => EXIT_INTERRUPTED,
             Self::Bench(e) if e.is_bad_input() => EXIT_BAD_INPUT,

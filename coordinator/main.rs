@@ -12,6 +12,7 @@ mod check;
 mod check_agent;
 mod drive;
 mod error;
+mod events;
 mod find;
 mod floor;
 mod in_process_custom;

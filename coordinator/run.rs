@@ -290,6 +290,8 @@ struct Plan {
     mode: Mode,
     /// The custom plants' executable that runs an in-process run of them, started.
     custom: Option<crate::in_process_custom::Server>,
+    /// `[[event]]`s: the intervals between them and each participant's changes.
+    events: Option<crate::events::Planned>,
 }
 
 /// Phase 1: reads the topology once, applies `--seed`/`--set`, validates it and makes the
@@ -340,6 +342,7 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
     let out = output_dir(args.out.as_deref(), &topology);
     check_out(&out, args, &topology, source)?;
     let network = Network::build(&topology);
+    let events = crate::events::plan(source, &overrides(args)?, &topology, params.steps)?;
     let mode = if args.in_process {
         Mode::InProcess
     } else {
@@ -357,6 +360,11 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
     } else {
         None
     };
+    if custom.is_some() && events.is_some() {
+        return Err(Error::Refused(
+            "[[event]] in an in-process run of custom plants is not supported: run it without --in-process".into(),
+        ));
+    }
     Ok(Plan {
         topology,
         network,
@@ -364,6 +372,7 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
         out,
         mode,
         custom,
+        events,
     })
 }
 
@@ -383,6 +392,16 @@ fn running_summary(plan: &Plan, started: std::time::SystemTime) -> Summary {
         seed: plan.topology.simulation.seed,
         lambda2: plan.network.lambda2,
         participants: plan.network.participants.len(),
+        events: plan.events.as_ref().map_or_else(Vec::new, |e| {
+            e.events
+                .iter()
+                .map(|ev| crate::summary::EventRecord {
+                    t: ev.t,
+                    step: ev.step,
+                    action: ev.action.describe(),
+                })
+                .collect()
+        }),
         end: None,
     }
 }
@@ -508,7 +527,16 @@ fn execute(
     if args.in_process {
         let result = match plan.custom.take() {
             Some(server) => server.run(sink, &INTERRUPTED),
-            None => reference::run(&plan.network.participants, params, sink, &INTERRUPTED),
+            None => match &plan.events {
+                Some(ev) => reference::run_with_events(
+                    &plan.network.participants,
+                    params,
+                    sink,
+                    &INTERRUPTED,
+                    &ev.schedule,
+                ),
+                None => reference::run(&plan.network.participants, params, sink, &INTERRUPTED),
+            },
         };
         let ending = reference_ending(result, sink.last_step).map_err(Error::Reference)?;
         return Ok((ending, Ran::default()));
@@ -525,6 +553,10 @@ fn execute(
         .unwrap_or(Duration::from_secs(10)),
         progress: !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000,
         quiet: args.quiet,
+        events: plan
+            .events
+            .as_ref()
+            .map_or_else(Vec::new, |e| e.schedule.clone()),
     };
     drive_ending(drive::run(&plan.network, params, &opts, sink)).map_err(Error::Refused)
 }
@@ -670,6 +702,19 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
     }
     let mut plan = plan(&args, &source, topology)?;
     drop(source);
+    if !args.quiet
+        && let Some(ev) = &plan.events
+    {
+        // After the events, the hypotheses are those of each later interval's network.
+        for (heading, findings) in crate::events::interval_findings(ev, plan.params.h)
+            .into_iter()
+            .skip(1)
+        {
+            for f in findings {
+                eprintln!("warning: {heading}: {f}");
+            }
+        }
+    }
     install_interrupt_handler();
     let running = running_summary(&plan, std::time::SystemTime::now());
     let out_dir = plan.out.clone();

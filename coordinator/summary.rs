@@ -57,9 +57,21 @@ pub struct Summary {
     pub seed: u64,
     pub lambda2: f64,
     pub participants: usize,
+    /// The scheduled events (`[[event]]`) the run applies, in step order (absent without).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<EventRecord>,
     /// Everything the final summary adds (absent while the run goes).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub end: Option<End>,
+}
+
+/// One applied event of `summary.json` (plots mark `t`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EventRecord {
+    pub t: f64,
+    pub step: u64,
+    /// As written in the file, e.g. `remove-edge 2`.
+    pub action: String,
 }
 
 /// The keys of a final summary.
@@ -243,6 +255,7 @@ mod tests {
             seed: 7,
             lambda2: 0.5857864376269049,
             participants: 3,
+            events: Vec::new(),
             end: None,
         }
     }

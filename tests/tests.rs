@@ -8,6 +8,7 @@ mod check;
 mod cleanup;
 mod cli_errors;
 mod cli_options;
+mod events;
 mod faults;
 mod first_run;
 mod huge;

@@ -12,6 +12,7 @@
 
 pub mod clock;
 pub mod element;
+pub mod event;
 pub mod graph;
 pub mod integrator;
 pub mod models;

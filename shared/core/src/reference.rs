@@ -91,16 +91,49 @@ pub fn run(
     run_elements(participants, elements(participants)?, params, sink, stop)
 }
 
+/// [`run`] with scheduled events (`[[event]]`): `events[p]` are participant p's changes.
+pub fn run_with_events(
+    participants: &[ParticipantConfig],
+    params: RunParams,
+    sink: &mut dyn RecordSink,
+    stop: &AtomicBool,
+    events: &crate::event::Schedule,
+) -> Result<u64, RunError> {
+    let elements = elements(participants)?;
+    run_elements_with_events(participants, elements, params, sink, stop, events)
+}
+
 /// [`run`] with the participants' elements given: any [`Element`], e.g. a custom plant's
 /// (`cosync::sdk` runs a network with its own plants in one process this way). `elements[p]`
 /// computes `participants[p]`, whose `x0` is its full initial state.
 pub fn run_elements(
     participants: &[ParticipantConfig],
-    mut elements: Vec<Box<dyn Element>>,
+    elements: Vec<Box<dyn Element>>,
     params: RunParams,
     sink: &mut dyn RecordSink,
     stop: &AtomicBool,
 ) -> Result<u64, RunError> {
+    run_elements_with_events(participants, elements, params, sink, stop, &Vec::new())
+}
+
+/// [`run_elements`] with scheduled events: before the first stage of an event's step, the
+/// participant's element is rebuilt and its state changed ([`crate::event::apply`]).
+pub fn run_elements_with_events(
+    participants: &[ParticipantConfig],
+    mut elements: Vec<Box<dyn Element>>,
+    params: RunParams,
+    sink: &mut dyn RecordSink,
+    stop: &AtomicBool,
+    events: &crate::event::Schedule,
+) -> Result<u64, RunError> {
+    let mut next_event: Vec<usize> = vec![0; participants.len()];
+    let next_step = |next: &[usize]| {
+        (0..participants.len())
+            .filter_map(|p| events.get(p).and_then(|e| e.get(next[p])).map(|c| c.step))
+            .min()
+            .unwrap_or(u64::MAX)
+    };
+    let mut event_step = next_step(&next_event);
     let layout = Layout::new(shapes(participants, &elements));
     let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
     let sched = crate::network::schedule(participants, &feedthrough)?;
@@ -134,6 +167,24 @@ pub fn run_elements(
         let (k, stage, t) = (st.step, st.stage, st.t);
         if stage == 1 && !st.final_evaluation && stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted { step: k });
+        }
+        if stage == 1 && k == event_step {
+            for p in 0..participants.len() {
+                while let Some(change) = events.get(p).and_then(|e| e.get(next_event[p]))
+                    && change.step == k
+                {
+                    if let Some(config) = &change.element
+                        && let Some(new) = config.build()
+                    {
+                        elements[p] = new;
+                    }
+                    let w = &mut ws[p];
+                    crate::event::apply_state(&change.state, &mut w.x);
+                    w.stage_x.copy_from_slice(&w.x);
+                    next_event[p] += 1;
+                }
+            }
+            event_step = next_step(&next_event);
         }
         let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
             participant: participants[p].name.clone(),

@@ -272,6 +272,9 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
     }
 
     fn run(self, element: &mut dyn Element) -> Result<(), AgentError> {
+        // Scheduled events replace the element or change the state at step boundaries.
+        let mut element = cosync_core::event::Switchable::new(element);
+        let mut events = cosync_core::event::Pending::new(&self.config.events);
         let h = self.config.h;
         let steps = self.config.steps;
         let every = self.config.record_every;
@@ -357,6 +360,9 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
                 }
                 if let Some(next) = clock.next_stage(&st) {
                     ws.advance(s, h);
+                    if next.stage == 1 {
+                        events.at(next.step, &mut element, &mut ws.x, &mut ws.stage_x);
+                    }
                     if plan.level == 0 {
                         element.outputs(next.t, &ws.stage_x, &inbuf, &mut outs);
                         finite(&outs, &self.hello.outputs, "", &next)?;

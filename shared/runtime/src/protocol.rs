@@ -100,6 +100,8 @@ pub struct AgentConfig {
     pub h: f64,
     pub steps: u64,
     pub record_every: u64,
+    /// This participant's scheduled changes (`[[event]]`), in step order.
+    pub events: Vec<cosync_core::event::Change>,
 }
 
 /// Line 1 on a participant's stdout.

@@ -803,6 +803,7 @@ mod tests {
             h: 0.01,
             steps: 10,
             record_every: 1,
+            events: Vec::new(),
         }
     }
 

@@ -5,6 +5,7 @@
 mod draw;
 mod edges;
 mod error;
+mod events;
 mod graph_check;
 mod locate;
 mod nodes;

@@ -141,6 +141,22 @@ pub(crate) struct RawTopology {
     pub node: Option<Vec<S<RawNode>>>,
     pub edge_defaults: Option<S<RawEdgeParts>>,
     pub edge: Option<Vec<S<RawEdge>>>,
+    /// `[[event]]`: scheduled changes during the run (events.rs).
+    pub event: Option<Vec<S<RawEvent>>>,
+}
+
+/// One `[[event]]` entry (validated in events.rs).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEvent {
+    pub t: Option<S<Num>>,
+    pub action: Option<S<String>>,
+    pub edge: Option<S<Int>>,
+    pub key: Option<S<String>>,
+    pub value: Option<S<Num>>,
+    pub participant: Option<S<String>>,
+    pub state: Option<S<String>>,
+    pub add: Option<S<Num>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -31,6 +31,64 @@ pub struct Topology {
     pub nodes: Vec<NodeSpec>,
     /// One per graph edge, in the order of `graph.edges` (edge g + 1 at index g).
     pub edges: Vec<EdgeSpec>,
+    /// `[[event]]` entries, sorted by step (file order within a step).
+    pub events: Vec<EventSpec>,
+}
+
+/// A scheduled change (`[[event]]`), applied at the boundary before step `step`'s first
+/// stage (t = step · h), identically in both run modes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EventSpec {
+    pub t: f64,
+    pub step: u64,
+    pub action: EventAction,
+    /// Where the entry is (its `t`), for messages.
+    pub at: Location,
+}
+
+/// What an event does.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EventAction {
+    /// The edge (0-based index) stops coupling: its weight is 0 until restored.
+    RemoveEdge { edge: usize },
+    /// The edge (0-based) couples again with its weight.
+    RestoreEdge { edge: usize },
+    /// A numeric topology value by its dotted path (as `run --set`), e.g. `node[2].plant.nu`.
+    Set { key: String, value: f64 },
+    /// A participant's state component: set to a value, or an impulse added to it.
+    SetState {
+        participant: String,
+        state: String,
+        op: StateOp,
+    },
+}
+
+/// How `set-state` changes a state component.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StateOp {
+    Set(f64),
+    Add(f64),
+}
+
+impl EventAction {
+    /// The action as written in the file, e.g. `remove-edge 2`, `set node[1].plant.nu = 2`.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::RemoveEdge { edge } => format!("remove-edge {}", edge + 1),
+            Self::RestoreEdge { edge } => format!("restore-edge {}", edge + 1),
+            Self::Set { key, value } => format!("set {key} = {value}"),
+            Self::SetState {
+                participant,
+                state,
+                op: StateOp::Set(v),
+            } => format!("set-state {participant}.{state} = {v}"),
+            Self::SetState {
+                participant,
+                state,
+                op: StateOp::Add(v),
+            } => format!("set-state {participant}.{state} += {v}"),
+        }
+    }
 }
 
 /// Integration and output settings (`[simulation]`).

@@ -17,6 +17,10 @@ pub struct AgentConfig {
     pub h: f64,
     pub steps: u64,
     pub record_every: u64,
+    /// Scheduled changes of this participant (`[[event]]`); absent when there are none, so
+    /// the line of a run without events is protocol 1's as it always was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<super::event::Change>,
 }
 
 /// `run`: [`proto::RunInfo`].
@@ -47,6 +51,7 @@ impl From<&proto::AgentConfig> for AgentConfig {
             h: c.h,
             steps: c.steps,
             record_every: c.record_every,
+            events: c.events.iter().map(Into::into).collect(),
         }
     }
 }
@@ -62,6 +67,11 @@ impl TryFrom<AgentConfig> for proto::AgentConfig {
             h: c.h,
             steps: c.steps,
             record_every: c.record_every,
+            events: c
+                .events
+                .into_iter()
+                .map(TryInto::try_into)
+                .collect::<Result<_, _>>()?,
         })
     }
 }

@@ -18,6 +18,7 @@
 //! [`Start`](crate::protocol::Start), defined here.
 
 pub mod config;
+pub mod event;
 pub mod hello;
 pub mod in_process;
 pub mod participant;
@@ -41,6 +42,11 @@ pub enum InvalidConfig {
         if *both { "both" } else { "neither" }
     )]
     CustomWiring { both: bool },
+    #[error(
+        "events: a state change carries exactly one of `set` and `add`, found {}",
+        if *both { "both" } else { "neither" }
+    )]
+    StateChange { both: bool },
 }
 
 /// Why a configuration line was refused.

@@ -94,6 +94,7 @@ pub fn config(network: &Network, index: usize) -> AgentConfig {
         h: 0.01,
         steps: 250,
         record_every: 10,
+        events: Vec::new(),
     }
 }
 

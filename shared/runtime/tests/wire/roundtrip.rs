@@ -300,6 +300,7 @@ fn agent_config() -> impl Strategy<Value = AgentConfig> {
                     h,
                     steps,
                     record_every: every,
+                    events: Vec::new(),
                 }
             },
         )
