@@ -345,6 +345,7 @@ fn options() -> drive::Options {
         progress: false,
         quiet: false,
         events: Vec::new(),
+        first_step: 0,
     }
 }
 

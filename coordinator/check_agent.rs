@@ -634,6 +634,7 @@ fn drive(
         steps: script.steps,
         record_every: 1,
         events: Vec::new(),
+        first_step: 0,
     };
     let line = config.to_line();
     // An agent that dies at once is reported when its hello does not come.

@@ -78,6 +78,9 @@ pub struct Options {
     pub quiet: bool,
     /// Scheduled changes (`[[event]]`) by participant index, sent in each one's configuration.
     pub events: cosync_core::event::Schedule,
+    /// A resumed run's first step (0 from the start); the participants' `x0` are their
+    /// states there.
+    pub first_step: u64,
 }
 
 /// What a multi-process run did.
@@ -430,6 +433,7 @@ impl<C: ControlHost> Run<'_, C> {
                 steps: self.params.steps,
                 record_every: self.params.record_every,
                 events: self.opts.events.get(index).cloned().unwrap_or_default(),
+                first_step: self.opts.first_step,
             };
             let line = config.to_line();
             // A child that dies at once closes its stdin: reported with its stderr below.
@@ -892,7 +896,8 @@ impl<C: ControlHost> Run<'_, C> {
         let setup_timeout = Duration::from_secs_f64(10.0 + 0.05 * n as f64);
         self.wait(setup_timeout, At::Setup, SETUP_SEQ, &everyone)?;
 
-        let clock = Clock::new(Rk4, self.params.steps, sched.rounds as u32, self.params.h);
+        let clock = Clock::new(Rk4, self.params.steps, sched.rounds as u32, self.params.h)
+            .starting_at(self.opts.first_step);
         let level0: Vec<usize> = (0..n).filter(|&i| sched.plans[i].level == 0).collect();
         let (prime, wake) = clock.prime();
         self.control.send(prime, wake, level0.len() as u32);

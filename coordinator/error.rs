@@ -102,6 +102,9 @@ pub enum Error {
     /// agent or of a participant's shape (exit 2).
     #[error(transparent)]
     Events(#[from] crate::events::EventError),
+    /// `--resume` of a checkpoint that is not this run's, or damaged (exit 2).
+    #[error(transparent)]
+    Resume(#[from] crate::checkpoint::ResumeError),
     /// The run was interrupted (exit 130).
     #[error("interrupted {}", .0.after())]
     Interrupted(Box<RunEnd>),
@@ -154,7 +157,8 @@ impl Error {
             | Self::Loop(_)
             | Self::Reference(_)
             | Self::Refused(_)
-            | Self::Events(_) => EXIT_BAD_INPUT,
+            | Self::Events(_)
+            | Self::Resume(_) => EXIT_BAD_INPUT,
             Self::RunFailed(_) => EXIT_FAILED,
             Self::Interrupted(_) => EXIT_INTERRUPTED,
             Self::Bench(e) if e.is_bad_input() => EXIT_BAD_INPUT,

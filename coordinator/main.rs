@@ -10,6 +10,7 @@ mod bench;
 mod builtin;
 mod check;
 mod check_agent;
+mod checkpoint;
 mod drive;
 mod error;
 mod events;

@@ -60,6 +60,14 @@ pub struct RunArgs {
     /// `--set node_defaults.controller.gamma=0.5`. Repeatable; applied in order, after --seed.
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     pub set: Vec<String>,
+    /// Write `checkpoint-<step>.bin` into the results folder every N steps (a multiple of
+    /// the recording interval; docs/checkpoints.md).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub checkpoint_every: Option<u64>,
+    /// Continue the run from a checkpoint (of the same topology, --seed and --set); --steps
+    /// is then the continued run's total.
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
 }
 
 /// `--seed`, then every `--set`, as overrides of the topology text.
@@ -110,6 +118,10 @@ struct Flushing<'a> {
     /// The step of the last row handed over (written or not): where a write error stopped
     /// the run.
     last_step: Option<(u64, f64)>,
+    /// `--checkpoint-every`: the checkpoints, taken from the rows.
+    checkpoints: Option<crate::checkpoint::Writer>,
+    /// `--resume`: the checkpoint's own step, whose row is the previous run's, not this one's.
+    skip_step: Option<u64>,
 }
 
 impl Flushing<'_> {
@@ -137,11 +149,27 @@ impl RecordSink for Flushing<'_> {
         self.inner
             .begin_files(layout)
             .and_then(|()| self.flush(Instant::now()))
-            .map_err(SinkError::new)
+            .map_err(SinkError::new)?;
+        if let Some(c) = &mut self.checkpoints {
+            c.begin(layout);
+        }
+        Ok(())
     }
 
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError> {
-        self.record_row(step, t, values).map_err(SinkError::new)
+        if self.skip_step == Some(step) {
+            return Ok(());
+        }
+        self.record_row(step, t, values).map_err(SinkError::new)?;
+        if let Some(c) = &mut self.checkpoints {
+            c.row(step, values).map_err(|e| {
+                SinkError::new(format!(
+                    "writing a checkpoint into {}: {e}",
+                    c.dir().display()
+                ))
+            })?;
+        }
+        Ok(())
     }
 }
 
@@ -292,6 +320,10 @@ struct Plan {
     custom: Option<crate::in_process_custom::Server>,
     /// `[[event]]`s: the intervals between them and each participant's changes.
     events: Option<crate::events::Planned>,
+    /// `--resume`: where the run continues.
+    resume: Option<cosync_core::reference::Resume>,
+    /// What the run computes, as checkpoints name it (`computation_hash`).
+    hash: u64,
 }
 
 /// Phase 1: reads the topology once, applies `--seed`/`--set`, validates it and makes the
@@ -360,6 +392,46 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
     } else {
         None
     };
+    let schedule = events
+        .as_ref()
+        .map_or_else(Vec::new, |e| e.schedule.clone());
+    if let Some(every) = args.checkpoint_every
+        && !every.is_multiple_of(params.record_every)
+    {
+        return Err(Error::Refused(format!(
+            "--checkpoint-every {every}: expected a multiple of the recording interval {} (a checkpoint is taken from a recorded row)",
+            params.record_every
+        )));
+    }
+    let resume = args
+        .resume
+        .as_deref()
+        .map(|path| {
+            crate::checkpoint::load(
+                path,
+                &network.participants,
+                &schedule,
+                params.h,
+                params.steps,
+            )
+        })
+        .transpose()?;
+    if resume.is_some() && custom.is_some() {
+        return Err(Error::Refused(
+            "--resume of an in-process run of custom plants is not supported: resume it without --in-process".into(),
+        ));
+    }
+    let hash =
+        cosync_core::checkpoint::computation_hash(&network.participants, &schedule, params.h);
+    let mut network = network;
+    if let Some(r) = &resume
+        && !args.in_process
+    {
+        // Each participant starts from its checkpointed state (its configuration's x0).
+        for (p, x) in network.participants.iter_mut().zip(&r.states) {
+            p.x0 = x.clone();
+        }
+    }
     if custom.is_some() && events.is_some() {
         return Err(Error::Refused(
             "[[event]] in an in-process run of custom plants is not supported: run it without --in-process".into(),
@@ -373,6 +445,8 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
         mode,
         custom,
         events,
+        resume,
+        hash,
     })
 }
 
@@ -534,8 +608,16 @@ fn execute(
                     sink,
                     &INTERRUPTED,
                     &ev.schedule,
+                    plan.resume.as_ref(),
                 ),
-                None => reference::run(&plan.network.participants, params, sink, &INTERRUPTED),
+                None => reference::run_with_events(
+                    &plan.network.participants,
+                    params,
+                    sink,
+                    &INTERRUPTED,
+                    &Vec::new(),
+                    plan.resume.as_ref(),
+                ),
             },
         };
         let ending = reference_ending(result, sink.last_step).map_err(Error::Reference)?;
@@ -557,6 +639,7 @@ fn execute(
             .events
             .as_ref()
             .map_or_else(Vec::new, |e| e.schedule.clone()),
+        first_step: plan.resume.as_ref().map_or(0, |r| r.step),
     };
     drive_ending(drive::run(&plan.network, params, &opts, sink)).map_err(Error::Refused)
 }
@@ -728,6 +811,18 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         last_flush: Instant::now(),
         last_row: Instant::now(),
         last_step: None,
+        checkpoints: args.checkpoint_every.map(|every| {
+            crate::checkpoint::Writer::new(
+                out,
+                every,
+                plan.resume.as_ref().map_or(0, |r| r.step),
+                plan.params.steps,
+                plan.hash,
+                plan.params.h,
+                &plan.topology.name,
+            )
+        }),
+        skip_step: plan.resume.as_ref().map(|r| r.step),
     };
     let (ending, mut ran) = match execute(&mut plan, &args, &mut sink) {
         Ok(r) => r,

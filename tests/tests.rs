@@ -5,6 +5,7 @@ mod agents;
 mod bad_topologies;
 mod bench;
 mod check;
+mod checkpoint;
 mod cleanup;
 mod cli_errors;
 mod cli_options;

@@ -154,9 +154,25 @@ pub struct Clock<I: Integrator> {
     steps: u64,
     rounds: u32,
     h: f64,
+    /// The first step of the run: 0, or the step a resumed run continues from.
+    first: u64,
 }
 
 impl<I: Integrator> Clock<I> {
+    /// The same run continued from step `first` (a checkpoint's): its stages start at
+    /// stage 1 of step `first`, the prime is tagged with it, and the seqs still count from 3
+    /// (the closed form of [`Self::round_seq`] with `k - first` for `k`).
+    pub fn starting_at(mut self, first: u64) -> Self {
+        assert!(first <= self.steps, "a run resumes inside its steps");
+        self.first = first;
+        self
+    }
+
+    /// The first step of the run (0 unless resumed).
+    pub fn first_step(&self) -> u64 {
+        self.first
+    }
+
     /// `rounds` is the schedule's rounds per stage (at least 1).
     pub fn new(integrator: I, steps: u64, rounds: u32, h: f64) -> Self {
         assert!(rounds >= 1, "a stage has at least one round");
@@ -165,6 +181,7 @@ impl<I: Integrator> Clock<I> {
             steps,
             rounds,
             h,
+            first: 0,
         }
     }
 
@@ -196,7 +213,7 @@ impl<I: Integrator> Clock<I> {
 
     /// Stages in the run: every stage of every step, then the final evaluation.
     pub fn stage_count(&self) -> u64 {
-        self.steps * u64::from(self.integrator.stages()) + 1
+        (self.steps - self.first) * u64::from(self.integrator.stages()) + 1
     }
 
     /// The stage after `s`, `None` after the final evaluation.
@@ -214,7 +231,7 @@ impl<I: Integrator> Clock<I> {
     pub fn stages(&self) -> Stages<I> {
         Stages {
             clock: *self,
-            next: Some((0, 1)),
+            next: Some((self.first, 1)),
         }
     }
 
@@ -247,7 +264,7 @@ impl<I: Integrator> Clock<I> {
     pub fn round_seq(&self, step: u64, stage: u32, round: u32) -> u64 {
         let stages = u64::from(self.integrator.stages());
         FIRST_ROUND_SEQ
-            + ((step * stages + u64::from(stage - 1)) * u64::from(self.rounds)
+            + (((step - self.first) * stages + u64::from(stage - 1)) * u64::from(self.rounds)
                 + u64::from(round - 1))
     }
 
@@ -268,7 +285,7 @@ impl<I: Integrator> Clock<I> {
         let cmd = Command {
             seq: PRIME_SEQ,
             op: Op::Prime,
-            step: 0,
+            step: self.first,
             stage: 1,
             round: 0,
         };

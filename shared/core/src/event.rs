@@ -126,6 +126,21 @@ impl<'c> Pending<'c> {
         Self { changes, next: 0 }
     }
 
+    /// A run resumed at step `first`: the element changes up to it are applied (the state
+    /// already has its changes), the rest stay pending.
+    pub fn resume_at(&mut self, first: u64, element: &mut Switchable<'_>) {
+        while let Some(c) = self.changes.get(self.next)
+            && c.step <= first
+        {
+            if let Some(config) = &c.element
+                && let Some(new) = config.build()
+            {
+                element.replace(new);
+            }
+            self.next += 1;
+        }
+    }
+
     /// Applies the changes of `step` (called at the boundary before its first stage).
     #[inline]
     pub fn at(

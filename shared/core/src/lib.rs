@@ -10,6 +10,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod checkpoint;
 pub mod clock;
 pub mod element;
 pub mod event;

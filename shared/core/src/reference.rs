@@ -91,16 +91,26 @@ pub fn run(
     run_elements(participants, elements(participants)?, params, sink, stop)
 }
 
-/// [`run`] with scheduled events (`[[event]]`): `events[p]` are participant p's changes.
+/// Where a resumed run continues: the step of its checkpoint and every participant's state
+/// there (after that step's events).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Resume {
+    pub step: u64,
+    pub states: Vec<Vec<f64>>,
+}
+
+/// [`run`] with scheduled events (`[[event]]`, `events[p]` are participant p's changes),
+/// from the start or from a checkpoint.
 pub fn run_with_events(
     participants: &[ParticipantConfig],
     params: RunParams,
     sink: &mut dyn RecordSink,
     stop: &AtomicBool,
     events: &crate::event::Schedule,
+    resume: Option<&Resume>,
 ) -> Result<u64, RunError> {
     let elements = elements(participants)?;
-    run_elements_with_events(participants, elements, params, sink, stop, events)
+    run_elements_with_events(participants, elements, params, sink, stop, events, resume)
 }
 
 /// [`run`] with the participants' elements given: any [`Element`], e.g. a custom plant's
@@ -113,7 +123,15 @@ pub fn run_elements(
     sink: &mut dyn RecordSink,
     stop: &AtomicBool,
 ) -> Result<u64, RunError> {
-    run_elements_with_events(participants, elements, params, sink, stop, &Vec::new())
+    run_elements_with_events(
+        participants,
+        elements,
+        params,
+        sink,
+        stop,
+        &Vec::new(),
+        None,
+    )
 }
 
 /// [`run_elements`] with scheduled events: before the first stage of an event's step, the
@@ -125,8 +143,25 @@ pub fn run_elements_with_events(
     sink: &mut dyn RecordSink,
     stop: &AtomicBool,
     events: &crate::event::Schedule,
+    resume: Option<&Resume>,
 ) -> Result<u64, RunError> {
     let mut next_event: Vec<usize> = vec![0; participants.len()];
+    let first = resume.map_or(0, |r| r.step);
+    // A resumed run computes with the elements its checkpoint's step had: the changes up to
+    // that step are applied to the elements (the states already contain theirs).
+    for (p, element) in elements.iter_mut().enumerate() {
+        while let Some(change) = events.get(p).and_then(|e| e.get(next_event[p]))
+            && resume.is_some()
+            && change.step <= first
+        {
+            if let Some(config) = &change.element
+                && let Some(new) = config.build()
+            {
+                *element = new;
+            }
+            next_event[p] += 1;
+        }
+    }
     let next_step = |next: &[usize]| {
         (0..participants.len())
             .filter_map(|p| events.get(p).and_then(|e| e.get(next[p])).map(|c| c.step))
@@ -142,7 +177,8 @@ pub fn run_elements_with_events(
 
     let mut ws: Vec<Workspace> = participants
         .iter()
-        .map(|p| Workspace::new(Rk4, &p.x0))
+        .enumerate()
+        .map(|(k, p)| Workspace::new(Rk4, resume.map_or(&p.x0, |r| &r.states[k])))
         .collect();
     let mut outs: Vec<Vec<f64>> = layout
         .shapes
@@ -162,7 +198,7 @@ pub fn run_elements_with_events(
     let h = params.h;
     sink.begin(&layout).map_err(RunError::Sink)?;
 
-    let clock = Clock::new(Rk4, params.steps, sched.rounds as u32, h);
+    let clock = Clock::new(Rk4, params.steps, sched.rounds as u32, h).starting_at(first);
     for st in clock.stages() {
         let (k, stage, t) = (st.step, st.stage, st.t);
         if stage == 1 && !st.final_evaluation && stop.load(Ordering::Relaxed) {

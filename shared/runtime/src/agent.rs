@@ -275,11 +275,15 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         // Scheduled events replace the element or change the state at step boundaries.
         let mut element = cosync_core::event::Switchable::new(element);
         let mut events = cosync_core::event::Pending::new(&self.config.events);
+        let first_step = self.config.first_step;
+        if first_step > 0 {
+            events.resume_at(first_step, &mut element);
+        }
         let h = self.config.h;
         let steps = self.config.steps;
         let every = self.config.record_every;
         let plan = &self.start.plan;
-        let clock = Clock::new(Rk4, steps, self.start.rounds, h);
+        let clock = Clock::new(Rk4, steps, self.start.rounds, h).starting_at(first_step);
         let ft = &self.hello.feedthrough;
         let n_out = self.hello.outputs.len();
         let n_sig = self.hello.signals.len();
@@ -325,10 +329,10 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             if self.wait(prime, wake)?.is_none() {
                 return Ok(());
             }
-            let first = clock.stage(0, 1);
+            let first = clock.stage(first_step, 1);
             element.outputs(first.t, &ws.stage_x, &inbuf, &mut outs);
             finite(&outs, &self.hello.outputs, "", &first)?;
-            publish(&self.output, &fault, 0, 1, &outs)?;
+            publish(&self.output, &fault, first_step, 1, &outs)?;
             self.control.done(prime.seq);
         }
 

@@ -102,6 +102,9 @@ pub struct AgentConfig {
     pub record_every: u64,
     /// This participant's scheduled changes (`[[event]]`), in step order.
     pub events: Vec<cosync_core::event::Change>,
+    /// The step a resumed run continues from (0 for a run from the start); the
+    /// participant's `x0` is then its state at that step (docs/protocol.md, resume).
+    pub first_step: u64,
 }
 
 /// Line 1 on a participant's stdout.

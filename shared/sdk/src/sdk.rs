@@ -804,6 +804,7 @@ mod tests {
             steps: 10,
             record_every: 1,
             events: Vec::new(),
+            first_step: 0,
         }
     }
 

@@ -21,6 +21,13 @@ pub struct AgentConfig {
     /// the line of a run without events is protocol 1's as it always was.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub events: Vec<super::event::Change>,
+    /// A resumed run's first step (absent for 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub first_step: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// `run`: [`proto::RunInfo`].
@@ -52,6 +59,7 @@ impl From<&proto::AgentConfig> for AgentConfig {
             steps: c.steps,
             record_every: c.record_every,
             events: c.events.iter().map(Into::into).collect(),
+            first_step: c.first_step,
         }
     }
 }
@@ -72,6 +80,7 @@ impl TryFrom<AgentConfig> for proto::AgentConfig {
                 .into_iter()
                 .map(TryInto::try_into)
                 .collect::<Result<_, _>>()?,
+            first_step: c.first_step,
         })
     }
 }

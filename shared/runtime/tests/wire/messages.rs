@@ -95,6 +95,7 @@ pub fn config(network: &Network, index: usize) -> AgentConfig {
         steps: 250,
         record_every: 10,
         events: Vec::new(),
+        first_step: 0,
     }
 }
 

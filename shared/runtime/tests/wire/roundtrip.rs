@@ -301,6 +301,7 @@ fn agent_config() -> impl Strategy<Value = AgentConfig> {
                     steps,
                     record_every: every,
                     events: Vec::new(),
+                    first_step: 0,
                 }
             },
         )

@@ -1,0 +1,206 @@
+//! `run --checkpoint-every N` and `run --resume FILE`: the files of
+//! [`cosync_core::checkpoint`]. A checkpoint is made from the recorded row of its step, which
+//! holds every participant's full state in both run modes (so taking one costs the run
+//! nothing but the write); it is written to a temporary file in the results folder, synced
+//! and renamed into place, so a killed run never leaves half a checkpoint under its name.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use cosync_core::checkpoint::{Checkpoint, CheckpointError, computation_hash};
+use cosync_core::event::Schedule;
+use cosync_core::network::ParticipantConfig;
+use cosync_core::record::Layout;
+use cosync_core::reference::Resume;
+
+/// Largest checkpoint file read (a state vector per participant is far below it).
+const MAX_BYTES: u64 = 1 << 30;
+
+/// Why a checkpoint cannot be resumed (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum ResumeError {
+    #[error("--resume {}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("--resume {}: {source}", path.display())]
+    Format {
+        path: PathBuf,
+        source: CheckpointError,
+    },
+    #[error(
+        "--resume {}: the checkpoint is of another run (topology `{theirs}`, hash {their_hash:016x}; this run's is {our_hash:016x}): resume it with the topology, --seed and --set it was taken with",
+        path.display()
+    )]
+    OtherRun {
+        path: PathBuf,
+        theirs: String,
+        their_hash: u64,
+        our_hash: u64,
+    },
+    #[error("--resume {}: {why}", path.display())]
+    Misfit { path: PathBuf, why: String },
+}
+
+/// Reads `path` and checks it belongs to this run; the states to continue from.
+pub fn load(
+    path: &Path,
+    participants: &[ParticipantConfig],
+    events: &Schedule,
+    h: f64,
+    steps: u64,
+) -> Result<Resume, ResumeError> {
+    let read = || -> std::io::Result<Vec<u8>> {
+        let len = std::fs::metadata(path)?.len();
+        if len > MAX_BYTES {
+            return Err(std::io::Error::other(format!(
+                "{len} bytes is larger than a checkpoint can be"
+            )));
+        }
+        std::fs::read(path)
+    };
+    let bytes = read().map_err(|source| ResumeError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let c = Checkpoint::decode(&bytes).map_err(|source| ResumeError::Format {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let ours = computation_hash(participants, events, h);
+    if c.topology_hash != ours || c.h_bits != h.to_bits() {
+        return Err(ResumeError::OtherRun {
+            path: path.to_path_buf(),
+            theirs: c.topology.clone(),
+            their_hash: c.topology_hash,
+            our_hash: ours,
+        });
+    }
+    let misfit = |why: String| ResumeError::Misfit {
+        path: path.to_path_buf(),
+        why,
+    };
+    if c.step >= steps {
+        return Err(misfit(format!(
+            "the checkpoint is at step {}, and this run ends at step {steps}: give --steps more than {}",
+            c.step, c.step
+        )));
+    }
+    if c.states.len() != participants.len() {
+        return Err(misfit(format!(
+            "{} participants in the checkpoint, {} in the run",
+            c.states.len(),
+            participants.len()
+        )));
+    }
+    let mut states = Vec::with_capacity(participants.len());
+    for ((name, x), p) in c.states.into_iter().zip(participants) {
+        let expected = p
+            .element
+            .build()
+            .map_or(p.x0.len(), |e| e.state_names().len());
+        if name != p.name || (expected != 0 && expected != x.len()) {
+            return Err(misfit(format!(
+                "participant {name} with {} states does not fit {} with {expected}",
+                x.len(),
+                p.name
+            )));
+        }
+        states.push(x);
+    }
+    Ok(Resume {
+        step: c.step,
+        states,
+    })
+}
+
+/// Writes `checkpoint-<step>.bin` every `every` steps from the recorded rows.
+pub struct Writer {
+    dir: PathBuf,
+    every: u64,
+    /// No checkpoint at the run's first step (it is the one resumed from).
+    first: u64,
+    steps: u64,
+    hash: u64,
+    topology: String,
+    h: f64,
+    /// Per participant: name, offset of its state in a row, state length.
+    slots: Vec<(String, usize, usize)>,
+    /// The checkpoints written, in order.
+    pub written: Vec<PathBuf>,
+}
+
+impl Writer {
+    /// `hash`: [`computation_hash`] of the run (as planned, before a resume's states).
+    pub fn new(
+        dir: &Path,
+        every: u64,
+        first: u64,
+        steps: u64,
+        hash: u64,
+        h: f64,
+        topology: &str,
+    ) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            every,
+            first,
+            steps,
+            hash,
+            topology: topology.to_string(),
+            h,
+            slots: Vec::new(),
+            written: Vec::new(),
+        }
+    }
+
+    /// The results folder the checkpoints go to.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn begin(&mut self, layout: &Layout) {
+        self.slots = layout
+            .shapes
+            .iter()
+            .zip(&layout.offsets)
+            .map(|(s, &o)| (s.name.clone(), o, s.states.len()))
+            .collect();
+    }
+
+    /// The row of `step`: a checkpoint when the step is one.
+    pub fn row(&mut self, step: u64, row: &[f64]) -> std::io::Result<()> {
+        if step <= self.first || step > self.steps || !step.is_multiple_of(self.every) {
+            return Ok(());
+        }
+        let c = Checkpoint {
+            topology_hash: self.hash,
+            topology: self.topology.clone(),
+            step,
+            h_bits: self.h.to_bits(),
+            states: self
+                .slots
+                .iter()
+                .map(|(name, o, n)| (name.clone(), row[*o..*o + *n].to_vec()))
+                .collect(),
+        };
+        let path = self.dir.join(format!("checkpoint-{step}.bin"));
+        write_atomically(&path, &c.encode())?;
+        self.written.push(path);
+        Ok(())
+    }
+}
+
+/// `bytes` into `path` through a temporary file beside it, synced, then renamed.
+fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
