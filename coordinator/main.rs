@@ -30,6 +30,7 @@ mod run;
 mod rundir;
 mod spawn;
 mod summary;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -53,6 +54,9 @@ enum Command {
     /// Draw the figures of a finished (or failed) run: reads DIR/trajectory.csv, lyapunov.csv
     /// and summary.json, writes PNG and SVG files into DIR/plots/ and says why any is skipped.
     Plot(plot::PlotArgs),
+    /// Run the cartesian product of `--set KEY=V1,V2,…` / `KEY=A..B:N` values and `--seeds`,
+    /// one folder per case and DIR/sweep.csv with each case's metrics (docs/experiments.md).
+    Sweep(sweep::SweepArgs),
     /// Check a topology against the paper's hypotheses without running it.
     ///
     /// Prints λ2, σ, strong coupling, exosystems, Lur'e conditions, H, and which result
@@ -109,6 +113,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run::main(args),
         Command::Plot(args) => plot::main(&args),
+        Command::Sweep(args) => sweep::main(args),
         Command::Check(args) => check::main(args),
         Command::CheckAgent(args) => check_agent::main(args),
         Command::Bench(args) => bench::main(args),

@@ -23,4 +23,5 @@ mod results;
 mod runs;
 mod runtime;
 mod soak;
+mod sweep;
 mod util;
