@@ -1429,3 +1429,58 @@ fn sigint_stops_an_in_process_run_of_custom_plants_at_a_step_boundary() {
     let last_t = rows.last().expect("rows")[0];
     assert_eq!(last_t, ((k - 1) / 1000 * 1000) as f64 * 0.01, "{summary:#}");
 }
+
+/// A Python agent's run resumed from a checkpoint (`first_step` and `x0` of its
+/// configuration, docs/protocol.md §2) writes the rows of the run that never stopped.
+#[test]
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_resume_from_a_checkpoint_is_byte_identical() {
+    python();
+    let dir = tempfile::tempdir().unwrap();
+    let topology = python_dir().join("topology.toml");
+    let (full, part, resumed) = (
+        dir.path().join("full"),
+        dir.path().join("part"),
+        dir.path().join("resumed"),
+    );
+    run_ok(&[
+        "run",
+        arg(&topology),
+        "-q",
+        "--steps",
+        "3000",
+        "--out",
+        arg(&full),
+    ]);
+    run_ok(&[
+        "run",
+        arg(&topology),
+        "-q",
+        "--steps",
+        "2000",
+        "--checkpoint-every",
+        "1000",
+        "--out",
+        arg(&part),
+    ]);
+    let ckpt = part.join("checkpoint-1000.bin");
+    run_ok(&[
+        "run",
+        arg(&topology),
+        "-q",
+        "--steps",
+        "3000",
+        "--resume",
+        arg(&ckpt),
+        "--out",
+        arg(&resumed),
+    ]);
+    let text = |d: &Path| std::fs::read_to_string(d.join("trajectory.csv")).unwrap();
+    let (all, tail) = (text(&full), text(&resumed));
+    let rows = tail.split_once('\n').map_or("", |(_, r)| r);
+    assert!(
+        !rows.is_empty() && all.ends_with(rows),
+        "resumed rows differ"
+    );
+    assert_eq!(rows.lines().count(), 200);
+}

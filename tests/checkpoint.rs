@@ -300,3 +300,58 @@ fn foreign_and_damaged_checkpoints_are_refused() {
         ran.stderr()
     );
 }
+
+/// Custom SDK plants (examples/custom-plant) resume in a multi-process run: their `x0` is the
+/// checkpoint's state and their clock starts at its step (docs/protocol.md §2).
+#[test]
+fn custom_sdk_plants_resume_byte_identically() {
+    let built = std::process::Command::new(env!("CARGO"))
+        .args(["build", "-p", "custom-plant", "--bins"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdin(Stdio::null())
+        .output()
+        .expect("run cargo");
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let d = tempfile::tempdir().unwrap();
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/custom-plant/topology.toml");
+    let f = arg(&file);
+    let (full, part, resumed) = (
+        d.path().join("full"),
+        d.path().join("part"),
+        d.path().join("r"),
+    );
+    run_ok(&["run", f, "-q", "--steps", "3000", "--out", arg(&full)]);
+    run_ok(&[
+        "run",
+        f,
+        "-q",
+        "--steps",
+        "2000",
+        "--checkpoint-every",
+        "1000",
+        "--out",
+        arg(&part),
+    ]);
+    let ckpt = part.join("checkpoint-1000.bin");
+    run_ok(&[
+        "run",
+        f,
+        "-q",
+        "--steps",
+        "3000",
+        "--resume",
+        arg(&ckpt),
+        "--out",
+        arg(&resumed),
+    ]);
+    let tail = rows(&resumed);
+    assert!(
+        !tail.is_empty() && rows(&full).ends_with(&tail),
+        "resumed rows differ"
+    );
+    assert_eq!(tail.iter().filter(|&&b| b == b'\n').count(), 200);
+}

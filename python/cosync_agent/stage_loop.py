@@ -99,6 +99,9 @@ def serve(config, element, fault=None, session=None):
     barrier.done(SETUP_SEQ)
 
     h, steps, every = float(config["h"]), config["steps"], config["record_every"]
+    # A run resumed from a checkpoint (docs/protocol.md §2): x0 is the state at step k0, the
+    # clock starts at stage 1 of step k0 and the seqs count from 3 with k - k0 for k.
+    k0 = int(config.get("first_step", 0))
     plan, rounds = start["plan"], start["rounds"]
     level, output_round, derivative_round = plan["level"], plan["output_round"], plan["derivative_round"]
     wake = [output_round] if output_round is not None else []
@@ -144,17 +147,17 @@ def serve(config, element, fault=None, session=None):
         if cmd is None:
             return
         _expect(cmd, PRIME_SEQ, OP_PRIME)
-        publish_outputs(0, 1, 0.0)
+        publish_outputs(k0, 1, protocol.stage_time(k0, 1, h))
         barrier.done(PRIME_SEQ)
 
-    for k in range(steps + 1):
+    for k in range(k0, steps + 1):
         last = k == steps
         for s in range(1, 5):
             if last and s > 1:
                 break
             t = protocol.stage_time(k, s, h)
             for r in wake:
-                seq = protocol.round_seq(k, s, r, rounds)
+                seq = protocol.round_seq(k - k0, s, r, rounds)
                 cmd = barrier.wait_for(r, seq, slice_s, alive)
                 if cmd is None:
                     return
@@ -189,7 +192,7 @@ def serve(config, element, fault=None, session=None):
                             publish_outputs(nk, ns, protocol.stage_time(nk, ns, h))
                 barrier.done(seq)
 
-    seq = protocol.exit_seq(steps, rounds)
+    seq = protocol.exit_seq(steps - k0, rounds)
     cmd = barrier.wait_for(0, seq, slice_s, alive)
     if cmd is not None:
         _expect(cmd, seq, OP_EXIT)
