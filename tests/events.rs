@@ -71,6 +71,15 @@ fn edge_failure_is_identical_in_both_modes_and_starts_at_its_step() {
     assert_eq!(events[0]["step"], 3000);
     assert_eq!(events[1]["action"], "restore-edge 2");
     assert_eq!(events[1]["t"], 60.0);
+    // Every figure marks the events.
+    run_ok(&["plot", arg(mp.path())]);
+    for stem in ["sync_error", "x1", "gains"] {
+        let svg = std::fs::read_to_string(mp.path().join(format!("plots/{stem}.svg"))).unwrap();
+        assert!(
+            svg.contains("remove-edge 2") && svg.contains("restore-edge 2"),
+            "{stem}.svg has no event markers"
+        );
+    }
     // G1 without edge 2 is still connected: the run still synchronizes.
     assert!(
         sync_at(ip.path(), "100") < 1e-3,

@@ -33,6 +33,7 @@ const PALETTE: [RGBColor; 10] = [
 ];
 const STOP_RED: RGBColor = RGBColor(200, 0, 0);
 const GREY: RGBColor = RGBColor(120, 120, 120);
+const EVENT_BLUE: RGBColor = RGBColor(40, 90, 200);
 /// Dash pattern in pixels (on, off).
 const DASH: (f64, f64) = (9.0, 6.0);
 
@@ -282,6 +283,7 @@ pub fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     fig: &Figure,
     stop: Option<&Stop>,
+    events: &[(f64, String)],
     bitmap: bool,
 ) -> anyhow::Result<()> {
     root.fill(&WHITE).map_err(err)?;
@@ -293,7 +295,7 @@ pub fn draw<DB: DrawingBackend>(
     let xr = x_range(fig, stop);
     let areas = body.split_evenly((fig.panels.len().max(1), 1));
     for (panel, area) in fig.panels.iter().zip(&areas) {
-        draw_panel(area, panel, xr, stop, bitmap)?;
+        draw_panel(area, panel, xr, stop, events, bitmap)?;
     }
     root.present().map_err(err)?;
     Ok(())
@@ -304,6 +306,7 @@ fn draw_panel<DB: DrawingBackend>(
     panel: &Panel,
     (x0, x1): (f64, f64),
     stop: Option<&Stop>,
+    events: &[(f64, String)],
     bitmap: bool,
 ) -> anyhow::Result<()> {
     let (y0, y1) = y_range(panel);
@@ -369,6 +372,20 @@ fn draw_panel<DB: DrawingBackend>(
                         stroke(&pixels, &px, color, bitmap, thin)?;
                     }
                 }
+            }
+            // Scheduled events: a dashed vertical line at each, labelled with its action.
+            for (t, action) in events.iter().filter(|(t, _)| *t >= x0 && *t <= x1) {
+                let col = to_px(&(*t, if panel.log_y { y1 } else { y0 })).0;
+                for d in dashes(&[(col, 0), (col, height as i32 - 1)]) {
+                    stroke(&pixels, &d, EVENT_BLUE, bitmap, true)?;
+                }
+                pixels
+                    .draw(&Text::new(
+                        action.clone(),
+                        (col + 4, 4),
+                        ("sans-serif", 13).into_font().color(&EVENT_BLUE),
+                    ))
+                    .map_err(err)?;
             }
             if let Some(stop) = stop {
                 let col = to_px(&(stop.t, if panel.log_y { y1 } else { y0 })).0;

@@ -70,6 +70,8 @@ pub struct RunInfo {
     pub nodes: BTreeMap<usize, NodeInfo>,
     /// Edge number (1-based) → facts of its element.
     pub edges: BTreeMap<usize, EdgeInfo>,
+    /// The run's scheduled events (`[[event]]`): time and action, marked on every figure.
+    pub events: Vec<(f64, String)>,
 }
 
 /// One edge element's facts: its endpoints (tail first), `(b_ig, b_jg)`, and `H_g` when it
@@ -259,12 +261,21 @@ fn from_summary(s: &Value, fallback: impl FnOnce() -> String) -> RunInfo {
                 .collect()
         })
         .unwrap_or_default();
+    let events = s["events"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|e| Some((e["t"].as_f64()?, e["action"].as_str()?.to_string())))
+                .collect()
+        })
+        .unwrap_or_default();
     RunInfo {
         name,
         lyapunov_kind,
         stop,
         nodes,
         edges,
+        events,
     }
 }
 

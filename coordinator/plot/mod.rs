@@ -211,6 +211,13 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
         .stop
         .clone()
         .filter(|s| options.t_range.is_none_or(|r| r.contains(s.t)));
+    // Event markers inside the plotted time range.
+    let events: Vec<(f64, String)> = info
+        .events
+        .iter()
+        .filter(|(t, _)| options.t_range.is_none_or(|r| r.contains(*t)))
+        .cloned()
+        .collect();
     let (figs, skipped) = figures::select(&figures::Inputs {
         trajectory: &trajectory,
         lyapunov: lyapunov.as_ref(),
@@ -227,6 +234,7 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
             BitMapBackend::new(&png, size).into_drawing_area(),
             fig,
             stop.as_ref(),
+            &events,
             true,
         )
         .with_context(|| format!("drawing {}", png.display()))?;
@@ -236,6 +244,7 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
             SVGBackend::new(&svg, size).into_drawing_area(),
             fig,
             stop.as_ref(),
+            &events,
             false,
         )
         .with_context(|| format!("drawing {}", svg.display()))?;
