@@ -104,6 +104,18 @@ fn a_gamma_by_seed_sweep_is_ten_single_runs() {
             .count(),
         11
     );
+    // `plot` on the sweep: each metric against each swept parameter.
+    let (plotted, _) = run_ok(&["plot", arg(&out)]);
+    assert!(plotted.contains("sweep figures"), "{plotted}");
+    for stem in [
+        "sync_error_final-vs-node_defaults_controller_gamma",
+        "lyapunov_max_increase-vs-seed",
+        "gain_final_node1_k-vs-node_defaults_controller_gamma",
+    ] {
+        let svg = std::fs::read_to_string(out.join(format!("plots/{stem}.svg")))
+            .unwrap_or_else(|e| panic!("{stem}.svg: {e}\n{plotted}"));
+        assert!(svg.contains("<circle"), "{stem}.svg has no points");
+    }
 }
 
 /// A case that fails while running is a row with its error; a case that is not valid stops

@@ -19,6 +19,7 @@ mod decimate;
 mod draw;
 mod figures;
 mod info;
+mod sweep;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -275,6 +276,20 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
 /// the report (the error: no trajectory.csv or bad options, exit code 2; drawing failed, 1).
 pub fn main(args: &PlotArgs) -> Result<crate::error::Outcome, crate::error::Error> {
     let dir = &args.dir;
+    if !dir.join("trajectory.csv").is_file() && dir.join("sweep.csv").is_file() {
+        // A sweep's folder: each metric against each swept parameter.
+        let r = sweep::plot(dir).map_err(PlotError::Failed)?;
+        let mut text = format!(
+            "{} sweep figures ({} files, PNG and SVG) in {}\n",
+            r.files.len() / 2,
+            r.files.len(),
+            dir.join("plots").display()
+        );
+        for s in &r.skipped {
+            text.push_str(&format!("not drawn: {s}\n"));
+        }
+        return Ok(crate::error::Outcome::Report(text));
+    }
     if !dir.join("trajectory.csv").is_file() {
         return Err(PlotError::NoRun(dir.clone()).into());
     }
