@@ -355,3 +355,45 @@ fn custom_sdk_plants_resume_byte_identically() {
     );
     assert_eq!(tail.iter().filter(|&&b| b == b'\n').count(), 200);
 }
+
+/// A run with events resumed from checkpoints before, at and after an event's step (in both
+/// modes) continues with the elements and states the events left.
+#[test]
+fn resume_across_events_is_byte_identical() {
+    let d = tempfile::tempdir().unwrap();
+    let file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("topologies/events/fig2-left-edge-failure.toml");
+    let f = arg(&file);
+    let (full, part) = (d.path().join("full"), d.path().join("part"));
+    run_ok(&["run", f, "--in-process", "-q", "--out", arg(&full)]);
+    run_ok(&[
+        "run",
+        f,
+        "--in-process",
+        "-q",
+        "--steps",
+        "7000",
+        "--checkpoint-every",
+        "1000",
+        "--out",
+        arg(&part),
+    ]);
+    let all = rows(&full);
+    for (step, mode) in [
+        (2000, Some("--in-process")),
+        (3000, Some("--in-process")),
+        (6000, None),
+    ] {
+        let out = d.path().join(format!("r{step}"));
+        let ckpt = part.join(format!("checkpoint-{step}.bin"));
+        let mut args = vec!["run", f, "-q", "--resume", arg(&ckpt), "--out", arg(&out)];
+        args.extend(mode);
+        run_ok(&args);
+        let tail = rows(&out);
+        assert!(all.ends_with(&tail), "resumed at step {step}: rows differ");
+        assert_eq!(
+            tail.iter().filter(|&&b| b == b'\n').count() as u64,
+            (10000 - step) / 10
+        );
+    }
+}
