@@ -344,6 +344,8 @@ fn options() -> drive::Options {
         stage_timeout: Duration::from_secs(30),
         progress: false,
         quiet: false,
+        events: Vec::new(),
+        first_step: 0,
     }
 }
 

@@ -30,11 +30,21 @@ pub struct CheckArgs {
 pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
     let topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
     let analysis = theory::analyze(&topology);
-    #[allow(unused_mut)]
     let mut report = render(&topology.name, &analysis);
     #[cfg(feature = "fmi")]
     crate::check_fmu::add_to_report(&topology, &mut report)?;
-    if analysis.all_hold() {
+    let mut all_hold = analysis.all_hold();
+    if !topology.events.is_empty() {
+        // Each interval between events has its own network: its hypotheses are judged alone.
+        let source = crate::load::Source::read(Some(&args.topology), args.max_topology_bytes)?;
+        let steps = topology.simulation.steps;
+        if let Some(planned) = crate::events::plan(&source, &[], &topology, steps)? {
+            let (text, hold) = crate::events::interval_report(&planned, topology.simulation.h);
+            report.push_str(&text);
+            all_hold &= hold;
+        }
+    }
+    if all_hold {
         Ok(Outcome::Report(report))
     } else {
         Err(Error::HypothesisFails { report })

@@ -12,8 +12,10 @@ mod check;
 mod check_agent;
 #[cfg(feature = "fmi")]
 mod check_fmu;
+mod checkpoint;
 mod drive;
 mod error;
+mod events;
 mod find;
 mod floor;
 mod in_process_custom;
@@ -30,6 +32,7 @@ mod run;
 mod rundir;
 mod spawn;
 mod summary;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -53,6 +56,9 @@ enum Command {
     /// Draw the figures of a finished (or failed) run: reads DIR/trajectory.csv, lyapunov.csv
     /// and summary.json, writes PNG and SVG files into DIR/plots/ and says why any is skipped.
     Plot(plot::PlotArgs),
+    /// Run the cartesian product of `--set KEY=V1,V2,…` / `KEY=A..B:N` values and `--seeds`,
+    /// one folder per case and DIR/sweep.csv with each case's metrics (docs/experiments.md).
+    Sweep(sweep::SweepArgs),
     /// Check a topology against the paper's hypotheses without running it.
     ///
     /// Prints λ2, σ, strong coupling, exosystems, Lur'e conditions, H, and which result
@@ -113,6 +119,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run::main(args),
         Command::Plot(args) => plot::main(&args),
+        Command::Sweep(args) => sweep::main(args),
         Command::Check(args) => check::main(args),
         Command::CheckAgent(args) => check_agent::main(args),
         #[cfg(feature = "fmi")]

@@ -5,9 +5,11 @@ mod agents;
 mod bad_topologies;
 mod bench;
 mod check;
+mod checkpoint;
 mod cleanup;
 mod cli_errors;
 mod cli_options;
+mod events;
 mod faults;
 mod first_run;
 #[cfg(feature = "fmi")]
@@ -23,4 +25,5 @@ mod results;
 mod runs;
 mod runtime;
 mod soak;
+mod sweep;
 mod util;

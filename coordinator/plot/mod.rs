@@ -19,6 +19,7 @@ mod decimate;
 mod draw;
 mod figures;
 mod info;
+mod sweep;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -211,6 +212,13 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
         .stop
         .clone()
         .filter(|s| options.t_range.is_none_or(|r| r.contains(s.t)));
+    // Event markers inside the plotted time range.
+    let events: Vec<(f64, String)> = info
+        .events
+        .iter()
+        .filter(|(t, _)| options.t_range.is_none_or(|r| r.contains(*t)))
+        .cloned()
+        .collect();
     let (figs, skipped) = figures::select(&figures::Inputs {
         trajectory: &trajectory,
         lyapunov: lyapunov.as_ref(),
@@ -227,6 +235,7 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
             BitMapBackend::new(&png, size).into_drawing_area(),
             fig,
             stop.as_ref(),
+            &events,
             true,
         )
         .with_context(|| format!("drawing {}", png.display()))?;
@@ -236,6 +245,7 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
             SVGBackend::new(&svg, size).into_drawing_area(),
             fig,
             stop.as_ref(),
+            &events,
             false,
         )
         .with_context(|| format!("drawing {}", svg.display()))?;
@@ -266,6 +276,20 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
 /// the report (the error: no trajectory.csv or bad options, exit code 2; drawing failed, 1).
 pub fn main(args: &PlotArgs) -> Result<crate::error::Outcome, crate::error::Error> {
     let dir = &args.dir;
+    if !dir.join("trajectory.csv").is_file() && dir.join("sweep.csv").is_file() {
+        // A sweep's folder: each metric against each swept parameter.
+        let r = sweep::plot(dir).map_err(PlotError::Failed)?;
+        let mut text = format!(
+            "{} sweep figures ({} files, PNG and SVG) in {}\n",
+            r.files.len() / 2,
+            r.files.len(),
+            dir.join("plots").display()
+        );
+        for s in &r.skipped {
+            text.push_str(&format!("not drawn: {s}\n"));
+        }
+        return Ok(crate::error::Outcome::Report(text));
+    }
     if !dir.join("trajectory.csv").is_file() {
         return Err(PlotError::NoRun(dir.clone()).into());
     }

@@ -10,8 +10,10 @@
 
 #![forbid(unsafe_code)]
 
+pub mod checkpoint;
 pub mod clock;
 pub mod element;
+pub mod event;
 pub mod graph;
 pub mod integrator;
 pub mod models;

@@ -91,16 +91,84 @@ pub fn run(
     run_elements(participants, elements(participants)?, params, sink, stop)
 }
 
+/// Where a resumed run continues: the step of its checkpoint and every participant's state
+/// there (after that step's events).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Resume {
+    pub step: u64,
+    pub states: Vec<Vec<f64>>,
+}
+
+/// [`run`] with scheduled events (`[[event]]`, `events[p]` are participant p's changes),
+/// from the start or from a checkpoint.
+pub fn run_with_events(
+    participants: &[ParticipantConfig],
+    params: RunParams,
+    sink: &mut dyn RecordSink,
+    stop: &AtomicBool,
+    events: &crate::event::Schedule,
+    resume: Option<&Resume>,
+) -> Result<u64, RunError> {
+    let elements = elements(participants)?;
+    run_elements_with_events(participants, elements, params, sink, stop, events, resume)
+}
+
 /// [`run`] with the participants' elements given: any [`Element`], e.g. a custom plant's
 /// (`cosync::sdk` runs a network with its own plants in one process this way). `elements[p]`
 /// computes `participants[p]`, whose `x0` is its full initial state.
 pub fn run_elements(
     participants: &[ParticipantConfig],
-    mut elements: Vec<Box<dyn Element>>,
+    elements: Vec<Box<dyn Element>>,
     params: RunParams,
     sink: &mut dyn RecordSink,
     stop: &AtomicBool,
 ) -> Result<u64, RunError> {
+    run_elements_with_events(
+        participants,
+        elements,
+        params,
+        sink,
+        stop,
+        &Vec::new(),
+        None,
+    )
+}
+
+/// [`run_elements`] with scheduled events: before the first stage of an event's step, the
+/// participant's element is rebuilt and its state changed ([`crate::event::apply`]).
+pub fn run_elements_with_events(
+    participants: &[ParticipantConfig],
+    mut elements: Vec<Box<dyn Element>>,
+    params: RunParams,
+    sink: &mut dyn RecordSink,
+    stop: &AtomicBool,
+    events: &crate::event::Schedule,
+    resume: Option<&Resume>,
+) -> Result<u64, RunError> {
+    let mut next_event: Vec<usize> = vec![0; participants.len()];
+    let first = resume.map_or(0, |r| r.step);
+    // A resumed run computes with the elements its checkpoint's step had: the changes up to
+    // that step are applied to the elements (the states already contain theirs).
+    for (p, element) in elements.iter_mut().enumerate() {
+        while let Some(change) = events.get(p).and_then(|e| e.get(next_event[p]))
+            && resume.is_some()
+            && change.step <= first
+        {
+            if let Some(config) = &change.element
+                && let Some(new) = config.build()
+            {
+                *element = new;
+            }
+            next_event[p] += 1;
+        }
+    }
+    let next_step = |next: &[usize]| {
+        (0..participants.len())
+            .filter_map(|p| events.get(p).and_then(|e| e.get(next[p])).map(|c| c.step))
+            .min()
+            .unwrap_or(u64::MAX)
+    };
+    let mut event_step = next_step(&next_event);
     let layout = Layout::new(shapes(participants, &elements));
     let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
     let sched = crate::network::schedule(participants, &feedthrough)?;
@@ -109,7 +177,8 @@ pub fn run_elements(
 
     let mut ws: Vec<Workspace> = participants
         .iter()
-        .map(|p| Workspace::new(Rk4, &p.x0))
+        .enumerate()
+        .map(|(k, p)| Workspace::new(Rk4, resume.map_or(&p.x0, |r| &r.states[k])))
         .collect();
     let mut outs: Vec<Vec<f64>> = layout
         .shapes
@@ -129,11 +198,29 @@ pub fn run_elements(
     let h = params.h;
     sink.begin(&layout).map_err(RunError::Sink)?;
 
-    let clock = Clock::new(Rk4, params.steps, sched.rounds as u32, h);
+    let clock = Clock::new(Rk4, params.steps, sched.rounds as u32, h).starting_at(first);
     for st in clock.stages() {
         let (k, stage, t) = (st.step, st.stage, st.t);
         if stage == 1 && !st.final_evaluation && stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted { step: k });
+        }
+        if stage == 1 && k == event_step {
+            for p in 0..participants.len() {
+                while let Some(change) = events.get(p).and_then(|e| e.get(next_event[p]))
+                    && change.step == k
+                {
+                    if let Some(config) = &change.element
+                        && let Some(new) = config.build()
+                    {
+                        elements[p] = new;
+                    }
+                    let w = &mut ws[p];
+                    crate::event::apply_state(&change.state, &mut w.x);
+                    w.stage_x.copy_from_slice(&w.x);
+                    next_event[p] += 1;
+                }
+            }
+            event_step = next_step(&next_event);
         }
         let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
             participant: participants[p].name.clone(),

@@ -803,6 +803,8 @@ mod tests {
             h: 0.01,
             steps: 10,
             record_every: 1,
+            events: Vec::new(),
+            first_step: 0,
         }
     }
 

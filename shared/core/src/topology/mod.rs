@@ -6,6 +6,7 @@ mod draw;
 mod edges;
 mod error;
 mod fmu;
+mod events;
 mod graph_check;
 mod locate;
 mod nodes;

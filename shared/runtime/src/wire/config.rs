@@ -17,6 +17,17 @@ pub struct AgentConfig {
     pub h: f64,
     pub steps: u64,
     pub record_every: u64,
+    /// Scheduled changes of this participant (`[[event]]`); absent when there are none, so
+    /// the line of a run without events is protocol 1's as it always was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<super::event::Change>,
+    /// A resumed run's first step (absent for 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub first_step: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// `run`: [`proto::RunInfo`].
@@ -47,6 +58,8 @@ impl From<&proto::AgentConfig> for AgentConfig {
             h: c.h,
             steps: c.steps,
             record_every: c.record_every,
+            events: c.events.iter().map(Into::into).collect(),
+            first_step: c.first_step,
         }
     }
 }
@@ -62,6 +75,12 @@ impl TryFrom<AgentConfig> for proto::AgentConfig {
             h: c.h,
             steps: c.steps,
             record_every: c.record_every,
+            events: c
+                .events
+                .into_iter()
+                .map(TryInto::try_into)
+                .collect::<Result<_, _>>()?,
+            first_step: c.first_step,
         })
     }
 }

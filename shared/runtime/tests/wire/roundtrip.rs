@@ -300,6 +300,8 @@ fn agent_config() -> impl Strategy<Value = AgentConfig> {
                     h,
                     steps,
                     record_every: every,
+                    events: Vec::new(),
+                    first_step: 0,
                 }
             },
         )
