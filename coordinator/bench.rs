@@ -320,6 +320,10 @@ pub struct CaseResult {
     pub floor: Option<floor::Floor>,
     /// Multi-process stage median ÷ floor stage median (same processes, same wake pattern).
     pub stage_over_floor: Option<f64>,
+    /// The per-CPU chain-wake floor (floor.rs): same processes, each waking the next on its CPU.
+    pub chain_floor: Option<floor::Floor>,
+    /// Multi-process stage median ÷ the lower of the two floors' medians.
+    pub stage_over_lower_floor: Option<f64>,
     pub multi_over_in_process: f64,
     pub cpu_s_per_wall_s: f64,
     pub peak_rss_participant_kb: u64,
@@ -390,16 +394,25 @@ fn run_case(
     stage_ns.sort_unstable();
     let participants = network.participants.len();
     let per_round = wake_pattern(network)?;
-    let floor = if with_floor {
+    // The median of the repeats of a floor.
+    let floor_of = |pattern| -> Result<Option<floor::Floor>, CaseError> {
+        if !with_floor {
+            return Ok(None);
+        }
         let mut runs: Vec<floor::Floor> = (0..repeats.max(1))
-            .map(|_| floor::measure(&per_round, params.steps * 4))
+            .map(|_| floor::measure(&per_round, params.steps * 4, pattern))
             .collect::<Result<_, _>>()
             .map_err(CaseError::Floor)?;
         runs.sort_by(|a, b| a.p50_us.total_cmp(&b.p50_us));
-        Some(runs.swap_remove(runs.len() / 2))
-    } else {
-        None
+        Ok(Some(runs.swap_remove(runs.len() / 2)))
     };
+    let floor = floor_of(floor::Pattern::Broadcast)?;
+    let chain_floor = floor_of(floor::Pattern::Chain)?;
+    let lower = floor
+        .iter()
+        .chain(chain_floor.iter())
+        .map(|f| f.p50_us)
+        .min_by(f64::total_cmp);
     let stage_p50 = percentile(&stage_ns, 0.5);
     let multi_sps = median(multi);
     let inproc_sps = median(inproc);
@@ -416,6 +429,8 @@ fn run_case(
         stage_max_us: percentile(&stage_ns, 1.0),
         stage_over_floor: floor.as_ref().map(|f| stage_p50 / f.p50_us),
         floor,
+        stage_over_lower_floor: lower.map(|l| stage_p50 / l),
+        chain_floor,
         multi_over_in_process: multi_sps / inproc_sps,
         cpu_s_per_wall_s: median(cpu),
         peak_rss_participant_kb: hwm_max,
@@ -488,7 +503,7 @@ fn table(results: &[CaseResult]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<28} {:>4} {:>3} {:>7} {:>9} {:>10} {:>8} {:>8} {:>9} {:>9} {:>7} {:>7} {:>6} {:>8} {:>9} {:>5}",
+        "{:<28} {:>4} {:>3} {:>7} {:>9} {:>10} {:>8} {:>8} {:>9} {:>9} {:>8} {:>7} {:>7} {:>7} {:>6} {:>8} {:>9} {:>5}",
         "case",
         "P",
         "rnd",
@@ -499,7 +514,9 @@ fn table(results: &[CaseResult]) -> String {
         "p99_us",
         "max_us",
         "floor_us",
+        "chain_us",
         "stg/flr",
+        "stg/low",
         "mp/ip",
         "cpu/s",
         "rss_kB",
@@ -509,7 +526,7 @@ fn table(results: &[CaseResult]) -> String {
     for r in results {
         let _ = writeln!(
             s,
-            "{:<28} {:>4} {:>3} {:>7.3} {:>9.0} {:>10.0} {:>8.1} {:>8.1} {:>9.1} {:>9} {:>7} {:>7.3} {:>6.2} {:>8} {:>9} {:>5}",
+            "{:<28} {:>4} {:>3} {:>7.3} {:>9.0} {:>10.0} {:>8.1} {:>8.1} {:>9.1} {:>9} {:>8} {:>7} {:>7} {:>7.3} {:>6.2} {:>8} {:>9} {:>5}",
             r.name,
             r.participants,
             r.rounds_per_stage,
@@ -522,7 +539,12 @@ fn table(results: &[CaseResult]) -> String {
             r.floor
                 .as_ref()
                 .map_or("-".into(), |f| format!("{:.1}", f.p50_us)),
+            r.chain_floor
+                .as_ref()
+                .map_or("-".into(), |f| format!("{:.1}", f.p50_us)),
             r.stage_over_floor.map_or("-".into(), |x| format!("{x:.2}")),
+            r.stage_over_lower_floor
+                .map_or("-".into(), |x| format!("{x:.2}")),
             r.multi_over_in_process,
             r.cpu_s_per_wall_s,
             r.peak_rss_participant_kb,

@@ -281,6 +281,8 @@ pub fn run_probed<P: StageProbe>(
         }
         e
     };
+    crate::limits::ensure(network.participants.len())
+        .map_err(|e| with_notes(failed(e.to_string(), 0)))?;
     let dir = RunDir::create()
         .map_err(|e| with_notes(failed(format!("creating the run directory: {e}"), 0)))?;
     // Before any iceoryx2 node of the run exists (see `create_node_counter`). Held open for
@@ -671,18 +673,20 @@ impl<C: ControlHost> Run<'_, C> {
                 }
                 true
             });
-            let what = at.describe();
+            // Described only when it is needed: formatting it every round cost the
+            // coordinator an allocation per round (issue #15).
+            let what = || at.describe();
             match outcome {
                 RoundWait::Done => return Ok(()),
                 RoundWait::Failed(i) => {
                     let i = self.lowest_failed(i, seq, woken);
-                    return Err(self.fail_child(i, &format!("failed at {what}"), at, SETTLE));
+                    return Err(self.fail_child(i, &format!("failed at {}", what()), at, SETTLE));
                 }
                 RoundWait::Interrupted => {
                     if let Some(i) = self.children.first_exited() {
                         return Err(self.fail_child(
                             i,
-                            &format!("died at {what}"),
+                            &format!("died at {}", what()),
                             at,
                             Duration::ZERO,
                         ));
@@ -697,7 +701,7 @@ impl<C: ControlHost> Run<'_, C> {
                     if let Some(i) = self.children.first_exited() {
                         return Err(self.fail_child(
                             i,
-                            &format!("died at {what}"),
+                            &format!("died at {}", what()),
                             at,
                             Duration::ZERO,
                         ));
@@ -722,8 +726,9 @@ impl<C: ControlHost> Run<'_, C> {
                         .collect();
                     return Err(DriveError::Failed(Box::new(Failure {
                         message: format!(
-                            "timeout after {:.1} s at {what}: still waiting for {left} participant(s): {}",
+                            "timeout after {:.1} s at {}: still waiting for {left} participant(s): {}",
                             timeout.as_secs_f64(),
+                            what(),
                             described.join(", ")
                         ),
                         steps_done: self.steps_done,
@@ -916,6 +921,7 @@ impl<C: ControlHost> Run<'_, C> {
         let steps = self.params.steps;
         let every = self.params.record_every;
         let mut interrupted = false;
+        let mut placement = crate::placement::Placement::default();
         probe.loop_started(clock.stage_count(), pids(&self.children));
         for round in clock.rounds() {
             let st = round.stage;
@@ -954,6 +960,7 @@ impl<C: ControlHost> Run<'_, C> {
                 continue;
             }
             probe.step_finished(k, pids(&self.children));
+            placement.step_finished(k, steps, pids(&self.children));
             if is_recorded(k, every, steps) {
                 self.collect_row(k, drain, layout, sink)?;
             }

@@ -1,6 +1,13 @@
-//! The bare barrier floor: the same number of processes doing the same barrier rounds as a
-//! run, on the same futex barrier, with no model work and no data plane. What a stage round
-//! costs beyond this is the price of iceoryx2 and the models.
+//! The bare barrier floors: the same number of processes doing the same barrier rounds as a
+//! run, with no model work and no data plane. What a stage round costs beyond them is the
+//! price of iceoryx2, the runtime and the models.
+//!
+//! - **same pattern** ([`Pattern::Broadcast`]): the run's own futex barrier, each round's
+//!   group woken at once by the coordinator, every process decrementing `remaining`;
+//! - **per-CPU chain** ([`Pattern::Chain`]): the coordinator wakes only the first process of
+//!   each CPU (participants are pinned round-robin), and every process wakes the next one on
+//!   its CPU before it reports done — the wake work spread over the CPUs instead of done by
+//!   the coordinator alone. `bench` reports the stage against the lower of the two.
 
 use std::time::{Duration, Instant};
 
@@ -14,9 +21,20 @@ use crate::error::FloorParticipantError;
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};
 
+/// How a floor's processes are woken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Pattern {
+    /// The run's pattern: the coordinator wakes a round's whole group.
+    Broadcast,
+    /// The coordinator wakes the first process on each CPU, each wakes the next on its CPU.
+    Chain,
+}
+
 /// Result of one floor measurement.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Floor {
+    pub pattern: Pattern,
     pub processes: usize,
     pub rounds: u64,
     pub rounds_per_s: f64,
@@ -27,8 +45,9 @@ pub struct Floor {
 }
 
 /// Main of a floor participant (`coordinator __floor-participant BARRIER SECRET INDEX STAGES
-/// GROUP GROUPS`): it wakes once per stage, in round `group` of `groups`, like a run's
-/// participant of that level.
+/// GROUP GROUPS [NEXT]`): it wakes once per stage, in round `group` of `groups`, like a run's
+/// participant of that level. With `next` it is a link of a per-CPU chain: it sleeps on its
+/// own word and wakes participant `next` (or nobody, when `next` is past the last one).
 pub fn participant(
     barrier: &str,
     secret: &str,
@@ -36,6 +55,7 @@ pub fn participant(
     stages: u64,
     group: usize,
     groups: usize,
+    next: Option<usize>,
 ) -> Result<(), FloorParticipantError> {
     let word = |s: &str| u64::from_str_radix(s, 16).unwrap_or(0);
     if secret.len() != 32 || group == 0 || group > groups {
@@ -57,11 +77,19 @@ pub fn participant(
                 Err("coordinator gone".to_string())
             }
         };
-        if client
-            .wait_for(group, seq, Duration::from_millis(200), alive)
-            .is_err()
-        {
-            return Err(FloorParticipantError::Lost);
+        let slice = Duration::from_millis(200);
+        match next {
+            None => {
+                if client.wait_for(group, seq, slice, alive).is_err() {
+                    return Err(FloorParticipantError::Lost);
+                }
+            }
+            Some(next) => {
+                if client.wait_chain(seq, slice, alive).is_err() {
+                    return Err(FloorParticipantError::Lost);
+                }
+                client.pass_chain(next, seq);
+            }
         }
         client.done(seq);
     }
@@ -86,9 +114,43 @@ pub fn percentile(sorted_ns: &[u64], q: f64) -> f64 {
     sorted_ns[i] as f64 / 1e3
 }
 
+/// The CPUs participants are pinned to round-robin (as `agent::pin_to_core` does; 1 when
+/// they are not pinned).
+fn cpus() -> usize {
+    if std::env::var_os("COSYNC_NO_PIN").is_some() {
+        return 1;
+    }
+    rustix::thread::sched_getaffinity(None)
+        .map_or(1, |s| s.count() as usize)
+        .max(1)
+}
+
+/// Per round (index r = round r + 1): the first participant on each CPU, and for every
+/// participant the next one of its round on its CPU (`usize::MAX`: the last of its chain).
+fn chains(
+    group_of: &dyn Fn(usize) -> usize,
+    processes: usize,
+    groups: usize,
+    cpus: usize,
+) -> (Vec<Vec<usize>>, Vec<usize>) {
+    let mut heads = vec![Vec::new(); groups];
+    let mut next = vec![usize::MAX; processes];
+    let mut last: Vec<Vec<Option<usize>>> = vec![vec![None; cpus]; groups];
+    for i in 0..processes {
+        let (g, c) = (group_of(i) - 1, i % cpus);
+        match last[g][c] {
+            None => heads[g].push(i),
+            Some(prev) => next[prev] = i,
+        }
+        last[g][c] = Some(i);
+    }
+    (heads, next)
+}
+
 /// Spawns floor participants, `per_round[r]` of them woken in round r + 1 of every stage (the
-/// run's wake pattern), and times `stages` stages; latencies are per stage.
-pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
+/// run's wake pattern), woken as `pattern` says, and times `stages` stages; latencies are
+/// per stage.
+pub fn measure(per_round: &[usize], stages: u64, pattern: Pattern) -> Result<Floor, String> {
     let processes: usize = per_round.iter().sum();
     let groups = per_round.len();
     let dir = RunDir::create().map_err(|e| format!("run directory: {e}"))?;
@@ -111,8 +173,9 @@ pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
             }
             groups
         };
-        for i in 0..processes {
-            let args = vec![
+        let (heads, next) = chains(&group_of, processes, groups, cpus());
+        for (i, &next) in next.iter().enumerate() {
+            let mut args = vec![
                 "__floor-participant".to_string(),
                 host.path().display().to_string(),
                 dir.secret_hex(),
@@ -121,6 +184,9 @@ pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
                 group_of(i).to_string(),
                 groups.to_string(),
             ];
+            if pattern == Pattern::Chain {
+                args.push(next.min(processes).to_string());
+            }
             children
                 .spawn(Launch {
                     name: &format!("floor{i}"),
@@ -149,7 +215,14 @@ pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
                 stage_start = Instant::now();
             }
             let count = per_round[round.round as usize - 1];
-            host.send(round.command(), round.wake(), count as u32);
+            match pattern {
+                Pattern::Broadcast => host.send(round.command(), round.wake(), count as u32),
+                Pattern::Chain => host.release_chains(
+                    round.command(),
+                    &heads[round.round as usize - 1],
+                    count as u32,
+                ),
+            }
             if count > 0 {
                 let deadline = Instant::now() + Duration::from_secs(10);
                 match host.wait_round(deadline, Duration::from_millis(100), || true) {
@@ -168,6 +241,7 @@ pub fn measure(per_round: &[usize], stages: u64) -> Result<Floor, String> {
         lat.sort_unstable();
         let rounds = stages * groups as u64;
         Ok(Floor {
+            pattern,
             processes,
             rounds,
             rounds_per_s: rounds as f64 / wall,

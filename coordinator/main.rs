@@ -15,10 +15,12 @@ mod error;
 mod find;
 mod floor;
 mod in_process_custom;
+mod limits;
 mod load;
 mod metrics;
 mod output;
 mod overrides;
+mod placement;
 mod plot;
 mod probe;
 mod procfs;
@@ -73,6 +75,8 @@ enum Command {
         stages: u64,
         group: usize,
         groups: usize,
+        /// Chain-wake floor: the participant this one wakes.
+        next: Option<usize>,
     },
     /// Internal: run as the built-in agent of this kind, as `plant-agent`, `exosystem-agent`
     /// and `edge-agent` do (started by `run` when those executables are not beside the
@@ -117,7 +121,8 @@ fn main() -> ExitCode {
             stages,
             group,
             groups,
-        } => floor::participant(&barrier, &secret, index, stages, group, groups)
+            next,
+        } => floor::participant(&barrier, &secret, index, stages, group, groups, next)
             .map(|()| Outcome::Success)
             .map_err(Error::from),
         Command::Agent { kind, .. } => find::agent_main(kind),

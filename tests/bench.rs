@@ -62,6 +62,7 @@ fn bench_reports_every_measure_for_small_cases() {
             "cpu_s_per_wall_s",
             "multi_over_in_process",
             "stage_over_floor",
+            "stage_over_lower_floor",
         ] {
             let v = c[key]
                 .as_f64()
@@ -70,6 +71,16 @@ fn bench_reports_every_measure_for_small_cases() {
         }
         assert!(c["peak_rss_participant_kb"].as_u64().unwrap() > 0, "{name}");
         assert!(c["floor"]["rounds_per_s"].as_f64().unwrap() > 0.0, "{name}");
+        assert!(
+            c["chain_floor"]["rounds_per_s"].as_f64().unwrap() > 0.0,
+            "{name}"
+        );
+        // The ratio against the lower floor is at least the one against the same pattern.
+        let (same, lower) = (
+            c["stage_over_floor"].as_f64().unwrap(),
+            c["stage_over_lower_floor"].as_f64().unwrap(),
+        );
+        assert!(lower >= same, "{name}: {lower} < {same}");
         let rounds = c["rounds_per_stage"].as_u64().unwrap();
         // Edge controllers have direct feedthrough: two rounds per stage; node coupling one.
         assert_eq!(

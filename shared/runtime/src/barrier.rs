@@ -56,6 +56,9 @@ struct Slot {
     /// Seq of the last command this participant completed.
     done_seq: AtomicU64,
     pid: AtomicU32,
+    /// The per-CPU chain-wake floor's own wake word (`coordinator bench`'s second floor, see
+    /// [`BarrierHost::release_chains`]); no run uses it.
+    chain: AtomicU32,
 }
 
 // The byte layout of docs/protocol.md §4, which `python/cosync_agent/barrier.py` hard-codes
@@ -79,6 +82,7 @@ const _: () = {
     assert!(size_of::<Header>() == 1152);
     assert!(offset_of!(Slot, done_seq) == 0);
     assert!(offset_of!(Slot, pid) == 8);
+    assert!(offset_of!(Slot, chain) == 12);
     assert!(size_of::<Slot>() == 64);
     assert!(MAGIC == 0x636f_7379_6e63_0001);
     assert!(Op::Setup as u32 == 1 && Op::Prime as u32 == 2);
@@ -265,6 +269,22 @@ impl BarrierHost {
         seq
     }
 
+    /// The per-CPU chain-wake floor's release (bench only, no run uses it): issues `cmd`
+    /// expecting `count` completions and wakes only the first participant of each chain
+    /// (`heads`); each woken one passes the wake on ([`BarrierClient::pass_chain`]).
+    pub fn release_chains(&mut self, cmd: Command, heads: &[usize], count: u32) {
+        self.seq = cmd.seq;
+        let h = self.seg.header();
+        h.cmd_op.store(cmd.op as u32, Ordering::Relaxed);
+        h.cmd_seq.store(cmd.seq, Ordering::Relaxed);
+        h.remaining.0.store(count, Ordering::Release);
+        for &i in heads {
+            let word = &self.seg.slot(i).chain;
+            word.store(cmd.seq as u32, Ordering::Release);
+            wake_word(word, 1);
+        }
+    }
+
     /// A handle that wakes the coordinator's wait from another thread (signal handler, child
     /// watcher), so that it looks at its flags at once.
     pub fn nudger(&self) -> Nudger {
@@ -347,6 +367,41 @@ impl BarrierClient {
             .pid
             .store(std::process::id(), Ordering::Relaxed);
         Ok(Self { seg, index })
+    }
+}
+
+impl BarrierClient {
+    /// The chain-wake floor's wait: sleeps until this participant's own chain word reaches
+    /// `seq`, calling `alive` whenever `slice` passed without news.
+    pub fn wait_chain<E>(
+        &self,
+        seq: u64,
+        slice: Duration,
+        mut alive: impl FnMut() -> Result<(), E>,
+    ) -> Result<(), WaitEnd<E>> {
+        let h = self.seg.header();
+        let word = &self.seg.slot(self.index).chain;
+        loop {
+            if h.stop.load(Ordering::Acquire) != 0 {
+                return Err(WaitEnd::Stopped);
+            }
+            let current = word.load(Ordering::Acquire);
+            if reached(current, seq) {
+                return Ok(());
+            }
+            if wait_word(word, current, slice) {
+                alive().map_err(WaitEnd::Abandoned)?;
+            }
+        }
+    }
+
+    /// The chain-wake floor: wakes participant `next` (the next one on this CPU) for `seq`.
+    pub fn pass_chain(&self, next: usize, seq: u64) {
+        if next < self.seg.participants {
+            let word = &self.seg.slot(next).chain;
+            word.store(seq as u32, Ordering::Release);
+            wake_word(word, 1);
+        }
     }
 }
 
