@@ -19,10 +19,12 @@ mod events;
 mod find;
 mod floor;
 mod in_process_custom;
+mod limits;
 mod load;
 mod metrics;
 mod output;
 mod overrides;
+mod placement;
 mod plot;
 mod probe;
 mod procfs;
@@ -85,6 +87,8 @@ enum Command {
         stages: u64,
         group: usize,
         groups: usize,
+        /// Chain-wake floor: the participant this one wakes.
+        next: Option<usize>,
     },
     /// Internal: run as the built-in agent of this kind, as `plant-agent`, `exosystem-agent`
     /// and `edge-agent` do (started by `run` when those executables are not beside the
@@ -132,7 +136,8 @@ fn main() -> ExitCode {
             stages,
             group,
             groups,
-        } => floor::participant(&barrier, &secret, index, stages, group, groups)
+            next,
+        } => floor::participant(&barrier, &secret, index, stages, group, groups, next)
             .map(|()| Outcome::Success)
             .map_err(Error::from),
         Command::Agent { kind, .. } => find::agent_main(kind),
