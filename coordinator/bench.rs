@@ -344,6 +344,7 @@ fn options() -> drive::Options {
         stage_timeout: Duration::from_secs(30),
         progress: false,
         quiet: false,
+        remote: Vec::new(),
     }
 }
 

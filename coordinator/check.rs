@@ -22,15 +22,28 @@ pub struct CheckArgs {
     /// COSYNC_MAX_TOPOLOGY_BYTES].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub max_topology_bytes: Option<u64>,
+    /// The address of a `[hosts]` entry, over the topology's (as `run --host`).
+    #[arg(long = "host", value_name = "NAME=ENDPOINT")]
+    pub hosts: Vec<crate::placement::HostOverride>,
 }
 
 /// The report, as [`Outcome::Report`] when every hypothesis holds (exit 0), as
 /// [`Error::HypothesisFails`] when one fails (exit 1, the report still on stdout); a topology
 /// that cannot be loaded is [`Error::Load`] (exit 2). `error::report` prints it.
 pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
-    let topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
+    let mut topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
+    crate::placement::apply_overrides(&mut topology.placement, &args.hosts)
+        .map_err(Error::Refused)?;
     let analysis = theory::analyze(&topology);
-    let report = render(&topology.name, &analysis);
+    let mut report = render(&topology.name, &analysis);
+    if topology.placement.is_distributed() {
+        let network = cosync_core::network::Network::build(&topology);
+        let hosts = crate::placement::participant_hosts(&topology, &network);
+        for line in crate::placement::report(&topology, &network, &hosts) {
+            report.push_str(&line);
+            report.push('\n');
+        }
+    }
     if analysis.all_hold() {
         Ok(Outcome::Report(report))
     } else {

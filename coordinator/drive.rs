@@ -76,6 +76,33 @@ pub struct Options {
     pub progress: bool,
     /// Print nothing but errors (`run -q`): no notes.
     pub quiet: bool,
+    /// Per participant: the host it runs on when not this one (issue #13; empty: all local).
+    pub remote: Vec<Option<RemoteAgent>>,
+}
+
+/// A participant placed on another host: started as `coordinator __relay` (relay.rs).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RemoteAgent {
+    pub host: String,
+    pub connect: String,
+    pub key_file: String,
+}
+
+impl RemoteAgent {
+    /// The relay's command line; it writes its counters to `counters`.
+    fn relay_args(&self, counters: &std::path::Path) -> Vec<String> {
+        vec![
+            "__relay".into(),
+            "--host".into(),
+            self.host.clone(),
+            "--connect".into(),
+            self.connect.clone(),
+            "--key-file".into(),
+            self.key_file.clone(),
+            "--counters".into(),
+            counters.display().to_string(),
+        ]
+    }
 }
 
 /// What a multi-process run did.
@@ -377,8 +404,22 @@ impl<C: ControlHost> Run<'_, C> {
             wait_slice_s: AGENT_WAIT_SLICE_S,
         };
         for (index, p) in self.network.participants.iter().enumerate() {
-            let (program, args, cwd) = match &p.element {
-                ElementConfig::Custom(c) => {
+            let remote = self.opts.remote.get(index).and_then(Option::as_ref);
+            let (program, args, cwd) = match (&p.element, remote) {
+                // On another host (issue #13): its relay, this executable.
+                (_, Some(r)) => (
+                    crate::find::Program {
+                        shown: format!("relay to host {} ({})", r.host, r.connect),
+                        path: std::env::current_exe().map_err(|e| {
+                            DriveError::Refused(format!("locating the coordinator: {e}"))
+                        })?,
+                        arg0: None,
+                        args: Vec::new(),
+                    },
+                    r.relay_args(&self.opts.log_dir.join(format!("{}.zenoh.json", p.name))),
+                    None,
+                ),
+                (ElementConfig::Custom(c), None) => {
                     let path = self
                         .opts
                         .agents
@@ -393,7 +434,7 @@ impl<C: ControlHost> Run<'_, C> {
                     let cwd = c.working_dir.as_ref().map(PathBuf::from);
                     (program, c.args.clone(), cwd)
                 }
-                _ => (self.opts.agents.builtin(p.kind), Vec::new(), None),
+                (_, None) => (self.opts.agents.builtin(p.kind), Vec::new(), None),
             };
             let args: Vec<String> = program.args.iter().cloned().chain(args).collect();
             let describe = match p.kind {

@@ -14,20 +14,29 @@ mod drive;
 mod error;
 mod find;
 mod floor;
+#[cfg(feature = "multi-host")]
+mod host;
 mod in_process_custom;
 mod load;
 mod metrics;
 mod output;
 mod overrides;
+mod placement;
 mod plot;
 mod probe;
 mod procfs;
 mod progress;
+#[cfg(feature = "multi-host")]
+mod relay;
+#[cfg(feature = "multi-host")]
+mod remote;
 mod results_dir;
 mod run;
 mod rundir;
 mod spawn;
 mod summary;
+#[cfg(feature = "multi-host")]
+mod zenoh_link;
 
 use std::process::ExitCode;
 
@@ -64,6 +73,15 @@ enum Command {
     /// Benchmark generated (or given) topologies multi-process, in-process and against a
     /// bare barrier floor; or, with --stress, one long checked run.
     Bench(bench::BenchArgs),
+    /// Run this machine's part of multi-host runs: listen on a Zenoh endpoint and start the
+    /// participants a coordinator holding this host's key places here (docs/multi-host.md).
+    /// `--gen-key FILE` writes a new key.
+    #[cfg(feature = "multi-host")]
+    Host(host::HostArgs),
+    /// Internal: the coordinator's relay of a participant on another host (spawned by `run`).
+    #[cfg(feature = "multi-host")]
+    #[command(name = "__relay", hide = true)]
+    Relay(relay::RelayArgs),
     /// Internal: one participant of the bare barrier floor (spawned by `bench`).
     #[command(name = "__floor-participant", hide = true)]
     FloorParticipant {
@@ -91,6 +109,10 @@ fn main() -> ExitCode {
     // Before anything else, so that an agent started this way is the separate one exactly.
     if let Command::Agent { kind, .. } = cli.command {
         find::agent_main(kind);
+    }
+    #[cfg(feature = "multi-host")]
+    if let Command::Relay(args) = &cli.command {
+        return ExitCode::from(relay::main(args));
     }
     // `run -q` prints nothing but errors, log warnings included (COSYNC_LOG still overrides).
     let level = match &cli.command {
@@ -121,6 +143,10 @@ fn main() -> ExitCode {
             .map(|()| Outcome::Success)
             .map_err(Error::from),
         Command::Agent { kind, .. } => find::agent_main(kind),
+        #[cfg(feature = "multi-host")]
+        Command::Host(args) => host::main(args),
+        #[cfg(feature = "multi-host")]
+        Command::Relay(_) => unreachable!("handled above"),
     };
     // The one place that prints how a command ended and turns it into the exit code.
     error::report(result)

@@ -60,6 +60,10 @@ pub struct RunArgs {
     /// `--set node_defaults.controller.gamma=0.5`. Repeatable; applied in order, after --seed.
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     pub set: Vec<String>,
+    /// The address of a `[hosts]` entry, over the topology's: `--host b=tcp/10.0.0.2:7447`.
+    /// Repeatable (docs/multi-host.md).
+    #[arg(long = "host", value_name = "NAME=ENDPOINT")]
+    pub hosts: Vec<crate::placement::HostOverride>,
 }
 
 /// `--seed`, then every `--set`, as overrides of the topology text.
@@ -297,7 +301,12 @@ struct Plan {
 fn load(args: &RunArgs) -> Result<(Source, Topology), Error> {
     let sets = overrides(args)?;
     let source = Source::read(args.topology.as_deref(), args.max_topology_bytes)?;
-    let topology = crate::overrides::parse(&source, &sets)?;
+    let mut topology = crate::overrides::parse(&source, &sets)?;
+    crate::placement::apply_overrides(&mut topology.placement, &args.hosts)
+        .map_err(Error::Refused)?;
+    if !args.in_process {
+        crate::placement::check_supported(&topology).map_err(Error::Refused)?;
+    }
     check_commands(&topology)?;
     if !args.in_process {
         check_participants(&topology, &source)?;
@@ -525,6 +534,7 @@ fn execute(
         .unwrap_or(Duration::from_secs(10)),
         progress: !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000,
         quiet: args.quiet,
+        remote: crate::placement::remote_agents(&plan.topology, &plan.network),
     };
     drive_ending(drive::run(&plan.network, params, &opts, sink)).map_err(Error::Refused)
 }
@@ -598,6 +608,7 @@ fn final_summary(
             edges: crate::plot::edges_json(network),
             steps_completed: ending.steps_done,
             t_completed: ending.steps_done as f64 * h,
+            hosts: None,
         }),
         ..running
     }
@@ -722,7 +733,10 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         metrics,
     };
     let note = ran.note.take();
-    let summary = final_summary(running, &ending, ran, written, wall_s, &plan.network);
+    let mut summary = final_summary(running, &ending, ran, written, wall_s, &plan.network);
+    if let Some(end) = &mut summary.end {
+        end.hosts = crate::placement::host_counters(&plan.out.join("logs"));
+    }
     if let Err(e) = reserve.write(out, &summary) {
         late_errors.push(format!(
             "cannot write {}: {e} (it still says \"running\")",

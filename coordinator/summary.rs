@@ -94,6 +94,10 @@ pub struct End {
     /// RK4 steps fully integrated, and `steps_completed · h`.
     pub steps_completed: u64,
     pub t_completed: f64,
+    /// Per host of a multi-host run: samples its relays sent and received over Zenoh, and
+    /// where its participants ran (issue #13; absent when everything ran here).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hosts: Option<Value>,
 }
 
 /// A multi-process run's processes.
@@ -305,6 +309,7 @@ mod tests {
             edges: json!([]),
             steps_completed: 0,
             t_completed: 0.0,
+            hosts: None,
         });
         let v: Value = serde_json::from_str(&s.text().unwrap()).unwrap();
         let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();

@@ -256,3 +256,36 @@ fn the_core_has_no_stringly_typed_errors() {
         .collect();
     assert!(stringly.is_empty(), "{stringly:#?}");
 }
+
+#[test]
+fn only_the_zenoh_link_knows_zenoh_and_only_with_the_multi_host_feature() {
+    // Issue #13: every use of the zenoh crate is in coordinator/zenoh_link.rs.
+    let mut users = Vec::new();
+    for dir in ["coordinator", "shared", "agents", "edges", "examples"] {
+        for file in rust_files(&repo().join(dir)) {
+            let text = std::fs::read_to_string(&file).unwrap();
+            for line in code_lines(&without_tests(&text)) {
+                if line.contains("zenoh::") || line.contains("use zenoh") {
+                    let rel = file.strip_prefix(repo()).unwrap().display().to_string();
+                    users.push(format!("{rel}: {}", line.trim()));
+                }
+            }
+        }
+    }
+    let files: BTreeSet<_> = users
+        .iter()
+        .map(|l| l.split(':').next().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        files.into_iter().collect::<Vec<_>>(),
+        vec!["coordinator/zenoh_link.rs".to_string()],
+        "zenoh outside its module: {users:#?}"
+    );
+    // The default build (the quick start) does not compile Zenoh at all.
+    let default = cargo_tree("cosync-cli");
+    assert!(default.contains("iceoryx2"), "{default:?}");
+    assert!(
+        !default.iter().any(|p| p.starts_with("zenoh")),
+        "the default build depends on zenoh: {default:?}"
+    );
+}

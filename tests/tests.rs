@@ -15,6 +15,8 @@ mod independent;
 mod invariants;
 mod isolation;
 mod loops;
+#[cfg(feature = "multi-host")]
+mod multi_host;
 mod paper;
 mod plots;
 mod results;

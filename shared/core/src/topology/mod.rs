@@ -6,6 +6,7 @@ mod draw;
 mod edges;
 mod error;
 mod graph_check;
+mod hosts;
 mod locate;
 mod nodes;
 mod plants;
@@ -18,6 +19,7 @@ pub use draw::{
     STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_NODE_CONTROLLER, STREAM_PLANT, uniform_draws,
 };
 pub use error::TopologyError;
+pub use hosts::{LOCAL_HOST, endpoint_problem};
 pub use spec::*;
 pub use validate::{MAX_STEPS, parse};
 pub use validate::{name_problem, output_dir_problem};

@@ -141,6 +141,15 @@ pub(crate) struct RawTopology {
     pub node: Option<Vec<S<RawNode>>>,
     pub edge_defaults: Option<S<RawEdgeParts>>,
     pub edge: Option<Vec<S<RawEdge>>>,
+    pub hosts: Option<S<std::collections::BTreeMap<String, S<RawHost>>>>,
+}
+
+/// One entry of `[hosts]` (issue #13).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawHost {
+    pub connect: Option<S<String>>,
+    pub key_file: Option<S<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -175,6 +184,7 @@ pub(crate) struct RawEdgeDef {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawNodeParts {
+    pub host: Option<S<String>>,
     pub plant: Option<S<RawPlant>>,
     pub exosystem: Option<S<RawExosystem>>,
     pub controller: Option<S<RawNodeController>>,
@@ -183,6 +193,7 @@ pub(crate) struct RawNodeParts {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawNode {
+    pub host: Option<S<String>>,
     pub id: Option<S<Int>>,
     pub plant: Option<S<RawPlant>>,
     pub exosystem: Option<S<RawExosystem>>,
@@ -192,6 +203,7 @@ pub(crate) struct RawNode {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawEdgeParts {
+    pub host: Option<S<String>>,
     pub controller: Option<S<RawEdgeController>>,
     pub dynamics: Option<S<RawDynamics>>,
     pub custom: Option<S<RawCustom>>,
@@ -200,6 +212,7 @@ pub(crate) struct RawEdgeParts {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawEdge {
+    pub host: Option<S<String>>,
     pub id: Option<S<Int>>,
     pub controller: Option<S<RawEdgeController>>,
     pub dynamics: Option<S<RawDynamics>>,

@@ -31,6 +31,41 @@ pub struct Topology {
     pub nodes: Vec<NodeSpec>,
     /// One per graph edge, in the order of `graph.edges` (edge g + 1 at index g).
     pub edges: Vec<EdgeSpec>,
+    /// Which machine runs each node and edge (issue #13; all local without `[hosts]`).
+    pub placement: Placement,
+}
+
+/// `[hosts]` and the `host` of every node (with its exosystem) and edge.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Placement {
+    /// The declared hosts, sorted by name.
+    pub hosts: Vec<HostSpec>,
+    /// Per node (node i + 1 at index i): index into `hosts`, `None` for the coordinator's machine.
+    pub node_host: Vec<Option<usize>>,
+    /// Per graph edge, as `node_host`.
+    pub edge_host: Vec<Option<usize>>,
+}
+
+impl Placement {
+    /// Whether anything runs on another machine.
+    pub fn is_distributed(&self) -> bool {
+        self.node_host
+            .iter()
+            .chain(&self.edge_host)
+            .any(Option::is_some)
+    }
+}
+
+/// One `[hosts]` entry: a machine running `coordinator host`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostSpec {
+    pub name: String,
+    /// Zenoh endpoint of its daemon, `tcp/<address>:<port>`.
+    pub connect: String,
+    /// The host's key file, resolved against the topology file's directory.
+    pub key_file: String,
+    /// Where the entry was written.
+    pub location: Location,
 }
 
 /// Integration and output settings (`[simulation]`).

@@ -459,6 +459,7 @@ impl<'a> Checker<'a> {
             .map(|e| e.model.m)
             .sum();
         let edges = self.edges(raw, &graph, m_total)?;
+        let placement = self.placement(raw, nodes.len(), edges.len())?;
         Ok(Topology {
             name,
             description,
@@ -466,6 +467,7 @@ impl<'a> Checker<'a> {
             graph,
             nodes,
             edges,
+            placement,
         })
     }
 

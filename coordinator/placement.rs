@@ -1,0 +1,238 @@
+//! Where each participant runs (issue #13): the topology's `[hosts]` and `host = "…"`, with
+//! `--host NAME=ENDPOINT` overrides, mapped onto the network's participants (an exosystem goes
+//! with its node), and which samples cross hosts. Pure: no Zenoh here (that is
+//! `zenoh_link.rs`, built only with the `multi-host` feature).
+
+use cosync_core::network::{Network, ParticipantKind};
+use cosync_core::topology::{Placement, Topology, endpoint_problem};
+
+/// `--host NAME=ENDPOINT`: a command-line address for a declared host.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct HostOverride {
+    pub name: String,
+    pub endpoint: String,
+}
+
+impl std::str::FromStr for HostOverride {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let Some((name, endpoint)) = s.split_once('=') else {
+            return Err(format!(
+                "expected NAME=ENDPOINT such as b=tcp/10.0.0.2:7447, found {s:?}"
+            ));
+        };
+        if let Some(why) = endpoint_problem(endpoint) {
+            return Err(why);
+        }
+        Ok(Self {
+            name: name.to_string(),
+            endpoint: endpoint.to_string(),
+        })
+    }
+}
+
+/// Applies `--host` overrides; an override naming no declared host is an error (exit 2).
+pub fn apply_overrides(
+    placement: &mut Placement,
+    overrides: &[HostOverride],
+) -> Result<(), String> {
+    for o in overrides {
+        match placement.hosts.iter_mut().find(|h| h.name == o.name) {
+            Some(h) => h.connect = o.endpoint.clone(),
+            None => {
+                let known: Vec<&str> = placement.hosts.iter().map(|h| h.name.as_str()).collect();
+                return Err(format!(
+                    "--host {}={}: the topology declares no host `{}` (its [hosts]: {})",
+                    o.name,
+                    o.endpoint,
+                    o.name,
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The host of every participant (index into `placement.hosts`; `None`: the coordinator's).
+pub fn participant_hosts(topology: &Topology, network: &Network) -> Vec<Option<usize>> {
+    let p = &topology.placement;
+    network
+        .participants
+        .iter()
+        .map(|part| {
+            let k = part.id.saturating_sub(1);
+            match part.kind {
+                ParticipantKind::Plant | ParticipantKind::Exosystem => {
+                    p.node_host.get(k).copied().flatten()
+                }
+                ParticipantKind::Edge => p.edge_host.get(k).copied().flatten(),
+            }
+        })
+        .collect()
+}
+
+/// The samples that cross hosts in every stage: each (source participant, destination host)
+/// pair once, where some participant on the destination host reads the source's output and
+/// the source runs elsewhere. Sorted.
+pub fn crossings(network: &Network, hosts: &[Option<usize>]) -> Vec<(usize, Option<usize>)> {
+    let mut out: Vec<(usize, Option<usize>)> = Vec::new();
+    for (i, p) in network.participants.iter().enumerate() {
+        for &src in &p.inputs {
+            let pair = (src, hosts[i]);
+            if hosts[src] != hosts[i] && !out.contains(&pair) {
+                out.push(pair);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// How `drive` starts each participant: its relay when it runs on another host.
+pub fn remote_agents(
+    topology: &Topology,
+    network: &Network,
+) -> Vec<Option<crate::drive::RemoteAgent>> {
+    let p = &topology.placement;
+    participant_hosts(topology, network)
+        .into_iter()
+        .map(|h| {
+            h.map(|h| crate::drive::RemoteAgent {
+                host: p.hosts[h].name.clone(),
+                connect: p.hosts[h].connect.clone(),
+                key_file: p.hosts[h].key_file.clone(),
+            })
+        })
+        .collect()
+}
+
+/// A placement on other hosts needs a coordinator built with the `multi-host` feature.
+pub fn check_supported(topology: &Topology) -> Result<(), String> {
+    if topology.placement.is_distributed() && !cfg!(feature = "multi-host") {
+        return Err(format!(
+            "{}: places participants on other hosts, but this coordinator was built without multi-host support: build it with `cargo build --release --features multi-host` (docs/multi-host.md)",
+            topology.name
+        ));
+    }
+    Ok(())
+}
+
+/// The relays' counters (`logs/<participant>.zenoh.json`, written by relay.rs) summed per
+/// host for summary.json: samples sent and received over Zenoh, and each participant's
+/// remote pid and network namespace. `None` when no participant ran elsewhere.
+pub fn host_counters(logs: &std::path::Path) -> Option<serde_json::Value> {
+    let mut hosts = serde_json::Map::new();
+    let mut files: Vec<_> = std::fs::read_dir(logs)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.to_string_lossy().ends_with(".zenoh.json"))
+        .collect();
+    files.sort();
+    for f in files {
+        let Some(c) = std::fs::read_to_string(&f)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        else {
+            continue;
+        };
+        let Some(host) = c["host"].as_str() else {
+            continue;
+        };
+        let entry = hosts.entry(host.to_string()).or_insert_with(|| {
+            serde_json::json!({"connect": c["connect"], "samples_sent": 0, "samples_received": 0, "participants": {}})
+        });
+        for key in ["samples_sent", "samples_received"] {
+            let sum = entry[key].as_u64().unwrap_or(0) + c[key].as_u64().unwrap_or(0);
+            entry[key] = sum.into();
+        }
+        if let Some(name) = c["participant"].as_str() {
+            entry["participants"][name] = serde_json::json!({
+                "pid": c["remote_pid"],
+                "netns": c["remote_netns"],
+                "hostname": c["remote_hostname"],
+            });
+        }
+    }
+    (!hosts.is_empty()).then_some(serde_json::Value::Object(hosts))
+}
+
+/// `check`'s placement lines: each host, its participants, and the samples crossing hosts.
+pub fn report(topology: &Topology, network: &Network, hosts: &[Option<usize>]) -> Vec<String> {
+    let p = &topology.placement;
+    let name = |h: Option<usize>| h.map_or("local", |h| p.hosts[h].name.as_str());
+    let mut lines = vec!["placement:".to_string()];
+    let mut groups: Vec<Option<usize>> = vec![None];
+    groups.extend((0..p.hosts.len()).map(Some));
+    for g in groups {
+        let members: Vec<&str> = network
+            .participants
+            .iter()
+            .zip(hosts)
+            .filter(|(_, h)| **h == g)
+            .map(|(part, _)| part.name.as_str())
+            .collect();
+        let addr = g.map_or_else(
+            || "the coordinator's machine".to_string(),
+            |h| format!("{}, key {}", p.hosts[h].connect, p.hosts[h].key_file),
+        );
+        lines.push(format!(
+            "  host {} ({addr}): {}",
+            name(g),
+            if members.is_empty() {
+                "no participants".to_string()
+            } else {
+                members.join(", ")
+            }
+        ));
+    }
+    let cross = crossings(network, hosts);
+    let shown: Vec<String> = cross
+        .iter()
+        .map(|&(src, to)| {
+            format!(
+                "{} ({} → {})",
+                network.participants[src].name,
+                name(hosts[src]),
+                name(to)
+            )
+        })
+        .collect();
+    lines.push(format!(
+        "  samples crossing hosts per stage: {}{}",
+        cross.len(),
+        if shown.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", shown.join(", "))
+        }
+    ));
+    let remote = hosts.iter().filter(|h| h.is_some()).count();
+    lines.push(format!(
+        "  records crossing hosts per recorded step: {remote}"
+    ));
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_parse_and_apply_to_declared_hosts_only() {
+        assert!("b=tcp/10.0.0.2:7447".parse::<HostOverride>().is_ok());
+        assert!("b".parse::<HostOverride>().is_err());
+        assert!("b=udp/1.2.3.4:1".parse::<HostOverride>().is_err());
+        let mut p = Placement::default();
+        let o: HostOverride = "c=tcp/127.0.0.1:7000".parse().unwrap();
+        assert!(
+            apply_overrides(&mut p, &[o])
+                .unwrap_err()
+                .contains("no host `c`")
+        );
+    }
+}

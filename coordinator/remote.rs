@@ -1,0 +1,284 @@
+//! What the coordinator's relays and the host daemons say to each other over Zenoh (issue
+//! #13): the messages, their keys, the host key and the HMAC challenge. Transport-free: the
+//! bytes travel through `zenoh_link.rs`.
+//!
+//! One session per remote participant: its relay (a participant of the coordinator's run,
+//! `relay.rs`) opens it, proves it holds the host's key, hands over the participant's
+//! configuration and start line, and then forwards every command it is woken for with the
+//! samples it received since the last one; the daemon (`host.rs`) runs the participant on
+//! its own barrier and shared memory and answers each command with what the participant
+//! published (outputs and records), once, tagged as the participant tagged them.
+
+use hmac::{Hmac, Mac};
+use serde::{Deserialize, Serialize};
+use sha2::Sha256;
+
+/// Keys of one host's traffic.
+pub fn down_key(host: &str, session: &str) -> String {
+    format!("cosync/v1/{host}/{session}/down")
+}
+pub fn up_key(host: &str, session: &str) -> String {
+    format!("cosync/v1/{host}/{session}/up")
+}
+pub fn all_down(host: &str) -> String {
+    format!("cosync/v1/{host}/*/down")
+}
+pub fn beat_key(host: &str) -> String {
+    format!("cosync/v1/{host}/beat")
+}
+/// The session id of a down key.
+pub fn session_of(key: &str) -> Option<&str> {
+    key.strip_suffix("/down")?.rsplit('/').next()
+}
+
+/// How often each side says it is alive, and how long the other waits before it gives up.
+pub const BEAT: std::time::Duration = std::time::Duration::from_millis(200);
+pub const SILENCE: std::time::Duration = std::time::Duration::from_millis(1200);
+
+/// One tagged sample: `port` is the input port (down) or 0 output / 1 record (up); the
+/// values travel as their IEEE-754 bits, so they arrive bit for bit.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Sample {
+    pub port: u32,
+    pub step: u64,
+    pub stage: u32,
+    pub bits: Vec<u64>,
+}
+
+impl Sample {
+    pub fn new(port: u32, step: u64, stage: u32, values: &[f64]) -> Self {
+        Self {
+            port,
+            step,
+            stage,
+            bits: values.iter().map(|v| v.to_bits()).collect(),
+        }
+    }
+    pub fn values(&self) -> Vec<f64> {
+        self.bits.iter().map(|b| f64::from_bits(*b)).collect()
+    }
+}
+
+/// Relay → host.
+#[derive(Debug, Serialize, Deserialize)]
+pub enum Down {
+    /// Asks for a challenge.
+    Open,
+    /// The answer: HMAC-SHA256 over the challenge, the session and the configuration.
+    Auth {
+        mac: String,
+        config: String,
+    },
+    /// The participant's start line.
+    Start {
+        line: String,
+    },
+    /// A command to issue, with the samples the participant will read.
+    Command {
+        op: u8,
+        seq: u64,
+        step: u64,
+        stage: u32,
+        round: u32,
+        group: usize,
+        samples: Vec<Sample>,
+    },
+    /// The run stopped: stop the participant.
+    Stop,
+    Beat,
+}
+
+/// Host → relay.
+#[derive(Debug, Serialize, Deserialize)]
+pub enum Up {
+    Challenge {
+        nonce: String,
+    },
+    Refused {
+        message: String,
+    },
+    /// The participant's hello, and where it runs (evidence for the summary).
+    Hello {
+        line: String,
+        pid: u32,
+        netns: String,
+        hostname: String,
+    },
+    /// Command `seq` completed; what the participant published meanwhile.
+    Done {
+        seq: u64,
+        samples: Vec<Sample>,
+    },
+    Failed {
+        message: String,
+    },
+}
+
+pub fn encode<T: Serialize>(m: &T) -> Vec<u8> {
+    serde_json::to_vec(m).unwrap_or_default()
+}
+
+pub fn decode<'a, T: Deserialize<'a>>(b: &'a [u8]) -> Option<T> {
+    serde_json::from_slice(b).ok()
+}
+
+/// A host key: 32 random bytes, as 64 hex digits in the key file.
+pub struct Key(pub Vec<u8>);
+
+/// A key file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum KeyError {
+    #[error("reading the key file {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error(
+        "the key file {path} is not 64 hex digits (write one with `coordinator host --gen-key FILE`)"
+    )]
+    Format { path: String },
+    #[error("the key file {path} is readable by others (mode {mode:o}): chmod 600 it")]
+    Open { path: String, mode: u32 },
+    #[error("writing the key file {path}: {source}")]
+    Write {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+impl Key {
+    pub fn read(path: &std::path::Path) -> Result<Self, KeyError> {
+        use std::os::unix::fs::PermissionsExt;
+        let shown = path.display().to_string();
+        let read = |source| KeyError::Read {
+            path: shown.clone(),
+            source,
+        };
+        let meta = std::fs::metadata(path).map_err(read)?;
+        let mode = meta.permissions().mode() & 0o777;
+        if mode & 0o077 != 0 {
+            return Err(KeyError::Open { path: shown, mode });
+        }
+        let text = std::fs::read_to_string(path).map_err(read)?;
+        let text = text.trim();
+        if text.len() != 64 {
+            return Err(KeyError::Format { path: shown });
+        }
+        let bytes = (0..32)
+            .map(|i| u8::from_str_radix(&text[2 * i..2 * i + 2], 16))
+            .collect::<Result<Vec<u8>, _>>()
+            .map_err(|_| KeyError::Format { path: shown })?;
+        Ok(Self(bytes))
+    }
+
+    /// Writes a new random key, owner-only; refuses to overwrite a file.
+    pub fn generate(path: &std::path::Path) -> Result<(), KeyError> {
+        use std::io::Write;
+        use std::os::unix::fs::OpenOptionsExt;
+        let mut bytes = [0u8; 32];
+        random(&mut bytes);
+        let write = |source| KeyError::Write {
+            path: path.display().to_string(),
+            source,
+        };
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(path)
+            .map_err(write)?;
+        writeln!(f, "{}", hex(&bytes)).map_err(write)
+    }
+
+    /// HMAC-SHA256 over the host name, session, challenge and configuration.
+    pub fn mac(&self, host: &str, session: &str, nonce: &str, config: &str) -> Vec<u8> {
+        let mut m = self.hmac();
+        for part in ["cosync-host-v1", host, session, nonce, config] {
+            m.update(&(part.len() as u64).to_le_bytes());
+            m.update(part.as_bytes());
+        }
+        m.finalize().into_bytes().to_vec()
+    }
+
+    /// Whether `mac_hex` is [`Key::mac`] of these (compared in constant time).
+    pub fn verify(
+        &self,
+        host: &str,
+        session: &str,
+        nonce: &str,
+        config: &str,
+        mac_hex: &str,
+    ) -> bool {
+        let Some(given) = unhex(mac_hex) else {
+            return false;
+        };
+        let mut m = self.hmac();
+        for part in ["cosync-host-v1", host, session, nonce, config] {
+            m.update(&(part.len() as u64).to_le_bytes());
+            m.update(part.as_bytes());
+        }
+        m.verify_slice(&given).is_ok()
+    }
+
+    fn hmac(&self) -> Hmac<Sha256> {
+        // HMAC takes keys of any length: this cannot fail.
+        <Hmac<Sha256> as Mac>::new_from_slice(&self.0).expect("HMAC accepts any key length")
+    }
+}
+
+/// Random bytes from the kernel.
+pub fn random(buf: &mut [u8]) {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match rustix::rand::getrandom(&mut buf[filled..], rustix::rand::GetRandomFlags::empty()) {
+            Ok(n) => filled += n,
+            Err(_) => std::thread::yield_now(),
+        }
+    }
+}
+
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn unhex(text: &str) -> Option<Vec<u8>> {
+    if !text.len().is_multiple_of(2) {
+        return None;
+    }
+    (0..text.len() / 2)
+        .map(|i| u8::from_str_radix(text.get(2 * i..2 * i + 2)?, 16).ok())
+        .collect()
+}
+
+/// A fresh random id (sessions, challenges).
+pub fn fresh_id() -> String {
+    let mut b = [0u8; 16];
+    random(&mut b);
+    hex(&b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mac_binds_key_session_challenge_and_configuration() {
+        let k = Key(vec![7; 32]);
+        let mac = hex(&k.mac("b", "s1", "n1", "cfg"));
+        assert!(k.verify("b", "s1", "n1", "cfg", &mac));
+        assert!(!k.verify("b", "s1", "n2", "cfg", &mac));
+        assert!(!k.verify("b", "s2", "n1", "cfg", &mac));
+        assert!(!k.verify("b", "s1", "n1", "cfg2", &mac));
+        assert!(!Key(vec![8; 32]).verify("b", "s1", "n1", "cfg", &mac));
+        assert_eq!(session_of(&down_key("b", "abc")), Some("abc"));
+    }
+
+    #[test]
+    fn samples_travel_bit_for_bit() {
+        let v = [0.1, -0.0, f64::MIN_POSITIVE, 1e300];
+        let s = Sample::new(2, 5, 3, &v);
+        let back: Sample = decode(&encode(&s)).unwrap();
+        let got = back.values();
+        assert!(v.iter().zip(&got).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+}

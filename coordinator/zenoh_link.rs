@@ -1,0 +1,115 @@
+//! The one module that knows Zenoh (issue #13; `tests/invariants.rs` checks it): a session
+//! configured for explicit endpoints only — no multicast scouting, no gossip, no other
+//! transport than TCP — that puts byte messages on keys and hands every message of its
+//! subscriptions, in arrival order, to one blocking queue.
+
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::time::Duration;
+
+use zenoh::Wait;
+
+/// A failure of the Zenoh session.
+#[derive(Debug, thiserror::Error)]
+#[error("zenoh: {0}")]
+pub struct LinkError(String);
+
+fn err(e: impl std::fmt::Display) -> LinkError {
+    LinkError(e.to_string())
+}
+
+/// One message: its key and its bytes.
+pub type Message = (String, Vec<u8>);
+
+/// A Zenoh session with its subscriptions' queue.
+pub struct Link {
+    // Field order is drop order: subscriptions before the session.
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    session: zenoh::Session,
+    tx: Sender<Message>,
+    rx: std::sync::Mutex<Receiver<Message>>,
+}
+
+/// The configuration every cosync session shares: TCP only, where it is told.
+fn config(mode: &str, listen: &[&str], connect: &[&str]) -> Result<zenoh::Config, LinkError> {
+    let mut c = zenoh::Config::default();
+    let list = |v: &[&str]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+    let set = |c: &mut zenoh::Config, key: &str, value: String| {
+        c.insert_json5(key, &value)
+            .map_err(|e| LinkError(format!("configuring {key}: {e}")))
+    };
+    set(&mut c, "mode", format!("\"{mode}\""))?;
+    set(&mut c, "listen/endpoints", list(listen))?;
+    set(&mut c, "connect/endpoints", list(connect))?;
+    set(&mut c, "scouting/multicast/enabled", "false".into())?;
+    set(&mut c, "scouting/gossip/enabled", "false".into())?;
+    set(&mut c, "adminspace/enabled", "false".into())?;
+    if !connect.is_empty() {
+        // Give up (an error) when the endpoint cannot be reached in 3 s.
+        set(&mut c, "connect/timeout_ms", "3000".into())?;
+        set(&mut c, "connect/exit_on_failure", "true".into())?;
+    }
+    Ok(c)
+}
+
+impl Link {
+    /// A host daemon's session, accepting connections on `endpoint` only.
+    pub fn listen(endpoint: &str) -> Result<Self, LinkError> {
+        Self::open(config("peer", &[endpoint], &[])?)
+    }
+
+    /// A coordinator-side session connected to the daemon at `endpoint`; it listens nowhere.
+    pub fn connect(endpoint: &str) -> Result<Self, LinkError> {
+        Self::open(config("client", &[], &[endpoint])?)
+    }
+
+    fn open(config: zenoh::Config) -> Result<Self, LinkError> {
+        let session = zenoh::open(config).wait().map_err(err)?;
+        let (tx, rx) = channel();
+        Ok(Self {
+            subscribers: Vec::new(),
+            session,
+            tx,
+            rx: std::sync::Mutex::new(rx),
+        })
+    }
+
+    /// Queues every message put on keys matching `key_expr` from now on.
+    pub fn subscribe(&mut self, key_expr: &str) -> Result<(), LinkError> {
+        let tx = self.tx.clone();
+        let sub = self
+            .session
+            .declare_subscriber(key_expr.to_string())
+            .callback(move |sample| {
+                let _ = tx.send((
+                    sample.key_expr().as_str().to_string(),
+                    sample.payload().to_bytes().into_owned(),
+                ));
+            })
+            .wait()
+            .map_err(err)?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Puts `bytes` on `key` (reliable, in order per key).
+    pub fn put(&self, key: &str, bytes: Vec<u8>) -> Result<(), LinkError> {
+        self.session.put(key.to_string(), bytes).wait().map_err(err)
+    }
+
+    /// Puts an empty message on `key` every `every` from another thread, while the session
+    /// lasts (the other side's sign of life).
+    pub fn beat(&self, key: String, bytes: Vec<u8>, every: Duration) {
+        let session = self.session.clone();
+        std::thread::spawn(move || {
+            while !session.is_closed() && session.put(key.clone(), bytes.clone()).wait().is_ok() {
+                std::thread::sleep(every);
+            }
+        });
+    }
+
+    /// The next queued message, waiting at most `within`.
+    pub fn recv(&self, within: Duration) -> Option<Message> {
+        let rx = self.rx.lock().unwrap_or_else(|e| e.into_inner());
+        rx.recv_timeout(within).ok()
+    }
+}
