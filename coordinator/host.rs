@@ -232,6 +232,10 @@ impl Local {
         let setup = Clock::new(Rk4, local.config.steps, 1, local.config.h).setup();
         local.barrier.send(setup, Wake::Everyone, 1);
         let name = local.config.participant.name.clone();
+        // One directory per session: a session that ends removes its own when empty.
+        let log_dir = s.log_dir.join(format!("{name}-{}", s.id));
+        std::fs::create_dir_all(&log_dir)
+            .map_err(|e| format!("creating {}: {e}", log_dir.display()))?;
         local
             .children
             .spawn(Launch {
@@ -241,7 +245,7 @@ impl Local {
                 arg0: program.arg0.as_deref(),
                 args: &program.args,
                 working_dir: None,
-                log_dir: &s.log_dir,
+                log_dir: &log_dir,
             })
             .map_err(|e| format!("starting {}: {e}", program.shown))?;
         local.children.list[0]

@@ -296,3 +296,325 @@ fn needs_root_a_coordinator_without_the_key_is_refused() {
         r.stderr()
     );
 }
+
+/// Pids whose parent is `pid` (from /proc).
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        // Fields after the command (which may hold spaces): state, ppid, …
+        let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+        if rest
+            .split_whitespace()
+            .nth(1)
+            .and_then(|v| v.parse::<u32>().ok())
+            == Some(pid)
+        {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// A long split run of fig2-left in the background, once it is past its start.
+fn long_split_run(dir: &Path, daemon: &Daemon, out: &Path) -> (Child, PathBuf) {
+    let topo = fig2_left_split(
+        dir,
+        &format!(
+            "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\n",
+            daemon.endpoint
+        ),
+        &[3, 4],
+    );
+    let child = crate::util::coordinator()
+        .args([
+            "run",
+            arg(&topo),
+            "--steps",
+            "1000000",
+            "-q",
+            "--out",
+            arg(out),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("coordinator");
+    // Running once the participants on b are computing: rows reach the trajectory.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let rows =
+        || std::fs::read_to_string(out.join("trajectory.csv")).map_or(0, |t| t.lines().count());
+    while rows() < 3 {
+        assert!(Instant::now() < deadline, "the split run did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    (child, topo)
+}
+
+/// Waits for `child` to exit within `bound`; returns how long it took and its stderr.
+fn exits_within(mut child: Child, bound: Duration) -> (Duration, i32, String) {
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            let mut err = String::new();
+            use std::io::Read;
+            if let Some(mut e) = child.stderr.take() {
+                let _ = e.read_to_string(&mut err);
+            }
+            return (t0.elapsed(), status.code().unwrap_or(-1), err);
+        }
+        if t0.elapsed() > bound + Duration::from_secs(10) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("the coordinator did not stop within {bound:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+#[ignore = "needs root: network namespaces (CI's second pass)"]
+fn needs_root_a_killed_host_stops_the_run_within_two_seconds_naming_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let ns = Netns::new("hk");
+    let mut daemon = Daemon::start(&ns, "b", &key, &[]);
+    let out = dir.path().join("out");
+    let (child, _) = long_split_run(dir.path(), &daemon, &out);
+    let _ = daemon.child.kill();
+    let (took, code, err) = exits_within(child, Duration::from_secs(2));
+    assert!(took < Duration::from_secs(2), "took {took:?}: {err}");
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("host b") && err.contains("step") && err.contains("stage"),
+        "{err}"
+    );
+    // Every completed record is kept.
+    let summary = crate::util::read_summary(&out);
+    assert_eq!(summary["status"], "failed", "{summary}");
+    let rows = std::fs::read_to_string(out.join("trajectory.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64;
+    assert!(
+        rows > 1 && summary["records_on_disk"].as_u64() == Some(rows - 1),
+        "{summary}"
+    );
+}
+
+#[test]
+#[ignore = "needs root: network namespaces (CI's second pass)"]
+fn needs_root_a_silent_host_is_named_before_the_stage_timeout() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let ns = Netns::new("hs");
+    let daemon = Daemon::start(&ns, "b", &key, &[]);
+    let out = dir.path().join("out");
+    let (child, _) = long_split_run(dir.path(), &daemon, &out);
+    let pid = daemon.child.id() as i32;
+    let _ = Command::new("kill")
+        .args(["-STOP", &pid.to_string()])
+        .status();
+    let (took, code, err) = exits_within(child, Duration::from_secs(10));
+    let _ = Command::new("kill")
+        .args(["-CONT", &pid.to_string()])
+        .status();
+    assert!(
+        took < Duration::from_secs(10),
+        "took {took:?} (the stage timeout is 10 s): {err}"
+    );
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("host b") && err.contains("step"), "{err}");
+}
+
+#[test]
+#[ignore = "needs root: network namespaces (CI's second pass)"]
+fn needs_root_a_killed_coordinator_frees_the_host_within_two_seconds_for_the_next_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let ns = Netns::new("ck");
+    let daemon = Daemon::start(&ns, "b", &key, &[]);
+    let out = dir.path().join("out");
+    let (mut child, topo) = long_split_run(dir.path(), &daemon, &out);
+    let host_pid = daemon.child.id();
+    assert_eq!(
+        children_of(host_pid).len(),
+        4,
+        "node3, exo3, node4, exo4 run on b"
+    );
+    let _ = child.kill();
+    let t0 = Instant::now();
+    let _ = child.wait();
+    while !children_of(host_pid).is_empty() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(2),
+            "the host's participants outlived the coordinator by 2 s: {:?}",
+            children_of(host_pid)
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // The host takes the next run.
+    let again = dir.path().join("again");
+    let r = run(&[
+        "run",
+        arg(&topo),
+        "--steps",
+        "200",
+        "-q",
+        "--out",
+        arg(&again),
+    ]);
+    assert_eq!(r.code(), Some(0), "{}", r.stderr());
+}
+
+#[test]
+#[ignore = "needs root: network namespaces (CI's second pass)"]
+fn needs_root_a_host_runs_custom_commands_only_from_its_allow_list() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let plant = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/debug/custom-plant");
+    if !plant.exists() {
+        let st = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+            .args(["build", "-p", "custom-plant"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .status()
+            .expect("cargo build");
+        assert!(st.success());
+    }
+    let custom = format!(
+        "[[node]]\nid = 3\nhost = \"b\"\nplant = {{ model = \"custom\", command = \"{}\", params = {{ a = 0.7, b = 0.8, eps = 0.08, current = 0.5 }}, sigma = 1.0, x0 = [1.0, 0.5] }}\n",
+        plant.display()
+    );
+    let write = |endpoint: &str| {
+        let mut text = std::fs::read_to_string(topology("fig2-left")).expect("fig2-left");
+        text = text.replace("[[node]]\nid = 3\n", &custom);
+        text.push_str(&format!(
+            "\n[hosts]\nb = {{ connect = \"{endpoint}\", key_file = \"b.key\" }}\n"
+        ));
+        let p = dir.path().join("custom.toml");
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    {
+        let ns = Netns::new("al");
+        let daemon = Daemon::start(&ns, "b", &key, &[]);
+        let topo = write(&daemon.endpoint);
+        let out = dir.path().join("refused");
+        let r = run(&["run", arg(&topo), "--steps", "20", "-q", "--out", arg(&out)]);
+        assert_ne!(r.code(), Some(0));
+        let log = std::fs::read_to_string(out.join("logs/node3.stderr")).unwrap_or_default();
+        assert!(
+            log.contains("is not allowed on host b"),
+            "{}\n{log}",
+            r.stderr()
+        );
+    }
+    let ns = Netns::new("am");
+    let allow = plant.display().to_string();
+    let daemon = Daemon::start(&ns, "b", &key, &["--allow", &allow]);
+    let topo = write(&daemon.endpoint);
+    let split = dir.path().join("allowed");
+    let local = dir.path().join("local");
+    let r = run(&[
+        "run",
+        arg(&topo),
+        "--steps",
+        "300",
+        "-q",
+        "--out",
+        arg(&split),
+    ]);
+    assert_eq!(r.code(), Some(0), "{}", r.stderr());
+    let mut local_text = std::fs::read_to_string(&topo).unwrap();
+    local_text = local_text.replace("host = \"b\"\n", "");
+    let local_topo = dir.path().join("custom-local.toml");
+    std::fs::write(&local_topo, local_text).unwrap();
+    let r = run(&[
+        "run",
+        arg(&local_topo),
+        "--steps",
+        "300",
+        "-q",
+        "--out",
+        arg(&local),
+    ]);
+    assert_eq!(r.code(), Some(0), "{}", r.stderr());
+    assert_same_bytes(&split.join("trajectory.csv"), &local.join("trajectory.csv"));
+}
+
+#[test]
+#[ignore = "needs root: network namespaces (CI's second pass)"]
+fn needs_root_cor2_on_three_hosts_is_byte_identical() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key_b = gen_key(dir.path(), "b");
+    let key_c = gen_key(dir.path(), "c");
+    let (ns_b, ns_c) = (Netns::new("cb"), Netns::new("cc"));
+    let b = Daemon::start(&ns_b, "b", &key_b, &[]);
+    let c = Daemon::start(&ns_c, "c", &key_c, &[]);
+    let mut text = std::fs::read_to_string(topology("cor2")).expect("cor2");
+    for (id, host) in [(4, "b"), (5, "b"), (6, "c")] {
+        let entry = format!("[[edge]]\nid = {id}\n");
+        assert!(
+            text.contains(&entry),
+            "cor2 has an [[edge]] entry for edge {id}"
+        );
+        text = text.replace(&entry, &format!("{entry}host = \"{host}\"\n"));
+    }
+    text.push_str(&format!(
+        "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\nc = {{ connect = \"{}\", key_file = \"c.key\" }}\n",
+        b.endpoint, c.endpoint
+    ));
+    let topo = dir.path().join("cor2-split.toml");
+    std::fs::write(&topo, text).unwrap();
+    let split = dir.path().join("split");
+    let local = dir.path().join("local");
+    let r = run(&[
+        "run",
+        arg(&topo),
+        "--steps",
+        "5000",
+        "-q",
+        "--out",
+        arg(&split),
+    ]);
+    assert_eq!(r.code(), Some(0), "{}", r.stderr());
+    let r = run(&[
+        "run",
+        arg(&topo),
+        "--in-process",
+        "--steps",
+        "5000",
+        "-q",
+        "--out",
+        arg(&local),
+    ]);
+    assert_eq!(r.code(), Some(0), "{}", r.stderr());
+    assert_same_bytes(&split.join("trajectory.csv"), &local.join("trajectory.csv"));
+    let summary = crate::util::read_summary(&split);
+    for (host, ns, edges) in [
+        ("b", &ns_b, vec!["edge4", "edge5"]),
+        ("c", &ns_c, vec!["edge6"]),
+    ] {
+        let h = &summary["hosts"][host];
+        assert!(h["samples_sent"].as_u64().unwrap_or(0) > 0, "{summary}");
+        assert!(h["samples_received"].as_u64().unwrap_or(0) > 0, "{summary}");
+        let names: Vec<&String> = h["participants"]
+            .as_object()
+            .expect("participants")
+            .keys()
+            .collect();
+        assert_eq!(names, edges, "{summary}");
+        for e in &edges {
+            assert_eq!(
+                h["participants"][e]["netns"].as_str(),
+                Some(ns.id().as_str()),
+                "{summary}"
+            );
+        }
+    }
+}
