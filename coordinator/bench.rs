@@ -136,6 +136,13 @@ pub struct BenchArgs {
     /// Skip the bare barrier floor.
     #[arg(long)]
     pub no_floor: bool,
+    /// The cross-host case instead (feature `multi-host`): split fig2-left and a 2 × 32-node
+    /// ring over a loopback host daemon, side by side with the single-host runs.
+    #[arg(long)]
+    pub cross_host: bool,
+    /// Nodes of the cross-host ring (half of them on the other host).
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(4..=4096))]
+    pub cross_host_ring: u64,
 }
 
 /// Builds the TOML text of a generated benchmark topology.
@@ -542,6 +549,14 @@ pub fn main(args: BenchArgs) -> Result<Outcome, crate::error::Error> {
     println!("{}", machine());
     if args.stress {
         return Ok(Outcome::Code(stress(&args)?));
+    }
+    if args.cross_host {
+        #[cfg(feature = "multi-host")]
+        return crate::bench_hosts::main(&args);
+        #[cfg(not(feature = "multi-host"))]
+        return Err(crate::error::Error::Refused(
+            "bench --cross-host needs a coordinator built with --features multi-host".into(),
+        ));
     }
     let mut cases: Vec<(String, String)> = Vec::new();
     if let Some(path) = &args.topology {

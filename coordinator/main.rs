@@ -5,6 +5,8 @@
 //! (nothing was run), 130 interrupted (Ctrl-C or SIGTERM; results so far are kept).
 
 mod bench;
+#[cfg(feature = "multi-host")]
+mod bench_hosts;
 // The built-in agents' `main`, which `__agent` runs (agents/builtin.rs).
 #[path = "../agents/builtin.rs"]
 mod builtin;

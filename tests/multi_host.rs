@@ -618,3 +618,22 @@ fn needs_root_cor2_on_three_hosts_is_byte_identical() {
         }
     }
 }
+
+#[test]
+fn bench_cross_host_measures_split_runs_identical_to_in_process() {
+    let r = run(&[
+        "bench",
+        "--cross-host",
+        "--cross-host-ring",
+        "4",
+        "--steps",
+        "20",
+        "--repeats",
+        "1",
+    ]);
+    assert_eq!(r.code(), Some(0), "{}\n{}", r.stdout(), r.stderr());
+    let out = r.stdout();
+    assert!(out.contains("fig2-left, nodes 3-4 on b"), "{out}");
+    assert!(out.contains("ring-4, nodes 3-4 on b"), "{out}");
+    assert_eq!(out.matches("| yes").count(), 2, "{out}");
+}
