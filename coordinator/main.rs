@@ -119,6 +119,9 @@ fn main() -> ExitCode {
     // `run -q` prints nothing but errors, log warnings included (COSYNC_LOG still overrides).
     let level = match &cli.command {
         Command::Run(args) if args.quiet => "error",
+        // Zenoh warns at every start that gossip is off, which is how cosync configures it.
+        #[cfg(feature = "multi-host")]
+        Command::Host(_) => "warn,zenoh=error,zenoh_transport=error,zenoh_link=error",
         _ => "warn",
     };
     tracing_subscriber::fmt()
