@@ -21,7 +21,7 @@ struct Netns {
 
 impl Netns {
     fn new(tag: &str) -> Self {
-        let x = 1 + (std::process::id() as usize * 7 + tag.len() * 31 + nanos()) % 250;
+        let x = free_subnet();
         let name = format!("cosync-{tag}-{x}");
         let (outer, inner) = (format!("cvo{x}{tag}"), format!("cvi{x}{tag}"));
         let ip = |args: &[&str]| {
@@ -70,6 +70,23 @@ impl Drop for Netns {
             .args(["netns", "del", &self.name])
             .status();
     }
+}
+
+/// A subnet 10.213.x.0/30 that no test of this binary holds and no interface uses.
+fn free_subnet() -> usize {
+    static TAKEN: std::sync::Mutex<Vec<usize>> = std::sync::Mutex::new(Vec::new());
+    let mut taken = TAKEN.lock().unwrap_or_else(|e| e.into_inner());
+    let used = Command::new("ip")
+        .args(["-o", "addr"])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+        .unwrap_or_default();
+    let start = std::process::id() as usize + nanos();
+    (0..250)
+        .map(|k| 1 + (start + k) % 250)
+        .find(|x| !taken.contains(x) && !used.contains(&format!("10.213.{x}.")))
+        .inspect(|x| taken.push(*x))
+        .expect("a free 10.213.x.0/30 subnet")
 }
 
 fn nanos() -> usize {
