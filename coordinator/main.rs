@@ -5,6 +5,8 @@
 //! (nothing was run), 130 interrupted (Ctrl-C or SIGTERM; results so far are kept).
 
 mod bench;
+#[cfg(feature = "multi-host")]
+mod bench_hosts;
 // The built-in agents' `main`, which `__agent` runs (agents/builtin.rs).
 #[path = "../agents/builtin.rs"]
 mod builtin;
@@ -13,11 +15,14 @@ mod check_agent;
 #[cfg(feature = "fmi")]
 mod check_fmu;
 mod checkpoint;
+mod cpu_placement;
 mod drive;
 mod error;
 mod events;
 mod find;
 mod floor;
+#[cfg(feature = "multi-host")]
+mod host;
 mod in_process_custom;
 mod limits;
 mod load;
@@ -29,12 +34,18 @@ mod plot;
 mod probe;
 mod procfs;
 mod progress;
+#[cfg(feature = "multi-host")]
+mod relay;
+#[cfg(feature = "multi-host")]
+mod remote;
 mod results_dir;
 mod run;
 mod rundir;
 mod spawn;
 mod summary;
 mod sweep;
+#[cfg(feature = "multi-host")]
+mod zenoh_link;
 
 use std::process::ExitCode;
 
@@ -78,6 +89,15 @@ enum Command {
     /// Benchmark generated (or given) topologies multi-process, in-process and against a
     /// bare barrier floor; or, with --stress, one long checked run.
     Bench(bench::BenchArgs),
+    /// Run this machine's part of multi-host runs: listen on a Zenoh endpoint and start the
+    /// participants a coordinator holding this host's key places here (docs/multi-host.md).
+    /// `--gen-key FILE` writes a new key.
+    #[cfg(feature = "multi-host")]
+    Host(host::HostArgs),
+    /// Internal: the coordinator's relay of a participant on another host (spawned by `run`).
+    #[cfg(feature = "multi-host")]
+    #[command(name = "__relay", hide = true)]
+    Relay(relay::RelayArgs),
     /// Internal: one participant of the bare barrier floor (spawned by `bench`).
     #[command(name = "__floor-participant", hide = true)]
     FloorParticipant {
@@ -108,9 +128,16 @@ fn main() -> ExitCode {
     if let Command::Agent { kind, .. } = cli.command {
         find::agent_main(kind);
     }
+    #[cfg(feature = "multi-host")]
+    if let Command::Relay(args) = &cli.command {
+        return ExitCode::from(relay::main(args));
+    }
     // `run -q` prints nothing but errors, log warnings included (COSYNC_LOG still overrides).
     let level = match &cli.command {
         Command::Run(args) if args.quiet => "error",
+        // Zenoh warns at every start that gossip is off, which is how cosync configures it.
+        #[cfg(feature = "multi-host")]
+        Command::Host(_) => "warn,zenoh=error,zenoh_transport=error,zenoh_link=error",
         _ => "warn",
     };
     tracing_subscriber::fmt()
@@ -141,6 +168,10 @@ fn main() -> ExitCode {
             .map(|()| Outcome::Success)
             .map_err(Error::from),
         Command::Agent { kind, .. } => find::agent_main(kind),
+        #[cfg(feature = "multi-host")]
+        Command::Host(args) => host::main(args),
+        #[cfg(feature = "multi-host")]
+        Command::Relay(_) => unreachable!("handled above"),
     };
     // The one place that prints how a command ended and turns it into the exit code.
     error::report(result)

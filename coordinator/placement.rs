@@ -1,117 +1,221 @@
-//! Placing participants on CPUs by measured cost (issue #15). Participants pin themselves
-//! round-robin by index when they start (`cosync_runtime::agent::pin_to_core`), which balances
-//! the CPUs only when every participant costs the same. The coordinator measures each
-//! participant's CPU time over a window of early steps and re-pins them greedily (longest
-//! first, each on the CPU with the least load so far), once. Placement never changes a
-//! result: the arithmetic of every participant is the same wherever it runs.
-//! `COSYNC_NO_PIN=1` turns it off with the pinning.
+//! Where each participant runs (issue #13): the topology's `[hosts]` and `host = "…"`, with
+//! `--host NAME=ENDPOINT` overrides, mapped onto the network's participants (an exosystem goes
+//! with its node), and which samples cross hosts. Pure: no Zenoh here (that is
+//! `zenoh_link.rs`, built only with the `multi-host` feature).
 
-/// The CPUs this process may use, or `None` when there is nothing to balance.
-fn cpus() -> Option<Vec<usize>> {
-    if std::env::var_os("COSYNC_NO_PIN").is_some() {
-        return None;
-    }
-    let allowed = rustix::thread::sched_getaffinity(None).ok()?;
-    let cpus: Vec<usize> = (0..rustix::thread::CpuSet::MAX_CPU)
-        .filter(|&c| allowed.is_set(c))
-        .collect();
-    (cpus.len() >= 2).then_some(cpus)
+use cosync_core::network::{Network, ParticipantKind};
+use cosync_core::topology::{Placement, Topology, endpoint_problem};
+
+/// `--host NAME=ENDPOINT`: a command-line address for a declared host.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct HostOverride {
+    pub name: String,
+    pub endpoint: String,
 }
 
-/// The greedy assignment: participant `i` with cost `costs[i]` goes to index `plan[i]` of
-/// `cpus` CPUs. Equal costs give the round-robin placement (`i % cpus`).
-pub fn plan(costs: &[f64], cpus: usize) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..costs.len()).collect();
-    // Longest first; ties in index order, so that equal costs keep round-robin.
-    order.sort_by(|&a, &b| costs[b].total_cmp(&costs[a]).then(a.cmp(&b)));
-    let mut load = vec![0.0f64; cpus.max(1)];
-    let mut plan = vec![0; costs.len()];
-    for (rank, i) in order.into_iter().enumerate() {
-        let least = (0..load.len())
-            .min_by(|&a, &b| load[a].total_cmp(&load[b]).then(a.cmp(&b)))
-            .unwrap_or(0);
-        // Equal loads: the round-robin CPU of this rank.
-        let cpu = if load.iter().all(|&l| l == load[least]) {
-            rank % load.len()
-        } else {
-            least
+impl std::str::FromStr for HostOverride {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let Some((name, endpoint)) = s.split_once('=') else {
+            return Err(format!(
+                "expected NAME=ENDPOINT such as b=tcp/10.0.0.2:7447, found {s:?}"
+            ));
         };
-        load[cpu] += costs[i];
-        plan[i] = cpu;
+        if let Some(why) = endpoint_problem(endpoint) {
+            return Err(why);
+        }
+        Ok(Self {
+            name: name.to_string(),
+            endpoint: endpoint.to_string(),
+        })
     }
-    plan
 }
 
-/// The load of the busiest CPU when participant `i` runs on CPU `placement[i]`.
-pub fn busiest(costs: &[f64], placement: &[usize], cpus: usize) -> f64 {
-    let mut load = vec![0.0f64; cpus.max(1)];
-    for (&c, &cpu) in costs.iter().zip(placement) {
-        load[cpu] += c;
-    }
-    load.into_iter().fold(0.0, f64::max)
-}
-
-/// Measures the participants between [`Placement::start`] and [`Placement::apply`].
-#[derive(Debug, Default)]
-pub struct Placement {
-    at_start: Vec<f64>,
-}
-
-/// The measuring window: from the end of this step …
-const WINDOW_FROM: u64 = 2;
-/// … for this many steps. Runs shorter than a few windows are left as they are.
-const WINDOW_STEPS: u64 = 10;
-
-impl Placement {
-    /// Called after every step of a run of `steps` steps: opens and closes the window.
-    pub fn step_finished(&mut self, k: u64, steps: u64, pids: impl Iterator<Item = u32>) {
-        if steps < 5 * (WINDOW_FROM + WINDOW_STEPS) {
-            return;
-        }
-        if k == WINDOW_FROM {
-            self.start(pids);
-        } else if k == WINDOW_FROM + WINDOW_STEPS {
-            let pids: Vec<u32> = pids.collect();
-            self.apply(&pids);
-        }
-    }
-
-    /// The start of the measuring window.
-    pub fn start(&mut self, pids: impl Iterator<Item = u32>) {
-        self.at_start = pids.map(crate::procfs::cpu_s).collect();
-    }
-
-    /// The end of the window: re-pins every participant by the CPU time it used since
-    /// [`Placement::start`]. Returns the CPU index chosen for each (empty when nothing
-    /// was balanced).
-    pub fn apply(&mut self, pids: &[u32]) -> Vec<usize> {
-        let Some(cpus) = cpus() else {
-            return Vec::new();
-        };
-        if self.at_start.len() != pids.len() {
-            return Vec::new();
-        }
-        let costs: Vec<f64> = pids
-            .iter()
-            .zip(&self.at_start)
-            .map(|(&p, &s)| (crate::procfs::cpu_s(p) - s).max(0.0))
-            .collect();
-        let plan = plan(&costs, cpus.len());
-        // Re-pinned only when it pays: the round-robin placement's busiest CPU carries
-        // clearly more than the plan's (equal participants stay where they are).
-        let round_robin: Vec<usize> = (0..costs.len()).map(|i| i % cpus.len()).collect();
-        if busiest(&costs, &round_robin, cpus.len()) <= 1.1 * busiest(&costs, &plan, cpus.len()) {
-            return Vec::new();
-        }
-        for (&pid, &c) in pids.iter().zip(&plan) {
-            let mut one = rustix::thread::CpuSet::new();
-            one.set(cpus[c]);
-            if let Some(pid) = rustix::process::Pid::from_raw(pid as i32) {
-                let _ = rustix::thread::sched_setaffinity(Some(pid), &one);
+/// Applies `--host` overrides; an override naming no declared host is an error (exit 2).
+pub fn apply_overrides(
+    placement: &mut Placement,
+    overrides: &[HostOverride],
+) -> Result<(), String> {
+    for o in overrides {
+        match placement.hosts.iter_mut().find(|h| h.name == o.name) {
+            Some(h) => h.connect = o.endpoint.clone(),
+            None => {
+                let known: Vec<&str> = placement.hosts.iter().map(|h| h.name.as_str()).collect();
+                return Err(format!(
+                    "--host {}={}: the topology declares no host `{}` (its [hosts]: {})",
+                    o.name,
+                    o.endpoint,
+                    o.name,
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
+                ));
             }
         }
-        plan
     }
+    Ok(())
+}
+
+/// The host of every participant (index into `placement.hosts`; `None`: the coordinator's).
+pub fn participant_hosts(topology: &Topology, network: &Network) -> Vec<Option<usize>> {
+    let p = &topology.placement;
+    network
+        .participants
+        .iter()
+        .map(|part| {
+            let k = part.id.saturating_sub(1);
+            match part.kind {
+                ParticipantKind::Plant | ParticipantKind::Exosystem => {
+                    p.node_host.get(k).copied().flatten()
+                }
+                ParticipantKind::Edge => p.edge_host.get(k).copied().flatten(),
+            }
+        })
+        .collect()
+}
+
+/// The samples that cross hosts in every stage: each (source participant, destination host)
+/// pair once, where some participant on the destination host reads the source's output and
+/// the source runs elsewhere. Sorted.
+pub fn crossings(network: &Network, hosts: &[Option<usize>]) -> Vec<(usize, Option<usize>)> {
+    let mut out: Vec<(usize, Option<usize>)> = Vec::new();
+    for (i, p) in network.participants.iter().enumerate() {
+        for &src in &p.inputs {
+            let pair = (src, hosts[i]);
+            if hosts[src] != hosts[i] && !out.contains(&pair) {
+                out.push(pair);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// How `drive` starts each participant: its relay when it runs on another host.
+pub fn remote_agents(
+    topology: &Topology,
+    network: &Network,
+) -> Vec<Option<crate::drive::RemoteAgent>> {
+    let p = &topology.placement;
+    participant_hosts(topology, network)
+        .into_iter()
+        .map(|h| {
+            h.map(|h| crate::drive::RemoteAgent {
+                host: p.hosts[h].name.clone(),
+                connect: p.hosts[h].connect.clone(),
+                key_file: p.hosts[h].key_file.clone(),
+            })
+        })
+        .collect()
+}
+
+/// A placement on other hosts needs a coordinator built with the `multi-host` feature.
+pub fn check_supported(topology: &Topology) -> Result<(), String> {
+    if topology.placement.is_distributed() && !cfg!(feature = "multi-host") {
+        return Err(format!(
+            "{}: places participants on other hosts, but this coordinator was built without multi-host support: build it with `cargo build --release --features multi-host` (docs/multi-host.md)",
+            topology.name
+        ));
+    }
+    Ok(())
+}
+
+/// The relays' counters (`logs/<participant>.zenoh.json`, written by relay.rs) summed per
+/// host for summary.json: samples sent and received over Zenoh, and each participant's
+/// remote pid and network namespace. `None` when no participant ran elsewhere.
+pub fn host_counters(logs: &std::path::Path) -> Option<serde_json::Value> {
+    let mut hosts = serde_json::Map::new();
+    let mut files: Vec<_> = std::fs::read_dir(logs)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.to_string_lossy().ends_with(".zenoh.json"))
+        .collect();
+    files.sort();
+    for f in files {
+        let Some(c) = std::fs::read_to_string(&f)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        else {
+            continue;
+        };
+        let Some(host) = c["host"].as_str() else {
+            continue;
+        };
+        let entry = hosts.entry(host.to_string()).or_insert_with(|| {
+            serde_json::json!({"connect": c["connect"], "samples_sent": 0, "samples_received": 0, "participants": {}})
+        });
+        for key in ["samples_sent", "samples_received"] {
+            let sum = entry[key].as_u64().unwrap_or(0) + c[key].as_u64().unwrap_or(0);
+            entry[key] = sum.into();
+        }
+        if let Some(name) = c["participant"].as_str() {
+            entry["participants"][name] = serde_json::json!({
+                "pid": c["remote_pid"],
+                "netns": c["remote_netns"],
+                "hostname": c["remote_hostname"],
+            });
+        }
+    }
+    (!hosts.is_empty()).then_some(serde_json::Value::Object(hosts))
+}
+
+/// `check`'s placement lines: each host, its participants, and the samples crossing hosts.
+pub fn report(topology: &Topology, network: &Network, hosts: &[Option<usize>]) -> Vec<String> {
+    let p = &topology.placement;
+    let name = |h: Option<usize>| h.map_or("local", |h| p.hosts[h].name.as_str());
+    let mut lines = vec!["placement:".to_string()];
+    let mut groups: Vec<Option<usize>> = vec![None];
+    groups.extend((0..p.hosts.len()).map(Some));
+    for g in groups {
+        let members: Vec<&str> = network
+            .participants
+            .iter()
+            .zip(hosts)
+            .filter(|(_, h)| **h == g)
+            .map(|(part, _)| part.name.as_str())
+            .collect();
+        let addr = g.map_or_else(
+            || "the coordinator's machine".to_string(),
+            |h| format!("{}, key {}", p.hosts[h].connect, p.hosts[h].key_file),
+        );
+        lines.push(format!(
+            "  host {} ({addr}): {}",
+            name(g),
+            if members.is_empty() {
+                "no participants".to_string()
+            } else {
+                members.join(", ")
+            }
+        ));
+    }
+    let cross = crossings(network, hosts);
+    let shown: Vec<String> = cross
+        .iter()
+        .map(|&(src, to)| {
+            format!(
+                "{} ({} → {})",
+                network.participants[src].name,
+                name(hosts[src]),
+                name(to)
+            )
+        })
+        .collect();
+    lines.push(format!(
+        "  samples crossing hosts per stage: {}{}",
+        cross.len(),
+        if shown.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", shown.join(", "))
+        }
+    ));
+    let remote = hosts.iter().filter(|h| h.is_some()).count();
+    lines.push(format!(
+        "  records crossing hosts per recorded step: {remote}"
+    ));
+    lines
 }
 
 #[cfg(test)]
@@ -119,26 +223,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn equal_costs_keep_round_robin() {
-        assert_eq!(plan(&[1.0; 6], 2), vec![0, 1, 0, 1, 0, 1]);
-        assert_eq!(plan(&[0.0; 5], 3), vec![0, 1, 2, 0, 1]);
-    }
-
-    #[test]
-    fn unequal_costs_are_balanced_longest_first() {
-        // Round-robin would put 4 + 4 on CPU 0 and 1 + 1 on CPU 1.
-        let p = plan(&[4.0, 1.0, 4.0, 1.0], 2);
-        assert_eq!(busiest(&[4.0, 1.0, 4.0, 1.0], &[0, 1, 0, 1], 2), 8.0);
-        assert_eq!(busiest(&[4.0, 1.0, 4.0, 1.0], &p, 2), 5.0);
-        let load = |c| {
-            [4.0, 1.0, 4.0, 1.0]
-                .iter()
-                .zip(&p)
-                .filter(|&(_, &cpu)| cpu == c)
-                .map(|(x, _)| x)
-                .sum::<f64>()
-        };
-        assert_eq!(load(0), 5.0);
-        assert_eq!(load(1), 5.0);
+    fn overrides_parse_and_apply_to_declared_hosts_only() {
+        assert!("b=tcp/10.0.0.2:7447".parse::<HostOverride>().is_ok());
+        assert!("b".parse::<HostOverride>().is_err());
+        assert!("b=udp/1.2.3.4:1".parse::<HostOverride>().is_err());
+        let mut p = Placement::default();
+        let o: HostOverride = "c=tcp/127.0.0.1:7000".parse().unwrap();
+        assert!(
+            apply_overrides(&mut p, &[o])
+                .unwrap_err()
+                .contains("no host `c`")
+        );
     }
 }

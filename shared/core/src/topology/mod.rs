@@ -5,9 +5,10 @@
 mod draw;
 mod edges;
 mod error;
-mod fmu;
 mod events;
+mod fmu;
 mod graph_check;
+mod hosts;
 mod locate;
 mod nodes;
 mod plants;
@@ -21,6 +22,7 @@ pub use draw::{
 };
 pub use error::TopologyError;
 pub use fmu::{FMU_AGENT, FmuPlantParams};
+pub use hosts::{LOCAL_HOST, endpoint_problem};
 pub use spec::*;
 pub use validate::{MAX_STEPS, parse};
 pub use validate::{name_problem, output_dir_problem};

@@ -143,6 +143,7 @@ pub(crate) struct RawTopology {
     pub edge: Option<Vec<S<RawEdge>>>,
     /// `[[event]]`: scheduled changes during the run (events.rs).
     pub event: Option<Vec<S<RawEvent>>>,
+    pub hosts: Option<S<std::collections::BTreeMap<String, S<RawHost>>>>,
 }
 
 /// One `[[event]]` entry (validated in events.rs).
@@ -157,6 +158,14 @@ pub(crate) struct RawEvent {
     pub participant: Option<S<String>>,
     pub state: Option<S<String>>,
     pub add: Option<S<Num>>,
+}
+
+/// One entry of `[hosts]` (issue #13).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawHost {
+    pub connect: Option<S<String>>,
+    pub key_file: Option<S<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -191,6 +200,7 @@ pub(crate) struct RawEdgeDef {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawNodeParts {
+    pub host: Option<S<String>>,
     pub plant: Option<S<RawPlant>>,
     pub exosystem: Option<S<RawExosystem>>,
     pub controller: Option<S<RawNodeController>>,
@@ -199,6 +209,7 @@ pub(crate) struct RawNodeParts {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawNode {
+    pub host: Option<S<String>>,
     pub id: Option<S<Int>>,
     pub plant: Option<S<RawPlant>>,
     pub exosystem: Option<S<RawExosystem>>,
@@ -208,6 +219,7 @@ pub(crate) struct RawNode {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawEdgeParts {
+    pub host: Option<S<String>>,
     pub controller: Option<S<RawEdgeController>>,
     pub dynamics: Option<S<RawDynamics>>,
     pub custom: Option<S<RawCustom>>,
@@ -216,6 +228,7 @@ pub(crate) struct RawEdgeParts {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawEdge {
+    pub host: Option<S<String>>,
     pub id: Option<S<Int>>,
     pub controller: Option<S<RawEdgeController>>,
     pub dynamics: Option<S<RawDynamics>>,

@@ -460,6 +460,7 @@ impl<'a> Checker<'a> {
             .sum();
         let edges = self.edges(raw, &graph, m_total)?;
         let events = self.events(raw, &simulation, &graph, &nodes, &edges)?;
+        let placement = self.placement(raw, nodes.len(), edges.len())?;
         Ok(Topology {
             name,
             description,
@@ -468,6 +469,7 @@ impl<'a> Checker<'a> {
             nodes,
             edges,
             events,
+            placement,
         })
     }
 
