@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::util::{arg, assert_same_bytes, run, topology};
+use crate::util::{arg, assert_same_bytes, children_of, run, topology};
 
 const COORDINATOR: &str = env!("CARGO_BIN_EXE_coordinator");
 
@@ -238,30 +238,7 @@ fn needs_root_fig2_left_split_across_a_namespace_is_byte_identical() {
         ),
         &[3, 4],
     );
-    let split = dir.path().join("split");
-    let local = dir.path().join("local");
-    let r = run(&[
-        "run",
-        arg(&topo),
-        "--steps",
-        "5000",
-        "-q",
-        "--out",
-        arg(&split),
-    ]);
-    assert_eq!(r.code(), Some(0), "{}", r.stderr());
-    let r = run(&[
-        "run",
-        arg(&topo),
-        "--in-process",
-        "--steps",
-        "5000",
-        "-q",
-        "--out",
-        arg(&local),
-    ]);
-    assert_eq!(r.code(), Some(0), "{}", r.stderr());
-    assert_same_bytes(&split.join("trajectory.csv"), &local.join("trajectory.csv"));
+    let split = split_matches_in_process(dir.path(), &topo, 5000);
     // The relays' counters: samples crossed, the participants ran in the other namespace.
     let here = std::fs::read_link("/proc/self/ns/net")
         .expect("own netns")
@@ -314,28 +291,21 @@ fn needs_root_a_coordinator_without_the_key_is_refused() {
     );
 }
 
-/// Pids whose parent is `pid` (from /proc).
-fn children_of(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
-            continue;
-        };
-        // Fields after the command (which may hold spaces): state, ppid, …
-        let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
-        if rest
-            .split_whitespace()
-            .nth(1)
-            .and_then(|v| v.parse::<u32>().ok())
-            == Some(pid)
-        {
-            out.push(p);
-        }
+/// Runs `topo` as placed (multi-process, across the hosts) and `--in-process` for `steps`
+/// steps into `dir`, asserts that both `trajectory.csv` are byte-identical, and returns the
+/// placed run's results folder.
+fn split_matches_in_process(dir: &Path, topo: &Path, steps: u64) -> PathBuf {
+    let split = dir.join("split");
+    let local = dir.join("local");
+    let steps = steps.to_string();
+    for (out, mode) in [(&split, None), (&local, Some("--in-process"))] {
+        let mut args = vec!["run", arg(topo), "--steps", &steps, "-q", "--out", arg(out)];
+        args.extend(mode);
+        let r = run(&args);
+        assert_eq!(r.code(), Some(0), "{}", r.stderr());
     }
-    out
+    assert_same_bytes(&split.join("trajectory.csv"), &local.join("trajectory.csv"));
+    split
 }
 
 /// A long split run of fig2-left in the background, once it is past its start.
@@ -588,30 +558,7 @@ fn needs_root_cor2_on_three_hosts_is_byte_identical() {
     ));
     let topo = dir.path().join("cor2-split.toml");
     std::fs::write(&topo, text).unwrap();
-    let split = dir.path().join("split");
-    let local = dir.path().join("local");
-    let r = run(&[
-        "run",
-        arg(&topo),
-        "--steps",
-        "5000",
-        "-q",
-        "--out",
-        arg(&split),
-    ]);
-    assert_eq!(r.code(), Some(0), "{}", r.stderr());
-    let r = run(&[
-        "run",
-        arg(&topo),
-        "--in-process",
-        "--steps",
-        "5000",
-        "-q",
-        "--out",
-        arg(&local),
-    ]);
-    assert_eq!(r.code(), Some(0), "{}", r.stderr());
-    assert_same_bytes(&split.join("trajectory.csv"), &local.join("trajectory.csv"));
+    let split = split_matches_in_process(dir.path(), &topo, 5000);
     let summary = crate::util::read_summary(&split);
     for (host, ns, edges) in [
         ("b", &ns_b, vec!["edge4", "edge5"]),

@@ -17,8 +17,8 @@ use cosync_core::element::PlantModel;
 use cosync_core::topology::FmuPlantParams;
 
 use crate::description::Kind;
-use crate::ffi::{Instance, Instantiate};
-use crate::plant::{StageFault, inspect_archive_kind};
+use crate::ffi::Instance;
+use crate::plant::{Loaded, StageFault, call_failed, inspect_archive_kind, instantiate};
 use crate::{Archive, FmuError};
 
 struct Step {
@@ -44,44 +44,12 @@ impl CsPlant {
     pub fn load(params: &FmuPlantParams, instance_name: &str, t0: f64) -> Result<Self, FmuError> {
         let archive = Archive::open(Path::new(&params.path))?;
         let found = inspect_archive_kind(&archive, params, None, Kind::CoSimulation)?;
-        let path = archive.path().to_string();
-        let dir = tempfile::Builder::new()
-            .prefix("cosync-fmu-")
-            .tempdir()
-            .map_err(|source| FmuError::Extract {
-                path: path.clone(),
-                source,
-            })?;
-        archive.extract(dir.path())?;
-        let resources = format!("file://{}/resources/", dir.path().display());
-        let call = |when: &'static str| {
-            let path = path.clone();
-            move |(function, status)| FmuError::Call {
-                path,
-                function,
-                status,
-                when: when.to_string(),
-            }
-        };
-        let mut instance = Instantiate {
-            binary: &dir.path().join(&found.binary),
-            version: found.description.version,
-            kind: Kind::CoSimulation,
-            instance_name,
-            token: &found.description.token,
-            resources: &resources,
-        }
-        .run()
-        .map_err(|source| FmuError::Load {
-            path: path.clone(),
-            source,
-        })?;
-        let (vrs, values): (Vec<u32>, Vec<f64>) = found.parameter_vrs.iter().copied().unzip();
-        if !vrs.is_empty() {
-            instance
-                .set_real(&vrs, &values)
-                .map_err(call("setting parameters"))?;
-        }
+        let Loaded {
+            mut instance,
+            dir,
+            path,
+        } = instantiate(&archive, &found, Kind::CoSimulation, instance_name)?;
+        let call = |when: &str| call_failed(&path, when);
         instance
             .initialize(t0)
             .map_err(call("during initialization"))?;

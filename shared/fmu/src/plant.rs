@@ -243,6 +243,73 @@ impl std::fmt::Display for StageFault {
     }
 }
 
+/// An FMU extracted to a temporary directory, instantiated and given its parameters: where
+/// loading either kind starts. Drop `dir` once the FMU is initialized (the binary stays
+/// mapped), so that nothing is left behind even if the FMU later crashes the process.
+pub(crate) struct Loaded {
+    pub instance: Instance,
+    pub dir: tempfile::TempDir,
+    /// The archive's path, for messages.
+    pub path: String,
+}
+
+/// Extracts `archive`, instantiates its binary as `kind` and sets `found`'s parameters.
+pub(crate) fn instantiate(
+    archive: &Archive,
+    found: &Inspection,
+    kind: Kind,
+    instance_name: &str,
+) -> Result<Loaded, FmuError> {
+    let path = archive.path().to_string();
+    let dir = tempfile::Builder::new()
+        .prefix("cosync-fmu-")
+        .tempdir()
+        .map_err(|source| FmuError::Extract {
+            path: path.clone(),
+            source,
+        })?;
+    archive.extract(dir.path())?;
+    let resources = format!("file://{}/resources/", dir.path().display());
+    let mut instance = Instantiate {
+        binary: &dir.path().join(&found.binary),
+        version: found.description.version,
+        kind,
+        instance_name,
+        token: &found.description.token,
+        resources: &resources,
+    }
+    .run()
+    .map_err(|source| FmuError::Load {
+        path: path.clone(),
+        source,
+    })?;
+    let (vrs, values): (Vec<u32>, Vec<f64>) = found.parameter_vrs.iter().copied().unzip();
+    if !vrs.is_empty() {
+        instance
+            .set_real(&vrs, &values)
+            .map_err(call_failed(&path, "setting parameters"))?;
+    }
+    Ok(Loaded {
+        instance,
+        dir,
+        path,
+    })
+}
+
+/// The error of a failed FMU call made `when` (e.g. "during initialization").
+pub(crate) fn call_failed(
+    path: &str,
+    when: &str,
+) -> impl FnOnce((&'static str, Status)) -> FmuError + use<> {
+    let (path, when) = (path.to_string(), when.to_string());
+    move |(function, status)| FmuError::Call {
+        path,
+        function,
+        status,
+        when,
+    }
+}
+
 /// A Model Exchange FMU as a node plant.
 pub struct FmuPlant {
     instance: RefCell<Instance>,
@@ -268,45 +335,12 @@ impl FmuPlant {
     ) -> Result<Self, FmuError> {
         let archive = Archive::open(Path::new(&params.path))?;
         let found = inspect_archive(&archive, params, x0)?;
-        let path = archive.path().to_string();
-        let dir = tempfile::Builder::new()
-            .prefix("cosync-fmu-")
-            .tempdir()
-            .map_err(|source| FmuError::Extract {
-                path: path.clone(),
-                source,
-            })?;
-        archive.extract(dir.path())?;
-        let resources = format!("file://{}/resources/", dir.path().display());
-        let call = |when: &str| {
-            let path = path.clone();
-            let when = when.to_string();
-            move |(function, status)| FmuError::Call {
-                path,
-                function,
-                status,
-                when,
-            }
-        };
-        let mut instance = Instantiate {
-            binary: &dir.path().join(&found.binary),
-            version: found.description.version,
-            kind: found.kind,
-            instance_name,
-            token: &found.description.token,
-            resources: &resources,
-        }
-        .run()
-        .map_err(|source| FmuError::Load {
-            path: path.clone(),
-            source,
-        })?;
-        let (vrs, values): (Vec<u32>, Vec<f64>) = found.parameter_vrs.iter().copied().unzip();
-        if !vrs.is_empty() {
-            instance
-                .set_real(&vrs, &values)
-                .map_err(call("setting parameters"))?;
-        }
+        let Loaded {
+            mut instance,
+            dir,
+            path,
+        } = instantiate(&archive, &found, found.kind, instance_name)?;
+        let call = |when: &str| call_failed(&path, when);
         let discrete = instance
             .initialize(t0)
             .map_err(call("during initialization"))?;
