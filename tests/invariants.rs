@@ -323,3 +323,28 @@ fn only_the_zenoh_link_knows_zenoh_and_only_with_the_multi_host_feature() {
         "the default build depends on zenoh: {default:?}"
     );
 }
+
+/// No merge left its conflict markers in a file of the repository: Markdown, TOML, scripts and
+/// the like are read by no compiler, so a marker there would pass every other check.
+#[test]
+fn no_file_holds_merge_conflict_markers() {
+    let out = std::process::Command::new("git")
+        .args(["ls-files", "-z"])
+        .current_dir(repo())
+        .output()
+        .expect("git ls-files");
+    assert!(out.status.success(), "git ls-files failed");
+    let mut found = Vec::new();
+    for name in out.stdout.split(|&b| b == 0).filter(|n| !n.is_empty()) {
+        let name = String::from_utf8_lossy(name);
+        let Ok(text) = std::fs::read_to_string(repo().join(name.as_ref())) else {
+            continue; // binary files (figures, fonts)
+        };
+        for (i, line) in text.lines().enumerate() {
+            if line.starts_with("<<<<<<< ") || line.starts_with(">>>>>>> ") {
+                found.push(format!("{name}:{}: {line}", i + 1));
+            }
+        }
+    }
+    assert!(found.is_empty(), "conflict markers:\n{}", found.join("\n"));
+}
