@@ -94,8 +94,16 @@ pub struct RemoteAgent {
 }
 
 impl RemoteAgent {
-    /// The relay's command line; it writes its counters to `counters`.
-    fn relay_args(&self, counters: &std::path::Path) -> Vec<String> {
+    /// The command line of the host's relay, which stands for the participants `members`
+    /// and forwards the outputs of `forward` (those read on other hosts); it writes its
+    /// counters to `counters`.
+    fn relay_args(
+        &self,
+        counters: &std::path::Path,
+        members: &[usize],
+        forward: &[usize],
+    ) -> Vec<String> {
+        let list = |v: &[usize]| v.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
         vec![
             "__relay".into(),
             "--host".into(),
@@ -106,6 +114,8 @@ impl RemoteAgent {
             self.key_file.clone(),
             "--counters".into(),
             counters.display().to_string(),
+            format!("--members={}", list(members)),
+            format!("--forward={}", list(forward)),
         ]
     }
 }
@@ -282,6 +292,11 @@ struct Run<'a, C: ControlHost> {
     /// Steps fully integrated so far.
     steps_done: u64,
     setup_s: Option<f64>,
+    /// The child that runs each participant: its own process, or its host's relay, which
+    /// stands for all the participants placed on that host (issue #13).
+    child_of: Vec<usize>,
+    /// The participants of each child, ascending.
+    members: Vec<Vec<usize>>,
 }
 
 /// Runs `network` across processes, writing every record to `sink`.
@@ -355,6 +370,8 @@ pub fn run_probed<P: StageProbe>(
         child_exited: Arc::new(AtomicBool::new(false)),
         steps_done: 0,
         setup_s: None,
+        child_of: Vec::new(),
+        members: Vec::new(),
     };
     let location = run.dir.location.clone();
     let data = Iceoryx2Host {
@@ -376,7 +393,7 @@ pub fn run_probed<P: StageProbe>(
         && let Some(f) = e.failure_mut()
     {
         f.steps_done = f.steps_done.max(run.steps_done);
-        f.pids = run.children.list.iter().map(|c| c.pid()).collect();
+        f.pids = run.participant_pids();
         f.setup_s = run.setup_s;
     }
     result.map_err(with_notes).map(|(mut o, report)| {
@@ -394,8 +411,30 @@ struct RecordDrain<S: Take> {
 }
 
 impl<C: ControlHost> Run<'_, C> {
+    /// The process of participant `i`.
+    fn child(&mut self, i: usize) -> &mut crate::spawn::Child {
+        &mut self.children.list[self.child_of[i]]
+    }
+
+    fn child_ref(&self, i: usize) -> &crate::spawn::Child {
+        &self.children.list[self.child_of[i]]
+    }
+
+    /// Each participant's process id (a host's relay's for the participants it stands for).
+    fn participant_pids(&self) -> Vec<u32> {
+        self.child_of
+            .iter()
+            .map(|&c| self.children.list[c].pid())
+            .collect()
+    }
+
+    /// The first participant whose process has exited.
+    fn first_exited(&mut self) -> Option<usize> {
+        self.children.first_exited().map(|c| self.members[c][0])
+    }
+
     fn describe(&self, i: usize) -> String {
-        let c = &self.children.list[i];
+        let c = &self.children.list[self.child_of[i]];
         format!("{} ({}, pid {})", c.name, c.describe, c.pid())
     }
 
@@ -410,8 +449,36 @@ impl<C: ControlHost> Run<'_, C> {
             coordinator_pid: std::process::id(),
             wait_slice_s: AGENT_WAIT_SLICE_S,
         };
+        let relays = crate::placement::HostGroups::new(self.network, &self.opts.remote);
         for (index, p) in self.network.participants.iter().enumerate() {
             let remote = self.opts.remote.get(index).and_then(Option::as_ref);
+            let joins = remote.and_then(|r| {
+                let first = relays.first_member(&r.host)?;
+                (first < index).then(|| self.child_of[first])
+            });
+            let child = joins.unwrap_or(self.children.list.len());
+            self.child_of.push(child);
+            if joins.is_some() {
+                self.members[child].push(index);
+            } else {
+                self.members.push(vec![index]);
+            }
+            let config = AgentConfig {
+                protocol: PROTOCOL_VERSION,
+                run: info.clone(),
+                index,
+                participant: p.clone(),
+                h: self.params.h,
+                steps: self.params.steps,
+                record_every: self.params.record_every,
+                events: self.opts.events.get(index).cloned().unwrap_or_default(),
+                first_step: self.opts.first_step,
+            };
+            if joins.is_some() {
+                // Its host's relay is running: one more configuration line for it.
+                let _ = self.children.list[child].send_line(&config.to_line());
+                continue;
+            }
             let (program, args, cwd) = match (&p.element, remote) {
                 // On another host (issue #13): its relay, this executable.
                 (_, Some(r)) => (
@@ -423,7 +490,14 @@ impl<C: ControlHost> Run<'_, C> {
                         arg0: None,
                         args: Vec::new(),
                     },
-                    r.relay_args(&self.opts.log_dir.join(format!("{}.zenoh.json", p.name))),
+                    r.relay_args(
+                        &self
+                            .opts
+                            .log_dir
+                            .join(format!("host-{}.zenoh.json", r.host)),
+                        &relays.members_of(&r.host),
+                        &relays.read_elsewhere(&r.host),
+                    ),
                     None,
                 ),
                 (ElementConfig::Custom(c), None) => {
@@ -444,14 +518,19 @@ impl<C: ControlHost> Run<'_, C> {
                 (_, None) => (self.opts.agents.builtin(p.kind), Vec::new(), None),
             };
             let args: Vec<String> = program.args.iter().cloned().chain(args).collect();
-            let describe = match p.kind {
-                ParticipantKind::Plant => format!("plant at node {}", p.id),
-                ParticipantKind::Exosystem => format!("exosystem of node {}", p.id),
-                ParticipantKind::Edge => format!("edge element {}", p.id),
+            let (name, describe) = match (remote, p.kind) {
+                (Some(r), _) => (format!("host-{}", r.host), program.shown.clone()),
+                (None, ParticipantKind::Plant) => {
+                    (p.name.clone(), format!("plant at node {}", p.id))
+                }
+                (None, ParticipantKind::Exosystem) => {
+                    (p.name.clone(), format!("exosystem of node {}", p.id))
+                }
+                (None, ParticipantKind::Edge) => (p.name.clone(), format!("edge element {}", p.id)),
             };
             self.children
                 .spawn(Launch {
-                    name: &p.name,
+                    name: &name,
                     describe,
                     program: &program.path,
                     arg0: program.arg0.as_deref(),
@@ -467,20 +546,9 @@ impl<C: ControlHost> Run<'_, C> {
                         ..Failure::default()
                     }))
                 })?;
-            let config = AgentConfig {
-                protocol: PROTOCOL_VERSION,
-                run: info.clone(),
-                index,
-                participant: p.clone(),
-                h: self.params.h,
-                steps: self.params.steps,
-                record_every: self.params.record_every,
-                events: self.opts.events.get(index).cloned().unwrap_or_default(),
-                first_step: self.opts.first_step,
-            };
             let line = config.to_line();
             // A child that dies at once closes its stdin: reported with its stderr below.
-            let _ = self.children.list[index].send_line(&line);
+            let _ = self.children.list[child].send_line(&line);
         }
         Ok(())
     }
@@ -491,14 +559,14 @@ impl<C: ControlHost> Run<'_, C> {
     fn fail_child(&mut self, i: usize, what: &str, at: At, settle: Duration) -> DriveError {
         let deadline = Instant::now() + settle;
         let status = loop {
-            let s = self.children.list[i].poll_exit();
+            let s = self.child(i).poll_exit();
             if s.is_some() || Instant::now() >= deadline {
                 break s;
             }
             std::thread::sleep(Duration::from_millis(5));
         };
-        let tail = self.children.list[i].stderr_tail(8);
-        let panic = self.children.list[i].stderr_panic();
+        let tail = self.child_ref(i).stderr_tail(8);
+        let panic = self.child_ref(i).stderr_panic();
         let mut message = format!("{} {what}", self.describe(i));
         if let Some(s) = status {
             message.push_str(&format!(": it {}", describe_status(s)));
@@ -507,20 +575,20 @@ impl<C: ControlHost> Run<'_, C> {
             // The panic message, not the end of a backtrace.
             message.push_str(&format!(
                 "\n  it panicked ({}):\n    {}",
-                self.children.list[i].stderr_path.display(),
+                self.child_ref(i).stderr_path.display(),
                 panic.replace('\n', "\n    ")
             ));
         } else if !tail.is_empty() {
             message.push_str(&format!(
                 "\n  its stderr ({}) ends with:\n    {}",
-                self.children.list[i].stderr_path.display(),
+                self.child_ref(i).stderr_path.display(),
                 tail.replace('\n', "\n    ")
             ));
         }
         DriveError::Failed(Box::new(Failure {
             message,
             steps_done: self.steps_done,
-            participant: Some(self.children.list[i].name.clone()),
+            participant: Some(self.network.participants[i].name.clone()),
             at: Some(at),
             ..Failure::default()
         }))
@@ -540,17 +608,11 @@ impl<C: ControlHost> Run<'_, C> {
                 .copied()
                 .filter(|i| lagging.contains(i))
                 .collect();
-            let settled = open
-                .iter()
-                .all(|&i| self.children.list[i].poll_exit().is_some());
+            let settled = open.iter().all(|&i| self.child(i).poll_exit().is_some());
             if settled || Instant::now() >= deadline {
                 return open
                     .into_iter()
-                    .find(|&i| {
-                        self.children.list[i]
-                            .poll_exit()
-                            .is_some_and(|s| !s.success())
-                    })
+                    .find(|&i| self.child(i).poll_exit().is_some_and(|s| !s.success()))
                     .map_or(flagged, |i| i.min(flagged));
             }
             std::thread::sleep(Duration::from_millis(5));
@@ -572,7 +634,7 @@ impl<C: ControlHost> Run<'_, C> {
         DriveError::Failed(Box::new(Failure {
             message: format!("{}: {what}", self.describe(i)),
             steps_done: self.steps_done,
-            participant: Some(self.children.list[i].name.clone()),
+            participant: Some(self.network.participants[i].name.clone()),
             at: Some(At::Start),
             ..Failure::default()
         }))
@@ -586,12 +648,12 @@ impl<C: ControlHost> Run<'_, C> {
             self.network.participants[i].element,
             cosync_core::network::ElementConfig::Custom(_)
         );
-        let code = self.children.list[i].poll_exit().and_then(|s| s.code());
+        let code = self.child(i).poll_exit().and_then(|s| s.code());
         if !(custom && code == Some(2)) {
             return e;
         }
         // The SDK prints `<name>: error: <file:line:col: field: what>`: lead with that.
-        let tail = self.children.list[i].stderr_tail(8);
+        let tail = self.child_ref(i).stderr_tail(8);
         let reason = tail
             .lines()
             .rev()
@@ -600,7 +662,7 @@ impl<C: ControlHost> Run<'_, C> {
             Some(r) => DriveError::Refused(format!(
                 "{r}\n  ({} refused its configuration: it exited with code 2 before its handshake; its stderr is in {})",
                 self.describe(i),
-                self.children.list[i].stderr_path.display()
+                self.child_ref(i).stderr_path.display()
             )),
             None => match e {
                 DriveError::Failed(f) => DriveError::Refused(format!(
@@ -610,6 +672,39 @@ impl<C: ControlHost> Run<'_, C> {
                 e => e,
             },
         }
+    }
+
+    /// Each participant's hello line from each child's one line: a host's relay answers
+    /// with the hellos of all its participants, as one JSON array of lines.
+    fn per_participant(&self, lines: Vec<Result<String, String>>) -> Vec<Result<String, String>> {
+        let mut out: Vec<Result<String, String>> =
+            vec![Err("no answer".into()); self.network.participants.len()];
+        for (c, line) in lines.into_iter().enumerate() {
+            let members = &self.members[c];
+            let relay = self
+                .opts
+                .remote
+                .get(members[0])
+                .is_some_and(Option::is_some);
+            if !relay {
+                out[members[0]] = line;
+                continue;
+            }
+            let split = line.and_then(|l| {
+                serde_json::from_str::<Vec<String>>(&l)
+                    .ok()
+                    .filter(|v| v.len() == members.len())
+                    .ok_or_else(|| format!("answered with {l:?}, not {} hellos", members.len()))
+            });
+            match split {
+                Ok(hellos) => members
+                    .iter()
+                    .zip(hellos)
+                    .for_each(|(&i, h)| out[i] = Ok(h)),
+                Err(why) => members.iter().for_each(|&i| out[i] = Err(why.clone())),
+            }
+        }
+        out
     }
 
     fn handshake(&mut self) -> Result<(Vec<Hello>, Schedule), DriveError> {
@@ -626,7 +721,8 @@ impl<C: ControlHost> Run<'_, C> {
         if abort_now(true) {
             return Err(self.interrupted_at(At::Start));
         }
-        if let Some(i) = self.children.first_exited() {
+        let lines = self.per_participant(lines);
+        if let Some(i) = self.first_exited() {
             let why = match &lines[i] {
                 Ok(_) => "exited right after its hello".to_string(),
                 Err(why) if why == HANDSHAKE_TIMEOUT => "exited before answering".to_string(),
@@ -731,7 +827,7 @@ impl<C: ControlHost> Run<'_, C> {
                     return Err(self.fail_child(i, &format!("failed at {}", what()), at, SETTLE));
                 }
                 RoundWait::Interrupted => {
-                    if let Some(i) = self.children.first_exited() {
+                    if let Some(i) = self.first_exited() {
                         return Err(self.fail_child(
                             i,
                             &format!("died at {}", what()),
@@ -746,7 +842,7 @@ impl<C: ControlHost> Run<'_, C> {
                     self.child_exited.store(false, Ordering::Release);
                 }
                 RoundWait::TimedOut(left) => {
-                    if let Some(i) = self.children.first_exited() {
+                    if let Some(i) = self.first_exited() {
                         return Err(self.fail_child(
                             i,
                             &format!("died at {}", what()),
@@ -763,7 +859,7 @@ impl<C: ControlHost> Run<'_, C> {
                     let described: Vec<String> = lagging
                         .iter()
                         .map(|&i| {
-                            let state = process_state(self.children.list[i].pid());
+                            let state = process_state(self.child_ref(i).pid());
                             let d = self.describe(i);
                             // "node3 (plant at node 3, pid 42, stopped)"
                             match state {
@@ -780,7 +876,9 @@ impl<C: ControlHost> Run<'_, C> {
                             described.join(", ")
                         ),
                         steps_done: self.steps_done,
-                        participant: lagging.first().map(|&i| self.children.list[i].name.clone()),
+                        participant: lagging
+                            .first()
+                            .map(|&i| self.network.participants[i].name.clone()),
                         at: Some(at),
                         ..Failure::default()
                     })));
@@ -866,12 +964,12 @@ impl<C: ControlHost> Run<'_, C> {
         self.setup_s = Some(setup_s);
         let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;
         let exited = self.exit(&clock, stepped.interrupted);
-        if let Some(warning) = exited.warning(&self.children) {
+        if let Some(warning) = exited.warning(self.network) {
             tracing::warn!("{warning}");
         }
         drop(drain);
         drop(node);
-        let pids = self.children.list.iter().map(|c| c.pid()).collect();
+        let pids = self.participant_pids();
         let killed = self.children.reap(Instant::now() + Duration::from_secs(5));
         if !killed.is_empty() {
             tracing::warn!(
@@ -933,7 +1031,7 @@ impl<C: ControlHost> Run<'_, C> {
         };
         for (i, start) in starts.lines.iter().enumerate() {
             let line = start.to_line();
-            if self.children.list[i].send_line(&line).is_err() {
+            if self.child(i).send_line(&line).is_err() {
                 return Err(self.fail_child(i, "failed during the handshake", At::Start, SETTLE));
             }
         }
@@ -1096,12 +1194,12 @@ impl From<RoundWait> for Exited {
 
 impl Exited {
     /// The warning to log, if any.
-    fn warning(self, children: &Children) -> Option<String> {
+    fn warning(self, network: &Network) -> Option<String> {
         match self {
             Self::Acknowledged | Self::Stopped => None,
             Self::Failed(i) => Some(format!(
                 "{} reported a failure while leaving; see its log",
-                children.list[i].name
+                network.participants[i].name
             )),
             Self::TimedOut(left) => Some(format!(
                 "{left} participant(s) did not acknowledge exit; killing them"

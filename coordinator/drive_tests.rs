@@ -150,16 +150,20 @@ fn the_layout_follows_the_hellos() {
 fn exit_outcomes_map_from_the_wait_and_warn_only_when_something_went_wrong() {
     use super::Exited;
     use cosync_runtime::barrier::RoundWait;
-    let children = crate::spawn::Children::default();
+    let network = default_network();
     assert_eq!(Exited::from(RoundWait::Done), Exited::Acknowledged);
     assert_eq!(Exited::from(RoundWait::Failed(3)), Exited::Failed(3));
     assert_eq!(Exited::from(RoundWait::TimedOut(2)), Exited::TimedOut(2));
     assert_eq!(Exited::from(RoundWait::Interrupted), Exited::Unacknowledged);
-    assert_eq!(Exited::Acknowledged.warning(&children), None);
-    assert_eq!(Exited::Stopped.warning(&children), None);
+    assert_eq!(Exited::Acknowledged.warning(&network), None);
+    assert_eq!(Exited::Stopped.warning(&network), None);
     assert_eq!(
-        Exited::TimedOut(2).warning(&children).as_deref(),
+        Exited::TimedOut(2).warning(&network).as_deref(),
         Some("2 participant(s) did not acknowledge exit; killing them")
     );
-    assert!(Exited::Unacknowledged.warning(&children).is_some());
+    assert!(Exited::Unacknowledged.warning(&network).is_some());
+    assert_eq!(
+        Exited::Failed(0).warning(&network).as_deref(),
+        Some("node1 reported a failure while leaving; see its log")
+    );
 }

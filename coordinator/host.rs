@@ -1,11 +1,13 @@
 //! `coordinator host` (issue #13): the daemon of a machine that runs part of a network. It
 //! listens on one Zenoh endpoint; for each relay that proves it holds the host's key it
-//! starts that participant here, on a barrier and shared memory of its own (exactly the
-//! local planes of a single-host run), and answers each forwarded command with what the
-//! participant published. A relay silent for [`remote::SILENCE`] (its coordinator died) gets
-//! its participant stopped and its files removed; the daemon keeps listening for the next run.
+//! starts the participants the relay stands for here, on one barrier and shared memory of
+//! their own (exactly the local planes of a single-host run: they read each other there),
+//! publishes there what they read from other hosts, and answers each forwarded command with
+//! what other hosts need of what they published. A relay silent for [`remote::SILENCE`] (its
+//! coordinator died) gets its participants stopped and its files removed; the daemon keeps
+//! listening for the next run.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -14,13 +16,14 @@ use std::time::{Duration, Instant};
 use cosync_core::clock::{Clock, Command, Op, SETUP_SEQ, Wake};
 use cosync_core::network::ElementConfig;
 use cosync_core::rk4::Rk4;
+use cosync_core::schedule::Plan;
 use cosync_runtime::barrier::{BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
 use cosync_runtime::protocol::{AgentConfig, RunInfo, Start};
 use cosync_runtime::transport::Transport;
 
 use crate::error::{Error, Outcome};
-use crate::remote::{self, Down, Key, Sample, Up};
+use crate::remote::{self, Assignment, Down, Key, Sample, Up};
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};
 use crate::zenoh_link::Link;
@@ -107,7 +110,7 @@ pub fn main(args: HostArgs) -> Result<Outcome, Error> {
     }
 }
 
-/// One participant of one run.
+/// One run's part on this host: the participants of one relay.
 struct Session {
     host: String,
     id: String,
@@ -149,9 +152,9 @@ impl Session {
             nonce: nonce.clone(),
         });
         let mut last = Instant::now();
-        let (mac, line) = loop {
+        let (mac, assignment) = loop {
             match self.next(&rx, &mut last) {
-                Some(Down::Auth { mac, config }) => break (mac, config),
+                Some(Down::Auth { mac, assignment }) => break (mac, assignment),
                 Some(Down::Open) => self.put(&Up::Challenge {
                     nonce: nonce.clone(),
                 }),
@@ -159,18 +162,28 @@ impl Session {
                 None => return,
             }
         };
-        if !self.key.verify(&self.host, &self.id, &nonce, &line, &mac) {
+        if !self.key.verify(
+            &self.host,
+            &self.id,
+            &nonce,
+            &assignment.signed_text(),
+            &mac,
+        ) {
             eprintln!("host {}: refused session {}: wrong key", self.host, self.id);
             self.put(&Up::Refused {
                 message: "the coordinator does not hold this host's key".into(),
             });
             return;
         }
-        let mut run = match Local::start(&self, &line) {
+        let mut run = match Local::start(&self, &assignment) {
             Ok(r) => r,
-            Err(message) => {
+            Err(refusal) => {
+                let (message, run) = *refusal;
                 eprintln!("host {}: refused: {message}", self.host);
                 self.put(&Up::Refused { message });
+                if let Some(run) = run {
+                    run.finish();
+                }
                 return;
             }
         };
@@ -182,63 +195,94 @@ impl Session {
     }
 }
 
-/// The participant's local run: its process, barrier, shared memory.
+/// The participants' local run: their processes, barrier, shared memory.
 struct Local {
-    config: AgentConfig,
+    configs: Vec<AgentConfig>,
+    /// Run indices of the participants other hosts read.
+    forward: Vec<usize>,
     dir: RunDir,
     children: Children,
     barrier: BarrierHost,
 }
 
+/// What a refused start leaves to clean up.
+type Refusal = Box<(String, Option<Local>)>;
+
 impl Local {
-    fn start(s: &Session, line: &str) -> Result<Self, String> {
-        let mut config = AgentConfig::from_line(line).map_err(|e| e.to_string())?;
-        let p = &config.participant;
+    fn start(s: &Session, assignment: &Assignment) -> Result<Self, Refusal> {
+        let refuse = |m: String| Box::new((m, None));
+        let mut configs = assignment
+            .configs
+            .iter()
+            .map(|l| AgentConfig::from_line(l).map_err(|e| e.to_string()))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(refuse)?;
         let lookup = crate::find::Lookup::from_env();
-        let program = match &p.element {
-            ElementConfig::Custom(c) => {
-                if !s.allow.iter().any(|a| a == &c.command) {
-                    return Err(format!(
-                        "{}: custom command {:?} is not allowed on host {} (start it with --allow {:?})",
-                        p.name, c.command, s.host, c.command
-                    ));
+        let mut programs = Vec::new();
+        for c in &configs {
+            let p = &c.participant;
+            programs.push(match &p.element {
+                ElementConfig::Custom(c) => {
+                    if !s.allow.iter().any(|a| a == &c.command) {
+                        return Err(refuse(format!(
+                            "{}: custom command {:?} is not allowed on host {} (start it with --allow {:?})",
+                            p.name, c.command, s.host, c.command
+                        )));
+                    }
+                    crate::find::Program {
+                        shown: c.command.clone(),
+                        path: PathBuf::from(&c.command),
+                        arg0: None,
+                        args: c.args.clone(),
+                    }
                 }
-                crate::find::Program {
-                    shown: c.command.clone(),
-                    path: PathBuf::from(&c.command),
-                    arg0: None,
-                    args: c.args.clone(),
-                }
+                _ => lookup.builtin(p.kind),
+            });
+        }
+        let slots = configs.iter().map(|c| c.index + 1).max().unwrap_or(0);
+        let dir =
+            RunDir::create().map_err(|e| refuse(format!("creating the run directory: {e}")))?;
+        let barrier = match BarrierHost::create(&dir.dir.join("barrier"), slots, dir.secret) {
+            Ok(b) => b,
+            Err(e) => {
+                dir.remove();
+                return Err(refuse(format!("creating the barrier: {e}")));
             }
-            _ => lookup.builtin(p.kind),
         };
-        let dir = RunDir::create().map_err(|e| format!("creating the run directory: {e}"))?;
-        let barrier = BarrierHost::create(&dir.dir.join("barrier"), config.index + 1, dir.secret)
-            .map_err(|e| format!("creating the barrier: {e}"))?;
-        config.run = RunInfo {
+        let info = RunInfo {
             id: format!("{:016x}", dir.id),
             secret: dir.secret_hex(),
             location: dir.location.clone(),
             barrier: barrier.path().display().to_string(),
             coordinator_pid: std::process::id(),
-            wait_slice_s: config.run.wait_slice_s,
+            wait_slice_s: configs[0].run.wait_slice_s,
         };
+        for c in &mut configs {
+            c.run = info.clone();
+        }
         let mut local = Self {
-            config,
+            configs,
+            forward: assignment.forward.clone(),
             dir,
             children: Children::default(),
             barrier,
         };
-        let setup = Clock::new(Rk4, local.config.steps, 1, local.config.h).setup();
-        local.barrier.send(setup, Wake::Everyone, 1);
-        let name = local.config.participant.name.clone();
-        // One directory per session: a session that ends removes its own when empty.
-        let log_dir = s.log_dir.join(format!("{name}-{}", s.id));
-        std::fs::create_dir_all(&log_dir)
-            .map_err(|e| format!("creating {}: {e}", log_dir.display()))?;
+        let (steps, h) = (local.configs[0].steps, local.configs[0].h);
+        let setup = Clock::new(Rk4, steps, 1, h).setup();
         local
-            .children
-            .spawn(Launch {
+            .barrier
+            .send(setup, Wake::Everyone, local.configs.len() as u32);
+        // One directory per session: a session that ends removes its own when empty.
+        let log_dir = s.log_dir.join(format!("run-{}", s.id));
+        if let Err(e) = std::fs::create_dir_all(&log_dir) {
+            return Err(Box::new((
+                format!("creating {}: {e}", log_dir.display()),
+                Some(local),
+            )));
+        }
+        for (k, program) in programs.iter().enumerate() {
+            let name = local.configs[k].participant.name.clone();
+            let started = local.children.spawn(Launch {
                 name: &name,
                 describe: program.shown.clone(),
                 program: &program.path,
@@ -246,21 +290,34 @@ impl Local {
                 args: &program.args,
                 working_dir: None,
                 log_dir: &log_dir,
-            })
-            .map_err(|e| format!("starting {}: {e}", program.shown))?;
-        local.children.list[0]
-            .send_line(&local.config.to_line())
-            .map_err(|e| format!("configuring {name}: {e}"))?;
-        let hello = local
-            .children
-            .read_lines(
-                Instant::now() + Duration::from_secs(20),
-                || false,
-                "no hello in time",
-            )
-            .pop()
-            .unwrap_or(Err("no hello".into()))
-            .map_err(|e| format!("{name}: {e}: {}", local.children.list[0].stderr_tail(3)))?;
+            });
+            if let Err(e) = started {
+                return Err(Box::new((
+                    format!("starting {}: {e}", program.shown),
+                    Some(local),
+                )));
+            }
+            let line = local.configs[k].to_line();
+            if let Err(e) = local.children.list[k].send_line(&line) {
+                return Err(Box::new((format!("configuring {name}: {e}"), Some(local))));
+            }
+        }
+        let answers = local.children.read_lines(
+            Instant::now() + Duration::from_secs(20),
+            || false,
+            "no hello in time",
+        );
+        let mut lines = Vec::new();
+        for (k, a) in answers.into_iter().enumerate() {
+            match a {
+                Ok(l) => lines.push(l),
+                Err(e) => {
+                    let c = &local.children.list[k];
+                    let m = format!("{}: {e}: {}", c.name, c.stderr_tail(3));
+                    return Err(Box::new((m, Some(local))));
+                }
+            }
+        }
         let netns = std::fs::read_link("/proc/self/ns/net")
             .map(|p| p.display().to_string())
             .unwrap_or_default();
@@ -269,8 +326,8 @@ impl Local {
             .trim()
             .to_string();
         s.put(&Up::Hello {
-            line: hello,
-            pid: local.children.list[0].pid(),
+            lines,
+            pids: local.children.list.iter().map(|c| c.pid()).collect(),
             netns,
             hostname,
         });
@@ -283,35 +340,59 @@ impl Local {
         rx: &Receiver<Down>,
         last: &mut Instant,
     ) -> Result<(), String> {
-        let name = self.config.participant.name.clone();
-        let Some(Down::Start { line }) = s.next(rx, last) else {
+        let Some(Down::Start { lines }) = s.next(rx, last) else {
             return Ok(());
         };
-        let start = Start::from_line(&line).map_err(|e| format!("start line: {e}"))?;
-        self.children.list[0]
-            .send_line(&line)
-            .map_err(|e| format!("{name}: {e}"))?;
+        if lines.len() != self.configs.len() {
+            return Err(format!(
+                "{} start lines for {} participants",
+                lines.len(),
+                self.configs.len()
+            ));
+        }
+        let starts = lines
+            .iter()
+            .map(|l| Start::from_line(l).map_err(|e| format!("start line: {e}")))
+            .collect::<Result<Vec<_>, _>>()?;
+        for (k, line) in lines.iter().enumerate() {
+            let name = self.configs[k].participant.name.clone();
+            self.children.list[k]
+                .send_line(line)
+                .map_err(|e| format!("{name}: {e}"))?;
+        }
         self.children.close_pipes();
         let run = self.dir.id;
         let plane = Transport::new(&self.dir.location, "host", run).map_err(|e| e.to_string())?;
-        let output = plane
-            .subscriber(&start.output, &name)
-            .map_err(|e| e.to_string())?;
-        let records = plane
-            .subscriber(&start.records, &name)
-            .map_err(|e| e.to_string())?;
-        let inputs = start
-            .inputs
+        let e = |e: cosync_runtime::plane::DataError| e.to_string();
+        let members: Vec<usize> = self.configs.iter().map(|c| c.index).collect();
+        // Stand-ins for the sources on other hosts, each once; the members read each other.
+        let mut proxies = BTreeMap::new();
+        for (c, start) in self.configs.iter().zip(&starts) {
+            for (w, &src) in start.inputs.iter().zip(&c.participant.inputs) {
+                if !members.contains(&src) && !proxies.contains_key(&(src as u32)) {
+                    proxies.insert(
+                        src as u32,
+                        plane.publisher(&w.service, src as u32).map_err(e)?,
+                    );
+                }
+            }
+        }
+        let outputs = self
+            .configs
             .iter()
-            .zip(&self.config.participant.inputs)
-            .map(|(w, &src)| plane.publisher(&w.service, src as u32))
+            .zip(&starts)
+            .filter(|(c, _)| self.forward.contains(&c.index))
+            .map(|(c, st)| plane.subscriber(&st.output, &c.participant.name))
             .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| e.to_string())?;
-        self.wait(s, rx, last, SETUP_SEQ)?;
+            .map_err(e)?;
+        let records = plane.subscriber(&starts[0].records, "records").map_err(e)?;
+        self.wait(rx, last, SETUP_SEQ)?;
         s.put(&Up::Done {
             seq: SETUP_SEQ,
-            samples: Vec::new(),
+            outputs: Vec::new(),
+            records: Vec::new(),
         });
+        let plans: Vec<Plan> = starts.iter().map(|st| st.plan.clone()).collect();
         let mut buf = Vec::new();
         loop {
             let Some(m) = s.next(rx, last) else {
@@ -330,10 +411,13 @@ impl Local {
                 continue;
             };
             for smp in &samples {
-                if let Some(p) = inputs.get(smp.port as usize) {
-                    p.publish(smp.step, smp.stage, &smp.values())
-                        .map_err(|e| e.to_string())?;
-                }
+                let p = proxies.get(&smp.source).ok_or_else(|| {
+                    format!(
+                        "a sample of participant {}, which nobody here reads",
+                        smp.source
+                    )
+                })?;
+                p.publish(smp.step, smp.stage, &smp.values()).map_err(e)?;
             }
             let op = match op {
                 2 => Op::Prime,
@@ -346,42 +430,53 @@ impl Local {
             } else {
                 Wake::Group(group)
             };
-            self.barrier.send(
-                Command {
-                    seq,
-                    op,
-                    step,
-                    stage,
-                    round,
-                },
-                wake,
-                1,
-            );
-            self.wait(s, rx, last, seq)?;
-            let mut back = Vec::new();
-            for (port, sub) in [(0u32, &output), (1, &records)] {
-                while let Some(tag) = sub
-                    .take_any(&mut buf, Duration::ZERO)
-                    .map_err(|e| e.to_string())?
-                {
-                    back.push(Sample::new(port, tag.step, tag.stage, &buf));
+            let woken = plans
+                .iter()
+                .filter(|p| match op {
+                    Op::Prime => p.level == 0,
+                    Op::Round => p.wake_rounds().contains(&(round as usize)),
+                    _ => true,
+                })
+                .count();
+            let cmd = Command {
+                seq,
+                op,
+                step,
+                stage,
+                round,
+            };
+            self.barrier.send(cmd, wake, woken as u32);
+            self.wait(rx, last, seq)?;
+            let mut up = (Vec::new(), Vec::new());
+            for sub in &outputs {
+                while let Some(tag) = sub.take_any(&mut buf, Duration::ZERO).map_err(e)? {
+                    up.0.push(Sample::new(tag.source, tag.step, tag.stage, &buf));
                 }
             }
-            s.put(&Up::Done { seq, samples: back });
+            while let Some(tag) = records.take_any(&mut buf, Duration::ZERO).map_err(e)? {
+                up.1.push(Sample::new(tag.source, tag.step, tag.stage, &buf));
+            }
+            s.put(&Up::Done {
+                seq,
+                outputs: up.0,
+                records: up.1,
+            });
             if op == Op::Exit {
                 return Ok(());
             }
         }
     }
 
-    /// Waits for the participant to complete `seq`; an error says why it did not.
-    fn wait(
-        &mut self,
-        s: &Session,
-        rx: &Receiver<Down>,
-        last: &mut Instant,
-        seq: u64,
-    ) -> Result<(), String> {
+    /// The participant with run index `i`.
+    fn name_of(&self, i: usize) -> String {
+        self.configs.iter().find(|c| c.index == i).map_or_else(
+            || format!("participant {i}"),
+            |c| c.participant.name.clone(),
+        )
+    }
+
+    /// Waits for the participants to complete `seq`; an error says why they did not.
+    fn wait(&mut self, rx: &Receiver<Down>, last: &mut Instant, seq: u64) -> Result<(), String> {
         let children = &mut self.children;
         let mut stopped = false;
         let waited = self.barrier.wait_round(
@@ -399,24 +494,28 @@ impl Local {
                         }
                     }
                 }
-                !stopped
-                    && last.elapsed() < remote::SILENCE
-                    && children.list[0].poll_exit().is_none()
+                !stopped && last.elapsed() < remote::SILENCE && !children.any_exited()
             },
         );
-        let _ = s;
-        let name = &self.config.participant.name;
         match waited {
             RoundWait::Done => Ok(()),
             _ if stopped || last.elapsed() >= remote::SILENCE => {
-                Err(format!("{name}: the coordinator went away (seq {seq})"))
+                Err(format!("the coordinator went away (seq {seq})"))
+            }
+            RoundWait::Failed(i) => {
+                std::thread::sleep(Duration::from_millis(100));
+                let k = self.configs.iter().position(|c| c.index == i).unwrap_or(0);
+                Err(format!(
+                    "{} failed: {}",
+                    self.name_of(i),
+                    self.children.list[k].stderr_tail(3).trim()
+                ))
             }
             _ => {
                 std::thread::sleep(Duration::from_millis(100));
-                Err(format!(
-                    "{name}: {}",
-                    self.children.list[0].stderr_tail(3).trim()
-                ))
+                let k = self.children.first_exited().unwrap_or(0);
+                let c = &self.children.list[k];
+                Err(format!("{} exited: {}", c.name, c.stderr_tail(3).trim()))
             }
         }
     }

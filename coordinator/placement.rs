@@ -111,6 +111,63 @@ pub fn remote_agents(
         .collect()
 }
 
+/// Each remote host's participants (ascending) and those of them whose outputs are read on
+/// another host: one relay stands for all of a host's participants, and only those outputs
+/// leave the host.
+pub struct HostGroups {
+    groups: Vec<(String, Vec<usize>, Vec<usize>)>,
+}
+
+impl HostGroups {
+    pub fn new(network: &Network, remote: &[Option<crate::drive::RemoteAgent>]) -> Self {
+        let host = |i: usize| {
+            remote
+                .get(i)
+                .and_then(Option::as_ref)
+                .map(|r| r.host.as_str())
+        };
+        let mut groups: Vec<(String, Vec<usize>, Vec<usize>)> = Vec::new();
+        for i in 0..network.participants.len() {
+            let Some(h) = host(i) else { continue };
+            let read_elsewhere = network
+                .participants
+                .iter()
+                .enumerate()
+                .any(|(j, p)| host(j) != Some(h) && p.inputs.contains(&i));
+            let g = match groups.iter_mut().position(|g| g.0 == h) {
+                Some(g) => g,
+                None => {
+                    groups.push((h.to_string(), Vec::new(), Vec::new()));
+                    groups.len() - 1
+                }
+            };
+            groups[g].1.push(i);
+            if read_elsewhere {
+                groups[g].2.push(i);
+            }
+        }
+        Self { groups }
+    }
+
+    fn group(&self, host: &str) -> Option<&(String, Vec<usize>, Vec<usize>)> {
+        self.groups.iter().find(|g| g.0 == host)
+    }
+
+    /// The lowest participant placed on `host`.
+    pub fn first_member(&self, host: &str) -> Option<usize> {
+        self.group(host).and_then(|g| g.1.first().copied())
+    }
+
+    pub fn members_of(&self, host: &str) -> Vec<usize> {
+        self.group(host).map(|g| g.1.clone()).unwrap_or_default()
+    }
+
+    /// The participants on `host` whose outputs are read elsewhere.
+    pub fn read_elsewhere(&self, host: &str) -> Vec<usize> {
+        self.group(host).map(|g| g.2.clone()).unwrap_or_default()
+    }
+}
+
 /// A placement on other hosts needs a coordinator built with the `multi-host` feature.
 pub fn check_supported(topology: &Topology) -> Result<(), String> {
     if topology.placement.is_distributed() && !cfg!(feature = "multi-host") {
@@ -122,9 +179,10 @@ pub fn check_supported(topology: &Topology) -> Result<(), String> {
     Ok(())
 }
 
-/// The relays' counters (`logs/<participant>.zenoh.json`, written by relay.rs) summed per
-/// host for summary.json: samples sent and received over Zenoh, and each participant's
-/// remote pid and network namespace. `None` when no participant ran elsewhere.
+/// The relays' counters (`logs/host-<name>.zenoh.json`, one per remote host, written by
+/// relay.rs) for summary.json: per host, the samples sent down and received over Zenoh, the
+/// records received, the commands exchanged, and each participant's remote pid and network
+/// namespace. `None` when no participant ran elsewhere.
 pub fn host_counters(logs: &std::path::Path) -> Option<serde_json::Value> {
     let mut hosts = serde_json::Map::new();
     let mut files: Vec<_> = std::fs::read_dir(logs)
@@ -134,29 +192,19 @@ pub fn host_counters(logs: &std::path::Path) -> Option<serde_json::Value> {
         .collect();
     files.sort();
     for f in files {
-        let Some(c) = std::fs::read_to_string(&f)
+        let Some(mut c) = std::fs::read_to_string(&f)
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         else {
             continue;
         };
-        let Some(host) = c["host"].as_str() else {
+        let Some(host) = c["host"].as_str().map(str::to_string) else {
             continue;
         };
-        let entry = hosts.entry(host.to_string()).or_insert_with(|| {
-            serde_json::json!({"connect": c["connect"], "samples_sent": 0, "samples_received": 0, "participants": {}})
-        });
-        for key in ["samples_sent", "samples_received"] {
-            let sum = entry[key].as_u64().unwrap_or(0) + c[key].as_u64().unwrap_or(0);
-            entry[key] = sum.into();
+        if let Some(o) = c.as_object_mut() {
+            o.remove("host");
         }
-        if let Some(name) = c["participant"].as_str() {
-            entry["participants"][name] = serde_json::json!({
-                "pid": c["remote_pid"],
-                "netns": c["remote_netns"],
-                "hostname": c["remote_hostname"],
-            });
-        }
+        hosts.insert(host, c);
     }
     (!hosts.is_empty()).then_some(serde_json::Value::Object(hosts))
 }

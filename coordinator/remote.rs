@@ -2,12 +2,14 @@
 //! #13): the messages, their keys, the host key and the HMAC challenge. Transport-free: the
 //! bytes travel through `zenoh_link.rs`.
 //!
-//! One session per remote participant: its relay (a participant of the coordinator's run,
-//! `relay.rs`) opens it, proves it holds the host's key, hands over the participant's
-//! configuration and start line, and then forwards every command it is woken for with the
-//! samples it received since the last one; the daemon (`host.rs`) runs the participant on
-//! its own barrier and shared memory and answers each command with what the participant
-//! published (outputs and records), once, tagged as the participant tagged them.
+//! One session per host and run: the host's relay (a participant of the coordinator's run
+//! standing for every participant placed on that host, `relay.rs`) opens it, proves it holds
+//! the host's key, hands over the participants' configurations and start lines, and then
+//! forwards each command it is woken for (the union of its participants' rounds) with the
+//! samples its participants read from other hosts, each source once; the daemon (`host.rs`)
+//! runs the participants on one barrier and shared memory of its own, where they also read
+//! each other, and answers each command with the outputs other hosts read and every record,
+//! once, tagged as the participants tagged them.
 
 use hmac::{Hmac, Mac};
 use serde::{Deserialize, Serialize};
@@ -35,20 +37,20 @@ pub fn session_of(key: &str) -> Option<&str> {
 pub const BEAT: std::time::Duration = std::time::Duration::from_millis(200);
 pub const SILENCE: std::time::Duration = std::time::Duration::from_millis(1200);
 
-/// One tagged sample: `port` is the input port (down) or 0 output / 1 record (up); the
+/// One tagged sample of participant `source` (the publisher's index in the run); the
 /// values travel as their IEEE-754 bits, so they arrive bit for bit.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Sample {
-    pub port: u32,
+    pub source: u32,
     pub step: u64,
     pub stage: u32,
     pub bits: Vec<u64>,
 }
 
 impl Sample {
-    pub fn new(port: u32, step: u64, stage: u32, values: &[f64]) -> Self {
+    pub fn new(source: u32, step: u64, stage: u32, values: &[f64]) -> Self {
         Self {
-            port,
+            source,
             step,
             stage,
             bits: values.iter().map(|v| v.to_bits()).collect(),
@@ -59,21 +61,37 @@ impl Sample {
     }
 }
 
+/// What the coordinator hands a host for one run (HMAC-bound): the configuration line of
+/// each participant placed there, and which of them other hosts read.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Assignment {
+    pub configs: Vec<String>,
+    /// Run indices of the participants whose outputs leave the host.
+    pub forward: Vec<usize>,
+}
+
+impl Assignment {
+    /// The bytes the HMAC covers.
+    pub fn signed_text(&self) -> String {
+        encode_text(self)
+    }
+}
+
 /// Relay → host.
 #[derive(Debug, Serialize, Deserialize)]
 pub enum Down {
     /// Asks for a challenge.
     Open,
-    /// The answer: HMAC-SHA256 over the challenge, the session and the configuration.
+    /// The answer: HMAC-SHA256 over the challenge, the session and the assignment.
     Auth {
         mac: String,
-        config: String,
+        assignment: Assignment,
     },
-    /// The participant's start line.
+    /// The participants' start lines, in the order of the assignment.
     Start {
-        line: String,
+        lines: Vec<String>,
     },
-    /// A command to issue, with the samples the participant will read.
+    /// A command to issue, with the samples from other hosts the participants will read.
     Command {
         op: u8,
         seq: u64,
@@ -83,7 +101,7 @@ pub enum Down {
         group: usize,
         samples: Vec<Sample>,
     },
-    /// The run stopped: stop the participant.
+    /// The run stopped: stop the participants.
     Stop,
     Beat,
 }
@@ -97,21 +115,27 @@ pub enum Up {
     Refused {
         message: String,
     },
-    /// The participant's hello, and where it runs (evidence for the summary).
+    /// The participants' hellos, and where they run (evidence for the summary).
     Hello {
-        line: String,
-        pid: u32,
+        lines: Vec<String>,
+        pids: Vec<u32>,
         netns: String,
         hostname: String,
     },
-    /// Command `seq` completed; what the participant published meanwhile.
+    /// Command `seq` completed; what the participants published meanwhile that leaves the
+    /// host: outputs other hosts read, and records.
     Done {
         seq: u64,
-        samples: Vec<Sample>,
+        outputs: Vec<Sample>,
+        records: Vec<Sample>,
     },
     Failed {
         message: String,
     },
+}
+
+fn encode_text<T: Serialize>(m: &T) -> String {
+    serde_json::to_string(m).unwrap_or_default()
 }
 
 pub fn encode<T: Serialize>(m: &T) -> Vec<u8> {

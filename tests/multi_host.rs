@@ -239,27 +239,67 @@ fn needs_root_fig2_left_split_across_a_namespace_is_byte_identical() {
         &[3, 4],
     );
     let split = split_matches_in_process(dir.path(), &topo, 5000);
-    // The relays' counters: samples crossed, the participants ran in the other namespace.
+    // The relay's counters: the participants ran in the other namespace, and what crossed
+    // is exactly what `check` counts per stage, once per stage, in one exchange per round.
     let here = std::fs::read_link("/proc/self/ns/net")
         .expect("own netns")
         .display()
         .to_string();
     let there = ns.id();
     assert_ne!(here, there);
-    for name in ["node3", "exo3", "node4", "exo4"] {
-        let c: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(split.join("logs").join(format!("{name}.zenoh.json")))
-                .unwrap_or_else(|e| panic!("{name}'s counters: {e}")),
-        )
-        .expect("counters json");
-        assert_eq!(c["host"], "b");
-        assert_eq!(c["remote_netns"].as_str(), Some(there.as_str()), "{c}");
-        assert!(c["samples_received"].as_u64().unwrap_or(0) >= 5000, "{c}");
-    }
     let summary = crate::util::read_summary(&split);
     let b = &summary["hosts"]["b"];
-    assert!(b["samples_sent"].as_u64().unwrap_or(0) > 0, "{summary}");
-    assert!(b["samples_received"].as_u64().unwrap_or(0) > 0, "{summary}");
+    let names: Vec<&String> = b["participants"]
+        .as_object()
+        .expect("participants")
+        .keys()
+        .collect();
+    assert_eq!(names, ["exo3", "exo4", "node3", "node4"], "{summary}");
+    for name in names {
+        assert_eq!(
+            b["participants"][name]["netns"].as_str(),
+            Some(there.as_str()),
+            "{summary}"
+        );
+    }
+    let check = run(&["check", topo.to_str().unwrap()]);
+    let crossing = crossings_per_stage(&check.stdout());
+    let count = |k: &str| b[k].as_u64().unwrap_or_else(|| panic!("{k}: {summary}"));
+    // Every stage of 5,000 steps and the final evaluation publishes each output once.
+    let stages = 4 * 5000 + 1;
+    assert_eq!(
+        count("samples_sent") + count("samples_received"),
+        crossing * stages,
+        "{summary}"
+    );
+    assert!(count("samples_sent") > 0 && count("samples_received") > 0);
+    // One record per participant of b per recorded row.
+    let rows = std::fs::read_to_string(split.join("trajectory.csv"))
+        .expect("trajectory")
+        .lines()
+        .count() as u64
+        - 1;
+    assert_eq!(count("records_received"), 4 * rows, "{summary}");
+    // One exchange per round b takes part in: at most the rounds of a stage, per stage
+    // (plus the prime and the exit), never one per participant.
+    let rounds = summary["rounds_per_stage"]
+        .as_u64()
+        .expect("rounds_per_stage");
+    assert!(count("exchanges") <= rounds * stages + 2, "{summary}");
+}
+
+/// `check`'s "samples crossing hosts per stage: N".
+fn crossings_per_stage(check: &str) -> u64 {
+    let line = check
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("samples crossing hosts per stage: "))
+        .unwrap_or_else(|| panic!("no crossing count in {check}"));
+    line.split(':')
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .expect("a count")
 }
 
 #[test]
@@ -494,7 +534,7 @@ fn needs_root_a_host_runs_custom_commands_only_from_its_allow_list() {
         let out = dir.path().join("refused");
         let r = run(&["run", arg(&topo), "--steps", "20", "-q", "--out", arg(&out)]);
         assert_ne!(r.code(), Some(0));
-        let log = std::fs::read_to_string(out.join("logs/node3.stderr")).unwrap_or_default();
+        let log = std::fs::read_to_string(out.join("logs/host-b.stderr")).unwrap_or_default();
         assert!(
             log.contains("is not allowed on host b"),
             "{}\n{log}",
