@@ -73,6 +73,8 @@ pub fn main(args: HostArgs) -> Result<Outcome, Error> {
     let mut link =
         Link::listen(listen).map_err(|e| Error::Refused(format!("listening on {listen}: {e}")))?;
     link.subscribe(&remote::all_down(&args.name))
+        .and_then(|_| link.declare_alive(&remote::host_alive_key(&args.name)))
+        .and_then(|_| link.watch_alive(&remote::all_sessions_alive(&args.name)))
         .map_err(|e| Error::Refused(e.to_string()))?;
     let link = Arc::new(link);
     eprintln!("host {}: listening on {listen}", args.name);
@@ -84,6 +86,13 @@ pub fn main(args: HostArgs) -> Result<Outcome, Error> {
         let Some((key_expr, bytes)) = got else {
             continue;
         };
+        // A relay's session ended (its coordinator died): stop its participants at once.
+        if let Some(session) = remote::gone_session(&key_expr) {
+            if let Some((tx, _)) = sessions.get(session) {
+                let _ = tx.send(Down::Stop);
+            }
+            continue;
+        }
         let Some(session) = remote::session_of(&key_expr).map(str::to_string) else {
             continue;
         };

@@ -174,6 +174,22 @@ impl Relay<'_> {
         format!("host {} ({})", self.args.host, self.args.connect)
     }
 
+    /// The message the link queues when the daemon's session ends.
+    fn gone_key(&self) -> String {
+        format!(
+            "{}{}",
+            remote::host_alive_key(&self.args.host),
+            crate::zenoh_link::GONE
+        )
+    }
+
+    fn gone(&self, what: &str) -> RelayError {
+        msg(format!(
+            "{} is gone: its Zenoh session closed while waiting for {what}",
+            self.host()
+        ))
+    }
+
     fn put(&self, m: &Down) -> Result<(), RelayError> {
         let link = self.link.as_ref().ok_or_else(|| msg("no link"))?;
         link.put(
@@ -190,6 +206,9 @@ impl Relay<'_> {
         loop {
             let link = self.link.as_ref().ok_or_else(|| msg("no link"))?;
             if let Some((key, bytes)) = link.recv(remote::BEAT) {
+                if key == self.gone_key() {
+                    return Err(self.gone(what));
+                }
                 self.last_beat = Instant::now();
                 if key == up
                     && let Some(m) = remote::decode::<Up>(&bytes)
@@ -221,6 +240,10 @@ impl Relay<'_> {
             .map_err(|e| msg(format!("connecting to {}: {e}", self.host())))?;
         link.subscribe(&remote::up_key(&self.args.host, &self.session))
             .and_then(|_| link.subscribe(&remote::beat_key(&self.args.host)))
+            .and_then(|_| link.watch_alive(&remote::host_alive_key(&self.args.host)))
+            .and_then(|_| {
+                link.declare_alive(&remote::session_alive_key(&self.args.host, &self.session))
+            })
             .map_err(|e| msg(e.to_string()))?;
         link.beat(
             remote::down_key(&self.args.host, &self.session),
@@ -487,12 +510,16 @@ impl Relay<'_> {
     ) -> Result<bool, RelayError> {
         let pid = self.configs[0].run.coordinator_pid;
         let host_name = self.host();
+        let gone_key = self.gone_key();
         let last_beat = &mut self.last_beat;
         let link = self.link.as_ref().ok_or_else(|| msg("no link"))?;
         let barrier = self.barriers.first().ok_or_else(|| msg("no barrier"))?;
         let got = barrier.wait_for(wake.group(), cmd.seq, slice, || {
             // Beats arrive while waiting: count them, and give up on a silent host.
-            while link.recv(Duration::ZERO).is_some() {
+            while let Some((key, _)) = link.recv(Duration::ZERO) {
+                if key == gone_key {
+                    return Err(format!("{host_name} is gone: its Zenoh session closed"));
+                }
                 *last_beat = Instant::now();
             }
             if last_beat.elapsed() > remote::SILENCE {

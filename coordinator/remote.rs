@@ -28,6 +28,24 @@ pub fn all_down(host: &str) -> String {
 pub fn beat_key(host: &str) -> String {
     format!("cosync/v1/{host}/beat")
 }
+/// Liveliness keys: the daemon's, and each relay session's.
+pub fn host_alive_key(host: &str) -> String {
+    format!("cosync/v1/{host}/alive")
+}
+pub fn session_alive_key(host: &str, session: &str) -> String {
+    format!("cosync/v1/{host}/{session}/alive")
+}
+pub fn all_sessions_alive(host: &str) -> String {
+    format!("cosync/v1/{host}/*/alive")
+}
+/// The session whose relay's token `key` (a [`crate::zenoh_link::GONE`] message) names.
+pub fn gone_session(key: &str) -> Option<&str> {
+    key.strip_suffix("#gone")?
+        .strip_suffix("/alive")?
+        .rsplit('/')
+        .next()
+}
+
 /// The session id of a down key.
 pub fn session_of(key: &str) -> Option<&str> {
     key.strip_suffix("/down")?.rsplit('/').next()
@@ -295,6 +313,13 @@ mod tests {
         assert!(!k.verify("b", "s1", "n1", "cfg2", &mac));
         assert!(!Key(vec![8; 32]).verify("b", "s1", "n1", "cfg", &mac));
         assert_eq!(session_of(&down_key("b", "abc")), Some("abc"));
+        let gone = format!(
+            "{}{}",
+            session_alive_key("b", "abc"),
+            crate::zenoh_link::GONE
+        );
+        assert_eq!(gone_session(&gone), Some("abc"));
+        assert_eq!(session_of(&gone), None);
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! The one module that knows Zenoh (issue #13; `tests/invariants.rs` checks it): a session
 //! configured for explicit endpoints only — no multicast scouting, no gossip, no other
 //! transport than TCP — that puts byte messages on keys and hands every message of its
-//! subscriptions, in arrival order, to one blocking queue.
+//! subscriptions, in arrival order, to one blocking queue; and liveliness tokens, which Zenoh
+//! withdraws the moment a session or its connection ends (a killed peer is known at once,
+//! not after a silence).
 
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::Duration;
@@ -17,13 +19,18 @@ fn err(e: impl std::fmt::Display) -> LinkError {
     LinkError(e.to_string())
 }
 
+/// What [`Link::watch_alive`] appends to the key of a withdrawn token (not a valid key
+/// expression, so no message can carry it).
+pub const GONE: &str = "#gone";
+
 /// One message: its key and its bytes.
 pub type Message = (String, Vec<u8>);
 
 /// A Zenoh session with its subscriptions' queue.
 pub struct Link {
-    // Field order is drop order: subscriptions before the session.
+    // Field order is drop order: subscriptions and tokens before the session.
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    tokens: Vec<zenoh::liveliness::LivelinessToken>,
     session: zenoh::Session,
     tx: Sender<Message>,
     rx: std::sync::Mutex<Receiver<Message>>,
@@ -67,6 +74,7 @@ impl Link {
         let (tx, rx) = channel();
         Ok(Self {
             subscribers: Vec::new(),
+            tokens: Vec::new(),
             session,
             tx,
             rx: std::sync::Mutex::new(rx),
@@ -84,6 +92,40 @@ impl Link {
                     sample.key_expr().as_str().to_string(),
                     sample.payload().to_bytes().into_owned(),
                 ));
+            })
+            .wait()
+            .map_err(err)?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Says this session is alive on `key` for as long as it lasts.
+    pub fn declare_alive(&mut self, key: &str) -> Result<(), LinkError> {
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(key.to_string())
+            .wait()
+            .map_err(err)?;
+        self.tokens.push(token);
+        Ok(())
+    }
+
+    /// Queues `(<token key>` + [`GONE`]`, [])` whenever a liveliness token matching `key_expr`
+    /// is withdrawn: its session ended, or the connection to it broke.
+    pub fn watch_alive(&mut self, key_expr: &str) -> Result<(), LinkError> {
+        let tx = self.tx.clone();
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(key_expr.to_string())
+            // With history, tokens declared before this subscription are known too, so that
+            // their withdrawal is reported.
+            .history(true)
+            .callback(move |sample| {
+                if sample.kind() == zenoh::sample::SampleKind::Delete {
+                    let _ = tx.send((format!("{}{GONE}", sample.key_expr().as_str()), Vec::new()));
+                }
             })
             .wait()
             .map_err(err)?;

@@ -415,6 +415,7 @@ fn needs_root_a_killed_host_stops_the_run_within_two_seconds_naming_it() {
     let (child, _) = long_split_run(dir.path(), &daemon, &out);
     let _ = daemon.child.kill();
     let (took, code, err) = exits_within(child, Duration::from_secs(2));
+    eprintln!("the killed host stopped the run in {took:?}: {err}");
     assert!(took < Duration::from_secs(2), "took {took:?}: {err}");
     assert_eq!(code, 1, "{err}");
     assert!(
