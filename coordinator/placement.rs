@@ -283,4 +283,41 @@ mod tests {
                 .contains("no host `c`")
         );
     }
+
+    /// fig2-left with nodes 3 and 4 on b: one group of four, and only the plants' outputs
+    /// leave b (the exosystems are read by their own plants only).
+    #[test]
+    fn a_host_group_holds_its_participants_and_forwards_only_what_is_read_elsewhere() {
+        let topology = crate::load::load(None).expect("the embedded default topology");
+        let network = Network::build(&topology);
+        let on_b = |name: &str| name.ends_with('3') || name.ends_with('4');
+        let remote: Vec<Option<crate::drive::RemoteAgent>> = network
+            .participants
+            .iter()
+            .map(|p| {
+                on_b(&p.name).then(|| crate::drive::RemoteAgent {
+                    host: "b".into(),
+                    connect: "tcp/127.0.0.1:7447".into(),
+                    key_file: "b.key".into(),
+                })
+            })
+            .collect();
+        let groups = HostGroups::new(&network, &remote);
+        let names = |v: Vec<usize>| -> Vec<String> {
+            let mut n: Vec<String> = v
+                .into_iter()
+                .map(|i| network.participants[i].name.clone())
+                .collect();
+            n.sort();
+            n
+        };
+        assert_eq!(
+            names(groups.members_of("b")),
+            ["exo3", "exo4", "node3", "node4"]
+        );
+        assert_eq!(names(groups.read_elsewhere("b")), ["node3", "node4"]);
+        let first = groups.first_member("b").expect("b has members");
+        assert!(groups.members_of("b").iter().all(|&i| i >= first));
+        assert!(groups.members_of("c").is_empty() && groups.first_member("c").is_none());
+    }
 }

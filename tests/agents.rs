@@ -18,66 +18,13 @@ use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use crate::util::{arg, assert_same_bytes, column, coordinator, read_csv, read_summary};
+use crate::util::{arg, assert_same_bytes, column, coordinator, examples, read_csv, read_summary};
 
 // ---------------------------------------------------------------------------------------------
 // The agents.
 
-/// The executables of the `custom-plant` crate.
-struct Examples {
-    custom_plant: PathBuf,
-    vdp_plant: PathBuf,
-    lag_edge: PathBuf,
-}
-
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Builds the example crate's binaries (once) and returns their paths, as cargo reports them.
-fn examples() -> &'static Examples {
-    static EXAMPLES: OnceLock<Examples> = OnceLock::new();
-    EXAMPLES.get_or_init(|| {
-        let out = Command::new(env!("CARGO"))
-            .args([
-                "build",
-                "-p",
-                "custom-plant",
-                "--bins",
-                "--message-format=json-render-diagnostics",
-            ])
-            .current_dir(root())
-            .stdin(Stdio::null())
-            .output()
-            .expect("run cargo");
-        assert!(
-            out.status.success(),
-            "cargo build -p custom-plant failed:\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let mut found = std::collections::BTreeMap::new();
-        for line in String::from_utf8_lossy(&out.stdout).lines() {
-            let Ok(msg) = serde_json::from_str::<serde_json::Value>(line) else {
-                continue;
-            };
-            if let (Some(name), Some(exe)) =
-                (msg["target"]["name"].as_str(), msg["executable"].as_str())
-            {
-                found.insert(name.to_string(), PathBuf::from(exe));
-            }
-        }
-        let get = |name: &str| {
-            found
-                .get(name)
-                .cloned()
-                .unwrap_or_else(|| panic!("cargo built no executable {name}: {found:?}"))
-        };
-        Examples {
-            custom_plant: get("custom-plant"),
-            vdp_plant: get("vdp-plant"),
-            lag_edge: get("lag-edge"),
-        }
-    })
 }
 
 const VENV_HELP: &str = "python3 -m venv target/venv-cosync && target/venv-cosync/bin/pip install iceoryx2==0.10.0 hatchling ./python && export COSYNC_PYTHON=$PWD/target/venv-cosync/bin/python (or run .ci/run)";

@@ -305,17 +305,8 @@ fn foreign_and_damaged_checkpoints_are_refused() {
 /// checkpoint's state and their clock starts at its step (docs/protocol.md §2).
 #[test]
 fn custom_sdk_plants_resume_byte_identically() {
-    let built = std::process::Command::new(env!("CARGO"))
-        .args(["build", "-p", "custom-plant", "--bins"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdin(Stdio::null())
-        .output()
-        .expect("run cargo");
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
+    // The topology runs the example's executables: built, and fresh.
+    crate::util::examples();
     let d = tempfile::tempdir().unwrap();
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/custom-plant/topology.toml");
     let f = arg(&file);

@@ -3,9 +3,7 @@
 //! reasons for skipped figures, the marker where a failed run stopped, and the mark of
 //! custom plants in the legends.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::sync::OnceLock;
+use std::path::Path;
 
 use crate::util::{arg, read_summary, run, run_ok, topology};
 
@@ -252,31 +250,7 @@ fn a_failed_run_is_plotted_with_a_stop_marker() {
 
 /// The example crate's `custom-plant` executable (FitzHugh–Nagumo, states `v`, `w`).
 fn custom_plant() -> &'static Path {
-    static EXE: OnceLock<PathBuf> = OnceLock::new();
-    EXE.get_or_init(|| {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let out = Command::new(env!("CARGO"))
-            .args(["build", "-p", "custom-plant", "--bin", "custom-plant"])
-            .args(["--message-format=json-render-diagnostics"])
-            .current_dir(root)
-            .stdin(Stdio::null())
-            .output()
-            .expect("run cargo");
-        assert!(
-            out.status.success(),
-            "cargo build -p custom-plant failed:\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stdout)
-            .lines()
-            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-            .find_map(|m| {
-                (m["target"]["name"] == "custom-plant")
-                    .then(|| m["executable"].as_str().map(PathBuf::from))
-                    .flatten()
-            })
-            .expect("cargo built no custom-plant executable")
-    })
+    &crate::util::examples().custom_plant
 }
 
 /// Node 1 is a custom plant (states `v`, `w`), nodes 2–4 are built-in Van der Pol plants

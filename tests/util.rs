@@ -367,3 +367,79 @@ pub fn children_of(parent: u32) -> Vec<u32> {
     found.sort_unstable();
     found
 }
+
+/// The executables of the `custom-plant` crate.
+pub struct Examples {
+    pub custom_plant: PathBuf,
+    pub vdp_plant: PathBuf,
+    pub lag_edge: PathBuf,
+}
+
+/// Builds the example crate's binaries (once) and returns their paths, as cargo reports them.
+pub fn examples() -> &'static Examples {
+    static EXAMPLES: std::sync::OnceLock<Examples> = std::sync::OnceLock::new();
+    EXAMPLES.get_or_init(|| {
+        // The executables as `cargo test --workspace` builds them (examples/custom-plant has
+        // an integration test, so they are among its artifacts): asking cargo for the same
+        // build with this test binary's features finds them fresh, builds them if they are
+        // not, and never resolves features differently — a plain `cargo build -p
+        // custom-plant` would, and would rebuild the whole dependency tree for it.
+        let features: Vec<&str> = [
+            (cfg!(feature = "fmi"), "fmi"),
+            (cfg!(feature = "multi-host"), "multi-host"),
+            (cfg!(feature = "fault-injection"), "fault-injection"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect();
+        let mut args = vec![
+            "test".to_string(),
+            "--workspace".into(),
+            "--no-run".into(),
+            "--message-format=json-render-diagnostics".into(),
+        ];
+        if features.len() == 3 {
+            args.push("--all-features".into());
+        } else if !features.is_empty() {
+            args.push(format!("--features={}", features.join(",")));
+        }
+        let out = Command::new(env!("CARGO"))
+            .args(&args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdin(Stdio::null())
+            .output()
+            .expect("run cargo");
+        assert!(
+            out.status.success(),
+            "cargo {} failed:\n{}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut found = std::collections::BTreeMap::new();
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let Ok(msg) = serde_json::from_str::<serde_json::Value>(line) else {
+                continue;
+            };
+            let is_bin = msg["target"]["kind"] == serde_json::json!(["bin"])
+                && msg["profile"]["test"] == serde_json::json!(false);
+            if let (true, Some(name), Some(exe)) = (
+                is_bin,
+                msg["target"]["name"].as_str(),
+                msg["executable"].as_str(),
+            ) {
+                found.insert(name.to_string(), PathBuf::from(exe));
+            }
+        }
+        let get = |name: &str| {
+            found
+                .get(name)
+                .cloned()
+                .unwrap_or_else(|| panic!("cargo built no executable {name}: {found:?}"))
+        };
+        Examples {
+            custom_plant: get("custom-plant"),
+            vdp_plant: get("vdp-plant"),
+            lag_edge: get("lag-edge"),
+        }
+    })
+}
