@@ -395,7 +395,7 @@ impl Local {
             .collect::<Result<Vec<_>, _>>()
             .map_err(e)?;
         let records = plane.subscriber(&starts[0].records, "records").map_err(e)?;
-        self.wait(rx, last, SETUP_SEQ)?;
+        self.wait(rx, last, SETUP_SEQ, false)?;
         s.put(&Up::Done {
             seq: SETUP_SEQ,
             outputs: Vec::new(),
@@ -455,7 +455,7 @@ impl Local {
                 round,
             };
             self.barrier.send(cmd, wake, woken as u32);
-            self.wait(rx, last, seq)?;
+            self.wait(rx, last, seq, op == Op::Exit)?;
             let mut up = (Vec::new(), Vec::new());
             for sub in &outputs {
                 while let Some(tag) = sub.take_any(&mut buf, Duration::ZERO).map_err(e)? {
@@ -484,8 +484,16 @@ impl Local {
         )
     }
 
-    /// Waits for the participants to complete `seq`; an error says why they did not.
-    fn wait(&mut self, rx: &Receiver<Down>, last: &mut Instant, seq: u64) -> Result<(), String> {
+    /// Waits for the participants to complete `seq`; an error says why they did not. At the
+    /// exit command (`leaving`) a participant exits right after acknowledging it, so an
+    /// exit ends the wait only when all of them have exited.
+    fn wait(
+        &mut self,
+        rx: &Receiver<Down>,
+        last: &mut Instant,
+        seq: u64,
+        leaving: bool,
+    ) -> Result<(), String> {
         let children = &mut self.children;
         let mut stopped = false;
         let waited = self.barrier.wait_round(
@@ -503,11 +511,19 @@ impl Local {
                         }
                     }
                 }
-                !stopped && last.elapsed() < remote::SILENCE && !children.any_exited()
+                let exits = if leaving {
+                    children.list.iter_mut().all(|c| c.poll_exit().is_some())
+                } else {
+                    children.any_exited()
+                };
+                !stopped && last.elapsed() < remote::SILENCE && !exits
             },
         );
         match waited {
             RoundWait::Done => Ok(()),
+            RoundWait::Interrupted if leaving && !stopped && last.elapsed() < remote::SILENCE => {
+                Ok(())
+            }
             _ if stopped || last.elapsed() >= remote::SILENCE => {
                 Err(format!("the coordinator went away (seq {seq})"))
             }
