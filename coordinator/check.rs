@@ -444,13 +444,20 @@ fn fact_lines(f: &Facts, v: &Verdict) -> Vec<String> {
                 h.nrows(),
                 h.ncols()
             ));
+            // q rows per edge with q outputs (issue #17): row (g, c) is row c of H_g.
+            let q = (h.nrows() / f.edges.max(1)).max(1);
             for r in 0..h.nrows() {
                 let row: Vec<String> = h
                     .row(r)
                     .iter()
                     .map(|&v| format!("{:>8}", fixed4(v)))
                     .collect();
-                lines.push(format!("  H_{:<3} [{} ]", r + 1, row.join("")));
+                if q == 1 {
+                    lines.push(format!("  H_{:<3} [{} ]", r + 1, row.join("")));
+                } else {
+                    let label = format!("{}.{}", r / q + 1, r % q + 1);
+                    lines.push(format!("  H_{label:<5} [{} ]", row.join("")));
+                }
             }
         }
     }
@@ -704,6 +711,9 @@ fn describe_plant(p: &Plant) -> String {
     match p {
         Plant::VanDerPol { nu } => format!("van-der-pol (ν = {})", num(*nu)),
         Plant::Chua { c1, c2, .. } => format!("chua (c1 = {}, c2 = {})", num(*c1), num(*c2)),
+        Plant::Lure { .. } if p.outputs() > 1 => {
+            format!("lure (n = {}, q = {})", p.state_dim(), p.outputs())
+        }
         Plant::Lure { b, .. } => format!("lure (n = {})", b.len()),
     }
 }

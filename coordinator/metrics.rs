@@ -315,8 +315,8 @@ const TOLERANCES: [f64; 2] = [1e-3, 1e-6];
 /// number is a running quantity — the last value, the value at the last record before a
 /// checkpoint, the start of the current stretch below a tolerance, the largest increase.
 pub struct Metrics {
-    /// Column (in a row without `t`) of each node's output y.
-    y_cols: Vec<usize>,
+    /// Columns (in a row without `t`) of each node's output: `y`, or `y1 … yq` (issue #17).
+    y_cols: Vec<Vec<usize>>,
     /// Column of each node's `x1`.
     x1_cols: Vec<usize>,
     /// Adaptive gain columns (`k`, `k_<j>`, `kappa`) with their full names.
@@ -349,7 +349,15 @@ impl Metrics {
     pub fn new(layout: &Layout, spec: &MetricsSpec) -> Self {
         let nodes = spec.nodes;
         let y_cols = (1..=nodes)
-            .filter_map(|i| layout.column(&format!("node{i}"), "y"))
+            .filter_map(|i| {
+                let name = format!("node{i}");
+                layout.column(&name, "y").map(|c| vec![c]).or_else(|| {
+                    let cols: Vec<usize> = (1..)
+                        .map_while(|k| layout.column(&name, &format!("y{k}")))
+                        .collect();
+                    (!cols.is_empty()).then_some(cols)
+                })
+            })
             .collect();
         let x1_cols = (1..=nodes)
             .filter_map(|i| layout.column(&format!("node{i}"), "x1"))
@@ -389,19 +397,43 @@ impl Metrics {
         self.lyapunov.is_some()
     }
 
-    /// `max_i |y_i - ȳ|` of one row.
+    /// `max_i ‖y_i - ȳ‖` of one row (Euclidean norm over the q channels; `|·|` for q = 1).
     pub fn sync_error(&self, values: &[f64]) -> f64 {
         if self.y_cols.is_empty() {
             return 0.0;
         }
-        let mut mean = 0.0;
-        for &c in &self.y_cols {
-            mean += values[c];
+        let q = self.y_cols[0].len();
+        if q == 1 {
+            let mut mean = 0.0;
+            for c in &self.y_cols {
+                mean += values[c[0]];
+            }
+            mean /= self.y_cols.len() as f64;
+            return self
+                .y_cols
+                .iter()
+                .map(|c| (values[c[0]] - mean).abs())
+                .fold(0.0, f64::max);
         }
-        mean /= self.y_cols.len() as f64;
+        let n = self.y_cols.len() as f64;
+        let means: Vec<f64> = (0..q)
+            .map(|ch| {
+                self.y_cols
+                    .iter()
+                    .map(|c| c.get(ch).map_or(0.0, |&k| values[k]))
+                    .sum::<f64>()
+                    / n
+            })
+            .collect();
         self.y_cols
             .iter()
-            .map(|&c| (values[c] - mean).abs())
+            .map(|c| {
+                c.iter()
+                    .zip(&means)
+                    .map(|(&k, m)| (values[k] - m).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
             .fold(0.0, f64::max)
     }
 

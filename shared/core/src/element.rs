@@ -72,6 +72,44 @@ pub trait PlantModel {
     fn sigma(&self) -> Option<f64> {
         None
     }
+    /// The output dimension q (`y, u, d ∈ ℝ^q`; paper eq. (System) with every coupling
+    /// `⊗ I_q`). 1 unless the model overrides it together with [`PlantModel::output_q`] and
+    /// [`PlantModel::derivative_q`]; with q = 1 only the scalar methods are called.
+    fn outputs(&self) -> usize {
+        1
+    }
+    /// `y = h(x) ∈ ℝ^q` into `y` (length q); q = 1 calls [`PlantModel::output`].
+    fn output_q(&self, x: &[f64], y: &mut [f64]) {
+        y[0] = self.output(x);
+    }
+    /// `ẋ = f(t, x, u, d)` with `u, d ∈ ℝ^q`; q = 1 calls [`PlantModel::derivative`].
+    fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        self.derivative(t, x, u[0], d[0], dx);
+    }
+}
+
+/// Names `base` (q = 1) or `base1 … baseq`: the column names of a q-vector quantity.
+pub fn channel_names(base: &str, q: usize) -> Vec<String> {
+    if q == 1 {
+        vec![base.to_string()]
+    } else {
+        (1..=q).map(|c| format!("{base}{c}")).collect()
+    }
+}
+
+/// A stack buffer of `len` zeros for the hot path (heap only beyond 32 values).
+macro_rules! scratch {
+    ($name:ident, $len:expr) => {
+        let mut stack = [0.0_f64; 32];
+        let mut heap;
+        let len = $len;
+        let $name: &mut [f64] = if len <= stack.len() {
+            &mut stack[..len]
+        } else {
+            heap = vec![0.0; len];
+            &mut heap
+        };
+    };
 }
 
 /// The built-in plants: the same expressions as [`Plant::output`] and [`Plant::derivative`]
@@ -92,6 +130,17 @@ impl PlantModel for Plant {
     #[inline]
     fn derivative(&self, _t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
         Plant::derivative(self, x, u, d, dx);
+    }
+    fn outputs(&self) -> usize {
+        Plant::outputs(self)
+    }
+    #[inline]
+    fn output_q(&self, x: &[f64], y: &mut [f64]) {
+        self.output_into(x, y);
+    }
+    #[inline]
+    fn derivative_q(&self, _t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        Plant::derivative_q(self, x, u, d, dx);
     }
     // No `sigma`: a built-in plant's σ is the topology's own (cosync_core::theory computes it
     // from the model), so its hello carries none, exactly as protocol 1 has always had it.
@@ -114,6 +163,19 @@ pub trait EdgeModel {
     fn output(&self, x: &[f64], varrho: f64) -> f64;
     /// The state derivative from `ϱ_g` of the same stage.
     fn derivative(&self, t: f64, x: &[f64], varrho: f64, dx: &mut [f64]);
+    /// The output dimension q (`ϱ_g, v_g ∈ ℝ^q`); 1 unless overridden together with
+    /// [`EdgeModel::output_q`] and [`EdgeModel::derivative_q`].
+    fn outputs(&self) -> usize {
+        1
+    }
+    /// `v_g ∈ ℝ^q` into `v`; q = 1 calls [`EdgeModel::output`].
+    fn output_q(&self, x: &[f64], varrho: &[f64], v: &mut [f64]) {
+        v[0] = self.output(x, varrho[0]);
+    }
+    /// The state derivative from `ϱ_g ∈ ℝ^q`; q = 1 calls [`EdgeModel::derivative`].
+    fn derivative_q(&self, t: f64, x: &[f64], varrho: &[f64], dx: &mut [f64]) {
+        self.derivative(t, x, varrho[0], dx);
+    }
 }
 
 /// Why a model and its wiring do not fit together (caught before a run starts).
@@ -146,7 +208,8 @@ pub enum NodeControl {
 /// A node: plant (paper eq. (System)) plus optional node controller, with its wiring.
 ///
 /// Input layout: `[d_i]` if disturbed, then `y_j` of every neighbour in ascending j if the
-/// controller needs ρ_i, then `v_g` of every incident edge element in ascending g.
+/// controller needs ρ_i, then `v_g` of every incident edge element in ascending g; each of
+/// them q values (the plant's [`PlantModel::outputs`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantElement<P = Plant> {
     pub plant: P,
@@ -238,13 +301,14 @@ impl<P: PlantModel> Element for PlantElement<P> {
     }
 
     fn output_names(&self) -> Vec<String> {
-        vec!["y".into()]
+        channel_names("y", self.plant.outputs())
     }
 
     fn signal_names(&self) -> Vec<String> {
-        let mut names = vec!["u".to_string()];
+        let q = self.plant.outputs();
+        let mut names = channel_names("u", q);
         if self.control.is_some() {
-            names.push("rho".into());
+            names.extend(channel_names("rho", q));
         }
         names
     }
@@ -254,7 +318,12 @@ impl<P: PlantModel> Element for PlantElement<P> {
     }
 
     fn outputs(&mut self, _t: f64, x: &[f64], _inputs: &[f64], out: &mut [f64]) {
-        out[0] = self.plant.output(&x[..self.n(x)]);
+        let xp = &x[..self.n(x)];
+        if out.len() == 1 {
+            out[0] = self.plant.output(xp);
+        } else {
+            self.plant.output_q(xp, out);
+        }
     }
 
     fn sigma(&self) -> Option<f64> {
@@ -272,7 +341,6 @@ impl<P: PlantModel> Element for PlantElement<P> {
         let n = self.n(x);
         let (xp, xc) = x.split_at(n);
         let (dxp, dxc) = dx.split_at_mut(n);
-        let y = self.plant.output(xp);
         let coupling = NodeCoupling {
             control: self.control.as_ref(),
             im_dim: self.im_dim(),
@@ -280,9 +348,25 @@ impl<P: PlantModel> Element for PlantElement<P> {
             neighbor_weights: &self.neighbor_weights,
             edge_b: &self.edge_b,
         };
-        let node = coupling.evaluate(y, inputs, xc, dxc);
-        self.plant.derivative(t, xp, node.u, node.d, dxp);
-        node.write_signals(signals);
+        let q = self.plant.outputs();
+        if q == 1 {
+            let y = self.plant.output(xp);
+            let node = coupling.evaluate(y, inputs, xc, dxc);
+            self.plant.derivative(t, xp, node.u, node.d, dxp);
+            node.write_signals(signals);
+            return;
+        }
+        scratch!(buf, 4 * q);
+        let (y, rest) = buf.split_at_mut(q);
+        let (u, rest) = rest.split_at_mut(q);
+        let (d, rho) = rest.split_at_mut(q);
+        self.plant.output_q(xp, y);
+        coupling.evaluate_q(y, inputs, xc, dxc, u, d, rho);
+        self.plant.derivative_q(t, xp, u, d, dxp);
+        signals[..q].copy_from_slice(u);
+        if self.control.is_some() {
+            signals[q..2 * q].copy_from_slice(rho);
+        }
     }
 }
 
@@ -375,6 +459,89 @@ impl NodeCoupling<'_> {
     }
 }
 
+impl NodeCoupling<'_> {
+    /// [`NodeCoupling::evaluate`] for `y_i ∈ ℝ^q` (q > 1), every input q values: writes
+    /// `u_i = u_control - (Σ_g b_ig v_g)` (eq. (OutputCouplingAtEdges) with `⊗ I_q`), `d_i`
+    /// and `ρ_i = Σ_j a_ij (y_j - y_i)` (eq. (CouplingAtNode), `ρ = -(L ⊗ I_q) y`; zeros
+    /// without a controller), and the controller state derivative.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn evaluate_q(
+        &self,
+        y: &[f64],
+        inputs: &[f64],
+        xc: &[f64],
+        dxc: &mut [f64],
+        u: &mut [f64],
+        d: &mut [f64],
+        rho: &mut [f64],
+    ) {
+        let q = y.len();
+        let d_off = if self.disturbed { q } else { 0 };
+        if self.disturbed {
+            d.copy_from_slice(&inputs[..q]);
+        } else {
+            d.fill(0.0);
+        }
+        let nb = self.neighbor_weights.len();
+        let neighbors = &inputs[d_off..d_off + nb * q];
+        let edge_v = &inputs[d_off + nb * q..];
+        rho.fill(0.0);
+        match self.control {
+            None => u.fill(0.0),
+            Some(NodeControl::Theorem1(c)) => {
+                for (j, a) in self.neighbor_weights.iter().enumerate() {
+                    let yj = &neighbors[j * q..(j + 1) * q];
+                    for ch in 0..q {
+                        rho[ch] += a * (yj[ch] - y[ch]);
+                    }
+                }
+                c.derivative_q(xc, rho, dxc);
+                c.output_q(xc, rho, u);
+            }
+            Some(NodeControl::EdgeWiseAdaptive {
+                gamma,
+                internal_model,
+            }) => {
+                // Remark 1 with q-vectors: ρ_i = Σ_j k_ij a_ij (y_j - y_i),
+                // k̇_ij = γ ‖y_i - y_j‖².
+                let m = self.im_dim;
+                let (xi, k) = xc.split_at(m);
+                let (dxi, dk) = dxc.split_at_mut(m);
+                for (idx, a) in self.neighbor_weights.iter().enumerate() {
+                    let yj = &neighbors[idx * q..(idx + 1) * q];
+                    let mut norm2 = 0.0;
+                    for ch in 0..q {
+                        rho[ch] += k[idx] * a * (yj[ch] - y[ch]);
+                        let diff = y[ch] - yj[ch];
+                        norm2 += diff * diff;
+                    }
+                    dk[idx] = gamma * norm2;
+                }
+                match internal_model {
+                    Some(im) if m > 0 => {
+                        im.field(xi, dxi);
+                        im.sub_rt(rho, dxi);
+                        im.output_into(xi, u);
+                        for (uc, rc) in u.iter_mut().zip(rho.iter()) {
+                            *uc = -*uc + rc;
+                        }
+                    }
+                    _ => u.copy_from_slice(rho),
+                }
+            }
+        }
+        // u_i = u_control - Σ_g b_ig v_g, channel by channel.
+        for (ch, uc) in u.iter_mut().enumerate() {
+            let mut edge_sum = 0.0;
+            for (g, b) in self.edge_b.iter().enumerate() {
+                edge_sum += b * edge_v[g * q + ch];
+            }
+            *uc -= edge_sum;
+        }
+    }
+}
+
 /// An exosystem process (paper eq. (Exosystem)): publishes `d_i = R_i w_i`, read only by plant i.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExosystemElement {
@@ -386,7 +553,7 @@ impl Element for ExosystemElement {
         (1..=self.model.m).map(|k| format!("w{k}")).collect()
     }
     fn output_names(&self) -> Vec<String> {
-        vec!["d".into()]
+        channel_names("d", self.model.q())
     }
     fn signal_names(&self) -> Vec<String> {
         Vec::new()
@@ -395,7 +562,11 @@ impl Element for ExosystemElement {
         Vec::new()
     }
     fn outputs(&mut self, _t: f64, x: &[f64], _inputs: &[f64], out: &mut [f64]) {
-        out[0] = self.model.output(x);
+        if out.len() == 1 {
+            out[0] = self.model.output(x);
+        } else {
+            self.model.output_into(x, out);
+        }
     }
     fn derivative(&mut self, _t: f64, x: &[f64], _inputs: &[f64], dx: &mut [f64], _s: &mut [f64]) {
         self.model.field(x, dx);
@@ -441,9 +612,29 @@ impl EdgeModel for EdgeLaw {
             Self::Dynamic(d) => d.derivative(x, varrho, dx),
         }
     }
+    fn outputs(&self) -> usize {
+        match self {
+            Self::Controller(c) => c.q.max(1),
+            Self::Dynamic(d) => d.q.max(1),
+        }
+    }
+    #[inline]
+    fn output_q(&self, x: &[f64], varrho: &[f64], v: &mut [f64]) {
+        match self {
+            Self::Controller(c) => c.output_q(x, varrho, v),
+            Self::Dynamic(d) => d.output_q(x, varrho, v),
+        }
+    }
+    #[inline]
+    fn derivative_q(&self, _t: f64, x: &[f64], varrho: &[f64], dx: &mut [f64]) {
+        match self {
+            Self::Controller(c) => c.derivative_q(x, varrho, dx),
+            Self::Dynamic(d) => d.derivative_q(x, varrho, dx),
+        }
+    }
 }
 
-/// An edge process. Inputs `[y_i, y_j]` of its endpoints (i the tail); it forms
+/// An edge process. Inputs `[y_i, y_j]` of its endpoints (i the tail; q values each); it forms
 /// `ϱ_g = b_ig y_i + b_jg y_j` (eq. (CouplingAtEdge)) and publishes `v_g`, with direct
 /// feedthrough from both inputs when the model declares it (every built-in law does).
 #[derive(Clone, Debug, PartialEq)]
@@ -458,6 +649,16 @@ pub struct EdgeElement<M = EdgeLaw> {
 #[inline]
 pub fn varrho(b: (f64, f64), inputs: &[f64]) -> f64 {
     b.0 * inputs[0] + b.1 * inputs[1]
+}
+
+/// `ϱ_g = (b_ig y_i + b_jg y_j) ∈ ℝ^q` (eq. (CouplingAtEdge), `ϱ = (Bᵀ ⊗ I_q) y`) from an
+/// edge's inputs `[y_i (q); y_j (q)]`, into `out` (length q).
+#[inline]
+pub fn varrho_q(b: (f64, f64), inputs: &[f64], out: &mut [f64]) {
+    let q = out.len();
+    for (c, o) in out.iter_mut().enumerate() {
+        *o = b.0 * inputs[c] + b.1 * inputs[q + c];
+    }
 }
 
 impl<M: EdgeModel> EdgeElement<M> {
@@ -486,15 +687,26 @@ impl<M: EdgeModel> Element for EdgeElement<M> {
         self.law.state_names()
     }
     fn output_names(&self) -> Vec<String> {
-        vec!["v".into()]
+        channel_names("v", self.law.outputs())
     }
     fn signal_names(&self) -> Vec<String> {
-        vec!["varrho".into()]
+        channel_names("varrho", self.law.outputs())
     }
     fn feedthrough(&self) -> Vec<bool> {
         vec![self.law.feedthrough(); 2]
     }
     fn outputs(&mut self, _t: f64, x: &[f64], inputs: &[f64], out: &mut [f64]) {
+        let q = out.len();
+        if q > 1 {
+            scratch!(varrho, q);
+            if self.law.feedthrough() {
+                varrho_q(self.b, inputs, varrho);
+            } else {
+                varrho.fill(f64::NAN);
+            }
+            self.law.output_q(x, varrho, out);
+            return;
+        }
         let varrho = if self.law.feedthrough() {
             self.varrho(inputs)
         } else {
@@ -510,6 +722,12 @@ impl<M: EdgeModel> Element for EdgeElement<M> {
         dx: &mut [f64],
         signals: &mut [f64],
     ) {
+        let q = signals.len();
+        if q > 1 {
+            varrho_q(self.b, inputs, signals);
+            self.law.derivative_q(t, x, signals, dx);
+            return;
+        }
         let varrho = self.varrho(inputs);
         self.law.derivative(t, x, varrho, dx);
         signals[0] = varrho;

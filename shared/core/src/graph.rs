@@ -486,6 +486,36 @@ impl Graph {
     }
 }
 
+impl Graph {
+    /// `H = (B⁺ ⊗ I_q) R` for any q (SPEC §4, issue #17): `r_blocks[i]` is `R_i`, q×m_i
+    /// row-major (empty without exosystem). Returns `E q × m`; block row g (rows
+    /// `g q .. g q + q`) is `H_g`. Row `g q + c`, node i's columns, is `B⁺[g,i] R_i[c, ·]`
+    /// (one product per entry). q = 1 is [`Graph::h_matrix`], bit for bit.
+    pub fn h_matrix_q(&self, r_blocks: &[Vec<f64>], q: usize) -> DMatrix<f64> {
+        if q == 1 {
+            return self.h_matrix(r_blocks);
+        }
+        let pinv = self.incidence_pinv();
+        let m: usize = r_blocks.iter().map(|r| r.len() / q).sum();
+        let e = self.n_edges();
+        let mut h = DMatrix::zeros(e * q, m);
+        let mut col = 0;
+        for (i, r) in r_blocks.iter().enumerate() {
+            let mi = r.len() / q;
+            for g in 0..e {
+                let b = pinv[(g, i)];
+                for c in 0..q {
+                    for k in 0..mi {
+                        h[(g * q + c, col + k)] = b * r[c * mi + k];
+                    }
+                }
+            }
+            col += mi;
+        }
+        h
+    }
+}
+
 /// `R = diag(R_1, …, R_N)` for 1×m_i rows: N×Σm_i.
 fn block_diag_rows(r_blocks: &[Vec<f64>]) -> DMatrix<f64> {
     let m: usize = r_blocks.iter().map(Vec::len).sum();

@@ -117,7 +117,7 @@ pub struct ParticipantConfig {
 pub struct Network {
     pub participants: Vec<ParticipantConfig>,
     pub lambda2: f64,
-    /// `H = (B⁺ ⊗ I_q) R` (E × m), when any exosystem exists.
+    /// `H = (B⁺ ⊗ I_q) R` (E q × m), when any exosystem exists.
     pub h: Option<nalgebra::DMatrix<f64>>,
 }
 
@@ -154,7 +154,8 @@ impl Network {
             .edges
             .iter()
             .any(|e| matches!(e, EdgeSpec::Controller { mode, .. } if mode.has_internal_model()));
-        let h = (any_exo && h_needed).then(|| graph.h_matrix(&r_blocks));
+        let q = topology.q;
+        let h = (any_exo && h_needed).then(|| graph.h_matrix_q(&r_blocks, q));
         let stacked = StackedExosystem {
             blocks: exo_models.iter().flatten().map(|e| (*e).clone()).collect(),
         };
@@ -286,8 +287,11 @@ impl Network {
                     gain,
                     state0,
                 } => {
+                    // H_g: rows g q .. g q + q of H, row-major (q = 1: row g).
                     let h_row = match (&h, mode.has_internal_model()) {
-                        (Some(h), true) => h.row(g).iter().copied().collect(),
+                        (Some(h), true) => (0..q)
+                            .flat_map(|c| h.row(g * q + c).iter().copied().collect::<Vec<_>>())
+                            .collect(),
                         _ => Vec::new(),
                     };
                     let law = EdgeLaw::Controller(EdgeController {
@@ -295,6 +299,7 @@ impl Network {
                         delta: *delta,
                         gain: *gain,
                         h_row,
+                        q,
                         // Used only with an internal model; a copy of every exosystem per
                         // edge otherwise would make memory O(E · m).
                         internal_model: if mode.has_internal_model() {

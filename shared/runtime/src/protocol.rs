@@ -245,10 +245,12 @@ pub enum HelloError {
     Name { got: String, expected: String },
     #[error("declares feedthrough for {declared} inputs, it has {inputs}")]
     Feedthrough { declared: usize, inputs: usize },
-    #[error("declares {declared} outputs, a {kind:?} has exactly 1 (q = 1)")]
+    #[error("declares {declared} outputs, a {kind:?} has exactly {expected} (q = {expected})")]
     Outputs {
         declared: usize,
         kind: ParticipantKind,
+        /// The network's output dimension q.
+        expected: usize,
     },
     #[error("declares {states} states but an initial state of length {x0}")]
     X0Length { states: usize, x0: usize },
@@ -297,6 +299,18 @@ fn topology_field(p: &ParticipantConfig, what: &str) -> String {
     }
 }
 
+/// How many outputs participant `p` publishes: q (issue #17) for a built-in plant or edge,
+/// 1 for a custom agent (custom plants and edges have q = 1).
+fn expected_outputs(p: &ParticipantConfig) -> usize {
+    use cosync_core::element::EdgeModel;
+    match &p.element {
+        ElementConfig::Plant(e) => e.plant.outputs(),
+        ElementConfig::Edge(e) => e.law.outputs(),
+        ElementConfig::Exosystem(e) => e.model.q(),
+        ElementConfig::Custom(_) => 1,
+    }
+}
+
 /// Checks participant `p`'s hello against its configuration and this run's `secret`, in the
 /// order a reader would: protocol, secret, name, ports, dimensions, then what the topology
 /// states about a custom agent (its `x0` length, its `sigma`) and the initial state.
@@ -321,10 +335,12 @@ pub fn check_hello(hello: &Hello, p: &ParticipantConfig, secret: &str) -> Result
             inputs: p.inputs.len(),
         });
     }
-    if hello.outputs.len() != 1 && p.kind != ParticipantKind::Exosystem {
+    let expected = expected_outputs(p);
+    if hello.outputs.len() != expected && p.kind != ParticipantKind::Exosystem {
         return Err(HelloError::Outputs {
             declared: hello.outputs.len(),
             kind: p.kind,
+            expected,
         });
     }
     if hello.x0.len() != hello.states.len() {
@@ -499,7 +515,8 @@ mod message_tests {
             fault(&|h| h.outputs.clear()),
             HelloError::Outputs {
                 declared: 0,
-                kind: ParticipantKind::Plant
+                kind: ParticipantKind::Plant,
+                expected: 1
             }
         );
         assert_eq!(

@@ -92,6 +92,7 @@ fn edge_controller_full_is_theorem_2() {
         gain: 7.0,
         h_row: h.clone(),
         internal_model: stacked(),
+        q: 1,
     };
     assert_eq!(c.state_names(), ["zeta1", "zeta2", "zeta3", "kappa"]);
     let (z, kappa, vr) = ([1.0, -2.0, 3.0], 0.75, 0.2);
@@ -122,6 +123,7 @@ fn edge_controller_reduced_forms() {
         gain: 0.5,
         h_row: vec![1.0, 1.0, 1.0],
         internal_model: stacked(),
+        q: 1,
     };
     let c = make(ControllerMode::Adaptive);
     assert_eq!(c.state_names(), ["kappa"]);
@@ -214,6 +216,7 @@ fn edge_element_forms_varrho_with_direct_feedthrough() {
         law: EdgeLaw::Dynamic(DynamicEdge {
             dynamics: EdgeDynamics::Lag,
             adaptive_delta: Some(2.0),
+            q: 1,
         }),
         b,
     };

@@ -12,21 +12,28 @@ pub enum EdgeDynamics {
     Lag,
 }
 
-/// One dynamic edge. State layout: `[η; κ (if adaptive)]`.
+/// One dynamic edge. State layout: `[η (q); κ (if adaptive)]`: for q > 1 the same passive
+/// LTI edge on every output channel, `η_g ∈ ℝ^q`, with one gain `κ̇_g = δ_g ϱ_gᵀ ϱ_g`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DynamicEdge {
     pub dynamics: EdgeDynamics,
     /// δ_g of Cor. 1 / Cor. 2, when the adaptive term is on.
     pub adaptive_delta: Option<f64>,
+    /// Output dimension q of the network (1 in the paper).
+    pub q: usize,
 }
 
 impl DynamicEdge {
     pub fn state_dim(&self) -> usize {
-        1 + usize::from(self.adaptive_delta.is_some())
+        self.q.max(1) + usize::from(self.adaptive_delta.is_some())
     }
 
     pub fn state_names(&self) -> Vec<String> {
-        let mut names = vec!["eta".to_string()];
+        let mut names = if self.q <= 1 {
+            vec!["eta".to_string()]
+        } else {
+            (1..=self.q).map(|k| format!("eta{k}")).collect()
+        };
         if self.adaptive_delta.is_some() {
             names.push("kappa".into());
         }
@@ -40,6 +47,42 @@ impl DynamicEdge {
         match self.adaptive_delta {
             Some(_) => v1 + state[1] * varrho,
             None => v1,
+        }
+    }
+
+    /// `v_g ∈ ℝ^q` into `v`: channel c is `η_c + ϱ_c` (+ `κ ϱ_c`).
+    #[inline]
+    pub fn output_q(&self, state: &[f64], varrho: &[f64], v: &mut [f64]) {
+        let q = varrho.len();
+        for (c, (out, r)) in v.iter_mut().zip(varrho).enumerate() {
+            let v1 = state[c] + r;
+            *out = match self.adaptive_delta {
+                Some(_) => v1 + state[q] * r,
+                None => v1,
+            };
+        }
+    }
+
+    /// `η̇_c = ψ(η_c, ϱ_c)` per channel, `κ̇ = δ ϱᵀϱ`.
+    #[inline]
+    pub fn derivative_q(&self, state: &[f64], varrho: &[f64], dstate: &mut [f64]) {
+        if varrho.len() == 1 {
+            self.derivative(state, varrho[0], dstate);
+            return;
+        }
+        let q = varrho.len();
+        for c in 0..q {
+            dstate[c] = match self.dynamics {
+                EdgeDynamics::Integrator => varrho[c],
+                EdgeDynamics::Lag => -state[c] + varrho[c],
+            };
+        }
+        if let Some(delta) = self.adaptive_delta {
+            let mut ss = 0.0;
+            for r in varrho {
+                ss += r * r;
+            }
+            dstate[q] = delta * ss;
         }
     }
 
@@ -66,6 +109,7 @@ mod tests {
             let e = DynamicEdge {
                 dynamics,
                 adaptive_delta: None,
+                q: 1,
             };
             for a in -20..=20 {
                 for b in -20..=20 {

@@ -7,6 +7,8 @@
 //! κ̇_g = δ_g ϱ_gᵀ ϱ_g               (ContrAtEdge_Adaptation)
 //! v_g = H_g ζ_g + κ_g ϱ_g           (ContrAtEdge_Output)
 //! ```
+//!
+//! `ϱ_g, v_g ∈ ℝ^q` and `H_g ∈ ℝ^{q×m}`, the g-th block row of H (q = 1: a row).
 
 use super::exosystem::StackedExosystem;
 use super::plant::dot;
@@ -49,8 +51,10 @@ pub struct EdgeController {
     pub delta: f64,
     /// Static gain on ϱ in the non-adaptive modes (1 in the paper).
     pub gain: f64,
-    /// `H_g`, the g-th row of `H = (B⁺ ⊗ I_q) R` (length m).
+    /// `H_g`, the g-th block row of `H = (B⁺ ⊗ I_q) R`: q×m row-major (length m for q = 1).
     pub h_row: Vec<f64>,
+    /// Output dimension q of the network (1 in the paper's examples).
+    pub q: usize,
     /// The stacked internal model `s(·)` of all exosystems.
     pub internal_model: StackedExosystem,
 }
@@ -58,7 +62,7 @@ pub struct EdgeController {
 impl EdgeController {
     fn m(&self) -> usize {
         if self.mode.has_internal_model() {
-            self.h_row.len()
+            self.h_row.len() / self.q.max(1)
         } else {
             0
         }
@@ -92,6 +96,53 @@ impl EdgeController {
             self.gain * varrho
         };
         feedforward + coupling
+    }
+
+    /// `v_g ∈ ℝ^q` into `v`: channel c is `(H_g ζ_g)_c + κ_g ϱ_c` (eq. (ContrAtEdge_Output)).
+    #[inline]
+    pub fn output_q(&self, state: &[f64], varrho: &[f64], v: &mut [f64]) {
+        if varrho.len() == 1 {
+            v[0] = self.output(state, varrho[0]);
+            return;
+        }
+        let m = self.m();
+        for (c, (out, r)) in v.iter_mut().zip(varrho).enumerate() {
+            let feedforward = if m > 0 {
+                dot(&self.h_row[c * m..(c + 1) * m], &state[..m])
+            } else {
+                0.0
+            };
+            let coupling = if self.mode.is_adaptive() {
+                state[m] * r
+            } else {
+                self.gain * r
+            };
+            *out = feedforward + coupling;
+        }
+    }
+
+    /// The state derivative for `ϱ_g ∈ ℝ^q`: `ζ̇ = s(ζ) + H_gᵀ ϱ_g`, `κ̇ = δ ϱ_gᵀ ϱ_g`
+    /// (eqs. (ContrAtEdge_IntModel), (ContrAtEdge_Adaptation)).
+    #[inline]
+    pub fn derivative_q(&self, state: &[f64], varrho: &[f64], dstate: &mut [f64]) {
+        if varrho.len() == 1 {
+            self.derivative(state, varrho[0], dstate);
+            return;
+        }
+        let m = self.m();
+        if m > 0 {
+            self.internal_model.field(&state[..m], &mut dstate[..m]);
+            for (k, d) in dstate[..m].iter_mut().enumerate() {
+                let mut acc = self.h_row[k] * varrho[0];
+                for (c, r) in varrho.iter().enumerate().skip(1) {
+                    acc += self.h_row[c * m + k] * r;
+                }
+                *d += acc;
+            }
+        }
+        if self.mode.is_adaptive() {
+            dstate[m] = self.delta * dot(varrho, varrho);
+        }
     }
 
     /// State derivative (eqs. (ContrAtEdge_IntModel), (ContrAtEdge_Adaptation)).

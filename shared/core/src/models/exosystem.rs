@@ -4,14 +4,15 @@
 
 use super::plant::dot;
 
-/// A linear exosystem `ẇ = S w`, `d = R w` with `w ∈ R^m` and scalar d.
+/// A linear exosystem `ẇ = S w`, `d = R w` with `w ∈ R^m` and `d ∈ R^q`, `R ∈ R^{q×m}`
+/// (paper eq. (Exosystem); q = 1 in the paper's examples).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Exosystem {
     /// Dimension m.
     pub m: usize,
     /// S, m×m row-major.
     pub s: Vec<f64>,
-    /// R, 1×m.
+    /// R, q×m row-major (1×m: scalar d).
     pub r: Vec<f64>,
 }
 
@@ -34,9 +35,55 @@ impl Exosystem {
         }
     }
 
-    /// General linear `ẇ = S w`, `d = R w`.
+    /// General linear `ẇ = S w`, `d = R w` with a 1×m row R.
     pub fn linear(s: Vec<f64>, r: Vec<f64>) -> Self {
         Self { m: r.len(), s, r }
+    }
+
+    /// General linear `ẇ = S w`, `d = R w` with R q×m (row-major, `m` columns).
+    pub fn linear_q(m: usize, s: Vec<f64>, r: Vec<f64>) -> Self {
+        Self { m, s, r }
+    }
+
+    /// This exosystem disturbing only output channel `channel` (0-based) of `q`: `R` becomes
+    /// the q×m matrix whose row `channel` is the 1×m row and whose other rows are zero.
+    pub fn on_channel(self, q: usize, channel: usize) -> Self {
+        if q == 1 {
+            return self;
+        }
+        let m = self.m;
+        let mut r = vec![0.0; q * m];
+        r[channel * m..(channel + 1) * m].copy_from_slice(&self.r[..m]);
+        Self { m, s: self.s, r }
+    }
+
+    /// Disturbance dimension q (the rows of R).
+    pub fn q(&self) -> usize {
+        self.r.len() / self.m.max(1)
+    }
+
+    /// `d = R w` for any q, into `d` (length q).
+    #[inline]
+    pub fn output_into(&self, w: &[f64], d: &mut [f64]) {
+        let m = self.m;
+        for (k, out) in d.iter_mut().enumerate() {
+            *out = dot(&self.r[k * m..(k + 1) * m], w);
+        }
+    }
+
+    /// `dξ -= Rᵀ ρ` (the internal model's input of eq. (ContrAtNode_IntModel)) for
+    /// `ρ ∈ R^q`: component k subtracts `Σ_c R[c][k] ρ_c`, a sum started from its first
+    /// term, so that q = 1 is exactly `dξ_k -= R[k] ρ`.
+    #[inline]
+    pub fn sub_rt(&self, rho: &[f64], dxi: &mut [f64]) {
+        let m = self.m;
+        for (k, dz) in dxi.iter_mut().enumerate().take(m) {
+            let mut acc = self.r[k] * rho[0];
+            for (c, rc) in rho.iter().enumerate().skip(1) {
+                acc += self.r[c * m + k] * rc;
+            }
+            *dz -= acc;
+        }
     }
 
     /// `s(w) = S w` into `dw`.

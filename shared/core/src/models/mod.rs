@@ -2,7 +2,8 @@
 //! no knowledge of processes or transport. Every equation cites the paper
 //! (Kim & De Persis, `../shared/paper/`) and SPEC.md.
 //!
-//! Output dimension q = 1 throughout (every system in the paper has a scalar output).
+//! Output dimension q ≥ 1 (issue #17): every coupling carries `⊗ I_q`; the paper's examples
+//! have q = 1, for which every model computes exactly what it did before q existed.
 
 pub mod dynamic_edge;
 pub mod edge_controller;

@@ -6,9 +6,13 @@
 //! k̇_i = γ_i ρ_iᵀ ρ_i               (ContrAtNode_Adaptation)
 //! u_i = -R_i ξ_i + k_i ρ_i          (ContrAtNode_Output)
 //! ```
+//!
+//! `ρ_i, u_i ∈ ℝ^q` and `R_i ∈ ℝ^{q×m_i}`: the `*_q` methods take slices of length q; the
+//! scalar methods are q = 1 and compute the same numbers as the `*_q` ones with q = 1.
 
 use super::edge_controller::ControllerMode;
 use super::exosystem::Exosystem;
+use super::plant::dot;
 
 /// One node's controller. State layout: `[ξ (m, if internal model); k (1, if adaptive)]`.
 #[derive(Clone, Debug, PartialEq)]
@@ -61,6 +65,47 @@ impl NodeController {
             self.gain * rho
         };
         feedforward + coupling
+    }
+
+    /// `u_i ∈ ℝ^q` into `u` (eq. (ContrAtNode_Output)): channel c is
+    /// `-(R_i ξ_i)_c + k_i ρ_c` (or `gain · ρ_c`).
+    #[inline]
+    pub fn output_q(&self, state: &[f64], rho: &[f64], u: &mut [f64]) {
+        if rho.len() == 1 {
+            u[0] = self.output(state, rho[0]);
+            return;
+        }
+        let m = self.m();
+        for (c, (out, r)) in u.iter_mut().zip(rho).enumerate() {
+            let feedforward = match (&self.internal_model, m) {
+                (Some(im), m) if m > 0 => -dot(&im.r[c * m..(c + 1) * m], &state[..m]),
+                _ => 0.0,
+            };
+            let coupling = if self.mode.is_adaptive() {
+                state[m] * r
+            } else {
+                self.gain * r
+            };
+            *out = feedforward + coupling;
+        }
+    }
+
+    /// The state derivative for `ρ_i ∈ ℝ^q`: `ξ̇ = s(ξ) - R_iᵀ ρ_i`, `k̇ = γ ρ_iᵀ ρ_i`
+    /// (eqs. (ContrAtNode_IntModel), (ContrAtNode_Adaptation)).
+    #[inline]
+    pub fn derivative_q(&self, state: &[f64], rho: &[f64], dstate: &mut [f64]) {
+        if rho.len() == 1 {
+            self.derivative(state, rho[0], dstate);
+            return;
+        }
+        let m = self.m();
+        if let (Some(im), true) = (&self.internal_model, m > 0) {
+            im.field(&state[..m], &mut dstate[..m]);
+            im.sub_rt(rho, &mut dstate[..m]);
+        }
+        if self.mode.is_adaptive() {
+            dstate[m] = self.gamma * dot(rho, rho);
+        }
     }
 
     /// Controller state derivative (eqs. (ContrAtNode_IntModel), (ContrAtNode_Adaptation)).

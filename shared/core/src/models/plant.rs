@@ -2,7 +2,9 @@
 
 use super::nonlinearity::Nonlinearity;
 
-/// A built-in node plant with scalar input, disturbance and output.
+/// A built-in node plant. Van der Pol and Chua have scalar input, disturbance and output
+/// (q = 1); a Lur'e plant has q of each (paper eq. (LureSystem) with `B_p ∈ ℝ^{n×q}`,
+/// `C ∈ ℝ^{q×n}`), q = 1 when `b` and `c` are vectors.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Plant {
     /// Paper eq. (VanDerPol): `ẋ1 = x2`, `ẋ2 = -x1 + ν (x2 - x2³/3) + u + d`, `y = x2`; σ = ν.
@@ -10,9 +12,10 @@ pub enum Plant {
     /// Paper eq. (ChuaCircuit): `ẋ1 = c1 (x2 - x1 - φ(x1) + u + d)`, `ẋ2 = x1 - x2 + x3`,
     /// `ẋ3 = -c2 x2`, `y = x1`, with φ of Fig. 5; `P = diag(1/c1, 1, 1/c2)`.
     Chua { c1: f64, c2: f64, phi: Nonlinearity },
-    /// Paper eq. (LureSystem): `ẋ = A x + B (-φ(y) + u + d)`, `y = C x`. `a` is n×n row-major,
-    /// `b` and `c` have length n; `p` (n×n, optional) is the storage matrix with
-    /// `AᵀP + PA ≤ 0`, `PB = Cᵀ`, used only by checks and diagnostics.
+    /// Paper eq. (LureSystem): `ẋ = A x + B (-φ(y) + u + d)`, `y = C x`, φ acting on each
+    /// output channel. `a` is n×n row-major, `b` is n×q row-major and `c` q×n row-major
+    /// (for q = 1 both are plain length-n vectors); `p` (n×n, optional) is the storage matrix
+    /// with `AᵀP + PA ≤ 0`, `PB = Cᵀ`, used only by checks and diagnostics.
     Lure {
         a: Vec<f64>,
         b: Vec<f64>,
@@ -37,7 +40,63 @@ impl Plant {
         match self {
             Self::VanDerPol { .. } => 2,
             Self::Chua { .. } => 3,
-            Self::Lure { b, .. } => b.len(),
+            Self::Lure { a, .. } => a.len().isqrt(),
+        }
+    }
+
+    /// Output dimension q (paper: `y_i ∈ ℝ^q`); 1 for Van der Pol and Chua.
+    pub fn outputs(&self) -> usize {
+        match self {
+            Self::Lure { a, c, .. } => c.len() / a.len().isqrt().max(1),
+            _ => 1,
+        }
+    }
+
+    /// `y = h(x)` for any q, into `y` (length q): row c of `C x` for a Lur'e plant.
+    #[inline]
+    pub fn output_into(&self, x: &[f64], y: &mut [f64]) {
+        match self {
+            Self::Lure { c, .. } => {
+                let n = x.len();
+                for (k, out) in y.iter_mut().enumerate() {
+                    *out = dot(&c[k * n..(k + 1) * n], x);
+                }
+            }
+            _ => y[0] = self.output(x),
+        }
+    }
+
+    /// `ẋ = f(x, u, d)` for any q (`u`, `d` of length q), into `dx`. For a Lur'e plant,
+    /// `ẋ = A x + B_p (-φ(C x) + u + d)` with φ per channel (paper eq. (LureSystem)); with
+    /// q = 1 the same operations, in the same order, as [`Plant::derivative`].
+    #[inline]
+    pub fn derivative_q(&self, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        match self {
+            Self::Lure { a, b, c, phi, .. } if u.len() > 1 => {
+                let n = x.len();
+                let q = u.len();
+                let mut drive = [0.0; MAX_STACK_Q];
+                let mut heap;
+                let drive: &mut [f64] = if q <= MAX_STACK_Q {
+                    &mut drive[..q]
+                } else {
+                    heap = vec![0.0; q];
+                    &mut heap
+                };
+                for (k, dr) in drive.iter_mut().enumerate() {
+                    *dr = -phi.eval(dot(&c[k * n..(k + 1) * n], x)) + u[k] + d[k];
+                }
+                for (r, out) in dx.iter_mut().enumerate().take(n) {
+                    let brow = &b[r * q..(r + 1) * q];
+                    // Σ_k B[r][k] drive_k, started from its first term (so q = 1 is b[r] drive).
+                    let mut acc = brow[0] * drive[0];
+                    for k in 1..q {
+                        acc += brow[k] * drive[k];
+                    }
+                    *out = dot(&a[r * n..(r + 1) * n], x) + acc;
+                }
+            }
+            _ => self.derivative(x, u[0], d[0], dx),
         }
     }
 
@@ -67,7 +126,7 @@ impl Plant {
                 dx[2] = -c2 * x2;
             }
             Self::Lure { a, b, c, phi, .. } => {
-                let n = b.len();
+                let n = x.len();
                 let drive = -phi.eval(dot(c, x)) + u + d;
                 for (r, out) in dx.iter_mut().enumerate().take(n) {
                     *out = dot(&a[r * n..(r + 1) * n], x) + b[r] * drive;
@@ -126,6 +185,9 @@ impl Plant {
         (1..=self.state_dim()).map(|k| format!("x{k}")).collect()
     }
 }
+
+/// Output dimensions up to this use a stack buffer in the hot path.
+pub(crate) const MAX_STACK_Q: usize = 8;
 
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {

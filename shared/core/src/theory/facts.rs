@@ -268,5 +268,6 @@ fn h_matrix(t: &Topology, g: &Graph) -> HMatrix {
                 .map_or_else(Vec::new, |e| e.model.r.clone())
         })
         .collect();
-    HMatrix::Computed(g.h_matrix(&r_blocks))
+    // E q × m with q outputs (issue #17): block row g is H_g.
+    HMatrix::Computed(g.h_matrix_q(&r_blocks, t.q))
 }

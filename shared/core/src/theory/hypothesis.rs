@@ -215,11 +215,13 @@ impl LureCheck {
 }
 
 /// `AᵀP + PA ≤ 0` and `PB = Cᵀ` for the plant's Lur'e form ([`Plant::lure_form`]) and
-/// [`Plant::storage_matrix`]; `None` when P is not known.
+/// [`Plant::storage_matrix`]; `None` when P is not known. With q outputs (issue #17) B is
+/// n×q and C q×n, and `PB = Cᵀ` is a matrix equation.
 pub fn lure_check(plant: &Plant) -> Option<LureCheck> {
     let p = plant.storage_matrix()?;
     let (a, b, c, _) = plant.lure_form();
-    let n = b.len();
+    let n = a.len().isqrt();
+    let q = b.len() / n.max(1);
     let a = DMatrix::from_row_slice(n, n, &a);
     let p = DMatrix::from_row_slice(n, n, &p);
     let m = a.transpose() * &p + &p * &a;
@@ -229,8 +231,8 @@ pub fn lure_check(plant: &Plant) -> Option<LureCheck> {
         .iter()
         .copied()
         .fold(f64::NEG_INFINITY, f64::max);
-    let b = DMatrix::from_column_slice(n, 1, &b);
-    let c = DMatrix::from_column_slice(n, 1, &c);
+    let b = DMatrix::from_row_slice(n, q, &b);
+    let c = DMatrix::from_row_slice(q, n, &c).transpose();
     let pb_error = (&p * b - &c).norm();
     let scale = 1.0 + a.abs().max() * p.abs().max() * n as f64;
     Some(LureCheck {

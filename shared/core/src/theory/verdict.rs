@@ -442,7 +442,7 @@ impl Cx<'_> {
             // input strictly passive and Prop. 1's inequality still holds.
             let negative = ids_where(&self.t.edges, |s| {
                 matches!(s, EdgeSpec::Dynamic { model, state0 }
-                    if model.adaptive_delta.is_some() && state0.get(1).is_some_and(|k| *k < 0.0))
+                    if model.adaptive_delta.is_some() && state0.get(model.q.max(1)).is_some_and(|k| *k < 0.0))
             });
             out.push(Hypothesis::PassiveAdaptiveEdges { negative });
         }

@@ -19,6 +19,7 @@ impl Checker<'_> {
         raw: &RawTopology,
         graph: &Graph,
         m_total: usize,
+        q: usize,
     ) -> R<Vec<EdgeSpec>> {
         let count = graph.n_edges();
         let entries = self.entries_by_id(
@@ -59,7 +60,7 @@ impl Checker<'_> {
                     EdgeKind::Controller(c) => {
                         self.edge_controller(c, &path, id, m_total, graph.n)?
                     }
-                    EdgeKind::Dynamics(d) => self.dynamics(d, &path, id)?,
+                    EdgeKind::Dynamics(d) => self.dynamics(d, &path, id, q)?,
                     EdgeKind::Custom(c) => {
                         let cr = c.get_ref();
                         let parts = CustomParts {
@@ -192,7 +193,7 @@ impl Checker<'_> {
         })
     }
 
-    fn dynamics(&self, raw: &S<RawDynamics>, prefix: &str, id: usize) -> R<EdgeSpec> {
+    fn dynamics(&self, raw: &S<RawDynamics>, prefix: &str, id: usize, q: usize) -> R<EdgeSpec> {
         let (d, table) = (raw.get_ref(), raw.span());
         let model = self.choose(
             &d.model,
@@ -216,7 +217,12 @@ impl Checker<'_> {
                 "the initial η, `[number]` or `{ uniform = [lo, hi] }`",
             ));
         };
-        let mut state0 = self.init(eta0, &f("eta0"), 1, "η is scalar", STREAM_EDGE, id)?;
+        let what = if q == 1 {
+            "η is scalar".to_string()
+        } else {
+            format!("η ∈ ℝ^q, q = {q}, the plants' output dimension")
+        };
+        let mut state0 = self.init(eta0, &f("eta0"), q, &what, STREAM_EDGE, id)?;
         let adaptive_delta = match &d.adaptive {
             None => None,
             Some(a) => {
@@ -231,6 +237,7 @@ impl Checker<'_> {
             model: DynamicEdge {
                 dynamics,
                 adaptive_delta,
+                q,
             },
             state0,
         })

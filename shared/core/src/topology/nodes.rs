@@ -27,6 +27,8 @@ pub(super) struct Src<'r, T> {
 pub(super) struct NodeCtx {
     pub(super) id: usize,
     pub(super) neighbours: usize,
+    /// The node plant's output dimension q (set once the plant is read).
+    pub(super) q: usize,
 }
 
 impl Checker<'_> {
@@ -54,9 +56,10 @@ impl Checker<'_> {
         for (k, entry) in entries.iter().enumerate() {
             let id = k + 1;
             let entry = entry.map(|e| e.get_ref());
-            let ctx = NodeCtx {
+            let mut ctx = NodeCtx {
                 id,
                 neighbours: degree[k],
+                q: 1,
             };
             let Some(plant) = pick(
                 entry.and_then(|e| e.plant.as_ref()),
@@ -73,7 +76,28 @@ impl Checker<'_> {
                     ),
                 ));
             };
+            let (plant_span, plant_path) = (plant.raw.span(), plant.path.clone());
             let plant = self.plant(&plant, &ctx)?;
+            // Every plant of a network has the same output dimension q (issue #17).
+            ctx.q = match &plant.kind {
+                PlantKind::BuiltIn(p) => p.outputs(),
+                PlantKind::Custom(_) => 1,
+            };
+            if let Some(first) = out.first().map(|n: &NodeSpec| match &n.plant.kind {
+                PlantKind::BuiltIn(p) => p.outputs(),
+                PlantKind::Custom(_) => 1,
+            }) && first != ctx.q
+            {
+                return Err(self.err(
+                    &plant_span,
+                    plant_path,
+                    format!(
+                        "node {id}'s plant has q = {} output{}, node 1's has q = {first} (expected the same output dimension at every node)",
+                        ctx.q,
+                        if ctx.q == 1 { "" } else { "s" }
+                    ),
+                ));
+            }
             let exosystem = match pick(
                 entry.and_then(|e| e.exosystem.as_ref()),
                 defaults.and_then(|d| d.exosystem.as_ref()),
@@ -166,11 +190,24 @@ impl Checker<'_> {
                 return Ok(None);
             }
             "constant" => {
-                self.only(e.present(), &["w0"], prefix, &what)?;
-                Exosystem::constant()
+                // `channel` exists only with q > 1 (so q = 1 messages are as they were).
+                let allowed: &[&str] = if node.q > 1 {
+                    &["w0", "channel"]
+                } else {
+                    &["w0"]
+                };
+                self.only(e.present(), allowed, prefix, &what)?;
+                let channel = self.exo_channel(e, &table, prefix, &what, node)?;
+                Exosystem::constant().on_channel(node.q, channel)
             }
             "harmonic" => {
-                self.only(e.present(), &["omega", "w0"], prefix, &what)?;
+                let allowed: &[&str] = if node.q > 1 {
+                    &["omega", "w0", "channel"]
+                } else {
+                    &["omega", "w0"]
+                };
+                self.only(e.present(), allowed, prefix, &what)?;
+                let channel = self.exo_channel(e, &table, prefix, &what, node)?;
                 let Some(omega) = &e.omega else {
                     return Err(self.missing(
                         &table,
@@ -180,14 +217,41 @@ impl Checker<'_> {
                     ));
                 };
                 Exosystem::harmonic(self.num(omega, &f("omega"), Want::NonZero)?)
+                    .on_channel(node.q, channel)
             }
             _ => {
                 self.only(e.present(), &["s", "r", "w0"], prefix, &what)?;
                 let Some(r_raw) = &e.r else {
                     return Err(self.missing(&table, f("r"), "r", "the output row R, m numbers"));
                 };
-                let r = self.vector(r_raw, &f("r"), None)?;
-                let m = r.len();
+                // `r`: a row (q = 1) or a q×m matrix (paper: R_i ∈ ℝ^{q×m_i}).
+                let (r_shape, r) = self.vec_or_mat(r_raw, &f("r"))?;
+                let m = match r_shape {
+                    None if node.q > 1 => {
+                        return Err(self.err(
+                            &r_raw.span(),
+                            f("r"),
+                            format!(
+                                "expected a {}×m matrix (q = {}, the plant's output dimension), found a vector",
+                                node.q, node.q
+                            ),
+                        ));
+                    }
+                    None => r.len(),
+                    Some((rows, _)) if rows != node.q => {
+                        return Err(self.err(
+                            &r_raw.span(),
+                            f("r"),
+                            format!(
+                                "expected {} row{} (q = {}, the plant's output dimension), found {rows}",
+                                node.q,
+                                if node.q == 1 { "" } else { "s" },
+                                node.q
+                            ),
+                        ));
+                    }
+                    Some((_, cols)) => cols,
+                };
                 if m == 0 {
                     return Err(self.err(
                         &r_raw.span(),
@@ -214,7 +278,7 @@ impl Checker<'_> {
                 let scale = s.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
                 if scale > 0.0 {
                     let scaled =
-                        Exosystem::linear(s.iter().map(|v| v / scale).collect(), r.clone());
+                        Exosystem::linear_q(m, s.iter().map(|v| v / scale).collect(), r.clone());
                     if !scaled.is_dissipative() {
                         return Err(self.err(
                             &s_raw.span(),
@@ -226,7 +290,7 @@ impl Checker<'_> {
                         ));
                     }
                 }
-                Exosystem::linear(s, r)
+                Exosystem::linear_q(m, s, r)
             }
         };
         let Some(w0) = &e.w0 else {
@@ -249,6 +313,40 @@ impl Checker<'_> {
             node.id,
         )?;
         Ok(Some(ExosystemSpec { model: exo, w0 }))
+    }
+
+    /// The 0-based channel a `constant`/`harmonic` exosystem disturbs: `channel` (1..=q), or
+    /// channel 1 when q = 1. With q > 1 it must be given.
+    fn exo_channel(
+        &self,
+        e: &RawExosystem,
+        table: &std::ops::Range<usize>,
+        prefix: &str,
+        what: &str,
+        node: &NodeCtx,
+    ) -> R<usize> {
+        let q = node.q;
+        match &e.channel {
+            Some(c) => {
+                let v = self.int(
+                    c,
+                    &join(prefix, "channel"),
+                    1,
+                    q as i64,
+                    &format!("an output channel in 1..={q} (the plant has q = {q})"),
+                )?;
+                Ok(v as usize - 1)
+            }
+            None if q == 1 => Ok(0),
+            None => Err(self.missing(
+                table,
+                join(prefix, "channel"),
+                "channel",
+                &format!(
+                    "the output channel in 1..={q} that {what} disturbs (the plant has q = {q} outputs; or use model `linear` with a {q}×m matrix `r`)"
+                ),
+            )),
+        }
     }
 
     fn node_controller(

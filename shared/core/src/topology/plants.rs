@@ -85,8 +85,9 @@ impl Checker<'_> {
                 let Some(b_raw) = &p.b else {
                     return Err(self.missing(&table, f("b"), "b", "the input vector B, n numbers"));
                 };
-                let b = self.vector(b_raw, &f("b"), None)?;
-                let n = b.len();
+                // `b`: a vector (n numbers, q = 1) or an n×q matrix (paper: B_p ∈ ℝ^{n×q}).
+                let (b_shape, b) = self.vec_or_mat(b_raw, &f("b"))?;
+                let (n, q) = b_shape.unwrap_or((b.len(), 1));
                 if n == 0 {
                     return Err(self.err(
                         &b_raw.span(),
@@ -94,7 +95,11 @@ impl Checker<'_> {
                         "expected at least one number (n >= 1), found 0",
                     ));
                 }
-                let dim = format!("n = {n}, the length of `b`");
+                let dim = if b_shape.is_some() {
+                    format!("n = {n}, the rows of `b`")
+                } else {
+                    format!("n = {n}, the length of `b`")
+                };
                 let Some(a_raw) = &p.a else {
                     return Err(self.missing(
                         &table,
@@ -105,14 +110,47 @@ impl Checker<'_> {
                 };
                 let (_, a) = self.matrix(a_raw, &f("a"), n, Some(n), &dim)?;
                 let Some(c_raw) = &p.c else {
-                    return Err(self.missing(
-                        &table,
-                        f("c"),
-                        "c",
-                        &format!("the output vector C, {n} numbers"),
-                    ));
+                    let what = if q == 1 {
+                        format!("the output vector C, {n} numbers")
+                    } else {
+                        format!("the {q}×{n} output matrix C")
+                    };
+                    return Err(self.missing(&table, f("c"), "c", &what));
                 };
-                let c = self.vector(c_raw, &f("c"), Some((n, &dim)))?;
+                // `c`: a vector (q = 1) or a q×n matrix (paper: C ∈ ℝ^{q×n}).
+                let (c_shape, c) = self.vec_or_mat(c_raw, &f("c"))?;
+                match c_shape {
+                    None if q == 1 && c.len() != n => {
+                        return Err(self.err(
+                            &c_raw.span(),
+                            f("c"),
+                            format!(
+                                "expected {n} number{} ({dim}), found {}",
+                                if n == 1 { "" } else { "s" },
+                                c.len()
+                            ),
+                        ));
+                    }
+                    None if q > 1 => {
+                        return Err(self.err(
+                            &c_raw.span(),
+                            f("c"),
+                            format!(
+                                "expected a {q}×{n} matrix (q = {q}, the columns of `b`; {dim}), found a vector"
+                            ),
+                        ));
+                    }
+                    Some((rows, cols)) if rows != q || cols != n => {
+                        return Err(self.err(
+                            &c_raw.span(),
+                            f("c"),
+                            format!(
+                                "expected a {q}×{n} matrix (q = {q}, the columns of `b`; {dim}), found {rows}×{cols}"
+                            ),
+                        ));
+                    }
+                    _ => {}
+                }
                 let Some(phi_raw) = &p.phi else {
                     return Err(self.missing(
                         &table,

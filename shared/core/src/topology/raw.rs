@@ -49,6 +49,58 @@ impl<'de> Deserialize<'de> for Num {
     }
 }
 
+/// A vector (`[1, 2]`) or a matrix (`[[1, 0], [0, 1]]`), for keys whose vector form is the
+/// q = 1 case of a matrix (issue #17: Lur'e `b`, `c`, exosystem `r`).
+pub(crate) type VecOrMat = S<Vec<S<NumOrRow>>>;
+
+/// One entry of a [`VecOrMat`]: a number, or a row of numbers.
+#[derive(Clone, Debug)]
+pub(crate) enum NumOrRow {
+    Num(Num),
+    Row(Vec<S<Num>>),
+}
+
+impl<'de> Deserialize<'de> for NumOrRow {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = NumOrRow;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<NumOrRow, E> {
+                Ok(NumOrRow::Num(Num(v as f64)))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<NumOrRow, E> {
+                Ok(NumOrRow::Num(Num(v as f64)))
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<NumOrRow, E> {
+                Ok(NumOrRow::Num(Num(v)))
+            }
+            fn visit_i128<E: de::Error>(self, v: i128) -> Result<NumOrRow, E> {
+                Err(out_of_range(
+                    v,
+                    ", or a float such as 1e20 for a larger number",
+                ))
+            }
+            fn visit_u128<E: de::Error>(self, v: u128) -> Result<NumOrRow, E> {
+                Err(out_of_range(
+                    v,
+                    ", or a float such as 1e20 for a larger number",
+                ))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<NumOrRow, A::Error> {
+                let mut row = Vec::new();
+                while let Some(x) = seq.next_element::<S<Num>>()? {
+                    row.push(x);
+                }
+                Ok(NumOrRow::Row(row))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// A TOML integer (floats are rejected: a count of `1.5` is a mistake).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Int(pub i64);
@@ -260,8 +312,8 @@ pub(crate) struct RawPlant {
     pub tau_b: Option<S<Num>>,
     pub tau_star: Option<S<Num>>,
     pub a: Option<Matrix>,
-    pub b: Option<Vector>,
-    pub c: Option<Vector>,
+    pub b: Option<VecOrMat>,
+    pub c: Option<VecOrMat>,
     pub phi: Option<S<RawPhi>>,
     pub p: Option<Matrix>,
     pub command: Option<S<String>>,
@@ -310,13 +362,15 @@ pub(crate) struct RawExosystem {
     pub model: Option<S<String>>,
     pub omega: Option<S<Num>>,
     pub s: Option<Matrix>,
-    pub r: Option<Vector>,
+    pub r: Option<VecOrMat>,
     pub w0: Option<S<RawInit>>,
+    /// Which output channel (1-based) a `constant` or `harmonic` exosystem disturbs (q > 1).
+    pub channel: Option<S<Int>>,
 }
 
 impl RawExosystem {
     pub(crate) fn present(&self) -> Present {
-        present!(self: omega, s, r, w0)
+        present!(self: omega, s, r, w0, channel)
     }
 }
 

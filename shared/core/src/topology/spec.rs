@@ -35,6 +35,9 @@ pub struct Topology {
     pub events: Vec<EventSpec>,
     /// Which machine runs each node and edge (issue #13; all local without `[hosts]`).
     pub placement: Placement,
+    /// The output dimension q of every plant (`y_i ∈ ℝ^q`, issue #17; 1 in the paper's
+    /// examples): the same for every node, checked.
+    pub q: usize,
 }
 
 /// A scheduled change (`[[event]]`), applied at the boundary before step `step`'s first

@@ -12,6 +12,9 @@ use serde::Deserialize;
 use std::ops::Range;
 use toml::de::DeTable;
 
+/// `None` for a vector, `Some((rows, cols))` for a matrix ([`Checker::vec_or_mat`]).
+pub(super) type Shape = Option<(usize, usize)>;
+
 pub(super) type R<T> = Result<T, TopologyError>;
 
 /// `steps` must stay exact in f64: at most 2^53 (also the limit of `run --steps`).
@@ -252,6 +255,62 @@ impl<'a> Checker<'a> {
             .collect()
     }
 
+    /// A vector or a matrix (issue #17): `(None, values)` for a vector, `(Some((rows, cols)),
+    /// row-major values)` for a matrix (no ragged rows, no mix of numbers and rows).
+    pub(super) fn vec_or_mat(
+        &self,
+        v: &VecOrMat,
+        field: &str,
+    ) -> R<(Shape, Vec<f64>)> {
+        let items = v.get_ref();
+        let rows = items
+            .iter()
+            .filter(|x| matches!(x.get_ref(), NumOrRow::Row(_)))
+            .count();
+        if rows == 0 {
+            let nums: Vec<S<Num>> = items
+                .iter()
+                .filter_map(|x| match x.get_ref() {
+                    NumOrRow::Num(n) => Some(S::new(x.span(), *n)),
+                    NumOrRow::Row(_) => None,
+                })
+                .collect();
+            return Ok((None, self.entries(&nums, field)?));
+        }
+        let cols = match items[0].get_ref() {
+            NumOrRow::Row(r) => r.len(),
+            NumOrRow::Num(_) => 0,
+        };
+        let mut out = Vec::with_capacity(items.len() * cols);
+        for (k, item) in items.iter().enumerate() {
+            let row_field = format!("{field}[{}]", k + 1);
+            match item.get_ref() {
+                NumOrRow::Row(r) if r.len() == cols && cols > 0 => {
+                    out.extend(self.entries(r, &row_field)?)
+                }
+                NumOrRow::Row(r) => {
+                    return Err(self.err(
+                        &item.span(),
+                        row_field,
+                        format!(
+                            "expected {cols} numbers in every row of a matrix with {} rows (at least 1), found {}",
+                            items.len(),
+                            r.len()
+                        ),
+                    ));
+                }
+                NumOrRow::Num(_) => {
+                    return Err(self.err(
+                        &item.span(),
+                        row_field,
+                        "expected a row of numbers (the other entries are rows: a matrix), found a number",
+                    ));
+                }
+            }
+        }
+        Ok((Some((items.len(), cols)), out))
+    }
+
     /// A rows×cols matrix of finite numbers, row-major. `cols = None` takes the first row's
     /// length; every row must match it (no ragged matrices).
     pub(super) fn matrix(
@@ -458,7 +517,8 @@ impl<'a> Checker<'a> {
             .filter_map(|n| n.exosystem.as_ref())
             .map(|e| e.model.m)
             .sum();
-        let edges = self.edges(raw, &graph, m_total)?;
+        let q = self.output_dimension(&nodes)?;
+        let edges = self.edges(raw, &graph, m_total, q)?;
         let events = self.events(raw, &simulation, &graph, &nodes, &edges)?;
         let placement = self.placement(raw, nodes.len(), edges.len())?;
         Ok(Topology {
@@ -470,7 +530,16 @@ impl<'a> Checker<'a> {
             edges,
             events,
             placement,
+            q,
         })
+    }
+
+    /// The network's output dimension q: node 1's (`nodes` checked them all equal).
+    fn output_dimension(&self, nodes: &[NodeSpec]) -> R<usize> {
+        Ok(nodes.first().map_or(1, |n| match &n.plant.kind {
+            PlantKind::BuiltIn(p) => p.outputs(),
+            PlantKind::Custom(_) => 1,
+        }))
     }
 
     fn simulation(&self, raw: &RawTopology) -> R<Simulation> {

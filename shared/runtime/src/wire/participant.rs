@@ -154,6 +154,19 @@ pub struct EdgeController {
     pub gain: f64,
     pub h_row: Vec<f64>,
     pub internal_model: StackedExosystem,
+    /// Output dimension q (issue #17); absent means 1, so q = 1 configurations are the
+    /// bytes they always were.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub q: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref)]
+fn is_one(q: &usize) -> bool {
+    *q == 1
 }
 
 /// [`m::StackedExosystem`].
@@ -167,6 +180,9 @@ pub struct StackedExosystem {
 pub struct DynamicEdge {
     pub dynamics: EdgeDynamics,
     pub adaptive_delta: Option<f64>,
+    /// Output dimension q (issue #17); absent means 1.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub q: usize,
 }
 
 /// [`m::EdgeDynamics`].
@@ -366,6 +382,7 @@ impl From<&el::EdgeLaw> for EdgeLaw {
                 internal_model: StackedExosystem {
                     blocks: c.internal_model.blocks.iter().map(Into::into).collect(),
                 },
+                q: c.q,
             }),
             el::EdgeLaw::Dynamic(d) => Self::Dynamic(DynamicEdge {
                 dynamics: match d.dynamics {
@@ -373,6 +390,7 @@ impl From<&el::EdgeLaw> for EdgeLaw {
                     m::EdgeDynamics::Lag => EdgeDynamics::Lag,
                 },
                 adaptive_delta: d.adaptive_delta,
+                q: d.q,
             }),
         }
     }
@@ -484,9 +502,12 @@ impl TryFrom<Plant> for m::Plant {
                 phi: phi.try_into()?,
             },
             Plant::Lure { a, b, c, phi, p } => {
-                let n = b.len();
+                // n from A (n×n), q from B (n×q); C is q×n (issue #17; q = 1: vectors).
+                let n = a.len().isqrt();
                 length("plant.a", n * n, a.len())?;
-                length("plant.c", n, c.len())?;
+                let q = b.len().checked_div(n).map_or(0, |q| q.max(1));
+                length("plant.b", n * q, b.len())?;
+                length("plant.c", q * n, c.len())?;
                 if let Some(p) = &p {
                     length("plant.p", n * n, p.len())?;
                 }
@@ -556,7 +577,8 @@ impl From<ControllerMode> for m::ControllerMode {
 impl TryFrom<Exosystem> for m::Exosystem {
     type Error = InvalidConfig;
     fn try_from(e: Exosystem) -> Result<Self, InvalidConfig> {
-        length("internal_model.r", e.m, e.r.len())?;
+        let q = (e.r.len() / e.m.max(1)).max(1);
+        length("internal_model.r", q * e.m, e.r.len())?;
         length("internal_model.s", e.m * e.m, e.s.len())?;
         Ok(Self {
             m: e.m,
@@ -581,7 +603,7 @@ impl TryFrom<EdgeLaw> for el::EdgeLaw {
                 };
                 let mode: m::ControllerMode = c.mode.into();
                 if mode.has_internal_model() {
-                    length("law.h_row", internal_model.dim(), c.h_row.len())?;
+                    length("law.h_row", c.q * internal_model.dim(), c.h_row.len())?;
                 }
                 Self::Controller(m::EdgeController {
                     mode,
@@ -589,6 +611,7 @@ impl TryFrom<EdgeLaw> for el::EdgeLaw {
                     gain: c.gain,
                     h_row: c.h_row,
                     internal_model,
+                    q: c.q,
                 })
             }
             EdgeLaw::Dynamic(d) => Self::Dynamic(m::DynamicEdge {
@@ -597,6 +620,7 @@ impl TryFrom<EdgeLaw> for el::EdgeLaw {
                     EdgeDynamics::Lag => m::EdgeDynamics::Lag,
                 },
                 adaptive_delta: d.adaptive_delta,
+                q: d.q,
             }),
         })
     }

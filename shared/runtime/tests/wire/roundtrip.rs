@@ -149,6 +149,7 @@ fn edge_law() -> impl Strategy<Value = EdgeLaw> {
                         gain,
                         h_row,
                         internal_model: internal_model.clone(),
+                        q: 1,
                     })
                 })
             }),
@@ -158,7 +159,8 @@ fn edge_law() -> impl Strategy<Value = EdgeLaw> {
         )
             .prop_map(|(dynamics, adaptive_delta)| EdgeLaw::Dynamic(DynamicEdge {
                 dynamics,
-                adaptive_delta
+                adaptive_delta,
+                q: 1,
             })),
     ]
 }
