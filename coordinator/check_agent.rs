@@ -347,6 +347,7 @@ impl Script {
             sigma: None,
             location: Location::default(),
             field: String::new(),
+            outputs: 1,
         };
         let (kind, node, edge) = if self.edge {
             (

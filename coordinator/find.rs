@@ -436,6 +436,7 @@ mod tests {
                 column: 9,
             },
             field: "node[1].plant.command".into(),
+            outputs: 1,
         }
     }
 

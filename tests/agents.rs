@@ -24,10 +24,12 @@ use crate::util::{arg, assert_same_bytes, column, coordinator, read_csv, read_su
 // The agents.
 
 /// The executables of the `custom-plant` crate.
-struct Examples {
+pub(crate) struct Examples {
     custom_plant: PathBuf,
     vdp_plant: PathBuf,
     lag_edge: PathBuf,
+    /// The built-in q = 2 Lur'e plant against the SDK (tests/mimo.rs, issue #17).
+    pub lure_q2_plant: PathBuf,
 }
 
 fn root() -> &'static Path {
@@ -35,7 +37,7 @@ fn root() -> &'static Path {
 }
 
 /// Builds the example crate's binaries (once) and returns their paths, as cargo reports them.
-fn examples() -> &'static Examples {
+pub(crate) fn examples() -> &'static Examples {
     static EXAMPLES: OnceLock<Examples> = OnceLock::new();
     EXAMPLES.get_or_init(|| {
         let out = Command::new(env!("CARGO"))
@@ -76,6 +78,7 @@ fn examples() -> &'static Examples {
             custom_plant: get("custom-plant"),
             vdp_plant: get("vdp-plant"),
             lag_edge: get("lag-edge"),
+            lure_q2_plant: get("lure-q2-plant"),
         }
     })
 }

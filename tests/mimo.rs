@@ -279,3 +279,69 @@ fn plants_of_different_output_dimensions_are_bad_input() {
     assert!(err.contains("mixed.toml:"), "{err}");
     assert!(err.contains("node[3].plant"), "{err}");
 }
+
+/// The agents of `topologies/mimo-theorem1.toml` with explicit initial states, each plant
+/// the built-in `lure` (`custom = None`) or the SDK's `LureQ2` executable at `custom`.
+fn theorem1_agents(custom: Option<&Path>) -> String {
+    let file = std::fs::read_to_string(topology("mimo-theorem1")).unwrap();
+    let builtin = file
+        .lines()
+        .find(|l| l.starts_with("plant = "))
+        .unwrap()
+        .replace("x0 = { uniform = [-2.0, 2.0] }", "x0 = X0");
+    let mut text: String = file
+        .lines()
+        .filter(|l| !l.starts_with("plant = "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    text = text.replace("t_end = 30.0", "t_end = 2.0");
+    for i in 0..6 {
+        let x0: Vec<f64> = (0..4)
+            .map(|k| ((i * 4 + k) as f64 * 0.37).sin() * 1.5)
+            .collect();
+        let plant = match custom {
+            None => builtin.replace("X0", &list(&x0)),
+            Some(exe) => format!(
+                r#"plant = {{ model = "custom", command = "{}", outputs = 2, x0 = {} }}"#,
+                exe.display(),
+                list(&x0)
+            ),
+        };
+        text.push_str(&format!("\n[[node]]\nid = {}\n{plant}\n", i + 1));
+    }
+    text
+}
+
+#[test]
+fn a_q2_sdk_plant_matches_the_builtin_lure_plant_bit_for_bit() {
+    let exe = &crate::agents::examples().lure_q2_plant;
+    let dir = tempfile::tempdir().unwrap();
+    let (tb, tc) = (dir.path().join("builtin.toml"), dir.path().join("sdk.toml"));
+    std::fs::write(&tb, theorem1_agents(None)).unwrap();
+    std::fs::write(&tc, theorem1_agents(Some(exe))).unwrap();
+    let outs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    run_dir(&tb, outs[0].path(), true);
+    run_dir(&tc, outs[1].path(), false);
+    run_dir(&tc, outs[2].path(), true);
+    let (header, rows) = read_csv(outs[0].path());
+    column(&header, "node6.y2");
+    assert_eq!(rows.len(), 21);
+    for out in &outs[1..] {
+        assert_same_bytes(
+            &outs[0].path().join("trajectory.csv"),
+            &out.path().join("trajectory.csv"),
+        );
+    }
+}
+
+#[test]
+fn a_custom_plant_declaring_other_outputs_than_the_network_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = theorem1_agents(Some(Path::new("/bin/true"))).replacen("outputs = 2, ", "", 1);
+    let p = dir.path().join("q.toml");
+    std::fs::write(&p, text).unwrap();
+    let ran = run(&["check", arg(&p)]);
+    assert_eq!(ran.code(), Some(2), "{}", ran.stderr());
+    assert!(ran.stderr().contains("q.toml:"), "{}", ran.stderr());
+    assert!(ran.stderr().contains("q = 1"), "{}", ran.stderr());
+}

@@ -248,3 +248,104 @@ mod tests {
         );
     }
 }
+
+/// A Lur'e plant with q = 2 outputs (issue #17, paper eq. (LureSystem) with `B_p ∈ ℝ^{n×2}`,
+/// `C ∈ ℝ^{2×n}`): `ẋ = A x + B (−φ(C x) + u + d)`, φ(τ) = c3 τ³ + c1 τ on each channel.
+/// It repeats the built-in `lure` plant's arithmetic operation for operation
+/// (`Plant::derivative_q`), so a run with it gives the built-in's numbers bit for bit.
+/// Params: `a` (n×n row-major, flattened), `b` (n×2 row-major), `c` (2×n row-major), `c3`,
+/// `c1`; the defaults are the agents of `topologies/mimo-theorem1.toml`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LureQ2 {
+    pub a: Vec<f64>,
+    pub b: Vec<f64>,
+    pub c: Vec<f64>,
+    pub c3: f64,
+    pub c1: f64,
+}
+
+impl LureQ2 {
+    /// From `params` (see the type's documentation).
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, ParamsError> {
+        let p = Params::new(params);
+        let a = p.vec_or(
+            "a",
+            &[
+                0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 2.0, 0.0, -0.5, -2.0, 0.0,
+            ],
+        )?;
+        let b = p.vec_or("b", &[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0])?;
+        let c = p.vec_or("c", &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])?;
+        let c3 = p.f64_or("c3", 0.3333333333333333)?;
+        let c1 = p.f64_or("c1", -1.0)?;
+        p.finish()?;
+        let n = b.len() / 2;
+        if n == 0 || a.len() != n * n || b.len() != 2 * n || c.len() != 2 * n {
+            return Err(ParamsError::expected(
+                "a",
+                "a: n×n, b: n×2, c: 2×n numbers",
+                format!("{}, {}, {}", a.len(), b.len(), c.len()),
+            ));
+        }
+        Ok(Self { a, b, c, c3, c1 })
+    }
+
+    fn n(&self) -> usize {
+        self.b.len() / 2
+    }
+
+    fn dot(a: &[f64], b: &[f64]) -> f64 {
+        let mut acc = 0.0;
+        for (x, y) in a.iter().zip(b) {
+            acc += x * y;
+        }
+        acc
+    }
+}
+
+impl PlantModel for LureQ2 {
+    fn state_names(&self) -> Vec<String> {
+        (1..=self.n()).map(|k| format!("x{k}")).collect()
+    }
+
+    fn initial_state(&self) -> Vec<f64> {
+        vec![0.0; self.n()]
+    }
+
+    /// Channel 1 (the q = 1 view; cosync calls [`PlantModel::output_q`] since q = 2).
+    fn output(&self, x: &[f64]) -> f64 {
+        Self::dot(&self.c[..x.len()], x)
+    }
+
+    /// Channel 1 only (cosync calls [`PlantModel::derivative_q`] since q = 2).
+    fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        self.derivative_q(t, x, &[u, 0.0], &[d, 0.0], dx);
+    }
+
+    fn outputs(&self) -> usize {
+        2
+    }
+
+    fn output_q(&self, x: &[f64], y: &mut [f64]) {
+        let n = x.len();
+        for (k, out) in y.iter_mut().enumerate() {
+            *out = Self::dot(&self.c[k * n..(k + 1) * n], x);
+        }
+    }
+
+    // The built-in's expression (shared/core/src/models/plant.rs, `derivative_q`).
+    fn derivative_q(&self, _t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        let n = x.len();
+        let mut drive = [0.0; 2];
+        for (k, dr) in drive.iter_mut().enumerate() {
+            let tau = Self::dot(&self.c[k * n..(k + 1) * n], x);
+            *dr = -(self.c3 * tau * tau * tau + self.c1 * tau) + u[k] + d[k];
+        }
+        for (r, out) in dx.iter_mut().enumerate().take(n) {
+            let brow = &self.b[r * 2..r * 2 + 2];
+            let mut acc = brow[0] * drive[0];
+            acc += brow[1] * drive[1];
+            *out = Self::dot(&self.a[r * n..(r + 1) * n], x) + acc;
+        }
+    }
+}

@@ -300,14 +300,14 @@ fn topology_field(p: &ParticipantConfig, what: &str) -> String {
 }
 
 /// How many outputs participant `p` publishes: q (issue #17) for a built-in plant or edge,
-/// 1 for a custom agent (custom plants and edges have q = 1).
+/// a custom plant's `outputs` (1 for a custom edge).
 fn expected_outputs(p: &ParticipantConfig) -> usize {
     use cosync_core::element::EdgeModel;
     match &p.element {
         ElementConfig::Plant(e) => e.plant.outputs(),
         ElementConfig::Edge(e) => e.law.outputs(),
         ElementConfig::Exosystem(e) => e.model.q(),
-        ElementConfig::Custom(_) => 1,
+        ElementConfig::Custom(c) => c.outputs,
     }
 }
 
@@ -460,6 +460,7 @@ mod message_tests {
                         column: 9,
                     },
                     field: "node[3].plant.command".into(),
+                    outputs: 1,
                 },
                 node: Some(NodeWiring {
                     control: Some(control),

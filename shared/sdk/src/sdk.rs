@@ -819,6 +819,7 @@ mod tests {
             sigma: None,
             location: Location::default(),
             field: String::new(),
+            outputs: 1,
         }
     }
 

@@ -61,6 +61,15 @@ impl Checker<'_> {
                         self.edge_controller(c, &path, id, m_total, graph.n)?
                     }
                     EdgeKind::Dynamics(d) => self.dynamics(d, &path, id, q)?,
+                    EdgeKind::Custom(c) if q > 1 => {
+                        return Err(self.err(
+                            &c.span(),
+                            path,
+                            format!(
+                                "custom edges have q = 1 output, the plants have q = {q} (expected a built-in `controller` or `dynamics` on this edge)"
+                            ),
+                        ));
+                    }
                     EdgeKind::Custom(c) => {
                         let cr = c.get_ref();
                         let parts = CustomParts {

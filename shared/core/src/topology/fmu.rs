@@ -228,6 +228,7 @@ impl Checker<'_> {
                 sigma,
                 location: self.ix.location(path_span.start),
                 field: f("path"),
+                outputs: 1,
             }),
         })
     }

@@ -79,14 +79,9 @@ impl Checker<'_> {
             let (plant_span, plant_path) = (plant.raw.span(), plant.path.clone());
             let plant = self.plant(&plant, &ctx)?;
             // Every plant of a network has the same output dimension q (issue #17).
-            ctx.q = match &plant.kind {
-                PlantKind::BuiltIn(p) => p.outputs(),
-                PlantKind::Custom(_) => 1,
-            };
-            if let Some(first) = out.first().map(|n: &NodeSpec| match &n.plant.kind {
-                PlantKind::BuiltIn(p) => p.outputs(),
-                PlantKind::Custom(_) => 1,
-            }) && first != ctx.q
+            ctx.q = plant.kind.outputs();
+            if let Some(first) = out.first().map(|n: &NodeSpec| n.plant.kind.outputs())
+                && first != ctx.q
             {
                 return Err(self.err(
                     &plant_span,

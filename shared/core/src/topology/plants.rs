@@ -184,6 +184,7 @@ impl Checker<'_> {
                         "feedthrough",
                         "sigma",
                         "x0",
+                        "outputs",
                     ],
                     prefix,
                     &what,
@@ -201,6 +202,16 @@ impl Checker<'_> {
                     Some(v) => Some(self.num(v, &f("sigma"), Want::Finite)?),
                     None => None,
                 };
+                // q of the agent's outputs (issue #17); its hello must declare as many.
+                if let Some(q) = &p.outputs {
+                    custom.outputs = self.int(
+                        q,
+                        &f("outputs"),
+                        1,
+                        1024,
+                        "an output dimension q in 1..=1024",
+                    )? as usize;
+                }
                 return Ok(PlantSpec {
                     x0: custom.x0.clone().unwrap_or_default(),
                     kind: PlantKind::Custom(custom),
@@ -434,6 +445,7 @@ impl Checker<'_> {
             sigma: None,
             location: self.ix.location(command.span().start),
             field: f("command"),
+            outputs: 1,
         })
     }
 

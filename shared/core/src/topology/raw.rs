@@ -330,13 +330,15 @@ pub(crate) struct RawPlant {
     pub disturbance: Option<S<String>>,
     pub parameters: Option<S<toml::Value>>,
     pub events: Option<S<String>>,
+    /// A custom plant's output dimension q (issue #17).
+    pub outputs: Option<S<Int>>,
 }
 
 impl RawPlant {
     pub(crate) fn present(&self) -> Present {
         present!(self: nu, c1, c2, z0, z1, z2, tau_b, tau_star, a, b, c, phi, p, command, args,
             working_dir, params, feedthrough, sigma, x0, path, input, output, disturbance,
-            parameters, events)
+            parameters, events, outputs)
     }
 }
 

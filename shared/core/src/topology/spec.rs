@@ -227,6 +227,7 @@ impl CustomAgent {
             && self.params == other.params
             && self.feedthrough == other.feedthrough
             && self.sigma == other.sigma
+            && self.outputs == other.outputs
     }
 }
 
@@ -237,6 +238,14 @@ impl PlantKind {
             (Self::BuiltIn(a), Self::BuiltIn(b)) => a == b,
             (Self::Custom(a), Self::Custom(b)) => a.same_model(b),
             _ => false,
+        }
+    }
+
+    /// The output dimension q (issue #17): the built-in plant's, or a custom plant's `outputs`.
+    pub fn outputs(&self) -> usize {
+        match self {
+            Self::BuiltIn(p) => p.outputs(),
+            Self::Custom(c) => c.outputs,
         }
     }
 
@@ -280,4 +289,7 @@ pub struct CustomAgent {
     /// The dotted field path of `command` (`node[1].plant.command`,
     /// `edge_defaults.custom.command`), for messages about it.
     pub field: String,
+    /// A custom plant's output dimension q (`outputs`, issue #17; 1 by default, and always 1
+    /// for custom edges and FMU plants).
+    pub outputs: usize,
 }

@@ -257,11 +257,7 @@ impl<'a> Checker<'a> {
 
     /// A vector or a matrix (issue #17): `(None, values)` for a vector, `(Some((rows, cols)),
     /// row-major values)` for a matrix (no ragged rows, no mix of numbers and rows).
-    pub(super) fn vec_or_mat(
-        &self,
-        v: &VecOrMat,
-        field: &str,
-    ) -> R<(Shape, Vec<f64>)> {
+    pub(super) fn vec_or_mat(&self, v: &VecOrMat, field: &str) -> R<(Shape, Vec<f64>)> {
         let items = v.get_ref();
         let rows = items
             .iter()
@@ -536,10 +532,7 @@ impl<'a> Checker<'a> {
 
     /// The network's output dimension q: node 1's (`nodes` checked them all equal).
     fn output_dimension(&self, nodes: &[NodeSpec]) -> R<usize> {
-        Ok(nodes.first().map_or(1, |n| match &n.plant.kind {
-            PlantKind::BuiltIn(p) => p.outputs(),
-            PlantKind::Custom(_) => 1,
-        }))
+        Ok(nodes.first().map_or(1, |n| n.plant.kind.outputs()))
     }
 
     fn simulation(&self, raw: &RawTopology) -> R<Simulation> {

@@ -221,6 +221,9 @@ pub struct CustomAgent {
     pub location: Location,
     #[serde(default)]
     pub field: String,
+    /// A custom plant's output dimension q (issue #17); absent means 1.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub outputs: usize,
 }
 
 /// [`topo::Location`].
@@ -414,6 +417,7 @@ impl From<&net::CustomElement> for CustomElement {
                     column: a.location.column,
                 },
                 field: a.field.clone(),
+                outputs: a.outputs,
             },
             node: c.node.as_ref().map(|w| NodeWiring {
                 control: w.control.as_ref().map(Into::into),
@@ -665,6 +669,7 @@ impl TryFrom<CustomElement> for net::CustomElement {
                     column: a.location.column,
                 },
                 field: a.field,
+                outputs: a.outputs,
             },
             node,
             edge,

@@ -193,6 +193,7 @@ fn custom_agent() -> impl Strategy<Value = CustomAgent> {
                     sigma,
                     location: Location { file, line, column },
                     field,
+                    outputs: 1,
                 }
             },
         )
