@@ -244,6 +244,12 @@ fn synchronizes(name: &str, lyapunov: &str) {
     let v0 = l["initial"].as_f64().unwrap();
     assert!(inc <= 1e-6 * v0, "{lyapunov} grows by {inc} (V(0) = {v0})");
     assert!(l["final"].as_f64().unwrap() < v0);
+    // The figures show every channel: one panel per channel of y (and u, ρ, d).
+    run_ok(&["plot", arg(out.path())]);
+    for fig in ["y", "error", "control", "disturbance"] {
+        let svg = std::fs::read_to_string(out.path().join(format!("plots/{fig}.svg"))).unwrap();
+        assert!(svg.contains(",2"), "{fig}.svg has no channel-2 panel");
+    }
 }
 
 #[test]

@@ -105,6 +105,26 @@ fn numbered<'a>(table: &'a Table, prefix: &str, quantity: &str) -> Vec<(usize, S
         .collect()
 }
 
+/// Per output channel (issue #17), the columns `<prefix><k>.<quantity><c>` as [`numbered`]
+/// gives them, with the channel's suffix for labels (`,1`); for q = 1 the one group
+/// `<prefix><k>.<quantity>` with an empty suffix.
+type Columns<'a> = Vec<(usize, String, &'a [f64])>;
+fn channels<'a>(table: &'a Table, prefix: &str, quantity: &str) -> Vec<(String, Columns<'a>)> {
+    let scalar = numbered(table, prefix, quantity);
+    if !scalar.is_empty() {
+        return vec![(String::new(), scalar)];
+    }
+    (1..)
+        .map(|c| {
+            (
+                format!(",{c}"),
+                numbered(table, prefix, &format!("{quantity}{c}")),
+            )
+        })
+        .take_while(|(_, cols)| !cols.is_empty())
+        .collect()
+}
+
 /// `node 3`, with a mark when node 3's plant is a custom agent.
 fn node_label(info: &RunInfo, i: usize) -> String {
     match info.nodes.get(&i) {
@@ -146,7 +166,12 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         }
         return (figs, skips);
     };
-    let ys = numbered(table, "node", "y");
+    // One group of columns per output channel (q = 1: one group, the `y` columns).
+    let y_channels = channels(table, "node", "y");
+    let ys = y_channels
+        .first()
+        .map(|(_, c)| c.clone())
+        .unwrap_or_default();
 
     add("x1", first_states(table, info, t));
 
@@ -157,19 +182,32 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         } else {
             Ok((
                 format!("{name}: outputs y_i(t)"),
-                vec![panel(
-                    "y_i",
-                    ys.iter()
-                        .map(|(i, h, c)| series(t, c, node_label(info, *i), vec![h.clone()], i - 1))
-                        .collect(),
-                )],
+                y_channels
+                    .iter()
+                    .map(|(ch, ys)| {
+                        panel(
+                            &format!("y_i{ch}"),
+                            ys.iter()
+                                .map(|(i, h, c)| {
+                                    series(t, c, node_label(info, *i), vec![h.clone()], i - 1)
+                                })
+                                .collect(),
+                        )
+                    })
+                    .collect(),
             ))
         },
     );
 
-    let mean: Vec<f64> = (0..t.len())
-        .map(|r| ys.iter().map(|(_, _, c)| c[r]).sum::<f64>() / ys.len() as f64)
+    let means: Vec<Vec<f64>> = y_channels
+        .iter()
+        .map(|(_, ys)| {
+            (0..t.len())
+                .map(|r| ys.iter().map(|(_, _, c)| c[r]).sum::<f64>() / ys.len() as f64)
+                .collect()
+        })
         .collect();
+    let mean: Vec<f64> = means.first().cloned().unwrap_or_default();
     let few = || {
         Err(format!(
             "{} node output(s): nothing to synchronize",
@@ -183,15 +221,22 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         } else {
             Ok((
                 format!("{name}: output errors y_i − ȳ"),
-                vec![panel(
-                    "y_i − ȳ",
-                    ys.iter()
-                        .map(|(i, h, c)| {
-                            let e: Vec<f64> = c.iter().zip(&mean).map(|(y, m)| y - m).collect();
-                            series(t, &e, node_label(info, *i), vec![h.clone()], i - 1)
-                        })
-                        .collect(),
-                )],
+                y_channels
+                    .iter()
+                    .zip(&means)
+                    .map(|((ch, ys), mean)| {
+                        panel(
+                            &format!("y_i{ch} − ȳ{ch}"),
+                            ys.iter()
+                                .map(|(i, h, c)| {
+                                    let e: Vec<f64> =
+                                        c.iter().zip(mean).map(|(y, m)| y - m).collect();
+                                    series(t, &e, node_label(info, *i), vec![h.clone()], i - 1)
+                                })
+                                .collect(),
+                        )
+                    })
+                    .collect(),
             ))
         },
     );
@@ -201,15 +246,39 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         if ys.len() < 2 {
             few()
         } else {
+            let q = y_channels.len();
             let sync: Vec<f64> = (0..t.len())
                 .map(|r| {
-                    ys.iter()
-                        .map(|(_, _, c)| (c[r] - mean[r]).abs())
+                    if q == 1 {
+                        return ys
+                            .iter()
+                            .map(|(_, _, c)| (c[r] - mean[r]).abs())
+                            .fold(0.0, f64::max);
+                    }
+                    // max_i ‖y_i − ȳ‖ over the q channels (issue #17).
+                    (0..ys.len())
+                        .map(|i| {
+                            y_channels
+                                .iter()
+                                .zip(&means)
+                                .map(|((_, cols), m)| {
+                                    cols.get(i).map_or(0.0, |(_, _, c)| (c[r] - m[r]).powi(2))
+                                })
+                                .sum::<f64>()
+                                .sqrt()
+                        })
                         .fold(0.0, f64::max)
                 })
                 .collect();
-            let label = "max_i |y_i − ȳ|";
-            let sources = ys.iter().map(|(_, h, _)| h.clone()).collect();
+            let label = if q == 1 {
+                "max_i |y_i − ȳ|"
+            } else {
+                "max_i ‖y_i − ȳ‖"
+            };
+            let sources = y_channels
+                .iter()
+                .flat_map(|(_, ys)| ys.iter().map(|(_, h, _)| h.clone()))
+                .collect();
             Ok((
                 format!("{name}: output sync error"),
                 vec![Panel {
@@ -222,15 +291,23 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         },
     );
 
+    // One panel per output channel (q = 1: one).
     let node_panel = |quantity: &str, y_label: &str| {
-        let cols = numbered(table, "node", quantity);
-        (!cols.is_empty()).then(|| {
-            panel(
-                y_label,
-                cols.iter()
-                    .map(|(i, h, c)| series(t, c, node_label(info, *i), vec![h.clone()], i - 1))
-                    .collect(),
-            )
+        let groups = channels(table, "node", quantity);
+        (!groups.is_empty()).then(|| {
+            groups
+                .iter()
+                .map(|(ch, cols)| {
+                    panel(
+                        &format!("{y_label}{ch}"),
+                        cols.iter()
+                            .map(|(i, h, c)| {
+                                series(t, c, node_label(info, *i), vec![h.clone()], i - 1)
+                            })
+                            .collect(),
+                    )
+                })
+                .collect::<Vec<Panel>>()
         })
     };
     add(
@@ -245,7 +322,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                 };
                 Ok((
                     format!("{name}: {what}"),
-                    std::iter::once(u).chain(rho).collect(),
+                    u.into_iter().chain(rho.into_iter().flatten()).collect(),
                 ))
             }
         },
@@ -260,16 +337,25 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         ("kappa", "κ_g", "κ_g"),
     ]
     .iter()
-    .filter_map(|(q, y_label, _)| {
-        let cols = numbered(table, "edge", q);
-        (!cols.is_empty()).then(|| {
-            panel(
-                y_label,
-                cols.iter()
-                    .map(|(g, h, c)| series(t, c, format!("edge {g}"), vec![h.clone()], g - 1))
-                    .collect(),
-            )
-        })
+    .flat_map(|(q, y_label, _)| {
+        // κ_g is one gain per edge; v, ϱ, η have one column per channel (issue #17).
+        let groups = if *q == "kappa" {
+            vec![(String::new(), numbered(table, "edge", q))]
+        } else {
+            channels(table, "edge", q)
+        };
+        groups
+            .into_iter()
+            .filter(|(_, cols)| !cols.is_empty())
+            .map(|(ch, cols)| {
+                panel(
+                    &format!("{y_label}{ch}"),
+                    cols.iter()
+                        .map(|(g, h, c)| series(t, c, format!("edge {g}"), vec![h.clone()], g - 1))
+                        .collect(),
+                )
+            })
+            .collect::<Vec<Panel>>()
     })
     .collect();
     add(
@@ -482,6 +568,29 @@ fn weighted_columns(
 /// that figure draws `d_i − d̄` against it.
 fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec<Panel>), String> {
     let ds = numbered(table, "exo", "d");
+    let groups = channels(table, "exo", "d");
+    if ds.is_empty() && !groups.is_empty() {
+        // q > 1 (issue #17): every channel's d_i, one panel per channel.
+        return Ok((
+            format!(
+                "{}: disturbances d_i (one panel per output channel)",
+                info.name
+            ),
+            groups
+                .iter()
+                .map(|(ch, cols)| {
+                    panel(
+                        &format!("d_i{ch}"),
+                        cols.iter()
+                            .map(|(i, h, d)| {
+                                series(t, d, node_label(info, *i), vec![h.clone()], i - 1)
+                            })
+                            .collect(),
+                    )
+                })
+                .collect(),
+        ));
+    }
     if ds.is_empty() {
         return Err("no disturbances (no exosystem, so no d_i)".into());
     }
