@@ -90,7 +90,7 @@ static PYTHON: OnceLock<PathBuf> = OnceLock::new();
 /// The Python of the Python tests: `$COSYNC_PYTHON`, else `target/venv-cosync/bin/python`
 /// of this repository. It must import PyPI iceoryx2 0.10.0 and the installed `cosync_agent`
 /// (from site-packages, not from the source tree), else the test fails saying how to fix it.
-fn python() -> &'static Path {
+pub(crate) fn python() -> &'static Path {
     PYTHON.get_or_init(|| {
         let py = std::env::var_os("COSYNC_PYTHON")
             .map(PathBuf::from)

@@ -351,3 +351,30 @@ fn a_custom_plant_declaring_other_outputs_than_the_network_is_bad_input() {
     assert!(ran.stderr().contains("q.toml:"), "{}", ran.stderr());
     assert!(ran.stderr().contains("q = 1"), "{}", ran.stderr());
 }
+
+/// The q = 2 Lur'e plant in Python (examples/python-agent/lure_q2.py) against the built-in:
+/// the same bytes, multi-process and with the Python agent serving an in-process run.
+#[test]
+#[ignore = "needs Python with iceoryx2 (CI's second pass)"]
+fn needs_python_q2_lure_plant_matches_the_builtin_bit_for_bit() {
+    let py = crate::agents::python();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/python-agent/lure_q2.py");
+    let dir = tempfile::tempdir().unwrap();
+    let (tb, tp) = (
+        dir.path().join("builtin.toml"),
+        dir.path().join("python.toml"),
+    );
+    std::fs::write(&tb, theorem1_agents(None)).unwrap();
+    let text = theorem1_agents(Some(py)).replace(
+        "outputs = 2,",
+        &format!("args = [\"{}\"], outputs = 2,", script.display()),
+    );
+    std::fs::write(&tp, text).unwrap();
+    let (ob, op) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    run_dir(&tb, ob.path(), true);
+    run_dir(&tp, op.path(), false);
+    assert_same_bytes(
+        &ob.path().join("trajectory.csv"),
+        &op.path().join("trajectory.csv"),
+    );
+}

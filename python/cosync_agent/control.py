@@ -33,6 +33,21 @@ class Exosystem:
     def output(self, w):
         return dot(self.r, w)
 
+    def output_into(self, w, q):
+        """`d = R w` for R q x m (issue #17): row c of R times w, per channel."""
+        m = self.m
+        return [dot(self.r[c * m : (c + 1) * m], w) for c in range(q)]
+
+    def sub_rt(self, rho, dxi):
+        """`dxi -= R^T rho` for rho in R^q, each sum started from its first term (Rust
+        `Exosystem::sub_rt`)."""
+        m = self.m
+        for k in range(m):
+            acc = self.r[k] * rho[0]
+            for c in range(1, len(rho)):
+                acc += self.r[c * m + k] * rho[c]
+            dxi[k] -= acc
+
 
 class NodeController:
     """Theorem 1 and its reduced forms (`law = "theorem1"`), or Remark 1's edge-wise adaptive
@@ -125,3 +140,61 @@ class NodeCoupling:
             else:
                 u_control = rho
         return u_control - edge_sum, d, (rho if c is not None else None), dxc
+
+    def evaluate_q(self, y, inputs, xc):
+        """`evaluate` for y in R^q, q > 1 (issue #17; Rust `NodeCoupling::evaluate_q`): every
+        input port carries q values. Returns (u, d, rho, dxc), u, d, rho lists of q values
+        (rho zeros without a controller)."""
+        q = len(y)
+        d_off = q if self.disturbed else 0
+        d = list(inputs[:q]) if self.disturbed else [0.0] * q
+        nb = len(self.a)
+        neighbors = inputs[d_off : d_off + nb * q]
+        edge_v = inputs[d_off + nb * q :]
+        rho = [0.0] * q
+        dxc = [0.0] * len(xc)
+        c = self.control
+        if c is None:
+            u = [0.0] * q
+        elif c.law == "theorem1":
+            for j, a in enumerate(self.a):
+                yj = neighbors[j * q : (j + 1) * q]
+                for ch in range(q):
+                    rho[ch] += a * (yj[ch] - y[ch])
+            m = c.m
+            if c.im is not None and m > 0:
+                dxc[:m] = c.im.field(xc[:m])
+                c.im.sub_rt(rho, dxc)
+            if c.adaptive:
+                dxc[m] = c.gamma * dot(rho, rho)
+            u = []
+            for ch in range(q):
+                if c.im is not None and m > 0:
+                    feedforward = -dot(c.im.r[ch * m : (ch + 1) * m], xc[:m])
+                else:
+                    feedforward = 0.0
+                coupling = xc[m] * rho[ch] if c.adaptive else c.gain * rho[ch]
+                u.append(feedforward + coupling)
+        else:
+            m = c.m
+            xi, k = xc[:m], xc[m:]
+            for idx, a in enumerate(self.a):
+                yj = neighbors[idx * q : (idx + 1) * q]
+                norm2 = 0.0
+                for ch in range(q):
+                    rho[ch] += k[idx] * a * (yj[ch] - y[ch])
+                    diff = y[ch] - yj[ch]
+                    norm2 += diff * diff
+                dxc[m + idx] = c.gamma * norm2
+            if c.im is not None and m > 0:
+                dxc[:m] = c.im.field(xi)
+                c.im.sub_rt(rho, dxc)
+                u = [-v + r for v, r in zip(c.im.output_into(xi, q), rho)]
+            else:
+                u = list(rho)
+        for ch in range(q):
+            edge_sum = 0.0
+            for g, b in enumerate(self.b):
+                edge_sum += b * edge_v[g * q + ch]
+            u[ch] -= edge_sum
+        return u, d, rho, dxc

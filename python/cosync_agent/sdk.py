@@ -18,6 +18,11 @@ from .params import Params
 from .stage_loop import FAULTS, Session, serve
 
 
+def _channels(base, q):
+    """`[base]` for q = 1, else `base1 .. baseq` (Rust `element::channel_names`)."""
+    return [base] if q == 1 else ["%s%d" % (base, c) for c in range(1, q + 1)]
+
+
 def _attr(obj, name):
     """A model's declaration: an attribute, a property, or a method without arguments."""
     value = getattr(obj, name)
@@ -46,9 +51,20 @@ class Plant:
     state_names = ()
     initial_state = ()
     sigma = None
+    # The output dimension q (issue #17): with q > 1, override `output_q` and `derivative_q`
+    # (and the topology gives `outputs = q`); with q = 1 only `output`/`derivative` are called.
+    outputs = 1
 
     def __init__(self, params):
         pass
+
+    def output_q(self, x):
+        """`y = h(x)` as a list of q values (q = 1: `[output(x)]`)."""
+        return [self.output(x)]
+
+    def derivative_q(self, t, x, u, d):
+        """`f(t, x, u, d)` with u, d lists of q values (q = 1: `derivative(t, x, u[0], d[0])`)."""
+        return self.derivative(t, x, u[0], d[0])
 
     def output(self, x):
         """`y = h(x)`, from the plant state only (no direct feedthrough)."""
@@ -100,6 +116,7 @@ class PlantAdapter:
             )
         self.plant_x0 = own
         self.n = len(self.plant_names)
+        self.q = int(_attr(plant, "outputs"))
         self.coupling = NodeCoupling(wiring)
 
     def ports(self):
@@ -114,21 +131,38 @@ class PlantAdapter:
         return self.plant_names + self.coupling.state_names
 
     def output_names(self):
-        return ["y"]
+        return _channels("y", self.q)
 
     def signal_names(self):
-        return list(self.coupling.signal_names)
+        if self.q == 1:
+            return list(self.coupling.signal_names)
+        names = _channels("u", self.q)
+        if self.coupling.control is not None:
+            names += _channels("rho", self.q)
+        return names
 
     def feedthrough(self):
         return [False] * self.ports()
 
     def outputs(self, t, x, inputs):
+        if self.q > 1:
+            return [float(v) for v in self.plant.output_q(x[: self.n])]
         return [self.plant.output(x[: self.n])]
 
     def derivative(self, t, x, inputs):
-        """(dx, signals): the plant's and the controller's derivative, `[u]` or `[u, rho]`."""
+        """(dx, signals): the plant's and the controller's derivative, `[u]` or `[u, rho]`
+        (q > 1: `u1..uq`, `rho1..rhoq`)."""
         n = self.n
         xp = x[:n]
+        if self.q > 1:
+            y = [float(v) for v in self.plant.output_q(xp)]
+            u, d, rho, dxc = self.coupling.evaluate_q(y, inputs, x[n:])
+            dxp = list(self.plant.derivative_q(t, xp, u, d))
+            if len(dxp) != n:
+                raise AgentError(
+                    "%s.derivative_q returned %d values for %d states" % (type(self.plant).__name__, len(dxp), n)
+                )
+            return dxp + dxc, (u if self.coupling.control is None else u + rho)
         y = self.plant.output(xp)
         u, d, rho, dxc = self.coupling.evaluate(y, inputs, x[n:])
         dxp = list(self.plant.derivative(t, xp, u, d))
