@@ -378,3 +378,26 @@ fn needs_python_q2_lure_plant_matches_the_builtin_bit_for_bit() {
         &op.path().join("trajectory.csv"),
     );
 }
+
+/// `check` on q = 2: the Lur'e conditions as matrix equations and H by block rows; a P that
+/// does not satisfy `P B_p = Cᵀ` (an n×q equation) fails.
+#[test]
+fn check_states_the_matrix_lure_conditions_and_h_block_rows() {
+    let ran = run(&["check", arg(&topology("mimo-theorem2"))]);
+    let out = ran.stdout();
+    assert_eq!(ran.code(), Some(0), "{out}\n{}", ran.stderr());
+    assert!(out.contains("lure (n = 4, q = 2)"), "{out}");
+    assert!(out.contains("(PB = Cᵀ holds)"), "{out}");
+    assert!(out.contains("H = (B⁺ ⊗ I)R (16×24"), "{out}");
+    assert!(out.contains("H_8.2"), "{out}");
+    assert!(out.contains("result: Theorem 2"), "{out}");
+    let dir = tempfile::tempdir().unwrap();
+    let bad = std::fs::read_to_string(topology("mimo-theorem1"))
+        .unwrap()
+        .replace("[0.0, 0.0, 0.0, 1.0]], x0", "[0.0, 0.0, 0.0, 2.0]], x0");
+    let p = dir.path().join("bad-p.toml");
+    std::fs::write(&p, bad).unwrap();
+    let ran = run(&["check", arg(&p)]);
+    let out = ran.stdout();
+    assert!(out.contains("(PB ≠ Cᵀ fails)"), "{out}");
+}
