@@ -373,6 +373,8 @@ pub struct Examples {
     pub custom_plant: PathBuf,
     pub vdp_plant: PathBuf,
     pub lag_edge: PathBuf,
+    /// The built-in q = 2 Lur'e plant against the SDK (tests/mimo.rs, issue #17).
+    pub lure_q2_plant: PathBuf,
 }
 
 /// Builds the example crate's binaries (once) and returns their paths, as cargo reports them.
@@ -440,6 +442,7 @@ pub fn examples() -> &'static Examples {
             custom_plant: get("custom-plant"),
             vdp_plant: get("vdp-plant"),
             lag_edge: get("lag-edge"),
+            lure_q2_plant: get("lure-q2-plant"),
         }
     })
 }

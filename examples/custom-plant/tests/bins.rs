@@ -34,4 +34,5 @@ fn every_example_agent_refuses_a_line_that_is_not_a_configuration() {
     refuses_garbage(env!("CARGO_BIN_EXE_custom-plant"));
     refuses_garbage(env!("CARGO_BIN_EXE_vdp-plant"));
     refuses_garbage(env!("CARGO_BIN_EXE_lag-edge"));
+    refuses_garbage(env!("CARGO_BIN_EXE_lure-q2-plant"));
 }
