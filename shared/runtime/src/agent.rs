@@ -309,10 +309,13 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             .filter(|p| plan.output_round.is_none() || !is_ft(p))
             .collect();
 
-        let finite =
-            |values: &[f64], names: &[String], what: &str, stage: &Stage| match check_finite(
-                values, names, what,
-            ) {
+        // The common case, every value finite, is one inlined pass; `check_finite` (which
+        // names the variable) runs only when a value is not.
+        let finite = |values: &[f64], names: &[String], what: &str, stage: &Stage| {
+            if values.iter().all(|v| v.is_finite()) {
+                return Ok(());
+            }
+            match check_finite(values, names, what) {
                 Some((variable, value)) => Err(AgentError::NonFinite {
                     variable,
                     value,
@@ -321,7 +324,8 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
                     t: stage.t,
                 }),
                 None => Ok(()),
-            };
+            }
+        };
 
         let fault = Fault::from_env(&self.hello.name);
         if plan.level == 0 {

@@ -245,10 +245,16 @@ impl DataPlane for Transport {
 
     fn publisher(&self, spec: &ServiceSpec, source: u32) -> Result<Output, DataError> {
         let service = self.service(spec)?;
+        // A full reader queue cannot happen when the protocol is followed (a reader takes
+        // every sample of a stage before the next one is published); should it happen, the
+        // sample is dropped and the reader sees the gap as a tag error (`Take::take`) instead
+        // of the publisher spinning. It also keeps iceoryx2's delivery on its direct
+        // `try_send` path, without the retry loop's wrapper (BENCHMARKS.md §7).
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(spec.len.max(1))
             .max_loaned_samples(1)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|error| Iceoryx2Error::Publisher {
                 service: spec.name.clone(),
