@@ -96,14 +96,16 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
     }
     let params = FmuPlantParams {
         path: path.clone(),
-        input: args
-            .input
-            .or_else(|| first(&md, "input"))
-            .unwrap_or_default(),
-        output: args
-            .output
-            .or_else(|| first(&md, "output"))
-            .unwrap_or_default(),
+        input: vec![
+            args.input
+                .or_else(|| first(&md, "input"))
+                .unwrap_or_default(),
+        ],
+        output: vec![
+            args.output
+                .or_else(|| first(&md, "output"))
+                .unwrap_or_default(),
+        ],
         disturbance: None,
         parameters,
         ignore_events: args.ignore_events,
@@ -128,7 +130,7 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
     if let Some(f) = fault {
         out.push_str(&format!(
             "  FAIL  evaluating at t = 0, {} = 0: {f}\n",
-            params.input
+            params.input[0]
         ));
         return Err(Error::HypothesisFails {
             report: format!("{out}fail: the FMU cannot run as a cosync plant\n"),
@@ -137,7 +139,7 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
     if dx.iter().chain([&y]).any(|v| !v.is_finite()) {
         out.push_str(&format!(
             "  FAIL  evaluating at t = 0, {} = 0: non-finite values: derivatives {dx:?}, {} = {y}\n",
-            params.input, params.output
+            params.input[0], params.output[0]
         ));
         return Err(Error::HypothesisFails {
             report: format!("{out}fail: the FMU cannot run as a cosync plant\n"),
@@ -145,11 +147,11 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
     }
     out.push_str(&format!(
         "  ok    one stage at t = 0, {} = 0: derivatives {dx:?}, {} = {y}\n",
-        params.input, params.output
+        params.input[0], params.output[0]
     ));
     out.push_str(&format!(
         "pass: runs as `plant = {{ model = \"fmu\", path = \"{path}\", input = \"{}\", output = \"{}\" }}`\n",
-        params.input, params.output
+        params.input[0], params.output[0]
     ));
     Ok(Outcome::Report(out))
 }

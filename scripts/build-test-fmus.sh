@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds cosync's test FMUs from tests/fmus/ into target/fmus/ (or $1): the Van der Pol plant
 # as FMI 2.0 and 3.0 Model Exchange (vdp2.fmu, vdp3.fmu) and as FMI 2.0 Co-Simulation
-# (vdp2cs.fmu), plus the malformed FMUs of the bad-input tests (tests/fmus/package.py).
+# (vdp2cs.fmu), the q = 2 Lur'e plant as FMI 2.0 and 3.0 Model Exchange (lure2.fmu,
+# lure3.fmu; tests/fmus/lure2.c), plus the malformed FMUs of the bad-input tests (tests/fmus/package.py).
 # Compiled with -O2 -ffp-contract=off (no fused multiply-add, no fast-math), so that the C
 # derivative rounds exactly as the built-in plant's Rust does. Needs cc and python3.
 set -euo pipefail
@@ -9,13 +10,16 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 out="${1:-$root/target/fmus}"
 mkdir -p "$out/build"
 cc="${CC:-cc}"
-build() { # name, guid, flags...
+build() { # name, guid, flags... (source tests/fmus/$src.c, default vdp)
   local name="$1" guid="$2"
   shift 2
   "$cc" -std=c99 -O2 -ffp-contract=off -fno-fast-math -fPIC -shared -fvisibility=hidden \
-    -Wall -Wextra -Werror -DGUID="\"$guid\"" "$@" -o "$out/build/$name.so" "$root/tests/fmus/vdp.c" -lm
+    -Wall -Wextra -Werror -DGUID="\"$guid\"" "$@" -o "$out/build/$name.so" "$root/tests/fmus/${src:-vdp}.c" -lm
 }
 build vdp2 "{cosync-vdp2-0001}"
 build vdp3 "{cosync-vdp3-0001}" -DFMI3
 build vdp2cs "{cosync-vdp2cs-0001}" -DCS
+# The q = 2 Lur'e plant of topologies/mimo-theorem1.toml (issue #17), FMI 2.0 and 3.0 ME.
+src=lure2 build lure2 "{cosync-lure2-0001}"
+src=lure2 build lure3 "{cosync-lure3-0001}" -DFMI3
 python3 "$root/tests/fmus/package.py" "$out"

@@ -670,3 +670,132 @@ fn fmu_segfault_leaves_no_process_run_directory_or_extracted_fmu_behind() {
         assert!(dirs.is_empty(), "{mode:?}: run directories left: {dirs:?}");
     }
 }
+
+/// topologies/mimo-theorem1.toml (issue #17, q = 2) with explicit plant initial states, and the
+/// same network with every plant the q = 2 Lur'e test FMU `file` (tests/fmus/lure2.c).
+fn mimo_pair(dir: &Path, file: &str) -> (PathBuf, PathBuf) {
+    let x0 = "x0 = [1.5, -0.5, -1.0, 0.7]";
+    let text = std::fs::read_to_string(repo().join("topologies/mimo-theorem1.toml"))
+        .unwrap()
+        .replace("x0 = { uniform = [-2.0, 2.0] }", x0);
+    let plant = text
+        .lines()
+        .find(|l| l.starts_with("plant = { model = \"lure\""))
+        .expect("mimo-theorem1's plant line");
+    let fmu_text = text.replace(
+        plant,
+        &format!(
+            "plant = {{ model = \"fmu\", path = \"{}\", input = [\"u1\", \"u2\"], disturbance = [\"d1\", \"d2\"], output = [\"y1\", \"y2\"], {x0} }}",
+            fmu(file)
+        ),
+    );
+    let (b, f) = (dir.join("builtin.toml"), dir.join("fmu.toml"));
+    std::fs::write(&b, text).unwrap();
+    std::fs::write(&f, fmu_text).unwrap();
+    (b, f)
+}
+
+#[test]
+fn fmu_mimo_q2_lure_is_the_built_in_run_bit_for_bit_in_both_modes() {
+    fmus();
+    let tmp = tempfile::tempdir().unwrap();
+    let (builtin, fmu2) = mimo_pair(tmp.path(), "lure2.fmu");
+    let fmu3 = tmp.path().join("fmu3.toml");
+    std::fs::write(
+        &fmu3,
+        std::fs::read_to_string(&fmu2)
+            .unwrap()
+            .replace("lure2.fmu", "lure3.fmu"),
+    )
+    .unwrap();
+    let go = |topo: &Path, out: &str, in_process: bool| {
+        let out = tmp.path().join(out).display().to_string();
+        let topo = topo.display().to_string();
+        let mut args = vec!["run", &topo, "--steps", "300", "--out", &out, "-q"];
+        if in_process {
+            args.push("--in-process");
+        }
+        run_ok(&args);
+        std::fs::read(tmp.path().join(&out).join("trajectory.csv")).unwrap()
+    };
+    let reference = go(&builtin, "builtin", true);
+    assert!(reference.len() > 10_000);
+    let header =
+        String::from_utf8_lossy(&reference[..reference.iter().position(|&b| b == b'\n').unwrap()])
+            .into_owned();
+    assert!(
+        header.contains("node6.y2") && header.contains("node1.x4"),
+        "{header}"
+    );
+    assert!(
+        go(&fmu2, "in", true) == reference,
+        "q = 2 FMU (FMI 2.0) in-process run differs from the built-in Lur'e run"
+    );
+    assert!(
+        go(&fmu2, "multi", false) == reference,
+        "q = 2 FMU (FMI 2.0) multi-process run differs from the built-in Lur'e run"
+    );
+    assert!(
+        go(&fmu3, "in3", true) == reference,
+        "q = 2 FMU (FMI 3.0) in-process run differs from the built-in Lur'e run"
+    );
+}
+
+#[test]
+fn fmu_mimo_q2_bad_inputs_exit_2_naming_the_field() {
+    fmus();
+    let tmp = tempfile::tempdir().unwrap();
+    let (_, good) = mimo_pair(tmp.path(), "lure2.fmu");
+    let good = std::fs::read_to_string(good).unwrap();
+    let cs = good
+        .replace(&fmu("lure2.fmu"), &fmu("vdp2cs.fmu"))
+        .replace("[\"u1\", \"u2\"]", "[\"u\", \"u\"]")
+        .replace("[\"d1\", \"d2\"]", "[\"d\", \"d\"]")
+        .replace("[\"y1\", \"y2\"]", "[\"y\", \"y\"]")
+        .replace("x0 = [1.5, -0.5, -1.0, 0.7]", "x0 = [1.0]");
+    let cases = [
+        (
+            "short-input",
+            good.replace("input = [\"u1\", \"u2\"]", "input = [\"u1\"]"),
+            "node_defaults.plant.input: expected 2 variable name(s), one per output channel as `output` has, found 1",
+        ),
+        (
+            "scalar-disturbance",
+            good.replace("disturbance = [\"d1\", \"d2\"]", "disturbance = \"d1\""),
+            "node_defaults.plant.disturbance: expected 2 variable name(s)",
+        ),
+        (
+            "empty-output",
+            good.replace("output = [\"y1\", \"y2\"]", "output = []"),
+            "node_defaults.plant.output: expected a variable name or a non-empty array",
+        ),
+        (
+            "output-is-an-input",
+            good.replace("output = [\"y1\", \"y2\"]", "output = [\"y1\", \"u2\"]"),
+            "`output = \"u2\"`: variable `u2` has causality \"input\", expected \"output\"",
+        ),
+        (
+            "co-simulation",
+            cs,
+            "a Co-Simulation FMU with q = 2 outputs",
+        ),
+    ];
+    for (name, text, want) in cases {
+        let topo = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&topo, text).unwrap();
+        let topo = topo.display().to_string();
+        let ran = run(&["check", &topo]);
+        let err = ran.stderr();
+        assert_eq!(
+            ran.code(),
+            Some(2),
+            "{name}: expected exit 2, stderr:\n{err}"
+        );
+        assert!(err.contains(want), "{name}: stderr lacks {want:?}:\n{err}");
+        assert!(
+            err.contains(&format!("{name}.toml:40:")),
+            "{name}: stderr lacks file:line:\n{err}"
+        );
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+}

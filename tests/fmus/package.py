@@ -3,6 +3,8 @@
 Writes, into the directory given as the only argument (its build/ holds the compiled .so):
   vdp2.fmu    FMI 2.0 Model Exchange      vdp3.fmu   FMI 3.0 Model Exchange
   vdp2cs.fmu  FMI 2.0 Co-Simulation
+  lure2.fmu   FMI 2.0 Model Exchange, the q = 2 Lur'e plant of tests/fmus/lure2.c (issue #17)
+  lure3.fmu   FMI 3.0 Model Exchange, the same
 and the malformed FMUs of the bad-input tests (tests/fmu.rs):
   not-a-zip.fmu, no-model-description.fmu, fmi1.fmu (fmiVersion 1.0), no-binary.fmu,
   events.fmu (declares an event indicator), scheduled.fmu (FMI 3.0 ScheduledExecution only).
@@ -25,6 +27,81 @@ VARIABLES = [
     (9, "fault", "parameter", "fixed", "exact", "0.0", None),
     (10, "fault_time", "parameter", "fixed", "exact", "1e300", None),
 ]
+
+
+# The q = 2 Lur'e plant (tests/fmus/lure2.c): states 1-4, derivatives 5-8, inputs u1 u2 d1 d2,
+# outputs y1 y2, parameters c3 c1.
+LURE = (
+    [(1 + i, f"x{1 + i}", "local", "continuous", "exact", s, None) for i, s in enumerate(["1.0", "0.0", "-1.0", "0.0"])]
+    + [(5 + i, f"der(x{1 + i})", "local", "continuous", "calculated", None, 1 + i) for i in range(4)]
+    + [(9 + i, n, "input", "continuous", None, "0.0", None) for i, n in enumerate(["u1", "u2", "d1", "d2"])]
+    + [(13 + i, f"y{1 + i}", "output", "continuous", "calculated", None, None) for i in range(2)]
+    + [
+        (15, "c3", "parameter", "fixed", "exact", "0.3333333333333333", None),
+        (16, "c1", "parameter", "fixed", "exact", "-1.0", None),
+    ]
+)
+
+
+def lure2(identifier, guid):
+    """FMI 2.0 Model Exchange description of the q = 2 Lur'e plant."""
+    rows = []
+    for vr, name, causality, variability, initial, start, der in LURE:
+        attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
+        if initial:
+            attrs += f' initial="{initial}"'
+        real = "<Real"
+        if start is not None:
+            real += f' start="{start}"'
+        if der is not None:
+            real += f' derivative="{der}"'
+        rows.append(f"    <ScalarVariable {attrs}>{real}/></ScalarVariable>")
+    unknowns = lambda ixs: "".join(f'<Unknown index="{i}"/>' for i in ixs)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Lure2" guid="{guid}"
+    generationTool="cosync scripts/build-test-fmus.sh" numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="{identifier}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>{unknowns([13, 14])}</Outputs>
+    <Derivatives>{unknowns([5, 6, 7, 8])}</Derivatives>
+    <InitialUnknowns>{unknowns([5, 6, 7, 8, 13, 14])}</InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def lure3(identifier, token):
+    """FMI 3.0 Model Exchange description of the q = 2 Lur'e plant."""
+    rows = ['    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>']
+    for vr, name, causality, variability, initial, start, der in LURE:
+        attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
+        if initial:
+            attrs += f' initial="{initial}"'
+        if start is not None:
+            attrs += f' start="{start}"'
+        if der is not None:
+            attrs += f' derivative="{der}"'
+        rows.append(f"    <Float64 {attrs}/>")
+    structure = (
+        [f'    <Output valueReference="{v}"/>' for v in (13, 14)]
+        + [f'    <ContinuousStateDerivative valueReference="{v}"/>' for v in (5, 6, 7, 8)]
+        + [f'    <InitialUnknown valueReference="{v}"/>' for v in (5, 6, 7, 8, 13, 14)]
+    )
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="Lure2" instantiationToken="{token}"
+    generationTool="cosync scripts/build-test-fmus.sh">
+  <ModelExchange modelIdentifier="{identifier}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{chr(10).join(structure)}
+  </ModelStructure>
+</fmiModelDescription>
+"""
 
 
 def cs_attrs(kind):
@@ -115,6 +192,8 @@ def main():
         ("vdp2cs", so("vdp2cs")),
         "linux64",
     )
+    write(f"{out}/lure2.fmu", lure2("lure2", "{cosync-lure2-0001}"), ("lure2", so("lure2")), "linux64")
+    write(f"{out}/lure3.fmu", lure3("lure3", "{cosync-lure3-0001}"), ("lure3", so("lure3")))
     with open(f"{out}/not-a-zip.fmu", "w") as f:
         f.write("this is not a zip file\n")
     write(f"{out}/no-model-description.fmu", None, ("vdp2", so("vdp2")))

@@ -55,17 +55,18 @@ impl CsPlant {
             .map_err(call("during initialization"))?;
         let mut y = [0.0];
         instance
-            .get_real(&[found.output_vr], &mut y)
+            .get_real(&found.output_vr, &mut y)
             .map_err(call("reading the initial output"))?;
         drop(dir);
-        let mut input = vec![found.input_vr];
-        input.extend(found.disturbance_vr);
+        // q = 1 only (inspect refuses a Co-Simulation FMU with q > 1 outputs).
+        let mut input = found.input_vr;
+        input.extend(found.disturbance_vr.into_iter().flatten());
         Ok(Self {
             instance: RefCell::new(instance),
-            state: format!("cs_{}", params.output),
+            state: format!("cs_{}", params.output[0]),
             initial: y[0],
             input,
-            output: [found.output_vr],
+            output: [found.output_vr[0]],
             step: RefCell::new(Step {
                 calls: 0,
                 t0,

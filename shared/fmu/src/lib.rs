@@ -144,6 +144,24 @@ impl cosync_core::element::PlantModel for AnyPlant {
             Self::CoSimulation(p) => p.derivative(t, x, u, d, dx),
         }
     }
+    fn outputs(&self) -> usize {
+        match self {
+            Self::ModelExchange(p) => p.outputs(),
+            Self::CoSimulation(p) => p.outputs(),
+        }
+    }
+    fn output_q(&self, x: &[f64], y: &mut [f64]) {
+        match self {
+            Self::ModelExchange(p) => p.output_q(x, y),
+            Self::CoSimulation(p) => p.output_q(x, y),
+        }
+    }
+    fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        match self {
+            Self::ModelExchange(p) => p.derivative_q(t, x, u, d, dx),
+            Self::CoSimulation(p) => p.derivative_q(t, x, u, d, dx),
+        }
+    }
 }
 
 impl FmuError {

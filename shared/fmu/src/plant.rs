@@ -20,9 +20,11 @@ pub struct Inspection {
     /// The kind cosync would run.
     pub kind: Kind,
     pub state_names: Vec<String>,
-    pub input_vr: u32,
-    pub disturbance_vr: Option<u32>,
-    pub output_vr: u32,
+    /// The value references of `input`, `disturbance` and `output`, in channel order (one
+    /// each for q = 1, q each for q outputs).
+    pub input_vr: Vec<u32>,
+    pub disturbance_vr: Option<Vec<u32>>,
+    pub output_vr: Vec<u32>,
     pub parameter_vrs: Vec<(u32, f64)>,
 }
 
@@ -182,12 +184,24 @@ pub(crate) fn inspect_archive_kind(
         }
         Ok(v.value_reference)
     };
-    let input_vr = var(&params.input, "input", &["input"])?;
+    let vars = |names: &[String], key: &str, causality: &[&str]| -> Result<Vec<u32>, FmuError> {
+        names.iter().map(|n| var(n, key, causality)).collect()
+    };
+    let input_vr = vars(&params.input, "input", &["input"])?;
     let disturbance_vr = match &params.disturbance {
-        Some(d) => Some(var(d, "disturbance", &["input"])?),
+        Some(d) => Some(vars(d, "disturbance", &["input"])?),
         None => None,
     };
-    let output_vr = var(&params.output, "output", &["output"])?;
+    let output_vr = vars(&params.output, "output", &["output"])?;
+    if kind == Kind::CoSimulation && output_vr.len() > 1 {
+        return Err(FmuError::UnsupportedKind {
+            path,
+            why: format!(
+                "a Co-Simulation FMU with q = {} outputs: cosync runs Co-Simulation FMUs with one output only (use a Model Exchange FMU for q > 1)",
+                output_vr.len()
+            ),
+        });
+    }
     let parameter_vrs = params
         .parameters
         .iter()
@@ -315,8 +329,13 @@ pub struct FmuPlant {
     instance: RefCell<Instance>,
     state_names: Vec<String>,
     initial: Vec<f64>,
+    /// The input value references, then the disturbance ones when given.
     input: Vec<u32>,
-    output: [u32; 1],
+    output: Vec<u32>,
+    /// Whether `disturbance` variables are given (then `input` holds 2 q references).
+    separate: bool,
+    /// `u + d` or `(u, d)` of a q > 1 stage, so that the stage allocates nothing.
+    values: RefCell<Vec<f64>>,
     /// The time of the last stage set, for [`PlantModel::output`] (which has no `t`).
     t: RefCell<f64>,
     fault: Rc<RefCell<Option<StageFault>>>,
@@ -354,14 +373,17 @@ impl FmuPlant {
             .get_states(&mut initial)
             .map_err(call("reading the initial states"))?;
         drop(dir);
-        let mut input = vec![found.input_vr];
-        input.extend(found.disturbance_vr);
+        let separate = found.disturbance_vr.is_some();
+        let mut input = found.input_vr;
+        input.extend(found.disturbance_vr.into_iter().flatten());
         Ok(Self {
             instance: RefCell::new(instance),
             state_names: found.state_names,
             initial,
+            values: RefCell::new(vec![0.0; input.len()]),
             input,
-            output: [found.output_vr],
+            output: found.output_vr,
+            separate,
             t: RefCell::new(t0),
             fault: Rc::new(RefCell::new(None)),
         })
@@ -423,6 +445,56 @@ impl PlantModel for FmuPlant {
         let r = inst
             .set_time_and_states(t, x)
             .and_then(|()| inst.set_real(&self.input, &values[..one]))
+            .and_then(|()| inst.get_derivatives(dx));
+        if let Err(e) = r {
+            drop(inst);
+            self.record(t, e);
+            dx.fill(f64::NAN);
+        }
+    }
+
+    fn outputs(&self) -> usize {
+        self.output.len()
+    }
+
+    fn output_q(&self, x: &[f64], y: &mut [f64]) {
+        if self.output.len() == 1 {
+            y[0] = self.output(x);
+            return;
+        }
+        let t = *self.t.borrow();
+        let mut inst = self.instance.borrow_mut();
+        let read = inst
+            .set_time_and_states(t, x)
+            .and_then(|()| inst.get_real(&self.output, y));
+        if let Err(e) = read {
+            drop(inst);
+            self.record(t, e);
+            y.fill(f64::NAN);
+        }
+    }
+
+    fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        let q = self.output.len();
+        if q == 1 {
+            self.derivative(t, x, u[0], d[0], dx);
+            return;
+        }
+        *self.t.borrow_mut() = t;
+        // As for q = 1: separate disturbance variables receive d, else input c gets u_c + d_c.
+        let mut values = self.values.borrow_mut();
+        if self.separate {
+            values[..q].copy_from_slice(u);
+            values[q..].copy_from_slice(d);
+        } else {
+            for (v, (u, d)) in values.iter_mut().zip(u.iter().zip(d)) {
+                *v = u + d;
+            }
+        }
+        let mut inst = self.instance.borrow_mut();
+        let r = inst
+            .set_time_and_states(t, x)
+            .and_then(|()| inst.set_real(&self.input, &values))
             .and_then(|()| inst.get_derivatives(dx));
         if let Err(e) = r {
             drop(inst);

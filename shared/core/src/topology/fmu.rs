@@ -21,12 +21,13 @@ pub const FMU_AGENT: &str = "fmu-agent";
 pub struct FmuPlantParams {
     /// The `.fmu` file, resolved against the topology file's directory.
     pub path: String,
-    /// The FMU variable receiving `u_i + d_i` (or `u_i` alone when `disturbance` is given).
-    pub input: String,
-    /// The FMU variable read as `y_i`.
-    pub output: String,
-    /// A second input variable receiving `d_i` on its own, if given.
-    pub disturbance: Option<String>,
+    /// The FMU variables receiving `u_i + d_i` (or `u_i` alone when `disturbance` is
+    /// given), one per output channel (q = 1: one; issue #17: q, in channel order).
+    pub input: Vec<String>,
+    /// The FMU variables read as `y_i ∈ ℝ^q`, in channel order.
+    pub output: Vec<String>,
+    /// Further input variables receiving `d_i` on their own (q of them), if given.
+    pub disturbance: Option<Vec<String>>,
     /// Start values of real parameters, in the topology's key order.
     pub parameters: Vec<(String, f64)>,
     /// `events = "ignore"`: run an FMU that declares events as if it had none.
@@ -45,11 +46,16 @@ impl FmuPlantParams {
             .iter()
             .map(|(k, v)| (k.clone(), serde_json::json!(v)))
             .collect();
+        // q = 1 names are plain strings, as before issue #17.
+        let names = |v: &[String]| match v {
+            [one] => serde_json::json!(one),
+            many => serde_json::json!(many),
+        };
         serde_json::json!({
             "path": self.path,
-            "input": self.input,
-            "output": self.output,
-            "disturbance": self.disturbance,
+            "input": names(&self.input),
+            "output": names(&self.output),
+            "disturbance": self.disturbance.as_deref().map(names),
             "parameters": parameters,
             "events": if self.ignore_events { "ignore" } else { "refuse" },
         })
@@ -74,14 +80,27 @@ impl FmuPlantParams {
             None => Vec::new(),
             Some(_) => return Err(FmuParamsError("`parameters` must be a table".into())),
         };
+        let names = |key: &str| -> Result<Option<Vec<String>>, FmuParamsError> {
+            let bad = || FmuParamsError(format!("`{key}` must be a string or an array of strings"));
+            match v.get(key) {
+                None | Some(serde_json::Value::Null) => Ok(None),
+                Some(serde_json::Value::String(s)) => Ok(Some(vec![s.clone()])),
+                Some(serde_json::Value::Array(items)) => items
+                    .iter()
+                    .map(|s| s.as_str().map(str::to_string).ok_or_else(bad))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map(Some),
+                Some(_) => Err(bad()),
+            }
+        };
+        let required = |key: &str| {
+            names(key)?.ok_or_else(|| FmuParamsError(format!("`{key}` must be a string")))
+        };
         Ok(Self {
             path: text("path")?,
-            input: text("input")?,
-            output: text("output")?,
-            disturbance: v
-                .get("disturbance")
-                .and_then(|s| s.as_str())
-                .map(str::to_string),
+            input: required("input")?,
+            output: required("output")?,
+            disturbance: names("disturbance")?,
             parameters,
             ignore_events: v.get("events").and_then(|s| s.as_str()) == Some("ignore"),
         })
@@ -109,36 +128,80 @@ impl Checker<'_> {
     ) -> R<PlantSpec> {
         self.only(p.present(), KEYS, prefix, what)?;
         let f = |key: &str| join(prefix, key);
-        let name = |v: &Option<S<String>>, key: &str, expected: &str| -> R<String> {
-            match v {
-                None => Err(self.missing(table, f(key), key, expected)),
-                Some(s) if s.get_ref().trim().is_empty() => Err(self.err(
+        let text = |s: &S<String>, key: &str| -> R<String> {
+            if s.get_ref().trim().is_empty() {
+                Err(self.err(
                     &s.span(),
                     f(key),
                     "expected a non-empty string, found an empty string",
-                )),
-                Some(s) => Ok(s.get_ref().clone()),
+                ))
+            } else {
+                Ok(s.get_ref().clone())
             }
         };
-        let path = name(
-            &p.path,
-            "path",
-            "the `.fmu` file (relative to the topology file)",
-        )?;
-        let input = name(
+        let path = match &p.path {
+            None => {
+                return Err(self.missing(
+                    table,
+                    f("path"),
+                    "path",
+                    "the `.fmu` file (relative to the topology file)",
+                ));
+            }
+            Some(s) => text(s, "path")?,
+        };
+        // `input`, `output`, `disturbance`: one name (q = 1) or an array of q names.
+        let names = |v: &Option<S<RawNames>>, key: &str, expected: &str| -> R<Vec<String>> {
+            let Some(v) = v else {
+                return Err(self.missing(table, f(key), key, expected));
+            };
+            match v.get_ref() {
+                RawNames::One(s) => {
+                    Ok(vec![text(&S::new(v.span(), s.clone()), key)?])
+                }
+                RawNames::Many(items) if items.is_empty() => Err(self.err(
+                    &v.span(),
+                    f(key),
+                    "expected a variable name or a non-empty array of variable names (one per output channel), found an empty array",
+                )),
+                RawNames::Many(items) => items.iter().map(|s| text(s, key)).collect(),
+            }
+        };
+        let input = names(
             &p.input,
             "input",
             "the name of the FMU input variable that receives u + d",
         )?;
-        let output = name(
+        let output = names(
             &p.output,
             "output",
             "the name of the FMU output variable read as y",
         )?;
         let disturbance = match &p.disturbance {
             None => None,
-            some => Some(name(some, "disturbance", "")?),
+            some => Some(names(some, "disturbance", "")?),
         };
+        let q = output.len();
+        for (key, raw, got) in [
+            ("input", &p.input, Some(input.len())),
+            (
+                "disturbance",
+                &p.disturbance,
+                disturbance.as_ref().map(Vec::len),
+            ),
+        ] {
+            if let (Some(raw), Some(got)) = (raw, got)
+                && got != q
+            {
+                return Err(self.err(
+                    &raw.span(),
+                    f(key),
+                    format!(
+                        "expected {q} variable name(s), one per output channel as `output` has, found {got}"
+                    ),
+                ));
+            }
+        }
         let ignore_events = match &p.events {
             None => false,
             Some(e) if e.get_ref() == "ignore" => true,
@@ -228,7 +291,7 @@ impl Checker<'_> {
                 sigma,
                 location: self.ix.location(path_span.start),
                 field: f("path"),
-                outputs: 1,
+                outputs: q,
             }),
         })
     }
@@ -253,13 +316,21 @@ mod tests {
     fn params_round_trip_through_json() {
         let p = FmuPlantParams {
             path: "a/b.fmu".into(),
-            input: "u".into(),
-            output: "y".into(),
-            disturbance: Some("d".into()),
+            input: vec!["u".into()],
+            output: vec!["y".into()],
+            disturbance: Some(vec!["d".into()]),
             parameters: vec![("mu".into(), 1.5)],
             ignore_events: true,
         };
         assert_eq!(FmuPlantParams::from_json(&p.to_json()).unwrap(), p);
+        assert_eq!(p.to_json()["input"], serde_json::json!("u"));
+        let q2 = FmuPlantParams {
+            input: vec!["u1".into(), "u2".into()],
+            output: vec!["y1".into(), "y2".into()],
+            disturbance: None,
+            ..p
+        };
+        assert_eq!(FmuPlantParams::from_json(&q2.to_json()).unwrap(), q2);
         assert!(FmuPlantParams::from_json(&serde_json::json!({"path": 1})).is_err());
     }
 }

@@ -140,6 +140,40 @@ fn out_of_range<E: de::Error>(v: impl fmt::Display, or: &str) -> E {
     ))
 }
 
+/// A variable name (q = 1) or an array of q names, one per output channel (FMU plants'
+/// `input`, `output`, `disturbance`, issue #17).
+#[derive(Debug)]
+pub(crate) enum RawNames {
+    One(String),
+    Many(Vec<S<String>>),
+}
+
+impl<'de> Deserialize<'de> for RawNames {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawNames;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a string or an array of strings")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<RawNames, E> {
+                Ok(RawNames::One(v.to_string()))
+            }
+            fn visit_string<E: de::Error>(self, v: String) -> Result<RawNames, E> {
+                Ok(RawNames::One(v))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<RawNames, A::Error> {
+                let mut out = Vec::new();
+                while let Some(v) = seq.next_element::<S<String>>()? {
+                    out.push(v);
+                }
+                Ok(RawNames::Many(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// An initial state: explicit numbers, or `{ uniform = [lo, hi] }` drawn from the seed.
 #[derive(Debug)]
 pub(crate) enum RawInit {
@@ -325,9 +359,9 @@ pub(crate) struct RawPlant {
     pub x0: Option<S<RawInit>>,
     // `model = "fmu"` (topology/fmu.rs).
     pub path: Option<S<String>>,
-    pub input: Option<S<String>>,
-    pub output: Option<S<String>>,
-    pub disturbance: Option<S<String>>,
+    pub input: Option<S<RawNames>>,
+    pub output: Option<S<RawNames>>,
+    pub disturbance: Option<S<RawNames>>,
     pub parameters: Option<S<toml::Value>>,
     pub events: Option<S<String>>,
     /// A custom plant's output dimension q (issue #17).
