@@ -439,14 +439,7 @@ impl Local {
             } else {
                 Wake::Group(group)
             };
-            let woken = plans
-                .iter()
-                .filter(|p| match op {
-                    Op::Prime => p.level == 0,
-                    Op::Round => p.wake_rounds().contains(&(round as usize)),
-                    _ => true,
-                })
-                .count();
+            let woken = plans.iter().filter(|p| remote::woken(p, op, round)).count();
             let cmd = Command {
                 seq,
                 op,

@@ -447,12 +447,7 @@ impl Relay<'_> {
             if cmd.op == Op::Exit {
                 break;
             }
-            let woken = |p: &Plan| match cmd.op {
-                Op::Prime => p.level == 0,
-                Op::Round => p.wake_rounds().contains(&(cmd.round as usize)),
-                _ => true,
-            };
-            self.done_by(|i| woken(&plans[i]), cmd.seq);
+            self.done_by(|i| remote::woken(&plans[i], cmd.op, cmd.round), cmd.seq);
         }
         drop((ports, plane));
         self.done_by(|_| true, clock.exit().seq);

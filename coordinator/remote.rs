@@ -156,6 +156,18 @@ fn encode_text<T: Serialize>(m: &T) -> String {
     serde_json::to_string(m).unwrap_or_default()
 }
 
+/// Whether a participant with `plan` is woken by a command `op` of round `round`: the prime
+/// wakes level 0 (which publishes first), a round those whose wake rounds hold it, setup and
+/// exit everyone. The relay and the daemon count the same participants with it.
+pub fn woken(plan: &cosync_core::schedule::Plan, op: cosync_core::clock::Op, round: u32) -> bool {
+    use cosync_core::clock::Op;
+    match op {
+        Op::Prime => plan.level == 0,
+        Op::Round => plan.wake_rounds().contains(&(round as usize)),
+        Op::Setup | Op::Exit => true,
+    }
+}
+
 pub fn encode<T: Serialize>(m: &T) -> Vec<u8> {
     serde_json::to_vec(m).unwrap_or_default()
 }
