@@ -36,7 +36,7 @@ use cosync_core::schedule::{self, Plan};
 use cosync_core::topology::{CustomAgent, Location};
 use cosync_runtime::barrier::{BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
-use cosync_runtime::protocol::{self, AgentConfig, Hello, HelloError, PROTOCOL_VERSION, RunInfo};
+use cosync_runtime::protocol::{self, AgentConfig, Hello, HelloError, PROTOCOL_VERSION};
 use cosync_runtime::transport::{Transport, TransportError};
 
 use crate::error::{Error, Outcome};
@@ -618,14 +618,7 @@ fn drive(
 ) -> Result<Seen, CheckError> {
     let timeout = script.timeout;
     let sources = script.source_names();
-    let info = RunInfo {
-        id: format!("{:016x}", dir.id),
-        secret: dir.secret_hex(),
-        location: dir.location.clone(),
-        barrier: barrier.path().display().to_string(),
-        coordinator_pid: std::process::id(),
-        wait_slice_s: 0.1,
-    };
+    let info = dir.run_info(barrier.path(), 0.1);
     let config = AgentConfig {
         protocol: PROTOCOL_VERSION,
         run: info,

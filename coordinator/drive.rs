@@ -16,7 +16,7 @@ use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Schedule};
 use cosync_runtime::barrier::{BarrierHost, Nudger, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Take};
-use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, check_hello};
+use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, check_hello};
 use cosync_runtime::transport::{RunLocation, Transport};
 
 use crate::rundir::RunDir;
@@ -441,14 +441,9 @@ impl<C: ControlHost> Run<'_, C> {
     fn spawn_all(&mut self) -> Result<(), DriveError> {
         std::fs::create_dir_all(&self.opts.log_dir)
             .map_err(|e| failed(format!("creating {}: {e}", self.opts.log_dir.display()), 0))?;
-        let info = RunInfo {
-            id: format!("{:016x}", self.dir.id),
-            secret: self.dir.secret_hex(),
-            location: self.dir.location.clone(),
-            barrier: self.control_path.clone(),
-            coordinator_pid: std::process::id(),
-            wait_slice_s: AGENT_WAIT_SLICE_S,
-        };
+        let info = self
+            .dir
+            .run_info(std::path::Path::new(&self.control_path), AGENT_WAIT_SLICE_S);
         let relays = crate::placement::HostGroups::new(self.network, &self.opts.remote);
         for (index, p) in self.network.participants.iter().enumerate() {
             let remote = self.opts.remote.get(index).and_then(Option::as_ref);

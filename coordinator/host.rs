@@ -19,7 +19,7 @@ use cosync_core::rk4::Rk4;
 use cosync_core::schedule::Plan;
 use cosync_runtime::barrier::{BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
-use cosync_runtime::protocol::{AgentConfig, RunInfo, Start};
+use cosync_runtime::protocol::{AgentConfig, Start};
 use cosync_runtime::transport::Transport;
 
 use crate::error::{Error, Outcome};
@@ -258,14 +258,7 @@ impl Local {
                 return Err(refuse(format!("creating the barrier: {e}")));
             }
         };
-        let info = RunInfo {
-            id: format!("{:016x}", dir.id),
-            secret: dir.secret_hex(),
-            location: dir.location.clone(),
-            barrier: barrier.path().display().to_string(),
-            coordinator_pid: std::process::id(),
-            wait_slice_s: configs[0].run.wait_slice_s,
-        };
+        let info = dir.run_info(barrier.path(), configs[0].run.wait_slice_s);
         for c in &mut configs {
             c.run = info.clone();
         }

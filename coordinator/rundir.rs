@@ -62,6 +62,20 @@ fn random_u64() -> u64 {
 }
 
 impl RunDir {
+    /// What every participant of a run in this directory is told about it: the run's id and
+    /// secret, its shared-memory location, the barrier at `barrier`, this process as the
+    /// coordinator, and how often a waiting participant checks that it is alive.
+    pub fn run_info(&self, barrier: &Path, wait_slice_s: f64) -> cosync_runtime::protocol::RunInfo {
+        cosync_runtime::protocol::RunInfo {
+            id: format!("{:016x}", self.id),
+            secret: self.secret_hex(),
+            location: self.location.clone(),
+            barrier: barrier.display().to_string(),
+            coordinator_pid: std::process::id(),
+            wait_slice_s,
+        }
+    }
+
     pub fn create() -> std::io::Result<Self> {
         let base = base_dir()?;
         let id = random_u64();
