@@ -335,6 +335,11 @@ pub struct CaseResult {
     pub cpu_s_per_wall_s: f64,
     pub peak_rss_participant_kb: u64,
     pub peak_rss_total_kb: u64,
+    /// The participants' PSS at the end of the loop: the memory they take together
+    /// (RSS counts the shared binary and libc in every process).
+    pub pss_total_kb: u64,
+    /// Where the setup went, phase by phase (the repeat with the median `setup_s`).
+    pub setup_phases: drive::SetupPhases,
     pub identical_to_in_process: bool,
 }
 
@@ -375,6 +380,8 @@ fn run_case(
     let mut cpu = Vec::new();
     let mut hwm_max = 0;
     let mut hwm_total = 0;
+    let mut pss_total = 0;
+    let mut phases: Vec<(f64, drive::SetupPhases)> = Vec::new();
     let mut identical = true;
     let mut rounds = 1;
     let stop = std::sync::atomic::AtomicBool::new(false);
@@ -393,15 +400,22 @@ fn run_case(
             Measure::new(true, None),
         )?;
         setup.push(o.setup_s);
+        phases.push((o.setup_s, o.setup_phases));
         multi.push(params.steps as f64 / m.loop_s);
         cpu.push(m.cpu_s / m.loop_s);
         stage_ns.extend_from_slice(&m.stage_ns);
         hwm_max = hwm_max.max(m.hwm_kb.iter().copied().max().unwrap_or(0));
         hwm_total = hwm_total.max(m.hwm_kb.iter().sum());
+        pss_total = pss_total.max(m.pss_kb.iter().sum());
         identical &= sink.hash == reference_sink.hash && sink.rows == reference_sink.rows;
         rounds = o.rounds_per_stage;
     }
     stage_ns.sort_unstable();
+    phases.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let setup_phases = phases
+        .get(phases.len() / 2)
+        .map(|p| p.1)
+        .unwrap_or_default();
     let participants = network.participants.len();
     let per_round = wake_pattern(network)?;
     // The median of the repeats of a floor.
@@ -445,6 +459,8 @@ fn run_case(
         cpu_s_per_wall_s: median(cpu),
         peak_rss_participant_kb: hwm_max,
         peak_rss_total_kb: hwm_total,
+        pss_total_kb: pss_total,
+        setup_phases,
         identical_to_in_process: identical,
     })
 }
@@ -513,7 +529,7 @@ fn table(results: &[CaseResult]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<28} {:>4} {:>3} {:>7} {:>9} {:>10} {:>8} {:>8} {:>9} {:>9} {:>8} {:>7} {:>7} {:>7} {:>6} {:>8} {:>9} {:>5}",
+        "{:<28} {:>4} {:>3} {:>7} {:>9} {:>10} {:>8} {:>8} {:>9} {:>9} {:>8} {:>7} {:>7} {:>7} {:>6} {:>8} {:>9} {:>9} {:>5}",
         "case",
         "P",
         "rnd",
@@ -531,12 +547,13 @@ fn table(results: &[CaseResult]) -> String {
         "cpu/s",
         "rss_kB",
         "rss_tot",
+        "pss_tot",
         "same"
     );
     for r in results {
         let _ = writeln!(
             s,
-            "{:<28} {:>4} {:>3} {:>7.3} {:>9.0} {:>10.0} {:>8.1} {:>8.1} {:>9.1} {:>9} {:>8} {:>7} {:>7} {:>7.3} {:>6.2} {:>8} {:>9} {:>5}",
+            "{:<28} {:>4} {:>3} {:>7.3} {:>9.0} {:>10.0} {:>8.1} {:>8.1} {:>9.1} {:>9} {:>8} {:>7} {:>7} {:>7.3} {:>6.2} {:>8} {:>9} {:>9} {:>5}",
             r.name,
             r.participants,
             r.rounds_per_stage,
@@ -559,11 +576,21 @@ fn table(results: &[CaseResult]) -> String {
             r.cpu_s_per_wall_s,
             r.peak_rss_participant_kb,
             r.peak_rss_total_kb,
+            r.pss_total_kb,
             if r.identical_to_in_process {
                 "yes"
             } else {
                 "NO"
             }
+        );
+    }
+    let _ = writeln!(s, "setup phases (s): spawn / hellos / connect / prime");
+    for r in results {
+        let p = &r.setup_phases;
+        let _ = writeln!(
+            s,
+            "{:<28} {:.3} / {:.3} / {:.3} / {:.3}",
+            r.name, p.spawn_s, p.hello_s, p.connect_s, p.prime_s
         );
     }
     s

@@ -126,11 +126,27 @@ pub struct Outcome {
     pub participants: usize,
     pub pids: Vec<u32>,
     pub setup_s: f64,
+    /// Where `setup_s` went, phase by phase.
+    pub setup_phases: SetupPhases,
     /// Steps fully integrated: the run reached t = steps_done · h.
     pub steps_done: u64,
     pub interrupted: bool,
     pub removed_dead_runs: Vec<String>,
     pub rounds_per_stage: u32,
+}
+
+/// How long each phase of a run's setup took, in seconds (they add up to `setup_s`): where a
+/// large run's start goes (issue #15: 1,024 participants).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SetupPhases {
+    /// Spawning every participant process.
+    pub spawn_s: f64,
+    /// Until every participant's hello line arrived (their exec, start-up and handshake).
+    pub hello_s: f64,
+    /// The start lines, then until every participant reported its services connected.
+    pub connect_s: f64,
+    /// The priming command (the outputs at t = 0) and the coordinator's own connections.
+    pub prime_s: f64,
 }
 
 /// What the step loop tells whoever measures it, at the points where a measurement starts
@@ -947,15 +963,27 @@ impl<C: ControlHost> Run<'_, C> {
     ) -> Result<(Outcome, P::Report), DriveError> {
         let t0 = Instant::now();
         self.setup()?;
+        let spawned = Instant::now();
         let (hellos, sched) = self.handshake()?;
+        let greeted = Instant::now();
         let layout = layout(self.network, &hellos);
         sink.begin(&layout).map_err(|e| failed(e.to_string(), 0))?;
         let Started {
             node,
             mut drain,
             clock,
+            connected,
         } = self.start(data, &hellos, &sched, &layout)?;
-        let setup_s = t0.elapsed().as_secs_f64();
+        let set_up = Instant::now();
+        let secs = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64();
+        let setup_s = secs(t0, set_up);
+        let setup_phases = SetupPhases {
+            spawn_s: secs(t0, spawned),
+            hello_s: secs(spawned, greeted),
+            connect_s: secs(greeted, connected),
+            prime_s: secs(connected, set_up),
+        };
+        tracing::debug!("setup {setup_s:.3} s: {setup_phases:?}");
         self.setup_s = Some(setup_s);
         let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;
         let exited = self.exit(&clock, stepped.interrupted);
@@ -976,6 +1004,7 @@ impl<C: ControlHost> Run<'_, C> {
             participants: self.network.participants.len(),
             pids,
             setup_s,
+            setup_phases,
             steps_done: self.steps_done,
             interrupted: stepped.interrupted,
             removed_dead_runs: Vec::new(),
@@ -1034,6 +1063,7 @@ impl<C: ControlHost> Run<'_, C> {
         let everyone: Vec<usize> = (0..n).collect();
         let setup_timeout = Duration::from_secs_f64(10.0 + 0.05 * n as f64);
         self.wait(setup_timeout, At::Setup, SETUP_SEQ, &everyone)?;
+        let connected = Instant::now();
 
         let clock = Clock::new(Rk4, self.params.steps, sched.rounds as u32, self.params.h)
             .starting_at(self.opts.first_step);
@@ -1042,7 +1072,12 @@ impl<C: ControlHost> Run<'_, C> {
         self.control.send(prime, wake, level0.len() as u32);
         self.wait(self.opts.stage_timeout, At::Prime, prime.seq, &level0)?;
         data.connected()?;
-        Ok(Started { node, drain, clock })
+        Ok(Started {
+            node,
+            drain,
+            clock,
+            connected,
+        })
     }
 
     /// Step loop phase: every round of the clock, the record rows after each recorded step.
@@ -1153,6 +1188,8 @@ struct Started<N: DataPlane> {
     node: N,
     drain: RecordDrain<N::Subscriber>,
     clock: Clock<Rk4>,
+    /// When every participant reported its services connected.
+    connected: Instant,
 }
 
 /// How the step loop ended and what its probe measured.

@@ -31,6 +31,8 @@ pub struct Measured {
     pub cpu_s: f64,
     /// Peak RSS (VmHWM) of every participant in kB, measured before exit.
     pub hwm_kb: Vec<u64>,
+    /// PSS of every participant in kB at the end of the loop ([`crate::procfs::pss_kb`]).
+    pub pss_kb: Vec<u64>,
     /// (step, total participant RSS in kB), with `rss_every`.
     pub rss_samples: Vec<(u64, u64)>,
 }
@@ -91,6 +93,7 @@ impl StageProbe for Measure {
             .clone()
             .map(|p| crate::procfs::status_kb(p, "VmHWM:"))
             .collect();
+        let pss_kb = pids.clone().map(crate::procfs::pss_kb).collect();
         // CPU of the stepping loop only (the coordinator may have done other work before).
         let cpu_s = cpu_s(pids) - self.cpu_at_start;
         Measured {
@@ -98,6 +101,7 @@ impl StageProbe for Measure {
             stage_ns: std::mem::take(&mut self.stage_ns),
             cpu_s,
             hwm_kb,
+            pss_kb,
             rss_samples: std::mem::take(&mut self.rss_samples),
         }
     }
@@ -128,6 +132,11 @@ mod tests {
         assert!(m.rss_samples.is_empty());
         assert_eq!(m.hwm_kb.len(), 1);
         assert!(m.hwm_kb[0] > 0, "VmHWM of this process");
+        let pss = m.pss_kb[0];
+        assert!(
+            pss > 0 && pss <= crate::procfs::status_kb(me, "VmRSS:"),
+            "PSS of this process ({pss} kB) is positive and at most its RSS"
+        );
         assert!(m.loop_s >= 0.0 && m.cpu_s >= 0.0);
     }
 

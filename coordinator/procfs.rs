@@ -61,6 +61,17 @@ pub fn status_kb(pid: u32, field: &str) -> u64 {
         .unwrap_or(0)
 }
 
+/// A process's proportional set size in kB (`Pss:` of `/proc/<pid>/smaps_rollup`: its private
+/// pages plus its share of pages mapped by several, so the sum over processes is the memory
+/// they take together, where the sum of RSS counts the shared binary and libc once per
+/// process); 0 if unreadable.
+pub fn pss_kb(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup"))
+        .ok()
+        .and_then(|s| parse_status_kb(&s, "Pss:"))
+        .unwrap_or(0)
+}
+
 fn parse_status_kb(status: &str, field: &str) -> Option<u64> {
     status
         .lines()

@@ -353,8 +353,8 @@ impl Relay<'_> {
             self.barriers.push(b);
         }
         let node = format!("relay-{}-{}", self.args.host, std::process::id());
-        let plane =
-            Transport::new(&first.run.location, &node, run).map_err(|e| msg(e.to_string()))?;
+        let plane = Transport::participant(&first.run.location, &node, run)
+            .map_err(|e| msg(e.to_string()))?;
         let ports = self.ports(&plane, &starts)?;
         match self.next(Some(Instant::now() + Duration::from_secs(30)), "setup")? {
             Up::Done { seq: SETUP_SEQ, .. } => {}

@@ -120,6 +120,9 @@ pub struct Processes {
     /// Spawn until every service is connected (absent when setup did not finish).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub setup_s: Option<f64>,
+    /// `setup_s` phase by phase (absent when setup did not finish).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub setup_phases: Option<crate::drive::SetupPhases>,
     /// Absent for a run that failed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rounds_per_stage: Option<u32>,
@@ -311,6 +314,7 @@ mod tests {
                 processes: 3,
                 pids: vec![1, 2, 3],
                 setup_s: None,
+                setup_phases: None,
                 rounds_per_stage: None,
             }),
             removed_dead_runs: Vec::new(),

@@ -70,6 +70,25 @@ fn bench_reports_every_measure_for_small_cases() {
             assert!(v.is_finite() && v > 0.0, "{name}: {key} = {v}");
         }
         assert!(c["peak_rss_participant_kb"].as_u64().unwrap() > 0, "{name}");
+        // PSS shares the pages every participant maps (binary, libc) among them: positive,
+        // and below the sum of their RSS.
+        let pss = c["pss_total_kb"].as_u64().unwrap();
+        assert!(
+            pss > 0 && pss < c["peak_rss_total_kb"].as_u64().unwrap(),
+            "{name}: pss {pss}"
+        );
+        // The setup phases of the repeat with the median setup add up to that setup time.
+        let phases = &c["setup_phases"];
+        let sum: f64 = ["spawn_s", "hello_s", "connect_s", "prime_s"]
+            .iter()
+            .map(|k| phases[k].as_f64().unwrap_or_else(|| panic!("{name}: {k}")))
+            .inspect(|v| assert!(*v >= 0.0, "{name}: {phases}"))
+            .sum();
+        let setup = c["setup_s"].as_f64().unwrap();
+        assert!(
+            (sum - setup).abs() < 1e-6,
+            "{name}: {phases} vs setup_s {setup}"
+        );
         assert!(c["floor"]["rounds_per_s"].as_f64().unwrap() > 0.0, "{name}");
         assert!(
             c["chain_floor"]["rounds_per_s"].as_f64().unwrap() > 0.0,

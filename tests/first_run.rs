@@ -99,6 +99,18 @@ fn coordinator_alone_runs_the_default_and_matches_the_run_with_separate_agents()
     let summary = read_summary(&alone);
     assert_eq!(summary["status"], "completed", "{summary:#}");
     assert_eq!(summary["processes"], 8, "{summary:#}");
+    // Where the setup went: four phases that add up to `setup_s`.
+    let phases = &summary["setup_phases"];
+    let sum: f64 = ["spawn_s", "hello_s", "connect_s", "prime_s"]
+        .iter()
+        .map(|k| {
+            phases[k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{k}: {summary:#}"))
+        })
+        .sum();
+    let setup = summary["setup_s"].as_f64().unwrap();
+    assert!((sum - setup).abs() < 1e-6, "{phases} vs setup_s {setup}");
 
     let with = tempfile::tempdir().unwrap();
     run_ok(&["run", "--steps", "300", "-q", "--out", arg(with.path())]);

@@ -119,7 +119,6 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
     // Nothing a participant creates is for anyone else: owner-only whatever the inherited
     // umask (iceoryx2 sets its own modes; this covers everything else).
     rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
-    pin_to_core(config.index);
     let p = &config.participant;
     let hello = Hello {
         protocol: PROTOCOL_VERSION,
@@ -167,7 +166,7 @@ fn connect<'a>(
         config.index,
     )?;
     let node_name = format!("{}-{}", config.participant.name, std::process::id());
-    let transport = Transport::new(&config.run.location, &node_name, run)?;
+    let transport = Transport::participant(&config.run.location, &node_name, run)?;
     Runner::connect(config, start, hello, barrier, transport)
 }
 
@@ -202,6 +201,11 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             .iter()
             .map(|w| plane.subscriber(&w.service, &w.source))
             .collect::<Result<Vec<_>, _>>()?;
+        // Pinned only now: iceoryx2's setup creates files in directories every participant
+        // shares, and a pinned process that waits for a directory lock held by one on the
+        // other CPU leaves its CPU idle instead of letting the scheduler move work there
+        // (1,024 participants: a third of both CPUs idle while connecting; BENCHMARKS.md §7).
+        pin_to_core(config.index);
         control.done(SETUP_SEQ);
         Ok(Self {
             config,

@@ -185,7 +185,32 @@ pub struct Input {
 impl Transport {
     /// Creates this process's iceoryx2 node (signal handling left to cosync).
     pub fn new(location: &RunLocation, node_name: &str, run: u64) -> Result<Self, DataError> {
-        let config = location.config()?;
+        Self::with_config(location.config()?, node_name, run)
+    }
+
+    /// A participant's node: as [`Transport::new`], but its subscribers keep no room for
+    /// expired connections. iceoryx2 sizes each subscriber's connection table as the service's
+    /// publishers plus `subscriber_expired_connection_buffer` (default 128, about 3.6 kB
+    /// each), allocated and touched at creation: 460 kB per input, most of a participant's
+    /// private memory and about a fifth of its setup (BENCHMARKS.md §7, 1,024 participants).
+    /// A participant's sources live as long as the run, and one that dies fails the run, so
+    /// their samples never outlive their connection. The coordinator keeps the default: its
+    /// records subscriber may still read a dead participant's last row.
+    pub fn participant(
+        location: &RunLocation,
+        node_name: &str,
+        run: u64,
+    ) -> Result<Self, DataError> {
+        let mut config = location.config()?;
+        // At least the services' `subscriber_max_borrowed_samples` (1), or iceoryx2 warns.
+        config
+            .defaults
+            .publish_subscribe
+            .subscriber_expired_connection_buffer = 1;
+        Self::with_config(config, node_name, run)
+    }
+
+    fn with_config(config: Config, node_name: &str, run: u64) -> Result<Self, DataError> {
         let name = NodeName::new(node_name)
             .map_err(|e| name_error(format!("node name {node_name}"), e))?;
         let node = NodeBuilder::new()
