@@ -535,8 +535,8 @@ fn fmu_check_reads_the_model_descriptions_and_check_fmu_evaluates() {
     }
 }
 
-/// FMPy (PyPI `fmpy`, in the venv .ci/run makes) validates the three test FMUs and simulates
-/// the ME ones open-loop with CVode at relative tolerance 1e-10; cosync's single-node
+/// FMPy (PyPI `fmpy`, in the venv .ci/run makes) validates the five test FMUs (three Van der
+/// Pol, two q = 2 Lur'e) and simulates the Van der Pol ME ones open-loop with CVode at relative tolerance 1e-10; cosync's single-node
 /// open-loop run (RK4, h = 0.01) agrees with it to 1e-7 (measured: 2.1e-8, the same at
 /// h = 0.001, so the residual is CVode's, not RK4's).
 #[test]
@@ -562,7 +562,7 @@ fn needs_python_fmpy_validates_the_fmus_and_agrees_with_the_open_loop_run() {
     let said =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "FMPy check failed:\n{said}");
-    assert_eq!(said.matches(": 0 problem(s)").count(), 3, "{said}");
+    assert_eq!(said.matches(": 0 problem(s)").count(), 5, "{said}");
     let topo = one_node(
         tmp.path(),
         "open-loop",

@@ -1,6 +1,7 @@
 """FMPy's view of cosync's test FMUs (tests/fmu.rs, `needs_python_fmpy_…`).
 
-Usage: fmpy_check.py FMU_DIR OUT_CSV. Validates vdp2.fmu, vdp3.fmu and vdp2cs.fmu with
+Usage: fmpy_check.py FMU_DIR OUT_CSV. Validates vdp2.fmu, vdp3.fmu, vdp2cs.fmu and the q = 2
+Lur'e FMUs lure2.fmu and lure3.fmu with
 fmpy.validation.validate_fmu (exit 1 listing the problems), then simulates vdp2.fmu and
 vdp3.fmu as Model Exchange open-loop (u = d = 0) from their start values to t = 10 with
 FMPy's CVode at relative tolerance 1e-10, output every 0.01, and writes t,y2,y3 to OUT_CSV.
@@ -13,7 +14,7 @@ from fmpy.validation import validate_fmu
 
 fmus, out = sys.argv[1], sys.argv[2]
 bad = False
-for name in ["vdp2.fmu", "vdp3.fmu", "vdp2cs.fmu"]:
+for name in ["vdp2.fmu", "vdp3.fmu", "vdp2cs.fmu", "lure2.fmu", "lure3.fmu"]:
     problems = validate_fmu(f"{fmus}/{name}")
     print(f"fmpy {fmpy.__version__}: {name}: {len(problems)} problem(s)")
     for p in problems:

@@ -11,14 +11,12 @@
  * product of a matrix row, zeros included), so that a run with this FMU (compiled with -O2
  * -ffp-contract=off: no fused multiply-add) is bit for bit the run with the built-in plant.
  *   -DFMI3      FMI 3.0 Model Exchange (else FMI 2.0 Model Exchange)
- * The few FMI declarations needed are written here, following the FMI 2.0 / 3.0 standards'
- * C signatures; only the functions a Model Exchange importer without events calls.
+ * The FMI declarations and the entry points every test FMU shares are in fmi_common.h; this
+ * file adds the Lur'e model's own.
  */
 #include <stddef.h>
-#include <stdlib.h>
 #include <string.h>
 
-#define EXPORT __attribute__((visibility("default")))
 #define N 4
 #define Q 2
 
@@ -109,63 +107,10 @@ static int derivatives(const Model *m, double *dx, size_t n) {
     return 0;
 }
 
-static Model *create(const char *token) {
-    if (token == NULL || strcmp(token, GUID) != 0) return NULL;
-    Model *m = malloc(sizeof *m);
-    if (m) reset(m);
-    return m;
-}
+#include "fmi_common.h"
 
 #ifndef FMI3
 /* ---------------------------------------------------------------- FMI 2.0 */
-typedef void *fmi2Component;
-typedef unsigned int fmi2ValueReference;
-typedef int fmi2Boolean;
-typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-typedef struct {
-    fmi2Boolean newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
-        valuesOfContinuousStatesChanged, nextEventTimeDefined;
-    double nextEventTime;
-} fmi2EventInfo;
-
-EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
-EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
-EXPORT fmi2Component fmi2Instantiate(const char *name, fmi2Type type, const char *guid,
-                                     const char *resources, const void *functions,
-                                     fmi2Boolean visible, fmi2Boolean logging) {
-    (void)name; (void)resources; (void)functions; (void)visible; (void)logging;
-    if (type != fmi2ModelExchange) return NULL;
-    return create(guid);
-}
-EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
-EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, double tol,
-                                      double start, fmi2Boolean stopDefined, double stop) {
-    (void)tolDefined; (void)tol; (void)stopDefined; (void)stop;
-    ((Model *)c)->time = start;
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
-EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
-EXPORT fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
-EXPORT fmi2Status fmi2Reset(fmi2Component c) { reset(c); return fmi2OK; }
-EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, double value[]) {
-    for (size_t i = 0; i < n; i++)
-        if (get(c, vr[i], &value[i])) return fmi2Error;
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const double value[]) {
-    for (size_t i = 0; i < n; i++)
-        if (set(c, vr[i], value[i])) return fmi2Error;
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
-    (void)c;
-    memset(info, 0, sizeof *info);
-    return fmi2OK;
-}
-EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK; }
-EXPORT fmi2Status fmi2SetTime(fmi2Component c, double t) { ((Model *)c)->time = t; return fmi2OK; }
 EXPORT fmi2Status fmi2SetContinuousStates(fmi2Component c, const double x[], size_t n) {
     return set_states(c, x, n) ? fmi2Error : fmi2OK;
 }
@@ -175,61 +120,9 @@ EXPORT fmi2Status fmi2GetContinuousStates(fmi2Component c, double x[], size_t n)
 EXPORT fmi2Status fmi2GetDerivatives(fmi2Component c, double dx[], size_t n) {
     return derivatives(c, dx, n) ? fmi2Error : fmi2OK;
 }
-EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component c, double ind[], size_t n) {
-    (void)c; (void)ind;
-    return n == 0 ? fmi2OK : fmi2Error;
-}
 
 #else
 /* ---------------------------------------------------------------- FMI 3.0 */
-#include <stdbool.h>
-#include <stdint.h>
-typedef void *fmi3Instance;
-typedef uint32_t fmi3ValueReference;
-typedef enum { fmi3OK, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal } fmi3Status;
-
-EXPORT const char *fmi3GetVersion(void) { return "3.0"; }
-EXPORT fmi3Instance fmi3InstantiateModelExchange(const char *name, const char *token,
-                                                 const char *resources, bool visible, bool logging,
-                                                 void *env, void *log) {
-    (void)name; (void)resources; (void)visible; (void)logging; (void)env; (void)log;
-    return create(token);
-}
-EXPORT fmi3Instance fmi3InstantiateCoSimulation(void) { return NULL; }
-EXPORT void fmi3FreeInstance(fmi3Instance c) { free(c); }
-EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance c, bool tolDefined, double tol,
-                                              double start, bool stopDefined, double stop) {
-    (void)tolDefined; (void)tol; (void)stopDefined; (void)stop;
-    ((Model *)c)->time = start;
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { (void)c; return fmi3OK; }
-EXPORT fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
-EXPORT fmi3Status fmi3Reset(fmi3Instance c) { reset(c); return fmi3OK; }
-EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                 double value[], size_t nvalues) {
-    if (nvalues != n) return fmi3Error;
-    for (size_t i = 0; i < n; i++)
-        if (get(c, vr[i], &value[i])) return fmi3Error;
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                 const double value[], size_t nvalues) {
-    if (nvalues != n) return fmi3Error;
-    for (size_t i = 0; i < n; i++)
-        if (set(c, vr[i], value[i])) return fmi3Error;
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, bool *needUpdate, bool *terminate,
-                                           bool *nominalsChanged, bool *valuesChanged,
-                                           bool *nextTimeDefined, double *nextTime) {
-    (void)c;
-    *needUpdate = *terminate = *nominalsChanged = *valuesChanged = *nextTimeDefined = false;
-    *nextTime = 0.0;
-    return fmi3OK;
-}
-EXPORT fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { (void)c; return fmi3OK; }
-EXPORT fmi3Status fmi3SetTime(fmi3Instance c, double t) { ((Model *)c)->time = t; return fmi3OK; }
 EXPORT fmi3Status fmi3SetContinuousStates(fmi3Instance c, const double x[], size_t n) {
     return set_states(c, x, n) ? fmi3Error : fmi3OK;
 }
@@ -239,13 +132,5 @@ EXPORT fmi3Status fmi3GetContinuousStates(fmi3Instance c, double x[], size_t n) 
 EXPORT fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, double dx[], size_t n) {
     return derivatives(c, dx, n) ? fmi3Error : fmi3OK;
 }
-EXPORT fmi3Status fmi3GetEventIndicators(fmi3Instance c, double ind[], size_t n) {
-    (void)c; (void)ind;
-    return n == 0 ? fmi3OK : fmi3Error;
-}
 EXPORT fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) { (void)c; *n = N; return fmi3OK; }
-EXPORT fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { (void)c; *n = 0; return fmi3OK; }
-/* Model Exchange only: the Co-Simulation entry points the loader may bind fail. */
-EXPORT fmi3Status fmi3EnterStepMode(void) { return fmi3Error; }
-EXPORT fmi3Status fmi3DoStep(void) { return fmi3Error; }
 #endif

@@ -1,0 +1,226 @@
+/* The FMI entry points cosync's test FMUs share (tests/fmus/vdp.c, lure2.c): the few FMI
+ * declarations they need, written here after the FMI 2.0 and 3.0 standards' C signatures
+ * (fmi2Functions.h / fmi3Functions.h), and every function whose body does not depend on the
+ * model. Included by a model source after it defines
+ *
+ *   typedef struct { double v[...]; double time; } Model;
+ *   static void reset(Model *);
+ *   static int get(Model *, unsigned vr, double *value);   0 ok, 1 error
+ *   static int set(Model *, unsigned vr, double value);    0 ok, 1 error
+ *
+ * and GUID; the model then writes its own instantiation, state and step functions.
+ *   -DFMI3  FMI 3.0 (else FMI 2.0)
+ *   -DCS    Co-Simulation (else Model Exchange): the Model Exchange-only functions are left out.
+ * Functions a model without events, discrete states or FMU state serialisation does not
+ * support are exported as stubs returning an error status, so that importers that bind
+ * every function load it.
+ */
+#ifndef COSYNC_FMI_COMMON_H
+#define COSYNC_FMI_COMMON_H
+
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define EXPORT __attribute__((visibility("default")))
+
+/* An unsupported function: any arguments, an error status (3 is Error in both versions). */
+#define STUB(name) EXPORT int name(void) { return 3; }
+
+/* A fresh instance for `token` (the GUID / instantiation token), NULL for another model's. */
+static Model *instantiate(const char *token) {
+    if (token == NULL || strcmp(token, GUID) != 0) return NULL;
+    Model *m = malloc(sizeof *m);
+    if (m) reset(m);
+    return m;
+}
+
+#ifndef FMI3
+/* ---------------------------------------------------------------- FMI 2.0 */
+typedef void *fmi2Component;
+typedef unsigned int fmi2ValueReference;
+typedef int fmi2Boolean;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef struct {
+    fmi2Boolean newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+        valuesOfContinuousStatesChanged, nextEventTimeDefined;
+    double nextEventTime;
+} fmi2EventInfo;
+
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const char *const cat[]) {
+    (void)c; (void)on; (void)n; (void)cat;
+    return fmi2OK;
+}
+EXPORT fmi2Component fmi2Instantiate(const char *name, fmi2Type type, const char *guid,
+                                     const char *resources, const void *functions,
+                                     fmi2Boolean visible, fmi2Boolean logging) {
+    (void)name; (void)resources; (void)functions; (void)visible; (void)logging;
+#ifdef CS
+    if (type != fmi2CoSimulation) return NULL;
+#else
+    if (type != fmi2ModelExchange) return NULL;
+#endif
+    return instantiate(guid);
+}
+EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, double tol,
+                                      double start, fmi2Boolean stopDefined, double stop) {
+    (void)tolDefined; (void)tol; (void)stopDefined; (void)stop;
+    ((Model *)c)->time = start;
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+EXPORT fmi2Status fmi2Reset(fmi2Component c) { reset(c); return fmi2OK; }
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, double value[]) {
+    for (size_t i = 0; i < n; i++)
+        if (get(c, vr[i], &value[i])) return fmi2Error;
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const double value[]) {
+    for (size_t i = 0; i < n; i++)
+        if (set(c, vr[i], value[i])) return fmi2Error;
+    return fmi2OK;
+}
+STUB(fmi2GetInteger) STUB(fmi2GetBoolean) STUB(fmi2GetString)
+STUB(fmi2SetInteger) STUB(fmi2SetBoolean) STUB(fmi2SetString)
+STUB(fmi2GetFMUstate) STUB(fmi2SetFMUstate) STUB(fmi2FreeFMUstate)
+STUB(fmi2SerializedFMUstateSize) STUB(fmi2SerializeFMUstate) STUB(fmi2DeSerializeFMUstate)
+STUB(fmi2GetDirectionalDerivative)
+#ifndef CS
+EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) { (void)c; return fmi2OK; }
+EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    (void)c;
+    memset(info, 0, sizeof *info);
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK; }
+EXPORT fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet,
+                                              fmi2Boolean *enterEventMode, fmi2Boolean *terminate) {
+    (void)c; (void)noSet;
+    *enterEventMode = 0;
+    *terminate = 0;
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2SetTime(fmi2Component c, double t) { ((Model *)c)->time = t; return fmi2OK; }
+EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component c, double ind[], size_t n) {
+    (void)c; (void)ind;
+    return n == 0 ? fmi2OK : fmi2Error;
+}
+EXPORT fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, double x[], size_t n) {
+    (void)c;
+    for (size_t i = 0; i < n; i++) x[i] = 1.0;
+    return fmi2OK;
+}
+#endif
+
+#else
+/* ---------------------------------------------------------------- FMI 3.0 */
+#include <stdbool.h>
+#include <stdint.h>
+typedef void *fmi3Instance;
+typedef uint32_t fmi3ValueReference;
+typedef enum { fmi3OK, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal } fmi3Status;
+
+EXPORT const char *fmi3GetVersion(void) { return "3.0"; }
+EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance c, bool on, size_t n, const char *const cat[]) {
+    (void)c; (void)on; (void)n; (void)cat;
+    return fmi3OK;
+}
+#ifndef CS
+EXPORT fmi3Instance fmi3InstantiateModelExchange(const char *name, const char *token,
+                                                 const char *resources, bool visible, bool logging,
+                                                 void *env, void *log) {
+    (void)name; (void)resources; (void)visible; (void)logging; (void)env; (void)log;
+    return instantiate(token);
+}
+STUB(fmi3InstantiateCoSimulation)
+#else
+EXPORT fmi3Instance fmi3InstantiateCoSimulation(const char *name, const char *token,
+                                                const char *resources, bool visible, bool logging,
+                                                bool eventMode, bool earlyReturn,
+                                                const fmi3ValueReference req[], size_t nreq,
+                                                void *env, void *log, void *update) {
+    (void)name; (void)resources; (void)visible; (void)logging; (void)eventMode;
+    (void)earlyReturn; (void)req; (void)nreq; (void)env; (void)log; (void)update;
+    return instantiate(token);
+}
+STUB(fmi3InstantiateModelExchange)
+#endif
+STUB(fmi3InstantiateScheduledExecution)
+EXPORT void fmi3FreeInstance(fmi3Instance c) { free(c); }
+EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance c, bool tolDefined, double tol,
+                                              double start, bool stopDefined, double stop) {
+    (void)tolDefined; (void)tol; (void)stopDefined; (void)stop;
+    ((Model *)c)->time = start;
+    return fmi3OK;
+}
+EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { (void)c; return fmi3OK; }
+EXPORT fmi3Status fmi3EnterEventMode(fmi3Instance c) { (void)c; return fmi3OK; }
+EXPORT fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
+EXPORT fmi3Status fmi3Reset(fmi3Instance c) { reset(c); return fmi3OK; }
+EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                 double value[], size_t nvalues) {
+    if (nvalues != n) return fmi3Error;
+    for (size_t i = 0; i < n; i++)
+        if (get(c, vr[i], &value[i])) return fmi3Error;
+    return fmi3OK;
+}
+EXPORT fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                 const double value[], size_t nvalues) {
+    if (nvalues != n) return fmi3Error;
+    for (size_t i = 0; i < n; i++)
+        if (set(c, vr[i], value[i])) return fmi3Error;
+    return fmi3OK;
+}
+STUB(fmi3GetFloat32) STUB(fmi3GetInt8) STUB(fmi3GetUInt8) STUB(fmi3GetInt16) STUB(fmi3GetUInt16)
+STUB(fmi3GetInt32) STUB(fmi3GetUInt32) STUB(fmi3GetInt64) STUB(fmi3GetUInt64)
+STUB(fmi3GetBoolean) STUB(fmi3GetString) STUB(fmi3GetBinary) STUB(fmi3GetClock)
+STUB(fmi3SetFloat32) STUB(fmi3SetInt8) STUB(fmi3SetUInt8) STUB(fmi3SetInt16) STUB(fmi3SetUInt16)
+STUB(fmi3SetInt32) STUB(fmi3SetUInt32) STUB(fmi3SetInt64) STUB(fmi3SetUInt64)
+STUB(fmi3SetBoolean) STUB(fmi3SetString) STUB(fmi3SetBinary) STUB(fmi3SetClock)
+STUB(fmi3GetNumberOfVariableDependencies) STUB(fmi3GetVariableDependencies)
+STUB(fmi3GetFMUState) STUB(fmi3SetFMUState) STUB(fmi3FreeFMUState)
+STUB(fmi3SerializedFMUStateSize) STUB(fmi3SerializeFMUState) STUB(fmi3DeserializeFMUState)
+STUB(fmi3GetDirectionalDerivative) STUB(fmi3GetAdjointDerivative)
+STUB(fmi3EnterConfigurationMode) STUB(fmi3ExitConfigurationMode)
+STUB(fmi3GetIntervalDecimal) STUB(fmi3GetIntervalFraction) STUB(fmi3GetShiftDecimal)
+STUB(fmi3GetShiftFraction) STUB(fmi3SetIntervalDecimal) STUB(fmi3SetIntervalFraction)
+STUB(fmi3SetShiftDecimal) STUB(fmi3SetShiftFraction) STUB(fmi3EvaluateDiscreteStates)
+STUB(fmi3ActivateModelPartition)
+EXPORT fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, bool *needUpdate, bool *terminate,
+                                           bool *nominalsChanged, bool *valuesChanged,
+                                           bool *nextTimeDefined, double *nextTime) {
+    (void)c;
+    *needUpdate = *terminate = *nominalsChanged = *valuesChanged = *nextTimeDefined = false;
+    *nextTime = 0.0;
+    return fmi3OK;
+}
+#ifndef CS
+EXPORT fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { (void)c; return fmi3OK; }
+EXPORT fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, bool noSet, bool *enterEventMode,
+                                              bool *terminate) {
+    (void)c; (void)noSet;
+    *enterEventMode = *terminate = false;
+    return fmi3OK;
+}
+EXPORT fmi3Status fmi3SetTime(fmi3Instance c, double t) { ((Model *)c)->time = t; return fmi3OK; }
+EXPORT fmi3Status fmi3GetEventIndicators(fmi3Instance c, double ind[], size_t n) {
+    (void)c; (void)ind;
+    return n == 0 ? fmi3OK : fmi3Error;
+}
+EXPORT fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, double x[], size_t n) {
+    (void)c;
+    for (size_t i = 0; i < n; i++) x[i] = 1.0;
+    return fmi3OK;
+}
+EXPORT fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { (void)c; *n = 0; return fmi3OK; }
+STUB(fmi3DoStep) STUB(fmi3EnterStepMode) STUB(fmi3GetOutputDerivatives)
+#endif
+#endif
+
+#endif
