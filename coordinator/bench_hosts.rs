@@ -1,4 +1,4 @@
-//! `coordinator bench --cross-host` (issue #13): the cost of crossing hosts. Starts a host
+//! `coordinator bench --cross-host`: the cost of crossing hosts. Starts a host
 //! daemon on loopback (a fresh key, a free port), then measures split fig2-left (nodes 3–4 on
 //! the daemon) and a 64-node ring split in halves (2 × 32), each against the same network run
 //! on one host in the same invocation: stage latency, steps/s, records identical to the

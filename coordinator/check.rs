@@ -444,7 +444,7 @@ fn fact_lines(f: &Facts, v: &Verdict) -> Vec<String> {
                 h.nrows(),
                 h.ncols()
             ));
-            // q rows per edge with q outputs (issue #17): row (g, c) is row c of H_g.
+            // q rows per edge with q outputs: row (g, c) is row c of H_g.
             let q = (h.nrows() / f.edges.max(1)).max(1);
             for r in 0..h.nrows() {
                 let row: Vec<String> = h

@@ -1,4 +1,4 @@
-//! FMUs in the coordinator (issue #14, feature `fmi`, docs/fmi.md): `coordinator check-fmu
+//! FMUs in the coordinator (feature `fmi`, docs/fmi.md): `coordinator check-fmu
 //! FILE` (load, instantiate, initialize, evaluate one stage and report, as `check-agent` does
 //! for agents), and the FMU lines of `coordinator check`, read from each FMU plant's
 //! modelDescription.xml without running anything.

@@ -1,4 +1,4 @@
-//! Placing participants on CPUs by measured cost (issue #15). Participants pin themselves
+//! Placing participants on CPUs by measured cost. Participants pin themselves
 //! round-robin by index when they start (`cosync_runtime::agent::pin_to_core`), which balances
 //! the CPUs only when every participant costs the same. The coordinator measures each
 //! participant's CPU time over a window of early steps and re-pins them greedily (longest

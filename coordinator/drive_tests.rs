@@ -1,4 +1,4 @@
-//! Unit tests of the pure pieces of `drive` (issue #18): where-in-the-run descriptions, the
+//! Unit tests of the pure pieces of `drive` (no processes needed): where-in-the-run descriptions, the
 //! agent executable of each participant kind, and the /proc readers behind the stall and
 //! resource reports.
 

@@ -1,4 +1,4 @@
-//! `coordinator host` (issue #13): the daemon of a machine that runs part of a network. It
+//! `coordinator host`: the daemon of a machine that runs part of a network. It
 //! listens on one Zenoh endpoint; for each relay that proves it holds the host's key it
 //! starts the participants the relay stands for here, on one barrier and shared memory of
 //! their own (exactly the local planes of a single-host run: they read each other there),

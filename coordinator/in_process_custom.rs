@@ -17,8 +17,8 @@
 //! Refused as bad input (exit code 2) before anything is written: custom edges (an SDK
 //! executable is a plant or an edge, never both), custom plants from different commands (or
 //! the same command with other `args` / `working_dir`), a Python agent, and an executable
-//! that does not answer the request (not a `cosync::sdk` agent, or one built before this
-//! mode existed).
+//! that does not answer the request (not a `cosync::sdk` agent, or one built on an SDK
+//! without in-process runs).
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::process::CommandExt;

@@ -1,4 +1,4 @@
-//! System limits a run of many participants meets (issue #15: 1,024 participants): open files
+//! System limits a run of many participants meets (1,024 and more): open files
 //! of the coordinator, processes of this user, `/dev/shm` space. Checked before anything is
 //! spawned, so that a limit that is too low is one clear message (exit code 1), not an
 //! iceoryx2 or spawn error halfway through setup. The soft open-files limit is raised to what

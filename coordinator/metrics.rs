@@ -1,8 +1,8 @@
 //! Numbers computed from the recorded rows while they are written: the output sync error
 //! `max_i |y_i - ȳ|` over time, the spread of `x_{i,1}`, the adaptive gains, and — for runs
-//! the paper's proofs cover — the Lyapunov function of Theorem 1 or Theorem 2 (SPEC §7).
+//! the paper's proofs cover — the Lyapunov function of Theorem 1 or Theorem 2 (docs/model.md#lyapunov-functions).
 //!
-//! Lyapunov functions, with `Φ(x, x') = ½ (x - x')ᵀ P (x - x')` (paper Prop. 5's storage for a
+//! Lyapunov functions, with `Φ(x, x') = ½ (x - x')ᵀ P (x - x')` (paper Prop. 4's storage for a
 //! Lur'e plant):
 //!
 //! ```text
@@ -315,7 +315,7 @@ const TOLERANCES: [f64; 2] = [1e-3, 1e-6];
 /// number is a running quantity — the last value, the value at the last record before a
 /// checkpoint, the start of the current stretch below a tolerance, the largest increase.
 pub struct Metrics {
-    /// Columns (in a row without `t`) of each node's output: `y`, or `y1 … yq` (issue #17).
+    /// Columns (in a row without `t`) of each node's output: `y`, or `y1 … yq` with q outputs.
     y_cols: Vec<Vec<usize>>,
     /// Column of each node's `x1`.
     x1_cols: Vec<usize>,

@@ -1,4 +1,4 @@
-//! Where each participant runs (issue #13): the topology's `[hosts]` and `host = "…"`, with
+//! Where each participant runs: the topology's `[hosts]` and `host = "…"`, with
 //! `--host NAME=ENDPOINT` overrides, mapped onto the network's participants (an exosystem goes
 //! with its node), and which samples cross hosts. Pure: no Zenoh here (that is
 //! `zenoh_link.rs`, built only with the `multi-host` feature).

@@ -1,4 +1,4 @@
-//! `coordinator __relay` (issue #13): the coordinator's side of one remote host. It is one
+//! `coordinator __relay`: the coordinator's side of one remote host. It is one
 //! child of the coordinator's run standing for every participant placed on that host: it
 //! answers their handshakes (one line, their hellos), holds their ends of the barrier and of
 //! iceoryx2, and is woken for every round any of them is woken for. At each such command it

@@ -1,4 +1,4 @@
-//! Unit tests of the pure pieces of `spawn` (issue #18): how an exit status is put in words.
+//! Unit tests of the pure pieces of `spawn` (no processes needed): how an exit status is put in words.
 
 use std::os::unix::process::ExitStatusExt;
 use std::process::ExitStatus;

@@ -107,7 +107,7 @@ pub struct End {
     pub steps_completed: u64,
     pub t_completed: f64,
     /// Per host of a multi-host run: samples its relays sent and received over Zenoh, and
-    /// where its participants ran (issue #13; absent when everything ran here).
+    /// where its participants ran (absent when everything ran here).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hosts: Option<Value>,
 }
@@ -207,7 +207,7 @@ pub struct MetricsSummary {
     pub other: BTreeMap<String, Value>,
 }
 
-/// V (or W) of SPEC §7 over the run.
+/// V (or W) of docs/model.md#lyapunov-functions over the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LyapunovSummary {
     pub kind: String,

@@ -1,4 +1,4 @@
-//! The one module that knows Zenoh (issue #13; `tests/invariants.rs` checks it): a session
+//! The one module that knows Zenoh (`tests/invariants.rs` checks it): a session
 //! configured for explicit endpoints only — no multicast scouting, no gossip, no other
 //! transport than TCP — that puts byte messages on keys and hands every message of its
 //! subscriptions, in arrival order, to one blocking queue; and liveliness tokens, which Zenoh

@@ -19,7 +19,7 @@ build() { # name, guid, flags... (source tests/fmus/$src.c, default vdp)
 build vdp2 "{cosync-vdp2-0001}"
 build vdp3 "{cosync-vdp3-0001}" -DFMI3
 build vdp2cs "{cosync-vdp2cs-0001}" -DCS
-# The q = 2 Lur'e plant of topologies/mimo-theorem1.toml (issue #17), FMI 2.0 and 3.0 ME.
+# The q = 2 Lur'e plant of topologies/mimo-theorem1.toml, FMI 2.0 and 3.0 ME.
 src=lure2 build lure2 "{cosync-lure2-0001}"
 src=lure2 build lure3 "{cosync-lure3-0001}" -DFMI3
 python3 "$root/tests/fmus/package.py" "$out"

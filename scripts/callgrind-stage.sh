@@ -6,9 +6,12 @@
 # directory in COSYNC_BIN_DIR that starts the first plant-agent under callgrind and the rest
 # as they are. BENCHMARKS.md §7.
 #
-#   scripts/callgrind-stage.sh [BIN_DIR] [N] [STEPS_A] [STEPS_B]   # defaults target/release 16 200 1200
+#   cargo build --profile profiling     # release code with line tables, into target/profiling/
+#   scripts/callgrind-stage.sh [BIN_DIR] [N] [STEPS_A] [STEPS_B]   # defaults target/profiling 16 200 1200
+# (the release profile has no debug info, so callgrind_annotate could not map a release build's
+# instructions to source lines; the totals are the same for both)
 set -euo pipefail
-bin=$(realpath "${1:-target/release}")
+bin=$(realpath "${1:-target/profiling}")
 n=${2:-16} a=${3:-200} b=${4:-1200}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces every number and figure of REPRODUCTION.md (issue #4, "Reproduce the paper").
+# Reproduces every number and figure of REPRODUCTION.md.
 #
 #   scripts/reproduce.sh [OUT]        (OUT defaults to results/reproduce)
 #   COORDINATOR=target/debug/coordinator scripts/reproduce.sh   (use an existing build)

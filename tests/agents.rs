@@ -1,4 +1,4 @@
-//! Plug in your own agent (issue #5): the Rust example (`examples/custom-plant`, written
+//! Plug in your own agent: the Rust example (`examples/custom-plant`, written
 //! against `cosync::sdk`) and the Python example (`examples/python-agent`, written against the
 //! `cosync_agent` package in `python/`) run in multi-process topologies and give the same
 //! numbers bit for bit; SDK versions of built-in models give the built-ins' numbers bit for

@@ -1,4 +1,4 @@
-//! The catalogue of malformed topologies in `tests/bad-topologies/` (issue #7): every file is
+//! The catalogue of malformed topologies in `tests/bad-topologies/`: every file is
 //! refused as bad input by the real `coordinator run` — exit code 2, a message naming the
 //! file, the line (and column), the field and what is wrong, no panic, and nothing run or
 //! written — and by `coordinator check` as well, unless the file's header says the rejection
@@ -241,7 +241,7 @@ fn every_bad_topology_is_refused_with_file_line_field_and_message() {
     );
 }
 
-/// The catalogue covers what issue #7 lists; a file renamed away would silently drop a case.
+/// The catalogue covers every kind of bad input docs/failures.md lists; a file renamed away would silently drop a case.
 #[test]
 fn catalogue_covers_every_kind_of_mistake() {
     let names: Vec<String> = catalogue()

@@ -1,4 +1,4 @@
-//! Faults (issue #7): cosync never hangs, always says who and where, keeps every result
+//! Faults: cosync never hangs, always says who and where, keeps every result
 //! computed so far, and leaves the machine clean. Each test injects one fault into a real
 //! multi-process run of the real binaries: a participant killed or stopped, the coordinator
 //! killed or interrupted, a model that blows up, an agent that fails at start.

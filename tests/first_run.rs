@@ -1,4 +1,4 @@
-//! The first hour of a new user (issue #10): the coordinator runs on its own, with no agent
+//! The first hour of a new user: the coordinator runs on its own, with no agent
 //! executable beside it (what `cargo run --bin coordinator` builds on a fresh clone, and a
 //! coordinator copied anywhere), and gives the same numbers as with the separate agents; a
 //! missing agent executable is named with its field, where it was looked for and the fix; a

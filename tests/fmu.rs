@@ -1,4 +1,4 @@
-//! FMU plants (issue #14, docs/fmi.md): the test FMUs built by scripts/build-test-fmus.sh,
+//! FMU plants (docs/fmi.md): the test FMUs built by scripts/build-test-fmus.sh,
 //! Fig. 2 left with FMU plants bit for bit the built-in run in both modes, and every bad
 //! input of the issue. Compiled with the cargo feature `fmi` (tests/tests.rs).
 
@@ -671,7 +671,7 @@ fn fmu_segfault_leaves_no_process_run_directory_or_extracted_fmu_behind() {
     }
 }
 
-/// topologies/mimo-theorem1.toml (issue #17, q = 2) with explicit plant initial states, and the
+/// topologies/mimo-theorem1.toml (q = 2) with explicit plant initial states, and the
 /// same network with every plant the q = 2 Lur'e test FMU `file` (tests/fmus/lure2.c).
 fn mimo_pair(dir: &Path, file: &str) -> (PathBuf, PathBuf) {
     let x0 = "x0 = [1.5, -0.5, -1.0, 0.7]";

@@ -1,4 +1,4 @@
-//! Huge or hostile topology input (issue #11, defect 1): a FIFO, a device, a file over the size
+//! Huge or hostile topology input: a FIFO, a device, a file over the size
 //! limit and invalid UTF-8 are refused at once with exit code 2; a large ring is checked in
 //! O(N + E) memory; `--steps` and `--record-every` are range-checked like the file's values.
 
@@ -205,8 +205,8 @@ fn steps_and_record_every_on_the_command_line_are_range_checked() {
     }
 }
 
-/// A 20,000-node ring (debug builds are slow; the 100,000-node ring is measured in release,
-/// see the report of issue #11): `check` finishes with its verdict, λ2 from the sparse solver.
+/// A 20,000-node ring (debug builds are slow; a 100,000-node ring is left to release builds):
+/// `check` finishes with its verdict, λ2 from the sparse solver.
 #[test]
 fn check_of_a_20000_node_ring_completes() {
     let dir = tempfile::tempdir().unwrap();

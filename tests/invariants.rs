@@ -181,7 +181,7 @@ fn unsafe_code_is_confined_to_the_barrier() {
     );
 }
 
-/// The FMU crate (issue #14): FFI `unsafe` only in shared/fmu/src/ffi.rs, the rest denied.
+/// The FMU crate: FFI `unsafe` only in shared/fmu/src/ffi.rs, the rest denied.
 #[test]
 fn fmu_ffi_unsafe_is_confined_to_one_module() {
     let lib = std::fs::read_to_string(repo().join("shared/fmu/src/lib.rs")).unwrap();
@@ -293,7 +293,7 @@ fn the_core_has_no_stringly_typed_errors() {
 
 #[test]
 fn only_the_zenoh_link_knows_zenoh_and_only_with_the_multi_host_feature() {
-    // Issue #13: every use of the zenoh crate is in coordinator/zenoh_link.rs.
+    // One transport module: every use of the zenoh crate is in coordinator/zenoh_link.rs.
     let mut users = Vec::new();
     for dir in ["coordinator", "shared", "agents", "edges", "examples"] {
         for file in rust_files(&repo().join(dir)) {

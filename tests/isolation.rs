@@ -1,4 +1,4 @@
-//! Isolation and security (issue #7): runs do not see each other (two at once give the bytes
+//! Isolation and security: runs do not see each other (two at once give the bytes
 //! of a run alone; reruns give the same bytes), a run's shared memory is its user's only
 //! (owner-only directories and files; a probe as user `nobody` can neither read nor write
 //! them), and a process that does not hold the run's secret cannot join it.

@@ -1,4 +1,4 @@
-//! Issue #17: q-dimensional outputs. A q = 2 network whose plants, exosystems and
+//! q-dimensional outputs. A q = 2 network whose plants, exosystems and
 //! controllers are block-diagonal copies of two q = 1 networks computes, channel by channel,
 //! exactly (bit for bit) the two q = 1 runs, in process and multi-process; the two q = 2
 //! scenarios of `topologies/` synchronize with V (W) non-increasing, and both run modes write

@@ -1,4 +1,4 @@
-//! Issue #13: runs split across hosts. A "host" is a `coordinator host` daemon in its own
+//! Runs split across hosts. A "host" is a `coordinator host` daemon in its own
 //! network namespace (a veth pair with per-test addresses 10.213.x.0/30) and its own mount
 //! namespace with a private /dev/shm, so its participants cannot share memory with the
 //! coordinator's. Root only: `needs_root_…`, ignored by default (CI runs them in its second

@@ -1,5 +1,5 @@
-//! Issue #4, "Reproduce the paper": the claims of SPEC §6 (and of Cors. 1–2 and the baselines)
-//! as measured numbers, the Lyapunov function of SPEC §7 never increasing, the figures of
+//! Reproducing the paper: the claims of docs/scenarios.md (the figures, Cors. 1–2, the baselines)
+//! as measured numbers, the Lyapunov function of docs/model.md#lyapunov-functions never increasing, the figures of
 //! `coordinator plot`, and every scenario once more multi-process at a short horizon.
 //!
 //! Long horizons run in-process (the multi-process runtime computes the same bytes, which the

@@ -1,4 +1,4 @@
-//! `coordinator plot` and `run --plot` (issue #10, "Plots a control engineer expects"): the
+//! `coordinator plot` and `run --plot`, the plots a control engineer expects: the
 //! figures of real runs, one report for both commands, `--columns` and `--t-range`, the
 //! reasons for skipped figures, the marker where a failed run stopped, and the mark of
 //! custom plants in the legends.

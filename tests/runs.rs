@@ -12,7 +12,7 @@ use crate::util::{
 /// The paper's step size, as every scenario file sets it.
 const H: f64 = 0.01;
 
-/// `max_i |y_i - ȳ|` of one row, computed the way SPEC §6 defines it (nodes in order).
+/// `max_i |y_i - ȳ|` of one row, computed the way docs/model.md#metrics defines it (nodes in order).
 fn sync_error(header: &[String], row: &[f64]) -> f64 {
     let ys: Vec<f64> = (1..)
         .map_while(|i| header.iter().position(|c| *c == format!("node{i}.y")))

@@ -1,4 +1,4 @@
-//! Hardening of the multi-process runtime (issue #11): the stage-timeout range, orphan
+//! Hardening of the multi-process runtime: the stage-timeout range, orphan
 //! shared-memory segments, no world-accessible file while runs start, the same blame for a
 //! simultaneous failure on every rerun, Ctrl-C while a participant is stopped, and an agent
 //! whose exit is noticed although a child of it holds its stdout.

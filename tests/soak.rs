@@ -1,4 +1,4 @@
-//! Soak tests (issue #11), ignored by default because they run for minutes; not run by CI.
+//! Soak tests, ignored by default because they run for minutes; not run by CI.
 //! Run them on a release build (LTO off keeps the build short):
 //!
 //! ```text
@@ -311,7 +311,7 @@ fn check_folder(out: &Path, require_summary: bool) -> Result<&'static str, Strin
     let text = std::fs::read_to_string(&summary_path).map_err(|e| e.to_string())?;
     let summary: serde_json::Value = match serde_json::from_str(&text) {
         Ok(v) => v,
-        // A build that writes summary.json in place (before issue #11's write-then-rename,
+        // A build that writes summary.json in place (rather than write-then-rename,
         // which comes with `"status": "running"` from the start) leaves it torn when killed
         // during the write: counted, not failed, for such a build only.
         Err(_) if !require_summary => return Ok("torn summary.json (written in place)"),

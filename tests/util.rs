@@ -373,7 +373,7 @@ pub struct Examples {
     pub custom_plant: PathBuf,
     pub vdp_plant: PathBuf,
     pub lag_edge: PathBuf,
-    /// The built-in q = 2 Lur'e plant against the SDK (tests/mimo.rs, issue #17).
+    /// The built-in q = 2 Lur'e plant against the SDK (tests/mimo.rs).
     pub lure_q2_plant: PathBuf,
 }
 

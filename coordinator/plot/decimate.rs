@@ -3,8 +3,8 @@
 //! Decimation is by pixel column (the "M4" scheme): the points that fall into one column of
 //! the plot keep their first, smallest, largest and last value, in time order. A line drawn
 //! through them covers exactly the pixels the full line covers, and consecutive columns join
-//! where the data joins. (Buckets of a fixed number of samples, as before, straddle pixel
-//! columns and make a smooth curve zig-zag by a pixel: the jitter that `y.png` showed.)
+//! where the data joins. (Buckets of a fixed number of samples would straddle pixel
+//! columns and make a smooth curve zig-zag by a pixel.)
 //!
 //! Non-finite values end a line, and the next finite value starts a new one, instead of
 //! being joined across. On a log axis, values at or below the floor are drawn at the floor,

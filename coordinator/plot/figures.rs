@@ -105,7 +105,7 @@ fn numbered<'a>(table: &'a Table, prefix: &str, quantity: &str) -> Vec<(usize, S
         .collect()
 }
 
-/// Per output channel (issue #17), the columns `<prefix><k>.<quantity><c>` as [`numbered`]
+/// Per output channel, the columns `<prefix><k>.<quantity><c>` as [`numbered`]
 /// gives them, with the channel's suffix for labels (`,1`); for q = 1 the one group
 /// `<prefix><k>.<quantity>` with an empty suffix.
 type Columns<'a> = Vec<(usize, String, &'a [f64])>;
@@ -255,7 +255,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                             .map(|(_, _, c)| (c[r] - mean[r]).abs())
                             .fold(0.0, f64::max);
                     }
-                    // max_i ‖y_i − ȳ‖ over the q channels (issue #17).
+                    // max_i ‖y_i − ȳ‖ over the q channels.
                     (0..ys.len())
                         .map(|i| {
                             y_channels
@@ -338,7 +338,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
     ]
     .iter()
     .flat_map(|(q, y_label, _)| {
-        // κ_g is one gain per edge; v, ϱ, η have one column per channel (issue #17).
+        // κ_g is one gain per edge; v, ϱ, η have one column per channel.
         let groups = if *q == "kappa" {
             vec![(String::new(), numbered(table, "edge", q))]
         } else {
@@ -570,7 +570,7 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
     let ds = numbered(table, "exo", "d");
     let groups = channels(table, "exo", "d");
     if ds.is_empty() && !groups.is_empty() {
-        // q > 1 (issue #17): every channel's d_i, one panel per channel.
+        // q > 1: every channel's d_i, one panel per channel.
         return Ok((
             format!(
                 "{}: disturbances d_i (one panel per output channel)",

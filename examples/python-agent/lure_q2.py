@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The built-in Lur'e plant with q = 2 outputs (issue #17) as a cosync node plant in Python:
+"""The built-in Lur'e plant with q = 2 outputs as a cosync node plant in Python:
 
     x' = A x + B (-phi(C x) + u + d),  y = C x,  phi(tau) = c3 tau^3 + c1 tau per channel,
 

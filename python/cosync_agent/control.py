@@ -34,7 +34,7 @@ class Exosystem:
         return dot(self.r, w)
 
     def output_into(self, w, q):
-        """`d = R w` for R q x m (issue #17): row c of R times w, per channel."""
+        """`d = R w` for R q x m: row c of R times w, per channel."""
         m = self.m
         return [dot(self.r[c * m : (c + 1) * m], w) for c in range(q)]
 
@@ -142,7 +142,7 @@ class NodeCoupling:
         return u_control - edge_sum, d, (rho if c is not None else None), dxc
 
     def evaluate_q(self, y, inputs, xc):
-        """`evaluate` for y in R^q, q > 1 (issue #17; Rust `NodeCoupling::evaluate_q`): every
+        """`evaluate` for y in R^q, q > 1 (Rust `NodeCoupling::evaluate_q`): every
         input port carries q values. Returns (u, d, rho, dxc), u, d, rho lists of q values
         (rho zeros without a controller)."""
         q = len(y)

@@ -51,7 +51,7 @@ class Plant:
     state_names = ()
     initial_state = ()
     sigma = None
-    # The output dimension q (issue #17): with q > 1, override `output_q` and `derivative_q`
+    # The output dimension q: with q > 1, override `output_q` and `derivative_q`
     # (and the topology gives `outputs = q`); with q = 1 only `output`/`derivative` are called.
     outputs = 1
 

@@ -1,5 +1,5 @@
 /* The q = 2 Lur'e test FMU of cosync (tests/fmus/, built by scripts/build-test-fmus.sh;
- * issue #17: FMU plants with q outputs). The plant of topologies/mimo-theorem1.toml:
+ * FMU plants with q outputs). The plant of topologies/mimo-theorem1.toml:
  *
  *   der(x) = A x + B (-phi(C x) + u + d),   y = C x,   phi(tau) = c3 tau^3 + c1 tau per channel,
  *   A = [[0, 1, 0, 0], [-1, 0, 0, 0.5], [0, 0, 0, 2], [0, -0.5, -2, 0]],

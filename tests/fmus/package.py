@@ -3,7 +3,7 @@
 Writes, into the directory given as the only argument (its build/ holds the compiled .so):
   vdp2.fmu    FMI 2.0 Model Exchange      vdp3.fmu   FMI 3.0 Model Exchange
   vdp2cs.fmu  FMI 2.0 Co-Simulation
-  lure2.fmu   FMI 2.0 Model Exchange, the q = 2 Lur'e plant of tests/fmus/lure2.c (issue #17)
+  lure2.fmu   FMI 2.0 Model Exchange, the q = 2 Lur'e plant of tests/fmus/lure2.c
   lure3.fmu   FMI 3.0 Model Exchange, the same
 and the malformed FMUs of the bad-input tests (tests/fmu.rs):
   not-a-zip.fmu, no-model-description.fmu, fmi1.fmu (fmiVersion 1.0), no-binary.fmu,

@@ -1,4 +1,4 @@
-//! Issue #18: an independent check of the equations. The byte-identical comparisons elsewhere
+//! An independent check of the equations. The byte-identical comparisons elsewhere
 //! run the same `Element` code twice (in-process and multi-process), so they prove the
 //! transport and the schedule, not the models. Here cosync's `trajectory.csv` is compared with
 //! [`reference`], a separate implementation written from the paper's equations, on the four

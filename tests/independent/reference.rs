@@ -1,9 +1,9 @@
 //! A second, independent implementation of the closed loops of the paper (Kim and De Persis),
-//! written from its equations and SPEC §§1–5 only: it shares no code with `cosync` (neither
+//! written from its equations and docs/model.md only: it shares no code with `cosync` (neither
 //! `Element`, nor the models module, nor the topology reader, nor the RK4 of `cosync_core::rk4`).
 //! It reads a topology file with the `toml` crate itself, builds its own adjacency, incidence
 //! `B`, Laplacian and `B⁺`, assembles the whole network (plants, exosystems, node controllers
-//! of Theorem 1, edge controllers of Theorem 2, dynamic edges of §IV-C) as ONE vector field on
+//! of Theorem 1, edge controllers of Theorem 2, dynamic edges of §III-C) as ONE vector field on
 //! one flat state vector, and integrates it with a classical RK4 of its own.
 //!
 //! Only scalar outputs (q = 1, as in all of the paper's examples) and the models the six
@@ -25,7 +25,7 @@ use toml::{Table, Value};
 pub enum Flip {
     /// The equations as the paper writes them.
     None,
-    /// `ρ = +(L ⊗ I) y` instead of `ρ = -(L ⊗ I) y` (SPEC §1).
+    /// `ρ = +(L ⊗ I) y` instead of `ρ = -(L ⊗ I) y` (docs/model.md#the-network).
     Rho,
     /// `u = +(B ⊗ I) v` instead of `u = -(B ⊗ I) v` (Theorem 2, eq. (OutputCouplingAtEdges)).
     EdgeInput,
@@ -34,7 +34,7 @@ pub enum Flip {
     Stacking,
 }
 
-/// Exosystem `ẇ = s(w)`, `d = R w` (paper eq. (Exosystem), SPEC §3).
+/// Exosystem `ẇ = s(w)`, `d = R w` (paper eq. (Exosystem), docs/model.md#exosystems).
 #[derive(Clone, Debug)]
 enum Exo {
     /// `ẇ = 0`, `d = w`.
@@ -92,7 +92,7 @@ fn odd_pwl(slopes: &[f64], breaks: &[f64], tau: f64) -> f64 {
     if tau < 0.0 { -value } else { value }
 }
 
-/// Node plants (SPEC §2).
+/// Node plants (docs/model.md#node-plants).
 #[derive(Clone, Debug)]
 enum Plant {
     /// eq. (VanDerPol): `ẋ1 = x2`, `ẋ2 = -x1 + ν (x2 - x2³/3) + u + d`, `y = x2`.
@@ -174,7 +174,7 @@ impl Plant {
     }
 }
 
-/// Node controllers (Theorem 1, eq. (ContrAtNode), and its reduced forms, SPEC §4).
+/// Node controllers (Theorem 1, eq. (ContrAtNode), and its reduced forms, docs/model.md#node-controllers-theorem-1).
 #[derive(Clone, Copy, Debug)]
 enum NodeCtl {
     None,
@@ -209,7 +209,7 @@ enum EdgeKind {
     InternalModel { gain: f64 },
     /// `v = gain ϱ`.
     Static { gain: f64 },
-    /// §IV-C: integrator `η̇ = ϱ` or lag `η̇ = -η + ϱ`, `v = η + ϱ`; Cor. 1/2 add
+    /// §III-C: integrator `η̇ = ϱ` or lag `η̇ = -η + ϱ`, `v = η + ϱ`; Cor. 1/2 add
     /// `κ̇ = δ ϱ²`, `v₂ = κ ϱ`.
     Dynamic { lag: bool, adaptive: Option<f64> },
 }
@@ -380,7 +380,7 @@ fn transpose(a: &[Vec<f64>]) -> Vec<Vec<f64>> {
 }
 
 /// `B⁺ = Bᵀ L⁺` with `L = B Bᵀ` and, for a connected graph, `L⁺ = (L + 11ᵀ/N)⁻¹ - 11ᵀ/N`.
-/// Checks `B B⁺ = Π` (SPEC §1).
+/// Checks `B B⁺ = Π` (docs/model.md#the-network).
 fn pseudo_inverse(b: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let n = b.len();
     let bt = transpose(b);
@@ -635,7 +635,7 @@ impl Network {
                 (from, to, field(e, "weight", Some(1.0), "graph.edges[]"))
             })
             .collect();
-        // SPEC §1: for edge g = (from, to), b_from,g = -√a, b_to,g = +√a.
+        // docs/model.md#the-network: for edge g = (from, to), b_from,g = -√a, b_to,g = +√a.
         let mut b = vec![vec![0.0; edges.len()]; n];
         for (g, &(from, to, a)) in edges.iter().enumerate() {
             b[from][g] = -a.sqrt();
@@ -848,7 +848,7 @@ impl Network {
                 _ => 0.0,
             })
             .collect();
-        // ρ_i = Σ_j a_ij (y_j - y_i), i.e. ρ = -(L ⊗ I) y (SPEC §1).
+        // ρ_i = Σ_j a_ij (y_j - y_i), i.e. ρ = -(L ⊗ I) y (docs/model.md#the-network).
         let mut rho = vec![0.0; n];
         for &(i, j, a) in &self.edges {
             rho[i] += a * (y[j] - y[i]);

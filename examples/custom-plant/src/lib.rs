@@ -133,7 +133,7 @@ impl PlantModel for VanDerPol {
     }
 }
 
-/// The built-in `lag` dynamic edge (paper §IV-C) as a custom edge: `η̇ = −η + ϱ`,
+/// The built-in `lag` dynamic edge (paper §III-C) as a custom edge: `η̇ = −η + ϱ`,
 /// `v = η + ϱ`, with direct feedthrough from ϱ (so its topology entry says
 /// `feedthrough = true`).
 #[derive(Clone, Debug, PartialEq)]
@@ -249,7 +249,7 @@ mod tests {
     }
 }
 
-/// A Lur'e plant with q = 2 outputs (issue #17, paper eq. (LureSystem) with `B_p ∈ ℝ^{n×2}`,
+/// A Lur'e plant with q = 2 outputs (paper eq. (LureSystem) with `B_p ∈ ℝ^{n×2}`,
 /// `C ∈ ℝ^{2×n}`): `ẋ = A x + B (−φ(C x) + u + d)`, φ(τ) = c3 τ³ + c1 τ on each channel.
 /// It repeats the built-in `lure` plant's arithmetic operation for operation
 /// (`Plant::derivative_q`), so a run with it gives the built-in's numbers bit for bit.

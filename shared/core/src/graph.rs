@@ -1,6 +1,6 @@
-//! Graph math of the network (SPEC §1, paper §I Notation): adjacency `A`, Laplacian
+//! Graph math of the network (docs/model.md#the-network, paper §I Notation): adjacency `A`, Laplacian
 //! `L = Δ - A`, incidence `B` with `L = B Bᵀ` and `Bᵀ 1_N = 0`, algebraic connectivity `λ2`,
-//! `B⁺` with `B B⁺ = Π` (Lemma 3 (Projection)), and `H = (B⁺ ⊗ I_q) R` (SPEC §4, q = 1).
+//! `B⁺` with `B B⁺ = Π` (Lemma 3 (Projection)), and `H = (B⁺ ⊗ I_q) R` (docs/model.md#edge-controllers-theorem-2).
 //!
 //! Nodes and edges are 0-based in code; every error message numbers them 1-based, as the paper
 //! does.
@@ -319,7 +319,7 @@ impl Graph {
         ev
     }
 
-    /// λ2: second smallest eigenvalue of L (algebraic connectivity, SPEC §1); 0 for a
+    /// λ2: second smallest eigenvalue of L (algebraic connectivity, docs/model.md#the-network); 0 for a
     /// disconnected graph (decided combinatorially) and for n = 1. Dense and exact up to
     /// [`DENSE_MAX_NODES`] nodes, sparse above (see [`Graph::try_lambda2`]); NaN for a large
     /// graph the sparse solver refuses (topology validation refuses such graphs first, see
@@ -414,14 +414,14 @@ impl Graph {
         self.incidence().transpose() * self.laplacian_pinv()
     }
 
-    /// `Π = I_N - 1_N 1_Nᵀ / N` (SPEC Notation).
+    /// `Π = I_N - 1_N 1_Nᵀ / N` (docs/model.md#notation).
     pub fn projector(n: usize) -> DMatrix<f64> {
         let c = 1.0 / n as f64;
         DMatrix::from_fn(n, n, |r, s| if r == s { 1.0 - c } else { -c })
     }
 
     /// Neighbours of node i as `(j, a_ij)`, sorted by j ascending. This fixed order is the
-    /// summation order of `ρ_i = Σ_j a_ij (y_j - y_i)` everywhere (SPEC §1).
+    /// summation order of `ρ_i = Σ_j a_ij (y_j - y_i)` everywhere (docs/model.md#the-network).
     pub fn neighbors(&self, i: usize) -> Vec<(usize, f64)> {
         let mut nb: Vec<(usize, f64)> = self
             .edges
@@ -470,7 +470,7 @@ impl Graph {
         self.edges.iter().all(|e| rel_eq(e.weight, a)).then_some(a)
     }
 
-    /// `H = (B⁺ ⊗ I_q) R` with q = 1 and `R = diag(R_1, …, R_N)` (SPEC §4): `r_blocks[i]` is
+    /// `H = (B⁺ ⊗ I_q) R` with q = 1 and `R = diag(R_1, …, R_N)` (docs/model.md#edge-controllers-theorem-2): `r_blocks[i]` is
     /// `R_i` (a 1×m_i row, possibly empty for a node without exosystem). Returns E×m with
     /// `m = Σ m_i`; on a connected graph `B H = Π R` (Lemma 3 (Projection)).
     /// Panics unless `r_blocks.len() == N`.
@@ -487,7 +487,7 @@ impl Graph {
 }
 
 impl Graph {
-    /// `H = (B⁺ ⊗ I_q) R` for any q (SPEC §4, issue #17): `r_blocks[i]` is `R_i`, q×m_i
+    /// `H = (B⁺ ⊗ I_q) R` for any q (docs/model.md#edge-controllers-theorem-2): `r_blocks[i]` is `R_i`, q×m_i
     /// row-major (empty without exosystem). Returns `E q × m`; block row g (rows
     /// `g q .. g q + q`) is `H_g`. Row `g q + c`, node i's columns, is `B⁺[g,i] R_i[c, ·]`
     /// (one product per entry). q = 1 is [`Graph::h_matrix`], bit for bit.

@@ -1,5 +1,5 @@
 //! The order of work inside one RK4 stage, derived from the participants' feedthrough
-//! declarations (DESIGN-NOTES "Fewest rounds per stage").
+//! declarations (ARCHITECTURE.md, "The lock-step protocol").
 //!
 //! A participant's *level* is 0 when its outputs depend on its state only, else one more
 //! than the highest level among the sources of its feedthrough inputs. A stage then has

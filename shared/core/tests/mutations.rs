@@ -1,5 +1,5 @@
 //! Random mutations of the shipped topologies (`topologies/*.toml`) fed to
-//! `cosync_core::topology::parse` (issue #7): bytes deleted, inserted and replaced, lines deleted,
+//! `cosync_core::topology::parse` (bad input must be an error, never a panic or a hang): bytes deleted, inserted and replaced, lines deleted,
 //! duplicated and swapped, numbers replaced by awkward values (0, negative, NaN, infinite,
 //! huge, fractional), keys and table names renamed. Whatever the text, `parse` must not panic,
 //! and every rejection must point inside the text (line ≥ 1, column ≥ 1, both within the

@@ -1,4 +1,4 @@
-//! Topology parsing: the four paper scenarios (paper §VI, SPEC §6) parse to what the paper
+//! Topology parsing: the four paper scenarios (paper §V, docs/scenarios.md) parse to what the paper
 //! says, initial states are reproducible, and malformed files are rejected with the right
 //! field, line and message.
 
@@ -23,7 +23,7 @@ fn scenario(name: &str) -> Topology {
     parse(&text, &file, Some("topologies")).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Paper §VI: the plant, exosystem and edge states are uniform in [-3, 3] from seed 2015.
+/// Paper §V: the plant, exosystem and edge states are uniform in [-3, 3] from seed 2015.
 fn draw(kind: u64, id: usize, n: usize) -> Vec<f64> {
     uniform_draws(2015, kind, id as u64, -3.0, 3.0, n)
 }
@@ -60,7 +60,7 @@ fn check_paper_disturbances(t: &Topology) {
     }
 }
 
-/// 0.3 B̄ of paper §VI, column by column.
+/// 0.3 B̄ of paper §V, column by column.
 fn g1_incidence() -> Vec<[f64; 4]> {
     vec![
         [1.0, -1.0, 0.0, 0.0],
@@ -100,7 +100,7 @@ fn check_g1(t: &Topology) {
         }
     );
     check_incidence(t, &g1_incidence());
-    // L = 0.09 L̄ (paper §VI).
+    // L = 0.09 L̄ (paper §V).
     let l_bar = [
         [5.0, -1.0, 0.0, -4.0],
         [-1.0, 14.0, -9.0, -4.0],
@@ -132,7 +132,7 @@ fn check_g2(t: &Topology) {
     );
 }
 
-/// Paper §VI: edges 1–3 (at node 1) integrators, 4–6 first-order lags, η(0) uniform.
+/// Paper §V: edges 1–3 (at node 1) integrators, 4–6 first-order lags, η(0) uniform.
 fn check_g2_dynamic_edges(t: &Topology) {
     assert_eq!(t.edges.len(), 6);
     for (g, e) in t.edges.iter().enumerate() {
@@ -169,7 +169,7 @@ fn fig2_left_is_theorem_1_on_g1() {
                 gain: 1.0
             }
         );
-        // [ξ (m_i); k], all zero (paper §VI).
+        // [ξ (m_i); k], all zero (paper §V).
         let m = if k < 2 { 1 } else { 2 };
         assert_eq!(c.state0, vec![0.0; m + 1]);
     }

@@ -1,4 +1,4 @@
-//! FMUs as cosync plants (issue #14, docs/fmi.md). [`FmuPlant`] loads an FMI 2.0 or 3.0
+//! FMUs as cosync plants (docs/fmi.md). [`FmuPlant`] loads an FMI 2.0 or 3.0
 //! Model Exchange FMU and implements cosync-core's [`PlantModel`]: at every RK4 stage it sets
 //! time, continuous states and input and reads the derivatives and the output; the RK4
 //! update stays cosync's. [`inspect`] reads an FMU without running it (for `check`).

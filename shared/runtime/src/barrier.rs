@@ -1,5 +1,5 @@
 //! The control plane: a futex barrier in one shared-memory segment beside the iceoryx2 data
-//! plane (DESIGN-NOTES: ~3× cheaper per round than iceoryx2 events on this machine).
+//! plane (~3× cheaper per round than iceoryx2 events: ARCHITECTURE.md, "Why these choices").
 //!
 //! It implements [`crate::plane`]'s `ControlHost` ([`BarrierHost`]) and `ControlPlane`
 //! ([`BarrierClient`]). The coordinator issues the stage clock's numbered commands

@@ -234,7 +234,7 @@ impl<W: Write> RecordSink for Stream<W> {
     }
 
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError> {
-        // The wire form directly: one allocation per row, as before the domain type.
+        // The wire form directly: one allocation per row, no intermediate domain value.
         let reply = crate::wire::in_process::Reply::Row {
             step,
             t: t.to_bits(),

@@ -299,7 +299,7 @@ fn topology_field(p: &ParticipantConfig, what: &str) -> String {
     }
 }
 
-/// How many outputs participant `p` publishes: q (issue #17) for a built-in plant or edge,
+/// How many outputs participant `p` publishes: q for a built-in plant or edge,
 /// a custom plant's `outputs` (1 for a custom edge).
 fn expected_outputs(p: &ParticipantConfig) -> usize {
     use cosync_core::element::EdgeModel;

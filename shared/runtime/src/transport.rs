@@ -41,7 +41,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 
 /// Failures of iceoryx2, each with iceoryx2's own (`Copy + Eq`) error value: callers match
-/// variants, never message text. The message is iceoryx2's variant name, as before.
+/// variants, never message text. The message is iceoryx2's variant name, which is what users search for.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum Iceoryx2Error {
     /// A name or path iceoryx2 does not accept (root path, prefix, node or service name).

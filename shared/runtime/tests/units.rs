@@ -1,4 +1,4 @@
-//! Unit tests of pieces that had none (issue #18): the controllers of Theorems 1 and 2, the
+//! Unit tests of pieces the integration tests reach only through whole runs: the controllers of Theorems 1 and 2, the
 //! elements that wrap the models, the network's wiring, and the futex barrier (command
 //! publication, the stop race, the segment layout). Expected values are computed by hand from
 //! the paper's equations in each test, not by calling the code under test twice.

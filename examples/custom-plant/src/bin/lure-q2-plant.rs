@@ -1,5 +1,5 @@
 //! `lure-q2-plant`: the built-in Lur'e plant with q = 2 outputs written against `cosync::sdk`
-//! (issue #17), used by tests/mimo.rs to show that a custom q = 2 plant gets the built-in's
+//! used by tests/mimo.rs to show that a custom q = 2 plant gets the built-in's
 //! numbers bit for bit.
 
 use std::process::ExitCode;

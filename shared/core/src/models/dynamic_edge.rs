@@ -1,5 +1,5 @@
-//! Dynamic (physical) edges of paper §IV-C: `η̇_g = ψ_g(η_g, ϱ_g)`, `v_g = φ_g(η_g, ϱ_g)`,
-//! with `u_i = -Σ_g b_ig v_g`. Built-ins (paper §VI): integrator `η̇ = ϱ, v = η + ϱ` and
+//! Dynamic (physical) edges of paper §III-C: `η̇_g = ψ_g(η_g, ϱ_g)`, `v_g = φ_g(η_g, ϱ_g)`,
+//! with `u_i = -Σ_g b_ig v_g`. Built-ins (paper §V): integrator `η̇ = ϱ, v = η + ϱ` and
 //! first-order lag `η̇ = -η + ϱ, v = η + ϱ`, both input strictly passive with `Ψ = ½ η²`
 //! (Prop. 1). With `adaptive`, Cor. 1 / Cor. 2 add `κ̇_g = δ_g ϱ_g²`, `v_2g = κ_g ϱ_g`, and the
 //! edge outputs `v_1g + v_2g`.

@@ -13,7 +13,7 @@
 use super::exosystem::StackedExosystem;
 use super::plant::dot;
 
-/// The four forms the paper names for both controller families (§IV-A end, §IV-B end).
+/// The four forms the paper names for both controller families (§III-A end, §III-B end).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerMode {
     /// Internal model + adaptive gain (Theorems 1 and 2).

@@ -1,8 +1,8 @@
 //! The paper's dynamical systems as pure functions: no IO, no allocation in the hot paths,
 //! no knowledge of processes or transport. Every equation cites the paper
-//! (Kim & De Persis, `../shared/paper/`) and SPEC.md.
+//! (Kim & De Persis), stated in docs/model.md.
 //!
-//! Output dimension q ≥ 1 (issue #17): every coupling carries `⊗ I_q`; the paper's examples
+//! Output dimension q ≥ 1 (the paper's theory holds for any q): every coupling carries `⊗ I_q`; the paper's examples
 //! have q = 1, for which every model computes exactly what it did before q existed.
 
 pub mod dynamic_edge;

@@ -16,7 +16,7 @@ pub enum Nonlinearity {
 }
 
 impl Nonlinearity {
-    /// Chua's φ of paper Fig. 5 with an outer segment (SPEC §2).
+    /// Chua's φ of paper Fig. 5 with an outer segment (docs/model.md#chuas-circuit).
     pub fn chua(z0: f64, z1: f64, z2: f64, tau_b: f64, tau_star: f64) -> Self {
         Self::PiecewiseLinear {
             slopes: vec![z0, z1, z2],
@@ -69,13 +69,13 @@ impl Nonlinearity {
     }
 
     /// Shortage of passivity σ contributed by φ: `-(y - y')(φ(y) - φ(y')) ≤ σ (y - y')²` holds
-    /// for all y, y' exactly when φ' ≥ -σ, so `σ = max(0, -min φ')` (proof of paper Prop. 5;
-    /// this is the tight constant, never larger than Prop. 5's Lipschitz bound).
+    /// for all y, y' exactly when φ' ≥ -σ, so `σ = max(0, -min φ')` (proof of paper Prop. 4;
+    /// this is the tight constant, never larger than Prop. 4's Lipschitz bound).
     pub fn sigma(&self) -> f64 {
         (-self.min_slope()).max(0.0)
     }
 
-    /// Whether φ(τ) → ±∞ as τ → ±∞ and φ is eventually increasing (Prop. 5's hypotheses).
+    /// Whether φ(τ) → ±∞ as τ → ±∞ and φ is eventually increasing (Prop. 4's hypotheses).
     pub fn is_eventually_increasing(&self) -> bool {
         match self {
             Self::Cubic { c3, c1 } => *c3 > 0.0 || (*c3 == 0.0 && *c1 > 0.0),

@@ -1,4 +1,4 @@
-//! Node plants: iOFP systems `ẋ = f(x, u, d)`, `y = h(x)` (paper eq. (System), SPEC §2).
+//! Node plants: iOFP systems `ẋ = f(x, u, d)`, `y = h(x)` (paper eq. (System), docs/model.md#node-plants).
 
 use super::nonlinearity::Nonlinearity;
 
@@ -26,7 +26,7 @@ pub enum Plant {
 }
 
 impl Plant {
-    /// Chua defaults of SPEC §2 (double scroll when unforced).
+    /// Chua defaults of docs/model.md#chuas-circuit (double scroll when unforced).
     pub fn chua_default() -> Self {
         Self::Chua {
             c1: 15.6,
@@ -135,8 +135,8 @@ impl Plant {
         }
     }
 
-    /// Shortage of passivity σ (SPEC §2): ν for Van der Pol (paper §VI), `max(0, -min φ')`
-    /// for Chua and Lur'e plants (proof of paper Prop. 5).
+    /// Shortage of passivity σ (docs/model.md#node-plants): ν for Van der Pol (paper §V), `max(0, -min φ')`
+    /// for Chua and Lur'e plants (proof of paper Prop. 4).
     pub fn sigma(&self) -> f64 {
         match self {
             Self::VanDerPol { nu } => *nu,
@@ -145,7 +145,7 @@ impl Plant {
     }
 
     /// Lur'e form `(A, B, C, φ)` of the plant (paper eq. (LureSystem)); VdP is `A = [0 1; -1 0]`,
-    /// `B = [0; 1]`, `C = [0 1]`, `φ(y) = ν (y³/3 - y)` (paper §VI).
+    /// `B = [0; 1]`, `C = [0 1]`, `φ(y) = ν (y³/3 - y)` (paper §V).
     pub fn lure_form(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>, Nonlinearity) {
         match self {
             Self::VanDerPol { nu } => (
@@ -168,8 +168,8 @@ impl Plant {
         }
     }
 
-    /// The storage matrix P of `Φ(x, x') = ½ (x - x')ᵀ P (x - x')` (proof of paper Prop. 5):
-    /// I for VdP (paper §VI), `diag(1/c1, 1, 1/c2)` for Chua, the given `p` for Lur'e.
+    /// The storage matrix P of `Φ(x, x') = ½ (x - x')ᵀ P (x - x')` (proof of paper Prop. 4):
+    /// I for VdP (paper §V), `diag(1/c1, 1, 1/c2)` for Chua, the given `p` for Lur'e.
     pub fn storage_matrix(&self) -> Option<Vec<f64>> {
         match self {
             Self::VanDerPol { .. } => Some(vec![1.0, 0.0, 0.0, 1.0]),

@@ -1,4 +1,4 @@
-//! The facts about a topology that the results depend on (SPEC §7): the graph and λ2, σ and
+//! The facts about a topology that the results depend on (docs/model.md#which-result-covers-a-network): the graph and λ2, σ and
 //! the Lur'e conditions of every distinct plant, the exosystems, the controllers, Prop. 2's
 //! complete graph and `H = (B⁺ ⊗ I)R` (Lemma 3). Typed; `coordinator check` words them.
 
@@ -268,6 +268,6 @@ fn h_matrix(t: &Topology, g: &Graph) -> HMatrix {
                 .map_or_else(Vec::new, |e| e.model.r.clone())
         })
         .collect();
-    // E q × m with q outputs (issue #17): block row g is H_g.
+    // E q × m with q outputs: block row g is H_g.
     HMatrix::Computed(g.h_matrix_q(&r_blocks, t.q))
 }

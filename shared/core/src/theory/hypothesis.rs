@@ -215,7 +215,7 @@ impl LureCheck {
 }
 
 /// `AᵀP + PA ≤ 0` and `PB = Cᵀ` for the plant's Lur'e form ([`Plant::lure_form`]) and
-/// [`Plant::storage_matrix`]; `None` when P is not known. With q outputs (issue #17) B is
+/// [`Plant::storage_matrix`]; `None` when P is not known. With q outputs B is
 /// n×q and C q×n, and `PB = Cᵀ` is a matrix equation.
 pub fn lure_check(plant: &Plant) -> Option<LureCheck> {
     let p = plant.storage_matrix()?;

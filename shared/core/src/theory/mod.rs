@@ -1,5 +1,5 @@
 //! Which result of the paper covers a topology, and whether its hypotheses hold — decided
-//! from the topology alone, without running anything (`coordinator check`, SPEC §7).
+//! from the topology alone, without running anything (`coordinator check`, docs/check.md).
 //!
 //! Three typed steps, no text: [`facts`] reads off the graph (connectivity, λ2), σ of every
 //! plant, `S + Sᵀ ≤ 0` of every exosystem (eq. (Exosystem_Dissipation)), the Lur'e

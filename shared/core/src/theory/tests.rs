@@ -38,7 +38,7 @@ fn failing(a: &Analysis) -> Vec<&Hypothesis> {
     a.verdict.failing().collect()
 }
 
-/// λ2 of G1 (paper §VI: 0.4 rounded).
+/// λ2 of G1 (paper §V: 0.4 rounded).
 const G1_LAMBDA2: f64 = 0.398_860;
 
 #[test]

@@ -81,7 +81,7 @@ pub enum NotCovered {
     MixedNodeLaws,
 }
 
-/// The Lyapunov function a result's proof gives (SPEC §7), when a run can evaluate it.
+/// The Lyapunov function a result's proof gives (docs/model.md#lyapunov-functions), when a run can evaluate it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LyapunovFunction {
     /// Theorem 1's `V` (every node in mode `full`).

@@ -22,7 +22,7 @@ pub struct FmuPlantParams {
     /// The `.fmu` file, resolved against the topology file's directory.
     pub path: String,
     /// The FMU variables receiving `u_i + d_i` (or `u_i` alone when `disturbance` is
-    /// given), one per output channel (q = 1: one; issue #17: q, in channel order).
+    /// given), one per output channel (q of them, in channel order).
     pub input: Vec<String>,
     /// The FMU variables read as `y_i ∈ ℝ^q`, in channel order.
     pub output: Vec<String>,
@@ -46,7 +46,7 @@ impl FmuPlantParams {
             .iter()
             .map(|(k, v)| (k.clone(), serde_json::json!(v)))
             .collect();
-        // q = 1 names are plain strings, as before issue #17.
+        // q = 1 names are plain strings, so q = 1 files read as the FMU guide shows them.
         let names = |v: &[String]| match v {
             [one] => serde_json::json!(one),
             many => serde_json::json!(many),

@@ -1,4 +1,4 @@
-//! Placement (issue #13): `[hosts]` and `host = "…"` on `[[node]]`, `[[edge]]` and their
+//! Placement: `[hosts]` and `host = "…"` on `[[node]]`, `[[edge]]` and their
 //! defaults. A node's exosystem goes with the node; without `host` a participant runs on the
 //! coordinator's machine. This module only validates names and addresses: which samples cross
 //! hosts is the coordinator's business.

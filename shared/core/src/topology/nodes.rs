@@ -78,7 +78,7 @@ impl Checker<'_> {
             };
             let (plant_span, plant_path) = (plant.raw.span(), plant.path.clone());
             let plant = self.plant(&plant, &ctx)?;
-            // Every plant of a network has the same output dimension q (issue #17).
+            // Every plant of a network has the same output dimension q (every coupling is ⊗ I_q).
             ctx.q = plant.kind.outputs();
             if let Some(first) = out.first().map(|n: &NodeSpec| n.plant.kind.outputs())
                 && first != ctx.q

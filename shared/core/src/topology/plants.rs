@@ -202,7 +202,7 @@ impl Checker<'_> {
                     Some(v) => Some(self.num(v, &f("sigma"), Want::Finite)?),
                     None => None,
                 };
-                // q of the agent's outputs (issue #17); its hello must declare as many.
+                // q of the agent's outputs; its hello must declare as many.
                 if let Some(q) = &p.outputs {
                     custom.outputs = self.int(
                         q,

@@ -50,7 +50,7 @@ impl<'de> Deserialize<'de> for Num {
 }
 
 /// A vector (`[1, 2]`) or a matrix (`[[1, 0], [0, 1]]`), for keys whose vector form is the
-/// q = 1 case of a matrix (issue #17: Lur'e `b`, `c`, exosystem `r`).
+/// q = 1 case of a matrix (Lur'e `b`, `c`, exosystem `r`).
 pub(crate) type VecOrMat = S<Vec<S<NumOrRow>>>;
 
 /// One entry of a [`VecOrMat`]: a number, or a row of numbers.
@@ -141,7 +141,7 @@ fn out_of_range<E: de::Error>(v: impl fmt::Display, or: &str) -> E {
 }
 
 /// A variable name (q = 1) or an array of q names, one per output channel (FMU plants'
-/// `input`, `output`, `disturbance`, issue #17).
+/// `input`, `output`, `disturbance`).
 #[derive(Debug)]
 pub(crate) enum RawNames {
     One(String),
@@ -246,7 +246,7 @@ pub(crate) struct RawEvent {
     pub add: Option<S<Num>>,
 }
 
-/// One entry of `[hosts]` (issue #13).
+/// One entry of `[hosts]`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawHost {
@@ -364,7 +364,7 @@ pub(crate) struct RawPlant {
     pub disturbance: Option<S<RawNames>>,
     pub parameters: Option<S<toml::Value>>,
     pub events: Option<S<String>>,
-    /// A custom plant's output dimension q (issue #17).
+    /// A custom plant's output dimension q.
     pub outputs: Option<S<Int>>,
 }
 

@@ -33,9 +33,9 @@ pub struct Topology {
     pub edges: Vec<EdgeSpec>,
     /// `[[event]]` entries, sorted by step (file order within a step).
     pub events: Vec<EventSpec>,
-    /// Which machine runs each node and edge (issue #13; all local without `[hosts]`).
+    /// Which machine runs each node and edge (all local without `[hosts]`).
     pub placement: Placement,
-    /// The output dimension q of every plant (`y_i ∈ ℝ^q`, issue #17; 1 in the paper's
+    /// The output dimension q of every plant (`y_i ∈ ℝ^q`; 1 in the paper's
     /// examples): the same for every node, checked.
     pub q: usize,
 }
@@ -241,7 +241,7 @@ impl PlantKind {
         }
     }
 
-    /// The output dimension q (issue #17): the built-in plant's, or a custom plant's `outputs`.
+    /// The output dimension q: the built-in plant's, or a custom plant's `outputs`.
     pub fn outputs(&self) -> usize {
         match self {
             Self::BuiltIn(p) => p.outputs(),
@@ -289,7 +289,7 @@ pub struct CustomAgent {
     /// The dotted field path of `command` (`node[1].plant.command`,
     /// `edge_defaults.custom.command`), for messages about it.
     pub field: String,
-    /// A custom plant's output dimension q (`outputs`, issue #17; 1 by default, and always 1
+    /// A custom plant's output dimension q (`outputs`; 1 by default, and always 1
     /// for custom edges and FMU plants).
     pub outputs: usize,
 }

@@ -255,7 +255,7 @@ impl<'a> Checker<'a> {
             .collect()
     }
 
-    /// A vector or a matrix (issue #17): `(None, values)` for a vector, `(Some((rows, cols)),
+    /// A vector or a matrix: `(None, values)` for a vector, `(Some((rows, cols)),
     /// row-major values)` for a matrix (no ragged rows, no mix of numbers and rows).
     pub(super) fn vec_or_mat(&self, v: &VecOrMat, field: &str) -> R<(Shape, Vec<f64>)> {
         let items = v.get_ref();
