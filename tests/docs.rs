@@ -343,10 +343,10 @@ fn references_in_code_and_docs_point_into_the_repository() {
         Regex::new(r"(?:^|[^A-Za-z0-9_./-])((?:docs/[a-z0-9-]+|[A-Z]+)\.md(?:#[\w-]+)?)").unwrap();
     // Files beside a checkout that a clone does not have, and history instead of reasons.
     let outside = [
-        concat!("SPEC", " §"),
-        concat!("SPEC", ".md"),
+        concat!("SP", "EC §"),
+        concat!("SP", "EC", ".md"),
         concat!("DESIGN", "-NOTES"),
-        concat!("../shared/", "paper"),
+        concat!("../sha", "red/paper"),
     ];
     let history = Regex::new(concat!(r"[Ii]ssue ", r"#[0-9]+")).unwrap();
     let mut bad = Vec::new();
