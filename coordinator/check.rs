@@ -497,6 +497,18 @@ fn plant_lines(f: &Facts, lines: &mut Vec<String>) {
             } => lines.push(format!(
                 "{who}: custom agent `{command}`: σ unknown (no `sigma` in the topology)"
             )),
+            PlantModel::Stated {
+                plant,
+                sigma: Some(sigma),
+            } => lines.push(format!(
+                "{who}: {}: σ = {} (the topology's `sigma`; iOFP, eq. (Dissipation), is taken as stated, not verified)",
+                describe_plant(plant),
+                num(*sigma)
+            )),
+            PlantModel::Stated { plant, sigma: None } => lines.push(format!(
+                "{who}: {}: σ unknown (no `sigma` in the topology)",
+                describe_plant(plant)
+            )),
             PlantModel::BuiltIn {
                 plant, sigma, lure, ..
             } => {
@@ -715,6 +727,7 @@ fn describe_plant(p: &Plant) -> String {
             format!("lure (n = {}, q = {})", p.state_dim(), p.outputs())
         }
         Plant::Lure { b, .. } => format!("lure (n = {})", b.len()),
+        Plant::Family(f) => f.describe(),
     }
 }
 

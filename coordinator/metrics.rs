@@ -125,7 +125,7 @@ pub fn spec(topology: &Topology, network: &Network) -> MetricsSpec {
             PlantKind::BuiltIn(plant) => {
                 p.push(plant.storage_matrix());
                 dims.push(Some(plant.state_dim()));
-                sigma = sigma.map(|s| s.max(plant.sigma()));
+                sigma = sigma.zip(plant.known_sigma()).map(|(s, p)| s.max(p));
             }
             PlantKind::Custom(_) => {
                 p.push(None);

@@ -128,8 +128,11 @@ impl PlantModel for Plant {
         Plant::output(self, x)
     }
     #[inline]
-    fn derivative(&self, _t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
-        Plant::derivative(self, x, u, d, dx);
+    fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
+        match self {
+            Plant::Family(f) => f.derivative_q(t, x, &[u], &[d], dx),
+            _ => Plant::derivative(self, x, u, d, dx),
+        }
     }
     fn outputs(&self) -> usize {
         Plant::outputs(self)
@@ -139,8 +142,8 @@ impl PlantModel for Plant {
         self.output_into(x, y);
     }
     #[inline]
-    fn derivative_q(&self, _t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
-        Plant::derivative_q(self, x, u, d, dx);
+    fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        Plant::derivative_at(self, t, x, u, d, dx);
     }
     // No `sigma`: a built-in plant's σ is the topology's own (cosync_core::theory computes it
     // from the model), so its hello carries none, exactly as protocol 1 has always had it.

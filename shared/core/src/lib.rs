@@ -18,6 +18,7 @@ pub mod graph;
 pub mod integrator;
 pub mod models;
 pub mod network;
+pub mod plants;
 pub mod record;
 pub mod reference;
 pub mod rk4;

@@ -1,6 +1,7 @@
 //! Node plants: iOFP systems `ẋ = f(x, u, d)`, `y = h(x)` (paper eq. (System), SPEC §2).
 
 use super::nonlinearity::Nonlinearity;
+use crate::plants::{Builtin, Passivity};
 
 /// A built-in node plant. Van der Pol and Chua have scalar input, disturbance and output
 /// (q = 1); a Lur'e plant has q of each (paper eq. (LureSystem) with `B_p ∈ ℝ^{n×q}`,
@@ -23,6 +24,9 @@ pub enum Plant {
         phi: Nonlinearity,
         p: Option<Vec<f64>>,
     },
+    /// A plant of a family registered in `crate::plants` (FitzHugh–Nagumo, equations, …):
+    /// the family's module holds its equations and facts.
+    Family(Builtin),
 }
 
 impl Plant {
@@ -41,6 +45,7 @@ impl Plant {
             Self::VanDerPol { .. } => 2,
             Self::Chua { .. } => 3,
             Self::Lure { a, .. } => a.len().isqrt(),
+            Self::Family(f) => f.state_names().len(),
         }
     }
 
@@ -48,6 +53,7 @@ impl Plant {
     pub fn outputs(&self) -> usize {
         match self {
             Self::Lure { a, c, .. } => c.len() / a.len().isqrt().max(1),
+            Self::Family(f) => f.outputs(),
             _ => 1,
         }
     }
@@ -62,6 +68,7 @@ impl Plant {
                     *out = dot(&c[k * n..(k + 1) * n], x);
                 }
             }
+            Self::Family(f) => f.output_q(x, y),
             _ => y[0] = self.output(x),
         }
     }
@@ -96,7 +103,18 @@ impl Plant {
                     *out = dot(&a[r * n..(r + 1) * n], x) + acc;
                 }
             }
+            Self::Family(f) => f.derivative_q(0.0, x, u, d, dx),
             _ => self.derivative(x, u[0], d[0], dx),
+        }
+    }
+
+    /// [`Plant::derivative_q`] at time `t` (only a family's plant may read it: the paper's
+    /// plants are autonomous). This is what a run calls.
+    #[inline]
+    pub fn derivative_at(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
+        match self {
+            Self::Family(f) => f.derivative_q(t, x, u, d, dx),
+            _ => self.derivative_q(x, u, d, dx),
         }
     }
 
@@ -107,6 +125,11 @@ impl Plant {
             Self::VanDerPol { .. } => x[1],
             Self::Chua { .. } => x[0],
             Self::Lure { c, .. } => dot(c, x),
+            Self::Family(f) => {
+                let mut y = [0.0];
+                f.output_q(x, &mut y);
+                y[0]
+            }
         }
     }
 
@@ -132,15 +155,33 @@ impl Plant {
                     *out = dot(&a[r * n..(r + 1) * n], x) + b[r] * drive;
                 }
             }
+            Self::Family(f) => f.derivative_q(0.0, x, &[u], &[d], dx),
         }
     }
 
     /// Shortage of passivity σ (SPEC §2): ν for Van der Pol (paper §VI), `max(0, -min φ')`
-    /// for Chua and Lur'e plants (proof of paper Prop. 5).
+    /// for Chua and Lur'e plants (proof of paper Prop. 5); a family's from its Lur'e form
+    /// or as stated (NaN when a family's plant states none: see [`Plant::known_sigma`]).
     pub fn sigma(&self) -> f64 {
+        self.known_sigma().unwrap_or(f64::NAN)
+    }
+
+    /// σ when it is known: always for the older models and Lur'e families, as stated for
+    /// an equation plant.
+    pub fn known_sigma(&self) -> Option<f64> {
         match self {
-            Self::VanDerPol { nu } => *nu,
-            Self::Chua { phi, .. } | Self::Lure { phi, .. } => phi.sigma(),
+            Self::VanDerPol { nu } => Some(*nu),
+            Self::Chua { phi, .. } | Self::Lure { phi, .. } => Some(phi.sigma()),
+            Self::Family(f) => f.sigma(),
+        }
+    }
+
+    /// Whether the theory has the plant's Lur'e form (every model but a family's plant with
+    /// a stated σ, such as an equation plant).
+    pub fn has_lure_form(&self) -> bool {
+        match self {
+            Self::Family(f) => matches!(f.passivity(), Passivity::Lure { .. }),
+            _ => true,
         }
     }
 
@@ -165,6 +206,16 @@ impl Plant {
                 phi.clone(),
             ),
             Self::Lure { a, b, c, phi, .. } => (a.clone(), b.clone(), c.clone(), phi.clone()),
+            // Empty for a plant without one (`has_lure_form` is false): φ ≡ 0 on no states.
+            Self::Family(f) => match f.passivity() {
+                Passivity::Lure { form, .. } => form,
+                Passivity::Stated(_) => (
+                    Vec::new(),
+                    Vec::new(),
+                    Vec::new(),
+                    Nonlinearity::Cubic { c3: 0.0, c1: 0.0 },
+                ),
+            },
         }
     }
 
@@ -177,12 +228,19 @@ impl Plant {
                 Some(vec![1.0 / c1, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0 / c2])
             }
             Self::Lure { p, .. } => p.clone(),
+            Self::Family(f) => match f.passivity() {
+                Passivity::Lure { storage, .. } => storage,
+                Passivity::Stated(_) => None,
+            },
         }
     }
 
-    /// Names of the state components: `x1`, `x2`, ...
+    /// Names of the state components: `x1`, `x2`, ... (a family's own names).
     pub fn state_names(&self) -> Vec<String> {
-        (1..=self.state_dim()).map(|k| format!("x{k}")).collect()
+        match self {
+            Self::Family(f) => f.state_names(),
+            _ => (1..=self.state_dim()).map(|k| format!("x{k}")).collect(),
+        }
     }
 }
 

@@ -47,6 +47,9 @@ pub struct PlantGroup {
 pub enum PlantModel {
     /// A custom agent, with the topology's `sigma`.
     Custom { command: String, sigma: Option<f64> },
+    /// A built-in plant whose σ the theory cannot derive (an equation plant), with the
+    /// topology's `sigma` and how `check` names the plant.
+    Stated { plant: Plant, sigma: Option<f64> },
     BuiltIn {
         plant: Plant,
         sigma: f64,
@@ -217,6 +220,10 @@ fn plants(t: &Topology) -> Vec<PlantGroup> {
                 PlantKind::Custom(c) => PlantModel::Custom {
                     command: c.command.clone(),
                     sigma: c.sigma,
+                },
+                PlantKind::BuiltIn(p) if !p.has_lure_form() => PlantModel::Stated {
+                    plant: p.clone(),
+                    sigma: p.known_sigma(),
                 },
                 PlantKind::BuiltIn(p) => PlantModel::BuiltIn {
                     plant: p.clone(),

@@ -295,10 +295,12 @@ fn shared_hypotheses(f: &Facts) -> Vec<Hypothesis> {
     for group in &f.plants {
         let nodes = group.nodes.clone();
         match &group.model {
-            PlantModel::Custom { sigma, .. } => out.push(Hypothesis::StatedSigma {
-                nodes,
-                sigma: *sigma,
-            }),
+            PlantModel::Custom { sigma, .. } | PlantModel::Stated { sigma, .. } => {
+                out.push(Hypothesis::StatedSigma {
+                    nodes,
+                    sigma: *sigma,
+                })
+            }
             PlantModel::BuiltIn { sigma, lure, .. } => {
                 out.push(Hypothesis::FiniteSigma {
                     nodes: nodes.clone(),

@@ -34,6 +34,11 @@ impl<'a> LineIndex<'a> {
         }
     }
 
+    /// The text the offsets index.
+    pub(crate) fn source(&self) -> &'a str {
+        self.source
+    }
+
     /// Location of byte `offset`, clamped into the text (never panics).
     pub(crate) fn location(&self, offset: usize) -> Location {
         let mut offset = offset.min(self.source.len());

@@ -2,20 +2,21 @@
 //! text it is given; reading files is the coordinator's job. The format is documented in
 //! `docs/topology.md`.
 
-mod draw;
+pub(crate) mod draw;
 mod edges;
 mod error;
 mod events;
+mod families;
 mod fmu;
 mod graph_check;
 mod hosts;
 mod locate;
 mod nodes;
 mod plants;
-mod raw;
+pub(crate) mod raw;
 pub mod spec;
 mod unknown;
-mod validate;
+pub(crate) mod validate;
 
 pub use draw::{
     STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_NODE_CONTROLLER, STREAM_PLANT, uniform_draws,

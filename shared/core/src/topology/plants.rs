@@ -14,14 +14,17 @@ const PHI_KINDS: &[&str] = &["cubic", "piecewise-linear"];
 impl Checker<'_> {
     pub(super) fn plant(&self, src: &Src<'_, RawPlant>, node: &NodeCtx) -> R<PlantSpec> {
         let (p, prefix, table) = (src.raw.get_ref(), src.path.as_str(), src.raw.span());
-        let model = self.choose(
-            &p.model,
-            &table,
-            prefix,
-            "model",
-            "plant model",
-            PLANT_MODELS,
-        )?;
+        // The registered families come after the older models, so that the list in messages
+        // only grows at its end.
+        let models: Vec<&str> = PLANT_MODELS
+            .iter()
+            .chain(crate::plants::MODELS)
+            .copied()
+            .collect();
+        let model = self.choose(&p.model, &table, prefix, "model", "plant model", &models)?;
+        if crate::plants::MODELS.contains(&model) {
+            return self.family_plant(src, node, model, &table);
+        }
         let what = format!("plant model `{model}`");
         let f = |key: &str| join(prefix, key);
         let plant = match model {

@@ -366,6 +366,11 @@ pub(crate) struct RawPlant {
     pub events: Option<S<String>>,
     /// A custom plant's output dimension q (issue #17).
     pub outputs: Option<S<Int>>,
+    /// A registered family's own TOML form (`crate::plants`): its table holds only `model`
+    /// when serde reads this struct, and the family's struct is read from the document in a
+    /// second pass (topology/families.rs).
+    #[serde(skip)]
+    pub family: Option<crate::plants::RawFamily>,
 }
 
 impl RawPlant {

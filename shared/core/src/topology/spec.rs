@@ -252,7 +252,7 @@ impl PlantKind {
     /// σ of eq. (Dissipation): the built-in plant's, or a custom plant's stated `sigma`.
     pub fn sigma(&self) -> Option<f64> {
         match self {
-            Self::BuiltIn(p) => Some(p.sigma()),
+            Self::BuiltIn(p) => p.known_sigma(),
             Self::Custom(c) => c.sigma,
         }
     }

@@ -36,7 +36,7 @@ fn parse_with(
     unknown: Vec<Unknown>,
 ) -> Result<Topology, TopologyError> {
     let ix = LineIndex::new(source, file);
-    let root = match DeTable::parse(source) {
+    let mut root = match DeTable::parse(source) {
         Ok(root) => root,
         Err(e) => {
             let (partial, _) = DeTable::parse_recoverable(source);
@@ -49,7 +49,10 @@ fn parse_with(
     };
     // The parsed document is consumed, not cloned (a copy doubled the memory of a large
     // topology); only on an error is the text parsed again, to name the field at fault.
-    let raw = match RawTopology::deserialize(toml::de::Deserializer::from(root)) {
+    let taken = super::families::take(&mut root);
+    let read = RawTopology::deserialize(toml::de::Deserializer::from(root))
+        .and_then(|mut raw| super::families::attach(&mut raw, taken).map(|()| raw));
+    let raw = match read {
         Ok(raw) => raw,
         Err(e) => {
             let (root, _) = DeTable::parse_recoverable(source);
@@ -105,7 +108,7 @@ fn toml_error(
 
 /// How a number is constrained; `describe` is the "expected …" text.
 #[derive(Clone, Copy)]
-pub(super) enum Want {
+pub(crate) enum Want {
     Finite,
     Positive,
     NonNegative,
@@ -133,7 +136,7 @@ impl Want {
 }
 
 /// Numbers as a user would write them (no 300-digit expansions).
-pub(super) fn show(v: f64) -> String {
+pub(crate) fn show(v: f64) -> String {
     if v == 0.0 || (v.is_finite() && (1e-4..1e15).contains(&v.abs())) {
         format!("{v}")
     } else {
@@ -149,12 +152,12 @@ pub(super) fn list(names: &[&str]) -> String {
         .join(", ")
 }
 
-pub(super) fn join(prefix: &str, key: &str) -> String {
+pub(crate) fn join(prefix: &str, key: &str) -> String {
     format!("{prefix}.{key}")
 }
 
-pub(super) struct Checker<'a> {
-    pub(super) ix: &'a LineIndex<'a>,
+pub(crate) struct Checker<'a> {
+    pub(crate) ix: &'a LineIndex<'a>,
     pub(super) base_dir: Option<&'a str>,
     pub(super) seed: u64,
     /// Unknown keys of model tables, reported by [`Checker::only`] of their table.
@@ -162,7 +165,7 @@ pub(super) struct Checker<'a> {
 }
 
 impl<'a> Checker<'a> {
-    pub(super) fn err(
+    pub(crate) fn err(
         &self,
         span: &Range<usize>,
         field: impl Into<String>,
@@ -190,7 +193,7 @@ impl<'a> Checker<'a> {
         }
     }
 
-    pub(super) fn opt_num(
+    pub(crate) fn opt_num(
         &self,
         v: &Option<S<Num>>,
         field: &str,
@@ -210,7 +213,7 @@ impl<'a> Checker<'a> {
         }
     }
 
-    pub(super) fn missing(
+    pub(crate) fn missing(
         &self,
         table: &Range<usize>,
         field: String,
@@ -349,7 +352,7 @@ impl<'a> Checker<'a> {
     }
 
     /// An initial state of `dim` numbers: explicit, or uniform from stream `(kind, id)`.
-    pub(super) fn init(
+    pub(crate) fn init(
         &self,
         v: &S<RawInit>,
         field: &str,

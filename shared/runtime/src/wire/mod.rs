@@ -37,6 +37,9 @@ pub enum InvalidConfig {
         expected: usize,
         found: usize,
     },
+    /// A plant family's wire form that its family refuses (`cosync_core::plants`).
+    #[error("participant.element: {0}")]
+    Family(#[from] cosync_core::plants::WireError),
     #[error(
         "participant.element: a custom element carries exactly one of `node` and `edge`, found {}",
         if *both { "both" } else { "neither" }

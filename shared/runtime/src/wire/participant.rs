@@ -7,6 +7,7 @@ use super::InvalidConfig;
 use cosync_core::element as el;
 use cosync_core::models as m;
 use cosync_core::network as net;
+use cosync_core::plants::{Builtin, Family};
 use cosync_core::topology as topo;
 use serde::{Deserialize, Serialize};
 
@@ -50,27 +51,64 @@ pub struct PlantElement {
     pub edge_b: Vec<f64>,
 }
 
-/// A built-in plant, tagged by `"model"`: [`m::Plant`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "kebab-case")]
-pub enum Plant {
-    VanDerPol {
-        nu: f64,
-    },
-    Chua {
-        c1: f64,
-        c2: f64,
-        phi: Nonlinearity,
-    },
-    Lure {
-        a: Vec<f64>,
-        b: Vec<f64>,
-        c: Vec<f64>,
-        phi: Nonlinearity,
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        p: Option<Vec<f64>>,
-    },
+/// Builds [`Plant`] from the plant families' list (`cosync_core::for_each_plant_family!`):
+/// the older models' variants as written here, then one variant per registered family
+/// carrying that family's own wire form, and the conversions of those variants.
+macro_rules! wire_plant {
+    ($($variant:ident = $name:literal => $ty:ty),* $(,)?) => {
+        /// A built-in plant, tagged by `"model"`: [`m::Plant`].
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "model", rename_all = "kebab-case")]
+        pub enum Plant {
+            VanDerPol {
+                nu: f64,
+            },
+            Chua {
+                c1: f64,
+                c2: f64,
+                phi: Nonlinearity,
+            },
+            Lure {
+                a: Vec<f64>,
+                b: Vec<f64>,
+                c: Vec<f64>,
+                phi: Nonlinearity,
+                #[serde(default, skip_serializing_if = "Option::is_none")]
+                p: Option<Vec<f64>>,
+            },
+            $(
+                #[serde(rename = $name)]
+                $variant(<$ty as Family>::Wire),
+            )*
+        }
+
+        fn family_to_wire(f: &Builtin) -> Plant {
+            match f {
+                $(Builtin::$variant(p) => Plant::$variant(p.to_wire()),)*
+            }
+        }
+
+        impl TryFrom<Plant> for m::Plant {
+            type Error = InvalidConfig;
+            fn try_from(p: Plant) -> Result<Self, InvalidConfig> {
+                Ok(match p {
+                    Plant::VanDerPol { nu } => Self::VanDerPol { nu },
+                    Plant::Chua { c1, c2, phi } => Self::Chua {
+                        c1,
+                        c2,
+                        phi: phi.try_into()?,
+                    },
+                    Plant::Lure { a, b, c, phi, p } => lure_from_wire(a, b, c, phi, p)?,
+                    $(Plant::$variant(w) => {
+                        Self::Family(Builtin::$variant(<$ty as Family>::from_wire(w)?))
+                    })*
+                })
+            }
+        }
+    };
 }
+
+cosync_core::for_each_plant_family!(wire_plant);
 
 /// A Lur'e nonlinearity, tagged by `"kind"`: [`m::Nonlinearity`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -314,6 +352,7 @@ impl From<&m::Plant> for Plant {
                 phi: phi.into(),
                 p: p.clone(),
             },
+            m::Plant::Family(f) => family_to_wire(f),
         }
     }
 }
@@ -495,36 +534,30 @@ impl TryFrom<Element> for net::ElementConfig {
     }
 }
 
-impl TryFrom<Plant> for m::Plant {
-    type Error = InvalidConfig;
-    fn try_from(p: Plant) -> Result<Self, InvalidConfig> {
-        Ok(match p {
-            Plant::VanDerPol { nu } => Self::VanDerPol { nu },
-            Plant::Chua { c1, c2, phi } => Self::Chua {
-                c1,
-                c2,
-                phi: phi.try_into()?,
-            },
-            Plant::Lure { a, b, c, phi, p } => {
-                // n from A (n×n), q from B (n×q); C is q×n (issue #17; q = 1: vectors).
-                let n = a.len().isqrt();
-                length("plant.a", n * n, a.len())?;
-                let q = b.len().checked_div(n).map_or(0, |q| q.max(1));
-                length("plant.b", n * q, b.len())?;
-                length("plant.c", q * n, c.len())?;
-                if let Some(p) = &p {
-                    length("plant.p", n * n, p.len())?;
-                }
-                Self::Lure {
-                    a,
-                    b,
-                    c,
-                    phi: phi.try_into()?,
-                    p,
-                }
-            }
-        })
+/// A Lur'e plant's matrices, checked against the dimensions they imply.
+fn lure_from_wire(
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    phi: Nonlinearity,
+    p: Option<Vec<f64>>,
+) -> Result<m::Plant, InvalidConfig> {
+    // n from A (n×n), q from B (n×q); C is q×n (issue #17; q = 1: vectors).
+    let n = a.len().isqrt();
+    length("plant.a", n * n, a.len())?;
+    let q = b.len().checked_div(n).map_or(0, |q| q.max(1));
+    length("plant.b", n * q, b.len())?;
+    length("plant.c", q * n, c.len())?;
+    if let Some(p) = &p {
+        length("plant.p", n * n, p.len())?;
     }
+    Ok(m::Plant::Lure {
+        a,
+        b,
+        c,
+        phi: phi.try_into()?,
+        p,
+    })
 }
 
 impl TryFrom<Nonlinearity> for m::Nonlinearity {
