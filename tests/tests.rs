@@ -10,6 +10,7 @@ mod cleanup;
 mod cli_errors;
 mod cli_options;
 mod events;
+mod families;
 mod faults;
 mod first_run;
 #[cfg(feature = "fmi")]

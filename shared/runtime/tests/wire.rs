@@ -35,6 +35,14 @@ fn every_snapshot_topology_is_checked() {
     );
 }
 
+/// The plant families' own wire forms, beside the older models' (whose snapshots above are
+/// unchanged by the families' seam).
+#[test]
+fn plant_family_messages() {
+    check("fitzhugh-nagumo");
+    check("equations-vdp");
+}
+
 #[test]
 fn fig2_left_messages() {
     check("fig2-left");

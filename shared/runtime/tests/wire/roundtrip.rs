@@ -33,6 +33,21 @@ fn round_trip_config(c: &AgentConfig) -> AgentConfig {
 #[test]
 fn every_snapshot_message_survives_the_round_trip() {
     for name in common::TOPOLOGIES {
+        survives_the_round_trip(name);
+    }
+}
+
+/// The plant families' wire forms (`cosync_core::plants`): what the agent rebuilds is the
+/// coordinator's plant, every f64 and every expression tree identical.
+#[test]
+fn the_plant_families_survive_the_round_trip() {
+    for name in ["fitzhugh-nagumo", "equations-vdp"] {
+        survives_the_round_trip(name);
+    }
+}
+
+fn survives_the_round_trip(name: &str) {
+    {
         let network = common::network(name);
         let configs: Vec<AgentConfig> = (0..network.participants.len())
             .map(|i| common::config(&network, i))
