@@ -11,6 +11,7 @@ mod cli_errors;
 mod cli_options;
 mod docs;
 mod events;
+mod families;
 mod faults;
 mod first_run;
 #[cfg(feature = "fmi")]
