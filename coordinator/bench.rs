@@ -424,7 +424,13 @@ fn run_case(
             return Ok(None);
         }
         let mut runs: Vec<floor::Floor> = (0..repeats.max(1))
-            .map(|_| floor::measure(&per_round, params.steps * 4, pattern))
+            .map(|_| {
+                floor::measure(
+                    &per_round,
+                    params.steps * u64::from(params.method.stages()),
+                    pattern,
+                )
+            })
             .collect::<Result<_, _>>()
             .map_err(CaseError::Floor)?;
         runs.sort_by(|a, b| a.p50_us.total_cmp(&b.p50_us));
@@ -640,6 +646,7 @@ pub fn main(args: BenchArgs) -> Result<Outcome, crate::error::Error> {
             } else {
                 args.steps
             },
+            method: topology.simulation.method,
         };
         let network = Network::build(&topology);
         eprintln!(
@@ -707,6 +714,7 @@ fn stress(args: &BenchArgs) -> Result<u8, BenchError> {
         h: topology.simulation.h,
         steps: args.steps,
         record_every: every,
+        method: topology.simulation.method,
     };
     let stop = std::sync::atomic::AtomicBool::new(false);
     let mut reference_sink = HashSink::default();

@@ -173,6 +173,7 @@ pub fn main(args: &BenchArgs) -> Result<Outcome, Error> {
         h: 0.01,
         steps: args.steps,
         record_every: 10,
+        method: Default::default(),
     };
     let mut results = Vec::new();
     for (name, topology) in &cases {

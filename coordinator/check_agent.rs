@@ -26,12 +26,11 @@ use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, Wake};
 use cosync_core::element::NodeControl;
-use cosync_core::integrator::Integrator;
+use cosync_core::method::Method;
 use cosync_core::models::{ControllerMode, Exosystem, NodeController};
 use cosync_core::network::{
     CustomElement, EdgeWiring, ElementConfig, NodeWiring, ParticipantConfig, ParticipantKind,
 };
-use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Plan};
 use cosync_core::topology::{CustomAgent, Location};
 use cosync_runtime::barrier::{BarrierHost, RoundWait};
@@ -227,14 +226,20 @@ pub enum Difference {
 
 #[derive(Debug, thiserror::Error)]
 pub enum FeedthroughError {
-    #[error("{port} is declared state-only, but the output of step {k}, stage {s} changed from {from:?} to {to:?} when only that port's input of step {k}, stage {s} changed (by {PROBE_DELTA}): the output depends on the same stage's input; declare feedthrough for it", k = PROBE.0, s = PROBE.1)]
+    #[error("{port} is declared state-only, but the output of step {k}, stage {s} changed from {from:?} to {to:?} when only that port's input of step {k}, stage {s} changed (by {PROBE_DELTA}): the output depends on the same stage's input; declare feedthrough for it", k = probe.0, s = probe.1)]
     SameStage {
         port: String,
+        probe: (u64, u32),
         from: Vec<f64>,
         to: Vec<f64>,
     },
-    #[error("the output of step {step}, stage {stage} changed when only {port}'s input of the later step {k}, stage {s} changed: the agent reads inputs ahead of their stage", k = PROBE.0, s = PROBE.1)]
-    ReadsAhead { step: u64, stage: u32, port: String },
+    #[error("the output of step {step}, stage {stage} changed when only {port}'s input of the later step {k}, stage {s} changed: the agent reads inputs ahead of their stage", k = probe.0, s = probe.1)]
+    ReadsAhead {
+        step: u64,
+        stage: u32,
+        port: String,
+        probe: (u64, u32),
+    },
 }
 
 /// Why the agent's stdout gave no more lines.
@@ -265,6 +270,10 @@ pub struct CheckAgentArgs {
     /// Declare `feedthrough = true` in the agent's configuration, as the topology key does.
     #[arg(long)]
     pub feedthrough: bool,
+    /// The integration method of the scripted runs (`[simulation] method`: `euler`, `heun`,
+    /// `rk3`, `rk4`), sent to the agent in its start line.
+    #[arg(long, default_value = "rk4")]
+    pub method: Method,
     /// Steps of each scripted run (h = 0.01).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(2..=1000))]
     pub steps: u64,
@@ -277,8 +286,6 @@ pub struct CheckAgentArgs {
 }
 
 const H: f64 = 0.01;
-/// The stage whose inputs the feedthrough check changes.
-const PROBE: (u64, u32) = (1, 2);
 const PROBE_DELTA: f64 = 0.25;
 /// How long a sample the agent must have published before it reported the round done may
 /// take to arrive (on shared memory it is there at once; a miss is the agent's fault).
@@ -289,6 +296,7 @@ struct Script {
     edge: bool,
     params: serde_json::Value,
     feedthrough: bool,
+    method: Method,
     steps: u64,
     timeout: Duration,
     program: String,
@@ -386,21 +394,32 @@ impl Script {
 
     /// The scripted input of `port` at stage (k, s).
     fn input(&self, port: usize, k: u64, s: u32, perturb: Option<usize>) -> f64 {
-        let t = Rk4.stage_time(k, s, H);
+        let t = self.method.stage_time(k, s, H);
         let base = match port {
             0 => 0.3 + 0.2 * (3.0 * t).sin(),
             _ => -0.4 + 0.5 * (2.0 * t).cos(),
         };
-        if perturb == Some(port) && (k, s) == PROBE {
+        if perturb == Some(port) && (k, s) == self.probe() {
             base + PROBE_DELTA
         } else {
             base
         }
     }
 
-    /// Every evaluated stage in order: 4 per step, then stage 1 of the final step.
+    /// The stage whose inputs the feedthrough check changes: stage 2 of step 1, or step 2
+    /// of a one-stage method.
+    fn probe(&self) -> (u64, u32) {
+        if self.method.stages() >= 2 {
+            (1, 2)
+        } else {
+            (2, 1)
+        }
+    }
+
+    /// Every evaluated stage in order: the method's stages per step, then stage 1 of the
+    /// final step.
     fn stages(&self) -> Vec<(u64, u32)> {
-        Clock::new(Rk4, self.steps, 1, H)
+        Clock::new(self.method, self.steps, 1, H)
             .stages()
             .map(|s| (s.step, s.stage))
             .collect()
@@ -463,7 +482,7 @@ impl Drop for Agent {
     }
 }
 
-/// One scripted run; `perturb` adds [`PROBE_DELTA`] to that port's input at [`PROBE`].
+/// One scripted run; `perturb` adds [`PROBE_DELTA`] to that port's input at [`Script::probe`].
 fn session(script: &Script, perturb: Option<usize>) -> Result<Seen, CheckError> {
     let dir = RunDir::create().map_err(CheckError::RunDir)?;
     let result = session_in(script, perturb, &dir);
@@ -476,11 +495,7 @@ fn session_in(script: &Script, perturb: Option<usize>, dir: &RunDir) -> Result<S
     let mut barrier = BarrierHost::create(&dir.dir.join("barrier"), 3, dir.secret)
         .map_err(CheckError::Barrier)?;
     // The setup command does not depend on the schedule, which the hello decides.
-    barrier.send(
-        Clock::new(Rk4, script.steps, 1, H).setup(),
-        Wake::Everyone,
-        1,
-    );
+    barrier.send(cosync_core::clock::setup_command(), Wake::Everyone, 1);
     let stderr = dir.dir.join("agent.stderr");
     let log = std::fs::File::create(&stderr).map_err(|source| CheckError::Log {
         path: stderr.display().to_string(),
@@ -665,7 +680,7 @@ fn drive(
             record_len: if i == 0 { record_len } else { 1 },
         })
         .collect();
-    let mut starts = protocol::start_lines_wired(&wiring, &sched);
+    let mut starts = protocol::start_lines_wired(&wiring, &sched, script.method);
     let ipc = CheckError::OwnPorts;
     let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
     cosync_runtime::transport::restrict_permissions(&dir.location)
@@ -737,7 +752,7 @@ fn drive(
     };
 
     publish_upto(1)?;
-    let clock = Clock::new(Rk4, script.steps, rounds, H);
+    let clock = Clock::new(script.method, script.steps, rounds, H);
     let level0 = plan.level == 0;
     let (prime, wake) = clock.prime();
     barrier.send(prime, wake, u32::from(level0));
@@ -951,14 +966,16 @@ fn check(script: &Script) -> Result<(), CheckError> {
             continue;
         }
         let b = session(script, Some(port))?;
+        let probe = script.probe();
         for (x, y) in a.outputs.iter().zip(&b.outputs) {
-            if (x.0, x.1) > PROBE {
+            if (x.0, x.1) > probe {
                 break;
             }
             if !bits_equal(&x.2, &y.2) {
-                return Err(CheckError::Feedthrough(if (x.0, x.1) == PROBE {
+                return Err(CheckError::Feedthrough(if (x.0, x.1) == probe {
                     FeedthroughError::SameStage {
                         port: script.port_name(port),
+                        probe,
                         from: x.2.clone(),
                         to: y.2.clone(),
                     }
@@ -967,14 +984,15 @@ fn check(script: &Script) -> Result<(), CheckError> {
                         step: x.0,
                         stage: x.1,
                         port: script.port_name(port),
+                        probe,
                     }
                 }));
             }
         }
         ok(format!(
             "feedthrough: the output of step {}, stage {} did not change when only that stage's input on {} changed",
-            PROBE.0,
-            PROBE.1,
+            probe.0,
+            probe.1,
             script.port_name(port)
         ));
     }
@@ -1011,6 +1029,7 @@ pub fn main(args: CheckAgentArgs) -> Result<Outcome, Error> {
         edge: args.edge,
         params,
         feedthrough: args.feedthrough,
+        method: args.method,
         steps: args.steps,
         timeout: cosync_runtime::protocol::stage_timeout(args.timeout)
             .unwrap_or(Duration::from_secs(5)),

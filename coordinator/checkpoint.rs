@@ -49,6 +49,7 @@ pub fn load(
     participants: &[ParticipantConfig],
     events: &Schedule,
     h: f64,
+    method: cosync_core::method::Method,
     steps: u64,
 ) -> Result<Resume, ResumeError> {
     let read = || -> std::io::Result<Vec<u8>> {
@@ -68,7 +69,7 @@ pub fn load(
         path: path.to_path_buf(),
         source,
     })?;
-    let ours = computation_hash(participants, events, h);
+    let ours = computation_hash(participants, events, h, method);
     if c.topology_hash != ours || c.h_bits != h.to_bits() {
         return Err(ResumeError::OtherRun {
             path: path.to_path_buf(),

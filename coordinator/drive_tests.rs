@@ -93,7 +93,8 @@ fn start_lines_size_every_service_from_the_wiring() {
     let hellos = builtin_hellos(&network);
     let sched = super::precheck(&network).unwrap();
     let layout = super::layout(&network, &hellos);
-    let starts = cosync_runtime::protocol::start_lines(&network, &hellos, &sched);
+    let starts =
+        cosync_runtime::protocol::start_lines(&network, &hellos, &sched, Default::default());
     let n = network.participants.len();
     assert_eq!(starts.lines.len(), n);
     assert_eq!(starts.records.name, "records");

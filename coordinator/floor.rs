@@ -12,8 +12,7 @@
 use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, Round, SETUP_SEQ, Wake};
-use cosync_core::integrator::Integrator;
-use cosync_core::rk4::Rk4;
+use cosync_core::method::Method;
 use cosync_runtime::barrier::{BarrierClient, BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, ControlPlane};
 
@@ -99,8 +98,10 @@ pub fn participant(
 /// The rounds of `stages` stages of `groups` rounds each: the first rounds of a run's stage
 /// clock, so that the floor numbers and wakes its commands exactly as a run does.
 fn rounds(stages: u64, groups: usize) -> impl Iterator<Item = Round> {
-    let steps = stages.div_ceil(u64::from(Rk4.stages()));
-    Clock::new(Rk4, steps, groups as u32, 1.0)
+    // The floor measures wake-ups, not a method: any tableau's clock numbers them alike.
+    let method = Method::default();
+    let steps = stages.div_ceil(u64::from(method.stages()));
+    Clock::new(method, steps, groups as u32, 1.0)
         .rounds()
         .take((stages * groups as u64) as usize)
 }
@@ -157,7 +158,7 @@ pub fn measure(per_round: &[usize], stages: u64, pattern: Pattern) -> Result<Flo
     let result = (|| {
         let mut host = BarrierHost::create(&dir.dir.join("barrier"), processes, dir.secret)
             .map_err(|e| format!("barrier: {e}"))?;
-        let clock = Clock::new(Rk4, 0, groups as u32, 1.0);
+        let clock = Clock::new(Method::default(), 0, groups as u32, 1.0);
         host.send(clock.setup(), Wake::Everyone, processes as u32);
         let exe = std::env::current_exe().map_err(|e| e.to_string())?;
         let mut children = Children::default();

@@ -13,9 +13,8 @@ use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 
-use cosync_core::clock::{Clock, Command, Op, SETUP_SEQ, Wake};
+use cosync_core::clock::{Command, Op, SETUP_SEQ, Wake};
 use cosync_core::network::ElementConfig;
-use cosync_core::rk4::Rk4;
 use cosync_core::schedule::Plan;
 use cosync_runtime::barrier::{BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
@@ -269,8 +268,7 @@ impl Local {
             children: Children::default(),
             barrier,
         };
-        let (steps, h) = (local.configs[0].steps, local.configs[0].h);
-        let setup = Clock::new(Rk4, steps, 1, h).setup();
+        let setup = cosync_core::clock::setup_command();
         local
             .barrier
             .send(setup, Wake::Everyone, local.configs.len() as u32);

@@ -788,6 +788,7 @@ mod tests {
             h: topology.simulation.h,
             steps: 3000,
             record_every: 5,
+            method: Default::default(),
         };
         let mut rows = Rows::default();
         let stop = std::sync::atomic::AtomicBool::new(false);
@@ -864,6 +865,7 @@ mod tests {
             h: topology.simulation.h,
             steps: 1,
             record_every: 1,
+            method: Default::default(),
         };
         cosync_core::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
         let layout = rows.layout.expect("layout");

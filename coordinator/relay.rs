@@ -14,7 +14,6 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, Command, Op, SETUP_SEQ, Wake};
-use cosync_core::rk4::Rk4;
 use cosync_core::schedule::Plan;
 use cosync_runtime::barrier::{BarrierClient, WaitEnd};
 use cosync_runtime::plane::{ControlPlane, DataPlane, Publish, Take};
@@ -364,8 +363,8 @@ impl Relay<'_> {
         self.done_by(|_| true, SETUP_SEQ);
 
         let plans: Vec<Plan> = starts.iter().map(|s| s.plan.clone()).collect();
-        let clock =
-            Clock::new(Rk4, first.steps, starts[0].rounds, first.h).starting_at(first.first_step);
+        let clock = Clock::new(starts[0].method, first.steps, starts[0].rounds, first.h)
+            .starting_at(first.first_step);
         let rounds: Vec<usize> = (1..=starts[0].rounds as usize)
             .filter(|r| plans.iter().any(|p| p.wake_rounds().contains(r)))
             .collect();

@@ -366,6 +366,7 @@ fn run_params(args: &RunArgs, sim: &cosync_core::topology::Simulation) -> RunPar
         h: sim.h,
         steps: args.steps.unwrap_or(sim.steps),
         record_every: args.record_every.unwrap_or(sim.record_every).max(1),
+        method: sim.method,
     }
 }
 
@@ -424,6 +425,7 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
                 &network.participants,
                 &schedule,
                 params.h,
+                params.method,
                 params.steps,
             )
         })
@@ -433,8 +435,12 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
             "--resume of an in-process run of custom plants is not supported: resume it without --in-process".into(),
         ));
     }
-    let hash =
-        cosync_core::checkpoint::computation_hash(&network.participants, &schedule, params.h);
+    let hash = cosync_core::checkpoint::computation_hash(
+        &network.participants,
+        &schedule,
+        params.h,
+        params.method,
+    );
     let mut network = network;
     if let Some(r) = &resume
         && !args.in_process

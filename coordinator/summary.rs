@@ -103,7 +103,7 @@ pub struct End {
     /// What `plot` reads per node and edge (`crate::plot::nodes_json`, `edges_json`).
     pub nodes: Value,
     pub edges: Value,
-    /// RK4 steps fully integrated, and `steps_completed · h`.
+    /// Steps fully integrated, and `steps_completed · h`.
     pub steps_completed: u64,
     pub t_completed: f64,
     /// Per host of a multi-host run: samples its relays sent and received over Zenoh, and

@@ -608,6 +608,7 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
             derivative_round: 1,
         },
         rounds: 1,
+        method: Default::default(),
         output: spec(&format!("out/{}", participant.name), 1),
         // Wired as the live run wires it (an agent refuses a start that does not wire every
         // input port of its configuration, before it opens anything).

@@ -236,7 +236,9 @@ mod tests {
         let mut crossings = 0;
         let mut prev = x[0];
         for step in 0..20_000 {
-            cosync::rk4::step(&mut x, 0.01, |s, d| m.derivative(0.0, s, 0.0, 0.0, d));
+            cosync::method::step(Default::default(), &mut x, 0.01, |s, d| {
+                m.derivative(0.0, s, 0.0, 0.0, d)
+            });
             if step > 5_000 && (prev < 0.0) != (x[0] < 0.0) {
                 crossings += 1;
             }

@@ -127,14 +127,21 @@ impl Checkpoint {
 }
 
 /// The hash of what a run computes: the participants' configurations (models, wiring,
-/// initial states), the scheduled events and h. Debug text of f64 is its shortest exact
-/// form, so two runs hash alike exactly when they compute the same thing.
+/// initial states), the scheduled events, h and the method. Debug text of f64 is its
+/// shortest exact form, so two runs hash alike exactly when they compute the same thing.
+/// The default method adds nothing to the text, so a classic RK4 run hashes as it did
+/// before runs could choose a method, and its existing checkpoints still resume.
 pub fn computation_hash(
     participants: &[crate::network::ParticipantConfig],
     events: &crate::event::Schedule,
     h: f64,
+    method: crate::method::Method,
 ) -> u64 {
-    let text = format!("{participants:?}\n{events:?}\n{}", h.to_bits());
+    let mut text = format!("{participants:?}\n{events:?}\n{}", h.to_bits());
+    if method != crate::method::Method::default() {
+        text.push_str("\nmethod ");
+        text.push_str(method.name());
+    }
     fnv1a(text.as_bytes())
 }
 

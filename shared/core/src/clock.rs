@@ -1,5 +1,5 @@
 //! The one stage clock: the sequence of lock-step commands of a run, derived from the
-//! integrator (stages per step, stage times) and the schedule (rounds per stage, each
+//! method (stages per step, stage times) and the schedule (rounds per stage, each
 //! participant's [`Plan`]). The in-process reference walks its stages, the coordinator issues
 //! its rounds, every participant waits for its own rounds, `check-agent` and the floor
 //! benchmark script theirs; none of them writes the step/stage/round loop again.
@@ -11,7 +11,7 @@
 //! `3 + ((S·k + s − 1)·F + r − 1)` with S stages per step: participants in any language can
 //! compute what they must see next, and stop with an error on anything else.
 
-use crate::integrator::Integrator;
+use crate::method::Method;
 use crate::schedule::Plan;
 
 /// What a command asks for (the barrier's `cmd_op` word holds these values).
@@ -77,6 +77,18 @@ pub const PRIME_SEQ: u64 = 2;
 /// Seq of the first round of the run.
 const FIRST_ROUND_SEQ: u64 = 3;
 
+/// The setup command, the same for every run: it is sent before the hellos decide the
+/// schedule.
+pub fn setup_command() -> Command {
+    Command {
+        seq: SETUP_SEQ,
+        op: Op::Setup,
+        step: 0,
+        stage: 0,
+        round: 0,
+    }
+}
+
 /// One stage of the run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stage {
@@ -123,13 +135,13 @@ impl Round {
 
 /// The iterator of [`Clock::stages`].
 #[derive(Clone, Debug)]
-pub struct Stages<I: Integrator> {
-    clock: Clock<I>,
+pub struct Stages {
+    clock: Clock,
     /// (step, stage) of the next stage, `None` after the final evaluation.
     next: Option<(u64, u32)>,
 }
 
-impl<I: Integrator> Iterator for Stages<I> {
+impl Iterator for Stages {
     type Item = Stage;
 
     #[inline]
@@ -138,7 +150,7 @@ impl<I: Integrator> Iterator for Stages<I> {
         let s = self.clock.stage(step, stage);
         self.next = if s.final_evaluation {
             None
-        } else if stage < self.clock.integrator.stages() {
+        } else if stage < self.clock.stages {
             Some((step, stage + 1))
         } else {
             Some((step + 1, 1))
@@ -149,8 +161,10 @@ impl<I: Integrator> Iterator for Stages<I> {
 
 /// The stage clock of one run: `steps` steps of `h` with `rounds` rounds per stage.
 #[derive(Clone, Copy, Debug)]
-pub struct Clock<I: Integrator> {
-    integrator: I,
+pub struct Clock {
+    method: Method,
+    /// The method's stages per step.
+    stages: u32,
     steps: u64,
     rounds: u32,
     h: f64,
@@ -158,7 +172,7 @@ pub struct Clock<I: Integrator> {
     first: u64,
 }
 
-impl<I: Integrator> Clock<I> {
+impl Clock {
     /// The same run continued from step `first` (a checkpoint's): its stages start at
     /// stage 1 of step `first`, the prime is tagged with it, and the seqs still count from 3
     /// (the closed form of [`Self::round_seq`] with `k - first` for `k`).
@@ -174,10 +188,11 @@ impl<I: Integrator> Clock<I> {
     }
 
     /// `rounds` is the schedule's rounds per stage (at least 1).
-    pub fn new(integrator: I, steps: u64, rounds: u32, h: f64) -> Self {
+    pub fn new(method: Method, steps: u64, rounds: u32, h: f64) -> Self {
         assert!(rounds >= 1, "a stage has at least one round");
         Self {
-            integrator,
+            method,
+            stages: method.stages(),
             steps,
             rounds,
             h,
@@ -185,8 +200,8 @@ impl<I: Integrator> Clock<I> {
         }
     }
 
-    pub fn integrator(&self) -> I {
-        self.integrator
+    pub fn method(&self) -> Method {
+        self.method
     }
 
     pub fn steps(&self) -> u64 {
@@ -205,22 +220,22 @@ impl<I: Integrator> Clock<I> {
         Stage {
             step,
             stage,
-            t: self.integrator.stage_time(step, stage, self.h),
+            t: self.method.stage_time(step, stage, self.h),
             final_evaluation,
-            last_of_step: final_evaluation || stage == self.integrator.stages(),
+            last_of_step: final_evaluation || stage == self.stages,
         }
     }
 
     /// Stages in the run: every stage of every step, then the final evaluation.
     pub fn stage_count(&self) -> u64 {
-        (self.steps - self.first) * u64::from(self.integrator.stages()) + 1
+        (self.steps - self.first) * u64::from(self.stages) + 1
     }
 
     /// The stage after `s`, `None` after the final evaluation.
     pub fn next_stage(&self, s: &Stage) -> Option<Stage> {
         if s.final_evaluation {
             None
-        } else if s.stage < self.integrator.stages() {
+        } else if s.stage < self.stages {
             Some(self.stage(s.step, s.stage + 1))
         } else {
             Some(self.stage(s.step + 1, 1))
@@ -228,7 +243,7 @@ impl<I: Integrator> Clock<I> {
     }
 
     /// Every stage of the run in order, ending with the final evaluation.
-    pub fn stages(&self) -> Stages<I> {
+    pub fn stages(&self) -> Stages {
         Stages {
             clock: *self,
             next: Some((self.first, 1)),
@@ -236,7 +251,7 @@ impl<I: Integrator> Clock<I> {
     }
 
     /// Every round of the run in order, with consecutive seqs from 3.
-    pub fn rounds(&self) -> impl Iterator<Item = Round> + use<I> {
+    pub fn rounds(&self) -> impl Iterator<Item = Round> + use<> {
         let rounds = self.rounds;
         self.stages().enumerate().flat_map(move |(i, stage)| {
             let first = FIRST_ROUND_SEQ + i as u64 * u64::from(rounds);
@@ -251,7 +266,7 @@ impl<I: Integrator> Clock<I> {
 
     /// The rounds in which a participant with `plan` is woken (its output round, then its
     /// derivative round if different), in order.
-    pub fn rounds_of(&self, plan: &Plan) -> impl Iterator<Item = Round> + use<I> {
+    pub fn rounds_of(&self, plan: &Plan) -> impl Iterator<Item = Round> + use<> {
         let (output, derivative) = (plan.output_round, plan.derivative_round);
         self.rounds().filter(move |r| {
             let r = r.round as usize;
@@ -262,21 +277,15 @@ impl<I: Integrator> Clock<I> {
     /// Seq of round `round` of stage `stage` of step `step` (the closed form of
     /// [`Self::rounds`]).
     pub fn round_seq(&self, step: u64, stage: u32, round: u32) -> u64 {
-        let stages = u64::from(self.integrator.stages());
+        let stages = u64::from(self.stages);
         FIRST_ROUND_SEQ
             + (((step - self.first) * stages + u64::from(stage - 1)) * u64::from(self.rounds)
                 + u64::from(round - 1))
     }
 
-    /// The setup command.
+    /// The setup command ([`setup_command`]).
     pub fn setup(&self) -> Command {
-        Command {
-            seq: SETUP_SEQ,
-            op: Op::Setup,
-            step: 0,
-            stage: 0,
-            round: 0,
-        }
+        setup_command()
     }
 
     /// The prime command (tagged step 0, stage 1: the outputs it asks for); it wakes the
@@ -306,7 +315,7 @@ impl<I: Integrator> Clock<I> {
     }
 
     /// The whole run's commands in order, each with whom it wakes.
-    pub fn commands(&self) -> impl Iterator<Item = (Command, Wake)> + use<I> {
+    pub fn commands(&self) -> impl Iterator<Item = (Command, Wake)> + use<> {
         let (setup, prime, exit) = (self.setup(), self.prime(), self.exit());
         std::iter::once((setup, Wake::Everyone))
             .chain(std::iter::once(prime))
@@ -318,7 +327,6 @@ impl<I: Integrator> Clock<I> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rk4::Rk4;
 
     /// The formula of protocol 1 as it was written before the clock existed (docs/protocol.md
     /// §5; the Python package computes the same): the clock must not change a number.
@@ -330,7 +338,7 @@ mod tests {
     fn seqs_equal_protocol_1_for_several_plans() {
         for rounds in 1..=5u32 {
             for steps in [0u64, 1, 2, 7] {
-                let clock = Clock::new(Rk4, steps, rounds, 0.01);
+                let clock = Clock::new(Method::default(), steps, rounds, 0.01);
                 let cmds: Vec<(Command, Wake)> = clock.commands().collect();
                 // Seqs are consecutive from 1.
                 for (i, (c, _)) in cmds.iter().enumerate() {
@@ -359,10 +367,35 @@ mod tests {
         }
     }
 
+    /// The closed form with S = the method's stages, for every method.
+    #[test]
+    fn seqs_follow_the_closed_form_for_every_stage_count() {
+        for method in Method::ALL {
+            let s_count = u64::from(method.stages());
+            for rounds in 1..=3u32 {
+                let clock = Clock::new(method, 3, rounds, 0.01);
+                let mut n = 0;
+                for r in clock.rounds() {
+                    let (k, s) = (r.stage.step, u64::from(r.stage.stage));
+                    let want =
+                        3 + ((s_count * k + s - 1) * u64::from(rounds) + u64::from(r.round) - 1);
+                    assert_eq!(r.seq, want, "{method:?}");
+                    assert_eq!(
+                        r.stage.t,
+                        method.stage_time(r.stage.step, r.stage.stage, 0.01)
+                    );
+                    n += 1;
+                }
+                assert_eq!(n, (s_count * 3 + 1) * u64::from(rounds), "{method:?}");
+                assert_eq!(clock.exit().seq, 3 + (s_count * 3 + 1) * u64::from(rounds));
+            }
+        }
+    }
+
     #[test]
     fn stages_walk_every_step_then_the_final_evaluation() {
         let h = 0.1;
-        let clock = Clock::new(Rk4, 2, 1, h);
+        let clock = Clock::new(Method::default(), 2, 1, h);
         let stages: Vec<Stage> = clock.stages().collect();
         let tags: Vec<(u64, u32)> = stages.iter().map(|s| (s.step, s.stage)).collect();
         assert_eq!(
@@ -397,7 +430,7 @@ mod tests {
 
     #[test]
     fn a_participant_wakes_in_its_output_and_derivative_rounds_only() {
-        let clock = Clock::new(Rk4, 1, 3, 0.01);
+        let clock = Clock::new(Method::default(), 1, 3, 0.01);
         let plan = Plan {
             level: 1,
             output_round: Some(1),
@@ -425,7 +458,7 @@ mod tests {
 
     #[test]
     fn wakes_name_the_groups_participants_wait_on() {
-        let clock = Clock::new(Rk4, 3, 2, 0.01);
+        let clock = Clock::new(Method::default(), 3, 2, 0.01);
         for (cmd, wake) in clock.commands() {
             let group = match cmd.op {
                 Op::Setup | Op::Exit => 0,

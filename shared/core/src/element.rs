@@ -50,8 +50,8 @@ pub trait Element {
 ///
 /// The methods take `&self`: a stage evaluation must be a pure function of its arguments, so
 /// that a run is reproducible and agrees with any other implementation of the same
-/// equations. Arithmetic is the model's; cosync runs classic RK4 with the run's fixed step
-/// around it.
+/// equations. Arithmetic is the model's; cosync runs the run's method (`[simulation] method`,
+/// classic RK4 by default) with its fixed step around it.
 pub trait PlantModel {
     /// Names of the state components, e.g. `x1`, `x2` (columns `node<i>.<name>` of the
     /// results). They must be distinct from the controller's (`xi1`…, `k`, `k_1`…).

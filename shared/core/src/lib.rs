@@ -1,7 +1,7 @@
 //! # cosync-core
 //!
 //! The pure part of cosync: the paper's models ([`models`]), graph math ([`graph`]), the
-//! integrator ([`integrator`], classic RK4 in [`rk4`]), the one stage clock of the lock-step
+//! integration method as data ([`method`]: Butcher tableaux), the one stage clock of the lock-step
 //! protocol ([`clock`]), the topology format ([`topology`]), the participant elements and their
 //! lock-step schedule ([`element`], [`network`], [`schedule`]), the paper's hypotheses
 //! ([`theory`]), the record layout ([`record`]) and the in-process reference run
@@ -15,12 +15,11 @@ pub mod clock;
 pub mod element;
 pub mod event;
 pub mod graph;
-pub mod integrator;
+pub mod method;
 pub mod models;
 pub mod network;
 pub mod record;
 pub mod reference;
-pub mod rk4;
 pub mod schedule;
 pub mod stage_timeout;
 pub mod theory;

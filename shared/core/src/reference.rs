@@ -1,14 +1,14 @@
-//! The in-process reference run: every participant's element in one process, classic RK4
-//! with fixed h, stage by stage. Each stage evaluates outputs in level order (so feedthrough
+//! The in-process reference run: every participant's element in one process, the run's
+//! method with fixed h, stage by stage. Each stage evaluates outputs in level order (so feedthrough
 //! outputs see their inputs of the same stage), then every derivative. The multi-process run
 //! computes exactly the same numbers with the same element code; this is what it is
 //! compared against, bit for bit.
 
 use crate::clock::Clock;
 use crate::element::Element;
+use crate::method::{Method, Workspace};
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
-use crate::rk4::{Rk4, Workspace};
 use crate::schedule;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -18,6 +18,8 @@ pub struct RunParams {
     pub h: f64,
     pub steps: u64,
     pub record_every: u64,
+    /// The integration method (`[simulation] method`).
+    pub method: Method,
 }
 
 /// Why a run stopped early.
@@ -178,7 +180,7 @@ pub fn run_elements_with_events(
     let mut ws: Vec<Workspace> = participants
         .iter()
         .enumerate()
-        .map(|(k, p)| Workspace::new(Rk4, resume.map_or(&p.x0, |r| &r.states[k])))
+        .map(|(k, p)| Workspace::new(params.method, resume.map_or(&p.x0, |r| &r.states[k])))
         .collect();
     let mut outs: Vec<Vec<f64>> = layout
         .shapes
@@ -198,7 +200,7 @@ pub fn run_elements_with_events(
     let h = params.h;
     sink.begin(&layout).map_err(RunError::Sink)?;
 
-    let clock = Clock::new(Rk4, params.steps, sched.rounds as u32, h).starting_at(first);
+    let clock = Clock::new(params.method, params.steps, sched.rounds as u32, h).starting_at(first);
     for st in clock.stages() {
         let (k, stage, t) = (st.step, st.stage, st.t);
         if stage == 1 && !st.final_evaluation && stop.load(Ordering::Relaxed) {

@@ -10,9 +10,9 @@ use crate::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, SETUP_SEQ, Start, ch
 use crate::transport::Transport;
 use cosync_core::clock::{Clock, Command, Op, Stage, Wake};
 use cosync_core::element::Element;
+use cosync_core::method::Workspace;
 use cosync_core::record::is_recorded;
 use cosync_core::reference::check_finite;
-use cosync_core::rk4::{Rk4, Workspace};
 
 /// Why a participant stopped early. Printed on stderr, where the coordinator reads it.
 #[derive(Debug, thiserror::Error)]
@@ -287,11 +287,12 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         let steps = self.config.steps;
         let every = self.config.record_every;
         let plan = &self.start.plan;
-        let clock = Clock::new(Rk4, steps, self.start.rounds, h).starting_at(first_step);
+        let clock =
+            Clock::new(self.start.method, steps, self.start.rounds, h).starting_at(first_step);
         let ft = &self.hello.feedthrough;
         let n_out = self.hello.outputs.len();
         let n_sig = self.hello.signals.len();
-        let mut ws = Workspace::new(Rk4, &self.hello.x0);
+        let mut ws = Workspace::new(self.start.method, &self.hello.x0);
         let mut outs = vec![0.0; n_out];
         let mut sigs = vec![0.0; n_sig];
         let port_off: Vec<usize> = self

@@ -38,6 +38,7 @@ pub struct Run {
     pub h: f64,
     pub steps: u64,
     pub record_every: u64,
+    pub method: cosync_core::method::Method,
     /// Every participant, in the network's order (on the wire as an agent configuration's
     /// participant).
     pub participants: Vec<ParticipantConfig>,
@@ -52,6 +53,7 @@ impl Request {
                 h: params.h,
                 steps: params.steps,
                 record_every: params.record_every,
+                method: params.method,
                 participants: participants.to_vec(),
             },
         }
@@ -62,6 +64,7 @@ impl Request {
             h: self.in_process.h,
             steps: self.in_process.steps,
             record_every: self.in_process.record_every,
+            method: self.in_process.method,
         }
     }
 }
@@ -296,6 +299,7 @@ mod tests {
                 h: 0.1 + 0.2,
                 steps: 3,
                 record_every: 1,
+                method: cosync_core::method::Method::default(),
             },
         );
         assert_eq!(

@@ -13,8 +13,8 @@
 
 use crate::transport::{RunLocation, ServiceSpec};
 use cosync_core::clock::Clock;
+use cosync_core::method::Method;
 use cosync_core::network::{ElementConfig, Network, ParticipantConfig, ParticipantKind};
-use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{Plan, Schedule};
 use cosync_core::topology::Location;
 
@@ -26,15 +26,15 @@ pub use cosync_core::stage_timeout::{MAX_STAGE_TIMEOUT_S, MIN_STAGE_TIMEOUT_S, s
 pub use cosync_core::clock::{PRIME_SEQ, SETUP_SEQ};
 
 /// Seq of round `r` (1-based) of stage `s` of step `k`, with `rounds` rounds per stage: read
-/// off the stage clock ([`cosync_core::clock::Clock`]) of the RK4 integrator.
-pub fn round_seq(k: u64, s: u32, r: u32, rounds: u32) -> u64 {
-    Clock::new(Rk4, k, rounds, 1.0).round_seq(k, s, r)
+/// off the stage clock ([`cosync_core::clock::Clock`]) of `method`.
+pub fn round_seq(method: Method, k: u64, s: u32, r: u32, rounds: u32) -> u64 {
+    Clock::new(method, k, rounds, 1.0).round_seq(k, s, r)
 }
 
 /// Seq of the exit command of a run of `steps` steps: the first after the final evaluation
 /// (stage 1 of step `steps`).
-pub fn exit_seq(steps: u64, rounds: u32) -> u64 {
-    Clock::new(Rk4, steps, rounds, 1.0).exit().seq
+pub fn exit_seq(method: Method, steps: u64, rounds: u32) -> u64 {
+    Clock::new(method, steps, rounds, 1.0).exit().seq
 }
 
 /// Facts about the run every participant needs.
@@ -134,12 +134,14 @@ pub struct InputWiring {
     pub source: String,
 }
 
-/// Line 2 on a participant's stdin: wiring and the schedule.
+/// Line 2 on a participant's stdin: wiring, the schedule and the integration method.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Start {
     pub plan: Plan,
     /// Rounds per stage.
     pub rounds: u32,
+    /// The method every participant integrates with (its stages are the clock's).
+    pub method: Method,
     pub output: ServiceSpec,
     pub inputs: Vec<InputWiring>,
     pub records: ServiceSpec,
@@ -164,9 +166,14 @@ pub struct Wiring<'a> {
     pub record_len: usize,
 }
 
-/// The start lines of a run of `network`, whose participants said `hellos`, on `sched`
-/// (see [`start_lines_wired`]).
-pub fn start_lines(network: &Network, hellos: &[Hello], sched: &Schedule) -> StartLines {
+/// The start lines of a run of `network` with `method`, whose participants said `hellos`, on
+/// `sched` (see [`start_lines_wired`]).
+pub fn start_lines(
+    network: &Network,
+    hellos: &[Hello],
+    sched: &Schedule,
+    method: Method,
+) -> StartLines {
     let wiring: Vec<Wiring> = network
         .participants
         .iter()
@@ -178,7 +185,7 @@ pub fn start_lines(network: &Network, hellos: &[Hello], sched: &Schedule) -> Sta
             record_len: h.states.len() + h.outputs.len() + h.signals.len(),
         })
         .collect();
-    start_lines_wired(&wiring, sched)
+    start_lines_wired(&wiring, sched, method)
 }
 
 /// Sizes every service from the wiring: one output service per participant (one publisher,
@@ -186,7 +193,7 @@ pub fn start_lines(network: &Network, hellos: &[Hello], sched: &Schedule) -> Sta
 /// output nobody else does — 4 samples of buffer), one records service (every participant
 /// publishes, the coordinator reads up to two steps' worth). The one sizing of a run's
 /// services: `coordinator run` and `coordinator check-agent` both call it.
-pub fn start_lines_wired(wiring: &[Wiring], sched: &Schedule) -> StartLines {
+pub fn start_lines_wired(wiring: &[Wiring], sched: &Schedule, method: Method) -> StartLines {
     let n = wiring.len();
     let mut readers = vec![0usize; n];
     for p in wiring {
@@ -214,6 +221,7 @@ pub fn start_lines_wired(wiring: &[Wiring], sched: &Schedule) -> StartLines {
         .map(|(i, p)| Start {
             plan: sched.plans[i].clone(),
             rounds: sched.rounds as u32,
+            method,
             output: out_spec(i),
             inputs: p
                 .inputs
@@ -588,6 +596,7 @@ mod message_tests {
                 derivative_round,
             },
             rounds,
+            method: Method::default(),
             output: spec.clone(),
             inputs: (0..inputs)
                 .map(|_| InputWiring {
@@ -690,7 +699,7 @@ mod tests {
                 record_len: if i == 0 { 5 } else { 1 },
             })
             .collect();
-        let starts = start_lines_wired(&wiring, &sched);
+        let starts = start_lines_wired(&wiring, &sched, Method::default());
         assert_eq!(
             (starts.records.name.as_str(), starts.records.len),
             ("records", 0)
@@ -732,7 +741,7 @@ mod tests {
                 ..wiring[i]
             })
             .collect();
-        let starts = start_lines_wired(&wiring, &sched);
+        let starts = start_lines_wired(&wiring, &sched, Method::default());
         let subs: Vec<usize> = starts
             .lines
             .iter()
@@ -744,18 +753,23 @@ mod tests {
 
     #[test]
     fn seqs_are_consecutive_and_exit_follows_the_final_evaluation() {
-        for rounds in 1..4u32 {
-            let mut expected = 3;
-            for k in 0..3u64 {
-                for s in 1..=4u32 {
-                    for r in 1..=rounds {
-                        assert_eq!(round_seq(k, s, r, rounds), expected);
-                        expected += 1;
+        for method in Method::ALL {
+            for rounds in 1..4u32 {
+                let mut expected = 3;
+                for k in 0..3u64 {
+                    for s in 1..=method.stages() {
+                        for r in 1..=rounds {
+                            assert_eq!(round_seq(method, k, s, r, rounds), expected);
+                            expected += 1;
+                        }
                     }
                 }
+                // Final evaluation of a 2-step run: step 2, stage 1, then exit.
+                assert_eq!(
+                    round_seq(method, 2, 1, rounds, rounds) + 1,
+                    exit_seq(method, 2, rounds)
+                );
             }
-            // Final evaluation of a 2-step run: step 2, stage 1, then exit.
-            assert_eq!(round_seq(2, 1, rounds, rounds) + 1, exit_seq(2, rounds));
         }
     }
 }

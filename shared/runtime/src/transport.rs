@@ -21,9 +21,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 pub struct StageHeader {
     /// Random per-run id: a sample of another run is refused.
     pub run: u64,
-    /// RK4 step k (0-based).
+    /// Step k (0-based).
     pub step: u64,
-    /// RK4 stage (1..=4).
+    /// Stage (1-based, up to the method's stages).
     pub stage: u32,
     /// Index of the publishing participant.
     pub source: u32,

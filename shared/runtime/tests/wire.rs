@@ -1,8 +1,9 @@
 //! The JSON of protocol 1 as the coordinator and the agents write it today, pinned by insta
 //! snapshots (`snapshots/` beside this file): every message of the handshake (`AgentConfig`,
 //! `Hello`, `Start`) for every participant of a few representative networks. The snapshots
-//! were taken before the wire types were split from the domain types and must never change
-//! for protocol 1: a renamed field in a model or in `cosync-core` that reaches the wire fails
+//! were taken before the wire types were split from the domain types and change only by
+//! deliberate additions an older agent ignores (the start line's `method`, the tableau an agent
+//! integrates with): a renamed field in a model or in `cosync-core` that reaches the wire fails
 //! here. `examples/python-agent` and `python/cosync_agent` read these very field names.
 
 #[path = "wire/messages.rs"]
@@ -78,6 +79,21 @@ fn custom_edge_messages() {
 /// The in-process custom run's request (`coordinator run --in-process` with custom plants)
 /// and every kind of reply line, pinned like the handshake: the Rust agent and the
 /// coordinator of one build both read them, and a change is a protocol change.
+/// The `method` object of the start line for every method: what an agent in another language
+/// integrates with (docs/protocol.md, docs/methods.md).
+#[test]
+fn method_messages() {
+    use cosync_core::method::Method;
+    let text: String = Method::ALL
+        .iter()
+        .map(|&m| {
+            let wire = cosync_runtime::wire::method::Method::from(m);
+            format!("{}\n", serde_json::to_string(&wire).unwrap())
+        })
+        .collect();
+    insta::assert_snapshot!("methods", text);
+}
+
 #[test]
 fn in_process_messages() {
     use cosync_core::record::Shape;
@@ -91,6 +107,7 @@ fn in_process_messages() {
             h: 0.01,
             steps: 2000,
             record_every: 10,
+            method: Default::default(),
         },
     );
     request.in_process.coordinator_pid = 4242;

@@ -10,4 +10,4 @@
 mod in_process;
 pub mod sdk;
 
-pub use cosync_core::{models, rk4};
+pub use cosync_core::{method, models};

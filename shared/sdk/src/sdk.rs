@@ -2,7 +2,7 @@
 //! one call to [`run_plant`] or [`run_edge`] in `main` does everything else — it reads the
 //! configuration the coordinator writes on stdin, builds your model from the topology's
 //! `params` table, answers the handshake, connects to the run's barrier and iceoryx2
-//! services and runs every RK4 stage in lock step with the other participants (the same
+//! services and runs every stage of the run's method in lock step with the other participants (the same
 //! stage loop, [`cosync_runtime::agent::serve`], as the built-in agents) and returns how it
 //! ended: `main` prints an [`Exit`] on stderr and exits with its code (the SDK never prints).
 //!

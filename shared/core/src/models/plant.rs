@@ -201,7 +201,7 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rk4;
+    use crate::method::{self, Method};
 
     #[test]
     /// In the paper's (Liénard) form the output y = x2 oscillates with amplitude ≈ 2.
@@ -211,7 +211,9 @@ mod tests {
         let h = 0.01;
         let mut peak: f64 = 0.0;
         for step in 0..6000 {
-            rk4::step(&mut x, h, |s, dx| plant.derivative(s, 0.0, 0.0, dx));
+            method::step(Method::default(), &mut x, h, |s, dx| {
+                plant.derivative(s, 0.0, 0.0, dx)
+            });
             if step > 4000 {
                 peak = peak.max(x[1].abs());
             }

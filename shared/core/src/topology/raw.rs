@@ -263,6 +263,7 @@ pub(crate) struct RawSimulation {
     pub seed: Option<S<Int>>,
     pub output_dir: Option<S<String>>,
     pub stage_timeout_s: Option<S<Num>>,
+    pub method: Option<S<String>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -145,6 +145,8 @@ pub struct Simulation {
     pub output_dir: Option<String>,
     /// How long the coordinator waits for one stage round before it declares a participant hung.
     pub stage_timeout_s: f64,
+    /// The integration method (`method`, classic RK4 unless written).
+    pub method: crate::method::Method,
 }
 
 /// One node: its plant, optional exosystem and optional node controller.

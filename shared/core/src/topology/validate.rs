@@ -7,6 +7,7 @@ use super::locate::{header_at, path_at};
 use super::raw::*;
 use super::spec::*;
 use super::unknown::{Unknown, blank_unknown};
+use crate::method::Method;
 use crate::models::ControllerMode;
 use serde::Deserialize;
 use std::ops::Range;
@@ -610,6 +611,16 @@ impl<'a> Checker<'a> {
         ) {
             return Err(self.err(&raw.span(), "simulation.stage_timeout_s", e.to_string()));
         }
+        // One of the tableaux' names (cosync_core::method); classic RK4 when not written.
+        let method = match &s.method {
+            Some(_) => {
+                let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                let chosen =
+                    self.choose(&s.method, &table, "simulation", "method", "method", &names)?;
+                Method::from_name(chosen).unwrap_or_default()
+            }
+            None => Method::default(),
+        };
         Ok(Simulation {
             h,
             t_end,
@@ -626,6 +637,7 @@ impl<'a> Checker<'a> {
                 None => None,
             },
             stage_timeout_s,
+            method,
         })
     }
 }

@@ -19,14 +19,15 @@ pub struct Request {
     pub in_process: Run,
 }
 
-/// `{"coordinator_pid", "h", "steps", "record_every", "participants"}`; every participant in
-/// the wire form of an agent configuration's.
+/// `{"coordinator_pid", "h", "steps", "record_every", "method", "participants"}`; every
+/// participant in the wire form of an agent configuration's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Run {
     pub coordinator_pid: u32,
     pub h: f64,
     pub steps: u64,
     pub record_every: u64,
+    pub method: super::method::Method,
     pub participants: Vec<Participant>,
 }
 
@@ -88,6 +89,7 @@ impl From<&ip::Request> for Request {
                 h: run.h,
                 steps: run.steps,
                 record_every: run.record_every,
+                method: run.method.into(),
                 participants: run.participants.iter().map(Into::into).collect(),
             },
         }
@@ -106,6 +108,7 @@ impl TryFrom<Request> for ip::Request {
                 h: run.h,
                 steps: run.steps,
                 record_every: run.record_every,
+                method: run.method.try_into()?,
                 participants: run
                     .participants
                     .into_iter()

@@ -4,7 +4,7 @@
 //!
 //! One file per message family: [`config`] (stdin line 1, `AgentConfig`, and its run facts),
 //! [`participant`] (the participant inside it: element, models, wiring), [`hello`] (stdout
-//! line 1) and [`start`] (stdin line 2); [`in_process`] has the request and reply lines of
+//! line 1) and [`start`] (stdin line 2), with the integration [`method`] it carries; [`in_process`] has the request and reply lines of
 //! `run --in-process` with custom plants. Each wire type is a plain serde struct or enum that
 //! mirrors a domain type (the messages of [`crate::protocol`], the models, elements and
 //! network of `cosync-core`, the service sizes of [`crate::transport`]) and converts to it
@@ -21,6 +21,7 @@ pub mod config;
 pub mod event;
 pub mod hello;
 pub mod in_process;
+pub mod method;
 pub mod participant;
 pub mod start;
 
@@ -47,6 +48,17 @@ pub enum InvalidConfig {
         if *both { "both" } else { "neither" }
     )]
     StateChange { both: bool },
+    #[error("{0}")]
+    Method(#[from] method::MethodError),
+}
+
+/// Why a start line was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum StartLineError {
+    #[error("{0}")]
+    Json(#[source] serde_json::Error),
+    #[error("{0}")]
+    Method(#[from] method::MethodError),
 }
 
 /// Why a configuration line was refused.
@@ -109,8 +121,9 @@ impl proto::Start {
     }
 
     /// Reads a start line; [`proto::check_start`] then checks it against the configuration.
-    pub fn from_line(text: &str) -> Result<Self, serde_json::Error> {
-        serde_json::from_str::<start::Start>(text).map(Into::into)
+    pub fn from_line(text: &str) -> Result<Self, StartLineError> {
+        let wire: start::Start = serde_json::from_str(text).map_err(StartLineError::Json)?;
+        Ok(wire.try_into()?)
     }
 }
 

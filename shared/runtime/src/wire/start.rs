@@ -6,11 +6,12 @@ use crate::transport as tr;
 use cosync_core::schedule;
 use serde::{Deserialize, Serialize};
 
-/// `{"plan", "rounds", "output", "inputs", "records"}`.
+/// `{"plan", "rounds", "method", "output", "inputs", "records"}`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Start {
     pub plan: Plan,
     pub rounds: u32,
+    pub method: super::method::Method,
     pub output: ServiceSpec,
     pub inputs: Vec<InputWiring>,
     pub records: ServiceSpec,
@@ -46,6 +47,7 @@ impl From<&proto::Start> for Start {
         Self {
             plan: (&s.plan).into(),
             rounds: s.rounds,
+            method: s.method.into(),
             output: (&s.output).into(),
             inputs: s
                 .inputs
@@ -60,11 +62,14 @@ impl From<&proto::Start> for Start {
     }
 }
 
-impl From<Start> for proto::Start {
-    fn from(s: Start) -> Self {
-        Self {
+impl TryFrom<Start> for proto::Start {
+    type Error = super::method::MethodError;
+
+    fn try_from(s: Start) -> Result<Self, Self::Error> {
+        Ok(Self {
             plan: s.plan.into(),
             rounds: s.rounds,
+            method: s.method.try_into()?,
             output: s.output.into(),
             inputs: s
                 .inputs
@@ -75,7 +80,7 @@ impl From<Start> for proto::Start {
                 })
                 .collect(),
             records: s.records.into(),
-        }
+        })
     }
 }
 

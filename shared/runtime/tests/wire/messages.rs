@@ -155,7 +155,7 @@ pub fn starts(network: &Network, hellos: &[Hello]) -> Vec<Start> {
     let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
     let sched =
         cosync_core::network::schedule(&network.participants, &ft).expect("no algebraic loop");
-    cosync_runtime::protocol::start_lines(network, hellos, &sched).lines
+    cosync_runtime::protocol::start_lines(network, hellos, &sched, Default::default()).lines
 }
 
 /// Every handshake line of every participant of `name`, as the wire carries them.

@@ -5,6 +5,7 @@
 
 use crate::messages as common;
 use cosync_core::element::{EdgeElement, EdgeLaw, ExosystemElement, NodeControl, PlantElement};
+use cosync_core::method::Method;
 use cosync_core::models::{
     ControllerMode, DynamicEdge, EdgeController, EdgeDynamics, Exosystem, NodeController,
     Nonlinearity, Plant, StackedExosystem,
@@ -16,7 +17,8 @@ use cosync_core::schedule::Plan;
 use cosync_core::topology::{CustomAgent, Location};
 use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, RunInfo, Start};
 use cosync_runtime::transport::{RunLocation, ServiceSpec};
-use cosync_runtime::wire::{ConfigError, InvalidConfig};
+use cosync_runtime::wire::method::MethodError;
+use cosync_runtime::wire::{ConfigError, InvalidConfig, StartLineError};
 use proptest::prelude::*;
 
 /// Equal, and equal in every bit: `Debug` prints each f64 as its shortest round-trip form,
@@ -361,19 +363,26 @@ fn service() -> impl Strategy<Value = ServiceSpec> {
 fn start() -> impl Strategy<Value = Start> {
     (
         (0usize..100, prop::option::of(0usize..100), 0usize..100),
-        any::<u32>(),
+        (any::<u32>(), prop::sample::select(Method::ALL.to_vec())),
         service(),
         prop::collection::vec((service(), text()), 0..4),
         service(),
     )
         .prop_map(
-            |((level, output_round, derivative_round), rounds, output, inputs, records)| Start {
+            |(
+                (level, output_round, derivative_round),
+                (rounds, method),
+                output,
+                inputs,
+                records,
+            )| Start {
                 plan: Plan {
                     level,
                     output_round,
                     derivative_round,
                 },
                 rounds,
+                method,
                 output,
                 inputs: inputs
                     .into_iter()
@@ -479,4 +488,38 @@ fn a_custom_element_must_carry_exactly_one_wiring() {
     );
     v["participant"]["element"]["node"] = node;
     assert!(AgentConfig::from_line(&v.to_string()).is_ok());
+}
+
+/// fig2-left's first start line as JSON, for editing.
+fn start1_json() -> serde_json::Value {
+    let network = common::network("fig2-left");
+    let hellos: Vec<Hello> = (0..network.participants.len())
+        .map(|i| common::hello(&common::config(&network, i)))
+        .collect();
+    serde_json::from_str(&common::starts(&network, &hellos)[0].to_line()).unwrap()
+}
+
+#[test]
+fn a_start_line_with_a_method_this_agent_does_not_run_is_refused() {
+    let mut v = start1_json();
+    assert_eq!(v["method"]["name"], "rk4");
+    assert!(Start::from_line(&v.to_string()).is_ok());
+    v["method"]["name"] = "rk9".into();
+    let e = Start::from_line(&v.to_string()).unwrap_err();
+    assert!(
+        matches!(&e, StartLineError::Method(MethodError::Unknown { name }) if name == "rk9"),
+        "{e:?}"
+    );
+    // A known name with other coefficients would not compute what the coordinator expects.
+    let mut v = start1_json();
+    v["method"]["b"]["num"][1] = 3.into();
+    let e = Start::from_line(&v.to_string()).unwrap_err();
+    assert!(
+        matches!(&e, StartLineError::Method(MethodError::Differs { name }) if name == "rk4"),
+        "{e:?}"
+    );
+    let mut v = start1_json();
+    v.as_object_mut().unwrap().remove("method");
+    let e = Start::from_line(&v.to_string()).unwrap_err();
+    assert!(e.to_string().contains("missing field `method`"), "{e}");
 }

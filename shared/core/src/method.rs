@@ -1,0 +1,464 @@
+//! The integration method as data: every explicit Runge–Kutta method cosync runs is a Butcher
+//! tableau here, and nothing else in the project knows a coefficient or a stage count. The
+//! stage clock ([`crate::clock`]) takes the stages and stage times from a [`Method`], every
+//! stage loop forms stage states and updates through [`Workspace`], and the start message
+//! carries the tableau to agents in other languages (docs/methods.md, docs/protocol.md).
+//!
+//! A step of an s-stage method with step h, from the committed state `X`:
+//!
+//! ```text
+//! K_1 = F(t_k, X)
+//! K_i = F(t_k + c_i h, X + h Σ_{j<i} a_ij K_j)      i = 2..s
+//! X+  = X + h Σ_j b_j K_j
+//! ```
+//!
+//! Each row (`a_i·` and `b`) is written over a common denominator as integer numerators,
+//! [`Weights`], and evaluated as `X + (h / den) · (num_1 K_1 + num_2 K_2 + …)`, left to right,
+//! terms with a zero numerator left out. That form keeps every coefficient exact on the wire
+//! and in every language, and it is the operation order cosync's classic RK4 has always had
+//! (`X + (h/2) K_1`, `X + h K_3`, `X + (h/6)(K_1 + 2 K_2 + 2 K_3 + K_4)`; `1·K` is exact), so
+//! `rk4` results are the same bytes as before methods became data.
+//!
+//! Written per state component: a participant advancing its own slice of the network's state
+//! computes exactly the numbers one integrator over the whole state would.
+
+/// One row of a tableau over a common denominator: the combination
+/// `(h / den) · Σ_j num[j] · K_{j+1}`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Weights {
+    pub den: i64,
+    /// One numerator per earlier stage (a row of `a`) or per stage (`b`).
+    pub num: &'static [i64],
+}
+
+impl Weights {
+    /// The coefficient of `K_{j+1}` as a number.
+    pub fn coefficient(&self, j: usize) -> f64 {
+        self.num[j] as f64 / self.den as f64
+    }
+}
+
+/// The embedded solution of an adaptive pair: its weights `b̂` and their order, for an error
+/// estimate `X+ − X̂+ = h Σ (b_j − b̂_j) K_j`. Data only: the lock-step acceptance that would
+/// use it is not part of a run yet.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Embedded {
+    pub b_hat: Weights,
+    pub order: u32,
+    /// First same as last: the last stage is evaluated at the new state, so an accepted
+    /// step's `K_s` is the next step's `K_1`.
+    pub fsal: bool,
+}
+
+/// A Butcher tableau of an explicit Runge–Kutta method (`a` strictly lower triangular).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tableau {
+    /// The name a topology writes (`[simulation] method`).
+    pub name: &'static str,
+    /// Order of convergence of `b`.
+    pub order: u32,
+    /// `c[i-1] = (num, den)`: stage i sits at `t_k + (num / den)·h`.
+    pub c: &'static [(i64, i64)],
+    /// `a[i-2]`: the row of stage i (i = 2..=s), with i − 1 numerators.
+    pub a: &'static [Weights],
+    pub b: Weights,
+    pub embedded: Option<Embedded>,
+}
+
+impl Tableau {
+    /// Stages per step.
+    pub fn stages(&self) -> u32 {
+        self.c.len() as u32
+    }
+
+    /// Offset `c_i` of stage `stage` (1-based) inside the step, as a fraction of h.
+    #[inline]
+    pub fn offset(&self, stage: u32) -> f64 {
+        let (num, den) = self.c[stage as usize - 1];
+        num as f64 / den as f64
+    }
+}
+
+/// Forward Euler (order 1).
+const EULER: Tableau = Tableau {
+    name: "euler",
+    order: 1,
+    c: &[(0, 1)],
+    a: &[],
+    b: Weights { den: 1, num: &[1] },
+    embedded: None,
+};
+
+/// Heun's method, the explicit trapezoidal rule (order 2).
+const HEUN: Tableau = Tableau {
+    name: "heun",
+    order: 2,
+    c: &[(0, 1), (1, 1)],
+    a: &[Weights { den: 1, num: &[1] }],
+    b: Weights {
+        den: 2,
+        num: &[1, 1],
+    },
+    embedded: None,
+};
+
+/// Kutta's third-order method.
+const KUTTA3: Tableau = Tableau {
+    name: "rk3",
+    order: 3,
+    c: &[(0, 1), (1, 2), (1, 1)],
+    a: &[
+        Weights { den: 2, num: &[1] },
+        Weights {
+            den: 1,
+            num: &[-1, 2],
+        },
+    ],
+    b: Weights {
+        den: 6,
+        num: &[1, 4, 1],
+    },
+    embedded: None,
+};
+
+/// The classic fourth-order Runge–Kutta method.
+const CLASSIC4: Tableau = Tableau {
+    name: "rk4",
+    order: 4,
+    c: &[(0, 1), (1, 2), (1, 2), (1, 1)],
+    a: &[
+        Weights { den: 2, num: &[1] },
+        Weights {
+            den: 2,
+            num: &[0, 1],
+        },
+        Weights {
+            den: 1,
+            num: &[0, 0, 1],
+        },
+    ],
+    b: Weights {
+        den: 6,
+        num: &[1, 2, 2, 1],
+    },
+    embedded: None,
+};
+
+/// A method a run can use: a name and its tableau. The default is classic RK4.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Method {
+    Euler,
+    Heun,
+    Kutta3,
+    #[default]
+    Rk4,
+}
+
+impl Method {
+    /// Every method, in order of their order.
+    pub const ALL: [Method; 4] = [Self::Euler, Self::Heun, Self::Kutta3, Self::Rk4];
+
+    /// Its tableau.
+    #[inline]
+    pub fn tableau(self) -> &'static Tableau {
+        match self {
+            Self::Euler => &EULER,
+            Self::Heun => &HEUN,
+            Self::Kutta3 => &KUTTA3,
+            Self::Rk4 => &CLASSIC4,
+        }
+    }
+
+    /// The name a topology writes.
+    pub fn name(self) -> &'static str {
+        self.tableau().name
+    }
+
+    /// The method of that name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// Every name, for error messages: `"euler", "heun", …`.
+    pub fn names() -> String {
+        Self::ALL
+            .iter()
+            .map(|m| format!("`{}`", m.name()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Stages per step.
+    #[inline]
+    pub fn stages(self) -> u32 {
+        self.tableau().stages()
+    }
+
+    /// Order of convergence.
+    pub fn order(self) -> u32 {
+        self.tableau().order
+    }
+
+    /// Offset `c_s` of stage `stage` (1-based) inside the step, as a fraction of h.
+    #[inline]
+    pub fn offset(self, stage: u32) -> f64 {
+        self.tableau().offset(stage)
+    }
+
+    /// Time of stage `stage` of step `step`: `t = (k + c_s)·h`, never accumulated.
+    #[inline]
+    pub fn stage_time(self, step: u64, stage: u32, h: f64) -> f64 {
+        (step as f64 + self.offset(stage)) * h
+    }
+}
+
+/// A method name that is none of the tableaux'.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method `{name}`: expected one of {names}", name = self.0, names = Method::names())]
+pub struct UnknownMethod(pub String);
+
+impl std::str::FromStr for Method {
+    type Err = UnknownMethod;
+
+    fn from_str(name: &str) -> Result<Self, UnknownMethod> {
+        Self::from_name(name).ok_or_else(|| UnknownMethod(name.to_string()))
+    }
+}
+
+/// The nonzero terms of a row, as `(stage index, numerator)`, and its denominator.
+#[derive(Clone, Debug)]
+struct Row {
+    den: f64,
+    terms: Vec<(usize, f64)>,
+}
+
+impl From<&Weights> for Row {
+    fn from(w: &Weights) -> Self {
+        Self {
+            den: w.den as f64,
+            terms: (w.num.iter().enumerate())
+                .filter(|(_, n)| **n != 0)
+                .map(|(j, &n)| (j, n as f64))
+                .collect(),
+        }
+    }
+}
+
+impl Row {
+    /// `num_1 K_1[i] + num_2 K_2[i] + …` over the nonzero terms, left to right.
+    #[inline]
+    fn sum(&self, k: &[Vec<f64>], i: usize) -> f64 {
+        let mut terms = self.terms.iter();
+        let Some(&(j, n)) = terms.next() else {
+            return 0.0;
+        };
+        let mut acc = n * k[j][i];
+        for &(j, n) in terms {
+            acc += n * k[j][i];
+        }
+        acc
+    }
+}
+
+/// Per-participant workspace of a method: the committed state, the current stage state and
+/// every stage's derivative, allocated once.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    pub x: Vec<f64>,
+    pub stage_x: Vec<f64>,
+    /// `k[s-1]` holds the derivative `K_s` of stage `s`.
+    pub k: Vec<Vec<f64>>,
+    /// The rows of stages 2..=s, then `b`.
+    rows: Vec<Row>,
+}
+
+impl Workspace {
+    pub fn new(method: Method, x0: &[f64]) -> Self {
+        let tableau = method.tableau();
+        Self {
+            x: x0.to_vec(),
+            stage_x: x0.to_vec(),
+            k: (0..tableau.stages()).map(|_| vec![0.0; x0.len()]).collect(),
+            rows: (tableau.a.iter())
+                .chain(std::iter::once(&tableau.b))
+                .map(Row::from)
+                .collect(),
+        }
+    }
+
+    /// After `K_s` is in `k[s-1]`: form the state of stage `s+1`, or commit after the last
+    /// stage (the stage state then holds the new committed state, i.e. stage 1 of the next
+    /// step).
+    #[inline]
+    pub fn advance(&mut self, stage: u32, h: f64) {
+        let row = &self.rows[stage as usize - 1];
+        let c = h / row.den;
+        if (stage as usize) < self.k.len() {
+            for (i, (o, xi)) in self.stage_x.iter_mut().zip(&self.x).enumerate() {
+                *o = xi + c * row.sum(&self.k, i);
+            }
+        } else {
+            for (i, xi) in self.x.iter_mut().enumerate() {
+                *xi += c * row.sum(&self.k, i);
+            }
+            self.stage_x.copy_from_slice(&self.x);
+        }
+    }
+}
+
+/// One step of `ẋ = f(x)` for a single system (used by model tests and examples).
+pub fn step(method: Method, x: &mut [f64], h: f64, mut f: impl FnMut(&[f64], &mut [f64])) {
+    let mut ws = Workspace::new(method, x);
+    for stage in 1..=method.stages() {
+        f(&ws.stage_x.clone(), &mut ws.k[stage as usize - 1]);
+        ws.advance(stage, h);
+    }
+    x.copy_from_slice(&ws.x);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ẋ = A x with A = [0 1; -2 -0.3]: the global error of each method shrinks as h^p.
+    #[test]
+    fn each_method_has_its_order_on_a_linear_system() {
+        let f = |x: &[f64], dx: &mut [f64]| {
+            dx[0] = x[1];
+            dx[1] = -2.0 * x[0] - 0.3 * x[1];
+        };
+        let t = 2.0;
+        let mut reference = vec![1.0, 0.0];
+        for _ in 0..20_000 {
+            step(Method::Rk4, &mut reference, 1e-4, f);
+        }
+        for method in Method::ALL {
+            let err = |h: f64| {
+                let mut x = vec![1.0, 0.0];
+                for _ in 0..(t / h).round() as usize {
+                    step(method, &mut x, h, f);
+                }
+                ((x[0] - reference[0]).powi(2) + (x[1] - reference[1]).powi(2)).sqrt()
+            };
+            let order = (err(0.02) / err(0.01)).log2();
+            let p = f64::from(method.order());
+            assert!(
+                (order - p).abs() < 0.2,
+                "{method:?}: observed order {order}"
+            );
+        }
+    }
+
+    #[test]
+    fn exponential_decay_matches_the_taylor_polynomial_of_the_order() {
+        // For ẋ = λx one step of an s-stage method of order p = s ≤ 4 multiplies by
+        // 1 + z + … + z^p/p!, z = λh.
+        let (lambda, h) = (-0.7, 0.1);
+        let z: f64 = lambda * h;
+        for method in Method::ALL {
+            let mut x = vec![1.0];
+            step(method, &mut x, h, |s, d| d[0] = lambda * s[0]);
+            let (mut expected, mut term) = (1.0, 1.0);
+            for n in 1..=method.order() {
+                term *= z / f64::from(n);
+                expected += term;
+            }
+            assert!((x[0] - expected).abs() < 1e-15, "{method:?}");
+        }
+    }
+
+    /// Row sums are the stage offsets, `Σ b = 1`, every row has one numerator per earlier
+    /// stage, and the order conditions up to each method's order (Butcher's trees up to 4
+    /// nodes) hold to rounding.
+    #[test]
+    fn tableaux_are_consistent_and_meet_their_order_conditions() {
+        for method in Method::ALL {
+            let t = method.tableau();
+            let s = t.stages() as usize;
+            assert_eq!(t.a.len(), s - 1, "{method:?}");
+            assert_eq!(t.b.num.len(), s, "{method:?}");
+            let a = |i: usize, j: usize| {
+                if i == 0 || j >= i {
+                    0.0
+                } else {
+                    t.a[i - 1].coefficient(j)
+                }
+            };
+            let c: Vec<f64> = (1..=s as u32).map(|i| t.offset(i)).collect();
+            for i in 1..s {
+                assert_eq!(t.a[i - 1].num.len(), i, "{method:?} row {}", i + 1);
+                let sum: f64 = (0..i).map(|j| a(i, j)).sum();
+                assert!((sum - c[i]).abs() < 1e-15, "{method:?} row {}", i + 1);
+            }
+            let b = |j: usize| t.b.coefficient(j);
+            let ac = |i: usize| (0..s).map(|j| a(i, j) * c[j]).sum::<f64>();
+            let ac2 = |i: usize| (0..s).map(|j| a(i, j) * c[j] * c[j]).sum::<f64>();
+            let aac = |i: usize| (0..s).map(|j| a(i, j) * ac(j)).sum::<f64>();
+            let sum = |g: &dyn Fn(usize) -> f64| (0..s).map(|j| b(j) * g(j)).sum::<f64>();
+            let conditions: [(u32, f64, f64); 8] = [
+                (1, sum(&|_| 1.0), 1.0),
+                (2, sum(&|j| c[j]), 1.0 / 2.0),
+                (3, sum(&|j| c[j] * c[j]), 1.0 / 3.0),
+                (3, sum(&ac), 1.0 / 6.0),
+                (4, sum(&|j| c[j].powi(3)), 1.0 / 4.0),
+                (4, sum(&|j| c[j] * ac(j)), 1.0 / 8.0),
+                (4, sum(&ac2), 1.0 / 12.0),
+                (4, sum(&aac), 1.0 / 24.0),
+            ];
+            for (order, got, want) in conditions {
+                if order <= t.order {
+                    assert!((got - want).abs() < 1e-15, "{method:?}: {got} vs {want}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn names_round_trip_and_rk4_is_the_default() {
+        for method in Method::ALL {
+            assert_eq!(Method::from_name(method.name()), Some(method));
+        }
+        assert_eq!(Method::default().name(), "rk4");
+        assert_eq!(Method::from_name("RK4"), None);
+    }
+
+    /// The generic evaluation is the operation order classic RK4 always had: written out
+    /// here as it was, compared bit for bit on values where rounding differs by order.
+    #[test]
+    fn rk4_is_the_classic_operation_order_bit_for_bit() {
+        let x0 = [0.1, -3.7, 1e-3, 12345.678];
+        let f = |x: &[f64], d: &mut [f64]| {
+            for (i, (di, xi)) in d.iter_mut().zip(x).enumerate() {
+                *di = (xi * 1.3 + i as f64).sin() / 3.0 - xi * xi * 0.1;
+            }
+        };
+        let h = 0.013;
+        let mut classic = x0.to_vec();
+        let (mut k1, mut k2, mut k3, mut k4, mut s) =
+            ([0.0; 4], [0.0; 4], [0.0; 4], [0.0; 4], [0.0; 4]);
+        for _ in 0..50 {
+            f(&classic, &mut k1);
+            for i in 0..4 {
+                s[i] = classic[i] + h / 2.0 * k1[i];
+            }
+            f(&s, &mut k2);
+            for i in 0..4 {
+                s[i] = classic[i] + h / 2.0 * k2[i];
+            }
+            f(&s, &mut k3);
+            for i in 0..4 {
+                s[i] = classic[i] + h * k3[i];
+            }
+            f(&s, &mut k4);
+            for i in 0..4 {
+                classic[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        let mut x = x0.to_vec();
+        for _ in 0..50 {
+            step(Method::default(), &mut x, h, f);
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&x), bits(&classic));
+    }
+}
