@@ -233,7 +233,11 @@ fn needs_python_example_matches_the_rust_example_bit_for_bit() {
 
 /// Graph G1 of the paper with Theorem 1 controllers, explicit initial states, and the plant
 /// and edge-default lines given.
-fn g1_topology(plant: impl Fn(usize, &str) -> String, edges: &str, controller: &str) -> String {
+pub(crate) fn g1_topology(
+    plant: impl Fn(usize, &str) -> String,
+    edges: &str,
+    controller: &str,
+) -> String {
     let x0 = ["[1.2, -0.7]", "[-2.1, 0.4]", "[0.3, 2.5]", "[-0.9, -1.6]"];
     let exo = [
         r#"{ model = "constant", w0 = [0.8] }"#,
@@ -274,7 +278,7 @@ controller = {controller}
     t
 }
 
-fn built_in_vdp(_: usize, x0: &str) -> String {
+pub(crate) fn built_in_vdp(_: usize, x0: &str) -> String {
     format!(r#"{{ model = "van-der-pol", nu = 1.0, x0 = {x0} }}"#)
 }
 

@@ -268,6 +268,7 @@ fn catalogue_covers_every_kind_of_mistake() {
         "h-negative",
         "t-end-below-h",
         "record-every-zero",
+        "method-unknown",
         "exosystem-not-dissipative",
         "edge-internal-model-without-exosystem",
         "command-does-not-exist",

@@ -19,6 +19,7 @@ mod independent;
 mod invariants;
 mod isolation;
 mod loops;
+mod methods;
 mod mimo;
 #[cfg(feature = "multi-host")]
 mod multi_host;

@@ -19,7 +19,7 @@
         cosync_agent.run_plant(MyPlant)
 
 The modules: `protocol` (handshake, command sequence), `barrier` (the control plane),
-`transport` (the iceoryx2 data plane), `rk4`, `control` (the node controller), `stage_loop`
+`transport` (the iceoryx2 data plane), `method` (the tableau of the start line), `control` (the node controller), `stage_loop`
 (the participant's loop), `params` and `sdk` (`Plant`, `Edge`, the adapters, `run_plant`,
 `run_edge`). docs/sdk.md of the cosync repository documents them.
 """

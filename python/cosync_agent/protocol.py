@@ -19,26 +19,16 @@ OP_SETUP, OP_PRIME, OP_ROUND, OP_EXIT = 1, 2, 3, 4
 #: Sequence numbers of the setup and prime commands.
 SETUP_SEQ, PRIME_SEQ = 1, 2
 
-#: Offset of stage s (1-based) inside the step, as a fraction of h (`cosync_core::rk4::STAGE_TIME`).
-STAGE_TIME = (0.0, 0.5, 0.5, 1.0)
 
-#: Stages per step.
-STAGES = 4
-
-
-def round_seq(k, s, r, rounds):
-    """The seq of round r of stage s of step k: `3 + ((4k + s - 1) F + r - 1)`."""
-    return 3 + ((k * 4 + (s - 1)) * rounds + (r - 1))
+def round_seq(k, s, r, rounds, stages):
+    """The seq of round r of stage s of step k, with S = `stages` stages per step (the start
+    line's `method.stages`): `3 + ((S k + s - 1) F + r - 1)`."""
+    return 3 + ((k * stages + (s - 1)) * rounds + (r - 1))
 
 
-def exit_seq(steps, rounds):
-    """The seq of the exit command: `3 + (4 steps + 1) F`."""
-    return 3 + (4 * steps + 1) * rounds
-
-
-def stage_time(k, s, h):
-    """`t = (k + c_s) h`, in the Rust agent's operation order."""
-    return (float(k) + STAGE_TIME[s - 1]) * h
+def exit_seq(steps, rounds, stages):
+    """The seq of the exit command: `3 + (S steps + 1) F`."""
+    return 3 + (stages * steps + 1) * rounds
 
 
 def is_recorded(k, every, steps):

@@ -1,5 +1,6 @@
 """The stage loop every participant runs (docs/protocol.md §5, `cosync_runtime::agent::serve`): the
-handshake, then setup, prime and every round of every RK4 stage in lock step, then exit.
+handshake, then setup, prime and every round of every stage of the run's method (the start
+line's `method`, `method.Method`) in lock step, then exit.
 
 `serve(config, element)` runs an *element*: any object with
 
@@ -21,7 +22,7 @@ from . import protocol
 from .barrier import Barrier, set_parent_death_signal
 from .errors import AgentError
 from .protocol import OP_EXIT, OP_PRIME, OP_ROUND, PRIME_SEQ, SETUP_SEQ
-from .rk4 import Workspace
+from .method import Method, Workspace
 from .transport import Transport
 
 #: Deliberate protocol faults, for testing that `coordinator check-agent` and the coordinator
@@ -88,6 +89,8 @@ def serve(config, element, fault=None, session=None):
         hello["x0"] = x0[:-1]
     protocol.write_line(hello)
     start = protocol.read_line("start line")
+    method = Method(start.get("method", {}))
+    stages = method.stages
 
     index = config["index"]
     barrier = Barrier(run["barrier"], protocol.secret_words(run["secret"]), index)
@@ -108,7 +111,7 @@ def serve(config, element, fault=None, session=None):
     if derivative_round not in wake:
         wake.append(derivative_round)
     slice_s = max(float(run["wait_slice_s"]), 0.01)
-    ws = Workspace(x0)
+    ws = Workspace(x0, method)
     offsets = []
     off = 0
     for i in inputs:
@@ -147,17 +150,17 @@ def serve(config, element, fault=None, session=None):
         if cmd is None:
             return
         _expect(cmd, PRIME_SEQ, OP_PRIME)
-        publish_outputs(k0, 1, protocol.stage_time(k0, 1, h))
+        publish_outputs(k0, 1, method.stage_time(k0, 1, h))
         barrier.done(PRIME_SEQ)
 
     for k in range(k0, steps + 1):
         last = k == steps
-        for s in range(1, 5):
+        for s in range(1, stages + 1):
             if last and s > 1:
                 break
-            t = protocol.stage_time(k, s, h)
+            t = method.stage_time(k, s, h)
             for r in wake:
-                seq = protocol.round_seq(k - k0, s, r, rounds)
+                seq = protocol.round_seq(k - k0, s, r, rounds, stages)
                 cmd = barrier.wait_for(r, seq, slice_s, alive)
                 if cmd is None:
                     return
@@ -188,11 +191,11 @@ def serve(config, element, fault=None, session=None):
                     if not last:
                         ws.advance(s, h)
                         if level == 0:
-                            nk, ns = (k, s + 1) if s < 4 else (k + 1, 1)
-                            publish_outputs(nk, ns, protocol.stage_time(nk, ns, h))
+                            nk, ns = method.next_stage(k, s)
+                            publish_outputs(nk, ns, method.stage_time(nk, ns, h))
                 barrier.done(seq)
 
-    seq = protocol.exit_seq(steps - k0, rounds)
+    seq = protocol.exit_seq(steps - k0, rounds, stages)
     cmd = barrier.wait_for(0, seq, slice_s, alive)
     if cmd is not None:
         _expect(cmd, seq, OP_EXIT)

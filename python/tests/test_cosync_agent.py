@@ -16,7 +16,19 @@ import unittest
 
 import cosync_agent
 from cosync_agent import barrier, protocol, transport
-from cosync_agent.rk4 import Workspace
+from cosync_agent.method import Method, Workspace
+
+#: Every method's `method` object of the start line, as the Rust wire writes it (the insta
+#: snapshot shared/runtime/tests/wire.rs pins).
+METHODS_SNAPSHOT = os.path.join(
+    os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "runtime", "tests", "snapshots", "wire__methods.snap"
+)
+
+
+def wire_methods():
+    with open(METHODS_SNAPSHOT) as f:
+        body = f.read().split("---\n", 2)[2]
+    return {m["name"]: m for m in (json.loads(line) for line in body.splitlines() if line.strip())}
 
 
 class WireLayout(unittest.TestCase):
@@ -44,23 +56,51 @@ class WireLayout(unittest.TestCase):
 
     def test_command_sequence(self):
         # setup 1, prime 2, then rounds; F = 2 rounds per stage.
-        self.assertEqual(protocol.round_seq(0, 1, 1, 2), 3)
-        self.assertEqual(protocol.round_seq(0, 1, 2, 2), 4)
-        self.assertEqual(protocol.round_seq(0, 2, 1, 2), 5)
-        self.assertEqual(protocol.round_seq(1, 1, 1, 2), 11)
+        # With 4 stages (rk4): setup 1, prime 2, then rounds; F = 2 rounds per stage.
+        self.assertEqual(protocol.round_seq(0, 1, 1, 2, 4), 3)
+        self.assertEqual(protocol.round_seq(0, 1, 2, 2, 4), 4)
+        self.assertEqual(protocol.round_seq(0, 2, 1, 2, 4), 5)
+        self.assertEqual(protocol.round_seq(1, 1, 1, 2, 4), 11)
+        # Two stages (heun): step 1 starts after 2 stages of 2 rounds.
+        self.assertEqual(protocol.round_seq(1, 1, 1, 2, 2), 7)
         # Exit follows the last round of the final step's single stage.
-        for steps, rounds in [(0, 1), (10, 1), (7, 3)]:
-            self.assertEqual(protocol.exit_seq(steps, rounds), protocol.round_seq(steps, 1, rounds, rounds) + 1)
-        self.assertEqual(protocol.stage_time(3, 2, 0.1), (3.0 + 0.5) * 0.1)
+        for stages in (1, 2, 3, 4):
+            for steps, rounds in [(0, 1), (10, 1), (7, 3)]:
+                self.assertEqual(
+                    protocol.exit_seq(steps, rounds, stages), protocol.round_seq(steps, 1, rounds, rounds, stages) + 1
+                )
+        rk4 = Method(wire_methods()["rk4"])
+        self.assertEqual(rk4.stage_time(3, 2, 0.1), (3.0 + 0.5) * 0.1)
 
     def test_rk4_workspace_is_classic_rk4(self):
         # x' = x from 1 with h = 0.1: one step is 1 + h + h^2/2 + h^3/6 + h^4/24.
-        ws, h = Workspace([1.0]), 0.1
+        ws, h = Workspace([1.0], Method(wire_methods()["rk4"])), 0.1
         for s in range(1, 5):
             ws.k[s - 1] = [ws.stage_x[0]]
             ws.advance(s, h)
         self.assertAlmostEqual(ws.x[0], 1 + h + h * h / 2 + h ** 3 / 6 + h ** 4 / 24, places=15)
         self.assertEqual(ws.stage_x, ws.x)
+
+    def test_every_method_multiplies_by_its_taylor_polynomial(self):
+        # x' = x from 1: one step of an s-stage method of order p = s <= 4 is sum h^n / n!.
+        h = 0.1
+        methods = wire_methods()
+        self.assertEqual(sorted(methods), ["euler", "heun", "rk3", "rk4"])
+        for name, wire in methods.items():
+            m = Method(wire)
+            ws = Workspace([1.0], m)
+            for s in range(1, m.stages + 1):
+                ws.k[s - 1] = [ws.stage_x[0]]
+                ws.advance(s, h)
+            expected = sum(h ** n / math.factorial(n) for n in range(m.order + 1))
+            self.assertAlmostEqual(ws.x[0], expected, places=15, msg=name)
+
+    def test_a_method_that_is_not_a_tableau_is_refused(self):
+        with self.assertRaises(cosync_agent.AgentError):
+            Method({})
+        bad = dict(wire_methods()["heun"], stages=3)
+        with self.assertRaises(cosync_agent.AgentError):
+            Method(bad)
 
 
 class ParamsLookups(unittest.TestCase):
