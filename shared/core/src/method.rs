@@ -385,10 +385,10 @@ mod tests {
                 }
             };
             let c: Vec<f64> = (1..=s as u32).map(|i| t.offset(i)).collect();
-            for i in 1..s {
+            for (i, ci) in c.iter().enumerate().skip(1) {
                 assert_eq!(t.a[i - 1].num.len(), i, "{method:?} row {}", i + 1);
                 let sum: f64 = (0..i).map(|j| a(i, j)).sum();
-                assert!((sum - c[i]).abs() < 1e-15, "{method:?} row {}", i + 1);
+                assert!((sum - ci).abs() < 1e-15, "{method:?} row {}", i + 1);
             }
             let b = |j: usize| t.b.coefficient(j);
             let ac = |i: usize| (0..s).map(|j| a(i, j) * c[j]).sum::<f64>();
