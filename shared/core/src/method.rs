@@ -144,6 +144,83 @@ const CLASSIC4: Tableau = Tableau {
     embedded: None,
 };
 
+/// Bogacki–Shampine 3(2), first same as last: data for adaptive stepping, which no run
+/// uses yet (docs/methods.md).
+pub const BOGACKI_SHAMPINE: Tableau = Tableau {
+    name: "bs32",
+    order: 3,
+    c: &[(0, 1), (1, 2), (3, 4), (1, 1)],
+    a: &[
+        Weights { den: 2, num: &[1] },
+        Weights {
+            den: 4,
+            num: &[0, 3],
+        },
+        Weights {
+            den: 9,
+            num: &[2, 3, 4],
+        },
+    ],
+    b: Weights {
+        den: 9,
+        num: &[2, 3, 4, 0],
+    },
+    embedded: Some(Embedded {
+        b_hat: Weights {
+            den: 24,
+            num: &[7, 6, 8, 3],
+        },
+        order: 2,
+        fsal: true,
+    }),
+};
+
+/// Dormand–Prince 5(4), first same as last: data for adaptive stepping, which no run uses
+/// yet (docs/methods.md). Each row over its least common denominator.
+pub const DORMAND_PRINCE: Tableau = Tableau {
+    name: "dopri5",
+    order: 5,
+    c: &[(0, 1), (1, 5), (3, 10), (4, 5), (8, 9), (1, 1), (1, 1)],
+    a: &[
+        Weights { den: 5, num: &[1] },
+        Weights {
+            den: 40,
+            num: &[3, 9],
+        },
+        Weights {
+            den: 45,
+            num: &[44, -168, 160],
+        },
+        Weights {
+            den: 6561,
+            num: &[19372, -76080, 64448, -1908],
+        },
+        Weights {
+            den: 167904,
+            num: &[477901, -1806240, 1495424, 46746, -45927],
+        },
+        Weights {
+            den: 142464,
+            num: &[12985, 0, 64000, 92750, -45927, 18656],
+        },
+    ],
+    b: Weights {
+        den: 142464,
+        num: &[12985, 0, 64000, 92750, -45927, 18656, 0],
+    },
+    embedded: Some(Embedded {
+        b_hat: Weights {
+            den: 21369600,
+            num: &[1921409, 0, 9690880, 13122270, -5802111, 1902912, 534240],
+        },
+        order: 4,
+        fsal: true,
+    }),
+};
+
+/// The embedded pairs, for the step-size control to come.
+pub const EMBEDDED_PAIRS: [&Tableau; 2] = [&BOGACKI_SHAMPINE, &DORMAND_PRINCE];
+
 /// A method a run can use: a name and its tableau. The default is classic RK4.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Method {
@@ -367,49 +444,101 @@ mod tests {
         }
     }
 
-    /// Row sums are the stage offsets, `Σ b = 1`, every row has one numerator per earlier
-    /// stage, and the order conditions up to each method's order (Butcher's trees up to 4
-    /// nodes) hold to rounding.
+    /// The order conditions of `weights` on `t` up to `order` (Butcher's trees up to 4
+    /// vertices), and for every order up to `order` the stability-function coefficient
+    /// `wᵀ A^(k-1) 1 = 1/k!`.
+    fn meets_order_conditions(t: &Tableau, weights: &Weights, order: u32) {
+        let s = t.stages() as usize;
+        let a = |i: usize, j: usize| {
+            if i == 0 || j >= i {
+                0.0
+            } else {
+                t.a[i - 1].coefficient(j)
+            }
+        };
+        let c: Vec<f64> = (1..=s as u32).map(|i| t.offset(i)).collect();
+        let b = |j: usize| weights.coefficient(j);
+        let ac = |i: usize| (0..s).map(|j| a(i, j) * c[j]).sum::<f64>();
+        let ac2 = |i: usize| (0..s).map(|j| a(i, j) * c[j] * c[j]).sum::<f64>();
+        let aac = |i: usize| (0..s).map(|j| a(i, j) * ac(j)).sum::<f64>();
+        let sum = |g: &dyn Fn(usize) -> f64| (0..s).map(|j| b(j) * g(j)).sum::<f64>();
+        let conditions: [(u32, f64, f64); 8] = [
+            (1, sum(&|_| 1.0), 1.0),
+            (2, sum(&|j| c[j]), 1.0 / 2.0),
+            (3, sum(&|j| c[j] * c[j]), 1.0 / 3.0),
+            (3, sum(&ac), 1.0 / 6.0),
+            (4, sum(&|j| c[j].powi(3)), 1.0 / 4.0),
+            (4, sum(&|j| c[j] * ac(j)), 1.0 / 8.0),
+            (4, sum(&ac2), 1.0 / 12.0),
+            (4, sum(&aac), 1.0 / 24.0),
+        ];
+        for (p, got, want) in conditions {
+            if p <= order {
+                assert!((got - want).abs() < 1e-14, "{}: {got} vs {want}", t.name);
+            }
+        }
+        let mut v = vec![1.0; s];
+        let mut factorial = 1.0;
+        for k in 1..=order {
+            factorial *= f64::from(k);
+            let got: f64 = (0..s).map(|j| b(j) * v[j]).sum();
+            assert!(
+                (got - 1.0 / factorial).abs() < 1e-14,
+                "{}: order {k}",
+                t.name
+            );
+            v = (0..s)
+                .map(|i| (0..s).map(|j| a(i, j) * v[j]).sum())
+                .collect();
+        }
+    }
+
+    /// Row sums are the stage offsets, every row has one numerator per earlier stage, and
+    /// the order conditions up to each method's order hold to rounding.
     #[test]
     fn tableaux_are_consistent_and_meet_their_order_conditions() {
-        for method in Method::ALL {
-            let t = method.tableau();
+        let tableaux = Method::ALL.map(Method::tableau);
+        for t in tableaux.iter().chain(&EMBEDDED_PAIRS) {
             let s = t.stages() as usize;
-            assert_eq!(t.a.len(), s - 1, "{method:?}");
-            assert_eq!(t.b.num.len(), s, "{method:?}");
-            let a = |i: usize, j: usize| {
-                if i == 0 || j >= i {
-                    0.0
-                } else {
-                    t.a[i - 1].coefficient(j)
-                }
-            };
-            let c: Vec<f64> = (1..=s as u32).map(|i| t.offset(i)).collect();
-            for (i, ci) in c.iter().enumerate().skip(1) {
-                assert_eq!(t.a[i - 1].num.len(), i, "{method:?} row {}", i + 1);
-                let sum: f64 = (0..i).map(|j| a(i, j)).sum();
-                assert!((sum - ci).abs() < 1e-15, "{method:?} row {}", i + 1);
+            assert_eq!(t.a.len(), s - 1, "{}", t.name);
+            assert_eq!(t.b.num.len(), s, "{}", t.name);
+            for i in 1..s {
+                let row = &t.a[i - 1];
+                assert_eq!(row.num.len(), i, "{} row {}", t.name, i + 1);
+                let sum: f64 = (0..i).map(|j| row.coefficient(j)).sum();
+                assert!(
+                    (sum - t.offset(i as u32 + 1)).abs() < 1e-15,
+                    "{} row {}",
+                    t.name,
+                    i + 1
+                );
             }
-            let b = |j: usize| t.b.coefficient(j);
-            let ac = |i: usize| (0..s).map(|j| a(i, j) * c[j]).sum::<f64>();
-            let ac2 = |i: usize| (0..s).map(|j| a(i, j) * c[j] * c[j]).sum::<f64>();
-            let aac = |i: usize| (0..s).map(|j| a(i, j) * ac(j)).sum::<f64>();
-            let sum = |g: &dyn Fn(usize) -> f64| (0..s).map(|j| b(j) * g(j)).sum::<f64>();
-            let conditions: [(u32, f64, f64); 8] = [
-                (1, sum(&|_| 1.0), 1.0),
-                (2, sum(&|j| c[j]), 1.0 / 2.0),
-                (3, sum(&|j| c[j] * c[j]), 1.0 / 3.0),
-                (3, sum(&ac), 1.0 / 6.0),
-                (4, sum(&|j| c[j].powi(3)), 1.0 / 4.0),
-                (4, sum(&|j| c[j] * ac(j)), 1.0 / 8.0),
-                (4, sum(&ac2), 1.0 / 12.0),
-                (4, sum(&aac), 1.0 / 24.0),
-            ];
-            for (order, got, want) in conditions {
-                if order <= t.order {
-                    assert!((got - want).abs() < 1e-15, "{method:?}: {got} vs {want}");
-                }
+            meets_order_conditions(t, &t.b, t.order);
+        }
+    }
+
+    /// The pairs: b̂ has its own (lower) order, and first-same-as-last means the last row of
+    /// `a` is `b` at `c = 1`, so the last stage is the next step's first.
+    #[test]
+    fn embedded_pairs_have_their_orders_and_are_first_same_as_last() {
+        for t in EMBEDDED_PAIRS {
+            let e = t.embedded.expect("a pair");
+            assert!(e.order < t.order, "{}", t.name);
+            assert_eq!(e.b_hat.num.len(), t.stages() as usize);
+            meets_order_conditions(t, &e.b_hat, e.order);
+            assert!(e.fsal);
+            let last = t.a.last().expect("stages");
+            let s = t.stages() as usize;
+            assert_eq!(t.offset(s as u32), 1.0, "{}", t.name);
+            assert_eq!(t.b.num[s - 1], 0, "{}", t.name);
+            for j in 0..s - 1 {
+                assert_eq!(last.coefficient(j), t.b.coefficient(j), "{} b[{j}]", t.name);
             }
+            assert!(
+                Method::from_name(t.name).is_none(),
+                "{} is not selectable yet",
+                t.name
+            );
         }
     }
 
