@@ -192,7 +192,7 @@ pub fn add_to_report(topology: &Topology, report: &mut String) -> Result<(), Err
     Ok(())
 }
 
-/// `run`'s warnings about FMU plants: a Co-Simulation FMU is not stage-exact.
+/// `run`'s warnings about FMU plants: a Co-Simulation FMU is not stage-exact, and assumes rk4.
 pub fn run_warnings(topology: &Topology) -> Vec<String> {
     let mut out = Vec::new();
     for (i, node) in topology.nodes.iter().enumerate() {
@@ -211,6 +211,15 @@ pub fn run_warnings(topology: &Topology) -> Vec<String> {
                 i + 1,
                 params.path
             ));
+            let method = topology.simulation.method;
+            if method != cosync_core::method::Method::default() {
+                out.push(format!(
+                    "warning: node {}: {} is a Co-Simulation FMU, whose slope through the stages is chosen for classic RK4's weights: with method `{}` its states are not the FMU's y(t + h) (docs/methods.md)",
+                    i + 1,
+                    params.path,
+                    method.name()
+                ));
+            }
         }
     }
     out
