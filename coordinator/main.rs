@@ -4,52 +4,23 @@
 //! Exit codes: 0 success, 1 the run failed (results so far are kept), 2 bad input
 //! (nothing was run), 130 interrupted (Ctrl-C or SIGTERM; results so far are kept).
 
-mod bench;
-#[cfg(feature = "multi-host")]
-mod bench_hosts;
 // The built-in agents' `main`, which `__agent` runs (agents/builtin.rs).
 #[path = "../agents/builtin.rs"]
 mod builtin;
-mod check;
-mod check_agent;
-#[cfg(feature = "fmi")]
-mod check_fmu;
-mod checkpoint;
-mod cpu_placement;
-mod drive;
 mod error;
-mod events;
-mod find;
-mod floor;
-#[cfg(feature = "multi-host")]
-mod host;
-mod in_process_custom;
-mod limits;
-mod load;
-mod metrics;
-mod output;
-mod overrides;
-mod placement;
 mod plot;
-mod probe;
-mod procfs;
-mod progress;
-#[cfg(feature = "multi-host")]
-mod relay;
-#[cfg(feature = "multi-host")]
-mod remote;
-mod results_dir;
-mod run;
-mod rundir;
-mod spawn;
-mod summary;
-mod sweep;
-#[cfg(feature = "multi-host")]
-mod zenoh_link;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+
+use cosync_bench::{bench, floor};
+use cosync_conformance::check_agent;
+#[cfg(feature = "multi-host")]
+use cosync_multihost::{host, relay};
+#[cfg(feature = "fmi")]
+use cosync_runner::check_fmu;
+use cosync_runner::{check, find, run, sweep};
 
 use crate::error::{Error, Outcome};
 
@@ -112,7 +83,7 @@ enum Command {
     },
     /// Internal: run as the built-in agent of this kind, as `plant-agent`, `exosystem-agent`
     /// and `edge-agent` do (started by `run` when those executables are not beside the
-    /// coordinator; see coordinator/find.rs).
+    /// coordinator; see runner/src/find.rs).
     #[command(name = "__agent", hide = true)]
     Agent {
         kind: find::AgentKind,
@@ -126,7 +97,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before anything else, so that an agent started this way is the separate one exactly.
     if let Command::Agent { kind, .. } = cli.command {
-        find::agent_main(kind);
+        agent_main(kind);
     }
     #[cfg(feature = "multi-host")]
     if let Command::Relay(args) = &cli.command {
@@ -148,14 +119,14 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let result = match cli.command {
-        Command::Run(args) => run::main(args),
+        Command::Run(args) => run::main(args).map_err(Error::from),
         Command::Plot(args) => plot::main(&args),
-        Command::Sweep(args) => sweep::main(args),
-        Command::Check(args) => check::main(args),
-        Command::CheckAgent(args) => check_agent::main(args),
+        Command::Sweep(args) => sweep::main(args).map_err(Error::from),
+        Command::Check(args) => check::main(args).map_err(Error::from),
+        Command::CheckAgent(args) => check_agent::main(args).map_err(Error::from),
         #[cfg(feature = "fmi")]
-        Command::CheckFmu(args) => check_fmu::main(args),
-        Command::Bench(args) => bench::main(args),
+        Command::CheckFmu(args) => check_fmu::main(args).map_err(Error::from),
+        Command::Bench(args) => bench::main(args).map_err(Error::from),
         Command::FloorParticipant {
             barrier,
             secret,
@@ -167,12 +138,21 @@ fn main() -> ExitCode {
         } => floor::participant(&barrier, &secret, index, stages, group, groups, next)
             .map(|()| Outcome::Success)
             .map_err(Error::from),
-        Command::Agent { kind, .. } => find::agent_main(kind),
+        Command::Agent { kind, .. } => agent_main(kind),
         #[cfg(feature = "multi-host")]
-        Command::Host(args) => host::main(args),
+        Command::Host(args) => host::main(args).map_err(Error::from),
         #[cfg(feature = "multi-host")]
         Command::Relay(_) => unreachable!("handled above"),
     };
     // The one place that prints how a command ended and turns it into the exit code.
     error::report(result)
+}
+
+/// `coordinator __agent KIND`: what `plant-agent` and the others do, under their name, so
+/// that `ps`, `pgrep plant-agent` and `/proc/<pid>/comm` show the same either way.
+fn agent_main(kind: find::AgentKind) -> ! {
+    let name = std::ffi::CString::new(kind.program()).expect("no NUL in a program name");
+    let _ = rustix::thread::set_name(&name);
+    let code = crate::builtin::run(kind.participant());
+    std::process::exit(i32::from(code))
 }

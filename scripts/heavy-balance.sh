@@ -5,7 +5,7 @@
 # WINDOW_S later it reads every
 # participant's CPU time (/proc/<pid>/schedstat) and allowed CPUs, then prints each
 # participant's CPU ms over the window, the CPU it ran on, and the sum per CPU — the balance
-# the placement achieved (coordinator/cpu_placement.rs re-pins by measured cost after step 12).
+# the placement achieved (runner/src/cpu_placement.rs re-pins by measured cost after step 12).
 # CPU time is what each participant computed, so the balance is readable under load too.
 #
 #   scripts/heavy-balance.sh [BIN_DIR] [DIMS] [STEPS] [FROM_S] [WINDOW_S]

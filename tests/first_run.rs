@@ -445,7 +445,7 @@ fn a_panicking_agent_is_reported_with_its_panic_message() {
 }
 
 /// The separate agents cargo builds answer `--build-id` with the coordinator's own id, so the
-/// coordinator uses them (a stale one would be skipped: coordinator/find.rs unit tests).
+/// coordinator uses them (a stale one would be skipped: runner/src/find.rs unit tests).
 #[test]
 fn separate_agents_and_the_coordinator_share_one_build_id() {
     let own = Command::new(env!("CARGO_BIN_EXE_coordinator"))

@@ -239,7 +239,7 @@ fn the_core_does_no_io() {
 #[test]
 fn libraries_read_no_files() {
     // The topology format is parsed from text in the core (`topology::parse`); reading a
-    // topology file is the coordinator's job (coordinator/load.rs), never a library's.
+    // topology file is the run orchestration's job (runner/src/load.rs), never a library's.
     let reads = library_lines(|l| {
         ["read_to_string", "fs::read(", "File::open", "OpenOptions"]
             .iter()
@@ -293,9 +293,21 @@ fn the_core_has_no_stringly_typed_errors() {
 
 #[test]
 fn only_the_zenoh_link_knows_zenoh_and_only_with_the_multi_host_feature() {
-    // Issue #13: every use of the zenoh crate is in coordinator/zenoh_link.rs.
+    // Every use of the zenoh crate is in multihost/src/zenoh_link.rs.
     let mut users = Vec::new();
-    for dir in ["coordinator", "shared", "agents", "edges", "examples"] {
+    for dir in [
+        "coordinator",
+        "runner",
+        "run-results",
+        "plots",
+        "multihost",
+        "bench",
+        "conformance",
+        "shared",
+        "agents",
+        "edges",
+        "examples",
+    ] {
         for file in rust_files(&repo().join(dir)) {
             let text = std::fs::read_to_string(&file).unwrap();
             for line in code_lines(&without_tests(&text)) {
@@ -312,7 +324,7 @@ fn only_the_zenoh_link_knows_zenoh_and_only_with_the_multi_host_feature() {
         .collect();
     assert_eq!(
         files.into_iter().collect::<Vec<_>>(),
-        vec!["coordinator/zenoh_link.rs".to_string()],
+        vec!["multihost/src/zenoh_link.rs".to_string()],
         "zenoh outside its module: {users:#?}"
     );
     // The default build (the quick start) does not compile Zenoh at all.

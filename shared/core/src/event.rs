@@ -2,7 +2,7 @@
 //! a participant's element may be replaced (a removed edge, a changed parameter: the element
 //! rebuilt from the interval's configuration) and state components set or kicked. The
 //! in-process reference and every participant process call [`apply`] at the same boundary,
-//! so both run modes stay identical bit for bit. Built by `coordinator/events.rs`.
+//! so both run modes stay identical bit for bit. Built by `runner/src/events.rs`.
 
 use crate::element::Element;
 use crate::network::ElementConfig;

@@ -14,6 +14,7 @@ pub mod checkpoint;
 pub mod clock;
 pub mod element;
 pub mod event;
+pub mod exit;
 pub mod graph;
 pub mod integrator;
 pub mod models;

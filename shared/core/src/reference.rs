@@ -41,7 +41,7 @@ pub enum RunError {
     #[error("writing results failed: {0}")]
     Sink(crate::record::SinkError),
     /// The process that computed the run stopped before its end (an in-process run of
-    /// custom plants in their agent's process: coordinator/in_process_custom.rs).
+    /// custom plants in their agent's process: runner/src/in_process_custom.rs).
     #[error("{0}")]
     Process(String),
 }

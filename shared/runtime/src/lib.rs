@@ -10,7 +10,7 @@
 
 /// A hash of the core's and this crate's sources and versions (shared/runtime/build.rs): the
 /// built-in agent executables print it for `--build-id`, and the coordinator uses a separate
-/// agent only when its id equals its own (coordinator/find.rs).
+/// agent only when its id equals its own (runner/src/find.rs).
 pub const BUILD_ID: &str = env!("COSYNC_BUILD_ID");
 
 // Test-only fault injection (the `fault-injection` feature).

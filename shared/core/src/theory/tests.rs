@@ -1,5 +1,5 @@
 //! The typed theory on the paper's scenarios: one [`Verdict`] per scenario, failing
-//! hypotheses with their numbers. (The wording is tested in `coordinator/check.rs`.)
+//! hypotheses with their numbers. (The wording is tested in `runner/src/check.rs`.)
 
 use super::*;
 use crate::models::{ControllerMode, Nonlinearity, Plant};

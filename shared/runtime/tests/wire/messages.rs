@@ -1,4 +1,4 @@
-//! The messages of a run's handshake, built the way the coordinator (coordinator/drive.rs)
+//! The messages of a run's handshake, built the way the coordinator (runner/src/drive.rs)
 //! and the agents (shared/runtime/src/agent.rs) build them, for the snapshot and round-trip
 //! tests.
 
@@ -150,7 +150,7 @@ pub fn hello(config: &AgentConfig) -> Hello {
 }
 
 /// The start lines, sized by the run's one sizing ([`cosync_runtime::protocol::start_lines`],
-/// which coordinator/drive.rs and check-agent call), so the snapshots pin it too.
+/// which runner/src/drive.rs and check-agent call), so the snapshots pin it too.
 pub fn starts(network: &Network, hellos: &[Hello]) -> Vec<Start> {
     let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
     let sched =

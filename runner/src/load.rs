@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use cosync_core::topology::{self, Topology, TopologyError};
 
 /// The embedded default scenario: the paper's Fig. 2 left (Theorem 1 at the nodes on G1).
-pub const DEFAULT_TOPOLOGY: &str = include_str!("../topologies/fig2-left.toml");
+pub const DEFAULT_TOPOLOGY: &str = include_str!("../../topologies/fig2-left.toml");
 pub const DEFAULT_NAME: &str = "fig2-left.toml (embedded default)";
 
 /// The largest topology file read by default: 16 MiB. A 100,000-node ring written one edge per

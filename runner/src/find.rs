@@ -37,7 +37,8 @@ impl AgentKind {
         }
     }
 
-    fn participant(self) -> ParticipantKind {
+    /// The participant kind this agent runs.
+    pub fn participant(self) -> ParticipantKind {
         match self {
             Self::Plant => ParticipantKind::Plant,
             Self::Exosystem => ParticipantKind::Exosystem,
@@ -62,15 +63,6 @@ impl AgentKind {
             Self::Edge => "edge",
         }
     }
-}
-
-/// `coordinator __agent KIND`: what `plant-agent` and the others do, under their name, so
-/// that `ps`, `pgrep plant-agent` and `/proc/<pid>/comm` show the same either way.
-pub fn agent_main(kind: AgentKind) -> ! {
-    let name = std::ffi::CString::new(kind.program()).expect("no NUL in a program name");
-    let _ = rustix::thread::set_name(&name);
-    let code = crate::builtin::run(kind.participant());
-    std::process::exit(i32::from(code))
 }
 
 /// How to start one participant process.

@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::{At, process_state};
+use super::{At, Describe, process_state};
 
 #[test]
 fn places_in_a_run_are_described_and_classified() {

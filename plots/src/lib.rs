@@ -19,7 +19,10 @@ mod decimate;
 mod draw;
 mod figures;
 mod info;
-mod sweep;
+pub mod sweep;
+
+// `is_gain`: which columns are adaptive gains, as the metrics name them.
+use cosync_results::metrics;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -34,20 +37,6 @@ pub use info::{edges_json, nodes_json};
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt).
 static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-
-/// `coordinator plot` arguments.
-#[derive(clap::Args, Debug)]
-pub struct PlotArgs {
-    /// Output directory of `coordinator run`.
-    pub dir: PathBuf,
-    /// Only lines computed from trajectory.csv columns matching this regular expression
-    /// (e.g. 'node[12]\.' or '\.y$'), plus columns.png with the matching columns themselves.
-    #[arg(long, value_name = "REGEX")]
-    pub columns: Option<String>,
-    /// Only records with A ≤ t ≤ B (seconds); either end may be left open: 10: or :20.
-    #[arg(long, value_name = "A:B", allow_hyphen_values = true)]
-    pub t_range: Option<String>,
-}
 
 /// What to draw: everything by default.
 #[derive(Debug, Default)]
@@ -148,6 +137,15 @@ pub enum PlotError {
     /// Reading the run's files or drawing failed (exit 1); the whole chain of causes.
     #[error("{0:#}")]
     Failed(#[from] anyhow::Error),
+}
+
+impl cosync_core::exit::ExitStatus for PlotError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::Failed(_) => cosync_core::exit::EXIT_FAILED,
+            _ => cosync_core::exit::EXIT_BAD_INPUT,
+        }
+    }
 }
 
 /// Registers the embedded font as plotters' `sans-serif` (once per process).
@@ -270,33 +268,6 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
         files,
         skipped,
     })
-}
-
-/// `coordinator plot DIR [--columns REGEX] [--t-range A:B]`: draws the figures and prints
-/// the report (the error: no trajectory.csv or bad options, exit code 2; drawing failed, 1).
-pub fn main(args: &PlotArgs) -> Result<crate::error::Outcome, crate::error::Error> {
-    let dir = &args.dir;
-    if !dir.join("trajectory.csv").is_file() && dir.join("sweep.csv").is_file() {
-        // A sweep's folder: each metric against each swept parameter.
-        let r = sweep::plot(dir).map_err(PlotError::Failed)?;
-        let mut text = format!(
-            "{} sweep figures ({} files, PNG and SVG) in {}\n",
-            r.files.len() / 2,
-            r.files.len(),
-            dir.join("plots").display()
-        );
-        for s in &r.skipped {
-            text.push_str(&format!("not drawn: {s}\n"));
-        }
-        return Ok(crate::error::Outcome::Report(text));
-    }
-    if !dir.join("trajectory.csv").is_file() {
-        return Err(PlotError::NoRun(dir.clone()).into());
-    }
-    let options = Options::parse(args.columns.as_deref(), args.t_range.as_deref())
-        .map_err(PlotError::from)?;
-    plot_dir(dir, &options)?.print();
-    Ok(crate::error::Outcome::Success)
 }
 
 #[cfg(test)]

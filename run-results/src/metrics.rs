@@ -780,9 +780,12 @@ mod tests {
     /// function) equal the batch computation over all its records.
     #[test]
     fn streamed_metrics_equal_the_batch_ones_on_a_recorded_run() {
-        let topology =
-            cosync_core::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
-                .expect("the default topology parses");
+        let topology = cosync_core::topology::parse(
+            include_str!("../../topologies/fig2-left.toml"),
+            "fig2-left",
+            None,
+        )
+        .expect("the default topology parses");
         let network = Network::build(&topology);
         let params = cosync_core::reference::RunParams {
             h: topology.simulation.h,
@@ -854,9 +857,12 @@ mod tests {
     /// The metrics hold the same memory after 10 records as after 100,000.
     #[test]
     fn metrics_memory_does_not_grow_with_the_records() {
-        let topology =
-            cosync_core::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
-                .expect("the default topology parses");
+        let topology = cosync_core::topology::parse(
+            include_str!("../../topologies/fig2-left.toml"),
+            "fig2-left",
+            None,
+        )
+        .expect("the default topology parses");
         let network = Network::build(&topology);
         let mut rows = Rows::default();
         let stop = std::sync::atomic::AtomicBool::new(false);

@@ -100,7 +100,7 @@ pub struct End {
     pub failed_at: Option<Place>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interrupted_at: Option<Place>,
-    /// What `plot` reads per node and edge (`crate::plot::nodes_json`, `edges_json`).
+    /// What `plot` reads per node and edge (`cosync_plots::nodes_json`, `edges_json`).
     pub nodes: Value,
     pub edges: Value,
     /// RK4 steps fully integrated, and `steps_completed · h`.
@@ -122,10 +122,42 @@ pub struct Processes {
     pub setup_s: Option<f64>,
     /// `setup_s` phase by phase (absent when setup did not finish).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub setup_phases: Option<crate::drive::SetupPhases>,
+    pub setup_phases: Option<SetupPhases>,
     /// Absent for a run that failed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rounds_per_stage: Option<u32>,
+}
+
+/// How long each phase of a run's setup took, in seconds (they add up to `setup_s`): where a
+/// large run's start goes (issue #15: 1,024 participants).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct SetupPhases {
+    /// Spawning every participant process.
+    pub spawn_s: f64,
+    /// Until every participant's hello line arrived (their exec, start-up and handshake).
+    pub hello_s: f64,
+    /// The start lines, then until every participant reported its services connected.
+    pub connect_s: f64,
+    /// The priming command (the outputs at t = 0) and the coordinator's own connections.
+    pub prime_s: f64,
+}
+
+/// Where in a run something happened.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum At {
+    /// Spawning and the stdin/stdout handshake.
+    Start,
+    /// Connecting the iceoryx2 services.
+    Setup,
+    /// Level-0 participants publishing their outputs of step 0.
+    Prime,
+    /// One round of one RK4 stage.
+    Round {
+        step: u64,
+        stage: u32,
+        round: u32,
+        t: f64,
+    },
 }
 
 /// Where a run stopped: a stage round (`step`, `stage`, `round`, `t`), a step boundary
@@ -155,9 +187,8 @@ impl Place {
     }
 }
 
-impl From<crate::drive::At> for Place {
-    fn from(at: crate::drive::At) -> Self {
-        use crate::drive::At;
+impl From<At> for Place {
+    fn from(at: At) -> Self {
         let phase = |p| Self {
             phase: Some(p),
             ..Self::default()
@@ -320,7 +351,7 @@ mod tests {
             removed_dead_runs: Vec::new(),
             error: Some("node3 died".into()),
             failed_participant: Some("node3".into()),
-            failed_at: Some(crate::drive::At::Prime.into()),
+            failed_at: Some(At::Prime.into()),
             interrupted_at: None,
             nodes: json!([]),
             edges: json!([]),
@@ -395,7 +426,6 @@ mod tests {
 
     #[test]
     fn places_read_as_before() {
-        use crate::drive::At;
         let round = At::Round {
             step: 3,
             stage: 2,

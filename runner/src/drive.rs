@@ -19,6 +19,8 @@ use cosync_runtime::plane::{ControlHost, DataPlane, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, check_hello};
 use cosync_runtime::transport::{RunLocation, Transport};
 
+pub use cosync_results::summary::{At, SetupPhases};
+
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch, describe_status};
 
@@ -135,20 +137,6 @@ pub struct Outcome {
     pub rounds_per_stage: u32,
 }
 
-/// How long each phase of a run's setup took, in seconds (they add up to `setup_s`): where a
-/// large run's start goes (issue #15: 1,024 participants).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct SetupPhases {
-    /// Spawning every participant process.
-    pub spawn_s: f64,
-    /// Until every participant's hello line arrived (their exec, start-up and handshake).
-    pub hello_s: f64,
-    /// The start lines, then until every participant reported its services connected.
-    pub connect_s: f64,
-    /// The priming command (the outputs at t = 0) and the coordinator's own connections.
-    pub prime_s: f64,
-}
-
 /// What the step loop tells whoever measures it, at the points where a measurement starts
 /// or ends. Statically dispatched (the loop is generic over it), so `run`'s [`NoProbe`]
 /// compiles to nothing and only `bench` (`crate::probe::Measure`) pays for clocks and
@@ -185,25 +173,13 @@ impl StageProbe for NoProbe {
     fn loop_finished(&mut self, _: impl Iterator<Item = u32> + Clone) {}
 }
 
-/// Where in a run something happened.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum At {
-    /// Spawning and the stdin/stdout handshake.
-    Start,
-    /// Connecting the iceoryx2 services.
-    Setup,
-    /// Level-0 participants publishing their outputs of step 0.
-    Prime,
-    /// One round of one RK4 stage.
-    Round {
-        step: u64,
-        stage: u32,
-        round: u32,
-        t: f64,
-    },
+/// What the driver says about a place of a run.
+trait Describe {
+    fn describe(self) -> String;
+    fn during_setup(self) -> bool;
 }
 
-impl At {
+impl Describe for At {
     fn describe(self) -> String {
         match self {
             Self::Start => "start (handshake)".into(),

@@ -39,9 +39,43 @@ use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
 use cosync_runtime::protocol::{self, AgentConfig, Hello, HelloError, PROTOCOL_VERSION};
 use cosync_runtime::transport::{Transport, TransportError};
 
-use crate::error::{Error, Outcome};
+use crate::error::Outcome;
 use crate::rundir::RunDir;
 use crate::spawn::describe_status;
+
+/// How `check-agent` ends when it does not pass.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckAgentError {
+    /// Bad usage (exit 2).
+    #[error(transparent)]
+    Usage(#[from] UsageError),
+    /// The agent does not follow the protocol (exit 1); its report on stdout ends with the
+    /// failure.
+    #[error(transparent)]
+    Fails(CheckError),
+}
+
+impl cosync_core::exit::ExitStatus for CheckAgentError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::Usage(_) => cosync_core::exit::EXIT_BAD_INPUT,
+            Self::Fails(_) => cosync_core::exit::EXIT_FAILED,
+        }
+    }
+}
+
+impl CheckAgentError {
+    /// What to print on stdout, before anything on stderr: a failure's closing lines.
+    pub fn stdout(&self) -> String {
+        match self {
+            Self::Usage(_) => String::new(),
+            Self::Fails(why) => format!(
+                "  FAIL  {why}\nfail: the agent does not follow protocol {} (see above)\n",
+                cosync_runtime::protocol::PROTOCOL_VERSION
+            ),
+        }
+    }
+}
 
 /// Bad usage of `check-agent` (exit 2, printed as `error: …`).
 #[derive(Debug, thiserror::Error)]
@@ -982,9 +1016,10 @@ fn check(script: &Script) -> Result<(), CheckError> {
 }
 
 /// The report's lines are printed as the checks pass; the closing `pass:` is
-/// [`Outcome::Report`], a failure [`Error::AgentFails`] (exit 1, its `FAIL` and `fail:` lines
-/// on stdout), bad usage [`Error::CheckAgentUsage`] (exit 2); `error::report` prints them.
-pub fn main(args: CheckAgentArgs) -> Result<Outcome, Error> {
+/// [`Outcome::Report`], a failure [`CheckAgentError::Fails`] (exit 1, its `FAIL` and `fail:`
+/// lines on stdout), bad usage [`CheckAgentError::Usage`] (exit 2); the coordinator prints
+/// them.
+pub fn main(args: CheckAgentArgs) -> Result<Outcome, CheckAgentError> {
     let params: serde_json::Value = match serde_json::from_str(&args.params) {
         Ok(v @ serde_json::Value::Object(_)) => v,
         Ok(other) => return Err(UsageError::ParamsNotAnObject(other).into()),
@@ -1026,6 +1061,6 @@ pub fn main(args: CheckAgentArgs) -> Result<Outcome, Error> {
         Ok(()) => Ok(Outcome::Report(format!(
             "pass: the agent follows protocol {PROTOCOL_VERSION}\n"
         ))),
-        Err(why) => Err(Error::AgentFails(why)),
+        Err(why) => Err(CheckAgentError::Fails(why)),
     }
 }

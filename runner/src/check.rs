@@ -752,7 +752,7 @@ mod tests {
 
     #[test]
     fn check_words_the_failing_hypotheses_with_their_numbers() {
-        let (text, a) = report(include_str!("../topologies/baseline-static.toml"));
+        let (text, a) = report(include_str!("../../topologies/baseline-static.toml"));
         assert!(
             text.contains(
                 "strong coupling λ2 > σ: λ2 = 0.398860 < σ = 1: fails (needed by the result below)"
@@ -780,7 +780,7 @@ mod tests {
     fn check_strong_coupling_line_says_whether_the_result_needs_it() {
         // Theorem 2's adaptive law does not need λ2 > σ: the fact line must not read as a
         // failure next to a verdict that holds.
-        let (text, a) = report(include_str!("../topologies/fig2-right.toml"));
+        let (text, a) = report(include_str!("../../topologies/fig2-right.toml"));
         let line = text
             .lines()
             .find(|l| l.trim_start().starts_with("strong coupling"))
@@ -792,12 +792,12 @@ mod tests {
         assert!(text.contains("result: Theorem 2 (eq. (ContrAtEdge)): all hypotheses hold\n"));
         assert!(text.ends_with("(bounded closed-loop solutions assumed, as in the paper)\n"));
         assert!(run_warnings(&a).is_empty());
-        let (text, _) = report(include_str!("../topologies/fig3-left.toml"));
+        let (text, _) = report(include_str!("../../topologies/fig3-left.toml"));
         assert!(
             text.contains("λ2 = 4.000000 > σ = 1: holds (needed by the result below)"),
             "{text}"
         );
-        let (text, _) = report(include_str!("../topologies/fig3-right.toml"));
+        let (text, _) = report(include_str!("../../topologies/fig3-right.toml"));
         assert!(
             text.contains("complete graph with a_ij = a (Prop. 2 / Cor. 2): yes, a = 1"),
             "{text}"
@@ -806,7 +806,7 @@ mod tests {
 
     #[test]
     fn check_words_custom_plants_and_lure_forms() {
-        let example = include_str!("../examples/custom-plant/topology.toml");
+        let example = include_str!("../../examples/custom-plant/topology.toml");
         let (text, _) = report(example);
         assert!(
             text.contains(
@@ -821,7 +821,7 @@ mod tests {
         );
         assert!(text.contains("add `sigma = <σ>`"), "{text}");
         assert_eq!(run_warnings(&a).len(), 1);
-        let (text, _) = report(include_str!("../topologies/chua-network.toml"));
+        let (text, _) = report(include_str!("../../topologies/chua-network.toml"));
         assert!(
             text.contains("Lur'e form with P = diag(") && text.contains("(PB = Cᵀ holds)"),
             "{text}"
@@ -830,7 +830,7 @@ mod tests {
 
     #[test]
     fn check_words_gain_scaled_strong_coupling_and_no_coupling() {
-        let g2 = include_str!("../topologies/fig3-left.toml")
+        let g2 = include_str!("../../topologies/fig3-left.toml")
             .replace("[edge_defaults]", "[unused]")
             .lines()
             .filter(|l| {
@@ -855,7 +855,7 @@ mod tests {
             "{text}"
         );
         assert!(text.contains("fails: strong coupling gain·λ2 > σ does not hold: gain·λ2 = 0.2 × 4.000000 = 0.800000 < σ = 1"), "{text}");
-        let (text, a) = report(include_str!("../topologies/baseline-no-control.toml"));
+        let (text, a) = report(include_str!("../../topologies/baseline-no-control.toml"));
         assert!(
             text.contains(
                 "result: no coupling: no result of the paper applies\n  why: no node controller"

@@ -1019,6 +1019,7 @@ fn utc_iso(t: std::time::SystemTime) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::ExitStatus;
     use clap::Parser;
 
     #[derive(Parser)]

@@ -41,12 +41,25 @@ pub enum BenchError {
         path: PathBuf,
         source: std::io::Error,
     },
+    /// A run's own refusal (`--cross-host`).
+    #[error(transparent)]
+    Run(#[from] crate::error::Error),
 }
 
 impl BenchError {
     /// Bad input: nothing was measured.
     pub fn is_bad_input(&self) -> bool {
         matches!(self, Self::Generate(_) | Self::Load(_) | Self::Topology(_))
+    }
+}
+
+impl cosync_core::exit::ExitStatus for BenchError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::Run(e) => e.exit_code(),
+            e if e.is_bad_input() => cosync_core::exit::EXIT_BAD_INPUT,
+            _ => cosync_core::exit::EXIT_FAILED,
+        }
     }
 }
 
@@ -596,18 +609,19 @@ fn table(results: &[CaseResult]) -> String {
     s
 }
 
-pub fn main(args: BenchArgs) -> Result<Outcome, crate::error::Error> {
+pub fn main(args: BenchArgs) -> Result<Outcome, BenchError> {
     println!("{}", machine());
     if args.stress {
         return Ok(Outcome::Code(stress(&args)?));
     }
     if args.cross_host {
         #[cfg(feature = "multi-host")]
-        return crate::bench_hosts::main(&args);
+        return crate::bench_hosts::main(&args).map_err(BenchError::from);
         #[cfg(not(feature = "multi-host"))]
         return Err(crate::error::Error::Refused(
             "bench --cross-host needs a coordinator built with --features multi-host".into(),
-        ));
+        )
+        .into());
     }
     let mut cases: Vec<(String, String)> = Vec::new();
     if let Some(path) = &args.topology {

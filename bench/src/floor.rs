@@ -17,9 +17,30 @@ use cosync_core::rk4::Rk4;
 use cosync_runtime::barrier::{BarrierClient, BarrierHost, RoundWait};
 use cosync_runtime::plane::{ControlHost, ControlPlane};
 
-use crate::error::FloorParticipantError;
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};
+
+/// Why a floor participant (`coordinator __floor-participant`) stopped; its stderr line has
+/// no `error:` prefix, and losing its coordinator says nothing (bench notices).
+#[derive(Debug, thiserror::Error)]
+pub enum FloorParticipantError {
+    #[error("floor participant: bad arguments")]
+    BadArguments,
+    #[error("floor participant: {0}")]
+    Barrier(#[from] cosync_runtime::barrier::OpenError),
+    /// A round that did not come (the coordinator is gone or stopped the run).
+    #[error("")]
+    Lost,
+}
+
+impl cosync_core::exit::ExitStatus for FloorParticipantError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::BadArguments => cosync_core::exit::EXIT_BAD_INPUT,
+            _ => cosync_core::exit::EXIT_FAILED,
+        }
+    }
+}
 
 /// How a floor's processes are woken.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]

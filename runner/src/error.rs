@@ -1,0 +1,257 @@
+//! The error of the run orchestration's commands (`run`, `check`, `sweep`, `check-fmu`) and
+//! what a command that did its job ends with. Each error says its exit code
+//! ([`ExitStatus`]) and the lines it prints; the `coordinator` prints them.
+//!
+//! Exit codes (docs/failures.md): 0 success, 1 the run failed (results so far are kept) or a
+//! command's answer is "no", 2 bad input (nothing was run), 130 interrupted.
+
+pub use cosync_core::exit::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, ExitStatus};
+use cosync_results::results_dir::DirError;
+
+/// What a subcommand that did its job ends with.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Exit 0; nothing more to say.
+    Success,
+    /// A run that completed (exit 0): what it has to say at the end.
+    Ran(Box<RunEnd>),
+    /// Exit 0 with a report for stdout, printed as it is (`check` when every hypothesis
+    /// holds, `check-agent`'s closing `pass:` line).
+    Report(String),
+    /// A subcommand that printed its own report and chose its exit code: `bench` (1: records
+    /// differ from the in-process run).
+    Code(u8),
+}
+
+/// How a run that started ended: what [`report`] prints after it (every message and stream
+/// exactly as `coordinator run` printed them before this type existed).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunEnd {
+    /// Errors that came after the run's end and did not change its exit code (writing the
+    /// final summary, plotting), printed first as `error: …` lines.
+    pub late_errors: Vec<String>,
+    /// Completed: the summary line for stdout (`None` with `-q`). Failed: the error.
+    /// Interrupted: the message of the round that was cut short, if any.
+    pub message: Option<String>,
+    /// `the run failed after …` / `interrupted after …`: steps done, of how many, the time
+    /// reached and what was kept.
+    pub steps_done: u64,
+    pub steps: u64,
+    pub t_done: f64,
+    pub kept: String,
+}
+
+impl RunEnd {
+    /// `after 1052 of 2000000 steps (t = 10.52): <kept>`.
+    fn after(&self) -> String {
+        format!(
+            "after {} of {} steps (t = {}): {}",
+            self.steps_done,
+            self.steps,
+            cosync_core::record::human_time(self.t_done),
+            self.kept
+        )
+    }
+}
+
+/// Everything that makes a coordinator command end with a non-zero exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A topology that cannot be read or parsed (exit 2).
+    #[error(transparent)]
+    Load(#[from] crate::load::LoadError),
+    /// A `--set` or `--seed` override that cannot be applied (exit 2).
+    #[error(transparent)]
+    Override(#[from] crate::overrides::OverrideError),
+    /// A custom agent's command that is not found or not executable (exit 2).
+    #[error(transparent)]
+    Command(#[from] crate::find::CommandError),
+    /// The output directory cannot be used: it is a file, is taken by another run, or cannot
+    /// be prepared (exit 2; nothing of this run is left in it).
+    #[error(transparent)]
+    Dir(#[from] DirError),
+    /// More participants than a multi-process run takes (exit 2).
+    #[error(transparent)]
+    TooManyParticipants(#[from] crate::run::TooManyParticipants),
+    /// An output directory that cannot be one: `--out`, `simulation.output_dir` or the
+    /// default, named in the message (exit 2).
+    #[error(transparent)]
+    OutDir(#[from] crate::run::OutDirError),
+    /// A feedthrough cycle, located at the custom agent that closes it (exit 2).
+    #[error(transparent)]
+    Loop(#[from] crate::run::LoopError),
+    /// The in-process run refused before it ran (a custom agent, a loop; exit 2).
+    #[error(transparent)]
+    Reference(cosync_core::reference::RunError),
+    /// The multi-process run refused before it ran (found while starting the participants:
+    /// an agent's hello that does not fit, a loop of declared feedthrough; exit 2).
+    #[error("{0}")]
+    Refused(String),
+    /// The run started and failed; what was recorded until then is kept (exit 1).
+    #[error("{}", .0.message.as_deref().unwrap_or_default())]
+    RunFailed(Box<RunEnd>),
+    /// `[[event]]`s that cannot be run: a `set` that does not apply, a change of a custom
+    /// agent or of a participant's shape (exit 2).
+    #[error(transparent)]
+    Events(#[from] crate::events::EventError),
+    /// `--resume` of a checkpoint that is not this run's, or damaged (exit 2).
+    #[error(transparent)]
+    Resume(#[from] crate::checkpoint::ResumeError),
+    /// The run was interrupted (exit 130).
+    #[error("interrupted {}", .0.after())]
+    Interrupted(Box<RunEnd>),
+    /// `check`: a hypothesis of the covering result fails, or no result covers the
+    /// controllers (exit 1). The report, printed on stdout as it is, says which.
+    #[error("a hypothesis fails")]
+    HypothesisFails { report: String },
+}
+
+impl ExitStatus for Error {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::Load(_)
+            | Self::Override(_)
+            | Self::Command(_)
+            | Self::Dir(_)
+            | Self::TooManyParticipants(_)
+            | Self::OutDir(_)
+            | Self::Loop(_)
+            | Self::Reference(_)
+            | Self::Refused(_)
+            | Self::Events(_)
+            | Self::Resume(_) => EXIT_BAD_INPUT,
+            Self::RunFailed(_) => EXIT_FAILED,
+            Self::Interrupted(_) => EXIT_INTERRUPTED,
+            Self::HypothesisFails { .. } => EXIT_FAILED,
+        }
+    }
+}
+
+impl Error {
+    /// The lines to print on stderr, in order.
+    pub fn lines(&self) -> Vec<String> {
+        match self {
+            Self::RunFailed(end) => {
+                let mut lines = late(end);
+                lines.push(format!(
+                    "error: {}",
+                    end.message.as_deref().unwrap_or_default()
+                ));
+                lines.push(format!("the run failed {}", end.after()));
+                lines
+            }
+            Self::Interrupted(end) => {
+                let mut lines = late(end);
+                lines.extend(end.message.clone());
+                lines.push(format!("interrupted {}", end.after()));
+                lines
+            }
+            // Their words are on stdout.
+            Self::HypothesisFails { .. } => Vec::new(),
+            e => vec![format!("error: {e}")],
+        }
+    }
+
+    /// What to print on stdout, as it is, before the stderr lines.
+    pub fn stdout(&self) -> String {
+        match self {
+            Self::HypothesisFails { report } => report.clone(),
+            _ => String::new(),
+        }
+    }
+}
+
+fn late(end: &RunEnd) -> Vec<String> {
+    end.late_errors
+        .iter()
+        .map(|e| format!("error: {e}"))
+        .collect()
+}
+
+/// What an outcome prints: (stdout lines, stderr lines), and its exit code.
+pub fn outcome_lines(outcome: &Outcome) -> (Vec<String>, Vec<String>, u8) {
+    match outcome {
+        Outcome::Success | Outcome::Report(_) => (Vec::new(), Vec::new(), 0),
+        Outcome::Code(c) => (Vec::new(), Vec::new(), *c),
+        Outcome::Ran(end) => (end.message.iter().cloned().collect(), late(end), 0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn end(message: Option<&str>) -> Box<RunEnd> {
+        Box::new(RunEnd {
+            late_errors: vec!["plotting out: boom".into()],
+            message: message.map(str::to_string),
+            steps_done: 1052,
+            steps: 2_000_000,
+            t_done: 10.52,
+            kept: "11 records up to t = 10 are in out".into(),
+        })
+    }
+
+    #[test]
+    fn a_failed_run_prints_its_error_then_where_it_stopped() {
+        let e = Error::RunFailed(end(Some("node3 died")));
+        assert_eq!(e.exit_code(), EXIT_FAILED);
+        assert_eq!(
+            e.lines(),
+            [
+                "error: plotting out: boom",
+                "error: node3 died",
+                "the run failed after 1052 of 2000000 steps (t = 10.52): 11 records up to t = 10 are in out"
+            ]
+        );
+    }
+
+    #[test]
+    fn an_interrupted_run_has_no_error_prefix() {
+        let e = Error::Interrupted(end(None));
+        assert_eq!(e.exit_code(), EXIT_INTERRUPTED);
+        assert_eq!(
+            e.lines()[1..],
+            [
+                "interrupted after 1052 of 2000000 steps (t = 10.52): 11 records up to t = 10 are in out"
+            ]
+        );
+        let e = Error::Interrupted(end(Some("timeout after 0.5 s")));
+        assert_eq!(e.lines()[1], "timeout after 0.5 s");
+    }
+
+    #[test]
+    fn bad_input_is_exit_2_with_one_error_line() {
+        let e = Error::OutDir(crate::run::OutDirError::Out {
+            why: "out is a file".into(),
+        });
+        assert_eq!(e.exit_code(), EXIT_BAD_INPUT);
+        assert_eq!(e.lines(), ["error: --out: out is a file"]);
+        let e = Error::Reference(cosync_core::reference::RunError::CustomAgent {
+            participant: "node1".into(),
+        });
+        assert_eq!(e.exit_code(), EXIT_BAD_INPUT);
+        assert_eq!(
+            e.lines(),
+            ["error: node1 is a custom agent: in-process runs need built-in models"]
+        );
+    }
+
+    #[test]
+    fn a_completed_run_prints_late_errors_on_stderr_and_its_line_on_stdout() {
+        let (out, err, code) = outcome_lines(&Outcome::Ran(end(Some("fig2-left: done"))));
+        assert_eq!((out, code), (vec!["fig2-left: done".to_string()], 0));
+        assert_eq!(err, ["error: plotting out: boom"]);
+    }
+
+    #[test]
+    fn check_ends_here_with_its_old_streams_and_codes() {
+        let e = Error::HypothesisFails {
+            report: "report\n".into(),
+        };
+        assert_eq!(
+            (e.exit_code(), e.stdout(), e.lines()),
+            (1, "report\n".into(), vec![])
+        );
+    }
+}

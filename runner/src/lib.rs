@@ -1,0 +1,28 @@
+//! Run orchestration: loads a topology and its overrides, plans a run, spawns and drives its
+//! participants (or integrates the network in this process), writes the results through
+//! `cosync-results`, and checks and sweeps topologies. The `coordinator` binary is this
+//! crate's command line.
+
+pub mod check;
+#[cfg(feature = "fmi")]
+pub mod check_fmu;
+pub mod cpu_placement;
+pub mod drive;
+pub mod error;
+pub mod events;
+pub mod find;
+pub mod in_process_custom;
+pub mod limits;
+pub mod load;
+pub mod overrides;
+pub mod placement;
+pub mod procfs;
+pub mod progress;
+pub mod run;
+pub mod rundir;
+pub mod spawn;
+pub mod sweep;
+
+// The result files' modules, under the names the orchestration has always used for them.
+use cosync_plots as plot;
+use cosync_results::{checkpoint, metrics, output, results_dir, summary};
