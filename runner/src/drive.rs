@@ -1,5 +1,5 @@
 //! The multi-process run: spawn one process per participant, hand each its configuration,
-//! connect, then drive every stage of the run's method round by round through the barrier, draining the
+//! connect, then drive every RK4 stage round by round through the barrier, draining the
 //! recorded values after each recorded step. Every exit path stops, kills and reaps all
 //! children and removes the run's shared-memory files.
 
@@ -12,11 +12,14 @@ use cosync_core::clock::{Clock, SETUP_SEQ, Wake};
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::record::{Layout, RecordSink, Shape, is_recorded, step_time};
 use cosync_core::reference::RunParams;
+use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Schedule};
 use cosync_runtime::barrier::{BarrierHost, Nudger, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, check_hello};
 use cosync_runtime::transport::{RunLocation, Transport};
+
+pub use cosync_results::summary::{At, SetupPhases};
 
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch, describe_status};
@@ -80,7 +83,7 @@ pub struct Options {
     /// A resumed run's first step (0 from the start); the participants' `x0` are their
     /// states there.
     pub first_step: u64,
-    /// Per participant: the host it runs on when not this one (empty: all local).
+    /// Per participant: the host it runs on when not this one (issue #13; empty: all local).
     pub remote: Vec<Option<RemoteAgent>>,
 }
 
@@ -134,20 +137,6 @@ pub struct Outcome {
     pub rounds_per_stage: u32,
 }
 
-/// How long each phase of a run's setup took, in seconds (they add up to `setup_s`): where a
-/// large run's start goes (with 1,024 participants setup is seconds, worth seeing where).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct SetupPhases {
-    /// Spawning every participant process.
-    pub spawn_s: f64,
-    /// Until every participant's hello line arrived (their exec, start-up and handshake).
-    pub hello_s: f64,
-    /// The start lines, then until every participant reported its services connected.
-    pub connect_s: f64,
-    /// The priming command (the outputs at t = 0) and the coordinator's own connections.
-    pub prime_s: f64,
-}
-
 /// What the step loop tells whoever measures it, at the points where a measurement starts
 /// or ends. Statically dispatched (the loop is generic over it), so `run`'s [`NoProbe`]
 /// compiles to nothing and only `bench` (`crate::probe::Measure`) pays for clocks and
@@ -184,25 +173,13 @@ impl StageProbe for NoProbe {
     fn loop_finished(&mut self, _: impl Iterator<Item = u32> + Clone) {}
 }
 
-/// Where in a run something happened.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum At {
-    /// Spawning and the stdin/stdout handshake.
-    Start,
-    /// Connecting the iceoryx2 services.
-    Setup,
-    /// Level-0 participants publishing their outputs of step 0.
-    Prime,
-    /// One round of one stage.
-    Round {
-        step: u64,
-        stage: u32,
-        round: u32,
-        t: f64,
-    },
+/// What the driver says about a place of a run.
+trait Describe {
+    fn describe(self) -> String;
+    fn during_setup(self) -> bool;
 }
 
-impl At {
+impl Describe for At {
     fn describe(self) -> String {
         match self {
             Self::Start => "start (handshake)".into(),
@@ -308,7 +285,7 @@ struct Run<'a, C: ControlHost> {
     steps_done: u64,
     setup_s: Option<f64>,
     /// The child that runs each participant: its own process, or its host's relay, which
-    /// stands for all the participants placed on that host.
+    /// stands for all the participants placed on that host (issue #13).
     child_of: Vec<usize>,
     /// The participants of each child, ascending.
     members: Vec<Vec<usize>>,
@@ -490,7 +467,7 @@ impl<C: ControlHost> Run<'_, C> {
                 continue;
             }
             let (program, args, cwd) = match (&p.element, remote) {
-                // On another host: its relay, this executable.
+                // On another host (issue #13): its relay, this executable.
                 (_, Some(r)) => (
                     crate::find::Program {
                         shown: format!("relay to host {} ({})", r.host, r.connect),
@@ -828,7 +805,7 @@ impl<C: ControlHost> Run<'_, C> {
                 true
             });
             // Described only when it is needed: formatting it every round cost the
-            // coordinator an allocation per round (hot loop).
+            // coordinator an allocation per round (issue #15).
             let what = || at.describe();
             match outcome {
                 RoundWait::Done => return Ok(()),
@@ -1017,7 +994,7 @@ impl<C: ControlHost> Run<'_, C> {
     fn setup(&mut self) -> Result<(), DriveError> {
         let n = self.network.participants.len();
         self.control.send(
-            cosync_core::clock::setup_command(),
+            Clock::new(Rk4, self.params.steps, 1, self.params.h).setup(),
             Wake::Everyone,
             n as u32,
         );
@@ -1042,8 +1019,7 @@ impl<C: ControlHost> Run<'_, C> {
         layout: &Layout,
     ) -> Result<Started<H::Node>, DriveError> {
         let n = self.network.participants.len();
-        let starts =
-            cosync_runtime::protocol::start_lines(self.network, hellos, sched, self.params.method);
+        let starts = cosync_runtime::protocol::start_lines(self.network, hellos, sched);
         let node = data.open()?;
         let drain = RecordDrain {
             input: node
@@ -1065,13 +1041,8 @@ impl<C: ControlHost> Run<'_, C> {
         self.wait(setup_timeout, At::Setup, SETUP_SEQ, &everyone)?;
         let connected = Instant::now();
 
-        let clock = Clock::new(
-            self.params.method,
-            self.params.steps,
-            sched.rounds as u32,
-            self.params.h,
-        )
-        .starting_at(self.opts.first_step);
+        let clock = Clock::new(Rk4, self.params.steps, sched.rounds as u32, self.params.h)
+            .starting_at(self.opts.first_step);
         let level0: Vec<usize> = (0..n).filter(|&i| sched.plans[i].level == 0).collect();
         let (prime, wake) = clock.prime();
         self.control.send(prime, wake, level0.len() as u32);
@@ -1088,7 +1059,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// Step loop phase: every round of the clock, the record rows after each recorded step.
     fn step_loop<P: StageProbe>(
         &mut self,
-        clock: &Clock,
+        clock: &Clock<Rk4>,
         sched: &Schedule,
         drain: &mut RecordDrain<impl Take>,
         layout: &Layout,
@@ -1164,7 +1135,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// Exit phase: the exit command and its acknowledgements, or, after an interrupt, the
     /// stop flag (everyone is waiting for the next round; an exit command now would not be
     /// the one they expect).
-    fn exit(&mut self, clock: &Clock, interrupted: bool) -> Exited {
+    fn exit(&mut self, clock: &Clock<Rk4>, interrupted: bool) -> Exited {
         if interrupted {
             self.control.stop_all();
             return Exited::Stopped;
@@ -1192,7 +1163,7 @@ impl<C: ControlHost> Run<'_, C> {
 struct Started<N: DataPlane> {
     node: N,
     drain: RecordDrain<N::Subscriber>,
-    clock: Clock,
+    clock: Clock<Rk4>,
     /// When every participant reported its services connected.
     connected: Instant,
 }
