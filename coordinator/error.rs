@@ -15,9 +15,20 @@ pub use cosync_runner::error::Outcome;
 /// Everything that makes a coordinator command end with a non-zero exit code.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// `run`, `check`, `sweep`, `check-fmu`, `host`.
+    /// `run`, `check`.
     #[error(transparent)]
     Runner(#[from] cosync_runner::error::Error),
+    /// `sweep`: bad input, found before any case ran (exit 2).
+    #[error(transparent)]
+    Sweep(#[from] cosync_runner::sweep::SweepError),
+    /// `check-fmu`: a bad FMU (exit 2), or one that cannot run as a plant (exit 1).
+    #[cfg(feature = "fmi")]
+    #[error(transparent)]
+    CheckFmu(#[from] cosync_conformance::check_fmu::CheckFmuError),
+    /// `host`: bad input (exit 2).
+    #[cfg(feature = "multi-host")]
+    #[error(transparent)]
+    Host(#[from] cosync_multihost::host::HostError),
     /// `bench`: bad input (exit 2) or a case that failed (exit 1).
     #[error(transparent)]
     Bench(#[from] BenchError),
@@ -37,6 +48,11 @@ impl ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Self::Runner(e) => e.exit_code(),
+            Self::Sweep(e) => e.exit_code(),
+            #[cfg(feature = "fmi")]
+            Self::CheckFmu(e) => e.exit_code(),
+            #[cfg(feature = "multi-host")]
+            Self::Host(e) => e.exit_code(),
             Self::Bench(e) => e.exit_code(),
             Self::Plot(e) => e.exit_code(),
             Self::CheckAgent(e) => e.exit_code(),
@@ -50,9 +66,12 @@ impl Error {
     pub fn lines(&self) -> Vec<String> {
         match self {
             Self::Runner(e) => e.lines(),
-            Self::Bench(BenchError::Run(e)) => e.lines(),
-            // Its words are on stdout.
+            // Their words are on stdout.
             Self::CheckAgent(CheckAgentError::Fails(_)) => Vec::new(),
+            #[cfg(feature = "fmi")]
+            Self::CheckFmu(cosync_conformance::check_fmu::CheckFmuError::Fails { .. }) => {
+                Vec::new()
+            }
             Self::FloorParticipant(FloorParticipantError::Lost) => Vec::new(),
             Self::FloorParticipant(e) => vec![e.to_string()],
             e => vec![format!("error: {e}")],
@@ -64,6 +83,10 @@ impl Error {
         match self {
             Self::Runner(e) => e.stdout(),
             Self::CheckAgent(e) => e.stdout(),
+            #[cfg(feature = "fmi")]
+            Self::CheckFmu(cosync_conformance::check_fmu::CheckFmuError::Fails { report }) => {
+                report.clone()
+            }
             _ => String::new(),
         }
     }

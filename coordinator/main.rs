@@ -7,8 +7,11 @@
 // The built-in agents' `main`, which `__agent` runs (agents/builtin.rs).
 #[path = "../agents/builtin.rs"]
 mod builtin;
+mod check;
 mod error;
 mod plot;
+mod run;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -16,11 +19,11 @@ use clap::{Parser, Subcommand};
 
 use cosync_bench::{bench, floor};
 use cosync_conformance::check_agent;
+#[cfg(feature = "fmi")]
+use cosync_conformance::check_fmu;
 #[cfg(feature = "multi-host")]
 use cosync_multihost::{host, relay};
-#[cfg(feature = "fmi")]
-use cosync_runner::check_fmu;
-use cosync_runner::{check, find, run, sweep};
+use cosync_runner::find;
 
 use crate::error::{Error, Outcome};
 
@@ -119,14 +122,14 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let result = match cli.command {
-        Command::Run(args) => run::main(args).map_err(Error::from),
+        Command::Run(args) => run::main(args),
         Command::Plot(args) => plot::main(&args),
-        Command::Sweep(args) => sweep::main(args).map_err(Error::from),
-        Command::Check(args) => check::main(args).map_err(Error::from),
+        Command::Sweep(args) => sweep::main(args),
+        Command::Check(args) => check::main(args),
         Command::CheckAgent(args) => check_agent::main(args).map_err(Error::from),
         #[cfg(feature = "fmi")]
         Command::CheckFmu(args) => check_fmu::main(args).map_err(Error::from),
-        Command::Bench(args) => bench::main(args).map_err(Error::from),
+        Command::Bench(args) => cosync_bench::main(args).map_err(Error::from),
         Command::FloorParticipant {
             barrier,
             secret,

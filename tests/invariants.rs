@@ -360,3 +360,112 @@ fn no_file_holds_merge_conflict_markers() {
     }
     assert!(found.is_empty(), "conflict markers:\n{}", found.join("\n"));
 }
+
+/// The crates above the libraries, and the coordinator: the folders whose module imports
+/// must form no cycle.
+const ABOVE_THE_LIBRARIES: [&str; 7] = [
+    "coordinator",
+    "runner/src",
+    "run-results/src",
+    "plots/src",
+    "multihost/src",
+    "bench/src",
+    "conformance/src",
+];
+
+/// The module graph of the crate in `dir`: each top-level module (a file, or a folder of
+/// files) and the modules of the same crate its non-test code names as `crate::<module>`.
+fn module_imports(dir: &Path) -> std::collections::BTreeMap<String, BTreeSet<String>> {
+    let mut graph = std::collections::BTreeMap::<String, BTreeSet<String>>::new();
+    for file in rust_files(dir) {
+        let rel = file.strip_prefix(dir).unwrap();
+        let first = rel.iter().next().unwrap().to_string_lossy().into_owned();
+        let module = first.strip_suffix(".rs").unwrap_or(&first).to_string();
+        // `drive_tests.rs` is `drive`'s test module.
+        if module.ends_with("_tests") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&file).unwrap();
+        let names = graph.entry(module).or_default();
+        for line in code_lines(&without_tests(&text)) {
+            for (i, _) in line.match_indices("crate::") {
+                let name: String = line[i + 7..]
+                    .chars()
+                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                    .collect();
+                names.insert(name);
+            }
+        }
+    }
+    let modules: BTreeSet<String> = graph.keys().cloned().collect();
+    for (module, names) in &mut graph {
+        names.retain(|n| modules.contains(n) && n != module);
+    }
+    graph
+}
+
+/// A cycle of `graph`, if it has one (depth-first search for a back edge).
+fn find_cycle(graph: &std::collections::BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        graph: &std::collections::BTreeMap<String, BTreeSet<String>>,
+        node: &str,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(at) = path.iter().position(|p| p == node) {
+            let mut cycle = path[at..].to_vec();
+            cycle.push(node.to_string());
+            return Some(cycle);
+        }
+        if done.contains(node) {
+            return None;
+        }
+        path.push(node.to_string());
+        for next in &graph[node] {
+            if let Some(c) = visit(graph, next, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.insert(node.to_string());
+        None
+    }
+    let mut done = BTreeSet::new();
+    graph
+        .keys()
+        .find_map(|n| visit(graph, n, &mut Vec::new(), &mut done))
+}
+
+#[test]
+fn no_module_import_cycle_in_the_coordinator_or_the_crates_above_the_libraries() {
+    // Cargo refuses a cycle between crates; inside a crate only this test does.
+    for dir in ABOVE_THE_LIBRARIES {
+        let graph = module_imports(&repo().join(dir));
+        assert!(graph.len() > 1, "{dir}: {graph:?}");
+        if let Some(cycle) = find_cycle(&graph) {
+            panic!(
+                "{dir}: the modules import each other in a cycle: {}",
+                cycle.join(" -> ")
+            );
+        }
+    }
+    // The check finds a cycle where there is one.
+    let looped = std::collections::BTreeMap::from([
+        ("a".to_string(), BTreeSet::from(["b".to_string()])),
+        ("b".to_string(), BTreeSet::from(["a".to_string()])),
+    ]);
+    assert_eq!(
+        find_cycle(&looped),
+        Some(vec!["a".into(), "b".into(), "a".into()])
+    );
+}
+
+#[test]
+fn the_coordinator_is_a_thin_command_line() {
+    // Argument parsing, dispatch, printing and exit codes; the work is in the library crates.
+    let lines: usize = rust_files(&repo().join("coordinator"))
+        .iter()
+        .map(|f| std::fs::read_to_string(f).unwrap().lines().count())
+        .sum();
+    assert!(lines <= 2500, "coordinator/ has {lines} lines of Rust");
+}

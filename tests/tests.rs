@@ -9,6 +9,7 @@ mod checkpoint;
 mod cleanup;
 mod cli_errors;
 mod cli_options;
+mod embed;
 mod events;
 mod faults;
 mod first_run;

@@ -375,6 +375,8 @@ pub struct Examples {
     pub lag_edge: PathBuf,
     /// The built-in q = 2 Lur'e plant against the SDK (tests/mimo.rs, issue #17).
     pub lure_q2_plant: PathBuf,
+    /// examples/embed-example: a topology run through the runner's API (tests/embed.rs).
+    pub embed_example: PathBuf,
 }
 
 /// Builds the example crate's binaries (once) and returns their paths, as cargo reports them.
@@ -443,6 +445,7 @@ pub fn examples() -> &'static Examples {
             vdp_plant: get("vdp-plant"),
             lag_edge: get("lag-edge"),
             lure_q2_plant: get("lure-q2-plant"),
+            embed_example: get("embed-example"),
         }
     })
 }

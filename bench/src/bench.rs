@@ -41,9 +41,32 @@ pub enum BenchError {
         path: PathBuf,
         source: std::io::Error,
     },
-    /// A run's own refusal (`--cross-host`).
+    /// `--cross-host` of a coordinator built without the multi-host layer.
+    #[error("bench --cross-host needs a coordinator built with --features multi-host")]
+    NoMultiHost,
+    /// `--cross-host`: the loopback host, or a run across it, failed.
+    #[error("bench --cross-host: {0}")]
+    CrossHost(#[from] CrossHostError),
+}
+
+/// What stopped `bench --cross-host` (exit code 2, as a refused run).
+#[derive(Debug, thiserror::Error)]
+pub enum CrossHostError {
     #[error(transparent)]
-    Run(#[from] crate::error::Error),
+    Io(#[from] std::io::Error),
+    #[cfg(feature = "multi-host")]
+    #[error(transparent)]
+    Key(#[from] cosync_multihost::remote::KeyError),
+    #[error("the loopback host daemon did not start listening")]
+    NoDaemon,
+    #[error(transparent)]
+    Topology(#[from] cosync_core::topology::TopologyError),
+    #[error(transparent)]
+    Generate(#[from] GenerateError),
+    #[error(transparent)]
+    Reference(#[from] cosync_core::reference::RunError),
+    #[error(transparent)]
+    Drive(#[from] drive::DriveError),
 }
 
 impl BenchError {
@@ -56,7 +79,7 @@ impl BenchError {
 impl cosync_core::exit::ExitStatus for BenchError {
     fn exit_code(&self) -> u8 {
         match self {
-            Self::Run(e) => e.exit_code(),
+            Self::NoMultiHost | Self::CrossHost(_) => cosync_core::exit::EXIT_BAD_INPUT,
             e if e.is_bad_input() => cosync_core::exit::EXIT_BAD_INPUT,
             _ => cosync_core::exit::EXIT_FAILED,
         }
@@ -376,6 +399,8 @@ fn options() -> drive::Options {
         events: Vec::new(),
         first_step: 0,
         remote: Vec::new(),
+        cancel: None,
+        removed_dead_runs: None,
     }
 }
 
@@ -609,19 +634,11 @@ fn table(results: &[CaseResult]) -> String {
     s
 }
 
+/// `coordinator bench` on one machine (`--cross-host`: [`crate::main`]).
 pub fn main(args: BenchArgs) -> Result<Outcome, BenchError> {
     println!("{}", machine());
     if args.stress {
         return Ok(Outcome::Code(stress(&args)?));
-    }
-    if args.cross_host {
-        #[cfg(feature = "multi-host")]
-        return crate::bench_hosts::main(&args).map_err(BenchError::from);
-        #[cfg(not(feature = "multi-host"))]
-        return Err(crate::error::Error::Refused(
-            "bench --cross-host needs a coordinator built with --features multi-host".into(),
-        )
-        .into());
     }
     let mut cases: Vec<(String, String)> = Vec::new();
     if let Some(path) = &args.topology {

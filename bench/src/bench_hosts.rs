@@ -13,8 +13,9 @@ use cosync_core::reference::{self, RunParams};
 use cosync_core::topology::{HostSpec, Location, Placement, Topology};
 
 use crate::bench::{BenchArgs, Control, GraphKind, HashSink};
+use crate::bench::{BenchError, CrossHostError};
 use crate::drive;
-use crate::error::{Error, Outcome};
+use crate::error::Outcome;
 use crate::floor::percentile;
 use crate::probe::Measure;
 
@@ -34,22 +35,17 @@ impl Drop for Daemon {
     }
 }
 
-fn refused(e: impl std::fmt::Display) -> Error {
-    Error::Refused(format!("bench --cross-host: {e}"))
-}
-
-fn start_daemon() -> Result<Daemon, Error> {
+fn start_daemon() -> Result<Daemon, CrossHostError> {
     let dir = std::env::temp_dir().join(format!("cosync-bench-hosts-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).map_err(refused)?;
+    std::fs::create_dir_all(&dir)?;
     let key = dir.join("b.key");
-    crate::remote::Key::generate(&key).map_err(refused)?;
+    crate::remote::Key::generate(&key)?;
     let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map_err(refused)?
+        .and_then(|l| l.local_addr())?
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let exe = std::env::current_exe().map_err(refused)?;
+    let exe = std::env::current_exe()?;
     let child = Command::new(exe)
         .args(["host", "--listen", &endpoint, "--name", "b", "--key-file"])
         .arg(&key)
@@ -59,8 +55,7 @@ fn start_daemon() -> Result<Daemon, Error> {
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
-        .spawn()
-        .map_err(refused)?;
+        .spawn()?;
     let daemon = Daemon {
         child,
         dir,
@@ -70,7 +65,7 @@ fn start_daemon() -> Result<Daemon, Error> {
     let deadline = Instant::now() + Duration::from_secs(20);
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
         if Instant::now() > deadline {
-            return Err(refused("the loopback host daemon did not start listening"));
+            return Err(CrossHostError::NoDaemon);
         }
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -98,7 +93,7 @@ fn measure(
     params: RunParams,
     remote: Vec<Option<drive::RemoteAgent>>,
     reference_hash: (u64, u64),
-) -> Result<(f64, f64, f64, bool), Error> {
+) -> Result<(f64, f64, f64, bool), CrossHostError> {
     let opts = drive::Options {
         agents: crate::find::Lookup::from_env(),
         log_dir: std::env::temp_dir().join(format!("cosync-bench-logs-{}", std::process::id())),
@@ -108,10 +103,11 @@ fn measure(
         remote,
         events: Vec::new(),
         first_step: 0,
+        cancel: None,
+        removed_dead_runs: None,
     };
     let mut sink = HashSink::default();
-    let (_, m) = drive::run_probed(network, params, &opts, &mut sink, Measure::new(true, None))
-        .map_err(|e| Error::Refused(format!("bench --cross-host: {e}")))?;
+    let (_, m) = drive::run_probed(network, params, &opts, &mut sink, Measure::new(true, None))?;
     let mut ns = m.stage_ns;
     ns.sort_unstable();
     Ok((
@@ -122,7 +118,13 @@ fn measure(
     ))
 }
 
-pub fn main(args: &BenchArgs) -> Result<Outcome, Error> {
+/// `coordinator bench --cross-host`: the networks run on this host and split across a
+/// loopback host daemon.
+pub fn main(args: &BenchArgs) -> Result<Outcome, BenchError> {
+    cross_host(args).map_err(BenchError::from)
+}
+
+fn cross_host(args: &BenchArgs) -> Result<Outcome, CrossHostError> {
     let daemon = start_daemon()?;
     let host = HostSpec {
         name: "b".into(),
@@ -130,8 +132,7 @@ pub fn main(args: &BenchArgs) -> Result<Outcome, Error> {
         key_file: daemon.key.display().to_string(),
         location: Location::default(),
     };
-    let fig2 = cosync_core::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)
-        .map_err(refused)?;
+    let fig2 = cosync_core::topology::parse(crate::load::DEFAULT_TOPOLOGY, "fig2-left", None)?;
     let ring_n = args.cross_host_ring as usize;
     let ring_text = crate::bench::generate(
         GraphKind::Ring,
@@ -141,9 +142,8 @@ pub fn main(args: &BenchArgs) -> Result<Outcome, Error> {
         args.seed,
         args.heavy_dim,
         args.steps,
-    )
-    .map_err(refused)?;
-    let ring = cosync_core::topology::parse(&ring_text, "ring", None).map_err(refused)?;
+    )?;
+    let ring = cosync_core::topology::parse(&ring_text, "ring", None)?;
     let place = |t: &Topology, on_b: &dyn Fn(usize) -> bool| {
         let mut t = t.clone();
         let n = t.nodes.len();
@@ -183,8 +183,7 @@ pub fn main(args: &BenchArgs) -> Result<Outcome, Error> {
         );
         let mut reference_sink = HashSink::default();
         let stop = std::sync::atomic::AtomicBool::new(false);
-        reference::run(&network.participants, params, &mut reference_sink, &stop)
-            .map_err(refused)?;
+        reference::run(&network.participants, params, &mut reference_sink, &stop)?;
         let hash = (reference_sink.hash, reference_sink.rows);
         let remote = crate::placement::remote_agents(topology, &network);
         let remote_n = remote.iter().filter(|r| r.is_some()).count();
@@ -235,7 +234,7 @@ pub fn main(args: &BenchArgs) -> Result<Outcome, Error> {
     }
     if let Some(path) = &args.json {
         let doc = serde_json::json!({ "machine": crate::bench::machine(), "cross_host": results });
-        crate::output::write_atomic(path, (doc.to_string() + "\n").as_bytes()).map_err(refused)?;
+        crate::output::write_atomic(path, (doc.to_string() + "\n").as_bytes())?;
     }
     print!("{out}");
     // A case whose records differ from the in-process run's says so in the table: exit 1.

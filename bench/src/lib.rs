@@ -8,6 +8,18 @@ pub mod bench_hosts;
 pub mod floor;
 pub mod probe;
 
+/// `coordinator bench`: on this machine, or with `--cross-host` across a loopback host.
+pub fn main(args: bench::BenchArgs) -> Result<error::Outcome, bench::BenchError> {
+    if args.cross_host && !args.stress {
+        println!("{}", bench::machine());
+        #[cfg(feature = "multi-host")]
+        return bench_hosts::main(&args);
+        #[cfg(not(feature = "multi-host"))]
+        return Err(bench::BenchError::NoMultiHost);
+    }
+    bench::main(args)
+}
+
 // The run orchestration's and the results' modules these build on.
 use cosync_results::output;
 use cosync_runner::{drive, error, find, load, procfs, rundir, spawn};

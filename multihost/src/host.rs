@@ -22,7 +22,7 @@ use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
 use cosync_runtime::protocol::{AgentConfig, Start};
 use cosync_runtime::transport::Transport;
 
-use crate::error::{Error, Outcome};
+use crate::error::Outcome;
 use crate::remote::{self, Assignment, Down, Key, Sample, Up};
 use crate::rundir::RunDir;
 use crate::spawn::{Children, Launch};
@@ -51,31 +51,62 @@ pub struct HostArgs {
     pub log_dir: PathBuf,
 }
 
-pub fn main(args: HostArgs) -> Result<Outcome, Error> {
+/// Why `coordinator host` cannot serve (bad input, exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum HostError {
+    #[error(transparent)]
+    Key(#[from] remote::KeyError),
+    #[error("--listen and --key-file are required")]
+    MissingArguments,
+    #[error("--listen: {why}")]
+    Listen { why: String },
+    #[error("creating {}: {source}", path.display())]
+    LogDir {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("listening on {endpoint}: {source}")]
+    Link {
+        endpoint: String,
+        source: crate::zenoh_link::LinkError,
+    },
+    #[error(transparent)]
+    Subscribe(crate::zenoh_link::LinkError),
+}
+
+impl cosync_core::exit::ExitStatus for HostError {
+    fn exit_code(&self) -> u8 {
+        cosync_core::exit::EXIT_BAD_INPUT
+    }
+}
+
+pub fn main(args: HostArgs) -> Result<Outcome, HostError> {
     if let Some(path) = &args.gen_key {
-        Key::generate(path).map_err(|e| Error::Refused(e.to_string()))?;
+        Key::generate(path)?;
         return Ok(Outcome::Report(format!(
             "wrote a new host key to {}\n",
             path.display()
         )));
     }
     let (Some(listen), Some(key_file)) = (&args.listen, &args.key_file) else {
-        return Err(Error::Refused(
-            "--listen and --key-file are required".into(),
-        ));
+        return Err(HostError::MissingArguments);
     };
     if let Some(why) = cosync_core::topology::endpoint_problem(listen) {
-        return Err(Error::Refused(format!("--listen: {why}")));
+        return Err(HostError::Listen { why });
     }
-    let key = Arc::new(Key::read(key_file).map_err(|e| Error::Refused(e.to_string()))?);
-    std::fs::create_dir_all(&args.log_dir)
-        .map_err(|e| Error::Refused(format!("creating {}: {e}", args.log_dir.display())))?;
-    let mut link =
-        Link::listen(listen).map_err(|e| Error::Refused(format!("listening on {listen}: {e}")))?;
+    let key = Arc::new(Key::read(key_file)?);
+    std::fs::create_dir_all(&args.log_dir).map_err(|source| HostError::LogDir {
+        path: args.log_dir.clone(),
+        source,
+    })?;
+    let mut link = Link::listen(listen).map_err(|source| HostError::Link {
+        endpoint: listen.clone(),
+        source,
+    })?;
     link.subscribe(&remote::all_down(&args.name))
         .and_then(|_| link.declare_alive(&remote::host_alive_key(&args.name)))
         .and_then(|_| link.watch_alive(&remote::all_sessions_alive(&args.name)))
-        .map_err(|e| Error::Refused(e.to_string()))?;
+        .map_err(HostError::Subscribe)?;
     let link = Arc::new(link);
     eprintln!("host {}: listening on {listen}", args.name);
     link.beat(remote::beat_key(&args.name), Vec::new(), remote::BEAT);

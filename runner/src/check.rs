@@ -2,67 +2,14 @@
 //! graph, σ, strong coupling, exosystems, Lur'e conditions, H — and which result of the paper
 //! (Theorem 1/2, Prop. 1/2, Cor. 1/2, Remark 1) covers its controllers. Runs nothing. The
 //! theory returns typed values; every sentence of the report is written here, and
-//! [`run_warnings`] gives `coordinator run` the same sentences.
-
-use std::path::PathBuf;
-
-use crate::error::{Error, Outcome};
+//! [`run_warnings`] gives `coordinator run` the same sentences. [`crate::api::check`] puts the
+//! report together.
 
 use cosync_core::models::{ControllerMode, DynamicEdge, EdgeDynamics, Exosystem, Plant};
 use cosync_core::theory::{
-    self, Analysis, Coverage, Covering, EdgeKind, Facts, Form, Gain, HMatrix, Hypothesis, Members,
+    Analysis, Coverage, Covering, EdgeKind, Facts, Form, Gain, HMatrix, Hypothesis, Members,
     NodeCtl, NodeLawProblem, NotCovered, PlantModel, Status, StrongCoupling, Verdict, Warning,
 };
-
-#[derive(clap::Args, Debug)]
-pub struct CheckArgs {
-    /// Topology file (TOML).
-    pub topology: PathBuf,
-    /// Refuse topology files larger than this many bytes [default: 16 MiB, or
-    /// COSYNC_MAX_TOPOLOGY_BYTES].
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
-    pub max_topology_bytes: Option<u64>,
-    /// The address of a `[hosts]` entry, over the topology's (as `run --host`).
-    #[arg(long = "host", value_name = "NAME=ENDPOINT")]
-    pub hosts: Vec<crate::placement::HostOverride>,
-}
-
-/// The report, as [`Outcome::Report`] when every hypothesis holds (exit 0), as
-/// [`Error::HypothesisFails`] when one fails (exit 1, the report still on stdout); a topology
-/// that cannot be loaded is [`Error::Load`] (exit 2). `error::report` prints it.
-pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
-    let mut topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
-    crate::placement::apply_overrides(&mut topology.placement, &args.hosts)
-        .map_err(Error::Refused)?;
-    let analysis = theory::analyze(&topology);
-    let mut report = render(&topology.name, &analysis);
-    #[cfg(feature = "fmi")]
-    crate::check_fmu::add_to_report(&topology, &mut report)?;
-    if topology.placement.is_distributed() {
-        let network = cosync_core::network::Network::build(&topology);
-        let hosts = crate::placement::participant_hosts(&topology, &network);
-        for line in crate::placement::report(&topology, &network, &hosts) {
-            report.push_str(&line);
-            report.push('\n');
-        }
-    }
-    let mut all_hold = analysis.all_hold();
-    if !topology.events.is_empty() {
-        // Each interval between events has its own network: its hypotheses are judged alone.
-        let source = crate::load::Source::read(Some(&args.topology), args.max_topology_bytes)?;
-        let steps = topology.simulation.steps;
-        if let Some(planned) = crate::events::plan(&source, &[], &topology, steps)? {
-            let (text, hold) = crate::events::interval_report(&planned, topology.simulation.h);
-            report.push_str(&text);
-            all_hold &= hold;
-        }
-    }
-    if all_hold {
-        Ok(Outcome::Report(report))
-    } else {
-        Err(Error::HypothesisFails { report })
-    }
-}
 
 /// What a run should warn about: every failing hypothesis of the covering result (or why
 /// no result covers), then the warnings.
@@ -77,7 +24,8 @@ pub fn run_warnings(a: &Analysis) -> Vec<String> {
 }
 
 /// The report: facts, then the verdict, then warnings.
-fn render(name: &str, a: &Analysis) -> String {
+/// The report of `coordinator check` for the topology `name`.
+pub fn render(name: &str, a: &Analysis) -> String {
     let mut out = format!("{name}\n");
     for line in fact_lines(&a.facts, &a.verdict) {
         out.push_str(&format!("  {line}\n"));
@@ -746,7 +694,7 @@ mod tests {
     fn report(text: &str) -> (String, Analysis) {
         let t =
             cosync_core::topology::parse(text, "test.toml", None).unwrap_or_else(|e| panic!("{e}"));
-        let a = theory::analyze(&t);
+        let a = cosync_core::theory::analyze(&t);
         (render(&t.name, &a), a)
     }
 

@@ -1,39 +1,30 @@
-//! FMUs in the coordinator (issue #14, feature `fmi`, docs/fmi.md): `coordinator check-fmu
-//! FILE` (load, instantiate, initialize, evaluate one stage and report, as `check-agent` does
-//! for agents), and the FMU lines of `coordinator check`, read from each FMU plant's
-//! modelDescription.xml without running anything.
+//! FMUs in checks and runs (feature `fmi`, docs/fmi.md): the FMU lines of `coordinator
+//! check`, read from each FMU plant's modelDescription.xml without running anything, `run`'s
+//! warnings, and the description `check-fmu` (in `cosync-conformance`) prints.
 
-use std::path::PathBuf;
+use cosync_core::topology::{FMU_AGENT, FmuParamsError, FmuPlantParams, PlantKind, Topology};
+use cosync_fmu::{FmuError, Inspection};
 
-use cosync_core::element::PlantModel;
-use cosync_core::topology::{FMU_AGENT, FmuPlantParams, PlantKind, Topology};
-use cosync_fmu::{FmuError, FmuPlant, Inspection};
-
-use crate::error::{Error, Outcome};
-
-#[derive(clap::Args)]
-pub struct CheckFmuArgs {
-    /// The `.fmu` file.
-    pub fmu: PathBuf,
-    /// The input variable that would receive u + d (default: the FMU's first real input).
-    #[arg(long)]
-    pub input: Option<String>,
-    /// The output variable read as y (default: the FMU's first real output).
-    #[arg(long)]
-    pub output: Option<String>,
-    /// A real parameter's start value, `NAME=VALUE` (repeatable).
-    #[arg(long = "param", value_name = "NAME=VALUE")]
-    pub params: Vec<String>,
-    /// Run an FMU that declares events as if it had none (the topology's `events = "ignore"`).
-    #[arg(long)]
-    pub ignore_events: bool,
+/// An FMU plant of a topology whose FMU cannot be read (bad input, exit code 2): where its
+/// `command` is and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("{location}: {field}: {problem}")]
+pub struct FmuCheckError {
+    pub location: String,
+    pub field: String,
+    pub problem: Box<FmuProblem>,
 }
 
-fn refused(e: FmuError) -> Error {
-    Error::Refused(e.to_string())
+/// What is wrong with an FMU plant's FMU.
+#[derive(Debug, thiserror::Error)]
+pub enum FmuProblem {
+    #[error(transparent)]
+    Params(#[from] FmuParamsError),
+    #[error(transparent)]
+    Fmu(#[from] FmuError),
 }
 
-fn first(inspection_md: &cosync_fmu::ModelDescription, causality: &str) -> Option<String> {
+pub fn first(inspection_md: &cosync_fmu::ModelDescription, causality: &str) -> Option<String> {
     inspection_md
         .variables
         .iter()
@@ -55,7 +46,7 @@ fn names(md: &cosync_fmu::ModelDescription, causality: &str) -> String {
     }
 }
 
-fn describe(found: &Inspection, path: &str) -> String {
+pub fn describe(found: &Inspection, path: &str) -> String {
     let md = &found.description;
     format!(
         "FMU {path}: model `{}`, FMI {}, kinds {}; binary {} present; {} state(s) {}; inputs {}; outputs {}; parameters {}; {} event indicator(s)",
@@ -72,93 +63,9 @@ fn describe(found: &Inspection, path: &str) -> String {
     )
 }
 
-/// `coordinator check-fmu FILE`.
-pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
-    let path = args.fmu.display().to_string();
-    let archive = cosync_fmu::Archive::open(&args.fmu).map_err(refused)?;
-    let md_text = archive
-        .read("modelDescription.xml")
-        .ok_or_else(|| refused(FmuError::NoDescription { path: path.clone() }))?
-        .map_err(refused)?;
-    let md = cosync_fmu::ModelDescription::parse(&path, &String::from_utf8_lossy(&md_text))
-        .map_err(refused)?;
-    let mut parameters = Vec::new();
-    for p in &args.params {
-        let parsed = p
-            .split_once('=')
-            .and_then(|(k, v)| Some((k.trim().to_string(), v.trim().parse::<f64>().ok()?)));
-        let Some(kv) = parsed else {
-            return Err(Error::Refused(format!(
-                "--param {p}: expected NAME=VALUE with a number"
-            )));
-        };
-        parameters.push(kv);
-    }
-    let params = FmuPlantParams {
-        path: path.clone(),
-        input: vec![
-            args.input
-                .or_else(|| first(&md, "input"))
-                .unwrap_or_default(),
-        ],
-        output: vec![
-            args.output
-                .or_else(|| first(&md, "output"))
-                .unwrap_or_default(),
-        ],
-        disturbance: None,
-        parameters,
-        ignore_events: args.ignore_events,
-    };
-    let kind = cosync_fmu::kind_of(&params).map_err(refused)?;
-    if kind == cosync_fmu::Kind::CoSimulation {
-        return Err(Error::Refused(format!(
-            "{path}: a Co-Simulation FMU: check-fmu evaluates Model Exchange FMUs (a run steps this one once per step, docs/fmi.md)"
-        )));
-    }
-    let found = cosync_fmu::inspect(&params, None).map_err(refused)?;
-    let mut out = format!("{}\n", describe(&found, &path));
-    let plant = FmuPlant::load(&params, None, "check-fmu", 0.0).map_err(refused)?;
-    let x0 = plant.initial_state();
-    out.push_str(&format!(
-        "  ok    loaded, instantiated and initialized at t = 0: initial states {x0:?}\n"
-    ));
-    let mut dx = vec![0.0; x0.len()];
-    plant.derivative(0.0, &x0, 0.0, 0.0, &mut dx);
-    let y = plant.output(&x0);
-    let fault = plant.fault().borrow().clone();
-    if let Some(f) = fault {
-        out.push_str(&format!(
-            "  FAIL  evaluating at t = 0, {} = 0: {f}\n",
-            params.input[0]
-        ));
-        return Err(Error::HypothesisFails {
-            report: format!("{out}fail: the FMU cannot run as a cosync plant\n"),
-        });
-    }
-    if dx.iter().chain([&y]).any(|v| !v.is_finite()) {
-        out.push_str(&format!(
-            "  FAIL  evaluating at t = 0, {} = 0: non-finite values: derivatives {dx:?}, {} = {y}\n",
-            params.input[0], params.output[0]
-        ));
-        return Err(Error::HypothesisFails {
-            report: format!("{out}fail: the FMU cannot run as a cosync plant\n"),
-        });
-    }
-    out.push_str(&format!(
-        "  ok    one stage at t = 0, {} = 0: derivatives {dx:?}, {} = {y}\n",
-        params.input[0], params.output[0]
-    ));
-    out.push_str(&format!(
-        "pass: runs as `plant = {{ model = \"fmu\", path = \"{path}\", input = \"{}\", output = \"{}\" }}`\n",
-        params.input[0], params.output[0]
-    ));
-    Ok(Outcome::Report(out))
-}
-
 /// `coordinator check`'s lines for the topology's FMU plants, read from their
 /// modelDescription.xml (nothing is loaded or run); a bad FMU is bad input (exit 2).
-pub fn topology_lines(topology: &Topology) -> Result<Vec<String>, Error> {
+pub fn topology_lines(topology: &Topology) -> Result<Vec<String>, FmuCheckError> {
     let mut lines = Vec::new();
     for (i, node) in topology.nodes.iter().enumerate() {
         let PlantKind::Custom(agent) = &node.plant.kind else {
@@ -167,10 +74,14 @@ pub fn topology_lines(topology: &Topology) -> Result<Vec<String>, Error> {
         if agent.command != FMU_AGENT {
             continue;
         }
-        let params = FmuPlantParams::from_json(&agent.params)
-            .map_err(|e| Error::Refused(format!("{}: {}: {e}", agent.location, agent.field)))?;
-        let found = cosync_fmu::inspect_as_run(&params, agent.x0.as_deref())
-            .map_err(|e| Error::Refused(format!("{}: {}: {e}", agent.location, agent.field)))?;
+        let bad = |problem: FmuProblem| FmuCheckError {
+            location: agent.location.to_string(),
+            field: agent.field.clone(),
+            problem: Box::new(problem),
+        };
+        let params = FmuPlantParams::from_json(&agent.params).map_err(|e| bad(e.into()))?;
+        let found =
+            cosync_fmu::inspect_as_run(&params, agent.x0.as_deref()).map_err(|e| bad(e.into()))?;
         lines.push(format!(
             "node {}: {}",
             i + 1,
@@ -181,7 +92,7 @@ pub fn topology_lines(topology: &Topology) -> Result<Vec<String>, Error> {
 }
 
 /// Inserts [`topology_lines`] after the report's first line (the topology's name).
-pub fn add_to_report(topology: &Topology, report: &mut String) -> Result<(), Error> {
+pub fn add_to_report(topology: &Topology, report: &mut String) -> Result<(), FmuCheckError> {
     let lines = topology_lines(topology)?;
     if lines.is_empty() {
         return Ok(());

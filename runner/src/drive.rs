@@ -19,6 +19,7 @@ use cosync_runtime::plane::{ControlHost, DataPlane, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, check_hello};
 use cosync_runtime::transport::{RunLocation, Transport};
 
+pub use crate::placement::RemoteAgent;
 pub use cosync_results::summary::{At, SetupPhases};
 
 use crate::rundir::RunDir;
@@ -85,14 +86,22 @@ pub struct Options {
     pub first_step: u64,
     /// Per participant: the host it runs on when not this one (issue #13; empty: all local).
     pub remote: Vec<Option<RemoteAgent>>,
+    /// Stops the run at the next step boundary, as the first interrupt does.
+    pub cancel: Option<crate::cancel::Cancel>,
+    /// The dead runs the caller removed (and said so) before this run: `None` removes them
+    /// here, with a note on stderr unless `quiet`.
+    pub removed_dead_runs: Option<Vec<String>>,
 }
 
-/// A participant placed on another host: started as `coordinator __relay` (relay.rs).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct RemoteAgent {
-    pub host: String,
-    pub connect: String,
-    pub key_file: String,
+impl Options {
+    /// Whether an interrupt or the caller asked the run to stop.
+    fn stop_requested(&self) -> bool {
+        INTERRUPTED.load(Ordering::Relaxed)
+            || self
+                .cancel
+                .as_ref()
+                .is_some_and(crate::cancel::Cancel::is_cancelled)
+    }
 }
 
 impl RemoteAgent {
@@ -227,14 +236,45 @@ impl std::fmt::Display for Failure {
 #[derive(Debug, thiserror::Error)]
 pub enum DriveError {
     /// Bad input found before anything ran (exit code 2).
-    #[error("{0}")]
-    Refused(String),
+    #[error(transparent)]
+    Refused(Refusal),
     /// The run failed; what was recorded until then is kept (exit code 1).
     #[error("{0}")]
     Failed(Box<Failure>),
     /// A signal stopped the run before the next step boundary (exit code 130).
     #[error("{0}")]
     Interrupted(Box<Failure>),
+}
+
+/// Why a multi-process run refused to start: bad input found while starting the
+/// participants (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum Refusal {
+    /// A loop of declared feedthrough.
+    #[error(transparent)]
+    Loop(#[from] schedule::AlgebraicLoop),
+    /// The coordinator's own executable, which a relay runs, cannot be found.
+    #[error("locating the coordinator: {0}")]
+    OwnPath(std::io::Error),
+    /// A custom agent's command that is not found or not executable.
+    #[error(transparent)]
+    Command(#[from] crate::find::CommandError),
+    /// A custom agent exited with code 2 before its handshake, saying why on stderr.
+    #[error(
+        "{reason}\n  ({who} refused its configuration: it exited with code 2 before its handshake; its stderr is in {})",
+        stderr.display()
+    )]
+    Configuration {
+        reason: String,
+        who: String,
+        stderr: PathBuf,
+    },
+    /// A custom agent refused its configuration without saying why.
+    #[error("the custom agent refused its configuration from the topology: {}", .0.message)]
+    ConfigurationUnexplained(Box<Failure>),
+    /// A hello that does not fit the topology (names, dimensions, feedthrough).
+    #[error(transparent)]
+    Hello(cosync_runtime::protocol::HelloError),
 }
 
 impl DriveError {
@@ -309,11 +349,14 @@ pub fn run_probed<P: StageProbe>(
     sink: &mut dyn RecordSink,
     mut probe: P,
 ) -> Result<(Outcome, P::Report), DriveError> {
-    precheck(network).map_err(|e| DriveError::Refused(e.to_string()))?;
-    let removed_dead_runs = crate::rundir::remove_dead_runs();
-    for line in removed_dead_runs.iter().filter(|_| !opts.quiet) {
-        eprintln!("note: {line}");
-    }
+    precheck(network).map_err(|e| DriveError::Refused(e.into()))?;
+    let removed_dead_runs = opts.removed_dead_runs.clone().unwrap_or_else(|| {
+        let removed = crate::rundir::remove_dead_runs();
+        for line in removed.iter().filter(|_| !opts.quiet) {
+            eprintln!("note: {line}");
+        }
+        removed
+    });
     let with_notes = |mut e: DriveError| {
         if let Some(f) = e.failure_mut() {
             f.removed_dead_runs = removed_dead_runs.clone();
@@ -471,9 +514,8 @@ impl<C: ControlHost> Run<'_, C> {
                 (_, Some(r)) => (
                     crate::find::Program {
                         shown: format!("relay to host {} ({})", r.host, r.connect),
-                        path: std::env::current_exe().map_err(|e| {
-                            DriveError::Refused(format!("locating the coordinator: {e}"))
-                        })?,
+                        path: std::env::current_exe()
+                            .map_err(|e| DriveError::Refused(Refusal::OwnPath(e)))?,
                         arg0: None,
                         args: Vec::new(),
                     },
@@ -492,7 +534,7 @@ impl<C: ControlHost> Run<'_, C> {
                         .opts
                         .agents
                         .custom(c)
-                        .map_err(|e| DriveError::Refused(e.to_string()))?;
+                        .map_err(|e| DriveError::Refused(e.into()))?;
                     let program = crate::find::Program {
                         shown: path.display().to_string(),
                         path,
@@ -646,16 +688,13 @@ impl<C: ControlHost> Run<'_, C> {
             .rev()
             .find_map(|l| l.split_once(": error: ").map(|(_, r)| r.trim().to_string()));
         match reason {
-            Some(r) => DriveError::Refused(format!(
-                "{r}\n  ({} refused its configuration: it exited with code 2 before its handshake; its stderr is in {})",
-                self.describe(i),
-                self.child_ref(i).stderr_path.display()
-            )),
+            Some(reason) => DriveError::Refused(Refusal::Configuration {
+                reason,
+                who: self.describe(i),
+                stderr: self.child_ref(i).stderr_path.clone(),
+            }),
             None => match e {
-                DriveError::Failed(f) => DriveError::Refused(format!(
-                    "the custom agent refused its configuration from the topology: {}",
-                    f.message
-                )),
+                DriveError::Failed(f) => DriveError::Refused(Refusal::ConfigurationUnexplained(f)),
                 e => e,
             },
         }
@@ -743,7 +782,7 @@ impl<C: ControlHost> Run<'_, C> {
             };
             if let Err(e) = check_hello(&hello, p, &self.dir.secret_hex()) {
                 return Err(if e.is_bad_input() {
-                    DriveError::Refused(e.to_string())
+                    DriveError::Refused(Refusal::Hello(e))
                 } else {
                     self.blame(i, e.to_string())
                 });
@@ -778,8 +817,9 @@ impl<C: ControlHost> Run<'_, C> {
         let started = Instant::now();
         let deadline = started + timeout;
         let mut interrupted_since: Option<Instant> = None;
+        let opts = self.opts;
         let mut grace_over = |now: Instant| {
-            INTERRUPTED.load(Ordering::Relaxed)
+            opts.stop_requested()
                 && now.duration_since(*interrupted_since.get_or_insert(now)) >= INTERRUPT_GRACE
         };
         loop {
@@ -1080,7 +1120,7 @@ impl<C: ControlHost> Run<'_, C> {
             let st = round.stage;
             let (k, s, r) = (st.step, st.stage, round.round);
             if r == 1 {
-                if s == 1 && !st.final_evaluation && INTERRUPTED.load(Ordering::Relaxed) {
+                if s == 1 && !st.final_evaluation && self.opts.stop_requested() {
                     interrupted = true;
                     break;
                 }

@@ -1,4 +1,4 @@
-//! The error of the run orchestration's commands (`run`, `check`, `sweep`, `check-fmu`) and
+//! The error of the run orchestration (`run`, `check`, and the library API) and
 //! what a command that did its job ends with. Each error says its exit code
 //! ([`ExitStatus`]) and the lines it prints; the `coordinator` prints them.
 //!
@@ -72,21 +72,49 @@ pub enum Error {
     Dir(#[from] DirError),
     /// More participants than a multi-process run takes (exit 2).
     #[error(transparent)]
-    TooManyParticipants(#[from] crate::run::TooManyParticipants),
+    TooManyParticipants(#[from] TooManyParticipants),
     /// An output directory that cannot be one: `--out`, `simulation.output_dir` or the
     /// default, named in the message (exit 2).
     #[error(transparent)]
-    OutDir(#[from] crate::run::OutDirError),
+    OutDir(#[from] OutDirError),
     /// A feedthrough cycle, located at the custom agent that closes it (exit 2).
     #[error(transparent)]
-    Loop(#[from] crate::run::LoopError),
+    Loop(#[from] LoopError),
     /// The in-process run refused before it ran (a custom agent, a loop; exit 2).
     #[error(transparent)]
     Reference(cosync_core::reference::RunError),
     /// The multi-process run refused before it ran (found while starting the participants:
     /// an agent's hello that does not fit, a loop of declared feedthrough; exit 2).
-    #[error("{0}")]
-    Refused(String),
+    #[error(transparent)]
+    Refused(#[from] crate::drive::Refusal),
+    /// `--host` overrides that do not fit the topology, or a placement on other hosts
+    /// without the multi-host layer (exit 2).
+    #[error(transparent)]
+    Placement(#[from] crate::placement::PlacementError),
+    /// An in-process run of custom plants that cannot start (exit 2).
+    #[error(transparent)]
+    InProcessCustom(#[from] crate::in_process_custom::StartError),
+    /// A combination of options that is not supported (exit 2).
+    #[error(transparent)]
+    Unsupported(#[from] Unsupported),
+    /// `--checkpoint-every` that is no multiple of the recording interval (exit 2).
+    #[error(
+        "--checkpoint-every {every}: expected a multiple of the recording interval {record_every} (a checkpoint is taken from a recorded row)"
+    )]
+    CheckpointEvery { every: u64, record_every: u64 },
+    /// An override (or a `set` event) of a scenario built in code, which has no topology
+    /// text to edit (exit 2).
+    #[error(
+        "{what}: a topology built in code has no text to override: change the `Topology` value instead"
+    )]
+    NoText { what: String },
+    /// The temporary directory of a run without a results directory (exit 2).
+    #[error("creating a temporary directory for the run: {source}")]
+    Temporary { source: std::io::Error },
+    /// The FMU plants of a topology that cannot be read (exit 2).
+    #[cfg(feature = "fmi")]
+    #[error(transparent)]
+    Fmu(#[from] crate::check_fmu::FmuCheckError),
     /// The run started and failed; what was recorded until then is kept (exit 1).
     #[error("{}", .0.message.as_deref().unwrap_or_default())]
     RunFailed(Box<RunEnd>),
@@ -106,6 +134,79 @@ pub enum Error {
     HypothesisFails { report: String },
 }
 
+/// A multi-process run of more than [`crate::limits::MAX_PARTICIPANTS`] participants (exit code 2).
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error(
+    "{at}: graph.nodes: the network has {} participants ({plants} plants, {exosystems} exosystems, {edges} edge elements), more than a multi-process run supports (expected at most {} participants; `--in-process` has no such limit)",
+    plants + exosystems + edges,
+    crate::limits::MAX_PARTICIPANTS
+)]
+pub struct TooManyParticipants {
+    /// `FILE:LINE:COLUMN` of `graph.nodes`.
+    pub at: String,
+    pub plants: usize,
+    pub exosystems: usize,
+    pub edges: usize,
+}
+
+/// An algebraic loop refused before anything ran (exit code 2), located at the `command` of
+/// the first custom agent on the cycle that declares `feedthrough = true` (only custom agents
+/// can close one: no built-in plant feeds its inputs through).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub struct LoopError {
+    pub cycle: cosync_core::schedule::AlgebraicLoop,
+    /// The custom agent that closes the loop: its name and its `command`'s location.
+    pub closed_by: Option<(String, String)>,
+}
+
+impl std::fmt::Display for LoopError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.closed_by {
+            Some((name, location)) => write!(
+                f,
+                "{location}: feedthrough: {} ({name} is this custom agent, declared with `feedthrough = true`; expected feedthrough declarations without a cycle: declare `feedthrough = false` where an agent's outputs depend on its state only)",
+                self.cycle
+            ),
+            None => write!(f, "{}", self.cycle),
+        }
+    }
+}
+
+/// An output directory that cannot be one (exit code 2), named by where it came from.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum OutDirError {
+    /// `--out` spelled as no directory of its own can be (`/`, empty, ending in `..`).
+    #[error("--out {:?}: {why}", out.to_string_lossy())]
+    Spelling {
+        out: std::path::PathBuf,
+        why: String,
+    },
+    /// `--out` names a file.
+    #[error("--out: {why}")]
+    Out { why: String },
+    /// The topology's `simulation.output_dir` names a file; `at` is its FILE:LINE:COLUMN.
+    #[error("{at}: simulation.output_dir: {why}; or give the run another directory with --out")]
+    OutputDir { at: String, why: String },
+    /// The default `results/<name>` is a file.
+    #[error(
+        "{why} (the default output directory of topology `{name}`); give the run another directory with --out"
+    )]
+    Default { why: String, name: String },
+}
+
+/// Options that do not go together (exit code 2).
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum Unsupported {
+    #[error(
+        "--resume of an in-process run of custom plants is not supported: resume it without --in-process"
+    )]
+    ResumeCustomInProcess,
+    #[error(
+        "[[event]] in an in-process run of custom plants is not supported: run it without --in-process"
+    )]
+    EventsCustomInProcess,
+}
+
 impl ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
@@ -118,8 +219,16 @@ impl ExitStatus for Error {
             | Self::Loop(_)
             | Self::Reference(_)
             | Self::Refused(_)
+            | Self::Placement(_)
+            | Self::InProcessCustom(_)
+            | Self::Unsupported(_)
+            | Self::CheckpointEvery { .. }
+            | Self::NoText { .. }
+            | Self::Temporary { .. }
             | Self::Events(_)
             | Self::Resume(_) => EXIT_BAD_INPUT,
+            #[cfg(feature = "fmi")]
+            Self::Fmu(_) => EXIT_BAD_INPUT,
             Self::RunFailed(_) => EXIT_FAILED,
             Self::Interrupted(_) => EXIT_INTERRUPTED,
             Self::HypothesisFails { .. } => EXIT_FAILED,
@@ -222,7 +331,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_exit_2_with_one_error_line() {
-        let e = Error::OutDir(crate::run::OutDirError::Out {
+        let e = Error::OutDir(OutDirError::Out {
             why: "out is a file".into(),
         });
         assert_eq!(e.exit_code(), EXIT_BAD_INPUT);

@@ -60,6 +60,50 @@ impl Drop for Guard {
     }
 }
 
+/// Why an in-process run of custom plants cannot start (bad input, exit code 2); each message
+/// names the field to change.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error(
+        "{at}: `{command}` is a custom edge element: `--in-process` runs custom plants only (in their own executable), custom edges run multi-process only; expected a run without --in-process"
+    )]
+    CustomEdge { at: String, command: String },
+    #[error(transparent)]
+    Command(#[from] crate::find::CommandError),
+    #[error(
+        "{at}: `{command}` is a Python agent: `--in-process` runs the network inside the custom plants' own executable, which only a Rust cosync::sdk agent can do; expected a run without --in-process"
+    )]
+    Python { at: String, command: String },
+    #[error(
+        "{at}: `{shown}` is another executable than {first_location}: {first_field} (`{first_shown}`): `--in-process` runs the network inside the one cosync::sdk executable of its custom plants, so every custom plant must have the same command, args and working_dir; expected the same as {first_field}, or a run without --in-process"
+    )]
+    Different {
+        at: String,
+        shown: String,
+        first_location: String,
+        first_field: String,
+        first_shown: String,
+    },
+    #[error("{shown}: cannot start {}: {source}", path.display())]
+    Spawn {
+        shown: String,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{shown}: its pipes could not be opened")]
+    Pipes { shown: String },
+    /// The executable did not answer with the record layout: `answer` says what it did,
+    /// `stderr` is the tail of what it printed.
+    #[error(
+        "{shown}: `--in-process` with custom plants runs the network inside their executable, and {answer}; expected a Rust agent on cosync::sdk::run_plant of this cosync version (a Python agent or another program runs only multi-process: run without --in-process){stderr}"
+    )]
+    NoLayout {
+        shown: String,
+        answer: String,
+        stderr: String,
+    },
+}
+
 /// One custom agent as the coordinator would start it.
 #[derive(PartialEq)]
 struct Launch {
@@ -78,7 +122,10 @@ fn field(agent: &CustomAgent) -> &str {
 
 /// The one executable that serves every custom participant of `network`, or why there is
 /// none; `Ok(None)` when the network has no custom participant.
-fn the_executable(network: &Network, lookup: &Lookup) -> Result<Option<(Launch, String)>, String> {
+fn the_executable(
+    network: &Network,
+    lookup: &Lookup,
+) -> Result<Option<(Launch, String)>, StartError> {
     let mut first: Option<(Launch, &CustomAgent)> = None;
     for p in &network.participants {
         let ElementConfig::Custom(c) = &p.element else {
@@ -86,13 +133,13 @@ fn the_executable(network: &Network, lookup: &Lookup) -> Result<Option<(Launch, 
         };
         let at = format!("{}: {}", c.location, field(c));
         if p.kind != ParticipantKind::Plant {
-            return Err(format!(
-                "{at}: `{}` is a custom edge element: `--in-process` runs custom plants only (in their own executable), custom edges run multi-process only; expected a run without --in-process",
-                c.command
-            ));
+            return Err(StartError::CustomEdge {
+                at,
+                command: c.command.clone(),
+            });
         }
         let launch = Launch {
-            path: lookup.custom(c).map_err(|e| e.to_string())?,
+            path: lookup.custom(c)?,
             args: c.args.clone(),
             working_dir: c.working_dir.clone(),
         };
@@ -102,22 +149,21 @@ fn the_executable(network: &Network, lookup: &Lookup) -> Result<Option<(Launch, 
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         if name.starts_with("python") || name.ends_with(".py") {
-            return Err(format!(
-                "{at}: `{}` is a Python agent: `--in-process` runs the network inside the custom plants' own executable, which only a Rust cosync::sdk agent can do; expected a run without --in-process",
-                c.command
-            ));
+            return Err(StartError::Python {
+                at,
+                command: c.command.clone(),
+            });
         }
         match &first {
             None => first = Some((launch, c)),
             Some((one, c1)) if *one != launch => {
-                return Err(format!(
-                    "{at}: `{}` is another executable than {}: {} (`{}`): `--in-process` runs the network inside the one cosync::sdk executable of its custom plants, so every custom plant must have the same command, args and working_dir; expected the same as {}, or a run without --in-process",
-                    shown(c),
-                    c1.location,
-                    field(c1),
-                    shown(c1),
-                    field(c1)
-                ));
+                return Err(StartError::Different {
+                    at,
+                    shown: shown(c),
+                    first_location: c1.location.to_string(),
+                    first_field: field(c1).to_string(),
+                    first_shown: shown(c1),
+                });
             }
             Some(_) => {}
         }
@@ -143,7 +189,7 @@ pub fn start(
     network: &Network,
     params: RunParams,
     lookup: &Lookup,
-) -> Result<Option<Server>, String> {
+) -> Result<Option<Server>, StartError> {
     let Some((launch, shown)) = the_executable(network, lookup)? else {
         return Ok(None);
     };
@@ -156,13 +202,15 @@ pub fn start(
     if let Some(dir) = &launch.working_dir {
         cmd.current_dir(dir);
     }
-    let mut child = cmd
-        .spawn()
-        .map_err(|e| format!("{shown}: cannot start {}: {e}", launch.path.display()))?;
+    let mut child = cmd.spawn().map_err(|source| StartError::Spawn {
+        shown: shown.clone(),
+        path: launch.path.clone(),
+        source,
+    })?;
     let (Some(mut stdin), Some(stdout), Some(mut err)) =
         (child.stdin.take(), child.stdout.take(), child.stderr.take())
     else {
-        return Err(format!("{shown}: its pipes could not be opened"));
+        return Err(StartError::Pipes { shown });
     };
     let child = Guard(child);
     let stderr = Arc::new(Mutex::new(String::new()));
@@ -216,11 +264,11 @@ pub fn start(
         }
         Err(mpsc::RecvTimeoutError::Disconnected) => server.ended(),
     };
-    Err(format!(
-        "{}: `--in-process` with custom plants runs the network inside their executable, and {answer}; expected a Rust agent on cosync::sdk::run_plant of this cosync version (a Python agent or another program runs only multi-process: run without --in-process){}",
-        server.shown,
-        server.stderr_tail()
-    ))
+    Err(StartError::NoLayout {
+        stderr: server.stderr_tail(),
+        shown: server.shown.clone(),
+        answer,
+    })
 }
 
 impl Server {

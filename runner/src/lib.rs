@@ -1,8 +1,14 @@
 //! Run orchestration: loads a topology and its overrides, plans a run, spawns and drives its
 //! participants (or integrates the network in this process), writes the results through
 //! `cosync-results`, and checks and sweeps topologies. The `coordinator` binary is this
-//! crate's command line.
+//! crate's command line; [`api`] is the same, from code: [`Scenario`], [`run()`],
+//! [`check()`], [`sweep::sweep`].
 
+// The errors carry every part of their messages, and a run returns one once.
+#![allow(clippy::result_large_err)]
+
+pub mod api;
+pub mod cancel;
 pub mod check;
 #[cfg(feature = "fmi")]
 pub mod check_fmu;
@@ -22,6 +28,14 @@ pub mod run;
 pub mod rundir;
 pub mod spawn;
 pub mod sweep;
+
+pub use api::{
+    CheckReport, Mode, Observer, Output, Recorded, RunOptions, RunReport, Scenario, Status,
+    Summary, check,
+};
+pub use cancel::Cancel;
+pub use error::Error;
+pub use run::run;
 
 // The result files' modules, under the names the orchestration has always used for them.
 use cosync_plots as plot;

@@ -6,6 +6,13 @@
 
 use rustix::process::{Resource, Rlimit, getrlimit, setrlimit};
 
+/// The most participants a multi-process run takes. Each one is a process with its own
+/// iceoryx2 node, two pipes in the coordinator during the handshake and a barrier slot, and
+/// the start-up deadlines grow by 0.05 s per participant: beyond a few thousand processes the
+/// machine (process and file-descriptor limits, memory) gives out part-way through start-up,
+/// so such a topology is refused up front as bad input (docs/topology.md).
+pub const MAX_PARTICIPANTS: usize = 4096;
+
 /// Open files the coordinator holds per participant at most: its stdin and stdout pipes
 /// during the handshake, and its records connection's shared-memory segments (measured: 2,061
 /// open at 1,024 participants, BENCHMARKS.md §7).

@@ -6,6 +6,14 @@
 use cosync_core::network::{Network, ParticipantKind};
 use cosync_core::topology::{Placement, Topology, endpoint_problem};
 
+/// A participant placed on another host: started as `coordinator __relay` (relay.rs).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RemoteAgent {
+    pub host: String,
+    pub connect: String,
+    pub key_file: String,
+}
+
 /// `--host NAME=ENDPOINT`: a command-line address for a declared host.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct HostOverride {
@@ -13,16 +21,42 @@ pub struct HostOverride {
     pub endpoint: String,
 }
 
+/// A `--host` that cannot be used, or a placement this coordinator cannot run (exit code 2).
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum PlacementError {
+    #[error("expected NAME=ENDPOINT such as b=tcp/10.0.0.2:7447, found {found:?}")]
+    NotNameEndpoint { found: String },
+    /// The endpoint of a `--host`, and what is wrong with it.
+    #[error("{why}")]
+    Endpoint { endpoint: String, why: String },
+    #[error(
+        "--host {name}={endpoint}: the topology declares no host `{name}` (its [hosts]: {known})"
+    )]
+    UnknownHost {
+        name: String,
+        endpoint: String,
+        /// The declared hosts, comma-separated, or `none`.
+        known: String,
+    },
+    #[error(
+        "{topology}: places participants on other hosts, but this coordinator was built without multi-host support: build it with `cargo build --release --features multi-host` (docs/multi-host.md)"
+    )]
+    NoMultiHost { topology: String },
+}
+
 impl std::str::FromStr for HostOverride {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = PlacementError;
+    fn from_str(s: &str) -> Result<Self, PlacementError> {
         let Some((name, endpoint)) = s.split_once('=') else {
-            return Err(format!(
-                "expected NAME=ENDPOINT such as b=tcp/10.0.0.2:7447, found {s:?}"
-            ));
+            return Err(PlacementError::NotNameEndpoint {
+                found: s.to_string(),
+            });
         };
         if let Some(why) = endpoint_problem(endpoint) {
-            return Err(why);
+            return Err(PlacementError::Endpoint {
+                endpoint: endpoint.to_string(),
+                why,
+            });
         }
         Ok(Self {
             name: name.to_string(),
@@ -35,23 +69,21 @@ impl std::str::FromStr for HostOverride {
 pub fn apply_overrides(
     placement: &mut Placement,
     overrides: &[HostOverride],
-) -> Result<(), String> {
+) -> Result<(), PlacementError> {
     for o in overrides {
         match placement.hosts.iter_mut().find(|h| h.name == o.name) {
             Some(h) => h.connect = o.endpoint.clone(),
             None => {
                 let known: Vec<&str> = placement.hosts.iter().map(|h| h.name.as_str()).collect();
-                return Err(format!(
-                    "--host {}={}: the topology declares no host `{}` (its [hosts]: {})",
-                    o.name,
-                    o.endpoint,
-                    o.name,
-                    if known.is_empty() {
+                return Err(PlacementError::UnknownHost {
+                    name: o.name.clone(),
+                    endpoint: o.endpoint.clone(),
+                    known: if known.is_empty() {
                         "none".to_string()
                     } else {
                         known.join(", ")
-                    }
-                ));
+                    },
+                });
             }
         }
     }
@@ -94,15 +126,12 @@ pub fn crossings(network: &Network, hosts: &[Option<usize>]) -> Vec<(usize, Opti
 }
 
 /// How `drive` starts each participant: its relay when it runs on another host.
-pub fn remote_agents(
-    topology: &Topology,
-    network: &Network,
-) -> Vec<Option<crate::drive::RemoteAgent>> {
+pub fn remote_agents(topology: &Topology, network: &Network) -> Vec<Option<RemoteAgent>> {
     let p = &topology.placement;
     participant_hosts(topology, network)
         .into_iter()
         .map(|h| {
-            h.map(|h| crate::drive::RemoteAgent {
+            h.map(|h| RemoteAgent {
                 host: p.hosts[h].name.clone(),
                 connect: p.hosts[h].connect.clone(),
                 key_file: p.hosts[h].key_file.clone(),
@@ -119,7 +148,7 @@ pub struct HostGroups {
 }
 
 impl HostGroups {
-    pub fn new(network: &Network, remote: &[Option<crate::drive::RemoteAgent>]) -> Self {
+    pub fn new(network: &Network, remote: &[Option<RemoteAgent>]) -> Self {
         let host = |i: usize| {
             remote
                 .get(i)
@@ -169,12 +198,11 @@ impl HostGroups {
 }
 
 /// A placement on other hosts needs a coordinator built with the `multi-host` feature.
-pub fn check_supported(topology: &Topology) -> Result<(), String> {
+pub fn check_supported(topology: &Topology) -> Result<(), PlacementError> {
     if topology.placement.is_distributed() && !cfg!(feature = "multi-host") {
-        return Err(format!(
-            "{}: places participants on other hosts, but this coordinator was built without multi-host support: build it with `cargo build --release --features multi-host` (docs/multi-host.md)",
-            topology.name
-        ));
+        return Err(PlacementError::NoMultiHost {
+            topology: topology.name.clone(),
+        });
     }
     Ok(())
 }
@@ -280,6 +308,7 @@ mod tests {
         assert!(
             apply_overrides(&mut p, &[o])
                 .unwrap_err()
+                .to_string()
                 .contains("no host `c`")
         );
     }
@@ -291,11 +320,11 @@ mod tests {
         let topology = crate::load::load(None).expect("the embedded default topology");
         let network = Network::build(&topology);
         let on_b = |name: &str| name.ends_with('3') || name.ends_with('4');
-        let remote: Vec<Option<crate::drive::RemoteAgent>> = network
+        let remote: Vec<Option<RemoteAgent>> = network
             .participants
             .iter()
             .map(|p| {
-                on_b(&p.name).then(|| crate::drive::RemoteAgent {
+                on_b(&p.name).then(|| RemoteAgent {
                     host: "b".into(),
                     connect: "tcp/127.0.0.1:7447".into(),
                     key_file: "b.key".into(),

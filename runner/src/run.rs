@@ -1,5 +1,6 @@
-//! `coordinator run`: load, validate, run (multi-process by default, `--in-process` for the
-//! reference), write `trajectory.csv` and `summary.json`, and say what happened.
+//! A run, as phases: load → plan → prepare → execute → settle → final_summary → conclude
+//! (multi-process by default, in-process for the reference), writing `trajectory.csv` and
+//! `summary.json`. [`crate::api::run`] is its entry; `coordinator run` calls it.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -11,101 +12,32 @@ use cosync_core::reference::{self, RunError, RunParams};
 use cosync_core::schedule::AlgebraicLoop;
 use cosync_core::topology::Topology;
 
+use crate::api::{Observer, Output, Recorded, RunOptions, RunReport, Scenario};
 use crate::drive::{self, DriveError, INTERRUPTED};
-use crate::error::{Error, Outcome, RunEnd};
-use crate::load::Source;
+use crate::error::{
+    Error, LoopError, OutDirError, Outcome, RunEnd, TooManyParticipants, Unsupported,
+};
 use crate::output::{SummaryReserve, Trajectory, WriteError, write_summary};
 use crate::results_dir::{self, ResultsDir};
 use crate::summary::{End, MetricsSummary, Mode, Place, Processes, Status, Summary};
 
-#[derive(clap::Args, Debug)]
-#[command(
-    after_help = "Exit codes:\n  0    the run completed\n  1    the run failed (results so far are kept; summary.json says why)\n  2    bad input: file, line, column, field and what was expected (nothing is run)\n  130  interrupted by Ctrl-C or SIGTERM (stopped at a step boundary, results flushed)"
-)]
-pub struct RunArgs {
-    /// Topology file (TOML). Without it, the paper's Fig. 2 left scenario runs.
-    pub topology: Option<PathBuf>,
-    /// Integrate the whole network in this process (the reference run).
-    #[arg(long)]
-    pub in_process: bool,
-    /// Output directory [default: the topology's `output_dir`, else results/<name>].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Run this many steps instead of t_end / h (1 to 2^53, the topology file's limit).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=cosync_core::topology::MAX_STEPS))]
-    pub steps: Option<u64>,
-    /// Record every this many steps instead of the topology's `record_every` (>= 1).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
-    pub record_every: Option<u64>,
-    /// Refuse topology files larger than this many bytes [default: 16 MiB, or
-    /// COSYNC_MAX_TOPOLOGY_BYTES].
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
-    pub max_topology_bytes: Option<u64>,
-    /// Seconds to wait for one stage round before declaring a participant hung
-    /// (0.001 to 86400).
-    #[arg(long, value_parser = parse_stage_timeout)]
-    pub stage_timeout: Option<f64>,
-    /// Draw the figures into OUT/plots/ after the run (as `coordinator plot OUT`).
-    #[arg(long)]
-    pub plot: bool,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
-    /// Seed of the uniform initial states instead of the topology's `seed` (same as
-    /// `--set simulation.seed=N`).
-    #[arg(long, value_name = "N")]
-    pub seed: Option<u64>,
-    /// Override one topology key, by the dotted path of error messages, with a TOML value:
-    /// `--set simulation.h=0.005`, `--set node[2].plant.nu=2.0`,
-    /// `--set node_defaults.controller.gamma=0.5`. Repeatable; applied in order, after --seed.
-    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
-    pub set: Vec<String>,
-    /// Write `checkpoint-<step>.bin` into the results folder every N steps (a multiple of
-    /// the recording interval; docs/checkpoints.md).
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
-    pub checkpoint_every: Option<u64>,
-    /// Continue the run from a checkpoint (of the same topology, --seed and --set); --steps
-    /// is then the continued run's total.
-    #[arg(long, value_name = "FILE")]
-    pub resume: Option<PathBuf>,
-    /// The address of a `[hosts]` entry, over the topology's: `--host b=tcp/10.0.0.2:7447`.
-    /// Repeatable (docs/multi-host.md).
-    #[arg(long = "host", value_name = "NAME=ENDPOINT")]
-    pub hosts: Vec<crate::placement::HostOverride>,
-}
-
-/// `--seed`, then every `--set`, as overrides of the topology text.
-fn overrides(
-    args: &RunArgs,
-) -> Result<Vec<crate::overrides::Set>, crate::overrides::OverrideError> {
-    let mut sets: Vec<crate::overrides::Set> = args
-        .seed
-        .map(crate::overrides::Set::seed)
-        .into_iter()
-        .collect();
-    for s in &args.set {
-        sets.push(crate::overrides::Set::parse(s)?);
-    }
-    Ok(sets)
+/// A `--stage-timeout` that is no number of seconds in the accepted range.
+#[derive(Debug, thiserror::Error)]
+pub enum StageTimeoutError {
+    #[error("expected a number of seconds, found {0:?}")]
+    NotANumber(String),
+    #[error(transparent)]
+    Range(#[from] cosync_core::stage_timeout::StageTimeoutError),
 }
 
 /// `--stage-timeout`: a number of seconds in the accepted range (else clap's exit 2).
-pub fn parse_stage_timeout(text: &str) -> Result<f64, String> {
+pub fn parse_stage_timeout(text: &str) -> Result<f64, StageTimeoutError> {
     let v: f64 = text
         .trim()
         .parse()
-        .map_err(|_| format!("expected a number of seconds, found {text:?}"))?;
-    cosync_runtime::protocol::stage_timeout(v)
-        .map(|_| v)
-        .map_err(|e| e.to_string())
-}
-
-/// Ctrl-C, SIGTERM and SIGHUP: the first stops the run at the next step boundary, a second
-/// one at once.
-fn install_interrupt_handler() {
-    if let Err(e) = ctrlc::set_handler(drive::interrupt) {
-        tracing::warn!("cannot install the interrupt handler: {e}");
-    }
+        .map_err(|_| StageTimeoutError::NotANumber(text.to_string()))?;
+    cosync_runtime::protocol::stage_timeout(v)?;
+    Ok(v)
 }
 
 /// Rows are pushed to the file in batches of at most this long, so that a run that is killed
@@ -126,6 +58,10 @@ struct Flushing<'a> {
     checkpoints: Option<crate::checkpoint::Writer>,
     /// `--resume`: the checkpoint's own step, whose row is the previous run's, not this one's.
     skip_step: Option<u64>,
+    /// Told the columns and every row.
+    observer: &'a mut dyn Observer,
+    /// [`RunOptions::keep_trajectory`]: every row, in memory.
+    recorded: Option<Recorded>,
 }
 
 impl Flushing<'_> {
@@ -157,6 +93,11 @@ impl RecordSink for Flushing<'_> {
         if let Some(c) = &mut self.checkpoints {
             c.begin(layout);
         }
+        let columns = layout.columns();
+        self.observer.begin(&columns);
+        if let Some(r) = &mut self.recorded {
+            r.columns = columns;
+        }
         Ok(())
     }
 
@@ -165,6 +106,10 @@ impl RecordSink for Flushing<'_> {
             return Ok(());
         }
         self.record_row(step, t, values).map_err(SinkError::new)?;
+        self.observer.row(step, t, values);
+        if let Some(r) = &mut self.recorded {
+            r.rows.push((step, t, values.to_vec()));
+        }
         if let Some(c) = &mut self.checkpoints {
             c.row(step, values).map_err(|e| {
                 SinkError::new(format!(
@@ -236,30 +181,11 @@ fn check_commands(topology: &Topology) -> Result<(), crate::find::CommandError> 
     Ok(())
 }
 
-/// The most participants a multi-process run takes. Each one is a process with its own
-/// iceoryx2 node, two pipes in the coordinator during the handshake and a barrier slot, and
-/// the start-up deadlines grow by 0.05 s per participant: beyond a few thousand processes the
-/// machine (process and file-descriptor limits, memory) gives out part-way through start-up,
-/// so such a topology is refused up front as bad input (docs/topology.md).
-pub const MAX_PARTICIPANTS: usize = 4096;
-
-/// A multi-process run of more than [`MAX_PARTICIPANTS`] participants (exit code 2).
-#[derive(Debug, thiserror::Error, PartialEq)]
-#[error(
-    "{at}: graph.nodes: the network has {} participants ({plants} plants, {exosystems} exosystems, {edges} edge elements), more than a multi-process run supports (expected at most {MAX_PARTICIPANTS} participants; `--in-process` has no such limit)",
-    plants + exosystems + edges
-)]
-pub struct TooManyParticipants {
-    /// `FILE:LINE:COLUMN` of `graph.nodes`.
-    pub at: String,
-    pub plants: usize,
-    pub exosystems: usize,
-    pub edges: usize,
-}
+pub use crate::limits::MAX_PARTICIPANTS;
 
 /// Refuses a network of more than [`MAX_PARTICIPANTS`] participants, pointing at `graph.nodes`
 /// (counted from the topology, before any per-participant work).
-fn check_participants(topology: &Topology, source: &Source) -> Result<(), TooManyParticipants> {
+fn check_participants(topology: &Topology, scenario: &Scenario) -> Result<(), TooManyParticipants> {
     let plants = topology.nodes.len();
     let exosystems = topology
         .nodes
@@ -271,34 +197,11 @@ fn check_participants(topology: &Topology, source: &Source) -> Result<(), TooMan
         return Ok(());
     }
     Err(TooManyParticipants {
-        at: source.locate_key(&["graph", "nodes"]),
+        at: scenario.locate_key(&["graph", "nodes"]),
         plants,
         exosystems,
         edges,
     })
-}
-
-/// An algebraic loop refused before anything ran (exit code 2), located at the `command` of
-/// the first custom agent on the cycle that declares `feedthrough = true` (only custom agents
-/// can close one: no built-in plant feeds its inputs through).
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub struct LoopError {
-    pub cycle: AlgebraicLoop,
-    /// The custom agent that closes the loop: its name and its `command`'s location.
-    pub closed_by: Option<(String, String)>,
-}
-
-impl std::fmt::Display for LoopError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match &self.closed_by {
-            Some((name, location)) => write!(
-                f,
-                "{location}: feedthrough: {} ({name} is this custom agent, declared with `feedthrough = true`; expected feedthrough declarations without a cycle: declare `feedthrough = false` where an agent's outputs depend on its state only)",
-                self.cycle
-            ),
-            None => write!(f, "{}", self.cycle),
-        }
-    }
 }
 
 /// Locates a feedthrough cycle refused by [`drive::precheck`] (see [`LoopError`]).
@@ -315,6 +218,9 @@ fn locate_loop(network: &Network, cycle: AlgebraicLoop) -> LoopError {
 
 /// Everything a run needs, checked: nothing has been created yet.
 struct Plan {
+    /// With [`Output::None`], the temporary directory that stands for the results
+    /// directory (removed when the plan is dropped).
+    _temporary: Option<tempfile::TempDir>,
     topology: Topology,
     network: Network,
     params: RunParams,
@@ -330,22 +236,30 @@ struct Plan {
     hash: u64,
 }
 
-/// Phase 1: reads the topology once, applies `--seed`/`--set`, validates it and makes the
-/// checks that need only the topology (custom commands, the participant limit).
-fn load(args: &RunArgs) -> Result<(Source, Topology), Error> {
-    let sets = overrides(args)?;
-    let source = Source::read(args.topology.as_deref(), args.max_topology_bytes)?;
-    let mut topology = crate::overrides::parse(&source, &sets)?;
-    crate::placement::apply_overrides(&mut topology.placement, &args.hosts)
-        .map_err(Error::Refused)?;
-    if !args.in_process {
-        crate::placement::check_supported(&topology).map_err(Error::Refused)?;
+/// Phase 1: the checks that need only the topology (`--host` overrides, multi-host support,
+/// custom commands, the participant limit); the topology with the host overrides applied.
+fn load(scenario: &Scenario, options: &RunOptions) -> Result<Topology, Error> {
+    let mut topology = scenario.topology.clone();
+    let in_process = options.mode == Mode::InProcess;
+    crate::placement::apply_overrides(&mut topology.placement, &options.hosts)?;
+    if !in_process {
+        crate::placement::check_supported(&topology)?;
     }
     check_commands(&topology)?;
-    if !args.in_process {
-        check_participants(&topology, &source)?;
+    if !in_process {
+        check_participants(&topology, scenario)?;
     }
-    Ok((source, topology))
+    if scenario.from_code
+        && let Some(e) = topology
+            .events
+            .iter()
+            .find(|e| matches!(e.action, cosync_core::topology::EventAction::Set { .. }))
+    {
+        return Err(Error::NoText {
+            what: format!("{}: event `set`", e.at),
+        });
+    }
+    Ok(topology)
 }
 
 /// The findings of `coordinator check`, as warnings: a run is allowed, but the user should
@@ -361,11 +275,11 @@ fn theory_warnings(topology: &Topology) -> Vec<String> {
 }
 
 /// The horizon and recording interval: the options over the topology's.
-fn run_params(args: &RunArgs, sim: &cosync_core::topology::Simulation) -> RunParams {
+fn run_params(options: &RunOptions, sim: &cosync_core::topology::Simulation) -> RunParams {
     RunParams {
         h: sim.h,
-        steps: args.steps.unwrap_or(sim.steps),
-        record_every: args.record_every.unwrap_or(sim.record_every).max(1),
+        steps: options.steps.unwrap_or(sim.steps),
+        record_every: options.record_every.unwrap_or(sim.record_every).max(1),
     }
 }
 
@@ -381,41 +295,51 @@ fn output_dir(out: Option<&Path>, topology: &Topology) -> PathBuf {
 
 /// Phase 2: the run's parameters, output directory and network, with the checks that need
 /// them (the output directory, the schedule, custom agents in-process).
-fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Error> {
-    let params = run_params(args, &topology.simulation);
-    let out = output_dir(args.out.as_deref(), &topology);
-    check_out(&out, args, &topology, source)?;
-    let network = Network::build(&topology);
-    let events = crate::events::plan(source, &overrides(args)?, &topology, params.steps)?;
-    let mode = if args.in_process {
-        Mode::InProcess
-    } else {
-        Mode::MultiProcess
+fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result<Plan, Error> {
+    let params = run_params(options, &topology.simulation);
+    let (out, temporary) = match &options.output {
+        Output::Dir(dir) => {
+            check_out(dir, true, &topology, scenario)?;
+            (dir.clone(), None)
+        }
+        Output::Default => {
+            let out = output_dir(None, &topology);
+            check_out(&out, false, &topology, scenario)?;
+            (out, None)
+        }
+        Output::None => {
+            let dir = tempfile::Builder::new()
+                .prefix("cosync-run-")
+                .tempdir()
+                .map_err(|source| Error::Temporary { source })?;
+            (dir.path().to_path_buf(), Some(dir))
+        }
     };
-    if !args.in_process
-        && let Err(cycle) = drive::precheck(&network)
-    {
+    let network = Network::build(&topology);
+    let events = crate::events::plan(&scenario.source, &scenario.sets, &topology, params.steps)?;
+    let mode = options.mode;
+    let in_process = mode == Mode::InProcess;
+    if !in_process && let Err(cycle) = drive::precheck(&network) {
         return Err(Error::Loop(locate_loop(&network, cycle)));
     }
     // In-process with custom plants: their executable runs the network (in_process_custom.rs).
-    let custom = if args.in_process {
-        crate::in_process_custom::start(&network, params, &crate::find::Lookup::from_env())
-            .map_err(Error::Refused)?
+    let custom = if in_process {
+        crate::in_process_custom::start(&network, params, &crate::find::Lookup::from_env())?
     } else {
         None
     };
     let schedule = events
         .as_ref()
         .map_or_else(Vec::new, |e| e.schedule.clone());
-    if let Some(every) = args.checkpoint_every
+    if let Some(every) = options.checkpoint_every
         && !every.is_multiple_of(params.record_every)
     {
-        return Err(Error::Refused(format!(
-            "--checkpoint-every {every}: expected a multiple of the recording interval {} (a checkpoint is taken from a recorded row)",
-            params.record_every
-        )));
+        return Err(Error::CheckpointEvery {
+            every,
+            record_every: params.record_every,
+        });
     }
-    let resume = args
+    let resume = options
         .resume
         .as_deref()
         .map(|path| {
@@ -429,15 +353,13 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
         })
         .transpose()?;
     if resume.is_some() && custom.is_some() {
-        return Err(Error::Refused(
-            "--resume of an in-process run of custom plants is not supported: resume it without --in-process".into(),
-        ));
+        return Err(Error::Unsupported(Unsupported::ResumeCustomInProcess));
     }
     let hash =
         cosync_core::checkpoint::computation_hash(&network.participants, &schedule, params.h);
     let mut network = network;
     if let Some(r) = &resume
-        && !args.in_process
+        && !in_process
     {
         // Each participant starts from its checkpointed state (its configuration's x0).
         for (p, x) in network.participants.iter_mut().zip(&r.states) {
@@ -445,11 +367,10 @@ fn plan(args: &RunArgs, source: &Source, topology: Topology) -> Result<Plan, Err
         }
     }
     if custom.is_some() && events.is_some() {
-        return Err(Error::Refused(
-            "[[event]] in an in-process run of custom plants is not supported: run it without --in-process".into(),
-        ));
+        return Err(Error::Unsupported(Unsupported::EventsCustomInProcess));
     }
     Ok(Plan {
+        _temporary: temporary,
         topology,
         network,
         params,
@@ -545,7 +466,9 @@ fn reference_ending(
 
 /// The multi-process run's result; `Err` is the refusal of a run that never started (bad
 /// input, exit code 2).
-fn drive_ending(result: Result<drive::Outcome, DriveError>) -> Result<(Ending, Ran), String> {
+fn drive_ending(
+    result: Result<drive::Outcome, DriveError>,
+) -> Result<(Ending, Ran), drive::Refusal> {
     match result {
         Ok(o) => Ok((
             Ending::new(
@@ -568,7 +491,7 @@ fn drive_ending(result: Result<drive::Outcome, DriveError>) -> Result<(Ending, R
                 note: None,
             },
         )),
-        Err(DriveError::Refused(msg)) => Err(msg),
+        Err(DriveError::Refused(why)) => Err(why),
         Err(DriveError::Interrupted(f)) => {
             let ending = Ending {
                 at: f.at.map(Place::from),
@@ -608,19 +531,20 @@ fn ran_until(f: drive::Failure, note: Option<String>) -> Ran {
 /// input found at the start (nothing ran).
 fn execute(
     plan: &mut Plan,
-    args: &RunArgs,
+    options: &RunOptions,
     sink: &mut Flushing<'_>,
 ) -> Result<(Ending, Ran), Error> {
     let params = plan.params;
-    if args.in_process {
+    if plan.mode == Mode::InProcess {
+        let stop = options.cancel.as_ref().map_or(&INTERRUPTED, |c| c.flag());
         let result = match plan.custom.take() {
-            Some(server) => server.run(sink, &INTERRUPTED),
+            Some(server) => server.run(sink, stop),
             None => match &plan.events {
                 Some(ev) => reference::run_with_events(
                     &plan.network.participants,
                     params,
                     sink,
-                    &INTERRUPTED,
+                    stop,
                     &ev.schedule,
                     plan.resume.as_ref(),
                 ),
@@ -628,7 +552,7 @@ fn execute(
                     &plan.network.participants,
                     params,
                     sink,
-                    &INTERRUPTED,
+                    stop,
                     &Vec::new(),
                     plan.resume.as_ref(),
                 ),
@@ -638,23 +562,30 @@ fn execute(
         return Ok((ending, Ran::default()));
     }
     let sim = &plan.topology.simulation;
+    // Dead runs' files are removed before this one starts, and said so, as the driver does.
+    let removed_dead_runs = crate::rundir::remove_dead_runs();
+    for line in &removed_dead_runs {
+        sink.observer.message(&format!("note: {line}"));
+    }
     let opts = drive::Options {
         agents: crate::find::Lookup::from_env(),
         log_dir: plan.out.join("logs"),
         // Both sources are range-checked (the option by clap, the file by validation),
         // so this conversion cannot panic; the fallback is the default, never reached.
         stage_timeout: cosync_runtime::protocol::stage_timeout(
-            args.stage_timeout.unwrap_or(sim.stage_timeout_s),
+            options.stage_timeout.unwrap_or(sim.stage_timeout_s),
         )
         .unwrap_or(Duration::from_secs(10)),
-        progress: !args.quiet && std::io::stderr().is_terminal() && params.steps >= 2000,
-        quiet: args.quiet,
+        progress: options.progress_bar && std::io::stderr().is_terminal() && params.steps >= 2000,
+        quiet: true,
         events: plan
             .events
             .as_ref()
             .map_or_else(Vec::new, |e| e.schedule.clone()),
         first_step: plan.resume.as_ref().map_or(0, |r| r.step),
         remote: crate::placement::remote_agents(&plan.topology, &plan.network),
+        cancel: options.cancel.clone(),
+        removed_dead_runs: Some(removed_dead_runs),
     };
     drive_ending(drive::run(&plan.network, params, &opts, sink)).map_err(Error::Refused)
 }
@@ -735,17 +666,30 @@ fn final_summary(
 }
 
 /// Phase 7: what the run says at the end, and its exit code: completed (0), interrupted
-/// (130) or failed (1). `rows` and `last_t` are those on disk.
-fn conclude(
-    plan: &Plan,
+/// (130) or failed (1); `quiet` leaves out the summary line.
+pub fn conclude(report: RunReport, quiet: bool) -> Result<Outcome, Error> {
+    conclude_parts(
+        &report.summary,
+        &report.dir,
+        report.records_on_disk,
+        report.last_t,
+        quiet,
+        report.late_errors,
+        report.note,
+    )
+}
+
+/// [`conclude`], from the parts: `rows` and `last_t` are those on disk in `out`.
+fn conclude_parts(
     summary: &Summary,
+    out: &Path,
     rows: u64,
     last_t: Option<f64>,
     quiet: bool,
     late_errors: Vec<String>,
     note: Option<String>,
 ) -> Result<Outcome, Error> {
-    let out = plan.out.display();
+    let out = out.display();
     let end = summary.end.as_ref();
     let steps_done = end.map_or(0, |e| e.steps_completed);
     let kept = if rows == 0 {
@@ -761,8 +705,8 @@ fn conclude(
             late_errors,
             message,
             steps_done,
-            steps: plan.params.steps,
-            t_done: steps_done as f64 * plan.params.h,
+            steps: summary.steps,
+            t_done: steps_done as f64 * summary.h,
             kept,
         })
     };
@@ -775,11 +719,11 @@ fn conclude(
                 .unwrap_or(f64::NAN);
             let line = format!(
                 "{} ({}): {} steps, h = {}, λ2 = {:.6}, final sync error {:.3e}, {:.2} s; results in {out}",
-                plan.topology.name,
-                plan.mode.name(),
-                plan.params.steps,
-                plan.params.h,
-                plan.network.lambda2,
+                summary.topology,
+                summary.mode.name(),
+                summary.steps,
+                summary.h,
+                summary.lambda2,
                 sync,
                 wall_s,
             );
@@ -792,33 +736,35 @@ fn conclude(
     }
 }
 
-pub fn main(args: RunArgs) -> Result<Outcome, Error> {
-    let (source, topology) = load(&args)?;
-    if !args.quiet {
-        for w in theory_warnings(&topology) {
-            eprintln!("{w}");
-        }
+/// Runs `scenario` ([`crate::api`]): `Err` is bad input found before anything ran; a run
+/// that started returns its [`RunReport`], whether it completed, failed or was interrupted
+/// (`summary.status`; [`conclude`] turns it into `coordinator run`'s ending).
+pub fn run(
+    scenario: &Scenario,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunReport, Error> {
+    let topology = load(scenario, options)?;
+    for w in theory_warnings(&topology) {
+        observer.message(&w);
     }
-    let mut plan = plan(&args, &source, topology)?;
-    drop(source);
-    if !args.quiet
-        && let Some(ev) = &plan.events
-    {
+    let mut plan = plan(scenario, options, topology)?;
+    if let Some(ev) = &plan.events {
         // After the events, the hypotheses are those of each later interval's network.
         for (heading, findings) in crate::events::interval_findings(ev, plan.params.h)
             .into_iter()
             .skip(1)
         {
             for f in findings {
-                eprintln!("warning: {heading}: {f}");
+                observer.message(&format!("warning: {heading}: {f}"));
             }
         }
     }
-    install_interrupt_handler();
+    observer.started();
     let running = running_summary(&plan, std::time::SystemTime::now());
     let out_dir = plan.out.clone();
     let out = &out_dir;
-    let (mut dir, reserve) = prepare(out, &running, plan.network.participants.len(), args.quiet)?;
+    let (mut dir, reserve) = prepare(out, &running, plan.network.participants.len(), observer)?;
     let started = Instant::now();
     let mut trajectory = Trajectory::new(out, crate::metrics::spec(&plan.topology, &plan.network))
         .with_step(plan.params.h);
@@ -827,7 +773,7 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         last_flush: Instant::now(),
         last_row: Instant::now(),
         last_step: None,
-        checkpoints: args.checkpoint_every.map(|every| {
+        checkpoints: options.checkpoint_every.map(|every| {
             crate::checkpoint::Writer::new(
                 out,
                 every,
@@ -839,8 +785,12 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
             )
         }),
         skip_step: plan.resume.as_ref().map(|r| r.step),
+        observer,
+        recorded: options.keep_trajectory.then(Recorded::default),
     };
-    let (ending, mut ran) = match execute(&mut plan, &args, &mut sink) {
+    let executed = execute(&mut plan, options, &mut sink);
+    let recorded = sink.recorded.take();
+    let (ending, mut ran) = match executed {
         Ok(r) => r,
         Err(e) => {
             drop(trajectory);
@@ -889,34 +839,25 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         ));
     }
     drop(trajectory);
-    if args.plot && rows > 0 {
+    let mut plot_report = Vec::new();
+    if options.plot && rows > 0 {
         match crate::plot::plot_dir(out, &crate::plot::Options::default()) {
-            Ok(report) if !args.quiet => report.print(),
-            Ok(_) => {}
+            Ok(report) => plot_report = report.lines(),
             Err(e) => late_errors.push(format!("plotting {}: {e}", out.display())),
         }
     }
     dir.unlock();
-    conclude(&plan, &summary, rows, last_t, args.quiet, late_errors, note)
-}
-
-/// An output directory that cannot be one (exit code 2), named by where it came from.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum OutDirError {
-    /// `--out` spelled as no directory of its own can be (`/`, empty, ending in `..`).
-    #[error("--out {:?}: {why}", out.to_string_lossy())]
-    Spelling { out: PathBuf, why: String },
-    /// `--out` names a file.
-    #[error("--out: {why}")]
-    Out { why: String },
-    /// The topology's `simulation.output_dir` names a file; `at` is its FILE:LINE:COLUMN.
-    #[error("{at}: simulation.output_dir: {why}; or give the run another directory with --out")]
-    OutputDir { at: String, why: String },
-    /// The default `results/<name>` is a file.
-    #[error(
-        "{why} (the default output directory of topology `{name}`); give the run another directory with --out"
-    )]
-    Default { why: String, name: String },
+    Ok(RunReport {
+        summary,
+        out: (options.output != Output::None).then(|| plan.out.clone()),
+        records_on_disk: rows,
+        last_t,
+        late_errors,
+        note,
+        trajectory: recorded,
+        plot_report,
+        dir: plan.out.clone(),
+    })
 }
 
 /// Refuses an output directory that cannot be one (exit code 2), naming where it came from:
@@ -924,11 +865,11 @@ pub enum OutDirError {
 /// `results/<name>`. The topology's own spelling was checked when it was parsed.
 fn check_out(
     out: &Path,
-    args: &RunArgs,
+    given: bool,
     topology: &Topology,
-    source: &Source,
+    scenario: &Scenario,
 ) -> Result<(), OutDirError> {
-    if args.out.is_some() {
+    if given {
         if let Some(why) = cosync_core::topology::output_dir_problem(out) {
             return Err(OutDirError::Spelling {
                 out: out.to_path_buf(),
@@ -945,7 +886,7 @@ fn check_out(
     };
     if topology.simulation.output_dir.is_some() {
         Err(OutDirError::OutputDir {
-            at: source.locate_key(&["simulation", "output_dir"]),
+            at: scenario.locate_key(&["simulation", "output_dir"]),
             why,
         })
     } else {
@@ -963,7 +904,7 @@ fn prepare(
     out: &Path,
     running: &Summary,
     participants: usize,
-    quiet: bool,
+    observer: &mut dyn Observer,
 ) -> Result<(ResultsDir, SummaryReserve), results_dir::DirError> {
     let mut dir = ResultsDir::lock(out)?;
     let moved = match dir.move_aside() {
@@ -973,12 +914,12 @@ fn prepare(
             return Err(e);
         }
     };
-    if !moved.is_empty() && !quiet {
-        eprintln!(
+    if !moved.is_empty() {
+        observer.message(&format!(
             "note: moved the previous run's results ({}) to {}",
             moved.join(", "),
             out.join(results_dir::PREVIOUS).display()
-        );
+        ));
     }
     if let Err(source) = write_summary(out, running) {
         dir.abandon();
@@ -1019,17 +960,59 @@ fn utc_iso(t: std::time::SystemTime) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::api::Output;
     use crate::error::ExitStatus;
-    use clap::Parser;
 
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        run: RunArgs,
+    /// `coordinator run`'s flags these tests use, as the API takes them.
+    struct Args {
+        seed: Option<u64>,
+        sets: Vec<String>,
+        options: RunOptions,
     }
 
-    fn args(argv: &[&str]) -> RunArgs {
-        Cli::parse_from(std::iter::once("run").chain(argv.iter().copied())).run
+    fn args(argv: &[&str]) -> Args {
+        let mut a = Args {
+            seed: None,
+            sets: Vec::new(),
+            options: RunOptions::default(),
+        };
+        let mut it = argv.iter().copied();
+        while let Some(flag) = it.next() {
+            let mut value = || it.next().expect("a value");
+            match flag {
+                "--in-process" => a.options.mode = Mode::InProcess,
+                "--steps" => a.options.steps = value().parse().ok(),
+                "--record-every" => a.options.record_every = value().parse().ok(),
+                "--out" => a.options.output = Output::Dir(value().into()),
+                "--seed" => a.seed = value().parse().ok(),
+                "--set" => a.sets.push(value().to_string()),
+                other => panic!("no such flag in these tests: {other}"),
+            }
+        }
+        a
+    }
+
+    /// Phase 1 of the embedded default with these options.
+    fn load(a: &Args) -> Result<(Scenario, Topology), Error> {
+        let scenario = Scenario::builtin().with_overrides(&a.sets, a.seed)?;
+        let topology = super::load(&scenario, &a.options)?;
+        Ok((scenario, topology))
+    }
+
+    fn plan(a: &Args, scenario: &Scenario, topology: Topology) -> Result<Plan, Error> {
+        super::plan(scenario, &a.options, topology)
+    }
+
+    fn conclude(
+        p: &Plan,
+        summary: &Summary,
+        rows: u64,
+        last_t: Option<f64>,
+        quiet: bool,
+        late_errors: Vec<String>,
+        note: Option<String>,
+    ) -> Result<Outcome, Error> {
+        conclude_parts(summary, &p.out, rows, last_t, quiet, late_errors, note)
     }
 
     /// The embedded default, planned with these options.
@@ -1185,9 +1168,10 @@ mod tests {
             drive_ending(Err(DriveError::Interrupted(failure("timeout")))).unwrap();
         assert_eq!(ending.status, Status::Interrupted);
         assert_eq!(stopped.note.as_deref(), Some("timeout"));
+        let refused = drive::Refusal::OwnPath(std::io::Error::other("bad hello"));
         assert_eq!(
-            drive_ending(Err(DriveError::Refused("bad hello".into()))),
-            Err("bad hello".to_string())
+            drive_ending(Err(DriveError::Refused(refused))).map_err(|e| e.to_string()),
+            Err("locating the coordinator: bad hello".to_string())
         );
     }
 

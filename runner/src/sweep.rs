@@ -9,36 +9,57 @@ use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crate::error::{Error, Outcome};
 use crate::load::Source;
 use crate::overrides::Set;
 
-#[derive(clap::Args, Debug)]
-pub struct SweepArgs {
+/// A sweep: the topology, the swept overrides, and how to run the cases.
+#[derive(Clone, Debug)]
+pub struct SweepOptions {
     /// Topology file (TOML).
     pub topology: PathBuf,
     /// `KEY.PATH=V1,V2,…` or `KEY.PATH=A..B:N` (N evenly spaced values from A to B), the key as
-    /// for `run --set`. Repeatable: the cases are the cartesian product.
-    #[arg(long = "set", value_name = "KEY.PATH=VALUES")]
+    /// for `run --set`: the cases are the cartesian product.
     pub set: Vec<String>,
     /// Seeds `A..B` (inclusive) or `S1,S2,…`: one case per seed of every combination.
-    #[arg(long, value_name = "A..B")]
     pub seeds: Option<String>,
-    /// Cases run at the same time.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=256))]
+    /// Cases run at the same time (at least 1).
     pub jobs: u64,
     /// Run every case in-process.
-    #[arg(long)]
     pub in_process: bool,
     /// Override the number of steps of every case.
-    #[arg(long)]
     pub steps: Option<u64>,
     /// The sweep's folder: one folder per case and sweep.csv.
-    #[arg(long)]
     pub out: PathBuf,
-    /// No progress bar.
-    #[arg(short, long)]
-    pub quiet: bool,
+    /// The `coordinator` executable that runs each case (`coordinator run`), so that a
+    /// case's results are exactly a single run's.
+    pub coordinator: PathBuf,
+    /// Show a progress bar on stderr (only on a terminal): the command line's choice.
+    pub progress_bar: bool,
+}
+
+/// How a sweep went: its cases, how many failed or were done already, and its sweep.csv.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SweepReport {
+    pub cases: usize,
+    pub failed: usize,
+    /// Cases whose folder already held a completed run.
+    pub skipped: usize,
+    pub csv: PathBuf,
+}
+
+impl std::fmt::Display for SweepReport {
+    /// `coordinator sweep`'s closing line.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} cases: {} completed ({} already done), {} failed; {}",
+            self.cases,
+            self.cases - self.failed,
+            self.skipped,
+            self.failed,
+            self.csv.display()
+        )
+    }
 }
 
 /// One swept key and its values as text (TOML values).
@@ -49,16 +70,34 @@ pub struct Axis {
 }
 
 /// Why a `--set` or `--seeds` of a sweep cannot be read (exit code 2).
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, thiserror::Error)]
 pub enum SweepError {
     #[error("--set {arg}: {why}")]
     Set { arg: String, why: String },
     #[error("--seeds {arg}: expected A..B (inclusive) or a list S1,S2,…")]
     Seeds { arg: String },
+    /// A case whose overrides do not apply.
     #[error("case {case}: {error}")]
-    Case { case: String, error: String },
+    Case {
+        case: String,
+        error: crate::overrides::OverrideError,
+    },
+    /// A case whose `[[event]]`s cannot be run.
+    #[error("case {case}: {error}")]
+    Events {
+        case: String,
+        error: crate::events::EventError,
+    },
     #[error("{path}: {error}")]
-    Io { path: String, error: String },
+    Io { path: String, error: std::io::Error },
+    #[error(transparent)]
+    Load(#[from] crate::load::LoadError),
+}
+
+impl cosync_core::exit::ExitStatus for SweepError {
+    fn exit_code(&self) -> u8 {
+        cosync_core::exit::EXIT_BAD_INPUT
+    }
 }
 
 /// `KEY=V1,V2` or `KEY=A..B:N`.
@@ -224,7 +263,7 @@ impl Case {
         sets
     }
 
-    fn run_args(&self, args: &SweepArgs, dir: &Path) -> Vec<String> {
+    fn run_args(&self, args: &SweepOptions, dir: &Path) -> Vec<String> {
         let mut a = vec![
             "run".to_string(),
             args.topology.display().to_string(),
@@ -331,59 +370,50 @@ struct Ran {
     skipped: bool,
 }
 
-pub fn main(args: SweepArgs) -> Result<Outcome, Error> {
+/// Runs the sweep of `args` (see the module's description); `Err` is bad input found before
+/// any case ran, or a sweep.csv that cannot be written. Failed cases are rows of sweep.csv.
+pub fn sweep(args: &SweepOptions) -> Result<SweepReport, SweepError> {
     let axes: Vec<Axis> = args
         .set
         .iter()
         .map(|s| parse_axis(s))
-        .collect::<Result<_, _>>()
-        .map_err(|e| Error::Refused(e.to_string()))?;
+        .collect::<Result<_, _>>()?;
     let seeds = args
         .seeds
         .as_deref()
         .map(parse_seeds)
-        .transpose()
-        .map_err(|e| Error::Refused(e.to_string()))?
+        .transpose()?
         .unwrap_or_default();
     let cases = cases(&axes, &seeds);
     // Every case is validated before any runs.
     let source = Source::read(Some(&args.topology), None)?;
     for c in &cases {
-        let topology = crate::overrides::parse(&source, &c.sets()).map_err(|e| {
-            Error::Refused(
-                SweepError::Case {
-                    case: c.name.clone(),
-                    error: e.to_string(),
-                }
-                .to_string(),
-            )
-        })?;
-        if let Some(e) = crate::events::plan(
+        let topology =
+            crate::overrides::parse(&source, &c.sets()).map_err(|error| SweepError::Case {
+                case: c.name.clone(),
+                error,
+            })?;
+        if let Err(error) = crate::events::plan(
             &source,
             &c.sets(),
             &topology,
             args.steps.unwrap_or(topology.simulation.steps),
-        )
-        .err()
-        {
-            return Err(Error::Refused(format!("case {}: {e}", c.name)));
+        ) {
+            return Err(SweepError::Events {
+                case: c.name.clone(),
+                error,
+            });
         }
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| {
-        Error::Refused(
-            SweepError::Io {
-                path: args.out.display().to_string(),
-                error: e.to_string(),
-            }
-            .to_string(),
-        )
+    std::fs::create_dir_all(&args.out).map_err(|error| SweepError::Io {
+        path: args.out.display().to_string(),
+        error,
     })?;
-    let exe = std::env::current_exe()
-        .map_err(|e| Error::Refused(format!("the coordinator's own path: {e}")))?;
+    let exe = &args.coordinator;
     let results: Mutex<Vec<Option<Ran>>> = Mutex::new(vec![None; cases.len()]);
     let next = AtomicUsize::new(0);
     let bar = indicatif::ProgressBar::new(cases.len() as u64);
-    if args.quiet || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+    if !args.progress_bar || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     } else if let Ok(style) =
         indicatif::ProgressStyle::with_template("case {pos}/{len} [{bar:40}] eta {eta} {msg}")
@@ -405,7 +435,7 @@ pub fn main(args: SweepArgs) -> Result<Outcome, Error> {
                             skipped: true,
                         }
                     } else {
-                        run_case(&exe, case, &args, &dir)
+                        run_case(exe, case, args, &dir)
                     };
                     bar.set_message(case.name.clone());
                     bar.inc(1);
@@ -432,27 +462,21 @@ pub fn main(args: SweepArgs) -> Result<Outcome, Error> {
         .collect();
     let csv = sweep_csv(&axes, !seeds.is_empty(), &cases, &results);
     let path = args.out.join("sweep.csv");
-    std::fs::write(&path, csv).map_err(|e| {
-        Error::Refused(
-            SweepError::Io {
-                path: path.display().to_string(),
-                error: e.to_string(),
-            }
-            .to_string(),
-        )
+    std::fs::write(&path, csv).map_err(|error| SweepError::Io {
+        path: path.display().to_string(),
+        error,
     })?;
     let failed = results.iter().filter(|r| r.status != "completed").count();
     let skipped = results.iter().filter(|r| r.skipped).count();
-    Ok(Outcome::Report(format!(
-        "{} cases: {} completed ({} already done), {failed} failed; {}\n",
-        cases.len(),
-        cases.len() - failed,
+    Ok(SweepReport {
+        cases: cases.len(),
+        failed,
         skipped,
-        path.display()
-    )))
+        csv: path,
+    })
 }
 
-fn run_case(exe: &Path, case: &Case, args: &SweepArgs, dir: &Path) -> Ran {
+fn run_case(exe: &Path, case: &Case, args: &SweepOptions, dir: &Path) -> Ran {
     let started = std::time::Instant::now();
     let output = Command::new(exe)
         .args(case.run_args(args, dir))

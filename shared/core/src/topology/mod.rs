@@ -21,7 +21,7 @@ pub use draw::{
     STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_NODE_CONTROLLER, STREAM_PLANT, uniform_draws,
 };
 pub use error::TopologyError;
-pub use fmu::{FMU_AGENT, FmuPlantParams};
+pub use fmu::{FMU_AGENT, FmuParamsError, FmuPlantParams};
 pub use hosts::{LOCAL_HOST, endpoint_problem};
 pub use spec::*;
 pub use validate::{MAX_STEPS, parse};
