@@ -10,6 +10,7 @@ mod cleanup;
 mod cli_errors;
 mod cli_options;
 mod docs;
+mod embed;
 mod events;
 mod families;
 mod faults;
