@@ -153,7 +153,7 @@ pub enum At {
     Setup,
     /// Level-0 participants publishing their outputs of step 0.
     Prime,
-    /// One round of one RK4 stage.
+    /// One round of one stage.
     Round {
         step: u64,
         stage: u32,

@@ -1,5 +1,5 @@
 //! The multi-process run: spawn one process per participant, hand each its configuration,
-//! connect, then drive every RK4 stage round by round through the barrier, draining the
+//! connect, then drive every stage of the run's method round by round through the barrier, draining the
 //! recorded values after each recorded step. Every exit path stops, kills and reaps all
 //! children and removes the run's shared-memory files.
 
@@ -12,7 +12,6 @@ use cosync_core::clock::{Clock, SETUP_SEQ, Wake};
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::record::{Layout, RecordSink, Shape, is_recorded, step_time};
 use cosync_core::reference::RunParams;
-use cosync_core::rk4::Rk4;
 use cosync_core::schedule::{self, Schedule};
 use cosync_runtime::barrier::{BarrierHost, Nudger, RoundWait};
 use cosync_runtime::plane::{ControlHost, DataPlane, Take};
@@ -1034,7 +1033,7 @@ impl<C: ControlHost> Run<'_, C> {
     fn setup(&mut self) -> Result<(), DriveError> {
         let n = self.network.participants.len();
         self.control.send(
-            Clock::new(Rk4, self.params.steps, 1, self.params.h).setup(),
+            cosync_core::clock::setup_command(),
             Wake::Everyone,
             n as u32,
         );
@@ -1059,7 +1058,8 @@ impl<C: ControlHost> Run<'_, C> {
         layout: &Layout,
     ) -> Result<Started<H::Node>, DriveError> {
         let n = self.network.participants.len();
-        let starts = cosync_runtime::protocol::start_lines(self.network, hellos, sched);
+        let starts =
+            cosync_runtime::protocol::start_lines(self.network, hellos, sched, self.params.method);
         let node = data.open()?;
         let drain = RecordDrain {
             input: node
@@ -1081,8 +1081,13 @@ impl<C: ControlHost> Run<'_, C> {
         self.wait(setup_timeout, At::Setup, SETUP_SEQ, &everyone)?;
         let connected = Instant::now();
 
-        let clock = Clock::new(Rk4, self.params.steps, sched.rounds as u32, self.params.h)
-            .starting_at(self.opts.first_step);
+        let clock = Clock::new(
+            self.params.method,
+            self.params.steps,
+            sched.rounds as u32,
+            self.params.h,
+        )
+        .starting_at(self.opts.first_step);
         let level0: Vec<usize> = (0..n).filter(|&i| sched.plans[i].level == 0).collect();
         let (prime, wake) = clock.prime();
         self.control.send(prime, wake, level0.len() as u32);
@@ -1099,7 +1104,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// Step loop phase: every round of the clock, the record rows after each recorded step.
     fn step_loop<P: StageProbe>(
         &mut self,
-        clock: &Clock<Rk4>,
+        clock: &Clock,
         sched: &Schedule,
         drain: &mut RecordDrain<impl Take>,
         layout: &Layout,
@@ -1175,7 +1180,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// Exit phase: the exit command and its acknowledgements, or, after an interrupt, the
     /// stop flag (everyone is waiting for the next round; an exit command now would not be
     /// the one they expect).
-    fn exit(&mut self, clock: &Clock<Rk4>, interrupted: bool) -> Exited {
+    fn exit(&mut self, clock: &Clock, interrupted: bool) -> Exited {
         if interrupted {
             self.control.stop_all();
             return Exited::Stopped;
@@ -1203,7 +1208,7 @@ impl<C: ControlHost> Run<'_, C> {
 struct Started<N: DataPlane> {
     node: N,
     drain: RecordDrain<N::Subscriber>,
-    clock: Clock<Rk4>,
+    clock: Clock,
     /// When every participant reported its services connected.
     connected: Instant,
 }
