@@ -27,6 +27,13 @@ pub struct CheckFmuArgs {
     /// Run an FMU that declares events as if it had none (the topology's `events = "ignore"`).
     #[arg(long)]
     pub ignore_events: bool,
+    /// Seconds that loading, instantiating, initializing and one stage may take together: the
+    /// FMU runs in a child process, which is killed after this (a constructor that hangs).
+    #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
+    pub timeout: f64,
+    /// Internal: this process is the child that loads the FMU.
+    #[arg(long, hide = true)]
+    pub loader: bool,
 }
 
 fn refused(e: FmuError) -> Error {
@@ -72,8 +79,135 @@ fn describe(found: &Inspection, path: &str) -> String {
     )
 }
 
-/// `coordinator check-fmu FILE`.
+/// `coordinator check-fmu FILE`: the archive and its description are read here; loading
+/// the FMU's code and calling it happens in a child process (this executable with
+/// `--loader`), so that an FMU that crashes or hangs is reported, not fatal, and the
+/// directory it is extracted to is removed whatever became of the child.
 pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
+    let (params, found) = prepare(&args)?;
+    if args.loader {
+        return evaluate(&params, &found);
+    }
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        return Err(Error::Refused(format!(
+            "--timeout {}: expected a positive number of seconds",
+            args.timeout
+        )));
+    }
+    in_child(&args, &params, &found)
+}
+
+/// Runs `check-fmu --loader` on the same arguments and reports what became of it.
+fn in_child(
+    args: &CheckFmuArgs,
+    params: &FmuPlantParams,
+    found: &Inspection,
+) -> Result<Outcome, Error> {
+    use std::io::Read;
+    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::process::CommandExt;
+    let path = &params.path;
+    let extract = tempfile::Builder::new()
+        .prefix("cosync-check-fmu-")
+        .permissions(std::fs::Permissions::from_mode(0o700))
+        .tempdir()
+        .map_err(|e| Error::Refused(format!("creating a temporary directory: {e}")))?;
+    let exe = std::env::current_exe()
+        .map_err(|e| Error::Refused(format!("locating the coordinator: {e}")))?;
+    let mut cmd = std::process::Command::new(exe);
+    cmd.arg("check-fmu").arg(&args.fmu).arg("--loader");
+    if let Some(i) = &args.input {
+        cmd.args(["--input", i]);
+    }
+    if let Some(o) = &args.output {
+        cmd.args(["--output", o]);
+    }
+    for p in &args.params {
+        cmd.args(["--param", p]);
+    }
+    if args.ignore_events {
+        cmd.arg("--ignore-events");
+    }
+    let mut child = cmd
+        .env(crate::spawn::FMU_EXTRACT_DIR_ENV, extract.path())
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .map_err(|e| Error::Refused(format!("starting the FMU loader: {e}")))?;
+    let drain = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut text = Vec::new();
+            if let Some(mut p) = pipe {
+                let _ = p.read_to_end(&mut text);
+            }
+            String::from_utf8_lossy(&text).into_owned()
+        })
+    };
+    let out = drain(child.stdout.take().map(|p| Box::new(p) as _));
+    let err = drain(child.stderr.take().map(|p| Box::new(p) as _));
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs_f64(args.timeout);
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(s)) => break Some(s),
+            Ok(None) if std::time::Instant::now() < deadline => {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            _ => break None,
+        }
+    };
+    if status.is_none() {
+        // The FMU's own threads or children go with it.
+        if let Some(pgid) = rustix::process::Pid::from_raw(child.id() as i32) {
+            let _ = rustix::process::kill_process_group(pgid, rustix::process::Signal::KILL);
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let (out, err) = (
+        out.join().unwrap_or_default(),
+        err.join().unwrap_or_default(),
+    );
+    drop(extract);
+    let failed = |what: String| {
+        let tail: Vec<&str> = err.lines().rev().take(8).collect();
+        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        let stderr = if tail.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "\n        its stderr ends with:\n          {}",
+                tail.join("\n          ")
+            )
+        };
+        Err(Error::HypothesisFails {
+            report: format!(
+                "{}\n  FAIL  {what}{stderr}\nfail: the FMU cannot run as a cosync plant\n",
+                describe(found, path)
+            ),
+        })
+    };
+    match status {
+        None => failed(format!(
+            "loading, instantiating and one stage did not finish within {} s (--timeout): the process loading the FMU was killed",
+            args.timeout
+        )),
+        Some(s) if s.code().is_none() => failed(format!(
+            "the FMU crashed the process that loaded it: it {}",
+            crate::spawn::describe_status(s)
+        )),
+        Some(s) => {
+            print!("{out}");
+            eprint!("{err}");
+            Ok(Outcome::Code(s.code().unwrap_or(1).clamp(0, 255) as u8))
+        }
+    }
+}
+
+/// Everything `check-fmu` reads without running the FMU: the archive, its description, the
+/// variables to use.
+fn prepare(args: &CheckFmuArgs) -> Result<(FmuPlantParams, Inspection), Error> {
     let path = args.fmu.display().to_string();
     let archive = cosync_fmu::Archive::open(&args.fmu).map_err(refused)?;
     let md_text = archive
@@ -98,11 +232,13 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
         path: path.clone(),
         input: vec![
             args.input
+                .clone()
                 .or_else(|| first(&md, "input"))
                 .unwrap_or_default(),
         ],
         output: vec![
             args.output
+                .clone()
                 .or_else(|| first(&md, "output"))
                 .unwrap_or_default(),
         ],
@@ -117,8 +253,14 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
         )));
     }
     let found = cosync_fmu::inspect(&params, None).map_err(refused)?;
-    let mut out = format!("{}\n", describe(&found, &path));
-    let plant = FmuPlant::load(&params, None, "check-fmu", 0.0).map_err(refused)?;
+    Ok((params, found))
+}
+
+/// Loads the FMU in this process, evaluates one stage and reports (the `--loader` child).
+fn evaluate(params: &FmuPlantParams, found: &Inspection) -> Result<Outcome, Error> {
+    let path = &params.path;
+    let mut out = format!("{}\n", describe(found, path));
+    let plant = FmuPlant::load(params, None, "check-fmu", 0.0).map_err(refused)?;
     let x0 = plant.initial_state();
     out.push_str(&format!(
         "  ok    loaded, instantiated and initialized at t = 0: initial states {x0:?}\n"

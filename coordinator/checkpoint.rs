@@ -51,19 +51,12 @@ pub fn load(
     h: f64,
     steps: u64,
 ) -> Result<Resume, ResumeError> {
-    let read = || -> std::io::Result<Vec<u8>> {
-        let len = std::fs::metadata(path)?.len();
-        if len > MAX_BYTES {
-            return Err(std::io::Error::other(format!(
-                "{len} bytes is larger than a checkpoint can be"
-            )));
-        }
-        std::fs::read(path)
-    };
-    let bytes = read().map_err(|source| ResumeError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    // A FIFO or device is refused at once: neither blocks nor reads without end.
+    let bytes =
+        cosync_files::read_regular(path, MAX_BYTES).map_err(|source| ResumeError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
     let c = Checkpoint::decode(&bytes).map_err(|source| ResumeError::Format {
         path: path.to_path_buf(),
         source,

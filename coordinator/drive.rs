@@ -455,6 +455,10 @@ impl<C: ControlHost> Run<'_, C> {
     }
 
     fn spawn_all(&mut self) -> Result<(), DriveError> {
+        self.children.env.push((
+            crate::spawn::FMU_EXTRACT_DIR_ENV.into(),
+            self.dir.dir.clone().into_os_string(),
+        ));
         std::fs::create_dir_all(&self.opts.log_dir)
             .map_err(|e| failed(format!("creating {}: {e}", self.opts.log_dir.display()), 0))?;
         let info = self
@@ -468,11 +472,9 @@ impl<C: ControlHost> Run<'_, C> {
                 (first < index).then(|| self.child_of[first])
             });
             let child = joins.unwrap_or(self.children.list.len());
-            self.child_of.push(child);
-            if joins.is_some() {
+            if let Some(child) = joins {
+                self.child_of.push(child);
                 self.members[child].push(index);
-            } else {
-                self.members.push(vec![index]);
             }
             let config = AgentConfig {
                 protocol: PROTOCOL_VERSION,
@@ -551,12 +553,23 @@ impl<C: ControlHost> Run<'_, C> {
                 })
                 .map_err(|e| {
                     DriveError::Failed(Box::new(Failure {
-                        message: format!("{}: cannot start {}: {e}", p.name, program.shown),
+                        message: format!(
+                            "{}: cannot start {}{}: {}",
+                            p.name,
+                            program.shown,
+                            cwd.as_ref()
+                                .map(|d| format!(" in working_dir {}", d.display()))
+                                .unwrap_or_default(),
+                            crate::spawn::describe_spawn_error(&e, &args)
+                        ),
                         participant: Some(p.name.clone()),
                         at: Some(At::Start),
                         ..Failure::default()
                     }))
                 })?;
+            // Only a started child has a slot: the failure paths read pids through these.
+            self.child_of.push(child);
+            self.members.push(vec![index]);
             let line = config.to_line();
             // A child that dies at once closes its stdin: reported with its stderr below.
             let _ = self.children.list[child].send_line(&line);

@@ -240,20 +240,54 @@ pub fn report(result: Result<Outcome, Error>) -> ExitCode {
         }
         Err(e) => (e.stdout(), Vec::new(), e.lines(), e.exit_code()),
     };
-    print!("{text}");
+    print!("{}", printable(&text));
     // A completed run's late errors came before its summary line.
     for line in err {
-        eprintln!("{line}");
+        eprintln!("{}", printable(&line));
     }
     for line in out {
-        println!("{line}");
+        println!("{}", printable(&line));
     }
     ExitCode::from(code)
+}
+
+/// `text` safe for a terminal: control characters other than line ends and tabs, and the
+/// Unicode bidirectional controls (which make `node\u{202e}1` display reversed, so a
+/// message could show another name than the one it means), written as `\u{…}` escapes.
+/// Names come from files, so every message goes through this before it is printed.
+pub fn printable(text: &str) -> std::borrow::Cow<'_, str> {
+    let hidden = |c: char| {
+        (c.is_control() && c != '\n' && c != '\t')
+            || matches!(c, '\u{061c}' | '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
+    };
+    if !text.chars().any(hidden) {
+        return std::borrow::Cow::Borrowed(text);
+    }
+    std::borrow::Cow::Owned(
+        text.chars()
+            .map(|c| {
+                if hidden(c) {
+                    format!("\\u{{{:04x}}}", c as u32)
+                } else {
+                    c.to_string()
+                }
+            })
+            .collect(),
+    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bidi_and_control_characters_are_printed_escaped() {
+        assert_eq!(printable("node1 fine\n\tok"), "node1 fine\n\tok");
+        assert_eq!(
+            printable("node\u{202e}1\u{1b}[2J"),
+            "node\\u{202e}1\\u{001b}[2J"
+        );
+    }
 
     fn end(message: Option<&str>) -> Box<RunEnd> {
         Box::new(RunEnd {

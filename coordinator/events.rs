@@ -3,6 +3,13 @@
 //! to the file's text exactly as `run --set`, so it is validated exactly like one), and from
 //! the differences between consecutive intervals' networks, each participant's changes
 //! ([`cosync_core::event::Schedule`]) that both run modes apply at the same step boundary.
+//!
+//! Planning is linear in the number of events: a `set` re-validates the file's text with the
+//! `[[event]]` tables blanked out (they were validated with the file; what a set can change is
+//! the network), later sets of a key replace earlier ones, and intervals whose graph did not
+//! change share one theory topology (a `set-state` changes no hypothesis).
+
+use std::sync::Arc;
 
 use cosync_core::event::{Change, Schedule};
 use cosync_core::network::Network;
@@ -32,8 +39,9 @@ pub struct Interval {
     pub to_step: u64,
     /// The events that started it (none for the first).
     pub cause: Vec<String>,
-    /// The topology the theory judges: removed edges left out of the graph.
-    pub theory: Topology,
+    /// The topology the theory judges: removed edges left out of the graph, no events.
+    /// Consecutive intervals with the same graph and parameters share it.
+    pub theory: Arc<Topology>,
 }
 
 /// The intervals and the participants' changes of a topology with events.
@@ -66,6 +74,77 @@ fn without_removed(topology: &Topology, removed: &[bool]) -> Topology {
     t
 }
 
+/// `source` with its `[[event]]` tables blanked (each line of them left empty, so every other
+/// line keeps its number and its columns for messages, and blank lines at the end dropped),
+/// when that leaves valid TOML without an `event` key; else `source` itself. A table starts
+/// at its `[[event]]` header line and ends before the next header line.
+fn without_event_tables(source: &Source) -> Source {
+    let mut text = String::with_capacity(source.text.len());
+    let mut in_event = false;
+    let mut blanked = false;
+    for line in source.text.split_inclusive('\n') {
+        let head = line.trim_start();
+        if head.starts_with('[') {
+            let name: String = head
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or_default()
+                .chars()
+                .filter(|c| !c.is_whitespace())
+                .collect();
+            in_event = head.starts_with("[[") && name == "event";
+        }
+        if in_event {
+            blanked = true;
+            if line.ends_with('\n') {
+                text.push('\n');
+            }
+        } else {
+            text.push_str(line);
+        }
+    }
+    text.truncate(text.trim_end().len());
+    text.push('\n');
+    let valid = blanked
+        && toml::de::DeTable::parse(&text).is_ok_and(|t| !t.get_ref().contains_key("event"));
+    if valid {
+        Source {
+            text,
+            ..source.clone()
+        }
+    } else {
+        source.clone()
+    }
+}
+
+/// What a combination of sets and removed edges makes: the interval's topology, the run's
+/// network and the theory's topology.
+#[derive(Clone)]
+struct Derived {
+    topology: Arc<Topology>,
+    network: Arc<Network>,
+    theory: Arc<Topology>,
+}
+
+/// How many distinct combinations of `set` values [`plan`] keeps validated topologies of.
+const SEEN_SETS: usize = 64;
+
+/// Adds `set` to the overrides, dropping an earlier one of the same key: the later value
+/// replaces it whole, so only the last of each key changes the result, and a run of many
+/// `set` events re-applies each key once.
+fn push_set(sets: &mut Vec<Set>, set: Set) {
+    sets.retain(|s| s.path != set.path);
+    sets.push(set);
+}
+
+/// `topology` without its events: what an interval's theory judges.
+fn eventless(topology: &Topology) -> Topology {
+    let mut t = topology.clone();
+    t.events = Vec::new();
+    t
+}
+
 /// Plans the events of `topology` over `steps` steps (`None` without events). `source` and
 /// `sets` are what `topology` was parsed from, so that a `set` event edits the same text.
 pub fn plan(
@@ -79,15 +158,23 @@ pub fn plan(
     }
     let n_edges = topology.graph.n_edges();
     let mut removed = vec![false; n_edges];
-    let mut all_sets: Vec<Set> = sets.to_vec();
-    let mut parsed = topology.clone();
-    let mut network = Network::build(topology);
+    let base = without_event_tables(source);
+    let mut all_sets: Vec<Set> = Vec::new();
+    for s in sets {
+        push_set(&mut all_sets, s.clone());
+    }
+    let mut parsed = Arc::new(eventless(topology));
+    // Sets that switch between a few values (a gain toggled) validate each combination once.
+    let mut seen: std::collections::HashMap<(Vec<(String, String)>, Vec<bool>), Derived> =
+        Default::default();
+    let mut network = Arc::new(Network::build(topology));
     let mut schedule: Schedule = vec![Vec::new(); network.participants.len()];
+    let mut theory = Arc::clone(&parsed);
     let mut intervals = vec![Interval {
         from_step: 0,
         to_step: steps,
         cause: Vec::new(),
-        theory: topology.clone(),
+        theory: Arc::clone(&theory),
     }];
     let events: Vec<&EventSpec> = topology.events.iter().filter(|e| e.step < steps).collect();
     let mut i = 0;
@@ -100,25 +187,65 @@ pub fn plan(
             .collect();
         i += group.len();
         let mut reparse = false;
+        let mut regraph = false;
         for e in &group {
             match &e.action {
-                EventAction::RemoveEdge { edge } => removed[*edge] = true,
-                EventAction::RestoreEdge { edge } => removed[*edge] = false,
+                EventAction::RemoveEdge { edge } => {
+                    removed[*edge] = true;
+                    regraph = true;
+                }
+                EventAction::RestoreEdge { edge } => {
+                    removed[*edge] = false;
+                    regraph = true;
+                }
                 EventAction::Set { key, value } => {
-                    all_sets.push(Set {
-                        path: key.clone(),
-                        value: format!("{value:?}"),
-                        origin: format!("{}: event `set {key}`", e.at),
-                    });
+                    push_set(
+                        &mut all_sets,
+                        Set {
+                            path: key.clone(),
+                            value: format!("{value:?}"),
+                            origin: format!("{}: event `set {key}`", e.at),
+                        },
+                    );
                     reparse = true;
                 }
                 EventAction::SetState { .. } => {}
             }
         }
-        if reparse {
-            parsed = crate::overrides::parse(source, &all_sets)?;
-        }
-        let next = Network::build(&zero_removed(&parsed, &removed));
+        let next = if reparse || regraph {
+            let key = (
+                all_sets
+                    .iter()
+                    .map(|s| (s.path.clone(), s.value.clone()))
+                    .collect::<Vec<_>>(),
+                removed.clone(),
+            );
+            let derived = match seen.get(&key) {
+                Some(d) => d.clone(),
+                None => {
+                    let topology = if reparse {
+                        eventless(&crate::overrides::parse(&base, &all_sets)?)
+                    } else {
+                        Topology::clone(&parsed)
+                    };
+                    let d = Derived {
+                        network: Arc::new(Network::build(&zero_removed(&topology, &removed))),
+                        theory: Arc::new(without_removed(&topology, &removed)),
+                        topology: Arc::new(topology),
+                    };
+                    if seen.len() >= SEEN_SETS {
+                        seen.clear();
+                    }
+                    seen.insert(key, d.clone());
+                    d
+                }
+            };
+            parsed = derived.topology;
+            theory = derived.theory;
+            derived.network
+        } else {
+            Arc::clone(&network)
+        };
         let mut changes: Vec<Change> = (0..network.participants.len())
             .map(|_| Change {
                 step,
@@ -126,11 +253,13 @@ pub fn plan(
                 state: Vec::new(),
             })
             .collect();
+        let same = Arc::ptr_eq(&network, &next);
         for (p, (old, new)) in network
             .participants
             .iter()
             .zip(&next.participants)
             .enumerate()
+            .filter(|_| !same)
         {
             if old.element == new.element {
                 continue;
@@ -214,7 +343,7 @@ pub fn plan(
                 .iter()
                 .map(|e| format!("{} at t = {}", e.action.describe(), e.t))
                 .collect(),
-            theory: without_removed(&parsed, &removed),
+            theory: Arc::clone(&theory),
         });
         network = next;
     }
@@ -228,6 +357,8 @@ pub fn plan(
 /// The theory's findings for each interval, worded as `check` and `run` word them:
 /// `(heading, findings)`, the heading naming the interval and the events that started it.
 pub fn interval_findings(planned: &Planned, h: f64) -> Vec<(String, Vec<String>)> {
+    // Intervals sharing a theory topology share its findings: analysed once.
+    let mut known: Vec<(Arc<Topology>, Vec<String>)> = Vec::new();
     planned
         .intervals
         .iter()
@@ -244,8 +375,18 @@ pub fn interval_findings(planned: &Planned, h: f64) -> Vec<(String, Vec<String>)
             } else {
                 format!("{span}, after {}", iv.cause.join(", "))
             };
-            let analysis = cosync_core::theory::analyze(&iv.theory);
-            (heading, crate::check::run_warnings(&analysis))
+            let findings = match known.iter().find(|(t, _)| Arc::ptr_eq(t, &iv.theory)) {
+                Some((_, f)) => f.clone(),
+                None => {
+                    let f = crate::check::run_warnings(&cosync_core::theory::analyze(&iv.theory));
+                    if known.len() >= SEEN_SETS {
+                        known.clear();
+                    }
+                    known.push((Arc::clone(&iv.theory), f.clone()));
+                    f
+                }
+            };
+            (heading, findings)
         })
         .collect()
 }

@@ -42,6 +42,9 @@ const START_TIMEOUT: Duration = Duration::from_secs(30);
 /// The custom plants' agent, started and answering: it is computing the run.
 pub struct Server {
     child: Guard,
+    /// Where the agent extracts FMUs: removed after the agent is reaped (fields drop in
+    /// order), whether it finished, hung or crashed.
+    _extract: tempfile::TempDir,
     stdin: Option<ChildStdin>,
     lines: mpsc::Receiver<std::io::Result<String>>,
     stderr: Arc<Mutex<String>>,
@@ -147,8 +150,17 @@ pub fn start(
     let Some((launch, shown)) = the_executable(network, lookup)? else {
         return Ok(None);
     };
+    let extract = {
+        use std::os::unix::fs::PermissionsExt;
+        tempfile::Builder::new()
+            .prefix("cosync-run-")
+            .permissions(std::fs::Permissions::from_mode(0o700))
+            .tempdir()
+            .map_err(|e| format!("{shown}: creating a temporary directory: {e}"))?
+    };
     let mut cmd = Command::new(&launch.path);
-    cmd.args(&launch.args)
+    cmd.env(crate::spawn::FMU_EXTRACT_DIR_ENV, extract.path())
+        .args(&launch.args)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -188,6 +200,7 @@ pub fn start(
     let _ = writeln!(stdin, "{text}").and_then(|()| stdin.flush());
     let mut server = Server {
         child,
+        _extract: extract,
         stdin: Some(stdin),
         lines,
         stderr,

@@ -176,7 +176,24 @@ pub fn check_supported(topology: &Topology) -> Result<(), String> {
             topology.name
         ));
     }
+    #[cfg(feature = "multi-host")]
+    for h in &topology.placement.hosts {
+        check_key_file(&h.name, std::path::Path::new(&h.key_file))?;
+    }
     Ok(())
+}
+
+/// A host's key file, checked before anything starts (exit 2): a regular file (a FIFO would
+/// wait out the handshake, `/dev/zero` read without end), owner-only and 64 hex digits, as
+/// the relay will read it.
+#[cfg(feature = "multi-host")]
+fn check_key_file(host: &str, path: &std::path::Path) -> Result<(), String> {
+    let why = |e: String| format!("host `{host}`: {e}");
+    cosync_files::open_regular(path)
+        .map_err(|e| why(format!("key file {}: {e}", path.display())))?;
+    crate::remote::Key::read(path)
+        .map(|_| ())
+        .map_err(|e| why(e.to_string()))
 }
 
 /// The relays' counters (`logs/host-<name>.zenoh.json`, one per remote host, written by

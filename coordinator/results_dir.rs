@@ -30,6 +30,13 @@ pub const LOCK: &str = ".lock";
 /// be a file (or a link to one). Its spelling is checked by
 /// [`cosync_core::topology::output_dir_problem`].
 pub fn check_existing(out: &Path) -> Option<String> {
+    if let Some(shm) = crate::rundir::in_shm_dir(out) {
+        return Some(format!(
+            "{} is in {}, the shared-memory directory of cosync runs, which runs clean up (expected a results directory elsewhere)",
+            out.display(),
+            shm.display()
+        ));
+    }
     match std::fs::metadata(out) {
         Ok(m) if !m.is_dir() => Some(format!(
             "{} is a file, not a directory (expected a directory for the results, or a path that does not exist yet)",
@@ -104,9 +111,20 @@ impl ResultsDir {
                 .write(true)
                 .create(true)
                 .truncate(false)
-                .mode(0o644)
+                .mode(0o600)
                 .open(&path)
                 .map_err(io)?;
+            // Owner-only, so that no other user can open it and hold the lock; a lock file
+            // of an older release (0644) is narrowed, one of another user replaced.
+            let meta = file.metadata().map_err(io)?;
+            if meta.uid() != rustix::process::getuid().as_raw() {
+                std::fs::remove_file(&path).map_err(io)?;
+                continue;
+            }
+            if meta.mode() & 0o077 != 0 {
+                rustix::fs::fchmod(&file, rustix::fs::Mode::from_raw_mode(0o600))
+                    .map_err(|e| io(e.into()))?;
+            }
             match rustix::fs::flock(&file, rustix::fs::FlockOperation::NonBlockingLockExclusive) {
                 Ok(()) => {}
                 Err(rustix::io::Errno::WOULDBLOCK) => {

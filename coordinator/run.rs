@@ -660,25 +660,29 @@ fn execute(
 }
 
 /// The rows go to the disk before the summary says how many there are: a sync that failed
-/// after the run ended, or a write that failed during it, fails the run.
+/// after the run ended, or a write that failed during it, fails the run. `last_step` is the
+/// step of the last row handed to the sink: `failed_at` of a run that a write stopped.
 fn settle(
     ending: Ending,
     sync: Result<(), WriteError>,
     write_error: Option<&WriteError>,
+    last_step: Option<(u64, f64)>,
 ) -> Ending {
     let mut ending = ending;
+    let place = last_step.map(|(k, t)| Place::step(k, t));
     if let Err(e) = sync
         && ending.error.is_none()
     {
         // Only a write that failed after the run ended is news here: one during the run
         // already stopped it with this message.
-        ending = Ending::failed(e.to_string(), ending.steps_done, None, None);
+        ending = Ending::failed(e.to_string(), ending.steps_done, None, place);
     }
     if let Some(e) = write_error
         && ending.status != Status::Failed
     {
         ending.status = Status::Failed;
         ending.error = Some(e.to_string());
+        ending.at = ending.at.or(place);
     }
     ending
 }
@@ -850,8 +854,9 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         }
     };
     let wall_s = started.elapsed().as_secs_f64();
+    let last_step = sink.last_step;
     let sync = trajectory.sync();
-    let ending = settle(ending, sync, trajectory.write_error());
+    let ending = settle(ending, sync, trajectory.write_error(), last_step);
     let mut late_errors = Vec::new();
     // Checkpoints past the time the run reached are not results.
     let horizon = if ending.status == Status::Completed {
@@ -1197,14 +1202,26 @@ mod tests {
         let message = full().to_string();
         assert!(message.starts_with("cannot write o/t.csv: "), "{message}");
         let done = Ending::new(Status::Completed, 10);
-        assert_eq!(settle(done.clone(), Ok(()), None), done);
-        let e = settle(done.clone(), Err(full()), None);
+        let last = Some((10, 0.1));
+        assert_eq!(settle(done.clone(), Ok(()), None, last), done);
+        let e = settle(done.clone(), Err(full()), None, last);
         assert_eq!((e.status, e.error), (Status::Failed, Some(message.clone())));
-        let e = settle(Ending::new(Status::Interrupted, 4), Ok(()), Some(&full()));
+        // docs/failures.md: `failed_at` is the step whose record could not be written.
+        assert_eq!(e.at, Some(Place::step(10, 0.1)));
+        let e = settle(
+            Ending::new(Status::Interrupted, 4),
+            Ok(()),
+            Some(&full()),
+            last,
+        );
         assert_eq!((e.status, e.error), (Status::Failed, Some(message)));
+        assert_eq!(e.at, Some(Place::step(10, 0.1)));
         // A failure keeps its own message.
         let failed = Ending::failed("node1 died".into(), 3, None, None);
-        assert_eq!(settle(failed.clone(), Err(full()), Some(&full())), failed);
+        assert_eq!(
+            settle(failed.clone(), Err(full()), Some(&full()), last),
+            failed
+        );
     }
 
     fn written(rows: u64) -> Written {

@@ -19,12 +19,47 @@ pub struct RunDir {
     pub location: RunLocation,
 }
 
-/// The per-user base directory, created owner-only.
-pub fn base_dir() -> std::io::Result<PathBuf> {
+/// Where the per-user base directory is (not created): `cosync-<uid>` in `COSYNC_SHM_DIR`
+/// or `/dev/shm`.
+pub fn base_path() -> PathBuf {
     let uid = rustix::process::getuid().as_raw();
     let shm =
         std::env::var_os("COSYNC_SHM_DIR").map_or_else(|| PathBuf::from("/dev/shm"), PathBuf::from);
-    let base = shm.join(format!("cosync-{uid}"));
+    shm.join(format!("cosync-{uid}"))
+}
+
+/// Whether `out` is, or lies inside, a `cosync-<uid>` shared-memory directory (this user's or
+/// another's, in `/dev/shm` or `COSYNC_SHM_DIR`): runs remove what they find there, so results
+/// written there would be lost, and the directory is not a results folder. Resolved through
+/// symbolic links as far as `out` exists.
+pub fn in_shm_dir(out: &Path) -> Option<PathBuf> {
+    let absolute = std::path::absolute(out).ok()?;
+    // The deepest existing ancestor, resolved; the rest appended as written.
+    let mut existing = absolute.as_path();
+    let mut rest = Vec::new();
+    let resolved = loop {
+        if let Ok(r) = std::fs::canonicalize(existing) {
+            break r;
+        }
+        rest.push(existing.file_name()?.to_owned());
+        existing = existing.parent()?;
+    };
+    let full = rest.iter().rev().fold(resolved, |p, r| p.join(r));
+    let roots = [shm_root(), base_path().parent()?.to_path_buf()];
+    roots.iter().find_map(|root| {
+        let root = std::fs::canonicalize(root).unwrap_or_else(|_| root.clone());
+        let below = full.strip_prefix(&root).ok()?;
+        let first = below.components().next()?.as_os_str().to_string_lossy();
+        first
+            .starts_with("cosync-")
+            .then(|| root.join(first.as_ref()))
+    })
+}
+
+/// The per-user base directory, created owner-only.
+pub fn base_dir() -> std::io::Result<PathBuf> {
+    let uid = rustix::process::getuid().as_raw();
+    let base = base_path();
     match std::fs::DirBuilder::new().mode(0o700).create(&base) {
         Ok(()) => {}
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
@@ -33,7 +68,7 @@ pub fn base_dir() -> std::io::Result<PathBuf> {
     let meta = std::fs::symlink_metadata(&base)?;
     if !meta.is_dir() || meta.uid() != uid {
         return Err(std::io::Error::other(format!(
-            "{} is not a directory owned by uid {uid}: refusing to use it",
+            "{} is not a directory owned by uid {uid} (another user may have created it): refusing to use it; set COSYNC_SHM_DIR to a tmpfs directory of your own (e.g. COSYNC_SHM_DIR=$XDG_RUNTIME_DIR) to keep the run's shared memory there",
             base.display()
         )));
     }

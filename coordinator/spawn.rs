@@ -86,6 +86,19 @@ pub fn panic_quote(stderr: &str) -> Option<String> {
     Some(quote.join("\n"))
 }
 
+/// The OS error of a failed spawn in words, with what it means for the launch: E2BIG names
+/// the argument bytes, a missing working directory is told apart from a missing program
+/// (both are ENOENT).
+pub fn describe_spawn_error(e: &std::io::Error, args: &[String]) -> String {
+    match e.raw_os_error() {
+        Some(7) => {
+            let bytes: usize = args.iter().map(|a| a.len() + 1).sum();
+            format!("{e} (its {} argument(s) take {bytes} bytes)", args.len())
+        }
+        _ => e.to_string(),
+    }
+}
+
 /// Describes how a process ended, in words: "exited with code 3", "was killed by SIGKILL".
 pub fn describe_status(status: ExitStatus) -> String {
     match (status.code(), status.signal()) {
@@ -122,7 +135,14 @@ fn signal_name(sig: i32) -> Option<&'static str> {
 #[derive(Default)]
 pub struct Children {
     pub list: Vec<Child>,
+    /// Environment every child gets on top of the coordinator's (where FMUs are extracted).
+    pub env: Vec<(std::ffi::OsString, std::ffi::OsString)>,
 }
+
+/// The variable `cosync_fmu::EXTRACT_DIR_ENV` names (the default build has no FMU crate):
+/// a run extracts FMUs in its own directory, which it removes on every path, so an FMU that
+/// hangs while loading or crashes its agent leaves nothing behind.
+pub const FMU_EXTRACT_DIR_ENV: &str = "COSYNC_FMU_EXTRACT_DIR";
 
 /// What to start for one participant.
 pub struct Launch<'a> {
@@ -148,7 +168,8 @@ impl Children {
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::from(stderr))
-            .process_group(0);
+            .process_group(0)
+            .envs(self.env.iter().map(|(k, v)| (k, v)));
         if let Some(dir) = launch.working_dir {
             cmd.current_dir(dir);
         }

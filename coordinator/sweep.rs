@@ -41,6 +41,10 @@ pub struct SweepArgs {
     pub quiet: bool,
 }
 
+/// Most cases a sweep runs: each case is a whole run with its own folder, so a count beyond
+/// this is a typo, and it is refused before a value or a case is allocated.
+pub const MAX_CASES: usize = 100_000;
+
 /// One swept key and its values as text (TOML values).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
@@ -59,6 +63,24 @@ pub enum SweepError {
     Case { case: String, error: String },
     #[error("{path}: {error}")]
     Io { path: String, error: String },
+    #[error(
+        "{count} cases (the product of every --set's values and --seeds): a sweep runs at most {MAX_CASES}"
+    )]
+    TooMany { count: String },
+}
+
+/// Refuses a product of axes and seeds above [`MAX_CASES`], computed without overflow.
+pub fn check_case_count(axes: &[Axis], seeds: &[u64]) -> Result<usize, SweepError> {
+    let mut count: u128 = seeds.len().max(1) as u128;
+    for a in axes {
+        count = count.saturating_mul(a.values.len() as u128);
+    }
+    if count > MAX_CASES as u128 {
+        return Err(SweepError::TooMany {
+            count: count.to_string(),
+        });
+    }
+    Ok(count as usize)
 }
 
 /// `KEY=V1,V2` or `KEY=A..B:N`.
@@ -83,6 +105,11 @@ pub fn parse_axis(arg: &str) -> Result<Axis, SweepError> {
         };
         if n < 2 {
             return Err(bad("expected a count N ≥ 2 in A..B:N"));
+        }
+        if n > MAX_CASES {
+            return Err(bad(&format!(
+                "{n} values: a sweep runs at most {MAX_CASES} cases"
+            )));
         }
         (0..n)
             .map(|i| {
@@ -345,6 +372,7 @@ pub fn main(args: SweepArgs) -> Result<Outcome, Error> {
         .transpose()
         .map_err(|e| Error::Refused(e.to_string()))?
         .unwrap_or_default();
+    check_case_count(&axes, &seeds).map_err(|e| Error::Refused(e.to_string()))?;
     let cases = cases(&axes, &seeds);
     // Every case is validated before any runs.
     let source = Source::read(Some(&args.topology), None)?;
@@ -557,5 +585,17 @@ mod tests {
         assert_eq!(cs.len(), 18);
         assert_eq!(cs[0].name, "gamma=0.5,weight=0.0,seed=7");
         assert_eq!(cs[17].name, "gamma=2,weight=1.0,seed=8");
+    }
+
+    #[test]
+    fn case_counts_are_capped_before_anything_is_allocated() {
+        assert!(parse_axis("simulation.seed=1..1000000000:1000000000").is_err());
+        let wide = parse_axis("x=0..1:1000").unwrap();
+        assert!(check_case_count(&[wide.clone()], &[1, 2]).is_ok());
+        let too_many = check_case_count(&[wide.clone(), wide.clone()], &[1]);
+        assert!(matches!(too_many, Err(SweepError::TooMany { .. })));
+        // A product that overflows u64 is refused, not wrapped.
+        let axes = vec![wide; 8];
+        assert!(check_case_count(&axes, &[1]).is_err());
     }
 }

@@ -62,6 +62,19 @@ fn config() -> impl bincode::config::Config {
         .with_fixed_int_encoding()
 }
 
+/// The most bytes decoding may claim for containers it allocates up front (the names'
+/// strings): a length prefix is bincode's word for how much to allocate, and a checksum
+/// proves nothing against a file made to lie, so a claim beyond this fails before the
+/// allocation. A network's names take a small fraction of it.
+const DECODE_LIMIT: usize = 1 << 26;
+
+fn decode_config() -> impl bincode::config::Config {
+    bincode::config::standard()
+        .with_little_endian()
+        .with_fixed_int_encoding()
+        .with_limit::<DECODE_LIMIT>()
+}
+
 impl Checkpoint {
     pub fn encode(&self) -> Vec<u8> {
         let payload = bincode::serde::encode_to_vec(self, config())
@@ -117,8 +130,9 @@ impl Checkpoint {
                 expected: stored,
             });
         }
-        let (c, used): (Self, usize) = bincode::serde::decode_from_slice(&body[HEADER..], config())
-            .map_err(|e| CheckpointError::Decode(e.to_string()))?;
+        let (c, used): (Self, usize) =
+            bincode::serde::decode_from_slice(&body[HEADER..], decode_config())
+                .map_err(|e| CheckpointError::Decode(e.to_string()))?;
         if used != body.len() - HEADER {
             return Err(CheckpointError::Decode("trailing bytes".into()));
         }
@@ -179,5 +193,70 @@ mod tests {
             Checkpoint::decode(b"hello world, not a checkpoint"),
             Err(CheckpointError::NotACheckpoint)
         );
+    }
+
+    /// A checkpoint whose payload is `payload`, framed and checksummed as `encode` does.
+    fn framed(payload: &[u8]) -> Vec<u8> {
+        let mut out = MAGIC.to_vec();
+        out.extend_from_slice(&VERSION.to_le_bytes());
+        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        out.extend_from_slice(payload);
+        let sum = fnv1a(&out);
+        out.extend_from_slice(&sum.to_le_bytes());
+        out
+    }
+
+    #[test]
+    fn a_length_prefix_beyond_the_file_is_refused_before_allocating() {
+        for claimed in [1u64 << 40, 1 << 63, u64::MAX, DECODE_LIMIT as u64 + 1] {
+            let mut payload = 42u64.to_le_bytes().to_vec();
+            payload.extend_from_slice(&claimed.to_le_bytes());
+            payload.extend_from_slice(b"abc");
+            assert!(
+                matches!(
+                    Checkpoint::decode(&framed(&payload)),
+                    Err(CheckpointError::Decode(_))
+                ),
+                "a name of {claimed} bytes"
+            );
+        }
+        // And a participant count the payload cannot hold.
+        let mut c = example().encode();
+        let states_len_at = HEADER + 8 + 8 + 1 + 8 + 8;
+        c[states_len_at..states_len_at + 8].copy_from_slice(&(1u64 << 62).to_le_bytes());
+        let payload = c[HEADER..c.len() - 8].to_vec();
+        assert!(Checkpoint::decode(&framed(&payload)).is_err());
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn any_bytes_decode_to_an_error_or_a_checkpoint_never_a_panic(
+            payload in proptest::collection::vec(proptest::num::u8::ANY, 0..256),
+        ) {
+            // Checksummed, so the decoder itself is what the bytes reach.
+            let _ = Checkpoint::decode(&framed(&payload));
+        }
+
+        #[test]
+        fn checkpoints_round_trip(
+            step in proptest::num::u64::ANY,
+            names in proptest::collection::vec("[a-z0-9]{0,12}", 0..6),
+            x in proptest::collection::vec(proptest::num::f64::ANY, 0..5),
+        ) {
+            let c = Checkpoint {
+                topology_hash: step ^ 7,
+                topology: "t".into(),
+                step,
+                h_bits: 0.01f64.to_bits(),
+                states: names.into_iter().map(|n| (n, x.clone())).collect(),
+            };
+            let back = Checkpoint::decode(&c.encode()).unwrap();
+            proptest::prop_assert_eq!(back.states.len(), c.states.len());
+            for (a, b) in back.states.iter().zip(&c.states) {
+                proptest::prop_assert_eq!(&a.0, &b.0);
+                let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                proptest::prop_assert_eq!(bits(&a.1), bits(&b.1));
+            }
+        }
     }
 }

@@ -54,6 +54,65 @@ impl Variable {
     }
 }
 
+/// The deepest element nesting read: FMI descriptions nest five or six levels, and a parser
+/// walking a document 200,000 levels deep runs out of stack.
+pub const MAX_DEPTH: usize = 256;
+/// The most XML nodes read (elements, attributes' text, text): far above the largest FMUs.
+const MAX_NODES: u32 = 20_000_000;
+
+/// The line where elements of `text` first nest deeper than `limit`, if they do. A scan of
+/// the markup only: comments, CDATA, processing instructions and declarations are skipped
+/// and quoted attribute values are not looked into, so what it counts are the elements a
+/// parser would open; malformed text is left to the parser.
+fn deeper_than(text: &str, limit: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let skip_to = |from: usize, end: &[u8]| -> usize {
+        b[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(b.len(), |p| from + p + end.len())
+    };
+    let (mut i, mut depth) = (0, 0usize);
+    while let Some(p) = b[i..].iter().position(|&c| c == b'<') {
+        i += p;
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_to(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_to(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = skip_to(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") || rest.starts_with(b"</") {
+            depth = depth.saturating_sub(usize::from(rest[1] == b'/'));
+            i = skip_to(i + 2, b">");
+        } else {
+            // An opening tag: to its `>` outside quotes; `/>` closes it at once.
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (None, b'"' | b'\'') => quote = Some(b[j]),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            if b.get(j.wrapping_sub(1)) != Some(&b'/') {
+                depth += 1;
+                if depth > limit {
+                    return Some(1 + b[..i].iter().filter(|&&c| c == b'\n').count());
+                }
+            }
+            i = j + 1;
+        }
+        if i >= b.len() {
+            break;
+        }
+    }
+    None
+}
+
 /// What cosync reads of `modelDescription.xml`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelDescription {
@@ -81,7 +140,17 @@ impl ModelDescription {
             path: path.to_string(),
             why,
         };
-        let doc = roxmltree::Document::parse(text).map_err(|e| bad(e.to_string()))?;
+        if let Some(line) = deeper_than(text, MAX_DEPTH) {
+            return Err(bad(format!(
+                "elements nest more than {MAX_DEPTH} deep at line {line} (an FMU's description nests a few levels)"
+            )));
+        }
+        let options = roxmltree::ParsingOptions {
+            nodes_limit: MAX_NODES,
+            ..roxmltree::ParsingOptions::default()
+        };
+        let doc = roxmltree::Document::parse_with_options(text, options)
+            .map_err(|e| bad(e.to_string()))?;
         let root = doc.root_element();
         if root.tag_name().name() != "fmiModelDescription" {
             return Err(bad(format!(
@@ -312,5 +381,25 @@ mod tests {
         ));
         let dangling = V2.replace("derivative=\"2\"", "derivative=\"99\"");
         assert!(ModelDescription::parse("x.fmu", &dangling).is_err());
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_before_parsing_and_ordinary_markup_is_not() {
+        let deep = format!(
+            "<fmiModelDescription fmiVersion=\"2.0\">{}{}</fmiModelDescription>",
+            "<a>".repeat(200_000),
+            "</a>".repeat(200_000)
+        );
+        let e = ModelDescription::parse("x.fmu", &deep).unwrap_err();
+        assert!(e.to_string().contains("nest more than 256"), "{e}");
+        // Self-closing tags, comments, CDATA and quoted `>` open nothing.
+        let flat = format!(
+            "<r>{}</r>",
+            "<a x=\"/>\" y='>'/><!-- <b> --><![CDATA[<c>]]><?pi <d>?>".repeat(1000)
+        );
+        assert_eq!(deeper_than(&flat, 2), None);
+        assert_eq!(deeper_than("<a><b><c/></b></a>", 2), None);
+        assert_eq!(deeper_than("<a>\n<b>\n<c>", 2), Some(3));
+        assert!(ModelDescription::parse("x.fmu", V2).is_ok());
     }
 }

@@ -17,7 +17,9 @@ pub use archive::Archive;
 pub use cs::CsPlant;
 pub use description::{FmiVersion, Kind, ModelDescription, Variable};
 pub use ffi::{LoadError, Status};
-pub use plant::{FmuPlant, Inspection, StageFault, inspect, inspect_as_run, kind_of};
+pub use plant::{
+    EXTRACT_DIR_ENV, FmuPlant, Inspection, StageFault, inspect, inspect_as_run, kind_of,
+};
 
 /// The platform directory of binaries this build loads (FMI 3.0's name).
 pub const PLATFORM: &str = "x86_64-linux";

@@ -267,6 +267,25 @@ pub(crate) struct Loaded {
     pub path: String,
 }
 
+/// The environment variable naming the directory FMUs are extracted in. The coordinator
+/// sets it to a directory of the run that it removes on every path — also when the FMU hangs
+/// in its constructor or crashes the process before its own clean-up could run.
+pub const EXTRACT_DIR_ENV: &str = "COSYNC_FMU_EXTRACT_DIR";
+
+/// A new owner-only (0700, whatever the umask) directory for one extracted FMU, in
+/// [`EXTRACT_DIR_ENV`] when set, else in the system's temporary directory.
+fn extraction_dir() -> std::io::Result<tempfile::TempDir> {
+    use std::os::unix::fs::PermissionsExt;
+    let mut builder = tempfile::Builder::new();
+    builder
+        .prefix("cosync-fmu-")
+        .permissions(std::fs::Permissions::from_mode(0o700));
+    match std::env::var_os(EXTRACT_DIR_ENV) {
+        Some(root) => builder.tempdir_in(root),
+        None => builder.tempdir(),
+    }
+}
+
 /// Extracts `archive`, instantiates its binary as `kind` and sets `found`'s parameters.
 pub(crate) fn instantiate(
     archive: &Archive,
@@ -275,13 +294,10 @@ pub(crate) fn instantiate(
     instance_name: &str,
 ) -> Result<Loaded, FmuError> {
     let path = archive.path().to_string();
-    let dir = tempfile::Builder::new()
-        .prefix("cosync-fmu-")
-        .tempdir()
-        .map_err(|source| FmuError::Extract {
-            path: path.clone(),
-            source,
-        })?;
+    let dir = extraction_dir().map_err(|source| FmuError::Extract {
+        path: path.clone(),
+        source,
+    })?;
     archive.extract(dir.path())?;
     let resources = format!("file://{}/resources/", dir.path().display());
     let mut instance = Instantiate {
