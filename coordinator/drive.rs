@@ -397,6 +397,7 @@ pub fn run_probed<P: StageProbe>(
     let mut result = run.drive(&data, sink, &mut probe);
     if result.is_err() {
         // Everyone still running leaves at its next wake; give them a moment, then kill.
+        run.children.note_descendants();
         run.control.stop_all();
         run.children.reap(Instant::now() + LEAVE);
     }
@@ -612,7 +613,8 @@ impl<C: ControlHost> Run<'_, C> {
         DriveError::Failed(Box::new(Failure {
             message,
             steps_done: self.steps_done,
-            participant: Some(self.network.participants[i].name.clone()),
+            // The process the message blames: the participant, or the relay of its host.
+            participant: Some(self.child_ref(i).name.clone()),
             at: Some(at),
             ..Failure::default()
         }))
@@ -658,7 +660,7 @@ impl<C: ControlHost> Run<'_, C> {
         DriveError::Failed(Box::new(Failure {
             message: format!("{}: {what}", self.describe(i)),
             steps_done: self.steps_done,
-            participant: Some(self.network.participants[i].name.clone()),
+            participant: Some(self.child_ref(i).name.clone()),
             at: Some(At::Start),
             ..Failure::default()
         }))
@@ -900,9 +902,7 @@ impl<C: ControlHost> Run<'_, C> {
                             described.join(", ")
                         ),
                         steps_done: self.steps_done,
-                        participant: lagging
-                            .first()
-                            .map(|&i| self.network.participants[i].name.clone()),
+                        participant: lagging.first().map(|&i| self.child_ref(i).name.clone()),
                         at: Some(at),
                         ..Failure::default()
                     })));
@@ -1173,6 +1173,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// stop flag (everyone is waiting for the next round; an exit command now would not be
     /// the one they expect).
     fn exit(&mut self, clock: &Clock<Rk4>, interrupted: bool) -> Exited {
+        self.children.note_descendants();
         if interrupted {
             self.control.stop_all();
             return Exited::Stopped;

@@ -51,6 +51,10 @@ pub enum Problem {
         "`{key}` is not a table of the topology; expected a key inside one, e.g. `simulation.seed`"
     )]
     NotATable { key: String },
+    #[error(
+        "`{path}` is a whole table written with a `[header]` in the file; expected a key inside it, e.g. `{path}.{example}`"
+    )]
+    WholeTable { path: String, example: String },
     #[error("cannot add `{key}` after the last line of the file; add it to the file")]
     AfterLastLine { key: String },
     #[error("cannot add `{key}` to a table written with dotted keys; add it to the file")]
@@ -259,6 +263,28 @@ fn locate(
         }
         if last {
             let span = value.span();
+            // A `[header]` table (or `[[array]]` of them) is not a value to replace: the
+            // edit would leave text that points the parser somewhere unrelated.
+            let headed = |v: &toml::Spanned<DeValue<'_>>| text[v.span()].starts_with('[');
+            let whole = match value.get_ref() {
+                DeValue::Table(t) if headed(value) => Some(t),
+                DeValue::Array(items) => items
+                    .iter()
+                    .find(|it| headed(it))
+                    .and_then(|it| it.get_ref().as_table()),
+                _ => None,
+            };
+            if let Some(t) = whole {
+                let example = t
+                    .iter()
+                    .map(|(k, _)| k.get_ref().to_string())
+                    .find(|k| k != "id")
+                    .unwrap_or_else(|| "key".into());
+                return Err(set.error(Problem::WholeTable {
+                    path: set.path.clone(),
+                    example,
+                }));
+            }
             return Ok((span.start, span.end - span.start, Insert::Replace));
         }
         match value.get_ref() {

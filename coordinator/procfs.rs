@@ -9,6 +9,8 @@
 pub struct Stat {
     /// Field 3: `R`, `S`, `D`, `T` (stopped), `t` (tracing stop), `Z` (zombie), `X` (dead), …
     pub state: String,
+    /// Field 4: the parent's process id.
+    pub ppid: Option<u32>,
     /// Fields 14 and 15: user and system CPU time, in clock ticks.
     pub utime: Option<u64>,
     pub stime: Option<u64>,
@@ -26,6 +28,7 @@ impl Stat {
         let number = |n: usize| fields.get(n - 3).and_then(|v| v.parse().ok());
         Some(Self {
             state: fields.first()?.to_string(),
+            ppid: number(4).map(|p: u64| p as u32),
             utime: number(14),
             stime: number(15),
             start_time: number(22),
@@ -51,6 +54,35 @@ impl Stat {
     pub fn cpu_s(&self) -> f64 {
         (self.utime.unwrap_or(0) + self.stime.unwrap_or(0)) as f64 / 100.0
     }
+}
+
+/// Every process below `roots` (children, their children, …, not the roots themselves), as
+/// `/proc` shows the parent links now. A process that double-forks away from its parent
+/// becomes init's (or a subreaper's) and is no longer found here.
+pub fn descendants(roots: &[u32]) -> Vec<u32> {
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    let mut children: std::collections::HashMap<u32, Vec<u32>> = Default::default();
+    for e in entries.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
+            continue;
+        };
+        if let Some(ppid) = Stat::read(pid).and_then(|s| s.ppid) {
+            children.entry(ppid).or_default().push(pid);
+        }
+    }
+    let mut found = Vec::new();
+    let mut todo: Vec<u32> = roots.to_vec();
+    while let Some(p) = todo.pop() {
+        for &c in children.get(&p).into_iter().flatten() {
+            if !found.contains(&c) && !roots.contains(&c) {
+                found.push(c);
+                todo.push(c);
+            }
+        }
+    }
+    found
 }
 
 /// The value of a `kB` line of `/proc/<pid>/status` (`VmRSS:`, `VmHWM:`), 0 if unreadable.

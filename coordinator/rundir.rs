@@ -78,6 +78,20 @@ pub fn base_dir() -> std::io::Result<PathBuf> {
     Ok(base)
 }
 
+/// The file naming what kind of process created a run directory, for the note of the run
+/// that cleans it up: a host daemon's runs live here too.
+const OWNER_KIND: &str = "coordinator.kind";
+
+/// What this process is, in words: `host daemon` when it runs `coordinator host`, else
+/// `coordinator`.
+fn owner_kind() -> &'static str {
+    if std::env::args().nth(1).as_deref() == Some("host") {
+        "host daemon"
+    } else {
+        "coordinator"
+    }
+}
+
 /// Creates `path` owner-only (0600, whatever the umask), like every file of a run.
 fn write_private(path: &Path, text: &str) -> std::io::Result<()> {
     use std::io::Write;
@@ -124,6 +138,7 @@ impl RunDir {
         if let Some(start) = start_time(std::process::id()) {
             write_private(&creating.join("coordinator.start"), &format!("{start}\n"))?;
         }
+        write_private(&creating.join(OWNER_KIND), &format!("{}\n", owner_kind()))?;
         write_private(
             &creating.join("coordinator.pid"),
             &format!("{}\n", std::process::id()),
@@ -353,6 +368,11 @@ pub fn remove_dead_runs() -> Vec<String> {
                 .and_then(|s| s.trim().parse::<u64>().ok())
         };
         let pid = read("coordinator.pid").and_then(|p| u32::try_from(p).ok());
+        // Read before the directory is claimed (renamed) below.
+        let kind = match std::fs::read_to_string(e.path().join(OWNER_KIND)) {
+            Ok(k) if k.trim() == "host daemon" => "host daemon",
+            _ => "coordinator",
+        };
         let dead = match pid {
             Some(pid) => !coordinator_alive(pid, read("coordinator.start")),
             // A run directory without a pid file is a coordinator that died while creating it,
@@ -374,7 +394,7 @@ pub fn remove_dead_runs() -> Vec<String> {
         remove_run(&claimed, id);
         removed.push(format!(
             "removed the shared-memory files of dead run {name}{}",
-            pid.map_or(String::new(), |p| format!(" (coordinator pid {p} is gone)"))
+            pid.map_or(String::new(), |p| format!(" ({} pid {p} is gone)", kind))
         ));
     }
     removed.extend(remove_orphan_segments(&base, &known));

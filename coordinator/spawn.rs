@@ -137,6 +137,10 @@ pub struct Children {
     pub list: Vec<Child>,
     /// Environment every child gets on top of the coordinator's (where FMUs are extracted).
     pub env: Vec<(std::ffi::OsString, std::ffi::OsString)>,
+    /// Processes below the children seen by [`Children::note_descendants`], with their start
+    /// times (a recycled pid has another): killed by [`Children::kill_all`] even when their
+    /// parent exited in between and they left the tree.
+    noted: Vec<(u32, Option<u64>)>,
 }
 
 /// The variable `cosync_fmu::EXTRACT_DIR_ENV` names (the default build has no FMU crate):
@@ -298,9 +302,66 @@ impl Children {
         killed
     }
 
-    /// Kills every child at once and reaps it, and with it whatever it started in its process
-    /// group (an agent's own child may outlive it, holding its stdout).
+    /// Remembers every process below the children now, before they are told to exit: an
+    /// agent that exits normally leaves a `setsid` grandchild to init, where `/proc`'s parent
+    /// links no longer lead to it.
+    pub fn note_descendants(&mut self) {
+        let roots: Vec<u32> = self.list.iter().map(Child::pid).collect();
+        for pid in crate::procfs::descendants(&roots) {
+            if !self.noted.iter().any(|&(p, _)| p == pid) {
+                let start = crate::procfs::Stat::read(pid).and_then(|s| s.start_time);
+                self.noted.push((pid, start));
+            }
+        }
+    }
+
+    /// Kills every child at once and reaps it, and with it whatever it started: its process
+    /// group (an agent's own child may outlive it, holding its stdout) and every process
+    /// below it, also one that left the group or the session (`setsid`). The children still
+    /// running are stopped first (SIGSTOP), then their descendants, found from `/proc`'s
+    /// parent links, are stopped until none is new — so nothing forks or re-parents itself
+    /// away while it is looked for — then all are killed. Unprivileged and without cgroups;
+    /// what it cannot find is a process that had already left the tree (double-forked, its
+    /// parent gone) before the run ended.
     pub fn kill_all(&mut self) {
+        let signal = |pid: u32, sig| {
+            if let Some(p) = rustix::process::Pid::from_raw(pid as i32) {
+                let _ = rustix::process::kill_process(p, sig);
+            }
+        };
+        let roots: Vec<u32> = self
+            .list
+            .iter_mut()
+            .filter_map(|c| c.poll_exit().is_none().then(|| c.pid()))
+            .collect();
+        for &pid in &roots {
+            if let Some(pgid) = rustix::process::Pid::from_raw(pid as i32) {
+                let _ = rustix::process::kill_process_group(pgid, rustix::process::Signal::STOP);
+            }
+        }
+        let mut below: Vec<u32> = Vec::new();
+        if !roots.is_empty() {
+            for _ in 0..8 {
+                let found = crate::procfs::descendants(&roots);
+                let new: Vec<u32> = found.into_iter().filter(|p| !below.contains(p)).collect();
+                if new.is_empty() {
+                    break;
+                }
+                for &p in &new {
+                    signal(p, rustix::process::Signal::STOP);
+                }
+                below.extend(new);
+            }
+        }
+        for &p in &below {
+            signal(p, rustix::process::Signal::KILL);
+        }
+        for &(p, start) in &self.noted {
+            let now = crate::procfs::Stat::read(p);
+            if start.is_some() && now.is_some_and(|s| s.start_time == start) {
+                signal(p, rustix::process::Signal::KILL);
+            }
+        }
         for c in &mut self.list {
             if let Some(pgid) = rustix::process::Pid::from_raw(c.pid() as i32) {
                 let _ = rustix::process::kill_process_group(pgid, rustix::process::Signal::KILL);

@@ -22,4 +22,7 @@ build vdp2cs "{cosync-vdp2cs-0001}" -DCS
 # The q = 2 Lur'e plant of topologies/mimo-theorem1.toml (issue #17), FMI 2.0 and 3.0 ME.
 src=lure2 build lure2 "{cosync-lure2-0001}"
 src=lure2 build lure3 "{cosync-lure3-0001}" -DFMI3
+# Hostile variants of vdp2 (tests/hostile.rs): a load that hangs, an instantiation that crashes.
+build vdp2hang "{cosync-vdp2-0001}" -DHANG_ON_LOAD
+build vdp2segv "{cosync-vdp2-0001}" -DSEGV_IN_INSTANTIATE
 python3 "$root/tests/fmus/package.py" "$out"

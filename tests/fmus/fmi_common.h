@@ -27,8 +27,21 @@
 /* An unsupported function: any arguments, an error status (3 is Error in both versions). */
 #define STUB(name) EXPORT int name(void) { return 3; }
 
+/* Hostile variants for cosync's fault tests (tests/hostile.rs):
+ *   -DHANG_ON_LOAD          the library's constructor never returns (a load that hangs)
+ *   -DSEGV_IN_INSTANTIATE   instantiating dereferences a null pointer */
+#ifdef HANG_ON_LOAD
+#include <unistd.h>
+__attribute__((constructor)) static void hang_on_load(void) {
+    for (;;) pause();
+}
+#endif
+
 /* A fresh instance for `token` (the GUID / instantiation token), NULL for another model's. */
 static Model *instantiate(const char *token) {
+#ifdef SEGV_IN_INSTANTIATE
+    *(volatile int *)0 = 0;
+#endif
     if (token == NULL || strcmp(token, GUID) != 0) return NULL;
     Model *m = malloc(sizeof *m);
     if (m) reset(m);

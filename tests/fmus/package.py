@@ -8,6 +8,11 @@ Writes, into the directory given as the only argument (its build/ holds the comp
 and the malformed FMUs of the bad-input tests (tests/fmu.rs):
   not-a-zip.fmu, no-model-description.fmu, fmi1.fmu (fmiVersion 1.0), no-binary.fmu,
   events.fmu (declares an event indicator), scheduled.fmu (FMI 3.0 ScheduledExecution only).
+and the hostile FMUs of tests/hostile.rs:
+  hang.fmu (its library's constructor never returns), segv-instantiate.fmu (instantiating
+  crashes), deep.fmu (modelDescription.xml nests 200,000 elements deep, stored: 1.4 MB),
+  bomb.fmu (a member that unpacks to 1 GiB, sizes declared), bomb-liar.fmu (the same member
+  declaring 1 KiB).
 """
 
 import os
@@ -170,9 +175,9 @@ def description3(identifier, token, kind="ModelExchange"):
 """
 
 
-def write(path, description=None, binary=None, platform="x86_64-linux"):
+def write(path, description=None, binary=None, platform="x86_64-linux", compression=zipfile.ZIP_DEFLATED):
     """FMI 2.0 names the platform directory linux64, FMI 3.0 x86_64-linux."""
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+    with zipfile.ZipFile(path, "w", compression) as z:
         if description is not None:
             z.writestr("modelDescription.xml", description)
         if binary is not None:
@@ -205,6 +210,55 @@ def main():
         description3("vdp3", "{cosync-vdp3-0001}", kind="ScheduledExecution"),
         ("vdp3", so("vdp3")),
     )
+
+    write(f"{out}/hang.fmu", description2("vdp2hang", "{cosync-vdp2-0001}"), ("vdp2hang", so("vdp2hang")), "linux64")
+    write(
+        f"{out}/segv-instantiate.fmu",
+        description2("vdp2segv", "{cosync-vdp2-0001}"),
+        ("vdp2segv", so("vdp2segv")),
+        "linux64",
+    )
+    deep = '<fmiModelDescription fmiVersion="2.0">' + "<a>" * 200_000 + "</a>" * 200_000 + "</fmiModelDescription>"
+    # Stored, not deflated: deflated it is refused by the ratio limit before its depth is seen.
+    write(f"{out}/deep.fmu", deep, ("vdp2", so("vdp2")), "linux64", zipfile.ZIP_STORED)
+    bomb(f"{out}/bomb.fmu", so("vdp2"), honest=True)
+    bomb(f"{out}/bomb-liar.fmu", so("vdp2"), honest=False)
+
+
+def bomb(path, so, honest):
+    """A valid FMU plus resources/zeros.bin: 1 GiB of zeros in about 1 MB of deflate, written
+    without holding the GiB (one sync-flushed deflate block of 1 MiB of zeros, repeated: each
+    copy starts byte-aligned and decodes alone). With honest=False the headers declare 1 KiB."""
+    import struct
+    import zlib
+
+    c = zlib.compressobj(9, zlib.DEFLATED, -15)
+    block = c.compress(b"\0" * (1 << 20)) + c.flush(zlib.Z_SYNC_FLUSH)
+    copies = 1024
+    data = block * copies + b"\x03\x00"  # a final, empty fixed-Huffman block
+    size = copies << 20
+    crc = 0
+    chunk = b"\0" * (1 << 20)
+    for _ in range(copies):
+        crc = zlib.crc32(chunk, crc)
+    declared = size if honest else 1024
+    write(path, description2("vdp2", "{cosync-vdp2-0001}"), ("vdp2", so), "linux64")
+    # Append the member by hand: zipfile would compress the GiB itself.
+    with open(path, "rb") as f:
+        archive = f.read()
+    end = archive.rfind(b"PK\x05\x06")
+    count, cd_size, cd_offset = struct.unpack("<HII", archive[end + 10 : end + 20])
+    name = b"resources/zeros.bin"
+    local = struct.pack("<IHHHHHIIIHH", 0x04034B50, 20, 0, 8, 0, 0, crc, len(data), declared, len(name), 0) + name
+    offset = cd_offset
+    central = struct.pack(
+        "<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, 0, 8, 0, 0, crc, len(data), declared, len(name), 0, 0, 0, 0, 0, offset
+    ) + name
+    body = archive[:cd_offset] + local + data
+    directory = archive[cd_offset : cd_offset + cd_size] + central
+    eocd = struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, count + 1, count + 1, len(directory), len(body), 0)
+    with open(path, "wb") as f:
+        f.write(body + directory + eocd)
 
 
 main()
