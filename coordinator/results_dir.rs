@@ -324,6 +324,40 @@ mod tests {
     }
 
     #[test]
+    fn the_lock_file_is_owner_only_also_when_an_older_one_was_not() {
+        use std::os::unix::fs::PermissionsExt;
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("out");
+        std::fs::create_dir(&out).unwrap();
+        // A lock file a killed run of an older release left at 0644.
+        std::fs::write(out.join(LOCK), "1\n").unwrap();
+        std::fs::set_permissions(out.join(LOCK), std::fs::Permissions::from_mode(0o644)).unwrap();
+        let held = ResultsDir::lock(&out).unwrap();
+        let mode = std::fs::metadata(out.join(LOCK)).unwrap().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        drop(held);
+        let fresh = d.path().join("fresh");
+        let held = ResultsDir::lock(&fresh).unwrap();
+        let mode = std::fs::metadata(fresh.join(LOCK)).unwrap().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        drop(held);
+    }
+
+    #[test]
+    fn the_shared_memory_directory_is_no_results_directory() {
+        let uid = rustix::process::getuid().as_raw();
+        let shm = format!("/dev/shm/cosync-{uid}");
+        for out in [shm.clone(), format!("{shm}/x/y")] {
+            let why = check_existing(Path::new(&out)).unwrap_or_default();
+            assert!(
+                why.contains("the shared-memory directory of cosync runs"),
+                "{out}: {why}"
+            );
+        }
+        assert!(check_existing(Path::new("/dev/shm/results")).is_none());
+    }
+
+    #[test]
     fn earlier_results_move_aside_and_other_files_stay() {
         let d = tempfile::tempdir().unwrap();
         let out = d.path();

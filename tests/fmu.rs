@@ -12,7 +12,7 @@ fn repo() -> &'static Path {
 }
 
 /// target/fmus/, built once per test binary by the script (so a clean clone works).
-fn fmus() -> &'static Path {
+pub(crate) fn fmus() -> &'static Path {
     static BUILT: OnceLock<PathBuf> = OnceLock::new();
     BUILT.get_or_init(|| {
         let out = repo().join("target/fmus");

@@ -14,6 +14,7 @@ mod faults;
 mod first_run;
 #[cfg(feature = "fmi")]
 mod fmu;
+mod hostile;
 mod huge;
 mod independent;
 mod invariants;
