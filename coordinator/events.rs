@@ -118,6 +118,9 @@ fn without_event_tables(source: &Source) -> Source {
     }
 }
 
+/// A combination of sets (key, value, in order) and removed edges.
+type DerivedKey = (Vec<(String, String)>, Vec<bool>);
+
 /// What a combination of sets and removed edges makes: the interval's topology, the run's
 /// network and the theory's topology.
 #[derive(Clone)]
@@ -165,8 +168,7 @@ pub fn plan(
     }
     let mut parsed = Arc::new(eventless(topology));
     // Sets that switch between a few values (a gain toggled) validate each combination once.
-    let mut seen: std::collections::HashMap<(Vec<(String, String)>, Vec<bool>), Derived> =
-        Default::default();
+    let mut seen: std::collections::HashMap<DerivedKey, Derived> = Default::default();
     let mut network = Arc::new(Network::build(topology));
     let mut schedule: Schedule = vec![Vec::new(); network.participants.len()];
     let mut theory = Arc::clone(&parsed);

@@ -591,7 +591,7 @@ mod tests {
     fn case_counts_are_capped_before_anything_is_allocated() {
         assert!(parse_axis("simulation.seed=1..1000000000:1000000000").is_err());
         let wide = parse_axis("x=0..1:1000").unwrap();
-        assert!(check_case_count(&[wide.clone()], &[1, 2]).is_ok());
+        assert!(check_case_count(std::slice::from_ref(&wide), &[1, 2]).is_ok());
         let too_many = check_case_count(&[wide.clone(), wide.clone()], &[1]);
         assert!(matches!(too_many, Err(SweepError::TooMany { .. })));
         // A product that overflows u64 is refused, not wrapped.
