@@ -682,7 +682,10 @@ fn settle(
     {
         ending.status = Status::Failed;
         ending.error = Some(e.to_string());
-        ending.at = ending.at.or(place);
+    }
+    // A write error found by the run itself (the drive's sink) stopped it without a place.
+    if write_error.is_some() && ending.at.is_none() {
+        ending.at = place;
     }
     ending
 }

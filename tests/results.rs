@@ -361,5 +361,10 @@ fn needs_root_a_full_disk_keeps_whole_rows_and_says_how_many() {
             "the message gives the rows on disk ({on_disk}, last t = {last_t}):\n{err}"
         );
         assert!(summary["error"].as_str().unwrap().contains("os error 28"));
+        // docs/failures.md: `failed_at` is the step whose record could not be written.
+        assert!(
+            summary["failed_at"]["step"].as_u64().is_some(),
+            "no failed_at: {summary:#}"
+        );
     }
 }
