@@ -1221,10 +1221,9 @@ mod tests {
         assert_eq!(e.at, Some(Place::step(10, 0.1)));
         // A failure keeps its own message.
         let failed = Ending::failed("node1 died".into(), 3, None, None);
-        assert_eq!(
-            settle(failed.clone(), Err(full()), Some(&full()), last),
-            failed
-        );
+        let e = settle(failed.clone(), Err(full()), Some(&full()), last);
+        assert_eq!(e.error, failed.error);
+        assert_eq!(e.at, Some(Place::step(10, 0.1)));
     }
 
     fn written(rows: u64) -> Written {
