@@ -104,9 +104,20 @@ impl ResultsDir {
                 .write(true)
                 .create(true)
                 .truncate(false)
-                .mode(0o644)
+                .mode(0o600)
                 .open(&path)
                 .map_err(io)?;
+            // Owner-only, so that no other user can open it and hold the lock; a lock file
+            // of an older release (0644) is narrowed, one of another user replaced.
+            let meta = file.metadata().map_err(io)?;
+            if meta.uid() != rustix::process::getuid().as_raw() {
+                std::fs::remove_file(&path).map_err(io)?;
+                continue;
+            }
+            if meta.mode() & 0o077 != 0 {
+                rustix::fs::fchmod(&file, rustix::fs::Mode::from_raw_mode(0o600))
+                    .map_err(|e| io(e.into()))?;
+            }
             match rustix::fs::flock(&file, rustix::fs::FlockOperation::NonBlockingLockExclusive) {
                 Ok(()) => {}
                 Err(rustix::io::Errno::WOULDBLOCK) => {
@@ -303,6 +314,26 @@ mod tests {
         assert!(!out.join(LOCK).exists());
         let again = ResultsDir::lock(&out).expect("free again");
         drop(again);
+    }
+
+    #[test]
+    fn the_lock_file_is_owner_only_also_when_an_older_one_was_not() {
+        use std::os::unix::fs::PermissionsExt;
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("out");
+        std::fs::create_dir(&out).unwrap();
+        // A lock file a killed run of an older release left at 0644.
+        std::fs::write(out.join(LOCK), "1\n").unwrap();
+        std::fs::set_permissions(out.join(LOCK), std::fs::Permissions::from_mode(0o644)).unwrap();
+        let held = ResultsDir::lock(&out).unwrap();
+        let mode = std::fs::metadata(out.join(LOCK)).unwrap().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        drop(held);
+        let fresh = d.path().join("fresh");
+        let held = ResultsDir::lock(&fresh).unwrap();
+        let mode = std::fs::metadata(fresh.join(LOCK)).unwrap().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        drop(held);
     }
 
     #[test]

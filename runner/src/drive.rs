@@ -415,6 +415,7 @@ pub fn run_probed<P: StageProbe>(
     let mut result = run.drive(&data, sink, &mut probe);
     if result.is_err() {
         // Everyone still running leaves at its next wake; give them a moment, then kill.
+        run.children.note_descendants();
         run.control.stop_all();
         run.children.reap(Instant::now() + LEAVE);
     }
@@ -473,6 +474,10 @@ impl<C: ControlHost> Run<'_, C> {
     }
 
     fn spawn_all(&mut self) -> Result<(), DriveError> {
+        self.children.env.push((
+            crate::spawn::FMU_EXTRACT_DIR_ENV.into(),
+            self.dir.dir.clone().into_os_string(),
+        ));
         std::fs::create_dir_all(&self.opts.log_dir)
             .map_err(|e| failed(format!("creating {}: {e}", self.opts.log_dir.display()), 0))?;
         let info = self
@@ -486,11 +491,9 @@ impl<C: ControlHost> Run<'_, C> {
                 (first < index).then(|| self.child_of[first])
             });
             let child = joins.unwrap_or(self.children.list.len());
-            self.child_of.push(child);
-            if joins.is_some() {
+            if let Some(child) = joins {
+                self.child_of.push(child);
                 self.members[child].push(index);
-            } else {
-                self.members.push(vec![index]);
             }
             let config = AgentConfig {
                 protocol: PROTOCOL_VERSION,
@@ -568,12 +571,23 @@ impl<C: ControlHost> Run<'_, C> {
                 })
                 .map_err(|e| {
                     DriveError::Failed(Box::new(Failure {
-                        message: format!("{}: cannot start {}: {e}", p.name, program.shown),
+                        message: format!(
+                            "{}: cannot start {}{}: {}",
+                            p.name,
+                            program.shown,
+                            cwd.as_ref()
+                                .map(|d| format!(" in working_dir {}", d.display()))
+                                .unwrap_or_default(),
+                            crate::spawn::describe_spawn_error(&e, &args)
+                        ),
                         participant: Some(p.name.clone()),
                         at: Some(At::Start),
                         ..Failure::default()
                     }))
                 })?;
+            // Only a started child has a slot: the failure paths read pids through these.
+            self.child_of.push(child);
+            self.members.push(vec![index]);
             let line = config.to_line();
             // A child that dies at once closes its stdin: reported with its stderr below.
             let _ = self.children.list[child].send_line(&line);
@@ -616,7 +630,8 @@ impl<C: ControlHost> Run<'_, C> {
         DriveError::Failed(Box::new(Failure {
             message,
             steps_done: self.steps_done,
-            participant: Some(self.network.participants[i].name.clone()),
+            // The process the message blames: the participant, or the relay of its host.
+            participant: Some(self.child_ref(i).name.clone()),
             at: Some(at),
             ..Failure::default()
         }))
@@ -662,7 +677,7 @@ impl<C: ControlHost> Run<'_, C> {
         DriveError::Failed(Box::new(Failure {
             message: format!("{}: {what}", self.describe(i)),
             steps_done: self.steps_done,
-            participant: Some(self.network.participants[i].name.clone()),
+            participant: Some(self.child_ref(i).name.clone()),
             at: Some(At::Start),
             ..Failure::default()
         }))
@@ -902,9 +917,7 @@ impl<C: ControlHost> Run<'_, C> {
                             described.join(", ")
                         ),
                         steps_done: self.steps_done,
-                        participant: lagging
-                            .first()
-                            .map(|&i| self.network.participants[i].name.clone()),
+                        participant: lagging.first().map(|&i| self.child_ref(i).name.clone()),
                         at: Some(at),
                         ..Failure::default()
                     })));

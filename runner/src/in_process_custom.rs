@@ -42,6 +42,9 @@ const START_TIMEOUT: Duration = Duration::from_secs(30);
 /// The custom plants' agent, started and answering: it is computing the run.
 pub struct Server {
     child: Guard,
+    /// Where the agent extracts FMUs: removed after the agent is reaped (fields drop in
+    /// order), whether it finished, hung or crashed.
+    _extract: tempfile::TempDir,
     stdin: Option<ChildStdin>,
     lines: mpsc::Receiver<std::io::Result<String>>,
     stderr: Arc<Mutex<String>>,
@@ -64,6 +67,12 @@ impl Drop for Guard {
 /// names the field to change.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
+    /// The owner-only directory the custom plants' FMUs are extracted to.
+    #[error("{shown}: creating a temporary directory: {error}")]
+    TempDir {
+        shown: String,
+        error: std::io::Error,
+    },
     #[error(
         "{at}: `{command}` is a custom edge element: `--in-process` runs custom plants only (in their own executable), custom edges run multi-process only; expected a run without --in-process"
     )]
@@ -193,8 +202,17 @@ pub fn start(
     let Some((launch, shown)) = the_executable(network, lookup)? else {
         return Ok(None);
     };
+    let extract = {
+        use std::os::unix::fs::PermissionsExt;
+        tempfile::Builder::new()
+            .prefix("cosync-run-")
+            .permissions(std::fs::Permissions::from_mode(0o700))
+            .tempdir()
+            .map_err(|error| StartError::TempDir { shown: shown.clone(), error })?
+    };
     let mut cmd = Command::new(&launch.path);
-    cmd.args(&launch.args)
+    cmd.env(crate::spawn::FMU_EXTRACT_DIR_ENV, extract.path())
+        .args(&launch.args)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -236,6 +254,7 @@ pub fn start(
     let _ = writeln!(stdin, "{text}").and_then(|()| stdin.flush());
     let mut server = Server {
         child,
+        _extract: extract,
         stdin: Some(stdin),
         lines,
         stderr,

@@ -42,6 +42,13 @@ pub enum PlacementError {
         "{topology}: places participants on other hosts, but this coordinator was built without multi-host support: build it with `cargo build --release --features multi-host` (docs/multi-host.md)"
     )]
     NoMultiHost { topology: String },
+    /// A `[hosts]` key file that the relay could not use.
+    #[error("host `{host}`: key file {path}: {why}")]
+    KeyFile {
+        host: String,
+        path: String,
+        why: KeyFileProblem,
+    },
 }
 
 impl std::str::FromStr for HostOverride {
@@ -204,8 +211,66 @@ pub fn check_supported(topology: &Topology) -> Result<(), PlacementError> {
             topology: topology.name.clone(),
         });
     }
+    #[cfg(feature = "multi-host")]
+    for h in &topology.placement.hosts {
+        check_key_file(&h.name, std::path::Path::new(&h.key_file))?;
+    }
     Ok(())
 }
+
+/// A host's key file, checked before anything starts (exit 2) in the form the relay reads it
+/// (`cosync_multihost::remote::Key::read`): a regular file (a FIFO would wait out the
+/// handshake, `/dev/zero` read without end), owner-only, 64 hex digits.
+#[cfg(feature = "multi-host")]
+fn check_key_file(host: &str, path: &std::path::Path) -> Result<(), PlacementError> {
+    use std::os::unix::fs::PermissionsExt;
+    let problem = |why: KeyFileProblem| PlacementError::KeyFile {
+        host: host.to_string(),
+        path: path.display().to_string(),
+        why,
+    };
+    let text = cosync_files::read_regular_to_string(path, 4096)
+        .map_err(|e| problem(KeyFileProblem::Read(e)))?;
+    let mode = std::fs::metadata(path)
+        .map_err(|e| problem(KeyFileProblem::Read(e)))?
+        .permissions()
+        .mode()
+        & 0o777;
+    if mode & 0o077 != 0 {
+        return Err(problem(KeyFileProblem::Open { mode }));
+    }
+    let text = text.trim();
+    if text.len() != 64 || !text.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(problem(KeyFileProblem::Format));
+    }
+    Ok(())
+}
+
+/// What is wrong with a host's key file.
+#[derive(Debug, thiserror::Error)]
+pub enum KeyFileProblem {
+    #[error("{0}")]
+    Read(std::io::Error),
+    #[error("mode {mode:03o} lets others read it (expected owner-only: chmod 600)")]
+    Open { mode: u32 },
+    #[error("expected 64 hex digits (a key written by `coordinator host --gen-key FILE`)")]
+    Format,
+}
+
+/// Equal when they say the same (`std::io::Error` has no equality of its own), so that
+/// [`PlacementError`] stays comparable in tests.
+impl PartialEq for KeyFileProblem {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (Self::Read(a), Self::Read(b)) => a.kind() == b.kind() && a.to_string() == b.to_string(),
+            (Self::Open { mode: a }, Self::Open { mode: b }) => a == b,
+            (Self::Format, Self::Format) => true,
+            _ => false,
+        }
+    }
+}
+
+impl Eq for KeyFileProblem {}
 
 /// The relays' counters (`logs/host-<name>.zenoh.json`, one per remote host, written by
 /// relay.rs) for summary.json: per host, the samples sent down and received over Zenoh, the

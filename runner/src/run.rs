@@ -597,25 +597,32 @@ fn execute(
 }
 
 /// The rows go to the disk before the summary says how many there are: a sync that failed
-/// after the run ended, or a write that failed during it, fails the run.
+/// after the run ended, or a write that failed during it, fails the run. `last_step` is the
+/// step of the last row handed to the sink: `failed_at` of a run that a write stopped.
 fn settle(
     ending: Ending,
     sync: Result<(), WriteError>,
     write_error: Option<&WriteError>,
+    last_step: Option<(u64, f64)>,
 ) -> Ending {
     let mut ending = ending;
+    let place = last_step.map(|(k, t)| Place::step(k, t));
     if let Err(e) = sync
         && ending.error.is_none()
     {
         // Only a write that failed after the run ended is news here: one during the run
         // already stopped it with this message.
-        ending = Ending::failed(e.to_string(), ending.steps_done, None, None);
+        ending = Ending::failed(e.to_string(), ending.steps_done, None, place);
     }
     if let Some(e) = write_error
         && ending.status != Status::Failed
     {
         ending.status = Status::Failed;
         ending.error = Some(e.to_string());
+    }
+    // A write error found by the run itself (the drive's sink) stopped it without a place.
+    if write_error.is_some() && ending.at.is_none() {
+        ending.at = place;
     }
     ending
 }
@@ -806,8 +813,9 @@ pub fn run(
         }
     };
     let wall_s = started.elapsed().as_secs_f64();
+    let last_step = sink.last_step;
     let sync = trajectory.sync();
-    let ending = settle(ending, sync, trajectory.write_error());
+    let ending = settle(ending, sync, trajectory.write_error(), last_step);
     let mut late_errors = Vec::new();
     // Checkpoints past the time the run reached are not results.
     let horizon = if ending.status == Status::Completed {
@@ -869,6 +877,19 @@ pub fn run(
 /// Refuses an output directory that cannot be one (exit code 2), naming where it came from:
 /// `--out`, the topology's `simulation.output_dir` (file:line:column) or the default
 /// `results/<name>`. The topology's own spelling was checked when it was parsed.
+/// What is wrong with `out` as a results directory: inside the shared-memory directory of
+/// cosync runs (which runs clean up), or an existing file.
+fn out_problem(out: &Path) -> Option<String> {
+    if let Some(shm) = crate::rundir::in_shm_dir(out) {
+        return Some(format!(
+            "{} is in {}, the shared-memory directory of cosync runs, which runs clean up (expected a results directory elsewhere)",
+            out.display(),
+            shm.display()
+        ));
+    }
+    results_dir::check_existing(out)
+}
+
 fn check_out(
     out: &Path,
     given: bool,
@@ -882,12 +903,12 @@ fn check_out(
                 why,
             });
         }
-        if let Some(why) = results_dir::check_existing(out) {
+        if let Some(why) = out_problem(out) {
             return Err(OutDirError::Out { why });
         }
         return Ok(());
     }
-    let Some(why) = results_dir::check_existing(out) else {
+    let Some(why) = out_problem(out) else {
         return Ok(());
     };
     if topology.simulation.output_dir.is_some() {
@@ -1188,14 +1209,25 @@ mod tests {
         let message = full().to_string();
         assert!(message.starts_with("cannot write o/t.csv: "), "{message}");
         let done = Ending::new(Status::Completed, 10);
-        assert_eq!(settle(done.clone(), Ok(()), None), done);
-        let e = settle(done.clone(), Err(full()), None);
+        let last = Some((10, 0.1));
+        assert_eq!(settle(done.clone(), Ok(()), None, last), done);
+        let e = settle(done.clone(), Err(full()), None, last);
         assert_eq!((e.status, e.error), (Status::Failed, Some(message.clone())));
-        let e = settle(Ending::new(Status::Interrupted, 4), Ok(()), Some(&full()));
+        // docs/failures.md: `failed_at` is the step whose record could not be written.
+        assert_eq!(e.at, Some(Place::step(10, 0.1)));
+        let e = settle(
+            Ending::new(Status::Interrupted, 4),
+            Ok(()),
+            Some(&full()),
+            last,
+        );
         assert_eq!((e.status, e.error), (Status::Failed, Some(message)));
+        assert_eq!(e.at, Some(Place::step(10, 0.1)));
         // A failure keeps its own message.
         let failed = Ending::failed("node1 died".into(), 3, None, None);
-        assert_eq!(settle(failed.clone(), Err(full()), Some(&full())), failed);
+        let e = settle(failed.clone(), Err(full()), Some(&full()), last);
+        assert_eq!(e.error, failed.error);
+        assert_eq!(e.at, Some(Place::step(10, 0.1)));
     }
 
     fn written(rows: u64) -> Written {
@@ -1315,5 +1347,19 @@ mod tests {
         assert_eq!(at(0), "1970-01-01T00:00:00.000Z");
         assert_eq!(at(951_782_400), "2000-02-29T00:00:00.000Z");
         assert_eq!(at(1_781_530_177), "2026-06-15T13:29:37.000Z");
+    }
+
+    #[test]
+    fn the_shared_memory_directory_is_no_results_directory() {
+        let uid = rustix::process::getuid().as_raw();
+        let shm = format!("/dev/shm/cosync-{uid}");
+        for out in [shm.clone(), format!("{shm}/x/y")] {
+            let why = super::out_problem(Path::new(&out)).unwrap_or_default();
+            assert!(
+                why.contains("the shared-memory directory of cosync runs"),
+                "{out}: {why}"
+            );
+        }
+        assert!(super::out_problem(Path::new("/dev/shm/results")).is_none());
     }
 }
