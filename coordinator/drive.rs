@@ -454,6 +454,12 @@ impl<C: ControlHost> Run<'_, C> {
         format!("{} ({}, pid {})", c.name, c.describe, c.pid())
     }
 
+    /// The name summary.json blames for participant `i`: the process the message names — its
+    /// own, or for a participant placed on another host its host's relay (`host-b`).
+    fn blamed(&self, i: usize) -> String {
+        self.children.list[self.child_of[i]].name.clone()
+    }
+
     fn spawn_all(&mut self) -> Result<(), DriveError> {
         std::fs::create_dir_all(&self.opts.log_dir)
             .map_err(|e| failed(format!("creating {}: {e}", self.opts.log_dir.display()), 0))?;
@@ -599,7 +605,7 @@ impl<C: ControlHost> Run<'_, C> {
         DriveError::Failed(Box::new(Failure {
             message,
             steps_done: self.steps_done,
-            participant: Some(self.network.participants[i].name.clone()),
+            participant: Some(self.blamed(i)),
             at: Some(at),
             ..Failure::default()
         }))
@@ -645,7 +651,7 @@ impl<C: ControlHost> Run<'_, C> {
         DriveError::Failed(Box::new(Failure {
             message: format!("{}: {what}", self.describe(i)),
             steps_done: self.steps_done,
-            participant: Some(self.network.participants[i].name.clone()),
+            participant: Some(self.blamed(i)),
             at: Some(At::Start),
             ..Failure::default()
         }))
@@ -887,9 +893,7 @@ impl<C: ControlHost> Run<'_, C> {
                             described.join(", ")
                         ),
                         steps_done: self.steps_done,
-                        participant: lagging
-                            .first()
-                            .map(|&i| self.network.participants[i].name.clone()),
+                        participant: lagging.first().map(|&i| self.blamed(i)),
                         at: Some(at),
                         ..Failure::default()
                     })));

@@ -1,14 +1,21 @@
-//! `coordinator host` (issue #13): the daemon of a machine that runs part of a network. It
-//! listens on one Zenoh endpoint; for each relay that proves it holds the host's key it
-//! starts the participants the relay stands for here, on one barrier and shared memory of
-//! their own (exactly the local planes of a single-host run: they read each other there),
-//! publishes there what they read from other hosts, and answers each forwarded command with
-//! what other hosts need of what they published. A relay silent for [`remote::SILENCE`] (its
-//! coordinator died) gets its participants stopped and its files removed; the daemon keeps
-//! listening for the next run.
+//! `coordinator host`: the daemon of a machine that runs part of a network. It listens on
+//! one Zenoh endpoint; for each relay that proves it holds the host's key (its first sealed
+//! message opens, `seal.rs`) it starts the participants the relay stands for here, on one
+//! barrier and shared memory of their own (exactly the local planes of a single-host run:
+//! they read each other there), publishes there what they read from other hosts, and answers
+//! each forwarded command with what other hosts need of what they published. A relay silent
+//! for [`remote::SILENCE`] (its coordinator died) gets its participants stopped and its files
+//! removed; the daemon keeps listening for the next run.
+//!
+//! Whoever reaches the port and holds no key costs the daemon bounded work and no threads:
+//! an `Open` is answered statelessly (a challenge computed from a secret, nothing stored), a
+//! frame that does not open is counted and dropped in the main loop, and only an
+//! authenticated session gets threads (two: its run and its beat), at most `--max-sessions`
+//! of them. The daemon logs every session, run and fault on stderr and keeps its board in
+//! the status file that `coordinator host --status` reads (`host_status.rs`).
 
-use std::collections::{BTreeMap, HashMap};
-use std::path::PathBuf;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
@@ -23,21 +30,27 @@ use cosync_runtime::protocol::{AgentConfig, Start};
 use cosync_runtime::transport::Transport;
 
 use crate::error::{Error, Outcome};
-use crate::remote::{self, Assignment, Down, Key, Sample, Up};
+use crate::host_status::{self, Board, SessionStatus};
+use crate::remote::{self, Assignment, Channel, Down, Key, Sample, Up};
 use crate::rundir::RunDir;
+use crate::seal::{self, Cookies, Frame, Opened, Opener, Sealer};
 use crate::spawn::{Children, Launch};
 use crate::zenoh_link::Link;
 
 #[derive(clap::Args, Debug)]
 pub struct HostArgs {
     /// Write a new key to FILE (owner-only) and exit; copy it to the coordinator's machine.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["listen"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["listen", "status"])]
     pub gen_key: Option<PathBuf>,
+    /// Show what the daemon of this --name and --log-dir is doing (its sessions, their
+    /// participants and state, the traffic it ignored) and exit.
+    #[arg(long, conflicts_with_all = ["listen"])]
+    pub status: bool,
     /// The Zenoh endpoint to listen on, such as tcp/10.0.0.2:7447.
-    #[arg(long, value_name = "ENDPOINT", required_unless_present = "gen_key")]
+    #[arg(long, value_name = "ENDPOINT", required_unless_present_any = ["gen_key", "status"])]
     pub listen: Option<String>,
     /// The host's key file (the coordinator's topology names the same key).
-    #[arg(long, value_name = "FILE", required_unless_present = "gen_key")]
+    #[arg(long, value_name = "FILE", required_unless_present_any = ["gen_key", "status"])]
     pub key_file: Option<PathBuf>,
     /// The name the topology gives this host (`[hosts]`).
     #[arg(long, default_value = "b")]
@@ -46,9 +59,19 @@ pub struct HostArgs {
     /// always may.
     #[arg(long = "allow", value_name = "COMMAND")]
     pub allow: Vec<String>,
-    /// Where the participants' stderr logs go.
+    /// Where the participants' stderr logs and the daemon's status file go (made owner-only).
     #[arg(long, value_name = "DIR", default_value = "/tmp/cosync-host-logs")]
     pub log_dir: PathBuf,
+    /// How many runs (relay sessions) the host takes at once; more are refused.
+    #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub max_sessions: u16,
+}
+
+/// Zenoh transport sessions (TCP peers) the daemon accepts at once: the relays of its
+/// `--max-sessions` runs and some room for `--status`-less tools; a connection beyond is
+/// refused by Zenoh.
+fn max_peers(max_sessions: usize) -> usize {
+    2 * max_sessions + 8
 }
 
 pub fn main(args: HostArgs) -> Result<Outcome, Error> {
@@ -59,6 +82,11 @@ pub fn main(args: HostArgs) -> Result<Outcome, Error> {
             path.display()
         )));
     }
+    if args.status {
+        return host_status::show(&args.log_dir, &args.name)
+            .map(Outcome::Report)
+            .map_err(Error::Refused);
+    }
     let (Some(listen), Some(key_file)) = (&args.listen, &args.key_file) else {
         return Err(Error::Refused(
             "--listen and --key-file are required".into(),
@@ -68,139 +96,505 @@ pub fn main(args: HostArgs) -> Result<Outcome, Error> {
         return Err(Error::Refused(format!("--listen: {why}")));
     }
     let key = Arc::new(Key::read(key_file).map_err(|e| Error::Refused(e.to_string()))?);
-    std::fs::create_dir_all(&args.log_dir)
-        .map_err(|e| Error::Refused(format!("creating {}: {e}", args.log_dir.display())))?;
-    let mut link =
-        Link::listen(listen).map_err(|e| Error::Refused(format!("listening on {listen}: {e}")))?;
+    private_dir(&args.log_dir)
+        .map_err(|e| Error::Refused(format!("--log-dir {}: {e}", args.log_dir.display())))?;
+    let max_sessions = args.max_sessions as usize;
+    let mut link = Link::listen(listen, max_peers(max_sessions))
+        .map_err(|e| Error::Refused(format!("listening on {listen}: {e}")))?;
     link.subscribe(&remote::all_down(&args.name))
         .and_then(|_| link.declare_alive(&remote::host_alive_key(&args.name)))
         .and_then(|_| link.watch_alive(&remote::all_sessions_alive(&args.name)))
         .map_err(|e| Error::Refused(e.to_string()))?;
-    let link = Arc::new(link);
-    eprintln!("host {}: listening on {listen}", args.name);
-    link.beat(remote::beat_key(&args.name), Vec::new(), remote::BEAT);
-    let mut sessions: HashMap<String, (Sender<Down>, std::thread::JoinHandle<()>)> = HashMap::new();
+    let board = Arc::new(host_status::Shared::new(
+        host_status::path(&args.log_dir, &args.name),
+        Board {
+            pid: std::process::id(),
+            name: args.name.clone(),
+            listen: listen.clone(),
+            started_unix_s: host_status::unix_now(),
+            max_sessions,
+            ..Board::default()
+        },
+    ));
+    board.flush();
+    eprintln!(
+        "host {}: listening on {listen} (at most {max_sessions} sessions; status: coordinator host --status --name {} --log-dir {})",
+        args.name,
+        args.name,
+        args.log_dir.display()
+    );
+    let mut daemon = Daemon {
+        args: &args,
+        key,
+        link: Arc::new(link),
+        cookies: Cookies::new({
+            let mut secret = [0; 32];
+            remote::random(&mut secret);
+            secret
+        }),
+        sessions: HashMap::new(),
+        used: VecDeque::new(),
+        board,
+        quiet: Quiet::default(),
+    };
     loop {
-        let got = link.recv(Duration::from_millis(50));
-        sessions.retain(|_, (_, t)| !t.is_finished());
-        let Some((key_expr, bytes)) = got else {
-            continue;
-        };
-        // A relay's session ended (its coordinator died): stop its participants at once.
-        if let Some(session) = remote::gone_session(&key_expr) {
-            if let Some((tx, _)) = sessions.get(session) {
-                let _ = tx.send(Down::Stop);
+        daemon.turn();
+    }
+}
+
+/// Creates `dir` if needed and makes it owner-only; refuses one of another user.
+fn private_dir(dir: &Path) -> std::io::Result<()> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(dir)?;
+    let meta = std::fs::symlink_metadata(dir)?;
+    let uid = rustix::process::getuid().as_raw();
+    if !meta.is_dir() || meta.uid() != uid {
+        return Err(std::io::Error::other(format!(
+            "not a directory owned by uid {uid}: refusing to use it"
+        )));
+    }
+    if meta.mode() & 0o077 != 0 {
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))?;
+    }
+    Ok(())
+}
+
+/// What the main loop hands a session's thread.
+enum Input {
+    Msg(Down),
+    /// The relay's liveliness token was withdrawn: listen harder ([`remote::GONE_GRACE`]).
+    Gone,
+    /// An authentic message with a later number than expected: one was lost.
+    Lost {
+        expected: u64,
+        got: u64,
+    },
+}
+
+/// An authenticated session, as the main loop holds it: the receiving half of its down
+/// direction (the frames are opened here, so garbage never reaches a thread) and its thread.
+struct Live {
+    opener: Opener,
+    tx: Sender<Input>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+/// Ignored traffic, logged at most once per [`QUIET`] as a count.
+#[derive(Default)]
+struct Quiet {
+    since: Option<Instant>,
+    rejected: u64,
+    shed: u64,
+    bad_auth: u64,
+}
+
+const QUIET: Duration = Duration::from_secs(10);
+
+struct Daemon<'a> {
+    args: &'a HostArgs,
+    key: Arc<Key>,
+    link: Arc<Link>,
+    cookies: Cookies,
+    sessions: HashMap<String, Live>,
+    /// Sessions authenticated within the last two epochs: an `Auth` replayed for one of them
+    /// (its challenge still valid) is ignored.
+    used: VecDeque<(String, Instant)>,
+    board: Arc<host_status::Shared>,
+    quiet: Quiet,
+}
+
+impl Daemon<'_> {
+    fn name(&self) -> &str {
+        &self.args.name
+    }
+
+    /// One turn of the main loop: the next message (or 50 ms), finished sessions, the log
+    /// of ignored traffic, the status file.
+    fn turn(&mut self) {
+        let got = self.link.recv(Duration::from_millis(50));
+        self.reap();
+        if let Some((key, bytes)) = got {
+            self.handle(&key, &bytes);
+        }
+        self.log_quiet();
+        self.board.flush();
+    }
+
+    fn reap(&mut self) {
+        let done: Vec<String> = self
+            .sessions
+            .iter()
+            .filter(|(_, l)| l.thread.is_finished())
+            .map(|(id, _)| id.clone())
+            .collect();
+        for id in done {
+            if let Some(live) = self.sessions.remove(&id) {
+                let _ = live.thread.join();
+                let rejected = live.opener.rejected;
+                if rejected > 0 {
+                    eprintln!(
+                        "host {}: session {}: {rejected} frames on its key were ignored (replayed, injected or garbage)",
+                        self.name(),
+                        short(&id)
+                    );
+                }
             }
-            continue;
         }
-        let Some(session) = remote::session_of(&key_expr).map(str::to_string) else {
-            continue;
+        let keep = 2 * seal::EPOCH;
+        while self.used.front().is_some_and(|(_, t)| t.elapsed() > keep) {
+            self.used.pop_front();
+        }
+    }
+
+    fn log_quiet(&mut self) {
+        let q = &mut self.quiet;
+        let Some(since) = q.since else {
+            return;
         };
-        let Some(msg) = remote::decode::<Down>(&bytes) else {
-            continue;
+        if since.elapsed() < QUIET {
+            return;
+        }
+        eprintln!(
+            "host {}: in the last {:.0} s: {} frames ignored (no session or not authentic), {} handshakes that did not open under the key, {} opens shed (sessions full)",
+            self.args.name,
+            since.elapsed().as_secs_f64(),
+            q.rejected,
+            q.bad_auth,
+            q.shed
+        );
+        *q = Quiet::default();
+    }
+
+    fn note(&mut self) -> &mut Quiet {
+        self.quiet.since.get_or_insert_with(Instant::now);
+        &mut self.quiet
+    }
+
+    /// A frame outside any session (or of no valid handshake): counted and dropped.
+    fn reject(&mut self) {
+        self.note().rejected += 1;
+        self.board.update(|b| b.rejected += 1);
+    }
+
+    fn handle(&mut self, key: &str, bytes: &[u8]) {
+        if let Some(id) = remote::gone_session(key) {
+            if let Some(live) = self.sessions.get(id) {
+                let _ = live.tx.send(Input::Gone);
+            }
+            return;
+        }
+        let Some(id) = remote::session_of(key).map(str::to_string) else {
+            return self.reject();
         };
-        if let Some((tx, _)) = sessions.get(&session) {
-            let _ = tx.send(msg);
-            continue;
+        match seal::parse(bytes) {
+            Some(Frame::Open { relay }) => self.challenge(&id, &relay),
+            Some(Frame::Auth {
+                relay,
+                host,
+                sealed,
+            }) => self.authenticate(&id, &relay, &host, &sealed),
+            Some(Frame::Sealed(sealed)) => self.route(&id, &sealed),
+            _ => match self.sessions.get_mut(&id) {
+                Some(live) => live.opener.reject(),
+                None => self.reject(),
+            },
         }
-        if !matches!(msg, Down::Open) {
-            continue;
+    }
+
+    /// Answers an `Open`: no state kept, no thread started.
+    fn challenge(&mut self, id: &str, relay: &seal::Nonce) {
+        if self.sessions.contains_key(id) {
+            return self.reject();
         }
+        if self.sessions.len() >= self.args.max_sessions as usize {
+            self.note().shed += 1;
+            self.board.update(|b| b.shed += 1);
+            return;
+        }
+        let nonce = self.cookies.nonce(id, relay);
+        let frame = seal::challenge_frame(&self.key.0, self.name(), id, relay, &nonce);
+        let _ = self.link.put(&remote::up_key(self.name(), id), frame);
+        self.board.update(|b| b.challenges += 1);
+    }
+
+    fn authenticate(
+        &mut self,
+        id: &str,
+        relay: &seal::Nonce,
+        host: &seal::Nonce,
+        sealed: &seal::Sealed,
+    ) {
+        if self.sessions.contains_key(id)
+            || self.used.iter().any(|(u, _)| u == id)
+            || !self.cookies.valid(id, relay, host)
+        {
+            return self.reject();
+        }
+        let keys = seal::derive(&self.key.0, self.name(), id, relay, host);
+        let mut opener = Opener::new(&keys.down);
+        let assignment = match opener.open(sealed) {
+            Opened::Message(plain) => remote::decode::<Assignment>(&plain),
+            _ => None,
+        };
+        let Some(assignment) = assignment else {
+            // Someone who saw the challenge but holds another key (or none).
+            self.note().bad_auth += 1;
+            self.board.update(|b| b.rejected += 1);
+            return;
+        };
+        self.used.push_back((id.to_string(), Instant::now()));
+        let up = Channel::new(
+            self.link.clone(),
+            remote::up_key(self.name(), id),
+            Sealer::new(&keys.up),
+        );
+        let max = self.args.max_sessions as usize;
+        if self.sessions.len() >= max {
+            eprintln!(
+                "host {}: session {}: refused: {max} sessions run already",
+                self.name(),
+                short(id)
+            );
+            let _ = up.send(&Up::Refused {
+                message: format!(
+                    "host {} runs {max} sessions already (its --max-sessions)",
+                    self.name()
+                ),
+            });
+            return;
+        }
+        let names: Vec<String> = assignment
+            .configs
+            .iter()
+            .map(|l| {
+                AgentConfig::from_line(l).map_or_else(|_| "?".to_string(), |c| c.participant.name)
+            })
+            .collect();
+        eprintln!(
+            "host {}: session {}: opened by a holder of the key: {} participants ({})",
+            self.name(),
+            short(id),
+            names.len(),
+            names.join(", ")
+        );
+        self.board.update(|b| {
+            b.sessions.push(SessionStatus {
+                id: id.to_string(),
+                participants: names,
+                state: "starting".into(),
+                started_unix_s: host_status::unix_now(),
+                ended_unix_s: None,
+                commands: 0,
+                rejected: 0,
+            })
+        });
         let (tx, rx) = channel();
         let s = Session {
-            host: args.name.clone(),
-            id: session.clone(),
-            key: key.clone(),
-            link: link.clone(),
-            allow: args.allow.clone(),
-            log_dir: args.log_dir.clone(),
+            host: self.name().to_string(),
+            id: id.to_string(),
+            up,
+            allow: self.args.allow.clone(),
+            log_dir: self.args.log_dir.clone(),
+            board: self.board.clone(),
+            end: std::cell::RefCell::new(None),
         };
-        sessions.insert(session, (tx, std::thread::spawn(move || s.serve(rx))));
+        let thread = std::thread::spawn(move || s.serve(rx, assignment));
+        self.sessions
+            .insert(id.to_string(), Live { opener, tx, thread });
     }
+
+    fn route(&mut self, id: &str, sealed: &seal::Sealed) {
+        let Some(live) = self.sessions.get_mut(id) else {
+            return self.reject();
+        };
+        let input = match live.opener.open(sealed) {
+            Opened::Message(plain) => match remote::decode::<Down>(&plain) {
+                Some(m) => Input::Msg(m),
+                None => {
+                    live.opener.reject();
+                    return;
+                }
+            },
+            Opened::Rejected => {
+                let rejected = live.opener.rejected;
+                self.board.session(id, |s| s.rejected = rejected);
+                return;
+            }
+            Opened::Lost { expected, got } => Input::Lost { expected, got },
+        };
+        let _ = live.tx.send(input);
+    }
+}
+
+/// A session id as the log shows it.
+fn short(id: &str) -> &str {
+    &id[..id.len().min(8)]
 }
 
 /// One run's part on this host: the participants of one relay.
 struct Session {
     host: String,
     id: String,
-    key: Arc<Key>,
-    link: Arc<Link>,
+    /// The sealed up direction (its beat thread shares it).
+    up: Arc<Channel>,
     allow: Vec<String>,
     log_dir: PathBuf,
+    board: Arc<host_status::Shared>,
+    /// Why the relay's side ended, once it has.
+    end: std::cell::RefCell<Option<String>>,
 }
 
 impl Session {
     fn put(&self, m: &Up) {
-        let _ = self
-            .link
-            .put(&remote::up_key(&self.host, &self.id), remote::encode(m));
+        let _ = self.up.send(m);
+    }
+
+    fn log(&self, what: &str) {
+        eprintln!("host {}: session {}: {what}", self.host, short(&self.id));
+    }
+
+    fn ended(&self, why: String) {
+        self.end.borrow_mut().get_or_insert(why);
+    }
+
+    /// Takes in what the main loop passed on besides a message: false when the session ends.
+    fn take_in(&self, input: &Input, last: &mut Instant, gone: &mut bool) -> bool {
+        match input {
+            Input::Msg(Down::Stop) => {
+                self.ended("stopped by its coordinator".into());
+                false
+            }
+            Input::Msg(_) => {
+                *last = Instant::now();
+                true
+            }
+            Input::Gone => {
+                // Anyone can withdraw a token of that name: only silence after it counts.
+                *gone = true;
+                let earlier = Instant::now().checked_sub(remote::SILENCE - remote::GONE_GRACE);
+                *last = (*last).min(earlier.unwrap_or(*last));
+                true
+            }
+            Input::Lost { expected, got } => {
+                self.ended(format!(
+                    "a message of its relay was lost (expected number {expected}, got {got})"
+                ));
+                false
+            }
+        }
+    }
+
+    fn silence(&self, last: Instant, gone: bool) -> bool {
+        if last.elapsed() <= remote::SILENCE {
+            return false;
+        }
+        self.ended(if gone {
+            "its relay's Zenoh session closed (its coordinator is gone)".into()
+        } else {
+            format!(
+                "its relay was silent for {:.1} s (its coordinator is gone or cut off)",
+                last.elapsed().as_secs_f64()
+            )
+        });
+        true
     }
 
     /// The next message of the relay (beats count as signs of life only); `None` when it has
     /// been silent too long or asked to stop.
-    fn next(&self, rx: &Receiver<Down>, last: &mut Instant) -> Option<Down> {
+    fn next(&self, rx: &Receiver<Input>, last: &mut Instant) -> Option<Down> {
+        let mut gone = false;
         loop {
             match rx.recv_timeout(remote::BEAT) {
-                Ok(Down::Beat) => *last = Instant::now(),
-                Ok(Down::Stop) => return None,
-                Ok(m) => {
+                Ok(Input::Msg(Down::Beat)) => *last = Instant::now(),
+                Ok(Input::Msg(Down::Stop)) => {
+                    self.ended("stopped by its coordinator".into());
+                    return None;
+                }
+                Ok(Input::Msg(m)) => {
                     *last = Instant::now();
                     return Some(m);
                 }
-                Err(_) => return None,
+                Ok(input) => {
+                    if !self.take_in(&input, last, &mut gone) {
+                        return None;
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return None,
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             }
-            if last.elapsed() > remote::SILENCE {
+            if self.silence(*last, gone) {
                 return None;
             }
         }
     }
 
-    fn serve(self, rx: Receiver<Down>) {
-        let nonce = remote::fresh_id();
-        self.put(&Up::Challenge {
-            nonce: nonce.clone(),
-        });
+    fn serve(self, rx: Receiver<Input>, assignment: Assignment) {
+        self.up.beat(Up::Beat);
+        self.put(&Up::Accepted);
+        let t0 = Instant::now();
         let mut last = Instant::now();
-        let (mac, assignment) = loop {
-            match self.next(&rx, &mut last) {
-                Some(Down::Auth { mac, assignment }) => break (mac, assignment),
-                Some(Down::Open) => self.put(&Up::Challenge {
-                    nonce: nonce.clone(),
-                }),
-                Some(_) => continue,
-                None => return,
-            }
-        };
-        if !self.key.verify(
-            &self.host,
-            &self.id,
-            &nonce,
-            &assignment.signed_text(),
-            &mac,
-        ) {
-            eprintln!("host {}: refused session {}: wrong key", self.host, self.id);
-            self.put(&Up::Refused {
-                message: "the coordinator does not hold this host's key".into(),
-            });
-            return;
-        }
         let mut run = match Local::start(&self, &assignment) {
             Ok(r) => r,
             Err(refusal) => {
                 let (message, run) = *refusal;
-                eprintln!("host {}: refused: {message}", self.host);
-                self.put(&Up::Refused { message });
+                self.log(&format!("refused: {message}"));
+                self.put(&Up::Refused {
+                    message: message.clone(),
+                });
                 if let Some(run) = run {
                     run.finish();
                 }
+                self.finish_board(format!("refused: {message}"), 0);
                 return;
             }
         };
+        self.log(&format!(
+            "run started: {} steps of h = {} (participants' stderr in {})",
+            run.configs[0].steps,
+            run.configs[0].h,
+            self.log_dir.join(format!("run-{}", self.id)).display()
+        ));
+        self.board.session(&self.id, |s| s.state = "running".into());
         let result = run.drive(&self, &rx, &mut last);
-        if let Err(message) = result {
-            self.put(&Up::Failed { message });
-        }
+        let commands = run.commands;
+        let state = match result {
+            Ok(true) => {
+                self.log(&format!(
+                    "run completed: {commands} commands in {:.1} s",
+                    t0.elapsed().as_secs_f64()
+                ));
+                "completed".to_string()
+            }
+            Ok(false) => {
+                let why = self
+                    .end
+                    .borrow()
+                    .clone()
+                    .unwrap_or_else(|| "stopped".into());
+                self.log(&format!("run ended after {commands} commands: {why}"));
+                format!("stopped: {why}")
+            }
+            Err(message) => {
+                self.log(&format!("run failed after {commands} commands: {message}"));
+                self.put(&Up::Failed {
+                    message: message.clone(),
+                });
+                format!("failed: {message}")
+            }
+        };
         run.finish();
+        self.finish_board(state, commands);
+    }
+
+    fn finish_board(&self, state: String, commands: u64) {
+        self.board.session(&self.id, |s| {
+            s.state = state;
+            s.commands = commands;
+            s.ended_unix_s = Some(host_status::unix_now());
+        });
     }
 }
 
@@ -210,8 +604,13 @@ struct Local {
     /// Run indices of the participants other hosts read.
     forward: Vec<usize>,
     dir: RunDir,
+    /// iceoryx2's node counter of the run, made owner-only before any node exists (as the
+    /// coordinator makes its own), held open while the run lasts.
+    _node_counter: std::fs::File,
     children: Children,
     barrier: BarrierHost,
+    /// Commands forwarded so far.
+    commands: u64,
 }
 
 /// What a refused start leaves to clean up.
@@ -251,6 +650,14 @@ impl Local {
         let slots = configs.iter().map(|c| c.index + 1).max().unwrap_or(0);
         let dir =
             RunDir::create().map_err(|e| refuse(format!("creating the run directory: {e}")))?;
+        let _ = dir.mark_creator("host daemon");
+        let node_counter = match cosync_runtime::transport::create_node_counter(&dir.location) {
+            Ok(f) => f,
+            Err(e) => {
+                dir.remove();
+                return Err(refuse(format!("creating the run's node counter: {e}")));
+            }
+        };
         let barrier = match BarrierHost::create(&dir.dir.join("barrier"), slots, dir.secret) {
             Ok(b) => b,
             Err(e) => {
@@ -266,8 +673,10 @@ impl Local {
             configs,
             forward: assignment.forward.clone(),
             dir,
+            _node_counter: node_counter,
             children: Children::default(),
             barrier,
+            commands: 0,
         };
         let (steps, h) = (local.configs[0].steps, local.configs[0].h);
         let setup = Clock::new(Rk4, steps, 1, h).setup();
@@ -336,14 +745,16 @@ impl Local {
         Ok(local)
     }
 
+    /// Runs the participants through the relay's commands: `Ok(true)` when they completed
+    /// the exit, `Ok(false)` when the relay stopped or went away first.
     fn drive(
         &mut self,
         s: &Session,
-        rx: &Receiver<Down>,
+        rx: &Receiver<Input>,
         last: &mut Instant,
-    ) -> Result<(), String> {
+    ) -> Result<bool, String> {
         let Some(Down::Start { lines }) = s.next(rx, last) else {
-            return Ok(());
+            return Ok(false);
         };
         if lines.len() != self.configs.len() {
             return Err(format!(
@@ -365,6 +776,8 @@ impl Local {
         self.children.close_pipes();
         let run = self.dir.id;
         let plane = Transport::new(&self.dir.location, "host", run).map_err(|e| e.to_string())?;
+        cosync_runtime::transport::restrict_permissions(&self.dir.location)
+            .map_err(|e| format!("restricting the run's shared memory: {e}"))?;
         let e = |e: cosync_runtime::plane::DataError| e.to_string();
         let members: Vec<usize> = self.configs.iter().map(|c| c.index).collect();
         // Stand-ins for the sources on other hosts, each once; the members read each other.
@@ -388,7 +801,7 @@ impl Local {
             .collect::<Result<Vec<_>, _>>()
             .map_err(e)?;
         let records = plane.subscriber(&starts[0].records, "records").map_err(e)?;
-        self.wait(rx, last, SETUP_SEQ, false)?;
+        self.wait(s, rx, last, false)?;
         s.put(&Up::Done {
             seq: SETUP_SEQ,
             outputs: Vec::new(),
@@ -398,7 +811,7 @@ impl Local {
         let mut buf = Vec::new();
         loop {
             let Some(m) = s.next(rx, last) else {
-                return Ok(());
+                return Ok(false);
             };
             let Down::Command {
                 op,
@@ -441,7 +854,14 @@ impl Local {
                 round,
             };
             self.barrier.send(cmd, wake, woken as u32);
-            self.wait(rx, last, seq, op == Op::Exit)?;
+            self.commands += 1;
+            if self.commands.is_multiple_of(1000) {
+                let n = self.commands;
+                s.board.session(&s.id, |st| st.commands = n);
+            }
+            if !self.wait(s, rx, last, op == Op::Exit)? {
+                return Ok(false);
+            }
             let mut up = (Vec::new(), Vec::new());
             for sub in &outputs {
                 while let Some(tag) = sub.take_any(&mut buf, Duration::ZERO).map_err(e)? {
@@ -457,7 +877,7 @@ impl Local {
                 records: up.1,
             });
             if op == Op::Exit {
-                return Ok(());
+                return Ok(true);
             }
         }
     }
@@ -470,26 +890,31 @@ impl Local {
         )
     }
 
-    /// Waits for the participants to complete `seq`; an error says why they did not. At the
-    /// exit command (`leaving`) a participant exits right after acknowledging it, so an
-    /// exit ends the wait only when all of them have exited.
+    /// Waits for the participants to complete the command just sent: `Ok(false)` when the relay stopped or
+    /// went away meanwhile, an error when a participant failed. At the exit command
+    /// (`leaving`) a participant exits right after acknowledging it, so an exit ends the wait
+    /// only when all of them have exited.
     fn wait(
         &mut self,
-        rx: &Receiver<Down>,
+        s: &Session,
+        rx: &Receiver<Input>,
         last: &mut Instant,
-        seq: u64,
         leaving: bool,
-    ) -> Result<(), String> {
+    ) -> Result<bool, String> {
         let children = &mut self.children;
         let mut stopped = false;
+        let mut gone = false;
         let waited = self.barrier.wait_round(
             Instant::now() + Duration::from_secs(24 * 3600),
             Duration::from_millis(100),
             || {
                 loop {
                     match rx.try_recv() {
-                        Ok(Down::Stop) => stopped = true,
-                        Ok(_) => *last = Instant::now(),
+                        Ok(input) => {
+                            if !s.take_in(&input, last, &mut gone) {
+                                stopped = true;
+                            }
+                        }
                         Err(std::sync::mpsc::TryRecvError::Empty) => break,
                         Err(std::sync::mpsc::TryRecvError::Disconnected) => {
                             stopped = true;
@@ -497,22 +922,21 @@ impl Local {
                         }
                     }
                 }
+                if s.silence(*last, gone) {
+                    stopped = true;
+                }
                 let exits = if leaving {
                     children.list.iter_mut().all(|c| c.poll_exit().is_some())
                 } else {
                     children.any_exited()
                 };
-                !stopped && last.elapsed() < remote::SILENCE && !exits
+                !stopped && !exits
             },
         );
         match waited {
-            RoundWait::Done => Ok(()),
-            RoundWait::Interrupted if leaving && !stopped && last.elapsed() < remote::SILENCE => {
-                Ok(())
-            }
-            _ if stopped || last.elapsed() >= remote::SILENCE => {
-                Err(format!("the coordinator went away (seq {seq})"))
-            }
+            RoundWait::Done => Ok(true),
+            _ if stopped => Ok(false),
+            RoundWait::Interrupted if leaving => Ok(true),
             RoundWait::Failed(i) => {
                 std::thread::sleep(Duration::from_millis(100));
                 let k = self.configs.iter().position(|c| c.index == i).unwrap_or(0);

@@ -23,6 +23,8 @@ mod find;
 mod floor;
 #[cfg(feature = "multi-host")]
 mod host;
+#[cfg(feature = "multi-host")]
+mod host_status;
 mod in_process_custom;
 mod limits;
 mod load;
@@ -41,6 +43,8 @@ mod remote;
 mod results_dir;
 mod run;
 mod rundir;
+#[cfg(feature = "multi-host")]
+mod seal;
 mod spawn;
 mod summary;
 mod sweep;

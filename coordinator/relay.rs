@@ -21,7 +21,10 @@ use cosync_runtime::plane::{ControlPlane, DataPlane, Publish, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, Start};
 use cosync_runtime::transport::Transport;
 
-use crate::remote::{self, Assignment, Down, Key, Sample, Up};
+use std::sync::Arc;
+
+use crate::remote::{self, Assignment, Channel, Down, Key, Sample, Up};
+use crate::seal::{self, Frame, Opened, Opener, Sealer};
 use crate::zenoh_link::Link;
 
 #[derive(clap::Args, Debug)]
@@ -81,12 +84,12 @@ pub fn main(args: &RelayArgs) -> u8 {
         args,
         configs: &configs,
         forward,
-        link: None,
         session: remote::fresh_id(),
         counts: Counts::default(),
         remote: None,
         barriers: Vec::new(),
-        last_beat: Instant::now(),
+        down: None,
+        inbox: None,
     };
     let result = relay.serve();
     relay.write_counters();
@@ -97,11 +100,8 @@ pub fn main(args: &RelayArgs) -> u8 {
             if let Some(b) = relay.barriers.first() {
                 b.fail();
             }
-            if let Some(link) = &relay.link {
-                let _ = link.put(
-                    &remote::down_key(&args.host, &relay.session),
-                    remote::encode(&Down::Stop),
-                );
+            if let Some(down) = &relay.down {
+                let _ = down.send(&Down::Stop);
             }
             1
         }
@@ -149,14 +149,99 @@ struct Relay<'a> {
     args: &'a RelayArgs,
     configs: &'a [AgentConfig],
     forward: Vec<usize>,
-    link: Option<Link>,
     session: String,
     counts: Counts,
     /// (pids, network namespace, hostname) of the remote participants.
     remote: Option<(Vec<u32>, String, String)>,
     /// One barrier client per member: the relay reports each one's completions.
     barriers: Vec<BarrierClient>,
-    last_beat: Instant,
+    /// The sealed down direction, once the keys are derived.
+    down: Option<Arc<Channel>>,
+    /// The up direction: what the host sends, opened.
+    inbox: Option<Inbox>,
+}
+
+/// The receiving side of a session: every message on the up key is opened here, and only
+/// an authentic one counts (as a message, and as a sign of life).
+struct Inbox {
+    link: Arc<Link>,
+    up: String,
+    gone_key: String,
+    host: String,
+    opener: Opener,
+    last: Instant,
+    /// When the daemon's liveliness token was withdrawn (anyone can withdraw a token of that
+    /// name, so only silence after it counts).
+    gone_at: Option<Instant>,
+}
+
+impl Inbox {
+    /// The next authentic message other than a beat, waiting at most `within`; an error when
+    /// the host is gone: silent for [`remote::SILENCE`], or for [`remote::GONE_GRACE`] after
+    /// its token was withdrawn, or a message of it was lost. `what` is what was awaited.
+    fn poll(&mut self, within: Duration, what: &str) -> Result<Option<Up>, String> {
+        let deadline = Instant::now() + within;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if let Some((key, bytes)) = self.link.recv(left.min(remote::BEAT)) {
+                if key == self.gone_key {
+                    self.gone_at.get_or_insert_with(Instant::now);
+                } else if key == self.up {
+                    match self.open(&bytes)? {
+                        Some(Up::Beat) => {}
+                        Some(m) => return Ok(Some(m)),
+                        None => {}
+                    }
+                }
+            }
+            if let Some(at) = self.gone_at
+                && self.last < at
+                && at.elapsed() > remote::GONE_GRACE
+            {
+                return Err(format!(
+                    "{} is gone: its Zenoh session closed while waiting for {what}",
+                    self.host
+                ));
+            }
+            let silent = self.last.elapsed();
+            if silent > remote::SILENCE {
+                return Err(format!(
+                    "{} is gone: no sign of it for {:.1} s while waiting for {what}",
+                    self.host,
+                    silent.as_secs_f64()
+                ));
+            }
+            if Instant::now() >= deadline {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Opens one frame of the up key: the message, or `None` for one that is ignored.
+    fn open(&mut self, bytes: &[u8]) -> Result<Option<Up>, String> {
+        let Some(Frame::Sealed(sealed)) = seal::parse(bytes) else {
+            self.opener.reject();
+            return Ok(None);
+        };
+        match self.opener.open(&sealed) {
+            Opened::Message(plain) => match remote::decode::<Up>(&plain) {
+                Some(m) => {
+                    self.last = Instant::now();
+                    self.gone_at = None;
+                    Ok(Some(m))
+                }
+                None => {
+                    self.opener.reject();
+                    Ok(None)
+                }
+            },
+            Opened::Rejected => Ok(None),
+            Opened::Lost { expected, got } => Err(format!(
+                "{}: a message was lost (expected number {expected}, got {got})",
+                self.host
+            )),
+        }
+    }
 }
 
 /// The coordinator-side ports of the host's participants.
@@ -174,84 +259,98 @@ impl Relay<'_> {
         format!("host {} ({})", self.args.host, self.args.connect)
     }
 
-    /// The message the link queues when the daemon's session ends.
-    fn gone_key(&self) -> String {
-        format!(
-            "{}{}",
-            remote::host_alive_key(&self.args.host),
-            crate::zenoh_link::GONE
-        )
-    }
-
-    fn gone(&self, what: &str) -> RelayError {
-        msg(format!(
-            "{} is gone: its Zenoh session closed while waiting for {what}",
-            self.host()
-        ))
-    }
-
     fn put(&self, m: &Down) -> Result<(), RelayError> {
-        let link = self.link.as_ref().ok_or_else(|| msg("no link"))?;
-        link.put(
-            &remote::down_key(&self.args.host, &self.session),
-            remote::encode(m),
-        )
-        .map_err(|e| msg(format!("{}: {e}", self.host())))
+        let down = self.down.as_ref().ok_or_else(|| msg("no link"))?;
+        down.send(m)
+            .map_err(|e| msg(format!("{}: {e}", self.host())))
     }
 
-    /// The next message of the host; errors when the host is silent for [`remote::SILENCE`]
-    /// or `deadline` passes. `what` says what was awaited, for the message.
+    /// The next message of the host; errors when the host is gone or `deadline` passes.
+    /// `what` says what was awaited, for the message.
     fn next(&mut self, deadline: Option<Instant>, what: &str) -> Result<Up, RelayError> {
-        let up = remote::up_key(&self.args.host, &self.session);
+        let host = self.host();
+        let inbox = self.inbox.as_mut().ok_or_else(|| msg("no link"))?;
         loop {
-            let link = self.link.as_ref().ok_or_else(|| msg("no link"))?;
-            if let Some((key, bytes)) = link.recv(remote::BEAT) {
-                if key == self.gone_key() {
-                    return Err(self.gone(what));
-                }
-                self.last_beat = Instant::now();
-                if key == up
-                    && let Some(m) = remote::decode::<Up>(&bytes)
-                {
-                    return Ok(m);
-                }
-            }
-            let silent = self.last_beat.elapsed();
-            if silent > remote::SILENCE {
-                return Err(msg(format!(
-                    "{} is gone: no sign of it for {:.1} s while waiting for {what}",
-                    self.host(),
-                    silent.as_secs_f64()
-                )));
+            if let Some(m) = inbox.poll(remote::BEAT, what).map_err(msg)? {
+                return Ok(m);
             }
             if deadline.is_some_and(|d| Instant::now() > d) {
-                return Err(msg(format!(
-                    "{} did not answer {what} in time",
-                    self.host()
-                )));
+                return Err(msg(format!("{host} did not answer {what} in time")));
             }
         }
     }
 
-    /// Connects, proves the key, hands over the assignment; the host's hellos.
+    /// Connects, waits for a challenge that the host key verifies (resending `Open` each
+    /// second), derives the session's keys, and hands over the assignment sealed; the host's
+    /// hellos.
     fn open_session(&mut self) -> Result<Vec<String>, RelayError> {
         let key = Key::read(&self.args.key_file).map_err(|e| msg(e.to_string()))?;
+        let (host, session) = (self.args.host.clone(), self.session.clone());
         let mut link = Link::connect(&self.args.connect)
             .map_err(|e| msg(format!("connecting to {}: {e}", self.host())))?;
-        link.subscribe(&remote::up_key(&self.args.host, &self.session))
-            .and_then(|_| link.subscribe(&remote::beat_key(&self.args.host)))
-            .and_then(|_| link.watch_alive(&remote::host_alive_key(&self.args.host)))
-            .and_then(|_| {
-                link.declare_alive(&remote::session_alive_key(&self.args.host, &self.session))
-            })
+        let up = remote::up_key(&host, &session);
+        link.subscribe(&up)
+            .and_then(|_| link.watch_alive(&remote::host_alive_key(&host)))
+            .and_then(|_| link.declare_alive(&remote::session_alive_key(&host, &session)))
             .map_err(|e| msg(e.to_string()))?;
-        link.beat(
-            remote::down_key(&self.args.host, &self.session),
-            remote::encode(&Down::Beat),
-            remote::BEAT,
-        );
-        self.link = Some(link);
-        self.last_beat = Instant::now();
+        let link = Arc::new(link);
+        let mut relay_nonce = [0u8; seal::NONCE];
+        remote::random(&mut relay_nonce);
+        let down_key = remote::down_key(&host, &session);
+        let started = Instant::now();
+        let mut forged_at: Option<Instant> = None;
+        let mut asked = None::<Instant>;
+        let host_nonce = loop {
+            if asked.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                link.put(&down_key, seal::open_frame(&relay_nonce))
+                    .map_err(|e| msg(format!("{}: {e}", self.host())))?;
+                asked = Some(Instant::now());
+            }
+            if let Some((k, bytes)) = link.recv(Duration::from_millis(100))
+                && k == up
+                && let Some(Frame::Challenge {
+                    relay,
+                    host: hn,
+                    tag,
+                }) = seal::parse(&bytes)
+                && relay == relay_nonce
+            {
+                if seal::challenge_is_genuine(&key.0, &host, &session, &relay, &hn, &tag) {
+                    break hn;
+                }
+                // Not made with this key: the host holds another one, or someone else
+                // answered first; a genuine challenge may still come.
+                forged_at.get_or_insert_with(Instant::now);
+            }
+            if forged_at.is_some_and(|t| t.elapsed() > Duration::from_secs(1)) {
+                return Err(msg(format!(
+                    "{} answered with a challenge this coordinator's key {} does not verify: the coordinator does not hold this host's key (or another party answered)",
+                    self.host(),
+                    self.args.key_file.display()
+                )));
+            }
+            if started.elapsed() > Duration::from_secs(10) {
+                return Err(msg(format!(
+                    "{} did not answer the challenge in time",
+                    self.host()
+                )));
+            }
+        };
+        let keys = seal::derive(&key.0, &host, &session, &relay_nonce, &host_nonce);
+        let down = Channel::new(link.clone(), down_key, Sealer::new(&keys.down));
+        self.inbox = Some(Inbox {
+            link,
+            up,
+            gone_key: format!(
+                "{}{}",
+                remote::host_alive_key(&host),
+                crate::zenoh_link::GONE
+            ),
+            host: self.host(),
+            opener: Opener::new(&keys.up),
+            last: Instant::now(),
+            gone_at: None,
+        });
         // The coordinator's run secret and shared-memory paths stay here: the host gets the
         // participants and the run's parameters only.
         let assignment = Assignment {
@@ -267,43 +366,32 @@ impl Relay<'_> {
                 .collect(),
             forward: self.forward.clone(),
         };
-        let soon = || Some(Instant::now() + Duration::from_secs(10));
-        let nonce = loop {
-            self.put(&Down::Open)?;
-            match self.next(soon(), "the challenge")? {
-                Up::Challenge { nonce } => break nonce,
-                Up::Refused { message } => {
-                    return Err(msg(format!("{} refused: {message}", self.host())));
-                }
-                _ => continue,
-            }
-        };
-        let mac = key.mac(
-            &self.args.host,
-            &self.session,
-            &nonce,
-            &assignment.signed_text(),
-        );
-        self.put(&Down::Auth {
-            mac: remote::hex(&mac),
-            assignment,
-        })?;
+        let plain = remote::encode(&assignment);
+        down.send_with(|s| s.seal_auth(&relay_nonce, &host_nonce, &plain))
+            .map_err(|e| msg(format!("{}: {e}", self.host())))?;
+        down.beat(Down::Beat);
+        self.down = Some(down);
         let within = Some(Instant::now() + Duration::from_secs(30));
-        match self.next(within, "the hellos")? {
-            Up::Hello {
-                lines,
-                pids,
-                netns,
-                hostname,
-            } if lines.len() == self.configs.len() => {
-                self.remote = Some((pids, netns, hostname));
-                Ok(lines)
+        loop {
+            match self.next(within, "the hellos")? {
+                Up::Accepted => continue,
+                Up::Hello {
+                    lines,
+                    pids,
+                    netns,
+                    hostname,
+                } if lines.len() == self.configs.len() => {
+                    self.remote = Some((pids, netns, hostname));
+                    return Ok(lines);
+                }
+                Up::Refused { message } | Up::Failed { message } => {
+                    return Err(msg(format!(
+                        "{} refused the participants: {message}",
+                        self.host()
+                    )));
+                }
+                other => return Err(msg(format!("{}: unexpected {other:?}", self.host()))),
             }
-            Up::Refused { message } | Up::Failed { message } => Err(msg(format!(
-                "{} refused the participants: {message}",
-                self.host()
-            ))),
-            other => Err(msg(format!("{}: unexpected {other:?}", self.host()))),
         }
     }
 
@@ -505,23 +593,16 @@ impl Relay<'_> {
     ) -> Result<bool, RelayError> {
         let pid = self.configs[0].run.coordinator_pid;
         let host_name = self.host();
-        let gone_key = self.gone_key();
-        let last_beat = &mut self.last_beat;
-        let link = self.link.as_ref().ok_or_else(|| msg("no link"))?;
+        let inbox = self.inbox.as_mut().ok_or_else(|| msg("no link"))?;
         let barrier = self.barriers.first().ok_or_else(|| msg("no barrier"))?;
         let got = barrier.wait_for(wake.group(), cmd.seq, slice, || {
-            // Beats arrive while waiting: count them, and give up on a silent host.
-            while let Some((key, _)) = link.recv(Duration::ZERO) {
-                if key == gone_key {
-                    return Err(format!("{host_name} is gone: its Zenoh session closed"));
+            // Beats arrive while waiting: they are signs of life; a silent host is given up.
+            match inbox.poll(Duration::ZERO, "the coordinator's next command")? {
+                None => {}
+                Some(Up::Failed { message }) => return Err(format!("on {host_name}: {message}")),
+                Some(other) => {
+                    return Err(format!("{host_name} sent {other:?} between commands"));
                 }
-                *last_beat = Instant::now();
-            }
-            if last_beat.elapsed() > remote::SILENCE {
-                return Err(format!(
-                    "{host_name} is gone: no sign of it for {:.1} s",
-                    last_beat.elapsed().as_secs_f64()
-                ));
             }
             cosync_runtime::agent::bind_to_coordinator(pid).map_err(|e| e.to_string())
         });
@@ -568,6 +649,8 @@ impl Relay<'_> {
             "samples_received": self.counts.received,
             "records_received": self.counts.records,
             "exchanges": self.counts.exchanges,
+            // Frames on the host's key that were ignored: replayed, injected or garbage.
+            "frames_ignored": self.inbox.as_ref().map_or(0, |i| i.opener.rejected),
             "participants": participants,
         });
         let _ = std::fs::write(&self.args.counters, format!("{v}\n"));

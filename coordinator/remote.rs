@@ -1,42 +1,39 @@
-//! What the coordinator's relays and the host daemons say to each other over Zenoh (issue
-//! #13): the messages, their keys, the host key and the HMAC challenge. Transport-free: the
-//! bytes travel through `zenoh_link.rs`.
+//! What the coordinator's relays and the host daemons say to each other over Zenoh: the
+//! messages, their keys, the host key, and the sending half of a sealed session (the frames
+//! and their cryptography are `seal.rs`; the bytes travel through `zenoh_link.rs`).
 //!
 //! One session per host and run: the host's relay (a participant of the coordinator's run
 //! standing for every participant placed on that host, `relay.rs`) opens it, proves it holds
-//! the host's key, hands over the participants' configurations and start lines, and then
+//! the host's key by sealing its first message with keys only a key holder can derive, hands over the participants' configurations and start lines, and then
 //! forwards each command it is woken for (the union of its participants' rounds) with the
 //! samples its participants read from other hosts, each source once; the daemon (`host.rs`)
 //! runs the participants on one barrier and shared memory of its own, where they also read
 //! each other, and answers each command with the outputs other hosts read and every record,
 //! once, tagged as the participants tagged them.
 
-use hmac::{Hmac, Mac};
 use serde::{Deserialize, Serialize};
-use sha2::Sha256;
 
-/// Keys of one host's traffic.
+/// Keys of one host's traffic. A session id is 32 lower-case hex digits ([`fresh_id`]).
 pub fn down_key(host: &str, session: &str) -> String {
-    format!("cosync/v1/{host}/{session}/down")
+    format!("cosync/v2/{host}/{session}/down")
 }
 pub fn up_key(host: &str, session: &str) -> String {
-    format!("cosync/v1/{host}/{session}/up")
+    format!("cosync/v2/{host}/{session}/up")
 }
 pub fn all_down(host: &str) -> String {
-    format!("cosync/v1/{host}/*/down")
+    format!("cosync/v2/{host}/*/down")
 }
-pub fn beat_key(host: &str) -> String {
-    format!("cosync/v1/{host}/beat")
-}
-/// Liveliness keys: the daemon's, and each relay session's.
+/// Liveliness keys: the daemon's, and each relay session's. Anyone who reaches the daemon
+/// can declare and withdraw a token on them, so a withdrawal only makes a side listen
+/// harder (see [`GONE_GRACE`]), never ends a session by itself.
 pub fn host_alive_key(host: &str) -> String {
-    format!("cosync/v1/{host}/alive")
+    format!("cosync/v2/{host}/alive")
 }
 pub fn session_alive_key(host: &str, session: &str) -> String {
-    format!("cosync/v1/{host}/{session}/alive")
+    format!("cosync/v2/{host}/{session}/alive")
 }
 pub fn all_sessions_alive(host: &str) -> String {
-    format!("cosync/v1/{host}/*/alive")
+    format!("cosync/v2/{host}/*/alive")
 }
 /// The session whose relay's token `key` (a [`crate::zenoh_link::GONE`] message) names.
 pub fn gone_session(key: &str) -> Option<&str> {
@@ -44,16 +41,28 @@ pub fn gone_session(key: &str) -> Option<&str> {
         .strip_suffix("/alive")?
         .rsplit('/')
         .next()
+        .filter(|s| is_session_id(s))
 }
 
 /// The session id of a down key.
 pub fn session_of(key: &str) -> Option<&str> {
-    key.strip_suffix("/down")?.rsplit('/').next()
+    key.strip_suffix("/down")?
+        .rsplit('/')
+        .next()
+        .filter(|s| is_session_id(s))
+}
+
+/// What [`fresh_id`] makes: 32 lower-case hex digits.
+pub fn is_session_id(s: &str) -> bool {
+    s.len() == 32 && s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'))
 }
 
 /// How often each side says it is alive, and how long the other waits before it gives up.
 pub const BEAT: std::time::Duration = std::time::Duration::from_millis(200);
 pub const SILENCE: std::time::Duration = std::time::Duration::from_millis(1200);
+/// After the other side's liveliness token is withdrawn, how long an authentic message may
+/// take to show that it is still there (two beats) before the session ends.
+pub const GONE_GRACE: std::time::Duration = std::time::Duration::from_millis(400);
 
 /// One tagged sample of participant `source` (the publisher's index in the run); the
 /// values travel as their IEEE-754 bits, so they arrive bit for bit.
@@ -79,8 +88,8 @@ impl Sample {
     }
 }
 
-/// What the coordinator hands a host for one run (HMAC-bound): the configuration line of
-/// each participant placed there, and which of them other hosts read.
+/// What the coordinator hands a host for one run, sealed in the relay's first message: the
+/// configuration line of each participant placed there, and which of them other hosts read.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Assignment {
     pub configs: Vec<String>,
@@ -88,23 +97,9 @@ pub struct Assignment {
     pub forward: Vec<usize>,
 }
 
-impl Assignment {
-    /// The bytes the HMAC covers.
-    pub fn signed_text(&self) -> String {
-        encode_text(self)
-    }
-}
-
-/// Relay → host.
+/// Relay → host, each sealed ([`crate::seal`]) after the assignment.
 #[derive(Debug, Serialize, Deserialize)]
 pub enum Down {
-    /// Asks for a challenge.
-    Open,
-    /// The answer: HMAC-SHA256 over the challenge, the session and the assignment.
-    Auth {
-        mac: String,
-        assignment: Assignment,
-    },
     /// The participants' start lines, in the order of the assignment.
     Start {
         lines: Vec<String>,
@@ -124,12 +119,11 @@ pub enum Down {
     Beat,
 }
 
-/// Host → relay.
+/// Host → relay, each sealed.
 #[derive(Debug, Serialize, Deserialize)]
 pub enum Up {
-    Challenge {
-        nonce: String,
-    },
+    /// The assignment opened: the participants are being started.
+    Accepted,
     Refused {
         message: String,
     },
@@ -150,10 +144,60 @@ pub enum Up {
     Failed {
         message: String,
     },
+    Beat,
 }
 
-fn encode_text<T: Serialize>(m: &T) -> String {
-    serde_json::to_string(m).unwrap_or_default()
+/// The sending half of one direction of a session: seals each message and puts it, under
+/// one lock, so that sequence numbers go out in order whichever thread sends (the beats
+/// come from a thread of their own).
+pub struct Channel {
+    link: std::sync::Arc<crate::zenoh_link::Link>,
+    key: String,
+    sealer: std::sync::Mutex<crate::seal::Sealer>,
+}
+
+impl Channel {
+    pub fn new(
+        link: std::sync::Arc<crate::zenoh_link::Link>,
+        key: String,
+        sealer: crate::seal::Sealer,
+    ) -> std::sync::Arc<Self> {
+        std::sync::Arc::new(Self {
+            link,
+            key,
+            sealer: std::sync::Mutex::new(sealer),
+        })
+    }
+
+    /// Seals and puts `m`.
+    pub fn send<T: Serialize>(&self, m: &T) -> Result<(), crate::zenoh_link::LinkError> {
+        self.send_with(|s| s.seal(&encode(m)))
+    }
+
+    /// Seals and puts a frame that `seal` makes with the sealer (the relay's first message).
+    pub fn send_with(
+        &self,
+        seal: impl FnOnce(&mut crate::seal::Sealer) -> Vec<u8>,
+    ) -> Result<(), crate::zenoh_link::LinkError> {
+        let mut sealer = self.sealer.lock().unwrap_or_else(|e| e.into_inner());
+        let frame = seal(&mut sealer);
+        self.link.put(&self.key, frame)
+    }
+
+    /// Sends `beat` every [`BEAT`] from a thread of its own, for as long as the channel is
+    /// in use (the thread holds it weakly) and the link accepts it.
+    pub fn beat<T: Serialize + Send + 'static>(self: &std::sync::Arc<Self>, beat: T) {
+        let weak = std::sync::Arc::downgrade(self);
+        std::thread::spawn(move || {
+            while let Some(ch) = weak.upgrade() {
+                if ch.send(&beat).is_err() {
+                    break;
+                }
+                drop(ch);
+                std::thread::sleep(BEAT);
+            }
+        });
+    }
 }
 
 /// Whether a participant with `plan` is woken by a command `op` of round `round`: the prime
@@ -243,41 +287,6 @@ impl Key {
             .map_err(write)?;
         writeln!(f, "{}", hex(&bytes)).map_err(write)
     }
-
-    /// HMAC-SHA256 over the host name, session, challenge and configuration.
-    pub fn mac(&self, host: &str, session: &str, nonce: &str, config: &str) -> Vec<u8> {
-        let mut m = self.hmac();
-        for part in ["cosync-host-v1", host, session, nonce, config] {
-            m.update(&(part.len() as u64).to_le_bytes());
-            m.update(part.as_bytes());
-        }
-        m.finalize().into_bytes().to_vec()
-    }
-
-    /// Whether `mac_hex` is [`Key::mac`] of these (compared in constant time).
-    pub fn verify(
-        &self,
-        host: &str,
-        session: &str,
-        nonce: &str,
-        config: &str,
-        mac_hex: &str,
-    ) -> bool {
-        let Some(given) = unhex(mac_hex) else {
-            return false;
-        };
-        let mut m = self.hmac();
-        for part in ["cosync-host-v1", host, session, nonce, config] {
-            m.update(&(part.len() as u64).to_le_bytes());
-            m.update(part.as_bytes());
-        }
-        m.verify_slice(&given).is_ok()
-    }
-
-    fn hmac(&self) -> Hmac<Sha256> {
-        // HMAC takes keys of any length: this cannot fail.
-        <Hmac<Sha256> as Mac>::new_from_slice(&self.0).expect("HMAC accepts any key length")
-    }
 }
 
 /// Random bytes from the kernel.
@@ -295,15 +304,6 @@ pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn unhex(text: &str) -> Option<Vec<u8>> {
-    if !text.len().is_multiple_of(2) {
-        return None;
-    }
-    (0..text.len() / 2)
-        .map(|i| u8::from_str_radix(text.get(2 * i..2 * i + 2)?, 16).ok())
-        .collect()
-}
-
 /// A fresh random id (sessions, challenges).
 pub fn fresh_id() -> String {
     let mut b = [0u8; 16];
@@ -316,22 +316,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_mac_binds_key_session_challenge_and_configuration() {
-        let k = Key(vec![7; 32]);
-        let mac = hex(&k.mac("b", "s1", "n1", "cfg"));
-        assert!(k.verify("b", "s1", "n1", "cfg", &mac));
-        assert!(!k.verify("b", "s1", "n2", "cfg", &mac));
-        assert!(!k.verify("b", "s2", "n1", "cfg", &mac));
-        assert!(!k.verify("b", "s1", "n1", "cfg2", &mac));
-        assert!(!Key(vec![8; 32]).verify("b", "s1", "n1", "cfg", &mac));
-        assert_eq!(session_of(&down_key("b", "abc")), Some("abc"));
-        let gone = format!(
-            "{}{}",
-            session_alive_key("b", "abc"),
-            crate::zenoh_link::GONE
-        );
-        assert_eq!(gone_session(&gone), Some("abc"));
+    fn keys_name_their_session_and_nothing_else_passes_for_one() {
+        let id = fresh_id();
+        assert!(is_session_id(&id));
+        assert_eq!(session_of(&down_key("b", &id)), Some(id.as_str()));
+        let gone = format!("{}{}", session_alive_key("b", &id), crate::zenoh_link::GONE);
+        assert_eq!(gone_session(&gone), Some(id.as_str()));
         assert_eq!(session_of(&gone), None);
+        assert_eq!(session_of("cosync/v2/b/x/down"), None);
+        assert_eq!(session_of(&down_key("b", &id.to_uppercase())), None);
     }
 
     #[test]

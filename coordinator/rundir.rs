@@ -105,6 +105,12 @@ impl RunDir {
         })
     }
 
+    /// Says in the run directory which kind of process created it (`host daemon`), for the
+    /// note of the run that removes it after that process died; without it, `coordinator`.
+    pub fn mark_creator(&self, what: &str) -> std::io::Result<()> {
+        write_private(&self.dir.join("creator"), &format!("{what}\n"))
+    }
+
     pub fn secret_hex(&self) -> String {
         format!("{:016x}{:016x}", self.secret[0], self.secret[1])
     }
@@ -318,6 +324,15 @@ pub fn remove_dead_runs() -> Vec<String> {
                 .and_then(|s| s.trim().parse::<u64>().ok())
         };
         let pid = read("coordinator.pid").and_then(|p| u32::try_from(p).ok());
+        let creator = std::fs::read_to_string(e.path().join("creator"))
+            .ok()
+            .map(|s| s.trim().to_string())
+            .filter(|s| {
+                !s.is_empty()
+                    && s.len() < 40
+                    && s.chars().all(|c| c.is_ascii_alphabetic() || c == ' ')
+            })
+            .unwrap_or_else(|| "coordinator".to_string());
         let dead = match pid {
             Some(pid) => !coordinator_alive(pid, read("coordinator.start")),
             // A run directory without a pid file is a coordinator that died while creating it,
@@ -339,7 +354,7 @@ pub fn remove_dead_runs() -> Vec<String> {
         remove_run(&claimed, id);
         removed.push(format!(
             "removed the shared-memory files of dead run {name}{}",
-            pid.map_or(String::new(), |p| format!(" (coordinator pid {p} is gone)"))
+            pid.map_or(String::new(), |p| format!(" ({creator} pid {p} is gone)"))
         ));
     }
     removed.extend(remove_orphan_segments(&base, &known));

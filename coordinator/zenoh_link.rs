@@ -59,9 +59,21 @@ fn config(mode: &str, listen: &[&str], connect: &[&str]) -> Result<zenoh::Config
 }
 
 impl Link {
-    /// A host daemon's session, accepting connections on `endpoint` only.
-    pub fn listen(endpoint: &str) -> Result<Self, LinkError> {
-        Self::open(config("peer", &[endpoint], &[])?)
+    /// A host daemon's session, accepting connections on `endpoint` only, from at most
+    /// `max_peers` Zenoh sessions at once (one TCP link each; handshakes still pending are
+    /// at most 16), so that connecting is no way to grow the daemon without bound.
+    pub fn listen(endpoint: &str, max_peers: usize) -> Result<Self, LinkError> {
+        let mut c = config("peer", &[endpoint], &[])?;
+        for (key, value) in [
+            ("transport/unicast/max_sessions", max_peers.to_string()),
+            ("transport/unicast/max_links", "1".to_string()),
+            ("transport/unicast/accept_pending", "16".to_string()),
+            ("transport/unicast/accept_timeout", "5000".to_string()),
+        ] {
+            c.insert_json5(key, &value)
+                .map_err(|e| LinkError(format!("configuring {key}: {e}")))?;
+        }
+        Self::open(c)
     }
 
     /// A coordinator-side session connected to the daemon at `endpoint`; it listens nowhere.
@@ -136,17 +148,6 @@ impl Link {
     /// Puts `bytes` on `key` (reliable, in order per key).
     pub fn put(&self, key: &str, bytes: Vec<u8>) -> Result<(), LinkError> {
         self.session.put(key.to_string(), bytes).wait().map_err(err)
-    }
-
-    /// Puts an empty message on `key` every `every` from another thread, while the session
-    /// lasts (the other side's sign of life).
-    pub fn beat(&self, key: String, bytes: Vec<u8>, every: Duration) {
-        let session = self.session.clone();
-        std::thread::spawn(move || {
-            while !session.is_closed() && session.put(key.clone(), bytes.clone()).wait().is_ok() {
-                std::thread::sleep(every);
-            }
-        });
     }
 
     /// The next queued message, waiting at most `within`.

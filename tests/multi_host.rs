@@ -95,18 +95,24 @@ fn nanos() -> usize {
         .map_or(0, |d| d.subsec_nanos() as usize)
 }
 
-/// A host daemon in `ns` with a private /dev/shm; killed on drop.
+/// A host daemon in `ns` with a private /dev/shm; killed on drop. Its log directory (the
+/// participants' stderr, its status file) and its own stderr are in `logs`.
 struct Daemon {
     child: Child,
     endpoint: String,
+    name: String,
+    logs: tempfile::TempDir,
 }
 
 impl Daemon {
     fn start(ns: &Netns, name: &str, key: &Path, extra: &[&str]) -> Self {
         let endpoint = format!("tcp/{}:7447", ns.addr);
+        let logs = tempfile::tempdir().expect("tempdir");
         let mut script = format!(
-            "mount -t tmpfs tmpfs /dev/shm && exec {COORDINATOR} host --listen {endpoint} --key-file {} --name {name} --log-dir /dev/shm/logs",
-            key.display()
+            "mount -t tmpfs tmpfs /dev/shm && exec {COORDINATOR} host --listen {endpoint} --key-file {} --name {name} --log-dir {} 2>{}",
+            key.display(),
+            logs.path().join("logs").display(),
+            logs.path().join("daemon.stderr").display()
         );
         for e in extra {
             script.push(' ');
@@ -118,7 +124,7 @@ impl Daemon {
             ])
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
+            .stderr(Stdio::null())
             .spawn()
             .expect("starting the host daemon");
         // Listening once its port answers.
@@ -143,7 +149,32 @@ impl Daemon {
             );
             std::thread::sleep(Duration::from_millis(100));
         }
-        Self { child, endpoint }
+        Self {
+            child,
+            endpoint,
+            name: name.to_string(),
+            logs,
+        }
+    }
+
+    /// What the daemon wrote on stderr so far.
+    fn log(&self) -> String {
+        std::fs::read_to_string(self.logs.path().join("daemon.stderr")).unwrap_or_default()
+    }
+
+    /// `coordinator host --status` of this daemon.
+    fn status(&self) -> String {
+        let logs = self.logs.path().join("logs");
+        let r = run(&[
+            "host",
+            "--status",
+            "--name",
+            &self.name,
+            "--log-dir",
+            arg(&logs),
+        ]);
+        assert_eq!(r.code(), Some(0), "{}", r.stderr());
+        r.stdout()
     }
 }
 
@@ -422,9 +453,12 @@ fn needs_root_a_killed_host_stops_the_run_within_two_seconds_naming_it() {
         err.contains("host b") && err.contains("step") && err.contains("stage"),
         "{err}"
     );
-    // Every completed record is kept.
+    // Every completed record is kept, and the summary blames what the message blames: the
+    // host's relay.
     let summary = crate::util::read_summary(&out);
     assert_eq!(summary["status"], "failed", "{summary}");
+    assert_eq!(summary["failed_participant"], "host-b", "{summary}");
+    assert!(err.contains("host-b"), "{err}");
     let rows = std::fs::read_to_string(out.join("trajectory.csv"))
         .unwrap()
         .lines()
@@ -641,4 +675,386 @@ fn bench_cross_host_measures_split_runs_identical_to_in_process() {
     assert!(out.contains("fig2-left, nodes 3-4 on b"), "{out}");
     assert!(out.contains("ring-4, nodes 3-4 on b"), "{out}");
     assert_eq!(out.matches("| yes").count(), 2, "{out}");
+}
+
+/// A Zenoh client that holds no key: it connects to a daemon's port, as anyone who can reach
+/// it may, records everything it is sent on any key, and publishes what it likes.
+struct Stranger {
+    session: zenoh::Session,
+    seen: std::sync::Arc<std::sync::Mutex<Vec<(String, Vec<u8>)>>>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Stranger {
+    fn connect(endpoint: &str) -> Self {
+        use zenoh::Wait;
+        let mut c = zenoh::Config::default();
+        for (k, v) in [
+            ("mode", "\"client\"".to_string()),
+            ("connect/endpoints", format!("[\"{endpoint}\"]")),
+            ("scouting/multicast/enabled", "false".to_string()),
+        ] {
+            c.insert_json5(k, &v).expect("zenoh config");
+        }
+        let session = zenoh::open(c).wait().expect("the stranger connects");
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let into = seen.clone();
+        let subscriber = session
+            .declare_subscriber("**")
+            .callback(move |s| {
+                into.lock().unwrap().push((
+                    s.key_expr().as_str().to_string(),
+                    s.payload().to_bytes().into_owned(),
+                ));
+            })
+            .wait()
+            .expect("subscribing to everything");
+        Self {
+            session,
+            seen,
+            _subscriber: subscriber,
+        }
+    }
+
+    fn put(&self, key: &str, bytes: Vec<u8>) {
+        use zenoh::Wait;
+        let _ = self
+            .session
+            .put(key, bytes)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait();
+    }
+
+    /// Declares a liveliness token on `key` and withdraws it at once: what a side sees when
+    /// the other's session closes.
+    fn fake_withdrawal(&self, key: &str) {
+        use zenoh::Wait;
+        if let Ok(token) = self.session.liveliness().declare_token(key).wait() {
+            std::thread::sleep(Duration::from_millis(20));
+            let _ = token.undeclare().wait();
+        }
+    }
+
+    fn seen(&self) -> Vec<(String, Vec<u8>)> {
+        self.seen.lock().unwrap().clone()
+    }
+}
+
+/// A relay's `Open` as a stranger can make one: the frame's first byte and 32 bytes.
+fn open_frame(fill: u8) -> Vec<u8> {
+    let mut f = vec![0xC1];
+    f.extend_from_slice(&[fill; 32]);
+    f
+}
+
+/// A 32-hex-digit session id from a counter.
+fn session_id(k: u64) -> String {
+    format!("{k:032x}")
+}
+
+#[test]
+#[ignore = "needs root: network namespaces (CI's second pass)"]
+fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let ns = Netns::new("st");
+    let daemon = Daemon::start(&ns, "b", &key, &[]);
+    let stranger = Stranger::connect(&daemon.endpoint);
+    let topo = fig2_left_split(
+        dir.path(),
+        &format!(
+            "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\n",
+            daemon.endpoint
+        ),
+        &[3, 4],
+    );
+    let split = dir.path().join("split");
+    let mut child = crate::util::coordinator()
+        .args([
+            "run",
+            arg(&topo),
+            "--steps",
+            "3000",
+            "-q",
+            "--out",
+            arg(&split),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("coordinator");
+    // As soon as the session's keys show, and until the run ends: `Stop` as the old protocol
+    // spelled it, garbage, every frame seen so far replayed on its own key, a handshake
+    // restarted, forged challenges, and the liveliness tokens of both sides withdrawn.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let mut attacks = 0;
+    while child.try_wait().expect("try_wait").is_none() {
+        assert!(Instant::now() < deadline, "the split run did not end");
+        let seen = stranger.seen();
+        let Some(down) = seen
+            .iter()
+            .map(|(k, _)| k.clone())
+            .find(|k| k.ends_with("/down"))
+        else {
+            std::thread::sleep(Duration::from_millis(5));
+            continue;
+        };
+        let base = down.trim_end_matches("/down").to_string();
+        let up = format!("{base}/up");
+        for k in [&down, &up] {
+            stranger.put(k, b"\"Stop\"".to_vec());
+            stranger.put(k, vec![0xC4; 64]);
+            stranger.put(k, open_frame(attacks as u8));
+            let mut challenge = vec![0xC2];
+            challenge.extend_from_slice(&[9; 96]);
+            stranger.put(k, challenge);
+        }
+        let replays: Vec<_> = seen
+            .iter()
+            .take(300)
+            .chain(seen.iter().rev().take(300))
+            .collect();
+        for (k, bytes) in replays {
+            stranger.put(k, bytes.clone());
+        }
+        stranger.fake_withdrawal(&format!("{base}/alive"));
+        stranger.fake_withdrawal("cosync/v2/b/alive");
+        attacks += 1;
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let (_, code, err) = exits_within(child, Duration::from_secs(1));
+    assert_eq!(code, 0, "the disturbed run failed: {err}");
+    assert!(
+        attacks > 0,
+        "the run ended before the stranger saw its keys"
+    );
+    let local = dir.path().join("local");
+    let r = run(&[
+        "run",
+        arg(&topo),
+        "--steps",
+        "3000",
+        "-q",
+        "--in-process",
+        "--out",
+        arg(&local),
+    ]);
+    assert_eq!(r.code(), Some(0), "{}", r.stderr());
+    assert_same_bytes(&split.join("trajectory.csv"), &local.join("trajectory.csv"));
+    // It saw the traffic, and none of it in the clear: no message name, no configuration,
+    // no secret, no sample.
+    let seen = stranger.seen();
+    let theirs: Vec<_> = seen
+        .iter()
+        .filter(|(k, _)| k.ends_with("/down") || k.ends_with("/up"))
+        .collect();
+    assert!(
+        theirs.len() > 1000,
+        "the stranger saw {} frames",
+        theirs.len()
+    );
+    for word in [
+        "Command",
+        "samples",
+        "Hello",
+        "secret",
+        "configs",
+        "participant",
+        "Start",
+    ] {
+        let found = theirs
+            .iter()
+            .filter(|(_, b)| b.windows(word.len()).any(|w| w == word.as_bytes()))
+            .count();
+        // The stranger's own frames carry none of these words either.
+        assert_eq!(found, 0, "{word:?} in {found} frames in the clear");
+    }
+    // Both sides counted what they ignored, and the daemon says so.
+    let summary = crate::util::read_summary(&split);
+    let ignored = summary["hosts"]["b"]["frames_ignored"]
+        .as_u64()
+        .unwrap_or(0);
+    assert!(ignored > 0, "{summary}");
+    let status = daemon.status();
+    assert!(status.contains("host b: listening on"), "{status}");
+    assert!(status.contains("completed"), "{status}");
+    let log = daemon.log();
+    assert!(log.contains("opened by a holder of the key"), "{log}");
+    assert!(log.contains("run completed"), "{log}");
+}
+
+#[test]
+#[ignore = "needs root: network namespaces (CI's second pass)"]
+fn needs_root_a_split_runs_shared_memory_on_the_host_is_owner_only() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let ns = Netns::new("sm");
+    let daemon = Daemon::start(&ns, "b", &key, &[]);
+    let out = dir.path().join("out");
+    let (mut child, _) = long_split_run(dir.path(), &daemon, &out);
+    // The daemon's private /dev/shm, as its participants see it, while they run.
+    let found = Command::new("nsenter")
+        .args([
+            "-t",
+            &daemon.child.id().to_string(),
+            "-m",
+            "find",
+            "/dev/shm",
+            "-perm",
+            "/o=rwx",
+        ])
+        .output()
+        .expect("nsenter find");
+    let listed = Command::new("nsenter")
+        .args([
+            "-t",
+            &daemon.child.id().to_string(),
+            "-m",
+            "find",
+            "/dev/shm",
+            "-name",
+            "*global_mgmt",
+        ])
+        .output()
+        .expect("nsenter find");
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(
+        found.status.success(),
+        "{}",
+        String::from_utf8_lossy(&found.stderr)
+    );
+    let counters = String::from_utf8_lossy(&listed.stdout).to_string();
+    assert!(
+        counters.contains("global_mgmt"),
+        "the host's run has a node counter: {counters:?}"
+    );
+    let open = String::from_utf8_lossy(&found.stdout).to_string();
+    assert!(
+        open.trim().is_empty(),
+        "accessible to others on the host: {open}"
+    );
+}
+
+/// A free TCP port on the loopback interface.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+fn threads_of(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("Threads:"))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no thread count for pid {pid}: {status}"))
+}
+
+/// The daemon's board as `--status` prints it: `handshakes answered: N, shed …: M, …`.
+fn answered(status: &str) -> u64 {
+    let n = |label: &str| -> u64 {
+        status
+            .split(label)
+            .nth(1)
+            .and_then(|t| t.split(|c: char| !c.is_ascii_digit()).next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(0)
+    };
+    n("handshakes answered: ") + n("shed (sessions full): ")
+}
+
+#[test]
+fn an_open_flood_is_answered_without_threads_or_sessions() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let logs = dir.path().join("logs");
+    let stderr = std::fs::File::create(dir.path().join("daemon.stderr")).expect("stderr file");
+    let mut daemon = crate::util::coordinator()
+        .args([
+            "host",
+            "--listen",
+            &endpoint,
+            "--key-file",
+            arg(&key),
+            "--name",
+            "b",
+            "--log-dir",
+            arg(&logs),
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .expect("the daemon");
+    struct Reap<'a>(&'a mut Child);
+    impl Drop for Reap<'_> {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let pid = daemon.id();
+    let _reap = Reap(&mut daemon);
+    let addr = endpoint.trim_start_matches("tcp/").to_string();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while std::net::TcpStream::connect(&addr).is_err() {
+        assert!(Instant::now() < deadline, "the daemon did not listen");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let status = || {
+        let r = run(&["host", "--status", "--name", "b", "--log-dir", arg(&logs)]);
+        assert_eq!(r.code(), Some(0), "{}", r.stderr());
+        r.stdout()
+    };
+    let stranger = Stranger::connect(&endpoint);
+    // The count once a peer is connected and a first handshake answered (Zenoh's pools
+    // exist then), against which the flood must add nothing.
+    stranger.put(
+        &format!("cosync/v2/b/{}/down", session_id(u64::MAX)),
+        open_frame(1),
+    );
+    while answered(&status()) < 1 {
+        assert!(
+            Instant::now() < deadline,
+            "no answer to one Open: {}",
+            status()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let before = threads_of(pid);
+    let flood: u64 = 20_000;
+    let mut most = before;
+    for k in 0..flood {
+        stranger.put(
+            &format!("cosync/v2/b/{}/down", session_id(k)),
+            open_frame(k as u8),
+        );
+        if k % 1000 == 0 {
+            most = most.max(threads_of(pid));
+        }
+    }
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        most = most.max(threads_of(pid));
+        let s = status();
+        if answered(&s) > flood {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the flood was not worked off: {s}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let s = status();
+    eprintln!("threads: {before} before, at most {most} during a flood of {flood} Opens");
+    assert!(
+        most <= before,
+        "threads grew from {before} to {most} under the flood"
+    );
+    assert!(s.contains("no live sessions"), "{s}");
 }
