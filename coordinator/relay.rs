@@ -181,16 +181,19 @@ impl Inbox {
     /// its token was withdrawn, or a message of it was lost. `what` is what was awaited.
     fn poll(&mut self, within: Duration, what: &str) -> Result<Option<Up>, String> {
         let deadline = Instant::now() + within;
+        // At most this many frames per call: a flood of garbage cannot keep the caller here.
+        let mut budget = 10_000;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            if let Some((key, bytes)) = self.link.recv(left.min(remote::BEAT)) {
-                if key == self.gone_key {
+            let got = self.link.recv(left.min(remote::BEAT));
+            if let Some((key, bytes)) = &got {
+                budget -= 1;
+                if *key == self.gone_key {
                     self.gone_at.get_or_insert_with(Instant::now);
-                } else if key == self.up {
-                    match self.open(&bytes)? {
-                        Some(Up::Beat) => {}
+                } else if *key == self.up {
+                    match self.open(bytes)? {
+                        Some(Up::Beat) | None => {}
                         Some(m) => return Ok(Some(m)),
-                        None => {}
                     }
                 }
             }
@@ -211,7 +214,8 @@ impl Inbox {
                     silent.as_secs_f64()
                 ));
             }
-            if Instant::now() >= deadline {
+            // Drain what is queued; then stop at the deadline.
+            if (got.is_none() || budget <= 0) && Instant::now() >= deadline {
                 return Ok(None);
             }
         }

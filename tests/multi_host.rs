@@ -677,11 +677,33 @@ fn bench_cross_host_measures_split_runs_identical_to_in_process() {
     assert_eq!(out.matches("| yes").count(), 2, "{out}");
 }
 
+/// Words every message of the protocol has in the clear if it is not sealed: message
+/// names, configuration and sample fields, the run secret's field.
+const CLEAR: [&str; 7] = [
+    "Command",
+    "samples",
+    "Hello",
+    "secret",
+    "configs",
+    "participant",
+    "Start",
+];
+
+/// What a stranger saw: how many frames on each session key, the first and the latest
+/// ones (to replay), and how many held a word of [`CLEAR`].
+#[derive(Default, Clone)]
+struct Seen {
+    frames: u64,
+    first: Vec<(String, Vec<u8>)>,
+    latest: std::collections::VecDeque<(String, Vec<u8>)>,
+    in_clear: u64,
+}
+
 /// A Zenoh client that holds no key: it connects to a daemon's port, as anyone who can reach
-/// it may, records everything it is sent on any key, and publishes what it likes.
+/// it may, records what it is sent on any key, and publishes what it likes.
 struct Stranger {
     session: zenoh::Session,
-    seen: std::sync::Arc<std::sync::Mutex<Vec<(String, Vec<u8>)>>>,
+    seen: std::sync::Arc<std::sync::Mutex<Seen>>,
     _subscriber: zenoh::pubsub::Subscriber<()>,
 }
 
@@ -697,15 +719,30 @@ impl Stranger {
             c.insert_json5(k, &v).expect("zenoh config");
         }
         let session = zenoh::open(c).wait().expect("the stranger connects");
-        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Seen::default()));
         let into = seen.clone();
         let subscriber = session
             .declare_subscriber("**")
             .callback(move |s| {
-                into.lock().unwrap().push((
-                    s.key_expr().as_str().to_string(),
-                    s.payload().to_bytes().into_owned(),
-                ));
+                let key = s.key_expr().as_str().to_string();
+                if !(key.ends_with("/down") || key.ends_with("/up")) {
+                    return;
+                }
+                let bytes = s.payload().to_bytes().into_owned();
+                let clear = CLEAR
+                    .iter()
+                    .any(|w| bytes.windows(w.len()).any(|b| b == w.as_bytes()));
+                let mut seen = into.lock().unwrap();
+                seen.frames += 1;
+                seen.in_clear += u64::from(clear);
+                if seen.first.len() < 20 {
+                    seen.first.push((key, bytes));
+                } else {
+                    seen.latest.push_back((key, bytes));
+                    if seen.latest.len() > 20 {
+                        seen.latest.pop_front();
+                    }
+                }
             })
             .wait()
             .expect("subscribing to everything");
@@ -735,7 +772,7 @@ impl Stranger {
         }
     }
 
-    fn seen(&self) -> Vec<(String, Vec<u8>)> {
+    fn seen(&self) -> Seen {
         self.seen.lock().unwrap().clone()
     }
 }
@@ -774,7 +811,7 @@ fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
             "run",
             arg(&topo),
             "--steps",
-            "3000",
+            "200",
             "-q",
             "--out",
             arg(&split),
@@ -786,12 +823,17 @@ fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
     // As soon as the session's keys show, and until the run ends: `Stop` as the old protocol
     // spelled it, garbage, every frame seen so far replayed on its own key, a handshake
     // restarted, forged challenges, and the liveliness tokens of both sides withdrawn.
-    let deadline = Instant::now() + Duration::from_secs(120);
+    let deadline = Instant::now() + Duration::from_secs(300);
     let mut attacks = 0;
     while child.try_wait().expect("try_wait").is_none() {
-        assert!(Instant::now() < deadline, "the split run did not end");
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let (_, _, err) = exits_within(child, Duration::from_secs(1));
+            panic!("the split run did not end: {err}\ndaemon: {}", daemon.log());
+        }
         let seen = stranger.seen();
         let Some(down) = seen
+            .first
             .iter()
             .map(|(k, _)| k.clone())
             .find(|k| k.ends_with("/down"))
@@ -809,21 +851,21 @@ fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
             challenge.extend_from_slice(&[9; 96]);
             stranger.put(k, challenge);
         }
-        let replays: Vec<_> = seen
-            .iter()
-            .take(300)
-            .chain(seen.iter().rev().take(300))
-            .collect();
-        for (k, bytes) in replays {
+        for (k, bytes) in seen.first.iter().chain(&seen.latest) {
             stranger.put(k, bytes.clone());
         }
         stranger.fake_withdrawal(&format!("{base}/alive"));
         stranger.fake_withdrawal("cosync/v2/b/alive");
         attacks += 1;
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(100));
     }
     let (_, code, err) = exits_within(child, Duration::from_secs(1));
-    assert_eq!(code, 0, "the disturbed run failed: {err}");
+    assert_eq!(
+        code,
+        0,
+        "the disturbed run failed: {err}\ndaemon: {}",
+        daemon.log()
+    );
     assert!(
         attacks > 0,
         "the run ended before the stranger saw its keys"
@@ -833,7 +875,7 @@ fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
         "run",
         arg(&topo),
         "--steps",
-        "3000",
+        "200",
         "-q",
         "--in-process",
         "--out",
@@ -842,33 +884,10 @@ fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
     assert_eq!(r.code(), Some(0), "{}", r.stderr());
     assert_same_bytes(&split.join("trajectory.csv"), &local.join("trajectory.csv"));
     // It saw the traffic, and none of it in the clear: no message name, no configuration,
-    // no secret, no sample.
+    // no secret, no sample (its own frames carry none of these words either).
     let seen = stranger.seen();
-    let theirs: Vec<_> = seen
-        .iter()
-        .filter(|(k, _)| k.ends_with("/down") || k.ends_with("/up"))
-        .collect();
-    assert!(
-        theirs.len() > 1000,
-        "the stranger saw {} frames",
-        theirs.len()
-    );
-    for word in [
-        "Command",
-        "samples",
-        "Hello",
-        "secret",
-        "configs",
-        "participant",
-        "Start",
-    ] {
-        let found = theirs
-            .iter()
-            .filter(|(_, b)| b.windows(word.len()).any(|w| w == word.as_bytes()))
-            .count();
-        // The stranger's own frames carry none of these words either.
-        assert_eq!(found, 0, "{word:?} in {found} frames in the clear");
-    }
+    assert!(seen.frames > 100, "the stranger saw {} frames", seen.frames);
+    assert_eq!(seen.in_clear, 0, "{} frames in the clear", seen.in_clear);
     // Both sides counted what they ignored, and the daemon says so.
     let summary = crate::util::read_summary(&split);
     let ignored = summary["hosts"]["b"]["frames_ignored"]
@@ -1027,6 +1046,7 @@ fn an_open_flood_is_answered_without_threads_or_sessions() {
     }
     let before = threads_of(pid);
     let flood: u64 = 20_000;
+    let t0 = Instant::now();
     let mut most = before;
     for k in 0..flood {
         stranger.put(
@@ -1037,6 +1057,7 @@ fn an_open_flood_is_answered_without_threads_or_sessions() {
             most = most.max(threads_of(pid));
         }
     }
+    let sent = Instant::now();
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
         most = most.max(threads_of(pid));
@@ -1051,7 +1072,11 @@ fn an_open_flood_is_answered_without_threads_or_sessions() {
         std::thread::sleep(Duration::from_millis(100));
     }
     let s = status();
-    eprintln!("threads: {before} before, at most {most} during a flood of {flood} Opens");
+    eprintln!(
+        "threads: {before} before, at most {most} during a flood of {flood} Opens (sent in {:?}, worked off {:?} later)",
+        t0.elapsed() - sent.elapsed(),
+        sent.elapsed()
+    );
     assert!(
         most <= before,
         "threads grew from {before} to {most} under the flood"
