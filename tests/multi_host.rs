@@ -911,7 +911,8 @@ fn needs_root_a_split_runs_shared_memory_on_the_host_is_owner_only() {
     let daemon = Daemon::start(&ns, "b", &key, &[]);
     let out = dir.path().join("out");
     let (mut child, _) = long_split_run(dir.path(), &daemon, &out);
-    // The daemon's private /dev/shm, as its participants see it, while they run.
+    // The daemon's private /dev/shm, as its participants see it, while they run (the
+    // directory itself is the usual sticky 1777).
     let found = Command::new("nsenter")
         .args([
             "-t",
@@ -919,6 +920,8 @@ fn needs_root_a_split_runs_shared_memory_on_the_host_is_owner_only() {
             "-m",
             "find",
             "/dev/shm",
+            "-mindepth",
+            "1",
             "-perm",
             "/o=rwx",
         ])
