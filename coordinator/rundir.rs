@@ -107,6 +107,7 @@ impl RunDir {
 
     /// Says in the run directory which kind of process created it (`host daemon`), for the
     /// note of the run that removes it after that process died; without it, `coordinator`.
+    #[cfg_attr(not(feature = "multi-host"), allow(dead_code))]
     pub fn mark_creator(&self, what: &str) -> std::io::Result<()> {
         write_private(&self.dir.join("creator"), &format!("{what}\n"))
     }
