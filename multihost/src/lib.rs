@@ -3,8 +3,10 @@
 //! and the one module that speaks Zenoh ([`zenoh_link`]).
 
 pub mod host;
+pub mod host_status;
 pub mod relay;
 pub mod remote;
+pub mod seal;
 pub mod zenoh_link;
 
 // The run orchestration's modules these build on.
