@@ -158,14 +158,23 @@ pub fn generate(
     if n < 2 {
         return Err(GenerateError::TooFewNodes);
     }
+    use cosync_core::graph::generate::{self, Family};
+    // The topology's generators (0-based), written 1-based below.
     let edges: Vec<(usize, usize)> = match graph {
-        GraphKind::Ring if n == 2 => vec![(1, 2)],
-        GraphKind::Ring => (1..=n).map(|i| (i, i % n + 1)).collect(),
-        GraphKind::Complete => (1..=n)
-            .flat_map(|i| (i + 1..=n).map(move |j| (i, j)))
-            .collect(),
-        GraphKind::Star => (2..=n).map(|j| (1, j)).collect(),
-        GraphKind::Regular => random_regular(n, degree, seed)?,
+        GraphKind::Ring => generate::ring(n),
+        GraphKind::Complete => generate::complete(n),
+        GraphKind::Star => Family::Star
+            .edges(n, seed)
+            .map_err(|e| GenerateError::Graph(e.to_string()))?,
+        GraphKind::Regular => generate::random_regular(n, degree, seed).map_err(|e| match e {
+            generate::GenerateError::NoRegularGraph { d, n } => {
+                GenerateError::NoRegularGraph { d, n }
+            }
+            generate::GenerateError::RegularNotConnected { d, n } => {
+                GenerateError::NotConnected { d, n }
+            }
+            other => GenerateError::Graph(other.to_string()),
+        })?,
     };
     let mut t = String::new();
     let _ = writeln!(
@@ -181,6 +190,7 @@ pub fn generate(
         GraphKind::Ring | GraphKind::Regular => 1.0,
     };
     for (i, j) in &edges {
+        let (i, j) = (i + 1, j + 1);
         let _ = writeln!(t, "  {{ from = {i}, to = {j}, weight = {weight:?} }},");
     }
     let _ = writeln!(t, "]\n\n[node_defaults]");
@@ -243,45 +253,6 @@ pub fn generate(
         }
     }
     Ok(t)
-}
-
-/// A random d-regular graph by the pairing model, retried until simple and connected.
-fn random_regular(n: usize, d: usize, seed: u64) -> Result<Vec<(usize, usize)>, GenerateError> {
-    use rand_chacha::rand_core::{Rng, SeedableRng};
-    if d == 0 || d >= n || !(n * d).is_multiple_of(2) {
-        return Err(GenerateError::NoRegularGraph { d, n });
-    }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    'attempt: for _ in 0..1000 {
-        let mut stubs: Vec<usize> = (0..n).flat_map(|i| std::iter::repeat_n(i, d)).collect();
-        for i in (1..stubs.len()).rev() {
-            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
-            stubs.swap(i, j);
-        }
-        let mut edges = std::collections::BTreeSet::new();
-        for pair in stubs.chunks(2) {
-            let (a, b) = (pair[0].min(pair[1]), pair[0].max(pair[1]));
-            if a == b || !edges.insert((a, b)) {
-                continue 'attempt;
-            }
-        }
-        let list: Vec<(usize, usize)> = edges.into_iter().map(|(a, b)| (a + 1, b + 1)).collect();
-        let g = cosync_core::graph::Graph::new(
-            n,
-            list.iter()
-                .map(|&(i, j)| cosync_core::graph::Edge {
-                    i: i - 1,
-                    j: j - 1,
-                    weight: 1.0,
-                })
-                .collect(),
-        )
-        .map_err(|e| GenerateError::Graph(e.to_string()))?;
-        if g.is_connected() {
-            return Ok(list);
-        }
-    }
-    Err(GenerateError::NotConnected { d, n })
 }
 
 /// A sink that keeps a hash of every row (to compare runs) and nothing else.

@@ -34,8 +34,9 @@ pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
     let mut topology = crate::load::load_limited(Some(&args.topology), args.max_topology_bytes)?;
     crate::placement::apply_overrides(&mut topology.placement, &args.hosts)
         .map_err(Error::Refused)?;
-    let analysis = theory::analyze(&topology);
+    let analysis = analyze(&topology);
     let mut report = render(&topology.name, &analysis);
+    insert_after_graph_line(&mut report, &generated_lines(&topology));
     #[cfg(feature = "fmi")]
     crate::check_fmu::add_to_report(&topology, &mut report)?;
     if topology.placement.is_distributed() {
@@ -64,13 +65,93 @@ pub fn main(args: CheckArgs) -> Result<Outcome, Error> {
     }
 }
 
+/// Most edges `check` lists of a generated graph (summary.json lists them all).
+const MAX_LISTED_EDGES: usize = 2000;
+
+/// A generated graph's lines: how it was drawn, then every edge as `g: from–to` (with its
+/// weight when drawn), several per line, numbered as `[[edge]] id` numbers them.
+fn generated_lines(t: &cosync_core::topology::Topology) -> Vec<String> {
+    use cosync_core::topology::GeneratedWeight;
+    let Some(generated) = &t.generated else {
+        return Vec::new();
+    };
+    let mut lines = vec![format!("generated: {}", generated.describe())];
+    let weighted = matches!(generated.weight, GeneratedWeight::Uniform { .. });
+    let items: Vec<String> = t
+        .graph
+        .edges
+        .iter()
+        .take(MAX_LISTED_EDGES)
+        .enumerate()
+        .map(|(g, e)| {
+            let w = if weighted {
+                format!(" ({})", num(e.weight))
+            } else {
+                String::new()
+            };
+            format!("{}: {}–{}{w}", g + 1, e.i + 1, e.j + 1)
+        })
+        .collect();
+    lines.push(format!(
+        "its {} edges (number: from–to{}):",
+        t.graph.edges.len(),
+        if weighted { " (weight)" } else { "" }
+    ));
+    let mut line = String::new();
+    for item in items {
+        if !line.is_empty() && line.len() + item.len() > 96 {
+            lines.push(format!("  {line},"));
+            line.clear();
+        }
+        if !line.is_empty() {
+            line.push_str(", ");
+        }
+        line.push_str(&item);
+    }
+    let rest = t.graph.edges.len().saturating_sub(MAX_LISTED_EDGES);
+    if rest > 0 {
+        line = format!("{line}, … and {rest} more (summary.json's `graph.edges` lists every edge)");
+    }
+    lines.push(format!("  {line}"));
+    lines
+}
+
+/// Puts `lines` (indented as facts) after the report's `graph:` fact line.
+fn insert_after_graph_line(report: &mut String, lines: &[String]) {
+    if lines.is_empty() {
+        return;
+    }
+    let at = report
+        .find("\n  graph: ")
+        .and_then(|i| report[i + 1..].find('\n').map(|j| i + 1 + j + 1))
+        .unwrap_or(report.len());
+    let text: String = lines.iter().map(|l| format!("  {l}\n")).collect();
+    report.insert_str(at, &text);
+}
+
+/// [`theory::analyze`], with FMU plants whose archives hold the same bytes taken as one plant
+/// (feature `fmi`: the core reads no files, so it compares FMU plants by their paths).
+pub fn analyze(topology: &cosync_core::topology::Topology) -> Analysis {
+    #[cfg(feature = "fmi")]
+    if let Some(view) = crate::check_fmu::same_archives_as_one(topology) {
+        return theory::analyze(&view);
+    }
+    theory::analyze(topology)
+}
+
 /// What a run should warn about: every failing hypothesis of the covering result (or why
 /// no result covers), then the warnings.
 pub fn run_warnings(a: &Analysis) -> Vec<String> {
     let result = result_name(&a.verdict.coverage);
-    let mut out: Vec<String> = reasons(&a.verdict)
+    let mut out: Vec<String> = labels(&a.verdict)
         .into_iter()
-        .map(|f| format!("{result}: {f}; synchronization is not guaranteed"))
+        .zip(reasons(&a.verdict))
+        .map(|(label, f)| match label {
+            "cannot tell" => {
+                format!("{result}: cannot tell: {f}; synchronization is not guaranteed")
+            }
+            _ => format!("{result}: {f}; synchronization is not guaranteed"),
+        })
         .collect();
     out.extend(a.warnings.iter().map(warning));
     out
@@ -115,11 +196,25 @@ fn verdict_lines(v: &Verdict) -> String {
             }
         ),
     };
-    let label = if v.covered() { "fails" } else { "why" };
-    for h in &reasons {
+    for (label, h) in labels(v).iter().zip(&reasons) {
         out.push_str(&format!("  {label}: {h}\n"));
     }
     out
+}
+
+/// The label of each line of [`reasons`]: `fails` for a hypothesis that does not hold,
+/// `cannot tell` for one cosync cannot decide, `why` when no result covers.
+fn labels(v: &Verdict) -> Vec<&'static str> {
+    match &v.coverage {
+        Coverage::NotCovered(_) => vec!["why"],
+        Coverage::Covered(_) => v
+            .failing()
+            .map(|h| match h.status() {
+                Status::Unknown => "cannot tell",
+                _ => "fails",
+            })
+            .collect(),
+    }
 }
 
 /// One sentence per failing hypothesis, or why no result covers the configuration.
@@ -171,9 +266,10 @@ fn failing(h: &Hypothesis, covering: Covering) -> String {
         Hypothesis::Connected { .. } => {
             "the graph is not connected (every result assumes it is)".into()
         }
-        Hypothesis::IdenticalPlants { .. } => {
+        Hypothesis::IdenticalPlants { built_in, .. } if *built_in >= 2 => {
             "the plants differ (eq. (System) has the same f and h at every node)".into()
         }
+        Hypothesis::IdenticalPlants { .. } => "the plants may differ: custom and FMU plants are compared by their command, arguments, params and FMU archive bytes, not by their equations, and these differ (eq. (System) has the same f and h at every node)".into(),
         Hypothesis::StatedSigma { nodes: ids, .. } => format!(
             "{}: custom agent without `sigma`, so iOFP (eq. (Dissipation)) is not established: add `sigma = <σ>` to the plant (what its Plant::sigma() returns)",
             nodes(ids)

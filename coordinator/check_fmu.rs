@@ -6,7 +6,9 @@
 use std::path::PathBuf;
 
 use cosync_core::element::PlantModel;
-use cosync_core::topology::{FMU_AGENT, FmuPlantParams, PlantKind, Topology};
+use cosync_core::topology::{
+    FMU_AGENT, FmuPlantParams, PlantKind, STREAM_PLANT, Topology, TopologyError, uniform_draws,
+};
 use cosync_fmu::{FmuError, FmuPlant, Inspection};
 
 use crate::error::{Error, Outcome};
@@ -109,6 +111,7 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
         disturbance: None,
         parameters,
         ignore_events: args.ignore_events,
+        x0_uniform: None,
     };
     let kind = cosync_fmu::kind_of(&params).map_err(refused)?;
     if kind == cosync_fmu::Kind::CoSimulation {
@@ -150,10 +153,57 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, Error> {
         params.input[0], params.output[0]
     ));
     out.push_str(&format!(
-        "pass: runs as `plant = {{ model = \"fmu\", path = \"{path}\", input = \"{}\", output = \"{}\" }}`\n",
-        params.input[0], params.output[0]
+        "pass: runs as `{}`\n",
+        suggested_line(&md, &params)
     ));
     Ok(Outcome::Report(out))
+}
+
+/// The topology line of a checked FMU: its input, the next real input as `disturbance` (the
+/// FMU then adds `u + d` itself), its output, and every real parameter with its start value
+/// (or the `--param` given), so that nothing check-fmu listed is left out.
+fn suggested_line(md: &cosync_fmu::ModelDescription, params: &FmuPlantParams) -> String {
+    let quote = |s: &str| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""));
+    let mut line = format!(
+        "plant = {{ model = \"fmu\", path = {}, input = {}",
+        quote(&params.path),
+        quote(&params.input[0])
+    );
+    let disturbance = md
+        .variables
+        .iter()
+        .find(|v| v.causality == "input" && v.is_real() && v.name != params.input[0]);
+    if let Some(d) = disturbance {
+        line.push_str(&format!(", disturbance = {}", quote(&d.name)));
+    }
+    line.push_str(&format!(", output = {}", quote(&params.output[0])));
+    let parameters: Vec<String> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == "parameter" && v.is_real())
+        .map(|v| {
+            let given = params.parameters.iter().find(|(k, _)| *k == v.name);
+            let value = given.map(|(_, x)| *x).or(v.start).unwrap_or(0.0);
+            let key = if v
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            {
+                v.name.clone()
+            } else {
+                quote(&v.name)
+            };
+            format!("{key} = {value:?}")
+        })
+        .collect();
+    if !parameters.is_empty() {
+        line.push_str(&format!(", parameters = {{ {} }}", parameters.join(", ")));
+    }
+    if params.ignore_events {
+        line.push_str(", events = \"ignore\"");
+    }
+    line.push_str(" }");
+    line
 }
 
 /// `coordinator check`'s lines for the topology's FMU plants, read from their
@@ -190,6 +240,88 @@ pub fn add_to_report(topology: &Topology, report: &mut String) -> Result<(), Err
     let text: String = lines.iter().map(|l| format!("  {l}\n")).collect();
     report.insert_str(at, &text);
     Ok(())
+}
+
+/// The topology with every FMU plant's `x0 = { uniform = [lo, hi] }` drawn: the state
+/// count from the FMU's modelDescription.xml, the draws from the node's plant stream, as a
+/// built-in plant's `x0` (docs/topology.md, "Initial states"). A bad FMU is bad input here,
+/// at the plant's `path`.
+pub fn with_uniform_states(mut topology: Topology) -> Result<Topology, TopologyError> {
+    let seed = topology.simulation.seed;
+    for (i, node) in topology.nodes.iter_mut().enumerate() {
+        let PlantKind::Custom(agent) = &mut node.plant.kind else {
+            continue;
+        };
+        if agent.command != FMU_AGENT {
+            continue;
+        }
+        let Ok(mut params) = FmuPlantParams::from_json(&agent.params) else {
+            continue;
+        };
+        let Some((lo, hi)) = params.x0_uniform.take() else {
+            continue;
+        };
+        let found = cosync_fmu::inspect_as_run(&params, None).map_err(|e| TopologyError {
+            location: agent.location.clone(),
+            field: agent.field.clone(),
+            message: format!("{e} (reading the state count for `x0 = {{ uniform = … }}`)"),
+        })?;
+        let x0 = uniform_draws(
+            seed,
+            STREAM_PLANT,
+            i as u64 + 1,
+            lo,
+            hi,
+            found.state_names.len(),
+        );
+        agent.params = params.to_json();
+        agent.x0 = Some(x0.clone());
+        node.plant.x0 = x0;
+    }
+    Ok(topology)
+}
+
+/// The topology as the theory compares its plants: FMU plants whose archives hold the same
+/// bytes are one model wherever the file lies (a copy of an FMU is the same f and h), so each
+/// FMU path becomes the first path with the same bytes. `None` when no path changes (an
+/// archive that cannot be read keeps its path; check's FMU lines report it).
+pub fn same_archives_as_one(topology: &Topology) -> Option<Topology> {
+    let mut first_of: Vec<(Vec<u8>, String)> = Vec::new();
+    let mut read: std::collections::BTreeMap<String, Option<String>> = Default::default();
+    let mut view = topology.clone();
+    let mut changed = false;
+    for node in &mut view.nodes {
+        let PlantKind::Custom(agent) = &mut node.plant.kind else {
+            continue;
+        };
+        if agent.command != FMU_AGENT {
+            continue;
+        }
+        let Ok(mut params) = FmuPlantParams::from_json(&agent.params) else {
+            continue;
+        };
+        let canonical = read
+            .entry(params.path.clone())
+            .or_insert_with(|| {
+                let bytes = std::fs::read(&params.path).ok()?;
+                Some(match first_of.iter().find(|(b, _)| *b == bytes) {
+                    Some((_, first)) => first.clone(),
+                    None => {
+                        first_of.push((bytes, params.path.clone()));
+                        params.path.clone()
+                    }
+                })
+            })
+            .clone();
+        if let Some(path) = canonical
+            && path != params.path
+        {
+            params.path = path;
+            agent.params = params.to_json();
+            changed = true;
+        }
+    }
+    changed.then_some(view)
 }
 
 /// `run`'s warnings about FMU plants: a Co-Simulation FMU is not stage-exact.

@@ -244,7 +244,7 @@ pub fn interval_findings(planned: &Planned, h: f64) -> Vec<(String, Vec<String>)
             } else {
                 format!("{span}, after {}", iv.cause.join(", "))
             };
-            let analysis = cosync_core::theory::analyze(&iv.theory);
+            let analysis = crate::check::analyze(&iv.theory);
             (heading, crate::check::run_warnings(&analysis))
         })
         .collect()

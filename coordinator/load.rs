@@ -110,9 +110,13 @@ impl Source {
         }
     }
 
-    /// Parses and validates the text.
+    /// Parses and validates the text ([`finish`]ed).
     pub fn parse(&self) -> Result<Topology, TopologyError> {
-        topology::parse(&self.text, &self.name, self.base.as_deref())
+        finish(topology::parse(
+            &self.text,
+            &self.name,
+            self.base.as_deref(),
+        )?)
     }
 
     /// `FILE:LINE:COLUMN` of the value of the dotted key `keys`, for messages about a value
@@ -147,6 +151,15 @@ pub fn load_limited(
     max_topology_bytes: Option<u64>,
 ) -> Result<Topology, LoadError> {
     Ok(Source::read(path, max_topology_bytes)?.parse()?)
+}
+
+/// What the core leaves to the coordinator because it reads no files: with feature `fmi`,
+/// FMU plants' `x0 = { uniform = … }`, drawn once the state count is read from the FMU's
+/// modelDescription.xml. Every parse of a topology file ends here.
+pub fn finish(topology: Topology) -> Result<Topology, TopologyError> {
+    #[cfg(feature = "fmi")]
+    let topology = crate::check_fmu::with_uniform_states(topology)?;
+    Ok(topology)
 }
 
 /// What a non-regular file is, for the message.

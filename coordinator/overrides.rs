@@ -122,8 +122,9 @@ pub fn parse(source: &Source, sets: &[Set]) -> Result<Topology, OverrideError> {
     }
     let text = &source.text;
     let (edited, edits) = apply(text, sets)?;
-    topology::parse(&edited, &source.name, source.base.as_deref())
-        .map_err(|e| map_back(e, text, &edited, &edits).into())
+    let parsed = topology::parse(&edited, &source.name, source.base.as_deref())
+        .map_err(|e| OverrideError::from(map_back(e, text, &edited, &edits)))?;
+    Ok(crate::load::finish(parsed)?)
 }
 
 /// Applies every override to `text`, in order.

@@ -351,7 +351,7 @@ fn load(args: &RunArgs) -> Result<(Source, Topology), Error> {
 /// The findings of `coordinator check`, as warnings: a run is allowed, but the user should
 /// know which hypothesis of the covering result fails.
 fn theory_warnings(topology: &Topology) -> Vec<String> {
-    let warnings: Vec<String> = crate::check::run_warnings(&cosync_core::theory::analyze(topology))
+    let warnings: Vec<String> = crate::check::run_warnings(&crate::check::analyze(topology))
         .into_iter()
         .map(|w| format!("warning: {w}"))
         .collect();
@@ -478,6 +478,7 @@ fn running_summary(plan: &Plan, started: std::time::SystemTime) -> Summary {
         seed: plan.topology.simulation.seed,
         lambda2: plan.network.lambda2,
         participants: plan.network.participants.len(),
+        graph: crate::summary::graph_json(&plan.topology),
         events: plan.events.as_ref().map_or_else(Vec::new, |e| {
             e.events
                 .iter()
@@ -691,6 +692,19 @@ struct Written {
     metrics: Option<MetricsSummary>,
 }
 
+/// The step loop's rate: the steps this run integrated (a resumed run's from its
+/// checkpoint) over `wall_s` without the multi-process setup (`setup_s`).
+fn steps_per_s(end: &End, first_step: u64) -> Option<f64> {
+    let steps = end.steps_completed.saturating_sub(first_step);
+    let setup_s = end
+        .processes
+        .as_ref()
+        .and_then(|p| p.setup_s)
+        .unwrap_or(0.0);
+    let stepping_s = end.wall_s - setup_s;
+    (steps > 0 && stepping_s > 0.0).then(|| steps as f64 / stepping_s)
+}
+
 /// Phase 5: the final summary from the running one and how the run ended.
 fn final_summary(
     running: Summary,
@@ -717,6 +731,7 @@ fn final_summary(
             records: written.records,
             records_on_disk: written.records_on_disk,
             wall_s,
+            steps_per_s: None,
             metrics: written.metrics,
             processes: ran.processes,
             removed_dead_runs: ran.removed_dead_runs,
@@ -881,6 +896,8 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
     let mut summary = final_summary(running, &ending, ran, written, wall_s, &plan.network);
     if let Some(end) = &mut summary.end {
         end.hosts = crate::placement::host_counters(&plan.out.join("logs"));
+        let first = plan.resume.as_ref().map_or(0, |r| r.step);
+        end.steps_per_s = steps_per_s(end, first);
     }
     if let Err(e) = reserve.write(out, &summary) {
         late_errors.push(format!(

@@ -57,6 +57,10 @@ pub struct Summary {
     pub seed: u64,
     pub lambda2: f64,
     pub participants: usize,
+    /// A generated graph (`[graph] generator`): how, and its edges (absent for a graph
+    /// written out in the file, which lists its edges itself).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub graph: Option<Value>,
     /// The scheduled events (`[[event]]`) the run applies, in step order (absent without).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub events: Vec<EventRecord>,
@@ -81,7 +85,13 @@ pub struct End {
     pub records: u64,
     /// Records in `trajectory.csv` (fewer only when writing it failed).
     pub records_on_disk: u64,
+    /// Seconds from the start of the run (after the results folder is prepared) to the end
+    /// of its last step, setup of a multi-process run (`setup_s`) included.
     pub wall_s: f64,
+    /// Steps per second of the step loop: `steps_completed / (wall_s − setup_s)` (absent when
+    /// no step completed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steps_per_s: Option<f64>,
     /// The metrics of the recorded rows (absent when the run has no metrics).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub metrics: Option<MetricsSummary>,
@@ -232,9 +242,81 @@ impl Summary {
     /// The file's text: pretty, keys sorted (see the module's doc), numbers round-trip
     /// exactly, a newline at the end.
     pub fn text(&self) -> Result<String, serde_json::Error> {
-        let value = serde_json::to_value(self)?;
+        let mut value = serde_json::to_value(self)?;
+        clean_times(&mut value, self.h);
         Ok(serde_json::to_string_pretty(&value)? + "\n")
     }
+}
+
+/// The summary's times: on the step grid, each is written as trajectory.csv writes its `t`
+/// (`cosync_core::record::clean_time`: `55.8`, never the product `55.800000000000004`).
+const TIME_KEYS: &[&str] = &[
+    "t_end",
+    "t_completed",
+    "settles_below_1e-3",
+    "settles_below_1e-6",
+];
+
+/// Replaces every time of the summary ([`TIME_KEYS`], `failed_at.t`, `interrupted_at.t`,
+/// `events[].t`) by its grid form.
+fn clean_times(summary: &mut Value, h: f64) {
+    fn clean(v: Option<&mut Value>, h: f64) {
+        if let Some(v) = v
+            && let Some(t) = v.as_f64()
+            && v.is_f64()
+        {
+            *v = serde_json::json!(cosync_core::record::clean_time(t, h));
+        }
+    }
+    for key in TIME_KEYS {
+        clean(summary.get_mut(*key), h);
+    }
+    for place in ["failed_at", "interrupted_at"] {
+        clean(summary.get_mut(place).and_then(|p| p.get_mut("t")), h);
+    }
+    if let Some(Value::Array(events)) = summary.get_mut("events") {
+        for e in events {
+            clean(e.get_mut("t"), h);
+        }
+    }
+}
+
+/// The summary's `graph` of a generated graph: `generator`, its parameters, `seed`,
+/// `weight` (a number, or `{"uniform": [lo, hi]}`), and `edges` as `[from, to, weight]`
+/// triples, 1-based, edge g at position g (the numbering of `[[edge]] id` and `check`).
+pub fn graph_json(topology: &cosync_core::topology::Topology) -> Option<Value> {
+    use cosync_core::graph::generate::Family;
+    use cosync_core::topology::GeneratedWeight;
+    let generated = topology.generated.as_ref()?;
+    let mut o = serde_json::json!({
+        "generator": generated.family.name(),
+        "nodes": topology.graph.n,
+        "seed": generated.seed,
+        "weight": match generated.weight {
+            GeneratedWeight::Fixed(w) => serde_json::json!(w),
+            GeneratedWeight::Uniform { lo, hi } => serde_json::json!({ "uniform": [lo, hi] }),
+        },
+        "edges": topology
+            .graph
+            .edges
+            .iter()
+            .map(|e| serde_json::json!([e.i + 1, e.j + 1, e.weight]))
+            .collect::<Vec<_>>(),
+    });
+    match generated.family {
+        Family::Grid { rows, cols } => {
+            o["rows"] = serde_json::json!(rows);
+            o["cols"] = serde_json::json!(cols);
+        }
+        Family::ErdosRenyi { p } => o["p"] = serde_json::json!(p),
+        Family::WattsStrogatz { k, p } => {
+            o["k"] = serde_json::json!(k);
+            o["p"] = serde_json::json!(p);
+        }
+        Family::BarabasiAlbert { m } => o["m"] = serde_json::json!(m),
+        Family::Ring | Family::Path | Family::Star | Family::Complete => {}
+    }
+    Some(o)
 }
 
 /// A running summary, for tests of the modules that write it.
@@ -262,6 +344,7 @@ mod tests {
             seed: 7,
             lambda2: 0.5857864376269049,
             participants: 3,
+            graph: None,
             events: Vec::new(),
             end: None,
         }
@@ -309,6 +392,7 @@ mod tests {
             records: 11,
             records_on_disk: 11,
             wall_s: 0.5,
+            steps_per_s: None,
             metrics: Some(MetricsSummary::from_value(metrics.clone()).unwrap()),
             processes: Some(Processes {
                 processes: 3,

@@ -14,6 +14,7 @@ mod faults;
 mod first_run;
 #[cfg(feature = "fmi")]
 mod fmu;
+mod graphs;
 mod huge;
 mod independent;
 mod invariants;
@@ -22,6 +23,7 @@ mod loops;
 mod mimo;
 #[cfg(feature = "multi-host")]
 mod multi_host;
+mod numbers;
 mod paper;
 mod plots;
 mod results;

@@ -93,8 +93,117 @@ pub fn read_summary(dir: &Path) -> serde_json::Value {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    serde_json::from_str(&text)
-        .unwrap_or_else(|e| panic!("{} is not JSON: {e}\n{text}", path.display()))
+    let summary: serde_json::Value = serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{} is not JSON: {e}\n{text}", path.display()));
+    assert_numbers_are_shortest(&text, &path.display().to_string());
+    assert_times_are_on_the_grid(&summary, &path.display().to_string());
+    summary
+}
+
+/// Every number literal of a JSON (or CSV) text: outside strings and words, maximal runs of
+/// `-+.0-9eE` that start with a digit or `-`.
+pub fn number_literals(text: &str) -> Vec<&str> {
+    let bytes = text.as_bytes();
+    let (mut out, mut i, mut in_string) = (Vec::new(), 0, false);
+    while i < bytes.len() {
+        let b = bytes[i];
+        if in_string {
+            match b {
+                b'\\' => i += 1,
+                b'"' => in_string = false,
+                _ => {}
+            }
+            i += 1;
+        } else if b == b'"' {
+            in_string = true;
+            i += 1;
+        } else if b.is_ascii_alphabetic() || b == b'_' {
+            // A word (a CSV header such as `settles_below_1e-3`, `null`): no number in it.
+            while i < bytes.len()
+                && (bytes[i].is_ascii_alphanumeric() || b"_-.".contains(&bytes[i]))
+            {
+                i += 1;
+            }
+        } else if b.is_ascii_digit() || b == b'-' {
+            let start = i;
+            while i < bytes.len()
+                && matches!(bytes[i], b'0'..=b'9' | b'-' | b'+' | b'.' | b'e' | b'E')
+            {
+                i += 1;
+            }
+            out.push(&text[start..i]);
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+/// Every float literal of `text` is the shortest decimal that reads back to its f64 (what
+/// `ryu` writes), so no number carries digits beyond those its f64 needs.
+pub fn assert_numbers_are_shortest(text: &str, what: &str) {
+    for lit in number_literals(text) {
+        if !lit.contains(['.', 'e', 'E']) {
+            assert!(
+                lit.parse::<i128>().is_ok(),
+                "{what}: `{lit}` is not a number"
+            );
+            continue;
+        }
+        let v: f64 = lit
+            .parse()
+            .unwrap_or_else(|e| panic!("{what}: `{lit}` is not a number: {e}"));
+        let shortest = ryu::Buffer::new().format(v).to_string();
+        assert_eq!(
+            lit, shortest,
+            "{what}: `{lit}` is not the shortest form of its f64"
+        );
+    }
+}
+
+/// A summary's times (`t_end`, `t_completed`, the settling times, `failed_at.t`,
+/// `interrupted_at.t`, `events[].t`) read as trajectory.csv's `t` of the same grid point:
+/// `55.8`, never `55.800000000000004`.
+pub fn assert_times_are_on_the_grid(summary: &serde_json::Value, what: &str) {
+    let Some(h) = summary["h"].as_f64() else {
+        return;
+    };
+    let mut times: Vec<(String, f64)> = Vec::new();
+    for key in [
+        "t_end",
+        "t_completed",
+        "settles_below_1e-3",
+        "settles_below_1e-6",
+    ] {
+        if let Some(t) = summary[key].as_f64() {
+            times.push((key.into(), t));
+        }
+    }
+    for place in ["failed_at", "interrupted_at"] {
+        if let Some(t) = summary[place]["t"].as_f64() {
+            times.push((format!("{place}.t"), t));
+        }
+    }
+    for (k, e) in summary["events"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .enumerate()
+    {
+        if let Some(t) = e["t"].as_f64() {
+            times.push((format!("events[{k}].t"), t));
+        }
+    }
+    for (key, t) in times {
+        let half_steps = (2.0 * t / h).round() as u64;
+        let grid = cosync_core::record::time_text(half_steps, h);
+        let written = ryu::Buffer::new().format(t).to_string();
+        let written = written.strip_suffix(".0").unwrap_or(&written);
+        assert_eq!(
+            written, grid,
+            "{what}: {key} = {t} is not written as trajectory.csv writes t = {grid}"
+        );
+    }
 }
 
 /// A summary field that must be an unsigned integer.

@@ -8,6 +8,7 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
+pub mod generate;
 mod sparse;
 pub use sparse::{MAX_ENVELOPE, MAX_LANCZOS, MAX_WORK};
 

@@ -108,6 +108,35 @@ pub fn time_text(half_steps: u64, h: f64) -> String {
     }
 }
 
+/// The f64 that [`time_text`] reads back to: a time on the step grid as a file that stores
+/// f64s (summary.json) keeps it, so that it prints as trajectory.csv's `t` does (`55.8`, not
+/// the product `5580.0 * 0.01 = 55.800000000000004`).
+pub fn grid_time(half_steps: u64, h: f64) -> f64 {
+    let t = half_steps as f64 * 0.5 * h;
+    time_text(half_steps, h).parse().unwrap_or(t)
+}
+
+/// `t` as [`grid_time`] when it is exactly the f64 product of a step grid point — `k·h`, or
+/// a stage's `(k + ½)·h`, as the clock computes them — else `t` itself.
+pub fn clean_time(t: f64, h: f64) -> f64 {
+    if !(t.is_finite() && t >= 0.0 && h.is_finite() && h > 0.0) {
+        return t;
+    }
+    let half = (2.0 * t / h).round();
+    if !(0.0..MAX_EXACT_HALF_STEPS).contains(&half) {
+        return t;
+    }
+    let half_steps = half as u64;
+    if half_steps as f64 * 0.5 * h == t {
+        grid_time(half_steps, h)
+    } else {
+        t
+    }
+}
+
+/// Half-steps below 2⁵³ are exact in f64.
+const MAX_EXACT_HALF_STEPS: f64 = 9_007_199_254_740_992.0;
+
 /// The decimal `half_steps · 5 · m · 10^(e−1)` for h = m · 10^e.
 fn exact_time(half_steps: u64, h: f64) -> Option<String> {
     if !(h.is_finite() && h > 0.0) {
@@ -240,6 +269,17 @@ mod tests {
     fn times_read_as_written() {
         assert_eq!(step_time(5030, 0.01), 50.300000000000004);
         assert_eq!(time_text(2 * 5030, 0.01), "50.3");
+        // What summary.json keeps: the f64 of the text, printed shortest.
+        assert_eq!(5580.0 * 0.01, 55.800000000000004);
+        assert_eq!(format!("{}", clean_time(5580.0 * 0.01, 0.01)), "55.8");
+        assert_eq!(
+            format!("{}", clean_time(2849.0 * 0.5 * 0.01, 0.01)),
+            "14.245"
+        );
+        assert_eq!(grid_time(2 * 9860, 0.01), 98.6);
+        // Off the grid (or not a product the clock computes): unchanged.
+        assert_eq!(clean_time(0.123456789, 0.01), 0.123456789);
+        assert!(clean_time(f64::NAN, 0.01).is_nan());
         assert_eq!(time_text(0, 0.01), "0");
         assert_eq!(time_text(2 * 10000, 0.01), "100");
         assert_eq!(time_text(2 * 3, 0.1), "0.3");

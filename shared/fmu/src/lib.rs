@@ -67,6 +67,10 @@ pub enum FmuError {
         "{path}: the FMU defines a time event at t = {time} after initialization; cosync does not handle FMU events (write `events = \"ignore\"` to run it anyway)"
     )]
     TimeEvent { path: String, time: f64 },
+    #[error(
+        "{path}: `x0 = {{ uniform = … }}` was not drawn (the coordinator draws it when it reads the topology)"
+    )]
+    UndrawnStates { path: String },
     #[error("{path}: the FMU has {states} continuous state(s) but x0 has {values} value(s)")]
     StateCount {
         path: String,

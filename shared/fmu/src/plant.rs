@@ -213,6 +213,9 @@ pub(crate) fn inspect_archive_kind(
             count: md.event_indicators,
         });
     }
+    if params.x0_uniform.is_some() && x0.is_none() {
+        return Err(FmuError::UndrawnStates { path });
+    }
     if let Some(x0) = x0
         && x0.len() != md.states.len()
     {

@@ -85,8 +85,10 @@ pub enum NodeLawProblem {
 pub enum Hypothesis {
     /// The graph is connected (every result assumes it).
     Connected { components: usize },
-    /// eq. (System): the same f and h at every node; `models` distinct plants.
-    IdenticalPlants { models: usize },
+    /// eq. (System): the same f and h at every node; `models` distinct plants, `built_in` of
+    /// them built-in. Two different built-in plants differ; a custom or FMU plant cannot be
+    /// compared with another plant (its equations are not known), so then it is unknown.
+    IdenticalPlants { models: usize, built_in: usize },
     /// iOFP of a custom plant (eq. (Dissipation)), taken as stated with the topology's
     /// `sigma`; not established without one.
     StatedSigma {
@@ -164,7 +166,11 @@ impl Hypothesis {
     pub fn status(&self) -> Status {
         match self {
             Self::Connected { components } => holds_if(*components <= 1),
-            Self::IdenticalPlants { models } => holds_if(*models <= 1),
+            Self::IdenticalPlants { models, built_in } => match (*models, *built_in) {
+                (0 | 1, _) => Status::Holds,
+                (_, 2..) => Status::Fails,
+                _ => Status::Unknown,
+            },
             Self::StatedSigma { sigma, .. } => match sigma {
                 Some(_) => Status::Holds,
                 None => Status::Unknown,

@@ -285,7 +285,18 @@ fn theory_custom_plants_use_the_stated_sigma() {
     );
     // Different params make different plants.
     let a = analyze(&load(&example.replacen("eps = 0.08", "eps = 0.09", 1)));
-    assert_eq!(failing(&a), [&Hypothesis::IdenticalPlants { models: 2 }]);
+    let identical = Hypothesis::IdenticalPlants {
+        models: 2,
+        built_in: 0,
+    };
+    assert_eq!(failing(&a), [&identical]);
+    // Two custom plants cannot be compared: unknown, not a failure.
+    assert_eq!(identical.status(), Status::Unknown);
+    let two_built_in = Hypothesis::IdenticalPlants {
+        models: 3,
+        built_in: 2,
+    };
+    assert_eq!(two_built_in.status(), Status::Fails);
 }
 
 #[test]

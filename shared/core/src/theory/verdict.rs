@@ -290,6 +290,11 @@ fn shared_hypotheses(f: &Facts) -> Vec<Hypothesis> {
         },
         Hypothesis::IdenticalPlants {
             models: f.plants.len(),
+            built_in: f
+                .plants
+                .iter()
+                .filter(|g| matches!(g.model, PlantModel::BuiltIn { .. }))
+                .count(),
         },
     ];
     for group in &f.plants {

@@ -12,6 +12,9 @@ pub const STREAM_EXOSYSTEM: u64 = 2;
 pub const STREAM_EDGE: u64 = 3;
 /// Stream kind of a node controller's `xi0`.
 pub const STREAM_NODE_CONTROLLER: u64 = 4;
+/// Stream kind of a generated graph's `weight = { uniform = … }` (one stream, id 0, drawn in
+/// edge order; kind 5 is the graph's structure, `graph::generate::STREAM_GRAPH`).
+pub const STREAM_GRAPH_WEIGHT: u64 = 6;
 
 /// `count` draws uniform in `[lo, hi)`: ChaCha8 seeded with `seed`, stream
 /// `(kind << 32) | id` (`id` the 1-based node or edge number), each draw

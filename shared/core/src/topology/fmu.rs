@@ -9,7 +9,7 @@
 
 use super::raw::*;
 use super::spec::*;
-use super::validate::{Checker, R, Want, join};
+use super::validate::{Checker, R, Want, join, show};
 use std::ops::Range;
 
 /// The executable that runs FMU plants (built with the root package's cargo feature `fmi`).
@@ -32,6 +32,11 @@ pub struct FmuPlantParams {
     pub parameters: Vec<(String, f64)>,
     /// `events = "ignore"`: run an FMU that declares events as if it had none.
     pub ignore_events: bool,
+    /// `x0 = { uniform = [lo, hi] }`, not drawn yet: the state count is in the FMU's
+    /// modelDescription.xml, which the core does not read. The coordinator draws the states
+    /// (stream of the node's plant, as for built-in plants) when it loads the topology and
+    /// clears this; an FMU plant is never started with it set.
+    pub x0_uniform: Option<(f64, f64)>,
 }
 
 /// Why a custom plant's `params` are not [`FmuPlantParams`].
@@ -51,14 +56,18 @@ impl FmuPlantParams {
             [one] => serde_json::json!(one),
             many => serde_json::json!(many),
         };
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "path": self.path,
             "input": names(&self.input),
             "output": names(&self.output),
             "disturbance": self.disturbance.as_deref().map(names),
             "parameters": parameters,
             "events": if self.ignore_events { "ignore" } else { "refuse" },
-        })
+        });
+        if let Some((lo, hi)) = self.x0_uniform {
+            v["x0_uniform"] = serde_json::json!([lo, hi]);
+        }
+        v
     }
 
     pub fn from_json(v: &serde_json::Value) -> Result<Self, FmuParamsError> {
@@ -93,6 +102,16 @@ impl FmuPlantParams {
                 Some(_) => Err(bad()),
             }
         };
+        let x0_uniform = match v.get("x0_uniform") {
+            None | Some(serde_json::Value::Null) => None,
+            Some(r) => {
+                let pair = r.as_array().and_then(|a| match a.as_slice() {
+                    [lo, hi] => lo.as_f64().zip(hi.as_f64()),
+                    _ => None,
+                });
+                Some(pair.ok_or_else(|| FmuParamsError("`x0_uniform` must be [lo, hi]".into()))?)
+            }
+        };
         let required = |key: &str| {
             names(key)?.ok_or_else(|| FmuParamsError(format!("`{key}` must be a string")))
         };
@@ -103,6 +122,7 @@ impl FmuPlantParams {
             disturbance: names("disturbance")?,
             parameters,
             ignore_events: v.get("events").and_then(|s| s.as_str()) == Some("ignore"),
+            x0_uniform,
         })
     }
 }
@@ -253,15 +273,33 @@ impl Checker<'_> {
                 parameters.push((k.clone(), x));
             }
         }
-        let x0 = match &p.x0 {
-            None => None,
+        // `uniform`: the range is checked here, the states drawn once the FMU's state count
+        // is read (the coordinator, `FmuPlantParams::x0_uniform`).
+        let (x0, x0_uniform) = match &p.x0 {
+            None => (None, None),
             Some(v) => match v.get_ref() {
-                RawInit::Explicit(items) => Some(self.entries(items, &f("x0"))?),
-                _ => {
+                RawInit::Explicit(items) => (Some(self.entries(items, &f("x0"))?), None),
+                RawInit::Uniform(range) => {
+                    let ufield = join(&f("x0"), "uniform");
+                    let r = self.vector(range, &ufield, Some((2, "`[lo, hi]`")))?;
+                    if r[0] >= r[1] || !(r[1] - r[0]).is_finite() {
+                        return Err(self.err(
+                            &range.span(),
+                            ufield,
+                            format!(
+                                "expected `[lo, hi]` with lo < hi and finite hi - lo, found [{}, {}]",
+                                show(r[0]),
+                                show(r[1])
+                            ),
+                        ));
+                    }
+                    (None, Some((r[0], r[1])))
+                }
+                RawInit::Empty => {
                     return Err(self.err(
                         &v.span(),
                         f("x0"),
-                        "expected an explicit array of numbers (an FMU's state dimension is in its modelDescription.xml, which is not read here, so `uniform` cannot be used)",
+                        "expected the initial states in the FMU's state order or `{ uniform = [lo, hi] }`, found an empty table",
                     ));
                 }
             },
@@ -278,6 +316,7 @@ impl Checker<'_> {
             disturbance,
             parameters,
             ignore_events,
+            x0_uniform,
         };
         Ok(PlantSpec {
             x0: x0.clone().unwrap_or_default(),
@@ -321,6 +360,7 @@ mod tests {
             disturbance: Some(vec!["d".into()]),
             parameters: vec![("mu".into(), 1.5)],
             ignore_events: true,
+            x0_uniform: Some((-1.0, 2.0)),
         };
         assert_eq!(FmuPlantParams::from_json(&p.to_json()).unwrap(), p);
         assert_eq!(p.to_json()["input"], serde_json::json!("u"));

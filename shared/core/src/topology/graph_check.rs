@@ -1,25 +1,62 @@
 //! `[graph]`: an edge list or a paper-style incidence matrix → a connected [`Graph`], with
 //! every rejection pointing at the edge or matrix entry at fault.
 
+use super::draw::{STREAM_GRAPH_WEIGHT, uniform_draws};
 use super::raw::*;
+use super::spec::{GeneratedGraph, GeneratedWeight};
 use super::validate::{Checker, R, Want, join, show};
+use crate::graph::generate::{FAMILY_NAMES, Family, GenerateError, components};
 use crate::graph::{Edge, Graph, GraphError};
+use std::ops::Range;
+
+/// The generator keys present in `[graph]` (for "does not apply" checks).
+fn generator_keys(g: &RawGraph) -> Present {
+    let mut out: Present = Vec::new();
+    let mut add = |key: &'static str, span: Option<Range<usize>>| {
+        if let Some(span) = span {
+            out.push((key, span));
+        }
+    };
+    add("p", g.p.as_ref().map(|v| v.span()));
+    add("k", g.k.as_ref().map(|v| v.span()));
+    add("m", g.m.as_ref().map(|v| v.span()));
+    add("rows", g.rows.as_ref().map(|v| v.span()));
+    add("cols", g.cols.as_ref().map(|v| v.span()));
+    add("weight", g.weight.as_ref().map(|v| v.span()));
+    add("seed", g.seed.as_ref().map(|v| v.span()));
+    out
+}
 
 /// Above this many nodes an edge list too short to connect them is rejected before any
 /// per-node allocation, so a mistyped `nodes` cannot exhaust memory.
 pub(super) const MAX_NODES_WITHOUT_EDGES: usize = 100_000;
 
 impl Checker<'_> {
-    pub(super) fn graph(&self, raw: &RawTopology) -> R<Graph> {
+    /// The graph, and how it was generated when `generator` built it.
+    pub(super) fn graph(&self, raw: &RawTopology) -> R<(Graph, Option<GeneratedGraph>)> {
         let Some(g) = &raw.graph else {
             return Err(self.err(
                 &(0..0),
                 "graph",
-                "missing table `[graph]`: expected `nodes` and either `edges` or `incidence`",
+                "missing table `[graph]`: expected `nodes` and either `edges`, `incidence` or `generator`",
             ));
         };
         let table = g.span();
         let g = g.get_ref();
+        if let Some(generator) = &g.generator {
+            let (graph, generated) = self.generated(g, generator, &table)?;
+            graph
+                .check_size_limits()
+                .map_err(|e| self.err(&generator.span(), "graph.generator", e.to_string()))?;
+            return Ok((graph, Some(generated)));
+        }
+        if let Some((key, span)) = generator_keys(g).into_iter().min_by_key(|(_, s)| s.start) {
+            return Err(self.err(
+                &span,
+                join("graph", key),
+                format!("parameter `{key}` applies only with `generator` (expected `generator = \"…\"` or no `{key}`)"),
+            ));
+        }
         let Some(nodes) = &g.nodes else {
             return Err(self.missing(
                 &table,
@@ -79,7 +116,205 @@ impl Checker<'_> {
         graph
             .check_size_limits()
             .map_err(|e| self.err(&list_span, list_field, e.to_string()))?;
-        Ok(graph)
+        Ok((graph, None))
+    }
+
+    /// `generator = "…"` with its parameters: the family's edges, their weights, checked
+    /// connected (a disconnected random draw names its seed).
+    fn generated(
+        &self,
+        g: &RawGraph,
+        generator: &S<String>,
+        table: &Range<usize>,
+    ) -> R<(Graph, GeneratedGraph)> {
+        let at = self.line_of(&generator.span());
+        for (key, span) in [
+            ("edges", g.edges.as_ref().map(|v| v.span())),
+            ("incidence", g.incidence.as_ref().map(|v| v.span())),
+            (
+                "incidence_scale",
+                g.incidence_scale.as_ref().map(|v| v.span()),
+            ),
+        ] {
+            if let Some(span) = span {
+                return Err(self.err(
+                    &span,
+                    join("graph", key),
+                    format!("expected either `generator` or `{key}`, found both (`generator` is at line {at})"),
+                ));
+            }
+        }
+        let name = self.choose(
+            &g.generator,
+            table,
+            "graph",
+            "generator",
+            "graph generator",
+            FAMILY_NAMES,
+        )?;
+        let allowed: &[&str] = match name {
+            "grid" => &["rows", "cols", "weight", "seed"],
+            "erdos-renyi" => &["p", "weight", "seed"],
+            "watts-strogatz" => &["k", "p", "weight", "seed"],
+            "barabasi-albert" => &["m", "weight", "seed"],
+            _ => &["weight", "seed"],
+        };
+        self.only(
+            generator_keys(g),
+            allowed,
+            "graph",
+            &format!("generator `{name}`"),
+        )?;
+        let count = |v: &Option<S<Int>>, key: &str, what: &str| -> R<usize> {
+            match v {
+                Some(v) => Ok(self.int(v, &join("graph", key), 0, i64::MAX, what)? as usize),
+                None => Err(self.missing(table, join("graph", key), key, what)),
+            }
+        };
+        let prob = |what: &str| -> R<f64> {
+            match &g.p {
+                Some(v) => self.num(v, "graph.p", Want::Finite),
+                None => Err(self.missing(table, "graph.p".into(), "p", what)),
+            }
+        };
+        let family = match name {
+            "ring" => Family::Ring,
+            "path" => Family::Path,
+            "star" => Family::Star,
+            "complete" => Family::Complete,
+            "grid" => Family::Grid {
+                rows: count(&g.rows, "rows", "the number of rows, an integer >= 1")?,
+                cols: count(&g.cols, "cols", "the number of columns, an integer >= 1")?,
+            },
+            "erdos-renyi" => Family::ErdosRenyi {
+                p: prob("the probability of each edge, 0 < p <= 1")?,
+            },
+            "watts-strogatz" => Family::WattsStrogatz {
+                k: count(
+                    &g.k,
+                    "k",
+                    "the even number of ring neighbours of each node, >= 2",
+                )?,
+                p: prob("the rewiring probability, 0 <= p <= 1")?,
+            },
+            _ => Family::BarabasiAlbert {
+                m: count(
+                    &g.m,
+                    "m",
+                    "the number of edges of each new node, an integer >= 1",
+                )?,
+            },
+        };
+        let n = match (&g.nodes, family) {
+            (Some(nodes), _) => {
+                self.int(nodes, "graph.nodes", 1, i64::MAX, "an integer >= 1")? as usize
+            }
+            (None, Family::Grid { rows, cols }) => rows.saturating_mul(cols),
+            (None, _) => {
+                return Err(self.missing(
+                    table,
+                    "graph.nodes".into(),
+                    "nodes",
+                    "the number of nodes, an integer >= 2",
+                ));
+            }
+        };
+        let seed = match &g.seed {
+            Some(v) => self.int(v, "graph.seed", 0, i64::MAX, "an integer >= 0")? as u64,
+            None => self.seed,
+        };
+        let key_span = |key: &str| -> Range<usize> {
+            let span = match key {
+                "p" => g.p.as_ref().map(|v| v.span()),
+                "k" => g.k.as_ref().map(|v| v.span()),
+                "m" => g.m.as_ref().map(|v| v.span()),
+                "rows" => g.rows.as_ref().map(|v| v.span()),
+                "cols" => g.cols.as_ref().map(|v| v.span()),
+                "nodes" => g.nodes.as_ref().map(|v| v.span()),
+                _ => None,
+            };
+            span.unwrap_or_else(|| generator.span())
+        };
+        let pairs = family.edges(n, seed).map_err(|e| match &e {
+            GenerateError::Parameter { key, .. } => {
+                self.err(&key_span(key), join("graph", key), e.to_string())
+            }
+            _ => self.err(&key_span("nodes"), "graph.nodes", e.to_string()),
+        })?;
+        let weight = self.generated_weight(g)?;
+        let weights = match weight {
+            GeneratedWeight::Fixed(w) => vec![w; pairs.len()],
+            GeneratedWeight::Uniform { lo, hi } => {
+                uniform_draws(seed, STREAM_GRAPH_WEIGHT, 0, lo, hi, pairs.len())
+            }
+        };
+        let components = components(n, &pairs);
+        if components > 1 {
+            let hint = match family {
+                Family::ErdosRenyi { .. } => ", or a larger `p`",
+                Family::WattsStrogatz { .. } => ", or a smaller `p`",
+                _ => "",
+            };
+            let params = family.parameters();
+            return Err(self.err(
+                &generator.span(),
+                "graph.generator",
+                format!(
+                    "the {name} graph drawn with seed {seed} (nodes = {n}{}{params}) is not connected: {components} components (expected a connected graph: try another `seed`{hint})",
+                    if params.is_empty() { "" } else { ", " }
+                ),
+            ));
+        }
+        let edges = pairs
+            .iter()
+            .zip(weights)
+            .map(|(&(i, j), weight)| Edge { i, j, weight })
+            .collect();
+        let graph = Graph::new(n, edges)
+            .map_err(|e| self.err(&generator.span(), "graph.generator", e.to_string()))?;
+        Ok((
+            graph,
+            GeneratedGraph {
+                family,
+                seed,
+                weight,
+            },
+        ))
+    }
+
+    /// `weight = w` (> 0) or `weight = { uniform = [lo, hi] }` (0 < lo < hi); default 1.
+    fn generated_weight(&self, g: &RawGraph) -> R<GeneratedWeight> {
+        let Some(w) = &g.weight else {
+            return Ok(GeneratedWeight::Fixed(1.0));
+        };
+        let field = "graph.weight";
+        match w.get_ref() {
+            RawWeight::Num(x) => Ok(GeneratedWeight::Fixed(self.num(
+                &S::new(w.span(), *x),
+                field,
+                Want::Positive,
+            )?)),
+            RawWeight::Uniform(range) => {
+                let r = self.vector(range, "graph.weight.uniform", Some((2, "`[lo, hi]`")))?;
+                if !(r[0] > 0.0 && r[0] < r[1] && r[1].is_finite()) {
+                    return Err(self.err(
+                        &range.span(),
+                        "graph.weight.uniform",
+                        format!(
+                            "expected `[lo, hi]` with 0 < lo < hi (weights are positive), found [{}, {}]",
+                            show(r[0]),
+                            show(r[1])
+                        ),
+                    ));
+                }
+                Ok(GeneratedWeight::Uniform { lo: r[0], hi: r[1] })
+            }
+            RawWeight::Empty => Err(self.err(
+                &w.span(),
+                field,
+                "expected a number > 0 or `{ uniform = [lo, hi] }`, found an empty table",
+            )),
+        }
     }
 
     fn edge_list(&self, edges: &S<Vec<S<RawEdgeDef>>>, n: usize, nodes: &S<Int>) -> R<Graph> {

@@ -18,7 +18,8 @@ mod unknown;
 mod validate;
 
 pub use draw::{
-    STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_NODE_CONTROLLER, STREAM_PLANT, uniform_draws,
+    STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_GRAPH_WEIGHT, STREAM_NODE_CONTROLLER, STREAM_PLANT,
+    uniform_draws,
 };
 pub use error::TopologyError;
 pub use fmu::{FMU_AGENT, FmuPlantParams};

@@ -272,6 +272,60 @@ pub(crate) struct RawGraph {
     pub edges: Option<S<Vec<S<RawEdgeDef>>>>,
     pub incidence: Option<Matrix>,
     pub incidence_scale: Option<S<Num>>,
+    /// A generated graph instead of `edges`/`incidence` (graph_check.rs), with its
+    /// parameters, edge weight and seed.
+    pub generator: Option<S<String>>,
+    pub p: Option<S<Num>>,
+    pub k: Option<S<Int>>,
+    pub m: Option<S<Int>>,
+    pub rows: Option<S<Int>>,
+    pub cols: Option<S<Int>>,
+    pub weight: Option<S<RawWeight>>,
+    pub seed: Option<S<Int>>,
+}
+
+/// A generated graph's edge weight: one number, or `{ uniform = [lo, hi] }` drawn per edge.
+#[derive(Debug)]
+pub(crate) enum RawWeight {
+    Num(Num),
+    Uniform(Vector),
+    /// `{}`: the validator says what is missing.
+    Empty,
+}
+
+impl<'de> Deserialize<'de> for RawWeight {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawWeight;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number or a table `{ uniform = [lo, hi] }`")
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<RawWeight, E> {
+                Ok(RawWeight::Num(Num(v as f64)))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<RawWeight, E> {
+                Ok(RawWeight::Num(Num(v as f64)))
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<RawWeight, E> {
+                Ok(RawWeight::Num(Num(v)))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<RawWeight, A::Error> {
+                let mut uniform = None;
+                while let Some(key) = map.next_key::<String>()? {
+                    if key != "uniform" {
+                        return Err(de::Error::unknown_field(&key, &["uniform"]));
+                    }
+                    if uniform.is_some() {
+                        return Err(de::Error::duplicate_field("uniform"));
+                    }
+                    uniform = Some(map.next_value::<Vector>()?);
+                }
+                Ok(uniform.map_or(RawWeight::Empty, RawWeight::Uniform))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 #[derive(Debug, Deserialize)]

@@ -38,6 +38,53 @@ pub struct Topology {
     /// The output dimension q of every plant (`y_i ∈ ℝ^q`, issue #17; 1 in the paper's
     /// examples): the same for every node, checked.
     pub q: usize,
+    /// How `[graph] generator` built `graph` (`None` for an edge list or incidence matrix).
+    pub generated: Option<GeneratedGraph>,
+}
+
+/// A graph built by `[graph] generator` (docs/topology.md, "Generated graphs").
+#[derive(Clone, Debug, PartialEq)]
+pub struct GeneratedGraph {
+    pub family: crate::graph::generate::Family,
+    /// The seed of the structure's and the weights' draws (`[graph] seed`, else
+    /// `[simulation] seed`).
+    pub seed: u64,
+    pub weight: GeneratedWeight,
+}
+
+/// The edge weight of a generated graph.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GeneratedWeight {
+    Fixed(f64),
+    /// Drawn per edge, uniform in `[lo, hi)`, from stream
+    /// [`super::STREAM_GRAPH_WEIGHT`] in edge order.
+    Uniform {
+        lo: f64,
+        hi: f64,
+    },
+}
+
+impl GeneratedGraph {
+    /// `watts-strogatz (k = 4, p = 0.1), weight 1, seed 7`, as `check` prints it.
+    pub fn describe(&self) -> String {
+        let params = self.family.parameters();
+        let params = if params.is_empty() {
+            String::new()
+        } else {
+            format!(" ({params})")
+        };
+        let weight = match self.weight {
+            GeneratedWeight::Fixed(w) => format!("weight {w}"),
+            GeneratedWeight::Uniform { lo, hi } => format!("weights uniform in [{lo}, {hi})"),
+        };
+        let seed =
+            if self.family.is_random() || matches!(self.weight, GeneratedWeight::Uniform { .. }) {
+                format!(", seed {}", self.seed)
+            } else {
+                String::new()
+            };
+        format!("{}{params}, {weight}{seed}", self.family.name())
+    }
 }
 
 /// A scheduled change (`[[event]]`), applied at the boundary before step `step`'s first

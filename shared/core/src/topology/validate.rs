@@ -506,7 +506,7 @@ impl<'a> Checker<'a> {
             .unwrap_or_default();
         let simulation = self.simulation(raw)?;
         self.seed = simulation.seed;
-        let graph = self.graph(raw)?;
+        let (graph, generated) = self.graph(raw)?;
         let nodes = self.nodes(raw, &graph)?;
         let m_total = nodes
             .iter()
@@ -527,6 +527,7 @@ impl<'a> Checker<'a> {
             events,
             placement,
             q,
+            generated,
         })
     }
 
