@@ -799,3 +799,129 @@ fn fmu_mimo_q2_bad_inputs_exit_2_naming_the_field() {
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
 }
+
+/// Fig. 2 left with FMU plants written as a user would: `x0 = { uniform = … }` (the state
+/// count read from the FMU), the FMUs at absolute paths, `vdp3.fmu` replaced by `with`.
+fn example_with(dir: &Path, name: &str, with: &str) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("examples/fmu/fig2-left.toml")).unwrap();
+    let mut out = String::new();
+    for line in text.lines() {
+        let line = match (line.find("x0 = ["), line.rfind("] }")) {
+            (Some(a), Some(b)) if line.starts_with("plant = ") => {
+                format!("{}x0 = {{ uniform = [-3.0, 3.0] }} }}", &line[..a])
+            }
+            _ => line.to_string(),
+        };
+        let line = line
+            .replace("../../target/fmus/vdp2.fmu", &fmu("vdp2.fmu"))
+            .replace("../../target/fmus/vdp3.fmu", with);
+        out.push_str(&line);
+        out.push('\n');
+    }
+    assert_eq!(
+        out.matches("x0 = { uniform = [-3.0, 3.0] } }").count(),
+        4,
+        "{out}"
+    );
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+#[test]
+fn fmu_uniform_states_identical_archives_and_check_fmus_suggested_line() {
+    fmus();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = |m: &str| tmp.path().join(m).display().to_string();
+    // `uniform` draws the FMU plants' states from the plant streams, as fig2-left's built-in
+    // plants: the same trajectory, byte for byte.
+    let uniform = example_with(tmp.path(), "uniform", &fmu("vdp3.fmu"));
+    for (name, file) in [
+        ("builtin", "topologies/fig2-left.toml".to_string()),
+        ("uniform", uniform.display().to_string()),
+    ] {
+        run_ok(&[
+            "run",
+            &file,
+            "--in-process",
+            "--steps",
+            "300",
+            "-q",
+            "--out",
+            &out(name),
+        ]);
+    }
+    crate::util::assert_same_bytes(
+        &tmp.path().join("builtin/trajectory.csv"),
+        &tmp.path().join("uniform/trajectory.csv"),
+    );
+    // vdp2.fmu and vdp3.fmu are different archives: check cannot tell, it does not say
+    // they differ.
+    let ran = run(&["check", &uniform.display().to_string()]);
+    assert_eq!(ran.code(), Some(1), "{}", ran.stderr());
+    assert!(
+        ran.stdout()
+            .contains("  cannot tell: the plants may differ")
+            && !ran.stdout().contains("plants differ"),
+        "{}",
+        ran.stdout()
+    );
+    // A copy of vdp2.fmu at another path is the same plant: every hypothesis holds, and the
+    // run warns of nothing.
+    let copy = tmp.path().join("copy-of-vdp2.fmu");
+    std::fs::copy(fmu("vdp2.fmu"), &copy).unwrap();
+    let same = example_with(tmp.path(), "same", &copy.display().to_string());
+    let ran = run(&["check", &same.display().to_string()]);
+    assert_eq!(ran.code(), Some(0), "{}\n{}", ran.stdout(), ran.stderr());
+    assert!(
+        ran.stdout().contains("all hypotheses hold") && !ran.stdout().contains("cannot tell"),
+        "{}",
+        ran.stdout()
+    );
+    let ran = run(&[
+        "run",
+        &same.display().to_string(),
+        "--in-process",
+        "--steps",
+        "20",
+        "--out",
+        &out("same"),
+    ]);
+    assert_eq!(ran.code(), Some(0), "{}", ran.stderr());
+    assert!(!ran.stderr().contains("not guaranteed"), "{}", ran.stderr());
+    // check-fmu suggests every input and every parameter it lists, and the line runs.
+    let (report, _) = run_ok(&["check-fmu", &fmu("vdp2.fmu")]);
+    let line = report
+        .lines()
+        .find_map(|l| l.strip_prefix("pass: runs as `"))
+        .and_then(|l| l.strip_suffix('`'))
+        .unwrap_or_else(|| panic!("{report}"));
+    let listed = |what: &str| -> Vec<String> {
+        let at = report.find(&format!("; {what} ")).unwrap() + what.len() + 3;
+        let rest = &report[at..];
+        rest[..rest.find(';').unwrap()]
+            .split(", ")
+            .map(str::to_string)
+            .collect()
+    };
+    for input in listed("inputs") {
+        assert!(line.contains(&format!("\"{input}\"")), "{input}: {line}");
+    }
+    for p in listed("parameters") {
+        assert!(line.contains(&format!("{p} = ")), "{p}: {line}");
+    }
+    let topo = tmp.path().join("suggested.toml");
+    std::fs::write(
+        &topo,
+        format!(
+            "[simulation]\nh = 0.01\nt_end = 0.1\n[graph]\nnodes = 1\nedges = []\n[[node]]\nid = 1\n{line}\n"
+        ),
+    )
+    .unwrap();
+    let ran = run(&["check", &topo.display().to_string()]);
+    assert!(
+        matches!(ran.code(), Some(0 | 1)),
+        "{line}\n{}",
+        ran.stderr()
+    );
+}
