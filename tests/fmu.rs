@@ -807,7 +807,7 @@ fn example_with(dir: &Path, name: &str, with: &str) -> PathBuf {
     let mut out = String::new();
     for line in text.lines() {
         let line = match (line.find("x0 = ["), line.rfind("] }")) {
-            (Some(a), Some(b)) if line.starts_with("plant = ") => {
+            (Some(a), Some(_)) if line.starts_with("plant = ") => {
                 format!("{}x0 = {{ uniform = [-3.0, 3.0] }} }}", &line[..a])
             }
             _ => line.to_string(),
