@@ -1431,3 +1431,99 @@ fn needs_python_resume_from_a_checkpoint_is_byte_identical() {
     );
     assert_eq!(rows.lines().count(), 200);
 }
+
+/// The Python example's topology in `dir` (its wrapper by absolute path), every plant's
+/// topology `sigma` replaced by `sigma`.
+fn python_topology_with_sigma(dir: &Path, sigma: &str) -> PathBuf {
+    let text = std::fs::read_to_string(python_dir().join("topology.toml")).unwrap();
+    let wrapper = python_dir().join("run-agent.sh").display().to_string();
+    let text = text
+        .replace("\"./run-agent.sh\"", &format!("\"{wrapper}\""))
+        .replace("sigma = 1.0", &format!("sigma = {sigma}"));
+    let file = dir.join("python.toml");
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+/// Without `COSYNC_PYTHON`, and a `python3` that cannot import cosync_agent, the Python
+/// example's wrapper says what to set instead of a ModuleNotFoundError.
+#[test]
+fn python_agent_without_cosync_python_says_how_to_set_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // A python3 first on PATH that has no cosync_agent (whatever the machine's has).
+    let bin = dir.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    let fake = bin.join("python3");
+    std::fs::write(&fake, "#!/bin/sh\nexit 1\n").unwrap();
+    std::fs::set_permissions(&fake, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let topology = python_topology_with_sigma(dir.path(), "1.0");
+    let out = dir.path().join("out");
+    let ran = coordinator()
+        .env_remove("COSYNC_PYTHON")
+        .env("PATH", &path)
+        .args([
+            "run",
+            arg(&topology),
+            "-q",
+            "--steps",
+            "5",
+            "--out",
+            arg(&out),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    let (_, err) = text(&ran);
+    assert_ne!(ran.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("COSYNC_PYTHON is not set") && err.contains("export COSYNC_PYTHON="),
+        "{err}"
+    );
+    assert!(!err.contains("ModuleNotFoundError"), "{err}");
+}
+
+/// A Python plant declaring σ = 1 against a topology stating σ = 0.5 is refused, as a Rust
+/// SDK plant is; `--in-process` of a Python plant is refused without a traceback.
+#[test]
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_sigma_is_checked_and_in_process_is_refused_plainly() {
+    python();
+    let dir = tempfile::tempdir().unwrap();
+    let topology = python_topology_with_sigma(dir.path(), "0.5");
+    let out = dir.path().join("sigma");
+    let (o, _) = run_coordinator(
+        &[
+            "run",
+            arg(&topology),
+            "-q",
+            "--steps",
+            "5",
+            "--out",
+            arg(&out),
+        ],
+        &[],
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("the topology states σ = 0.5, but the agent's own σ"),
+        "{err}"
+    );
+    let topology = python_topology_with_sigma(dir.path(), "1.0");
+    let (code, err) = run_in_process(&topology, &dir.path().join("in"), &["--steps", "5"]);
+    assert_ne!(code, Some(0), "{err}");
+    assert!(
+        err.contains("a Python agent cannot serve `run --in-process`"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("Traceback") && !err.contains("KeyError"),
+        "{err}"
+    );
+}

@@ -38,8 +38,9 @@ class Plant:
     - `state_names`: names of the state components (columns `node<i>.<name>`), distinct from
       the controller's (`xi1`..., `k`, `k_1`...);
     - `initial_state`: the state used when the topology gives no `x0` (as many values);
-    - `sigma`: the shortage of passivity of eq. (Dissipation), if known (informational, as in
-      the Rust SDK: Theorem 1's adaptive gains need none, static coupling needs
+    - `sigma`: the shortage of passivity of eq. (Dissipation), if known. It is sent in the
+      hello, as the Rust SDK's `Plant::sigma()`: a topology `sigma` that states another value
+      is refused (Theorem 1's adaptive gains need none, static coupling needs
       `gain * lambda2 > sigma`).
 
     Override `__init__(self, params)` to read the topology's `params` table (a `Params`:
@@ -118,6 +119,12 @@ class PlantAdapter:
         self.n = len(self.plant_names)
         self.q = int(_attr(plant, "outputs"))
         self.coupling = NodeCoupling(wiring)
+
+    def sigma(self):
+        """The plant's own σ, sent in the hello (the coordinator refuses a topology `sigma`
+        that contradicts it, as for the Rust SDK's `Plant::sigma()`); `None` when unknown."""
+        value = _attr(self.plant, "sigma")
+        return None if value is None else float(value)
 
     def ports(self):
         """Input ports: `[d]`, neighbours, incident edge elements."""
@@ -366,6 +373,15 @@ def _main(serve_kind, factory, fault):
         config = protocol.read_config()
     except AgentError as e:
         print("%s: error: %s" % (program, e), file=sys.stderr)
+        return 2
+    if "in_process" in config:
+        # `run --in-process` asks a custom plant's executable to integrate the whole network
+        # itself; only the Rust SDK's executables can.
+        print(
+            "%s: error: a Python agent cannot serve `run --in-process` (only agents built on the Rust SDK can); run this topology without --in-process"
+            % program,
+            file=sys.stderr,
+        )
         return 2
     name = config.get("participant", {}).get("name", program)
     session = Session()

@@ -82,6 +82,11 @@ def serve(config, element, fault=None, session=None):
     ft = element.feedthrough()
     x0 = [float(v) for v in p["x0"]]
     hello = protocol.hello(config, states, signal_names, ft, x0, output_names)
+    # A plant's own σ, checked by the coordinator against the topology's (edges have none).
+    own_sigma = getattr(element, "sigma", None)
+    sigma = own_sigma() if callable(own_sigma) else None
+    if sigma is not None:
+        hello["sigma"] = sigma
     if fault == "version":
         hello["protocol"] = 2
     if fault == "dimension":
