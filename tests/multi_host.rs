@@ -718,7 +718,9 @@ impl Stranger {
         ] {
             c.insert_json5(k, &v).expect("zenoh config");
         }
-        let session = cosync_multihost::zenoh_link::zenoh::open(c).wait().expect("the stranger connects");
+        let session = cosync_multihost::zenoh_link::zenoh::open(c)
+            .wait()
+            .expect("the stranger connects");
         let seen = std::sync::Arc::new(std::sync::Mutex::new(Seen::default()));
         let into = seen.clone();
         let subscriber = session

@@ -17,6 +17,7 @@ mod faults;
 mod first_run;
 #[cfg(feature = "fmi")]
 mod fmu;
+mod graphs;
 mod hostile;
 mod huge;
 mod independent;
@@ -27,6 +28,7 @@ mod methods;
 mod mimo;
 #[cfg(feature = "multi-host")]
 mod multi_host;
+mod numbers;
 mod paper;
 mod plots;
 mod results;

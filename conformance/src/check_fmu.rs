@@ -104,9 +104,14 @@ fn in_child(
         .prefix("cosync-check-fmu-")
         .permissions(std::fs::Permissions::from_mode(0o700))
         .tempdir()
-        .map_err(|error| CheckFmuError::Loader { step: "creating a temporary directory", error })?;
-    let exe = std::env::current_exe()
-        .map_err(|error| CheckFmuError::Loader { step: "locating the coordinator", error })?;
+        .map_err(|error| CheckFmuError::Loader {
+            step: "creating a temporary directory",
+            error,
+        })?;
+    let exe = std::env::current_exe().map_err(|error| CheckFmuError::Loader {
+        step: "locating the coordinator",
+        error,
+    })?;
     let mut cmd = std::process::Command::new(exe);
     cmd.arg("check-fmu").arg(&args.fmu).arg("--loader");
     if let Some(i) = &args.input {
@@ -128,7 +133,10 @@ fn in_child(
         .stderr(std::process::Stdio::piped())
         .process_group(0)
         .spawn()
-        .map_err(|error| CheckFmuError::Loader { step: "starting the FMU loader", error })?;
+        .map_err(|error| CheckFmuError::Loader {
+            step: "starting the FMU loader",
+            error,
+        })?;
     let drain = |pipe: Option<Box<dyn Read + Send>>| {
         std::thread::spawn(move || {
             let mut text = Vec::new();
@@ -234,6 +242,7 @@ fn prepare(args: &CheckFmuArgs) -> Result<(FmuPlantParams, Inspection), CheckFmu
         disturbance: None,
         parameters,
         ignore_events: args.ignore_events,
+        x0_uniform: None,
     };
     let kind = cosync_fmu::kind_of(&params)?;
     if kind == cosync_fmu::Kind::CoSimulation {
@@ -279,8 +288,55 @@ fn evaluate(params: &FmuPlantParams, found: &Inspection) -> Result<Outcome, Chec
         params.input[0], params.output[0]
     ));
     out.push_str(&format!(
-        "pass: runs as `plant = {{ model = \"fmu\", path = \"{path}\", input = \"{}\", output = \"{}\" }}`\n",
-        params.input[0], params.output[0]
+        "pass: runs as `{}`\n",
+        suggested_line(&found.description, params)
     ));
     Ok(Outcome::Report(out))
+}
+
+/// The topology line of a checked FMU: its input, the next real input as `disturbance` (the
+/// FMU then adds `u + d` itself), its output, and every real parameter with its start value
+/// (or the `--param` given), so that nothing check-fmu listed is left out.
+fn suggested_line(md: &cosync_fmu::ModelDescription, params: &FmuPlantParams) -> String {
+    let quote = |s: &str| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""));
+    let mut line = format!(
+        "plant = {{ model = \"fmu\", path = {}, input = {}",
+        quote(&params.path),
+        quote(&params.input[0])
+    );
+    let disturbance = md
+        .variables
+        .iter()
+        .find(|v| v.causality == "input" && v.is_real() && v.name != params.input[0]);
+    if let Some(d) = disturbance {
+        line.push_str(&format!(", disturbance = {}", quote(&d.name)));
+    }
+    line.push_str(&format!(", output = {}", quote(&params.output[0])));
+    let parameters: Vec<String> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == "parameter" && v.is_real())
+        .map(|v| {
+            let given = params.parameters.iter().find(|(k, _)| *k == v.name);
+            let value = given.map(|(_, x)| *x).or(v.start).unwrap_or(0.0);
+            let key = if v
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            {
+                v.name.clone()
+            } else {
+                quote(&v.name)
+            };
+            format!("{key} = {value:?}")
+        })
+        .collect();
+    if !parameters.is_empty() {
+        line.push_str(&format!(", parameters = {{ {} }}", parameters.join(", ")));
+    }
+    if params.ignore_events {
+        line.push_str(", events = \"ignore\"");
+    }
+    line.push_str(" }");
+    line
 }

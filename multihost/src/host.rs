@@ -130,8 +130,8 @@ pub fn main(args: HostArgs) -> Result<Outcome, HostError> {
         source,
     })?;
     let max_sessions = args.max_sessions as usize;
-    let mut link = Link::listen(listen, max_peers(max_sessions))
-        .map_err(|source| HostError::Link {
+    let mut link =
+        Link::listen(listen, max_peers(max_sessions)).map_err(|source| HostError::Link {
             endpoint: listen.clone(),
             source,
         })?;

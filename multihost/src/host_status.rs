@@ -162,8 +162,8 @@ pub fn show(log_dir: &Path, name: &str) -> Result<String, StatusError> {
         path: p.clone(),
         source,
     })?;
-    let b: Board = serde_json::from_str(&text)
-        .map_err(|source| StatusError::Malformed { path: p, source })?;
+    let b: Board =
+        serde_json::from_str(&text).map_err(|source| StatusError::Malformed { path: p, source })?;
     Ok(render(&b, alive(b.pid), unix_now()))
 }
 

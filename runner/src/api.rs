@@ -290,8 +290,9 @@ pub struct CheckReport {
 pub fn check(scenario: &Scenario, hosts: &[HostOverride]) -> Result<CheckReport, Error> {
     let mut topology = scenario.topology.clone();
     crate::placement::apply_overrides(&mut topology.placement, hosts)?;
-    let analysis = cosync_core::theory::analyze(&topology);
+    let analysis = crate::check::analyze(&topology);
     let mut report = crate::check::render(&topology.name, &analysis);
+    crate::check::insert_after_graph_line(&mut report, &crate::check::generated_lines(&topology));
     #[cfg(feature = "fmi")]
     crate::check_fmu::add_to_report(&topology, &mut report)?;
     if topology.placement.is_distributed() {

@@ -2,7 +2,10 @@
 //! check`, read from each FMU plant's modelDescription.xml without running anything, `run`'s
 //! warnings, and the description `check-fmu` (in `cosync-conformance`) prints.
 
-use cosync_core::topology::{FMU_AGENT, FmuParamsError, FmuPlantParams, PlantKind, Topology};
+use cosync_core::topology::{
+    FMU_AGENT, FmuParamsError, FmuPlantParams, PlantKind, STREAM_PLANT, Topology, TopologyError,
+    uniform_draws,
+};
 use cosync_fmu::{FmuError, Inspection};
 
 /// An FMU plant of a topology whose FMU cannot be read (bad input, exit code 2): where its
@@ -134,4 +137,86 @@ pub fn run_warnings(topology: &Topology) -> Vec<String> {
         }
     }
     out
+}
+
+/// The topology with every FMU plant's `x0 = { uniform = [lo, hi] }` drawn: the state
+/// count from the FMU's modelDescription.xml, the draws from the node's plant stream, as a
+/// built-in plant's `x0` (docs/topology.md, "Initial states"). A bad FMU is bad input here,
+/// at the plant's `path`.
+pub fn with_uniform_states(mut topology: Topology) -> Result<Topology, TopologyError> {
+    let seed = topology.simulation.seed;
+    for (i, node) in topology.nodes.iter_mut().enumerate() {
+        let PlantKind::Custom(agent) = &mut node.plant.kind else {
+            continue;
+        };
+        if agent.command != FMU_AGENT {
+            continue;
+        }
+        let Ok(mut params) = FmuPlantParams::from_json(&agent.params) else {
+            continue;
+        };
+        let Some((lo, hi)) = params.x0_uniform.take() else {
+            continue;
+        };
+        let found = cosync_fmu::inspect_as_run(&params, None).map_err(|e| TopologyError {
+            location: agent.location.clone(),
+            field: agent.field.clone(),
+            message: format!("{e} (reading the state count for `x0 = {{ uniform = … }}`)"),
+        })?;
+        let x0 = uniform_draws(
+            seed,
+            STREAM_PLANT,
+            i as u64 + 1,
+            lo,
+            hi,
+            found.state_names.len(),
+        );
+        agent.params = params.to_json();
+        agent.x0 = Some(x0.clone());
+        node.plant.x0 = x0;
+    }
+    Ok(topology)
+}
+
+/// The topology as the theory compares its plants: FMU plants whose archives hold the same
+/// bytes are one model wherever the file lies (a copy of an FMU is the same f and h), so each
+/// FMU path becomes the first path with the same bytes. `None` when no path changes (an
+/// archive that cannot be read keeps its path; check's FMU lines report it).
+pub fn same_archives_as_one(topology: &Topology) -> Option<Topology> {
+    let mut first_of: Vec<(Vec<u8>, String)> = Vec::new();
+    let mut read: std::collections::BTreeMap<String, Option<String>> = Default::default();
+    let mut view = topology.clone();
+    let mut changed = false;
+    for node in &mut view.nodes {
+        let PlantKind::Custom(agent) = &mut node.plant.kind else {
+            continue;
+        };
+        if agent.command != FMU_AGENT {
+            continue;
+        }
+        let Ok(mut params) = FmuPlantParams::from_json(&agent.params) else {
+            continue;
+        };
+        let canonical = read
+            .entry(params.path.clone())
+            .or_insert_with(|| {
+                let bytes = std::fs::read(&params.path).ok()?;
+                Some(match first_of.iter().find(|(b, _)| *b == bytes) {
+                    Some((_, first)) => first.clone(),
+                    None => {
+                        first_of.push((bytes, params.path.clone()));
+                        params.path.clone()
+                    }
+                })
+            })
+            .clone();
+        if let Some(path) = canonical
+            && path != params.path
+        {
+            params.path = path;
+            agent.params = params.to_json();
+            changed = true;
+        }
+    }
+    changed.then_some(view)
 }

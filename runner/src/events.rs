@@ -380,7 +380,7 @@ pub fn interval_findings(planned: &Planned, h: f64) -> Vec<(String, Vec<String>)
             let findings = match known.iter().find(|(t, _)| Arc::ptr_eq(t, &iv.theory)) {
                 Some((_, f)) => f.clone(),
                 None => {
-                    let f = crate::check::run_warnings(&cosync_core::theory::analyze(&iv.theory));
+                    let f = crate::check::run_warnings(&crate::check::analyze(&iv.theory));
                     if known.len() >= SEEN_SETS {
                         known.clear();
                     }

@@ -208,7 +208,10 @@ pub fn start(
             .prefix("cosync-run-")
             .permissions(std::fs::Permissions::from_mode(0o700))
             .tempdir()
-            .map_err(|error| StartError::TempDir { shown: shown.clone(), error })?
+            .map_err(|error| StartError::TempDir {
+                shown: shown.clone(),
+                error,
+            })?
     };
     let mut cmd = Command::new(&launch.path);
     cmd.env(crate::spawn::FMU_EXTRACT_DIR_ENV, extract.path())

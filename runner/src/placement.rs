@@ -262,7 +262,9 @@ pub enum KeyFileProblem {
 impl PartialEq for KeyFileProblem {
     fn eq(&self, other: &Self) -> bool {
         match (self, other) {
-            (Self::Read(a), Self::Read(b)) => a.kind() == b.kind() && a.to_string() == b.to_string(),
+            (Self::Read(a), Self::Read(b)) => {
+                a.kind() == b.kind() && a.to_string() == b.to_string()
+            }
             (Self::Open { mode: a }, Self::Open { mode: b }) => a == b,
             (Self::Format, Self::Format) => true,
             _ => false,

@@ -510,7 +510,7 @@ impl<'a> Checker<'a> {
             .unwrap_or_default();
         let simulation = self.simulation(raw)?;
         self.seed = simulation.seed;
-        let graph = self.graph(raw)?;
+        let (graph, generated) = self.graph(raw)?;
         let nodes = self.nodes(raw, &graph)?;
         let m_total = nodes
             .iter()
@@ -531,6 +531,7 @@ impl<'a> Checker<'a> {
             events,
             placement,
             q,
+            generated,
         })
     }
 
