@@ -181,7 +181,7 @@ fn unsafe_code_is_confined_to_the_barrier() {
     );
 }
 
-/// The FMU crate (issue #14): FFI `unsafe` only in shared/fmu/src/ffi.rs, the rest denied.
+/// The FMU crate: FFI `unsafe` only in shared/fmu/src/ffi.rs, the rest denied.
 #[test]
 fn fmu_ffi_unsafe_is_confined_to_one_module() {
     let lib = std::fs::read_to_string(repo().join("shared/fmu/src/lib.rs")).unwrap();

@@ -141,7 +141,7 @@ pub struct Processes {
 }
 
 /// How long each phase of a run's setup took, in seconds (they add up to `setup_s`): where a
-/// large run's start goes (issue #15: 1,024 participants).
+/// large run's start goes (with 1,024 participants setup is seconds, worth seeing where).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct SetupPhases {
     /// Spawning every participant process.

@@ -83,7 +83,7 @@ pub struct Options {
     /// A resumed run's first step (0 from the start); the participants' `x0` are their
     /// states there.
     pub first_step: u64,
-    /// Per participant: the host it runs on when not this one (issue #13; empty: all local).
+    /// Per participant: the host it runs on when not this one (empty: all local).
     pub remote: Vec<Option<RemoteAgent>>,
     /// Stops the run at the next step boundary, as the first interrupt does.
     pub cancel: Option<crate::cancel::Cancel>,
@@ -324,7 +324,7 @@ struct Run<'a, C: ControlHost> {
     steps_done: u64,
     setup_s: Option<f64>,
     /// The child that runs each participant: its own process, or its host's relay, which
-    /// stands for all the participants placed on that host (issue #13).
+    /// stands for all the participants placed on that host.
     child_of: Vec<usize>,
     /// The participants of each child, ascending.
     members: Vec<Vec<usize>>,
@@ -512,7 +512,7 @@ impl<C: ControlHost> Run<'_, C> {
                 continue;
             }
             let (program, args, cwd) = match (&p.element, remote) {
-                // On another host (issue #13): its relay, this executable.
+                // On another host: its relay, this executable.
                 (_, Some(r)) => (
                     crate::find::Program {
                         shown: format!("relay to host {} ({})", r.host, r.connect),
@@ -859,7 +859,7 @@ impl<C: ControlHost> Run<'_, C> {
                 true
             });
             // Described only when it is needed: formatting it every round cost the
-            // coordinator an allocation per round (issue #15).
+            // coordinator an allocation per round (hot loop).
             let what = || at.describe();
             match outcome {
                 RoundWait::Done => return Ok(()),

@@ -24,7 +24,7 @@ pub enum Outcome {
 }
 
 /// How a run that started ended: what [`report`] prints after it (every message and stream
-/// exactly as `coordinator run` printed them before this type existed).
+/// in the words and streams that tests and scripts read, so the wording is part of the CLI).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunEnd {
     /// Errors that came after the run's end and did not change its exit code (writing the

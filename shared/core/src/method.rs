@@ -17,7 +17,7 @@
 //! terms with a zero numerator left out. That form keeps every coefficient exact on the wire
 //! and in every language, and it is the operation order cosync's classic RK4 has always had
 //! (`X + (h/2) K_1`, `X + h K_3`, `X + (h/6)(K_1 + 2 K_2 + 2 K_3 + K_4)`; `1·K` is exact), so
-//! `rk4` results are the same bytes as before methods became data.
+//! `rk4` gives the same bytes whether its tableau is read as data or written out by hand.
 //!
 //! Written per state component: a participant advancing its own slice of the network's state
 //! computes exactly the numbers one integrator over the whole state would.

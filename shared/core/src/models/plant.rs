@@ -1,4 +1,4 @@
-//! Node plants: iOFP systems `ẋ = f(x, u, d)`, `y = h(x)` (paper eq. (System), SPEC §2).
+//! Node plants: iOFP systems `ẋ = f(x, u, d)`, `y = h(x)` (paper eq. (System), docs/model.md#node-plants).
 
 use super::nonlinearity::Nonlinearity;
 use crate::plants::{Builtin, Passivity};
@@ -30,7 +30,7 @@ pub enum Plant {
 }
 
 impl Plant {
-    /// Chua defaults of SPEC §2 (double scroll when unforced).
+    /// Chua defaults of docs/model.md#chuas-circuit (double scroll when unforced).
     pub fn chua_default() -> Self {
         Self::Chua {
             c1: 15.6,

@@ -192,7 +192,7 @@ pub struct EdgeController {
     pub gain: f64,
     pub h_row: Vec<f64>,
     pub internal_model: StackedExosystem,
-    /// Output dimension q (issue #17); absent means 1, so q = 1 configurations are the
+    /// Output dimension q; absent means 1, so q = 1 configurations are the
     /// bytes they always were.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub q: usize,
@@ -218,7 +218,7 @@ pub struct StackedExosystem {
 pub struct DynamicEdge {
     pub dynamics: EdgeDynamics,
     pub adaptive_delta: Option<f64>,
-    /// Output dimension q (issue #17); absent means 1.
+    /// Output dimension q; absent means 1 (q = 1 messages stay as small as they can be).
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub q: usize,
 }
@@ -259,7 +259,7 @@ pub struct CustomAgent {
     pub location: Location,
     #[serde(default)]
     pub field: String,
-    /// A custom plant's output dimension q (issue #17); absent means 1.
+    /// A custom plant's output dimension q; absent means 1.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub outputs: usize,
 }
