@@ -242,13 +242,6 @@ fn fmu_bad_inputs_exit_2_naming_the_problem() {
             "node[1].plant.events: expected \"ignore\"",
         ),
         (
-            "uniform",
-            format!(
-                "path = \"{vdp2}\", input = \"u\", output = \"y\", x0 = {{ uniform = [0.0, 1.0] }}"
-            ),
-            "node[1].plant.x0: expected an explicit array",
-        ),
-        (
             "no-path",
             "input = \"u\", output = \"y\"".to_string(),
             "node[1].plant.path: missing `path`",

@@ -960,6 +960,94 @@ fn needs_root_a_split_runs_shared_memory_on_the_host_is_owner_only() {
     );
 }
 
+/// Another user writing into every file of the host's shared memory it can open, as fast as
+/// it can, for the whole time: 20 split runs in a row all complete with the bytes of the
+/// in-process run. Every file a host's run creates there (the iceoryx2 node counter
+/// included) is owner-only, so the writer gets nowhere.
+#[test]
+#[ignore = "needs root: network namespaces and the nobody user (CI's second pass)"]
+fn needs_root_split_runs_pass_while_nobody_writes_into_the_hosts_shared_memory() {
+    use std::os::unix::process::CommandExt;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = gen_key(dir.path(), "b");
+    let ns = Netns::new("nb");
+    let daemon = Daemon::start(&ns, "b", &key, &[]);
+    let topo = fig2_left_split(
+        dir.path(),
+        &format!(
+            "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\n",
+            daemon.endpoint
+        ),
+        &[3, 4],
+    );
+    // The writer lives in the daemon's mount namespace (its private /dev/shm) as `nobody`;
+    // `1<>` opens without truncating and writes a byte at the start of each file it can.
+    let mut writer = Command::new("nsenter")
+        .args([
+            "-t",
+            &daemon.child.id().to_string(),
+            "-m",
+            "setpriv",
+            "--reuid=65534",
+            "--regid=65534",
+            "--clear-groups",
+            "sh",
+            "-c",
+            "while :; do for f in $(find /dev/shm -type f 2>/dev/null); do printf x 1<> \"$f\" 2>/dev/null && echo \"wrote $f\"; done; done",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .process_group(0)
+        .spawn()
+        .expect("the nobody writer");
+    let local = dir.path().join("local");
+    let r = run(&[
+        "run",
+        arg(&topo),
+        "--steps",
+        "200",
+        "-q",
+        "--in-process",
+        "--out",
+        arg(&local),
+    ]);
+    assert_eq!(r.code(), Some(0), "{}", r.stderr());
+    let mut failed = Vec::new();
+    for k in 0..20 {
+        let out = dir.path().join(format!("split{k}"));
+        let r = run(&[
+            "run",
+            arg(&topo),
+            "--steps",
+            "200",
+            "-q",
+            "--out",
+            arg(&out),
+        ]);
+        if r.code() != Some(0) {
+            failed.push(format!("run {k}: exit {:?}: {}", r.code(), r.stderr()));
+            continue;
+        }
+        assert_same_bytes(&out.join("trajectory.csv"), &local.join("trajectory.csv"));
+    }
+    let _ = rustix::process::kill_process_group(
+        rustix::process::Pid::from_raw(writer.id() as i32).expect("pid"),
+        rustix::process::Signal::KILL,
+    );
+    let _ = writer.wait();
+    let mut wrote = String::new();
+    if let Some(mut o) = writer.stdout.take() {
+        use std::io::Read;
+        let _ = o.read_to_string(&mut wrote);
+    }
+    assert!(
+        failed.is_empty(),
+        "{} of 20 split runs failed: {failed:#?}",
+        failed.len()
+    );
+    assert!(wrote.trim().is_empty(), "nobody could write: {wrote}");
+}
+
 /// A free TCP port on the loopback interface.
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")

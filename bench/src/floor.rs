@@ -218,6 +218,7 @@ pub fn measure(per_round: &[usize], stages: u64, pattern: Pattern) -> Result<Flo
                     args: &args,
                     working_dir: None,
                     log_dir: &logs,
+                    extra_env: false,
                 })
                 .map_err(|e| format!("spawn: {e}"))?;
         }

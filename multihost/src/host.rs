@@ -734,6 +734,7 @@ impl Local {
                 args: &program.args,
                 working_dir: None,
                 log_dir: &log_dir,
+                extra_env: false,
             });
             if let Err(e) = started {
                 return Err(Box::new((

@@ -200,7 +200,13 @@ pub fn same_archives_as_one(topology: &Topology) -> Option<Topology> {
         let canonical = read
             .entry(params.path.clone())
             .or_insert_with(|| {
-                let bytes = std::fs::read(&params.path).ok()?;
+                // A regular file of archive size only: a FIFO or device is check's FMU
+                // lines' to report, not a wait here.
+                let bytes = cosync_files::read_regular(
+                    std::path::Path::new(&params.path),
+                    cosync_fmu::MAX_ARCHIVE_BYTES,
+                )
+                .ok()?;
                 Some(match first_of.iter().find(|(b, _)| *b == bytes) {
                     Some((_, first)) => first.clone(),
                     None => {

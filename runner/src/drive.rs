@@ -568,6 +568,10 @@ impl<C: ControlHost> Run<'_, C> {
                     args: &args,
                     working_dir: cwd.as_deref(),
                     log_dir: &self.opts.log_dir,
+                    extra_env: matches!(
+                        (&p.element, remote),
+                        (ElementConfig::Custom(c), None) if c.command == cosync_core::topology::FMU_AGENT
+                    ),
                 })
                 .map_err(|e| {
                     DriveError::Failed(Box::new(Failure {
@@ -1194,6 +1198,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// stop flag (everyone is waiting for the next round; an exit command now would not be
     /// the one they expect).
     fn exit(&mut self, clock: &Clock, interrupted: bool) -> Exited {
+        self.children.note_descendants();
         if interrupted {
             self.control.stop_all();
             return Exited::Stopped;

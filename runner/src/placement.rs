@@ -43,7 +43,7 @@ pub enum PlacementError {
     )]
     NoMultiHost { topology: String },
     /// A `[hosts]` key file that the relay could not use.
-    #[error("host `{host}`: key file {path}: {why}")]
+    #[error("host `{host}`: the key file {path} {why}")]
     KeyFile {
         host: String,
         path: String,
@@ -249,11 +249,11 @@ fn check_key_file(host: &str, path: &std::path::Path) -> Result<(), PlacementErr
 /// What is wrong with a host's key file.
 #[derive(Debug, thiserror::Error)]
 pub enum KeyFileProblem {
-    #[error("{0}")]
+    #[error("cannot be read: {0}")]
     Read(std::io::Error),
-    #[error("mode {mode:03o} lets others read it (expected owner-only: chmod 600)")]
+    #[error("is readable by others (mode {mode:o}): chmod 600 it")]
     Open { mode: u32 },
-    #[error("expected 64 hex digits (a key written by `coordinator host --gen-key FILE`)")]
+    #[error("is not 64 hex digits (write one with `coordinator host --gen-key FILE`)")]
     Format,
 }
 

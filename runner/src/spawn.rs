@@ -135,7 +135,8 @@ fn signal_name(sig: i32) -> Option<&'static str> {
 #[derive(Default)]
 pub struct Children {
     pub list: Vec<Child>,
-    /// Environment every child gets on top of the coordinator's (where FMUs are extracted).
+    /// Environment the children that ask for it ([`Launch::extra_env`]) get on top of the
+    /// coordinator's (where FMUs are extracted).
     pub env: Vec<(std::ffi::OsString, std::ffi::OsString)>,
     /// Processes below the children seen by [`Children::note_descendants`], with their start
     /// times (a recycled pid has another): killed by [`Children::kill_all`] even when their
@@ -158,6 +159,10 @@ pub struct Launch<'a> {
     pub args: &'a [String],
     pub working_dir: Option<&'a Path>,
     pub log_dir: &'a Path,
+    /// Whether the child gets [`Children::env`]: only the FMU agents, which need it; every
+    /// other participant's environment stays the coordinator's, so nothing of the run (its
+    /// id is in the directory's name) reaches them but through their pipes.
+    pub extra_env: bool,
 }
 
 impl Children {
@@ -172,8 +177,10 @@ impl Children {
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::from(stderr))
-            .process_group(0)
-            .envs(self.env.iter().map(|(k, v)| (k, v)));
+            .process_group(0);
+        if launch.extra_env {
+            cmd.envs(self.env.iter().map(|(k, v)| (k, v)));
+        }
         if let Some(dir) = launch.working_dir {
             cmd.current_dir(dir);
         }

@@ -13,7 +13,7 @@ mod description;
 pub mod ffi;
 mod plant;
 
-pub use archive::Archive;
+pub use archive::{Archive, MAX_ARCHIVE_BYTES};
 pub use cs::CsPlant;
 pub use description::{FmiVersion, Kind, ModelDescription, Variable};
 pub use ffi::{LoadError, Status};
