@@ -118,6 +118,10 @@ pub fn main(args: HostArgs) -> Result<Outcome, HostError> {
             .map(Outcome::Report)
             .map_err(|why| HostError::Status { why });
     }
+    // Nothing the daemon creates is for anyone else: its runs' shared memory (the ports it
+    // holds for samples from other hosts) and files stay owner-only whatever the inherited
+    // umask, as every participant's do.
+    rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
     let (Some(listen), Some(key_file)) = (&args.listen, &args.key_file) else {
         return Err(HostError::MissingArguments);
     };
