@@ -261,14 +261,7 @@ fn needs_root_fig2_left_split_across_a_namespace_is_byte_identical() {
     let key = gen_key(dir.path(), "b");
     let ns = Netns::new("f2");
     let daemon = Daemon::start(&ns, "b", &key, &[]);
-    let topo = fig2_left_split(
-        dir.path(),
-        &format!(
-            "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\n",
-            daemon.endpoint
-        ),
-        &[3, 4],
-    );
+    let topo = fig2_left_on_b(dir.path(), &daemon.endpoint);
     let split = split_matches_in_process(dir.path(), &topo, 5000);
     // The relay's counters: the participants ran in the other namespace, and what crossed
     // is exactly what `check` counts per stage, once per stage, in one exchange per round.
@@ -317,6 +310,16 @@ fn needs_root_fig2_left_split_across_a_namespace_is_byte_identical() {
         .as_u64()
         .expect("rounds_per_stage");
     assert!(count("exchanges") <= rounds * stages + 2, "{summary}");
+}
+
+/// Fig. 2 left with nodes 3 and 4 (and their exosystems) on host `b` at `endpoint`, whose key
+/// is `b.key` in `dir`.
+fn fig2_left_on_b(dir: &Path, endpoint: &str) -> PathBuf {
+    fig2_left_split(
+        dir,
+        &format!("\n[hosts]\nb = {{ connect = \"{endpoint}\", key_file = \"b.key\" }}\n"),
+        &[3, 4],
+    )
 }
 
 /// `check`'s "samples crossing hosts per stage: N".
@@ -381,14 +384,7 @@ fn split_matches_in_process(dir: &Path, topo: &Path, steps: u64) -> PathBuf {
 
 /// A long split run of fig2-left in the background, once it is past its start.
 fn long_split_run(dir: &Path, daemon: &Daemon, out: &Path) -> (Child, PathBuf) {
-    let topo = fig2_left_split(
-        dir,
-        &format!(
-            "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\n",
-            daemon.endpoint
-        ),
-        &[3, 4],
-    );
+    let topo = fig2_left_on_b(dir, &daemon.endpoint);
     let child = crate::util::coordinator()
         .args([
             "run",
@@ -799,14 +795,7 @@ fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
     let ns = Netns::new("st");
     let daemon = Daemon::start(&ns, "b", &key, &[]);
     let stranger = Stranger::connect(&daemon.endpoint);
-    let topo = fig2_left_split(
-        dir.path(),
-        &format!(
-            "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\n",
-            daemon.endpoint
-        ),
-        &[3, 4],
-    );
+    let topo = fig2_left_on_b(dir.path(), &daemon.endpoint);
     let split = dir.path().join("split");
     let mut child = crate::util::coordinator()
         .args([
@@ -976,14 +965,7 @@ fn defect_split_runs_pass_while_nobody_writes_into_the_hosts_shared_memory() {
     let key = gen_key(dir.path(), "b");
     let ns = Netns::new("nb");
     let daemon = Daemon::start(&ns, "b", &key, &[]);
-    let topo = fig2_left_split(
-        dir.path(),
-        &format!(
-            "\n[hosts]\nb = {{ connect = \"{}\", key_file = \"b.key\" }}\n",
-            daemon.endpoint
-        ),
-        &[3, 4],
-    );
+    let topo = fig2_left_on_b(dir.path(), &daemon.endpoint);
     // The writer lives in the daemon's mount namespace (its private /dev/shm) as `nobody`;
     // `1<>` opens without truncating and writes a byte at the start of each file it can.
     let mut writer = Command::new("nsenter")
