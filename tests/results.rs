@@ -115,7 +115,10 @@ fn assert_interrupted_at(summary: &serde_json::Value) {
         .expect("steps_completed");
     assert!(k > 0, "{summary:#}");
     assert_eq!(at["step"].as_u64(), Some(k), "{summary:#}");
-    assert_eq!(at["t"].as_f64(), Some(k as f64 * 0.01), "{summary:#}");
+    // Times are written in their grid form (step 2374 at h = 0.01 is 23.74, not the product
+    // 23.740000000000002), so compare with the two-decimal rounding of k h.
+    let grid_t: f64 = format!("{:.2}", k as f64 * 0.01).parse().expect("a number");
+    assert_eq!(at["t"].as_f64(), Some(grid_t), "{summary:#}");
 }
 
 /// A second run into a directory a run is using is refused at once, naming the first run's
