@@ -951,15 +951,15 @@ fn needs_root_a_split_runs_shared_memory_on_the_host_is_owner_only() {
 
 /// Another user writing into every file of the host's shared memory it can open, as fast as
 /// it can, for the whole time: 20 split runs in a row all complete with the bytes of the
-/// in-process run, and the iceoryx2 node counter (created owner-only before any node) is
-/// never written.
+/// in-process run, and not one file of theirs (node counter, connection, data or service
+/// segment) is ever writable by that user.
 ///
-/// Fails today, so CI's `needs_` pass does not run it: the writer reaches a
-/// `…_node.0_10_0.global_mgmt` counter on the host that is world-writable (the 20 runs
-/// complete all the same). Run it by name, as root, to see the defect.
+/// The writer opens without `O_CREAT` (`dd conv=nocreat`): the shell's `1<>` creates a file
+/// that was removed between `find` and the write, which then belongs to the writer and reads
+/// as a successful write into the run's memory although the run never had such a file.
 #[test]
-#[ignore = "known defect: a node counter on daemon hosts is still world-writable; run by name as root"]
-fn defect_split_runs_pass_while_nobody_writes_into_the_hosts_shared_memory() {
+#[ignore = "needs root: network namespaces and another user (CI's second pass)"]
+fn needs_root_split_runs_pass_while_nobody_writes_into_the_hosts_shared_memory() {
     use std::os::unix::process::CommandExt;
     let dir = tempfile::tempdir().expect("tempdir");
     let key = gen_key(dir.path(), "b");
@@ -967,7 +967,7 @@ fn defect_split_runs_pass_while_nobody_writes_into_the_hosts_shared_memory() {
     let daemon = Daemon::start(&ns, "b", &key, &[]);
     let topo = fig2_left_on_b(dir.path(), &daemon.endpoint);
     // The writer lives in the daemon's mount namespace (its private /dev/shm) as `nobody`;
-    // `1<>` opens without truncating and writes a byte at the start of each file it can.
+    // `dd conv=notrunc,nocreat` writes a byte at the start of each existing file it can open.
     let mut writer = Command::new("nsenter")
         .args([
             "-t",
@@ -979,7 +979,7 @@ fn defect_split_runs_pass_while_nobody_writes_into_the_hosts_shared_memory() {
             "--clear-groups",
             "sh",
             "-c",
-            "while :; do for f in $(find /dev/shm -type f 2>/dev/null); do printf x 1<> \"$f\" 2>/dev/null && echo \"wrote $f\"; done; done",
+            "while :; do for f in $(find /dev/shm -type f 2>/dev/null); do printf x | dd of=\"$f\" conv=notrunc,nocreat status=none 2>/dev/null && echo \"wrote $f\"; done; done",
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -1031,19 +1031,12 @@ fn defect_split_runs_pass_while_nobody_writes_into_the_hosts_shared_memory() {
         "{} of 20 split runs failed: {failed:#?}",
         failed.len()
     );
-    // The node counter, whose reset made runs fail before, is owner-only from its creation.
-    let counter: Vec<&str> = wrote
-        .lines()
-        .filter(|l| l.ends_with("global_mgmt"))
-        .collect();
+    // No file of the runs was writable by another user at any moment: not the node counter
+    // (made owner-only before any node exists), not a segment iceoryx2 made.
     assert!(
-        counter.is_empty(),
-        "nobody wrote the node counter: {counter:?}"
+        wrote.trim().is_empty(),
+        "nobody wrote into the host's shared memory:\n{wrote}"
     );
-    // iceoryx2 creates its connection segments world-writable and the daemon narrows them
-    // only after setup; that window is a known, reported gap: show what the writer reached.
-    let reached = wrote.lines().filter(|l| l.ends_with(".connection")).count();
-    println!("the nobody writer reached {reached} connection segments during setup windows");
 }
 
 /// A free TCP port on the loopback interface.
