@@ -8,8 +8,17 @@ use std::cell::RefCell;
 use std::process::ExitCode;
 use std::rc::Rc;
 
-use cosync_core::topology::FmuPlantParams;
-use cosync_fmu::{AnyPlant, StageFault};
+use cosync_core::topology::{FmuParamsError, FmuPlantParams};
+use cosync_fmu::{AnyPlant, FmuError, StageFault};
+
+/// Why a node's FMU plant could not be built.
+#[derive(Debug, thiserror::Error)]
+enum BuildError {
+    #[error(transparent)]
+    Params(#[from] FmuParamsError),
+    #[error(transparent)]
+    Load(#[from] FmuError),
+}
 
 type Faults = Rc<RefCell<Vec<Rc<RefCell<Option<StageFault>>>>>>;
 
@@ -17,11 +26,10 @@ fn main() -> ExitCode {
     let faults: Faults = Rc::default();
     let seen = Rc::clone(&faults);
     let mut count = 0usize;
-    let build = move |params: &serde_json::Value| -> Result<AnyPlant, String> {
-        let params = FmuPlantParams::from_json(params).map_err(|e| e.to_string())?;
+    let build = move |params: &serde_json::Value| -> Result<AnyPlant, BuildError> {
+        let params = FmuPlantParams::from_json(params)?;
         count += 1;
-        let plant =
-            AnyPlant::load(&params, &format!("cosync{count}"), 0.0).map_err(|e| e.to_string())?;
+        let plant = AnyPlant::load(&params, &format!("cosync{count}"), 0.0)?;
         seen.borrow_mut().push(plant.fault());
         Ok(plant)
     };

@@ -29,9 +29,9 @@ pub enum Error {
     #[cfg(feature = "multi-host")]
     #[error(transparent)]
     Host(#[from] cosync_multihost::host::HostError),
-    /// `bench`: bad input (exit 2) or a case that failed (exit 1).
+    /// `bench`: bad input (exit 2) or a case that failed (exit 1). Boxed: it is the largest.
     #[error(transparent)]
-    Bench(#[from] BenchError),
+    Bench(Box<BenchError>),
     /// `plot`: options that do not fit the run, or no trajectory (exit 2), or the figures
     /// could not be drawn (exit 1).
     #[error(transparent)]
@@ -42,6 +42,12 @@ pub enum Error {
     /// The hidden floor participant failed (exit 2 for bad arguments, else 1).
     #[error(transparent)]
     FloorParticipant(#[from] FloorParticipantError),
+}
+
+impl From<BenchError> for Error {
+    fn from(e: BenchError) -> Self {
+        Self::Bench(Box::new(e))
+    }
 }
 
 impl ExitStatus for Error {

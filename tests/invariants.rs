@@ -150,15 +150,56 @@ fn libraries_never_print() {
     assert!(prints.is_empty(), "library code prints: {prints:#?}");
 }
 
+/// `Result<` followed, before any `;`, by `String>`: a string error, or a string success
+/// type written so that it reads like one.
+fn stringly(line: &str) -> bool {
+    line.split(';').any(|part| {
+        part.find("Result<")
+            .is_some_and(|at| part[at..].contains("String>"))
+    })
+}
+
 #[test]
 fn library_errors_are_typed() {
-    let stringly = library_lines(|l| {
-        l.contains("Result<") && (l.contains(", String>") || l.contains(",String>"))
-    });
+    let stringly = library_lines(stringly);
     assert!(
-        stringly.len() < 5,
-        "{} `Result<_, String>` left in library code (fewer than 5 allowed): {stringly:#?}",
-        stringly.len()
+        stringly.is_empty(),
+        "`Result<_, String>` in library code: {stringly:#?}"
+    );
+}
+
+#[test]
+fn errors_are_typed_up_to_the_command_line() {
+    let mut found = Vec::new();
+    for dir in [
+        "coordinator",
+        "runner/src",
+        "run-results/src",
+        "multihost/src",
+        "bench/src",
+        "conformance/src",
+        "agents",
+        "edges",
+        "shared/files/src",
+        "shared/fmu/src",
+    ] {
+        // `*_tests.rs` are test modules in files of their own.
+        for file in rust_files(&repo().join(dir))
+            .into_iter()
+            .filter(|f| !f.to_string_lossy().ends_with("_tests.rs"))
+        {
+            let text = std::fs::read_to_string(&file).unwrap();
+            for line in code_lines(&without_tests(&text)) {
+                if stringly(&line) {
+                    let rel = file.strip_prefix(repo()).unwrap().display().to_string();
+                    found.push(format!("{rel}: {}", line.trim()));
+                }
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "`Result<_, String>` above the libraries: {found:#?}"
     );
 }
 

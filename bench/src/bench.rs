@@ -95,8 +95,9 @@ pub enum GenerateError {
     NoRegularGraph { d: usize, n: usize },
     #[error("could not draw a connected {d}-regular graph on {n} nodes")]
     NotConnected { d: usize, n: usize },
-    #[error("{0}")]
-    Graph(String),
+    /// Another parameter the graph family refuses.
+    #[error(transparent)]
+    Graph(cosync_core::graph::generate::GenerateError),
 }
 
 /// Why one case could not be measured.
@@ -108,9 +109,9 @@ pub enum CaseError {
     Drive(#[from] drive::DriveError),
     #[error(transparent)]
     Loop(#[from] cosync_core::schedule::AlgebraicLoop),
-    /// The bare barrier floor (floor.rs's message).
-    #[error("{0}")]
-    Floor(String),
+    /// The bare barrier floor.
+    #[error(transparent)]
+    Floor(#[from] floor::FloorError),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -199,9 +200,7 @@ pub fn generate(
     let edges: Vec<(usize, usize)> = match graph {
         GraphKind::Ring => generate::ring(n),
         GraphKind::Complete => generate::complete(n),
-        GraphKind::Star => Family::Star
-            .edges(n, seed)
-            .map_err(|e| GenerateError::Graph(e.to_string()))?,
+        GraphKind::Star => Family::Star.edges(n, seed).map_err(GenerateError::Graph)?,
         GraphKind::Regular => generate::random_regular(n, degree, seed).map_err(|e| match e {
             generate::GenerateError::NoRegularGraph { d, n } => {
                 GenerateError::NoRegularGraph { d, n }
@@ -209,7 +208,7 @@ pub fn generate(
             generate::GenerateError::RegularNotConnected { d, n } => {
                 GenerateError::NotConnected { d, n }
             }
-            other => GenerateError::Graph(other.to_string()),
+            other => GenerateError::Graph(other),
         })?,
     };
     let mut t = String::new();

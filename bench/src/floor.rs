@@ -41,6 +41,25 @@ impl cosync_core::exit::ExitStatus for FloorParticipantError {
     }
 }
 
+/// Why a floor could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum FloorError {
+    #[error("run directory: {0}")]
+    RunDir(#[source] std::io::Error),
+    #[error("barrier: {0}")]
+    Barrier(#[source] std::io::Error),
+    /// Finding this executable or creating the logs folder.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    #[error("spawn: {0}")]
+    Spawn(#[source] std::io::Error),
+    #[error("floor participants did not connect")]
+    NotConnected,
+    /// A stage whose round did not complete: how the wait ended instead.
+    #[error("floor stage {stage}: {ended:?}")]
+    Stage { stage: usize, ended: RoundWait },
+}
+
 /// How a floor's processes are woken.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -172,19 +191,19 @@ fn chains(
 /// Spawns floor participants, `per_round[r]` of them woken in round r + 1 of every stage (the
 /// run's wake pattern), woken as `pattern` says, and times `stages` stages; latencies are
 /// per stage.
-pub fn measure(per_round: &[usize], stages: u64, pattern: Pattern) -> Result<Floor, String> {
+pub fn measure(per_round: &[usize], stages: u64, pattern: Pattern) -> Result<Floor, FloorError> {
     let processes: usize = per_round.iter().sum();
     let groups = per_round.len();
-    let dir = RunDir::create().map_err(|e| format!("run directory: {e}"))?;
+    let dir = RunDir::create().map_err(FloorError::RunDir)?;
     let result = (|| {
         let mut host = BarrierHost::create(&dir.dir.join("barrier"), processes, dir.secret)
-            .map_err(|e| format!("barrier: {e}"))?;
+            .map_err(FloorError::Barrier)?;
         let clock = Clock::new(Method::default(), 0, groups as u32, 1.0);
         host.send(clock.setup(), Wake::Everyone, processes as u32);
-        let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+        let exe = std::env::current_exe()?;
         let mut children = Children::default();
         let logs = dir.dir.join("logs");
-        std::fs::create_dir_all(&logs).map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(&logs)?;
         let group_of = |i: usize| {
             let mut acc = 0;
             for (g, &c) in per_round.iter().enumerate() {
@@ -220,12 +239,12 @@ pub fn measure(per_round: &[usize], stages: u64, pattern: Pattern) -> Result<Flo
                     log_dir: &logs,
                     extra_env: false,
                 })
-                .map_err(|e| format!("spawn: {e}"))?;
+                .map_err(FloorError::Spawn)?;
         }
         children.close_pipes();
         let deadline = Instant::now() + Duration::from_secs(30);
         if host.wait_round(deadline, Duration::from_millis(100), || true) != RoundWait::Done {
-            return Err("floor participants did not connect".into());
+            return Err(FloorError::NotConnected);
         }
         // Nobody primes: the floor has no outputs.
         let (prime, wake) = clock.prime();
@@ -251,7 +270,10 @@ pub fn measure(per_round: &[usize], stages: u64, pattern: Pattern) -> Result<Flo
                 match host.wait_round(deadline, Duration::from_millis(100), || true) {
                     RoundWait::Done => {}
                     other => {
-                        return Err(format!("floor stage {}: {other:?}", lat.len()));
+                        return Err(FloorError::Stage {
+                            stage: lat.len(),
+                            ended: other,
+                        });
                     }
                 }
             }

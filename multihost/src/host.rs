@@ -66,6 +66,33 @@ pub struct HostArgs {
     pub max_sessions: u16,
 }
 
+/// Why a run on this host failed; the relay is told, and the log and status board say it.
+#[derive(Debug, thiserror::Error)]
+enum RunError {
+    #[error("{lines} start lines for {participants} participants")]
+    StartCount { lines: usize, participants: usize },
+    #[error("start line: {0}")]
+    StartLine(#[source] cosync_runtime::wire::StartLineError),
+    /// Writing its start line to a participant failed.
+    #[error("{name}: {source}")]
+    Send {
+        name: String,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Data(#[from] cosync_runtime::plane::DataError),
+    #[error("restricting the run's shared memory: {0}")]
+    Permissions(#[source] std::io::Error),
+    #[error("a sample of participant {participant}, which nobody here reads")]
+    UnreadSample { participant: u32 },
+    /// A participant reported a failure; `stderr` is the tail of its log.
+    #[error("{name} failed: {stderr}")]
+    Failed { name: String, stderr: String },
+    /// A participant exited before the command; `stderr` is the tail of its log.
+    #[error("{name} exited: {stderr}")]
+    Exited { name: String, stderr: String },
+}
+
 /// Zenoh transport sessions (TCP peers) the daemon accepts at once: the relays of its
 /// `--max-sessions` runs and some room for `--status`-less tools; a connection beyond is
 /// refused by Zenoh.
@@ -615,7 +642,8 @@ impl Session {
                 self.log(&format!("run ended after {commands} commands: {why}"));
                 format!("stopped: {why}")
             }
-            Err(message) => {
+            Err(e) => {
+                let message = e.to_string();
                 self.log(&format!("run failed after {commands} commands: {message}"));
                 self.put(&Up::Failed {
                     message: message.clone(),
@@ -790,43 +818,38 @@ impl Local {
         s: &Session,
         rx: &Receiver<Input>,
         last: &mut Instant,
-    ) -> Result<bool, String> {
+    ) -> Result<bool, RunError> {
         let Some(Down::Start { lines }) = s.next(rx, last) else {
             return Ok(false);
         };
         if lines.len() != self.configs.len() {
-            return Err(format!(
-                "{} start lines for {} participants",
-                lines.len(),
-                self.configs.len()
-            ));
+            return Err(RunError::StartCount {
+                lines: lines.len(),
+                participants: self.configs.len(),
+            });
         }
         let starts = lines
             .iter()
-            .map(|l| Start::from_line(l).map_err(|e| format!("start line: {e}")))
+            .map(|l| Start::from_line(l).map_err(RunError::StartLine))
             .collect::<Result<Vec<_>, _>>()?;
         for (k, line) in lines.iter().enumerate() {
             let name = self.configs[k].participant.name.clone();
             self.children.list[k]
                 .send_line(line)
-                .map_err(|e| format!("{name}: {e}"))?;
+                .map_err(|source| RunError::Send { name, source })?;
         }
         self.children.close_pipes();
         let run = self.dir.id;
-        let plane = Transport::new(&self.dir.location, "host", run).map_err(|e| e.to_string())?;
+        let plane = Transport::new(&self.dir.location, "host", run)?;
         cosync_runtime::transport::restrict_permissions(&self.dir.location)
-            .map_err(|e| format!("restricting the run's shared memory: {e}"))?;
-        let e = |e: cosync_runtime::plane::DataError| e.to_string();
+            .map_err(RunError::Permissions)?;
         let members: Vec<usize> = self.configs.iter().map(|c| c.index).collect();
         // Stand-ins for the sources on other hosts, each once; the members read each other.
         let mut proxies = BTreeMap::new();
         for (c, start) in self.configs.iter().zip(&starts) {
             for (w, &src) in start.inputs.iter().zip(&c.participant.inputs) {
                 if !members.contains(&src) && !proxies.contains_key(&(src as u32)) {
-                    proxies.insert(
-                        src as u32,
-                        plane.publisher(&w.service, src as u32).map_err(e)?,
-                    );
+                    proxies.insert(src as u32, plane.publisher(&w.service, src as u32)?);
                 }
             }
         }
@@ -836,9 +859,8 @@ impl Local {
             .zip(&starts)
             .filter(|(c, _)| self.forward.contains(&c.index))
             .map(|(c, st)| plane.subscriber(&st.output, &c.participant.name))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(e)?;
-        let records = plane.subscriber(&starts[0].records, "records").map_err(e)?;
+            .collect::<Result<Vec<_>, _>>()?;
+        let records = plane.subscriber(&starts[0].records, "records")?;
         self.wait(s, rx, last, false)?;
         s.put(&Up::Done {
             seq: SETUP_SEQ,
@@ -864,13 +886,10 @@ impl Local {
                 continue;
             };
             for smp in &samples {
-                let p = proxies.get(&smp.source).ok_or_else(|| {
-                    format!(
-                        "a sample of participant {}, which nobody here reads",
-                        smp.source
-                    )
+                let p = proxies.get(&smp.source).ok_or(RunError::UnreadSample {
+                    participant: smp.source,
                 })?;
-                p.publish(smp.step, smp.stage, &smp.values()).map_err(e)?;
+                p.publish(smp.step, smp.stage, &smp.values())?;
             }
             let op = match op {
                 2 => Op::Prime,
@@ -902,11 +921,11 @@ impl Local {
             }
             let mut up = (Vec::new(), Vec::new());
             for sub in &outputs {
-                while let Some(tag) = sub.take_any(&mut buf, Duration::ZERO).map_err(e)? {
+                while let Some(tag) = sub.take_any(&mut buf, Duration::ZERO)? {
                     up.0.push(Sample::new(tag.source, tag.step, tag.stage, &buf));
                 }
             }
-            while let Some(tag) = records.take_any(&mut buf, Duration::ZERO).map_err(e)? {
+            while let Some(tag) = records.take_any(&mut buf, Duration::ZERO)? {
                 up.1.push(Sample::new(tag.source, tag.step, tag.stage, &buf));
             }
             s.put(&Up::Done {
@@ -938,7 +957,7 @@ impl Local {
         rx: &Receiver<Input>,
         last: &mut Instant,
         leaving: bool,
-    ) -> Result<bool, String> {
+    ) -> Result<bool, RunError> {
         let children = &mut self.children;
         let mut stopped = false;
         let mut gone = false;
@@ -978,17 +997,19 @@ impl Local {
             RoundWait::Failed(i) => {
                 std::thread::sleep(Duration::from_millis(100));
                 let k = self.configs.iter().position(|c| c.index == i).unwrap_or(0);
-                Err(format!(
-                    "{} failed: {}",
-                    self.name_of(i),
-                    self.children.list[k].stderr_tail(3).trim()
-                ))
+                Err(RunError::Failed {
+                    name: self.name_of(i),
+                    stderr: self.children.list[k].stderr_tail(3).trim().to_string(),
+                })
             }
             _ => {
                 std::thread::sleep(Duration::from_millis(100));
                 let k = self.children.first_exited().unwrap_or(0);
                 let c = &self.children.list[k];
-                Err(format!("{} exited: {}", c.name, c.stderr_tail(3).trim()))
+                Err(RunError::Exited {
+                    name: c.name.clone(),
+                    stderr: c.stderr_tail(3).trim().to_string(),
+                })
             }
         }
     }

@@ -15,16 +15,20 @@ use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, Command, Op, SETUP_SEQ, Wake};
 use cosync_core::schedule::Plan;
+use cosync_runtime::agent::AgentError;
+use cosync_runtime::barrier::OpenError;
 use cosync_runtime::barrier::{BarrierClient, WaitEnd};
+use cosync_runtime::plane::DataError;
 use cosync_runtime::plane::{ControlPlane, DataPlane, Publish, Take};
-use cosync_runtime::protocol::{AgentConfig, Hello, Start};
+use cosync_runtime::protocol::{AgentConfig, Hello, RunInfoError, Start};
 use cosync_runtime::transport::Transport;
+use cosync_runtime::wire::{ConfigError, StartLineError};
 
 use std::sync::Arc;
 
-use crate::remote::{self, Assignment, Channel, Down, Key, Sample, Up};
+use crate::remote::{self, Assignment, Channel, Down, Key, KeyError, Sample, Up};
 use crate::seal::{self, Frame, Opened, Opener, Sealer};
-use crate::zenoh_link::Link;
+use crate::zenoh_link::{Link, LinkError};
 
 #[derive(clap::Args, Debug)]
 pub struct RelayArgs {
@@ -48,23 +52,103 @@ pub struct RelayArgs {
     pub forward: String,
 }
 
-/// Why a relay stopped.
+/// Why a relay stopped. Each names the host (`host NAME (ENDPOINT)`) where one is involved.
 #[derive(Debug, thiserror::Error)]
 pub enum RelayError {
-    #[error("{0}")]
-    Msg(String),
-}
-
-fn msg(s: impl Into<String>) -> RelayError {
-    RelayError::Msg(s.into())
+    #[error("bad index list {list:?}")]
+    BadIndexList { list: String },
+    #[error("reading the configuration: {0}")]
+    ReadConfig(#[source] std::io::Error),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("configuration of participant {got} where {expected} was expected")]
+    WrongConfig { got: usize, expected: usize },
+    #[error("no participants")]
+    NoParticipants,
+    #[error("no link")]
+    NoLink,
+    #[error("no barrier")]
+    NoBarrier,
+    #[error(transparent)]
+    Key(#[from] KeyError),
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error("connecting to {host}: {source}")]
+    Connect { host: String, source: LinkError },
+    /// Sending to the host failed.
+    #[error("{host}: {source}")]
+    Send { host: String, source: LinkError },
+    #[error(
+        "{host} answered with a challenge this coordinator's key {} does not verify: the coordinator does not hold this host's key (or another party answered)",
+        key_file.display()
+    )]
+    ForgedChallenge { host: String, key_file: PathBuf },
+    #[error("{host} did not answer the challenge in time")]
+    NoChallenge { host: String },
+    #[error("{host} did not answer {what} in time")]
+    NoAnswer { host: String, what: String },
+    #[error("{host} is gone: its Zenoh session closed while waiting for {what}")]
+    Closed { host: String, what: String },
+    #[error("{host} is gone: no sign of it for {silent_s:.1} s while waiting for {what}")]
+    Silent {
+        host: String,
+        silent_s: f64,
+        what: String,
+    },
+    #[error("{host}: a message was lost (expected number {expected}, got {got})")]
+    Lost {
+        host: String,
+        expected: u64,
+        got: u64,
+    },
+    /// The host refused or failed to start the participants; `message` is its own.
+    #[error("{host} refused the participants: {message}")]
+    Refused { host: String, message: String },
+    /// The host reported a failure; `message` is its own.
+    #[error("on {host}: {message}")]
+    FailedOn { host: String, message: String },
+    /// The host reported a failure at command `what`; `message` is its own.
+    #[error("on {host} at {what}: {message}")]
+    FailedAt {
+        host: String,
+        what: String,
+        message: String,
+    },
+    #[error("{host}: unexpected {got:?}")]
+    Unexpected { host: String, got: Box<Up> },
+    #[error("{host} sent {got:?} between commands")]
+    BetweenCommands { host: String, got: Box<Up> },
+    #[error("{host} sent a sample of participant {participant}, which it does not run")]
+    ForeignSample { host: String, participant: u32 },
+    #[error("hello: {0}")]
+    Hello(#[source] serde_json::Error),
+    #[error(transparent)]
+    Json(serde_json::Error),
+    #[error("writing the hellos: {0}")]
+    WriteHellos(#[source] std::io::Error),
+    #[error("reading start: {0}")]
+    ReadStart(#[source] std::io::Error),
+    #[error("start line: {0}")]
+    StartLine(#[source] StartLineError),
+    #[error(transparent)]
+    Agent(#[from] AgentError),
+    #[error(transparent)]
+    RunInfo(#[from] RunInfoError),
+    #[error(transparent)]
+    Barrier(#[from] OpenError),
+    #[error(transparent)]
+    Data(#[from] DataError),
+    #[error("protocol: expected {expected:?}, the coordinator sent {got:?}")]
+    Sequence { expected: Command, got: Command },
 }
 
 fn indices(list: &str) -> Result<Vec<usize>, RelayError> {
     list.split(',')
         .filter(|s| !s.is_empty())
         .map(|s| {
-            s.parse()
-                .map_err(|_| msg(format!("bad index list {list:?}")))
+            s.parse().map_err(|_| RelayError::BadIndexList {
+                list: list.to_string(),
+            })
         })
         .collect()
 }
@@ -114,20 +198,18 @@ fn read_configs(args: &RelayArgs) -> Result<Vec<AgentConfig>, RelayError> {
     let mut configs = Vec::with_capacity(members.len());
     for &m in &members {
         let mut line = String::new();
-        stdin
-            .read_line(&mut line)
-            .map_err(|e| msg(format!("reading the configuration: {e}")))?;
-        let c = AgentConfig::from_line(&line).map_err(|e| msg(e.to_string()))?;
+        stdin.read_line(&mut line).map_err(RelayError::ReadConfig)?;
+        let c = AgentConfig::from_line(&line)?;
         if c.index != m {
-            return Err(msg(format!(
-                "configuration of participant {} where {m} was expected",
-                c.index
-            )));
+            return Err(RelayError::WrongConfig {
+                got: c.index,
+                expected: m,
+            });
         }
         configs.push(c);
     }
     if configs.is_empty() {
-        return Err(msg("no participants"));
+        return Err(RelayError::NoParticipants);
     }
     Ok(configs)
 }
@@ -178,7 +260,7 @@ impl Inbox {
     /// The next authentic message other than a beat, waiting at most `within`; an error when
     /// the host is gone: silent for [`remote::SILENCE`], or for [`remote::GONE_GRACE`] after
     /// its token was withdrawn, or a message of it was lost. `what` is what was awaited.
-    fn poll(&mut self, within: Duration, what: &str) -> Result<Option<Up>, String> {
+    fn poll(&mut self, within: Duration, what: &str) -> Result<Option<Up>, RelayError> {
         let deadline = Instant::now() + within;
         // At most this many frames per call: a flood of garbage cannot keep the caller here.
         let mut budget = 10_000;
@@ -200,18 +282,18 @@ impl Inbox {
                 && self.last < at
                 && at.elapsed() > remote::GONE_GRACE
             {
-                return Err(format!(
-                    "{} is gone: its Zenoh session closed while waiting for {what}",
-                    self.host
-                ));
+                return Err(RelayError::Closed {
+                    host: self.host.clone(),
+                    what: what.to_string(),
+                });
             }
             let silent = self.last.elapsed();
             if silent > remote::SILENCE {
-                return Err(format!(
-                    "{} is gone: no sign of it for {:.1} s while waiting for {what}",
-                    self.host,
-                    silent.as_secs_f64()
-                ));
+                return Err(RelayError::Silent {
+                    host: self.host.clone(),
+                    silent_s: silent.as_secs_f64(),
+                    what: what.to_string(),
+                });
             }
             // Drain what is queued; then stop at the deadline.
             if (got.is_none() || budget <= 0) && Instant::now() >= deadline {
@@ -221,7 +303,7 @@ impl Inbox {
     }
 
     /// Opens one frame of the up key: the message, or `None` for one that is ignored.
-    fn open(&mut self, bytes: &[u8]) -> Result<Option<Up>, String> {
+    fn open(&mut self, bytes: &[u8]) -> Result<Option<Up>, RelayError> {
         let Some(Frame::Sealed(sealed)) = seal::parse(bytes) else {
             self.opener.reject();
             return Ok(None);
@@ -239,10 +321,11 @@ impl Inbox {
                 }
             },
             Opened::Rejected => Ok(None),
-            Opened::Lost { expected, got } => Err(format!(
-                "{}: a message was lost (expected number {expected}, got {got})",
-                self.host
-            )),
+            Opened::Lost { expected, got } => Err(RelayError::Lost {
+                host: self.host.clone(),
+                expected,
+                got,
+            }),
         }
     }
 }
@@ -263,22 +346,27 @@ impl Relay<'_> {
     }
 
     fn put(&self, m: &Down) -> Result<(), RelayError> {
-        let down = self.down.as_ref().ok_or_else(|| msg("no link"))?;
-        down.send(m)
-            .map_err(|e| msg(format!("{}: {e}", self.host())))
+        let down = self.down.as_ref().ok_or(RelayError::NoLink)?;
+        down.send(m).map_err(|source| RelayError::Send {
+            host: self.host(),
+            source,
+        })
     }
 
     /// The next message of the host; errors when the host is gone or `deadline` passes.
     /// `what` says what was awaited, for the message.
     fn next(&mut self, deadline: Option<Instant>, what: &str) -> Result<Up, RelayError> {
         let host = self.host();
-        let inbox = self.inbox.as_mut().ok_or_else(|| msg("no link"))?;
+        let inbox = self.inbox.as_mut().ok_or(RelayError::NoLink)?;
         loop {
-            if let Some(m) = inbox.poll(remote::BEAT, what).map_err(msg)? {
+            if let Some(m) = inbox.poll(remote::BEAT, what)? {
                 return Ok(m);
             }
             if deadline.is_some_and(|d| Instant::now() > d) {
-                return Err(msg(format!("{host} did not answer {what} in time")));
+                return Err(RelayError::NoAnswer {
+                    host,
+                    what: what.to_string(),
+                });
             }
         }
     }
@@ -286,16 +374,17 @@ impl Relay<'_> {
     /// Connects, waits for a challenge that the host key verifies (resending `Open` each
     /// second), derives the session's keys, and hands over the assignment sealed; the host's
     /// hellos.
-    fn open_session(&mut self) -> Result<Vec<String>, RelayError> {
-        let key = Key::read(&self.args.key_file).map_err(|e| msg(e.to_string()))?;
+    fn open_session(&mut self) -> Result<Vec<Hello>, RelayError> {
+        let key = Key::read(&self.args.key_file)?;
         let (host, session) = (self.args.host.clone(), self.session.clone());
-        let mut link = Link::connect(&self.args.connect)
-            .map_err(|e| msg(format!("connecting to {}: {e}", self.host())))?;
+        let mut link = Link::connect(&self.args.connect).map_err(|source| RelayError::Connect {
+            host: self.host(),
+            source,
+        })?;
         let up = remote::up_key(&host, &session);
         link.subscribe(&up)
             .and_then(|_| link.watch_alive(&remote::host_alive_key(&host)))
-            .and_then(|_| link.declare_alive(&remote::session_alive_key(&host, &session)))
-            .map_err(|e| msg(e.to_string()))?;
+            .and_then(|_| link.declare_alive(&remote::session_alive_key(&host, &session)))?;
         let link = Arc::new(link);
         let mut relay_nonce = [0u8; seal::NONCE];
         remote::random(&mut relay_nonce);
@@ -306,7 +395,10 @@ impl Relay<'_> {
         let host_nonce = loop {
             if asked.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
                 link.put(&down_key, seal::open_frame(&relay_nonce))
-                    .map_err(|e| msg(format!("{}: {e}", self.host())))?;
+                    .map_err(|source| RelayError::Send {
+                        host: self.host(),
+                        source,
+                    })?;
                 asked = Some(Instant::now());
             }
             if let Some((k, bytes)) = link.recv(Duration::from_millis(100))
@@ -326,17 +418,13 @@ impl Relay<'_> {
                 forged_at.get_or_insert_with(Instant::now);
             }
             if forged_at.is_some_and(|t| t.elapsed() > Duration::from_secs(1)) {
-                return Err(msg(format!(
-                    "{} answered with a challenge this coordinator's key {} does not verify: the coordinator does not hold this host's key (or another party answered)",
-                    self.host(),
-                    self.args.key_file.display()
-                )));
+                return Err(RelayError::ForgedChallenge {
+                    host: self.host(),
+                    key_file: self.args.key_file.clone(),
+                });
             }
             if started.elapsed() > Duration::from_secs(10) {
-                return Err(msg(format!(
-                    "{} did not answer the challenge in time",
-                    self.host()
-                )));
+                return Err(RelayError::NoChallenge { host: self.host() });
             }
         };
         let keys = seal::derive(&key.0, &host, &session, &relay_nonce, &host_nonce);
@@ -371,7 +459,10 @@ impl Relay<'_> {
         };
         let plain = remote::encode(&assignment);
         down.send_with(|s| s.seal_auth(&relay_nonce, &host_nonce, &plain))
-            .map_err(|e| msg(format!("{}: {e}", self.host())))?;
+            .map_err(|source| RelayError::Send {
+                host: self.host(),
+                source,
+            })?;
         down.beat(Down::Beat);
         self.down = Some(down);
         let within = Some(Instant::now() + Duration::from_secs(30));
@@ -385,43 +476,48 @@ impl Relay<'_> {
                     hostname,
                 } if lines.len() == self.configs.len() => {
                     self.remote = Some((pids, netns, hostname));
-                    return Ok(lines);
+                    return lines
+                        .iter()
+                        .map(|l| Hello::from_line(l).map_err(RelayError::Hello))
+                        .collect();
                 }
                 Up::Refused { message } | Up::Failed { message } => {
-                    return Err(msg(format!(
-                        "{} refused the participants: {message}",
-                        self.host()
-                    )));
+                    return Err(RelayError::Refused {
+                        host: self.host(),
+                        message,
+                    });
                 }
-                other => return Err(msg(format!("{}: unexpected {other:?}", self.host()))),
+                other => {
+                    return Err(RelayError::Unexpected {
+                        host: self.host(),
+                        got: Box::new(other),
+                    });
+                }
             }
         }
     }
 
     /// The handshake with the coordinator on the members' behalf: their hellos as one line,
     /// then one start line each, which go on to the host.
-    fn handshake(&mut self, hellos: Vec<String>) -> Result<Vec<Start>, RelayError> {
+    fn handshake(&mut self, hellos: Vec<Hello>) -> Result<Vec<Start>, RelayError> {
         let mut answered = Vec::with_capacity(hellos.len());
-        for (line, c) in hellos.iter().zip(self.configs) {
-            let mut hello = Hello::from_line(line).map_err(|e| msg(format!("hello: {e}")))?;
+        for (mut hello, c) in hellos.into_iter().zip(self.configs) {
             hello.secret = c.run.secret.clone();
             answered.push(hello.to_line());
         }
-        let line = serde_json::to_string(&answered).map_err(|e| msg(e.to_string()))?;
+        let line = serde_json::to_string(&answered).map_err(RelayError::Json)?;
         let mut out = std::io::stdout().lock();
         writeln!(out, "{line}")
             .and_then(|_| out.flush())
-            .map_err(|e| msg(format!("writing the hellos: {e}")))?;
+            .map_err(RelayError::WriteHellos)?;
         drop(out);
         let mut lines = Vec::new();
         let mut starts = Vec::new();
         let mut stdin = std::io::stdin().lock();
         for _ in self.configs {
             let mut line = String::new();
-            stdin
-                .read_line(&mut line)
-                .map_err(|e| msg(format!("reading start: {e}")))?;
-            starts.push(Start::from_line(&line).map_err(|e| msg(format!("start line: {e}")))?);
+            stdin.read_line(&mut line).map_err(RelayError::ReadStart)?;
+            starts.push(Start::from_line(&line).map_err(RelayError::StartLine)?);
             lines.push(line.trim_end().to_string());
         }
         self.put(&Down::Start { lines })?;
@@ -430,27 +526,34 @@ impl Relay<'_> {
 
     fn serve(&mut self) -> Result<(), RelayError> {
         let first = &self.configs[0];
-        cosync_runtime::agent::bind_to_coordinator(first.run.coordinator_pid)
-            .map_err(|e| msg(e.to_string()))?;
+        cosync_runtime::agent::bind_to_coordinator(first.run.coordinator_pid)?;
         let hellos = self.open_session()?;
         let starts = self.handshake(hellos)?;
 
         // The members' own ends of the coordinator's planes.
-        let run = first.run.run_id().map_err(|e| msg(e.to_string()))?;
-        let secret = first.run.secret_words().map_err(|e| msg(e.to_string()))?;
+        let run = first.run.run_id()?;
+        let secret = first.run.secret_words()?;
         for c in self.configs {
-            let b = BarrierClient::open(std::path::Path::new(&c.run.barrier), secret, c.index)
-                .map_err(|e| msg(e.to_string()))?;
+            let b = BarrierClient::open(std::path::Path::new(&c.run.barrier), secret, c.index)?;
             self.barriers.push(b);
         }
         let node = format!("relay-{}-{}", self.args.host, std::process::id());
-        let plane = Transport::participant(&first.run.location, &node, run)
-            .map_err(|e| msg(e.to_string()))?;
+        let plane = Transport::participant(&first.run.location, &node, run)?;
         let ports = self.ports(&plane, &starts)?;
         match self.next(Some(Instant::now() + Duration::from_secs(30)), "setup")? {
             Up::Done { seq: SETUP_SEQ, .. } => {}
-            Up::Failed { message } => return Err(msg(format!("on {}: {message}", self.host()))),
-            other => return Err(msg(format!("{}: unexpected {other:?}", self.host()))),
+            Up::Failed { message } => {
+                return Err(RelayError::FailedOn {
+                    host: self.host(),
+                    message,
+                });
+            }
+            other => {
+                return Err(RelayError::Unexpected {
+                    host: self.host(),
+                    got: Box::new(other),
+                });
+            }
         }
         self.done_by(|_| true, SETUP_SEQ);
 
@@ -482,10 +585,7 @@ impl Relay<'_> {
             }
             let mut samples = Vec::new();
             for input in &ports.inputs {
-                while let Some(tag) = input
-                    .take_any(&mut buf, Duration::ZERO)
-                    .map_err(|e| msg(e.to_string()))?
-                {
+                while let Some(tag) = input.take_any(&mut buf, Duration::ZERO)? {
                     samples.push(Sample::new(tag.source, tag.step, tag.stage, &buf));
                 }
             }
@@ -515,7 +615,11 @@ impl Relay<'_> {
                         records,
                     } if seq == cmd.seq => break (outputs, records),
                     Up::Failed { message } => {
-                        return Err(msg(format!("on {} at {what}: {message}", self.host())));
+                        return Err(RelayError::FailedAt {
+                            host: self.host(),
+                            what,
+                            message,
+                        });
                     }
                     _ => continue,
                 }
@@ -524,15 +628,13 @@ impl Relay<'_> {
             self.counts.records += records.len() as u64;
             for (list, kind) in [(&outputs, &ports.outputs), (&records, &ports.records)] {
                 for s in list {
-                    let port = kind.get(&s.source).ok_or_else(|| {
-                        msg(format!(
-                            "{} sent a sample of participant {}, which it does not run",
-                            self.host(),
-                            s.source
-                        ))
-                    })?;
-                    port.publish(s.step, s.stage, &s.values())
-                        .map_err(|e| msg(e.to_string()))?;
+                    let port = kind
+                        .get(&s.source)
+                        .ok_or_else(|| RelayError::ForeignSample {
+                            host: self.host(),
+                            participant: s.source,
+                        })?;
+                    port.publish(s.step, s.stage, &s.values())?;
                 }
             }
             if cmd.op == Op::Exit {
@@ -556,7 +658,6 @@ impl Relay<'_> {
         Ports<<Transport as DataPlane>::Publisher, <Transport as DataPlane>::Subscriber>,
         RelayError,
     > {
-        let e = |e: cosync_runtime::plane::DataError| msg(e.to_string());
         let members: Vec<usize> = self.configs.iter().map(|c| c.index).collect();
         let mut ports = Ports {
             outputs: BTreeMap::new(),
@@ -567,21 +668,15 @@ impl Relay<'_> {
         for (c, start) in self.configs.iter().zip(starts) {
             let i = c.index as u32;
             if self.forward.contains(&c.index) {
-                ports
-                    .outputs
-                    .insert(i, plane.publisher(&start.output, i).map_err(e)?);
+                ports.outputs.insert(i, plane.publisher(&start.output, i)?);
             }
-            ports
-                .records
-                .insert(i, plane.publisher(&start.records, i).map_err(e)?);
+            ports.records.insert(i, plane.publisher(&start.records, i)?);
             for (w, &src) in start.inputs.iter().zip(&c.participant.inputs) {
                 if members.contains(&src) || sources.contains(&src) {
                     continue;
                 }
                 sources.push(src);
-                ports
-                    .inputs
-                    .push(plane.subscriber(&w.service, &w.source).map_err(e)?);
+                ports.inputs.push(plane.subscriber(&w.service, &w.source)?);
             }
         }
         Ok(ports)
@@ -596,26 +691,32 @@ impl Relay<'_> {
     ) -> Result<bool, RelayError> {
         let pid = self.configs[0].run.coordinator_pid;
         let host_name = self.host();
-        let inbox = self.inbox.as_mut().ok_or_else(|| msg("no link"))?;
-        let barrier = self.barriers.first().ok_or_else(|| msg("no barrier"))?;
+        let inbox = self.inbox.as_mut().ok_or(RelayError::NoLink)?;
+        let barrier = self.barriers.first().ok_or(RelayError::NoBarrier)?;
         let got = barrier.wait_for(wake.group(), cmd.seq, slice, || {
             // Beats arrive while waiting: they are signs of life; a silent host is given up.
             match inbox.poll(Duration::ZERO, "the coordinator's next command")? {
                 None => {}
-                Some(Up::Failed { message }) => return Err(format!("on {host_name}: {message}")),
+                Some(Up::Failed { message }) => {
+                    return Err(RelayError::FailedOn {
+                        host: host_name.clone(),
+                        message,
+                    });
+                }
                 Some(other) => {
-                    return Err(format!("{host_name} sent {other:?} between commands"));
+                    return Err(RelayError::BetweenCommands {
+                        host: host_name.clone(),
+                        got: Box::new(other),
+                    });
                 }
             }
-            cosync_runtime::agent::bind_to_coordinator(pid).map_err(|e| e.to_string())
+            Ok(cosync_runtime::agent::bind_to_coordinator(pid)?)
         });
         match got {
             Ok(got) if got.seq == cmd.seq && got.op == cmd.op => Ok(true),
-            Ok(got) => Err(msg(format!(
-                "protocol: expected {cmd:?}, the coordinator sent {got:?}"
-            ))),
+            Ok(got) => Err(RelayError::Sequence { expected: cmd, got }),
             Err(WaitEnd::Stopped) => Ok(false),
-            Err(WaitEnd::Abandoned(why)) => Err(msg(why)),
+            Err(WaitEnd::Abandoned(why)) => Err(why),
         }
     }
 

@@ -16,11 +16,17 @@ pub use zenoh;
 
 /// A failure of the Zenoh session.
 #[derive(Debug, thiserror::Error)]
-#[error("zenoh: {0}")]
-pub struct LinkError(String);
+pub enum LinkError {
+    /// A configuration key that Zenoh refused.
+    #[error("zenoh: configuring {key}: {source}")]
+    Config { key: String, source: zenoh::Error },
+    /// Opening the session, declaring on it or putting on it failed.
+    #[error("zenoh: {0}")]
+    Session(zenoh::Error),
+}
 
-fn err(e: impl std::fmt::Display) -> LinkError {
-    LinkError(e.to_string())
+fn err(e: zenoh::Error) -> LinkError {
+    LinkError::Session(e)
 }
 
 /// What [`Link::watch_alive`] appends to the key of a withdrawn token (not a valid key
@@ -46,7 +52,10 @@ fn config(mode: &str, listen: &[&str], connect: &[&str]) -> Result<zenoh::Config
     let list = |v: &[&str]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
     let set = |c: &mut zenoh::Config, key: &str, value: String| {
         c.insert_json5(key, &value)
-            .map_err(|e| LinkError(format!("configuring {key}: {e}")))
+            .map_err(|source| LinkError::Config {
+                key: key.to_string(),
+                source,
+            })
     };
     set(&mut c, "mode", format!("\"{mode}\""))?;
     set(&mut c, "listen/endpoints", list(listen))?;
@@ -75,7 +84,10 @@ impl Link {
             ("transport/unicast/accept_timeout", "5000".to_string()),
         ] {
             c.insert_json5(key, &value)
-                .map_err(|e| LinkError(format!("configuring {key}: {e}")))?;
+                .map_err(|source| LinkError::Config {
+                    key: key.to_string(),
+                    source,
+                })?;
         }
         Self::open(c)
     }

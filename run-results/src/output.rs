@@ -554,7 +554,7 @@ impl Drop for SummaryReserve {
 }
 
 /// `summary.json`'s text ([`Summary::text`]).
-fn summary_text(summary: &Summary) -> std::io::Result<String> {
+fn summary_text(summary: &Summary) -> Result<String, std::io::Error> {
     summary.text().map_err(std::io::Error::other)
 }
 

@@ -149,8 +149,8 @@ impl ResultsDir {
     }
 
     /// Moves an earlier run's results into `previous/` (and removes a summary left half
-    /// written); returns what was moved, for the note on stderr.
-    pub fn move_aside(&mut self) -> Result<Vec<String>, DirError> {
+    /// written); returns what was moved, relative to the directory, for the note on stderr.
+    pub fn move_aside(&mut self) -> Result<Vec<PathBuf>, DirError> {
         let io = |p: &Path, source: std::io::Error| DirError::MoveAside {
             path: p.to_path_buf(),
             source,
@@ -191,7 +191,7 @@ impl ResultsDir {
         }
         sync_dir(&previous).map_err(|e| io(&previous, e))?;
         sync_dir(&self.dir).map_err(|e| io(&self.dir, e))?;
-        Ok(found)
+        Ok(found.into_iter().map(PathBuf::from).collect())
     }
 
     /// Nothing was run after all (bad input found late, exit code 2): puts back what
@@ -356,7 +356,7 @@ mod tests {
         let moved = dir.move_aside().unwrap();
         assert_eq!(
             moved,
-            ["summary.json", "trajectory.csv", "logs/node1.stderr"]
+            ["summary.json", "trajectory.csv", "logs/node1.stderr"].map(PathBuf::from)
         );
         assert!(!out.join("summary.json").exists());
         assert!(!out.join(".summary.json.tmp").exists());

@@ -66,10 +66,11 @@ pub fn describe(found: &Inspection, path: &str) -> String {
     )
 }
 
-/// `coordinator check`'s lines for the topology's FMU plants, read from their
-/// modelDescription.xml (nothing is loaded or run); a bad FMU is bad input (exit 2).
-pub fn topology_lines(topology: &Topology) -> Result<Vec<String>, FmuCheckError> {
-    let mut lines = Vec::new();
+/// `coordinator check`'s lines for the topology's FMU plants (each indented and ending in a
+/// line end), read from their modelDescription.xml (nothing is loaded or run); a bad FMU is
+/// bad input (exit 2).
+pub fn topology_lines(topology: &Topology) -> Result<String, FmuCheckError> {
+    let mut lines = String::new();
     for (i, node) in topology.nodes.iter().enumerate() {
         let PlantKind::Custom(agent) = &node.plant.kind else {
             continue;
@@ -85,8 +86,8 @@ pub fn topology_lines(topology: &Topology) -> Result<Vec<String>, FmuCheckError>
         let params = FmuPlantParams::from_json(&agent.params).map_err(|e| bad(e.into()))?;
         let found =
             cosync_fmu::inspect_as_run(&params, agent.x0.as_deref()).map_err(|e| bad(e.into()))?;
-        lines.push(format!(
-            "node {}: {}",
+        lines.push_str(&format!(
+            "  node {}: {}\n",
             i + 1,
             describe(&found, &params.path)
         ));
@@ -96,12 +97,11 @@ pub fn topology_lines(topology: &Topology) -> Result<Vec<String>, FmuCheckError>
 
 /// Inserts [`topology_lines`] after the report's first line (the topology's name).
 pub fn add_to_report(topology: &Topology, report: &mut String) -> Result<(), FmuCheckError> {
-    let lines = topology_lines(topology)?;
-    if lines.is_empty() {
+    let text = topology_lines(topology)?;
+    if text.is_empty() {
         return Ok(());
     }
     let at = report.find('\n').map_or(report.len(), |i| i + 1);
-    let text: String = lines.iter().map(|l| format!("  {l}\n")).collect();
     report.insert_str(at, &text);
     Ok(())
 }

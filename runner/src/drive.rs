@@ -22,7 +22,7 @@ pub use crate::placement::RemoteAgent;
 pub use cosync_results::summary::{At, SetupPhases};
 
 use crate::rundir::RunDir;
-use crate::spawn::{Children, Launch, describe_status};
+use crate::spawn::{Children, Launch, NoLine, describe_status};
 
 /// Set by the Ctrl-C / SIGTERM handler: stop at the next step boundary.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -68,6 +68,22 @@ const AGENT_WAIT_SLICE_S: f64 = 0.2;
 const RECEIVE_PATIENCE: Duration = Duration::from_millis(200);
 /// What [`Children::read_lines`] says of a participant that did not answer in time.
 const HANDSHAKE_TIMEOUT: &str = "did not answer the handshake in time";
+
+/// Why a participant's hello line is missing.
+#[derive(Debug, Clone, thiserror::Error)]
+enum NoHello {
+    #[error(transparent)]
+    Line(#[from] NoLine),
+    /// A host's relay answered with something else than one hello per participant there.
+    #[error("answered with {line:?}, not {hellos} hellos")]
+    NotHellos { line: String, hellos: usize },
+}
+
+impl NoHello {
+    fn timed_out(&self) -> bool {
+        matches!(self, Self::Line(NoLine::TimedOut { .. }))
+    }
+}
 
 /// Where the participant executables are and how long to wait.
 pub struct Options {
@@ -720,9 +736,9 @@ impl<C: ControlHost> Run<'_, C> {
 
     /// Each participant's hello line from each child's one line: a host's relay answers
     /// with the hellos of all its participants, as one JSON array of lines.
-    fn per_participant(&self, lines: Vec<Result<String, String>>) -> Vec<Result<String, String>> {
-        let mut out: Vec<Result<String, String>> =
-            vec![Err("no answer".into()); self.network.participants.len()];
+    fn per_participant(&self, lines: Vec<Result<String, NoLine>>) -> Vec<Result<String, NoHello>> {
+        let mut out: Vec<Result<String, NoHello>> =
+            vec![Err(NoHello::Line(NoLine::NoAnswer)); self.network.participants.len()];
         for (c, line) in lines.into_iter().enumerate() {
             let members = &self.members[c];
             let relay = self
@@ -731,14 +747,17 @@ impl<C: ControlHost> Run<'_, C> {
                 .get(members[0])
                 .is_some_and(Option::is_some);
             if !relay {
-                out[members[0]] = line;
+                out[members[0]] = line.map_err(NoHello::from);
                 continue;
             }
-            let split = line.and_then(|l| {
+            let split = line.map_err(NoHello::from).and_then(|l| {
                 serde_json::from_str::<Vec<String>>(&l)
                     .ok()
                     .filter(|v| v.len() == members.len())
-                    .ok_or_else(|| format!("answered with {l:?}, not {} hellos", members.len()))
+                    .ok_or_else(|| NoHello::NotHellos {
+                        line: l.clone(),
+                        hellos: members.len(),
+                    })
             });
             match split {
                 Ok(hellos) => members
@@ -769,8 +788,8 @@ impl<C: ControlHost> Run<'_, C> {
         if let Some(i) = self.first_exited() {
             let why = match &lines[i] {
                 Ok(_) => "exited right after its hello".to_string(),
-                Err(why) if why == HANDSHAKE_TIMEOUT => "exited before answering".to_string(),
-                Err(why) => why.clone(),
+                Err(why) if why.timed_out() => "exited before answering".to_string(),
+                Err(why) => why.to_string(),
             };
             let e = self.fail_child(
                 i,
@@ -788,7 +807,7 @@ impl<C: ControlHost> Run<'_, C> {
                     .map_err(|e| self.blame(i, format!("its hello is not valid: {e}: {l:?}")))?,
                 Err(why) => {
                     // A child that closed its stdout is on its way out: wait for its status.
-                    let settle = if why == HANDSHAKE_TIMEOUT {
+                    let settle = if why.timed_out() {
                         Duration::ZERO
                     } else {
                         SETTLE

@@ -46,7 +46,7 @@ pub struct Server {
     /// order), whether it finished, hung or crashed.
     _extract: tempfile::TempDir,
     stdin: Option<ChildStdin>,
-    lines: mpsc::Receiver<std::io::Result<String>>,
+    lines: mpsc::Receiver<Result<String, std::io::Error>>,
     stderr: Arc<Mutex<String>>,
     layout: Layout,
     /// `node[1].plant.command` (`custom-plant`), for messages.

@@ -5,7 +5,6 @@
 //! [`check()`], [`sweep::sweep`].
 
 // The errors carry every part of their messages, and a run returns one once.
-#![allow(clippy::result_large_err)]
 
 pub mod api;
 pub mod cancel;

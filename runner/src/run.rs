@@ -961,7 +961,11 @@ fn prepare(
     if !moved.is_empty() {
         observer.message(&format!(
             "note: moved the previous run's results ({}) to {}",
-            moved.join(", "),
+            moved
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
             out.join(results_dir::PREVIOUS).display()
         ));
     }

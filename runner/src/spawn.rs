@@ -131,6 +131,22 @@ fn signal_name(sig: i32) -> Option<&'static str> {
     })
 }
 
+/// Why [`Children::read_lines`] got no line from a child.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum NoLine {
+    /// No line before the deadline; `said` is what the caller calls that.
+    #[error("{said}")]
+    TimedOut { said: &'static str },
+    #[error("no stdout")]
+    NoStdout,
+    #[error("closed its stdout before answering")]
+    Closed,
+    #[error("reading its stdout: {0}")]
+    Read(std::sync::Arc<std::io::Error>),
+    #[error("no answer")]
+    NoAnswer,
+}
+
 /// All children of a run.
 #[derive(Default)]
 pub struct Children {
@@ -201,16 +217,16 @@ impl Children {
 
     /// Reads one line from every child's stdout, until `deadline` or until `stop` returns
     /// true (looked at every 100 ms). A child that closes its stdout gets an `Err` with the
-    /// reason, one that does not answer in time `Err(timed_out)`.
+    /// reason, one that does not answer in time `Err(NoLine::TimedOut { said: timed_out })`.
     pub fn read_lines(
         &mut self,
         deadline: Instant,
         stop: impl Fn() -> bool,
-        timed_out: &str,
-    ) -> Vec<Result<String, String>> {
+        timed_out: &'static str,
+    ) -> Vec<Result<String, NoLine>> {
         let n = self.list.len();
         let mut bufs: Vec<Vec<u8>> = vec![Vec::new(); n];
-        let mut result: Vec<Option<Result<String, String>>> = (0..n).map(|_| None).collect();
+        let mut result: Vec<Option<Result<String, NoLine>>> = (0..n).map(|_| None).collect();
         loop {
             let pending: Vec<usize> = (0..n).filter(|&i| result[i].is_none()).collect();
             if pending.is_empty() {
@@ -219,7 +235,7 @@ impl Children {
             let now = Instant::now();
             if now >= deadline || stop() {
                 for i in pending {
-                    result[i] = Some(Err(timed_out.into()));
+                    result[i] = Some(Err(NoLine::TimedOut { said: timed_out }));
                 }
                 break;
             }
@@ -242,11 +258,11 @@ impl Children {
                     continue;
                 }
                 let Some(out) = self.list[i].stdout.as_mut() else {
-                    result[i] = Some(Err("no stdout".into()));
+                    result[i] = Some(Err(NoLine::NoStdout));
                     continue;
                 };
                 match out.read(&mut chunk) {
-                    Ok(0) => result[i] = Some(Err("closed its stdout before answering".into())),
+                    Ok(0) => result[i] = Some(Err(NoLine::Closed)),
                     Ok(len) => {
                         bufs[i].extend_from_slice(&chunk[..len]);
                         if let Some(pos) = bufs[i].iter().position(|&b| b == b'\n') {
@@ -254,13 +270,13 @@ impl Children {
                             result[i] = Some(Ok(line));
                         }
                     }
-                    Err(e) => result[i] = Some(Err(format!("reading its stdout: {e}"))),
+                    Err(e) => result[i] = Some(Err(NoLine::Read(std::sync::Arc::new(e)))),
                 }
             }
         }
         result
             .into_iter()
-            .map(|r| r.unwrap_or(Err("no answer".into())))
+            .map(|r| r.unwrap_or(Err(NoLine::NoAnswer)))
             .collect()
     }
 

@@ -289,16 +289,20 @@ impl Method {
     }
 }
 
-/// A method name that is none of the tableaux'.
+/// A method name that is none of the tableaux'; `name` is the name given.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method `{name}`: expected one of {names}", name = self.0, names = Method::names())]
-pub struct UnknownMethod(pub String);
+#[error("unknown method `{name}`: expected one of {names}", names = Method::names())]
+pub struct UnknownMethod {
+    pub name: String,
+}
 
 impl std::str::FromStr for Method {
     type Err = UnknownMethod;
 
     fn from_str(name: &str) -> Result<Self, UnknownMethod> {
-        Self::from_name(name).ok_or_else(|| UnknownMethod(name.to_string()))
+        Self::from_name(name).ok_or_else(|| UnknownMethod {
+            name: name.to_string(),
+        })
     }
 }
 

@@ -76,7 +76,7 @@ pub fn read_regular(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
 }
 
 /// [`read_regular`] as UTF-8 text.
-pub fn read_regular_to_string(path: &Path, limit: u64) -> io::Result<String> {
+pub fn read_regular_to_string(path: &Path, limit: u64) -> Result<String, io::Error> {
     String::from_utf8(read_regular(path, limit)?)
         .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e.utf8_error()))
 }

@@ -59,7 +59,7 @@ impl Archive {
         let names = zip
             .file_names()
             .map(|name| name.map(|n| n.into_owned()))
-            .collect::<Result<Vec<String>, _>>()
+            .collect::<Result<Vec<_>, _>>()
             .map_err(not_a_zip)?;
         check_declared_sizes(&shown, &mut zip, &names)?;
         Ok(Self {

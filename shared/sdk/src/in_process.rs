@@ -11,11 +11,15 @@ use cosync_runtime::in_process::Request;
 
 use crate::sdk::{ConfigError, PlantModel, SdkError, plant_element};
 
-/// Runs `request`; on an error, the participant it concerns (when one does) and the error.
-pub(crate) fn serve<P, F, E>(
-    request: &Request,
-    build: &mut F,
-) -> Result<(), (Option<String>, SdkError)>
+/// Why an in-process run of custom plants failed, and which participant it concerns (when one
+/// does).
+pub(crate) struct Failed {
+    pub participant: Option<String>,
+    pub source: SdkError,
+}
+
+/// Runs `request`.
+pub(crate) fn serve<P, F, E>(request: &Request, build: &mut F) -> Result<(), Failed>
 where
     P: PlantModel + 'static,
     F: FnMut(&serde_json::Value) -> Result<P, E>,
@@ -28,8 +32,10 @@ where
         let element: Box<dyn Element> = match p.element.build() {
             Some(built_in) => built_in,
             None if p.kind == ParticipantKind::Plant => {
-                let (x0, element) =
-                    plant_element(p, &mut *build).map_err(|e| (Some(p.name.clone()), e.into()))?;
+                let (x0, element) = plant_element(p, &mut *build).map_err(|e| Failed {
+                    participant: Some(p.name.clone()),
+                    source: e.into(),
+                })?;
                 p.x0 = x0;
                 Box::new(element)
             }
@@ -39,11 +45,18 @@ where
                     runs: "plant",
                     got: "edge",
                 };
-                return Err((Some(p.name.clone()), refused.into()));
+                return Err(Failed {
+                    participant: Some(p.name.clone()),
+                    source: refused.into(),
+                });
             }
         };
         elements.push(element);
     }
-    cosync_runtime::in_process::serve(run, &participants, elements, request.params())
-        .map_err(|e| (None, e.into()))
+    cosync_runtime::in_process::serve(run, &participants, elements, request.params()).map_err(|e| {
+        Failed {
+            participant: None,
+            source: e.into(),
+        }
+    })
 }

@@ -644,11 +644,9 @@ where
             program: program.clone(),
             source,
         })?;
-        return crate::in_process::serve(&request, &mut build).map_err(|(participant, source)| {
-            Exit::Failed {
-                participant: participant.unwrap_or(program),
-                source,
-            }
+        return crate::in_process::serve(&request, &mut build).map_err(|failed| Exit::Failed {
+            participant: failed.participant.unwrap_or(program),
+            source: failed.source,
         });
     }
     let config = agent::parse_config(&line).map_err(|source| Exit::Unreadable {

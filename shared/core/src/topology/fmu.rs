@@ -39,10 +39,20 @@ pub struct FmuPlantParams {
     pub x0_uniform: Option<(f64, f64)>,
 }
 
-/// Why a custom plant's `params` are not [`FmuPlantParams`].
+/// Why a custom plant's `params` are not [`FmuPlantParams`]: `key` is the key at fault.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("FMU plant parameters: {0}")]
-pub struct FmuParamsError(String);
+pub enum FmuParamsError {
+    #[error("FMU plant parameters: `{key}` must be a string")]
+    NotAString { key: String },
+    #[error("FMU plant parameters: parameter `{key}` must be a number")]
+    NotANumber { key: String },
+    #[error("FMU plant parameters: `parameters` must be a table")]
+    NotATable,
+    #[error("FMU plant parameters: `{key}` must be a string or an array of strings")]
+    NotNames { key: String },
+    #[error("FMU plant parameters: `x0_uniform` must be [lo, hi]")]
+    NotARange,
+}
 
 impl FmuPlantParams {
     pub fn to_json(&self) -> serde_json::Value {
@@ -75,7 +85,7 @@ impl FmuPlantParams {
             v.get(key)
                 .and_then(|s| s.as_str())
                 .map(str::to_string)
-                .ok_or_else(|| FmuParamsError(format!("`{key}` must be a string")))
+                .ok_or_else(|| FmuParamsError::NotAString { key: key.into() })
         };
         let parameters = match v.get("parameters") {
             Some(serde_json::Value::Object(m)) => m
@@ -83,14 +93,14 @@ impl FmuPlantParams {
                 .map(|(k, x)| {
                     x.as_f64()
                         .map(|x| (k.clone(), x))
-                        .ok_or_else(|| FmuParamsError(format!("parameter `{k}` must be a number")))
+                        .ok_or_else(|| FmuParamsError::NotANumber { key: k.clone() })
                 })
                 .collect::<Result<_, _>>()?,
             None => Vec::new(),
-            Some(_) => return Err(FmuParamsError("`parameters` must be a table".into())),
+            Some(_) => return Err(FmuParamsError::NotATable),
         };
-        let names = |key: &str| -> Result<Option<Vec<String>>, FmuParamsError> {
-            let bad = || FmuParamsError(format!("`{key}` must be a string or an array of strings"));
+        let names = |key: &str| {
+            let bad = || FmuParamsError::NotNames { key: key.into() };
             match v.get(key) {
                 None | Some(serde_json::Value::Null) => Ok(None),
                 Some(serde_json::Value::String(s)) => Ok(Some(vec![s.clone()])),
@@ -109,12 +119,11 @@ impl FmuPlantParams {
                     [lo, hi] => lo.as_f64().zip(hi.as_f64()),
                     _ => None,
                 });
-                Some(pair.ok_or_else(|| FmuParamsError("`x0_uniform` must be [lo, hi]".into()))?)
+                Some(pair.ok_or(FmuParamsError::NotARange)?)
             }
         };
-        let required = |key: &str| {
-            names(key)?.ok_or_else(|| FmuParamsError(format!("`{key}` must be a string")))
-        };
+        let required =
+            |key: &str| names(key)?.ok_or_else(|| FmuParamsError::NotAString { key: key.into() });
         Ok(Self {
             path: text("path")?,
             input: required("input")?,
