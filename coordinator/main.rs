@@ -5,10 +5,16 @@
 //! (nothing was run), 130 interrupted (Ctrl-C or SIGTERM; results so far are kept).
 
 // The built-in agents' `main`, which `__agent` runs (agents/builtin.rs).
+mod bench;
 #[path = "../agents/builtin.rs"]
 mod builtin;
 mod check;
+mod check_agent;
+#[cfg(feature = "fmi")]
+mod check_fmu;
 mod error;
+#[cfg(feature = "multi-host")]
+mod host;
 mod plot;
 mod run;
 mod sweep;
@@ -17,12 +23,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use cosync_bench::{bench, floor};
-use cosync_conformance::check_agent;
-#[cfg(feature = "fmi")]
-use cosync_conformance::check_fmu;
-#[cfg(feature = "multi-host")]
-use cosync_multihost::{host, relay};
+use cosync_bench::floor;
 use cosync_runner::find;
 
 use crate::error::{Error, Outcome};
@@ -71,7 +72,7 @@ enum Command {
     /// Internal: the coordinator's relay of a participant on another host (spawned by `run`).
     #[cfg(feature = "multi-host")]
     #[command(name = "__relay", hide = true)]
-    Relay(relay::RelayArgs),
+    Relay(host::RelayArgs),
     /// Internal: one participant of the bare barrier floor (spawned by `bench`).
     #[command(name = "__floor-participant", hide = true)]
     FloorParticipant {
@@ -89,7 +90,7 @@ enum Command {
     /// coordinator; see runner/src/find.rs).
     #[command(name = "__agent", hide = true)]
     Agent {
-        kind: find::AgentKind,
+        kind: AgentArg,
         /// Print the build id and exit (read by `cosync_runtime::agent::main_builtin` itself).
         #[arg(long, hide = true)]
         build_id: bool,
@@ -100,11 +101,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before anything else, so that an agent started this way is the separate one exactly.
     if let Command::Agent { kind, .. } = cli.command {
-        agent_main(kind);
+        agent_main(kind.into());
     }
     #[cfg(feature = "multi-host")]
-    if let Command::Relay(args) = &cli.command {
-        return ExitCode::from(relay::main(args));
+    if let Command::Relay(args) = cli.command {
+        return ExitCode::from(cosync_multihost::relay::main(&args.into()));
     }
     // `run -q` prints nothing but errors, log warnings included (COSYNC_LOG still overrides).
     let level = match &cli.command {
@@ -126,10 +127,14 @@ fn main() -> ExitCode {
         Command::Plot(args) => plot::main(&args),
         Command::Sweep(args) => sweep::main(args),
         Command::Check(args) => check::main(args),
-        Command::CheckAgent(args) => check_agent::main(args).map_err(Error::from),
+        Command::CheckAgent(args) => {
+            cosync_conformance::check_agent::main(args.into()).map_err(Error::from)
+        }
         #[cfg(feature = "fmi")]
-        Command::CheckFmu(args) => check_fmu::main(args).map_err(Error::from),
-        Command::Bench(args) => cosync_bench::main(args).map_err(Error::from),
+        Command::CheckFmu(args) => {
+            cosync_conformance::check_fmu::main(args.into()).map_err(Error::from)
+        }
+        Command::Bench(args) => cosync_bench::main(args.into()).map_err(Error::from),
         Command::FloorParticipant {
             barrier,
             secret,
@@ -141,14 +146,32 @@ fn main() -> ExitCode {
         } => floor::participant(&barrier, &secret, index, stages, group, groups, next)
             .map(|()| Outcome::Success)
             .map_err(Error::from),
-        Command::Agent { kind, .. } => agent_main(kind),
+        Command::Agent { kind, .. } => agent_main(kind.into()),
         #[cfg(feature = "multi-host")]
-        Command::Host(args) => host::main(args).map_err(Error::from),
+        Command::Host(args) => cosync_multihost::host::main(args.into()).map_err(Error::from),
         #[cfg(feature = "multi-host")]
         Command::Relay(_) => unreachable!("handled above"),
     };
     // The one place that prints how a command ended and turns it into the exit code.
     error::report(result)
+}
+
+/// The built-in agent kinds, as the hidden subcommand `__agent` names them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum AgentArg {
+    Plant,
+    Exosystem,
+    Edge,
+}
+
+impl From<AgentArg> for find::AgentKind {
+    fn from(kind: AgentArg) -> Self {
+        match kind {
+            AgentArg::Plant => Self::Plant,
+            AgentArg::Exosystem => Self::Exosystem,
+            AgentArg::Edge => Self::Edge,
+        }
+    }
 }
 
 /// `coordinator __agent KIND`: what `plant-agent` and the others do, under their name, so

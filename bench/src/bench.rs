@@ -114,7 +114,7 @@ pub enum CaseError {
     Floor(#[from] floor::FloorError),
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum GraphKind {
     Ring,
@@ -124,7 +124,7 @@ pub enum GraphKind {
     Regular,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Control {
     /// Static diffusive node coupling `u = ρ` (one round per stage).
@@ -139,46 +139,33 @@ pub enum Control {
     Heavy,
 }
 
-#[derive(clap::Args, Debug)]
-pub struct BenchArgs {
+/// What `coordinator bench` measures (its options).
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
     /// Benchmark this topology file instead of generated ones.
-    #[arg(long)]
     pub topology: Option<PathBuf>,
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "ring")]
     pub graph: Vec<GraphKind>,
     /// Numbers of nodes, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "16,64")]
     pub n: Vec<usize>,
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "static")]
     pub control: Vec<Control>,
     /// Steps per run (h = 0.01).
-    #[arg(long, default_value_t = 1000)]
     pub steps: u64,
     /// Repetitions of each measurement; medians are reported.
-    #[arg(long, default_value_t = 3)]
     pub repeats: usize,
-    #[arg(long, default_value_t = 4)]
     pub degree: usize,
-    #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// State dimension of the `heavy` plants.
-    #[arg(long, default_value_t = 200)]
     pub heavy_dim: usize,
     /// Also write the results as JSON here.
-    #[arg(long)]
     pub json: Option<PathBuf>,
     /// One long run: records checked against the in-process run, RSS sampled.
-    #[arg(long)]
     pub stress: bool,
     /// Skip the bare barrier floor.
-    #[arg(long)]
     pub no_floor: bool,
     /// The cross-host case instead (feature `multi-host`): split fig2-left and a 2 × 32-node
     /// ring over a loopback host daemon, side by side with the single-host runs.
-    #[arg(long)]
     pub cross_host: bool,
     /// Nodes of the cross-host ring (half of them on the other host).
-    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(4..=4096))]
     pub cross_host_ring: u64,
 }
 
@@ -611,7 +598,7 @@ fn table(results: &[CaseResult]) -> String {
 }
 
 /// `coordinator bench` on one machine (`--cross-host`: [`crate::main`]).
-pub fn main(args: BenchArgs) -> Result<Outcome, BenchError> {
+pub fn main(args: BenchOptions) -> Result<Outcome, BenchError> {
     println!("{}", machine());
     if args.stress {
         return Ok(Outcome::Code(stress(&args)?));
@@ -695,7 +682,7 @@ pub fn main(args: BenchArgs) -> Result<Outcome, BenchError> {
 }
 
 /// `--stress`: the exit code is 1 when the records differ or RSS grew by 5 % or more.
-fn stress(args: &BenchArgs) -> Result<u8, BenchError> {
+fn stress(args: &BenchOptions) -> Result<u8, BenchError> {
     let n = args.n.first().copied().unwrap_or(128);
     let graph = args.graph.first().copied().unwrap_or(GraphKind::Ring);
     let control = args.control.first().copied().unwrap_or(Control::Static);

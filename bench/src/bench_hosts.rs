@@ -12,8 +12,8 @@ use cosync_core::network::Network;
 use cosync_core::reference::{self, RunParams};
 use cosync_core::topology::{HostSpec, Location, Placement, Topology};
 
-use crate::bench::{BenchArgs, Control, GraphKind, HashSink};
 use crate::bench::{BenchError, CrossHostError};
+use crate::bench::{BenchOptions, Control, GraphKind, HashSink};
 use crate::drive;
 use crate::error::Outcome;
 use crate::floor::percentile;
@@ -120,11 +120,11 @@ fn measure(
 
 /// `coordinator bench --cross-host`: the networks run on this host and split across a
 /// loopback host daemon.
-pub fn main(args: &BenchArgs) -> Result<Outcome, BenchError> {
+pub fn main(args: &BenchOptions) -> Result<Outcome, BenchError> {
     cross_host(args).map_err(BenchError::from)
 }
 
-fn cross_host(args: &BenchArgs) -> Result<Outcome, CrossHostError> {
+fn cross_host(args: &BenchOptions) -> Result<Outcome, CrossHostError> {
     let daemon = start_daemon()?;
     let host = HostSpec {
         name: "b".into(),

@@ -9,7 +9,7 @@ pub mod floor;
 pub mod probe;
 
 /// `coordinator bench`: on this machine, or with `--cross-host` across a loopback host.
-pub fn main(args: bench::BenchArgs) -> Result<error::Outcome, bench::BenchError> {
+pub fn main(args: bench::BenchOptions) -> Result<error::Outcome, bench::BenchError> {
     if args.cross_host && !args.stress {
         println!("{}", bench::machine());
         #[cfg(feature = "multi-host")]

@@ -292,30 +292,24 @@ impl std::fmt::Display for StdoutEnd {
     }
 }
 
-#[derive(clap::Args, Debug)]
-pub struct CheckAgentArgs {
+/// What `coordinator check-agent` checks, and how (its options).
+#[derive(Debug, Clone)]
+pub struct CheckAgentOptions {
     /// Check it as an edge element (inputs: the outputs y of its two endpoints) instead of
     /// a node plant.
-    #[arg(long)]
     pub edge: bool,
     /// The `params` table handed to the agent, as a JSON object.
-    #[arg(long, default_value = "{}")]
     pub params: String,
     /// Declare `feedthrough = true` in the agent's configuration, as the topology key does.
-    #[arg(long)]
     pub feedthrough: bool,
     /// The integration method of the scripted runs (`[simulation] method`: `euler`, `heun`,
     /// `rk3`, `rk4`), sent to the agent in its start line.
-    #[arg(long, default_value = "rk4")]
     pub method: Method,
     /// Steps of each scripted run (h = 0.01).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(2..=1000))]
     pub steps: u64,
     /// Seconds to wait for the handshake, for each stage and for the exit.
-    #[arg(long, default_value_t = 5.0, value_parser = crate::run::parse_stage_timeout)]
     pub timeout: f64,
     /// The agent's command and its arguments (after `--`).
-    #[arg(required = true, trailing_var_arg = true, allow_hyphen_values = true)]
     pub command: Vec<String>,
 }
 
@@ -1037,7 +1031,7 @@ fn check(script: &Script) -> Result<(), CheckError> {
 /// [`Outcome::Report`], a failure [`CheckAgentError::Fails`] (exit 1, its `FAIL` and `fail:`
 /// lines on stdout), bad usage [`CheckAgentError::Usage`] (exit 2); the coordinator prints
 /// them.
-pub fn main(args: CheckAgentArgs) -> Result<Outcome, CheckAgentError> {
+pub fn main(args: CheckAgentOptions) -> Result<Outcome, CheckAgentError> {
     let params: serde_json::Value = match serde_json::from_str(&args.params) {
         Ok(v @ serde_json::Value::Object(_)) => v,
         Ok(other) => return Err(UsageError::ParamsNotAnObject(other).into()),

@@ -48,28 +48,23 @@ impl cosync_core::exit::ExitStatus for CheckFmuError {
     }
 }
 
-#[derive(clap::Args)]
-pub struct CheckFmuArgs {
+/// What `coordinator check-fmu` loads, and how (its options).
+#[derive(Debug, Clone)]
+pub struct CheckFmuOptions {
     /// The `.fmu` file.
     pub fmu: PathBuf,
     /// The input variable that would receive u + d (default: the FMU's first real input).
-    #[arg(long)]
     pub input: Option<String>,
     /// The output variable read as y (default: the FMU's first real output).
-    #[arg(long)]
     pub output: Option<String>,
     /// A real parameter's start value, `NAME=VALUE` (repeatable).
-    #[arg(long = "param", value_name = "NAME=VALUE")]
     pub params: Vec<String>,
     /// Run an FMU that declares events as if it had none (the topology's `events = "ignore"`).
-    #[arg(long)]
     pub ignore_events: bool,
     /// Seconds that loading, instantiating, initializing and one stage may take together: the
     /// FMU runs in a child process, which is killed after this (a constructor that hangs).
-    #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
     pub timeout: f64,
     /// Internal: this process is the child that loads the FMU.
-    #[arg(long, hide = true)]
     pub loader: bool,
 }
 
@@ -77,7 +72,7 @@ pub struct CheckFmuArgs {
 /// the FMU's code and calling it happens in a child process (this executable with
 /// `--loader`), so that an FMU that crashes or hangs is reported, not fatal, and the
 /// directory it is extracted to is removed whatever became of the child.
-pub fn main(args: CheckFmuArgs) -> Result<Outcome, CheckFmuError> {
+pub fn main(args: CheckFmuOptions) -> Result<Outcome, CheckFmuError> {
     let (params, found) = prepare(&args)?;
     if args.loader {
         return evaluate(&params, &found);
@@ -92,7 +87,7 @@ pub fn main(args: CheckFmuArgs) -> Result<Outcome, CheckFmuError> {
 
 /// Runs `check-fmu --loader` on the same arguments and reports what became of it.
 fn in_child(
-    args: &CheckFmuArgs,
+    args: &CheckFmuOptions,
     params: &FmuPlantParams,
     found: &Inspection,
 ) -> Result<Outcome, CheckFmuError> {
@@ -208,7 +203,7 @@ fn in_child(
 
 /// Everything `check-fmu` reads without running the FMU: the archive, its description, the
 /// variables to use.
-fn prepare(args: &CheckFmuArgs) -> Result<(FmuPlantParams, Inspection), CheckFmuError> {
+fn prepare(args: &CheckFmuOptions) -> Result<(FmuPlantParams, Inspection), CheckFmuError> {
     let path = args.fmu.display().to_string();
     let archive = cosync_fmu::Archive::open(&args.fmu)?;
     let md_text = archive

@@ -6,4 +6,4 @@ pub mod check_agent;
 pub mod check_fmu;
 
 // The run orchestration's modules the check builds on.
-use cosync_runner::{error, find, run, rundir, spawn};
+use cosync_runner::{error, find, rundir, spawn};

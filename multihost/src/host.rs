@@ -36,33 +36,26 @@ use crate::seal::{self, Cookies, Frame, Opened, Opener, Sealer};
 use crate::spawn::{Children, Launch};
 use crate::zenoh_link::Link;
 
-#[derive(clap::Args, Debug)]
-pub struct HostArgs {
+/// What `coordinator host` does (its options).
+#[derive(Debug, Clone)]
+pub struct HostOptions {
     /// Write a new key to FILE (owner-only) and exit; copy it to the coordinator's machine.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["listen", "status"])]
     pub gen_key: Option<PathBuf>,
     /// Show what the daemon of this --name and --log-dir is doing (its sessions, their
     /// participants and state, the traffic it ignored) and exit.
-    #[arg(long, conflicts_with_all = ["listen"])]
     pub status: bool,
     /// The Zenoh endpoint to listen on, such as tcp/10.0.0.2:7447.
-    #[arg(long, value_name = "ENDPOINT", required_unless_present_any = ["gen_key", "status"])]
     pub listen: Option<String>,
     /// The host's key file (the coordinator's topology names the same key).
-    #[arg(long, value_name = "FILE", required_unless_present_any = ["gen_key", "status"])]
     pub key_file: Option<PathBuf>,
     /// The name the topology gives this host (`[hosts]`).
-    #[arg(long, default_value = "b")]
     pub name: String,
     /// A custom agent command this host may run (exact path); repeatable. Built-in agents
     /// always may.
-    #[arg(long = "allow", value_name = "COMMAND")]
     pub allow: Vec<String>,
     /// Where the participants' stderr logs and the daemon's status file go (made owner-only).
-    #[arg(long, value_name = "DIR", default_value = "/tmp/cosync-host-logs")]
     pub log_dir: PathBuf,
     /// How many runs (relay sessions) the host takes at once; more are refused.
-    #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub max_sessions: u16,
 }
 
@@ -132,7 +125,7 @@ impl cosync_core::exit::ExitStatus for HostError {
     }
 }
 
-pub fn main(args: HostArgs) -> Result<Outcome, HostError> {
+pub fn main(args: HostOptions) -> Result<Outcome, HostError> {
     if let Some(path) = &args.gen_key {
         Key::generate(path)?;
         return Ok(Outcome::Report(format!(
@@ -259,7 +252,7 @@ struct Quiet {
 const QUIET: Duration = Duration::from_secs(10);
 
 struct Daemon<'a> {
-    args: &'a HostArgs,
+    args: &'a HostOptions,
     key: Arc<Key>,
     link: Arc<Link>,
     cookies: Cookies,

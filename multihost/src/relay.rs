@@ -30,25 +30,20 @@ use crate::remote::{self, Assignment, Channel, Down, Key, KeyError, Sample, Up};
 use crate::seal::{self, Frame, Opened, Opener, Sealer};
 use crate::zenoh_link::{Link, LinkError};
 
-#[derive(clap::Args, Debug)]
-pub struct RelayArgs {
+/// The host a relay stands for and its participants (`coordinator __relay`'s options).
+#[derive(Debug, Clone)]
+pub struct RelayOptions {
     /// The host's name in the topology.
-    #[arg(long)]
     pub host: String,
     /// The host daemon's Zenoh endpoint.
-    #[arg(long)]
     pub connect: String,
-    #[arg(long)]
     pub key_file: PathBuf,
     /// Where to write the relay's counters (JSON) at the end.
-    #[arg(long)]
     pub counters: PathBuf,
     /// Run indices of the participants placed on the host, comma-separated, ascending; one
     /// configuration line for each arrives on stdin.
-    #[arg(long)]
     pub members: String,
     /// Those of them whose outputs are read on other hosts.
-    #[arg(long, default_value = "")]
     pub forward: String,
 }
 
@@ -154,7 +149,7 @@ fn indices(list: &str) -> Result<Vec<usize>, RelayError> {
 }
 
 /// The relay's main: exit code 0, 1 (failed run) or 2 (refused before it ran).
-pub fn main(args: &RelayArgs) -> u8 {
+pub fn main(args: &RelayOptions) -> u8 {
     let configs = match read_configs(args) {
         Ok(c) => c,
         Err(e) => {
@@ -192,7 +187,7 @@ pub fn main(args: &RelayArgs) -> u8 {
 }
 
 /// One configuration line per member, in the order of `--members`.
-fn read_configs(args: &RelayArgs) -> Result<Vec<AgentConfig>, RelayError> {
+fn read_configs(args: &RelayOptions) -> Result<Vec<AgentConfig>, RelayError> {
     let members = indices(&args.members)?;
     let mut stdin = std::io::stdin().lock();
     let mut configs = Vec::with_capacity(members.len());
@@ -227,7 +222,7 @@ struct Counts {
 }
 
 struct Relay<'a> {
-    args: &'a RelayArgs,
+    args: &'a RelayOptions,
     configs: &'a [AgentConfig],
     forward: Vec<usize>,
     session: String,

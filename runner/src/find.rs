@@ -21,7 +21,7 @@ use cosync_core::topology::CustomAgent;
 pub const AGENT_SUBCOMMAND: &str = "__agent";
 
 /// The built-in agent kinds, as the hidden subcommand names them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AgentKind {
     Plant,
     Exosystem,
