@@ -559,6 +559,7 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
     let network = Network::build(&parsed);
     let participant = network.participants[0].clone();
     let config = AgentConfig {
+        control: None,
         protocol: PROTOCOL_VERSION,
         run: RunInfo {
             id: run.id.clone(),

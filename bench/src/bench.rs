@@ -649,6 +649,7 @@ pub fn main(args: BenchArgs) -> Result<Outcome, BenchError> {
                 args.steps
             },
             method: topology.simulation.method,
+            control: topology.simulation.control,
         };
         let network = Network::build(&topology);
         eprintln!(
@@ -717,6 +718,7 @@ fn stress(args: &BenchArgs) -> Result<u8, BenchError> {
         steps: args.steps,
         record_every: every,
         method: topology.simulation.method,
+        control: topology.simulation.control,
     };
     let stop = std::sync::atomic::AtomicBool::new(false);
     let mut reference_sink = HashSink::default();

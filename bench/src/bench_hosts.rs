@@ -174,6 +174,7 @@ fn cross_host(args: &BenchArgs) -> Result<Outcome, CrossHostError> {
         steps: args.steps,
         record_every: 10,
         method: Default::default(),
+        control: None,
     };
     let mut results = Vec::new();
     for (name, topology) in &cases {

@@ -89,6 +89,12 @@ pub enum UsageError {
     NoCommand,
     #[error(transparent)]
     Command(crate::find::Unresolved),
+    /// The script walks the fixed-step clock; an adaptive run's decisions are the
+    /// coordinator's (docs/protocol.md §5a).
+    #[error(
+        "--method {0}: check-agent scripts the fixed-step methods (euler, heun, rk3, rk4); an adaptive run is checked by running it (`coordinator run`, both modes)"
+    )]
+    AdaptiveMethod(&'static str),
 }
 
 /// The first check the agent fails, or what kept check-agent from running it (exit 1; the
@@ -669,6 +675,7 @@ fn drive(
     let sources = script.source_names();
     let info = dir.run_info(barrier.path(), 0.1);
     let config = AgentConfig {
+        control: None,
         protocol: PROTOCOL_VERSION,
         run: info,
         index: 0,
@@ -1060,6 +1067,9 @@ pub fn main(args: CheckAgentArgs) -> Result<Outcome, CheckAgentError> {
             Err(why) => return Err(UsageError::Command(why).into()),
         }
     };
+    if args.method.is_adaptive() {
+        return Err(UsageError::AdaptiveMethod(args.method.name()).into());
+    }
     let script = Script {
         edge: args.edge,
         params,

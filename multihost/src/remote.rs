@@ -208,7 +208,8 @@ pub fn woken(plan: &cosync_core::schedule::Plan, op: cosync_core::clock::Op, rou
     match op {
         Op::Prime => plan.level == 0,
         Op::Round => plan.wake_rounds().contains(&(round as usize)),
-        Op::Setup | Op::Exit => true,
+        // Multi-host runs refuse adaptive methods, so no decide command reaches a host.
+        Op::Setup | Op::Exit | Op::Decide => true,
     }
 }
 

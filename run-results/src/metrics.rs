@@ -792,6 +792,7 @@ mod tests {
             steps: 3000,
             record_every: 5,
             method: Default::default(),
+            control: None,
         };
         let mut rows = Rows::default();
         let stop = std::sync::atomic::AtomicBool::new(false);
@@ -872,6 +873,7 @@ mod tests {
             steps: 1,
             record_every: 1,
             method: Default::default(),
+            control: None,
         };
         cosync_core::reference::run(&network.participants, params, &mut rows, &stop).expect("runs");
         let layout = rows.layout.expect("layout");

@@ -122,6 +122,29 @@ pub struct End {
     /// where its participants ran (absent when everything ran here).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hosts: Option<Value>,
+    /// An adaptive run's steps: accepted, rejected, the smallest and largest accepted h.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<AdaptiveSteps>,
+}
+
+/// The steps of an adaptive run (summary.json's `adaptive`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveSteps {
+    pub accepted_steps: u64,
+    pub rejected_steps: u64,
+    pub h_smallest: f64,
+    pub h_largest: f64,
+}
+
+impl From<&cosync_core::step_control::StepStats> for AdaptiveSteps {
+    fn from(s: &cosync_core::step_control::StepStats) -> Self {
+        Self {
+            accepted_steps: s.accepted,
+            rejected_steps: s.rejected,
+            h_smallest: s.h_smallest,
+            h_largest: s.h_largest,
+        }
+    }
 }
 
 /// A multi-process run's processes.
@@ -444,6 +467,7 @@ mod tests {
             steps_completed: 0,
             t_completed: 0.0,
             hosts: None,
+            adaptive: None,
         });
         let v: Value = serde_json::from_str(&s.text().unwrap()).unwrap();
         let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();

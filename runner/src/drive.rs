@@ -9,6 +9,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, SETUP_SEQ, Wake};
+
+mod adaptive;
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::record::{Layout, RecordSink, Shape, is_recorded, step_time};
 use cosync_core::reference::RunParams;
@@ -274,6 +276,11 @@ pub enum Refusal {
     /// A hello that does not fit the topology (names, dimensions, feedthrough).
     #[error(transparent)]
     Hello(cosync_runtime::protocol::HelloError),
+    /// An agent that answered an adaptive run's configuration in protocol 1.
+    #[error(
+        "{who} speaks protocol 1 only, which has no step-size control: it cannot run method \"{method}\" (use a fixed-step method, or an agent built on this cosync's SDK)"
+    )]
+    NotAdaptive { who: String, method: &'static str },
 }
 
 impl DriveError {
@@ -495,8 +502,13 @@ impl<C: ControlHost> Run<'_, C> {
                 self.child_of.push(child);
                 self.members[child].push(index);
             }
+            let adaptive = self.params.method.is_adaptive();
             let config = AgentConfig {
-                protocol: PROTOCOL_VERSION,
+                protocol: if adaptive {
+                    cosync_runtime::protocol::ADAPTIVE_PROTOCOL_VERSION
+                } else {
+                    PROTOCOL_VERSION
+                },
                 run: info.clone(),
                 index,
                 participant: p.clone(),
@@ -505,6 +517,7 @@ impl<C: ControlHost> Run<'_, C> {
                 record_every: self.params.record_every,
                 events: self.opts.events.get(index).cloned().unwrap_or_default(),
                 first_step: self.opts.first_step,
+                control: adaptive.then(|| self.params.step_control()),
             };
             if joins.is_some() {
                 // Its host's relay is running: one more configuration line for it.
@@ -805,6 +818,14 @@ impl<C: ControlHost> Run<'_, C> {
                     self.blame(i, e.to_string())
                 });
             }
+            if self.params.method.is_adaptive()
+                && hello.protocol != cosync_runtime::protocol::ADAPTIVE_PROTOCOL_VERSION
+            {
+                return Err(DriveError::Refused(Refusal::NotAdaptive {
+                    who: self.describe(i),
+                    method: self.params.method.name(),
+                }));
+            }
             hellos.push(hello);
         }
         let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
@@ -934,6 +955,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// `sink`.
     fn collect_row(
         &self,
+        tag: u64,
         k: u64,
         drain: &mut RecordDrain<impl Take>,
         layout: &Layout,
@@ -964,7 +986,7 @@ impl<C: ControlHost> Run<'_, C> {
             };
             let src = head.source as usize;
             if head.run != self.dir.id
-                || head.step != k
+                || head.step != tag
                 || src >= n
                 || got[src]
                 || buf.len() != layout.shapes[src].record_len()
@@ -1017,8 +1039,13 @@ impl<C: ControlHost> Run<'_, C> {
         };
         tracing::debug!("setup {setup_s:.3} s: {setup_phases:?}");
         self.setup_s = Some(setup_s);
-        let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;
-        let exited = self.exit(&clock, stepped.interrupted);
+        let (stepped, exit) = if self.params.method.is_adaptive() {
+            self.attempt_loop(&sched, &mut drain, &layout, sink, probe)?
+        } else {
+            let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;
+            (stepped, clock.exit())
+        };
+        let exited = self.exit(exit, stepped.interrupted);
         if let Some(warning) = exited.warning(self.network) {
             tracing::warn!("{warning}");
         }
@@ -1162,7 +1189,7 @@ impl<C: ControlHost> Run<'_, C> {
                     // Stage 1 is complete: every participant published its record of
                     // step k, so that row is a result computed so far. Keep it.
                     if s > 1 && is_recorded(k, every, steps) {
-                        let _ = self.collect_row(k, drain, layout, sink);
+                        let _ = self.collect_row(k, k, drain, layout, sink);
                     }
                     return Err(e);
                 }
@@ -1177,7 +1204,7 @@ impl<C: ControlHost> Run<'_, C> {
             probe.step_finished(k, pids(&self.children));
             placement.step_finished(k, steps, pids(&self.children));
             if is_recorded(k, every, steps) {
-                self.collect_row(k, drain, layout, sink)?;
+                self.collect_row(k, k, drain, layout, sink)?;
             }
             self.steps_done = (k + 1).min(steps);
             if let Some(b) = &bar {
@@ -1197,14 +1224,14 @@ impl<C: ControlHost> Run<'_, C> {
     /// Exit phase: the exit command and its acknowledgements, or, after an interrupt, the
     /// stop flag (everyone is waiting for the next round; an exit command now would not be
     /// the one they expect).
-    fn exit(&mut self, clock: &Clock, interrupted: bool) -> Exited {
+    fn exit(&mut self, exit: cosync_core::clock::Command, interrupted: bool) -> Exited {
         self.children.note_descendants();
         if interrupted {
             self.control.stop_all();
             return Exited::Stopped;
         }
         let n = self.network.participants.len();
-        self.control.send(clock.exit(), Wake::Everyone, n as u32);
+        self.control.send(exit, Wake::Everyone, n as u32);
         // Children now exit on purpose: wait for their acknowledgements only (a child that
         // exited without one will not send it).
         let deadline = Instant::now() + Duration::from_secs(10);

@@ -62,6 +62,8 @@ struct Flushing<'a> {
     observer: &'a mut dyn Observer,
     /// [`RunOptions::keep_trajectory`]: every row, in memory.
     recorded: Option<Recorded>,
+    /// An adaptive run's step counters, told after its last row.
+    adaptive: Option<crate::summary::AdaptiveSteps>,
 }
 
 impl Flushing<'_> {
@@ -119,6 +121,10 @@ impl RecordSink for Flushing<'_> {
             })?;
         }
         Ok(())
+    }
+
+    fn step_stats(&mut self, stats: &cosync_core::step_control::StepStats) {
+        self.adaptive = Some(stats.into());
     }
 }
 
@@ -281,6 +287,7 @@ fn run_params(options: &RunOptions, sim: &cosync_core::topology::Simulation) -> 
         steps: options.steps.unwrap_or(sim.steps),
         record_every: options.record_every.unwrap_or(sim.record_every).max(1),
         method: sim.method,
+        control: sim.control,
     }
 }
 
@@ -319,6 +326,27 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     let network = Network::build(&topology);
     let events = crate::events::plan(&scenario.source, &scenario.sets, &topology, params.steps)?;
     let mode = options.mode;
+    if params.method.is_adaptive() {
+        let refuse = |what| {
+            Err(Error::Unsupported(Unsupported::Adaptive {
+                method: params.method.name(),
+                what,
+            }))
+        };
+        if events.is_some() {
+            return refuse("scheduled events ([[event]])");
+        }
+        if options.checkpoint_every.is_some() || options.resume.is_some() {
+            return refuse("checkpoints (--checkpoint-every, --resume)");
+        }
+        if mode != Mode::InProcess
+            && crate::placement::remote_agents(&topology, &network)
+                .iter()
+                .any(Option::is_some)
+        {
+            return refuse("participants on other hosts ([hosts])");
+        }
+    }
     let in_process = mode == Mode::InProcess;
     if !in_process && let Err(cycle) = drive::precheck(&network) {
         return Err(Error::Loop(locate_loop(&network, cycle)));
@@ -438,7 +466,9 @@ fn reference_ending(
 ) -> Result<Ending, RunError> {
     match result {
         Ok(k) => Ok(Ending::new(Status::Completed, k)),
-        Err(e @ (RunError::CustomAgent { .. } | RunError::Loop(_))) => Err(e),
+        Err(
+            e @ (RunError::CustomAgent { .. } | RunError::Loop(_) | RunError::AdaptiveWith { .. }),
+        ) => Err(e),
         Err(RunError::Interrupted { step }) => Ok(Ending::new(Status::Interrupted, step)),
         Err(
             ref e @ RunError::NonFinite {
@@ -457,7 +487,7 @@ fn reference_ending(
                 ..Place::step(step, t)
             }),
         )),
-        Err(e @ (RunError::Sink(_) | RunError::Process(_))) => {
+        Err(e @ (RunError::Sink(_) | RunError::Process(_) | RunError::StepTooSmall(_))) => {
             // Writing the record of step k failed (or the process computing the run stopped
             // after it): k steps were integrated.
             let (k, t) = last_step.unwrap_or((0, 0.0));
@@ -688,6 +718,7 @@ fn final_summary(
             steps_completed: ending.steps_done,
             t_completed: ending.steps_done as f64 * h,
             hosts: None,
+            adaptive: None,
         }),
         ..running
     }
@@ -815,6 +846,7 @@ pub fn run(
         skip_step: plan.resume.as_ref().map(|r| r.step),
         observer,
         recorded: options.keep_trajectory.then(Recorded::default),
+        adaptive: None,
     };
     let executed = execute(&mut plan, options, &mut sink);
     let recorded = sink.recorded.take();
@@ -829,6 +861,7 @@ pub fn run(
     };
     let wall_s = started.elapsed().as_secs_f64();
     let last_step = sink.last_step;
+    let adaptive = sink.adaptive;
     let sync = trajectory.sync();
     let ending = settle(ending, sync, trajectory.write_error(), last_step);
     let mut late_errors = Vec::new();
@@ -862,6 +895,7 @@ pub fn run(
         end.hosts = crate::placement::host_counters(&plan.out.join("logs"));
         let first = plan.resume.as_ref().map_or(0, |r| r.step);
         end.steps_per_s = steps_per_s(end, first);
+        end.adaptive = adaptive;
     }
     if let Err(e) = reserve.write(out, &summary) {
         late_errors.push(format!(

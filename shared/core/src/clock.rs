@@ -26,6 +26,10 @@ pub enum Op {
     Round = 3,
     /// Drop every port and exit.
     Exit = 4,
+    /// Adaptive methods only, after the last stage of an attempt: apply the coordinator's
+    /// [`crate::step_control::Decision`] (commit or drop the attempt), then level-0
+    /// participants publish their outputs of the next attempt's stage 1 (as for prime).
+    Decide = 5,
 }
 
 impl Op {
@@ -36,6 +40,7 @@ impl Op {
             2 => Self::Prime,
             3 => Self::Round,
             4 => Self::Exit,
+            5 => Self::Decide,
             _ => return None,
         })
     }
@@ -324,6 +329,146 @@ impl Clock {
     }
 }
 
+/// One attempted step of an adaptive run: its stages at `t + c_s·h` (only stage 1 for the
+/// final evaluation), each in the schedule's rounds with consecutive seqs, then the decide
+/// command to everyone. Attempts are numbered from 0 whether accepted or rejected, and their
+/// number is the step of every tag, so tags never repeat. The attempt after one is
+/// [`Attempt::next`] with the coordinator's decision; the seqs go on consecutively (the seq
+/// of a round is no closed form here: participants count, as the coordinator does).
+#[derive(Clone, Copy, Debug)]
+pub struct Attempt {
+    method: Method,
+    stages: u32,
+    rounds: u32,
+    /// The attempt's number (the tags' step).
+    pub step: u64,
+    /// Its start time and step.
+    pub t: f64,
+    pub h: f64,
+    /// Stage 1 at `t_end`: outputs, derivatives and the last row, then exit.
+    pub final_evaluation: bool,
+    first_seq: u64,
+}
+
+impl Attempt {
+    /// The first attempt, after setup and prime (tagged step 0 as the prime is).
+    pub fn first(method: Method, rounds: u32, t: f64, h: f64, final_evaluation: bool) -> Self {
+        assert!(rounds >= 1, "a stage has at least one round");
+        Self {
+            method,
+            stages: method.stages(),
+            rounds,
+            step: 0,
+            t,
+            h,
+            final_evaluation,
+            first_seq: FIRST_ROUND_SEQ,
+        }
+    }
+
+    /// The prime command of an adaptive run: [`Clock::prime`]'s, tagged attempt 0.
+    pub fn prime(&self) -> (Command, Wake) {
+        let cmd = Command {
+            seq: PRIME_SEQ,
+            op: Op::Prime,
+            step: 0,
+            stage: 1,
+            round: 0,
+        };
+        (cmd, Wake::Group(self.rounds as usize))
+    }
+
+    fn stage_count(&self) -> u32 {
+        if self.final_evaluation {
+            1
+        } else {
+            self.stages
+        }
+    }
+
+    /// Stage `stage` of this attempt, at `t + c_s·h`.
+    #[inline]
+    pub fn stage(&self, stage: u32) -> Stage {
+        Stage {
+            step: self.step,
+            stage,
+            t: self.t + self.method.offset(stage) * self.h,
+            final_evaluation: self.final_evaluation,
+            last_of_step: stage == self.stage_count(),
+        }
+    }
+
+    /// Its stages in order.
+    pub fn stages(&self) -> impl Iterator<Item = Stage> + use<> {
+        let a = *self;
+        (1..=a.stage_count()).map(move |s| a.stage(s))
+    }
+
+    /// Its rounds in order, with consecutive seqs.
+    pub fn rounds(&self) -> impl Iterator<Item = Round> + use<> {
+        let a = *self;
+        let rounds = a.rounds;
+        a.stages().enumerate().flat_map(move |(i, stage)| {
+            let first = a.first_seq + i as u64 * u64::from(rounds);
+            (1..=rounds).map(move |r| Round {
+                seq: first + u64::from(r - 1),
+                stage,
+                round: r,
+                last_of_stage: r == rounds,
+            })
+        })
+    }
+
+    /// The rounds in which a participant with `plan` is woken.
+    pub fn rounds_of(&self, plan: &Plan) -> impl Iterator<Item = Round> + use<> {
+        let (output, derivative) = (plan.output_round, plan.derivative_round);
+        self.rounds().filter(move |r| {
+            let r = r.round as usize;
+            output == Some(r) || derivative == r
+        })
+    }
+
+    /// The seq after the attempt's last round.
+    fn end_seq(&self) -> u64 {
+        self.first_seq + u64::from(self.stage_count()) * u64::from(self.rounds)
+    }
+
+    /// The decide command after this (not final) attempt, to everyone, tagged with the next
+    /// attempt's number.
+    pub fn decide(&self) -> Command {
+        Command {
+            seq: self.end_seq(),
+            op: Op::Decide,
+            step: self.step + 1,
+            stage: 1,
+            round: 0,
+        }
+    }
+
+    /// The attempt after this one, from its decision.
+    pub fn next(&self, t: f64, h: f64, final_evaluation: bool) -> Self {
+        Self {
+            step: self.step + 1,
+            t,
+            h,
+            final_evaluation,
+            first_seq: self.end_seq() + 1,
+            ..*self
+        }
+    }
+
+    /// The exit command after the final evaluation.
+    pub fn exit(&self) -> Command {
+        Command {
+            seq: self.end_seq(),
+            op: Op::Exit,
+            step: self.step,
+            stage: 0,
+            round: 0,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -461,15 +606,41 @@ mod tests {
         let clock = Clock::new(Method::default(), 3, 2, 0.01);
         for (cmd, wake) in clock.commands() {
             let group = match cmd.op {
-                Op::Setup | Op::Exit => 0,
+                Op::Setup | Op::Exit | Op::Decide => 0,
                 Op::Prime => 2,
                 Op::Round => cmd.round as usize,
             };
             assert_eq!(wake.group(), group, "{cmd:?}");
         }
-        for v in 1..=4 {
+        for v in 1..=5 {
             assert_eq!(Op::from_u32(v).map(|o| o as u32), Some(v));
         }
-        assert_eq!(Op::from_u32(5), None);
+        assert_eq!(Op::from_u32(6), None);
+    }
+
+    /// Attempts: seqs consecutive from 3 through every attempt's rounds and decide commands
+    /// to the exit, stage times `t + c_s·h`, tags numbering the attempts.
+    #[test]
+    fn attempts_count_seqs_through_their_rounds_and_decisions() {
+        let method = Method::Dopri5;
+        let rounds = 2;
+        let a0 = Attempt::first(method, rounds, 0.0, 0.1, false);
+        assert_eq!(a0.prime().0.seq, PRIME_SEQ);
+        let mut seqs: Vec<u64> = a0.rounds().map(|r| r.seq).collect();
+        assert_eq!(seqs.len() as u32, method.stages() * rounds);
+        let d = a0.decide();
+        assert_eq!((d.op, d.step), (Op::Decide, 1));
+        seqs.push(d.seq);
+        let a1 = a0.next(0.1, 0.05, false);
+        seqs.extend(a1.rounds().map(|r| r.seq));
+        seqs.push(a1.decide().seq);
+        let last = a1.next(0.15, 0.0, true);
+        assert_eq!(last.stages().count(), 1);
+        seqs.extend(last.rounds().map(|r| r.seq));
+        seqs.push(last.exit().seq);
+        let expected: Vec<u64> = (3..3 + seqs.len() as u64).collect();
+        assert_eq!(seqs, expected);
+        assert_eq!(a1.stage(2).t, 0.1 + 0.2 * 0.05);
+        assert!(a1.rounds().all(|r| r.stage.step == 1));
     }
 }

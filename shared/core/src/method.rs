@@ -39,8 +39,8 @@ impl Weights {
 }
 
 /// The embedded solution of an adaptive pair: its weights `b̂` and their order, for an error
-/// estimate `X+ − X̂+ = h Σ (b_j − b̂_j) K_j`. Data only: the lock-step acceptance that would
-/// use it is not part of a run yet.
+/// estimate `X+ − X̂+ = h Σ (b_j − b̂_j) K_j` ([`Workspace::error_part`], the step-size
+/// control of [`crate::step_control`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Embedded {
     pub b_hat: Weights,
@@ -144,8 +144,7 @@ const CLASSIC4: Tableau = Tableau {
     embedded: None,
 };
 
-/// Bogacki–Shampine 3(2), first same as last: data for adaptive stepping, which no run
-/// uses yet (docs/methods.md).
+/// Bogacki–Shampine 3(2), first same as last (docs/methods.md).
 pub const BOGACKI_SHAMPINE: Tableau = Tableau {
     name: "bs32",
     order: 3,
@@ -175,8 +174,8 @@ pub const BOGACKI_SHAMPINE: Tableau = Tableau {
     }),
 };
 
-/// Dormand–Prince 5(4), first same as last: data for adaptive stepping, which no run uses
-/// yet (docs/methods.md). Each row over its least common denominator.
+/// Dormand–Prince 5(4), first same as last (docs/methods.md). Each row over its least
+/// common denominator.
 pub const DORMAND_PRINCE: Tableau = Tableau {
     name: "dopri5",
     order: 5,
@@ -218,7 +217,7 @@ pub const DORMAND_PRINCE: Tableau = Tableau {
     }),
 };
 
-/// The embedded pairs, for the step-size control to come.
+/// The embedded pairs, the adaptive methods' tableaux.
 pub const EMBEDDED_PAIRS: [&Tableau; 2] = [&BOGACKI_SHAMPINE, &DORMAND_PRINCE];
 
 /// A method a run can use: a name and its tableau. The default is classic RK4.
@@ -229,11 +228,31 @@ pub enum Method {
     Kutta3,
     #[default]
     Rk4,
+    /// Bogacki–Shampine 3(2), adaptive.
+    Bs32,
+    /// Dormand–Prince 5(4), adaptive.
+    Dopri5,
 }
 
 impl Method {
-    /// Every method, in order of their order.
+    /// The fixed-step methods, in order of their order.
     pub const ALL: [Method; 4] = [Self::Euler, Self::Heun, Self::Kutta3, Self::Rk4];
+    /// The adaptive embedded pairs (step-size control: [`crate::step_control`]).
+    pub const ADAPTIVE: [Method; 2] = [Self::Bs32, Self::Dopri5];
+    /// Every method a topology may name.
+    pub const EVERY: [Method; 6] = [
+        Self::Euler,
+        Self::Heun,
+        Self::Kutta3,
+        Self::Rk4,
+        Self::Bs32,
+        Self::Dopri5,
+    ];
+
+    /// Whether the step size is controlled by an embedded error estimate.
+    pub fn is_adaptive(self) -> bool {
+        self.tableau().embedded.is_some()
+    }
 
     /// Its tableau.
     #[inline]
@@ -243,6 +262,8 @@ impl Method {
             Self::Heun => &HEUN,
             Self::Kutta3 => &KUTTA3,
             Self::Rk4 => &CLASSIC4,
+            Self::Bs32 => &BOGACKI_SHAMPINE,
+            Self::Dopri5 => &DORMAND_PRINCE,
         }
     }
 
@@ -253,12 +274,12 @@ impl Method {
 
     /// The method of that name.
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == name)
+        Self::EVERY.into_iter().find(|m| m.name() == name)
     }
 
     /// Every name, for error messages: `"euler", "heun", …`.
     pub fn names() -> String {
-        Self::ALL
+        Self::EVERY
             .iter()
             .map(|m| format!("`{}`", m.name()))
             .collect::<Vec<_>>()
@@ -322,6 +343,26 @@ impl From<&Weights> for Row {
 }
 
 impl Row {
+    /// The row `b − b̂` of an embedded pair over the least common denominator of both rows.
+    fn difference(b: &Weights, b_hat: &Weights) -> Self {
+        let gcd = |mut a: i64, mut b: i64| {
+            while b != 0 {
+                (a, b) = (b, a % b);
+            }
+            a.abs()
+        };
+        let den = b.den / gcd(b.den, b_hat.den) * b_hat.den;
+        let (fb, fh) = (den / b.den, den / b_hat.den);
+        Self {
+            den: den as f64,
+            terms: (b.num.iter().zip(b_hat.num).enumerate())
+                .map(|(j, (&n, &m))| (j, n * fb - m * fh))
+                .filter(|(_, n)| *n != 0)
+                .map(|(j, n)| (j, n as f64))
+                .collect(),
+        }
+    }
+
     /// `num_1 K_1[i] + num_2 K_2[i] + …` over the nonzero terms, left to right.
     #[inline]
     fn sum(&self, k: &[Vec<f64>], i: usize) -> f64 {
@@ -347,6 +388,8 @@ pub struct Workspace {
     pub k: Vec<Vec<f64>>,
     /// The rows of stages 2..=s, then `b`.
     rows: Vec<Row>,
+    /// `b − b̂` of an embedded pair: the error estimate's row.
+    error: Option<Row>,
 }
 
 impl Workspace {
@@ -360,7 +403,48 @@ impl Workspace {
                 .chain(std::iter::once(&tableau.b))
                 .map(Row::from)
                 .collect(),
+            error: (tableau.embedded.as_ref()).map(|e| Row::difference(&tableau.b, &e.b_hat)),
         }
+    }
+
+    /// After the last stage of an adaptive method: the candidate `X + h Σ b_j K_j` into the
+    /// stage state, the committed state kept until the step is accepted or rejected (the same
+    /// operations as [`Self::advance`]'s commit, so an accepted step has its bits).
+    #[inline]
+    pub fn propose(&mut self, h: f64) {
+        let row = self.rows.last().expect("a method has a row b");
+        let c = h / row.den;
+        for (i, (o, xi)) in self.stage_x.iter_mut().zip(&self.x).enumerate() {
+            *o = xi + c * row.sum(&self.k, i);
+        }
+    }
+
+    /// This participant's part of the squared error norm after [`Self::propose`]:
+    /// `Σ_i (e_i / (atol + rtol · max(|x_i|, |x̃_i|)))²` over its states, left to right from 0,
+    /// with `e_i = (h / den) · Σ_j (b_j − b̂_j)·den · K_j[i]`. 0 for a method without an
+    /// embedded pair.
+    pub fn error_part(&self, h: f64, rtol: f64, atol: f64) -> f64 {
+        let Some(row) = &self.error else {
+            return 0.0;
+        };
+        let c = h / row.den;
+        let mut acc = 0.0;
+        for (i, (x, xn)) in self.x.iter().zip(&self.stage_x).enumerate() {
+            let e = c * row.sum(&self.k, i);
+            let q = e / (atol + rtol * x.abs().max(xn.abs()));
+            acc += q * q;
+        }
+        acc
+    }
+
+    /// The proposed step is accepted: it becomes the committed state.
+    pub fn accept(&mut self) {
+        self.x.copy_from_slice(&self.stage_x);
+    }
+
+    /// The proposed step is rejected: the next attempt starts again from the committed state.
+    pub fn reject(&mut self) {
+        self.stage_x.copy_from_slice(&self.x);
     }
 
     /// After `K_s` is in `k[s-1]`: form the state of stage `s+1`, or commit after the last
@@ -534,17 +618,14 @@ mod tests {
             for j in 0..s - 1 {
                 assert_eq!(last.coefficient(j), t.b.coefficient(j), "{} b[{j}]", t.name);
             }
-            assert!(
-                Method::from_name(t.name).is_none(),
-                "{} is not selectable yet",
-                t.name
-            );
+            let method = Method::from_name(t.name).expect("selectable");
+            assert!(method.is_adaptive() && method.tableau() == t, "{}", t.name);
         }
     }
 
     #[test]
     fn names_round_trip_and_rk4_is_the_default() {
-        for method in Method::ALL {
+        for method in Method::EVERY {
             assert_eq!(Method::from_name(method.name()), Some(method));
         }
         assert_eq!(Method::default().name(), "rk4");

@@ -259,6 +259,8 @@ pub trait RecordSink {
     fn begin(&mut self, layout: &Layout) -> Result<(), SinkError>;
     /// One row: `values` has `Layout::width` entries (without `t`).
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError>;
+    /// After the last row of an adaptive run: its step counters (summary.json).
+    fn step_stats(&mut self, _stats: &crate::step_control::StepStats) {}
 }
 
 #[cfg(test)]

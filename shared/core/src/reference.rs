@@ -20,6 +20,8 @@ pub struct RunParams {
     pub record_every: u64,
     /// The integration method (`[simulation] method`).
     pub method: Method,
+    /// The step-size control of an adaptive method (its defaults when `None`).
+    pub control: Option<crate::step_control::StepControl>,
 }
 
 /// Why a run stopped early.
@@ -46,6 +48,14 @@ pub enum RunError {
     /// custom plants in their agent's process: runner/src/in_process_custom.rs).
     #[error("{0}")]
     Process(String),
+    #[error(transparent)]
+    StepTooSmall(#[from] crate::step_control::StepTooSmall),
+    /// An adaptive method with what it cannot run yet (scheduled events, a resume).
+    #[error("method `{method}` cannot run with {what}: use a fixed-step method")]
+    AdaptiveWith {
+        method: &'static str,
+        what: &'static str,
+    },
 }
 
 /// Recorded shape of each participant, in order.
@@ -147,6 +157,19 @@ pub fn run_elements_with_events(
     events: &crate::event::Schedule,
     resume: Option<&Resume>,
 ) -> Result<u64, RunError> {
+    if params.method.is_adaptive() {
+        let refuse = |what| RunError::AdaptiveWith {
+            method: params.method.name(),
+            what,
+        };
+        if events.iter().any(|e| !e.is_empty()) {
+            return Err(refuse("scheduled events ([[event]])"));
+        }
+        if resume.is_some() {
+            return Err(refuse("a resume from a checkpoint"));
+        }
+        return crate::reference_adaptive::run(participants, elements, params, sink, stop);
+    }
     let mut next_event: Vec<usize> = vec![0; participants.len()];
     let first = resume.map_or(0, |r| r.step);
     // A resumed run computes with the elements its checkpoint's step had: the changes up to
@@ -273,7 +296,7 @@ pub fn run_elements_with_events(
 
 /// Concatenates the current outputs of `sources` into `buf`.
 #[inline]
-fn gather(sources: &[usize], outs: &[Vec<f64>], buf: &mut [f64]) {
+pub(crate) fn gather(sources: &[usize], outs: &[Vec<f64>], buf: &mut [f64]) {
     let mut off = 0;
     for &s in sources {
         let o = &outs[s];

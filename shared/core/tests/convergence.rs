@@ -33,6 +33,7 @@ fn at_t(network: &Network, method: Method, steps: u64) -> Vec<f64> {
         steps,
         record_every: steps,
         method,
+        control: None,
     };
     let mut last = Last::default();
     reference::run(

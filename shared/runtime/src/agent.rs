@@ -14,6 +14,8 @@ use cosync_core::method::Workspace;
 use cosync_core::record::is_recorded;
 use cosync_core::reference::check_finite;
 
+mod adaptive;
+
 /// Why a participant stopped early. Printed on stderr, where the coordinator reads it.
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
@@ -121,7 +123,12 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
     rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
     let p = &config.participant;
     let hello = Hello {
-        protocol: PROTOCOL_VERSION,
+        // An adaptive run's configuration is protocol 2: answered in kind.
+        protocol: if crate::protocol::speaks(config.protocol) {
+            config.protocol
+        } else {
+            PROTOCOL_VERSION
+        },
         secret: config.run.secret.clone(),
         name: p.name.clone(),
         states: element.state_names(),
@@ -276,6 +283,9 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
     }
 
     fn run(self, element: &mut dyn Element) -> Result<(), AgentError> {
+        if self.start.method.is_adaptive() {
+            return self.run_adaptive(element);
+        }
         // Scheduled events replace the element or change the state at step boundaries.
         let mut element = cosync_core::event::Switchable::new(element);
         let mut events = cosync_core::event::Pending::new(&self.config.events);

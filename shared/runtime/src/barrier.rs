@@ -28,9 +28,25 @@ const MAGIC: u64 = 0x636f_7379_6e63_0001; // "cosync", layout version 1
 pub use cosync_core::clock::{Command, Op, Wake};
 
 use crate::plane::{ControlHost, ControlPlane};
+use cosync_core::step_control::Decision;
 
 #[repr(C, align(64))]
 struct Word(AtomicU32);
+
+/// The `remaining` word's cache line, whose rest holds an adaptive run's decision (protocol
+/// 2; docs/protocol.md §4): written by the coordinator before it issues the decide command,
+/// read by participants after they are woken for it. Protocol 1 never touches it, so the
+/// line is the 64-byte `Word` it always was for the Python package.
+#[repr(C, align(64))]
+struct RemainingLine {
+    remaining: AtomicU32,
+    /// Bit 0 accepted, bit 1 the next attempt's stage 1 is a row, bit 2 it is the final
+    /// evaluation.
+    decision_flags: AtomicU32,
+    decision_row: AtomicU64,
+    decision_t: AtomicU64,
+    decision_h: AtomicU64,
+}
 
 #[repr(C)]
 struct Header {
@@ -46,7 +62,7 @@ struct Header {
     cmd_step: AtomicU64,
     cmd_stage: AtomicU32,
     cmd_round: AtomicU32,
-    remaining: Word,
+    remaining: RemainingLine,
     groups: [Word; MAX_GROUPS],
 }
 
@@ -59,6 +75,9 @@ struct Slot {
     /// The per-CPU chain-wake floor's own wake word (`coordinator bench`'s second floor, see
     /// [`BarrierHost::release_chains`]); no run uses it.
     chain: AtomicU32,
+    /// An adaptive run's error report (protocol 2): the f64 bits of this participant's part
+    /// of the error norm, written before it reports the last round of an attempt done.
+    report: AtomicU64,
 }
 
 // The byte layout of docs/protocol.md §4, which `python/cosync_agent/barrier.py` hard-codes
@@ -77,6 +96,12 @@ const _: () = {
     assert!(offset_of!(Header, cmd_round) == 60);
     assert!(offset_of!(Header, remaining) == 64);
     assert!(offset_of!(Header, groups) == 128);
+    assert!(size_of::<RemainingLine>() == 64);
+    assert!(offset_of!(RemainingLine, decision_flags) == 4);
+    assert!(offset_of!(RemainingLine, decision_row) == 8);
+    assert!(offset_of!(RemainingLine, decision_t) == 16);
+    assert!(offset_of!(RemainingLine, decision_h) == 24);
+    assert!(offset_of!(Slot, report) == 16);
     assert!(size_of::<Word>() == 64);
     assert!(MAX_GROUPS == 16);
     assert!(size_of::<Header>() == 1152);
@@ -87,6 +112,7 @@ const _: () = {
     assert!(MAGIC == 0x636f_7379_6e63_0001);
     assert!(Op::Setup as u32 == 1 && Op::Prime as u32 == 2);
     assert!(Op::Round as u32 == 3 && Op::Exit as u32 == 4);
+    assert!(Op::Decide as u32 == 5);
 };
 
 /// A mapped barrier segment.
@@ -277,7 +303,7 @@ impl BarrierHost {
         let h = self.seg.header();
         h.cmd_op.store(cmd.op as u32, Ordering::Relaxed);
         h.cmd_seq.store(cmd.seq, Ordering::Relaxed);
-        h.remaining.0.store(count, Ordering::Release);
+        h.remaining.remaining.store(count, Ordering::Release);
         for &i in heads {
             let word = &self.seg.slot(i).chain;
             word.store(cmd.seq as u32, Ordering::Release);
@@ -309,7 +335,7 @@ pub struct Nudger(std::sync::Arc<Segment>);
 
 impl Nudger {
     pub fn nudge(&self) {
-        wake_word(&self.0.header().remaining.0, i32::MAX as u32);
+        wake_word(&self.0.header().remaining.remaining, i32::MAX as u32);
     }
 }
 
@@ -453,8 +479,24 @@ impl ControlPlane for BarrierClient {
             .slot(self.index)
             .done_seq
             .store(seq, Ordering::Release);
-        if h.remaining.0.fetch_sub(1, Ordering::AcqRel) == 1 {
-            wake_word(&h.remaining.0, 1);
+        if h.remaining.remaining.fetch_sub(1, Ordering::AcqRel) == 1 {
+            wake_word(&h.remaining.remaining, 1);
+        }
+    }
+
+    fn report(&self, part: f64) {
+        (self.seg.slot(self.index).report).store(part.to_bits(), Ordering::Relaxed);
+    }
+
+    fn decision(&self) -> Decision {
+        let line = &self.seg.header().remaining;
+        let flags = line.decision_flags.load(Ordering::Relaxed);
+        Decision {
+            accepted: flags & 1 != 0,
+            record: (flags & 2 != 0).then(|| line.decision_row.load(Ordering::Relaxed)),
+            final_evaluation: flags & 4 != 0,
+            t: f64::from_bits(line.decision_t.load(Ordering::Relaxed)),
+            h: f64::from_bits(line.decision_h.load(Ordering::Relaxed)),
         }
     }
 
@@ -467,7 +509,7 @@ impl ControlPlane for BarrierClient {
             Ordering::AcqRel,
             Ordering::Acquire,
         );
-        wake_word(&h.remaining.0, 1);
+        wake_word(&h.remaining.remaining, 1);
     }
 }
 
@@ -484,7 +526,7 @@ impl ControlHost for BarrierHost {
         h.cmd_step.store(cmd.step, Ordering::Relaxed);
         h.cmd_stage.store(cmd.stage, Ordering::Relaxed);
         h.cmd_round.store(cmd.round, Ordering::Relaxed);
-        h.remaining.0.store(count, Ordering::Release);
+        h.remaining.remaining.store(count, Ordering::Release);
         match wake {
             Wake::Group(group) => {
                 let word = &h.groups[group].0;
@@ -512,7 +554,7 @@ impl ControlHost for BarrierHost {
     ) -> RoundWait {
         let h = self.seg.header();
         loop {
-            let left = h.remaining.0.load(Ordering::Acquire);
+            let left = h.remaining.remaining.load(Ordering::Acquire);
             if left == 0 {
                 return RoundWait::Done;
             }
@@ -527,7 +569,25 @@ impl ControlHost for BarrierHost {
             if now >= deadline {
                 return RoundWait::TimedOut(left);
             }
-            wait_word(&h.remaining.0, left, slice.min(deadline - now));
+            wait_word(&h.remaining.remaining, left, slice.min(deadline - now));
+        }
+    }
+
+    fn decide(&mut self, d: &Decision) {
+        let line = &self.seg.header().remaining;
+        let flags = u32::from(d.accepted)
+            | (u32::from(d.record.is_some()) << 1)
+            | (u32::from(d.final_evaluation) << 2);
+        line.decision_flags.store(flags, Ordering::Relaxed);
+        line.decision_row
+            .store(d.record.unwrap_or(0), Ordering::Relaxed);
+        line.decision_t.store(d.t.to_bits(), Ordering::Relaxed);
+        line.decision_h.store(d.h.to_bits(), Ordering::Relaxed);
+    }
+
+    fn reports(&self, out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = f64::from_bits(self.seg.slot(i).report.load(Ordering::Acquire));
         }
     }
 

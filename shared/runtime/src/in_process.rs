@@ -39,6 +39,8 @@ pub struct Run {
     pub steps: u64,
     pub record_every: u64,
     pub method: cosync_core::method::Method,
+    /// The step-size control of an adaptive method.
+    pub control: Option<cosync_core::step_control::StepControl>,
     /// Every participant, in the network's order (on the wire as an agent configuration's
     /// participant).
     pub participants: Vec<ParticipantConfig>,
@@ -54,6 +56,7 @@ impl Request {
                 steps: params.steps,
                 record_every: params.record_every,
                 method: params.method,
+                control: params.control,
                 participants: participants.to_vec(),
             },
         }
@@ -65,6 +68,7 @@ impl Request {
             steps: self.in_process.steps,
             record_every: self.in_process.record_every,
             method: self.in_process.method,
+            control: self.in_process.control,
         }
     }
 }
@@ -300,6 +304,7 @@ mod tests {
                 steps: 3,
                 record_every: 1,
                 method: cosync_core::method::Method::default(),
+                control: None,
             },
         );
         assert_eq!(

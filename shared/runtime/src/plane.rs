@@ -39,6 +39,14 @@ pub trait ControlPlane {
 
     /// Reports a failure: the coordinator wakes at once.
     fn fail(&self);
+
+    /// Adaptive runs: this participant's part of the error norm of the attempt whose last
+    /// round it is about to report done (the report travels with the done).
+    fn report(&self, part: f64);
+
+    /// Adaptive runs: the coordinator's decision, after a decide command woke this
+    /// participant.
+    fn decision(&self) -> cosync_core::step_control::Decision;
 }
 
 /// The coordinator's end of the control plane.
@@ -57,6 +65,14 @@ pub trait ControlHost {
 
     /// Participants that have not completed command `seq`.
     fn lagging(&self, seq: u64) -> Vec<usize>;
+
+    /// Adaptive runs: the decision every participant reads after the next decide command
+    /// (set before that command is sent).
+    fn decide(&mut self, decision: &cosync_core::step_control::Decision);
+
+    /// Adaptive runs: every participant's last error report, by index (read after the round
+    /// that carried them is complete).
+    fn reports(&self, out: &mut [f64]);
 
     /// Tells every participant to leave at its next wake.
     fn stop_all(&self);

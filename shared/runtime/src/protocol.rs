@@ -20,6 +20,15 @@ use cosync_core::topology::Location;
 
 /// Version of this protocol; a participant speaking another one is refused at handshake.
 pub const PROTOCOL_VERSION: u32 = 1;
+/// The version of an adaptive run's lines (docs/protocol.md §5a): protocol 1 plus the decide
+/// command and the error reports. A participant that speaks only protocol 1 refuses it at
+/// once, so an agent that cannot run an adaptive method never starts one.
+pub const ADAPTIVE_PROTOCOL_VERSION: u32 = 2;
+
+/// Whether this build speaks protocol `version`.
+pub fn speaks(version: u32) -> bool {
+    version == PROTOCOL_VERSION || version == ADAPTIVE_PROTOCOL_VERSION
+}
 
 pub use cosync_core::stage_timeout::{MAX_STAGE_TIMEOUT_S, MIN_STAGE_TIMEOUT_S, stage_timeout};
 
@@ -105,6 +114,8 @@ pub struct AgentConfig {
     /// The step a resumed run continues from (0 for a run from the start); the
     /// participant's `x0` is then its state at that step (docs/protocol.md, resume).
     pub first_step: u64,
+    /// The step-size control of an adaptive method (protocol 2), `None` otherwise.
+    pub control: Option<cosync_core::step_control::StepControl>,
 }
 
 /// Line 1 on a participant's stdout.
@@ -323,7 +334,7 @@ fn expected_outputs(p: &ParticipantConfig) -> usize {
 /// order a reader would: protocol, secret, name, ports, dimensions, then what the topology
 /// states about a custom agent (its `x0` length, its `sigma`) and the initial state.
 pub fn check_hello(hello: &Hello, p: &ParticipantConfig, secret: &str) -> Result<(), HelloError> {
-    if hello.protocol != PROTOCOL_VERSION {
+    if !speaks(hello.protocol) {
         return Err(HelloError::Version {
             got: hello.protocol,
         });

@@ -116,6 +116,7 @@ fn in_process_messages() {
             steps: 2000,
             record_every: 10,
             method: Default::default(),
+            control: None,
         },
     );
     request.in_process.coordinator_pid = 4242;

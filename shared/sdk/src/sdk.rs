@@ -779,6 +779,7 @@ mod tests {
 
     fn config(element: ElementConfig, kind: ParticipantKind, inputs: Vec<usize>) -> AgentConfig {
         AgentConfig {
+            control: None,
             protocol: cosync_runtime::protocol::PROTOCOL_VERSION,
             run: cosync_runtime::protocol::RunInfo {
                 id: "0000000000000001".into(),

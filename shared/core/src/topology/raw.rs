@@ -264,6 +264,11 @@ pub(crate) struct RawSimulation {
     pub output_dir: Option<S<String>>,
     pub stage_timeout_s: Option<S<Num>>,
     pub method: Option<S<String>>,
+    /// The step-size control of an adaptive method (cosync_core::step_control).
+    pub rtol: Option<S<Num>>,
+    pub atol: Option<S<Num>>,
+    pub h_max: Option<S<Num>>,
+    pub h_min: Option<S<Num>>,
 }
 
 #[derive(Debug, Deserialize)]

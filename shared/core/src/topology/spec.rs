@@ -194,6 +194,9 @@ pub struct Simulation {
     pub stage_timeout_s: f64,
     /// The integration method (`method`, classic RK4 unless written).
     pub method: crate::method::Method,
+    /// The step-size control of an adaptive method (`rtol`, `atol`, `h_max`, `h_min`; `h` is
+    /// the first step): `Some` exactly when `method` is adaptive.
+    pub control: Option<crate::step_control::StepControl>,
 }
 
 /// One node: its plant, optional exosystem and optional node controller.

@@ -618,13 +618,14 @@ impl<'a> Checker<'a> {
         // One of the tableaux' names (cosync_core::method); classic RK4 when not written.
         let method = match &s.method {
             Some(_) => {
-                let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                let names: Vec<&str> = Method::EVERY.iter().map(|m| m.name()).collect();
                 let chosen =
                     self.choose(&s.method, &table, "simulation", "method", "method", &names)?;
                 Method::from_name(chosen).unwrap_or_default()
             }
             None => Method::default(),
         };
+        let control = self.step_control(s, method, h, t_end)?;
         Ok(Simulation {
             h,
             t_end,
@@ -642,7 +643,76 @@ impl<'a> Checker<'a> {
             },
             stage_timeout_s,
             method,
+            control,
         })
+    }
+
+    /// `rtol`, `atol`, `h_max`, `h_min`: for an adaptive method only, each > 0, and
+    /// `h_min <= h <= h_max`.
+    fn step_control(
+        &self,
+        s: &super::raw::RawSimulation,
+        method: Method,
+        h: f64,
+        t_end: f64,
+    ) -> R<Option<crate::step_control::StepControl>> {
+        let keys = [
+            (&s.rtol, "rtol"),
+            (&s.atol, "atol"),
+            (&s.h_max, "h_max"),
+            (&s.h_min, "h_min"),
+        ];
+        if !method.is_adaptive() {
+            if let Some((Some(v), key)) = keys.iter().find(|(v, _)| v.is_some()) {
+                return Err(self.err(
+                    &v.span(),
+                    format!("simulation.{key}"),
+                    format!(
+                        "`{key}` is a setting of the adaptive methods (`bs32`, `dopri5`), not of `{}`",
+                        method.name()
+                    ),
+                ));
+            }
+            return Ok(None);
+        }
+        let d = crate::step_control::StepControl::defaults(h, t_end);
+        let rtol = self.opt_num(&s.rtol, "simulation.rtol", Want::Positive, d.rtol)?;
+        let atol = self.opt_num(&s.atol, "simulation.atol", Want::Positive, d.atol)?;
+        let h_max = self.opt_num(&s.h_max, "simulation.h_max", Want::Positive, d.h_max)?;
+        let h_min = self.opt_num(&s.h_min, "simulation.h_min", Want::Positive, d.h_min)?;
+        if let Some(v) = &s.h_max
+            && h_max < h
+        {
+            return Err(self.err(
+                &v.span(),
+                "simulation.h_max",
+                format!(
+                    "expected a number >= h = {}, found {}",
+                    show(h),
+                    show(h_max)
+                ),
+            ));
+        }
+        if let Some(v) = &s.h_min
+            && h_min > h
+        {
+            return Err(self.err(
+                &v.span(),
+                "simulation.h_min",
+                format!(
+                    "expected a number <= h = {}, found {}",
+                    show(h),
+                    show(h_min)
+                ),
+            ));
+        }
+        Ok(Some(crate::step_control::StepControl {
+            rtol,
+            atol,
+            h0: h,
+            h_max,
+            h_min,
+        }))
     }
 }
 

@@ -24,6 +24,9 @@ pub struct AgentConfig {
     /// A resumed run's first step (absent for 0).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub first_step: u64,
+    /// The step-size control of an adaptive method (protocol 2 only; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<super::method::StepControl>,
 }
 
 fn is_zero(v: &u64) -> bool {
@@ -60,6 +63,7 @@ impl From<&proto::AgentConfig> for AgentConfig {
             record_every: c.record_every,
             events: c.events.iter().map(Into::into).collect(),
             first_step: c.first_step,
+            control: c.control.as_ref().map(Into::into),
         }
     }
 }
@@ -81,6 +85,7 @@ impl TryFrom<AgentConfig> for proto::AgentConfig {
                 .map(TryInto::try_into)
                 .collect::<Result<_, _>>()?,
             first_step: c.first_step,
+            control: c.control.map(Into::into),
         })
     }
 }

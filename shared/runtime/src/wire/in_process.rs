@@ -28,6 +28,9 @@ pub struct Run {
     pub steps: u64,
     pub record_every: u64,
     pub method: super::method::Method,
+    /// An adaptive method's step-size control (absent for a fixed-step method).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<super::method::StepControl>,
     pub participants: Vec<Participant>,
 }
 
@@ -90,6 +93,7 @@ impl From<&ip::Request> for Request {
                 steps: run.steps,
                 record_every: run.record_every,
                 method: run.method.into(),
+                control: run.control.as_ref().map(Into::into),
                 participants: run.participants.iter().map(Into::into).collect(),
             },
         }
@@ -109,6 +113,7 @@ impl TryFrom<Request> for ip::Request {
                 steps: run.steps,
                 record_every: run.record_every,
                 method: run.method.try_into()?,
+                control: run.control.map(Into::into),
                 participants: run
                     .participants
                     .into_iter()

@@ -26,6 +26,41 @@ pub struct Weights {
     pub num: Vec<i64>,
 }
 
+/// `{"rtol", "atol", "h0", "h_max", "h_min"}`: [`cosync_core::step_control::StepControl`],
+/// in an adaptive run's configuration line and in-process request.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepControl {
+    pub rtol: f64,
+    pub atol: f64,
+    pub h0: f64,
+    pub h_max: f64,
+    pub h_min: f64,
+}
+
+impl From<&cosync_core::step_control::StepControl> for StepControl {
+    fn from(c: &cosync_core::step_control::StepControl) -> Self {
+        Self {
+            rtol: c.rtol,
+            atol: c.atol,
+            h0: c.h0,
+            h_max: c.h_max,
+            h_min: c.h_min,
+        }
+    }
+}
+
+impl From<StepControl> for cosync_core::step_control::StepControl {
+    fn from(c: StepControl) -> Self {
+        Self {
+            rtol: c.rtol,
+            atol: c.atol,
+            h0: c.h0,
+            h_max: c.h_max,
+            h_min: c.h_min,
+        }
+    }
+}
+
 /// A method on the wire that this build cannot run as sent.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum MethodError {

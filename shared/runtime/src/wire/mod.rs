@@ -96,7 +96,7 @@ impl proto::AgentConfig {
             .ok()
             .and_then(|v| v.get("protocol").and_then(serde_json::Value::as_u64));
         if let Some(got) = version
-            && got != u64::from(PROTOCOL_VERSION)
+            && !u32::try_from(got).is_ok_and(proto::speaks)
         {
             return Err(ConfigError::Version { got });
         }

@@ -87,6 +87,7 @@ pub fn run_info() -> RunInfo {
 
 pub fn config(network: &Network, index: usize) -> AgentConfig {
     AgentConfig {
+        control: None,
         protocol: PROTOCOL_VERSION,
         run: run_info(),
         index,

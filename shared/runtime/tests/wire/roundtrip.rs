@@ -306,6 +306,7 @@ fn agent_config() -> impl Strategy<Value = AgentConfig> {
                 (h, steps, every),
             )| {
                 AgentConfig {
+                    control: None,
                     protocol: 1,
                     run: RunInfo {
                         id,

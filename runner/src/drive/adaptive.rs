@@ -1,0 +1,114 @@
+//! The coordinator's loop of an adaptive method (protocol 2, docs/protocol.md §5a): each
+//! attempt's rounds as in protocol 1, the row of a grid time after its stage 1, then the
+//! participants' error reports added in participant order, the controller's decision written
+//! to the barrier, and the decide command to everyone. The in-process reference
+//! (`cosync_core::reference`) makes the same decisions from the same sums.
+
+use super::{At, DriveError, RecordDrain, Run, StageProbe, Stepped, failed, pids};
+use cosync_core::clock::{Attempt, Command, Wake};
+use cosync_core::record::{Layout, RecordSink};
+use cosync_core::schedule::Schedule;
+use cosync_core::step_control::Controller;
+use cosync_runtime::plane::{ControlHost, Take};
+
+impl<C: ControlHost> Run<'_, C> {
+    /// Every attempt to the final evaluation; returns how the loop ended and the exit
+    /// command that follows it.
+    pub(super) fn attempt_loop<P: StageProbe>(
+        &mut self,
+        sched: &Schedule,
+        drain: &mut RecordDrain<impl Take>,
+        layout: &Layout,
+        sink: &mut dyn RecordSink,
+        probe: &mut P,
+    ) -> Result<(Stepped<P::Report>, Command), DriveError> {
+        let params = self.params;
+        let n = self.network.participants.len();
+        let woken: Vec<Vec<usize>> = (1..=sched.rounds).map(|r| sched.woken_in(r)).collect();
+        let everyone: Vec<usize> = (0..n).collect();
+        let control = params.step_control();
+        let mut controller = Controller::new(params.method, control, params.grid(), 0);
+        let n_states: usize = layout.shapes.iter().map(|s| s.states.len()).sum();
+        let (t0, h0) = controller.attempt();
+        let mut attempt = Attempt::first(
+            params.method,
+            sched.rounds as u32,
+            t0,
+            h0,
+            params.steps == 0,
+        );
+        let mut record = Some(0);
+        let mut parts = vec![0.0; n];
+        let mut interrupted = false;
+        probe.loop_started(0, pids(&self.children));
+        loop {
+            if !attempt.final_evaluation && self.opts.stop_requested() {
+                interrupted = true;
+                break;
+            }
+            for round in attempt.rounds() {
+                let st = round.stage;
+                let (s, r) = (st.stage, round.round);
+                if r == 1 {
+                    probe.stage_started();
+                }
+                let who = &woken[r as usize - 1];
+                self.control
+                    .send(round.command(), round.wake(), who.len() as u32);
+                if !who.is_empty() {
+                    let at = At::Round {
+                        step: st.step,
+                        stage: s,
+                        round: r,
+                        t: st.t,
+                    };
+                    self.wait(self.opts.stage_timeout, at, round.seq, who)?;
+                }
+                if round.last_of_stage {
+                    probe.stage_finished();
+                    if s == 1
+                        && let Some(k) = record
+                    {
+                        self.collect_row(attempt.step, k, drain, layout, sink)?;
+                        self.steps_done = k;
+                    }
+                }
+            }
+            if attempt.final_evaluation {
+                break;
+            }
+            // The norm's sum in participant order, whatever process computed each part.
+            self.control.reports(&mut parts);
+            let mut sum = 0.0;
+            for part in &parts {
+                sum += part;
+            }
+            let d = (controller.decide(sum, n_states))
+                .map_err(|e| failed(e.to_string(), self.steps_done))?;
+            self.control.decide(&d);
+            let decide = attempt.decide();
+            self.control.send(decide, Wake::Everyone, n as u32);
+            let at = At::Round {
+                step: decide.step,
+                stage: 1,
+                round: 0,
+                t: d.t,
+            };
+            self.wait(self.opts.stage_timeout, at, decide.seq, &everyone)?;
+            probe.step_finished(attempt.step, pids(&self.children));
+            record = d.record;
+            attempt = attempt.next(d.t, d.h, d.final_evaluation);
+        }
+        if !interrupted {
+            sink.step_stats(&controller.stats());
+        }
+        let report = probe.loop_finished(pids(&self.children));
+        Ok((
+            Stepped {
+                interrupted,
+                report,
+            },
+            attempt.exit(),
+        ))
+    }
+}

@@ -1,0 +1,150 @@
+//! The in-process reference of an adaptive method (`bs32`, `dopri5`): the same stages in the
+//! same order as [`crate::reference`], attempt by attempt ([`crate::clock::Attempt`]); after
+//! the last stage every participant proposes its candidate state and its part of the error
+//! norm, the parts are added in participant order, and [`Controller::decide`] accepts or
+//! rejects for everyone. The multi-process run does exactly this with the parts reported
+//! through the barrier (runtime `agent.rs`, runner `drive.rs`), so both give the same bytes.
+
+use crate::clock::Attempt;
+use crate::element::Element;
+use crate::method::Workspace;
+use crate::network::ParticipantConfig;
+use crate::record::{Layout, RecordSink, step_time};
+use crate::reference::{RunError, RunParams, check_finite, gather, shapes};
+use crate::step_control::{Controller, Grid, StepControl};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+impl RunParams {
+    /// The step-size control of an adaptive run (its defaults for a run that wrote none).
+    pub fn step_control(&self) -> StepControl {
+        (self.control)
+            .unwrap_or_else(|| StepControl::defaults(self.h, step_time(self.steps, self.h)))
+    }
+
+    /// The grid the rows are written on.
+    pub fn grid(&self) -> Grid {
+        Grid {
+            h: self.h,
+            record_every: self.record_every,
+            steps: self.steps,
+        }
+    }
+}
+
+pub(crate) fn run(
+    participants: &[ParticipantConfig],
+    mut elements: Vec<Box<dyn Element>>,
+    params: RunParams,
+    sink: &mut dyn RecordSink,
+    stop: &AtomicBool,
+) -> Result<u64, RunError> {
+    let layout = Layout::new(shapes(participants, &elements));
+    let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
+    let sched = crate::network::schedule(participants, &feedthrough)?;
+    let mut by_level: Vec<usize> = (0..participants.len()).collect();
+    by_level.sort_by_key(|&p| sched.plans[p].level);
+    let method = params.method;
+    let mut ws: Vec<Workspace> = (participants.iter())
+        .map(|p| Workspace::new(method, &p.x0))
+        .collect();
+    let mut outs: Vec<Vec<f64>> = (layout.shapes.iter())
+        .map(|s| vec![0.0; s.outputs.len()])
+        .collect();
+    let mut sigs: Vec<Vec<f64>> = (layout.shapes.iter())
+        .map(|s| vec![0.0; s.signals.len()])
+        .collect();
+    let mut inbuf: Vec<Vec<f64>> = (participants.iter())
+        .map(|p| vec![0.0; p.inputs.iter().map(|&s| outs[s].len()).sum()])
+        .collect();
+    let mut row = vec![0.0; layout.width];
+    sink.begin(&layout).map_err(RunError::Sink)?;
+
+    let control = params.step_control();
+    let mut controller = Controller::new(method, control, params.grid(), 0);
+    let n_states: usize = ws.iter().map(|w| w.x.len()).sum();
+    let (t0, h0) = controller.attempt();
+    let mut attempt = Attempt::first(method, sched.rounds as u32, t0, h0, params.steps == 0);
+    let mut record = Some(0);
+    let mut recorded = 0;
+    let last_stage = method.stages();
+    loop {
+        if !attempt.final_evaluation && stop.load(Ordering::Relaxed) {
+            return Err(RunError::Interrupted { step: recorded });
+        }
+        let h = attempt.h;
+        for st in attempt.stages() {
+            let (stage, t) = (st.stage, st.t);
+            let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
+                participant: participants[p].name.clone(),
+                variable,
+                value,
+                step: st.step,
+                stage: stage as usize,
+                t,
+            };
+            for &p in &by_level {
+                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
+                elements[p].outputs(t, &ws[p].stage_x, &inbuf[p], &mut outs[p]);
+                if let Some(bad) = check_finite(&outs[p], &layout.shapes[p].outputs, "") {
+                    return Err(fail(p, bad));
+                }
+            }
+            for p in 0..participants.len() {
+                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
+                let w = &mut ws[p];
+                let ks = &mut w.k[stage as usize - 1];
+                elements[p].derivative(t, &w.stage_x, &inbuf[p], ks, &mut sigs[p]);
+                if let Some(bad) = check_finite(ks, &layout.shapes[p].states, "d/dt ") {
+                    return Err(fail(p, bad));
+                }
+                if let Some(bad) = check_finite(&sigs[p], &layout.shapes[p].signals, "") {
+                    return Err(fail(p, bad));
+                }
+            }
+            if stage == 1
+                && let Some(k) = record
+            {
+                for p in 0..participants.len() {
+                    let off = layout.offsets[p];
+                    let (x, o, s) = (&ws[p].x, &outs[p], &sigs[p]);
+                    row[off..off + x.len()].copy_from_slice(x);
+                    row[off + x.len()..off + x.len() + o.len()].copy_from_slice(o);
+                    row[off + x.len() + o.len()..off + x.len() + o.len() + s.len()]
+                        .copy_from_slice(s);
+                }
+                sink.record(k, step_time(k, params.h), &row)
+                    .map_err(RunError::Sink)?;
+                recorded = k;
+            }
+            if !st.final_evaluation {
+                for w in ws.iter_mut() {
+                    if stage < last_stage {
+                        w.advance(stage, h);
+                    } else {
+                        w.propose(h);
+                    }
+                }
+            }
+        }
+        if attempt.final_evaluation {
+            break;
+        }
+        // The norm's sum in participant order, as the coordinator adds the reported parts.
+        let mut sum = 0.0;
+        for w in &ws {
+            sum += w.error_part(h, control.rtol, control.atol);
+        }
+        let d = controller.decide(sum, n_states)?;
+        for w in ws.iter_mut() {
+            if d.accepted {
+                w.accept();
+            } else {
+                w.reject();
+            }
+        }
+        record = d.record;
+        attempt = attempt.next(d.t, d.h, d.final_evaluation);
+    }
+    sink.step_stats(&controller.stats());
+    Ok(params.steps)
+}

@@ -1,0 +1,326 @@
+//! Step-size control of the adaptive methods (`bs32`, `dopri5`): the settings a topology
+//! gives, and the one [`Controller`] that decides, after every attempted step, whether it is
+//! accepted and which step comes next. The in-process reference and the multi-process
+//! coordinator both call it with the same error sum, so both modes take the same steps.
+//!
+//! The error norm is the weighted RMS over every state of every participant,
+//!
+//! ```text
+//! err = sqrt( (1/n) Σ_p Σ_i ( e_i / (atol + rtol · max(|x_i|, |x̃_i|)) )² )
+//! ```
+//!
+//! with `e = h Σ_j (b_j − b̂_j) K_j` ([`crate::method::Workspace::error_part`] is one
+//! participant's inner sum). The outer sum runs over participants in index order, whatever
+//! process or host computed each part, so the norm does not depend on how the network is
+//! split. The step-size rule is the standard one of Hairer, Nørsett and Wanner (*Solving
+//! Ordinary Differential Equations I*, §II.4): `h_new = h · min(FACTOR_MAX, max(FACTOR_MIN,
+//! SAFETY · err^(−1/(q+1))))` with q the lower order of the pair, and no growth on the step
+//! after a rejection.
+//!
+//! Rows stay on the uniform grid of the fixed-step methods: a step never passes the next
+//! recorded time `k·h` (`h` the topology's step, `k` a multiple of `record_every`), it is
+//! shortened to end exactly there, and the row is the state the method computed at that
+//! time — no interpolation, so trajectory.csv's `t` column is the one `rk4` writes.
+
+use crate::method::Method;
+use crate::record::{is_recorded, step_time};
+
+/// Safety factor of the step-size rule.
+pub const SAFETY: f64 = 0.9;
+/// The smallest factor a step may shrink by.
+pub const FACTOR_MIN: f64 = 0.2;
+/// The largest factor a step may grow by.
+pub const FACTOR_MAX: f64 = 5.0;
+
+/// `[simulation]` settings of an adaptive method.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepControl {
+    /// Relative tolerance (`rtol`).
+    pub rtol: f64,
+    /// Absolute tolerance (`atol`).
+    pub atol: f64,
+    /// The first attempted step (`h0`; the topology's `h` unless written).
+    pub h0: f64,
+    /// No step is larger (`h_max`; `t_end` unless written).
+    pub h_max: f64,
+    /// A run whose step would have to be smaller fails (`h_min`; 1e-12 unless written).
+    pub h_min: f64,
+}
+
+impl StepControl {
+    /// The settings of a run that wrote none: rtol = atol = 1e-6, the first step `h`, no step
+    /// larger than the horizon, none smaller than 1e-12.
+    pub fn defaults(h: f64, t_end: f64) -> Self {
+        Self {
+            rtol: 1e-6,
+            atol: 1e-6,
+            h0: h,
+            h_max: t_end.max(h),
+            h_min: 1e-12,
+        }
+    }
+}
+
+/// The grid rows are written on: the topology's `h`, `record_every` and step count.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    pub h: f64,
+    pub record_every: u64,
+    pub steps: u64,
+}
+
+impl Grid {
+    /// The next recorded step after `k`.
+    pub fn next_recorded(&self, k: u64) -> u64 {
+        let mut next = (k / self.record_every + 1) * self.record_every;
+        if next > self.steps {
+            next = self.steps;
+        }
+        debug_assert!(is_recorded(next, self.record_every, self.steps));
+        next
+    }
+}
+
+/// What the controller decided after an attempt: everyone applies it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Decision {
+    /// The attempt's result becomes the committed state; otherwise it is dropped.
+    pub accepted: bool,
+    /// The next attempt's stage 1 is the row of this grid step.
+    pub record: Option<u64>,
+    /// The next attempt is the final evaluation (stage 1 of `t_end`, for the last row).
+    pub final_evaluation: bool,
+    /// The next attempt's start time and step.
+    pub t: f64,
+    pub h: f64,
+}
+
+/// Counters of a finished adaptive run, for summary.json.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepStats {
+    pub accepted: u64,
+    pub rejected: u64,
+    pub h_smallest: f64,
+    pub h_largest: f64,
+}
+
+/// The step would have to be smaller than `h_min`.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "the step size fell below h_min = {h_min} at t = {t} (the error estimate wants h = {h}); loosen rtol/atol or lower h_min"
+)]
+pub struct StepTooSmall {
+    pub t: f64,
+    pub h: f64,
+    pub h_min: f64,
+}
+
+/// The controller of one adaptive run.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    control: StepControl,
+    grid: Grid,
+    /// `1 / (q + 1)`, q the embedded order.
+    exponent: f64,
+    /// Start of the current attempt.
+    t: f64,
+    /// Step of the current attempt.
+    h: f64,
+    /// The step the error estimate asks for (the attempt's may be shorter, to end on the grid).
+    wanted: f64,
+    /// The grid step the current attempt ends on, if it does.
+    lands_on: Option<u64>,
+    /// The grid step the next row is written at.
+    target: u64,
+    after_reject: bool,
+    stats: StepStats,
+}
+
+impl Controller {
+    /// The controller of a run of `method` from grid step `first` (0, or a checkpoint's).
+    pub fn new(method: Method, control: StepControl, grid: Grid, first: u64) -> Self {
+        let q = method
+            .tableau()
+            .embedded
+            .map_or(method.order(), |e| e.order);
+        let mut c = Self {
+            control,
+            grid,
+            exponent: 1.0 / f64::from(q + 1),
+            t: step_time(first, grid.h),
+            h: 0.0,
+            wanted: control.h0.clamp(control.h_min, control.h_max),
+            lands_on: None,
+            target: grid.next_recorded(first),
+            after_reject: false,
+            stats: StepStats {
+                accepted: 0,
+                rejected: 0,
+                h_smallest: f64::INFINITY,
+                h_largest: 0.0,
+            },
+        };
+        c.plan();
+        c
+    }
+
+    /// The current attempt's start time and step.
+    pub fn attempt(&self) -> (f64, f64) {
+        (self.t, self.h)
+    }
+
+    /// The counters so far (`h_smallest`/`h_largest` of accepted steps).
+    pub fn stats(&self) -> StepStats {
+        self.stats
+    }
+
+    /// The next attempt's step: the wanted one, or shorter to end on the next recorded time
+    /// (a step within 1e-9 of it is stretched there, so no sliver of a step follows).
+    fn plan(&mut self) {
+        let end = step_time(self.target, self.grid.h);
+        let left = end - self.t;
+        if self.wanted >= left * (1.0 - 1e-9) {
+            self.h = left;
+            self.lands_on = Some(self.target);
+        } else {
+            self.h = self.wanted;
+            self.lands_on = None;
+        }
+    }
+
+    /// Decides on the current attempt from `sum`, the sum over participants (in index order)
+    /// of their [`crate::method::Workspace::error_part`], and `n`, the number of states.
+    pub fn decide(&mut self, sum: f64, n: usize) -> Result<Decision, StepTooSmall> {
+        let err = if n == 0 { 0.0 } else { (sum / n as f64).sqrt() };
+        let shrink = |err: f64| {
+            if err.is_nan() {
+                FACTOR_MIN
+            } else {
+                SAFETY * err.powf(-self.exponent)
+            }
+        };
+        let h = self.h;
+        if err <= 1.0 {
+            let mut factor = if err == 0.0 {
+                FACTOR_MAX
+            } else {
+                shrink(err).clamp(FACTOR_MIN, FACTOR_MAX)
+            };
+            if self.after_reject {
+                factor = factor.min(1.0);
+            }
+            self.stats.accepted += 1;
+            self.stats.h_smallest = self.stats.h_smallest.min(h);
+            self.stats.h_largest = self.stats.h_largest.max(h);
+            self.after_reject = false;
+            // A step shortened to end on the grid says little about the step wanted after it.
+            let proposed = h * factor;
+            self.wanted = if self.lands_on.is_some() {
+                self.wanted.max(proposed)
+            } else {
+                proposed
+            }
+            .clamp(self.control.h_min, self.control.h_max);
+            let record = self.lands_on;
+            match record {
+                Some(k) => {
+                    self.t = step_time(k, self.grid.h);
+                    if k < self.grid.steps {
+                        self.target = self.grid.next_recorded(k);
+                    }
+                }
+                None => self.t += h,
+            }
+            let final_evaluation = record == Some(self.grid.steps);
+            if !final_evaluation {
+                self.plan();
+            }
+            Ok(Decision {
+                accepted: true,
+                record,
+                final_evaluation,
+                t: self.t,
+                h: self.h,
+            })
+        } else {
+            self.stats.rejected += 1;
+            self.after_reject = true;
+            let wanted = h * shrink(err).clamp(FACTOR_MIN, 1.0);
+            if wanted < self.control.h_min {
+                return Err(StepTooSmall {
+                    t: self.t,
+                    h: wanted,
+                    h_min: self.control.h_min,
+                });
+            }
+            self.wanted = wanted.min(self.control.h_max);
+            self.plan();
+            Ok(Decision {
+                accepted: false,
+                record: None,
+                final_evaluation: false,
+                t: self.t,
+                h: self.h,
+            })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn controller(h0: f64) -> Controller {
+        let control = StepControl {
+            rtol: 1e-6,
+            atol: 1e-6,
+            h0,
+            h_max: 1.0,
+            h_min: 1e-9,
+        };
+        let grid = Grid {
+            h: 0.01,
+            record_every: 10,
+            steps: 100,
+        };
+        Controller::new(Method::Dopri5, control, grid, 0)
+    }
+
+    #[test]
+    fn steps_land_on_every_recorded_time_and_end_at_t_end() {
+        let mut c = controller(0.03);
+        let mut rows = vec![0];
+        loop {
+            let d = c.decide(0.0, 4).expect("accepted");
+            if let Some(k) = d.record {
+                rows.push(k);
+                assert_eq!(d.t, step_time(k, 0.01));
+            }
+            if d.final_evaluation {
+                break;
+            }
+        }
+        assert_eq!(rows, (0..=10).map(|j| j * 10).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_large_error_rejects_and_shrinks_the_step_then_growth_waits_a_step() {
+        let mut c = controller(0.05);
+        let (t, h) = c.attempt();
+        let d = c.decide(4.0 * 100.0, 4).expect("not below h_min");
+        assert!(!d.accepted);
+        assert_eq!(d.t, t);
+        assert!(d.h < h && d.h >= FACTOR_MIN * h);
+        let d2 = c.decide(0.0, 4).expect("accepted");
+        assert!(d2.accepted);
+        assert!(c.attempt().1 <= d.h, "no growth right after a rejection");
+        assert_eq!(c.stats().rejected, 1);
+        assert_eq!(c.stats().accepted, 1);
+    }
+
+    #[test]
+    fn a_step_below_h_min_fails() {
+        let mut c = controller(2e-9);
+        assert!(c.decide(f64::NAN, 1).is_err());
+    }
+}

@@ -1,0 +1,173 @@
+//! The participant's loop of an adaptive method (protocol 2, docs/protocol.md §5a): the
+//! stages of each attempt in the schedule's rounds as in protocol 1; after the last stage the
+//! participant proposes its candidate state and reports its part of the error norm with the
+//! round's done; the decide command then says whether everyone keeps or drops the attempt,
+//! and when and how long the next one is. It computes exactly what
+//! `cosync_core::reference` computes in one process for its slice of the state.
+
+use super::{AgentError, Fault, Runner, publish};
+use crate::plane::{ControlPlane, DataPlane, Publish, Take};
+use cosync_core::clock::{Attempt, Stage, Wake};
+use cosync_core::element::Element;
+use cosync_core::method::Workspace;
+use cosync_core::reference::check_finite;
+use cosync_core::step_control::{Controller, Grid};
+
+impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
+    pub(super) fn run_adaptive(self, element: &mut dyn Element) -> Result<(), AgentError> {
+        let config = self.config;
+        let method = self.start.method;
+        let Some(control) = config.control else {
+            return Err(AgentError::Handshake(format!(
+                "method {} is adaptive but the configuration has no step control",
+                method.name()
+            )));
+        };
+        if !config.events.is_empty() || config.first_step > 0 {
+            return Err(AgentError::Handshake(format!(
+                "method {} runs without scheduled events and from the start only",
+                method.name()
+            )));
+        }
+        let grid = Grid {
+            h: config.h,
+            record_every: config.record_every,
+            steps: config.steps,
+        };
+        // The first attempt is the controller's, as the coordinator's is: same code, same
+        // numbers. Every later one is the coordinator's decision.
+        let (t0, h0) = Controller::new(method, control, grid, 0).attempt();
+        let mut attempt = Attempt::first(method, self.start.rounds, t0, h0, config.steps == 0);
+        let plan = &self.start.plan;
+        let ft = &self.hello.feedthrough;
+        let n_out = self.hello.outputs.len();
+        let n_sig = self.hello.signals.len();
+        let last_stage = method.stages();
+        let mut ws = Workspace::new(method, &self.hello.x0);
+        let mut outs = vec![0.0; n_out];
+        let mut sigs = vec![0.0; n_sig];
+        let port_off: Vec<usize> = (self.inputs.iter())
+            .scan(0, |acc, i| {
+                let o = *acc;
+                *acc += i.len();
+                Some(o)
+            })
+            .collect();
+        let mut inbuf = vec![0.0; self.inputs.iter().map(|i| i.len()).sum()];
+        let mut row = vec![0.0; ws.x.len() + n_out + n_sig];
+        let is_ft = |port: &usize| ft.get(*port).copied().unwrap_or(false);
+        let early: Vec<usize> = (0..self.inputs.len()).filter(is_ft).collect();
+        let late: Vec<usize> = (0..self.inputs.len())
+            .filter(|p| plan.output_round.is_none() || !is_ft(p))
+            .collect();
+        let finite =
+            |values: &[f64], names: &[String], what: &str, stage: &Stage| match check_finite(
+                values, names, what,
+            ) {
+                Some((variable, value)) => Err(AgentError::NonFinite {
+                    variable,
+                    value,
+                    step: stage.step,
+                    stage: stage.stage,
+                    t: stage.t,
+                }),
+                None => Ok(()),
+            };
+        let fault = Fault::from_env(&self.hello.name);
+        if plan.level == 0 {
+            let (prime, wake) = attempt.prime();
+            if self.wait(prime, wake)?.is_none() {
+                return Ok(());
+            }
+            let first = attempt.stage(1);
+            element.outputs(first.t, &ws.stage_x, &inbuf, &mut outs);
+            finite(&outs, &self.hello.outputs, "", &first)?;
+            publish(&self.output, &fault, attempt.step, 1, &outs)?;
+            self.control.done(prime.seq);
+        }
+        // The grid step of the row the current attempt's stage 1 writes, if it writes one.
+        let mut record = Some(0);
+        loop {
+            let h = attempt.h;
+            for round in attempt.rounds_of(plan) {
+                let st = round.stage;
+                let (k, s, t) = (st.step, st.stage, st.t);
+                if self.wait(round.command(), round.wake())?.is_none() {
+                    return Ok(());
+                }
+                let r = round.round as usize;
+                if plan.output_round == Some(r) {
+                    self.take(k, s, &early, &port_off, &mut inbuf)?;
+                    element.outputs(t, &ws.stage_x, &inbuf, &mut outs);
+                    finite(&outs, &self.hello.outputs, "", &st)?;
+                    publish(&self.output, &fault, k, s, &outs)?;
+                }
+                if plan.derivative_round == r {
+                    self.take(k, s, &late, &port_off, &mut inbuf)?;
+                    let ks = &mut ws.k[s as usize - 1];
+                    element.derivative(t, &ws.stage_x, &inbuf, ks, &mut sigs);
+                    finite(ks, &self.hello.states, "d/dt ", &st)?;
+                    finite(&sigs, &self.hello.signals, "", &st)?;
+                    if s == 1 && record.is_some() {
+                        let n = ws.x.len();
+                        row[..n].copy_from_slice(&ws.x);
+                        row[n..n + n_out].copy_from_slice(&outs);
+                        row[n + n_out..].copy_from_slice(&sigs);
+                        self.record.publish(k, 1, &row)?;
+                    }
+                    if !st.final_evaluation {
+                        if s < last_stage {
+                            ws.advance(s, h);
+                            let next = attempt.stage(s + 1);
+                            if plan.level == 0 {
+                                element.outputs(next.t, &ws.stage_x, &inbuf, &mut outs);
+                                finite(&outs, &self.hello.outputs, "", &next)?;
+                                publish(&self.output, &fault, k, next.stage, &outs)?;
+                            }
+                        } else {
+                            ws.propose(h);
+                            self.control
+                                .report(ws.error_part(h, control.rtol, control.atol));
+                        }
+                    }
+                }
+                self.control.done(round.seq);
+            }
+            if attempt.final_evaluation {
+                break;
+            }
+            let decide = attempt.decide();
+            if self.wait(decide, Wake::Everyone)?.is_none() {
+                return Ok(());
+            }
+            let d = self.control.decision();
+            if d.accepted {
+                ws.accept();
+            } else {
+                ws.reject();
+            }
+            record = d.record;
+            attempt = attempt.next(d.t, d.h, d.final_evaluation);
+            if plan.level == 0 {
+                let first = attempt.stage(1);
+                element.outputs(first.t, &ws.stage_x, &inbuf, &mut outs);
+                finite(&outs, &self.hello.outputs, "", &first)?;
+                publish(&self.output, &fault, attempt.step, 1, &outs)?;
+            }
+            self.control.done(decide.seq);
+        }
+        let exit = attempt.exit();
+        self.wait(exit, Wake::Everyone)?;
+        let Runner {
+            control,
+            output,
+            record,
+            inputs,
+            _plane,
+            ..
+        } = self;
+        drop((output, record, inputs, _plane));
+        control.done(exit.seq);
+        Ok(())
+    }
+}
