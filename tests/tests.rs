@@ -1,6 +1,7 @@
 //! Integration tests of the `coordinator` binary: multi-process runs against the in-process
 //! reference, the paper's long-horizon claims, clean-up of processes and shared memory, and
 //! the command line's handling of bad input.
+mod adaptive;
 mod agents;
 mod bad_topologies;
 mod bench;

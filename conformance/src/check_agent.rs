@@ -629,24 +629,26 @@ fn wait(
 
 fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), HelloProblem> {
     // The run's checks (cosync_runtime::protocol::check_hello), worded for the agent's author.
-    protocol::check_hello(hello, &script.participant(), secret).map_err(|e| match e {
-        HelloError::Version { got } => HelloProblem::Version { got },
-        HelloError::Secret => HelloProblem::Secret,
-        HelloError::Name { got, expected } => HelloProblem::Name { got, expected },
-        HelloError::Outputs { declared, .. } => HelloProblem::Outputs {
-            declared,
-            outputs: hello.outputs.clone(),
-            kind: if script.edge { "edge" } else { "plant" },
-        },
-        HelloError::Feedthrough { declared, inputs } => {
-            HelloProblem::Feedthrough { declared, inputs }
+    protocol::check_hello(hello, &script.participant(), secret, PROTOCOL_VERSION).map_err(|e| {
+        match e {
+            HelloError::Version { got } => HelloProblem::Version { got },
+            HelloError::Secret => HelloProblem::Secret,
+            HelloError::Name { got, expected } => HelloProblem::Name { got, expected },
+            HelloError::Outputs { declared, .. } => HelloProblem::Outputs {
+                declared,
+                outputs: hello.outputs.clone(),
+                kind: if script.edge { "edge" } else { "plant" },
+            },
+            HelloError::Feedthrough { declared, inputs } => {
+                HelloProblem::Feedthrough { declared, inputs }
+            }
+            HelloError::X0Length { states, x0 } => HelloProblem::X0Length {
+                states,
+                names: hello.states.clone(),
+                x0,
+            },
+            other => HelloProblem::Other(other),
         }
-        HelloError::X0Length { states, x0 } => HelloProblem::X0Length {
-            states,
-            names: hello.states.clone(),
-            x0,
-        },
-        other => HelloProblem::Other(other),
     })?;
     if let Some(v) = hello.x0.iter().find(|v| !v.is_finite()) {
         return Err(HelloProblem::NotFinite(*v));

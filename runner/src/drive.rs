@@ -504,11 +504,7 @@ impl<C: ControlHost> Run<'_, C> {
             }
             let adaptive = self.params.method.is_adaptive();
             let config = AgentConfig {
-                protocol: if adaptive {
-                    cosync_runtime::protocol::ADAPTIVE_PROTOCOL_VERSION
-                } else {
-                    PROTOCOL_VERSION
-                },
+                protocol: self.protocol(),
                 run: info.clone(),
                 index,
                 participant: p.clone(),
@@ -766,6 +762,7 @@ impl<C: ControlHost> Run<'_, C> {
 
     fn handshake(&mut self) -> Result<(Vec<Hello>, Schedule), DriveError> {
         let n = self.network.participants.len();
+        let protocol = self.protocol();
         let deadline = Instant::now() + Duration::from_secs_f64(10.0 + 0.05 * n as f64);
         // An agent's exit ends the wait at once (the child watcher), not the end of its stdout:
         // a child process it left behind may hold that pipe open.
@@ -811,13 +808,6 @@ impl<C: ControlHost> Run<'_, C> {
                     return Err(self.refused_config(i, e));
                 }
             };
-            if let Err(e) = check_hello(&hello, p, &self.dir.secret_hex()) {
-                return Err(if e.is_bad_input() {
-                    DriveError::Refused(Refusal::Hello(e))
-                } else {
-                    self.blame(i, e.to_string())
-                });
-            }
             if self.params.method.is_adaptive()
                 && hello.protocol != cosync_runtime::protocol::ADAPTIVE_PROTOCOL_VERSION
             {
@@ -825,6 +815,13 @@ impl<C: ControlHost> Run<'_, C> {
                     who: self.describe(i),
                     method: self.params.method.name(),
                 }));
+            }
+            if let Err(e) = check_hello(&hello, p, &self.dir.secret_hex(), protocol) {
+                return Err(if e.is_bad_input() {
+                    DriveError::Refused(Refusal::Hello(e))
+                } else {
+                    self.blame(i, e.to_string())
+                });
             }
             hellos.push(hello);
         }
@@ -842,6 +839,15 @@ impl<C: ControlHost> Run<'_, C> {
             ));
         }
         Ok((hellos, sched))
+    }
+
+    /// The version of this run's configuration lines: 2 for an adaptive method.
+    fn protocol(&self) -> u32 {
+        if self.params.method.is_adaptive() {
+            cosync_runtime::protocol::ADAPTIVE_PROTOCOL_VERSION
+        } else {
+            PROTOCOL_VERSION
+        }
     }
 
     /// Waits for the command `seq` just issued to the participants `woken`: until they are

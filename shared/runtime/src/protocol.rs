@@ -333,8 +333,15 @@ fn expected_outputs(p: &ParticipantConfig) -> usize {
 /// Checks participant `p`'s hello against its configuration and this run's `secret`, in the
 /// order a reader would: protocol, secret, name, ports, dimensions, then what the topology
 /// states about a custom agent (its `x0` length, its `sigma`) and the initial state.
-pub fn check_hello(hello: &Hello, p: &ParticipantConfig, secret: &str) -> Result<(), HelloError> {
-    if !speaks(hello.protocol) {
+/// `protocol` is the version of the run's configuration lines (an adaptive run's is
+/// [`ADAPTIVE_PROTOCOL_VERSION`]), which the hello must answer in.
+pub fn check_hello(
+    hello: &Hello,
+    p: &ParticipantConfig,
+    secret: &str,
+    protocol: u32,
+) -> Result<(), HelloError> {
+    if hello.protocol != protocol {
         return Err(HelloError::Version {
             got: hello.protocol,
         });
@@ -512,11 +519,14 @@ mod message_tests {
     #[test]
     fn check_hello_names_each_fault_by_its_variant() {
         let p = custom_plant();
-        assert_eq!(check_hello(&good_hello(), &p, SECRET), Ok(()));
+        assert_eq!(
+            check_hello(&good_hello(), &p, SECRET, PROTOCOL_VERSION),
+            Ok(())
+        );
         let fault = |edit: &dyn Fn(&mut Hello)| {
             let mut h = good_hello();
             edit(&mut h);
-            check_hello(&h, &p, SECRET).unwrap_err()
+            check_hello(&h, &p, SECRET, PROTOCOL_VERSION).unwrap_err()
         };
         assert_eq!(fault(&|h| h.protocol = 2), HelloError::Version { got: 2 });
         assert_eq!(fault(&|h| h.secret.clear()), HelloError::Secret);
@@ -587,7 +597,7 @@ mod message_tests {
             sigma: None,
             ..good_hello()
         };
-        assert_eq!(check_hello(&hello, &p, SECRET), Ok(()));
+        assert_eq!(check_hello(&hello, &p, SECRET, PROTOCOL_VERSION), Ok(()));
     }
 
     #[test]

@@ -69,7 +69,10 @@ pub enum StartLineError {
 pub enum ConfigError {
     /// Checked before anything else, so that another protocol is named as such, not as a
     /// missing field.
-    #[error("coordinator speaks protocol {got}, this agent {PROTOCOL_VERSION}")]
+    #[error(
+        "coordinator speaks protocol {got}, this agent {PROTOCOL_VERSION} (and {} for adaptive methods)",
+        proto::ADAPTIVE_PROTOCOL_VERSION
+    )]
     Version { got: u64 },
     #[error("configuration is not valid: {0}")]
     Json(#[source] serde_json::Error),

@@ -437,9 +437,12 @@ fn node1_json() -> serde_json::Value {
 
 #[test]
 fn another_protocol_version_is_named_before_any_missing_field() {
-    let e = AgentConfig::from_line(r#"{"protocol": 2}"#).unwrap_err();
-    assert!(matches!(e, ConfigError::Version { got: 2 }), "{e:?}");
-    assert_eq!(e.to_string(), "coordinator speaks protocol 2, this agent 1");
+    let e = AgentConfig::from_line(r#"{"protocol": 3}"#).unwrap_err();
+    assert!(matches!(e, ConfigError::Version { got: 3 }), "{e:?}");
+    assert_eq!(
+        e.to_string(),
+        "coordinator speaks protocol 3, this agent 1 (and 2 for adaptive methods)"
+    );
 }
 
 #[test]
