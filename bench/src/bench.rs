@@ -635,6 +635,7 @@ pub fn main(args: BenchOptions) -> Result<Outcome, BenchError> {
                 args.steps
             },
             method: topology.simulation.method,
+            control: topology.simulation.control,
         };
         let network = Network::build(&topology);
         eprintln!(
@@ -703,6 +704,7 @@ fn stress(args: &BenchOptions) -> Result<u8, BenchError> {
         steps: args.steps,
         record_every: every,
         method: topology.simulation.method,
+        control: topology.simulation.control,
     };
     let stop = std::sync::atomic::AtomicBool::new(false);
     let mut reference_sink = HashSink::default();

@@ -89,6 +89,12 @@ pub enum UsageError {
     NoCommand,
     #[error(transparent)]
     Command(crate::find::Unresolved),
+    /// The script walks the fixed-step clock; an adaptive run's decisions are the
+    /// coordinator's (docs/protocol.md §5a).
+    #[error(
+        "--method {0}: check-agent scripts the fixed-step methods (euler, heun, rk3, rk4); an adaptive run is checked by running it (`coordinator run`, both modes)"
+    )]
+    AdaptiveMethod(&'static str),
 }
 
 /// The first check the agent fails, or what kept check-agent from running it (exit 1; the
@@ -617,24 +623,26 @@ fn wait(
 
 fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), HelloProblem> {
     // The run's checks (cosync_runtime::protocol::check_hello), worded for the agent's author.
-    protocol::check_hello(hello, &script.participant(), secret).map_err(|e| match e {
-        HelloError::Version { got } => HelloProblem::Version { got },
-        HelloError::Secret => HelloProblem::Secret,
-        HelloError::Name { got, expected } => HelloProblem::Name { got, expected },
-        HelloError::Outputs { declared, .. } => HelloProblem::Outputs {
-            declared,
-            outputs: hello.outputs.clone(),
-            kind: if script.edge { "edge" } else { "plant" },
-        },
-        HelloError::Feedthrough { declared, inputs } => {
-            HelloProblem::Feedthrough { declared, inputs }
+    protocol::check_hello(hello, &script.participant(), secret, PROTOCOL_VERSION).map_err(|e| {
+        match e {
+            HelloError::Version { got } => HelloProblem::Version { got },
+            HelloError::Secret => HelloProblem::Secret,
+            HelloError::Name { got, expected } => HelloProblem::Name { got, expected },
+            HelloError::Outputs { declared, .. } => HelloProblem::Outputs {
+                declared,
+                outputs: hello.outputs.clone(),
+                kind: if script.edge { "edge" } else { "plant" },
+            },
+            HelloError::Feedthrough { declared, inputs } => {
+                HelloProblem::Feedthrough { declared, inputs }
+            }
+            HelloError::X0Length { states, x0 } => HelloProblem::X0Length {
+                states,
+                names: hello.states.clone(),
+                x0,
+            },
+            other => HelloProblem::Other(other),
         }
-        HelloError::X0Length { states, x0 } => HelloProblem::X0Length {
-            states,
-            names: hello.states.clone(),
-            x0,
-        },
-        other => HelloProblem::Other(other),
     })?;
     if let Some(v) = hello.x0.iter().find(|v| !v.is_finite()) {
         return Err(HelloProblem::NotFinite(*v));
@@ -663,6 +671,7 @@ fn drive(
     let sources = script.source_names();
     let info = dir.run_info(barrier.path(), 0.1);
     let config = AgentConfig {
+        control: None,
         protocol: PROTOCOL_VERSION,
         run: info,
         index: 0,
@@ -1054,6 +1063,9 @@ pub fn main(args: CheckAgentOptions) -> Result<Outcome, CheckAgentError> {
             Err(why) => return Err(UsageError::Command(why).into()),
         }
     };
+    if args.method.is_adaptive() {
+        return Err(UsageError::AdaptiveMethod(args.method.name()).into());
+    }
     let script = Script {
         edge: args.edge,
         params,

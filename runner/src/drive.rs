@@ -9,6 +9,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, SETUP_SEQ, Wake};
+
+mod adaptive;
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::record::{Layout, RecordSink, Shape, is_recorded, step_time};
 use cosync_core::reference::RunParams;
@@ -290,6 +292,11 @@ pub enum Refusal {
     /// A hello that does not fit the topology (names, dimensions, feedthrough).
     #[error(transparent)]
     Hello(cosync_runtime::protocol::HelloError),
+    /// An agent that answered an adaptive run's configuration in protocol 1.
+    #[error(
+        "{who} speaks protocol 1 only, which has no step-size control: it cannot run method \"{method}\" (use a fixed-step method, or an agent built on this cosync's SDK)"
+    )]
+    NotAdaptive { who: String, method: &'static str },
 }
 
 impl DriveError {
@@ -511,8 +518,9 @@ impl<C: ControlHost> Run<'_, C> {
                 self.child_of.push(child);
                 self.members[child].push(index);
             }
+            let adaptive = self.params.method.is_adaptive();
             let config = AgentConfig {
-                protocol: PROTOCOL_VERSION,
+                protocol: self.protocol(),
                 run: info.clone(),
                 index,
                 participant: p.clone(),
@@ -521,6 +529,7 @@ impl<C: ControlHost> Run<'_, C> {
                 record_every: self.params.record_every,
                 events: self.opts.events.get(index).cloned().unwrap_or_default(),
                 first_step: self.opts.first_step,
+                control: adaptive.then(|| self.params.step_control()),
             };
             if joins.is_some() {
                 // Its host's relay is running: one more configuration line for it.
@@ -772,6 +781,7 @@ impl<C: ControlHost> Run<'_, C> {
 
     fn handshake(&mut self) -> Result<(Vec<Hello>, Schedule), DriveError> {
         let n = self.network.participants.len();
+        let protocol = self.protocol();
         let deadline = Instant::now() + Duration::from_secs_f64(10.0 + 0.05 * n as f64);
         // An agent's exit ends the wait at once (the child watcher), not the end of its stdout:
         // a child process it left behind may hold that pipe open.
@@ -817,7 +827,15 @@ impl<C: ControlHost> Run<'_, C> {
                     return Err(self.refused_config(i, e));
                 }
             };
-            if let Err(e) = check_hello(&hello, p, &self.dir.secret_hex()) {
+            if self.params.method.is_adaptive()
+                && hello.protocol != cosync_runtime::protocol::ADAPTIVE_PROTOCOL_VERSION
+            {
+                return Err(DriveError::Refused(Refusal::NotAdaptive {
+                    who: self.describe(i),
+                    method: self.params.method.name(),
+                }));
+            }
+            if let Err(e) = check_hello(&hello, p, &self.dir.secret_hex(), protocol) {
                 return Err(if e.is_bad_input() {
                     DriveError::Refused(Refusal::Hello(e))
                 } else {
@@ -840,6 +858,15 @@ impl<C: ControlHost> Run<'_, C> {
             ));
         }
         Ok((hellos, sched))
+    }
+
+    /// The version of this run's configuration lines: 2 for an adaptive method.
+    fn protocol(&self) -> u32 {
+        if self.params.method.is_adaptive() {
+            cosync_runtime::protocol::ADAPTIVE_PROTOCOL_VERSION
+        } else {
+            PROTOCOL_VERSION
+        }
     }
 
     /// Waits for the command `seq` just issued to the participants `woken`: until they are
@@ -953,6 +980,7 @@ impl<C: ControlHost> Run<'_, C> {
     /// `sink`.
     fn collect_row(
         &self,
+        tag: u64,
         k: u64,
         drain: &mut RecordDrain<impl Take>,
         layout: &Layout,
@@ -983,7 +1011,7 @@ impl<C: ControlHost> Run<'_, C> {
             };
             let src = head.source as usize;
             if head.run != self.dir.id
-                || head.step != k
+                || head.step != tag
                 || src >= n
                 || got[src]
                 || buf.len() != layout.shapes[src].record_len()
@@ -1036,8 +1064,13 @@ impl<C: ControlHost> Run<'_, C> {
         };
         tracing::debug!("setup {setup_s:.3} s: {setup_phases:?}");
         self.setup_s = Some(setup_s);
-        let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;
-        let exited = self.exit(&clock, stepped.interrupted);
+        let (stepped, exit) = if self.params.method.is_adaptive() {
+            self.attempt_loop(&sched, &mut drain, &layout, sink, probe)?
+        } else {
+            let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;
+            (stepped, clock.exit())
+        };
+        let exited = self.exit(exit, stepped.interrupted);
         if let Some(warning) = exited.warning(self.network) {
             tracing::warn!("{warning}");
         }
@@ -1181,7 +1214,7 @@ impl<C: ControlHost> Run<'_, C> {
                     // Stage 1 is complete: every participant published its record of
                     // step k, so that row is a result computed so far. Keep it.
                     if s > 1 && is_recorded(k, every, steps) {
-                        let _ = self.collect_row(k, drain, layout, sink);
+                        let _ = self.collect_row(k, k, drain, layout, sink);
                     }
                     return Err(e);
                 }
@@ -1196,7 +1229,7 @@ impl<C: ControlHost> Run<'_, C> {
             probe.step_finished(k, pids(&self.children));
             placement.step_finished(k, steps, pids(&self.children));
             if is_recorded(k, every, steps) {
-                self.collect_row(k, drain, layout, sink)?;
+                self.collect_row(k, k, drain, layout, sink)?;
             }
             self.steps_done = (k + 1).min(steps);
             if let Some(b) = &bar {
@@ -1216,14 +1249,14 @@ impl<C: ControlHost> Run<'_, C> {
     /// Exit phase: the exit command and its acknowledgements, or, after an interrupt, the
     /// stop flag (everyone is waiting for the next round; an exit command now would not be
     /// the one they expect).
-    fn exit(&mut self, clock: &Clock, interrupted: bool) -> Exited {
+    fn exit(&mut self, exit: cosync_core::clock::Command, interrupted: bool) -> Exited {
         self.children.note_descendants();
         if interrupted {
             self.control.stop_all();
             return Exited::Stopped;
         }
         let n = self.network.participants.len();
-        self.control.send(clock.exit(), Wake::Everyone, n as u32);
+        self.control.send(exit, Wake::Everyone, n as u32);
         // Children now exit on purpose: wait for their acknowledgements only (a child that
         // exited without one will not send it).
         let deadline = Instant::now() + Duration::from_secs(10);

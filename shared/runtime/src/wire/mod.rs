@@ -69,7 +69,10 @@ pub enum StartLineError {
 pub enum ConfigError {
     /// Checked before anything else, so that another protocol is named as such, not as a
     /// missing field.
-    #[error("coordinator speaks protocol {got}, this agent {PROTOCOL_VERSION}")]
+    #[error(
+        "coordinator speaks protocol {got}, this agent {PROTOCOL_VERSION} (and {} for adaptive methods)",
+        proto::ADAPTIVE_PROTOCOL_VERSION
+    )]
     Version { got: u64 },
     #[error("configuration is not valid: {0}")]
     Json(#[source] serde_json::Error),
@@ -96,7 +99,7 @@ impl proto::AgentConfig {
             .ok()
             .and_then(|v| v.get("protocol").and_then(serde_json::Value::as_u64));
         if let Some(got) = version
-            && got != u64::from(PROTOCOL_VERSION)
+            && !u32::try_from(got).is_ok_and(proto::speaks)
         {
             return Err(ConfigError::Version { got });
         }
