@@ -36,6 +36,10 @@ pub enum Error {
     /// could not be drawn (exit 1).
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// `report`: no results in the folder (exit 2), or a file that cannot be read or
+    /// written (exit 1).
+    #[error(transparent)]
+    Report(#[from] cosync_report::ReportError),
     /// `check-agent`: bad usage (exit 2), or the agent does not follow the protocol (exit 1).
     #[error(transparent)]
     CheckAgent(#[from] CheckAgentError),
@@ -55,6 +59,7 @@ impl ExitStatus for Error {
             Self::Host(e) => e.exit_code(),
             Self::Bench(e) => e.exit_code(),
             Self::Plot(e) => e.exit_code(),
+            Self::Report(e) => e.exit_code(),
             Self::CheckAgent(e) => e.exit_code(),
             Self::FloorParticipant(e) => e.exit_code(),
         }

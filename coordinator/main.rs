@@ -10,6 +10,7 @@ mod builtin;
 mod check;
 mod error;
 mod plot;
+mod report;
 mod run;
 mod sweep;
 
@@ -43,6 +44,10 @@ enum Command {
     /// Draw the figures of a finished (or failed) run: reads DIR/trajectory.csv, lyapunov.csv
     /// and summary.json, writes PNG and SVG files into DIR/plots/ and says why any is skipped.
     Plot(plot::PlotArgs),
+    /// Write DIR/report.html: one self-contained page with the run's time series (pick
+    /// nodes and signals, zoom, events marked), its summary and `check` verdict, or a
+    /// sweep's case table (docs/report.md).
+    Report(report::ReportArgs),
     /// Run the cartesian product of `--set KEY=V1,V2,…` / `KEY=A..B:N` values and `--seeds`,
     /// one folder per case and DIR/sweep.csv with each case's metrics (docs/experiments.md).
     Sweep(sweep::SweepArgs),
@@ -124,6 +129,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run::main(args),
         Command::Plot(args) => plot::main(&args),
+        Command::Report(args) => report::main(&args),
         Command::Sweep(args) => sweep::main(args),
         Command::Check(args) => check::main(args),
         Command::CheckAgent(args) => check_agent::main(args).map_err(Error::from),

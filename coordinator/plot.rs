@@ -19,6 +19,11 @@ pub struct PlotArgs {
     /// Only records with A ≤ t ≤ B (seconds); either end may be left open: 10: or :20.
     #[arg(long, value_name = "A:B", allow_hyphen_values = true)]
     pub t_range: Option<String>,
+    /// Only these nodes' lines, e.g. 1,3-5 (the network's sync error and the edge figures
+    /// stay). Without it, a run of more than 6 nodes gets summary panels: the nodes'
+    /// spread as bands with the farthest node drawn, and a node × time map of |y_i − ȳ|.
+    #[arg(long, value_name = "LIST")]
+    pub nodes: Option<String>,
 }
 
 /// `coordinator plot DIR [--columns REGEX] [--t-range A:B]`: draws the figures and prints
@@ -42,8 +47,12 @@ pub fn main(args: &PlotArgs) -> Result<Outcome, Error> {
     if !dir.join("trajectory.csv").is_file() {
         return Err(PlotError::NoRun(dir.clone()).into());
     }
-    let options = Options::parse(args.columns.as_deref(), args.t_range.as_deref())
-        .map_err(PlotError::from)?;
+    let options = Options::parse(
+        args.columns.as_deref(),
+        args.t_range.as_deref(),
+        args.nodes.as_deref(),
+    )
+    .map_err(PlotError::from)?;
     plot_dir(dir, &options)?.print();
     Ok(Outcome::Success)
 }

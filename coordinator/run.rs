@@ -37,6 +37,14 @@ pub struct RunArgs {
     /// Draw the figures into OUT/plots/ after the run (as `coordinator plot OUT`).
     #[arg(long)]
     pub plot: bool,
+    /// With --plot: draw only these nodes' lines, e.g. 1,3-5 (the network's sync error and
+    /// the edge figures stay; docs/plots.md).
+    #[arg(long, value_name = "LIST", requires = "plot")]
+    pub nodes: Option<String>,
+    /// Write OUT/report.html after the run: time series to explore, the summary and the
+    /// `check` verdict in one self-contained page (as `coordinator report`; docs/report.md).
+    #[arg(long)]
+    pub report: bool,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -99,6 +107,26 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         sets.push(cosync_runner::overrides::Set::parse(s).map_err(cosync_runner::Error::from)?);
     }
     let scenario = Scenario::read(args.topology.as_deref(), args.max_topology_bytes, sets)?;
+    let plot_nodes = args
+        .nodes
+        .as_deref()
+        .map(|list| {
+            let nodes = list
+                .parse::<cosync_plots::NodeSet>()
+                .and_then(|n| n.check(scenario.topology().graph.n).map(|()| n))
+                .map_err(|source| cosync_plots::OptionError::Nodes {
+                    list: list.to_string(),
+                    source,
+                })?;
+            Ok::<_, cosync_plots::PlotError>(nodes)
+        })
+        .transpose()?;
+    // The verdict the report shows is `check`'s on the same scenario and hosts.
+    let verdict = if args.report {
+        Some(cosync_runner::check(&scenario, &args.hosts)?.text)
+    } else {
+        None
+    };
     let options = RunOptions {
         mode: if args.in_process {
             Mode::InProcess
@@ -113,14 +141,29 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         resume: args.resume,
         hosts: args.hosts,
         plot: args.plot,
+        plot_nodes,
         keep_trajectory: false,
         cancel: None,
         progress_bar: !args.quiet,
     };
-    let report = cosync_runner::run(&scenario, &options, &mut Stderr { quiet: args.quiet })?;
+    let mut report = cosync_runner::run(&scenario, &options, &mut Stderr { quiet: args.quiet })?;
     if !args.quiet {
         for line in &report.plot_report {
             println!("{line}");
+        }
+    }
+    if let (Some(verdict), Some(out)) = (verdict, report.out.clone())
+        && report.records_on_disk > 0
+    {
+        match cosync_report::write(
+            &out,
+            &cosync_report::Extras {
+                verdict: Some(verdict),
+            },
+        ) {
+            Ok(path) if !args.quiet => println!("report: {}", path.display()),
+            Ok(_) => {}
+            Err(e) => report.late_errors.push(format!("writing the report: {e}")),
         }
     }
     Ok(cosync_runner::run::conclude(report, args.quiet)?)

@@ -56,6 +56,18 @@ fn assert_files(dir: &Path, stdout: &str) {
     }
 }
 
+/// The contents of an SVG's text elements, trimmed, in order.
+pub fn svg_texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let body = t.split_once('>')?.1;
+            let body = body.split_once("</text>")?.0;
+            Some(body.split_whitespace().collect::<Vec<_>>().join(" "))
+        })
+        .collect()
+}
+
 fn svg(dir: &Path, stem: &str) -> String {
     let path = dir.join("plots").join(format!("{stem}.svg"));
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -111,11 +123,11 @@ fn run_plot_and_plot_report_the_same_figures_and_options_narrow_them() {
     );
     let d = svg(&dir, "disturbance");
     assert!(
-        d.contains("R_3 ξ_3 (estimate)") && d.contains("d_3 (node 3)"),
+        d.contains("R₃ ξ₃ (estimate)") && d.contains("d₃ (node 3)"),
         "disturbance.svg"
     );
     assert!(
-        svg(&dir, "control").contains("ρ_i"),
+        svg(&dir, "control").contains("ρᵢ"),
         "control.svg has no ρ panel"
     );
 
@@ -309,4 +321,109 @@ id = 4
         );
     }
     assert_eq!(read_summary(&dir)["nodes"][0]["plant"], "custom");
+}
+
+/// A 64-node ring: the per-node figures show the nodes' spread (bands, median, the farthest
+/// node), not 64 lines, and the node × time map of |y_i − ȳ| is drawn; `--nodes` brings
+/// back single lines, and a bad list is bad input before anything is drawn or run.
+#[test]
+fn a_64_node_ring_gets_summary_panels_and_nodes_selects_lines() {
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().join("ring");
+    let (stdout, _) = run_ok(&[
+        "run",
+        arg(&topology("ring-64")),
+        "--in-process",
+        "--steps",
+        "300",
+        "--out",
+        arg(&dir),
+        "--plot",
+    ]);
+    let figures = drawn(&stdout);
+    assert!(figures.contains(&"error_map".to_string()), "{stdout}");
+    assert_files(&dir, &stdout);
+    for stem in ["x1", "y", "error", "control", "disturbance", "gains"] {
+        let texts = svg_texts(&svg(&dir, stem));
+        let all = texts.join(" ");
+        assert!(all.contains("min – max of 64 nodes"), "{stem}.svg: no band");
+        assert!(
+            all.contains("the farthest from the mean"),
+            "{stem}.svg: no worst node: {all}"
+        );
+        let named = (1..=64)
+            .filter(|i| all.contains(&format!("node {i})")) || all.contains(&format!("node {i},")))
+            .count();
+        // One node named per panel: its farthest.
+        let panels = texts.iter().filter(|t| *t == "t [s]").count();
+        assert!(named <= panels, "{stem}.svg names {named} nodes: {all}");
+    }
+    let map = svg(&dir, "error_map");
+    assert!(svg_texts(&map).iter().any(|t| t == "|yᵢ − ȳ|"));
+    assert!(map.matches("<rect").count() > 64);
+
+    let (some, _) = run_ok(&["plot", arg(&dir), "--nodes", "1,3-5"]);
+    assert!(
+        skip_reason(&some, "error_map").contains("4 nodes drawn"),
+        "{some}"
+    );
+    let e = svg(&dir, "error");
+    let texts = svg_texts(&e);
+    assert!(
+        !texts.iter().any(|t| t.starts_with("min – max")),
+        "a band for four nodes"
+    );
+    for i in [1, 3, 4, 5] {
+        assert!(
+            texts.contains(&format!("node {i}")),
+            "error.svg lacks node {i}"
+        );
+    }
+    for i in [2, 6] {
+        assert!(
+            !texts.contains(&format!("node {i}")),
+            "error.svg has node {i}"
+        );
+    }
+
+    for (list, says) in [
+        ("5-3", "runs backwards"),
+        ("1,x", "\"x\" is not a node number"),
+        ("65", "node 65 is not in this run"),
+        ("", "empty list"),
+    ] {
+        let ran = run(&["plot", arg(&dir), "--nodes", list]);
+        assert_eq!(ran.code(), Some(2), "--nodes {list:?}: {}", ran.stderr());
+        assert!(ran.stderr().contains("--nodes"), "{}", ran.stderr());
+        assert!(
+            ran.stderr().contains(says),
+            "--nodes {list:?}: {}",
+            ran.stderr()
+        );
+        let fresh = out.path().join(format!("run-{}", list.len()));
+        let ran = run(&[
+            "run",
+            arg(&topology("ring-64")),
+            "--in-process",
+            "--steps",
+            "10",
+            "--out",
+            arg(&fresh),
+            "--plot",
+            "--nodes",
+            list,
+        ]);
+        assert_eq!(
+            ran.code(),
+            Some(2),
+            "run --nodes {list:?}: {}",
+            ran.stderr()
+        );
+        assert!(
+            ran.stderr().contains(says),
+            "run --nodes {list:?}: {}",
+            ran.stderr()
+        );
+        assert!(!fresh.exists(), "run --nodes {list:?} ran");
+    }
 }

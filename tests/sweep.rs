@@ -104,18 +104,49 @@ fn a_gamma_by_seed_sweep_is_ten_single_runs() {
             .count(),
         11
     );
-    // `plot` on the sweep: each metric against each swept parameter.
+    // `plot` on the sweep: each metric against γ, never against the seed; the seeds are
+    // replicates (a band between their quartiles, a point each), and a case that never
+    // settled is marked and counted, not dropped.
     let (plotted, _) = run_ok(&["plot", arg(&out)]);
     assert!(plotted.contains("sweep figures"), "{plotted}");
+    let plots: Vec<String> = std::fs::read_dir(out.join("plots"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!plots.iter().any(|p| p.contains("-vs-seed")), "{plots:?}");
     for stem in [
         "sync_error_final-vs-node_defaults_controller_gamma",
-        "lyapunov_max_increase-vs-seed",
+        "lyapunov_max_increase-vs-node_defaults_controller_gamma",
         "gain_final_node1_k-vs-node_defaults_controller_gamma",
     ] {
         let svg = std::fs::read_to_string(out.join(format!("plots/{stem}.svg")))
             .unwrap_or_else(|e| panic!("{stem}.svg: {e}\n{plotted}"));
-        assert!(svg.contains("<circle"), "{stem}.svg has no points");
+        assert_eq!(
+            svg.matches("<circle").count(),
+            10 + 1,
+            "{stem}.svg: a point per case"
+        );
+        assert!(svg.contains("over 5 seeds") && svg.contains("25–75 % of the seeds"));
+        assert!(
+            svg.contains("<polygon"),
+            "{stem}.svg: no interquartile band"
+        );
     }
+    // In 100 s of fig2-left no case gets below 10⁻⁶: each is counted at its γ.
+    let never = std::fs::read_to_string(
+        out.join("plots/settles_below_1e-6-vs-node_defaults_controller_gamma.svg"),
+    )
+    .unwrap_or_else(|e| panic!("settles_below_1e-6: {e}\n{plotted}"));
+    let texts = crate::plots::svg_texts(&never);
+    assert!(
+        texts.join(" ").contains("10 never settled"),
+        "settles_below_1e-6.svg: {texts:?}"
+    );
+    assert_eq!(
+        texts.iter().filter(|t| *t == "5/5").count(),
+        2,
+        "settles_below_1e-6.svg: {texts:?}"
+    );
 }
 
 /// A case that fails while running is a row with its error; a case that is not valid stops

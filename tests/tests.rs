@@ -31,6 +31,7 @@ mod multi_host;
 mod numbers;
 mod paper;
 mod plots;
+mod report;
 mod results;
 mod runs;
 mod runtime;

@@ -7,13 +7,16 @@ use regex::Regex;
 
 use super::data::Table;
 use super::info::RunInfo;
+use super::nodes::NodeSet;
+use super::summary;
 use crate::metrics::is_gain;
 
 /// Every figure, in the order they are drawn and reported.
-pub const STEMS: [&str; 11] = [
+pub const STEMS: [&str; 12] = [
     "x1",
     "y",
     "error",
+    "error_map",
     "sync_error",
     "control",
     "disturbance",
@@ -35,6 +38,45 @@ pub struct Series {
     pub color: usize,
     /// Drawn dashed (an estimate beside the signal it estimates).
     pub dashed: bool,
+    /// The node or edge the line belongs to (what `--nodes` selects and what a summary
+    /// panel of many nodes aggregates); `None` for a line of the whole network.
+    pub member: Option<Member>,
+    /// Drawn thicker and in front (the worst node of a summary panel).
+    pub highlight: bool,
+}
+
+/// Whose line a [`Series`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Member {
+    Node(usize),
+    Edge(usize),
+}
+
+impl Series {
+    fn of(mut self, member: Member) -> Self {
+        self.member = Some(member);
+        self
+    }
+}
+
+/// A shaded range between two curves (the spread of many nodes' lines).
+#[derive(Debug)]
+pub struct Band {
+    pub label: String,
+    /// `(t, lo, hi)` per record.
+    pub points: Vec<(f64, f64, f64)>,
+    /// Opacity of the fill: the inner (interquartile) band is darker than the outer.
+    pub opacity: f64,
+}
+
+/// A node × time map of one non-negative quantity, coloured on a log scale.
+#[derive(Debug)]
+pub struct HeatMap {
+    pub t: Vec<f64>,
+    /// One row per node, top to bottom: its number and its values at `t`.
+    pub rows: Vec<(usize, Vec<f64>)>,
+    /// What the colour shows (`|y_i − ȳ|`).
+    pub label: String,
 }
 
 /// One plot area; a figure stacks its panels over one shared time axis.
@@ -45,6 +87,10 @@ pub struct Panel {
     pub log_y: bool,
     /// Horizontal reference lines (value, label), drawn dashed in grey.
     pub references: Vec<(f64, String)>,
+    /// Shaded ranges drawn under the lines.
+    pub bands: Vec<Band>,
+    /// Instead of lines: a node × time colour map.
+    pub heat: Option<HeatMap>,
 }
 
 /// One figure, written as `<stem>.png` and `<stem>.svg`.
@@ -62,6 +108,59 @@ pub struct Skip {
     pub reason: String,
 }
 
+/// Why a figure is not drawn (its text is the reason `plot` prints).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum Why {
+    #[error("trajectory.csv has no `t` column")]
+    NoTime,
+    #[error("trajectory.csv has no node<i>.* column")]
+    NoNodeColumns,
+    #[error("the plants record no state ({0} is their first column)")]
+    NoStates(String),
+    #[error("the plants name their first state differently ({0} and {1})")]
+    StateNamesDiffer(String, String),
+    #[error("trajectory.csv has no node<i>.y column")]
+    NoOutputs,
+    #[error("{0} node output(s): nothing to synchronize")]
+    TooFewNodes(usize),
+    #[error("{0} nodes drawn (at most {SUMMARY_ABOVE}): error.png shows each one's line")]
+    FewNodesForMap(usize),
+    #[error("trajectory.csv has no node<i>.u column")]
+    NoControl,
+    #[error("no disturbances (no exosystem, so no d_i)")]
+    NoDisturbances,
+    #[error("no edge elements (edges only couple the nodes statically)")]
+    NoEdgeElements,
+    #[error("no dynamic edges (no η_g)")]
+    NoDynamicEdges,
+    #[error("no adaptive gains (no k_i, k_ij or κ_g column)")]
+    NoGains,
+    #[error("no Lyapunov function: custom plants do not tell their storage matrix P")]
+    NoLyapunovCustom,
+    #[error(
+        "no Lyapunov function applies (Theorem 1's full controllers at every node, or \
+         Theorem 2's at every edge, with one P for every plant): no lyapunov.csv"
+    )]
+    NoLyapunov,
+    #[error("lyapunov.csv has no `t` and `V` columns")]
+    NoLyapunovColumns,
+    #[error("no column of trajectory.csv matches --columns {0}")]
+    NoColumnMatches(String),
+    #[error("no line of it is computed from a column matching --columns {0}")]
+    NoLineMatches(String),
+    #[error("no line of it belongs to a node of --nodes")]
+    NoSelectedNode,
+    #[error("no finite value in the records (or in --t-range)")]
+    NoFiniteValue,
+}
+
+/// Above this many nodes (or edges) in one panel, the panel shows their spread instead of
+/// a line each: past six lines, colours repeat and the lines hide each other.
+pub const SUMMARY_ABOVE: usize = 6;
+
+/// A figure's title and panels, or why it is not drawn.
+pub type Built = Result<(String, Vec<Panel>), Why>;
+
 /// What [`select`] reads.
 pub struct Inputs<'a> {
     pub trajectory: &'a Table,
@@ -69,6 +168,8 @@ pub struct Inputs<'a> {
     pub info: &'a RunInfo,
     /// `--columns REGEX`: only lines computed from a matching column, plus `columns.png`.
     pub columns: Option<&'a Regex>,
+    /// `--nodes 1,3-5`: only these nodes' lines.
+    pub nodes: Option<&'a NodeSet>,
 }
 
 fn series(t: &[f64], values: &[f64], label: String, sources: Vec<String>, color: usize) -> Series {
@@ -78,15 +179,19 @@ fn series(t: &[f64], values: &[f64], label: String, sources: Vec<String>, color:
         points: t.iter().copied().zip(values.iter().copied()).collect(),
         color,
         dashed: false,
+        member: None,
+        highlight: false,
     }
 }
 
-fn panel(y_label: &str, series: Vec<Series>) -> Panel {
+pub fn panel(y_label: &str, series: Vec<Series>) -> Panel {
     Panel {
         y_label: y_label.into(),
         series,
         log_y: false,
         references: Vec::new(),
+        bands: Vec::new(),
+        heat: None,
     }
 }
 
@@ -108,8 +213,8 @@ fn numbered<'a>(table: &'a Table, prefix: &str, quantity: &str) -> Vec<(usize, S
 /// Per output channel, the columns `<prefix><k>.<quantity><c>` as [`numbered`]
 /// gives them, with the channel's suffix for labels (`,1`); for q = 1 the one group
 /// `<prefix><k>.<quantity>` with an empty suffix.
-type Columns<'a> = Vec<(usize, String, &'a [f64])>;
-fn channels<'a>(table: &'a Table, prefix: &str, quantity: &str) -> Vec<(String, Columns<'a>)> {
+pub type ColumnGroup<'a> = Vec<(usize, String, &'a [f64])>;
+fn channels<'a>(table: &'a Table, prefix: &str, quantity: &str) -> Vec<(String, ColumnGroup<'a>)> {
     let scalar = numbered(table, prefix, quantity);
     if !scalar.is_empty() {
         return vec![(String::new(), scalar)];
@@ -133,6 +238,15 @@ fn node_label(info: &RunInfo, i: usize) -> String {
     }
 }
 
+/// `node3.k` → node 3, `edge2.kappa` → edge 2.
+fn member_of(column: &str) -> Option<Member> {
+    let who = column.split_once('.')?.0;
+    if let Some(i) = who.strip_prefix("node") {
+        return i.parse().ok().map(Member::Node);
+    }
+    who.strip_prefix("edge")?.parse().ok().map(Member::Edge)
+}
+
 /// A readable legend entry for a gain column: `k (node 2)`, `k_3 (node 1)`, `κ (edge 4)`.
 pub fn gain_label(column: &str) -> String {
     let (who, q) = column.split_once('.').unwrap_or((column, ""));
@@ -149,20 +263,23 @@ pub fn gain_label(column: &str) -> String {
 pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
     let mut figs = Vec::new();
     let mut skips = Vec::new();
-    let mut add = |stem: &'static str, built: Result<(String, Vec<Panel>), String>| match built {
+    let mut add = |stem: &'static str, built: Built| match built {
         Ok((title, panels)) => figs.push(Figure {
             stem,
             title,
             panels,
         }),
-        Err(reason) => skips.push(Skip { stem, reason }),
+        Err(why) => skips.push(Skip {
+            stem,
+            reason: why.to_string(),
+        }),
     };
     let table = inp.trajectory;
     let info = inp.info;
     let name = &info.name;
     let Ok(t) = table.t() else {
         for stem in STEMS {
-            add(stem, Err("trajectory.csv has no `t` column".into()));
+            add(stem, Err(Why::NoTime));
         }
         return (figs, skips);
     };
@@ -178,7 +295,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
     add(
         "y",
         if ys.is_empty() {
-            Err("trajectory.csv has no node<i>.y column".into())
+            Err(Why::NoOutputs)
         } else {
             Ok((
                 format!("{name}: outputs y_i(t)"),
@@ -190,6 +307,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                             ys.iter()
                                 .map(|(i, h, c)| {
                                     series(t, c, node_label(info, *i), vec![h.clone()], i - 1)
+                                        .of(Member::Node(*i))
                                 })
                                 .collect(),
                         )
@@ -208,12 +326,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         })
         .collect();
     let mean: Vec<f64> = means.first().cloned().unwrap_or_default();
-    let few = || {
-        Err(format!(
-            "{} node output(s): nothing to synchronize",
-            ys.len()
-        ))
-    };
+    let few = || Err(Why::TooFewNodes(ys.len()));
     add(
         "error",
         if ys.len() < 2 {
@@ -232,12 +345,22 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                                     let e: Vec<f64> =
                                         c.iter().zip(mean).map(|(y, m)| y - m).collect();
                                     series(t, &e, node_label(info, *i), vec![h.clone()], i - 1)
+                                        .of(Member::Node(*i))
                                 })
                                 .collect(),
                         )
                     })
                     .collect(),
             ))
+        },
+    );
+
+    add(
+        "error_map",
+        if ys.len() < 2 {
+            few()
+        } else {
+            summary::error_map(name, t, &y_channels, &means, inp.nodes)
         },
     );
 
@@ -285,7 +408,9 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                     y_label: label.into(),
                     series: vec![series(t, &sync, label.into(), sources, 0)],
                     log_y: true,
-                    references: vec![(1e-3, "1e-3".into()), (1e-6, "1e-6".into())],
+                    references: vec![(1e-3, "10⁻³".into()), (1e-6, "10⁻⁶".into())],
+                    bands: Vec::new(),
+                    heat: None,
                 }],
             ))
         },
@@ -303,6 +428,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                         cols.iter()
                             .map(|(i, h, c)| {
                                 series(t, c, node_label(info, *i), vec![h.clone()], i - 1)
+                                    .of(Member::Node(*i))
                             })
                             .collect(),
                     )
@@ -313,7 +439,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
     add(
         "control",
         match (node_panel("u", "u_i"), node_panel("rho", "ρ_i")) {
-            (None, _) => Err("trajectory.csv has no node<i>.u column".into()),
+            (None, _) => Err(Why::NoControl),
             (Some(u), rho) => {
                 let what = if rho.is_some() {
                     "control inputs u_i and couplings ρ_i"
@@ -351,7 +477,10 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                 panel(
                     &format!("{y_label}{ch}"),
                     cols.iter()
-                        .map(|(g, h, c)| series(t, c, format!("edge {g}"), vec![h.clone()], g - 1))
+                        .map(|(g, h, c)| {
+                            series(t, c, format!("edge {g}"), vec![h.clone()], g - 1)
+                                .of(Member::Edge(*g))
+                        })
                         .collect(),
                 )
             })
@@ -361,7 +490,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
     add(
         "edges",
         if edge_panels.is_empty() {
-            Err("no edge elements (edges only couple the nodes statically)".into())
+            Err(Why::NoEdgeElements)
         } else {
             let what: Vec<&str> = edge_panels.iter().map(|p| p.y_label.as_str()).collect();
             Ok((
@@ -375,14 +504,17 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
     add(
         "eta",
         if eta.is_empty() {
-            Err("no dynamic edges (no η_g)".into())
+            Err(Why::NoDynamicEdges)
         } else {
             Ok((
                 format!("{name}: dynamic edge states η_g(t)"),
                 vec![panel(
                     "η_g",
                     eta.iter()
-                        .map(|(g, h, c)| series(t, c, format!("edge {g}"), vec![h.clone()], g - 1))
+                        .map(|(g, h, c)| {
+                            series(t, c, format!("edge {g}"), vec![h.clone()], g - 1)
+                                .of(Member::Edge(*g))
+                        })
                         .collect(),
                 )],
             ))
@@ -395,12 +527,18 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         .zip(&table.columns)
         .filter(|(h, _)| h.split_once('.').is_some_and(|(_, q)| is_gain(q)))
         .enumerate()
-        .map(|(k, (h, c))| series(t, c, gain_label(h), vec![h.clone()], k))
+        .map(|(k, (h, c))| {
+            let s = series(t, c, gain_label(h), vec![h.clone()], k);
+            match member_of(h) {
+                Some(m) => s.of(m),
+                None => s,
+            }
+        })
         .collect();
     add(
         "gains",
         if gains.is_empty() {
-            Err("no adaptive gains (no k_i, k_ij or κ_g column)".into())
+            Err(Why::NoGains)
         } else {
             Ok((
                 format!("{name}: adaptive gains"),
@@ -423,9 +561,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         add(
             "columns",
             if matched.is_empty() {
-                Err(format!(
-                    "no column of trajectory.csv matches --columns {re}"
-                ))
+                Err(Why::NoColumnMatches(re.to_string()))
             } else {
                 Ok((
                     format!("{name}: columns matching {re}"),
@@ -442,30 +578,60 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
                     p.series
                         .retain(|s| s.sources.iter().any(|c| re.is_match(c)));
                 }
-                f.panels.retain(|p| !p.series.is_empty());
+                f.panels
+                    .retain(|p| !p.series.is_empty() || p.heat.is_some());
             }
             if f.panels.is_empty() {
                 skips.push(Skip {
                     stem: f.stem,
-                    reason: format!(
-                        "no line of it is computed from a column matching --columns {re}"
-                    ),
+                    reason: Why::NoLineMatches(re.to_string()).to_string(),
                 });
             }
             !f.panels.is_empty()
         });
     }
+    if let Some(nodes) = inp.nodes {
+        figs.retain_mut(|f| {
+            for p in &mut f.panels {
+                p.series.retain(|s| match s.member {
+                    Some(Member::Node(i)) => nodes.contains(i),
+                    _ => true,
+                });
+            }
+            f.panels
+                .retain(|p| !p.series.is_empty() || p.heat.is_some());
+            if f.panels.is_empty() {
+                skips.push(Skip {
+                    stem: f.stem,
+                    reason: Why::NoSelectedNode.to_string(),
+                });
+            }
+            !f.panels.is_empty()
+        });
+    }
+    for f in &mut figs {
+        for p in &mut f.panels {
+            summary::summarize(p);
+        }
+    }
     figs.retain(|f| {
-        let any = f
+        let lines = f
             .panels
             .iter()
             .flat_map(|p| &p.series)
             .flat_map(|s| &s.points)
             .any(|p| p.0.is_finite() && p.1.is_finite());
+        let heat = f
+            .panels
+            .iter()
+            .filter_map(|p| p.heat.as_ref())
+            .flat_map(|h| &h.rows)
+            .any(|(_, v)| v.iter().any(|v| v.is_finite()));
+        let any = lines || heat;
         if !any {
             skips.push(Skip {
                 stem: f.stem,
-                reason: "no finite value in the records (or in --t-range)".into(),
+                reason: Why::NoFiniteValue.to_string(),
             });
         }
         any
@@ -477,7 +643,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
 
 /// The first plant state of every node (`x1` for built-in plants; a custom plant's first
 /// state has the agent's name for it, so the figure needs one name on every node).
-fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec<Panel>), String> {
+fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Built {
     let mut firsts: Vec<(usize, &String, &[f64])> = Vec::new();
     for (h, c) in table.header.iter().zip(&table.columns) {
         let Some((who, _)) = h.split_once('.') else {
@@ -494,7 +660,7 @@ fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
         }
     }
     if firsts.is_empty() {
-        return Err("trajectory.csv has no node<i>.* column".into());
+        return Err(Why::NoNodeColumns);
     }
     let q = |h: &str| {
         h.split_once('.')
@@ -502,16 +668,10 @@ fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
     };
     let q0 = q(firsts[0].1);
     if ["y", "u", "rho"].contains(&q0.as_str()) {
-        return Err(format!(
-            "the plants record no state ({} is their first column)",
-            firsts[0].1
-        ));
+        return Err(Why::NoStates(firsts[0].1.clone()));
     }
     if let Some(other) = firsts.iter().find(|(_, h, _)| q(h) != q0) {
-        return Err(format!(
-            "the plants name their first state differently ({} and {})",
-            firsts[0].1, other.1
-        ));
+        return Err(Why::StateNamesDiffer(firsts[0].1.clone(), other.1.clone()));
     }
     let title = if q0 == "x1" {
         "first plant state x_i,1(t)".to_string()
@@ -528,7 +688,10 @@ fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
             },
             firsts
                 .iter()
-                .map(|(i, h, c)| series(t, c, node_label(info, *i), vec![(*h).clone()], i - 1))
+                .map(|(i, h, c)| {
+                    series(t, c, node_label(info, *i), vec![(*h).clone()], i - 1)
+                        .of(Member::Node(*i))
+                })
                 .collect(),
         )],
     ))
@@ -566,7 +729,7 @@ fn weighted_columns(
 /// `(B H ζ)_i = Σ_g b_ig H_g ζ_g`, which tends to `d_i − d̄` (`1ᵀB = 0`: the mean `d̄`
 /// of the disturbances is common to all nodes and stays in the synchronized motion), so
 /// that figure draws `d_i − d̄` against it.
-fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec<Panel>), String> {
+fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Built {
     let ds = numbered(table, "exo", "d");
     let groups = channels(table, "exo", "d");
     if ds.is_empty() && !groups.is_empty() {
@@ -584,6 +747,7 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
                         cols.iter()
                             .map(|(i, h, d)| {
                                 series(t, d, node_label(info, *i), vec![h.clone()], i - 1)
+                                    .of(Member::Node(*i))
                             })
                             .collect(),
                     )
@@ -592,7 +756,7 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
         ));
     }
     if ds.is_empty() {
-        return Err("no disturbances (no exosystem, so no d_i)".into());
+        return Err(Why::NoDisturbances);
     }
     let edge_estimates = edge_estimates(table, info, t);
     if !edge_estimates.is_empty() {
@@ -608,14 +772,18 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
                 .collect();
             let mut d_sources: Vec<String> = ds.iter().map(|(_, h, _)| h.clone()).collect();
             d_sources.sort();
-            lines.push(series(
-                t,
-                &rel,
-                format!("d_{i} − mean(d) ({})", node_label(info, i)),
-                d_sources,
-                i - 1,
-            ));
-            let mut s = series(t, &est, format!("(B H ζ)_{i} (estimate)"), sources, i - 1);
+            lines.push(
+                series(
+                    t,
+                    &rel,
+                    format!("d_{i} − mean(d) ({})", node_label(info, i)),
+                    d_sources,
+                    i - 1,
+                )
+                .of(Member::Node(i)),
+            );
+            let mut s = series(t, &est, format!("(B H ζ)_{i} (estimate)"), sources, i - 1)
+                .of(Member::Node(i));
             s.dashed = true;
             lines.push(s);
         }
@@ -630,13 +798,16 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
     let mut lines = Vec::new();
     let mut estimates = 0;
     for (i, h, d) in &ds {
-        lines.push(series(
-            t,
-            d,
-            format!("d_{i} ({})", node_label(info, *i)),
-            vec![h.clone()],
-            i - 1,
-        ));
+        lines.push(
+            series(
+                t,
+                d,
+                format!("d_{i} ({})", node_label(info, *i)),
+                vec![h.clone()],
+                i - 1,
+            )
+            .of(Member::Node(*i)),
+        );
         let Some(r) = info.nodes.get(i).and_then(|n| n.internal_model_r.as_ref()) else {
             continue;
         };
@@ -644,7 +815,8 @@ fn disturbances(table: &Table, info: &RunInfo, t: &[f64]) -> Result<(String, Vec
         else {
             continue;
         };
-        let mut s = series(t, &est, format!("R_{i} ξ_{i} (estimate)"), sources, i - 1);
+        let mut s =
+            series(t, &est, format!("R_{i} ξ_{i} (estimate)"), sources, i - 1).of(Member::Node(*i));
         s.dashed = true;
         lines.push(s);
         estimates += 1;
@@ -682,19 +854,17 @@ fn edge_estimates(table: &Table, info: &RunInfo, t: &[f64]) -> Vec<(usize, Vec<S
     per_node.into_iter().map(|(i, (s, v))| (i, s, v)).collect()
 }
 
-fn lyapunov(l: Option<&Table>, info: &RunInfo) -> Result<(String, Vec<Panel>), String> {
+fn lyapunov(l: Option<&Table>, info: &RunInfo) -> Built {
     let Some(l) = l else {
         let custom = info.nodes.values().any(|n| n.is_custom());
         return Err(if custom {
-            "no Lyapunov function: custom plants do not tell their storage matrix P".into()
+            Why::NoLyapunovCustom
         } else {
-            "no Lyapunov function applies (Theorem 1's full controllers at every node, or \
-             Theorem 2's at every edge, with one P for every plant): no lyapunov.csv"
-                .into()
+            Why::NoLyapunov
         });
     };
     let (Ok(lt), Some(v)) = (l.t(), l.column("V")) else {
-        return Err("lyapunov.csv has no `t` and `V` columns".into());
+        return Err(Why::NoLyapunovColumns);
     };
     let (symbol, which) = match info.lyapunov_kind.as_str() {
         "theorem2" => ("W", "Theorem 2"),
@@ -797,6 +967,7 @@ mod tests {
             lyapunov: None,
             info: &info,
             columns: None,
+            nodes: None,
         });
         assert_eq!(
             stems(&figs),
@@ -811,7 +982,11 @@ mod tests {
             ]
         );
         let skipped: Vec<&str> = skips.iter().map(|s| s.stem).collect();
-        assert_eq!(skipped, ["edges", "eta", "lyapunov"]);
+        assert_eq!(skipped, ["error_map", "edges", "eta", "lyapunov"]);
+        assert!(
+            reason(&skips, "error_map").contains("2 nodes drawn"),
+            "{skips:?}"
+        );
         assert!(
             reason(&skips, "lyapunov").contains("custom plants"),
             "{skips:?}"
@@ -866,6 +1041,7 @@ mod tests {
             lyapunov: None,
             info: &info,
             columns: None,
+            nodes: None,
         });
         assert!(
             reason(&skips, "x1").contains("node1.x1 and node2.v"),
@@ -897,6 +1073,7 @@ mod tests {
             lyapunov: None,
             info: &info,
             columns: Some(&re),
+            nodes: None,
         });
         assert_eq!(
             stems(&figs),
@@ -920,6 +1097,7 @@ mod tests {
             lyapunov: None,
             info: &info,
             columns: Some(&none),
+            nodes: None,
         });
         assert!(figs.is_empty());
         assert!(reason(&skips, "columns").contains("no column"), "{skips:?}");
@@ -961,6 +1139,7 @@ mod tests {
             lyapunov: None,
             info: &info,
             columns: None,
+            nodes: None,
         });
         let d = figs
             .iter()
@@ -985,6 +1164,70 @@ mod tests {
         assert!(s[1].dashed && !s[0].dashed);
     }
 
+    /// Nine nodes: the per-node figures show bands, a median and the farthest node (not
+    /// nine lines), the error map is drawn; `--nodes 2-4` gives three lines and no map.
+    #[test]
+    fn many_nodes_get_summary_panels_and_nodes_selects_lines() {
+        let mut header = vec!["t".to_string()];
+        for i in 1..=9 {
+            header.extend([format!("node{i}.x1"), format!("node{i}.y")]);
+        }
+        let header: Vec<&str> = header.iter().map(String::as_str).collect();
+        // y_i = i·e^(−t): node 9 is the farthest from the mean.
+        let t = table(&header, 10, |c, r| {
+            c.div_ceil(2) as f64 * (-(r as f64)).exp()
+        });
+        let info = RunInfo::default();
+        let (figs, skips) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: None,
+            nodes: None,
+        });
+        for stem in ["x1", "y", "error"] {
+            let f = figs.iter().find(|f| f.stem == stem).expect(stem);
+            let p = &f.panels[0];
+            assert_eq!(p.bands.len(), 2, "{stem}");
+            let labels: Vec<&str> = p.series.iter().map(|s| s.label.as_str()).collect();
+            assert_eq!(
+                labels,
+                ["median", "node 9, the farthest from the mean"],
+                "{stem}"
+            );
+        }
+        let map = figs.iter().find(|f| f.stem == "error_map").expect("map");
+        let heat = map.panels[0].heat.as_ref().expect("a heat map");
+        assert_eq!(heat.rows.len(), 9);
+        // |y_9 − ȳ| = 4 e^(−t) at t = 0.
+        assert_eq!(heat.rows[8], (9, heat.rows[8].1.clone()));
+        assert!((heat.rows[8].1[0] - 4.0).abs() < 1e-12);
+        assert!(!skips.iter().any(|s| s.stem == "error_map"));
+
+        let some: NodeSet = "2-4".parse().unwrap();
+        let (figs, skips) = select(&Inputs {
+            trajectory: &t,
+            lyapunov: None,
+            info: &info,
+            columns: None,
+            nodes: Some(&some),
+        });
+        let e = figs.iter().find(|f| f.stem == "error").expect("error");
+        let labels: Vec<&str> = e.panels[0]
+            .series
+            .iter()
+            .map(|s| s.label.as_str())
+            .collect();
+        assert_eq!(labels, ["node 2", "node 3", "node 4"]);
+        assert!(e.panels[0].bands.is_empty());
+        assert!(
+            reason(&skips, "error_map").contains("3 nodes drawn"),
+            "{skips:?}"
+        );
+        // The network's sync error stays.
+        assert!(figs.iter().any(|f| f.stem == "sync_error"));
+    }
+
     #[test]
     fn all_non_finite_values_skip_the_figure() {
         let t = table(
@@ -1000,6 +1243,7 @@ mod tests {
             lyapunov: None,
             info: &info,
             columns: None,
+            nodes: None,
         });
         assert!(!stems(&figs).contains(&"x1"));
         assert!(reason(&skips, "x1").contains("no finite value"));

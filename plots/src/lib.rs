@@ -18,8 +18,12 @@ mod data;
 mod decimate;
 mod draw;
 mod figures;
+mod heatmap;
 mod info;
+mod nodes;
+mod summary;
 pub mod sweep;
+mod text;
 
 // `is_gain`: which columns are adaptive gains, as the metrics name them.
 use cosync_results::metrics;
@@ -34,6 +38,7 @@ use regex::Regex;
 pub use data::TRange;
 pub use figures::Skip;
 pub use info::{edges_json, nodes_json};
+pub use nodes::{NodeSet, NodesError};
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt).
 static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
@@ -43,6 +48,9 @@ static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 pub struct Options {
     pub columns: Option<Regex>,
     pub t_range: Option<TRange>,
+    /// `--nodes 1,3-5`: only these nodes' lines (the network's lines, such as the sync
+    /// error, stay).
+    pub nodes: Option<NodeSet>,
 }
 
 /// A `plot` option that cannot be used (exit code 2); the message names the option.
@@ -56,11 +64,17 @@ pub enum OptionError {
     /// What is wrong with the range (data.rs's message).
     #[error("--t-range: {0}")]
     TRange(String),
+    #[error("--nodes {list:?}: {source}")]
+    Nodes { list: String, source: NodesError },
 }
 
 impl Options {
     /// From the command-line strings; the error names the option.
-    pub fn parse(columns: Option<&str>, t_range: Option<&str>) -> Result<Self, OptionError> {
+    pub fn parse(
+        columns: Option<&str>,
+        t_range: Option<&str>,
+        nodes: Option<&str>,
+    ) -> Result<Self, OptionError> {
         let columns = columns
             .map(|c| {
                 Regex::new(c).map_err(|source| OptionError::Columns {
@@ -75,7 +89,19 @@ impl Options {
                     .map_err(|e| OptionError::TRange(e.to_string()))
             })
             .transpose()?;
-        Ok(Self { columns, t_range })
+        let nodes = nodes
+            .map(|n| {
+                n.parse::<NodeSet>().map_err(|source| OptionError::Nodes {
+                    list: n.to_string(),
+                    source,
+                })
+            })
+            .transpose()?;
+        Ok(Self {
+            columns,
+            t_range,
+            nodes,
+        })
     }
 }
 
@@ -217,17 +243,36 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
         .filter(|(t, _)| options.t_range.is_none_or(|r| r.contains(*t)))
         .cloned()
         .collect();
+    if let Some(nodes) = &options.nodes {
+        let n = trajectory
+            .header
+            .iter()
+            .filter_map(|h| {
+                h.split_once('.')?
+                    .0
+                    .strip_prefix("node")?
+                    .parse::<usize>()
+                    .ok()
+            })
+            .max()
+            .unwrap_or(0);
+        nodes.check(n).map_err(|source| OptionError::Nodes {
+            list: nodes.to_string(),
+            source,
+        })?;
+    }
     let (figs, skipped) = figures::select(&figures::Inputs {
         trajectory: &trajectory,
         lyapunov: lyapunov.as_ref(),
         info: &info,
         columns: options.columns.as_ref(),
+        nodes: options.nodes.as_ref(),
     });
     let out = dir.join("plots");
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut files = Vec::new();
     for fig in &figs {
-        let size = (draw::WIDTH, draw::height(fig.panels.len()));
+        let size = draw::size(fig, stop.as_ref());
         let png = out.join(format!("{}.png", fig.stem));
         draw::draw(
             BitMapBackend::new(&png, size).into_drawing_area(),
@@ -276,13 +321,20 @@ mod tests {
 
     #[test]
     fn options_name_the_bad_option() {
-        let e = Options::parse(Some("node[1"), None)
+        let e = Options::parse(Some("node[1"), None, None)
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("--columns \"node[1\""), "{e}");
-        let e = Options::parse(None, Some("5:1")).unwrap_err().to_string();
+        let e = Options::parse(None, Some("5:1"), None)
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("--t-range"), "{e}");
-        let o = Options::parse(Some(r"\.y$"), Some("1:")).unwrap();
+        let e = Options::parse(None, None, Some("3-1"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("--nodes \"3-1\": the range"), "{e}");
+        let o = Options::parse(Some(r"\.y$"), Some("1:"), Some("2")).unwrap();
+        assert!(o.nodes.unwrap().contains(2));
         assert!(o.columns.unwrap().is_match("node1.y"));
         assert_eq!(o.t_range.unwrap().lo, Some(1.0));
     }

@@ -200,6 +200,8 @@ pub struct RunOptions {
     pub hosts: Vec<HostOverride>,
     /// Draw the figures into `OUT/plots/` after the run.
     pub plot: bool,
+    /// With [`RunOptions::plot`]: only these nodes' lines (`--nodes 1,3-5`).
+    pub plot_nodes: Option<cosync_plots::NodeSet>,
     /// Keep every recorded row in [`RunReport::trajectory`].
     pub keep_trajectory: bool,
     /// Stops the run at the next step boundary when triggered.

@@ -872,7 +872,11 @@ pub fn run(
     drop(trajectory);
     let mut plot_report = Vec::new();
     if options.plot && rows > 0 {
-        match crate::plot::plot_dir(out, &crate::plot::Options::default()) {
+        let plot_options = crate::plot::Options {
+            nodes: options.plot_nodes.clone(),
+            ..crate::plot::Options::default()
+        };
+        match crate::plot::plot_dir(out, &plot_options) {
             Ok(report) => plot_report = report.lines(),
             Err(e) => late_errors.push(format!("plotting {}: {e}", out.display())),
         }
