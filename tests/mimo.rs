@@ -248,7 +248,7 @@ fn synchronizes(name: &str, lyapunov: &str) {
     run_ok(&["plot", arg(out.path())]);
     for fig in ["y", "error", "control", "disturbance"] {
         let svg = std::fs::read_to_string(out.path().join(format!("plots/{fig}.svg"))).unwrap();
-        assert!(svg.contains(",2"), "{fig}.svg has no channel-2 panel");
+        assert!(svg.contains(",₂"), "{fig}.svg has no channel-2 panel");
     }
 }
 
