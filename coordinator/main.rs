@@ -16,6 +16,7 @@ mod error;
 #[cfg(feature = "multi-host")]
 mod host;
 mod plot;
+mod report;
 mod run;
 mod sweep;
 
@@ -44,6 +45,10 @@ enum Command {
     /// Draw the figures of a finished (or failed) run: reads DIR/trajectory.csv, lyapunov.csv
     /// and summary.json, writes PNG and SVG files into DIR/plots/ and says why any is skipped.
     Plot(plot::PlotArgs),
+    /// Write DIR/report.html: one self-contained page with the run's time series (pick
+    /// nodes and signals, zoom, events marked), its summary and `check` verdict, or a
+    /// sweep's case table (docs/report.md).
+    Report(report::ReportArgs),
     /// Run the cartesian product of `--set KEY=V1,V2,…` / `KEY=A..B:N` values and `--seeds`,
     /// one folder per case and DIR/sweep.csv with each case's metrics (docs/experiments.md).
     Sweep(sweep::SweepArgs),
@@ -125,6 +130,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run::main(args),
         Command::Plot(args) => plot::main(&args),
+        Command::Report(args) => report::main(&args),
         Command::Sweep(args) => sweep::main(args),
         Command::Check(args) => check::main(args),
         Command::CheckAgent(args) => {
