@@ -201,3 +201,23 @@ fn what_adaptive_runs_cannot_do_yet_is_refused_with_exit_code_2() {
     let ran = run(&["check-agent", "--method", "dopri5", "--", "true"]);
     assert_eq!(ran.code(), Some(2), "{}", ran.stderr());
 }
+
+/// The Python package speaks protocol 1: it refuses an adaptive run's configuration itself,
+/// and the run ends with exit code 2 and its reason.
+#[test]
+#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+fn needs_python_an_agent_of_protocol_1_refuses_an_adaptive_run() {
+    let py = crate::agents::python();
+    let t = crate::agents::python_dir().join("topology.toml");
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("py");
+    let ran = crate::util::coordinator()
+        .args(["run", arg(&t), "-q", "--steps", "10", "--out", arg(&out)])
+        .args(["--set", "simulation.method=dopri5"])
+        .env("COSYNC_PYTHON", py)
+        .output()
+        .expect("run the coordinator");
+    let stderr = String::from_utf8_lossy(&ran.stderr);
+    assert_eq!(ran.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("speaks protocol 2"), "{stderr}");
+}

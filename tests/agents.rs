@@ -71,7 +71,7 @@ pub(crate) fn python() -> &'static Path {
     })
 }
 
-fn python_dir() -> PathBuf {
+pub(crate) fn python_dir() -> PathBuf {
     root().join("examples/python-agent")
 }
 
