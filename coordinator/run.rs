@@ -61,6 +61,12 @@ pub struct RunArgs {
     /// Repeatable (docs/multi-host.md).
     #[arg(long = "host", value_name = "NAME=ENDPOINT")]
     pub hosts: Vec<cosync_runner::placement::HostOverride>,
+    /// The plane of the participants' outputs on this machine: `blackboard` (one iceoryx2
+    /// blackboard per participant) or `pubsub` (a publish–subscribe service per output).
+    /// Runs with another host, or with an agent that cannot use the blackboard, use pubsub;
+    /// summary.json says which ran.
+    #[arg(long, value_enum, default_value = "blackboard")]
+    pub data_plane: cosync_runner::data_plane_arg::DataPlaneArg,
 }
 
 /// Prints what the run says, as it says it (nothing but errors with `-q`).
@@ -116,6 +122,7 @@ pub fn main(args: RunArgs) -> Result<Outcome, Error> {
         keep_trajectory: false,
         cancel: None,
         progress_bar: !args.quiet,
+        data_plane: args.data_plane.into(),
     };
     let report = cosync_runner::run(&scenario, &options, &mut Stderr { quiet: args.quiet })?;
     if !args.quiet {

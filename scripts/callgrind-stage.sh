@@ -10,6 +10,7 @@
 #   scripts/callgrind-stage.sh [BIN_DIR] [N] [STEPS_A] [STEPS_B]   # defaults target/profiling 16 200 1200
 # (the release profile has no debug info, so callgrind_annotate could not map a release build's
 # instructions to source lines; the totals are the same for both)
+#   DATA_PLANE=pubsub scripts/callgrind-stage.sh                   # the other data plane
 set -euo pipefail
 bin=$(realpath "${1:-target/profiling}")
 n=${2:-16} a=${3:-200} b=${4:-1200}
@@ -48,12 +49,13 @@ exec "$bin/$agent" "\$@"
 EOS
   chmod +x "$work/wrap/$agent"
 done
+plane=(${DATA_PLANE:+--data-plane "$DATA_PLANE"})
 total() { grep -m1 '^summary:' "$1" | awk '{print $2}'; }
 for steps in "$a" "$b"; do
   CG_LOCK=$work/lock-$steps CG_OUT=$work/participant-$steps COSYNC_BIN_DIR=$work/wrap \
-    "$bin/coordinator" run "$work/ring.toml" --steps "$steps" --out "$work/out-p-$steps" -q
+    "$bin/coordinator" run "$work/ring.toml" --steps "$steps" --out "$work/out-p-$steps" -q "${plane[@]}"
   valgrind --tool=callgrind --callgrind-out-file="$work/coordinator-$steps" -q \
-    "$bin/coordinator" run "$work/ring.toml" --steps "$steps" --out "$work/out-c-$steps" -q
+    "$bin/coordinator" run "$work/ring.toml" --steps "$steps" --out "$work/out-c-$steps" -q "${plane[@]}"
 done
 stages=$(( (b - a) * 4 ))
 for who in participant coordinator; do

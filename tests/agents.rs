@@ -334,8 +334,9 @@ fn sdk_edge_gives_the_built_in_edges_numbers_bit_for_bit() {
 #[test]
 #[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
 fn needs_python_futex_wake_op_decrements_remaining_and_wakes_the_coordinator_at_one() {
-    use cosync_runtime::barrier::{BarrierHost, Op, RoundWait};
+    use cosync_runtime::barrier::{BarrierHost, Op};
     use cosync_runtime::plane::ControlHost;
+    use cosync_runtime::plane::RoundWait;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("barrier");
     let secret = [0x0123_4567_89ab_cdef_u64, 0xfedc_ba98_7654_3210];
@@ -927,8 +928,9 @@ cosync_agent.run_edge(Lag)
 #[test]
 #[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
 fn needs_python_barrier_layout_agrees_with_the_rust_barrier() {
-    use cosync_runtime::barrier::{BarrierHost, Op, RoundWait};
+    use cosync_runtime::barrier::{BarrierHost, Op};
     use cosync_runtime::plane::ControlHost;
+    use cosync_runtime::plane::RoundWait;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("barrier");
     let secret = [0x1111_2222_3333_4444_u64, 0x5555_6666_7777_8888];

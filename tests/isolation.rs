@@ -12,8 +12,9 @@ use std::time::{Duration, Instant};
 use cosync_core::network::Network;
 use cosync_core::schedule::Plan;
 use cosync_runtime::barrier::{BarrierClient, BarrierHost, OpenError};
+use cosync_runtime::plane::ServiceSpec;
 use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, PROTOCOL_VERSION, RunInfo, Start};
-use cosync_runtime::transport::{RunLocation, ServiceSpec};
+use cosync_runtime::transport::RunLocation;
 
 use crate::util::{self, assert_same_bytes, coordinator, read_summary, topology};
 
@@ -621,6 +622,7 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
             })
             .collect(),
         records: spec("records", hello.states.len() + 1 + hello.signals.len()),
+        data_plane: cosync_runtime::plane::DataPlaneKind::PubSub,
     };
     // The agent may already be gone by now; then this write fails, which is fine.
     let _ = writeln!(stdin, "{}", start.to_line());

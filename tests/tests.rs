@@ -36,4 +36,5 @@ mod runs;
 mod runtime;
 mod soak;
 mod sweep;
+mod thread_planes;
 mod util;

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use cosync_core::network::Network;
 use cosync_core::record::{Layout, RecordSink, SinkError};
 use cosync_core::reference::{self, RunParams};
+use cosync_runtime::plane::DataPlaneKind;
 use serde::Serialize;
 
 use crate::drive;
@@ -176,6 +177,10 @@ pub struct BenchArgs {
     /// ring over a loopback host daemon, side by side with the single-host runs.
     #[arg(long)]
     pub cross_host: bool,
+    /// The data planes to measure, comma-separated: each case runs on each, interleaved
+    /// repeat by repeat (one in-process reference and floor per case).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "blackboard")]
+    pub data_plane: Vec<cosync_runner::data_plane_arg::DataPlaneArg>,
     /// Nodes of the cross-host ring (half of them on the other host).
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(4..=4096))]
     pub cross_host_ring: u64,
@@ -322,6 +327,8 @@ impl RecordSink for HashSink {
 #[derive(Debug, Serialize)]
 pub struct CaseResult {
     pub name: String,
+    /// The plane the participants' outputs used (the one asked for, or publish–subscribe).
+    pub data_plane: &'static str,
     pub participants: usize,
     pub rounds_per_stage: u32,
     pub steps: u64,
@@ -359,7 +366,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-fn options() -> drive::Options {
+fn options(data_plane: DataPlaneKind) -> drive::Options {
     let log_dir = std::env::temp_dir().join(format!("cosync-bench-logs-{}", std::process::id()));
     drive::Options {
         agents: crate::find::Lookup::from_env(),
@@ -369,6 +376,7 @@ fn options() -> drive::Options {
         quiet: false,
         events: Vec::new(),
         first_step: 0,
+        data_plane,
         remote: Vec::new(),
         cancel: None,
         removed_dead_runs: None,
@@ -381,50 +389,40 @@ fn run_case(
     params: RunParams,
     repeats: usize,
     with_floor: bool,
-) -> Result<CaseResult, CaseError> {
-    let mut setup = Vec::new();
-    let mut multi = Vec::new();
+    planes: &[DataPlaneKind],
+) -> Result<Vec<CaseResult>, CaseError> {
+    let mut runs: Vec<PlaneRuns> = planes.iter().map(|_| PlaneRuns::default()).collect();
     let mut inproc = Vec::new();
-    let mut stage_ns: Vec<u64> = Vec::new();
-    let mut cpu = Vec::new();
-    let mut hwm_max = 0;
-    let mut hwm_total = 0;
-    let mut pss_total = 0;
-    let mut phases: Vec<(f64, drive::SetupPhases)> = Vec::new();
-    let mut identical = true;
-    let mut rounds = 1;
     let stop = std::sync::atomic::AtomicBool::new(false);
     for _ in 0..repeats.max(1) {
         let mut reference_sink = HashSink::default();
         let t = Instant::now();
         reference::run(&network.participants, params, &mut reference_sink, &stop)?;
         inproc.push(params.steps as f64 / t.elapsed().as_secs_f64());
-
-        let mut sink = HashSink::default();
-        let (o, m) = drive::run_probed(
-            network,
-            params,
-            &options(),
-            &mut sink,
-            Measure::new(true, None),
-        )?;
-        setup.push(o.setup_s);
-        phases.push((o.setup_s, o.setup_phases));
-        multi.push(params.steps as f64 / m.loop_s);
-        cpu.push(m.cpu_s / m.loop_s);
-        stage_ns.extend_from_slice(&m.stage_ns);
-        hwm_max = hwm_max.max(m.hwm_kb.iter().copied().max().unwrap_or(0));
-        hwm_total = hwm_total.max(m.hwm_kb.iter().sum());
-        pss_total = pss_total.max(m.pss_kb.iter().sum());
-        identical &= sink.hash == reference_sink.hash && sink.rows == reference_sink.rows;
-        rounds = o.rounds_per_stage;
+        // The planes one after the other within a repeat, so that a change of the machine's
+        // load over the invocation falls on all of them alike.
+        for (&plane, r) in planes.iter().zip(&mut runs) {
+            let mut sink = HashSink::default();
+            let (o, m) = drive::run_probed(
+                network,
+                params,
+                &options(plane),
+                &mut sink,
+                Measure::new(true, None),
+            )?;
+            r.setup.push(o.setup_s);
+            r.phases.push((o.setup_s, o.setup_phases));
+            r.multi.push(params.steps as f64 / m.loop_s);
+            r.cpu.push(m.cpu_s / m.loop_s);
+            r.stage_ns.extend_from_slice(&m.stage_ns);
+            r.hwm_max = r.hwm_max.max(m.hwm_kb.iter().copied().max().unwrap_or(0));
+            r.hwm_total = r.hwm_total.max(m.hwm_kb.iter().sum());
+            r.pss_total = r.pss_total.max(m.pss_kb.iter().sum());
+            r.identical &= sink.hash == reference_sink.hash && sink.rows == reference_sink.rows;
+            r.rounds = o.rounds_per_stage;
+            r.used = o.data_plane;
+        }
     }
-    stage_ns.sort_unstable();
-    phases.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let setup_phases = phases
-        .get(phases.len() / 2)
-        .map(|p| p.1)
-        .unwrap_or_default();
     let participants = network.participants.len();
     let per_round = wake_pattern(network)?;
     // The median of the repeats of a floor.
@@ -452,32 +450,82 @@ fn run_case(
         .chain(chain_floor.iter())
         .map(|f| f.p50_us)
         .min_by(f64::total_cmp);
-    let stage_p50 = percentile(&stage_ns, 0.5);
-    let multi_sps = median(multi);
     let inproc_sps = median(inproc);
-    Ok(CaseResult {
-        name: name.to_string(),
-        participants,
-        rounds_per_stage: rounds,
-        steps: params.steps,
-        setup_s: median(setup),
-        multi_steps_per_s: multi_sps,
-        in_process_steps_per_s: inproc_sps,
-        stage_p50_us: stage_p50,
-        stage_p99_us: percentile(&stage_ns, 0.99),
-        stage_max_us: percentile(&stage_ns, 1.0),
-        stage_over_floor: floor.as_ref().map(|f| stage_p50 / f.p50_us),
-        floor,
-        stage_over_lower_floor: lower.map(|l| stage_p50 / l),
-        chain_floor,
-        multi_over_in_process: multi_sps / inproc_sps,
-        cpu_s_per_wall_s: median(cpu),
-        peak_rss_participant_kb: hwm_max,
-        peak_rss_total_kb: hwm_total,
-        pss_total_kb: pss_total,
-        setup_phases,
-        identical_to_in_process: identical,
-    })
+    Ok(runs
+        .into_iter()
+        .map(|mut r| {
+            r.stage_ns.sort_unstable();
+            r.phases.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let setup_phases = r
+                .phases
+                .get(r.phases.len() / 2)
+                .map(|p| p.1)
+                .unwrap_or_default();
+            let stage_p50 = percentile(&r.stage_ns, 0.5);
+            let multi_sps = median(r.multi);
+            CaseResult {
+                name: if planes.len() > 1 {
+                    format!("{name} {}", r.used)
+                } else {
+                    name.to_string()
+                },
+                data_plane: r.used.name(),
+                participants,
+                rounds_per_stage: r.rounds,
+                steps: params.steps,
+                setup_s: median(r.setup),
+                multi_steps_per_s: multi_sps,
+                in_process_steps_per_s: inproc_sps,
+                stage_p50_us: stage_p50,
+                stage_p99_us: percentile(&r.stage_ns, 0.99),
+                stage_max_us: percentile(&r.stage_ns, 1.0),
+                stage_over_floor: floor.as_ref().map(|f| stage_p50 / f.p50_us),
+                floor: floor.clone(),
+                stage_over_lower_floor: lower.map(|l| stage_p50 / l),
+                chain_floor: chain_floor.clone(),
+                multi_over_in_process: multi_sps / inproc_sps,
+                cpu_s_per_wall_s: median(r.cpu),
+                peak_rss_participant_kb: r.hwm_max,
+                peak_rss_total_kb: r.hwm_total,
+                pss_total_kb: r.pss_total,
+                setup_phases,
+                identical_to_in_process: r.identical,
+            }
+        })
+        .collect())
+}
+
+/// One plane's measurements of a case, over the repeats.
+struct PlaneRuns {
+    setup: Vec<f64>,
+    multi: Vec<f64>,
+    stage_ns: Vec<u64>,
+    cpu: Vec<f64>,
+    hwm_max: u64,
+    hwm_total: u64,
+    pss_total: u64,
+    phases: Vec<(f64, drive::SetupPhases)>,
+    identical: bool,
+    rounds: u32,
+    used: DataPlaneKind,
+}
+
+impl Default for PlaneRuns {
+    fn default() -> Self {
+        Self {
+            setup: Vec::new(),
+            multi: Vec::new(),
+            stage_ns: Vec::new(),
+            cpu: Vec::new(),
+            hwm_max: 0,
+            hwm_total: 0,
+            pss_total: 0,
+            phases: Vec::new(),
+            identical: true,
+            rounds: 1,
+            used: DataPlaneKind::default(),
+        }
+    }
 }
 
 /// How many participants the run wakes in each round of a stage (with built-in models each
@@ -655,14 +703,20 @@ pub fn main(args: BenchArgs) -> Result<Outcome, BenchError> {
             "running {name} ({} participants) ...",
             network.participants.len()
         );
-        let r =
-            run_case(name, &network, params, args.repeats, !args.no_floor).map_err(|source| {
-                BenchError::Case {
-                    case: name.clone(),
-                    source,
-                }
-            })?;
-        results.push(r);
+        let planes: Vec<DataPlaneKind> = args.data_plane.iter().map(|&p| p.into()).collect();
+        let r = run_case(
+            name,
+            &network,
+            params,
+            args.repeats,
+            !args.no_floor,
+            &planes,
+        )
+        .map_err(|source| BenchError::Case {
+            case: name.clone(),
+            source,
+        })?;
+        results.extend(r);
     }
     print!("{}", table(&results));
     let points: Vec<(f64, f64)> = results
@@ -727,7 +781,11 @@ fn stress(args: &BenchArgs) -> Result<u8, BenchError> {
     let (_, o) = drive::run_probed(
         &network,
         params,
-        &options(),
+        &options(
+            args.data_plane
+                .first()
+                .map_or_else(DataPlaneKind::default, |&p| p.into()),
+        ),
         &mut sink,
         Measure::new(false, Some((args.steps / 20).max(1))),
     )

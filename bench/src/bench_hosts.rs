@@ -105,6 +105,7 @@ fn measure(
         first_step: 0,
         cancel: None,
         removed_dead_runs: None,
+        data_plane: cosync_runtime::plane::DataPlaneKind::PubSub,
     };
     let mut sink = HashSink::default();
     let (_, m) = drive::run_probed(network, params, &opts, &mut sink, Measure::new(true, None))?;

@@ -13,7 +13,8 @@ use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, Round, SETUP_SEQ, Wake};
 use cosync_core::method::Method;
-use cosync_runtime::barrier::{BarrierClient, BarrierHost, RoundWait};
+use cosync_runtime::barrier::{BarrierClient, BarrierHost};
+use cosync_runtime::plane::RoundWait;
 use cosync_runtime::plane::{ControlHost, ControlPlane};
 
 use crate::rundir::RunDir;

@@ -33,8 +33,9 @@ use cosync_core::network::{
 };
 use cosync_core::schedule::{self, Plan};
 use cosync_core::topology::{CustomAgent, Location};
-use cosync_runtime::barrier::{BarrierHost, RoundWait};
-use cosync_runtime::plane::{ControlHost, DataPlane, Publish, Take};
+use cosync_runtime::barrier::BarrierHost;
+use cosync_runtime::plane::RoundWait;
+use cosync_runtime::plane::{ControlHost, DataPlane, DataPlaneKind, Publish, Take};
 use cosync_runtime::protocol::{self, AgentConfig, Hello, HelloError, PROTOCOL_VERSION};
 use cosync_runtime::transport::{Transport, TransportError};
 
@@ -714,7 +715,8 @@ fn drive(
             record_len: if i == 0 { record_len } else { 1 },
         })
         .collect();
-    let mut starts = protocol::start_lines_wired(&wiring, &sched, script.method);
+    let mut starts =
+        protocol::start_lines_wired(&wiring, &sched, script.method, DataPlaneKind::PubSub);
     let ipc = CheckError::OwnPorts;
     let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
     cosync_runtime::transport::restrict_permissions(&dir.location)

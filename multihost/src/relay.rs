@@ -15,7 +15,8 @@ use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Clock, Command, Op, SETUP_SEQ, Wake};
 use cosync_core::schedule::Plan;
-use cosync_runtime::barrier::{BarrierClient, WaitEnd};
+use cosync_runtime::barrier::BarrierClient;
+use cosync_runtime::plane::WaitEnd;
 use cosync_runtime::plane::{ControlPlane, DataPlane, Publish, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, Start};
 use cosync_runtime::transport::Transport;

@@ -138,6 +138,29 @@ pub struct Processes {
     /// Absent for a run that failed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rounds_per_stage: Option<u32>,
+    /// The planes that carried the run (absent for a run that failed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub planes: Option<Planes>,
+}
+
+/// Which plane carried what: `{"control": "futex-barrier", "data": "blackboard" | "pubsub",
+/// "records": "pubsub"}`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Planes {
+    pub control: &'static str,
+    pub data: &'static str,
+    pub records: &'static str,
+}
+
+impl Planes {
+    /// A local run's planes, its outputs on `data`.
+    pub fn of(data: cosync_runtime::plane::DataPlaneKind) -> Self {
+        Self {
+            control: "futex-barrier",
+            data: data.name(),
+            records: cosync_runtime::plane::DataPlaneKind::PubSub.name(),
+        }
+    }
 }
 
 /// How long each phase of a run's setup took, in seconds (they add up to `setup_s`): where a
@@ -433,6 +456,7 @@ mod tests {
                 setup_s: None,
                 setup_phases: None,
                 rounds_per_stage: None,
+                planes: None,
             }),
             removed_dead_runs: Vec::new(),
             error: Some("node3 died".into()),

@@ -40,6 +40,7 @@
 use std::path::{Path, PathBuf};
 
 use cosync_core::topology::Topology;
+use cosync_runtime::plane::DataPlaneKind;
 
 pub use crate::cancel::Cancel;
 use crate::error::Error;
@@ -207,6 +208,10 @@ pub struct RunOptions {
     /// Show the multi-process run's progress bar on stderr (only on a terminal, for runs of
     /// 2000 steps or more): the command line's choice, off for code.
     pub progress_bar: bool,
+    /// The plane of the participants' outputs on this machine (`--data-plane`): the
+    /// blackboard unless asked otherwise. A run with another host, or with an agent that
+    /// cannot use the blackboard, uses publish–subscribe; the summary's `planes` says which.
+    pub data_plane: DataPlaneKind,
 }
 
 /// What a run tells its caller while it goes. Every method does nothing by default.

@@ -13,8 +13,9 @@ use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::record::{Layout, RecordSink, Shape, is_recorded, step_time};
 use cosync_core::reference::RunParams;
 use cosync_core::schedule::{self, Schedule};
-use cosync_runtime::barrier::{BarrierHost, Nudger, RoundWait};
-use cosync_runtime::plane::{ControlHost, DataPlane, Take};
+use cosync_runtime::barrier::{BarrierHost, Nudger};
+use cosync_runtime::plane::RoundWait;
+use cosync_runtime::plane::{ControlHost, DataPlane, DataPlaneKind, Take};
 use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, check_hello};
 use cosync_runtime::transport::{RunLocation, Transport};
 
@@ -90,6 +91,9 @@ pub struct Options {
     /// The dead runs the caller removed (and said so) before this run: `None` removes them
     /// here, with a note on stderr unless `quiet`.
     pub removed_dead_runs: Option<Vec<String>>,
+    /// The data plane asked for (`--data-plane`). The run uses it when every participant can
+    /// and all of them run here, else publish–subscribe ([`Outcome::data_plane`] says which).
+    pub data_plane: DataPlaneKind,
 }
 
 impl Options {
@@ -143,6 +147,8 @@ pub struct Outcome {
     pub interrupted: bool,
     pub removed_dead_runs: Vec<String>,
     pub rounds_per_stage: u32,
+    /// The plane that carried the participants' outputs.
+    pub data_plane: DataPlaneKind,
 }
 
 /// What the step loop tells whoever measures it, at the points where a measurement starts
@@ -1005,6 +1011,7 @@ impl<C: ControlHost> Run<'_, C> {
             mut drain,
             clock,
             connected,
+            plane,
         } = self.start(data, &hellos, &sched, &layout)?;
         let set_up = Instant::now();
         let secs = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64();
@@ -1041,6 +1048,7 @@ impl<C: ControlHost> Run<'_, C> {
             interrupted: stepped.interrupted,
             removed_dead_runs: Vec::new(),
             rounds_per_stage: clock.rounds_per_stage(),
+            data_plane: plane,
         };
         Ok((outcome, stepped.report))
     }
@@ -1075,12 +1083,23 @@ impl<C: ControlHost> Run<'_, C> {
         layout: &Layout,
     ) -> Result<Started<H::Node>, DriveError> {
         let n = self.network.participants.len();
-        let starts =
-            cosync_runtime::protocol::start_lines(self.network, hellos, sched, self.params.method);
+        // A relay stands for another host's participants on publish–subscribe only.
+        let plane = if self.opts.remote.iter().any(Option::is_some) {
+            DataPlaneKind::PubSub
+        } else {
+            cosync_runtime::protocol::agreed_plane(self.opts.data_plane, hellos)
+        };
+        let starts = cosync_runtime::protocol::start_lines(
+            self.network,
+            hellos,
+            sched,
+            self.params.method,
+            plane,
+        );
         let node = data.open()?;
         let drain = RecordDrain {
             input: node
-                .subscriber(&starts.records, "records")
+                .record_subscriber(&starts.records)
                 .map_err(|e| failed(e.to_string(), 0))?,
             got: vec![false; n],
             buf: Vec::new(),
@@ -1115,6 +1134,7 @@ impl<C: ControlHost> Run<'_, C> {
             drain,
             clock,
             connected,
+            plane,
         })
     }
 
@@ -1225,8 +1245,10 @@ impl<C: ControlHost> Run<'_, C> {
 /// What the start phase opened, for the step loop.
 struct Started<N: DataPlane> {
     node: N,
-    drain: RecordDrain<N::Subscriber>,
+    drain: RecordDrain<N::RecordSubscriber>,
     clock: Clock,
+    /// The plane the participants' outputs use.
+    plane: DataPlaneKind,
     /// When every participant reported its services connected.
     connected: Instant,
 }

@@ -75,6 +75,7 @@ fn builtin_hellos(network: &cosync_core::network::Network) -> Vec<cosync_runtime
                 feedthrough: e.feedthrough(),
                 x0: p.x0.clone(),
                 sigma: e.sigma(),
+                data_planes: vec![cosync_runtime::plane::DataPlaneKind::Blackboard],
             }
         })
         .collect()
@@ -93,8 +94,13 @@ fn start_lines_size_every_service_from_the_wiring() {
     let hellos = builtin_hellos(&network);
     let sched = super::precheck(&network).unwrap();
     let layout = super::layout(&network, &hellos);
-    let starts =
-        cosync_runtime::protocol::start_lines(&network, &hellos, &sched, Default::default());
+    let starts = cosync_runtime::protocol::start_lines(
+        &network,
+        &hellos,
+        &sched,
+        Default::default(),
+        cosync_runtime::plane::DataPlaneKind::PubSub,
+    );
     let n = network.participants.len();
     assert_eq!(starts.lines.len(), n);
     assert_eq!(starts.records.name, "records");
@@ -150,7 +156,7 @@ fn the_layout_follows_the_hellos() {
 #[test]
 fn exit_outcomes_map_from_the_wait_and_warn_only_when_something_went_wrong() {
     use super::Exited;
-    use cosync_runtime::barrier::RoundWait;
+    use cosync_runtime::plane::RoundWait;
     let network = default_network();
     assert_eq!(Exited::from(RoundWait::Done), Exited::Acknowledged);
     assert_eq!(Exited::from(RoundWait::Failed(3)), Exited::Failed(3));

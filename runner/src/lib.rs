@@ -13,6 +13,7 @@ pub mod check;
 #[cfg(feature = "fmi")]
 pub mod check_fmu;
 pub mod cpu_placement;
+pub mod data_plane_arg;
 pub mod drive;
 pub mod error;
 pub mod events;

@@ -493,6 +493,7 @@ fn drive_ending(
                     setup_s: Some(o.setup_s),
                     setup_phases: Some(o.setup_phases),
                     rounds_per_stage: Some(o.rounds_per_stage),
+                    planes: Some(crate::summary::Planes::of(o.data_plane)),
                 }),
                 removed_dead_runs: o.removed_dead_runs,
                 note: None,
@@ -528,6 +529,7 @@ fn ran_until(f: drive::Failure, note: Option<String>) -> Ran {
             setup_s: f.setup_s,
             setup_phases: None,
             rounds_per_stage: None,
+            planes: None,
         }),
         removed_dead_runs: f.removed_dead_runs,
         note,
@@ -593,6 +595,7 @@ fn execute(
         remote: crate::placement::remote_agents(&plan.topology, &plan.network),
         cancel: options.cancel.clone(),
         removed_dead_runs: Some(removed_dead_runs),
+        data_plane: options.data_plane,
     };
     drive_ending(drive::run(&plan.network, params, &opts, sink)).map_err(Error::Refused)
 }

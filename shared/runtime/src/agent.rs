@@ -4,10 +4,10 @@
 use std::io::{BufRead, Write};
 use std::time::Duration;
 
-use crate::barrier::{BarrierClient, WaitEnd};
-use crate::plane::{ControlPlane, DataPlane, Publish, Take};
+use crate::barrier::BarrierClient;
+use crate::plane::{ControlPlane, DataPlane, DataPlaneKind, Publish, Take, WaitEnd};
 use crate::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, SETUP_SEQ, Start, check_start};
-use crate::transport::Transport;
+use crate::transport::{Blackboard, Transport};
 use cosync_core::clock::{Clock, Command, Op, Stage, Wake};
 use cosync_core::element::Element;
 use cosync_core::method::Workspace;
@@ -120,7 +120,47 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
     // umask (iceoryx2 sets its own modes; this covers everything else).
     rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
     let p = &config.participant;
-    let hello = Hello {
+    let hello = hello(config, &*element);
+    let start = exchange(&hello)?;
+    check_start(&start, p)?;
+    let barrier = BarrierClient::open(
+        std::path::Path::new(&config.run.barrier),
+        config.run.secret_words()?,
+        config.index,
+    )?;
+    let run = config.run.run_id()?;
+    let node_name = format!("{}-{}", p.name, std::process::id());
+    let location = &config.run.location;
+    match start.data_plane {
+        DataPlaneKind::Blackboard => {
+            let plane = Blackboard::participant(location, &node_name, run)?;
+            run_on(config, &start, hello, barrier, plane, element)
+        }
+        DataPlaneKind::PubSub => {
+            let plane = Transport::participant(location, &node_name, run)?;
+            run_on(config, &start, hello, barrier, plane, element)
+        }
+    }
+}
+
+/// The stage loop on any pair of planes, once the handshake is done: opens the ports, reports
+/// setup done, walks the participant's rounds until exit. [`serve`] calls it with the futex
+/// barrier and an iceoryx2 plane; another transport calls it with its own.
+pub fn run_on<C: ControlPlane, D: DataPlane>(
+    config: &AgentConfig,
+    start: &Start,
+    hello: Hello,
+    control: C,
+    plane: D,
+    element: &mut dyn Element,
+) -> Result<(), AgentError> {
+    Runner::connect(config, start, hello, control, plane)?.run(element)
+}
+
+/// The hello of the participant `config` configures, whose element is `element`.
+pub fn hello(config: &AgentConfig, element: &dyn Element) -> Hello {
+    let p = &config.participant;
+    Hello {
         protocol: PROTOCOL_VERSION,
         secret: config.run.secret.clone(),
         name: p.name.clone(),
@@ -130,10 +170,8 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
         feedthrough: element.feedthrough(),
         x0: p.x0.clone(),
         sigma: element.sigma(),
-    };
-    let start = exchange(&hello)?;
-    check_start(&start, p)?;
-    connect(config, &start, hello)?.run(element)
+        data_planes: vec![DataPlaneKind::Blackboard],
+    }
 }
 
 /// Writes the hello, reads the start line.
@@ -151,25 +189,6 @@ pub fn exchange(hello: &Hello) -> Result<Start, AgentError> {
     Start::from_line(&line).map_err(|e| AgentError::Handshake(format!("start line: {e}: {line:?}")))
 }
 
-/// Opens this participant's ends of today's planes (the futex barrier, iceoryx2) and reports
-/// setup done. A second transport is another function like this one; the loop is generic.
-fn connect<'a>(
-    config: &'a AgentConfig,
-    start: &'a Start,
-    hello: Hello,
-) -> Result<Runner<'a, BarrierClient, Transport>, AgentError> {
-    let run = config.run.run_id()?;
-    let secret = config.run.secret_words()?;
-    let barrier = BarrierClient::open(
-        std::path::Path::new(&config.run.barrier),
-        secret,
-        config.index,
-    )?;
-    let node_name = format!("{}-{}", config.participant.name, std::process::id());
-    let transport = Transport::participant(&config.run.location, &node_name, run)?;
-    Runner::connect(config, start, hello, barrier, transport)
-}
-
 /// A participant's stage loop over a control plane `C` and a data plane `D`.
 struct Runner<'a, C: ControlPlane, D: DataPlane> {
     config: &'a AgentConfig,
@@ -178,7 +197,7 @@ struct Runner<'a, C: ControlPlane, D: DataPlane> {
     control: C,
     // Field order is drop order: ports before the node.
     output: D::Publisher,
-    record: D::Publisher,
+    record: D::RecordPublisher,
     inputs: Vec<D::Subscriber>,
     _plane: D,
     /// Liveness-check interval while waiting, and how long a sample the clock says is due may
@@ -195,7 +214,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         plane: D,
     ) -> Result<Self, AgentError> {
         let output = plane.publisher(&start.output, config.index as u32)?;
-        let record = plane.publisher(&start.records, config.index as u32)?;
+        let record = plane.record_publisher(&start.records, config.index as u32)?;
         let inputs = start
             .inputs
             .iter()

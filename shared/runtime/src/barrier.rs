@@ -27,7 +27,7 @@ const MAGIC: u64 = 0x636f_7379_6e63_0001; // "cosync", layout version 1
 
 pub use cosync_core::clock::{Command, Op, Wake};
 
-use crate::plane::{ControlHost, ControlPlane};
+use crate::plane::{ControlHost, ControlPlane, RoundWait, WaitEnd};
 
 #[repr(C, align(64))]
 struct Word(AtomicU32);
@@ -172,32 +172,11 @@ fn reached(word: u32, seq: u64) -> bool {
     (word.wrapping_sub(seq as u32) as i32) >= 0
 }
 
-/// Why a barrier wait ended without the expected command.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum WaitEnd<E> {
-    /// The coordinator asked everyone to stop.
-    Stopped,
-    /// The caller's liveness check failed (e.g. the coordinator is gone).
-    Abandoned(E),
-}
-
 /// The coordinator's side.
 pub struct BarrierHost {
     seg: std::sync::Arc<Segment>,
     path: PathBuf,
     seq: u64,
-}
-
-/// Outcome of waiting for a round to complete.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RoundWait {
-    Done,
-    /// A participant reported failure (its index).
-    Failed(usize),
-    /// The poll callback asked to stop waiting.
-    Interrupted,
-    /// The deadline passed with this many participants still working.
-    TimedOut(u32),
 }
 
 impl BarrierHost {

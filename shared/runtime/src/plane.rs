@@ -7,8 +7,13 @@
 //!   participants report it done; a participant ([`ControlPlane`]) sleeps until its next
 //!   command, checks it, and reports. Today: the futex barrier ([`crate::barrier`]).
 //! - The **data plane** carries tagged samples: every participant publishes its outputs
-//!   ([`Publish`]) and receives its inputs ([`Take`]) from ports a [`DataPlane`] node opens.
-//!   Today: iceoryx2 publish–subscribe ([`crate::transport`]).
+//!   ([`Publish`]) and receives its inputs ([`Take`]) from ports a [`DataPlane`] node opens,
+//!   and publishes its records on a separate pair of ports the coordinator reads. Two
+//!   implementations on iceoryx2 ([`crate::transport`]): publish–subscribe and the blackboard
+//!   ([`DataPlaneKind`] names them; a run uses one).
+//!
+//! Every type the traits use is defined here, so an implementation depends on this module and
+//! never the other way round.
 //!
 //! [`Take::take`] has one meaning on every transport: block until the sample with the expected
 //! tag arrives or the wait passes, never busy-spinning. On shared memory the barrier's
@@ -18,9 +23,6 @@
 use std::time::{Duration, Instant};
 
 use cosync_core::clock::{Command, Wake};
-
-use crate::barrier::{RoundWait, WaitEnd};
-use crate::transport::ServiceSpec;
 
 /// A participant's end of the control plane.
 pub trait ControlPlane {
@@ -62,6 +64,76 @@ pub trait ControlHost {
     fn stop_all(&self);
 }
 
+/// Why a barrier wait ended without the expected command.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum WaitEnd<E> {
+    /// The coordinator asked everyone to stop.
+    Stopped,
+    /// The caller's liveness check failed (e.g. the coordinator is gone).
+    Abandoned(E),
+}
+
+/// Outcome of waiting for a round to complete.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RoundWait {
+    Done,
+    /// A participant reported failure (its index).
+    Failed(usize),
+    /// The poll callback asked to stop waiting.
+    Interrupted,
+    /// The deadline passed with this many participants still working.
+    TimedOut(u32),
+}
+
+/// Sizes of one output service, computed by the coordinator from the topology.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ServiceSpec {
+    pub name: String,
+    /// Values per sample.
+    pub len: usize,
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    /// Samples a subscriber may hold unread.
+    pub buffer: usize,
+}
+
+/// Which data plane carries a run's outputs between the participants of one machine. Both
+/// give the same bytes; they differ in cost (BENCHMARKS.md §9). Records, `check-agent` and the
+/// participants of other hosts always use publish–subscribe.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum DataPlaneKind {
+    /// One blackboard per participant: two entries per output, written alternately, read in
+    /// place. No queue, no allocation per sample.
+    #[default]
+    Blackboard,
+    /// One publish–subscribe service per output: a queue per reader.
+    PubSub,
+}
+
+impl DataPlaneKind {
+    /// Every kind, in the order `--data-plane` lists them.
+    pub const ALL: [Self; 2] = [Self::PubSub, Self::Blackboard];
+
+    /// The name on the command line, in the start line and in summary.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Blackboard => "blackboard",
+            Self::PubSub => "pubsub",
+        }
+    }
+
+    /// The kind called `name`, if there is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+impl std::fmt::Display for DataPlaneKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The tag every sample carries.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Tag {
@@ -99,6 +171,18 @@ pub enum DataError {
         got_step: u64,
         got_stage: u32,
     },
+    /// A sample of the expected step and stage out of its publisher's order (a repeated or
+    /// skipped publication), found by a plane that numbers publications.
+    #[error(
+        "sample from {source_name} out of order: expected its publication {expected} (step {step}, stage {stage}), found publication {got}"
+    )]
+    OutOfOrder {
+        source_name: String,
+        step: u64,
+        stage: u32,
+        expected: u64,
+        got: u64,
+    },
     #[error("sample from {source_name} has {got} values, expected {expected}")]
     WrongLength {
         source_name: String,
@@ -107,10 +191,13 @@ pub enum DataError {
     },
 }
 
-/// One process's node on the data plane: opens its ports.
+/// One process's node on the data plane: opens its ports. Outputs and records have ports of
+/// their own types, so a plane can carry outputs one way and records another.
 pub trait DataPlane {
     type Publisher: Publish;
     type Subscriber: Take;
+    type RecordPublisher: Publish;
+    type RecordSubscriber: Take;
 
     /// A publisher on `spec` that tags its samples with this run and `source`.
     fn publisher(&self, spec: &ServiceSpec, source: u32) -> Result<Self::Publisher, DataError>;
@@ -121,6 +208,16 @@ pub trait DataPlane {
         spec: &ServiceSpec,
         source_name: &str,
     ) -> Result<Self::Subscriber, DataError>;
+
+    /// A participant's publisher of its records on `spec`, tagged with `source`.
+    fn record_publisher(
+        &self,
+        spec: &ServiceSpec,
+        source: u32,
+    ) -> Result<Self::RecordPublisher, DataError>;
+
+    /// The coordinator's subscriber to every participant's records on `spec`.
+    fn record_subscriber(&self, spec: &ServiceSpec) -> Result<Self::RecordSubscriber, DataError>;
 }
 
 /// A port that publishes tagged `[f64]` samples.

@@ -11,7 +11,8 @@
 //! The messages here are domain types: they hold `cosync-core`'s participant and plan and
 //! know nothing of JSON. Their JSON form is [`crate::wire`]'s (`to_line` / `from_line`).
 
-use crate::transport::{RunLocation, ServiceSpec};
+use crate::plane::{DataPlaneKind, ServiceSpec};
+use crate::transport::RunLocation;
 use cosync_core::clock::Clock;
 use cosync_core::method::Method;
 use cosync_core::network::{ElementConfig, Network, ParticipantConfig, ParticipantKind};
@@ -124,6 +125,9 @@ pub struct Hello {
     /// Optional: a plant's σ of eq. (Dissipation) as the model states it (the SDK sends
     /// `Plant::sigma()`). The coordinator refuses a run whose topology states another `sigma`.
     pub sigma: Option<f64>,
+    /// The data planes this participant can use besides publish–subscribe, which every
+    /// participant can (an agent that does not say is publish–subscribe only).
+    pub data_planes: Vec<DataPlaneKind>,
 }
 
 /// One input port's wiring.
@@ -145,6 +149,8 @@ pub struct Start {
     pub output: ServiceSpec,
     pub inputs: Vec<InputWiring>,
     pub records: ServiceSpec,
+    /// The plane of `output` and `inputs` (records are always publish–subscribe).
+    pub data_plane: DataPlaneKind,
 }
 
 /// Every participant's start line and the coordinator's record service.
@@ -167,12 +173,13 @@ pub struct Wiring<'a> {
 }
 
 /// The start lines of a run of `network` with `method`, whose participants said `hellos`, on
-/// `sched` (see [`start_lines_wired`]).
+/// `sched`, its outputs on `plane` (see [`start_lines_wired`]).
 pub fn start_lines(
     network: &Network,
     hellos: &[Hello],
     sched: &Schedule,
     method: Method,
+    plane: DataPlaneKind,
 ) -> StartLines {
     let wiring: Vec<Wiring> = network
         .participants
@@ -185,7 +192,19 @@ pub fn start_lines(
             record_len: h.states.len() + h.outputs.len() + h.signals.len(),
         })
         .collect();
-    start_lines_wired(&wiring, sched, method)
+    start_lines_wired(&wiring, sched, method, plane)
+}
+
+/// The data plane a run asked for `requested` uses: publish–subscribe unless every
+/// participant's hello says it can use the requested one.
+pub fn agreed_plane(requested: DataPlaneKind, hellos: &[Hello]) -> DataPlaneKind {
+    if requested == DataPlaneKind::PubSub
+        || hellos.iter().all(|h| h.data_planes.contains(&requested))
+    {
+        requested
+    } else {
+        DataPlaneKind::PubSub
+    }
 }
 
 /// Sizes every service from the wiring: one output service per participant (one publisher,
@@ -193,7 +212,12 @@ pub fn start_lines(
 /// output nobody else does — 4 samples of buffer), one records service (every participant
 /// publishes, the coordinator reads up to two steps' worth). The one sizing of a run's
 /// services: `coordinator run` and `coordinator check-agent` both call it.
-pub fn start_lines_wired(wiring: &[Wiring], sched: &Schedule, method: Method) -> StartLines {
+pub fn start_lines_wired(
+    wiring: &[Wiring],
+    sched: &Schedule,
+    method: Method,
+    plane: DataPlaneKind,
+) -> StartLines {
     let n = wiring.len();
     let mut readers = vec![0usize; n];
     for p in wiring {
@@ -235,6 +259,7 @@ pub fn start_lines_wired(wiring: &[Wiring], sched: &Schedule, method: Method) ->
                 len: p.record_len,
                 ..records.clone()
             },
+            data_plane: plane,
         })
         .collect();
     StartLines { lines, records }
@@ -495,6 +520,7 @@ mod message_tests {
             feedthrough: vec![false],
             x0: vec![1.0, 2.0, 0.0],
             sigma: Some(1.0),
+            data_planes: Vec::new(),
         }
     }
 
@@ -605,6 +631,7 @@ mod message_tests {
                 })
                 .collect(),
             records: spec.clone(),
+            data_plane: DataPlaneKind::PubSub,
         };
         assert_eq!(check_start(&start(0, None, 1, 1, 1), &p), Ok(()));
         assert_eq!(check_start(&start(1, Some(1), 2, 2, 1), &p), Ok(()));
@@ -699,7 +726,7 @@ mod tests {
                 record_len: if i == 0 { 5 } else { 1 },
             })
             .collect();
-        let starts = start_lines_wired(&wiring, &sched, Method::default());
+        let starts = start_lines_wired(&wiring, &sched, Method::default(), DataPlaneKind::PubSub);
         assert_eq!(
             (starts.records.name.as_str(), starts.records.len),
             ("records", 0)
@@ -741,7 +768,7 @@ mod tests {
                 ..wiring[i]
             })
             .collect();
-        let starts = start_lines_wired(&wiring, &sched, Method::default());
+        let starts = start_lines_wired(&wiring, &sched, Method::default(), DataPlaneKind::PubSub);
         let subs: Vec<usize> = starts
             .lines
             .iter()

@@ -1,6 +1,7 @@
-//! The data plane: iceoryx2 publish–subscribe. The only module that knows iceoryx2. It
-//! implements [`crate::plane`]'s `DataPlane` ([`Transport`]), `Publish` ([`Output`]) and
-//! `Take` ([`Input`]).
+//! The data plane on iceoryx2: publish–subscribe here, the blackboard in [`blackboard`]. The
+//! only module that knows iceoryx2. It implements [`crate::plane`]'s `DataPlane`
+//! ([`Transport`], [`Blackboard`]), `Publish` ([`Output`], [`BoardOutput`]) and `Take`
+//! ([`Input`], [`BoardInput`]).
 //!
 //! Every participant publishes its outputs on its own service `out/<name>` (one publisher,
 //! one subscriber per reader); every participant publishes its recorded values on the shared
@@ -31,11 +32,17 @@ pub struct StageHeader {
 
 type Svc = ipc::Service;
 
-use crate::plane::{DataError, DataPlane, Publish, Tag, Take};
+mod blackboard;
+pub use blackboard::{Blackboard, BoardInput, BoardOutput};
+
+use crate::plane::{DataError, DataPlane, Publish, ServiceSpec, Tag, Take};
 use iceoryx2::node::{NodeCreationFailure, NodeListFailure};
 use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::reader::{EntryHandleError, ReaderCreateError};
 use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::port::writer::{EntryHandleMutError, WriterCreateError};
 use iceoryx2::port::{LoanError, ReceiveError, SendError};
+use iceoryx2::service::builder::blackboard::{BlackboardCreateError, BlackboardOpenError};
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
@@ -72,6 +79,45 @@ pub enum Iceoryx2Error {
     Receive { what: String, error: ReceiveError },
     #[error("iceoryx2: list nodes: {0:?}")]
     ListNodes(NodeListFailure),
+    #[error("iceoryx2: create blackboard {service}: {error:?}")]
+    BoardCreate {
+        service: String,
+        error: BlackboardCreateError,
+    },
+    #[error("iceoryx2: open blackboard {service}: {error:?}")]
+    BoardOpen {
+        service: String,
+        error: BlackboardOpenError,
+    },
+    #[error("iceoryx2: writer on {service}: {error:?}")]
+    Writer {
+        service: String,
+        error: WriterCreateError,
+    },
+    #[error("iceoryx2: reader on {service}: {error:?}")]
+    Reader {
+        service: String,
+        error: ReaderCreateError,
+    },
+    #[error("iceoryx2: entry of {service}: {error:?}")]
+    WriteEntry {
+        service: String,
+        error: EntryHandleMutError,
+    },
+    #[error("iceoryx2: entry of {service}: {error:?}")]
+    ReadEntry {
+        service: String,
+        error: EntryHandleError,
+    },
+    /// An output too long for the blackboard's largest entry.
+    #[error(
+        "{service}: {len} values do not fit a blackboard entry (at most {max}); use --data-plane pubsub"
+    )]
+    BoardCapacity {
+        service: String,
+        len: usize,
+        max: usize,
+    },
 }
 
 impl From<Iceoryx2Error> for DataError {
@@ -122,18 +168,6 @@ impl RunLocation {
         config.global.creation_timeout = std::time::Duration::from_secs(10);
         Ok(config)
     }
-}
-
-/// Sizes of one output service, computed by the coordinator from the topology.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ServiceSpec {
-    pub name: String,
-    /// Values per sample.
-    pub len: usize,
-    pub max_publishers: usize,
-    pub max_subscribers: usize,
-    /// Samples a subscriber may hold unread.
-    pub buffer: usize,
 }
 
 /// How long a participant keeps trying to open a service another process is still creating.
@@ -267,6 +301,8 @@ impl Transport {
 impl DataPlane for Transport {
     type Publisher = Output;
     type Subscriber = Input;
+    type RecordPublisher = Output;
+    type RecordSubscriber = Input;
 
     fn publisher(&self, spec: &ServiceSpec, source: u32) -> Result<Output, DataError> {
         let service = self.service(spec)?;
@@ -311,6 +347,14 @@ impl DataPlane for Transport {
             len: spec.len,
             run: self.run,
         })
+    }
+
+    fn record_publisher(&self, spec: &ServiceSpec, source: u32) -> Result<Output, DataError> {
+        self.publisher(spec, source)
+    }
+
+    fn record_subscriber(&self, spec: &ServiceSpec) -> Result<Input, DataError> {
+        self.subscriber(spec, "records")
     }
 }
 

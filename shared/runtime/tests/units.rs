@@ -447,10 +447,8 @@ controller = { mode = "full" }
 mod barrier {
     use std::time::{Duration, Instant};
 
-    use cosync_runtime::barrier::{
-        BarrierClient, BarrierHost, Command, Op, OpenError, RoundWait, WaitEnd,
-    };
-    use cosync_runtime::plane::{ControlHost, ControlPlane};
+    use cosync_runtime::barrier::{BarrierClient, BarrierHost, Command, Op, OpenError};
+    use cosync_runtime::plane::{ControlHost, ControlPlane, RoundWait, WaitEnd};
 
     const SECRET: [u64; 2] = [0x1111_2222_3333_4444, 0x5555_6666_7777_8888];
     const SLICE: Duration = Duration::from_millis(5);

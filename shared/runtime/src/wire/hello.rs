@@ -2,6 +2,7 @@
 //! the domain form; the checks of a received hello are
 //! [`protocol::check_hello`](crate::protocol::check_hello)).
 
+use crate::plane::DataPlaneKind;
 use crate::protocol as proto;
 use serde::{Deserialize, Serialize};
 
@@ -19,6 +20,10 @@ pub struct Hello {
     pub x0: Vec<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma: Option<f64>,
+    /// `"data_planes"`: the planes besides `"pubsub"` the agent can use (absent: none).
+    /// Names this build does not know are ignored, so a newer agent still says hello.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub data_planes: Vec<String>,
 }
 
 impl From<&proto::Hello> for Hello {
@@ -33,6 +38,7 @@ impl From<&proto::Hello> for Hello {
             feedthrough: h.feedthrough.clone(),
             x0: h.x0.clone(),
             sigma: h.sigma,
+            data_planes: h.data_planes.iter().map(|p| p.name().to_string()).collect(),
         }
     }
 }
@@ -49,6 +55,11 @@ impl From<Hello> for proto::Hello {
             feedthrough: h.feedthrough,
             x0: h.x0,
             sigma: h.sigma,
+            data_planes: h
+                .data_planes
+                .iter()
+                .filter_map(|p| DataPlaneKind::from_name(p))
+                .collect(),
         }
     }
 }

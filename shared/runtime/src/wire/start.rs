@@ -1,12 +1,12 @@
 //! Line 2 on a participant's stdin, `Start`: the participant's plan and its services
 //! ([`protocol::Start`](crate::protocol::Start) is the domain form).
 
+use crate::plane as tr;
 use crate::protocol as proto;
-use crate::transport as tr;
 use cosync_core::schedule;
 use serde::{Deserialize, Serialize};
 
-/// `{"plan", "rounds", "method", "output", "inputs", "records"}`.
+/// `{"plan", "rounds", "method", "output", "inputs", "records", "data_plane"}`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Start {
     pub plan: Plan,
@@ -15,6 +15,43 @@ pub struct Start {
     pub output: ServiceSpec,
     pub inputs: Vec<InputWiring>,
     pub records: ServiceSpec,
+    /// `"data_plane"`: `"blackboard"`, or absent for publish–subscribe (protocol 1's only
+    /// plane, so an agent that knows no other reads its start line as before).
+    #[serde(default, skip_serializing_if = "DataPlane::is_pubsub")]
+    pub data_plane: DataPlane,
+}
+
+/// `data_plane`: [`tr::DataPlaneKind`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DataPlane {
+    #[default]
+    Pubsub,
+    Blackboard,
+}
+
+impl DataPlane {
+    fn is_pubsub(&self) -> bool {
+        *self == Self::Pubsub
+    }
+}
+
+impl From<tr::DataPlaneKind> for DataPlane {
+    fn from(k: tr::DataPlaneKind) -> Self {
+        match k {
+            tr::DataPlaneKind::PubSub => Self::Pubsub,
+            tr::DataPlaneKind::Blackboard => Self::Blackboard,
+        }
+    }
+}
+
+impl From<DataPlane> for tr::DataPlaneKind {
+    fn from(k: DataPlane) -> Self {
+        match k {
+            DataPlane::Pubsub => Self::PubSub,
+            DataPlane::Blackboard => Self::Blackboard,
+        }
+    }
 }
 
 /// `plan`: [`schedule::Plan`].
@@ -58,6 +95,7 @@ impl From<&proto::Start> for Start {
                 })
                 .collect(),
             records: (&s.records).into(),
+            data_plane: s.data_plane.into(),
         }
     }
 }
@@ -80,6 +118,7 @@ impl TryFrom<Start> for proto::Start {
                 })
                 .collect(),
             records: s.records.into(),
+            data_plane: s.data_plane.into(),
         })
     }
 }

@@ -3,6 +3,7 @@
 //! tests.
 
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
+use cosync_runtime::plane::DataPlaneKind;
 use cosync_runtime::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, RunInfo, Start};
 use cosync_runtime::transport::RunLocation;
 
@@ -146,6 +147,13 @@ pub fn hello(config: &AgentConfig) -> Hello {
         feedthrough,
         x0,
         sigma,
+        // A built-in agent can use the blackboard; the made-up custom agent says nothing, as
+        // one on another language binding does (its run then uses publish–subscribe).
+        data_planes: if p.element.build().is_some() {
+            vec![DataPlaneKind::Blackboard]
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -155,7 +163,8 @@ pub fn starts(network: &Network, hellos: &[Hello]) -> Vec<Start> {
     let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
     let sched =
         cosync_core::network::schedule(&network.participants, &ft).expect("no algebraic loop");
-    cosync_runtime::protocol::start_lines(network, hellos, &sched, Default::default()).lines
+    let plane = cosync_runtime::protocol::agreed_plane(DataPlaneKind::default(), hellos);
+    cosync_runtime::protocol::start_lines(network, hellos, &sched, Default::default(), plane).lines
 }
 
 /// Every handshake line of every participant of `name`, as the wire carries them.

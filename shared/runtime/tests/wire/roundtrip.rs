@@ -15,8 +15,9 @@ use cosync_core::network::{
 };
 use cosync_core::schedule::Plan;
 use cosync_core::topology::{CustomAgent, Location};
+use cosync_runtime::plane::{DataPlaneKind, ServiceSpec};
 use cosync_runtime::protocol::{AgentConfig, Hello, InputWiring, RunInfo, Start};
-use cosync_runtime::transport::{RunLocation, ServiceSpec};
+use cosync_runtime::transport::RunLocation;
 use cosync_runtime::wire::method::MethodError;
 use cosync_runtime::wire::{ConfigError, InvalidConfig, StartLineError};
 use proptest::prelude::*;
@@ -337,10 +338,16 @@ fn hello() -> impl Strategy<Value = Hello> {
         (names(), names(), names()),
         prop::collection::vec(any::<bool>(), 0..4),
         prop::collection::vec(num(), 0..4),
-        prop::option::of(num()),
+        (prop::option::of(num()), any::<bool>()),
     )
         .prop_map(
-            |((protocol, secret, name), (states, outputs, signals), feedthrough, x0, sigma)| {
+            |(
+                (protocol, secret, name),
+                (states, outputs, signals),
+                feedthrough,
+                x0,
+                (sigma, board),
+            )| {
                 Hello {
                     protocol,
                     secret,
@@ -351,6 +358,11 @@ fn hello() -> impl Strategy<Value = Hello> {
                     feedthrough,
                     x0,
                     sigma,
+                    data_planes: if board {
+                        vec![DataPlaneKind::Blackboard]
+                    } else {
+                        Vec::new()
+                    },
                 }
             },
         )
@@ -381,7 +393,7 @@ fn start() -> impl Strategy<Value = Start> {
         (any::<u32>(), prop::sample::select(Method::ALL.to_vec())),
         service(),
         prop::collection::vec((service(), text()), 0..4),
-        service(),
+        (service(), any::<bool>()),
     )
         .prop_map(
             |(
@@ -389,7 +401,7 @@ fn start() -> impl Strategy<Value = Start> {
                 (rounds, method),
                 output,
                 inputs,
-                records,
+                (records, board),
             )| Start {
                 plan: Plan {
                     level,
@@ -404,6 +416,11 @@ fn start() -> impl Strategy<Value = Start> {
                     .map(|(service, source)| InputWiring { service, source })
                     .collect(),
                 records,
+                data_plane: if board {
+                    DataPlaneKind::Blackboard
+                } else {
+                    DataPlaneKind::PubSub
+                },
             },
         )
 }
