@@ -137,10 +137,20 @@ fn stress_detects_a_dropped_sample() {
     );
 }
 
+/// On publish–subscribe a repeated sample waits in the reader's queue, so the reader of the
+/// next stage finds it.
 #[test]
 fn stress_detects_a_repeated_sample() {
     let (code, stdout, stderr) = bench(
-        &["--stress", "--n", "4", "--steps", "50"],
+        &[
+            "--stress",
+            "--n",
+            "4",
+            "--steps",
+            "50",
+            "--data-plane",
+            "pubsub",
+        ],
         Some("node3:repeat@7"),
     );
     assert_eq!(code, Some(1), "stdout:\n{stdout}\nstderr:\n{stderr}");
@@ -151,5 +161,30 @@ fn stress_detects_a_repeated_sample() {
     assert!(
         stderr.contains("step 7 stage 2"),
         "the reader expected stage 2 and got stage 1 again: {stderr}"
+    );
+}
+
+/// On the blackboard a repeated publication shifts the writer's entry parity, so one of its
+/// readers finds a value of step 7 where another belongs: the reader of step 6's last stage
+/// (overwritten by the repeat), of step 7's first (overwritten by the next stage) or of its
+/// second (the repeat again), whichever reads at the wrong moment.
+#[test]
+fn stress_detects_a_repeated_sample_on_the_blackboard() {
+    let (code, stdout, stderr) = bench(
+        &[
+            "--stress",
+            "--n",
+            "4",
+            "--steps",
+            "50",
+            "--data-plane",
+            "blackboard",
+        ],
+        Some("node3:repeat@7"),
+    );
+    assert_eq!(code, Some(1), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(
+        stderr.contains("stale or foreign sample from node3") && stderr.contains("step 7 stage"),
+        "{stderr}"
     );
 }
