@@ -90,6 +90,10 @@ pub struct BenchArgs {
     /// ring over a loopback host daemon, side by side with the single-host runs.
     #[arg(long)]
     pub cross_host: bool,
+    /// The data planes to measure, comma-separated: each case runs on each, interleaved
+    /// repeat by repeat (one in-process reference and floor per case).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "blackboard")]
+    pub data_plane: Vec<crate::data_plane_arg::DataPlaneArg>,
     /// Nodes of the cross-host ring (half of them on the other host).
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(4..=4096))]
     pub cross_host_ring: u64,
@@ -112,6 +116,7 @@ impl From<BenchArgs> for BenchOptions {
             no_floor: a.no_floor,
             cross_host: a.cross_host,
             cross_host_ring: a.cross_host_ring,
+            data_plane: a.data_plane.into_iter().map(Into::into).collect(),
         }
     }
 }

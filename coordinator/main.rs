@@ -12,6 +12,7 @@ mod check;
 mod check_agent;
 #[cfg(feature = "fmi")]
 mod check_fmu;
+mod data_plane_arg;
 mod error;
 #[cfg(feature = "multi-host")]
 mod host;

@@ -38,4 +38,5 @@ mod runs;
 mod runtime;
 mod soak;
 mod sweep;
+mod thread_planes;
 mod util;
