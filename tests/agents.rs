@@ -1,15 +1,15 @@
 //! Plug in your own agent: the Rust example (`examples/custom-plant`, written
 //! against `cosync::sdk`) and the Python example (`examples/python-agent`, written against the
-//! `cosync_agent` package in `python/`) run in multi-process topologies and give the same
-//! numbers bit for bit; SDK versions of built-in models give the built-ins' numbers bit for
+//! `cosync` package in `python/`, which runs the same SDK code) give the same numbers bit for
+//! bit, multi-process and in-process; SDK versions of built-in models give the built-ins' numbers bit for
 //! bit; `coordinator check-agent` passes both examples and fails faulty agents with a precise
 //! reason; and in a full run each faulty agent stops the run with an error naming it, within
 //! the stage timeout, leaving no process behind.
 //!
 //! The example binaries are built here with `cargo build -p custom-plant` (once per test
 //! binary), so no manual build is needed. The Python tests (`needs_python` in their names,
-//! ignored by default; `.ci/run` runs them) need a Python where PyPI `iceoryx2==0.10.0`,
-//! `hatchling` and the package (`pip install ./python`) are installed: `$COSYNC_PYTHON`, else
+//! ignored by default; `.ci/run` runs them) need a Python where maturin and the package
+//! (`pip install ./python`) are installed: `$COSYNC_PYTHON`, else
 //! the repository's `target/venv-cosync/bin/python` (what `.ci/run` creates). Without one they
 //! fail, saying how to make one.
 
@@ -27,24 +27,27 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-const VENV_HELP: &str = "python3 -m venv target/venv-cosync && target/venv-cosync/bin/pip install iceoryx2==0.10.0 hatchling ./python && export COSYNC_PYTHON=$PWD/target/venv-cosync/bin/python (or run .ci/run)";
+const VENV_HELP: &str = "python3 -m venv target/venv-cosync && target/venv-cosync/bin/pip install maturin ./python && export COSYNC_PYTHON=$PWD/target/venv-cosync/bin/python (or run .ci/run)";
 
 static PYTHON: OnceLock<PathBuf> = OnceLock::new();
 
 /// The Python of the Python tests: `$COSYNC_PYTHON`, else `target/venv-cosync/bin/python`
-/// of this repository. It must import PyPI iceoryx2 0.10.0 and the installed `cosync_agent`
-/// (from site-packages, not from the source tree), else the test fails saying how to fix it.
+/// of this repository. It must import the installed `cosync` (from site-packages, not from
+/// the source tree) of this very build (its build id is the coordinator's), else the test
+/// fails saying how to fix it.
 pub(crate) fn python() -> &'static Path {
     PYTHON.get_or_init(|| {
         let py = std::env::var_os("COSYNC_PYTHON")
             .map(PathBuf::from)
             .unwrap_or_else(|| root().join("target/venv-cosync/bin/python"));
-        let probe = "import importlib.metadata as m, iceoryx2, cosync_agent; \
-                     v = m.version('iceoryx2'); \
-                     assert v == '0.10.0', 'iceoryx2 ' + v + ' installed, 0.10.0 needed'; \
-                     print(cosync_agent.__file__)";
+        let probe = format!(
+            "import cosync; \
+             assert cosync.BUILD_ID == {id:?}, 'cosync ' + cosync.BUILD_ID + ' installed, built from other sources than this checkout ({id}): pip install ./python again'; \
+             print(cosync.__file__)",
+            id = cosync_runtime::BUILD_ID
+        );
         let out = Command::new(&py)
-            .args(["-c", probe])
+            .args(["-c", &probe])
             .current_dir(std::env::temp_dir())
             .stdin(Stdio::null())
             .output();
@@ -53,18 +56,18 @@ pub(crate) fn python() -> &'static Path {
                 let file = String::from_utf8_lossy(&out.stdout).trim().to_string();
                 assert!(
                     file.contains("site-packages"),
-                    "{} imports cosync_agent from {file}, not from an installed package: {VENV_HELP}",
+                    "{} imports cosync from {file}, not from an installed package: {VENV_HELP}",
                     py.display()
                 );
                 py
             }
             Ok(out) => panic!(
-                "this test needs a Python with iceoryx2==0.10.0 and cosync_agent installed; {} says:\n{}\nTo make one: {VENV_HELP}",
+                "this test needs a Python with the cosync package installed; {} says:\n{}\nTo make one: {VENV_HELP}",
                 py.display(),
                 String::from_utf8_lossy(&out.stderr).trim()
             ),
             Err(e) => panic!(
-                "this test needs a Python with iceoryx2==0.10.0 and cosync_agent installed; cannot run {}: {e}\nTo make one: {VENV_HELP}",
+                "this test needs a Python with the cosync package installed; cannot run {}: {e}\nTo make one: {VENV_HELP}",
                 py.display()
             ),
         }
@@ -183,7 +186,7 @@ fn equations(path: &Path) -> Vec<String> {
 }
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_example_matches_the_rust_example_bit_for_bit() {
     python();
     let dir = tempfile::tempdir().unwrap();
@@ -329,67 +332,6 @@ fn sdk_edge_gives_the_built_in_edges_numbers_bit_for_bit() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The control plane from Python: FUTEX_WAKE_OP decrements `remaining` and wakes the waiter.
-
-#[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_futex_wake_op_decrements_remaining_and_wakes_the_coordinator_at_one() {
-    use cosync_runtime::barrier::{BarrierHost, Op, RoundWait};
-    use cosync_runtime::plane::ControlHost;
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("barrier");
-    let secret = [0x0123_4567_89ab_cdef_u64, 0xfedc_ba98_7654_3210];
-    let mut host = BarrierHost::create(&path, 2, secret).unwrap();
-    let seq = host.issue(1, 2, Op::Round, 0, 1, 1);
-    let script = r#"
-import sys, time
-from cosync_agent.barrier import Barrier
-path, secret, seq = sys.argv[1], sys.argv[2], int(sys.argv[3])
-words = (int(secret[:16], 16), int(secret[16:], 16))
-first, second = Barrier(path, words, 0), Barrier(path, words, 1)
-first.done(seq)
-time.sleep(1.0)
-second.done(seq)
-"#;
-    let mut child = Command::new(python())
-        .args(["-c", script])
-        .arg(&path)
-        .arg(format!("{:016x}{:016x}", secret[0], secret[1]))
-        .arg(seq.to_string())
-        .spawn()
-        .expect("start python");
-    // Until the first participant is done.
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while host.lagging(seq) != [1] {
-        assert!(Instant::now() < deadline, "the first done never arrived");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    // One decrement: one participant still owes the command.
-    let short = host.wait_round(
-        Instant::now() + Duration::from_millis(50),
-        Duration::from_secs(60),
-        || true,
-    );
-    assert_eq!(short, RoundWait::TimedOut(1));
-    // The second decrement takes `remaining` from 1 to 0 and must wake this futex sleep at
-    // once (the sleep is 30 s long; the second done comes about 1 s after the first).
-    let started = Instant::now();
-    let done = host.wait_round(
-        Instant::now() + Duration::from_secs(30),
-        Duration::from_secs(30),
-        || true,
-    );
-    let waited = started.elapsed();
-    assert_eq!(done, RoundWait::Done);
-    assert!(
-        waited < Duration::from_secs(10),
-        "woken after {waited:?}: FUTEX_WAKE_OP did not wake the waiter"
-    );
-    assert!(host.lagging(seq).is_empty());
-    assert!(child.wait().unwrap().success());
-}
-
-// ---------------------------------------------------------------------------------------------
 // check-agent.
 
 fn check_agent(args: &[&str]) -> (Option<i32>, String) {
@@ -430,7 +372,7 @@ fn check_agent_passes_the_rust_agents() {
 }
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_check_agent_passes_the_python_agent() {
     python();
     let (code, out) = check_agent(&["--", &run_agent_sh()]);
@@ -445,18 +387,9 @@ fn needs_python_check_agent_passes_the_python_agent() {
     );
 }
 
-/// (fault, what check-agent must say).
+/// (fault, what check-agent must say). The protocol is the Rust participant loop's, so a
+/// Python agent's faults are its model's: it crashes, raises, hangs or miscounts.
 const CHECK_FAULTS: &[(&str, &[&str])] = &[
-    (
-        "version",
-        &["FAIL  handshake: the agent speaks protocol version 2, cosync speaks 1"],
-    ),
-    (
-        "dimension",
-        &[
-            "FAIL  dimensions: the agent declares 4 states [\"v\", \"w\", \"xi1\", \"k\"] but an initial state of 3 values",
-        ],
-    ),
     (
         "crash",
         &[
@@ -464,29 +397,16 @@ const CHECK_FAULTS: &[(&str, &[&str])] = &[
             "crashing at start",
         ],
     ),
+    ("hang", &["FAIL  the agent did not answer", "within 2.0 s"]),
     (
-        "hang",
-        &[
-            "FAIL  the agent did not answer step 0, stage 1, round 1 (t = 0) within 2.0 s (it never reported the command done)",
-        ],
+        "dimension",
+        &["Faulty.f returned 1 values, expected 2", "exited with code 1"],
     ),
-    (
-        "stale",
-        &[
-            "FAIL  stages: the agent published a sample tagged step 0, stage 1 where step 0, stage 2 was due (a stale or wrong stage tag)",
-        ],
-    ),
-    (
-        "feedthrough",
-        &[
-            "FAIL  feedthrough: port 1 (d from exo1) is declared state-only, but the output of step 1, stage 2 changed",
-            "the output depends on the same stage's input",
-        ],
-    ),
+    ("raise", &["ZeroDivisionError", "exited with code 1"]),
 ];
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_check_agent_fails_faulty_agents_with_a_precise_reason() {
     python();
     let agent = run_agent_sh();
@@ -652,7 +572,7 @@ fn fault_run(args: &[&str]) -> (Option<i32>, String, serde_json::Value, Duration
 }
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_honest_python_agent_completes_the_fault_topology() {
     python();
     let (code, stderr, summary, _) = fault_run(&[]);
@@ -694,56 +614,35 @@ fn faulty_agent_stops_the_run(fault: &str, expect: &[&str]) {
 }
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_agent_speaking_another_protocol_version_stops_the_run() {
-    faulty_agent_stops_the_run("version", &["protocol version 2"]);
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
+fn needs_python_agent_whose_model_miscounts_stops_the_run() {
+    faulty_agent_stops_the_run("dimension", &["Faulty.f returned 1 values, expected 2"]);
 }
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_agent_declaring_a_wrong_dimension_stops_the_run() {
-    faulty_agent_stops_the_run("dimension", &["4 states but an initial state of length 3"]);
-}
-
-#[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_agent_crashing_at_start_stops_the_run() {
     faulty_agent_stops_the_run("crash", &["code 3", "crashing at start"]);
 }
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_agent_that_never_answers_stops_the_run_at_the_timeout() {
-    faulty_agent_stops_the_run("hang", &["step 0, stage 1", "2.0 s"]);
+    faulty_agent_stops_the_run("hang", &["2.0 s"]);
 }
 
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_agent_answering_with_a_stale_tag_stops_the_run() {
-    faulty_agent_stops_the_run(
-        "stale",
-        &[
-            "stale or foreign sample from node1",
-            "got run",
-            "step 0 stage 1",
-        ],
-    );
-}
-
-#[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_agent_lying_about_feedthrough_stops_the_run() {
-    // It waits for the same stage's inputs before publishing; one of them (edge 1's v) comes
-    // only after its output: the prime round times out, naming it.
-    faulty_agent_stops_the_run("feedthrough", &["step 0 (priming outputs)", "2.0 s"]);
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
+fn needs_python_agent_whose_model_raises_stops_the_run_with_its_traceback() {
+    faulty_agent_stops_the_run("raise", &["ZeroDivisionError", "Faulty.f failed"]);
 }
 
 // ---------------------------------------------------------------------------------------------
-// The cosync_agent package.
+// The cosync package.
 
 /// The package's own unit tests (python/tests), against the installed package.
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_package_unit_tests_pass() {
     let out = Command::new(python())
         .args(["-m", "unittest", "discover", "-v", "-s"])
@@ -767,16 +666,16 @@ fn needs_python_package_unit_tests_pass() {
                 .ok()
         })
         .unwrap_or(0);
-    assert!(ran >= 10, "the unit tests ran {ran} tests:\n{stderr}");
-    eprintln!("cosync_agent unit tests: {ran} passed");
+    assert!(ran >= 12, "the unit tests ran {ran} tests:\n{stderr}");
+    eprintln!("cosync package tests: {ran} passed");
 }
 
-/// `pip install ./python` (offline: no dependencies, the venv's hatchling) into a fresh
-/// directory, then the example's 30-line plant, started with only that directory on the
+/// `pip install ./python` (offline: no dependencies, the venv's maturin, the extension built
+/// from cargo's cache) into a fresh directory, then the example's 30-line plant, started with only that directory on the
 /// path, runs at every node of the 4-node example network and gives the Rust example's
 /// numbers byte for byte.
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_pip_install_then_a_30_line_plant_runs_in_a_4_node_network() {
     let py = python();
     let dir = tempfile::tempdir().unwrap();
@@ -795,23 +694,24 @@ fn needs_python_pip_install_then_a_30_line_plant_runs_in_a_4_node_network() {
         ])
         .arg(&site)
         .arg(root().join("python"))
+        .env("PATH", with_python_bin(py))
         .stdin(Stdio::null())
         .output()
         .expect("run pip");
     assert!(
         out.status.success(),
-        "pip install ./python failed (hatchling must be installed in the venv: {VENV_HELP}):\n{}",
+        "pip install ./python failed (maturin must be installed in the venv: {VENV_HELP}):\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     // The agents import the package just installed, not the venv's copy or the source tree.
     let out = Command::new(py)
-        .args(["-c", "import cosync_agent; print(cosync_agent.__file__)"])
+        .args(["-c", "import cosync; print(cosync.__file__)"])
         .env("PYTHONPATH", &site)
         .current_dir(dir.path())
         .output()
         .unwrap();
     let file = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
-    assert!(file.starts_with(&site), "cosync_agent came from {file:?}");
+    assert!(file.starts_with(&site), "cosync came from {file:?}");
 
     let source = std::fs::read_to_string(python_dir().join("fitzhugh_nagumo.py")).unwrap();
     let code_lines = source.lines().filter(|l| !l.trim().is_empty()).count();
@@ -871,32 +771,32 @@ fn needs_python_pip_install_then_a_30_line_plant_runs_in_a_4_node_network() {
     assert_same_bytes(&rs.join("trajectory.csv"), &pyout.join("trajectory.csv"));
 }
 
-/// An edge in Python (`cosync_agent.Edge`): the built-in `lag` dynamic edge, 15 lines, passes
+/// An edge in Python (`cosync.Edge`): the built-in `lag` dynamic edge, 15 lines, passes
 /// `check-agent --edge --feedthrough` and gives the built-in's numbers bit for bit on graph G1
 /// (feedthrough, so each edge runs an output round after its endpoints).
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_edge_gives_the_built_in_lag_edges_numbers_bit_for_bit() {
     let py = python().display().to_string();
     let dir = tempfile::tempdir().unwrap();
     let script = dir.path().join("lag_edge.py");
     std::fs::write(
         &script,
-        r#"import cosync_agent
+        r#"import cosync
 
-class Lag(cosync_agent.Edge):
+class Lag(cosync.Edge):
     """eta' = -eta + varrho, v = eta + varrho (shared/core/src/models/dynamic_edge.rs)."""
     state_names = ["eta"]
     initial_state = [0.0]
     feedthrough = True
 
-    def output(self, x, varrho):
+    def h(self, x, varrho):
         return x[0] + varrho
 
-    def derivative(self, t, x, varrho):
+    def f(self, t, x, varrho):
         return [-x[0] + varrho]
 
-cosync_agent.run_edge(Lag)
+cosync.serve_edge(Lag)
 "#,
     )
     .unwrap();
@@ -921,115 +821,15 @@ cosync_agent.run_edge(Lag)
     );
 }
 
-/// The package reads the barrier the Rust coordinator writes: participant count, the
-/// command fields, the group word, the secret and index checks, `done` (slot and pid),
-/// `fail`, and `stop`.
-#[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_barrier_layout_agrees_with_the_rust_barrier() {
-    use cosync_runtime::barrier::{BarrierHost, Op, RoundWait};
-    use cosync_runtime::plane::ControlHost;
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("barrier");
-    let secret = [0x1111_2222_3333_4444_u64, 0x5555_6666_7777_8888];
-    let mut host = BarrierHost::create(&path, 3, secret).unwrap();
-    host.issue(1, 3, Op::Setup, 0, 0, 0);
-    let seq = host.issue(2, 3, Op::Round, 7, 3, 2);
-    let script = r#"
-import json, os, sys
-from cosync_agent import barrier as b
-path, secret, seq, stop = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4] == "stop"
-words = (int(secret[:16], 16), int(secret[16:], 16))
-def error(f):
-    try:
-        f()
-    except Exception as e:
-        return str(e)
-if stop:
-    bar = b.Barrier(path, words, 0)
-    print(json.dumps({"waited": bar.wait_for(1, seq + 1, 0.05, lambda: None)}))
-    sys.exit(0)
-bar = b.Barrier(path, words, 2)
-report = {
-    "participants": bar.participants,
-    "header_participants": bar.u32(b.OFF_PARTICIPANTS),
-    "command": list(bar.command()),
-    "group2": bar.u32(b.OFF_GROUPS + 2 * b.GROUP_STRIDE),
-    "remaining": bar.u32(b.OFF_REMAINING),
-    "stop": bar.u32(b.OFF_STOP),
-    "wrong_secret": error(lambda: b.Barrier(path, (words[0], words[1] ^ 1), 0)),
-    "wrong_index": error(lambda: b.Barrier(path, words, 3)),
-    "pid": os.getpid(),
-}
-bar.done(seq)
-report["remaining_after_done"] = bar.u32(b.OFF_REMAINING)
-bar.fail()
-print(json.dumps(report))
-"#;
-    let py = |mode: &str| {
-        let out = Command::new(python())
-            .args(["-c", script])
-            .arg(&path)
-            .arg(format!("{:016x}{:016x}", secret[0], secret[1]))
-            .arg(seq.to_string())
-            .arg(mode)
-            .stdin(Stdio::null())
-            .output()
-            .expect("run python");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).expect("json")
-    };
-    let r = py("read");
-    assert_eq!(r["participants"], 3, "{r}");
-    assert_eq!(r["header_participants"], 3, "{r}");
-    assert_eq!(
-        r["command"],
-        serde_json::json!([Op::Round as u32, seq, 7, 3, 2]),
-        "{r}"
-    );
-    assert_eq!(r["group2"], seq, "{r}");
-    assert_eq!(
-        (r["remaining"].as_u64(), r["stop"].as_u64()),
-        (Some(3), Some(0))
-    );
-    assert_eq!(r["remaining_after_done"], 2, "{r}");
-    assert!(
-        r["wrong_secret"]
-            .as_str()
-            .is_some_and(|e| e.contains("secret mismatch")),
-        "{r}"
-    );
-    assert!(
-        r["wrong_index"]
-            .as_str()
-            .is_some_and(|e| e.contains("outside the run's 3 participants")),
-        "{r}"
-    );
-    assert_eq!(host.lagging(seq), [0, 1], "slot 2 reads done");
-    assert_eq!(u64::from(host.pid(2)), r["pid"].as_u64().unwrap());
-    let wait = host.wait_round(
-        Instant::now() + Duration::from_secs(5),
-        Duration::from_millis(50),
-        || true,
-    );
-    assert_eq!(wait, RoundWait::Failed(2), "fail() names participant 2");
-    host.stop_all();
-    assert_eq!(py("stop")["waited"], serde_json::Value::Null);
-}
-
-/// docs/sdk.md shows the Python example as it is (from its import on).
+/// docs/python.md shows the Python example as it is (from its import on).
 #[test]
 fn docs_show_the_python_example_verbatim() {
     let example = std::fs::read_to_string(python_dir().join("fitzhugh_nagumo.py")).unwrap();
-    let code = &example[example.find("import cosync_agent").expect("the import")..];
-    let docs = std::fs::read_to_string(root().join("docs/sdk.md")).unwrap();
+    let code = &example[example.find("import cosync\n").expect("the import")..];
+    let docs = std::fs::read_to_string(root().join("docs/python.md")).unwrap();
     assert!(
         docs.contains(code),
-        "docs/sdk.md does not show examples/python-agent/fitzhugh_nagumo.py as it is:\n{code}"
+        "docs/python.md does not show examples/python-agent/fitzhugh_nagumo.py as it is:\n{code}"
     );
 }
 
@@ -1215,7 +1015,6 @@ fn in_process_refuses_what_one_sdk_executable_cannot_run() {
         "other-agent",
         "read line; echo 'error: this is no cosync::sdk agent' >&2; exit 2",
     );
-    let python = script("agent.py", "exit 0");
     let control = r#"{ mode = "full", gamma = 1.0 }"#;
     let plant = |exe: String, params: &'static str| {
         move |_: usize, x0: &str| {
@@ -1244,11 +1043,6 @@ fn in_process_refuses_what_one_sdk_executable_cannot_run() {
                 r#"{ mode = "internal-model", gain = 0.0 }"#,
             ),
             vec!["custom edge", "multi-process only", "custom.command"],
-        ),
-        (
-            "python",
-            g1_topology(plant(python, "{}"), "", control),
-            vec!["node[1].plant.command", "Python agent"],
         ),
         (
             "not-sdk",
@@ -1384,7 +1178,7 @@ fn sigint_stops_an_in_process_run_of_custom_plants_at_a_step_boundary() {
 /// A Python agent's run resumed from a checkpoint (`first_step` and `x0` of its
 /// configuration, docs/protocol.md §2) writes the rows of the run that never stopped.
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_resume_from_a_checkpoint_is_byte_identical() {
     python();
     let dir = tempfile::tempdir().unwrap();
@@ -1449,12 +1243,12 @@ fn python_topology_with_sigma(dir: &Path, sigma: &str) -> PathBuf {
     file
 }
 
-/// Without `COSYNC_PYTHON`, and a `python3` that cannot import cosync_agent, the Python
+/// Without `COSYNC_PYTHON`, and a `python3` that cannot import cosync, the Python
 /// example's wrapper says what to set instead of a ModuleNotFoundError.
 #[test]
 fn python_agent_without_cosync_python_says_how_to_set_it() {
     let dir = tempfile::tempdir().unwrap();
-    // A python3 first on PATH that has no cosync_agent (whatever the machine's has).
+    // A python3 first on PATH that has no cosync (whatever the machine's has).
     let bin = dir.path().join("bin");
     std::fs::create_dir(&bin).unwrap();
     let fake = bin.join("python3");
@@ -1493,10 +1287,12 @@ fn python_agent_without_cosync_python_says_how_to_set_it() {
 }
 
 /// A Python plant declaring σ = 1 against a topology stating σ = 0.5 is refused, as a Rust
-/// SDK plant is; `--in-process` of a Python plant is refused without a traceback.
+/// SDK plant is; with σ = 1 the Python plants serve `--in-process` (the coordinator starts
+/// the script once and it runs the whole network on the SDK's in-process path), giving the
+/// Rust example's multi-process bytes.
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_sigma_is_checked_and_in_process_is_refused_plainly() {
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
+fn needs_python_sigma_is_checked_and_in_process_gives_the_rust_examples_bytes() {
     python();
     let dir = tempfile::tempdir().unwrap();
     let topology = python_topology_with_sigma(dir.path(), "0.5");
@@ -1520,14 +1316,33 @@ fn needs_python_sigma_is_checked_and_in_process_is_refused_plainly() {
         "{err}"
     );
     let topology = python_topology_with_sigma(dir.path(), "1.0");
-    let (code, err) = run_in_process(&topology, &dir.path().join("in"), &["--steps", "5"]);
-    assert_ne!(code, Some(0), "{err}");
-    assert!(
-        err.contains("a Python agent cannot serve `run --in-process`"),
-        "{err}"
+    let (code, err) = run_in_process(&topology, &dir.path().join("in"), &["--steps", "3000"]);
+    assert_eq!(code, Some(0), "{err}");
+    let rs = dir.path().join("rust");
+    run_ok(&[
+        "run",
+        arg(&rust_topology(dir.path())),
+        "-q",
+        "--steps",
+        "3000",
+        "--out",
+        arg(&rs),
+    ]);
+    assert_same_bytes(
+        &rs.join("trajectory.csv"),
+        &dir.path().join("in/trajectory.csv"),
     );
-    assert!(
-        !err.contains("Traceback") && !err.contains("KeyError"),
-        "{err}"
-    );
+    let summary = read_summary(&dir.path().join("in"));
+    assert_eq!(summary["mode"], "in-process", "{summary}");
+}
+
+/// `PATH` with the directory of `python` first: `pip install --no-build-isolation` runs the
+/// venv's `maturin` by name.
+fn with_python_bin(python: &Path) -> String {
+    let bin = python.parent().map(Path::to_path_buf).unwrap_or_default();
+    format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    )
 }

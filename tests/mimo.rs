@@ -355,7 +355,7 @@ fn a_custom_plant_declaring_other_outputs_than_the_network_is_bad_input() {
 /// The q = 2 Lur'e plant in Python (examples/python-agent/lure_q2.py) against the built-in:
 /// the same bytes, multi-process and with the Python agent serving an in-process run.
 #[test]
-#[ignore = "needs Python with iceoryx2 (CI's second pass)"]
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
 fn needs_python_q2_lure_plant_matches_the_builtin_bit_for_bit() {
     let py = crate::agents::python();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/python-agent/lure_q2.py");
@@ -370,13 +370,20 @@ fn needs_python_q2_lure_plant_matches_the_builtin_bit_for_bit() {
         &format!("args = [\"{}\"], outputs = 2,", script.display()),
     );
     std::fs::write(&tp, text).unwrap();
-    let (ob, op) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (ob, op, oi) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
     run_dir(&tb, ob.path(), true);
     run_dir(&tp, op.path(), false);
-    assert_same_bytes(
-        &ob.path().join("trajectory.csv"),
-        &op.path().join("trajectory.csv"),
-    );
+    run_dir(&tp, oi.path(), true);
+    for python in [&op, &oi] {
+        assert_same_bytes(
+            &ob.path().join("trajectory.csv"),
+            &python.path().join("trajectory.csv"),
+        );
+    }
 }
 
 /// `check` on q = 2: the Lur'e conditions as matrix equations and H by block rows; a P that

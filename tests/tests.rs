@@ -28,6 +28,7 @@ mod methods;
 mod mimo;
 #[cfg(feature = "multi-host")]
 mod multi_host;
+mod notebook;
 mod numbers;
 mod paper;
 mod plots;

@@ -7,10 +7,10 @@ The same expressions in the same order as the Rust model (examples/custom-plant/
 so the two agents give the same numbers bit for bit.
 """
 
-import cosync_agent
+import cosync
 
 
-class FitzHughNagumo(cosync_agent.Plant):
+class FitzHughNagumo(cosync.Plant):
     state_names = ["v", "w"]
     initial_state = [-1.0, 1.0]  # used when the topology gives no x0
     sigma = 1.0  # shortage of passivity, eq. (Dissipation); needs b >= 0
@@ -21,15 +21,15 @@ class FitzHughNagumo(cosync_agent.Plant):
         self.eps = params.positive_or("eps", 0.08)
         self.current = params.f64_or("current", 0.5)
         if self.b < 0.0:
-            raise cosync_agent.ConfigError("params.b: expected a number >= 0 (sigma = 1 needs it), found %r" % self.b)
+            raise cosync.ConfigError("params.b: expected a number >= 0 (sigma = 1 needs it), found %r" % self.b)
 
-    def output(self, x):
+    def h(self, x):
         return x[0]
 
-    def derivative(self, t, x, u, d):
+    def f(self, t, x, u, d):
         v, w = x[0], x[1]
         return [v - v * v * v / 3.0 - w + self.current + u + d, self.eps * (v + self.a - self.b * w)]
 
 
 if __name__ == "__main__":
-    cosync_agent.run_plant(FitzHughNagumo)
+    cosync.serve_plant(FitzHughNagumo)

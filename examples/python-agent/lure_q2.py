@@ -9,7 +9,7 @@ same expressions in the same order as the built-in (shared/core/src/models/plant
 the same numbers bit for bit.
 """
 
-import cosync_agent
+import cosync
 
 A = [0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 2.0, 0.0, -0.5, -2.0, 0.0]
 B = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
@@ -23,7 +23,7 @@ def dot(a, b):
     return acc
 
 
-class LureQ2(cosync_agent.Plant):
+class LureQ2(cosync.Plant):
     outputs = 2
     sigma = 1.0
 
@@ -35,21 +35,15 @@ class LureQ2(cosync_agent.Plant):
         self.c1 = params.f64_or("c1", -1.0)
         self.n = len(self.b) // 2
         if self.n == 0 or len(self.a) != self.n * self.n or len(self.c) != 2 * self.n:
-            raise cosync_agent.ConfigError("params: expected a n x n, b n x 2, c 2 x n numbers")
+            raise cosync.ConfigError("params: expected a n x n, b n x 2, c 2 x n numbers")
         self.state_names = ["x%d" % k for k in range(1, self.n + 1)]
         self.initial_state = [0.0] * self.n
 
-    def output(self, x):
-        return self.output_q(x)[0]
-
-    def derivative(self, t, x, u, d):
-        return self.derivative_q(t, x, [u, 0.0], [d, 0.0])
-
-    def output_q(self, x):
+    def h(self, x):
         n = self.n
         return [dot(self.c[k * n : (k + 1) * n], x) for k in range(2)]
 
-    def derivative_q(self, t, x, u, d):
+    def f(self, t, x, u, d):
         n = self.n
         drive = []
         for k in range(2):
@@ -64,4 +58,4 @@ class LureQ2(cosync_agent.Plant):
 
 
 if __name__ == "__main__":
-    cosync_agent.run_plant(LureQ2)
+    cosync.serve_plant(LureQ2)

@@ -103,6 +103,47 @@ pub fn run_warnings(a: &Analysis) -> Vec<String> {
     out
 }
 
+/// One hypothesis of the covering result as a value: what it is (its variant's name,
+/// `StrongCoupling`), whether it holds, and the report's sentence when it does not.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Finding {
+    pub hypothesis: String,
+    pub status: Status,
+    pub why: Option<String>,
+}
+
+/// The verdict as values, for code that reads it rather than prints it (the Python
+/// package's `check()`): the result's name and each hypothesis, holding or not, in the
+/// report's order; when no result covers, one finding `NotCovered` saying why.
+pub fn findings(v: &Verdict) -> (String, Vec<Finding>) {
+    let result = result_name(&v.coverage);
+    let list = match &v.coverage {
+        Coverage::NotCovered(why) => vec![Finding {
+            hypothesis: "NotCovered".into(),
+            status: Status::Fails,
+            why: Some(not_covered(why)),
+        }],
+        Coverage::Covered(c) => v
+            .hypotheses
+            .iter()
+            .map(|h| {
+                let debug = format!("{h:?}");
+                let name = debug
+                    .split(|ch: char| !ch.is_alphanumeric())
+                    .next()
+                    .unwrap_or_default()
+                    .to_string();
+                Finding {
+                    hypothesis: name,
+                    status: h.status(),
+                    why: (h.status() != Status::Holds).then(|| failing(h, *c)),
+                }
+            })
+            .collect(),
+    };
+    (result, list)
+}
+
 /// The report: facts, then the verdict, then warnings.
 /// The report of `coordinator check` for the topology `name`.
 pub fn render(name: &str, a: &Analysis) -> String {

@@ -13,12 +13,26 @@
 //! set), beside the coordinator, then on `PATH` (docs/topology.md).
 
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use cosync_core::network::ParticipantKind;
 use cosync_core::topology::CustomAgent;
 
 /// The hidden subcommand that makes the coordinator run as a built-in agent.
 pub const AGENT_SUBCOMMAND: &str = "__agent";
+
+/// How this process starts itself as a built-in agent when its own executable is not the
+/// coordinator: an embedding whose executable is an interpreter (the Python package, where
+/// `/proc/self/exe` is `python`) names the program and the arguments before the agent's kind
+/// (`plant`, `exosystem`, `edge`). Set once, before the first run.
+static SELF_AS_AGENT: OnceLock<(PathBuf, Vec<String>)> = OnceLock::new();
+
+/// Makes built-in participants without a separate executable start as `program args… KIND`
+/// (the process must then run `cosync_runtime::agent::main_builtin` for KIND). The first
+/// call wins.
+pub fn set_self_as_agent(program: PathBuf, args: Vec<String>) {
+    let _ = SELF_AS_AGENT.set((program, args));
+}
 
 /// The built-in agent kinds, as the hidden subcommand names them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -161,6 +175,28 @@ impl Lookup {
                 args: Vec::new(),
             };
         }
+        let searched = || {
+            self.own_dirs()
+                .iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" or ")
+        };
+        if let Some((launcher, before)) = SELF_AS_AGENT.get() {
+            let mut args = before.clone();
+            args.push(kind.word().to_string());
+            return Program {
+                shown: format!(
+                    "{} {} (no {program} in {})",
+                    launcher.display(),
+                    args.join(" "),
+                    searched()
+                ),
+                path: launcher.clone(),
+                arg0: None,
+                args,
+            };
+        }
         // /proc/self/exe is this very executable even if its file was replaced since (a
         // rebuild during the run); the coordinator's own path is what messages show.
         let me = Path::new("/proc/self/exe");
@@ -176,11 +212,7 @@ impl Lookup {
                 "{} {AGENT_SUBCOMMAND} {} (no {program} in {})",
                 self.exe.display(),
                 kind.word(),
-                self.own_dirs()
-                    .iter()
-                    .map(|d| d.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(" or ")
+                searched()
             ),
         }
     }

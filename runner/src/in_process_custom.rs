@@ -16,9 +16,9 @@
 //!
 //! Refused as bad input (exit code 2) before anything is written: custom edges (an SDK
 //! executable is a plant or an edge, never both), custom plants from different commands (or
-//! the same command with other `args` / `working_dir`), a Python agent, and an executable
-//! that does not answer the request (not a `cosync::sdk` agent, or one built on an SDK
-//! without in-process runs).
+//! the same command with other `args` / `working_dir`), and an executable that does not
+//! answer the request (not an agent on `cosync::sdk::run_plant` or the Python package's
+//! `cosync.serve_plant`, which runs the same SDK code, or one built without in-process runs).
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::process::CommandExt;
@@ -80,10 +80,6 @@ pub enum StartError {
     #[error(transparent)]
     Command(#[from] crate::find::CommandError),
     #[error(
-        "{at}: `{command}` is a Python agent: `--in-process` runs the network inside the custom plants' own executable, which only a Rust cosync::sdk agent can do; expected a run without --in-process"
-    )]
-    Python { at: String, command: String },
-    #[error(
         "{at}: `{shown}` is another executable than {first_location}: {first_field} (`{first_shown}`): `--in-process` runs the network inside the one cosync::sdk executable of its custom plants, so every custom plant must have the same command, args and working_dir; expected the same as {first_field}, or a run without --in-process"
     )]
     Different {
@@ -104,7 +100,7 @@ pub enum StartError {
     /// The executable did not answer with the record layout: `answer` says what it did,
     /// `stderr` is the tail of what it printed.
     #[error(
-        "{shown}: `--in-process` with custom plants runs the network inside their executable, and {answer}; expected a Rust agent on cosync::sdk::run_plant of this cosync version (a Python agent or another program runs only multi-process: run without --in-process){stderr}"
+        "{shown}: `--in-process` with custom plants runs the network inside their executable, and {answer}; expected an agent on cosync::sdk::run_plant or Python's cosync.serve_plant of this cosync version (another program runs only multi-process: run without --in-process){stderr}"
     )]
     NoLayout {
         shown: String,
@@ -152,17 +148,6 @@ fn the_executable(
             args: c.args.clone(),
             working_dir: c.working_dir.clone(),
         };
-        let name = launch
-            .path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        if name.starts_with("python") || name.ends_with(".py") {
-            return Err(StartError::Python {
-                at,
-                command: c.command.clone(),
-            });
-        }
         match &first {
             None => first = Some((launch, c)),
             Some((one, c1)) if *one != launch => {

@@ -400,6 +400,21 @@ struct Ran {
 /// Runs the sweep of `args` (see the module's description); `Err` is bad input found before
 /// any case ran, or a sweep.csv that cannot be written. Failed cases are rows of sweep.csv.
 pub fn sweep(args: &SweepOptions) -> Result<SweepReport, SweepError> {
+    sweep_with(args, &|case, dir| run_case(&args.coordinator, case, args, dir))
+}
+
+/// [`sweep`] with every case run in this process through [`crate::run()`] (the function
+/// `coordinator run` calls, so each case's folder holds the same files), for a caller with
+/// no `coordinator` executable at hand (the Python package); `args.coordinator` is not used.
+/// A multi-process case still starts its participants as processes.
+pub fn sweep_here(args: &SweepOptions) -> Result<SweepReport, SweepError> {
+    sweep_with(args, &|case, dir| run_case_here(case, args, dir))
+}
+
+fn sweep_with(
+    args: &SweepOptions,
+    run: &(dyn Fn(&Case, &Path) -> Ran + Sync),
+) -> Result<SweepReport, SweepError> {
     let axes: Vec<Axis> = args
         .set
         .iter()
@@ -437,7 +452,6 @@ pub fn sweep(args: &SweepOptions) -> Result<SweepReport, SweepError> {
         path: args.out.display().to_string(),
         error,
     })?;
-    let exe = &args.coordinator;
     let results: Mutex<Vec<Option<Ran>>> = Mutex::new(vec![None; cases.len()]);
     let next = AtomicUsize::new(0);
     let bar = indicatif::ProgressBar::new(cases.len() as u64);
@@ -463,7 +477,7 @@ pub fn sweep(args: &SweepOptions) -> Result<SweepReport, SweepError> {
                             skipped: true,
                         }
                     } else {
-                        run_case(exe, case, args, &dir)
+                        run(case, &dir)
                     };
                     bar.set_message(case.name.clone());
                     bar.inc(1);
@@ -549,6 +563,48 @@ fn run_case(exe: &Path, case: &Case, args: &SweepOptions, dir: &Path) -> Ran {
             summary: None,
             skipped: false,
         },
+    }
+}
+
+fn run_case_here(case: &Case, args: &SweepOptions, dir: &Path) -> Ran {
+    let failed = |error: String| Ran {
+        status: "failed".into(),
+        error,
+        summary: std::fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok()),
+        skipped: false,
+    };
+    let scenario = match crate::Scenario::read(Some(&args.topology), None, case.sets()) {
+        Ok(s) => s,
+        Err(e) => return failed(format!("error: {e}")),
+    };
+    let options = crate::RunOptions {
+        mode: if args.in_process {
+            crate::Mode::InProcess
+        } else {
+            crate::Mode::MultiProcess
+        },
+        output: crate::Output::Dir(dir.to_path_buf()),
+        steps: args.steps,
+        ..crate::RunOptions::default()
+    };
+    match crate::run(&scenario, &options, &mut ()) {
+        Ok(report) if report.status() == crate::Status::Completed => Ran {
+            status: "completed".into(),
+            error: String::new(),
+            summary: finished(dir),
+            skipped: false,
+        },
+        Ok(report) => failed(format!(
+            "error: {}",
+            report
+                .summary
+                .end
+                .and_then(|e| e.error)
+                .unwrap_or_else(|| format!("{:?}", report.summary.status).to_lowercase())
+        )),
+        Err(e) => failed(format!("error: {e}")),
     }
 }
 
