@@ -33,21 +33,16 @@ static PYTHON: OnceLock<PathBuf> = OnceLock::new();
 
 /// The Python of the Python tests: `$COSYNC_PYTHON`, else `target/venv-cosync/bin/python`
 /// of this repository. It must import the installed `cosync` (from site-packages, not from
-/// the source tree) of this very build (its build id is the coordinator's), else the test
-/// fails saying how to fix it.
+/// the source tree), else the test fails saying how to fix it. (Its build id is not the
+/// test build's: test builds carry fault injection, which is another build id.)
 pub(crate) fn python() -> &'static Path {
     PYTHON.get_or_init(|| {
         let py = std::env::var_os("COSYNC_PYTHON")
             .map(PathBuf::from)
             .unwrap_or_else(|| root().join("target/venv-cosync/bin/python"));
-        let probe = format!(
-            "import cosync; \
-             assert cosync.BUILD_ID == {id:?}, 'cosync ' + cosync.BUILD_ID + ' installed, built from other sources than this checkout ({id}): pip install ./python again'; \
-             print(cosync.__file__)",
-            id = cosync_runtime::BUILD_ID
-        );
+        let probe = "import cosync; print(cosync.__file__)";
         let out = Command::new(&py)
-            .args(["-c", &probe])
+            .args(["-c", probe])
             .current_dir(std::env::temp_dir())
             .stdin(Stdio::null())
             .output();
@@ -400,7 +395,10 @@ const CHECK_FAULTS: &[(&str, &[&str])] = &[
     ("hang", &["FAIL  the agent did not answer", "within 2.0 s"]),
     (
         "dimension",
-        &["Faulty.f returned 1 values, expected 2", "exited with code 1"],
+        &[
+            "Faulty.f returned 1 values, expected 2",
+            "exited with code 1",
+        ],
     ),
     ("raise", &["ZeroDivisionError", "exited with code 1"]),
 ];

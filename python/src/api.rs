@@ -19,10 +19,7 @@ pub fn json_to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<Py<PyAny>> 
 }
 
 fn json_text_to_py(py: Python<'_>, text: &str) -> PyResult<Py<PyAny>> {
-    Ok(py
-        .import("json")?
-        .call_method1("loads", (text,))?
-        .unbind())
+    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
 }
 
 fn runner_error(e: cosync_runner::Error) -> PyErr {
@@ -97,8 +94,10 @@ impl PyScenario {
 #[pyfunction]
 #[pyo3(signature = (path, sets, seed=None))]
 fn load_file(path: Option<PathBuf>, sets: Vec<String>, seed: Option<u64>) -> PyResult<PyScenario> {
-    let mut all: Vec<cosync_runner::overrides::Set> =
-        seed.map(cosync_runner::overrides::Set::seed).into_iter().collect();
+    let mut all: Vec<cosync_runner::overrides::Set> = seed
+        .map(cosync_runner::overrides::Set::seed)
+        .into_iter()
+        .collect();
     for s in &sets {
         all.push(
             cosync_runner::overrides::Set::parse(s)
@@ -203,7 +202,9 @@ fn run(
     plot: bool,
 ) -> PyResult<Py<PyDict>> {
     if plot && out.is_none() {
-        return Err(bad_argument("plot=True draws into OUT/plots/: expected an out directory"));
+        return Err(bad_argument(
+            "plot=True draws into OUT/plots/: expected an out directory",
+        ));
     }
     let cancel = Cancel::new();
     let options = RunOptions {

@@ -29,7 +29,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 
 /// The exception for an error of the runner: its lines as the message, its exit code on
 /// the exception.
-pub fn raise(e: &(impl std::fmt::Display + cosync_core::exit::ExitStatus), lines: Vec<String>) -> PyErr {
+pub fn raise(
+    e: &(impl std::fmt::Display + cosync_core::exit::ExitStatus),
+    lines: Vec<String>,
+) -> PyErr {
     let code = e.exit_code();
     let message = if lines.is_empty() {
         e.to_string()
@@ -55,7 +58,9 @@ pub fn raise(e: &(impl std::fmt::Display + cosync_core::exit::ExitStatus), lines
 pub fn bad_argument(message: impl Into<String>) -> PyErr {
     let err = InputError::new_err(message.into());
     Python::attach(|py| {
-        let _ = err.value(py).setattr("exit_code", cosync_core::exit::EXIT_BAD_INPUT);
+        let _ = err
+            .value(py)
+            .setattr("exit_code", cosync_core::exit::EXIT_BAD_INPUT);
     });
     err
 }

@@ -137,7 +137,11 @@ fn refusal(py: Python<'_>, e: PyErr) -> String {
     }
 }
 
-fn build_plant(py: Python<'_>, factory: &Py<PyAny>, params: &serde_json::Value) -> Result<PyPlant, String> {
+fn build_plant(
+    py: Python<'_>,
+    factory: &Py<PyAny>,
+    params: &serde_json::Value,
+) -> Result<PyPlant, String> {
     let make = || -> PyResult<PyPlant> {
         let (obj, _) = construct(py, factory, params)?;
         let names: Vec<String> = declared(&obj, "state_names")?.extract()?;
@@ -165,7 +169,11 @@ fn build_plant(py: Python<'_>, factory: &Py<PyAny>, params: &serde_json::Value) 
     make().map_err(|e| refusal(py, e))
 }
 
-fn build_edge(py: Python<'_>, factory: &Py<PyAny>, params: &serde_json::Value) -> Result<PyEdge, String> {
+fn build_edge(
+    py: Python<'_>,
+    factory: &Py<PyAny>,
+    params: &serde_json::Value,
+) -> Result<PyEdge, String> {
     let make = || -> PyResult<PyEdge> {
         let (obj, _) = construct(py, factory, params)?;
         let names: Vec<String> = declared(&obj, "state_names")?.extract()?;

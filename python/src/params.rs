@@ -32,7 +32,11 @@ impl Params {
     }
 
     /// Runs `f` on the SDK's `Params` of the table, remembering `key` as read.
-    fn with<T>(&self, key: &str, f: impl FnOnce(&SdkParams<'_>) -> Result<T, ParamsError>) -> PyResult<T> {
+    fn with<T>(
+        &self,
+        key: &str,
+        f: impl FnOnce(&SdkParams<'_>) -> Result<T, ParamsError>,
+    ) -> PyResult<T> {
         self.read
             .lock()
             .unwrap_or_else(|e| e.into_inner())

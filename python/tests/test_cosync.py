@@ -55,7 +55,7 @@ class Check(unittest.TestCase):
         self.assertIn("λ2", str(r))
 
     def test_a_failing_hypothesis_is_a_value_with_its_reason(self):
-        r = cosync.check(FIG2, set={"node_defaults.controller.mode": "static", "node_defaults.controller.gain": 0.001})
+        r = cosync.check(FIG2, set={"node_defaults.controller": "{ mode = \"static\", gain = 0.001 }"})
         self.assertFalse(r.all_hold)
         failing = {h.name: h for h in r.failing}
         self.assertIn("StrongCoupling", failing, r.text)

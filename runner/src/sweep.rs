@@ -400,7 +400,9 @@ struct Ran {
 /// Runs the sweep of `args` (see the module's description); `Err` is bad input found before
 /// any case ran, or a sweep.csv that cannot be written. Failed cases are rows of sweep.csv.
 pub fn sweep(args: &SweepOptions) -> Result<SweepReport, SweepError> {
-    sweep_with(args, &|case, dir| run_case(&args.coordinator, case, args, dir))
+    sweep_with(args, &|case, dir| {
+        run_case(&args.coordinator, case, args, dir)
+    })
 }
 
 /// [`sweep`] with every case run in this process through [`crate::run()`] (the function

@@ -61,7 +61,7 @@ struct Slot {
     chain: AtomicU32,
 }
 
-// The byte layout of docs/protocol.md §4, which `python/cosync_agent/barrier.py` hard-codes
+// The byte layout of docs/protocol.md §4, which an agent in another language hard-codes
 // (OFF_* constants): a field moved here fails the build, not a Python agent at run time.
 const _: () = {
     use std::mem::{offset_of, size_of};

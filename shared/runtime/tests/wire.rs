@@ -4,7 +4,7 @@
 //! were taken before the wire types were split from the domain types and change only by
 //! deliberate additions an older agent ignores (the start line's `method`, the tableau an agent
 //! integrates with): a renamed field in a model or in `cosync-core` that reaches the wire fails
-//! here. `examples/python-agent` and `python/cosync_agent` read these very field names.
+//! here. Agents in other languages read these very field names.
 
 #[path = "wire/messages.rs"]
 mod messages;

@@ -1,6 +1,6 @@
 //! Protocol 1's JSON messages, the only place that knows how the handshake is serialized
-//! (docs/protocol.md §2 states them language-neutrally; `python/cosync_agent` and
-//! `examples/python-agent` read and write the same field names).
+//! (docs/protocol.md §2 states them language-neutrally; agents in other languages
+//! read and write the same field names).
 //!
 //! One file per message family: [`config`] (stdin line 1, `AgentConfig`, and its run facts),
 //! [`participant`] (the participant inside it: element, models, wiring), [`hello`] (stdout
@@ -130,7 +130,7 @@ impl proto::Start {
     }
 }
 
-// The data plane's sample header (docs/protocol.md §3), which `python/cosync_agent` declares
+// The data plane's sample header (docs/protocol.md §3), which agents in other languages declare
 // as a `ctypes.Structure` of the same fields: `run: u64`, `step: u64`, `stage: u32`,
 // `source: u32`, 24 bytes, no padding.
 const _: () = {
