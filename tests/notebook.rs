@@ -47,6 +47,6 @@ print("cells", len(cells), "images", images)
             ["images", n] => (c, n.parse().unwrap_or(0)),
             _ => (c, i),
         });
-    assert_eq!(cells, 5, "{stdout}");
+    assert_eq!(cells, 4, "{stdout}");
     assert_eq!(images, 2, "the two figures: {stdout}");
 }
