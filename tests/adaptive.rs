@@ -1,7 +1,7 @@
 //! The adaptive methods `bs32` and `dopri5` (docs/methods.md): runs that reject steps give
 //! the same bytes multi-process as in-process, an SDK plant computes exactly what the
-//! built-in plant of the same equations computes, a tight `dopri5` agrees with a tight RK4,
-//! and what adaptive runs cannot do yet is refused with exit code 2.
+//! built-in plant of the same equations computes (a Python plant too), a tight `dopri5` agrees
+//! with a tight RK4, and what adaptive runs cannot do yet is refused with exit code 2.
 
 use std::path::Path;
 
@@ -204,20 +204,34 @@ fn what_adaptive_runs_cannot_do_yet_is_refused_with_exit_code_2() {
 
 /// The Python package speaks protocol 1: it refuses an adaptive run's configuration itself,
 /// and the run ends with exit code 2 and its reason.
+/// A Python plant runs on the Rust participant loop, so it runs the adaptive methods too, with
+/// the bytes of the Rust SDK plant of the same equations, multi-process and in-process.
 #[test]
-#[ignore = "needs Python with iceoryx2 and cosync_agent; .ci/run runs it"]
-fn needs_python_an_agent_of_protocol_1_refuses_an_adaptive_run() {
-    let py = crate::agents::python();
-    let t = crate::agents::python_dir().join("topology.toml");
+#[ignore = "needs Python with the cosync package; .ci/run runs it"]
+fn needs_python_a_python_plant_runs_the_adaptive_methods_as_the_rust_sdk_plant() {
+    crate::agents::python();
     let d = tempfile::tempdir().unwrap();
-    let out = d.path().join("py");
-    let ran = crate::util::coordinator()
-        .args(["run", arg(&t), "-q", "--steps", "10", "--out", arg(&out)])
-        .args(["--set", "simulation.method=dopri5"])
-        .env("COSYNC_PYTHON", py)
-        .output()
-        .expect("run the coordinator");
-    let stderr = String::from_utf8_lossy(&ran.stderr);
-    assert_eq!(ran.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("speaks protocol 2"), "{stderr}");
+    let py = crate::agents::python_dir().join("topology.toml");
+    let rs = crate::agents::rust_topology(d.path());
+    for method in ADAPTIVE {
+        let set = [
+            "--steps",
+            "300",
+            "--set",
+            &format!("simulation.method={method}"),
+            "--set",
+            "simulation.rtol=1e-7",
+        ]
+        .map(String::from);
+        let out = |name: &str| d.path().join(format!("{method}-{name}"));
+        let (r, p, pi) = (out("rust"), out("python"), out("python-in-process"));
+        go(&rs, &r, &set, false);
+        go(&py, &p, &set, false);
+        go(&py, &pi, &set, true);
+        assert_same_bytes(&r.join("trajectory.csv"), &p.join("trajectory.csv"));
+        assert_same_bytes(&r.join("trajectory.csv"), &pi.join("trajectory.csv"));
+        let steps = &read_summary(&r)["adaptive"];
+        assert!(steps["accepted_steps"].as_u64().unwrap() > 0, "{method}");
+        assert_eq!(steps, &read_summary(&p)["adaptive"], "{method}");
+    }
 }

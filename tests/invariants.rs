@@ -182,6 +182,9 @@ fn errors_are_typed_up_to_the_command_line() {
         "edges",
         "shared/files/src",
         "shared/fmu/src",
+        "plots/src",
+        "report/src",
+        "python/src",
     ] {
         // `*_tests.rs` are test modules in files of their own.
         for file in rust_files(&repo().join(dir))
