@@ -162,6 +162,23 @@ impl Daemon {
         std::fs::read_to_string(self.logs.path().join("daemon.stderr")).unwrap_or_default()
     }
 
+    /// The status board and the log once the daemon has recorded the end of its last session,
+    /// which it does after the coordinator already has its results; fails after 30 s.
+    fn once_the_session_ended(&self) -> (String, String) {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            let (status, log) = (self.status(), self.log());
+            if status.contains("completed") && log.contains("run completed") {
+                return (status, log);
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the daemon never recorded the session's end:\n{status}\n{log}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     /// `coordinator host --status` of this daemon.
     fn status(&self) -> String {
         let logs = self.logs.path().join("logs");
@@ -885,12 +902,9 @@ fn needs_root_a_stranger_on_the_port_learns_nothing_and_changes_nothing() {
         .as_u64()
         .unwrap_or(0);
     assert!(ignored > 0, "{summary}");
-    let status = daemon.status();
+    let (status, log) = daemon.once_the_session_ended();
     assert!(status.contains("host b: listening on"), "{status}");
-    assert!(status.contains("completed"), "{status}");
-    let log = daemon.log();
     assert!(log.contains("opened by a holder of the key"), "{log}");
-    assert!(log.contains("run completed"), "{log}");
 }
 
 #[test]
