@@ -147,3 +147,78 @@ fn a_bad_expression_exits_2_at_its_character() {
         );
     }
 }
+
+/// fig3-left's integrator and lag edges written as equation edges, in the built-ins'
+/// operation order (`η̇ = ϱ` or `-η + ϱ`, `v = η + ϱ`).
+fn fig3_left_with_equation_edges() -> String {
+    let text = std::fs::read_to_string(topology("fig3-left")).unwrap();
+    let integrator = r#"dynamics = { model = "integrator", eta0 = { uniform = [-3.0, 3.0] } }"#;
+    let lag = r#"dynamics = { model = "lag", eta0 = { uniform = [-3.0, 3.0] } }"#;
+    assert!(text.contains(integrator) && text.contains(lag));
+    let eq = |f: &str| {
+        format!(
+            r#"dynamics = {{ model = "equations", states = ["eta"], f = ["{f}"], v = "eta + varrho", x0 = {{ uniform = [-3.0, 3.0] }} }}"#
+        )
+    };
+    text.replace(integrator, &eq("varrho"))
+        .replace(lag, &eq("-eta + varrho"))
+}
+
+#[test]
+fn equation_edges_are_the_built_in_dynamic_edges_in_both_modes() {
+    let d = tempfile::tempdir().unwrap();
+    let p = |s: &str| d.path().join(s);
+    let eq = p("fig3-left-equations.toml");
+    std::fs::write(&eq, fig3_left_with_equation_edges()).unwrap();
+    run_ok(&[
+        "run",
+        arg(&topology("fig3-left")),
+        "-q",
+        "--in-process",
+        "--out",
+        arg(&p("builtin")),
+    ]);
+    run_ok(&["run", arg(&eq), "-q", "--out", arg(&p("mp"))]);
+    run_ok(&[
+        "run",
+        arg(&eq),
+        "-q",
+        "--in-process",
+        "--out",
+        arg(&p("ip")),
+    ]);
+    assert_same_bytes(&trajectory(&p("builtin")), &trajectory(&p("mp")));
+    assert_same_bytes(&trajectory(&p("mp")), &trajectory(&p("ip")));
+    let ran = run(&["check", arg(&eq)]);
+    assert!(
+        ran.stdout().contains("written as equations"),
+        "{}",
+        ran.stdout()
+    );
+}
+
+#[test]
+fn a_bad_edge_expression_exits_2_at_its_character() {
+    let d = tempfile::tempdir().unwrap();
+    let file = d.path().join("bad.toml");
+    let line = r#"dynamics = { model = "equations", states = ["eta"], f = ["-eta + rho"], v = "eta + varrho", x0 = [0] }"#;
+    std::fs::write(
+        &file,
+        format!("[simulation]\nh = 0.01\nt_end = 1.0\n[graph]\nnodes = 2\nedges = [{{ from = 1, to = 2 }}]\n[node_defaults]\nplant = {{ model = \"van-der-pol\", x0 = [0, 0] }}\n[edge_defaults]\n{line}\n"),
+    )
+    .unwrap();
+    let column = line.find("rho\"").unwrap() + 1;
+    for cmd in ["check", "run"] {
+        let ran = run(&[cmd, arg(&file)]);
+        assert_eq!(ran.code(), Some(2), "{cmd}: {}", ran.stderr());
+        let want = format!(
+            "{}:10:{column}: edge_defaults.dynamics.f[1]: unknown name `rho`: expected a state (`eta`) or `varrho` (at character 8 of the expression)",
+            file.display()
+        );
+        assert!(
+            ran.stderr().contains(&want),
+            "{cmd}: {}\nwanted {want}",
+            ran.stderr()
+        );
+    }
+}

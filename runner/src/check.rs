@@ -221,6 +221,11 @@ fn not_covered(why: &NotCovered) -> String {
             edges(ids),
             is_are(ids)
         ),
+        NotCovered::EquationEdges { edges: ids } => format!(
+            "{} {} written as equations, whose input strict passivity (Prop. 1) the theory does not derive",
+            edges(ids),
+            is_are(ids)
+        ),
         NotCovered::EdgeControllersAndDynamicEdges => {
             "edge controllers and dynamic edges together are not a setup of the paper".into()
         }
@@ -826,9 +831,10 @@ fn describe_exo(e: &Exosystem) -> String {
 }
 
 fn describe_dynamic(m: &DynamicEdge) -> String {
-    let kind = match m.dynamics {
+    let kind = match &m.dynamics {
         EdgeDynamics::Integrator => "integrator",
         EdgeDynamics::Lag => "lag",
+        EdgeDynamics::Equations(e) => return format!("dynamic {}", e.describe()),
     };
     let adaptive = m
         .adaptive_delta

@@ -4,13 +4,17 @@
 //! (Prop. 1). With `adaptive`, Cor. 1 / Cor. 2 add `κ̇_g = δ_g ϱ_g²`, `v_2g = κ_g ϱ_g`, and the
 //! edge outputs `v_1g + v_2g`.
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum EdgeDynamics {
     /// `η̇ = ϱ`, `v = η + ϱ`.
     Integrator,
     /// `η̇ = -η + ϱ`, `v = η + ϱ`.
     Lag,
+    /// `ψ_g`, `φ_g` as the topology writes them (its own states, no adaptive term).
+    Equations(Box<EdgeEquations>),
 }
+
+use super::edge_equations::EdgeEquations;
 
 /// One dynamic edge. State layout: `[η (q); κ (if adaptive)]`: for q > 1 the same passive
 /// LTI edge on every output channel, `η_g ∈ ℝ^q`, with one gain `κ̇_g = δ_g ϱ_gᵀ ϱ_g`.
@@ -25,10 +29,16 @@ pub struct DynamicEdge {
 
 impl DynamicEdge {
     pub fn state_dim(&self) -> usize {
+        if let EdgeDynamics::Equations(e) = &self.dynamics {
+            return e.states.len();
+        }
         self.q.max(1) + usize::from(self.adaptive_delta.is_some())
     }
 
     pub fn state_names(&self) -> Vec<String> {
+        if let EdgeDynamics::Equations(e) = &self.dynamics {
+            return e.states.clone();
+        }
         let mut names = if self.q <= 1 {
             vec!["eta".to_string()]
         } else {
@@ -43,6 +53,11 @@ impl DynamicEdge {
     /// `v_g = η_g + ϱ_g` (+ `κ_g ϱ_g`): direct feedthrough from ϱ_g.
     #[inline]
     pub fn output(&self, state: &[f64], varrho: f64) -> f64 {
+        if let EdgeDynamics::Equations(e) = &self.dynamics {
+            let mut v = [0.0];
+            e.output_q(state, &[varrho], &mut v);
+            return v[0];
+        }
         let v1 = state[0] + varrho;
         match self.adaptive_delta {
             Some(_) => v1 + state[1] * varrho,
@@ -53,6 +68,10 @@ impl DynamicEdge {
     /// `v_g ∈ ℝ^q` into `v`: channel c is `η_c + ϱ_c` (+ `κ ϱ_c`).
     #[inline]
     pub fn output_q(&self, state: &[f64], varrho: &[f64], v: &mut [f64]) {
+        if let EdgeDynamics::Equations(e) = &self.dynamics {
+            e.output_q(state, varrho, v);
+            return;
+        }
         let q = varrho.len();
         for (c, (out, r)) in v.iter_mut().zip(varrho).enumerate() {
             let v1 = state[c] + r;
@@ -66,15 +85,20 @@ impl DynamicEdge {
     /// `η̇_c = ψ(η_c, ϱ_c)` per channel, `κ̇ = δ ϱᵀϱ`.
     #[inline]
     pub fn derivative_q(&self, state: &[f64], varrho: &[f64], dstate: &mut [f64]) {
+        if let EdgeDynamics::Equations(e) = &self.dynamics {
+            e.derivative_q(state, varrho, dstate);
+            return;
+        }
         if varrho.len() == 1 {
             self.derivative(state, varrho[0], dstate);
             return;
         }
         let q = varrho.len();
         for c in 0..q {
-            dstate[c] = match self.dynamics {
+            dstate[c] = match &self.dynamics {
                 EdgeDynamics::Integrator => varrho[c],
                 EdgeDynamics::Lag => -state[c] + varrho[c],
+                EdgeDynamics::Equations(_) => unreachable!("handled above"),
             };
         }
         if let Some(delta) = self.adaptive_delta {
@@ -88,9 +112,13 @@ impl DynamicEdge {
 
     #[inline]
     pub fn derivative(&self, state: &[f64], varrho: f64, dstate: &mut [f64]) {
-        dstate[0] = match self.dynamics {
+        dstate[0] = match &self.dynamics {
             EdgeDynamics::Integrator => varrho,
             EdgeDynamics::Lag => -state[0] + varrho,
+            EdgeDynamics::Equations(e) => {
+                e.derivative_q(state, &[varrho], dstate);
+                return;
+            }
         };
         if let Some(delta) = self.adaptive_delta {
             dstate[1] = delta * varrho * varrho;

@@ -7,6 +7,7 @@
 
 pub mod dynamic_edge;
 pub mod edge_controller;
+pub mod edge_equations;
 pub mod exosystem;
 pub mod node_controller;
 pub mod nonlinearity;
@@ -14,6 +15,7 @@ pub mod plant;
 
 pub use dynamic_edge::{DynamicEdge, EdgeDynamics};
 pub use edge_controller::{ControllerMode, EdgeController};
+pub use edge_equations::EdgeEquations;
 pub use exosystem::{Exosystem, StackedExosystem};
 pub use node_controller::NodeController;
 pub use nonlinearity::Nonlinearity;

@@ -7,7 +7,7 @@
 
 use super::facts::{EdgeKind, Facts, NodeCtl};
 use super::hypothesis::{Hypothesis, Members, NodeLawProblem, Status, StrongCoupling};
-use crate::models::ControllerMode;
+use crate::models::{ControllerMode, EdgeDynamics};
 use crate::topology::{EdgeSpec, Topology};
 
 /// The result that covers a configuration, or why none does.
@@ -73,6 +73,10 @@ pub enum NotCovered {
     NoCoupling,
     /// Custom edge agents (0-based edges): the theory does not know their dynamics.
     CustomEdges {
+        edges: Vec<usize>,
+    },
+    /// Equation edges (0-based): their passivity is not derived from arbitrary equations.
+    EquationEdges {
         edges: Vec<usize>,
     },
     EdgeControllersAndDynamicEdges,
@@ -242,6 +246,13 @@ fn classify_parts(ctl: &[NodeCtl], edges: &[EdgeKind], disturbed: bool) -> Cover
     let any_node_ctl = ctl.iter().any(|c| *c != NodeCtl::None);
     if !custom.is_empty() {
         return No(NotCovered::CustomEdges { edges: custom });
+    }
+    let equations = ids_where(
+        edges,
+        |s| matches!(s, EdgeKind::Dynamic(m) if matches!(m.dynamics, EdgeDynamics::Equations(_))),
+    );
+    if !equations.is_empty() {
+        return No(NotCovered::EquationEdges { edges: equations });
     }
     if !ctrl.is_empty() && !dynamic.is_empty() {
         return No(NotCovered::EdgeControllersAndDynamicEdges);

@@ -11,7 +11,7 @@ use crate::models::{DynamicEdge, EdgeDynamics};
 use std::ops::Range;
 
 const EDGE_MODES: &[&str] = &["full", "adaptive", "internal-model", "static", "none"];
-const DYNAMICS_MODELS: &[&str] = &["integrator", "lag"];
+const DYNAMICS_MODELS: &[&str] = &["integrator", "lag", "equations"];
 
 impl Checker<'_> {
     pub(super) fn edges(
@@ -213,6 +213,36 @@ impl Checker<'_> {
             DYNAMICS_MODELS,
         )?;
         let f = |key: &str| join(prefix, key);
+        let given = |keys: &[(&'static str, Option<Range<usize>>)]| {
+            keys.iter()
+                .find_map(|(k, span)| span.clone().map(|s| (*k, s)))
+        };
+        if model == "equations" {
+            if let Some((key, span)) = given(&[
+                ("eta0", d.eta0.as_ref().map(|v| v.span())),
+                ("adaptive", d.adaptive.as_ref().map(|v| v.span())),
+            ]) {
+                return Err(self.err(
+                    &span,
+                    f(key),
+                    format!("`{key}` does not apply to edge dynamics model `equations` (it takes `states`, `f`, `v`, `params`, `x0`)"),
+                ));
+            }
+            return self.edge_equations(d, &table, prefix, id, q);
+        }
+        if let Some((key, span)) = given(&[
+            ("states", d.states.as_ref().map(|v| v.span())),
+            ("f", d.f.as_ref().map(|v| v.span())),
+            ("v", d.v.as_ref().map(|v| v.span())),
+            ("params", d.params.as_ref().map(|v| v.span())),
+            ("x0", d.x0.as_ref().map(|v| v.span())),
+        ]) {
+            return Err(self.err(
+                &span,
+                f(key),
+                format!("`{key}` does not apply to edge dynamics model `{model}` (it takes `eta0`, `adaptive`)"),
+            ));
+        }
         let dynamics = if model == "integrator" {
             EdgeDynamics::Integrator
         } else {

@@ -3,6 +3,7 @@
 //! `docs/topology.md`.
 
 pub(crate) mod draw;
+mod edge_equations;
 mod edges;
 mod error;
 mod events;

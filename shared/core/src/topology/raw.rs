@@ -514,6 +514,12 @@ pub(crate) struct RawDynamics {
     pub model: Option<S<String>>,
     pub eta0: Option<S<RawInit>>,
     pub adaptive: Option<S<RawAdaptive>>,
+    /// `model = "equations"` only: its states, `η̇`, `v`, parameters and initial state.
+    pub states: Option<S<Vec<S<String>>>>,
+    pub f: Option<S<Vec<S<String>>>>,
+    pub v: Option<S<RawNames>>,
+    pub params: Option<S<std::collections::BTreeMap<String, S<Num>>>>,
+    pub x0: Option<S<RawInit>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -223,12 +223,52 @@ pub struct DynamicEdge {
     pub q: usize,
 }
 
-/// [`m::EdgeDynamics`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// [`m::EdgeDynamics`]. The built-ins are bare names (`"lag"`); an equation edge is
+/// `{"equations": {…}}` with its expressions' text, parsed again by the agent.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EdgeDynamics {
     Integrator,
     Lag,
+    Equations(EdgeEquations),
+}
+
+/// [`m::EdgeEquations`]: the text of its expressions and its parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EdgeEquations {
+    pub states: Vec<String>,
+    pub f: Vec<String>,
+    pub v: Vec<String>,
+    pub params: std::collections::BTreeMap<String, f64>,
+}
+
+impl From<&m::EdgeEquations> for EdgeEquations {
+    fn from(e: &m::EdgeEquations) -> Self {
+        Self {
+            states: e.states.clone(),
+            f: e.f_text.clone(),
+            v: e.v_text.clone(),
+            params: e.params.clone(),
+        }
+    }
+}
+
+impl TryFrom<EdgeEquations> for m::EdgeEquations {
+    type Error = InvalidConfig;
+    fn try_from(w: EdgeEquations) -> Result<Self, InvalidConfig> {
+        length("dynamics.equations.f", w.states.len(), w.f.len())?;
+        m::EdgeEquations::build(w.states, w.f, w.v, w.params).map_err(|(part, source)| {
+            let (field, index) = match part {
+                m::edge_equations::EdgePart::F(k) => ("edge.dynamics.f", k),
+                m::edge_equations::EdgePart::V(k) => ("edge.dynamics.v", k),
+            };
+            InvalidConfig::Family(cosync_core::plants::WireError::Expression {
+                field,
+                index,
+                source,
+            })
+        })
+    }
 }
 
 /// A custom agent: the topology's declaration flattened into the element object, plus the
@@ -427,9 +467,10 @@ impl From<&el::EdgeLaw> for EdgeLaw {
                 q: c.q,
             }),
             el::EdgeLaw::Dynamic(d) => Self::Dynamic(DynamicEdge {
-                dynamics: match d.dynamics {
+                dynamics: match &d.dynamics {
                     m::EdgeDynamics::Integrator => EdgeDynamics::Integrator,
                     m::EdgeDynamics::Lag => EdgeDynamics::Lag,
+                    m::EdgeDynamics::Equations(e) => EdgeDynamics::Equations(e.as_ref().into()),
                 },
                 adaptive_delta: d.adaptive_delta,
                 q: d.q,
@@ -655,6 +696,9 @@ impl TryFrom<EdgeLaw> for el::EdgeLaw {
                 dynamics: match d.dynamics {
                     EdgeDynamics::Integrator => m::EdgeDynamics::Integrator,
                     EdgeDynamics::Lag => m::EdgeDynamics::Lag,
+                    EdgeDynamics::Equations(e) => {
+                        m::EdgeDynamics::Equations(Box::new(e.try_into()?))
+                    }
                 },
                 adaptive_delta: d.adaptive_delta,
                 q: d.q,
