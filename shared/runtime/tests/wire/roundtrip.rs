@@ -180,6 +180,20 @@ fn edge_law() -> impl Strategy<Value = EdgeLaw> {
                 adaptive_delta,
                 q: 1,
             })),
+        num().prop_map(|c| {
+            let equations = cosync_core::models::EdgeEquations::build(
+                vec!["p".into(), "w".into()],
+                vec!["w".into(), "-c*p - w^2 + varrho".into()],
+                vec!["p + tanh(varrho)".into()],
+                [("c".to_string(), c)].into(),
+            )
+            .expect("valid equations");
+            EdgeLaw::Dynamic(DynamicEdge {
+                dynamics: EdgeDynamics::Equations(Box::new(equations)),
+                adaptive_delta: None,
+                q: 1,
+            })
+        }),
     ]
 }
 
