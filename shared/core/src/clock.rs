@@ -164,6 +164,45 @@ impl Iterator for Stages {
     }
 }
 
+/// The iterator of [`Clock::rounds_of`]: per stage, the participant's wake rounds in order.
+#[derive(Clone, Debug)]
+pub struct ParticipantRounds {
+    clock: Clock,
+    /// The wake rounds (1-based, ascending), `count` of them.
+    wake: [u32; 2],
+    count: usize,
+    /// Index into `wake` of the next round to yield.
+    next: usize,
+    /// The stage of the next round, `None` after the final evaluation.
+    stage: Option<Stage>,
+    /// The stage's position in the run (0 for the first): its rounds' seqs follow from it.
+    stage_index: u64,
+}
+
+impl Iterator for ParticipantRounds {
+    type Item = Round;
+
+    #[inline]
+    fn next(&mut self) -> Option<Round> {
+        let stage = self.stage?;
+        let r = self.wake[self.next];
+        let rounds = self.clock.rounds;
+        let round = Round {
+            seq: FIRST_ROUND_SEQ + self.stage_index * u64::from(rounds) + u64::from(r - 1),
+            stage,
+            round: r,
+            last_of_stage: r == rounds,
+        };
+        self.next += 1;
+        if self.next == self.count {
+            self.next = 0;
+            self.stage = self.clock.next_stage(&stage);
+            self.stage_index += 1;
+        }
+        Some(round)
+    }
+}
+
 /// The stage clock of one run: `steps` steps of `h` with `rounds` rounds per stage.
 #[derive(Clone, Copy, Debug)]
 pub struct Clock {
@@ -270,13 +309,24 @@ impl Clock {
     }
 
     /// The rounds in which a participant with `plan` is woken (its output round, then its
-    /// derivative round if different), in order.
-    pub fn rounds_of(&self, plan: &Plan) -> impl Iterator<Item = Round> + use<> {
-        let (output, derivative) = (plan.output_round, plan.derivative_round);
-        self.rounds().filter(move |r| {
-            let r = r.round as usize;
-            output == Some(r) || derivative == r
-        })
+    /// derivative round if different), in order: the rounds of [`Self::rounds`] it takes part
+    /// in, computed directly rather than filtered from all of them, because every participant
+    /// walks this sequence once per stage on its hot path.
+    pub fn rounds_of(&self, plan: &Plan) -> ParticipantRounds {
+        let mut wake = [0u32; 2];
+        let mut count = 0;
+        for r in plan.wake_round_pair().into_iter().flatten() {
+            wake[count] = r as u32;
+            count += 1;
+        }
+        ParticipantRounds {
+            clock: *self,
+            wake,
+            count,
+            next: 0,
+            stage: (count > 0).then(|| self.stage(self.first, 1)),
+            stage_index: 0,
+        }
     }
 
     /// Seq of round `round` of stage `stage` of step `step` (the closed form of
@@ -571,6 +621,33 @@ mod tests {
         assert!(stages[..8].iter().all(|s| !s.final_evaluation));
         assert!(stages[8].final_evaluation);
         assert_eq!(clock.next_stage(&stages[8]), None);
+    }
+
+    /// The direct iterator yields exactly the rounds of the whole sequence the plan takes
+    /// part in, for every shape of plan, method, and a resumed run.
+    #[test]
+    fn a_participants_rounds_are_the_runs_rounds_it_takes_part_in() {
+        for method in [Method::Rk4, Method::Euler, Method::Heun] {
+            for first in [0, 2] {
+                let clock = Clock::new(method, 4, 3, 0.01).starting_at(first);
+                for output_round in [None, Some(1), Some(2), Some(3)] {
+                    for derivative_round in 1..=3 {
+                        let plan = Plan {
+                            level: 1,
+                            output_round,
+                            derivative_round,
+                        };
+                        let wakes = plan.wake_rounds();
+                        let filtered: Vec<Round> = clock
+                            .rounds()
+                            .filter(|r| wakes.contains(&(r.round as usize)))
+                            .collect();
+                        let direct: Vec<Round> = clock.rounds_of(&plan).collect();
+                        assert_eq!(direct, filtered, "{method:?} from {first}, {plan:?}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

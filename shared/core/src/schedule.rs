@@ -22,6 +22,17 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The rounds in which this participant is woken, ascending, without allocating: the
+    /// output round (if any) and the derivative round (if different).
+    pub fn wake_round_pair(&self) -> [Option<usize>; 2] {
+        match self.output_round {
+            Some(o) if o == self.derivative_round => [Some(o), None],
+            Some(o) if o < self.derivative_round => [Some(o), Some(self.derivative_round)],
+            Some(o) => [Some(self.derivative_round), Some(o)],
+            None => [Some(self.derivative_round), None],
+        }
+    }
+
     /// The rounds in which this participant is woken, ascending.
     pub fn wake_rounds(&self) -> Vec<usize> {
         let mut rounds: Vec<usize> = self.output_round.into_iter().collect();
