@@ -25,25 +25,18 @@ pub struct SweepReport {
     pub skipped: Vec<String>,
 }
 
-/// Splits one CSV line (fields quoted by sweep.csv when they hold commas or quotes).
-fn fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
+/// The header and rows of sweep.csv (quoted fields may hold commas, quotes and line breaks;
+/// rows of another length are kept as they are, so a damaged file still shows what it has).
+fn table(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut records = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text.as_bytes())
+        .into_records()
+        .map_while(Result::ok)
+        .map(|r| r.iter().map(str::to_string).collect::<Vec<String>>());
+    let header = records.next().unwrap_or_default();
+    (header, records.collect())
 }
 
 fn clean(s: &str) -> String {
@@ -142,9 +135,7 @@ pub fn plot(dir: &Path) -> anyhow::Result<SweepReport> {
     let path = dir.join("sweep.csv");
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut csv_lines = text.lines();
-    let header = fields(csv_lines.next().unwrap_or_default());
-    let rows: Vec<Vec<String>> = csv_lines.map(fields).collect();
+    let (header, rows) = table(&text);
     let col = |name: &str| header.iter().position(|h| h == name);
     let status = col("status").context("sweep.csv has no status column")?;
     let seed = col("seed");

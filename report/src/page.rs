@@ -145,25 +145,18 @@ pub fn run_page(trajectory: &str, summary: Option<&Value>, extras: &Extras) -> S
     html
 }
 
-/// Splits one line of sweep.csv (fields quoted when they hold commas or quotes).
-fn fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
+/// The header and rows of sweep.csv (quoted fields may hold commas, quotes and line breaks;
+/// rows of another length are kept as they are, so a damaged file still shows what it has).
+fn table(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut records = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text.as_bytes())
+        .into_records()
+        .map_while(Result::ok)
+        .map(|r| r.iter().map(str::to_string).collect::<Vec<String>>());
+    let header = records.next().unwrap_or_default();
+    (header, records.collect())
 }
 
 /// The page of a sweep: its case table, every case's status and metrics, each case linked
@@ -172,9 +165,7 @@ pub fn sweep_page(dir: &Path, sweep_csv: &str) -> String {
     let name = dir
         .file_name()
         .map_or("sweep".into(), |n| n.to_string_lossy().into_owned());
-    let mut lines = sweep_csv.lines();
-    let header = fields(lines.next().unwrap_or_default());
-    let rows: Vec<Vec<String>> = lines.map(fields).collect();
+    let (header, rows) = table(sweep_csv);
     let status = header.iter().position(|h| h == "status");
     let count = |s: &str| {
         rows.iter()
