@@ -760,20 +760,7 @@ fn id_list(ids: &[usize]) -> String {
 }
 
 /// Short number: up to six decimals, trailing zeros dropped; tiny values in e-notation.
-fn num(x: f64) -> String {
-    if x.is_infinite() {
-        return if x > 0.0 { "∞".into() } else { "-∞".into() };
-    }
-    if x == 0.0 {
-        return "0".into();
-    }
-    if x.abs() < 1e-4 {
-        return format!("{x:.1e}");
-    }
-    let s = format!("{x:.6}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".into() } else { s.into() }
-}
+use cosync_core::plants::short_number as num;
 
 /// Four decimals for matrix entries, `0` for (near) zero.
 fn fixed4(x: f64) -> String {
@@ -809,15 +796,7 @@ fn show_matrix(p: &[f64]) -> String {
 }
 
 fn describe_plant(p: &Plant) -> String {
-    match p {
-        Plant::VanDerPol { nu } => format!("van-der-pol (ν = {})", num(*nu)),
-        Plant::Chua { c1, c2, .. } => format!("chua (c1 = {}, c2 = {})", num(*c1), num(*c2)),
-        Plant::Lure { .. } if p.outputs() > 1 => {
-            format!("lure (n = {}, q = {})", p.state_dim(), p.outputs())
-        }
-        Plant::Lure { b, .. } => format!("lure (n = {})", b.len()),
-        Plant::Family(f) => f.describe(),
-    }
+    p.builtin().describe()
 }
 
 fn describe_exo(e: &Exosystem) -> String {

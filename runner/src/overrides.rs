@@ -428,8 +428,8 @@ mod tests {
         assert_eq!(t.graph.edges[0].weight, 2.0);
         assert_eq!(t.nodes[1].plant.x0, [-1.0, 0.4]);
         match &t.nodes[1].plant.kind {
-            topology::PlantKind::BuiltIn(cosync_core::models::Plant::VanDerPol { nu }) => {
-                assert_eq!(*nu, 3.5)
+            topology::PlantKind::BuiltIn(p) => {
+                assert_eq!(p, &cosync_core::models::Plant::van_der_pol(3.5))
             }
             other => panic!("{other:?}"),
         }

@@ -129,10 +129,7 @@ impl PlantModel for Plant {
     }
     #[inline]
     fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
-        match self {
-            Plant::Family(f) => f.derivative_q(t, x, &[u], &[d], dx),
-            _ => Plant::derivative(self, x, u, d, dx),
-        }
+        self.builtin().derivative_q(t, x, &[u], &[d], dx)
     }
     fn outputs(&self) -> usize {
         Plant::outputs(self)

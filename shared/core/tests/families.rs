@@ -90,7 +90,7 @@ fn equation_plants_compute_what_they_say() {
     assert_eq!(eq.states, ["x1", "x2"]);
     assert_eq!(plant.known_sigma(), Some(1.5));
     assert!(!plant.has_lure_form() && plant.storage_matrix().is_none());
-    let builtin = Plant::VanDerPol { nu: 1.5 };
+    let builtin = Plant::van_der_pol(1.5);
     let x = [0.7, -1.1];
     let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
     plant.derivative(&x, 0.3, -0.2, &mut a);
@@ -167,6 +167,6 @@ fn the_older_models_read_as_before() {
     );
     assert!(matches!(
         t.nodes[0].plant.kind,
-        PlantKind::BuiltIn(Plant::Lure { .. })
+        PlantKind::BuiltIn(Plant::Family(Builtin::Lure(_)))
     ));
 }

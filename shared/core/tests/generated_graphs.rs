@@ -133,7 +133,7 @@ fn generated_nodes_and_edges_take_defaults_and_overrides_by_number() {
         let nu = if k == 2 { 2.0 } else { 1.0 };
         assert_eq!(
             node.plant.kind,
-            PlantKind::BuiltIn(Plant::VanDerPol { nu }),
+            PlantKind::BuiltIn(Plant::van_der_pol(nu)),
             "node {}",
             k + 1
         );

@@ -4,6 +4,8 @@
 
 use cosync_core::graph::Edge;
 use cosync_core::models::{ControllerMode, EdgeDynamics, Exosystem, Nonlinearity, Plant};
+use cosync_core::plants::Builtin;
+use cosync_core::plants::lure::Lure;
 use cosync_core::topology::{
     EdgeSpec, NodeLaw, PlantKind, STREAM_EDGE, STREAM_EXOSYSTEM, STREAM_PLANT, Topology,
     TopologyError, parse, uniform_draws,
@@ -38,10 +40,7 @@ fn check_paper_plants_and_simulation(t: &Topology) {
     assert_eq!(t.simulation.output_dir, None);
     assert_eq!(t.nodes.len(), 4);
     for (k, node) in t.nodes.iter().enumerate() {
-        assert_eq!(
-            node.plant.kind,
-            PlantKind::BuiltIn(Plant::VanDerPol { nu: 1.0 })
-        );
+        assert_eq!(node.plant.kind, PlantKind::BuiltIn(Plant::van_der_pol(1.0)));
         assert_eq!(node.plant.x0, draw(STREAM_PLANT, k + 1, 2));
         assert!(node.plant.x0.iter().all(|v| (-3.0..=3.0).contains(v)));
     }
@@ -296,7 +295,9 @@ plant = { model = "lure", a = [[0, 1], [-1, 0]], b = [0, 1], c = [0, 1], p = [[1
         PlantKind::BuiltIn(Plant::chua_default())
     );
     assert_eq!(t.nodes[0].plant.x0, vec![0.1, 0.2, 0.3]);
-    let PlantKind::BuiltIn(Plant::Lure { a, b, c, phi, p }) = &t.nodes[1].plant.kind else {
+    let PlantKind::BuiltIn(Plant::Family(Builtin::Lure(Lure { a, b, c, phi, p }))) =
+        &t.nodes[1].plant.kind
+    else {
         panic!()
     };
     assert_eq!(a, &vec![0.0, 1.0, -1.0, 0.0]);

@@ -152,7 +152,7 @@ fn plant_element_forms_u_from_rho_the_internal_model_and_the_edges() {
     // Van der Pol ν = 2 at a node with two neighbours (a = 0.5, 2) and one incident edge
     // element (b = -0.3), disturbed, with Theorem 1's controller on a constant exosystem.
     let mut p = PlantElement {
-        plant: Plant::VanDerPol { nu: 2.0 },
+        plant: Plant::van_der_pol(2.0),
         control: Some(NodeControl::Theorem1(NodeController {
             mode: ControllerMode::Full,
             gamma: 1.0,
@@ -192,7 +192,7 @@ fn plant_element_forms_u_from_rho_the_internal_model_and_the_edges() {
 #[test]
 fn plant_element_without_controller_reads_only_d_and_edges() {
     let mut p = PlantElement {
-        plant: Plant::VanDerPol { nu: 1.0 },
+        plant: Plant::van_der_pol(1.0),
         control: None,
         disturbed: false,
         neighbor_weights: vec![],

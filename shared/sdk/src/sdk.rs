@@ -739,7 +739,7 @@ mod tests {
     fn sdk_plant_matches_the_built_in_plant_element_bit_for_bit() {
         for control in controls() {
             let builtin = PlantElement {
-                plant: cosync_core::models::Plant::VanDerPol { nu: 1.1 },
+                plant: cosync_core::models::Plant::van_der_pol(1.1),
                 control: control.clone(),
                 disturbed: true,
                 neighbor_weights: vec![0.09, 0.36],

@@ -454,7 +454,7 @@ mod tests {
     #[test]
     fn van_der_pol_as_equations_is_the_built_in_bit_for_bit() {
         let eq = vdp("-x1 + mu*(x2 - x2*x2*x2/3) + u + d");
-        let builtin = Plant::VanDerPol { nu: 1.3 };
+        let builtin = Plant::van_der_pol(1.3);
         for (x, u, d) in [([0.4, -1.7], 0.5, 0.25), ([2.1, 0.3], -0.1, 0.0)] {
             let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
             eq.derivative_q(0.0, &x, &[u], &[d], &mut a);

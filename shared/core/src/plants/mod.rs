@@ -6,15 +6,18 @@
 //! Adding a family is a module here implementing [`Family`] and one line in
 //! [`for_each_plant_family!`]: the topology parser, the in-process reference, the built-in
 //! agents, `check` and the protocol pick it up from that list (the runtime builds its wire enum
-//! from the same macro), with no match to extend anywhere else.
-//!
-//! Van der Pol, Chua and Lur'e plants predate this seam and keep their own arms in
-//! [`crate::models::Plant`] and the topology checks; their TOML, wire and check output are
-//! unchanged.
+//! from the same macro), with no match to extend anywhere else. Every built-in plant is such
+//! a family: the paper's Van der Pol, Chua and Lur'e plants as much as FitzHugh–Nagumo and
+//! equation plants. Plants run by an agent of the user's (`custom`, `fmu`) are not: their
+//! tables are checked in the topology module.
 
+pub mod chua;
 pub mod equations;
 pub mod expr;
 pub mod fitzhugh_nagumo;
+pub mod lure;
+pub mod phi;
+pub mod van_der_pol;
 
 use crate::models::Nonlinearity;
 use crate::topology::TopologyError;
@@ -25,17 +28,26 @@ use std::fmt;
 use std::ops::Range;
 
 /// The registered families: `Variant = "model name" => type`. The one list a new family is
-/// added to. `$callback` is a macro taking this list (the core's [`Builtin`] enum and the
-/// runtime's wire enum are both built from it).
+/// added to (at its end: the order is that of the model list in messages). `$callback` is a
+/// macro taking this list (the core's [`Builtin`] enum and the runtime's wire enum are both
+/// built from it).
 #[macro_export]
 macro_rules! for_each_plant_family {
     ($callback:ident) => {
         $callback! {
+            VanDerPol = "van-der-pol" => $crate::plants::van_der_pol::VanDerPol,
+            Chua = "chua" => $crate::plants::chua::Chua,
+            Lure = "lure" => $crate::plants::lure::Lure,
             FitzHughNagumo = "fitzhugh-nagumo" => $crate::plants::fitzhugh_nagumo::FitzHughNagumo,
             Equations = "equations" => $crate::plants::equations::Equations,
         }
     };
 }
+
+/// How many of the registered families, from the first, are the paper's models: messages
+/// list the plant models as these, then the agent-run `custom` and `fmu`, then the families
+/// registered later, so that the list only ever grows at its end.
+pub const PAPER_FAMILIES: usize = 3;
 
 /// The Lur'e form `(A, B, C, φ)` of paper eq. (LureSystem), row-major, as
 /// [`crate::models::Plant::lure_form`] returns it.
@@ -63,6 +75,13 @@ pub enum WireError {
         expected: usize,
         found: usize,
     },
+    /// A vector or matrix of numbers whose length does not fit the dimensions it implies.
+    #[error("{field}: expected {expected} numbers, found {found}")]
+    Numbers {
+        field: &'static str,
+        expected: usize,
+        found: usize,
+    },
     #[error("{field}[{index}]: {source}")]
     Expression {
         field: &'static str,
@@ -76,6 +95,12 @@ pub trait Family: Clone + fmt::Debug + PartialEq + Sized {
     /// The keys its TOML table takes besides `model`, in the order messages list them (the
     /// fields of [`Family::Raw`]).
     const KEYS: &'static [&'static str];
+    /// Whether the family shares its key names with the other families that do and with the
+    /// agent-run models (`custom`, `fmu`), as the paper's models do: their tables then name
+    /// each other's keys (`nu` in a `chua` table) as parameters that do not apply, pointing
+    /// at the value, rather than as unknown keys (the parser sets those keys aside before
+    /// reading [`Family::Raw`]).
+    const SHARES_KEYS: bool = false;
     /// The TOML form: a serde struct of spanned optional fields with
     /// `#[serde(deny_unknown_fields)]` (an unknown key is then reported with [`Family::KEYS`]).
     type Raw: serde::de::DeserializeOwned + fmt::Debug;
@@ -86,6 +111,10 @@ pub trait Family: Clone + fmt::Debug + PartialEq + Sized {
     fn check(raw: &Self::Raw, cx: &Cx<'_>) -> Result<(Self, Vec<f64>), TopologyError>;
     /// Names of the state components (columns `node<i>.<name>`).
     fn state_names(&self) -> Vec<String>;
+    /// The state dimension n.
+    fn state_dim(&self) -> usize {
+        self.state_names().len()
+    }
     /// The output dimension q.
     fn outputs(&self) -> usize {
         1
@@ -95,6 +124,14 @@ pub trait Family: Clone + fmt::Debug + PartialEq + Sized {
     /// `ẋ = f(t, x, u, d)` into `dx`, `u` and `d` of length q.
     fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]);
     fn passivity(&self) -> Passivity;
+    /// σ when the theory knows or the topology states it: by default from
+    /// [`Family::passivity`].
+    fn sigma(&self) -> Option<f64> {
+        match self.passivity() {
+            Passivity::Lure { form, .. } => Some(form.3.sigma()),
+            Passivity::Stated(s) => s,
+        }
+    }
     /// How `coordinator check` names it, e.g. `fitzhugh-nagumo (a = 0.7, …)`.
     fn describe(&self) -> String;
     fn to_wire(&self) -> Self::Wire;
@@ -111,6 +148,24 @@ macro_rules! define_builtin {
 
         /// The model names of the registered families, in registration order.
         pub const MODELS: &[&str] = &[$($name),*];
+
+        /// The keys of the family `model` (a registered name), if it shares them
+        /// ([`Family::SHARES_KEYS`]).
+        pub(crate) fn shared_keys_of(model: &str) -> Option<&'static [&'static str]> {
+            match model {
+                $($name if <$ty as Family>::SHARES_KEYS => Some(<$ty as Family>::KEYS),)*
+                _ => None,
+            }
+        }
+
+        /// `key` as a key of a family that shares its keys, if it is one.
+        pub(crate) fn shared_key(key: &str) -> Option<&'static str> {
+            [$(<$ty as Family>::SHARES_KEYS.then_some(<$ty as Family>::KEYS)),*]
+                .into_iter()
+                .flatten()
+                .flat_map(|keys| keys.iter().copied())
+                .find(|k| *k == key)
+        }
 
         /// A family's TOML form, read by the parser's second pass.
         #[derive(Debug)]
@@ -162,6 +217,17 @@ macro_rules! define_builtin {
                     $(Self::$variant(p) => p.state_names()),*
                 }
             }
+            pub fn state_dim(&self) -> usize {
+                match self {
+                    $(Self::$variant(p) => p.state_dim()),*
+                }
+            }
+            /// σ when the theory knows or the topology states it.
+            pub fn sigma(&self) -> Option<f64> {
+                match self {
+                    $(Self::$variant(p) => p.sigma()),*
+                }
+            }
             pub fn outputs(&self) -> usize {
                 match self {
                     $(Self::$variant(p) => p.outputs()),*
@@ -195,14 +261,21 @@ macro_rules! define_builtin {
 
 for_each_plant_family!(define_builtin);
 
-impl Builtin {
-    /// σ when the theory knows or the topology states it.
-    pub fn sigma(&self) -> Option<f64> {
-        match self.passivity() {
-            Passivity::Lure { form, .. } => Some(form.3.sigma()),
-            Passivity::Stated(s) => s,
-        }
+/// A parameter as `coordinator check` writes it: up to six decimals, trailing zeros
+/// dropped; tiny values in e-notation.
+pub fn short_number(x: f64) -> String {
+    if x.is_infinite() {
+        return if x > 0.0 { "∞".into() } else { "-∞".into() };
     }
+    if x == 0.0 {
+        return "0".into();
+    }
+    if x.abs() < 1e-4 {
+        return format!("{x:.1e}");
+    }
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
 }
 
 /// What a family's check works with: the table's place in the file and the validator's

@@ -307,13 +307,13 @@ fn theory_chua_lure_conditions_hold() {
     let a = analyze(&load(scenario("chua-network")));
     assert!(a.all_hold(), "{:?}", failing(&a));
     // A P that breaks PB = Cᵀ is reported with its numbers.
-    let bad = Plant::Lure {
-        a: vec![0.0, 1.0, -1.0, 0.0],
-        b: vec![0.0, 1.0],
-        c: vec![0.0, 1.0],
-        phi: Nonlinearity::Cubic { c3: 1.0, c1: -1.0 },
-        p: Some(vec![2.0, 0.0, 0.0, 2.0]),
-    };
+    let bad = Plant::lure(
+        vec![0.0, 1.0, -1.0, 0.0],
+        vec![0.0, 1.0],
+        vec![0.0, 1.0],
+        Nonlinearity::Cubic { c3: 1.0, c1: -1.0 },
+        Some(vec![2.0, 0.0, 0.0, 2.0]),
+    );
     let lc = lure_check(&bad).unwrap();
     assert!(lc.lmi_holds && !lc.pb_holds && (lc.pb_error - 1.0).abs() < 1e-12);
 }

@@ -136,7 +136,8 @@ impl FmuPlantParams {
     }
 }
 
-const KEYS: &[&str] = &[
+/// The keys of an `fmu` plant table.
+pub(super) const KEYS: &[&str] = &[
     "path",
     "input",
     "output",

@@ -1,6 +1,8 @@
 //! The raw serde form of a topology file: everything optional and spanned, so that the
 //! validator (not serde) decides what is missing and can point at every value it rejects.
-//! Model sub-tables are flat (all parameters of all models) for the same reason.
+//! Model sub-tables whose models are checked here are flat (all parameters of those
+//! models) for the same reason; a registered plant family's table is its own struct
+//! (`crate::plants`).
 
 use serde::Deserialize;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
@@ -397,19 +399,6 @@ macro_rules! present {
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPlant {
     pub model: Option<S<String>>,
-    pub nu: Option<S<Num>>,
-    pub c1: Option<S<Num>>,
-    pub c2: Option<S<Num>>,
-    pub z0: Option<S<Num>>,
-    pub z1: Option<S<Num>>,
-    pub z2: Option<S<Num>>,
-    pub tau_b: Option<S<Num>>,
-    pub tau_star: Option<S<Num>>,
-    pub a: Option<Matrix>,
-    pub b: Option<VecOrMat>,
-    pub c: Option<VecOrMat>,
-    pub phi: Option<S<RawPhi>>,
-    pub p: Option<Matrix>,
     pub command: Option<S<String>>,
     pub args: Option<S<Vec<S<String>>>>,
     pub working_dir: Option<S<String>>,
@@ -431,29 +420,18 @@ pub(crate) struct RawPlant {
     /// second pass (topology/families.rs).
     #[serde(skip)]
     pub family: Option<crate::plants::RawFamily>,
+    /// Keys of other plant models written in this table, set aside before serde reads it
+    /// (topology/families.rs), so that the model's check names them as not applying.
+    #[serde(skip)]
+    pub foreign: Present,
 }
 
 impl RawPlant {
     pub(crate) fn present(&self) -> Present {
-        present!(self: nu, c1, c2, z0, z1, z2, tau_b, tau_star, a, b, c, phi, p, command, args,
-            working_dir, params, feedthrough, sigma, x0, path, input, output, disturbance,
-            parameters, events, outputs)
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawPhi {
-    pub kind: Option<S<String>>,
-    pub c3: Option<S<Num>>,
-    pub c1: Option<S<Num>>,
-    pub slopes: Option<Vector>,
-    pub breakpoints: Option<Vector>,
-}
-
-impl RawPhi {
-    pub(crate) fn present(&self) -> Present {
-        present!(self: c3, c1, slopes, breakpoints)
+        let mut out = present!(self: command, args, working_dir, params, feedthrough, sigma, x0,
+            path, input, output, disturbance, parameters, events, outputs);
+        out.extend(self.foreign.iter().cloned());
+        out
     }
 }
 

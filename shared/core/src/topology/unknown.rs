@@ -141,8 +141,40 @@ mod tests {
             m.contains("unknown key `bogus` for plant model `chua`"),
             "{m}"
         );
-        // A parameter of another model still says so.
+        // A parameter of another model still says so, at its value, in every model's table
+        // that shares the paper's keys.
         let m = message("{ model = \"chua\", nu = 1, x0 = [0, 0, 0] }");
         assert!(m.contains("parameter `nu` does not apply"), "{m}");
+        assert!(m.starts_with("t.toml:8:32:"), "{m}");
+        let m = message("{ model = \"custom\", command = \"a\", c1 = 1 }");
+        assert!(
+            m.contains("parameter `c1` does not apply to plant model `custom`"),
+            "{m}"
+        );
+        let m = message("{ model = \"lure\", command = \"a\", nu = 1 }");
+        assert!(
+            m.contains("parameter `command` does not apply to plant model `lure`"),
+            "{m}"
+        );
+        // FitzHugh–Nagumo's table is its own: another model's key is unknown there.
+        let m = message("{ model = \"fitzhugh-nagumo\", nu = 1, x0 = [0, 0] }");
+        assert!(
+            m.contains("unknown key `nu` for plant model `fitzhugh-nagumo`"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn another_models_key_in_an_unused_default_is_not_an_error() {
+        let node = |id: usize| {
+            format!("[[node]]\nid = {id}\nplant = {{ model = \"van-der-pol\", x0 = [0, 0] }}\n")
+        };
+        let text = format!(
+            "[simulation]\nh = 0.01\nt_end = 1.0\n[graph]\nnodes = 2\nedges = [{{ from = 1, to = 2 }}]\n[node_defaults]\nplant = {{ model = \"van-der-pol\", c1 = 2 }}\n{}{}",
+            node(1),
+            node(2)
+        );
+        let t = parse(&text, "t.toml", None);
+        assert!(t.is_ok(), "{:?}", t.err());
     }
 }

@@ -14,9 +14,9 @@ use std::ops::Range;
 use toml::de::DeTable;
 
 /// `None` for a vector, `Some((rows, cols))` for a matrix ([`Checker::vec_or_mat`]).
-pub(super) type Shape = Option<(usize, usize)>;
+pub(crate) type Shape = Option<(usize, usize)>;
 
-pub(super) type R<T> = Result<T, TopologyError>;
+pub(crate) type R<T> = Result<T, TopologyError>;
 
 /// `steps` must stay exact in f64: at most 2^53 (also the limit of `run --steps`).
 pub const MAX_STEPS: u64 = 1 << 53;
@@ -181,7 +181,7 @@ impl<'a> Checker<'a> {
 
     // ---- leaves ------------------------------------------------------------------------
 
-    pub(super) fn num(&self, v: &S<Num>, field: &str, want: Want) -> R<f64> {
+    pub(crate) fn num(&self, v: &S<Num>, field: &str, want: Want) -> R<f64> {
         let x = v.get_ref().0;
         if want.ok(x) {
             Ok(x)
@@ -229,7 +229,7 @@ impl<'a> Checker<'a> {
     }
 
     /// Finite numbers, optionally of a given length (`what` explains the length).
-    pub(super) fn vector(
+    pub(crate) fn vector(
         &self,
         v: &Vector,
         field: &str,
@@ -261,7 +261,7 @@ impl<'a> Checker<'a> {
 
     /// A vector or a matrix: `(None, values)` for a vector, `(Some((rows, cols)),
     /// row-major values)` for a matrix (no ragged rows, no mix of numbers and rows).
-    pub(super) fn vec_or_mat(&self, v: &VecOrMat, field: &str) -> R<(Shape, Vec<f64>)> {
+    pub(crate) fn vec_or_mat(&self, v: &VecOrMat, field: &str) -> R<(Shape, Vec<f64>)> {
         let items = v.get_ref();
         let rows = items
             .iter()
@@ -313,7 +313,7 @@ impl<'a> Checker<'a> {
 
     /// A rows×cols matrix of finite numbers, row-major. `cols = None` takes the first row's
     /// length; every row must match it (no ragged matrices).
-    pub(super) fn matrix(
+    pub(crate) fn matrix(
         &self,
         v: &Matrix,
         field: &str,
@@ -413,7 +413,7 @@ impl<'a> Checker<'a> {
     }
 
     /// The `model`/`mode`/`kind` selector of a sub-table, one of `choices`.
-    pub(super) fn choose<'r>(
+    pub(crate) fn choose<'r>(
         &self,
         sel: &'r Option<S<String>>,
         table: &Range<usize>,
@@ -446,7 +446,7 @@ impl<'a> Checker<'a> {
     }
 
     /// Rejects parameters a model does not take (the raw tables hold every model's).
-    pub(super) fn only(
+    pub(crate) fn only(
         &self,
         present: Present,
         allowed: &[&str],

@@ -52,39 +52,25 @@ pub struct PlantElement {
 }
 
 /// Builds [`Plant`] from the plant families' list (`cosync_core::for_each_plant_family!`):
-/// the older models' variants as written here, then one variant per registered family
-/// carrying that family's own wire form, and the conversions of those variants.
+/// one variant per registered family carrying that family's own wire form, and the
+/// conversions of those variants.
 macro_rules! wire_plant {
     ($($variant:ident = $name:literal => $ty:ty),* $(,)?) => {
         /// A built-in plant, tagged by `"model"`: [`m::Plant`].
         #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-        #[serde(tag = "model", rename_all = "kebab-case")]
+        #[serde(tag = "model")]
         pub enum Plant {
-            VanDerPol {
-                nu: f64,
-            },
-            Chua {
-                c1: f64,
-                c2: f64,
-                phi: Nonlinearity,
-            },
-            Lure {
-                a: Vec<f64>,
-                b: Vec<f64>,
-                c: Vec<f64>,
-                phi: Nonlinearity,
-                #[serde(default, skip_serializing_if = "Option::is_none")]
-                p: Option<Vec<f64>>,
-            },
             $(
                 #[serde(rename = $name)]
                 $variant(<$ty as Family>::Wire),
             )*
         }
 
-        fn family_to_wire(f: &Builtin) -> Plant {
-            match f {
-                $(Builtin::$variant(p) => Plant::$variant(p.to_wire()),)*
+        impl From<&m::Plant> for Plant {
+            fn from(p: &m::Plant) -> Self {
+                match p.builtin() {
+                    $(Builtin::$variant(p) => Plant::$variant(p.to_wire()),)*
+                }
             }
         }
 
@@ -92,13 +78,6 @@ macro_rules! wire_plant {
             type Error = InvalidConfig;
             fn try_from(p: Plant) -> Result<Self, InvalidConfig> {
                 Ok(match p {
-                    Plant::VanDerPol { nu } => Self::VanDerPol { nu },
-                    Plant::Chua { c1, c2, phi } => Self::Chua {
-                        c1,
-                        c2,
-                        phi: phi.try_into()?,
-                    },
-                    Plant::Lure { a, b, c, phi, p } => lure_from_wire(a, b, c, phi, p)?,
                     $(Plant::$variant(w) => {
                         Self::Family(Builtin::$variant(<$ty as Family>::from_wire(w)?))
                     })*
@@ -110,19 +89,8 @@ macro_rules! wire_plant {
 
 cosync_core::for_each_plant_family!(wire_plant);
 
-/// A Lur'e nonlinearity, tagged by `"kind"`: [`m::Nonlinearity`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum Nonlinearity {
-    Cubic {
-        c3: f64,
-        c1: f64,
-    },
-    PiecewiseLinear {
-        slopes: Vec<f64>,
-        breakpoints: Vec<f64>,
-    },
-}
+/// A Lur'e nonlinearity, tagged by `"kind"`: [`m::Nonlinearity`] (its families' wire form).
+pub use cosync_core::plants::phi::Wire as Nonlinearity;
 
 /// A node controller, tagged by `"law"`: [`el::NodeControl`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -376,42 +344,6 @@ impl From<&net::ElementConfig> for Element {
     }
 }
 
-impl From<&m::Plant> for Plant {
-    fn from(p: &m::Plant) -> Self {
-        match p {
-            m::Plant::VanDerPol { nu } => Self::VanDerPol { nu: *nu },
-            m::Plant::Chua { c1, c2, phi } => Self::Chua {
-                c1: *c1,
-                c2: *c2,
-                phi: phi.into(),
-            },
-            m::Plant::Lure { a, b, c, phi, p } => Self::Lure {
-                a: a.clone(),
-                b: b.clone(),
-                c: c.clone(),
-                phi: phi.into(),
-                p: p.clone(),
-            },
-            m::Plant::Family(f) => family_to_wire(f),
-        }
-    }
-}
-
-impl From<&m::Nonlinearity> for Nonlinearity {
-    fn from(n: &m::Nonlinearity) -> Self {
-        match n {
-            m::Nonlinearity::Cubic { c3, c1 } => Self::Cubic { c3: *c3, c1: *c1 },
-            m::Nonlinearity::PiecewiseLinear {
-                slopes,
-                breakpoints,
-            } => Self::PiecewiseLinear {
-                slopes: slopes.clone(),
-                breakpoints: breakpoints.clone(),
-            },
-        }
-    }
-}
-
 impl From<&el::NodeControl> for NodeControl {
     fn from(c: &el::NodeControl) -> Self {
         match c {
@@ -571,51 +503,6 @@ impl TryFrom<Element> for net::ElementConfig {
                 b: (x.b[0], x.b[1]),
             }),
             Element::Custom(c) => Self::Custom(c.try_into()?),
-        })
-    }
-}
-
-/// A Lur'e plant's matrices, checked against the dimensions they imply.
-fn lure_from_wire(
-    a: Vec<f64>,
-    b: Vec<f64>,
-    c: Vec<f64>,
-    phi: Nonlinearity,
-    p: Option<Vec<f64>>,
-) -> Result<m::Plant, InvalidConfig> {
-    // n from A (n×n), q from B (n×q); C is q×n (q = 1: vectors).
-    let n = a.len().isqrt();
-    length("plant.a", n * n, a.len())?;
-    let q = b.len().checked_div(n).map_or(0, |q| q.max(1));
-    length("plant.b", n * q, b.len())?;
-    length("plant.c", q * n, c.len())?;
-    if let Some(p) = &p {
-        length("plant.p", n * n, p.len())?;
-    }
-    Ok(m::Plant::Lure {
-        a,
-        b,
-        c,
-        phi: phi.try_into()?,
-        p,
-    })
-}
-
-impl TryFrom<Nonlinearity> for m::Nonlinearity {
-    type Error = InvalidConfig;
-    fn try_from(n: Nonlinearity) -> Result<Self, InvalidConfig> {
-        Ok(match n {
-            Nonlinearity::Cubic { c3, c1 } => Self::Cubic { c3, c1 },
-            Nonlinearity::PiecewiseLinear {
-                slopes,
-                breakpoints,
-            } => {
-                length("phi.slopes", breakpoints.len() + 1, slopes.len())?;
-                Self::PiecewiseLinear {
-                    slopes,
-                    breakpoints,
-                }
-            }
         })
     }
 }

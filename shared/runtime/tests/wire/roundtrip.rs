@@ -114,8 +114,8 @@ fn nonlinearity() -> impl Strategy<Value = Nonlinearity> {
 
 fn plant() -> impl Strategy<Value = Plant> {
     prop_oneof![
-        num().prop_map(|nu| Plant::VanDerPol { nu }),
-        (num(), num(), nonlinearity()).prop_map(|(c1, c2, phi)| Plant::Chua { c1, c2, phi }),
+        num().prop_map(Plant::van_der_pol),
+        (num(), num(), nonlinearity()).prop_map(|(c1, c2, phi)| Plant::chua(c1, c2, phi)),
         (1usize..4).prop_flat_map(|n| {
             (
                 nums(n * n),
@@ -124,7 +124,7 @@ fn plant() -> impl Strategy<Value = Plant> {
                 nonlinearity(),
                 prop::option::of(nums(n * n)),
             )
-                .prop_map(|(a, b, c, phi, p)| Plant::Lure { a, b, c, phi, p })
+                .prop_map(|(a, b, c, phi, p)| Plant::lure(a, b, c, phi, p))
         }),
     ]
 }
