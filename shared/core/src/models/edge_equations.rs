@@ -185,18 +185,8 @@ impl Names<'_> {
 
 /// Why `name` cannot be a state or parameter name of an equation edge.
 pub fn name_problem(name: &str) -> Option<String> {
-    let mut chars = name.chars();
-    let ident = chars
-        .next()
-        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if !ident {
-        return Some(format!(
-            "expected a name of letters, digits and `_` starting with a letter, found `{name}`"
-        ));
-    }
-    if expr::FUNCTIONS.contains(&name) {
-        return Some(format!("`{name}` is a function, so it cannot name a value"));
+    if let Some(why) = expr::identifier_problem(name) {
+        return Some(why);
     }
     let reserved = ["v", "t"].contains(&name)
         || name

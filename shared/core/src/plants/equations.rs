@@ -188,20 +188,42 @@ impl Names<'_> {
     }
 }
 
-/// Why `name` cannot be a state or parameter name (for a plant with q outputs).
-fn name_problem(name: &str, q: usize) -> Option<String> {
-    let mut chars = name.chars();
-    let ident = chars
-        .next()
-        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if !ident {
-        return Some(format!(
-            "expected a name of letters, digits and `_` starting with a letter, found `{name}`"
+/// `f` of an equation plant or edge: one expression per state, with its span.
+pub(crate) fn derivatives(
+    cx: &Cx<'_>,
+    f: &Option<S<Vec<S<String>>>>,
+    states: &[String],
+) -> Result<Vec<(String, std::ops::Range<usize>)>, TopologyError> {
+    let n = states.len();
+    let Some(f_raw) = f else {
+        return Err(cx.missing(
+            "f",
+            &format!("{n} expressions, the derivatives of {}", states.join(", ")),
+        ));
+    };
+    if f_raw.get_ref().len() != n {
+        return Err(cx.error(
+            &f_raw.span(),
+            cx.field("f"),
+            format!(
+                "expected {n} expression{} (one per state: {}), found {}",
+                if n == 1 { "" } else { "s" },
+                states.join(", "),
+                f_raw.get_ref().len()
+            ),
         ));
     }
-    if expr::FUNCTIONS.contains(&name) {
-        return Some(format!("`{name}` is a function, so it cannot name a value"));
+    Ok(f_raw
+        .get_ref()
+        .iter()
+        .map(|s| (s.get_ref().clone(), s.span()))
+        .collect())
+}
+
+/// Why `name` cannot be a state or parameter name (for a plant with q outputs).
+fn name_problem(name: &str, q: usize) -> Option<String> {
+    if let Some(why) = expr::identifier_problem(name) {
+        return Some(why);
     }
     let numbered = |base: &str| {
         name == base
@@ -309,29 +331,7 @@ impl Family for Equations {
             states.push(name.clone());
         }
         let n = states.len();
-        let Some(f_raw) = &raw.f else {
-            return Err(cx.missing(
-                "f",
-                &format!("{n} expressions, the derivatives of {}", states.join(", ")),
-            ));
-        };
-        if f_raw.get_ref().len() != n {
-            return Err(cx.error(
-                &f_raw.span(),
-                cx.field("f"),
-                format!(
-                    "expected {n} expression{} (one per state: {}), found {}",
-                    if n == 1 { "" } else { "s" },
-                    states.join(", "),
-                    f_raw.get_ref().len()
-                ),
-            ));
-        }
-        let f_items: Vec<(String, std::ops::Range<usize>)> = f_raw
-            .get_ref()
-            .iter()
-            .map(|s| (s.get_ref().clone(), s.span()))
-            .collect();
+        let f_items = derivatives(cx, &raw.f, &states)?;
         let sigma = match &raw.sigma {
             Some(v) => Some(cx.number(&Some(v.clone()), "sigma", Bound::Finite, 0.0)?),
             None => None,

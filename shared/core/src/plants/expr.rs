@@ -39,6 +39,25 @@ pub enum Func {
 /// The function names, in the order messages list them.
 pub const FUNCTIONS: &[&str] = &["sin", "cos", "tan", "exp", "log", "sqrt", "abs", "tanh"];
 
+/// Why `name` cannot name a value of an equation plant or edge in general: it is not an
+/// identifier, or it is a function's name (each adds its own reserved names).
+pub fn identifier_problem(name: &str) -> Option<String> {
+    let mut chars = name.chars();
+    let ident = chars
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !ident {
+        return Some(format!(
+            "expected a name of letters, digits and `_` starting with a letter, found `{name}`"
+        ));
+    }
+    if FUNCTIONS.contains(&name) {
+        return Some(format!("`{name}` is a function, so it cannot name a value"));
+    }
+    None
+}
+
 impl Func {
     fn named(name: &str) -> Option<Self> {
         Some(match name {

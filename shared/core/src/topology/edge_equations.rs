@@ -8,6 +8,7 @@ use super::validate::{Checker, R, Want, join};
 use crate::models::edge_equations::{EdgePart, name_problem};
 use crate::models::{DynamicEdge, EdgeDynamics, EdgeEquations};
 use crate::plants::Cx;
+use crate::plants::equations::derivatives;
 use std::collections::BTreeMap;
 use std::ops::Range;
 
@@ -93,29 +94,7 @@ impl Checker<'_> {
             states.push(name.clone());
         }
         let n = states.len();
-        let Some(f_raw) = &d.f else {
-            return Err(cx.missing(
-                "f",
-                &format!("{n} expressions, the derivatives of {}", states.join(", ")),
-            ));
-        };
-        if f_raw.get_ref().len() != n {
-            return Err(cx.error(
-                &f_raw.span(),
-                cx.field("f"),
-                format!(
-                    "expected {n} expression{} (one per state: {}), found {}",
-                    if n == 1 { "" } else { "s" },
-                    states.join(", "),
-                    f_raw.get_ref().len()
-                ),
-            ));
-        }
-        let f_items: Vec<(String, Range<usize>)> = f_raw
-            .get_ref()
-            .iter()
-            .map(|s| (s.get_ref().clone(), s.span()))
-            .collect();
+        let f_items = derivatives(&cx, &d.f, &states)?;
         let one_v = matches!(d.v.as_ref().map(|v| v.get_ref()), Some(RawNames::One(_)));
         let eq = EdgeEquations::build(
             states,
