@@ -15,6 +15,7 @@ pub mod clock;
 pub mod element;
 pub mod event;
 pub mod exit;
+pub(crate) mod exosystems;
 pub mod graph;
 pub mod method;
 pub mod models;

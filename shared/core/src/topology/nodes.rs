@@ -3,11 +3,13 @@
 use super::draw::{STREAM_EXOSYSTEM, STREAM_NODE_CONTROLLER};
 use super::raw::*;
 use super::spec::*;
-use super::validate::{Checker, R, Want, controller_mode, join, show};
+use super::validate::{Checker, R, Want, controller_mode, join};
+use crate::exosystems;
 use crate::graph::Graph;
 use crate::models::Exosystem;
 
-const EXO_MODELS: &[&str] = &["constant", "harmonic", "linear", "none"];
+/// The exosystem model that means no exosystem (listed after the families).
+const NO_EXOSYSTEM: &str = "none";
 const NODE_MODES: &[&str] = &[
     "full",
     "adaptive",
@@ -169,125 +171,35 @@ impl Checker<'_> {
 
     fn exosystem(&self, src: &Src<'_, RawExosystem>, node: &NodeCtx) -> R<Option<ExosystemSpec>> {
         let (e, prefix, table) = (src.raw.get_ref(), src.path.as_str(), src.raw.span());
+        let models: Vec<&str> = exosystems::FAMILIES
+            .iter()
+            .map(|f| f.model)
+            .chain([NO_EXOSYSTEM])
+            .collect();
         let model = self.choose(
             &e.model,
             &table,
             prefix,
             "model",
             "exosystem model",
-            EXO_MODELS,
+            &models,
         )?;
         let what = format!("exosystem model `{model}`");
         let f = |key: &str| join(prefix, key);
-        let exo = match model {
-            "none" => {
-                self.only(e.present(), &[], prefix, &what)?;
-                return Ok(None);
-            }
-            "constant" => {
-                // `channel` exists only with q > 1 (so q = 1 messages are as they were).
-                let allowed: &[&str] = if node.q > 1 {
-                    &["w0", "channel"]
-                } else {
-                    &["w0"]
-                };
-                self.only(e.present(), allowed, prefix, &what)?;
-                let channel = self.exo_channel(e, &table, prefix, &what, node)?;
-                Exosystem::constant().on_channel(node.q, channel)
-            }
-            "harmonic" => {
-                let allowed: &[&str] = if node.q > 1 {
-                    &["omega", "w0", "channel"]
-                } else {
-                    &["omega", "w0"]
-                };
-                self.only(e.present(), allowed, prefix, &what)?;
-                let channel = self.exo_channel(e, &table, prefix, &what, node)?;
-                let Some(omega) = &e.omega else {
-                    return Err(self.missing(
-                        &table,
-                        f("omega"),
-                        "omega",
-                        "the frequency, a finite number != 0",
-                    ));
-                };
-                Exosystem::harmonic(self.num(omega, &f("omega"), Want::NonZero)?)
-                    .on_channel(node.q, channel)
-            }
-            _ => {
-                self.only(e.present(), &["s", "r", "w0"], prefix, &what)?;
-                let Some(r_raw) = &e.r else {
-                    return Err(self.missing(&table, f("r"), "r", "the output row R, m numbers"));
-                };
-                // `r`: a row (q = 1) or a q×m matrix (paper: R_i ∈ ℝ^{q×m_i}).
-                let (r_shape, r) = self.vec_or_mat(r_raw, &f("r"))?;
-                let m = match r_shape {
-                    None if node.q > 1 => {
-                        return Err(self.err(
-                            &r_raw.span(),
-                            f("r"),
-                            format!(
-                                "expected a {}×m matrix (q = {}, the plant's output dimension), found a vector",
-                                node.q, node.q
-                            ),
-                        ));
-                    }
-                    None => r.len(),
-                    Some((rows, _)) if rows != node.q => {
-                        return Err(self.err(
-                            &r_raw.span(),
-                            f("r"),
-                            format!(
-                                "expected {} row{} (q = {}, the plant's output dimension), found {rows}",
-                                node.q,
-                                if node.q == 1 { "" } else { "s" },
-                                node.q
-                            ),
-                        ));
-                    }
-                    Some((_, cols)) => cols,
-                };
-                if m == 0 {
-                    return Err(self.err(
-                        &r_raw.span(),
-                        f("r"),
-                        "expected at least one number (m >= 1), found 0",
-                    ));
-                }
-                let Some(s_raw) = &e.s else {
-                    return Err(self.missing(
-                        &table,
-                        f("s"),
-                        "s",
-                        &format!("the {m}×{m} matrix S"),
-                    ));
-                };
-                let (_, s) = self.matrix(
-                    s_raw,
-                    &f("s"),
-                    m,
-                    Some(m),
-                    &format!("m = {m}, the length of `r`"),
-                )?;
-                // Dissipativity is scale invariant; scaling keeps S + Sᵀ finite.
-                let scale = s.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-                if scale > 0.0 {
-                    let scaled =
-                        Exosystem::linear_q(m, s.iter().map(|v| v / scale).collect(), r.clone());
-                    if !scaled.is_dissipative() {
-                        return Err(self.err(
-                            &s_raw.span(),
-                            f("s"),
-                            format!(
-                                "S + Sᵀ must be negative semidefinite (largest eigenvalue of the symmetric part is {})",
-                                show(scaled.dissipation_margin() * scale)
-                            ),
-                        ));
-                    }
-                }
-                Exosystem::linear_q(m, s, r)
-            }
+        let Some(family) = exosystems::FAMILIES.iter().find(|f| f.model == model) else {
+            // `none`: no exosystem.
+            self.only(e.present(), &[], prefix, &what)?;
+            return Ok(None);
         };
+        self.only(e.present(), (family.keys)(node.q), prefix, &what)?;
+        let cx = exosystems::Cx {
+            checker: self,
+            prefix,
+            table: table.clone(),
+            q: node.q,
+            what: &what,
+        };
+        let exo = (family.check)(e, &cx)?;
         let Some(w0) = &e.w0 else {
             return Err(self.missing(
                 &table,
@@ -308,40 +220,6 @@ impl Checker<'_> {
             node.id,
         )?;
         Ok(Some(ExosystemSpec { model: exo, w0 }))
-    }
-
-    /// The 0-based channel a `constant`/`harmonic` exosystem disturbs: `channel` (1..=q), or
-    /// channel 1 when q = 1. With q > 1 it must be given.
-    fn exo_channel(
-        &self,
-        e: &RawExosystem,
-        table: &std::ops::Range<usize>,
-        prefix: &str,
-        what: &str,
-        node: &NodeCtx,
-    ) -> R<usize> {
-        let q = node.q;
-        match &e.channel {
-            Some(c) => {
-                let v = self.int(
-                    c,
-                    &join(prefix, "channel"),
-                    1,
-                    q as i64,
-                    &format!("an output channel in 1..={q} (the plant has q = {q})"),
-                )?;
-                Ok(v as usize - 1)
-            }
-            None if q == 1 => Ok(0),
-            None => Err(self.missing(
-                table,
-                join(prefix, "channel"),
-                "channel",
-                &format!(
-                    "the output channel in 1..={q} that {what} disturbs (the plant has q = {q} outputs; or use model `linear` with a {q}×m matrix `r`)"
-                ),
-            )),
-        }
     }
 
     fn node_controller(

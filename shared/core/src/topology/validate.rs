@@ -205,7 +205,7 @@ impl<'a> Checker<'a> {
     }
 
     /// An integer in `lo..=hi`; `expected` describes the range for the message.
-    pub(super) fn int(&self, v: &S<Int>, field: &str, lo: i64, hi: i64, expected: &str) -> R<i64> {
+    pub(crate) fn int(&self, v: &S<Int>, field: &str, lo: i64, hi: i64, expected: &str) -> R<i64> {
         let x = v.get_ref().0;
         if (lo..=hi).contains(&x) {
             Ok(x)
