@@ -37,7 +37,7 @@ use cosync_runtime::barrier::BarrierHost;
 use cosync_runtime::plane::RoundWait;
 use cosync_runtime::plane::{ControlHost, DataPlane, DataPlaneKind, Publish, Take};
 use cosync_runtime::protocol::{self, AgentConfig, Hello, HelloError, PROTOCOL_VERSION};
-use cosync_runtime::transport::{Transport, TransportError};
+use cosync_runtime::transport::{Blackboard, Transport, TransportError};
 
 use crate::error::Outcome;
 use crate::rundir::RunDir;
@@ -718,160 +718,210 @@ fn drive(
             record_len: if i == 0 { record_len } else { 1 },
         })
         .collect();
-    let mut starts =
-        protocol::start_lines_wired(&wiring, &sched, script.method, DataPlaneKind::PubSub);
+    // The plane a run would use with this agent: the blackboard when its hello offers it.
+    let plane = protocol::agreed_plane(DataPlaneKind::Blackboard, std::slice::from_ref(&hello));
+    let starts = protocol::start_lines_wired(&wiring, &sched, script.method, plane);
     let ipc = CheckError::OwnPorts;
-    let transport = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
-    cosync_runtime::transport::restrict_permissions(&dir.location)
-        .map_err(CheckError::Permissions)?;
-    let agent_out = transport
-        .subscriber(&starts.lines[0].output, script.agent_name())
-        .map_err(ipc)?;
-    let record_in = transport
-        .subscriber(&starts.records, "records")
-        .map_err(ipc)?;
-    let fakes = [
-        transport
-            .publisher(&starts.lines[1].output, 1)
-            .map_err(ipc)?,
-        transport
-            .publisher(&starts.lines[2].output, 2)
-            .map_err(ipc)?,
-    ];
-    let start = starts.lines.swap_remove(0);
-    send(agent, &start.to_line())?;
-    agent.stdin = None;
-    wait(barrier, agent, timeout, "setup (connecting its services)")?;
-
-    // The scripted sources publish every stage's inputs one stage ahead.
-    let stages = script.stages();
-    let mut published = 0;
-    let mut publish_upto = |i: usize| -> Result<(), CheckError> {
-        while published <= i.min(stages.len() - 1) {
-            let (k, s) = stages[published];
-            for (port, fake) in fakes.iter().enumerate() {
-                fake.publish(k, s, &[script.input(port, k, s, perturb)])
-                    .map_err(ipc)?;
-            }
-            published += 1;
+    let run = Exchange {
+        script,
+        perturb,
+        dir,
+        hello: &hello,
+        plan,
+        rounds,
+        record_len,
+    };
+    match plane {
+        DataPlaneKind::Blackboard => {
+            let node = Blackboard::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
+            run.stages_on(node, starts, barrier, agent)
         }
-        Ok(())
-    };
-    let mut seen = Seen {
-        hello: hello.clone(),
-        plan: plan.clone(),
-        outputs: Vec::new(),
-        records: Vec::new(),
-    };
-    let mut buf = vec![0.0; 1];
-    let take_output = |k: u64, s: u32, seen: &mut Seen, buf: &mut Vec<f64>| {
-        agent_out.take(k, s, buf, RECEIVE_PATIENCE).map_err(|e| {
-            CheckError::Stages(match e {
-                TransportError::Missing { .. } => StagesError::Missing {
-                    step: k,
-                    stage: s,
-                    plan: plan.clone(),
-                },
-                TransportError::WrongTag {
-                    got_run,
-                    got_step,
-                    got_stage,
-                    ..
-                } if got_run == dir.id => StagesError::WrongTag {
-                    got_step,
-                    got_stage,
-                    step: k,
-                    stage: s,
-                },
-                other => StagesError::Transport(other),
-            })
-        })?;
-        seen.outputs.push((k, s, buf.clone()));
-        Ok::<(), CheckError>(())
-    };
-
-    publish_upto(1)?;
-    let clock = Clock::new(script.method, script.steps, rounds, H);
-    let level0 = plan.level == 0;
-    let (prime, wake) = clock.prime();
-    barrier.send(prime, wake, u32::from(level0));
-    if level0 {
-        wait(barrier, agent, timeout, "step 0 (priming its outputs)")?;
-        take_output(0, 1, &mut seen, &mut buf)?;
+        DataPlaneKind::PubSub => {
+            let node = Transport::new(&dir.location, "check-agent", dir.id).map_err(ipc)?;
+            run.stages_on(node, starts, barrier, agent)
+        }
     }
-    let wake = plan.wake_rounds();
-    let mut record = Vec::new();
-    let mut stage_index = 0;
-    for round in clock.rounds() {
-        let st = round.stage;
-        let (k, s, r) = (st.step, st.stage, round.round);
-        if r == 1 {
-            stage_index += 1;
-            publish_upto(stage_index)?;
-        }
-        let woken = wake.contains(&(r as usize));
-        barrier.send(round.command(), round.wake(), u32::from(woken));
-        if woken {
-            wait(
-                barrier,
-                agent,
-                timeout,
-                &format!(
-                    "step {k}, stage {s}, round {r} (t = {})",
-                    cosync_core::record::human_time(st.t)
-                ),
-            )?;
-            if plan.output_round == Some(r as usize) {
-                take_output(k, s, &mut seen, &mut buf)?;
+}
+
+/// What the stage exchange with the agent needs from the handshake.
+struct Exchange<'a> {
+    script: &'a Script,
+    perturb: Option<usize>,
+    dir: &'a RunDir,
+    hello: &'a Hello,
+    plan: Plan,
+    rounds: u32,
+    record_len: usize,
+}
+
+impl Exchange<'_> {
+    /// Plays the two scripted sources and the coordinator for the agent on the data plane `node`,
+    /// the same generic seam a run's participants use: the sources' outputs exist before the
+    /// agent connects (it opens them during setup), the agent's output and records are opened
+    /// once it has created them.
+    fn stages_on<D: DataPlane>(
+        self,
+        node: D,
+        mut starts: protocol::StartLines,
+        barrier: &mut BarrierHost,
+        agent: &mut Agent,
+    ) -> Result<Seen, CheckError> {
+        let Exchange {
+            script,
+            perturb,
+            dir,
+            hello,
+            plan,
+            rounds,
+            record_len,
+        } = self;
+        let timeout = script.timeout;
+        let ipc = CheckError::OwnPorts;
+        cosync_runtime::transport::restrict_permissions(&dir.location)
+            .map_err(CheckError::Permissions)?;
+        let fakes = [
+            node.publisher(&starts.lines[1].output, 1).map_err(ipc)?,
+            node.publisher(&starts.lines[2].output, 2).map_err(ipc)?,
+        ];
+        let start = starts.lines.swap_remove(0);
+        send(agent, &start.to_line())?;
+        agent.stdin = None;
+        wait(barrier, agent, timeout, "setup (connecting its services)")?;
+        let agent_out = node
+            .subscriber(&start.output, script.agent_name())
+            .map_err(ipc)?;
+        let record_in = node.record_subscriber(&starts.records).map_err(ipc)?;
+
+        // The scripted sources publish every stage's inputs one stage ahead.
+        let stages = script.stages();
+        let mut published = 0;
+        let mut publish_upto = |i: usize| -> Result<(), CheckError> {
+            while published <= i.min(stages.len() - 1) {
+                let (k, s) = stages[published];
+                for (port, fake) in fakes.iter().enumerate() {
+                    fake.publish(k, s, &[script.input(port, k, s, perturb)])
+                        .map_err(ipc)?;
+                }
+                published += 1;
             }
-            if level0
-                && plan.derivative_round == r as usize
-                && let Some(next) = clock.next_stage(&st)
-            {
-                take_output(next.step, next.stage, &mut seen, &mut buf)?;
+            Ok(())
+        };
+        let mut seen = Seen {
+            hello: hello.clone(),
+            plan: plan.clone(),
+            outputs: Vec::new(),
+            records: Vec::new(),
+        };
+        let mut buf = vec![0.0; 1];
+        let take_output = |k: u64, s: u32, seen: &mut Seen, buf: &mut Vec<f64>| {
+            agent_out.take(k, s, buf, RECEIVE_PATIENCE).map_err(|e| {
+                CheckError::Stages(match e {
+                    TransportError::Missing { .. } => StagesError::Missing {
+                        step: k,
+                        stage: s,
+                        plan: plan.clone(),
+                    },
+                    TransportError::WrongTag {
+                        got_run,
+                        got_step,
+                        got_stage,
+                        ..
+                    } if got_run == dir.id => StagesError::WrongTag {
+                        got_step,
+                        got_stage,
+                        step: k,
+                        stage: s,
+                    },
+                    other => StagesError::Transport(other),
+                })
+            })?;
+            seen.outputs.push((k, s, buf.clone()));
+            Ok::<(), CheckError>(())
+        };
+
+        publish_upto(1)?;
+        let clock = Clock::new(script.method, script.steps, rounds, H);
+        let level0 = plan.level == 0;
+        let (prime, wake) = clock.prime();
+        barrier.send(prime, wake, u32::from(level0));
+        if level0 {
+            wait(barrier, agent, timeout, "step 0 (priming its outputs)")?;
+            take_output(0, 1, &mut seen, &mut buf)?;
+        }
+        let wake = plan.wake_rounds();
+        let mut record = Vec::new();
+        let mut stage_index = 0;
+        for round in clock.rounds() {
+            let st = round.stage;
+            let (k, s, r) = (st.step, st.stage, round.round);
+            if r == 1 {
+                stage_index += 1;
+                publish_upto(stage_index)?;
+            }
+            let woken = wake.contains(&(r as usize));
+            barrier.send(round.command(), round.wake(), u32::from(woken));
+            if woken {
+                wait(
+                    barrier,
+                    agent,
+                    timeout,
+                    &format!(
+                        "step {k}, stage {s}, round {r} (t = {})",
+                        cosync_core::record::human_time(st.t)
+                    ),
+                )?;
+                if plan.output_round == Some(r as usize) {
+                    take_output(k, s, &mut seen, &mut buf)?;
+                }
+                if level0
+                    && plan.derivative_round == r as usize
+                    && let Some(next) = clock.next_stage(&st)
+                {
+                    take_output(next.step, next.stage, &mut seen, &mut buf)?;
+                }
+            }
+            if s == 1 && round.last_of_stage {
+                let head = record_in
+                    .take_any(&mut record, RECEIVE_PATIENCE)
+                    .map_err(|e| CheckError::Records(RecordsError::Transport(e)))?
+                    .ok_or(CheckError::Records(RecordsError::NoRecord(k)))?;
+                if head.run != dir.id || head.step != k || head.stage != 1 || head.source != 0 {
+                    return Err(CheckError::Records(RecordsError::Tag {
+                        k,
+                        step: head.step,
+                        stage: head.stage,
+                        source_index: head.source,
+                    }));
+                }
+                if record.len() != record_len {
+                    return Err(CheckError::Records(RecordsError::Length {
+                        k,
+                        len: record.len(),
+                        expected: record_len,
+                    }));
+                }
+                seen.records.push((k, record.clone()));
             }
         }
-        if s == 1 && round.last_of_stage {
-            let head = record_in
-                .take_any(&mut record, RECEIVE_PATIENCE)
-                .map_err(|e| CheckError::Records(RecordsError::Transport(e)))?
-                .ok_or(CheckError::Records(RecordsError::NoRecord(k)))?;
-            if head.run != dir.id || head.step != k || head.stage != 1 || head.source != 0 {
-                return Err(CheckError::Records(RecordsError::Tag {
-                    k,
-                    step: head.step,
-                    stage: head.stage,
-                    source_index: head.source,
+        barrier.send(clock.exit(), Wake::Everyone, 1);
+        wait(barrier, agent, timeout, "exit")?;
+        drop((agent_out, record_in, fakes, node));
+        match agent.exit_status(timeout) {
+            Some(s) if s == "exited with code 0" => {}
+            Some(s) => {
+                return Err(CheckError::Exit(ExitError::Then {
+                    status: s,
+                    stderr: agent.stderr_tail(),
                 }));
             }
-            if record.len() != record_len {
-                return Err(CheckError::Records(RecordsError::Length {
-                    k,
-                    len: record.len(),
-                    expected: record_len,
-                }));
+            None => {
+                return Err(CheckError::Exit(ExitError::StillRunning(
+                    timeout.as_secs_f64(),
+                )));
             }
-            seen.records.push((k, record.clone()));
         }
+        Ok(seen)
     }
-    barrier.send(clock.exit(), Wake::Everyone, 1);
-    wait(barrier, agent, timeout, "exit")?;
-    drop((agent_out, record_in, fakes, transport));
-    match agent.exit_status(timeout) {
-        Some(s) if s == "exited with code 0" => {}
-        Some(s) => {
-            return Err(CheckError::Exit(ExitError::Then {
-                status: s,
-                stderr: agent.stderr_tail(),
-            }));
-        }
-        None => {
-            return Err(CheckError::Exit(ExitError::StillRunning(
-                timeout.as_secs_f64(),
-            )));
-        }
-    }
-    Ok(seen)
 }
 
 fn fmt_list(v: &[String]) -> String {

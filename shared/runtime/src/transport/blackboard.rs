@@ -46,6 +46,14 @@ pub struct Blackboard {
 }
 
 impl Blackboard {
+    /// A node that reads participants' boards without being one (`check-agent`), as
+    /// [`Transport::new`].
+    pub fn new(location: &RunLocation, node_name: &str, run: u64) -> Result<Self, DataError> {
+        Ok(Self {
+            transport: Transport::new(location, node_name, run)?,
+        })
+    }
+
     /// A participant's node (as [`Transport::participant`]).
     pub fn participant(
         location: &RunLocation,
