@@ -535,27 +535,9 @@ fn fmu_check_reads_the_model_descriptions_and_check_fmu_evaluates() {
 #[test]
 #[ignore = "needs Python with fmpy: run by .ci/run's second pass"]
 fn needs_python_fmpy_validates_the_fmus_and_agrees_with_the_open_loop_run() {
-    fmus();
-    let py = std::env::var_os("COSYNC_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("target/venv-cosync/bin/python"));
     let tmp = tempfile::tempdir().unwrap();
     let csv = tmp.path().join("fmpy.csv");
-    let out = std::process::Command::new(&py)
-        .arg(repo().join("tests/fmus/fmpy_check.py"))
-        .arg(fmus())
-        .arg(&csv)
-        .output()
-        .unwrap_or_else(|e| {
-            panic!(
-                "cannot run {}: {e} (pip install fmpy into it, or run .ci/run)",
-                py.display()
-            )
-        });
-    let said =
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "FMPy check failed:\n{said}");
-    assert_eq!(said.matches(": 0 problem(s)").count(), 5, "{said}");
+    fmpy_check(&csv, false);
     let topo = one_node(
         tmp.path(),
         "open-loop",
@@ -597,6 +579,33 @@ fn needs_python_fmpy_validates_the_fmus_and_agrees_with_the_open_loop_run() {
         worst = worst.max((a[y] - b[1]).abs()).max((a[y] - b[2]).abs());
     }
     assert!(worst < 1e-7, "cosync vs FMPy: largest |Δy| {worst:e}");
+}
+
+/// Runs tests/fmus/fmpy_check.py (FMPy validates the test FMUs, the vdp ones or with `events`
+/// the time-event ones, and writes its CVode run to `csv`); panics with its output if it fails.
+pub(crate) fn fmpy_check(csv: &Path, events: bool) {
+    fmus();
+    let py = std::env::var_os("COSYNC_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target/venv-cosync/bin/python"));
+    let mut cmd = std::process::Command::new(&py);
+    cmd.arg(repo().join("tests/fmus/fmpy_check.py"))
+        .arg(fmus())
+        .arg(csv);
+    if events {
+        cmd.arg("--events");
+    }
+    let out = cmd.output().unwrap_or_else(|e| {
+        panic!(
+            "cannot run {}: {e} (pip install fmpy into it, or run .ci/run)",
+            py.display()
+        )
+    });
+    let said =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "FMPy check failed:\n{said}");
+    let checked = if events { 2 } else { 5 };
+    assert_eq!(said.matches(": 0 problem(s)").count(), checked, "{said}");
 }
 
 #[test]

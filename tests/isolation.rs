@@ -624,6 +624,7 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
             .collect(),
         records: spec("records", hello.states.len() + 1 + hello.signals.len()),
         data_plane: cosync_runtime::plane::DataPlaneKind::PubSub,
+        events: false,
     };
     // The agent may already be gone by now; then this write fails, which is fine.
     let _ = writeln!(stdin, "{}", start.to_line());

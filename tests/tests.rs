@@ -18,6 +18,8 @@ mod faults;
 mod first_run;
 #[cfg(feature = "fmi")]
 mod fmu;
+#[cfg(feature = "fmi")]
+mod fmu_events;
 mod graphs;
 mod hostile;
 mod huge;

@@ -34,6 +34,7 @@ struct Board {
     stop: bool,
     /// Adaptive runs: each member's last error report, and the decision they read.
     reports: Vec<f64>,
+    next_events: Vec<Option<f64>>,
     decision: Option<Decision>,
 }
 
@@ -95,6 +96,14 @@ impl ControlPlane for Member {
         board.reports[self.index] = part;
     }
 
+    fn report_event(&self, next: Option<f64>) {
+        let mut board = self.control.0.0.lock().unwrap();
+        if board.next_events.len() <= self.index {
+            board.next_events.resize(self.index + 1, None);
+        }
+        board.next_events[self.index] = next;
+    }
+
     fn decision(&self) -> Decision {
         self.control
             .0
@@ -115,6 +124,13 @@ impl ControlHost for Control {
         let board = self.0.0.lock().unwrap();
         for (k, o) in out.iter_mut().enumerate() {
             *o = board.reports.get(k).copied().unwrap_or(0.0);
+        }
+    }
+
+    fn next_events(&self, out: &mut [Option<f64>]) {
+        let board = self.0.0.lock().unwrap();
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = board.next_events.get(k).copied().flatten();
         }
     }
 

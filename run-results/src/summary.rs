@@ -125,6 +125,17 @@ pub struct End {
     /// An adaptive run's steps: accepted, rejected, the smallest and largest accepted h.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveSteps>,
+    /// The event modes the run went through (an FMU's time events), in time order: when and
+    /// which participant (absent when there were none).
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub element_events: Vec<ElementEvent>,
+}
+
+/// One element's event mode (summary.json's `element_events[]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ElementEvent {
+    pub t: f64,
+    pub participant: String,
 }
 
 /// The steps of an adaptive run (summary.json's `adaptive`).
@@ -353,6 +364,11 @@ fn clean_times(summary: &mut Value, h: f64) {
     for place in ["failed_at", "interrupted_at"] {
         clean(summary.get_mut(place).and_then(|p| p.get_mut("t")), h);
     }
+    if let Some(Value::Array(events)) = summary.get_mut("element_events") {
+        for e in events {
+            clean(e.get_mut("t"), h);
+        }
+    }
     if let Some(Value::Array(events)) = summary.get_mut("events") {
         for e in events {
             clean(e.get_mut("t"), h);
@@ -492,6 +508,7 @@ mod tests {
             t_completed: 0.0,
             hosts: None,
             adaptive: None,
+            element_events: Vec::new(),
         });
         let v: Value = serde_json::from_str(&s.text().unwrap()).unwrap();
         let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();

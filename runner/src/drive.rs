@@ -303,6 +303,11 @@ pub enum Refusal {
         "{who} speaks protocol 1 only, which has no step-size control: it cannot run method \"{method}\" (use a fixed-step method, or an agent built on this cosync's SDK)"
     )]
     NotAdaptive { who: String, method: &'static str },
+    /// A participant with events (an FMU with time events) in a run it cannot take part in.
+    #[error(
+        "{who} has events (an FMU with time events), which cannot run with {what}; expected a run without it, or `events = \"ignore\"` on the FMU plant"
+    )]
+    EventsWith { who: String, what: &'static str },
 }
 
 impl DriveError {
@@ -357,6 +362,8 @@ struct Run<'a, C: ControlHost> {
     child_of: Vec<usize>,
     /// The participants of each child, ascending.
     members: Vec<Vec<usize>>,
+    /// A participant's hello said it has events: the run steps attempt by attempt.
+    events: bool,
 }
 
 /// Runs `network` across processes, writing every record to `sink`.
@@ -435,6 +442,7 @@ pub fn run_probed<P: StageProbe>(
         setup_s: None,
         child_of: Vec::new(),
         members: Vec::new(),
+        events: false,
     };
     let location = run.dir.location.clone();
     let data = Iceoryx2Host {
@@ -850,6 +858,25 @@ impl<C: ControlHost> Run<'_, C> {
             }
             hellos.push(hello);
         }
+        if let Some(i) = hellos.iter().position(|h| h.events) {
+            let what = if self.opts.events.iter().any(|e| !e.is_empty()) {
+                Some("scheduled events ([[event]])")
+            } else if self.opts.first_step > 0 {
+                Some("a resume from a checkpoint")
+            } else if self.opts.remote.iter().any(Option::is_some) {
+                // The relay carries no error or event reports.
+                Some("participants on other hosts")
+            } else {
+                None
+            };
+            if let Some(what) = what {
+                return Err(DriveError::Refused(Refusal::EventsWith {
+                    who: self.describe(i),
+                    what,
+                }));
+            }
+            self.events = true;
+        }
         let ft: Vec<Vec<bool>> = hellos.iter().map(|h| h.feedthrough.clone()).collect();
         let sched = cosync_core::network::schedule(&self.network.participants, &ft)
             .map_err(|e| failed(e.to_string(), 0))?;
@@ -1071,7 +1098,7 @@ impl<C: ControlHost> Run<'_, C> {
         };
         tracing::debug!("setup {setup_s:.3} s: {setup_phases:?}");
         self.setup_s = Some(setup_s);
-        let (stepped, exit) = if self.params.method.is_adaptive() {
+        let (stepped, exit) = if self.params.method.is_adaptive() || self.events {
             self.attempt_loop(&sched, &mut drain, &layout, sink, probe)?
         } else {
             let stepped = self.step_loop(&clock, &sched, &mut drain, &layout, sink, probe)?;

@@ -76,6 +76,7 @@ fn builtin_hellos(network: &cosync_core::network::Network) -> Vec<cosync_runtime
                 x0: p.x0.clone(),
                 sigma: e.sigma(),
                 data_planes: vec![cosync_runtime::plane::DataPlaneKind::Blackboard],
+                events: false,
             }
         })
         .collect()

@@ -327,6 +327,7 @@ impl Server {
                     }
                     sink.record(step, t, &values).map_err(RunError::Sink)?;
                 }
+                Ok(Reply::Event { t, participant }) => sink.element_event(t, participant),
                 Ok(Reply::End(end)) => return end.into_result(),
                 _ => {
                     return Err(RunError::Process(format!(

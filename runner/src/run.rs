@@ -64,6 +64,8 @@ struct Flushing<'a> {
     recorded: Option<Recorded>,
     /// An adaptive run's step counters, told after its last row.
     adaptive: Option<crate::summary::AdaptiveSteps>,
+    /// The elements' event modes: time and participant index.
+    element_events: Vec<(f64, usize)>,
 }
 
 impl Flushing<'_> {
@@ -125,6 +127,10 @@ impl RecordSink for Flushing<'_> {
 
     fn step_stats(&mut self, stats: &cosync_core::step_control::StepStats) {
         self.adaptive = Some(stats.into());
+    }
+
+    fn element_event(&mut self, t: f64, participant: usize) {
+        self.element_events.push((t, participant));
     }
 }
 
@@ -467,8 +473,24 @@ fn reference_ending(
     match result {
         Ok(k) => Ok(Ending::new(Status::Completed, k)),
         Err(
-            e @ (RunError::CustomAgent { .. } | RunError::Loop(_) | RunError::AdaptiveWith { .. }),
+            e @ (RunError::CustomAgent { .. }
+            | RunError::Loop(_)
+            | RunError::AdaptiveWith { .. }
+            | RunError::EventsWith { .. }),
         ) => Err(e),
+        Err(
+            ref e @ RunError::Event {
+                ref participant, ..
+            },
+        ) => {
+            let (k, t) = last_step.unwrap_or((0, 0.0));
+            Ok(Ending::failed(
+                e.to_string(),
+                k,
+                Some(participant.clone()),
+                Some(Place::step(k, t)),
+            ))
+        }
         Err(RunError::Interrupted { step }) => Ok(Ending::new(Status::Interrupted, step)),
         Err(
             ref e @ RunError::NonFinite {
@@ -722,6 +744,7 @@ fn final_summary(
             t_completed: ending.steps_done as f64 * h,
             hosts: None,
             adaptive: None,
+            element_events: Vec::new(),
         }),
         ..running
     }
@@ -850,6 +873,7 @@ pub fn run(
         observer,
         recorded: options.keep_trajectory.then(Recorded::default),
         adaptive: None,
+        element_events: Vec::new(),
     };
     let executed = execute(&mut plan, options, &mut sink);
     let recorded = sink.recorded.take();
@@ -865,6 +889,13 @@ pub fn run(
     let wall_s = started.elapsed().as_secs_f64();
     let last_step = sink.last_step;
     let adaptive = sink.adaptive;
+    let element_events: Vec<crate::summary::ElementEvent> = (sink.element_events.iter())
+        .map(|&(t, p)| crate::summary::ElementEvent {
+            t,
+            participant: (plan.network.participants.get(p))
+                .map_or_else(|| format!("participant {p}"), |q| q.name.clone()),
+        })
+        .collect();
     let sync = trajectory.sync();
     let ending = settle(ending, sync, trajectory.write_error(), last_step);
     let mut late_errors = Vec::new();
@@ -899,6 +930,7 @@ pub fn run(
         let first = plan.resume.as_ref().map_or(0, |r| r.step);
         end.steps_per_s = steps_per_s(end, first);
         end.adaptive = adaptive;
+        end.element_events = element_events;
     }
     if let Err(e) = reserve.write(out, &summary) {
         late_errors.push(format!(

@@ -48,6 +48,19 @@ static Model *instantiate(const char *token) {
     return m;
 }
 
+/* The event update at the model's current time (called at the end of initialization and in
+ * every event iteration): a model with time events defines MODEL_EVENTS and
+ *   static void event_update(Model *, int *values_changed, int *next_defined, double *next);
+ * the others have none. */
+#ifndef MODEL_EVENTS
+__attribute__((unused)) static void event_update(Model *m, int *values_changed, int *next_defined,
+                                                 double *next) {
+    (void)m;
+    *values_changed = *next_defined = 0;
+    *next = 0.0;
+}
+#endif
+
 #ifndef FMI3
 /* ---------------------------------------------------------------- FMI 2.0 */
 typedef void *fmi2Component;
@@ -107,8 +120,13 @@ STUB(fmi2GetDirectionalDerivative)
 #ifndef CS
 EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) { (void)c; return fmi2OK; }
 EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
-    (void)c;
+    int changed, defined;
+    double next;
+    event_update(c, &changed, &defined, &next);
     memset(info, 0, sizeof *info);
+    info->valuesOfContinuousStatesChanged = changed;
+    info->nextEventTimeDefined = defined;
+    info->nextEventTime = next;
     return fmi2OK;
 }
 EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK; }
@@ -208,9 +226,11 @@ STUB(fmi3ActivateModelPartition)
 EXPORT fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, bool *needUpdate, bool *terminate,
                                            bool *nominalsChanged, bool *valuesChanged,
                                            bool *nextTimeDefined, double *nextTime) {
-    (void)c;
-    *needUpdate = *terminate = *nominalsChanged = *valuesChanged = *nextTimeDefined = false;
-    *nextTime = 0.0;
+    int changed, defined;
+    event_update(c, &changed, &defined, nextTime);
+    *needUpdate = *terminate = *nominalsChanged = false;
+    *valuesChanged = changed;
+    *nextTimeDefined = defined;
     return fmi3OK;
 }
 #ifndef CS

@@ -1,10 +1,14 @@
-"""FMPy's view of cosync's test FMUs (tests/fmu.rs, `needs_python_fmpy_…`).
+"""FMPy's view of cosync's test FMUs (tests/fmu.rs and tests/fmu_events.rs, `needs_python_fmpy_…`).
 
-Usage: fmpy_check.py FMU_DIR OUT_CSV. Validates vdp2.fmu, vdp3.fmu, vdp2cs.fmu and the q = 2
-Lur'e FMUs lure2.fmu and lure3.fmu with
-fmpy.validation.validate_fmu (exit 1 listing the problems), then simulates vdp2.fmu and
-vdp3.fmu as Model Exchange open-loop (u = d = 0) from their start values to t = 10 with
-FMPy's CVode at relative tolerance 1e-10, output every 0.01, and writes t,y2,y3 to OUT_CSV.
+Usage: fmpy_check.py FMU_DIR OUT_CSV [--events].
+
+Without --events: validates vdp2.fmu, vdp3.fmu, vdp2cs.fmu and the q = 2 Lur'e FMUs lure2.fmu
+and lure3.fmu with fmpy.validation.validate_fmu (exit 1 listing the problems), then simulates
+vdp2.fmu and vdp3.fmu as Model Exchange open-loop (u = d = 0) from their start values to t = 10
+with FMPy's CVode at relative tolerance 1e-10, output every 0.01, and writes t,y2,y3 to OUT_CSV.
+
+With --events: the same for the time-event FMUs timed2.fmu and timed3.fmu (Van der Pol with a
+scheduled bias) to t = 3.99; FMPy writes each event's time twice, before and after it.
 """
 
 import sys
@@ -13,8 +17,14 @@ import fmpy
 from fmpy.validation import validate_fmu
 
 fmus, out = sys.argv[1], sys.argv[2]
+events = "--events" in sys.argv[3:]
+if events:
+    checked, simulated, stop = ["timed2.fmu", "timed3.fmu"], ["timed2.fmu", "timed3.fmu"], 3.99
+else:
+    checked = ["vdp2.fmu", "vdp3.fmu", "vdp2cs.fmu", "lure2.fmu", "lure3.fmu"]
+    simulated, stop = ["vdp2.fmu", "vdp3.fmu"], 10.0
 bad = False
-for name in ["vdp2.fmu", "vdp3.fmu", "vdp2cs.fmu", "lure2.fmu", "lure3.fmu"]:
+for name in checked:
     problems = validate_fmu(f"{fmus}/{name}")
     print(f"fmpy {fmpy.__version__}: {name}: {len(problems)} problem(s)")
     for p in problems:
@@ -26,13 +36,13 @@ runs = [
     fmpy.simulate_fmu(
         f"{fmus}/{name}",
         fmi_type="ModelExchange",
-        stop_time=10.0,
+        stop_time=stop,
         output_interval=0.01,
         solver="CVode",
         relative_tolerance=1e-10,
         output=["y"],
     )
-    for name in ["vdp2.fmu", "vdp3.fmu"]
+    for name in simulated
 ]
 with open(out, "w") as f:
     f.write("t,y2,y3\n")

@@ -5,6 +5,8 @@ Writes, into the directory given as the only argument (its build/ holds the comp
   vdp2cs.fmu  FMI 2.0 Co-Simulation
   lure2.fmu   FMI 2.0 Model Exchange, the q = 2 Lur'e plant of tests/fmus/lure2.c
   lure3.fmu   FMI 3.0 Model Exchange, the same
+  timed2.fmu  FMI 2.0 Model Exchange, Van der Pol with a scheduled bias (time events)
+  timed3.fmu  FMI 3.0 Model Exchange, the same
 and the malformed FMUs of the bad-input tests (tests/fmu.rs):
   not-a-zip.fmu, no-model-description.fmu, fmi1.fmu (fmiVersion 1.0), no-binary.fmu,
   events.fmu (declares an event indicator), scheduled.fmu (FMI 3.0 ScheduledExecution only).
@@ -197,6 +199,9 @@ def main():
         ("vdp2cs", so("vdp2cs")),
         "linux64",
     )
+    # Van der Pol with a scheduled bias: time events at t = 1.3 and 2.7 (tests/fmus/vdp.c).
+    write(f"{out}/timed2.fmu", description2("timed2", "{cosync-timed2-0001}"), ("timed2", so("timed2")), "linux64")
+    write(f"{out}/timed3.fmu", description3("timed3", "{cosync-timed3-0001}"), ("timed3", so("timed3")))
     write(f"{out}/lure2.fmu", lure2("lure2", "{cosync-lure2-0001}"), ("lure2", so("lure2")), "linux64")
     write(f"{out}/lure3.fmu", lure3("lure3", "{cosync-lure3-0001}"), ("lure3", so("lure3")))
     with open(f"{out}/not-a-zip.fmu", "w") as f:

@@ -10,6 +10,9 @@
  *   -DFMI3      FMI 3.0 (else FMI 2.0)
  *   -DCS        Co-Simulation (else Model Exchange): fmi*DoStep takes one classic RK4 step
  *               of the communication step size with u and d held.
+ *   -DTIME_EVENTS a scheduled bias b added to der(x2), with time events (FMI's nextEventTime):
+ *               b = 0 before t = 1.3, 1 from 1.3, -0.5 from 2.7, where x2 is also halved (an
+ *               event that changes a continuous state).
  * Faults for cosync's bad-input tests, from the real parameters `fault` and `fault_time`: at
  * the first derivative evaluation with time >= fault_time, fault = 1 returns an error status,
  * 2 returns NaN derivatives, 3 dereferences a null pointer (segfault).
@@ -26,7 +29,31 @@ enum { VR_X1 = 1, VR_X2 = 2, VR_DX1 = 3, VR_DX2 = 4, VR_U = 5, VR_D = 6, VR_Y = 
 typedef struct {
     double v[VR_MAX + 1];
     double time;
+    /* TIME_EVENTS: the schedule's segment (0 before the first switch) and its bias. */
+    int segment;
+    double bias;
 } Model;
+
+#ifdef TIME_EVENTS
+#define MODEL_EVENTS
+static const double SWITCH[2] = {1.3, 2.7};
+static const double BIAS[3] = {0.0, 1.0, -0.5};
+
+/* The segment of the current time; entering segment 2 halves x2. */
+__attribute__((unused)) static void event_update(Model *m, int *values_changed, int *next_defined, double *next) {
+    int s = 0;
+    while (s < 2 && m->time >= SWITCH[s]) s++;
+    *values_changed = 0;
+    if (s == 2 && m->segment < 2) {
+        m->v[VR_X2] *= 0.5;
+        *values_changed = 1;
+    }
+    m->segment = s;
+    m->bias = BIAS[s];
+    *next_defined = s < 2;
+    *next = s < 2 ? SWITCH[s] : 0.0;
+}
+#endif
 
 static void reset(Model *m) {
     memset(m, 0, sizeof *m);
@@ -41,6 +68,9 @@ static void field(const Model *m, const double *x, double *dx) {
     double x1 = x[0], x2 = x[1], nu = m->v[VR_MU], u = m->v[VR_U], d = m->v[VR_D];
     dx[0] = x2;
     dx[1] = -x1 + nu * (x2 - x2 * x2 * x2 / 3.0) + u + d;
+#ifdef TIME_EVENTS
+    dx[1] += m->bias;
+#endif
 }
 
 /* 0 ok, 1 error status; writes der(x1), der(x2) into m. */

@@ -3,12 +3,17 @@
 //! participants' error reports added in participant order, the controller's decision written
 //! to the barrier, and the decide command to everyone. The in-process reference
 //! (`cosync_core::reference`) makes the same decisions from the same sums.
+//!
+//! A fixed-step method runs this loop when a participant has events: the earliest of the
+//! next event times the participants report with their error parts (a min-reduction) ends a
+//! step, and each participant whose reported time the accepted step ends at goes through
+//! event mode (recorded for summary.json) before the next attempt.
 
 use super::{At, DriveError, RecordDrain, Run, StageProbe, Stepped, failed, pids};
 use cosync_core::clock::{Attempt, Command, Wake};
 use cosync_core::record::{Layout, RecordSink};
 use cosync_core::schedule::Schedule;
-use cosync_core::step_control::Controller;
+use cosync_core::step_control::{Controller, earliest, event_due};
 use cosync_runtime::plane::{ControlHost, Take};
 
 impl<C: ControlHost> Run<'_, C> {
@@ -39,6 +44,7 @@ impl<C: ControlHost> Run<'_, C> {
         );
         let mut record = Some(0);
         let mut parts = vec![0.0; n];
+        let mut next_events = vec![None; n];
         let mut interrupted = false;
         probe.loop_started(0, pids(&self.children));
         loop {
@@ -83,8 +89,18 @@ impl<C: ControlHost> Run<'_, C> {
             for part in &parts {
                 sum += part;
             }
-            let d = (controller.decide(sum, n_states))
+            self.control.next_events(&mut next_events);
+            let next = earliest(next_events.iter().copied());
+            let d = (controller.decide(sum, n_states, next))
                 .map_err(|e| failed(e.to_string(), self.steps_done))?;
+            if d.accepted {
+                // The participants decide the same from the same numbers (their report, d.t).
+                for (p, &e) in next_events.iter().enumerate() {
+                    if let Some(te) = event_due(e, d.t) {
+                        sink.element_event(te, p);
+                    }
+                }
+            }
             self.control.decide(&d);
             let decide = attempt.decide();
             self.control.send(decide, Wake::Everyone, n as u32);
@@ -99,7 +115,7 @@ impl<C: ControlHost> Run<'_, C> {
             record = d.record;
             attempt = attempt.next(d.t, d.h, d.final_evaluation);
         }
-        if !interrupted {
+        if !interrupted && params.method.is_adaptive() {
             sink.step_stats(&controller.stats());
         }
         let report = probe.loop_finished(pids(&self.children));

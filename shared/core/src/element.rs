@@ -41,6 +41,22 @@ pub trait Element {
     fn sigma(&self) -> Option<f64> {
         None
     }
+    /// Whether the element has discrete events (an FMU plant with time events): a run with one
+    /// steps attempt by attempt (docs/methods.md, "Events"), whatever its method.
+    fn has_events(&self) -> bool {
+        false
+    }
+    /// The element's next time event, if it has one (reported after each attempt, the whole
+    /// network's earliest one ends a step).
+    fn next_event_time(&self) -> Option<f64> {
+        None
+    }
+    /// Event mode at `t` with the committed state `x` (the element's whole state): the element
+    /// updates its discrete state until it settles and may change `x`. An error is the
+    /// element's message (the run fails naming the participant).
+    fn event(&mut self, _t: f64, _x: &mut [f64]) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// What a node plant computes, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with
@@ -85,6 +101,19 @@ pub trait PlantModel {
     /// `ẋ = f(t, x, u, d)` with `u, d ∈ ℝ^q`; q = 1 calls [`PlantModel::derivative`].
     fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
         self.derivative(t, x, u[0], d[0], dx);
+    }
+    /// Whether the model has discrete events ([`Element::has_events`]); false for a purely
+    /// continuous model, which is every model unless it says otherwise.
+    fn has_events(&self) -> bool {
+        false
+    }
+    /// The model's next time event ([`Element::next_event_time`]).
+    fn next_event_time(&self) -> Option<f64> {
+        None
+    }
+    /// Event mode at `t` with the plant state `x` ([`Element::event`]).
+    fn event(&self, _t: f64, _x: &mut [f64]) -> Result<(), String> {
+        Ok(())
     }
 }
 
@@ -331,6 +360,19 @@ impl<P: PlantModel> Element for PlantElement<P> {
 
     fn sigma(&self) -> Option<f64> {
         self.plant.sigma()
+    }
+
+    fn has_events(&self) -> bool {
+        self.plant.has_events()
+    }
+
+    fn next_event_time(&self) -> Option<f64> {
+        self.plant.next_event_time()
+    }
+
+    fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
+        let n = self.n(x);
+        self.plant.event(t, &mut x[..n])
     }
 
     fn derivative(

@@ -113,6 +113,15 @@ impl Element for Switchable<'_> {
     fn sigma(&self) -> Option<f64> {
         self.get_ref().sigma()
     }
+    fn has_events(&self) -> bool {
+        self.get_ref().has_events()
+    }
+    fn next_event_time(&self) -> Option<f64> {
+        self.get_ref().next_event_time()
+    }
+    fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
+        self.get().event(t, x)
+    }
 }
 
 /// A participant's changes still to come, applied as the run reaches their steps.

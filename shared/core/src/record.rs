@@ -261,6 +261,9 @@ pub trait RecordSink {
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError>;
     /// After the last row of an adaptive run: its step counters (summary.json).
     fn step_stats(&mut self, _stats: &crate::step_control::StepStats) {}
+    /// Participant `participant` (its index) went through event mode at `t` (summary.json's
+    /// `element_events`); a row at an event time holds the state after the event.
+    fn element_event(&mut self, _t: f64, _participant: usize) {}
 }
 
 #[cfg(test)]

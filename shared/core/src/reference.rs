@@ -9,6 +9,7 @@ use crate::element::Element;
 use crate::method::{Method, Workspace};
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
+pub use crate::reference_adaptive::event;
 use crate::schedule;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -55,6 +56,20 @@ pub enum RunError {
     AdaptiveWith {
         method: &'static str,
         what: &'static str,
+    },
+    /// A network with an element that has events (an FMU with time events) and what it
+    /// cannot run with yet.
+    #[error("{participant} has events (an FMU with time events), which cannot run with {what}")]
+    EventsWith {
+        participant: String,
+        what: &'static str,
+    },
+    /// An element's event mode failed.
+    #[error("{participant}: event mode at t = {t} failed: {message}")]
+    Event {
+        participant: String,
+        t: f64,
+        message: String,
     },
 }
 
@@ -160,6 +175,19 @@ pub fn run_elements_with_events(
     if params.method.is_adaptive() {
         let refuse = |what| RunError::AdaptiveWith {
             method: params.method.name(),
+            what,
+        };
+        if events.iter().any(|e| !e.is_empty()) {
+            return Err(refuse("scheduled events ([[event]])"));
+        }
+        if resume.is_some() {
+            return Err(refuse("a resume from a checkpoint"));
+        }
+        return crate::reference_adaptive::run(participants, elements, params, sink, stop);
+    }
+    if let Some(p) = elements.iter().position(|e| e.has_events()) {
+        let refuse = |what| RunError::EventsWith {
+            participant: participants[p].name.clone(),
             what,
         };
         if events.iter().any(|e| !e.is_empty()) {

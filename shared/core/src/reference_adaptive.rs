@@ -4,6 +4,11 @@
 //! norm, the parts are added in participant order, and [`Controller::decide`] accepts or
 //! rejects for everyone. The multi-process run does exactly this with the parts reported
 //! through the barrier (runtime `agent.rs`, runner `drive.rs`), so both give the same bytes.
+//!
+//! A fixed-step method runs here too when an element has events (docs/methods.md, "Events"):
+//! each participant reports its next event time with its error part, the earliest ends the
+//! step, and after an accepted step that ends at its event time a participant goes through
+//! event mode before the next attempt's stage 1.
 
 use crate::clock::Attempt;
 use crate::element::Element;
@@ -11,7 +16,7 @@ use crate::method::Workspace;
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, step_time};
 use crate::reference::{RunError, RunParams, check_finite, gather, shapes};
-use crate::step_control::{Controller, Grid, StepControl};
+use crate::step_control::{Controller, Grid, StepControl, earliest, event_due};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 impl RunParams {
@@ -67,6 +72,7 @@ pub(crate) fn run(
     let mut record = Some(0);
     let mut recorded = 0;
     let last_stage = method.stages();
+    let mut next: Vec<Option<f64>> = vec![None; participants.len()];
     loop {
         if !attempt.final_evaluation && stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted { step: recorded });
@@ -134,7 +140,10 @@ pub(crate) fn run(
         for w in &ws {
             sum += w.error_part(h, control.rtol, control.atol);
         }
-        let d = controller.decide(sum, n_states)?;
+        for (n, e) in next.iter_mut().zip(&elements) {
+            *n = e.next_event_time();
+        }
+        let d = controller.decide(sum, n_states, earliest(next.iter().copied()))?;
         for w in ws.iter_mut() {
             if d.accepted {
                 w.accept();
@@ -142,9 +151,33 @@ pub(crate) fn run(
                 w.reject();
             }
         }
+        if d.accepted {
+            for p in 0..participants.len() {
+                if let Some(te) = event_due(next[p], d.t) {
+                    event(&mut *elements[p], &mut ws[p], te).map_err(|message| {
+                        RunError::Event {
+                            participant: participants[p].name.clone(),
+                            t: te,
+                            message,
+                        }
+                    })?;
+                    sink.element_event(te, p);
+                }
+            }
+        }
         record = d.record;
         attempt = attempt.next(d.t, d.h, d.final_evaluation);
     }
-    sink.step_stats(&controller.stats());
+    if method.is_adaptive() {
+        sink.step_stats(&controller.stats());
+    }
     Ok(params.steps)
+}
+
+/// Event mode of one element at `t` on its committed state, which becomes the next stage 1's
+/// state too (the multi-process participant calls the same).
+pub fn event(element: &mut dyn Element, ws: &mut Workspace, t: f64) -> Result<(), String> {
+    element.event(t, &mut ws.x)?;
+    ws.stage_x.copy_from_slice(&ws.x);
+    Ok(())
 }

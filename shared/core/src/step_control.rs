@@ -115,11 +115,40 @@ pub struct StepTooSmall {
     pub h_min: f64,
 }
 
-/// The controller of one adaptive run.
+/// How close to a step's end an event counts as at that end: a relative 1e-12 (at least
+/// 1e-12 absolute), far below any step and far above the rounding of `t + h`, so that an event
+/// on a grid time ends the step on the grid and no sliver of a step is left before or after it.
+pub fn event_tolerance(t: f64) -> f64 {
+    1e-12 * t.abs().max(1.0)
+}
+
+/// Whether an element whose next event time is `next` has its event at the end `t` of an
+/// accepted attempt. Participants and the coordinator decide it with this one predicate on
+/// the same numbers (the reported time and the decision's `t`), so they agree bit for bit.
+/// The event time itself is the element's: event mode runs at exactly the time it asked for
+/// (FMI's time events), which differs from `t` by the tolerance at most.
+pub fn event_due(next: Option<f64>, t: f64) -> Option<f64> {
+    next.filter(|&e| e <= t + event_tolerance(t))
+}
+
+/// The earliest of the participants' next event times, a min-reduction (so it does not depend
+/// on the order or the split of the participants).
+pub fn earliest(times: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
+    times
+        .into_iter()
+        .flatten()
+        .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.min(e))))
+}
+
+/// The controller of one run stepped attempt by attempt: an adaptive method's, or a fixed-step
+/// method's when an element has events (then every attempt is accepted, each is one grid
+/// step, and a step with an event in it is cut there and finished by a second attempt).
 #[derive(Clone, Debug)]
 pub struct Controller {
     control: StepControl,
     grid: Grid,
+    /// A fixed-step method: no error estimate, steps of the grid's `h`.
+    fixed: bool,
     /// `1 / (q + 1)`, q the embedded order.
     exponent: f64,
     /// Start of the current attempt.
@@ -130,8 +159,13 @@ pub struct Controller {
     wanted: f64,
     /// The grid step the current attempt ends on, if it does.
     lands_on: Option<u64>,
-    /// The grid step the next row is written at.
+    /// The event time the current attempt ends at, if it does (and not on the grid).
+    at_event: Option<f64>,
+    /// The grid step the next attempt landing on the grid ends on: the next row's for an
+    /// adaptive method, the next step for a fixed one.
     target: u64,
+    /// The earliest next event time the participants reported.
+    next_event: Option<f64>,
     after_reject: bool,
     stats: StepStats,
 }
@@ -143,15 +177,23 @@ impl Controller {
             .tableau()
             .embedded
             .map_or(method.order(), |e| e.order);
+        let fixed = !method.is_adaptive();
         let mut c = Self {
             control,
             grid,
+            fixed,
             exponent: 1.0 / f64::from(q + 1),
             t: step_time(first, grid.h),
             h: 0.0,
-            wanted: control.h0.clamp(control.h_min, control.h_max),
+            wanted: if fixed {
+                grid.h
+            } else {
+                control.h0.clamp(control.h_min, control.h_max)
+            },
             lands_on: None,
-            target: grid.next_recorded(first),
+            at_event: None,
+            target: 0,
+            next_event: None,
             after_reject: false,
             stats: StepStats {
                 accepted: 0,
@@ -160,6 +202,7 @@ impl Controller {
                 h_largest: 0.0,
             },
         };
+        c.target = c.next_target(first);
         c.plan();
         c
     }
@@ -174,12 +217,41 @@ impl Controller {
         self.stats
     }
 
-    /// The next attempt's step: the wanted one, or shorter to end on the next recorded time
-    /// (a step within 1e-9 of it is stretched there, so no sliver of a step follows).
+    /// The grid step after `k` an attempt must not pass.
+    fn next_target(&self, k: u64) -> u64 {
+        if self.fixed {
+            (k + 1).min(self.grid.steps)
+        } else {
+            self.grid.next_recorded(k)
+        }
+    }
+
+    /// The next attempt's step: the wanted one, or shorter to end on the next grid time (a
+    /// step within 1e-9 of it is stretched there, so no sliver of a step follows) or at the
+    /// earliest event before it.
     fn plan(&mut self) {
         let end = step_time(self.target, self.grid.h);
+        self.at_event = None;
+        if let Some(e) = self.next_event
+            && e > self.t + event_tolerance(self.t)
+            && e < end - event_tolerance(end)
+        {
+            let left = e - self.t;
+            if self.wanted >= left * (1.0 - 1e-9) {
+                self.h = left;
+                self.at_event = Some(e);
+            } else {
+                self.h = self.wanted;
+            }
+            self.lands_on = None;
+            return;
+        }
         let left = end - self.t;
-        if self.wanted >= left * (1.0 - 1e-9) {
+        if self.fixed && self.target > 0 && self.t == step_time(self.target - 1, self.grid.h) {
+            // A whole grid step, with the grid's own h: the stage times of a fixed-step run.
+            self.h = self.grid.h;
+            self.lands_on = Some(self.target);
+        } else if self.wanted >= left * (1.0 - 1e-9) {
             self.h = left;
             self.lands_on = Some(self.target);
         } else {
@@ -189,9 +261,22 @@ impl Controller {
     }
 
     /// Decides on the current attempt from `sum`, the sum over participants (in index order)
-    /// of their [`crate::method::Workspace::error_part`], and `n`, the number of states.
-    pub fn decide(&mut self, sum: f64, n: usize) -> Result<Decision, StepTooSmall> {
-        let err = if n == 0 { 0.0 } else { (sum / n as f64).sqrt() };
+    /// of their [`crate::method::Workspace::error_part`], `n`, the number of states, and
+    /// `next_event`, the [`earliest`] next event time the participants reported with it. An
+    /// attempt that passes an event it was not planned to end at (an event update set it
+    /// after the plan) is rejected and redone up to the event; a fixed-step method accepts
+    /// every other attempt.
+    pub fn decide(
+        &mut self,
+        sum: f64,
+        n: usize,
+        next_event: Option<f64>,
+    ) -> Result<Decision, StepTooSmall> {
+        let err = if self.fixed || n == 0 {
+            0.0
+        } else {
+            (sum / n as f64).sqrt()
+        };
         let shrink = |err: f64| {
             if err.is_nan() {
                 FACTOR_MIN
@@ -200,7 +285,12 @@ impl Controller {
             }
         };
         let h = self.h;
-        if err <= 1.0 {
+        let end = self.t + h;
+        let passed = next_event.is_some_and(|e| {
+            e > self.t + event_tolerance(self.t) && e < end - event_tolerance(end)
+        });
+        self.next_event = next_event;
+        if err <= 1.0 && !passed {
             let mut factor = if err == 0.0 {
                 FACTOR_MAX
             } else {
@@ -213,47 +303,54 @@ impl Controller {
             self.stats.h_smallest = self.stats.h_smallest.min(h);
             self.stats.h_largest = self.stats.h_largest.max(h);
             self.after_reject = false;
-            // A step shortened to end on the grid says little about the step wanted after it.
-            let proposed = h * factor;
-            self.wanted = if self.lands_on.is_some() {
-                self.wanted.max(proposed)
-            } else {
-                proposed
+            // A step shortened to end on the grid or at an event says little about the step
+            // wanted after it.
+            if !self.fixed {
+                let proposed = h * factor;
+                self.wanted = if self.lands_on.is_some() || self.at_event.is_some() {
+                    self.wanted.max(proposed)
+                } else {
+                    proposed
+                }
+                .clamp(self.control.h_min, self.control.h_max);
             }
-            .clamp(self.control.h_min, self.control.h_max);
-            let record = self.lands_on;
-            match record {
-                Some(k) => {
+            let lands_on = self.lands_on;
+            match (lands_on, self.at_event) {
+                (Some(k), _) => {
                     self.t = step_time(k, self.grid.h);
                     if k < self.grid.steps {
-                        self.target = self.grid.next_recorded(k);
+                        self.target = self.next_target(k);
                     }
                 }
-                None => self.t += h,
+                (None, Some(e)) => self.t = e,
+                (None, None) => self.t += h,
             }
-            let final_evaluation = record == Some(self.grid.steps);
+            let final_evaluation = lands_on == Some(self.grid.steps);
             if !final_evaluation {
                 self.plan();
             }
             Ok(Decision {
                 accepted: true,
-                record,
+                record: lands_on
+                    .filter(|&k| is_recorded(k, self.grid.record_every, self.grid.steps)),
                 final_evaluation,
                 t: self.t,
                 h: self.h,
             })
         } else {
             self.stats.rejected += 1;
-            self.after_reject = true;
-            let wanted = h * shrink(err).clamp(FACTOR_MIN, 1.0);
-            if wanted < self.control.h_min {
-                return Err(StepTooSmall {
-                    t: self.t,
-                    h: wanted,
-                    h_min: self.control.h_min,
-                });
+            if err.is_nan() || err > 1.0 {
+                self.after_reject = true;
+                let wanted = h * shrink(err).clamp(FACTOR_MIN, 1.0);
+                if wanted < self.control.h_min {
+                    return Err(StepTooSmall {
+                        t: self.t,
+                        h: wanted,
+                        h_min: self.control.h_min,
+                    });
+                }
+                self.wanted = wanted.min(self.control.h_max);
             }
-            self.wanted = wanted.min(self.control.h_max);
             self.plan();
             Ok(Decision {
                 accepted: false,
@@ -291,7 +388,7 @@ mod tests {
         let mut c = controller(0.03);
         let mut rows = vec![0];
         loop {
-            let d = c.decide(0.0, 4).expect("accepted");
+            let d = c.decide(0.0, 4, None).expect("accepted");
             if let Some(k) = d.record {
                 rows.push(k);
                 assert_eq!(d.t, step_time(k, 0.01));
@@ -307,11 +404,11 @@ mod tests {
     fn a_large_error_rejects_and_shrinks_the_step_then_growth_waits_a_step() {
         let mut c = controller(0.05);
         let (t, h) = c.attempt();
-        let d = c.decide(4.0 * 100.0, 4).expect("not below h_min");
+        let d = c.decide(4.0 * 100.0, 4, None).expect("not below h_min");
         assert!(!d.accepted);
         assert_eq!(d.t, t);
         assert!(d.h < h && d.h >= FACTOR_MIN * h);
-        let d2 = c.decide(0.0, 4).expect("accepted");
+        let d2 = c.decide(0.0, 4, None).expect("accepted");
         assert!(d2.accepted);
         assert!(c.attempt().1 <= d.h, "no growth right after a rejection");
         assert_eq!(c.stats().rejected, 1);
@@ -321,6 +418,69 @@ mod tests {
     #[test]
     fn a_step_below_h_min_fails() {
         let mut c = controller(2e-9);
-        assert!(c.decide(f64::NAN, 1).is_err());
+        assert!(c.decide(f64::NAN, 1, None).is_err());
+    }
+
+    /// A fixed-step method with a time event inside step 12: the step that passes it is
+    /// rejected, redone up to the event, finished by a second attempt, and the grid resumes.
+    #[test]
+    fn a_fixed_step_run_cuts_the_step_with_an_event_and_resumes_on_the_grid() {
+        let grid = Grid {
+            h: 0.1,
+            record_every: 5,
+            steps: 20,
+        };
+        let mut c = Controller::new(Method::Rk4, StepControl::defaults(0.1, 2.0), grid, 0);
+        let event = Some(1.234);
+        let mut ends = vec![];
+        let mut rows = vec![];
+        loop {
+            let (t, h) = c.attempt();
+            // The event is first known at the end of the attempt that passes it.
+            let d = (c.decide(0.0, 2, event.filter(|&e| e > t && t > 1.15))).expect("fixed");
+            if d.accepted {
+                ends.push(d.t);
+                assert!(h == 0.1 || (t - 1.234).abs() < 1e-15 || (t + h - 1.234).abs() < 1e-15);
+            }
+            rows.extend(d.record);
+            if d.final_evaluation {
+                break;
+            }
+        }
+        assert_eq!(rows, vec![5, 10, 15, 20]);
+        assert!(ends.contains(&1.234));
+        assert!(ends.contains(&step_time(13, 0.1)));
+        assert_eq!(ends.len(), 21);
+        assert_eq!(c.stats().rejected, 1);
+        assert_eq!(event_due(event, 1.234), Some(1.234));
+        assert_eq!(event_due(event, 1.2), None);
+    }
+
+    /// An event within the tolerance of a grid time ends that grid step: no sliver of a step.
+    #[test]
+    fn an_event_on_a_grid_time_lands_on_the_grid() {
+        let grid = Grid {
+            h: 0.1,
+            record_every: 1,
+            steps: 10,
+        };
+        let mut c = Controller::new(Method::Rk4, StepControl::defaults(0.1, 1.0), grid, 0);
+        let e = Some(0.3 + 1e-14);
+        loop {
+            let (t, _) = c.attempt();
+            let d = c
+                .decide(0.0, 1, e.filter(|&e| e > t + 1e-9))
+                .expect("fixed");
+            assert!(d.accepted);
+            if d.t == step_time(3, 0.1) {
+                assert_eq!(event_due(e, d.t), e);
+            }
+            if d.final_evaluation {
+                break;
+            }
+        }
+        assert_eq!(c.stats().accepted, 10);
+        assert_eq!(earliest([None, Some(2.0), Some(1.0)]), Some(1.0));
+        assert_eq!(earliest([None, None]), None);
     }
 }

@@ -140,6 +140,7 @@ functions!(Fmi2Common {
 });
 
 functions!(Fmi2Me {
+    enter_event_mode: b"fmi2EnterEventMode\0": fn(Fmi2Component) -> c_int;
     new_discrete_states: b"fmi2NewDiscreteStates\0": fn(Fmi2Component, *mut Fmi2EventInfo) -> c_int;
     enter_continuous_time_mode: b"fmi2EnterContinuousTimeMode\0": fn(Fmi2Component) -> c_int;
     set_time: b"fmi2SetTime\0": fn(Fmi2Component, f64) -> c_int;
@@ -166,6 +167,7 @@ functions!(Fmi3Common {
 });
 
 functions!(Fmi3Me {
+    enter_event_mode: b"fmi3EnterEventMode\0": fn(*mut c_void) -> c_int;
     enter_continuous_time_mode: b"fmi3EnterContinuousTimeMode\0": fn(*mut c_void) -> c_int;
     set_time: b"fmi3SetTime\0": fn(*mut c_void, f64) -> c_int;
     set_continuous_states: b"fmi3SetContinuousStates\0": fn(*mut c_void, *const f64, usize) -> c_int;
@@ -192,11 +194,70 @@ enum Api {
     },
 }
 
-/// Whether the FMU asks for an event right after initialization.
+/// What an event iteration left: the next time event, whether the FMU asks to stop, and
+/// whether it changed its continuous states (then they are read again).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Discrete {
     pub next_event_time: Option<f64>,
     pub terminate: bool,
+    pub values_changed: bool,
+}
+
+/// An event iteration that does not settle within this many updates is an error: the FMU
+/// keeps asking for new discrete states at one time instant.
+pub const MAX_EVENT_ITERATIONS: usize = 1000;
+
+/// FMI 2.0's event iteration: `fmi2NewDiscreteStates` until no new discrete states are needed.
+///
+/// # Safety
+/// `c` is a live Model Exchange component of `f`'s library, in event mode.
+unsafe fn iterate2(f: &Fmi2Me, c: Fmi2Component) -> Result<Discrete, (Function, Status)> {
+    let mut d = Discrete::default();
+    for _ in 0..MAX_EVENT_ITERATIONS {
+        let mut info = Fmi2EventInfo::default();
+        // SAFETY: as the function's contract; `info` is a local.
+        check(unsafe { (f.new_discrete_states)(c, &mut info) })
+            .map_err(|s| ("fmi2NewDiscreteStates", s))?;
+        d.values_changed |= info.values_changed != 0;
+        d.terminate |= info.terminate_simulation != 0;
+        d.next_event_time = (info.next_event_time_defined != 0).then_some(info.next_event_time);
+        if info.new_discrete_states_needed == 0 || d.terminate {
+            return Ok(d);
+        }
+    }
+    Err(("fmi2NewDiscreteStates", Status(3)))
+}
+
+/// FMI 3.0's event iteration: `fmi3UpdateDiscreteStates` until no update is needed.
+///
+/// # Safety
+/// `c` is a live Model Exchange instance of `f`'s library, in event mode.
+unsafe fn iterate3(f: &Fmi3Common, c: *mut c_void) -> Result<Discrete, (Function, Status)> {
+    let mut d = Discrete::default();
+    for _ in 0..MAX_EVENT_ITERATIONS {
+        let (mut needed, mut terminate, mut nominals, mut values, mut defined, mut next) =
+            (false, false, false, false, false, 0.0);
+        // SAFETY: as the function's contract; the out-pointers point at locals.
+        check(unsafe {
+            (f.update_discrete_states)(
+                c,
+                &mut needed,
+                &mut terminate,
+                &mut nominals,
+                &mut values,
+                &mut defined,
+                &mut next,
+            )
+        })
+        .map_err(|s| ("fmi3UpdateDiscreteStates", s))?;
+        d.values_changed |= values;
+        d.terminate |= terminate;
+        d.next_event_time = defined.then_some(next);
+        if !needed || d.terminate {
+            return Ok(d);
+        }
+    }
+    Err(("fmi3UpdateDiscreteStates", Status(3)))
 }
 
 /// One instantiated FMU. Freed (and its library unloaded) on drop.
@@ -428,16 +489,10 @@ impl Instance {
                     let Some(f) = me_fns.as_ref().filter(|_| me) else {
                         return Ok(Discrete::default());
                     };
-                    let mut info = Fmi2EventInfo::default();
-                    check((f.new_discrete_states)(c, &mut info))
-                        .map_err(|s| ("fmi2NewDiscreteStates", s))?;
+                    let d = iterate2(f, c)?;
                     check((f.enter_continuous_time_mode)(c))
                         .map_err(|s| ("fmi2EnterContinuousTimeMode", s))?;
-                    Ok(Discrete {
-                        next_event_time: (info.next_event_time_defined != 0)
-                            .then_some(info.next_event_time),
-                        terminate: info.terminate_simulation != 0,
-                    })
+                    Ok(d)
                 }
                 Api::V3 {
                     common,
@@ -455,25 +510,42 @@ impl Instance {
                     let Some(f) = me_fns else {
                         return Ok(Discrete::default());
                     };
-                    let (mut a, mut terminate, mut b, mut d, mut defined, mut next) =
-                        (false, false, false, false, false, 0.0);
-                    check((common.update_discrete_states)(
-                        c,
-                        &mut a,
-                        &mut terminate,
-                        &mut b,
-                        &mut d,
-                        &mut defined,
-                        &mut next,
-                    ))
-                    .map_err(|s| ("fmi3UpdateDiscreteStates", s))?;
+                    let d = iterate3(common, c)?;
                     check((f.enter_continuous_time_mode)(c))
                         .map_err(|s| ("fmi3EnterContinuousTimeMode", s))?;
-                    Ok(Discrete {
-                        next_event_time: defined.then_some(next),
-                        terminate,
-                    })
+                    Ok(d)
                 }
+            }
+        }
+    }
+
+    /// Model Exchange event mode at the time and states set last: enter event mode, update
+    /// the discrete states until the FMU needs no more updates, back to continuous-time mode.
+    pub fn event_update(&mut self) -> Result<Discrete, (Function, Status)> {
+        let c = self.component;
+        // SAFETY: the component is live and in continuous-time mode (the state every stage
+        // leaves it in); the out-pointers point at locals.
+        unsafe {
+            match &self.api {
+                Api::V2 { me: Some(f), .. } => {
+                    check((f.enter_event_mode)(c)).map_err(|s| ("fmi2EnterEventMode", s))?;
+                    let d = iterate2(f, c)?;
+                    check((f.enter_continuous_time_mode)(c))
+                        .map_err(|s| ("fmi2EnterContinuousTimeMode", s))?;
+                    Ok(d)
+                }
+                Api::V3 {
+                    common,
+                    me: Some(f),
+                    ..
+                } => {
+                    check((f.enter_event_mode)(c)).map_err(|s| ("fmi3EnterEventMode", s))?;
+                    let d = iterate3(common, c)?;
+                    check((f.enter_continuous_time_mode)(c))
+                        .map_err(|s| ("fmi3EnterContinuousTimeMode", s))?;
+                    Ok(d)
+                }
+                _ => Ok(Discrete::default()),
             }
         }
     }

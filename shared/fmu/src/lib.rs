@@ -62,13 +62,9 @@ pub enum FmuError {
     #[error("{path}: {why}")]
     Variable { path: String, why: String },
     #[error(
-        "{path}: the FMU declares {count} event indicator(s); cosync does not handle FMU events. To run it anyway, treating it as purely continuous, write `events = \"ignore\"`"
+        "{path}: the FMU declares {count} event indicator(s) (state events); cosync handles FMU time events but not state events yet. To run it anyway, treating it as purely continuous, write `events = \"ignore\"`"
     )]
     Events { path: String, count: usize },
-    #[error(
-        "{path}: the FMU defines a time event at t = {time} after initialization; cosync does not handle FMU events (write `events = \"ignore\"` to run it anyway)"
-    )]
-    TimeEvent { path: String, time: f64 },
     #[error(
         "{path}: `x0 = {{ uniform = … }}` was not drawn (the coordinator draws it when it reads the topology)"
     )]
@@ -166,6 +162,24 @@ impl cosync_core::element::PlantModel for AnyPlant {
         match self {
             Self::ModelExchange(p) => p.derivative_q(t, x, u, d, dx),
             Self::CoSimulation(p) => p.derivative_q(t, x, u, d, dx),
+        }
+    }
+    fn has_events(&self) -> bool {
+        match self {
+            Self::ModelExchange(p) => p.has_events(),
+            Self::CoSimulation(_) => false,
+        }
+    }
+    fn next_event_time(&self) -> Option<f64> {
+        match self {
+            Self::ModelExchange(p) => p.next_event_time(),
+            Self::CoSimulation(_) => None,
+        }
+    }
+    fn event(&self, t: f64, x: &mut [f64]) -> Result<(), String> {
+        match self {
+            Self::ModelExchange(p) => p.event(t, x),
+            Self::CoSimulation(_) => Ok(()),
         }
     }
 }

@@ -358,6 +358,12 @@ pub struct FmuPlant {
     /// The time of the last stage set, for [`PlantModel::output`] (which has no `t`).
     t: RefCell<f64>,
     fault: Rc<RefCell<Option<StageFault>>>,
+    /// The FMU defined a time event after initialization (and events are not ignored).
+    has_events: bool,
+    /// Its next time event, from initialization or the last event update.
+    next_event: RefCell<Option<f64>>,
+    /// The archive's path, for messages.
+    path: String,
 }
 
 impl FmuPlant {
@@ -382,11 +388,11 @@ impl FmuPlant {
         let discrete = instance
             .initialize(t0)
             .map_err(call("during initialization"))?;
-        if let Some(time) = discrete.next_event_time
-            && !params.ignore_events
-        {
-            return Err(FmuError::TimeEvent { path, time });
-        }
+        // Time events are handled unless the topology says to ignore them; an FMU that
+        // defines none after initialization never has one (FMI defines them only there and
+        // in event updates).
+        let next_event =
+            (discrete.next_event_time).filter(|t| t.is_finite() && !params.ignore_events);
         let mut initial = vec![0.0; found.state_names.len()];
         instance
             .get_states(&mut initial)
@@ -405,6 +411,9 @@ impl FmuPlant {
             separate,
             t: RefCell::new(t0),
             fault: Rc::new(RefCell::new(None)),
+            has_events: next_event.is_some(),
+            next_event: RefCell::new(next_event),
+            path,
         })
     }
 
@@ -427,6 +436,38 @@ impl FmuPlant {
 }
 
 impl PlantModel for FmuPlant {
+    fn has_events(&self) -> bool {
+        self.has_events
+    }
+
+    fn next_event_time(&self) -> Option<f64> {
+        *self.next_event.borrow()
+    }
+
+    /// Event mode at `t` on the step's end state `x` (the inputs are the last stage's): the
+    /// FMU's event iteration, then its continuous states read back if it changed them, and
+    /// its next time event kept.
+    fn event(&self, t: f64, x: &mut [f64]) -> Result<(), String> {
+        *self.t.borrow_mut() = t;
+        let mut inst = self.instance.borrow_mut();
+        let failed = |(function, status): (&'static str, Status)| {
+            format!("{}: {function} returned {status}", self.path)
+        };
+        inst.set_time_and_states(t, x).map_err(failed)?;
+        let d = inst.event_update().map_err(failed)?;
+        if d.terminate {
+            return Err(format!(
+                "{}: the FMU asked to terminate the simulation at its event at t = {t}",
+                self.path
+            ));
+        }
+        if d.values_changed {
+            inst.get_states(x).map_err(failed)?;
+        }
+        *self.next_event.borrow_mut() = d.next_event_time.filter(|e| e.is_finite());
+        Ok(())
+    }
+
     fn state_names(&self) -> Vec<String> {
         self.state_names.clone()
     }

@@ -43,6 +43,8 @@ pub enum AgentError {
     },
     #[error("the coordinator is gone: {0}")]
     Orphaned(#[from] NotCoordinator),
+    #[error("event mode at t = {t} failed: {message}")]
+    Event { t: f64, message: String },
 }
 
 /// Reads the configuration line from stdin.
@@ -178,6 +180,7 @@ pub fn hello(config: &AgentConfig, element: &dyn Element) -> Hello {
         x0: p.x0.clone(),
         sigma: element.sigma(),
         data_planes: vec![DataPlaneKind::Blackboard],
+        events: element.has_events(),
     }
 }
 
@@ -302,7 +305,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
     }
 
     fn run(self, element: &mut dyn Element) -> Result<(), AgentError> {
-        if self.start.method.is_adaptive() {
+        if self.start.method.is_adaptive() || self.start.events {
             return self.run_adaptive(element);
         }
         // Scheduled events replace the element or change the state at step boundaries.

@@ -78,6 +78,9 @@ struct Slot {
     /// An adaptive run's error report (protocol 2): the f64 bits of this participant's part
     /// of the error norm, written before it reports the last round of an attempt done.
     report: AtomicU64,
+    /// A run stepped attempt by attempt: the f64 bits of this participant's next event time,
+    /// written with its error report; 0 when it has none (an event at t = 0 never ends a step).
+    next_event: AtomicU64,
 }
 
 // The byte layout of docs/protocol.md §4, which an agent in another language hard-codes
@@ -102,6 +105,7 @@ const _: () = {
     assert!(offset_of!(RemainingLine, decision_t) == 16);
     assert!(offset_of!(RemainingLine, decision_h) == 24);
     assert!(offset_of!(Slot, report) == 16);
+    assert!(offset_of!(Slot, next_event) == 24);
     assert!(size_of::<Word>() == 64);
     assert!(MAX_GROUPS == 16);
     assert!(size_of::<Header>() == 1152);
@@ -467,6 +471,11 @@ impl ControlPlane for BarrierClient {
         (self.seg.slot(self.index).report).store(part.to_bits(), Ordering::Relaxed);
     }
 
+    fn report_event(&self, next: Option<f64>) {
+        let bits = next.map_or(0, f64::to_bits);
+        (self.seg.slot(self.index).next_event).store(bits, Ordering::Relaxed);
+    }
+
     fn decision(&self) -> Decision {
         let line = &self.seg.header().remaining;
         let flags = line.decision_flags.load(Ordering::Relaxed);
@@ -567,6 +576,13 @@ impl ControlHost for BarrierHost {
     fn reports(&self, out: &mut [f64]) {
         for (i, o) in out.iter_mut().enumerate() {
             *o = f64::from_bits(self.seg.slot(i).report.load(Ordering::Acquire));
+        }
+    }
+
+    fn next_events(&self, out: &mut [Option<f64>]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let bits = self.seg.slot(i).next_event.load(Ordering::Acquire);
+            *o = (bits != 0).then(|| f64::from_bits(bits));
         }
     }
 

@@ -81,6 +81,8 @@ pub enum Reply {
     Begin { shapes: Vec<Shape> },
     /// A recorded row: step, `t` and the values (without `t`).
     Row { step: u64, t: f64, values: Vec<f64> },
+    /// Participant `participant` went through event mode at `t`.
+    Event { t: f64, participant: usize },
     /// The last line.
     End(End),
 }
@@ -248,6 +250,13 @@ impl<W: Write> RecordSink for Stream<W> {
             values: values.iter().map(|v| v.to_bits()).collect(),
         };
         writeln!(self.out, "{}", crate::wire::line(&reply)).map_err(|e| self.remember(e))
+    }
+
+    fn element_event(&mut self, t: f64, participant: usize) {
+        // A write error here shows again at the next row or the end line.
+        if let Err(e) = self.send(&Reply::Event { t, participant }) {
+            self.write_error.get_or_insert(e);
+        }
     }
 }
 

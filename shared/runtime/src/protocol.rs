@@ -139,6 +139,8 @@ pub struct Hello {
     /// The data planes this participant can use besides publish–subscribe, which every
     /// participant can (an agent that does not say is publish–subscribe only).
     pub data_planes: Vec<DataPlaneKind>,
+    /// The element has discrete events ([`cosync_core::element::Element::has_events`]).
+    pub events: bool,
 }
 
 /// One input port's wiring.
@@ -162,6 +164,8 @@ pub struct Start {
     pub records: ServiceSpec,
     /// The plane of `output` and `inputs` (records are always publish–subscribe).
     pub data_plane: DataPlaneKind,
+    /// Some participant has events: everyone steps attempt by attempt, whatever the method.
+    pub events: bool,
 }
 
 /// Every participant's start line and the coordinator's record service.
@@ -203,7 +207,13 @@ pub fn start_lines(
             record_len: h.states.len() + h.outputs.len() + h.signals.len(),
         })
         .collect();
-    start_lines_wired(&wiring, sched, method, plane)
+    let mut lines = start_lines_wired(&wiring, sched, method, plane);
+    // One participant with events makes the whole network step attempt by attempt.
+    let events = hellos.iter().any(|h| h.events);
+    for line in &mut lines.lines {
+        line.events = events;
+    }
+    lines
 }
 
 /// The data plane a run asked for `requested` uses: publish–subscribe unless every
@@ -271,6 +281,7 @@ pub fn start_lines_wired(
                 ..records.clone()
             },
             data_plane: plane,
+            events: false,
         })
         .collect();
     StartLines { lines, records }
@@ -539,6 +550,7 @@ mod message_tests {
             x0: vec![1.0, 2.0, 0.0],
             sigma: Some(1.0),
             data_planes: Vec::new(),
+            events: false,
         }
     }
 
@@ -653,6 +665,7 @@ mod message_tests {
                 .collect(),
             records: spec.clone(),
             data_plane: DataPlaneKind::PubSub,
+            events: false,
         };
         assert_eq!(check_start(&start(0, None, 1, 1, 1), &p), Ok(()));
         assert_eq!(check_start(&start(1, Some(1), 2, 2, 1), &p), Ok(()));

@@ -239,7 +239,7 @@ impl Checker<'_> {
                     &e.span(),
                     f("events"),
                     format!(
-                        "expected \"ignore\" (the only choice: FMU events are not handled), found \"{}\"",
+                        "expected \"ignore\" (the only choice: without the key cosync handles the FMU's time events; \"ignore\" runs it as purely continuous), found \"{}\"",
                         e.get_ref()
                     ),
                 ));

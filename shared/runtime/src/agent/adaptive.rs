@@ -4,28 +4,42 @@
 //! round's done; the decide command then says whether everyone keeps or drops the attempt,
 //! and when and how long the next one is. It computes exactly what
 //! `cosync_core::reference` computes in one process for its slice of the state.
+//!
+//! A fixed-step method runs this loop too when some element has events (the start line's
+//! `events`): every attempt then reports the participant's next event time beside its
+//! (zero) error part, and after an accepted attempt that ends at that time the participant
+//! goes through event mode before its next stage 1.
 
 use super::{AgentError, Fault, Runner, publish};
 use crate::plane::{ControlPlane, DataPlane, Publish, Take};
 use cosync_core::clock::{Attempt, Stage, Wake};
 use cosync_core::element::Element;
 use cosync_core::method::Workspace;
+use cosync_core::record::step_time;
 use cosync_core::reference::check_finite;
-use cosync_core::step_control::{Controller, Grid};
+use cosync_core::reference::event;
+use cosync_core::step_control::{Controller, Grid, StepControl, event_due};
 
 impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
     pub(super) fn run_adaptive(self, element: &mut dyn Element) -> Result<(), AgentError> {
         let config = self.config;
         let method = self.start.method;
-        let Some(control) = config.control else {
-            return Err(AgentError::Handshake(format!(
-                "method {} is adaptive but the configuration has no step control",
-                method.name()
-            )));
+        let control = match config.control {
+            Some(c) => c,
+            // A fixed-step method with events: the controller takes grid steps, no tolerances.
+            None if !method.is_adaptive() => {
+                StepControl::defaults(config.h, step_time(config.steps, config.h))
+            }
+            None => {
+                return Err(AgentError::Handshake(format!(
+                    "method {} is adaptive but the configuration has no step control",
+                    method.name()
+                )));
+            }
         };
         if !config.events.is_empty() || config.first_step > 0 {
             return Err(AgentError::Handshake(format!(
-                "method {} runs without scheduled events and from the start only",
+                "method {} stepped attempt by attempt runs without scheduled events and from the start only",
                 method.name()
             )));
         }
@@ -87,6 +101,8 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
         }
         // The grid step of the row the current attempt's stage 1 writes, if it writes one.
         let mut record = Some(0);
+        // The next event time this participant reported with the current attempt.
+        let mut reported = None;
         loop {
             let h = attempt.h;
             for round in attempt.rounds_of(plan) {
@@ -128,6 +144,8 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                             ws.propose(h);
                             self.control
                                 .report(ws.error_part(h, control.rtol, control.atol));
+                            reported = element.next_event_time();
+                            self.control.report_event(reported);
                         }
                     }
                 }
@@ -143,6 +161,10 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             let d = self.control.decision();
             if d.accepted {
                 ws.accept();
+                if let Some(te) = event_due(reported, d.t) {
+                    event(element, &mut ws, te)
+                        .map_err(|message| AgentError::Event { t: te, message })?;
+                }
             } else {
                 ws.reject();
             }

@@ -24,6 +24,10 @@ pub struct Hello {
     /// Names this build does not know are ignored, so a newer agent still says hello.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub data_planes: Vec<String>,
+    /// `"events": true`: the element has discrete events (an FMU with time events), so the
+    /// run steps attempt by attempt (absent: none).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub events: bool,
 }
 
 impl From<&proto::Hello> for Hello {
@@ -39,6 +43,7 @@ impl From<&proto::Hello> for Hello {
             x0: h.x0.clone(),
             sigma: h.sigma,
             data_planes: h.data_planes.iter().map(|p| p.name().to_string()).collect(),
+            events: h.events,
         }
     }
 }
@@ -60,6 +65,7 @@ impl From<Hello> for proto::Hello {
                 .iter()
                 .filter_map(|p| DataPlaneKind::from_name(p))
                 .collect(),
+            events: h.events,
         }
     }
 }

@@ -56,6 +56,11 @@ pub enum Reply {
         t: u64,
         values: Vec<u64>,
     },
+    /// An element's event mode (`t` as bits, the participant's index).
+    Event {
+        t: u64,
+        participant: usize,
+    },
     End(End),
 }
 
@@ -157,6 +162,10 @@ impl From<&ip::Reply> for Reply {
                 t: t.to_bits(),
                 values: values.iter().map(|v| v.to_bits()).collect(),
             },
+            ip::Reply::Event { t, participant } => Self::Event {
+                t: t.to_bits(),
+                participant: *participant,
+            },
             ip::Reply::End(end) => Self::End(end.into()),
         }
     }
@@ -172,6 +181,10 @@ impl From<Reply> for ip::Reply {
                 step,
                 t: f64::from_bits(t),
                 values: values.into_iter().map(f64::from_bits).collect(),
+            },
+            Reply::Event { t, participant } => Self::Event {
+                t: f64::from_bits(t),
+                participant,
             },
             Reply::End(end) => Self::End(end.into()),
         }

@@ -19,6 +19,10 @@ pub struct Start {
     /// plane, so an agent that knows no other reads its start line as before).
     #[serde(default, skip_serializing_if = "DataPlane::is_pubsub")]
     pub data_plane: DataPlane,
+    /// `"events": true`: an element of the run has events, so every participant steps
+    /// attempt by attempt whatever the method (absent: it does so for adaptive methods only).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub events: bool,
 }
 
 /// `data_plane`: [`tr::DataPlaneKind`].
@@ -96,6 +100,7 @@ impl From<&proto::Start> for Start {
                 .collect(),
             records: (&s.records).into(),
             data_plane: s.data_plane.into(),
+            events: s.events,
         }
     }
 }
@@ -119,6 +124,7 @@ impl TryFrom<Start> for proto::Start {
                 .collect(),
             records: s.records.into(),
             data_plane: s.data_plane.into(),
+            events: s.events,
         })
     }
 }

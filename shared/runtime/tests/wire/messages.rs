@@ -155,6 +155,7 @@ pub fn hello(config: &AgentConfig) -> Hello {
         } else {
             Vec::new()
         },
+        events: false,
     }
 }
 

@@ -353,7 +353,7 @@ fn hello() -> impl Strategy<Value = Hello> {
         (names(), names(), names()),
         prop::collection::vec(any::<bool>(), 0..4),
         prop::collection::vec(num(), 0..4),
-        (prop::option::of(num()), any::<bool>()),
+        (prop::option::of(num()), any::<bool>(), any::<bool>()),
     )
         .prop_map(
             |(
@@ -361,7 +361,7 @@ fn hello() -> impl Strategy<Value = Hello> {
                 (states, outputs, signals),
                 feedthrough,
                 x0,
-                (sigma, board),
+                (sigma, board, events),
             )| {
                 Hello {
                     protocol,
@@ -378,6 +378,7 @@ fn hello() -> impl Strategy<Value = Hello> {
                     } else {
                         Vec::new()
                     },
+                    events,
                 }
             },
         )
@@ -408,7 +409,7 @@ fn start() -> impl Strategy<Value = Start> {
         (any::<u32>(), prop::sample::select(Method::ALL.to_vec())),
         service(),
         prop::collection::vec((service(), text()), 0..4),
-        (service(), any::<bool>()),
+        (service(), any::<bool>(), any::<bool>()),
     )
         .prop_map(
             |(
@@ -416,7 +417,7 @@ fn start() -> impl Strategy<Value = Start> {
                 (rounds, method),
                 output,
                 inputs,
-                (records, board),
+                (records, board, events),
             )| Start {
                 plan: Plan {
                     level,
@@ -436,6 +437,7 @@ fn start() -> impl Strategy<Value = Start> {
                 } else {
                     DataPlaneKind::PubSub
                 },
+                events,
             },
         )
 }

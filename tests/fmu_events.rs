@@ -1,0 +1,184 @@
+//! FMU time events (docs/methods.md, "Events"; docs/fmi.md): the Van der Pol FMU with a
+//! scheduled bias (tests/fmus/vdp.c `-DTIME_EVENTS`: switches at t = 1.3 and 2.7, the second
+//! halving x2) as a node plant. With h = 0.03 neither event is on the grid, so the step that
+//! contains each is cut there; rows stay on the grid, the events are in summary.json, and both
+//! run modes write the same bytes. FMPy's CVode run of the same FMU is the reference
+//! (`needs_python_fmpy_…`).
+
+use std::path::{Path, PathBuf};
+
+use crate::fmu::fmus;
+use crate::util::run_ok;
+
+/// The one-node open-loop topology of `fmu` with `extra` lines in `[simulation]` and `plant`
+/// keys after the FMU's.
+fn timed(dir: &Path, name: &str, fmu: &str, extra: &str, plant: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let fmu = fmus().join(fmu);
+    std::fs::write(
+        &path,
+        format!(
+            "[simulation]\nh = 0.03\nt_end = 3.99\nrecord_every = 1\n{extra}\n[graph]\nnodes = 1\nedges = []\n[[node]]\nid = 1\nplant = {{ model = \"fmu\", path = \"{}\", input = \"u\", output = \"y\"{plant} }}\n",
+            fmu.display()
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// Runs `topo` into `dir` in `mode` (`--in-process` or multi-process).
+fn run_into(topo: &Path, dir: &Path, in_process: bool) {
+    let mut args = vec![
+        "run".to_string(),
+        topo.display().to_string(),
+        "-q".into(),
+        "--out".into(),
+        dir.display().to_string(),
+    ];
+    if in_process {
+        args.push("--in-process".into());
+    }
+    run_ok(&args);
+}
+
+/// summary.json's `element_events` as (t, participant).
+fn events(dir: &Path) -> Vec<(f64, String)> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    summary["element_events"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|e| {
+                    (
+                        e["t"].as_f64().unwrap(),
+                        e["participant"].as_str().unwrap().to_string(),
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Runs `topo` in both modes; asserts the same trajectory bytes and events, and rows on the
+/// grid of h = 0.03 only; returns the multi-process run's folder.
+fn both_modes(tmp: &Path, name: &str, topo: &Path) -> PathBuf {
+    let (a, b) = (
+        tmp.join(format!("{name}-mp")),
+        tmp.join(format!("{name}-ip")),
+    );
+    run_into(topo, &a, false);
+    run_into(topo, &b, true);
+    let bytes = |d: &Path| std::fs::read(d.join("trajectory.csv")).unwrap();
+    assert!(
+        bytes(&a) == bytes(&b),
+        "{name}: multi-process and --in-process trajectories differ"
+    );
+    assert_eq!(events(&a), events(&b), "{name}: events differ by mode");
+    let (_, rows) = crate::util::read_csv(&a);
+    assert_eq!(
+        rows.len(),
+        134,
+        "{name}: one row per grid time 0, 0.03, …, 3.99"
+    );
+    for (k, row) in rows.iter().enumerate() {
+        assert!(
+            (row[0] - k as f64 * 0.03).abs() < 1e-9,
+            "{name}: row {k} at t = {} is off the grid",
+            row[0]
+        );
+    }
+    a
+}
+
+#[test]
+fn fmu_time_events_cut_the_step_and_run_the_same_bytes_in_both_modes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let expected = vec![(1.3, "node1".to_string()), (2.7, "node1".to_string())];
+    let mut last_y = Vec::new();
+    for (fmu, extra) in [
+        ("timed2.fmu", ""),
+        ("timed3.fmu", ""),
+        (
+            "timed2.fmu",
+            "method = \"dopri5\"\nrtol = 1e-8\natol = 1e-8",
+        ),
+    ] {
+        let name = format!("{}-{}", &fmu[..6], extra.len());
+        let topo = timed(tmp.path(), &name, fmu, extra, "");
+        let dir = both_modes(tmp.path(), &name, &topo);
+        assert_eq!(events(&dir), expected, "{name}");
+        let (header, rows) = crate::util::read_csv(&dir);
+        let y = header.iter().position(|c| c == "node1.y").unwrap();
+        last_y.push(rows.last().unwrap()[y]);
+    }
+    // FMI 2.0 and 3.0 builds of one model are the same run.
+    assert_eq!(last_y[0], last_y[1]);
+    // RK4 with the steps cut at the events agrees with dopri5 at 1e-8.
+    assert!(
+        (last_y[0] - last_y[2]).abs() < 1e-5,
+        "rk4 {} vs dopri5 {}",
+        last_y[0],
+        last_y[2]
+    );
+    // `events = "ignore"` keeps the bias at 0 and x2 unhalved: another run, no events.
+    let topo = timed(
+        tmp.path(),
+        "ignored",
+        "timed2.fmu",
+        "",
+        ", events = \"ignore\"",
+    );
+    let dir = tmp.path().join("ignored");
+    run_into(&topo, &dir, true);
+    assert!(events(&dir).is_empty());
+    let (header, rows) = crate::util::read_csv(&dir);
+    let y = header.iter().position(|c| c == "node1.y").unwrap();
+    assert!((rows.last().unwrap()[y] - last_y[0]).abs() > 1e-2);
+}
+
+/// FMPy's CVode (relative tolerance 1e-10) simulates the time-event FMUs open-loop; its
+/// events (the times it records twice) are cosync's to 1e-6, and cosync's RK4 run with the
+/// steps cut at the events agrees with it to 1e-6 at every row (measured: 1.5e-7).
+#[test]
+#[ignore = "needs Python with fmpy: run by .ci/run's second pass"]
+fn needs_python_fmpy_agrees_with_the_time_event_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let csv = tmp.path().join("fmpy-events.csv");
+    crate::fmu::fmpy_check(&csv, true);
+    let fmpy: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    // An event is a time FMPy records twice (before and after); the later row is after it.
+    let fmpy_events: Vec<f64> = (fmpy.windows(2))
+        .filter(|w| w[0][0] == w[1][0])
+        .map(|w| w[0][0])
+        .collect();
+    assert_eq!(fmpy_events.len(), 2, "FMPy's events: {fmpy_events:?}");
+    for (column, fmu) in [(1, "timed2.fmu"), (2, "timed3.fmu")] {
+        let topo = timed(tmp.path(), &fmu[..6], fmu, "", "");
+        let dir = both_modes(tmp.path(), &fmu[..6], &topo);
+        let ours = events(&dir);
+        assert_eq!(ours.len(), fmpy_events.len(), "{fmu}: {ours:?}");
+        for ((t, _), f) in ours.iter().zip(&fmpy_events) {
+            assert!((t - f).abs() < 1e-6, "{fmu}: event at {t}, FMPy's at {f}");
+        }
+        let (header, rows) = crate::util::read_csv(&dir);
+        let y = header.iter().position(|c| c == "node1.y").unwrap();
+        let mut worst: f64 = 0.0;
+        for row in &rows {
+            // FMPy's last row at this time (after its event, as cosync's row is).
+            let reference = (fmpy.iter().rev())
+                .find(|f| (f[0] - row[0]).abs() < 1e-9)
+                .unwrap_or_else(|| panic!("{fmu}: FMPy has no row at t = {}", row[0]));
+            worst = worst.max((row[y] - reference[column]).abs());
+        }
+        assert!(
+            worst < 1e-6,
+            "{fmu}: cosync vs FMPy: largest |Δy| {worst:e}"
+        );
+    }
+}
