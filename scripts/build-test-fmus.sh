@@ -2,7 +2,8 @@
 # Builds cosync's test FMUs from tests/fmus/ into target/fmus/ (or $1): the Van der Pol plant
 # as FMI 2.0 and 3.0 Model Exchange (vdp2.fmu, vdp3.fmu) and as FMI 2.0 Co-Simulation
 # (vdp2cs.fmu), the q = 2 Lur'e plant as FMI 2.0 and 3.0 Model Exchange (lure2.fmu,
-# lure3.fmu; tests/fmus/lure2.c), Van der Pol with time events (timed2.fmu, timed3.fmu), plus the malformed FMUs of the bad-input tests (tests/fmus/package.py).
+# lure3.fmu; tests/fmus/lure2.c), Van der Pol with time events (timed2.fmu, timed3.fmu) and with a relay (relay2.fmu,
+# relay3.fmu), plus the malformed FMUs of the bad-input tests (tests/fmus/package.py).
 # Compiled with -O2 -ffp-contract=off (no fused multiply-add, no fast-math), so that the C
 # derivative rounds exactly as the built-in plant's Rust does. Needs cc and python3.
 set -euo pipefail
@@ -25,6 +26,9 @@ src=lure2 build lure3 "{cosync-lure3-0001}" -DFMI3
 # Van der Pol with time events (a scheduled bias), FMI 2.0 and 3.0 ME.
 build timed2 "{cosync-timed2-0001}" -DTIME_EVENTS
 build timed3 "{cosync-timed3-0001}" -DFMI3 -DTIME_EVENTS
+# Van der Pol with a relay (state events), FMI 2.0 and 3.0 ME.
+build relay2 "{cosync-relay2-0001}" -DSTATE_EVENTS
+build relay3 "{cosync-relay3-0001}" -DFMI3 -DSTATE_EVENTS
 # Hostile variants of vdp2 (tests/hostile.rs): a load that hangs, an instantiation that crashes.
 build vdp2hang "{cosync-vdp2-0001}" -DHANG_ON_LOAD
 build vdp2segv "{cosync-vdp2-0001}" -DSEGV_IN_INSTANTIATE

@@ -197,14 +197,6 @@ fn fmu_bad_inputs_exit_2_naming_the_problem() {
             "no binary for this platform: expected binaries/linux64/vdp2.so",
         ),
         (
-            "events",
-            format!(
-                "path = \"{}\", input = \"u\", output = \"y\"",
-                fmu("events.fmu")
-            ),
-            "declares 1 event indicator(s)",
-        ),
-        (
             "no-input",
             format!("path = \"{vdp2}\", input = \"w\", output = \"y\""),
             "`input = \"w\"`: the FMU has no variable `w` (its input variables: u, d)",
@@ -582,7 +574,8 @@ fn needs_python_fmpy_validates_the_fmus_and_agrees_with_the_open_loop_run() {
 }
 
 /// Runs tests/fmus/fmpy_check.py (FMPy validates the test FMUs, the vdp ones or with `events`
-/// the time-event ones, and writes its CVode run to `csv`); panics with its output if it fails.
+/// the time- and state-event ones, and writes its CVode runs to `csv`); panics with its output
+/// if it fails.
 pub(crate) fn fmpy_check(csv: &Path, events: bool) {
     fmus();
     let py = std::env::var_os("COSYNC_PYTHON")
@@ -604,7 +597,7 @@ pub(crate) fn fmpy_check(csv: &Path, events: bool) {
     let said =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "FMPy check failed:\n{said}");
-    let checked = if events { 2 } else { 5 };
+    let checked = if events { 4 } else { 5 };
     assert_eq!(said.matches(": 0 problem(s)").count(), checked, "{said}");
 }
 

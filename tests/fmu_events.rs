@@ -1,9 +1,9 @@
-//! FMU time events (docs/methods.md, "Events"; docs/fmi.md): the Van der Pol FMU with a
-//! scheduled bias (tests/fmus/vdp.c `-DTIME_EVENTS`: switches at t = 1.3 and 2.7, the second
-//! halving x2) as a node plant. With h = 0.03 neither event is on the grid, so the step that
-//! contains each is cut there; rows stay on the grid, the events are in summary.json, and both
-//! run modes write the same bytes. FMPy's CVode run of the same FMU is the reference
-//! (`needs_python_fmpy_…`).
+//! FMU events (docs/methods.md, "Events"; docs/fmi.md) with the Van der Pol FMU as a node
+//! plant: with a scheduled bias (tests/fmus/vdp.c `-DTIME_EVENTS`: time events at t = 1.3 and
+//! 2.7, the second halving x2) and with a relay (`-DSTATE_EVENTS`: a state event where x1
+//! crosses 0). With h = 0.03 no event is on the grid, so the step that contains each is cut
+//! there; rows stay on the grid, the events are in summary.json, and both run modes write the
+//! same bytes. FMPy's CVode run of the same FMU is the reference (`needs_python_fmpy_…`).
 
 use std::path::{Path, PathBuf};
 
@@ -137,32 +137,71 @@ fn fmu_time_events_cut_the_step_and_run_the_same_bytes_in_both_modes() {
     assert!((rows.last().unwrap()[y] - last_y[0]).abs() > 1e-2);
 }
 
-/// FMPy's CVode (relative tolerance 1e-10) simulates the time-event FMUs open-loop; its
-/// events (the times it records twice) are cosync's to 1e-6, and cosync's RK4 run with the
-/// steps cut at the events agrees with it to 1e-6 at every row (measured: 1.5e-7).
+#[test]
+fn fmu_state_events_are_located_by_rejecting_the_step_in_both_modes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut at = Vec::new();
+    for (fmu, extra) in [
+        ("relay2.fmu", ""),
+        ("relay3.fmu", ""),
+        (
+            "relay2.fmu",
+            "method = \"dopri5\"\nrtol = 1e-8\natol = 1e-8",
+        ),
+    ] {
+        let name = format!("{}-{}", &fmu[..6], extra.len());
+        let topo = timed(tmp.path(), &name, fmu, extra, "");
+        let dir = both_modes(tmp.path(), &name, &topo);
+        let found = events(&dir);
+        assert_eq!(found.len(), 1, "{name}: {found:?}");
+        assert_eq!(found[0].1, "node1");
+        at.push(found[0].0);
+    }
+    // x1 crosses 0 once before t = 3.99, between the grid times 1.95 and 1.98.
+    assert!(at[0] > 1.95 && at[0] < 1.98, "{at:?}");
+    assert_eq!(at[0], at[1], "FMI 2.0 and 3.0 builds of one model");
+    assert!((at[0] - at[2]).abs() < 1e-7, "rk4 vs dopri5: {at:?}");
+}
+
+/// FMPy's CVode (relative tolerance 1e-10) simulates the time- and state-event FMUs
+/// open-loop; its events (the times it records twice) are cosync's to 1e-6, and cosync's RK4
+/// run with the steps cut at the events agrees with it to 1e-6 at every row (measured: 1.5e-7
+/// with the time events, 6.6e-8 with the relay, whose event time is 6.6e-9 from FMPy's).
 #[test]
 #[ignore = "needs Python with fmpy: run by .ci/run's second pass"]
-fn needs_python_fmpy_agrees_with_the_time_event_runs() {
+fn needs_python_fmpy_agrees_with_the_event_runs() {
     let tmp = tempfile::tempdir().unwrap();
     let csv = tmp.path().join("fmpy-events.csv");
     crate::fmu::fmpy_check(&csv, true);
-    let fmpy: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    // An event is a time FMPy records twice (before and after); the later row is after it.
-    let fmpy_events: Vec<f64> = (fmpy.windows(2))
-        .filter(|w| w[0][0] == w[1][0])
-        .map(|w| w[0][0])
-        .collect();
-    assert_eq!(fmpy_events.len(), 2, "FMPy's events: {fmpy_events:?}");
-    for (column, fmu) in [(1, "timed2.fmu"), (2, "timed3.fmu")] {
+    let text = std::fs::read_to_string(&csv).unwrap();
+    for (fmu, count) in [
+        ("timed2.fmu", 2),
+        ("timed3.fmu", 2),
+        ("relay2.fmu", 1),
+        ("relay3.fmu", 1),
+    ] {
+        // FMPy's (t, y) rows of this FMU.
+        let fmpy: Vec<[f64; 2]> = (text.lines().skip(1))
+            .filter_map(|l| l.strip_prefix(&format!("{fmu},")))
+            .map(|l| {
+                let (t, y) = l.split_once(',').unwrap();
+                [t.parse().unwrap(), y.parse().unwrap()]
+            })
+            .collect();
+        // An event is a time FMPy records twice (before and after); the later row is after it.
+        let fmpy_events: Vec<f64> = (fmpy.windows(2))
+            .filter(|w| w[0][0] == w[1][0])
+            .map(|w| w[0][0])
+            .collect();
+        assert_eq!(
+            fmpy_events.len(),
+            count,
+            "{fmu}: FMPy's events {fmpy_events:?}"
+        );
         let topo = timed(tmp.path(), &fmu[..6], fmu, "", "");
         let dir = both_modes(tmp.path(), &fmu[..6], &topo);
         let ours = events(&dir);
-        assert_eq!(ours.len(), fmpy_events.len(), "{fmu}: {ours:?}");
+        assert_eq!(ours.len(), count, "{fmu}: {ours:?}");
         for ((t, _), f) in ours.iter().zip(&fmpy_events) {
             assert!((t - f).abs() < 1e-6, "{fmu}: event at {t}, FMPy's at {f}");
         }
@@ -174,7 +213,7 @@ fn needs_python_fmpy_agrees_with_the_time_event_runs() {
             let reference = (fmpy.iter().rev())
                 .find(|f| (f[0] - row[0]).abs() < 1e-9)
                 .unwrap_or_else(|| panic!("{fmu}: FMPy has no row at t = {}", row[0]));
-            worst = worst.max((row[y] - reference[column]).abs());
+            worst = worst.max((row[y] - reference[1]).abs());
         }
         assert!(
             worst < 1e-6,

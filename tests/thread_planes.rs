@@ -34,7 +34,7 @@ struct Board {
     stop: bool,
     /// Adaptive runs: each member's last error report, and the decision they read.
     reports: Vec<f64>,
-    next_events: Vec<Option<f64>>,
+    next_events: Vec<(Option<f64>, Option<f64>)>,
     decision: Option<Decision>,
 }
 
@@ -96,12 +96,12 @@ impl ControlPlane for Member {
         board.reports[self.index] = part;
     }
 
-    fn report_event(&self, next: Option<f64>) {
+    fn report_event(&self, next: Option<f64>, crossing: Option<f64>) {
         let mut board = self.control.0.0.lock().unwrap();
         if board.next_events.len() <= self.index {
-            board.next_events.resize(self.index + 1, None);
+            board.next_events.resize(self.index + 1, (None, None));
         }
-        board.next_events[self.index] = next;
+        board.next_events[self.index] = (next, crossing);
     }
 
     fn decision(&self) -> Decision {
@@ -127,10 +127,10 @@ impl ControlHost for Control {
         }
     }
 
-    fn next_events(&self, out: &mut [Option<f64>]) {
+    fn next_events(&self, next: &mut [Option<f64>], crossing: &mut [Option<f64>]) {
         let board = self.0.0.lock().unwrap();
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = board.next_events.get(k).copied().flatten();
+        for (k, (n, c)) in next.iter_mut().zip(crossing.iter_mut()).enumerate() {
+            (*n, *c) = board.next_events.get(k).copied().unwrap_or((None, None));
         }
     }
 

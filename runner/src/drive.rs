@@ -303,9 +303,10 @@ pub enum Refusal {
         "{who} speaks protocol 1 only, which has no step-size control: it cannot run method \"{method}\" (use a fixed-step method, or an agent built on this cosync's SDK)"
     )]
     NotAdaptive { who: String, method: &'static str },
-    /// A participant with events (an FMU with time events) in a run it cannot take part in.
+    /// A participant with events (an FMU with time or state events) in a run it cannot take
+    /// part in.
     #[error(
-        "{who} has events (an FMU with time events), which cannot run with {what}; expected a run without it, or `events = \"ignore\"` on the FMU plant"
+        "{who} has events (an FMU with time or state events), which cannot run with {what}; expected a run without it, or `events = \"ignore\"` on the FMU plant"
     )]
     EventsWith { who: String, what: &'static str },
 }

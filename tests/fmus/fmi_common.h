@@ -52,6 +52,13 @@ static Model *instantiate(const char *token) {
  * every event iteration): a model with time events defines MODEL_EVENTS and
  *   static void event_update(Model *, int *values_changed, int *next_defined, double *next);
  * the others have none. */
+/* A model with state events defines EVENT_INDICATORS (their count) and
+ *   static void indicators(Model *, double *z);
+ * the others have none. */
+#ifndef EVENT_INDICATORS
+#define EVENT_INDICATORS 0
+__attribute__((unused)) static void indicators(Model *m, double *z) { (void)m; (void)z; }
+#endif
 #ifndef MODEL_EVENTS
 __attribute__((unused)) static void event_update(Model *m, int *values_changed, int *next_defined,
                                                  double *next) {
@@ -139,8 +146,9 @@ EXPORT fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet
 }
 EXPORT fmi2Status fmi2SetTime(fmi2Component c, double t) { ((Model *)c)->time = t; return fmi2OK; }
 EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component c, double ind[], size_t n) {
-    (void)c; (void)ind;
-    return n == 0 ? fmi2OK : fmi2Error;
+    if (n != EVENT_INDICATORS) return fmi2Error;
+    indicators(c, ind);
+    return fmi2OK;
 }
 EXPORT fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, double x[], size_t n) {
     (void)c;
@@ -243,15 +251,16 @@ EXPORT fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, bool noSet, bool *
 }
 EXPORT fmi3Status fmi3SetTime(fmi3Instance c, double t) { ((Model *)c)->time = t; return fmi3OK; }
 EXPORT fmi3Status fmi3GetEventIndicators(fmi3Instance c, double ind[], size_t n) {
-    (void)c; (void)ind;
-    return n == 0 ? fmi3OK : fmi3Error;
+    if (n != EVENT_INDICATORS) return fmi3Error;
+    indicators(c, ind);
+    return fmi3OK;
 }
 EXPORT fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, double x[], size_t n) {
     (void)c;
     for (size_t i = 0; i < n; i++) x[i] = 1.0;
     return fmi3OK;
 }
-EXPORT fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { (void)c; *n = 0; return fmi3OK; }
+EXPORT fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { (void)c; *n = EVENT_INDICATORS; return fmi3OK; }
 STUB(fmi3DoStep) STUB(fmi3EnterStepMode) STUB(fmi3GetOutputDerivatives)
 #endif
 #endif

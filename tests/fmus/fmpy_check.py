@@ -8,7 +8,9 @@ vdp2.fmu and vdp3.fmu as Model Exchange open-loop (u = d = 0) from their start v
 with FMPy's CVode at relative tolerance 1e-10, output every 0.01, and writes t,y2,y3 to OUT_CSV.
 
 With --events: the same for the time-event FMUs timed2.fmu and timed3.fmu (Van der Pol with a
-scheduled bias) to t = 3.99; FMPy writes each event's time twice, before and after it.
+scheduled bias) and the state-event FMUs relay2.fmu and relay3.fmu (Van der Pol with a relay)
+to t = 3.99, written as fmu,t,y rows (FMPy writes each event's time twice, before and after
+it, so the runs' rows differ in number).
 """
 
 import sys
@@ -19,7 +21,8 @@ from fmpy.validation import validate_fmu
 fmus, out = sys.argv[1], sys.argv[2]
 events = "--events" in sys.argv[3:]
 if events:
-    checked, simulated, stop = ["timed2.fmu", "timed3.fmu"], ["timed2.fmu", "timed3.fmu"], 3.99
+    checked = ["timed2.fmu", "timed3.fmu", "relay2.fmu", "relay3.fmu"]
+    simulated, stop = checked, 3.99
 else:
     checked = ["vdp2.fmu", "vdp3.fmu", "vdp2cs.fmu", "lure2.fmu", "lure3.fmu"]
     simulated, stop = ["vdp2.fmu", "vdp3.fmu"], 10.0
@@ -45,6 +48,12 @@ runs = [
     for name in simulated
 ]
 with open(out, "w") as f:
-    f.write("t,y2,y3\n")
-    for a, b in zip(*runs):
-        f.write(f"{float(a['time'])!r},{float(a['y'])!r},{float(b['y'])!r}\n")
+    if events:
+        f.write("fmu,t,y\n")
+        for name, run in zip(simulated, runs):
+            for row in run:
+                f.write(f"{name},{float(row['time'])!r},{float(row['y'])!r}\n")
+    else:
+        f.write("t,y2,y3\n")
+        for a, b in zip(*runs):
+            f.write(f"{float(a['time'])!r},{float(a['y'])!r},{float(b['y'])!r}\n")

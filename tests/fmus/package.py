@@ -7,6 +7,8 @@ Writes, into the directory given as the only argument (its build/ holds the comp
   lure3.fmu   FMI 3.0 Model Exchange, the same
   timed2.fmu  FMI 2.0 Model Exchange, Van der Pol with a scheduled bias (time events)
   timed3.fmu  FMI 3.0 Model Exchange, the same
+  relay2.fmu  FMI 2.0 Model Exchange, Van der Pol with a relay (state events)
+  relay3.fmu  FMI 3.0 Model Exchange, the same
 and the malformed FMUs of the bad-input tests (tests/fmu.rs):
   not-a-zip.fmu, no-model-description.fmu, fmi1.fmu (fmiVersion 1.0), no-binary.fmu,
   events.fmu (declares an event indicator), scheduled.fmu (FMI 3.0 ScheduledExecution only).
@@ -144,9 +146,10 @@ def description2(identifier, guid, kind="ModelExchange", version="2.0", indicato
 """
 
 
-def description3(identifier, token, kind="ModelExchange"):
+def description3(identifier, token, kind="ModelExchange", indicators=0):
     rows = []
-    for vr, name, causality, variability, initial, start, der in VARIABLES:
+    variables = VARIABLES + ([(11, "z", "local", "continuous", "calculated", None, None)] if indicators else [])
+    for vr, name, causality, variability, initial, start, der in variables:
         attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
         if initial:
             attrs += f' initial="{initial}"'
@@ -172,7 +175,7 @@ def description3(identifier, token, kind="ModelExchange"):
     <InitialUnknown valueReference="3"/>
     <InitialUnknown valueReference="4"/>
     <InitialUnknown valueReference="7"/>
-  </ModelStructure>
+{'    <EventIndicator valueReference="11"/>' + chr(10) if indicators else ""}  </ModelStructure>
 </fmiModelDescription>
 """
 
@@ -202,6 +205,14 @@ def main():
     # Van der Pol with a scheduled bias: time events at t = 1.3 and 2.7 (tests/fmus/vdp.c).
     write(f"{out}/timed2.fmu", description2("timed2", "{cosync-timed2-0001}"), ("timed2", so("timed2")), "linux64")
     write(f"{out}/timed3.fmu", description3("timed3", "{cosync-timed3-0001}"), ("timed3", so("timed3")))
+    # Van der Pol with a relay: state events where x1 crosses 0 (tests/fmus/vdp.c).
+    write(
+        f"{out}/relay2.fmu",
+        description2("relay2", "{cosync-relay2-0001}", indicators=1),
+        ("relay2", so("relay2")),
+        "linux64",
+    )
+    write(f"{out}/relay3.fmu", description3("relay3", "{cosync-relay3-0001}", indicators=1), ("relay3", so("relay3")))
     write(f"{out}/lure2.fmu", lure2("lure2", "{cosync-lure2-0001}"), ("lure2", so("lure2")), "linux64")
     write(f"{out}/lure3.fmu", lure3("lure3", "{cosync-lure3-0001}"), ("lure3", so("lure3")))
     with open(f"{out}/not-a-zip.fmu", "w") as f:

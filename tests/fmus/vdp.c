@@ -13,6 +13,8 @@
  *   -DTIME_EVENTS a scheduled bias b added to der(x2), with time events (FMI's nextEventTime):
  *               b = 0 before t = 1.3, 1 from 1.3, -0.5 from 2.7, where x2 is also halved (an
  *               event that changes a continuous state).
+ *   -DSTATE_EVENTS a relay r added to der(x2): r = +1 while x1 > 0, -1 otherwise, switched at
+ *               state events (one event indicator, x1).
  * Faults for cosync's bad-input tests, from the real parameters `fault` and `fault_time`: at
  * the first derivative evaluation with time >= fault_time, fault = 1 returns an error status,
  * 2 returns NaN derivatives, 3 dereferences a null pointer (segfault).
@@ -29,7 +31,8 @@ enum { VR_X1 = 1, VR_X2 = 2, VR_DX1 = 3, VR_DX2 = 4, VR_U = 5, VR_D = 6, VR_Y = 
 typedef struct {
     double v[VR_MAX + 1];
     double time;
-    /* TIME_EVENTS: the schedule's segment (0 before the first switch) and its bias. */
+    /* TIME_EVENTS: the schedule's segment (0 before the first switch) and its bias;
+     * STATE_EVENTS: the relay's value in `bias`. */
     int segment;
     double bias;
 } Model;
@@ -55,6 +58,18 @@ __attribute__((unused)) static void event_update(Model *m, int *values_changed, 
 }
 #endif
 
+#ifdef STATE_EVENTS
+#define MODEL_EVENTS
+#define EVENT_INDICATORS 1
+/* The relay's switch: its indicator is x1, its value (held in `bias`) switched at events. */
+static void indicators(Model *m, double *z) { z[0] = m->v[VR_X1]; }
+static void event_update(Model *m, int *values_changed, int *next_defined, double *next) {
+    m->bias = m->v[VR_X1] > 0.0 ? 1.0 : -1.0;
+    *values_changed = *next_defined = 0;
+    *next = 0.0;
+}
+#endif
+
 static void reset(Model *m) {
     memset(m, 0, sizeof *m);
     m->v[VR_X1] = 2.0;
@@ -69,6 +84,9 @@ static void field(const Model *m, const double *x, double *dx) {
     dx[0] = x2;
     dx[1] = -x1 + nu * (x2 - x2 * x2 * x2 / 3.0) + u + d;
 #ifdef TIME_EVENTS
+    dx[1] += m->bias;
+#endif
+#ifdef STATE_EVENTS
     dx[1] += m->bias;
 #endif
 }

@@ -12,8 +12,9 @@
 use super::{At, DriveError, RecordDrain, Run, StageProbe, Stepped, failed, pids};
 use cosync_core::clock::{Attempt, Command, Wake};
 use cosync_core::record::{Layout, RecordSink};
+use cosync_core::reference::due;
 use cosync_core::schedule::Schedule;
-use cosync_core::step_control::{Controller, earliest, event_due};
+use cosync_core::step_control::{Controller, earliest};
 use cosync_runtime::plane::{ControlHost, Take};
 
 impl<C: ControlHost> Run<'_, C> {
@@ -45,6 +46,7 @@ impl<C: ControlHost> Run<'_, C> {
         let mut record = Some(0);
         let mut parts = vec![0.0; n];
         let mut next_events = vec![None; n];
+        let mut crossings = vec![None; n];
         let mut interrupted = false;
         probe.loop_started(0, pids(&self.children));
         loop {
@@ -89,14 +91,15 @@ impl<C: ControlHost> Run<'_, C> {
             for part in &parts {
                 sum += part;
             }
-            self.control.next_events(&mut next_events);
+            self.control.next_events(&mut next_events, &mut crossings);
             let next = earliest(next_events.iter().copied());
-            let d = (controller.decide(sum, n_states, next))
+            let crossing = earliest(crossings.iter().copied());
+            let d = (controller.decide(sum, n_states, next, crossing))
                 .map_err(|e| failed(e.to_string(), self.steps_done))?;
             if d.accepted {
                 // The participants decide the same from the same numbers (their report, d.t).
-                for (p, &e) in next_events.iter().enumerate() {
-                    if let Some(te) = event_due(e, d.t) {
+                for (p, (&e, &c)) in next_events.iter().zip(&crossings).enumerate() {
+                    if let Some(te) = due(e, c, d.t) {
                         sink.element_event(te, p);
                     }
                 }

@@ -41,12 +41,12 @@ pub trait Element {
     fn sigma(&self) -> Option<f64> {
         None
     }
-    /// Whether the element has discrete events (an FMU plant with time events): a run with one
-    /// steps attempt by attempt (docs/methods.md, "Events"), whatever its method.
+    /// Whether the element has discrete events (an FMU plant with time or state events): a
+    /// run with one steps attempt by attempt (docs/methods.md, "Events"), whatever its method.
     fn has_events(&self) -> bool {
         false
     }
-    /// The element's next time event, if it has one (reported after each attempt, the whole
+    /// The element's next time event, if it has one (reported after each attempt; the whole
     /// network's earliest one ends a step).
     fn next_event_time(&self) -> Option<f64> {
         None
@@ -57,6 +57,20 @@ pub trait Element {
     fn event(&mut self, _t: f64, _x: &mut [f64]) -> Result<(), String> {
         Ok(())
     }
+    /// State events: after the last stage of an attempt from `(t0, x0)` (the committed state)
+    /// to `(t1, x1)` (the proposed one), the estimated time in `(t0, t1]` where one of the
+    /// element's event indicators changed sign, if one did.
+    fn crossing(
+        &mut self,
+        _t0: f64,
+        _x0: &[f64],
+        _t1: f64,
+        _x1: &[f64],
+    ) -> Result<Option<f64>, String> {
+        Ok(None)
+    }
+    /// The attempt [`Self::crossing`] last saw was accepted: its end is the next one's start.
+    fn accepted(&mut self) {}
 }
 
 /// What a node plant computes, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with
@@ -115,6 +129,18 @@ pub trait PlantModel {
     fn event(&self, _t: f64, _x: &mut [f64]) -> Result<(), String> {
         Ok(())
     }
+    /// A state event's estimated time over an attempt ([`Element::crossing`]), plant states.
+    fn crossing(
+        &self,
+        _t0: f64,
+        _x0: &[f64],
+        _t1: f64,
+        _x1: &[f64],
+    ) -> Result<Option<f64>, String> {
+        Ok(None)
+    }
+    /// [`Element::accepted`].
+    fn accepted(&self) {}
 }
 
 /// Names `base` (q = 1) or `base1 … baseq`: the column names of a q-vector quantity.
@@ -373,6 +399,21 @@ impl<P: PlantModel> Element for PlantElement<P> {
     fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
         let n = self.n(x);
         self.plant.event(t, &mut x[..n])
+    }
+
+    fn crossing(
+        &mut self,
+        t0: f64,
+        x0: &[f64],
+        t1: f64,
+        x1: &[f64],
+    ) -> Result<Option<f64>, String> {
+        let n = self.n(x0);
+        self.plant.crossing(t0, &x0[..n], t1, &x1[..n])
+    }
+
+    fn accepted(&mut self) {
+        self.plant.accepted();
     }
 
     fn derivative(

@@ -122,6 +122,18 @@ impl Element for Switchable<'_> {
     fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
         self.get().event(t, x)
     }
+    fn crossing(
+        &mut self,
+        t0: f64,
+        x0: &[f64],
+        t1: f64,
+        x1: &[f64],
+    ) -> Result<Option<f64>, String> {
+        self.get().crossing(t0, x0, t1, x1)
+    }
+    fn accepted(&mut self) {
+        self.get().accepted();
+    }
 }
 
 /// A participant's changes still to come, applied as the run reaches their steps.

@@ -9,7 +9,7 @@ use crate::element::Element;
 use crate::method::{Method, Workspace};
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
-pub use crate::reference_adaptive::event;
+pub use crate::reference_adaptive::{due, event};
 use crate::schedule;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -57,9 +57,11 @@ pub enum RunError {
         method: &'static str,
         what: &'static str,
     },
-    /// A network with an element that has events (an FMU with time events) and what it
-    /// cannot run with yet.
-    #[error("{participant} has events (an FMU with time events), which cannot run with {what}")]
+    /// A network with an element that has events (an FMU with time or state events) and
+    /// what it cannot run with yet.
+    #[error(
+        "{participant} has events (an FMU with time or state events), which cannot run with {what}"
+    )]
     EventsWith {
         participant: String,
         what: &'static str,

@@ -17,6 +17,15 @@ use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, step_time};
 use crate::reference::{RunError, RunParams, check_finite, gather, shapes};
 use crate::step_control::{Controller, Grid, StepControl, earliest, event_due};
+
+/// The time of a participant's event mode after an accepted attempt that ends at `t`, given
+/// the next time event and the state-event estimate it reported with it: its time event's
+/// own time when due, else `t` when it saw a crossing (an accepted attempt with a crossing
+/// ends at the located state event). The coordinator and the participants call this one
+/// function on the same numbers.
+pub fn due(next: Option<f64>, crossing: Option<f64>, t: f64) -> Option<f64> {
+    event_due(next, t).or(crossing.map(|_| t))
+}
 use std::sync::atomic::{AtomicBool, Ordering};
 
 impl RunParams {
@@ -73,6 +82,7 @@ pub(crate) fn run(
     let mut recorded = 0;
     let last_stage = method.stages();
     let mut next: Vec<Option<f64>> = vec![None; participants.len()];
+    let mut crossing: Vec<Option<f64>> = vec![None; participants.len()];
     loop {
         if !attempt.final_evaluation && stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted { step: recorded });
@@ -140,20 +150,33 @@ pub(crate) fn run(
         for w in &ws {
             sum += w.error_part(h, control.rtol, control.atol);
         }
-        for (n, e) in next.iter_mut().zip(&elements) {
-            *n = e.next_event_time();
+        for p in 0..participants.len() {
+            next[p] = elements[p].next_event_time();
+            crossing[p] =
+                (elements[p].crossing(attempt.t, &ws[p].x, attempt.t + h, &ws[p].stage_x))
+                    .map_err(|message| RunError::Event {
+                        participant: participants[p].name.clone(),
+                        t: attempt.t + h,
+                        message,
+                    })?;
         }
-        let d = controller.decide(sum, n_states, earliest(next.iter().copied()))?;
-        for w in ws.iter_mut() {
+        let d = controller.decide(
+            sum,
+            n_states,
+            earliest(next.iter().copied()),
+            earliest(crossing.iter().copied()),
+        )?;
+        for (w, e) in ws.iter_mut().zip(elements.iter_mut()) {
             if d.accepted {
                 w.accept();
+                e.accepted();
             } else {
                 w.reject();
             }
         }
         if d.accepted {
             for p in 0..participants.len() {
-                if let Some(te) = event_due(next[p], d.t) {
+                if let Some(te) = due(next[p], crossing[p], d.t) {
                     event(&mut *elements[p], &mut ws[p], te).map_err(|message| {
                         RunError::Event {
                             participant: participants[p].name.clone(),

@@ -122,6 +122,12 @@ pub fn event_tolerance(t: f64) -> f64 {
     1e-12 * t.abs().max(1.0)
 }
 
+/// How closely a state event (an event indicator's sign change) is located: a step whose
+/// crossing estimate lies within a relative 1e-10 of its end ends at the event.
+pub fn locate_tolerance(t: f64) -> f64 {
+    1e-10 * t.abs().max(1.0)
+}
+
 /// Whether an element whose next event time is `next` has its event at the end `t` of an
 /// accepted attempt. Participants and the coordinator decide it with this one predicate on
 /// the same numbers (the reported time and the decision's `t`), so they agree bit for bit.
@@ -166,6 +172,11 @@ pub struct Controller {
     target: u64,
     /// The earliest next event time the participants reported.
     next_event: Option<f64>,
+    /// A state event's estimated time the next attempt ends at (located by rejecting and
+    /// shortening the step).
+    crossing_at: Option<f64>,
+    /// A state event is known to lie before this time (the end of an attempt that saw it).
+    bracket: Option<f64>,
     after_reject: bool,
     stats: StepStats,
 }
@@ -194,6 +205,8 @@ impl Controller {
             at_event: None,
             target: 0,
             next_event: None,
+            crossing_at: None,
+            bracket: None,
             after_reject: false,
             stats: StepStats {
                 accepted: 0,
@@ -232,7 +245,7 @@ impl Controller {
     fn plan(&mut self) {
         let end = step_time(self.target, self.grid.h);
         self.at_event = None;
-        if let Some(e) = self.next_event
+        if let Some(e) = earliest([self.next_event, self.crossing_at, self.bracket])
             && e > self.t + event_tolerance(self.t)
             && e < end - event_tolerance(end)
         {
@@ -264,13 +277,19 @@ impl Controller {
     /// of their [`crate::method::Workspace::error_part`], `n`, the number of states, and
     /// `next_event`, the [`earliest`] next event time the participants reported with it. An
     /// attempt that passes an event it was not planned to end at (an event update set it
-    /// after the plan) is rejected and redone up to the event; a fixed-step method accepts
-    /// every other attempt.
+    /// after the plan) is rejected and redone up to the event. `crossing` is the earliest
+    /// state-event estimate the participants reported (an event indicator changed sign over
+    /// the attempt): unless it lies within [`locate_tolerance`] of the attempt's end, the
+    /// attempt is rejected and the next one ends at the estimate (regula falsi on the step,
+    /// the crossing bracketed by this end), so the event is located by rejecting and
+    /// shortening the step; an accepted attempt with a crossing ends at its state event. A
+    /// fixed-step method accepts every other attempt.
     pub fn decide(
         &mut self,
         sum: f64,
         n: usize,
         next_event: Option<f64>,
+        crossing: Option<f64>,
     ) -> Result<Decision, StepTooSmall> {
         let err = if self.fixed || n == 0 {
             0.0
@@ -290,7 +309,9 @@ impl Controller {
             e > self.t + event_tolerance(self.t) && e < end - event_tolerance(end)
         });
         self.next_event = next_event;
-        if err <= 1.0 && !passed {
+        let located = crossing.is_some_and(|c| end - c <= locate_tolerance(end));
+        let unlocated = crossing.is_some() && !located;
+        if err <= 1.0 && !passed && !unlocated {
             let mut factor = if err == 0.0 {
                 FACTOR_MAX
             } else {
@@ -325,6 +346,10 @@ impl Controller {
                 (None, Some(e)) => self.t = e,
                 (None, None) => self.t += h,
             }
+            self.crossing_at = None;
+            if located || (self.bracket).is_some_and(|b| b <= self.t + event_tolerance(self.t)) {
+                self.bracket = None;
+            }
             let final_evaluation = lands_on == Some(self.grid.steps);
             if !final_evaluation {
                 self.plan();
@@ -350,6 +375,11 @@ impl Controller {
                     });
                 }
                 self.wanted = wanted.min(self.control.h_max);
+            }
+            if let Some(c) = crossing {
+                self.bracket = Some(end);
+                // At least a tolerance past the start, so every attempt makes progress.
+                self.crossing_at = unlocated.then(|| c.max(self.t + locate_tolerance(self.t)));
             }
             self.plan();
             Ok(Decision {
@@ -388,7 +418,7 @@ mod tests {
         let mut c = controller(0.03);
         let mut rows = vec![0];
         loop {
-            let d = c.decide(0.0, 4, None).expect("accepted");
+            let d = c.decide(0.0, 4, None, None).expect("accepted");
             if let Some(k) = d.record {
                 rows.push(k);
                 assert_eq!(d.t, step_time(k, 0.01));
@@ -404,11 +434,13 @@ mod tests {
     fn a_large_error_rejects_and_shrinks_the_step_then_growth_waits_a_step() {
         let mut c = controller(0.05);
         let (t, h) = c.attempt();
-        let d = c.decide(4.0 * 100.0, 4, None).expect("not below h_min");
+        let d = c
+            .decide(4.0 * 100.0, 4, None, None)
+            .expect("not below h_min");
         assert!(!d.accepted);
         assert_eq!(d.t, t);
         assert!(d.h < h && d.h >= FACTOR_MIN * h);
-        let d2 = c.decide(0.0, 4, None).expect("accepted");
+        let d2 = c.decide(0.0, 4, None, None).expect("accepted");
         assert!(d2.accepted);
         assert!(c.attempt().1 <= d.h, "no growth right after a rejection");
         assert_eq!(c.stats().rejected, 1);
@@ -418,7 +450,7 @@ mod tests {
     #[test]
     fn a_step_below_h_min_fails() {
         let mut c = controller(2e-9);
-        assert!(c.decide(f64::NAN, 1, None).is_err());
+        assert!(c.decide(f64::NAN, 1, None, None).is_err());
     }
 
     /// A fixed-step method with a time event inside step 12: the step that passes it is
@@ -437,7 +469,7 @@ mod tests {
         loop {
             let (t, h) = c.attempt();
             // The event is first known at the end of the attempt that passes it.
-            let d = (c.decide(0.0, 2, event.filter(|&e| e > t && t > 1.15))).expect("fixed");
+            let d = (c.decide(0.0, 2, event.filter(|&e| e > t && t > 1.15), None)).expect("fixed");
             if d.accepted {
                 ends.push(d.t);
                 assert!(h == 0.1 || (t - 1.234).abs() < 1e-15 || (t + h - 1.234).abs() < 1e-15);
@@ -469,7 +501,7 @@ mod tests {
         loop {
             let (t, _) = c.attempt();
             let d = c
-                .decide(0.0, 1, e.filter(|&e| e > t + 1e-9))
+                .decide(0.0, 1, e.filter(|&e| e > t + 1e-9), None)
                 .expect("fixed");
             assert!(d.accepted);
             if d.t == step_time(3, 0.1) {
@@ -482,5 +514,41 @@ mod tests {
         assert_eq!(c.stats().accepted, 10);
         assert_eq!(earliest([None, Some(2.0), Some(1.0)]), Some(1.0));
         assert_eq!(earliest([None, None]), None);
+    }
+
+    /// A state event of z(t) = (t − 0.73)·(1 + t) (convex, so linear interpolation
+    /// underestimates) with h = 0.1: located by rejecting and shortening the step, ending an
+    /// accepted step within the tolerance of the root; the grid resumes after it.
+    #[test]
+    fn a_state_event_is_located_by_rejecting_and_shortening_the_step() {
+        let grid = Grid {
+            h: 0.1,
+            record_every: 1,
+            steps: 10,
+        };
+        let mut c = Controller::new(Method::Rk4, StepControl::defaults(0.1, 1.0), grid, 0);
+        let z = |t: f64| (t - 0.73) * (1.0 + t);
+        let mut fired = vec![];
+        let mut ends = vec![];
+        loop {
+            let (t, h) = c.attempt();
+            let (z0, z1) = (z(t), z(t + h));
+            let crossing =
+                (fired.is_empty() && (z0 < 0.0) != (z1 < 0.0)).then(|| t + h * z0 / (z0 - z1));
+            let d = c.decide(0.0, 1, None, crossing).expect("fixed");
+            if d.accepted {
+                ends.push(d.t);
+                if crossing.is_some() {
+                    fired.push(d.t);
+                }
+            }
+            if d.final_evaluation {
+                break;
+            }
+        }
+        assert_eq!(fired.len(), 1);
+        assert!((fired[0] - 0.73).abs() < 1e-9, "located at {}", fired[0]);
+        assert!(c.stats().rejected >= 1 && c.stats().rejected < 20);
+        assert!(ends.contains(&step_time(8, 0.1)) && ends.last() == Some(&step_time(10, 0.1)));
     }
 }

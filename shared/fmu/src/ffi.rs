@@ -141,6 +141,7 @@ functions!(Fmi2Common {
 
 functions!(Fmi2Me {
     enter_event_mode: b"fmi2EnterEventMode\0": fn(Fmi2Component) -> c_int;
+    get_event_indicators: b"fmi2GetEventIndicators\0": fn(Fmi2Component, *mut f64, usize) -> c_int;
     new_discrete_states: b"fmi2NewDiscreteStates\0": fn(Fmi2Component, *mut Fmi2EventInfo) -> c_int;
     enter_continuous_time_mode: b"fmi2EnterContinuousTimeMode\0": fn(Fmi2Component) -> c_int;
     set_time: b"fmi2SetTime\0": fn(Fmi2Component, f64) -> c_int;
@@ -168,6 +169,7 @@ functions!(Fmi3Common {
 
 functions!(Fmi3Me {
     enter_event_mode: b"fmi3EnterEventMode\0": fn(*mut c_void) -> c_int;
+    get_event_indicators: b"fmi3GetEventIndicators\0": fn(*mut c_void, *mut f64, usize) -> c_int;
     enter_continuous_time_mode: b"fmi3EnterContinuousTimeMode\0": fn(*mut c_void) -> c_int;
     set_time: b"fmi3SetTime\0": fn(*mut c_void, f64) -> c_int;
     set_continuous_states: b"fmi3SetContinuousStates\0": fn(*mut c_void, *const f64, usize) -> c_int;
@@ -572,6 +574,25 @@ impl Instance {
     }
 
     /// Model Exchange: the state derivatives into `dx`.
+    /// The event indicators at the time and states set last (Model Exchange).
+    pub fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), (Function, Status)> {
+        let c = self.component;
+        // SAFETY: the component is live; `z` holds `z.len()` values.
+        unsafe {
+            match &self.api {
+                Api::V2 { me: Some(f), .. } => {
+                    check((f.get_event_indicators)(c, z.as_mut_ptr(), z.len()))
+                        .map_err(|s| ("fmi2GetEventIndicators", s))
+                }
+                Api::V3 { me: Some(f), .. } => {
+                    check((f.get_event_indicators)(c, z.as_mut_ptr(), z.len()))
+                        .map_err(|s| ("fmi3GetEventIndicators", s))
+                }
+                _ => Err(("fmiGetEventIndicators", Status(3))),
+            }
+        }
+    }
+
     pub fn get_derivatives(&mut self, dx: &mut [f64]) -> Result<(), (Function, Status)> {
         let c = self.component;
         // SAFETY: the component is live; `dx` holds `dx.len()` values.

@@ -62,10 +62,6 @@ pub enum FmuError {
     #[error("{path}: {why}")]
     Variable { path: String, why: String },
     #[error(
-        "{path}: the FMU declares {count} event indicator(s) (state events); cosync handles FMU time events but not state events yet. To run it anyway, treating it as purely continuous, write `events = \"ignore\"`"
-    )]
-    Events { path: String, count: usize },
-    #[error(
         "{path}: `x0 = {{ uniform = … }}` was not drawn (the coordinator draws it when it reads the topology)"
     )]
     UndrawnStates { path: String },
@@ -180,6 +176,17 @@ impl cosync_core::element::PlantModel for AnyPlant {
         match self {
             Self::ModelExchange(p) => p.event(t, x),
             Self::CoSimulation(_) => Ok(()),
+        }
+    }
+    fn crossing(&self, t0: f64, x0: &[f64], t1: f64, x1: &[f64]) -> Result<Option<f64>, String> {
+        match self {
+            Self::ModelExchange(p) => p.crossing(t0, x0, t1, x1),
+            Self::CoSimulation(_) => Ok(None),
+        }
+    }
+    fn accepted(&self) {
+        if let Self::ModelExchange(p) = self {
+            p.accepted();
         }
     }
 }

@@ -207,12 +207,6 @@ pub(crate) fn inspect_archive_kind(
         .iter()
         .map(|(k, x)| Ok((var(k, &format!("parameters.{k}"), &["parameter"])?, *x)))
         .collect::<Result<Vec<_>, FmuError>>()?;
-    if md.event_indicators > 0 && !params.ignore_events {
-        return Err(FmuError::Events {
-            path,
-            count: md.event_indicators,
-        });
-    }
     if params.x0_uniform.is_some() && x0.is_none() {
         return Err(FmuError::UndrawnStates { path });
     }
@@ -362,6 +356,10 @@ pub struct FmuPlant {
     has_events: bool,
     /// Its next time event, from initialization or the last event update.
     next_event: RefCell<Option<f64>>,
+    /// Its event indicators at the committed state (None until the first attempt reads them)
+    /// and at the last attempt's end.
+    z_start: RefCell<Option<Vec<f64>>>,
+    z_end: RefCell<Vec<f64>>,
     /// The archive's path, for messages.
     path: String,
 }
@@ -393,6 +391,11 @@ impl FmuPlant {
         // in event updates).
         let next_event =
             (discrete.next_event_time).filter(|t| t.is_finite() && !params.ignore_events);
+        let indicators = if params.ignore_events {
+            0
+        } else {
+            found.description.event_indicators
+        };
         let mut initial = vec![0.0; found.state_names.len()];
         instance
             .get_states(&mut initial)
@@ -411,7 +414,9 @@ impl FmuPlant {
             separate,
             t: RefCell::new(t0),
             fault: Rc::new(RefCell::new(None)),
-            has_events: next_event.is_some(),
+            has_events: next_event.is_some() || indicators > 0,
+            z_start: RefCell::new(None),
+            z_end: RefCell::new(vec![0.0; indicators]),
             next_event: RefCell::new(next_event),
             path,
         })
@@ -465,7 +470,52 @@ impl PlantModel for FmuPlant {
             inst.get_states(x).map_err(failed)?;
         }
         *self.next_event.borrow_mut() = d.next_event_time.filter(|e| e.is_finite());
+        // The indicators after the event are the next step's start.
+        let mut z = self.z_end.borrow_mut();
+        if !z.is_empty() {
+            inst.set_time_and_states(t, x).map_err(failed)?;
+            inst.get_event_indicators(&mut z).map_err(failed)?;
+            *self.z_start.borrow_mut() = Some(z.clone());
+        }
         Ok(())
+    }
+
+    /// The earliest linear estimate `t0 + (t1 − t0)·z0/(z0 − z1)` over the indicators whose
+    /// sign (z > 0 or not) differs between the attempt's start and its end.
+    fn crossing(&self, t0: f64, x0: &[f64], t1: f64, x1: &[f64]) -> Result<Option<f64>, String> {
+        let mut z1 = self.z_end.borrow_mut();
+        if z1.is_empty() {
+            return Ok(None);
+        }
+        let mut inst = self.instance.borrow_mut();
+        let failed = |(function, status): (&'static str, Status)| {
+            format!("{}: {function} returned {status}", self.path)
+        };
+        let mut start = self.z_start.borrow_mut();
+        if start.is_none() {
+            let mut z0 = vec![0.0; z1.len()];
+            inst.set_time_and_states(t0, x0).map_err(failed)?;
+            inst.get_event_indicators(&mut z0).map_err(failed)?;
+            *start = Some(z0);
+        }
+        inst.set_time_and_states(t1, x1).map_err(failed)?;
+        inst.get_event_indicators(&mut z1).map_err(failed)?;
+        let z0 = start.as_deref().unwrap_or_default();
+        let mut earliest: Option<f64> = None;
+        for (&a, &b) in z0.iter().zip(z1.iter()) {
+            if (a > 0.0) != (b > 0.0) {
+                let at = t0 + (t1 - t0) * (a / (a - b)).clamp(0.0, 1.0);
+                earliest = Some(earliest.map_or(at, |e| e.min(at)));
+            }
+        }
+        Ok(earliest)
+    }
+
+    fn accepted(&self) {
+        let z1 = self.z_end.borrow();
+        if !z1.is_empty() {
+            *self.z_start.borrow_mut() = Some(z1.clone());
+        }
     }
 
     fn state_names(&self) -> Vec<String> {

@@ -81,6 +81,9 @@ struct Slot {
     /// A run stepped attempt by attempt: the f64 bits of this participant's next event time,
     /// written with its error report; 0 when it has none (an event at t = 0 never ends a step).
     next_event: AtomicU64,
+    /// Beside it: the f64 bits of the participant's state-event estimate over the attempt
+    /// (an event indicator changed sign), 0 when none.
+    crossing: AtomicU64,
 }
 
 // The byte layout of docs/protocol.md §4, which an agent in another language hard-codes
@@ -106,6 +109,7 @@ const _: () = {
     assert!(offset_of!(RemainingLine, decision_h) == 24);
     assert!(offset_of!(Slot, report) == 16);
     assert!(offset_of!(Slot, next_event) == 24);
+    assert!(offset_of!(Slot, crossing) == 32);
     assert!(size_of::<Word>() == 64);
     assert!(MAX_GROUPS == 16);
     assert!(size_of::<Header>() == 1152);
@@ -471,9 +475,10 @@ impl ControlPlane for BarrierClient {
         (self.seg.slot(self.index).report).store(part.to_bits(), Ordering::Relaxed);
     }
 
-    fn report_event(&self, next: Option<f64>) {
-        let bits = next.map_or(0, f64::to_bits);
-        (self.seg.slot(self.index).next_event).store(bits, Ordering::Relaxed);
+    fn report_event(&self, next: Option<f64>, crossing: Option<f64>) {
+        let slot = self.seg.slot(self.index);
+        (slot.next_event).store(next.map_or(0, f64::to_bits), Ordering::Relaxed);
+        (slot.crossing).store(crossing.map_or(0, f64::to_bits), Ordering::Relaxed);
     }
 
     fn decision(&self) -> Decision {
@@ -579,10 +584,12 @@ impl ControlHost for BarrierHost {
         }
     }
 
-    fn next_events(&self, out: &mut [Option<f64>]) {
-        for (i, o) in out.iter_mut().enumerate() {
-            let bits = self.seg.slot(i).next_event.load(Ordering::Acquire);
-            *o = (bits != 0).then(|| f64::from_bits(bits));
+    fn next_events(&self, next: &mut [Option<f64>], crossing: &mut [Option<f64>]) {
+        let read = |bits: u64| (bits != 0).then(|| f64::from_bits(bits));
+        for (i, (n, c)) in next.iter_mut().zip(crossing.iter_mut()).enumerate() {
+            let slot = self.seg.slot(i);
+            *n = read(slot.next_event.load(Ordering::Acquire));
+            *c = read(slot.crossing.load(Ordering::Acquire));
         }
     }
 

@@ -46,9 +46,9 @@ pub trait ControlPlane {
     /// round it is about to report done (the report travels with the done).
     fn report(&self, part: f64);
 
-    /// Runs stepped attempt by attempt: this participant's next event time (none for most),
-    /// reported with [`Self::report`].
-    fn report_event(&self, next: Option<f64>);
+    /// Runs stepped attempt by attempt: this participant's next event time and its
+    /// state-event estimate over the attempt (none for most), reported with [`Self::report`].
+    fn report_event(&self, next: Option<f64>, crossing: Option<f64>);
 
     /// Adaptive runs: the coordinator's decision, after a decide command woke this
     /// participant.
@@ -80,8 +80,9 @@ pub trait ControlHost {
     /// that carried them is complete).
     fn reports(&self, out: &mut [f64]);
 
-    /// Every participant's next event time reported with its last error report, by index.
-    fn next_events(&self, out: &mut [Option<f64>]);
+    /// Every participant's next event time and state-event estimate reported with its last
+    /// error report, by index.
+    fn next_events(&self, next: &mut [Option<f64>], crossing: &mut [Option<f64>]);
 
     /// Tells every participant to leave at its next wake.
     fn stop_all(&self);

@@ -17,8 +17,8 @@ use cosync_core::element::Element;
 use cosync_core::method::Workspace;
 use cosync_core::record::step_time;
 use cosync_core::reference::check_finite;
-use cosync_core::reference::event;
-use cosync_core::step_control::{Controller, Grid, StepControl, event_due};
+use cosync_core::reference::{due, event};
+use cosync_core::step_control::{Controller, Grid, StepControl};
 
 impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
     pub(super) fn run_adaptive(self, element: &mut dyn Element) -> Result<(), AgentError> {
@@ -103,6 +103,8 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
         let mut record = Some(0);
         // The next event time this participant reported with the current attempt.
         let mut reported = None;
+        // Its state-event estimate over the current attempt.
+        let mut crossed = None;
         loop {
             let h = attempt.h;
             for round in attempt.rounds_of(plan) {
@@ -145,7 +147,13 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                             self.control
                                 .report(ws.error_part(h, control.rtol, control.atol));
                             reported = element.next_event_time();
-                            self.control.report_event(reported);
+                            crossed =
+                                (element.crossing(attempt.t, &ws.x, attempt.t + h, &ws.stage_x))
+                                    .map_err(|message| AgentError::Event {
+                                        t: attempt.t + h,
+                                        message,
+                                    })?;
+                            self.control.report_event(reported, crossed);
                         }
                     }
                 }
@@ -161,7 +169,8 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             let d = self.control.decision();
             if d.accepted {
                 ws.accept();
-                if let Some(te) = event_due(reported, d.t) {
+                element.accepted();
+                if let Some(te) = due(reported, crossed, d.t) {
                     event(element, &mut ws, te)
                         .map_err(|message| AgentError::Event { t: te, message })?;
                 }

@@ -24,8 +24,8 @@ pub struct Hello {
     /// Names this build does not know are ignored, so a newer agent still says hello.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub data_planes: Vec<String>,
-    /// `"events": true`: the element has discrete events (an FMU with time events), so the
-    /// run steps attempt by attempt (absent: none).
+    /// `"events": true`: the element has discrete events (an FMU with time or state events),
+    /// so the run steps attempt by attempt (absent: none).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub events: bool,
 }
