@@ -54,7 +54,7 @@ pub trait Element {
     /// Event mode at `t` with the committed state `x` (the element's whole state): the element
     /// updates its discrete state until it settles and may change `x`. An error is the
     /// element's message (the run fails naming the participant).
-    fn event(&mut self, _t: f64, _x: &mut [f64]) -> Result<(), String> {
+    fn event(&mut self, _t: f64, _x: &mut [f64]) -> Result<(), EventError> {
         Ok(())
     }
     /// State events: after the last stage of an attempt from `(t0, x0)` (the committed state)
@@ -66,11 +66,27 @@ pub trait Element {
         _x0: &[f64],
         _t1: f64,
         _x1: &[f64],
-    ) -> Result<Option<f64>, String> {
+    ) -> Result<Option<f64>, EventError> {
         Ok(None)
     }
     /// The attempt [`Self::crossing`] last saw was accepted: its end is the next one's start.
     fn accepted(&mut self) {}
+}
+
+/// Why an element's event handling failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EventError {
+    /// A call into the element's model failed: the model (an FMU's path), the function and
+    /// the status it returned.
+    #[error("{model}: {function} returned {status}")]
+    Call {
+        model: String,
+        function: &'static str,
+        status: String,
+    },
+    /// The model asked to end the simulation at its event.
+    #[error("{model}: the model asked to terminate the simulation at its event at t = {t}")]
+    Terminate { model: String, t: f64 },
 }
 
 /// What a node plant computes, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with
@@ -126,7 +142,7 @@ pub trait PlantModel {
         None
     }
     /// Event mode at `t` with the plant state `x` ([`Element::event`]).
-    fn event(&self, _t: f64, _x: &mut [f64]) -> Result<(), String> {
+    fn event(&self, _t: f64, _x: &mut [f64]) -> Result<(), EventError> {
         Ok(())
     }
     /// A state event's estimated time over an attempt ([`Element::crossing`]), plant states.
@@ -136,7 +152,7 @@ pub trait PlantModel {
         _x0: &[f64],
         _t1: f64,
         _x1: &[f64],
-    ) -> Result<Option<f64>, String> {
+    ) -> Result<Option<f64>, EventError> {
         Ok(None)
     }
     /// [`Element::accepted`].
@@ -396,7 +412,7 @@ impl<P: PlantModel> Element for PlantElement<P> {
         self.plant.next_event_time()
     }
 
-    fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
+    fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), EventError> {
         let n = self.n(x);
         self.plant.event(t, &mut x[..n])
     }
@@ -407,7 +423,7 @@ impl<P: PlantModel> Element for PlantElement<P> {
         x0: &[f64],
         t1: f64,
         x1: &[f64],
-    ) -> Result<Option<f64>, String> {
+    ) -> Result<Option<f64>, EventError> {
         let n = self.n(x0);
         self.plant.crossing(t0, &x0[..n], t1, &x1[..n])
     }

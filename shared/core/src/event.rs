@@ -4,7 +4,7 @@
 //! in-process reference and every participant process call [`apply`] at the same boundary,
 //! so both run modes stay identical bit for bit. Built by `runner/src/events.rs`.
 
-use crate::element::Element;
+use crate::element::{Element, EventError};
 use crate::network::ElementConfig;
 use crate::topology::StateOp;
 
@@ -119,7 +119,7 @@ impl Element for Switchable<'_> {
     fn next_event_time(&self) -> Option<f64> {
         self.get_ref().next_event_time()
     }
-    fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
+    fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), EventError> {
         self.get().event(t, x)
     }
     fn crossing(
@@ -128,7 +128,7 @@ impl Element for Switchable<'_> {
         x0: &[f64],
         t1: f64,
         x1: &[f64],
-    ) -> Result<Option<f64>, String> {
+    ) -> Result<Option<f64>, EventError> {
         self.get().crossing(t0, x0, t1, x1)
     }
     fn accepted(&mut self) {

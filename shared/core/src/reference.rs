@@ -67,11 +67,11 @@ pub enum RunError {
         what: &'static str,
     },
     /// An element's event mode failed.
-    #[error("{participant}: event mode at t = {t} failed: {message}")]
+    #[error("{participant}: event mode at t = {t} failed: {error}")]
     Event {
         participant: String,
         t: f64,
-        message: String,
+        error: Box<crate::element::EventError>,
     },
 }
 

@@ -11,7 +11,7 @@
 //! event mode before the next attempt's stage 1.
 
 use crate::clock::Attempt;
-use crate::element::Element;
+use crate::element::{Element, EventError};
 use crate::method::Workspace;
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, step_time};
@@ -154,10 +154,10 @@ pub(crate) fn run(
             next[p] = elements[p].next_event_time();
             crossing[p] =
                 (elements[p].crossing(attempt.t, &ws[p].x, attempt.t + h, &ws[p].stage_x))
-                    .map_err(|message| RunError::Event {
+                    .map_err(|error| RunError::Event {
                         participant: participants[p].name.clone(),
                         t: attempt.t + h,
-                        message,
+                        error: Box::new(error),
                     })?;
         }
         let d = controller.decide(
@@ -177,12 +177,10 @@ pub(crate) fn run(
         if d.accepted {
             for p in 0..participants.len() {
                 if let Some(te) = due(next[p], crossing[p], d.t) {
-                    event(&mut *elements[p], &mut ws[p], te).map_err(|message| {
-                        RunError::Event {
-                            participant: participants[p].name.clone(),
-                            t: te,
-                            message,
-                        }
+                    event(&mut *elements[p], &mut ws[p], te).map_err(|error| RunError::Event {
+                        participant: participants[p].name.clone(),
+                        t: te,
+                        error: Box::new(error),
                     })?;
                     sink.element_event(te, p);
                 }
@@ -199,7 +197,7 @@ pub(crate) fn run(
 
 /// Event mode of one element at `t` on its committed state, which becomes the next stage 1's
 /// state too (the multi-process participant calls the same).
-pub fn event(element: &mut dyn Element, ws: &mut Workspace, t: f64) -> Result<(), String> {
+pub fn event(element: &mut dyn Element, ws: &mut Workspace, t: f64) -> Result<(), EventError> {
     element.event(t, &mut ws.x)?;
     ws.stage_x.copy_from_slice(&ws.x);
     Ok(())

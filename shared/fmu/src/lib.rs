@@ -172,13 +172,19 @@ impl cosync_core::element::PlantModel for AnyPlant {
             Self::CoSimulation(_) => None,
         }
     }
-    fn event(&self, t: f64, x: &mut [f64]) -> Result<(), String> {
+    fn event(&self, t: f64, x: &mut [f64]) -> Result<(), cosync_core::element::EventError> {
         match self {
             Self::ModelExchange(p) => p.event(t, x),
             Self::CoSimulation(_) => Ok(()),
         }
     }
-    fn crossing(&self, t0: f64, x0: &[f64], t1: f64, x1: &[f64]) -> Result<Option<f64>, String> {
+    fn crossing(
+        &self,
+        t0: f64,
+        x0: &[f64],
+        t1: f64,
+        x1: &[f64],
+    ) -> Result<Option<f64>, cosync_core::element::EventError> {
         match self {
             Self::ModelExchange(p) => p.crossing(t0, x0, t1, x1),
             Self::CoSimulation(_) => Ok(None),

@@ -4,7 +4,7 @@ use std::cell::RefCell;
 use std::path::Path;
 use std::rc::Rc;
 
-use cosync_core::element::PlantModel;
+use cosync_core::element::{EventError, PlantModel};
 use cosync_core::topology::FmuPlantParams;
 
 use crate::description::{Kind, ModelDescription};
@@ -452,19 +452,21 @@ impl PlantModel for FmuPlant {
     /// Event mode at `t` on the step's end state `x` (the inputs are the last stage's): the
     /// FMU's event iteration, then its continuous states read back if it changed them, and
     /// its next time event kept.
-    fn event(&self, t: f64, x: &mut [f64]) -> Result<(), String> {
+    fn event(&self, t: f64, x: &mut [f64]) -> Result<(), EventError> {
         *self.t.borrow_mut() = t;
         let mut inst = self.instance.borrow_mut();
-        let failed = |(function, status): (&'static str, Status)| {
-            format!("{}: {function} returned {status}", self.path)
+        let failed = |(function, status): (&'static str, Status)| EventError::Call {
+            model: self.path.clone(),
+            function,
+            status: status.to_string(),
         };
         inst.set_time_and_states(t, x).map_err(failed)?;
         let d = inst.event_update().map_err(failed)?;
         if d.terminate {
-            return Err(format!(
-                "{}: the FMU asked to terminate the simulation at its event at t = {t}",
-                self.path
-            ));
+            return Err(EventError::Terminate {
+                model: self.path.clone(),
+                t,
+            });
         }
         if d.values_changed {
             inst.get_states(x).map_err(failed)?;
@@ -482,14 +484,22 @@ impl PlantModel for FmuPlant {
 
     /// The earliest linear estimate `t0 + (t1 − t0)·z0/(z0 − z1)` over the indicators whose
     /// sign (z > 0 or not) differs between the attempt's start and its end.
-    fn crossing(&self, t0: f64, x0: &[f64], t1: f64, x1: &[f64]) -> Result<Option<f64>, String> {
+    fn crossing(
+        &self,
+        t0: f64,
+        x0: &[f64],
+        t1: f64,
+        x1: &[f64],
+    ) -> Result<Option<f64>, EventError> {
         let mut z1 = self.z_end.borrow_mut();
         if z1.is_empty() {
             return Ok(None);
         }
         let mut inst = self.instance.borrow_mut();
-        let failed = |(function, status): (&'static str, Status)| {
-            format!("{}: {function} returned {status}", self.path)
+        let failed = |(function, status): (&'static str, Status)| EventError::Call {
+            model: self.path.clone(),
+            function,
+            status: status.to_string(),
         };
         let mut start = self.z_start.borrow_mut();
         if start.is_none() {

@@ -43,8 +43,11 @@ pub enum AgentError {
     },
     #[error("the coordinator is gone: {0}")]
     Orphaned(#[from] NotCoordinator),
-    #[error("event mode at t = {t} failed: {message}")]
-    Event { t: f64, message: String },
+    #[error("event mode at t = {t} failed: {error}")]
+    Event {
+        t: f64,
+        error: Box<cosync_core::element::EventError>,
+    },
 }
 
 /// Reads the configuration line from stdin.

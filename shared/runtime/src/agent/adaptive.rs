@@ -149,9 +149,9 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                             reported = element.next_event_time();
                             crossed =
                                 (element.crossing(attempt.t, &ws.x, attempt.t + h, &ws.stage_x))
-                                    .map_err(|message| AgentError::Event {
+                                    .map_err(|error| AgentError::Event {
                                         t: attempt.t + h,
-                                        message,
+                                        error: Box::new(error),
                                     })?;
                             self.control.report_event(reported, crossed);
                         }
@@ -171,8 +171,10 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                 ws.accept();
                 element.accepted();
                 if let Some(te) = due(reported, crossed, d.t) {
-                    event(element, &mut ws, te)
-                        .map_err(|message| AgentError::Event { t: te, message })?;
+                    event(element, &mut ws, te).map_err(|error| AgentError::Event {
+                        t: te,
+                        error: Box::new(error),
+                    })?;
                 }
             } else {
                 ws.reject();
