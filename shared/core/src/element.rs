@@ -41,6 +41,52 @@ pub trait Element {
     fn sigma(&self) -> Option<f64> {
         None
     }
+    /// Whether the element has discrete events (an FMU plant with time or state events): a
+    /// run with one steps attempt by attempt (docs/methods.md, "Events"), whatever its method.
+    fn has_events(&self) -> bool {
+        false
+    }
+    /// The element's next time event, if it has one (reported after each attempt; the whole
+    /// network's earliest one ends a step).
+    fn next_event_time(&self) -> Option<f64> {
+        None
+    }
+    /// Event mode at `t` with the committed state `x` (the element's whole state): the element
+    /// updates its discrete state until it settles and may change `x`. An error is the
+    /// element's message (the run fails naming the participant).
+    fn event(&mut self, _t: f64, _x: &mut [f64]) -> Result<(), EventError> {
+        Ok(())
+    }
+    /// State events: after the last stage of an attempt from `(t0, x0)` (the committed state)
+    /// to `(t1, x1)` (the proposed one), the estimated time in `(t0, t1]` where one of the
+    /// element's event indicators changed sign, if one did.
+    fn crossing(
+        &mut self,
+        _t0: f64,
+        _x0: &[f64],
+        _t1: f64,
+        _x1: &[f64],
+    ) -> Result<Option<f64>, EventError> {
+        Ok(None)
+    }
+    /// The attempt [`Self::crossing`] last saw was accepted: its end is the next one's start.
+    fn accepted(&mut self) {}
+}
+
+/// Why an element's event handling failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EventError {
+    /// A call into the element's model failed: the model (an FMU's path), the function and
+    /// the status it returned.
+    #[error("{model}: {function} returned {status}")]
+    Call {
+        model: String,
+        function: &'static str,
+        status: String,
+    },
+    /// The model asked to end the simulation at its event.
+    #[error("{model}: the model asked to terminate the simulation at its event at t = {t}")]
+    Terminate { model: String, t: f64 },
 }
 
 /// What a node plant computes, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with
@@ -86,6 +132,31 @@ pub trait PlantModel {
     fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
         self.derivative(t, x, u[0], d[0], dx);
     }
+    /// Whether the model has discrete events ([`Element::has_events`]); false for a purely
+    /// continuous model, which is every model unless it says otherwise.
+    fn has_events(&self) -> bool {
+        false
+    }
+    /// The model's next time event ([`Element::next_event_time`]).
+    fn next_event_time(&self) -> Option<f64> {
+        None
+    }
+    /// Event mode at `t` with the plant state `x` ([`Element::event`]).
+    fn event(&self, _t: f64, _x: &mut [f64]) -> Result<(), EventError> {
+        Ok(())
+    }
+    /// A state event's estimated time over an attempt ([`Element::crossing`]), plant states.
+    fn crossing(
+        &self,
+        _t0: f64,
+        _x0: &[f64],
+        _t1: f64,
+        _x1: &[f64],
+    ) -> Result<Option<f64>, EventError> {
+        Ok(None)
+    }
+    /// [`Element::accepted`].
+    fn accepted(&self) {}
 }
 
 /// Names `base` (q = 1) or `base1 … baseq`: the column names of a q-vector quantity.
@@ -328,6 +399,34 @@ impl<P: PlantModel> Element for PlantElement<P> {
 
     fn sigma(&self) -> Option<f64> {
         self.plant.sigma()
+    }
+
+    fn has_events(&self) -> bool {
+        self.plant.has_events()
+    }
+
+    fn next_event_time(&self) -> Option<f64> {
+        self.plant.next_event_time()
+    }
+
+    fn event(&mut self, t: f64, x: &mut [f64]) -> Result<(), EventError> {
+        let n = self.n(x);
+        self.plant.event(t, &mut x[..n])
+    }
+
+    fn crossing(
+        &mut self,
+        t0: f64,
+        x0: &[f64],
+        t1: f64,
+        x1: &[f64],
+    ) -> Result<Option<f64>, EventError> {
+        let n = self.n(x0);
+        self.plant.crossing(t0, &x0[..n], t1, &x1[..n])
+    }
+
+    fn accepted(&mut self) {
+        self.plant.accepted();
     }
 
     fn derivative(

@@ -4,14 +4,28 @@
 //! norm, the parts are added in participant order, and [`Controller::decide`] accepts or
 //! rejects for everyone. The multi-process run does exactly this with the parts reported
 //! through the barrier (runtime `agent.rs`, runner `drive.rs`), so both give the same bytes.
+//!
+//! A fixed-step method runs here too when an element has events (docs/methods.md, "Events"):
+//! each participant reports its next event time with its error part, the earliest ends the
+//! step, and after an accepted step that ends at its event time a participant goes through
+//! event mode before the next attempt's stage 1.
 
 use crate::clock::Attempt;
-use crate::element::Element;
+use crate::element::{Element, EventError};
 use crate::method::Workspace;
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, step_time};
 use crate::reference::{RunError, RunParams, check_finite, gather, shapes};
-use crate::step_control::{Controller, Grid, StepControl};
+use crate::step_control::{Controller, Grid, StepControl, earliest, event_due};
+
+/// The time of a participant's event mode after an accepted attempt that ends at `t`, given
+/// the next time event and the state-event estimate it reported with it: its time event's
+/// own time when due, else `t` when it saw a crossing (an accepted attempt with a crossing
+/// ends at the located state event). The coordinator and the participants call this one
+/// function on the same numbers.
+pub fn due(next: Option<f64>, crossing: Option<f64>, t: f64) -> Option<f64> {
+    event_due(next, t).or(crossing.map(|_| t))
+}
 use std::sync::atomic::{AtomicBool, Ordering};
 
 impl RunParams {
@@ -67,6 +81,8 @@ pub(crate) fn run(
     let mut record = Some(0);
     let mut recorded = 0;
     let last_stage = method.stages();
+    let mut next: Vec<Option<f64>> = vec![None; participants.len()];
+    let mut crossing: Vec<Option<f64>> = vec![None; participants.len()];
     loop {
         if !attempt.final_evaluation && stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted { step: recorded });
@@ -134,17 +150,55 @@ pub(crate) fn run(
         for w in &ws {
             sum += w.error_part(h, control.rtol, control.atol);
         }
-        let d = controller.decide(sum, n_states)?;
-        for w in ws.iter_mut() {
+        for p in 0..participants.len() {
+            next[p] = elements[p].next_event_time();
+            crossing[p] =
+                (elements[p].crossing(attempt.t, &ws[p].x, attempt.t + h, &ws[p].stage_x))
+                    .map_err(|error| RunError::Event {
+                        participant: participants[p].name.clone(),
+                        t: attempt.t + h,
+                        error: Box::new(error),
+                    })?;
+        }
+        let d = controller.decide(
+            sum,
+            n_states,
+            earliest(next.iter().copied()),
+            earliest(crossing.iter().copied()),
+        )?;
+        for (w, e) in ws.iter_mut().zip(elements.iter_mut()) {
             if d.accepted {
                 w.accept();
+                e.accepted();
             } else {
                 w.reject();
+            }
+        }
+        if d.accepted {
+            for p in 0..participants.len() {
+                if let Some(te) = due(next[p], crossing[p], d.t) {
+                    event(&mut *elements[p], &mut ws[p], te).map_err(|error| RunError::Event {
+                        participant: participants[p].name.clone(),
+                        t: te,
+                        error: Box::new(error),
+                    })?;
+                    sink.element_event(te, p);
+                }
             }
         }
         record = d.record;
         attempt = attempt.next(d.t, d.h, d.final_evaluation);
     }
-    sink.step_stats(&controller.stats());
+    if method.is_adaptive() {
+        sink.step_stats(&controller.stats());
+    }
     Ok(params.steps)
+}
+
+/// Event mode of one element at `t` on its committed state, which becomes the next stage 1's
+/// state too (the multi-process participant calls the same).
+pub fn event(element: &mut dyn Element, ws: &mut Workspace, t: f64) -> Result<(), EventError> {
+    element.event(t, &mut ws.x)?;
+    ws.stage_x.copy_from_slice(&ws.x);
+    Ok(())
 }

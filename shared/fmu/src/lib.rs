@@ -62,14 +62,6 @@ pub enum FmuError {
     #[error("{path}: {why}")]
     Variable { path: String, why: String },
     #[error(
-        "{path}: the FMU declares {count} event indicator(s); cosync does not handle FMU events. To run it anyway, treating it as purely continuous, write `events = \"ignore\"`"
-    )]
-    Events { path: String, count: usize },
-    #[error(
-        "{path}: the FMU defines a time event at t = {time} after initialization; cosync does not handle FMU events (write `events = \"ignore\"` to run it anyway)"
-    )]
-    TimeEvent { path: String, time: f64 },
-    #[error(
         "{path}: `x0 = {{ uniform = … }}` was not drawn (the coordinator draws it when it reads the topology)"
     )]
     UndrawnStates { path: String },
@@ -166,6 +158,41 @@ impl cosync_core::element::PlantModel for AnyPlant {
         match self {
             Self::ModelExchange(p) => p.derivative_q(t, x, u, d, dx),
             Self::CoSimulation(p) => p.derivative_q(t, x, u, d, dx),
+        }
+    }
+    fn has_events(&self) -> bool {
+        match self {
+            Self::ModelExchange(p) => p.has_events(),
+            Self::CoSimulation(_) => false,
+        }
+    }
+    fn next_event_time(&self) -> Option<f64> {
+        match self {
+            Self::ModelExchange(p) => p.next_event_time(),
+            Self::CoSimulation(_) => None,
+        }
+    }
+    fn event(&self, t: f64, x: &mut [f64]) -> Result<(), cosync_core::element::EventError> {
+        match self {
+            Self::ModelExchange(p) => p.event(t, x),
+            Self::CoSimulation(_) => Ok(()),
+        }
+    }
+    fn crossing(
+        &self,
+        t0: f64,
+        x0: &[f64],
+        t1: f64,
+        x1: &[f64],
+    ) -> Result<Option<f64>, cosync_core::element::EventError> {
+        match self {
+            Self::ModelExchange(p) => p.crossing(t0, x0, t1, x1),
+            Self::CoSimulation(_) => Ok(None),
+        }
+    }
+    fn accepted(&self) {
+        if let Self::ModelExchange(p) = self {
+            p.accepted();
         }
     }
 }
