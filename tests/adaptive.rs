@@ -79,7 +79,52 @@ fn adaptive_runs_with_rejected_steps_give_the_same_bytes_in_both_modes() {
             ("0", "0.1", "2"),
             "{method}"
         );
+        // steps.csv: every attempt in both modes alike, its rows agreeing with the counters,
+        // each accepted step starting where the previous accepted one ended.
+        assert_same_bytes(&mp.join("steps.csv"), &ip.join("steps.csv"));
+        let log = std::fs::read_to_string(mp.join("steps.csv")).unwrap();
+        let mut lines = log.lines();
+        assert_eq!(lines.next(), Some("t,h,error,accepted"), "{method}");
+        let attempts: Vec<(f64, f64, f64, bool)> = lines
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                let num = |i: usize| f[i].parse::<f64>().unwrap();
+                (num(0), num(1), num(2), f[3] == "1")
+            })
+            .collect();
+        let accepted: Vec<_> = attempts.iter().filter(|a| a.3).collect();
+        assert_eq!(
+            (
+                accepted.len() as u64,
+                (attempts.len() - accepted.len()) as u64
+            ),
+            (
+                steps["accepted_steps"].as_u64().unwrap(),
+                steps["rejected_steps"].as_u64().unwrap()
+            ),
+            "{method}"
+        );
+        assert!(
+            attempts.iter().all(|a| a.3 == (a.2 <= 1.0)),
+            "{method}: accepted exactly when the error norm is at most 1"
+        );
+        for pair in accepted.windows(2) {
+            let (a, b) = (pair[0], pair[1]);
+            assert!(
+                (a.0 + a.1 - b.0).abs() < 1e-12,
+                "{method}: {a:?} then {b:?}"
+            );
+        }
+        let end = accepted.last().map(|a| a.0 + a.1).unwrap();
+        assert!(
+            (end - 2.0).abs() < 1e-12,
+            "{method}: the steps end at {end}"
+        );
     }
+    // A fixed-step run writes none.
+    let fixed = d.path().join("rk4");
+    go(&left, &fixed, &["--steps".into(), "20".into()], false);
+    assert!(!fixed.join("steps.csv").exists());
 }
 
 /// Every recorded column at the rows both runs write.

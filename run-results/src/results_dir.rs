@@ -6,7 +6,7 @@
 //!   pid; a second run into the same directory is refused at once (exit code 2) with that pid.
 //!   The kernel drops the lock when its holder dies, so a killed run never blocks the next.
 //! - **An earlier run's files** (`summary.json`, `trajectory.csv`, `lyapunov.csv`,
-//!   `logs/*.stderr`, `plots/*.png`, `plots/*.svg`) are moved to `DIR/previous/` (replacing
+//!   `steps.csv`, `logs/*.stderr`, `plots/*.png`, `plots/*.svg`) are moved to `DIR/previous/` (replacing
 //!   the results an even earlier run left there); any other file is left where it is.
 
 use std::fs::{File, OpenOptions};
@@ -18,7 +18,12 @@ use std::time::Duration;
 use crate::output::{sync_dir, temp_path};
 
 /// Result files a run writes at the top of its directory.
-const FILES: [&str; 3] = ["summary.json", "trajectory.csv", "lyapunov.csv"];
+const FILES: [&str; 4] = [
+    "summary.json",
+    "trajectory.csv",
+    "lyapunov.csv",
+    "steps.csv",
+];
 /// Subdirectories a run (or `coordinator plot`) writes, with the extensions of their files.
 const SUBDIRS: [(&str, &[&str]); 2] = [("logs", &["stderr"]), ("plots", &["png", "svg"])];
 /// Where an earlier run's results go.
@@ -198,7 +203,7 @@ impl ResultsDir {
     /// [`ResultsDir::move_aside`] moved, removes what this run wrote and the directory if this
     /// run created it, so that bad input leaves no trace.
     pub fn abandon(mut self) {
-        for name in ["summary.json", "trajectory.csv", "lyapunov.csv"] {
+        for name in FILES {
             let _ = std::fs::remove_file(self.dir.join(name));
         }
         let _ = std::fs::remove_file(temp_path(&self.dir.join("summary.json")));

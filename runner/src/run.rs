@@ -66,12 +66,59 @@ struct Flushing<'a> {
     adaptive: Option<crate::summary::AdaptiveSteps>,
     /// The elements' event modes: time and participant index.
     element_events: Vec<(f64, usize)>,
+    /// An adaptive run's steps.csv: every attempted step, opened at the first one.
+    steps: StepsCsv,
+}
+
+/// `steps.csv` of an adaptive run: `t,h,error,accepted`, one row per attempted step in the
+/// order the controller decided them (the same rows in both run modes), written as the run
+/// goes so a stopped run keeps the steps it took. Nothing is created for a fixed-step run.
+struct StepsCsv {
+    path: PathBuf,
+    file: Option<Result<crate::output::RowFile, WriteError>>,
+}
+
+impl StepsCsv {
+    /// An earlier run's steps.csv in `out` was moved to `previous/` with its other results
+    /// (`ResultsDir::move_aside`), so none is left beside a fixed-step run's results.
+    fn new(out: &Path) -> Self {
+        Self {
+            path: out.join("steps.csv"),
+            file: None,
+        }
+    }
+
+    fn push(&mut self, a: &cosync_core::step_control::Attempted) -> Result<(), WriteError> {
+        let path = &self.path;
+        let file = self.file.get_or_insert_with(|| {
+            let mut f = crate::output::RowFile::create(path)?;
+            f.push(b"t,h,error,accepted\n", 0.0)?;
+            Ok(f)
+        });
+        let file = file.as_mut().map_err(|e| e.clone())?;
+        let line = format!("{},{},{},{}\n", a.t, a.h, a.error, u8::from(a.accepted));
+        file.push(line.as_bytes(), a.t)?;
+        if file.full() {
+            file.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes what is buffered (the error, if any, is the first one the file met).
+    fn flush(&mut self) -> Result<(), WriteError> {
+        match &mut self.file {
+            Some(Ok(f)) => f.flush(),
+            Some(Err(e)) => Err(e.clone()),
+            None => Ok(()),
+        }
+    }
 }
 
 impl Flushing<'_> {
     fn flush(&mut self, now: Instant) -> Result<(), WriteError> {
         self.last_flush = now;
-        self.inner.flush()
+        self.inner.flush()?;
+        self.steps.flush()
     }
 
     fn record_row(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), WriteError> {
@@ -123,6 +170,12 @@ impl RecordSink for Flushing<'_> {
             })?;
         }
         Ok(())
+    }
+
+    fn attempt(&mut self, attempt: &cosync_core::step_control::Attempted) {
+        // A failed steps.csv costs that file only: the trajectory and summary go on, and
+        // the error is reported when the run ends.
+        let _ = self.steps.push(attempt);
     }
 
     fn step_stats(&mut self, stats: &cosync_core::step_control::StepStats) {
@@ -874,8 +927,13 @@ pub fn run(
         recorded: options.keep_trajectory.then(Recorded::default),
         adaptive: None,
         element_events: Vec::new(),
+        steps: StepsCsv::new(out),
     };
     let executed = execute(&mut plan, options, &mut sink);
+    if let Err(e) = sink.steps.flush() {
+        sink.observer
+            .message(&format!("warning: steps.csv is incomplete: {e}"));
+    }
     let recorded = sink.recorded.take();
     let (ending, mut ran) = match executed {
         Ok(r) => r,

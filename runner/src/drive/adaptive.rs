@@ -14,7 +14,7 @@ use cosync_core::clock::{Attempt, Command, Wake};
 use cosync_core::record::{Layout, RecordSink};
 use cosync_core::reference::due;
 use cosync_core::schedule::Schedule;
-use cosync_core::step_control::{Controller, earliest};
+use cosync_core::step_control::{Attempted, Controller, earliest};
 use cosync_runtime::plane::{ControlHost, Take};
 
 impl<C: ControlHost> Run<'_, C> {
@@ -94,8 +94,17 @@ impl<C: ControlHost> Run<'_, C> {
             self.control.next_events(&mut next_events, &mut crossings);
             let next = earliest(next_events.iter().copied());
             let crossing = earliest(crossings.iter().copied());
+            let (t_attempt, h_attempt) = controller.attempt();
             let d = (controller.decide(sum, n_states, next, crossing))
                 .map_err(|e| failed(e.to_string(), self.steps_done))?;
+            if params.method.is_adaptive() {
+                sink.attempt(&Attempted {
+                    t: t_attempt,
+                    h: h_attempt,
+                    error: controller.last_error(),
+                    accepted: d.accepted,
+                });
+            }
             if d.accepted {
                 // The participants decide the same from the same numbers (their report, d.t).
                 for (p, (&e, &c)) in next_events.iter().zip(&crossings).enumerate() {

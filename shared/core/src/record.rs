@@ -259,6 +259,9 @@ pub trait RecordSink {
     fn begin(&mut self, layout: &Layout) -> Result<(), SinkError>;
     /// One row: `values` has `Layout::width` entries (without `t`).
     fn record(&mut self, step: u64, t: f64, values: &[f64]) -> Result<(), SinkError>;
+    /// Each attempted step of an adaptive run, accepted or rejected, as the controller decided
+    /// it: its start `t`, its step `h` and its weighted RMS error norm (steps.csv).
+    fn attempt(&mut self, _attempt: &crate::step_control::Attempted) {}
     /// After the last row of an adaptive run: its step counters (summary.json).
     fn step_stats(&mut self, _stats: &crate::step_control::StepStats) {}
     /// Participant `participant` (its index) went through event mode at `t` (summary.json's

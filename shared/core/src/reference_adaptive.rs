@@ -16,7 +16,7 @@ use crate::method::Workspace;
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, step_time};
 use crate::reference::{RunError, RunParams, check_finite, gather, shapes};
-use crate::step_control::{Controller, Grid, StepControl, earliest, event_due};
+use crate::step_control::{Attempted, Controller, Grid, StepControl, earliest, event_due};
 
 /// The time of a participant's event mode after an accepted attempt that ends at `t`, given
 /// the next time event and the state-event estimate it reported with it: its time event's
@@ -160,12 +160,21 @@ pub(crate) fn run(
                         error: Box::new(error),
                     })?;
         }
+        let (t_attempt, h_attempt) = controller.attempt();
         let d = controller.decide(
             sum,
             n_states,
             earliest(next.iter().copied()),
             earliest(crossing.iter().copied()),
         )?;
+        if method.is_adaptive() {
+            sink.attempt(&Attempted {
+                t: t_attempt,
+                h: h_attempt,
+                error: controller.last_error(),
+                accepted: d.accepted,
+            });
+        }
         for (w, e) in ws.iter_mut().zip(elements.iter_mut()) {
             if d.accepted {
                 w.accept();

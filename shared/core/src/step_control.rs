@@ -95,6 +95,17 @@ pub struct Decision {
     pub h: f64,
 }
 
+/// One attempted step of an adaptive run, as the controller decided it (a row of steps.csv).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Attempted {
+    /// The attempt's start time and step.
+    pub t: f64,
+    pub h: f64,
+    /// Its weighted RMS error norm (accepted when at most 1).
+    pub error: f64,
+    pub accepted: bool,
+}
+
 /// Counters of a finished adaptive run, for summary.json.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepStats {
@@ -179,6 +190,8 @@ pub struct Controller {
     bracket: Option<f64>,
     after_reject: bool,
     stats: StepStats,
+    /// The weighted RMS error norm of the last attempt decided (0 for a fixed-step method).
+    last_error: f64,
 }
 
 impl Controller {
@@ -214,6 +227,7 @@ impl Controller {
                 h_smallest: f64::INFINITY,
                 h_largest: 0.0,
             },
+            last_error: 0.0,
         };
         c.target = c.next_target(first);
         c.plan();
@@ -223,6 +237,11 @@ impl Controller {
     /// The current attempt's start time and step.
     pub fn attempt(&self) -> (f64, f64) {
         (self.t, self.h)
+    }
+
+    /// The weighted RMS error norm of the attempt [`Self::decide`] last decided on.
+    pub fn last_error(&self) -> f64 {
+        self.last_error
     }
 
     /// The counters so far (`h_smallest`/`h_largest` of accepted steps).
@@ -296,6 +315,7 @@ impl Controller {
         } else {
             (sum / n as f64).sqrt()
         };
+        self.last_error = err;
         let shrink = |err: f64| {
             if err.is_nan() {
                 FACTOR_MIN
