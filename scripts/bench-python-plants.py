@@ -11,6 +11,7 @@ Needs the `cosync` package in this Python (pip install ./python); `custom-plant`
 from target/release (COSYNC_BIN_DIR)."""
 
 import argparse
+import datetime
 import os
 import statistics
 import sys
@@ -33,6 +34,11 @@ def main():
         "python": os.path.join(ROOT, "examples", "python-agent", "topology.toml"),
     }
     rates = {(n, m): [] for n in nets for m in ("multi-process", "in-process")}
+    # The machine's state, for BENCHMARKS.md: rates on a shared machine move with its load.
+    print("%s, nproc %d, load average %s, cosync %s from %s" % (
+        datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        os.cpu_count(), " ".join("%.2f" % x for x in os.getloadavg()),
+        cosync.__version__, os.path.dirname(cosync.__file__)))
     with tempfile.TemporaryDirectory() as d:
         for k in range(args.repeat):
             for mode in ("multi-process", "in-process"):
@@ -44,7 +50,8 @@ def main():
                     with open(os.path.join(out, "trajectory.csv"), "rb") as f:
                         files[name] = f.read()
                 assert files["rust"] == files["python"], "the Python and Rust networks differ (%s)" % mode
-    print("steps = %d, %d runs each, trajectories byte-identical in both modes" % (args.steps, args.repeat))
+    print("steps = %d, %d runs each, trajectories byte-identical in both modes; load average after: %s" % (
+        args.steps, args.repeat, " ".join("%.2f" % x for x in os.getloadavg())))
     for mode in ("multi-process", "in-process"):
         rs = statistics.median(rates[("rust", mode)])
         py = statistics.median(rates[("python", mode)])

@@ -12,7 +12,8 @@
 use cosync::sdk::{EdgeModel, PlantModel};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyList;
+use pyo3::types::{PyFloat, PyList, PyTuple};
+use std::cell::RefCell;
 
 use crate::params::Params;
 
@@ -40,22 +41,15 @@ fn fatal(py: Python<'_>, err: PyErr, what: &str) -> ! {
     std::process::exit(1)
 }
 
-/// Copies the sequence `got` of floats into `out`, or ends the agent naming `what`.
+/// Copies what the model returned, a float or a sequence of floats, into `out`, or ends the
+/// agent naming `what`.
 fn fill(py: Python<'_>, got: PyResult<Bound<'_, PyAny>>, out: &mut [f64], what: &str) {
-    let values = got.and_then(|v| {
-        if let Ok(x) = v.extract::<f64>() {
-            Ok(vec![x])
-        } else {
-            v.extract::<Vec<f64>>()
-        }
-    });
-    match values {
-        Ok(v) if v.len() == out.len() => out.copy_from_slice(&v),
-        Ok(v) => fatal(
+    match got.and_then(|v| read_floats(&v, out)) {
+        Ok(Ok(())) => {}
+        Ok(Err(found)) => fatal(
             py,
             PyValueError::new_err(format!(
-                "{what} returned {} values, expected {}",
-                v.len(),
+                "{what} returned {found} values, expected {}",
                 out.len()
             )),
             &format!("{what} returned the wrong number of values"),
@@ -64,8 +58,87 @@ fn fill(py: Python<'_>, got: PyResult<Bound<'_, PyAny>>, out: &mut [f64], what: 
     }
 }
 
+/// Reads a float or a sequence of floats into `out`; `Ok(Err(n))`: it held `n` values, not
+/// `out.len()`. A float, a list or a tuple — what a model returns at almost every stage — is
+/// read in place, item by item: no intermediate `Vec`, and no failed conversion on the way
+/// (a failed `extract` builds a Python exception, which cost more than the model's own
+/// arithmetic). Anything else (a NumPy array, an int) takes the general conversion. Every
+/// path reads each item with the same `float()` conversion, so the values are the same.
+fn read_floats(v: &Bound<'_, PyAny>, out: &mut [f64]) -> PyResult<Result<(), usize>> {
+    if let Ok(x) = v.cast::<PyFloat>() {
+        return Ok(match out {
+            [only] => {
+                *only = x.value();
+                Ok(())
+            }
+            _ => Err(1),
+        });
+    }
+    if let Ok(list) = v.cast::<PyList>() {
+        if list.len() != out.len() {
+            return Ok(Err(list.len()));
+        }
+        for (slot, item) in out.iter_mut().zip(list.iter()) {
+            *slot = item.extract()?;
+        }
+        return Ok(Ok(()));
+    }
+    if let Ok(tuple) = v.cast::<PyTuple>() {
+        if tuple.len() != out.len() {
+            return Ok(Err(tuple.len()));
+        }
+        for (slot, item) in out.iter_mut().zip(tuple.iter()) {
+            *slot = item.extract()?;
+        }
+        return Ok(Ok(()));
+    }
+    let values = match v.extract::<f64>() {
+        Ok(x) => vec![x],
+        Err(_) => v.extract::<Vec<f64>>()?,
+    };
+    if values.len() != out.len() {
+        return Ok(Err(values.len()));
+    }
+    out.copy_from_slice(&values);
+    Ok(Ok(()))
+}
+
 fn floats<'py>(py: Python<'py>, x: &[f64]) -> Bound<'py, PyList> {
     PyList::new(py, x).unwrap_or_else(|e| fatal(py, e, "building a list of floats"))
+}
+
+/// The plant's last output and the state it was computed from. Each stage asks for `h` of
+/// the same state twice (for the published output, then for the coupling inside the
+/// derivative): the second answer is the first, without calling Python again. `h` is a
+/// function of `x` (the model's contract, paper eq. (System)), and the state is compared bit
+/// for bit, so the numbers are those of calling it again.
+#[derive(Default)]
+struct LastOutput {
+    x: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl LastOutput {
+    fn get(&self, x: &[f64], y: &mut [f64]) -> bool {
+        let same = self.y.len() == y.len()
+            && self.x.len() == x.len()
+            && self
+                .x
+                .iter()
+                .zip(x)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if same {
+            y.copy_from_slice(&self.y);
+        }
+        same
+    }
+
+    fn set(&mut self, x: &[f64], y: &[f64]) {
+        self.x.clear();
+        self.x.extend_from_slice(x);
+        self.y.clear();
+        self.y.extend_from_slice(y);
+    }
 }
 
 /// A Python `cosync.Plant` as the SDK's plant model.
@@ -76,6 +149,7 @@ pub struct PyPlant {
     x0: Vec<f64>,
     sigma: Option<f64>,
     q: usize,
+    last_output: RefCell<LastOutput>,
     /// `FitzHughNagumo.f`, for messages.
     f_name: String,
     h_name: String,
@@ -187,6 +261,7 @@ fn build_plant(
             x0,
             sigma,
             q,
+            last_output: RefCell::default(),
             f_name: format!("{class}.f"),
             h_name: format!("{class}.h"),
         })
@@ -239,10 +314,15 @@ impl PlantModel for PyPlant {
         y[0]
     }
     fn output_q(&self, x: &[f64], y: &mut [f64]) {
+        let mut last = self.last_output.borrow_mut();
+        if last.get(x, y) {
+            return;
+        }
         Python::attach(|py| {
             let got = self.h.bind(py).call1((floats(py, x),));
             fill(py, got, y, &self.h_name);
         });
+        last.set(x, y);
     }
     fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
         Python::attach(|py| {
