@@ -169,7 +169,15 @@ mod tests {
 
     #[test]
     fn plot_errors_are_bad_input_unless_drawing_failed() {
-        let p = Error::Plot(PlotError::BadInput("--t-range".into()));
+        let p = Error::Plot(PlotError::EmptyRange {
+            range: cosync_plots::TRange {
+                lo: Some(2.0),
+                hi: None,
+            },
+            path: "trajectory.csv".into(),
+            first: 0.0,
+            last: 1.0,
+        });
         assert_eq!(p.exit_code(), EXIT_BAD_INPUT);
         let p = Error::Plot(PlotError::Failed(anyhow::anyhow!("x")));
         assert_eq!(p.exit_code(), EXIT_FAILED);

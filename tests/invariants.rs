@@ -168,34 +168,244 @@ fn library_errors_are_typed() {
     );
 }
 
+/// Where the errors above the libraries live, and the libraries themselves.
+const ERROR_DIRS: [&str; 16] = [
+    "coordinator",
+    "runner/src",
+    "run-results/src",
+    "multihost/src",
+    "bench/src",
+    "conformance/src",
+    "agents",
+    "edges",
+    "shared/files/src",
+    "shared/fmu/src",
+    "plots/src",
+    "report/src",
+    "python/src",
+    "shared/core/src",
+    "shared/runtime/src",
+    "shared/sdk/src",
+];
+
+/// Error variants that hold a message string by design, each with the reason:
+const MESSAGE_VARIANTS: [&str; 2] = [
+    // the account of a failed run by the process that computed it: it crosses the pipe as
+    // text (the other side's error type is not this process's to hold)
+    "shared/core/src/reference.rs: ProcessError::Reported",
+    // a custom model's own refusal of its `params`: the SDK takes any `E: Display`
+    "shared/sdk/src/sdk.rs: ConfigError::Params",
+];
+
+/// `text` up to the end of the string literal that starts at its beginning (`"…"`, escapes
+/// skipped), or `None` when `text` does not start one.
+fn literal_len(text: &str) -> Option<usize> {
+    let mut chars = text.char_indices();
+    if chars.next()?.1 != '"' {
+        return None;
+    }
+    let mut escaped = false;
+    for (i, c) in chars {
+        match c {
+            '\\' if !escaped => escaped = true,
+            '"' if !escaped => return Some(i + 1),
+            _ => escaped = false,
+        }
+    }
+    Some(text.len())
+}
+
+/// `text` with every `#[…]` attribute removed (string literals inside them skipped).
+fn without_attributes(text: &str) -> String {
+    let mut out = String::new();
+    let mut i = 0;
+    while i < text.len() {
+        if text[i..].starts_with("#[") {
+            let mut depth = 0;
+            while i < text.len() {
+                if let Some(n) = literal_len(&text[i..]) {
+                    i += n;
+                    continue;
+                }
+                let c = text[i..].chars().next().unwrap_or(' ');
+                i += c.len_utf8();
+                match c {
+                    '[' => depth += 1,
+                    ']' => {
+                        depth -= 1;
+                        if depth == 0 {
+                            break;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            continue;
+        }
+        let c = text[i..].chars().next().unwrap_or(' ');
+        out.push(c);
+        i += c.len_utf8();
+    }
+    out
+}
+
+/// Splits `body` at the commas outside any bracket.
+fn top_level_items(body: &str) -> Vec<String> {
+    let (mut items, mut item, mut depth) = (Vec::new(), String::new(), 0i32);
+    for c in body.chars() {
+        match c {
+            '(' | '{' | '[' | '<' => depth += 1,
+            ')' | '}' | ']' | '>' => depth -= 1,
+            ',' if depth == 0 => {
+                items.push(std::mem::take(&mut item));
+                continue;
+            }
+            _ => {}
+        }
+        item.push(c);
+    }
+    items.push(item);
+    items
+}
+
+/// Whether a variant (attributes removed) holds nothing but a message: `Name(String)`, or a
+/// single `String` field named for a message. A variant holding a string datum under its
+/// own name (`path`, `key`, `name`) says what the string is; its message is the variant's.
+fn only_a_message(variant: &str) -> bool {
+    let v: String = variant.split_whitespace().collect::<Vec<_>>().join(" ");
+    let Some(open) = v.find(['(', '{']) else {
+        return false;
+    };
+    let payload = v[open..].replace(' ', "");
+    let payload = payload.trim_end_matches(',');
+    if payload == "(String)" || payload == "(std::string::String)" {
+        return true;
+    }
+    let Some(fields) = payload
+        .strip_prefix('{')
+        .and_then(|p| p.strip_suffix('}'))
+        .map(|p| p.trim_end_matches(','))
+    else {
+        return false;
+    };
+    matches!(
+        fields.split_once(':'),
+        Some((name, "String" | "std::string::String"))
+            if ["why", "message", "msg", "reason", "detail", "error"].contains(&name)
+    )
+}
+
+/// `Enum::Variant` of every variant that is only a message string, in the enums of `text`
+/// that derive an `Error` (outside `#[cfg(test)]` modules).
+fn message_only_variants(text: &str) -> Vec<String> {
+    let code = code_lines(&without_tests(text)).join("\n");
+    let mut found = Vec::new();
+    let mut from = 0;
+    while let Some(at) = code[from..].find("enum ").map(|i| from + i) {
+        from = at + 5;
+        let starts_word = code[..at]
+            .chars()
+            .next_back()
+            .is_none_or(|c| c.is_whitespace());
+        // The attributes right above the enum: from the end of the item before it.
+        let above = code[..at].rsplit(['}', ';']).next().unwrap_or("");
+        if !(starts_word && above.contains("derive(") && above.contains("Error")) {
+            continue;
+        }
+        let Some(open) = code[from..].find('{').map(|i| from + i) else {
+            break;
+        };
+        let name = code[from..open].trim().to_string();
+        let (mut depth, mut i, mut close) = (0, open, code.len());
+        while i < code.len() {
+            if let Some(n) = literal_len(&code[i..]) {
+                i += n;
+                continue;
+            }
+            let c = code[i..].chars().next().unwrap_or(' ');
+            match c {
+                '{' => depth += 1,
+                '}' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        close = i;
+                        break;
+                    }
+                }
+                _ => {}
+            }
+            i += c.len_utf8();
+        }
+        for variant in top_level_items(&without_attributes(&code[open + 1..close])) {
+            if only_a_message(&variant) {
+                let variant_name = variant.trim().split(['(', '{', ' ']).next().unwrap_or("");
+                found.push(format!("{name}::{variant_name}"));
+            }
+        }
+        from = close;
+    }
+    found
+}
+
+#[test]
+fn the_message_only_variant_check_can_fail() {
+    let text = r#"
+/// Why.
+#[derive(Debug, thiserror::Error)]
+pub enum SomeError {
+    #[error("bad: {0} (see \"{{x}}\")")]
+    Bad(String),
+    #[error("{why}")]
+    Listen { why: String },
+    #[error("{path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("the name {name:?} is declared twice")]
+    Twice { name: String },
+    #[error("nested {0}")]
+    Nested(#[from] Other),
+}
+
+#[derive(Debug)]
+enum Token {
+    Name(String),
+}
+
+#[cfg(test)]
+mod tests {
+    #[derive(Debug, thiserror::Error)]
+    enum TestError {
+        #[error("{0}")]
+        Any(String),
+    }
+}
+"#;
+    assert_eq!(
+        message_only_variants(text),
+        ["SomeError::Bad", "SomeError::Listen"]
+    );
+}
+
 #[test]
 fn errors_are_typed_up_to_the_command_line() {
     let mut found = Vec::new();
-    for dir in [
-        "coordinator",
-        "runner/src",
-        "run-results/src",
-        "multihost/src",
-        "bench/src",
-        "conformance/src",
-        "agents",
-        "edges",
-        "shared/files/src",
-        "shared/fmu/src",
-        "plots/src",
-        "report/src",
-        "python/src",
-    ] {
+    let mut messages = Vec::new();
+    for dir in ERROR_DIRS {
         // `*_tests.rs` are test modules in files of their own.
         for file in rust_files(&repo().join(dir))
             .into_iter()
             .filter(|f| !f.to_string_lossy().ends_with("_tests.rs"))
         {
             let text = std::fs::read_to_string(&file).unwrap();
+            let rel = file.strip_prefix(repo()).unwrap().display().to_string();
             for line in code_lines(&without_tests(&text)) {
                 if stringly(&line) {
-                    let rel = file.strip_prefix(repo()).unwrap().display().to_string();
                     found.push(format!("{rel}: {}", line.trim()));
+                }
+            }
+            for variant in message_only_variants(&text) {
+                let at = format!("{rel}: {variant}");
+                if !MESSAGE_VARIANTS.contains(&at.as_str()) {
+                    messages.push(at);
                 }
             }
         }
@@ -203,6 +413,11 @@ fn errors_are_typed_up_to_the_command_line() {
     assert!(
         found.is_empty(),
         "`Result<_, String>` above the libraries: {found:#?}"
+    );
+    assert!(
+        messages.is_empty(),
+        "error variants that hold only a message string (give them typed fields: the source \
+         error, the values the message shows): {messages:#?}"
     );
 }
 

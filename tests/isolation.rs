@@ -514,7 +514,7 @@ fn barrier_refuses_a_wrong_secret() {
         [0, 0],
     ] {
         match BarrierClient::open(&path, wrong, 0) {
-            Err(OpenError::WrongRun(p)) => assert_eq!(p, path.display().to_string()),
+            Err(OpenError::WrongRun { path: p }) => assert_eq!(p, path.display().to_string()),
             Err(e) => panic!("expected WrongRun for secret {wrong:x?}, got {e}"),
             Ok(_) => panic!("a wrong secret {wrong:x?} opened the barrier"),
         }
@@ -533,7 +533,7 @@ fn barrier_refuses_a_wrong_secret() {
     std::fs::write(&short, [0u8; 16]).unwrap();
     assert!(matches!(
         BarrierClient::open(&short, secret, 0),
-        Err(OpenError::WrongRun(_))
+        Err(OpenError::WrongRun { .. })
     ));
     let blank = dir.path().join("blank");
     std::fs::write(
@@ -543,7 +543,7 @@ fn barrier_refuses_a_wrong_secret() {
     .unwrap();
     assert!(matches!(
         BarrierClient::open(&blank, secret, 0),
-        Err(OpenError::WrongRun(_))
+        Err(OpenError::WrongRun { .. })
     ));
 }
 

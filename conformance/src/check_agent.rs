@@ -180,9 +180,9 @@ pub enum HelloProblem {
     #[error("dimensions: the agent's initial state holds {0}")]
     NotFinite(f64),
     #[error(
-        "dimensions: the name {0:?} is declared twice (states, outputs and signals name result columns)"
+        "dimensions: the name {name:?} is declared twice (states, outputs and signals name result columns)"
     )]
-    Twice(String),
+    Twice { name: String },
     #[error("handshake: the agent {0}")]
     Other(HelloError),
 }
@@ -656,7 +656,7 @@ fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), Hello
         .collect();
     names.sort();
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(HelloProblem::Twice(w[0].clone()));
+        return Err(HelloProblem::Twice { name: w[0].clone() });
     }
     Ok(())
 }

@@ -102,7 +102,9 @@ pub enum HostError {
     #[error("--listen and --key-file are required")]
     MissingArguments,
     #[error("--listen: {why}")]
-    Listen { why: String },
+    Listen {
+        why: cosync_core::topology::NotAnEndpoint,
+    },
     #[error("creating {}: {source}", path.display())]
     LogDir {
         path: PathBuf,

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, anyhow, bail};
+use anyhow::{Context, anyhow};
 
 /// A CSV file as named columns.
 pub struct Table {
@@ -80,28 +80,51 @@ impl TRange {
     }
 }
 
-impl std::str::FromStr for TRange {
-    type Err = anyhow::Error;
+/// Why a `--t-range` text is not a range; `text` is the whole option value.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TRangeError {
+    #[error("expected A:B (seconds; either end may be empty, as in 10: or :20), got {text:?}")]
+    NoColon { text: String },
+    #[error("{which} end {end:?} of {text:?} is not a finite number of seconds")]
+    NotSeconds {
+        which: &'static str,
+        end: String,
+        text: String,
+    },
+    #[error("{text:?}: the start must be before the end")]
+    Backwards { text: String },
+}
 
-    fn from_str(s: &str) -> anyhow::Result<Self> {
+impl std::str::FromStr for TRange {
+    type Err = TRangeError;
+
+    fn from_str(s: &str) -> Result<Self, TRangeError> {
         let Some((a, b)) = s.split_once(':') else {
-            bail!("expected A:B (seconds; either end may be empty, as in 10: or :20), got {s:?}");
+            return Err(TRangeError::NoColon {
+                text: s.to_string(),
+            });
         };
-        let end = |x: &str, which: &str| -> anyhow::Result<Option<f64>> {
+        let end = |x: &str, which: &'static str| -> Result<Option<f64>, TRangeError> {
             let x = x.trim();
             if x.is_empty() {
                 return Ok(None);
             }
             match x.parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(Some(v)),
-                _ => bail!("{which} end {x:?} of {s:?} is not a finite number of seconds"),
+                _ => Err(TRangeError::NotSeconds {
+                    which,
+                    end: x.to_string(),
+                    text: s.to_string(),
+                }),
             }
         };
         let (lo, hi) = (end(a, "the start")?, end(b, "the end")?);
         if let (Some(lo), Some(hi)) = (lo, hi)
             && lo >= hi
         {
-            bail!("{s:?}: the start must be before the end");
+            return Err(TRangeError::Backwards {
+                text: s.to_string(),
+            });
         }
         Ok(Self { lo, hi })
     }

@@ -115,8 +115,8 @@ pub enum Why {
     NoTime,
     #[error("trajectory.csv has no node<i>.* column")]
     NoNodeColumns,
-    #[error("the plants record no state ({0} is their first column)")]
-    NoStates(String),
+    #[error("the plants record no state ({first} is their first column)")]
+    NoStates { first: String },
     #[error("the plants name their first state differently ({0} and {1})")]
     StateNamesDiffer(String, String),
     #[error("trajectory.csv has no node<i>.y column")]
@@ -144,10 +144,10 @@ pub enum Why {
     NoLyapunov,
     #[error("lyapunov.csv has no `t` and `V` columns")]
     NoLyapunovColumns,
-    #[error("no column of trajectory.csv matches --columns {0}")]
-    NoColumnMatches(String),
-    #[error("no line of it is computed from a column matching --columns {0}")]
-    NoLineMatches(String),
+    #[error("no column of trajectory.csv matches --columns {pattern}")]
+    NoColumnMatches { pattern: String },
+    #[error("no line of it is computed from a column matching --columns {pattern}")]
+    NoLineMatches { pattern: String },
     #[error("no line of it belongs to a node of --nodes")]
     NoSelectedNode,
     #[error("no finite value in the records (or in --t-range)")]
@@ -561,7 +561,9 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
         add(
             "columns",
             if matched.is_empty() {
-                Err(Why::NoColumnMatches(re.to_string()))
+                Err(Why::NoColumnMatches {
+                    pattern: re.to_string(),
+                })
             } else {
                 Ok((
                     format!("{name}: columns matching {re}"),
@@ -584,7 +586,10 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
             if f.panels.is_empty() {
                 skips.push(Skip {
                     stem: f.stem,
-                    reason: Why::NoLineMatches(re.to_string()).to_string(),
+                    reason: Why::NoLineMatches {
+                        pattern: re.to_string(),
+                    }
+                    .to_string(),
                 });
             }
             !f.panels.is_empty()
@@ -668,7 +673,9 @@ fn first_states(table: &Table, info: &RunInfo, t: &[f64]) -> Built {
     };
     let q0 = q(firsts[0].1);
     if ["y", "u", "rho"].contains(&q0.as_str()) {
-        return Err(Why::NoStates(firsts[0].1.clone()));
+        return Err(Why::NoStates {
+            first: firsts[0].1.clone(),
+        });
     }
     if let Some(other) = firsts.iter().find(|(_, h, _)| q(h) != q0) {
         return Err(Why::StateNamesDiffer(firsts[0].1.clone(), other.1.clone()));

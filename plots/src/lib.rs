@@ -35,7 +35,7 @@ use anyhow::{Context, bail};
 use plotters::prelude::*;
 use regex::Regex;
 
-pub use data::TRange;
+pub use data::{TRange, TRangeError};
 pub use figures::Skip;
 pub use info::{edges_json, nodes_json};
 pub use nodes::{NodeSet, NodesError};
@@ -61,9 +61,8 @@ pub enum OptionError {
         pattern: String,
         source: regex::Error,
     },
-    /// What is wrong with the range (data.rs's message).
     #[error("--t-range: {0}")]
-    TRange(String),
+    TRange(#[source] TRangeError),
     #[error("--nodes {list:?}: {source}")]
     Nodes { list: String, source: NodesError },
 }
@@ -84,10 +83,7 @@ impl Options {
             })
             .transpose()?;
         let t_range = t_range
-            .map(|r| {
-                r.parse::<TRange>()
-                    .map_err(|e| OptionError::TRange(e.to_string()))
-            })
+            .map(|r| r.parse::<TRange>().map_err(OptionError::TRange))
             .transpose()?;
         let nodes = nodes
             .map(|n| {
@@ -157,9 +153,22 @@ pub enum PlotError {
     /// An option that cannot be used (exit 2).
     #[error(transparent)]
     Options(#[from] OptionError),
-    /// The options do not fit this run (exit 2).
-    #[error("{0}")]
-    BadInput(String),
+    /// `--t-range` leaves no record of this run (exit 2): `first` … `last` is the span of
+    /// `path`.
+    #[error(
+        "--t-range {}:{} holds no record: {} spans t = {} … {}",
+        range.lo.map_or(String::new(), |v| v.to_string()),
+        range.hi.map_or(String::new(), |v| v.to_string()),
+        path.display(),
+        draw::format_tick(*first),
+        draw::format_tick(*last)
+    )]
+    EmptyRange {
+        range: TRange,
+        path: PathBuf,
+        first: f64,
+        last: f64,
+    },
     /// Reading the run's files or drawing failed (exit 1); the whole chain of causes.
     #[error("{0:#}")]
     Failed(#[from] anyhow::Error),
@@ -211,14 +220,12 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
     if let Some(range) = options.t_range {
         trajectory.restrict(range);
         if trajectory.t().map_or(true, <[f64]>::is_empty) {
-            return Err(PlotError::BadInput(format!(
-                "--t-range {}:{} holds no record: {} spans t = {} … {}",
-                range.lo.map_or(String::new(), |v| v.to_string()),
-                range.hi.map_or(String::new(), |v| v.to_string()),
-                tpath.display(),
-                draw::format_tick(first),
-                draw::format_tick(last)
-            )));
+            return Err(PlotError::EmptyRange {
+                range,
+                path: tpath,
+                first,
+                last,
+            });
         }
         if let Some(l) = lyapunov.as_mut() {
             l.restrict(range);

@@ -29,14 +29,20 @@ pub const LOCK: &str = ".lock";
 /// What is wrong with `out` as an output directory, before anything is created: it must not
 /// be a file (or a link to one). Its spelling is checked by
 /// [`cosync_core::topology::output_dir_problem`].
-pub fn check_existing(out: &Path) -> Option<String> {
+pub fn check_existing(out: &Path) -> Option<NotADirectory> {
     match std::fs::metadata(out) {
-        Ok(m) if !m.is_dir() => Some(format!(
-            "{} is a file, not a directory (expected a directory for the results, or a path that does not exist yet)",
-            out.display()
-        )),
+        Ok(m) if !m.is_dir() => Some(NotADirectory {
+            out: out.to_path_buf(),
+        }),
         _ => None,
     }
+}
+
+/// An output directory that is a file.
+#[derive(Debug, PartialEq, thiserror::Error)]
+#[error("{} is a file, not a directory (expected a directory for the results, or a path that does not exist yet)", out.display())]
+pub struct NotADirectory {
+    pub out: PathBuf,
 }
 
 /// Why the output directory cannot be taken for this run (exit code 2: nothing was run, and
@@ -290,7 +296,12 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let f = d.path().join("f");
         std::fs::write(&f, "x").unwrap();
-        assert!(check_existing(&f).unwrap().contains("is a file"));
+        assert!(
+            check_existing(&f)
+                .unwrap()
+                .to_string()
+                .contains("is a file")
+        );
         assert!(check_existing(d.path()).is_none());
         assert!(check_existing(&d.path().join("new")).is_none());
     }

@@ -172,6 +172,18 @@ impl std::fmt::Display for LoopError {
     }
 }
 
+/// Why an existing path cannot hold a run's results.
+#[derive(Debug, PartialEq, thiserror::Error)]
+pub enum OutProblem {
+    #[error("{} is in {}, the shared-memory directory of cosync runs, which runs clean up (expected a results directory elsewhere)", out.display(), shm.display())]
+    InShm {
+        out: std::path::PathBuf,
+        shm: std::path::PathBuf,
+    },
+    #[error(transparent)]
+    File(cosync_results::results_dir::NotADirectory),
+}
+
 /// An output directory that cannot be one (exit code 2), named by where it came from.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum OutDirError {
@@ -183,15 +195,15 @@ pub enum OutDirError {
     },
     /// `--out` names a file.
     #[error("--out: {why}")]
-    Out { why: String },
+    Out { why: OutProblem },
     /// The topology's `simulation.output_dir` names a file; `at` is its FILE:LINE:COLUMN.
     #[error("{at}: simulation.output_dir: {why}; or give the run another directory with --out")]
-    OutputDir { at: String, why: String },
+    OutputDir { at: String, why: OutProblem },
     /// The default `results/<name>` is a file.
     #[error(
         "{why} (the default output directory of topology `{name}`); give the run another directory with --out"
     )]
-    Default { why: String, name: String },
+    Default { why: OutProblem, name: String },
 }
 
 /// Options that do not go together (exit code 2).
@@ -341,10 +353,15 @@ mod tests {
     #[test]
     fn bad_input_is_exit_2_with_one_error_line() {
         let e = Error::OutDir(OutDirError::Out {
-            why: "out is a file".into(),
+            why: OutProblem::File(cosync_results::results_dir::NotADirectory { out: "out".into() }),
         });
         assert_eq!(e.exit_code(), EXIT_BAD_INPUT);
-        assert_eq!(e.lines(), ["error: --out: out is a file"]);
+        assert_eq!(
+            e.lines(),
+            [
+                "error: --out: out is a file, not a directory (expected a directory for the results, or a path that does not exist yet)"
+            ]
+        );
         let e = Error::Reference(cosync_core::reference::RunError::CustomAgent {
             participant: "node1".into(),
         });

@@ -30,7 +30,7 @@ use std::time::{Duration, Instant};
 
 use cosync_core::network::{ElementConfig, Network, ParticipantKind};
 use cosync_core::record::{Layout, RecordSink};
-use cosync_core::reference::{RunError, RunParams};
+use cosync_core::reference::{ProcessError, RunError, RunParams};
 use cosync_core::topology::CustomAgent;
 use cosync_runtime::in_process::{Reply, Request};
 
@@ -289,10 +289,10 @@ impl Server {
             let line = match self.lines.recv_timeout(Duration::from_millis(50)) {
                 Ok(Ok(line)) => line,
                 Ok(Err(e)) => {
-                    return Err(RunError::Process(format!(
-                        "{}: reading the run: {e}",
-                        self.shown
-                    )));
+                    return Err(RunError::Process(ProcessError::Read {
+                        shown: self.shown.clone(),
+                        source: std::sync::Arc::new(e),
+                    }));
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
                     if stop.load(Ordering::Relaxed) {
@@ -301,12 +301,11 @@ impl Server {
                     continue;
                 }
                 Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    let why = self.ended();
-                    return Err(RunError::Process(format!(
-                        "{}, which computes this in-process run, stopped before its end: {why}{}",
-                        self.shown,
-                        self.stderr_tail()
-                    )));
+                    return Err(RunError::Process(ProcessError::Stopped {
+                        ended: self.ended(),
+                        stderr_tail: self.stderr_tail(),
+                        shown: self.shown.clone(),
+                    }));
                 }
             };
             match Reply::from_line(&line) {
@@ -318,21 +317,21 @@ impl Server {
                     values.clear();
                     values.extend(row);
                     if values.len() != self.layout.width {
-                        return Err(RunError::Process(format!(
-                            "{}: a row of step {step} has {} values, expected {}",
-                            self.shown,
-                            values.len(),
-                            self.layout.width
-                        )));
+                        return Err(RunError::Process(ProcessError::RowWidth {
+                            shown: self.shown.clone(),
+                            step,
+                            got: values.len(),
+                            expected: self.layout.width,
+                        }));
                     }
                     sink.record(step, t, &values).map_err(RunError::Sink)?;
                 }
                 Ok(Reply::End(end)) => return end.into_result(),
                 _ => {
-                    return Err(RunError::Process(format!(
-                        "{}: expected a row or the end of the run, it sent {line:?}",
-                        self.shown
-                    )));
+                    return Err(RunError::Process(ProcessError::Unexpected {
+                        shown: self.shown.clone(),
+                        line,
+                    }));
                 }
             }
         }

@@ -36,13 +36,14 @@ pub enum Problem {
     NoEquals,
     #[error("expected key.path=value with a non-empty path and value")]
     Empty,
-    #[error("the topology is not valid TOML ({0}), so it cannot be overridden")]
-    NotToml(String),
-    /// `why` is "empty key" or "`part` is not `key[number]`".
+    /// The parser's own message, trimmed (its span is not a place in the topology file
+    /// once an earlier override has edited the text).
+    #[error("the topology is not valid TOML ({}), so it cannot be overridden", source.message().trim())]
+    NotToml { source: Box<toml::de::Error> },
     #[error(
         "{why} (expected a dotted path as in error messages, e.g. `simulation.h`, `node[2].plant.nu`, `graph.edges[1].weight`)"
     )]
-    BadPath { why: String },
+    BadPath { why: BadStep },
     #[error(
         "the topology has no `{path}`{hint}; expected a path to an existing table, as in error messages (e.g. `simulation.h`, `node[2].plant.nu`)"
     )]
@@ -136,8 +137,11 @@ fn apply(text: &str, sets: &[Set]) -> Result<(String, Vec<Edit>), OverrideError>
     let mut text = text.to_string();
     let mut edits = Vec::new();
     for set in sets {
-        let root = DeTable::parse(&text)
-            .map_err(|e| set.error(Problem::NotToml(e.message().trim().to_string())))?;
+        let root = DeTable::parse(&text).map_err(|e| {
+            set.error(Problem::NotToml {
+                source: Box::new(e),
+            })
+        })?;
         let value = value_text(&set.value);
         let (start, old_len, insert) = locate(root.get_ref(), &text, set)?;
         let new = match insert {
@@ -180,6 +184,15 @@ enum Insert {
     Line { key: String },
 }
 
+/// What is wrong with one step of an override's path.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum BadStep {
+    #[error("empty key")]
+    EmptyKey,
+    #[error("`{part}` is not `key[number]`")]
+    NotIndexed { part: String },
+}
+
 /// One step of a path: a key, optionally indexed (`node[2]`, `edges[1]`).
 struct Step<'p> {
     key: &'p str,
@@ -187,11 +200,7 @@ struct Step<'p> {
 }
 
 fn steps<'p>(set: &'p Set) -> Result<Vec<Step<'p>>, OverrideError> {
-    let bad = |why: &str| {
-        set.error(Problem::BadPath {
-            why: why.to_string(),
-        })
-    };
+    let bad = |why: BadStep| set.error(Problem::BadPath { why });
     set.path
         .split('.')
         .map(|part| {
@@ -201,12 +210,16 @@ fn steps<'p>(set: &'p Set) -> Result<Vec<Step<'p>>, OverrideError> {
                     let n = rest
                         .strip_suffix(']')
                         .and_then(|n| n.parse::<i64>().ok())
-                        .ok_or_else(|| bad(&format!("`{part}` is not `key[number]`")))?;
+                        .ok_or_else(|| {
+                            bad(BadStep::NotIndexed {
+                                part: part.to_string(),
+                            })
+                        })?;
                     (key, Some(n))
                 }
             };
             if key.is_empty() {
-                return Err(bad("empty key"));
+                return Err(bad(BadStep::EmptyKey));
             }
             Ok(Step { key, index })
         })

@@ -28,7 +28,10 @@ pub enum PlacementError {
     NotNameEndpoint { found: String },
     /// The endpoint of a `--host`, and what is wrong with it.
     #[error("{why}")]
-    Endpoint { endpoint: String, why: String },
+    Endpoint {
+        endpoint: String,
+        why: cosync_core::topology::NotAnEndpoint,
+    },
     #[error(
         "--host {name}={endpoint}: the topology declares no host `{name}` (its [hosts]: {known})"
     )]

@@ -15,7 +15,7 @@ use cosync_core::topology::Topology;
 use crate::api::{Observer, Output, Recorded, RunOptions, RunReport, Scenario};
 use crate::drive::{self, DriveError, INTERRUPTED};
 use crate::error::{
-    Error, LoopError, OutDirError, Outcome, RunEnd, TooManyParticipants, Unsupported,
+    Error, LoopError, OutDirError, OutProblem, Outcome, RunEnd, TooManyParticipants, Unsupported,
 };
 use crate::output::{SummaryReserve, Trajectory, WriteError, write_summary};
 use crate::results_dir::{self, ResultsDir};
@@ -24,8 +24,11 @@ use crate::summary::{End, MetricsSummary, Mode, Place, Processes, Status, Summar
 /// A `--stage-timeout` that is no number of seconds in the accepted range.
 #[derive(Debug, thiserror::Error)]
 pub enum StageTimeoutError {
-    #[error("expected a number of seconds, found {0:?}")]
-    NotANumber(String),
+    #[error("expected a number of seconds, found {text:?}")]
+    NotANumber {
+        text: String,
+        source: std::num::ParseFloatError,
+    },
     #[error(transparent)]
     Range(#[from] cosync_core::stage_timeout::StageTimeoutError),
 }
@@ -35,7 +38,10 @@ pub fn parse_stage_timeout(text: &str) -> Result<f64, StageTimeoutError> {
     let v: f64 = text
         .trim()
         .parse()
-        .map_err(|_| StageTimeoutError::NotANumber(text.to_string()))?;
+        .map_err(|source| StageTimeoutError::NotANumber {
+            text: text.to_string(),
+            source,
+        })?;
     cosync_runtime::protocol::stage_timeout(v)?;
     Ok(v)
 }
@@ -937,15 +943,14 @@ pub fn run(
 /// `results/<name>`. The topology's own spelling was checked when it was parsed.
 /// What is wrong with `out` as a results directory: inside the shared-memory directory of
 /// cosync runs (which runs clean up), or an existing file.
-fn out_problem(out: &Path) -> Option<String> {
+fn out_problem(out: &Path) -> Option<OutProblem> {
     if let Some(shm) = crate::rundir::in_shm_dir(out) {
-        return Some(format!(
-            "{} is in {}, the shared-memory directory of cosync runs, which runs clean up (expected a results directory elsewhere)",
-            out.display(),
-            shm.display()
-        ));
+        return Some(OutProblem::InShm {
+            out: out.to_path_buf(),
+            shm,
+        });
     }
-    results_dir::check_existing(out)
+    results_dir::check_existing(out).map(OutProblem::File)
 }
 
 fn check_out(
@@ -1416,7 +1421,9 @@ mod tests {
         let uid = rustix::process::getuid().as_raw();
         let shm = format!("/dev/shm/cosync-{uid}");
         for out in [shm.clone(), format!("{shm}/x/y")] {
-            let why = super::out_problem(Path::new(&out)).unwrap_or_default();
+            let why = super::out_problem(Path::new(&out))
+                .map(|w| w.to_string())
+                .unwrap_or_default();
             assert!(
                 why.contains("the shared-memory directory of cosync runs"),
                 "{out}: {why}"

@@ -30,7 +30,7 @@ pub struct Checkpoint {
 }
 
 /// Why bytes are not a checkpoint this build can resume.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("not a cosync checkpoint (it does not start with {:?})", std::str::from_utf8(MAGIC).unwrap_or_default())]
     NotACheckpoint,
@@ -40,8 +40,12 @@ pub enum CheckpointError {
     Truncated { len: usize, expected: usize },
     #[error("corrupted: checksum {got:016x}, expected {expected:016x}")]
     Checksum { got: u64, expected: u64 },
+    #[error("corrupted: {len} bytes, expected {expected}")]
+    Longer { len: usize, expected: usize },
     #[error("corrupted: {0}")]
-    Decode(String),
+    Decode(#[source] bincode::error::DecodeError),
+    #[error("corrupted: trailing bytes")]
+    TrailingBytes,
 }
 
 const HEADER: usize = 8 + 4 + 8;
@@ -115,10 +119,10 @@ impl Checkpoint {
                     expected,
                 })
             } else {
-                Err(CheckpointError::Decode(format!(
-                    "{} bytes, expected {expected}",
-                    bytes.len()
-                )))
+                Err(CheckpointError::Longer {
+                    len: bytes.len(),
+                    expected,
+                })
             };
         }
         let body = &bytes[..expected - 8];
@@ -132,9 +136,9 @@ impl Checkpoint {
         }
         let (c, used): (Self, usize) =
             bincode::serde::decode_from_slice(&body[HEADER..], decode_config())
-                .map_err(|e| CheckpointError::Decode(e.to_string()))?;
+                .map_err(CheckpointError::Decode)?;
         if used != body.len() - HEADER {
-            return Err(CheckpointError::Decode("trailing bytes".into()));
+            return Err(CheckpointError::TrailingBytes);
         }
         Ok(c)
     }
@@ -192,14 +196,14 @@ mod tests {
         ));
         let mut v2 = bytes.clone();
         v2[8] = 2;
-        assert_eq!(
+        assert!(matches!(
             Checkpoint::decode(&v2),
             Err(CheckpointError::Version { got: 2 })
-        );
-        assert_eq!(
+        ));
+        assert!(matches!(
             Checkpoint::decode(b"hello world, not a checkpoint"),
             Err(CheckpointError::NotACheckpoint)
-        );
+        ));
     }
 
     /// A checkpoint whose payload is `payload`, framed and checksummed as `encode` does.

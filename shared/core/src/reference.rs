@@ -24,6 +24,56 @@ pub struct RunParams {
     pub control: Option<crate::step_control::StepControl>,
 }
 
+/// Why the process that computes an in-process run of custom plants did not deliver it;
+/// `shown` is how the topology names its executable.
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// The process's own account of why the run failed: its error's text, which crossed the
+    /// pipe as text.
+    #[error("{message}")]
+    Reported { message: String },
+    #[error("{shown}: reading the run: {source}")]
+    Read {
+        shown: String,
+        source: std::sync::Arc<std::io::Error>,
+    },
+    /// `ended` says how it ended (its exit code, or its signal); `stderr_tail` the last lines
+    /// it wrote on stderr, on lines of their own, if any.
+    #[error(
+        "{shown}, which computes this in-process run, stopped before its end: {ended}{stderr_tail}"
+    )]
+    Stopped {
+        shown: String,
+        ended: String,
+        stderr_tail: String,
+    },
+    #[error("{shown}: a row of step {step} has {got} values, expected {expected}")]
+    RowWidth {
+        shown: String,
+        step: u64,
+        got: usize,
+        expected: usize,
+    },
+    #[error("{shown}: expected a row or the end of the run, it sent {line:?}")]
+    Unexpected { shown: String, line: String },
+}
+
+/// Equal when they say the same: an I/O error by its kind.
+impl PartialEq for ProcessError {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (
+                Self::Read { shown, source },
+                Self::Read {
+                    shown: s,
+                    source: e,
+                },
+            ) => shown == s && source.kind() == e.kind(),
+            _ => self.to_string() == other.to_string(),
+        }
+    }
+}
+
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum RunError {
@@ -46,8 +96,8 @@ pub enum RunError {
     Sink(crate::record::SinkError),
     /// The process that computed the run stopped before its end (an in-process run of
     /// custom plants in their agent's process: runner/src/in_process_custom.rs).
-    #[error("{0}")]
-    Process(String),
+    #[error(transparent)]
+    Process(ProcessError),
     #[error(transparent)]
     StepTooSmall(#[from] crate::step_control::StepTooSmall),
     /// An adaptive method with what it cannot run yet (scheduled events, a resume).

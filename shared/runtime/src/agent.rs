@@ -20,7 +20,7 @@ mod adaptive;
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
     #[error("handshake: {0}")]
-    Handshake(String),
+    Handshake(#[from] HandshakeError),
     #[error("handshake: {0}")]
     Config(#[source] crate::wire::ConfigError),
     #[error("handshake: {0}")]
@@ -45,6 +45,32 @@ pub enum AgentError {
     Orphaned(#[from] NotCoordinator),
 }
 
+/// What went wrong before the participant's first stage.
+#[derive(Debug, thiserror::Error)]
+pub enum HandshakeError {
+    #[error("reading the configuration: {0}")]
+    ReadConfig(#[source] std::io::Error),
+    #[error("writing hello: {0}")]
+    WriteHello(#[source] std::io::Error),
+    #[error("reading start: {0}")]
+    ReadStart(#[source] std::io::Error),
+    #[error("start line: {source}: {line:?}")]
+    StartLine {
+        source: crate::wire::StartLineError,
+        line: String,
+    },
+    #[error("method {method} is adaptive but the configuration has no step control")]
+    NoStepControl { method: &'static str },
+    #[error("method {method} runs without scheduled events and from the start only")]
+    AdaptiveWith { method: &'static str },
+    #[error("coordinator speaks protocol {}, this agent {}", coordinator.map_or_else(|| "?".to_string(), |v| v.to_string()), crate::protocol::PROTOCOL_VERSION)]
+    InProcessProtocol { coordinator: Option<u64> },
+    #[error("in-process request is not valid: {0}")]
+    InProcessJson(#[source] serde_json::Error),
+    #[error("in-process request is not valid: {0}")]
+    InProcessInvalid(#[source] crate::wire::InvalidConfig),
+}
+
 /// Reads the configuration line from stdin.
 pub fn read_config() -> Result<AgentConfig, AgentError> {
     parse_config(&read_line()?)
@@ -56,7 +82,7 @@ pub fn read_line() -> Result<String, AgentError> {
     std::io::stdin()
         .lock()
         .read_line(&mut line)
-        .map_err(|e| AgentError::Handshake(format!("reading the configuration: {e}")))?;
+        .map_err(HandshakeError::ReadConfig)?;
     Ok(line)
 }
 
@@ -187,13 +213,13 @@ pub fn exchange(hello: &Hello) -> Result<Start, AgentError> {
     let mut out = std::io::stdout().lock();
     writeln!(out, "{text}")
         .and_then(|_| out.flush())
-        .map_err(|e| AgentError::Handshake(format!("writing hello: {e}")))?;
+        .map_err(HandshakeError::WriteHello)?;
     let mut line = String::new();
     std::io::stdin()
         .lock()
         .read_line(&mut line)
-        .map_err(|e| AgentError::Handshake(format!("reading start: {e}")))?;
-    Start::from_line(&line).map_err(|e| AgentError::Handshake(format!("start line: {e}: {line:?}")))
+        .map_err(HandshakeError::ReadStart)?;
+    Start::from_line(&line).map_err(|source| HandshakeError::StartLine { source, line }.into())
 }
 
 /// A participant's stage loop over a control plane `C` and a data plane `D`.

@@ -332,8 +332,8 @@ pub enum OpenError {
         path: String,
         source: std::io::Error,
     },
-    #[error("the barrier {0} belongs to another run (secret mismatch)")]
-    WrongRun(String),
+    #[error("the barrier {path} belongs to another run (secret mismatch)")]
+    WrongRun { path: String },
     #[error("participant index {index} is outside the run's {participants} participants")]
     Index { index: usize, participants: usize },
 }
@@ -351,7 +351,9 @@ impl BarrierClient {
         let len = file.metadata().map_err(io)?.len() as usize;
         let header = std::mem::size_of::<Header>();
         if len < header {
-            return Err(OpenError::WrongRun(path.display().to_string()));
+            return Err(OpenError::WrongRun {
+                path: path.display().to_string(),
+            });
         }
         let participants = (len - header) / std::mem::size_of::<Slot>();
         let seg = Segment::map(&file, participants).map_err(io)?;
@@ -360,7 +362,9 @@ impl BarrierClient {
             || h.secret[0].load(Ordering::Relaxed) != secret[0]
             || h.secret[1].load(Ordering::Relaxed) != secret[1]
         {
-            return Err(OpenError::WrongRun(path.display().to_string()));
+            return Err(OpenError::WrongRun {
+                path: path.display().to_string(),
+            });
         }
         if index >= participants {
             return Err(OpenError::Index {

@@ -130,7 +130,9 @@ impl End {
                 stage,
                 t,
             }),
-            Self::Failed { message } => Err(RunError::Process(message)),
+            Self::Failed { message } => Err(RunError::Process(
+                cosync_core::reference::ProcessError::Reported { message },
+            )),
         }
     }
 

@@ -522,7 +522,7 @@ mod barrier {
         std::fs::write(&short, [0u8; 16]).unwrap();
         assert!(matches!(
             BarrierClient::open(&short, SECRET, 0),
-            Err(OpenError::WrongRun(_))
+            Err(OpenError::WrongRun { .. })
         ));
         let blank = dir.path().join("blank");
         std::fs::write(
@@ -532,7 +532,7 @@ mod barrier {
         .unwrap();
         assert!(matches!(
             BarrierClient::open(&blank, SECRET, 0),
-            Err(OpenError::WrongRun(_))
+            Err(OpenError::WrongRun { .. })
         ));
         assert!(matches!(
             BarrierClient::open(&dir.path().join("missing"), SECRET, 0),

@@ -36,7 +36,11 @@ impl Checker<'_> {
                     ));
                 };
                 if let Some(why) = endpoint_problem(connect.get_ref()) {
-                    return Err(self.err(&connect.span(), format!("{field}.connect"), why));
+                    return Err(self.err(
+                        &connect.span(),
+                        format!("{field}.connect"),
+                        why.to_string(),
+                    ));
                 }
                 let Some(key_file) = &h.key_file else {
                     return Err(self.missing(
@@ -163,11 +167,18 @@ fn valid_name(name: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
+/// A text that is not an explicit TCP endpoint `tcp/<address>:<port>`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("expected a Zenoh TCP endpoint such as \"tcp/10.0.0.2:7447\", found {found:?}")]
+pub struct NotAnEndpoint {
+    pub found: String,
+}
+
 /// Why `endpoint` is not an explicit TCP endpoint `tcp/<address>:<port>` (a multi-host run
 /// connects only where it is told: no scouting, no other transports), if it is not.
-pub fn endpoint_problem(endpoint: &str) -> Option<String> {
-    let shown = || {
-        format!("expected a Zenoh TCP endpoint such as \"tcp/10.0.0.2:7447\", found {endpoint:?}")
+pub fn endpoint_problem(endpoint: &str) -> Option<NotAnEndpoint> {
+    let shown = || NotAnEndpoint {
+        found: endpoint.to_string(),
     };
     let Some(rest) = endpoint.strip_prefix("tcp/") else {
         return Some(shown());

@@ -25,7 +25,7 @@ pub use draw::{
 };
 pub use error::TopologyError;
 pub use fmu::{FMU_AGENT, FmuParamsError, FmuPlantParams};
-pub use hosts::{LOCAL_HOST, endpoint_problem};
+pub use hosts::{LOCAL_HOST, NotAnEndpoint, endpoint_problem};
 pub use spec::*;
 pub use validate::{MAX_STEPS, parse};
 pub use validate::{name_problem, output_dir_problem};

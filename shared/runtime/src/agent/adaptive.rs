@@ -5,7 +5,7 @@
 //! and when and how long the next one is. It computes exactly what
 //! `cosync_core::reference` computes in one process for its slice of the state.
 
-use super::{AgentError, Fault, Runner, publish};
+use super::{AgentError, Fault, HandshakeError, Runner, publish};
 use crate::plane::{ControlPlane, DataPlane, Publish, Take};
 use cosync_core::clock::{Attempt, Stage, Wake};
 use cosync_core::element::Element;
@@ -18,16 +18,16 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
         let config = self.config;
         let method = self.start.method;
         let Some(control) = config.control else {
-            return Err(AgentError::Handshake(format!(
-                "method {} is adaptive but the configuration has no step control",
-                method.name()
-            )));
+            return Err(HandshakeError::NoStepControl {
+                method: method.name(),
+            }
+            .into());
         };
         if !config.events.is_empty() || config.first_step > 0 {
-            return Err(AgentError::Handshake(format!(
-                "method {} runs without scheduled events and from the start only",
-                method.name()
-            )));
+            return Err(HandshakeError::AdaptiveWith {
+                method: method.name(),
+            }
+            .into());
         }
         let grid = Grid {
             h: config.h,

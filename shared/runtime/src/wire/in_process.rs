@@ -8,7 +8,7 @@ use cosync_core::record as rec;
 use serde::{Deserialize, Serialize};
 
 use super::participant::Participant;
-use crate::agent::AgentError;
+use crate::agent::{AgentError, HandshakeError};
 use crate::in_process as ip;
 use crate::protocol::PROTOCOL_VERSION;
 
@@ -244,18 +244,17 @@ impl ip::Request {
         value.get("in_process")?;
         let version = value.get("protocol").and_then(serde_json::Value::as_u64);
         if version != Some(u64::from(PROTOCOL_VERSION)) {
-            return Some(Err(AgentError::Handshake(format!(
-                "coordinator speaks protocol {}, this agent {PROTOCOL_VERSION}",
-                version.map_or_else(|| "?".to_string(), |v| v.to_string())
-            ))));
+            return Some(Err(HandshakeError::InProcessProtocol {
+                coordinator: version,
+            }
+            .into()));
         }
-        let invalid = |e: &dyn std::fmt::Display| {
-            AgentError::Handshake(format!("in-process request is not valid: {e}"))
-        };
         Some(
             serde_json::from_value::<Request>(value)
-                .map_err(|e| invalid(&e))
-                .and_then(|wire| Self::try_from(wire).map_err(|e| invalid(&e))),
+                .map_err(|e| HandshakeError::InProcessJson(e).into())
+                .and_then(|wire| {
+                    Self::try_from(wire).map_err(|e| HandshakeError::InProcessInvalid(e).into())
+                }),
         )
     }
 }
