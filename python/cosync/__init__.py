@@ -389,6 +389,8 @@ class Plant:
 
     Define `f(t, x, u, d)` (a sequence of `len(x)` floats; with q = 1, `u` and `d` are
     floats, else lists of q) and `h(x)` (a float, or q floats). `x` is a list of floats.
+    `h` must be a function of `x` alone: within a stage, a second `h` of the same state (bit
+    for bit) reuses the first answer instead of calling Python again.
     `__init__(self, params)` reads the topology's `params` table (a `cosync.Params`); keys it
     does not read are refused. cosync runs the node controller, the coupling and the run's
     integration method around the model, in Rust: the same code as for a Rust SDK plant, so
