@@ -10,7 +10,7 @@
 //! (zero) error part, and after an accepted attempt that ends at that time the participant
 //! goes through event mode before its next stage 1.
 
-use super::{AgentError, Fault, Runner, publish};
+use super::{AgentError, Fault, HandshakeError, Runner, publish};
 use crate::plane::{ControlPlane, DataPlane, Publish, Take};
 use cosync_core::clock::{Attempt, Stage, Wake};
 use cosync_core::element::Element;
@@ -31,17 +31,17 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                 StepControl::defaults(config.h, step_time(config.steps, config.h))
             }
             None => {
-                return Err(AgentError::Handshake(format!(
-                    "method {} is adaptive but the configuration has no step control",
-                    method.name()
-                )));
+                return Err(HandshakeError::NoStepControl {
+                    method: method.name(),
+                }
+                .into());
             }
         };
         if !config.events.is_empty() || config.first_step > 0 {
-            return Err(AgentError::Handshake(format!(
-                "method {} stepped attempt by attempt runs without scheduled events and from the start only",
-                method.name()
-            )));
+            return Err(HandshakeError::AdaptiveWith {
+                method: method.name(),
+            }
+            .into());
         }
         let grid = Grid {
             h: config.h,
