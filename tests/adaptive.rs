@@ -120,11 +120,28 @@ fn adaptive_runs_with_rejected_steps_give_the_same_bytes_in_both_modes() {
             (end - 2.0).abs() < 1e-12,
             "{method}: the steps end at {end}"
         );
+        // `plot` draws h(t) and the error norms from it.
+        let (stdout, _) = run_ok(&["plot", arg(&mp)]);
+        assert!(stdout.contains("step_size"), "{method}: {stdout}");
+        let svg = std::fs::read_to_string(mp.join("plots/step_size.svg")).unwrap();
+        assert!(
+            svg.contains(&format!(
+                "{} accepted, {} rejected",
+                accepted.len(),
+                attempts.len() - accepted.len()
+            )),
+            "{method}: step_size.svg has not the counts"
+        );
     }
-    // A fixed-step run writes none.
+    // A fixed-step run writes none, and `plot` says why it draws no h(t).
     let fixed = d.path().join("rk4");
     go(&left, &fixed, &["--steps".into(), "20".into()], false);
     assert!(!fixed.join("steps.csv").exists());
+    let (stdout, _) = run_ok(&["plot", arg(&fixed)]);
+    assert!(
+        stdout.contains("step_size.png: a fixed-step method"),
+        "{stdout}"
+    );
 }
 
 /// Every recorded column at the rows both runs write.

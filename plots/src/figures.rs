@@ -12,7 +12,7 @@ use super::summary;
 use crate::metrics::is_gain;
 
 /// Every figure, in the order they are drawn and reported.
-pub const STEMS: [&str; 12] = [
+pub const STEMS: [&str; 13] = [
     "x1",
     "y",
     "error",
@@ -24,6 +24,7 @@ pub const STEMS: [&str; 12] = [
     "eta",
     "gains",
     "lyapunov",
+    "step_size",
     "columns",
 ];
 
@@ -144,6 +145,10 @@ pub enum Why {
     NoLyapunov,
     #[error("lyapunov.csv has no `t` and `V` columns")]
     NoLyapunovColumns,
+    #[error("a fixed-step method (only adaptive methods write steps.csv)")]
+    FixedStep,
+    #[error("steps.csv has no `t`, `h`, `error` and `accepted` columns")]
+    NoStepColumns,
     #[error("no column of trajectory.csv matches --columns {pattern}")]
     NoColumnMatches { pattern: String },
     #[error("no line of it is computed from a column matching --columns {pattern}")]
@@ -165,6 +170,8 @@ pub type Built = Result<(String, Vec<Panel>), Why>;
 pub struct Inputs<'a> {
     pub trajectory: &'a Table,
     pub lyapunov: Option<&'a Table>,
+    /// steps.csv of an adaptive run: every attempted step.
+    pub steps: Option<&'a Table>,
     pub info: &'a RunInfo,
     /// `--columns REGEX`: only lines computed from a matching column, plus `columns.png`.
     pub columns: Option<&'a Regex>,
@@ -548,6 +555,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
     );
 
     add("lyapunov", lyapunov(inp.lyapunov, info));
+    add("step_size", step_size(inp.steps, info));
 
     if let Some(re) = inp.columns {
         let matched: Vec<Series> = table
@@ -887,6 +895,62 @@ fn lyapunov(l: Option<&Table>, info: &RunInfo) -> Built {
     ))
 }
 
+/// An adaptive run's steps: the accepted steps' h over t, and every attempt's error norm
+/// against the acceptance line at 1 (the rejected attempts are the points above it).
+fn step_size(steps: Option<&Table>, info: &RunInfo) -> Built {
+    let steps = steps.ok_or(Why::FixedStep)?;
+    let (Ok(t), Some(h), Some(error), Some(accepted)) = (
+        steps.t(),
+        steps.column("h"),
+        steps.column("error"),
+        steps.column("accepted"),
+    ) else {
+        return Err(Why::NoStepColumns);
+    };
+    let kept = |pick: &dyn Fn(usize) -> bool, values: &[f64]| -> Vec<(f64, f64)> {
+        (0..t.len())
+            .filter(|&i| pick(i))
+            .map(|i| (t[i], values[i]))
+            .collect()
+    };
+    let line = |label: &str, source: &str, points: Vec<(f64, f64)>, color: usize| Series {
+        label: label.into(),
+        sources: vec![source.into()],
+        points,
+        color,
+        dashed: false,
+        member: None,
+        highlight: false,
+    };
+    let rejected = accepted.iter().filter(|&&a| a == 0.0).count();
+    let mut h_panel = panel(
+        "h",
+        vec![line(
+            "h of the accepted steps",
+            "h",
+            kept(&|i| accepted[i] == 1.0, h),
+            0,
+        )],
+    );
+    h_panel.log_y = true;
+    let mut e_panel = panel(
+        "error norm",
+        vec![line("every attempt", "error", kept(&|_| true, error), 1)],
+    );
+    e_panel.log_y = true;
+    e_panel
+        .references
+        .push((1.0, "accepted at or below 1".into()));
+    Ok((
+        format!(
+            "{}: step size h(t) ({} accepted, {rejected} rejected)",
+            info.name,
+            t.len() - rejected
+        ),
+        vec![h_panel, e_panel],
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::info::NodeInfo;
@@ -972,6 +1036,7 @@ mod tests {
         let (figs, skips) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: None,
             nodes: None,
@@ -1046,6 +1111,7 @@ mod tests {
         let (figs, skips) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: None,
             nodes: None,
@@ -1078,6 +1144,7 @@ mod tests {
         let (figs, skips) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: Some(&re),
             nodes: None,
@@ -1102,6 +1169,7 @@ mod tests {
         let (figs, skips) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: Some(&none),
             nodes: None,
@@ -1144,6 +1212,7 @@ mod tests {
         let (figs, _) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: None,
             nodes: None,
@@ -1188,6 +1257,7 @@ mod tests {
         let (figs, skips) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: None,
             nodes: None,
@@ -1215,6 +1285,7 @@ mod tests {
         let (figs, skips) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: None,
             nodes: Some(&some),
@@ -1248,6 +1319,7 @@ mod tests {
         let (figs, skips) = select(&Inputs {
             trajectory: &t,
             lyapunov: None,
+            steps: None,
             info: &info,
             columns: None,
             nodes: None,

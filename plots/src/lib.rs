@@ -217,7 +217,16 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
     } else {
         None
     };
+    let spath = dir.join("steps.csv");
+    let mut steps = if spath.is_file() {
+        Some(data::Table::read(&spath)?)
+    } else {
+        None
+    };
     if let Some(range) = options.t_range {
+        if let Some(s) = steps.as_mut() {
+            s.restrict(range);
+        }
         trajectory.restrict(range);
         if trajectory.t().map_or(true, <[f64]>::is_empty) {
             return Err(PlotError::EmptyRange {
@@ -271,6 +280,7 @@ pub fn plot_dir(dir: &Path, options: &Options) -> Result<Report, PlotError> {
     let (figs, skipped) = figures::select(&figures::Inputs {
         trajectory: &trajectory,
         lyapunov: lyapunov.as_ref(),
+        steps: steps.as_ref(),
         info: &info,
         columns: options.columns.as_ref(),
         nodes: options.nodes.as_ref(),
