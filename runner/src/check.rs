@@ -5,7 +5,7 @@
 //! [`run_warnings`] gives `coordinator run` the same sentences. [`crate::api::check`] puts the
 //! report together.
 
-use cosync_core::models::{ControllerMode, DynamicEdge, EdgeDynamics, Exosystem, Plant};
+use cosync_core::models::{ControllerMode, Exosystem, Plant};
 use cosync_core::theory::{
     Analysis, Coverage, Covering, EdgeKind, Facts, Form, Gain, HMatrix, Hypothesis, Members,
     NodeCtl, NodeLawProblem, NotCovered, PlantModel, Status, StrongCoupling, Verdict, Warning,
@@ -690,7 +690,7 @@ fn edges_line(f: &Facts) -> String {
                 }
                 _ => format!("controller {} (gain {})", mode.name(), num(*gain)),
             },
-            EdgeKind::Dynamic(model) => describe_dynamic(model),
+            EdgeKind::Dynamic(model) => model.describe(),
             EdgeKind::Custom { command } => format!("custom agent `{command}`"),
         };
         push_group(&mut groups, name, g);
@@ -807,18 +807,6 @@ fn describe_exo(e: &Exosystem) -> String {
         return format!("harmonic (ω = {}, m = 2)", num(e.s[1]));
     }
     format!("linear (m = {})", e.m)
-}
-
-fn describe_dynamic(m: &DynamicEdge) -> String {
-    let kind = match &m.dynamics {
-        EdgeDynamics::Integrator => "integrator",
-        EdgeDynamics::Lag => "lag",
-        EdgeDynamics::Equations(e) => return format!("dynamic {}", e.describe()),
-    };
-    let adaptive = m
-        .adaptive_delta
-        .map_or(String::new(), |d| format!(" + adaptive κ (δ = {})", num(d)));
-    format!("dynamic {kind}{adaptive} (input strictly passive, Ψ_g = ½η_g²)")
 }
 
 #[cfg(test)]

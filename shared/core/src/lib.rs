@@ -12,6 +12,7 @@
 
 pub mod checkpoint;
 pub mod clock;
+pub mod edges;
 pub mod element;
 pub mod event;
 pub mod exit;

@@ -7,7 +7,7 @@
 
 use super::facts::{EdgeKind, Facts, NodeCtl};
 use super::hypothesis::{Hypothesis, Members, NodeLawProblem, Status, StrongCoupling};
-use crate::models::{ControllerMode, EdgeDynamics};
+use crate::models::ControllerMode;
 use crate::topology::{EdgeSpec, Topology};
 
 /// The result that covers a configuration, or why none does.
@@ -249,7 +249,7 @@ fn classify_parts(ctl: &[NodeCtl], edges: &[EdgeKind], disturbed: bool) -> Cover
     }
     let equations = ids_where(
         edges,
-        |s| matches!(s, EdgeKind::Dynamic(m) if matches!(m.dynamics, EdgeDynamics::Equations(_))),
+        |s| matches!(s, EdgeKind::Dynamic(m) if !m.dynamics.passive()),
     );
     if !equations.is_empty() {
         return No(NotCovered::EquationEdges { edges: equations });

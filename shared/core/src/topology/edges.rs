@@ -6,12 +6,12 @@ use super::plants::CustomParts;
 use super::raw::*;
 use super::spec::*;
 use super::validate::{Checker, R, Want, controller_mode, join};
+use crate::edges;
 use crate::graph::{DENSE_MAX_NODES, Graph};
-use crate::models::{DynamicEdge, EdgeDynamics};
+use crate::models::DynamicEdge;
 use std::ops::Range;
 
 const EDGE_MODES: &[&str] = &["full", "adaptive", "internal-model", "static", "none"];
-const DYNAMICS_MODELS: &[&str] = &["integrator", "lag", "equations"];
 
 impl Checker<'_> {
     pub(super) fn edges(
@@ -202,6 +202,8 @@ impl Checker<'_> {
         })
     }
 
+    /// A dynamic edge: the family named by `model` checks its table
+    /// ([`crate::edges`]); keys of the other families do not apply.
     fn dynamics(&self, raw: &S<RawDynamics>, prefix: &str, id: usize, q: usize) -> R<EdgeSpec> {
         let (d, table) = (raw.get_ref(), raw.span());
         let model = self.choose(
@@ -210,68 +212,27 @@ impl Checker<'_> {
             prefix,
             "model",
             "edge dynamics model",
-            DYNAMICS_MODELS,
+            edges::MODELS,
         )?;
-        let f = |key: &str| join(prefix, key);
-        let given = |keys: &[(&'static str, Option<Range<usize>>)]| {
-            keys.iter()
-                .find_map(|(k, span)| span.clone().map(|s| (*k, s)))
-        };
-        if model == "equations" {
-            if let Some((key, span)) = given(&[
-                ("eta0", d.eta0.as_ref().map(|v| v.span())),
-                ("adaptive", d.adaptive.as_ref().map(|v| v.span())),
-            ]) {
-                return Err(self.err(
-                    &span,
-                    f(key),
-                    format!("`{key}` does not apply to edge dynamics model `equations` (it takes `states`, `f`, `v`, `params`, `x0`)"),
-                ));
-            }
-            return self.edge_equations(d, &table, prefix, id, q);
-        }
-        if let Some((key, span)) = given(&[
-            ("states", d.states.as_ref().map(|v| v.span())),
-            ("f", d.f.as_ref().map(|v| v.span())),
-            ("v", d.v.as_ref().map(|v| v.span())),
-            ("params", d.params.as_ref().map(|v| v.span())),
-            ("x0", d.x0.as_ref().map(|v| v.span())),
-        ]) {
+        if let Some((key, span)) = edges::foreign_key(model, d) {
             return Err(self.err(
                 &span,
-                f(key),
-                format!("`{key}` does not apply to edge dynamics model `{model}` (it takes `eta0`, `adaptive`)"),
+                join(prefix, key),
+                format!(
+                    "`{key}` does not apply to edge dynamics model `{model}` (it takes {})",
+                    edges::keys_of(model)
+                ),
             ));
         }
-        let dynamics = if model == "integrator" {
-            EdgeDynamics::Integrator
-        } else {
-            EdgeDynamics::Lag
+        let cx = edges::Cx {
+            checker: self,
+            raw: d,
+            prefix,
+            table,
+            id,
+            q,
         };
-        let Some(eta0) = &d.eta0 else {
-            return Err(self.missing(
-                &table,
-                f("eta0"),
-                "eta0",
-                "the initial η, `[number]` or `{ uniform = [lo, hi] }`",
-            ));
-        };
-        let what = if q == 1 {
-            "η is scalar".to_string()
-        } else {
-            format!("η ∈ ℝ^q, q = {q}, the plants' output dimension")
-        };
-        let mut state0 = self.init(eta0, &f("eta0"), q, &what, STREAM_EDGE, id)?;
-        let adaptive_delta = match &d.adaptive {
-            None => None,
-            Some(a) => {
-                let ap = f("adaptive");
-                let a = a.get_ref();
-                let delta = self.opt_num(&a.delta, &join(&ap, "delta"), Want::Positive, 1.0)?;
-                state0.push(self.opt_num(&a.kappa0, &join(&ap, "kappa0"), Want::Finite, 0.0)?);
-                Some(delta)
-            }
-        };
+        let (dynamics, adaptive_delta, state0) = edges::check(model, &cx)?;
         Ok(EdgeSpec::Dynamic {
             model: DynamicEdge {
                 dynamics,

@@ -3,7 +3,6 @@
 //! `docs/topology.md`.
 
 pub(crate) mod draw;
-mod edge_equations;
 mod edges;
 mod error;
 mod events;

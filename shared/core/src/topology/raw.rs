@@ -488,6 +488,8 @@ impl RawEdgeController {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A dynamic edge's table: the keys of every family of `crate::edges` (the families share
+/// it so that a key of another family does not apply rather than being unknown).
 pub(crate) struct RawDynamics {
     pub model: Option<S<String>>,
     pub eta0: Option<S<RawInit>>,
@@ -498,6 +500,13 @@ pub(crate) struct RawDynamics {
     pub v: Option<S<RawNames>>,
     pub params: Option<S<std::collections::BTreeMap<String, S<Num>>>>,
     pub x0: Option<S<RawInit>>,
+}
+
+impl RawDynamics {
+    /// The keys given besides `model` (every family's keys are fields here).
+    pub(crate) fn present(&self) -> Present {
+        present!(self: eta0, adaptive, states, f, v, params, x0)
+    }
 }
 
 #[derive(Debug, Deserialize)]

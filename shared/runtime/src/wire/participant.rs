@@ -4,6 +4,7 @@
 //! carry no serde derives, so renaming a field there cannot change what goes over the pipe.
 
 use super::InvalidConfig;
+use cosync_core::edges::Family as EdgeFamily;
 use cosync_core::element as el;
 use cosync_core::models as m;
 use cosync_core::network as net;
@@ -191,53 +192,47 @@ pub struct DynamicEdge {
     pub q: usize,
 }
 
-/// [`m::EdgeDynamics`]. The built-ins are bare names (`"lag"`); an equation edge is
-/// `{"equations": {…}}` with its expressions' text, parsed again by the agent.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EdgeDynamics {
-    Integrator,
-    Lag,
-    Equations(EdgeEquations),
-}
-
-/// [`m::EdgeEquations`]: the text of its expressions and its parameters.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EdgeEquations {
-    pub states: Vec<String>,
-    pub f: Vec<String>,
-    pub v: Vec<String>,
-    pub params: std::collections::BTreeMap<String, f64>,
-}
-
-impl From<&m::EdgeEquations> for EdgeEquations {
-    fn from(e: &m::EdgeEquations) -> Self {
-        Self {
-            states: e.states.clone(),
-            f: e.f_text.clone(),
-            v: e.v_text.clone(),
-            params: e.params.clone(),
+/// Builds [`EdgeDynamics`] from the edge families' list (`cosync_core::for_each_edge_family!`):
+/// a family without data is a bare name (`"lag"`), one with data is `{"<model>": {…}}`
+/// carrying that family's own wire form, and the conversions of those variants.
+macro_rules! wire_edge_dynamics {
+    ($($variant:ident $(($data:ident: $dty:ty => $wty:ty))? = $name:literal => $ty:ty),* $(,)?) => {
+        /// [`m::EdgeDynamics`].
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+        pub enum EdgeDynamics {
+            $(
+                #[serde(rename = $name)]
+                $variant $(($wty))?,
+            )*
         }
-    }
+
+        impl From<&m::EdgeDynamics> for EdgeDynamics {
+            fn from(d: &m::EdgeDynamics) -> Self {
+                match d {
+                    $(m::EdgeDynamics::$variant $(($data))? => {
+                        Self::$variant $((<$ty as EdgeFamily>::to_wire($data)))?
+                    })*
+                }
+            }
+        }
+
+        impl TryFrom<EdgeDynamics> for m::EdgeDynamics {
+            type Error = InvalidConfig;
+            fn try_from(d: EdgeDynamics) -> Result<Self, InvalidConfig> {
+                Ok(match d {
+                    $(EdgeDynamics::$variant $(($data))? => {
+                        Self::$variant $((<$ty as EdgeFamily>::from_wire($data)?))?
+                    })*
+                })
+            }
+        }
+    };
 }
 
-impl TryFrom<EdgeEquations> for m::EdgeEquations {
-    type Error = InvalidConfig;
-    fn try_from(w: EdgeEquations) -> Result<Self, InvalidConfig> {
-        length("dynamics.equations.f", w.states.len(), w.f.len())?;
-        m::EdgeEquations::build(w.states, w.f, w.v, w.params).map_err(|(part, source)| {
-            let (field, index) = match part {
-                m::edge_equations::EdgePart::F(k) => ("edge.dynamics.f", k),
-                m::edge_equations::EdgePart::V(k) => ("edge.dynamics.v", k),
-            };
-            InvalidConfig::Family(cosync_core::plants::WireError::Expression {
-                field,
-                index,
-                source,
-            })
-        })
-    }
-}
+cosync_core::for_each_edge_family!(wire_edge_dynamics);
+
+/// An equation edge's wire form: the text of its expressions and its parameters.
+pub use cosync_core::edges::equations::Wire as EdgeEquations;
 
 /// A custom agent: the topology's declaration flattened into the element object, plus the
 /// wiring of its place (exactly one of `node` and `edge`): [`net::CustomElement`].
@@ -399,11 +394,7 @@ impl From<&el::EdgeLaw> for EdgeLaw {
                 q: c.q,
             }),
             el::EdgeLaw::Dynamic(d) => Self::Dynamic(DynamicEdge {
-                dynamics: match &d.dynamics {
-                    m::EdgeDynamics::Integrator => EdgeDynamics::Integrator,
-                    m::EdgeDynamics::Lag => EdgeDynamics::Lag,
-                    m::EdgeDynamics::Equations(e) => EdgeDynamics::Equations(e.as_ref().into()),
-                },
+                dynamics: (&d.dynamics).into(),
                 adaptive_delta: d.adaptive_delta,
                 q: d.q,
             }),
@@ -580,13 +571,7 @@ impl TryFrom<EdgeLaw> for el::EdgeLaw {
                 })
             }
             EdgeLaw::Dynamic(d) => Self::Dynamic(m::DynamicEdge {
-                dynamics: match d.dynamics {
-                    EdgeDynamics::Integrator => m::EdgeDynamics::Integrator,
-                    EdgeDynamics::Lag => m::EdgeDynamics::Lag,
-                    EdgeDynamics::Equations(e) => {
-                        m::EdgeDynamics::Equations(Box::new(e.try_into()?))
-                    }
-                },
+                dynamics: d.dynamics.try_into()?,
                 adaptive_delta: d.adaptive_delta,
                 q: d.q,
             }),

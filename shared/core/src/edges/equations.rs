@@ -1,31 +1,47 @@
-//! The check of an equation edge (`dynamics = { model = "equations", … }`): names, the
-//! expressions parsed once with the position of any error, and the initial state.
+//! `dynamics = { model = "equations", states, f, v, params, x0 }`: an edge written as its
+//! equations (`crate::models::edge_equations`). Its check gives every error the position of
+//! the expression, and of the character inside it, that caused it; its wire form is the text
+//! of its expressions, parsed again by the agent into the same trees. Whether such an edge is
+//! input strictly passive is not derived from arbitrary equations.
 
-use super::draw::STREAM_EDGE;
-use super::raw::{RawDynamics, RawNames};
-use super::spec::EdgeSpec;
-use super::validate::{Checker, R, Want, join};
+use super::{Checked, Cx, Family};
 use crate::models::edge_equations::{EdgePart, name_problem};
-use crate::models::{DynamicEdge, EdgeDynamics, EdgeEquations};
-use crate::plants::Cx;
+use crate::models::{DynamicEdge, EdgeEquations};
+use crate::plants::WireError;
 use crate::plants::equations::derivatives;
+use crate::topology::TopologyError;
+use crate::topology::draw::STREAM_EDGE;
+use crate::topology::raw::RawNames;
+use crate::topology::validate::Want;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::ops::Range;
 
-impl Checker<'_> {
-    pub(super) fn edge_equations(
-        &self,
-        d: &RawDynamics,
-        table: &Range<usize>,
-        prefix: &str,
-        id: usize,
-        q: usize,
-    ) -> R<EdgeSpec> {
-        let cx = Cx {
-            checker: self,
-            prefix,
+pub struct Equations;
+
+/// The wire form: the text of its expressions and its parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Wire {
+    pub states: Vec<String>,
+    pub f: Vec<String>,
+    pub v: Vec<String>,
+    pub params: BTreeMap<String, f64>,
+}
+
+impl Family for Equations {
+    const MODEL: &'static str = "equations";
+    const KEYS: &'static [&'static str] = &["states", "f", "v", "params", "x0"];
+    type Data = Box<EdgeEquations>;
+    type Wire = Wire;
+
+    /// Names, the expressions parsed once with the position of any error, and `x0`.
+    fn check(ecx: &Cx<'_>) -> Result<Checked<Self::Data>, TopologyError> {
+        let (d, table, q) = (ecx.raw, &ecx.table, ecx.q);
+        let cx = crate::plants::Cx {
+            checker: ecx.checker,
+            prefix: ecx.prefix,
             table: table.clone(),
-            node: id,
+            node: ecx.id,
             model: "equations",
         };
         let Some(states_raw) = &d.states else {
@@ -73,7 +89,8 @@ impl Checker<'_> {
                 }
                 params.insert(
                     name.clone(),
-                    self.opt_num(&Some(v.clone()), &field, Want::Finite, 0.0)?,
+                    ecx.checker
+                        .opt_num(&Some(v.clone()), &field, Want::Finite, 0.0)?,
                 );
             }
         }
@@ -116,21 +133,85 @@ impl Checker<'_> {
                 &format!("the initial state, {n} numbers or `{{ uniform = [lo, hi] }}`"),
             ));
         };
-        let state0 = self.init(
+        let state0 = ecx.checker.init(
             x0,
-            &join(prefix, "x0"),
+            &ecx.field("x0"),
             n,
             "the number of the edge's `states`",
             STREAM_EDGE,
-            id,
+            ecx.id,
         )?;
-        Ok(EdgeSpec::Dynamic {
-            model: DynamicEdge {
-                dynamics: EdgeDynamics::Equations(Box::new(eq)),
-                adaptive_delta: None,
-                q,
-            },
+        Ok(Checked {
+            data: Box::new(eq),
+            adaptive_delta: None,
             state0,
         })
+    }
+
+    fn state_names(e: &Self::Data, _: &DynamicEdge) -> Vec<String> {
+        e.states.clone()
+    }
+    fn state_dim(e: &Self::Data, _: &DynamicEdge) -> usize {
+        e.states.len()
+    }
+    #[inline]
+    fn output(e: &Self::Data, _: &DynamicEdge, state: &[f64], varrho: f64) -> f64 {
+        let mut v = [0.0];
+        e.output_q(state, &[varrho], &mut v);
+        v[0]
+    }
+    #[inline]
+    fn output_q(e: &Self::Data, _: &DynamicEdge, state: &[f64], varrho: &[f64], v: &mut [f64]) {
+        e.output_q(state, varrho, v);
+    }
+    #[inline]
+    fn derivative(e: &Self::Data, _: &DynamicEdge, state: &[f64], varrho: f64, dstate: &mut [f64]) {
+        e.derivative_q(state, &[varrho], dstate);
+    }
+    #[inline]
+    fn derivative_q(
+        e: &Self::Data,
+        _: &DynamicEdge,
+        state: &[f64],
+        varrho: &[f64],
+        dstate: &mut [f64],
+    ) {
+        e.derivative_q(state, varrho, dstate);
+    }
+    fn passive(_: &Self::Data) -> bool {
+        false
+    }
+    fn describe(e: &Self::Data, _: &DynamicEdge) -> String {
+        format!("dynamic {}", e.describe())
+    }
+    fn to_wire(e: &Self::Data) -> Wire {
+        Wire {
+            states: e.states.clone(),
+            f: e.f_text.clone(),
+            v: e.v_text.clone(),
+            params: e.params.clone(),
+        }
+    }
+    fn from_wire(w: Wire) -> Result<Self::Data, WireError> {
+        if w.states.len() != w.f.len() {
+            return Err(WireError::Numbers {
+                field: "dynamics.equations.f",
+                expected: w.states.len(),
+                found: w.f.len(),
+            });
+        }
+        EdgeEquations::build(w.states, w.f, w.v, w.params)
+            .map(Box::new)
+            .map_err(|(part, source)| {
+                let (field, index) = match part {
+                    EdgePart::F(k) => ("edge.dynamics.f", k),
+                    EdgePart::V(k) => ("edge.dynamics.v", k),
+                };
+                WireError::Expression {
+                    field,
+                    index,
+                    source,
+                }
+            })
     }
 }
