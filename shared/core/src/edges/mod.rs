@@ -258,3 +258,36 @@ pub(crate) fn keys_of(model: &str) -> String {
         .collect::<Vec<_>>()
         .join(", ")
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::topology::parse;
+
+    /// The message for a two-node topology whose one edge has the dynamics table `dynamics`.
+    fn message(dynamics: &str) -> String {
+        let text = format!(
+            "[simulation]\nh = 0.01\nt_end = 1.0\n[graph]\nnodes = 2\nedges = [{{ from = 1, to = 2 }}]\n[node_defaults]\nplant = {{ model = \"van-der-pol\", x0 = [0.1, 0] }}\n[edge_defaults]\ndynamics = {dynamics}\n"
+        );
+        parse(&text, "t.toml", None).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_key_of_another_family_does_not_apply_and_names_the_own_keys() {
+        let m = message("{ model = \"lag\", eta0 = [0], v = \"eta\" }");
+        assert!(
+            m.contains("edge_defaults.dynamics.v: `v` does not apply to edge dynamics model `lag` (it takes `eta0`, `adaptive`)"),
+            "{m}"
+        );
+        let m = message(
+            "{ model = \"equations\", states = [\"eta\"], f = [\"varrho\"], v = \"eta\", x0 = [0], adaptive = { delta = 1 } }",
+        );
+        assert!(
+            m.contains("edge_defaults.dynamics.adaptive: `adaptive` does not apply to edge dynamics model `equations` (it takes `states`, `f`, `v`, `params`, `x0`)"),
+            "{m}"
+        );
+        let m = message("{ model = \"integrator\" }");
+        assert!(m.contains("missing `eta0`"), "{m}");
+        let m = message("{ model = \"spring\", eta0 = [0] }");
+        assert!(m.contains("`integrator`, `lag`, `equations`"), "{m}");
+    }
+}

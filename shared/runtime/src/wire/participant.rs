@@ -625,3 +625,39 @@ impl TryFrom<CustomElement> for net::CustomElement {
         })
     }
 }
+
+#[cfg(test)]
+mod edge_dynamics_tests {
+    use super::EdgeDynamics;
+    use cosync_core::models as m;
+
+    /// Families without data are bare names, one with data an object named by its model.
+    #[test]
+    fn edge_dynamics_keep_their_json() {
+        let lag = EdgeDynamics::from(&m::EdgeDynamics::Lag);
+        assert_eq!(serde_json::to_string(&lag).unwrap(), "\"lag\"");
+        let integrator = EdgeDynamics::from(&m::EdgeDynamics::Integrator);
+        assert_eq!(
+            serde_json::to_string(&integrator).unwrap(),
+            "\"integrator\""
+        );
+        let eq = m::EdgeEquations::build(
+            vec!["eta".into()],
+            vec!["-a*eta + varrho".into()],
+            vec!["eta + varrho".into()],
+            [("a".to_string(), 2.0)].into(),
+        )
+        .unwrap();
+        let wire = EdgeDynamics::from(&m::EdgeDynamics::Equations(Box::new(eq.clone())));
+        let json = serde_json::to_string(&wire).unwrap();
+        assert_eq!(
+            json,
+            r#"{"equations":{"states":["eta"],"f":["-a*eta + varrho"],"v":["eta + varrho"],"params":{"a":2.0}}}"#
+        );
+        let back: EdgeDynamics = serde_json::from_str(&json).unwrap();
+        assert_eq!(
+            m::EdgeDynamics::try_from(back).unwrap(),
+            m::EdgeDynamics::Equations(Box::new(eq))
+        );
+    }
+}
