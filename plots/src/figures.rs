@@ -1054,9 +1054,16 @@ mod tests {
             ]
         );
         let skipped: Vec<&str> = skips.iter().map(|s| s.stem).collect();
-        assert_eq!(skipped, ["error_map", "edges", "eta", "lyapunov"]);
+        assert_eq!(
+            skipped,
+            ["error_map", "edges", "eta", "lyapunov", "step_size"]
+        );
         assert!(
             reason(&skips, "error_map").contains("2 nodes drawn"),
+            "{skips:?}"
+        );
+        assert!(
+            reason(&skips, "step_size").contains("fixed-step method"),
             "{skips:?}"
         );
         assert!(
