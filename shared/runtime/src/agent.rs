@@ -15,6 +15,7 @@ use cosync_core::record::is_recorded;
 use cosync_core::reference::check_finite;
 
 mod adaptive;
+pub use adaptive::first_attempt;
 
 /// Why a participant stopped early. Printed on stderr, where the coordinator reads it.
 #[derive(Debug, thiserror::Error)]

@@ -12,6 +12,7 @@
 
 use super::{AgentError, Fault, HandshakeError, Runner, publish};
 use crate::plane::{ControlPlane, DataPlane, Publish, Take};
+use crate::protocol::{AgentConfig, Start};
 use cosync_core::clock::{Attempt, Stage, Wake};
 use cosync_core::element::Element;
 use cosync_core::method::Workspace;
@@ -20,38 +21,47 @@ use cosync_core::reference::check_finite;
 use cosync_core::reference::{due, event};
 use cosync_core::step_control::{Controller, Grid, StepControl};
 
+/// The step control and the first attempt of a run stepped attempt by attempt, from a
+/// participant's configuration and start line: the controller's own first attempt, as the
+/// coordinator's is (same code, same numbers); every later one is the coordinator's decision.
+/// A host's relay walks the same attempts as the participants it stands for.
+pub fn first_attempt(
+    config: &AgentConfig,
+    start: &Start,
+) -> Result<(StepControl, Attempt), HandshakeError> {
+    let method = start.method;
+    let control = match config.control {
+        Some(c) => c,
+        // A fixed-step method with events: the controller takes grid steps, no tolerances.
+        None if !method.is_adaptive() => {
+            StepControl::defaults(config.h, step_time(config.steps, config.h))
+        }
+        None => {
+            return Err(HandshakeError::NoStepControl {
+                method: method.name(),
+            });
+        }
+    };
+    if !config.events.is_empty() || config.first_step > 0 {
+        return Err(HandshakeError::AdaptiveWith {
+            method: method.name(),
+        });
+    }
+    let grid = Grid {
+        h: config.h,
+        record_every: config.record_every,
+        steps: config.steps,
+    };
+    let (t0, h0) = Controller::new(method, control, grid, 0).attempt();
+    let attempt = Attempt::first(method, start.rounds, t0, h0, config.steps == 0);
+    Ok((control, attempt))
+}
+
 impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
     pub(super) fn run_adaptive(self, element: &mut dyn Element) -> Result<(), AgentError> {
         let config = self.config;
         let method = self.start.method;
-        let control = match config.control {
-            Some(c) => c,
-            // A fixed-step method with events: the controller takes grid steps, no tolerances.
-            None if !method.is_adaptive() => {
-                StepControl::defaults(config.h, step_time(config.steps, config.h))
-            }
-            None => {
-                return Err(HandshakeError::NoStepControl {
-                    method: method.name(),
-                }
-                .into());
-            }
-        };
-        if !config.events.is_empty() || config.first_step > 0 {
-            return Err(HandshakeError::AdaptiveWith {
-                method: method.name(),
-            }
-            .into());
-        }
-        let grid = Grid {
-            h: config.h,
-            record_every: config.record_every,
-            steps: config.steps,
-        };
-        // The first attempt is the controller's, as the coordinator's is: same code, same
-        // numbers. Every later one is the coordinator's decision.
-        let (t0, h0) = Controller::new(method, control, grid, 0).attempt();
-        let mut attempt = Attempt::first(method, self.start.rounds, t0, h0, config.steps == 0);
+        let (control, mut attempt) = first_attempt(config, self.start)?;
         let plan = &self.start.plan;
         let ft = &self.hello.feedthrough;
         let n_out = self.hello.outputs.len();
