@@ -11,6 +11,7 @@
 //! each other, and answers each command with the outputs other hosts read and every record,
 //! once, tagged as the participants tagged them.
 
+use cosync_core::step_control::Decision;
 use serde::{Deserialize, Serialize};
 
 /// Keys of one host's traffic. A session id is 32 lower-case hex digits ([`fresh_id`]).
@@ -88,6 +89,79 @@ impl Sample {
     }
 }
 
+/// One participant's barrier-slot report after the last stage of an attempt
+/// (docs/protocol.md §5a) as the bits the slot holds: its error part, its next event time
+/// and its state-event estimate (0 bits for none). The relay writes them into the
+/// participant's slot on the coordinator's barrier, so the coordinator sums and
+/// min-reduces exactly the numbers a one-host run would.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub struct Report {
+    pub participant: u32,
+    pub part: u64,
+    pub next_event: u64,
+    pub crossing: u64,
+}
+
+impl Report {
+    pub fn new(
+        participant: u32,
+        part: f64,
+        next_event: Option<f64>,
+        crossing: Option<f64>,
+    ) -> Self {
+        Self {
+            participant,
+            part: part.to_bits(),
+            next_event: next_event.map_or(0, f64::to_bits),
+            crossing: crossing.map_or(0, f64::to_bits),
+        }
+    }
+    pub fn part(&self) -> f64 {
+        f64::from_bits(self.part)
+    }
+    pub fn next_event(&self) -> Option<f64> {
+        (self.next_event != 0).then(|| f64::from_bits(self.next_event))
+    }
+    pub fn crossing(&self) -> Option<f64> {
+        (self.crossing != 0).then(|| f64::from_bits(self.crossing))
+    }
+}
+
+/// The coordinator's decision after an attempt (the barrier header's decision fields), its
+/// times as their bits.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub struct DecisionBits {
+    pub accepted: bool,
+    pub row: Option<u64>,
+    pub final_evaluation: bool,
+    pub t: u64,
+    pub h: u64,
+}
+
+impl From<&Decision> for DecisionBits {
+    fn from(d: &Decision) -> Self {
+        Self {
+            accepted: d.accepted,
+            row: d.record,
+            final_evaluation: d.final_evaluation,
+            t: d.t.to_bits(),
+            h: d.h.to_bits(),
+        }
+    }
+}
+
+impl From<DecisionBits> for Decision {
+    fn from(d: DecisionBits) -> Self {
+        Self {
+            accepted: d.accepted,
+            record: d.row,
+            final_evaluation: d.final_evaluation,
+            t: f64::from_bits(d.t),
+            h: f64::from_bits(d.h),
+        }
+    }
+}
+
 /// What the coordinator hands a host for one run, sealed in the relay's first message: the
 /// configuration line of each participant placed there, and which of them other hosts read.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -105,6 +179,10 @@ pub enum Down {
         lines: Vec<String>,
     },
     /// A command to issue, with the samples from other hosts the participants will read.
+    /// In a run stepped attempt by attempt (adaptive, or with events) a decide command
+    /// carries the coordinator's decision, and the round after which the participants
+    /// report their error parts says so (`reports`); in any other run neither is written, so
+    /// a fixed-step run's messages are what they always were.
     Command {
         op: u8,
         seq: u64,
@@ -113,6 +191,10 @@ pub enum Down {
         round: u32,
         group: usize,
         samples: Vec<Sample>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        decision: Option<DecisionBits>,
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        reports: bool,
     },
     /// The run stopped: stop the participants.
     Stop,
@@ -136,10 +218,14 @@ pub enum Up {
     },
     /// Command `seq` completed; what the participants published meanwhile that leaves the
     /// host: outputs other hosts read, and records.
+    /// With a command marked `reports`, the barrier-slot reports of the participants whose
+    /// derivative round it was, in run-index order.
     Done {
         seq: u64,
         outputs: Vec<Sample>,
         records: Vec<Sample>,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        reports: Vec<Report>,
     },
     Failed {
         message: String,
@@ -201,14 +287,13 @@ impl Channel {
 }
 
 /// Whether a participant with `plan` is woken by a command `op` of round `round`: the prime
-/// wakes level 0 (which publishes first), a round those whose wake rounds hold it, setup and
-/// exit everyone. The relay and the daemon count the same participants with it.
+/// wakes level 0 (which publishes first), a round those whose wake rounds hold it, setup,
+/// decide and exit everyone. The relay and the daemon count the same participants with it.
 pub fn woken(plan: &cosync_core::schedule::Plan, op: cosync_core::clock::Op, round: u32) -> bool {
     use cosync_core::clock::Op;
     match op {
         Op::Prime => plan.level == 0,
         Op::Round => plan.wake_rounds().contains(&(round as usize)),
-        // Multi-host runs refuse adaptive methods, so no decide command reaches a host.
         Op::Setup | Op::Exit | Op::Decide => true,
     }
 }
@@ -326,6 +411,60 @@ mod tests {
         assert_eq!(session_of(&gone), None);
         assert_eq!(session_of("cosync/v2/b/x/down"), None);
         assert_eq!(session_of(&down_key("b", &id.to_uppercase())), None);
+    }
+
+    #[test]
+    fn reports_and_decisions_travel_bit_for_bit() {
+        let r = Report::new(7, 3.25e-17, Some(1.3), None);
+        let back: Report = decode(&encode(&r)).unwrap();
+        assert_eq!(back, r);
+        assert_eq!(back.part().to_bits(), 3.25e-17f64.to_bits());
+        assert_eq!((back.next_event(), back.crossing()), (Some(1.3), None));
+        let d = Decision {
+            accepted: false,
+            record: Some(4),
+            final_evaluation: true,
+            t: 0.1 + 0.2,
+            h: 1.0 / 3.0,
+        };
+        let bits: DecisionBits = decode(&encode(&DecisionBits::from(&d))).unwrap();
+        let got = Decision::from(bits);
+        assert_eq!(got, d);
+        assert_eq!(
+            (got.t.to_bits(), got.h.to_bits()),
+            (d.t.to_bits(), d.h.to_bits())
+        );
+    }
+
+    /// A fixed-step run's command and answer are the bytes they were before the fields of
+    /// runs stepped attempt by attempt existed.
+    #[test]
+    fn fixed_step_messages_carry_no_new_fields() {
+        let cmd = Down::Command {
+            op: 3,
+            seq: 9,
+            step: 1,
+            stage: 2,
+            round: 1,
+            group: 1,
+            samples: vec![Sample::new(0, 1, 2, &[0.5])],
+            decision: None,
+            reports: false,
+        };
+        assert_eq!(
+            String::from_utf8(encode(&cmd)).unwrap(),
+            r#"{"Command":{"op":3,"seq":9,"step":1,"stage":2,"round":1,"group":1,"samples":[{"source":0,"step":1,"stage":2,"bits":[4602678819172646912]}]}}"#
+        );
+        let done = Up::Done {
+            seq: 9,
+            outputs: Vec::new(),
+            records: Vec::new(),
+            reports: Vec::new(),
+        };
+        assert_eq!(
+            String::from_utf8(encode(&done)).unwrap(),
+            r#"{"Done":{"seq":9,"outputs":[],"records":[]}}"#
+        );
     }
 
     #[test]
