@@ -31,7 +31,7 @@ use cosync_runtime::transport::Transport;
 
 use crate::error::Outcome;
 use crate::host_status::{self, Board, SessionStatus};
-use crate::remote::{self, Assignment, Channel, Down, Key, Sample, Up};
+use crate::remote::{self, Assignment, Channel, Down, Key, Report, Sample, Up};
 use crate::rundir::RunDir;
 use crate::seal::{self, Cookies, Frame, Opened, Opener, Sealer};
 use crate::spawn::{Children, Launch};
@@ -77,6 +77,8 @@ enum RunError {
     Data(#[from] cosync_runtime::plane::DataError),
     #[error("restricting the run's shared memory: {0}")]
     Permissions(#[source] std::io::Error),
+    #[error("decide command {seq} without the coordinator's decision")]
+    NoDecision { seq: u64 },
     #[error("a sample of participant {participant}, which nobody here reads")]
     UnreadSample { participant: u32 },
     /// A participant reported a failure; `stderr` is the tail of its log.
@@ -675,6 +677,11 @@ struct Local {
     commands: u64,
 }
 
+/// Whether the participant is an FMU plant (run by `fmu-agent`).
+fn is_fmu(c: &AgentConfig) -> bool {
+    matches!(&c.participant.element, ElementConfig::Custom(c) if c.command == cosync_core::topology::FMU_AGENT)
+}
+
 /// What a refused start leaves to clean up.
 type Refusal = Box<(String, Option<Local>)>;
 
@@ -699,9 +706,19 @@ impl Local {
                             p.name, c.command, s.host, c.command
                         )));
                     }
+                    // FMU plants' executable is this build's, found as the built-in agents
+                    // are (COSYNC_BIN_DIR, beside the daemon, then PATH); allowing it by its
+                    // name lets the topology's FMUs (files on this host) load here.
+                    let path = if c.command == cosync_core::topology::FMU_AGENT {
+                        lookup.resolve(&c.command).map_err(|e| {
+                            refuse(format!("{}: on host {}: {e}", p.name, s.host))
+                        })?
+                    } else {
+                        PathBuf::from(&c.command)
+                    };
                     crate::find::Program {
-                        shown: c.command.clone(),
-                        path: PathBuf::from(&c.command),
+                        shown: path.display().to_string(),
+                        path,
                         arg0: None,
                         args: c.args.clone(),
                     }
@@ -740,6 +757,11 @@ impl Local {
             barrier,
             commands: 0,
         };
+        // FMU plants extract their archives in the run's directory, which `finish` removes.
+        local.children.env.push((
+            crate::spawn::FMU_EXTRACT_DIR_ENV.into(),
+            local.dir.dir.clone().into_os_string(),
+        ));
         let setup = cosync_core::clock::setup_command();
         local
             .barrier
@@ -762,7 +784,7 @@ impl Local {
                 args: &program.args,
                 working_dir: None,
                 log_dir: &log_dir,
-                extra_env: false,
+                extra_env: is_fmu(&local.configs[k]),
             });
             if let Err(e) = started {
                 return Err(Box::new((
@@ -862,6 +884,7 @@ impl Local {
             seq: SETUP_SEQ,
             outputs: Vec::new(),
             records: Vec::new(),
+            reports: Vec::new(),
         });
         let plans: Vec<Plan> = starts.iter().map(|st| st.plan.clone()).collect();
         let mut buf = Vec::new();
@@ -877,6 +900,8 @@ impl Local {
                 round,
                 group,
                 samples,
+                decision,
+                reports,
             } = m
             else {
                 continue;
@@ -891,8 +916,15 @@ impl Local {
                 2 => Op::Prime,
                 3 => Op::Round,
                 4 => Op::Exit,
+                5 => Op::Decide,
                 _ => Op::Setup,
             };
+            if op == Op::Decide {
+                // The participants read it from this barrier's header when the command wakes
+                // them, as they would from the coordinator's.
+                let d = decision.ok_or(RunError::NoDecision { seq })?;
+                self.barrier.decide(&d.into());
+            }
             let wake = if group == 0 {
                 Wake::Everyone
             } else {
@@ -928,11 +960,34 @@ impl Local {
                 seq,
                 outputs: up.0,
                 records: up.1,
+                reports: if reports {
+                    self.reports(&plans, round)
+                } else {
+                    Vec::new()
+                },
             });
             if op == Op::Exit {
                 return Ok(true);
             }
         }
+    }
+
+    /// The barrier-slot reports of the participants whose derivative round `round` was (the
+    /// last stage of an attempt), in run-index order: what the relay writes into their slots
+    /// on the coordinator's barrier.
+    fn reports(&self, plans: &[Plan], round: u32) -> Vec<Report> {
+        let slots = self.configs.iter().map(|c| c.index + 1).max().unwrap_or(0);
+        let mut parts = vec![0.0; slots];
+        let (mut next, mut crossing) = (vec![None; slots], vec![None; slots]);
+        self.barrier.reports(&mut parts);
+        self.barrier.next_events(&mut next, &mut crossing);
+        (self.configs.iter().zip(plans))
+            .filter(|(_, p)| p.derivative_round == round as usize)
+            .map(|(c, _)| {
+                let i = c.index;
+                Report::new(i as u32, parts[i], next[i], crossing[i])
+            })
+            .collect()
     }
 
     /// The participant with run index `i`.
