@@ -864,9 +864,6 @@ impl<C: ControlHost> Run<'_, C> {
                 Some("scheduled events ([[event]])")
             } else if self.opts.first_step > 0 {
                 Some("a resume from a checkpoint")
-            } else if self.opts.remote.iter().any(Option::is_some) {
-                // The relay carries no error or event reports.
-                Some("participants on other hosts")
             } else {
                 None
             };

@@ -404,13 +404,6 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
         if options.checkpoint_every.is_some() || options.resume.is_some() {
             return refuse("checkpoints (--checkpoint-every, --resume)");
         }
-        if mode != Mode::InProcess
-            && crate::placement::remote_agents(&topology, &network)
-                .iter()
-                .any(Option::is_some)
-        {
-            return refuse("participants on other hosts ([hosts])");
-        }
     }
     let in_process = mode == Mode::InProcess;
     if !in_process && let Err(cycle) = drive::precheck(&network) {
