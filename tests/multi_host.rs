@@ -10,6 +10,8 @@ use std::time::{Duration, Instant};
 
 use crate::util::{arg, assert_same_bytes, children_of, run, topology};
 
+mod attempts;
+
 const COORDINATOR: &str = env!("CARGO_BIN_EXE_coordinator");
 
 /// A network namespace joined to this one by a veth pair; removed (with the veth) on drop.
