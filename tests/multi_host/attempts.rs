@@ -37,8 +37,14 @@ fn three_ways(dir: &Path, name: &str, topo: &Path, extra: &[&str]) -> Three {
         let mut args = vec!["run", arg(t), "-q", "--out", arg(out)];
         args.extend(extra);
         args.extend(mode);
+        let t0 = std::time::Instant::now();
         let r = run(&args);
         assert_eq!(r.code(), Some(0), "{name}: {args:?}\n{}", r.stderr());
+        eprintln!(
+            "{name}: {} ran in {:.2} s",
+            out.file_name().unwrap_or_default().to_string_lossy(),
+            t0.elapsed().as_secs_f64()
+        );
     }
     for other in [&three.one_host, &three.in_process] {
         assert_same_bytes(
@@ -129,6 +135,28 @@ fn needs_root_adaptive_runs_split_across_two_hosts_take_the_one_host_steps() {
             ran_on_b(&three.split, &ns),
             ["exo2", "exo4", "node2", "node4"],
             "{method}"
+        );
+        // One exchange per round b takes part in and one per decide, never one per
+        // participant: every participant has a derivative round in every stage, and a stage
+        // has `rounds_per_stage` rounds.
+        let attempts = std::fs::read_to_string(three.split.join("steps.csv"))
+            .expect("steps.csv")
+            .lines()
+            .count() as u64
+            - 1;
+        let stages = if method == "bs32" { 4 } else { 7 };
+        let rounds = s["rounds_per_stage"].as_u64().expect("rounds_per_stage");
+        let exchanges = s["hosts"]["b"]["exchanges"].as_u64().expect("exchanges");
+        let (least, most) = (
+            attempts * (stages + 1) + 2,
+            attempts * (stages * rounds + 1) + rounds + 2,
+        );
+        eprintln!(
+            "{method}: {attempts} attempts, {exchanges} exchanges with host b (rounds per stage: {rounds})"
+        );
+        assert!(
+            (least..=most).contains(&exchanges),
+            "{method}: {exchanges} exchanges for {attempts} attempts, expected {least}..={most}: {s}"
         );
     }
 }
