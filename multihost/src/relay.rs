@@ -13,23 +13,26 @@ use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use cosync_core::clock::{Clock, Command, Op, SETUP_SEQ, Wake};
+use cosync_core::clock::{Command, SETUP_SEQ, Wake};
 use cosync_core::schedule::Plan;
 use cosync_runtime::agent::AgentError;
 use cosync_runtime::barrier::BarrierClient;
 use cosync_runtime::barrier::OpenError;
 use cosync_runtime::plane::DataError;
 use cosync_runtime::plane::WaitEnd;
-use cosync_runtime::plane::{ControlPlane, DataPlane, Publish, Take};
+use cosync_runtime::plane::{ControlPlane, DataPlane};
 use cosync_runtime::protocol::{AgentConfig, Hello, RunInfoError, Start};
 use cosync_runtime::transport::Transport;
 use cosync_runtime::wire::{ConfigError, StartLineError};
 
 use std::sync::Arc;
 
-use crate::remote::{self, Assignment, Channel, Down, Key, KeyError, Sample, Up};
+use crate::remote::{self, Assignment, Channel, Down, Key, KeyError, Up};
 use crate::seal::{self, Frame, Opened, Opener, Sealer};
 use crate::zenoh_link::{Link, LinkError};
+
+mod forward;
+use forward::Forward;
 
 /// The host a relay stands for and its participants (`coordinator __relay`'s options).
 #[derive(Debug, Clone)]
@@ -114,6 +117,13 @@ pub enum RelayError {
     Unexpected { host: String, got: Box<Up> },
     #[error("{host} sent {got:?} between commands")]
     BetweenCommands { host: String, got: Box<Up> },
+    #[error("{host} at {what}: reports of participants {got:?} where {expected:?} were due")]
+    Reports {
+        host: String,
+        what: String,
+        expected: Vec<u32>,
+        got: Vec<u32>,
+    },
     #[error("{host} sent a sample of participant {participant}, which it does not run")]
     ForeignSample { host: String, participant: u32 },
     #[error("hello: {0}")]
@@ -554,92 +564,31 @@ impl Relay<'_> {
         self.done_by(|_| true, SETUP_SEQ);
 
         let plans: Vec<Plan> = starts.iter().map(|s| s.plan.clone()).collect();
-        let clock = Clock::new(starts[0].method, first.steps, starts[0].rounds, first.h)
-            .starting_at(first.first_step);
-        let rounds: Vec<usize> = (1..=starts[0].rounds as usize)
-            .filter(|r| plans.iter().any(|p| p.wake_rounds().contains(r)))
+        let rounds: Vec<u32> = (1..=starts[0].rounds)
+            .filter(|&r| {
+                plans
+                    .iter()
+                    .any(|p| p.wake_rounds().contains(&(r as usize)))
+            })
             .collect();
-        let mut commands: Vec<(Command, Wake)> = Vec::new();
-        if plans.iter().any(|p| p.level == 0) {
-            commands.push(clock.prime());
-        }
-        let all = commands
-            .into_iter()
-            .chain(
-                clock
-                    .rounds()
-                    .filter(|r| rounds.contains(&(r.round as usize)))
-                    .map(|r| (r.command(), r.wake())),
-            )
-            .chain(std::iter::once((clock.exit(), Wake::Everyone)));
-        let slice = Duration::from_secs_f64(first.run.wait_slice_s.clamp(0.01, 10.0));
-        let mut buf = Vec::new();
-        for (cmd, wake) in all {
-            if !self.await_command(cmd, wake, slice)? {
-                let _ = self.put(&Down::Stop);
-                return Ok(());
-            }
-            let mut samples = Vec::new();
-            for input in &ports.inputs {
-                while let Some(tag) = input.take_any(&mut buf, Duration::ZERO)? {
-                    samples.push(Sample::new(tag.source, tag.step, tag.stage, &buf));
-                }
-            }
-            self.counts.sent += samples.len() as u64;
-            self.counts.exchanges += 1;
-            self.put(&Down::Command {
-                op: cmd.op as u8,
-                seq: cmd.seq,
-                step: cmd.step,
-                stage: cmd.stage,
-                round: cmd.round,
-                group: wake.group(),
-                samples,
-            })?;
-            let what = match cmd.op {
-                Op::Round => format!(
-                    "step {}, stage {}, round {}",
-                    cmd.step, cmd.stage, cmd.round
-                ),
-                op => format!("{op:?}"),
-            };
-            let (outputs, records) = loop {
-                match self.next(None, &what)? {
-                    Up::Done {
-                        seq,
-                        outputs,
-                        records,
-                    } if seq == cmd.seq => break (outputs, records),
-                    Up::Failed { message } => {
-                        return Err(RelayError::FailedAt {
-                            host: self.host(),
-                            what,
-                            message,
-                        });
-                    }
-                    _ => continue,
-                }
-            };
-            self.counts.received += outputs.len() as u64;
-            self.counts.records += records.len() as u64;
-            for (list, kind) in [(&outputs, &ports.outputs), (&records, &ports.records)] {
-                for s in list {
-                    let port = kind
-                        .get(&s.source)
-                        .ok_or_else(|| RelayError::ForeignSample {
-                            host: self.host(),
-                            participant: s.source,
-                        })?;
-                    port.publish(s.step, s.stage, &s.values())?;
-                }
-            }
-            if cmd.op == Op::Exit {
-                break;
-            }
-            self.done_by(|i| remote::woken(&plans[i], cmd.op, cmd.round), cmd.seq);
-        }
+        let mut relay = Forward {
+            ports: &ports,
+            plans: &plans,
+            slice: Duration::from_secs_f64(first.run.wait_slice_s.clamp(0.01, 10.0)),
+            buf: Vec::new(),
+            decision: None,
+        };
+        let exit = if starts[0].method.is_adaptive() || starts[0].events {
+            self.attempts(&mut relay, &starts[0], &rounds)?
+        } else {
+            self.fixed_steps(&mut relay, &starts[0], &rounds)?
+        };
+        let Some(exit) = exit else {
+            let _ = self.put(&Down::Stop);
+            return Ok(());
+        };
         drop((ports, plane));
-        self.done_by(|_| true, clock.exit().seq);
+        self.done_by(|_| true, exit.seq);
         Ok(())
     }
 
