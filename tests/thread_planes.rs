@@ -354,6 +354,7 @@ fn run_on_threads(
             record_every: every,
             events: Vec::new(),
             first_step: 0,
+            first_h: None,
             control: None,
         })
         .collect();

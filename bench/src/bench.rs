@@ -361,6 +361,7 @@ fn options(data_plane: DataPlaneKind) -> drive::Options {
         quiet: false,
         events: Vec::new(),
         first_step: 0,
+        stepping: None,
         data_plane,
         remote: Vec::new(),
         cancel: None,

@@ -103,6 +103,7 @@ fn measure(
         remote,
         events: Vec::new(),
         first_step: 0,
+        stepping: None,
         cancel: None,
         removed_dead_runs: None,
         data_plane: cosync_runtime::plane::DataPlaneKind::PubSub,

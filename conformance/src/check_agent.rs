@@ -682,6 +682,7 @@ fn drive(
         record_every: 1,
         events: Vec::new(),
         first_step: 0,
+        first_h: None,
     };
     let line = config.to_line();
     // An agent that dies at once is reported when its hello does not come.

@@ -50,6 +50,7 @@ pub fn load(
     events: &Schedule,
     h: f64,
     method: cosync_core::method::Method,
+    control: Option<&cosync_core::step_control::StepControl>,
     steps: u64,
 ) -> Result<Resume, ResumeError> {
     // A FIFO or device is refused at once: neither blocks nor reads without end.
@@ -62,7 +63,7 @@ pub fn load(
         path: path.to_path_buf(),
         source,
     })?;
-    let ours = computation_hash(participants, events, h, method);
+    let ours = computation_hash(participants, events, h, method, control);
     if c.topology_hash != ours || c.h_bits != h.to_bits() {
         return Err(ResumeError::OtherRun {
             path: path.to_path_buf(),
@@ -79,6 +80,13 @@ pub fn load(
         return Err(misfit(format!(
             "the checkpoint is at step {}, and this run ends at step {steps}: give --steps more than {}",
             c.step, c.step
+        )));
+    }
+    if method.is_adaptive() && c.stepping.is_none() {
+        return Err(misfit(format!(
+            "method `{}` resumes from a checkpoint with its step-size controller's state (format version {}), this one has none",
+            method.name(),
+            cosync_core::checkpoint::VERSION
         )));
     }
     if c.states.len() != participants.len() {
@@ -106,6 +114,7 @@ pub fn load(
     Ok(Resume {
         step: c.step,
         states,
+        stepping: c.stepping,
     })
 }
 
@@ -123,6 +132,8 @@ pub struct Writer {
     slots: Vec<(String, usize, usize)>,
     /// The checkpoints written, in order.
     pub written: Vec<PathBuf>,
+    /// A run stepped attempt by attempt: its controller's state past the row of this step.
+    carried: Option<(u64, cosync_core::step_control::Carried)>,
 }
 
 impl Writer {
@@ -146,6 +157,7 @@ impl Writer {
             h,
             slots: Vec::new(),
             written: Vec::new(),
+            carried: None,
         }
     }
 
@@ -163,6 +175,11 @@ impl Writer {
             .collect();
     }
 
+    /// What the controller carries past the row of `step`, told before that row.
+    pub fn carried(&mut self, step: u64, carried: &cosync_core::step_control::Carried) {
+        self.carried = Some((step, *carried));
+    }
+
     /// The row of `step`: a checkpoint when the step is one.
     pub fn row(&mut self, step: u64, row: &[f64]) -> std::io::Result<()> {
         if step <= self.first || step > self.steps || !step.is_multiple_of(self.every) {
@@ -178,6 +195,7 @@ impl Writer {
                 .iter()
                 .map(|(name, o, n)| (name.clone(), row[*o..*o + *n].to_vec()))
                 .collect(),
+            stepping: (self.carried).filter(|(at, _)| *at == step).map(|(_, c)| c),
         };
         let path = self.dir.join(format!("checkpoint-{step}.bin"));
         write_atomically(&path, &c.encode())?;

@@ -102,6 +102,8 @@ pub struct Options {
     /// A resumed run's first step (0 from the start); the participants' `x0` are their
     /// states there.
     pub first_step: u64,
+    /// A resumed adaptive run: its controller's state at `first_step` (from the checkpoint).
+    pub stepping: Option<cosync_core::step_control::Carried>,
     /// Per participant: the host it runs on when not this one (empty: all local).
     pub remote: Vec<Option<RemoteAgent>>,
     /// Stops the run at the next step boundary, as the first interrupt does.
@@ -534,6 +536,11 @@ impl<C: ControlHost> Run<'_, C> {
                 self.members[child].push(index);
             }
             let adaptive = self.params.method.is_adaptive();
+            // The participants plan their first attempt themselves unless the coordinator's
+            // controller knows more (a checkpoint's state, every participant's events).
+            let first_h = (adaptive
+                && (self.opts.first_step > 0 || self.opts.events.iter().any(|e| !e.is_empty())))
+            .then(|| self.controller().attempt().1);
             let config = AgentConfig {
                 protocol: self.protocol(),
                 run: info.clone(),
@@ -545,6 +552,7 @@ impl<C: ControlHost> Run<'_, C> {
                 events: self.opts.events.get(index).cloned().unwrap_or_default(),
                 first_step: self.opts.first_step,
                 control: adaptive.then(|| self.params.step_control()),
+                first_h,
             };
             if joins.is_some() {
                 // Its host's relay is running: one more configuration line for it.
@@ -860,9 +868,8 @@ impl<C: ControlHost> Run<'_, C> {
             hellos.push(hello);
         }
         if let Some(i) = hellos.iter().position(|h| h.events) {
-            let what = if self.opts.events.iter().any(|e| !e.is_empty()) {
-                Some("scheduled events ([[event]])")
-            } else if self.opts.first_step > 0 {
+            // An FMU's discrete state lives inside it, not in the checkpointed state vector.
+            let what = if self.opts.first_step > 0 {
                 Some("a resume from a checkpoint")
             } else if self.opts.remote.iter().any(Option::is_some) {
                 // The relay carries no error or event reports.
@@ -892,6 +899,17 @@ impl<C: ControlHost> Run<'_, C> {
             ));
         }
         Ok((hellos, sched))
+    }
+
+    /// The controller of a run stepped attempt by attempt: the in-process reference's, from
+    /// the same events and checkpoint.
+    fn controller(&self) -> cosync_core::step_control::Controller {
+        cosync_core::reference::controller(
+            self.params,
+            &self.opts.events,
+            self.opts.first_step,
+            self.opts.stepping.as_ref(),
+        )
     }
 
     /// The version of this run's configuration lines: 2 for an adaptive method.

@@ -217,8 +217,8 @@ pub enum Unsupported {
         "[[event]] in an in-process run of custom plants is not supported: run it without --in-process"
     )]
     EventsCustomInProcess,
-    /// The adaptive methods take their steps in lock step on one host, from the start and
-    /// without scheduled changes (docs/methods.md, "Limits").
+    /// The adaptive methods take their steps in lock step on one host: the relay to another
+    /// host carries no error reports (docs/methods.md, "Limits").
     #[error(
         "simulation.method = \"{method}\" is adaptive and cannot run with {what} yet: use a fixed-step method (`rk4`, …) for it"
     )]

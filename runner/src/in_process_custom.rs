@@ -327,6 +327,8 @@ impl Server {
                     sink.record(step, t, &values).map_err(RunError::Sink)?;
                 }
                 Ok(Reply::Event { t, participant }) => sink.element_event(t, participant),
+                Ok(Reply::Attempt(a)) => sink.attempt(&a),
+                Ok(Reply::Steps(s)) => sink.step_stats(&s),
                 Ok(Reply::End(end)) => return end.into_result(),
                 _ => {
                     return Err(RunError::Process(ProcessError::Unexpected {

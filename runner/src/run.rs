@@ -191,6 +191,12 @@ impl RecordSink for Flushing<'_> {
     fn element_event(&mut self, t: f64, participant: usize) {
         self.element_events.push((t, participant));
     }
+
+    fn carried(&mut self, step: u64, carried: &cosync_core::step_control::Carried) {
+        if let Some(c) = &mut self.checkpoints {
+            c.carried(step, carried);
+        }
+    }
 }
 
 /// How a run ended, for the summary and the exit code.
@@ -391,26 +397,16 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     let network = Network::build(&topology);
     let events = crate::events::plan(&scenario.source, &scenario.sets, &topology, params.steps)?;
     let mode = options.mode;
-    if params.method.is_adaptive() {
-        let refuse = |what| {
-            Err(Error::Unsupported(Unsupported::Adaptive {
-                method: params.method.name(),
-                what,
-            }))
-        };
-        if events.is_some() {
-            return refuse("scheduled events ([[event]])");
-        }
-        if options.checkpoint_every.is_some() || options.resume.is_some() {
-            return refuse("checkpoints (--checkpoint-every, --resume)");
-        }
-        if mode != Mode::InProcess
-            && crate::placement::remote_agents(&topology, &network)
-                .iter()
-                .any(Option::is_some)
-        {
-            return refuse("participants on other hosts ([hosts])");
-        }
+    if params.method.is_adaptive()
+        && mode != Mode::InProcess
+        && crate::placement::remote_agents(&topology, &network)
+            .iter()
+            .any(Option::is_some)
+    {
+        return Err(Error::Unsupported(Unsupported::Adaptive {
+            method: params.method.name(),
+            what: "participants on other hosts ([hosts])",
+        }));
     }
     let in_process = mode == Mode::InProcess;
     if !in_process && let Err(cycle) = drive::precheck(&network) {
@@ -443,6 +439,7 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
                 &schedule,
                 params.h,
                 params.method,
+                params.control.as_ref(),
                 params.steps,
             )
         })
@@ -455,6 +452,7 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
         &schedule,
         params.h,
         params.method,
+        params.control.as_ref(),
     );
     let mut network = network;
     if let Some(r) = &resume
@@ -532,10 +530,7 @@ fn reference_ending(
     match result {
         Ok(k) => Ok(Ending::new(Status::Completed, k)),
         Err(
-            e @ (RunError::CustomAgent { .. }
-            | RunError::Loop(_)
-            | RunError::AdaptiveWith { .. }
-            | RunError::EventsWith { .. }),
+            e @ (RunError::CustomAgent { .. } | RunError::Loop(_) | RunError::EventsWith { .. }),
         ) => Err(e),
         Err(
             ref e @ RunError::Event {
@@ -703,6 +698,7 @@ fn execute(
             .as_ref()
             .map_or_else(Vec::new, |e| e.schedule.clone()),
         first_step: plan.resume.as_ref().map_or(0, |r| r.step),
+        stepping: plan.resume.as_ref().and_then(|r| r.stepping),
         remote: crate::placement::remote_agents(&plan.topology, &plan.network),
         cancel: options.cancel.clone(),
         removed_dead_runs: Some(removed_dead_runs),

@@ -14,7 +14,7 @@ use cosync_core::clock::{Attempt, Command, Wake};
 use cosync_core::record::{Layout, RecordSink};
 use cosync_core::reference::due;
 use cosync_core::schedule::Schedule;
-use cosync_core::step_control::{Attempted, Controller, earliest};
+use cosync_core::step_control::{Attempted, earliest};
 use cosync_runtime::plane::{ControlHost, Take};
 
 impl<C: ControlHost> Run<'_, C> {
@@ -32,8 +32,8 @@ impl<C: ControlHost> Run<'_, C> {
         let n = self.network.participants.len();
         let woken: Vec<Vec<usize>> = (1..=sched.rounds).map(|r| sched.woken_in(r)).collect();
         let everyone: Vec<usize> = (0..n).collect();
-        let control = params.step_control();
-        let mut controller = Controller::new(params.method, control, params.grid(), 0);
+        let mut controller = self.controller();
+        let first = self.opts.first_step;
         let n_states: usize = layout.shapes.iter().map(|s| s.states.len()).sum();
         let (t0, h0) = controller.attempt();
         let mut attempt = Attempt::first(
@@ -43,7 +43,7 @@ impl<C: ControlHost> Run<'_, C> {
             h0,
             params.steps == 0,
         );
-        let mut record = Some(0);
+        let mut record = Some(first);
         let mut parts = vec![0.0; n];
         let mut next_events = vec![None; n];
         let mut crossings = vec![None; n];
@@ -112,6 +112,9 @@ impl<C: ControlHost> Run<'_, C> {
                         sink.element_event(te, p);
                     }
                 }
+            }
+            if let Some(k) = d.record {
+                sink.carried(k, &controller.carried());
             }
             self.control.decide(&d);
             let decide = attempt.decide();

@@ -6,13 +6,22 @@
 //!
 //! Layout: `COSYNCCP` (8 bytes), format version (u32 little-endian), payload length (u64 LE),
 //! the bincode payload ([`Checkpoint`]), FNV-1a 64 of all preceding bytes (u64 LE).
+//!
+//! A run stepped attempt by attempt (an adaptive method) is more than its states at a row: its
+//! step-size controller carries the wanted step, the last error, the rejection flag and the
+//! counters across it. Version 2 appends that ([`Checkpoint::stepping`]); a checkpoint without
+//! it is written as version 1, byte for byte what builds before version 2 wrote, and both
+//! versions are read.
 
 use serde::{Deserialize, Serialize};
 
 /// The file's first bytes.
 pub const MAGIC: &[u8; 8] = b"COSYNCCP";
-/// The format this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The newest format this build writes and reads: version 2 holds a controller's state.
+pub const VERSION: u32 = 2;
+/// The format of a checkpoint without a controller's state (fixed-step runs), still written
+/// for them and read.
+pub const VERSION_FIXED: u32 = 1;
 
 /// What a checkpoint holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,6 +36,19 @@ pub struct Checkpoint {
     pub h_bits: u64,
     /// Every participant's name and state, in participant order.
     pub states: Vec<(String, Vec<f64>)>,
+    /// A run stepped attempt by attempt: what its controller carries past this row (format
+    /// version 2; `None` for a fixed-step run, whose file is version 1).
+    pub stepping: Option<crate::step_control::Carried>,
+}
+
+/// The payload of format version 1: [`Checkpoint`] without `stepping`.
+#[derive(Serialize, Deserialize)]
+struct Fixed {
+    topology_hash: u64,
+    topology: String,
+    step: u64,
+    h_bits: u64,
+    states: Vec<(String, Vec<f64>)>,
 }
 
 /// Why bytes are not a checkpoint this build can resume.
@@ -34,7 +56,9 @@ pub struct Checkpoint {
 pub enum CheckpointError {
     #[error("not a cosync checkpoint (it does not start with {:?})", std::str::from_utf8(MAGIC).unwrap_or_default())]
     NotACheckpoint,
-    #[error("checkpoint format version {got}, this build reads version {VERSION}")]
+    #[error(
+        "checkpoint format version {got}, this build reads versions {VERSION_FIXED} and {VERSION}"
+    )]
     Version { got: u32 },
     #[error("truncated: {len} bytes, expected {expected}")]
     Truncated { len: usize, expected: usize },
@@ -81,11 +105,27 @@ fn decode_config() -> impl bincode::config::Config {
 
 impl Checkpoint {
     pub fn encode(&self) -> Vec<u8> {
-        let payload = bincode::serde::encode_to_vec(self, config())
-            .expect("a checkpoint always encodes (no maps, no custom serializers)");
+        const ENCODES: &str = "a checkpoint always encodes (no maps, no custom serializers)";
+        let (version, payload) = match self.stepping {
+            Some(_) => (VERSION, bincode::serde::encode_to_vec(self, config())),
+            None => (
+                VERSION_FIXED,
+                bincode::serde::encode_to_vec(
+                    Fixed {
+                        topology_hash: self.topology_hash,
+                        topology: self.topology.clone(),
+                        step: self.step,
+                        h_bits: self.h_bits,
+                        states: self.states.clone(),
+                    },
+                    config(),
+                ),
+            ),
+        };
+        let payload = payload.expect(ENCODES);
         let mut out = Vec::with_capacity(HEADER + payload.len() + 8);
         out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&VERSION.to_le_bytes());
+        out.extend_from_slice(&version.to_le_bytes());
         out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         out.extend_from_slice(&payload);
         let sum = fnv1a(&out);
@@ -104,7 +144,7 @@ impl Checkpoint {
             });
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
-        if version != VERSION {
+        if version != VERSION && version != VERSION_FIXED {
             return Err(CheckpointError::Version { got: version });
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap_or_default());
@@ -134,9 +174,24 @@ impl Checkpoint {
                 expected: stored,
             });
         }
-        let (c, used): (Self, usize) =
-            bincode::serde::decode_from_slice(&body[HEADER..], decode_config())
-                .map_err(CheckpointError::Decode)?;
+        let payload = &body[HEADER..];
+        let (c, used): (Self, usize) = if version == VERSION {
+            bincode::serde::decode_from_slice(payload, decode_config())
+                .map_err(CheckpointError::Decode)?
+        } else {
+            let (f, used): (Fixed, usize) =
+                bincode::serde::decode_from_slice(payload, decode_config())
+                    .map_err(CheckpointError::Decode)?;
+            let c = Self {
+                topology_hash: f.topology_hash,
+                topology: f.topology,
+                step: f.step,
+                h_bits: f.h_bits,
+                states: f.states,
+                stepping: None,
+            };
+            (c, used)
+        };
         if used != body.len() - HEADER {
             return Err(CheckpointError::TrailingBytes);
         }
@@ -148,17 +203,25 @@ impl Checkpoint {
 /// initial states), the scheduled events, h and the method. Debug text of f64 is its
 /// shortest exact form, so two runs hash alike exactly when they compute the same thing.
 /// The default method adds nothing to the text, so a classic RK4 run hashes as it did
-/// before runs could choose a method, and its existing checkpoints still resume.
+/// before runs could choose a method, and its existing checkpoints still resume. An adaptive
+/// method's step control as the topology writes it (`rtol`, `atol`, `h_max`, `h_min`) is
+/// part of what it computes.
 pub fn computation_hash(
     participants: &[crate::network::ParticipantConfig],
     events: &crate::event::Schedule,
     h: f64,
     method: crate::method::Method,
+    control: Option<&crate::step_control::StepControl>,
 ) -> u64 {
     let mut text = format!("{participants:?}\n{events:?}\n{}", h.to_bits());
     if method != crate::method::Method::default() {
         text.push_str("\nmethod ");
         text.push_str(method.name());
+    }
+    if method.is_adaptive()
+        && let Some(c) = control
+    {
+        text.push_str(&format!("\ncontrol {c:?}"));
     }
     fnv1a(text.as_bytes())
 }
@@ -174,7 +237,33 @@ mod tests {
             step: 300,
             h_bits: 0.01f64.to_bits(),
             states: vec![("node1".into(), vec![1.0, -0.0, f64::MIN_POSITIVE, 1e300])],
+            stepping: None,
         }
+    }
+
+    /// A controller's state makes a version 2 file that round-trips bit for bit; without it
+    /// the file is version 1, as builds before version 2 wrote it.
+    #[test]
+    fn a_controller_state_is_version_2_and_round_trips() {
+        let fixed = example().encode();
+        assert_eq!(&fixed[8..12], &VERSION_FIXED.to_le_bytes());
+        let mut c = example();
+        c.stepping = Some(crate::step_control::Carried {
+            wanted: 0.1 + 0.2,
+            after_reject: true,
+            last_error: 1.5,
+            accepted: 7,
+            rejected: 3,
+            h_smallest: f64::MIN_POSITIVE,
+            h_largest: 0.3,
+            next_event: Some(2.5),
+            crossing_at: None,
+            bracket: Some(2.75),
+        });
+        let bytes = c.encode();
+        assert_eq!(&bytes[8..12], &VERSION.to_le_bytes());
+        assert_eq!(Checkpoint::decode(&bytes).unwrap(), c);
+        assert_eq!(Checkpoint::decode(&fixed).unwrap(), example());
     }
 
     #[test]
@@ -194,11 +283,11 @@ mod tests {
             Checkpoint::decode(&bad),
             Err(CheckpointError::Checksum { .. })
         ));
-        let mut v2 = bytes.clone();
-        v2[8] = 2;
+        let mut v3 = bytes.clone();
+        v3[8] = 3;
         assert!(matches!(
-            Checkpoint::decode(&v2),
-            Err(CheckpointError::Version { got: 2 })
+            Checkpoint::decode(&v3),
+            Err(CheckpointError::Version { got: 3 })
         ));
         assert!(matches!(
             Checkpoint::decode(b"hello world, not a checkpoint"),
@@ -209,7 +298,7 @@ mod tests {
     /// A checkpoint whose payload is `payload`, framed and checksummed as `encode` does.
     fn framed(payload: &[u8]) -> Vec<u8> {
         let mut out = MAGIC.to_vec();
-        out.extend_from_slice(&VERSION.to_le_bytes());
+        out.extend_from_slice(&VERSION_FIXED.to_le_bytes());
         out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         out.extend_from_slice(payload);
         let sum = fnv1a(&out);
@@ -260,6 +349,7 @@ mod tests {
                 step,
                 h_bits: 0.01f64.to_bits(),
                 states: names.into_iter().map(|n| (n, x.clone())).collect(),
+                stepping: None,
             };
             let back = Checkpoint::decode(&c.encode()).unwrap();
             proptest::prop_assert_eq!(back.states.len(), c.states.len());

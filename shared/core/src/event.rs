@@ -162,6 +162,11 @@ impl<'c> Pending<'c> {
         }
     }
 
+    /// The step of the next change still to come.
+    pub fn next_step(&self) -> Option<u64> {
+        self.changes.get(self.next).map(|c| c.step)
+    }
+
     /// Applies the changes of `step` (called at the boundary before its first stage).
     #[inline]
     pub fn at(

@@ -267,6 +267,9 @@ pub trait RecordSink {
     /// Participant `participant` (its index) went through event mode at `t` (summary.json's
     /// `element_events`); a row at an event time holds the state after the event.
     fn element_event(&mut self, _t: f64, _participant: usize) {}
+    /// Before the row of grid step `step` of a run stepped attempt by attempt: what its
+    /// controller carries past that row (a checkpoint taken from the row holds it).
+    fn carried(&mut self, _step: u64, _carried: &crate::step_control::Carried) {}
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use crate::element::Element;
 use crate::method::{Method, Workspace};
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
-pub use crate::reference_adaptive::{due, event};
+pub use crate::reference_adaptive::{controller, due, event};
 use crate::schedule;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -101,12 +101,6 @@ pub enum RunError {
     Process(ProcessError),
     #[error(transparent)]
     StepTooSmall(#[from] crate::step_control::StepTooSmall),
-    /// An adaptive method with what it cannot run yet (scheduled events, a resume).
-    #[error("method `{method}` cannot run with {what}: use a fixed-step method")]
-    AdaptiveWith {
-        method: &'static str,
-        what: &'static str,
-    },
     /// A network with an element that has events (an FMU with time or state events) and
     /// what it cannot run with yet.
     #[error(
@@ -176,6 +170,9 @@ pub fn run(
 pub struct Resume {
     pub step: u64,
     pub states: Vec<Vec<f64>>,
+    /// A run stepped attempt by attempt (an adaptive method): its controller's state at the
+    /// checkpoint's row.
+    pub stepping: Option<crate::step_control::Carried>,
 }
 
 /// [`run`] with scheduled events (`[[event]]`, `events[p]` are participant p's changes),
@@ -224,31 +221,25 @@ pub fn run_elements_with_events(
     events: &crate::event::Schedule,
     resume: Option<&Resume>,
 ) -> Result<u64, RunError> {
-    if params.method.is_adaptive() {
-        let refuse = |what| RunError::AdaptiveWith {
-            method: params.method.name(),
-            what,
-        };
-        if events.iter().any(|e| !e.is_empty()) {
-            return Err(refuse("scheduled events ([[event]])"));
-        }
-        if resume.is_some() {
-            return Err(refuse("a resume from a checkpoint"));
-        }
-        return crate::reference_adaptive::run(participants, elements, params, sink, stop);
-    }
-    if let Some(p) = elements.iter().position(|e| e.has_events()) {
-        let refuse = |what| RunError::EventsWith {
+    if let Some(p) = elements.iter().position(|e| e.has_events())
+        && resume.is_some()
+    {
+        // An FMU's discrete state lives inside it, not in the checkpointed state vector.
+        return Err(RunError::EventsWith {
             participant: participants[p].name.clone(),
-            what,
-        };
-        if events.iter().any(|e| !e.is_empty()) {
-            return Err(refuse("scheduled events ([[event]])"));
-        }
-        if resume.is_some() {
-            return Err(refuse("a resume from a checkpoint"));
-        }
-        return crate::reference_adaptive::run(participants, elements, params, sink, stop);
+            what: "a resume from a checkpoint",
+        });
+    }
+    if params.method.is_adaptive() || elements.iter().any(|e| e.has_events()) {
+        return crate::reference_adaptive::run(
+            participants,
+            elements,
+            params,
+            sink,
+            stop,
+            events,
+            resume,
+        );
     }
     let mut next_event: Vec<usize> = vec![0; participants.len()];
     let first = resume.map_or(0, |r| r.step);

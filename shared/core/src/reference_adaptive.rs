@@ -15,7 +15,7 @@ use crate::element::{Element, EventError};
 use crate::method::Workspace;
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, step_time};
-use crate::reference::{RunError, RunParams, check_finite, gather, shapes};
+use crate::reference::{Resume, RunError, RunParams, check_finite, gather, shapes};
 use crate::step_control::{Attempted, Controller, Grid, StepControl, earliest, event_due};
 
 /// The time of a participant's event mode after an accepted attempt that ends at `t`, given
@@ -51,7 +51,24 @@ pub(crate) fn run(
     params: RunParams,
     sink: &mut dyn RecordSink,
     stop: &AtomicBool,
+    events: &crate::event::Schedule,
+    resume: Option<&Resume>,
 ) -> Result<u64, RunError> {
+    let first = resume.map_or(0, |r| r.step);
+    let mut pending: Vec<usize> = vec![0; participants.len()];
+    // A resumed run computes with the elements of its checkpoint's step (its states already
+    // hold the changes up to it).
+    for (p, element) in elements.iter_mut().enumerate() {
+        let changes = events.get(p).map_or(&[][..], Vec::as_slice);
+        while let Some(change) = changes.get(pending[p])
+            && change.step <= first
+        {
+            if let Some(new) = change.element.as_ref().and_then(|c| c.build()) {
+                *element = new;
+            }
+            pending[p] += 1;
+        }
+    }
     let layout = Layout::new(shapes(participants, &elements));
     let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
     let sched = crate::network::schedule(participants, &feedthrough)?;
@@ -59,7 +76,8 @@ pub(crate) fn run(
     by_level.sort_by_key(|&p| sched.plans[p].level);
     let method = params.method;
     let mut ws: Vec<Workspace> = (participants.iter())
-        .map(|p| Workspace::new(method, &p.x0))
+        .enumerate()
+        .map(|(k, p)| Workspace::new(method, resume.map_or(&p.x0, |r| &r.states[k])))
         .collect();
     let mut outs: Vec<Vec<f64>> = (layout.shapes.iter())
         .map(|s| vec![0.0; s.outputs.len()])
@@ -74,12 +92,17 @@ pub(crate) fn run(
     sink.begin(&layout).map_err(RunError::Sink)?;
 
     let control = params.step_control();
-    let mut controller = Controller::new(method, control, params.grid(), 0);
+    let mut controller = controller(
+        params,
+        events,
+        first,
+        resume.and_then(|r| r.stepping.as_ref()),
+    );
     let n_states: usize = ws.iter().map(|w| w.x.len()).sum();
     let (t0, h0) = controller.attempt();
     let mut attempt = Attempt::first(method, sched.rounds as u32, t0, h0, params.steps == 0);
-    let mut record = Some(0);
-    let mut recorded = 0;
+    let mut record = Some(first);
+    let mut recorded = first;
     let last_stage = method.stages();
     let mut next: Vec<Option<f64>> = vec![None; participants.len()];
     let mut crossing: Vec<Option<f64>> = vec![None; participants.len()];
@@ -194,6 +217,24 @@ pub(crate) fn run(
                     sink.element_event(te, p);
                 }
             }
+            // Scheduled changes at the grid step the step landed on, before its stage 1.
+            for p in 0..participants.len() {
+                let changes = events.get(p).map_or(&[][..], Vec::as_slice);
+                while let Some(change) = changes.get(pending[p])
+                    && d.t == step_time(change.step, params.h)
+                {
+                    if let Some(new) = change.element.as_ref().and_then(|c| c.build()) {
+                        elements[p] = new;
+                    }
+                    let w = &mut ws[p];
+                    crate::event::apply_state(&change.state, &mut w.x);
+                    w.stage_x.copy_from_slice(&w.x);
+                    pending[p] += 1;
+                }
+            }
+        }
+        if let Some(k) = d.record {
+            sink.carried(k, &controller.carried());
         }
         record = d.record;
         attempt = attempt.next(d.t, d.h, d.final_evaluation);
@@ -202,6 +243,22 @@ pub(crate) fn run(
         sink.step_stats(&controller.stats());
     }
     Ok(params.steps)
+}
+
+/// The controller of a run: its steps also end on every scheduled event's step, and a resumed
+/// run's continues from its checkpoint's state. The coordinator builds it with this too.
+pub fn controller(
+    params: RunParams,
+    events: &crate::event::Schedule,
+    first: u64,
+    stepping: Option<&crate::step_control::Carried>,
+) -> Controller {
+    let c = Controller::new(params.method, params.step_control(), params.grid(), first)
+        .with_event_steps(events.iter().flatten().map(|c| c.step));
+    match stepping {
+        Some(carried) => c.resume(first, carried),
+        None => c,
+    }
 }
 
 /// Event mode of one element at `t` on its committed state, which becomes the next stage 1's

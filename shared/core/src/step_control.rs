@@ -192,6 +192,31 @@ pub struct Controller {
     stats: StepStats,
     /// The weighted RMS error norm of the last attempt decided (0 for a fixed-step method).
     last_error: f64,
+    /// Grid steps with scheduled events (`[[event]]`), ascending: a step ends exactly on each.
+    event_steps: Vec<u64>,
+}
+
+/// What a controller carries from one step boundary to the rest of the run: the part of its
+/// state a checkpoint holds, so that a run resumed at a grid step takes the steps the
+/// uninterrupted run took from there. Its start time is the step's, its next attempt is
+/// planned from these on resume exactly as after the accepted step that landed there.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Carried {
+    /// The step the error estimate asks for.
+    pub wanted: f64,
+    /// The last decided attempt was rejected (no growth on the next accepted one).
+    pub after_reject: bool,
+    /// The weighted RMS error norm of the last decided attempt.
+    pub last_error: f64,
+    pub accepted: u64,
+    pub rejected: u64,
+    pub h_smallest: f64,
+    pub h_largest: f64,
+    /// The earliest next event time the participants reported.
+    pub next_event: Option<f64>,
+    /// A state event's estimate the next attempt ends at, and the bound of its search.
+    pub crossing_at: Option<f64>,
+    pub bracket: Option<f64>,
 }
 
 impl Controller {
@@ -228,10 +253,62 @@ impl Controller {
                 h_largest: 0.0,
             },
             last_error: 0.0,
+            event_steps: Vec::new(),
         };
         c.target = c.next_target(first);
         c.plan();
         c
+    }
+
+    /// The same controller whose steps also end exactly on each grid step of `steps` (the
+    /// steps of scheduled events; any order, duplicates allowed), replanned from its start.
+    pub fn with_event_steps(mut self, steps: impl IntoIterator<Item = u64>) -> Self {
+        let mut steps: Vec<u64> = steps.into_iter().collect();
+        steps.sort_unstable();
+        steps.dedup();
+        self.event_steps = steps;
+        let first = (self.t / self.grid.h).round() as u64;
+        self.target = self.next_target(first);
+        self.plan();
+        self
+    }
+
+    /// What [`Self::resume`] continues from, at the grid step this controller's last
+    /// accepted attempt landed on.
+    pub fn carried(&self) -> Carried {
+        Carried {
+            wanted: self.wanted,
+            after_reject: self.after_reject,
+            last_error: self.last_error,
+            accepted: self.stats.accepted,
+            rejected: self.stats.rejected,
+            h_smallest: self.stats.h_smallest,
+            h_largest: self.stats.h_largest,
+            next_event: self.next_event,
+            crossing_at: self.crossing_at,
+            bracket: self.bracket,
+        }
+    }
+
+    /// The controller at grid step `first` of a run resumed there with what the checkpoint
+    /// `carried`: planned as after the accepted attempt that landed on `first`.
+    pub fn resume(mut self, first: u64, carried: &Carried) -> Self {
+        self.t = step_time(first, self.grid.h);
+        self.wanted = carried.wanted;
+        self.after_reject = carried.after_reject;
+        self.last_error = carried.last_error;
+        self.stats = StepStats {
+            accepted: carried.accepted,
+            rejected: carried.rejected,
+            h_smallest: carried.h_smallest,
+            h_largest: carried.h_largest,
+        };
+        self.next_event = carried.next_event;
+        self.crossing_at = carried.crossing_at;
+        self.bracket = carried.bracket;
+        self.target = self.next_target(first);
+        self.plan();
+        self
     }
 
     /// The current attempt's start time and step.
@@ -249,13 +326,16 @@ impl Controller {
         self.stats
     }
 
-    /// The grid step after `k` an attempt must not pass.
+    /// The grid step after `k` an attempt must not pass: the next row's (the next step for
+    /// a fixed-step method) or the next scheduled event's, whichever comes first.
     fn next_target(&self, k: u64) -> u64 {
-        if self.fixed {
+        let grid = if self.fixed {
             (k + 1).min(self.grid.steps)
         } else {
             self.grid.next_recorded(k)
-        }
+        };
+        let i = self.event_steps.partition_point(|&e| e <= k);
+        self.event_steps.get(i).map_or(grid, |&e| e.min(grid))
     }
 
     /// The next attempt's step: the wanted one, or shorter to end on the next grid time (a

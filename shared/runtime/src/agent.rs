@@ -66,10 +66,6 @@ pub enum HandshakeError {
     },
     #[error("method {method} is adaptive but the configuration has no step control")]
     NoStepControl { method: &'static str },
-    #[error(
-        "method {method} stepped attempt by attempt runs without scheduled events and from the start only"
-    )]
-    AdaptiveWith { method: &'static str },
     #[error("coordinator speaks protocol {}, this agent {}", coordinator.map_or_else(|| "?".to_string(), |v| v.to_string()), crate::protocol::PROTOCOL_VERSION)]
     InProcessProtocol { coordinator: Option<u64> },
     #[error("in-process request is not valid: {0}")]

@@ -83,6 +83,10 @@ pub enum Reply {
     Row { step: u64, t: f64, values: Vec<f64> },
     /// Participant `participant` went through event mode at `t`.
     Event { t: f64, participant: usize },
+    /// An adaptive run's attempted step, as its controller decided it (steps.csv).
+    Attempt(cosync_core::step_control::Attempted),
+    /// An adaptive run's step counters, after its last row (summary.json).
+    Steps(cosync_core::step_control::StepStats),
     /// The last line.
     End(End),
 }
@@ -257,6 +261,18 @@ impl<W: Write> RecordSink for Stream<W> {
     fn element_event(&mut self, t: f64, participant: usize) {
         // A write error here shows again at the next row or the end line.
         if let Err(e) = self.send(&Reply::Event { t, participant }) {
+            self.write_error.get_or_insert(e);
+        }
+    }
+
+    fn attempt(&mut self, attempt: &cosync_core::step_control::Attempted) {
+        if let Err(e) = self.send(&Reply::Attempt(*attempt)) {
+            self.write_error.get_or_insert(e);
+        }
+    }
+
+    fn step_stats(&mut self, stats: &cosync_core::step_control::StepStats) {
+        if let Err(e) = self.send(&Reply::Steps(*stats)) {
             self.write_error.get_or_insert(e);
         }
     }

@@ -117,6 +117,10 @@ pub struct AgentConfig {
     pub first_step: u64,
     /// The step-size control of an adaptive method (protocol 2), `None` otherwise.
     pub control: Option<cosync_core::step_control::StepControl>,
+    /// An adaptive run's first attempted step, when the participant cannot plan it from the
+    /// start alone (a resumed run's controller, scheduled events of other participants);
+    /// `None`: the controller's first step from `control`.
+    pub first_h: Option<f64>,
 }
 
 /// Line 1 on a participant's stdout.

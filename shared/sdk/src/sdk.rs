@@ -804,6 +804,7 @@ mod tests {
             record_every: 1,
             events: Vec::new(),
             first_step: 0,
+            first_h: None,
         }
     }
 

@@ -37,20 +37,28 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                 .into());
             }
         };
-        if !config.events.is_empty() || config.first_step > 0 {
-            return Err(HandshakeError::AdaptiveWith {
-                method: method.name(),
-            }
-            .into());
+        let first_step = config.first_step;
+        // Scheduled events replace the element or change the state at the grid steps the
+        // coordinator's controller lands on.
+        let mut element = cosync_core::event::Switchable::new(element);
+        let mut events = cosync_core::event::Pending::new(&config.events);
+        if first_step > 0 {
+            events.resume_at(first_step, &mut element);
         }
+        let element = &mut element;
         let grid = Grid {
             h: config.h,
             record_every: config.record_every,
             steps: config.steps,
         };
         // The first attempt is the controller's, as the coordinator's is: same code, same
-        // numbers. Every later one is the coordinator's decision.
-        let (t0, h0) = Controller::new(method, control, grid, 0).attempt();
+        // numbers, or the step the coordinator's controller planned when the participant
+        // cannot (a resumed run, other participants' events). Every later one is the
+        // coordinator's decision.
+        let (t0, h0) = match config.first_h {
+            Some(h) => (step_time(first_step, config.h), h),
+            None => Controller::new(method, control, grid, first_step).attempt(),
+        };
         let mut attempt = Attempt::first(method, self.start.rounds, t0, h0, config.steps == 0);
         let plan = &self.start.plan;
         let ft = &self.hello.feedthrough;
@@ -100,7 +108,7 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             self.control.done(prime.seq);
         }
         // The grid step of the row the current attempt's stage 1 writes, if it writes one.
-        let mut record = Some(0);
+        let mut record = Some(first_step);
         // The next event time this participant reported with the current attempt.
         let mut reported = None;
         // Its state-event estimate over the current attempt.
@@ -175,6 +183,12 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                         t: te,
                         error: Box::new(error),
                     })?;
+                }
+                // The decision's t is exactly an event's grid time when the step landed there.
+                while let Some(step) = events.next_step()
+                    && d.t == step_time(step, config.h)
+                {
+                    events.at(step, element, &mut ws.x, &mut ws.stage_x);
                 }
             } else {
                 ws.reject();

@@ -27,6 +27,10 @@ pub struct AgentConfig {
     /// The step-size control of an adaptive method (protocol 2 only; absent otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub control: Option<super::method::StepControl>,
+    /// An adaptive run's first attempted step when it is not the controller's fresh one (a
+    /// resumed run, scheduled events); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_h: Option<f64>,
 }
 
 fn is_zero(v: &u64) -> bool {
@@ -64,6 +68,7 @@ impl From<&proto::AgentConfig> for AgentConfig {
             events: c.events.iter().map(Into::into).collect(),
             first_step: c.first_step,
             control: c.control.as_ref().map(Into::into),
+            first_h: c.first_h,
         }
     }
 }
@@ -86,6 +91,14 @@ impl TryFrom<AgentConfig> for proto::AgentConfig {
                 .collect::<Result<_, _>>()?,
             first_step: c.first_step,
             control: c.control.map(Into::into),
+            first_h: match c.first_h {
+                Some(h) if !(h.is_finite() && h > 0.0) => {
+                    return Err(InvalidConfig::FirstStep {
+                        found: h.to_string(),
+                    });
+                }
+                h => h,
+            },
         })
     }
 }

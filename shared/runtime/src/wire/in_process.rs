@@ -61,6 +61,20 @@ pub enum Reply {
         t: u64,
         participant: usize,
     },
+    /// An adaptive run's attempted step (`t`, `h`, `error` as bits).
+    Attempt {
+        t: u64,
+        h: u64,
+        error: u64,
+        accepted: bool,
+    },
+    /// An adaptive run's step counters (`h_smallest`, `h_largest` as bits).
+    Steps {
+        accepted: u64,
+        rejected: u64,
+        h_smallest: u64,
+        h_largest: u64,
+    },
     End(End),
 }
 
@@ -166,6 +180,18 @@ impl From<&ip::Reply> for Reply {
                 t: t.to_bits(),
                 participant: *participant,
             },
+            ip::Reply::Attempt(a) => Self::Attempt {
+                t: a.t.to_bits(),
+                h: a.h.to_bits(),
+                error: a.error.to_bits(),
+                accepted: a.accepted,
+            },
+            ip::Reply::Steps(s) => Self::Steps {
+                accepted: s.accepted,
+                rejected: s.rejected,
+                h_smallest: s.h_smallest.to_bits(),
+                h_largest: s.h_largest.to_bits(),
+            },
             ip::Reply::End(end) => Self::End(end.into()),
         }
     }
@@ -186,6 +212,28 @@ impl From<Reply> for ip::Reply {
                 t: f64::from_bits(t),
                 participant,
             },
+            Reply::Attempt {
+                t,
+                h,
+                error,
+                accepted,
+            } => Self::Attempt(cosync_core::step_control::Attempted {
+                t: f64::from_bits(t),
+                h: f64::from_bits(h),
+                error: f64::from_bits(error),
+                accepted,
+            }),
+            Reply::Steps {
+                accepted,
+                rejected,
+                h_smallest,
+                h_largest,
+            } => Self::Steps(cosync_core::step_control::StepStats {
+                accepted,
+                rejected,
+                h_smallest: f64::from_bits(h_smallest),
+                h_largest: f64::from_bits(h_largest),
+            }),
             Reply::End(end) => Self::End(end.into()),
         }
     }

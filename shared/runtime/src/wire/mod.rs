@@ -53,6 +53,8 @@ pub enum InvalidConfig {
     StateChange { both: bool },
     #[error("{0}")]
     Method(#[from] method::MethodError),
+    #[error("first_h: expected a positive finite step, found {found}")]
+    FirstStep { found: String },
 }
 
 /// Why a start line was refused.

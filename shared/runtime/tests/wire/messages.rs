@@ -98,6 +98,7 @@ pub fn config(network: &Network, index: usize) -> AgentConfig {
         record_every: 10,
         events: Vec::new(),
         first_step: 0,
+        first_h: None,
     }
 }
 

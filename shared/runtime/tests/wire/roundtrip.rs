@@ -338,6 +338,7 @@ fn agent_config() -> impl Strategy<Value = AgentConfig> {
                     record_every: every,
                     events: Vec::new(),
                     first_step: 0,
+                    first_h: None,
                 }
             },
         )
