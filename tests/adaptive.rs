@@ -218,6 +218,10 @@ fn an_sdk_plant_runs_the_adaptive_methods_as_the_built_in_plant() {
         let steps = &read_summary(&b)["adaptive"];
         assert!(steps["accepted_steps"].as_u64().unwrap() > 0, "{method}");
         assert_eq!(steps, &read_summary(&c)["adaptive"], "{method}");
+        // In-process, the SDK plant's executable runs the network: the same counters and
+        // attempts as the multi-process run.
+        assert_eq!(steps, &read_summary(&ci)["adaptive"], "{method}");
+        assert_same_bytes(&c.join("steps.csv"), &ci.join("steps.csv"));
     }
 }
 
@@ -225,24 +229,7 @@ fn an_sdk_plant_runs_the_adaptive_methods_as_the_built_in_plant() {
 fn what_adaptive_runs_cannot_do_yet_is_refused_with_exit_code_2() {
     let d = tempfile::tempdir().unwrap();
     let left = topology("fig2-left");
-    let set = "simulation.method=dopri5";
     let out = d.path().join("x");
-    let checkpoint = [
-        "run",
-        arg(&left),
-        "-q",
-        "--set",
-        set,
-        "--out",
-        arg(&out),
-        "--steps",
-        "20",
-        "--checkpoint-every",
-        "10",
-    ];
-    let ran = run(&checkpoint);
-    assert_eq!(ran.code(), Some(2), "{}", ran.stderr());
-    assert!(ran.stderr().contains("checkpoints"), "{}", ran.stderr());
     // A tolerance of a fixed-step method is a mistake in the topology, located.
     let ran = run(&[
         "run",

@@ -2,6 +2,7 @@
 //! reference, the paper's long-horizon claims, clean-up of processes and shared memory, and
 //! the command line's handling of bad input.
 mod adaptive;
+mod adaptive_experiments;
 mod agents;
 mod bad_topologies;
 mod bench;
