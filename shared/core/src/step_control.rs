@@ -651,4 +651,39 @@ mod tests {
         assert!(c.stats().rejected >= 1 && c.stats().rejected < 20);
         assert!(ends.contains(&step_time(8, 0.1)) && ends.last() == Some(&step_time(10, 0.1)));
     }
+
+    /// A scheduled event's step ends a step exactly (not a row here); a controller resumed
+    /// at a row from what it carried there decides as the uninterrupted one did.
+    #[test]
+    fn event_steps_end_a_step_and_a_resumed_controller_continues_identically() {
+        // An error norm of a fifth-order local error whose scale varies with t: some steps
+        // are rejected.
+        let error = |t: f64, h: f64| (h / (0.02 * (1.5 + (10.0 * t).sin()))).powi(5);
+        let run = |c: &mut Controller, upto: Option<u64>| {
+            let mut trace = vec![];
+            loop {
+                let (t, h) = c.attempt();
+                let e = error(t, h);
+                let d = c.decide(e * e * 4.0, 4, None, None).expect("not below h_min");
+                trace.push((t.to_bits(), h.to_bits(), d.accepted));
+                if d.final_evaluation || (upto.is_some() && d.record == upto) {
+                    return trace;
+                }
+            }
+        };
+        let fresh = || controller(0.05).with_event_steps([37, 37, 12]);
+        let mut whole = fresh();
+        let all = run(&mut whole, None);
+        assert!(whole.stats().rejected > 0 && whole.stats().accepted > 10);
+        for k in [12u64, 37] {
+            let te = step_time(k, 0.01);
+            assert!(all.iter().any(|a| f64::from_bits(a.0) == te), "no step at {te}");
+        }
+        let mut first = fresh();
+        let head = run(&mut first, Some(50));
+        let mut resumed = fresh().resume(50, &first.carried());
+        let tail = run(&mut resumed, None);
+        assert_eq!([head, tail].concat(), all);
+        assert_eq!(resumed.stats(), whole.stats());
+    }
 }
