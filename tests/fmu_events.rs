@@ -163,6 +163,85 @@ fn fmu_state_events_are_located_by_rejecting_the_step_in_both_modes() {
     assert!((at[0] - at[2]).abs() < 1e-7, "rk4 vs dopri5: {at:?}");
 }
 
+/// The time-event FMU at node 1 beside a built-in Van der Pol at node 2, whose ν is set to 2
+/// at t = 0.69 and whose x1 gets an impulse at t = 1.98 (neither on a row: rows
+/// every 0.3): both modes give the same bytes with RK4 and `dopri5`, the FMU's events are
+/// where they are without the scheduled ones, and with `dopri5` a step ends at each
+/// scheduled event's time.
+#[test]
+fn fmu_events_with_scheduled_events_run_the_same_bytes_in_both_modes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fmu = fmus().join("timed2.fmu");
+    for (name, method) in [
+        ("rk4", ""),
+        ("dopri5", "method = \"dopri5\"\nrtol = 1e-8\natol = 1e-8\n"),
+    ] {
+        let path = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &path,
+            format!(
+                r#"[simulation]
+h = 0.03
+t_end = 3.99
+record_every = 10
+{method}
+[graph]
+nodes = 2
+edges = [ {{ from = 1, to = 2, weight = 0.5 }} ]
+[[node]]
+id = 1
+plant = {{ model = "fmu", path = "{}", input = "u", output = "y" }}
+[[node]]
+id = 2
+plant = {{ model = "van-der-pol", nu = 1.0, x0 = [1.0, 0.5] }}
+[[event]]
+t = 0.69
+action = "set"
+key = "node[2].plant.nu"
+value = 2.0
+[[event]]
+t = 1.98
+action = "set-state"
+participant = "node2"
+state = "x1"
+add = 0.5
+"#,
+                fmu.display()
+            ),
+        )
+        .unwrap();
+        let (mp, ip) = (
+            tmp.path().join(format!("{name}-mp")),
+            tmp.path().join(format!("{name}-ip")),
+        );
+        run_into(&path, &mp, false);
+        run_into(&path, &ip, true);
+        crate::util::assert_same_bytes(&mp.join("trajectory.csv"), &ip.join("trajectory.csv"));
+        let expected = vec![(1.3, "node1".to_string()), (2.7, "node1".to_string())];
+        assert_eq!(events(&mp), expected, "{name}");
+        assert_eq!(events(&ip), expected, "{name}");
+        let summary = crate::util::read_summary(&mp);
+        assert_eq!(
+            summary["events"].as_array().map(Vec::len),
+            Some(2),
+            "{name}"
+        );
+        if name == "dopri5" {
+            crate::util::assert_same_bytes(&mp.join("steps.csv"), &ip.join("steps.csv"));
+            let log = std::fs::read_to_string(mp.join("steps.csv")).unwrap();
+            let starts: Vec<f64> = log
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').next().unwrap().parse().unwrap())
+                .collect();
+            for k in [23u32, 66] {
+                let te = f64::from(k) * 0.03;
+                assert!(starts.contains(&te), "no step starts at t = {te}");
+            }
+        }
+    }
+}
+
 /// FMPy's CVode (relative tolerance 1e-10) simulates the time- and state-event FMUs
 /// open-loop; its events (the times it records twice) are cosync's to 1e-6, and cosync's RK4
 /// run with the steps cut at the events agrees with it to 1e-6 at every row (measured: 1.5e-7

@@ -213,10 +213,6 @@ pub enum Unsupported {
         "--resume of an in-process run of custom plants is not supported: resume it without --in-process"
     )]
     ResumeCustomInProcess,
-    #[error(
-        "[[event]] in an in-process run of custom plants is not supported: run it without --in-process"
-    )]
-    EventsCustomInProcess,
     /// The adaptive methods take their steps in lock step on one host: the relay to another
     /// host carries no error reports (docs/methods.md, "Limits").
     #[error(

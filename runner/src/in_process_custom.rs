@@ -182,6 +182,7 @@ fn shown(c: &CustomAgent) -> String {
 pub fn start(
     network: &Network,
     params: RunParams,
+    events: &cosync_core::event::Schedule,
     lookup: &Lookup,
 ) -> Result<Option<Server>, StartError> {
     let Some((launch, shown)) = the_executable(network, lookup)? else {
@@ -236,7 +237,7 @@ pub fn start(
             }
         }
     });
-    let request = Request::new(&network.participants, params);
+    let request = Request::new(&network.participants, params).with_events(events.clone());
     let text = request.to_line();
     // An agent that exits at once closes the pipe: reported below, with its stderr.
     let _ = writeln!(stdin, "{text}").and_then(|()| stdin.flush());

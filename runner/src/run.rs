@@ -413,14 +413,19 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
         return Err(Error::Loop(locate_loop(&network, cycle)));
     }
     // In-process with custom plants: their executable runs the network (in_process_custom.rs).
-    let custom = if in_process {
-        crate::in_process_custom::start(&network, params, &crate::find::Lookup::from_env())?
-    } else {
-        None
-    };
     let schedule = events
         .as_ref()
         .map_or_else(Vec::new, |e| e.schedule.clone());
+    let custom = if in_process {
+        crate::in_process_custom::start(
+            &network,
+            params,
+            &schedule,
+            &crate::find::Lookup::from_env(),
+        )?
+    } else {
+        None
+    };
     if let Some(every) = options.checkpoint_every
         && !every.is_multiple_of(params.record_every)
     {
@@ -462,9 +467,6 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
         for (p, x) in network.participants.iter_mut().zip(&r.states) {
             p.x0 = x.clone();
         }
-    }
-    if custom.is_some() && events.is_some() {
-        return Err(Error::Unsupported(Unsupported::EventsCustomInProcess));
     }
     Ok(Plan {
         _temporary: temporary,

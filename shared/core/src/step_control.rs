@@ -664,7 +664,9 @@ mod tests {
             loop {
                 let (t, h) = c.attempt();
                 let e = error(t, h);
-                let d = c.decide(e * e * 4.0, 4, None, None).expect("not below h_min");
+                let d = c
+                    .decide(e * e * 4.0, 4, None, None)
+                    .expect("not below h_min");
                 trace.push((t.to_bits(), h.to_bits(), d.accepted));
                 if d.final_evaluation || (upto.is_some() && d.record == upto) {
                     return trace;
@@ -677,7 +679,10 @@ mod tests {
         assert!(whole.stats().rejected > 0 && whole.stats().accepted > 10);
         for k in [12u64, 37] {
             let te = step_time(k, 0.01);
-            assert!(all.iter().any(|a| f64::from_bits(a.0) == te), "no step at {te}");
+            assert!(
+                all.iter().any(|a| f64::from_bits(a.0) == te),
+                "no step at {te}"
+            );
         }
         let mut first = fresh();
         let head = run(&mut first, Some(50));

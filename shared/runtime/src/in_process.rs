@@ -44,6 +44,9 @@ pub struct Run {
     /// Every participant, in the network's order (on the wire as an agent configuration's
     /// participant).
     pub participants: Vec<ParticipantConfig>,
+    /// Scheduled changes (`[[event]]`) by participant index, applied as the coordinator's
+    /// own in-process run applies them.
+    pub events: cosync_core::event::Schedule,
 }
 
 impl Request {
@@ -58,8 +61,15 @@ impl Request {
                 method: params.method,
                 control: params.control,
                 participants: participants.to_vec(),
+                events: Vec::new(),
             },
         }
+    }
+
+    /// The request of a run with scheduled changes (`[[event]]`, by participant index).
+    pub fn with_events(mut self, events: cosync_core::event::Schedule) -> Self {
+        self.in_process.events = events;
+        self
     }
 
     pub fn params(&self) -> RunParams {
@@ -209,7 +219,15 @@ pub fn serve(
         out: std::io::BufWriter::new(std::io::stdout().lock()),
         write_error: None,
     };
-    let result = reference::run_elements(participants, elements, params, &mut sink, &stop);
+    let result = reference::run_elements_with_events(
+        participants,
+        elements,
+        params,
+        &mut sink,
+        &stop,
+        &run.events,
+        None,
+    );
     if let Some(e) = sink.write_error.take() {
         return Err(ServeError::Write(e));
     }

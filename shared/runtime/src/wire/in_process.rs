@@ -32,6 +32,9 @@ pub struct Run {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub control: Option<super::method::StepControl>,
     pub participants: Vec<Participant>,
+    /// Scheduled changes by participant index (absent without `[[event]]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<Vec<super::event::Change>>,
 }
 
 /// `{"name", "states", "outputs", "signals"}`: [`rec::Shape`].
@@ -114,6 +117,9 @@ impl From<&ip::Request> for Request {
                 method: run.method.into(),
                 control: run.control.as_ref().map(Into::into),
                 participants: run.participants.iter().map(Into::into).collect(),
+                events: (run.events.iter())
+                    .map(|p| p.iter().map(Into::into).collect())
+                    .collect(),
             },
         }
     }
@@ -137,6 +143,9 @@ impl TryFrom<Request> for ip::Request {
                     .participants
                     .into_iter()
                     .map(ParticipantConfig::try_from)
+                    .collect::<Result<_, _>>()?,
+                events: (run.events.into_iter())
+                    .map(|p| p.into_iter().map(TryInto::try_into).collect())
                     .collect::<Result<_, _>>()?,
             },
         })
