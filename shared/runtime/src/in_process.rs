@@ -300,6 +300,33 @@ impl<W: Write> RecordSink for Stream<W> {
 mod tests {
     use super::*;
 
+    /// An adaptive run's attempts and counters cross the pipe bit for bit, so the in-process
+    /// run of custom plants writes the multi-process run's steps.csv and `end.adaptive`.
+    #[test]
+    fn attempts_and_step_counters_round_trip() {
+        use cosync_core::step_control::{Attempted, StepStats};
+        let attempt = Reply::Attempt(Attempted {
+            t: 0.1 + 0.2,
+            h: 1e-300,
+            error: f64::NAN,
+            accepted: false,
+        });
+        let Reply::Attempt(back) = Reply::from_line(&attempt.to_line()).unwrap() else {
+            panic!("{}", attempt.to_line());
+        };
+        assert_eq!(back.t.to_bits(), (0.1f64 + 0.2).to_bits());
+        assert_eq!(back.h.to_bits(), 1e-300f64.to_bits());
+        assert!(back.error.is_nan() && !back.accepted);
+        let stats = StepStats {
+            accepted: 51,
+            rejected: 3,
+            h_smallest: 0.0018588545598265949,
+            h_largest: f64::INFINITY,
+        };
+        let line = Reply::Steps(stats).to_line();
+        assert_eq!(Reply::from_line(&line).unwrap(), Reply::Steps(stats));
+    }
+
     #[test]
     fn replies_carry_every_f64_bit_for_bit() {
         let values = vec![0.1 + 0.2, -0.0, f64::MIN_POSITIVE / 3.0, 1e300, f64::NAN];
