@@ -123,20 +123,22 @@ fn dopri5_resumed_from_a_checkpoint_is_the_uninterrupted_run_in_both_modes() {
         &read(&p("rk4").join("checkpoint-10.bin"))[8..12],
         &1u32.to_le_bytes()
     );
-    // The tolerances are part of the computation: a checkpoint resumes only its own.
-    let mut other = steps("20");
-    other.extend(["--set", "simulation.rtol=1e-7", "--resume", arg(&c_ip)]);
-    let mut args = vec!["run", arg(&left), "-q", "--in-process", "--out"];
+    // The tolerances and the rows (which the steps end on) are part of the computation: a
+    // checkpoint resumes only its own.
     let out = p("other");
-    args.push(arg(&out));
-    args.extend(other);
-    let ran = run(&args);
-    assert_eq!(ran.code(), Some(2), "{}", ran.stderr());
-    assert!(
-        ran.stderr().contains("the checkpoint is of another run"),
-        "{}",
-        ran.stderr()
-    );
+    for change in [["--set", "simulation.rtol=1e-7"], ["--record-every", "10"]] {
+        let mut args = vec!["run", arg(&left), "-q", "--in-process", "--out", arg(&out)];
+        args.extend(steps("20"));
+        args.extend(change);
+        args.extend(["--resume", arg(&c_ip)]);
+        let ran = run(&args);
+        assert_eq!(ran.code(), Some(2), "{change:?}: {}", ran.stderr());
+        assert!(
+            ran.stderr().contains("the checkpoint is of another run"),
+            "{change:?}: {}",
+            ran.stderr()
+        );
+    }
 }
 
 /// fig2-left with a weight set at t = 0.73 and an impulse on node2.x1 at t = 1.37 (neither

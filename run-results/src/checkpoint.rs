@@ -48,11 +48,9 @@ pub fn load(
     path: &Path,
     participants: &[ParticipantConfig],
     events: &Schedule,
-    h: f64,
-    method: cosync_core::method::Method,
-    control: Option<&cosync_core::step_control::StepControl>,
-    steps: u64,
+    params: &cosync_core::reference::RunParams,
 ) -> Result<Resume, ResumeError> {
+    let (h, method, steps) = (params.h, params.method, params.steps);
     // A FIFO or device is refused at once: neither blocks nor reads without end.
     let bytes =
         cosync_files::read_regular(path, MAX_BYTES).map_err(|source| ResumeError::Read {
@@ -63,7 +61,7 @@ pub fn load(
         path: path.to_path_buf(),
         source,
     })?;
-    let ours = computation_hash(participants, events, h, method, control);
+    let ours = computation_hash(participants, events, params);
     if c.topology_hash != ours || c.h_bits != h.to_bits() {
         return Err(ResumeError::OtherRun {
             path: path.to_path_buf(),

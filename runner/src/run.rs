@@ -437,28 +437,12 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     let resume = options
         .resume
         .as_deref()
-        .map(|path| {
-            crate::checkpoint::load(
-                path,
-                &network.participants,
-                &schedule,
-                params.h,
-                params.method,
-                params.control.as_ref(),
-                params.steps,
-            )
-        })
+        .map(|path| crate::checkpoint::load(path, &network.participants, &schedule, &params))
         .transpose()?;
     if resume.is_some() && custom.is_some() {
         return Err(Error::Unsupported(Unsupported::ResumeCustomInProcess));
     }
-    let hash = cosync_core::checkpoint::computation_hash(
-        &network.participants,
-        &schedule,
-        params.h,
-        params.method,
-        params.control.as_ref(),
-    );
+    let hash = cosync_core::checkpoint::computation_hash(&network.participants, &schedule, &params);
     let mut network = network;
     if let Some(r) = &resume
         && !in_process

@@ -204,24 +204,25 @@ impl Checkpoint {
 /// shortest exact form, so two runs hash alike exactly when they compute the same thing.
 /// The default method adds nothing to the text, so a classic RK4 run hashes as it did
 /// before runs could choose a method, and its existing checkpoints still resume. An adaptive
-/// method's step control as the topology writes it (`rtol`, `atol`, `h_max`, `h_min`) is
-/// part of what it computes.
+/// method's step control (`rtol`, `atol`, `h_max`, `h_min`) and its rows' interval
+/// (`record_every`: its steps end on every row) are part of what it computes.
 pub fn computation_hash(
     participants: &[crate::network::ParticipantConfig],
     events: &crate::event::Schedule,
-    h: f64,
-    method: crate::method::Method,
-    control: Option<&crate::step_control::StepControl>,
+    params: &crate::reference::RunParams,
 ) -> u64 {
+    let (h, method) = (params.h, params.method);
     let mut text = format!("{participants:?}\n{events:?}\n{}", h.to_bits());
     if method != crate::method::Method::default() {
         text.push_str("\nmethod ");
         text.push_str(method.name());
     }
-    if method.is_adaptive()
-        && let Some(c) = control
-    {
-        text.push_str(&format!("\ncontrol {c:?}"));
+    if method.is_adaptive() {
+        let control = params.step_control();
+        text.push_str(&format!(
+            "\ncontrol {control:?}\nrecord_every {}",
+            params.record_every
+        ));
     }
     fnv1a(text.as_bytes())
 }
