@@ -213,12 +213,7 @@ pub enum Unsupported {
         "--resume of an in-process run of custom plants is not supported: resume it without --in-process"
     )]
     ResumeCustomInProcess,
-    #[error(
-        "[[event]] in an in-process run of custom plants is not supported: run it without --in-process"
-    )]
-    EventsCustomInProcess,
-    /// The adaptive methods take their steps in lock step on one host, from the start and
-    /// without scheduled changes (docs/methods.md, "Limits").
+    /// A combination the adaptive methods do not run with yet (docs/methods.md, "Limits").
     #[error(
         "simulation.method = \"{method}\" is adaptive and cannot run with {what} yet: use a fixed-step method (`rk4`, …) for it"
     )]

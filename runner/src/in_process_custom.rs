@@ -182,6 +182,7 @@ fn shown(c: &CustomAgent) -> String {
 pub fn start(
     network: &Network,
     params: RunParams,
+    events: &cosync_core::event::Schedule,
     lookup: &Lookup,
 ) -> Result<Option<Server>, StartError> {
     let Some((launch, shown)) = the_executable(network, lookup)? else {
@@ -236,7 +237,7 @@ pub fn start(
             }
         }
     });
-    let request = Request::new(&network.participants, params);
+    let request = Request::new(&network.participants, params).with_events(events.clone());
     let text = request.to_line();
     // An agent that exits at once closes the pipe: reported below, with its stderr.
     let _ = writeln!(stdin, "{text}").and_then(|()| stdin.flush());
@@ -327,6 +328,8 @@ impl Server {
                     sink.record(step, t, &values).map_err(RunError::Sink)?;
                 }
                 Ok(Reply::Event { t, participant }) => sink.element_event(t, participant),
+                Ok(Reply::Attempt(a)) => sink.attempt(&a),
+                Ok(Reply::Steps(s)) => sink.step_stats(&s),
                 Ok(Reply::End(end)) => return end.into_result(),
                 _ => {
                     return Err(RunError::Process(ProcessError::Unexpected {

@@ -191,6 +191,12 @@ impl RecordSink for Flushing<'_> {
     fn element_event(&mut self, t: f64, participant: usize) {
         self.element_events.push((t, participant));
     }
+
+    fn carried(&mut self, step: u64, carried: &cosync_core::step_control::Carried) {
+        if let Some(c) = &mut self.checkpoints {
+            c.carried(step, carried);
+        }
+    }
 }
 
 /// How a run ended, for the summary and the exit code.
@@ -391,33 +397,42 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     let network = Network::build(&topology);
     let events = crate::events::plan(&scenario.source, &scenario.sets, &topology, params.steps)?;
     let mode = options.mode;
-    if params.method.is_adaptive() {
-        let refuse = |what| {
-            Err(Error::Unsupported(Unsupported::Adaptive {
-                method: params.method.name(),
-                what,
-            }))
-        };
-        if events.is_some() {
-            return refuse("scheduled events ([[event]])");
-        }
-        if options.checkpoint_every.is_some() || options.resume.is_some() {
-            return refuse("checkpoints (--checkpoint-every, --resume)");
-        }
+    // Each works alone with an adaptive method; together with other hosts they are not
+    // tested yet, so they are refused rather than trusted.
+    if params.method.is_adaptive()
+        && mode != Mode::InProcess
+        && (events.is_some() || options.checkpoint_every.is_some() || options.resume.is_some())
+        && crate::placement::remote_agents(&topology, &network)
+            .iter()
+            .any(Option::is_some)
+    {
+        return Err(Error::Unsupported(Unsupported::Adaptive {
+            method: params.method.name(),
+            what: if events.is_some() {
+                "scheduled events ([[event]]) together with participants on other hosts ([hosts])"
+            } else {
+                "checkpoints (--checkpoint-every, --resume) together with participants on other hosts ([hosts])"
+            },
+        }));
     }
     let in_process = mode == Mode::InProcess;
     if !in_process && let Err(cycle) = drive::precheck(&network) {
         return Err(Error::Loop(locate_loop(&network, cycle)));
     }
     // In-process with custom plants: their executable runs the network (in_process_custom.rs).
-    let custom = if in_process {
-        crate::in_process_custom::start(&network, params, &crate::find::Lookup::from_env())?
-    } else {
-        None
-    };
     let schedule = events
         .as_ref()
         .map_or_else(Vec::new, |e| e.schedule.clone());
+    let custom = if in_process {
+        crate::in_process_custom::start(
+            &network,
+            params,
+            &schedule,
+            &crate::find::Lookup::from_env(),
+        )?
+    } else {
+        None
+    };
     if let Some(every) = options.checkpoint_every
         && !every.is_multiple_of(params.record_every)
     {
@@ -429,26 +444,12 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     let resume = options
         .resume
         .as_deref()
-        .map(|path| {
-            crate::checkpoint::load(
-                path,
-                &network.participants,
-                &schedule,
-                params.h,
-                params.method,
-                params.steps,
-            )
-        })
+        .map(|path| crate::checkpoint::load(path, &network.participants, &schedule, &params))
         .transpose()?;
     if resume.is_some() && custom.is_some() {
         return Err(Error::Unsupported(Unsupported::ResumeCustomInProcess));
     }
-    let hash = cosync_core::checkpoint::computation_hash(
-        &network.participants,
-        &schedule,
-        params.h,
-        params.method,
-    );
+    let hash = cosync_core::checkpoint::computation_hash(&network.participants, &schedule, &params);
     let mut network = network;
     if let Some(r) = &resume
         && !in_process
@@ -457,9 +458,6 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
         for (p, x) in network.participants.iter_mut().zip(&r.states) {
             p.x0 = x.clone();
         }
-    }
-    if custom.is_some() && events.is_some() {
-        return Err(Error::Unsupported(Unsupported::EventsCustomInProcess));
     }
     Ok(Plan {
         _temporary: temporary,
@@ -525,10 +523,7 @@ fn reference_ending(
     match result {
         Ok(k) => Ok(Ending::new(Status::Completed, k)),
         Err(
-            e @ (RunError::CustomAgent { .. }
-            | RunError::Loop(_)
-            | RunError::AdaptiveWith { .. }
-            | RunError::EventsWith { .. }),
+            e @ (RunError::CustomAgent { .. } | RunError::Loop(_) | RunError::EventsWith { .. }),
         ) => Err(e),
         Err(
             ref e @ RunError::Event {
@@ -696,6 +691,7 @@ fn execute(
             .as_ref()
             .map_or_else(Vec::new, |e| e.schedule.clone()),
         first_step: plan.resume.as_ref().map_or(0, |r| r.step),
+        stepping: plan.resume.as_ref().and_then(|r| r.stepping),
         remote: crate::placement::remote_agents(&plan.topology, &plan.network),
         cancel: options.cancel.clone(),
         removed_dead_runs: Some(removed_dead_runs),

@@ -44,6 +44,9 @@ pub struct Run {
     /// Every participant, in the network's order (on the wire as an agent configuration's
     /// participant).
     pub participants: Vec<ParticipantConfig>,
+    /// Scheduled changes (`[[event]]`) by participant index, applied as the coordinator's
+    /// own in-process run applies them.
+    pub events: cosync_core::event::Schedule,
 }
 
 impl Request {
@@ -58,8 +61,15 @@ impl Request {
                 method: params.method,
                 control: params.control,
                 participants: participants.to_vec(),
+                events: Vec::new(),
             },
         }
+    }
+
+    /// The request of a run with scheduled changes (`[[event]]`, by participant index).
+    pub fn with_events(mut self, events: cosync_core::event::Schedule) -> Self {
+        self.in_process.events = events;
+        self
     }
 
     pub fn params(&self) -> RunParams {
@@ -83,6 +93,10 @@ pub enum Reply {
     Row { step: u64, t: f64, values: Vec<f64> },
     /// Participant `participant` went through event mode at `t`.
     Event { t: f64, participant: usize },
+    /// An adaptive run's attempted step, as its controller decided it (steps.csv).
+    Attempt(cosync_core::step_control::Attempted),
+    /// An adaptive run's step counters, after its last row (summary.json).
+    Steps(cosync_core::step_control::StepStats),
     /// The last line.
     End(End),
 }
@@ -205,7 +219,15 @@ pub fn serve(
         out: std::io::BufWriter::new(std::io::stdout().lock()),
         write_error: None,
     };
-    let result = reference::run_elements(participants, elements, params, &mut sink, &stop);
+    let result = reference::run_elements_with_events(
+        participants,
+        elements,
+        params,
+        &mut sink,
+        &stop,
+        &run.events,
+        None,
+    );
     if let Some(e) = sink.write_error.take() {
         return Err(ServeError::Write(e));
     }
@@ -260,11 +282,50 @@ impl<W: Write> RecordSink for Stream<W> {
             self.write_error.get_or_insert(e);
         }
     }
+
+    fn attempt(&mut self, attempt: &cosync_core::step_control::Attempted) {
+        if let Err(e) = self.send(&Reply::Attempt(*attempt)) {
+            self.write_error.get_or_insert(e);
+        }
+    }
+
+    fn step_stats(&mut self, stats: &cosync_core::step_control::StepStats) {
+        if let Err(e) = self.send(&Reply::Steps(*stats)) {
+            self.write_error.get_or_insert(e);
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An adaptive run's attempts and counters cross the pipe bit for bit, so the in-process
+    /// run of custom plants writes the multi-process run's steps.csv and `end.adaptive`.
+    #[test]
+    fn attempts_and_step_counters_round_trip() {
+        use cosync_core::step_control::{Attempted, StepStats};
+        let attempt = Reply::Attempt(Attempted {
+            t: 0.1 + 0.2,
+            h: 1e-300,
+            error: f64::NAN,
+            accepted: false,
+        });
+        let Reply::Attempt(back) = Reply::from_line(&attempt.to_line()).unwrap() else {
+            panic!("{}", attempt.to_line());
+        };
+        assert_eq!(back.t.to_bits(), (0.1f64 + 0.2).to_bits());
+        assert_eq!(back.h.to_bits(), 1e-300f64.to_bits());
+        assert!(back.error.is_nan() && !back.accepted);
+        let stats = StepStats {
+            accepted: 51,
+            rejected: 3,
+            h_smallest: 0.0018588545598265949,
+            h_largest: f64::INFINITY,
+        };
+        let line = Reply::Steps(stats).to_line();
+        assert_eq!(Reply::from_line(&line).unwrap(), Reply::Steps(stats));
+    }
 
     #[test]
     fn replies_carry_every_f64_bit_for_bit() {

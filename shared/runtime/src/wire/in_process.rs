@@ -32,6 +32,9 @@ pub struct Run {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub control: Option<super::method::StepControl>,
     pub participants: Vec<Participant>,
+    /// Scheduled changes by participant index (absent without `[[event]]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<Vec<super::event::Change>>,
 }
 
 /// `{"name", "states", "outputs", "signals"}`: [`rec::Shape`].
@@ -60,6 +63,20 @@ pub enum Reply {
     Event {
         t: u64,
         participant: usize,
+    },
+    /// An adaptive run's attempted step (`t`, `h`, `error` as bits).
+    Attempt {
+        t: u64,
+        h: u64,
+        error: u64,
+        accepted: bool,
+    },
+    /// An adaptive run's step counters (`h_smallest`, `h_largest` as bits).
+    Steps {
+        accepted: u64,
+        rejected: u64,
+        h_smallest: u64,
+        h_largest: u64,
     },
     End(End),
 }
@@ -100,6 +117,9 @@ impl From<&ip::Request> for Request {
                 method: run.method.into(),
                 control: run.control.as_ref().map(Into::into),
                 participants: run.participants.iter().map(Into::into).collect(),
+                events: (run.events.iter())
+                    .map(|p| p.iter().map(Into::into).collect())
+                    .collect(),
             },
         }
     }
@@ -123,6 +143,9 @@ impl TryFrom<Request> for ip::Request {
                     .participants
                     .into_iter()
                     .map(ParticipantConfig::try_from)
+                    .collect::<Result<_, _>>()?,
+                events: (run.events.into_iter())
+                    .map(|p| p.into_iter().map(TryInto::try_into).collect())
                     .collect::<Result<_, _>>()?,
             },
         })
@@ -166,6 +189,18 @@ impl From<&ip::Reply> for Reply {
                 t: t.to_bits(),
                 participant: *participant,
             },
+            ip::Reply::Attempt(a) => Self::Attempt {
+                t: a.t.to_bits(),
+                h: a.h.to_bits(),
+                error: a.error.to_bits(),
+                accepted: a.accepted,
+            },
+            ip::Reply::Steps(s) => Self::Steps {
+                accepted: s.accepted,
+                rejected: s.rejected,
+                h_smallest: s.h_smallest.to_bits(),
+                h_largest: s.h_largest.to_bits(),
+            },
             ip::Reply::End(end) => Self::End(end.into()),
         }
     }
@@ -186,6 +221,28 @@ impl From<Reply> for ip::Reply {
                 t: f64::from_bits(t),
                 participant,
             },
+            Reply::Attempt {
+                t,
+                h,
+                error,
+                accepted,
+            } => Self::Attempt(cosync_core::step_control::Attempted {
+                t: f64::from_bits(t),
+                h: f64::from_bits(h),
+                error: f64::from_bits(error),
+                accepted,
+            }),
+            Reply::Steps {
+                accepted,
+                rejected,
+                h_smallest,
+                h_largest,
+            } => Self::Steps(cosync_core::step_control::StepStats {
+                accepted,
+                rejected,
+                h_smallest: f64::from_bits(h_smallest),
+                h_largest: f64::from_bits(h_largest),
+            }),
             Reply::End(end) => Self::End(end.into()),
         }
     }
