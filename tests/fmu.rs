@@ -577,6 +577,16 @@ fn needs_python_fmpy_validates_the_fmus_and_agrees_with_the_open_loop_run() {
 /// the time- and state-event ones, and writes its CVode runs to `csv`); panics with its output
 /// if it fails.
 pub(crate) fn fmpy_check(csv: &Path, events: bool) {
+    if events {
+        fmpy_run(csv, Some("--events"), 4);
+    } else {
+        fmpy_run(csv, None, 5);
+    }
+}
+
+/// Runs tests/fmus/fmpy_check.py with `flag` into `csv`; asserts that FMPy validated
+/// `checked` FMUs with no problem.
+pub(crate) fn fmpy_run(csv: &Path, flag: Option<&str>, checked: usize) {
     fmus();
     let py = std::env::var_os("COSYNC_PYTHON")
         .map(PathBuf::from)
@@ -585,9 +595,7 @@ pub(crate) fn fmpy_check(csv: &Path, events: bool) {
     cmd.arg(repo().join("tests/fmus/fmpy_check.py"))
         .arg(fmus())
         .arg(csv);
-    if events {
-        cmd.arg("--events");
-    }
+    cmd.args(flag);
     let out = cmd.output().unwrap_or_else(|e| {
         panic!(
             "cannot run {}: {e} (pip install fmpy into it, or run .ci/run)",
@@ -597,7 +605,6 @@ pub(crate) fn fmpy_check(csv: &Path, events: bool) {
     let said =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "FMPy check failed:\n{said}");
-    let checked = if events { 4 } else { 5 };
     assert_eq!(said.matches(": 0 problem(s)").count(), checked, "{said}");
 }
 

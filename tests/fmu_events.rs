@@ -12,7 +12,7 @@ use crate::util::run_ok;
 
 /// The one-node open-loop topology of `fmu` with `extra` lines in `[simulation]` and `plant`
 /// keys after the FMU's.
-fn timed(dir: &Path, name: &str, fmu: &str, extra: &str, plant: &str) -> PathBuf {
+pub(crate) fn timed(dir: &Path, name: &str, fmu: &str, extra: &str, plant: &str) -> PathBuf {
     let path = dir.join(format!("{name}.toml"));
     let fmu = fmus().join(fmu);
     std::fs::write(
@@ -27,7 +27,7 @@ fn timed(dir: &Path, name: &str, fmu: &str, extra: &str, plant: &str) -> PathBuf
 }
 
 /// Runs `topo` into `dir` in `mode` (`--in-process` or multi-process).
-fn run_into(topo: &Path, dir: &Path, in_process: bool) {
+pub(crate) fn run_into(topo: &Path, dir: &Path, in_process: bool) {
     let mut args = vec![
         "run".to_string(),
         topo.display().to_string(),
@@ -42,7 +42,7 @@ fn run_into(topo: &Path, dir: &Path, in_process: bool) {
 }
 
 /// summary.json's `element_events` as (t, participant).
-fn events(dir: &Path) -> Vec<(f64, String)> {
+pub(crate) fn events(dir: &Path) -> Vec<(f64, String)> {
     let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
     summary["element_events"]
@@ -62,7 +62,7 @@ fn events(dir: &Path) -> Vec<(f64, String)> {
 
 /// Runs `topo` in both modes; asserts the same trajectory bytes and events, and rows on the
 /// grid of h = 0.03 only; returns the multi-process run's folder.
-fn both_modes(tmp: &Path, name: &str, topo: &Path) -> PathBuf {
+pub(crate) fn both_modes(tmp: &Path, name: &str, topo: &Path) -> PathBuf {
     let (a, b) = (
         tmp.join(format!("{name}-mp")),
         tmp.join(format!("{name}-ip")),

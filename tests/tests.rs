@@ -20,6 +20,8 @@ mod first_run;
 mod fmu;
 #[cfg(feature = "fmi")]
 mod fmu_events;
+#[cfg(feature = "fmi")]
+mod fmu_step_events;
 mod graphs;
 mod hostile;
 mod huge;

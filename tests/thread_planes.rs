@@ -35,6 +35,7 @@ struct Board {
     /// Adaptive runs: each member's last error report, and the decision they read.
     reports: Vec<f64>,
     next_events: Vec<(Option<f64>, Option<f64>)>,
+    step_events: Vec<bool>,
     decision: Option<Decision>,
 }
 
@@ -104,6 +105,14 @@ impl ControlPlane for Member {
         board.next_events[self.index] = (next, crossing);
     }
 
+    fn report_step_event(&self, step_event: bool) {
+        let mut board = self.control.0.0.lock().unwrap();
+        if board.step_events.len() <= self.index {
+            board.step_events.resize(self.index + 1, false);
+        }
+        board.step_events[self.index] = step_event;
+    }
+
     fn decision(&self) -> Decision {
         self.control
             .0
@@ -131,6 +140,13 @@ impl ControlHost for Control {
         let board = self.0.0.lock().unwrap();
         for (k, (n, c)) in next.iter_mut().zip(crossing.iter_mut()).enumerate() {
             (*n, *c) = board.next_events.get(k).copied().unwrap_or((None, None));
+        }
+    }
+
+    fn step_events(&self, out: &mut [bool]) {
+        let board = self.0.0.lock().unwrap();
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = board.step_events.get(k).copied().unwrap_or(false);
         }
     }
 

@@ -55,6 +55,22 @@ static Model *instantiate(const char *token) {
 /* A model with state events defines EVENT_INDICATORS (their count) and
  *   static void indicators(Model *, double *z);
  * the others have none. */
+/* A model with step events defines MODEL_STEP_EVENTS and
+ *   static int step_event(Model *);     1: completedIntegratorStep asks for event mode
+ * a model with nominals other than 1 defines MODEL_NOMINALS and
+ *   static void nominals(Model *, double *x, size_t n);
+ *   static int nominals_changed(Model *);   after an update: they changed since last asked
+ * the others have none. */
+#ifndef MODEL_STEP_EVENTS
+__attribute__((unused)) static int step_event(Model *m) { (void)m; return 0; }
+#endif
+#ifndef MODEL_NOMINALS
+__attribute__((unused)) static void nominals(Model *m, double *x, size_t n) {
+    (void)m;
+    for (size_t i = 0; i < n; i++) x[i] = 1.0;
+}
+__attribute__((unused)) static int nominals_changed(Model *m) { (void)m; return 0; }
+#endif
 #ifndef EVENT_INDICATORS
 #define EVENT_INDICATORS 0
 __attribute__((unused)) static void indicators(Model *m, double *z) { (void)m; (void)z; }
@@ -132,6 +148,7 @@ EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
     event_update(c, &changed, &defined, &next);
     memset(info, 0, sizeof *info);
     info->valuesOfContinuousStatesChanged = changed;
+    info->nominalsOfContinuousStatesChanged = nominals_changed(c);
     info->nextEventTimeDefined = defined;
     info->nextEventTime = next;
     return fmi2OK;
@@ -139,8 +156,8 @@ EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
 EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK; }
 EXPORT fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet,
                                               fmi2Boolean *enterEventMode, fmi2Boolean *terminate) {
-    (void)c; (void)noSet;
-    *enterEventMode = 0;
+    (void)noSet;
+    *enterEventMode = step_event(c);
     *terminate = 0;
     return fmi2OK;
 }
@@ -151,8 +168,7 @@ EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component c, double ind[], size_t n
     return fmi2OK;
 }
 EXPORT fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, double x[], size_t n) {
-    (void)c;
-    for (size_t i = 0; i < n; i++) x[i] = 1.0;
+    nominals(c, x, n);
     return fmi2OK;
 }
 #endif
@@ -236,7 +252,8 @@ EXPORT fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, bool *needUpdate, boo
                                            bool *nextTimeDefined, double *nextTime) {
     int changed, defined;
     event_update(c, &changed, &defined, nextTime);
-    *needUpdate = *terminate = *nominalsChanged = false;
+    *needUpdate = *terminate = false;
+    *nominalsChanged = nominals_changed(c);
     *valuesChanged = changed;
     *nextTimeDefined = defined;
     return fmi3OK;
@@ -245,8 +262,9 @@ EXPORT fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, bool *needUpdate, boo
 EXPORT fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { (void)c; return fmi3OK; }
 EXPORT fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, bool noSet, bool *enterEventMode,
                                               bool *terminate) {
-    (void)c; (void)noSet;
-    *enterEventMode = *terminate = false;
+    (void)noSet;
+    *enterEventMode = step_event(c);
+    *terminate = false;
     return fmi3OK;
 }
 EXPORT fmi3Status fmi3SetTime(fmi3Instance c, double t) { ((Model *)c)->time = t; return fmi3OK; }
@@ -256,8 +274,7 @@ EXPORT fmi3Status fmi3GetEventIndicators(fmi3Instance c, double ind[], size_t n)
     return fmi3OK;
 }
 EXPORT fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, double x[], size_t n) {
-    (void)c;
-    for (size_t i = 0; i < n; i++) x[i] = 1.0;
+    nominals(c, x, n);
     return fmi3OK;
 }
 EXPORT fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { (void)c; *n = EVENT_INDICATORS; return fmi3OK; }

@@ -9,6 +9,14 @@ Writes, into the directory given as the only argument (its build/ holds the comp
   timed3.fmu  FMI 3.0 Model Exchange, the same
   relay2.fmu  FMI 2.0 Model Exchange, Van der Pol with a relay (state events)
   relay3.fmu  FMI 3.0 Model Exchange, the same
+  hyst2.fmu   FMI 2.0 Model Exchange, Van der Pol with a hysteresis relay switched at step
+              events (completedIntegratorStep asks for event mode)
+  hyst3.fmu   FMI 3.0 Model Exchange, the same
+  nominal2.fmu FMI 2.0 Model Exchange, timed2's model with nominals 4, then 0.25 from t = 1.3
+  nominal3.fmu FMI 3.0 Model Exchange, the same
+Every FMI 2.0 Model Exchange description but hyst2's says completedIntegratorStepNotNeeded
+(their completedIntegratorStep never asks for an event); hyst3's says
+needsCompletedIntegratorStep (FMI 3.0's default is not needed).
 and the malformed FMUs of the bad-input tests (tests/fmu.rs):
   not-a-zip.fmu, no-model-description.fmu, fmi1.fmu (fmiVersion 1.0), no-binary.fmu,
   events.fmu (declares an event indicator), scheduled.fmu (FMI 3.0 ScheduledExecution only).
@@ -69,7 +77,7 @@ def lure2(identifier, guid):
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="Lure2" guid="{guid}"
     generationTool="cosync scripts/build-test-fmus.sh" numberOfEventIndicators="0">
-  <ModelExchange modelIdentifier="{identifier}"/>
+  <ModelExchange modelIdentifier="{identifier}" completedIntegratorStepNotNeeded="true"/>
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -117,7 +125,17 @@ def cs_attrs(kind):
     return ' canHandleVariableCommunicationStepSize="true"' if kind == "CoSimulation" else ""
 
 
-def description2(identifier, guid, kind="ModelExchange", version="2.0", indicators=0):
+def me2_attrs(kind, step_events):
+    """FMI 2.0's completedIntegratorStep is needed unless the description says otherwise."""
+    return ' completedIntegratorStepNotNeeded="true"' if kind == "ModelExchange" and not step_events else ""
+
+
+def me3_attrs(kind, step_events):
+    """FMI 3.0's is not needed unless the description says so."""
+    return ' needsCompletedIntegratorStep="true"' if kind == "ModelExchange" and step_events else ""
+
+
+def description2(identifier, guid, kind="ModelExchange", version="2.0", indicators=0, step_events=False, nominal=None):
     rows = []
     for vr, name, causality, variability, initial, start, der in VARIABLES:
         attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
@@ -128,11 +146,13 @@ def description2(identifier, guid, kind="ModelExchange", version="2.0", indicato
             real += f' start="{start}"'
         if der is not None:
             real += f' derivative="{der}"'
+        if nominal is not None and vr in (1, 2):
+            real += f' nominal="{nominal}"'
         rows.append(f"    <ScalarVariable {attrs}>{real}/></ScalarVariable>")
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="{version}" modelName="VanDerPol" guid="{guid}"
     generationTool="cosync scripts/build-test-fmus.sh" numberOfEventIndicators="{indicators}">
-  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}/>
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me2_attrs(kind, step_events)}/>
   <DefaultExperiment startTime="0" stopTime="20" stepSize="0.01"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -146,7 +166,7 @@ def description2(identifier, guid, kind="ModelExchange", version="2.0", indicato
 """
 
 
-def description3(identifier, token, kind="ModelExchange", indicators=0):
+def description3(identifier, token, kind="ModelExchange", indicators=0, step_events=False, nominal=None):
     rows = []
     variables = VARIABLES + ([(11, "z", "local", "continuous", "calculated", None, None)] if indicators else [])
     for vr, name, causality, variability, initial, start, der in variables:
@@ -157,13 +177,15 @@ def description3(identifier, token, kind="ModelExchange", indicators=0):
             attrs += f' start="{start}"'
         if der is not None:
             attrs += f' derivative="{der}"'
+        if nominal is not None and vr in (1, 2):
+            attrs += f' nominal="{nominal}"'
         rows.append(f"    <Float64 {attrs}/>")
     # FMI 3.0 requires the independent variable.
     rows.insert(0, '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>')
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="VanDerPol" instantiationToken="{token}"
     generationTool="cosync scripts/build-test-fmus.sh">
-  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}/>
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me3_attrs(kind, step_events)}/>
   <DefaultExperiment startTime="0" stopTime="20" stepSize="0.01"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -213,6 +235,26 @@ def main():
         "linux64",
     )
     write(f"{out}/relay3.fmu", description3("relay3", "{cosync-relay3-0001}", indicators=1), ("relay3", so("relay3")))
+    # Van der Pol with a hysteresis relay switched at step events (tests/fmus/vdp.c).
+    write(
+        f"{out}/hyst2.fmu",
+        description2("hyst2", "{cosync-hyst2-0001}", step_events=True),
+        ("hyst2", so("hyst2")),
+        "linux64",
+    )
+    write(f"{out}/hyst3.fmu", description3("hyst3", "{cosync-hyst3-0001}", step_events=True), ("hyst3", so("hyst3")))
+    # timed2's model with nominals 4, then 0.25 from its first time event (tests/fmus/vdp.c).
+    write(
+        f"{out}/nominal2.fmu",
+        description2("nominal2", "{cosync-nominal2-0001}", nominal="4.0"),
+        ("nominal2", so("nominal2")),
+        "linux64",
+    )
+    write(
+        f"{out}/nominal3.fmu",
+        description3("nominal3", "{cosync-nominal3-0001}", nominal="4.0"),
+        ("nominal3", so("nominal3")),
+    )
     write(f"{out}/lure2.fmu", lure2("lure2", "{cosync-lure2-0001}"), ("lure2", so("lure2")), "linux64")
     write(f"{out}/lure3.fmu", lure3("lure3", "{cosync-lure3-0001}"), ("lure3", so("lure3")))
     with open(f"{out}/not-a-zip.fmu", "w") as f:

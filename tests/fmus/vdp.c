@@ -15,6 +15,11 @@
  *               event that changes a continuous state).
  *   -DSTATE_EVENTS a relay r added to der(x2): r = +1 while x1 > 0, -1 otherwise, switched at
  *               state events (one event indicator, x1).
+ *   -DSTEP_EVENTS a hysteresis relay r added to der(x2), checked only at completed steps
+ *               (step events): completedIntegratorStep asks for event mode when r = +1 and
+ *               x1 < -0.25, or r = -1 and x1 > 0.25; the event update switches r.
+ *   -DNOMINALS  (with -DTIME_EVENTS) the nominals of x1 and x2 are 4 before the first time
+ *               event and 0.25 from it on, reported as nominalsOfContinuousStatesChanged.
  * Faults for cosync's bad-input tests, from the real parameters `fault` and `fault_time`: at
  * the first derivative evaluation with time >= fault_time, fault = 1 returns an error status,
  * 2 returns NaN derivatives, 3 dereferences a null pointer (segfault).
@@ -35,6 +40,8 @@ typedef struct {
      * STATE_EVENTS: the relay's value in `bias`. */
     int segment;
     double bias;
+    /* NOMINALS: whether the nominals last reported are the later ones (0.25). */
+    int nominal_state;
 } Model;
 
 #ifdef TIME_EVENTS
@@ -70,6 +77,38 @@ static void event_update(Model *m, int *values_changed, int *next_defined, doubl
 }
 #endif
 
+#ifdef STEP_EVENTS
+#define MODEL_EVENTS
+#define MODEL_STEP_EVENTS
+#define BAND 0.25
+/* The hysteresis relay: switched only in event mode, asked for at completed steps. */
+static void event_update(Model *m, int *values_changed, int *next_defined, double *next) {
+    double x1 = m->v[VR_X1];
+    if (x1 < -BAND) m->bias = -1.0;
+    else if (x1 > BAND) m->bias = 1.0;
+    else if (m->bias == 0.0) m->bias = x1 > 0.0 ? 1.0 : -1.0;
+    *values_changed = *next_defined = 0;
+    *next = 0.0;
+}
+static int step_event(Model *m) {
+    double x1 = m->v[VR_X1];
+    return (m->bias > 0.0 && x1 < -BAND) || (m->bias < 0.0 && x1 > BAND);
+}
+#endif
+
+#ifdef NOMINALS
+#define MODEL_NOMINALS
+static void nominals(Model *m, double *x, size_t n) {
+    for (size_t i = 0; i < n; i++) x[i] = m->segment > 0 ? 0.25 : 4.0;
+}
+/* Whether the nominals changed since they were last reported (called after each update). */
+static int nominals_changed(Model *m) {
+    int now = m->segment > 0, changed = now != m->nominal_state;
+    m->nominal_state = now;
+    return changed;
+}
+#endif
+
 static void reset(Model *m) {
     memset(m, 0, sizeof *m);
     m->v[VR_X1] = 2.0;
@@ -87,6 +126,9 @@ static void field(const Model *m, const double *x, double *dx) {
     dx[1] += m->bias;
 #endif
 #ifdef STATE_EVENTS
+    dx[1] += m->bias;
+#endif
+#ifdef STEP_EVENTS
     dx[1] += m->bias;
 #endif
 }

@@ -12,7 +12,7 @@
 use super::{At, DriveError, RecordDrain, Run, StageProbe, Stepped, failed, pids};
 use cosync_core::clock::{Attempt, Command, Wake};
 use cosync_core::record::{Layout, RecordSink};
-use cosync_core::reference::due;
+use cosync_core::reference::due_with_step;
 use cosync_core::schedule::Schedule;
 use cosync_core::step_control::{Attempted, Controller, earliest};
 use cosync_runtime::plane::{ControlHost, Take};
@@ -47,6 +47,7 @@ impl<C: ControlHost> Run<'_, C> {
         let mut parts = vec![0.0; n];
         let mut next_events = vec![None; n];
         let mut crossings = vec![None; n];
+        let mut step_events = vec![false; n];
         let mut interrupted = false;
         probe.loop_started(0, pids(&self.children));
         loop {
@@ -105,14 +106,6 @@ impl<C: ControlHost> Run<'_, C> {
                     accepted: d.accepted,
                 });
             }
-            if d.accepted {
-                // The participants decide the same from the same numbers (their report, d.t).
-                for (p, (&e, &c)) in next_events.iter().zip(&crossings).enumerate() {
-                    if let Some(te) = due(e, c, d.t) {
-                        sink.element_event(te, p);
-                    }
-                }
-            }
             self.control.decide(&d);
             let decide = attempt.decide();
             self.control.send(decide, Wake::Everyone, n as u32);
@@ -123,6 +116,18 @@ impl<C: ControlHost> Run<'_, C> {
                 t: d.t,
             };
             self.wait(self.opts.stage_timeout, at, decide.seq, &everyone)?;
+            if d.accepted {
+                // The participants decide the same from the same numbers (their report, d.t,
+                // and the step-event flag each reported with this decide's done).
+                self.control.step_events(&mut step_events);
+                for (p, ((&e, &c), &s)) in
+                    (next_events.iter().zip(&crossings).zip(&step_events)).enumerate()
+                {
+                    if let Some(te) = due_with_step(e, c, s, d.t) {
+                        sink.element_event(te, p);
+                    }
+                }
+            }
             probe.step_finished(attempt.step, pids(&self.children));
             record = d.record;
             attempt = attempt.next(d.t, d.h, d.final_evaluation);

@@ -71,6 +71,20 @@ pub trait Element {
     }
     /// The attempt [`Self::crossing`] last saw was accepted: its end is the next one's start.
     fn accepted(&mut self) {}
+    /// Step events: the accepted step ended at `t` with the committed state `x` (the
+    /// element's whole state); whether the element asks for event mode there (an FMU's
+    /// `completedIntegratorStep` answering enterEventMode). Called after every accepted step
+    /// of a run stepped attempt by attempt, before any event mode at `t`.
+    fn step_completed(&mut self, _t: f64, _x: &[f64]) -> Result<bool, EventError> {
+        Ok(false)
+    }
+    /// The nominal magnitude of each state (an FMU's nominals of its continuous states), the
+    /// scale of the absolute tolerance in an adaptive method's error norm; `None` when every
+    /// one is 1 (every model but an FMU that says otherwise). Read at the start and after
+    /// every event mode.
+    fn nominals(&self) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// Why an element's event handling failed.
@@ -87,6 +101,17 @@ pub enum EventError {
     /// The model asked to end the simulation at its event.
     #[error("{model}: the model asked to terminate the simulation at its event at t = {t}")]
     Terminate { model: String, t: f64 },
+    /// The model gave a state nominal that is not a positive finite number (it scales the
+    /// absolute tolerance, so it must be one).
+    #[error(
+        "{model}: the nominal of continuous state {state} is {value} after its event at t = {t}; expected a positive finite number"
+    )]
+    Nominal {
+        model: String,
+        state: usize,
+        value: f64,
+        t: f64,
+    },
 }
 
 /// What a node plant computes, paper eq. (System): `ẋ = f(t, x, u, d)`, `y = h(x)`, with
@@ -157,6 +182,14 @@ pub trait PlantModel {
     }
     /// [`Element::accepted`].
     fn accepted(&self) {}
+    /// [`Element::step_completed`], plant states.
+    fn step_completed(&self, _t: f64, _x: &[f64]) -> Result<bool, EventError> {
+        Ok(false)
+    }
+    /// [`Element::nominals`] of the plant states.
+    fn nominals(&self) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// Names `base` (q = 1) or `base1 … baseq`: the column names of a q-vector quantity.
@@ -427,6 +460,18 @@ impl<P: PlantModel> Element for PlantElement<P> {
 
     fn accepted(&mut self) {
         self.plant.accepted();
+    }
+
+    fn step_completed(&mut self, t: f64, x: &[f64]) -> Result<bool, EventError> {
+        let n = self.n(x);
+        self.plant.step_completed(t, &x[..n])
+    }
+
+    /// The plant's nominals, then 1 for every controller state.
+    fn nominals(&self) -> Option<Vec<f64>> {
+        let mut nominal = self.plant.nominals()?;
+        nominal.resize(nominal.len() + self.control_dim(), 1.0);
+        Some(nominal)
     }
 
     fn derivative(

@@ -134,6 +134,12 @@ impl Element for Switchable<'_> {
     fn accepted(&mut self) {
         self.get().accepted();
     }
+    fn step_completed(&mut self, t: f64, x: &[f64]) -> Result<bool, EventError> {
+        self.get().step_completed(t, x)
+    }
+    fn nominals(&self) -> Option<Vec<f64>> {
+        self.get_ref().nominals()
+    }
 }
 
 /// A participant's changes still to come, applied as the run reaches their steps.

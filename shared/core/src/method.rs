@@ -394,6 +394,9 @@ pub struct Workspace {
     rows: Vec<Row>,
     /// `b − b̂` of an embedded pair: the error estimate's row.
     error: Option<Row>,
+    /// Each state's nominal magnitude ([`crate::element::Element::nominals`]), which scales
+    /// the absolute tolerance; `None` when every one is 1.
+    nominal: Option<Vec<f64>>,
 }
 
 impl Workspace {
@@ -408,7 +411,14 @@ impl Workspace {
                 .map(Row::from)
                 .collect(),
             error: (tableau.embedded.as_ref()).map(|e| Row::difference(&tableau.b, &e.b_hat)),
+            nominal: None,
         }
+    }
+
+    /// The states' nominals from now on (`None`: all 1). A vector of another length than the
+    /// state's is not a valid answer and is taken as all 1.
+    pub fn set_nominals(&mut self, nominal: Option<Vec<f64>>) {
+        self.nominal = nominal.filter(|n| n.len() == self.x.len());
     }
 
     /// After the last stage of an adaptive method: the candidate `X + h Σ b_j K_j` into the
@@ -424,15 +434,24 @@ impl Workspace {
     }
 
     /// This participant's part of the squared error norm after [`Self::propose`]:
-    /// `Σ_i (e_i / (atol + rtol · max(|x_i|, |x̃_i|)))²` over its states, left to right from 0,
-    /// with `e_i = (h / den) · Σ_j (b_j − b̂_j)·den · K_j[i]`. 0 for a method without an
-    /// embedded pair.
+    /// `Σ_i (e_i / (atol·ν_i + rtol · max(|x_i|, |x̃_i|)))²` over its states, left to right
+    /// from 0, with `e_i = (h / den) · Σ_j (b_j − b̂_j)·den · K_j[i]` and `ν_i` the state's
+    /// nominal (1 unless the element gives nominals: then `atol·ν_i` is the product, and a
+    /// nominal of 1 gives `atol` exactly). 0 for a method without an embedded pair.
     pub fn error_part(&self, h: f64, rtol: f64, atol: f64) -> f64 {
         let Some(row) = &self.error else {
             return 0.0;
         };
         let c = h / row.den;
         let mut acc = 0.0;
+        if let Some(nominal) = &self.nominal {
+            for (i, ((x, xn), nu)) in self.x.iter().zip(&self.stage_x).zip(nominal).enumerate() {
+                let e = c * row.sum(&self.k, i);
+                let q = e / (atol * nu + rtol * x.abs().max(xn.abs()));
+                acc += q * q;
+            }
+            return acc;
+        }
         for (i, (x, xn)) in self.x.iter().zip(&self.stage_x).enumerate() {
             let e = c * row.sum(&self.k, i);
             let q = e / (atol + rtol * x.abs().max(xn.abs()));
@@ -484,6 +503,38 @@ pub fn step(method: Method, x: &mut [f64], h: f64, mut f: impl FnMut(&[f64], &mu
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Nominals scale atol state by state: all 1 is the norm without nominals bit for bit,
+    /// all 4 is atol·4 (a power of two: exact), and one state's nominal changes only its term.
+    #[test]
+    fn nominals_scale_the_absolute_tolerance_of_each_state() {
+        let mut ws = Workspace::new(Method::Dopri5, &[0.5, -2.0]);
+        for (s, k) in ws.k.iter_mut().enumerate() {
+            k[0] = 0.1 * (s as f64 + 1.0);
+            k[1] = -0.37 / (s as f64 + 1.0);
+        }
+        ws.propose(0.1);
+        let (rtol, atol) = (1e-6, 1e-6);
+        let plain = ws.error_part(0.1, rtol, atol);
+        assert!(plain > 0.0);
+        ws.set_nominals(Some(vec![1.0, 1.0]));
+        assert_eq!(ws.error_part(0.1, rtol, atol).to_bits(), plain.to_bits());
+        ws.set_nominals(Some(vec![4.0, 4.0]));
+        let four = ws.error_part(0.1, rtol, atol);
+        ws.set_nominals(None);
+        assert_eq!(
+            four.to_bits(),
+            ws.error_part(0.1, rtol, 4.0 * atol).to_bits()
+        );
+        assert!(four < plain);
+        // A larger nominal of state 0 alone: smaller than plain, larger than both at 4.
+        ws.set_nominals(Some(vec![4.0, 1.0]));
+        let one = ws.error_part(0.1, rtol, atol);
+        assert!(one < plain && one > four, "{four} < {one} < {plain}");
+        // A vector of the wrong length is not taken.
+        ws.set_nominals(Some(vec![4.0]));
+        assert_eq!(ws.error_part(0.1, rtol, atol).to_bits(), plain.to_bits());
+    }
 
     /// ẋ = A x with A = [0 1; -2 -0.3]: the global error of each method shrinks as h^p.
     #[test]

@@ -9,7 +9,7 @@ use crate::element::Element;
 use crate::method::{Method, Workspace};
 use crate::network::ParticipantConfig;
 use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
-pub use crate::reference_adaptive::{due, event};
+pub use crate::reference_adaptive::{after_accept, due, due_with_step, event};
 use crate::schedule;
 use std::sync::atomic::{AtomicBool, Ordering};
 

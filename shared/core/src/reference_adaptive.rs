@@ -26,6 +26,39 @@ use crate::step_control::{Attempted, Controller, Grid, StepControl, earliest, ev
 pub fn due(next: Option<f64>, crossing: Option<f64>, t: f64) -> Option<f64> {
     event_due(next, t).or(crossing.map(|_| t))
 }
+
+/// [`due`] with a step event: a participant whose element asked for event mode at the end
+/// `t` of the accepted step ([`Element::step_completed`]) goes through it at `t` when no time
+/// or state event is due (one event mode serves all three). The coordinator calls this with
+/// the flag the participant reported with its decide.
+pub fn due_with_step(
+    next: Option<f64>,
+    crossing: Option<f64>,
+    step_event: bool,
+    t: f64,
+) -> Option<f64> {
+    due(next, crossing, t).or(step_event.then_some(t))
+}
+
+/// What a participant does after an accepted attempt that ends at `t` (its workspace already
+/// holds the committed state): the element hears that the step completed, then goes through
+/// event mode when a time, state or step event is due. Returns whether the element asked for
+/// a step event and the time of the event mode it went through, if any. The in-process
+/// reference and the multi-process participant both call this.
+pub fn after_accept(
+    element: &mut dyn Element,
+    ws: &mut Workspace,
+    t: f64,
+    next: Option<f64>,
+    crossing: Option<f64>,
+) -> Result<(bool, Option<f64>), (f64, EventError)> {
+    let step_event = element.step_completed(t, &ws.x).map_err(|e| (t, e))?;
+    let te = due_with_step(next, crossing, step_event, t);
+    if let Some(te) = te {
+        event(element, ws, te).map_err(|e| (te, e))?;
+    }
+    Ok((step_event, te))
+}
 use std::sync::atomic::{AtomicBool, Ordering};
 
 impl RunParams {
@@ -61,6 +94,9 @@ pub(crate) fn run(
     let mut ws: Vec<Workspace> = (participants.iter())
         .map(|p| Workspace::new(method, &p.x0))
         .collect();
+    for (w, e) in ws.iter_mut().zip(&elements) {
+        w.set_nominals(e.nominals());
+    }
     let mut outs: Vec<Vec<f64>> = (layout.shapes.iter())
         .map(|s| vec![0.0; s.outputs.len()])
         .collect();
@@ -185,12 +221,14 @@ pub(crate) fn run(
         }
         if d.accepted {
             for p in 0..participants.len() {
-                if let Some(te) = due(next[p], crossing[p], d.t) {
-                    event(&mut *elements[p], &mut ws[p], te).map_err(|error| RunError::Event {
-                        participant: participants[p].name.clone(),
-                        t: te,
-                        error: Box::new(error),
-                    })?;
+                let (_, te) =
+                    after_accept(&mut *elements[p], &mut ws[p], d.t, next[p], crossing[p])
+                        .map_err(|(t, error)| RunError::Event {
+                            participant: participants[p].name.clone(),
+                            t,
+                            error: Box::new(error),
+                        })?;
+                if let Some(te) = te {
                     sink.element_event(te, p);
                 }
             }
@@ -209,5 +247,7 @@ pub(crate) fn run(
 pub fn event(element: &mut dyn Element, ws: &mut Workspace, t: f64) -> Result<(), EventError> {
     element.event(t, &mut ws.x)?;
     ws.stage_x.copy_from_slice(&ws.x);
+    // Event mode may change the nominals (FMI's nominalsOfContinuousStatesChanged).
+    ws.set_nominals(element.nominals());
     Ok(())
 }

@@ -131,6 +131,11 @@ pub struct ModelDescription {
     pub states: Vec<(usize, usize)>,
     /// Declared event indicators (2.0 `numberOfEventIndicators`, 3.0 `<EventIndicator>`).
     pub event_indicators: usize,
+    /// The Model Exchange interface needs `completedIntegratorStep` after every step, which
+    /// may ask for event mode (a step event): FMI 2.0 unless `<ModelExchange
+    /// completedIntegratorStepNotNeeded="true">`, FMI 3.0 when `needsCompletedIntegratorStep
+    /// ="true"` (each standard's default).
+    pub needs_completed_step: bool,
 }
 
 impl ModelDescription {
@@ -288,6 +293,13 @@ impl ModelDescription {
             })?;
             states.push((state, der));
         }
+        let flag = |c: roxmltree::Node<'_, '_>, name: &str| {
+            matches!(c.attribute(name), Some("true") | Some("1"))
+        };
+        let needs_completed_step = child("ModelExchange").is_some_and(|me| match version {
+            FmiVersion::V2 => !flag(me, "completedIntegratorStepNotNeeded"),
+            FmiVersion::V3 => flag(me, "needsCompletedIntegratorStep"),
+        });
         Ok(Self {
             version,
             model_name: root.attribute("modelName").unwrap_or("").to_string(),
@@ -298,6 +310,7 @@ impl ModelDescription {
             variables,
             states,
             event_indicators,
+            needs_completed_step,
         })
     }
 

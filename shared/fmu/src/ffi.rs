@@ -148,6 +148,8 @@ functions!(Fmi2Me {
     set_continuous_states: b"fmi2SetContinuousStates\0": fn(Fmi2Component, *const f64, usize) -> c_int;
     get_derivatives: b"fmi2GetDerivatives\0": fn(Fmi2Component, *mut f64, usize) -> c_int;
     get_continuous_states: b"fmi2GetContinuousStates\0": fn(Fmi2Component, *mut f64, usize) -> c_int;
+    completed_integrator_step: b"fmi2CompletedIntegratorStep\0": fn(Fmi2Component, c_int, *mut c_int, *mut c_int) -> c_int;
+    get_nominals: b"fmi2GetNominalsOfContinuousStates\0": fn(Fmi2Component, *mut f64, usize) -> c_int;
 });
 
 functions!(Fmi2Cs {
@@ -175,6 +177,8 @@ functions!(Fmi3Me {
     set_continuous_states: b"fmi3SetContinuousStates\0": fn(*mut c_void, *const f64, usize) -> c_int;
     get_derivatives: b"fmi3GetContinuousStateDerivatives\0": fn(*mut c_void, *mut f64, usize) -> c_int;
     get_continuous_states: b"fmi3GetContinuousStates\0": fn(*mut c_void, *mut f64, usize) -> c_int;
+    completed_integrator_step: b"fmi3CompletedIntegratorStep\0": fn(*mut c_void, bool, *mut bool, *mut bool) -> c_int;
+    get_nominals: b"fmi3GetNominalsOfContinuousStates\0": fn(*mut c_void, *mut f64, usize) -> c_int;
 });
 
 functions!(Fmi3Cs {
@@ -203,6 +207,8 @@ pub struct Discrete {
     pub next_event_time: Option<f64>,
     pub terminate: bool,
     pub values_changed: bool,
+    /// The nominals of the continuous states changed (then they are read again).
+    pub nominals_changed: bool,
 }
 
 /// An event iteration that does not settle within this many updates is an error: the FMU
@@ -221,6 +227,7 @@ unsafe fn iterate2(f: &Fmi2Me, c: Fmi2Component) -> Result<Discrete, (Function, 
         check(unsafe { (f.new_discrete_states)(c, &mut info) })
             .map_err(|s| ("fmi2NewDiscreteStates", s))?;
         d.values_changed |= info.values_changed != 0;
+        d.nominals_changed |= info.nominals_changed != 0;
         d.terminate |= info.terminate_simulation != 0;
         d.next_event_time = (info.next_event_time_defined != 0).then_some(info.next_event_time);
         if info.new_discrete_states_needed == 0 || d.terminate {
@@ -253,6 +260,7 @@ unsafe fn iterate3(f: &Fmi3Common, c: *mut c_void) -> Result<Discrete, (Function
         })
         .map_err(|s| ("fmi3UpdateDiscreteStates", s))?;
         d.values_changed |= values;
+        d.nominals_changed |= nominals;
         d.terminate |= terminate;
         d.next_event_time = defined.then_some(next);
         if !needed || d.terminate {
@@ -607,6 +615,57 @@ impl Instance {
                         .map_err(|s| ("fmi3GetContinuousStateDerivatives", s))
                 }
                 _ => Err(("fmiGetDerivatives", Status(3))),
+            }
+        }
+    }
+
+    /// Model Exchange, after an accepted step (its time and states set last):
+    /// `completedIntegratorStep` with noSetFMUStatePriorToCurrentPoint = true (cosync never
+    /// goes back before an accepted step). Returns (enterEventMode, terminateSimulation).
+    pub fn completed_integrator_step(&mut self) -> Result<(bool, bool), (Function, Status)> {
+        let c = self.component;
+        // SAFETY: the component is live and in continuous-time mode; the out-pointers point
+        // at locals.
+        unsafe {
+            match &self.api {
+                Api::V2 { me: Some(f), .. } => {
+                    let (mut enter, mut terminate) = (0, 0);
+                    check((f.completed_integrator_step)(
+                        c,
+                        1,
+                        &mut enter,
+                        &mut terminate,
+                    ))
+                    .map_err(|s| ("fmi2CompletedIntegratorStep", s))?;
+                    Ok((enter != 0, terminate != 0))
+                }
+                Api::V3 { me: Some(f), .. } => {
+                    let (mut enter, mut terminate) = (false, false);
+                    check((f.completed_integrator_step)(
+                        c,
+                        true,
+                        &mut enter,
+                        &mut terminate,
+                    ))
+                    .map_err(|s| ("fmi3CompletedIntegratorStep", s))?;
+                    Ok((enter, terminate))
+                }
+                _ => Err(("fmiCompletedIntegratorStep", Status(3))),
+            }
+        }
+    }
+
+    /// Model Exchange: the nominals of the continuous states into `x`.
+    pub fn get_nominals(&mut self, x: &mut [f64]) -> Result<(), (Function, Status)> {
+        let c = self.component;
+        // SAFETY: the component is live; `x` holds `x.len()` values.
+        unsafe {
+            match &self.api {
+                Api::V2 { me: Some(f), .. } => check((f.get_nominals)(c, x.as_mut_ptr(), x.len()))
+                    .map_err(|s| ("fmi2GetNominalsOfContinuousStates", s)),
+                Api::V3 { me: Some(f), .. } => check((f.get_nominals)(c, x.as_mut_ptr(), x.len()))
+                    .map_err(|s| ("fmi3GetNominalsOfContinuousStates", s)),
+                _ => Err(("fmiGetNominalsOfContinuousStates", Status(3))),
             }
         }
     }

@@ -78,6 +78,15 @@ pub enum FmuError {
     },
     #[error("{path}: {source}")]
     Load { path: String, source: LoadError },
+    #[error(
+        "{path}: the nominal of continuous state {state} (`{name}`) is {value} after initialization; expected a positive finite number"
+    )]
+    Nominal {
+        path: String,
+        state: usize,
+        name: String,
+        value: f64,
+    },
     #[error("{path}: {function} returned {status} {when}")]
     Call {
         path: String,
@@ -193,6 +202,18 @@ impl cosync_core::element::PlantModel for AnyPlant {
     fn accepted(&self) {
         if let Self::ModelExchange(p) = self {
             p.accepted();
+        }
+    }
+    fn step_completed(&self, t: f64, x: &[f64]) -> Result<bool, cosync_core::element::EventError> {
+        match self {
+            Self::ModelExchange(p) => p.step_completed(t, x),
+            Self::CoSimulation(_) => Ok(false),
+        }
+    }
+    fn nominals(&self) -> Option<Vec<f64>> {
+        match self {
+            Self::ModelExchange(p) => p.nominals(),
+            Self::CoSimulation(_) => None,
         }
     }
 }

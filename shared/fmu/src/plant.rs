@@ -360,8 +360,24 @@ pub struct FmuPlant {
     /// and at the last attempt's end.
     z_start: RefCell<Option<Vec<f64>>>,
     z_end: RefCell<Vec<f64>>,
+    /// The FMU needs `completedIntegratorStep` after every accepted step (and events are not
+    /// ignored): it may ask for a step event there.
+    step_events: bool,
+    /// The nominals of the continuous states, read at initialization and after every event
+    /// that says they changed; `None` while all are 1.
+    nominals: RefCell<Option<Vec<f64>>>,
     /// The archive's path, for messages.
     path: String,
+}
+
+/// `nominal` unless every value is 1 (the norm without nominals, bit for bit), or the index
+/// and value of the first that is not a positive finite number.
+fn nominals_of(nominal: Vec<f64>) -> Result<Option<Vec<f64>>, (usize, f64)> {
+    if let Some((i, &v)) = (nominal.iter().enumerate()).find(|(_, v)| !(v.is_finite() && **v > 0.0))
+    {
+        return Err((i, v));
+    }
+    Ok(nominal.iter().any(|&v| v != 1.0).then_some(nominal))
 }
 
 impl FmuPlant {
@@ -400,6 +416,19 @@ impl FmuPlant {
         instance
             .get_states(&mut initial)
             .map_err(call("reading the initial states"))?;
+        let mut nominal = vec![1.0; initial.len()];
+        if !nominal.is_empty() {
+            instance
+                .get_nominals(&mut nominal)
+                .map_err(call("reading the nominals of the continuous states"))?;
+        }
+        let nominals = nominals_of(nominal).map_err(|(state, value)| FmuError::Nominal {
+            path: path.clone(),
+            state: state + 1,
+            name: found.state_names[state].clone(),
+            value,
+        })?;
+        let step_events = found.description.needs_completed_step && !params.ignore_events;
         drop(dir);
         let separate = found.disturbance_vr.is_some();
         let mut input = found.input_vr;
@@ -414,7 +443,9 @@ impl FmuPlant {
             separate,
             t: RefCell::new(t0),
             fault: Rc::new(RefCell::new(None)),
-            has_events: next_event.is_some() || indicators > 0,
+            has_events: next_event.is_some() || indicators > 0 || step_events,
+            step_events,
+            nominals: RefCell::new(nominals),
             z_start: RefCell::new(None),
             z_end: RefCell::new(vec![0.0; indicators]),
             next_event: RefCell::new(next_event),
@@ -471,6 +502,17 @@ impl PlantModel for FmuPlant {
         if d.values_changed {
             inst.get_states(x).map_err(failed)?;
         }
+        if d.nominals_changed && !x.is_empty() {
+            let mut nominal = vec![1.0; x.len()];
+            inst.get_nominals(&mut nominal).map_err(failed)?;
+            *self.nominals.borrow_mut() =
+                nominals_of(nominal).map_err(|(state, value)| EventError::Nominal {
+                    model: self.path.clone(),
+                    state: state + 1,
+                    value,
+                    t,
+                })?;
+        }
         *self.next_event.borrow_mut() = d.next_event_time.filter(|e| e.is_finite());
         // The indicators after the event are the next step's start.
         let mut z = self.z_end.borrow_mut();
@@ -526,6 +568,34 @@ impl PlantModel for FmuPlant {
         if !z1.is_empty() {
             *self.z_start.borrow_mut() = Some(z1.clone());
         }
+    }
+
+    /// `completedIntegratorStep` at the accepted step's end `(t, x)` when the FMU needs it:
+    /// its enterEventMode is a step event at `t`.
+    fn step_completed(&self, t: f64, x: &[f64]) -> Result<bool, EventError> {
+        if !self.step_events {
+            return Ok(false);
+        }
+        *self.t.borrow_mut() = t;
+        let mut inst = self.instance.borrow_mut();
+        let failed = |(function, status): (&'static str, Status)| EventError::Call {
+            model: self.path.clone(),
+            function,
+            status: status.to_string(),
+        };
+        inst.set_time_and_states(t, x).map_err(failed)?;
+        let (enter, terminate) = inst.completed_integrator_step().map_err(failed)?;
+        if terminate {
+            return Err(EventError::Terminate {
+                model: self.path.clone(),
+                t,
+            });
+        }
+        Ok(enter)
+    }
+
+    fn nominals(&self) -> Option<Vec<f64>> {
+        self.nominals.borrow().clone()
     }
 
     fn state_names(&self) -> Vec<String> {

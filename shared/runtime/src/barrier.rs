@@ -84,6 +84,10 @@ struct Slot {
     /// Beside it: the f64 bits of the participant's state-event estimate over the attempt
     /// (an event indicator changed sign), 0 when none.
     crossing: AtomicU64,
+    /// A run stepped attempt by attempt: 1 when the participant's element asked for event
+    /// mode at the end of the step just accepted (a step event), written before it reports
+    /// the decide command done; 0 otherwise.
+    step_event: AtomicU32,
 }
 
 // The byte layout of docs/protocol.md §4, which an agent in another language hard-codes
@@ -110,6 +114,7 @@ const _: () = {
     assert!(offset_of!(Slot, report) == 16);
     assert!(offset_of!(Slot, next_event) == 24);
     assert!(offset_of!(Slot, crossing) == 32);
+    assert!(offset_of!(Slot, step_event) == 40);
     assert!(size_of::<Word>() == 64);
     assert!(MAX_GROUPS == 16);
     assert!(size_of::<Header>() == 1152);
@@ -485,6 +490,10 @@ impl ControlPlane for BarrierClient {
         (slot.crossing).store(crossing.map_or(0, f64::to_bits), Ordering::Relaxed);
     }
 
+    fn report_step_event(&self, step_event: bool) {
+        (self.seg.slot(self.index).step_event).store(u32::from(step_event), Ordering::Relaxed);
+    }
+
     fn decision(&self) -> Decision {
         let line = &self.seg.header().remaining;
         let flags = line.decision_flags.load(Ordering::Relaxed);
@@ -594,6 +603,12 @@ impl ControlHost for BarrierHost {
             let slot = self.seg.slot(i);
             *n = read(slot.next_event.load(Ordering::Acquire));
             *c = read(slot.crossing.load(Ordering::Acquire));
+        }
+    }
+
+    fn step_events(&self, out: &mut [bool]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.seg.slot(i).step_event.load(Ordering::Acquire) != 0;
         }
     }
 

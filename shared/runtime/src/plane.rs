@@ -50,6 +50,11 @@ pub trait ControlPlane {
     /// state-event estimate over the attempt (none for most), reported with [`Self::report`].
     fn report_event(&self, next: Option<f64>, crossing: Option<f64>);
 
+    /// Runs stepped attempt by attempt: whether this participant's element asked for event
+    /// mode at the end of the step the last decide accepted (a step event), reported with
+    /// that decide's done.
+    fn report_step_event(&self, step_event: bool);
+
     /// Adaptive runs: the coordinator's decision, after a decide command woke this
     /// participant.
     fn decision(&self) -> cosync_core::step_control::Decision;
@@ -83,6 +88,10 @@ pub trait ControlHost {
     /// Every participant's next event time and state-event estimate reported with its last
     /// error report, by index.
     fn next_events(&self, next: &mut [Option<f64>], crossing: &mut [Option<f64>]);
+
+    /// Every participant's step-event flag reported with the last decide, by index (read
+    /// after everyone completed it).
+    fn step_events(&self, out: &mut [bool]);
 
     /// Tells every participant to leave at its next wake.
     fn stop_all(&self);

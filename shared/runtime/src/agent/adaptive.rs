@@ -16,8 +16,8 @@ use cosync_core::clock::{Attempt, Stage, Wake};
 use cosync_core::element::Element;
 use cosync_core::method::Workspace;
 use cosync_core::record::step_time;
+use cosync_core::reference::after_accept;
 use cosync_core::reference::check_finite;
-use cosync_core::reference::{due, event};
 use cosync_core::step_control::{Controller, Grid, StepControl};
 
 impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
@@ -58,6 +58,7 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
         let n_sig = self.hello.signals.len();
         let last_stage = method.stages();
         let mut ws = Workspace::new(method, &self.hello.x0);
+        ws.set_nominals(element.nominals());
         let mut outs = vec![0.0; n_out];
         let mut sigs = vec![0.0; n_sig];
         let port_off: Vec<usize> = (self.inputs.iter())
@@ -167,18 +168,23 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                 return Ok(());
             }
             let d = self.control.decision();
+            // Whether the element asked for event mode at the accepted step's end: reported
+            // with this decide's done, so the coordinator records the event as the in-process
+            // reference does.
+            let mut step_event = false;
             if d.accepted {
                 ws.accept();
                 element.accepted();
-                if let Some(te) = due(reported, crossed, d.t) {
-                    event(element, &mut ws, te).map_err(|error| AgentError::Event {
-                        t: te,
+                (step_event, _) = after_accept(element, &mut ws, d.t, reported, crossed).map_err(
+                    |(t, error)| AgentError::Event {
+                        t,
                         error: Box::new(error),
-                    })?;
-                }
+                    },
+                )?;
             } else {
                 ws.reject();
             }
+            self.control.report_step_event(step_event);
             record = d.record;
             attempt = attempt.next(d.t, d.h, d.final_evaluation);
             if plan.level == 0 {
