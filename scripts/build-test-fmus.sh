@@ -36,6 +36,8 @@ build hyst3 "{cosync-hyst3-0001}" -DFMI3 -DSTEP_EVENTS
 # timed2's model with nominals other than 1 (4, then 0.25 from the first time event).
 build nominal2 "{cosync-nominal2-0001}" -DTIME_EVENTS -DNOMINALS
 build nominal3 "{cosync-nominal3-0001}" -DFMI3 -DTIME_EVENTS -DNOMINALS
+# A nominal of 0 (bad input).
+build badnominal2 "{cosync-badnominal2-0001}" -DBAD_NOMINAL
 # Hostile variants of vdp2 (tests/hostile.rs): a load that hangs, an instantiation that crashes.
 build vdp2hang "{cosync-vdp2-0001}" -DHANG_ON_LOAD
 build vdp2segv "{cosync-vdp2-0001}" -DSEGV_IN_INSTANTIATE

@@ -69,6 +69,21 @@ fn fmu_step_events_switch_at_the_completed_step_in_both_modes() {
         rk4_events = found;
     }
     assert_eq!(last_y[0], last_y[1], "FMI 2.0 and 3.0 builds of one model");
+    // `check` says which FMUs may ask for step events (read from modelDescription.xml).
+    for (fmu, says) in [
+        ("hyst2.fmu", true),
+        ("hyst3.fmu", true),
+        ("timed2.fmu", false),
+    ] {
+        let topo = timed(tmp.path(), "check", fmu, "", "");
+        // Exit 1: no result of the paper applies to one uncoupled node; the FMU line is there.
+        let out = crate::util::run(&["check", &topo.display().to_string()]).stdout();
+        assert_eq!(
+            out.contains("step events (needs completedIntegratorStep)"),
+            says,
+            "{fmu}: {out}"
+        );
+    }
 
     // dopri5: the events are at ends of accepted steps (not on the grid), as many as rk4's,
     // each within one h = 0.03 of rk4's (both detect the same band crossing).
@@ -261,6 +276,35 @@ fn needs_python_fmpy_agrees_with_the_step_event_runs() {
         assert!(
             worst < 1e-6,
             "{fmu}: cosync vs FMPy: largest |Δy| {worst:e}"
+        );
+    }
+}
+
+/// A nominal that is not a positive number cannot scale a tolerance: the FMU is refused with
+/// exit code 2 in both modes, naming the FMU, the state and the value.
+#[test]
+fn fmu_a_nominal_of_zero_is_refused_with_exit_code_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let extra = "method = \"dopri5\"";
+    let topo = timed(tmp.path(), "bad", "badnominal2.fmu", extra, "");
+    for in_process in [false, true] {
+        let out = tmp.path().join(format!("bad-{in_process}"));
+        let mut args = vec![
+            "run".to_string(),
+            topo.display().to_string(),
+            "-q".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        if in_process {
+            args.push("--in-process".into());
+        }
+        let ran = crate::util::run(&args);
+        let err = ran.stderr();
+        assert_eq!(ran.code(), Some(2), "{err}");
+        assert!(
+            err.contains("badnominal2.fmu: the nominal of continuous state 2 (`x2`) is 0"),
+            "{err}"
         );
     }
 }

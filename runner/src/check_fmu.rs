@@ -52,7 +52,7 @@ fn names(md: &cosync_fmu::ModelDescription, causality: &str) -> String {
 pub fn describe(found: &Inspection, path: &str) -> String {
     let md = &found.description;
     format!(
-        "FMU {path}: model `{}`, FMI {}, kinds {}; binary {} present; {} state(s) {}; inputs {}; outputs {}; parameters {}; {} event indicator(s)",
+        "FMU {path}: model `{}`, FMI {}, kinds {}; binary {} present; {} state(s) {}; inputs {}; outputs {}; parameters {}; {} event indicator(s){}",
         md.model_name,
         md.version,
         md.kinds().join(", "),
@@ -63,6 +63,11 @@ pub fn describe(found: &Inspection, path: &str) -> String {
         names(md, "output"),
         names(md, "parameter"),
         md.event_indicators,
+        if md.needs_completed_step {
+            "; step events (needs completedIntegratorStep)"
+        } else {
+            ""
+        },
     )
 }
 

@@ -14,6 +14,7 @@ Writes, into the directory given as the only argument (its build/ holds the comp
   hyst3.fmu   FMI 3.0 Model Exchange, the same
   nominal2.fmu FMI 2.0 Model Exchange, timed2's model with nominals 4, then 0.25 from t = 1.3
   nominal3.fmu FMI 3.0 Model Exchange, the same
+  badnominal2.fmu FMI 2.0 Model Exchange, vdp2's model with a nominal of 0 for x2 (bad input)
 Every FMI 2.0 Model Exchange description but hyst2's says completedIntegratorStepNotNeeded
 (their completedIntegratorStep never asks for an event); hyst3's says
 needsCompletedIntegratorStep (FMI 3.0's default is not needed).
@@ -254,6 +255,12 @@ def main():
         f"{out}/nominal3.fmu",
         description3("nominal3", "{cosync-nominal3-0001}", nominal="4.0"),
         ("nominal3", so("nominal3")),
+    )
+    write(
+        f"{out}/badnominal2.fmu",
+        description2("badnominal2", "{cosync-badnominal2-0001}"),
+        ("badnominal2", so("badnominal2")),
+        "linux64",
     )
     write(f"{out}/lure2.fmu", lure2("lure2", "{cosync-lure2-0001}"), ("lure2", so("lure2")), "linux64")
     write(f"{out}/lure3.fmu", lure3("lure3", "{cosync-lure3-0001}"), ("lure3", so("lure3")))

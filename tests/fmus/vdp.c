@@ -18,6 +18,7 @@
  *   -DSTEP_EVENTS a hysteresis relay r added to der(x2), checked only at completed steps
  *               (step events): completedIntegratorStep asks for event mode when r = +1 and
  *               x1 < -0.25, or r = -1 and x1 > 0.25; the event update switches r.
+ *   -DBAD_NOMINAL the nominal of x2 is 0 (cosync's bad-input tests).
  *   -DNOMINALS  (with -DTIME_EVENTS) the nominals of x1 and x2 are 4 before the first time
  *               event and 0.25 from it on, reported as nominalsOfContinuousStatesChanged.
  * Faults for cosync's bad-input tests, from the real parameters `fault` and `fault_time`: at
@@ -107,6 +108,16 @@ static int nominals_changed(Model *m) {
     m->nominal_state = now;
     return changed;
 }
+#endif
+
+#ifdef BAD_NOMINAL
+#define MODEL_NOMINALS
+/* A nominal of 0 for x2: not a scale, refused by cosync. */
+static void nominals(Model *m, double *x, size_t n) {
+    (void)m;
+    for (size_t i = 0; i < n; i++) x[i] = i == 1 ? 0.0 : 1.0;
+}
+static int nominals_changed(Model *m) { (void)m; return 0; }
 #endif
 
 static void reset(Model *m) {
