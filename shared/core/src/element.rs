@@ -41,8 +41,9 @@ pub trait Element {
     fn sigma(&self) -> Option<f64> {
         None
     }
-    /// Whether the element has discrete events (an FMU plant with time or state events): a
-    /// run with one steps attempt by attempt (docs/methods.md, "Events"), whatever its method.
+    /// Whether the element has discrete events (an FMU plant with time, state or step
+    /// events): a run with one steps attempt by attempt (docs/methods.md, "Events"), whatever
+    /// its method.
     fn has_events(&self) -> bool {
         false
     }

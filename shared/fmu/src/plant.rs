@@ -352,7 +352,8 @@ pub struct FmuPlant {
     /// The time of the last stage set, for [`PlantModel::output`] (which has no `t`).
     t: RefCell<f64>,
     fault: Rc<RefCell<Option<StageFault>>>,
-    /// The FMU defined a time event after initialization (and events are not ignored).
+    /// The FMU defined a time event after initialization, declares event indicators or needs
+    /// completedIntegratorStep (and events are not ignored).
     has_events: bool,
     /// Its next time event, from initialization or the last event update.
     next_event: RefCell<Option<f64>>,
