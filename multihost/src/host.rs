@@ -885,6 +885,7 @@ impl Local {
             outputs: Vec::new(),
             records: Vec::new(),
             reports: Vec::new(),
+            step_events: Vec::new(),
         });
         let plans: Vec<Plan> = starts.iter().map(|st| st.plan.clone()).collect();
         let mut buf = Vec::new();
@@ -965,6 +966,11 @@ impl Local {
                 } else {
                     Vec::new()
                 },
+                step_events: if op == Op::Decide {
+                    self.step_events()
+                } else {
+                    Vec::new()
+                },
             });
             if op == Op::Exit {
                 return Ok(true);
@@ -987,6 +993,18 @@ impl Local {
                 let i = c.index;
                 Report::new(i as u32, parts[i], next[i], crossing[i])
             })
+            .collect()
+    }
+
+    /// The run indices of this host's participants that reported a step event with the
+    /// decide just done, in run-index order.
+    fn step_events(&self) -> Vec<u32> {
+        let slots = self.configs.iter().map(|c| c.index + 1).max().unwrap_or(0);
+        let mut flags = vec![false; slots];
+        self.barrier.step_events(&mut flags);
+        (self.configs.iter())
+            .filter(|c| flags[c.index])
+            .map(|c| c.index as u32)
             .collect()
     }
 

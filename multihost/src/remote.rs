@@ -226,6 +226,11 @@ pub enum Up {
         records: Vec<Sample>,
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         reports: Vec<Report>,
+        /// With a decide command: the run indices of the participants whose element asked
+        /// for event mode at the accepted step's end (a step event), which the relay writes
+        /// into their slots so the coordinator records the events a one-host run records.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        step_events: Vec<u32>,
     },
     Failed {
         message: String,
@@ -460,6 +465,7 @@ mod tests {
             outputs: Vec::new(),
             records: Vec::new(),
             reports: Vec::new(),
+            step_events: Vec::new(),
         };
         assert_eq!(
             String::from_utf8(encode(&done)).unwrap(),

@@ -145,14 +145,15 @@ impl Relay<'_> {
             ),
             op => format!("{op:?}"),
         };
-        let (outputs, records, got) = loop {
+        let (outputs, records, got, step_events) = loop {
             match self.next(None, &what)? {
                 Up::Done {
                     seq,
                     outputs,
                     records,
                     reports,
-                } if seq == cmd.seq => break (outputs, records, reports),
+                    step_events,
+                } if seq == cmd.seq => break (outputs, records, reports, step_events),
                 Up::Failed { message } => {
                     return Err(RelayError::FailedAt {
                         host: self.host(),
@@ -202,6 +203,12 @@ impl Relay<'_> {
             {
                 self.barriers[k].report(r.part());
                 self.barriers[k].report_event(r.next_event(), r.crossing());
+            }
+        }
+        if cmd.op == Op::Decide {
+            // Every member's flag, false included: a slot keeps the last decide's otherwise.
+            for (k, c) in self.configs.iter().enumerate() {
+                self.barriers[k].report_step_event(step_events.contains(&(c.index as u32)));
             }
         }
         if cmd.op != Op::Exit {
