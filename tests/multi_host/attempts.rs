@@ -164,7 +164,8 @@ fn needs_root_adaptive_runs_split_across_two_hosts_take_the_one_host_steps() {
 /// Two FMU plants coupled by an integrator edge: node 1 the time-event FMU (switches at
 /// t = 1.3 and 2.7) on b, node 2 the state-event FMU (x1 crossing 0) and the edge here. The
 /// step ends at the earliest event of either host (the min-reduction over everyone), with
-/// RK4 and with dopri5.
+/// RK4 and with dopri5. Then the step-event FMU (a hysteresis relay switched when
+/// `completedIntegratorStep` asks) on b: its flags travel up with the decide's answer.
 #[cfg(feature = "fmi")]
 #[test]
 #[ignore = "needs root: network namespaces (CI's second pass)"]
@@ -176,7 +177,14 @@ fn needs_root_an_fmu_plant_with_events_on_another_host_gives_the_one_host_bytes(
     let refused = {
         let ns = Netns::new("fr");
         let daemon = Daemon::start(&ns, "b", &key, &[]);
-        let topo = fmu_pair(dir.path(), "refused", fmus, &daemon.endpoint, "");
+        let topo = fmu_pair(
+            dir.path(),
+            "refused",
+            fmus,
+            &daemon.endpoint,
+            "timed2.fmu",
+            "",
+        );
         let out = dir.path().join("refused");
         let r = run(&["run", arg(&topo), "-q", "--out", arg(&out)]);
         assert_ne!(r.code(), Some(0));
@@ -185,11 +193,17 @@ fn needs_root_an_fmu_plant_with_events_on_another_host_gives_the_one_host_bytes(
     assert!(refused.contains("is not allowed on host b"), "{refused}");
     let ns = Netns::new("fe");
     let daemon = Daemon::start(&ns, "b", &key, &["--allow", "fmu-agent"]);
-    for (name, extra) in [
-        ("rk4", ""),
-        ("dopri5", "method = \"dopri5\"\nrtol = 1e-8\natol = 1e-8\n"),
+    for (name, remote, extra) in [
+        ("rk4", "timed2.fmu", ""),
+        (
+            "dopri5",
+            "timed2.fmu",
+            "method = \"dopri5\"\nrtol = 1e-8\natol = 1e-8\n",
+        ),
+        // Step events: only the FMU knows, at the decide, that it asks for event mode.
+        ("rk4-step-events", "hyst2.fmu", ""),
     ] {
-        let topo = fmu_pair(dir.path(), name, fmus, &daemon.endpoint, extra);
+        let topo = fmu_pair(dir.path(), name, fmus, &daemon.endpoint, remote, extra);
         let three = three_ways(dir.path(), name, &topo, &[]);
         let events = |d: &Path| read_summary(d)["element_events"].clone();
         let split = events(&three.split);
@@ -206,8 +220,13 @@ fn needs_root_an_fmu_plant_with_events_on_another_host_gives_the_one_host_bytes(
                 .map(|e| e["t"].as_f64().unwrap())
                 .collect()
         };
-        // b's time events cut the steps here; the local state event is located there too.
-        assert_eq!(at("node1"), [1.3, 2.7], "{name}: {split}");
+        if remote == "timed2.fmu" {
+            // b's time events cut the steps here; the local state event is located there too.
+            assert_eq!(at("node1"), [1.3, 2.7], "{name}: {split}");
+        } else {
+            // b's step events reach the coordinator's element_events as one host's do.
+            assert!(!at("node1").is_empty(), "{name}: no step event: {split}");
+        }
         assert!(!at("node2").is_empty(), "{name}: no state event: {split}");
         if name == "dopri5" {
             assert_same_bytes(
@@ -225,9 +244,16 @@ fn needs_root_an_fmu_plant_with_events_on_another_host_gives_the_one_host_bytes(
     }
 }
 
-/// The two-FMU network of the test above, `extra` lines in `[simulation]`.
+/// The two-FMU network of the test above, `remote` on b, `extra` lines in `[simulation]`.
 #[cfg(feature = "fmi")]
-fn fmu_pair(dir: &Path, name: &str, fmus: &Path, endpoint: &str, extra: &str) -> PathBuf {
+fn fmu_pair(
+    dir: &Path,
+    name: &str,
+    fmus: &Path,
+    endpoint: &str,
+    remote: &str,
+    extra: &str,
+) -> PathBuf {
     let path = dir.join(format!("{name}.toml"));
     let plant = |fmu: &str| {
         format!(
@@ -239,7 +265,7 @@ fn fmu_pair(dir: &Path, name: &str, fmus: &Path, endpoint: &str, extra: &str) ->
         &path,
         format!(
             "[simulation]\nh = 0.03\nt_end = 3.99\nrecord_every = 1\n{extra}\n[graph]\nnodes = 2\nedges = [{{ from = 2, to = 1 }}]\n[edge_defaults]\ndynamics = {{ model = \"integrator\", eta0 = [0.0] }}\n[[node]]\nid = 1\nhost = \"b\"\n{}\n[[node]]\nid = 2\n{}\n[hosts]\nb = {{ connect = \"{endpoint}\", key_file = \"b.key\" }}\n",
-            plant("timed2.fmu"),
+            plant(remote),
             plant("relay2.fmu"),
         ),
     )
