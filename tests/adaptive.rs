@@ -12,7 +12,7 @@ const ADAPTIVE: [&str; 2] = ["bs32", "dopri5"];
 
 /// fig2-left to t = 2 with a first step of 0.1 and tight tolerances: the first steps are
 /// too large and are rejected.
-fn tight(method: &str) -> Vec<String> {
+pub(crate) fn tight(method: &str) -> Vec<String> {
     [
         "--steps",
         "20",

@@ -7,20 +7,21 @@ use std::path::{Path, PathBuf};
 
 use crate::util::{arg, assert_same_bytes, read_summary, run, run_ok, topology};
 
-/// fig2-left with `dopri5` at tight tolerances, first step 0.1 and rows every 0.5: the first
-/// step and some later ones (before and after t = 1) are rejected.
-const DOPRI5: [&str; 10] = [
-    "--set",
-    "simulation.h=0.1",
-    "--set",
-    "simulation.record_every=5",
-    "--set",
-    "simulation.method=dopri5",
-    "--set",
-    "simulation.rtol=1e-8",
-    "--set",
-    "simulation.atol=1e-8",
-];
+/// `dopri5` at tolerances of 1e-8 after the arguments `before`: from fig2-left's first step
+/// of 0.1 (`simulation.h=0.1`) the first step and some later ones (before and after t = 1)
+/// are rejected.
+fn dopri5(before: &[&'static str]) -> Vec<&'static str> {
+    let mut a = before.to_vec();
+    a.extend([
+        "--set",
+        "simulation.method=dopri5",
+        "--set",
+        "simulation.rtol=1e-8",
+        "--set",
+        "simulation.atol=1e-8",
+    ]);
+    a
+}
 
 fn go(file: &Path, out: &Path, extra: &[&str], in_process: bool) {
     let mut args: Vec<&str> = vec!["run", arg(file), "-q", "--out", arg(out)];
@@ -75,7 +76,13 @@ fn dopri5_resumed_from_a_checkpoint_is_the_uninterrupted_run_in_both_modes() {
     let p = |s: &str| d.path().join(s);
     let left = topology("fig2-left");
     let steps = |n: &'static str| {
-        let mut a = DOPRI5.to_vec();
+        // Rows every 0.5.
+        let mut a = dopri5(&[
+            "--set",
+            "simulation.h=0.1",
+            "--set",
+            "simulation.record_every=5",
+        ]);
         a.extend(["--steps", n]);
         a
     };
@@ -171,16 +178,7 @@ fn dopri5_with_events_ends_a_step_at_each_and_both_modes_agree() {
     let d = tempfile::tempdir().unwrap();
     let p = |s: &str| d.path().join(s);
     let file = with_events(d.path());
-    let set = [
-        "--steps",
-        "200",
-        "--set",
-        "simulation.method=dopri5",
-        "--set",
-        "simulation.rtol=1e-8",
-        "--set",
-        "simulation.atol=1e-8",
-    ];
+    let set = dopri5(&["--steps", "200"]);
     go(&file, &p("ip"), &set, true);
     go(&file, &p("mp"), &set, false);
     for f in ["trajectory.csv", "steps.csv"] {

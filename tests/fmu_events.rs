@@ -26,8 +26,8 @@ pub(crate) fn timed(dir: &Path, name: &str, fmu: &str, extra: &str, plant: &str)
     path
 }
 
-/// Runs `topo` into `dir` in `mode` (`--in-process` or multi-process).
-pub(crate) fn run_into(topo: &Path, dir: &Path, in_process: bool) {
+/// The arguments that run `topo` into `dir`, `--in-process` or multi-process.
+pub(crate) fn run_args(topo: &Path, dir: &Path, in_process: bool) -> Vec<String> {
     let mut args = vec![
         "run".to_string(),
         topo.display().to_string(),
@@ -38,7 +38,63 @@ pub(crate) fn run_into(topo: &Path, dir: &Path, in_process: bool) {
     if in_process {
         args.push("--in-process".into());
     }
-    run_ok(&args);
+    args
+}
+
+/// Runs `topo` into `dir`, `--in-process` or multi-process.
+pub(crate) fn run_into(topo: &Path, dir: &Path, in_process: bool) {
+    run_ok(&run_args(topo, dir, in_process));
+}
+
+/// The last row's `node1.y` of the run in `dir`.
+pub(crate) fn last_y(dir: &Path) -> f64 {
+    let (header, rows) = crate::util::read_csv(dir);
+    let y = header.iter().position(|c| c == "node1.y").unwrap();
+    rows.last().unwrap()[y]
+}
+
+/// Runs `fmu` open-loop with `events = "ignore"` (in-process); asserts that it has no
+/// events and returns its last y.
+pub(crate) fn ignored_last_y(tmp: &Path, fmu: &str) -> f64 {
+    let topo = timed(tmp, "ignored", fmu, "", ", events = \"ignore\"");
+    let dir = tmp.join("ignored");
+    run_into(&topo, &dir, true);
+    assert!(events(&dir).is_empty(), "{fmu}: events although ignored");
+    last_y(&dir)
+}
+
+/// FMPy's (t, y) rows of `fmu` in the CSV `text` tests/fmus/fmpy_check.py wrote.
+pub(crate) fn fmpy_rows(text: &str, fmu: &str) -> Vec<[f64; 2]> {
+    (text.lines().skip(1))
+        .filter_map(|l| l.strip_prefix(&format!("{fmu},")))
+        .map(|l| {
+            let (t, y) = l.split_once(',').unwrap();
+            [t.parse().unwrap(), y.parse().unwrap()]
+        })
+        .collect()
+}
+
+/// FMPy's events: the times it records twice (before and after); the later row is after it.
+pub(crate) fn fmpy_events(fmpy: &[[f64; 2]]) -> Vec<f64> {
+    (fmpy.windows(2))
+        .filter(|w| w[0][0] == w[1][0])
+        .map(|w| w[0][0])
+        .collect()
+}
+
+/// The largest |Δy| between the rows of the run in `dir` and FMPy's last row at each row's
+/// time (after its event, as cosync's row is).
+pub(crate) fn worst_against_fmpy(dir: &Path, fmpy: &[[f64; 2]], fmu: &str) -> f64 {
+    let (header, rows) = crate::util::read_csv(dir);
+    let y = header.iter().position(|c| c == "node1.y").unwrap();
+    let mut worst: f64 = 0.0;
+    for row in &rows {
+        let reference = (fmpy.iter().rev())
+            .find(|f| (f[0] - row[0]).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("{fmu}: FMPy has no row at t = {}", row[0]));
+        worst = worst.max((row[y] - reference[1]).abs());
+    }
+    worst
 }
 
 /// summary.json's `element_events` as (t, participant).
@@ -95,7 +151,7 @@ pub(crate) fn both_modes(tmp: &Path, name: &str, topo: &Path) -> PathBuf {
 fn fmu_time_events_cut_the_step_and_run_the_same_bytes_in_both_modes() {
     let tmp = tempfile::tempdir().unwrap();
     let expected = vec![(1.3, "node1".to_string()), (2.7, "node1".to_string())];
-    let mut last_y = Vec::new();
+    let mut ys = Vec::new();
     for (fmu, extra) in [
         ("timed2.fmu", ""),
         ("timed3.fmu", ""),
@@ -108,33 +164,19 @@ fn fmu_time_events_cut_the_step_and_run_the_same_bytes_in_both_modes() {
         let topo = timed(tmp.path(), &name, fmu, extra, "");
         let dir = both_modes(tmp.path(), &name, &topo);
         assert_eq!(events(&dir), expected, "{name}");
-        let (header, rows) = crate::util::read_csv(&dir);
-        let y = header.iter().position(|c| c == "node1.y").unwrap();
-        last_y.push(rows.last().unwrap()[y]);
+        ys.push(last_y(&dir));
     }
     // FMI 2.0 and 3.0 builds of one model are the same run.
-    assert_eq!(last_y[0], last_y[1]);
+    assert_eq!(ys[0], ys[1]);
     // RK4 with the steps cut at the events agrees with dopri5 at 1e-8.
     assert!(
-        (last_y[0] - last_y[2]).abs() < 1e-5,
+        (ys[0] - ys[2]).abs() < 1e-5,
         "rk4 {} vs dopri5 {}",
-        last_y[0],
-        last_y[2]
+        ys[0],
+        ys[2]
     );
     // `events = "ignore"` keeps the bias at 0 and x2 unhalved: another run, no events.
-    let topo = timed(
-        tmp.path(),
-        "ignored",
-        "timed2.fmu",
-        "",
-        ", events = \"ignore\"",
-    );
-    let dir = tmp.path().join("ignored");
-    run_into(&topo, &dir, true);
-    assert!(events(&dir).is_empty());
-    let (header, rows) = crate::util::read_csv(&dir);
-    let y = header.iter().position(|c| c == "node1.y").unwrap();
-    assert!((rows.last().unwrap()[y] - last_y[0]).abs() > 1e-2);
+    assert!((ignored_last_y(tmp.path(), "timed2.fmu") - ys[0]).abs() > 1e-2);
 }
 
 #[test]
@@ -259,19 +301,8 @@ fn needs_python_fmpy_agrees_with_the_event_runs() {
         ("relay2.fmu", 1),
         ("relay3.fmu", 1),
     ] {
-        // FMPy's (t, y) rows of this FMU.
-        let fmpy: Vec<[f64; 2]> = (text.lines().skip(1))
-            .filter_map(|l| l.strip_prefix(&format!("{fmu},")))
-            .map(|l| {
-                let (t, y) = l.split_once(',').unwrap();
-                [t.parse().unwrap(), y.parse().unwrap()]
-            })
-            .collect();
-        // An event is a time FMPy records twice (before and after); the later row is after it.
-        let fmpy_events: Vec<f64> = (fmpy.windows(2))
-            .filter(|w| w[0][0] == w[1][0])
-            .map(|w| w[0][0])
-            .collect();
+        let fmpy = fmpy_rows(&text, fmu);
+        let fmpy_events = fmpy_events(&fmpy);
         assert_eq!(
             fmpy_events.len(),
             count,
@@ -284,16 +315,7 @@ fn needs_python_fmpy_agrees_with_the_event_runs() {
         for ((t, _), f) in ours.iter().zip(&fmpy_events) {
             assert!((t - f).abs() < 1e-6, "{fmu}: event at {t}, FMPy's at {f}");
         }
-        let (header, rows) = crate::util::read_csv(&dir);
-        let y = header.iter().position(|c| c == "node1.y").unwrap();
-        let mut worst: f64 = 0.0;
-        for row in &rows {
-            // FMPy's last row at this time (after its event, as cosync's row is).
-            let reference = (fmpy.iter().rev())
-                .find(|f| (f[0] - row[0]).abs() < 1e-9)
-                .unwrap_or_else(|| panic!("{fmu}: FMPy has no row at t = {}", row[0]));
-            worst = worst.max((row[y] - reference[1]).abs());
-        }
+        let worst = worst_against_fmpy(&dir, &fmpy, fmu);
         assert!(
             worst < 1e-6,
             "{fmu}: cosync vs FMPy: largest |Δy| {worst:e}"

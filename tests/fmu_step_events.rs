@@ -8,7 +8,10 @@
 use std::path::Path;
 
 use crate::fmu::fmus;
-use crate::fmu_events::{both_modes, events, run_into, timed};
+use crate::fmu_events::{
+    both_modes, events, fmpy_events, fmpy_rows, ignored_last_y, last_y, run_args, run_into, timed,
+    worst_against_fmpy,
+};
 
 /// The relay's band (tests/fmus/vdp.c `BAND`).
 const BAND: f64 = 0.25;
@@ -47,7 +50,7 @@ fn accepted_steps(dir: &Path) -> Vec<(String, f64, f64)> {
 #[test]
 fn fmu_step_events_switch_at_the_completed_step_in_both_modes() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut last_y = Vec::new();
+    let mut ys = Vec::new();
     let mut rk4_events = Vec::new();
     for (fmu, extra) in [("hyst2.fmu", ""), ("hyst3.fmu", "")] {
         let name = format!("{}-rk4", &fmu[..5]);
@@ -64,11 +67,10 @@ fn fmu_step_events_switch_at_the_completed_step_in_both_modes() {
         );
         // Each step event is at the end of the step where the relay is first out of its band.
         assert_eq!(found, expected, "{name}: step events");
-        let y = header.iter().position(|c| c == "node1.y").unwrap();
-        last_y.push(rows.last().unwrap()[y]);
+        ys.push(last_y(&dir));
         rk4_events = found;
     }
-    assert_eq!(last_y[0], last_y[1], "FMI 2.0 and 3.0 builds of one model");
+    assert_eq!(ys[0], ys[1], "FMI 2.0 and 3.0 builds of one model");
     // `check` says which FMUs may ask for step events (read from modelDescription.xml).
     for (fmu, says) in [
         ("hyst2.fmu", true),
@@ -106,19 +108,7 @@ fn fmu_step_events_switch_at_the_completed_step_in_both_modes() {
     }
 
     // `events = "ignore"`: completedIntegratorStep is never called, the relay stays +1.
-    let topo = timed(
-        tmp.path(),
-        "ignored",
-        "hyst2.fmu",
-        "",
-        ", events = \"ignore\"",
-    );
-    let dir = tmp.path().join("ignored");
-    run_into(&topo, &dir, true);
-    assert!(events(&dir).is_empty());
-    let (header, rows) = crate::util::read_csv(&dir);
-    let y = header.iter().position(|c| c == "node1.y").unwrap();
-    assert!((rows.last().unwrap()[y] - last_y[0]).abs() > 1e-2);
+    assert!((ignored_last_y(tmp.path(), "hyst2.fmu") - ys[0]).abs() > 1e-2);
 }
 
 /// A step event changes only its own FMU: beside hyst2, a vdp2 node it is not coupled to (a
@@ -237,17 +227,8 @@ fn needs_python_fmpy_agrees_with_the_step_event_runs() {
     crate::fmu::fmpy_run(&csv, Some("--step-events"), 2);
     let text = std::fs::read_to_string(&csv).unwrap();
     for fmu in ["hyst2.fmu", "hyst3.fmu"] {
-        let fmpy: Vec<[f64; 2]> = (text.lines().skip(1))
-            .filter_map(|l| l.strip_prefix(&format!("{fmu},")))
-            .map(|l| {
-                let (t, y) = l.split_once(',').unwrap();
-                [t.parse().unwrap(), y.parse().unwrap()]
-            })
-            .collect();
-        let fmpy_events: Vec<f64> = (fmpy.windows(2))
-            .filter(|w| w[0][0] == w[1][0])
-            .map(|w| w[0][0])
-            .collect();
+        let fmpy = fmpy_rows(&text, fmu);
+        let fmpy_events = fmpy_events(&fmpy);
         assert!(!fmpy_events.is_empty(), "{fmu}: FMPy saw no step event");
         let topo = timed(tmp.path(), &fmu[..5], fmu, "", "");
         let dir = both_modes(tmp.path(), &fmu[..5], &topo);
@@ -263,15 +244,7 @@ fn needs_python_fmpy_agrees_with_the_step_event_runs() {
                 "{fmu}: step event at {t}, FMPy's at {f}"
             );
         }
-        let (header, rows) = crate::util::read_csv(&dir);
-        let y = header.iter().position(|c| c == "node1.y").unwrap();
-        let mut worst: f64 = 0.0;
-        for row in &rows {
-            let reference = (fmpy.iter().rev())
-                .find(|f| (f[0] - row[0]).abs() < 1e-9)
-                .unwrap_or_else(|| panic!("{fmu}: FMPy has no row at t = {}", row[0]));
-            worst = worst.max((row[y] - reference[1]).abs());
-        }
+        let worst = worst_against_fmpy(&dir, &fmpy, fmu);
         eprintln!("{fmu}: cosync vs FMPy: largest |Δy| {worst:e}, events {ours:?}");
         assert!(
             worst < 1e-6,
@@ -289,17 +262,7 @@ fn fmu_a_nominal_of_zero_is_refused_with_exit_code_2() {
     let topo = timed(tmp.path(), "bad", "badnominal2.fmu", extra, "");
     for in_process in [false, true] {
         let out = tmp.path().join(format!("bad-{in_process}"));
-        let mut args = vec![
-            "run".to_string(),
-            topo.display().to_string(),
-            "-q".into(),
-            "--out".into(),
-            out.display().to_string(),
-        ];
-        if in_process {
-            args.push("--in-process".into());
-        }
-        let ran = crate::util::run(&args);
+        let ran = crate::util::run(&run_args(&topo, &out, in_process));
         let err = ran.stderr();
         assert_eq!(ran.code(), Some(2), "{err}");
         assert!(

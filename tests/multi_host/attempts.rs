@@ -96,21 +96,8 @@ fn needs_root_adaptive_runs_split_across_two_hosts_take_the_one_host_steps() {
         &[2, 4],
     );
     for method in ["bs32", "dopri5"] {
-        let set = format!("simulation.method={method}");
-        let extra = [
-            "--steps",
-            "20",
-            "--set",
-            "simulation.h=0.1",
-            "--set",
-            "simulation.record_every=1",
-            "--set",
-            &set,
-            "--set",
-            "simulation.rtol=1e-8",
-            "--set",
-            "simulation.atol=1e-8",
-        ];
+        let extra = crate::adaptive::tight(method);
+        let extra: Vec<&str> = extra.iter().map(String::as_str).collect();
         let three = three_ways(dir.path(), method, &topo, &extra);
         for other in [&three.one_host, &three.in_process] {
             assert_same_bytes(&three.split.join("steps.csv"), &other.join("steps.csv"));

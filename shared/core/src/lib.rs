@@ -25,6 +25,7 @@ pub mod plants;
 pub mod record;
 pub mod reference;
 mod reference_adaptive;
+mod reference_stage;
 pub mod schedule;
 pub mod stage_timeout;
 pub mod step_control;

@@ -8,8 +8,9 @@ use crate::clock::Clock;
 use crate::element::Element;
 use crate::method::{Method, Workspace};
 use crate::network::ParticipantConfig;
-use crate::record::{Layout, RecordSink, Shape, is_recorded, step_time};
+use crate::record::{RecordSink, Shape, is_recorded, step_time};
 pub use crate::reference_adaptive::{after_accept, controller, due, due_with_step, event};
+use crate::reference_stage::{Buffers, plan};
 use crate::schedule;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -265,38 +266,20 @@ pub fn run_elements_with_events(
             .unwrap_or(u64::MAX)
     };
     let mut event_step = next_step(&next_event);
-    let layout = Layout::new(shapes(participants, &elements));
-    let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
-    let sched = crate::network::schedule(participants, &feedthrough)?;
-    let mut by_level: Vec<usize> = (0..participants.len()).collect();
-    by_level.sort_by_key(|&p| sched.plans[p].level);
+    let (layout, rounds, by_level) = plan(participants, &elements)?;
 
     let mut ws: Vec<Workspace> = participants
         .iter()
         .enumerate()
         .map(|(k, p)| Workspace::new(params.method, resume.map_or(&p.x0, |r| &r.states[k])))
         .collect();
-    let mut outs: Vec<Vec<f64>> = layout
-        .shapes
-        .iter()
-        .map(|s| vec![0.0; s.outputs.len()])
-        .collect();
-    let mut sigs: Vec<Vec<f64>> = layout
-        .shapes
-        .iter()
-        .map(|s| vec![0.0; s.signals.len()])
-        .collect();
-    let mut inbuf: Vec<Vec<f64>> = participants
-        .iter()
-        .map(|p| vec![0.0; p.inputs.iter().map(|&s| outs[s].len()).sum()])
-        .collect();
-    let mut row = vec![0.0; layout.width];
+    let mut buffers = Buffers::new(participants, &layout);
     let h = params.h;
     sink.begin(&layout).map_err(RunError::Sink)?;
 
-    let clock = Clock::new(params.method, params.steps, sched.rounds as u32, h).starting_at(first);
+    let clock = Clock::new(params.method, params.steps, rounds, h).starting_at(first);
     for st in clock.stages() {
-        let (k, stage, t) = (st.step, st.stage, st.t);
+        let (k, stage) = (st.step, st.stage);
         if stage == 1 && !st.final_evaluation && stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted { step: k });
         }
@@ -318,42 +301,16 @@ pub fn run_elements_with_events(
             }
             event_step = next_step(&next_event);
         }
-        let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
-            participant: participants[p].name.clone(),
-            variable,
-            value,
-            step: k,
-            stage: stage as usize,
-            t,
-        };
-        for &p in &by_level {
-            gather(&participants[p].inputs, &outs, &mut inbuf[p]);
-            elements[p].outputs(t, &ws[p].stage_x, &inbuf[p], &mut outs[p]);
-            if let Some(bad) = check_finite(&outs[p], &layout.shapes[p].outputs, "") {
-                return Err(fail(p, bad));
-            }
-        }
-        for p in 0..participants.len() {
-            gather(&participants[p].inputs, &outs, &mut inbuf[p]);
-            let w = &mut ws[p];
-            let ks = &mut w.k[stage as usize - 1];
-            elements[p].derivative(t, &w.stage_x, &inbuf[p], ks, &mut sigs[p]);
-            if let Some(bad) = check_finite(ks, &layout.shapes[p].states, "d/dt ") {
-                return Err(fail(p, bad));
-            }
-            if let Some(bad) = check_finite(&sigs[p], &layout.shapes[p].signals, "") {
-                return Err(fail(p, bad));
-            }
-        }
+        buffers.evaluate(
+            participants,
+            &mut elements,
+            &mut ws,
+            &layout,
+            &by_level,
+            &st,
+        )?;
         if stage == 1 && is_recorded(k, params.record_every, params.steps) {
-            for p in 0..participants.len() {
-                let off = layout.offsets[p];
-                let (x, o, s) = (&ws[p].x, &outs[p], &sigs[p]);
-                row[off..off + x.len()].copy_from_slice(x);
-                row[off + x.len()..off + x.len() + o.len()].copy_from_slice(o);
-                row[off + x.len() + o.len()..off + x.len() + o.len() + s.len()].copy_from_slice(s);
-            }
-            sink.record(k, step_time(k, h), &row)
+            sink.record(k, step_time(k, h), buffers.row(&layout, &ws))
                 .map_err(RunError::Sink)?;
         }
         if !st.final_evaluation {

@@ -14,8 +14,9 @@ use crate::clock::Attempt;
 use crate::element::{Element, EventError};
 use crate::method::Workspace;
 use crate::network::ParticipantConfig;
-use crate::record::{Layout, RecordSink, step_time};
-use crate::reference::{Resume, RunError, RunParams, check_finite, gather, shapes};
+use crate::record::{RecordSink, step_time};
+use crate::reference::{Resume, RunError, RunParams};
+use crate::reference_stage::{Buffers, plan};
 use crate::step_control::{Attempted, Controller, Grid, StepControl, earliest, event_due};
 
 /// The time of a participant's event mode after an accepted attempt that ends at `t`, given
@@ -102,11 +103,7 @@ pub(crate) fn run(
             pending[p] += 1;
         }
     }
-    let layout = Layout::new(shapes(participants, &elements));
-    let feedthrough: Vec<Vec<bool>> = elements.iter().map(|e| e.feedthrough()).collect();
-    let sched = crate::network::schedule(participants, &feedthrough)?;
-    let mut by_level: Vec<usize> = (0..participants.len()).collect();
-    by_level.sort_by_key(|&p| sched.plans[p].level);
+    let (layout, rounds, by_level) = plan(participants, &elements)?;
     let method = params.method;
     let mut ws: Vec<Workspace> = (participants.iter())
         .enumerate()
@@ -115,16 +112,7 @@ pub(crate) fn run(
     for (w, e) in ws.iter_mut().zip(&elements) {
         w.set_nominals(e.nominals());
     }
-    let mut outs: Vec<Vec<f64>> = (layout.shapes.iter())
-        .map(|s| vec![0.0; s.outputs.len()])
-        .collect();
-    let mut sigs: Vec<Vec<f64>> = (layout.shapes.iter())
-        .map(|s| vec![0.0; s.signals.len()])
-        .collect();
-    let mut inbuf: Vec<Vec<f64>> = (participants.iter())
-        .map(|p| vec![0.0; p.inputs.iter().map(|&s| outs[s].len()).sum()])
-        .collect();
-    let mut row = vec![0.0; layout.width];
+    let mut buffers = Buffers::new(participants, &layout);
     sink.begin(&layout).map_err(RunError::Sink)?;
 
     let control = params.step_control();
@@ -136,7 +124,7 @@ pub(crate) fn run(
     );
     let n_states: usize = ws.iter().map(|w| w.x.len()).sum();
     let (t0, h0) = controller.attempt();
-    let mut attempt = Attempt::first(method, sched.rounds as u32, t0, h0, params.steps == 0);
+    let mut attempt = Attempt::first(method, rounds, t0, h0, params.steps == 0);
     let mut record = Some(first);
     let mut recorded = first;
     let last_stage = method.stages();
@@ -148,46 +136,19 @@ pub(crate) fn run(
         }
         let h = attempt.h;
         for st in attempt.stages() {
-            let (stage, t) = (st.stage, st.t);
-            let fail = |p: usize, (variable, value): (String, f64)| RunError::NonFinite {
-                participant: participants[p].name.clone(),
-                variable,
-                value,
-                step: st.step,
-                stage: stage as usize,
-                t,
-            };
-            for &p in &by_level {
-                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
-                elements[p].outputs(t, &ws[p].stage_x, &inbuf[p], &mut outs[p]);
-                if let Some(bad) = check_finite(&outs[p], &layout.shapes[p].outputs, "") {
-                    return Err(fail(p, bad));
-                }
-            }
-            for p in 0..participants.len() {
-                gather(&participants[p].inputs, &outs, &mut inbuf[p]);
-                let w = &mut ws[p];
-                let ks = &mut w.k[stage as usize - 1];
-                elements[p].derivative(t, &w.stage_x, &inbuf[p], ks, &mut sigs[p]);
-                if let Some(bad) = check_finite(ks, &layout.shapes[p].states, "d/dt ") {
-                    return Err(fail(p, bad));
-                }
-                if let Some(bad) = check_finite(&sigs[p], &layout.shapes[p].signals, "") {
-                    return Err(fail(p, bad));
-                }
-            }
+            let stage = st.stage;
+            buffers.evaluate(
+                participants,
+                &mut elements,
+                &mut ws,
+                &layout,
+                &by_level,
+                &st,
+            )?;
             if stage == 1
                 && let Some(k) = record
             {
-                for p in 0..participants.len() {
-                    let off = layout.offsets[p];
-                    let (x, o, s) = (&ws[p].x, &outs[p], &sigs[p]);
-                    row[off..off + x.len()].copy_from_slice(x);
-                    row[off + x.len()..off + x.len() + o.len()].copy_from_slice(o);
-                    row[off + x.len() + o.len()..off + x.len() + o.len() + s.len()]
-                        .copy_from_slice(s);
-                }
-                sink.record(k, step_time(k, params.h), &row)
+                sink.record(k, step_time(k, params.h), buffers.row(&layout, &ws))
                     .map_err(RunError::Sink)?;
                 recorded = k;
             }

@@ -460,6 +460,15 @@ impl FmuPlant {
         Rc::clone(&self.fault)
     }
 
+    /// The error of a failed FMU call in event handling: it stops the run naming the model.
+    fn event_call_failed(&self, (function, status): (&'static str, Status)) -> EventError {
+        EventError::Call {
+            model: self.path.clone(),
+            function,
+            status: status.to_string(),
+        }
+    }
+
     fn record(&self, t: f64, (function, status): (&'static str, Status)) {
         let mut slot = self.fault.borrow_mut();
         if slot.is_none() {
@@ -487,11 +496,7 @@ impl PlantModel for FmuPlant {
     fn event(&self, t: f64, x: &mut [f64]) -> Result<(), EventError> {
         *self.t.borrow_mut() = t;
         let mut inst = self.instance.borrow_mut();
-        let failed = |(function, status): (&'static str, Status)| EventError::Call {
-            model: self.path.clone(),
-            function,
-            status: status.to_string(),
-        };
+        let failed = |call| self.event_call_failed(call);
         inst.set_time_and_states(t, x).map_err(failed)?;
         let d = inst.event_update().map_err(failed)?;
         if d.terminate {
@@ -539,11 +544,7 @@ impl PlantModel for FmuPlant {
             return Ok(None);
         }
         let mut inst = self.instance.borrow_mut();
-        let failed = |(function, status): (&'static str, Status)| EventError::Call {
-            model: self.path.clone(),
-            function,
-            status: status.to_string(),
-        };
+        let failed = |call| self.event_call_failed(call);
         let mut start = self.z_start.borrow_mut();
         if start.is_none() {
             let mut z0 = vec![0.0; z1.len()];
@@ -579,11 +580,7 @@ impl PlantModel for FmuPlant {
         }
         *self.t.borrow_mut() = t;
         let mut inst = self.instance.borrow_mut();
-        let failed = |(function, status): (&'static str, Status)| EventError::Call {
-            model: self.path.clone(),
-            function,
-            status: status.to_string(),
-        };
+        let failed = |call| self.event_call_failed(call);
         inst.set_time_and_states(t, x).map_err(failed)?;
         let (enter, terminate) = inst.completed_integrator_step().map_err(failed)?;
         if terminate {

@@ -8,13 +8,13 @@ use crate::barrier::BarrierClient;
 use crate::plane::{ControlPlane, DataPlane, DataPlaneKind, Publish, Take, WaitEnd};
 use crate::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, SETUP_SEQ, Start, check_start};
 use crate::transport::{Blackboard, Transport};
-use cosync_core::clock::{Clock, Command, Op, Stage, Wake};
+use cosync_core::clock::{Clock, Command, Op, Wake};
 use cosync_core::element::Element;
 use cosync_core::method::Workspace;
 use cosync_core::record::is_recorded;
-use cosync_core::reference::check_finite;
 
 mod adaptive;
+mod stage_io;
 pub use adaptive::first_attempt;
 
 /// Why a participant stopped early. Printed on stderr, where the coordinator reads it.
@@ -349,115 +349,44 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         let plan = &self.start.plan;
         let clock =
             Clock::new(self.start.method, steps, self.start.rounds, h).starting_at(first_step);
-        let ft = &self.hello.feedthrough;
-        let n_out = self.hello.outputs.len();
-        let n_sig = self.hello.signals.len();
         let mut ws = Workspace::new(self.start.method, &self.hello.x0);
-        let mut outs = vec![0.0; n_out];
-        let mut sigs = vec![0.0; n_sig];
-        let port_off: Vec<usize> = self
-            .inputs
-            .iter()
-            .scan(0, |acc, i| {
-                let o = *acc;
-                *acc += i.len();
-                Some(o)
-            })
-            .collect();
-        let mut inbuf = vec![0.0; self.inputs.iter().map(|i| i.len()).sum()];
-        let mut record = vec![0.0; ws.x.len() + n_out + n_sig];
-        // Ports read in the output round (feedthrough ones), and in the derivative round (the
-        // rest; all of them without an output round).
-        let is_ft = |port: &usize| ft.get(*port).copied().unwrap_or(false);
-        let early: Vec<usize> = (0..self.inputs.len()).filter(is_ft).collect();
-        let late: Vec<usize> = (0..self.inputs.len())
-            .filter(|p| plan.output_round.is_none() || !is_ft(p))
-            .collect();
-
-        // The common case, every value finite, is one inlined pass; `check_finite` (which
-        // names the variable) runs only when a value is not.
-        let finite = |values: &[f64], names: &[String], what: &str, stage: &Stage| {
-            if values.iter().all(|v| v.is_finite()) {
-                return Ok(());
-            }
-            match check_finite(values, names, what) {
-                Some((variable, value)) => Err(AgentError::NonFinite {
-                    variable,
-                    value,
-                    step: stage.step,
-                    stage: stage.stage,
-                    t: stage.t,
-                }),
-                None => Ok(()),
-            }
-        };
-
-        let fault = Fault::from_env(&self.hello.name);
+        let mut io = self.stage_io(ws.x.len());
         if plan.level == 0 {
             let (prime, wake) = clock.prime();
             if self.wait(prime, wake)?.is_none() {
                 return Ok(());
             }
             let first = clock.stage(first_step, 1);
-            element.outputs(first.t, &ws.stage_x, &inbuf, &mut outs);
-            finite(&outs, &self.hello.outputs, "", &first)?;
-            publish(&self.output, &fault, first_step, 1, &outs)?;
+            self.publish_outputs(&mut io, &mut element, &ws.stage_x, &first)?;
             self.control.done(prime.seq);
         }
 
         for round in clock.rounds_of(plan) {
             let st = round.stage;
-            let (k, s, t) = (st.step, st.stage, st.t);
+            let (k, s) = (st.step, st.stage);
             if self.wait(round.command(), round.wake())?.is_none() {
                 return Ok(());
             }
             let r = round.round as usize;
             if plan.output_round == Some(r) {
-                self.take(k, s, &early, &port_off, &mut inbuf)?;
-                element.outputs(t, &ws.stage_x, &inbuf, &mut outs);
-                finite(&outs, &self.hello.outputs, "", &st)?;
-                publish(&self.output, &fault, k, s, &outs)?;
+                self.output_round(&mut io, &mut element, &ws.stage_x, &st)?;
             }
             if plan.derivative_round == r {
-                self.take(k, s, &late, &port_off, &mut inbuf)?;
-                let ks = &mut ws.k[s as usize - 1];
-                element.derivative(t, &ws.stage_x, &inbuf, ks, &mut sigs);
-                finite(ks, &self.hello.states, "d/dt ", &st)?;
-                finite(&sigs, &self.hello.signals, "", &st)?;
-                if s == 1 && is_recorded(k, every, steps) {
-                    let n = ws.x.len();
-                    record[..n].copy_from_slice(&ws.x);
-                    record[n..n + n_out].copy_from_slice(&outs);
-                    record[n + n_out..].copy_from_slice(&sigs);
-                    self.record.publish(k, 1, &record)?;
-                }
+                let recorded = s == 1 && is_recorded(k, every, steps);
+                self.derivative_round(&mut io, &mut element, &mut ws, &st, recorded)?;
                 if let Some(next) = clock.next_stage(&st) {
                     ws.advance(s, h);
                     if next.stage == 1 {
                         events.at(next.step, &mut element, &mut ws.x, &mut ws.stage_x);
                     }
                     if plan.level == 0 {
-                        element.outputs(next.t, &ws.stage_x, &inbuf, &mut outs);
-                        finite(&outs, &self.hello.outputs, "", &next)?;
-                        publish(&self.output, &fault, next.step, next.stage, &outs)?;
+                        self.publish_outputs(&mut io, &mut element, &ws.stage_x, &next)?;
                     }
                 }
             }
             self.control.done(round.seq);
         }
-        let exit = clock.exit();
-        self.wait(exit, Wake::Everyone)?;
-        let Runner {
-            control,
-            output,
-            record,
-            inputs,
-            _plane,
-            ..
-        } = self;
-        drop((output, record, inputs, _plane));
-        control.done(exit.seq);
-        Ok(())
+        self.finish(clock.exit())
     }
 }
 

@@ -10,15 +10,14 @@
 //! (zero) error part, and after an accepted attempt that ends at that time the participant
 //! goes through event mode before its next stage 1.
 
-use super::{AgentError, Fault, HandshakeError, Runner, publish};
-use crate::plane::{ControlPlane, DataPlane, Publish, Take};
+use super::{AgentError, HandshakeError, Runner};
+use crate::plane::{ControlPlane, DataPlane};
 use crate::protocol::{AgentConfig, Start};
-use cosync_core::clock::{Attempt, Stage, Wake};
+use cosync_core::clock::{Attempt, Wake};
 use cosync_core::element::Element;
 use cosync_core::method::Workspace;
 use cosync_core::record::step_time;
 use cosync_core::reference::after_accept;
-use cosync_core::reference::check_finite;
 use cosync_core::step_control::{Controller, Grid, StepControl};
 
 /// The step control and the first attempt of a run stepped attempt by attempt, from a
@@ -73,51 +72,17 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
         }
         let element = &mut element;
         let plan = &self.start.plan;
-        let ft = &self.hello.feedthrough;
-        let n_out = self.hello.outputs.len();
-        let n_sig = self.hello.signals.len();
         let last_stage = method.stages();
         let mut ws = Workspace::new(method, &self.hello.x0);
         ws.set_nominals(element.nominals());
-        let mut outs = vec![0.0; n_out];
-        let mut sigs = vec![0.0; n_sig];
-        let port_off: Vec<usize> = (self.inputs.iter())
-            .scan(0, |acc, i| {
-                let o = *acc;
-                *acc += i.len();
-                Some(o)
-            })
-            .collect();
-        let mut inbuf = vec![0.0; self.inputs.iter().map(|i| i.len()).sum()];
-        let mut row = vec![0.0; ws.x.len() + n_out + n_sig];
-        let is_ft = |port: &usize| ft.get(*port).copied().unwrap_or(false);
-        let early: Vec<usize> = (0..self.inputs.len()).filter(is_ft).collect();
-        let late: Vec<usize> = (0..self.inputs.len())
-            .filter(|p| plan.output_round.is_none() || !is_ft(p))
-            .collect();
-        let finite =
-            |values: &[f64], names: &[String], what: &str, stage: &Stage| match check_finite(
-                values, names, what,
-            ) {
-                Some((variable, value)) => Err(AgentError::NonFinite {
-                    variable,
-                    value,
-                    step: stage.step,
-                    stage: stage.stage,
-                    t: stage.t,
-                }),
-                None => Ok(()),
-            };
-        let fault = Fault::from_env(&self.hello.name);
+        let mut io = self.stage_io(ws.x.len());
         if plan.level == 0 {
             let (prime, wake) = attempt.prime();
             if self.wait(prime, wake)?.is_none() {
                 return Ok(());
             }
             let first = attempt.stage(1);
-            element.outputs(first.t, &ws.stage_x, &inbuf, &mut outs);
-            finite(&outs, &self.hello.outputs, "", &first)?;
-            publish(&self.output, &fault, attempt.step, 1, &outs)?;
+            self.publish_outputs(&mut io, element, &ws.stage_x, &first)?;
             self.control.done(prime.seq);
         }
         // The grid step of the row the current attempt's stage 1 writes, if it writes one.
@@ -130,38 +95,23 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             let h = attempt.h;
             for round in attempt.rounds_of(plan) {
                 let st = round.stage;
-                let (k, s, t) = (st.step, st.stage, st.t);
+                let s = st.stage;
                 if self.wait(round.command(), round.wake())?.is_none() {
                     return Ok(());
                 }
                 let r = round.round as usize;
                 if plan.output_round == Some(r) {
-                    self.take(k, s, &early, &port_off, &mut inbuf)?;
-                    element.outputs(t, &ws.stage_x, &inbuf, &mut outs);
-                    finite(&outs, &self.hello.outputs, "", &st)?;
-                    publish(&self.output, &fault, k, s, &outs)?;
+                    self.output_round(&mut io, element, &ws.stage_x, &st)?;
                 }
                 if plan.derivative_round == r {
-                    self.take(k, s, &late, &port_off, &mut inbuf)?;
-                    let ks = &mut ws.k[s as usize - 1];
-                    element.derivative(t, &ws.stage_x, &inbuf, ks, &mut sigs);
-                    finite(ks, &self.hello.states, "d/dt ", &st)?;
-                    finite(&sigs, &self.hello.signals, "", &st)?;
-                    if s == 1 && record.is_some() {
-                        let n = ws.x.len();
-                        row[..n].copy_from_slice(&ws.x);
-                        row[n..n + n_out].copy_from_slice(&outs);
-                        row[n + n_out..].copy_from_slice(&sigs);
-                        self.record.publish(k, 1, &row)?;
-                    }
+                    let recorded = s == 1 && record.is_some();
+                    self.derivative_round(&mut io, element, &mut ws, &st, recorded)?;
                     if !st.final_evaluation {
                         if s < last_stage {
                             ws.advance(s, h);
                             let next = attempt.stage(s + 1);
                             if plan.level == 0 {
-                                element.outputs(next.t, &ws.stage_x, &inbuf, &mut outs);
-                                finite(&outs, &self.hello.outputs, "", &next)?;
-                                publish(&self.output, &fault, k, next.stage, &outs)?;
+                                self.publish_outputs(&mut io, element, &ws.stage_x, &next)?;
                             }
                         } else {
                             ws.propose(h);
@@ -215,24 +165,10 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             attempt = attempt.next(d.t, d.h, d.final_evaluation);
             if plan.level == 0 {
                 let first = attempt.stage(1);
-                element.outputs(first.t, &ws.stage_x, &inbuf, &mut outs);
-                finite(&outs, &self.hello.outputs, "", &first)?;
-                publish(&self.output, &fault, attempt.step, 1, &outs)?;
+                self.publish_outputs(&mut io, element, &ws.stage_x, &first)?;
             }
             self.control.done(decide.seq);
         }
-        let exit = attempt.exit();
-        self.wait(exit, Wake::Everyone)?;
-        let Runner {
-            control,
-            output,
-            record,
-            inputs,
-            _plane,
-            ..
-        } = self;
-        drop((output, record, inputs, _plane));
-        control.done(exit.seq);
-        Ok(())
+        self.finish(attempt.exit())
     }
 }
