@@ -25,7 +25,10 @@ impl Scope<'_> {
     fn describe(&self) -> String {
         match self {
             Self::Component(c) => format!("component `{}`", c.name),
-            Self::System { .. } => "the system (expected `component.connector` or a connector of the system)".to_string(),
+            Self::System { .. } => {
+                "the system (expected `component.connector` or a connector of the system)"
+                    .to_string()
+            }
         }
     }
 
@@ -42,7 +45,12 @@ impl Scope<'_> {
                     let rest = name.strip_prefix(c.name.as_str())?.strip_prefix('.')?;
                     c.connector(rest).map(|k| (Some(c.name.as_str()), k))
                 })
-                .or_else(|| connectors.iter().find(|k| k.name == name).map(|k| (None, k))),
+                .or_else(|| {
+                    connectors
+                        .iter()
+                        .find(|k| k.name == name)
+                        .map(|k| (None, k))
+                }),
         }
     }
 }
@@ -52,7 +60,11 @@ impl Scope<'_> {
 fn sets_of(package: &Package, binding: Node) -> Result<Vec<(String, Vec<RawParameter>)>, SspError> {
     let type_text = binding.attribute("type").unwrap_or(SET_TYPE);
     if type_text != SET_TYPE {
-        return Err(xml::unsupported(SSD, binding, "parameter sources other than SSV parameter sets"));
+        return Err(xml::unsupported(
+            SSD,
+            binding,
+            "parameter sources other than SSV parameter sets",
+        ));
     }
     if binding.attribute("sourceBase").is_some_and(|b| b != "SSD") {
         return Err(xml::unsupported(SSD, binding, "sourceBase other than SSD"));
@@ -67,7 +79,11 @@ fn sets_of(package: &Package, binding: Node) -> Result<Vec<(String, Vec<RawParam
         } else if xml::is(child, &SSD_NS, "ParameterMapping") {
             return Err(xml::unsupported(SSD, child, "parameter mappings (ssm)"));
         } else {
-            return Err(xml::unsupported(SSD, child, "an element a parameter binding does not have"));
+            return Err(xml::unsupported(
+                SSD,
+                child,
+                "an element a parameter binding does not have",
+            ));
         }
     }
     match (binding.attribute("source"), inline) {
@@ -82,7 +98,11 @@ fn sets_of(package: &Package, binding: Node) -> Result<Vec<(String, Vec<RawParam
                 });
             }
             if member.contains('#') {
-                return Err(xml::unsupported(SSD, binding, "fragment identifiers in parameter sources"));
+                return Err(xml::unsupported(
+                    SSD,
+                    binding,
+                    "fragment identifiers in parameter sources",
+                ));
             }
             let Some(bytes) = package.read(&member) else {
                 return Err(SspError::MissingFile {
@@ -129,7 +149,11 @@ pub(crate) fn bind(
             continue;
         }
         if !xml::is(binding, &SSD_NS, "ParameterBinding") {
-            return Err(xml::unsupported(SSD, binding, "expected ssd:ParameterBinding"));
+            return Err(xml::unsupported(
+                SSD,
+                binding,
+                "expected ssd:ParameterBinding",
+            ));
         }
         let prefix = binding.attribute("prefix").unwrap_or("");
         for (file, params) in sets_of(package, binding)? {
@@ -148,7 +172,9 @@ pub(crate) fn bind(
                 };
                 if !matches!(
                     target.kind,
-                    ConnectorKind::Parameter | ConnectorKind::StructuralParameter | ConnectorKind::Input
+                    ConnectorKind::Parameter
+                        | ConnectorKind::StructuralParameter
+                        | ConnectorKind::Input
                 ) {
                     return Err(SspError::ParameterKind {
                         at: p.at,

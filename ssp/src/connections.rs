@@ -46,16 +46,17 @@ fn endpoint(node: Node, element: &str, connector: &'static str) -> Result<Endpoi
     })
 }
 
-/// Whether a connection may start at `c`: a component's input is driven, not driving; the
-/// system's own output is where signals leave, so the roles flip for the system.
+/// Whether `c` may not be the `start` (or end) of a connection: a component's input is
+/// driven, never driving, and its output never driven; the system's own connectors face the
+/// other way (signals enter at its inputs and leave at its outputs).
 fn kind_refused(endpoint: &Endpoint, c: &Connector, start: bool) -> bool {
-    let (into_system, out_of_system) = (ConnectorKind::Input, ConnectorKind::Output);
-    match (endpoint.element.is_some(), start) {
-        (true, true) => c.kind == into_system,
-        (true, false) => c.kind == out_of_system,
-        (false, true) => c.kind == out_of_system,
-        (false, false) => c.kind == into_system,
-    }
+    let component = endpoint.element.is_some();
+    let refused = if start == component {
+        ConnectorKind::Input
+    } else {
+        ConnectorKind::Output
+    };
+    c.kind == refused
 }
 
 pub(crate) fn connections(
@@ -73,7 +74,7 @@ pub(crate) fn connections(
         if !xml::is(child, &SSD_NS, "Connection") {
             return Err(xml::unsupported(SSD, child, "expected ssd:Connection"));
         }
-        for inner in xml::elements(child).filter(|c| !xml::ignorable(*c)) {
+        if let Some(inner) = xml::elements(child).find(|c| !xml::ignorable(*c)) {
             return Err(xml::unsupported(
                 SSD,
                 inner,

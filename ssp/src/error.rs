@@ -42,7 +42,7 @@ pub enum SspError {
     Member {
         path: String,
         member: String,
-        source: cosync_fmu::FmuError,
+        source: Box<cosync_fmu::FmuError>,
     },
     #[error("{path}: package file {member}: {source}")]
     MemberIo {
@@ -65,70 +65,81 @@ pub enum SspError {
     #[error(
         "{at}: elements nest more than {limit} deep (the limit of FMU descriptions; an SSD nests a few levels)"
     )]
-    TooDeep { at: At, limit: usize },
-    #[error("{at}: the root element is <{found}> in namespace {namespace:?}; expected <{expected}> in namespace {expected_namespace}")]
+    TooDeep { at: Box<At>, limit: usize },
+    #[error(
+        "{at}: the root element is <{found}> in namespace {namespace:?}; expected <{expected}> in namespace {expected_namespace}"
+    )]
     Root {
-        at: At,
+        at: Box<At>,
         found: String,
         namespace: Option<String>,
         expected: &'static str,
         expected_namespace: &'static str,
     },
     #[error("{at}: version {version:?} is not supported: expected SSP 1.x or 2.x")]
-    Version { at: At, version: String },
+    Version { at: Box<At>, version: String },
     #[error("{at}: not supported by cosync: {what}")]
-    Unsupported { at: At, what: &'static str },
+    Unsupported { at: Box<At>, what: &'static str },
     #[error("{at}: missing attribute `{attribute}`")]
-    MissingAttribute { at: At, attribute: &'static str },
+    MissingAttribute {
+        at: Box<At>,
+        attribute: &'static str,
+    },
     #[error("{at}: attribute `{attribute}` is {value:?}; expected {expected}")]
     BadAttribute {
-        at: At,
+        at: Box<At>,
         attribute: &'static str,
         value: String,
         expected: &'static str,
     },
     #[error("{at}: {what} `{name}` is declared twice")]
     Duplicate {
-        at: At,
+        at: Box<At>,
         what: &'static str,
         name: String,
     },
     #[error("{at}: the {what} {source_path:?} is not in the package")]
     MissingFile {
-        at: At,
+        at: Box<At>,
         what: &'static str,
         source_path: String,
     },
-    #[error("{at}: {side} element `{element}` is neither a component of the system nor empty (the system itself)")]
+    #[error(
+        "{at}: {side} element `{element}` is neither a component of the system nor empty (the system itself)"
+    )]
     UnknownElement {
-        at: At,
+        at: Box<At>,
         side: &'static str,
         element: String,
     },
     #[error("{at}: {side} connector `{endpoint}` is not declared")]
     UnknownConnector {
-        at: At,
+        at: Box<At>,
         side: &'static str,
         endpoint: String,
     },
     #[error("{at}: a connection {direction} `{endpoint}`, which is {kind}")]
     Direction {
-        at: At,
+        at: Box<At>,
         direction: &'static str,
         endpoint: String,
         kind: &'static str,
     },
-    #[error("{at}: `{start}` is {start_type} but `{end}` is {end_type}: a connection joins connectors of one type")]
+    #[error(
+        "{at}: `{start}` is {start_type} but `{end}` is {end_type}: a connection joins connectors of one type"
+    )]
     TypeMismatch {
-        at: At,
+        at: Box<At>,
         start: String,
         end: String,
         start_type: ConnectorType,
         end_type: ConnectorType,
     },
-    #[error("{at}: `{start}` is in unit {start_unit:?} but `{end}` in {end_unit:?}: cosync applies no unit conversion")]
+    #[error(
+        "{at}: `{start}` is in unit {start_unit:?} but `{end}` in {end_unit:?}: cosync applies no unit conversion"
+    )]
     UnitMismatch {
-        at: At,
+        at: Box<At>,
         start: String,
         end: String,
         start_unit: String,
@@ -136,34 +147,38 @@ pub enum SspError {
     },
     #[error("{at}: `{endpoint}` is driven twice (first by the connection at line {first_line})")]
     DrivenTwice {
-        at: At,
+        at: Box<At>,
         endpoint: String,
         first_line: u32,
     },
     #[error("{at}: parameter `{name}` names no connector of {scope}")]
     UnknownParameter {
-        at: At,
+        at: Box<At>,
         name: String,
         scope: String,
     },
     #[error("{at}: parameter `{name}` is {found} but connector `{target}` is {expected}")]
     ParameterType {
-        at: At,
+        at: Box<At>,
         name: String,
         target: String,
         expected: ConnectorType,
         found: ConnectorType,
     },
-    #[error("{at}: parameter `{name}` binds connector `{target}`, which is {kind}: only parameters, structural parameters and inputs (start values) are bound")]
+    #[error(
+        "{at}: parameter `{name}` binds connector `{target}`, which is {kind}: only parameters, structural parameters and inputs (start values) are bound"
+    )]
     ParameterKind {
-        at: At,
+        at: Box<At>,
         name: String,
         target: String,
         kind: &'static str,
     },
-    #[error("{at}: parameter `{name}` is in unit {found:?} but connector `{target}` in {expected:?}: cosync applies no unit conversion")]
+    #[error(
+        "{at}: parameter `{name}` is in unit {found:?} but connector `{target}` in {expected:?}: cosync applies no unit conversion"
+    )]
     ParameterUnit {
-        at: At,
+        at: Box<At>,
         name: String,
         target: String,
         expected: String,
@@ -171,10 +186,10 @@ pub enum SspError {
     },
     #[error("{at}: `{target}` is bound twice (first in {first_file})")]
     BoundTwice {
-        at: At,
+        at: Box<At>,
         target: String,
         first_file: String,
     },
     #[error("{at}: stopTime {stop} is not after startTime {start}")]
-    Experiment { at: At, start: f64, stop: f64 },
+    Experiment { at: Box<At>, start: f64, stop: f64 },
 }

@@ -10,6 +10,7 @@
 
 mod bindings;
 mod connections;
+mod depth;
 mod error;
 mod package;
 mod ssd;
@@ -73,7 +74,11 @@ fn system_of(package: &Package) -> Result<System, SspError> {
                 return Err(xml::unsupported(SSD, child, "signal dictionaries"));
             }
             _ => {
-                return Err(xml::unsupported(SSD, child, "an element a system does not have"));
+                return Err(xml::unsupported(
+                    SSD,
+                    child,
+                    "an element a system does not have",
+                ));
             }
         }
     }
@@ -91,7 +96,11 @@ fn system_of(package: &Package) -> Result<System, SspError> {
             return Err(xml::unsupported(SSD, node, "signal dictionaries"));
         }
         if !xml::is(node, &SSD_NS, "Component") {
-            return Err(xml::unsupported(SSD, node, "an element other than ssd:Component"));
+            return Err(xml::unsupported(
+                SSD,
+                node,
+                "an element other than ssd:Component",
+            ));
         }
         let component = ssd::component(package, node)?;
         if read_components.iter().any(|c| c.name == component.name) {
@@ -120,7 +129,12 @@ fn system_of(package: &Package) -> Result<System, SspError> {
     }
     for (component, node) in read_components.iter().zip(&component_nodes) {
         for child in xml::elements(*node).filter(|c| xml::is(*c, &SSD_NS, "ParameterBindings")) {
-            bindings::bind(package, child, &Scope::Component(component), &mut parameters)?;
+            bindings::bind(
+                package,
+                child,
+                &Scope::Component(component),
+                &mut parameters,
+            )?;
         }
     }
 

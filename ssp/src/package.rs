@@ -25,7 +25,9 @@ pub(crate) fn is_inside(member: &str) -> bool {
 
 impl Package {
     pub(crate) fn open_zip(path: &Path) -> Result<Self, SspError> {
-        Archive::open(path).map(Self::Zip).map_err(|e| from_fmu(e, ""))
+        Archive::open(path)
+            .map(Self::Zip)
+            .map_err(|e| from_fmu(e, ""))
     }
 
     pub(crate) fn open_dir(path: &Path) -> Result<Self, SspError> {
@@ -62,12 +64,15 @@ impl Package {
         }
         Some(match self {
             Self::Zip(a) => a.read(member)?.map_err(|e| from_fmu(e, member)),
-            Self::Dir(d) => cosync_files::read_regular(&d.join(member), MAX_ARCHIVE_BYTES)
-                .map_err(|source| SspError::MemberIo {
-                    path: self.path(),
-                    member: member.to_string(),
-                    source,
-                }),
+            Self::Dir(d) => {
+                cosync_files::read_regular(&d.join(member), MAX_ARCHIVE_BYTES).map_err(|source| {
+                    SspError::MemberIo {
+                        path: self.path(),
+                        member: member.to_string(),
+                        source,
+                    }
+                })
+            }
         })
     }
 }
@@ -84,12 +89,12 @@ fn from_fmu(err: FmuError, member: &str) -> SspError {
         } => SspError::Member {
             path: path.clone(),
             member: member.clone(),
-            source: err,
+            source: Box::new(err),
         },
         other => SspError::Member {
             path: String::new(),
             member: member.to_string(),
-            source: other,
+            source: Box::new(other),
         },
     }
 }

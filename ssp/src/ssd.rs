@@ -6,8 +6,8 @@ use roxmltree::Node;
 use crate::package::{Package, is_inside};
 use crate::xml::{self, SSC_NS, SSD_NS};
 use crate::{
-    Component, ComponentKind, Connector, ConnectorKind, ConnectorType, DefaultExperiment,
-    SspError, SspVersion,
+    Component, ComponentKind, Connector, ConnectorKind, ConnectorType, DefaultExperiment, SspError,
+    SspVersion,
 };
 
 pub(crate) const SSD: &str = "SystemStructure.ssd";
@@ -59,7 +59,11 @@ pub(crate) fn top<'a, 'i>(
         } else if xml::is(child, &SSD_NS, "SSDVariant") {
             return Err(xml::unsupported(SSD, child, "SSD variants"));
         } else {
-            return Err(xml::unsupported(SSD, child, "an element an SSD does not have here"));
+            return Err(xml::unsupported(
+                SSD,
+                child,
+                "an element an SSD does not have here",
+            ));
         }
     }
     let system = system.ok_or_else(|| SspError::MissingAttribute {
@@ -81,8 +85,12 @@ fn default_experiment(node: Node) -> Result<DefaultExperiment, SspError> {
             stop,
         });
     }
-    for child in xml::elements(node).filter(|c| !xml::ignorable(*c)) {
-        return Err(xml::unsupported(SSD, child, "an element of a default experiment"));
+    if let Some(child) = xml::elements(node).find(|c| !xml::ignorable(*c)) {
+        return Err(xml::unsupported(
+            SSD,
+            child,
+            "an element of a default experiment",
+        ));
     }
     Ok(DefaultExperiment { start, stop })
 }
@@ -120,7 +128,11 @@ pub(crate) fn connectors(node: Node) -> Result<Vec<Connector>, SspError> {
             });
         };
         if let Some(extra) = typed.next() {
-            return Err(xml::unsupported(SSD, extra, "a second type of one connector"));
+            return Err(xml::unsupported(
+                SSD,
+                extra,
+                "a second type of one connector",
+            ));
         }
         let type_ = type_node
             .tag_name()
@@ -191,7 +203,11 @@ pub(crate) fn component(package: &Package, node: Node) -> Result<Component, SspE
         if xml::is(child, &SSD_NS, "Connectors") {
             connectors = self::connectors(child)?;
         } else {
-            return Err(xml::unsupported(SSD, child, "an element a component does not have"));
+            return Err(xml::unsupported(
+                SSD,
+                child,
+                "an element a component does not have",
+            ));
         }
     }
     Ok(Component {

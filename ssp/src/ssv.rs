@@ -11,7 +11,7 @@ pub(crate) struct RawParameter {
     pub name: String,
     pub value: Value,
     pub unit: Option<String>,
-    pub at: At,
+    pub at: Box<At>,
 }
 
 /// The parameters of the `ssv:ParameterSet` element `set` of `file`.
@@ -31,7 +31,11 @@ pub(crate) fn parameters(file: &str, set: Node) -> Result<Vec<RawParameter>, Ssp
             continue;
         }
         if !xml::is(child, &SSV_NS, "Parameters") {
-            return Err(xml::unsupported(file, child, "an element a parameter set does not have"));
+            return Err(xml::unsupported(
+                file,
+                child,
+                "an element a parameter set does not have",
+            ));
         }
         for parameter in xml::elements(child) {
             if xml::ignorable(parameter) {
@@ -56,7 +60,11 @@ fn parameter_of(file: &str, node: Node) -> Result<RawParameter, SspError> {
         });
     };
     if let Some(extra) = typed.next() {
-        return Err(xml::unsupported(file, extra, "a second value of one parameter"));
+        return Err(xml::unsupported(
+            file,
+            extra,
+            "a second value of one parameter",
+        ));
     }
     let type_ = if value_node
         .tag_name()

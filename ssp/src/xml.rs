@@ -61,23 +61,21 @@ pub(crate) fn parse<'a>(file: &str, text: &'a str) -> Result<Document<'a>, SspEr
         nodes_limit: MAX_NODES,
         ..roxmltree::ParsingOptions::default()
     };
+    if let Some((open, line, column)) = crate::depth::deeper_than(text, MAX_DEPTH) {
+        return Err(SspError::TooDeep {
+            at: Box::new(At {
+                file: file.to_string(),
+                element: format!("/{}", open.join("/")),
+                line,
+                column,
+            }),
+            limit: MAX_DEPTH,
+        });
+    }
     let doc = Document::parse_with_options(text, options).map_err(|source| SspError::Xml {
         file: file.to_string(),
         source,
     })?;
-    // Depths from the parents' (node ids are in document order, a parent before its
-    // children), so the check is one pass without recursion.
-    let mut depth = vec![0usize; doc.descendants().count() + 1];
-    for node in doc.descendants() {
-        let d = node.parent().map_or(0, |p| depth[p.id().get_usize()]) + usize::from(node.is_element());
-        depth[node.id().get_usize()] = d;
-        if d > MAX_DEPTH {
-            return Err(SspError::TooDeep {
-                at: at(file, node),
-                limit: MAX_DEPTH,
-            });
-        }
-    }
     Ok(doc)
 }
 
@@ -115,7 +113,7 @@ fn step(node: Node) -> String {
 }
 
 /// Where `node` is: its file, element path, line and column.
-pub(crate) fn at(file: &str, node: Node) -> At {
+pub(crate) fn at(file: &str, node: Node) -> Box<At> {
     let mut steps: Vec<String> = node
         .ancestors()
         .filter(|n| n.is_element())
@@ -123,12 +121,12 @@ pub(crate) fn at(file: &str, node: Node) -> At {
         .collect();
     steps.reverse();
     let pos = node.document().text_pos_at(node.range().start);
-    At {
+    Box::new(At {
         file: file.to_string(),
         element: format!("/{}", steps.join("/")),
         line: pos.row,
         column: pos.col,
-    }
+    })
 }
 
 /// The element children of `node`.
@@ -142,10 +140,11 @@ pub(crate) fn required<'a>(
     node: Node<'a, '_>,
     name: &'static str,
 ) -> Result<&'a str, SspError> {
-    node.attribute(name).ok_or_else(|| SspError::MissingAttribute {
-        at: at(file, node),
-        attribute: name,
-    })
+    node.attribute(name)
+        .ok_or_else(|| SspError::MissingAttribute {
+            at: at(file, node),
+            attribute: name,
+        })
 }
 
 /// Attribute `name` as a finite number, when present.
@@ -175,7 +174,8 @@ pub(crate) fn unsupported(file: &str, node: Node, what: &'static str) -> SspErro
 /// Whether `node` is metadata cosync may ignore: annotations, graphics, metadata.
 pub(crate) fn ignorable(node: Node) -> bool {
     let ns = node.tag_name().namespace();
-    let standard = ns.is_some_and(|n| SSD_NS.contains(&n) || SSC_NS.contains(&n) || SSV_NS.contains(&n));
+    let standard =
+        ns.is_some_and(|n| SSD_NS.contains(&n) || SSC_NS.contains(&n) || SSV_NS.contains(&n));
     standard
         && matches!(
             node.tag_name().name(),

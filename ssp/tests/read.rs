@@ -12,7 +12,12 @@ fn conn(e: &str, c: &str) -> Endpoint {
     }
 }
 
-fn connector(name: &str, kind: ConnectorKind, type_: ConnectorType, unit: Option<&str>) -> Connector {
+fn connector(
+    name: &str,
+    kind: ConnectorKind,
+    type_: ConnectorType,
+    unit: Option<&str>,
+) -> Connector {
     Connector {
         name: name.into(),
         kind,
@@ -24,13 +29,14 @@ fn connector(name: &str, kind: ConnectorKind, type_: ConnectorType, unit: Option
 fn expected(version: SspVersion) -> System {
     use ConnectorKind::*;
     use ConnectorType as T;
-    let component = |name: &str, source: &str, implementation: Option<&str>, connectors| Component {
-        name: name.into(),
-        kind: ComponentKind::Fmu,
-        source: source.into(),
-        implementation: implementation.map(str::to_string),
-        connectors,
-    };
+    let component =
+        |name: &str, source: &str, implementation: Option<&str>, connectors| Component {
+            name: name.into(),
+            kind: ComponentKind::Fmu,
+            source: source.into(),
+            implementation: implementation.map(str::to_string),
+            connectors,
+        };
     let value = |component: &str, parameter: &str, value, file: &str| ParameterValue {
         component: Some(component.into()),
         parameter: parameter.into(),
@@ -80,16 +86,33 @@ fn expected(version: SspVersion) -> System {
             ),
         ],
         connections: vec![
-            Connection { start: conn("", "r"), end: conn("gain", "u") },
-            Connection { start: conn("gain", "y"), end: conn("plant", "u") },
-            Connection { start: conn("plant", "y"), end: conn("sensor", "u") },
-            Connection { start: conn("sensor", "y"), end: conn("", "ym") },
+            Connection {
+                start: conn("", "r"),
+                end: conn("gain", "u"),
+            },
+            Connection {
+                start: conn("gain", "y"),
+                end: conn("plant", "u"),
+            },
+            Connection {
+                start: conn("plant", "y"),
+                end: conn("sensor", "u"),
+            },
+            Connection {
+                start: conn("sensor", "y"),
+                end: conn("", "ym"),
+            },
         ],
         parameters: vec![
             value("plant", "tau", Value::Real(0.125), "resources/plant.ssv"),
             value("plant", "order", Value::Integer(2), "resources/plant.ssv"),
             value("gain", "k", Value::Real(2.5), "SystemStructure.ssd"),
-            value("gain", "saturate", Value::Boolean(true), "SystemStructure.ssd"),
+            value(
+                "gain",
+                "saturate",
+                Value::Boolean(true),
+                "SystemStructure.ssd",
+            ),
         ],
         default_experiment: Some(DefaultExperiment {
             start: Some(0.0),
@@ -126,13 +149,20 @@ fn ssp_2_0_with_its_sized_types_reads_as_1_0() {
     // SSP 2.0 keeps the SSP1 namespace URIs; its version attribute and its type names
     // (Float64, Int32) differ. Other prefixes than the usual ones are fine too.
     let ssd = SSD
-        .replace("version=\"1.0\" name=\"chain-structure\"", "version=\"2.0\" name=\"chain-structure\"")
+        .replace(
+            "version=\"1.0\" name=\"chain-structure\"",
+            "version=\"2.0\" name=\"chain-structure\"",
+        )
         .replace("ssc:", "common:")
         .replace("common:Real", "common:Float64")
         .replace("common:Integer", "common:Int32")
         .replace("xmlns:ssc=", "xmlns:common=");
     let ssv = edit(SSV, "ssv:Integer", "ssv:Int64");
-    let ssv = edit(&ssv, "<ssv:Real value=\"0.125\"", "<ssv:Float64 value=\"0.125\"");
+    let ssv = edit(
+        &ssv,
+        "<ssv:Real value=\"0.125\"",
+        "<ssv:Float64 value=\"0.125\"",
+    );
     let p = package(&ssd, &ssv);
     assert_eq!(read(&p.path).unwrap(), expected(SspVersion::V2));
 }
@@ -165,7 +195,11 @@ fn system_level_names_and_component_level_names_bind_the_same_connectors() {
 
 #[test]
 fn without_a_default_experiment_there_is_none() {
-    let ssd = edit(SSD, r#"<ssd:DefaultExperiment startTime="0" stopTime="10"/>"#, "");
+    let ssd = edit(
+        SSD,
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="10"/>"#,
+        "",
+    );
     let p = package(&ssd, SSV);
     assert_eq!(read(&p.path).unwrap().default_experiment, None);
 }
