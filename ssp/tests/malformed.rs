@@ -472,3 +472,25 @@ fn a_zip_bomb_member() {
         "{text}"
     );
 }
+
+#[test]
+fn the_messages_docs_ssp_md_shows() {
+    let ssd = edit(
+        SSD,
+        r#"endElement="sensor" endConnector="u""#,
+        r#"endElement="sensor" endConnector="v""#,
+    );
+    let p = package(&ssd, SSV);
+    let docs =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/ssp.md")).unwrap();
+    let shown = read(&p.path).unwrap_err().to_string();
+    assert!(docs.contains(&shown), "docs/ssp.md shows: {shown}");
+    let ssv = edit(
+        SSV,
+        r#"<ssv:Integer value="2"/>"#,
+        r#"<ssv:Real value="2"/>"#,
+    );
+    let p = package(SSD, &ssv);
+    let shown = read(&p.path).unwrap_err().to_string();
+    assert!(docs.contains(&shown), "docs/ssp.md shows: {shown}");
+}
