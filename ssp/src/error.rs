@@ -37,8 +37,9 @@ pub enum SspError {
     #[error("{path} is not an SSP package: not a zip archive")]
     NotAZip { path: String },
     /// A member the archive limits refuse (the limits of `.fmu` archives: a zip bomb, a
-    /// member that cannot be unpacked).
-    #[error("{path}: package member {member}: {source}")]
+    /// member that cannot be unpacked). The archive reader's message names the package and
+    /// the member already.
+    #[error("{source} (SSP packages are read within the limits of FMU archives)")]
     Member {
         path: String,
         member: String,
