@@ -53,7 +53,11 @@ impl Package {
         }
         match self {
             Self::Zip(a) => a.contains(member),
-            Self::Dir(d) => d.join(member).is_file(),
+            // A symbolic link out of the directory is not part of the package.
+            Self::Dir(d) => match (d.join(member).canonicalize(), d.canonicalize()) {
+                (Ok(file), Ok(root)) => file.starts_with(root) && file.is_file(),
+                _ => false,
+            },
         }
     }
 

@@ -142,6 +142,11 @@ fn an_unpacked_directory_reads_as_the_zip() {
     std::fs::remove_file(root.join("resources/sensor.fmu")).unwrap();
     let e = read_dir(root).unwrap_err().to_string();
     assert!(e.contains("resources/sensor.fmu"), "{e}");
+    // So is one that is a link out of the directory.
+    let outside = tempfile::NamedTempFile::new().unwrap();
+    std::os::unix::fs::symlink(outside.path(), root.join("resources/sensor.fmu")).unwrap();
+    let e = read_dir(root).unwrap_err();
+    assert!(matches!(e, SspError::MissingFile { .. }), "{e:?}");
 }
 
 #[test]
