@@ -169,8 +169,9 @@ fn library_errors_are_typed() {
 }
 
 /// Where the errors above the libraries live, and the libraries themselves.
-const ERROR_DIRS: [&str; 16] = [
+const ERROR_DIRS: [&str; 17] = [
     "coordinator",
+    "ssp/src",
     "runner/src",
     "run-results/src",
     "multihost/src",
