@@ -86,8 +86,12 @@ fn dopri5_resumed_from_a_checkpoint_is_the_uninterrupted_run_in_both_modes() {
         a.extend(["--steps", n]);
         a
     };
-    go(&left, &p("full"), &steps("20"), true);
-    go(&left, &p("full-mp"), &steps("20"), false);
+    // The uninterrupted run with the same checkpoints: with dense output its steps end on
+    // them.
+    let mut whole = steps("20");
+    whole.extend(["--checkpoint-every", "10"]);
+    go(&left, &p("full"), &whole, true);
+    go(&left, &p("full-mp"), &whole, false);
     assert_same_bytes(
         &p("full").join("steps.csv"),
         &p("full-mp").join("steps.csv"),
@@ -101,7 +105,7 @@ fn dopri5_resumed_from_a_checkpoint_is_the_uninterrupted_run_in_both_modes() {
         p("m1").join("checkpoint-10.bin"),
     );
     assert_same_bytes(&c_ip, &c_mp);
-    assert_eq!(&read(&c_ip)[8..12], &2u32.to_le_bytes(), "format version 2");
+    assert_eq!(&read(&c_ip)[8..12], &3u32.to_le_bytes(), "format version 3");
     // Each mode resumes each mode's checkpoint.
     for (name, checkpoint, in_process) in [
         ("s2", &c_ip, true),
@@ -211,25 +215,29 @@ fn dopri5_with_events_ends_a_step_at_each_and_both_modes_agree() {
     let first_diff = with.iter().zip(&without).position(|(a, b)| a != b);
     // Line 0 is the header, line r the row at t = r / 10.
     assert_eq!(first_diff, Some(9), "the first row that differs");
-    // A checkpoint between the events resumes in the other mode across the second one.
+    // A checkpoint between the events resumes in the other mode across the second one. With
+    // dense output the checkpointed run's steps end on its checkpoint rows (a checkpoint
+    // holds states the method computed): its own bytes in both modes, which the resumed run
+    // continues exactly.
     let mut first = set.to_vec();
     first.extend(["--checkpoint-every", "100"]);
     go(&file, &p("s1"), &first, true);
+    go(&file, &p("s1-mp"), &first, false);
     assert_same_bytes(
         &p("s1").join("trajectory.csv"),
-        &p("ip").join("trajectory.csv"),
+        &p("s1-mp").join("trajectory.csv"),
     );
     let mut second = set.to_vec();
     let c = p("s1").join("checkpoint-100.bin");
     second.extend(["--resume", arg(&c)]);
     go(&file, &p("s2"), &second, false);
-    let full = lines(&p("ip"));
+    let full = lines(&p("s1"));
     assert_eq!(lines(&p("s2"))[1..], full[12..], "rows after t = 1");
     let tail = |dir: &Path| {
         let text = String::from_utf8(read(&dir.join("steps.csv"))).unwrap();
         text.lines().skip(1).map(str::to_string).collect::<Vec<_>>()
     };
-    let (all, resumed) = (tail(&p("ip")), tail(&p("s2")));
+    let (all, resumed) = (tail(&p("s1")), tail(&p("s2")));
     assert!(!resumed.is_empty());
     assert_eq!(
         resumed[..],
@@ -238,6 +246,6 @@ fn dopri5_with_events_ends_a_step_at_each_and_both_modes_agree() {
     );
     assert_eq!(
         read_summary(&p("s2"))["adaptive"],
-        read_summary(&p("ip"))["adaptive"]
+        read_summary(&p("s1"))["adaptive"]
     );
 }

@@ -136,6 +136,7 @@ pub struct DecisionBits {
     pub final_evaluation: bool,
     pub t: u64,
     pub h: u64,
+    pub interpolated: bool,
 }
 
 impl From<&Decision> for DecisionBits {
@@ -146,6 +147,7 @@ impl From<&Decision> for DecisionBits {
             final_evaluation: d.final_evaluation,
             t: d.t.to_bits(),
             h: d.h.to_bits(),
+            interpolated: d.interpolated,
         }
     }
 }
@@ -158,6 +160,7 @@ impl From<DecisionBits> for Decision {
             final_evaluation: d.final_evaluation,
             t: f64::from_bits(d.t),
             h: f64::from_bits(d.h),
+            interpolated: d.interpolated,
         }
     }
 }
@@ -431,6 +434,7 @@ mod tests {
             final_evaluation: true,
             t: 0.1 + 0.2,
             h: 1.0 / 3.0,
+            interpolated: true,
         };
         let bits: DecisionBits = decode(&encode(&DecisionBits::from(&d))).unwrap();
         let got = Decision::from(bits);

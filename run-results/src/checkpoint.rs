@@ -61,7 +61,13 @@ pub fn load(
         path: path.to_path_buf(),
         source,
     })?;
-    let ours = computation_hash(participants, events, params);
+    // Steps of a dense-output run end on the checkpoint rows of the run that wrote it: the
+    // resumed run lands where that one did, whatever its own --checkpoint-every.
+    let mut landing = *params;
+    if let (Some(control), Some(stepping)) = (&mut landing.control, &c.stepping) {
+        control.land_every = stepping.land_every;
+    }
+    let ours = computation_hash(participants, events, &landing);
     if c.topology_hash != ours || c.h_bits != h.to_bits() {
         return Err(ResumeError::OtherRun {
             path: path.to_path_buf(),

@@ -102,6 +102,11 @@ pub enum Error {
         "--checkpoint-every {every}: expected a multiple of the recording interval {record_every} (a checkpoint is taken from a recorded row)"
     )]
     CheckpointEvery { every: u64, record_every: u64 },
+    /// A resumed dense-output run's checkpoints must be rows its steps end on (exit 2).
+    #[error(
+        "--checkpoint-every {every}: the checkpoint resumed from comes from a run whose steps end every {landing} steps (its --checkpoint-every); expected a multiple of {landing}"
+    )]
+    CheckpointLanding { every: u64, landing: u64 },
     /// An override (or a `set` event) of a scenario built in code, which has no topology
     /// text to edit (exit 2).
     #[error(
@@ -239,6 +244,7 @@ impl ExitStatus for Error {
             | Self::InProcessCustom(_)
             | Self::Unsupported(_)
             | Self::CheckpointEvery { .. }
+            | Self::CheckpointLanding { .. }
             | Self::NoText { .. }
             | Self::Temporary { .. }
             | Self::Events(_)

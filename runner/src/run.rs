@@ -353,13 +353,44 @@ fn theory_warnings(topology: &Topology) -> Vec<String> {
 
 /// The horizon and recording interval: the options over the topology's.
 fn run_params(options: &RunOptions, sim: &cosync_core::topology::Simulation) -> RunParams {
+    let mut control = sim.control;
+    // A checkpoint holds states the method computed: with dense output the steps end on
+    // every checkpoint row (a resumed run takes the checkpoint's, `resume_landing`).
+    if let Some(c) = &mut control
+        && c.dense
+    {
+        c.land_every = options.checkpoint_every;
+    }
     RunParams {
         h: sim.h,
         steps: options.steps.unwrap_or(sim.steps),
         record_every: options.record_every.unwrap_or(sim.record_every).max(1),
         method: sim.method,
-        control: sim.control,
+        control,
     }
+}
+
+/// The parameters of a run resumed from a checkpoint of a dense-output run: its steps end
+/// where the checkpointed run's did, so the run's own `--checkpoint-every` must be a multiple
+/// of that run's.
+fn resume_landing(
+    params: &mut RunParams,
+    resume: &cosync_core::reference::Resume,
+    checkpoint_every: Option<u64>,
+) -> Result<(), Error> {
+    let (Some(control), Some(stepping)) = (&mut params.control, &resume.stepping) else {
+        return Ok(());
+    };
+    if !control.dense {
+        return Ok(());
+    }
+    control.land_every = stepping.land_every;
+    if let (Some(every), Some(landing)) = (checkpoint_every, stepping.land_every)
+        && !every.is_multiple_of(landing)
+    {
+        return Err(Error::CheckpointLanding { every, landing });
+    }
+    Ok(())
 }
 
 /// `--out`, else the topology's `output_dir`, else `results/<name>`.
@@ -446,6 +477,10 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
         .as_deref()
         .map(|path| crate::checkpoint::load(path, &network.participants, &schedule, &params))
         .transpose()?;
+    let mut params = params;
+    if let Some(r) = &resume {
+        resume_landing(&mut params, r, options.checkpoint_every)?;
+    }
     if resume.is_some() && custom.is_some() {
         return Err(Error::Unsupported(Unsupported::ResumeCustomInProcess));
     }

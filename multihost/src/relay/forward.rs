@@ -76,7 +76,7 @@ impl Relay<'_> {
         }
         loop {
             for r in attempt.rounds().filter(|r| rounds.contains(&r.round)) {
-                let reports = r.stage.last_of_step && !r.stage.final_evaluation;
+                let reports = r.stage.reports();
                 if !self.exchange(relay, r.command(), r.wake(), reports)? {
                     return Ok(None);
                 }
@@ -89,7 +89,7 @@ impl Relay<'_> {
                 return Ok(None);
             }
             let d = relay.decision.take().ok_or(RelayError::NoBarrier)?;
-            attempt = attempt.next(d.t, d.h, d.final_evaluation);
+            attempt = attempt.after(&d);
         }
         let exit = attempt.exit();
         Ok(self

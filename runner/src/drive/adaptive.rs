@@ -14,7 +14,7 @@ use cosync_core::clock::{Attempt, Command, Wake};
 use cosync_core::record::{Layout, RecordSink};
 use cosync_core::reference::due_with_step;
 use cosync_core::schedule::Schedule;
-use cosync_core::step_control::{Attempted, earliest};
+use cosync_core::step_control::{Attempted, Decision, earliest};
 use cosync_runtime::plane::{ControlHost, Take};
 
 impl<C: ControlHost> Run<'_, C> {
@@ -109,16 +109,34 @@ impl<C: ControlHost> Run<'_, C> {
             if let Some(k) = d.record {
                 sink.carried(k, &controller.carried());
             }
-            self.control.decide(&d);
-            let decide = attempt.decide();
-            self.control.send(decide, Wake::Everyone, n as u32);
-            let at = At::Round {
-                step: decide.step,
-                stage: 1,
-                round: 0,
-                t: d.t,
-            };
-            self.wait(self.opts.stage_timeout, at, decide.seq, &everyone)?;
+            // The rows inside an accepted step: a row evaluation each (a decide naming it,
+            // then its stage 1 on the interpolated states), before the decision that ends
+            // the step for everyone.
+            if d.accepted {
+                for row in controller.rows_inside(t_attempt, h_attempt) {
+                    self.decide_all(&row, &attempt, &everyone)?;
+                    attempt = attempt.after(&row);
+                    for round in attempt.rounds() {
+                        let st = round.stage;
+                        let who = &woken[round.round as usize - 1];
+                        self.control
+                            .send(round.command(), round.wake(), who.len() as u32);
+                        if !who.is_empty() {
+                            let at = At::Round {
+                                step: st.step,
+                                stage: 1,
+                                round: round.round,
+                                t: st.t,
+                            };
+                            self.wait(self.opts.stage_timeout, at, round.seq, who)?;
+                        }
+                    }
+                    let k = row.record.expect("a row evaluation names its row");
+                    self.collect_row(attempt.step, k, drain, layout, sink)?;
+                    self.steps_done = k;
+                }
+            }
+            self.decide_all(&d, &attempt, &everyone)?;
             if d.accepted {
                 // The participants decide the same from the same numbers (their report, d.t,
                 // and the step-event flag each reported with this decide's done).
@@ -133,7 +151,7 @@ impl<C: ControlHost> Run<'_, C> {
             }
             probe.step_finished(attempt.step, pids(&self.children));
             record = d.record;
-            attempt = attempt.next(d.t, d.h, d.final_evaluation);
+            attempt = attempt.after(&d);
         }
         if !interrupted && params.method.is_adaptive() {
             sink.step_stats(&controller.stats());
@@ -146,5 +164,26 @@ impl<C: ControlHost> Run<'_, C> {
             },
             attempt.exit(),
         ))
+    }
+
+    /// The decision `d` written to the barrier and the decide command after `attempt` to
+    /// everyone, waited for.
+    fn decide_all(
+        &mut self,
+        d: &Decision,
+        attempt: &Attempt,
+        everyone: &[usize],
+    ) -> Result<(), DriveError> {
+        self.control.decide(d);
+        let decide = attempt.decide();
+        self.control
+            .send(decide, Wake::Everyone, everyone.len() as u32);
+        let at = At::Round {
+            step: decide.step,
+            stage: 1,
+            round: 0,
+            t: d.t,
+        };
+        self.wait(self.opts.stage_timeout, at, decide.seq, everyone)
     }
 }

@@ -9,16 +9,18 @@
 //!
 //! A run stepped attempt by attempt (an adaptive method) is more than its states at a row: its
 //! step-size controller carries the wanted step, the last error, the rejection flag and the
-//! counters across it. Version 2 appends that ([`Checkpoint::stepping`]); a checkpoint without
-//! it is written as version 1, byte for byte what builds before version 2 wrote, and both
-//! versions are read.
+//! counters across it, and the rows its steps end on. Version 3 appends that
+//! ([`Checkpoint::stepping`]); a checkpoint without it is written as version 1, byte for byte
+//! what builds before version 2 wrote, and both versions are read.
 
 use serde::{Deserialize, Serialize};
 
 /// The file's first bytes.
 pub const MAGIC: &[u8; 8] = b"COSYNCCP";
-/// The newest format this build writes and reads: version 2 holds a controller's state.
-pub const VERSION: u32 = 2;
+/// The newest format this build writes and reads: version 3 holds a controller's state with
+/// the rows its steps end on (version 2, without them, is not read: its run landed on every
+/// row, where this build's interpolates).
+pub const VERSION: u32 = 3;
 /// The format of a checkpoint without a controller's state (fixed-step runs), still written
 /// for them and read.
 pub const VERSION_FIXED: u32 = 1;
@@ -37,7 +39,7 @@ pub struct Checkpoint {
     /// Every participant's name and state, in participant order.
     pub states: Vec<(String, Vec<f64>)>,
     /// A run stepped attempt by attempt: what its controller carries past this row (format
-    /// version 2; `None` for a fixed-step run, whose file is version 1).
+    /// version 3; `None` for a fixed-step run, whose file is version 1).
     pub stepping: Option<crate::step_control::Carried>,
 }
 
@@ -242,10 +244,10 @@ mod tests {
         }
     }
 
-    /// A controller's state makes a version 2 file that round-trips bit for bit; without it
+    /// A controller's state makes a version 3 file that round-trips bit for bit; without it
     /// the file is version 1, as builds before version 2 wrote it.
     #[test]
-    fn a_controller_state_is_version_2_and_round_trips() {
+    fn a_controller_state_is_version_3_and_round_trips() {
         let fixed = example().encode();
         assert_eq!(&fixed[8..12], &VERSION_FIXED.to_le_bytes());
         let mut c = example();
@@ -260,6 +262,7 @@ mod tests {
             next_event: Some(2.5),
             crossing_at: None,
             bracket: Some(2.75),
+            land_every: Some(40),
         });
         let bytes = c.encode();
         assert_eq!(&bytes[8..12], &VERSION.to_le_bytes());
@@ -284,12 +287,15 @@ mod tests {
             Checkpoint::decode(&bad),
             Err(CheckpointError::Checksum { .. })
         ));
-        let mut v3 = bytes.clone();
-        v3[8] = 3;
-        assert!(matches!(
-            Checkpoint::decode(&v3),
-            Err(CheckpointError::Version { got: 3 })
-        ));
+        // Version 2 (a controller's state without its landing rows) is no longer read.
+        for retired in [2u8, 4] {
+            let mut other = bytes.clone();
+            other[8] = retired;
+            assert!(matches!(
+                Checkpoint::decode(&other),
+                Err(CheckpointError::Version { got }) if got == u32::from(retired)
+            ));
+        }
         assert!(matches!(
             Checkpoint::decode(b"hello world, not a checkpoint"),
             Err(CheckpointError::NotACheckpoint)

@@ -107,6 +107,22 @@ pub struct Stage {
     pub final_evaluation: bool,
     /// The last stage of its step (the last stage of the tableau, or the final evaluation).
     pub last_of_step: bool,
+    /// A row evaluation between an accepted step's ends ([`Attempt::after`]): outputs and
+    /// signals on the interpolated state, recorded; its derivative changes nothing.
+    pub row: bool,
+}
+
+impl Stage {
+    /// After this stage the participants report their error parts and events: the last
+    /// stage of an attempted step (not of a final or row evaluation).
+    pub fn reports(&self) -> bool {
+        self.last_of_step && !self.final_evaluation && !self.row
+    }
+
+    /// This stage only evaluates (the final evaluation, a row): no stage state follows it.
+    pub fn evaluates_only(&self) -> bool {
+        self.final_evaluation || self.row
+    }
 }
 
 /// One round of one stage.
@@ -267,6 +283,7 @@ impl Clock {
             t: self.method.stage_time(step, stage, self.h),
             final_evaluation,
             last_of_step: final_evaluation || stage == self.stages,
+            row: false,
         }
     }
 
@@ -397,6 +414,9 @@ pub struct Attempt {
     pub h: f64,
     /// Stage 1 at `t_end`: outputs, derivatives and the last row, then exit.
     pub final_evaluation: bool,
+    /// A row evaluation at `t` between the ends of the accepted step before it (one stage on
+    /// the interpolated state, then a decide; its `h` is that step's).
+    pub row: bool,
     first_seq: u64,
 }
 
@@ -412,6 +432,7 @@ impl Attempt {
             t,
             h,
             final_evaluation,
+            row: false,
             first_seq: FIRST_ROUND_SEQ,
         }
     }
@@ -429,7 +450,7 @@ impl Attempt {
     }
 
     fn stage_count(&self) -> u32 {
-        if self.final_evaluation {
+        if self.final_evaluation || self.row {
             1
         } else {
             self.stages
@@ -445,6 +466,7 @@ impl Attempt {
             t: self.t + self.method.offset(stage) * self.h,
             final_evaluation: self.final_evaluation,
             last_of_step: stage == self.stage_count(),
+            row: self.row,
         }
     }
 
@@ -502,8 +524,18 @@ impl Attempt {
             t,
             h,
             final_evaluation,
+            row: false,
             first_seq: self.end_seq() + 1,
             ..*self
+        }
+    }
+
+    /// The attempt the decision `d` after this one names: a row evaluation at `d.t` when
+    /// `d.interpolated`, else the next attempted step (or the final evaluation).
+    pub fn after(&self, d: &crate::step_control::Decision) -> Self {
+        Self {
+            row: d.interpolated,
+            ..self.next(d.t, d.h, d.final_evaluation)
         }
     }
 

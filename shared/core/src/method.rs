@@ -48,6 +48,29 @@ pub struct Embedded {
     /// First same as last: the last stage is evaluated at the new state, so an accepted
     /// step's `K_s` is the next step's `K_1`.
     pub fsal: bool,
+    /// The continuous extension rows between step ends are interpolated from.
+    pub dense: Dense,
+}
+
+/// A continuous extension of an accepted step `X → X+` of length h (docs/methods.md, "Rows
+/// between steps"): with `Δ = X+ − X`, `F_0 = K_1` and `F_1 = K_end` (the stage evaluated at
+/// the new state, which a first-same-as-last pair has),
+///
+/// ```text
+/// X(θ) = X + θ (Δ + (1−θ) (h F_0 − Δ + θ (Δ − h F_1 − (h F_0 − Δ) + (1−θ) R)))
+/// R    = h Σ_j d_j K_j
+/// ```
+///
+/// for θ ∈ [0, 1]: the cubic Hermite interpolant of the step's ends and slopes when there are
+/// no `d_j` (third order, Bogacki–Shampine's own), and with Dormand–Prince's `d_j` its
+/// fourth-order dense output (Hairer, Nørsett and Wanner, *Solving ODEs I*, §II.6, after
+/// Shampine 1986). `X(0) = X`, `X(1) = X+` and the slopes at both ends are `F_0` and `F_1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dense {
+    /// The stage (1-based) evaluated at `t + h` on the new state.
+    pub end: u32,
+    /// `d_j = num / den` per stage, `(0, 1)` where it is zero; empty for the cubic Hermite.
+    pub d: &'static [(i64, i64)],
 }
 
 /// A Butcher tableau of an explicit Runge–Kutta method (`a` strictly lower triangular).
@@ -171,6 +194,7 @@ pub const BOGACKI_SHAMPINE: Tableau = Tableau {
         },
         order: 2,
         fsal: true,
+        dense: Dense { end: 4, d: &[] },
     }),
 };
 
@@ -214,6 +238,18 @@ pub const DORMAND_PRINCE: Tableau = Tableau {
         },
         order: 4,
         fsal: true,
+        dense: Dense {
+            end: 7,
+            d: &[
+                (-12715105075, 11282082432),
+                (0, 1),
+                (87487479700, 32700410799),
+                (-10690763975, 1880347072),
+                (701980252875, 199316789632),
+                (-1453857185, 822651844),
+                (69997945, 29380423),
+            ],
+        },
     }),
 };
 
@@ -397,6 +433,14 @@ pub struct Workspace {
     /// Each state's nominal magnitude ([`crate::element::Element::nominals`]), which scales
     /// the absolute tolerance; `None` when every one is 1.
     nominal: Option<Vec<f64>>,
+    /// The committed state before the last accepted step: with `x` and `k` what a row
+    /// between that step's ends is interpolated from ([`Self::interpolate`]).
+    x_prev: Vec<f64>,
+    /// Where a row evaluation's derivative goes, so that the step's `k` stay for the next
+    /// row of the same step.
+    pub k_row: Vec<f64>,
+    /// The method's continuous extension: the end stage's index and the `d_j` as numbers.
+    dense: Option<(usize, Vec<f64>)>,
 }
 
 impl Workspace {
@@ -412,6 +456,12 @@ impl Workspace {
                 .collect(),
             error: (tableau.embedded.as_ref()).map(|e| Row::difference(&tableau.b, &e.b_hat)),
             nominal: None,
+            x_prev: x0.to_vec(),
+            k_row: vec![0.0; x0.len()],
+            dense: (tableau.embedded.as_ref()).map(|e| {
+                let d = (e.dense.d.iter()).map(|&(n, d)| n as f64 / d as f64);
+                (e.dense.end as usize - 1, d.collect())
+            }),
         }
     }
 
@@ -460,9 +510,54 @@ impl Workspace {
         acc
     }
 
-    /// The proposed step is accepted: it becomes the committed state.
+    /// The proposed step is accepted: it becomes the committed state (the one before it is
+    /// kept for [`Self::interpolate`]).
     pub fn accept(&mut self) {
+        std::mem::swap(&mut self.x_prev, &mut self.x);
         self.x.copy_from_slice(&self.stage_x);
+    }
+
+    /// After an accepted step of length `h` of an adaptive method: the stage state becomes
+    /// the method's continuous extension at `θ` ∈ (0, 1) of that step ([`Dense`]), the state
+    /// a row between its ends records. Per component, in one operation order, so that every
+    /// process computes the same bits. [`Self::end_rows`] puts the committed state back.
+    pub fn interpolate(&mut self, theta: f64, h: f64) {
+        let Some((end, d)) = &self.dense else {
+            panic!("interpolate: the method has no continuous extension");
+        };
+        let (k0, k1) = (&self.k[0], &self.k[*end]);
+        let t1 = 1.0 - theta;
+        for (i, o) in self.stage_x.iter_mut().enumerate() {
+            let (y0, y1) = (self.x_prev[i], self.x[i]);
+            let r2 = y1 - y0;
+            let r3 = h * k0[i] - r2;
+            let r4 = r2 - h * k1[i] - r3;
+            let mut r5 = 0.0;
+            for (dj, kj) in d.iter().zip(&self.k) {
+                if *dj != 0.0 {
+                    r5 += dj * kj[i];
+                }
+            }
+            *o = y0 + theta * (r2 + t1 * (r3 + theta * (r4 + t1 * (h * r5))));
+        }
+    }
+
+    /// After the rows of an accepted step: the stage state is the committed state again (the
+    /// next attempt's stage 1).
+    pub fn end_rows(&mut self) {
+        self.stage_x.copy_from_slice(&self.x);
+    }
+
+    /// The stage state, and where stage `stage`'s derivative goes: `k` of the stage, or
+    /// [`Self::k_row`] for a row evaluation.
+    #[inline]
+    pub fn stage_and_derivative(&mut self, stage: u32, row: bool) -> (&[f64], &mut [f64]) {
+        let ks = if row {
+            &mut self.k_row
+        } else {
+            &mut self.k[stage as usize - 1]
+        };
+        (&self.stage_x, ks)
     }
 
     /// The proposed step is rejected: the next attempt starts again from the committed state.
@@ -503,6 +598,76 @@ pub fn step(method: Method, x: &mut [f64], h: f64, mut f: impl FnMut(&[f64], &mu
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One accepted step of an adaptive method on `f` from `x0`, then the continuous
+    /// extension at `theta`.
+    fn dense_at(
+        method: Method,
+        x0: &[f64],
+        h: f64,
+        theta: f64,
+        f: impl Fn(&[f64], &mut [f64]),
+    ) -> Vec<f64> {
+        let mut ws = Workspace::new(method, x0);
+        let stages = method.stages();
+        for s in 1..=stages {
+            f(&ws.stage_x.clone(), &mut ws.k[s as usize - 1]);
+            if s < stages {
+                ws.advance(s, h);
+            } else {
+                ws.propose(h);
+            }
+        }
+        ws.accept();
+        ws.interpolate(theta, h);
+        let out = ws.stage_x.clone();
+        ws.end_rows();
+        assert_eq!(ws.stage_x, ws.x);
+        out
+    }
+
+    /// The pendulum ẋ = (x₂, −sin x₁): the continuous extension between a step's ends has
+    /// local error O(h^(p*+1)) — p* = 4 for dopri5's dense output, 3 for bs32's Hermite —
+    /// and meets the step's ends.
+    #[test]
+    fn continuous_extensions_have_their_order_and_meet_the_step_ends() {
+        let f = |x: &[f64], dx: &mut [f64]| {
+            dx[0] = x[1];
+            dx[1] = -x[0].sin();
+        };
+        let x0 = [1.1, 0.3];
+        let exact = |t: f64| {
+            let mut x = x0.to_vec();
+            let n = 20_000;
+            for _ in 0..n {
+                step(Method::Rk4, &mut x, t / f64::from(n), f);
+            }
+            x
+        };
+        for (method, order) in [(Method::Dopri5, 4.0), (Method::Bs32, 3.0)] {
+            let theta = 0.37;
+            let err = |h: f64| {
+                let got = dense_at(method, &x0, h, theta, f);
+                let want = exact(theta * h);
+                ((got[0] - want[0]).powi(2) + (got[1] - want[1]).powi(2)).sqrt()
+            };
+            let slope = (err(0.4) / err(0.2)).log2();
+            assert!(
+                (slope - (order + 1.0)).abs() < 0.5,
+                "{}: local slope {slope}, expected {}",
+                method.name(),
+                order + 1.0
+            );
+            let at0 = dense_at(method, &x0, 0.3, 0.0, f);
+            assert_eq!(at0, x0.to_vec(), "{}", method.name());
+            let mut end = x0.to_vec();
+            step(method, &mut end, 0.3, f);
+            let at1 = dense_at(method, &x0, 0.3, 1.0, f);
+            for (a, b) in at1.iter().zip(&end) {
+                assert!((a - b).abs() < 1e-15, "{}: {a} vs {b}", method.name());
+            }
+        }
+    }
 
     /// Nominals scale atol state by state: all 1 is the norm without nominals bit for bit,
     /// all 4 is atol·4 (a power of two: exact), and one state's nominal changes only its term.

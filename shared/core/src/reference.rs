@@ -310,7 +310,7 @@ pub fn run_elements_with_events(
             &st,
         )?;
         if stage == 1 && is_recorded(k, params.record_every, params.steps) {
-            sink.record(k, step_time(k, h), buffers.row(&layout, &ws))
+            sink.record(k, step_time(k, h), buffers.row(&layout, &ws, false))
                 .map_err(RunError::Sink)?;
         }
         if !st.final_evaluation {

@@ -148,7 +148,7 @@ pub(crate) fn run(
             if stage == 1
                 && let Some(k) = record
             {
-                sink.record(k, step_time(k, params.h), buffers.row(&layout, &ws))
+                sink.record(k, step_time(k, params.h), buffers.row(&layout, &ws, false))
                     .map_err(RunError::Sink)?;
                 recorded = k;
             }
@@ -195,15 +195,49 @@ pub(crate) fn run(
                 accepted: d.accepted,
             });
         }
-        for (w, e) in ws.iter_mut().zip(elements.iter_mut()) {
+        for w in ws.iter_mut() {
             if d.accepted {
                 w.accept();
-                e.accepted();
             } else {
                 w.reject();
             }
         }
+        // The rows inside an accepted step, from the continuous extension, before any
+        // element hears that the step is accepted (its event mode comes after them).
+        let mut rows = 0;
         if d.accepted {
+            for row in controller.rows_inside(t_attempt, h_attempt) {
+                attempt = attempt.after(&row);
+                let theta = (row.t - t_attempt) / h_attempt;
+                for w in ws.iter_mut() {
+                    w.interpolate(theta, h_attempt);
+                }
+                for st in attempt.stages() {
+                    buffers.evaluate(
+                        participants,
+                        &mut elements,
+                        &mut ws,
+                        &layout,
+                        &by_level,
+                        &st,
+                    )?;
+                    let k = row.record.expect("a row evaluation names its row");
+                    sink.record(k, row.t, buffers.row(&layout, &ws, true))
+                        .map_err(RunError::Sink)?;
+                    recorded = k;
+                }
+                rows += 1;
+            }
+        }
+        if rows > 0 {
+            for w in ws.iter_mut() {
+                w.end_rows();
+            }
+        }
+        if d.accepted {
+            for e in elements.iter_mut() {
+                e.accepted();
+            }
             for p in 0..participants.len() {
                 let (_, te) =
                     after_accept(&mut *elements[p], &mut ws[p], d.t, next[p], crossing[p])
@@ -236,7 +270,7 @@ pub(crate) fn run(
             sink.carried(k, &controller.carried());
         }
         record = d.record;
-        attempt = attempt.next(d.t, d.h, d.final_evaluation);
+        attempt = attempt.after(&d);
     }
     if method.is_adaptive() {
         sink.step_stats(&controller.stats());

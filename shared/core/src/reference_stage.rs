@@ -87,8 +87,8 @@ impl Buffers {
         for p in 0..participants.len() {
             gather(&participants[p].inputs, outs, &mut inbuf[p]);
             let w = &mut ws[p];
-            let ks = &mut w.k[stage as usize - 1];
-            elements[p].derivative(t, &w.stage_x, &inbuf[p], ks, &mut sigs[p]);
+            let (x, ks) = w.stage_and_derivative(stage, st.row);
+            elements[p].derivative(t, x, &inbuf[p], ks, &mut sigs[p]);
             if let Some(bad) = check_finite(ks, &layout.shapes[p].states, "d/dt ") {
                 return Err(fail(p, bad));
             }
@@ -100,11 +100,12 @@ impl Buffers {
     }
 
     /// The row of the committed states and this stage's outputs and signals (a stage 1's
-    /// values are its step's row).
-    pub(crate) fn row(&mut self, layout: &Layout, ws: &[Workspace]) -> &[f64] {
+    /// values are its step's row); of the interpolated states for a row evaluation (`row`).
+    pub(crate) fn row(&mut self, layout: &Layout, ws: &[Workspace], row: bool) -> &[f64] {
         for (p, w) in ws.iter().enumerate() {
             let off = layout.offsets[p];
-            let (x, o, s) = (&w.x, &self.outs[p], &self.sigs[p]);
+            let x = if row { &w.stage_x } else { &w.x };
+            let (o, s) = (&self.outs[p], &self.sigs[p]);
             self.row[off..off + x.len()].copy_from_slice(x);
             self.row[off + x.len()..off + x.len() + o.len()].copy_from_slice(o);
             self.row[off + x.len() + o.len()..off + x.len() + o.len() + s.len()].copy_from_slice(s);

@@ -17,10 +17,14 @@
 //! SAFETY · err^(−1/(q+1))))` with q the lower order of the pair, and no growth on the step
 //! after a rejection.
 //!
-//! Rows stay on the uniform grid of the fixed-step methods: a step never passes the next
-//! recorded time `k·h` (`h` the topology's step, `k` a multiple of `record_every`), it is
-//! shortened to end exactly there, and the row is the state the method computed at that
-//! time — no interpolation, so trajectory.csv's `t` column is the one `rk4` writes.
+//! Rows stay on the uniform grid of the fixed-step methods (`k·h`, `h` the topology's step,
+//! `k` a multiple of `record_every`), so trajectory.csv's `t` column is the one `rk4` writes.
+//! With dense output (the default, [`StepControl::dense`]) the steps do not care where the
+//! rows are: after an accepted step the coordinator names each row time strictly inside it
+//! ([`Controller::rows_inside`]), and every participant records there from the method's
+//! continuous extension ([`crate::method::Dense`]). Without it, and for the rows a checkpoint
+//! is taken at ([`StepControl::land_every`]), a step never passes the row's time: it is
+//! shortened to end exactly there, and the row is the state the method computed at it.
 
 use crate::method::Method;
 use crate::record::{is_recorded, step_time};
@@ -45,6 +49,13 @@ pub struct StepControl {
     pub h_max: f64,
     /// A run whose step would have to be smaller fails (`h_min`; 1e-12 unless written).
     pub h_min: f64,
+    /// Rows between step ends come from the continuous extension (`dense_output`, default
+    /// true); false: every step ends on every row.
+    pub dense: bool,
+    /// With dense output, steps still end exactly on every multiple of this many grid steps
+    /// (a run's `--checkpoint-every`: a checkpoint holds a state the method computed, not an
+    /// interpolated one). Part of what the run computes, so a checkpoint carries it.
+    pub land_every: Option<u64>,
 }
 
 impl StepControl {
@@ -57,6 +68,8 @@ impl StepControl {
             h0: h,
             h_max: t_end.max(h),
             h_min: 1e-12,
+            dense: true,
+            land_every: None,
         }
     }
 }
@@ -90,9 +103,14 @@ pub struct Decision {
     pub record: Option<u64>,
     /// The next attempt is the final evaluation (stage 1 of `t_end`, for the last row).
     pub final_evaluation: bool,
-    /// The next attempt's start time and step.
+    /// The next attempt's start time and step. For a row evaluation (`interpolated`): the
+    /// row's time and the length of the accepted step it lies in.
     pub t: f64,
     pub h: f64,
+    /// The next attempt is a row evaluation at `t` inside the accepted step (grid step
+    /// `record`), from the continuous extension; the step's acceptance (event mode, scheduled
+    /// changes) waits for the first decision that is not one.
+    pub interpolated: bool,
 }
 
 /// One attempted step of an adaptive run, as the controller decided it (a row of steps.csv).
@@ -194,6 +212,8 @@ pub struct Controller {
     last_error: f64,
     /// Grid steps with scheduled events (`[[event]]`), ascending: a step ends exactly on each.
     event_steps: Vec<u64>,
+    /// Rows between step ends are interpolated (an adaptive method with dense output).
+    dense: bool,
 }
 
 /// What a controller carries from one step boundary to the rest of the run: the part of its
@@ -217,6 +237,9 @@ pub struct Carried {
     /// A state event's estimate the next attempt ends at, and the bound of its search.
     pub crossing_at: Option<f64>,
     pub bracket: Option<f64>,
+    /// The run's [`StepControl::land_every`]: a run resumed from this state lands where the
+    /// uninterrupted one did.
+    pub land_every: Option<u64>,
 }
 
 impl Controller {
@@ -254,6 +277,7 @@ impl Controller {
             },
             last_error: 0.0,
             event_steps: Vec::new(),
+            dense: !fixed && control.dense,
         };
         c.target = c.next_target(first);
         c.plan();
@@ -287,6 +311,7 @@ impl Controller {
             next_event: self.next_event,
             crossing_at: self.crossing_at,
             bracket: self.bracket,
+            land_every: self.control.land_every,
         }
     }
 
@@ -306,6 +331,7 @@ impl Controller {
         self.next_event = carried.next_event;
         self.crossing_at = carried.crossing_at;
         self.bracket = carried.bracket;
+        self.control.land_every = carried.land_every;
         self.target = self.next_target(first);
         self.plan();
         self
@@ -331,6 +357,11 @@ impl Controller {
     fn next_target(&self, k: u64) -> u64 {
         let grid = if self.fixed {
             (k + 1).min(self.grid.steps)
+        } else if self.dense {
+            match self.control.land_every {
+                Some(every) => ((k / every + 1) * every).min(self.grid.steps),
+                None => self.grid.steps,
+            }
         } else {
             self.grid.next_recorded(k)
         };
@@ -454,13 +485,20 @@ impl Controller {
             if !final_evaluation {
                 self.plan();
             }
+            // A step that ends at an event which is exactly a row's time ends on that row too
+            // (it is no row evaluation inside the step: its end is the next stage 1).
+            let on_grid = lands_on.or_else(|| {
+                let k = (self.t / self.grid.h).round();
+                (k >= 0.0 && step_time(k as u64, self.grid.h) == self.t).then_some(k as u64)
+            });
             Ok(Decision {
                 accepted: true,
-                record: lands_on
+                record: on_grid
                     .filter(|&k| is_recorded(k, self.grid.record_every, self.grid.steps)),
                 final_evaluation,
                 t: self.t,
                 h: self.h,
+                interpolated: false,
             })
         } else {
             self.stats.rejected += 1;
@@ -488,8 +526,51 @@ impl Controller {
                 final_evaluation: false,
                 t: self.t,
                 h: self.h,
+                interpolated: false,
             })
         }
+    }
+
+    /// The rows strictly inside the accepted attempt from `t0` over `h` (the attempt
+    /// [`Self::decide`] just accepted), in time order: each a decision for a row evaluation
+    /// there. None unless rows are interpolated; a row exactly at the step's end is its next
+    /// attempt's stage 1 as without dense output.
+    pub fn rows_inside(&self, t0: f64, h: f64) -> impl Iterator<Item = Decision> + use<> {
+        let (grid, end) = (self.grid, t0 + h);
+        // The row after grid step k (past the last one: none).
+        let after = move |k: u64| {
+            if k >= grid.steps {
+                u64::MAX
+            } else {
+                grid.next_recorded(k)
+            }
+        };
+        let mut k = if self.dense {
+            // A row at or just before t0 (rounding can put k·h on either side), then past it.
+            let mut k =
+                ((t0 / grid.h).floor().max(0.0) as u64 / grid.record_every) * grid.record_every;
+            while k <= grid.steps && step_time(k, grid.h) <= t0 {
+                k = after(k);
+            }
+            k
+        } else {
+            u64::MAX
+        };
+        std::iter::from_fn(move || {
+            if k > grid.steps || step_time(k, grid.h) >= end {
+                return None;
+            }
+            let d = Decision {
+                accepted: true,
+                record: Some(k),
+                final_evaluation: false,
+                t: step_time(k, grid.h),
+                h,
+                interpolated: true,
+            };
+            k = after(k);
+            Some(d)
+        })
     }
 }
 
@@ -497,13 +578,21 @@ impl Controller {
 mod tests {
     use super::*;
 
+    /// A dopri5 controller on 100 steps of 0.01 with a row every 10 steps, landing on every
+    /// row (no dense output).
     fn controller(h0: f64) -> Controller {
+        dense_controller(h0, false, None)
+    }
+
+    fn dense_controller(h0: f64, dense: bool, land_every: Option<u64>) -> Controller {
         let control = StepControl {
             rtol: 1e-6,
             atol: 1e-6,
             h0,
             h_max: 1.0,
             h_min: 1e-9,
+            dense,
+            land_every,
         };
         let grid = Grid {
             h: 0.01,
@@ -511,6 +600,43 @@ mod tests {
             steps: 100,
         };
         Controller::new(Method::Dopri5, control, grid, 0)
+    }
+
+    /// With dense output the steps pass rows (ending only on the landing rows and at
+    /// `t_end`), and every row is written once: interpolated strictly inside a step, or at
+    /// the stage 1 of the attempt a step landed on.
+    #[test]
+    fn dense_output_names_every_row_once_and_lands_only_where_asked() {
+        for land_every in [None, Some(40)] {
+            let mut c = dense_controller(0.023, true, land_every);
+            let mut rows = vec![0];
+            let mut ends = vec![];
+            for error in [0.3, 0.01, 0.5, 0.001].iter().cycle() {
+                let (t0, h) = c.attempt();
+                let d = c
+                    .decide(error * error * 4.0, 4, None, None)
+                    .expect("accepted");
+                assert!(d.accepted);
+                for row in c.rows_inside(t0, h) {
+                    let k = row.record.unwrap();
+                    assert!(row.interpolated && row.t > t0 && row.t < t0 + h, "{row:?}");
+                    assert_eq!((row.t, row.h), (step_time(k, 0.01), h));
+                    rows.push(k);
+                }
+                ends.push(d.t);
+                rows.extend(d.record);
+                if d.final_evaluation {
+                    break;
+                }
+            }
+            assert_eq!(rows, (0..=10).map(|j| j * 10).collect::<Vec<_>>());
+            for k in [40u64, 80] {
+                let t = step_time(k, 0.01);
+                assert_eq!(ends.contains(&t), land_every.is_some(), "{k} {ends:?}");
+            }
+            // Steps far longer than a row: most rows are interpolated.
+            assert!(ends.len() < 10, "{ends:?}");
+        }
     }
 
     #[test]

@@ -503,6 +503,7 @@ impl ControlPlane for BarrierClient {
             final_evaluation: flags & 4 != 0,
             t: f64::from_bits(line.decision_t.load(Ordering::Relaxed)),
             h: f64::from_bits(line.decision_h.load(Ordering::Relaxed)),
+            interpolated: flags & 8 != 0,
         }
     }
 
@@ -583,7 +584,8 @@ impl ControlHost for BarrierHost {
         let line = &self.seg.header().remaining;
         let flags = u32::from(d.accepted)
             | (u32::from(d.record.is_some()) << 1)
-            | (u32::from(d.final_evaluation) << 2);
+            | (u32::from(d.final_evaluation) << 2)
+            | (u32::from(d.interpolated) << 3);
         line.decision_flags.store(flags, Ordering::Relaxed);
         line.decision_row
             .store(d.record.unwrap_or(0), Ordering::Relaxed);

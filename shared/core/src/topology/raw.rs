@@ -271,6 +271,10 @@ pub(crate) struct RawSimulation {
     pub atol: Option<S<Num>>,
     pub h_max: Option<S<Num>>,
     pub h_min: Option<S<Num>>,
+    /// Rows between an adaptive method's step ends from its continuous extension.
+    pub dense_output: Option<S<bool>>,
+    /// The rows' interval as a time (a multiple of `h`), instead of `record_every`.
+    pub record_dt: Option<S<Num>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -593,11 +593,19 @@ impl<'a> Checker<'a> {
                 show(h)
             )));
         }
-        let record_every = match &s.record_every {
-            Some(v) => {
+        let record_every = match (&s.record_every, &s.record_dt) {
+            (Some(_), Some(dt)) => {
+                return Err(self.err(
+                    &dt.span(),
+                    "simulation.record_dt",
+                    "give the rows' interval once: `record_dt` (a time) or `record_every` (steps), not both",
+                ));
+            }
+            (Some(v), None) => {
                 self.int(v, "simulation.record_every", 1, i64::MAX, "an integer >= 1")? as u64
             }
-            None => 1,
+            (None, Some(dt)) => self.record_dt(dt, h)?,
+            (None, None) => 1,
         };
         let seed = match &s.seed {
             Some(v) => self.int(v, "simulation.seed", 0, i64::MAX, "an integer >= 0")? as u64,
@@ -647,8 +655,27 @@ impl<'a> Checker<'a> {
         })
     }
 
-    /// `rtol`, `atol`, `h_max`, `h_min`: for an adaptive method only, each > 0, and
-    /// `h_min <= h <= h_max`.
+    /// `record_dt`: a positive multiple of h (rows are on the grid of h: a fixed-step method
+    /// records at its own steps, an adaptive one interpolates there), as `record_every`.
+    fn record_dt(&self, raw: &S<Num>, h: f64) -> R<u64> {
+        let dt = self.num(raw, "simulation.record_dt", Want::Positive)?;
+        let ratio = (dt / h).round();
+        if ratio < 1.0 || ratio > MAX_STEPS as f64 || (ratio * h - dt).abs() > 1e-9 * dt {
+            return Err(self.err(
+                &raw.span(),
+                "simulation.record_dt",
+                format!(
+                    "expected a multiple of h = {} (rows are written on the grid of h), found {}",
+                    show(h),
+                    show(dt)
+                ),
+            ));
+        }
+        Ok(ratio as u64)
+    }
+
+    /// `rtol`, `atol`, `h_max`, `h_min`, `dense_output`: for an adaptive method only, each
+    /// number > 0, and `h_min <= h <= h_max`.
     fn step_control(
         &self,
         s: &super::raw::RawSimulation,
@@ -669,6 +696,16 @@ impl<'a> Checker<'a> {
                     format!("simulation.{key}"),
                     format!(
                         "`{key}` is a setting of the adaptive methods (`bs32`, `dopri5`), not of `{}`",
+                        method.name()
+                    ),
+                ));
+            }
+            if let Some(v) = &s.dense_output {
+                return Err(self.err(
+                    &v.span(),
+                    "simulation.dense_output",
+                    format!(
+                        "`dense_output` is a setting of the adaptive methods (`bs32`, `dopri5`); `{}` records at its own steps",
                         method.name()
                     ),
                 ));
@@ -712,6 +749,8 @@ impl<'a> Checker<'a> {
             h0: h,
             h_max,
             h_min,
+            dense: s.dense_output.as_ref().is_none_or(|v| *v.get_ref()),
+            land_every: None,
         }))
     }
 }

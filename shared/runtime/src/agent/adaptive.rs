@@ -91,6 +91,10 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
         let mut reported = None;
         // Its state-event estimate over the current attempt.
         let mut crossed = None;
+        // The last attempted step's start and length: what its rows are interpolated over.
+        let mut stepped = (attempt.t, attempt.h);
+        // Its acceptance waits for the rows inside it (the decision that is not a row's).
+        let mut rows_pending = false;
         loop {
             let h = attempt.h;
             for round in attempt.rounds_of(plan) {
@@ -106,7 +110,7 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                 if plan.derivative_round == r {
                     let recorded = s == 1 && record.is_some();
                     self.derivative_round(&mut io, element, &mut ws, &st, recorded)?;
-                    if !st.final_evaluation {
+                    if !st.evaluates_only() {
                         if s < last_stage {
                             ws.advance(s, h);
                             let next = attempt.stage(s + 1);
@@ -142,8 +146,22 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             // with this decide's done, so the coordinator records the event as the in-process
             // reference does.
             let mut step_event = false;
-            if d.accepted {
-                ws.accept();
+            if d.interpolated {
+                // A row inside the accepted step: its state from the continuous extension;
+                // the element hears of the acceptance after the last row.
+                if !rows_pending {
+                    ws.accept();
+                    rows_pending = true;
+                }
+                let (t0, h0) = stepped;
+                ws.interpolate((d.t - t0) / h0, h0);
+            } else if d.accepted {
+                if rows_pending {
+                    ws.end_rows();
+                } else {
+                    ws.accept();
+                }
+                rows_pending = false;
                 element.accepted();
                 (step_event, _) = after_accept(element, &mut ws, d.t, reported, crossed).map_err(
                     |(t, error)| AgentError::Event {
@@ -162,7 +180,10 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             }
             self.control.report_step_event(step_event);
             record = d.record;
-            attempt = attempt.next(d.t, d.h, d.final_evaluation);
+            attempt = attempt.after(&d);
+            if !attempt.row {
+                stepped = (attempt.t, attempt.h);
+            }
             if plan.level == 0 {
                 let first = attempt.stage(1);
                 self.publish_outputs(&mut io, element, &ws.stage_x, &first)?;

@@ -87,8 +87,9 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
     }
 
     /// The derivative round of stage `st`: the other inputs, then the stage derivative into
-    /// `ws`'s k of the stage and the signals, both checked; `recorded`, the row of the
-    /// committed state and this stage's outputs and signals is published for the step.
+    /// `ws`'s k of the stage (a row evaluation's into its scratch) and the signals, both
+    /// checked; `recorded`, the row of the committed (or interpolated) state and this
+    /// stage's outputs and signals is published for the step.
     #[inline]
     pub(super) fn derivative_round(
         &self,
@@ -100,14 +101,15 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
     ) -> Result<(), AgentError> {
         let (k, s) = (st.step, st.stage);
         self.take(k, s, &io.late, &io.port_off, &mut io.inbuf)?;
-        let ks = &mut ws.k[s as usize - 1];
-        element.derivative(st.t, &ws.stage_x, &io.inbuf, ks, &mut io.sigs);
+        let (x, ks) = ws.stage_and_derivative(s, st.row);
+        element.derivative(st.t, x, &io.inbuf, ks, &mut io.sigs);
         finite(ks, &self.hello.states, "d/dt ", st)?;
         finite(&io.sigs, &self.hello.signals, "", st)?;
         if recorded {
             let n = ws.x.len();
             let n_out = io.outs.len();
-            io.row[..n].copy_from_slice(&ws.x);
+            // A row evaluation records its interpolated state, a stage 1 the committed one.
+            io.row[..n].copy_from_slice(if st.row { &ws.stage_x } else { &ws.x });
             io.row[n..n + n_out].copy_from_slice(&io.outs);
             io.row[n + n_out..].copy_from_slice(&io.sigs);
             self.record.publish(k, 1, &io.row)?;

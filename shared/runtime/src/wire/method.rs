@@ -26,8 +26,10 @@ pub struct Weights {
     pub num: Vec<i64>,
 }
 
-/// `{"rtol", "atol", "h0", "h_max", "h_min"}`: [`cosync_core::step_control::StepControl`],
-/// in an adaptive run's configuration line and in-process request.
+/// `{"rtol", "atol", "h0", "h_max", "h_min"}`, with `"dense_output": false` when rows are
+/// not interpolated and `"land_every"` when steps end on checkpoint rows:
+/// [`cosync_core::step_control::StepControl`], in an adaptive run's configuration line and
+/// in-process request.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepControl {
     pub rtol: f64,
@@ -35,6 +37,18 @@ pub struct StepControl {
     pub h0: f64,
     pub h_max: f64,
     pub h_min: f64,
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub dense_output: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub land_every: Option<u64>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 impl From<&cosync_core::step_control::StepControl> for StepControl {
@@ -45,6 +59,8 @@ impl From<&cosync_core::step_control::StepControl> for StepControl {
             h0: c.h0,
             h_max: c.h_max,
             h_min: c.h_min,
+            dense_output: c.dense,
+            land_every: c.land_every,
         }
     }
 }
@@ -57,6 +73,8 @@ impl From<StepControl> for cosync_core::step_control::StepControl {
             h0: c.h0,
             h_max: c.h_max,
             h_min: c.h_min,
+            dense: c.dense_output,
+            land_every: c.land_every,
         }
     }
 }
