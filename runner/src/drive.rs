@@ -869,16 +869,7 @@ impl<C: ControlHost> Run<'_, C> {
         }
         if let Some(i) = hellos.iter().position(|h| h.events) {
             // An FMU's discrete state lives inside it, not in the checkpointed state vector.
-            let what = if self.opts.first_step > 0 {
-                Some("a resume from a checkpoint")
-            } else if self.opts.events.iter().any(|e| !e.is_empty())
-                && self.opts.remote.iter().any(Option::is_some)
-            {
-                // Each works alone; the three together are not tested yet.
-                Some("scheduled events ([[event]]) together with participants on other hosts")
-            } else {
-                None
-            };
+            let what = (self.opts.first_step > 0).then_some("a resume from a checkpoint");
             if let Some(what) = what {
                 return Err(DriveError::Refused(Refusal::EventsWith {
                     who: self.describe(i),

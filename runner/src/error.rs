@@ -213,14 +213,6 @@ pub enum Unsupported {
         "--resume of an in-process run of custom plants is not supported: resume it without --in-process"
     )]
     ResumeCustomInProcess,
-    /// A combination the adaptive methods do not run with yet (docs/methods.md, "Limits").
-    #[error(
-        "simulation.method = \"{method}\" is adaptive and cannot run with {what} yet: use a fixed-step method (`rk4`, …) for it"
-    )]
-    Adaptive {
-        method: &'static str,
-        what: &'static str,
-    },
 }
 
 impl ExitStatus for Error {

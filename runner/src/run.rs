@@ -396,26 +396,7 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     };
     let network = Network::build(&topology);
     let events = crate::events::plan(&scenario.source, &scenario.sets, &topology, params.steps)?;
-    let mode = options.mode;
-    // Each works alone with an adaptive method; together with other hosts they are not
-    // tested yet, so they are refused rather than trusted.
-    if params.method.is_adaptive()
-        && mode != Mode::InProcess
-        && (events.is_some() || options.checkpoint_every.is_some() || options.resume.is_some())
-        && crate::placement::remote_agents(&topology, &network)
-            .iter()
-            .any(Option::is_some)
-    {
-        return Err(Error::Unsupported(Unsupported::Adaptive {
-            method: params.method.name(),
-            what: if events.is_some() {
-                "scheduled events ([[event]]) together with participants on other hosts ([hosts])"
-            } else {
-                "checkpoints (--checkpoint-every, --resume) together with participants on other hosts ([hosts])"
-            },
-        }));
-    }
-    let in_process = mode == Mode::InProcess;
+    let in_process = options.mode == Mode::InProcess;
     if !in_process && let Err(cycle) = drive::precheck(&network) {
         return Err(Error::Loop(locate_loop(&network, cycle)));
     }
@@ -465,7 +446,7 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
         network,
         params,
         out,
-        mode,
+        mode: options.mode,
         custom,
         events,
         resume,

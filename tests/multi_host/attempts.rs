@@ -12,13 +12,13 @@ use crate::util::{arg, assert_same_bytes, read_summary, run};
 
 /// The three runs of one topology: split across the hosts as placed, on one host (the
 /// placement removed) and `--in-process`, each with `extra` arguments; their folders.
-struct Three {
-    split: PathBuf,
-    one_host: PathBuf,
-    in_process: PathBuf,
+pub(super) struct Three {
+    pub(super) split: PathBuf,
+    pub(super) one_host: PathBuf,
+    pub(super) in_process: PathBuf,
 }
 
-fn three_ways(dir: &Path, name: &str, topo: &Path, extra: &[&str]) -> Three {
+pub(super) fn three_ways(dir: &Path, name: &str, topo: &Path, extra: &[&str]) -> Three {
     let text = std::fs::read_to_string(topo).expect("topology");
     let local = dir.join(format!("{name}-one-host.toml"));
     let unplaced = text.replace("host = \"b\"\n", "");
@@ -56,7 +56,7 @@ fn three_ways(dir: &Path, name: &str, topo: &Path, extra: &[&str]) -> Three {
 }
 
 /// The participants host b ran, as the relay's counters name them, each in `ns`.
-fn ran_on_b(split: &Path, ns: &Netns) -> Vec<String> {
+pub(super) fn ran_on_b(split: &Path, ns: &Netns) -> Vec<String> {
     let summary = read_summary(split);
     let b = &summary["hosts"]["b"];
     let there = ns.id();
