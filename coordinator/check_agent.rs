@@ -17,7 +17,8 @@ pub struct CheckAgentArgs {
     #[arg(long)]
     pub feedthrough: bool,
     /// The integration method of the scripted runs (`[simulation] method`: `euler`, `heun`,
-    /// `rk3`, `rk4`), sent to the agent in its start line.
+    /// `rk3`, `rk4`, or adaptive `bs32`, `dopri5`: scripted attempts, one rejected), sent to
+    /// the agent in its start line.
     #[arg(long, default_value = "rk4")]
     pub method: Method,
     /// Steps of each scripted run (h = 0.01).

@@ -78,7 +78,7 @@ impl Error {
         match self {
             Self::Runner(e) => e.lines(),
             // Their words are on stdout.
-            Self::CheckAgent(CheckAgentError::Fails(_)) => Vec::new(),
+            Self::CheckAgent(CheckAgentError::Fails(..)) => Vec::new(),
             #[cfg(feature = "fmi")]
             Self::CheckFmu(cosync_conformance::check_fmu::CheckFmuError::Fails { .. }) => {
                 Vec::new()
@@ -186,9 +186,10 @@ mod tests {
     #[test]
     fn check_agent_and_floor_end_here_with_their_old_streams_and_codes() {
         use cosync_conformance::check_agent::{CheckError, RecordsError, UsageError};
-        let e = Error::from(CheckAgentError::Fails(CheckError::Records(
-            RecordsError::None,
-        )));
+        let e = Error::from(CheckAgentError::Fails(
+            CheckError::Records(RecordsError::None),
+            1,
+        ));
         assert_eq!(e.exit_code(), EXIT_FAILED);
         assert_eq!(
             e.stdout(),

@@ -226,7 +226,7 @@ fn an_sdk_plant_runs_the_adaptive_methods_as_the_built_in_plant() {
 }
 
 #[test]
-fn what_adaptive_runs_cannot_do_yet_is_refused_with_exit_code_2() {
+fn a_tolerance_of_a_fixed_step_method_is_refused_with_exit_code_2() {
     let d = tempfile::tempdir().unwrap();
     let left = topology("fig2-left");
     let out = d.path().join("x");
@@ -247,8 +247,6 @@ fn what_adaptive_runs_cannot_do_yet_is_refused_with_exit_code_2() {
         "{}",
         ran.stderr()
     );
-    let ran = run(&["check-agent", "--method", "dopri5", "--", "true"]);
-    assert_eq!(ran.code(), Some(2), "{}", ran.stderr());
 }
 
 /// The Python package speaks protocol 1: it refuses an adaptive run's configuration itself,

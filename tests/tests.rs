@@ -7,6 +7,7 @@ mod agents;
 mod bad_topologies;
 mod bench;
 mod check;
+mod check_agent_adaptive;
 mod checkpoint;
 mod cleanup;
 mod cli_errors;

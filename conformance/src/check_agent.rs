@@ -11,8 +11,9 @@
 //! same stage's input before publishing an output it declared state-only is caught.
 //!
 //! Checks, in order: the handshake and protocol version, the declared dimensions, a few
-//! steps of stages answered with correctly tagged outputs and records and a clean exit, two
-//! identical runs giving identical numbers, and for every input port declared without
+//! steps of stages answered with correctly tagged outputs and records and a clean exit (with
+//! an adaptive method the attempts of protocol 2, `attempts.rs`), two identical runs giving
+//! identical numbers, and for every input port declared without
 //! feedthrough, that the output of a stage does not change when only that stage's input on
 //! that port changes. Exit code 0 when all pass, 1 at the first failure (with its reason),
 //! 2 for bad usage.
@@ -36,8 +37,12 @@ use cosync_core::topology::{CustomAgent, Location};
 use cosync_runtime::barrier::BarrierHost;
 use cosync_runtime::plane::RoundWait;
 use cosync_runtime::plane::{ControlHost, DataPlane, DataPlaneKind, Publish, Take};
-use cosync_runtime::protocol::{self, AgentConfig, Hello, HelloError, PROTOCOL_VERSION};
+use cosync_runtime::protocol::{
+    self, ADAPTIVE_PROTOCOL_VERSION, AgentConfig, Hello, HelloError, PROTOCOL_VERSION,
+};
 use cosync_runtime::transport::{Blackboard, Transport, TransportError};
+
+pub mod attempts;
 
 use crate::error::Outcome;
 use crate::rundir::RunDir;
@@ -49,17 +54,17 @@ pub enum CheckAgentError {
     /// Bad usage (exit 2).
     #[error(transparent)]
     Usage(#[from] UsageError),
-    /// The agent does not follow the protocol (exit 1); its report on stdout ends with the
-    /// failure.
-    #[error(transparent)]
-    Fails(CheckError),
+    /// The agent does not follow the protocol (exit 1, the version it was checked against);
+    /// its report on stdout ends with the failure.
+    #[error("{0}")]
+    Fails(CheckError, u32),
 }
 
 impl cosync_core::exit::ExitStatus for CheckAgentError {
     fn exit_code(&self) -> u8 {
         match self {
             Self::Usage(_) => cosync_core::exit::EXIT_BAD_INPUT,
-            Self::Fails(_) => cosync_core::exit::EXIT_FAILED,
+            Self::Fails(..) => cosync_core::exit::EXIT_FAILED,
         }
     }
 }
@@ -69,9 +74,8 @@ impl CheckAgentError {
     pub fn stdout(&self) -> String {
         match self {
             Self::Usage(_) => String::new(),
-            Self::Fails(why) => format!(
-                "  FAIL  {why}\nfail: the agent does not follow protocol {} (see above)\n",
-                cosync_runtime::protocol::PROTOCOL_VERSION
+            Self::Fails(why, protocol) => format!(
+                "  FAIL  {why}\nfail: the agent does not follow protocol {protocol} (see above)\n"
             ),
         }
     }
@@ -90,12 +94,6 @@ pub enum UsageError {
     NoCommand,
     #[error(transparent)]
     Command(crate::find::Unresolved),
-    /// The script walks the fixed-step clock; an adaptive run's decisions are the
-    /// coordinator's (docs/protocol.md §5a).
-    #[error(
-        "--method {0}: check-agent scripts the fixed-step methods (euler, heun, rk3, rk4); an adaptive run is checked by running it (`coordinator run`, both modes)"
-    )]
-    AdaptiveMethod(&'static str),
 }
 
 /// The first check the agent fails, or what kept check-agent from running it (exit 1; the
@@ -146,13 +144,17 @@ pub enum CheckError {
     Determinism(Difference),
     #[error("feedthrough: {0}")]
     Feedthrough(FeedthroughError),
+    #[error("attempts: {0}")]
+    Attempts(attempts::AttemptsError),
 }
 
 /// A hello that does not fit the configuration, worded for the agent's author.
 #[derive(Debug, thiserror::Error)]
 pub enum HelloProblem {
-    #[error("handshake: the agent speaks protocol version {got}, cosync speaks {PROTOCOL_VERSION}")]
-    Version { got: u32 },
+    #[error(
+        "handshake: the agent speaks protocol version {got}, the configuration asked for {expected}"
+    )]
+    Version { got: u32, expected: u32 },
     #[error("handshake: the agent did not echo the configuration's secret")]
     Secret,
     #[error("handshake: the agent calls itself {got:?}, its configuration names it {expected:?}")]
@@ -263,6 +265,8 @@ pub enum Difference {
     },
     #[error("the record of step {step} is {a:?} in one and {b:?} in the other")]
     Record { step: u64, a: Vec<f64>, b: Vec<f64> },
+    #[error("the error part of attempt {attempt} is {a:?} in one and {b:?} in the other")]
+    ErrorPart { attempt: u64, a: f64, b: f64 },
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -310,7 +314,8 @@ pub struct CheckAgentOptions {
     /// Declare `feedthrough = true` in the agent's configuration, as the topology key does.
     pub feedthrough: bool,
     /// The integration method of the scripted runs (`[simulation] method`: `euler`, `heun`,
-    /// `rk3`, `rk4`), sent to the agent in its start line.
+    /// `rk3`, `rk4`, or adaptive `bs32`, `dopri5`: protocol 2 with scripted decisions), sent
+    /// to the agent in its start line.
     pub method: Method,
     /// Steps of each scripted run (h = 0.01).
     pub steps: u64,
@@ -321,6 +326,8 @@ pub struct CheckAgentOptions {
 }
 
 const H: f64 = 0.01;
+/// The edge element's incidence entries at its endpoints node1 and node2.
+const EDGE_B: (f64, f64) = (-0.5, 0.5);
 const PROBE_DELTA: f64 = 0.25;
 /// How long a sample the agent must have published before it reported the round done may
 /// take to arrive (on shared memory it is there at once; a miss is the agent's fault).
@@ -347,9 +354,21 @@ struct Seen {
     outputs: Vec<(u64, u32, Vec<f64>)>,
     /// (step, record) for every step.
     records: Vec<(u64, Vec<f64>)>,
+    /// (attempt, error part) after every attempt of an adaptive method, as the agent
+    /// reported them in its barrier slot.
+    errors: Vec<(u64, f64)>,
 }
 
 impl Script {
+    /// The protocol the configuration asks for: 2 with an adaptive method (§5a).
+    fn protocol(&self) -> u32 {
+        if self.method.is_adaptive() {
+            ADAPTIVE_PROTOCOL_VERSION
+        } else {
+            PROTOCOL_VERSION
+        }
+    }
+
     fn agent_name(&self) -> &'static str {
         if self.edge { "edge1" } else { "node1" }
     }
@@ -393,29 +412,9 @@ impl Script {
             outputs: 1,
         };
         let (kind, node, edge) = if self.edge {
-            (
-                ParticipantKind::Edge,
-                None,
-                Some(EdgeWiring { b: (-0.5, 0.5) }),
-            )
+            (ParticipantKind::Edge, None, Some(EdgeWiring { b: EDGE_B }))
         } else {
-            let control = NodeControl::Theorem1(NodeController {
-                mode: ControllerMode::Full,
-                gamma: 1.0,
-                gain: 1.0,
-                internal_model: Some(Exosystem::constant()),
-            });
-            (
-                ParticipantKind::Plant,
-                Some(NodeWiring {
-                    control: Some(control),
-                    disturbed: true,
-                    neighbor_weights: vec![0.5],
-                    edge_b: Vec::new(),
-                    control_x0: vec![0.0, 0.0],
-                }),
-                None,
-            )
+            (ParticipantKind::Plant, Some(node_wiring()), None)
         };
         ParticipantConfig {
             name: self.agent_name().into(),
@@ -427,13 +426,9 @@ impl Script {
         }
     }
 
-    /// The scripted input of `port` at stage (k, s).
-    fn input(&self, port: usize, k: u64, s: u32, perturb: Option<usize>) -> f64 {
-        let t = self.method.stage_time(k, s, H);
-        let base = match port {
-            0 => 0.3 + 0.2 * (3.0 * t).sin(),
-            _ => -0.4 + 0.5 * (2.0 * t).cos(),
-        };
+    /// The scripted input of `port` at stage (k, s), at time `t`.
+    fn input(&self, port: usize, k: u64, s: u32, t: f64, perturb: Option<usize>) -> f64 {
+        let base = scripted_input(port, t);
         if perturb == Some(port) && (k, s) == self.probe() {
             base + PROBE_DELTA
         } else {
@@ -451,13 +446,47 @@ impl Script {
         }
     }
 
-    /// Every evaluated stage in order: the method's stages per step, then stage 1 of the
-    /// final step.
-    fn stages(&self) -> Vec<(u64, u32)> {
+    /// Every evaluated stage in order, as (step tag, stage, t): the method's stages per
+    /// step, then stage 1 of the final step; with an adaptive method the script's attempts'
+    /// stages, then the final evaluation's.
+    fn stages(&self) -> Vec<(u64, u32, f64)> {
+        if self.method.is_adaptive() {
+            return attempts::clock_attempts(self.method, 1, self.steps)
+                .iter()
+                .flat_map(|a| a.stages())
+                .map(|s| (s.step, s.stage, s.t))
+                .collect();
+        }
         Clock::new(self.method, self.steps, 1, H)
             .stages()
-            .map(|s| (s.step, s.stage))
+            .map(|s| (s.step, s.stage, self.method.stage_time(s.step, s.stage, H)))
             .collect()
+    }
+}
+
+/// The node plant's wiring: an exosystem's d, one neighbour (a = 0.5) and a Theorem 1
+/// controller (mode full, constant internal model, zero initial state).
+fn node_wiring() -> NodeWiring {
+    let control = NodeControl::Theorem1(NodeController {
+        mode: ControllerMode::Full,
+        gamma: 1.0,
+        gain: 1.0,
+        internal_model: Some(Exosystem::constant()),
+    });
+    NodeWiring {
+        control: Some(control),
+        disturbed: true,
+        neighbor_weights: vec![0.5],
+        edge_b: Vec::new(),
+        control_x0: vec![0.0, 0.0],
+    }
+}
+
+/// The scripted sources' output on `port` at time `t`.
+fn scripted_input(port: usize, t: f64) -> f64 {
+    match port {
+        0 => 0.3 + 0.2 * (3.0 * t).sin(),
+        _ => -0.4 + 0.5 * (2.0 * t).cos(),
     }
 }
 
@@ -624,26 +653,25 @@ fn wait(
 
 fn check_hello(script: &Script, hello: &Hello, secret: &str) -> Result<(), HelloProblem> {
     // The run's checks (cosync_runtime::protocol::check_hello), worded for the agent's author.
-    protocol::check_hello(hello, &script.participant(), secret, PROTOCOL_VERSION).map_err(|e| {
-        match e {
-            HelloError::Version { got } => HelloProblem::Version { got },
-            HelloError::Secret => HelloProblem::Secret,
-            HelloError::Name { got, expected } => HelloProblem::Name { got, expected },
-            HelloError::Outputs { declared, .. } => HelloProblem::Outputs {
-                declared,
-                outputs: hello.outputs.clone(),
-                kind: if script.edge { "edge" } else { "plant" },
-            },
-            HelloError::Feedthrough { declared, inputs } => {
-                HelloProblem::Feedthrough { declared, inputs }
-            }
-            HelloError::X0Length { states, x0 } => HelloProblem::X0Length {
-                states,
-                names: hello.states.clone(),
-                x0,
-            },
-            other => HelloProblem::Other(other),
+    let expected = script.protocol();
+    protocol::check_hello(hello, &script.participant(), secret, expected).map_err(|e| match e {
+        HelloError::Version { got } => HelloProblem::Version { got, expected },
+        HelloError::Secret => HelloProblem::Secret,
+        HelloError::Name { got, expected } => HelloProblem::Name { got, expected },
+        HelloError::Outputs { declared, .. } => HelloProblem::Outputs {
+            declared,
+            outputs: hello.outputs.clone(),
+            kind: if script.edge { "edge" } else { "plant" },
+        },
+        HelloError::Feedthrough { declared, inputs } => {
+            HelloProblem::Feedthrough { declared, inputs }
         }
+        HelloError::X0Length { states, x0 } => HelloProblem::X0Length {
+            states,
+            names: hello.states.clone(),
+            x0,
+        },
+        other => HelloProblem::Other(other),
     })?;
     if let Some(v) = hello.x0.iter().find(|v| !v.is_finite()) {
         return Err(HelloProblem::NotFinite(*v));
@@ -671,9 +699,13 @@ fn drive(
     let timeout = script.timeout;
     let sources = script.source_names();
     let info = dir.run_info(barrier.path(), 0.1);
+    // An adaptive method's tolerances; the agent plans the first attempt itself.
     let config = AgentConfig {
-        control: None,
-        protocol: PROTOCOL_VERSION,
+        control: script
+            .method
+            .is_adaptive()
+            .then(|| attempts::control(script.steps)),
+        protocol: script.protocol(),
         run: info,
         index: 0,
         participant: script.participant(),
@@ -793,119 +825,43 @@ impl Exchange<'_> {
             .map_err(ipc)?;
         let record_in = node.record_subscriber(&starts.records).map_err(ipc)?;
 
+        let mut ports: Ports<D> = Ports {
+            script,
+            perturb,
+            dir,
+            plan: &plan,
+            fakes,
+            agent_out,
+            record_in,
+            stages: script.stages(),
+            published: 0,
+            buf: vec![0.0; 1],
+            record: Vec::new(),
+            record_len,
+            seen: Seen {
+                hello: hello.clone(),
+                plan: plan.clone(),
+                outputs: Vec::new(),
+                records: Vec::new(),
+                errors: Vec::new(),
+            },
+        };
         // The scripted sources publish every stage's inputs one stage ahead.
-        let stages = script.stages();
-        let mut published = 0;
-        let mut publish_upto = |i: usize| -> Result<(), CheckError> {
-            while published <= i.min(stages.len() - 1) {
-                let (k, s) = stages[published];
-                for (port, fake) in fakes.iter().enumerate() {
-                    fake.publish(k, s, &[script.input(port, k, s, perturb)])
-                        .map_err(ipc)?;
-                }
-                published += 1;
-            }
-            Ok(())
+        ports.publish_upto(1)?;
+        let exit = if script.method.is_adaptive() {
+            attempts::walk(&mut ports, barrier, agent, rounds)?
+        } else {
+            fixed_steps(&mut ports, barrier, agent, rounds)?
         };
-        let mut seen = Seen {
-            hello: hello.clone(),
-            plan: plan.clone(),
-            outputs: Vec::new(),
-            records: Vec::new(),
-        };
-        let mut buf = vec![0.0; 1];
-        let take_output = |k: u64, s: u32, seen: &mut Seen, buf: &mut Vec<f64>| {
-            agent_out.take(k, s, buf, RECEIVE_PATIENCE).map_err(|e| {
-                CheckError::Stages(match e {
-                    TransportError::Missing { .. } => StagesError::Missing {
-                        step: k,
-                        stage: s,
-                        plan: plan.clone(),
-                    },
-                    TransportError::WrongTag {
-                        got_run,
-                        got_step,
-                        got_stage,
-                        ..
-                    } if got_run == dir.id => StagesError::WrongTag {
-                        got_step,
-                        got_stage,
-                        step: k,
-                        stage: s,
-                    },
-                    other => StagesError::Transport(other),
-                })
-            })?;
-            seen.outputs.push((k, s, buf.clone()));
-            Ok::<(), CheckError>(())
-        };
-
-        publish_upto(1)?;
-        let clock = Clock::new(script.method, script.steps, rounds, H);
-        let level0 = plan.level == 0;
-        let (prime, wake) = clock.prime();
-        barrier.send(prime, wake, u32::from(level0));
-        if level0 {
-            wait(barrier, agent, timeout, "step 0 (priming its outputs)")?;
-            take_output(0, 1, &mut seen, &mut buf)?;
-        }
-        let wake = plan.wake_rounds();
-        let mut record = Vec::new();
-        let mut stage_index = 0;
-        for round in clock.rounds() {
-            let st = round.stage;
-            let (k, s, r) = (st.step, st.stage, round.round);
-            if r == 1 {
-                stage_index += 1;
-                publish_upto(stage_index)?;
-            }
-            let woken = wake.contains(&(r as usize));
-            barrier.send(round.command(), round.wake(), u32::from(woken));
-            if woken {
-                wait(
-                    barrier,
-                    agent,
-                    timeout,
-                    &format!(
-                        "step {k}, stage {s}, round {r} (t = {})",
-                        cosync_core::record::human_time(st.t)
-                    ),
-                )?;
-                if plan.output_round == Some(r as usize) {
-                    take_output(k, s, &mut seen, &mut buf)?;
-                }
-                if level0
-                    && plan.derivative_round == r as usize
-                    && let Some(next) = clock.next_stage(&st)
-                {
-                    take_output(next.step, next.stage, &mut seen, &mut buf)?;
-                }
-            }
-            if s == 1 && round.last_of_stage {
-                let head = record_in
-                    .take_any(&mut record, RECEIVE_PATIENCE)
-                    .map_err(|e| CheckError::Records(RecordsError::Transport(e)))?
-                    .ok_or(CheckError::Records(RecordsError::NoRecord(k)))?;
-                if head.run != dir.id || head.step != k || head.stage != 1 || head.source != 0 {
-                    return Err(CheckError::Records(RecordsError::Tag {
-                        k,
-                        step: head.step,
-                        stage: head.stage,
-                        source_index: head.source,
-                    }));
-                }
-                if record.len() != record_len {
-                    return Err(CheckError::Records(RecordsError::Length {
-                        k,
-                        len: record.len(),
-                        expected: record_len,
-                    }));
-                }
-                seen.records.push((k, record.clone()));
-            }
-        }
-        barrier.send(clock.exit(), Wake::Everyone, 1);
+        barrier.send(exit, Wake::Everyone, 1);
         wait(barrier, agent, timeout, "exit")?;
+        let Ports {
+            fakes,
+            agent_out,
+            record_in,
+            seen,
+            ..
+        } = ports;
         drop((agent_out, record_in, fakes, node));
         match agent.exit_status(timeout) {
             Some(s) if s == "exited with code 0" => {}
@@ -923,6 +879,153 @@ impl Exchange<'_> {
         }
         Ok(seen)
     }
+}
+
+/// check-agent's ports of one scripted run and what it saw on them.
+struct Ports<'a, D: DataPlane> {
+    script: &'a Script,
+    perturb: Option<usize>,
+    dir: &'a RunDir,
+    plan: &'a Plan,
+    /// The two scripted sources' outputs.
+    fakes: [D::Publisher; 2],
+    agent_out: D::Subscriber,
+    record_in: D::RecordSubscriber,
+    /// Every stage the run evaluates, in order: (step tag, stage, t).
+    stages: Vec<(u64, u32, f64)>,
+    /// How many of them the sources have published.
+    published: usize,
+    buf: Vec<f64>,
+    record: Vec<f64>,
+    record_len: usize,
+    seen: Seen,
+}
+
+impl<D: DataPlane> Ports<'_, D> {
+    /// The sources' outputs of the stages up to index `i`.
+    fn publish_upto(&mut self, i: usize) -> Result<(), CheckError> {
+        while self.published <= i.min(self.stages.len() - 1) {
+            let (k, s, t) = self.stages[self.published];
+            for (port, fake) in self.fakes.iter().enumerate() {
+                fake.publish(k, s, &[self.script.input(port, k, s, t, self.perturb)])
+                    .map_err(CheckError::OwnPorts)?;
+            }
+            self.published += 1;
+        }
+        Ok(())
+    }
+
+    /// The agent's output tagged (k, s), which it must have published by now.
+    fn take_output(&mut self, k: u64, s: u32) -> Result<(), CheckError> {
+        let (plan, run) = (self.plan, self.dir.id);
+        self.agent_out
+            .take(k, s, &mut self.buf, RECEIVE_PATIENCE)
+            .map_err(|e| {
+                CheckError::Stages(match e {
+                    TransportError::Missing { .. } => StagesError::Missing {
+                        step: k,
+                        stage: s,
+                        plan: plan.clone(),
+                    },
+                    TransportError::WrongTag {
+                        got_run,
+                        got_step,
+                        got_stage,
+                        ..
+                    } if got_run == run => StagesError::WrongTag {
+                        got_step,
+                        got_stage,
+                        step: k,
+                        stage: s,
+                    },
+                    other => StagesError::Transport(other),
+                })
+            })?;
+        self.seen.outputs.push((k, s, self.buf.clone()));
+        Ok(())
+    }
+
+    /// The record of the row that the stage 1 tagged step `tag` wrote.
+    fn take_record(&mut self, tag: u64) -> Result<(), CheckError> {
+        let head = self
+            .record_in
+            .take_any(&mut self.record, RECEIVE_PATIENCE)
+            .map_err(|e| CheckError::Records(RecordsError::Transport(e)))?
+            .ok_or(CheckError::Records(RecordsError::NoRecord(tag)))?;
+        if head.run != self.dir.id || head.step != tag || head.stage != 1 || head.source != 0 {
+            return Err(CheckError::Records(RecordsError::Tag {
+                k: tag,
+                step: head.step,
+                stage: head.stage,
+                source_index: head.source,
+            }));
+        }
+        if self.record.len() != self.record_len {
+            return Err(CheckError::Records(RecordsError::Length {
+                k: tag,
+                len: self.record.len(),
+                expected: self.record_len,
+            }));
+        }
+        self.seen.records.push((tag, self.record.clone()));
+        Ok(())
+    }
+}
+
+/// A fixed-step method's stages, the clock's rounds in order; the exit command after them.
+fn fixed_steps<D: DataPlane>(
+    ports: &mut Ports<'_, D>,
+    barrier: &mut BarrierHost,
+    agent: &mut Agent,
+    rounds: u32,
+) -> Result<cosync_core::clock::Command, CheckError> {
+    let script = ports.script;
+    let plan = ports.plan;
+    let timeout = script.timeout;
+    let clock = Clock::new(script.method, script.steps, rounds, H);
+    let level0 = plan.level == 0;
+    let (prime, wake) = clock.prime();
+    barrier.send(prime, wake, u32::from(level0));
+    if level0 {
+        wait(barrier, agent, timeout, "step 0 (priming its outputs)")?;
+        ports.take_output(0, 1)?;
+    }
+    let wake = plan.wake_rounds();
+    let mut stage_index = 0;
+    for round in clock.rounds() {
+        let st = round.stage;
+        let (k, s, r) = (st.step, st.stage, round.round);
+        if r == 1 {
+            stage_index += 1;
+            ports.publish_upto(stage_index)?;
+        }
+        let woken = wake.contains(&(r as usize));
+        barrier.send(round.command(), round.wake(), u32::from(woken));
+        if woken {
+            wait(
+                barrier,
+                agent,
+                timeout,
+                &format!(
+                    "step {k}, stage {s}, round {r} (t = {})",
+                    cosync_core::record::human_time(st.t)
+                ),
+            )?;
+            if plan.output_round == Some(r as usize) {
+                ports.take_output(k, s)?;
+            }
+            if level0
+                && plan.derivative_round == r as usize
+                && let Some(next) = clock.next_stage(&st)
+            {
+                ports.take_output(next.step, next.stage)?;
+            }
+        }
+        if s == 1 && round.last_of_stage {
+            ports.take_record(k)?;
+        }
+    }
+    Ok(clock.exit())
 }
 
 fn fmt_list(v: &[String]) -> String {
@@ -961,6 +1064,15 @@ fn first_difference(a: &Seen, b: &Seen) -> Option<Difference> {
                 step: x.0,
                 a: x.1.clone(),
                 b: y.1.clone(),
+            });
+        }
+    }
+    for (x, y) in a.errors.iter().zip(&b.errors) {
+        if x.1.to_bits() != y.1.to_bits() {
+            return Some(Difference::ErrorPart {
+                attempt: x.0,
+                a: x.1,
+                b: y.1,
             });
         }
     }
@@ -1038,6 +1150,9 @@ fn check(script: &Script) -> Result<(), CheckError> {
         a.outputs.len(),
         a.records.len()
     ));
+    if script.method.is_adaptive() {
+        ok(attempts::report_line(script, &a.errors));
+    }
     let again = session(script, None)?;
     if let Some(diff) = first_difference(&a, &again) {
         return Err(CheckError::Determinism(diff));
@@ -1116,9 +1231,6 @@ pub fn main(args: CheckAgentOptions) -> Result<Outcome, CheckAgentError> {
             Err(why) => return Err(UsageError::Command(why).into()),
         }
     };
-    if args.method.is_adaptive() {
-        return Err(UsageError::AdaptiveMethod(args.method.name()).into());
-    }
     let script = Script {
         edge: args.edge,
         params,
@@ -1135,10 +1247,11 @@ pub fn main(args: CheckAgentOptions) -> Result<Outcome, CheckAgentError> {
         .collect::<Vec<_>>()
         .join(" ");
     println!("check-agent: {shown}, as {}", script.describe());
+    let protocol = script.protocol();
     match check(&script) {
         Ok(()) => Ok(Outcome::Report(format!(
-            "pass: the agent follows protocol {PROTOCOL_VERSION}\n"
+            "pass: the agent follows protocol {protocol}\n"
         ))),
-        Err(why) => Err(CheckAgentError::Fails(why)),
+        Err(why) => Err(CheckAgentError::Fails(why, protocol)),
     }
 }

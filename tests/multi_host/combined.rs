@@ -240,7 +240,10 @@ fn needs_root_dopri5_resumed_split_across_hosts_is_the_uninterrupted_one_host_ru
     let rejected_after = |t0: f64| steps.iter().filter(|a| !a.2 && a.0 >= t0).count();
     assert!(rejected_after(0.0) > rejected_after(1.0), "{steps:?}");
     assert!(rejected_after(1.0) > 0, "{steps:?}");
-    assert_eq!(ran_on_b(&p("resumed"), &ns), ["exo2", "exo4", "node2", "node4"]);
+    assert_eq!(
+        ran_on_b(&p("resumed"), &ns),
+        ["exo2", "exo4", "node2", "node4"]
+    );
 }
 
 /// (c) An FMU plant with events at node 1 and a built-in Van der Pol at node 3, both on b,
