@@ -259,6 +259,7 @@ pub(super) fn decision(list: &[Scripted], i: usize, steps: u64) -> Decision {
             final_evaluation: false,
             t: next.t,
             h: next.h,
+            interpolated: false,
         },
         None => Decision {
             accepted: s.accepted,
@@ -266,6 +267,7 @@ pub(super) fn decision(list: &[Scripted], i: usize, steps: u64) -> Decision {
             final_evaluation: true,
             t: grid_time(steps),
             h: 0.0,
+            interpolated: false,
         },
     }
 }
