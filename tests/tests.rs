@@ -12,6 +12,7 @@ mod checkpoint;
 mod cleanup;
 mod cli_errors;
 mod cli_options;
+mod dense_output;
 mod docs;
 mod embed;
 mod events;

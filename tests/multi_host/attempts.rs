@@ -134,12 +134,14 @@ fn needs_root_adaptive_runs_split_across_two_hosts_take_the_one_host_steps() {
         let stages = if method == "bs32" { 4 } else { 7 };
         let rounds = s["rounds_per_stage"].as_u64().expect("rounds_per_stage");
         let exchanges = s["hosts"]["b"]["exchanges"].as_u64().expect("exchanges");
+        // And per row inside a step (a row evaluation): its decide and its stage's rounds.
+        let rows = interpolated_rows(&three.split);
         let (least, most) = (
-            attempts * (stages + 1) + 2,
-            attempts * (stages * rounds + 1) + rounds + 2,
+            attempts * (stages + 1) + 2 + rows * 2,
+            attempts * (stages * rounds + 1) + rounds + 2 + rows * (rounds + 1),
         );
         eprintln!(
-            "{method}: {attempts} attempts, {exchanges} exchanges with host b (rounds per stage: {rounds})"
+            "{method}: {attempts} attempts, {rows} row evaluations, {exchanges} exchanges with host b (rounds per stage: {rounds})"
         );
         assert!(
             (least..=most).contains(&exchanges),
@@ -258,4 +260,25 @@ fn fmu_pair(
     )
     .unwrap();
     path
+}
+
+/// The rows of a run's trajectory.csv that are no accepted step's end (after t = 0): its
+/// row evaluations, each written from the continuous extension.
+fn interpolated_rows(dir: &Path) -> u64 {
+    let steps = std::fs::read_to_string(dir.join("steps.csv")).expect("steps.csv");
+    let ends: Vec<f64> = (steps.lines().skip(1))
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[3] == "1").then(|| f[0].parse::<f64>().unwrap() + f[1].parse::<f64>().unwrap())
+        })
+        .collect();
+    let rows = std::fs::read_to_string(dir.join("trajectory.csv")).expect("trajectory.csv");
+    (rows.lines().skip(2))
+        .map(|l| l.split(',').next().unwrap().parse::<f64>().unwrap())
+        .filter(|t| {
+            !ends
+                .iter()
+                .any(|e| (e - t).abs() <= 1e-12 * t.abs().max(1.0))
+        })
+        .count() as u64
 }

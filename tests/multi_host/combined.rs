@@ -203,7 +203,13 @@ fn needs_root_dopri5_resumed_split_across_hosts_is_the_uninterrupted_one_host_ru
     };
     let every = ["--checkpoint-every", "10"];
     go(&one_host, &p("full"), &every);
-    go(&one_host, &p("full-ip"), &["--in-process"]);
+    // With dense output the steps end on the checkpoint rows: the in-process run takes the
+    // same checkpoints.
+    go(
+        &one_host,
+        &p("full-ip"),
+        &["--checkpoint-every", "10", "--in-process"],
+    );
     go(&topo, &p("split"), &every);
     for f in ["trajectory.csv", "steps.csv"] {
         assert_same_bytes(&p("split").join(f), &p("full").join(f));

@@ -594,12 +594,27 @@ impl<'a> Checker<'a> {
             )));
         }
         let record_every = match (&s.record_every, &s.record_dt) {
-            (Some(_), Some(dt)) => {
-                return Err(self.err(
-                    &dt.span(),
-                    "simulation.record_dt",
-                    "give the rows' interval once: `record_dt` (a time) or `record_every` (steps), not both",
-                ));
+            (Some(every), Some(dt)) => {
+                let every = self.int(
+                    every,
+                    "simulation.record_every",
+                    1,
+                    i64::MAX,
+                    "an integer >= 1",
+                )? as u64;
+                let from_dt = self.record_dt(dt, h)?;
+                if from_dt != every {
+                    return Err(self.err(
+                        &dt.span(),
+                        "simulation.record_dt",
+                        format!(
+                            "record_dt = {} is {from_dt} steps of h = {}, but record_every = {every}: write one of them, not both (`--record-every` on the command line replaces either)",
+                            show(dt.get_ref().0),
+                            show(h)
+                        ),
+                    ));
+                }
+                every
             }
             (Some(v), None) => {
                 self.int(v, "simulation.record_every", 1, i64::MAX, "an integer >= 1")? as u64
