@@ -3,7 +3,7 @@
 # as FMI 2.0 and 3.0 Model Exchange (vdp2.fmu, vdp3.fmu) and as FMI 2.0 Co-Simulation
 # (vdp2cs.fmu), the q = 2 Lur'e plant as FMI 2.0 and 3.0 Model Exchange (lure2.fmu,
 # lure3.fmu; tests/fmus/lure2.c), Van der Pol with time events (timed2.fmu, timed3.fmu), with a relay (relay2.fmu,
-# relay3.fmu), with a step-event relay (hyst2.fmu, hyst3.fmu) and with nominals (nominal2.fmu,
+# relay3.fmu), with a step-event relay (hyst2.fmu, hyst3.fmu; these six can get, set and serialise their FMU state), relay2's model without FMU state (relaynostate2.fmu) and with nominals (nominal2.fmu,
 # nominal3.fmu), plus the malformed FMUs of the bad-input tests (tests/fmus/package.py).
 # Compiled with -O2 -ffp-contract=off (no fused multiply-add, no fast-math), so that the C
 # derivative rounds exactly as the built-in plant's Rust does. Needs cc and python3.
@@ -33,6 +33,8 @@ build relay3 "{cosync-relay3-0001}" -DFMI3 -DSTATE_EVENTS
 # Van der Pol with a hysteresis relay switched at step events, FMI 2.0 and 3.0 ME.
 build hyst2 "{cosync-hyst2-0001}" -DSTEP_EVENTS
 build hyst3 "{cosync-hyst3-0001}" -DFMI3 -DSTEP_EVENTS
+# relay2 without FMU state get/set/serialise (a resume of its run is refused).
+build relaynostate2 "{cosync-relaynostate2-0001}" -DSTATE_EVENTS -DNO_FMU_STATE
 # timed2's model with nominals other than 1 (4, then 0.25 from the first time event).
 build nominal2 "{cosync-nominal2-0001}" -DTIME_EVENTS -DNOMINALS
 build nominal3 "{cosync-nominal3-0001}" -DFMI3 -DTIME_EVENTS -DNOMINALS

@@ -11,6 +11,8 @@
  * and GUID; the model then writes its own instantiation, state and step functions.
  *   -DFMI3  FMI 3.0 (else FMI 2.0)
  *   -DCS    Co-Simulation (else Model Exchange): the Model Exchange-only functions are left out.
+ *   -DNO_FMU_STATE  the FMU state functions (get/set/free/serialise) are error stubs, for an
+ *           FMU without canGetAndSetFMUstate / canSerializeFMUstate (cosync's refusal tests).
  * Functions a model without events, discrete states or FMU state serialisation does not
  * support are exported as stubs returning an error status, so that importers that bind
  * every function load it.
@@ -84,6 +86,43 @@ __attribute__((unused)) static void event_update(Model *m, int *values_changed, 
 }
 #endif
 
+
+/* The FMU state: a copy of the whole Model (continuous and discrete variables, the time and
+ * what decides the next event: the model keeps no pointers, so a copy is all of it). The
+ * serialised form is the GUID's bytes followed by the Model's, so that another model's state
+ * (or a truncated one) is refused rather than read. */
+#ifndef NO_FMU_STATE
+static int state_get(Model *m, void **state) {
+    if (*state == NULL) *state = malloc(sizeof(Model));
+    if (*state == NULL) return 1;
+    memcpy(*state, m, sizeof(Model));
+    return 0;
+}
+static int state_set(Model *m, const void *state) {
+    if (state == NULL) return 1;
+    memcpy(m, state, sizeof(Model));
+    return 0;
+}
+static void state_free(void **state) {
+    free(*state);
+    *state = NULL;
+}
+static size_t state_size(void) { return strlen(GUID) + sizeof(Model); }
+static int state_serialize(const void *state, unsigned char *out, size_t size) {
+    if (state == NULL || size != state_size()) return 1;
+    memcpy(out, GUID, strlen(GUID));
+    memcpy(out + strlen(GUID), state, sizeof(Model));
+    return 0;
+}
+static int state_deserialize(const unsigned char *in, size_t size, void **state) {
+    if (size != state_size() || memcmp(in, GUID, strlen(GUID)) != 0) return 1;
+    if (*state == NULL) *state = malloc(sizeof(Model));
+    if (*state == NULL) return 1;
+    memcpy(*state, in + strlen(GUID), sizeof(Model));
+    return 0;
+}
+#endif
+
 #ifndef FMI3
 /* ---------------------------------------------------------------- FMI 2.0 */
 typedef void *fmi2Component;
@@ -137,8 +176,36 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
 }
 STUB(fmi2GetInteger) STUB(fmi2GetBoolean) STUB(fmi2GetString)
 STUB(fmi2SetInteger) STUB(fmi2SetBoolean) STUB(fmi2SetString)
+#ifdef NO_FMU_STATE
 STUB(fmi2GetFMUstate) STUB(fmi2SetFMUstate) STUB(fmi2FreeFMUstate)
 STUB(fmi2SerializedFMUstateSize) STUB(fmi2SerializeFMUstate) STUB(fmi2DeSerializeFMUstate)
+#else
+typedef void *fmi2FMUstate;
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    return state_get(c, state) ? fmi2Error : fmi2OK;
+}
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    return state_set(c, state) ? fmi2Error : fmi2OK;
+}
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    (void)c;
+    state_free(state);
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    (void)c; (void)state;
+    *size = state_size();
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, char out[], size_t size) {
+    (void)c;
+    return state_serialize(state, (unsigned char *)out, size) ? fmi2Error : fmi2OK;
+}
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const char in[], size_t size, fmi2FMUstate *state) {
+    (void)c;
+    return state_deserialize((const unsigned char *)in, size, state) ? fmi2Error : fmi2OK;
+}
+#endif
 STUB(fmi2GetDirectionalDerivative)
 #ifndef CS
 EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) { (void)c; return fmi2OK; }
@@ -239,8 +306,36 @@ STUB(fmi3SetFloat32) STUB(fmi3SetInt8) STUB(fmi3SetUInt8) STUB(fmi3SetInt16) STU
 STUB(fmi3SetInt32) STUB(fmi3SetUInt32) STUB(fmi3SetInt64) STUB(fmi3SetUInt64)
 STUB(fmi3SetBoolean) STUB(fmi3SetString) STUB(fmi3SetBinary) STUB(fmi3SetClock)
 STUB(fmi3GetNumberOfVariableDependencies) STUB(fmi3GetVariableDependencies)
+#ifdef NO_FMU_STATE
 STUB(fmi3GetFMUState) STUB(fmi3SetFMUState) STUB(fmi3FreeFMUState)
 STUB(fmi3SerializedFMUStateSize) STUB(fmi3SerializeFMUState) STUB(fmi3DeserializeFMUState)
+#else
+typedef void *fmi3FMUState;
+EXPORT fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
+    return state_get(c, state) ? fmi3Error : fmi3OK;
+}
+EXPORT fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
+    return state_set(c, state) ? fmi3Error : fmi3OK;
+}
+EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
+    (void)c;
+    state_free(state);
+    return fmi3OK;
+}
+EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size) {
+    (void)c; (void)state;
+    *size = state_size();
+    return fmi3OK;
+}
+EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, uint8_t out[], size_t size) {
+    (void)c;
+    return state_serialize(state, out, size) ? fmi3Error : fmi3OK;
+}
+EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const uint8_t in[], size_t size, fmi3FMUState *state) {
+    (void)c;
+    return state_deserialize(in, size, state) ? fmi3Error : fmi3OK;
+}
+#endif
 STUB(fmi3GetDirectionalDerivative) STUB(fmi3GetAdjointDerivative)
 STUB(fmi3EnterConfigurationMode) STUB(fmi3ExitConfigurationMode)
 STUB(fmi3GetIntervalDecimal) STUB(fmi3GetIntervalFraction) STUB(fmi3GetShiftDecimal)

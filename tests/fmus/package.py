@@ -12,6 +12,9 @@ Writes, into the directory given as the only argument (its build/ holds the comp
   hyst2.fmu   FMI 2.0 Model Exchange, Van der Pol with a hysteresis relay switched at step
               events (completedIntegratorStep asks for event mode)
   hyst3.fmu   FMI 3.0 Model Exchange, the same
+  (timed, relay and hyst declare canGetAndSetFMUstate and canSerializeFMUstate, FMI 3.0
+  canGetAndSetFMUState and canSerializeFMUState: their whole state serialises)
+  relaynostate2.fmu FMI 2.0 Model Exchange, relay2's model without the FMU state functions
   nominal2.fmu FMI 2.0 Model Exchange, timed2's model with nominals 4, then 0.25 from t = 1.3
   nominal3.fmu FMI 3.0 Model Exchange, the same
   badnominal2.fmu FMI 2.0 Model Exchange, vdp2's model with a nominal of 0 for x2 (bad input)
@@ -126,17 +129,21 @@ def cs_attrs(kind):
     return ' canHandleVariableCommunicationStepSize="true"' if kind == "CoSimulation" else ""
 
 
-def me2_attrs(kind, step_events):
+def me2_attrs(kind, step_events, state=False):
     """FMI 2.0's completedIntegratorStep is needed unless the description says otherwise."""
-    return ' completedIntegratorStepNotNeeded="true"' if kind == "ModelExchange" and not step_events else ""
+    attrs = ' completedIntegratorStepNotNeeded="true"' if kind == "ModelExchange" and not step_events else ""
+    return attrs + (' canGetAndSetFMUstate="true" canSerializeFMUstate="true"' if state else "")
 
 
-def me3_attrs(kind, step_events):
+def me3_attrs(kind, step_events, state=False):
     """FMI 3.0's is not needed unless the description says so."""
-    return ' needsCompletedIntegratorStep="true"' if kind == "ModelExchange" and step_events else ""
+    attrs = ' needsCompletedIntegratorStep="true"' if kind == "ModelExchange" and step_events else ""
+    return attrs + (' canGetAndSetFMUState="true" canSerializeFMUState="true"' if state else "")
 
 
-def description2(identifier, guid, kind="ModelExchange", version="2.0", indicators=0, step_events=False, nominal=None):
+def description2(
+    identifier, guid, kind="ModelExchange", version="2.0", indicators=0, step_events=False, nominal=None, state=False
+):
     rows = []
     for vr, name, causality, variability, initial, start, der in VARIABLES:
         attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
@@ -153,7 +160,7 @@ def description2(identifier, guid, kind="ModelExchange", version="2.0", indicato
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="{version}" modelName="VanDerPol" guid="{guid}"
     generationTool="cosync scripts/build-test-fmus.sh" numberOfEventIndicators="{indicators}">
-  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me2_attrs(kind, step_events)}/>
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me2_attrs(kind, step_events, state)}/>
   <DefaultExperiment startTime="0" stopTime="20" stepSize="0.01"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -167,7 +174,7 @@ def description2(identifier, guid, kind="ModelExchange", version="2.0", indicato
 """
 
 
-def description3(identifier, token, kind="ModelExchange", indicators=0, step_events=False, nominal=None):
+def description3(identifier, token, kind="ModelExchange", indicators=0, step_events=False, nominal=None, state=False):
     rows = []
     variables = VARIABLES + ([(11, "z", "local", "continuous", "calculated", None, None)] if indicators else [])
     for vr, name, causality, variability, initial, start, der in variables:
@@ -186,7 +193,7 @@ def description3(identifier, token, kind="ModelExchange", indicators=0, step_eve
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="VanDerPol" instantiationToken="{token}"
     generationTool="cosync scripts/build-test-fmus.sh">
-  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me3_attrs(kind, step_events)}/>
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me3_attrs(kind, step_events, state)}/>
   <DefaultExperiment startTime="0" stopTime="20" stepSize="0.01"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -226,24 +233,44 @@ def main():
         "linux64",
     )
     # Van der Pol with a scheduled bias: time events at t = 1.3 and 2.7 (tests/fmus/vdp.c).
-    write(f"{out}/timed2.fmu", description2("timed2", "{cosync-timed2-0001}"), ("timed2", so("timed2")), "linux64")
-    write(f"{out}/timed3.fmu", description3("timed3", "{cosync-timed3-0001}"), ("timed3", so("timed3")))
+    write(
+        f"{out}/timed2.fmu",
+        description2("timed2", "{cosync-timed2-0001}", state=True),
+        ("timed2", so("timed2")),
+        "linux64",
+    )
+    write(f"{out}/timed3.fmu", description3("timed3", "{cosync-timed3-0001}", state=True), ("timed3", so("timed3")))
     # Van der Pol with a relay: state events where x1 crosses 0 (tests/fmus/vdp.c).
     write(
         f"{out}/relay2.fmu",
-        description2("relay2", "{cosync-relay2-0001}", indicators=1),
+        description2("relay2", "{cosync-relay2-0001}", indicators=1, state=True),
         ("relay2", so("relay2")),
         "linux64",
     )
-    write(f"{out}/relay3.fmu", description3("relay3", "{cosync-relay3-0001}", indicators=1), ("relay3", so("relay3")))
+    write(
+        f"{out}/relay3.fmu",
+        description3("relay3", "{cosync-relay3-0001}", indicators=1, state=True),
+        ("relay3", so("relay3")),
+    )
+    # relay2's model without the FMU state functions (tests/fmu_resume.rs: its resume is refused).
+    write(
+        f"{out}/relaynostate2.fmu",
+        description2("relaynostate2", "{cosync-relaynostate2-0001}", indicators=1),
+        ("relaynostate2", so("relaynostate2")),
+        "linux64",
+    )
     # Van der Pol with a hysteresis relay switched at step events (tests/fmus/vdp.c).
     write(
         f"{out}/hyst2.fmu",
-        description2("hyst2", "{cosync-hyst2-0001}", step_events=True),
+        description2("hyst2", "{cosync-hyst2-0001}", step_events=True, state=True),
         ("hyst2", so("hyst2")),
         "linux64",
     )
-    write(f"{out}/hyst3.fmu", description3("hyst3", "{cosync-hyst3-0001}", step_events=True), ("hyst3", so("hyst3")))
+    write(
+        f"{out}/hyst3.fmu",
+        description3("hyst3", "{cosync-hyst3-0001}", step_events=True, state=True),
+        ("hyst3", so("hyst3")),
+    )
     # timed2's model with nominals 4, then 0.25 from its first time event (tests/fmus/vdp.c).
     write(
         f"{out}/nominal2.fmu",
