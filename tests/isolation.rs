@@ -583,6 +583,8 @@ fn a_participant_with_a_forged_configuration_cannot_join_a_live_run() {
         events: Vec::new(),
         first_step: 0,
         first_h: None,
+        discrete_state: None,
+        checkpoint: None,
     };
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_plant-agent"));
     cmd.stdin(Stdio::piped())

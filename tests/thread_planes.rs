@@ -371,6 +371,8 @@ fn run_on_threads(
             events: Vec::new(),
             first_step: 0,
             first_h: None,
+            discrete_state: None,
+            checkpoint: None,
             control: None,
         })
         .collect();

@@ -683,6 +683,8 @@ fn drive(
         events: Vec::new(),
         first_step: 0,
         first_h: None,
+        discrete_state: None,
+        checkpoint: None,
     };
     let line = config.to_line();
     // An agent that dies at once is reported when its hello does not come.

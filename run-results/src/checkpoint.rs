@@ -7,7 +7,9 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use cosync_core::checkpoint::{Checkpoint, CheckpointError, computation_hash};
+use cosync_core::checkpoint::{
+    Checkpoint, CheckpointError, DiscreteFile, computation_hash, discrete_file_name, fnv1a,
+};
 use cosync_core::event::Schedule;
 use cosync_core::network::ParticipantConfig;
 use cosync_core::record::Layout;
@@ -41,6 +43,31 @@ pub enum ResumeError {
     },
     #[error("--resume {}: {why}", path.display())]
     Misfit { path: PathBuf, why: String },
+    /// A discrete-state file the checkpoint names is missing, unreadable or not the one it
+    /// was written with.
+    #[error(
+        "--resume {}: {}: {why}; expected the file written with the checkpoint, unchanged, beside it",
+        checkpoint.display(),
+        file.display()
+    )]
+    DiscreteFile {
+        checkpoint: PathBuf,
+        file: PathBuf,
+        why: DiscreteWhy,
+    },
+}
+
+/// What is wrong with a discrete-state file of a checkpoint.
+#[derive(Debug, thiserror::Error)]
+pub enum DiscreteWhy {
+    #[error("{0}")]
+    Read(std::io::Error),
+    #[error("its FNV-1a 64 is {got:016x}, the checkpoint says {expected:016x} (the file was changed or replaced)")]
+    Changed { got: u64, expected: u64 },
+    #[error("the checkpoint names it for participant {0}, which this run does not have")]
+    NoParticipant(String),
+    #[error("the checkpoint names it with a path, not a file name beside it")]
+    NotAName,
 }
 
 /// Reads `path` and checks it belongs to this run; the states to continue from.
@@ -109,11 +136,49 @@ pub fn load(
         }
         states.push(x);
     }
+    let discrete = discrete_states(path, &c.discrete, participants)?;
     Ok(Resume {
         step: c.step,
         states,
         stepping: c.stepping,
+        discrete,
     })
+}
+
+/// The bytes of each participant's discrete-state file the checkpoint at `path` names (in
+/// the checkpoint's directory), each checked against its hash; `None` for the others.
+fn discrete_states(
+    path: &Path,
+    files: &[DiscreteFile],
+    participants: &[ParticipantConfig],
+) -> Result<Vec<Option<Vec<u8>>>, ResumeError> {
+    let mut out = vec![None; if files.is_empty() { 0 } else { participants.len() }];
+    let dir = path.parent().unwrap_or(Path::new("."));
+    for f in files {
+        let file = dir.join(&f.file);
+        let bad = |why| ResumeError::DiscreteFile {
+            checkpoint: path.to_path_buf(),
+            file: file.clone(),
+            why,
+        };
+        if Path::new(&f.file).file_name() != Some(std::ffi::OsStr::new(&f.file)) {
+            return Err(bad(DiscreteWhy::NotAName));
+        }
+        let Some(p) = participants.iter().position(|p| p.name == f.participant) else {
+            return Err(bad(DiscreteWhy::NoParticipant(f.participant.clone())));
+        };
+        let bytes = cosync_files::read_regular(&file, MAX_BYTES)
+            .map_err(|e| bad(DiscreteWhy::Read(e)))?;
+        let got = fnv1a(&bytes);
+        if got != f.fnv {
+            return Err(bad(DiscreteWhy::Changed {
+                got,
+                expected: f.fnv,
+            }));
+        }
+        out[p] = Some(bytes);
+    }
+    Ok(out)
 }
 
 /// Writes `checkpoint-<step>.bin` every `every` steps from the recorded rows.
@@ -132,6 +197,10 @@ pub struct Writer {
     pub written: Vec<PathBuf>,
     /// A run stepped attempt by attempt: its controller's state past the row of this step.
     carried: Option<(u64, cosync_core::step_control::Carried)>,
+    /// The discrete-state files written for the checkpoint of this step (an in-process run
+    /// hands the elements' states to the sink; participants of a multi-process run write
+    /// their own files, found beside the checkpoint).
+    discrete: Vec<(u64, DiscreteFile)>,
 }
 
 impl Writer {
@@ -156,7 +225,68 @@ impl Writer {
             slots: Vec::new(),
             written: Vec::new(),
             carried: None,
+            discrete: Vec::new(),
         }
+    }
+
+    /// Whether a checkpoint is taken from the row of `step`.
+    pub fn wants(&self, step: u64) -> bool {
+        step > self.first && step <= self.steps && step.is_multiple_of(self.every)
+    }
+
+    /// Participant `participant`'s discrete state at the row of `step`, told before that
+    /// row: written into its file beside the checkpoint (temporary file, synced, renamed).
+    pub fn discrete_state(
+        &mut self,
+        step: u64,
+        participant: usize,
+        bytes: &[u8],
+    ) -> std::io::Result<()> {
+        if !self.wants(step) {
+            return Ok(());
+        }
+        let Some((name, _, _)) = self.slots.get(participant) else {
+            return Ok(());
+        };
+        let file = discrete_file_name(step, name);
+        write_atomically(&self.dir.join(&file), bytes)?;
+        self.discrete.push((
+            step,
+            DiscreteFile {
+                participant: name.clone(),
+                file,
+                fnv: fnv1a(bytes),
+            },
+        ));
+        Ok(())
+    }
+
+    /// The discrete-state files of the checkpoint at `step`: those told for it, and those
+    /// a participant wrote beside it (each read to hash it).
+    fn discrete_files(&mut self, step: u64) -> std::io::Result<Vec<DiscreteFile>> {
+        let mut told: Vec<DiscreteFile> = std::mem::take(&mut self.discrete)
+            .into_iter()
+            .filter(|(at, _)| *at == step)
+            .map(|(_, f)| f)
+            .collect();
+        let mut out = Vec::new();
+        for (name, _, _) in &self.slots {
+            if let Some(i) = told.iter().position(|f| &f.participant == name) {
+                out.push(told.swap_remove(i));
+                continue;
+            }
+            let file = discrete_file_name(step, name);
+            match std::fs::read(self.dir.join(&file)) {
+                Ok(bytes) => out.push(DiscreteFile {
+                    participant: name.clone(),
+                    file,
+                    fnv: fnv1a(&bytes),
+                }),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(out)
     }
 
     /// The results folder the checkpoints go to.
@@ -171,6 +301,30 @@ impl Writer {
             .zip(&layout.offsets)
             .map(|(s, &o)| (s.name.clone(), o, s.states.len()))
             .collect();
+        self.remove_stale();
+    }
+
+    /// Discrete-state files an earlier run left in the folder for the steps this run
+    /// checkpoints: a checkpoint lists the files beside it, so one of them must be this run's.
+    fn remove_stale(&self) {
+        let Ok(entries) = std::fs::read_dir(&self.dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name();
+            let Some(step) = name
+                .to_str()
+                .and_then(|n| n.strip_prefix("checkpoint-"))
+                .filter(|n| n.ends_with(".fmustate"))
+                .and_then(|n| n.split_once('.'))
+                .and_then(|(k, _)| k.parse::<u64>().ok())
+            else {
+                continue;
+            };
+            if self.wants(step) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
     }
 
     /// What the controller carries past the row of `step`, told before that row.
@@ -180,9 +334,10 @@ impl Writer {
 
     /// The row of `step`: a checkpoint when the step is one.
     pub fn row(&mut self, step: u64, row: &[f64]) -> std::io::Result<()> {
-        if step <= self.first || step > self.steps || !step.is_multiple_of(self.every) {
+        if !self.wants(step) {
             return Ok(());
         }
+        let discrete = self.discrete_files(step)?;
         let c = Checkpoint {
             topology_hash: self.hash,
             topology: self.topology.clone(),
@@ -194,6 +349,7 @@ impl Writer {
                 .map(|(name, o, n)| (name.clone(), row[*o..*o + *n].to_vec()))
                 .collect(),
             stepping: (self.carried).filter(|(at, _)| *at == step).map(|(_, c)| c),
+            discrete,
         };
         let path = self.dir.join(format!("checkpoint-{step}.bin"));
         write_atomically(&path, &c.encode())?;

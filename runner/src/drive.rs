@@ -104,6 +104,11 @@ pub struct Options {
     pub first_step: u64,
     /// A resumed adaptive run: its controller's state at `first_step` (from the checkpoint).
     pub stepping: Option<cosync_core::step_control::Carried>,
+    /// A resumed run: per participant, its discrete state from the checkpoint's file (empty:
+    /// none has one), sent in its configuration.
+    pub discrete: Vec<Option<Vec<u8>>>,
+    /// `--checkpoint-every`: the participants with a discrete state write it there.
+    pub checkpoint: Option<cosync_runtime::protocol::Checkpoints>,
     /// Per participant: the host it runs on when not this one (empty: all local).
     pub remote: Vec<Option<RemoteAgent>>,
     /// Stops the run at the next step boundary, as the first interrupt does.
@@ -553,6 +558,8 @@ impl<C: ControlHost> Run<'_, C> {
                 first_step: self.opts.first_step,
                 control: adaptive.then(|| self.params.step_control()),
                 first_h,
+                discrete_state: self.opts.discrete.get(index).cloned().flatten(),
+                checkpoint: self.opts.checkpoint.clone(),
             };
             if joins.is_some() {
                 // Its host's relay is running: one more configuration line for it.
@@ -868,10 +875,19 @@ impl<C: ControlHost> Run<'_, C> {
             hellos.push(hello);
         }
         if let Some(i) = hellos.iter().position(|h| h.events) {
-            // An FMU's discrete state lives inside it, not in the checkpointed state vector.
-            let what = if self.opts.first_step > 0 {
-                Some("a resume from a checkpoint")
-            } else if self.opts.events.iter().any(|e| !e.is_empty())
+            // An FMU's discrete state goes into a file beside the checkpoint, which only a
+            // participant on this machine can write and read (a participant with events
+            // that cannot restore its state refused its configuration before its hello).
+            let checkpoints = self.opts.first_step > 0 || self.opts.checkpoint.is_some();
+            let remote = (hellos.iter().enumerate())
+                .find(|(j, h)| h.events && self.opts.remote.get(*j).is_some_and(Option::is_some));
+            if checkpoints && let Some((j, _)) = remote {
+                return Err(DriveError::Refused(Refusal::EventsWith {
+                    who: self.describe(j),
+                    what: "checkpoints (--checkpoint-every, --resume) while it runs on another host ([hosts]): its discrete-state files would be on that machine",
+                }));
+            }
+            let what = if self.opts.events.iter().any(|e| !e.is_empty())
                 && self.opts.remote.iter().any(Option::is_some)
             {
                 // Each works alone; the three together are not tested yet.

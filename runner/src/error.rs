@@ -209,10 +209,6 @@ pub enum OutDirError {
 /// Options that do not go together (exit code 2).
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum Unsupported {
-    #[error(
-        "--resume of an in-process run of custom plants is not supported: resume it without --in-process"
-    )]
-    ResumeCustomInProcess,
     /// A combination the adaptive methods do not run with yet (docs/methods.md, "Limits").
     #[error(
         "simulation.method = \"{method}\" is adaptive and cannot run with {what} yet: use a fixed-step method (`rk4`, …) for it"

@@ -97,6 +97,12 @@ pub enum StartError {
     },
     #[error("{shown}: its pipes could not be opened")]
     Pipes { shown: String },
+    /// The agent refused the network before its first row: why.
+    #[error("{shown}: `--in-process` runs the network inside this executable, which refused it: {error}")]
+    Refused {
+        shown: String,
+        error: Box<RunError>,
+    },
     /// The executable did not answer with the record layout: `answer` says what it did,
     /// `stderr` is the tail of what it printed.
     #[error(
@@ -183,6 +189,7 @@ pub fn start(
     network: &Network,
     params: RunParams,
     events: &cosync_core::event::Schedule,
+    checkpoints: (Option<&cosync_core::reference::Resume>, Option<u64>),
     lookup: &Lookup,
 ) -> Result<Option<Server>, StartError> {
     let Some((launch, shown)) = the_executable(network, lookup)? else {
@@ -237,7 +244,9 @@ pub fn start(
             }
         }
     });
-    let request = Request::new(&network.participants, params).with_events(events.clone());
+    let request = Request::new(&network.participants, params)
+        .with_events(events.clone())
+        .with_checkpoints(checkpoints.0.cloned(), checkpoints.1);
     let text = request.to_line();
     // An agent that exits at once closes the pipe: reported below, with its stderr.
     let _ = writeln!(stdin, "{text}").and_then(|()| stdin.flush());
@@ -258,7 +267,14 @@ pub fn start(
                 return Ok(Some(server));
             }
             Ok(Reply::End(end)) => match end.into_result() {
-                Err(e) => format!("it refused the network: {e}"),
+                // Bad input it found before the first row (a discrete state it cannot
+                // restore, an algebraic loop): its own message.
+                Err(e) => {
+                    return Err(StartError::Refused {
+                        shown: server.shown.clone(),
+                        error: Box::new(e),
+                    });
+                }
                 Ok(_) => "it ended the run before it began".to_string(),
             },
             _ => {
@@ -330,6 +346,13 @@ impl Server {
                 Ok(Reply::Event { t, participant }) => sink.element_event(t, participant),
                 Ok(Reply::Attempt(a)) => sink.attempt(&a),
                 Ok(Reply::Steps(s)) => sink.step_stats(&s),
+                Ok(Reply::State {
+                    step,
+                    participant,
+                    bytes,
+                }) => sink
+                    .discrete_state(step, participant, &bytes)
+                    .map_err(RunError::Sink)?,
                 Ok(Reply::End(end)) => return end.into_result(),
                 _ => {
                     return Err(RunError::Process(ProcessError::Unexpected {

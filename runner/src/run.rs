@@ -197,6 +197,27 @@ impl RecordSink for Flushing<'_> {
             c.carried(step, carried);
         }
     }
+
+    fn wants_discrete_state(&self, step: u64) -> bool {
+        self.checkpoints.as_ref().is_some_and(|c| c.wants(step))
+    }
+
+    fn discrete_state(
+        &mut self,
+        step: u64,
+        participant: usize,
+        bytes: &[u8],
+    ) -> Result<(), SinkError> {
+        let Some(c) = &mut self.checkpoints else {
+            return Ok(());
+        };
+        c.discrete_state(step, participant, bytes).map_err(|e| {
+            SinkError::new(format!(
+                "writing a discrete-state file into {}: {e}",
+                c.dir().display()
+            ))
+        })
+    }
 }
 
 /// How a run ended, for the summary and the exit code.
@@ -419,20 +440,9 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     if !in_process && let Err(cycle) = drive::precheck(&network) {
         return Err(Error::Loop(locate_loop(&network, cycle)));
     }
-    // In-process with custom plants: their executable runs the network (in_process_custom.rs).
     let schedule = events
         .as_ref()
         .map_or_else(Vec::new, |e| e.schedule.clone());
-    let custom = if in_process {
-        crate::in_process_custom::start(
-            &network,
-            params,
-            &schedule,
-            &crate::find::Lookup::from_env(),
-        )?
-    } else {
-        None
-    };
     if let Some(every) = options.checkpoint_every
         && !every.is_multiple_of(params.record_every)
     {
@@ -441,14 +451,24 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
             record_every: params.record_every,
         });
     }
+    // Read (and its discrete-state files checked) before anything starts.
     let resume = options
         .resume
         .as_deref()
         .map(|path| crate::checkpoint::load(path, &network.participants, &schedule, &params))
         .transpose()?;
-    if resume.is_some() && custom.is_some() {
-        return Err(Error::Unsupported(Unsupported::ResumeCustomInProcess));
-    }
+    // In-process with custom plants: their executable runs the network (in_process_custom.rs).
+    let custom = if in_process {
+        crate::in_process_custom::start(
+            &network,
+            params,
+            &schedule,
+            (resume.as_ref(), options.checkpoint_every),
+            &crate::find::Lookup::from_env(),
+        )?
+    } else {
+        None
+    };
     let hash = cosync_core::checkpoint::computation_hash(&network.participants, &schedule, &params);
     let mut network = network;
     if let Some(r) = &resume
@@ -525,6 +545,21 @@ fn reference_ending(
         Err(
             e @ (RunError::CustomAgent { .. } | RunError::Loop(_) | RunError::EventsWith { .. }),
         ) => Err(e),
+        // A discrete state that cannot be restored is found before the first row.
+        Err(e @ RunError::DiscreteState { .. }) if last_step.is_none() => Err(e),
+        Err(
+            ref e @ RunError::DiscreteState {
+                ref participant, ..
+            },
+        ) => {
+            let (k, t) = last_step.unwrap_or((0, 0.0));
+            Ok(Ending::failed(
+                e.to_string(),
+                k,
+                Some(participant.clone()),
+                Some(Place::step(k, t)),
+            ))
+        }
         Err(
             ref e @ RunError::Event {
                 ref participant, ..
@@ -692,6 +727,18 @@ fn execute(
             .map_or_else(Vec::new, |e| e.schedule.clone()),
         first_step: plan.resume.as_ref().map_or(0, |r| r.step),
         stepping: plan.resume.as_ref().and_then(|r| r.stepping),
+        discrete: plan
+            .resume
+            .as_ref()
+            .map_or_else(Vec::new, |r| r.discrete.clone()),
+        // The participants write their files beside the checkpoints, whatever their
+        // working directory.
+        checkpoint: options.checkpoint_every.map(|every| {
+            cosync_runtime::protocol::Checkpoints {
+                dir: std::path::absolute(&plan.out).unwrap_or_else(|_| plan.out.clone()),
+                every,
+            }
+        }),
         remote: crate::placement::remote_agents(&plan.topology, &plan.network),
         cancel: options.cancel.clone(),
         removed_dead_runs: Some(removed_dead_runs),

@@ -12,13 +12,20 @@
 //! counters across it. Version 2 appends that ([`Checkpoint::stepping`]); a checkpoint without
 //! it is written as version 1, byte for byte what builds before version 2 wrote, and both
 //! versions are read.
+//!
+//! An element with a discrete state beyond its state vector (an FMU plant with events) keeps
+//! it in a file beside the checkpoint, written by whoever holds the element (docs/checkpoints.md).
+//! Version 3 appends the list of those files, each with its participant and the FNV-1a 64 of
+//! its bytes ([`Checkpoint::discrete`]); a checkpoint without any is still version 1 or 2.
 
 use serde::{Deserialize, Serialize};
 
 /// The file's first bytes.
 pub const MAGIC: &[u8; 8] = b"COSYNCCP";
-/// The newest format this build writes and reads: version 2 holds a controller's state.
+/// The format of a run stepped attempt by attempt: version 2 holds a controller's state.
 pub const VERSION: u32 = 2;
+/// The newest format this build writes and reads: version 2 and the discrete-state files.
+pub const VERSION_DISCRETE: u32 = 3;
 /// The format of a checkpoint without a controller's state (fixed-step runs), still written
 /// for them and read.
 pub const VERSION_FIXED: u32 = 1;
@@ -39,6 +46,36 @@ pub struct Checkpoint {
     /// A run stepped attempt by attempt: what its controller carries past this row (format
     /// version 2; `None` for a fixed-step run, whose file is version 1).
     pub stepping: Option<crate::step_control::Carried>,
+    /// The participants' discrete-state files beside the checkpoint (format version 3; empty
+    /// in versions 1 and 2).
+    pub discrete: Vec<DiscreteFile>,
+}
+
+/// A participant's discrete state saved beside a checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DiscreteFile {
+    /// The participant's name.
+    pub participant: String,
+    /// The file's name, in the checkpoint's directory.
+    pub file: String,
+    /// FNV-1a 64 of its bytes: a changed or exchanged file is refused.
+    pub fnv: u64,
+}
+
+/// The name of participant `participant`'s discrete-state file of the checkpoint at `step`.
+pub fn discrete_file_name(step: u64, participant: &str) -> String {
+    format!("checkpoint-{step}.{participant}.fmustate")
+}
+
+/// The payload of format version 2: [`Checkpoint`] without `discrete`.
+#[derive(Serialize, Deserialize)]
+struct Stepped {
+    topology_hash: u64,
+    topology: String,
+    step: u64,
+    h_bits: u64,
+    states: Vec<(String, Vec<f64>)>,
+    stepping: Option<crate::step_control::Carried>,
 }
 
 /// The payload of format version 1: [`Checkpoint`] without `stepping`.
@@ -57,7 +94,7 @@ pub enum CheckpointError {
     #[error("not a cosync checkpoint (it does not start with {:?})", std::str::from_utf8(MAGIC).unwrap_or_default())]
     NotACheckpoint,
     #[error(
-        "checkpoint format version {got}, this build reads versions {VERSION_FIXED} and {VERSION}"
+        "checkpoint format version {got}, this build reads versions {VERSION_FIXED} to {VERSION_DISCRETE}"
     )]
     Version { got: u32 },
     #[error("truncated: {len} bytes, expected {expected}")]
@@ -107,7 +144,23 @@ impl Checkpoint {
     pub fn encode(&self) -> Vec<u8> {
         const ENCODES: &str = "a checkpoint always encodes (no maps, no custom serializers)";
         let (version, payload) = match self.stepping {
-            Some(_) => (VERSION, bincode::serde::encode_to_vec(self, config())),
+            _ if !self.discrete.is_empty() => {
+                (VERSION_DISCRETE, bincode::serde::encode_to_vec(self, config()))
+            }
+            Some(_) => (
+                VERSION,
+                bincode::serde::encode_to_vec(
+                    Stepped {
+                        topology_hash: self.topology_hash,
+                        topology: self.topology.clone(),
+                        step: self.step,
+                        h_bits: self.h_bits,
+                        states: self.states.clone(),
+                        stepping: self.stepping,
+                    },
+                    config(),
+                ),
+            ),
             None => (
                 VERSION_FIXED,
                 bincode::serde::encode_to_vec(
@@ -144,7 +197,7 @@ impl Checkpoint {
             });
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
-        if version != VERSION && version != VERSION_FIXED {
+        if !(VERSION_FIXED..=VERSION_DISCRETE).contains(&version) {
             return Err(CheckpointError::Version { got: version });
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap_or_default());
@@ -175,9 +228,23 @@ impl Checkpoint {
             });
         }
         let payload = &body[HEADER..];
-        let (c, used): (Self, usize) = if version == VERSION {
+        let (c, used): (Self, usize) = if version == VERSION_DISCRETE {
             bincode::serde::decode_from_slice(payload, decode_config())
                 .map_err(CheckpointError::Decode)?
+        } else if version == VERSION {
+            let (s, used): (Stepped, usize) =
+                bincode::serde::decode_from_slice(payload, decode_config())
+                    .map_err(CheckpointError::Decode)?;
+            let c = Self {
+                topology_hash: s.topology_hash,
+                topology: s.topology,
+                step: s.step,
+                h_bits: s.h_bits,
+                states: s.states,
+                stepping: s.stepping,
+                discrete: Vec::new(),
+            };
+            (c, used)
         } else {
             let (f, used): (Fixed, usize) =
                 bincode::serde::decode_from_slice(payload, decode_config())
@@ -189,6 +256,7 @@ impl Checkpoint {
                 h_bits: f.h_bits,
                 states: f.states,
                 stepping: None,
+                discrete: Vec::new(),
             };
             (c, used)
         };
@@ -239,7 +307,23 @@ mod tests {
             h_bits: 0.01f64.to_bits(),
             states: vec![("node1".into(), vec![1.0, -0.0, f64::MIN_POSITIVE, 1e300])],
             stepping: None,
+            discrete: Vec::new(),
         }
+    }
+
+    /// Discrete-state files make a version 3 file that names them and round-trips.
+    #[test]
+    fn discrete_state_files_are_version_3_and_round_trip() {
+        let mut c = example();
+        c.discrete = vec![DiscreteFile {
+            participant: "node1".into(),
+            file: discrete_file_name(300, "node1"),
+            fnv: 0x0123_4567_89ab_cdef,
+        }];
+        let bytes = c.encode();
+        assert_eq!(&bytes[8..12], &VERSION_DISCRETE.to_le_bytes());
+        assert_eq!(Checkpoint::decode(&bytes).unwrap(), c);
+        assert_eq!(c.discrete[0].file, "checkpoint-300.node1.fmustate");
     }
 
     /// A controller's state makes a version 2 file that round-trips bit for bit; without it
@@ -351,6 +435,7 @@ mod tests {
                 h_bits: 0.01f64.to_bits(),
                 states: names.into_iter().map(|n| (n, x.clone())).collect(),
                 stepping: None,
+                discrete: Vec::new(),
             };
             let back = Checkpoint::decode(&c.encode()).unwrap();
             proptest::prop_assert_eq!(back.states.len(), c.states.len());

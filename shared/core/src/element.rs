@@ -86,6 +86,42 @@ pub trait Element {
     fn nominals(&self) -> Option<Vec<f64>> {
         None
     }
+    /// The element's discrete state beyond its state vector (an FMU plant with events: its
+    /// serialised FMU state and the event bookkeeping around it), for a checkpoint taken
+    /// after an accepted step and its event mode; `Ok(None)`: the element has none (every
+    /// element without events). `Err`: it has one it cannot save.
+    fn discrete_state(&self) -> Result<Option<Vec<u8>>, DiscreteStateError> {
+        Ok(None)
+    }
+    /// Restores what [`Self::discrete_state`] returned, right after the element was built for
+    /// a resumed run (before its first stage).
+    fn restore_discrete_state(&mut self, _bytes: &[u8]) -> Result<(), DiscreteStateError> {
+        Err(DiscreteStateError::None)
+    }
+}
+
+/// Why an element's discrete state could not be saved or restored (a resume from a
+/// checkpoint of a run in which an FMU has events, docs/checkpoints.md).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DiscreteStateError {
+    /// The model keeps a discrete state it cannot serialise: `missing` says what it lacks.
+    #[error(
+        "{model} has events and cannot serialise its state (its modelDescription.xml does not declare {missing}), so a checkpoint cannot hold its discrete state; expected an FMU that declares it, or a run without --resume"
+    )]
+    Unsupported { model: String, missing: &'static str },
+    /// A call into the model failed.
+    #[error("{model}: {function} returned {status}")]
+    Call {
+        model: String,
+        function: &'static str,
+        status: String,
+    },
+    /// The saved bytes are not a state of this model.
+    #[error("{model}: the saved discrete state is not one of this model ({why})")]
+    Malformed { model: String, why: &'static str },
+    /// A state given to an element that has none.
+    #[error("the element has no discrete state to restore")]
+    None,
 }
 
 /// Why an element's event handling failed.
@@ -190,6 +226,14 @@ pub trait PlantModel {
     /// [`Element::nominals`] of the plant states.
     fn nominals(&self) -> Option<Vec<f64>> {
         None
+    }
+    /// [`Element::discrete_state`]: none unless the model says otherwise.
+    fn discrete_state(&self) -> Result<Option<Vec<u8>>, DiscreteStateError> {
+        Ok(None)
+    }
+    /// [`Element::restore_discrete_state`].
+    fn restore_discrete_state(&self, _bytes: &[u8]) -> Result<(), DiscreteStateError> {
+        Err(DiscreteStateError::None)
     }
 }
 
@@ -473,6 +517,14 @@ impl<P: PlantModel> Element for PlantElement<P> {
         let mut nominal = self.plant.nominals()?;
         nominal.resize(nominal.len() + self.control_dim(), 1.0);
         Some(nominal)
+    }
+
+    fn discrete_state(&self) -> Result<Option<Vec<u8>>, DiscreteStateError> {
+        self.plant.discrete_state()
+    }
+
+    fn restore_discrete_state(&mut self, bytes: &[u8]) -> Result<(), DiscreteStateError> {
+        self.plant.restore_discrete_state(bytes)
     }
 
     fn derivative(

@@ -140,6 +140,17 @@ impl Element for Switchable<'_> {
     fn nominals(&self) -> Option<Vec<f64>> {
         self.get_ref().nominals()
     }
+    fn discrete_state(
+        &self,
+    ) -> Result<Option<Vec<u8>>, crate::element::DiscreteStateError> {
+        self.get_ref().discrete_state()
+    }
+    fn restore_discrete_state(
+        &mut self,
+        bytes: &[u8],
+    ) -> Result<(), crate::element::DiscreteStateError> {
+        self.get().restore_discrete_state(bytes)
+    }
 }
 
 /// A participant's changes still to come, applied as the run reaches their steps.

@@ -270,6 +270,21 @@ pub trait RecordSink {
     /// Before the row of grid step `step` of a run stepped attempt by attempt: what its
     /// controller carries past that row (a checkpoint taken from the row holds it).
     fn carried(&mut self, _step: u64, _carried: &crate::step_control::Carried) {}
+    /// Whether a checkpoint is taken from the row of grid step `step`: then the elements
+    /// with a discrete state hand it over ([`Self::discrete_state`]) before that row.
+    fn wants_discrete_state(&self, _step: u64) -> bool {
+        false
+    }
+    /// Participant `participant`'s discrete state ([`crate::element::Element::discrete_state`])
+    /// at the row of `step`, after that step's event mode: the checkpoint's file.
+    fn discrete_state(
+        &mut self,
+        _step: u64,
+        _participant: usize,
+        _bytes: &[u8],
+    ) -> Result<(), SinkError> {
+        Ok(())
+    }
 }
 
 #[cfg(test)]

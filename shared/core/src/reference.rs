@@ -111,6 +111,12 @@ pub enum RunError {
         participant: String,
         what: &'static str,
     },
+    /// An element's discrete state could not be saved for a checkpoint or restored from one.
+    #[error("{participant}: {error}")]
+    DiscreteState {
+        participant: String,
+        error: Box<crate::element::DiscreteStateError>,
+    },
     /// An element's event mode failed.
     #[error("{participant}: event mode at t = {t} failed: {error}")]
     Event {
@@ -118,6 +124,36 @@ pub enum RunError {
         t: f64,
         error: Box<crate::element::EventError>,
     },
+}
+
+/// A resumed run's elements with their discrete states (an FMU with events keeps one inside
+/// the instance, beyond the checkpointed state vector): each restored from the checkpoint's
+/// file, and an element with events but no saved state is refused, saying why.
+pub fn restore(
+    participants: &[ParticipantConfig],
+    elements: &mut [Box<dyn Element>],
+    resume: &Resume,
+) -> Result<(), RunError> {
+    for (p, element) in elements.iter_mut().enumerate() {
+        let failed = |error| RunError::DiscreteState {
+            participant: participants[p].name.clone(),
+            error: Box::new(error),
+        };
+        match resume.discrete.get(p).and_then(Option::as_deref) {
+            Some(bytes) => element.restore_discrete_state(bytes).map_err(failed)?,
+            None if element.has_events() => {
+                // Unsupported when the element cannot save one; otherwise the checkpoint
+                // was written without it.
+                element.discrete_state().map_err(failed)?;
+                return Err(RunError::EventsWith {
+                    participant: participants[p].name.clone(),
+                    what: "a resume from a checkpoint that holds no discrete state for it",
+                });
+            }
+            None => {}
+        }
+    }
+    Ok(())
 }
 
 /// Recorded shape of each participant, in order.
@@ -174,6 +210,10 @@ pub struct Resume {
     /// A run stepped attempt by attempt (an adaptive method): its controller's state at the
     /// checkpoint's row.
     pub stepping: Option<crate::step_control::Carried>,
+    /// Per participant, its discrete state at the checkpoint (an FMU with events: the bytes
+    /// of its state file), restored into its element before the first stage; `None` for
+    /// the participants that have none. Empty: none has one.
+    pub discrete: Vec<Option<Vec<u8>>>,
 }
 
 /// [`run`] with scheduled events (`[[event]]`, `events[p]` are participant p's changes),
@@ -222,14 +262,8 @@ pub fn run_elements_with_events(
     events: &crate::event::Schedule,
     resume: Option<&Resume>,
 ) -> Result<u64, RunError> {
-    if let Some(p) = elements.iter().position(|e| e.has_events())
-        && resume.is_some()
-    {
-        // An FMU's discrete state lives inside it, not in the checkpointed state vector.
-        return Err(RunError::EventsWith {
-            participant: participants[p].name.clone(),
-            what: "a resume from a checkpoint",
-        });
+    if let Some(r) = resume {
+        restore(participants, &mut elements, r)?;
     }
     if params.method.is_adaptive() || elements.iter().any(|e| e.has_events()) {
         return crate::reference_adaptive::run(

@@ -234,6 +234,9 @@ pub(crate) fn run(
         }
         if let Some(k) = d.record {
             sink.carried(k, &controller.carried());
+            if sink.wants_discrete_state(k) {
+                save_discrete(participants, &elements, sink, k)?;
+            }
         }
         record = d.record;
         attempt = attempt.next(d.t, d.h, d.final_evaluation);
@@ -242,6 +245,31 @@ pub(crate) fn run(
         sink.step_stats(&controller.stats());
     }
     Ok(params.steps)
+}
+
+/// Every element's discrete state at the row of grid step `k` (after its event mode), to the
+/// sink for the checkpoint taken from that row.
+fn save_discrete(
+    participants: &[ParticipantConfig],
+    elements: &[Box<dyn Element>],
+    sink: &mut dyn RecordSink,
+    k: u64,
+) -> Result<(), RunError> {
+    for (p, e) in elements.iter().enumerate() {
+        let saved = match e.discrete_state() {
+            // Its checkpoint holds no file for it, and a resume from it says why.
+            Err(crate::element::DiscreteStateError::Unsupported { .. }) => None,
+            saved => saved.map_err(|error| RunError::DiscreteState {
+                participant: participants[p].name.clone(),
+                error: Box::new(error),
+            })?,
+        };
+        if let Some(bytes) = saved {
+            sink.discrete_state(k, p, &bytes)
+                .map_err(RunError::Sink)?;
+        }
+    }
+    Ok(())
 }
 
 /// The controller of a run: its steps also end on every scheduled event's step, and a resumed

@@ -136,6 +136,18 @@ pub struct ModelDescription {
     /// completedIntegratorStepNotNeeded="true">`, FMI 3.0 when `needsCompletedIntegratorStep
     /// ="true"` (each standard's default).
     pub needs_completed_step: bool,
+    /// The Model Exchange interface can get, set and serialise its FMU state: both
+    /// `canGetAndSetFMUstate` and `canSerializeFMUstate` (3.0: `…FMUState`) are true. A resume
+    /// from a checkpoint of a run in which the FMU has events needs it (docs/checkpoints.md).
+    pub can_serialize_state: bool,
+}
+
+/// The attributes an FMU declares its FMU state serialisation with, for messages.
+pub fn state_capability(version: FmiVersion) -> &'static str {
+    match version {
+        FmiVersion::V2 => "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\"",
+        FmiVersion::V3 => "canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\"",
+    }
 }
 
 impl ModelDescription {
@@ -300,6 +312,10 @@ impl ModelDescription {
             FmiVersion::V2 => !flag(me, "completedIntegratorStepNotNeeded"),
             FmiVersion::V3 => flag(me, "needsCompletedIntegratorStep"),
         });
+        let can_serialize_state = child("ModelExchange").is_some_and(|me| match version {
+            FmiVersion::V2 => flag(me, "canGetAndSetFMUstate") && flag(me, "canSerializeFMUstate"),
+            FmiVersion::V3 => flag(me, "canGetAndSetFMUState") && flag(me, "canSerializeFMUState"),
+        });
         Ok(Self {
             version,
             model_name: root.attribute("modelName").unwrap_or("").to_string(),
@@ -311,6 +327,7 @@ impl ModelDescription {
             states,
             event_indicators,
             needs_completed_step,
+            can_serialize_state,
         })
     }
 

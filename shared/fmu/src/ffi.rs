@@ -156,6 +156,35 @@ functions!(Fmi2Cs {
     do_step: b"fmi2DoStep\0": fn(Fmi2Component, f64, f64, c_int) -> c_int;
 });
 
+// The FMU state functions: optional, loaded only for an FMU that declares them
+// (`canGetAndSetFMUstate` and `canSerializeFMUstate`).
+functions!(Fmi2State {
+    get_state: b"fmi2GetFMUstate\0": fn(Fmi2Component, *mut *mut c_void) -> c_int;
+    set_state: b"fmi2SetFMUstate\0": fn(Fmi2Component, *mut c_void) -> c_int;
+    free_state: b"fmi2FreeFMUstate\0": fn(Fmi2Component, *mut *mut c_void) -> c_int;
+    serialized_size: b"fmi2SerializedFMUstateSize\0": fn(Fmi2Component, *mut c_void, *mut usize) -> c_int;
+    serialize: b"fmi2SerializeFMUstate\0": fn(Fmi2Component, *mut c_void, *mut u8, usize) -> c_int;
+    deserialize: b"fmi2DeSerializeFMUstate\0": fn(Fmi2Component, *const u8, usize, *mut *mut c_void) -> c_int;
+});
+
+functions!(Fmi3State {
+    get_state: b"fmi3GetFMUState\0": fn(*mut c_void, *mut *mut c_void) -> c_int;
+    set_state: b"fmi3SetFMUState\0": fn(*mut c_void, *mut c_void) -> c_int;
+    free_state: b"fmi3FreeFMUState\0": fn(*mut c_void, *mut *mut c_void) -> c_int;
+    serialized_size: b"fmi3SerializedFMUStateSize\0": fn(*mut c_void, *mut c_void, *mut usize) -> c_int;
+    serialize: b"fmi3SerializeFMUState\0": fn(*mut c_void, *mut c_void, *mut u8, usize) -> c_int;
+    deserialize: b"fmi3DeserializeFMUState\0": fn(*mut c_void, *const u8, usize, *mut *mut c_void) -> c_int;
+});
+
+/// The FMU state functions of either version (the same shapes), with their names for messages.
+enum StateFns<'a> {
+    V2(&'a Fmi2State),
+    V3(&'a Fmi3State),
+}
+
+/// Largest serialised FMU state read (a guard against a size no state has).
+pub const MAX_STATE_BYTES: usize = 1 << 30;
+
 functions!(Fmi3Common {
     instantiate_me: b"fmi3InstantiateModelExchange\0": fn(*const c_char, *const c_char, *const c_char, bool, bool, *mut c_void, extern "C" fn(*mut c_void, c_int, *const c_char, *const c_char)) -> *mut c_void;
     instantiate_cs: b"fmi3InstantiateCoSimulation\0": fn(*const c_char, *const c_char, *const c_char, bool, bool, bool, bool, *const u32, usize, *mut c_void, extern "C" fn(*mut c_void, c_int, *const c_char, *const c_char), *const c_void) -> *mut c_void;
@@ -191,12 +220,14 @@ enum Api {
         common: Fmi2Common,
         me: Option<Fmi2Me>,
         cs: Option<Fmi2Cs>,
+        state: Option<Fmi2State>,
         _callbacks: Box<Fmi2Callbacks>,
     },
     V3 {
         common: Fmi3Common,
         me: Option<Fmi3Me>,
         cs: Option<Fmi3Cs>,
+        state: Option<Fmi3State>,
     },
 }
 
@@ -288,6 +319,9 @@ pub struct Instantiate<'a> {
     pub token: &'a str,
     /// `file://` URI of the extracted `resources/` directory.
     pub resources: &'a str,
+    /// The description declares FMU state serialisation: its functions are loaded (and a
+    /// missing one is a load error).
+    pub serialize_state: bool,
 }
 
 impl Instantiate<'_> {
@@ -338,10 +372,16 @@ impl Instantiate<'_> {
                         0,
                     )
                 };
+                let state = if self.serialize_state {
+                    Some(Fmi2State::load(&library, &path)?)
+                } else {
+                    None
+                };
                 let api = Api::V2 {
                     common,
                     me: me_fns,
                     cs: cs_fns,
+                    state,
                     _callbacks: callbacks,
                 };
                 (api, component)
@@ -387,11 +427,17 @@ impl Instantiate<'_> {
                         )
                     }
                 };
+                let state = if self.serialize_state {
+                    Some(Fmi3State::load(&library, &path)?)
+                } else {
+                    None
+                };
                 (
                     Api::V3 {
                         common,
                         me: me_fns,
                         cs: cs_fns,
+                        state,
                     },
                     component,
                 )
@@ -508,6 +554,7 @@ impl Instance {
                     common,
                     me: me_fns,
                     cs,
+                    ..
                 } => {
                     check((common.enter_initialization)(c, false, 0.0, t0, false, 0.0))
                         .map_err(|s| ("fmi3EnterInitializationMode", s))?;
@@ -708,6 +755,97 @@ impl Instance {
                 _ => Err(("fmiDoStep", Status(3))),
             }
         }
+    }
+}
+
+impl Instance {
+    fn state_fns(&self) -> Option<StateFns<'_>> {
+        match &self.api {
+            Api::V2 { state, .. } => state.as_ref().map(StateFns::V2),
+            Api::V3 { state, .. } => state.as_ref().map(StateFns::V3),
+        }
+    }
+
+    /// Whether the FMU state functions are loaded (the description declares them).
+    pub fn can_serialize_state(&self) -> bool {
+        self.state_fns().is_some()
+    }
+
+    /// The FMU's whole state, serialised by the FMU (`fmi2GetFMUstate`,
+    /// `fmi2SerializedFMUstateSize`, `fmi2SerializeFMUstate`, `fmi2FreeFMUstate`; FMI 3.0's
+    /// alike). An FMU without them: `("fmiGetFMUstate", Error)`.
+    pub fn serialize_state(&mut self) -> Result<Vec<u8>, (Function, Status)> {
+        let c = self.component;
+        let names = match self.state_fns() {
+            Some(StateFns::V2(_)) => [
+                "fmi2GetFMUstate",
+                "fmi2SerializedFMUstateSize",
+                "fmi2SerializeFMUstate",
+            ],
+            Some(StateFns::V3(_)) => [
+                "fmi3GetFMUState",
+                "fmi3SerializedFMUStateSize",
+                "fmi3SerializeFMUState",
+            ],
+            None => return Err(("fmiGetFMUstate", Status(3))),
+        };
+        let (get, size_of, serialize, free) = match self.state_fns() {
+            Some(StateFns::V2(f)) => (f.get_state, f.serialized_size, f.serialize, f.free_state),
+            Some(StateFns::V3(f)) => (f.get_state, f.serialized_size, f.serialize, f.free_state),
+            None => return Err(("fmiGetFMUstate", Status(3))),
+        };
+        let mut state: *mut c_void = std::ptr::null_mut();
+        // SAFETY: the component is live; a null `state` asks the FMU for a new state object,
+        // freed below on every path once it exists.
+        check(unsafe { get(c, &mut state) }).map_err(|s| (names[0], s))?;
+        let mut size = 0usize;
+        // SAFETY: `state` is the FMU's own state object; `size` is a local.
+        let result = check(unsafe { size_of(c, state, &mut size) })
+            .map_err(|s| (names[1], s))
+            .and_then(|()| {
+                if size > MAX_STATE_BYTES {
+                    return Err((names[1], Status(3)));
+                }
+                let mut bytes = vec![0u8; size];
+                // SAFETY: `bytes` holds exactly the `size` bytes the FMU asked for.
+                check(unsafe { serialize(c, state, bytes.as_mut_ptr(), size) })
+                    .map_err(|s| (names[2], s))?;
+                Ok(bytes)
+            });
+        // SAFETY: frees the state object made above, once.
+        unsafe { free(c, &mut state) };
+        result
+    }
+
+    /// Sets the FMU's whole state from `bytes` that [`Self::serialize_state`] returned
+    /// (`fmi2DeSerializeFMUstate`, `fmi2SetFMUstate`, `fmi2FreeFMUstate`; FMI 3.0's alike).
+    pub fn deserialize_state(&mut self, bytes: &[u8]) -> Result<(), (Function, Status)> {
+        let c = self.component;
+        let (names, deserialize, set, free) = match self.state_fns() {
+            Some(StateFns::V2(f)) => (
+                ["fmi2DeSerializeFMUstate", "fmi2SetFMUstate"],
+                f.deserialize,
+                f.set_state,
+                f.free_state,
+            ),
+            Some(StateFns::V3(f)) => (
+                ["fmi3DeserializeFMUState", "fmi3SetFMUState"],
+                f.deserialize,
+                f.set_state,
+                f.free_state,
+            ),
+            None => return Err(("fmiDeSerializeFMUstate", Status(3))),
+        };
+        let mut state: *mut c_void = std::ptr::null_mut();
+        // SAFETY: the component is live; `bytes` holds `bytes.len()` bytes; a null `state`
+        // asks the FMU for a new state object.
+        check(unsafe { deserialize(c, bytes.as_ptr(), bytes.len(), &mut state) })
+            .map_err(|s| (names[0], s))?;
+        // SAFETY: `state` is the FMU's state object made just above.
+        let result = check(unsafe { set(c, state) }).map_err(|s| (names[1], s));
+        // SAFETY: frees that state object, once.
+        unsafe { free(c, &mut state) };
+        result
     }
 }
 

@@ -12,6 +12,9 @@ mod description;
 #[allow(unsafe_code)]
 pub mod ffi;
 mod plant;
+mod state;
+
+use cosync_core::element::DiscreteStateError;
 
 pub use archive::{Archive, MAX_ARCHIVE_BYTES};
 pub use cs::CsPlant;
@@ -214,6 +217,18 @@ impl cosync_core::element::PlantModel for AnyPlant {
         match self {
             Self::ModelExchange(p) => p.nominals(),
             Self::CoSimulation(_) => None,
+        }
+    }
+    fn discrete_state(&self) -> Result<Option<Vec<u8>>, DiscreteStateError> {
+        match self {
+            Self::ModelExchange(p) => p.discrete_state(),
+            Self::CoSimulation(_) => Ok(None),
+        }
+    }
+    fn restore_discrete_state(&self, bytes: &[u8]) -> Result<(), DiscreteStateError> {
+        match self {
+            Self::ModelExchange(p) => p.restore_discrete_state(bytes),
+            Self::CoSimulation(_) => Err(DiscreteStateError::None),
         }
     }
 }

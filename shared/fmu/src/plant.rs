@@ -4,7 +4,7 @@ use std::cell::RefCell;
 use std::path::Path;
 use std::rc::Rc;
 
-use cosync_core::element::{EventError, PlantModel};
+use cosync_core::element::{DiscreteStateError, EventError, PlantModel};
 use cosync_core::topology::FmuPlantParams;
 
 use crate::description::{Kind, ModelDescription};
@@ -304,6 +304,7 @@ pub(crate) fn instantiate(
         instance_name,
         token: &found.description.token,
         resources: &resources,
+        serialize_state: found.description.can_serialize_state && kind == Kind::ModelExchange,
     }
     .run()
     .map_err(|source| FmuError::Load {
@@ -369,6 +370,8 @@ pub struct FmuPlant {
     nominals: RefCell<Option<Vec<f64>>>,
     /// The archive's path, for messages.
     path: String,
+    /// The FMI version, for the capability named when the FMU cannot serialise its state.
+    version: crate::FmiVersion,
 }
 
 /// `nominal` unless every value is 1 (the norm without nominals, bit for bit), or the index
@@ -451,6 +454,7 @@ impl FmuPlant {
             z_end: RefCell::new(vec![0.0; indicators]),
             next_event: RefCell::new(next_event),
             path,
+            version: found.description.version,
         })
     }
 
@@ -481,7 +485,79 @@ impl FmuPlant {
     }
 }
 
+impl FmuPlant {
+    fn state_call_failed(&self, (function, status): (&'static str, Status)) -> DiscreteStateError {
+        DiscreteStateError::Call {
+            model: self.path.clone(),
+            function,
+            status: status.to_string(),
+        }
+    }
+}
+
 impl PlantModel for FmuPlant {
+    /// The FMU's serialised state and what cosync keeps beside it (the next time event, the
+    /// indicators at the step's start, the nominals, the time): [`crate::state`].
+    fn discrete_state(&self) -> Result<Option<Vec<u8>>, DiscreteStateError> {
+        if !self.has_events {
+            return Ok(None);
+        }
+        let mut inst = self.instance.borrow_mut();
+        if !inst.can_serialize_state() {
+            return Err(DiscreteStateError::Unsupported {
+                model: self.path.clone(),
+                missing: crate::description::state_capability(self.version),
+            });
+        }
+        let fmu = inst
+            .serialize_state()
+            .map_err(|e| self.state_call_failed(e))?;
+        Ok(Some(
+            crate::state::Saved {
+                t: *self.t.borrow(),
+                next_event: *self.next_event.borrow(),
+                z_start: self.z_start.borrow().clone(),
+                nominals: self.nominals.borrow().clone(),
+                fmu,
+            }
+            .encode(),
+        ))
+    }
+
+    fn restore_discrete_state(&self, bytes: &[u8]) -> Result<(), DiscreteStateError> {
+        let mut inst = self.instance.borrow_mut();
+        if !self.has_events {
+            return Err(DiscreteStateError::None);
+        }
+        if !inst.can_serialize_state() {
+            return Err(DiscreteStateError::Unsupported {
+                model: self.path.clone(),
+                missing: crate::description::state_capability(self.version),
+            });
+        }
+        let saved = crate::state::Saved::decode(bytes).map_err(|why| {
+            DiscreteStateError::Malformed {
+                model: self.path.clone(),
+                why,
+            }
+        })?;
+        if saved.z_start.as_ref().is_some_and(|z| z.len() != self.z_end.borrow().len())
+            || saved.nominals.as_ref().is_some_and(|n| n.len() != self.initial.len())
+        {
+            return Err(DiscreteStateError::Malformed {
+                model: self.path.clone(),
+                why: "its indicators or nominals have another length",
+            });
+        }
+        inst.deserialize_state(&saved.fmu)
+            .map_err(|e| self.state_call_failed(e))?;
+        *self.t.borrow_mut() = saved.t;
+        *self.next_event.borrow_mut() = saved.next_event;
+        *self.z_start.borrow_mut() = saved.z_start;
+        *self.nominals.borrow_mut() = saved.nominals;
+        Ok(())
+    }
+
     fn has_events(&self) -> bool {
         self.has_events
     }

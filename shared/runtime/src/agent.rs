@@ -14,6 +14,7 @@ use cosync_core::method::Workspace;
 use cosync_core::record::is_recorded;
 
 mod adaptive;
+mod discrete;
 mod stage_io;
 pub use adaptive::first_attempt;
 
@@ -48,6 +49,17 @@ pub enum AgentError {
     Event {
         t: f64,
         error: Box<cosync_core::element::EventError>,
+    },
+    /// Its discrete state could not be saved for the checkpoint of `step`.
+    #[error("saving its discrete state for the checkpoint of step {step}: {error}")]
+    DiscreteState {
+        step: u64,
+        error: Box<cosync_core::element::DiscreteStateError>,
+    },
+    #[error("writing its discrete state into {}: {source}", path.display())]
+    DiscreteWrite {
+        path: std::path::PathBuf,
+        source: std::io::Error,
     },
 }
 

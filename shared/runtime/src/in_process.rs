@@ -47,6 +47,12 @@ pub struct Run {
     /// Scheduled changes (`[[event]]`) by participant index, applied as the coordinator's
     /// own in-process run applies them.
     pub events: cosync_core::event::Schedule,
+    /// A resumed run: where it continues from (the checkpoint's states, controller and
+    /// discrete states, read by the coordinator).
+    pub resume: Option<cosync_core::reference::Resume>,
+    /// `--checkpoint-every`: the elements' discrete states are sent ([`Reply::State`]) at
+    /// the rows of those steps, for the coordinator's checkpoint files.
+    pub checkpoint_every: Option<u64>,
 }
 
 impl Request {
@@ -62,8 +68,21 @@ impl Request {
                 control: params.control,
                 participants: participants.to_vec(),
                 events: Vec::new(),
+                resume: None,
+                checkpoint_every: None,
             },
         }
+    }
+
+    /// The request of a resumed run, or of one with checkpoints.
+    pub fn with_checkpoints(
+        mut self,
+        resume: Option<cosync_core::reference::Resume>,
+        every: Option<u64>,
+    ) -> Self {
+        self.in_process.resume = resume;
+        self.in_process.checkpoint_every = every;
+        self
     }
 
     /// The request of a run with scheduled changes (`[[event]]`, by participant index).
@@ -97,6 +116,12 @@ pub enum Reply {
     Attempt(cosync_core::step_control::Attempted),
     /// An adaptive run's step counters, after its last row (summary.json).
     Steps(cosync_core::step_control::StepStats),
+    /// Participant `participant`'s discrete state at the row of `step`, for its checkpoint.
+    State {
+        step: u64,
+        participant: usize,
+        bytes: Vec<u8>,
+    },
     /// The last line.
     End(End),
 }
@@ -218,6 +243,13 @@ pub fn serve(
     let mut sink = Stream {
         out: std::io::BufWriter::new(std::io::stdout().lock()),
         write_error: None,
+        checkpoints: run.checkpoint_every.map(|every| {
+            (
+                every,
+                run.resume.as_ref().map_or(0, |r| r.step),
+                run.steps,
+            )
+        }),
     };
     let result = reference::run_elements_with_events(
         participants,
@@ -226,7 +258,7 @@ pub fn serve(
         &mut sink,
         &stop,
         &run.events,
-        None,
+        run.resume.as_ref(),
     );
     if let Some(e) = sink.write_error.take() {
         return Err(ServeError::Write(e));
@@ -243,6 +275,8 @@ pub fn serve(
 struct Stream<W: Write> {
     out: W,
     write_error: Option<std::io::Error>,
+    /// `--checkpoint-every`: every, the first step (a resumed run's) and the last.
+    checkpoints: Option<(u64, u64, u64)>,
 }
 
 impl<W: Write> Stream<W> {
@@ -293,6 +327,26 @@ impl<W: Write> RecordSink for Stream<W> {
         if let Err(e) = self.send(&Reply::Steps(*stats)) {
             self.write_error.get_or_insert(e);
         }
+    }
+
+    fn wants_discrete_state(&self, step: u64) -> bool {
+        self.checkpoints.is_some_and(|(every, first, last)| {
+            step > first && step <= last && step.is_multiple_of(every)
+        })
+    }
+
+    fn discrete_state(
+        &mut self,
+        step: u64,
+        participant: usize,
+        bytes: &[u8],
+    ) -> Result<(), SinkError> {
+        let reply = Reply::State {
+            step,
+            participant,
+            bytes: bytes.to_vec(),
+        };
+        self.send(&reply).map_err(|e| self.remember(e))
     }
 }
 

@@ -121,6 +121,22 @@ pub struct AgentConfig {
     /// start alone (a resumed run's controller, scheduled events of other participants);
     /// `None`: the controller's first step from `control`.
     pub first_h: Option<f64>,
+    /// A resumed run: the participant's discrete state at the checkpoint
+    /// ([`cosync_core::element::Element::discrete_state`]'s bytes), restored into its element
+    /// before the hello; `None` when the checkpoint holds none for it.
+    pub discrete_state: Option<Vec<u8>>,
+    /// `--checkpoint-every`: a participant whose element has a discrete state writes it into
+    /// this folder at every checkpoint step (docs/checkpoints.md).
+    pub checkpoint: Option<Checkpoints>,
+}
+
+/// Where a participant writes its discrete state for the checkpoints, and how often.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Checkpoints {
+    /// The results folder (the checkpoints' own).
+    pub dir: std::path::PathBuf,
+    /// Every this many steps (the run's `--checkpoint-every`).
+    pub every: u64,
 }
 
 /// Line 1 on a participant's stdout.

@@ -362,6 +362,32 @@ pub enum ConfigError {
         names: Vec<String>,
         written: usize,
     },
+    /// A resumed run: the element's discrete state could not be restored, or it cannot have
+    /// one (an FMU with events that cannot serialise its state).
+    #[error(transparent)]
+    DiscreteState(#[from] cosync_core::element::DiscreteStateError),
+    /// A resumed run whose checkpoint holds no discrete state for an element with events.
+    #[error(
+        "it has events, and the checkpoint holds no discrete state for it (written by a build that did not save them); expected a checkpoint written by this cosync, or a run without --resume"
+    )]
+    NoDiscreteState,
+}
+
+/// A resumed run: the element's discrete state from the checkpoint, restored before the
+/// hello; an element with events that has none in the checkpoint is refused (exit code 2).
+pub(crate) fn restore(
+    saved: Option<&[u8]>,
+    element: &mut dyn Element,
+) -> Result<(), ConfigError> {
+    match saved {
+        Some(bytes) => Ok(element.restore_discrete_state(bytes)?),
+        None if element.has_events() => {
+            // An element that cannot save one says so here.
+            element.discrete_state()?;
+            Err(ConfigError::NoDiscreteState)
+        }
+        None => Ok(()),
+    }
 }
 
 /// Why an SDK agent stopped.
@@ -554,6 +580,9 @@ where
 }
 
 fn serve(config: &AgentConfig, x0: Vec<f64>, element: &mut dyn Element) -> Result<(), SdkError> {
+    if config.first_step > 0 {
+        restore(config.discrete_state.as_deref(), element)?;
+    }
     let mut config = config.clone();
     config.participant.x0 = x0;
     agent::serve(&config, element).map_err(|e| {
@@ -805,6 +834,8 @@ mod tests {
             events: Vec::new(),
             first_step: 0,
             first_h: None,
+            discrete_state: None,
+            checkpoint: None,
         }
     }
 

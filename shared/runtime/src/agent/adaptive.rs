@@ -157,6 +157,9 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
                 {
                     events.at(step, element, &mut ws.x, &mut ws.stage_x);
                 }
+                if let Some(k) = d.record {
+                    super::discrete::save(config, &*element, k)?;
+                }
             } else {
                 ws.reject();
             }

@@ -31,6 +31,21 @@ pub struct AgentConfig {
     /// resumed run, scheduled events); absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_h: Option<f64>,
+    /// A resumed run: the participant's discrete state at the checkpoint (the bytes of its
+    /// state file, as lowercase hex); absent when it has none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub discrete_state: Option<String>,
+    /// `--checkpoint-every`: where and how often a participant with a discrete state writes
+    /// it (docs/checkpoints.md); absent without checkpoints.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<Checkpoints>,
+}
+
+/// `checkpoint`: [`proto::Checkpoints`].
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Checkpoints {
+    pub dir: String,
+    pub every: u64,
 }
 
 fn is_zero(v: &u64) -> bool {
@@ -69,6 +84,11 @@ impl From<&proto::AgentConfig> for AgentConfig {
             first_step: c.first_step,
             control: c.control.as_ref().map(Into::into),
             first_h: c.first_h,
+            discrete_state: c.discrete_state.as_deref().map(super::resume::hex),
+            checkpoint: c.checkpoint.as_ref().map(|k| Checkpoints {
+                dir: k.dir.display().to_string(),
+                every: k.every,
+            }),
         }
     }
 }
@@ -98,6 +118,18 @@ impl TryFrom<AgentConfig> for proto::AgentConfig {
                     });
                 }
                 h => h,
+            },
+            discrete_state: match c.discrete_state {
+                Some(text) => Some(super::resume::unhex(&text).ok_or(InvalidConfig::DiscreteState)?),
+                None => None,
+            },
+            checkpoint: match c.checkpoint {
+                Some(k) if k.every == 0 => return Err(InvalidConfig::CheckpointEvery),
+                Some(k) => Some(proto::Checkpoints {
+                    dir: k.dir.into(),
+                    every: k.every,
+                }),
+                None => None,
             },
         })
     }

@@ -35,6 +35,13 @@ pub struct Run {
     /// Scheduled changes by participant index (absent without `[[event]]`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub events: Vec<Vec<super::event::Change>>,
+    /// A resumed run (absent from the start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resume: Option<super::resume::Resume>,
+    /// `--checkpoint-every` (absent without checkpoints): the agent sends the elements'
+    /// discrete states at those steps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<u64>,
 }
 
 /// `{"name", "states", "outputs", "signals"}`: [`rec::Shape`].
@@ -78,6 +85,12 @@ pub enum Reply {
         h_smallest: u64,
         h_largest: u64,
     },
+    /// A participant's discrete state at the row of `step` (hex), for its checkpoint.
+    State {
+        step: u64,
+        participant: usize,
+        bytes: String,
+    },
     End(End),
 }
 
@@ -120,6 +133,8 @@ impl From<&ip::Request> for Request {
                 events: (run.events.iter())
                     .map(|p| p.iter().map(Into::into).collect())
                     .collect(),
+                resume: run.resume.as_ref().map(Into::into),
+                checkpoint_every: run.checkpoint_every,
             },
         }
     }
@@ -147,6 +162,11 @@ impl TryFrom<Request> for ip::Request {
                 events: (run.events.into_iter())
                     .map(|p| p.into_iter().map(TryInto::try_into).collect())
                     .collect::<Result<_, _>>()?,
+                resume: run.resume.map(TryInto::try_into).transpose()?,
+                checkpoint_every: match run.checkpoint_every {
+                    Some(0) => return Err(super::InvalidConfig::CheckpointEvery),
+                    every => every,
+                },
             },
         })
     }
@@ -201,6 +221,15 @@ impl From<&ip::Reply> for Reply {
                 h_smallest: s.h_smallest.to_bits(),
                 h_largest: s.h_largest.to_bits(),
             },
+            ip::Reply::State {
+                step,
+                participant,
+                bytes,
+            } => Self::State {
+                step: *step,
+                participant: *participant,
+                bytes: super::resume::hex(bytes),
+            },
             ip::Reply::End(end) => Self::End(end.into()),
         }
     }
@@ -243,6 +272,16 @@ impl From<Reply> for ip::Reply {
                 h_smallest: f64::from_bits(h_smallest),
                 h_largest: f64::from_bits(h_largest),
             }),
+            // A state that is not hex arrives empty, which no element restores.
+            Reply::State {
+                step,
+                participant,
+                bytes,
+            } => Self::State {
+                step,
+                participant,
+                bytes: super::resume::unhex(&bytes).unwrap_or_default(),
+            },
             Reply::End(end) => Self::End(end.into()),
         }
     }

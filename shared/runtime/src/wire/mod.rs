@@ -23,6 +23,7 @@ pub mod hello;
 pub mod in_process;
 pub mod method;
 pub mod participant;
+pub mod resume;
 pub mod start;
 
 use crate::protocol::{self as proto, PROTOCOL_VERSION};
@@ -53,6 +54,10 @@ pub enum InvalidConfig {
     StateChange { both: bool },
     #[error("{0}")]
     Method(#[from] method::MethodError),
+    #[error("discrete_state: expected lowercase hexadecimal bytes")]
+    DiscreteState,
+    #[error("checkpoint.every: expected a positive number of steps")]
+    CheckpointEvery,
     #[error("first_h: expected a positive finite step, found {found}")]
     FirstStep { found: String },
 }

@@ -99,6 +99,8 @@ pub fn config(network: &Network, index: usize) -> AgentConfig {
         events: Vec::new(),
         first_step: 0,
         first_h: None,
+        discrete_state: None,
+        checkpoint: None,
     }
 }
 

@@ -339,6 +339,8 @@ fn agent_config() -> impl Strategy<Value = AgentConfig> {
                     events: Vec::new(),
                     first_step: 0,
                     first_h: None,
+                    discrete_state: None,
+                    checkpoint: None,
                 }
             },
         )
