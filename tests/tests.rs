@@ -21,6 +21,7 @@ mod first_run;
 mod fmu;
 #[cfg(feature = "fmi")]
 mod fmu_events;
+mod fmu_resume;
 #[cfg(feature = "fmi")]
 mod fmu_step_events;
 mod graphs;

@@ -362,6 +362,8 @@ fn options(data_plane: DataPlaneKind) -> drive::Options {
         events: Vec::new(),
         first_step: 0,
         stepping: None,
+        discrete: Vec::new(),
+        checkpoint: None,
         data_plane,
         remote: Vec::new(),
         cancel: None,

@@ -104,6 +104,8 @@ fn measure(
         events: Vec::new(),
         first_step: 0,
         stepping: None,
+        discrete: Vec::new(),
+        checkpoint: None,
         cancel: None,
         removed_dead_runs: None,
         data_plane: cosync_runtime::plane::DataPlaneKind::PubSub,

@@ -62,7 +62,9 @@ pub enum ResumeError {
 pub enum DiscreteWhy {
     #[error("{0}")]
     Read(std::io::Error),
-    #[error("its FNV-1a 64 is {got:016x}, the checkpoint says {expected:016x} (the file was changed or replaced)")]
+    #[error(
+        "its FNV-1a 64 is {got:016x}, the checkpoint says {expected:016x} (the file was changed or replaced)"
+    )]
     Changed { got: u64, expected: u64 },
     #[error("the checkpoint names it for participant {0}, which this run does not have")]
     NoParticipant(String),
@@ -152,7 +154,14 @@ fn discrete_states(
     files: &[DiscreteFile],
     participants: &[ParticipantConfig],
 ) -> Result<Vec<Option<Vec<u8>>>, ResumeError> {
-    let mut out = vec![None; if files.is_empty() { 0 } else { participants.len() }];
+    let mut out = vec![
+        None;
+        if files.is_empty() {
+            0
+        } else {
+            participants.len()
+        }
+    ];
     let dir = path.parent().unwrap_or(Path::new("."));
     for f in files {
         let file = dir.join(&f.file);
@@ -167,8 +176,8 @@ fn discrete_states(
         let Some(p) = participants.iter().position(|p| p.name == f.participant) else {
             return Err(bad(DiscreteWhy::NoParticipant(f.participant.clone())));
         };
-        let bytes = cosync_files::read_regular(&file, MAX_BYTES)
-            .map_err(|e| bad(DiscreteWhy::Read(e)))?;
+        let bytes =
+            cosync_files::read_regular(&file, MAX_BYTES).map_err(|e| bad(DiscreteWhy::Read(e)))?;
         let got = fnv1a(&bytes);
         if got != f.fnv {
             return Err(bad(DiscreteWhy::Changed {

@@ -98,11 +98,10 @@ pub enum StartError {
     #[error("{shown}: its pipes could not be opened")]
     Pipes { shown: String },
     /// The agent refused the network before its first row: why.
-    #[error("{shown}: `--in-process` runs the network inside this executable, which refused it: {error}")]
-    Refused {
-        shown: String,
-        error: Box<RunError>,
-    },
+    #[error(
+        "{shown}: `--in-process` runs the network inside this executable, which refused it: {error}"
+    )]
+    Refused { shown: String, error: Box<RunError> },
     /// The executable did not answer with the record layout: `answer` says what it did,
     /// `stderr` is the tail of what it printed.
     #[error(
@@ -346,6 +345,7 @@ impl Server {
                 Ok(Reply::Event { t, participant }) => sink.element_event(t, participant),
                 Ok(Reply::Attempt(a)) => sink.attempt(&a),
                 Ok(Reply::Steps(s)) => sink.step_stats(&s),
+                Ok(Reply::Carried { step, carried }) => sink.carried(step, &carried),
                 Ok(Reply::State {
                     step,
                     participant,

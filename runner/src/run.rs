@@ -733,12 +733,12 @@ fn execute(
             .map_or_else(Vec::new, |r| r.discrete.clone()),
         // The participants write their files beside the checkpoints, whatever their
         // working directory.
-        checkpoint: options.checkpoint_every.map(|every| {
-            cosync_runtime::protocol::Checkpoints {
+        checkpoint: options
+            .checkpoint_every
+            .map(|every| cosync_runtime::protocol::Checkpoints {
                 dir: std::path::absolute(&plan.out).unwrap_or_else(|_| plan.out.clone()),
                 every,
-            }
-        }),
+            }),
         remote: crate::placement::remote_agents(&plan.topology, &plan.network),
         cancel: options.cancel.clone(),
         removed_dead_runs: Some(removed_dead_runs),

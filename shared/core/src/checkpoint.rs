@@ -144,9 +144,10 @@ impl Checkpoint {
     pub fn encode(&self) -> Vec<u8> {
         const ENCODES: &str = "a checkpoint always encodes (no maps, no custom serializers)";
         let (version, payload) = match self.stepping {
-            _ if !self.discrete.is_empty() => {
-                (VERSION_DISCRETE, bincode::serde::encode_to_vec(self, config()))
-            }
+            _ if !self.discrete.is_empty() => (
+                VERSION_DISCRETE,
+                bincode::serde::encode_to_vec(self, config()),
+            ),
             Some(_) => (
                 VERSION,
                 bincode::serde::encode_to_vec(

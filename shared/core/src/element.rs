@@ -108,7 +108,10 @@ pub enum DiscreteStateError {
     #[error(
         "{model} has events and cannot serialise its state (its modelDescription.xml does not declare {missing}), so a checkpoint cannot hold its discrete state; expected an FMU that declares it, or a run without --resume"
     )]
-    Unsupported { model: String, missing: &'static str },
+    Unsupported {
+        model: String,
+        missing: &'static str,
+    },
     /// A call into the model failed.
     #[error("{model}: {function} returned {status}")]
     Call {

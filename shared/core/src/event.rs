@@ -140,9 +140,7 @@ impl Element for Switchable<'_> {
     fn nominals(&self) -> Option<Vec<f64>> {
         self.get_ref().nominals()
     }
-    fn discrete_state(
-        &self,
-    ) -> Result<Option<Vec<u8>>, crate::element::DiscreteStateError> {
+    fn discrete_state(&self) -> Result<Option<Vec<u8>>, crate::element::DiscreteStateError> {
         self.get_ref().discrete_state()
     }
     fn restore_discrete_state(

@@ -265,8 +265,7 @@ fn save_discrete(
             })?,
         };
         if let Some(bytes) = saved {
-            sink.discrete_state(k, p, &bytes)
-                .map_err(RunError::Sink)?;
+            sink.discrete_state(k, p, &bytes).map_err(RunError::Sink)?;
         }
     }
     Ok(())

@@ -535,14 +535,19 @@ impl PlantModel for FmuPlant {
                 missing: crate::description::state_capability(self.version),
             });
         }
-        let saved = crate::state::Saved::decode(bytes).map_err(|why| {
-            DiscreteStateError::Malformed {
+        let saved =
+            crate::state::Saved::decode(bytes).map_err(|why| DiscreteStateError::Malformed {
                 model: self.path.clone(),
                 why,
-            }
-        })?;
-        if saved.z_start.as_ref().is_some_and(|z| z.len() != self.z_end.borrow().len())
-            || saved.nominals.as_ref().is_some_and(|n| n.len() != self.initial.len())
+            })?;
+        if saved
+            .z_start
+            .as_ref()
+            .is_some_and(|z| z.len() != self.z_end.borrow().len())
+            || saved
+                .nominals
+                .as_ref()
+                .is_some_and(|n| n.len() != self.initial.len())
         {
             return Err(DiscreteStateError::Malformed {
                 model: self.path.clone(),

@@ -40,7 +40,9 @@ impl Saved {
                 Some(v) => {
                     out.push(1);
                     // Lengths are an FMU's state count or indicator count: far below u32.
-                    out.extend_from_slice(&u32::try_from(v.len()).unwrap_or(u32::MAX).to_le_bytes());
+                    out.extend_from_slice(
+                        &u32::try_from(v.len()).unwrap_or(u32::MAX).to_le_bytes(),
+                    );
                     for x in v {
                         out.extend_from_slice(&x.to_bits().to_le_bytes());
                     }
@@ -137,7 +139,10 @@ mod tests {
         };
         let bytes = s.encode();
         assert_eq!(Saved::decode(&bytes), Ok(s));
-        assert_eq!(Saved::decode(&bytes[..bytes.len() - 1]), Err("it is truncated"));
+        assert_eq!(
+            Saved::decode(&bytes[..bytes.len() - 1]),
+            Err("it is truncated")
+        );
         let mut longer = bytes.clone();
         longer.push(0);
         assert_eq!(Saved::decode(&longer), Err("bytes follow its end"));

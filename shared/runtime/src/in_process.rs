@@ -116,6 +116,12 @@ pub enum Reply {
     Attempt(cosync_core::step_control::Attempted),
     /// An adaptive run's step counters, after its last row (summary.json).
     Steps(cosync_core::step_control::StepStats),
+    /// What an attempt-by-attempt run's controller carries past the row of `step` (sent
+    /// with checkpoints only), for the checkpoint taken from that row.
+    Carried {
+        step: u64,
+        carried: cosync_core::step_control::Carried,
+    },
     /// Participant `participant`'s discrete state at the row of `step`, for its checkpoint.
     State {
         step: u64,
@@ -243,13 +249,9 @@ pub fn serve(
     let mut sink = Stream {
         out: std::io::BufWriter::new(std::io::stdout().lock()),
         write_error: None,
-        checkpoints: run.checkpoint_every.map(|every| {
-            (
-                every,
-                run.resume.as_ref().map_or(0, |r| r.step),
-                run.steps,
-            )
-        }),
+        checkpoints: run
+            .checkpoint_every
+            .map(|every| (every, run.resume.as_ref().map_or(0, |r| r.step), run.steps)),
     };
     let result = reference::run_elements_with_events(
         participants,
@@ -325,6 +327,19 @@ impl<W: Write> RecordSink for Stream<W> {
 
     fn step_stats(&mut self, stats: &cosync_core::step_control::StepStats) {
         if let Err(e) = self.send(&Reply::Steps(*stats)) {
+            self.write_error.get_or_insert(e);
+        }
+    }
+
+    fn carried(&mut self, step: u64, carried: &cosync_core::step_control::Carried) {
+        if !self.wants_discrete_state(step) {
+            return;
+        }
+        let reply = Reply::Carried {
+            step,
+            carried: *carried,
+        };
+        if let Err(e) = self.send(&reply) {
             self.write_error.get_or_insert(e);
         }
     }

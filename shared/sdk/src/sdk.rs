@@ -375,10 +375,7 @@ pub enum ConfigError {
 
 /// A resumed run: the element's discrete state from the checkpoint, restored before the
 /// hello; an element with events that has none in the checkpoint is refused (exit code 2).
-pub(crate) fn restore(
-    saved: Option<&[u8]>,
-    element: &mut dyn Element,
-) -> Result<(), ConfigError> {
+pub(crate) fn restore(saved: Option<&[u8]>, element: &mut dyn Element) -> Result<(), ConfigError> {
     match saved {
         Some(bytes) => Ok(element.restore_discrete_state(bytes)?),
         None if element.has_events() => {

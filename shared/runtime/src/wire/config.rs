@@ -120,7 +120,9 @@ impl TryFrom<AgentConfig> for proto::AgentConfig {
                 h => h,
             },
             discrete_state: match c.discrete_state {
-                Some(text) => Some(super::resume::unhex(&text).ok_or(InvalidConfig::DiscreteState)?),
+                Some(text) => {
+                    Some(super::resume::unhex(&text).ok_or(InvalidConfig::DiscreteState)?)
+                }
                 None => None,
             },
             checkpoint: match c.checkpoint {

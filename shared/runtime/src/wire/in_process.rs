@@ -85,6 +85,11 @@ pub enum Reply {
         h_smallest: u64,
         h_largest: u64,
     },
+    /// What the controller carries past the row of `step`, for its checkpoint.
+    Carried {
+        step: u64,
+        stepping: super::resume::Stepping,
+    },
     /// A participant's discrete state at the row of `step` (hex), for its checkpoint.
     State {
         step: u64,
@@ -221,6 +226,10 @@ impl From<&ip::Reply> for Reply {
                 h_smallest: s.h_smallest.to_bits(),
                 h_largest: s.h_largest.to_bits(),
             },
+            ip::Reply::Carried { step, carried } => Self::Carried {
+                step: *step,
+                stepping: carried.into(),
+            },
             ip::Reply::State {
                 step,
                 participant,
@@ -272,6 +281,10 @@ impl From<Reply> for ip::Reply {
                 h_smallest: f64::from_bits(h_smallest),
                 h_largest: f64::from_bits(h_largest),
             }),
+            Reply::Carried { step, stepping } => Self::Carried {
+                step,
+                carried: stepping.into(),
+            },
             // A state that is not hex arrives empty, which no element restores.
             Reply::State {
                 step,

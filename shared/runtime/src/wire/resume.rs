@@ -56,27 +56,49 @@ pub(crate) fn unhex(s: &str) -> Option<Vec<u8>> {
         .collect()
 }
 
+impl From<&Carried> for Stepping {
+    fn from(c: &Carried) -> Self {
+        Self {
+            wanted: c.wanted.to_bits(),
+            after_reject: c.after_reject,
+            last_error: c.last_error.to_bits(),
+            accepted: c.accepted,
+            rejected: c.rejected,
+            h_smallest: c.h_smallest.to_bits(),
+            h_largest: c.h_largest.to_bits(),
+            next_event: c.next_event.map(f64::to_bits),
+            crossing_at: c.crossing_at.map(f64::to_bits),
+            bracket: c.bracket.map(f64::to_bits),
+        }
+    }
+}
+
+impl From<Stepping> for Carried {
+    fn from(c: Stepping) -> Self {
+        let value = f64::from_bits;
+        Self {
+            wanted: value(c.wanted),
+            after_reject: c.after_reject,
+            last_error: value(c.last_error),
+            accepted: c.accepted,
+            rejected: c.rejected,
+            h_smallest: value(c.h_smallest),
+            h_largest: value(c.h_largest),
+            next_event: c.next_event.map(value),
+            crossing_at: c.crossing_at.map(value),
+            bracket: c.bracket.map(value),
+        }
+    }
+}
+
 impl From<&core::Resume> for Resume {
     fn from(r: &core::Resume) -> Self {
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect();
         Self {
             step: r.step,
             states: r.states.iter().map(|x| bits(x)).collect(),
-            stepping: r.stepping.as_ref().map(|c| Stepping {
-                wanted: c.wanted.to_bits(),
-                after_reject: c.after_reject,
-                last_error: c.last_error.to_bits(),
-                accepted: c.accepted,
-                rejected: c.rejected,
-                h_smallest: c.h_smallest.to_bits(),
-                h_largest: c.h_largest.to_bits(),
-                next_event: c.next_event.map(f64::to_bits),
-                crossing_at: c.crossing_at.map(f64::to_bits),
-                bracket: c.bracket.map(f64::to_bits),
-            }),
-            discrete: (r.discrete.iter())
-                .map(|d| d.as_deref().map(hex))
-                .collect(),
+            stepping: r.stepping.as_ref().map(Into::into),
+            discrete: (r.discrete.iter()).map(|d| d.as_deref().map(hex)).collect(),
         }
     }
 }
@@ -90,18 +112,7 @@ impl TryFrom<Resume> for core::Resume {
             states: (r.states.into_iter())
                 .map(|x| x.into_iter().map(value).collect())
                 .collect(),
-            stepping: r.stepping.map(|c| Carried {
-                wanted: value(c.wanted),
-                after_reject: c.after_reject,
-                last_error: value(c.last_error),
-                accepted: c.accepted,
-                rejected: c.rejected,
-                h_smallest: value(c.h_smallest),
-                h_largest: value(c.h_largest),
-                next_event: c.next_event.map(value),
-                crossing_at: c.crossing_at.map(value),
-                bracket: c.bracket.map(value),
-            }),
+            stepping: r.stepping.map(Into::into),
             discrete: (r.discrete.into_iter())
                 .map(|d| match d {
                     Some(text) => unhex(&text).map(Some).ok_or(InvalidConfig::DiscreteState),
