@@ -66,8 +66,10 @@ pub enum DiscreteWhy {
         "its FNV-1a 64 is {got:016x}, the checkpoint says {expected:016x} (the file was changed or replaced)"
     )]
     Changed { got: u64, expected: u64 },
-    #[error("the checkpoint names it for participant {0}, which this run does not have")]
-    NoParticipant(String),
+    #[error(
+        "the checkpoint names it for participant {participant}, which is not one of this run's {count} participants"
+    )]
+    NoParticipant { participant: String, count: usize },
     #[error("the checkpoint names it with a path, not a file name beside it")]
     NotAName,
 }
@@ -174,7 +176,10 @@ fn discrete_states(
             return Err(bad(DiscreteWhy::NotAName));
         }
         let Some(p) = participants.iter().position(|p| p.name == f.participant) else {
-            return Err(bad(DiscreteWhy::NoParticipant(f.participant.clone())));
+            return Err(bad(DiscreteWhy::NoParticipant {
+                participant: f.participant.clone(),
+                count: participants.len(),
+            }));
         };
         let bytes =
             cosync_files::read_regular(&file, MAX_BYTES).map_err(|e| bad(DiscreteWhy::Read(e)))?;
