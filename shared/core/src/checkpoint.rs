@@ -369,11 +369,11 @@ mod tests {
             Checkpoint::decode(&bad),
             Err(CheckpointError::Checksum { .. })
         ));
-        let mut v3 = bytes.clone();
-        v3[8] = 3;
+        let mut v4 = bytes.clone();
+        v4[8] = 4;
         assert!(matches!(
-            Checkpoint::decode(&v3),
-            Err(CheckpointError::Version { got: 3 })
+            Checkpoint::decode(&v4),
+            Err(CheckpointError::Version { got: 4 })
         ));
         assert!(matches!(
             Checkpoint::decode(b"hello world, not a checkpoint"),
