@@ -883,7 +883,11 @@ impl<C: ControlHost> Run<'_, C> {
                 .find(|(j, h)| h.events && self.opts.remote.get(*j).is_some_and(Option::is_some));
             if checkpoints && let Some((j, _)) = remote {
                 return Err(DriveError::Refused(Refusal::EventsWith {
-                    who: self.describe(j),
+                    who: format!(
+                        "{} on {}",
+                        self.network.participants[j].name,
+                        self.describe(j)
+                    ),
                     what: "checkpoints (--checkpoint-every, --resume) while it runs on another host ([hosts]): its discrete-state files would be on that machine",
                 }));
             }

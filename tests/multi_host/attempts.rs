@@ -229,6 +229,31 @@ fn needs_root_an_fmu_plant_with_events_on_another_host_gives_the_one_host_bytes(
         }
         assert_eq!(ran_on_b(&three.split, &ns), ["node1"], "{name}");
     }
+    // Its discrete-state files would be written on b: checkpoints are refused, naming it.
+    let topo = fmu_pair(
+        dir.path(),
+        "checkpoints",
+        fmus,
+        &daemon.endpoint,
+        "timed2.fmu",
+        "",
+    );
+    let out = dir.path().join("checkpoints");
+    let r = run(&[
+        "run",
+        arg(&topo),
+        "-q",
+        "--checkpoint-every",
+        "10",
+        "--out",
+        arg(&out),
+    ]);
+    let err = r.stderr();
+    assert_eq!(r.code(), Some(2), "{err}");
+    assert!(
+        err.contains("node1") && err.contains("its discrete-state files would be on that machine"),
+        "{err}"
+    );
 }
 
 /// The two-FMU network of the test above, `remote` on b, `extra` lines in `[simulation]`.
