@@ -94,9 +94,6 @@ pub enum Error {
     /// An in-process run of custom plants that cannot start (exit 2).
     #[error(transparent)]
     InProcessCustom(#[from] crate::in_process_custom::StartError),
-    /// A combination of options that is not supported (exit 2).
-    #[error(transparent)]
-    Unsupported(#[from] Unsupported),
     /// `--checkpoint-every` that is no multiple of the recording interval (exit 2).
     #[error(
         "--checkpoint-every {every}: expected a multiple of the recording interval {record_every} (a checkpoint is taken from a recorded row)"
@@ -211,15 +208,6 @@ pub enum OutDirError {
     Default { why: OutProblem, name: String },
 }
 
-/// Options that do not go together (exit code 2).
-#[derive(Debug, thiserror::Error, PartialEq, Eq)]
-pub enum Unsupported {
-    #[error(
-        "--resume of an in-process run of custom plants is not supported: resume it without --in-process"
-    )]
-    ResumeCustomInProcess,
-}
-
 impl ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
@@ -234,7 +222,6 @@ impl ExitStatus for Error {
             | Self::Refused(_)
             | Self::Placement(_)
             | Self::InProcessCustom(_)
-            | Self::Unsupported(_)
             | Self::CheckpointEvery { .. }
             | Self::CheckpointLanding { .. }
             | Self::NoText { .. }
