@@ -278,8 +278,8 @@ impl Checkpoint {
 /// shortest exact form, so two runs hash alike exactly when they compute the same thing.
 /// The default method adds nothing to the text, so a classic RK4 run hashes as it did
 /// before runs could choose a method, and its existing checkpoints still resume. An adaptive
-/// method's step control (`rtol`, `atol`, `h_max`, `h_min`) and its rows' interval
-/// (`record_every`: its steps end on every row) are part of what it computes.
+/// method's step control (`rtol`, `atol`, `h_max`, `h_min`, dense output and the rows its
+/// steps end on) and its rows' interval (`record_every`) are part of what it computes.
 pub fn computation_hash(
     participants: &[crate::network::ParticipantConfig],
     events: &crate::event::Schedule,

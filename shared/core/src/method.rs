@@ -523,7 +523,10 @@ impl Workspace {
     /// process computes the same bits. [`Self::end_rows`] puts the committed state back.
     pub fn interpolate(&mut self, theta: f64, h: f64) {
         let Some((end, d)) = &self.dense else {
-            panic!("interpolate: the method has no continuous extension");
+            // A method without one has no rows between its steps (the controller names none);
+            // the committed state is the nearest thing to ask for.
+            self.stage_x.copy_from_slice(&self.x);
+            return;
         };
         let (k0, k1) = (&self.k[0], &self.k[*end]);
         let t1 = 1.0 - theta;
