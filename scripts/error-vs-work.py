@@ -67,7 +67,10 @@ class Failure(Exception):
 
 def coordinator_path(argv):
     if len(argv) > 1:
-        return os.path.abspath(argv[1])
+        path = os.path.abspath(argv[1])
+        if not os.access(path, os.X_OK) or os.path.isdir(path):
+            raise Failure(f"{argv[1]}: not an executable coordinator")
+        return path
     for kind in ("release", "debug"):
         path = os.path.join(ROOT, "target", kind, "coordinator")
         if os.path.exists(path):
