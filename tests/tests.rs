@@ -17,6 +17,7 @@ mod embed;
 mod events;
 mod families;
 mod faults;
+mod figures;
 mod first_run;
 #[cfg(feature = "fmi")]
 mod fmu;
