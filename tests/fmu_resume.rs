@@ -53,10 +53,18 @@ fn resumes_exactly(tmp: &Path, fmu: &str, extra: &str) {
     let name = format!("{}-{}", fmu.trim_end_matches(".fmu"), extra.len());
     let topo = timed(tmp, &name, fmu, extra, "");
     let p = |s: &str| tmp.join(format!("{name}-{s}"));
-    run_into(&topo, &p("full"), true);
-    let all_events = events(&p("full"));
-    let k = checkpoint_step(&all_events, &what);
+    run_into(&topo, &p("plain"), true);
+    let k = checkpoint_step(&events(&p("plain")), &what);
     let every = k.to_string();
+    // The uninterrupted run with the same checkpoints (an adaptive method with dense output
+    // ends its steps on them).
+    run_ok(&args(
+        &topo,
+        &p("full"),
+        true,
+        &["--checkpoint-every", &every],
+    ));
+    let all_events = events(&p("full"));
     let file = format!("checkpoint-{k}.bin");
     for (seg, in_process) in [("s1-mp", false), ("s1-ip", true)] {
         let a = args(

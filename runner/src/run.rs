@@ -564,22 +564,12 @@ fn reference_ending(
         // A discrete state that cannot be restored is found before the first row.
         Err(e @ RunError::DiscreteState { .. }) if last_step.is_none() => Err(e),
         Err(
-            ref e @ RunError::DiscreteState {
+            ref e @ (RunError::DiscreteState {
                 ref participant, ..
-            },
-        ) => {
-            let (k, t) = last_step.unwrap_or((0, 0.0));
-            Ok(Ending::failed(
-                e.to_string(),
-                k,
-                Some(participant.clone()),
-                Some(Place::step(k, t)),
-            ))
-        }
-        Err(
-            ref e @ RunError::Event {
+            }
+            | RunError::Event {
                 ref participant, ..
-            },
+            }),
         ) => {
             let (k, t) = last_step.unwrap_or((0, 0.0));
             Ok(Ending::failed(
