@@ -24,6 +24,7 @@ mod first_run;
 mod fmu;
 #[cfg(feature = "fmi")]
 mod fmu_events;
+#[cfg(feature = "fmi")]
 mod fmu_resume;
 #[cfg(feature = "fmi")]
 mod fmu_step_events;
