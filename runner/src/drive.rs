@@ -1205,6 +1205,10 @@ impl<C: ControlHost> Run<'_, C> {
             buf: Vec::new(),
             row: vec![0.0; layout.width],
         };
+        if plane == DataPlaneKind::Blackboard {
+            // Two phases: every board created, then every reader opened (none retries).
+            self.control.expect_boards(n as u32);
+        }
         for (i, start) in starts.lines.iter().enumerate() {
             let line = start.to_line();
             if self.child(i).send_line(&line).is_err() {

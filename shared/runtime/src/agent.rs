@@ -186,7 +186,10 @@ pub fn run_on<C: ControlPlane, D: DataPlane>(
     plane: D,
     element: &mut dyn Element,
 ) -> Result<(), AgentError> {
-    Runner::connect(config, start, hello, control, plane)?.run(element)
+    match Runner::connect(config, start, hello, control, plane)? {
+        Some(runner) => runner.run(element),
+        None => Ok(()),
+    }
 }
 
 /// The hello of the participant `config` configures, whose element is `element`.
@@ -250,9 +253,19 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         hello: Hello,
         control: C,
         plane: D,
-    ) -> Result<Self, AgentError> {
+    ) -> Result<Option<Self>, AgentError> {
+        let slice = Duration::try_from_secs_f64(config.run.wait_slice_s.clamp(0.01, 10.0))
+            .unwrap_or(Duration::from_millis(200));
+        // Two phases: everything this participant creates, then (once every participant has
+        // created its board) what it opens of others, so that no reader retries.
         let output = plane.publisher(&start.output, config.index as u32)?;
         let record = plane.record_publisher(&start.records, config.index as u32)?;
+        let pid = config.run.coordinator_pid;
+        match control.boards_created(slice, || parent_alive(pid)) {
+            Ok(()) => {}
+            Err(WaitEnd::Stopped) => return Ok(None),
+            Err(WaitEnd::Abandoned(why)) => return Err(AgentError::Orphaned(why)),
+        }
         let inputs = start
             .inputs
             .iter()
@@ -264,7 +277,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         // (1,024 participants: a third of both CPUs idle while connecting; BENCHMARKS.md §7).
         pin_to_core(config.index);
         control.done(SETUP_SEQ);
-        Ok(Self {
+        Ok(Some(Self {
             config,
             start,
             hello,
@@ -273,9 +286,8 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             record,
             inputs,
             _plane: plane,
-            slice: Duration::try_from_secs_f64(config.run.wait_slice_s.clamp(0.01, 10.0))
-                .unwrap_or(Duration::from_millis(200)),
-        })
+            slice,
+        }))
     }
 
     /// Waits for command `expected` on `wake`'s group and checks it; `None` when the

@@ -46,6 +46,10 @@ struct RemainingLine {
     decision_row: AtomicU64,
     decision_t: AtomicU64,
     decision_h: AtomicU64,
+    /// The blackboard plane's two-phase setup: participants that have yet to create their
+    /// board, set by the coordinator before the start lines; 0 when it asks for no rendezvous
+    /// (every reader then retries until its source's board exists).
+    boards: AtomicU32,
 }
 
 #[repr(C)]
@@ -111,6 +115,8 @@ const _: () = {
     assert!(offset_of!(RemainingLine, decision_row) == 8);
     assert!(offset_of!(RemainingLine, decision_t) == 16);
     assert!(offset_of!(RemainingLine, decision_h) == 24);
+    assert!(offset_of!(RemainingLine, boards) == 32);
+    assert!(size_of::<RemainingLine>() == 64);
     assert!(offset_of!(Slot, report) == 16);
     assert!(offset_of!(Slot, next_event) == 24);
     assert!(offset_of!(Slot, crossing) == 32);
@@ -506,6 +512,37 @@ impl ControlPlane for BarrierClient {
         }
     }
 
+    /// Counts this participant's board as created and, when the coordinator asked for the
+    /// rendezvous, sleeps until every board is: the boards' readers then open at the first
+    /// try instead of retrying while a neighbour's board does not exist yet.
+    fn boards_created<E>(
+        &self,
+        slice: Duration,
+        mut alive: impl FnMut() -> Result<(), E>,
+    ) -> Result<(), WaitEnd<E>> {
+        let h = self.seg.header();
+        let word = &h.remaining.boards;
+        if word.load(Ordering::Acquire) == 0 {
+            return Ok(());
+        }
+        if word.fetch_sub(1, Ordering::AcqRel) == 1 {
+            wake_word(word, i32::MAX as u32);
+            return Ok(());
+        }
+        loop {
+            if h.stop.load(Ordering::Acquire) != 0 {
+                return Err(WaitEnd::Stopped);
+            }
+            let current = word.load(Ordering::Acquire);
+            if current == 0 {
+                return Ok(());
+            }
+            if wait_word(word, current, slice) {
+                alive().map_err(WaitEnd::Abandoned)?;
+            }
+        }
+    }
+
     /// Reports a failure: the coordinator wakes at once and reads the reason from stderr.
     fn fail(&self) {
         let h = self.seg.header();
@@ -520,6 +557,17 @@ impl ControlPlane for BarrierClient {
 }
 
 impl ControlHost for BarrierHost {
+    /// Each of `count` participants creates its board and waits until all `count` have,
+    /// before it opens the boards it reads (docs/protocol.md §5b). Written before the start
+    /// lines, so a participant reads it after it read its own.
+    fn expect_boards(&mut self, count: u32) {
+        self.seg
+            .header()
+            .remaining
+            .boards
+            .store(count, Ordering::Release);
+    }
+
     /// Issues `cmd` (the stage clock's next command) to the participants `wake` names,
     /// expecting `count` of them to complete it.
     #[inline]
@@ -627,5 +675,7 @@ impl ControlHost for BarrierHost {
             g.0.fetch_add(0x4000_0000, Ordering::AcqRel);
             wake_word(&g.0, i32::MAX as u32);
         }
+        // Participants waiting for the other boards look at the flag when woken.
+        wake_word(&h.remaining.boards, i32::MAX as u32);
     }
 }

@@ -39,6 +39,18 @@ pub trait ControlPlane {
     /// Reports command `seq` complete.
     fn done(&self, seq: u64);
 
+    /// The first phase of setup is over for this participant (its output's board exists):
+    /// returns once every participant's is, when the control plane has a rendezvous for it,
+    /// so that opening the boards it reads never waits for one. Without a rendezvous (the
+    /// default) at once: readers then retry until their source's board exists.
+    fn boards_created<E>(
+        &self,
+        _slice: Duration,
+        _alive: impl FnMut() -> Result<(), E>,
+    ) -> Result<(), WaitEnd<E>> {
+        Ok(())
+    }
+
     /// Reports a failure: the coordinator wakes at once.
     fn fail(&self);
 
@@ -64,6 +76,10 @@ pub trait ControlPlane {
 pub trait ControlHost {
     /// Issues `cmd` to the participants `wake` names, `count` of which must complete it.
     fn send(&mut self, cmd: Command, wake: Wake, count: u32);
+
+    /// Asks for the two-phase setup of `count` participants ([`ControlPlane::boards_created`]):
+    /// called before the start lines. A control plane without the rendezvous ignores it.
+    fn expect_boards(&mut self, _count: u32) {}
 
     /// Waits until the current command is complete, a participant fails, `poll` returns
     /// false (called at least every `slice`), or `deadline` passes.

@@ -647,4 +647,72 @@ mod barrier {
             Err(WaitEnd::Stopped)
         );
     }
+
+    /// Two-phase setup: no participant leaves the rendezvous before the last one has counted
+    /// its board, and the last one wakes the sleeping ones.
+    #[test]
+    fn boards_created_returns_only_once_every_board_is() {
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let dir = tempfile::tempdir().unwrap();
+        let mut h = host(&dir, 3);
+        h.expect_boards(3);
+        let arrived: Arc<[AtomicBool; 3]> = Arc::new(Default::default());
+        let workers: Vec<_> = (0..3)
+            .map(|i| {
+                let c = client(&dir, i);
+                let arrived = arrived.clone();
+                std::thread::spawn(move || {
+                    arrived[i].store(true, Ordering::SeqCst);
+                    let r = c.boards_created(SLICE, alive_for(10_000));
+                    let all = arrived.iter().all(|a| a.load(Ordering::SeqCst));
+                    (r, all)
+                })
+            })
+            .collect();
+        for w in workers {
+            let (r, all) = w.join().unwrap();
+            assert_eq!(r, Ok(()));
+            assert!(all, "left the rendezvous before every board was created");
+        }
+    }
+
+    /// Without the coordinator's count (publish–subscribe, check-agent, a host daemon) a
+    /// participant does not wait, and the word is left at 0 (not wrapped below it).
+    #[test]
+    fn boards_created_without_a_count_does_not_wait() {
+        let dir = tempfile::tempdir().unwrap();
+        let _h = host(&dir, 2);
+        let c = client(&dir, 0);
+        assert_eq!(c.boards_created(SLICE, alive_for(0)), Ok(()));
+        assert_eq!(c.boards_created(SLICE, alive_for(0)), Ok(()));
+    }
+
+    /// A participant waiting for a board that never comes (its creator failed) leaves when
+    /// the coordinator stops the run, and a stopped run's rendezvous stays stopped.
+    #[test]
+    fn stop_ends_a_participant_waiting_for_the_other_boards() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut h = host(&dir, 2);
+        h.expect_boards(2);
+        let early = client(&dir, 0);
+        let waiter = std::thread::spawn(move || early.boards_created(SLICE, alive_for(10_000)));
+        h.stop_all();
+        assert_eq!(waiter.join().unwrap(), Err(WaitEnd::Stopped));
+        // The other one arrives after the stop: it is the last, so the count reaches 0.
+        assert_eq!(client(&dir, 1).boards_created(SLICE, alive_for(0)), Ok(()));
+    }
+
+    /// A participant whose coordinator is gone gives up waiting for the others.
+    #[test]
+    fn a_participant_waiting_for_boards_checks_its_parent() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut h = host(&dir, 2);
+        h.expect_boards(2);
+        let c = client(&dir, 0);
+        assert_eq!(
+            c.boards_created(SLICE, alive_for(2)),
+            Err(WaitEnd::Abandoned("gave up".to_string()))
+        );
+    }
 }
