@@ -230,6 +230,11 @@ pub fn exchange(hello: &Hello) -> Result<Start, AgentError> {
     Start::from_line(&line).map_err(|source| HandshakeError::StartLine { source, line }.into())
 }
 
+/// How long a participant waits for every other board before it opens its inputs anyway
+/// (they then retry until their boards exist): bounds the cost of a participant that never
+/// counts itself, such as one built on a runtime without the two-phase setup.
+const BOARDS_PATIENCE: Duration = Duration::from_secs(5);
+
 /// A participant's stage loop over a control plane `C` and a data plane `D`.
 struct Runner<'a, C: ControlPlane, D: DataPlane> {
     config: &'a AgentConfig,
@@ -261,7 +266,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         let output = plane.publisher(&start.output, config.index as u32)?;
         let record = plane.record_publisher(&start.records, config.index as u32)?;
         let pid = config.run.coordinator_pid;
-        match control.boards_created(slice, || parent_alive(pid)) {
+        match control.boards_created(slice, BOARDS_PATIENCE, || parent_alive(pid)) {
             Ok(()) => {}
             Err(WaitEnd::Stopped) => return Ok(None),
             Err(WaitEnd::Abandoned(why)) => return Err(AgentError::Orphaned(why)),

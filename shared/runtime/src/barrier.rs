@@ -513,13 +513,15 @@ impl ControlPlane for BarrierClient {
     }
 
     /// Counts this participant's board as created and, when the coordinator asked for the
-    /// rendezvous, sleeps until every board is: the boards' readers then open at the first
-    /// try instead of retrying while a neighbour's board does not exist yet.
+    /// rendezvous, sleeps until every board is (at most `patience`): the boards' readers then
+    /// open at the first try instead of retrying while a neighbour's board does not exist yet.
     fn boards_created<E>(
         &self,
         slice: Duration,
+        patience: Duration,
         mut alive: impl FnMut() -> Result<(), E>,
     ) -> Result<(), WaitEnd<E>> {
+        let deadline = Instant::now() + patience;
         let h = self.seg.header();
         let word = &h.remaining.boards;
         if word.load(Ordering::Acquire) == 0 {
@@ -534,10 +536,13 @@ impl ControlPlane for BarrierClient {
                 return Err(WaitEnd::Stopped);
             }
             let current = word.load(Ordering::Acquire);
-            if current == 0 {
+            let left = deadline.saturating_duration_since(Instant::now());
+            // Past the patience (a participant that never counts itself, as one built on an
+            // older runtime): go on, the readers retry until the boards exist.
+            if current == 0 || left.is_zero() {
                 return Ok(());
             }
-            if wait_word(word, current, slice) {
+            if wait_word(word, current, slice.min(left)) {
                 alive().map_err(WaitEnd::Abandoned)?;
             }
         }

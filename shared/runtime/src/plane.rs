@@ -40,12 +40,13 @@ pub trait ControlPlane {
     fn done(&self, seq: u64);
 
     /// The first phase of setup is over for this participant (its output's board exists):
-    /// returns once every participant's is, when the control plane has a rendezvous for it,
-    /// so that opening the boards it reads never waits for one. Without a rendezvous (the
-    /// default) at once: readers then retry until their source's board exists.
+    /// returns once every participant's is (or `patience` passed), when the control plane has
+    /// a rendezvous for it, so that opening the boards it reads never waits for one. Without a
+    /// rendezvous (the default) at once: readers then retry until their source's board exists.
     fn boards_created<E>(
         &self,
         _slice: Duration,
+        _patience: Duration,
         _alive: impl FnMut() -> Result<(), E>,
     ) -> Result<(), WaitEnd<E>> {
         Ok(())

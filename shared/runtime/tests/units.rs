@@ -452,6 +452,8 @@ mod barrier {
 
     const SECRET: [u64; 2] = [0x1111_2222_3333_4444, 0x5555_6666_7777_8888];
     const SLICE: Duration = Duration::from_millis(5);
+    /// A rendezvous patience no test reaches.
+    const FAR: Duration = Duration::from_secs(600);
 
     /// A liveness check that gives up after `n` empty slices (a wait that should end without
     /// a command must not hang the test).
@@ -664,7 +666,7 @@ mod barrier {
                 let arrived = arrived.clone();
                 std::thread::spawn(move || {
                     arrived[i].store(true, Ordering::SeqCst);
-                    let r = c.boards_created(SLICE, alive_for(10_000));
+                    let r = c.boards_created(SLICE, FAR, alive_for(10_000));
                     let all = arrived.iter().all(|a| a.load(Ordering::SeqCst));
                     (r, all)
                 })
@@ -684,8 +686,8 @@ mod barrier {
         let dir = tempfile::tempdir().unwrap();
         let _h = host(&dir, 2);
         let c = client(&dir, 0);
-        assert_eq!(c.boards_created(SLICE, alive_for(0)), Ok(()));
-        assert_eq!(c.boards_created(SLICE, alive_for(0)), Ok(()));
+        assert_eq!(c.boards_created(SLICE, FAR, alive_for(0)), Ok(()));
+        assert_eq!(c.boards_created(SLICE, FAR, alive_for(0)), Ok(()));
     }
 
     /// A participant waiting for a board that never comes (its creator failed) leaves when
@@ -696,11 +698,15 @@ mod barrier {
         let mut h = host(&dir, 2);
         h.expect_boards(2);
         let early = client(&dir, 0);
-        let waiter = std::thread::spawn(move || early.boards_created(SLICE, alive_for(10_000)));
+        let waiter =
+            std::thread::spawn(move || early.boards_created(SLICE, FAR, alive_for(10_000)));
         h.stop_all();
         assert_eq!(waiter.join().unwrap(), Err(WaitEnd::Stopped));
         // The other one arrives after the stop: it is the last, so the count reaches 0.
-        assert_eq!(client(&dir, 1).boards_created(SLICE, alive_for(0)), Ok(()));
+        assert_eq!(
+            client(&dir, 1).boards_created(SLICE, FAR, alive_for(0)),
+            Ok(())
+        );
     }
 
     /// A participant whose coordinator is gone gives up waiting for the others.
@@ -711,8 +717,22 @@ mod barrier {
         h.expect_boards(2);
         let c = client(&dir, 0);
         assert_eq!(
-            c.boards_created(SLICE, alive_for(2)),
+            c.boards_created(SLICE, FAR, alive_for(2)),
             Err(WaitEnd::Abandoned("gave up".to_string()))
+        );
+    }
+
+    /// A participant that never counts itself (one built on an older runtime) delays the
+    /// others' setup by the patience only: then they go on and their readers retry.
+    #[test]
+    fn a_participant_waiting_for_boards_goes_on_after_the_patience() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut h = host(&dir, 2);
+        h.expect_boards(2);
+        let c = client(&dir, 0);
+        assert_eq!(
+            c.boards_created(SLICE, Duration::from_millis(20), alive_for(10_000)),
+            Ok(())
         );
     }
 }
