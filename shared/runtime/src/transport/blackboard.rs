@@ -384,6 +384,58 @@ impl Take for BoardInput {
         within: Duration,
     ) -> Result<(), DataError> {
         let serial = self.taken.get() + 1;
+        if self.take_due(serial, step, stage, out) {
+            self.taken.set(serial);
+            return Ok(());
+        }
+        self.take_slow(serial, step, stage, out, within)
+    }
+
+    fn take_any(&self, out: &mut Vec<f64>, within: Duration) -> Result<Option<Tag>, DataError> {
+        let serial = self.taken.get() + 1;
+        out.resize(self.len, 0.0);
+        let found = crate::plane::wait_until(Instant::now() + within, || self.look(serial, out))?;
+        Ok(found.map(|(got, tag)| {
+            self.taken.set(got);
+            tag
+        }))
+    }
+}
+
+impl BoardInput {
+    /// The common case of [`Take::take`] in one pass over the entry: it holds publication
+    /// `serial` of this run, tagged (step, stage), with `out.len()` values, which are copied
+    /// into `out`. False for anything else (not yet written, a wrong number, tag or length);
+    /// [`Self::take_slow`] then waits or says which.
+    #[inline]
+    fn take_due(&self, serial: u64, step: u64, stage: u32, out: &mut [f64]) -> bool {
+        self.entries.read(serial, |w| {
+            let due = w[1] == serial
+                && w[2] == step
+                && w[3] as u32 == stage
+                && w[0] == self.run
+                && w[4] == out.len() as u64;
+            if due {
+                for (o, v) in out.iter_mut().zip(&w[HEADER..]) {
+                    *o = f64::from_bits(*v);
+                }
+            }
+            due
+        })
+    }
+
+    /// [`Take::take`] when the entry does not hold the due publication at the first look:
+    /// waits while it holds an older one, then refuses a wrong number, tag or length.
+    #[cold]
+    #[inline(never)]
+    fn take_slow(
+        &self,
+        serial: u64,
+        step: u64,
+        stage: u32,
+        out: &mut [f64],
+        within: Duration,
+    ) -> Result<(), DataError> {
         let found = match self.look(serial, out)? {
             Some(found) => found,
             None => crate::plane::wait_until(Instant::now() + within, || self.look(serial, out))?
@@ -409,16 +461,6 @@ impl Take for BoardInput {
         } else {
             Err(self.wrong_tag(step, stage, tag))
         }
-    }
-
-    fn take_any(&self, out: &mut Vec<f64>, within: Duration) -> Result<Option<Tag>, DataError> {
-        let serial = self.taken.get() + 1;
-        out.resize(self.len, 0.0);
-        let found = crate::plane::wait_until(Instant::now() + within, || self.look(serial, out))?;
-        Ok(found.map(|(got, tag)| {
-            self.taken.set(got);
-            tag
-        }))
     }
 }
 
@@ -547,6 +589,40 @@ mod tests {
             ),
             "{skipped:?}"
         );
+    }
+
+    /// Every word of the tag is compared on the first look: an entry of another run, with
+    /// the due number, step and stage, is refused by its run, every time it is looked at.
+    #[test]
+    fn a_publication_of_another_run_is_refused_by_its_run() {
+        let (_dir, location) = location("x");
+        let writer = Blackboard::participant(&location, "a", 7).unwrap();
+        let reader = Blackboard::participant(&location, "b", 8).unwrap();
+        let out = writer.publisher(&spec(2), 0).unwrap();
+        let input = reader.subscriber(&spec(2), "a").unwrap();
+        out.publish(3, 2, &[1.0, 2.0]).unwrap();
+        let mut got = [0.0; 2];
+        let other = input.take(3, 2, &mut got, Duration::ZERO);
+        let again = input.take(3, 2, &mut got, Duration::ZERO);
+        drop((out, input, writer, reader));
+        remove(&location);
+        for refused in [other, again] {
+            assert!(
+                matches!(
+                    refused,
+                    Err(DataError::WrongTag {
+                        run: 8,
+                        got_run: 7,
+                        step: 3,
+                        stage: 2,
+                        got_step: 3,
+                        got_stage: 2,
+                        ..
+                    })
+                ),
+                "{refused:?}"
+            );
+        }
     }
 
     #[test]
