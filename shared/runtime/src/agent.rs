@@ -10,6 +10,7 @@ use crate::protocol::{AgentConfig, Hello, PROTOCOL_VERSION, SETUP_SEQ, Start, ch
 use crate::transport::{Blackboard, Transport};
 use cosync_core::clock::{Clock, Command, Op, Wake};
 use cosync_core::element::Element;
+use cosync_core::event::{Pending, Switchable};
 use cosync_core::method::Workspace;
 use cosync_core::record::is_recorded;
 
@@ -280,6 +281,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
 
     /// Waits for command `expected` on `wake`'s group and checks it; `None` when the
     /// coordinator stopped the run.
+    #[inline]
     fn wait(&self, expected: Command, wake: Wake) -> Result<Option<()>, AgentError> {
         let pid = self.config.run.coordinator_pid;
         let cmd = match self
@@ -320,14 +322,12 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         &self,
         step: u64,
         stage: u32,
-        ports: &[usize],
-        port_off: &[usize],
+        ports: &[stage_io::Port],
         inbuf: &mut [f64],
     ) -> Result<(), AgentError> {
-        for &port in ports {
-            let input = &self.inputs[port];
-            let o = port_off[port];
-            input.take(step, stage, &mut inbuf[o..o + input.len()], self.slice)?;
+        for port in ports {
+            let values = &mut inbuf[port.values.clone()];
+            self.inputs[port.index].take(step, stage, values, self.slice)?;
         }
         Ok(())
     }
@@ -336,13 +336,31 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         if self.start.method.is_adaptive() || self.start.events {
             return self.run_adaptive(element);
         }
+        // A participant without scheduled events computes with its element itself: no
+        // indirection through `Switchable` on every call of the stage loop.
+        if self.config.events.is_empty() {
+            return self.run_fixed(element, |_, _, _| {});
+        }
         // Scheduled events replace the element or change the state at step boundaries.
-        let mut element = cosync_core::event::Switchable::new(element);
-        let mut events = cosync_core::event::Pending::new(&self.config.events);
+        let mut element = Switchable::new(element);
+        let mut events = Pending::new(&self.config.events);
         let first_step = self.config.first_step;
         if first_step > 0 {
             events.resume_at(first_step, &mut element);
         }
+        self.run_fixed(&mut element, |step, element, ws| {
+            events.at(step, element, &mut ws.x, &mut ws.stage_x)
+        })
+    }
+
+    /// The fixed-step stage loop with `element`; `at_step` applies the scheduled events of a
+    /// step at the boundary before its first stage.
+    fn run_fixed<E: Element + ?Sized>(
+        self,
+        element: &mut E,
+        mut at_step: impl FnMut(u64, &mut E, &mut Workspace),
+    ) -> Result<(), AgentError> {
+        let first_step = self.config.first_step;
         let h = self.config.h;
         let steps = self.config.steps;
         let every = self.config.record_every;
@@ -357,7 +375,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
                 return Ok(());
             }
             let first = clock.stage(first_step, 1);
-            self.publish_outputs(&mut io, &mut element, &ws.stage_x, &first)?;
+            self.publish_outputs(&mut io, element, &ws.stage_x, &first)?;
             self.control.done(prime.seq);
         }
 
@@ -369,18 +387,18 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             }
             let r = round.round as usize;
             if plan.output_round == Some(r) {
-                self.output_round(&mut io, &mut element, &ws.stage_x, &st)?;
+                self.output_round(&mut io, element, &ws.stage_x, &st)?;
             }
             if plan.derivative_round == r {
                 let recorded = s == 1 && is_recorded(k, every, steps);
-                self.derivative_round(&mut io, &mut element, &mut ws, &st, recorded)?;
+                self.derivative_round(&mut io, element, &mut ws, &st, recorded)?;
                 if let Some(next) = clock.next_stage(&st) {
                     ws.advance(s, h);
                     if next.stage == 1 {
-                        events.at(next.step, &mut element, &mut ws.x, &mut ws.stage_x);
+                        at_step(next.step, element, &mut ws);
                     }
                     if plan.level == 0 {
-                        self.publish_outputs(&mut io, &mut element, &ws.stage_x, &next)?;
+                        self.publish_outputs(&mut io, element, &ws.stage_x, &next)?;
                     }
                 }
             }

@@ -8,24 +8,28 @@ use crate::fault::Fault;
 use crate::plane::{ControlPlane, DataPlane, Publish, Take};
 use cosync_core::clock::{Command, Stage, Wake};
 use cosync_core::element::Element;
-use cosync_core::event::Switchable;
 use cosync_core::method::Workspace;
 use cosync_core::reference::check_finite;
 
 /// A participant's buffers of one stage: its gathered inputs, outputs and signals, the row a
 /// recorded stage 1 publishes, and which ports are read in which round.
 pub(super) struct StageIo {
-    /// Where each input port's values start in `inbuf`.
-    port_off: Vec<usize>,
     /// Ports read in the output round (feedthrough ones).
-    early: Vec<usize>,
+    early: Vec<Port>,
     /// Ports read in the derivative round (the rest; all of them without an output round).
-    late: Vec<usize>,
+    late: Vec<Port>,
     inbuf: Vec<f64>,
     outs: Vec<f64>,
     sigs: Vec<f64>,
     row: Vec<f64>,
     fault: Fault,
+}
+
+/// An input port and where its values go in the stage's gathered inputs, worked out once
+/// (not per stage).
+pub(super) struct Port {
+    pub(super) index: usize,
+    pub(super) values: std::ops::Range<usize>,
 }
 
 impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
@@ -42,12 +46,16 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
             })
             .collect();
         let is_ft = |port: &usize| ft.get(*port).copied().unwrap_or(false);
-        let early: Vec<usize> = (0..self.inputs.len()).filter(is_ft).collect();
-        let late: Vec<usize> = (0..self.inputs.len())
+        let port = |index: usize| Port {
+            index,
+            values: port_off[index]..port_off[index] + self.inputs[index].len(),
+        };
+        let early: Vec<Port> = (0..self.inputs.len()).filter(is_ft).map(port).collect();
+        let late: Vec<Port> = (0..self.inputs.len())
             .filter(|p| plan.output_round.is_none() || !is_ft(p))
+            .map(port)
             .collect();
         StageIo {
-            port_off,
             early,
             late,
             inbuf: vec![0.0; self.inputs.iter().map(|i| i.len()).sum()],
@@ -61,10 +69,10 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
     /// The outputs at stage `st` on the stage state `stage_x` from the inputs taken so far,
     /// checked and published tagged with `st`'s step and stage.
     #[inline]
-    pub(super) fn publish_outputs(
+    pub(super) fn publish_outputs<E: Element + ?Sized>(
         &self,
         io: &mut StageIo,
-        element: &mut Switchable<'_>,
+        element: &mut E,
         stage_x: &[f64],
         st: &Stage,
     ) -> Result<(), AgentError> {
@@ -75,14 +83,14 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
 
     /// The output round of stage `st`: the feedthrough inputs, then the published outputs.
     #[inline]
-    pub(super) fn output_round(
+    pub(super) fn output_round<E: Element + ?Sized>(
         &self,
         io: &mut StageIo,
-        element: &mut Switchable<'_>,
+        element: &mut E,
         stage_x: &[f64],
         st: &Stage,
     ) -> Result<(), AgentError> {
-        self.take(st.step, st.stage, &io.early, &io.port_off, &mut io.inbuf)?;
+        self.take(st.step, st.stage, &io.early, &mut io.inbuf)?;
         self.publish_outputs(io, element, stage_x, st)
     }
 
@@ -90,16 +98,16 @@ impl<C: ControlPlane, D: DataPlane> Runner<'_, C, D> {
     /// `ws`'s k of the stage and the signals, both checked; `recorded`, the row of the
     /// committed state and this stage's outputs and signals is published for the step.
     #[inline]
-    pub(super) fn derivative_round(
+    pub(super) fn derivative_round<E: Element + ?Sized>(
         &self,
         io: &mut StageIo,
-        element: &mut Switchable<'_>,
+        element: &mut E,
         ws: &mut Workspace,
         st: &Stage,
         recorded: bool,
     ) -> Result<(), AgentError> {
         let (k, s) = (st.step, st.stage);
-        self.take(k, s, &io.late, &io.port_off, &mut io.inbuf)?;
+        self.take(k, s, &io.late, &mut io.inbuf)?;
         let ks = &mut ws.k[s as usize - 1];
         element.derivative(st.t, &ws.stage_x, &io.inbuf, ks, &mut io.sigs);
         finite(ks, &self.hello.states, "d/dt ", st)?;
