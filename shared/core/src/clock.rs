@@ -203,6 +203,9 @@ impl Iterator for ParticipantRounds {
     }
 }
 
+/// The most stages a method has (Dormand–Prince's seven).
+const MAX_STAGES: usize = 7;
+
 /// The stage clock of one run: `steps` steps of `h` with `rounds` rounds per stage.
 #[derive(Clone, Copy, Debug)]
 pub struct Clock {
@@ -214,6 +217,9 @@ pub struct Clock {
     h: f64,
     /// The first step of the run: 0, or the step a resumed run continues from.
     first: u64,
+    /// `c_s` of stage s at `offsets[s - 1]` ([`Method::offset`], the same division), looked
+    /// up once here: every participant forms its next stage's time on its hot path.
+    offsets: [f64; MAX_STAGES],
 }
 
 impl Clock {
@@ -234,13 +240,22 @@ impl Clock {
     /// `rounds` is the schedule's rounds per stage (at least 1).
     pub fn new(method: Method, steps: u64, rounds: u32, h: f64) -> Self {
         assert!(rounds >= 1, "a stage has at least one round");
+        let stages = method.stages();
+        assert!(stages as usize <= MAX_STAGES, "a method has at most {MAX_STAGES} stages");
         Self {
             method,
-            stages: method.stages(),
+            stages,
             steps,
             rounds,
             h,
             first: 0,
+            offsets: std::array::from_fn(|i| {
+                if i < stages as usize {
+                    method.offset(i as u32 + 1)
+                } else {
+                    0.0
+                }
+            }),
         }
     }
 
@@ -264,7 +279,8 @@ impl Clock {
         Stage {
             step,
             stage,
-            t: self.method.stage_time(step, stage, self.h),
+            // `Method::stage_time`'s expression with the offset looked up: the same bits.
+            t: (step as f64 + self.offsets[stage as usize - 1]) * self.h,
             final_evaluation,
             last_of_step: final_evaluation || stage == self.stages,
         }
@@ -276,6 +292,7 @@ impl Clock {
     }
 
     /// The stage after `s`, `None` after the final evaluation.
+    #[inline]
     pub fn next_stage(&self, s: &Stage) -> Option<Stage> {
         if s.final_evaluation {
             None
@@ -583,6 +600,24 @@ mod tests {
                 }
                 assert_eq!(n, (s_count * 3 + 1) * u64::from(rounds), "{method:?}");
                 assert_eq!(clock.exit().seq, 3 + (s_count * 3 + 1) * u64::from(rounds));
+            }
+        }
+    }
+
+    /// The clock's stage times, from offsets it looks up once, are `Method::stage_time`'s
+    /// bits for every method, at steps and step sizes whose products round.
+    #[test]
+    fn stage_times_are_the_methods_bits() {
+        for method in Method::ALL {
+            for h in [0.01, 1.0 / 3.0, 7e-5] {
+                let clock = Clock::new(method, 1_000_003, 2, h);
+                for step in [0, 1, 17, 999_999, 1_000_003] {
+                    for stage in 1..=method.stages() {
+                        let t = clock.stage(step, stage).t;
+                        let want = method.stage_time(step, stage, h);
+                        assert_eq!(t.to_bits(), want.to_bits(), "{method:?} {h} {step} {stage}");
+                    }
+                }
             }
         }
     }
