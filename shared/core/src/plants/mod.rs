@@ -228,18 +228,23 @@ macro_rules! define_builtin {
                     $(Self::$variant(p) => p.sigma()),*
                 }
             }
+            #[inline]
             pub fn outputs(&self) -> usize {
                 match self {
                     $(Self::$variant(p) => p.outputs()),*
                 }
             }
-            #[inline]
+            // Always inlined, the two below: a participant calls them every stage, and as a
+            // call of its own the dispatch over every family costs more than the model it
+            // reaches (a Van der Pol output: 26 instructions for one copy). Inlining moves
+            // code, never an operation: the numbers are the same.
+            #[inline(always)]
             pub fn output_q(&self, x: &[f64], y: &mut [f64]) {
                 match self {
                     $(Self::$variant(p) => p.output_q(x, y)),*
                 }
             }
-            #[inline]
+            #[inline(always)]
             pub fn derivative_q(&self, t: f64, x: &[f64], u: &[f64], d: &[f64], dx: &mut [f64]) {
                 match self {
                     $(Self::$variant(p) => p.derivative_q(t, x, u, d, dx)),*
