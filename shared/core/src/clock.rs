@@ -182,7 +182,8 @@ pub struct ParticipantRounds {
 impl Iterator for ParticipantRounds {
     type Item = Round;
 
-    #[inline]
+    // Always inlined into the participant's stage loop, which calls it once per wake.
+    #[inline(always)]
     fn next(&mut self) -> Option<Round> {
         let stage = self.stage?;
         let r = self.wake[self.next];

@@ -228,7 +228,9 @@ impl PlantModel for Plant {
     fn initial_state(&self) -> Vec<f64> {
         vec![0.0; self.state_dim()]
     }
-    #[inline]
+    // Always inlined: a participant asks for the output twice a stage (published, and in
+    // the coupling), and a call of its own cost more than the copy it makes.
+    #[inline(always)]
     fn output(&self, x: &[f64]) -> f64 {
         Plant::output(self, x)
     }
@@ -236,6 +238,7 @@ impl PlantModel for Plant {
     fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
         self.builtin().derivative_q(t, x, &[u], &[d], dx)
     }
+    #[inline]
     fn outputs(&self) -> usize {
         Plant::outputs(self)
     }

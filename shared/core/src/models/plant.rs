@@ -55,6 +55,7 @@ impl Plant {
     }
 
     /// Output dimension q (paper: `y_i ∈ ℝ^q`); 1 for Van der Pol and Chua.
+    #[inline]
     pub fn outputs(&self) -> usize {
         self.builtin().outputs()
     }
