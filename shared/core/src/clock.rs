@@ -242,7 +242,10 @@ impl Clock {
     pub fn new(method: Method, steps: u64, rounds: u32, h: f64) -> Self {
         assert!(rounds >= 1, "a stage has at least one round");
         let stages = method.stages();
-        assert!(stages as usize <= MAX_STAGES, "a method has at most {MAX_STAGES} stages");
+        assert!(
+            stages as usize <= MAX_STAGES,
+            "a method has at most {MAX_STAGES} stages"
+        );
         Self {
             method,
             stages,
