@@ -179,6 +179,15 @@ pub struct ParticipantRounds {
     stage_index: u64,
 }
 
+impl ParticipantRounds {
+    /// The stage of the next round it yields (`None` after the final evaluation): after the
+    /// last wake round of a stage, [`Clock::next_stage`] of that stage, already formed.
+    #[inline]
+    pub fn upcoming(&self) -> Option<Stage> {
+        self.stage
+    }
+}
+
 impl Iterator for ParticipantRounds {
     type Item = Round;
 
@@ -605,6 +614,33 @@ mod tests {
                 assert_eq!(n, (s_count * 3 + 1) * u64::from(rounds), "{method:?}");
                 assert_eq!(clock.exit().seq, 3 + (s_count * 3 + 1) * u64::from(rounds));
             }
+        }
+    }
+
+    /// After the last wake round of a stage, `upcoming` is the clock's next stage (the
+    /// participant loop takes it instead of forming it again); inside a stage it is the stage.
+    #[test]
+    fn upcoming_is_the_next_stage_after_a_stages_last_wake() {
+        let clock = Clock::new(Method::Rk4, 3, 3, 0.01);
+        for (output_round, derivative_round) in [(None, 2), (Some(1), 3), (Some(3), 3)] {
+            let plan = Plan {
+                level: 1,
+                output_round,
+                derivative_round,
+            };
+            let mut rounds = clock.rounds_of(&plan);
+            let mut seen = 0;
+            while let Some(round) = rounds.next() {
+                let last = round.round as usize == derivative_round.max(output_round.unwrap_or(0));
+                let want = if last {
+                    clock.next_stage(&round.stage)
+                } else {
+                    Some(round.stage)
+                };
+                assert_eq!(rounds.upcoming(), want, "{plan:?} {round:?}");
+                seen += 1;
+            }
+            assert_eq!(seen, 13 * plan.wake_rounds().len(), "{plan:?}");
         }
     }
 

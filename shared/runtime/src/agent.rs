@@ -280,8 +280,8 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
     }
 
     /// Waits for command `expected` on `wake`'s group and checks it; `None` when the
-    /// coordinator stopped the run.
-    #[inline]
+    /// coordinator stopped the run. Always inlined: it is on every round's path.
+    #[inline(always)]
     fn wait(&self, expected: Command, wake: Wake) -> Result<Option<()>, AgentError> {
         let pid = self.config.run.coordinator_pid;
         let cmd = match self
@@ -317,7 +317,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
     }
 
     /// Takes the samples of `ports` due at (step, stage) into their places in `inbuf`.
-    #[inline]
+    #[inline(always)]
     fn take(
         &self,
         step: u64,
@@ -379,7 +379,11 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             self.control.done(prime.seq);
         }
 
-        for round in clock.rounds_of(plan) {
+        // With its derivative round last in the stage, the iterator has the next stage when
+        // the derivative is done: not formed a second time.
+        let derivative_last = plan.output_round.is_none_or(|o| o <= plan.derivative_round);
+        let mut rounds = clock.rounds_of(plan);
+        while let Some(round) = rounds.next() {
             let st = round.stage;
             let (k, s) = (st.step, st.stage);
             if self.wait(round.command(), round.wake())?.is_none() {
@@ -392,7 +396,12 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             if plan.derivative_round == r {
                 let recorded = s == 1 && is_recorded(k, every, steps);
                 self.derivative_round(&mut io, element, &mut ws, &st, recorded)?;
-                if let Some(next) = clock.next_stage(&st) {
+                let next = if derivative_last {
+                    rounds.upcoming()
+                } else {
+                    clock.next_stage(&st)
+                };
+                if let Some(next) = next {
                     ws.advance(s, h);
                     if next.stage == 1 {
                         at_step(next.step, element, &mut ws);
