@@ -195,10 +195,20 @@ pub struct ParticipantRounds {
     stage_index: u64,
 }
 
+impl ParticipantRounds {
+    /// The stage of the next round it yields (`None` after the final evaluation): after the
+    /// last wake round of a stage, [`Clock::next_stage`] of that stage, already formed.
+    #[inline]
+    pub fn upcoming(&self) -> Option<Stage> {
+        self.stage
+    }
+}
+
 impl Iterator for ParticipantRounds {
     type Item = Round;
 
-    #[inline]
+    // Always inlined into the participant's stage loop, which calls it once per wake.
+    #[inline(always)]
     fn next(&mut self) -> Option<Round> {
         let stage = self.stage?;
         let r = self.wake[self.next];
@@ -219,6 +229,9 @@ impl Iterator for ParticipantRounds {
     }
 }
 
+/// The most stages a method has (Dormand–Prince's seven).
+const MAX_STAGES: usize = 7;
+
 /// The stage clock of one run: `steps` steps of `h` with `rounds` rounds per stage.
 #[derive(Clone, Copy, Debug)]
 pub struct Clock {
@@ -230,6 +243,9 @@ pub struct Clock {
     h: f64,
     /// The first step of the run: 0, or the step a resumed run continues from.
     first: u64,
+    /// `c_s` of stage s at `offsets[s - 1]` ([`Method::offset`], the same division), looked
+    /// up once here: every participant forms its next stage's time on its hot path.
+    offsets: [f64; MAX_STAGES],
 }
 
 impl Clock {
@@ -250,13 +266,25 @@ impl Clock {
     /// `rounds` is the schedule's rounds per stage (at least 1).
     pub fn new(method: Method, steps: u64, rounds: u32, h: f64) -> Self {
         assert!(rounds >= 1, "a stage has at least one round");
+        let stages = method.stages();
+        assert!(
+            stages as usize <= MAX_STAGES,
+            "a method has at most {MAX_STAGES} stages"
+        );
         Self {
             method,
-            stages: method.stages(),
+            stages,
             steps,
             rounds,
             h,
             first: 0,
+            offsets: std::array::from_fn(|i| {
+                if i < stages as usize {
+                    method.offset(i as u32 + 1)
+                } else {
+                    0.0
+                }
+            }),
         }
     }
 
@@ -280,7 +308,8 @@ impl Clock {
         Stage {
             step,
             stage,
-            t: self.method.stage_time(step, stage, self.h),
+            // `Method::stage_time`'s expression with the offset looked up: the same bits.
+            t: (step as f64 + self.offsets[stage as usize - 1]) * self.h,
             final_evaluation,
             last_of_step: final_evaluation || stage == self.stages,
             row: false,
@@ -293,6 +322,7 @@ impl Clock {
     }
 
     /// The stage after `s`, `None` after the final evaluation.
+    #[inline]
     pub fn next_stage(&self, s: &Stage) -> Option<Stage> {
         if s.final_evaluation {
             None
@@ -615,6 +645,51 @@ mod tests {
                 }
                 assert_eq!(n, (s_count * 3 + 1) * u64::from(rounds), "{method:?}");
                 assert_eq!(clock.exit().seq, 3 + (s_count * 3 + 1) * u64::from(rounds));
+            }
+        }
+    }
+
+    /// After the last wake round of a stage, `upcoming` is the clock's next stage (the
+    /// participant loop takes it instead of forming it again); inside a stage it is the stage.
+    #[test]
+    fn upcoming_is_the_next_stage_after_a_stages_last_wake() {
+        let clock = Clock::new(Method::Rk4, 3, 3, 0.01);
+        for (output_round, derivative_round) in [(None, 2), (Some(1), 3), (Some(3), 3)] {
+            let plan = Plan {
+                level: 1,
+                output_round,
+                derivative_round,
+            };
+            let mut rounds = clock.rounds_of(&plan);
+            let mut seen = 0;
+            while let Some(round) = rounds.next() {
+                let last = round.round as usize == derivative_round.max(output_round.unwrap_or(0));
+                let want = if last {
+                    clock.next_stage(&round.stage)
+                } else {
+                    Some(round.stage)
+                };
+                assert_eq!(rounds.upcoming(), want, "{plan:?} {round:?}");
+                seen += 1;
+            }
+            assert_eq!(seen, 13 * plan.wake_rounds().len(), "{plan:?}");
+        }
+    }
+
+    /// The clock's stage times, from offsets it looks up once, are `Method::stage_time`'s
+    /// bits for every method, at steps and step sizes whose products round.
+    #[test]
+    fn stage_times_are_the_methods_bits() {
+        for method in Method::ALL {
+            for h in [0.01, 1.0 / 3.0, 7e-5] {
+                let clock = Clock::new(method, 1_000_003, 2, h);
+                for step in [0, 1, 17, 999_999, 1_000_003] {
+                    for stage in 1..=method.stages() {
+                        let t = clock.stage(step, stage).t;
+                        let want = method.stage_time(step, stage, h);
+                        assert_eq!(t.to_bits(), want.to_bits(), "{method:?} {h} {step} {stage}");
+                    }
+                }
             }
         }
     }
