@@ -169,6 +169,7 @@ enum AgentArg {
     Plant,
     Exosystem,
     Edge,
+    Block,
 }
 
 impl From<AgentArg> for find::AgentKind {
@@ -177,6 +178,7 @@ impl From<AgentArg> for find::AgentKind {
             AgentArg::Plant => Self::Plant,
             AgentArg::Exosystem => Self::Exosystem,
             AgentArg::Edge => Self::Edge,
+            AgentArg::Block => Self::Block,
         }
     }
 }

@@ -6,6 +6,7 @@ mod adaptive_experiments;
 mod agents;
 mod bad_topologies;
 mod bench;
+mod blocks;
 mod check;
 mod check_agent_adaptive;
 mod checkpoint;

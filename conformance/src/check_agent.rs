@@ -479,6 +479,7 @@ fn node_wiring() -> NodeWiring {
         neighbor_weights: vec![0.5],
         edge_b: Vec::new(),
         control_x0: vec![0.0, 0.0],
+        extra_inputs: 0,
     }
 }
 

@@ -1,4 +1,4 @@
-"""`python -m cosync._agent KIND`: a built-in participant (plant, exosystem or edge) of a
+"""`python -m cosync._agent KIND`: a built-in participant (plant, exosystem, edge or block) of a
 multi-process run started from Python, running the Rust agent (`coordinator __agent KIND`)."""
 
 import sys

@@ -18,7 +18,7 @@ mod errors;
 mod model;
 mod params;
 
-/// Runs the built-in agent `kind` (`plant`, `exosystem`, `edge`) on this process's stdin
+/// Runs the built-in agent `kind` (`plant`, `exosystem`, `edge`, `block`) on this process's stdin
 /// and returns its exit code: what `coordinator __agent KIND` does. A multi-process run
 /// started from Python starts its built-in participants as `python -m cosync._agent KIND`,
 /// which calls this.
@@ -29,9 +29,10 @@ fn agent_main(py: Python<'_>, kind: &str) -> PyResult<u8> {
         "plant" => ParticipantKind::Plant,
         "exosystem" => ParticipantKind::Exosystem,
         "edge" => ParticipantKind::Edge,
+        "block" => ParticipantKind::Block,
         other => {
             return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                "agent kind {other:?}: expected plant, exosystem or edge"
+                "agent kind {other:?}: expected plant, exosystem, edge or block"
             )));
         }
     };

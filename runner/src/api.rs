@@ -300,6 +300,17 @@ pub fn check(scenario: &Scenario, hosts: &[HostOverride]) -> Result<CheckReport,
     let analysis = crate::check::analyze(&topology);
     let mut report = crate::check::render(&topology.name, &analysis);
     crate::check::insert_after_graph_line(&mut report, &crate::check::generated_lines(&topology));
+    if !topology.blocks.is_empty() {
+        // A feedthrough cycle through blocks is the topology's fault: found before any run.
+        let network = cosync_core::network::Network::build(&topology);
+        if let Err(cycle) = crate::drive::precheck(&network) {
+            return Err(Error::Loop(crate::run::locate_loop(&network, cycle)));
+        }
+        let lines = crate::check_blocks::lines(&topology);
+        let text: String = lines.iter().map(|l| format!("  {l}\n")).collect();
+        let at = report.find("\nresult:").map_or(report.len(), |i| i + 1);
+        report.insert_str(at, &text);
+    }
     #[cfg(feature = "fmi")]
     crate::check_fmu::add_to_report(&topology, &mut report)?;
     if topology.placement.is_distributed() {

@@ -613,6 +613,7 @@ impl<C: ControlHost> Run<'_, C> {
                     (p.name.clone(), format!("exosystem of node {}", p.id))
                 }
                 (None, ParticipantKind::Edge) => (p.name.clone(), format!("edge element {}", p.id)),
+                (None, ParticipantKind::Block) => (p.name.clone(), format!("block `{}`", p.name)),
             };
             self.children
                 .spawn(Launch {
@@ -889,6 +890,15 @@ impl<C: ControlHost> Run<'_, C> {
                         self.describe(j)
                     ),
                     what: "checkpoints (--checkpoint-every, --resume) while it runs on another host ([hosts]): its discrete-state files would be on that machine",
+                }));
+            }
+            let delay = self.network.participants.iter().find(|p| {
+                matches!(&p.element, cosync_core::network::ElementConfig::Block(b) if b.block.has_history())
+            });
+            if let (Some(_), Some(j)) = (delay, hellos.iter().position(|h| h.events)) {
+                return Err(DriveError::Refused(Refusal::EventsWith {
+                    who: self.network.participants[j].name.clone(),
+                    what: "a delay block (its whole steps are the fixed step h, which a run with events cuts at event times)",
                 }));
             }
             self.events = true;

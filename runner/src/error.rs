@@ -104,6 +104,12 @@ pub enum Error {
         "--checkpoint-every {every}: the checkpoint resumed from comes from a run whose steps end every {landing} steps (its --checkpoint-every); expected a multiple of {landing}"
     )]
     CheckpointLanding { every: u64, landing: u64 },
+    /// Checkpoints of a run with a delay block, whose history is not part of a
+    /// checkpoint (exit 2).
+    #[error(
+        "{at}: block `{block}`: a delay's history of past inputs is not saved in a checkpoint, so --checkpoint-every and --resume cannot be used with a delay block; expected a run without them"
+    )]
+    DelayCheckpoint { block: String, at: String },
     /// An override (or a `set` event) of a scenario built in code, which has no topology
     /// text to edit (exit 2).
     #[error(
@@ -224,6 +230,7 @@ impl ExitStatus for Error {
             | Self::InProcessCustom(_)
             | Self::CheckpointEvery { .. }
             | Self::CheckpointLanding { .. }
+            | Self::DelayCheckpoint { .. }
             | Self::NoText { .. }
             | Self::Temporary { .. }
             | Self::Events(_)

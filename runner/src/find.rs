@@ -40,6 +40,7 @@ pub enum AgentKind {
     Plant,
     Exosystem,
     Edge,
+    Block,
 }
 
 impl AgentKind {
@@ -48,6 +49,7 @@ impl AgentKind {
             ParticipantKind::Plant => Self::Plant,
             ParticipantKind::Exosystem => Self::Exosystem,
             ParticipantKind::Edge => Self::Edge,
+            ParticipantKind::Block => Self::Block,
         }
     }
 
@@ -57,6 +59,7 @@ impl AgentKind {
             Self::Plant => ParticipantKind::Plant,
             Self::Exosystem => ParticipantKind::Exosystem,
             Self::Edge => ParticipantKind::Edge,
+            Self::Block => ParticipantKind::Block,
         }
     }
 
@@ -67,6 +70,7 @@ impl AgentKind {
             Self::Plant => "plant-agent",
             Self::Exosystem => "exosystem-agent",
             Self::Edge => "edge-agent",
+            Self::Block => "block-agent",
         }
     }
 
@@ -75,6 +79,7 @@ impl AgentKind {
             Self::Plant => "plant",
             Self::Exosystem => "exosystem",
             Self::Edge => "edge",
+            Self::Block => "block",
         }
     }
 }

@@ -9,6 +9,7 @@
 pub mod api;
 pub mod cancel;
 pub mod check;
+pub mod check_blocks;
 #[cfg(feature = "fmi")]
 pub mod check_fmu;
 pub mod cpu_placement;

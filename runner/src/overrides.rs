@@ -1,7 +1,8 @@
 //! `run --set key.path=value` and `run --seed N`: vary a topology without editing the file.
 //!
 //! The path is written as the field paths of error messages: `simulation.h`,
-//! `node[2].plant.nu` (`[[node]]`/`[[edge]]` entries by their `id`), `graph.edges[1].weight`
+//! `node[2].plant.nu` (`[[node]]`/`[[edge]]` entries by their `id`), `sat1.hi` (a `[[block]]`
+//! entry by its `name`), `graph.edges[1].weight`
 //! (other arrays by 1-based position), `node_defaults.controller.gamma`. The value is a TOML
 //! value (`0.005`, `[1.0, 2.0]`, `{ uniform = [-1, 1] }`, `"chua"`; a bare word that is not
 //! TOML is taken as a string). The override edits the file's text before validation: a key
@@ -232,7 +233,17 @@ fn locate(
     text: &str,
     set: &Set,
 ) -> Result<(usize, usize, Insert), OverrideError> {
-    let steps = steps(set)?;
+    let mut steps = steps(set)?;
+    // `sat1.hi`: a `[[block]]` entry by its name, when the topology has no such top-level key.
+    if steps[0].index.is_none()
+        && root.get(steps[0].key).is_none()
+        && let Some(p) = block_position(root, steps[0].key)
+    {
+        steps[0] = Step {
+            key: "block",
+            index: Some(p as i64 + 1),
+        };
+    }
     let unknown = |upto: usize| {
         let so_far: Vec<String> = steps[..=upto]
             .iter()
@@ -357,6 +368,20 @@ fn insert_into(
     Err(set.error(Problem::DottedTable {
         key: key.to_string(),
     }))
+}
+
+/// The 0-based position of the `[[block]]` entry named `name`.
+fn block_position(root: &DeTable<'_>, name: &str) -> Option<usize> {
+    let DeValue::Array(items) = root.get("block")?.get_ref() else {
+        return None;
+    };
+    items.iter().position(|it| {
+        it.get_ref()
+            .as_table()
+            .and_then(|t| t.get("name"))
+            .and_then(|n| n.get_ref().as_str())
+            == Some(name)
+    })
 }
 
 fn entry_id(item: &DeValue<'_>) -> Option<i64> {

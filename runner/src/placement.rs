@@ -113,6 +113,8 @@ pub fn participant_hosts(topology: &Topology, network: &Network) -> Vec<Option<u
                     p.node_host.get(k).copied().flatten()
                 }
                 ParticipantKind::Edge => p.edge_host.get(k).copied().flatten(),
+                // Blocks run on the coordinator's host.
+                ParticipantKind::Block => None,
             }
         })
         .collect()

@@ -303,7 +303,7 @@ fn check_participants(topology: &Topology, scenario: &Scenario) -> Result<(), To
 }
 
 /// Locates a feedthrough cycle refused by [`drive::precheck`] (see [`LoopError`]).
-fn locate_loop(network: &Network, cycle: AlgebraicLoop) -> LoopError {
+pub(crate) fn locate_loop(network: &Network, cycle: AlgebraicLoop) -> LoopError {
     use cosync_core::network::ElementConfig;
     let closed_by = network.participants.iter().find_map(|p| match &p.element {
         ElementConfig::Custom(c) if c.feedthrough && cycle.cycle.contains(&p.name) => {
@@ -455,6 +455,14 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     let schedule = events
         .as_ref()
         .map_or_else(Vec::new, |e| e.schedule.clone());
+    if (options.checkpoint_every.is_some() || options.resume.is_some())
+        && let Some(b) = topology.blocks.iter().find(|b| b.block.has_history())
+    {
+        return Err(Error::DelayCheckpoint {
+            block: b.name.clone(),
+            at: b.at.to_string(),
+        });
+    }
     if let Some(every) = options.checkpoint_every
         && !every.is_multiple_of(params.record_every)
     {

@@ -364,7 +364,8 @@ pub enum NodeControl {
 ///
 /// Input layout: `[d_i]` if disturbed, then `y_j` of every neighbour in ascending j if the
 /// controller needs ρ_i, then `v_g` of every incident edge element in ascending g; each of
-/// them q values (the plant's [`PlantModel::outputs`]).
+/// them q values (the plant's [`PlantModel::outputs`]); then the `extra_inputs` signals that
+/// blocks add to `u_i` (`[[connection]] to = "node<i>.u"`, q = 1), in connection order.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantElement<P = Plant> {
     pub plant: P,
@@ -374,6 +375,8 @@ pub struct PlantElement<P = Plant> {
     pub neighbor_weights: Vec<f64>,
     /// `b_ig` of the incident edge elements whose outputs are inputs (ascending g).
     pub edge_b: Vec<f64>,
+    /// Trailing input ports added to `u_i` (0 without blocks driving the node).
+    pub extra_inputs: usize,
 }
 
 impl<P: PlantModel> PlantElement<P> {
@@ -395,6 +398,7 @@ impl<P: PlantModel> PlantElement<P> {
             disturbed: wiring.disturbed,
             neighbor_weights: wiring.neighbor_weights,
             edge_b: wiring.edge_b,
+            extra_inputs: wiring.extra_inputs,
         };
         let states = element.control_dim();
         if wiring.control_x0.len() != states {
@@ -406,9 +410,12 @@ impl<P: PlantModel> PlantElement<P> {
         Ok(element)
     }
 
-    /// Input ports: `[d]`, neighbours, incident edge elements.
+    /// Input ports: `[d]`, neighbours, incident edge elements, the blocks' added inputs.
     pub fn ports(&self) -> usize {
-        usize::from(self.disturbed) + self.neighbor_weights.len() + self.edge_b.len()
+        usize::from(self.disturbed)
+            + self.neighbor_weights.len()
+            + self.edge_b.len()
+            + self.extra_inputs
     }
 
     fn im_dim(&self) -> usize {
@@ -554,7 +561,13 @@ impl<P: PlantModel> Element for PlantElement<P> {
         let q = self.plant.outputs();
         if q == 1 {
             let y = self.plant.output(xp);
-            let node = coupling.evaluate(y, inputs, xc, dxc);
+            let mut node = coupling.evaluate(y, inputs, xc, dxc);
+            if self.extra_inputs > 0 {
+                // u_i + the blocks' signals, in connection order.
+                for v in &inputs[inputs.len() - self.extra_inputs..] {
+                    node.u += v;
+                }
+            }
             self.plant.derivative(t, xp, node.u, node.d, dxp);
             node.write_signals(signals);
             return;

@@ -10,6 +10,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod blocks;
 pub mod checkpoint;
 pub mod clock;
 pub mod edges;

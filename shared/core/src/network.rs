@@ -14,6 +14,8 @@ pub enum ParticipantKind {
     Exosystem,
     /// An edge controller or dynamic edge.
     Edge,
+    /// A `[[block]]` (its name is the topology's).
+    Block,
 }
 
 impl ParticipantKind {
@@ -22,6 +24,7 @@ impl ParticipantKind {
             Self::Plant => "node",
             Self::Exosystem => "exo",
             Self::Edge => "edge",
+            Self::Block => "block",
         }
     }
 }
@@ -32,6 +35,7 @@ pub enum ElementConfig {
     Plant(PlantElement),
     Exosystem(ExosystemElement),
     Edge(EdgeElement),
+    Block(crate::blocks::BlockElement),
     /// A user's executable: its dynamics are known only to itself; the configuration
     /// carries the wiring of its place in the network (see [`CustomElement`]).
     Custom(CustomElement),
@@ -73,6 +77,8 @@ pub struct NodeWiring {
     pub edge_b: Vec<f64>,
     /// Initial state of the controller (layout of `control`), to append to the plant's.
     pub control_x0: Vec<f64>,
+    /// Trailing input ports whose values are added to `u_i` (blocks driving the node).
+    pub extra_inputs: usize,
 }
 
 /// The wiring of a custom edge element g between nodes i (tail) and j: its inputs are
@@ -90,6 +96,7 @@ impl ElementConfig {
             Self::Plant(p) => Some(Box::new(p.clone())),
             Self::Exosystem(e) => Some(Box::new(e.clone())),
             Self::Edge(e) => Some(Box::new(e.clone())),
+            Self::Block(b) => Some(Box::new(b.clone())),
             Self::Custom(_) => None,
         }
     }
@@ -232,6 +239,7 @@ impl Network {
                     disturbed,
                     neighbor_weights,
                     edge_b,
+                    extra_inputs: 0,
                 }),
                 PlantKind::Custom(agent) => {
                     // Without an x0 in the topology the agent brings its own plant state:
@@ -248,6 +256,7 @@ impl Network {
                             neighbor_weights,
                             edge_b,
                             control_x0,
+                            extra_inputs: 0,
                         }),
                         edge: None,
                     })
@@ -335,10 +344,113 @@ impl Network {
                 inputs: vec![edge.i, edge.j],
             });
         }
+        wire_blocks(topology, &mut participants, &exo_index, &edge_index);
         Self {
             participants,
             lambda2: graph.lambda2(),
             h,
+        }
+    }
+}
+
+/// Appends the `[[block]]` participants after every network participant (so the network's
+/// indices, and a network without blocks, are unchanged) and applies the connections: a
+/// block's input ports, an edge signal replaced where its nodes read it, and the signals added
+/// to a node's `u_i` as trailing ports of the node.
+fn wire_blocks(
+    topology: &Topology,
+    participants: &mut Vec<ParticipantConfig>,
+    exo_index: &[Option<usize>],
+    edge_index: &[Option<usize>],
+) {
+    use crate::blocks::BlockElement;
+    use crate::topology::{Sink, Source};
+    if topology.blocks.is_empty() && topology.connections.is_empty() {
+        return;
+    }
+    let base = participants.len();
+    let q = topology.q;
+    // The participant whose output a source is, and the value's place among its outputs.
+    let place = |source: Source| -> (usize, usize, usize) {
+        match source {
+            Source::Block { block, output } => (base + block, output, 1),
+            Source::Node(i) => (i, 0, q),
+            Source::Edge(g) => (edge_index[g].unwrap_or(usize::MAX), 0, q),
+            Source::Exosystem(i) => (exo_index[i].unwrap_or(usize::MAX), 0, q),
+        }
+    };
+    let stages = topology.simulation.method.stages();
+    for (b, spec) in topology.blocks.iter().enumerate() {
+        let mut inputs = Vec::new();
+        let mut pick = Vec::new();
+        let mut offset = 0;
+        for input in 0..spec.block.input_names().len() {
+            let to = Sink::Block { block: b, input };
+            if let Some(c) = topology.connections.iter().find(|c| c.to == to) {
+                let (source, output, width) = place(c.from);
+                inputs.push(source);
+                pick.push(offset + output);
+                offset += width;
+            }
+        }
+        participants.push(ParticipantConfig {
+            name: spec.name.clone(),
+            kind: ParticipantKind::Block,
+            id: b + 1,
+            element: ElementConfig::Block(BlockElement::new(spec.block.clone(), pick, stages)),
+            x0: spec.x0.clone(),
+            inputs,
+        });
+    }
+    // Replacements are found in the wiring as the network built it, so that one replacement's
+    // source is never taken for another's target.
+    let built: Vec<Vec<usize>> = participants[..base]
+        .iter()
+        .map(|p| p.inputs.clone())
+        .collect();
+    let mut replace = |participant: usize, target: usize, source: usize| {
+        for (k, port) in built[participant].iter().enumerate() {
+            if *port == target {
+                participants[participant].inputs[k] = source;
+            }
+        }
+    };
+    // An edge's signal replaced: its nodes read the connection's source instead.
+    for c in &topology.connections {
+        if let Sink::Edge(g) = c.to {
+            let (source, _, _) = place(c.from);
+            let edge = edge_index[g].unwrap_or(usize::MAX);
+            let e = topology.graph.edges[g];
+            replace(e.i, edge, source);
+            replace(e.j, edge, source);
+        }
+    }
+    // A node's output replaced where an edge carries it: at the other end's neighbour port
+    // (node indices appear in a node's inputs only there) and at the edge element's input.
+    for c in &topology.connections {
+        if let Sink::Carried { edge: g, node } = c.to {
+            let (source, _, _) = place(c.from);
+            let e = topology.graph.edges[g];
+            let other = if e.i == node { e.j } else { e.i };
+            replace(other, node, source);
+            if let Some(element) = edge_index[g] {
+                replace(element, node, source);
+            }
+        }
+    }
+    // Signals added to u_i: trailing ports, in connection order.
+    for c in &topology.connections {
+        if let Sink::Node(i) = c.to {
+            let (source, _, _) = place(c.from);
+            let node = &mut participants[i];
+            node.inputs.push(source);
+            match &mut node.element {
+                ElementConfig::Plant(p) => p.extra_inputs += 1,
+                ElementConfig::Custom(CustomElement {
+                    node: Some(wiring), ..
+                }) => wiring.extra_inputs += 1,
+                _ => {}
+            }
         }
     }
 }

@@ -265,6 +265,16 @@ pub fn run_elements_with_events(
     if let Some(r) = resume {
         restore(participants, &mut elements, r)?;
     }
+    if let Some(with) = elements.iter().position(|e| e.has_events())
+        && participants.iter().any(|p| {
+            matches!(&p.element, crate::network::ElementConfig::Block(b) if b.block.has_history())
+        })
+    {
+        return Err(RunError::EventsWith {
+            participant: participants[with].name.clone(),
+            what: "a delay block (its whole steps are the fixed step h, which a run with events cuts at event times)",
+        });
+    }
     if params.method.is_adaptive() || elements.iter().any(|e| e.has_events()) {
         return crate::reference_adaptive::run(
             participants,

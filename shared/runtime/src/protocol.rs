@@ -382,6 +382,7 @@ fn expected_outputs(p: &ParticipantConfig) -> usize {
         ElementConfig::Plant(e) => e.plant.outputs(),
         ElementConfig::Edge(e) => e.law.outputs(),
         ElementConfig::Exosystem(e) => e.model.q(),
+        ElementConfig::Block(b) => b.block.output_names().len(),
         ElementConfig::Custom(c) => c.outputs,
     }
 }
@@ -550,6 +551,7 @@ mod message_tests {
                     neighbor_weights: vec![1.0],
                     edge_b: Vec::new(),
                     control_x0: vec![0.0],
+                    extra_inputs: 0,
                 }),
                 edge: None,
             }),

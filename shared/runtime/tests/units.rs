@@ -162,6 +162,7 @@ fn plant_element_forms_u_from_rho_the_internal_model_and_the_edges() {
         disturbed: true,
         neighbor_weights: vec![0.5, 2.0],
         edge_b: vec![-0.3],
+        extra_inputs: 0,
     };
     assert_eq!(p.state_names(), ["x1", "x2", "xi1", "k"]);
     assert_eq!(p.output_names(), ["y"]);
@@ -197,6 +198,7 @@ fn plant_element_without_controller_reads_only_d_and_edges() {
         disturbed: false,
         neighbor_weights: vec![],
         edge_b: vec![1.0, -1.0],
+        extra_inputs: 0,
     };
     assert_eq!(p.signal_names(), ["u"]);
     assert_eq!(p.feedthrough().len(), 2);

@@ -116,6 +116,7 @@
 //!     neighbor_weights: vec![],
 //!     edge_b: vec![0.5],
 //!     control_x0: vec![],
+//!     extra_inputs: 0,
 //! };
 //! let mut node = PlantElement::new(Integrator, wiring).unwrap();
 //! assert_eq!(node.state_names(), ["x1"]);
@@ -420,6 +421,7 @@ fn custom_element(
         ParticipantKind::Plant => "plant",
         ParticipantKind::Exosystem => "exosystem",
         ParticipantKind::Edge => "edge",
+        ParticipantKind::Block => "block",
     };
     if participant.kind != kind {
         return Err(ConfigError::WrongKind {
@@ -770,6 +772,7 @@ mod tests {
                 disturbed: true,
                 neighbor_weights: vec![0.09, 0.36],
                 edge_b: vec![-0.3, 0.6],
+                extra_inputs: 0,
             };
             let dim = builtin.state_names().len();
             let wiring = NodeWiring {
@@ -778,6 +781,7 @@ mod tests {
                 neighbor_weights: vec![0.09, 0.36],
                 edge_b: vec![-0.3, 0.6],
                 control_x0: vec![0.0; dim - 2],
+                extra_inputs: 0,
             };
             let mut adapter = PlantElement::new(Vdp { nu: 1.1 }, wiring).expect("adapter");
             let mut builtin = builtin;
@@ -865,6 +869,7 @@ mod tests {
                 neighbor_weights: vec![0.1 + 0.2, 1.0 / 3.0],
                 edge_b: vec![],
                 control_x0: vec![0.0, 0.0, 0.0],
+                extra_inputs: 0,
             }),
             edge: None,
         });
@@ -944,6 +949,7 @@ mod tests {
             neighbor_weights: vec![0.5],
             edge_b: vec![],
             control_x0: vec![0.25],
+            extra_inputs: 0,
         };
         let element = |params, feedthrough| {
             ElementConfig::Custom(CustomElement {

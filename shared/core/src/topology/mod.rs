@@ -2,6 +2,7 @@
 //! text it is given; reading files is the coordinator's job. The format is documented in
 //! `docs/topology.md`.
 
+mod blocks;
 pub(crate) mod draw;
 mod edges;
 mod error;

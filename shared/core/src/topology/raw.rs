@@ -232,6 +232,10 @@ pub(crate) struct RawTopology {
     /// `[[event]]`: scheduled changes during the run (events.rs).
     pub event: Option<Vec<S<RawEvent>>>,
     pub hosts: Option<S<std::collections::BTreeMap<String, S<RawHost>>>>,
+    /// `[[block]]` and `[[connection]]`: blocks wired to each other and to the network
+    /// (topology/blocks.rs).
+    pub block: Option<Vec<S<RawBlock>>>,
+    pub connection: Option<Vec<S<RawConnection>>>,
 }
 
 /// One `[[event]]` entry (validated in events.rs).
@@ -529,4 +533,45 @@ pub(crate) struct RawCustom {
     pub params: Option<S<toml::Value>>,
     pub feedthrough: Option<S<bool>>,
     pub x0: Option<S<RawInit>>,
+}
+
+/// One `[[block]]` entry: the keys of every block kind (topology/blocks.rs checks which
+/// apply to the entry's `kind`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawBlock {
+    pub name: Option<S<String>>,
+    pub kind: Option<S<String>>,
+    pub k: Option<S<Num>>,
+    pub weights: Option<Vector>,
+    pub lo: Option<S<Num>>,
+    pub hi: Option<S<Num>>,
+    pub tau: Option<S<Num>>,
+    pub steps: Option<S<Int>>,
+    pub initial: Option<S<Num>>,
+    pub at: Option<S<Num>>,
+    pub before: Option<S<Num>>,
+    pub after: Option<S<Num>>,
+    pub amplitude: Option<S<Num>>,
+    pub omega: Option<S<Num>>,
+    pub phase: Option<S<Num>>,
+    pub offset: Option<S<Num>>,
+    pub t: Option<Vector>,
+    pub y: Option<Vector>,
+    pub x0: Option<Vector>,
+}
+
+impl RawBlock {
+    pub(crate) fn present(&self) -> Present {
+        present!(self: k, weights, lo, hi, tau, steps, initial, at, before, after, amplitude,
+            omega, phase, offset, t, y, x0)
+    }
+}
+
+/// One `[[connection]]`: `from = "a.y"`, `to = "b.u"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawConnection {
+    pub from: Option<S<String>>,
+    pub to: Option<S<String>>,
 }

@@ -40,6 +40,58 @@ pub struct Topology {
     pub q: usize,
     /// How `[graph] generator` built `graph` (`None` for an edge list or incidence matrix).
     pub generated: Option<GeneratedGraph>,
+    /// `[[block]]`s, in file order (docs/blocks.md).
+    pub blocks: Vec<BlockSpec>,
+    /// `[[connection]]`s, in file order, every one checked to join an existing output to an
+    /// existing input.
+    pub connections: Vec<ConnectionSpec>,
+}
+
+/// A `[[block]]`: a built-in block participant with its own name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlockSpec {
+    pub name: String,
+    pub block: crate::blocks::Block,
+    /// Its initial state (the block's states; empty for a stateless block).
+    pub x0: Vec<f64>,
+    /// Where the entry is (its `name`), for messages.
+    pub at: Location,
+}
+
+/// A `[[connection]]`: one output drives one input.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConnectionSpec {
+    pub from: Source,
+    pub to: Sink,
+    /// Where the entry is (its `from`), for messages.
+    pub at: Location,
+}
+
+/// An output a connection reads (0-based indices).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// `name.y` of block `block`, output `output`.
+    Block { block: usize, output: usize },
+    /// `node<i>.y`, the plant output of node `i`.
+    Node(usize),
+    /// `edge<g>.v`, what edge element `g` computes (before any block replaces it).
+    Edge(usize),
+    /// `exo<i>.d`, the disturbance of node `i`'s exosystem.
+    Exosystem(usize),
+}
+
+/// An input a connection drives (0-based indices).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sink {
+    /// Input `input` of block `block`.
+    Block { block: usize, input: usize },
+    /// `node<i>.u`: added to node `i`'s plant input `u_i`.
+    Node(usize),
+    /// `edge<g>.v`: replaces edge `g`'s `v_g` where its nodes read it.
+    Edge(usize),
+    /// `edge<g>.y<i>`: replaces node `node`'s output as edge `edge` carries it, i.e. where
+    /// the node at the edge's other end (its `ρ`) and the edge's element read it.
+    Carried { edge: usize, node: usize },
 }
 
 /// A graph built by `[graph] generator` (docs/topology.md, "Generated graphs").

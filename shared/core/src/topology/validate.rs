@@ -521,6 +521,8 @@ impl<'a> Checker<'a> {
         let edges = self.edges(raw, &graph, m_total, q)?;
         let events = self.events(raw, &simulation, &graph, &nodes, &edges)?;
         let placement = self.placement(raw, nodes.len(), edges.len())?;
+        let blocks = self.blocks(raw, &simulation)?;
+        let connections = self.connections(raw, &graph, &blocks, &nodes, &edges, q)?;
         Ok(Topology {
             name,
             description,
@@ -532,6 +534,8 @@ impl<'a> Checker<'a> {
             placement,
             q,
             generated,
+            blocks,
+            connections,
         })
     }
 

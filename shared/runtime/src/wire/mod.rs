@@ -17,6 +17,7 @@
 //! the `from_line` / `to_line` of [`Hello`](crate::protocol::Hello) and
 //! [`Start`](crate::protocol::Start), defined here.
 
+pub mod block;
 pub mod config;
 pub mod event;
 pub mod hello;

@@ -30,6 +30,7 @@ pub enum ParticipantKind {
     Plant,
     Exosystem,
     Edge,
+    Block,
 }
 
 /// `participant.element`, tagged by `"element"`: [`net::ElementConfig`].
@@ -39,6 +40,7 @@ pub enum Element {
     Plant(PlantElement),
     Exosystem(ExosystemElement),
     Edge(EdgeElement),
+    Block(super::block::BlockElement),
     Custom(CustomElement),
 }
 
@@ -50,6 +52,14 @@ pub struct PlantElement {
     pub disturbed: bool,
     pub neighbor_weights: Vec<f64>,
     pub edge_b: Vec<f64>,
+    /// Absent when 0 (no block drives the node), so a network without blocks sends the
+    /// bytes it always sent.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub extra_inputs: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// Builds [`Plant`] from the plant families' list (`cosync_core::for_each_plant_family!`):
@@ -283,6 +293,8 @@ pub struct NodeWiring {
     pub neighbor_weights: Vec<f64>,
     pub edge_b: Vec<f64>,
     pub control_x0: Vec<f64>,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub extra_inputs: usize,
 }
 
 /// [`net::EdgeWiring`]: `{"b": [b_ig, b_jg]}`.
@@ -313,6 +325,7 @@ impl From<net::ParticipantKind> for ParticipantKind {
             net::ParticipantKind::Plant => Self::Plant,
             net::ParticipantKind::Exosystem => Self::Exosystem,
             net::ParticipantKind::Edge => Self::Edge,
+            net::ParticipantKind::Block => Self::Block,
         }
     }
 }
@@ -326,6 +339,7 @@ impl From<&net::ElementConfig> for Element {
                 disturbed: p.disturbed,
                 neighbor_weights: p.neighbor_weights.clone(),
                 edge_b: p.edge_b.clone(),
+                extra_inputs: p.extra_inputs,
             }),
             net::ElementConfig::Exosystem(x) => Self::Exosystem(ExosystemElement {
                 model: (&x.model).into(),
@@ -334,6 +348,7 @@ impl From<&net::ElementConfig> for Element {
                 law: (&x.law).into(),
                 b: [x.b.0, x.b.1],
             }),
+            net::ElementConfig::Block(b) => Self::Block(b.into()),
             net::ElementConfig::Custom(c) => Self::Custom(c.into()),
         }
     }
@@ -428,6 +443,7 @@ impl From<&net::CustomElement> for CustomElement {
                 neighbor_weights: w.neighbor_weights.clone(),
                 edge_b: w.edge_b.clone(),
                 control_x0: w.control_x0.clone(),
+                extra_inputs: w.extra_inputs,
             }),
             edge: c.edge.as_ref().map(|w| EdgeWiring { b: [w.b.0, w.b.1] }),
         }
@@ -471,6 +487,7 @@ impl From<ParticipantKind> for net::ParticipantKind {
             ParticipantKind::Plant => Self::Plant,
             ParticipantKind::Exosystem => Self::Exosystem,
             ParticipantKind::Edge => Self::Edge,
+            ParticipantKind::Block => Self::Block,
         }
     }
 }
@@ -485,6 +502,7 @@ impl TryFrom<Element> for net::ElementConfig {
                 disturbed: p.disturbed,
                 neighbor_weights: p.neighbor_weights,
                 edge_b: p.edge_b,
+                extra_inputs: p.extra_inputs,
             }),
             Element::Exosystem(x) => Self::Exosystem(el::ExosystemElement {
                 model: x.model.try_into()?,
@@ -493,6 +511,7 @@ impl TryFrom<Element> for net::ElementConfig {
                 law: x.law.try_into()?,
                 b: (x.b[0], x.b[1]),
             }),
+            Element::Block(b) => Self::Block(b.try_into()?),
             Element::Custom(c) => Self::Custom(c.try_into()?),
         })
     }
@@ -592,6 +611,7 @@ impl TryFrom<CustomElement> for net::CustomElement {
                     neighbor_weights: w.neighbor_weights,
                     edge_b: w.edge_b,
                     control_x0: w.control_x0,
+                    extra_inputs: w.extra_inputs,
                 })
             })
             .transpose()?;

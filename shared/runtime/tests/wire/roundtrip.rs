@@ -246,6 +246,7 @@ fn element() -> impl Strategy<Value = ElementConfig> {
                 neighbor_weights,
                 edge_b,
                 control_x0,
+                extra_inputs: 0,
             },
         );
     prop_oneof![
@@ -263,6 +264,7 @@ fn element() -> impl Strategy<Value = ElementConfig> {
                     disturbed,
                     neighbor_weights,
                     edge_b,
+                    extra_inputs: 0,
                 })
             }),
         exosystem().prop_map(|model| ElementConfig::Exosystem(ExosystemElement { model })),
