@@ -140,6 +140,14 @@ pub struct ModelDescription {
     /// `canGetAndSetFMUstate` and `canSerializeFMUstate` (3.0: `…FMUState`) are true. A resume
     /// from a checkpoint of a run in which the FMU has events needs it (docs/checkpoints.md).
     pub can_serialize_state: bool,
+    /// The outputs of `ModelStructure` (2.0 `<Outputs><Unknown>`, 3.0 `<Output>`): each
+    /// output's variable index into `variables` and the variable indices it depends on;
+    /// `None` when the `dependencies` attribute is absent, which both standards define as
+    /// "depends on every known" (an empty attribute: on none), and when it names a variable
+    /// that does not exist (read as the same conservative "everything"). An entry without a
+    /// valid index is left out: the plant path never read these, so they refuse no FMU, and
+    /// an output missing here is taken to depend on everything.
+    pub output_dependencies: Vec<(usize, Option<Vec<usize>>)>,
 }
 
 /// The attributes an FMU declares its FMU state serialisation with, for messages.
@@ -236,6 +244,7 @@ impl ModelDescription {
         let structure = child("ModelStructure");
         let mut derivatives = Vec::new();
         let mut event_indicators = 0;
+        let mut output_dependencies = Vec::new();
         match version {
             FmiVersion::V2 => {
                 if let Some(d) = structure
@@ -252,6 +261,30 @@ impl ModelDescription {
                                 || bad("a Derivatives/Unknown has no valid index".into()),
                             )?;
                         derivatives.push(index - 1);
+                    }
+                }
+                if let Some(o) = structure
+                    .iter()
+                    .flat_map(|s| s.children())
+                    .find(|c| c.has_tag_name("Outputs"))
+                {
+                    // Indices are 1-based into ModelVariables, for the output and its
+                    // dependencies alike.
+                    let index_of = |text: &str| {
+                        text.parse::<usize>()
+                            .ok()
+                            .filter(|&i| i >= 1 && i <= variables.len())
+                            .map(|i| i - 1)
+                    };
+                    for u in o.children().filter(|c| c.has_tag_name("Unknown")) {
+                        if let Some(index) = u.attribute("index").and_then(index_of) {
+                            let deps = u.attribute("dependencies").and_then(|d| {
+                                d.split_whitespace()
+                                    .map(index_of)
+                                    .collect::<Option<Vec<_>>>()
+                            });
+                            output_dependencies.push((index, deps));
+                        }
                     }
                 }
                 event_indicators = root
@@ -276,6 +309,18 @@ impl ModelDescription {
                         derivatives.push(index);
                     } else if c.has_tag_name("EventIndicator") {
                         event_indicators += 1;
+                    } else if c.has_tag_name("Output") {
+                        // Value references, for the output and its dependencies alike.
+                        let by_vr = |text: &str| {
+                            let vr: u32 = text.parse().ok()?;
+                            variables.iter().position(|v| v.value_reference == vr)
+                        };
+                        if let Some(index) = c.attribute("valueReference").and_then(by_vr) {
+                            let deps = c.attribute("dependencies").and_then(|d| {
+                                d.split_whitespace().map(by_vr).collect::<Option<Vec<_>>>()
+                            });
+                            output_dependencies.push((index, deps));
+                        }
                     }
                 }
             }
@@ -328,6 +373,7 @@ impl ModelDescription {
             event_indicators,
             needs_completed_step,
             can_serialize_state,
+            output_dependencies,
         })
     }
 
@@ -396,6 +442,37 @@ mod tests {
         assert_eq!(md.kinds(), vec!["CoSimulation".to_string()]);
         assert_eq!(md.states, vec![(1, 2)]);
         assert_eq!(md.event_indicators, 1);
+    }
+
+    #[test]
+    fn output_dependencies_are_read_with_absent_meaning_everything() {
+        // FMI 2.0: 1-based indices; u is variable 5 (index 4), b is 1 (index 0).
+        let v2 = V2.replace(
+            "<ModelStructure>",
+            r#"<ModelStructure><Outputs><Unknown index="5" dependencies="1 5"/><Unknown index="1" dependencies=""/><Unknown index="2"/><Unknown index="99"/><Unknown index="3" dependencies="1 77"/></Outputs>"#,
+        );
+        let md = ModelDescription::parse("x.fmu", &v2).unwrap();
+        assert_eq!(
+            md.output_dependencies,
+            vec![
+                (4, Some(vec![0, 4])),
+                (0, Some(vec![])),
+                (1, None),
+                (2, None)
+            ]
+        );
+        // FMI 3.0: value references.
+        let v3 = r#"<fmiModelDescription fmiVersion="3.0" modelName="M" instantiationToken="{t}">
+  <ModelExchange modelIdentifier="m"/>
+  <ModelVariables>
+    <Float64 name="u" valueReference="10" causality="input"/>
+    <Float64 name="y" valueReference="20" causality="output"/>
+    <Float64 name="z" valueReference="30" causality="output"/>
+  </ModelVariables>
+  <ModelStructure><Output valueReference="20" dependencies="10"/><Output valueReference="30"/></ModelStructure>
+</fmiModelDescription>"#;
+        let md = ModelDescription::parse("y.fmu", v3).unwrap();
+        assert_eq!(md.output_dependencies, vec![(1, Some(vec![0])), (2, None)]);
     }
 
     #[test]
