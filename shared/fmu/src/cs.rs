@@ -21,9 +21,56 @@ use crate::ffi::Instance;
 use crate::plant::{Loaded, StageFault, call_failed, inspect_archive_kind, instantiate};
 use crate::{Archive, FmuError};
 
-struct Step {
+/// Where a Co-Simulation FMU is in the step its element is called through: what its
+/// derivative call of a stage does (shared by [`CsPlant`] and the Co-Simulation
+/// [`crate::FmuBlock`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum CsStage {
+    /// The step's first stage: keep the inputs, the derivative is 0.
+    Hold,
+    /// The second stage: the FMU takes its step `DoStep(t0, h)`; the derivative is the slope.
+    Step { t0: f64, h: f64 },
+    /// The remaining stages: the slope again.
+    Rest,
+}
+
+/// Counts the stage calls of a Co-Simulation FMU's element (see the module documentation).
+pub(crate) struct CsClock {
     calls: u64,
     t0: f64,
+}
+
+impl CsClock {
+    pub(crate) fn new(t0: f64) -> Self {
+        Self { calls: 0, t0 }
+    }
+
+    /// The stage of the derivative call at `t`.
+    pub(crate) fn stage(&mut self, t: f64) -> CsStage {
+        let stage = self.calls % 4;
+        self.calls += 1;
+        match stage {
+            0 => {
+                self.t0 = t;
+                CsStage::Hold
+            }
+            1 => CsStage::Step {
+                t0: self.t0,
+                h: 2.0 * (t - self.t0),
+            },
+            _ => CsStage::Rest,
+        }
+    }
+}
+
+/// The derivative of a held state `x` that classic RK4's update `x + h/6 (0 + 2c + 2c + c)`
+/// turns into the FMU's `y1`: `c = 6/5 (y1 - x) / h`.
+pub(crate) fn slope(y1: f64, x: f64, h: f64) -> f64 {
+    1.2 * (y1 - x) / h
+}
+
+struct Step {
+    clock: CsClock,
     held: [f64; 2],
     slope: f64,
 }
@@ -68,8 +115,7 @@ impl CsPlant {
             input,
             output: [found.output_vr[0]],
             step: RefCell::new(Step {
-                calls: 0,
-                t0,
+                clock: CsClock::new(t0),
                 held: [0.0; 2],
                 slope: 0.0,
             }),
@@ -98,16 +144,12 @@ impl PlantModel for CsPlant {
 
     fn derivative(&self, t: f64, x: &[f64], u: f64, d: f64, dx: &mut [f64]) {
         let mut step = self.step.borrow_mut();
-        let stage = step.calls % 4;
-        step.calls += 1;
-        match stage {
-            0 => {
-                step.t0 = t;
+        match step.clock.stage(t) {
+            CsStage::Hold => {
                 step.held = [u, d];
                 dx[0] = 0.0;
             }
-            1 => {
-                let h = 2.0 * (t - step.t0);
+            CsStage::Step { t0, h } => {
                 let [u, d] = step.held;
                 let values = if self.input.len() == 2 {
                     [u, d]
@@ -118,7 +160,7 @@ impl PlantModel for CsPlant {
                 let mut y = [f64::NAN];
                 let r = inst
                     .set_real(&self.input, &values[..self.input.len()])
-                    .and_then(|()| inst.do_step(step.t0, h))
+                    .and_then(|()| inst.do_step(t0, h))
                     .and_then(|()| inst.get_real(&self.output, &mut y));
                 if let Err((function, status)) = r {
                     let mut slot = self.fault.borrow_mut();
@@ -126,15 +168,15 @@ impl PlantModel for CsPlant {
                         *slot = Some(StageFault {
                             function,
                             status,
-                            t: step.t0,
+                            t: t0,
                         });
                     }
                     y[0] = f64::NAN;
                 }
-                step.slope = 1.2 * (y[0] - x[0]) / h;
+                step.slope = slope(y[0], x[0], h);
                 dx[0] = step.slope;
             }
-            _ => dx[0] = step.slope,
+            CsStage::Rest => dx[0] = step.slope,
         }
     }
 }

@@ -607,6 +607,24 @@ impl Instance {
         }
     }
 
+    /// Model Exchange: the time alone (a model without continuous states, which has none to
+    /// set).
+    pub fn set_time(&mut self, t: f64) -> Result<(), (Function, Status)> {
+        let c = self.component;
+        // SAFETY: the component is live.
+        unsafe {
+            match &self.api {
+                Api::V2 { me: Some(f), .. } => {
+                    check((f.set_time)(c, t)).map_err(|s| ("fmi2SetTime", s))
+                }
+                Api::V3 { me: Some(f), .. } => {
+                    check((f.set_time)(c, t)).map_err(|s| ("fmi3SetTime", s))
+                }
+                _ => Err(("fmiSetTime", Status(3))),
+            }
+        }
+    }
+
     /// Model Exchange: time, then continuous states.
     pub fn set_time_and_states(&mut self, t: f64, x: &[f64]) -> Result<(), (Function, Status)> {
         let c = self.component;

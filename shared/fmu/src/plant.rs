@@ -28,7 +28,7 @@ pub struct Inspection {
     pub parameter_vrs: Vec<(u32, f64)>,
 }
 
-fn md_of(archive: &Archive) -> Result<ModelDescription, FmuError> {
+pub(crate) fn md_of(archive: &Archive) -> Result<ModelDescription, FmuError> {
     let path = archive.path().to_string();
     let bytes = archive
         .read("modelDescription.xml")
@@ -76,16 +76,14 @@ pub fn kind_of(params: &FmuPlantParams) -> Result<Kind, FmuError> {
     )
 }
 
-/// [`inspect`] for the kind `want` (Model Exchange, else Co-Simulation when the FMU has only
-/// that and `want` is Co-Simulation).
-pub(crate) fn inspect_archive_kind(
+/// The kind `want` of `md` (Model Exchange, else Co-Simulation when the FMU has only that and
+/// `want` is Co-Simulation) and the binary for this platform in `archive`.
+pub(crate) fn kind_and_binary(
     archive: &Archive,
-    params: &FmuPlantParams,
-    x0: Option<&[f64]>,
+    md: &ModelDescription,
     want: Kind,
-) -> Result<Inspection, FmuError> {
+) -> Result<(Kind, String), FmuError> {
     let path = archive.path().to_string();
-    let md = md_of(archive)?;
     let (kind, identifier) = match (&md.model_exchange, &md.co_simulation) {
         (Some(id), _) if want == Kind::ModelExchange => (Kind::ModelExchange, id.clone()),
         (_, Some(id)) if want == Kind::CoSimulation => (Kind::CoSimulation, id.clone()),
@@ -141,6 +139,20 @@ pub(crate) fn inspect_archive_kind(
             },
         });
     }
+    Ok((kind, binary))
+}
+
+/// [`inspect`] for the kind `want` (Model Exchange, else Co-Simulation when the FMU has only
+/// that and `want` is Co-Simulation).
+pub(crate) fn inspect_archive_kind(
+    archive: &Archive,
+    params: &FmuPlantParams,
+    x0: Option<&[f64]>,
+    want: Kind,
+) -> Result<Inspection, FmuError> {
+    let path = archive.path().to_string();
+    let md = md_of(archive)?;
+    let (kind, binary) = kind_and_binary(archive, &md, want)?;
     let var = |name: &str, key: &str, causality: &[&str]| -> Result<u32, FmuError> {
         let Some(v) = md.variable(name) else {
             let mut candidates: Vec<&str> = md
@@ -376,7 +388,7 @@ pub struct FmuPlant {
 
 /// `nominal` unless every value is 1 (the norm without nominals, bit for bit), or the index
 /// and value of the first that is not a positive finite number.
-fn nominals_of(nominal: Vec<f64>) -> Result<Option<Vec<f64>>, (usize, f64)> {
+pub(crate) fn nominals_of(nominal: Vec<f64>) -> Result<Option<Vec<f64>>, (usize, f64)> {
     if let Some((i, &v)) = (nominal.iter().enumerate()).find(|(_, v)| !(v.is_finite() && **v > 0.0))
     {
         return Err((i, v));
