@@ -7,6 +7,7 @@
 #![deny(unsafe_code)]
 
 mod archive;
+mod block;
 mod cs;
 mod description;
 #[allow(unsafe_code)]
@@ -17,6 +18,7 @@ mod state;
 use cosync_core::element::DiscreteStateError;
 
 pub use archive::{Archive, MAX_ARCHIVE_BYTES};
+pub use block::{BlockError, BlockInspection, BlockSpec, Causality, Connector, FmuBlock};
 pub use cs::CsPlant;
 pub use description::{FmiVersion, Kind, ModelDescription, Variable};
 pub use ffi::{LoadError, Status};
