@@ -4,7 +4,9 @@
 # (vdp2cs.fmu), the q = 2 Lur'e plant as FMI 2.0 and 3.0 Model Exchange (lure2.fmu,
 # lure3.fmu; tests/fmus/lure2.c), Van der Pol with time events (timed2.fmu, timed3.fmu), with a relay (relay2.fmu,
 # relay3.fmu), with a step-event relay (hyst2.fmu, hyst3.fmu; these six can get, set and serialise their FMU state), relay2's model without FMU state (relaynostate2.fmu) and with nominals (nominal2.fmu,
-# nominal3.fmu), plus the malformed FMUs of the bad-input tests (tests/fmus/package.py).
+# nominal3.fmu), the models of FMUs as blocks (tests/fmus/blocks.c: source, gain, lag, sensor as
+# FMI 2.0 and 3.0 Model Exchange and FMI 2.0 Co-Simulation, lag also FMI 3.0 Co-Simulation),
+# plus the malformed FMUs of the bad-input tests (tests/fmus/package.py).
 # Compiled with -O2 -ffp-contract=off (no fused multiply-add, no fast-math), so that the C
 # derivative rounds exactly as the built-in plant's Rust does. Needs cc and python3.
 set -euo pipefail
@@ -43,4 +45,12 @@ build badnominal2 "{cosync-badnominal2-0001}" -DBAD_NOMINAL
 # Hostile variants of vdp2 (tests/hostile.rs): a load that hangs, an instantiation that crashes.
 build vdp2hang "{cosync-vdp2-0001}" -DHANG_ON_LOAD
 build vdp2segv "{cosync-vdp2-0001}" -DSEGV_IN_INSTANTIATE
+# FMUs as blocks (tests/fmus/blocks.c), one model per flag.
+for model in source gain lag sensor; do
+  flag="-D$(echo "$model" | tr a-z A-Z)"
+  src=blocks build "${model}2" "{cosync-${model}2-0001}" "$flag"
+  src=blocks build "${model}3" "{cosync-${model}3-0001}" "$flag" -DFMI3
+  src=blocks build "${model}2cs" "{cosync-${model}2cs-0001}" "$flag" -DCS
+done
+src=blocks build lag3cs "{cosync-lag3cs-0001}" -DLAG -DFMI3 -DCS
 python3 "$root/tests/fmus/package.py" "$out"

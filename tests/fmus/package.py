@@ -24,6 +24,11 @@ needsCompletedIntegratorStep (FMI 3.0's default is not needed).
 and the malformed FMUs of the bad-input tests (tests/fmu.rs):
   not-a-zip.fmu, no-model-description.fmu, fmi1.fmu (fmiVersion 1.0), no-binary.fmu,
   events.fmu (declares an event indicator), scheduled.fmu (FMI 3.0 ScheduledExecution only).
+and the test FMUs of FMUs as blocks (tests/fmus/blocks.c; shared/fmu/tests/blocks.rs):
+  source2.fmu, gain2.fmu, lag2.fmu, sensor2.fmu   FMI 2.0 Model Exchange
+  source3.fmu, gain3.fmu, lag3.fmu, sensor3.fmu   FMI 3.0 Model Exchange
+  source2cs.fmu, gain2cs.fmu, lag2cs.fmu, sensor2cs.fmu, lag3cs.fmu   Co-Simulation
+  lagnodeps2.fmu  lag2 whose output declares no dependencies (so depends on everything)
 and the hostile FMUs of tests/hostile.rs:
   hang.fmu (its library's constructor never returns), segv-instantiate.fmu (instantiating
   crashes), deep.fmu (modelDescription.xml nests 200,000 elements deep, stored: 1.4 MB),
@@ -315,6 +320,142 @@ def main():
     write(f"{out}/deep.fmu", deep, ("vdp2", so("vdp2")), "linux64", zipfile.ZIP_STORED)
     bomb(f"{out}/bomb.fmu", so("vdp2"), honest=True)
     bomb(f"{out}/bomb-liar.fmu", so("vdp2"), honest=False)
+    blocks(out, so)
+
+
+# FMUs as blocks (tests/fmus/blocks.c): value references = FMI 2.0 indices.
+# (vr, name, causality, variability, initial, start, derivative of, type)
+BLOCKS = {
+    "source": (
+        [
+            (1, "y", "output", "continuous", "calculated", None, None, "Real"),
+            (2, "unused", "local", "continuous", None, "0.0", None, "Real"),
+            (3, "amplitude", "parameter", "fixed", "exact", "1.0", None, "Real"),
+            (4, "unused_x", "local", "continuous", None, "0.0", None, "Real"),
+            (5, "unused_dx", "local", "continuous", None, "0.0", None, "Real"),
+            (6, "omega", "parameter", "fixed", "exact", "1.0", None, "Real"),
+        ],
+        {1: ""},
+        [],
+    ),
+    "gain": (
+        [
+            (1, "y", "output", "continuous", "calculated", None, None, "Real"),
+            (2, "u", "input", "continuous", None, "0.0", None, "Real"),
+            (3, "k", "parameter", "fixed", "exact", "2.0", None, "Real"),
+        ],
+        {1: "2"},
+        [],
+    ),
+    "lag": (
+        [
+            (1, "y", "output", "continuous", "calculated", None, None, "Real"),
+            (2, "u", "input", "continuous", None, "0.0", None, "Real"),
+            (3, "tau", "parameter", "fixed", "exact", "0.5", None, "Real"),
+            (4, "x", "local", "continuous", "exact", "0.25", None, "Real"),
+            (5, "der(x)", "local", "continuous", "calculated", None, 4, "Real"),
+        ],
+        {1: "4"},
+        [5],
+    ),
+    "sensor": (
+        [
+            (1, "y", "output", "continuous", "calculated", None, None, "Real"),
+            (2, "u", "input", "continuous", None, "0.0", None, "Real"),
+            (3, "offset", "parameter", "fixed", "exact", "0.1", None, "Real"),
+            (4, "count", "input", "discrete", None, "0", None, "Integer"),
+        ],
+        {1: "2"},
+        [],
+    ),
+}
+
+
+def block2(model, identifier, guid, kind="ModelExchange", deps=True):
+    """FMI 2.0 description of a block model; deps=False leaves out the outputs' dependencies."""
+    variables, outputs, derivatives = BLOCKS[model]
+    rows = []
+    for vr, name, causality, variability, initial, start, der, typ in variables:
+        attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
+        if initial:
+            attrs += f' initial="{initial}"'
+        t = f"<{typ}"
+        if start is not None:
+            t += f' start="{start}"'
+        if der is not None:
+            t += f' derivative="{der}"'
+        rows.append(f"    <ScalarVariable {attrs}>{t}/></ScalarVariable>")
+    out = "".join(
+        f'<Unknown index="{i}"' + (f' dependencies="{d}"' if deps else "") + "/>" for i, d in outputs.items()
+    )
+    ders = "".join(f'<Unknown index="{i}"/>' for i in derivatives)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{model}" guid="{guid}"
+    generationTool="cosync scripts/build-test-fmus.sh" numberOfEventIndicators="0">
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me2_attrs(kind, False)}/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>{out}</Outputs>
+    {f"<Derivatives>{ders}</Derivatives>" if ders else ""}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def block3(model, identifier, token, kind="ModelExchange"):
+    """FMI 3.0 description of a block model."""
+    variables, outputs, derivatives = BLOCKS[model]
+    rows = ['    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>']
+    for vr, name, causality, variability, initial, start, der, typ in variables:
+        attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
+        if initial:
+            attrs += f' initial="{initial}"'
+        if start is not None:
+            attrs += f' start="{start}"'
+        if der is not None:
+            attrs += f' derivative="{der}"'
+        rows.append(f'    <{"Float64" if typ == "Real" else "Int32"} {attrs}/>')
+    structure = [f'    <Output valueReference="{vr}" dependencies="{d}"/>' for vr, d in outputs.items()] + [
+        f'    <ContinuousStateDerivative valueReference="{vr}"/>' for vr in derivatives
+    ]
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{model}" instantiationToken="{token}"
+    generationTool="cosync scripts/build-test-fmus.sh">
+  <{kind} modelIdentifier="{identifier}"{cs_attrs(kind)}{me3_attrs(kind, False)}/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{chr(10).join(structure)}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def blocks(out, so):
+    for model in BLOCKS:
+        for suffix, kind, v3 in [
+            ("2", "ModelExchange", False),
+            ("3", "ModelExchange", True),
+            ("2cs", "CoSimulation", False),
+            ("3cs", "CoSimulation", True),
+        ]:
+            name = model + suffix
+            if not os.path.exists(so(name)):
+                continue
+            guid = "{cosync-" + name + "-0001}"
+            if v3:
+                write(f"{out}/{name}.fmu", block3(model, name, guid, kind), (name, so(name)))
+            else:
+                write(f"{out}/{name}.fmu", block2(model, name, guid, kind), (name, so(name)), "linux64")
+    write(
+        f"{out}/lagnodeps2.fmu",
+        block2("lag", "lag2", "{cosync-lag2-0001}", deps=False),
+        ("lag2", so("lag2")),
+        "linux64",
+    )
 
 
 def bomb(path, so, honest):
