@@ -323,16 +323,14 @@ def main():
     blocks(out, so)
 
 
-# FMUs as blocks (tests/fmus/blocks.c): value references = FMI 2.0 indices.
+# FMUs as blocks (tests/fmus/blocks.c): value references = FMI 2.0 indices where an index is
+# used (outputs, dependencies, derivatives); the source's parameters follow its output.
 # (vr, name, causality, variability, initial, start, derivative of, type)
 BLOCKS = {
     "source": (
         [
             (1, "y", "output", "continuous", "calculated", None, None, "Real"),
-            (2, "unused", "local", "continuous", None, "0.0", None, "Real"),
             (3, "amplitude", "parameter", "fixed", "exact", "1.0", None, "Real"),
-            (4, "unused_x", "local", "continuous", None, "0.0", None, "Real"),
-            (5, "unused_dx", "local", "continuous", None, "0.0", None, "Real"),
             (6, "omega", "parameter", "fixed", "exact", "1.0", None, "Real"),
         ],
         {1: ""},
@@ -389,6 +387,7 @@ def block2(model, identifier, guid, kind="ModelExchange", deps=True):
         f'<Unknown index="{i}"' + (f' dependencies="{d}"' if deps else "") + "/>" for i, d in outputs.items()
     )
     ders = "".join(f'<Unknown index="{i}"/>' for i in derivatives)
+    ders = f"\n    <Derivatives>{ders}</Derivatives>" if ders else ""
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{model}" guid="{guid}"
     generationTool="cosync scripts/build-test-fmus.sh" numberOfEventIndicators="0">
@@ -397,8 +396,7 @@ def block2(model, identifier, guid, kind="ModelExchange", deps=True):
 {chr(10).join(rows)}
   </ModelVariables>
   <ModelStructure>
-    <Outputs>{out}</Outputs>
-    {f"<Derivatives>{ders}</Derivatives>" if ders else ""}
+    <Outputs>{out}</Outputs>{ders}
   </ModelStructure>
 </fmiModelDescription>
 """

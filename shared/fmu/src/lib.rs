@@ -2,6 +2,8 @@
 //! Model Exchange FMU and implements cosync-core's [`PlantModel`]: at every RK4 stage it sets
 //! time, continuous states and input and reads the derivatives and the output; the RK4
 //! update stays cosync's. [`inspect`] reads an FMU without running it (for `check`).
+//! [`FmuBlock`] runs an FMU as a block with named connectors (not yet reachable from a
+//! topology; docs/fmi.md, "FMUs as blocks").
 //! All FFI is in `ffi.rs`, the crate's only `unsafe` (tests/invariants.rs checks it).
 
 #![deny(unsafe_code)]

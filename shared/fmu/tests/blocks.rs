@@ -625,3 +625,32 @@ fn fmus_with_events_are_refused_as_blocks() {
     let dx = derivative(&mut vdp2, 0.0, &[2.0, 0.0], &[0.5]);
     assert!(dx.iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn a_failed_fmu_call_in_a_stage_gives_nan_and_keeps_the_call() {
+    // vdp2's `fault = 1` makes fmi2GetDerivatives return Error from `fault_time` on.
+    let mut vdp2 = open(
+        "vdp2.fmu",
+        spec(
+            &["u"],
+            &["y"],
+            &[("fault", 1.0), ("fault_time", 0.5)],
+            &[Some(0)],
+        ),
+    );
+    let fault = vdp2.fault();
+    assert!(
+        derivative(&mut vdp2, 0.25, &[2.0, 0.0], &[0.0])
+            .iter()
+            .all(|v| v.is_finite())
+    );
+    assert!(fault.borrow().is_none());
+    assert!(
+        derivative(&mut vdp2, 0.75, &[2.0, 0.0], &[0.0])
+            .iter()
+            .all(|v| v.is_nan())
+    );
+    let kept = fault.borrow().clone().expect("the failed call is kept");
+    assert_eq!((kept.function, kept.t), ("fmi2GetDerivatives", 0.75));
+    assert_eq!(kept.status.to_string(), "Error");
+}
