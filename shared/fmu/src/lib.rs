@@ -2,11 +2,14 @@
 //! Model Exchange FMU and implements cosync-core's [`PlantModel`]: at every RK4 stage it sets
 //! time, continuous states and input and reads the derivatives and the output; the RK4
 //! update stays cosync's. [`inspect`] reads an FMU without running it (for `check`).
+//! [`FmuBlock`] runs an FMU as a block with named connectors (not yet reachable from a
+//! topology; docs/fmi.md, "FMUs as blocks").
 //! All FFI is in `ffi.rs`, the crate's only `unsafe` (tests/invariants.rs checks it).
 
 #![deny(unsafe_code)]
 
 mod archive;
+mod block;
 mod cs;
 mod description;
 #[allow(unsafe_code)]
@@ -17,6 +20,7 @@ mod state;
 use cosync_core::element::DiscreteStateError;
 
 pub use archive::{Archive, MAX_ARCHIVE_BYTES};
+pub use block::{BlockError, BlockInspection, BlockSpec, Causality, Connector, FmuBlock};
 pub use cs::CsPlant;
 pub use description::{FmiVersion, Kind, ModelDescription, Variable};
 pub use ffi::{LoadError, Status};
