@@ -408,3 +408,52 @@ fn a_block_parameter_is_set_by_the_block_name_and_a_delay_refuses_checkpoints() 
     );
     assert!(err.contains("--checkpoint-every and --resume"), "{err}");
 }
+
+#[test]
+fn scheduled_changes_reach_a_block_and_adaptive_methods_run_blocks_in_lock_step() {
+    let d = tempfile::tempdir().unwrap();
+    let p = |s: &str| d.path().join(s);
+    let t = p("events.toml");
+    let text = std::fs::read_to_string(example()).unwrap()
+        + "\n[[event]]\nt = 1.0\naction = \"set\"\nkey = \"sat1.hi\"\nvalue = 0.1\n";
+    std::fs::write(&t, text).unwrap();
+    let steps = ["--steps", "200", "--set", "simulation.record_every=1"];
+    go(&t, &p("ev-mp"), &steps, false);
+    go(&t, &p("ev-ip"), &steps, true);
+    assert_same_bytes(
+        &p("ev-mp").join("trajectory.csv"),
+        &p("ev-ip").join("trajectory.csv"),
+    );
+    let (h, rows) = read_csv(&p("ev-mp"));
+    let (tc, push, sat) = (column(&h, "t"), column(&h, "push.y"), column(&h, "sat1.y"));
+    for r in &rows {
+        let hi = if r[tc] < 1.0 - 1e-9 { 0.5 } else { 0.1 };
+        assert_eq!(r[sat], r[push].clamp(-0.5, hi), "t = {}", r[tc]);
+    }
+
+    // dopri5 on the integrators: the same attempts in both modes, the closed form held.
+    let ti = p("integrators.toml");
+    std::fs::write(&ti, INTEGRATORS).unwrap();
+    let adaptive = [
+        "--set",
+        "simulation.method=dopri5",
+        "--set",
+        "simulation.rtol=1e-9",
+        "--set",
+        "simulation.atol=1e-10",
+    ];
+    go(&ti, &p("dp-mp"), &adaptive, false);
+    go(&ti, &p("dp-ip"), &adaptive, true);
+    assert_same_bytes(
+        &p("dp-mp").join("trajectory.csv"),
+        &p("dp-ip").join("trajectory.csv"),
+    );
+    assert_same_bytes(&p("dp-mp").join("steps.csv"), &p("dp-ip").join("steps.csv"));
+    let (h, rows) = read_csv(&p("dp-mp"));
+    let (tc, x2) = (column(&h, "t"), column(&h, "node2.x"));
+    for r in &rows {
+        let t = r[tc];
+        let x = 4.0 * t + 2.0 * ((-2.0 * t).exp() - 1.0) - t * t / 2.0;
+        assert!((r[x2] - x).abs() < 1e-7, "t = {t}: x2 = {} vs {x}", r[x2]);
+    }
+}

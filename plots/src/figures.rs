@@ -12,7 +12,7 @@ use super::summary;
 use crate::metrics::is_gain;
 
 /// Every figure, in the order they are drawn and reported.
-pub const STEMS: [&str; 13] = [
+pub const STEMS: [&str; 14] = [
     "x1",
     "y",
     "error",
@@ -25,6 +25,7 @@ pub const STEMS: [&str; 13] = [
     "gains",
     "lyapunov",
     "step_size",
+    "blocks",
     "columns",
 ];
 
@@ -149,6 +150,8 @@ pub enum Why {
     FixedStep,
     #[error("steps.csv has no `t`, `h`, `error` and `accepted` columns")]
     NoStepColumns,
+    #[error("no blocks (no [[block]] in the topology)")]
+    NoBlocks,
     #[error("no column of trajectory.csv matches --columns {pattern}")]
     NoColumnMatches { pattern: String },
     #[error("no line of it is computed from a column matching --columns {pattern}")]
@@ -556,6 +559,7 @@ pub fn select(inp: &Inputs) -> (Vec<Figure>, Vec<Skip>) {
 
     add("lyapunov", lyapunov(inp.lyapunov, info));
     add("step_size", step_size(inp.steps, info));
+    add("blocks", blocks(table, info, t));
 
     if let Some(re) = inp.columns {
         let matched: Vec<Series> = table
@@ -739,6 +743,44 @@ fn weighted_columns(
         })
         .collect();
     Some((columns.into_iter().map(|(c, _)| c).collect(), sum))
+}
+
+/// One panel per block: its outputs and states. A block's columns are those whose participant
+/// is not a network one (`node<i>`, `exo<i>`, `edge<g>`), in the order they are recorded.
+fn blocks(table: &Table, info: &RunInfo, t: &[f64]) -> Built {
+    let network = |p: &str| {
+        ["node", "exo", "edge"].iter().any(|prefix| {
+            p.strip_prefix(prefix)
+                .is_some_and(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
+        })
+    };
+    let mut panels: Vec<(String, Vec<Series>)> = Vec::new();
+    for (h, c) in table.header.iter().zip(&table.columns) {
+        let Some((block, _)) = h.split_once('.') else {
+            continue;
+        };
+        if network(block) {
+            continue;
+        }
+        let k = match panels.iter().position(|(b, _)| b == block) {
+            Some(k) => k,
+            None => {
+                panels.push((block.to_string(), Vec::new()));
+                panels.len() - 1
+            }
+        };
+        let color = panels[k].1.len();
+        panels[k]
+            .1
+            .push(series(t, c, h.clone(), vec![h.clone()], color));
+    }
+    if panels.is_empty() {
+        return Err(Why::NoBlocks);
+    }
+    Ok((
+        format!("{}: blocks (one panel per block)", info.name),
+        panels.into_iter().map(|(b, s)| panel(&b, s)).collect(),
+    ))
 }
 
 /// `(B H ζ)_i = Σ_g b_ig H_g ζ_g`, which tends to `d_i − d̄` (`1ᵀB = 0`: the mean `d̄`

@@ -32,8 +32,16 @@ fn every_snapshot_topology_is_checked() {
             "lure-example",
             "custom-plant",
             "custom-edge",
+            "fig2-left-blocks",
         ]
     );
+}
+
+/// Blocks: their own element (`"element": "block"`) and the nodes' added inputs
+/// (`extra_inputs`, absent from every snapshot above, where it is 0).
+#[test]
+fn blocks_messages() {
+    check("fig2-left-blocks");
 }
 
 /// The plant families' own wire forms, beside the older models' (whose snapshots above are

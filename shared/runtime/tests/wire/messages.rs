@@ -9,7 +9,7 @@ use cosync_runtime::transport::RunLocation;
 
 /// The networks whose messages are snapshot: the paper's figures with node and with edge
 /// controllers, Chua plants, dynamic edges, Remark 1's edge-wise adaptive law, a Lur'e plant,
-/// the custom-plant example and a network with custom edge elements.
+/// the custom-plant example, a network with custom edge elements and Fig. 2 left with blocks.
 pub const TOPOLOGIES: &[&str] = &[
     "fig2-left",
     "fig3-right",
@@ -19,6 +19,7 @@ pub const TOPOLOGIES: &[&str] = &[
     "lure-example",
     "custom-plant",
     "custom-edge",
+    "fig2-left-blocks",
 ];
 
 /// Custom edge elements (with `args` and a `working_dir`) on the G2 graph of cor1.
@@ -51,6 +52,11 @@ fn source(name: &str) -> (String, String) {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
     match name {
         "custom-edge" => (CUSTOM_EDGE.to_string(), "custom-edge.toml".into()),
+        "fig2-left-blocks" => (
+            std::fs::read_to_string(format!("{root}/examples/blocks/fig2-left-blocks.toml"))
+                .expect("examples/blocks/fig2-left-blocks.toml"),
+            "examples/blocks/fig2-left-blocks.toml".into(),
+        ),
         "custom-plant" => (
             std::fs::read_to_string(format!("{root}/examples/custom-plant/topology.toml"))
                 .expect("examples/custom-plant/topology.toml"),
