@@ -58,6 +58,14 @@ fn fig2_left_with_a_saturated_input_and_a_delayed_edge_is_the_same_in_both_modes
         clipped > 50,
         "the saturation never clipped ({clipped} rows)"
     );
+
+    // One panel per block in blocks.png.
+    let (out, _) = run_ok(&["plot", arg(&mp)]);
+    assert!(out.contains("blocks"), "{out}");
+    let svg = std::fs::read_to_string(mp.join("plots/blocks.svg")).unwrap();
+    for name in ["push.y", "sat1.y", "late.y"] {
+        assert!(svg.contains(name), "{name} not in blocks.svg");
+    }
 }
 
 /// The example without its `[[block]]`/`[[connection]]` entries.

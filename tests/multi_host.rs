@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 use crate::util::{arg, assert_same_bytes, children_of, run, topology};
 
 mod attempts;
+mod blocks;
 mod combined;
 
 const COORDINATOR: &str = env!("CARGO_BIN_EXE_coordinator");

@@ -1098,8 +1098,16 @@ mod tests {
         let skipped: Vec<&str> = skips.iter().map(|s| s.stem).collect();
         assert_eq!(
             skipped,
-            ["error_map", "edges", "eta", "lyapunov", "step_size"]
+            [
+                "error_map",
+                "edges",
+                "eta",
+                "lyapunov",
+                "step_size",
+                "blocks"
+            ]
         );
+        assert!(reason(&skips, "blocks").contains("no blocks"), "{skips:?}");
         assert!(
             reason(&skips, "error_map").contains("2 nodes drawn"),
             "{skips:?}"

@@ -304,7 +304,9 @@ pub fn check(scenario: &Scenario, hosts: &[HostOverride]) -> Result<CheckReport,
         // A feedthrough cycle through blocks is the topology's fault: found before any run.
         let network = cosync_core::network::Network::build(&topology);
         if let Err(cycle) = crate::drive::precheck(&network) {
-            return Err(Error::Loop(crate::run::locate_loop(&network, cycle)));
+            return Err(Error::Loop(crate::error::LoopError::locate(
+                &network, cycle,
+            )));
         }
         let lines = crate::check_blocks::lines(&topology);
         let text: String = lines.iter().map(|l| format!("  {l}\n")).collect();

@@ -165,10 +165,54 @@ pub struct LoopError {
     pub cycle: cosync_core::schedule::AlgebraicLoop,
     /// The custom agent that closes the loop: its name and its `command`'s location.
     pub closed_by: Option<(String, String)>,
+    /// Else the first block on the cycle that feeds its input through.
+    pub block: Option<String>,
+}
+
+impl LoopError {
+    /// Locates a feedthrough cycle refused by [`crate::drive::precheck`]: at the first custom
+    /// agent on it that declares feedthrough, else at its first feedthrough block.
+    pub fn locate(
+        network: &cosync_core::network::Network,
+        cycle: cosync_core::schedule::AlgebraicLoop,
+    ) -> Self {
+        use cosync_core::network::ElementConfig;
+        let on_cycle = |name: &String| cycle.cycle.contains(name);
+        let closed_by = network.participants.iter().find_map(|p| match &p.element {
+            ElementConfig::Custom(c) if c.feedthrough && on_cycle(&p.name) => {
+                Some((p.name.clone(), c.location.to_string()))
+            }
+            _ => None,
+        });
+        let block = if closed_by.is_some() {
+            None
+        } else {
+            cycle.cycle.iter().find_map(|name| {
+                network.participants.iter().find_map(|p| match &p.element {
+                    ElementConfig::Block(b) if &p.name == name && b.block.feedthrough() => {
+                        Some(p.name.clone())
+                    }
+                    _ => None,
+                })
+            })
+        };
+        Self {
+            cycle,
+            closed_by,
+            block,
+        }
+    }
 }
 
 impl std::fmt::Display for LoopError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let (None, Some(name)) = (&self.closed_by, &self.block) {
+            return write!(
+                f,
+                "block `{name}`: {} (gain, sum and saturation blocks feed their input through; expected a lag or a delay on the cycle)",
+                self.cycle
+            );
+        }
         match &self.closed_by {
             Some((name, location)) => write!(
                 f,

@@ -9,7 +9,6 @@ use std::time::{Duration, Instant};
 use cosync_core::network::Network;
 use cosync_core::record::{Layout, RecordSink, SinkError};
 use cosync_core::reference::{self, RunError, RunParams};
-use cosync_core::schedule::AlgebraicLoop;
 use cosync_core::topology::Topology;
 
 use crate::api::{Observer, Output, Recorded, RunOptions, RunReport, Scenario};
@@ -302,18 +301,6 @@ fn check_participants(topology: &Topology, scenario: &Scenario) -> Result<(), To
     })
 }
 
-/// Locates a feedthrough cycle refused by [`drive::precheck`] (see [`LoopError`]).
-pub(crate) fn locate_loop(network: &Network, cycle: AlgebraicLoop) -> LoopError {
-    use cosync_core::network::ElementConfig;
-    let closed_by = network.participants.iter().find_map(|p| match &p.element {
-        ElementConfig::Custom(c) if c.feedthrough && cycle.cycle.contains(&p.name) => {
-            Some((p.name.clone(), c.location.to_string()))
-        }
-        _ => None,
-    });
-    LoopError { cycle, closed_by }
-}
-
 /// Everything a run needs, checked: nothing has been created yet.
 struct Plan {
     /// With [`Output::None`], the temporary directory that stands for the results
@@ -450,7 +437,7 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
     let events = crate::events::plan(&scenario.source, &scenario.sets, &topology, params.steps)?;
     let in_process = options.mode == Mode::InProcess;
     if !in_process && let Err(cycle) = drive::precheck(&network) {
-        return Err(Error::Loop(locate_loop(&network, cycle)));
+        return Err(Error::Loop(LoopError::locate(&network, cycle)));
     }
     let schedule = events
         .as_ref()
@@ -1301,12 +1288,14 @@ mod tests {
 
     #[test]
     fn a_loop_is_located_at_the_custom_agent_that_closes_it() {
+        use cosync_core::schedule::AlgebraicLoop;
         let cycle = AlgebraicLoop {
             cycle: vec!["node1".into(), "edge1".into(), "node1".into()],
         };
         let plain = LoopError {
             cycle: cycle.clone(),
             closed_by: None,
+            block: None,
         };
         assert_eq!(
             plain.to_string(),
@@ -1315,6 +1304,7 @@ mod tests {
         let located = LoopError {
             cycle,
             closed_by: Some(("node1".into(), "net.toml:22:39".into())),
+            block: None,
         };
         assert!(
             located.to_string().starts_with(
@@ -1324,7 +1314,7 @@ mod tests {
         );
         // A network of built-in elements closes no loop.
         let p = planned(&[]);
-        let none = locate_loop(&p.network, plain.cycle.clone());
+        let none = LoopError::locate(&p.network, plain.cycle.clone());
         assert_eq!(none.closed_by, None);
     }
 

@@ -254,10 +254,10 @@ impl Checker<'_> {
             };
             let source = names
                 .source(from.get_ref())
-                .map_err(|why| self.err(&from.span(), format!("{field}.from"), why))?;
+                .map_err(|why| self.err(&from.span(), format!("{field}.from"), why.to_string()))?;
             let sink = names
                 .sink(to.get_ref())
-                .map_err(|why| self.err(&to.span(), format!("{field}.to"), why))?;
+                .map_err(|why| self.err(&to.span(), format!("{field}.to"), why.to_string()))?;
             let touches_network =
                 !matches!(source, Source::Block { .. }) || !matches!(sink, Sink::Block { .. });
             if touches_network && q != 1 {
@@ -344,6 +344,93 @@ fn block_name_problem(name: &str) -> Option<String> {
     None
 }
 
+/// Why a connection's `from` or `to` names nothing it can use.
+#[derive(Debug, thiserror::Error)]
+enum Unusable {
+    #[error(
+        "expected `participant.{role}` such as `node1.{example}` or `sat1.{example}`, found {text:?}"
+    )]
+    Malformed {
+        text: String,
+        role: &'static str,
+        example: &'static str,
+    },
+    #[error(
+        "no `{name}`: the network has {count} {prefix}{} ({prefix}1 … {prefix}{count})",
+        if *count == 1 { "" } else { "s" }
+    )]
+    NoSuch {
+        name: String,
+        prefix: &'static str,
+        count: usize,
+    },
+    #[error("no `{name}`: node {node} has no exosystem")]
+    NoExosystem { name: String, node: usize },
+    #[error("`{participant}` has no output `{signal}` (its output is `{has}`)")]
+    NoOutput {
+        participant: String,
+        signal: String,
+        has: &'static str,
+    },
+    #[error(
+        "no block or network participant named `{name}` (blocks: {}; the network's are node<i>, edge<g>, exo<i>)",
+        if known.is_empty() { "none".to_string() } else { names(known) }
+    )]
+    NoBlock { name: String, known: Vec<String> },
+    #[error(
+        "`{name}` has no element (a plain weighted edge computes no `v`): expected an edge with a controller, dynamics or a custom agent"
+    )]
+    PlainEdge { name: String },
+    #[error(
+        "block `{block}` has no output `{signal}` (its outputs: {})",
+        names(outputs)
+    )]
+    NoBlockOutput {
+        block: String,
+        signal: String,
+        outputs: Vec<String>,
+    },
+    #[error(
+        "`{participant}` has no input `{signal}`: a block drives a node through `{participant}.u`, added to its plant input"
+    )]
+    NodeInput { participant: String, signal: String },
+    #[error(
+        "`{participant}` joins nodes {i} and {j}: expected `{participant}.y{i}` or `{participant}.y{j}`, found `{participant}.{signal}`"
+    )]
+    NotAnEnd {
+        participant: String,
+        signal: String,
+        i: usize,
+        j: usize,
+    },
+    #[error(
+        "`{participant}` has no input `{signal}`: a block replaces what the edge carries through `{participant}.y{i}` or `{participant}.y{j}` (a node's output), or `{participant}.v` (its element's signal)"
+    )]
+    EdgeInput {
+        participant: String,
+        signal: String,
+        i: usize,
+        j: usize,
+    },
+    #[error("`{participant}` has no inputs: an exosystem is autonomous")]
+    ExosystemInput { participant: String },
+    #[error("block `{block}` has no inputs (a `{kind}` block is a source)")]
+    Source { block: String, kind: &'static str },
+    #[error(
+        "block `{block}` has no input `{signal}` (its inputs: {})",
+        names(inputs)
+    )]
+    NoBlockInput {
+        block: String,
+        signal: String,
+        inputs: Vec<String>,
+    },
+}
+
+fn names(names: &[String]) -> String {
+    list(&names.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
 /// The names a connection may use.
 struct Names<'a> {
     blocks: &'a [BlockSpec],
@@ -354,62 +441,65 @@ struct Names<'a> {
 
 impl Names<'_> {
     /// `participant.signal` split at its one `.`.
-    fn split<'s>(&self, text: &'s str, role: &str) -> Result<(&'s str, &'s str), String> {
+    fn split<'s>(&self, text: &'s str, role: &'static str) -> Result<(&'s str, &'s str), Unusable> {
         match text.split_once('.') {
             Some((p, s)) if !p.is_empty() && !s.is_empty() && !s.contains('.') => Ok((p, s)),
-            _ => Err(format!(
-                "expected `participant.{role}` such as `node1.{}` or `sat1.{}`, found {text:?}",
-                if role == "output" { "y" } else { "u" },
-                if role == "output" { "y" } else { "u" },
-            )),
+            _ => Err(Unusable::Malformed {
+                text: text.to_string(),
+                role,
+                example: if role == "output" { "y" } else { "u" },
+            }),
         }
     }
 
     /// `node<i>` (1-based) → i - 1, when it exists.
-    fn numbered(&self, name: &str, prefix: &str, count: usize) -> Option<Result<usize, String>> {
+    fn numbered(
+        &self,
+        name: &str,
+        prefix: &'static str,
+        count: usize,
+    ) -> Option<Result<usize, Unusable>> {
         let digits = name.strip_prefix(prefix)?;
         if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
             return None;
         }
         Some(match digits.parse::<usize>() {
             Ok(k) if (1..=count).contains(&k) => Ok(k - 1),
-            _ => Err(format!(
-                "no `{name}`: the network has {count} {prefix}{} ({prefix}1 … {prefix}{count})",
-                if count == 1 { "" } else { "s" }
-            )),
+            _ => Err(Unusable::NoSuch {
+                name: name.to_string(),
+                prefix,
+                count,
+            }),
         })
     }
 
-    fn block(&self, name: &str) -> Result<usize, String> {
+    fn block(&self, name: &str) -> Result<usize, Unusable> {
         self.blocks
             .iter()
             .position(|b| b.name == name)
-            .ok_or_else(|| {
-                let known: Vec<&str> = self.blocks.iter().map(|b| b.name.as_str()).collect();
-                format!(
-                    "no block or network participant named `{name}` (blocks: {}; the network's are node<i>, edge<g>, exo<i>)",
-                    if known.is_empty() {
-                        "none".to_string()
-                    } else {
-                        list(&known)
-                    }
-                )
+            .ok_or_else(|| Unusable::NoBlock {
+                name: name.to_string(),
+                known: self.blocks.iter().map(|b| b.name.clone()).collect(),
             })
     }
 
-    fn edge_element(&self, g: usize, name: &str) -> Result<usize, String> {
+    fn edge_element(&self, g: usize, name: &str) -> Result<usize, Unusable> {
         if self.edges[g].is_element() {
             Ok(g)
         } else {
-            Err(format!(
-                "`{name}` has no element (a plain weighted edge computes no `v`): expected an edge with a controller, dynamics or a custom agent"
-            ))
+            Err(Unusable::PlainEdge {
+                name: name.to_string(),
+            })
         }
     }
 
-    fn source(&self, text: &str) -> Result<Source, String> {
+    fn source(&self, text: &str) -> Result<Source, Unusable> {
         let (p, s) = self.split(text, "output")?;
-        let wrong = |has: &str| format!("`{p}` has no output `{s}` (its output is `{has}`)");
+        let wrong = |has: &'static str| Unusable::NoOutput {
+            participant: p.to_string(),
+            signal: s.to_string(),
+            has,
+        };
         if let Some(i) = self.numbered(p, "node", self.nodes.len()) {
             let i = i?;
             return if s == "y" {
@@ -429,7 +519,10 @@ impl Names<'_> {
         if let Some(i) = self.numbered(p, "exo", self.nodes.len()) {
             let i = i?;
             if self.nodes[i].exosystem.is_none() {
-                return Err(format!("no `{p}`: node {} has no exosystem", i + 1));
+                return Err(Unusable::NoExosystem {
+                    name: p.to_string(),
+                    node: i + 1,
+                });
             }
             return if s == "d" {
                 Ok(Source::Exosystem(i))
@@ -441,68 +534,74 @@ impl Names<'_> {
         let outputs = self.blocks[block].block.output_names();
         match outputs.iter().position(|o| o == s) {
             Some(output) => Ok(Source::Block { block, output }),
-            None => Err(format!(
-                "block `{p}` has no output `{s}` (its outputs: {})",
-                list(&outputs.iter().map(String::as_str).collect::<Vec<_>>())
-            )),
+            None => Err(Unusable::NoBlockOutput {
+                block: p.to_string(),
+                signal: s.to_string(),
+                outputs,
+            }),
         }
     }
 
-    fn sink(&self, text: &str) -> Result<Sink, String> {
+    fn sink(&self, text: &str) -> Result<Sink, Unusable> {
         let (p, s) = self.split(text, "input")?;
         if let Some(i) = self.numbered(p, "node", self.nodes.len()) {
             let i = i?;
             return if s == "u" {
                 Ok(Sink::Node(i))
             } else {
-                Err(format!(
-                    "`{p}` has no input `{s}`: a block drives a node through `{p}.u`, added to its plant input"
-                ))
+                Err(Unusable::NodeInput {
+                    participant: p.to_string(),
+                    signal: s.to_string(),
+                })
             };
         }
         if let Some(g) = self.numbered(p, "edge", self.edges.len()) {
             let g = g?;
             let e = self.graph.edges[g];
+            let (i, j) = (e.i + 1, e.j + 1);
             if let Some(node) = s.strip_prefix('y').and_then(|k| k.parse::<usize>().ok()) {
-                return if node == e.i + 1 || node == e.j + 1 {
+                return if node == i || node == j {
                     Ok(Sink::Carried {
                         edge: g,
                         node: node - 1,
                     })
                 } else {
-                    Err(format!(
-                        "`{p}` joins nodes {} and {}: expected `{p}.y{}` or `{p}.y{}`, found `{p}.{s}`",
-                        e.i + 1,
-                        e.j + 1,
-                        e.i + 1,
-                        e.j + 1
-                    ))
+                    Err(Unusable::NotAnEnd {
+                        participant: p.to_string(),
+                        signal: s.to_string(),
+                        i,
+                        j,
+                    })
                 };
             }
             if s == "v" {
                 return Ok(Sink::Edge(self.edge_element(g, p)?));
             }
-            return Err(format!(
-                "`{p}` has no input `{s}`: a block replaces what the edge carries through `{p}.y{}` or `{p}.y{}` (a node's output), or `{p}.v` (its element's signal)",
-                e.i + 1,
-                e.j + 1
-            ));
+            return Err(Unusable::EdgeInput {
+                participant: p.to_string(),
+                signal: s.to_string(),
+                i,
+                j,
+            });
         }
         if self.numbered(p, "exo", self.nodes.len()).is_some() {
-            return Err(format!("`{p}` has no inputs: an exosystem is autonomous"));
+            return Err(Unusable::ExosystemInput {
+                participant: p.to_string(),
+            });
         }
         let block = self.block(p)?;
         let inputs = self.blocks[block].block.input_names();
         match inputs.iter().position(|i| i == s) {
             Some(input) => Ok(Sink::Block { block, input }),
-            None if inputs.is_empty() => Err(format!(
-                "block `{p}` has no inputs (a `{}` block is a source)",
-                self.blocks[block].block.kind()
-            )),
-            None => Err(format!(
-                "block `{p}` has no input `{s}` (its inputs: {})",
-                list(&inputs.iter().map(String::as_str).collect::<Vec<_>>())
-            )),
+            None if inputs.is_empty() => Err(Unusable::Source {
+                block: p.to_string(),
+                kind: self.blocks[block].block.kind(),
+            }),
+            None => Err(Unusable::NoBlockInput {
+                block: p.to_string(),
+                signal: s.to_string(),
+                inputs,
+            }),
         }
     }
 }
