@@ -434,6 +434,23 @@ impl<P: PlantModel> PlantElement<P> {
         }
     }
 
+    /// [`Self::control_dim`] and [`Self::im_dim`] from one look at the controller: the
+    /// derivative needs both every stage.
+    #[inline]
+    fn control_dims(&self) -> (usize, usize) {
+        match &self.control {
+            Some(NodeControl::Theorem1(c)) => {
+                let m = c.m();
+                (m + usize::from(c.mode.is_adaptive()), m)
+            }
+            Some(NodeControl::EdgeWiseAdaptive { internal_model, .. }) => {
+                let m = internal_model.as_ref().map_or(0, |e| e.m);
+                (m + self.neighbor_weights.len(), m)
+            }
+            None => (0, 0),
+        }
+    }
+
     /// The plant's state dimension, for a full state `x` of this element.
     #[inline]
     fn n(&self, x: &[f64]) -> usize {
@@ -541,12 +558,13 @@ impl<P: PlantModel> Element for PlantElement<P> {
         dx: &mut [f64],
         signals: &mut [f64],
     ) {
-        let n = self.n(x);
+        let (control_dim, im_dim) = self.control_dims();
+        let n = x.len() - control_dim;
         let (xp, xc) = x.split_at(n);
         let (dxp, dxc) = dx.split_at_mut(n);
         let coupling = NodeCoupling {
             control: self.control.as_ref(),
-            im_dim: self.im_dim(),
+            im_dim,
             disturbed: self.disturbed,
             neighbor_weights: &self.neighbor_weights,
             edge_b: &self.edge_b,

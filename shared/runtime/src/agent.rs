@@ -11,6 +11,7 @@ use crate::transport::{Blackboard, Transport};
 use cosync_core::clock::{Clock, Command, Op, Wake};
 use cosync_core::element::Element;
 use cosync_core::event::{Pending, Switchable};
+use cosync_core::network::ElementConfig;
 use cosync_core::method::Workspace;
 use cosync_core::record::is_recorded;
 
@@ -158,14 +159,45 @@ fn parent_alive(coordinator: u32) -> Result<(), NotCoordinator> {
     }
 }
 
+/// An element the stage loop runs as it is — a built-in model as its own type, whose
+/// outputs and derivative the fixed-step loop then calls directly (inlined), not through a
+/// `dyn Element` on every stage — and lends as a `dyn Element` where the loop takes one
+/// (adaptive runs, scheduled events, the hello). Implemented for every element type and for
+/// `dyn Element` itself.
+pub trait AsElement: Element {
+    fn as_dyn(&mut self) -> &mut dyn Element;
+    fn as_dyn_ref(&self) -> &dyn Element;
+}
+
+impl<T: Element> AsElement for T {
+    fn as_dyn(&mut self) -> &mut dyn Element {
+        self
+    }
+    fn as_dyn_ref(&self) -> &dyn Element {
+        self
+    }
+}
+
+impl AsElement for dyn Element + '_ {
+    fn as_dyn(&mut self) -> &mut dyn Element {
+        self
+    }
+    fn as_dyn_ref(&self) -> &dyn Element {
+        self
+    }
+}
+
 /// Runs a participant to the end: what every agent main calls after reading its config.
-pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), AgentError> {
+pub fn serve<E: AsElement + ?Sized>(
+    config: &AgentConfig,
+    element: &mut E,
+) -> Result<(), AgentError> {
     bind_to_coordinator(config.run.coordinator_pid)?;
     // Nothing a participant creates is for anyone else: owner-only whatever the inherited
     // umask (iceoryx2 sets its own modes; this covers everything else).
     rustix::process::umask(rustix::fs::Mode::from_raw_mode(0o077));
     let p = &config.participant;
-    let hello = hello(config, &*element);
+    let hello = hello(config, element.as_dyn_ref());
     let start = exchange(&hello)?;
     check_start(&start, p)?;
     let barrier = BarrierClient::open(
@@ -191,13 +223,13 @@ pub fn serve(config: &AgentConfig, element: &mut dyn Element) -> Result<(), Agen
 /// The stage loop on any pair of planes, once the handshake is done: opens the ports, reports
 /// setup done, walks the participant's rounds until exit. [`serve`] calls it with the futex
 /// barrier and an iceoryx2 plane; another transport calls it with its own.
-pub fn run_on<C: ControlPlane, D: DataPlane>(
+pub fn run_on<C: ControlPlane, D: DataPlane, E: AsElement + ?Sized>(
     config: &AgentConfig,
     start: &Start,
     hello: Hello,
     control: C,
     plane: D,
-    element: &mut dyn Element,
+    element: &mut E,
 ) -> Result<(), AgentError> {
     match Runner::connect(config, start, hello, control, plane)? {
         Some(runner) => runner.run(element),
@@ -361,9 +393,9 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
         Ok(())
     }
 
-    fn run(self, element: &mut dyn Element) -> Result<(), AgentError> {
+    fn run<E: AsElement + ?Sized>(self, element: &mut E) -> Result<(), AgentError> {
         if self.start.method.is_adaptive() || self.start.events {
-            return self.run_adaptive(element);
+            return self.run_adaptive(element.as_dyn());
         }
         // A participant without scheduled events computes with its element itself: no
         // indirection through `Switchable` on every call of the stage loop.
@@ -371,7 +403,7 @@ impl<'a, C: ControlPlane, D: DataPlane> Runner<'a, C, D> {
             return self.run_fixed(element, |_, _, _| {});
         }
         // Scheduled events replace the element or change the state at step boundaries.
-        let mut element = Switchable::new(element);
+        let mut element = Switchable::new(element.as_dyn());
         let mut events = Pending::new(&self.config.events);
         let first_step = self.config.first_step;
         if first_step > 0 {
@@ -550,10 +582,15 @@ pub fn main_builtin(
             got: config.participant.kind,
         }));
     }
-    let Some(mut element) = config.participant.element.build() else {
-        return Err(refuse(BuiltinError::NotBuiltIn { name }));
+    // A built-in model runs as its own type ([`AsElement`]): the same element
+    // `ElementConfig::build` boxes, without the indirection on every stage.
+    let served = match &config.participant.element {
+        ElementConfig::Plant(p) => serve(&config, &mut p.clone()),
+        ElementConfig::Exosystem(e) => serve(&config, &mut e.clone()),
+        ElementConfig::Edge(e) => serve(&config, &mut e.clone()),
+        ElementConfig::Custom(_) => return Err(refuse(BuiltinError::NotBuiltIn { name })),
     };
-    match serve(&config, element.as_mut()) {
+    match served {
         Ok(()) => Ok(Finished::Run),
         Err(source) => Err(BuiltinExit {
             error: BuiltinError::Failed { name, source },

@@ -29,7 +29,9 @@ pub struct NodeController {
 }
 
 impl NodeController {
-    fn m(&self) -> usize {
+    /// The internal model's dimension m (0 without one).
+    #[inline]
+    pub(crate) fn m(&self) -> usize {
         if self.mode.has_internal_model() {
             self.internal_model.as_ref().map_or(0, |e| e.m)
         } else {

@@ -151,8 +151,9 @@ macro_rules! widths {
         }
 
         impl Reads {
-            /// Calls `f` with the words of the entry publication `serial` belongs in.
-            #[inline]
+            /// Calls `f` with the words of the entry publication `serial` belongs in (always
+            /// inlined, as [`Take::take`] that calls it on every stage).
+            #[inline(always)]
             fn read<T>(&self, serial: u64, f: impl FnOnce(&[u64]) -> T) -> T {
                 match self {
                     $(Self::$variant(e) => f(&*e[(serial & 1) as usize].get()),)+
@@ -374,8 +375,9 @@ impl Take for BoardInput {
     }
 
     /// The first look succeeds whenever the protocol is followed (the barrier wakes a reader
-    /// only after its sources wrote); only a miss waits.
-    #[inline]
+    /// only after its sources wrote); only a miss waits. Always inlined into the stage loop,
+    /// which reads every input port once per stage: its call cost more than the look itself.
+    #[inline(always)]
     fn take(
         &self,
         step: u64,
