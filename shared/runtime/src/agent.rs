@@ -11,8 +11,8 @@ use crate::transport::{Blackboard, Transport};
 use cosync_core::clock::{Clock, Command, Op, Wake};
 use cosync_core::element::Element;
 use cosync_core::event::{Pending, Switchable};
-use cosync_core::network::ElementConfig;
 use cosync_core::method::Workspace;
+use cosync_core::network::ElementConfig;
 use cosync_core::record::is_recorded;
 
 mod adaptive;
