@@ -7,6 +7,8 @@ mod agents;
 mod bad_topologies;
 mod bench;
 mod blocks;
+#[cfg(feature = "fmi")]
+mod blocks_fmu;
 mod check;
 mod check_agent_adaptive;
 mod checkpoint;

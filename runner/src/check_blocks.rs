@@ -61,6 +61,16 @@ fn describe(b: &Block) -> String {
             offset,
         } => format!("sine, y = {offset} + {amplitude}·sin({omega}·t + {phase})"),
         Block::Table { t, .. } => format!("table of {} points", t.len()),
+        Block::Fmu(d) => format!(
+            "FMU {}, inputs {}, outputs {}",
+            d.path,
+            if d.inputs.is_empty() {
+                "none".to_string()
+            } else {
+                d.inputs.join(", ")
+            },
+            d.outputs.join(", ")
+        ),
     }
 }
 

@@ -142,7 +142,8 @@ fn the_executable(
             continue;
         };
         let at = format!("{}: {}", c.location, field(c));
-        if p.kind != ParticipantKind::Plant {
+        // FMU blocks run in `fmu-agent`, as FMU plants do.
+        if p.kind == ParticipantKind::Edge {
             return Err(StartError::CustomEdge {
                 at,
                 command: c.command.clone(),

@@ -12,6 +12,8 @@ pub mod check;
 pub mod check_blocks;
 #[cfg(feature = "fmi")]
 pub mod check_fmu;
+#[cfg(feature = "fmi")]
+pub mod check_fmu_blocks;
 pub mod cpu_placement;
 pub mod drive;
 pub mod error;

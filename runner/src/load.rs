@@ -155,10 +155,13 @@ pub fn load_limited(
 
 /// What the core leaves to the coordinator because it reads no files: with feature `fmi`,
 /// FMU plants' `x0 = { uniform = … }`, drawn once the state count is read from the FMU's
-/// modelDescription.xml. Every parse of a topology file ends here.
+/// modelDescription.xml, and FMU blocks' connectors checked against their FMUs. Every parse
+/// of a topology file ends here.
 pub fn finish(topology: Topology) -> Result<Topology, TopologyError> {
     #[cfg(feature = "fmi")]
     let topology = crate::check_fmu::with_uniform_states(topology)?;
+    #[cfg(feature = "fmi")]
+    crate::check_fmu_blocks::check(&topology)?;
     Ok(topology)
 }
 

@@ -373,7 +373,11 @@ fn wire_blocks(
     // The participant whose output a source is, and the value's place among its outputs.
     let place = |source: Source| -> (usize, usize, usize) {
         match source {
-            Source::Block { block, output } => (base + block, output, 1),
+            Source::Block { block, output } => (
+                base + block,
+                output,
+                topology.blocks[block].block.output_names().len(),
+            ),
             Source::Node(i) => (i, 0, q),
             Source::Edge(g) => (edge_index[g].unwrap_or(usize::MAX), 0, q),
             Source::Exosystem(i) => (exo_index[i].unwrap_or(usize::MAX), 0, q),
@@ -383,6 +387,7 @@ fn wire_blocks(
     for (b, spec) in topology.blocks.iter().enumerate() {
         let mut inputs = Vec::new();
         let mut pick = Vec::new();
+        let mut widths = Vec::new();
         let mut offset = 0;
         for input in 0..spec.block.input_names().len() {
             let to = Sink::Block { block: b, input };
@@ -390,14 +395,31 @@ fn wire_blocks(
                 let (source, output, width) = place(c.from);
                 inputs.push(source);
                 pick.push(offset + output);
+                widths.push(width);
                 offset += width;
             }
         }
+        let element = match &spec.block {
+            crate::blocks::Block::Fmu(decl) => ElementConfig::Custom(fmu_block(
+                decl,
+                spec,
+                b,
+                crate::topology::FmuBlockConfig {
+                    path: decl.path.clone(),
+                    inputs: decl.inputs.clone(),
+                    outputs: decl.outputs.clone(),
+                    parameters: decl.parameters.clone(),
+                    input_index: pick,
+                    port_widths: widths,
+                },
+            )),
+            block => ElementConfig::Block(BlockElement::new(block.clone(), pick, stages)),
+        };
         participants.push(ParticipantConfig {
             name: spec.name.clone(),
             kind: ParticipantKind::Block,
             id: b + 1,
-            element: ElementConfig::Block(BlockElement::new(spec.block.clone(), pick, stages)),
+            element,
             x0: spec.x0.clone(),
             inputs,
         });
@@ -452,5 +474,32 @@ fn wire_blocks(
                 _ => {}
             }
         }
+    }
+}
+
+/// An FMU block as the custom participant `fmu-agent` runs: no node or edge wiring (its
+/// input wiring is in its params), its feedthrough declared in its hello from the FMU's
+/// output dependencies, its states the FMU's unless the topology gives an `x0`.
+fn fmu_block(
+    decl: &crate::topology::FmuBlockDecl,
+    spec: &crate::topology::BlockSpec,
+    b: usize,
+    config: crate::topology::FmuBlockConfig,
+) -> CustomElement {
+    CustomElement {
+        agent: CustomAgent {
+            command: crate::topology::FMU_AGENT.to_string(),
+            args: Vec::new(),
+            working_dir: None,
+            params: config.to_json(),
+            feedthrough: false,
+            x0: (!spec.x0.is_empty()).then(|| spec.x0.clone()),
+            sigma: None,
+            location: decl.path_at.clone(),
+            field: format!("block[{}].path", b + 1),
+            outputs: decl.outputs.len(),
+        },
+        node: None,
+        edge: None,
     }
 }

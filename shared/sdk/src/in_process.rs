@@ -6,7 +6,7 @@
 use std::fmt::Display;
 
 use cosync_core::element::Element;
-use cosync_core::network::ParticipantKind;
+use cosync_core::network::{ParticipantConfig, ParticipantKind};
 use cosync_runtime::in_process::Request;
 
 use crate::sdk::{ConfigError, PlantModel, SdkError, plant_element};
@@ -19,11 +19,16 @@ pub(crate) struct Failed {
 }
 
 /// Runs `request`.
-pub(crate) fn serve<P, F, E>(request: &Request, build: &mut F) -> Result<(), Failed>
+pub(crate) fn serve<P, F, E, B>(
+    request: &Request,
+    build: &mut F,
+    block: &mut B,
+) -> Result<(), Failed>
 where
     P: PlantModel + 'static,
     F: FnMut(&serde_json::Value) -> Result<P, E>,
     E: Display,
+    B: FnMut(&ParticipantConfig) -> Result<crate::block::BuiltBlock, ConfigError>,
 {
     let run = &request.in_process;
     let mut participants = run.participants.clone();
@@ -38,6 +43,14 @@ where
                 })?;
                 p.x0 = x0;
                 Box::new(element)
+            }
+            None if p.kind == ParticipantKind::Block => {
+                let (x0, element) = block(p).map_err(|e| Failed {
+                    participant: Some(p.name.clone()),
+                    source: e.into(),
+                })?;
+                p.x0 = x0;
+                element
             }
             // The coordinator runs custom edges multi-process only.
             None => {

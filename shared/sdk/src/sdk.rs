@@ -413,7 +413,7 @@ impl SdkError {
     }
 }
 
-fn custom_element(
+pub(crate) fn custom_element(
     participant: &ParticipantConfig,
     kind: ParticipantKind,
 ) -> Result<&CustomElement, ConfigError> {
@@ -441,7 +441,7 @@ fn custom_element(
 /// (a node controller's, which cosync appends: the user writes only the plant's). A wrong
 /// length is reported against the topology field the user wrote, counting the model's own
 /// states only.
-fn initial_state(
+pub(crate) fn initial_state(
     participant: &ParticipantConfig,
     names: Vec<String>,
     extra: usize,
@@ -482,6 +482,7 @@ fn x0_field(participant: &ParticipantConfig) -> (String, &'static str) {
         (ParticipantKind::Plant, Some(i), _) => (format!("node[{i}].plant.x0"), "plant"),
         (ParticipantKind::Edge, _, Some(g)) => (format!("edge[{g}].custom.x0"), "edge"),
         (ParticipantKind::Edge, _, _) => ("x0".into(), "edge"),
+        (ParticipantKind::Block, _, _) => (format!("block[{}].x0", participant.id), "block"),
         _ => ("x0".into(), "plant"),
     }
 }
@@ -564,7 +565,7 @@ where
     E: Display,
 {
     let (x0, mut element) = plant_element(&config.participant, build)?;
-    serve(config, x0, &mut element)
+    serve_element(config, x0, &mut element)
 }
 
 /// Builds the edge model and runs the participant to the end.
@@ -575,10 +576,14 @@ where
     E: Display,
 {
     let (x0, mut element) = edge_element(&config.participant, build)?;
-    serve(config, x0, &mut element)
+    serve_element(config, x0, &mut element)
 }
 
-fn serve(config: &AgentConfig, x0: Vec<f64>, element: &mut dyn Element) -> Result<(), SdkError> {
+pub(crate) fn serve_element(
+    config: &AgentConfig,
+    x0: Vec<f64>,
+    element: &mut dyn Element,
+) -> Result<(), SdkError> {
     if config.first_step > 0 {
         restore(config.discrete_state.as_deref(), element)?;
     }
@@ -672,9 +677,15 @@ where
             program: program.clone(),
             source,
         })?;
-        return crate::in_process::serve(&request, &mut build).map_err(|failed| Exit::Failed {
-            participant: failed.participant.unwrap_or(program),
-            source: failed.source,
+        let mut no_blocks = |p: &ParticipantConfig| {
+            custom_element(p, ParticipantKind::Plant)?;
+            Err(ConfigError::BuiltIn)
+        };
+        return crate::in_process::serve(&request, &mut build, &mut no_blocks).map_err(|failed| {
+            Exit::Failed {
+                participant: failed.participant.unwrap_or(program),
+                source: failed.source,
+            }
         });
     }
     let config = agent::parse_config(&line).map_err(|source| Exit::Unreadable {

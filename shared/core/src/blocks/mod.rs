@@ -7,7 +7,8 @@ mod element;
 
 pub use element::BlockElement;
 
-/// What a block computes. Every kind has one output, `y`.
+/// What a block computes. Every built-in kind has one output, `y`; an FMU block has the
+/// outputs it names.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Block {
     /// `y = k·u`.
@@ -33,6 +34,10 @@ pub enum Block {
     /// Linear interpolation in a table of strictly increasing times `t` and values `y`,
     /// constant beyond its ends.
     Table { t: Vec<f64>, y: Vec<f64> },
+    /// An FMU with named connectors (docs/fmi.md, "FMUs as blocks"): run by `fmu-agent` as
+    /// a custom participant, never by [`BlockElement`]; its states and feedthrough are the
+    /// FMU's, known once it is read.
+    Fmu(Box<crate::topology::FmuBlockDecl>),
 }
 
 impl Block {
@@ -47,11 +52,12 @@ impl Block {
             Self::Step { .. } => "step",
             Self::Sine { .. } => "sine",
             Self::Table { .. } => "table",
+            Self::Fmu(_) => "fmu",
         }
     }
 
     /// Every kind's name, for messages.
-    pub const KINDS: [&'static str; 8] = [
+    pub const KINDS: [&'static str; 9] = [
         "gain",
         "sum",
         "saturation",
@@ -60,6 +66,7 @@ impl Block {
         "step",
         "sine",
         "table",
+        "fmu",
     ];
 
     /// The names of the block's inputs, in the order of its input ports.
@@ -70,15 +77,19 @@ impl Block {
             }
             Self::Sum { weights } => (1..=weights.len()).map(|k| format!("u{k}")).collect(),
             Self::Step { .. } | Self::Sine { .. } | Self::Table { .. } => Vec::new(),
+            Self::Fmu(d) => d.inputs.clone(),
         }
     }
 
     /// The names of the block's outputs.
     pub fn output_names(&self) -> Vec<String> {
-        vec!["y".to_string()]
+        match self {
+            Self::Fmu(d) => d.outputs.clone(),
+            _ => vec!["y".to_string()],
+        }
     }
 
-    /// The names of its continuous states.
+    /// The names of its continuous states (none known for an FMU before it is read).
     pub fn state_names(&self) -> Vec<String> {
         match self {
             Self::Lag { .. } => vec!["x".to_string()],

@@ -43,6 +43,11 @@ impl Checker<'_> {
             let block = self.block_kind(b, kind, &span, &field, sim)?;
             let states = block.state_names().len();
             let x0 = match &b.x0 {
+                // An FMU's state count is in its modelDescription.xml: checked by the agent
+                // against the FMU's states (empty: the FMU's own initial state).
+                Some(v) if matches!(block, Block::Fmu(_)) => {
+                    self.vector(v, &format!("{field}.x0"), None)?
+                }
                 Some(v) => self.vector(
                     v,
                     &format!("{field}.x0"),
@@ -86,6 +91,7 @@ impl Checker<'_> {
             "delay" => &["steps", "initial"],
             "step" => &["at", "before", "after"],
             "sine" => &["amplitude", "omega", "phase", "offset"],
+            "fmu" => &["path", "inputs", "outputs", "parameters", "x0"],
             _ => &["t", "y"],
         };
         self.only(b.present(), allowed, field, &what)?;
@@ -181,6 +187,7 @@ impl Checker<'_> {
                 phase: opt(&b.phase, "phase", 0.0)?,
                 offset: opt(&b.offset, "offset", 0.0)?,
             },
+            "fmu" => Block::Fmu(Box::new(self.fmu_block(b, span, field)?)),
             _ => self.table(b, span, field)?,
         })
     }

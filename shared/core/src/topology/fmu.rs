@@ -346,7 +346,7 @@ impl Checker<'_> {
     }
 
     /// A relative file path (with or without a `/`) joined to the topology file's directory.
-    fn resolve_file(&self, path: &str) -> String {
+    pub(super) fn resolve_file(&self, path: &str) -> String {
         if path.contains('/') {
             return self.resolve(path);
         }

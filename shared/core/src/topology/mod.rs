@@ -9,6 +9,7 @@ mod error;
 mod events;
 mod families;
 mod fmu;
+mod fmu_block;
 mod graph_check;
 mod hosts;
 mod locate;
@@ -25,6 +26,7 @@ pub use draw::{
 };
 pub use error::TopologyError;
 pub use fmu::{FMU_AGENT, FmuParamsError, FmuPlantParams};
+pub use fmu_block::{FmuBlockConfig, FmuBlockConfigError, FmuBlockDecl};
 pub use hosts::{LOCAL_HOST, NotAnEndpoint, endpoint_problem};
 pub use spec::*;
 pub use validate::{MAX_STEPS, parse};

@@ -559,12 +559,17 @@ pub(crate) struct RawBlock {
     pub t: Option<Vector>,
     pub y: Option<Vector>,
     pub x0: Option<Vector>,
+    /// `kind = "fmu"` (topology/fmu_block.rs).
+    pub path: Option<S<String>>,
+    pub inputs: Option<S<Vec<S<String>>>>,
+    pub outputs: Option<S<Vec<S<String>>>>,
+    pub parameters: Option<S<toml::Value>>,
 }
 
 impl RawBlock {
     pub(crate) fn present(&self) -> Present {
         present!(self: k, weights, lo, hi, tau, steps, initial, at, before, after, amplitude,
-            omega, phase, offset, t, y, x0)
+            omega, phase, offset, t, y, x0, path, inputs, outputs, parameters)
     }
 }
 

@@ -50,6 +50,14 @@ pub enum Block {
         t: Vec<f64>,
         y: Vec<f64>,
     },
+    /// An FMU block's names: it runs as a custom participant of `fmu-agent`, so this form
+    /// only completes the mapping (the places of its keys are not carried).
+    Fmu {
+        path: String,
+        inputs: Vec<String>,
+        outputs: Vec<String>,
+        parameters: Vec<(String, f64)>,
+    },
 }
 
 impl From<&b::BlockElement> for BlockElement {
@@ -84,6 +92,12 @@ impl From<&b::BlockElement> for BlockElement {
             b::Block::Table { t, y } => Block::Table {
                 t: t.clone(),
                 y: y.clone(),
+            },
+            b::Block::Fmu(d) => Block::Fmu {
+                path: d.path.clone(),
+                inputs: d.inputs.clone(),
+                outputs: d.outputs.clone(),
+                parameters: d.parameters.clone(),
             },
         };
         Self {
@@ -150,6 +164,24 @@ impl TryFrom<BlockElement> for b::BlockElement {
                     });
                 }
                 b::Block::Table { t, y }
+            }
+            Block::Fmu {
+                path,
+                inputs,
+                outputs,
+                parameters,
+            } => {
+                let at = |n: usize| vec![cosync_core::topology::Location::default(); n];
+                b::Block::Fmu(Box::new(cosync_core::topology::FmuBlockDecl {
+                    inputs_at: at(inputs.len()),
+                    outputs_at: at(outputs.len()),
+                    path,
+                    inputs,
+                    outputs,
+                    parameters,
+                    path_at: Default::default(),
+                    parameters_at: Default::default(),
+                }))
             }
         };
         let inputs = block.input_names().len();

@@ -49,6 +49,10 @@ pub enum InvalidConfig {
     )]
     CustomWiring { both: bool },
     #[error(
+        "participant.element: a custom block (an FMU block) carries neither `node` nor `edge` wiring"
+    )]
+    BlockWiring,
+    #[error(
         "events: a state change carries exactly one of `set` and `add`, found {}",
         if *both { "both" } else { "neither" }
     )]

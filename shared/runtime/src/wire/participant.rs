@@ -470,11 +470,22 @@ fn length(field: &'static str, expected: usize, found: usize) -> Result<(), Inva
 impl TryFrom<Participant> for net::ParticipantConfig {
     type Error = InvalidConfig;
     fn try_from(p: Participant) -> Result<Self, InvalidConfig> {
+        let kind: net::ParticipantKind = p.kind.into();
+        // A custom block (an FMU block) is wired by its params alone: no node or edge.
+        let element = match p.element {
+            Element::Custom(c) if kind == net::ParticipantKind::Block => {
+                if c.node.is_some() || c.edge.is_some() {
+                    return Err(InvalidConfig::BlockWiring);
+                }
+                net::ElementConfig::Custom(custom_element(c)?)
+            }
+            e => e.try_into()?,
+        };
         Ok(Self {
             name: p.name,
-            kind: p.kind.into(),
+            kind,
             id: p.id,
-            element: p.element.try_into()?,
+            element,
             x0: p.x0,
             inputs: p.inputs,
         })
@@ -601,49 +612,54 @@ impl TryFrom<EdgeLaw> for el::EdgeLaw {
 impl TryFrom<CustomElement> for net::CustomElement {
     type Error = InvalidConfig;
     fn try_from(c: CustomElement) -> Result<Self, InvalidConfig> {
-        let a = c.agent;
-        let node = c
-            .node
-            .map(|w| -> Result<_, InvalidConfig> {
-                Ok(net::NodeWiring {
-                    control: w.control.map(TryInto::try_into).transpose()?,
-                    disturbed: w.disturbed,
-                    neighbor_weights: w.neighbor_weights,
-                    edge_b: w.edge_b,
-                    control_x0: w.control_x0,
-                    extra_inputs: w.extra_inputs,
-                })
-            })
-            .transpose()?;
-        let edge = c.edge.map(|w| net::EdgeWiring {
-            b: (w.b[0], w.b[1]),
-        });
-        if node.is_some() == edge.is_some() {
+        if c.node.is_some() == c.edge.is_some() {
             return Err(InvalidConfig::CustomWiring {
-                both: node.is_some(),
+                both: c.node.is_some(),
             });
         }
-        Ok(Self {
-            agent: topo::CustomAgent {
-                command: a.command,
-                args: a.args,
-                working_dir: a.working_dir,
-                params: a.params,
-                feedthrough: a.feedthrough,
-                x0: a.x0,
-                sigma: a.sigma,
-                location: topo::Location {
-                    file: a.location.file,
-                    line: a.location.line,
-                    column: a.location.column,
-                },
-                field: a.field,
-                outputs: a.outputs,
-            },
-            node,
-            edge,
-        })
+        custom_element(c)
     }
+}
+
+/// [`net::CustomElement`] of whichever wiring `c` carries (checked by the caller).
+fn custom_element(c: CustomElement) -> Result<net::CustomElement, InvalidConfig> {
+    let a = c.agent;
+    let node = c
+        .node
+        .map(|w| -> Result<_, InvalidConfig> {
+            Ok(net::NodeWiring {
+                control: w.control.map(TryInto::try_into).transpose()?,
+                disturbed: w.disturbed,
+                neighbor_weights: w.neighbor_weights,
+                edge_b: w.edge_b,
+                control_x0: w.control_x0,
+                extra_inputs: w.extra_inputs,
+            })
+        })
+        .transpose()?;
+    let edge = c.edge.map(|w| net::EdgeWiring {
+        b: (w.b[0], w.b[1]),
+    });
+    Ok(net::CustomElement {
+        agent: topo::CustomAgent {
+            command: a.command,
+            args: a.args,
+            working_dir: a.working_dir,
+            params: a.params,
+            feedthrough: a.feedthrough,
+            x0: a.x0,
+            sigma: a.sigma,
+            location: topo::Location {
+                file: a.location.file,
+                line: a.location.line,
+                column: a.location.column,
+            },
+            field: a.field,
+            outputs: a.outputs,
+        },
+        node,
+        edge,
+    })
 }
 
 #[cfg(test)]
