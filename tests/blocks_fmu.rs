@@ -189,6 +189,16 @@ fn an_fmu_chain_drives_the_network_the_same_in_both_modes_and_as_built_in_blocks
             }
         }
         eprintln!("FMI {v}: largest difference to the built-in chain {worst:e}");
+        // `check` lists the FMU blocks with their connectors (it exits 1: open-loop
+        // integrators do not synchronise, which the paper's result judges).
+        let report = run(&["check", arg(&t)]).stdout();
+        assert!(
+            report.contains(&format!(
+                "amp (FMU {}, inputs u, outputs y)",
+                fmus().join(format!("gain{v}.fmu")).display()
+            )),
+            "{report}"
+        );
         // The chain computes: at t = 0 the lag holds its start value and the sensor adds 0.1.
         let (t0, meas, filt) = (&rows[0], column(&h, "meas.y"), column(&h, "filt.x"));
         assert_eq!(t0[filt], 0.25);
@@ -339,4 +349,39 @@ fn bad_fmu_blocks_exit_2_naming_the_file_line_and_variable() {
             "found 2",
         ],
     );
+}
+
+#[test]
+fn a_loop_of_feedthrough_fmu_blocks_exits_2_in_both_modes() {
+    // The gain reads the sensor, the sensor the gain: both feed through.
+    let d = tempfile::tempdir().unwrap();
+    let t = d.path().join("loop.toml");
+    let text = network(&fmu_chain("2"))
+        .replacen(
+            "from = \"src.y\"\nto = \"amp.u\"",
+            "from = \"meas.y\"\nto = \"amp.u\"",
+            1,
+        )
+        .replacen(
+            "from = \"filt.y\"\nto = \"meas.u\"",
+            "from = \"amp.y\"\nto = \"meas.u\"",
+            1,
+        );
+    std::fs::write(&t, &text).unwrap();
+    // `check` finds it from the FMUs' output dependencies, before anything runs.
+    let ran = run(&["check", arg(&t)]);
+    assert_eq!(ran.code(), Some(2), "{}", ran.stderr());
+    assert!(ran.stderr().contains("algebraic loop"), "{}", ran.stderr());
+    for in_process in [false, true] {
+        let out = d.path().join(format!("out-{in_process}"));
+        let mut args = vec!["run", arg(&t), "-q", "--out", arg(&out)];
+        if in_process {
+            args.push("--in-process");
+        }
+        let ran = run(&args);
+        let err = ran.stderr();
+        assert_eq!(ran.code(), Some(2), "in_process = {in_process}: {err}");
+        assert!(err.contains("algebraic loop"), "{err}");
+        assert!(err.contains("amp") && err.contains("meas"), "{err}");
+    }
 }

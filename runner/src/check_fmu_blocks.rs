@@ -3,16 +3,18 @@
 //! connector must be a real variable of the causality its role needs, parameters must be
 //! parameters, an FMU with events is refused and a given `x0` must have the FMU's state
 //! count. Each refusal is bad input (exit 2) at the place in the topology file that names
-//! the variable.
+//! the variable. Each block's feedthrough per input is kept for the schedule's check before
+//! anything is spawned (a loop of feedthrough FMUs is the topology's fault).
 
 use cosync_core::blocks::Block;
 use cosync_core::topology::{FmuBlockDecl, Location, Topology, TopologyError};
 use cosync_fmu::{BlockError, BlockInspection, Causality, FmuBlock, Kind};
 
-/// The first FMU block of `topology` that its FMU does not fit, as a topology error.
-pub fn check(topology: &Topology) -> Result<(), TopologyError> {
-    for (k, spec) in topology.blocks.iter().enumerate() {
-        let Block::Fmu(decl) = &spec.block else {
+/// `topology` with each FMU block's feedthrough read from its FMU, or the first FMU block
+/// that its FMU does not fit, as a topology error.
+pub fn checked(mut topology: Topology) -> Result<Topology, TopologyError> {
+    for (k, spec) in topology.blocks.iter_mut().enumerate() {
+        let Block::Fmu(decl) = &mut spec.block else {
             continue;
         };
         let field = format!("block[{}]", k + 1);
@@ -58,8 +60,11 @@ pub fn check(topology: &Topology) -> Result<(), TopologyError> {
                 ),
             });
         }
+        decl.feedthrough = (decl.inputs.iter())
+            .map(|i| decl.outputs.iter().any(|o| found.depends(o, i)))
+            .collect();
     }
-    Ok(())
+    Ok(topology)
 }
 
 /// The block's FMU read, or why it cannot be a block (missing or bad archive, events).

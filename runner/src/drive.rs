@@ -342,6 +342,14 @@ pub fn precheck(network: &Network) -> Result<Schedule, schedule::AlgebraicLoop> 
         .participants
         .iter()
         .map(|p| match &p.element {
+            // An FMU block: per port from its FMU, read when the topology was loaded.
+            ElementConfig::Custom(c) if p.kind == ParticipantKind::Block => {
+                cosync_core::topology::FmuBlockConfig::from_json(&c.params)
+                    .map(|f| f.feedthrough)
+                    .ok()
+                    .filter(|f| f.len() == p.inputs.len())
+                    .unwrap_or_else(|| vec![false; p.inputs.len()])
+            }
             ElementConfig::Custom(c) => vec![c.feedthrough; p.inputs.len()],
             e => e.build().map_or_else(Vec::new, |e| e.feedthrough()),
         })

@@ -161,7 +161,7 @@ pub fn finish(topology: Topology) -> Result<Topology, TopologyError> {
     #[cfg(feature = "fmi")]
     let topology = crate::check_fmu::with_uniform_states(topology)?;
     #[cfg(feature = "fmi")]
-    crate::check_fmu_blocks::check(&topology)?;
+    let topology = crate::check_fmu_blocks::checked(topology)?;
     Ok(topology)
 }
 

@@ -411,6 +411,7 @@ fn wire_blocks(
                     parameters: decl.parameters.clone(),
                     input_index: pick,
                     port_widths: widths,
+                    feedthrough: decl.feedthrough.clone(),
                 },
             )),
             block => ElementConfig::Block(BlockElement::new(block.clone(), pick, stages)),

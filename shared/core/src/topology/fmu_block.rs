@@ -26,6 +26,10 @@ pub struct FmuBlockDecl {
     pub inputs_at: Vec<Location>,
     pub outputs_at: Vec<Location>,
     pub parameters_at: Location,
+    /// Per input, whether an output depends on it within a stage: the FMU's output
+    /// dependencies, filled in when the coordinator reads the FMU as the topology is loaded
+    /// (empty before: the handshake's declarations are then the only ones).
+    pub feedthrough: Vec<bool>,
 }
 
 /// What `fmu-agent` needs to run an FMU block: the declaration's names and, per input (in
@@ -39,6 +43,9 @@ pub struct FmuBlockConfig {
     pub parameters: Vec<(String, f64)>,
     pub input_index: Vec<usize>,
     pub port_widths: Vec<usize>,
+    /// Per input port (one per input), [`FmuBlockDecl::feedthrough`], for the schedule's
+    /// check before anything is spawned; empty when the FMU was not read.
+    pub feedthrough: Vec<bool>,
 }
 
 /// Why a custom participant's `params` are not an [`FmuBlockConfig`]: `key` is at fault.
@@ -65,6 +72,7 @@ impl FmuBlockConfig {
             "parameters": parameters,
             "input_index": self.input_index,
             "port_widths": self.port_widths,
+            "feedthrough": self.feedthrough,
         })
     }
 
@@ -113,6 +121,15 @@ impl FmuBlockConfig {
             parameters,
             input_index: counts("input_index")?,
             port_widths: counts("port_widths")?,
+            feedthrough: match v.get("feedthrough") {
+                None => Vec::new(),
+                Some(f) => f
+                    .as_array()
+                    .ok_or_else(|| bad("feedthrough"))?
+                    .iter()
+                    .map(|b| b.as_bool().ok_or_else(|| bad("feedthrough")))
+                    .collect::<Result<_, _>>()?,
+            },
         })
     }
 }
@@ -227,6 +244,7 @@ impl Checker<'_> {
             parameters_at: self
                 .ix
                 .location(b.parameters.as_ref().map_or(span.start, |p| p.span().start)),
+            feedthrough: Vec::new(),
         })
     }
 }
@@ -244,6 +262,7 @@ mod tests {
             parameters: vec![("k".into(), 2.5)],
             input_index: vec![1],
             port_widths: vec![2],
+            feedthrough: vec![true],
         };
         let v = c.to_json();
         assert!(FmuBlockConfig::is_block(&v));

@@ -181,6 +181,7 @@ impl TryFrom<BlockElement> for b::BlockElement {
                     parameters,
                     path_at: Default::default(),
                     parameters_at: Default::default(),
+                    feedthrough: Vec::new(),
                 }))
             }
         };
