@@ -385,3 +385,33 @@ fn a_loop_of_feedthrough_fmu_blocks_exits_2_in_both_modes() {
         assert!(err.contains("amp") && err.contains("meas"), "{err}");
     }
 }
+
+#[test]
+fn an_fmu_block_with_a_time_event_at_initialisation_exits_2_in_both_modes() {
+    // timed2's time event shows only once the FMU is initialised: refused by its fmu-agent.
+    let d = tempfile::tempdir().unwrap();
+    let t = d.path().join("timed.toml");
+    let gain = fmus().join("gain2.fmu").display().to_string();
+    let text = network(&fmu_chain("2"))
+        .replacen(&gain, &gain.replace("gain2", "timed2"), 1)
+        .replacen("{ k = 3.0 }", "{ mu = 1.0 }", 1);
+    std::fs::write(&t, &text).unwrap();
+    for in_process in [false, true] {
+        let out = d.path().join(format!("out-{in_process}"));
+        let mut args = vec!["run", arg(&t), "-q", "--out", arg(&out)];
+        if in_process {
+            args.push("--in-process");
+        }
+        let ran = run(&args);
+        let err = ran.stderr();
+        assert_eq!(ran.code(), Some(2), "in_process = {in_process}: {err}");
+        for w in [
+            "timed2.fmu",
+            "time event at t = 1.3",
+            "cannot be a block yet",
+        ] {
+            assert!(err.contains(w), "{w:?} not in:\n{err}");
+        }
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}

@@ -370,6 +370,7 @@ impl HelloError {
 fn topology_field(p: &ParticipantConfig, what: &str) -> String {
     match p.kind {
         ParticipantKind::Edge => format!("edge[{}].custom.{what}", p.id),
+        ParticipantKind::Block => format!("block[{}].{what}", p.id),
         _ => format!("node[{}].plant.{what}", p.id),
     }
 }

@@ -83,13 +83,13 @@ impl FmuBlockConfig {
 
     pub fn from_json(v: &serde_json::Value) -> Result<Self, FmuBlockConfigError> {
         let bad = |key: &str| FmuBlockConfigError::Key { key: key.into() };
-        let names = |key: &str| -> Result<Vec<String>, FmuBlockConfigError> {
+        let names = |key: &str| {
             v.get(key)
                 .and_then(serde_json::Value::as_array)
                 .ok_or_else(|| bad(key))?
                 .iter()
                 .map(|s| s.as_str().map(str::to_string).ok_or_else(|| bad(key)))
-                .collect()
+                .collect::<Result<Vec<_>, _>>()
         };
         let counts = |key: &str| -> Result<Vec<usize>, FmuBlockConfigError> {
             v.get(key)
