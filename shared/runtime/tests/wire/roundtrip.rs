@@ -580,3 +580,55 @@ fn a_start_line_with_a_method_this_agent_does_not_run_is_refused() {
     let e = Start::from_line(&v.to_string()).unwrap_err();
     assert!(e.to_string().contains("missing field `method`"), "{e}");
 }
+
+/// An FMU block is a custom participant wired by its params alone: its configuration goes
+/// over the wire and back unchanged, and a block carrying node or edge wiring is refused.
+#[test]
+fn an_fmu_block_is_a_custom_element_without_node_or_edge_wiring() {
+    let text = r#"
+[simulation]
+h = 0.01
+t_end = 1.0
+[graph]
+nodes = 1
+edges = []
+[node_defaults]
+plant = { model = "equations", states = ["x"], f = ["u"], y = "x", x0 = [0.0] }
+[[block]]
+name = "amp"
+kind = "fmu"
+path = "gain2.fmu"
+inputs = ["u"]
+outputs = ["y"]
+parameters = { k = 3.0 }
+[[connection]]
+from = "node1.y"
+to = "amp.u"
+[[connection]]
+from = "amp.y"
+to = "node1.u"
+"#;
+    let topology = cosync_core::topology::parse(text, "t.toml", Some("base")).unwrap();
+    let network = cosync_core::network::Network::build(&topology);
+    let index = network.participants.len() - 1;
+    let config = common::config(&network, index);
+    let p = &config.participant;
+    assert_eq!((p.kind, p.name.as_str()), (ParticipantKind::Block, "amp"));
+    let ElementConfig::Custom(c) = &p.element else {
+        panic!("{:?}", p.element);
+    };
+    assert!(c.node.is_none() && c.edge.is_none());
+    let params = cosync_core::topology::FmuBlockConfig::from_json(&c.params).unwrap();
+    assert_eq!(params.path, "base/gain2.fmu");
+    assert_eq!((params.input_index, params.port_widths), (vec![0], vec![1]));
+    assert_eq!(params.parameters, vec![("k".to_string(), 3.0)]);
+    let back = AgentConfig::from_line(&config.to_line()).unwrap();
+    assert_identical(&back, &config);
+    let mut v: serde_json::Value = serde_json::from_str(&config.to_line()).unwrap();
+    v["participant"]["element"]["edge"] = serde_json::json!({ "b": [1.0, -1.0] });
+    let e = AgentConfig::from_line(&v.to_string()).unwrap_err();
+    assert!(
+        matches!(e, ConfigError::Invalid(InvalidConfig::BlockWiring)),
+        "{e:?}"
+    );
+}
