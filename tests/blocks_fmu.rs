@@ -415,3 +415,34 @@ fn an_fmu_block_with_a_time_event_at_initialisation_exits_2_in_both_modes() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// A Co-Simulation FMU block keeps a state of its own that a checkpoint does not hold:
+/// checkpoints are refused (exit 2, naming the block) rather than resumed inexactly.
+#[test]
+fn a_co_simulation_fmu_block_runs_but_refuses_checkpoints() {
+    let d = tempfile::tempdir().unwrap();
+    let text = network(&fmu_chain("2")).replacen("lag2.fmu", "lag2cs.fmu", 1);
+    assert!(text.contains("lag2cs.fmu"));
+    let t = d.path().join("cs.toml");
+    std::fs::write(&t, text).unwrap();
+    let out = d.path().join("plain");
+    run_ok(&["run", arg(&t), "-q", "--out", arg(&out), "--steps", "20"]);
+    let out = d.path().join("checkpointed");
+    let ran = run(&[
+        "run",
+        arg(&t),
+        "-q",
+        "--out",
+        arg(&out),
+        "--steps",
+        "20",
+        "--checkpoint-every",
+        "10",
+    ]);
+    let err = ran.stderr();
+    assert_eq!(ran.code(), Some(2), "{err}");
+    assert!(
+        err.contains("cs.toml:") && err.contains("block `filt`") && err.contains("Co-Simulation"),
+        "{err}"
+    );
+}

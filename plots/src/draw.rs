@@ -558,7 +558,7 @@ fn draw_panel<DB: DrawingBackend>(
                 .y_desc(y_desc.as_str())
                 .label_style(("sans-serif", 16))
                 .axis_desc_style(("sans-serif", 19))
-                .x_label_formatter(&|v: &f64| format_tick(*v))
+                .x_label_formatter(&|v: &f64| format_tick(on_scale(*v, x1 - x0)))
                 .y_label_formatter($yfmt)
                 .x_labels(12)
                 .y_labels(if panel.log_y { 10 } else { 8 })
@@ -665,10 +665,16 @@ fn draw_panel<DB: DrawingBackend>(
         body!(chart, &|v: &f64| text::power_of_ten(*v));
     } else {
         let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?;
-        body!(chart, &|v: &f64| format_tick(*v));
+        body!(chart, &|v: &f64| format_tick(on_scale(*v, y1 - y0)));
     }
     entries.extend(stop_entry(stop));
     legend(legend_area, &entries, top)
+}
+
+/// A tick at `v` on an axis spanning `span`: the grid's zero, computed as a sum of steps,
+/// comes out as float noise (`5.55e-17` on a [−0.5, 0.5] axis), which is 0 at that scale.
+fn on_scale(v: f64, span: f64) -> f64 {
+    if v.abs() <= 1e-9 * span.abs() { 0.0 } else { v }
 }
 
 /// A compact tick label (`10⁻⁶`-style outside 10⁻³ … 10⁵).
@@ -727,6 +733,10 @@ mod tests {
         assert_eq!(format_tick(-0.0), "0");
         assert_eq!(format_tick(1e-6), "10⁻⁶");
         assert_eq!(format_tick(-2.5e6), "−2.5·10⁶");
+        // Float noise at the grid's zero is 0 at the axis's scale; small ticks of a small
+        // axis are not.
+        assert_eq!(format_tick(on_scale(5.551115123125783e-17, 1.0)), "0");
+        assert_eq!(format_tick(on_scale(1e-6, 1e-5)), "10⁻⁶");
     }
 
     #[test]

@@ -39,6 +39,7 @@ pub fn checked(mut topology: Topology) -> Result<Topology, TopologyError> {
                 .connector(name, Causality::Parameter)
                 .map_err(|e| bad(&decl.parameters_at, format!("{field}.parameters.{name}"), e))?;
         }
+        decl.co_simulation = found.kind == Kind::CoSimulation;
         // A Co-Simulation block's states are its held outputs.
         let states: Vec<String> = match found.kind {
             Kind::ModelExchange => found.states.clone(),

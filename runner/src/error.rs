@@ -110,6 +110,12 @@ pub enum Error {
         "{at}: block `{block}`: a delay's history of past inputs is not saved in a checkpoint, so --checkpoint-every and --resume cannot be used with a delay block; expected a run without them"
     )]
     DelayCheckpoint { block: String, at: String },
+    /// Checkpoints of a run with a Co-Simulation FMU block, whose FMU keeps an internal state
+    /// a checkpoint does not hold (exit 2).
+    #[error(
+        "{at}: block `{block}`: a Co-Simulation FMU keeps an internal state that is not saved in a checkpoint, so --checkpoint-every and --resume cannot be used with it; expected a run without them, or a Model Exchange FMU"
+    )]
+    CoSimulationCheckpoint { block: String, at: String },
     /// An override (or a `set` event) of a scenario built in code, which has no topology
     /// text to edit (exit 2).
     #[error(
@@ -275,6 +281,7 @@ impl ExitStatus for Error {
             | Self::CheckpointEvery { .. }
             | Self::CheckpointLanding { .. }
             | Self::DelayCheckpoint { .. }
+            | Self::CoSimulationCheckpoint { .. }
             | Self::NoText { .. }
             | Self::Temporary { .. }
             | Self::Events(_)

@@ -450,6 +450,17 @@ fn plan(scenario: &Scenario, options: &RunOptions, topology: Topology) -> Result
             at: b.at.to_string(),
         });
     }
+    if (options.checkpoint_every.is_some() || options.resume.is_some())
+        && let Some(b) = topology
+            .blocks
+            .iter()
+            .find(|b| matches!(&b.block, cosync_core::blocks::Block::Fmu(d) if d.co_simulation))
+    {
+        return Err(Error::CoSimulationCheckpoint {
+            block: b.name.clone(),
+            at: b.at.to_string(),
+        });
+    }
     if let Some(every) = options.checkpoint_every
         && !every.is_multiple_of(params.record_every)
     {

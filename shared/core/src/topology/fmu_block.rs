@@ -30,6 +30,9 @@ pub struct FmuBlockDecl {
     /// dependencies, filled in when the coordinator reads the FMU as the topology is loaded
     /// (empty before: the handshake's declarations are then the only ones).
     pub feedthrough: Vec<bool>,
+    /// A Co-Simulation FMU (read with the feedthrough): its internal state is not part of a
+    /// checkpoint.
+    pub co_simulation: bool,
 }
 
 /// What `fmu-agent` needs to run an FMU block: the declaration's names and, per input (in
@@ -245,6 +248,7 @@ impl Checker<'_> {
                 .ix
                 .location(b.parameters.as_ref().map_or(span.start, |p| p.span().start)),
             feedthrough: Vec::new(),
+            co_simulation: false,
         })
     }
 }

@@ -182,6 +182,7 @@ impl TryFrom<BlockElement> for b::BlockElement {
                     path_at: Default::default(),
                     parameters_at: Default::default(),
                     feedthrough: Vec::new(),
+                    co_simulation: false,
                 }))
             }
         };
